@@ -1,0 +1,59 @@
+/* log.c: stderr diagnostics with a program prefix, and the monotonic clock. */
+#include "log.h"
+#include <stdarg.h>
+#include <stdio.h>
+#include <time.h>
+
+static const char *s_prog = "stf";
+static int s_verbose = 0;
+
+void log_set_program(const char *name) { s_prog = name; }
+void log_set_verbose(int verbose) { s_verbose = verbose; }
+int log_verbose(void) { return s_verbose; }
+
+static void s_vlog(const char *level, const char *fmt, va_list ap)
+{
+    char line[1024];
+    vsnprintf(line, sizeof line, fmt, ap);
+    fprintf(stderr, "%s: %s%s\n", s_prog, level, line);
+}
+
+void log_error(const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    s_vlog("error: ", fmt, ap);
+    va_end(ap);
+}
+
+void log_warn(const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    s_vlog("warning: ", fmt, ap);
+    va_end(ap);
+}
+
+void log_info(const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    s_vlog("", fmt, ap);
+    va_end(ap);
+}
+
+void log_debug(const char *fmt, ...)
+{
+    if (!s_verbose) return;
+    va_list ap;
+    va_start(ap, fmt);
+    s_vlog("debug: ", fmt, ap);
+    va_end(ap);
+}
+
+double clock_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}

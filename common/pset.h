@@ -1,0 +1,33 @@
+/* pset.h: a frame's 4D particle set (x, y, z, t), the data the master sends to workers.
+ * Structure of arrays; points are grouped by stored time step, newest step first. */
+#ifndef STF_PSET_H
+#define STF_PSET_H
+#include <stddef.h>
+#include <stdint.h>
+
+#define PSET_MAX_STEPS 64
+
+typedef struct {
+    size_t n, cap;
+    float *x, *y, *z, *t;   /* positions and the time at which the particle was there */
+    uint32_t *id;           /* particle id: stable across frames, for debugging and export */
+    int nsteps;             /* stored time steps in this set (<= gas.history) */
+    float step_t[PSET_MAX_STEPS];  /* exact float time of step j; j = 0 is the current time tc */
+    double tc;              /* current (frame) time in seconds */
+    double step_dt;         /* spacing between stored steps in seconds */
+} pset_t;
+
+void pset_init(pset_t *ps);
+void pset_clear(pset_t *ps);               /* n = 0, keeps the arrays */
+void pset_reserve(pset_t *ps, size_t cap);
+void pset_push(pset_t *ps, uint32_t id, float x, float y, float z, float t);
+void pset_free(pset_t *ps);                /* NULL-safe on a zeroed pset */
+
+/* Axis-aligned bounds of all points of all steps; returns 0 if empty. */
+int pset_bounds(const pset_t *ps, float lo[3], float hi[3]);
+
+/* Writes the set as CSV (id,x,y,z,t) or binary little-endian PLY, chosen by the path's
+ * extension. Returns 0 if OK, -1 with a message in err. */
+int pset_write_file(const pset_t *ps, const char *path, char *err, size_t errlen);
+
+#endif

@@ -1,0 +1,111 @@
+/* scene.h: the scene description. Every key has a default (the paper's teepee), scenes are INI
+ * files parsed with libinih, and `--set section.key=value` overrides any key. */
+#ifndef STF_SCENE_H
+#define STF_SCENE_H
+#include <stddef.h>
+#include <stdio.h>
+#include "vec.h"
+
+enum { SCENE_TRANS_CYLINDER = 0, SCENE_TRANS_ANALYTIC = 1 };
+
+typedef struct {
+    char name[64];          /* scene.name: written into image metadata */
+
+    /* [image] */
+    int width, height;      /* image.width, image.height: pixels */
+    int exr_half;           /* image.exr_half: 1 writes half-float EXR, 0 float */
+
+    /* [anim] frames are at t = start_time + (frame - 1) / fps */
+    int first, last;        /* anim.first, anim.last: default frame range */
+    double fps;             /* anim.fps */
+    double start_time;      /* anim.start_time: seconds of simulation before frame 1 */
+
+    /* [render] */
+    int spp;                /* render.spp: samples per pixel (area and time strata) */
+    unsigned seed;          /* render.seed: keys every random number */
+    double step;            /* render.step: ray-march step inside the gas (world units) */
+    double min_transmittance; /* render.min_transmittance: early termination threshold */
+    int transmittance;      /* render.transmittance: cylinder (eq. 3) | analytic */
+
+    /* [camera] */
+    vec3 cam_pos, cam_look, cam_up;
+    double fov;             /* camera.fov: vertical field of view, degrees */
+
+    /* [light] a point light; intensity 0 removes it */
+    vec3 light_pos, light_color;
+    double light_intensity;
+
+    /* [sky] vertical gradient background */
+    vec3 sky_zenith, sky_horizon;
+
+    /* [ground] the plane y = height */
+    int ground_enabled;
+    double ground_height;
+    vec3 ground_color;
+
+    /* [teepee] a cone, apex up */
+    int teepee_enabled;
+    vec3 teepee_base;       /* centre of the base disc */
+    double teepee_radius, teepee_height;
+    vec3 teepee_color;
+
+    /* [sphere] */
+    int sphere_enabled;
+    vec3 sphere_center;
+    double sphere_radius;
+    vec3 sphere_color;
+
+    /* [gas] the particle map and the low-albedo medium of eq. 1 */
+    double rate;            /* gas.rate: particles emitted per second; 0 = no gas */
+    int history;            /* gas.history: stored time steps in the 4D map; 1 = no spacetime */
+    double lifetime;        /* gas.lifetime: seconds a particle lives */
+    int k;                  /* gas.k: nearest neighbours in eq. 4 */
+    double k2;              /* gas.k2: Gaussian kernel parameter of eq. 4 */
+    double R;               /* gas.R: cylinder radius of eq. 3 */
+    double rp;              /* gas.rp: particle radius of eq. 3 */
+    double tau;             /* gas.tau: scattering scale of the density in eq. 1 */
+    double g;               /* gas.g: Henyey-Greenstein asymmetry, 0 = isotropic */
+    vec3 gas_color;         /* gas.color: single-scattering albedo per channel */
+    double ambient;         /* gas.ambient: sky light scattered by the gas (departure) */
+
+    /* [emitter] */
+    vec3 emit_pos;          /* emitter.position: default is the teepee apex */
+    double emit_radius;     /* emitter.radius: particles start in a disc of this radius */
+    vec3 emit_vel;          /* emitter.velocity */
+    double emit_jitter;     /* emitter.jitter: random velocity magnitude */
+
+    /* [dynamics] */
+    double dt;              /* dynamics.dt: integrator step (seconds) */
+    unsigned dyn_seed;      /* dynamics.seed */
+    double buoyancy;        /* dynamics.buoyancy: upward acceleration */
+    double drag;            /* dynamics.drag: k of the linear drag towards the wind */
+    vec3 wind;              /* dynamics.wind */
+    double turbulence;      /* dynamics.turbulence: curl-noise velocity amplitude */
+    double turb_scale;      /* dynamics.turb_scale: curl-noise feature size */
+    double turb_speed;      /* dynamics.turb_speed: how fast the noise field evolves */
+    double world_radius;    /* dynamics.world_radius: particles farther away die */
+} scene_t;
+
+/* Fills s with every default (the teepee scene). */
+void scene_defaults(scene_t *s);
+
+/* Parses an INI file over the current values of s. Returns 0 if OK, -1 with
+ * "FILE:LINE: message" in err. Unknown sections or keys, malformed or non-finite numbers and
+ * out-of-range values are errors. */
+int scene_load(scene_t *s, const char *path, char *err, size_t errlen);
+
+/* Applies "section.key=value". Returns 0 if OK, -1 with "--set KEY: message" in err. */
+int scene_set(scene_t *s, const char *assignment, char *err, size_t errlen);
+
+/* Checks cross-key constraints (e.g. anim.first <= anim.last). Returns 0 or -1 with message. */
+int scene_validate(const scene_t *s, char *err, size_t errlen);
+
+/* Prints every section, key, default and meaning as a valid INI file. */
+void scene_print_defaults(FILE *out);
+
+/* Writes the current values of every key as INI text into a malloc'd string (the wire form of
+ * a scene: workers parse it with scene_load_string). */
+char *scene_to_ini(const scene_t *s);
+int scene_load_string(scene_t *s, const char *text, const char *name, char *err, size_t errlen);
+
+#endif

@@ -1,0 +1,41 @@
+/* dyn.h: the particle dynamics run by the master: an emitter, buoyancy, linear drag towards
+ * a wind velocity (integrated exactly, so any k*dt is stable) and divergence-free curl-noise
+ * turbulence. It keeps each particle's last gas.history frame positions as 4D points. */
+#ifndef STF_DYN_H
+#define STF_DYN_H
+#include <stdint.h>
+#include "pset.h"
+#include "scene.h"
+#include "vec.h"
+
+typedef struct dyn dyn_t;
+
+/* Creates the simulation at time 0 with no particles. NULL only on bad parameters. */
+dyn_t *dyn_new(const scene_t *s);
+void dyn_free(dyn_t *d);
+
+/* Advances the simulation to absolute time t_end (>= current) in steps of at most
+ * dynamics.dt, and records a history sample of every living particle at t_end. */
+void dyn_advance_to(dyn_t *d, double t_end);
+
+/* Current simulation time and number of living particles. */
+double dyn_time(const dyn_t *d);
+size_t dyn_alive(const dyn_t *d);
+
+/* Fills ps with the 4D set of the last min(history, recorded) samples: every particle that
+ * was alive at that sample, with t = the sample time. Dead particles and steps outside the
+ * window are left out. Step j = 0 is the newest. */
+void dyn_export(const dyn_t *d, pset_t *ps);
+
+/* Positions of the living particles (for tests and the study); returns the count written. */
+size_t dyn_positions(const dyn_t *d, uint32_t *id, vec3 *pos, vec3 *vel, size_t cap);
+
+/* One exact step of v' = -k (v - u) + a over h, with position update, where u is the wind and
+ * a a constant acceleration. Stable and exact for any k*h >= 0 (k = 0 is the ballistic limit).
+ * Exposed for the stiffness tests. */
+void dyn_drag_step(vec3 *x, vec3 *v, vec3 u, vec3 a, double k, double h);
+
+/* The divergence-free turbulence velocity at p and time t (the curl of a noise potential). */
+vec3 dyn_curl_noise(vec3 p, double t, double scale, double speed, unsigned seed);
+
+#endif

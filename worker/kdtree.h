@@ -1,0 +1,56 @@
+/* kdtree.h: the 4D particle map (the paper's section 3): a kd-tree over (x, y, z, t) in flat
+ * arrays, built in O(n log n), with k-nearest-neighbour and capsule ("cylinder") range queries
+ * restricted to a time range. */
+#ifndef STF_KDTREE_H
+#define STF_KDTREE_H
+#include <stddef.h>
+#include <stdint.h>
+
+typedef struct kdtree kdtree_t;
+
+/* One capsule hit: the original index, the projection s of the point on the segment's line
+ * measured from a in world units (unclamped), and the squared distance d2 to the segment. */
+typedef struct {
+    uint32_t idx;
+    float s;
+    float d2;
+} kd_hit;
+
+/* Builds the tree over n points (copied). Returns NULL only if n exceeds UINT32_MAX. */
+kdtree_t *kdtree_new(const float *x, const float *y, const float *z, const float *t, size_t n);
+void kdtree_free(kdtree_t *kd);
+size_t kdtree_size(const kdtree_t *kd);
+
+/* The k nearest points to p (3D distance) among those with t0 <= t <= t1, sorted by
+ * (d2, index) ascending so that ties break deterministically. Writes up to k results and
+ * returns how many. No allocation. */
+int kdtree_knn(const kdtree_t *kd, const float p[3], float t0, float t1, int k,
+               uint32_t *out_idx, float *out_d2);
+
+/* The number of points with t0 <= t <= t1 within distance r of the segment a-b (a capsule). */
+size_t kdtree_capsule_count(const kdtree_t *kd, const float a[3], const float b[3], float r,
+                            float t0, float t1);
+
+/* As kdtree_capsule_count, and writes the first `cap` hits (in tree order) into out.
+ * Returns the total number of hits, which may exceed cap. */
+size_t kdtree_capsule_list(const kdtree_t *kd, const float a[3], const float b[3], float r,
+                           float t0, float t1, kd_hit *out, size_t cap);
+
+/* Squared distance from q to the segment a-b and the projection s of q on the line (from a,
+ * world units). The kd-tree and every brute-force check use this one function, so that they
+ * agree bit for bit. len is |b - a| and dir the unit direction (any unit vector if len = 0). */
+static inline float kd_seg_dist2(const float q[3], const float a[3], const float dir[3],
+                                 float len, float *s_out)
+{
+    float w0 = q[0] - a[0], w1 = q[1] - a[1], w2 = q[2] - a[2];
+    float s = w0 * dir[0] + w1 * dir[1] + w2 * dir[2];
+    float c = s < 0.0f ? 0.0f : (s > len ? len : s);
+    float d0 = w0 - c * dir[0], d1 = w1 - c * dir[1], d2 = w2 - c * dir[2];
+    *s_out = s;
+    return d0 * d0 + d1 * d1 + d2 * d2;
+}
+
+/* Computes dir and len for kd_seg_dist2 from the endpoints. */
+void kd_segment_setup(const float a[3], const float b[3], float dir[3], float *len);
+
+#endif
