@@ -1,0 +1,577 @@
+/* scene.c: the scene description. One table of key descriptors drives the defaults, INI parsing
+ * (libinih), range checks, --set overrides, the printed defaults and the wire form. */
+#include "scene.h"
+#include <assert.h>
+#include <errno.h>
+#include <ini.h>
+#include <limits.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include "pset.h"
+#include "xalloc.h"
+
+typedef enum { T_INT, T_UINT, T_DOUBLE, T_VEC3, T_STRING, T_BOOL, T_ENUM } s_type;
+
+typedef struct {
+    const char *section, *key;
+    s_type type;
+    size_t off, size;           /* the field in scene_t; size lets s_apply check the type */
+    const char *def;            /* default, as INI text: defaults go through the parser too */
+    double min, max;            /* inclusive; per component for T_VEC3 */
+    const char *const *names;   /* T_ENUM: value names indexed by the enum value, NULL-ended */
+    const char *help;
+} s_key;
+
+/* Messages built here (value echoes, ranges) stay far below this; longer ones are truncated. */
+#define MSG_MAX 256
+#define BIG 1e6                 /* bound for coordinates and magnitudes with no natural limit */
+
+static const char *const s_trans_names[] = {
+    [SCENE_TRANS_CYLINDER] = "cylinder", [SCENE_TRANS_ANALYTIC] = "analytic", NULL,
+};
+
+#define F(field) offsetof(scene_t, field), sizeof(((scene_t *)0)->field)
+#define NUM(sec, key, type, field, def, lo, hi, help) \
+    { sec, key, type, F(field), def, lo, hi, NULL, help }
+
+/* Sections must stay contiguous: the INI writer prints a header whenever the section changes. */
+static const s_key s_keys[] = {
+    { "scene", "name", T_STRING, F(name), "teepee", 0, 0, NULL, "scene name for image metadata" },
+
+    NUM("image", "width", T_INT, width, "320", 1, 16384, "image width in pixels"),
+    NUM("image", "height", T_INT, height, "240", 1, 16384, "image height in pixels"),
+    NUM("image", "exr_half", T_BOOL, exr_half, "1", 0, 1, "1 writes half-float EXR, 0 float"),
+
+    NUM("anim", "first", T_INT, first, "1", 0, BIG, "first frame; frame f is at start_time + (f - 1) / fps"),
+    NUM("anim", "last", T_INT, last, "48", 0, BIG, "last frame, >= first"),
+    NUM("anim", "fps", T_DOUBLE, fps, "24", 1e-6, BIG, "frames per second, > 0"),
+    NUM("anim", "start_time", T_DOUBLE, start_time, "3.0", 0, BIG, "seconds simulated before frame 1"),
+
+    NUM("render", "spp", T_INT, spp, "8", 1, 65536, "samples per pixel, stratified in area and time"),
+    NUM("render", "seed", T_UINT, seed, "1", 0, UINT_MAX, "keys every random number of the renderer"),
+    NUM("render", "step", T_DOUBLE, step, "0.05", 1e-6, BIG, "ray-march step inside the gas (world units), > 0"),
+    NUM("render", "min_transmittance", T_DOUBLE, min_transmittance, "0.001", 0, 1,
+        "stop marching a ray once its transmittance falls below this"),
+    { "render", "transmittance", T_ENUM, F(transmittance), "cylinder", 0, 0, s_trans_names,
+      "cylinder: range-search count of eq. 3; analytic: integrated Gaussian kernels" },
+
+    NUM("camera", "position", T_VEC3, cam_pos, "0, 2.4, 9", -BIG, BIG, "eye point"),
+    NUM("camera", "look_at", T_VEC3, cam_look, "0, 2.5, 0", -BIG, BIG, "point the camera looks at, != position"),
+    NUM("camera", "up", T_VEC3, cam_up, "0, 1, 0", -BIG, BIG, "up direction, not parallel to the view"),
+    NUM("camera", "fov", T_DOUBLE, fov, "40", 1, 179, "vertical field of view in degrees"),
+
+    NUM("light", "position", T_VEC3, light_pos, "5, 8, 6", -BIG, BIG, "point light position"),
+    NUM("light", "color", T_VEC3, light_color, "1, 0.95, 0.85", 0, BIG, "light colour"),
+    NUM("light", "intensity", T_DOUBLE, light_intensity, "90", 0, 1e9, "radiant intensity; 0 removes the light"),
+
+    NUM("sky", "zenith", T_VEC3, sky_zenith, "0.25, 0.45, 0.85", 0, BIG, "sky radiance straight up"),
+    NUM("sky", "horizon", T_VEC3, sky_horizon, "0.75, 0.8, 0.9", 0, BIG, "sky radiance at the horizon"),
+
+    NUM("ground", "enabled", T_BOOL, ground_enabled, "1", 0, 1, "draw the ground plane y = height"),
+    NUM("ground", "height", T_DOUBLE, ground_height, "0", -BIG, BIG, "height of the ground plane"),
+    NUM("ground", "color", T_VEC3, ground_color, "0.45, 0.4, 0.3", 0, 1, "diffuse reflectance"),
+
+    NUM("teepee", "enabled", T_BOOL, teepee_enabled, "1", 0, 1, "draw the teepee (a cone, apex up)"),
+    NUM("teepee", "base", T_VEC3, teepee_base, "0, 0, 0", -BIG, BIG, "centre of the base disc"),
+    NUM("teepee", "radius", T_DOUBLE, teepee_radius, "0.8", 0, BIG, "base radius, > 0 when enabled"),
+    NUM("teepee", "height", T_DOUBLE, teepee_height, "1.6", 1e-6, BIG, "height of the apex above the base, > 0"),
+    NUM("teepee", "color", T_VEC3, teepee_color, "0.6, 0.45, 0.3", 0, 1, "diffuse reflectance"),
+
+    NUM("sphere", "enabled", T_BOOL, sphere_enabled, "1", 0, 1, "draw the sphere"),
+    NUM("sphere", "center", T_VEC3, sphere_center, "1.9, 0.5, 0.9", -BIG, BIG, "sphere centre"),
+    NUM("sphere", "radius", T_DOUBLE, sphere_radius, "0.5", 0, BIG, "sphere radius, > 0 when enabled"),
+    NUM("sphere", "color", T_VEC3, sphere_color, "0.3, 0.4, 0.6", 0, 1, "diffuse reflectance"),
+
+    NUM("gas", "rate", T_DOUBLE, rate, "20", 0, BIG, "particles emitted per second; 0 = no gas"),
+    NUM("gas", "history", T_INT, history, "5", 1, PSET_MAX_STEPS,
+        "time steps stored in the 4D map; 1 = no spacetime"),
+    NUM("gas", "lifetime", T_DOUBLE, lifetime, "4", 1e-6, BIG, "seconds a particle lives, > 0"),
+    NUM("gas", "k", T_INT, k, "8", 1, 64, "nearest neighbours in the density estimate (eq. 4)"),
+    NUM("gas", "k2", T_DOUBLE, k2, "12", 1e-12, 1e12, "Gaussian kernel parameter of eq. 4, > 0"),
+    NUM("gas", "R", T_DOUBLE, R, "0.25", 1e-9, BIG, "cylinder radius of eq. 3, > 0"),
+    NUM("gas", "rp", T_DOUBLE, rp, "0.08", 0, BIG, "particle radius of eq. 3, <= R for the cylinder model"),
+    NUM("gas", "tau", T_DOUBLE, tau, "2.5", 0, 1e9, "scattering scale of the density in eq. 1"),
+    NUM("gas", "g", T_DOUBLE, g, "0.3", -0.999, 0.999, "Henyey-Greenstein asymmetry; 0 = isotropic"),
+    NUM("gas", "color", T_VEC3, gas_color, "0.9, 0.9, 0.9", 0, 1, "single-scattering albedo per channel"),
+    NUM("gas", "ambient", T_DOUBLE, ambient, "0.3", 0, BIG,
+        "sky light scattered by the gas (a departure from the paper)"),
+
+    NUM("emitter", "position", T_VEC3, emit_pos, "0, 1.6, 0", -BIG, BIG, "emitter centre (the teepee apex)"),
+    NUM("emitter", "radius", T_DOUBLE, emit_radius, "0.05", 0, BIG, "particles start in a disc of this radius"),
+    NUM("emitter", "velocity", T_VEC3, emit_vel, "0, 0.6, 0", -BIG, BIG, "initial particle velocity"),
+    NUM("emitter", "jitter", T_DOUBLE, emit_jitter, "0.15", 0, BIG, "random velocity magnitude"),
+
+    NUM("dynamics", "dt", T_DOUBLE, dt, "0.010416666666666666", 1e-9, 10, "integrator step in seconds (1/96)"),
+    NUM("dynamics", "seed", T_UINT, dyn_seed, "7", 0, UINT_MAX, "keys the emission and the noise"),
+    NUM("dynamics", "buoyancy", T_DOUBLE, buoyancy, "0.8", -BIG, BIG, "upward acceleration"),
+    NUM("dynamics", "drag", T_DOUBLE, drag, "1.5", 0, BIG, "rate k of the linear drag towards the wind"),
+    NUM("dynamics", "wind", T_VEC3, wind, "0.3, 0, 0", -BIG, BIG, "wind velocity"),
+    NUM("dynamics", "turbulence", T_DOUBLE, turbulence, "0.4", 0, BIG, "curl-noise velocity amplitude"),
+    NUM("dynamics", "turb_scale", T_DOUBLE, turb_scale, "0.8", 1e-6, BIG, "curl-noise feature size, > 0"),
+    NUM("dynamics", "turb_speed", T_DOUBLE, turb_speed, "0.3", 0, BIG, "how fast the noise field evolves"),
+    NUM("dynamics", "world_radius", T_DOUBLE, world_radius, "50", 1e-6, 1e9, "particles farther away die"),
+};
+#define NKEYS (sizeof s_keys / sizeof s_keys[0])
+
+static const s_key *s_find(const char *section, const char *key)
+{
+    for (size_t i = 0; i < NKEYS; i++)
+        if (!strcmp(s_keys[i].section, section) && !strcmp(s_keys[i].key, key)) return &s_keys[i];
+    return NULL;
+}
+
+static int s_known_section(const char *section)
+{
+    for (size_t i = 0; i < NKEYS; i++)
+        if (!strcmp(s_keys[i].section, section)) return 1;
+    return 0;
+}
+
+/* ---- value parsing: each fills msg and returns -1 on error ---- */
+
+static int s_parse_double(const char *tok, double *out, char *msg)
+{
+    char *end;
+    if (!*tok) return snprintf(msg, MSG_MAX, "empty value"), -1;
+    double v = strtod(tok, &end);
+    if (end == tok || *end) return snprintf(msg, MSG_MAX, "malformed number '%s'", tok), -1;
+    /* strtod happily returns NaN and infinities; no key has a use for them */
+    if (!isfinite(v)) return snprintf(msg, MSG_MAX, "non-finite number '%s'", tok), -1;
+    *out = v;
+    return 0;
+}
+
+static int s_parse_integer(const char *tok, long long *out, char *msg)
+{
+    char *end;
+    if (!*tok) return snprintf(msg, MSG_MAX, "empty value"), -1;
+    errno = 0;
+    long long v = strtoll(tok, &end, 10);
+    if (end == tok || *end) return snprintf(msg, MSG_MAX, "malformed integer '%s'", tok), -1;
+    if (errno == ERANGE) return snprintf(msg, MSG_MAX, "integer overflow '%s'", tok), -1;
+    *out = v;
+    return 0;
+}
+
+static int s_check_range(const s_key *d, double v, const char *tok, char *msg)
+{
+    if (v >= d->min && v <= d->max) return 0;
+    if (d->type == T_DOUBLE || d->type == T_VEC3)
+        snprintf(msg, MSG_MAX, "value %s out of range (%g .. %g)", tok, d->min, d->max);
+    else
+        snprintf(msg, MSG_MAX, "value %s out of range (%.0f .. %.0f)", tok, d->min, d->max);
+    return -1;
+}
+
+/* Three numbers; each separator is one comma and/or whitespace, so "1,,2" is an error. */
+static int s_parse_vec3(const s_key *d, const char *text, vec3 *out, char *msg)
+{
+    double c[3];
+    const char *p = text;
+    for (int i = 0; i < 3; i++) {
+        if (i > 0) {
+            p += strspn(p, " \t");
+            if (*p == ',') p++;
+            p += strspn(p, " \t");
+        }
+        size_t len = strcspn(p, " \t,");
+        char tok[64];
+        if (len == 0) goto count;
+        if (len >= sizeof tok) return snprintf(msg, MSG_MAX, "malformed number '%.*s'", (int)len, p), -1;
+        memcpy(tok, p, len);
+        tok[len] = '\0';
+        if (s_parse_double(tok, &c[i], msg) || s_check_range(d, c[i], tok, msg)) return -1;
+        p += len;
+    }
+    p += strspn(p, " \t");
+    if (*p) goto count;
+    *out = v3(c[0], c[1], c[2]);
+    return 0;
+count:
+    if (!*text) return snprintf(msg, MSG_MAX, "empty value"), -1;
+    snprintf(msg, MSG_MAX, "expected 3 numbers 'x, y, z', got '%s'", text);
+    return -1;
+}
+
+static int s_parse_bool(const char *tok, int *out, char *msg)
+{
+    static const char *const yes[] = { "1", "true", "yes", "on" }, *const no[] = { "0", "false", "no", "off" };
+    for (size_t i = 0; i < 4; i++) {
+        if (!strcasecmp(tok, yes[i])) return *out = 1, 0;
+        if (!strcasecmp(tok, no[i])) return *out = 0, 0;
+    }
+    if (!*tok) return snprintf(msg, MSG_MAX, "empty value"), -1;
+    snprintf(msg, MSG_MAX, "expected a boolean (0/1/true/false/yes/no/on/off), got '%s'", tok);
+    return -1;
+}
+
+static int s_parse_enum(const s_key *d, const char *tok, int *out, char *msg)
+{
+    char list[96] = "";
+    for (int i = 0; d->names[i]; i++) {
+        if (!strcmp(tok, d->names[i])) return *out = i, 0;
+        snprintf(list + strlen(list), sizeof list - strlen(list), "%s%s", i ? "|" : "", d->names[i]);
+    }
+    if (!*tok) return snprintf(msg, MSG_MAX, "empty value"), -1;
+    snprintf(msg, MSG_MAX, "unknown value '%.120s' (expected %s)", tok, list);
+    return -1;
+}
+
+/* Restricted so that the name survives INI quoting rules, metadata and file names unchanged. */
+static int s_parse_string(const s_key *d, const char *tok, char *out, char *msg)
+{
+    size_t len = strlen(tok);
+    if (len == 0) return snprintf(msg, MSG_MAX, "empty value"), -1;
+    if (len >= d->size) return snprintf(msg, MSG_MAX, "longer than %zu characters", d->size - 1), -1;
+    size_t bad = strspn(tok, "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789._-");
+    if (bad < len)
+        return snprintf(msg, MSG_MAX, "invalid character '%c' in '%s' (allowed: A-Z a-z 0-9 . _ -)",
+                        tok[bad], tok), -1;
+    memset(out, 0, d->size);
+    memcpy(out, tok, len);
+    return 0;
+}
+
+/* Parses text as the value of key d and stores it into s; on error s is untouched. */
+static int s_apply(const s_key *d, scene_t *s, const char *text, char *msg)
+{
+    char *field = (char *)s + d->off;
+    long long iv;
+    double dv;
+    vec3 vv;
+    int bv;
+    char sv[sizeof s->name];
+    switch (d->type) {
+    case T_INT:
+    case T_UINT:
+        assert(d->size == sizeof(int));
+        if (s_parse_integer(text, &iv, msg) || s_check_range(d, (double)iv, text, msg)) return -1;
+        if (d->type == T_INT) *(int *)field = (int)iv;
+        else *(unsigned *)field = (unsigned)iv;
+        return 0;
+    case T_DOUBLE:
+        assert(d->size == sizeof(double));
+        if (s_parse_double(text, &dv, msg) || s_check_range(d, dv, text, msg)) return -1;
+        *(double *)field = dv;
+        return 0;
+    case T_VEC3:
+        assert(d->size == sizeof(vec3));
+        if (s_parse_vec3(d, text, &vv, msg)) return -1;
+        *(vec3 *)field = vv;
+        return 0;
+    case T_BOOL:
+        assert(d->size == sizeof(int));
+        if (s_parse_bool(text, &bv, msg)) return -1;
+        *(int *)field = bv;
+        return 0;
+    case T_ENUM:
+        assert(d->size == sizeof(int));
+        if (s_parse_enum(d, text, &bv, msg)) return -1;
+        *(int *)field = bv;
+        return 0;
+    case T_STRING:
+        assert(d->size <= sizeof sv);
+        if (s_parse_string(d, text, sv, msg)) return -1;
+        memcpy(field, sv, d->size);
+        return 0;
+    }
+    assert(!"unknown key type");
+    return -1;
+}
+
+void scene_defaults(scene_t *s)
+{
+    char msg[MSG_MAX];
+    /* zeroed first so that padding and the tail of name compare equal between scenes */
+    memset(s, 0, sizeof *s);
+    for (size_t i = 0; i < NKEYS; i++) {
+        int rc = s_apply(&s_keys[i], s, s_keys[i].def, msg);
+        assert(rc == 0 && "a default in s_keys fails its own range");
+        (void)rc;
+    }
+}
+
+/* ---- INI input ---- */
+
+typedef struct {
+    scene_t *s;
+    const char *name;           /* file name or caller's label, for "NAME:LINE:" */
+    const char *pos;            /* the reader's position in the text */
+    int line;                   /* physical line last handed to libinih */
+    int failed;                 /* our first error, at line fail_line */
+    int fail_line;
+    char *err;
+    size_t errlen;
+} s_parser;
+
+static void s_fail(s_parser *p, const char *fmt, ...)
+{
+    char msg[MSG_MAX];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    snprintf(p->err, p->errlen, "%s:%d: %s", p->name, p->line, msg);
+    p->failed = 1;
+    p->fail_line = p->line;
+}
+
+/* libinih's fgets-style reader. It hands over one whole physical line per call, so that
+ * libinih's line count, ours and the file's agree: lines longer than the buffer are refused
+ * instead of split. It also catches unknown section headers at their own line, which the
+ * handler (only called for key = value lines) could not, and empty sections would never reach. */
+static char *s_reader(char *str, int num, void *user)
+{
+    s_parser *p = user;
+    if (p->failed || !*p->pos) return NULL;
+    size_t len = strcspn(p->pos, "\n");
+    p->line++;
+    if (num < 2 || len > (size_t)num - 2) {
+        s_fail(p, "line too long (more than %d characters)", num - 2);
+        return NULL;
+    }
+    memcpy(str, p->pos, len);
+    str[len] = '\n';
+    str[len + 1] = '\0';
+    p->pos += len + (p->pos[len] == '\n');
+
+    const char *h = str;
+    if (p->line == 1 && !strncmp(h, "\xEF\xBB\xBF", 3)) h += 3;     /* libinih skips a BOM */
+    h += strspn(h, " \t\r");
+    const char *close = h[0] == '[' ? strchr(h, ']') : NULL;
+    if (close) {
+        char section[MSG_MAX];
+        snprintf(section, sizeof section, "%.*s", (int)(close - h - 1), h + 1);
+        if (!s_known_section(section)) {
+            s_fail(p, "unknown section [%s]", section);
+            return NULL;
+        }
+    }
+    return str;
+}
+
+static int s_handler(void *user, const char *section, const char *key, const char *value)
+{
+    s_parser *p = user;
+    char msg[MSG_MAX];
+    if (p->failed) return 1;
+    const s_key *d = s_find(section, key);
+    if (!d) {
+        if (!*section) s_fail(p, "key '%s' outside any section", key);
+        else s_fail(p, "unknown key '%s' in section [%s]", key, section);
+        return 0;
+    }
+    if (s_apply(d, p->s, value, msg)) {
+        s_fail(p, "%s.%s: %s", d->section, d->key, msg);
+        return 0;
+    }
+    return 1;
+}
+
+int scene_load_string(scene_t *s, const char *text, const char *name, char *err, size_t errlen)
+{
+    scene_t tmp = *s;           /* a failed load leaves s as it was */
+    s_parser p = { .s = &tmp, .name = name, .pos = text, .err = err, .errlen = errlen };
+    /* libinih keeps going after a syntax error and returns the first error's line, ours or its */
+    int rc = ini_parse_stream(s_reader, &p, s_handler, &p);
+    if (rc > 0 && (!p.failed || rc < p.fail_line)) {
+        snprintf(err, errlen, "%s:%d: syntax error", name, rc);
+        return -1;
+    }
+    if (p.failed) return -1;
+    if (rc < 0) {
+        snprintf(err, errlen, "%s: out of memory in the INI parser", name);
+        return -1;
+    }
+    *s = tmp;
+    return 0;
+}
+
+int scene_load(scene_t *s, const char *path, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        snprintf(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+        return -1;
+    }
+    size_t len = 0, cap = 4096;
+    char *text = xmalloc(cap);
+    size_t got;
+    while ((got = fread(text + len, 1, cap - len - 1, f)) > 0) {
+        len += got;
+        if (cap - len - 1 == 0) text = xrealloc(text, cap *= 2);
+    }
+    int bad = ferror(f);
+    fclose(f);
+    text[len] = '\0';
+    int rc = -1;
+    if (bad) snprintf(err, errlen, "%s: read error", path);
+    else if (strlen(text) != len) snprintf(err, errlen, "%s: contains a NUL byte", path);
+    else rc = scene_load_string(s, text, path, err, errlen);
+    free(text);
+    return rc;
+}
+
+int scene_set(scene_t *s, const char *assignment, char *err, size_t errlen)
+{
+    char msg[MSG_MAX], key[MSG_MAX];
+    const char *eq = strchr(assignment, '=');
+    if (!eq) {
+        snprintf(err, errlen, "--set %s: expected section.key=value", assignment);
+        return -1;
+    }
+    const char *k0 = assignment + strspn(assignment, " \t"), *k1 = eq;
+    while (k1 > k0 && (k1[-1] == ' ' || k1[-1] == '\t')) k1--;
+    snprintf(key, sizeof key, "%.*s", (int)(k1 - k0), k0);
+
+    const s_key *d = NULL;
+    char *dot = strchr(key, '.');
+    if (dot) {
+        *dot = '\0';
+        d = s_find(key, dot + 1);
+        *dot = '.';
+    }
+    if (!d) {
+        snprintf(err, errlen, "--set %s: unknown key", key);
+        return -1;
+    }
+    const char *v0 = eq + 1 + strspn(eq + 1, " \t");
+    size_t vlen = strlen(v0);
+    while (vlen > 0 && (v0[vlen - 1] == ' ' || v0[vlen - 1] == '\t')) vlen--;
+    char *value = xmalloc(vlen + 1);
+    memcpy(value, v0, vlen);
+    value[vlen] = '\0';
+    int rc = s_apply(d, s, value, msg);
+    if (rc) snprintf(err, errlen, "--set %s: %s", key, msg);
+    free(value);
+    return rc;
+}
+
+int scene_validate(const scene_t *s, char *err, size_t errlen)
+{
+    vec3 view = v3_sub(s->cam_look, s->cam_pos);
+    if (s->first > s->last)
+        snprintf(err, errlen, "anim.first (%d) is after anim.last (%d)", s->first, s->last);
+    else if (v3_len(view) == 0)
+        snprintf(err, errlen, "camera.look_at equals camera.position");
+    else if (v3_len(v3_cross(v3_norm(view), v3_norm(s->cam_up))) < 1e-9)
+        snprintf(err, errlen, "camera.up is zero or parallel to the view direction");
+    else if (s->teepee_enabled && s->teepee_radius <= 0)
+        snprintf(err, errlen, "teepee.radius must be > 0 when teepee.enabled = 1");
+    else if (s->sphere_enabled && s->sphere_radius <= 0)
+        snprintf(err, errlen, "sphere.radius must be > 0 when sphere.enabled = 1");
+    else if (s->transmittance == SCENE_TRANS_CYLINDER && s->rp > s->R)
+        /* eq. 3 is the chance that a ray in the cylinder hits a particle; rp > R breaks it */
+        snprintf(err, errlen, "gas.rp (%g) exceeds gas.R (%g) with render.transmittance = cylinder",
+                 s->rp, s->R);
+    else
+        return 0;
+    return -1;
+}
+
+/* ---- INI output ---- */
+
+typedef struct { char *p; size_t len, cap; } s_buf;
+
+static void s_printf(s_buf *b, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    int n = vsnprintf(b->p + b->len, b->cap - b->len, fmt, ap);
+    va_end(ap);
+    assert(n >= 0);
+    if ((size_t)n >= b->cap - b->len) {
+        while ((size_t)n >= b->cap - b->len) b->cap *= 2;
+        b->p = xrealloc(b->p, b->cap);
+        va_start(ap, fmt);
+        vsnprintf(b->p + b->len, b->cap - b->len, fmt, ap);
+        va_end(ap);
+    }
+    b->len += (size_t)n;
+}
+
+/* The shortest %g form that reads back to the same double: exact round trip, readable text. */
+static void s_put_double(s_buf *b, double v)
+{
+    char t[40];
+    for (int prec = 15; prec <= 17; prec++) {
+        snprintf(t, sizeof t, "%.*g", prec, v);
+        if (strtod(t, NULL) == v) break;
+    }
+    s_printf(b, "%s", t);
+}
+
+static void s_put_value(s_buf *b, const s_key *d, const scene_t *s)
+{
+    const char *field = (const char *)s + d->off;
+    const vec3 *v = (const vec3 *)field;
+    switch (d->type) {
+    case T_INT: s_printf(b, "%d", *(const int *)field); break;
+    case T_UINT: s_printf(b, "%u", *(const unsigned *)field); break;
+    case T_BOOL: s_printf(b, "%d", *(const int *)field != 0); break;
+    case T_DOUBLE: s_put_double(b, *(const double *)field); break;
+    case T_STRING: s_printf(b, "%s", field); break;
+    case T_ENUM: s_printf(b, "%s", d->names[*(const int *)field]); break;
+    case T_VEC3:
+        s_put_double(b, v->x);
+        s_printf(b, ", ");
+        s_put_double(b, v->y);
+        s_printf(b, ", ");
+        s_put_double(b, v->z);
+        break;
+    }
+}
+
+static void s_put_range(s_buf *b, const s_key *d)
+{
+    switch (d->type) {
+    case T_INT:
+    case T_UINT: s_printf(b, "%.0f .. %.0f", d->min, d->max); break;
+    case T_DOUBLE: s_printf(b, "%g .. %g", d->min, d->max); break;
+    case T_VEC3: s_printf(b, "x, y, z each %g .. %g", d->min, d->max); break;
+    case T_BOOL: s_printf(b, "0/1/true/false/yes/no/on/off"); break;
+    case T_STRING: s_printf(b, "1-%zu of A-Z a-z 0-9 . _ -", d->size - 1); break;
+    case T_ENUM:
+        for (int i = 0; d->names[i]; i++) s_printf(b, "%s%s", i ? "|" : "", d->names[i]);
+        break;
+    }
+}
+
+/* Every key of s as INI text, with a "; help (range)" line above each key if help is set. */
+static char *s_format(const scene_t *s, int help)
+{
+    s_buf b = { xmalloc(4096), 0, 4096 };
+    b.p[0] = '\0';
+    if (help) s_printf(&b, "; spacetime-farm scene: every key with its default\n");
+    for (size_t i = 0; i < NKEYS; i++) {
+        const s_key *d = &s_keys[i];
+        if (i == 0 || strcmp(d->section, s_keys[i - 1].section))
+            s_printf(&b, "%s[%s]\n", i > 0 || help ? "\n" : "", d->section);
+        if (help) {
+            s_printf(&b, "; %s (", d->help);
+            s_put_range(&b, d);
+            s_printf(&b, ")\n");
+        }
+        s_printf(&b, "%s = ", d->key);
+        s_put_value(&b, d, s);
+        s_printf(&b, "\n");
+    }
+    return b.p;
+}
+
+void scene_print_defaults(FILE *out)
+{
+    scene_t s;
+    scene_defaults(&s);
+    char *text = s_format(&s, 1);
+    fputs(text, out);
+    free(text);
+}
+
+char *scene_to_ini(const scene_t *s)
+{
+    return s_format(s, 0);
+}
