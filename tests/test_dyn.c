@@ -1,0 +1,607 @@
+/* test_dyn.c: the dynamics against closed forms (exact drag step, ballistic emission, birth
+ * counts, lifetimes), the divergence of the curl noise, determinism, history export, the
+ * observed convergence order of the operator split, and extreme parameters. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <setjmp.h>
+#include <cmocka.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include "dyn.h"
+#include "rng.h"
+
+/* A scene filled by hand with only the fields dyn reads (scene_defaults lives elsewhere). */
+static void s_scene(scene_t *s)
+{
+    memset(s, 0, sizeof *s);
+    s->fps = 24;
+    s->history = 4;
+    s->rate = 20;
+    s->lifetime = 5;
+    s->emit_pos = v3(0, 1, 0);
+    s->emit_radius = 0.2;
+    s->emit_vel = v3(0, 1, 0);
+    s->emit_jitter = 0.3;
+    s->dt = 0.01;
+    s->dyn_seed = 7;
+    s->buoyancy = 1;
+    s->drag = 1;
+    s->wind = v3(0.2, 0, 0);
+    s->turbulence = 0.5;
+    s->turb_scale = 1;
+    s->turb_speed = 0.3;
+    s->world_radius = 50;
+}
+
+/* Only particle 0 is born within any time the tests run to. */
+static void s_single(scene_t *s)
+{
+    s_scene(s);
+    s->rate = 1e-9;
+    s->emit_radius = 0;
+    s->emit_jitter = 0;
+    s->world_radius = INFINITY;
+    s->lifetime = INFINITY;
+}
+
+static double s_vdist(vec3 a, vec3 b) { return v3_len(v3_sub(a, b)); }
+static int s_finite(vec3 a) { return isfinite(a.x) && isfinite(a.y) && isfinite(a.z); }
+
+/* ---- dyn_drag_step ---------------------------------------------------------------------- */
+
+typedef struct { long double x, y, z; } s_lv3;
+
+/* The textbook form with w = u + a/k, in long double: v = w + (v0 - w) e^{-kh},
+ * x = x0 + w h + (v0 - w)(1 - e^{-kh})/k. Independent of the code under test's phi form. */
+static void s_closed(vec3 x0, vec3 v0, vec3 u, vec3 a, double k, double h, vec3 *x, vec3 *v)
+{
+    long double K = k, H = h, E = expl(-K * H), P = -expm1l(-K * H) / K;
+    long double w[3] = {u.x + a.x / K, u.y + a.y / K, u.z + a.z / K};
+    long double X[3] = {x0.x, x0.y, x0.z}, V[3] = {v0.x, v0.y, v0.z}, xo[3], vo[3];
+    for (int i = 0; i < 3; i++) {
+        vo[i] = w[i] + (V[i] - w[i]) * E;
+        xo[i] = X[i] + w[i] * H + (V[i] - w[i]) * P;
+    }
+    *x = v3((double)xo[0], (double)xo[1], (double)xo[2]);
+    *v = v3((double)vo[0], (double)vo[1], (double)vo[2]);
+}
+
+static void test_drag_closed_form(void **state)
+{
+    (void)state;
+    const vec3 x0 = v3(0.3, -1, 2), v0 = v3(1, 2, -3), u = v3(0.5, -0.2, 0.1), a = v3(0.4, 9.8, 0);
+    const double kh[] = {1e-6, 1, 1e3, 1e4}, h = 0.1;
+    for (size_t c = 0; c < sizeof kh / sizeof kh[0]; c++) {
+        double k = kh[c] / h;
+        vec3 xr, vr;
+        s_closed(x0, v0, u, a, k, h, &xr, &vr);
+
+        vec3 x = x0, v = v0;
+        dyn_drag_step(&x, &v, u, a, k, h);
+        assert_true(s_finite(x) && s_finite(v));
+        assert_true(s_vdist(x, xr) <= 1e-12 * v3_len(xr));
+        assert_true(s_vdist(v, vr) <= 1e-12 * v3_len(vr));
+
+        /* Exact steps compose: 1000 sub-steps land on the same closed form. */
+        x = x0;
+        v = v0;
+        for (int i = 0; i < 1000; i++) dyn_drag_step(&x, &v, u, a, k, h / 1000);
+        assert_true(s_vdist(x, xr) <= 1e-12 * v3_len(xr));
+        assert_true(s_vdist(v, vr) <= 1e-12 * v3_len(vr));
+    }
+}
+
+static void test_drag_stiff_bounded(void **state)
+{
+    (void)state;
+    const vec3 u = v3(1, 0, -1), a = v3(0, 3, 0);
+    const double h = 0.01, k = 1000 / h;
+    vec3 w = v3_madd(u, a, 1 / k);
+
+    /* Explicit Euler multiplies v - w by (1 - kh) = -999 per step. */
+    vec3 ve = v3(5, 5, 5);
+    vec3 fe = v3_madd(v3_scale(v3_sub(ve, u), -k), a, 1);
+    vec3 ve1 = v3_madd(ve, fe, h);
+    assert_true(s_vdist(ve1, w) > 900 * s_vdist(ve, w));
+
+    vec3 x = v3(0, 0, 0), v = v3(5, 5, 5);
+    double prev = s_vdist(v, w);
+    for (int i = 0; i < 100; i++) {
+        dyn_drag_step(&x, &v, u, a, k, h);
+        double d = s_vdist(v, w);
+        assert_true(s_finite(x) && s_finite(v));
+        assert_true(d < prev || d <= 1e-15 * v3_len(w));
+        prev = d;
+    }
+    assert_true(prev <= 1e-12 * v3_len(w));
+}
+
+static void test_drag_ballistic_limit(void **state)
+{
+    (void)state;
+    const vec3 x0 = v3(1, 2, 3), v0 = v3(-1, 0.5, 2), u = v3(7, 7, 7), a = v3(0, -9.81, 0.5);
+    const double h = 0.37;
+    vec3 x = x0, v = v0;
+    dyn_drag_step(&x, &v, u, a, 0, h);
+    vec3 xr = v3_add(v3_madd(x0, v0, h), v3_scale(a, h * h / 2)), vr = v3_madd(v0, a, h);
+    assert_true(s_vdist(x, xr) <= 1e-15 * v3_len(xr));
+    assert_true(s_vdist(v, vr) <= 1e-15 * v3_len(vr));
+
+    /* k = 1e-12 differs from ballistic by O(k h) only: no 1/k blow-up. */
+    vec3 x2 = x0, v2 = v0;
+    dyn_drag_step(&x2, &v2, u, a, 1e-12, h);
+    assert_true(s_vdist(x2, xr) <= 1e-11 * v3_len(xr));
+    assert_true(s_vdist(v2, vr) <= 1e-11 * v3_len(vr));
+
+    /* h = 0 leaves the state untouched. */
+    vec3 x3 = x0, v3v = v0;
+    dyn_drag_step(&x3, &v3v, u, a, 5, 0);
+    assert_memory_equal(&x3, &x0, sizeof x0);
+    assert_memory_equal(&v3v, &v0, sizeof v0);
+}
+
+/* ---- curl noise ---------------------------------------------------------------------------- */
+
+static void test_curl_noise_divergence_free(void **state)
+{
+    (void)state;
+    const double scale = 0.7, speed = 0.3, e = 1e-5;
+    const unsigned seed = 42;
+    rng_t r;
+    rng_init(&r, 99, 0, 0, 0);
+    double worst = 0, diag_sum = 0, u2 = 0;
+    const int npts = 400;
+    for (int n = 0; n < npts; n++) {
+        vec3 p = v3(10 * rng_uniform(&r) - 5, 10 * rng_uniform(&r) - 5, 10 * rng_uniform(&r) - 5);
+        double t = 10 * rng_uniform(&r);
+        double J[3][3], fro = 0;
+        for (int j = 0; j < 3; j++) {
+            vec3 dp = v3(j == 0 ? e : 0, j == 1 ? e : 0, j == 2 ? e : 0);
+            vec3 up = dyn_curl_noise(v3_add(p, dp), t, scale, speed, seed);
+            vec3 um = dyn_curl_noise(v3_sub(p, dp), t, scale, speed, seed);
+            J[0][j] = (up.x - um.x) / (2 * e);
+            J[1][j] = (up.y - um.y) / (2 * e);
+            J[2][j] = (up.z - um.z) / (2 * e);
+        }
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++) fro += J[i][j] * J[i][j];
+        fro = sqrt(fro);
+        double div = J[0][0] + J[1][1] + J[2][2];
+        diag_sum += fabs(J[0][0]) + fabs(J[1][1]) + fabs(J[2][2]);
+        assert_true(fro > 0);
+        if (fabs(div) / fro > worst) worst = fabs(div) / fro;
+        vec3 u = dyn_curl_noise(p, t, scale, speed, seed);
+        u2 += v3_dot(u, u);
+    }
+    print_message("curl noise: worst |div|/|J| = %.3g, mean |J_ii| sum = %.3g, RMS |u| = %.3f\n",
+                  worst, diag_sum / npts, sqrt(u2 / npts));
+    assert_true(worst < 1e-7);
+    assert_true(diag_sum / npts > 1.0);     /* the diagonal terms do cancel, not vanish */
+    assert_true(sqrt(u2 / npts) > 0.7 && sqrt(u2 / npts) < 1.3);
+
+    /* The field evolves in time and depends on the seed. */
+    vec3 p = v3(0.1, 0.2, 0.3);
+    assert_true(s_vdist(dyn_curl_noise(p, 0, scale, speed, seed), dyn_curl_noise(p, 1, scale, speed, seed)) > 1e-3);
+    assert_true(s_vdist(dyn_curl_noise(p, 0, scale, speed, seed), dyn_curl_noise(p, 0, scale, speed, seed + 1)) > 1e-3);
+}
+
+/* With a huge drag the particle's velocity after one step is the flow it was pulled into,
+ * which ties the simulation's turbulence to dyn_curl_noise and dynamics.seed. */
+static void test_sim_uses_curl_noise(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_single(&s);
+    s.drag = 1e9;
+    s.buoyancy = 0;
+    s.turbulence = 2;
+    dyn_t *d = dyn_new(&s);
+    assert_non_null(d);
+    dyn_advance_to(d, s.dt);
+    vec3 v;
+    assert_int_equal(dyn_positions(d, NULL, NULL, &v, 1), 1);
+    vec3 ur = v3_madd(s.wind, dyn_curl_noise(s.emit_pos, 0, s.turb_scale, s.turb_speed, s.dyn_seed), 2);
+    assert_true(s_vdist(v, ur) <= 1e-12 * v3_len(ur));
+    dyn_free(d);
+}
+
+/* ---- emission, deaths ---------------------------------------------------------------------- */
+
+static size_t s_alive_after(scene_t *s, double T)
+{
+    dyn_t *d = dyn_new(s);
+    assert_non_null(d);
+    dyn_advance_to(d, T);
+    size_t n = dyn_alive(d);
+    dyn_free(d);
+    return n;
+}
+
+/* Particle i is born at i / rate, and one born at or before t exists at t: after T with no
+ * deaths, alive = #{i >= 0 : i / rate <= T} = floor(rate T) + 1. */
+static void test_emission_count(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_scene(&s);
+    s.lifetime = INFINITY;
+    s.world_radius = INFINITY;
+    s.rate = 10;
+    assert_int_equal(s_alive_after(&s, 2.35), 24);
+    s.rate = 4;
+    assert_int_equal(s_alive_after(&s, 0.5), 3);    /* birth exactly at T counts */
+    assert_int_equal(s_alive_after(&s, 0), 1);      /* particle 0 at time 0 */
+    s.rate = 0;
+    assert_int_equal(s_alive_after(&s, 10), 0);
+
+    /* Frames that do not fall on dt, ids 0..n-1 ascending. */
+    s.rate = 7.3;
+    dyn_t *d = dyn_new(&s);
+    for (int f = 1; f <= 48; f++) dyn_advance_to(d, f / 24.0);
+    assert_int_equal(dyn_alive(d), 15);     /* floor(14.6) + 1 */
+    uint32_t id[32];
+    assert_int_equal(dyn_positions(d, id, NULL, NULL, 32), 15);
+    for (uint32_t i = 0; i < 15; i++) assert_int_equal(id[i], i);
+    assert_int_equal(dyn_positions(d, id, NULL, NULL, 4), 4);
+    dyn_free(d);
+
+    s.rate = 0;
+    d = dyn_new(&s);
+    dyn_advance_to(d, 1);
+    pset_t ps;
+    pset_init(&ps);
+    dyn_export(d, &ps);
+    assert_int_equal(ps.n, 0);
+    assert_int_equal(ps.nsteps, 1);
+    pset_free(&ps);
+    dyn_free(d);
+}
+
+/* No forces: x = emit_pos + emit_vel (T - i / rate) exactly, whatever dt, so a particle born
+ * inside a step is integrated from its birth time only. */
+static void test_emission_ballistic(void **state)
+{
+    (void)state;
+    const double dts[] = {0.01, 0.003, 0.7};
+    for (size_t c = 0; c < 3; c++) {
+        scene_t s;
+        s_scene(&s);
+        s.dt = dts[c];
+        s.drag = s.buoyancy = s.turbulence = 0;
+        s.emit_radius = s.emit_jitter = 0;
+        s.emit_vel = v3(0.5, 2, -1);
+        s.rate = 9;
+        s.world_radius = s.lifetime = INFINITY;
+        dyn_t *d = dyn_new(&s);
+        for (int f = 1; f <= 30; f++) dyn_advance_to(d, f / 24.0);
+        uint32_t id[64];
+        vec3 x[64];
+        size_t n = dyn_positions(d, id, x, NULL, 64);
+        assert_int_equal(n, (size_t)floor(9 * 30 / 24.0) + 1);
+        for (size_t i = 0; i < n; i++) {
+            vec3 xr = v3_madd(s.emit_pos, s.emit_vel, 30 / 24.0 - id[i] / 9.0);
+            assert_true(s_vdist(x[i], xr) <= 1e-12 * v3_len(xr));
+        }
+        dyn_free(d);
+    }
+}
+
+static void test_deaths(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_scene(&s);
+    s.world_radius = INFINITY;
+    s.rate = 10;
+    s.lifetime = 0.35;
+    /* alive iff 2 - i/10 < 0.35, i <= 20: i = 17..20 */
+    dyn_t *d = dyn_new(&s);
+    dyn_advance_to(d, 2);
+    uint32_t id[8];
+    assert_int_equal(dyn_positions(d, id, NULL, NULL, 8), 4);
+    for (uint32_t i = 0; i < 4; i++) assert_int_equal(id[i], 17 + i);
+    dyn_free(d);
+
+    /* Straight out at 10 units/s with world_radius 1.05: at T = 5 only ages 0 and 0.1 remain. */
+    s_scene(&s);
+    s.drag = s.buoyancy = s.turbulence = 0;
+    s.emit_radius = s.emit_jitter = 0;
+    s.emit_vel = v3(10, 0, 0);
+    s.rate = 10;
+    s.lifetime = INFINITY;
+    s.world_radius = 1.05;
+    d = dyn_new(&s);
+    for (int f = 1; f <= 50; f++) dyn_advance_to(d, f / 10.0);
+    vec3 x[8];
+    assert_int_equal(dyn_positions(d, id, x, NULL, 8), 2);
+    assert_int_equal(id[0], 49);
+    assert_int_equal(id[1], 50);
+    for (int i = 0; i < 2; i++) assert_true(s_vdist(x[i], s.emit_pos) <= s.world_radius);
+    dyn_free(d);
+}
+
+/* ---- determinism, export ------------------------------------------------------------------- */
+
+static void s_run_export(const scene_t *s, pset_t *ps)
+{
+    dyn_t *d = dyn_new(s);
+    assert_non_null(d);
+    for (int f = 1; f <= 20; f++) dyn_advance_to(d, f / s->fps);
+    dyn_export(d, ps);
+    dyn_free(d);
+}
+
+static void test_determinism(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_scene(&s);
+    s.rate = 50;
+    pset_t a, b, c;
+    pset_init(&a);
+    pset_init(&b);
+    pset_init(&c);
+    s_run_export(&s, &a);
+    s_run_export(&s, &b);
+    assert_true(a.n > 100);
+    assert_int_equal(a.n, b.n);
+    assert_int_equal(a.nsteps, b.nsteps);
+    assert_memory_equal(a.x, b.x, a.n * sizeof(float));
+    assert_memory_equal(a.y, b.y, a.n * sizeof(float));
+    assert_memory_equal(a.z, b.z, a.n * sizeof(float));
+    assert_memory_equal(a.t, b.t, a.n * sizeof(float));
+    assert_memory_equal(a.id, b.id, a.n * sizeof(uint32_t));
+    assert_memory_equal(a.step_t, b.step_t, sizeof a.step_t);
+    assert_memory_equal(&a.tc, &b.tc, sizeof a.tc);
+    assert_memory_equal(&a.step_dt, &b.step_dt, sizeof a.step_dt);
+
+    s.dyn_seed++;
+    s_run_export(&s, &c);
+    assert_int_equal(a.n, c.n);     /* births depend on rate only */
+    assert_memory_equal(a.id, c.id, a.n * sizeof(uint32_t));
+    assert_memory_not_equal(a.x, c.x, a.n * sizeof(float));
+    pset_free(&a);
+    pset_free(&b);
+    pset_free(&c);
+}
+
+#define S_FRAMES 7
+
+static void test_export_history(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_scene(&s);
+    s.fps = 10;
+    s.rate = 10;
+    s.lifetime = 0.35;
+    s.history = 3;
+    dyn_t *d = dyn_new(&s);
+    uint32_t id[S_FRAMES][16];
+    vec3 x[S_FRAMES][16];
+    size_t n[S_FRAMES];
+    double T[S_FRAMES];
+    for (int f = 0; f < S_FRAMES; f++) {
+        T[f] = (f + 1) / s.fps;
+        dyn_advance_to(d, T[f]);
+        assert_true(dyn_time(d) == T[f]);
+        n[f] = dyn_positions(d, id[f], x[f], NULL, 16);
+        /* alive at T: i / rate <= T and T - i / rate < lifetime */
+        size_t want = 0;
+        for (uint32_t i = 0; i <= 100; i++)
+            if (i / s.rate <= T[f] && T[f] - i / s.rate < s.lifetime) assert_int_equal(id[f][want++], i);
+        assert_int_equal(n[f], want);
+    }
+    pset_t ps;
+    pset_init(&ps);
+    dyn_export(d, &ps);
+    assert_int_equal(ps.nsteps, 3);
+    assert_true(ps.tc == T[S_FRAMES - 1]);
+    assert_true(ps.step_dt == T[S_FRAMES - 1] - T[S_FRAMES - 2]);
+    size_t k = 0;
+    for (int j = 0; j < ps.nsteps; j++) {
+        int f = S_FRAMES - 1 - j;
+        assert_true(ps.step_t[j] == (float)T[f]);
+        for (size_t i = 0; i < n[f]; i++, k++) {
+            assert_true(k < ps.n);
+            assert_true(ps.t[k] == ps.step_t[j]);
+            assert_int_equal(ps.id[k], id[f][i]);
+            assert_true(ps.x[k] == (float)x[f][i].x);
+            assert_true(ps.y[k] == (float)x[f][i].y);
+            assert_true(ps.z[k] == (float)x[f][i].z);
+        }
+    }
+    assert_int_equal(k, ps.n);
+
+    /* Advancing to the current time records another sample at the same time. */
+    dyn_advance_to(d, T[S_FRAMES - 1]);
+    dyn_export(d, &ps);
+    assert_int_equal(ps.nsteps, 3);
+    assert_true(ps.step_dt == 0);
+    assert_int_equal(ps.n, 2 * n[S_FRAMES - 1] + n[S_FRAMES - 2]);
+    dyn_free(d);
+
+    /* Fewer samples than history; one sample gives step_dt = 1/fps. */
+    s.history = 64;
+    d = dyn_new(&s);
+    dyn_export(d, &ps);
+    assert_int_equal(ps.nsteps, 0);
+    assert_int_equal(ps.n, 0);
+    dyn_advance_to(d, 0.1);
+    dyn_export(d, &ps);
+    assert_int_equal(ps.nsteps, 1);
+    assert_true(ps.step_dt == 1 / s.fps);
+    for (int f = 2; f <= 5; f++) dyn_advance_to(d, f / 10.0);
+    dyn_export(d, &ps);
+    assert_int_equal(ps.nsteps, 5);
+    pset_free(&ps);
+    dyn_free(d);
+}
+
+static void test_bad_params(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_scene(&s);
+    dyn_t *d = dyn_new(&s);
+    assert_non_null(d);
+    dyn_free(d);
+    dyn_free(NULL);
+    s.dt = 0;
+    assert_null(dyn_new(&s));
+    s.dt = NAN;
+    assert_null(dyn_new(&s));
+    s_scene(&s);
+    s.history = 0;
+    assert_null(dyn_new(&s));
+    s.history = PSET_MAX_STEPS + 1;
+    assert_null(dyn_new(&s));
+    s.history = PSET_MAX_STEPS;
+    d = dyn_new(&s);
+    assert_non_null(d);
+    dyn_free(d);
+    s_scene(&s);
+    s.rate = -1;
+    assert_null(dyn_new(&s));
+    s_scene(&s);
+    s.turb_scale = 0;
+    assert_null(dyn_new(&s));
+    s.turbulence = 0;   /* no turbulence: the scale is unused */
+    d = dyn_new(&s);
+    assert_non_null(d);
+    dyn_free(d);
+}
+
+/* ---- convergence, extremes ----------------------------------------------------------------- */
+
+static vec3 s_track(const scene_t *s0, double dt, double T)
+{
+    scene_t s = *s0;
+    s.dt = dt;
+    dyn_t *d = dyn_new(&s);
+    dyn_advance_to(d, T);
+    vec3 x;
+    assert_int_equal(dyn_positions(d, NULL, &x, NULL, 1), 1);
+    dyn_free(d);
+    return x;
+}
+
+static void test_convergence(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_single(&s);
+    s.drag = 2;
+    s.buoyancy = 1;
+    s.turbulence = 1.5;
+    s.turb_speed = 0.5;
+    s.wind = v3(0.3, 0, 0);
+    const double T = 2, dts[] = {0.01, 0.005, 0.0025, 0.00125, 0.000625};
+    const int m = 5;
+    vec3 ref = s_track(&s, 1e-6, T);
+    double le[5], sx = 0, sy = 0, sxx = 0, sxy = 0;
+    for (int i = 0; i < m; i++) {
+        double e = s_vdist(s_track(&s, dts[i], T), ref);
+        le[i] = log(e);
+        double lx = log(dts[i]);
+        sx += lx;
+        sy += le[i];
+        sxx += lx * lx;
+        sxy += lx * le[i];
+        if (i > 0) {
+            print_message("dt %.4g  error %.3e  order %.3f\n", dts[i], e, (le[i - 1] - le[i]) / log(2.0));
+            assert_true(le[i] < le[i - 1]);
+        } else {
+            print_message("dt %.4g  error %.3e\n", dts[i], e);
+        }
+    }
+    double order = (m * sxy - sx * sy) / (m * sxx - sx * sx);
+    print_message("fitted convergence order %.3f\n", order);
+    assert_true(order > 0.8);
+}
+
+static void test_extremes(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_single(&s);
+    s.buoyancy = 1e6;
+    s.drag = 0.5;
+    s.turbulence = 1;
+
+    /* 1e6 steps of 1e-6 s, then a step of 1 s. */
+    s.dt = 1e-6;
+    dyn_t *d = dyn_new(&s);
+    dyn_advance_to(d, 1);
+    vec3 x, v;
+    assert_int_equal(dyn_positions(d, NULL, &x, &v, 1), 1);
+    assert_true(s_finite(x) && s_finite(v) && x.y > 1e4);
+    dyn_free(d);
+    s.dt = 1;
+    d = dyn_new(&s);
+    for (int f = 1; f <= 100; f++) dyn_advance_to(d, f);
+    assert_int_equal(dyn_positions(d, NULL, &x, &v, 1), 1);
+    assert_true(s_finite(x) && s_finite(v));
+    dyn_free(d);
+
+    /* k*dt from 1e-6 to 1e4: finite, and the stiff ones sit at the terminal velocity. */
+    s_single(&s);
+    s.turbulence = 0;
+    s.buoyancy = 1e6;
+    s.dt = 0.01;
+    for (double kdt = 1e-6; kdt <= 1e4 * 1.001; kdt *= 10) {
+        s.drag = kdt / s.dt;
+        d = dyn_new(&s);
+        dyn_advance_to(d, 1);
+        assert_int_equal(dyn_positions(d, NULL, &x, &v, 1), 1);
+        assert_true(s_finite(x) && s_finite(v));
+        if (kdt >= 10) {
+            vec3 term = v3_madd(s.wind, v3(0, s.buoyancy, 0), 1 / s.drag);
+            assert_true(s_vdist(v, term) <= 1e-9 * v3_len(term));
+        }
+        dyn_free(d);
+    }
+
+    /* Everything leaves a small world at once: survivors are inside it and finite. */
+    s_scene(&s);
+    s.rate = 1000;
+    s.buoyancy = 1e6;
+    s.emit_vel = v3(1e3, 0, 0);
+    s.world_radius = 1;
+    s.dt = 1;
+    d = dyn_new(&s);
+    for (int f = 1; f <= 10; f++) dyn_advance_to(d, f * 0.5);
+    vec3 xs[8];
+    size_t n = dyn_positions(d, NULL, xs, NULL, 8);
+    assert_true(n <= 1);    /* only one born exactly at the step end */
+    for (size_t i = 0; i < n; i++) assert_true(s_finite(xs[i]) && s_vdist(xs[i], s.emit_pos) <= 1);
+    pset_t ps;
+    pset_init(&ps);
+    dyn_export(d, &ps);
+    for (size_t i = 0; i < ps.n; i++) assert_true(isfinite(ps.x[i]) && isfinite(ps.y[i]) && isfinite(ps.z[i]));
+    pset_free(&ps);
+    dyn_free(d);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_drag_closed_form),
+        cmocka_unit_test(test_drag_stiff_bounded),
+        cmocka_unit_test(test_drag_ballistic_limit),
+        cmocka_unit_test(test_curl_noise_divergence_free),
+        cmocka_unit_test(test_sim_uses_curl_noise),
+        cmocka_unit_test(test_emission_count),
+        cmocka_unit_test(test_emission_ballistic),
+        cmocka_unit_test(test_deaths),
+        cmocka_unit_test(test_determinism),
+        cmocka_unit_test(test_export_history),
+        cmocka_unit_test(test_bad_params),
+        cmocka_unit_test(test_convergence),
+        cmocka_unit_test(test_extremes),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
