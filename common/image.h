@@ -5,6 +5,10 @@
 #define STF_IMAGE_H
 #include <stddef.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 typedef struct {
     int frame;
     int spp;
@@ -14,13 +18,29 @@ typedef struct {
     int exr_half;           /* .exr only: 1 = half, 0 = float */
 } image_meta;
 
-/* Writes a w x h linear float RGBA image (row-major, top row first). Returns 0 if OK, -1 with
- * a one-line message in err (unwritable path, unknown extension, OpenImageIO failure). */
+/* Writes a w x h linear float RGBA image (row-major, top row first, alpha associated as in
+ * EXR). meta may be NULL, else it is stored as "stf:frame", "stf:spp", "stf:history",
+ * "stf:seconds", "stf:scene" (typed in .exr, decimal text chunks in .png). .exr keeps linear
+ * values; .png un-premultiplies, encodes sRGB and quantizes to 8 bits (clamping to [0,1]). The file
+ * is written under a temporary name in the same directory and renamed into place, so the final
+ * name never holds a partial frame. Returns 0 if OK, -1 with a one-line message "PATH: why" in
+ * err (unwritable path, unknown extension, OpenImageIO failure). */
 int image_write(const char *path, int w, int h, const float *rgba, const image_meta *meta,
                 char *err, size_t errlen);
 
-/* Reads an image as float RGBA (for tests and the study). *rgba is malloc'd; the caller frees
+/* Reads an image as float RGBA (for tests and the study), top row first; 3-channel files get
+ * alpha 1, 1-channel files are replicated to RGB. Values are as stored: a PNG gives its
+ * sRGB-encoded, straight-alpha values / 255, not linearized. *rgba is malloc'd; the caller frees
  * it. Returns 0 if OK, -1 with a message. */
 int image_read(const char *path, int *w, int *h, float **rgba, char *err, size_t errlen);
+
+/* Reads the int metadata attribute name (e.g. "stf:frame") of the file at path into *value;
+ * a text attribute holding a whole decimal int (how .png stores them) counts. Returns 0 if OK, -1 with a message if the file is unreadable or has no such int attribute. */
+int image_read_meta_int(const char *path, const char *name, int *value, char *err,
+                        size_t errlen);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

@@ -4,9 +4,16 @@
 #define STF_XALLOC_H
 #include <stddef.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 void *xmalloc(size_t n);
 void *xcalloc(size_t count, size_t size);
 void *xrealloc(void *p, size_t n);
 char *xstrdup(const char *s);
 
+#ifdef __cplusplus
+}
+#endif
 #endif

@@ -1,0 +1,328 @@
+/* image_oiio.cpp: the OpenImageIO shim behind image.h, the project's only C++ (apart from
+ * benchmarks). Every entry point catches all exceptions and reports them as -1 + message. */
+#include "image.h"
+
+extern "C" {
+#include "xalloc.h"
+}
+
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/imageio.h>
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cctype>
+#include <cerrno>
+#include <climits>
+#include <cstdlib>
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <memory>
+#include <string>
+
+using namespace OIIO;
+
+namespace {
+
+enum s_format { S_FMT_NONE, S_FMT_EXR, S_FMT_PNG };
+
+/* Copies "path: why" into err as one line: OIIO error text can span several lines, and callers
+ * print err straight into a log line. */
+void s_error(char *err, size_t errlen, const char *path, const std::string &why)
+{
+    if (!err || errlen == 0) return;
+    std::string msg = std::string(path ? path : "(null)") + ": " + why;
+    std::replace(msg.begin(), msg.end(), '\n', ' ');
+    std::replace(msg.begin(), msg.end(), '\r', ' ');
+    while (!msg.empty() && msg.back() == ' ') msg.pop_back();
+    std::snprintf(err, errlen, "%s", msg.c_str());
+}
+
+/* OIIO sometimes fails without text (e.g. an open() that only set errno); strerror is then the
+ * best reason there is. */
+std::string s_why(const std::string &oiio_msg, int saved_errno)
+{
+    if (!oiio_msg.empty()) return oiio_msg;
+    if (saved_errno) return std::strerror(saved_errno);
+    return "OpenImageIO failed without a message";
+}
+
+s_format s_format_of(const char *path)
+{
+    const char *dot = std::strrchr(path, '.');
+    const char *slash = std::strrchr(path, '/');
+    if (!dot || (slash && dot < slash)) return S_FMT_NONE;
+    std::string ext(dot + 1);
+    std::transform(ext.begin(), ext.end(), ext.begin(),
+                   [](unsigned char c) { return (char)std::tolower(c); });
+    if (ext == "exr") return S_FMT_EXR;
+    if (ext == "png") return S_FMT_PNG;
+    return S_FMT_NONE;
+}
+
+/* Creates an empty temporary beside path (same directory, so rename() is atomic) and returns
+ * its name, or "" with errno set. O_EXCL makes the name ours even with many writers (pid +
+ * counter make it unlikely to be taken); mode 0666 lets the umask decide, as for any file the
+ * renderer makes (mkstemp would force 0600). Creating it here rather than in OIIO also gives a
+ * missing directory or a permission problem a plain strerror for the caller. */
+std::string s_create_temp(const char *path)
+{
+    static std::atomic<unsigned> counter{0};
+    for (int attempt = 0; attempt < 100; attempt++) {
+        char suffix[64];
+        std::snprintf(suffix, sizeof suffix, ".tmp.%ld.%u", (long)getpid(), counter++);
+        std::string tmp = std::string(path) + suffix;
+        int fd = open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+        if (fd >= 0) {
+            close(fd);
+            return tmp;
+        }
+        if (errno != EEXIST) return "";
+    }
+    return "";
+}
+
+/* Turns the caller's linear, associated-alpha buffer into the pixels to hand to ImageOutput.
+ * PNG stores straight alpha, so un-premultiply in float before the sRGB encode; leaving it to
+ * the PNG writer would divide after 8-bit quantization and lose precision at low alpha.
+ * "linear" -> "sRGB" resolves through OIIO's built-in colour config when no OCIO config is set
+ * (checked on Debian 12's OIIO 2.4.7: 0.5 -> 0.7354, the sRGB OETF). */
+bool s_encode_png(int w, int h, const float *rgba, ImageBuf &out, std::string &why)
+{
+    /* Wraps the caller's pixels without copying; unpremult writes to a new buffer. */
+    ImageBuf src(ImageSpec(w, h, 4, TypeDesc::FLOAT), const_cast<float *>(rgba));
+    ImageBuf straight;
+    if (!ImageBufAlgo::unpremult(straight, src)) {
+        why = straight.geterror();
+        return false;
+    }
+    if (!ImageBufAlgo::colorconvert(out, straight, "linear", "sRGB", false)) {
+        why = out.geterror();
+        return false;
+    }
+    return true;
+}
+
+void s_attr_int(ImageSpec &spec, const char *name, int v, bool as_text)
+{
+    if (as_text)
+        spec.attribute(name, std::to_string(v));
+    else
+        spec.attribute(name, v);
+}
+
+int s_write(const char *path, int w, int h, const float *rgba, const image_meta *meta,
+            char *err, size_t errlen)
+{
+    s_format fmt = s_format_of(path);
+    if (fmt == S_FMT_NONE) {
+        s_error(err, errlen, path, "unsupported image format (use .exr or .png)");
+        return -1;
+    }
+    if (w <= 0 || h <= 0 || !rgba) {
+        s_error(err, errlen, path, "invalid image (need w > 0, h > 0 and pixels)");
+        return -1;
+    }
+
+    const float *pixels = rgba;
+    ImageBuf encoded;
+    ImageSpec spec(w, h, 4, TypeDesc::FLOAT);
+    if (fmt == S_FMT_EXR) {
+        if (meta && meta->exr_half) spec.set_format(TypeDesc::HALF);
+        spec.attribute("compression", "zip");
+        spec.attribute("oiio:ColorSpace", "linear");
+    } else {
+        std::string why;
+        if (!s_encode_png(w, h, rgba, encoded, why)) {
+            s_error(err, errlen, path, s_why(why, 0));
+            return -1;
+        }
+        pixels = static_cast<const float *>(encoded.localpixels());
+        spec.set_format(TypeDesc::UINT8);
+        spec.attribute("oiio:ColorSpace", "sRGB");
+        spec.attribute("oiio:UnassociatedAlpha", 1);
+    }
+    spec.alpha_channel = 3;
+    spec.attribute("Software", "spacetime-farm");
+    if (meta) {
+        /* OIIO's PNG writer keeps only string attributes (as text chunks) and silently drops
+         * ints and floats, so PNG gets the numbers as decimal text. */
+        bool text = fmt == S_FMT_PNG;
+        s_attr_int(spec, "stf:frame", meta->frame, text);
+        s_attr_int(spec, "stf:spp", meta->spp, text);
+        s_attr_int(spec, "stf:history", meta->history, text);
+        if (text)
+            spec.attribute("stf:seconds", Strutil::fmt::format("{:.9g}", meta->seconds));
+        else
+            spec.attribute("stf:seconds", (float)meta->seconds);
+        if (meta->scene_name) spec.attribute("stf:scene", meta->scene_name);
+    }
+
+    /* The writer is chosen by format name because the temporary name has no image extension. */
+    auto out = ImageOutput::create(fmt == S_FMT_EXR ? "openexr" : "png");
+    if (!out) {
+        s_error(err, errlen, path, s_why(OIIO::geterror(), 0));
+        return -1;
+    }
+    std::string tmp = s_create_temp(path);
+    if (tmp.empty()) {
+        s_error(err, errlen, path, std::strerror(errno));
+        return -1;
+    }
+    errno = 0;
+    if (!out->open(tmp, spec)) {
+        int e = errno;
+        s_error(err, errlen, path, s_why(out->geterror(), e));
+        std::remove(tmp.c_str());
+        return -1;
+    }
+    errno = 0;
+    bool ok = out->write_image(TypeDesc::FLOAT, pixels);
+    ok = out->close() && ok;
+    if (!ok) {
+        int e = errno;
+        s_error(err, errlen, path, s_why(out->geterror(), e));
+        std::remove(tmp.c_str());
+        return -1;
+    }
+    out.reset();
+    if (std::rename(tmp.c_str(), path) != 0) {
+        int e = errno;
+        s_error(err, errlen, path, std::string("rename from temporary file: ") + std::strerror(e));
+        std::remove(tmp.c_str());
+        return -1;
+    }
+    return 0;
+}
+
+/* Opens path for reading, with PNG alpha left straight so that reads give the stored values. */
+std::unique_ptr<ImageInput> s_open(const char *path, char *err, size_t errlen)
+{
+    ImageSpec config;
+    config.attribute("oiio:UnassociatedAlpha", 1);
+    errno = 0;
+    auto in = ImageInput::open(path, &config);
+    if (!in) s_error(err, errlen, path, s_why(OIIO::geterror(), errno));
+    return in;
+}
+
+int s_read(const char *path, int *w, int *h, float **rgba, char *err, size_t errlen)
+{
+    auto in = s_open(path, err, errlen);
+    if (!in) return -1;
+    const ImageSpec &spec = in->spec();
+    int nc = spec.nchannels;
+    if (spec.width <= 0 || spec.height <= 0 || nc <= 0 || spec.depth > 1) {
+        s_error(err, errlen, path, "not a 2D image with channels");
+        return -1;
+    }
+    size_t npix = (size_t)spec.width * (size_t)spec.height;
+    std::unique_ptr<float[]> raw(new float[npix * (size_t)nc]);
+    if (!in->read_image(0, 0, 0, nc, TypeDesc::FLOAT, raw.get())) {
+        s_error(err, errlen, path, s_why(in->geterror(), 0));
+        return -1;
+    }
+    in->close();
+
+    /* 2 channels is grey + alpha (PNG's LA); wider images keep their first four. */
+    float *px = static_cast<float *>(xmalloc(npix * 4 * sizeof(float)));
+    for (size_t i = 0; i < npix; i++) {
+        const float *s = raw.get() + i * (size_t)nc;
+        float *d = px + i * 4;
+        if (nc <= 2) {
+            d[0] = d[1] = d[2] = s[0];
+            d[3] = nc == 2 ? s[1] : 1.0f;
+        } else {
+            d[0] = s[0];
+            d[1] = s[1];
+            d[2] = s[2];
+            d[3] = nc >= 4 ? s[3] : 1.0f;
+        }
+    }
+    *w = spec.width;
+    *h = spec.height;
+    *rgba = px;
+    return 0;
+}
+
+int s_read_meta_int(const char *path, const char *name, int *value, char *err, size_t errlen)
+{
+    auto in = s_open(path, err, errlen);
+    if (!in) return -1;
+    /* An int attribute (EXR) or decimal text (PNG, see s_write) that is a whole int. */
+    const ParamValue *p = in->spec().find_attribute(name);
+    if (p && p->type() == TypeInt && p->nvalues() == 1) {
+        *value = p->get_int();
+        return 0;
+    }
+    if (p && p->type() == TypeString && p->nvalues() == 1) {
+        std::string text = p->get_string();
+        errno = 0;
+        char *end = nullptr;
+        long v = std::strtol(text.c_str(), &end, 10);
+        if (!text.empty() && *end == '\0' && errno == 0 && v >= INT_MIN && v <= INT_MAX) {
+            *value = (int)v;
+            return 0;
+        }
+    }
+    s_error(err, errlen, path, std::string("no int attribute \"") + name + "\"");
+    return -1;
+}
+
+} // namespace
+
+extern "C" int image_write(const char *path, int w, int h, const float *rgba,
+                           const image_meta *meta, char *err, size_t errlen)
+{
+    try {
+        if (!path) {
+            s_error(err, errlen, path, "no path");
+            return -1;
+        }
+        return s_write(path, w, h, rgba, meta, err, errlen);
+    } catch (const std::exception &e) {
+        s_error(err, errlen, path, std::string("OpenImageIO exception: ") + e.what());
+    } catch (...) {
+        s_error(err, errlen, path, "unknown exception in OpenImageIO");
+    }
+    return -1;
+}
+
+extern "C" int image_read(const char *path, int *w, int *h, float **rgba, char *err,
+                          size_t errlen)
+{
+    try {
+        if (!path || !w || !h || !rgba) {
+            s_error(err, errlen, path, "null argument");
+            return -1;
+        }
+        return s_read(path, w, h, rgba, err, errlen);
+    } catch (const std::exception &e) {
+        s_error(err, errlen, path, std::string("OpenImageIO exception: ") + e.what());
+    } catch (...) {
+        s_error(err, errlen, path, "unknown exception in OpenImageIO");
+    }
+    return -1;
+}
+
+extern "C" int image_read_meta_int(const char *path, const char *name, int *value, char *err,
+                                   size_t errlen)
+{
+    try {
+        if (!path || !name || !value) {
+            s_error(err, errlen, path, "null argument");
+            return -1;
+        }
+        return s_read_meta_int(path, name, value, err, errlen);
+    } catch (const std::exception &e) {
+        s_error(err, errlen, path, std::string("OpenImageIO exception: ") + e.what());
+    } catch (...) {
+        s_error(err, errlen, path, "unknown exception in OpenImageIO");
+    }
+    return -1;
+}
