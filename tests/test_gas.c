@@ -1,0 +1,179 @@
+/* test_gas.c: eq. 3, eq. 4, the time weights, the phase function and the analytic kernel
+ * integral against hand-computed values, closed forms and quadrature, including extreme inputs. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <setjmp.h>
+#include <cmocka.h>
+#include <math.h>
+#include "gas.h"
+#include "rng.h"
+
+static void test_eq3_by_hand(void **state)
+{
+    (void)state;
+    /* N = 4, rp = 0.1, R = 0.5: depth 4 * 0.04 = 0.16, transmittance e^-0.16. */
+    assert_float_equal(gas_eq3_depth(4, 0.1, 0.5), 0.16, 1e-15);
+    assert_float_equal(gas_eq3_transmittance(4, 0.1, 0.5), 0.8521437889662113, 1e-15);
+    /* The paper's attenuation f(N) = 1 - e^{-N (rp/R)^2} is one minus it. */
+    assert_float_equal(1.0 - gas_eq3_transmittance(1, 1, 1), 1.0 - exp(-1.0), 1e-15);
+}
+
+static void test_eq3_extremes(void **state)
+{
+    (void)state;
+    assert_true(gas_eq3_transmittance(0, 0.1, 0.5) == 1.0);         /* N = 0 */
+    assert_true(gas_eq3_transmittance(0, 0.1, 0.0) == 1.0);         /* N = 0, R -> 0: not NaN */
+    assert_true(gas_eq3_transmittance(1, 0.1, 0.0) == 0.0);         /* R -> 0: opaque */
+    assert_true(gas_eq3_transmittance(1, 0.1, 1e-300) == 0.0);
+    assert_float_equal(gas_eq3_transmittance(1e6, 0.1, 1e300), 1.0, 1e-15); /* huge R */
+    double T = gas_eq3_transmittance(1e4, 1, 1);                    /* optical depth 1e4 */
+    assert_true(T == 0.0 && !isnan(T));
+    assert_true(gas_eq3_transmittance(1e300, 1e300, 1e-300) == 0.0);
+}
+
+static void test_eq4_by_hand(void **state)
+{
+    (void)state;
+    float d2a[2] = {0.0f, 0.1f};
+    /* sqrt(2/pi) (1 + e^-0.2) / 2 */
+    assert_float_equal(gas_eq4_density(d2a, 2, 2.0), 0.7255685940691451, 1e-7);
+    float d2b[3] = {0.01f, 0.04f, 0.09f};
+    assert_float_equal(gas_eq4_density(d2b, 3, 5.0), 1.012444068840314, 1e-6);
+    assert_true(gas_eq4_density(d2a, 0, 2.0) == 0.0);              /* no neighbours */
+    /* One particle at the point: the kernel's peak sqrt(k2 / pi). */
+    float z = 0.0f;
+    assert_float_equal(gas_eq4_density(&z, 1, 7.0), sqrt(7.0 / M_PI), 1e-12);
+}
+
+static void test_eq4_extremes(void **state)
+{
+    (void)state;
+    float d2[4] = {0.0f, 0.0f, 1.0f, 100.0f};   /* includes particles at the point itself */
+    for (double k2 = 1e-8; k2 <= 1e8; k2 *= 10) {
+        double rho = gas_eq4_density(d2, 4, k2);
+        assert_true(isfinite(rho) && rho >= 0.0);
+        /* Two of four particles at distance 0: at least half the peak, at most the peak. */
+        assert_true(rho >= 0.5 * sqrt(k2 / M_PI) * (1 - 1e-12));
+        assert_true(rho <= sqrt(k2 / M_PI) * (1 + 1e-12));
+    }
+}
+
+static void test_time_weights(void **state)
+{
+    (void)state;
+    const double dt = 1.0 / 24;
+    for (int H = 1; H <= 64; H = H < 5 ? H + 1 : H * 2) {
+        /* Finite at te = tc (age 0), decreasing with age, zero outside the window. */
+        double w0 = gas_time_weight(0.0, dt, H);
+        assert_true(isfinite(w0) && w0 > 0);
+        assert_true(gas_time_weight(0.5 * dt, dt, H) < w0);
+        assert_true(gas_time_weight(H * dt, dt, H) == 0.0);
+        assert_true(gas_time_weight(-1e-9, dt, H) == 0.0);
+        /* Normalized: midpoint quadrature of the weight over [0, H dt). */
+        int m = 200000;
+        double sum = 0;
+        for (int i = 0; i < m; i++) sum += gas_time_weight((i + 0.5) * H * dt / m, dt, H);
+        assert_float_equal(sum * H * dt / m, 1.0, 1e-6);
+        /* The discrete step probabilities sum to 1 and match the continuous weight. */
+        double ps = 0;
+        for (int j = 0; j < H; j++) ps += gas_step_probability(j, H);
+        assert_float_equal(ps, 1.0, 1e-12);
+        /* Inverse CDF: u -> age has the weight as density; check the step histogram. */
+        int counts[64] = {0};
+        int n = 200000;
+        rng_t r;
+        rng_init(&r, 1, 2, 3, (uint64_t)H);
+        for (int i = 0; i < n; i++) {
+            double age;
+            int j = gas_time_sample(rng_uniform(&r), dt, H, &age);
+            assert_true(j >= 0 && j < H);
+            assert_true(age >= 0 && age < H * dt * (1 + 1e-12));
+            counts[j]++;
+        }
+        for (int j = 0; j < H; j++) {
+            double p = gas_step_probability(j, H);
+            double sigma = sqrt(p * (1 - p) / n);
+            assert_true(fabs((double)counts[j] / n - p) < 5 * sigma + 1e-12);
+        }
+    }
+    /* H = 1 pays nothing: always step 0. */
+    assert_int_equal(gas_time_sample(0.999999, dt, 1, NULL), 0);
+    /* u = 0 is te = tc exactly. */
+    double age;
+    assert_int_equal(gas_time_sample(0.0, dt, 5, &age), 0);
+    assert_true(age == 0.0);
+}
+
+static void test_phase(void **state)
+{
+    (void)state;
+    assert_float_equal(gas_phase_hg(0.3, 0.0), 1.0 / (4 * M_PI), 1e-15);
+    for (double g = -0.9; g <= 0.9; g += 0.3) {
+        /* Integrates to 1 over the sphere: 2 pi int_{-1}^{1} p(mu) dmu. */
+        int m = 200000;
+        double sum = 0;
+        for (int i = 0; i < m; i++) sum += gas_phase_hg(-1 + (i + 0.5) * 2.0 / m, g);
+        assert_float_equal(2 * M_PI * sum * 2.0 / m, 1.0, 1e-4);
+        /* Mean cosine is g. */
+        double mc = 0;
+        for (int i = 0; i < m; i++) {
+            double mu = -1 + (i + 0.5) * 2.0 / m;
+            mc += mu * gas_phase_hg(mu, g);
+        }
+        assert_float_equal(2 * M_PI * mc * 2.0 / m, g, 1e-3);
+    }
+}
+
+/* Simpson quadrature of the kernel sqrt(k2/pi) exp(-k2 (h2 + (s-b)^2)) over [s0, s1]. */
+static double s_kernel_quad(double h2, double b, double s0, double s1, double k2)
+{
+    int m = 20000;
+    double hstep = (s1 - s0) / m, sum = 0;
+    for (int i = 0; i <= m; i++) {
+        double s = s0 + i * hstep;
+        double f = sqrt(k2 / M_PI) * exp(-k2 * (h2 + (s - b) * (s - b)));
+        sum += f * (i == 0 || i == m ? 1 : (i % 2 ? 4 : 2));
+    }
+    return sum * hstep / 3;
+}
+
+static void test_line_integral(void **state)
+{
+    (void)state;
+    double cases[][5] = {
+        {0.0, 0.5, 0.0, 1.0, 10.0}, {0.04, 0.2, 0.0, 2.0, 12.0}, {0.01, -0.3, 0.0, 1.0, 50.0},
+        {0.0, 0.0, 0.5, 0.6, 1.0},  {0.09, 3.0, 0.0, 1.0, 1.0},  {0.0, -2.0, 0.0, 1.0, 4.0},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        double *c = cases[i];
+        double a = gas_kernel_line_integral(c[0], c[1], c[2], c[3], c[4]);
+        double q = s_kernel_quad(c[0], c[1], c[2], c[3], c[4]);
+        assert_float_equal(a, q, 1e-9 + 1e-7 * q);
+    }
+    /* Over the whole line it is exp(-k2 h2). */
+    for (double k2 = 1e-8; k2 <= 1e8; k2 *= 100) {
+        double L = 1e3 / sqrt(k2);
+        double v = gas_kernel_line_integral(0.3 / k2, 0.0, -L, L, k2);
+        assert_float_equal(v, exp(-0.3), 1e-12);
+    }
+    /* Far tails (both arguments large and of one sign) keep their relative precision: the
+     * erfc form against quadrature where plain erf differences would cancel to 0. */
+    double far = gas_kernel_line_integral(0.0, 0.0, 5.0, 5.5, 1.0);
+    double qf = s_kernel_quad(0.0, 0.0, 5.0, 5.5, 1.0);
+    assert_true(far > 0);
+    assert_float_equal(far, qf, 1e-6 * qf);
+    double farl = gas_kernel_line_integral(0.0, 0.0, -5.5, -5.0, 1.0);
+    assert_float_equal(farl, qf, 1e-6 * qf);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_eq3_by_hand),   cmocka_unit_test(test_eq3_extremes),
+        cmocka_unit_test(test_eq4_by_hand),   cmocka_unit_test(test_eq4_extremes),
+        cmocka_unit_test(test_time_weights),  cmocka_unit_test(test_phase),
+        cmocka_unit_test(test_line_integral),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
