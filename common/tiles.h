@@ -1,0 +1,20 @@
+/* tiles.h: how a frame is cut into tiles and stitched back; shared by the one-process renderer
+ * and the master, so that both cut frames the same way. */
+#ifndef STF_TILES_H
+#define STF_TILES_H
+#include <stddef.h>
+
+typedef struct {
+    int x0, y0, w, h;
+} tile_rect;
+
+/* Number of tiles of size `tile` covering a width x height image (row-major order). */
+int tiles_count(int width, int height, int tile);
+
+/* The rectangle of tile i (0 <= i < tiles_count); edge tiles are clipped to the image. */
+tile_rect tiles_rect(int width, int height, int tile, int i);
+
+/* Copies a w x h RGBA tile into a frame of the given width at (x0, y0). */
+void tiles_blit(float *frame, int width, const float *tile_rgba, tile_rect r);
+
+#endif

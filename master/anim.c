@@ -1,0 +1,60 @@
+/* anim.c: the frame clock over the dynamics (history samples land on frame times). */
+#include "anim.h"
+#include "xalloc.h"
+#include <math.h>
+#include <stdlib.h>
+
+struct anim {
+    scene_t s;
+    dyn_t *d;
+    int next;           /* next frame whose time has not been recorded yet */
+};
+
+double anim_frame_time(const scene_t *s, int frame)
+{
+    return s->start_time + (frame - 1) / s->fps;
+}
+
+/* The first frame whose time is >= 0: the simulation starts empty at t = 0. */
+static int s_first_frame(const scene_t *s)
+{
+    int f = (int)ceil(1.0 - s->start_time * s->fps);
+    while (anim_frame_time(s, f) < 0) f++;
+    while (anim_frame_time(s, f - 1) >= 0) f--;
+    return f;
+}
+
+anim_t *anim_new(const scene_t *s)
+{
+    anim_t *a = xcalloc(1, sizeof *a);
+    a->s = *s;
+    a->next = s_first_frame(s);
+    return a;
+}
+
+void anim_free(anim_t *a)
+{
+    if (!a) return;
+    dyn_free(a->d);
+    free(a);
+}
+
+int anim_frame(anim_t *a, int frame, pset_t *ps)
+{
+    if (anim_frame_time(&a->s, frame) < 0) return -1;
+    if (a->d && frame < a->next - 1) {
+        dyn_free(a->d);
+        a->d = NULL;
+    }
+    if (!a->d) {
+        a->d = dyn_new(&a->s);
+        if (!a->d) return -1;
+        a->next = s_first_frame(&a->s);
+    }
+    while (a->next <= frame) {
+        dyn_advance_to(a->d, anim_frame_time(&a->s, a->next));
+        a->next++;
+    }
+    dyn_export(a->d, ps);
+    return 0;
+}

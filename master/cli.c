@@ -1,0 +1,164 @@
+/* cli.c: scene options, frame ranges and output patterns for the command line. */
+#include "cli.h"
+#include "xalloc.h"
+#include <errno.h>
+#include <limits.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+void cli_scene_opts_init(cli_scene_opts *o, int argc)
+{
+    memset(o, 0, sizeof *o);
+    o->sets = xcalloc((size_t)(argc > 0 ? argc : 1), sizeof *o->sets);
+    o->first = o->last = -1;
+}
+
+void cli_scene_opts_free(cli_scene_opts *o)
+{
+    if (!o) return;
+    free(o->sets);
+    o->sets = NULL;
+}
+
+int cli_parse_int(const char *text, long lo, long hi, long *out)
+{
+    if (!text || !*text) return -1;
+    char *end;
+    errno = 0;
+    long v = strtol(text, &end, 10);
+    if (errno || *end || v < lo || v > hi) return -1;
+    *out = v;
+    return 0;
+}
+
+int cli_parse_frames(const char *text, int *first, int *last)
+{
+    char buf[64];
+    if (!text || strlen(text) >= sizeof buf) return -1;
+    strcpy(buf, text);
+    char *dash = strchr(buf + 1, '-');  /* buf + 1: a leading '-' would be a sign */
+    long a, b;
+    if (dash) {
+        *dash = 0;
+        if (cli_parse_int(buf, 0, 1000000, &a) || cli_parse_int(dash + 1, 0, 1000000, &b)) return -1;
+    } else {
+        if (cli_parse_int(buf, 0, 1000000, &a)) return -1;
+        b = a;
+    }
+    if (a > b) return -1;
+    *first = (int)a;
+    *last = (int)b;
+    return 0;
+}
+
+int cli_scene_arg(cli_scene_opts *o, int argc, char **argv, int *i, char *err, size_t errlen)
+{
+    const char *a = argv[*i];
+    if (strcmp(a, "--set") == 0 || strcmp(a, "--frames") == 0) {
+        if (*i + 1 >= argc) {
+            snprintf(err, errlen, "%s needs a value", a);
+            return -1;
+        }
+        const char *v = argv[++*i];
+        if (a[2] == 's') {
+            o->sets[o->nsets++] = v;
+        } else if (cli_parse_frames(v, &o->first, &o->last)) {
+            snprintf(err, errlen, "--frames %s: expected A-B or N with 0 <= A <= B", v);
+            return -1;
+        }
+        return 1;
+    }
+    if (strncmp(a, "--set=", 6) == 0) {
+        o->sets[o->nsets++] = a + 6;
+        return 1;
+    }
+    if (a[0] != '-') {
+        if (o->scene_path) {
+            snprintf(err, errlen, "unexpected argument '%s' (one scene file only)", a);
+            return -1;
+        }
+        o->scene_path = a;
+        return 1;
+    }
+    return 0;
+}
+
+int cli_scene_build(const cli_scene_opts *o, scene_t *s, int *first, int *last, char *err,
+                    size_t errlen)
+{
+    scene_defaults(s);
+    if (o->scene_path && scene_load(s, o->scene_path, err, errlen)) return -1;
+    for (int i = 0; i < o->nsets; i++)
+        if (scene_set(s, o->sets[i], err, errlen)) return -1;
+    if (scene_validate(s, err, errlen)) return -1;
+    *first = o->first >= 0 ? o->first : s->first;
+    *last = o->last >= 0 ? o->last : s->last;
+    if (*first > *last) {
+        snprintf(err, errlen, "frame range %d-%d is empty", *first, *last);
+        return -1;
+    }
+    return 0;
+}
+
+int cli_check_pattern(const char *p, char *err, size_t errlen)
+{
+    int conv = 0;
+    for (const char *c = p; *c; c++) {
+        if (*c != '%') continue;
+        if (c[1] == '%') {
+            c++;
+            continue;
+        }
+        const char *q = c + 1;
+        if (*q == '0') q++;
+        while (*q >= '0' && *q <= '9') q++;
+        if (*q != 'd' || q - c > 4) {
+            snprintf(err, errlen, "output pattern '%s': only %%d-style frame numbers (e.g. %%04d) are allowed", p);
+            return -1;
+        }
+        conv++;
+        c = q;
+    }
+    if (conv > 1) {
+        snprintf(err, errlen, "output pattern '%s' has more than one frame number", p);
+        return -1;
+    }
+    if (!*p) {
+        snprintf(err, errlen, "empty output pattern");
+        return -1;
+    }
+    return 0;
+}
+
+static int s_mkdirs(char *path, char *err, size_t errlen)
+{
+    for (char *c = path + 1; *c; c++) {
+        if (*c != '/') continue;
+        *c = 0;
+        int rc = mkdir(path, 0777);
+        int e = errno;
+        *c = '/';
+        if (rc && e != EEXIST) {
+            *c = 0;
+            snprintf(err, errlen, "%s: cannot create directory: %s", path, strerror(e));
+            *c = '/';
+            return -1;
+        }
+    }
+    return 0;
+}
+
+int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, char *err, size_t errlen)
+{
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wformat-nonliteral"
+    int n = snprintf(out, outlen, pattern, frame);   /* checked by cli_check_pattern */
+#pragma GCC diagnostic pop
+    if (n < 0 || (size_t)n >= outlen) {
+        snprintf(err, errlen, "output path for frame %d is too long", frame);
+        return -1;
+    }
+    return s_mkdirs(out, err, errlen);
+}

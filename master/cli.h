@@ -1,0 +1,43 @@
+/* cli.h: the command-line pieces shared by bin/stf's subcommands: the scene options
+ * ([SCENE.ini] --set k=v --frames A-B), output patterns and exit-code conventions. */
+#ifndef STF_CLI_H
+#define STF_CLI_H
+#include <stddef.h>
+#include "scene.h"
+
+/* Scene-related options collected from argv; the scene is loaded once all are seen, so that
+ * --set always wins over the file whatever the order. */
+typedef struct {
+    const char *scene_path;     /* NULL: the built-in default scene */
+    const char **sets;          /* --set assignments, in order */
+    int nsets;
+    int first, last;            /* --frames; -1 = the scene's anim.first/last */
+} cli_scene_opts;
+
+void cli_scene_opts_init(cli_scene_opts *o, int argc);
+void cli_scene_opts_free(cli_scene_opts *o);
+
+/* Consumes argv[*i] (and its value) if it is --set or --frames, or a positional scene path.
+ * Returns 1 if consumed, 0 if not ours, -1 on an error (message in err). */
+int cli_scene_arg(cli_scene_opts *o, int argc, char **argv, int *i, char *err, size_t errlen);
+
+/* Builds the scene: defaults, then the file, then every --set, then validation; resolves the
+ * frame range. Returns 0 or -1 with a one-line message. */
+int cli_scene_build(const cli_scene_opts *o, scene_t *s, int *first, int *last, char *err,
+                    size_t errlen);
+
+/* Checks an output pattern: at most one printf integer conversion (%d, %04d, ...) and
+ * otherwise only "%%". Returns 0 or -1 with a message. */
+int cli_check_pattern(const char *pattern, char *err, size_t errlen);
+
+/* Formats the pattern for a frame (pattern must have passed cli_check_pattern) and creates the
+ * parent directories. Returns 0 or -1 with a message. */
+int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, char *err, size_t errlen);
+
+/* Parses "A-B" or "N" into a frame range. Returns 0 or -1. */
+int cli_parse_frames(const char *text, int *first, int *last);
+
+/* Strict integer parse of a whole string within [lo, hi]. Returns 0 or -1. */
+int cli_parse_int(const char *text, long lo, long hi, long *out);
+
+#endif

@@ -1,0 +1,283 @@
+/* stf_main.c: bin/stf, the command line: one-process rendering, particle export, scene
+ * defaults, and the farm client commands (submit, status, wait, cancel, workers). */
+#include "anim.h"
+#include "cli.h"
+#include "client.h"
+#include "image.h"
+#include "log.h"
+#include "pset.h"
+#include "render.h"
+#include "scene.h"
+#include "xalloc.h"
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+static const char s_usage[] =
+    "usage: stf COMMAND [options]\n"
+    "\n"
+    "Spacetime ray tracing of gases modelled by particle systems (Adabala & Manohar).\n"
+    "\n"
+    "commands:\n"
+    "  render [SCENE.ini] [--frames A-B] [--out PATTERN] [--set k=v]... [--tile N] [--progress]\n"
+    "        render frames in this process (see stf render --help)\n"
+    "  particles [SCENE.ini] [--frames A-B] --out PATTERN [--set k=v]...\n"
+    "        write each frame's 4D particle set (id,x,y,z,t) as .csv or .ply\n"
+    "  scene --defaults             print every scene key, its default and meaning (valid INI)\n"
+    "  scene [SCENE.ini] [--set k=v]...  print the resolved scene as INI\n"
+    "  submit [SCENE.ini] [--master EP] [--frames A-B] [--out PATTERN] [--set k=v]...\n"
+    "         [--priority N] [--wait] [--json]   queue a job on a farm master, print its id\n"
+    "  status [--master EP] [JOB] [--json]      job state, frames done, tiles in flight, ETA\n"
+    "  wait   [--master EP] JOB [--timeout S]   block until the job ends\n"
+    "  cancel [--master EP] JOB                 cancel a queued or running job\n"
+    "  workers [--master EP] [--json]           list the workers the master knows\n"
+    "\n"
+    "--master defaults to $STF_MASTER, then tcp://127.0.0.1:5555.\n"
+    "\n"
+    "exit codes:\n"
+    "  0  success\n"
+    "  1  runtime failure (I/O, OpenImageIO, transport)\n"
+    "  2  bad command line or bad scene; nothing was written\n"
+    "  3  the job failed (wait, submit --wait)\n"
+    "  4  the job was cancelled (wait, submit --wait)\n"
+    "  5  the master did not answer in time\n"
+    "  6  unknown job id\n";
+
+static const char s_render_usage[] =
+    "usage: stf render [SCENE.ini] [options]\n"
+    "\n"
+    "Renders frames of a scene in this process: runs the dynamics, builds each frame's 4D\n"
+    "particle map and spacetime-ray-traces it tile by tile. Without SCENE.ini it renders the\n"
+    "built-in default scene (smoke rising from a teepee).\n"
+    "\n"
+    "options:\n"
+    "  --frames A-B     frame range (default: anim.first-anim.last of the scene); N = one frame\n"
+    "  --out PATTERN    output path with a printf frame number, default out/frame_%04d.exr;\n"
+    "                   .exr writes linear float/half RGBA, .png 8-bit sRGB\n"
+    "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
+    "  --tile N         tile size in pixels (default 32); any N gives identical pixels\n"
+    "  --progress       show progress on stderr even when it is not a terminal\n"
+    "  --quiet          no per-frame summary lines\n"
+    "\n"
+    "Scene keys: stf scene --defaults.\n"
+    "\n"
+    "exit codes: 0 success, 1 runtime failure (e.g. unwritable output), 2 bad command line or\n"
+    "scene (nothing is written).\n";
+
+typedef struct {
+    int frame_i, frame_n;
+    double t_start, t_frame;
+    int show;
+} progress_ctx;
+
+static void s_progress(void *ctx, double fraction)
+{
+    progress_ctx *p = ctx;
+    if (!p->show) return;
+    double now = clock_now(), el = now - p->t_start;
+    double done = (p->frame_i + fraction) / p->frame_n;
+    double eta = done > 0 ? el / done - el : 0;
+    fprintf(stderr, "\rframe %d of %d  %5.1f%% of tiles  elapsed %.1fs  ETA %.1fs   ", p->frame_i + 1,
+            p->frame_n, 100.0 * fraction, el, eta);
+    fflush(stderr);
+}
+
+static int s_cmd_render(int argc, char **argv)
+{
+    char err[1024];
+    cli_scene_opts so;
+    cli_scene_opts_init(&so, argc);
+    const char *pattern = "out/frame_%04d.exr";
+    long tile = 32;
+    int show = isatty(2), quiet = 0, rc = STF_EXIT_USAGE;
+    for (int i = 1; i < argc; i++) {
+        int r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);
+        if (r < 0) goto usage_err;
+        if (r > 0) continue;
+        if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
+            fputs(s_render_usage, stdout);
+            cli_scene_opts_free(&so);
+            return STF_EXIT_OK;
+        } else if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
+            pattern = argv[++i];
+        } else if (strcmp(argv[i], "--tile") == 0 && i + 1 < argc) {
+            if (cli_parse_int(argv[++i], 1, 16384, &tile)) {
+                snprintf(err, sizeof err, "--tile %s: expected an integer in 1..16384", argv[i]);
+                goto usage_err;
+            }
+        } else if (strcmp(argv[i], "--progress") == 0) {
+            show = 1;
+        } else if (strcmp(argv[i], "--quiet") == 0) {
+            quiet = 1;
+        } else {
+            snprintf(err, sizeof err, "render: unknown option '%s' (see stf render --help)", argv[i]);
+            goto usage_err;
+        }
+    }
+    scene_t s;
+    int first, last;
+    if (cli_scene_build(&so, &s, &first, &last, err, sizeof err)) goto usage_err;
+    if (cli_check_pattern(pattern, err, sizeof err)) goto usage_err;
+    if (first != last && !strchr(pattern, '%')) {
+        snprintf(err, sizeof err, "--out %s has no frame number but %d frames were asked", pattern,
+                 last - first + 1);
+        goto usage_err;
+    }
+    if (anim_frame_time(&s, first) < 0) {
+        snprintf(err, sizeof err, "frame %d is before the simulation starts (anim.start_time)", first);
+        goto usage_err;
+    }
+
+    rc = STF_EXIT_OK;
+    anim_t *an = anim_new(&s);
+    pset_t ps;
+    pset_init(&ps);
+    float *rgba = xmalloc((size_t)s.width * (size_t)s.height * 4 * sizeof(float));
+    progress_ctx pc = {0, last - first + 1, clock_now(), 0, show};
+    for (int f = first; f <= last && rc == STF_EXIT_OK; f++, pc.frame_i++) {
+        double t0 = clock_now();
+        pc.t_frame = t0;
+        anim_frame(an, f, &ps);
+        render_frame_t *rf = render_frame_new(&s, &ps, f);
+        render_stats st = {0};
+        render_frame_tiled(rf, (int)tile, rgba, &st, s_progress, &pc);
+        render_frame_free(rf);
+        double secs = clock_now() - t0;
+        char path[4096];
+        image_meta meta = {f, s.spp, s.history, secs, s.name, s.exr_half};
+        if (cli_frame_path(pattern, f, path, sizeof path, err, sizeof err) ||
+            image_write(path, s.width, s.height, rgba, &meta, err, sizeof err)) {
+            if (show) fputc('\n', stderr);
+            log_error("%s", err);
+            rc = STF_EXIT_FAIL;
+            break;
+        }
+        if (show) fputc('\n', stderr);
+        if (!quiet)
+            fprintf(stderr, "frame %d: %.3f s, %.0f samples/s, %zu particles, %llu gas rays -> %s\n", f,
+                    secs, (double)st.samples / (secs > 0 ? secs : 1e-9), ps.n,
+                    (unsigned long long)st.gas_rays, path);
+    }
+    free(rgba);
+    pset_free(&ps);
+    anim_free(an);
+    cli_scene_opts_free(&so);
+    return rc;
+
+usage_err:
+    log_error("%s", err);
+    cli_scene_opts_free(&so);
+    return STF_EXIT_USAGE;
+}
+
+static int s_cmd_particles(int argc, char **argv)
+{
+    char err[1024];
+    cli_scene_opts so;
+    cli_scene_opts_init(&so, argc);
+    const char *pattern = NULL;
+    for (int i = 1; i < argc; i++) {
+        int r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);
+        if (r < 0) goto usage_err;
+        if (r > 0) continue;
+        if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
+            pattern = argv[++i];
+        } else if (strcmp(argv[i], "--help") == 0) {
+            fputs("usage: stf particles [SCENE.ini] [--frames A-B] --out PATTERN [--set k=v]...\n"
+                  "Writes each frame's 4D particle set as CSV (id,x,y,z,t) or binary PLY, by the\n"
+                  "extension of PATTERN (e.g. out/p_%04d.ply). Exit codes: 0 ok, 1 I/O error, 2 usage.\n",
+                  stdout);
+            cli_scene_opts_free(&so);
+            return STF_EXIT_OK;
+        } else {
+            snprintf(err, sizeof err, "particles: unknown option '%s'", argv[i]);
+            goto usage_err;
+        }
+    }
+    if (!pattern) {
+        snprintf(err, sizeof err, "particles: --out PATTERN is required (.csv or .ply)");
+        goto usage_err;
+    }
+    scene_t s;
+    int first, last;
+    if (cli_scene_build(&so, &s, &first, &last, err, sizeof err) ||
+        cli_check_pattern(pattern, err, sizeof err))
+        goto usage_err;
+    if (anim_frame_time(&s, first) < 0) {
+        snprintf(err, sizeof err, "frame %d is before the simulation starts", first);
+        goto usage_err;
+    }
+    anim_t *an = anim_new(&s);
+    pset_t ps;
+    pset_init(&ps);
+    int rc = STF_EXIT_OK;
+    for (int f = first; f <= last; f++) {
+        char path[4096];
+        anim_frame(an, f, &ps);
+        if (cli_frame_path(pattern, f, path, sizeof path, err, sizeof err) ||
+            pset_write_file(&ps, path, err, sizeof err)) {
+            log_error("%s", err);
+            rc = STF_EXIT_FAIL;
+            break;
+        }
+    }
+    pset_free(&ps);
+    anim_free(an);
+    cli_scene_opts_free(&so);
+    return rc;
+usage_err:
+    log_error("%s", err);
+    cli_scene_opts_free(&so);
+    return STF_EXIT_USAGE;
+}
+
+static int s_cmd_scene(int argc, char **argv)
+{
+    char err[1024];
+    if (argc >= 2 && strcmp(argv[1], "--defaults") == 0) {
+        scene_print_defaults(stdout);
+        return STF_EXIT_OK;
+    }
+    cli_scene_opts so;
+    cli_scene_opts_init(&so, argc);
+    for (int i = 1; i < argc; i++) {
+        int r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);
+        if (r == 0) snprintf(err, sizeof err, "scene: unknown option '%s'", argv[i]);
+        if (r <= 0) {
+            log_error("%s", err);
+            cli_scene_opts_free(&so);
+            return STF_EXIT_USAGE;
+        }
+    }
+    scene_t s;
+    int first, last;
+    int bad = cli_scene_build(&so, &s, &first, &last, err, sizeof err);
+    cli_scene_opts_free(&so);
+    if (bad) {
+        log_error("%s", err);
+        return STF_EXIT_USAGE;
+    }
+    char *text = scene_to_ini(&s);
+    fputs(text, stdout);
+    free(text);
+    return STF_EXIT_OK;
+}
+
+int main(int argc, char **argv)
+{
+    log_set_program("stf");
+    if (argc < 2 || strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0 ||
+        strcmp(argv[1], "help") == 0) {
+        fputs(s_usage, argc < 2 ? stderr : stdout);
+        return argc < 2 ? STF_EXIT_USAGE : STF_EXIT_OK;
+    }
+    const char *cmd = argv[1];
+    if (strcmp(cmd, "render") == 0) return s_cmd_render(argc - 1, argv + 1);
+    if (strcmp(cmd, "particles") == 0) return s_cmd_particles(argc - 1, argv + 1);
+    if (strcmp(cmd, "scene") == 0) return s_cmd_scene(argc - 1, argv + 1);
+    int rc = client_main(cmd, argc - 1, argv + 1);
+    if (rc >= 0) return rc;
+    log_error("unknown command '%s' (see stf --help)", cmd);
+    return STF_EXIT_USAGE;
+}

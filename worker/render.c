@@ -1,0 +1,550 @@
+/* render.c: spacetime ray tracing of the 4D particle map (the paper's sections 4 and 5) in a
+ * static 3D scene of a ground plane, a cone and a sphere. The static scene is traced in 3D;
+ * spacetime searches happen only for rays that enter the gas's bounds. */
+#include "render.h"
+#include "gas.h"
+#include "kdtree.h"
+#include "rng.h"
+#include "tiles.h"
+#include "vec.h"
+#include "xalloc.h"
+#include <float.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define KNN_MAX 64
+#define RAY_EPS 1e-6
+/* Particles farther than this many kernel widths (1/sqrt(k2)) from a point contribute less than
+ * exp(-9) to eq. 4 or to the analytic integral, so the eye search reaches at least that far. */
+#define KERNEL_REACH 3.0
+/* Sky light reaching the static surfaces (a constant ambient term; the paper has none). */
+#define STATIC_AMBIENT 0.35
+
+struct render_frame {
+    scene_t s;
+    const pset_t *ps;
+    kdtree_t *kd;
+    int frame;
+    int has_gas, has_light, analytic;
+    double glo[3], ghi[3];      /* gas bounds, widened by search_r */
+    double search_r;            /* radius of the eye-side list search */
+    double march_h;             /* step inside the gas near particles */
+    double depth_per_hit;       /* eq. 3: (rp/R)^2 */
+    double sky_avg[3];
+    vec3 eye, cu, cv, cw;
+    double tan_half, aspect;
+    int gx0, gy0, gx1, gy1;     /* screen rectangle that can see the gas, [gx0,gx1) x [gy0,gy1) */
+};
+
+typedef struct {
+    double t;
+    vec3 n;
+    vec3 albedo;
+} hit_t;
+
+/* Per-tile scratch, allocated once per tile and never per ray. */
+typedef struct {
+    kd_hit *hits;
+    size_t cap;
+} scratch_t;
+
+/* ---- Static scene (3D) -------------------------------------------------------------------- */
+
+static int s_hit_sphere(vec3 o, vec3 d, vec3 c, double r, double tmax, double *t_out)
+{
+    vec3 oc = v3_sub(o, c);
+    double b = v3_dot(oc, d), cc = v3_dot(oc, oc) - r * r;
+    double disc = b * b - cc;
+    if (disc < 0) return 0;
+    double sq = sqrt(disc);
+    double t = -b - sq;
+    if (t <= RAY_EPS) t = -b + sq;
+    if (t <= RAY_EPS || t >= tmax) return 0;
+    *t_out = t;
+    return 1;
+}
+
+/* The teepee: a cone with its apex up, plus its base disc. */
+static int s_hit_cone(const scene_t *s, vec3 o, vec3 d, double tmax, double *t_out, vec3 *n_out)
+{
+    double H = s->teepee_height, r = s->teepee_radius;
+    vec3 apex = v3_add(s->teepee_base, v3(0, H, 0));
+    vec3 axis = v3(0, -1, 0);
+    double c2 = H * H / (H * H + r * r);
+    vec3 co = v3_sub(o, apex);
+    double dv = v3_dot(d, axis), cov = v3_dot(co, axis);
+    double A = dv * dv - c2, B = 2.0 * (dv * cov - c2 * v3_dot(d, co)), C = cov * cov - c2 * v3_dot(co, co);
+    int found = 0;
+    double best = tmax;
+    if (fabs(A) > 1e-12) {
+        double disc = B * B - 4 * A * C;
+        if (disc >= 0) {
+            double sq = sqrt(disc);
+            double roots[2] = {(-B - sq) / (2 * A), (-B + sq) / (2 * A)};
+            for (int i = 0; i < 2; i++) {
+                double t = roots[i];
+                if (t <= RAY_EPS || t >= best) continue;
+                vec3 q = v3_madd(co, d, t);
+                double h = v3_dot(q, axis);
+                if (h < 0 || h > H) continue;
+                best = t;
+                found = 1;
+                *n_out = v3_norm(v3_sub(v3_scale(q, c2), v3_scale(axis, h)));
+            }
+        }
+    }
+    if (fabs(d.y) > 1e-12) {            /* the base disc */
+        double t = (s->teepee_base.y - o.y) / d.y;
+        if (t > RAY_EPS && t < best) {
+            vec3 p = v3_sub(v3_madd(o, d, t), s->teepee_base);
+            if (p.x * p.x + p.z * p.z <= r * r) {
+                best = t;
+                found = 1;
+                *n_out = v3(0, -1, 0);
+            }
+        }
+    }
+    if (found) *t_out = best;
+    return found;
+}
+
+/* Nearest static hit before tmax; 0 if none. */
+static int s_trace_static(const scene_t *s, vec3 o, vec3 d, double tmax, hit_t *hit)
+{
+    int found = 0;
+    double t;
+    vec3 n;
+    if (s->ground_enabled && fabs(d.y) > 1e-12) {
+        t = (s->ground_height - o.y) / d.y;
+        if (t > RAY_EPS && t < tmax) {
+            tmax = t;
+            hit->t = t;
+            hit->n = v3(0, d.y < 0 ? 1 : -1, 0);
+            hit->albedo = s->ground_color;
+            found = 1;
+        }
+    }
+    if (s->sphere_enabled && s_hit_sphere(o, d, s->sphere_center, s->sphere_radius, tmax, &t)) {
+        tmax = t;
+        hit->t = t;
+        hit->n = v3_norm(v3_sub(v3_madd(o, d, t), s->sphere_center));
+        hit->albedo = s->sphere_color;
+        found = 1;
+    }
+    if (s->teepee_enabled && s_hit_cone(s, o, d, tmax, &t, &n)) {
+        hit->t = t;
+        hit->n = n;
+        hit->albedo = s->teepee_color;
+        found = 1;
+    }
+    return found;
+}
+
+static int s_occluded(const scene_t *s, vec3 o, vec3 d, double dist)
+{
+    hit_t h;
+    return s_trace_static(s, o, d, dist, &h);
+}
+
+static vec3 s_sky(const render_frame_t *rf, vec3 d)
+{
+    double t = d.y < 0 ? 0 : d.y;
+    return v3_add(v3_scale(rf->s.sky_horizon, 1 - t), v3_scale(rf->s.sky_zenith, t));
+}
+
+/* Slab test of the ray against the gas bounds; [*t0, *t1] is the overlap with [0, tmax]. */
+static int s_gas_interval(const render_frame_t *rf, vec3 o, vec3 d, double tmax, double *t0,
+                          double *t1)
+{
+    double lo = 0, hi = tmax;
+    double oo[3] = {o.x, o.y, o.z}, dd[3] = {d.x, d.y, d.z};
+    for (int a = 0; a < 3; a++) {
+        if (fabs(dd[a]) < 1e-15) {
+            if (oo[a] < rf->glo[a] || oo[a] > rf->ghi[a]) return 0;
+            continue;
+        }
+        double inv = 1.0 / dd[a];
+        double ta = (rf->glo[a] - oo[a]) * inv, tb = (rf->ghi[a] - oo[a]) * inv;
+        if (ta > tb) { double x = ta; ta = tb; tb = x; }
+        if (ta > lo) lo = ta;
+        if (tb < hi) hi = tb;
+        if (lo > hi) return 0;
+    }
+    *t0 = lo;
+    *t1 = hi;
+    return hi > lo;
+}
+
+/* ---- Gas ---------------------------------------------------------------------------------- */
+
+static void s_to_f3(vec3 v, float f[3])
+{
+    f[0] = (float)v.x;
+    f[1] = (float)v.y;
+    f[2] = (float)v.z;
+}
+
+/* Optical depth along the segment o + [0, len] d inside the gas at time slice tq: eq. 3 over a
+ * cylinder count, or the analytic kernel integral. Used for the light side and for shadows. */
+static double s_segment_depth(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, double len,
+                              float tq, render_stats *st)
+{
+    float a[3], b[3];
+    s_to_f3(o, a);
+    s_to_f3(v3_madd(o, d, len), b);
+    st->capsule_queries++;
+    if (!rf->analytic) {
+        size_t n = kdtree_capsule_count(rf->kd, a, b, (float)rf->s.R, tq, tq);
+        return gas_eq3_depth((double)n, rf->s.rp, rf->s.R);
+    }
+    size_t n = kdtree_capsule_list(rf->kd, a, b, (float)rf->search_r, tq, tq, sc->hits, sc->cap);
+    double sum = 0;
+    for (size_t i = 0; i < n; i++)
+        sum += gas_kernel_line_integral(sc->hits[i].d2, sc->hits[i].s, 0.0, len, rf->s.k2);
+    return rf->s.k2 * rf->s.rp * rf->s.rp * sum;
+}
+
+/* Eq. 4 at P in time slice tq. */
+static double s_density(const render_frame_t *rf, vec3 p, float tq, render_stats *st)
+{
+    float q[3], d2[KNN_MAX];
+    uint32_t idx[KNN_MAX];
+    s_to_f3(p, q);
+    st->knn_queries++;
+    int n = kdtree_knn(rf->kd, q, tq, tq, rf->s.k, idx, d2);
+    return gas_eq4_density(d2, n, rf->s.k2);
+}
+
+/* Transmittance from p towards the light through the gas (eq. 2 via eq. 3), 0 if a static
+ * object blocks it. *l_out is the unit direction to the light and *dist its distance. */
+static double s_light_transmittance(const render_frame_t *rf, scratch_t *sc, vec3 p, float tq,
+                                    vec3 *l_out, double *dist, render_stats *st)
+{
+    vec3 L = v3_sub(rf->s.light_pos, p);
+    double dl = v3_len(L);
+    vec3 l = v3_scale(L, 1.0 / dl);
+    *l_out = l;
+    *dist = dl;
+    if (s_occluded(&rf->s, p, l, dl)) return 0.0;
+    double g0, g1;
+    if (!rf->has_gas || !s_gas_interval(rf, p, l, dl, &g0, &g1)) return 1.0;
+    double depth = s_segment_depth(rf, sc, v3_madd(p, l, g0), l, g1 - g0, tq, st);
+    return exp(-depth);
+}
+
+static int s_cmp_hit(const void *a, const void *b)
+{
+    const kd_hit *x = a, *y = b;
+    if (x->s != y->s) return x->s < y->s ? -1 : 1;
+    return x->idx < y->idx ? -1 : (x->idx > y->idx);
+}
+
+/* Eye-side optical depth of the sorted hits between march points t_prev and t (eq. 3: a running
+ * count of the cylinder's particles by their projection; analytic: the kernel integrals). The
+ * cursor *c advances monotonically, so a whole ray costs one pass over its hits. */
+typedef struct {
+    size_t next;        /* eq. 3: first hit not yet counted; analytic: first hit in reach */
+    double depth;
+} eye_acc;
+
+static void s_eye_advance(const render_frame_t *rf, const kd_hit *h, size_t n, eye_acc *acc,
+                          double t_prev, double t)
+{
+    if (!rf->analytic) {
+        double R2 = (double)((float)rf->s.R * (float)rf->s.R);
+        while (acc->next < n && h[acc->next].s <= t) {
+            if (h[acc->next].d2 <= R2) acc->depth += rf->depth_per_hit;
+            acc->next++;
+        }
+        return;
+    }
+    double reach = rf->search_r;
+    while (acc->next < n && h[acc->next].s < t_prev - reach) acc->next++;
+    double sum = 0;
+    for (size_t i = acc->next; i < n && h[i].s <= t + reach; i++)
+        sum += gas_kernel_line_integral(h[i].d2, h[i].s, t_prev, t, rf->s.k2);
+    acc->depth += rf->s.k2 * rf->s.rp * rf->s.rp * sum;
+}
+
+/* Eq. 1 along o + [g0, g1] d at time slice tq, by an adaptive jittered march: the step is
+ * march_h where particles are within reach of the ray and whole empty stretches are skipped.
+ * Returns the in-scattered radiance and the transmittance through the whole interval. */
+static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, double g0, double g1,
+                    float tq, double jitter, double *T_out, render_stats *st)
+{
+    const scene_t *s = &rf->s;
+    vec3 A = v3_madd(o, d, g0);
+    double len = g1 - g0;
+    float a[3], b[3];
+    s_to_f3(A, a);
+    s_to_f3(v3_madd(o, d, g1), b);
+    st->capsule_queries++;
+    size_t n = kdtree_capsule_list(rf->kd, a, b, (float)rf->search_r, tq, tq, sc->hits, sc->cap);
+    kd_hit *h = sc->hits;
+    if (n > 1) qsort(h, n, sizeof *h, s_cmp_hit);
+
+    vec3 L = v3(0, 0, 0);
+    eye_acc acc = {0, 0.0};
+    double step = rf->march_h, reach = rf->search_r;
+    double t = jitter * step, t_prev = 0.0;
+    size_t ahead = 0;                   /* first hit whose reach is not yet behind t */
+    double min_depth = -log(s->min_transmittance > 0 ? s->min_transmittance : 1e-300);
+    while (t < len) {
+        while (ahead < n && h[ahead].s < t - reach) ahead++;
+        if (ahead == n) break;          /* nothing within reach of the rest of the ray */
+        if (h[ahead].s - reach > t)     /* skip the empty stretch, staying on the jittered grid */
+            t += step * ceil((h[ahead].s - reach - t) / step);
+        if (t >= len) break;
+        s_eye_advance(rf, h, n, &acc, t_prev, t);
+        t_prev = t;
+        if (acc.depth > min_depth) break;   /* early termination: negligible transmittance */
+        st->march_steps++;
+        vec3 P = v3_madd(A, d, t);
+        double rho = s_density(rf, P, tq, st);
+        if (rho > 0) {
+            double Te = exp(-acc.depth);
+            vec3 in = v3_scale(v3(rf->sky_avg[0], rf->sky_avg[1], rf->sky_avg[2]), s->ambient);
+            if (rf->has_light) {
+                vec3 l;
+                double dl, Tl = s_light_transmittance(rf, sc, P, tq, &l, &dl, st);
+                if (Tl > 0) {
+                    double E = s->light_intensity * Tl / (dl * dl) * gas_phase_hg(v3_dot(l, d), s->g);
+                    in = v3_madd(in, s->light_color, E);
+                }
+            }
+            L = v3_madd(L, v3_mul(in, s->gas_color), Te * s->tau * rho * step);
+        }
+        t += step;
+    }
+    if (acc.depth <= min_depth) s_eye_advance(rf, h, n, &acc, t_prev, len);
+    *T_out = acc.depth > min_depth ? 0.0 : exp(-acc.depth);
+    return L;
+}
+
+/* Lambert shading of a static hit, with shadows from static objects and from the gas. */
+static vec3 s_shade_static(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, const hit_t *h,
+                           float tq, render_stats *st)
+{
+    const scene_t *s = &rf->s;
+    vec3 p = v3_madd(o, d, h->t);
+    vec3 c = v3_scale(v3_mul(h->albedo, s->sky_horizon), STATIC_AMBIENT);
+    if (rf->has_light) {
+        vec3 l;
+        double dl;
+        double cosl = 0;
+        vec3 L = v3_sub(s->light_pos, p);
+        cosl = v3_dot(v3_norm(L), h->n);
+        if (cosl > 0) {
+            double T = s_light_transmittance(rf, sc, p, tq, &l, &dl, st);
+            double E = s->light_intensity * T * cosl / (M_PI * dl * dl);
+            c = v3_madd(c, v3_mul(h->albedo, s->light_color), E);
+        }
+    }
+    return c;
+}
+
+/* ---- Sampling ----------------------------------------------------------------------------- */
+
+/* A keyed pseudo-random permutation of [0, n) (cycle walking over a bijective hash of the next
+ * power of two), so that the strata of x, y and time are shuffled independently per pixel. */
+static uint32_t s_permute(uint32_t i, uint32_t n, uint32_t key)
+{
+    if (n <= 1) return 0;
+    uint32_t w = n - 1;
+    w |= w >> 1; w |= w >> 2; w |= w >> 4; w |= w >> 8; w |= w >> 16;
+    do {
+        i ^= key & w;
+        i = (i * 0x9e3779b1u) & w;
+        i ^= i >> 3;
+        i ^= (key >> 8) & w;
+        i = (i * 0x85ebca6bu) & w;
+        i ^= i >> 5;
+        i ^= (key >> 16) & w;
+        i = (i * 0xc2b2ae35u) & w;
+        i ^= i >> 7;
+    } while (i >= n);
+    return i;
+}
+
+/* One camera sample: area jitter, time stratum and march jitter all come from the stream keyed
+ * on (seed, frame, pixel, sample), so the value is independent of tiling and process. */
+static vec3 s_sample(const render_frame_t *rf, scratch_t *sc, int px, int py, int si,
+                     uint64_t perm_key, render_stats *st)
+{
+    const scene_t *s = &rf->s;
+    rng_t r;
+    uint64_t pixel = (uint64_t)py * (uint64_t)s->width + (uint64_t)px;
+    rng_init(&r, s->seed, (uint64_t)rf->frame, pixel, (uint64_t)si);
+    uint32_t n = (uint32_t)s->spp;
+    double jx = rng_uniform(&r), jy = rng_uniform(&r), jt = rng_uniform(&r), jm = rng_uniform(&r);
+    /* Latin-hypercube strata: x uses stratum si, y and time shuffled ones. */
+    double sx = (si + jx) / n;
+    double sy = (s_permute((uint32_t)si, n, (uint32_t)perm_key) + jy) / n;
+    double u = (s_permute((uint32_t)si, n, (uint32_t)(perm_key >> 32)) + jt) / n;
+
+    double ndx = (2.0 * (px + sx) / s->width - 1.0) * rf->tan_half * rf->aspect;
+    double ndy = (1.0 - 2.0 * (py + sy) / s->height) * rf->tan_half;
+    vec3 d = v3_norm(v3_add(rf->cw, v3_add(v3_scale(rf->cu, ndx), v3_scale(rf->cv, ndy))));
+    vec3 o = rf->eye;
+    st->samples++;
+
+    float tq = 0;
+    if (rf->has_gas) {
+        int j = gas_time_sample(u, rf->ps->step_dt, rf->ps->nsteps, NULL);
+        tq = rf->ps->step_t[j];
+    }
+
+    hit_t h;
+    int hit = s_trace_static(s, o, d, DBL_MAX, &h);
+    double tmax = hit ? h.t : 1e30;
+    vec3 behind = hit ? s_shade_static(rf, sc, o, d, &h, tq, st) : s_sky(rf, d);
+
+    double g0, g1;
+    int in_rect = px >= rf->gx0 && px < rf->gx1 && py >= rf->gy0 && py < rf->gy1;
+    if (!rf->has_gas || !in_rect || !s_gas_interval(rf, o, d, tmax, &g0, &g1)) return behind;
+    st->gas_rays++;
+    double T;
+    vec3 Lg = s_march(rf, sc, o, d, g0, g1, tq, jm, &T, st);
+    return v3_madd(Lg, behind, T);
+}
+
+/* ---- Frame set-up and tiles --------------------------------------------------------------- */
+
+/* The pixel rectangle that contains every ray able to reach the gas bounds (the projection of
+ * the box's corners, widened by a pixel); the whole image when the camera is inside or beside. */
+static void s_gas_screen_rect(render_frame_t *rf)
+{
+    const scene_t *s = &rf->s;
+    double x0 = DBL_MAX, y0 = DBL_MAX, x1 = -DBL_MAX, y1 = -DBL_MAX;
+    for (int c = 0; c < 8; c++) {
+        vec3 p = v3(c & 1 ? rf->ghi[0] : rf->glo[0], c & 2 ? rf->ghi[1] : rf->glo[1],
+                    c & 4 ? rf->ghi[2] : rf->glo[2]);
+        vec3 q = v3_sub(p, rf->eye);
+        double z = v3_dot(q, rf->cw);
+        if (z <= 1e-9) {
+            rf->gx0 = rf->gy0 = 0;
+            rf->gx1 = s->width;
+            rf->gy1 = s->height;
+            return;
+        }
+        double sx = (v3_dot(q, rf->cu) / z / (rf->tan_half * rf->aspect) + 1.0) * 0.5 * s->width;
+        double sy = (1.0 - v3_dot(q, rf->cv) / z / rf->tan_half) * 0.5 * s->height;
+        if (sx < x0) x0 = sx;
+        if (sx > x1) x1 = sx;
+        if (sy < y0) y0 = sy;
+        if (sy > y1) y1 = sy;
+    }
+    double cx0 = floor(x0) - 1, cy0 = floor(y0) - 1, cx1 = ceil(x1) + 1, cy1 = ceil(y1) + 1;
+    rf->gx0 = cx0 < 0 ? 0 : cx0 > s->width ? s->width : (int)cx0;
+    rf->gy0 = cy0 < 0 ? 0 : cy0 > s->height ? s->height : (int)cy0;
+    rf->gx1 = cx1 < 0 ? 0 : cx1 > s->width ? s->width : (int)cx1;
+    rf->gy1 = cy1 < 0 ? 0 : cy1 > s->height ? s->height : (int)cy1;
+}
+
+render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame)
+{
+    render_frame_t *rf = xcalloc(1, sizeof *rf);
+    rf->s = *s;
+    rf->ps = ps;
+    rf->frame = frame;
+    rf->analytic = s->transmittance == SCENE_TRANS_ANALYTIC;
+    rf->has_light = s->light_intensity > 0 &&
+                    (s->light_color.x > 0 || s->light_color.y > 0 || s->light_color.z > 0);
+    double kw = KERNEL_REACH / sqrt(s->k2);
+    rf->search_r = s->R > kw ? s->R : kw;
+    /* Tie the step to the kernel width so that a sharp kernel is not stepped over, within
+     * a factor 8 of render.step so that a huge k2 cannot stall the march. */
+    double kstep = 0.5 / sqrt(s->k2);
+    rf->march_h = kstep < s->step ? (kstep > s->step / 8 ? kstep : s->step / 8) : s->step;
+    rf->depth_per_hit = gas_eq3_depth(1.0, s->rp, s->R);
+    rf->sky_avg[0] = 0.5 * (s->sky_zenith.x + s->sky_horizon.x);
+    rf->sky_avg[1] = 0.5 * (s->sky_zenith.y + s->sky_horizon.y);
+    rf->sky_avg[2] = 0.5 * (s->sky_zenith.z + s->sky_horizon.z);
+
+    rf->eye = s->cam_pos;
+    rf->cw = v3_norm(v3_sub(s->cam_look, s->cam_pos));
+    rf->cu = v3_norm(v3_cross(rf->cw, s->cam_up));
+    rf->cv = v3_cross(rf->cu, rf->cw);
+    rf->tan_half = tan(0.5 * s->fov * M_PI / 180.0);
+    rf->aspect = (double)s->width / s->height;
+
+    float lo[3], hi[3];
+    rf->has_gas = ps && ps->n > 0 && ps->nsteps > 0 && pset_bounds(ps, lo, hi);
+    if (rf->has_gas) {
+        rf->kd = kdtree_new(ps->x, ps->y, ps->z, ps->t, ps->n);
+        if (!rf->kd) {
+            free(rf);
+            return NULL;
+        }
+        for (int a = 0; a < 3; a++) {
+            rf->glo[a] = lo[a] - rf->search_r;
+            rf->ghi[a] = hi[a] + rf->search_r;
+        }
+        s_gas_screen_rect(rf);
+    }
+    return rf;
+}
+
+void render_frame_free(render_frame_t *rf)
+{
+    if (!rf) return;
+    kdtree_free(rf->kd);
+    free(rf);
+}
+
+int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *rgba,
+                render_stats *stats)
+{
+    const scene_t *s = &rf->s;
+    if (x0 < 0 || y0 < 0 || w <= 0 || h <= 0 || x0 > s->width - w || y0 > s->height - h) return -1;
+    render_stats st = {0};
+    scratch_t sc = {0};
+    /* The list searches can return at most every particle. */
+    sc.cap = rf->has_gas ? rf->ps->n : 0;
+    sc.hits = sc.cap ? xmalloc(sc.cap * sizeof *sc.hits) : NULL;
+    for (int y = y0; y < y0 + h; y++) {
+        for (int x = x0; x < x0 + w; x++) {
+            rng_t pr;
+            rng_init(&pr, s->seed, (uint64_t)rf->frame,
+                     (uint64_t)y * (uint64_t)s->width + (uint64_t)x, UINT64_MAX);
+            uint64_t perm_key = rng_u64(&pr);
+            vec3 sum = v3(0, 0, 0);
+            for (int i = 0; i < s->spp; i++) sum = v3_add(sum, s_sample(rf, &sc, x, y, i, perm_key, &st));
+            float *px = rgba + 4 * ((size_t)(y - y0) * (size_t)w + (size_t)(x - x0));
+            px[0] = (float)(sum.x / s->spp);
+            px[1] = (float)(sum.y / s->spp);
+            px[2] = (float)(sum.z / s->spp);
+            px[3] = 1.0f;
+        }
+    }
+    free(sc.hits);
+    if (stats) render_stats_add(stats, &st);
+    return 0;
+}
+
+int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_stats *stats,
+                       void (*progress)(void *ctx, double fraction), void *ctx)
+{
+    const scene_t *s = &rf->s;
+    int n = tiles_count(s->width, s->height, tile);
+    if (n <= 0) return -1;
+    float *buf = xmalloc((size_t)tile * (size_t)tile * 4 * sizeof(float));
+    for (int i = 0; i < n; i++) {
+        tile_rect r = tiles_rect(s->width, s->height, tile, i);
+        render_tile(rf, r.x0, r.y0, r.w, r.h, buf, stats);
+        tiles_blit(rgba, s->width, buf, r);
+        if (progress) progress(ctx, (double)(i + 1) / n);
+    }
+    free(buf);
+    return 0;
+}
+
+void render_stats_add(render_stats *into, const render_stats *s)
+{
+    into->samples += s->samples;
+    into->gas_rays += s->gas_rays;
+    into->knn_queries += s->knn_queries;
+    into->capsule_queries += s->capsule_queries;
+    into->march_steps += s->march_steps;
+}

@@ -1,0 +1,39 @@
+/* render.h: the spacetime ray tracer. A render_frame holds one frame's particle map and
+ * everything derived from the scene; render_tile traces a rectangle of it into float RGBA.
+ * A frame is the stitch of its tiles, bit for bit, whatever the tiling. */
+#ifndef STF_RENDER_H
+#define STF_RENDER_H
+#include <stdint.h>
+#include "pset.h"
+#include "scene.h"
+
+typedef struct render_frame render_frame_t;
+
+/* Counters for one or more tiles; summed by the caller. */
+typedef struct {
+    uint64_t samples;        /* camera samples traced */
+    uint64_t gas_rays;       /* samples whose ray entered the gas bounds */
+    uint64_t knn_queries;    /* eq. 4 density estimates */
+    uint64_t capsule_queries;/* eq. 3 range searches (eye, light and shadow) */
+    uint64_t march_steps;    /* points P along rays inside the gas */
+} render_stats;
+
+/* Builds the frame: the 4D particle map over ps (which must outlive the frame), the gas bounds,
+ * the camera. frame is the frame number that keys the random numbers. */
+render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame);
+void render_frame_free(render_frame_t *rf);
+
+/* Traces the pixels [x0, x0 + w) x [y0, y0 + h) into rgba (w * h * 4 floats, row-major, top row
+ * first). The rectangle must lie inside the image. stats may be NULL. Returns 0, or -1 on a bad
+ * rectangle. */
+int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *rgba,
+                render_stats *stats);
+
+/* Renders the whole frame as tiles of tile x tile pixels into rgba (width * height * 4).
+ * progress (may be NULL) is called after each tile with the fraction done. */
+int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_stats *stats,
+                       void (*progress)(void *ctx, double fraction), void *ctx);
+
+void render_stats_add(render_stats *into, const render_stats *s);
+
+#endif
