@@ -1,0 +1,1031 @@
+/* proto.c: encoders and bounds-checked decoders of every wire message. Decoders are written to
+ * be fuzzed: each length is checked against the bytes left before it is used, and every
+ * encoder runs the same consistency checks as its decoder, so what we send is what we accept. */
+#include "proto.h"
+#include "xalloc.h"
+#include <inttypes.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const char s_magic[4] = {'S', 'T', 'F', '1'};
+
+/* Byte-exact sizes of the fixed parts of list records; counts are checked against them. */
+#define S_JOB_MIN 60
+#define S_WORKER_MIN 40
+
+/* ---- errors ---- */
+
+static int s_errf(char *err, size_t errlen, int rc, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
+static int s_errf(char *err, size_t errlen, int rc, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(err, errlen, fmt, ap);
+    va_end(ap);
+    return rc;
+}
+
+const char *proto_type_name(int type)
+{
+    static const char *const names[PROTO_TYPE_END] = {
+        [PROTO_HELLO] = "HELLO", [PROTO_READY] = "READY", [PROTO_HEARTBEAT] = "HEARTBEAT",
+        [PROTO_BYE] = "BYE", [PROTO_DISCONNECT] = "DISCONNECT", [PROTO_FRAME] = "FRAME",
+        [PROTO_TILE] = "TILE", [PROTO_RESULT] = "RESULT", [PROTO_TILE_FAILED] = "TILE_FAILED",
+        [PROTO_SUBMIT] = "SUBMIT", [PROTO_SUBMIT_REPLY] = "SUBMIT_REPLY",
+        [PROTO_STATUS] = "STATUS", [PROTO_STATUS_REPLY] = "STATUS_REPLY",
+        [PROTO_CANCEL] = "CANCEL", [PROTO_CANCEL_REPLY] = "CANCEL_REPLY",
+        [PROTO_WORKERS] = "WORKERS", [PROTO_WORKERS_REPLY] = "WORKERS_REPLY",
+        [PROTO_ERROR] = "ERROR",
+    };
+    if (type <= 0 || type >= PROTO_TYPE_END) return "unknown";
+    return names[type];
+}
+
+const char *proto_strerror(int code)
+{
+    switch (code) {
+    case 0: return "ok";
+    case PROTO_ETRUNC: return "truncated message";
+    case PROTO_ELONG: return "oversized message or trailing bytes";
+    case PROTO_EMAGIC: return "bad magic";
+    case PROTO_EVERSION: return "protocol version mismatch";
+    case PROTO_ETYPE: return "unexpected message type";
+    case PROTO_EINVAL: return "inconsistent message";
+    default: return "unknown error";
+    }
+}
+
+/* ---- little-endian bytes ---- */
+
+static uint16_t s_le16(const unsigned char *p) { return (uint16_t)(p[0] | (p[1] << 8)); }
+
+static uint32_t s_le32(const unsigned char *p)
+{
+    return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+}
+
+static uint64_t s_le64(const unsigned char *p)
+{
+    return (uint64_t)s_le32(p) | (uint64_t)s_le32(p + 4) << 32;
+}
+
+static float s_f32_bits(uint32_t u)
+{
+    float f;
+    memcpy(&f, &u, 4);
+    return f;
+}
+
+static void s_store32(unsigned char *p, uint32_t u)
+{
+    for (int i = 0; i < 4; i++) p[i] = (unsigned char)(u >> (8 * i));
+}
+
+static uint32_t s_bits_f32(float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, 4);
+    return u;
+}
+
+/* ---- writer ---- */
+
+void proto_buf_init(proto_buf *b) { memset(b, 0, sizeof *b); }
+
+void proto_buf_free(proto_buf *b)
+{
+    if (!b) return;
+    free(b->data);
+    proto_buf_init(b);
+}
+
+/* Returns room for n more bytes at b->data + b->len; the caller advances len. */
+static unsigned char *s_room(proto_buf *b, size_t n)
+{
+    if (n > b->cap - b->len) {
+        size_t cap = b->cap ? b->cap : 256;
+        while (cap - b->len < n) cap *= 2;
+        b->data = xrealloc(b->data, cap);
+        b->cap = cap;
+    }
+    return b->data + b->len;
+}
+
+static void s_put_u16(proto_buf *b, uint16_t v)
+{
+    unsigned char *p = s_room(b, 2);
+    p[0] = (unsigned char)v;
+    p[1] = (unsigned char)(v >> 8);
+    b->len += 2;
+}
+
+static void s_put_u32(proto_buf *b, uint32_t v)
+{
+    s_store32(s_room(b, 4), v);
+    b->len += 4;
+}
+
+static void s_put_i32(proto_buf *b, int32_t v) { s_put_u32(b, (uint32_t)v); }
+
+static void s_put_u64(proto_buf *b, uint64_t v)
+{
+    s_put_u32(b, (uint32_t)v);
+    s_put_u32(b, (uint32_t)(v >> 32));
+}
+
+static void s_put_f64(proto_buf *b, double v)
+{
+    uint64_t u;
+    memcpy(&u, &v, 8);
+    s_put_u64(b, u);
+}
+
+static void s_put_f32s(proto_buf *b, const float *v, size_t n)
+{
+    unsigned char *p = s_room(b, 4 * n);
+    for (size_t i = 0; i < n; i++) s_store32(p + 4 * i, s_bits_f32(v[i]));
+    b->len += 4 * n;
+}
+
+static void s_put_u32s(proto_buf *b, const uint32_t *v, size_t n)
+{
+    unsigned char *p = s_room(b, 4 * n);
+    for (size_t i = 0; i < n; i++) s_store32(p + 4 * i, v[i]);
+    b->len += 4 * n;
+}
+
+static void s_put_str(proto_buf *b, const char *s)
+{
+    size_t n = s ? strlen(s) : 0;
+    s_put_u32(b, (uint32_t)n);
+    if (n) memcpy(s_room(b, n), s, n);
+    b->len += n;
+}
+
+static void s_begin(proto_buf *b, int type)
+{
+    b->len = 0;
+    memcpy(s_room(b, 4), s_magic, 4);
+    b->len = 4;
+    s_put_u16(b, PROTO_VERSION);
+    s_put_u16(b, (uint16_t)type);
+    s_put_u32(b, 0);
+}
+
+/* Patches the payload length in. */
+static int s_end(proto_buf *b)
+{
+    if (b->len > PROTO_MAX_MSG) {
+        b->len = 0;
+        return PROTO_ELONG;
+    }
+    s_store32(b->data + 8, (uint32_t)(b->len - PROTO_HEADER_SIZE));
+    return 0;
+}
+
+static int s_enc_fail(proto_buf *b, int rc)
+{
+    b->len = 0;
+    return rc;
+}
+
+/* ---- reader: the first error sticks, later reads return zeros and never touch memory ---- */
+
+typedef struct {
+    const unsigned char *p;
+    size_t left;
+    int rc;
+    int type;
+    char *err;
+    size_t errlen;
+} s_rd;
+
+static void s_fail(s_rd *r, int rc, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+static void s_fail(s_rd *r, int rc, const char *fmt, ...)
+{
+    if (r->rc) return;
+    r->rc = rc;
+    int k = snprintf(r->err, r->errlen, "%s: ", proto_type_name(r->type));
+    if (k < 0 || (size_t)k >= r->errlen) return;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(r->err + k, r->errlen - (size_t)k, fmt, ap);
+    va_end(ap);
+}
+
+static const unsigned char *s_take(s_rd *r, size_t n, const char *what)
+{
+    if (r->rc) return NULL;
+    if (n > r->left) {
+        s_fail(r, PROTO_ETRUNC, "truncated in %s (%zu bytes needed, %zu left)", what, n, r->left);
+        return NULL;
+    }
+    const unsigned char *p = r->p;
+    r->p += n;
+    r->left -= n;
+    return p;
+}
+
+static uint16_t s_rd_u16(s_rd *r, const char *what)
+{
+    const unsigned char *p = s_take(r, 2, what);
+    return p ? s_le16(p) : 0;
+}
+
+static uint32_t s_rd_u32(s_rd *r, const char *what)
+{
+    const unsigned char *p = s_take(r, 4, what);
+    return p ? s_le32(p) : 0;
+}
+
+static int32_t s_rd_i32(s_rd *r, const char *what) { return (int32_t)s_rd_u32(r, what); }
+
+static uint64_t s_rd_u64(s_rd *r, const char *what)
+{
+    const unsigned char *p = s_take(r, 8, what);
+    return p ? s_le64(p) : 0;
+}
+
+static double s_rd_f64(s_rd *r, const char *what)
+{
+    uint64_t u = s_rd_u64(r, what);
+    double d;
+    memcpy(&d, &u, 8);
+    return d;
+}
+
+/* A malloc'd NUL-terminated copy, or NULL after an error. */
+static char *s_rd_str(s_rd *r, const char *what)
+{
+    uint32_t n = s_rd_u32(r, what);
+    if (r->rc) return NULL;
+    if (n > PROTO_MAX_STR) {
+        s_fail(r, PROTO_ELONG, "%s is %u bytes, limit %u", what, n, PROTO_MAX_STR);
+        return NULL;
+    }
+    const unsigned char *p = s_take(r, n, what);
+    if (!p) return NULL;
+    if (memchr(p, 0, n)) {
+        s_fail(r, PROTO_EINVAL, "%s contains a NUL byte", what);
+        return NULL;
+    }
+    char *s = xmalloc((size_t)n + 1);
+    memcpy(s, p, n);
+    s[n] = 0;
+    return s;
+}
+
+/* Fails unless at least count records of min_size bytes remain: checked before allocating. */
+static int s_count_ok(s_rd *r, uint64_t count, size_t min_size, const char *what)
+{
+    if (r->rc) return 0;
+    if (count > r->left / min_size) {
+        s_fail(r, PROTO_ETRUNC, "%" PRIu64 " %s need at least %zu bytes each, %zu left",
+               count, what, min_size, r->left);
+        return 0;
+    }
+    return 1;
+}
+
+int proto_peek_type(const void *data, size_t len, int *type, char *err, size_t errlen)
+{
+    const unsigned char *p = data;
+    if (len > PROTO_MAX_MSG)
+        return s_errf(err, errlen, PROTO_ELONG, "message of %zu bytes exceeds %u", len, PROTO_MAX_MSG);
+    if (len < PROTO_HEADER_SIZE)
+        return s_errf(err, errlen, PROTO_ETRUNC, "message of %zu bytes is shorter than a header", len);
+    if (memcmp(p, s_magic, 4) != 0) return s_errf(err, errlen, PROTO_EMAGIC, "bad magic");
+    unsigned version = s_le16(p + 4);
+    if (version != PROTO_VERSION)
+        return s_errf(err, errlen, PROTO_EVERSION, "peer speaks protocol version %u, we speak %u",
+                      version, PROTO_VERSION);
+    unsigned t = s_le16(p + 6);
+    if (t == 0 || t >= PROTO_TYPE_END)
+        return s_errf(err, errlen, PROTO_ETYPE, "unknown message type %u", t);
+    uint32_t plen = s_le32(p + 8);
+    if (plen > len - PROTO_HEADER_SIZE)
+        return s_errf(err, errlen, PROTO_ETRUNC, "%s: payload says %u bytes, %zu present",
+                      proto_type_name((int)t), plen, len - PROTO_HEADER_SIZE);
+    if (plen < len - PROTO_HEADER_SIZE)
+        return s_errf(err, errlen, PROTO_ELONG, "%s: payload says %u bytes, %zu present",
+                      proto_type_name((int)t), plen, len - PROTO_HEADER_SIZE);
+    *type = (int)t;
+    return 0;
+}
+
+static void s_open(s_rd *r, const void *data, size_t len, int type, char *err, size_t errlen)
+{
+    int got = 0;
+    r->p = (const unsigned char *)data + PROTO_HEADER_SIZE;
+    r->left = len >= PROTO_HEADER_SIZE ? len - PROTO_HEADER_SIZE : 0;
+    r->type = type;
+    r->err = err;
+    r->errlen = errlen;
+    r->rc = proto_peek_type(data, len, &got, err, errlen);
+    if (!r->rc && got != type)
+        r->rc = s_errf(err, errlen, PROTO_ETYPE, "expected %s, got %s", proto_type_name(type),
+                       proto_type_name(got));
+}
+
+/* The payload must be used up exactly; then the message's own checks run. */
+static int s_close(s_rd *r, int check_rc)
+{
+    if (!r->rc && r->left)
+        s_fail(r, PROTO_ELONG, "%zu trailing bytes after the last field", r->left);
+    return r->rc ? r->rc : check_rc;
+}
+
+/* ---- shared field checks (used by encoders with err = NULL) ---- */
+
+static int s_str_ok(const char *s)
+{
+    return !s || strlen(s) <= PROTO_MAX_STR;
+}
+
+static int s_check_rect(const proto_rect *rc, const char *msg, char *err, size_t errlen)
+{
+    if (rc->x0 < 0 || rc->y0 < 0 || rc->w < 1 || rc->h < 1 || rc->w > PROTO_MAX_DIM ||
+        rc->h > PROTO_MAX_DIM || rc->x0 > PROTO_MAX_DIM - rc->w || rc->y0 > PROTO_MAX_DIM - rc->h ||
+        (uint64_t)rc->w * (uint64_t)rc->h > PROTO_MAX_TILE_PIXELS)
+        return s_errf(err, errlen, PROTO_EINVAL, "%s: bad rect x0=%d y0=%d w=%d h=%d", msg,
+                      (int)rc->x0, (int)rc->y0, (int)rc->w, (int)rc->h);
+    return 0;
+}
+
+/* ---- empty messages ---- */
+
+static int s_is_empty_type(int type)
+{
+    return type == PROTO_HEARTBEAT || type == PROTO_BYE || type == PROTO_DISCONNECT ||
+           type == PROTO_WORKERS;
+}
+
+int proto_encode_empty(proto_buf *b, int type)
+{
+    if (!s_is_empty_type(type)) return s_enc_fail(b, PROTO_ETYPE);
+    s_begin(b, type);
+    return s_end(b);
+}
+
+int proto_decode_empty(const void *data, size_t len, int type, char *err, size_t errlen)
+{
+    s_rd r;
+    if (!s_is_empty_type(type))
+        return s_errf(err, errlen, PROTO_ETYPE, "%s is not an empty message", proto_type_name(type));
+    s_open(&r, data, len, type, err, errlen);
+    return s_close(&r, 0);
+}
+
+/* ---- HELLO, READY ---- */
+
+static int s_check_hello(const proto_hello *m, char *err, size_t errlen)
+{
+    if (!m->name || !m->name[0] || !s_str_ok(m->name))
+        return s_errf(err, errlen, PROTO_EINVAL, "HELLO: empty or oversized worker name");
+    if (m->pid == 0) return s_errf(err, errlen, PROTO_EINVAL, "HELLO: pid 0");
+    if (m->cores < 1 || m->cores > PROTO_MAX_CORES)
+        return s_errf(err, errlen, PROTO_EINVAL, "HELLO: %u cores", m->cores);
+    return 0;
+}
+
+int proto_encode_hello(proto_buf *b, const proto_hello *m)
+{
+    int rc = s_check_hello(m, NULL, 0);
+    if (rc) return s_enc_fail(b, rc);
+    s_begin(b, PROTO_HELLO);
+    s_put_u32(b, m->caps);
+    s_put_str(b, m->name);
+    s_put_u32(b, m->pid);
+    s_put_u32(b, m->cores);
+    return s_end(b);
+}
+
+int proto_decode_hello(const void *data, size_t len, proto_hello *m, char *err, size_t errlen)
+{
+    s_rd r;
+    memset(m, 0, sizeof *m);
+    s_open(&r, data, len, PROTO_HELLO, err, errlen);
+    m->caps = s_rd_u32(&r, "caps");
+    m->name = s_rd_str(&r, "name");
+    m->pid = s_rd_u32(&r, "pid");
+    m->cores = s_rd_u32(&r, "cores");
+    int rc = s_close(&r, r.rc ? 0 : s_check_hello(m, err, errlen));
+    if (rc) proto_hello_free(m);
+    return rc;
+}
+
+void proto_hello_free(proto_hello *m)
+{
+    if (!m) return;
+    free(m->name);
+    memset(m, 0, sizeof *m);
+}
+
+static int s_check_ready(const proto_ready *m, char *err, size_t errlen)
+{
+    if (m->credit > PROTO_MAX_CREDIT)
+        return s_errf(err, errlen, PROTO_EINVAL, "READY: credit %u over %u", m->credit,
+                      PROTO_MAX_CREDIT);
+    return 0;
+}
+
+int proto_encode_ready(proto_buf *b, const proto_ready *m)
+{
+    int rc = s_check_ready(m, NULL, 0);
+    if (rc) return s_enc_fail(b, rc);
+    s_begin(b, PROTO_READY);
+    s_put_u32(b, m->credit);
+    return s_end(b);
+}
+
+int proto_decode_ready(const void *data, size_t len, proto_ready *m, char *err, size_t errlen)
+{
+    s_rd r;
+    memset(m, 0, sizeof *m);
+    s_open(&r, data, len, PROTO_READY, err, errlen);
+    m->credit = s_rd_u32(&r, "credit");
+    int rc = s_close(&r, r.rc ? 0 : s_check_ready(m, err, errlen));
+    if (rc) memset(m, 0, sizeof *m);
+    return rc;
+}
+
+/* ---- FRAME ---- */
+
+/* Everything but the grouping of points by step, which the decoder builds itself. */
+static int s_check_frame(const proto_frame *m, char *err, size_t errlen)
+{
+    const pset_t *ps = &m->pset;
+    if (!s_str_ok(m->scene)) return s_errf(err, errlen, PROTO_ELONG, "FRAME: scene too long");
+    if (m->fields & ~(uint32_t)PROTO_FIELD_ALL)
+        return s_errf(err, errlen, PROTO_EINVAL, "FRAME: unknown field bits 0x%x", m->fields);
+    if (ps->nsteps < 0 || ps->nsteps > PSET_MAX_STEPS)
+        return s_errf(err, errlen, PROTO_EINVAL, "FRAME: %d steps, limit %d", ps->nsteps,
+                      PSET_MAX_STEPS);
+    if (ps->nsteps == 0 && ps->n > 0)
+        return s_errf(err, errlen, PROTO_EINVAL, "FRAME: points without steps");
+    if (!isfinite(ps->tc) || !isfinite(ps->step_dt) || ps->step_dt < 0)
+        return s_errf(err, errlen, PROTO_EINVAL, "FRAME: bad tc %g or step_dt %g", ps->tc,
+                      ps->step_dt);
+    for (int j = 0; j < ps->nsteps; j++) {
+        /* Strictly decreasing also makes the step of a point's t unambiguous. */
+        if (!isfinite(ps->step_t[j]) || (j > 0 && !(ps->step_t[j] < ps->step_t[j - 1])))
+            return s_errf(err, errlen, PROTO_EINVAL,
+                          "FRAME: step_t[%d] = %g is not finite and older than the step before",
+                          j, ps->step_t[j]);
+    }
+    for (size_t i = 0; i < ps->n; i++) {
+        if (!isfinite(ps->x[i]) || !isfinite(ps->y[i]) || !isfinite(ps->z[i]))
+            return s_errf(err, errlen, PROTO_EINVAL, "FRAME: point %zu is not finite", i);
+    }
+    return 0;
+}
+
+/* Counts the points of each step; fails if they are not grouped newest first. */
+static int s_step_counts(const pset_t *ps, uint32_t *counts)
+{
+    int j = 0;
+    memset(counts, 0, sizeof(uint32_t) * PSET_MAX_STEPS);
+    for (size_t i = 0; i < ps->n; i++) {
+        while (j < ps->nsteps && ps->t[i] != ps->step_t[j]) j++;
+        if (j == ps->nsteps || counts[j] == UINT32_MAX) return PROTO_EINVAL;
+        counts[j]++;
+    }
+    return 0;
+}
+
+int proto_encode_frame(proto_buf *b, const proto_frame *m)
+{
+    const pset_t *ps = &m->pset;
+    uint32_t counts[PSET_MAX_STEPS];
+    int rc = s_check_frame(m, NULL, 0);
+    if (!rc) rc = s_step_counts(ps, counts);
+    if (!rc && ps->n > UINT32_MAX) rc = PROTO_ELONG;
+    if (rc) return s_enc_fail(b, rc);
+    s_begin(b, PROTO_FRAME);
+    s_put_u64(b, m->job);
+    s_put_i32(b, m->frame);
+    s_put_str(b, m->scene);
+    s_put_f64(b, ps->tc);
+    s_put_f64(b, ps->step_dt);
+    s_put_u16(b, (uint16_t)ps->nsteps);
+    s_put_f32s(b, ps->step_t, (size_t)ps->nsteps);
+    s_put_u32s(b, counts, (size_t)ps->nsteps);
+    s_put_u32(b, (uint32_t)ps->n);
+    s_put_u32(b, m->fields);
+    /* A tile's message could be far past the limit: refuse before copying the points. */
+    size_t per = 12 + ((m->fields & PROTO_FIELD_ID) ? 4 : 0);
+    if (ps->n > (PROTO_MAX_MSG - b->len) / per) return s_enc_fail(b, PROTO_ELONG);
+    s_put_f32s(b, ps->x, ps->n);
+    s_put_f32s(b, ps->y, ps->n);
+    s_put_f32s(b, ps->z, ps->n);
+    if (m->fields & PROTO_FIELD_ID) s_put_u32s(b, ps->id, ps->n);
+    return s_end(b);
+}
+
+static void s_rd_f32s(s_rd *r, float *dst, size_t n, const char *what)
+{
+    const unsigned char *p = s_take(r, 4 * n, what);
+    if (!p) return;
+    for (size_t i = 0; i < n; i++) dst[i] = s_f32_bits(s_le32(p + 4 * i));
+}
+
+int proto_decode_frame(const void *data, size_t len, proto_frame *m, char *err, size_t errlen)
+{
+    s_rd r;
+    uint32_t counts[PSET_MAX_STEPS];
+    pset_t *ps = &m->pset;
+    memset(m, 0, sizeof *m);
+    pset_init(ps);
+    s_open(&r, data, len, PROTO_FRAME, err, errlen);
+    m->job = s_rd_u64(&r, "job");
+    m->frame = s_rd_i32(&r, "frame");
+    m->scene = s_rd_str(&r, "scene");
+    ps->tc = s_rd_f64(&r, "tc");
+    ps->step_dt = s_rd_f64(&r, "step_dt");
+    unsigned nsteps = s_rd_u16(&r, "nsteps");
+    if (nsteps > PSET_MAX_STEPS)
+        s_fail(&r, PROTO_EINVAL, "%u steps, limit %d", nsteps, PSET_MAX_STEPS);
+    if (!r.rc) ps->nsteps = (int)nsteps;
+    for (int j = 0; j < ps->nsteps; j++) ps->step_t[j] = s_f32_bits(s_rd_u32(&r, "step_t"));
+    uint64_t sum = 0;
+    for (int j = 0; j < ps->nsteps; j++) {
+        counts[j] = s_rd_u32(&r, "step counts");
+        sum += counts[j];
+    }
+    uint32_t n = s_rd_u32(&r, "point count");
+    m->fields = s_rd_u32(&r, "fields");
+    if (!r.rc && sum != n)
+        s_fail(&r, PROTO_EINVAL, "step counts sum to %" PRIu64 ", point count is %u", sum, n);
+    if (!r.rc && (m->fields & ~(uint32_t)PROTO_FIELD_ALL))
+        s_fail(&r, PROTO_EINVAL, "unknown field bits 0x%x", m->fields);
+    size_t per = 12 + ((m->fields & PROTO_FIELD_ID) ? 4 : 0);
+    if (s_count_ok(&r, n, per, "points") && n > 0) {
+        pset_reserve(ps, n);
+        s_rd_f32s(&r, ps->x, n, "x");
+        s_rd_f32s(&r, ps->y, n, "y");
+        s_rd_f32s(&r, ps->z, n, "z");
+        if (m->fields & PROTO_FIELD_ID) {
+            const unsigned char *p = s_take(&r, 4 * (size_t)n, "id");
+            for (size_t i = 0; p && i < n; i++) ps->id[i] = s_le32(p + 4 * i);
+        } else {
+            memset(ps->id, 0, sizeof(uint32_t) * n);
+        }
+        size_t i = 0;
+        for (int j = 0; j < ps->nsteps; j++)
+            for (uint32_t k = 0; k < counts[j]; k++) ps->t[i++] = ps->step_t[j];
+        ps->n = n;
+    }
+    int rc = s_close(&r, r.rc ? 0 : s_check_frame(m, err, errlen));
+    if (rc) proto_frame_free(m);
+    return rc;
+}
+
+void proto_frame_free(proto_frame *m)
+{
+    if (!m) return;
+    free(m->scene);
+    pset_free(&m->pset);
+    memset(m, 0, sizeof *m);
+}
+
+/* ---- TILE, RESULT, TILE_FAILED ---- */
+
+static void s_put_rect(proto_buf *b, const proto_rect *rc)
+{
+    s_put_i32(b, rc->x0);
+    s_put_i32(b, rc->y0);
+    s_put_i32(b, rc->w);
+    s_put_i32(b, rc->h);
+}
+
+static void s_rd_rect(s_rd *r, proto_rect *rc)
+{
+    rc->x0 = s_rd_i32(r, "rect");
+    rc->y0 = s_rd_i32(r, "rect");
+    rc->w = s_rd_i32(r, "rect");
+    rc->h = s_rd_i32(r, "rect");
+}
+
+int proto_encode_tile(proto_buf *b, const proto_tile *m)
+{
+    int rc = s_check_rect(&m->rect, "TILE", NULL, 0);
+    if (rc) return s_enc_fail(b, rc);
+    s_begin(b, PROTO_TILE);
+    s_put_u64(b, m->job);
+    s_put_i32(b, m->frame);
+    s_put_u32(b, m->tile);
+    s_put_u32(b, m->attempt);
+    s_put_rect(b, &m->rect);
+    return s_end(b);
+}
+
+int proto_decode_tile(const void *data, size_t len, proto_tile *m, char *err, size_t errlen)
+{
+    s_rd r;
+    memset(m, 0, sizeof *m);
+    s_open(&r, data, len, PROTO_TILE, err, errlen);
+    m->job = s_rd_u64(&r, "job");
+    m->frame = s_rd_i32(&r, "frame");
+    m->tile = s_rd_u32(&r, "tile");
+    m->attempt = s_rd_u32(&r, "attempt");
+    s_rd_rect(&r, &m->rect);
+    int rc = s_close(&r, r.rc ? 0 : s_check_rect(&m->rect, "TILE", err, errlen));
+    if (rc) memset(m, 0, sizeof *m);
+    return rc;
+}
+
+static int s_check_result(const proto_result *m, char *err, size_t errlen)
+{
+    int rc = s_check_rect(&m->rect, "RESULT", err, errlen);
+    if (rc) return rc;
+    if (!isfinite(m->seconds) || m->seconds < 0)
+        return s_errf(err, errlen, PROTO_EINVAL, "RESULT: %g seconds", m->seconds);
+    return 0;
+}
+
+int proto_encode_result(proto_buf *b, const proto_result *m)
+{
+    int rc = s_check_result(m, NULL, 0);
+    if (!rc && !m->pixels) rc = PROTO_EINVAL;
+    if (rc) return s_enc_fail(b, rc);
+    size_t nf = (size_t)m->rect.w * (size_t)m->rect.h * 4;
+    s_begin(b, PROTO_RESULT);
+    s_put_u64(b, m->job);
+    s_put_i32(b, m->frame);
+    s_put_u32(b, m->tile);
+    s_put_u32(b, m->attempt);
+    s_put_rect(b, &m->rect);
+    s_put_f64(b, m->seconds);
+    s_put_u64(b, m->samples);
+    s_put_u32(b, (uint32_t)nf);
+    s_put_f32s(b, m->pixels, nf);
+    return s_end(b);
+}
+
+int proto_decode_result(const void *data, size_t len, proto_result *m, char *err, size_t errlen)
+{
+    s_rd r;
+    memset(m, 0, sizeof *m);
+    s_open(&r, data, len, PROTO_RESULT, err, errlen);
+    m->job = s_rd_u64(&r, "job");
+    m->frame = s_rd_i32(&r, "frame");
+    m->tile = s_rd_u32(&r, "tile");
+    m->attempt = s_rd_u32(&r, "attempt");
+    s_rd_rect(&r, &m->rect);
+    m->seconds = s_rd_f64(&r, "seconds");
+    m->samples = s_rd_u64(&r, "samples");
+    uint32_t nf = s_rd_u32(&r, "pixel count");
+    if (!r.rc) r.rc = s_check_result(m, err, errlen);
+    /* The rect is checked, so w * h * 4 <= 2^26 cannot overflow. */
+    if (!r.rc && nf != (uint64_t)m->rect.w * (uint64_t)m->rect.h * 4)
+        s_fail(&r, PROTO_EINVAL, "%u floats for a %dx%d tile", nf, (int)m->rect.w,
+               (int)m->rect.h);
+    if (s_count_ok(&r, nf, 4, "pixel floats")) {
+        m->pixels = xmalloc(sizeof(float) * nf);
+        s_rd_f32s(&r, m->pixels, nf, "pixels");
+    }
+    int rc = s_close(&r, 0);
+    if (rc) proto_result_free(m);
+    return rc;
+}
+
+void proto_result_free(proto_result *m)
+{
+    if (!m) return;
+    free(m->pixels);
+    memset(m, 0, sizeof *m);
+}
+
+int proto_encode_tile_failed(proto_buf *b, const proto_tile_failed *m)
+{
+    if (!s_str_ok(m->message)) return s_enc_fail(b, PROTO_ELONG);
+    s_begin(b, PROTO_TILE_FAILED);
+    s_put_u64(b, m->job);
+    s_put_i32(b, m->frame);
+    s_put_u32(b, m->tile);
+    s_put_u32(b, m->attempt);
+    s_put_str(b, m->message);
+    return s_end(b);
+}
+
+int proto_decode_tile_failed(const void *data, size_t len, proto_tile_failed *m, char *err,
+                             size_t errlen)
+{
+    s_rd r;
+    memset(m, 0, sizeof *m);
+    s_open(&r, data, len, PROTO_TILE_FAILED, err, errlen);
+    m->job = s_rd_u64(&r, "job");
+    m->frame = s_rd_i32(&r, "frame");
+    m->tile = s_rd_u32(&r, "tile");
+    m->attempt = s_rd_u32(&r, "attempt");
+    m->message = s_rd_str(&r, "message");
+    int rc = s_close(&r, 0);
+    if (rc) proto_tile_failed_free(m);
+    return rc;
+}
+
+void proto_tile_failed_free(proto_tile_failed *m)
+{
+    if (!m) return;
+    free(m->message);
+    memset(m, 0, sizeof *m);
+}
+
+/* ---- SUBMIT and the replies ---- */
+
+static int s_check_submit(const proto_submit *m, char *err, size_t errlen)
+{
+    if (!m->scene || !m->scene[0] || !s_str_ok(m->scene) || !s_str_ok(m->output))
+        return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: empty or oversized scene or output");
+    if (!m->output || m->output[0] != '/')
+        return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: output is not an absolute path");
+    if (m->first > m->last)
+        return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: first frame %d after last %d",
+                      (int)m->first, (int)m->last);
+    if (m->flags & ~(uint32_t)PROTO_SUBMIT_ALL)
+        return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: unknown flags 0x%x", m->flags);
+    return 0;
+}
+
+int proto_encode_submit(proto_buf *b, const proto_submit *m)
+{
+    int rc = s_check_submit(m, NULL, 0);
+    if (rc) return s_enc_fail(b, rc);
+    s_begin(b, PROTO_SUBMIT);
+    s_put_str(b, m->scene);
+    s_put_i32(b, m->first);
+    s_put_i32(b, m->last);
+    s_put_str(b, m->output);
+    s_put_i32(b, m->priority);
+    s_put_u32(b, m->flags);
+    return s_end(b);
+}
+
+int proto_decode_submit(const void *data, size_t len, proto_submit *m, char *err, size_t errlen)
+{
+    s_rd r;
+    memset(m, 0, sizeof *m);
+    s_open(&r, data, len, PROTO_SUBMIT, err, errlen);
+    m->scene = s_rd_str(&r, "scene");
+    m->first = s_rd_i32(&r, "first");
+    m->last = s_rd_i32(&r, "last");
+    m->output = s_rd_str(&r, "output");
+    m->priority = s_rd_i32(&r, "priority");
+    m->flags = s_rd_u32(&r, "flags");
+    int rc = s_close(&r, r.rc ? 0 : s_check_submit(m, err, errlen));
+    if (rc) proto_submit_free(m);
+    return rc;
+}
+
+void proto_submit_free(proto_submit *m)
+{
+    if (!m) return;
+    free(m->scene);
+    free(m->output);
+    memset(m, 0, sizeof *m);
+}
+
+static int s_is_reply_type(int type)
+{
+    return type == PROTO_SUBMIT_REPLY || type == PROTO_CANCEL_REPLY || type == PROTO_ERROR;
+}
+
+static int s_check_reply(int type, const proto_reply *m, char *err, size_t errlen)
+{
+    const char *name = proto_type_name(type);
+    if (!s_str_ok(m->message)) return s_errf(err, errlen, PROTO_ELONG, "%s: message too long", name);
+    if (m->status < 0 || m->status >= PROTO_ST_END)
+        return s_errf(err, errlen, PROTO_EINVAL, "%s: unknown status %d", name, (int)m->status);
+    if (type == PROTO_ERROR && m->status == PROTO_ST_OK)
+        return s_errf(err, errlen, PROTO_EINVAL, "ERROR: status OK");
+    if (type == PROTO_SUBMIT_REPLY && m->status == PROTO_ST_OK && m->job == 0)
+        return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT_REPLY: accepted as job 0");
+    return 0;
+}
+
+int proto_encode_reply(proto_buf *b, int type, const proto_reply *m)
+{
+    if (!s_is_reply_type(type)) return s_enc_fail(b, PROTO_ETYPE);
+    int rc = s_check_reply(type, m, NULL, 0);
+    if (rc) return s_enc_fail(b, rc);
+    s_begin(b, type);
+    s_put_i32(b, m->status);
+    if (type == PROTO_SUBMIT_REPLY) s_put_u64(b, m->job);
+    s_put_str(b, m->message);
+    return s_end(b);
+}
+
+int proto_decode_reply(const void *data, size_t len, int type, proto_reply *m, char *err,
+                       size_t errlen)
+{
+    s_rd r;
+    memset(m, 0, sizeof *m);
+    if (!s_is_reply_type(type))
+        return s_errf(err, errlen, PROTO_ETYPE, "%s is not a reply", proto_type_name(type));
+    s_open(&r, data, len, type, err, errlen);
+    m->status = s_rd_i32(&r, "status");
+    if (type == PROTO_SUBMIT_REPLY) m->job = s_rd_u64(&r, "job");
+    m->message = s_rd_str(&r, "message");
+    int rc = s_close(&r, r.rc ? 0 : s_check_reply(type, m, err, errlen));
+    if (rc) proto_reply_free(m);
+    return rc;
+}
+
+void proto_reply_free(proto_reply *m)
+{
+    if (!m) return;
+    free(m->message);
+    memset(m, 0, sizeof *m);
+}
+
+static int s_check_job_req(int type, const proto_job_req *m, char *err, size_t errlen)
+{
+    if (type != PROTO_STATUS && type != PROTO_CANCEL)
+        return s_errf(err, errlen, PROTO_ETYPE, "%s is not a job request", proto_type_name(type));
+    if (type == PROTO_CANCEL && m->job == 0)
+        return s_errf(err, errlen, PROTO_EINVAL, "CANCEL: job 0");
+    return 0;
+}
+
+int proto_encode_job_req(proto_buf *b, int type, const proto_job_req *m)
+{
+    int rc = s_check_job_req(type, m, NULL, 0);
+    if (rc) return s_enc_fail(b, rc);
+    s_begin(b, type);
+    s_put_u64(b, m->job);
+    return s_end(b);
+}
+
+int proto_decode_job_req(const void *data, size_t len, int type, proto_job_req *m, char *err,
+                         size_t errlen)
+{
+    s_rd r;
+    memset(m, 0, sizeof *m);
+    if (type != PROTO_STATUS && type != PROTO_CANCEL)
+        return s_check_job_req(type, m, err, errlen);
+    s_open(&r, data, len, type, err, errlen);
+    m->job = s_rd_u64(&r, "job");
+    int rc = s_close(&r, r.rc ? 0 : s_check_job_req(type, m, err, errlen));
+    if (rc) memset(m, 0, sizeof *m);
+    return rc;
+}
+
+/* ---- STATUS_REPLY, WORKERS_REPLY ---- */
+
+static int s_check_job_info(const proto_job_info *j, uint32_t i, char *err, size_t errlen)
+{
+    if (!s_str_ok(j->message) || !s_str_ok(j->output))
+        return s_errf(err, errlen, PROTO_ELONG, "STATUS_REPLY: job %u: string too long", i);
+    if (j->state < 0 || j->state >= PROTO_JOB_END || !isfinite(j->eta) ||
+        j->frames_done > j->frames_total || j->tiles_done > j->tiles_total)
+        return s_errf(err, errlen, PROTO_EINVAL,
+                      "STATUS_REPLY: job %u: bad state %d, eta %g or done > total", i,
+                      (int)j->state, j->eta);
+    return 0;
+}
+
+int proto_encode_status_reply(proto_buf *b, const proto_status_reply *m)
+{
+    for (uint32_t i = 0; i < m->count; i++) {
+        int rc = s_check_job_info(&m->jobs[i], i, NULL, 0);
+        if (rc) return s_enc_fail(b, rc);
+    }
+    s_begin(b, PROTO_STATUS_REPLY);
+    s_put_u32(b, m->count);
+    for (uint32_t i = 0; i < m->count; i++) {
+        const proto_job_info *j = &m->jobs[i];
+        s_put_u64(b, j->id);
+        s_put_i32(b, j->state);
+        s_put_i32(b, j->frame);
+        s_put_u32(b, j->frames_done);
+        s_put_u32(b, j->frames_total);
+        s_put_u32(b, j->tiles_done);
+        s_put_u32(b, j->tiles_total);
+        s_put_u32(b, j->tiles_inflight);
+        s_put_u32(b, j->workers);
+        s_put_f64(b, j->eta);
+        s_put_i32(b, j->priority);
+        s_put_str(b, j->message);
+        s_put_str(b, j->output);
+    }
+    return s_end(b);
+}
+
+int proto_decode_status_reply(const void *data, size_t len, proto_status_reply *m, char *err,
+                              size_t errlen)
+{
+    s_rd r;
+    int check = 0;
+    memset(m, 0, sizeof *m);
+    s_open(&r, data, len, PROTO_STATUS_REPLY, err, errlen);
+    uint32_t count = s_rd_u32(&r, "job count");
+    if (s_count_ok(&r, count, S_JOB_MIN, "jobs") && count > 0) {
+        m->jobs = xcalloc(count, sizeof *m->jobs);
+        m->count = count;
+    }
+    for (uint32_t i = 0; i < m->count && !r.rc && !check; i++) {
+        proto_job_info *j = &m->jobs[i];
+        j->id = s_rd_u64(&r, "id");
+        j->state = s_rd_i32(&r, "state");
+        j->frame = s_rd_i32(&r, "frame");
+        j->frames_done = s_rd_u32(&r, "frames done");
+        j->frames_total = s_rd_u32(&r, "frames total");
+        j->tiles_done = s_rd_u32(&r, "tiles done");
+        j->tiles_total = s_rd_u32(&r, "tiles total");
+        j->tiles_inflight = s_rd_u32(&r, "tiles in flight");
+        j->workers = s_rd_u32(&r, "workers");
+        j->eta = s_rd_f64(&r, "eta");
+        j->priority = s_rd_i32(&r, "priority");
+        j->message = s_rd_str(&r, "message");
+        j->output = s_rd_str(&r, "output");
+        if (!r.rc) check = s_check_job_info(j, i, err, errlen);
+    }
+    int rc = check ? check : s_close(&r, 0);
+    if (rc) proto_status_reply_free(m);
+    return rc;
+}
+
+void proto_status_reply_free(proto_status_reply *m)
+{
+    if (!m) return;
+    for (uint32_t i = 0; i < m->count; i++) {
+        free(m->jobs[i].message);
+        free(m->jobs[i].output);
+    }
+    free(m->jobs);
+    memset(m, 0, sizeof *m);
+}
+
+static int s_check_worker_info(const proto_worker_info *w, uint32_t i, char *err, size_t errlen)
+{
+    if (!s_str_ok(w->name))
+        return s_errf(err, errlen, PROTO_ELONG, "WORKERS_REPLY: worker %u: name too long", i);
+    if (w->state < 0 || w->state >= PROTO_WORKER_END || !isfinite(w->last_seen) ||
+        w->last_seen < 0)
+        return s_errf(err, errlen, PROTO_EINVAL, "WORKERS_REPLY: worker %u: bad state %d or "
+                      "last seen %g", i, (int)w->state, w->last_seen);
+    return 0;
+}
+
+int proto_encode_workers_reply(proto_buf *b, const proto_workers_reply *m)
+{
+    for (uint32_t i = 0; i < m->count; i++) {
+        int rc = s_check_worker_info(&m->workers[i], i, NULL, 0);
+        if (rc) return s_enc_fail(b, rc);
+    }
+    s_begin(b, PROTO_WORKERS_REPLY);
+    s_put_u32(b, m->count);
+    for (uint32_t i = 0; i < m->count; i++) {
+        const proto_worker_info *w = &m->workers[i];
+        s_put_str(b, w->name);
+        s_put_u32(b, w->pid);
+        s_put_u32(b, w->cores);
+        s_put_i32(b, w->state);
+        s_put_u64(b, w->tiles_done);
+        s_put_u32(b, w->tiles_inflight);
+        s_put_f64(b, w->last_seen);
+        s_put_u32(b, w->failures);
+    }
+    return s_end(b);
+}
+
+int proto_decode_workers_reply(const void *data, size_t len, proto_workers_reply *m, char *err,
+                               size_t errlen)
+{
+    s_rd r;
+    int check = 0;
+    memset(m, 0, sizeof *m);
+    s_open(&r, data, len, PROTO_WORKERS_REPLY, err, errlen);
+    uint32_t count = s_rd_u32(&r, "worker count");
+    if (s_count_ok(&r, count, S_WORKER_MIN, "workers") && count > 0) {
+        m->workers = xcalloc(count, sizeof *m->workers);
+        m->count = count;
+    }
+    for (uint32_t i = 0; i < m->count && !r.rc && !check; i++) {
+        proto_worker_info *w = &m->workers[i];
+        w->name = s_rd_str(&r, "name");
+        w->pid = s_rd_u32(&r, "pid");
+        w->cores = s_rd_u32(&r, "cores");
+        w->state = s_rd_i32(&r, "state");
+        w->tiles_done = s_rd_u64(&r, "tiles done");
+        w->tiles_inflight = s_rd_u32(&r, "tiles in flight");
+        w->last_seen = s_rd_f64(&r, "last seen");
+        w->failures = s_rd_u32(&r, "failures");
+        if (!r.rc) check = s_check_worker_info(w, i, err, errlen);
+    }
+    int rc = check ? check : s_close(&r, 0);
+    if (rc) proto_workers_reply_free(m);
+    return rc;
+}
+
+void proto_workers_reply_free(proto_workers_reply *m)
+{
+    if (!m) return;
+    for (uint32_t i = 0; i < m->count; i++) free(m->workers[i].name);
+    free(m->workers);
+    memset(m, 0, sizeof *m);
+}

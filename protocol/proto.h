@@ -1,0 +1,266 @@
+/* proto.h: the farm's wire protocol, pure encode/decode with no sockets. Every zmq frame is one
+ * message: a 12-byte header (magic "STF1", version u16, type u16, payload length u32) and an
+ * explicit little-endian payload. Nothing is a raw struct dump. */
+#ifndef STF_PROTO_H
+#define STF_PROTO_H
+#include <stddef.h>
+#include <stdint.h>
+#include "pset.h"
+
+#define PROTO_VERSION 1
+#define PROTO_HEADER_SIZE 12
+#define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
+#define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */
+#define PROTO_MAX_DIM 16384         /* image coordinates: x0 + w and y0 + h never exceed it */
+#define PROTO_MAX_TILE_PIXELS (1u << 24) /* w * h of one tile: its RESULT is <= 256 MiB */
+#define PROTO_MAX_CREDIT 4096
+#define PROTO_MAX_CORES 65536
+
+/* Decoder (and encoder) results: 0 or one of these. */
+enum {
+    PROTO_ETRUNC = -1,   /* fewer bytes than the header or a field needs */
+    PROTO_ELONG = -2,    /* over a size limit, or bytes left over */
+    PROTO_EMAGIC = -3,   /* not "STF1" */
+    PROTO_EVERSION = -4, /* a peer speaking another protocol version */
+    PROTO_ETYPE = -5,    /* unknown type, or not the type this decoder reads */
+    PROTO_EINVAL = -6    /* well-formed but inconsistent: counts, ranges, enums, NaN */
+};
+
+typedef enum {
+    PROTO_HELLO = 1,      /* worker -> master */
+    PROTO_READY,          /* worker -> master */
+    PROTO_HEARTBEAT,      /* both ways, empty */
+    PROTO_BYE,            /* worker -> master when exiting, empty */
+    PROTO_DISCONNECT,     /* master -> worker: reconnect and say HELLO again, empty */
+    PROTO_FRAME,          /* master -> worker */
+    PROTO_TILE,           /* master -> worker */
+    PROTO_RESULT,         /* worker -> master */
+    PROTO_TILE_FAILED,    /* worker -> master */
+    PROTO_SUBMIT,         /* client -> master */
+    PROTO_SUBMIT_REPLY,
+    PROTO_STATUS,         /* client -> master */
+    PROTO_STATUS_REPLY,
+    PROTO_CANCEL,         /* client -> master */
+    PROTO_CANCEL_REPLY,
+    PROTO_WORKERS,        /* client -> master, empty */
+    PROTO_WORKERS_REPLY,
+    PROTO_ERROR,          /* master -> anyone, for requests it cannot answer */
+    PROTO_TYPE_END
+} proto_type;
+
+/* Worker capabilities (HELLO). Bits a master does not know are ignored, not rejected. */
+enum { PROTO_CAP_ANALYTIC = 1u << 0, PROTO_CAP_CURVE = 1u << 1 };
+
+/* FRAME field mask: which optional per-point arrays follow x, y, z. */
+enum { PROTO_FIELD_ID = 1u << 0, PROTO_FIELD_ALL = PROTO_FIELD_ID };
+
+/* SUBMIT flags. */
+enum { PROTO_SUBMIT_IDS = 1u << 0, /* send particle ids to workers (debugging, export) */
+       PROTO_SUBMIT_ALL = PROTO_SUBMIT_IDS };
+
+/* Reply status (SUBMIT_REPLY, CANCEL_REPLY, ERROR). */
+typedef enum {
+    PROTO_ST_OK = 0,
+    PROTO_ST_BADREQ,      /* malformed or invalid request */
+    PROTO_ST_NOTFOUND,    /* unknown job id */
+    PROTO_ST_STATE,       /* not possible in the job's state (e.g. cancelling a done job) */
+    PROTO_ST_INTERNAL,
+    PROTO_ST_END
+} proto_status;
+
+typedef enum {
+    PROTO_JOB_QUEUED = 0, PROTO_JOB_RUNNING, PROTO_JOB_DONE, PROTO_JOB_FAILED,
+    PROTO_JOB_CANCELLED, PROTO_JOB_END
+} proto_job_state;
+
+typedef enum { PROTO_WORKER_IDLE = 0, PROTO_WORKER_BUSY, PROTO_WORKER_LOST, PROTO_WORKER_END } proto_worker_state;
+
+/* The growable output buffer of every encoder. Zero-initialise or proto_buf_init. */
+typedef struct {
+    unsigned char *data;
+    size_t len, cap;
+} proto_buf;
+
+void proto_buf_init(proto_buf *b);
+void proto_buf_free(proto_buf *b);  /* NULL-safe; leaves b empty and reusable */
+
+/* Decoded strings and arrays are malloc'd copies owned by the message struct and released
+ * by its proto_X_free (NULL-safe, leaves the struct zeroed). Strings are NUL-terminated and
+ * never contain NUL. For encoding, the same structs are filled with borrowed pointers
+ * (NULL strings are sent as ""); encoders only read them.
+ *
+ * Every encoder replaces b's contents with one message and returns 0, or a PROTO_E* code
+ * with b->len = 0 when the struct breaks a rule its decoder enforces (so nothing is sent
+ * that the peer would reject). Every decoder returns 0, or a PROTO_E* code with a one-line
+ * message in err and *m zeroed (nothing to free). */
+
+typedef struct {
+    uint32_t caps;       /* PROTO_CAP_* */
+    char *name;          /* non-empty, e.g. "host:pid" */
+    uint32_t pid;        /* > 0 */
+    uint32_t cores;      /* 1 .. PROTO_MAX_CORES */
+} proto_hello;
+
+typedef struct {
+    uint32_t credit;     /* tiles it can take on top of those it holds, 0 .. PROTO_MAX_CREDIT */
+} proto_ready;
+
+/* pset: points grouped by step, newest first, with t[i] == step_t[step of i] exactly and
+ * step_t strictly decreasing; nsteps <= PSET_MAX_STEPS, x, y, z, tc, step_t finite,
+ * step_dt finite and >= 0. t is not sent: the decoder rebuilds it from the grouping.
+ * ids are sent when fields has PROTO_FIELD_ID; otherwise the decoder fills them with 0.
+ * For encoding a shallow copy of the master's pset_t is fine (proto_frame_free is then
+ * not called). */
+typedef struct {
+    uint64_t job;
+    int32_t frame;
+    char *scene;         /* INI text (scene_to_ini) */
+    uint32_t fields;     /* PROTO_FIELD_* */
+    pset_t pset;
+} proto_frame;
+
+typedef struct {
+    int32_t x0, y0, w, h;   /* x0, y0 >= 0; w, h >= 1; x0 + w, y0 + h <= PROTO_MAX_DIM;
+                             * w * h <= PROTO_MAX_TILE_PIXELS */
+} proto_rect;
+
+typedef struct {
+    uint64_t job;
+    int32_t frame;
+    uint32_t tile;
+    uint32_t attempt;    /* the master drops results whose attempt is not the current one */
+    proto_rect rect;
+} proto_tile;
+
+typedef struct {
+    uint64_t job;
+    int32_t frame;
+    uint32_t tile, attempt;
+    proto_rect rect;
+    double seconds;      /* render time, finite and >= 0 */
+    uint64_t samples;
+    float *pixels;       /* rect.w * rect.h RGBA, row-major; any float values */
+} proto_result;
+
+typedef struct {
+    uint64_t job;
+    int32_t frame;
+    uint32_t tile, attempt;
+    char *message;
+} proto_tile_failed;
+
+typedef struct {
+    char *scene;         /* INI text */
+    int32_t first, last; /* first <= last */
+    char *output;        /* absolute path pattern, starts with '/' */
+    int32_t priority;    /* higher runs first */
+    uint32_t flags;      /* PROTO_SUBMIT_* */
+} proto_submit;
+
+/* SUBMIT_REPLY, CANCEL_REPLY and ERROR. job is only sent in SUBMIT_REPLY; ERROR needs a
+ * status other than PROTO_ST_OK. */
+typedef struct {
+    int32_t status;      /* proto_status */
+    uint64_t job;
+    char *message;
+} proto_reply;
+
+/* STATUS and CANCEL: one job id (STATUS: 0 = all jobs). */
+typedef struct {
+    uint64_t job;
+} proto_job_req;
+
+typedef struct {
+    uint64_t id;
+    int32_t state;       /* proto_job_state */
+    int32_t frame;       /* frame being rendered (or last rendered) */
+    uint32_t frames_done, frames_total;
+    uint32_t tiles_done, tiles_total;   /* of the current frame */
+    uint32_t tiles_inflight, workers;
+    double eta;          /* seconds, finite; negative = unknown */
+    int32_t priority;
+    char *message;       /* error reason, may be "" */
+    char *output;
+} proto_job_info;
+
+typedef struct {
+    uint32_t count;
+    proto_job_info *jobs;
+} proto_status_reply;
+
+typedef struct {
+    char *name;
+    uint32_t pid, cores;
+    int32_t state;       /* proto_worker_state */
+    uint64_t tiles_done;
+    uint32_t tiles_inflight;
+    double last_seen;    /* seconds since last message, finite and >= 0 */
+    uint32_t failures;
+} proto_worker_info;
+
+typedef struct {
+    uint32_t count;
+    proto_worker_info *workers;
+} proto_workers_reply;
+
+/* Checks the header (size limit, magic, version, known type, payload length == the bytes
+ * after the header) and stores the type. Returns 0 or a PROTO_E* code with err filled. */
+int proto_peek_type(const void *data, size_t len, int *type, char *err, size_t errlen);
+
+/* A short name for a type ("FRAME") or code ("truncated"). */
+const char *proto_type_name(int type);
+const char *proto_strerror(int code);
+
+/* HEARTBEAT, BYE, DISCONNECT and WORKERS carry nothing. The decoder accepts exactly type. */
+int proto_encode_empty(proto_buf *b, int type);
+int proto_decode_empty(const void *data, size_t len, int type, char *err, size_t errlen);
+
+int proto_encode_hello(proto_buf *b, const proto_hello *m);
+int proto_decode_hello(const void *data, size_t len, proto_hello *m, char *err, size_t errlen);
+void proto_hello_free(proto_hello *m);
+
+int proto_encode_ready(proto_buf *b, const proto_ready *m);
+int proto_decode_ready(const void *data, size_t len, proto_ready *m, char *err, size_t errlen);
+
+int proto_encode_frame(proto_buf *b, const proto_frame *m);
+int proto_decode_frame(const void *data, size_t len, proto_frame *m, char *err, size_t errlen);
+void proto_frame_free(proto_frame *m);
+
+int proto_encode_tile(proto_buf *b, const proto_tile *m);
+int proto_decode_tile(const void *data, size_t len, proto_tile *m, char *err, size_t errlen);
+
+int proto_encode_result(proto_buf *b, const proto_result *m);
+int proto_decode_result(const void *data, size_t len, proto_result *m, char *err, size_t errlen);
+void proto_result_free(proto_result *m);
+
+int proto_encode_tile_failed(proto_buf *b, const proto_tile_failed *m);
+int proto_decode_tile_failed(const void *data, size_t len, proto_tile_failed *m, char *err,
+                             size_t errlen);
+void proto_tile_failed_free(proto_tile_failed *m);
+
+int proto_encode_submit(proto_buf *b, const proto_submit *m);
+int proto_decode_submit(const void *data, size_t len, proto_submit *m, char *err, size_t errlen);
+void proto_submit_free(proto_submit *m);
+
+/* type is PROTO_SUBMIT_REPLY, PROTO_CANCEL_REPLY or PROTO_ERROR. */
+int proto_encode_reply(proto_buf *b, int type, const proto_reply *m);
+int proto_decode_reply(const void *data, size_t len, int type, proto_reply *m, char *err,
+                       size_t errlen);
+void proto_reply_free(proto_reply *m);
+
+/* type is PROTO_STATUS or PROTO_CANCEL. */
+int proto_encode_job_req(proto_buf *b, int type, const proto_job_req *m);
+int proto_decode_job_req(const void *data, size_t len, int type, proto_job_req *m, char *err,
+                         size_t errlen);
+
+int proto_encode_status_reply(proto_buf *b, const proto_status_reply *m);
+int proto_decode_status_reply(const void *data, size_t len, proto_status_reply *m, char *err,
+                              size_t errlen);
+void proto_status_reply_free(proto_status_reply *m);
+
+int proto_encode_workers_reply(proto_buf *b, const proto_workers_reply *m);
+int proto_decode_workers_reply(const void *data, size_t len, proto_workers_reply *m, char *err,
+                               size_t errlen);
+void proto_workers_reply_free(proto_workers_reply *m);
+
+#endif

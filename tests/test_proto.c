@@ -1,0 +1,731 @@
+/* test_proto.c: round trips of every wire message, hand-computed byte layouts, and rejection of
+ * truncated, oversized, inconsistent and randomly corrupted messages. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <setjmp.h>
+#include <cmocka.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include "proto.h"
+#include "pset.h"
+#include "xalloc.h"
+
+static char s_err[256];
+
+/* Decodes with the decoder of type, re-encodes on success and checks the bytes come back
+ * identical (the format is canonical). Returns the decoder's code. */
+static int s_decode_any(int type, const unsigned char *d, size_t n)
+{
+    proto_buf b = {0};
+    int rc;
+    switch (type) {
+    case PROTO_HEARTBEAT: case PROTO_BYE: case PROTO_DISCONNECT: case PROTO_WORKERS:
+        rc = proto_decode_empty(d, n, type, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_empty(&b, type), 0);
+        break;
+    case PROTO_HELLO: {
+        proto_hello m;
+        rc = proto_decode_hello(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_hello(&b, &m), 0);
+        proto_hello_free(&m);
+        break;
+    }
+    case PROTO_READY: {
+        proto_ready m;
+        rc = proto_decode_ready(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_ready(&b, &m), 0);
+        break;
+    }
+    case PROTO_FRAME: {
+        proto_frame m;
+        rc = proto_decode_frame(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_frame(&b, &m), 0);
+        proto_frame_free(&m);
+        break;
+    }
+    case PROTO_TILE: {
+        proto_tile m;
+        rc = proto_decode_tile(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_tile(&b, &m), 0);
+        break;
+    }
+    case PROTO_RESULT: {
+        proto_result m;
+        rc = proto_decode_result(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_result(&b, &m), 0);
+        proto_result_free(&m);
+        break;
+    }
+    case PROTO_TILE_FAILED: {
+        proto_tile_failed m;
+        rc = proto_decode_tile_failed(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_tile_failed(&b, &m), 0);
+        proto_tile_failed_free(&m);
+        break;
+    }
+    case PROTO_SUBMIT: {
+        proto_submit m;
+        rc = proto_decode_submit(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_submit(&b, &m), 0);
+        proto_submit_free(&m);
+        break;
+    }
+    case PROTO_SUBMIT_REPLY: case PROTO_CANCEL_REPLY: case PROTO_ERROR: {
+        proto_reply m;
+        rc = proto_decode_reply(d, n, type, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_reply(&b, type, &m), 0);
+        proto_reply_free(&m);
+        break;
+    }
+    case PROTO_STATUS: case PROTO_CANCEL: {
+        proto_job_req m;
+        rc = proto_decode_job_req(d, n, type, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_job_req(&b, type, &m), 0);
+        break;
+    }
+    case PROTO_STATUS_REPLY: {
+        proto_status_reply m;
+        rc = proto_decode_status_reply(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_status_reply(&b, &m), 0);
+        proto_status_reply_free(&m);
+        break;
+    }
+    case PROTO_WORKERS_REPLY: {
+        proto_workers_reply m;
+        rc = proto_decode_workers_reply(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_workers_reply(&b, &m), 0);
+        proto_workers_reply_free(&m);
+        break;
+    }
+    default:
+        fail_msg("no decoder for type %d", type);
+        return 0;
+    }
+    assert_true(rc <= 0 && rc >= PROTO_EINVAL);
+    if (rc) {
+        assert_true(s_err[0] != 0);
+    } else {
+        assert_int_equal(b.len, n);
+        assert_memory_equal(b.data, d, n);
+    }
+    proto_buf_free(&b);
+    return rc;
+}
+
+/* ---- sample messages ---- */
+
+/* history steps of 0, 3, 1, ... points (an empty step included), times newest first. */
+static void s_make_pset(pset_t *ps, int history)
+{
+    pset_init(ps);
+    ps->tc = 12.375;
+    ps->step_dt = 1.0 / 24;
+    ps->nsteps = history;
+    uint32_t id = 100;
+    for (int j = 0; j < history; j++) {
+        ps->step_t[j] = (float)(ps->tc - j * ps->step_dt);
+        int cnt = (j == 1) ? 0 : 3 + j;
+        for (int k = 0; k < cnt; k++, id++)
+            pset_push(ps, id, 0.5f * (float)k - (float)j, 1e-3f * (float)id, -7.25f + (float)k,
+                      ps->step_t[j]);
+    }
+}
+
+static proto_job_info s_jobs[2] = {
+    {.id = 1, .state = PROTO_JOB_RUNNING, .frame = 7, .frames_done = 6, .frames_total = 48,
+     .tiles_done = 10, .tiles_total = 64, .tiles_inflight = 12, .workers = 3, .eta = 93.5,
+     .priority = 5, .message = "", .output = "/tmp/out/f%04d.exr"},
+    {.id = 2, .state = PROTO_JOB_FAILED, .frame = 1, .frames_done = 0, .frames_total = 10,
+     .tiles_done = 0, .tiles_total = 16, .tiles_inflight = 0, .workers = 0, .eta = -1,
+     .priority = -2, .message = "tile 3 failed on 3 workers", .output = "/x/%d.png"},
+};
+static proto_worker_info s_workers[2] = {
+    {.name = "alpha:101", .pid = 101, .cores = 8, .state = PROTO_WORKER_BUSY,
+     .tiles_done = 1ull << 40, .tiles_inflight = 24, .last_seen = 0.25, .failures = 1},
+    {.name = "beta:7", .pid = 7, .cores = 1, .state = PROTO_WORKER_LOST, .tiles_done = 0,
+     .tiles_inflight = 0, .last_seen = 3.5, .failures = 0},
+};
+static float s_pix[3 * 2 * 4];
+
+/* Encodes sample k of a list covering every type; returns its type, or 0 past the end. */
+static int s_sample(int k, proto_buf *b)
+{
+    static pset_t ps1, ps5;
+    if (ps1.nsteps == 0) {
+        s_make_pset(&ps1, 1);
+        s_make_pset(&ps5, 5);
+        for (int i = 0; i < 24; i++) s_pix[i] = (i == 5) ? NAN : 0.1f * (float)i - 1.0f;
+    }
+    switch (k) {
+    case 0: assert_int_equal(proto_encode_empty(b, PROTO_HEARTBEAT), 0); return PROTO_HEARTBEAT;
+    case 1: assert_int_equal(proto_encode_empty(b, PROTO_BYE), 0); return PROTO_BYE;
+    case 2: assert_int_equal(proto_encode_empty(b, PROTO_DISCONNECT), 0); return PROTO_DISCONNECT;
+    case 3: assert_int_equal(proto_encode_empty(b, PROTO_WORKERS), 0); return PROTO_WORKERS;
+    case 4: {
+        proto_hello m = {.caps = PROTO_CAP_ANALYTIC | PROTO_CAP_CURVE, .name = "host:42",
+                         .pid = 42, .cores = 16};
+        assert_int_equal(proto_encode_hello(b, &m), 0);
+        return PROTO_HELLO;
+    }
+    case 5: {
+        proto_ready m = {.credit = 48};
+        assert_int_equal(proto_encode_ready(b, &m), 0);
+        return PROTO_READY;
+    }
+    case 6: case 7: {
+        proto_frame m = {.job = 0x0102030405060708ull, .frame = -3, .scene = "[gas]\nrate=5\n",
+                         .fields = k == 7 ? PROTO_FIELD_ID : 0, .pset = k == 7 ? ps5 : ps1};
+        assert_int_equal(proto_encode_frame(b, &m), 0);
+        return PROTO_FRAME;
+    }
+    case 8: {
+        proto_tile m = {.job = 9, .frame = 2, .tile = 33, .attempt = 2,
+                        .rect = {.x0 = 64, .y0 = 128, .w = 3, .h = 2}};
+        assert_int_equal(proto_encode_tile(b, &m), 0);
+        return PROTO_TILE;
+    }
+    case 9: {
+        proto_result m = {.job = 9, .frame = 2, .tile = 33, .attempt = 2,
+                          .rect = {.x0 = 64, .y0 = 128, .w = 3, .h = 2}, .seconds = 1.5,
+                          .samples = 6 * 64, .pixels = s_pix};
+        assert_int_equal(proto_encode_result(b, &m), 0);
+        return PROTO_RESULT;
+    }
+    case 10: {
+        proto_tile_failed m = {.job = 9, .frame = 2, .tile = 33, .attempt = 1,
+                               .message = "out of memory"};
+        assert_int_equal(proto_encode_tile_failed(b, &m), 0);
+        return PROTO_TILE_FAILED;
+    }
+    case 11: {
+        proto_submit m = {.scene = "[image]\nwidth=64\n", .first = 1, .last = 48,
+                          .output = "/tmp/o/f%04d.exr", .priority = -1, .flags = PROTO_SUBMIT_IDS};
+        assert_int_equal(proto_encode_submit(b, &m), 0);
+        return PROTO_SUBMIT;
+    }
+    case 12: case 13: case 14: {
+        static const int types[3] = {PROTO_SUBMIT_REPLY, PROTO_CANCEL_REPLY, PROTO_ERROR};
+        proto_reply m = {.status = k == 12 ? PROTO_ST_OK : PROTO_ST_NOTFOUND,
+                         .job = k == 12 ? 77 : 0, .message = k == 12 ? "" : "no job 5"};
+        assert_int_equal(proto_encode_reply(b, types[k - 12], &m), 0);
+        return types[k - 12];
+    }
+    case 15: case 16: {
+        proto_job_req m = {.job = 5};
+        int type = k == 15 ? PROTO_STATUS : PROTO_CANCEL;
+        assert_int_equal(proto_encode_job_req(b, type, &m), 0);
+        return type;
+    }
+    case 17: {
+        proto_status_reply m = {.count = 2, .jobs = s_jobs};
+        assert_int_equal(proto_encode_status_reply(b, &m), 0);
+        return PROTO_STATUS_REPLY;
+    }
+    case 18: {
+        proto_workers_reply m = {.count = 2, .workers = s_workers};
+        assert_int_equal(proto_encode_workers_reply(b, &m), 0);
+        return PROTO_WORKERS_REPLY;
+    }
+    default:
+        pset_free(&ps1);
+        pset_free(&ps5);
+        return 0;
+    }
+}
+
+/* ---- round trips ---- */
+
+static void s_frame_roundtrip(int history, uint32_t fields)
+{
+    pset_t ps;
+    proto_buf b = {0};
+    proto_frame out;
+    s_make_pset(&ps, history);
+    proto_frame in = {.job = 42, .frame = 17, .scene = "[anim]\nfps=24\n", .fields = fields,
+                      .pset = ps};
+    assert_int_equal(proto_encode_frame(&b, &in), 0);
+    /* 12 header + job 8 + frame 4 + scene 4+len + tc 8 + step_dt 8 + nsteps 2
+     * + 8 per step + n 4 + fields 4, then 12 bytes per point (16 with ids). */
+    size_t per = (fields & PROTO_FIELD_ID) ? 16 : 12;
+    assert_int_equal(b.len, 54 + strlen(in.scene) + 8 * (size_t)history + per * ps.n);
+    assert_int_equal(proto_decode_frame(b.data, b.len, &out, s_err, sizeof s_err), 0);
+    assert_true(out.job == 42);
+    assert_int_equal(out.frame, 17);
+    assert_string_equal(out.scene, in.scene);
+    assert_int_equal(out.fields, fields);
+    assert_int_equal(out.pset.n, ps.n);
+    assert_int_equal(out.pset.nsteps, history);
+    assert_true(out.pset.tc == ps.tc && out.pset.step_dt == ps.step_dt);
+    assert_memory_equal(out.pset.step_t, ps.step_t, sizeof(float) * (size_t)history);
+    for (size_t i = 0; i < ps.n; i++) {
+        assert_true(out.pset.x[i] == ps.x[i] && out.pset.y[i] == ps.y[i]);
+        assert_true(out.pset.z[i] == ps.z[i] && out.pset.t[i] == ps.t[i]);
+        assert_int_equal(out.pset.id[i], (fields & PROTO_FIELD_ID) ? ps.id[i] : 0);
+    }
+    proto_frame_free(&out);
+    assert_null(out.scene);
+    proto_frame_free(&out);
+    pset_free(&ps);
+    proto_buf_free(&b);
+}
+
+static void test_frame_roundtrip(void **state)
+{
+    (void)state;
+    s_frame_roundtrip(1, 0);
+    s_frame_roundtrip(1, PROTO_FIELD_ID);
+    s_frame_roundtrip(5, 0);
+    s_frame_roundtrip(5, PROTO_FIELD_ID);
+    s_frame_roundtrip(PSET_MAX_STEPS, PROTO_FIELD_ID);
+    s_frame_roundtrip(0, 0);
+}
+
+static void test_header_bytes(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    int type = 0;
+    assert_int_equal(proto_encode_empty(&b, PROTO_HEARTBEAT), 0);
+    static const unsigned char hb[12] = {'S', 'T', 'F', '1', 1, 0, PROTO_HEARTBEAT, 0, 0, 0, 0, 0};
+    assert_int_equal(b.len, 12);
+    assert_memory_equal(b.data, hb, 12);
+    assert_int_equal(proto_peek_type(b.data, b.len, &type, s_err, sizeof s_err), 0);
+    assert_int_equal(type, PROTO_HEARTBEAT);
+
+    proto_tile t = {.job = 0x1122334455667788ull, .frame = -2, .tile = 0x01020304u, .attempt = 5,
+                    .rect = {.x0 = 256, .y0 = 1, .w = 64, .h = 0x102}};
+    assert_int_equal(proto_encode_tile(&b, &t), 0);
+    static const unsigned char tb[48] = {
+        'S', 'T', 'F', '1', 1, 0, PROTO_TILE, 0, 36, 0, 0, 0,
+        0x88, 0x77, 0x66, 0x55, 0x44, 0x33, 0x22, 0x11, 0xfe, 0xff, 0xff, 0xff,
+        4, 3, 2, 1, 5, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0, 64, 0, 0, 0, 2, 1, 0, 0};
+    assert_int_equal(b.len, 48);
+    assert_memory_equal(b.data, tb, 48);
+
+    /* 1.5 = 0x3FF8000000000000: seconds sit after job, frame, tile, attempt and rect. */
+    proto_result r = {.rect = {0, 0, 1, 1}, .seconds = 1.5, .pixels = (float[4]){1.0f, -2.0f, 0, 0}};
+    assert_int_equal(proto_encode_result(&b, &r), 0);
+    static const unsigned char sec[8] = {0, 0, 0, 0, 0, 0, 0xf8, 0x3f};
+    assert_memory_equal(b.data + 48, sec, 8);
+    static const unsigned char px[8] = {0, 0, 0x80, 0x3f, 0, 0, 0, 0xc0}; /* 1.0f, -2.0f */
+    assert_memory_equal(b.data + 68, px, 8);
+    assert_int_equal(b.len, 68 + 16);
+    proto_buf_free(&b);
+}
+
+static void test_roundtrip_fields(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    int k, type;
+
+    s_sample(4, &b);
+    proto_hello h;
+    assert_int_equal(proto_decode_hello(b.data, b.len, &h, s_err, sizeof s_err), 0);
+    assert_int_equal(h.caps, PROTO_CAP_ANALYTIC | PROTO_CAP_CURVE);
+    assert_string_equal(h.name, "host:42");
+    assert_int_equal(h.pid, 42);
+    assert_int_equal(h.cores, 16);
+    proto_hello_free(&h);
+
+    s_sample(5, &b);
+    proto_ready rd;
+    assert_int_equal(proto_decode_ready(b.data, b.len, &rd, s_err, sizeof s_err), 0);
+    assert_int_equal(rd.credit, 48);
+
+    s_sample(8, &b);
+    proto_tile t;
+    assert_int_equal(proto_decode_tile(b.data, b.len, &t, s_err, sizeof s_err), 0);
+    assert_true(t.job == 9 && t.frame == 2 && t.tile == 33 && t.attempt == 2);
+    assert_true(t.rect.x0 == 64 && t.rect.y0 == 128 && t.rect.w == 3 && t.rect.h == 2);
+
+    s_sample(9, &b);
+    proto_result r;
+    assert_int_equal(proto_decode_result(b.data, b.len, &r, s_err, sizeof s_err), 0);
+    assert_true(r.job == 9 && r.frame == 2 && r.tile == 33 && r.attempt == 2);
+    assert_true(r.rect.w == 3 && r.rect.h == 2 && r.seconds == 1.5 && r.samples == 384);
+    assert_memory_equal(r.pixels, s_pix, sizeof s_pix); /* bit-exact, NaN included */
+    proto_result_free(&r);
+
+    s_sample(10, &b);
+    proto_tile_failed f;
+    assert_int_equal(proto_decode_tile_failed(b.data, b.len, &f, s_err, sizeof s_err), 0);
+    assert_true(f.job == 9 && f.frame == 2 && f.tile == 33 && f.attempt == 1);
+    assert_string_equal(f.message, "out of memory");
+    proto_tile_failed_free(&f);
+
+    s_sample(11, &b);
+    proto_submit s;
+    assert_int_equal(proto_decode_submit(b.data, b.len, &s, s_err, sizeof s_err), 0);
+    assert_string_equal(s.scene, "[image]\nwidth=64\n");
+    assert_string_equal(s.output, "/tmp/o/f%04d.exr");
+    assert_true(s.first == 1 && s.last == 48 && s.priority == -1 && s.flags == PROTO_SUBMIT_IDS);
+    proto_submit_free(&s);
+
+    for (k = 12; k <= 14; k++) {
+        type = s_sample(k, &b);
+        proto_reply rp;
+        assert_int_equal(proto_decode_reply(b.data, b.len, type, &rp, s_err, sizeof s_err), 0);
+        assert_int_equal(rp.status, k == 12 ? PROTO_ST_OK : PROTO_ST_NOTFOUND);
+        assert_true(rp.job == (k == 12 ? 77u : 0u));
+        assert_string_equal(rp.message, k == 12 ? "" : "no job 5");
+        proto_reply_free(&rp);
+    }
+
+    for (k = 15; k <= 16; k++) {
+        type = s_sample(k, &b);
+        proto_job_req jr;
+        assert_int_equal(proto_decode_job_req(b.data, b.len, type, &jr, s_err, sizeof s_err), 0);
+        assert_true(jr.job == 5);
+    }
+
+    s_sample(17, &b);
+    proto_status_reply sr;
+    assert_int_equal(proto_decode_status_reply(b.data, b.len, &sr, s_err, sizeof s_err), 0);
+    assert_int_equal(sr.count, 2);
+    for (int i = 0; i < 2; i++) {
+        const proto_job_info *a = &sr.jobs[i], *e = &s_jobs[i];
+        assert_true(a->id == e->id && a->state == e->state && a->frame == e->frame);
+        assert_true(a->frames_done == e->frames_done && a->frames_total == e->frames_total);
+        assert_true(a->tiles_done == e->tiles_done && a->tiles_total == e->tiles_total);
+        assert_true(a->tiles_inflight == e->tiles_inflight && a->workers == e->workers);
+        assert_true(a->eta == e->eta && a->priority == e->priority);
+        assert_string_equal(a->message, e->message);
+        assert_string_equal(a->output, e->output);
+    }
+    proto_status_reply_free(&sr);
+
+    s_sample(18, &b);
+    proto_workers_reply wr;
+    assert_int_equal(proto_decode_workers_reply(b.data, b.len, &wr, s_err, sizeof s_err), 0);
+    assert_int_equal(wr.count, 2);
+    for (int i = 0; i < 2; i++) {
+        const proto_worker_info *a = &wr.workers[i], *e = &s_workers[i];
+        assert_string_equal(a->name, e->name);
+        assert_true(a->pid == e->pid && a->cores == e->cores && a->state == e->state);
+        assert_true(a->tiles_done == e->tiles_done && a->tiles_inflight == e->tiles_inflight);
+        assert_true(a->last_seen == e->last_seen && a->failures == e->failures);
+    }
+    proto_workers_reply_free(&wr);
+
+    proto_status_reply empty = {0};
+    assert_int_equal(proto_encode_status_reply(&b, &empty), 0);
+    assert_int_equal(b.len, 16);
+    assert_int_equal(proto_decode_status_reply(b.data, b.len, &sr, s_err, sizeof s_err), 0);
+    assert_int_equal(sr.count, 0);
+    proto_status_reply_free(&sr);
+    proto_buf_free(&b);
+}
+
+/* ---- generic rejections over every sample ---- */
+
+static void s_put32(unsigned char *p, uint32_t v)
+{
+    for (int i = 0; i < 4; i++) p[i] = (unsigned char)(v >> (8 * i));
+}
+
+static void test_reject_framing(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    int type;
+    for (int k = 0; (type = s_sample(k, &b)) != 0; k++) {
+        size_t n = b.len;
+        unsigned char *m = xmalloc(n + 1);
+        memcpy(m, b.data, n);
+        assert_int_equal(s_decode_any(type, m, n), 0);
+        for (size_t cut = 0; cut < n; cut++)
+            assert_int_equal(s_decode_any(type, m, cut), PROTO_ETRUNC);
+        m[n] = 0;
+        assert_int_equal(s_decode_any(type, m, n + 1), PROTO_ELONG);
+        /* The same extra byte, declared in the header: left over after the last field. */
+        s_put32(m + 8, (uint32_t)(n + 1 - PROTO_HEADER_SIZE));
+        assert_int_equal(s_decode_any(type, m, n + 1), PROTO_ELONG);
+        s_put32(m + 8, (uint32_t)(n - PROTO_HEADER_SIZE + 1));
+        assert_int_equal(s_decode_any(type, m, n), PROTO_ETRUNC);
+        if (n > PROTO_HEADER_SIZE) {
+            s_put32(m + 8, (uint32_t)(n - PROTO_HEADER_SIZE - 1));
+            assert_int_equal(s_decode_any(type, m, n), PROTO_ELONG);
+        }
+        s_put32(m + 8, (uint32_t)(n - PROTO_HEADER_SIZE));
+        m[3] = '2';
+        assert_int_equal(s_decode_any(type, m, n), PROTO_EMAGIC);
+        m[3] = '1';
+        m[4] = 2;
+        assert_int_equal(s_decode_any(type, m, n), PROTO_EVERSION);
+        assert_non_null(strstr(s_err, "version 2"));
+        m[4] = 1;
+        m[6] = PROTO_TYPE_END;
+        assert_int_equal(proto_peek_type(m, n, &type, s_err, sizeof s_err), PROTO_ETYPE);
+        m[6] = 0;
+        assert_int_equal(proto_peek_type(m, n, &type, s_err, sizeof s_err), PROTO_ETYPE);
+        /* A valid message handed to the wrong decoder. */
+        m[6] = (unsigned char)(type == PROTO_TILE ? PROTO_RESULT : PROTO_TILE);
+        assert_int_equal(s_decode_any(type, m, n), PROTO_ETYPE);
+        free(m);
+    }
+    assert_int_equal(proto_peek_type(b.data, (size_t)PROTO_MAX_MSG + 1, &type, s_err, sizeof s_err),
+                     PROTO_ELONG);
+    assert_int_equal(proto_encode_empty(&b, PROTO_TILE), PROTO_ETYPE);
+    assert_int_equal(b.len, 0);
+    proto_buf_free(&b);
+}
+
+/* ---- message-specific rejections ---- */
+
+/* FRAME offsets for the sample with history h and scene length sl. */
+#define FR_NSTEPS(sl) (12 + 8 + 4 + 4 + (sl) + 16)
+#define FR_STEP_T(sl) (FR_NSTEPS(sl) + 2)
+
+static void test_reject_frame(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    proto_frame m;
+    s_sample(7, &b);
+    size_t sl = strlen("[gas]\nrate=5\n"), n = b.len;
+    unsigned char *d = xmalloc(n);
+
+    /* Step counts no longer summing to n. */
+    memcpy(d, b.data, n);
+    size_t counts = FR_STEP_T(sl) + 5 * 4;
+    s_put32(d + counts, 4);
+    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
+    assert_null(m.scene);
+
+    /* Counts and n both huge: the size check must come before any allocation. */
+    s_put32(d + counts, 0xffffffffu);
+    for (int j = 1; j < 5; j++) s_put32(d + counts + 4 * (size_t)j, 0);
+    s_put32(d + counts + 20, 0xffffffffu);
+    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_ETRUNC);
+    for (int j = 0; j < 5; j++) s_put32(d + counts + 4 * (size_t)j, 0xffffffffu);
+    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
+
+    /* nsteps over the limit. */
+    memcpy(d, b.data, n);
+    d[FR_NSTEPS(sl)] = PSET_MAX_STEPS + 1;
+    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
+    d[FR_NSTEPS(sl)] = 0xff;
+    d[FR_NSTEPS(sl) + 1] = 0xff;
+    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
+
+    /* step_t out of order, and NaN. */
+    memcpy(d, b.data, n);
+    memcpy(d + FR_STEP_T(sl) + 4, d + FR_STEP_T(sl), 4);
+    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
+    memcpy(d, b.data, n);
+    s_put32(d + FR_STEP_T(sl), 0x7fc00000u);
+    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
+
+    /* A non-finite position (the first x), and unknown field bits. */
+    memcpy(d, b.data, n);
+    size_t fields = counts + 5 * 4 + 4;
+    s_put32(d + fields + 4, 0x7f800000u);
+    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
+    memcpy(d, b.data, n);
+    d[fields] |= 0x80;
+    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
+
+    /* Encoders refuse what decoders refuse. */
+    pset_t ps;
+    s_make_pset(&ps, 3);
+    proto_frame in = {.scene = "x", .pset = ps};
+    in.pset.nsteps = PSET_MAX_STEPS + 1;
+    assert_int_equal(proto_encode_frame(&b, &in), PROTO_EINVAL);
+    assert_int_equal(b.len, 0);
+    in.pset = ps;
+    in.pset.t[0] = 99.0f; /* a point whose time is no step's */
+    assert_int_equal(proto_encode_frame(&b, &in), PROTO_EINVAL);
+    in.pset.t[0] = ps.step_t[0];
+    float keep = ps.y[1];
+    in.pset.y[1] = NAN;
+    assert_int_equal(proto_encode_frame(&b, &in), PROTO_EINVAL);
+    in.pset.y[1] = keep;
+    in.pset.step_dt = INFINITY;
+    assert_int_equal(proto_encode_frame(&b, &in), PROTO_EINVAL);
+    in.pset.step_dt = ps.step_dt;
+    assert_int_equal(proto_encode_frame(&b, &in), 0);
+    pset_free(&ps);
+    free(d);
+    proto_buf_free(&b);
+}
+
+static void test_reject_rects(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    proto_tile t;
+    static const proto_rect bad[] = {
+        {-1, 0, 8, 8}, {0, -5, 8, 8}, {0, 0, 0, 8}, {0, 0, 8, -1}, {0, 0, INT32_MIN, 8},
+        {PROTO_MAX_DIM - 7, 0, 8, 8}, {0, 0, PROTO_MAX_DIM + 1, 1}, {INT32_MAX, 0, INT32_MAX, 1},
+        {0, 0, PROTO_MAX_DIM, PROTO_MAX_DIM}, {0, 0, 8192, 4096},
+    };
+    s_sample(8, &b);
+    unsigned char d[48];
+    assert_int_equal(b.len, 48);
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        memcpy(d, b.data, 48);
+        s_put32(d + 32, (uint32_t)bad[i].x0);
+        s_put32(d + 36, (uint32_t)bad[i].y0);
+        s_put32(d + 40, (uint32_t)bad[i].w);
+        s_put32(d + 44, (uint32_t)bad[i].h);
+        assert_int_equal(proto_decode_tile(d, 48, &t, s_err, sizeof s_err), PROTO_EINVAL);
+        proto_tile in = {.rect = bad[i]};
+        assert_int_equal(proto_encode_tile(&b, &in), PROTO_EINVAL);
+        s_sample(8, &b);
+    }
+    /* The largest legal tiles. */
+    proto_tile in = {.rect = {PROTO_MAX_DIM - 1, 0, 1, PROTO_MAX_DIM}};
+    assert_int_equal(proto_encode_tile(&b, &in), 0);
+    in.rect = (proto_rect){0, 0, 4096, 4096};
+    assert_int_equal(proto_encode_tile(&b, &in), 0);
+    assert_int_equal(proto_decode_tile(b.data, b.len, &t, s_err, sizeof s_err), 0);
+    proto_buf_free(&b);
+}
+
+static void test_reject_result(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    proto_result r;
+    s_sample(9, &b);
+    size_t n = b.len;
+    unsigned char *d = xmalloc(n);
+    /* One RGBA pixel short, with the header kept consistent. */
+    memcpy(d, b.data, n);
+    s_put32(d + 64, 20);
+    s_put32(d + 8, (uint32_t)(n - 16 - PROTO_HEADER_SIZE));
+    assert_int_equal(proto_decode_result(d, n - 16, &r, s_err, sizeof s_err), PROTO_EINVAL);
+    assert_null(r.pixels);
+    /* A count that would overflow 4 * count in 32 bits. */
+    memcpy(d, b.data, n);
+    s_put32(d + 64, 0x40000001u);
+    assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_EINVAL);
+    /* A legal 4096x4096 rect whose 256 MiB of pixels are not there: no allocation. */
+    memcpy(d, b.data, n);
+    s_put32(d + 40, 4096);
+    s_put32(d + 44, 4096);
+    s_put32(d + 64, 4096u * 4096u * 4u);
+    assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_ETRUNC);
+    /* Negative and NaN seconds. */
+    memcpy(d, b.data, n);
+    d[55] = 0xbf;
+    assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_EINVAL);
+    d[55] = 0x7f;
+    d[54] = 0xf8;
+    assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_EINVAL);
+    proto_result in = {.rect = {0, 0, 2, 2}, .pixels = NULL};
+    assert_int_equal(proto_encode_result(&b, &in), PROTO_EINVAL);
+    free(d);
+    proto_buf_free(&b);
+}
+
+static void test_reject_strings_and_lists(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    proto_hello h;
+    s_sample(4, &b);
+    size_t n = b.len;
+    unsigned char *d = xmalloc(n);
+    /* name length: past the end, over the limit, and with a NUL inside. */
+    memcpy(d, b.data, n);
+    s_put32(d + 16, 1000);
+    assert_int_equal(proto_decode_hello(d, n, &h, s_err, sizeof s_err), PROTO_ETRUNC);
+    s_put32(d + 16, PROTO_MAX_STR + 1);
+    assert_int_equal(proto_decode_hello(d, n, &h, s_err, sizeof s_err), PROTO_ELONG);
+    s_put32(d + 16, 0xffffffffu);
+    assert_int_equal(proto_decode_hello(d, n, &h, s_err, sizeof s_err), PROTO_ELONG);
+    memcpy(d, b.data, n);
+    d[22] = 0;
+    assert_int_equal(proto_decode_hello(d, n, &h, s_err, sizeof s_err), PROTO_EINVAL);
+    assert_null(h.name);
+    free(d);
+
+    /* List counts that would overflow count * sizeof(record). */
+    proto_status_reply sr;
+    proto_workers_reply wr;
+    s_sample(17, &b);
+    s_put32(b.data + 12, 0xffffffffu);
+    assert_int_equal(proto_decode_status_reply(b.data, b.len, &sr, s_err, sizeof s_err), PROTO_ETRUNC);
+    s_put32(b.data + 12, 3);
+    assert_int_equal(proto_decode_status_reply(b.data, b.len, &sr, s_err, sizeof s_err), PROTO_ETRUNC);
+    s_put32(b.data + 12, 2);
+    b.data[12 + 4 + 8] = PROTO_JOB_END; /* first job's state */
+    assert_int_equal(proto_decode_status_reply(b.data, b.len, &sr, s_err, sizeof s_err), PROTO_EINVAL);
+    assert_null(sr.jobs);
+    s_sample(18, &b);
+    s_put32(b.data + 12, 0x80000000u);
+    assert_int_equal(proto_decode_workers_reply(b.data, b.len, &wr, s_err, sizeof s_err), PROTO_ETRUNC);
+
+    /* Bad enums and values in the small messages. */
+    proto_reply rp;
+    s_sample(14, &b);
+    s_put32(b.data + 12, 0);
+    assert_int_equal(proto_decode_reply(b.data, b.len, PROTO_ERROR, &rp, s_err, sizeof s_err), PROTO_EINVAL);
+    s_put32(b.data + 12, PROTO_ST_END);
+    assert_int_equal(proto_decode_reply(b.data, b.len, PROTO_ERROR, &rp, s_err, sizeof s_err), PROTO_EINVAL);
+    proto_submit s = {.scene = "[a]\n", .first = 1, .last = 2, .output = "rel/out.exr"};
+    assert_int_equal(proto_encode_submit(&b, &s), PROTO_EINVAL);
+    s.output = "/abs/out.exr";
+    s.first = 3;
+    assert_int_equal(proto_encode_submit(&b, &s), PROTO_EINVAL);
+    proto_hello hh = {.name = "", .pid = 1, .cores = 1};
+    assert_int_equal(proto_encode_hello(&b, &hh), PROTO_EINVAL);
+    proto_ready rd = {.credit = PROTO_MAX_CREDIT + 1};
+    assert_int_equal(proto_encode_ready(&b, &rd), PROTO_EINVAL);
+    proto_job_req jr = {0};
+    assert_int_equal(proto_encode_job_req(&b, PROTO_CANCEL, &jr), PROTO_EINVAL);
+    assert_int_equal(proto_encode_job_req(&b, PROTO_STATUS, &jr), 0);
+    proto_buf_free(&b);
+}
+
+/* Random byte flips and overwrites: never a crash (run under ASan), a leak or a non-canonical
+ * accept; every decoded message re-encodes to the same bytes. */
+static void test_random_corruption(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    uint64_t rng = 0x9e3779b97f4a7c15ull;
+    int type, accepted = 0, total = 0;
+    for (int k = 0; (type = s_sample(k, &b)) != 0; k++) {
+        size_t n = b.len;
+        unsigned char *d = xmalloc(n);
+        for (int it = 0; it < 2000; it++, total++) {
+            memcpy(d, b.data, n);
+            rng ^= rng << 13, rng ^= rng >> 7, rng ^= rng << 17;
+            int flips = 1 + (int)(rng % 4);
+            for (int f = 0; f < flips; f++) {
+                rng ^= rng << 13, rng ^= rng >> 7, rng ^= rng << 17;
+                size_t at = (size_t)(rng >> 8) % n;
+                /* Mostly past the header, so the payload checks get exercised. */
+                if (it % 8 && n > PROTO_HEADER_SIZE) at = PROTO_HEADER_SIZE + at % (n - PROTO_HEADER_SIZE);
+                d[at] = (rng & 1) ? (unsigned char)(d[at] ^ (1u << ((rng >> 1) % 8)))
+                                  : (unsigned char)(rng >> 40);
+            }
+            if (s_decode_any(type, d, n) == 0) accepted++;
+        }
+        free(d);
+    }
+    /* Flips inside floats and ids are legal messages; flips in lengths and enums are not. */
+    assert_true(accepted > 0 && accepted < total);
+    proto_buf_free(&b);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_header_bytes),
+        cmocka_unit_test(test_frame_roundtrip),
+        cmocka_unit_test(test_roundtrip_fields),
+        cmocka_unit_test(test_reject_framing),
+        cmocka_unit_test(test_reject_frame),
+        cmocka_unit_test(test_reject_rects),
+        cmocka_unit_test(test_reject_result),
+        cmocka_unit_test(test_reject_strings_and_lists),
+        cmocka_unit_test(test_random_corruption),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
