@@ -6,6 +6,10 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 typedef struct kdtree kdtree_t;
 
 /* One capsule hit: the original index, the projection s of the point on the segment's line
@@ -52,5 +56,17 @@ static inline float kd_seg_dist2(const float q[3], const float a[3], const float
 
 /* Computes dir and len for kd_seg_dist2 from the endpoints. */
 void kd_segment_setup(const float a[3], const float b[3], float dir[3], float *len);
+
+/* Squared 3D distance from q to (x, y, z): the kNN metric. The tree and every brute-force
+ * check use this one function, so that their d2 agree bit for bit. */
+static inline float kd_dist2(const float q[3], float x, float y, float z)
+{
+    float d0 = x - q[0], d1 = y - q[1], d2 = z - q[2];
+    return d0 * d0 + d1 * d1 + d2 * d2;
+}
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif
