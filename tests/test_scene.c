@@ -86,12 +86,12 @@ static void test_defaults(void **state)
     assert_int_equal(s.first, 1); assert_int_equal(s.last, 48);
     assert_true(s.fps == 24 && s.start_time == 3.0);
     assert_int_equal(s.spp, 8); assert_int_equal(s.seed, 1);
-    assert_true(s.step == 0.05 && s.min_transmittance == 0.001);
+    assert_true(s.step == 0.08 && s.min_transmittance == 0.001);
     assert_int_equal(s.transmittance, SCENE_TRANS_CYLINDER);
-    s_assert_vec(s.cam_pos, 0, 2.4, 9); s_assert_vec(s.cam_look, 0, 2.5, 0); s_assert_vec(s.cam_up, 0, 1, 0);
+    s_assert_vec(s.cam_pos, 0, 2.2, 10); s_assert_vec(s.cam_look, 0, 2.6, 0); s_assert_vec(s.cam_up, 0, 1, 0);
     assert_true(s.fov == 40);
     s_assert_vec(s.light_pos, 5, 8, 6); s_assert_vec(s.light_color, 1, 0.95, 0.85);
-    assert_true(s.light_intensity == 90);
+    assert_true(s.light_intensity == 300);
     s_assert_vec(s.sky_zenith, 0.25, 0.45, 0.85); s_assert_vec(s.sky_horizon, 0.75, 0.8, 0.9);
     assert_int_equal(s.ground_enabled, 1); assert_true(s.ground_height == 0);
     s_assert_vec(s.ground_color, 0.45, 0.4, 0.3);
@@ -100,10 +100,10 @@ static void test_defaults(void **state)
     s_assert_vec(s.teepee_color, 0.6, 0.45, 0.3);
     assert_int_equal(s.sphere_enabled, 1); s_assert_vec(s.sphere_center, 1.9, 0.5, 0.9);
     assert_true(s.sphere_radius == 0.5); s_assert_vec(s.sphere_color, 0.3, 0.4, 0.6);
-    assert_true(s.rate == 20); assert_int_equal(s.history, 5); assert_true(s.lifetime == 4);
+    assert_true(s.rate == 30); assert_int_equal(s.history, 5); assert_true(s.lifetime == 4);
     assert_int_equal(s.k, 8);
-    assert_true(s.k2 == 12 && s.R == 0.25 && s.rp == 0.08 && s.tau == 2.5 && s.g == 0.3);
-    s_assert_vec(s.gas_color, 0.9, 0.9, 0.9); assert_true(s.ambient == 0.3);
+    assert_true(s.k2 == 12 && s.R == 0.25 && s.rp == 0.1 && s.tau == 4 && s.g == 0.3);
+    s_assert_vec(s.gas_color, 0.75, 0.75, 0.75); assert_true(s.ambient == 0.25);
     s_assert_vec(s.emit_pos, 0, 1.6, 0); assert_true(s.emit_radius == 0.05);
     s_assert_vec(s.emit_vel, 0, 0.6, 0); assert_true(s.emit_jitter == 0.15);
     assert_true(s.dt == 1.0 / 96); assert_int_equal(s.dyn_seed, 7);
@@ -154,7 +154,7 @@ static void test_print_defaults_round_trip(void **state)
     }
     assert_non_null(strstr(text, "\n; Gaussian kernel parameter of eq. 4, > 0 (1e-12 .. 1e+12)\nk2 = 12\n"));
     assert_non_null(strstr(text, "\ndt = 0.010416666666666666\n"));
-    assert_non_null(strstr(text, "\nposition = 0, 2.4, 9\n"));
+    assert_non_null(strstr(text, "\nposition = 0, 2.2, 10\n"));
     assert_non_null(strstr(text, "\ntransmittance = cylinder\n"));
     /* 58 keys, each right below its "; help (range)" line; one title comment on top */
     int comments = 0, keys = 0;
@@ -402,7 +402,7 @@ static void test_validate(void **state)
 
     scene_defaults(&s);
     s.cam_up = v3(0, 0, -3);        /* the default view looks along -z */
-    s.cam_look = v3(0, 2.4, 0);
+    s.cam_look = v3(0, 2.2, 0);
     assert_int_equal(scene_validate(&s, err, sizeof err), -1);
     assert_string_equal(err, "camera.up is zero or parallel to the view direction");
 

@@ -20,6 +20,9 @@
 #define KERNEL_REACH 3.0
 /* Sky light reaching the static surfaces (a constant ambient term; the paper has none). */
 #define STATIC_AMBIENT 0.35
+/* At most this many march points per ray: a very wide kernel (tiny k2) makes the gas bounds
+ * huge, and the step then grows with the ray's length instead of stalling the render. */
+#define MAX_MARCH_STEPS 2048
 
 struct render_frame {
     scene_t s;
@@ -287,6 +290,7 @@ static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, dou
     vec3 L = v3(0, 0, 0);
     eye_acc acc = {0, 0.0};
     double step = rf->march_h, reach = rf->search_r;
+    if (len > step * MAX_MARCH_STEPS) step = len / MAX_MARCH_STEPS;
     double t = jitter * step, t_prev = 0.0;
     size_t ahead = 0;                   /* first hit whose reach is not yet behind t */
     double min_depth = -log(s->min_transmittance > 0 ? s->min_transmittance : 1e-300);

@@ -1,0 +1,242 @@
+/* test_render.c: the renderer end to end in one process: tile invariance (bitwise), visible
+ * smoke, work left out when the scene does not need it, and extreme inputs stay finite. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <setjmp.h>
+#include <cmocka.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include "anim.h"
+#include "pset.h"
+#include "render.h"
+#include "scene.h"
+#include "tiles.h"
+#include "xalloc.h"
+
+/* A small frame of the default teepee scene. */
+static void s_small_scene(scene_t *s, int w, int h, int spp)
+{
+    scene_defaults(s);
+    s->width = w;
+    s->height = h;
+    s->spp = spp;
+}
+
+static float *s_render(const scene_t *s, int frame, int tile, render_stats *st)
+{
+    anim_t *a = anim_new(s);
+    pset_t ps;
+    pset_init(&ps);
+    assert_int_equal(anim_frame(a, frame, &ps), 0);
+    render_frame_t *rf = render_frame_new(s, &ps, frame);
+    assert_non_null(rf);
+    float *rgba = xmalloc((size_t)s->width * s->height * 4 * sizeof(float));
+    assert_int_equal(render_frame_tiled(rf, tile, rgba, st, NULL, NULL), 0);
+    render_frame_free(rf);
+    pset_free(&ps);
+    anim_free(a);
+    return rgba;
+}
+
+static void s_assert_finite(const float *rgba, size_t n, float hi)
+{
+    for (size_t i = 0; i < n; i++) {
+        assert_true(isfinite(rgba[i]));
+        assert_true(rgba[i] >= 0.0f && rgba[i] <= hi);
+    }
+}
+
+static void test_tile_invariance(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_small_scene(&s, 61, 45, 3);
+    render_stats a = {0}, b = {0};
+    float *whole = s_render(&s, 40, 1000, &a);   /* one tile for the whole frame */
+    float *sevens = s_render(&s, 40, 7, &b);
+    assert_true(a.gas_rays > 0);
+    assert_memory_equal(whole, sevens, (size_t)s.width * s.height * 4 * sizeof(float));
+
+    /* Tiles traced in reverse order, each into its own buffer, stitch to the same bits. */
+    anim_t *an = anim_new(&s);
+    pset_t ps;
+    pset_init(&ps);
+    anim_frame(an, 40, &ps);
+    render_frame_t *rf = render_frame_new(&s, &ps, 40);
+    float *rev = xcalloc((size_t)s.width * s.height * 4, sizeof(float));
+    int n = tiles_count(s.width, s.height, 13);
+    for (int i = n - 1; i >= 0; i--) {
+        tile_rect r = tiles_rect(s.width, s.height, 13, i);
+        float *buf = xmalloc((size_t)r.w * r.h * 4 * sizeof(float));
+        assert_int_equal(render_tile(rf, r.x0, r.y0, r.w, r.h, buf, NULL), 0);
+        tiles_blit(rev, s.width, buf, r);
+        free(buf);
+    }
+    assert_memory_equal(whole, rev, (size_t)s.width * s.height * 4 * sizeof(float));
+    /* A rectangle outside the image is refused. */
+    float px[4];
+    assert_int_equal(render_tile(rf, s.width, 0, 1, 1, px, NULL), -1);
+    render_frame_free(rf);
+    pset_free(&ps);
+    anim_free(an);
+    free(rev);
+    free(whole);
+    free(sevens);
+}
+
+static void test_smoke_visible(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_small_scene(&s, 64, 48, 4);
+    render_stats with = {0}, without = {0};
+    float *gas = s_render(&s, 48, 16, &with);
+    s.rate = 0;
+    float *none = s_render(&s, 48, 16, &without);
+    size_t n = (size_t)s.width * s.height * 4;
+    s_assert_finite(gas, n, 100.0f);
+    s_assert_finite(none, n, 100.0f);
+    assert_true(with.gas_rays > 0);
+    /* No gas: no spacetime work at all. */
+    assert_true(without.gas_rays == 0 && without.knn_queries == 0 && without.capsule_queries == 0);
+    /* The plume, above the teepee's apex in the image centre, differs clearly. */
+    double diff = 0;
+    int count = 0;
+    for (int y = 5; y < 22; y++)
+        for (int x = 24; x < 40; x++, count++)
+            for (int c = 0; c < 3; c++) {
+                size_t i = 4 * ((size_t)y * s.width + x) + c;
+                diff += fabs(gas[i] - none[i]);
+            }
+    assert_true(diff / count > 0.02);
+    /* The sky in the top-left corner never sees the gas: identical bits. */
+    for (int y = 0; y < 3; y++)
+        assert_memory_equal(gas + 4 * (size_t)y * s.width, none + 4 * (size_t)y * s.width, 3 * 4 * sizeof(float));
+    free(gas);
+    free(none);
+}
+
+static void test_left_out(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_small_scene(&s, 48, 36, 2);
+    s.light_intensity = 0;          /* no lights: the only searches are the eye rays' */
+    render_stats st = {0};
+    float *img = s_render(&s, 48, 16, &st);
+    assert_true(st.gas_rays > 0);
+    assert_true(st.capsule_queries == st.gas_rays);
+    free(img);
+
+    /* A camera looking away from the gas traces no gas rays at all. */
+    s_small_scene(&s, 48, 36, 2);
+    s.cam_look = v3(0, 2.2, 20);
+    render_stats away = {0};
+    img = s_render(&s, 48, 16, &away);
+    assert_true(away.samples > 0 && away.gas_rays == 0 && away.knn_queries == 0);
+    free(img);
+}
+
+/* Renders a 24x18 frame of a hand-made particle set; every pixel must be finite and bounded. */
+static void s_render_pset(const scene_t *s, const pset_t *ps, render_stats *st)
+{
+    render_frame_t *rf = render_frame_new(s, ps, 1);
+    assert_non_null(rf);
+    float *rgba = xmalloc((size_t)s->width * s->height * 4 * sizeof(float));
+    assert_int_equal(render_frame_tiled(rf, 8, rgba, st, NULL, NULL), 0);
+    s_assert_finite(rgba, (size_t)s->width * s->height * 4, 1e6f);
+    render_frame_free(rf);
+    free(rgba);
+}
+
+static void s_one_step_pset(pset_t *ps, double tc)
+{
+    pset_init(ps);
+    ps->nsteps = 1;
+    ps->tc = tc;
+    ps->step_dt = 1.0 / 24;
+    ps->step_t[0] = (float)tc;
+}
+
+static void test_extremes(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_small_scene(&s, 24, 18, 2);
+    pset_t ps;
+    render_stats st = {0};
+
+    /* Every particle at one point, which is on the view axis. */
+    s_one_step_pset(&ps, 1.0);
+    for (uint32_t i = 0; i < 500; i++) pset_push(&ps, i, 0.0f, 2.6f, 0.0f, 1.0f);
+    s_render_pset(&s, &ps, &st);
+    /* ... and the camera sitting inside it, with the light inside too. */
+    s.cam_pos = v3(0, 2.6, 0.01);
+    s.cam_look = v3(0, 2.6, -5);
+    s.light_pos = v3(0.01, 2.6, 0);
+    s_render_pset(&s, &ps, &st);
+    pset_free(&ps);
+
+    /* One particle exactly at the camera and one on the ray; huge and tiny k2; R -> 0 and huge R. */
+    double k2s[] = {1e-8, 1e8};
+    double Rs[] = {1e-6, 1e6};
+    for (int a = 0; a < 2; a++) {
+        for (int b = 0; b < 2; b++) {
+            s_small_scene(&s, 24, 18, 2);
+            s.k2 = k2s[a];
+            s.R = Rs[b];
+            s.rp = s.R < 0.1 ? s.R : 0.1;
+            s_one_step_pset(&ps, 1.0);
+            pset_push(&ps, 0, (float)s.cam_pos.x, (float)s.cam_pos.y, (float)s.cam_pos.z, 1.0f);
+            pset_push(&ps, 1, 0.0f, 2.6f, 0.0f, 1.0f);
+            s_render_pset(&s, &ps, &st);
+            s.transmittance = SCENE_TRANS_ANALYTIC;
+            s_render_pset(&s, &ps, &st);
+            pset_free(&ps);
+        }
+    }
+
+    /* An optical depth of 1e4: transmittance exactly 0 behind the gas, never NaN. */
+    s_small_scene(&s, 24, 18, 1);
+    s.rp = s.R;
+    s_one_step_pset(&ps, 1.0);
+    for (uint32_t i = 0; i < 10000; i++) pset_push(&ps, i, 0.0f, 2.6f, (float)(i * 1e-5), 1.0f);
+    s_render_pset(&s, &ps, &st);
+    pset_free(&ps);
+}
+
+static void test_time_extremes(void **state)
+{
+    (void)state;
+    scene_t s;
+    render_stats st = {0};
+    /* gas.history 64 and 1, gas.rate 1e5 (short-lived so the test stays quick). */
+    int hist[] = {1, 64};
+    for (int i = 0; i < 2; i++) {
+        s_small_scene(&s, 20, 15, 2);
+        s.history = hist[i];
+        float *img = s_render(&s, 10, 8, &st);
+        s_assert_finite(img, (size_t)20 * 15 * 4, 100.0f);
+        free(img);
+    }
+    s_small_scene(&s, 16, 12, 1);
+    s.rate = 1e5;
+    s.lifetime = 0.05;
+    s.history = 2;
+    s.start_time = 0.1;
+    float *img = s_render(&s, 1, 8, &st);
+    s_assert_finite(img, (size_t)16 * 12 * 4, 1e6f);
+    free(img);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_tile_invariance), cmocka_unit_test(test_smoke_visible),
+        cmocka_unit_test(test_left_out),        cmocka_unit_test(test_extremes),
+        cmocka_unit_test(test_time_extremes),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
