@@ -1,0 +1,239 @@
+/* transport.c: ROUTER/DEALER socket setup and checked single-frame send/receive over libzmq.
+ * Every zmq_* result is checked and reported with zmq_strerror. */
+#include "transport.h"
+
+#include <errno.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "proto.h"
+
+void transport_opts_init(transport_opts *o)
+{
+    memset(o, 0, sizeof *o);
+}
+
+static int s_setint(void *sock, int opt, int value, const char *name, char *err, size_t errlen)
+{
+    if (zmq_setsockopt(sock, opt, &value, sizeof value) == 0) return 0;
+    snprintf(err, errlen, "zmq_setsockopt(%s): %s", name, zmq_strerror(errno));
+    return -1;
+}
+
+/* Sets a CURVE key given in Z85, passing the 32 decoded bytes so that no length convention
+ * of libzmq's string form matters. */
+static int s_setkey(void *sock, int opt, const char *z85, const char *name, char *err,
+                    size_t errlen)
+{
+    uint8_t key[32];
+    if (strlen(z85) != 40 || !zmq_z85_decode(key, z85)) {
+        snprintf(err, errlen, "%s: not a 40-character Z85 CURVE key", name);
+        return -1;
+    }
+    if (zmq_setsockopt(sock, opt, key, sizeof key) == 0) return 0;
+    snprintf(err, errlen, "zmq_setsockopt(%s): %s", name, zmq_strerror(errno));
+    return -1;
+}
+
+/* Options common to both socket kinds. */
+static int s_common(void *sock, const transport_opts *o, char *err, size_t errlen)
+{
+    int64_t maxmsg = (int64_t)PROTO_MAX_MSG;
+    if (zmq_setsockopt(sock, ZMQ_MAXMSGSIZE, &maxmsg, sizeof maxmsg)) {
+        snprintf(err, errlen, "zmq_setsockopt(ZMQ_MAXMSGSIZE): %s", zmq_strerror(errno));
+        return -1;
+    }
+    if (s_setint(sock, ZMQ_LINGER, o ? o->linger_ms : 0, "ZMQ_LINGER", err, errlen)) return -1;
+    if (o && o->hwm > 0 &&
+        (s_setint(sock, ZMQ_SNDHWM, o->hwm, "ZMQ_SNDHWM", err, errlen) ||
+         s_setint(sock, ZMQ_RCVHWM, o->hwm, "ZMQ_RCVHWM", err, errlen)))
+        return -1;
+    return 0;
+}
+
+static int s_need_curve(char *err, size_t errlen)
+{
+    if (zmq_has("curve")) return 0;
+    snprintf(err, errlen, "CURVE keys given but this libzmq has no CURVE support");
+    return -1;
+}
+
+void *transport_router_bind(void *ctx, const char *endpoint, const transport_opts *o, char *err,
+                            size_t errlen)
+{
+    void *sock = zmq_socket(ctx, ZMQ_ROUTER);
+    if (!sock) {
+        snprintf(err, errlen, "zmq_socket(ROUTER): %s", zmq_strerror(errno));
+        return NULL;
+    }
+    if (s_common(sock, o, err, errlen) ||
+        s_setint(sock, ZMQ_ROUTER_MANDATORY, 1, "ZMQ_ROUTER_MANDATORY", err, errlen))
+        goto fail;
+    if (o && o->curve_secret) {
+        if (s_need_curve(err, errlen) ||
+            s_setint(sock, ZMQ_CURVE_SERVER, 1, "ZMQ_CURVE_SERVER", err, errlen) ||
+            s_setkey(sock, ZMQ_CURVE_SECRETKEY, o->curve_secret, "ZMQ_CURVE_SECRETKEY", err, errlen))
+            goto fail;
+    }
+    if (zmq_bind(sock, endpoint)) {
+        snprintf(err, errlen, "bind %s: %s", endpoint, zmq_strerror(errno));
+        goto fail;
+    }
+    return sock;
+fail:
+    transport_close(&sock);
+    return NULL;
+}
+
+void *transport_dealer_connect(void *ctx, const char *endpoint, const transport_opts *o,
+                               char *err, size_t errlen)
+{
+    void *sock = zmq_socket(ctx, ZMQ_DEALER);
+    if (!sock) {
+        snprintf(err, errlen, "zmq_socket(DEALER): %s", zmq_strerror(errno));
+        return NULL;
+    }
+    if (s_common(sock, o, err, errlen)) goto fail;
+    if (o && o->curve_server_public) {
+        if (!o->curve_public || !o->curve_secret) {
+            snprintf(err, errlen, "CURVE client needs its own public and secret keys");
+            goto fail;
+        }
+        if (s_need_curve(err, errlen) ||
+            s_setkey(sock, ZMQ_CURVE_SERVERKEY, o->curve_server_public, "ZMQ_CURVE_SERVERKEY", err,
+                     errlen) ||
+            s_setkey(sock, ZMQ_CURVE_PUBLICKEY, o->curve_public, "ZMQ_CURVE_PUBLICKEY", err, errlen) ||
+            s_setkey(sock, ZMQ_CURVE_SECRETKEY, o->curve_secret, "ZMQ_CURVE_SECRETKEY", err, errlen))
+            goto fail;
+    }
+    if (zmq_connect(sock, endpoint)) {
+        snprintf(err, errlen, "connect %s: %s", endpoint, zmq_strerror(errno));
+        goto fail;
+    }
+    return sock;
+fail:
+    transport_close(&sock);
+    return NULL;
+}
+
+void transport_close(void **sock)
+{
+    if (!sock || !*sock) return;
+    /* zmq_close only fails on a non-socket, a programming error with nothing to recover. */
+    (void)zmq_close(*sock);
+    *sock = NULL;
+}
+
+int transport_send(void *sock, const void *data, size_t len, int flags, char *err, size_t errlen)
+{
+    for (;;) {
+        if (zmq_send(sock, data, len, flags) >= 0) return 0;
+        if (errno == EINTR && !(flags & ZMQ_DONTWAIT)) continue;
+        if (errno == EAGAIN || errno == EINTR) return TRANSPORT_EAGAIN;
+        snprintf(err, errlen, "zmq_send: %s", zmq_strerror(errno));
+        return -1;
+    }
+}
+
+static int s_more(void *sock)
+{
+    int more = 0;
+    size_t sz = sizeof more;
+    if (zmq_getsockopt(sock, ZMQ_RCVMORE, &more, &sz)) return 0;
+    return more;
+}
+
+/* Discards the remaining parts of a multipart message (they are already queued whole). */
+static void s_drain(void *sock)
+{
+    while (s_more(sock)) {
+        zmq_msg_t m;
+        zmq_msg_init(&m);
+        int r = zmq_msg_recv(&m, sock, ZMQ_DONTWAIT);
+        zmq_msg_close(&m);
+        if (r < 0) break;
+    }
+}
+
+static int s_recv_part(void *sock, zmq_msg_t *msg, int flags, char *err, size_t errlen)
+{
+    for (;;) {
+        if (zmq_msg_recv(msg, sock, flags) >= 0) return 0;
+        if (errno == EAGAIN || errno == EINTR) return TRANSPORT_EAGAIN;
+        snprintf(err, errlen, "zmq_msg_recv: %s", zmq_strerror(errno));
+        return -1;
+    }
+}
+
+int transport_recv(void *sock, zmq_msg_t *msg, int flags, char *err, size_t errlen)
+{
+    int r = s_recv_part(sock, msg, flags, err, errlen);
+    if (r) return r;
+    if (s_more(sock)) {
+        s_drain(sock);
+        snprintf(err, errlen, "multipart message (expected one frame)");
+        return TRANSPORT_EFRAMING;
+    }
+    return 0;
+}
+
+int transport_router_send(void *sock, const transport_peer *peer, const void *data, size_t len,
+                          char *err, size_t errlen)
+{
+    /* With ROUTER_MANDATORY an unroutable or full peer fails on the identity frame, before
+     * anything is queued, so a failed send never leaves half a message behind. */
+    if (zmq_send(sock, peer->data, peer->len, ZMQ_SNDMORE | ZMQ_DONTWAIT) < 0) {
+        if (errno == EHOSTUNREACH || errno == EAGAIN) {
+            snprintf(err, errlen, "peer unreachable or full: %s", zmq_strerror(errno));
+            return TRANSPORT_EGONE;
+        }
+        snprintf(err, errlen, "zmq_send(identity): %s", zmq_strerror(errno));
+        return -1;
+    }
+    if (zmq_send(sock, data, len, ZMQ_DONTWAIT) < 0) {
+        if (errno == EHOSTUNREACH || errno == EAGAIN) {
+            snprintf(err, errlen, "peer unreachable or full: %s", zmq_strerror(errno));
+            return TRANSPORT_EGONE;
+        }
+        snprintf(err, errlen, "zmq_send(payload): %s", zmq_strerror(errno));
+        return -1;
+    }
+    return 0;
+}
+
+int transport_router_recv(void *sock, transport_peer *peer, zmq_msg_t *msg, int flags, char *err,
+                          size_t errlen)
+{
+    peer->len = 0;
+    int r = s_recv_part(sock, msg, flags, err, errlen);
+    if (r) return r;
+    size_t n = zmq_msg_size(msg);
+    if (n == 0 || n > sizeof peer->data || !s_more(sock)) {
+        s_drain(sock);
+        snprintf(err, errlen, "ROUTER message without identity and payload frames");
+        return TRANSPORT_EFRAMING;
+    }
+    memcpy(peer->data, zmq_msg_data(msg), n);
+    peer->len = n;
+    zmq_msg_close(msg);
+    zmq_msg_init(msg);
+    /* The rest of a multipart message is already here, so this cannot block. */
+    r = s_recv_part(sock, msg, 0, err, errlen);
+    if (r) return r == TRANSPORT_EAGAIN ? TRANSPORT_EFRAMING : r;
+    if (s_more(sock)) {
+        s_drain(sock);
+        snprintf(err, errlen, "multipart message (expected one payload frame)");
+        return TRANSPORT_EFRAMING;
+    }
+    return 0;
+}
+
+int transport_poll(zmq_pollitem_t *items, int nitems, long timeout_ms, char *err, size_t errlen)
+{
+    int r = zmq_poll(items, nitems, timeout_ms);
+    if (r >= 0) return r;
+    if (errno == EINTR) return 0;
+    snprintf(err, errlen, "zmq_poll: %s", zmq_strerror(errno));
+    return -1;
+}

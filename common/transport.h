@@ -1,0 +1,86 @@
+/* transport.h: the ZeroMQ plumbing shared by bin/stf-master, bin/stf-worker and the client:
+ * ROUTER (master, binds) and DEALER (worker/client, connects) sockets with the farm's options,
+ * checked single-frame send/receive, a poll wrapper, heartbeat constants and the CURVE hook. */
+#ifndef STF_TRANSPORT_H
+#define STF_TRANSPORT_H
+#include <stddef.h>
+#include <zmq.h>
+
+/* Paranoid Pirate: a peer silent for LIVENESS * INTERVAL is dead; anything sent counts as a
+ * heartbeat, so HEARTBEAT is only sent after an interval with nothing else sent. */
+#define TRANSPORT_HEARTBEAT_INTERVAL_MS 1000
+#define TRANSPORT_HEARTBEAT_LIVENESS 3
+/* Worker reconnect backoff: doubles from MIN to MAX, reset after a successful exchange. */
+#define TRANSPORT_RECONNECT_MIN_MS 1000
+#define TRANSPORT_RECONNECT_MAX_MS 32000
+#define TRANSPORT_DEFAULT_ENDPOINT "tcp://127.0.0.1:5555"
+#define TRANSPORT_MAX_IDENTITY 255  /* libzmq's limit on a ROUTER peer identity */
+
+/* Results besides 0 (OK) and -1 (error, message filled). */
+enum {
+    TRANSPORT_EAGAIN = -2,  /* nothing to receive now (non-blocking), or interrupted by a signal */
+    TRANSPORT_EGONE = -3,   /* ROUTER send: peer unknown (EHOSTUNREACH) or full (EAGAIN); dropped */
+    TRANSPORT_EFRAMING = -4 /* received something other than the expected frames; drained */
+};
+
+/* Socket options. Zero-initialise or transport_opts_init. The CURVE keys are Z85 strings
+ * (40 characters, zmq_curve_keypair makes them); NULL leaves CURVE off.
+ * - ROUTER: curve_secret set → CURVE server (clients must know curve_server_public).
+ *   Caveat: without a ZAP handler on inproc://zeromq.zap.01 a CURVE server encrypts but
+ *   accepts any client key; real authentication needs that handler with an allow-list.
+ * - DEALER: curve_server_public set → CURVE client; curve_public/curve_secret are its own
+ *   keypair (both required then). */
+typedef struct {
+    const char *curve_server_public;
+    const char *curve_public;
+    const char *curve_secret;
+    int linger_ms;          /* ZMQ_LINGER on close: 0 for clients, ~1000 for a worker's BYE */
+    int hwm;                /* SNDHWM and RCVHWM in messages; 0 = libzmq default (1000) */
+} transport_opts;
+
+/* ROUTER peer identity (the first frame of everything a ROUTER receives). */
+typedef struct {
+    unsigned char data[TRANSPORT_MAX_IDENTITY];
+    size_t len;
+} transport_peer;
+
+void transport_opts_init(transport_opts *o);
+
+/* Creates a ROUTER with ZMQ_ROUTER_MANDATORY, ZMQ_MAXMSGSIZE = PROTO_MAX_MSG and the options,
+ * and binds it to endpoint. Returns the socket, or NULL with a message. o may be NULL. */
+void *transport_router_bind(void *ctx, const char *endpoint, const transport_opts *o, char *err,
+                            size_t errlen);
+
+/* Creates a DEALER with ZMQ_MAXMSGSIZE = PROTO_MAX_MSG and the options, and connects it.
+ * Returns the socket, or NULL with a message. o may be NULL. */
+void *transport_dealer_connect(void *ctx, const char *endpoint, const transport_opts *o,
+                               char *err, size_t errlen);
+
+/* Closes *sock (NULL-safe) and clears the pointer. */
+void transport_close(void **sock);
+
+/* DEALER: sends one single-frame message (copied). flags may be ZMQ_DONTWAIT. Returns 0,
+ * TRANSPORT_EAGAIN (DONTWAIT and the queue is full) or -1 with a message. */
+int transport_send(void *sock, const void *data, size_t len, int flags, char *err, size_t errlen);
+
+/* DEALER: receives one message into msg (the caller zmq_msg_init's it before and
+ * zmq_msg_close's it after). flags may be ZMQ_DONTWAIT. Returns 0, TRANSPORT_EAGAIN,
+ * TRANSPORT_EFRAMING (a multipart message: drained, msg holds the first part) or -1. */
+int transport_recv(void *sock, zmq_msg_t *msg, int flags, char *err, size_t errlen);
+
+/* ROUTER: sends [peer][data] without blocking. Returns 0, TRANSPORT_EGONE (the peer is
+ * unreachable or its queue is full: nothing was sent, the caller treats it as lost) or -1. */
+int transport_router_send(void *sock, const transport_peer *peer, const void *data, size_t len,
+                          char *err, size_t errlen);
+
+/* ROUTER: receives [peer][payload] into *peer and msg (initialised by the caller as above).
+ * flags may be ZMQ_DONTWAIT. Returns 0, TRANSPORT_EAGAIN, TRANSPORT_EFRAMING (not exactly two
+ * frames: the rest is drained; *peer is valid when peer->len > 0) or -1. */
+int transport_router_recv(void *sock, transport_peer *peer, zmq_msg_t *msg, int flags, char *err,
+                          size_t errlen);
+
+/* zmq_poll with a millisecond timeout (-1 = forever). Returns the number of ready items, 0 on
+ * timeout or a signal (EINTR), -1 with a message. */
+int transport_poll(zmq_pollitem_t *items, int nitems, long timeout_ms, char *err, size_t errlen);
+
+#endif

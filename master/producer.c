@@ -1,0 +1,212 @@
+/* producer.c: the dynamics thread. It runs anim_frame for the running job's frames in
+ * increasing order on one anim_t (so frames match bin/stf render bit for bit) and encodes each
+ * FRAME once, staying at most PRODUCER_AHEAD ready frames ahead of the main loop. */
+#include "producer.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "anim.h"
+#include "proto.h"
+#include "xalloc.h"
+
+typedef struct {
+    int frame;
+    unsigned char *msg;     /* NULL: failed, err says why */
+    size_t len;
+    char err[256];
+} s_item;
+
+struct producer {
+    pthread_t thread;
+    pthread_mutex_t mu;
+    pthread_cond_t cv;
+    int quit;
+    uint64_t job;           /* 0 = idle */
+    uint64_t gen;           /* bumped by every producer_start, so stale work is discarded */
+    scene_t scene;
+    int next, last;
+    uint32_t fields;
+    int failed;             /* a frame failed: produce nothing more for this job */
+    s_item queue[PRODUCER_AHEAD];
+    int nq;
+    int pipefd[2];
+};
+
+static void s_wake(producer_t *p)
+{
+    char c = 1;
+    /* A full pipe already holds a wake-up, so EAGAIN is fine. */
+    if (write(p->pipefd[1], &c, 1) < 0 && errno != EAGAIN) return;
+}
+
+static void s_unwake(producer_t *p)
+{
+    char buf[64];
+    while (read(p->pipefd[0], buf, sizeof buf) > 0) {}
+}
+
+static void s_clear_queue(producer_t *p)
+{
+    for (int i = 0; i < p->nq; i++) free(p->queue[i].msg);
+    p->nq = 0;
+}
+
+static void *s_run(void *arg)
+{
+    producer_t *p = arg;
+    anim_t *an = NULL;
+    char *ini = NULL;
+    uint64_t my_gen = 0;
+    pset_t ps;
+    pset_init(&ps);
+    pthread_mutex_lock(&p->mu);
+    while (!p->quit) {
+        if (!p->job || p->failed || p->nq >= PRODUCER_AHEAD || p->next > p->last) {
+            pthread_cond_wait(&p->cv, &p->mu);
+            continue;
+        }
+        uint64_t gen = p->gen, job = p->job;
+        int frame = p->next;
+        uint32_t fields = p->fields;
+        scene_t scene = p->scene;
+        pthread_mutex_unlock(&p->mu);
+
+        if (gen != my_gen) {
+            /* One anim_t per job, as bin/stf render uses one for its whole frame range. */
+            anim_free(an);
+            free(ini);
+            an = anim_new(&scene);
+            ini = scene_to_ini(&scene);
+            my_gen = gen;
+        }
+        s_item it = {frame, NULL, 0, ""};
+        if (anim_frame(an, frame, &ps)) {
+            snprintf(it.err, sizeof it.err, "frame %d: dynamics failed (time before the start)", frame);
+        } else {
+            proto_frame m = {job, frame, ini, fields, ps};
+            proto_buf b;
+            proto_buf_init(&b);
+            int rc = proto_encode_frame(&b, &m);
+            if (rc) {
+                snprintf(it.err, sizeof it.err, "frame %d: cannot encode FRAME: %s", frame,
+                         proto_strerror(rc));
+                proto_buf_free(&b);
+            } else {
+                it.msg = b.data;
+                it.len = b.len;
+            }
+        }
+
+        pthread_mutex_lock(&p->mu);
+        if (p->gen == gen) {
+            p->queue[p->nq++] = it;
+            p->next++;
+            if (!it.msg) p->failed = 1;
+            s_wake(p);
+        } else {
+            free(it.msg);
+        }
+    }
+    pthread_mutex_unlock(&p->mu);
+    pset_free(&ps);
+    anim_free(an);
+    free(ini);
+    return NULL;
+}
+
+producer_t *producer_new(char *err, size_t errlen)
+{
+    producer_t *p = xcalloc(1, sizeof *p);
+    if (pipe(p->pipefd)) {
+        snprintf(err, errlen, "pipe: %s", strerror(errno));
+        free(p);
+        return NULL;
+    }
+    for (int i = 0; i < 2; i++) {
+        int fl = fcntl(p->pipefd[i], F_GETFL);
+        if (fl < 0 || fcntl(p->pipefd[i], F_SETFL, fl | O_NONBLOCK) < 0) {
+            snprintf(err, errlen, "fcntl: %s", strerror(errno));
+            goto fail;
+        }
+    }
+    pthread_mutex_init(&p->mu, NULL);
+    pthread_cond_init(&p->cv, NULL);
+    int rc = pthread_create(&p->thread, NULL, s_run, p);
+    if (rc) {
+        snprintf(err, errlen, "pthread_create: %s", strerror(rc));
+        pthread_mutex_destroy(&p->mu);
+        pthread_cond_destroy(&p->cv);
+        goto fail;
+    }
+    return p;
+fail:
+    close(p->pipefd[0]);
+    close(p->pipefd[1]);
+    free(p);
+    return NULL;
+}
+
+void producer_free(producer_t *p)
+{
+    if (!p) return;
+    pthread_mutex_lock(&p->mu);
+    p->quit = 1;
+    pthread_cond_signal(&p->cv);
+    pthread_mutex_unlock(&p->mu);
+    pthread_join(p->thread, NULL);
+    s_clear_queue(p);
+    pthread_mutex_destroy(&p->mu);
+    pthread_cond_destroy(&p->cv);
+    close(p->pipefd[0]);
+    close(p->pipefd[1]);
+    free(p);
+}
+
+int producer_fd(const producer_t *p)
+{
+    return p->pipefd[0];
+}
+
+void producer_start(producer_t *p, uint64_t job, const scene_t *s, int first, int last,
+                    uint32_t fields)
+{
+    pthread_mutex_lock(&p->mu);
+    s_clear_queue(p);
+    s_unwake(p);
+    p->gen++;
+    p->job = job;
+    if (s) p->scene = *s;
+    p->next = first;
+    p->last = last;
+    p->fields = fields;
+    p->failed = 0;
+    pthread_cond_signal(&p->cv);
+    pthread_mutex_unlock(&p->mu);
+}
+
+int producer_pop(producer_t *p, uint64_t *job, int *frame, unsigned char **msg, size_t *len,
+                 char *err, size_t errlen)
+{
+    pthread_mutex_lock(&p->mu);
+    int got = p->nq > 0;
+    if (got) {
+        s_item it = p->queue[0];
+        memmove(&p->queue[0], &p->queue[1], (size_t)(p->nq - 1) * sizeof p->queue[0]);
+        p->nq--;
+        *job = p->job;
+        *frame = it.frame;
+        *msg = it.msg;
+        *len = it.len;
+        if (!it.msg) snprintf(err, errlen, "%s", it.err);
+        pthread_cond_signal(&p->cv);
+    }
+    if (p->nq == 0) s_unwake(p);
+    pthread_mutex_unlock(&p->mu);
+    return got;
+}

@@ -1,0 +1,536 @@
+/* sched.c: job queue, frames in flight, tile assignment with attempts, credit and failure
+ * accounting per worker. Plain state machines and arrays; the main loop does the I/O. */
+#include "sched.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "log.h"
+#include "xalloc.h"
+
+struct sched {
+    int tile;
+    double task_timeout;
+    sched_job **jobs;            /* in submission order; finished jobs stay for STATUS */
+    size_t njobs, capjobs;
+    uint64_t next_job_id;
+    sched_job *current;
+    sched_frame *frames[SCHED_MAX_FRAMES_IN_FLIGHT]; /* oldest first */
+    int nframes;
+    sched_worker **workers;
+    size_t nworkers, capworkers;
+    uint64_t next_serial;
+};
+
+sched_t *sched_new(int tile, double task_timeout)
+{
+    sched_t *s = xcalloc(1, sizeof *s);
+    s->tile = tile;
+    s->task_timeout = task_timeout;
+    s->next_job_id = 1;
+    s->next_serial = 1;
+    return s;
+}
+
+static void s_frame_free(sched_frame *f)
+{
+    if (!f) return;
+    for (int i = 0; i < f->ntiles; i++) free(f->tiles[i].last_error);
+    free(f->tiles);
+    free(f->rgba);
+    free(f->msg);
+    free(f->sent);
+    free(f);
+}
+
+static void s_worker_free(sched_worker *w)
+{
+    if (!w) return;
+    free(w->name);
+    free(w);
+}
+
+void sched_free(sched_t *s)
+{
+    if (!s) return;
+    for (int i = 0; i < s->nframes; i++) s_frame_free(s->frames[i]);
+    for (size_t i = 0; i < s->njobs; i++) {
+        free(s->jobs[i]->output);
+        free(s->jobs[i]);
+    }
+    free(s->jobs);
+    for (size_t i = 0; i < s->nworkers; i++) s_worker_free(s->workers[i]);
+    free(s->workers);
+    free(s);
+}
+
+uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, const char *output,
+                      int32_t priority, uint32_t flags, double now)
+{
+    sched_job *j = xcalloc(1, sizeof *j);
+    j->id = s->next_job_id++;
+    j->state = SCHED_JOB_QUEUED;
+    j->scene = *scene;
+    j->first = first;
+    j->last = last;
+    j->next_frame = first;
+    j->last_frame = first;
+    j->flags = flags;
+    j->priority = priority;
+    j->output = xstrdup(output);
+    j->t_submit = now;
+    if (s->njobs == s->capjobs) {
+        s->capjobs = s->capjobs ? 2 * s->capjobs : 16;
+        s->jobs = xrealloc(s->jobs, s->capjobs * sizeof *s->jobs);
+    }
+    s->jobs[s->njobs++] = j;
+    return j->id;
+}
+
+sched_job *sched_job_get(sched_t *s, uint64_t id)
+{
+    /* Ids are dense and never reused, so the id is the index + 1. */
+    if (id == 0 || id > s->njobs) return NULL;
+    return s->jobs[id - 1];
+}
+
+static sched_worker *s_worker_by_serial(sched_t *s, uint64_t serial)
+{
+    for (size_t i = 0; i < s->nworkers; i++)
+        if (s->workers[i]->serial == serial) return s->workers[i];
+    return NULL;
+}
+
+/* Forgets every frame in flight; the workers' credits held by its tiles come back, and any
+ * late results find no frame and are dropped. */
+static void s_drop_frames(sched_t *s)
+{
+    for (int i = 0; i < s->nframes; i++) {
+        sched_frame *f = s->frames[i];
+        for (int t = 0; t < f->ntiles; t++) {
+            if (f->tiles[t].state != SCHED_TILE_ASSIGNED) continue;
+            sched_worker *w = s_worker_by_serial(s, f->tiles[t].worker);
+            if (w) w->inflight--;
+        }
+        s_frame_free(f);
+        s->frames[i] = NULL;
+    }
+    s->nframes = 0;
+}
+
+static void s_end_job(sched_t *s, sched_job *j, sched_job_state state, const char *message)
+{
+    j->state = state;
+    if (message) snprintf(j->message, sizeof j->message, "%s", message);
+    if (s->current == j) {
+        s_drop_frames(s);
+        s->current = NULL;
+    }
+}
+
+sched_job *sched_current(sched_t *s, double now)
+{
+    if (s->current) return s->current;
+    sched_job *best = NULL;
+    for (size_t i = 0; i < s->njobs; i++) {
+        sched_job *j = s->jobs[i];
+        if (j->state == SCHED_JOB_QUEUED && (!best || j->priority > best->priority)) best = j;
+    }
+    if (best) {
+        best->state = SCHED_JOB_RUNNING;
+        best->t_start = now;
+        s->current = best;
+    }
+    return best;
+}
+
+int sched_wants_frame(const sched_t *s, uint64_t *job, int *frame)
+{
+    const sched_job *j = s->current;
+    if (!j || j->next_frame > j->last || s->nframes >= SCHED_MAX_FRAMES_IN_FLIGHT) return 0;
+    if (s->nframes > 0) {
+        const sched_frame *newest = s->frames[s->nframes - 1];
+        if (newest->tiles_assigned + newest->tiles_done < newest->ntiles) return 0;
+    }
+    *job = j->id;
+    *frame = j->next_frame;
+    return 1;
+}
+
+int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, size_t len,
+                      double now)
+{
+    uint64_t wj;
+    int wf;
+    if (!sched_wants_frame(s, &wj, &wf) || wj != job || wf != frame) return -1;
+    sched_job *j = s->current;
+    sched_frame *f = xcalloc(1, sizeof *f);
+    f->job = job;
+    f->frame = frame;
+    f->width = j->scene.width;
+    f->height = j->scene.height;
+    f->ntiles = tiles_count(f->width, f->height, s->tile);
+    f->tiles = xcalloc((size_t)f->ntiles, sizeof *f->tiles);
+    f->rgba = xcalloc((size_t)f->width * (size_t)f->height * 4, sizeof(float));
+    f->t_start = now;
+    f->msg = msg;
+    f->msg_len = len;
+    s->frames[s->nframes++] = f;
+    j->next_frame++;
+    j->last_frame = frame;
+    return 0;
+}
+
+void sched_job_fail(sched_t *s, uint64_t job, const char *message)
+{
+    sched_job *j = sched_job_get(s, job);
+    if (j && j->state == SCHED_JOB_RUNNING) s_end_job(s, j, SCHED_JOB_FAILED, message);
+}
+
+int sched_cancel(sched_t *s, uint64_t id)
+{
+    sched_job *j = sched_job_get(s, id);
+    if (!j) return PROTO_ST_NOTFOUND;
+    if (j->state != SCHED_JOB_QUEUED && j->state != SCHED_JOB_RUNNING) return PROTO_ST_STATE;
+    s_end_job(s, j, SCHED_JOB_CANCELLED, "cancelled");
+    return PROTO_ST_OK;
+}
+
+static sched_frame *s_frame_find(sched_t *s, uint64_t job, int frame)
+{
+    for (int i = 0; i < s->nframes; i++)
+        if (s->frames[i]->job == job && s->frames[i]->frame == frame) return s->frames[i];
+    return NULL;
+}
+
+static void s_unsend(sched_frame *f, uint64_t serial)
+{
+    for (size_t i = 0; i < f->nsent; i++)
+        if (f->sent[i] == serial) {
+            f->sent[i] = f->sent[--f->nsent];
+            return;
+        }
+}
+
+static int s_was_sent(const sched_frame *f, uint64_t serial)
+{
+    for (size_t i = 0; i < f->nsent; i++)
+        if (f->sent[i] == serial) return 1;
+    return 0;
+}
+
+/* Puts an assigned tile back in the queue. As a failure it is remembered against the worker;
+ * the third distinct worker fails the job. Returns 1 if the job failed. */
+static int s_requeue(sched_t *s, sched_frame *f, int t, sched_worker *w, int as_failure,
+                     const char *why)
+{
+    sched_tile *tl = &f->tiles[t];
+    tl->state = SCHED_TILE_PENDING;
+    f->tiles_assigned--;
+    if (t < f->next_pending) f->next_pending = t;
+    if (w) w->inflight--;
+    if (!as_failure) return 0;
+    if (w) w->failures++;
+    free(tl->last_error);
+    tl->last_error = xstrdup(why ? why : "unknown error");
+    int known = 0;
+    for (int i = 0; i < tl->nfailed; i++) known |= tl->failed_by[i] == tl->worker;
+    if (!known && tl->nfailed < SCHED_FAIL_WORKERS) tl->failed_by[tl->nfailed++] = tl->worker;
+    if (tl->nfailed < SCHED_FAIL_WORKERS) return 0;
+    char msg[512];
+    snprintf(msg, sizeof msg, "frame %d tile %d failed on %d workers: %s", f->frame, t,
+             SCHED_FAIL_WORKERS, tl->last_error);
+    log_warn("job %llu failed: %s", (unsigned long long)f->job, msg);
+    s_end_job(s, s->current, SCHED_JOB_FAILED, msg);
+    return 1;
+}
+
+/* Requeues every tile w holds. Stops early if the job failed (its frames are gone). */
+static int s_requeue_worker(sched_t *s, sched_worker *w, int as_failure, const char *why)
+{
+    int n = 0;
+    for (int i = 0; i < s->nframes; i++) {
+        sched_frame *f = s->frames[i];
+        s_unsend(f, w->serial);
+        for (int t = 0; t < f->ntiles; t++) {
+            if (f->tiles[t].state != SCHED_TILE_ASSIGNED || f->tiles[t].worker != w->serial) continue;
+            n++;
+            if (s_requeue(s, f, t, w, as_failure, why)) return n;
+        }
+    }
+    return n;
+}
+
+sched_worker *sched_worker_find(sched_t *s, const void *ident, size_t ident_len)
+{
+    for (size_t i = 0; i < s->nworkers; i++) {
+        sched_worker *w = s->workers[i];
+        if (w->ident_len == ident_len && memcmp(w->ident, ident, ident_len) == 0) return w;
+    }
+    return NULL;
+}
+
+sched_worker *sched_worker_hello(sched_t *s, const void *ident, size_t ident_len, const char *name,
+                                 uint32_t pid, uint32_t cores, double now)
+{
+    sched_worker *w = sched_worker_find(s, ident, ident_len);
+    if (w) {
+        s_requeue_worker(s, w, 0, NULL);
+        w->capacity = 0;
+        free(w->name);
+    } else {
+        if (ident_len > sizeof w->ident) ident_len = sizeof w->ident;
+        w = xcalloc(1, sizeof *w);
+        w->serial = s->next_serial++;
+        memcpy(w->ident, ident, ident_len);
+        w->ident_len = ident_len;
+        w->last_sent = now;
+        if (s->nworkers == s->capworkers) {
+            s->capworkers = s->capworkers ? 2 * s->capworkers : 8;
+            s->workers = xrealloc(s->workers, s->capworkers * sizeof *s->workers);
+        }
+        s->workers[s->nworkers++] = w;
+    }
+    w->name = xstrdup(name);
+    w->pid = pid;
+    w->cores = cores;
+    w->last_seen = now;
+    return w;
+}
+
+void sched_worker_ready(sched_t *s, sched_worker *w, uint32_t credit)
+{
+    (void)s;
+    w->capacity = w->inflight + (int)credit;
+}
+
+int sched_worker_lost(sched_t *s, sched_worker *w, int as_failure, const char *why, double now)
+{
+    (void)now;
+    int n = s_requeue_worker(s, w, as_failure, why);
+    for (size_t i = 0; i < s->nworkers; i++)
+        if (s->workers[i] == w) {
+            s->workers[i] = s->workers[--s->nworkers];
+            break;
+        }
+    s_worker_free(w);
+    return n;
+}
+
+int sched_expire_workers(sched_t *s, double now, double dead_after)
+{
+    int n = 0;
+    for (size_t i = 0; i < s->nworkers;) {
+        sched_worker *w = s->workers[i];
+        if (now - w->last_seen <= dead_after) {
+            i++;
+            continue;
+        }
+        char why[320];
+        snprintf(why, sizeof why, "worker %s silent for %.3f s", w->name, now - w->last_seen);
+        int k = sched_worker_lost(s, w, 1, why, now);
+        log_warn("%s: presumed dead, %d tile(s) requeued", why, k);
+        n++;
+        /* the last worker was swapped into slot i */
+    }
+    return n;
+}
+
+int sched_check_timeouts(sched_t *s, double now)
+{
+    int n = 0;
+    for (int i = 0; i < s->nframes; i++) {
+        sched_frame *f = s->frames[i];
+        for (int t = 0; t < f->ntiles; t++) {
+            sched_tile *tl = &f->tiles[t];
+            if (tl->state != SCHED_TILE_ASSIGNED || now - tl->t_assigned <= s->task_timeout) continue;
+            char why[128];
+            snprintf(why, sizeof why, "no result within the task timeout of %g s", s->task_timeout);
+            n++;
+            if (s_requeue(s, f, t, s_worker_by_serial(s, tl->worker), 1, why)) return n;
+        }
+    }
+    return n;
+}
+
+int sched_assign_next(sched_t *s, double now, sched_assign *a)
+{
+    sched_frame *f = NULL;
+    for (int i = 0; i < s->nframes && !f; i++)
+        if (s->frames[i]->tiles_assigned + s->frames[i]->tiles_done < s->frames[i]->ntiles)
+            f = s->frames[i];
+    if (!f) return 0;
+    /* The worker with the most free credit, so that tiles spread over idle workers first. */
+    sched_worker *best = NULL;
+    for (size_t i = 0; i < s->nworkers; i++) {
+        sched_worker *w = s->workers[i];
+        int free_w = w->capacity - w->inflight;
+        if (free_w > 0 && (!best || free_w > best->capacity - best->inflight)) best = w;
+    }
+    if (!best) return 0;
+    int t = f->next_pending;
+    while (f->tiles[t].state != SCHED_TILE_PENDING) t++;
+    f->next_pending = t + 1;
+    sched_tile *tl = &f->tiles[t];
+    tl->state = SCHED_TILE_ASSIGNED;
+    tl->attempt++;
+    tl->worker = best->serial;
+    tl->t_assigned = now;
+    f->tiles_assigned++;
+    best->inflight++;
+    memset(a, 0, sizeof *a);
+    a->worker = best;
+    a->job = f->job;
+    a->frame = f->frame;
+    a->tile = (uint32_t)t;
+    a->attempt = tl->attempt;
+    a->rect = tiles_rect(f->width, f->height, s->tile, t);
+    if (!s_was_sent(f, best->serial)) {
+        a->frame_msg = f->msg;
+        a->frame_len = f->msg_len;
+        if (f->nsent == f->capsent) {
+            f->capsent = f->capsent ? 2 * f->capsent : 8;
+            f->sent = xrealloc(f->sent, f->capsent * sizeof *f->sent);
+        }
+        f->sent[f->nsent++] = best->serial;
+    }
+    return 1;
+}
+
+/* The frame and tile index of w's current assignment (job, frame, tile, attempt), or NULL. */
+static sched_frame *s_match(sched_t *s, const sched_worker *w, uint64_t job, int frame,
+                            uint32_t tile, uint32_t attempt)
+{
+    sched_frame *f = s_frame_find(s, job, frame);
+    if (!f || tile >= (uint32_t)f->ntiles) return NULL;
+    const sched_tile *tl = &f->tiles[tile];
+    if (tl->state != SCHED_TILE_ASSIGNED || tl->attempt != attempt || tl->worker != w->serial)
+        return NULL;
+    return f;
+}
+
+int sched_result(sched_t *s, sched_worker *w, uint64_t job, int frame, uint32_t tile,
+                 uint32_t attempt, tile_rect r, const float *pixels, double now,
+                 sched_frame **done)
+{
+    (void)now;
+    *done = NULL;
+    sched_frame *f = s_match(s, w, job, frame, tile, attempt);
+    if (!f) {
+        log_debug("dropped late or duplicate result job %llu frame %d tile %u attempt %u from %s",
+                  (unsigned long long)job, frame, tile, attempt, w->name);
+        return SCHED_R_DROPPED;
+    }
+    tile_rect want = tiles_rect(f->width, f->height, s->tile, (int)tile);
+    if (r.x0 != want.x0 || r.y0 != want.y0 || r.w != want.w || r.h != want.h) {
+        char why[160];
+        snprintf(why, sizeof why, "result rectangle %dx%d+%d+%d, expected %dx%d+%d+%d", r.w, r.h,
+                 r.x0, r.y0, want.w, want.h, want.x0, want.y0);
+        log_warn("worker %s: %s", w->name, why);
+        return s_requeue(s, f, (int)tile, w, 1, why) ? SCHED_R_JOB_FAILED : SCHED_R_REJECTED;
+    }
+    tiles_blit(f->rgba, f->width, pixels, want);
+    f->tiles[tile].state = SCHED_TILE_DONE;
+    f->tiles_assigned--;
+    f->tiles_done++;
+    w->inflight--;
+    w->tiles_done++;
+    if (f->tiles_done < f->ntiles) return SCHED_R_ACCEPTED;
+    *done = f;
+    return SCHED_R_FRAME_DONE;
+}
+
+int sched_tile_failed(sched_t *s, sched_worker *w, uint64_t job, int frame, uint32_t tile,
+                      uint32_t attempt, const char *message, double now)
+{
+    (void)now;
+    sched_frame *f = s_frame_find(s, job, frame);
+    if (f) s_unsend(f, w->serial);
+    f = s_match(s, w, job, frame, tile, attempt);
+    if (!f) {
+        log_debug("dropped late TILE_FAILED job %llu frame %d tile %u attempt %u from %s",
+                  (unsigned long long)job, frame, tile, attempt, w->name);
+        return SCHED_R_DROPPED;
+    }
+    char why[600];
+    snprintf(why, sizeof why, "%s (worker %s)", message, w->name);
+    return s_requeue(s, f, (int)tile, w, 1, why) ? SCHED_R_JOB_FAILED : SCHED_R_ACCEPTED;
+}
+
+void sched_frame_finish(sched_t *s, sched_frame *f, const char *write_err)
+{
+    int i = 0;
+    while (i < s->nframes && s->frames[i] != f) i++;
+    if (i == s->nframes) return;
+    sched_job *j = s->current;
+    memmove(&s->frames[i], &s->frames[i + 1], (size_t)(s->nframes - i - 1) * sizeof *s->frames);
+    s->nframes--;
+    s_frame_free(f);
+    if (write_err) {
+        s_end_job(s, j, SCHED_JOB_FAILED, write_err);
+        return;
+    }
+    j->frames_done++;
+    if (j->frames_done == (uint32_t)(j->last - j->first + 1)) s_end_job(s, j, SCHED_JOB_DONE, NULL);
+}
+
+void sched_job_info(const sched_t *s, const sched_job *j, double now, proto_job_info *info)
+{
+    memset(info, 0, sizeof *info);
+    info->id = j->id;
+    info->state = (int32_t)j->state;
+    info->frame = j->last_frame;
+    info->frames_done = j->frames_done;
+    info->frames_total = (uint32_t)(j->last - j->first + 1);
+    info->priority = j->priority;
+    info->message = (char *)j->message;
+    info->output = j->output;
+    info->eta = -1;
+    if (s->current != j) {
+        if (j->state == SCHED_JOB_DONE) info->eta = 0;
+        return;
+    }
+    if (s->nframes > 0) {
+        const sched_frame *f = s->frames[0];
+        info->frame = f->frame;
+        info->tiles_done = (uint32_t)f->tiles_done;
+        info->tiles_total = (uint32_t)f->ntiles;
+    }
+    for (int i = 0; i < s->nframes; i++) info->tiles_inflight += (uint32_t)s->frames[i]->tiles_assigned;
+    for (size_t i = 0; i < s->nworkers; i++) info->workers += s->workers[i]->inflight > 0;
+    /* Rate of frames completed since the job started, applied to the remaining ones. */
+    double elapsed = now - j->t_start;
+    if (j->frames_done > 0 && elapsed > 0)
+        info->eta = elapsed / j->frames_done * (info->frames_total - j->frames_done);
+}
+
+size_t sched_jobs(const sched_t *s, sched_job ***jobs)
+{
+    *jobs = s->jobs;
+    return s->njobs;
+}
+
+proto_worker_info *sched_worker_infos(const sched_t *s, double now, uint32_t *count)
+{
+    proto_worker_info *v = xcalloc(s->nworkers ? s->nworkers : 1, sizeof *v);
+    for (size_t i = 0; i < s->nworkers; i++) {
+        const sched_worker *w = s->workers[i];
+        v[i].name = w->name;
+        v[i].pid = w->pid;
+        v[i].cores = w->cores;
+        v[i].state = w->inflight > 0 ? PROTO_WORKER_BUSY : PROTO_WORKER_IDLE;
+        v[i].tiles_done = w->tiles_done;
+        v[i].tiles_inflight = (uint32_t)w->inflight;
+        v[i].last_seen = now > w->last_seen ? now - w->last_seen : 0;
+        v[i].failures = w->failures;
+    }
+    *count = (uint32_t)s->nworkers;
+    return v;
+}
+
+size_t sched_workers(const sched_t *s, sched_worker ***workers)
+{
+    *workers = s->workers;
+    return s->nworkers;
+}

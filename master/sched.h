@@ -1,0 +1,184 @@
+/* sched.h: the master's job queue and the job/frame/tile/worker state machine, with no sockets
+ * (the main loop does the I/O), so that it can be unit-tested and later persisted (SQLite). */
+#ifndef STF_SCHED_H
+#define STF_SCHED_H
+#include <stddef.h>
+#include <stdint.h>
+#include "proto.h"
+#include "scene.h"
+#include "tiles.h"
+
+#define SCHED_MAX_FRAMES_IN_FLIGHT 2
+#define SCHED_FAIL_WORKERS 3        /* distinct workers a tile may fail on before its job fails */
+
+/* Job states are the wire's, so STATUS needs no translation. */
+typedef enum {
+    SCHED_JOB_QUEUED = PROTO_JOB_QUEUED,
+    SCHED_JOB_RUNNING = PROTO_JOB_RUNNING,
+    SCHED_JOB_DONE = PROTO_JOB_DONE,
+    SCHED_JOB_FAILED = PROTO_JOB_FAILED,
+    SCHED_JOB_CANCELLED = PROTO_JOB_CANCELLED
+} sched_job_state;
+
+typedef enum { SCHED_TILE_PENDING = 0, SCHED_TILE_ASSIGNED, SCHED_TILE_DONE } sched_tile_state;
+
+typedef struct {
+    sched_tile_state state;
+    uint32_t attempt;            /* of the latest assignment; 0 = never assigned */
+    uint64_t worker;             /* serial of the worker holding it (ASSIGNED) */
+    double t_assigned;
+    uint64_t failed_by[SCHED_FAIL_WORKERS]; /* distinct worker serials it failed on */
+    int nfailed;
+    char *last_error;
+} sched_tile;
+
+/* A frame in flight: its tiles, the stitched pixels and the encoded FRAME message. */
+typedef struct {
+    uint64_t job;
+    int frame;
+    int width, height, ntiles;
+    sched_tile *tiles;
+    int tiles_done, tiles_assigned;
+    int next_pending;            /* no PENDING tile has a lower index */
+    float *rgba;
+    double t_start;
+    unsigned char *msg;          /* FRAME bytes, owned */
+    size_t msg_len;
+    uint64_t *sent;              /* serials of the workers that have the FRAME */
+    size_t nsent, capsent;
+} sched_frame;
+
+typedef struct {
+    uint64_t id;
+    sched_job_state state;
+    scene_t scene;
+    int first, last;
+    int next_frame;              /* next frame to activate */
+    uint32_t flags;              /* PROTO_SUBMIT_* */
+    int32_t priority;
+    char *output;
+    char message[512];
+    uint32_t frames_done;
+    int last_frame;              /* latest frame activated (for STATUS) */
+    double t_submit, t_start, frame_seconds;
+} sched_job;
+
+typedef struct {
+    uint64_t serial;             /* unique for the master's life; failures are counted by it */
+    unsigned char ident[256];    /* transport identity, opaque here */
+    size_t ident_len;
+    char *name;
+    uint32_t pid, cores;
+    int capacity;                /* tiles it may hold (READY credit on top of those it held) */
+    int inflight;
+    uint64_t tiles_done;
+    uint32_t failures;
+    double last_seen, last_sent;
+} sched_worker;
+
+typedef struct sched sched_t;
+
+/* Result of sched_result / sched_tile_failed. */
+enum {
+    SCHED_R_DROPPED = 0,     /* not the tile's current assignment: late or duplicate */
+    SCHED_R_ACCEPTED,        /* stored (result) or requeued (failure) */
+    SCHED_R_FRAME_DONE,      /* result completed its frame: write it, then sched_frame_finish */
+    SCHED_R_REJECTED,        /* result with the wrong rectangle: counted as a failure */
+    SCHED_R_JOB_FAILED     /* the failure made the job fail (message in the job) */
+};
+
+/* One assignment to send: FRAME first when frame_msg is set, then TILE. */
+typedef struct {
+    sched_worker *worker;
+    uint64_t job;
+    int frame;
+    uint32_t tile, attempt;
+    tile_rect rect;
+    const unsigned char *frame_msg;
+    size_t frame_len;
+} sched_assign;
+
+/* tile: tile edge in pixels (>= 1); task_timeout: seconds before an assigned tile counts as
+ * failed on its worker. */
+sched_t *sched_new(int tile, double task_timeout);
+void sched_free(sched_t *s);
+
+/* Queues a job (the scene is copied, output duplicated). Returns its id (1, 2, ...). */
+uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, const char *output,
+                      int32_t priority, uint32_t flags, double now);
+
+/* The job looked up by id, or NULL. */
+sched_job *sched_job_get(sched_t *s, uint64_t id);
+
+/* The running job, starting the best queued one (highest priority, then oldest) when none
+ * runs. NULL when there is nothing to do. Jobs are not preempted. */
+sched_job *sched_current(sched_t *s, double now);
+
+/* Returns 1 and the next frame when the running job can activate one (fewer than
+ * SCHED_MAX_FRAMES_IN_FLIGHT in flight and every tile of the newest one assigned), else 0. */
+int sched_wants_frame(const sched_t *s, uint64_t *job, int *frame);
+
+/* Activates the frame sched_wants_frame asked for, taking ownership of its FRAME message
+ * (msg from malloc). Returns 0, or -1 if the frame was not wanted (msg left to the caller). */
+int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, size_t len,
+                      double now);
+
+/* Fails the running job `job` (e.g. the dynamics failed), if it is still running. */
+void sched_job_fail(sched_t *s, uint64_t job, const char *message);
+
+/* Cancels a job. Returns PROTO_ST_OK, PROTO_ST_NOTFOUND or PROTO_ST_STATE (done, failed or
+ * already cancelled). Tiles in flight are forgotten: their results will be dropped. */
+int sched_cancel(sched_t *s, uint64_t id);
+
+/* Registers a worker on HELLO, or resets a known identity: its tiles are requeued (not as
+ * failures) and its frames must be sent again. Returns the worker. */
+sched_worker *sched_worker_hello(sched_t *s, const void *ident, size_t ident_len, const char *name,
+                                 uint32_t pid, uint32_t cores, double now);
+
+/* The worker with this identity, or NULL. */
+sched_worker *sched_worker_find(sched_t *s, const void *ident, size_t ident_len);
+
+/* READY: the worker may hold `credit` tiles on top of those it holds now. */
+void sched_worker_ready(sched_t *s, sched_worker *w, uint32_t credit);
+
+/* Removes a worker (BYE, heartbeat death, failed send); its tiles go back to the queue, and
+ * when as_failure they count as failed on it (which may fail the job). w is freed.
+ * Returns the number of tiles requeued. */
+int sched_worker_lost(sched_t *s, sched_worker *w, int as_failure, const char *why, double now);
+
+/* Removes every worker silent since before now - dead_after. Returns how many. */
+int sched_expire_workers(sched_t *s, double now, double dead_after);
+
+/* Requeues, as failures, tiles assigned longer than the task timeout. Returns how many. */
+int sched_check_timeouts(sched_t *s, double now);
+
+/* Picks the next tile for the worker with the most free credit (oldest frame first, lowest
+ * tile first). Returns 1 with *a filled (the tile is then ASSIGNED and the FRAME marked as
+ * sent), 0 if no tile or no credit. */
+int sched_assign_next(sched_t *s, double now, sched_assign *a);
+
+/* A RESULT from w. pixels holds r.w * r.h RGBA. Returns SCHED_R_DROPPED, SCHED_R_ACCEPTED,
+ * SCHED_R_FRAME_DONE (with *done set), SCHED_R_REJECTED or SCHED_R_JOB_FAILED. */
+int sched_result(sched_t *s, sched_worker *w, uint64_t job, int frame, uint32_t tile,
+                 uint32_t attempt, tile_rect r, const float *pixels, double now,
+                 sched_frame **done);
+
+/* A TILE_FAILED from w: the frame is also marked as not sent to w, so that the retry resends
+ * it. Returns SCHED_R_DROPPED, SCHED_R_ACCEPTED or SCHED_R_JOB_FAILED. */
+int sched_tile_failed(sched_t *s, sched_worker *w, uint64_t job, int frame, uint32_t tile,
+                      uint32_t attempt, const char *message, double now);
+
+/* After SCHED_R_FRAME_DONE: write_err NULL = the frame was written (frames_done++, the job is DONE
+ * after its last frame), else the job FAILED with that message. The frame is freed. */
+void sched_frame_finish(sched_t *s, sched_frame *f, const char *write_err);
+
+/* STATUS and WORKERS replies. Strings point into the scheduler: valid until the next call
+ * that changes it. info arrays are malloc'd; the caller frees them (not their strings). */
+void sched_job_info(const sched_t *s, const sched_job *j, double now, proto_job_info *info);
+size_t sched_jobs(const sched_t *s, sched_job ***jobs);
+proto_worker_info *sched_worker_infos(const sched_t *s, double now, uint32_t *count);
+
+/* Workers, for heartbeats: the array stays valid until a worker is added or removed. */
+size_t sched_workers(const sched_t *s, sched_worker ***workers);
+
+#endif

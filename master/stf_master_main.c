@@ -1,0 +1,477 @@
+/* stf_master_main.c: bin/stf-master, the farm's daemon: one ROUTER socket for workers and
+ * clients, a zmq_poll loop around the scheduler, and the producer thread for the dynamics. */
+#include <errno.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "anim.h"
+#include "cli.h"
+#include "image.h"
+#include "log.h"
+#include "producer.h"
+#include "proto.h"
+#include "sched.h"
+#include "transport.h"
+#include "xalloc.h"
+
+static const char s_usage[] =
+    "usage: stf-master [--bind EP] [--tile N] [--heartbeat-ms MS] [--task-timeout S] [--verbose]\n"
+    "Runs the render farm's master: a job queue (FIFO within priority, one job at a time, no\n"
+    "preemption) whose frames are cut into tiles for bin/stf-worker processes; frames are\n"
+    "stitched and written through OpenImageIO. Jobs come from bin/stf submit.\n"
+    "  --bind EP           ZeroMQ endpoint to bind (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
+    "  --tile N            tile edge in pixels, 1..4096 (default 32)\n"
+    "  --heartbeat-ms MS   heartbeat interval (default 1000); a worker silent for 3 intervals\n"
+    "                      is presumed dead and its tiles are requeued\n"
+    "  --task-timeout S    seconds before an unanswered tile counts as failed (default 300)\n"
+    "  --verbose           debug messages\n"
+    "SIGINT/SIGTERM stop the master cleanly; jobs in flight are lost (no persistence yet).\n"
+    "Exit codes: 0 stopped by a signal, 1 runtime failure (e.g. cannot bind), 2 usage.\n";
+
+static volatile sig_atomic_t s_stop;
+
+static void s_on_signal(int sig)
+{
+    (void)sig;
+    s_stop = 1;
+}
+
+typedef struct {
+    void *sock;
+    sched_t *sched;
+    producer_t *prod;
+    uint64_t prod_job;       /* job the producer works for (0 = none) */
+    double hb_interval;      /* seconds */
+    proto_buf out;
+    char err[1024];
+} s_master;
+
+/* Sends to a peer; a peer that cannot take it is dropped from the worker table. Returns 0. */
+static int s_send(s_master *m, const transport_peer *peer, const void *data, size_t len)
+{
+    char err[256];
+    int rc = transport_router_send(m->sock, peer, data, len, err, sizeof err);
+    if (rc == 0) {
+        sched_worker *w = sched_worker_find(m->sched, peer->data, peer->len);
+        if (w) w->last_sent = clock_now();
+        return 0;
+    }
+    sched_worker *w = sched_worker_find(m->sched, peer->data, peer->len);
+    if (w) {
+        log_warn("worker %s: send failed (%s); presumed lost", w->name, err);
+        int n = sched_worker_lost(m->sched, w, 1, "send to worker failed", clock_now());
+        if (n) log_info("%d tile(s) requeued", n);
+    } else {
+        log_debug("reply dropped: %s", err);
+    }
+    return -1;
+}
+
+static void s_send_buf(s_master *m, const transport_peer *peer)
+{
+    if (m->out.len) s_send(m, peer, m->out.data, m->out.len);
+}
+
+static void s_reply(s_master *m, const transport_peer *peer, int type, int status, uint64_t job,
+                    const char *message)
+{
+    proto_reply r = {status, job, (char *)message};
+    if (proto_encode_reply(&m->out, type, &r) == 0) s_send_buf(m, peer);
+}
+
+static void s_send_empty(s_master *m, const transport_peer *peer, int type)
+{
+    if (proto_encode_empty(&m->out, type) == 0) s_send_buf(m, peer);
+}
+
+static void s_on_submit(s_master *m, const transport_peer *peer, const void *data, size_t len)
+{
+    proto_submit sub;
+    char err[1024];
+    if (proto_decode_submit(data, len, &sub, err, sizeof err)) {
+        s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, 0, err);
+        return;
+    }
+    scene_t sc;
+    scene_defaults(&sc);
+    int bad = scene_load_string(&sc, sub.scene, "scene", err, sizeof err) ||
+              scene_validate(&sc, err, sizeof err) || cli_check_pattern(sub.output, err, sizeof err);
+    if (!bad && sub.first != sub.last && !strchr(sub.output, '%')) {
+        snprintf(err, sizeof err, "output %s has no frame number but %d frames were asked",
+                 sub.output, sub.last - sub.first + 1);
+        bad = 1;
+    }
+    if (!bad && anim_frame_time(&sc, sub.first) < 0) {
+        snprintf(err, sizeof err, "frame %d is before the simulation starts (anim.start_time)",
+                 sub.first);
+        bad = 1;
+    }
+    if (bad) {
+        log_info("submit rejected: %s", err);
+        s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, 0, err);
+    } else {
+        uint64_t id = sched_submit(m->sched, &sc, sub.first, sub.last, sub.output, sub.priority,
+                                   sub.flags, clock_now());
+        log_info("job %llu: frames %d-%d -> %s (priority %d)", (unsigned long long)id, sub.first,
+                 sub.last, sub.output, sub.priority);
+        s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_OK, id, "");
+    }
+    proto_submit_free(&sub);
+}
+
+static void s_on_status(s_master *m, const transport_peer *peer, const void *data, size_t len)
+{
+    proto_job_req req;
+    char err[256];
+    if (proto_decode_job_req(data, len, PROTO_STATUS, &req, err, sizeof err)) {
+        s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
+        return;
+    }
+    double now = clock_now();
+    proto_status_reply rep = {0, NULL};
+    if (req.job) {
+        sched_job *j = sched_job_get(m->sched, req.job);
+        if (!j) {
+            snprintf(err, sizeof err, "no job %llu", (unsigned long long)req.job);
+            s_reply(m, peer, PROTO_ERROR, PROTO_ST_NOTFOUND, 0, err);
+            return;
+        }
+        rep.jobs = xcalloc(1, sizeof *rep.jobs);
+        sched_job_info(m->sched, j, now, &rep.jobs[0]);
+        rep.count = 1;
+    } else {
+        sched_job **jobs;
+        size_t n = sched_jobs(m->sched, &jobs);
+        rep.jobs = xcalloc(n ? n : 1, sizeof *rep.jobs);
+        for (size_t i = 0; i < n; i++) sched_job_info(m->sched, jobs[i], now, &rep.jobs[i]);
+        rep.count = (uint32_t)n;
+    }
+    int rc = proto_encode_status_reply(&m->out, &rep);
+    free(rep.jobs);
+    if (rc == 0) s_send_buf(m, peer);
+    else s_reply(m, peer, PROTO_ERROR, PROTO_ST_INTERNAL, 0, proto_strerror(rc));
+}
+
+static void s_on_cancel(s_master *m, const transport_peer *peer, const void *data, size_t len)
+{
+    proto_job_req req;
+    char err[256];
+    if (proto_decode_job_req(data, len, PROTO_CANCEL, &req, err, sizeof err)) {
+        s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
+        return;
+    }
+    int st = sched_cancel(m->sched, req.job);
+    const char *msg = st == PROTO_ST_OK ? "cancelled"
+                      : st == PROTO_ST_NOTFOUND ? "no such job"
+                                                : "job already finished";
+    if (st == PROTO_ST_OK) log_info("job %llu cancelled", (unsigned long long)req.job);
+    s_reply(m, peer, PROTO_CANCEL_REPLY, st, req.job, msg);
+}
+
+static void s_on_workers(s_master *m, const transport_peer *peer)
+{
+    proto_workers_reply rep;
+    rep.workers = sched_worker_infos(m->sched, clock_now(), &rep.count);
+    int rc = proto_encode_workers_reply(&m->out, &rep);
+    free(rep.workers);
+    if (rc == 0) s_send_buf(m, peer);
+    else s_reply(m, peer, PROTO_ERROR, PROTO_ST_INTERNAL, 0, proto_strerror(rc));
+}
+
+/* Stitching is done; writes the frame and tells the scheduler how it went. */
+static void s_write_frame(s_master *m, sched_frame *f, double now)
+{
+    sched_job *j = sched_job_get(m->sched, f->job);
+    char path[4096], err[1024];
+    image_meta meta = {f->frame, j->scene.spp, j->scene.history, now - f->t_start, j->scene.name,
+                       j->scene.exr_half};
+    int bad = cli_frame_path(j->output, f->frame, path, sizeof path, err, sizeof err) ||
+              image_write(path, f->width, f->height, f->rgba, &meta, err, sizeof err);
+    if (bad) log_error("job %llu: %s", (unsigned long long)f->job, err);
+    else log_info("job %llu frame %d: %.3f s -> %s", (unsigned long long)f->job, f->frame,
+                  now - f->t_start, path);
+    sched_frame_finish(m->sched, f, bad ? err : NULL);
+}
+
+static void s_on_result(s_master *m, sched_worker *w, const void *data, size_t len)
+{
+    proto_result r;
+    char err[256];
+    if (proto_decode_result(data, len, &r, err, sizeof err)) {
+        log_warn("worker %s: bad RESULT: %s", w->name, err);
+        return;
+    }
+    double now = clock_now();
+    sched_frame *done;
+    tile_rect rect = {r.rect.x0, r.rect.y0, r.rect.w, r.rect.h};
+    int rc = sched_result(m->sched, w, r.job, r.frame, r.tile, r.attempt, rect, r.pixels, now, &done);
+    if (rc == SCHED_R_FRAME_DONE) s_write_frame(m, done, now);
+    proto_result_free(&r);
+}
+
+static void s_on_tile_failed(s_master *m, sched_worker *w, const void *data, size_t len)
+{
+    proto_tile_failed tf;
+    char err[256];
+    if (proto_decode_tile_failed(data, len, &tf, err, sizeof err)) {
+        log_warn("worker %s: bad TILE_FAILED: %s", w->name, err);
+        return;
+    }
+    log_warn("worker %s: job %llu frame %d tile %u attempt %u failed: %s", w->name,
+             (unsigned long long)tf.job, tf.frame, tf.tile, tf.attempt, tf.message);
+    sched_tile_failed(m->sched, w, tf.job, tf.frame, tf.tile, tf.attempt, tf.message, clock_now());
+    proto_tile_failed_free(&tf);
+}
+
+static void s_on_hello(s_master *m, const transport_peer *peer, const void *data, size_t len)
+{
+    proto_hello h;
+    char err[256];
+    if (proto_decode_hello(data, len, &h, err, sizeof err)) {
+        s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
+        return;
+    }
+    int known = sched_worker_find(m->sched, peer->data, peer->len) != NULL;
+    sched_worker_hello(m->sched, peer->data, peer->len, h.name, h.pid, h.cores, clock_now());
+    log_info("worker %s %s (pid %u)", h.name, known ? "said HELLO again: reset" : "joined", h.pid);
+    proto_hello_free(&h);
+}
+
+/* One message from the ROUTER. Nothing here trusts the payload: every decoder checks it, and
+ * anything we cannot use gets an ERROR reply (the identity is always known at a ROUTER). */
+static void s_on_message(s_master *m, const transport_peer *peer, const void *data, size_t len)
+{
+    int type;
+    char err[256];
+    if (proto_peek_type(data, len, &type, err, sizeof err)) {
+        log_debug("undecodable message (%zu bytes): %s", len, err);
+        s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
+        return;
+    }
+    sched_worker *w = sched_worker_find(m->sched, peer->data, peer->len);
+    if (w) w->last_seen = clock_now();
+    switch (type) {
+    case PROTO_HELLO: s_on_hello(m, peer, data, len); return;
+    case PROTO_SUBMIT: s_on_submit(m, peer, data, len); return;
+    case PROTO_STATUS: s_on_status(m, peer, data, len); return;
+    case PROTO_CANCEL: s_on_cancel(m, peer, data, len); return;
+    case PROTO_WORKERS:
+        if (proto_decode_empty(data, len, type, err, sizeof err))
+            s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
+        else s_on_workers(m, peer);
+        return;
+    case PROTO_READY: case PROTO_HEARTBEAT: case PROTO_BYE: case PROTO_RESULT:
+    case PROTO_TILE_FAILED:
+        break;
+    default:
+        snprintf(err, sizeof err, "unexpected message type %s", proto_type_name(type));
+        s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
+        return;
+    }
+    if (!w) {
+        /* A worker we do not know (we restarted, or declared it dead): make it start over. */
+        if (type != PROTO_BYE) s_send_empty(m, peer, PROTO_DISCONNECT);
+        return;
+    }
+    if (type == PROTO_READY) {
+        proto_ready r;
+        if (proto_decode_ready(data, len, &r, err, sizeof err) == 0) sched_worker_ready(m->sched, w, r.credit);
+        else log_warn("worker %s: bad READY: %s", w->name, err);
+    } else if (type == PROTO_BYE) {
+        char name[256];
+        snprintf(name, sizeof name, "%s", w->name);
+        int n = sched_worker_lost(m->sched, w, 0, "worker left", clock_now());
+        log_info("worker %s left (BYE), %d tile(s) requeued", name, n);
+    } else if (type == PROTO_RESULT) {
+        s_on_result(m, w, data, len);
+    } else if (type == PROTO_TILE_FAILED) {
+        s_on_tile_failed(m, w, data, len);
+    }
+}
+
+/* Keeps the producer on the running job and hands its frames to the scheduler. */
+static void s_feed_frames(s_master *m, double now)
+{
+    sched_job *j = sched_current(m->sched, now);
+    uint64_t id = j ? j->id : 0;
+    if (id != m->prod_job) {
+        if (j) log_info("job %llu started", (unsigned long long)id);
+        producer_start(m->prod, id, j ? &j->scene : NULL, j ? j->first : 0, j ? j->last : -1,
+                       j && (j->flags & PROTO_SUBMIT_IDS) ? PROTO_FIELD_ID : 0);
+        m->prod_job = id;
+    }
+    uint64_t wjob, pjob;
+    int wframe, pframe;
+    unsigned char *msg;
+    size_t len;
+    char err[256];
+    while (sched_wants_frame(m->sched, &wjob, &wframe) &&
+           producer_pop(m->prod, &pjob, &pframe, &msg, &len, err, sizeof err)) {
+        if (!msg) {
+            log_error("job %llu: %s", (unsigned long long)pjob, err);
+            sched_job_fail(m->sched, pjob, err);
+            return;
+        }
+        if (sched_frame_ready(m->sched, pjob, pframe, msg, len, now)) {
+            log_debug("producer frame %d of job %llu not wanted", pframe, (unsigned long long)pjob);
+            free(msg);
+        }
+    }
+}
+
+static void s_assign(s_master *m, double now)
+{
+    sched_assign a;
+    while (sched_assign_next(m->sched, now, &a)) {
+        transport_peer peer;
+        peer.len = a.worker->ident_len;
+        memcpy(peer.data, a.worker->ident, peer.len);
+        if (a.frame_msg && s_send(m, &peer, a.frame_msg, a.frame_len)) continue;
+        proto_tile t = {a.job, a.frame, a.tile, a.attempt, {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}};
+        if (proto_encode_tile(&m->out, &t) == 0) s_send_buf(m, &peer);
+    }
+}
+
+static void s_heartbeats(s_master *m, double now)
+{
+    sched_worker **ws;
+    size_t n = sched_workers(m->sched, &ws);
+    for (size_t i = 0; i < n;) {
+        sched_worker *w = ws[i];
+        if (now - w->last_sent < m->hb_interval) {
+            i++;
+            continue;
+        }
+        transport_peer peer;
+        peer.len = w->ident_len;
+        memcpy(peer.data, w->ident, peer.len);
+        size_t before = sched_workers(m->sched, &ws);
+        s_send_empty(m, &peer, PROTO_HEARTBEAT);
+        if (sched_workers(m->sched, &ws) == before) i++;
+        n = sched_workers(m->sched, &ws);
+    }
+}
+
+static int s_run(s_master *m, long max_batch)
+{
+    zmq_msg_t msg;
+    transport_peer peer;
+    while (!s_stop) {
+        double now = clock_now();
+        s_feed_frames(m, now);
+        s_assign(m, now);
+        s_heartbeats(m, now);
+        sched_expire_workers(m->sched, now, TRANSPORT_HEARTBEAT_LIVENESS * m->hb_interval);
+        sched_check_timeouts(m->sched, now);
+
+        uint64_t wj;
+        int wf;
+        zmq_pollitem_t items[2] = {{m->sock, 0, ZMQ_POLLIN, 0}, {NULL, producer_fd(m->prod), ZMQ_POLLIN, 0}};
+        int nitems = sched_wants_frame(m->sched, &wj, &wf) ? 2 : 1;
+        int rc = transport_poll(items, nitems, (long)(m->hb_interval * 1000 / 2 + 1), m->err, sizeof m->err);
+        if (rc < 0) {
+            log_error("%s", m->err);
+            return STF_EXIT_FAIL;
+        }
+        if (!(items[0].revents & ZMQ_POLLIN)) continue;
+        /* Bounded batches keep heartbeats and assignment timely under a flood. */
+        for (long k = 0; k < max_batch && !s_stop; k++) {
+            zmq_msg_init(&msg);
+            rc = transport_router_recv(m->sock, &peer, &msg, ZMQ_DONTWAIT, m->err, sizeof m->err);
+            if (rc == 0) {
+                s_on_message(m, &peer, zmq_msg_data(&msg), zmq_msg_size(&msg));
+            } else if (rc == TRANSPORT_EFRAMING) {
+                log_debug("%s", m->err);
+                if (peer.len) s_reply(m, &peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, "expected one frame per message");
+            } else if (rc == TRANSPORT_EAGAIN) {
+                zmq_msg_close(&msg);
+                break;
+            } else {
+                zmq_msg_close(&msg);
+                log_error("%s", m->err);
+                return STF_EXIT_FAIL;
+            }
+            zmq_msg_close(&msg);
+            /* Results free credit: hand out the next tiles right away. */
+            s_feed_frames(m, clock_now());
+            s_assign(m, clock_now());
+        }
+    }
+    return STF_EXIT_OK;
+}
+
+int main(int argc, char **argv)
+{
+    log_set_program("stf-master");
+    const char *bind_ep = TRANSPORT_DEFAULT_ENDPOINT;
+    long tile = 32, hb_ms = TRANSPORT_HEARTBEAT_INTERVAL_MS, task_timeout = 300;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        int has = i + 1 < argc;
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            fputs(s_usage, stdout);
+            return STF_EXIT_OK;
+        } else if (!strcmp(a, "--verbose") || !strcmp(a, "-v")) {
+            log_set_verbose(1);
+        } else if (!strcmp(a, "--bind") && has) {
+            bind_ep = argv[++i];
+        } else if (!strcmp(a, "--tile") && has) {
+            if (cli_parse_int(argv[++i], 1, 4096, &tile)) goto bad_value;
+        } else if (!strcmp(a, "--heartbeat-ms") && has) {
+            if (cli_parse_int(argv[++i], 10, 600000, &hb_ms)) goto bad_value;
+        } else if (!strcmp(a, "--task-timeout") && has) {
+            if (cli_parse_int(argv[++i], 1, 86400 * 7, &task_timeout)) goto bad_value;
+        } else {
+            log_error("unknown option '%s' (see stf-master --help)", a);
+            return STF_EXIT_USAGE;
+        }
+        continue;
+    bad_value:
+        log_error("%s %s: out of range or not an integer (see stf-master --help)", a, argv[i]);
+        return STF_EXIT_USAGE;
+    }
+
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = s_on_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+    signal(SIGPIPE, SIG_IGN);
+
+    s_master m;
+    memset(&m, 0, sizeof m);
+    m.hb_interval = (double)hb_ms / 1000.0;
+    proto_buf_init(&m.out);
+    int rc = STF_EXIT_FAIL;
+    void *ctx = zmq_ctx_new();
+    if (!ctx) {
+        log_error("zmq_ctx_new: %s", zmq_strerror(errno));
+        return STF_EXIT_FAIL;
+    }
+    transport_opts to;
+    transport_opts_init(&to);
+    m.sock = transport_router_bind(ctx, bind_ep, &to, m.err, sizeof m.err);
+    if (!m.sock) {
+        log_error("%s", m.err);
+        goto out;
+    }
+    m.prod = producer_new(m.err, sizeof m.err);
+    if (!m.prod) {
+        log_error("%s", m.err);
+        goto out;
+    }
+    m.sched = sched_new((int)tile, (double)task_timeout);
+    log_info("listening on %s (tile %ld, heartbeat %ld ms)", bind_ep, tile, hb_ms);
+    rc = s_run(&m, 4096);
+    if (rc == STF_EXIT_OK) log_info("stopping on signal; jobs in flight are not kept");
+out:
+    producer_free(m.prod);
+    sched_free(m.sched);
+    proto_buf_free(&m.out);
+    transport_close(&m.sock);
+    if (zmq_ctx_term(ctx)) log_warn("zmq_ctx_term: %s", zmq_strerror(errno));
+    return rc;
+}

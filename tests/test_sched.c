@@ -1,0 +1,285 @@
+/* test_sched.c: the scheduler without sockets: queue order, credit, FRAME once per worker,
+ * attempts and late results, requeue on loss, the 3-distinct-workers rule, cancel, frames. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <setjmp.h>
+#include <cmocka.h>
+
+#include <stdlib.h>
+#include <string.h>
+
+#include "sched.h"
+#include "xalloc.h"
+
+/* A 64 x 32 image in 32-pixel tiles: 2 tiles per frame. */
+static scene_t s_scene(void)
+{
+    scene_t sc;
+    scene_defaults(&sc);
+    sc.width = 64;
+    sc.height = 32;
+    return sc;
+}
+
+static sched_t *s_new(int first, int last, uint64_t *job)
+{
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    *job = sched_submit(s, &sc, first, last, "/tmp/x_%d.exr", 0, 0, 0.0);
+    return s;
+}
+
+static sched_worker *s_worker(sched_t *s, const char *name, uint32_t credit)
+{
+    sched_worker *w = sched_worker_hello(s, name, strlen(name), name, 1, 1, 0.0);
+    sched_worker_ready(s, w, credit);
+    return w;
+}
+
+/* Activates the next frame the scheduler wants, with a dummy FRAME message. */
+static void s_feed(sched_t *s)
+{
+    uint64_t job;
+    int frame;
+    assert_true(sched_current(s, 0.0) != NULL);
+    assert_int_equal(sched_wants_frame(s, &job, &frame), 1);
+    unsigned char *msg = xmalloc(4);
+    memcpy(msg, "FRM", 4);
+    assert_int_equal(sched_frame_ready(s, job, frame, msg, 4, 0.0), 0);
+}
+
+static float s_px[32 * 32 * 4];
+
+static int s_complete(sched_t *s, const sched_assign *a, sched_frame **done)
+{
+    return sched_result(s, a->worker, a->job, a->frame, a->tile, a->attempt, a->rect, s_px, 1.0, done);
+}
+
+static void test_fifo_within_priority(void **st)
+{
+    (void)st;
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    uint64_t a = sched_submit(s, &sc, 1, 1, "/tmp/a.exr", 0, 0, 0.0);
+    uint64_t b = sched_submit(s, &sc, 1, 1, "/tmp/b.exr", 5, 0, 0.0);
+    uint64_t c = sched_submit(s, &sc, 1, 1, "/tmp/c.exr", 5, 0, 0.0);
+    uint64_t d = sched_submit(s, &sc, 1, 1, "/tmp/d.exr", 0, 0, 0.0);
+    assert_int_equal(a, 1);
+    assert_int_equal(d, 4);
+    uint64_t order[4] = {b, c, a, d};
+    for (int i = 0; i < 4; i++) {
+        sched_job *j = sched_current(s, 0.0);
+        assert_non_null(j);
+        assert_int_equal(j->id, order[i]);
+        assert_int_equal(sched_cancel(s, j->id), PROTO_ST_OK);
+    }
+    assert_null(sched_current(s, 0.0));
+    sched_free(s);
+}
+
+static void test_credit_and_frame_once(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(1, 3, &job);
+    sched_worker *w1 = s_worker(s, "w1", 1), *w2 = s_worker(s, "w2", 2);
+    s_feed(s);
+    sched_assign a[4];
+    /* frame 1's 2 tiles: one each (w2 has the most credit first) */
+    assert_int_equal(sched_assign_next(s, 0.0, &a[0]), 1);
+    assert_ptr_equal(a[0].worker, w2);
+    assert_non_null(a[0].frame_msg);
+    assert_int_equal(sched_assign_next(s, 0.0, &a[1]), 1);
+    assert_non_null(a[1].frame_msg);
+    /* frame 1 fully assigned: nothing more until frame 2 is fed */
+    assert_int_equal(sched_assign_next(s, 0.0, &a[2]), 0);
+    s_feed(s);
+    assert_int_equal(sched_assign_next(s, 0.0, &a[2]), 1);
+    assert_int_equal(a[2].frame, 2);
+    /* credit: w1 holds 1 of 1, w2 holds 2 of 2 */
+    assert_int_equal(w1->inflight + w2->inflight, 3);
+    assert_int_equal(sched_assign_next(s, 0.0, &a[3]), 0);
+    /* 2 frames in flight: a third is not wanted yet */
+    uint64_t jj;
+    int ff;
+    assert_int_equal(sched_wants_frame(s, &jj, &ff), 0);
+    sched_frame *done;
+    sched_worker *holder = a[2].worker;
+    assert_int_equal(s_complete(s, &a[2], &done), SCHED_R_ACCEPTED);
+    /* the credit came back; frame 2's other tile goes to the same worker without a FRAME */
+    assert_int_equal(sched_assign_next(s, 0.0, &a[3]), 1);
+    assert_ptr_equal(a[3].worker, holder);
+    assert_int_equal(a[3].frame, 2);
+    assert_null(a[3].frame_msg);
+    sched_free(s);
+}
+
+static void test_attempts_and_late_results(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(1, 1, &job);
+    sched_worker *w1 = s_worker(s, "w1", 2);
+    s_feed(s);
+    sched_assign a, b;
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_int_equal(a.attempt, 1);
+    sched_worker *w2 = s_worker(s, "w2", 1);
+    /* w1 fails the tile: the retry is attempt 2 */
+    assert_int_equal(sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, "boom", 1.0),
+                     SCHED_R_ACCEPTED);
+    assert_int_equal(sched_assign_next(s, 0.0, &b), 1);
+    assert_int_equal(b.tile, a.tile);
+    assert_int_equal(b.attempt, 2);
+    (void)w2;
+    sched_frame *done;
+    /* the late attempt-1 result is dropped, even from the same worker */
+    sched_assign late = a;
+    late.worker = b.worker;
+    assert_int_equal(s_complete(s, &late, &done), SCHED_R_DROPPED);
+    assert_int_equal(s_complete(s, &b, &done), SCHED_R_ACCEPTED);
+    /* a duplicate of an accepted result is dropped */
+    assert_int_equal(s_complete(s, &b, &done), SCHED_R_DROPPED);
+    /* a wrong rectangle is rejected and requeued */
+    sched_assign c;
+    assert_int_equal(sched_assign_next(s, 0.0, &c), 1);
+    sched_assign bad = c;
+    bad.rect.w -= 1;
+    assert_int_equal(s_complete(s, &bad, &done), SCHED_R_REJECTED);
+    sched_free(s);
+}
+
+static void test_requeue_on_worker_loss(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(1, 1, &job);
+    sched_worker *w1 = s_worker(s, "w1", 4);
+    s_feed(s);
+    sched_assign a, b;
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_int_equal(sched_assign_next(s, 0.0, &b), 1);
+    assert_int_equal(sched_worker_lost(s, w1, 1, "gone", 1.0), 2);
+    sched_worker *w2 = s_worker(s, "w2", 4);
+    sched_assign c;
+    assert_int_equal(sched_assign_next(s, 0.0, &c), 1);
+    assert_ptr_equal(c.worker, w2);
+    assert_int_equal(c.attempt, 2);
+    assert_non_null(c.frame_msg);
+    /* silence: expire after dead_after */
+    w2->last_seen = 0.0;
+    assert_int_equal(sched_expire_workers(s, 0.5, 1.0), 0);
+    assert_int_equal(sched_expire_workers(s, 2.0, 1.0), 1);
+    sched_worker **ws;
+    assert_int_equal(sched_workers(s, &ws), 0);
+    sched_free(s);
+}
+
+static void test_three_distinct_workers_fail_job(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(1, 1, &job);
+    sched_worker *w1 = s_worker(s, "w1", 1);
+    s_feed(s);
+    sched_assign a;
+    /* the same worker failing 5 times does not fail the job */
+    for (int i = 0; i < 5; i++) {
+        assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+        assert_int_equal(a.tile, 0);
+        assert_int_equal(sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, "bad", 1.0),
+                         SCHED_R_ACCEPTED);
+    }
+    assert_int_equal(sched_job_get(s, job)->state, SCHED_JOB_RUNNING);
+    sched_worker_lost(s, w1, 0, "bye", 1.0);
+    sched_worker *w2 = s_worker(s, "w2", 1);
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_int_equal(sched_tile_failed(s, w2, job, a.frame, a.tile, a.attempt, "bad", 1.0),
+                     SCHED_R_ACCEPTED);
+    sched_worker_lost(s, w2, 0, "bye", 1.0);
+    sched_worker *w3 = s_worker(s, "w3", 1);
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_int_equal(sched_tile_failed(s, w3, job, a.frame, a.tile, a.attempt, "disk full", 1.0),
+                     SCHED_R_JOB_FAILED);
+    sched_job *j = sched_job_get(s, job);
+    assert_int_equal(j->state, SCHED_JOB_FAILED);
+    assert_non_null(strstr(j->message, "frame 1 tile 0 failed on 3 workers: disk full"));
+    assert_int_equal(w3->inflight, 0);
+    assert_null(sched_current(s, 0.0));
+    sched_free(s);
+}
+
+static void test_cancel(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(1, 2, &job);
+    sched_worker *w = s_worker(s, "w", 2);
+    s_feed(s);
+    sched_assign a;
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_int_equal(sched_cancel(s, job), PROTO_ST_OK);
+    assert_int_equal(w->inflight, 0);
+    assert_int_equal(sched_cancel(s, job), PROTO_ST_STATE);
+    assert_int_equal(sched_cancel(s, 99), PROTO_ST_NOTFOUND);
+    sched_frame *done;
+    assert_int_equal(s_complete(s, &a, &done), SCHED_R_DROPPED);
+    assert_int_equal(sched_job_get(s, job)->state, SCHED_JOB_CANCELLED);
+    sched_free(s);
+}
+
+static void test_frame_completion(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(3, 4, &job);
+    s_worker(s, "w", 8);
+    s_feed(s);
+    sched_assign a[4];
+    for (int i = 0; i < 2; i++) assert_int_equal(sched_assign_next(s, 0.0, &a[i]), 1);
+    s_feed(s);
+    for (int i = 2; i < 4; i++) assert_int_equal(sched_assign_next(s, 0.0, &a[i]), 1);
+    assert_int_equal(a[0].frame, 3);
+    assert_int_equal(a[3].frame, 4);
+    sched_frame *done;
+    /* frame 4 completes first: written first, the job still runs */
+    assert_int_equal(s_complete(s, &a[2], &done), SCHED_R_ACCEPTED);
+    for (int i = 0; i < 32 * 32 * 4; i++) s_px[i] = 0.5f;
+    assert_int_equal(s_complete(s, &a[3], &done), SCHED_R_FRAME_DONE);
+    assert_int_equal(done->frame, 4);
+    assert_true(done->rgba[(size_t)(16 * 64 + 40) * 4] == 0.5f);
+    sched_frame_finish(s, done, NULL);
+    assert_int_equal(sched_job_get(s, job)->frames_done, 1);
+    assert_int_equal(sched_job_get(s, job)->state, SCHED_JOB_RUNNING);
+    assert_int_equal(s_complete(s, &a[0], &done), SCHED_R_ACCEPTED);
+    assert_int_equal(s_complete(s, &a[1], &done), SCHED_R_FRAME_DONE);
+    assert_int_equal(done->frame, 3);
+    sched_frame_finish(s, done, NULL);
+    assert_int_equal(sched_job_get(s, job)->state, SCHED_JOB_DONE);
+    /* a write error fails the next job */
+    scene_t sc = s_scene();
+    uint64_t j2 = sched_submit(s, &sc, 1, 1, "/tmp/y.exr", 0, 0, 0.0);
+    s_feed(s);
+    for (int i = 0; i < 2; i++) assert_int_equal(sched_assign_next(s, 0.0, &a[i]), 1);
+    s_complete(s, &a[0], &done);
+    assert_int_equal(s_complete(s, &a[1], &done), SCHED_R_FRAME_DONE);
+    sched_frame_finish(s, done, "/tmp/y.exr: disk full");
+    assert_int_equal(sched_job_get(s, j2)->state, SCHED_JOB_FAILED);
+    assert_string_equal(sched_job_get(s, j2)->message, "/tmp/y.exr: disk full");
+    sched_free(s);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_fifo_within_priority),
+        cmocka_unit_test(test_credit_and_frame_once),
+        cmocka_unit_test(test_attempts_and_late_results),
+        cmocka_unit_test(test_requeue_on_worker_loss),
+        cmocka_unit_test(test_three_distinct_workers_fail_job),
+        cmocka_unit_test(test_cancel),
+        cmocka_unit_test(test_frame_completion),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
