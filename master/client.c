@@ -1,7 +1,813 @@
-/* client.c: the farm client commands (being written; see issue 3). */
+/* client.c: bin/stf's farm client commands (submit, status, wait, cancel, workers): one DEALER
+ * per invocation, one bounded request/reply at a time, key=value or JSON on stdout. */
 #include "client.h"
+#include "anim.h"
+#include "cli.h"
+#include "log.h"
+#include "proto.h"
+#include "scene.h"
+#include "transport.h"
+#include "xalloc.h"
+#include <errno.h>
+#include <limits.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <zmq.h>
+
+#define S_DEFAULT_MASTER TRANSPORT_DEFAULT_ENDPOINT
+#define S_DEFAULT_TIMEOUT 10.0
+#define S_POLL_SECONDS 0.25
+#define S_MAX_TIMEOUT (365.0 * 86400.0)
+
+static const char s_common_help[] =
+    "common options:\n"
+    "  --master EP      master endpoint (default: $STF_MASTER, then " S_DEFAULT_MASTER ")\n"
+    "  --json           print JSON instead of key=value lines\n"
+    "  --help           this text\n";
+
+static const char s_exit_help[] =
+    "exit codes:\n"
+    "  0  success\n"
+    "  1  runtime failure (transport error, bad reply, job not cancellable)\n"
+    "  2  bad command line or bad scene; nothing was sent\n"
+    "  3  the job failed (wait, submit --wait)\n"
+    "  4  the job was cancelled (wait, submit --wait)\n"
+    "  5  no reply from the master within the timeout (wait: or the job did not end in time)\n"
+    "  6  unknown job id\n";
+
+static const char s_submit_help[] =
+    "usage: stf submit [SCENE.ini] [options]\n"
+    "\n"
+    "Builds the scene here (defaults, then SCENE.ini, then every --set), checks it and queues\n"
+    "it on the master as a job. Prints job=ID (JSON: {\"job\":ID}). A scene error is reported\n"
+    "as FILE:LINE: message and nothing is sent.\n"
+    "\n"
+    "options:\n"
+    "  --frames A-B     frame range (default: anim.first-anim.last of the scene); N = one frame\n"
+    "  --out PATTERN    output path with a printf frame number (default out/frame_%04d.exr);\n"
+    "                   a relative path is resolved against this working directory\n"
+    "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
+    "  --priority N     higher runs first, FIFO within a priority (default 0)\n"
+    "  --wait           then poll the job every 0.25 s until it ends and print state=STATE\n"
+    "                   (and message=... if it failed); with --json a second JSON line\n"
+    "  --timeout S      seconds to wait for each reply (default 10)\n";
+
+static const char s_status_help[] =
+    "usage: stf status [JOB] [options]\n"
+    "\n"
+    "Prints each job (or only JOB) as key=value lines, a blank line between jobs:\n"
+    "  id state(queued|running|done|failed|cancelled) frames_done frames_total frame\n"
+    "  tiles_done tiles_total tiles_inflight (of the current frame) workers eta (seconds or\n"
+    "  unknown) priority output message\n"
+    "Control characters in values are printed as spaces, so each key is one line.\n"
+    "--json prints an object for JOB, else an array (eta null when unknown).\n"
+    "\n"
+    "options:\n"
+    "  --timeout S      seconds to wait for the reply (default 10)\n";
+
+static const char s_wait_help[] =
+    "usage: stf wait JOB [options]\n"
+    "\n"
+    "Polls JOB every 0.25 s until it ends, then prints state=STATE (and message=... if it\n"
+    "failed); --json prints {\"job\":ID,\"state\":STATE,\"message\":...}.\n"
+    "\n"
+    "options:\n"
+    "  --timeout S      give up after S seconds in total, exit 5 (default: wait as long as the\n"
+    "                   job runs; each poll still waits at most 10 s for its reply)\n";
+
+static const char s_cancel_help[] =
+    "usage: stf cancel JOB [options]\n"
+    "\n"
+    "Cancels a queued or running job and prints state=cancelled. A job that already ended\n"
+    "cannot be cancelled (exit 1).\n"
+    "\n"
+    "options:\n"
+    "  --timeout S      seconds to wait for the reply (default 10)\n";
+
+static const char s_workers_help[] =
+    "usage: stf workers [options]\n"
+    "\n"
+    "Prints each worker the master knows as key=value lines, a blank line between workers:\n"
+    "  name pid cores state(idle|busy|lost) tiles_done tiles_inflight last_seen (seconds ago)\n"
+    "  failures\n"
+    "--json prints an array of objects.\n"
+    "\n"
+    "options:\n"
+    "  --timeout S      seconds to wait for the reply (default 10)\n";
+
+/* Options every client command takes. */
+typedef struct {
+    const char *master;
+    double timeout;      /* seconds; per request, or in total for wait */
+    int timeout_set;
+    int json;
+    int help;
+    uint64_t job;        /* positional JOB; 0 = none */
+} s_opts;
+
+/* One DEALER connection to the master for the whole command. */
+typedef struct {
+    void *ctx, *sock;
+    const char *ep;
+} s_conn;
+
+static void s_opts_init(s_opts *o)
+{
+    memset(o, 0, sizeof *o);
+    const char *env = getenv("STF_MASTER");
+    o->master = env && *env ? env : S_DEFAULT_MASTER;
+    o->timeout = S_DEFAULT_TIMEOUT;
+}
+
+/* Consumes argv[*i] if it is a common option or (when want_job) the positional JOB.
+ * Returns 1 if consumed, 0 if not ours, -1 on an error (message in err). */
+static int s_common_arg(s_opts *o, int want_job, int argc, char **argv, int *i, char *err,
+                        size_t errlen)
+{
+    const char *a = argv[*i];
+    if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+        o->help = 1;
+        return 1;
+    }
+    if (strcmp(a, "--json") == 0) {
+        o->json = 1;
+        return 1;
+    }
+    if (strcmp(a, "--master") == 0 || strcmp(a, "--timeout") == 0) {
+        if (*i + 1 >= argc) {
+            snprintf(err, errlen, "%s needs a value", a);
+            return -1;
+        }
+        const char *v = argv[++*i];
+        if (a[2] == 'm') {
+            if (!*v) {
+                snprintf(err, errlen, "--master: empty endpoint");
+                return -1;
+            }
+            o->master = v;
+            return 1;
+        }
+        char *end;
+        errno = 0;
+        double t = strtod(v, &end);
+        if (errno || end == v || *end || !(t > 0) || t > S_MAX_TIMEOUT) {
+            snprintf(err, errlen, "--timeout %s: expected seconds > 0", v);
+            return -1;
+        }
+        o->timeout = t;
+        o->timeout_set = 1;
+        return 1;
+    }
+    if (want_job && a[0] != '-') {
+        long id;
+        if (o->job) {
+            snprintf(err, errlen, "unexpected argument '%s' (one JOB only)", a);
+            return -1;
+        }
+        if (cli_parse_int(a, 1, LONG_MAX, &id)) {
+            snprintf(err, errlen, "job id '%s': expected a positive integer", a);
+            return -1;
+        }
+        o->job = (uint64_t)id;
+        return 1;
+    }
+    return 0;
+}
+
+static int s_usage_error(const char *cmd, const char *err)
+{
+    log_error("%s: %s (see stf %s --help)", cmd, err, cmd);
+    return STF_EXIT_USAGE;
+}
+
+static void s_print_help(const char *text)
+{
+    fputs(text, stdout);
+    fputc('\n', stdout);
+    fputs(s_common_help, stdout);
+    fputc('\n', stdout);
+    fputs(s_exit_help, stdout);
+}
+
+/* ---- transport ---- */
+
+static void s_conn_close(s_conn *c)
+{
+    transport_close(&c->sock);
+    if (c->ctx) {
+        while (zmq_ctx_term(c->ctx) && zmq_errno() == EINTR) {}
+        c->ctx = NULL;
+    }
+}
+
+/* Connects a DEALER to ep. LINGER 0: a client that gives up must not hang on exit waiting to
+ * deliver a request nobody reads. Returns 0, STF_EXIT_USAGE for a malformed endpoint, or
+ * STF_EXIT_FAIL; the error is logged. */
+static int s_conn_open(s_conn *c, const char *ep)
+{
+    char err[512];
+    memset(c, 0, sizeof *c);
+    c->ep = ep;
+    if (!(c->ctx = zmq_ctx_new())) {
+        log_error("zmq_ctx_new: %s", zmq_strerror(zmq_errno()));
+        return STF_EXIT_FAIL;
+    }
+    transport_opts o;
+    transport_opts_init(&o);
+    o.linger_ms = 0;
+    if (!(c->sock = transport_dealer_connect(c->ctx, ep, &o, err, sizeof err))) {
+        /* errno is still zmq_connect's: transport_close does not touch it on success. */
+        int e = errno;
+        log_error("--master %s: %s", ep, err);
+        s_conn_close(c);
+        return e == EINVAL || e == EPROTONOSUPPORT || e == ENOCOMPATPROTO ? STF_EXIT_USAGE
+                                                                          : STF_EXIT_FAIL;
+    }
+    return 0;
+}
+
+/* Sends req and waits at most timeout seconds for one single-frame reply, copied into *reply
+ * (replaced). Returns 0, STF_EXIT_UNREACHABLE or STF_EXIT_FAIL; the error is logged. */
+static int s_request(s_conn *c, const proto_buf *req, double timeout, proto_buf *reply)
+{
+    char err[512];
+    /* DONTWAIT: a full queue to an absent master is the same as no answer. */
+    int r = transport_send(c->sock, req->data, req->len, ZMQ_DONTWAIT, err, sizeof err);
+    if (r == TRANSPORT_EAGAIN) goto unreachable;
+    if (r) {
+        log_error("send to %s: %s", c->ep, err);
+        return STF_EXIT_FAIL;
+    }
+    double deadline = clock_now() + timeout;
+    for (;;) {
+        double left = deadline - clock_now();
+        if (left <= 0) goto unreachable;
+        zmq_pollitem_t it = {c->sock, 0, ZMQ_POLLIN, 0};
+        int n = transport_poll(&it, 1, (long)ceil(left * 1000.0), err, sizeof err);
+        if (n < 0) {
+            log_error("%s", err);
+            return STF_EXIT_FAIL;
+        }
+        if (n > 0 && (it.revents & ZMQ_POLLIN)) break;
+    }
+    zmq_msg_t msg;
+    if (zmq_msg_init(&msg)) {
+        log_error("zmq_msg_init: %s", zmq_strerror(zmq_errno()));
+        return STF_EXIT_FAIL;
+    }
+    int rc = STF_EXIT_OK;
+    r = transport_recv(c->sock, &msg, ZMQ_DONTWAIT, err, sizeof err);
+    if (r) {
+        log_error("bad reply from %s: %s", c->ep,
+                  r == TRANSPORT_EAGAIN ? "nothing to read after POLLIN" : err);
+        rc = STF_EXIT_FAIL;
+    } else {
+        size_t len = zmq_msg_size(&msg);
+        proto_buf_free(reply);
+        reply->data = xmalloc(len ? len : 1);
+        memcpy(reply->data, zmq_msg_data(&msg), len);
+        reply->len = reply->cap = len;
+    }
+    if (zmq_msg_close(&msg)) log_warn("zmq_msg_close: %s", zmq_strerror(zmq_errno()));
+    return rc;
+unreachable:
+    log_error("no reply from %s within %gs", c->ep, timeout);
+    return STF_EXIT_UNREACHABLE;
+}
+
+/* A copy of a master-supplied message with control characters as spaces, so that a log
+ * line stays one line. */
+static char *s_flat(const char *text)
+{
+    char *out = xstrdup(text);
+    for (unsigned char *p = (unsigned char *)out; *p; p++)
+        if (*p < 0x20 || *p == 0x7f) *p = ' ';
+    return out;
+}
+
+/* key=value with control characters as spaces: one key per line whatever the master sent. */
+static void s_kv_str(FILE *f, const char *key, const char *v)
+{
+    char *flat = s_flat(v);
+    fprintf(f, "%s=%s\n", key, flat);
+    free(flat);
+}
+
+/* Logs "what: message" for a message that came from the master. */
+static void s_log_master(const char *what, const char *message)
+{
+    char *flat = s_flat(message);
+    log_error("%s: %s", what, flat);
+    free(flat);
+}
+
+/* ---- replies ---- */
+
+static int s_status_exit(int status)
+{
+    switch (status) {
+    case PROTO_ST_NOTFOUND: return STF_EXIT_NOT_FOUND;
+    case PROTO_ST_BADREQ: return STF_EXIT_USAGE;
+    default: return STF_EXIT_FAIL;
+    }
+}
+
+/* Sends req and checks the reply: *type is want, or an ERROR reply has been turned into its
+ * exit code. Returns 0 (reply holds a message of type want) or an exit code, logged. */
+static int s_call(s_conn *c, const proto_buf *req, double timeout, int want, proto_buf *reply)
+{
+    char err[512];
+    int rc = s_request(c, req, timeout, reply);
+    if (rc) return rc;
+    int type;
+    if (proto_peek_type(reply->data, reply->len, &type, err, sizeof err)) {
+        log_error("bad reply from %s: %s", c->ep, err);
+        return STF_EXIT_FAIL;
+    }
+    if (type == want) return 0;
+    if (type == PROTO_ERROR) {
+        proto_reply r;
+        if (proto_decode_reply(reply->data, reply->len, PROTO_ERROR, &r, err, sizeof err)) {
+            log_error("bad ERROR reply from %s: %s", c->ep, err);
+            return STF_EXIT_FAIL;
+        }
+        s_log_master("master", r.message[0] ? r.message : "request refused");
+        rc = s_status_exit(r.status);
+        proto_reply_free(&r);
+        return rc;
+    }
+    log_error("bad reply from %s: %s where %s was expected", c->ep, proto_type_name(type),
+              proto_type_name(want));
+    return STF_EXIT_FAIL;
+}
+
+/* ---- output ---- */
+
+static const char *s_job_state(int32_t st)
+{
+    static const char *const names[PROTO_JOB_END] = {"queued", "running", "done", "failed",
+                                                     "cancelled"};
+    return st >= 0 && st < PROTO_JOB_END ? names[st] : "unknown";
+}
+
+static const char *s_worker_state(int32_t st)
+{
+    static const char *const names[PROTO_WORKER_END] = {"idle", "busy", "lost"};
+    return st >= 0 && st < PROTO_WORKER_END ? names[st] : "unknown";
+}
+
+/* Length of the valid UTF-8 sequence at p (1..4), or 0 if it is not one. */
+static int s_utf8_len(const unsigned char *p)
+{
+    unsigned c = p[0];
+    int n;
+    unsigned min;
+    if (c < 0x80) return 1;
+    if (c >= 0xc2 && c <= 0xdf) n = 2, min = 0x80;
+    else if (c >= 0xe0 && c <= 0xef) n = 3, min = 0x800;
+    else if (c >= 0xf0 && c <= 0xf4) n = 4, min = 0x10000;
+    else return 0;
+    unsigned cp = c & (0x3fu >> (n - 1));
+    for (int k = 1; k < n; k++) {
+        if ((p[k] & 0xc0) != 0x80) return 0;
+        cp = (cp << 6) | (p[k] & 0x3fu);
+    }
+    if (cp < min || cp > 0x10ffff || (cp >= 0xd800 && cp <= 0xdfff)) return 0;
+    return n;
+}
+
+/* Writes s as a JSON string; bytes that are not UTF-8 (paths may be anything) become U+FFFD
+ * so the output always parses. */
+static void s_json_str(FILE *f, const char *s)
+{
+    fputc('"', f);
+    for (const unsigned char *p = (const unsigned char *)s; *p;) {
+        unsigned c = *p;
+        int n = s_utf8_len(p);
+        if (n == 0) {
+            fputs("\\ufffd", f);
+            p++;
+            continue;
+        }
+        if (n > 1) {
+            fwrite(p, 1, (size_t)n, f);
+        } else if (c == '"' || c == '\\') {
+            fputc('\\', f);
+            fputc((int)c, f);
+        } else if (c == '\n') {
+            fputs("\\n", f);
+        } else if (c == '\r') {
+            fputs("\\r", f);
+        } else if (c == '\t') {
+            fputs("\\t", f);
+        } else if (c < 0x20 || c == 0x7f) {
+            fprintf(f, "\\u%04x", c);
+        } else {
+            fputc((int)c, f);
+        }
+        p += n;
+    }
+    fputc('"', f);
+}
+
+static void s_print_job(const proto_job_info *j, int json)
+{
+    if (json) {
+        printf("{\"id\":%llu,\"state\":\"%s\",\"frames_done\":%u,\"frames_total\":%u,"
+               "\"frame\":%d,\"tiles_done\":%u,\"tiles_total\":%u,\"tiles_inflight\":%u,"
+               "\"workers\":%u,\"eta\":",
+               (unsigned long long)j->id, s_job_state(j->state), j->frames_done, j->frames_total,
+               j->frame, j->tiles_done, j->tiles_total, j->tiles_inflight, j->workers);
+        if (j->eta >= 0) printf("%.3f", j->eta);
+        else fputs("null", stdout);
+        printf(",\"priority\":%d,\"output\":", j->priority);
+        s_json_str(stdout, j->output);
+        fputs(",\"message\":", stdout);
+        s_json_str(stdout, j->message);
+        fputc('}', stdout);
+        return;
+    }
+    printf("id=%llu\nstate=%s\nframes_done=%u\nframes_total=%u\nframe=%d\ntiles_done=%u\n"
+           "tiles_total=%u\ntiles_inflight=%u\nworkers=%u\n",
+           (unsigned long long)j->id, s_job_state(j->state), j->frames_done, j->frames_total,
+           j->frame, j->tiles_done, j->tiles_total, j->tiles_inflight, j->workers);
+    if (j->eta >= 0) printf("eta=%.1f\n", j->eta);
+    else fputs("eta=unknown\n", stdout);
+    printf("priority=%d\n", j->priority);
+    s_kv_str(stdout, "output", j->output);
+    s_kv_str(stdout, "message", j->message);
+}
+
+static void s_print_worker(const proto_worker_info *w, int json)
+{
+    if (json) {
+        fputs("{\"name\":", stdout);
+        s_json_str(stdout, w->name);
+        printf(",\"pid\":%u,\"cores\":%u,\"state\":\"%s\",\"tiles_done\":%llu,"
+               "\"tiles_inflight\":%u,\"last_seen\":%.3f,\"failures\":%u}",
+               w->pid, w->cores, s_worker_state(w->state), (unsigned long long)w->tiles_done,
+               w->tiles_inflight, w->last_seen, w->failures);
+        return;
+    }
+    s_kv_str(stdout, "name", w->name);
+    printf("pid=%u\ncores=%u\nstate=%s\ntiles_done=%llu\ntiles_inflight=%u\nlast_seen=%.1f\n"
+           "failures=%u\n",
+           w->pid, w->cores, s_worker_state(w->state), (unsigned long long)w->tiles_done,
+           w->tiles_inflight, w->last_seen, w->failures);
+}
+
+/* Prints the end of a waited-for job and maps its state to the exit code. */
+static int s_print_end(const proto_job_info *j, int json)
+{
+    if (json) {
+        printf("{\"job\":%llu,\"state\":\"%s\",\"message\":", (unsigned long long)j->id,
+               s_job_state(j->state));
+        s_json_str(stdout, j->message);
+        fputs("}\n", stdout);
+    } else {
+        printf("state=%s\n", s_job_state(j->state));
+        if (j->state == PROTO_JOB_FAILED) s_kv_str(stdout, "message", j->message);
+    }
+    fflush(stdout);
+    if (j->state == PROTO_JOB_FAILED) {
+        char what[64];
+        snprintf(what, sizeof what, "job %llu failed", (unsigned long long)j->id);
+        s_log_master(what, j->message);
+        return STF_EXIT_JOB_FAILED;
+    }
+    return j->state == PROTO_JOB_CANCELLED ? STF_EXIT_JOB_CANCELLED : STF_EXIT_OK;
+}
+
+/* ---- requests ---- */
+
+/* Asks the master for one job's status (job > 0) or all (job == 0) into *out.
+ * Returns 0 or an exit code, logged. */
+static int s_get_status(s_conn *c, uint64_t job, double timeout, proto_status_reply *out)
+{
+    char err[512];
+    proto_buf req, rep;
+    proto_buf_init(&req);
+    proto_buf_init(&rep);
+    proto_job_req m = {job};
+    int rc = STF_EXIT_FAIL;
+    if (proto_encode_job_req(&req, PROTO_STATUS, &m)) {
+        log_error("cannot encode STATUS");
+        goto out;
+    }
+    rc = s_call(c, &req, timeout, PROTO_STATUS_REPLY, &rep);
+    if (rc) goto out;
+    if (proto_decode_status_reply(rep.data, rep.len, out, err, sizeof err)) {
+        log_error("bad STATUS_REPLY from %s: %s", c->ep, err);
+        rc = STF_EXIT_FAIL;
+        goto out;
+    }
+    if (job && (out->count != 1 || out->jobs[0].id != job)) {
+        proto_status_reply_free(out);
+        log_error("job %llu not found", (unsigned long long)job);
+        rc = STF_EXIT_NOT_FOUND;
+    }
+out:
+    proto_buf_free(&req);
+    proto_buf_free(&rep);
+    return rc;
+}
+
+static void s_sleep(double seconds)
+{
+    struct timespec ts = {(time_t)seconds, (long)((seconds - floor(seconds)) * 1e9)};
+    while (nanosleep(&ts, &ts) && errno == EINTR) {}
+}
+
+/* Polls job until it ends. per_req bounds each reply; total > 0 bounds the whole wait.
+ * Returns the exit code (0 done, 3 failed, 4 cancelled, 5, 6, 1). */
+static int s_wait_job(s_conn *c, uint64_t job, double per_req, double total, int json)
+{
+    double deadline = total > 0 ? clock_now() + total : 0;
+    for (;;) {
+        double t = per_req;
+        if (deadline) {
+            double left = deadline - clock_now();
+            if (left <= 0) break;
+            if (left < t) t = left;
+        }
+        proto_status_reply st;
+        int rc = s_get_status(c, job, t, &st);
+        if (rc) return rc;
+        int ended = st.jobs[0].state == PROTO_JOB_DONE || st.jobs[0].state == PROTO_JOB_FAILED ||
+                    st.jobs[0].state == PROTO_JOB_CANCELLED;
+        if (ended) rc = s_print_end(&st.jobs[0], json);
+        proto_status_reply_free(&st);
+        if (ended) return rc;
+        if (deadline && clock_now() + S_POLL_SECONDS >= deadline) break;
+        s_sleep(S_POLL_SECONDS);
+    }
+    log_error("job %llu did not end within %gs", (unsigned long long)job, total);
+    return STF_EXIT_UNREACHABLE;
+}
+
+/* Resolves a relative pattern against the real path of the working directory, since the
+ * master runs elsewhere. Returns a malloc'd absolute pattern, or NULL with err filled. */
+static char *s_abs_pattern(const char *pattern, char *err, size_t errlen)
+{
+    if (pattern[0] == '/') return xstrdup(pattern);
+    char *cwd = realpath(".", NULL);
+    if (!cwd) {
+        snprintf(err, errlen, "cannot resolve the working directory: %s", strerror(errno));
+        return NULL;
+    }
+    size_t n = strlen(cwd) + 1 + strlen(pattern) + 1;
+    char *out = xmalloc(n);
+    snprintf(out, n, "%s%s%s", cwd, strcmp(cwd, "/") == 0 ? "" : "/", pattern);
+    free(cwd);
+    return out;
+}
+
+/* ---- commands ---- */
+
+static int s_cmd_submit(int argc, char **argv)
+{
+    char err[1024];
+    s_opts o;
+    s_opts_init(&o);
+    cli_scene_opts so;
+    cli_scene_opts_init(&so, argc);
+    const char *pattern = "out/frame_%04d.exr";
+    long priority = 0;
+    int wait = 0, rc = STF_EXIT_USAGE;
+    char *ini = NULL, *out = NULL;
+    proto_buf req, rep;
+    proto_buf_init(&req);
+    proto_buf_init(&rep);
+    s_conn c = {0};
+    for (int i = 1; i < argc; i++) {
+        int r = s_common_arg(&o, 0, argc, argv, &i, err, sizeof err);
+        if (r == 0) r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);
+        if (r < 0) goto usage;
+        if (r > 0) continue;
+        if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
+            pattern = argv[++i];
+        } else if (strcmp(argv[i], "--priority") == 0 && i + 1 < argc) {
+            if (cli_parse_int(argv[++i], INT32_MIN, INT32_MAX, &priority)) {
+                snprintf(err, sizeof err, "--priority %s: expected an integer", argv[i]);
+                goto usage;
+            }
+        } else if (strcmp(argv[i], "--wait") == 0) {
+            wait = 1;
+        } else {
+            snprintf(err, sizeof err, "unknown option or missing value '%s'", argv[i]);
+            goto usage;
+        }
+    }
+    if (o.help) {
+        s_print_help(s_submit_help);
+        rc = STF_EXIT_OK;
+        goto done;
+    }
+    scene_t s;
+    int first, last;
+    if (cli_scene_build(&so, &s, &first, &last, err, sizeof err)) {
+        log_error("%s", err);
+        goto done;
+    }
+    if (cli_check_pattern(pattern, err, sizeof err)) goto usage;
+    if (first != last && !strchr(pattern, '%')) {
+        snprintf(err, sizeof err, "--out %s has no frame number but %d frames were asked", pattern,
+                 last - first + 1);
+        goto usage;
+    }
+    if (anim_frame_time(&s, first) < 0) {
+        snprintf(err, sizeof err, "frame %d is before the simulation starts (anim.start_time)",
+                 first);
+        goto usage;
+    }
+    if (!(out = s_abs_pattern(pattern, err, sizeof err))) {
+        log_error("%s", err);
+        rc = STF_EXIT_FAIL;
+        goto done;
+    }
+    ini = scene_to_ini(&s);
+    proto_submit m = {ini, first, last, out, (int32_t)priority, 0};
+    int e = proto_encode_submit(&req, &m);
+    if (e) {
+        snprintf(err, sizeof err, "cannot encode the job: %s", proto_strerror(e));
+        goto usage;
+    }
+    if ((rc = s_conn_open(&c, o.master))) goto done;
+    if ((rc = s_call(&c, &req, o.timeout, PROTO_SUBMIT_REPLY, &rep))) goto done;
+    proto_reply r;
+    if (proto_decode_reply(rep.data, rep.len, PROTO_SUBMIT_REPLY, &r, err, sizeof err)) {
+        log_error("bad SUBMIT_REPLY from %s: %s", o.master, err);
+        rc = STF_EXIT_FAIL;
+        goto done;
+    }
+    uint64_t job = r.job;
+    if (r.status != PROTO_ST_OK) {
+        s_log_master("master refused the job", r.message[0] ? r.message : "no reason given");
+        rc = s_status_exit(r.status);
+        proto_reply_free(&r);
+        goto done;
+    }
+    proto_reply_free(&r);
+    if (o.json) printf("{\"job\":%llu}\n", (unsigned long long)job);
+    else printf("job=%llu\n", (unsigned long long)job);
+    fflush(stdout);
+    rc = wait ? s_wait_job(&c, job, o.timeout, 0, o.json) : STF_EXIT_OK;
+    goto done;
+usage:
+    rc = s_usage_error("submit", err);
+done:
+    s_conn_close(&c);
+    proto_buf_free(&req);
+    proto_buf_free(&rep);
+    free(ini);
+    free(out);
+    cli_scene_opts_free(&so);
+    return rc;
+}
+
+/* Parses the options of status, wait, cancel and workers (all: common options + JOB).
+ * Returns -1 to go on, else the exit code (help printed, or a usage error logged). */
+static int s_simple_args(const char *cmd, const char *help, int want_job, int need_job,
+                         int argc, char **argv, s_opts *o)
+{
+    char err[512];
+    s_opts_init(o);
+    for (int i = 1; i < argc; i++) {
+        int r = s_common_arg(o, want_job, argc, argv, &i, err, sizeof err);
+        if (r == 0) snprintf(err, sizeof err, "unknown option '%s'", argv[i]);
+        if (r <= 0) return s_usage_error(cmd, err);
+    }
+    if (o->help) {
+        s_print_help(help);
+        return STF_EXIT_OK;
+    }
+    if (need_job && !o->job) return s_usage_error(cmd, "JOB is required");
+    return -1;
+}
+
+static int s_cmd_status(int argc, char **argv)
+{
+    s_opts o;
+    int rc = s_simple_args("status", s_status_help, 1, 0, argc, argv, &o);
+    if (rc >= 0) return rc;
+    s_conn c;
+    if ((rc = s_conn_open(&c, o.master))) return rc;
+    proto_status_reply st;
+    rc = s_get_status(&c, o.job, o.timeout, &st);
+    s_conn_close(&c);
+    if (rc) return rc;
+    if (o.json && !o.job) fputc('[', stdout);
+    for (uint32_t k = 0; k < st.count; k++) {
+        if (k) fputs(o.json ? "," : "\n", stdout);
+        s_print_job(&st.jobs[k], o.json);
+    }
+    if (o.json) fputs(o.job ? "\n" : "]\n", stdout);
+    proto_status_reply_free(&st);
+    return STF_EXIT_OK;
+}
+
+static int s_cmd_wait(int argc, char **argv)
+{
+    s_opts o;
+    int rc = s_simple_args("wait", s_wait_help, 1, 1, argc, argv, &o);
+    if (rc >= 0) return rc;
+    s_conn c;
+    if ((rc = s_conn_open(&c, o.master))) return rc;
+    rc = s_wait_job(&c, o.job, S_DEFAULT_TIMEOUT, o.timeout_set ? o.timeout : 0, o.json);
+    s_conn_close(&c);
+    return rc;
+}
+
+static int s_cmd_cancel(int argc, char **argv)
+{
+    char err[512];
+    s_opts o;
+    int rc = s_simple_args("cancel", s_cancel_help, 1, 1, argc, argv, &o);
+    if (rc >= 0) return rc;
+    proto_buf req, rep;
+    proto_buf_init(&req);
+    proto_buf_init(&rep);
+    proto_job_req m = {o.job};
+    if (proto_encode_job_req(&req, PROTO_CANCEL, &m)) {
+        log_error("cannot encode CANCEL");
+        return STF_EXIT_FAIL;
+    }
+    s_conn c;
+    if ((rc = s_conn_open(&c, o.master))) goto out;
+    if ((rc = s_call(&c, &req, o.timeout, PROTO_CANCEL_REPLY, &rep))) goto out;
+    proto_reply r;
+    if (proto_decode_reply(rep.data, rep.len, PROTO_CANCEL_REPLY, &r, err, sizeof err)) {
+        log_error("bad CANCEL_REPLY from %s: %s", o.master, err);
+        rc = STF_EXIT_FAIL;
+        goto out;
+    }
+    if (r.status == PROTO_ST_OK) {
+        if (o.json)
+            printf("{\"job\":%llu,\"state\":\"cancelled\"}\n", (unsigned long long)o.job);
+        else
+            fputs("state=cancelled\n", stdout);
+    } else if (r.status == PROTO_ST_NOTFOUND) {
+        log_error("job %llu not found", (unsigned long long)o.job);
+    } else {
+        char what[64];
+        snprintf(what, sizeof what, "cannot cancel job %llu", (unsigned long long)o.job);
+        s_log_master(what, r.message[0] ? r.message : "refused");
+    }
+    rc = r.status == PROTO_ST_OK ? STF_EXIT_OK : s_status_exit(r.status);
+    proto_reply_free(&r);
+out:
+    s_conn_close(&c);
+    proto_buf_free(&req);
+    proto_buf_free(&rep);
+    return rc;
+}
+
+static int s_cmd_workers(int argc, char **argv)
+{
+    char err[512];
+    s_opts o;
+    int rc = s_simple_args("workers", s_workers_help, 0, 0, argc, argv, &o);
+    if (rc >= 0) return rc;
+    proto_buf req, rep;
+    proto_buf_init(&req);
+    proto_buf_init(&rep);
+    if (proto_encode_empty(&req, PROTO_WORKERS)) {
+        log_error("cannot encode WORKERS");
+        return STF_EXIT_FAIL;
+    }
+    s_conn c;
+    if ((rc = s_conn_open(&c, o.master))) goto out;
+    if ((rc = s_call(&c, &req, o.timeout, PROTO_WORKERS_REPLY, &rep))) goto out;
+    proto_workers_reply w;
+    if (proto_decode_workers_reply(rep.data, rep.len, &w, err, sizeof err)) {
+        log_error("bad WORKERS_REPLY from %s: %s", o.master, err);
+        rc = STF_EXIT_FAIL;
+        goto out;
+    }
+    if (o.json) fputc('[', stdout);
+    for (uint32_t k = 0; k < w.count; k++) {
+        if (k) fputs(o.json ? "," : "\n", stdout);
+        s_print_worker(&w.workers[k], o.json);
+    }
+    if (o.json) fputs("]\n", stdout);
+    proto_workers_reply_free(&w);
+out:
+    s_conn_close(&c);
+    proto_buf_free(&req);
+    proto_buf_free(&rep);
+    return rc;
+}
+
 int client_main(const char *cmd, int argc, char **argv)
 {
-    (void)cmd; (void)argc; (void)argv;
+    if (strcmp(cmd, "submit") == 0) return s_cmd_submit(argc, argv);
+    if (strcmp(cmd, "status") == 0) return s_cmd_status(argc, argv);
+    if (strcmp(cmd, "wait") == 0) return s_cmd_wait(argc, argv);
+    if (strcmp(cmd, "cancel") == 0) return s_cmd_cancel(argc, argv);
+    if (strcmp(cmd, "workers") == 0) return s_cmd_workers(argc, argv);
     return -1;
 }

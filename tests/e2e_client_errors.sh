@@ -1,0 +1,79 @@
+#!/usr/bin/env bash
+# tests/e2e_client_errors.sh: bin/stf's farm client commands without a master: exit codes for an
+# unreachable master (5, within the timeout), a bad scene (2, FILE:LINE), bad arguments (2).
+set -u
+cd "$(dirname "$0")/.."
+STF=bin/stf
+[ -x "$STF" ] || { echo "e2e_client_errors: $STF not built"; exit 1; }
+
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+fail=0
+check() {  # check NAME EXPECTED ACTUAL
+  if [ "$2" = "$3" ]; then echo "ok   $1"; else echo "FAIL $1: expected $2, got $3"; fail=1; fi
+}
+
+# A loopback port that was free a moment ago and has nothing listening on it.
+port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1]); s.close()')
+ep="tcp://127.0.0.1:$port"
+
+# Unreachable master: exit 5 within the timeout (+2 s for process start-up) and the message.
+for cmd in "status" "workers" "cancel 1" "wait 1" "submit"; do
+  t0=$(date +%s.%N)
+  # shellcheck disable=SC2086
+  timeout 10 "$STF" $cmd --master "$ep" --timeout 1 >"$tmp/out" 2>"$tmp/err"
+  rc=$?
+  t1=$(date +%s.%N)
+  check "$cmd: unreachable master exits 5" 5 "$rc"
+  in_time=$(python3 -c "print(1 if $t1 - $t0 <= 3.0 else 0)")
+  check "$cmd: gives up within timeout+2 s" 1 "$in_time"
+  grep -q "no reply from $ep within 1s" "$tmp/err"
+  check "$cmd: says which endpoint did not answer" 0 $?
+done
+
+# $STF_MASTER is used when --master is absent.
+STF_MASTER=$ep timeout 10 "$STF" status --timeout 0.5 >/dev/null 2>"$tmp/err"
+check "STF_MASTER: exit 5" 5 $?
+grep -q "no reply from $ep" "$tmp/err"
+check "STF_MASTER: names that endpoint" 0 $?
+
+# A bad scene: exit 2 with FILE:LINE, at once (nothing is sent, so no reply is awaited).
+printf '[image]\nwidth = 64\nno_such_key = 1\n' >"$tmp/bad.ini"
+t0=$(date +%s)
+timeout 10 "$STF" submit "$tmp/bad.ini" --master "$ep" --timeout 5 >/dev/null 2>"$tmp/err"
+rc=$?
+t1=$(date +%s)
+check "bad scene: exit 2" 2 "$rc"
+grep -q "$tmp/bad.ini:3:" "$tmp/err"
+check "bad scene: FILE:LINE message" 0 $?
+check "bad scene: no wait for a master" 1 "$([ $((t1 - t0)) -lt 5 ] && echo 1 || echo 0)"
+
+timeout 10 "$STF" submit --out 'out/%s.exr' --master "$ep" >/dev/null 2>&1
+check "bad output pattern: exit 2" 2 $?
+
+# Bad arguments.
+timeout 10 "$STF" status --no-such-option --master "$ep" >/dev/null 2>&1
+check "unknown option: exit 2" 2 $?
+timeout 10 "$STF" submit --no-such-option --master "$ep" >/dev/null 2>&1
+check "submit unknown option: exit 2" 2 $?
+timeout 10 "$STF" wait abc --master "$ep" >/dev/null 2>&1
+check "wait non-numeric job: exit 2" 2 $?
+timeout 10 "$STF" wait --master "$ep" >/dev/null 2>&1
+check "wait without job: exit 2" 2 $?
+timeout 10 "$STF" cancel 0 --master "$ep" >/dev/null 2>&1
+check "cancel job 0: exit 2" 2 $?
+timeout 10 "$STF" status --timeout abc --master "$ep" >/dev/null 2>&1
+check "non-numeric timeout: exit 2" 2 $?
+timeout 10 "$STF" workers --master not-an-endpoint >/dev/null 2>&1
+check "malformed endpoint: exit 2" 2 $?
+
+# Every command documents its exit codes.
+for cmd in submit status wait cancel workers; do
+  timeout 10 "$STF" $cmd --help >"$tmp/out" 2>&1
+  check "$cmd --help: exit 0" 0 $?
+  grep -q "exit codes" "$tmp/out"
+  check "$cmd --help: documents exit codes" 0 $?
+done
+
+[ $fail = 0 ] && echo "e2e_client_errors: all passed" || echo "e2e_client_errors: FAILED"
+exit $fail
