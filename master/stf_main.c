@@ -156,9 +156,12 @@ static int s_cmd_render(int argc, char **argv)
         }
         if (show) fputc('\n', stderr);
         if (!quiet)
-            fprintf(stderr, "frame %d: %.3f s, %.0f samples/s, %zu particles, %llu gas rays -> %s\n", f,
-                    secs, (double)st.samples / (secs > 0 ? secs : 1e-9), ps.n,
-                    (unsigned long long)st.gas_rays, path);
+            fprintf(stderr,
+                    "frame %d: %.3f s, %.0f samples/s, %zu particles, %llu gas rays, %llu march points, "
+                    "%llu kNN, %llu cylinder searches -> %s\n",
+                    f, secs, (double)st.samples / (secs > 0 ? secs : 1e-9), ps.n,
+                    (unsigned long long)st.gas_rays, (unsigned long long)st.march_steps,
+                    (unsigned long long)st.knn_queries, (unsigned long long)st.capsule_queries, path);
     }
     free(rgba);
     pset_free(&ps);
