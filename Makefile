@@ -8,12 +8,12 @@ SANITIZE ?=
 V       ?= 0
 OPT     ?= -O2
 
+comma := ,
 ifeq ($(SANITIZE),)
 BUILD   := build/release
 else
 BUILD   := build/san-$(subst $(comma),-,$(SANITIZE))
 endif
-comma := ,
 BIN     := bin
 
 WARN    := -Wall -Wextra -Wshadow -Wmissing-prototypes -Wstrict-prototypes -Wvla
@@ -56,6 +56,11 @@ all: $(PROGS)
 FLAGS_FILE := $(BUILD)/.flags
 $(shell mkdir -p $(BUILD) && echo '$(CC) $(CFLAGS) $(CXXFLAGS) $(LDFLAGS)' | cmp -s - $(FLAGS_FILE) || echo '$(CC) $(CFLAGS) $(CXXFLAGS) $(LDFLAGS)' > $(FLAGS_FILE))
 
+# bin/ is shared by every build; the stamp names the build it was linked from, so switching
+# between SANITIZE and plain builds relinks the programs.
+BIN_STAMP := $(BIN)/.build
+$(shell mkdir -p $(BIN) && echo '$(BUILD)' | cmp -s - $(BIN_STAMP) || echo '$(BUILD)' > $(BIN_STAMP))
+
 $(BUILD)/%.o: %.c $(FLAGS_FILE)
 	@mkdir -p $(dir $@)
 	@[ "$(V)" = 0 ] && echo "  CC    $<" || true
@@ -71,16 +76,19 @@ $(LIB): $(LIB_OBJ)
 
 # Each program links its main object with the library.
 define prog_rule
-$(BIN)/$(subst _,-,$(patsubst %_main.c,%,$(notdir $(1)))): $(BUILD)/$(1:.c=.o) $(LIB)
+$(BIN)/$(subst _,-,$(patsubst %_main.c,%,$(notdir $(1)))): $(BUILD)/$(1:.c=.o) $(LIB) $(BIN_STAMP)
 	@mkdir -p $(BIN)
 	@[ "$(V)" = 0 ] && echo "  LINK  $$@" || true
-	$(Q)$(CXX) $(LDFLAGS) $$^ $(LDLIBS) -o $$@
+	$(Q)$(CXX) $(LDFLAGS) $(BUILD)/$(1:.c=.o) $(LIB) $(LDLIBS) -o $$@
 endef
 $(foreach m,$(MAINS),$(eval $(call prog_rule,$(m))))
 
 $(BUILD)/tests/%: $(BUILD)/tests/%.o $(LIB)
 	@[ "$(V)" = 0 ] && echo "  LINK  $@" || true
 	$(Q)$(CXX) $(LDFLAGS) $^ $(LDLIBS) -lcmocka -o $@
+
+# Bench programs include worker/ headers (not -Imaster: master/sched.h would shadow <sched.h>).
+$(BUILD)/tests/bench_%.o: CXXFLAGS += -Iworker
 
 $(BUILD)/tests/bench_%: $(BUILD)/tests/bench_%.o $(LIB)
 	$(Q)$(CXX) $(LDFLAGS) $^ $(LDLIBS) -o $@
