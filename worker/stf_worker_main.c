@@ -1,0 +1,527 @@
+/* stf_worker_main.c: bin/stf-worker, a render node. The main thread owns the DEALER to the
+ * master (HELLO/READY, Paranoid Pirate heartbeats, reconnect with backoff, BYE on a signal);
+ * a render thread owns the frame cache and renders tiles, so heartbeats never wait on a tile. */
+#include "cli.h"
+#include "log.h"
+#include "proto.h"
+#include "transport.h"
+#include "wloop.h"
+#include "xalloc.h"
+#include <errno.h>
+#include <inttypes.h>
+#include <signal.h>
+#include <stdatomic.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <threads.h>
+#include <unistd.h>
+#include <zmq.h>
+
+#define S_PIPE_EP "inproc://stf-worker-render"
+#define S_DEFAULT_CREDIT 2
+#define S_MAX_NAME 255
+#define S_DRAIN_MAX 64      /* messages taken from one socket per wake-up, so neither starves */
+#define S_BYE_LINGER_MS 1000
+
+static const char s_usage[] =
+    "usage: stf-worker --connect EP [--credit N] [--heartbeat-ms MS] [--name NAME] [--verbose]\n"
+    "\n"
+    "Connects to an stf-master, caches the frames it sends (the last 4) and renders the tiles\n"
+    "it hands out, one at a time on a render thread. Reconnects with backoff (1 s .. 32 s) when\n"
+    "the master goes silent; SIGINT or SIGTERM tells the master BYE and exits.\n"
+    "\n"
+    "options:\n"
+    "  --connect EP        master endpoint (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
+    "  --credit N          tiles the master may keep in flight here, 1..4096 (default 2)\n"
+    "  --heartbeat-ms MS   heartbeat interval, 10..60000 (default 1000); the master is taken\n"
+    "                      for gone after 3 intervals of silence\n"
+    "  --name NAME         worker name shown by `stf workers` (default HOST:PID)\n"
+    "  --verbose           debug messages on stderr\n"
+    "  --help              this text\n"
+    "\n"
+    "exit codes: 0 stopped by SIGINT/SIGTERM, 1 transport or internal failure,\n"
+    "            2 bad command line\n";
+
+static volatile sig_atomic_t s_stop;
+
+static void s_on_signal(int sig)
+{
+    (void)sig;
+    s_stop = 1;
+}
+
+/* The render thread and its end of the pipe. Messages on the pipe are two frames,
+ * [u32 epoch][proto message]; a single empty frame tells the thread to quit. epoch numbers
+ * the connection to the master, so tiles queued before a reconnect are skipped and their
+ * results dropped: the master requeued them when the worker said HELLO again. */
+typedef struct {
+    void *pipe;
+    atomic_uint epoch;
+    atomic_int quit;
+    atomic_int failed;      /* the thread stopped on a pipe error */
+} s_render;
+
+static int s_pipe_recv(void *pipe, zmq_msg_t *msg, int flags, const char *who)
+{
+    if (zmq_msg_recv(msg, pipe, flags) >= 0) return 0;
+    if (zmq_errno() == EAGAIN) return TRANSPORT_EAGAIN;
+    log_error("%s: render pipe receive: %s", who, zmq_strerror(zmq_errno()));
+    return -1;
+}
+
+/* Reads one pipe message: returns 0 with *epoch and payload, 1 for the quit frame, 2 for
+ * something malformed (drained), TRANSPORT_EAGAIN or -1. */
+static int s_pipe_take(void *pipe, int flags, unsigned *epoch, zmq_msg_t *payload, const char *who)
+{
+    zmq_msg_t head;
+    if (zmq_msg_init(&head)) return -1;
+    int rc = s_pipe_recv(pipe, &head, flags, who);
+    if (rc) {
+        zmq_msg_close(&head);
+        return rc;
+    }
+    int more = zmq_msg_more(&head);
+    size_t hlen = zmq_msg_size(&head);
+    if (hlen == sizeof(uint32_t)) {
+        uint32_t e;
+        memcpy(&e, zmq_msg_data(&head), sizeof e);
+        *epoch = e;
+    }
+    zmq_msg_close(&head);
+    if (!more) return hlen == 0 ? 1 : 2;
+    rc = s_pipe_recv(pipe, payload, 0, who);
+    if (rc) return -1;
+    if (zmq_msg_more(payload) || hlen != sizeof(uint32_t)) {
+        while (zmq_msg_more(payload))
+            if (s_pipe_recv(pipe, payload, 0, who)) return -1;
+        return 2;
+    }
+    return 0;
+}
+
+/* Sends [epoch][data]; flags may be ZMQ_DONTWAIT. Returns 0, TRANSPORT_EAGAIN or -1. The
+ * payload goes as a zmq_msg_t when msg is not NULL (moved, not copied), else as data. */
+static int s_pipe_send(void *pipe, unsigned epoch, zmq_msg_t *msg, const void *data, size_t len,
+                       int flags, const char *who)
+{
+    uint32_t e = epoch;
+    int rc = zmq_send(pipe, &e, sizeof e, flags | ZMQ_SNDMORE);
+    if (rc >= 0) rc = msg ? zmq_msg_send(msg, pipe, flags) : zmq_send(pipe, data, len, flags);
+    if (rc >= 0) return 0;
+    if (zmq_errno() == EAGAIN) return TRANSPORT_EAGAIN;
+    log_error("%s: render pipe send: %s", who, zmq_strerror(zmq_errno()));
+    return -1;
+}
+
+static int s_render_main(void *arg)
+{
+    s_render *r = arg;
+    wloop_t *w = wloop_new();
+    proto_buf reply;
+    proto_buf_init(&reply);
+    zmq_msg_t msg;
+    char err[256];
+    for (;;) {
+        if (zmq_msg_init(&msg)) {
+            atomic_store(&r->failed, 1);
+            break;
+        }
+        unsigned epoch = 0;
+        int rc = s_pipe_take(r->pipe, 0, &epoch, &msg, "render thread");
+        if (rc == 1 || rc < 0) {
+            zmq_msg_close(&msg);
+            if (rc < 0) atomic_store(&r->failed, 1);
+            break;
+        }
+        int type = 0;
+        const void *data = zmq_msg_data(&msg);
+        size_t len = zmq_msg_size(&msg);
+        if (rc == 2 || atomic_load(&r->quit)) {
+            zmq_msg_close(&msg);
+            continue;
+        }
+        /* FRAMEs from an old connection still fill the cache; only tiles go stale */
+        if (proto_peek_type(data, len, &type, err, sizeof err) == 0 && type == PROTO_TILE &&
+            epoch != atomic_load(&r->epoch)) {
+            log_debug("skipping a tile from before the reconnect");
+            zmq_msg_close(&msg);
+            continue;
+        }
+        rc = wloop_handle(w, data, len, &reply, err, sizeof err);
+        zmq_msg_close(&msg);
+        if (rc < 0) {
+            log_warn("dropped a message from the master: %s", err);
+        } else if (rc == 1 &&
+                   s_pipe_send(r->pipe, epoch, NULL, reply.data, reply.len, 0, "render thread")) {
+            atomic_store(&r->failed, 1);
+            break;
+        }
+    }
+    proto_buf_free(&reply);
+    wloop_free(w);
+    return 0;
+}
+
+typedef struct {
+    const char *endpoint;
+    long credit, hb_ms;
+    char name[S_MAX_NAME + 1];
+} s_opts;
+
+/* One connection's state in the main thread. */
+typedef struct {
+    void *sock;
+    void *pipe;             /* main thread's end */
+    s_render *render;
+    unsigned epoch;
+    double last_recv, last_send;
+    int got_any;            /* the master said something on this connection */
+} s_conn;
+
+enum { S_OUT_STOP, S_OUT_LOST, S_OUT_RESET, S_OUT_FAIL };
+
+/* Sends a message to the master without blocking: a full queue drops it (the master's
+ * heartbeat and task timeouts recover whatever was lost). Returns 0 or -1 on a socket error. */
+static int s_send(s_conn *c, const void *data, size_t len, const char *what)
+{
+    char err[256];
+    int rc = transport_send(c->sock, data, len, ZMQ_DONTWAIT, err, sizeof err);
+    if (rc == TRANSPORT_EAGAIN) {
+        log_warn("send queue to the master is full: dropped a %s", what);
+        return 0;
+    }
+    if (rc) {
+        log_error("sending %s: %s", what, err);
+        return -1;
+    }
+    c->last_send = clock_now();
+    return 0;
+}
+
+static int s_send_empty(s_conn *c, int type)
+{
+    proto_buf b;
+    proto_buf_init(&b);
+    int rc = proto_encode_empty(&b, type) ? -1 : s_send(c, b.data, b.len, proto_type_name(type));
+    proto_buf_free(&b);
+    return rc;
+}
+
+static int s_greet(s_conn *c, const s_opts *o)
+{
+    proto_buf b;
+    proto_buf_init(&b);
+    proto_hello h = {PROTO_CAP_ANALYTIC, (char *)o->name, (uint32_t)getpid(), 1};
+    proto_ready rd = {(uint32_t)o->credit};
+    int rc = proto_encode_hello(&b, &h);
+    if (rc == 0) rc = s_send(c, b.data, b.len, "HELLO");
+    if (rc == 0) rc = proto_encode_ready(&b, &rd);
+    if (rc == 0) rc = s_send(c, b.data, b.len, "READY");
+    if (rc) log_error("cannot greet the master (%s)", rc < -1 ? proto_strerror(rc) : "send");
+    proto_buf_free(&b);
+    return rc ? -1 : 0;
+}
+
+/* Passes the render thread's results to the master; results of an older connection are
+ * dropped. Returns 0 or -1. */
+static int s_from_render(s_conn *c)
+{
+    for (int i = 0; i < S_DRAIN_MAX; i++) {
+        zmq_msg_t msg;
+        if (zmq_msg_init(&msg)) return -1;
+        unsigned epoch = 0;
+        int rc = s_pipe_take(c->pipe, ZMQ_DONTWAIT, &epoch, &msg, "main thread");
+        if (rc == 0 && c->sock && epoch == c->epoch)
+            rc = s_send(c, zmq_msg_data(&msg), zmq_msg_size(&msg), "RESULT");
+        zmq_msg_close(&msg);
+        if (rc == TRANSPORT_EAGAIN) return 0;
+        if (rc < 0) return -1;
+    }
+    return 0;
+}
+
+/* Handles one message from the master. Returns 0, 1 for DISCONNECT, or -1. */
+static int s_from_master(s_conn *c, zmq_msg_t *msg)
+{
+    const void *data = zmq_msg_data(msg);
+    size_t len = zmq_msg_size(msg);
+    char err[256];
+    int type;
+    if (proto_peek_type(data, len, &type, err, sizeof err)) {
+        log_warn("dropped a malformed message from the master: %s", err);
+        return 0;
+    }
+    switch (type) {
+    case PROTO_HEARTBEAT:
+        return 0;
+    case PROTO_DISCONNECT:
+        return 1;
+    case PROTO_FRAME:
+    case PROTO_TILE: {
+        int rc = s_pipe_send(c->pipe, c->epoch, msg, NULL, 0, ZMQ_DONTWAIT, "main thread");
+        if (rc == TRANSPORT_EAGAIN) {
+            log_warn("render queue full: dropped a %s", proto_type_name(type));
+            return 0;
+        }
+        return rc;
+    }
+    case PROTO_ERROR: {
+        proto_reply r;
+        if (proto_decode_reply(data, len, PROTO_ERROR, &r, err, sizeof err)) {
+            log_warn("dropped a malformed ERROR from the master: %s", err);
+        } else {
+            log_warn("master says: %s", r.message);
+            proto_reply_free(&r);
+        }
+        return 0;
+    }
+    default:
+        log_warn("dropped an unexpected %s from the master", proto_type_name(type));
+        return 0;
+    }
+}
+
+/* Runs one connection until a signal (S_OUT_STOP), master silence (S_OUT_LOST), a DISCONNECT
+ * (S_OUT_RESET) or a socket failure (S_OUT_FAIL). */
+static int s_session(s_conn *c, const s_opts *o)
+{
+    const double hb = (double)o->hb_ms / 1000.0;
+    const double dead = hb * TRANSPORT_HEARTBEAT_LIVENESS;
+    char err[256];
+    for (;;) {
+        if (s_stop) return S_OUT_STOP;
+        if (atomic_load(&c->render->failed)) return S_OUT_FAIL;
+        double now = clock_now();
+        if (now - c->last_recv > dead) return S_OUT_LOST;
+        if (now - c->last_send >= hb && s_send_empty(c, PROTO_HEARTBEAT)) return S_OUT_FAIL;
+        double next = c->last_send + hb;
+        if (c->last_recv + dead < next) next = c->last_recv + dead;
+        long wait_ms = (long)((next - clock_now()) * 1000.0) + 1;
+        if (wait_ms < 0) wait_ms = 0;
+
+        zmq_pollitem_t items[2] = {{c->sock, 0, ZMQ_POLLIN, 0}, {c->pipe, 0, ZMQ_POLLIN, 0}};
+        int n = transport_poll(items, 2, wait_ms, err, sizeof err);
+        if (n < 0) {
+            log_error("%s", err);
+            return S_OUT_FAIL;
+        }
+        if (n == 0) continue;
+        if ((items[1].revents & ZMQ_POLLIN) && s_from_render(c)) return S_OUT_FAIL;
+        if (!(items[0].revents & ZMQ_POLLIN)) continue;
+        for (int i = 0; i < S_DRAIN_MAX; i++) {
+            zmq_msg_t msg;
+            if (zmq_msg_init(&msg)) return S_OUT_FAIL;
+            int rc = transport_recv(c->sock, &msg, ZMQ_DONTWAIT, err, sizeof err);
+            if (rc == 0 || rc == TRANSPORT_EFRAMING) {
+                /* any message, even a bad one, shows that the master is alive */
+                c->last_recv = clock_now();
+                c->got_any = 1;
+            }
+            if (rc == 0) rc = s_from_master(c, &msg);
+            else if (rc == TRANSPORT_EFRAMING) log_warn("dropped a multipart message: %s", err);
+            else if (rc == -1) log_error("%s", err);
+            zmq_msg_close(&msg);
+            if (rc == TRANSPORT_EAGAIN) break;
+            if (rc == 1) return S_OUT_RESET;
+            if (rc == -1) return S_OUT_FAIL;
+        }
+    }
+}
+
+/* Sleeps ms while still draining (and dropping) render results, so the render thread never
+ * blocks on the pipe. Returns 0, or -1 on a pipe failure. A signal ends the wait early. */
+static int s_backoff(s_conn *c, long ms)
+{
+    char err[256];
+    double end = clock_now() + (double)ms / 1000.0;
+    while (!s_stop && !atomic_load(&c->render->failed)) {
+        long left = (long)((end - clock_now()) * 1000.0);
+        if (left <= 0) return 0;
+        zmq_pollitem_t items[1] = {{c->pipe, 0, ZMQ_POLLIN, 0}};
+        int n = transport_poll(items, 1, left, err, sizeof err);
+        if (n < 0) {
+            log_error("%s", err);
+            return -1;
+        }
+        if (n > 0 && s_from_render(c)) return -1;
+    }
+    return 0;
+}
+
+static void s_close_now(s_conn *c)
+{
+    int zero = 0;
+    /* HELLOs queued for a master that never answered must not reach a later one */
+    if (c->sock && zmq_setsockopt(c->sock, ZMQ_LINGER, &zero, sizeof zero))
+        log_warn("ZMQ_LINGER: %s", zmq_strerror(zmq_errno()));
+    transport_close(&c->sock);
+}
+
+/* Connects, greets and serves until a signal; reconnects after silence. Returns an exit code. */
+static int s_run(void *ctx, s_conn *c, const s_opts *o)
+{
+    transport_opts to;
+    transport_opts_init(&to);
+    to.linger_ms = S_BYE_LINGER_MS;
+    long backoff = TRANSPORT_RECONNECT_MIN_MS;
+    char err[256];
+    for (int first = 1;; first = 0) {
+        c->sock = transport_dealer_connect(ctx, o->endpoint, &to, err, sizeof err);
+        if (!c->sock) {
+            log_error("--connect %s: %s", o->endpoint, err);
+            return first ? STF_EXIT_USAGE : STF_EXIT_FAIL;
+        }
+        c->epoch++;
+        atomic_store(&c->render->epoch, c->epoch);
+        c->last_recv = c->last_send = clock_now();
+        c->got_any = 0;
+        log_info("connecting to %s as %s", o->endpoint, o->name);
+        int out = s_greet(c, o) ? S_OUT_FAIL : s_session(c, o);
+        if (out == S_OUT_STOP) {
+            log_info("stopping: telling the master BYE");
+            int rc = s_send_empty(c, PROTO_BYE);
+            transport_close(&c->sock);  /* lingers so that the BYE gets out */
+            return rc ? STF_EXIT_FAIL : STF_EXIT_OK;
+        }
+        s_close_now(c);
+        if (out == S_OUT_FAIL) return STF_EXIT_FAIL;
+        if (out == S_OUT_RESET) {
+            log_info("master asked for a reconnect");
+            continue;
+        }
+        if (c->got_any) backoff = TRANSPORT_RECONNECT_MIN_MS;
+        log_warn("master silent for %ld ms; reconnecting in %ld ms",
+                 o->hb_ms * TRANSPORT_HEARTBEAT_LIVENESS, backoff);
+        if (s_backoff(c, backoff)) return STF_EXIT_FAIL;
+        if (s_stop) return STF_EXIT_OK;   /* nobody is listening for a BYE */
+        backoff = backoff * 2 > TRANSPORT_RECONNECT_MAX_MS ? TRANSPORT_RECONNECT_MAX_MS
+                                                            : backoff * 2;
+    }
+}
+
+/* Parses argv into o. Returns -1 to exit 0 (--help), 0 to run, or STF_EXIT_USAGE. */
+static int s_parse(int argc, char **argv, s_opts *o)
+{
+    o->endpoint = TRANSPORT_DEFAULT_ENDPOINT;
+    o->credit = S_DEFAULT_CREDIT;
+    o->hb_ms = TRANSPORT_HEARTBEAT_INTERVAL_MS;
+    o->name[0] = '\0';
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+            fputs(s_usage, stdout);
+            return -1;
+        } else if (strcmp(a, "--verbose") == 0) {
+            log_set_verbose(1);
+        } else if (strcmp(a, "--connect") == 0 && v) {
+            o->endpoint = v;
+            i++;
+        } else if (strcmp(a, "--credit") == 0 && v) {
+            if (cli_parse_int(v, 1, PROTO_MAX_CREDIT, &o->credit)) {
+                log_error("--credit %s: expected an integer in 1..%d", v, PROTO_MAX_CREDIT);
+                return STF_EXIT_USAGE;
+            }
+            i++;
+        } else if (strcmp(a, "--heartbeat-ms") == 0 && v) {
+            if (cli_parse_int(v, 10, 60000, &o->hb_ms)) {
+                log_error("--heartbeat-ms %s: expected an integer in 10..60000", v);
+                return STF_EXIT_USAGE;
+            }
+            i++;
+        } else if (strcmp(a, "--name") == 0 && v) {
+            if (!*v || strlen(v) > S_MAX_NAME) {
+                log_error("--name: expected 1..%d characters", S_MAX_NAME);
+                return STF_EXIT_USAGE;
+            }
+            snprintf(o->name, sizeof o->name, "%s", v);
+            i++;
+        } else {
+            log_error("unknown or incomplete option '%s' (see stf-worker --help)", a);
+            return STF_EXIT_USAGE;
+        }
+    }
+    if (!o->name[0]) {
+        char host[128];
+        if (gethostname(host, sizeof host)) snprintf(host, sizeof host, "localhost");
+        host[sizeof host - 1] = '\0';
+        snprintf(o->name, sizeof o->name, "%s:%ld", host, (long)getpid());
+    }
+    return 0;
+}
+
+/* Both ends of the render pipe, bound and connected in this thread before the render
+ * thread starts (thrd_create is the memory barrier that lets it take its socket). */
+static int s_pipe_open(void *ctx, void **mine, void **theirs)
+{
+    *mine = zmq_socket(ctx, ZMQ_PAIR);
+    *theirs = zmq_socket(ctx, ZMQ_PAIR);
+    if (!*mine || !*theirs || zmq_bind(*mine, S_PIPE_EP) || zmq_connect(*theirs, S_PIPE_EP)) {
+        log_error("render pipe: %s", zmq_strerror(zmq_errno()));
+        return -1;
+    }
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    log_set_program("stf-worker");
+    s_opts o;
+    int rc = s_parse(argc, argv, &o);
+    if (rc) return rc < 0 ? STF_EXIT_OK : rc;
+
+    /* No SA_RESTART: a signal must interrupt zmq_poll (EINTR) for the loop to see the flag. */
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = s_on_signal;
+    sigemptyset(&sa.sa_mask);
+    if (sigaction(SIGINT, &sa, NULL) || sigaction(SIGTERM, &sa, NULL)) {
+        log_error("sigaction: %s", strerror(errno));
+        return STF_EXIT_FAIL;
+    }
+    /* Threads inherit the mask: blocked while libzmq's and the render thread start, so the
+     * signals go to the main thread, the one that polls. */
+    sigset_t block, old;
+    sigemptyset(&block);
+    sigaddset(&block, SIGINT);
+    sigaddset(&block, SIGTERM);
+    pthread_sigmask(SIG_BLOCK, &block, &old);
+
+    rc = STF_EXIT_FAIL;
+    s_render render = {.pipe = NULL};
+    atomic_init(&render.epoch, 0);
+    atomic_init(&render.quit, 0);
+    atomic_init(&render.failed, 0);
+    s_conn c = {.render = &render};
+    thrd_t th;
+    int started = 0;
+    void *ctx = zmq_ctx_new();
+    if (!ctx) {
+        log_error("zmq_ctx_new: %s", zmq_strerror(zmq_errno()));
+        return STF_EXIT_FAIL;
+    }
+    if (s_pipe_open(ctx, &c.pipe, &render.pipe) == 0) {
+        started = thrd_create(&th, s_render_main, &render) == thrd_success;
+        if (!started) log_error("cannot start the render thread");
+    }
+    pthread_sigmask(SIG_SETMASK, &old, NULL);
+    if (started) rc = s_run(ctx, &c, &o);
+
+    if (started) {
+        /* a tile being rendered is abandoned, but render_tile cannot be interrupted */
+        atomic_store(&render.quit, 1);
+        if (zmq_send(c.pipe, "", 0, 0) < 0) {
+            /* the thread still holds its socket, so zmq_ctx_term would wait forever */
+            log_error("render pipe send: %s", zmq_strerror(zmq_errno()));
+            return STF_EXIT_FAIL;
+        }
+        thrd_join(th, NULL);
+    }
+    transport_close(&c.sock);
+    transport_close(&c.pipe);
+    transport_close(&render.pipe);
+    if (zmq_ctx_term(ctx)) log_error("zmq_ctx_term: %s", zmq_strerror(zmq_errno()));
+    return rc;
+}

@@ -1,0 +1,32 @@
+/* wloop.h: the worker's task handler, free of sockets and threads: a cache of the last
+ * WLOOP_CACHE frames (decoded particle set, scene, render_frame built once) and the turn of a
+ * FRAME or TILE message from the master into the RESULT or TILE_FAILED to send back. */
+#ifndef STF_WLOOP_H
+#define STF_WLOOP_H
+#include <stddef.h>
+#include <stdint.h>
+#include "proto.h"
+
+#define WLOOP_CACHE 4
+
+typedef struct wloop wloop_t;
+
+wloop_t *wloop_new(void);
+void wloop_free(wloop_t *w);    /* NULL-safe */
+
+/* Handles one message from the master (the whole proto message: header and payload).
+ * - FRAME: decodes it, loads the scene over scene_defaults, validates it and builds the
+ *   render frame, replacing any entry for the same (job, frame) and evicting the least
+ *   recently used one when the cache is full. A frame whose scene or particle map fails is
+ *   kept as an error entry, so that its tiles fail with that reason. Returns 0, no reply.
+ * - TILE: renders it and puts a RESULT in reply, or a TILE_FAILED (frame not cached, bad
+ *   scene, rectangle outside the image). Returns 1.
+ * Anything else or undecodable: returns -1 with a one-line reason in err (the caller logs
+ * and drops it); the cache is unchanged. */
+int wloop_handle(wloop_t *w, const void *data, size_t len, proto_buf *reply, char *err,
+                 size_t errlen);
+
+/* 1 if a usable (not error) entry for (job, frame) is cached, else 0. */
+int wloop_cached(const wloop_t *w, uint64_t job, int32_t frame);
+
+#endif
