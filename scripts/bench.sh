@@ -1,0 +1,119 @@
+#!/usr/bin/env bash
+# scripts/bench.sh: what `make bench` runs: prints a table of figures (no pass/fail): the kd-tree
+# against brute force and nanoflann, the renderer's samples per second, the farm's scaling from
+# bin/stf render to 1 and 2 workers, the bytes the master sends per frame, and the master's
+# intake rate of tiny tile results.
+#
+# usage: BUILD=build/release scripts/bench.sh       (about 2-3 minutes on 2 cores)
+# environment: BUILD (where tests/bench_kdtree is, default build/release),
+#   BENCH_FULL=1 (kd-tree up to 1M points, slower), BENCH_REPS=N (scaling runs per setting, the
+#   fastest counts; default 2), SCALE_FRAMES=A-B (default 1-12 of the default scene).
+# Timings are wall clock on a shared machine: compare them as ratios within one run.
+set -euo pipefail
+
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+build=${BUILD:-build/release}
+reps=${BENCH_REPS:-2}
+scale_frames=${SCALE_FRAMES:-1-12}
+for p in bin/stf bin/stf-master bin/stf-worker "$build/tests/bench_kdtree"; do
+  [ -x "$p" ] || { echo "bench: $p is not built (make bench builds it)" >&2; exit 1; }
+done
+
+tmp=$(mktemp -d "${TMPDIR:-/tmp}/stf-bench.XXXXXX")
+child=
+# Children run in the background so that a signal reaches this trap at once and stops them;
+# scripts/local-farm.sh stops its own master and workers on SIGTERM.
+# shellcheck disable=SC2317  # called from traps
+on_signal() {
+  if [ -n "$child" ]; then kill -TERM "$child" 2>/dev/null || true; wait "$child" 2>/dev/null || true; fi
+  exit 143
+}
+trap on_signal INT TERM
+trap 'rm -rf "$tmp"' EXIT
+run() {  # run CMD...: runs CMD (bounded to 10 min) in the background and waits for it
+  timeout 600 "$@" &
+  child=$!
+  local rc=0
+  wait "$child" || rc=$?
+  child=
+  return $rc
+}
+now() { date +%s.%N; }
+calc() { awk "BEGIN { printf \"$1\", $2 }"; }
+
+# Seconds of one local-farm job, from its "job took S s" line.
+farm_time() {  # farm_time WORKERS MASTER_ARGS WORKER_ARGS SUBMIT_ARGS...
+  local w=$1 margs=$2 wargs=$3
+  shift 3
+  if ! WORKERS=$w MASTER_ARGS=$margs WORKER_ARGS=$wargs TMPDIR=$tmp \
+    run scripts/local-farm.sh "$@" >"$tmp/farm.out" 2>"$tmp/farm.err"; then
+    cat "$tmp/farm.out" "$tmp/farm.err" >&2
+    echo "bench: local farm failed" >&2
+    exit 1
+  fi
+  sed -n 's/^local-farm: job took \([0-9.]*\) s.*/\1/p' "$tmp/farm.err"
+}
+
+echo "== kd-tree (worker/kdtree.c) against brute force and nanoflann: $build/tests/bench_kdtree" \
+  "$([ "${BENCH_FULL:-0}" = 1 ] || echo --quick)"
+if [ "${BENCH_FULL:-0}" = 1 ]; then run "$build/tests/bench_kdtree"; else run "$build/tests/bench_kdtree" --quick; fi
+echo
+
+echo "== renderer: bin/stf render, default scene (320x240, spp 8, history 5), frame 48, one process"
+run bin/stf render --frames 48 --out "$tmp/r_%04d.exr" 2>"$tmp/render.err"
+line=$(grep '^frame 48:' "$tmp/render.err")
+secs=$(sed -n 's/^frame 48: \([0-9.]*\) s,.*/\1/p' <<<"$line")
+sps=$(sed -n 's/.* \([0-9]*\) samples\/s.*/\1/p' <<<"$line")
+gas=$(sed -n 's/.* \([0-9]*\) gas rays.*/\1/p' <<<"$line")
+printf '  %-44s %s\n' "seconds for the frame" "$secs"
+printf '  %-44s %s\n' "camera rays (samples) per second" "$sps"
+printf '  %-44s %s\n' "rays through the gas per second" "$(calc '%.0f' "$gas / $secs")"
+echo
+
+echo "== farm scaling: default scene frames $scale_frames (320x240, spp 8), fastest of $reps run(s), wall s"
+best_r='' best_1='' best_2=''
+for _ in $(seq "$reps"); do
+  t0=$(now)
+  run bin/stf render --frames "$scale_frames" --out "$tmp/s_%04d.exr" --quiet 2>"$tmp/render.err"
+  t=$(calc '%.3f' "$(now) - $t0")
+  best_r=$(calc '%.3f' "${best_r:-1e9} < $t ? ${best_r:-1e9} : $t")
+  t=$(farm_time 1 "" "" --frames "$scale_frames" --out "$tmp/f1_%04d.exr")
+  best_1=$(calc '%.3f' "${best_1:-1e9} < $t ? ${best_1:-1e9} : $t")
+  t=$(farm_time 2 "" "" --frames "$scale_frames" --out "$tmp/f2_%04d.exr")
+  best_2=$(calc '%.3f' "${best_2:-1e9} < $t ? ${best_2:-1e9} : $t")
+done
+printf '  %-44s %s\n' "bin/stf render (1 process)" "$best_r"
+printf '  %-44s %s\n' "farm, 1 worker (scripts/local-farm.sh)" "$best_1"
+printf '  %-44s %s\n' "farm, 2 workers" "$best_2"
+printf '  %-44s %s   (target >= 1.8 on 2 cores)\n' "t(1 worker) / t(2 workers)" "$(calc '%.3f' "$best_1 / $best_2")"
+printf '  %-44s %s   (target <= 1.05)\n' "t(farm, 1 worker) / t(stf render)" "$(calc '%.3f' "$best_1 / $best_r")"
+same=identical
+oiiotool "$tmp/s_0001.exr" "$tmp/f2_0001.exr" --diff >/dev/null 2>&1 || same=DIFFERENT
+printf '  %-44s %s\n' "frame 1 pixels: stf render vs farm (oiiotool)" "$same"
+echo
+
+echo "== bytes per frame, default scene frame 48 (computed from protocol/proto.c's layout)"
+run bin/stf particles --frames 48 --out "$tmp/p_%04d.csv" 2>/dev/null
+n=$(($(wc -l <"$tmp/p_0048.csv") - 1))
+nsteps=$(tail -n +2 "$tmp/p_0048.csv" | cut -d, -f5 | sort -u | wc -l)
+ini=$(bin/stf scene | wc -c)
+read -r w h <<<"$(bin/stf scene | awk -F' = ' '/^\[image\]/{s=1} s&&/^width/{w=$2} s&&/^height/{h=$2; print w, h; exit}')"
+tiles=$(( ((w + 31) / 32) * ((h + 31) / 32) ))
+frame_b=$((54 + ini + 8 * nsteps + 12 * n))
+printf '  %-44s %s\n' "particles n, time steps" "$n, $nsteps"
+printf '  %-44s %s\n' "4D particle set (x,y,z,t float32: 16 n)" "$((16 * n))"
+printf '  %-44s %s\n' "FRAME message (54 + INI $ini + 8 steps + 12 n)" "$frame_b"
+printf '  %-44s %s\n' "TILE messages ($tiles tiles of 32 x 48 bytes)" "$((48 * tiles))"
+printf '  %-44s %s\n' "sent per frame, 1 worker (FRAME + TILEs)" "$((frame_b + 48 * tiles))"
+printf '  %-44s %s\n' "sent per frame, 2 workers (2 FRAME + TILEs)" "$((2 * frame_b + 48 * tiles))"
+printf '  %-44s %s\n' "received per frame (RESULT: 68 + 16 w h)" "$((68 * tiles + 16 * w * h))"
+echo
+
+iw=64 ih=48 itile=1 iframes=1-8
+itiles=$(( ((iw + itile - 1) / itile) * ((ih + itile - 1) / itile) * 8 ))
+echo "== master intake: ${iw}x${ih}, --tile $itile, spp 1, gas.rate 0, frames $iframes ($itiles tiles), 2 workers"
+for credit in 2 16; do
+  t=$(farm_time 2 "--tile $itile" "--credit $credit" --frames "$iframes" --set image.width=$iw \
+    --set image.height=$ih --set render.spp=1 --set gas.rate=0 --out "$tmp/i_%04d.exr")
+  printf '  %-44s %s\n' "tile results per second, --credit $credit" "$(calc '%.0f' "$itiles / $t")  ($t s)"
+done

@@ -1,0 +1,102 @@
+#!/usr/bin/env bash
+# scripts/local-farm.sh: a whole render farm on this machine for one job: starts bin/stf-master on an
+# ipc:// endpoint in a temporary folder and $WORKERS bin/stf-worker processes (default 2), submits
+# the scene, waits for the job, stops every process and exits with `stf submit --wait`'s exit code.
+#
+# usage: scripts/local-farm.sh [SCENE.ini] [stf submit options: --frames A-B --out PATTERN --set k=v ...]
+#   No SCENE.ini renders the built-in default scene. A relative --out resolves against the current
+#   directory (default out/frame_%04d.exr).
+# environment:
+#   WORKERS=N          worker processes (default 2)
+#   MASTER_ARGS="..."  extra bin/stf-master options, e.g. "--tile 16"
+#   WORKER_ARGS="..."  extra bin/stf-worker options, e.g. "--credit 4"
+#   FARM_TIMEOUT=S     bound on the whole job in seconds (default 3600); then exit 124
+#   KEEP_LOGS=1        keep the log folder (its path is printed); logs are printed on failure anyway
+# On stderr it prints "local-farm: job took S s" (submit to end, measured here).
+set -euo pipefail
+
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+bin=${STF_BIN:-$root/bin}
+workers=${WORKERS:-2}
+farm_timeout=${FARM_TIMEOUT:-3600}
+for p in stf stf-master stf-worker; do
+  [ -x "$bin/$p" ] || { echo "local-farm: $bin/$p is not built (run make)" >&2; exit 1; }
+done
+case $workers in ''|*[!0-9]*|0) echo "local-farm: WORKERS must be a positive integer" >&2; exit 2;; esac
+
+tmp=$(mktemp -d "${TMPDIR:-/tmp}/stf-farm.XXXXXX")
+ep="ipc://$tmp/master.sock"
+pids=()
+
+# shellcheck disable=SC2317  # called from the EXIT trap
+print_logs() {
+  for f in "$tmp"/*.log; do
+    [ -f "$f" ] || continue
+    echo "---- $(basename "$f") (last 40 lines)" >&2
+    tail -n 40 "$f" >&2
+  done
+}
+
+# Stops every process started here: SIGTERM (workers say BYE), then SIGKILL after 5 s.
+# shellcheck disable=SC2317  # called from the EXIT trap
+cleanup() {
+  local rc=$?
+  trap - EXIT INT TERM
+  local p live
+  for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
+  for _ in $(seq 50); do
+    live=0
+    for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && live=1; done
+    [ "$live" = 0 ] && break
+    sleep 0.1
+  done
+  for p in "${pids[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
+  wait 2>/dev/null || true
+  if [ "$rc" != 0 ]; then
+    echo "local-farm: failed (exit $rc); logs in $tmp" >&2
+    print_logs
+  fi
+  if [ "$rc" = 0 ] && [ "${KEEP_LOGS:-0}" != 1 ]; then rm -rf "$tmp"; else echo "local-farm: logs kept in $tmp" >&2; fi
+  exit "$rc"
+}
+trap cleanup EXIT
+trap 'exit 130' INT
+trap 'exit 143' TERM
+
+# shellcheck disable=SC2086  # MASTER_ARGS / WORKER_ARGS are word lists on purpose
+"$bin/stf-master" --bind "$ep" ${MASTER_ARGS:-} >"$tmp/master.log" 2>&1 &
+pids+=($!)
+
+# The master is up once it answers; bounded to 10 s.
+up=0
+for _ in $(seq 40); do
+  if "$bin/stf" workers --master "$ep" --timeout 0.25 >/dev/null 2>&1; then up=1; break; fi
+  kill -0 "${pids[0]}" 2>/dev/null || break
+  sleep 0.25
+done
+[ $up = 1 ] || { echo "local-farm: master did not come up on $ep" >&2; exit 1; }
+
+for i in $(seq "$workers"); do
+  # shellcheck disable=SC2086
+  "$bin/stf-worker" --connect "$ep" --name "local-$i" ${WORKER_ARGS:-} >"$tmp/worker-$i.log" 2>&1 &
+  pids+=($!)
+done
+
+# All workers registered before the job starts, so timings compare like with like; bounded to 10 s.
+joined=0
+for _ in $(seq 40); do
+  joined=$("$bin/stf" workers --master "$ep" --timeout 1 2>/dev/null | grep -c '^name=' || true)
+  [ "$joined" -ge "$workers" ] && break
+  sleep 0.25
+done
+[ "$joined" -ge "$workers" ] || { echo "local-farm: only $joined of $workers workers joined" >&2; exit 1; }
+
+t0=$(date +%s.%N)
+# In the background, so that SIGINT/SIGTERM reach the traps at once rather than after the job.
+timeout "$farm_timeout" "$bin/stf" submit "$@" --master "$ep" --wait &
+pids+=($!)
+rc=0
+wait "${pids[-1]}" || rc=$?
+t1=$(date +%s.%N)
+awk -v a="$t0" -v b="$t1" -v n="$workers" 'BEGIN { printf "local-farm: job took %.3f s with %d worker(s)\n", b - a, n }' >&2
+exit $rc

@@ -1,0 +1,84 @@
+#!/usr/bin/env bash
+# scripts/workers-ssh.sh: starts or stops render-farm workers on other machines over ssh.
+#
+# usage: HOSTS="host1 host2" N=2 MASTER=tcp://MASTERHOST:5555 scripts/workers-ssh.sh start
+#        HOSTS="host1 host2" scripts/workers-ssh.sh stop
+#   start: on each host, N background `bin/stf-worker --connect $MASTER` processes (nohup), named
+#          HOST-i, with pid files and logs $STF_RUN/worker-HOST-i.{pid,log} on that host
+#          (STF_RUN default /tmp/stf-workers-$USER); a worker whose pid file is live is kept.
+#   stop:  SIGTERM to each worker of that host's pid files (workers tell the master BYE; SIGKILL
+#          after 10 s), then the pid files are removed.
+# environment: HOSTS (required), N (workers per host, default 1), MASTER (required for start),
+#   STF_ROOT (the checkout on the remote hosts, default: this checkout's path), STF_RUN,
+#   WORKER_ARGS (extra stf-worker options), SSH (ssh command, default "ssh -o BatchMode=yes ...").
+# Assumptions: passwordless ssh (keys or an agent) to every host; the project is built at the
+#   same path (or STF_ROOT) on every host, e.g. on a shared file system; the master binds an
+#   address the hosts can reach (stf-master --bind tcp://0.0.0.0:5555, or its host's address) and
+#   MASTER names it as the hosts see it (not 127.0.0.1). Traffic is not encrypted (CURVE is off).
+# Exit status: 0, 1 if ssh or the remote command failed on some host, 2 usage.
+set -euo pipefail
+
+usage() { sed -n '4,18p' "$0" >&2; exit 2; }
+cmd=${1:-}
+[ $# = 1 ] || usage
+case $cmd in start|stop) ;; -h|--help) sed -n '2,18p' "$0"; exit 0 ;; *) usage ;; esac
+
+hosts=${HOSTS:-}
+[ -n "$hosts" ] || { echo "workers-ssh: set HOSTS=\"host1 host2 ...\"" >&2; exit 2; }
+n=${N:-1}
+case $n in ''|*[!0-9]*|0) echo "workers-ssh: N must be a positive integer" >&2; exit 2;; esac
+root=${STF_ROOT:-$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)}
+run=${STF_RUN:-/tmp/stf-workers-${USER:-$(id -un)}}
+master=${MASTER:-}
+if [ "$cmd" = start ] && [ -z "$master" ]; then
+  echo "workers-ssh: set MASTER=tcp://HOST:PORT (the master as the hosts see it)" >&2
+  exit 2
+fi
+read -r -a ssh_cmd <<<"${SSH:-ssh -o BatchMode=yes -o ConnectTimeout=10}"
+
+# Local values are %q-quoted into the remote text, so paths and the endpoint arrive intact.
+q() { printf '%q' "$1"; }
+
+# The shell text run on one host. Files carry the host's name because STF_RUN may be on a file
+# system the hosts share.
+remote_cmd() {  # remote_cmd HOST
+  local h=$1 tag
+  tag="$(q "$run")/worker-$(q "$h")"
+  if [ "$cmd" = start ]; then
+    cat <<EOF
+set -e; mkdir -p $(q "$run"); cd $(q "$root")
+[ -x bin/stf-worker ] || { echo "$h: $(q "$root")/bin/stf-worker is not built" >&2; exit 1; }
+for i in \$(seq 1 $n); do
+  pidf=$tag-\$i.pid
+  if [ -f "\$pidf" ] && kill -0 "\$(cat "\$pidf")" 2>/dev/null; then
+    echo "$h: worker \$i already running (pid \$(cat "\$pidf"))"; continue
+  fi
+  nohup bin/stf-worker --connect $(q "$master") --name $(q "$h")-\$i ${WORKER_ARGS:-} >$tag-\$i.log 2>&1 </dev/null &
+  echo \$! >"\$pidf"
+  echo "$h: worker \$i started (pid \$!)"
+done
+EOF
+  else
+    cat <<EOF
+for pidf in $tag-*.pid; do
+  [ -f "\$pidf" ] || continue
+  pid=\$(cat "\$pidf")
+  if kill -TERM "\$pid" 2>/dev/null; then
+    for t in \$(seq 100); do kill -0 "\$pid" 2>/dev/null || break; sleep 0.1; done
+    kill -KILL "\$pid" 2>/dev/null || true
+    echo "$h: stopped pid \$pid"
+  fi
+  rm -f "\$pidf"
+done
+EOF
+  fi
+}
+
+fail=0
+for h in $hosts; do
+  if ! "${ssh_cmd[@]}" "$h" "$(remote_cmd "$h")"; then
+    echo "workers-ssh: $cmd on $h failed" >&2
+    fail=1
+  fi
+done
+exit $fail

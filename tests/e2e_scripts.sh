@@ -1,0 +1,79 @@
+#!/usr/bin/env bash
+# tests/e2e_scripts.sh: the farm scripts end to end: scripts/local-farm.sh renders a small job and
+# passes on a scene error's exit code; scripts/workers-ssh.sh start/stop against a fake `ssh` that
+# runs the command here; scripts/workers.sbatch parses. Every wait is bounded; all processes die.
+set -u
+cd "$(dirname "$0")/.." || exit 1
+for p in bin/stf bin/stf-master bin/stf-worker; do
+  [ -x "$p" ] || { echo "e2e_scripts: $p not built"; exit 1; }
+done
+
+tmp=$(mktemp -d)
+master_pid=
+# shellcheck disable=SC2317  # called from the EXIT trap
+cleanup() {
+  if [ -n "$master_pid" ]; then kill -TERM "$master_pid" 2>/dev/null; fi
+  # Workers the ssh test may have left behind, found by their pid files only.
+  for f in "$tmp"/run/*.pid; do [ -f "$f" ] && kill -KILL "$(cat "$f")" 2>/dev/null; done
+  wait 2>/dev/null
+  rm -rf "$tmp"
+}
+trap cleanup EXIT
+fail=0
+check() {  # check NAME EXPECTED ACTUAL
+  if [ "$2" = "$3" ]; then echo "ok   $1"; else echo "FAIL $1: expected $2, got $3"; fail=1; fi
+}
+
+# local-farm.sh: a 2-frame 64x48 job with 2 workers writes both frames and exits 0.
+TMPDIR=$tmp WORKERS=2 FARM_TIMEOUT=60 timeout 90 scripts/local-farm.sh --frames 1-2 --set image.width=64 \
+  --set image.height=48 --out "$tmp/farm_%04d.exr" >"$tmp/lf.out" 2>&1
+check "local-farm: exit 0" 0 $?
+check "local-farm: frames written" 2 "$(find "$tmp" -maxdepth 1 -name 'farm_*.exr' | wc -l)"
+grep -q '^state=done' "$tmp/lf.out"
+check "local-farm: job done" 0 $?
+TMPDIR=$tmp timeout 60 scripts/local-farm.sh --set no_such.key=1 >"$tmp/lf2.out" 2>&1
+check "local-farm: scene error passes exit 2 on" 2 $?
+
+# workers-ssh.sh with a fake ssh: skips options, takes the host, runs the command with sh here.
+mkdir -p "$tmp/shim"
+cat >"$tmp/shim/ssh" <<'EOF'
+#!/bin/sh
+while [ $# -gt 0 ]; do
+  case $1 in -o) shift 2 ;; -*) shift ;; *) break ;; esac
+done
+shift
+exec sh -c "$1"
+EOF
+chmod +x "$tmp/shim/ssh"
+ep="ipc://$tmp/m.sock"
+bin/stf-master --bind "$ep" --heartbeat-ms 200 >"$tmp/master.log" 2>&1 &
+master_pid=$!
+count_workers() { bin/stf workers --master "$ep" --timeout 2 2>/dev/null | grep -c '^name='; }
+wait_workers() {  # wait_workers N: up to 10 s for the master to list N workers
+  for _ in $(seq 40); do [ "$(count_workers)" = "$1" ] && return 0; sleep 0.25; done
+  return 1
+}
+PATH="$tmp/shim:$PATH" HOSTS="hosta hostb" N=2 MASTER=$ep STF_RUN=$tmp/run \
+  timeout 30 scripts/workers-ssh.sh start >"$tmp/ssh.out" 2>&1
+check "workers-ssh start: exit 0" 0 $?
+check "workers-ssh start: 4 pid files" 4 "$(find "$tmp/run" -name '*.pid' 2>/dev/null | wc -l)"
+wait_workers 4
+check "workers-ssh start: master lists 4 workers" 0 $?
+bin/stf workers --master "$ep" --timeout 2 2>/dev/null | grep -q '^name=hostb-2$'
+check "workers-ssh start: workers named HOST-i" 0 $?
+PATH="$tmp/shim:$PATH" HOSTS="hosta" STF_RUN=$tmp/run timeout 30 scripts/workers-ssh.sh stop >>"$tmp/ssh.out" 2>&1
+check "workers-ssh stop hosta: exit 0" 0 $?
+wait_workers 2
+check "workers-ssh stop hosta: hostb's 2 workers remain" 0 $?
+PATH="$tmp/shim:$PATH" HOSTS="hostb" STF_RUN=$tmp/run timeout 30 scripts/workers-ssh.sh stop >>"$tmp/ssh.out" 2>&1
+wait_workers 0
+check "workers-ssh stop hostb: no workers left" 0 $?
+check "workers-ssh stop: pid files removed" 0 "$(find "$tmp/run" -name '*.pid' | wc -l)"
+HOSTS=hosta timeout 10 scripts/workers-ssh.sh start >/dev/null 2>&1
+check "workers-ssh start without MASTER: exit 2" 2 $?
+
+bash -n scripts/workers.sbatch
+check "workers.sbatch: parses" 0 $?
+
+[ $fail = 0 ] || { echo "---- master.log"; tail -n 30 "$tmp/master.log"; echo "---- ssh.out"; cat "$tmp/ssh.out"; }
+exit $fail
