@@ -231,12 +231,40 @@ static void test_time_extremes(void **state)
     free(img);
 }
 
+/* The march is jittered, so the step changes the noise but not the mean: with the same random
+ * numbers, two step sizes give nearly the same image in both transmittance modes. (A light-side
+ * search that overwrote the eye ray's hit list once made analytic mode depend on the step.) */
+static void test_step_invariance(void **state)
+{
+    (void)state;
+    for (int mode = 0; mode < 2; mode++) {
+        scene_t s;
+        s_small_scene(&s, 40, 30, 8);
+        s.transmittance = mode ? SCENE_TRANS_ANALYTIC : SCENE_TRANS_CYLINDER;
+        s.step = 0.08;
+        float *coarse = s_render(&s, 48, 16, NULL);
+        s.step = 0.02;
+        float *fine = s_render(&s, 48, 16, NULL);
+        double se = 0;
+        size_t n = (size_t)s.width * s.height;
+        for (size_t i = 0; i < n; i++)
+            for (int c = 0; c < 3; c++) {
+                double d = coarse[4 * i + c] - fine[4 * i + c];
+                se += d * d;
+            }
+        double rmse = sqrt(se / (3.0 * n));
+        assert_true(rmse < 1e-3);
+        free(coarse);
+        free(fine);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_tile_invariance), cmocka_unit_test(test_smoke_visible),
         cmocka_unit_test(test_left_out),        cmocka_unit_test(test_extremes),
-        cmocka_unit_test(test_time_extremes),
+        cmocka_unit_test(test_time_extremes),   cmocka_unit_test(test_step_invariance),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -46,9 +46,11 @@ typedef struct {
     vec3 albedo;
 } hit_t;
 
-/* Per-tile scratch, allocated once per tile and never per ray. */
+/* Per-tile scratch, allocated once per tile and never per ray. The eye ray's sorted hits stay
+ * live during its march, so the light-side list searches need a buffer of their own. */
 typedef struct {
-    kd_hit *hits;
+    kd_hit *hits;       /* the eye ray's search */
+    kd_hit *lhits;      /* light-side and shadow searches (analytic mode) */
     size_t cap;
 } scratch_t;
 
@@ -201,10 +203,10 @@ static double s_segment_depth(const render_frame_t *rf, scratch_t *sc, vec3 o, v
         size_t n = kdtree_capsule_count(rf->kd, a, b, (float)rf->s.R, tq, tq);
         return gas_eq3_depth((double)n, rf->s.rp, rf->s.R);
     }
-    size_t n = kdtree_capsule_list(rf->kd, a, b, (float)rf->search_r, tq, tq, sc->hits, sc->cap);
+    size_t n = kdtree_capsule_list(rf->kd, a, b, (float)rf->search_r, tq, tq, sc->lhits, sc->cap);
     double sum = 0;
     for (size_t i = 0; i < n; i++)
-        sum += gas_kernel_line_integral(sc->hits[i].d2, sc->hits[i].s, 0.0, len, rf->s.k2);
+        sum += gas_kernel_line_integral(sc->lhits[i].d2, sc->lhits[i].s, 0.0, len, rf->s.k2);
     return rf->s.k2 * rf->s.rp * rf->s.rp * sum;
 }
 
@@ -507,6 +509,7 @@ int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *r
     /* The list searches can return at most every particle. */
     sc.cap = rf->has_gas ? rf->ps->n : 0;
     sc.hits = sc.cap ? xmalloc(sc.cap * sizeof *sc.hits) : NULL;
+    sc.lhits = sc.cap && rf->analytic ? xmalloc(sc.cap * sizeof *sc.lhits) : NULL;
     for (int y = y0; y < y0 + h; y++) {
         for (int x = x0; x < x0 + w; x++) {
             rng_t pr;
@@ -523,6 +526,7 @@ int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *r
         }
     }
     free(sc.hits);
+    free(sc.lhits);
     if (stats) render_stats_add(stats, &st);
     return 0;
 }
