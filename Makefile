@@ -17,8 +17,8 @@ endif
 BIN     := bin
 
 WARN    := -Wall -Wextra -Wshadow -Wmissing-prototypes -Wstrict-prototypes -Wvla
-CFLAGS  := -std=c17 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(OPT) -g $(WARN) -Icommon -Iworker -Imaster -Iprotocol -MMD -MP
-CXXFLAGS:= -std=c++17 $(OPT) -g -Wall -Wextra -Icommon -MMD -MP
+CFLAGS  := -std=c17 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(OPT) -g $(WARN) -iquote common -iquote worker -iquote master -iquote protocol -MMD -MP
+CXXFLAGS:= -std=c++17 $(OPT) -g -Wall -Wextra -iquote common -MMD -MP
 LDLIBS  := -lOpenImageIO -lOpenImageIO_Util -lzmq -linih -lm -lpthread
 ifneq ($(SANITIZE),)
 CFLAGS  += -fsanitize=$(SANITIZE) -fno-omit-frame-pointer -fno-sanitize-recover=undefined
@@ -88,7 +88,7 @@ $(BUILD)/tests/%: $(BUILD)/tests/%.o $(LIB)
 	$(Q)$(CXX) $(LDFLAGS) $^ $(LDLIBS) -lcmocka -o $@
 
 # Bench programs include worker/ headers (not -Imaster: master/sched.h would shadow <sched.h>).
-$(BUILD)/tests/bench_%.o: CXXFLAGS += -Iworker
+$(BUILD)/tests/bench_%.o: CXXFLAGS += -iquote worker
 
 $(BUILD)/tests/bench_%: $(BUILD)/tests/bench_%.o $(LIB)
 	$(Q)$(CXX) $(LDFLAGS) $^ $(LDLIBS) -o $@
