@@ -4,9 +4,9 @@
 # bin/stf render to 1 and 2 workers, the bytes the master sends per frame, and the master's
 # intake rate of tiny tile results.
 #
-# usage: BUILD=build/release scripts/bench.sh       (about 2-3 minutes on 2 cores)
+# usage: BUILD=build/release scripts/bench.sh       (about 3-4 minutes on 2 cores)
 # environment: BUILD (where tests/bench_kdtree is, default build/release),
-#   BENCH_FULL=1 (kd-tree up to 1M points, slower), BENCH_REPS=N (scaling runs per setting, the
+#   BENCH_QUICK=1 (kd-tree only up to 100k points, not 1M), BENCH_REPS=N (scaling runs per setting, the
 #   fastest counts; default 2), SCALE_FRAMES=A-B (default 1-12 of the default scene).
 # Timings are wall clock on a shared machine: compare them as ratios within one run.
 set -euo pipefail
@@ -55,8 +55,8 @@ farm_time() {  # farm_time WORKERS MASTER_ARGS WORKER_ARGS SUBMIT_ARGS...
 }
 
 echo "== kd-tree (worker/kdtree.c) against brute force and nanoflann: $build/tests/bench_kdtree" \
-  "$([ "${BENCH_FULL:-0}" = 1 ] || echo --quick)"
-if [ "${BENCH_FULL:-0}" = 1 ]; then run "$build/tests/bench_kdtree"; else run "$build/tests/bench_kdtree" --quick; fi
+  "$([ "${BENCH_QUICK:-0}" = 1 ] && echo --quick)"
+if [ "${BENCH_QUICK:-0}" = 1 ]; then run "$build/tests/bench_kdtree" --quick; else run "$build/tests/bench_kdtree"; fi
 echo
 
 echo "== renderer: bin/stf render, default scene (320x240, spp 8, history 5), frame 48, one process"
