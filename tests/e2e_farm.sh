@@ -1,0 +1,221 @@
+#!/usr/bin/env bash
+# tests/e2e_farm.sh: real stf-master, stf-worker and stf client processes on ipc:// endpoints in a
+# temporary folder: farm frames are pixel-identical to `stf render` (with 2 workers, after a
+# worker's SIGKILL mid-frame, with a late worker), client exit codes, and the time from a worker's
+# death to the requeue of its tiles (printed, not asserted). Every wait is bounded; every process
+# started here is killed on exit, also when a check fails midway.
+set -u
+cd "$(dirname "$0")/.." || exit 1
+top=$(pwd)
+BIN=$top/bin
+for p in stf stf-master stf-worker; do
+  [ -x "$BIN/$p" ] || { echo "e2e_farm: $BIN/$p not built"; exit 1; }
+done
+command -v idiff >/dev/null || { echo "e2e_farm: idiff (openimageio-tools) not installed"; exit 1; }
+
+tmp=$(mktemp -d)
+pids=()
+cleanup() {
+  local p
+  for p in "${pids[@]}"; do kill -9 "$p" 2>/dev/null; done
+  for p in "${pids[@]}"; do { wait "$p"; } 2>/dev/null; done
+  rm -rf "$tmp"
+}
+trap cleanup EXIT
+trap 'echo "e2e_farm: interrupted"; exit 1' INT TERM HUP
+# A watchdog, so that even a wait this file forgot to bound cannot hang it.
+# Short sleeps with their own output closed: killing the watchdog leaves nothing holding a pipe.
+( for _ in $(seq 1200); do sleep 0.1 >/dev/null 2>&1; kill -0 $$ 2>/dev/null || exit 0; done
+  echo "e2e_farm: watchdog: over 120 s, giving up" >&2; kill -TERM $$ ) &
+pids+=("$!")
+
+fail=0
+t_start=$(date +%s.%N)
+section() { echo "-- $1 ($(python3 -c "print('%.1f' % ($(date +%s.%N) - $t_start))") s)"; }
+check() {  # check NAME EXPECTED ACTUAL
+  if [ "$2" = "$3" ]; then echo "ok   $1"; else echo "FAIL $1: expected $2, got $3"; fail=1; fi
+}
+# wait_for SECONDS COMMAND...: polls COMMAND every 20 ms; 0 once it succeeds, 1 on the deadline.
+wait_for() {
+  local end=$(( $(date +%s%N) + ${1%.*} * 1000000000 )); shift
+  while ! "$@" >/dev/null 2>&1; do
+    [ "$(date +%s%N)" -lt "$end" ] || return 1
+    sleep 0.02
+  done
+}
+now() { date +%s.%N; }
+
+HB=200
+start_master() {  # start_master NAME [master options...]: endpoint in $ep, log in $tmp/NAME.log
+  local name=$1; shift
+  ep="ipc://$tmp/$name.sock"
+  "$BIN/stf-master" --bind "$ep" --heartbeat-ms $HB --verbose "$@" >"$tmp/$name.log" 2>&1 &
+  master_pid=$!
+  pids+=("$master_pid")
+  wait_for 5 stf status --timeout 0.5 || { echo "FAIL $name did not start"; cat "$tmp/$name.log"; exit 1; }
+}
+start_worker() {  # start_worker NAME: pid in $worker_pid
+  "$BIN/stf-worker" --connect "$ep" --heartbeat-ms $HB --name "$1" >"$tmp/$1.log" 2>&1 &
+  worker_pid=$!
+  pids+=("$worker_pid")
+}
+stf() { timeout 20 "$BIN/stf" "$@" --master "$ep"; }
+# worker_field NAME KEY: KEY's value in NAME's block of `stf workers` (empty if absent).
+worker_field() {
+  stf workers --timeout 2 | awk -v n="$1" -v k="$2=" \
+    '$0 == "name=" n {f = 1} f && index($0, k) == 1 {print substr($0, length(k) + 1); exit}'
+}
+job_field() {  # job_field JOB KEY
+  stf status "$1" --timeout 2 | awk -v k="$2=" 'index($0, k) == 1 {print substr($0, length(k) + 1)}'
+}
+gt0() { [ "${1:-0}" -gt 0 ] 2>/dev/null; }
+worker_known() { [ -n "$(worker_field "$1" name)" ]; }
+worker_gone() { ! worker_known "$1"; }
+# same_frames PREFIX_A PREFIX_B FIRST LAST: every frame pixel-identical (zero tolerance)?
+same_frames() {
+  local f
+  for f in $(seq "$3" "$4"); do
+    idiff -fail 0 -failpercent 0 -warn 0 "$(printf "%s_%04d.exr" "$1" "$f")" \
+      "$(printf "%s_%04d.exr" "$2" "$f")" >"$tmp/idiff.out" 2>&1 || return 1
+  done
+}
+render_ref() {  # render_ref PREFIX FRAMES SET...
+  local out=$1 frames=$2; shift 2
+  timeout 60 "$BIN/stf" render --frames "$frames" --out "${out}_%04d.exr" --quiet "$@" >/dev/null
+}
+
+# Small frames; float EXR so that the comparison sees every bit.
+SMALL=(--set image.width=96 --set image.height=72 --set render.spp=2 --set image.exr_half=0)
+# Slow enough (about 0.5 s a frame on one core) that tiles are in flight when a worker is killed.
+SLOW=(--set image.width=96 --set image.height=72 --set render.spp=32 --set image.exr_half=0)
+
+# --- a. two workers: pixel-identical to stf render; the comparison can fail ---------------------
+section "a"
+start_master ma --tile 32
+start_worker a1
+start_worker a2
+wait_for 10 worker_known a1 && wait_for 10 worker_known a2
+check "a: both workers joined" 0 $?
+out=$(stf submit --frames 1-3 --out "$tmp/a_%04d.exr" "${SMALL[@]}" --wait --timeout 30)
+check "a: submit --wait of a job that completes exits 0" 0 $?
+check "a: submit --wait prints the job and its end" "job=1 state=done" "$(echo $out)"
+render_ref "$tmp/ref" 1-3 "${SMALL[@]}"
+check "a: stf render wrote the reference frames" 0 $?
+same_frames "$tmp/a" "$tmp/ref" 1 3
+check "a: 2-worker farm frames 1-3 are pixel-identical to stf render" 0 $?
+render_ref "$tmp/seed2" 1 "${SMALL[@]}" --set render.seed=2
+same_frames "$tmp/seed2" "$tmp/ref" 1 1
+check "a: the comparison reports a frame with another render.seed as different" 1 $?
+check "a: both workers rendered tiles" "1 1" \
+  "$(gt0 "$(worker_field a1 tiles_done)" && echo 1) $(gt0 "$(worker_field a2 tiles_done)" && echo 1)"
+
+# --- d. exit codes: cancelled job 4, unknown job 6, cancelling a finished job 1 ----------------
+section "d"
+stf wait 1 --timeout 10 >/dev/null
+check "d: wait on a done job exits 0" 0 $?
+stf wait 999 --timeout 10 >/dev/null 2>&1
+check "d: wait on an unknown job exits 6" 6 $?
+stf status 999 >/dev/null 2>&1
+check "d: status of an unknown job exits 6" 6 $?
+stf cancel 999 >/dev/null 2>&1
+check "d: cancel of an unknown job exits 6" 6 $?
+stf cancel 1 >/dev/null 2>&1
+check "d: cancel of a done job exits 1" 1 $?
+# A big job that cannot finish before it is cancelled; one waiter via submit --wait, one via wait.
+timeout 30 "$BIN/stf" submit --master "$ep" --frames 1-40 --out "$tmp/c_%04d.exr" "${SLOW[@]}" \
+  --wait >"$tmp/sw.out" 2>&1 &
+sw_pid=$!
+pids+=("$sw_pid")
+wait_for 10 grep -q '^job=2$' "$tmp/sw.out"
+check "d: the big job got id 2" 0 $?
+timeout 30 "$BIN/stf" wait 2 --master "$ep" >"$tmp/w.out" 2>&1 &
+w_pid=$!
+pids+=("$w_pid")
+sleep 0.3
+check "d: cancel of a running job prints state=cancelled" "state=cancelled" "$(stf cancel 2)"
+wait $w_pid
+check "d: stf wait on a cancelled job exits 4" 4 $?
+wait $sw_pid
+check "d: submit --wait of a cancelled job exits 4" 4 $?
+check "d: status says cancelled" cancelled "$(job_field 2 state)"
+# The master moves on: the next job runs and completes.
+stf submit --frames 2 --out "$tmp/d_%04d.exr" "${SMALL[@]}" --wait --timeout 30 >/dev/null
+check "d: a job after the cancelled one completes" 0 $?
+same_frames "$tmp/d" "$tmp/ref" 2 2
+check "d: and its frame is pixel-identical" 0 $?
+
+# --- b, e. SIGKILL one of two workers mid-frame: the job completes with identical pixels --------
+section "b, e"
+start_master mb --tile 16
+start_worker b1
+start_worker b2
+b2_pid=$worker_pid
+wait_for 10 worker_known b1 && wait_for 10 worker_known b2
+check "b: both workers joined" 0 $?
+job=$(stf submit --frames 1-3 --out "$tmp/b_%04d.exr" "${SLOW[@]}" | sed 's/^job=//')
+check "b: slow job submitted" 1 "$job"
+# Frame 2's tiles go out while frame 1 is still being finished, so the moment frame 1 is written
+# both workers hold frame-2 tiles. The master's log is polled (cheap) rather than `stf workers`.
+wait_for 30 grep -q 'job 1 frame 1:' "$tmp/mb.log"
+check "b: frame 1 was written with both workers" 0 $?
+t_kill=$(now)
+kill -9 "$b2_pid"
+{ wait "$b2_pid"; } 2>/dev/null  # reaped quietly
+# e. The master logs the requeue when it declares the worker dead (or a send to it fails).
+if wait_for 10 grep -Eq 'b2.*presumed' "$tmp/mb.log"; then
+  t_requeue=$(now)
+  wait_for 10 worker_gone b2
+  t_gone=$(now)
+  silent=$(grep -Eo 'b2 silent for [0-9.]+ s' "$tmp/mb.log" | head -1)
+  requeued=$(grep -A1 'b2.*presumed' "$tmp/mb.log" | grep -Eo '[0-9]+ tile\(s\) requeued' | head -1)
+  echo "figure: SIGKILL -> tiles requeued (master log line seen): $(python3 -c "print('%.3f' % ($t_requeue - $t_kill))") s" \
+       "(heartbeat $HB ms; master: ${requeued:-no count}, ${silent:-found by a failed send})"
+  echo "figure: SIGKILL -> worker gone from stf workers: $(python3 -c "print('%.3f' % ($t_gone - $t_kill))") s"
+  gt0 "$(echo "$requeued" | grep -Eo '^[0-9]+')"
+  check "b: b2 held tiles in flight when it was killed (the master requeued them)" 0 $?
+else
+  check "e: the master logged the requeue of b2's tiles" 0 1
+fi
+stf wait "$job" --timeout 40 >/dev/null
+check "b: the job completes after the SIGKILL (wait exits 0)" 0 $?
+# e. A stopped worker keeps its connection open, so only the heartbeat liveness can find it.
+start_worker b3
+b3_pid=$worker_pid
+wait_for 10 worker_known b3
+t_stop=$(now)
+kill -STOP "$b3_pid"
+if wait_for 10 grep -q 'b3 silent for' "$tmp/mb.log"; then
+  echo "figure: SIGSTOP -> worker presumed dead by heartbeat liveness (log line seen):" \
+       "$(python3 -c "print('%.3f' % ($(now) - $t_stop))") s (master: $(grep -Eo 'b3 silent for [0-9.]+ s' "$tmp/mb.log"))"
+else
+  check "e: the master declared the stopped worker b3 dead" 0 1
+fi
+kill -9 "$b3_pid"
+{ wait "$b3_pid"; } 2>/dev/null
+render_ref "$tmp/bref" 1-4 "${SLOW[@]}"
+same_frames "$tmp/b" "$tmp/bref" 1 3
+check "b: its frames are pixel-identical to stf render" 0 $?
+gt0 "$(worker_field b1 tiles_done)"
+check "b: the surviving worker rendered the rest" 0 $?
+
+# --- c. a worker started after the job began takes work ----------------------------------------
+section "c"
+start_master mc --tile 16
+start_worker c1
+job=$(stf submit --frames 1-4 --out "$tmp/cl_%04d.exr" "${SLOW[@]}" | sed 's/^job=//')
+wait_for 30 grep -q 'job 1 frame 1:' "$tmp/mc.log"
+check "c: the job is under way with one worker (frame 1 written)" 0 $?
+start_worker c2
+wait_for 10 worker_known c2
+check "c: the late worker joined" 0 $?
+stf wait "$job" --timeout 40 >/dev/null
+check "c: the job completes" 0 $?
+gt0 "$(worker_field c2 tiles_done)"
+check "c: the late worker rendered tiles (tiles_done > 0)" 0 $?
+same_frames "$tmp/cl" "$tmp/bref" 1 4
+check "c: frames are pixel-identical to stf render" 0 $?
+
+section "end"
+[ $fail = 0 ] && echo "e2e_farm: all passed" || {
+  echo "e2e_farm: FAILED; logs:"; tail -n 30 "$tmp"/*.log; }
+exit $fail

@@ -1,0 +1,346 @@
+/* test_master_input.c: a real bin/stf-master on ipc:// in a temporary folder, fed bad input over
+ * a DEALER (garbage, empty, wrong version, truncated, multipart, unknown job, bad scene, worker
+ * messages from a stranger): each gets the right reply, and the master keeps serving. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <setjmp.h>
+#include <cmocka.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <zmq.h>
+#include "proto.h"
+
+#define S_MASTER "bin/stf-master"
+#define S_REPLY_MS 3000  /* every receive is bounded by this */
+
+static char s_dir[] = "/tmp/stf-master-input.XXXXXX";
+static char s_ep[256];
+static char s_log[256];
+static pid_t s_pid = -1;
+static void *s_ctx;
+static char s_err[512];
+
+typedef struct {
+    int type;          /* proto type of the reply, or -1 if none arrived in time */
+    unsigned char *data;
+    size_t len;
+} s_reply;
+
+static void s_reply_free(s_reply *r)
+{
+    free(r->data);
+    memset(r, 0, sizeof *r);
+    r->type = -1;
+}
+
+/* Sends parts (nparts >= 1; a 0-length part is an empty frame) on a fresh DEALER and waits up to
+ * wait_ms for one reply. A fresh socket per request keeps a late reply from being mistaken for
+ * the answer to the next request. */
+static s_reply s_request(const void *const *parts, const size_t *lens, int nparts, long wait_ms)
+{
+    s_reply r = {-1, NULL, 0};
+    void *sock = zmq_socket(s_ctx, ZMQ_DEALER);
+    assert_non_null(sock);
+    int linger = 0;
+    assert_int_equal(zmq_setsockopt(sock, ZMQ_LINGER, &linger, sizeof linger), 0);
+    assert_int_equal(zmq_connect(sock, s_ep), 0);
+    for (int i = 0; i < nparts; i++)
+        assert_int_equal(zmq_send(sock, parts[i], lens[i], i + 1 < nparts ? ZMQ_SNDMORE : 0),
+                         (int)lens[i]);
+    zmq_pollitem_t item = {sock, 0, ZMQ_POLLIN, 0};
+    if (zmq_poll(&item, 1, wait_ms) == 1) {
+        zmq_msg_t msg;
+        zmq_msg_init(&msg);
+        assert_true(zmq_msg_recv(&msg, sock, 0) >= 0);
+        r.len = zmq_msg_size(&msg);
+        r.data = malloc(r.len ? r.len : 1);
+        assert_non_null(r.data);
+        memcpy(r.data, zmq_msg_data(&msg), r.len);
+        assert_false(zmq_msg_more(&msg)); /* the master sends one frame per message */
+        zmq_msg_close(&msg);
+        assert_int_equal(proto_peek_type(r.data, r.len, &r.type, s_err, sizeof s_err), 0);
+    }
+    zmq_close(sock);
+    return r;
+}
+
+static s_reply s_request1(const void *data, size_t len)
+{
+    const void *parts[1] = {data};
+    size_t lens[1] = {len};
+    return s_request(parts, lens, 1, S_REPLY_MS);
+}
+
+/* Asserts r is a reply of type (ERROR, SUBMIT_REPLY or CANCEL_REPLY) with status and a message
+ * containing needle (any non-empty message if needle is ""). */
+static void s_expect_reply(s_reply *r, int type, int status, const char *needle)
+{
+    assert_int_equal(r->type, type);
+    proto_reply rep;
+    assert_int_equal(proto_decode_reply(r->data, r->len, type, &rep, s_err, sizeof s_err), 0);
+    assert_int_equal(rep.status, status);
+    if (status != PROTO_ST_OK) assert_true(strlen(rep.message) > 0);
+    if (!strstr(rep.message, needle)) fail_msg("reply message '%s' lacks '%s'", rep.message, needle);
+    proto_reply_free(&rep);
+    s_reply_free(r);
+}
+
+static void s_encode_status(proto_buf *b, uint64_t job)
+{
+    proto_job_req q = {job};
+    assert_int_equal(proto_encode_job_req(b, PROTO_STATUS, &q), 0);
+}
+
+static void s_encode_submit(proto_buf *b, const char *scene, const char *output)
+{
+    proto_submit sub = {(char *)scene, 1, 2, (char *)output, 0, 0};
+    assert_int_equal(proto_encode_submit(b, &sub), 0);
+}
+
+/* Starts the master (dying with this process even if the teardown never runs) and waits until
+ * it answers a STATUS. */
+static int s_setup(void **state)
+{
+    (void)state;
+    if (access(S_MASTER, X_OK)) {
+        fprintf(stderr, "test_master_input: %s not built (run from the repository top)\n", S_MASTER);
+        return -1;
+    }
+    if (!mkdtemp(s_dir)) return -1;
+    snprintf(s_ep, sizeof s_ep, "ipc://%s/m.sock", s_dir);
+    snprintf(s_log, sizeof s_log, "%s/master.log", s_dir);
+    s_pid = fork();
+    if (s_pid < 0) return -1;
+    if (s_pid == 0) {
+        prctl(PR_SET_PDEATHSIG, SIGKILL);
+        int fd = open(s_log, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        if (fd >= 0) {
+            dup2(fd, 2);
+            dup2(fd, 1);
+            close(fd);
+        }
+        execl(S_MASTER, S_MASTER, "--bind", s_ep, "--heartbeat-ms", "200", "--verbose", (char *)NULL);
+        _exit(127);
+    }
+    s_ctx = zmq_ctx_new();
+    if (!s_ctx) return -1;
+    proto_buf b = {0};
+    proto_job_req q = {0};
+    if (proto_encode_job_req(&b, PROTO_STATUS, &q)) return -1;
+    int up = 0;
+    for (int i = 0; i < 50 && !up; i++) {
+        const void *parts[1] = {b.data};
+        size_t lens[1] = {b.len};
+        s_reply r = s_request(parts, lens, 1, 100);
+        up = r.type == PROTO_STATUS_REPLY;
+        s_reply_free(&r);
+    }
+    proto_buf_free(&b);
+    if (!up) fprintf(stderr, "test_master_input: master did not answer within 5 s\n");
+    return up ? 0 : -1;
+}
+
+static int s_teardown(void **state)
+{
+    (void)state;
+    if (s_pid > 0) {
+        kill(s_pid, SIGKILL);
+        waitpid(s_pid, NULL, 0);
+        s_pid = -1;
+    }
+    if (s_ctx) zmq_ctx_term(s_ctx);
+    s_ctx = NULL;
+    char path[300];
+    snprintf(path, sizeof path, "%s/m.sock", s_dir);
+    unlink(path);
+    unlink(s_log);
+    rmdir(s_dir);
+    return 0;
+}
+
+/* The master process is still there (not crashed, not exited). */
+static void s_assert_alive(void)
+{
+    assert_int_equal(waitpid(s_pid, NULL, WNOHANG), 0);
+}
+
+static void test_garbage(void **state)
+{
+    (void)state;
+    unsigned char junk[200];
+    srand(7);
+    for (int round = 0; round < 20; round++) {
+        size_t n = 1 + (size_t)rand() % sizeof junk;
+        for (size_t i = 0; i < n; i++) junk[i] = (unsigned char)rand();
+        s_reply r = s_request1(junk, n);
+        s_expect_reply(&r, PROTO_ERROR, PROTO_ST_BADREQ, "");
+    }
+    /* A correct magic with junk after it is still answered, not trusted. */
+    memcpy(junk, "STF1\x01\x00\x63\x00\xff\xff\xff\x7f", 12);
+    s_reply r = s_request1(junk, 40);
+    s_expect_reply(&r, PROTO_ERROR, PROTO_ST_BADREQ, "");
+    s_assert_alive();
+}
+
+static void test_empty(void **state)
+{
+    (void)state;
+    s_reply r = s_request1("", 0);
+    s_expect_reply(&r, PROTO_ERROR, PROTO_ST_BADREQ, "shorter than a header");
+    s_assert_alive();
+}
+
+static void test_wrong_version(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    s_encode_status(&b, 0);
+    b.data[4] = PROTO_VERSION + 1; /* version is the little-endian u16 after the magic */
+    s_reply r = s_request1(b.data, b.len);
+    s_expect_reply(&r, PROTO_ERROR, PROTO_ST_BADREQ, "version");
+    proto_buf_free(&b);
+    s_assert_alive();
+}
+
+static void test_truncated_submit(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    s_encode_submit(&b, "[image]\nwidth = 64\n", "/tmp/x_%04d.exr");
+    /* Cut inside the payload: the header's length no longer matches. */
+    s_reply r = s_request1(b.data, b.len - 7);
+    s_expect_reply(&r, PROTO_ERROR, PROTO_ST_BADREQ, "payload says");
+    /* Consistent header, payload short of its own string lengths. */
+    size_t cut = b.len - 7;
+    uint32_t plen = (uint32_t)(cut - PROTO_HEADER_SIZE);
+    for (int i = 0; i < 4; i++) b.data[8 + i] = (unsigned char)(plen >> (8 * i));
+    r = s_request1(b.data, cut);
+    s_expect_reply(&r, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, "truncated");
+    proto_buf_free(&b);
+    s_assert_alive();
+}
+
+static void test_multipart(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    s_encode_status(&b, 0);
+    const void *parts[2] = {b.data, b.data};
+    size_t lens[2] = {b.len, b.len};
+    s_reply r = s_request(parts, lens, 2, S_REPLY_MS);
+    s_expect_reply(&r, PROTO_ERROR, PROTO_ST_BADREQ, "one frame");
+    proto_buf_free(&b);
+    s_assert_alive();
+}
+
+static void test_unknown_job(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    s_encode_status(&b, 12345);
+    s_reply r = s_request1(b.data, b.len);
+    s_expect_reply(&r, PROTO_ERROR, PROTO_ST_NOTFOUND, "12345");
+    proto_job_req q = {12345};
+    assert_int_equal(proto_encode_job_req(&b, PROTO_CANCEL, &q), 0);
+    r = s_request1(b.data, b.len);
+    s_expect_reply(&r, PROTO_CANCEL_REPLY, PROTO_ST_NOTFOUND, "");
+    proto_buf_free(&b);
+    s_assert_alive();
+}
+
+static void test_bad_scene(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    s_encode_submit(&b, "[gas]\nk2 = -1\n", "/tmp/x_%04d.exr");
+    s_reply r = s_request1(b.data, b.len);
+    s_expect_reply(&r, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, "k2");
+    s_encode_submit(&b, "[image]\nno_such_key = 1\n", "/tmp/x_%04d.exr");
+    r = s_request1(b.data, b.len);
+    s_expect_reply(&r, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, "no_such_key");
+    s_encode_submit(&b, "[image]\nwidth = 8\n", "/tmp/no_frame_number.exr"); /* 2 frames, 1 name */
+    r = s_request1(b.data, b.len);
+    s_expect_reply(&r, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, "frame");
+    proto_buf_free(&b);
+    s_assert_alive();
+}
+
+/* Messages only a worker sends, or only the master sends, from a peer that never said HELLO. */
+static void test_stranger_messages(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    assert_int_equal(proto_encode_empty(&b, PROTO_HEARTBEAT), 0);
+    s_reply r = s_request1(b.data, b.len);
+    assert_int_equal(r.type, PROTO_DISCONNECT); /* "say HELLO first" */
+    s_reply_free(&r);
+    proto_tile t = {1, 1, 0, 1, {0, 0, 8, 8}};
+    assert_int_equal(proto_encode_tile(&b, &t), 0);
+    r = s_request1(b.data, b.len);
+    s_expect_reply(&r, PROTO_ERROR, PROTO_ST_BADREQ, "unexpected message type");
+    proto_buf_free(&b);
+    s_assert_alive();
+}
+
+/* Runs last: after all of the above the master still answers, and no rejected SUBMIT made a job. */
+static void test_still_serving(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    s_encode_status(&b, 0);
+    s_reply r = s_request1(b.data, b.len);
+    assert_int_equal(r.type, PROTO_STATUS_REPLY);
+    proto_status_reply st;
+    assert_int_equal(proto_decode_status_reply(r.data, r.len, &st, s_err, sizeof s_err), 0);
+    assert_int_equal(st.count, 0);
+    proto_status_reply_free(&st);
+    s_reply_free(&r);
+
+    char out[300];
+    snprintf(out, sizeof out, "%s/f_%%04d.exr", s_dir);
+    s_encode_submit(&b, "[image]\nwidth = 8\nheight = 8\n", out);
+    r = s_request1(b.data, b.len);
+    assert_int_equal(r.type, PROTO_SUBMIT_REPLY);
+    proto_reply rep;
+    assert_int_equal(proto_decode_reply(r.data, r.len, PROTO_SUBMIT_REPLY, &rep, s_err, sizeof s_err), 0);
+    assert_int_equal(rep.status, PROTO_ST_OK);
+    assert_int_equal(rep.job, 1);
+    proto_reply_free(&rep);
+    s_reply_free(&r);
+
+    s_encode_status(&b, 1);
+    r = s_request1(b.data, b.len);
+    assert_int_equal(r.type, PROTO_STATUS_REPLY);
+    assert_int_equal(proto_decode_status_reply(r.data, r.len, &st, s_err, sizeof s_err), 0);
+    assert_int_equal(st.count, 1);
+    assert_int_equal(st.jobs[0].id, 1);
+    assert_int_equal(st.jobs[0].frames_total, 2);
+    assert_true(st.jobs[0].state == PROTO_JOB_QUEUED || st.jobs[0].state == PROTO_JOB_RUNNING);
+    proto_status_reply_free(&st);
+    s_reply_free(&r);
+    proto_buf_free(&b);
+    s_assert_alive();
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_garbage),
+        cmocka_unit_test(test_empty),
+        cmocka_unit_test(test_wrong_version),
+        cmocka_unit_test(test_truncated_submit),
+        cmocka_unit_test(test_multipart),
+        cmocka_unit_test(test_unknown_job),
+        cmocka_unit_test(test_bad_scene),
+        cmocka_unit_test(test_stranger_messages),
+        cmocka_unit_test(test_still_serving),
+    };
+    return cmocka_run_group_tests(tests, s_setup, s_teardown);
+}
