@@ -275,7 +275,7 @@ static int s_request(s_conn *c, const proto_buf *req, double timeout, proto_buf 
     if (zmq_msg_close(&msg)) log_warn("zmq_msg_close: %s", zmq_strerror(zmq_errno()));
     return rc;
 unreachable:
-    log_error("no reply from %s within %gs", c->ep, timeout);
+    log_error("no reply from %s within %.3gs", c->ep, timeout);
     return STF_EXIT_UNREACHABLE;
 }
 
