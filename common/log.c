@@ -6,16 +6,26 @@
 
 static const char *s_prog = "stf";
 static int s_verbose = 0;
+static int s_timestamps = 0;
 
 void log_set_program(const char *name) { s_prog = name; }
 void log_set_verbose(int verbose) { s_verbose = verbose; }
+void log_set_timestamps(int on) { s_timestamps = on; }
 int log_verbose(void) { return s_verbose; }
 
 static void s_vlog(const char *level, const char *fmt, va_list ap)
 {
-    char line[1024];
+    char line[1024], stamp[40] = "";
     vsnprintf(line, sizeof line, fmt, ap);
-    fprintf(stderr, "%s: %s%s\n", s_prog, level, line);
+    if (s_timestamps) {
+        struct timespec ts;
+        struct tm tm;
+        clock_gettime(CLOCK_REALTIME, &ts);
+        gmtime_r(&ts.tv_sec, &tm);
+        size_t n = strftime(stamp, sizeof stamp, "%Y-%m-%dT%H:%M:%S", &tm);
+        snprintf(stamp + n, sizeof stamp - n, ".%03ldZ ", ts.tv_nsec / 1000000);
+    }
+    fprintf(stderr, "%s%s: %s%s\n", stamp, s_prog, level, line);
 }
 
 void log_error(const char *fmt, ...)

@@ -16,6 +16,8 @@ enum {
 /* Program name used as the prefix of every message ("stf", "stf-master", ...). */
 void log_set_program(const char *name);
 void log_set_verbose(int verbose);
+/* Daemons prefix every line with a UTC ISO-8601 time in milliseconds. */
+void log_set_timestamps(int on);
 int log_verbose(void);
 
 void log_error(const char *fmt, ...) __attribute__((format(printf, 1, 2)));

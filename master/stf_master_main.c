@@ -405,6 +405,7 @@ static int s_run(s_master *m, long max_batch)
 int main(int argc, char **argv)
 {
     log_set_program("stf-master");
+    log_set_timestamps(1);
     const char *bind_ep = TRANSPORT_DEFAULT_ENDPOINT;
     long tile = 32, hb_ms = TRANSPORT_HEARTBEAT_INTERVAL_MS, task_timeout = 300;
     for (int i = 1; i < argc; i++) {

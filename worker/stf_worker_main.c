@@ -468,6 +468,7 @@ static int s_pipe_open(void *ctx, void **mine, void **theirs)
 int main(int argc, char **argv)
 {
     log_set_program("stf-worker");
+    log_set_timestamps(1);
     s_opts o;
     int rc = s_parse(argc, argv, &o);
     if (rc) return rc < 0 ? STF_EXIT_OK : rc;
