@@ -4,17 +4,17 @@
 # bin/stf render to 1 and 2 workers, the bytes the master sends per frame, and the master's
 # intake rate of tiny tile results.
 #
-# usage: BUILD=build/release scripts/bench.sh       (about 3-4 minutes on 2 cores)
+# usage: BUILD=build/release scripts/bench.sh       (about 6 minutes on 2 cores)
 # environment: BUILD (where tests/bench_kdtree is, default build/release),
 #   BENCH_QUICK=1 (kd-tree only up to 100k points, not 1M), BENCH_REPS=N (scaling runs per setting, the
-#   fastest counts; default 2), SCALE_FRAMES=A-B (default 1-12 of the default scene).
+#   fastest counts; default 1), SCALE_FRAMES=A-B (default 1-48, the default animation).
 # Timings are wall clock on a shared machine: compare them as ratios within one run.
 set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 build=${BUILD:-build/release}
-reps=${BENCH_REPS:-2}
-scale_frames=${SCALE_FRAMES:-1-12}
+reps=${BENCH_REPS:-1}
+scale_frames=${SCALE_FRAMES:-1-48}
 for p in bin/stf bin/stf-master bin/stf-worker "$build/tests/bench_kdtree"; do
   [ -x "$p" ] || { echo "bench: $p is not built (make bench builds it)" >&2; exit 1; }
 done
@@ -82,11 +82,24 @@ for _ in $(seq "$reps"); do
   t=$(farm_time 2 "" "" --frames "$scale_frames" --out "$tmp/f2_%04d.exr")
   best_2=$(calc '%.3f' "${best_2:-1e9} < $t ? ${best_2:-1e9} : $t")
 done
+# The machine's own ceiling: two independent processes, each with half of the frames, at once.
+half=$(( (${scale_frames#*-} - ${scale_frames%-*} + 1) / 2 ))
+mid=$(( ${scale_frames%-*} + half - 1 ))
+t0=$(now)
+timeout 600 bin/stf render --frames "${scale_frames%-*}-$mid" --out "$tmp/c_%04d.exr" --quiet 2>/dev/null &
+child=$!
+run bin/stf render --frames "$((mid + 1))-${scale_frames#*-}" --out "$tmp/c_%04d.exr" --quiet 2>/dev/null
+child=$(jobs -p | head -1)
+[ -z "$child" ] || wait "$child"
+child=
+best_c=$(calc '%.3f' "$(now) - $t0")
 printf '  %-44s %s\n' "bin/stf render (1 process)" "$best_r"
+printf '  %-44s %s\n' "2 independent stf render, half the frames each" "$best_c"
 printf '  %-44s %s\n' "farm, 1 worker (scripts/local-farm.sh)" "$best_1"
 printf '  %-44s %s\n' "farm, 2 workers" "$best_2"
 printf '  %-44s %s   (target >= 1.8 on 2 cores)\n' "t(1 worker) / t(2 workers)" "$(calc '%.3f' "$best_1 / $best_2")"
 printf '  %-44s %s   (target <= 1.05)\n' "t(farm, 1 worker) / t(stf render)" "$(calc '%.3f' "$best_1 / $best_r")"
+printf '  %-44s %s   (what this machine allows)\n' "ceiling: t(stf render) / t(2 independent)" "$(calc '%.3f' "$best_r / $best_c")"
 same=identical
 oiiotool "$tmp/s_0001.exr" "$tmp/f2_0001.exr" --diff >/dev/null 2>&1 || same=DIFFERENT
 printf '  %-44s %s\n' "frame 1 pixels: stf render vs farm (oiiotool)" "$same"
