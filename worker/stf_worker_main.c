@@ -178,6 +178,7 @@ typedef struct {
     unsigned epoch;
     double last_recv, last_send;
     int got_any;            /* the master said something on this connection */
+    int waiting_logged;     /* "waiting for the master" was said on this connection */
 } s_conn;
 
 enum { S_OUT_STOP, S_OUT_LOST, S_OUT_RESET, S_OUT_FAIL };
@@ -294,7 +295,15 @@ static int s_session(s_conn *c, const s_opts *o)
         if (s_stop) return S_OUT_STOP;
         if (atomic_load(&c->render->failed)) return S_OUT_FAIL;
         double now = clock_now();
-        if (now - c->last_recv > dead) return S_OUT_LOST;
+        if (now - c->last_recv > dead) {
+            /* Silence only means a dead master once it has spoken on this connection. Before
+             * that the master may not be up yet: libzmq keeps connecting and delivers the queued
+             * HELLO, and a new socket would only leave the master a stale registration. */
+            if (c->got_any) return S_OUT_LOST;
+            if (!c->waiting_logged) log_info("no answer from the master yet; waiting for it");
+            c->waiting_logged = 1;
+            c->last_recv = now;
+        }
         if (now - c->last_send >= hb && s_send_empty(c, PROTO_HEARTBEAT)) return S_OUT_FAIL;
         double next = c->last_send + hb;
         if (c->last_recv + dead < next) next = c->last_recv + dead;
@@ -377,6 +386,7 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
         atomic_store(&c->render->epoch, c->epoch);
         c->last_recv = c->last_send = clock_now();
         c->got_any = 0;
+        c->waiting_logged = 0;
         log_info("connecting to %s as %s", o->endpoint, o->name);
         int out = s_greet(c, o) ? S_OUT_FAIL : s_session(c, o);
         if (out == S_OUT_STOP) {

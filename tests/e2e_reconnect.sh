@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# tests/e2e_reconnect.sh: a worker started before its master joins when the master comes up, and
+# rejoins after the master is killed and restarted on the same endpoint; the farm then finishes a
+# job. Every wait is bounded and every process started here is killed on exit.
+set -u
+cd "$(dirname "$0")/.." || exit 1
+BIN=$(pwd)/bin
+tmp=$(mktemp -d)
+pids=()
+cleanup() {
+  local p
+  for p in "${pids[@]}"; do kill -9 "$p" 2>/dev/null; done
+  for p in "${pids[@]}"; do { wait "$p"; } 2>/dev/null; done
+  rm -rf "$tmp"
+}
+trap cleanup EXIT
+trap 'exit 1' INT TERM HUP
+fail=0
+check() {  # check NAME EXPECTED ACTUAL
+  if [ "$2" = "$3" ]; then echo "ok   $1"; else echo "FAIL $1: expected $2, got $3"; fail=1; fi
+}
+ep="ipc://$tmp/m.sock"
+# joined SECONDS: polls the master's log until the worker has joined N times (N = $2).
+joined() {
+  local n
+  for _ in $(seq $(( $1 * 10 ))); do
+    n=$(cat "$tmp"/m*.log 2>/dev/null | grep -c 'worker w1 joined')
+    [ "$n" -ge "$2" ] && return 0
+    sleep 0.1
+  done
+  return 1
+}
+
+"$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --name w1 >"$tmp/w.log" 2>&1 &
+pids+=("$!")
+sleep 1.5                                   # well past the worker's 600 ms liveness
+"$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 >"$tmp/m1.log" 2>&1 &
+m1=$!
+pids+=("$m1")
+joined 10 1
+check "a worker started before the master joins it" 0 $?
+sleep 1
+check "and is not dropped as a stale connection" 0 "$(grep -c 'presumed' "$tmp/m1.log")"
+
+kill -9 "$m1"; wait "$m1" 2>/dev/null
+sleep 1                                     # the worker notices the silence and backs off
+"$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 >"$tmp/m2.log" 2>&1 &
+pids+=("$!")
+joined 15 2
+check "the worker rejoins a restarted master" 0 $?
+grep -q 'master silent' "$tmp/w.log"
+check "the worker logged the master's silence" 0 $?
+
+timeout 60 "$BIN/stf" submit --master "$ep" --frames 2 --set image.width=48 --set image.height=36 \
+  --set render.spp=1 --out "$tmp/f_%04d.exr" --wait --timeout 5 >"$tmp/submit.out" 2>&1
+check "a job on the restarted master completes" 0 $?
+[ -f "$tmp/f_0002.exr" ]
+check "its frame is written" 0 $?
+
+[ "$fail" = 0 ] && echo "e2e_reconnect: all passed" || { echo "e2e_reconnect: FAILED"; cat "$tmp"/*.log; }
+exit "$fail"
