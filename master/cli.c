@@ -1,5 +1,6 @@
 /* cli.c: scene options, frame ranges and output patterns for the command line. */
 #include "cli.h"
+#include "anim.h"
 #include "xalloc.h"
 #include <errno.h>
 #include <limits.h>
@@ -127,6 +128,22 @@ int cli_check_pattern(const char *p, char *err, size_t errlen)
     }
     if (!*p) {
         snprintf(err, errlen, "empty output pattern");
+        return -1;
+    }
+    return 0;
+}
+
+int cli_check_job(const scene_t *s, int first, int last, const char *pattern, char *err,
+                  size_t errlen)
+{
+    if (cli_check_pattern(pattern, err, errlen)) return -1;
+    if (first != last && !strchr(pattern, '%')) {
+        snprintf(err, errlen, "output %s has no frame number but %d frames were asked", pattern,
+                 last - first + 1);
+        return -1;
+    }
+    if (anim_frame_time(s, first) < 0) {
+        snprintf(err, errlen, "frame %d is before the simulation starts (anim.start_time)", first);
         return -1;
     }
     return 0;

@@ -613,17 +613,7 @@ static int s_cmd_submit(int argc, char **argv)
         log_error("%s", err);
         goto done;
     }
-    if (cli_check_pattern(pattern, err, sizeof err)) goto usage;
-    if (first != last && !strchr(pattern, '%')) {
-        snprintf(err, sizeof err, "--out %s has no frame number but %d frames were asked", pattern,
-                 last - first + 1);
-        goto usage;
-    }
-    if (anim_frame_time(&s, first) < 0) {
-        snprintf(err, sizeof err, "frame %d is before the simulation starts (anim.start_time)",
-                 first);
-        goto usage;
-    }
+    if (cli_check_job(&s, first, last, pattern, err, sizeof err)) goto usage;
     if (!(out = s_abs_pattern(pattern, err, sizeof err))) {
         log_error("%s", err);
         rc = STF_EXIT_FAIL;

@@ -118,17 +118,9 @@ static int s_cmd_render(int argc, char **argv)
     }
     scene_t s;
     int first, last;
-    if (cli_scene_build(&so, &s, &first, &last, err, sizeof err)) goto usage_err;
-    if (cli_check_pattern(pattern, err, sizeof err)) goto usage_err;
-    if (first != last && !strchr(pattern, '%')) {
-        snprintf(err, sizeof err, "--out %s has no frame number but %d frames were asked", pattern,
-                 last - first + 1);
+    if (cli_scene_build(&so, &s, &first, &last, err, sizeof err) ||
+        cli_check_job(&s, first, last, pattern, err, sizeof err))
         goto usage_err;
-    }
-    if (anim_frame_time(&s, first) < 0) {
-        snprintf(err, sizeof err, "frame %d is before the simulation starts (anim.start_time)", first);
-        goto usage_err;
-    }
 
     rc = STF_EXIT_OK;
     anim_t *an = anim_new(&s);
@@ -206,12 +198,8 @@ static int s_cmd_particles(int argc, char **argv)
     scene_t s;
     int first, last;
     if (cli_scene_build(&so, &s, &first, &last, err, sizeof err) ||
-        cli_check_pattern(pattern, err, sizeof err))
+        cli_check_job(&s, first, last, pattern, err, sizeof err))
         goto usage_err;
-    if (anim_frame_time(&s, first) < 0) {
-        snprintf(err, sizeof err, "frame %d is before the simulation starts", first);
-        goto usage_err;
-    }
     anim_t *an = anim_new(&s);
     pset_t ps;
     pset_init(&ps);

@@ -97,17 +97,8 @@ static void s_on_submit(s_master *m, const transport_peer *peer, const void *dat
     scene_t sc;
     scene_defaults(&sc);
     int bad = scene_load_string(&sc, sub.scene, "scene", err, sizeof err) ||
-              scene_validate(&sc, err, sizeof err) || cli_check_pattern(sub.output, err, sizeof err);
-    if (!bad && sub.first != sub.last && !strchr(sub.output, '%')) {
-        snprintf(err, sizeof err, "output %s has no frame number but %d frames were asked",
-                 sub.output, sub.last - sub.first + 1);
-        bad = 1;
-    }
-    if (!bad && anim_frame_time(&sc, sub.first) < 0) {
-        snprintf(err, sizeof err, "frame %d is before the simulation starts (anim.start_time)",
-                 sub.first);
-        bad = 1;
-    }
+              scene_validate(&sc, err, sizeof err) ||
+              cli_check_job(&sc, sub.first, sub.last, sub.output, err, sizeof err);
     if (bad) {
         log_info("submit rejected: %s", err);
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, 0, err);
