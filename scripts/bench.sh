@@ -82,24 +82,26 @@ for _ in $(seq "$reps"); do
   t=$(farm_time 2 "" "" --frames "$scale_frames" --out "$tmp/f2_%04d.exr")
   best_2=$(calc '%.3f' "${best_2:-1e9} < $t ? ${best_2:-1e9} : $t")
 done
-# The machine's own ceiling: two independent processes, each with half of the frames, at once.
-half=$(( (${scale_frames#*-} - ${scale_frames%-*} + 1) / 2 ))
-mid=$(( ${scale_frames%-*} + half - 1 ))
+# The machine's own ceiling: the same short render alone, then two copies at once (equal work).
+cf=1-12
 t0=$(now)
-timeout 600 bin/stf render --frames "${scale_frames%-*}-$mid" --out "$tmp/c_%04d.exr" --quiet 2>/dev/null &
+run bin/stf render --frames "$cf" --out "$tmp/c1_%04d.exr" --quiet 2>/dev/null
+t_one=$(calc '%.3f' "$(now) - $t0")
+t0=$(now)
+timeout 600 bin/stf render --frames "$cf" --out "$tmp/c2_%04d.exr" --quiet 2>/dev/null &
 child=$!
-run bin/stf render --frames "$((mid + 1))-${scale_frames#*-}" --out "$tmp/c_%04d.exr" --quiet 2>/dev/null
+run bin/stf render --frames "$cf" --out "$tmp/c3_%04d.exr" --quiet 2>/dev/null
 child=$(jobs -p | head -1)
 [ -z "$child" ] || wait "$child"
 child=
-best_c=$(calc '%.3f' "$(now) - $t0")
+t_two=$(calc '%.3f' "$(now) - $t0")
 printf '  %-44s %s\n' "bin/stf render (1 process)" "$best_r"
-printf '  %-44s %s\n' "2 independent stf render, half the frames each" "$best_c"
+printf '  %-44s %s / %s\n' "stf render frames $cf alone / 2 copies at once" "$t_one" "$t_two"
 printf '  %-44s %s\n' "farm, 1 worker (scripts/local-farm.sh)" "$best_1"
 printf '  %-44s %s\n' "farm, 2 workers" "$best_2"
 printf '  %-44s %s   (target >= 1.8 on 2 cores)\n' "t(1 worker) / t(2 workers)" "$(calc '%.3f' "$best_1 / $best_2")"
 printf '  %-44s %s   (target <= 1.05)\n' "t(farm, 1 worker) / t(stf render)" "$(calc '%.3f' "$best_1 / $best_r")"
-printf '  %-44s %s   (what this machine allows)\n' "ceiling: t(stf render) / t(2 independent)" "$(calc '%.3f' "$best_r / $best_c")"
+printf '  %-44s %s   (what this machine allows)\n' "ceiling: 2 t(alone) / t(2 copies at once)" "$(calc '%.3f' "2 * $t_one / $t_two")"
 same=identical
 oiiotool "$tmp/s_0001.exr" "$tmp/f2_0001.exr" --diff >/dev/null 2>&1 || same=DIFFERENT
 printf '  %-44s %s\n' "frame 1 pixels: stf render vs farm (oiiotool)" "$same"
