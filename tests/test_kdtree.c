@@ -169,6 +169,10 @@ static void s_check_capsule(const kdtree_t *kd, const pts_t *p, const float a[3]
         if (d2 <= r2) ref[m++] = (kd_hit){(uint32_t)i, s, d2};
     }
     assert_int_equal(kdtree_capsule_count(kd, a, b, r, t0, t1), m);
+    /* The cylinder is the capsule without its caps: the hits projecting inside [0, len]. */
+    size_t mc = 0;
+    for (size_t i = 0; i < m; i++) mc += ref[i].s >= 0.0f && ref[i].s <= len;
+    assert_int_equal(kdtree_cylinder_count(kd, a, b, r, t0, t1), mc);
     size_t got = kdtree_capsule_list(kd, a, b, r, t0, t1, hits, p->n);
     assert_int_equal(got, m);
     /* A truncated list is the prefix of the full one (tree order) with the full total. */

@@ -332,16 +332,18 @@ int kdtree_knn(const kdtree_t *kd, const float p[3], float t0, float t1, int k,
     return cnt;
 }
 
-/* Whether all 8 spatial corners of the box lie within sqrt(rin2) of the segment; the capsule
- * is convex, so then the whole box does. */
+/* Whether all 8 spatial corners of the box lie within sqrt(rin2) of the segment (and, for a
+ * cylinder, project inside [sin, len - sin]); capsule and cylinder are convex, so then the
+ * whole box does. */
 static int s_corners_inside(const kd_node *nd, const float a[3], const float dir[3], float len,
-                            float rin2)
+                            float rin2, int cylinder, float sin)
 {
     for (int c = 0; c < 8; c++) {
         float q[3] = {(c & 1) ? nd->hi[0] : nd->lo[0], (c & 2) ? nd->hi[1] : nd->lo[1],
                       (c & 4) ? nd->hi[2] : nd->lo[2]};
         float s;
         if (kd_seg_dist2(q, a, dir, len, &s) > rin2) return 0;
+        if (cylinder && (s < sin || s > len - sin)) return 0;
     }
     return 1;
 }
@@ -354,7 +356,7 @@ static int s_corners_inside(const kd_node *nd, const float a[3], const float dir
  * both the node test and the point test (errors scale with the coordinates' magnitude and the
  * segment's length). */
 static size_t s_capsule(const kdtree_t *kd, const float a[3], const float b[3], float r,
-                        float t0, float t1, kd_hit *out, size_t cap)
+                        float t0, float t1, int cylinder, kd_hit *out, size_t cap)
 {
     if (!kd || kd->nnodes == 0 || !(t0 <= t1) || !(r >= 0.0f)) return 0;
     float dir[3], len;
@@ -396,7 +398,7 @@ static size_t s_capsule(const kdtree_t *kd, const float a[3], const float b[3], 
         float h = sqrtf(h2);
         if (dc > (rout + h) * (1.0f + 1e-5f)) continue;
         if (!out && dc <= rin && nd->lo[3] >= t0 && nd->hi[3] <= t1 &&
-            s_corners_inside(nd, a, dir, len, rin2)) {
+            s_corners_inside(nd, a, dir, len, rin2, cylinder, slack)) {
             total += nd->end - nd->begin;
             continue;
         }
@@ -406,7 +408,7 @@ static size_t s_capsule(const kdtree_t *kd, const float a[3], const float b[3], 
                 if (ti < t0 || ti > t1) continue;
                 float q[3] = {kd->x[i], kd->y[i], kd->z[i]};
                 float d2 = kd_seg_dist2(q, a, dir, len, &s);
-                if (d2 <= r2) {
+                if (d2 <= r2 && (!cylinder || (s >= 0.0f && s <= len))) {
                     if (total < cap) {
                         out[total].idx = kd->idx[i];
                         out[total].s = s;
@@ -424,14 +426,20 @@ static size_t s_capsule(const kdtree_t *kd, const float a[3], const float b[3], 
     return total;
 }
 
+size_t kdtree_cylinder_count(const kdtree_t *kd, const float a[3], const float b[3], float r,
+                             float t0, float t1)
+{
+    return s_capsule(kd, a, b, r, t0, t1, 1, NULL, 0);
+}
+
 size_t kdtree_capsule_count(const kdtree_t *kd, const float a[3], const float b[3], float r,
                             float t0, float t1)
 {
-    return s_capsule(kd, a, b, r, t0, t1, NULL, 0);
+    return s_capsule(kd, a, b, r, t0, t1, 0, NULL, 0);
 }
 
 size_t kdtree_capsule_list(const kdtree_t *kd, const float a[3], const float b[3], float r,
                            float t0, float t1, kd_hit *out, size_t cap)
 {
-    return s_capsule(kd, a, b, r, t0, t1, out, cap);
+    return s_capsule(kd, a, b, r, t0, t1, 0, out, cap);
 }

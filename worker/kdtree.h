@@ -35,6 +35,11 @@ int kdtree_knn(const kdtree_t *kd, const float p[3], float t0, float t1, int k,
 size_t kdtree_capsule_count(const kdtree_t *kd, const float a[3], const float b[3], float r,
                             float t0, float t1);
 
+/* The paper's cylinder: points with t0 <= t <= t1 within distance r of the segment a-b whose
+ * projection on it lies inside [0, |b - a|] (a capsule without its caps). */
+size_t kdtree_cylinder_count(const kdtree_t *kd, const float a[3], const float b[3], float r,
+                             float t0, float t1);
+
 /* As kdtree_capsule_count, and writes the first `cap` hits (in tree order) into out.
  * Returns the total number of hits, which may exceed cap. */
 size_t kdtree_capsule_list(const kdtree_t *kd, const float a[3], const float b[3], float r,
