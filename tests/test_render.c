@@ -259,12 +259,55 @@ static void test_step_invariance(void **state)
     }
 }
 
+/* One pixel looking down -z from inside the gas at a white sky, with no light and no scattering:
+ * the pixel is the eye transmittance, which has closed forms for one particle. */
+static double s_one_particle_T(int analytic, float z)
+{
+    scene_t s;
+    scene_defaults(&s);
+    s.width = s.height = 1;
+    s.spp = 4;
+    s.fov = 0.01;            /* every sample within 2e-4 of the axis */
+    s.cam_pos = v3(0, 0, 0);
+    s.cam_look = v3(0, 0, -1);
+    s.ground_enabled = s.teepee_enabled = s.sphere_enabled = 0;
+    s.sky_zenith = s.sky_horizon = v3(1, 1, 1);
+    s.light_intensity = 0;
+    s.ambient = 0;
+    s.tau = 0;
+    s.transmittance = analytic ? SCENE_TRANS_ANALYTIC : SCENE_TRANS_CYLINDER;
+    pset_t ps;
+    s_one_step_pset(&ps, 1.0);
+    pset_push(&ps, 0, 0.0f, 0.0f, z, 1.0f);
+    render_frame_t *rf = render_frame_new(&s, &ps, 1);
+    float px[4];
+    assert_int_equal(render_tile(rf, 0, 0, 1, 1, px, NULL), 0);
+    render_frame_free(rf);
+    pset_free(&ps);
+    return px[0];
+}
+
+static void test_closed_form_transmittance(void **state)
+{
+    (void)state;
+    const double k2 = 12, rp = 0.1, R = 0.25;   /* the defaults */
+    /* Eq. 3: a particle on the ray ahead counts once; one behind the eye is outside the cylinder. */
+    assert_float_equal(s_one_particle_T(0, -2.0f), exp(-(rp / R) * (rp / R)), 1e-6);
+    assert_float_equal(s_one_particle_T(0, 0.1f), 1.0, 1e-7);
+    /* Analytic: the kernel's whole line integral ahead is ~1 (the box reaches 3 kernel widths
+     * past it, erf(3) = 0.99998); behind the eye at 0.1, the half line from the eye is
+     * 1/2 erfc(sqrt(k2) 0.1), with the distance to the line (0), not to the ray's start. */
+    assert_float_equal(s_one_particle_T(1, -2.0f), exp(-k2 * rp * rp), 2e-5);
+    assert_float_equal(s_one_particle_T(1, 0.1f), exp(-k2 * rp * rp * 0.5 * erfc(sqrt(k2) * 0.1)), 1e-5);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_tile_invariance), cmocka_unit_test(test_smoke_visible),
         cmocka_unit_test(test_left_out),        cmocka_unit_test(test_extremes),
         cmocka_unit_test(test_time_extremes),   cmocka_unit_test(test_step_invariance),
+        cmocka_unit_test(test_closed_form_transmittance),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

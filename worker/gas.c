@@ -36,9 +36,11 @@ int gas_time_sample(double u, double dt, int H, double *age_out)
         if (age_out) *age_out = u * dt;
         return 0;
     }
-    /* expm1 keeps the small-u end exact: age = dt ((H+1)^u - 1). */
-    double age = dt * expm1(u * log1p((double)H));
-    int j = (int)floor(age / dt);
+    /* expm1 keeps the small-u end exact: age = dt ((H+1)^u - 1); the step does not need dt,
+     * so a zero dt cannot divide 0 by 0. */
+    double steps = expm1(u * log1p((double)H));
+    double age = dt * steps;
+    int j = (int)floor(steps);
     if (j < 0) j = 0;
     if (j >= H) j = H - 1;
     if (age_out) *age_out = age;

@@ -190,6 +190,16 @@ static void s_to_f3(vec3 v, float f[3])
     f[2] = (float)v.z;
 }
 
+/* The analytic kernel integral of one hit over [s0, s1] of a segment of length len. The tree
+ * reports the distance to the clamped segment; the integral needs the distance to the line. */
+static double s_hit_integral(const render_frame_t *rf, const kd_hit *h, double len, double s0,
+                             double s1)
+{
+    double s = h->s, c = s < 0 ? 0 : (s > len ? len : s), ds = s - c;
+    double h2 = (double)h->d2 - ds * ds;
+    return gas_kernel_line_integral(h2 > 0 ? h2 : 0, s, s0, s1, rf->s.k2);
+}
+
 /* Optical depth along the segment o + [0, len] d inside the gas at time slice tq: eq. 3 over a
  * cylinder count, or the analytic kernel integral. Used for the light side and for shadows. */
 static double s_segment_depth(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, double len,
@@ -200,13 +210,13 @@ static double s_segment_depth(const render_frame_t *rf, scratch_t *sc, vec3 o, v
     s_to_f3(v3_madd(o, d, len), b);
     st->capsule_queries++;
     if (!rf->analytic) {
-        size_t n = kdtree_capsule_count(rf->kd, a, b, (float)rf->s.R, tq, tq);
+        size_t n = kdtree_cylinder_count(rf->kd, a, b, (float)rf->s.R, tq, tq);
         return gas_eq3_depth((double)n, rf->s.rp, rf->s.R);
     }
     size_t n = kdtree_capsule_list(rf->kd, a, b, (float)rf->search_r, tq, tq, sc->lhits, sc->cap);
     double sum = 0;
     for (size_t i = 0; i < n; i++)
-        sum += gas_kernel_line_integral(sc->lhits[i].d2, sc->lhits[i].s, 0.0, len, rf->s.k2);
+        sum += s_hit_integral(rf, &sc->lhits[i], len, 0.0, len);
     return rf->s.k2 * rf->s.rp * rf->s.rp * sum;
 }
 
@@ -228,14 +238,26 @@ static double s_light_transmittance(const render_frame_t *rf, scratch_t *sc, vec
 {
     vec3 L = v3_sub(rf->s.light_pos, p);
     double dl = v3_len(L);
+    *dist = dl;
+    if (!(dl > 1e-12)) {                /* the light sits on p: no direction to it */
+        *l_out = v3(0, 1, 0);
+        return 0.0;
+    }
     vec3 l = v3_scale(L, 1.0 / dl);
     *l_out = l;
-    *dist = dl;
     if (s_occluded(&rf->s, p, l, dl)) return 0.0;
     double g0, g1;
     if (!rf->has_gas || !s_gas_interval(rf, p, l, dl, &g0, &g1)) return 1.0;
     double depth = s_segment_depth(rf, sc, v3_madd(p, l, g0), l, g1 - g0, tq, st);
     return exp(-depth);
+}
+
+/* The point light's 1/d^2, with d kept at least one march step: a light inside the gas would
+ * otherwise give march points next to it unbounded weight (fireflies). */
+static double s_falloff(const render_frame_t *rf, double dl)
+{
+    double d = dl > rf->march_h ? dl : rf->march_h;
+    return 1.0 / (d * d);
 }
 
 static int s_cmp_hit(const void *a, const void *b)
@@ -253,13 +275,14 @@ typedef struct {
     double depth;
 } eye_acc;
 
-static void s_eye_advance(const render_frame_t *rf, const kd_hit *h, size_t n, eye_acc *acc,
-                          double t_prev, double t)
+static void s_eye_advance(const render_frame_t *rf, const kd_hit *h, size_t n, double len,
+                          eye_acc *acc, double t_prev, double t)
 {
     if (!rf->analytic) {
+        /* The cylinder of eq. 3: within R of the ray and projecting after its start. */
         double R2 = (double)((float)rf->s.R * (float)rf->s.R);
         while (acc->next < n && h[acc->next].s <= t) {
-            if (h[acc->next].d2 <= R2) acc->depth += rf->depth_per_hit;
+            if (h[acc->next].d2 <= R2 && h[acc->next].s >= 0) acc->depth += rf->depth_per_hit;
             acc->next++;
         }
         return;
@@ -268,7 +291,7 @@ static void s_eye_advance(const render_frame_t *rf, const kd_hit *h, size_t n, e
     while (acc->next < n && h[acc->next].s < t_prev - reach) acc->next++;
     double sum = 0;
     for (size_t i = acc->next; i < n && h[i].s <= t + reach; i++)
-        sum += gas_kernel_line_integral(h[i].d2, h[i].s, t_prev, t, rf->s.k2);
+        sum += s_hit_integral(rf, &h[i], len, t_prev, t);
     acc->depth += rf->s.k2 * rf->s.rp * rf->s.rp * sum;
 }
 
@@ -302,7 +325,7 @@ static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, dou
         if (h[ahead].s - reach > t)     /* skip the empty stretch, staying on the jittered grid */
             t += step * ceil((h[ahead].s - reach - t) / step);
         if (t >= len) break;
-        s_eye_advance(rf, h, n, &acc, t_prev, t);
+        s_eye_advance(rf, h, n, len, &acc, t_prev, t);
         t_prev = t;
         if (acc.depth > min_depth) break;   /* early termination: negligible transmittance */
         st->march_steps++;
@@ -315,7 +338,7 @@ static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, dou
                 vec3 l;
                 double dl, Tl = s_light_transmittance(rf, sc, P, tq, &l, &dl, st);
                 if (Tl > 0) {
-                    double E = s->light_intensity * Tl / (dl * dl) * gas_phase_hg(v3_dot(l, d), s->g);
+                    double E = s->light_intensity * Tl * s_falloff(rf, dl) * gas_phase_hg(v3_dot(l, d), s->g);
                     in = v3_madd(in, s->light_color, E);
                 }
             }
@@ -323,7 +346,7 @@ static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, dou
         }
         t += step;
     }
-    if (acc.depth <= min_depth) s_eye_advance(rf, h, n, &acc, t_prev, len);
+    if (acc.depth <= min_depth) s_eye_advance(rf, h, n, len, &acc, t_prev, len);
     *T_out = acc.depth > min_depth ? 0.0 : exp(-acc.depth);
     return L;
 }
@@ -343,7 +366,7 @@ static vec3 s_shade_static(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3
         cosl = v3_dot(v3_norm(L), h->n);
         if (cosl > 0) {
             double T = s_light_transmittance(rf, sc, p, tq, &l, &dl, st);
-            double E = s->light_intensity * T * cosl / (M_PI * dl * dl);
+            double E = s->light_intensity * T * cosl * s_falloff(rf, dl) / M_PI;
             c = v3_madd(c, v3_mul(h->albedo, s->light_color), E);
         }
     }
