@@ -237,10 +237,16 @@ static int s_requeue(sched_t *s, sched_frame *f, int t, sched_worker *w, int as_
     int known = 0;
     for (int i = 0; i < tl->nfailed; i++) known |= tl->failed_by[i] == tl->worker;
     if (!known && tl->nfailed < SCHED_FAIL_WORKERS) tl->failed_by[tl->nfailed++] = tl->worker;
-    if (tl->nfailed < SCHED_FAIL_WORKERS) return 0;
+    tl->failures++;
+    /* A farm with fewer than 3 workers could otherwise retry a tile that always fails forever. */
+    if (tl->nfailed < SCHED_FAIL_WORKERS && tl->failures < SCHED_MAX_TILE_FAILURES) return 0;
     char msg[512];
-    snprintf(msg, sizeof msg, "frame %d tile %d failed on %d workers: %s", f->frame, t,
-             SCHED_FAIL_WORKERS, tl->last_error);
+    if (tl->nfailed >= SCHED_FAIL_WORKERS)
+        snprintf(msg, sizeof msg, "frame %d tile %d failed on %d workers: %s", f->frame, t,
+                 SCHED_FAIL_WORKERS, tl->last_error);
+    else
+        snprintf(msg, sizeof msg, "frame %d tile %d failed %d times on %d worker(s): %s", f->frame,
+                 t, tl->failures, tl->nfailed, tl->last_error);
     log_warn("job %llu failed: %s", (unsigned long long)f->job, msg);
     s_end_job(s, s->current, SCHED_JOB_FAILED, msg);
     return 1;
@@ -361,18 +367,28 @@ int sched_assign_next(sched_t *s, double now, sched_assign *a)
         if (s->frames[i]->tiles_assigned + s->frames[i]->tiles_done < s->frames[i]->ntiles)
             f = s->frames[i];
     if (!f) return 0;
-    /* The worker with the most free credit, so that tiles spread over idle workers first. */
+    int t = f->next_pending;
+    while (f->tiles[t].state != SCHED_TILE_PENDING) t++;
+    sched_tile *tl = &f->tiles[t];
+    /* The worker with the most free credit, so that tiles spread over idle workers first; a
+     * worker the tile already failed on only when no other one has room, so that a retry goes
+     * elsewhere instead of bouncing off the same worker. */
     sched_worker *best = NULL;
+    int best_failed = 1;
     for (size_t i = 0; i < s->nworkers; i++) {
         sched_worker *w = s->workers[i];
         int free_w = w->capacity - w->inflight;
-        if (free_w > 0 && (!best || free_w > best->capacity - best->inflight)) best = w;
+        if (free_w <= 0) continue;
+        int failed = 0;
+        for (int k = 0; k < tl->nfailed; k++) failed |= tl->failed_by[k] == w->serial;
+        if (!best || failed < best_failed ||
+            (failed == best_failed && free_w > best->capacity - best->inflight)) {
+            best = w;
+            best_failed = failed;
+        }
     }
     if (!best) return 0;
-    int t = f->next_pending;
-    while (f->tiles[t].state != SCHED_TILE_PENDING) t++;
     f->next_pending = t + 1;
-    sched_tile *tl = &f->tiles[t];
     tl->state = SCHED_TILE_ASSIGNED;
     tl->attempt++;
     tl->worker = best->serial;

@@ -10,6 +10,7 @@
 
 #define SCHED_MAX_FRAMES_IN_FLIGHT 2
 #define SCHED_FAIL_WORKERS 3        /* distinct workers a tile may fail on before its job fails */
+#define SCHED_MAX_TILE_FAILURES 9   /* failures in all, on however few workers, before it fails */
 
 /* Job states are the wire's, so STATUS needs no translation. */
 typedef enum {
@@ -29,6 +30,7 @@ typedef struct {
     double t_assigned;
     uint64_t failed_by[SCHED_FAIL_WORKERS]; /* distinct worker serials it failed on */
     int nfailed;
+    int failures;                /* failures in all, counting repeats on one worker */
     char *last_error;
 } sched_tile;
 

@@ -210,6 +210,37 @@ static void test_three_distinct_workers_fail_job(void **st)
     sched_free(s);
 }
 
+static void test_retry_elsewhere_and_failure_cap(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(1, 1, &job);
+    sched_worker *w1 = s_worker(s, "w1", 2);
+    s_feed(s);
+    sched_assign a;
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_ptr_equal(a.worker, w1);
+    assert_int_equal(sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, "bad", 1.0),
+                     SCHED_R_ACCEPTED);
+    /* w1 has more free credit than w2, but the retry goes to w2, where the tile has not failed. */
+    sched_worker *w2 = s_worker(s, "w2", 1);
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_ptr_equal(a.worker, w2);
+    sched_worker_lost(s, w2, 0, "bye", 1.0);
+    /* With only w1 left, a tile that always fails there fails its job after
+     * SCHED_MAX_TILE_FAILURES attempts in all instead of bouncing forever. */
+    int r = SCHED_R_ACCEPTED, n = 1;
+    while (r == SCHED_R_ACCEPTED) {
+        assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+        r = sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, "bad", 1.0);
+        n++;
+    }
+    assert_int_equal(r, SCHED_R_JOB_FAILED);
+    assert_int_equal(n, SCHED_MAX_TILE_FAILURES);
+    assert_non_null(strstr(sched_job_get(s, job)->message, "failed 9 times on 1 worker(s): bad"));
+    sched_free(s);
+}
+
 static void test_cancel(void **st)
 {
     (void)st;
@@ -278,7 +309,7 @@ int main(void)
         cmocka_unit_test(test_attempts_and_late_results),
         cmocka_unit_test(test_requeue_on_worker_loss),
         cmocka_unit_test(test_three_distinct_workers_fail_job),
-        cmocka_unit_test(test_cancel),
+        cmocka_unit_test(test_retry_elsewhere_and_failure_cap), cmocka_unit_test(test_cancel),
         cmocka_unit_test(test_frame_completion),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
