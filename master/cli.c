@@ -43,9 +43,10 @@ int cli_parse_frames(const char *text, int *first, int *last)
     long a, b;
     if (dash) {
         *dash = 0;
-        if (cli_parse_int(buf, 0, 1000000, &a) || cli_parse_int(dash + 1, 0, 1000000, &b)) return -1;
+        if (cli_parse_int(buf, 0, CLI_MAX_FRAME, &a) || cli_parse_int(dash + 1, 0, CLI_MAX_FRAME, &b))
+            return -1;
     } else {
-        if (cli_parse_int(buf, 0, 1000000, &a)) return -1;
+        if (cli_parse_int(buf, 0, CLI_MAX_FRAME, &a)) return -1;
         b = a;
     }
     if (a > b) return -1;
@@ -137,6 +138,11 @@ int cli_check_job(const scene_t *s, int first, int last, const char *pattern, ch
                   size_t errlen)
 {
     if (cli_check_pattern(pattern, err, errlen)) return -1;
+    if (first < 0 || last > CLI_MAX_FRAME || first > last) {
+        snprintf(err, errlen, "frames %d-%d: expected 0 <= first <= last <= %d", first, last,
+                 CLI_MAX_FRAME);
+        return -1;
+    }
     if (first != last && !strchr(pattern, '%')) {
         snprintf(err, errlen, "output %s has no frame number but %d frames were asked", pattern,
                  last - first + 1);

@@ -5,6 +5,9 @@
 #include <stddef.h>
 #include "scene.h"
 
+/* The largest frame number, as anim.last allows: frame counters never come near overflow. */
+#define CLI_MAX_FRAME 1000000
+
 /* Scene-related options collected from argv; the scene is loaded once all are seen, so that
  * --set always wins over the file whatever the order. */
 typedef struct {

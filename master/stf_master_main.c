@@ -24,7 +24,8 @@ static const char s_usage[] =
     "  --bind EP           ZeroMQ endpoint to bind (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
     "  --tile N            tile edge in pixels, 1..4096 (default 32)\n"
     "  --heartbeat-ms MS   heartbeat interval (default 1000); a worker silent for 3 intervals\n"
-    "                      is presumed dead and its tiles are requeued\n"
+    "                      is presumed dead and its tiles are requeued; give the workers\n"
+    "                      the same interval\n"
     "  --task-timeout S    seconds before an unanswered tile counts as failed (default 300)\n"
     "  --verbose           debug messages\n"
     "SIGINT/SIGTERM stop the master cleanly; jobs in flight are lost (no persistence yet).\n"
@@ -349,12 +350,15 @@ static int s_run(s_master *m, long max_batch)
 {
     zmq_msg_t msg;
     transport_peer peer;
+    /* Workers are expired only once every message that has arrived was read: after a stall of
+     * the loop (a slow frame write, a busy machine) their heartbeats are still in the socket. */
+    int drained = 1;
     while (!s_stop) {
         double now = clock_now();
         s_feed_frames(m, now);
         s_assign(m, now);
         s_heartbeats(m, now);
-        sched_expire_workers(m->sched, now, TRANSPORT_HEARTBEAT_LIVENESS * m->hb_interval);
+        if (drained) sched_expire_workers(m->sched, now, TRANSPORT_HEARTBEAT_LIVENESS * m->hb_interval);
         sched_check_timeouts(m->sched, now);
 
         uint64_t wj;
@@ -366,8 +370,12 @@ static int s_run(s_master *m, long max_batch)
             log_error("%s", m->err);
             return STF_EXIT_FAIL;
         }
-        if (!(items[0].revents & ZMQ_POLLIN)) continue;
+        if (!(items[0].revents & ZMQ_POLLIN)) {
+            drained = 1;
+            continue;
+        }
         /* Bounded batches keep heartbeats and assignment timely under a flood. */
+        drained = 0;
         for (long k = 0; k < max_batch && !s_stop; k++) {
             zmq_msg_init(&msg);
             rc = transport_router_recv(m->sock, &peer, &msg, ZMQ_DONTWAIT, m->err, sizeof m->err);
@@ -378,6 +386,7 @@ static int s_run(s_master *m, long max_batch)
                 if (peer.len) s_reply(m, &peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, "expected one frame per message");
             } else if (rc == TRANSPORT_EAGAIN) {
                 zmq_msg_close(&msg);
+                drained = 1;
                 break;
             } else {
                 zmq_msg_close(&msg);
@@ -429,9 +438,10 @@ int main(int argc, char **argv)
     memset(&sa, 0, sizeof sa);
     sa.sa_handler = s_on_signal;
     sigemptyset(&sa.sa_mask);
-    sigaction(SIGINT, &sa, NULL);
-    sigaction(SIGTERM, &sa, NULL);
-    signal(SIGPIPE, SIG_IGN);
+    if (sigaction(SIGINT, &sa, NULL) || sigaction(SIGTERM, &sa, NULL) || signal(SIGPIPE, SIG_IGN) == SIG_ERR) {
+        log_error("sigaction: %s", strerror(errno));
+        return STF_EXIT_FAIL;
+    }
 
     s_master m;
     memset(&m, 0, sizeof m);

@@ -36,7 +36,7 @@ static const char s_usage[] =
     "  --connect EP        master endpoint (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
     "  --credit N          tiles the master may keep in flight here, 1..4096 (default 2)\n"
     "  --heartbeat-ms MS   heartbeat interval, 10..60000 (default 1000); the master is taken\n"
-    "                      for gone after 3 intervals of silence\n"
+    "                      for gone after 3 intervals of silence; use the master's interval\n"
     "  --name NAME         worker name shown by `stf workers` (default HOST:PID)\n"
     "  --verbose           debug messages on stderr\n"
     "  --help              this text\n"
@@ -179,6 +179,7 @@ typedef struct {
     double last_recv, last_send;
     int got_any;            /* the master said something on this connection */
     int waiting_logged;     /* "waiting for the master" was said on this connection */
+    int queue_full_logged;  /* the send queue was full at the last send */
 } s_conn;
 
 enum { S_OUT_STOP, S_OUT_LOST, S_OUT_RESET, S_OUT_FAIL };
@@ -190,9 +191,14 @@ static int s_send(s_conn *c, const void *data, size_t len, const char *what)
     char err[256];
     int rc = transport_send(c->sock, data, len, ZMQ_DONTWAIT, err, sizeof err);
     if (rc == TRANSPORT_EAGAIN) {
-        log_warn("send queue to the master is full: dropped a %s", what);
+        /* Counted as sent, so that a full queue (a master that is not up yet) does not turn the
+         * heartbeat wait into a busy loop. */
+        if (!c->queue_full_logged) log_warn("send queue to the master is full: dropping a %s", what);
+        c->queue_full_logged = 1;
+        c->last_send = clock_now();
         return 0;
     }
+    c->queue_full_logged = 0;
     if (rc) {
         log_error("sending %s: %s", what, err);
         return -1;
