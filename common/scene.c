@@ -455,6 +455,11 @@ int scene_validate(const scene_t *s, char *err, size_t errlen)
     vec3 view = v3_sub(s->cam_look, s->cam_pos);
     if (s->first > s->last)
         snprintf(err, errlen, "anim.first (%d) is after anim.last (%d)", s->first, s->last);
+    /* The 4D map stores times as float: frames must stay several float steps apart (2^-21
+     * relative), or two history steps would share one time stamp. */
+    else if ((s->start_time * s->fps + s->last) > 0x1p21)
+        snprintf(err, errlen, "anim.start_time * anim.fps + anim.last exceeds %g: frame times "
+                 "would be too close for the 4D map's float time stamps", 0x1p21);
     else if (v3_len(view) == 0)
         snprintf(err, errlen, "camera.look_at equals camera.position");
     else if (v3_len(v3_cross(v3_norm(view), v3_norm(s->cam_up))) < 1e-9)

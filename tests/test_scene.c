@@ -396,6 +396,11 @@ static void test_validate(void **state)
     assert_string_equal(err, "anim.first (10) is after anim.last (9)");
 
     scene_defaults(&s);
+    s.start_time = 1e6;             /* 2.4e7 frame intervals: float time stamps would merge */
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    assert_non_null(strstr(err, "float time stamps"));
+
+    scene_defaults(&s);
     s.cam_look = s.cam_pos;
     assert_int_equal(scene_validate(&s, err, sizeof err), -1);
     assert_string_equal(err, "camera.look_at equals camera.position");
