@@ -333,6 +333,8 @@ static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, dou
         double rho = s_density(rf, P, tq, st);
         if (rho > 0) {
             double Te = exp(-acc.depth);
+            /* Departure: a constant sky term besides eq. 1's lights, so that the unlit side of
+             * the smoke is not black. */
             vec3 in = v3_scale(v3(rf->sky_avg[0], rf->sky_avg[1], rf->sky_avg[2]), s->ambient);
             if (rf->has_light) {
                 vec3 l;
@@ -342,6 +344,8 @@ static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, dou
                     in = v3_madd(in, s->light_color, E);
                 }
             }
+            /* Eq. 1's integrand: eye transmittance x light term x density; tau scales the
+             * density here because eq. 3 has replaced the exponent it scales in the paper. */
             L = v3_madd(L, v3_mul(in, s->gas_color), Te * s->tau * rho * step);
         }
         t += step;
@@ -418,6 +422,9 @@ static vec3 s_sample(const render_frame_t *rf, scratch_t *sc, int px, int py, in
     vec3 o = rf->eye;
     st->samples++;
 
+    /* Section 5 weights densities by 1/(tc - te); here that (regularized) weight is the density
+     * of the sample's time instead, and the whole ray lives in that one stored step. Departure
+     * from the paper: it averages the steps' images rather than weighting densities (README). */
     float tq = 0;
     if (rf->has_gas) {
         int j = gas_time_sample(u, rf->ps->step_dt, rf->ps->nsteps, NULL);
