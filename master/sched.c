@@ -165,6 +165,16 @@ int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, s
     int wf;
     if (!sched_wants_frame(s, &wj, &wf) || wj != job || wf != frame) return -1;
     sched_job *j = s->current;
+    /* A valid scene may ask for 16384 x 16384 (4 GiB a frame): running out of memory fails
+     * that job, not the master. */
+    float *rgba = calloc((size_t)j->scene.width * (size_t)j->scene.height * 4, sizeof(float));
+    if (!rgba) {
+        char why[128];
+        snprintf(why, sizeof why, "cannot allocate a %d x %d frame buffer", j->scene.width,
+                 j->scene.height);
+        s_end_job(s, j, SCHED_JOB_FAILED, why);
+        return -1;
+    }
     sched_frame *f = xcalloc(1, sizeof *f);
     f->job = job;
     f->frame = frame;
@@ -172,7 +182,7 @@ int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, s
     f->height = j->scene.height;
     f->ntiles = tiles_count(f->width, f->height, s->tile);
     f->tiles = xcalloc((size_t)f->ntiles, sizeof *f->tiles);
-    f->rgba = xcalloc((size_t)f->width * (size_t)f->height * 4, sizeof(float));
+    f->rgba = rgba;
     f->t_start = now;
     f->msg = msg;
     f->msg_len = len;

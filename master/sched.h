@@ -121,7 +121,8 @@ sched_job *sched_current(sched_t *s, double now);
 int sched_wants_frame(const sched_t *s, uint64_t *job, int *frame);
 
 /* Activates the frame sched_wants_frame asked for, taking ownership of its FRAME message
- * (msg from malloc). Returns 0, or -1 if the frame was not wanted (msg left to the caller). */
+ * (msg from malloc). Returns 0, or -1 if the frame was not wanted or its frame buffer could
+ * not be allocated, which fails the job (msg is then left to the caller). */
 int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, size_t len,
                       double now);
 
