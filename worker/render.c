@@ -231,9 +231,26 @@ static double s_density(const render_frame_t *rf, vec3 p, float tq, render_stats
     return gas_eq4_density(d2, n, rf->s.k2);
 }
 
+/* A sample's time, mapped to its stored step only when a ray of the sample reaches the gas, so
+ * that samples which never meet the gas pay nothing for time. */
+typedef struct {
+    double u;           /* the sample's time stratum in [0, 1) */
+    float tq;           /* the step's time, once ready */
+    int ready;
+} s_time;
+
+static float s_time_of(const render_frame_t *rf, s_time *tm)
+{
+    if (!tm->ready) {
+        tm->tq = rf->ps->step_t[gas_time_sample(tm->u, rf->ps->step_dt, rf->ps->nsteps, NULL)];
+        tm->ready = 1;
+    }
+    return tm->tq;
+}
+
 /* Transmittance from p towards the light through the gas (eq. 2 via eq. 3), 0 if a static
  * object blocks it. *l_out is the unit direction to the light and *dist its distance. */
-static double s_light_transmittance(const render_frame_t *rf, scratch_t *sc, vec3 p, float tq,
+static double s_light_transmittance(const render_frame_t *rf, scratch_t *sc, vec3 p, s_time *tm,
                                     vec3 *l_out, double *dist, render_stats *st)
 {
     vec3 L = v3_sub(rf->s.light_pos, p);
@@ -248,7 +265,7 @@ static double s_light_transmittance(const render_frame_t *rf, scratch_t *sc, vec
     if (s_occluded(&rf->s, p, l, dl)) return 0.0;
     double g0, g1;
     if (!rf->has_gas || !s_gas_interval(rf, p, l, dl, &g0, &g1)) return 1.0;
-    double depth = s_segment_depth(rf, sc, v3_madd(p, l, g0), l, g1 - g0, tq, st);
+    double depth = s_segment_depth(rf, sc, v3_madd(p, l, g0), l, g1 - g0, s_time_of(rf, tm), st);
     return exp(-depth);
 }
 
@@ -299,12 +316,12 @@ static void s_eye_advance(const render_frame_t *rf, const kd_hit *h, size_t n, d
  * march_h where particles are within reach of the ray and whole empty stretches are skipped.
  * Returns the in-scattered radiance and the transmittance through the whole interval. */
 static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, double g0, double g1,
-                    float tq, double jitter, double *T_out, render_stats *st)
+                    s_time *tm, double jitter, double *T_out, render_stats *st)
 {
     const scene_t *s = &rf->s;
     vec3 A = v3_madd(o, d, g0);
     double len = g1 - g0;
-    float a[3], b[3];
+    float a[3], b[3], tq = s_time_of(rf, tm);
     s_to_f3(A, a);
     s_to_f3(v3_madd(o, d, g1), b);
     st->capsule_queries++;
@@ -338,7 +355,7 @@ static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, dou
             vec3 in = v3_scale(v3(rf->sky_avg[0], rf->sky_avg[1], rf->sky_avg[2]), s->ambient);
             if (rf->has_light) {
                 vec3 l;
-                double dl, Tl = s_light_transmittance(rf, sc, P, tq, &l, &dl, st);
+                double dl, Tl = s_light_transmittance(rf, sc, P, tm, &l, &dl, st);
                 if (Tl > 0) {
                     double E = s->light_intensity * Tl * s_falloff(rf, dl) * gas_phase_hg(v3_dot(l, d), s->g);
                     in = v3_madd(in, s->light_color, E);
@@ -357,7 +374,7 @@ static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, dou
 
 /* Lambert shading of a static hit, with shadows from static objects and from the gas. */
 static vec3 s_shade_static(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, const hit_t *h,
-                           float tq, render_stats *st)
+                           s_time *tm, render_stats *st)
 {
     const scene_t *s = &rf->s;
     vec3 p = v3_madd(o, d, h->t);
@@ -369,7 +386,7 @@ static vec3 s_shade_static(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3
         vec3 L = v3_sub(s->light_pos, p);
         cosl = v3_dot(v3_norm(L), h->n);
         if (cosl > 0) {
-            double T = s_light_transmittance(rf, sc, p, tq, &l, &dl, st);
+            double T = s_light_transmittance(rf, sc, p, tm, &l, &dl, st);
             double E = s->light_intensity * T * cosl * s_falloff(rf, dl) / M_PI;
             c = v3_madd(c, v3_mul(h->albedo, s->light_color), E);
         }
@@ -425,23 +442,19 @@ static vec3 s_sample(const render_frame_t *rf, scratch_t *sc, int px, int py, in
     /* Section 5 weights densities by 1/(tc - te); here that (regularized) weight is the density
      * of the sample's time instead, and the whole ray lives in that one stored step. Departure
      * from the paper: it averages the steps' images rather than weighting densities (README). */
-    float tq = 0;
-    if (rf->has_gas) {
-        int j = gas_time_sample(u, rf->ps->step_dt, rf->ps->nsteps, NULL);
-        tq = rf->ps->step_t[j];
-    }
+    s_time tm = {u, 0.0f, 0};
 
     hit_t h;
     int hit = s_trace_static(s, o, d, DBL_MAX, &h);
     double tmax = hit ? h.t : 1e30;
-    vec3 behind = hit ? s_shade_static(rf, sc, o, d, &h, tq, st) : s_sky(rf, d);
+    vec3 behind = hit ? s_shade_static(rf, sc, o, d, &h, &tm, st) : s_sky(rf, d);
 
     double g0, g1;
     int in_rect = px >= rf->gx0 && px < rf->gx1 && py >= rf->gy0 && py < rf->gy1;
     if (!rf->has_gas || !in_rect || !s_gas_interval(rf, o, d, tmax, &g0, &g1)) return behind;
     st->gas_rays++;
     double T;
-    vec3 Lg = s_march(rf, sc, o, d, g0, g1, tq, jm, &T, st);
+    vec3 Lg = s_march(rf, sc, o, d, g0, g1, &tm, jm, &T, st);
     return v3_madd(Lg, behind, T);
 }
 
