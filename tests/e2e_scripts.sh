@@ -53,7 +53,8 @@ wait_workers() {  # wait_workers N: up to 10 s for the master to list N workers
   for _ in $(seq 40); do [ "$(count_workers)" = "$1" ] && return 0; sleep 0.25; done
   return 1
 }
-PATH="$tmp/shim:$PATH" HOSTS="hosta hostb" N=2 MASTER=$ep STF_RUN=$tmp/run \
+# The workers get the master's heartbeat interval, as they must.
+PATH="$tmp/shim:$PATH" HOSTS="hosta hostb" N=2 MASTER=$ep STF_RUN=$tmp/run WORKER_ARGS="--heartbeat-ms 200" \
   timeout 30 scripts/workers-ssh.sh start >"$tmp/ssh.out" 2>&1
 check "workers-ssh start: exit 0" 0 $?
 check "workers-ssh start: 4 pid files" 4 "$(find "$tmp/run" -name '*.pid' 2>/dev/null | wc -l)"
