@@ -47,7 +47,7 @@ BENCHES := $(patsubst tests/%.c,$(BUILD)/tests/%,$(wildcard tests/bench_*.c)) \
            $(patsubst tests/%.cpp,$(BUILD)/tests/%,$(wildcard tests/bench_*.cpp))
 
 DEB_PKGS := build-essential pkg-config libopenimageio-dev openimageio-tools libinih-dev \
-            libcmocka-dev libzmq3-dev gnuplot-nox libnanoflann-dev
+            libcmocka-dev libzmq3-dev gnuplot-nox libnanoflann-dev python3 bsdextrautils
 
 .PHONY: all deps test demo bench study clean
 all: $(PROGS)
