@@ -49,6 +49,11 @@ static int s_common(void *sock, const transport_opts *o, char *err, size_t errle
         (s_setint(sock, ZMQ_SNDHWM, o->hwm, "ZMQ_SNDHWM", err, errlen) ||
          s_setint(sock, ZMQ_RCVHWM, o->hwm, "ZMQ_RCVHWM", err, errlen)))
         return -1;
+    if (o && o->reconnect_min_ms > 0 &&
+        (s_setint(sock, ZMQ_RECONNECT_IVL, o->reconnect_min_ms, "ZMQ_RECONNECT_IVL", err, errlen) ||
+         s_setint(sock, ZMQ_RECONNECT_IVL_MAX, o->reconnect_max_ms, "ZMQ_RECONNECT_IVL_MAX", err,
+                  errlen)))
+        return -1;
     return 0;
 }
 

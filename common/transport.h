@@ -36,6 +36,8 @@ typedef struct {
     const char *curve_secret;
     int linger_ms;          /* ZMQ_LINGER on close: 0 for clients, ~1000 for a worker's BYE */
     int hwm;                /* SNDHWM and RCVHWM in messages; 0 = libzmq default (1000) */
+    int reconnect_min_ms;   /* > 0: libzmq's reconnect interval, doubled on each failed try ... */
+    int reconnect_max_ms;   /* ... up to this (ZMQ_RECONNECT_IVL and ZMQ_RECONNECT_IVL_MAX) */
 } transport_opts;
 
 /* ROUTER peer identity (the first frame of everything a ROUTER receives). */

@@ -380,6 +380,9 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
     transport_opts to;
     transport_opts_init(&to);
     to.linger_ms = S_BYE_LINGER_MS;
+    /* While the master is away libzmq keeps trying to connect, backing off from 1 s to 32 s. */
+    to.reconnect_min_ms = TRANSPORT_RECONNECT_MIN_MS;
+    to.reconnect_max_ms = TRANSPORT_RECONNECT_MAX_MS;
     long backoff = TRANSPORT_RECONNECT_MIN_MS;
     char err[256];
     for (int first = 1;; first = 0) {
