@@ -525,10 +525,12 @@ void sched_job_info(const sched_t *s, const sched_job *j, double now, proto_job_
     }
     for (int i = 0; i < s->nframes; i++) info->tiles_inflight += (uint32_t)s->frames[i]->tiles_assigned;
     for (size_t i = 0; i < s->nworkers; i++) info->workers += s->workers[i]->inflight > 0;
-    /* Rate of frames completed since the job started, applied to the remaining ones. */
-    double elapsed = now - j->t_start;
-    if (j->frames_done > 0 && elapsed > 0)
-        info->eta = elapsed / j->frames_done * (info->frames_total - j->frames_done);
+    /* Progress in frames, counting the finished tiles of the frames in flight, so that a job
+     * has an ETA during its first frame; its rate so far is applied to the rest. */
+    double elapsed = now - j->t_start, done = j->frames_done;
+    for (int i = 0; i < s->nframes; i++)
+        done += (double)s->frames[i]->tiles_done / s->frames[i]->ntiles;
+    if (done > 0 && elapsed > 0) info->eta = elapsed / done * (info->frames_total - done);
 }
 
 size_t sched_jobs(const sched_t *s, sched_job ***jobs)

@@ -241,6 +241,29 @@ static void test_retry_elsewhere_and_failure_cap(void **st)
     sched_free(s);
 }
 
+static void test_eta_within_first_frame(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(1, 2, &job);     /* 2 frames of 2 tiles each */
+    sched_worker *w = s_worker(s, "w", 1);
+    (void)w;
+    s_feed(s);
+    proto_job_info info;
+    sched_job_info(s, sched_job_get(s, job), 10.0, &info);
+    assert_true(info.eta < 0);          /* nothing done yet: unknown */
+    sched_assign a;
+    sched_frame *done;
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_int_equal(s_complete(s, &a, &done), SCHED_R_ACCEPTED);
+    /* Half a frame in 10 s: 1.5 frames to go take 30 s. */
+    sched_job_info(s, sched_job_get(s, job), 10.0, &info);
+    assert_float_equal(info.eta, 30.0, 1e-9);
+    assert_int_equal(info.tiles_done, 1);
+    assert_int_equal(info.tiles_total, 2);
+    sched_free(s);
+}
+
 static void test_cancel(void **st)
 {
     (void)st;
@@ -309,7 +332,7 @@ int main(void)
         cmocka_unit_test(test_attempts_and_late_results),
         cmocka_unit_test(test_requeue_on_worker_loss),
         cmocka_unit_test(test_three_distinct_workers_fail_job),
-        cmocka_unit_test(test_retry_elsewhere_and_failure_cap), cmocka_unit_test(test_cancel),
+        cmocka_unit_test(test_retry_elsewhere_and_failure_cap), cmocka_unit_test(test_eta_within_first_frame), cmocka_unit_test(test_cancel),
         cmocka_unit_test(test_frame_completion),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
