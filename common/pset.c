@@ -5,6 +5,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 void pset_init(pset_t *ps) { memset(ps, 0, sizeof *ps); }
 
@@ -63,7 +64,7 @@ int pset_bounds(const pset_t *ps, float lo[3], float hi[3])
 static int s_has_ext(const char *path, const char *ext)
 {
     size_t n = strlen(path), m = strlen(ext);
-    return n >= m && strcmp(path + n - m, ext) == 0;
+    return n >= m && strcasecmp(path + n - m, ext) == 0;
 }
 
 static void s_put_f32(FILE *f, float v)

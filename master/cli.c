@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 #include <sys/stat.h>
 
 void cli_scene_opts_init(cli_scene_opts *o, int argc)
@@ -134,10 +135,24 @@ int cli_check_pattern(const char *p, char *err, size_t errlen)
     return 0;
 }
 
-int cli_check_job(const scene_t *s, int first, int last, const char *pattern, char *err,
-                  size_t errlen)
+/* Case-insensitive test of a path's extension. */
+static int s_has_ext(const char *path, const char *ext)
+{
+    size_t n = strlen(path), m = strlen(ext);
+    return n >= m && strcasecmp(path + n - m, ext) == 0;
+}
+
+int cli_check_job(const scene_t *s, int first, int last, const char *pattern, cli_output kind,
+                  char *err, size_t errlen)
 {
     if (cli_check_pattern(pattern, err, errlen)) return -1;
+    int ok = kind == CLI_OUT_IMAGE ? s_has_ext(pattern, ".exr") || s_has_ext(pattern, ".png")
+                                   : s_has_ext(pattern, ".csv") || s_has_ext(pattern, ".ply");
+    if (!ok) {
+        snprintf(err, errlen, "output %s: the extension must be %s", pattern,
+                 kind == CLI_OUT_IMAGE ? ".exr or .png" : ".csv or .ply");
+        return -1;
+    }
     if (first < 0 || last > CLI_MAX_FRAME || first > last) {
         snprintf(err, errlen, "frames %d-%d: expected 0 <= first <= last <= %d", first, last,
                  CLI_MAX_FRAME);

@@ -33,11 +33,14 @@ int cli_scene_build(const cli_scene_opts *o, scene_t *s, int *first, int *last, 
  * otherwise only "%%". Returns 0 or -1 with a message. */
 int cli_check_pattern(const char *pattern, char *err, size_t errlen);
 
-/* The checks every job passes before anything is rendered: the pattern (cli_check_pattern),
- * a frame number in it when there are several frames, and a first frame that is not before
- * the simulation starts. Returns 0 or -1 with a message. */
-int cli_check_job(const scene_t *s, int first, int last, const char *pattern, char *err,
-                  size_t errlen);
+/* What an output pattern names: images (.exr, .png) or particle sets (.csv, .ply). */
+typedef enum { CLI_OUT_IMAGE, CLI_OUT_PARTICLES } cli_output;
+
+/* The checks every job passes before anything is rendered: the pattern (cli_check_pattern) and
+ * its extension, a frame number in it when there are several frames, the frame range, and a
+ * first frame that is not before the simulation starts. Returns 0 or -1 with a message. */
+int cli_check_job(const scene_t *s, int first, int last, const char *pattern, cli_output kind,
+                  char *err, size_t errlen);
 
 /* Formats the pattern for a frame (pattern must have passed cli_check_pattern) and creates the
  * parent directories. Returns 0 or -1 with a message. */

@@ -613,7 +613,7 @@ static int s_cmd_submit(int argc, char **argv)
         log_error("%s", err);
         goto done;
     }
-    if (cli_check_job(&s, first, last, pattern, err, sizeof err)) goto usage;
+    if (cli_check_job(&s, first, last, pattern, CLI_OUT_IMAGE, err, sizeof err)) goto usage;
     if (!(out = s_abs_pattern(pattern, err, sizeof err))) {
         log_error("%s", err);
         rc = STF_EXIT_FAIL;

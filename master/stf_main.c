@@ -119,7 +119,7 @@ static int s_cmd_render(int argc, char **argv)
     scene_t s;
     int first, last;
     if (cli_scene_build(&so, &s, &first, &last, err, sizeof err) ||
-        cli_check_job(&s, first, last, pattern, err, sizeof err))
+        cli_check_job(&s, first, last, pattern, CLI_OUT_IMAGE, err, sizeof err))
         goto usage_err;
 
     rc = STF_EXIT_OK;
@@ -198,7 +198,7 @@ static int s_cmd_particles(int argc, char **argv)
     scene_t s;
     int first, last;
     if (cli_scene_build(&so, &s, &first, &last, err, sizeof err) ||
-        cli_check_job(&s, first, last, pattern, err, sizeof err))
+        cli_check_job(&s, first, last, pattern, CLI_OUT_PARTICLES, err, sizeof err))
         goto usage_err;
     anim_t *an = anim_new(&s);
     pset_t ps;

@@ -50,6 +50,12 @@ check "bad scene: no wait for a master" 1 "$([ $((t1 - t0)) -lt 5 ] && echo 1 ||
 
 timeout 10 "$STF" submit --out 'out/%s.exr' --master "$ep" >/dev/null 2>&1
 check "bad output pattern: exit 2" 2 $?
+timeout 10 "$STF" submit --out 'out/f_%04d.jpg' --master "$ep" >/dev/null 2>"$tmp/err"
+check "unsupported image extension: exit 2 before anything is sent" 2 $?
+grep -q "extension must be .exr or .png" "$tmp/err"
+check "unsupported image extension: says which" 0 $?
+timeout 10 "$STF" render --frames 48 --out "$tmp/f_%04d.jpg" >/dev/null 2>&1
+check "render with an unsupported extension: exit 2, nothing rendered" 2 $?
 
 # Bad arguments.
 timeout 10 "$STF" status --no-such-option --master "$ep" >/dev/null 2>&1
