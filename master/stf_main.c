@@ -131,8 +131,17 @@ static int s_cmd_render(int argc, char **argv)
     for (int f = first; f <= last && rc == STF_EXIT_OK; f++, pc.frame_i++) {
         double t0 = clock_now();
         pc.t_frame = t0;
-        anim_frame(an, f, &ps);
+        if (anim_frame(an, f, &ps)) {
+            log_error("frame %d: the dynamics cannot run this scene", f);
+            rc = STF_EXIT_FAIL;
+            break;
+        }
         render_frame_t *rf = render_frame_new(&s, &ps, f);
+        if (!rf) {
+            log_error("frame %d: cannot build the particle map of %zu points", f, ps.n);
+            rc = STF_EXIT_FAIL;
+            break;
+        }
         render_stats st = {0};
         render_frame_tiled(rf, (int)tile, rgba, &st, s_progress, &pc);
         render_frame_free(rf);
@@ -206,7 +215,11 @@ static int s_cmd_particles(int argc, char **argv)
     int rc = STF_EXIT_OK;
     for (int f = first; f <= last; f++) {
         char path[4096];
-        anim_frame(an, f, &ps);
+        if (anim_frame(an, f, &ps)) {
+            log_error("frame %d: the dynamics cannot run this scene", f);
+            rc = STF_EXIT_FAIL;
+            break;
+        }
         if (cli_frame_path(pattern, f, path, sizeof path, err, sizeof err) ||
             pset_write_file(&ps, path, err, sizeof err)) {
             log_error("%s", err);
