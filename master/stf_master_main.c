@@ -23,7 +23,7 @@ static const char s_usage[] =
     "stitched and written through OpenImageIO. Jobs come from bin/stf submit.\n"
     "  --bind EP           ZeroMQ endpoint to bind (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
     "  --tile N            tile edge in pixels, 1..4096 (default 32)\n"
-    "  --heartbeat-ms MS   heartbeat interval (default 1000); a worker silent for 3 intervals\n"
+    "  --heartbeat-ms MS   heartbeat interval, 10..60000 (default 1000); a worker silent for 3 intervals\n"
     "                      is presumed dead and its tiles are requeued; give the workers\n"
     "                      the same interval\n"
     "  --task-timeout S    seconds before an unanswered tile counts as failed (default 300)\n"
@@ -45,6 +45,7 @@ typedef struct {
     producer_t *prod;
     uint64_t prod_job;       /* job the producer works for (0 = none) */
     double hb_interval;      /* seconds */
+    uint64_t to_workers, from_workers; /* message bytes since the last frame was written */
     proto_buf out;
     char err[1024];
 } s_master;
@@ -54,12 +55,14 @@ static int s_send(s_master *m, const transport_peer *peer, const void *data, siz
 {
     char err[256];
     int rc = transport_router_send(m->sock, peer, data, len, err, sizeof err);
+    sched_worker *w = sched_worker_find(m->sched, peer->data, peer->len);
     if (rc == 0) {
-        sched_worker *w = sched_worker_find(m->sched, peer->data, peer->len);
-        if (w) w->last_sent = clock_now();
+        if (w) {
+            w->last_sent = clock_now();
+            m->to_workers += len;
+        }
         return 0;
     }
-    sched_worker *w = sched_worker_find(m->sched, peer->data, peer->len);
     if (w) {
         log_warn("worker %s: send failed (%s); presumed lost", w->name, err);
         int n = sched_worker_lost(m->sched, w, 1, "send to worker failed", clock_now());
@@ -182,8 +185,11 @@ static void s_write_frame(s_master *m, sched_frame *f, double now)
     int bad = cli_frame_path(j->output, f->frame, path, sizeof path, err, sizeof err) ||
               image_write(path, f->width, f->height, f->rgba, &meta, err, sizeof err);
     if (bad) log_error("job %llu: %s", (unsigned long long)f->job, err);
-    else log_info("job %llu frame %d: %.3f s -> %s", (unsigned long long)f->job, f->frame,
-                  now - f->t_start, path);
+    else
+        log_info("job %llu frame %d: %.3f s, %llu bytes to workers and %llu from them -> %s",
+                 (unsigned long long)f->job, f->frame, now - f->t_start,
+                 (unsigned long long)m->to_workers, (unsigned long long)m->from_workers, path);
+    m->to_workers = m->from_workers = 0;
     sched_frame_finish(m->sched, f, bad ? err : NULL);
 }
 
@@ -243,7 +249,10 @@ static void s_on_message(s_master *m, const transport_peer *peer, const void *da
         return;
     }
     sched_worker *w = sched_worker_find(m->sched, peer->data, peer->len);
-    if (w) w->last_seen = clock_now();
+    if (w) {
+        w->last_seen = clock_now();
+        m->from_workers += len;
+    }
     switch (type) {
     case PROTO_HELLO: s_on_hello(m, peer, data, len); return;
     case PROTO_SUBMIT: s_on_submit(m, peer, data, len); return;
@@ -421,7 +430,7 @@ int main(int argc, char **argv)
         } else if (!strcmp(a, "--tile") && has) {
             if (cli_parse_int(argv[++i], 1, 4096, &tile)) goto bad_value;
         } else if (!strcmp(a, "--heartbeat-ms") && has) {
-            if (cli_parse_int(argv[++i], 10, 600000, &hb_ms)) goto bad_value;
+            if (cli_parse_int(argv[++i], 10, 60000, &hb_ms)) goto bad_value;
         } else if (!strcmp(a, "--task-timeout") && has) {
             if (cli_parse_int(argv[++i], 1, 86400 * 7, &task_timeout)) goto bad_value;
         } else {

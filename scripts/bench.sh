@@ -107,21 +107,28 @@ oiiotool "$tmp/s_0001.exr" "$tmp/f2_0001.exr" --diff >/dev/null 2>&1 || same=DIF
 printf '  %-44s %s\n' "frame 1 pixels: stf render vs farm (oiiotool)" "$same"
 echo
 
-echo "== bytes per frame, default scene frame 48 (computed from protocol/proto.c's layout)"
+echo "== bytes per frame, default scene frame 48, counted by the master (its log line for the frame)"
 run bin/stf particles --frames 48 --out "$tmp/p_%04d.csv" 2>/dev/null
 n=$(($(wc -l <"$tmp/p_0048.csv") - 1))
 nsteps=$(tail -n +2 "$tmp/p_0048.csv" | cut -d, -f5 | sort -u | wc -l)
-ini=$(bin/stf scene | wc -c)
-read -r w h <<<"$(bin/stf scene | awk -F' = ' '/^\[image\]/{s=1} s&&/^width/{w=$2} s&&/^height/{h=$2; print w, h; exit}')"
-tiles=$(( ((w + 31) / 32) * ((h + 31) / 32) ))
-frame_b=$((54 + ini + 8 * nsteps + 12 * n))
 printf '  %-44s %s\n' "particles n, time steps" "$n, $nsteps"
 printf '  %-44s %s\n' "4D particle set (x,y,z,t float32: 16 n)" "$((16 * n))"
-printf '  %-44s %s\n' "FRAME message (54 + INI $ini + 8 steps + 12 n)" "$frame_b"
-printf '  %-44s %s\n' "TILE messages ($tiles tiles of 32 x 48 bytes)" "$((48 * tiles))"
-printf '  %-44s %s\n' "sent per frame, 1 worker (FRAME + TILEs)" "$((frame_b + 48 * tiles))"
-printf '  %-44s %s\n' "sent per frame, 2 workers (2 FRAME + TILEs)" "$((2 * frame_b + 48 * tiles))"
-printf '  %-44s %s\n' "received per frame (RESULT: 68 + 16 w h)" "$((68 * tiles + 16 * w * h))"
+# bytes_line WORKERS: a one-frame job on a fresh master; prints the master's line for frame 48.
+bytes_line() {
+  local ep="ipc://$tmp/b$1.sock" pids=() p line
+  bin/stf-master --bind "$ep" >"$tmp/b$1.log" 2>&1 & pids+=("$!")
+  for _ in $(seq "$1"); do bin/stf-worker --connect "$ep" >/dev/null 2>&1 & pids+=("$!"); done
+  timeout 120 bin/stf submit --master "$ep" --frames 48 --out "$tmp/b$1_%04d.exr" --wait >/dev/null 2>&1 || true
+  line=$(grep 'frame 48:' "$tmp/b$1.log" || true)
+  for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
+  for p in "${pids[@]}"; do wait "$p" 2>/dev/null || true; done
+  sed -n 's/.* \([0-9]*\) bytes to workers and \([0-9]*\) from them.*/\1 \2/p' <<<"$line"
+}
+for nw in 1 2; do
+  read -r sent got <<<"$(bytes_line "$nw")"
+  printf '  %-44s %s\n' "sent to $nw worker(s) (FRAME, TILEs, heartbeats)" "${sent:-?}"
+  printf '  %-44s %s\n' "received from $nw worker(s) (RESULTs, ...)" "${got:-?}"
+done
 echo
 
 iw=64 ih=48 itile=1 iframes=1-8
