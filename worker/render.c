@@ -34,7 +34,8 @@ struct render_frame {
     double search_r;            /* radius of the eye-side list search */
     double march_h;             /* step inside the gas near particles */
     double depth_per_hit;       /* eq. 3: (rp/R)^2 */
-    double sky_avg[3];
+    vec3 gas_ambient;           /* gas.ambient x the mean sky colour */
+    double min_depth;           /* optical depth past which the march stops */
     vec3 eye, cu, cv, cw;
     double tan_half, aspect;
     int gx0, gy0, gx1, gy1;     /* screen rectangle that can see the gas, [gx0,gx1) x [gy0,gy1) */
@@ -335,7 +336,7 @@ static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, dou
     if (len > step * MAX_MARCH_STEPS) step = len / MAX_MARCH_STEPS;
     double t = jitter * step, t_prev = 0.0;
     size_t ahead = 0;                   /* first hit whose reach is not yet behind t */
-    double min_depth = -log(s->min_transmittance > 0 ? s->min_transmittance : 1e-300);
+    const double min_depth = rf->min_depth;
     while (t < len) {
         while (ahead < n && h[ahead].s < t - reach) ahead++;
         if (ahead == n) break;          /* nothing within reach of the rest of the ray */
@@ -352,7 +353,7 @@ static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, dou
             double Te = exp(-acc.depth);
             /* Departure: a constant sky term besides eq. 1's lights, so that the unlit side of
              * the smoke is not black. */
-            vec3 in = v3_scale(v3(rf->sky_avg[0], rf->sky_avg[1], rf->sky_avg[2]), s->ambient);
+            vec3 in = rf->gas_ambient;
             if (rf->has_light) {
                 vec3 l;
                 double dl, Tl = s_light_transmittance(rf, sc, P, tm, &l, &dl, st);
@@ -507,9 +508,8 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame)
     double kstep = 0.5 / sqrt(s->k2);
     rf->march_h = kstep < s->step ? (kstep > s->step / 8 ? kstep : s->step / 8) : s->step;
     rf->depth_per_hit = gas_eq3_depth(1.0, s->rp, s->R);
-    rf->sky_avg[0] = 0.5 * (s->sky_zenith.x + s->sky_horizon.x);
-    rf->sky_avg[1] = 0.5 * (s->sky_zenith.y + s->sky_horizon.y);
-    rf->sky_avg[2] = 0.5 * (s->sky_zenith.z + s->sky_horizon.z);
+    rf->gas_ambient = v3_scale(v3_add(s->sky_zenith, s->sky_horizon), 0.5 * s->ambient);
+    rf->min_depth = -log(s->min_transmittance > 0 ? s->min_transmittance : 1e-300);
 
     rf->eye = s->cam_pos;
     rf->cw = v3_norm(v3_sub(s->cam_look, s->cam_pos));
