@@ -249,20 +249,22 @@ static float s_time_of(const render_frame_t *rf, s_time *tm)
     return tm->tq;
 }
 
-/* Transmittance from p towards the light through the gas (eq. 2 via eq. 3), 0 if a static
- * object blocks it. *l_out is the unit direction to the light and *dist its distance. */
-static double s_light_transmittance(const render_frame_t *rf, scratch_t *sc, vec3 p, s_time *tm,
-                                    vec3 *l_out, double *dist, render_stats *st)
+/* The unit direction *l and distance *dl from p to the light; 0 when the light sits on p and
+ * has no direction from it. */
+static int s_light_dir(const render_frame_t *rf, vec3 p, vec3 *l, double *dl)
 {
     vec3 L = v3_sub(rf->s.light_pos, p);
-    double dl = v3_len(L);
-    *dist = dl;
-    if (!(dl > 1e-12)) {                /* the light sits on p: no direction to it */
-        *l_out = v3(0, 1, 0);
-        return 0.0;
-    }
-    vec3 l = v3_scale(L, 1.0 / dl);
-    *l_out = l;
+    *dl = v3_len(L);
+    if (!(*dl > 1e-12)) return 0;
+    *l = v3_scale(L, 1.0 / *dl);
+    return 1;
+}
+
+/* Transmittance from p along l to the light at distance dl through the gas (eq. 2 via eq. 3),
+ * 0 if a static object blocks it. */
+static double s_light_transmittance(const render_frame_t *rf, scratch_t *sc, vec3 p, vec3 l,
+                                    double dl, s_time *tm, render_stats *st)
+{
     if (s_occluded(&rf->s, p, l, dl)) return 0.0;
     double g0, g1;
     if (!rf->has_gas || !s_gas_interval(rf, p, l, dl, &g0, &g1)) return 1.0;
@@ -354,13 +356,12 @@ static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, dou
             /* Departure: a constant sky term besides eq. 1's lights, so that the unlit side of
              * the smoke is not black. */
             vec3 in = rf->gas_ambient;
-            if (rf->has_light) {
-                vec3 l;
-                double dl, Tl = s_light_transmittance(rf, sc, P, tm, &l, &dl, st);
-                if (Tl > 0) {
-                    double E = s->light_intensity * Tl * s_falloff(rf, dl) * gas_phase_hg(v3_dot(l, d), s->g);
-                    in = v3_madd(in, s->light_color, E);
-                }
+            vec3 l;
+            double dl, Tl;
+            if (rf->has_light && s_light_dir(rf, P, &l, &dl) &&
+                (Tl = s_light_transmittance(rf, sc, P, l, dl, tm, st)) > 0) {
+                double E = s->light_intensity * Tl * s_falloff(rf, dl) * gas_phase_hg(v3_dot(l, d), s->g);
+                in = v3_madd(in, s->light_color, E);
             }
             /* Eq. 1's integrand: eye transmittance x light term x density; tau scales the
              * density here because eq. 3 has replaced the exponent it scales in the paper. */
@@ -380,17 +381,12 @@ static vec3 s_shade_static(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3
     const scene_t *s = &rf->s;
     vec3 p = v3_madd(o, d, h->t);
     vec3 c = v3_scale(v3_mul(h->albedo, s->sky_horizon), STATIC_AMBIENT);
-    if (rf->has_light) {
-        vec3 l;
-        double dl;
-        double cosl = 0;
-        vec3 L = v3_sub(s->light_pos, p);
-        cosl = v3_dot(v3_norm(L), h->n);
-        if (cosl > 0) {
-            double T = s_light_transmittance(rf, sc, p, tm, &l, &dl, st);
-            double E = s->light_intensity * T * cosl * s_falloff(rf, dl) / M_PI;
-            c = v3_madd(c, v3_mul(h->albedo, s->light_color), E);
-        }
+    vec3 l;
+    double dl, cosl;
+    if (rf->has_light && s_light_dir(rf, p, &l, &dl) && (cosl = v3_dot(l, h->n)) > 0) {
+        double T = s_light_transmittance(rf, sc, p, l, dl, tm, st);
+        double E = s->light_intensity * T * cosl * s_falloff(rf, dl) / M_PI;
+        c = v3_madd(c, v3_mul(h->albedo, s->light_color), E);
     }
     return c;
 }
