@@ -223,7 +223,9 @@ static void s_on_tile_failed(s_master *m, sched_worker *w, const void *data, siz
     proto_tile_failed_free(&tf);
 }
 
-static void s_on_hello(s_master *m, const transport_peer *peer, const void *data, size_t len)
+/* known: the worker the peer already was (from s_on_message's lookup), or NULL. */
+static void s_on_hello(s_master *m, const transport_peer *peer, const sched_worker *known,
+                       const void *data, size_t len)
 {
     proto_hello h;
     char err[256];
@@ -231,7 +233,6 @@ static void s_on_hello(s_master *m, const transport_peer *peer, const void *data
         s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
         return;
     }
-    int known = sched_worker_find(m->sched, peer->data, peer->len) != NULL;
     sched_worker_hello(m->sched, peer->data, peer->len, h.name, h.pid, h.cores, clock_now());
     log_info("worker %s %s (pid %u)", h.name, known ? "said HELLO again: reset" : "joined", h.pid);
     proto_hello_free(&h);
@@ -254,7 +255,7 @@ static void s_on_message(s_master *m, const transport_peer *peer, const void *da
         m->from_workers += len;
     }
     switch (type) {
-    case PROTO_HELLO: s_on_hello(m, peer, data, len); return;
+    case PROTO_HELLO: s_on_hello(m, peer, w, data, len); return;
     case PROTO_SUBMIT: s_on_submit(m, peer, data, len); return;
     case PROTO_STATUS: s_on_status(m, peer, data, len); return;
     case PROTO_CANCEL: s_on_cancel(m, peer, data, len); return;

@@ -12,8 +12,6 @@
 
 typedef struct {
     int used;
-    uint64_t job;
-    int32_t frame;
     uint64_t stamp;         /* last use, for LRU eviction */
     proto_frame msg;        /* owns the decoded particle set that rf points into */
     scene_t scene;
@@ -50,7 +48,7 @@ static s_entry *s_find(const wloop_t *w, uint64_t job, int32_t frame)
 {
     for (int i = 0; i < WLOOP_CACHE; i++) {
         const s_entry *e = &w->e[i];
-        if (e->used && e->job == job && e->frame == frame) return (s_entry *)e;
+        if (e->used && e->msg.job == job && e->msg.frame == frame) return (s_entry *)e;
     }
     return NULL;
 }
@@ -77,7 +75,7 @@ static s_entry *s_slot(wloop_t *w, uint64_t job, int32_t frame)
         }
     }
     if (e->used) {
-        log_debug("frame cache: dropping job %" PRIu64 " frame %" PRId32, e->job, e->frame);
+        log_debug("frame cache: dropping job %" PRIu64 " frame %" PRId32, e->msg.job, e->msg.frame);
         s_entry_clear(e);
     }
     return e;
@@ -87,8 +85,6 @@ static void s_frame(wloop_t *w, proto_frame *m)
 {
     s_entry *e = s_slot(w, m->job, m->frame);
     e->used = 1;
-    e->job = m->job;
-    e->frame = m->frame;
     e->stamp = ++w->clock;
     e->msg = *m;            /* takes ownership of the decoded strings and arrays */
     memset(m, 0, sizeof *m);
@@ -103,10 +99,10 @@ static void s_frame(wloop_t *w, proto_frame *m)
                  e->msg.pset.n);
     }
     if (e->rf)
-        log_debug("frame cache: job %" PRIu64 " frame %" PRId32 ": %zu particles", e->job,
-                  e->frame, e->msg.pset.n);
+        log_debug("frame cache: job %" PRIu64 " frame %" PRId32 ": %zu particles", e->msg.job,
+                  e->msg.frame, e->msg.pset.n);
     else
-        log_warn("job %" PRIu64 " frame %" PRId32 ": %s", e->job, e->frame, e->err);
+        log_warn("job %" PRIu64 " frame %" PRId32 ": %s", e->msg.job, e->msg.frame, e->err);
 }
 
 static int s_failed(proto_buf *reply, const proto_tile *t, const char *message, char *err,
