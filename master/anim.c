@@ -8,6 +8,8 @@ struct anim {
     scene_t s;
     dyn_t *d;
     int next;           /* next frame whose time has not been recorded yet */
+    int (*stop)(void *);
+    void *stop_ctx;
 };
 
 double anim_frame_time(const scene_t *s, int frame)
@@ -39,6 +41,12 @@ void anim_free(anim_t *a)
     free(a);
 }
 
+void anim_set_stop(anim_t *a, int (*stop)(void *ctx), void *ctx)
+{
+    a->stop = stop;
+    a->stop_ctx = ctx;
+}
+
 int anim_frame(anim_t *a, int frame, pset_t *ps)
 {
     if (anim_frame_time(&a->s, frame) < 0) return -1;
@@ -52,6 +60,7 @@ int anim_frame(anim_t *a, int frame, pset_t *ps)
         a->next = s_first_frame(&a->s);
     }
     while (a->next <= frame) {
+        if (a->stop && a->stop(a->stop_ctx)) return ANIM_STOPPED;
         dyn_advance_to(a->d, anim_frame_time(&a->s, a->next));
         a->next++;
     }

@@ -8,16 +8,24 @@
 
 typedef struct anim anim_t;
 
+#define ANIM_STOPPED (-2)
+
 /* Frame f is at t = anim.start_time + (f - 1) / anim.fps. */
 double anim_frame_time(const scene_t *s, int frame);
 
 anim_t *anim_new(const scene_t *s);
 void anim_free(anim_t *a);
 
+/* Makes anim_frame ask stop(ctx) before each frame interval it simulates and give up when it
+ * returns non-zero, so that a master can cancel or quit a job whose first frame lies hours of
+ * simulation away. stop may be NULL (never stop); it is called from anim_frame's thread. */
+void anim_set_stop(anim_t *a, int (*stop)(void *ctx), void *ctx);
+
 /* Fills ps with frame's 4D particle set. The dynamics always record a history sample at every
  * frame time from t = 0, so the set does not depend on which frames were asked before; asking
- * for an earlier frame than the last one restarts the simulation. Returns 0, or -1 if the frame
- * time is negative. */
+ * for an earlier frame than the last one restarts the simulation. Returns 0, -1 if the frame
+ * time is negative, or ANIM_STOPPED if the stop callback ended it (the simulation is then
+ * kept where it stopped, and a later call resumes it). */
 int anim_frame(anim_t *a, int frame, pset_t *ps);
 
 #endif

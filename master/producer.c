@@ -7,6 +7,7 @@
 #include <fcntl.h>
 #include <pthread.h>
 #include <signal.h>
+#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -27,9 +28,10 @@ struct producer {
     pthread_t thread;
     pthread_mutex_t mu;
     pthread_cond_t cv;
-    int quit;
+    /* quit and gen are written under mu but read without it by s_stop, mid-dynamics. */
+    atomic_int quit;
     uint64_t job;           /* 0 = idle */
-    uint64_t gen;           /* bumped by every producer_start, so stale work is discarded */
+    atomic_uint_fast64_t gen; /* bumped by every producer_start, so stale work is discarded */
     scene_t scene;
     int next, last;
     uint32_t fields;
@@ -58,12 +60,26 @@ static void s_clear_queue(producer_t *p)
     p->nq = 0;
 }
 
+typedef struct {
+    producer_t *p;
+    uint64_t gen;           /* the generation the dynamics run for */
+} s_stop_ctx;
+
+/* Stops the dynamics as soon as their work is stale (cancel, another job) or the master quits,
+ * rather than after a frame that may lie hours of simulation away. */
+static int s_stop(void *arg)
+{
+    const s_stop_ctx *c = arg;
+    return atomic_load(&c->p->quit) || atomic_load(&c->p->gen) != c->gen;
+}
+
 static void *s_run(void *arg)
 {
     producer_t *p = arg;
     anim_t *an = NULL;
     char *ini = NULL;
     uint64_t my_gen = 0;
+    s_stop_ctx stop = {p, 0};
     pset_t ps;
     pset_init(&ps);
     pthread_mutex_lock(&p->mu);
@@ -85,9 +101,16 @@ static void *s_run(void *arg)
             an = anim_new(&scene);
             ini = scene_to_ini(&scene);
             my_gen = gen;
+            stop.gen = gen;
+            anim_set_stop(an, s_stop, &stop);
         }
         s_item it = {frame, NULL, 0, ""};
-        if (anim_frame(an, frame, &ps)) {
+        int arc = anim_frame(an, frame, &ps);
+        if (arc == ANIM_STOPPED) {
+            pthread_mutex_lock(&p->mu);
+            continue;           /* the loop sees the new job or quit */
+        }
+        if (arc) {
             snprintf(it.err, sizeof it.err, "frame %d: dynamics failed (time before the start)", frame);
         } else {
             proto_frame m = {job, frame, ini, fields, ps};

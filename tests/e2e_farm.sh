@@ -68,6 +68,7 @@ worker_field() {
 job_field() {  # job_field JOB KEY
   stf status "$1" --timeout 2 | awk -v k="$2=" 'index($0, k) == 1 {print substr($0, length(k) + 1)}'
 }
+exited() { [ -z "$(ps -o stat= -p "$1" | grep -v Z)" ]; }  # gone or a zombie
 gt0() { [ "${1:-0}" -gt 0 ] 2>/dev/null; }
 worker_known() { [ -n "$(worker_field "$1" name)" ]; }
 worker_gone() { ! worker_known "$1"; }
@@ -143,6 +144,21 @@ stf submit --frames 2 --out "$tmp/d_%04d.exr" "${SMALL[@]}" --wait --timeout 30 
 check "d: a job after the cancelled one completes" 0 $?
 same_frames "$tmp/d" "$tmp/ref" 2 2
 check "d: and its frame is pixel-identical" 0 $?
+# A job whose first frame lies minutes of dynamics away: cancel and shutdown must not wait for them.
+far=$(stf submit --frames 900000 --out "$tmp/far_%04d.exr" "${SMALL[@]}" | sed 's/^job=//')
+wait_for 10 grep -q "job $far started" "$tmp/ma.log"
+check "d: the far-frame job started its dynamics" 0 $?
+sleep 0.3
+check "d: cancel during the dynamics prints state=cancelled" "state=cancelled" "$(stf cancel "$far")"
+stf submit --frames 1 --out "$tmp/n_%04d.exr" "${SMALL[@]}" --wait --timeout 10 >/dev/null
+check "d: the next job completes without waiting for the cancelled dynamics" 0 $?
+stf submit --frames 900000 --out "$tmp/far_%04d.exr" "${SMALL[@]}" >/dev/null
+sleep 0.3
+kill -TERM "$master_pid"
+wait_for 5 exited "$master_pid"
+check "d: SIGTERM mid-dynamics stops the master within 5 s" 0 $?
+wait_for 1 exited "$master_pid" && wait "$master_pid"
+check "d: and it exits 0" 0 $?
 
 # --- b, e. SIGKILL one of two workers mid-frame: the job completes with identical pixels --------
 section "b, e"
