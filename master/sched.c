@@ -20,6 +20,10 @@ struct sched {
     int nframes;
     sched_worker **workers;
     size_t nworkers, capworkers;
+    /* The latest lost workers, oldest first, kept (without identity or tiles) only so that
+     * WORKERS can show which hosts died and their counts. */
+    sched_worker *lost[SCHED_KEEP_LOST];
+    int nlost;
     uint64_t next_serial;
 };
 
@@ -62,6 +66,7 @@ void sched_free(sched_t *s)
     free(s->jobs);
     for (size_t i = 0; i < s->nworkers; i++) s_worker_free(s->workers[i]);
     free(s->workers);
+    for (int i = 0; i < s->nlost; i++) s_worker_free(s->lost[i]);
     free(s);
 }
 
@@ -312,6 +317,16 @@ sched_worker *sched_worker_hello(sched_t *s, const void *ident, size_t ident_len
     w->pid = pid;
     w->cores = cores;
     w->last_seen = now;
+    /* A worker we gave up on that comes back (SIGCONT, a network that healed) is no longer lost. */
+    for (int i = 0; i < s->nlost;) {
+        if (s->lost[i]->pid == pid && strcmp(s->lost[i]->name, name) == 0) {
+            s_worker_free(s->lost[i]);
+            memmove(&s->lost[i], &s->lost[i + 1], (size_t)(s->nlost - i - 1) * sizeof s->lost[0]);
+            s->nlost--;
+        } else {
+            i++;
+        }
+    }
     return w;
 }
 
@@ -330,7 +345,18 @@ int sched_worker_lost(sched_t *s, sched_worker *w, int as_failure, const char *w
             s->workers[i] = s->workers[--s->nworkers];
             break;
         }
-    s_worker_free(w);
+    if (!as_failure) {          /* it said BYE: nothing to look into */
+        s_worker_free(w);
+        return n;
+    }
+    if (s->nlost == SCHED_KEEP_LOST) {
+        s_worker_free(s->lost[0]);
+        memmove(&s->lost[0], &s->lost[1], (SCHED_KEEP_LOST - 1) * sizeof s->lost[0]);
+        s->nlost--;
+    }
+    w->ident_len = 0;
+    w->inflight = w->capacity = 0;
+    s->lost[s->nlost++] = w;
     return n;
 }
 
@@ -541,19 +567,22 @@ size_t sched_jobs(const sched_t *s, sched_job ***jobs)
 
 proto_worker_info *sched_worker_infos(const sched_t *s, double now, uint32_t *count)
 {
-    proto_worker_info *v = xcalloc(s->nworkers ? s->nworkers : 1, sizeof *v);
-    for (size_t i = 0; i < s->nworkers; i++) {
-        const sched_worker *w = s->workers[i];
+    size_t n = s->nworkers + (size_t)s->nlost;
+    proto_worker_info *v = xcalloc(n ? n : 1, sizeof *v);
+    for (size_t i = 0; i < n; i++) {
+        int lost = i >= s->nworkers;
+        const sched_worker *w = lost ? s->lost[i - s->nworkers] : s->workers[i];
         v[i].name = w->name;
         v[i].pid = w->pid;
         v[i].cores = w->cores;
-        v[i].state = w->inflight > 0 ? PROTO_WORKER_BUSY : PROTO_WORKER_IDLE;
+        v[i].state = lost ? PROTO_WORKER_LOST
+                     : w->inflight > 0 ? PROTO_WORKER_BUSY : PROTO_WORKER_IDLE;
         v[i].tiles_done = w->tiles_done;
         v[i].tiles_inflight = (uint32_t)w->inflight;
         v[i].last_seen = now > w->last_seen ? now - w->last_seen : 0;
         v[i].failures = w->failures;
     }
-    *count = (uint32_t)s->nworkers;
+    *count = (uint32_t)n;
     return v;
 }
 

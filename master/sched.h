@@ -11,6 +11,7 @@
 #define SCHED_MAX_FRAMES_IN_FLIGHT 2
 #define SCHED_FAIL_WORKERS 3        /* distinct workers a tile may fail on before its job fails */
 #define SCHED_MAX_TILE_FAILURES 9   /* failures in all, on however few workers, before it fails */
+#define SCHED_KEEP_LOST 32          /* lost workers WORKERS still lists */
 
 /* Job states are the wire's, so STATUS needs no translation. */
 typedef enum {
@@ -145,7 +146,9 @@ sched_worker *sched_worker_find(sched_t *s, const void *ident, size_t ident_len)
 void sched_worker_ready(sched_t *s, sched_worker *w, uint32_t credit);
 
 /* Removes a worker (BYE, heartbeat death, failed send); its tiles go back to the queue, and
- * when as_failure they count as failed on it (which may fail the job). w is freed.
+ * when as_failure they count as failed on it (which may fail the job). w is then no longer
+ * usable: a worker lost as_failure is listed as lost by sched_worker_infos (the latest
+ * SCHED_KEEP_LOST of them, until it says HELLO again), one that left is freed.
  * Returns the number of tiles requeued. */
 int sched_worker_lost(sched_t *s, sched_worker *w, int as_failure, const char *why, double now);
 
@@ -175,7 +178,7 @@ int sched_tile_failed(sched_t *s, sched_worker *w, uint64_t job, int frame, uint
  * after its last frame), else the job FAILED with that message. The frame is freed. */
 void sched_frame_finish(sched_t *s, sched_frame *f, const char *write_err);
 
-/* STATUS and WORKERS replies. Strings point into the scheduler: valid until the next call
+/* STATUS and WORKERS replies (WORKERS: the connected workers, then the lost ones). Strings point into the scheduler: valid until the next call
  * that changes it. info arrays are malloc'd; the caller frees them (not their strings). */
 void sched_job_info(const sched_t *s, const sched_job *j, double now, proto_job_info *info);
 size_t sched_jobs(const sched_t *s, sched_job ***jobs);

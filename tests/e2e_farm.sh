@@ -71,7 +71,7 @@ job_field() {  # job_field JOB KEY
 exited() { [ -z "$(ps -o stat= -p "$1" | grep -v Z)" ]; }  # gone or a zombie
 gt0() { [ "${1:-0}" -gt 0 ] 2>/dev/null; }
 worker_known() { [ -n "$(worker_field "$1" name)" ]; }
-worker_gone() { ! worker_known "$1"; }
+worker_lost() { [ "$(worker_field "$1" state)" = lost ]; }
 # same_frames PREFIX_A PREFIX_B FIRST LAST: every frame pixel-identical (zero tolerance)?
 same_frames() {
   local f
@@ -180,13 +180,14 @@ kill -9 "$b2_pid"
 # e. The master logs the requeue when it declares the worker dead (or a send to it fails).
 if wait_for 10 grep -Eq 'b2.*presumed' "$tmp/mb.log"; then
   t_requeue=$(now)
-  wait_for 10 worker_gone b2
+  wait_for 10 worker_lost b2
+  check "b: stf workers lists the killed worker as lost" 0 $?
   t_gone=$(now)
   silent=$(grep -Eo 'b2 silent for [0-9.]+ s' "$tmp/mb.log" | head -1)
   requeued=$(grep -A1 'b2.*presumed' "$tmp/mb.log" | grep -Eo '[0-9]+ tile\(s\) requeued' | head -1)
   echo "figure: SIGKILL -> tiles requeued (master log line seen): $(python3 -c "print('%.3f' % ($t_requeue - $t_kill))") s" \
        "(heartbeat $HB ms; master: ${requeued:-no count}, ${silent:-found by a failed send})"
-  echo "figure: SIGKILL -> worker gone from stf workers: $(python3 -c "print('%.3f' % ($t_gone - $t_kill))") s"
+  echo "figure: SIGKILL -> worker listed as lost by stf workers: $(python3 -c "print('%.3f' % ($t_gone - $t_kill))") s"
   gt0 "$(echo "$requeued" | grep -Eo '^[0-9]+')"
   check "b: b2 held tiles in flight when it was killed (the master requeued them)" 0 $?
 else
@@ -206,6 +207,8 @@ if wait_for 10 grep -q 'b3 silent for' "$tmp/mb.log"; then
 else
   check "e: the master declared the stopped worker b3 dead" 0 1
 fi
+worker_lost b3
+check "e: stf workers lists the stopped worker as lost" 0 $?
 kill -9 "$b3_pid"
 { wait "$b3_pid"; } 2>/dev/null
 render_ref "$tmp/bref" 1-4 "${SLOW[@]}"

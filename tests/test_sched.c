@@ -324,6 +324,57 @@ static void test_frame_completion(void **st)
     sched_free(s);
 }
 
+/* WORKERS lists lost workers (not ones that left) after the connected ones, at most
+ * SCHED_KEEP_LOST of them, and forgets one that says HELLO again. */
+static void test_lost_workers_listed(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(1, 1, &job);
+    sched_worker *a = s_worker(s, "a", 2);
+    sched_worker *b = s_worker(s, "b", 2);
+    sched_worker *c = s_worker(s, "c", 2);
+    s_feed(s);
+    sched_assign as;
+    assert_int_equal(sched_assign_next(s, 0.0, &as), 1);
+    sched_worker *holder = as.worker;
+    assert_int_equal(sched_worker_lost(s, holder, 1, "silent", 0.5), 1);
+    sched_worker *gone = holder == a ? b : a;
+    assert_int_equal(sched_worker_lost(s, gone, 0, "BYE", 0.5), 0);
+    uint32_t n;
+    proto_worker_info *v = sched_worker_infos(s, 2.0, &n);
+    assert_int_equal(n, 2);
+    assert_ptr_equal(v[0].name, c->name);
+    assert_int_not_equal(v[0].state, PROTO_WORKER_LOST);
+    assert_int_equal(v[1].state, PROTO_WORKER_LOST);
+    assert_int_equal(v[1].failures, 1);
+    assert_int_equal(v[1].tiles_inflight, 0);
+    char lost_name[8];
+    snprintf(lost_name, sizeof lost_name, "%s", v[1].name);
+    free(v);
+    /* The lost one comes back under a new identity: listed once, connected. */
+    sched_worker_hello(s, "new", 3, lost_name, 1, 1, 3.0);
+    v = sched_worker_infos(s, 3.0, &n);
+    assert_int_equal(n, 2);
+    for (uint32_t i = 0; i < n; i++) assert_int_not_equal(v[i].state, PROTO_WORKER_LOST);
+    free(v);
+    /* Many losses keep only the latest SCHED_KEEP_LOST. */
+    for (int i = 0; i < SCHED_KEEP_LOST + 5; i++) {
+        char name[16];
+        snprintf(name, sizeof name, "w%d", i);
+        sched_worker *w = sched_worker_hello(s, name, strlen(name), name, 100 + (uint32_t)i, 1, 4.0);
+        sched_worker_lost(s, w, 1, "silent", 5.0);
+    }
+    v = sched_worker_infos(s, 6.0, &n);
+    assert_int_equal(n, 2 + SCHED_KEEP_LOST);
+    char last[16];
+    snprintf(last, sizeof last, "w%d", SCHED_KEEP_LOST + 4);
+    assert_string_equal(v[n - 1].name, last);
+    assert_string_equal(v[2].name, "w5");
+    free(v);
+    sched_free(s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -334,6 +385,7 @@ int main(void)
         cmocka_unit_test(test_three_distinct_workers_fail_job),
         cmocka_unit_test(test_retry_elsewhere_and_failure_cap), cmocka_unit_test(test_eta_within_first_frame), cmocka_unit_test(test_cancel),
         cmocka_unit_test(test_frame_completion),
+        cmocka_unit_test(test_lost_workers_listed),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
