@@ -193,12 +193,26 @@ static void s_write_frame(s_master *m, sched_frame *f, double now)
     sched_frame_finish(m->sched, f, bad ? err : NULL);
 }
 
-static void s_on_result(s_master *m, sched_worker *w, const void *data, size_t len)
+/* A worker whose message we cannot decode is broken, and we cannot tell which tile it meant:
+ * its tiles are requeued at once (as failures on it, so that a tile that breaks workers still
+ * fails its job) rather than when the task timeout ends, and DISCONNECT makes it start over. */
+static void s_drop_broken(s_master *m, sched_worker *w, const transport_peer *peer,
+                          const char *what, const char *err)
+{
+    char why[512];
+    snprintf(why, sizeof why, "worker %s sent a bad %s: %s", w->name, what, err);
+    int n = sched_worker_lost(m->sched, w, 1, why, clock_now());
+    log_warn("%s; dropped, %d tile(s) requeued", why, n);
+    s_send_empty(m, peer, PROTO_DISCONNECT);
+}
+
+static void s_on_result(s_master *m, sched_worker *w, const transport_peer *peer,
+                        const void *data, size_t len)
 {
     proto_result r;
     char err[256];
     if (proto_decode_result(data, len, &r, err, sizeof err)) {
-        log_warn("worker %s: bad RESULT: %s", w->name, err);
+        s_drop_broken(m, w, peer, "RESULT", err);
         return;
     }
     double now = clock_now();
@@ -209,12 +223,13 @@ static void s_on_result(s_master *m, sched_worker *w, const void *data, size_t l
     proto_result_free(&r);
 }
 
-static void s_on_tile_failed(s_master *m, sched_worker *w, const void *data, size_t len)
+static void s_on_tile_failed(s_master *m, sched_worker *w, const transport_peer *peer,
+                             const void *data, size_t len)
 {
     proto_tile_failed tf;
     char err[256];
     if (proto_decode_tile_failed(data, len, &tf, err, sizeof err)) {
-        log_warn("worker %s: bad TILE_FAILED: %s", w->name, err);
+        s_drop_broken(m, w, peer, "TILE_FAILED", err);
         return;
     }
     log_warn("worker %s: job %llu frame %d tile %u attempt %u failed: %s", w->name,
@@ -280,16 +295,16 @@ static void s_on_message(s_master *m, const transport_peer *peer, const void *da
     if (type == PROTO_READY) {
         proto_ready r;
         if (proto_decode_ready(data, len, &r, err, sizeof err) == 0) sched_worker_ready(m->sched, w, r.credit);
-        else log_warn("worker %s: bad READY: %s", w->name, err);
+        else s_drop_broken(m, w, peer, "READY", err);
     } else if (type == PROTO_BYE) {
         char name[256];
         snprintf(name, sizeof name, "%s", w->name);
         int n = sched_worker_lost(m->sched, w, 0, "worker left", clock_now());
         log_info("worker %s left (BYE), %d tile(s) requeued", name, n);
     } else if (type == PROTO_RESULT) {
-        s_on_result(m, w, data, len);
+        s_on_result(m, w, peer, data, len);
     } else if (type == PROTO_TILE_FAILED) {
-        s_on_tile_failed(m, w, data, len);
+        s_on_tile_failed(m, w, peer, data, len);
     }
 }
 

@@ -1,6 +1,7 @@
 /* test_master_input.c: a real bin/stf-master on ipc:// in a temporary folder, fed bad input over
  * a DEALER (garbage, empty, wrong version, truncated, multipart, unknown job, bad scene, worker
- * messages from a stranger): each gets the right reply, and the master keeps serving. */
+ * messages from a stranger, a worker's undecodable RESULT): each gets the right reply, and the
+ * master keeps serving. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -25,6 +26,9 @@ static char s_ep[256];
 static char s_log[256];
 static pid_t s_pid = -1;
 static void *s_ctx;
+/* Sockets open while checks run; the teardown closes any a failed check left open, since
+ * zmq_ctx_term would otherwise wait for them forever. */
+static void *s_req_sock, *s_worker_sock;
 static char s_err[512];
 
 typedef struct {
@@ -46,7 +50,7 @@ static void s_reply_free(s_reply *r)
 static s_reply s_request(const void *const *parts, const size_t *lens, int nparts, long wait_ms)
 {
     s_reply r = {-1, NULL, 0};
-    void *sock = zmq_socket(s_ctx, ZMQ_DEALER);
+    void *sock = s_req_sock = zmq_socket(s_ctx, ZMQ_DEALER);
     assert_non_null(sock);
     int linger = 0;
     assert_int_equal(zmq_setsockopt(sock, ZMQ_LINGER, &linger, sizeof linger), 0);
@@ -67,6 +71,7 @@ static s_reply s_request(const void *const *parts, const size_t *lens, int npart
         zmq_msg_close(&msg);
         assert_int_equal(proto_peek_type(r.data, r.len, &r.type, s_err, sizeof s_err), 0);
     }
+    s_req_sock = NULL;
     zmq_close(sock);
     return r;
 }
@@ -155,6 +160,9 @@ static int s_teardown(void **state)
         waitpid(s_pid, NULL, 0);
         s_pid = -1;
     }
+    if (s_req_sock) zmq_close(s_req_sock);
+    if (s_worker_sock) zmq_close(s_worker_sock);
+    s_req_sock = s_worker_sock = NULL;
     if (s_ctx) zmq_ctx_term(s_ctx);
     s_ctx = NULL;
     char path[300];
@@ -329,6 +337,72 @@ static void test_still_serving(void **state)
     s_assert_alive();
 }
 
+/* Receives on sock for up to wait_ms, skipping HEARTBEATs; the type of the first other message,
+ * or -1. */
+static int s_recv_type(void *sock, long wait_ms)
+{
+    for (long waited = 0; waited < wait_ms; waited += 50) {
+        zmq_pollitem_t item = {sock, 0, ZMQ_POLLIN, 0};
+        int n = zmq_poll(&item, 1, 50);
+        assert_true(n >= 0);
+        if (n == 0) continue;
+        zmq_msg_t msg;
+        assert_int_equal(zmq_msg_init(&msg), 0);
+        assert_true(zmq_msg_recv(&msg, sock, 0) >= 0);
+        int type = -1;
+        assert_int_equal(proto_peek_type(zmq_msg_data(&msg), zmq_msg_size(&msg), &type, s_err,
+                                         sizeof s_err), 0);
+        assert_int_equal(zmq_msg_close(&msg), 0);
+        if (type != PROTO_HEARTBEAT) return type;
+    }
+    return -1;
+}
+
+/* A worker that sends an undecodable RESULT is dropped at once, not when the task timeout
+ * (300 s) ends: the master answers DISCONNECT, lists it as lost, and requeues its tile. Runs
+ * after test_still_serving, whose job gives the worker a tile. */
+static void test_broken_worker(void **state)
+{
+    (void)state;
+    void *sock = s_worker_sock = zmq_socket(s_ctx, ZMQ_DEALER);
+    assert_non_null(sock);
+    int linger = 0;
+    assert_int_equal(zmq_setsockopt(sock, ZMQ_LINGER, &linger, sizeof linger), 0);
+    assert_int_equal(zmq_connect(sock, s_ep), 0);
+    proto_buf b = {0};
+    proto_hello h = {0, "broken", 4242, 1};
+    assert_int_equal(proto_encode_hello(&b, &h), 0);
+    assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
+    proto_ready rd = {1};
+    assert_int_equal(proto_encode_ready(&b, &rd), 0);
+    assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
+    assert_int_equal(s_recv_type(sock, S_REPLY_MS), PROTO_FRAME);
+    assert_int_equal(s_recv_type(sock, S_REPLY_MS), PROTO_TILE);
+    /* A RESULT header with a consistent length but no payload. */
+    assert_int_equal(proto_encode_empty(&b, PROTO_HEARTBEAT), 0);
+    b.data[6] = (unsigned char)(PROTO_RESULT & 0xff);
+    b.data[7] = (unsigned char)(PROTO_RESULT >> 8);
+    assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
+    /* Sooner than the heartbeat liveness (0.6 s), so that it is the bad RESULT that did it. */
+    assert_int_equal(s_recv_type(sock, 400), PROTO_DISCONNECT);
+    s_worker_sock = NULL;
+    assert_int_equal(zmq_close(sock), 0);
+
+    assert_int_equal(proto_encode_empty(&b, PROTO_WORKERS), 0);
+    s_reply r = s_request1(b.data, b.len);
+    assert_int_equal(r.type, PROTO_WORKERS_REPLY);
+    proto_workers_reply wr;
+    assert_int_equal(proto_decode_workers_reply(r.data, r.len, &wr, s_err, sizeof s_err), 0);
+    assert_int_equal(wr.count, 1);
+    assert_string_equal(wr.workers[0].name, "broken");
+    assert_int_equal(wr.workers[0].state, PROTO_WORKER_LOST);
+    assert_int_equal(wr.workers[0].failures, 1);
+    proto_workers_reply_free(&wr);
+    s_reply_free(&r);
+    proto_buf_free(&b);
+    s_assert_alive();
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -341,6 +415,7 @@ int main(void)
         cmocka_unit_test(test_bad_scene),
         cmocka_unit_test(test_stranger_messages),
         cmocka_unit_test(test_still_serving),
+        cmocka_unit_test(test_broken_worker),
     };
     return cmocka_run_group_tests(tests, s_setup, s_teardown);
 }
