@@ -115,6 +115,10 @@ static const s_key s_keys[] = {
     NUM("dynamics", "world_radius", T_DOUBLE, world_radius, "50", 1e-6, 1e9, "particles farther away die"),
 };
 #define NKEYS (sizeof s_keys / sizeof s_keys[0])
+_Static_assert(NKEYS <= SCENE_MAX_KEYS, "raise SCENE_MAX_KEYS");
+
+/* origin stamps: a file line is its number, a --set comes after every line, in order. */
+#define ORIGIN_SET 0x40000000u
 
 static const s_key *s_find(const char *section, const char *key)
 {
@@ -368,6 +372,7 @@ static int s_handler(void *user, const char *section, const char *key, const cha
         s_fail(p, "%s.%s: %s", d->section, d->key, msg);
         return 0;
     }
+    p->s->origin[d - s_keys] = (unsigned)p->line < ORIGIN_SET ? (unsigned)p->line : ORIGIN_SET - 1;
     return 1;
 }
 
@@ -375,6 +380,7 @@ int scene_load_string(scene_t *s, const char *text, const char *name, char *err,
 {
     scene_t tmp = *s;           /* a failed load leaves s as it was */
     s_parser p = { .s = &tmp, .name = name, .pos = text, .err = err, .errlen = errlen };
+    snprintf(tmp.origin_file, sizeof tmp.origin_file, "%s", name);
     /* libinih keeps going after a syntax error and returns the first error's line, ours or its */
     int rc = ini_parse_stream(s_reader, &p, s_handler, &p);
     if (rc > 0 && (!p.failed || rc < p.fail_line)) {
@@ -446,35 +452,73 @@ int scene_set(scene_t *s, const char *assignment, char *err, size_t errlen)
     value[vlen] = '\0';
     int rc = s_apply(d, s, value, msg);
     if (rc) snprintf(err, errlen, "--set %s: %s", key, msg);
+    else if (s->origin_sets < ORIGIN_SET - 1) s->origin[d - s_keys] = ORIGIN_SET + ++s->origin_sets;
     free(value);
     return rc;
 }
+
+/* Formats a cross-key error, prefixed like a bad value of whichever of the NULL-ended
+ * "section.key" names was set last. Returns -1. */
+static int s_invalid(const scene_t *s, char *err, size_t errlen, const char *const *keys,
+                     const char *fmt, ...)
+{
+    char msg[MSG_MAX];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    unsigned latest = 0;
+    const char *blame = NULL;
+    for (; *keys; keys++) {
+        char sec[MSG_MAX];
+        const char *dot = strchr(*keys, '.');
+        assert(dot);
+        snprintf(sec, sizeof sec, "%.*s", (int)(dot - *keys), *keys);
+        const s_key *d = s_find(sec, dot + 1);
+        assert(d && "s_invalid names a key that does not exist");
+        if (s->origin[d - s_keys] > latest) {
+            latest = s->origin[d - s_keys];
+            blame = *keys;
+        }
+    }
+    if (latest >= ORIGIN_SET) snprintf(err, errlen, "--set %s: %s", blame, msg);
+    else if (latest > 0) snprintf(err, errlen, "%s:%u: %s", s->origin_file, latest, msg);
+    else snprintf(err, errlen, "%s", msg);
+    return -1;
+}
+
+#define KEYS(...) (const char *const[]){__VA_ARGS__, NULL}
 
 int scene_validate(const scene_t *s, char *err, size_t errlen)
 {
     vec3 view = v3_sub(s->cam_look, s->cam_pos);
     if (s->first > s->last)
-        snprintf(err, errlen, "anim.first (%d) is after anim.last (%d)", s->first, s->last);
+        return s_invalid(s, err, errlen, KEYS("anim.first", "anim.last"),
+                         "anim.first (%d) is after anim.last (%d)", s->first, s->last);
     /* The 4D map stores times as float: frames must stay several float steps apart (2^-21
      * relative), or two history steps would share one time stamp. */
-    else if ((s->start_time * s->fps + s->last) > 0x1p21)
-        snprintf(err, errlen, "anim.start_time * anim.fps + anim.last exceeds %g: frame times "
-                 "would be too close for the 4D map's float time stamps", 0x1p21);
-    else if (v3_len(view) == 0)
-        snprintf(err, errlen, "camera.look_at equals camera.position");
-    else if (v3_len(v3_cross(v3_norm(view), v3_norm(s->cam_up))) < 1e-9)
-        snprintf(err, errlen, "camera.up is zero or parallel to the view direction");
-    else if (s->teepee_enabled && s->teepee_radius <= 0)
-        snprintf(err, errlen, "teepee.radius must be > 0 when teepee.enabled = 1");
-    else if (s->sphere_enabled && s->sphere_radius <= 0)
-        snprintf(err, errlen, "sphere.radius must be > 0 when sphere.enabled = 1");
-    else if (s->transmittance == SCENE_TRANS_CYLINDER && s->rp > s->R)
-        /* eq. 3 is the chance that a ray in the cylinder hits a particle; rp > R breaks it */
-        snprintf(err, errlen, "gas.rp (%g) exceeds gas.R (%g) with render.transmittance = cylinder",
-                 s->rp, s->R);
-    else
-        return 0;
-    return -1;
+    if ((s->start_time * s->fps + s->last) > 0x1p21)
+        return s_invalid(s, err, errlen, KEYS("anim.start_time", "anim.fps", "anim.last"),
+                         "anim.start_time * anim.fps + anim.last exceeds %g: frame times "
+                         "would be too close for the 4D map's float time stamps", 0x1p21);
+    if (v3_len(view) == 0)
+        return s_invalid(s, err, errlen, KEYS("camera.look_at", "camera.position"),
+                         "camera.look_at equals camera.position");
+    if (v3_len(v3_cross(v3_norm(view), v3_norm(s->cam_up))) < 1e-9)
+        return s_invalid(s, err, errlen, KEYS("camera.up", "camera.look_at", "camera.position"),
+                         "camera.up is zero or parallel to the view direction");
+    if (s->teepee_enabled && s->teepee_radius <= 0)
+        return s_invalid(s, err, errlen, KEYS("teepee.radius", "teepee.enabled"),
+                         "teepee.radius must be > 0 when teepee.enabled = 1");
+    if (s->sphere_enabled && s->sphere_radius <= 0)
+        return s_invalid(s, err, errlen, KEYS("sphere.radius", "sphere.enabled"),
+                         "sphere.radius must be > 0 when sphere.enabled = 1");
+    /* eq. 3 is the chance that a ray in the cylinder hits a particle; rp > R breaks it */
+    if (s->transmittance == SCENE_TRANS_CYLINDER && s->rp > s->R)
+        return s_invalid(s, err, errlen, KEYS("gas.rp", "gas.R", "render.transmittance"),
+                         "gas.rp (%g) exceeds gas.R (%g) with render.transmittance = cylinder",
+                         s->rp, s->R);
+    return 0;
 }
 
 /* ---- INI output ---- */

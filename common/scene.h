@@ -8,6 +8,8 @@
 
 enum { SCENE_TRANS_CYLINDER = 0, SCENE_TRANS_ANALYTIC = 1 };
 
+#define SCENE_MAX_KEYS 128      /* room in scene_t.origin; scene.c asserts its table fits */
+
 typedef struct {
     char name[64];          /* scene.name: written into image metadata */
 
@@ -84,6 +86,13 @@ typedef struct {
     double turb_scale;      /* dynamics.turb_scale: curl-noise feature size */
     double turb_speed;      /* dynamics.turb_speed: how fast the noise field evolves */
     double world_radius;    /* dynamics.world_radius: particles farther away die */
+
+    /* Where each key got its value, so that scene_validate can blame a line or a --set:
+     * 0 = its default, else a stamp (scene.c) ordering file lines before --sets. Not part of
+     * what the scene means: scene_to_ini leaves it out. */
+    unsigned origin[SCENE_MAX_KEYS];
+    unsigned origin_sets;   /* --set stamps handed out */
+    char origin_file[256];  /* the NAME of the last scene_load / scene_load_string */
 } scene_t;
 
 /* Fills s with every default (the teepee scene). */
@@ -97,7 +106,9 @@ int scene_load(scene_t *s, const char *path, char *err, size_t errlen);
 /* Applies "section.key=value". Returns 0 if OK, -1 with "--set KEY: message" in err. */
 int scene_set(scene_t *s, const char *assignment, char *err, size_t errlen);
 
-/* Checks cross-key constraints (e.g. anim.first <= anim.last). Returns 0 or -1 with message. */
+/* Checks cross-key constraints (e.g. anim.first <= anim.last). Returns 0 or -1 with a message
+ * that starts like the one for a bad value of the key set last among those involved:
+ * "FILE:LINE: " or "--set KEY: " (nothing if all of them are defaults). */
 int scene_validate(const scene_t *s, char *err, size_t errlen);
 
 /* Prints every section, key, default and meaning as a valid INI file. */

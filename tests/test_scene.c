@@ -431,6 +431,82 @@ static void test_validate(void **state)
     assert_int_equal(scene_validate(&s, err, sizeof err), 0);
 }
 
+/* Cross-key errors carry the location of the key set last among those involved, as a bad
+ * value would: the file line, or the --set that came after the file. */
+static void test_validate_blames(void **state)
+{
+    (void)state;
+    scene_t s;
+    char err[512], want[512];
+    const char *path = s_write("v.ini", "[anim]\nfirst = 10\n\nlast = 5\n");
+    scene_defaults(&s);
+    assert_int_equal(scene_load(&s, path, err, sizeof err), 0);
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    snprintf(want, sizeof want, "%s:4: anim.first (10) is after anim.last (5)", path);
+    assert_string_equal(err, want);
+    /* A --set of either key comes after every line of the file. */
+    assert_int_equal(scene_set(&s, "anim.first=20", err, sizeof err), 0);
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    assert_string_equal(err, "--set anim.first: anim.first (20) is after anim.last (5)");
+    assert_int_equal(scene_set(&s, "anim.last = 7", err, sizeof err), 0);
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    assert_string_equal(err, "--set anim.last: anim.first (20) is after anim.last (7)");
+    /* A --set of an unrelated key blames nothing new. */
+    assert_int_equal(scene_set(&s, "gas.k=3", err, sizeof err), 0);
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    assert_string_equal(err, "--set anim.last: anim.first (20) is after anim.last (7)");
+
+    /* A default key paired with a set one: the set one is named. */
+    scene_defaults(&s);
+    assert_int_equal(scene_set(&s, "gas.rp=1", err, sizeof err), 0);
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    assert_string_equal(err, "--set gas.rp: gas.rp (1) exceeds gas.R (0.25) with "
+                             "render.transmittance = cylinder");
+    path = s_write("cam.ini", "[camera]\nposition = 0, 2.6, 0\n");
+    scene_defaults(&s);
+    assert_int_equal(scene_load(&s, path, err, sizeof err), 0);
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    snprintf(want, sizeof want, "%s:2: camera.look_at equals camera.position", path);
+    assert_string_equal(err, want);
+    path = s_write("tp.ini", "[teepee]\n\n\nradius = 0\n");
+    scene_defaults(&s);
+    assert_int_equal(scene_load(&s, path, err, sizeof err), 0);
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    snprintf(want, sizeof want, "%s:4: teepee.radius must be > 0 when teepee.enabled = 1", path);
+    assert_string_equal(err, want);
+    /* A wire scene names its text. */
+    scene_defaults(&s);
+    assert_int_equal(scene_load_string(&s, "[sphere]\nradius = 0\n", "scene", err, sizeof err), 0);
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    assert_string_equal(err, "scene:2: sphere.radius must be > 0 when sphere.enabled = 1");
+}
+
+/* The file-level errors: an over-long name, a NUL byte, and a read error (a directory). */
+static void test_file_errors(void **state)
+{
+    (void)state;
+    s_expect_load_error("[scene]\nname = "
+                        "a123456789b123456789c123456789d123456789e123456789f123456789abcd\n",
+                        ":2: scene.name: longer than 63 characters");
+    scene_t s;
+    char err[512], want[PATH_MAX + 64];
+    scene_defaults(&s);
+    assert_int_equal(scene_set(&s, "scene.name=a123456789b123456789c123456789d123456789e123456789f123",
+                               err, sizeof err), 0);  /* 63 characters fit */
+    char path[PATH_MAX];
+    snprintf(path, sizeof path, "%s/nul.ini", s_dir);
+    FILE *f = fopen(path, "wb");
+    assert_non_null(f);
+    assert_int_equal(fwrite("[gas]\nk = 3\0\n", 1, 13, f), 13);
+    assert_int_equal(fclose(f), 0);
+    assert_int_equal(scene_load(&s, path, err, sizeof err), -1);
+    snprintf(want, sizeof want, "%s: contains a NUL byte", path);
+    assert_string_equal(err, want);
+    assert_int_equal(scene_load(&s, s_dir, err, sizeof err), -1);
+    snprintf(want, sizeof want, "%s: read error", s_dir);
+    assert_string_equal(err, want);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -442,6 +518,8 @@ int main(void)
         cmocka_unit_test(test_load_accepts),
         cmocka_unit_test(test_set),
         cmocka_unit_test(test_validate),
+        cmocka_unit_test(test_validate_blames),
+        cmocka_unit_test(test_file_errors),
     };
     return cmocka_run_group_tests(tests, s_setup, s_teardown);
 }
