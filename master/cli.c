@@ -9,6 +9,7 @@
 #include <string.h>
 #include <strings.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 void cli_scene_opts_init(cli_scene_opts *o, int argc)
 {
@@ -199,4 +200,26 @@ int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, cha
         return -1;
     }
     return s_mkdirs(out, err, errlen);
+}
+
+int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen)
+{
+    char path[4096], dir[4096];
+    if (cli_frame_path(pattern, frame, path, sizeof path, err, errlen))
+        return -1;
+    const char *slash = strrchr(path, '/');
+    if (!slash) snprintf(dir, sizeof dir, ".");
+    else if (slash == path) snprintf(dir, sizeof dir, "/");
+    else snprintf(dir, sizeof dir, "%.*s", (int)(slash - path), path);
+    struct stat st;
+    const char *why = NULL;
+    int e = 0;
+    if (stat(dir, &st)) e = errno;
+    else if (!S_ISDIR(st.st_mode)) e = ENOTDIR;
+    else if (access(dir, W_OK | X_OK)) e = errno;
+    else if (stat(path, &st) == 0 && S_ISDIR(st.st_mode)) why = "is a directory";
+    else if (access(path, F_OK) == 0 && access(path, W_OK)) e = errno;
+    if (!e && !why) return 0;
+    snprintf(err, errlen, "%s: cannot write: %s", path, why ? why : strerror(e));
+    return -1;
 }

@@ -46,6 +46,11 @@ int cli_check_job(const scene_t *s, int first, int last, const char *pattern, cl
  * parent directories. Returns 0 or -1 with a message. */
 int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, char *err, size_t errlen);
 
+/* Checks, before any work, that frame's file can be written: its directories are created (as
+ * cli_frame_path does) and the last one must be writable, and the file, if it exists, too.
+ * Returns 0 or -1 with "PATH: cannot write: why". */
+int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen);
+
 /* Parses "A-B" or "N" into a frame range. Returns 0 or -1. */
 int cli_parse_frames(const char *text, int *first, int *last);
 

@@ -121,6 +121,12 @@ static int s_cmd_render(int argc, char **argv)
     if (cli_scene_build(&so, &s, &first, &last, err, sizeof err) ||
         cli_check_job(&s, first, last, pattern, CLI_OUT_IMAGE, err, sizeof err))
         goto usage_err;
+    /* Found now, not after the first frame has rendered. */
+    if (cli_check_writable(pattern, first, err, sizeof err)) {
+        log_error("%s", err);
+        cli_scene_opts_free(&so);
+        return STF_EXIT_FAIL;
+    }
 
     rc = STF_EXIT_OK;
     anim_t *an = anim_new(&s);
@@ -209,6 +215,11 @@ static int s_cmd_particles(int argc, char **argv)
     if (cli_scene_build(&so, &s, &first, &last, err, sizeof err) ||
         cli_check_job(&s, first, last, pattern, CLI_OUT_PARTICLES, err, sizeof err))
         goto usage_err;
+    if (cli_check_writable(pattern, first, err, sizeof err)) {
+        log_error("%s", err);
+        cli_scene_opts_free(&so);
+        return STF_EXIT_FAIL;
+    }
     anim_t *an = anim_new(&s);
     pset_t ps;
     pset_init(&ps);

@@ -102,7 +102,8 @@ static void s_on_submit(s_master *m, const transport_peer *peer, const void *dat
     scene_defaults(&sc);
     int bad = scene_load_string(&sc, sub.scene, "scene", err, sizeof err) ||
               scene_validate(&sc, err, sizeof err) ||
-              cli_check_job(&sc, sub.first, sub.last, sub.output, CLI_OUT_IMAGE, err, sizeof err);
+              cli_check_job(&sc, sub.first, sub.last, sub.output, CLI_OUT_IMAGE, err, sizeof err) ||
+              cli_check_writable(sub.output, sub.first, err, sizeof err);
     if (bad) {
         log_info("submit rejected: %s", err);
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, 0, err);

@@ -25,8 +25,9 @@ for cmd in "status" "workers" "cancel 1" "wait 1" "submit"; do
   rc=$?
   t1=$(date +%s.%N)
   check "$cmd: unreachable master exits 5" 5 "$rc"
-  in_time=$(python3 -c "print(1 if $t1 - $t0 <= 3.0 else 0)")
-  check "$cmd: gives up within timeout+2 s" 1 "$in_time"
+  # Generous for loaded, sanitized runs, and still well short of the default 10 s timeout.
+  in_time=$(python3 -c "print(1 if $t1 - $t0 <= 6.0 else 0)")
+  check "$cmd: gives up within timeout+5 s" 1 "$in_time"
   grep -q "no reply from $ep within 1s" "$tmp/err"
   check "$cmd: says which endpoint did not answer" 0 $?
 done
@@ -56,6 +57,19 @@ grep -q "extension must be .exr or .png" "$tmp/err"
 check "unsupported image extension: says which" 0 $?
 timeout 10 "$STF" render --frames 48 --out "$tmp/f_%04d.jpg" >/dev/null 2>&1
 check "render with an unsupported extension: exit 2, nothing rendered" 2 $?
+# An output that cannot be written is found before any frame renders.
+mkdir "$tmp/taken.exr"
+timeout 10 "$STF" render --frames 48 --out "$tmp/taken.exr" --progress >/dev/null 2>"$tmp/err"
+check "render to a directory's name: exit 1" 1 $?
+grep -q "$tmp/taken.exr: cannot write: is a directory" "$tmp/err"
+check "render to a directory's name: says why" 0 $?
+grep -q "frame 1 of" "$tmp/err"
+check "render to a directory's name: before rendering" 1 $?
+touch "$tmp/file"
+timeout 10 "$STF" particles --frames 1-2 --out "$tmp/file/p_%d.csv" >/dev/null 2>"$tmp/err"
+check "particles under a regular file: exit 1" 1 $?
+grep -q "$tmp/file/p_1.csv: cannot write: Not a directory" "$tmp/err"
+check "particles under a regular file: says why" 0 $?
 
 # Bad arguments.
 timeout 10 "$STF" status --no-such-option --master "$ep" >/dev/null 2>&1

@@ -107,6 +107,11 @@ check "a: 2-worker farm frames 1-3 are pixel-identical to stf render" 0 $?
 render_ref "$tmp/seed2" 1 "${SMALL[@]}" --set render.seed=2
 same_frames "$tmp/seed2" "$tmp/ref" 1 1
 check "a: the comparison reports a frame with another render.seed as different" 1 $?
+mkdir "$tmp/adir.exr"
+stf submit --frames 1 --out "$tmp/adir.exr" "${SMALL[@]}" >/dev/null 2>"$tmp/submit.err"
+check "a: a submit whose output the master cannot write exits 2" 2 $?
+grep -q "adir.exr: cannot write: is a directory" "$tmp/submit.err"
+check "a: and says why, before any job is made" 0 $?
 check "a: both workers rendered tiles" "1 1" \
   "$(gt0 "$(worker_field a1 tiles_done)" && echo 1) $(gt0 "$(worker_field a2 tiles_done)" && echo 1)"
 

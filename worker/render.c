@@ -576,7 +576,10 @@ int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_s
     const scene_t *s = &rf->s;
     int n = tiles_count(s->width, s->height, tile);
     if (n <= 0) return -1;
-    float *buf = xmalloc((size_t)tile * (size_t)tile * 4 * sizeof(float));
+    /* No tile is larger than the image, however large `tile` is. */
+    size_t tw = (size_t)(tile < s->width ? tile : s->width);
+    size_t th = (size_t)(tile < s->height ? tile : s->height);
+    float *buf = xmalloc(tw * th * 4 * sizeof(float));
     for (int i = 0; i < n; i++) {
         tile_rect r = tiles_rect(s->width, s->height, tile, i);
         render_tile(rf, r.x0, r.y0, r.w, r.h, buf, stats);
