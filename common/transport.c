@@ -1,10 +1,12 @@
 /* transport.c: ROUTER/DEALER socket setup and checked single-frame send/receive over libzmq.
- * Every zmq_* result is checked and reported with zmq_strerror. */
+ * Every zmq_* result is checked: run-time failures are reported with zmq_strerror, and the
+ * calls that can only fail on a programming error (zmq_msg_init/close, zmq_close) abort. */
 #include "transport.h"
 
 #include <errno.h>
 #include <stdint.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "proto.h"
@@ -39,7 +41,7 @@ static int s_setkey(void *sock, int opt, const char *z85, const char *name, char
 /* Options common to both socket kinds. */
 static int s_common(void *sock, const transport_opts *o, char *err, size_t errlen)
 {
-    int64_t maxmsg = (int64_t)PROTO_MAX_MSG;
+    int64_t maxmsg = (int64_t)(o && o->max_msg ? o->max_msg : PROTO_MAX_MSG);
     if (zmq_setsockopt(sock, ZMQ_MAXMSGSIZE, &maxmsg, sizeof maxmsg)) {
         snprintf(err, errlen, "zmq_setsockopt(ZMQ_MAXMSGSIZE): %s", zmq_strerror(errno));
         return -1;
@@ -122,11 +124,26 @@ fail:
     return NULL;
 }
 
+static void s_bug(const char *call)
+{
+    fprintf(stderr, "stf: bug: %s: %s\n", call, zmq_strerror(zmq_errno()));
+    abort();
+}
+
+void transport_msg_init(zmq_msg_t *m)
+{
+    if (zmq_msg_init(m)) s_bug("zmq_msg_init");
+}
+
+void transport_msg_close(zmq_msg_t *m)
+{
+    if (zmq_msg_close(m)) s_bug("zmq_msg_close");
+}
+
 void transport_close(void **sock)
 {
     if (!sock || !*sock) return;
-    /* zmq_close only fails on a non-socket, a programming error with nothing to recover. */
-    (void)zmq_close(*sock);
+    if (zmq_close(*sock)) s_bug("zmq_close");   /* only fails on a non-socket */
     *sock = NULL;
 }
 
@@ -154,17 +171,21 @@ static void s_drain(void *sock)
 {
     while (s_more(sock)) {
         zmq_msg_t m;
-        zmq_msg_init(&m);
+        transport_msg_init(&m);
         int r = zmq_msg_recv(&m, sock, ZMQ_DONTWAIT);
-        zmq_msg_close(&m);
+        transport_msg_close(&m);
         if (r < 0) break;
     }
 }
 
-static int s_recv_part(void *sock, zmq_msg_t *msg, int flags, char *err, size_t errlen)
+/* A later part of a message (in_message) is already queued: a signal then must not lose the
+ * message, so EINTR retries; on the first part it returns, so the caller sees the signal. */
+static int s_recv_part(void *sock, zmq_msg_t *msg, int flags, int in_message, char *err,
+                       size_t errlen)
 {
     for (;;) {
         if (zmq_msg_recv(msg, sock, flags) >= 0) return 0;
+        if (errno == EINTR && in_message) continue;
         if (errno == EAGAIN || errno == EINTR) return TRANSPORT_EAGAIN;
         snprintf(err, errlen, "zmq_msg_recv: %s", zmq_strerror(errno));
         return -1;
@@ -173,7 +194,7 @@ static int s_recv_part(void *sock, zmq_msg_t *msg, int flags, char *err, size_t 
 
 int transport_recv(void *sock, zmq_msg_t *msg, int flags, char *err, size_t errlen)
 {
-    int r = s_recv_part(sock, msg, flags, err, errlen);
+    int r = s_recv_part(sock, msg, flags, 0, err, errlen);
     if (r) return r;
     if (s_more(sock)) {
         s_drain(sock);
@@ -211,7 +232,7 @@ int transport_router_recv(void *sock, transport_peer *peer, zmq_msg_t *msg, int 
                           size_t errlen)
 {
     peer->len = 0;
-    int r = s_recv_part(sock, msg, flags, err, errlen);
+    int r = s_recv_part(sock, msg, flags, 0, err, errlen);
     if (r) return r;
     size_t n = zmq_msg_size(msg);
     if (n == 0 || n > sizeof peer->data || !s_more(sock)) {
@@ -221,10 +242,10 @@ int transport_router_recv(void *sock, transport_peer *peer, zmq_msg_t *msg, int 
     }
     memcpy(peer->data, zmq_msg_data(msg), n);
     peer->len = n;
-    zmq_msg_close(msg);
-    zmq_msg_init(msg);
+    transport_msg_close(msg);
+    transport_msg_init(msg);
     /* The rest of a multipart message is already here, so this cannot block. */
-    r = s_recv_part(sock, msg, 0, err, errlen);
+    r = s_recv_part(sock, msg, 0, 1, err, errlen);
     if (r) return r == TRANSPORT_EAGAIN ? TRANSPORT_EFRAMING : r;
     if (s_more(sock)) {
         s_drain(sock);

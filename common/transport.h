@@ -38,6 +38,7 @@ typedef struct {
     int hwm;                /* SNDHWM and RCVHWM in messages; 0 = libzmq default (1000) */
     int reconnect_min_ms;   /* > 0: libzmq's reconnect interval, doubled on each failed try ... */
     int reconnect_max_ms;   /* ... up to this (ZMQ_RECONNECT_IVL and ZMQ_RECONNECT_IVL_MAX) */
+    size_t max_msg;         /* ZMQ_MAXMSGSIZE: longer messages drop their peer; 0 = PROTO_MAX_MSG */
 } transport_opts;
 
 /* ROUTER peer identity (the first frame of everything a ROUTER receives). */
@@ -48,7 +49,7 @@ typedef struct {
 
 void transport_opts_init(transport_opts *o);
 
-/* Creates a ROUTER with ZMQ_ROUTER_MANDATORY, ZMQ_MAXMSGSIZE = PROTO_MAX_MSG and the options,
+/* Creates a ROUTER with ZMQ_ROUTER_MANDATORY, ZMQ_MAXMSGSIZE (o->max_msg) and the options,
  * and binds it to endpoint. Returns the socket, or NULL with a message. o may be NULL. */
 void *transport_router_bind(void *ctx, const char *endpoint, const transport_opts *o, char *err,
                             size_t errlen);
@@ -58,6 +59,11 @@ void *transport_router_bind(void *ctx, const char *endpoint, const transport_opt
 void *transport_dealer_connect(void *ctx, const char *endpoint, const transport_opts *o,
                                char *err, size_t errlen);
 
+/* zmq_msg_init and zmq_msg_close, checked. They can only fail on an invalid message (EFAULT),
+ * a programming error with nothing to recover, so they abort with a message. */
+void transport_msg_init(zmq_msg_t *m);
+void transport_msg_close(zmq_msg_t *m);
+
 /* Closes *sock (NULL-safe) and clears the pointer. */
 void transport_close(void **sock);
 
@@ -65,8 +71,8 @@ void transport_close(void **sock);
  * TRANSPORT_EAGAIN (DONTWAIT and the queue is full) or -1 with a message. */
 int transport_send(void *sock, const void *data, size_t len, int flags, char *err, size_t errlen);
 
-/* DEALER: receives one message into msg (the caller zmq_msg_init's it before and
- * zmq_msg_close's it after). flags may be ZMQ_DONTWAIT. Returns 0, TRANSPORT_EAGAIN,
+/* DEALER: receives one message into msg (the caller transport_msg_init's it before and
+ * transport_msg_close's it after). flags may be ZMQ_DONTWAIT. Returns 0, TRANSPORT_EAGAIN,
  * TRANSPORT_EFRAMING (a multipart message: drained, msg holds the first part) or -1. */
 int transport_recv(void *sock, zmq_msg_t *msg, int flags, char *err, size_t errlen);
 

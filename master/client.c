@@ -258,10 +258,7 @@ static int s_request(s_conn *c, const proto_buf *req, double timeout, proto_buf 
         if (n > 0 && (it.revents & ZMQ_POLLIN)) break;
     }
     zmq_msg_t msg;
-    if (zmq_msg_init(&msg)) {
-        log_error("zmq_msg_init: %s", zmq_strerror(zmq_errno()));
-        return STF_EXIT_FAIL;
-    }
+    transport_msg_init(&msg);
     int rc = STF_EXIT_OK;
     r = transport_recv(c->sock, &msg, ZMQ_DONTWAIT, err, sizeof err);
     if (r) {
@@ -275,7 +272,7 @@ static int s_request(s_conn *c, const proto_buf *req, double timeout, proto_buf 
         memcpy(reply->data, zmq_msg_data(&msg), len);
         reply->len = reply->cap = len;
     }
-    if (zmq_msg_close(&msg)) log_warn("zmq_msg_close: %s", zmq_strerror(zmq_errno()));
+    transport_msg_close(&msg);
     return rc;
 unreachable:
     log_error("no reply from %s within %.3gs", c->ep, timeout);

@@ -403,7 +403,7 @@ static int s_run(s_master *m, long max_batch)
         /* Bounded batches keep heartbeats and assignment timely under a flood. */
         drained = 0;
         for (long k = 0; k < max_batch && !s_stop; k++) {
-            zmq_msg_init(&msg);
+            transport_msg_init(&msg);
             rc = transport_router_recv(m->sock, &peer, &msg, ZMQ_DONTWAIT, m->err, sizeof m->err);
             if (rc == 0) {
                 s_on_message(m, &peer, zmq_msg_data(&msg), zmq_msg_size(&msg));
@@ -411,15 +411,15 @@ static int s_run(s_master *m, long max_batch)
                 log_debug("%s", m->err);
                 if (peer.len) s_reply(m, &peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, "expected one frame per message");
             } else if (rc == TRANSPORT_EAGAIN) {
-                zmq_msg_close(&msg);
+                transport_msg_close(&msg);
                 drained = 1;
                 break;
             } else {
-                zmq_msg_close(&msg);
+                transport_msg_close(&msg);
                 log_error("%s", m->err);
                 return STF_EXIT_FAIL;
             }
-            zmq_msg_close(&msg);
+            transport_msg_close(&msg);
             /* Results free credit: hand out the next tiles right away. */
             s_feed_frames(m, clock_now());
             s_assign(m, clock_now());
@@ -481,6 +481,8 @@ int main(int argc, char **argv)
     }
     transport_opts to;
     transport_opts_init(&to);
+    /* Until CURVE authenticates peers, anyone may connect: take no more than a message can be. */
+    to.max_msg = proto_max_to_master((uint32_t)(tile * tile));
     m.sock = transport_router_bind(ctx, bind_ep, &to, m.err, sizeof m.err);
     if (!m.sock) {
         log_error("%s", m.err);

@@ -647,6 +647,15 @@ static int s_check_result(const proto_result *m, char *err, size_t errlen)
     return 0;
 }
 
+size_t proto_max_to_master(uint32_t tile_pixels)
+{
+    /* RESULT: job 8, frame/tile/attempt 12, rect 16, seconds 8, samples 8, count 4, RGBA f32. */
+    size_t result = PROTO_HEADER_SIZE + 56 + (size_t)tile_pixels * 4 * sizeof(float);
+    /* SUBMIT, the longest of the rest: two strings (u32 length each) and four 4-byte fields. */
+    size_t submit = PROTO_HEADER_SIZE + 2 * (4 + (size_t)PROTO_MAX_STR) + 16;
+    return result > submit ? result : submit;
+}
+
 int proto_encode_result(proto_buf *b, const proto_result *m)
 {
     int rc = s_check_result(m, NULL, 0);

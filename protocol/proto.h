@@ -207,6 +207,11 @@ typedef struct {
  * after the header) and stores the type. Returns 0 or a PROTO_E* code with err filled. */
 int proto_peek_type(const void *data, size_t len, int *type, char *err, size_t errlen);
 
+/* The longest message a master whose tiles hold at most tile_pixels may legitimately receive
+ * (a RESULT of that size, or a SUBMIT with the longest strings): its ZMQ_MAXMSGSIZE, so that
+ * a peer cannot make it buffer PROTO_MAX_MSG. */
+size_t proto_max_to_master(uint32_t tile_pixels);
+
 /* A short name for a type ("FRAME") or code ("truncated"). */
 const char *proto_type_name(int type);
 const char *proto_strerror(int code);

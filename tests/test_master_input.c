@@ -1,6 +1,6 @@
 /* test_master_input.c: a real bin/stf-master on ipc:// in a temporary folder, fed bad input over
  * a DEALER (garbage, empty, wrong version, truncated, multipart, unknown job, bad scene, worker
- * messages from a stranger, a worker's undecodable RESULT): each gets the right reply, and the
+ * messages from a stranger, an oversized message, a worker's undecodable RESULT): each gets the right reply, and the
  * master keeps serving. */
 #include <stdarg.h>
 #include <stddef.h>
@@ -297,6 +297,28 @@ static void test_stranger_messages(void **state)
     s_assert_alive();
 }
 
+/* A message longer than anything a master takes (ZMQ_MAXMSGSIZE from proto_max_to_master)
+ * is dropped by libzmq with its connection, unbuffered: no reply, and the master serves on. */
+static void test_oversized(void **state)
+{
+    (void)state;
+    size_t n = proto_max_to_master(32 * 32) + 1;
+    unsigned char *big = calloc(1, n);
+    assert_non_null(big);
+    proto_buf b = {0};
+    s_encode_status(&b, 0);
+    memcpy(big, b.data, PROTO_HEADER_SIZE);
+    s_reply r = s_request1(big, n);
+    assert_int_equal(r.type, -1);
+    s_reply_free(&r);
+    free(big);
+    r = s_request1(b.data, b.len);
+    assert_int_equal(r.type, PROTO_STATUS_REPLY);
+    s_reply_free(&r);
+    proto_buf_free(&b);
+    s_assert_alive();
+}
+
 /* Runs last: after all of the above the master still answers, and no rejected SUBMIT made a job. */
 static void test_still_serving(void **state)
 {
@@ -414,6 +436,7 @@ int main(void)
         cmocka_unit_test(test_unknown_job),
         cmocka_unit_test(test_bad_scene),
         cmocka_unit_test(test_stranger_messages),
+        cmocka_unit_test(test_oversized),
         cmocka_unit_test(test_still_serving),
         cmocka_unit_test(test_broken_worker),
     };

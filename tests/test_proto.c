@@ -622,6 +622,33 @@ static void test_reject_result(void **state)
     proto_buf_free(&b);
 }
 
+/* proto_max_to_master is exactly a full tile's RESULT, and no SUBMIT is longer than it. */
+static void test_max_to_master(void **state)
+{
+    (void)state;
+    proto_buf b = {0};
+    const int edges[] = {1, 32, 512};
+    for (size_t i = 0; i < sizeof edges / sizeof edges[0]; i++) {
+        int e = edges[i];
+        float *px = xcalloc((size_t)e * e * 4, sizeof(float));
+        proto_result r = {.job = 1, .frame = 1, .rect = {0, 0, e, e}, .pixels = px};
+        assert_int_equal(proto_encode_result(&b, &r), 0);
+        size_t bound = proto_max_to_master((uint32_t)(e * e));
+        assert_true(b.len <= bound);
+        if (b.len > (2u << 20)) assert_int_equal(b.len, bound);  /* the RESULT term rules */
+        free(px);
+    }
+    char *big = xmalloc(PROTO_MAX_STR + 1);
+    memset(big, 'a', PROTO_MAX_STR);
+    big[PROTO_MAX_STR] = 0;
+    big[0] = '/';
+    proto_submit sub = {big, 1, 2, big, 0, 0};
+    assert_int_equal(proto_encode_submit(&b, &sub), 0);
+    assert_int_equal(b.len, proto_max_to_master(1));
+    free(big);
+    proto_buf_free(&b);
+}
+
 static void test_reject_strings_and_lists(void **state)
 {
     (void)state;
@@ -724,6 +751,7 @@ int main(void)
         cmocka_unit_test(test_reject_frame),
         cmocka_unit_test(test_reject_rects),
         cmocka_unit_test(test_reject_result),
+        cmocka_unit_test(test_max_to_master),
         cmocka_unit_test(test_reject_strings_and_lists),
         cmocka_unit_test(test_random_corruption),
     };

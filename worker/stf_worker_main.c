@@ -76,10 +76,10 @@ static int s_pipe_recv(void *pipe, zmq_msg_t *msg, int flags, const char *who)
 static int s_pipe_take(void *pipe, int flags, unsigned *epoch, zmq_msg_t *payload, const char *who)
 {
     zmq_msg_t head;
-    if (zmq_msg_init(&head)) return -1;
+    transport_msg_init(&head);
     int rc = s_pipe_recv(pipe, &head, flags, who);
     if (rc) {
-        zmq_msg_close(&head);
+        transport_msg_close(&head);
         return rc;
     }
     int more = zmq_msg_more(&head);
@@ -89,7 +89,7 @@ static int s_pipe_take(void *pipe, int flags, unsigned *epoch, zmq_msg_t *payloa
         memcpy(&e, zmq_msg_data(&head), sizeof e);
         *epoch = e;
     }
-    zmq_msg_close(&head);
+    transport_msg_close(&head);
     if (!more) return hlen == 0 ? 1 : 2;
     rc = s_pipe_recv(pipe, payload, 0, who);
     if (rc) return -1;
@@ -124,14 +124,11 @@ static int s_render_main(void *arg)
     zmq_msg_t msg;
     char err[256];
     for (;;) {
-        if (zmq_msg_init(&msg)) {
-            atomic_store(&r->failed, 1);
-            break;
-        }
+        transport_msg_init(&msg);
         unsigned epoch = 0;
         int rc = s_pipe_take(r->pipe, 0, &epoch, &msg, "render thread");
         if (rc == 1 || rc < 0) {
-            zmq_msg_close(&msg);
+            transport_msg_close(&msg);
             if (rc < 0) atomic_store(&r->failed, 1);
             break;
         }
@@ -139,18 +136,18 @@ static int s_render_main(void *arg)
         const void *data = zmq_msg_data(&msg);
         size_t len = zmq_msg_size(&msg);
         if (rc == 2 || atomic_load(&r->quit)) {
-            zmq_msg_close(&msg);
+            transport_msg_close(&msg);
             continue;
         }
         /* FRAMEs from an old connection still fill the cache; only tiles go stale */
         if (proto_peek_type(data, len, &type, err, sizeof err) == 0 && type == PROTO_TILE &&
             epoch != atomic_load(&r->epoch)) {
             log_debug("skipping a tile from before the reconnect");
-            zmq_msg_close(&msg);
+            transport_msg_close(&msg);
             continue;
         }
         rc = wloop_handle(w, data, len, &reply, err, sizeof err);
-        zmq_msg_close(&msg);
+        transport_msg_close(&msg);
         if (rc < 0) {
             log_warn("dropped a message from the master: %s", err);
         } else if (rc == 1 &&
@@ -237,12 +234,12 @@ static int s_from_render(s_conn *c)
 {
     for (int i = 0; i < S_DRAIN_MAX; i++) {
         zmq_msg_t msg;
-        if (zmq_msg_init(&msg)) return -1;
+        transport_msg_init(&msg);
         unsigned epoch = 0;
         int rc = s_pipe_take(c->pipe, ZMQ_DONTWAIT, &epoch, &msg, "main thread");
         if (rc == 0 && c->sock && epoch == c->epoch)
             rc = s_send(c, zmq_msg_data(&msg), zmq_msg_size(&msg), "RESULT");
-        zmq_msg_close(&msg);
+        transport_msg_close(&msg);
         if (rc == TRANSPORT_EAGAIN) return 0;
         if (rc < 0) return -1;
     }
@@ -327,7 +324,7 @@ static int s_session(s_conn *c, const s_opts *o)
         if (!(items[0].revents & ZMQ_POLLIN)) continue;
         for (int i = 0; i < S_DRAIN_MAX; i++) {
             zmq_msg_t msg;
-            if (zmq_msg_init(&msg)) return S_OUT_FAIL;
+            transport_msg_init(&msg);
             int rc = transport_recv(c->sock, &msg, ZMQ_DONTWAIT, err, sizeof err);
             if (rc == 0 || rc == TRANSPORT_EFRAMING) {
                 /* any message, even a bad one, shows that the master is alive */
@@ -337,7 +334,7 @@ static int s_session(s_conn *c, const s_opts *o)
             if (rc == 0) rc = s_from_master(c, &msg);
             else if (rc == TRANSPORT_EFRAMING) log_warn("dropped a multipart message: %s", err);
             else if (rc == -1) log_error("%s", err);
-            zmq_msg_close(&msg);
+            transport_msg_close(&msg);
             if (rc == TRANSPORT_EAGAIN) break;
             if (rc == 1) return S_OUT_RESET;
             if (rc == -1) return S_OUT_FAIL;
