@@ -530,22 +530,42 @@ static void test_extremes(void **state)
     s_single(&s);
     s.buoyancy = 1e6;
     s.drag = 0.5;
-    s.turbulence = 1;
-
-    /* 1e6 steps of 1e-6 s, then a step of 1 s. */
-    s.dt = 1e-6;
-    dyn_t *d = dyn_new(&s);
-    dyn_advance_to(d, 1);
+    dyn_t *d;
     vec3 x, v;
-    assert_int_equal(dyn_positions(d, NULL, &x, &v, 1), 1);
-    assert_true(s_finite(x) && s_finite(v) && x.y > 1e4);
-    dyn_free(d);
-    s.dt = 1;
-    d = dyn_new(&s);
-    for (int f = 1; f <= 100; f++) dyn_advance_to(d, f);
-    assert_int_equal(dyn_positions(d, NULL, &x, &v, 1), 1);
-    assert_true(s_finite(x) && s_finite(v));
-    dyn_free(d);
+
+    /* 1e6 steps of 1e-6 s, then 100 steps of 1 s. The exact steps compose, so without
+     * turbulence both land on the closed form from birth (particle 0: t = 0, x0 = emit_pos,
+     * v0 = emit_vel) and reach the terminal velocity w = wind + (b / k) up. With turbulence the
+     * flow is wind + turbulence * curl, and |curl| <= 8 sqrt(2/8) = 4 (eight modes of
+     * amplitude sqrt(2/8)): v stays within 4 turbulence of the turbulence-free v, and x within
+     * 4 turbulence t. */
+    const double dts[] = {1e-6, 1};
+    const double t_end[] = {1, 100};
+    for (int c = 0; c < 2; c++) {
+        for (int turb = 0; turb <= 1; turb++) {
+            s.dt = dts[c];
+            s.turbulence = turb;
+            d = dyn_new(&s);
+            if (c == 0) dyn_advance_to(d, t_end[c]);
+            else for (int f = 1; f <= 100; f++) dyn_advance_to(d, f);
+            assert_int_equal(dyn_positions(d, NULL, &x, &v, 1), 1);
+            assert_true(s_finite(x) && s_finite(v));
+            vec3 xr, vr, a = v3(0, s.buoyancy, 0);
+            s_closed(s.emit_pos, s.emit_vel, s.wind, a, s.drag, t_end[c], &xr, &vr);
+            if (turb == 0) {
+                assert_true(s_vdist(x, xr) <= 1e-9 * v3_len(xr));
+                assert_true(s_vdist(v, vr) <= 1e-9 * v3_len(vr));
+            } else {
+                assert_true(s_vdist(v, vr) <= 4 * s.turbulence);
+                assert_true(s_vdist(x, xr) <= 4 * s.turbulence * t_end[c]);
+            }
+            if (c == 1) {   /* k t = 50: e^-50 of the start is left, so v is terminal */
+                vec3 term = v3_madd(s.wind, v3(0, 1, 0), s.buoyancy / s.drag);
+                assert_true(s_vdist(v, term) <= (turb ? 4 * s.turbulence : 1e-12 * v3_len(term)));
+            }
+            dyn_free(d);
+        }
+    }
 
     /* k*dt from 1e-6 to 1e4: finite, and the stiff ones sit at the terminal velocity. */
     s_single(&s);

@@ -63,10 +63,14 @@ static void test_time_weights(void **state)
 {
     (void)state;
     const double dt = 1.0 / 24;
-    for (int H = 1; H <= 64; H = H < 5 ? H + 1 : H * 2) {
+    /* Up to the largest history the map can hold (PSET_MAX_STEPS = 64). */
+    const int Hs[] = {1, 2, 3, 4, 5, 10, 20, 40, 64};
+    for (size_t c = 0; c < sizeof Hs / sizeof Hs[0]; c++) {
+        int H = Hs[c];
         /* Finite at te = tc (age 0), decreasing with age, zero outside the window. */
         double w0 = gas_time_weight(0.0, dt, H);
         assert_true(isfinite(w0) && w0 > 0);
+        assert_float_equal(w0, 1.0 / (dt * log(H + 1.0)), 1e-12 * w0);
         assert_true(gas_time_weight(0.5 * dt, dt, H) < w0);
         assert_true(gas_time_weight(H * dt, dt, H) == 0.0);
         assert_true(gas_time_weight(-1e-9, dt, H) == 0.0);
@@ -77,7 +81,11 @@ static void test_time_weights(void **state)
         assert_float_equal(sum * H * dt / m, 1.0, 1e-6);
         /* The discrete step probabilities sum to 1 and match the continuous weight. */
         double ps = 0;
-        for (int j = 0; j < H; j++) ps += gas_step_probability(j, H);
+        for (int j = 0; j < H; j++) {
+            /* Each is the weight's integral over its step, dt ln((j+2)/(j+1)) / (dt ln(H+1)). */
+            assert_float_equal(gas_step_probability(j, H), log((j + 2.0) / (j + 1.0)) / log(H + 1.0), 1e-14);
+            ps += gas_step_probability(j, H);
+        }
         assert_float_equal(ps, 1.0, 1e-12);
         /* Inverse CDF: u -> age has the weight as density; check the step histogram. */
         int counts[64] = {0};

@@ -1,5 +1,6 @@
 /* test_render.c: the renderer end to end in one process: tile invariance (bitwise), visible
- * smoke, work left out when the scene does not need it, and extreme inputs stay finite. */
+ * smoke, work left out when the scene does not need it, and extreme inputs, finite and at their
+ * known limits (opaque gas, rays exactly through particles, R -> 0, history 64). */
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -9,8 +10,11 @@
 #include <stdlib.h>
 #include <string.h>
 #include "anim.h"
+#include "gas.h"
+#include "kdtree.h"
 #include "pset.h"
 #include "render.h"
+#include "rng.h"
 #include "scene.h"
 #include "tiles.h"
 #include "xalloc.h"
@@ -54,7 +58,8 @@ static void test_tile_invariance(void **state)
     scene_t s;
     s_small_scene(&s, 61, 45, 3);
     render_stats a = {0}, b = {0};
-    float *whole = s_render(&s, 40, 1000, &a);   /* one tile for the whole frame */
+    /* One tile for the whole frame, at the largest --tile: its buffer fits the image. */
+    float *whole = s_render(&s, 40, 16384, &a);
     float *sevens = s_render(&s, 40, 7, &b);
     assert_true(a.gas_rays > 0);
     assert_memory_equal(whole, sevens, (size_t)s.width * s.height * 4 * sizeof(float));
@@ -139,8 +144,9 @@ static void test_left_out(void **state)
     free(img);
 }
 
-/* Renders a 24x18 frame of a hand-made particle set; every pixel must be finite and bounded. */
-static void s_render_pset(const scene_t *s, const pset_t *ps, render_stats *st)
+/* Renders a 24x18 frame of a hand-made particle set; every pixel must be finite and bounded.
+ * Returns the image (the caller frees it). */
+static float *s_render_pset(const scene_t *s, const pset_t *ps, render_stats *st)
 {
     render_frame_t *rf = render_frame_new(s, ps, 1);
     assert_non_null(rf);
@@ -148,7 +154,7 @@ static void s_render_pset(const scene_t *s, const pset_t *ps, render_stats *st)
     assert_int_equal(render_frame_tiled(rf, 8, rgba, st, NULL, NULL), 0);
     s_assert_finite(rgba, (size_t)s->width * s->height * 4, 1e6f);
     render_frame_free(rf);
-    free(rgba);
+    return rgba;
 }
 
 static void s_one_step_pset(pset_t *ps, double tc)
@@ -160,10 +166,51 @@ static void s_one_step_pset(pset_t *ps, double tc)
     ps->step_t[0] = (float)tc;
 }
 
+/* One pixel looking down -z from the origin at a white sky, with no objects, no light, no
+ * ambient and no scattering: the pixel is the eye transmittance. fov = 1e-30 degrees puts
+ * every sample direction within 1e-32 of -z, so the float distance from the ray to a particle
+ * on the z axis is exactly 0 (the ray passes exactly through it). */
+static void s_axis_scene(scene_t *s, double fov, int spp)
+{
+    scene_defaults(s);
+    s->width = s->height = 1;
+    s->spp = spp;
+    s->fov = fov;
+    s->cam_pos = v3(0, 0, 0);
+    s->cam_look = v3(0, 0, -1);
+    s->ground_enabled = s->teepee_enabled = s->sphere_enabled = 0;
+    s->sky_zenith = s->sky_horizon = v3(1, 1, 1);
+    s->light_intensity = 0;
+    s->ambient = 0;
+    s->tau = 0;
+}
+
+static void s_axis_pixel(const scene_t *s, const pset_t *ps, float px[4])
+{
+    render_frame_t *rf = render_frame_new(s, ps, 1);
+    assert_non_null(rf);
+    assert_int_equal(render_tile(rf, 0, 0, 1, 1, px, NULL), 0);
+    for (int c = 0; c < 3; c++) assert_true(isfinite(px[c]) && px[c] >= 0.0f);
+    render_frame_free(rf);
+}
+
+/* Largest |a - f b| / (1 + b) over the colour channels of two images. */
+static double s_max_rel_diff(const float *a, const float *b, size_t npix, double f)
+{
+    double m = 0;
+    for (size_t i = 0; i < npix; i++)
+        for (int c = 0; c < 3; c++) {
+            double d = fabs(a[4 * i + c] - f * b[4 * i + c]) / (1.0 + b[4 * i + c]);
+            if (d > m) m = d;
+        }
+    return m;
+}
+
 static void test_extremes(void **state)
 {
     (void)state;
-    scene_t s;
+    scene_t s, def;
+    scene_defaults(&def);
     s_small_scene(&s, 24, 18, 2);
     pset_t ps;
     render_stats st = {0};
@@ -171,15 +218,29 @@ static void test_extremes(void **state)
     /* Every particle at one point, which is on the view axis. */
     s_one_step_pset(&ps, 1.0);
     for (uint32_t i = 0; i < 500; i++) pset_push(&ps, i, 0.0f, 2.6f, 0.0f, 1.0f);
-    s_render_pset(&s, &ps, &st);
+    free(s_render_pset(&s, &ps, &st));
     /* ... and the camera sitting inside it, with the light inside too. */
     s.cam_pos = v3(0, 2.6, 0.01);
     s.cam_look = v3(0, 2.6, -5);
     s.light_pos = v3(0.01, 2.6, 0);
-    s_render_pset(&s, &ps, &st);
+    free(s_render_pset(&s, &ps, &st));
     pset_free(&ps);
 
-    /* One particle exactly at the camera and one on the ray; huge and tiny k2; R -> 0 and huge R. */
+    /* The gas-free frame, for the limits below. */
+    s_small_scene(&s, 24, 18, 2);
+    pset_t none;
+    s_one_step_pset(&none, 1.0);
+    float *free_img = s_render_pset(&s, &none, &st);
+    pset_free(&none);
+    const size_t npix = 24 * 18;
+
+    /* One particle exactly at the camera and one on the view axis; huge and tiny k2; R -> 0
+     * with rp = R / 10 < R, and huge R. Finite with the default tau; with tau = 0 the frame is
+     * the gas-free one times the eye transmittance, which has a known limit. Every eye ray
+     * starts at the camera particle (s = 0, distance 0), so eq. 3 counts it on every ray:
+     * exp(-(rp/R)^2) = e^-0.01 at R -> 0, where nothing else is within R of any jittered ray
+     * or shadow ray; e^-(<= 2e-14) = 1 at R = 1e6. The analytic depth is
+     * k2 rp^2 x (at most 2) <= 2e-6 at R -> 0: transmittance 1. */
     double k2s[] = {1e-8, 1e8};
     double Rs[] = {1e-6, 1e6};
     for (int a = 0; a < 2; a++) {
@@ -187,23 +248,140 @@ static void test_extremes(void **state)
             s_small_scene(&s, 24, 18, 2);
             s.k2 = k2s[a];
             s.R = Rs[b];
-            s.rp = s.R < 0.1 ? s.R : 0.1;
+            s.rp = s.R < 0.1 ? s.R / 10 : 0.1;
             s_one_step_pset(&ps, 1.0);
             pset_push(&ps, 0, (float)s.cam_pos.x, (float)s.cam_pos.y, (float)s.cam_pos.z, 1.0f);
             pset_push(&ps, 1, 0.0f, 2.6f, 0.0f, 1.0f);
-            s_render_pset(&s, &ps, &st);
-            s.transmittance = SCENE_TRANS_ANALYTIC;
-            s_render_pset(&s, &ps, &st);
+            for (int mode = 0; mode < 2; mode++) {
+                s.transmittance = mode ? SCENE_TRANS_ANALYTIC : SCENE_TRANS_CYLINDER;
+                s.tau = def.tau;
+                free(s_render_pset(&s, &ps, &st));
+                s.tau = 0;
+                float *img = s_render_pset(&s, &ps, &st);
+                if (mode == 0) {
+                    double f = s.R < 0.1 ? exp(-(s.rp / s.R) * (s.rp / s.R)) : 1.0;
+                    assert_true(s_max_rel_diff(img, free_img, npix, f) < 1e-6);
+                } else if (s.R < 0.1) {
+                    assert_true(s_max_rel_diff(img, free_img, npix, 1.0) < 1e-5);
+                }
+                free(img);
+            }
             pset_free(&ps);
         }
     }
+    free(free_img);
 
     /* An optical depth of 1e4: transmittance exactly 0 behind the gas, never NaN. */
     s_small_scene(&s, 24, 18, 1);
     s.rp = s.R;
     s_one_step_pset(&ps, 1.0);
     for (uint32_t i = 0; i < 10000; i++) pset_push(&ps, i, 0.0f, 2.6f, (float)(i * 1e-5), 1.0f);
-    s_render_pset(&s, &ps, &st);
+    free(s_render_pset(&s, &ps, &st));
+    pset_free(&ps);
+    /* The same depth on one pixel whose rays all pass within 2e-4 of the column (R = rp =
+     * 0.25: (rp/R)^2 = 1 per particle, 10,000 of them): the white sky behind is gone, exactly,
+     * in both modes (analytic: k2 rp^2 = 0.75 per particle). */
+    s_axis_scene(&s, 0.01, 4);
+    s.rp = s.R;
+    s_one_step_pset(&ps, 1.0);
+    for (uint32_t i = 0; i < 10000; i++) pset_push(&ps, i, 0.0f, 0.0f, (float)(-1.0 - i * 1e-5), 1.0f);
+    float px[4], dark[4];
+    for (int mode = 0; mode < 2; mode++) {
+        s.transmittance = mode ? SCENE_TRANS_ANALYTIC : SCENE_TRANS_CYLINDER;
+        s_axis_pixel(&s, &ps, px);
+        assert_true(px[0] == 0.0f && px[1] == 0.0f && px[2] == 0.0f);
+    }
+    /* Lit and scattering, the pixel is the gas's own light only: a black sky gives the same
+     * bits as a white one. */
+    s.transmittance = SCENE_TRANS_CYLINDER;
+    s.tau = def.tau;
+    s.light_intensity = 40;
+    s.light_pos = v3(0, 3, 0);
+    s_axis_pixel(&s, &ps, px);
+    s.sky_zenith = s.sky_horizon = v3(0, 0, 0);
+    s_axis_pixel(&s, &ps, dark);
+    assert_true(px[0] > 0.0f);
+    assert_memory_equal(px, dark, sizeof px);
+    pset_free(&ps);
+}
+
+/* Particles exactly on a segment, at its start and at its end: the kd-tree's capsule and
+ * cylinder searches include them at distance 0, eq. 4 at a particle's position has the closed
+ * form, and eye rays that pass exactly through particles (one at the camera) have the closed
+ * eq. 3 and analytic transmittances. R -> 0 with rp < R keeps exactly those on the ray. */
+static void test_on_ray(void **state)
+{
+    (void)state;
+    float x[4] = {0, 0, 0, 0.3f}, y[4] = {0, 0, 0, 0}, z[4] = {0, -1, -2, -1}, t[4] = {1, 1, 1, 1};
+    kdtree_t *kd = kdtree_new(x, y, z, t, 4);
+    const float a[3] = {0, 0, 0}, b[3] = {0, 0, -2};
+    assert_int_equal(kdtree_capsule_count(kd, a, b, 0.25f, 1, 1), 3);
+    assert_int_equal(kdtree_cylinder_count(kd, a, b, 0.25f, 1, 1), 3);
+    kd_hit hits[4];
+    assert_int_equal(kdtree_capsule_list(kd, a, b, 0.25f, 1, 1, hits, 4), 3);
+    int seen = 0;
+    for (int i = 0; i < 3; i++) {
+        assert_true(hits[i].idx < 3 && hits[i].d2 == 0.0f);
+        assert_true(hits[i].s == (float)hits[i].idx);   /* at 0, 1 and 2 from the start */
+        seen |= 1 << hits[i].idx;
+    }
+    assert_int_equal(seen, 7);
+    /* Eq. 4 at the middle particle, k = 4: distances 0, 1, 1, 0.3. */
+    uint32_t idx[4];
+    float d2[4];
+    const float q[3] = {0, 0, -1};
+    assert_int_equal(kdtree_knn(kd, q, 1, 1, 4, idx, d2), 4);
+    assert_true(d2[0] == 0.0f && idx[0] == 1);
+    double k2 = 12;
+    double rho = sqrt(k2 / M_PI) * (1 + exp(-k2 * (double)(0.3f * 0.3f)) + 2 * exp(-k2)) / 4;
+    assert_float_equal(gas_eq4_density(d2, 4, k2), rho, 1e-12 * rho);
+    kdtree_free(kd);
+
+    /* The renderer: a particle at the camera (projection 0, counted: the cylinder is closed)
+     * and one at z = -2, both exactly on every ray. */
+    scene_t s;
+    s_axis_scene(&s, 1e-30, 4);
+    pset_t ps;
+    s_one_step_pset(&ps, 1.0);
+    pset_push(&ps, 0, 0.0f, 0.0f, 0.0f, 1.0f);
+    pset_push(&ps, 1, 0.0f, 0.0f, -2.0f, 1.0f);
+    float px[4];
+    const double q2 = (s.rp / s.R) * (s.rp / s.R);
+    s_axis_pixel(&s, &ps, px);
+    assert_float_equal(px[0], exp(-2 * q2), 1e-6);
+    /* Analytic: the ray runs from the camera to the box's end at 2 + 3/sqrt(k2); each
+     * particle's kernel integral is 1/2 [erf(sk (len - s)) + erf(sk s)]. */
+    s.transmittance = SCENE_TRANS_ANALYTIC;
+    double sk = sqrt(s.k2), len = 2 + 3 / sk;
+    double I = 0.5 * erf(sk * len) + 0.5 * (erf(sk * (len - 2)) + erf(sk * 2));
+    s_axis_pixel(&s, &ps, px);
+    assert_float_equal(px[0], exp(-s.k2 * s.rp * s.rp * I), 1e-6);
+
+    /* R -> 0 with rp = R / 10: the three particles exactly on the ray still count (rp/R)^2 =
+     * 0.01 each, while a cloud 0.01 off the axis no longer counts at all: transmittance 1,
+     * where at the default R = 0.25, rp = 0.1 it is exp(-100 x 0.16). */
+    s.transmittance = SCENE_TRANS_CYLINDER;
+    pset_push(&ps, 2, 0.0f, 0.0f, -3.0f, 1.0f);
+    for (uint32_t i = 0; i < 100; i++) {
+        double th = 2 * M_PI * i / 100;
+        pset_push(&ps, 3 + i, (float)(0.01 * cos(th)), (float)(0.01 * sin(th)), (float)(-1.0 - 0.01 * i), 1.0f);
+    }
+    s.R = 1e-6;
+    s.rp = 1e-7;
+    s_axis_pixel(&s, &ps, px);
+    assert_float_equal(px[0], exp(-3 * 0.01), 1e-6);
+    pset_free(&ps);
+    s_one_step_pset(&ps, 1.0);
+    for (uint32_t i = 0; i < 100; i++) {
+        double th = 2 * M_PI * i / 100;
+        pset_push(&ps, i, (float)(0.01 * cos(th)), (float)(0.01 * sin(th)), (float)(-1.0 - 0.01 * i), 1.0f);
+    }
+    s_axis_pixel(&s, &ps, px);
+    assert_true(px[0] == 1.0f);
+    s.R = 0.25;
+    s.rp = 0.1;
+    s_axis_pixel(&s, &ps, px);
+    assert_float_equal(px[0], exp(-100 * 0.16), 1e-6);
     pset_free(&ps);
 }
 
@@ -229,6 +407,57 @@ static void test_time_extremes(void **state)
     float *img = s_render(&s, 1, 8, &st);
     s_assert_finite(img, (size_t)16 * 12 * 4, 1e6f);
     free(img);
+
+    /* A static cloud: 64 stored steps holding the same positions render the same frame as
+     * one step, whichever step each sample draws (up to the order of float sums). */
+    s_small_scene(&s, 24, 18, 2);
+    pset_t one, many;
+    s_one_step_pset(&one, 1.0);
+    pset_init(&many);
+    many.nsteps = 64;
+    many.tc = 1.0;
+    many.step_dt = 1.0 / 24;
+    rng_t r;
+    rng_init(&r, 5, 6, 7, 8);
+    float cx[200], cy[200], cz[200];
+    for (int i = 0; i < 200; i++) {
+        cx[i] = (float)(0.4 * rng_uniform(&r) - 0.2);
+        cy[i] = (float)(2.4 + 0.8 * rng_uniform(&r));
+        cz[i] = (float)(0.4 * rng_uniform(&r) - 0.2);
+        pset_push(&one, (uint32_t)i, cx[i], cy[i], cz[i], 1.0f);
+    }
+    for (int j = 0; j < 64; j++) {
+        many.step_t[j] = (float)(1.0 - j / 24.0);
+        for (int i = 0; i < 200; i++) pset_push(&many, (uint32_t)i, cx[i], cy[i], cz[i], many.step_t[j]);
+    }
+    for (int mode = 0; mode < 2; mode++) {
+        s.transmittance = mode ? SCENE_TRANS_ANALYTIC : SCENE_TRANS_CYLINDER;
+        float *a = s_render_pset(&s, &one, &st), *b = s_render_pset(&s, &many, &st);
+        assert_true(s_max_rel_diff(b, a, 24 * 18, 1.0) < 1e-5);
+        free(a);
+        free(b);
+    }
+    pset_free(&one);
+    pset_free(&many);
+
+    /* History 64 with an opaque column (depth 200 x 0.16 = 32) in steps 8..63 and nothing in
+     * steps 0..7: the pixel is the fraction of samples that draw a step below 8, whose
+     * probability is ln 9 / ln 65 = 0.526. The time strata put one sample in each 1/spp of
+     * u, so the fraction is within 1/spp of it. */
+    s_axis_scene(&s, 0.01, 256);
+    pset_init(&many);
+    many.nsteps = 64;
+    many.tc = 1.0;
+    many.step_dt = 1.0 / 24;
+    for (int j = 0; j < 64; j++) {
+        many.step_t[j] = (float)(1.0 - j / 24.0);
+        if (j >= 8)
+            for (uint32_t i = 0; i < 200; i++) pset_push(&many, i, 0.0f, 0.0f, -2.0f, many.step_t[j]);
+    }
+    float px[4];
+    s_axis_pixel(&s, &many, px);
+    assert_float_equal(px[0], log(9.0) / log(65.0), 1.0 / 256);
+    pset_free(&many);
 }
 
 /* The march is jittered, so the step changes the noise but not the mean: with the same random
@@ -307,7 +536,7 @@ int main(void)
         cmocka_unit_test(test_tile_invariance), cmocka_unit_test(test_smoke_visible),
         cmocka_unit_test(test_left_out),        cmocka_unit_test(test_extremes),
         cmocka_unit_test(test_time_extremes),   cmocka_unit_test(test_step_invariance),
-        cmocka_unit_test(test_closed_form_transmittance),
+        cmocka_unit_test(test_closed_form_transmittance), cmocka_unit_test(test_on_ray),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
