@@ -252,6 +252,8 @@ static void s_on_hello(s_master *m, const transport_peer *peer, const sched_work
     sched_worker_hello(m->sched, peer->data, peer->len, h.name, h.pid, h.cores, clock_now());
     log_info("worker %s %s (pid %u)", h.name, known ? "said HELLO again: reset" : "joined", h.pid);
     proto_hello_free(&h);
+    /* An answer at once, so that the worker knows it was heard before any tile is due. */
+    s_send_empty(m, peer, PROTO_HEARTBEAT);
 }
 
 /* One message from the ROUTER. Nothing here trusts the payload: every decoder checks it, and

@@ -329,6 +329,7 @@ static int s_session(s_conn *c, const s_opts *o)
             if (rc == 0 || rc == TRANSPORT_EFRAMING) {
                 /* any message, even a bad one, shows that the master is alive */
                 c->last_recv = clock_now();
+                if (!c->got_any && c->waiting_logged) log_info("the master answered; joined");
                 c->got_any = 1;
             }
             if (rc == 0) rc = s_from_master(c, &msg);
