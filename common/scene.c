@@ -63,9 +63,18 @@ static const s_key s_keys[] = {
     NUM("camera", "up", T_VEC3, cam_up, "0, 1, 0", -BIG, BIG, "up direction, not parallel to the view"),
     NUM("camera", "fov", T_DOUBLE, fov, "40", 1, 179, "vertical field of view in degrees"),
 
-    NUM("light", "position", T_VEC3, light_pos, "5, 8, 6", -BIG, BIG, "point light position"),
-    NUM("light", "color", T_VEC3, light_color, "1, 0.95, 0.85", 0, BIG, "light colour"),
-    NUM("light", "intensity", T_DOUBLE, light_intensity, "300", 0, 1e9, "radiant intensity; 0 removes the light"),
+    NUM("light", "position", T_VEC3, light[0].pos, "5, 8, 6", -BIG, BIG, "point light position"),
+    NUM("light", "color", T_VEC3, light[0].color, "1, 0.95, 0.85", 0, BIG, "light colour"),
+    NUM("light", "intensity", T_DOUBLE, light[0].intensity, "300", 0, 1e9, "radiant intensity; 0 removes the light"),
+    /* More point lights, off by default; each costs one light-side search per march point. */
+#define LIGHT(sec, i, at) \
+    NUM(sec, "position", T_VEC3, light[i].pos, at, -BIG, BIG, "point light position"), \
+    NUM(sec, "color", T_VEC3, light[i].color, "1, 1, 1", 0, BIG, "light colour"), \
+    NUM(sec, "intensity", T_DOUBLE, light[i].intensity, "0", 0, 1e9, "radiant intensity; 0 (default) = off")
+    LIGHT("light2", 1, "-5, 8, 6"),
+    LIGHT("light3", 2, "0, 8, -6"),
+    LIGHT("light4", 3, "0, 12, 0"),
+#undef LIGHT
 
     NUM("sky", "zenith", T_VEC3, sky_zenith, "0.25, 0.45, 0.85", 0, BIG, "sky radiance straight up"),
     NUM("sky", "horizon", T_VEC3, sky_horizon, "0.75, 0.8, 0.9", 0, BIG, "sky radiance at the horizon"),

@@ -9,6 +9,12 @@
 enum { SCENE_TRANS_CYLINDER = 0, SCENE_TRANS_ANALYTIC = 1 };
 
 #define SCENE_MAX_KEYS 128      /* room in scene_t.origin; scene.c asserts its table fits */
+#define SCENE_MAX_LIGHTS 4
+
+typedef struct {
+    vec3 pos, color;        /* light.position, light.color */
+    double intensity;       /* light.intensity: radiant intensity; 0 = off */
+} scene_light;
 
 typedef struct {
     char name[64];          /* scene.name: written into image metadata */
@@ -33,9 +39,9 @@ typedef struct {
     vec3 cam_pos, cam_look, cam_up;
     double fov;             /* camera.fov: vertical field of view, degrees */
 
-    /* [light] a point light; intensity 0 removes it */
-    vec3 light_pos, light_color;
-    double light_intensity;
+    /* [light], [light2] ... [light4]: point lights; intensity 0 removes one (light2 to light4
+     * are off by default) */
+    scene_light light[SCENE_MAX_LIGHTS];
 
     /* [sky] vertical gradient background */
     vec3 sky_zenith, sky_horizon;

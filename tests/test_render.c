@@ -128,7 +128,7 @@ static void test_left_out(void **state)
     (void)state;
     scene_t s;
     s_small_scene(&s, 48, 36, 2);
-    s.light_intensity = 0;          /* no lights: the only searches are the eye rays' */
+    s.light[0].intensity = 0;          /* no lights: the only searches are the eye rays' */
     render_stats st = {0};
     float *img = s_render(&s, 48, 16, &st);
     assert_true(st.gas_rays > 0);
@@ -180,7 +180,7 @@ static void s_axis_scene(scene_t *s, double fov, int spp)
     s->cam_look = v3(0, 0, -1);
     s->ground_enabled = s->teepee_enabled = s->sphere_enabled = 0;
     s->sky_zenith = s->sky_horizon = v3(1, 1, 1);
-    s->light_intensity = 0;
+    s->light[0].intensity = 0;
     s->ambient = 0;
     s->tau = 0;
 }
@@ -222,7 +222,7 @@ static void test_extremes(void **state)
     /* ... and the camera sitting inside it, with the light inside too. */
     s.cam_pos = v3(0, 2.6, 0.01);
     s.cam_look = v3(0, 2.6, -5);
-    s.light_pos = v3(0.01, 2.6, 0);
+    s.light[0].pos = v3(0.01, 2.6, 0);
     free(s_render_pset(&s, &ps, &st));
     pset_free(&ps);
 
@@ -295,8 +295,8 @@ static void test_extremes(void **state)
      * bits as a white one. */
     s.transmittance = SCENE_TRANS_CYLINDER;
     s.tau = def.tau;
-    s.light_intensity = 40;
-    s.light_pos = v3(0, 3, 0);
+    s.light[0].intensity = 40;
+    s.light[0].pos = v3(0, 3, 0);
     s_axis_pixel(&s, &ps, px);
     s.sky_zenith = s.sky_horizon = v3(0, 0, 0);
     s_axis_pixel(&s, &ps, dark);
@@ -501,7 +501,7 @@ static double s_one_particle_T(int analytic, float z)
     s.cam_look = v3(0, 0, -1);
     s.ground_enabled = s.teepee_enabled = s.sphere_enabled = 0;
     s.sky_zenith = s.sky_horizon = v3(1, 1, 1);
-    s.light_intensity = 0;
+    s.light[0].intensity = 0;
     s.ambient = 0;
     s.tau = 0;
     s.transmittance = analytic ? SCENE_TRANS_ANALYTIC : SCENE_TRANS_CYLINDER;
@@ -530,6 +530,54 @@ static void test_closed_form_transmittance(void **state)
     assert_float_equal(s_one_particle_T(1, 0.1f), exp(-k2 * rp * rp * 0.5 * erfc(sqrt(k2) * 0.1)), 1e-5);
 }
 
+/* Light is additive: a frame lit by two lights is the sum of the frames lit by each, less the
+ * unlit frame (the sky terms counted twice), in both transmittance modes; and a light that is
+ * on adds light-side searches while one with intensity 0 adds none. */
+static void test_lights_add(void **state)
+{
+    (void)state;
+    for (int mode = 0; mode < 2; mode++) {
+        scene_t s;
+        s_small_scene(&s, 32, 24, 2);
+        s.transmittance = mode ? SCENE_TRANS_ANALYTIC : SCENE_TRANS_CYLINDER;
+        s.light[1].pos = v3(-4, 6, 3);
+        s.light[1].color = v3(0.3, 0.5, 1.0);
+        s.light[1].intensity = 200;
+        size_t n = (size_t)s.width * s.height * 4;
+        render_stats st_both = {0}, st_a = {0}, st_b = {0}, st_none = {0};
+        float *both = s_render(&s, 40, 16, &st_both);
+        scene_t a = s, b = s, none = s;
+        a.light[1].intensity = 0;
+        b.light[0].intensity = 0;
+        none.light[0].intensity = none.light[1].intensity = 0;
+        float *fa = s_render(&a, 40, 16, &st_a);
+        float *fb = s_render(&b, 40, 16, &st_b);
+        float *f0 = s_render(&none, 40, 16, &st_none);
+        double maxdiff = 0, maxlight = 0;
+        for (size_t i = 0; i < n; i++) {
+            if (i % 4 == 3) continue;
+            double sum = (double)fa[i] + fb[i] - f0[i];
+            double d = fabs(both[i] - sum);
+            if (d > maxdiff) maxdiff = d;
+            if (fabs(fb[i] - f0[i]) > maxlight) maxlight = fabs(fb[i] - f0[i]);
+        }
+        assert_true(maxdiff < 1e-4);
+        assert_true(maxlight > 0.01);            /* the second light does light the frame */
+        /* Searches: each light that is on adds its own light-side work (the eye side does not
+         * depend on the lights), and lights that are off add none. */
+        assert_true(st_both.capsule_queries - st_none.capsule_queries ==
+                    (st_a.capsule_queries - st_none.capsule_queries) +
+                    (st_b.capsule_queries - st_none.capsule_queries));
+        assert_true(st_a.capsule_queries > st_none.capsule_queries);
+        assert_true(st_b.capsule_queries > st_none.capsule_queries);
+        assert_true(st_a.gas_rays == st_none.gas_rays && st_both.gas_rays == st_none.gas_rays);
+        free(both);
+        free(fa);
+        free(fb);
+        free(f0);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -537,6 +585,7 @@ int main(void)
         cmocka_unit_test(test_left_out),        cmocka_unit_test(test_extremes),
         cmocka_unit_test(test_time_extremes),   cmocka_unit_test(test_step_invariance),
         cmocka_unit_test(test_closed_form_transmittance), cmocka_unit_test(test_on_ray),
+        cmocka_unit_test(test_lights_add),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -58,7 +58,9 @@ static void s_assert_same(const scene_t *a, const scene_t *b)
     SAME(first); SAME(last); SAME(fps); SAME(start_time);
     SAME(spp); SAME(seed); SAME(step); SAME(min_transmittance); SAME(transmittance);
     SAME(cam_pos); SAME(cam_look); SAME(cam_up); SAME(fov);
-    SAME(light_pos); SAME(light_color); SAME(light_intensity);
+    for (int i = 0; i < SCENE_MAX_LIGHTS; i++) {
+        SAME(light[i].pos); SAME(light[i].color); SAME(light[i].intensity);
+    }
     SAME(sky_zenith); SAME(sky_horizon);
     SAME(ground_enabled); SAME(ground_height); SAME(ground_color);
     SAME(teepee_enabled); SAME(teepee_base); SAME(teepee_radius); SAME(teepee_height); SAME(teepee_color);
@@ -90,8 +92,9 @@ static void test_defaults(void **state)
     assert_int_equal(s.transmittance, SCENE_TRANS_CYLINDER);
     s_assert_vec(s.cam_pos, 0, 2.2, 10); s_assert_vec(s.cam_look, 0, 2.6, 0); s_assert_vec(s.cam_up, 0, 1, 0);
     assert_true(s.fov == 40);
-    s_assert_vec(s.light_pos, 5, 8, 6); s_assert_vec(s.light_color, 1, 0.95, 0.85);
-    assert_true(s.light_intensity == 300);
+    s_assert_vec(s.light[0].pos, 5, 8, 6); s_assert_vec(s.light[0].color, 1, 0.95, 0.85);
+    assert_true(s.light[0].intensity == 300);
+    for (int i = 1; i < SCENE_MAX_LIGHTS; i++) assert_true(s.light[i].intensity == 0);
     s_assert_vec(s.sky_zenith, 0.25, 0.45, 0.85); s_assert_vec(s.sky_horizon, 0.75, 0.8, 0.9);
     assert_int_equal(s.ground_enabled, 1); assert_true(s.ground_height == 0);
     s_assert_vec(s.ground_color, 0.45, 0.4, 0.3);
@@ -145,7 +148,7 @@ static void test_print_defaults_round_trip(void **state)
     size_t n = fread(text, 1, sizeof text - 1, f);
     fclose(f);
     text[n] = '\0';
-    const char *sections[] = { "scene", "image", "anim", "render", "camera", "light", "sky", "ground",
+    const char *sections[] = { "scene", "image", "anim", "render", "camera", "light", "light2", "light3", "light4", "sky", "ground",
                                "teepee", "sphere", "gas", "emitter", "dynamics" };
     char hdr[32];
     for (size_t i = 0; i < sizeof sections / sizeof sections[0]; i++) {
@@ -156,7 +159,7 @@ static void test_print_defaults_round_trip(void **state)
     assert_non_null(strstr(text, "\ndt = 0.010416666666666666\n"));
     assert_non_null(strstr(text, "\nposition = 0, 2.2, 10\n"));
     assert_non_null(strstr(text, "\ntransmittance = cylinder\n"));
-    /* 58 keys, each right below its "; help (range)" line; one title comment on top */
+    /* 67 keys, each right below its "; help (range)" line; one title comment on top */
     int comments = 0, keys = 0;
     for (char *line = strtok(text, "\n"); line; line = strtok(NULL, "\n")) {
         if (line[0] == ';') comments++;
@@ -166,7 +169,7 @@ static void test_print_defaults_round_trip(void **state)
             assert_int_equal(comments, keys + 1);
         }
     }
-    assert_int_equal(keys, 58);
+    assert_int_equal(keys, 67);
 }
 
 /* A small deterministic generator so the random scenes are the same on every run. */
@@ -192,7 +195,9 @@ static void test_to_ini_round_trip(void **state)
         a.min_transmittance = s_uniform(0, 1); a.transmittance = it % 2;
         a.cam_pos = s_uvec(-1e3, 1e3); a.cam_look = s_uvec(-1e-7, 1e-7); a.cam_up = s_uvec(-1, 1);
         a.fov = s_uniform(1, 179);
-        a.light_pos = s_uvec(-50, 50); a.light_color = s_uvec(0, 10); a.light_intensity = s_uniform(0, 1e8);
+        for (int l = 0; l < SCENE_MAX_LIGHTS; l++) {
+            a.light[l].pos = s_uvec(-50, 50); a.light[l].color = s_uvec(0, 10); a.light[l].intensity = s_uniform(0, 1e8);
+        }
         a.sky_zenith = s_uvec(0, 3); a.sky_horizon = s_uvec(0, 3);
         a.ground_enabled = !(it & 2); a.ground_height = -s_uniform(0, 5); a.ground_color = s_uvec(0, 1);
         a.teepee_enabled = !(it & 4); a.teepee_base = s_uvec(-5, 5);

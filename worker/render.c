@@ -29,7 +29,9 @@ struct render_frame {
     const pset_t *ps;
     kdtree_t *kd;
     int frame;
-    int has_gas, has_light, analytic;
+    int has_gas, analytic;
+    int nlights;                /* the lights that are on, first nlights of lights */
+    scene_light lights[SCENE_MAX_LIGHTS];
     double glo[3], ghi[3];      /* gas bounds, widened by search_r */
     double search_r;            /* radius of the eye-side list search */
     double march_h;             /* step inside the gas near particles */
@@ -249,11 +251,11 @@ static float s_time_of(const render_frame_t *rf, s_time *tm)
     return tm->tq;
 }
 
-/* The unit direction *l and distance *dl from p to the light; 0 when the light sits on p and
- * has no direction from it. */
-static int s_light_dir(const render_frame_t *rf, vec3 p, vec3 *l, double *dl)
+/* The unit direction *l and distance *dl from p to a light at lp; 0 when the light sits on p
+ * and has no direction from it. */
+static int s_light_dir(vec3 lp, vec3 p, vec3 *l, double *dl)
 {
-    vec3 L = v3_sub(rf->s.light_pos, p);
+    vec3 L = v3_sub(lp, p);
     *dl = v3_len(L);
     if (!(*dl > 1e-12)) return 0;
     *l = v3_scale(L, 1.0 / *dl);
@@ -356,12 +358,15 @@ static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, dou
             /* Departure: a constant sky term besides eq. 1's lights, so that the unlit side of
              * the smoke is not black. */
             vec3 in = rf->gas_ambient;
-            vec3 l;
-            double dl, Tl;
-            if (rf->has_light && s_light_dir(rf, P, &l, &dl) &&
-                (Tl = s_light_transmittance(rf, sc, P, l, dl, tm, st)) > 0) {
-                double E = s->light_intensity * Tl * s_falloff(rf, dl) * gas_phase_hg(v3_dot(l, d), s->g);
-                in = v3_madd(in, s->light_color, E);
+            for (int i = 0; i < rf->nlights; i++) {
+                const scene_light *lt = &rf->lights[i];
+                vec3 l;
+                double dl, Tl;
+                if (s_light_dir(lt->pos, P, &l, &dl) &&
+                    (Tl = s_light_transmittance(rf, sc, P, l, dl, tm, st)) > 0) {
+                    double E = lt->intensity * Tl * s_falloff(rf, dl) * gas_phase_hg(v3_dot(l, d), s->g);
+                    in = v3_madd(in, lt->color, E);
+                }
             }
             /* Eq. 1's integrand: eye transmittance x light term x density; tau scales the
              * density here because eq. 3 has replaced the exponent it scales in the paper. */
@@ -381,12 +386,15 @@ static vec3 s_shade_static(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3
     const scene_t *s = &rf->s;
     vec3 p = v3_madd(o, d, h->t);
     vec3 c = v3_scale(v3_mul(h->albedo, s->sky_horizon), STATIC_AMBIENT);
-    vec3 l;
-    double dl, cosl;
-    if (rf->has_light && s_light_dir(rf, p, &l, &dl) && (cosl = v3_dot(l, h->n)) > 0) {
-        double T = s_light_transmittance(rf, sc, p, l, dl, tm, st);
-        double E = s->light_intensity * T * cosl * s_falloff(rf, dl) / M_PI;
-        c = v3_madd(c, v3_mul(h->albedo, s->light_color), E);
+    for (int i = 0; i < rf->nlights; i++) {
+        const scene_light *lt = &rf->lights[i];
+        vec3 l;
+        double dl, cosl;
+        if (s_light_dir(lt->pos, p, &l, &dl) && (cosl = v3_dot(l, h->n)) > 0) {
+            double T = s_light_transmittance(rf, sc, p, l, dl, tm, st);
+            double E = lt->intensity * T * cosl * s_falloff(rf, dl) / M_PI;
+            c = v3_madd(c, v3_mul(h->albedo, lt->color), E);
+        }
     }
     return c;
 }
@@ -495,8 +503,12 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame)
     rf->ps = ps;
     rf->frame = frame;
     rf->analytic = s->transmittance == SCENE_TRANS_ANALYTIC;
-    rf->has_light = s->light_intensity > 0 &&
-                    (s->light_color.x > 0 || s->light_color.y > 0 || s->light_color.z > 0);
+    /* Lights that add nothing are left out, so they cost no searches. */
+    for (int i = 0; i < SCENE_MAX_LIGHTS; i++) {
+        const scene_light *lt = &s->light[i];
+        if (lt->intensity > 0 && (lt->color.x > 0 || lt->color.y > 0 || lt->color.z > 0))
+            rf->lights[rf->nlights++] = *lt;
+    }
     double kw = KERNEL_REACH / sqrt(s->k2);
     rf->search_r = s->R > kw ? s->R : kw;
     /* Tie the step to the kernel width so that a sharp kernel is not stepped over, within
