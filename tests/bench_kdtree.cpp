@@ -1,11 +1,12 @@
-// bench_kdtree.cpp: prints build time and query rates of the 4D particle map (worker/kdtree.c)
-// against brute force and against nanoflann with one 3D tree per time slice (NOTES.md), on
-// clustered particles with 5 time slices as in the renderer. Usage: bench_kdtree [--quick]
+// bench_kdtree.cpp: prints build time and kNN, capsule and cylinder query rates of the 4D
+// particle map (worker/kdtree.c) against brute force and against nanoflann with one 3D tree per
+// time slice (NOTES.md), on clustered particles in 5 time slices. Usage: bench_kdtree [--quick]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <vector>
 
@@ -140,7 +141,63 @@ struct SliceCloud {
 using NfTree = nanoflann::KDTreeSingleIndexAdaptor<
     nanoflann::L2_Simple_Adaptor<float, SliceCloud>, SliceCloud, 3, uint32_t>;
 
-void run(size_t n, double *sink)
+// nanoflann has no capsule query: its radius search over the sphere around the segment's
+// midpoint that encloses the cylinder, with this result set counting, as the points arrive, those
+// that pass the tree's own exact test (kd_seg_dist2 and the projection inside [0, len]), so that
+// no hit list is built and both count by the same float arithmetic.
+struct NfCylinderCount {
+    const SliceCloud &cloud;
+    float a[3], dir[3], len, r2, sphere2;
+    size_t count = 0;
+    NfCylinderCount(const SliceCloud &c, const float a_[3], const float b[3], float r) : cloud(c)
+    {
+        std::memcpy(a, a_, sizeof a);
+        kd_segment_setup(a_, b, dir, &len);
+        r2 = r * r;
+        // Widened by 1e-4 so that float rounding in nanoflann's distance drops no hit.
+        float rs = (0.5f * len + r) * (1.0f + 1e-4f);
+        sphere2 = rs * rs;
+    }
+    size_t size() const { return count; }
+    bool full() const { return true; }
+    float worstDist() const { return sphere2; }
+    bool addPoint(float, uint32_t i)
+    {
+        float s, q[3] = {cloud.xyz[3 * i], cloud.xyz[3 * i + 1], cloud.xyz[3 * i + 2]};
+        count += kd_seg_dist2(q, a, dir, len, &s) <= r2 && s >= 0.0f && s <= len;
+        return true;
+    }
+};
+
+size_t nf_cylinder_count(const NfTree &tree, const SliceCloud &cloud, const float a[3],
+                         const float b[3], float r)
+{
+    NfCylinderCount rs(cloud, a, b, r);
+    float mid[3] = {0.5f * (a[0] + b[0]), 0.5f * (a[1] + b[1]), 0.5f * (a[2] + b[2])};
+    tree.findNeighbors(rs, mid, nanoflann::SearchParams(32, 0.0f, false));
+    return rs.count;
+}
+
+size_t brute_cylinder(const Points &p, const float a[3], const float b[3], float r, float ts)
+{
+    float dir[3], len, r2 = r * r, s;
+    kd_segment_setup(a, b, dir, &len);
+    size_t m = 0;
+    for (size_t i = 0; i < p.x.size(); i++) {
+        if (p.t[i] != ts) continue;
+        float q[3] = {p.x[i], p.y[i], p.z[i]};
+        m += kd_seg_dist2(q, a, dir, len, &s) <= r2 && s >= 0.0f && s <= len;
+    }
+    return m;
+}
+
+// The second table's row: the renderer's eq. 3 cylinder inside one slice.
+struct CylRow {
+    size_t n, nc, nb, bad;
+    double qps, bqps, nf_qps, hits;
+};
+
+CylRow run(size_t n, double *sink)
 {
     Points p = make_points(n);
     n = p.x.size();
@@ -209,6 +266,43 @@ void run(size_t n, double *sink)
         *sink += nd2[m - 1];
     }
     double nf_qps = kQueries / ((now_ms() - t) * 1e-3);
+
+    // Cylinders as the renderer asks for them (kdtree_cylinder_count at t0 = t1 = the slice's
+    // time), on the same segments; each count is kept, and every one must equal nanoflann's.
+    // nanoflann's sphere holds ~100 times the cylinder's points, so at 1M points a prefix of the
+    // queries keeps its run to seconds; both trees answer that same prefix.
+    CylRow cr{};
+    size_t nc = std::min(kQueries, (size_t)(2e10 / (double)n));
+    cr.n = n, cr.nc = nc, cr.nb = std::min(nb, nc);
+    std::vector<uint32_t> ccount(nc), nccount(nc);
+    t = now_ms();
+    for (size_t i = 0; i < nc; i++) {
+        float ts = slice_t(qs[i].slice);
+        ccount[i] = (uint32_t)kdtree_cylinder_count(kd, qs[i].a, qs[i].b, kCapsuleR, ts, ts);
+    }
+    cr.qps = nc / ((now_ms() - t) * 1e-3);
+    t = now_ms();
+    for (size_t i = 0; i < nc; i++) {
+        const Query &q = qs[i];
+        nccount[i] = (uint32_t)nf_cylinder_count(*trees[q.slice], clouds[q.slice], q.a, q.b,
+                                                 kCapsuleR);
+    }
+    cr.nf_qps = nc / ((now_ms() - t) * 1e-3);
+    for (size_t i = 0; i < nc; i++) {
+        cr.hits += ccount[i];
+        if (ccount[i] == nccount[i]) continue;
+        std::fflush(stdout);
+        std::fprintf(stderr, "bench_kdtree: n %zu query %zu: cylinder count %u, nanoflann %u\n", n,
+                     i, ccount[i], nccount[i]);
+        std::abort();
+    }
+    cr.hits /= (double)nc;
+    t = now_ms();
+    for (size_t i = 0; i < cr.nb; i++)
+        *sink += (double)brute_cylinder(p, qs[i].a, qs[i].b, kCapsuleR, slice_t(qs[i].slice));
+    cr.bqps = cr.nb / ((now_ms() - t) * 1e-3);
+    for (size_t i = 0; i < cr.nb; i++)
+        cr.bad += brute_cylinder(p, qs[i].a, qs[i].b, kCapsuleR, slice_t(qs[i].slice)) != ccount[i];
     // nanoflann breaks ties arbitrarily, so compare d2 lists, and indices where d2 is unique.
     size_t nf_bad = 0, nsample = std::min<size_t>(kQueries, 20000);
     for (size_t i = 0; i < nsample; i++) {
@@ -231,6 +325,7 @@ void run(size_t n, double *sink)
                 bcap_qps * 1e-6, (double)hits / kQueries, nf_build_ms, nf_qps * 1e-6, bad,
                 nb, nf_bad, nsample);
     std::fflush(stdout);
+    return cr;
 }
 
 } // namespace
@@ -247,10 +342,22 @@ int main(int argc, char **argv)
                 "bad_vs_bf", "bad_vs_nf");
     double sink = 0;
     const size_t ns[] = {1000, 10000, 100000, 1000000};
+    std::vector<CylRow> cyl;
     for (size_t n : ns) {
         if (quick && n > 100000) break;
-        run(n, &sink);
+        cyl.push_back(run(n, &sink));
     }
+    std::printf("\ncylinders (the renderer's eq. 3 query) len %.2f r %.3f within one slice, on the "
+                "same segments\n(the first `queries` of them); nanoflann: radius search on the "
+                "slice's tree over the enclosing\nsphere plus the same exact test, equal counts "
+                "on every query (checked); cyl/nf = our rate / nanoflann's\n",
+                kCapsuleLen, kCapsuleR);
+    std::printf("%8s %8s %10s %9s %10s %7s %6s %13s\n", "n", "queries", "cyl_Mq/s", "bf_cyl",
+                "nf_cyl", "cyl/nf", "hits", "bad_vs_bf");
+    for (const CylRow &c : cyl)
+        std::printf("%8zu %8zu %10.4f %9.4f %10.4f %7.2f %6.1f %6zu/%zu\n", c.n, c.nc,
+                    c.qps * 1e-6, c.bqps * 1e-6, c.nf_qps * 1e-6, c.qps / c.nf_qps, c.hits,
+                    c.bad, c.nb);
     std::printf("(checksum %g)\n", sink);
     return 0;
 }
