@@ -2,6 +2,7 @@
  * accounting per worker. Plain state machines and arrays; the main loop does the I/O. */
 #include "sched.h"
 
+#include <assert.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -12,8 +13,12 @@
 struct sched {
     int tile;
     double task_timeout;
-    sched_job **jobs;            /* in submission order; finished jobs stay for STATUS */
+    sched_job **jobs;            /* jobs[id - 1]; ended jobs stay for STATUS until retired */
     size_t njobs, capjobs;
+    size_t keep_finished;        /* ended jobs to keep */
+    uint64_t *ended;             /* ring of the kept ended jobs' ids, in the order they ended */
+    size_t ended_head, nended;
+    size_t retired;              /* jobs[0 .. retired) are all NULL (forgotten) */
     uint64_t next_job_id;
     sched_job *current;
     sched_frame *frames[SCHED_MAX_FRAMES_IN_FLIGHT]; /* oldest first */
@@ -34,7 +39,16 @@ sched_t *sched_new(int tile, double task_timeout)
     s->task_timeout = task_timeout;
     s->next_job_id = 1;
     s->next_serial = 1;
+    s->keep_finished = SCHED_KEEP_FINISHED;
     return s;
+}
+
+void sched_set_keep_finished(sched_t *s, size_t keep)
+{
+    assert(s->nended == 0 && "set before any job ends");
+    s->keep_finished = keep ? keep : 1;
+    free(s->ended);
+    s->ended = NULL;
 }
 
 static void s_frame_free(sched_frame *f)
@@ -60,10 +74,12 @@ void sched_free(sched_t *s)
     if (!s) return;
     for (int i = 0; i < s->nframes; i++) s_frame_free(s->frames[i]);
     for (size_t i = 0; i < s->njobs; i++) {
+        if (!s->jobs[i]) continue;
         free(s->jobs[i]->output);
         free(s->jobs[i]);
     }
     free(s->jobs);
+    free(s->ended);
     for (size_t i = 0; i < s->nworkers; i++) s_worker_free(s->workers[i]);
     free(s->workers);
     for (int i = 0; i < s->nlost; i++) s_worker_free(s->lost[i]);
@@ -97,7 +113,7 @@ sched_job *sched_job_get(sched_t *s, uint64_t id)
 {
     /* Ids are dense and never reused, so the id is the index + 1. */
     if (id == 0 || id > s->njobs) return NULL;
-    return s->jobs[id - 1];
+    return s->jobs[id - 1];     /* NULL once retired */
 }
 
 static sched_worker *s_worker_by_serial(sched_t *s, uint64_t serial)
@@ -124,6 +140,25 @@ static void s_drop_frames(sched_t *s)
     s->nframes = 0;
 }
 
+/* Remembers that job id ended and forgets the job that ended longest ago beyond keep_finished.
+ * The job that just ended is never the one forgotten. Ids stay the index + 1: only the slot
+ * is emptied. */
+static void s_retire(sched_t *s, uint64_t id)
+{
+    size_t cap = s->keep_finished + 1;
+    if (!s->ended) s->ended = xcalloc(cap, sizeof *s->ended);
+    s->ended[(s->ended_head + s->nended++) % cap] = id;
+    if (s->nended <= s->keep_finished) return;
+    uint64_t old = s->ended[s->ended_head];
+    s->ended_head = (s->ended_head + 1) % cap;
+    s->nended--;
+    sched_job *j = s->jobs[old - 1];
+    free(j->output);
+    free(j);
+    s->jobs[old - 1] = NULL;
+    while (s->retired < s->njobs && !s->jobs[s->retired]) s->retired++;
+}
+
 static void s_end_job(sched_t *s, sched_job *j, sched_job_state state, const char *message)
 {
     j->state = state;
@@ -132,15 +167,16 @@ static void s_end_job(sched_t *s, sched_job *j, sched_job_state state, const cha
         s_drop_frames(s);
         s->current = NULL;
     }
+    s_retire(s, j->id);
 }
 
 sched_job *sched_current(sched_t *s, double now)
 {
     if (s->current) return s->current;
     sched_job *best = NULL;
-    for (size_t i = 0; i < s->njobs; i++) {
+    for (size_t i = s->retired; i < s->njobs; i++) {
         sched_job *j = s->jobs[i];
-        if (j->state == SCHED_JOB_QUEUED && (!best || j->priority > best->priority)) best = j;
+        if (j && j->state == SCHED_JOB_QUEUED && (!best || j->priority > best->priority)) best = j;
     }
     if (best) {
         best->state = SCHED_JOB_RUNNING;

@@ -12,6 +12,7 @@
 #define SCHED_FAIL_WORKERS 3        /* distinct workers a tile may fail on before its job fails */
 #define SCHED_MAX_TILE_FAILURES 9   /* failures in all, on however few workers, before it fails */
 #define SCHED_KEEP_LOST 32          /* lost workers WORKERS still lists */
+#define SCHED_KEEP_FINISHED 1000    /* default number of ended jobs STATUS still knows */
 
 /* Job states are the wire's, so STATUS needs no translation. */
 typedef enum {
@@ -106,7 +107,13 @@ typedef struct {
 sched_t *sched_new(int tile, double task_timeout);
 void sched_free(sched_t *s);
 
-/* Queues a job (the scene is copied, output duplicated). Returns its id (1, 2, ...). */
+/* How many ended (done, failed, cancelled) jobs to keep for STATUS and wait; older ones are
+ * forgotten, oldest id first, as others end (>= 1; default SCHED_KEEP_FINISHED), so that a
+ * long-running master does not grow without bound. A forgotten id is then unknown. */
+void sched_set_keep_finished(sched_t *s, size_t keep);
+
+/* Queues a job (the scene is copied, output duplicated). Returns its id (1, 2, ...; never
+ * reused). */
 uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, const char *output,
                       int32_t priority, uint32_t flags, double now);
 
@@ -181,7 +188,7 @@ void sched_frame_finish(sched_t *s, sched_frame *f, const char *write_err);
 /* STATUS and WORKERS replies (WORKERS: the connected workers, then the lost ones). Strings point into the scheduler: valid until the next call
  * that changes it. info arrays are malloc'd; the caller frees them (not their strings). */
 void sched_job_info(const sched_t *s, const sched_job *j, double now, proto_job_info *info);
-size_t sched_jobs(const sched_t *s, sched_job ***jobs);
+size_t sched_jobs(const sched_t *s, sched_job ***jobs);  /* in id order; NULL = forgotten */
 proto_worker_info *sched_worker_infos(const sched_t *s, double now, uint32_t *count);
 
 /* Workers, for heartbeats: the array stays valid until a worker is added or removed. */

@@ -17,7 +17,8 @@
 #include "xalloc.h"
 
 static const char s_usage[] =
-    "usage: stf-master [--bind EP] [--tile N] [--heartbeat-ms MS] [--task-timeout S] [--verbose]\n"
+    "usage: stf-master [--bind EP] [--tile N] [--heartbeat-ms MS] [--task-timeout S]\n"
+    "                  [--keep-jobs N] [--verbose]\n"
     "Runs the render farm's master: a job queue (FIFO within priority, one job at a time, no\n"
     "preemption) whose frames are cut into tiles for bin/stf-worker processes; frames are\n"
     "stitched and written through OpenImageIO. Jobs come from bin/stf submit.\n"
@@ -27,6 +28,8 @@ static const char s_usage[] =
     "                      is presumed dead and its tiles are requeued; give the workers\n"
     "                      the same interval\n"
     "  --task-timeout S    seconds before an unanswered tile counts as failed (default 300)\n"
+    "  --keep-jobs N       ended jobs that status and wait still know, 1..1000000 (default 1000);\n"
+    "                      older ones are forgotten as others end (then: unknown job, exit 6)\n"
     "  --verbose           debug messages\n"
     "SIGINT/SIGTERM stop the master cleanly; jobs in flight are lost (no persistence yet).\n"
     "Exit codes: 0 stopped by a signal, 1 runtime failure (e.g. cannot bind), 2 usage.\n";
@@ -141,8 +144,8 @@ static void s_on_status(s_master *m, const transport_peer *peer, const void *dat
         sched_job **jobs;
         size_t n = sched_jobs(m->sched, &jobs);
         rep.jobs = xcalloc(n ? n : 1, sizeof *rep.jobs);
-        for (size_t i = 0; i < n; i++) sched_job_info(m->sched, jobs[i], now, &rep.jobs[i]);
-        rep.count = (uint32_t)n;
+        for (size_t i = 0; i < n; i++)
+            if (jobs[i]) sched_job_info(m->sched, jobs[i], now, &rep.jobs[rep.count++]);
     }
     int rc = proto_encode_status_reply(&m->out, &rep);
     free(rep.jobs);
@@ -436,6 +439,7 @@ int main(int argc, char **argv)
     log_set_timestamps(1);
     const char *bind_ep = TRANSPORT_DEFAULT_ENDPOINT;
     long tile = 32, hb_ms = TRANSPORT_HEARTBEAT_INTERVAL_MS, task_timeout = 300;
+    long keep_jobs = SCHED_KEEP_FINISHED;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int has = i + 1 < argc;
@@ -452,6 +456,8 @@ int main(int argc, char **argv)
             if (cli_parse_int(argv[++i], 10, 60000, &hb_ms)) goto bad_value;
         } else if (!strcmp(a, "--task-timeout") && has) {
             if (cli_parse_int(argv[++i], 1, 86400 * 7, &task_timeout)) goto bad_value;
+        } else if (!strcmp(a, "--keep-jobs") && has) {
+            if (cli_parse_int(argv[++i], 1, 1000000, &keep_jobs)) goto bad_value;
         } else {
             log_error("unknown option '%s' (see stf-master --help)", a);
             return STF_EXIT_USAGE;
@@ -496,6 +502,7 @@ int main(int argc, char **argv)
         goto out;
     }
     m.sched = sched_new((int)tile, (double)task_timeout);
+    sched_set_keep_finished(m.sched, (size_t)keep_jobs);
     log_info("listening on %s (tile %ld, heartbeat %ld ms)", bind_ep, tile, hb_ms);
     rc = s_run(&m, 4096);
     if (rc == STF_EXIT_OK) log_info("stopping on signal; jobs in flight are not kept");

@@ -375,6 +375,40 @@ static void test_lost_workers_listed(void **st)
     sched_free(s);
 }
 
+/* Ended jobs beyond the keep limit are forgotten in the order they ended, never a queued or
+ * running one, never the one that just ended; ids are not reused. */
+static void test_keep_finished(void **state)
+{
+    (void)state;
+    sched_t *s = sched_new(32, 10.0);
+    sched_set_keep_finished(s, 2);
+    scene_t sc = s_scene();
+    uint64_t id[6];
+    for (int i = 0; i < 6; i++) id[i] = sched_submit(s, &sc, 1, 1, "/tmp/x.exr", 0, 0, 0.0);
+    /* End 4, 2, 1 in that order: 4 is forgotten when the third ends. */
+    assert_int_equal(sched_cancel(s, id[3]), PROTO_ST_OK);
+    assert_int_equal(sched_cancel(s, id[1]), PROTO_ST_OK);
+    assert_non_null(sched_job_get(s, id[3]));
+    assert_int_equal(sched_cancel(s, id[0]), PROTO_ST_OK);
+    assert_null(sched_job_get(s, id[3]));
+    assert_non_null(sched_job_get(s, id[1]));
+    assert_non_null(sched_job_get(s, id[0]));
+    /* The running job and the queued ones stay. */
+    sched_job *run = sched_current(s, 0.0);
+    assert_non_null(run);
+    assert_int_equal(run->id, id[2]);
+    assert_int_equal(sched_cancel(s, id[3]), PROTO_ST_NOTFOUND);
+    assert_int_equal(sched_cancel(s, id[2]), PROTO_ST_OK);   /* forgets id[1] */
+    assert_null(sched_job_get(s, id[1]));
+    assert_int_equal(sched_job_get(s, id[2])->state, SCHED_JOB_CANCELLED);
+    sched_job **jobs;
+    size_t n = sched_jobs(s, &jobs), live = 0;
+    for (size_t i = 0; i < n; i++) live += jobs[i] != NULL;
+    assert_int_equal(live, 4);                   /* 2 ended + 2 queued */
+    assert_int_equal(sched_submit(s, &sc, 1, 1, "/tmp/x.exr", 0, 0, 0.0), 7);
+    sched_free(s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -386,6 +420,7 @@ int main(void)
         cmocka_unit_test(test_retry_elsewhere_and_failure_cap), cmocka_unit_test(test_eta_within_first_frame), cmocka_unit_test(test_cancel),
         cmocka_unit_test(test_frame_completion),
         cmocka_unit_test(test_lost_workers_listed),
+        cmocka_unit_test(test_keep_finished),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
