@@ -530,6 +530,57 @@ static void test_closed_form_transmittance(void **state)
     assert_float_equal(s_one_particle_T(1, 0.1f), exp(-k2 * rp * rp * 0.5 * erfc(sqrt(k2) * 0.1)), 1e-5);
 }
 
+/* One pixel of lit ground at the origin, seen from the side, with the light straight above at
+ * height 2: the pixel with the light off, with it on and no gas, and with it on and npart
+ * particles on the shadow segment at height 1 (tau 0, so the gas only casts the shadow). */
+static double s_shadow_T(int analytic, int npart)
+{
+    scene_t s;
+    scene_defaults(&s);
+    s.width = s.height = 1;
+    s.spp = 4;
+    s.fov = 0.01;
+    s.cam_pos = v3(4, 0.5, 0);          /* the eye ray passes 0.99 from the particles */
+    s.cam_look = v3(0, 0, 0);
+    s.teepee_enabled = s.sphere_enabled = 0;
+    s.ground_enabled = 1;
+    s.ground_height = 0;
+    s.light[0].pos = v3(0, 2, 0);
+    s.ambient = 0;
+    s.tau = 0;
+    s.transmittance = analytic ? SCENE_TRANS_ANALYTIC : SCENE_TRANS_CYLINDER;
+    double px[3];
+    for (int run = 0; run < 3; run++) {
+        scene_t r = s;
+        if (run == 0) r.light[0].intensity = 0;
+        pset_t ps;
+        s_one_step_pset(&ps, 1.0);
+        if (run == 2)
+            for (int i = 0; i < npart; i++) pset_push(&ps, (uint32_t)i, 0.0f, 1.0f, 0.0f, 1.0f);
+        render_frame_t *rf = render_frame_new(&r, &ps, 1);
+        float out[4];
+        assert_int_equal(render_tile(rf, 0, 0, 1, 1, out, NULL), 0);
+        px[run] = out[1];
+        render_frame_free(rf);
+        pset_free(&ps);
+    }
+    assert_true(px[1] - px[0] > 0.01);  /* the light does reach the ground */
+    return (px[2] - px[0]) / (px[1] - px[0]);
+}
+
+/* Shadows through the gas (eq. 2 via eq. 3, or the kernel integral) against closed forms: the
+ * ground's direct light is scaled by exp(-N (rp/R)^2) for N particles on the shadow segment,
+ * and by exp(-N k2 rp^2) (the kernel's whole line integral, 1) in analytic mode. */
+static void test_shadow_closed_form(void **state)
+{
+    (void)state;
+    const double k2 = 12, rp = 0.1, R = 0.25;   /* the defaults */
+    for (int n = 1; n <= 3; n += 2) {
+        assert_float_equal(s_shadow_T(0, n), exp(-n * (rp / R) * (rp / R)), 1e-4);
+        assert_float_equal(s_shadow_T(1, n), exp(-n * k2 * rp * rp), 1e-4);
+    }
+}
+
 /* Light is additive: a frame lit by two lights is the sum of the frames lit by each, less the
  * unlit frame (the sky terms counted twice), in both transmittance modes; and a light that is
  * on adds light-side searches while one with intensity 0 adds none. */
@@ -586,6 +637,7 @@ int main(void)
         cmocka_unit_test(test_time_extremes),   cmocka_unit_test(test_step_invariance),
         cmocka_unit_test(test_closed_form_transmittance), cmocka_unit_test(test_on_ray),
         cmocka_unit_test(test_lights_add),
+        cmocka_unit_test(test_shadow_closed_form),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
