@@ -25,8 +25,8 @@ static const char s_usage[] =
     "  --bind EP           ZeroMQ endpoint to bind (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
     "  --tile N            tile edge in pixels, 1..4096 (default 32)\n"
     "  --heartbeat-ms MS   heartbeat interval, 10..60000 (default 1000); a worker silent for 3 intervals\n"
-    "                      is presumed dead and its tiles are requeued; give the workers\n"
-    "                      the same interval\n"
+    "                      is presumed dead and its tiles are requeued; workers are told\n"
+    "                      this interval when they join, and use it\n"
     "  --task-timeout S    seconds before an unanswered tile counts as failed (default 300)\n"
     "  --keep-jobs N       ended jobs that status and wait still know, 1..1000000 (default 1000);\n"
     "                      older ones are forgotten as others end (then: unknown job, exit 6)\n"
@@ -255,8 +255,10 @@ static void s_on_hello(s_master *m, const transport_peer *peer, const sched_work
     sched_worker_hello(m->sched, peer->data, peer->len, h.name, h.pid, h.cores, clock_now());
     log_info("worker %s %s (pid %u)", h.name, known ? "said HELLO again: reset" : "joined", h.pid);
     proto_hello_free(&h);
-    /* An answer at once, so that the worker knows it was heard before any tile is due. */
-    s_send_empty(m, peer, PROTO_HEARTBEAT);
+    /* An answer at once, so that the worker knows it was heard before any tile is due, with
+     * our heartbeat interval, which the worker adopts. */
+    proto_welcome wm = {(uint32_t)(m->hb_interval * 1000.0 + 0.5)};
+    if (proto_encode_welcome(&m->out, &wm) == 0) s_send_buf(m, peer);
 }
 
 /* One message from the ROUTER. Nothing here trusts the payload: every decoder checks it, and

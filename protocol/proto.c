@@ -39,7 +39,7 @@ const char *proto_type_name(int type)
         [PROTO_STATUS] = "STATUS", [PROTO_STATUS_REPLY] = "STATUS_REPLY",
         [PROTO_CANCEL] = "CANCEL", [PROTO_CANCEL_REPLY] = "CANCEL_REPLY",
         [PROTO_WORKERS] = "WORKERS", [PROTO_WORKERS_REPLY] = "WORKERS_REPLY",
-        [PROTO_ERROR] = "ERROR",
+        [PROTO_ERROR] = "ERROR", [PROTO_WELCOME] = "WELCOME",
     };
     if (type <= 0 || type >= PROTO_TYPE_END) return "unknown";
     return names[type];
@@ -449,6 +449,36 @@ int proto_decode_ready(const void *data, size_t len, proto_ready *m, char *err, 
     s_open(&r, data, len, PROTO_READY, err, errlen);
     m->credit = s_rd_u32(&r, "credit");
     int rc = s_close(&r, r.rc ? 0 : s_check_ready(m, err, errlen));
+    if (rc) memset(m, 0, sizeof *m);
+    return rc;
+}
+
+/* ---- WELCOME ---- */
+
+static int s_check_welcome(const proto_welcome *m, char *err, size_t errlen)
+{
+    if (m->heartbeat_ms < PROTO_MIN_HEARTBEAT_MS || m->heartbeat_ms > PROTO_MAX_HEARTBEAT_MS)
+        return s_errf(err, errlen, PROTO_EINVAL, "WELCOME: heartbeat %u ms outside %u .. %u",
+                      m->heartbeat_ms, PROTO_MIN_HEARTBEAT_MS, PROTO_MAX_HEARTBEAT_MS);
+    return 0;
+}
+
+int proto_encode_welcome(proto_buf *b, const proto_welcome *m)
+{
+    int rc = s_check_welcome(m, NULL, 0);
+    if (rc) return s_enc_fail(b, rc);
+    s_begin(b, PROTO_WELCOME);
+    s_put_u32(b, m->heartbeat_ms);
+    return s_end(b);
+}
+
+int proto_decode_welcome(const void *data, size_t len, proto_welcome *m, char *err, size_t errlen)
+{
+    s_rd r;
+    memset(m, 0, sizeof *m);
+    s_open(&r, data, len, PROTO_WELCOME, err, errlen);
+    m->heartbeat_ms = s_rd_u32(&r, "heartbeat_ms");
+    int rc = s_close(&r, r.rc ? 0 : s_check_welcome(m, err, errlen));
     if (rc) memset(m, 0, sizeof *m);
     return rc;
 }

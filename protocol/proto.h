@@ -15,6 +15,8 @@
 #define PROTO_MAX_TILE_PIXELS (1u << 24) /* w * h of one tile: its RESULT is <= 256 MiB */
 #define PROTO_MAX_CREDIT 4096
 #define PROTO_MAX_CORES 65536
+#define PROTO_MIN_HEARTBEAT_MS 10
+#define PROTO_MAX_HEARTBEAT_MS 60000
 
 /* Decoder (and encoder) results: 0 or one of these. */
 enum {
@@ -45,6 +47,7 @@ typedef enum {
     PROTO_WORKERS,        /* client -> master, empty */
     PROTO_WORKERS_REPLY,
     PROTO_ERROR,          /* master -> anyone, for requests it cannot answer */
+    PROTO_WELCOME,        /* master -> worker, the answer to HELLO */
     PROTO_TYPE_END
 } proto_type;
 
@@ -104,6 +107,12 @@ typedef struct {
 typedef struct {
     uint32_t credit;     /* tiles it can take on top of those it holds, 0 .. PROTO_MAX_CREDIT */
 } proto_ready;
+
+/* The master's heartbeat interval, which the worker adopts, so that the two judge each other's
+ * silence by the same clock even when only one of them was given --heartbeat-ms. */
+typedef struct {
+    uint32_t heartbeat_ms;  /* PROTO_MIN_HEARTBEAT_MS .. PROTO_MAX_HEARTBEAT_MS */
+} proto_welcome;
 
 /* pset: points grouped by step, newest first, with t[i] == step_t[step of i] exactly and
  * step_t strictly decreasing; nsteps <= PSET_MAX_STEPS, x, y, z, tc, step_t finite,
@@ -225,6 +234,8 @@ int proto_decode_hello(const void *data, size_t len, proto_hello *m, char *err, 
 void proto_hello_free(proto_hello *m);
 
 int proto_encode_ready(proto_buf *b, const proto_ready *m);
+int proto_encode_welcome(proto_buf *b, const proto_welcome *m);
+int proto_decode_welcome(const void *data, size_t len, proto_welcome *m, char *err, size_t errlen);
 int proto_decode_ready(const void *data, size_t len, proto_ready *m, char *err, size_t errlen);
 
 int proto_encode_frame(proto_buf *b, const proto_frame *m);

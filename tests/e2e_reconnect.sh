@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # tests/e2e_reconnect.sh: a worker started before its master joins when the master comes up, and
 # rejoins after the master is killed and restarted on the same endpoint; the farm then finishes a
-# job. Every wait is bounded and every process started here is killed on exit.
+# job; a worker given another heartbeat interval than its master adopts the master's. Every wait is bounded and every process started here is killed on exit.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
@@ -56,6 +56,23 @@ timeout 60 "$BIN/stf" submit --master "$ep" --frames 2 --set image.width=48 --se
 check "a job on the restarted master completes" 0 $?
 [ -f "$tmp/f_0002.exr" ]
 check "its frame is written" 0 $?
+
+# Mismatched intervals: a master at the default 1000 ms and a worker told 200 ms. The worker
+# adopts the master's interval from its WELCOME, so it does not take the master's 1 s heartbeats
+# for silence past its own 600 ms liveness.
+ep3="ipc://$tmp/m3.sock"
+"$BIN/stf-master" --bind "$ep3" >"$tmp/m3.log" 2>&1 &
+pids+=("$!")
+"$BIN/stf-worker" --connect "$ep3" --heartbeat-ms 200 --name w3 >"$tmp/w3.log" 2>&1 &
+pids+=("$!")
+for _ in $(seq 100); do grep -q 'worker w3 joined' "$tmp/m3.log" && break; sleep 0.1; done
+grep -q 'worker w3 joined' "$tmp/m3.log"
+check "a worker with a shorter heartbeat joins" 0 $?
+sleep 3                                     # three of the master's heartbeat intervals
+grep -q "the master's heartbeat is 1000 ms (ours 200 ms)" "$tmp/w3.log"
+check "it adopts the master's interval" 0 $?
+check "and never takes the master for silent" 0 "$(grep -c 'master silent' "$tmp/w3.log")"
+check "nor rejoins" 1 "$(grep -c 'worker w3 joined' "$tmp/m3.log")"
 
 [ "$fail" = 0 ] && echo "e2e_reconnect: all passed" || { echo "e2e_reconnect: FAILED"; cat "$tmp"/*.log; }
 exit "$fail"

@@ -38,6 +38,12 @@ static int s_decode_any(int type, const unsigned char *d, size_t n)
         if (!rc) assert_int_equal(proto_encode_ready(&b, &m), 0);
         break;
     }
+    case PROTO_WELCOME: {
+        proto_welcome m;
+        rc = proto_decode_welcome(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_welcome(&b, &m), 0);
+        break;
+    }
     case PROTO_FRAME: {
         proto_frame m;
         rc = proto_decode_frame(d, n, &m, s_err, sizeof s_err);
@@ -228,6 +234,11 @@ static int s_sample(int k, proto_buf *b)
         assert_int_equal(proto_encode_workers_reply(b, &m), 0);
         return PROTO_WORKERS_REPLY;
     }
+    case 19: {
+        proto_welcome m = {.heartbeat_ms = 250};
+        assert_int_equal(proto_encode_welcome(b, &m), 0);
+        return PROTO_WELCOME;
+    }
     default:
         pset_free(&ps1);
         pset_free(&ps5);
@@ -334,6 +345,19 @@ static void test_roundtrip_fields(void **state)
     proto_ready rd;
     assert_int_equal(proto_decode_ready(b.data, b.len, &rd, s_err, sizeof s_err), 0);
     assert_int_equal(rd.credit, 48);
+    s_sample(19, &b);
+    proto_welcome wm;
+    assert_int_equal(proto_decode_welcome(b.data, b.len, &wm, s_err, sizeof s_err), 0);
+    assert_int_equal(wm.heartbeat_ms, 250);
+    proto_welcome bad = {.heartbeat_ms = PROTO_MAX_HEARTBEAT_MS + 1};
+    assert_int_equal(proto_encode_welcome(&b, &bad), PROTO_EINVAL);
+    bad.heartbeat_ms = PROTO_MIN_HEARTBEAT_MS - 1;
+    assert_int_equal(proto_encode_welcome(&b, &bad), PROTO_EINVAL);
+    s_sample(19, &b);
+    b.data[PROTO_HEADER_SIZE] = 5;              /* 5 ms, below the minimum */
+    b.data[PROTO_HEADER_SIZE + 1] = 0;
+    assert_int_equal(proto_decode_welcome(b.data, b.len, &wm, s_err, sizeof s_err), PROTO_EINVAL);
+    assert_int_equal(wm.heartbeat_ms, 0);
 
     s_sample(8, &b);
     proto_tile t;

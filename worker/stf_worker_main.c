@@ -35,8 +35,9 @@ static const char s_usage[] =
     "options:\n"
     "  --connect EP        master endpoint (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
     "  --credit N          tiles the master may keep in flight here, 1..4096 (default 2)\n"
-    "  --heartbeat-ms MS   heartbeat interval, 10..60000 (default 1000); the master is taken\n"
-    "                      for gone after 3 intervals of silence; use the master's interval\n"
+    "  --heartbeat-ms MS   heartbeat interval until the master's WELCOME gives its own (which\n"
+    "                      is then used), 10..60000 (default 1000); the master is taken for\n"
+    "                      gone after 3 intervals of silence\n"
     "  --name NAME         worker name shown by `stf workers` (default HOST:PID)\n"
     "  --verbose           debug messages on stderr\n"
     "  --help              this text\n"
@@ -174,6 +175,7 @@ typedef struct {
     s_render *render;
     unsigned epoch;
     double last_recv, last_send;
+    long hb_ms;             /* heartbeat interval: ours until the master's WELCOME gives its own */
     int got_any;            /* the master said something on this connection */
     int waiting_logged;     /* "waiting for the master" was said on this connection */
     int queue_full_logged;  /* the send queue was full at the last send */
@@ -260,6 +262,17 @@ static int s_from_master(s_conn *c, zmq_msg_t *msg)
     switch (type) {
     case PROTO_HEARTBEAT:
         return 0;
+    case PROTO_WELCOME: {
+        proto_welcome wm;
+        if (proto_decode_welcome(data, len, &wm, err, sizeof err)) {
+            log_warn("dropped a malformed WELCOME from the master: %s", err);
+        } else if ((long)wm.heartbeat_ms != c->hb_ms) {
+            log_info("the master's heartbeat is %u ms (ours %ld ms): using the master's",
+                     wm.heartbeat_ms, c->hb_ms);
+            c->hb_ms = (long)wm.heartbeat_ms;
+        }
+        return 0;
+    }
     case PROTO_DISCONNECT:
         return 1;
     case PROTO_FRAME:
@@ -289,12 +302,12 @@ static int s_from_master(s_conn *c, zmq_msg_t *msg)
 
 /* Runs one connection until a signal (S_OUT_STOP), master silence (S_OUT_LOST), a DISCONNECT
  * (S_OUT_RESET) or a socket failure (S_OUT_FAIL). */
-static int s_session(s_conn *c, const s_opts *o)
+static int s_session(s_conn *c)
 {
-    const double hb = (double)o->hb_ms / 1000.0;
-    const double dead = hb * TRANSPORT_HEARTBEAT_LIVENESS;
     char err[256];
     for (;;) {
+        const double hb = (double)c->hb_ms / 1000.0;
+        const double dead = hb * TRANSPORT_HEARTBEAT_LIVENESS;
         if (s_stop) return S_OUT_STOP;
         if (atomic_load(&c->render->failed)) return S_OUT_FAIL;
         double now = clock_now();
@@ -394,8 +407,9 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
         c->last_recv = c->last_send = clock_now();
         c->got_any = 0;
         c->waiting_logged = 0;
+        c->hb_ms = o->hb_ms;
         log_info("connecting to %s as %s", o->endpoint, o->name);
-        int out = s_greet(c, o) ? S_OUT_FAIL : s_session(c, o);
+        int out = s_greet(c, o) ? S_OUT_FAIL : s_session(c);
         if (out == S_OUT_STOP) {
             log_info("stopping: telling the master BYE");
             int rc = s_send_empty(c, PROTO_BYE);
@@ -410,7 +424,7 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
         }
         if (c->got_any) backoff = TRANSPORT_RECONNECT_MIN_MS;
         log_warn("master silent for %ld ms; reconnecting in %ld ms",
-                 o->hb_ms * TRANSPORT_HEARTBEAT_LIVENESS, backoff);
+                 c->hb_ms * TRANSPORT_HEARTBEAT_LIVENESS, backoff);
         if (s_backoff(c, backoff)) return STF_EXIT_FAIL;
         if (s_stop) return STF_EXIT_OK;   /* nobody is listening for a BYE */
         backoff = backoff * 2 > TRANSPORT_RECONNECT_MAX_MS ? TRANSPORT_RECONNECT_MAX_MS
