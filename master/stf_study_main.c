@@ -1,13 +1,15 @@
-/* stf_study_main.c: bin/stf-study, the measurements behind `make study`: image error and flicker,
- * the paper's particle map against grids (claim a), eq. 3 against the analytic kernel integral,
- * and the dynamics' error against dt. Every subcommand prints key=value or CSV lines. */
+/* stf_study_main.c: bin/stf-study, the measurements behind `make study`: CPU-timed renders, image
+ * error and flicker, the paper's particle map against grids (claim a), eq. 3 against the analytic
+ * kernel integral, and the dynamics' error against dt. Every subcommand prints key=value or CSV lines. */
 #include "anim.h"
+#include "cli.h"
 #include "dyn.h"
 #include "gas.h"
 #include "image.h"
 #include "kdtree.h"
 #include "log.h"
 #include "pset.h"
+#include "render.h"
 #include "rng.h"
 #include "scene.h"
 #include "xalloc.h"
@@ -15,6 +17,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #define S_ERRLEN 512
 #define S_KNN_MAX 64
@@ -23,15 +26,21 @@ static void s_usage(FILE *out)
 {
     fputs("usage: stf-study COMMAND [options]\n"
           "\n"
-          "  compare REF.exr IMG.exr [--region x0,y0,x1,y1]\n"
-          "        rmse, rel_l1 = sum|a-b|/sum|ref|, psnr (peak 1.0) over RGB; region_* over\n"
-          "        the pixels x0 <= x < x1, y0 <= y < y1\n"
+          "  render [SCENE.ini] [--frames A-B] --out PATTERN [--set k=v]... [--next JOB]...\n"
+          "        bin/stf render's frame loop, timed in CPU seconds of this process (the\n"
+          "        render is single-threaded) and wall seconds, without the program's start-up\n"
+          "        cost; prints \"frame N: CPU s cpu, WALL s wall, P particles -> PATH\" on stdout.\n"
+          "        Each --next starts another job (same options) in the same process\n"
+          "  compare REF.exr IMG.exr [IMG.exr ...] [--region x0,y0,x1,y1]\n"
+          "        one line per IMG, in order: rmse, rel_l1 = sum|a-b|/sum|ref|, psnr (peak 1.0)\n"
+          "        over RGB; region_* over the pixels x0 <= x < x1, y0 <= y < y1\n"
           "  flicker [--region x0,y0,x1,y1] A.exr B.exr ...\n"
           "        mean over consecutive pairs of the mean absolute RGB difference\n"
           "  mean OUT.exr IN.exr ...   the pixelwise mean of images (float EXR)\n"
           "  grid [--set k=v]...       claim (a): kNN and grid densities against the kernel sum\n"
           "  eq3  [--set k=v]...       eq. 3 against the analytic transmittance over R and rp\n"
-          "  dyn  [--set k=v]...       trajectory error against dynamics.dt, observed order\n"
+          "  dyn  [--ref-dt DT] [--set k=v]...  trajectory error against dynamics.dt and the\n"
+          "        observed order, against a run at dt = DT (default 1e-5)\n"
           "\n"
           "exit codes: 0 success, 1 runtime failure (I/O), 2 bad command line or scene\n",
           out);
@@ -102,48 +111,57 @@ static int s_read(const char *path, int *w, int *h, float **px)
 
 static int s_cmd_compare(int argc, char **argv)
 {
-    const char *files[2] = {NULL, NULL};
+    const char **files = xmalloc((size_t)(argc > 0 ? argc : 1) * sizeof *files);
     int nf = 0;
     s_region reg;
-    int has_reg = 0;
+    int has_reg = 0, rc = 2;
     for (int i = 0; i < argc; i++) {
         if (strcmp(argv[i], "--region") == 0 && i + 1 < argc) {
             if (s_parse_region(argv[++i], &reg) != 0) {
                 log_error("--region wants x0,y0,x1,y1 with x1 > x0 >= 0, y1 > y0 >= 0");
-                return 2;
+                goto out;
             }
             has_reg = 1;
-        } else if (nf < 2 && argv[i][0] != '-') {
+        } else if (argv[i][0] != '-') {
             files[nf++] = argv[i];
         } else {
             log_error("compare: unexpected argument '%s'", argv[i]);
-            return 2;
+            goto out;
         }
     }
-    if (nf != 2) {
-        log_error("compare wants REF.exr IMG.exr");
-        return 2;
-    }
-    int w0, h0, w1, h1, rc = 1;
-    float *a = NULL, *b = NULL;
-    if (s_read(files[0], &w0, &h0, &a) != 0 || s_read(files[1], &w1, &h1, &b) != 0) goto out;
-    if (w0 != w1 || h0 != h1) {
-        log_error("compare: %s is %dx%d but %s is %dx%d", files[0], w0, h0, files[1], w1, h1);
+    if (nf < 2) {
+        log_error("compare wants REF.exr IMG.exr [IMG.exr ...]");
         goto out;
     }
-    s_err e = s_image_error(a, b, w0, s_clip(NULL, w0, h0));
-    printf("rmse=%.6g rel_l1=%.6g psnr=%.4f", e.rmse, e.rel_l1, e.psnr);
-    if (has_reg) {
-        s_region c = s_clip(&reg, w0, h0);
-        s_err er = s_image_error(a, b, w0, c);
-        printf(" region=%d,%d,%d,%d region_rmse=%.6g region_rel_l1=%.6g region_psnr=%.4f", c.x0,
-               c.y0, c.x1, c.y1, er.rmse, er.rel_l1, er.psnr);
+    rc = 1;
+    int w0, h0;
+    float *a = NULL;
+    if (s_read(files[0], &w0, &h0, &a) != 0) goto out;
+    for (int f = 1; f < nf; f++) {
+        int w1, h1;
+        float *b = NULL;
+        if (s_read(files[f], &w1, &h1, &b) != 0) goto out_a;
+        if (w0 != w1 || h0 != h1) {
+            log_error("compare: %s is %dx%d but %s is %dx%d", files[0], w0, h0, files[f], w1, h1);
+            free(b);
+            goto out_a;
+        }
+        s_err e = s_image_error(a, b, w0, s_clip(NULL, w0, h0));
+        printf("rmse=%.6g rel_l1=%.6g psnr=%.4f", e.rmse, e.rel_l1, e.psnr);
+        if (has_reg) {
+            s_region c = s_clip(&reg, w0, h0);
+            s_err er = s_image_error(a, b, w0, c);
+            printf(" region=%d,%d,%d,%d region_rmse=%.6g region_rel_l1=%.6g region_psnr=%.4f", c.x0,
+                   c.y0, c.x1, c.y1, er.rmse, er.rel_l1, er.psnr);
+        }
+        printf(" psnr_peak=1.0\n");
+        free(b);
     }
-    printf(" psnr_peak=1.0\n");
     rc = 0;
-out:
+out_a:
     free(a);
-    free(b);
+out:
+    free(files);
     return rc;
 }
 
@@ -247,6 +265,99 @@ out:
     free(img);
     free(out);
     return rc;
+}
+
+/* ---- Timed renders ------------------------------------------------------------------------ */
+
+/* CPU seconds of the whole process: unlike wall time, other processes on the machine do not
+ * add to it, and unlike the child's rusage it leaves out loading the ~260 shared libraries. */
+static double s_cpu_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* One job of s_cmd_render: bin/stf render's loop (dynamics, particle map, tiles of 32; the EXR
+ * write is not timed), so that the study times exactly the span whose wall seconds bin/stf prints. */
+static int s_render_job(int argc, char **argv)
+{
+    char err[S_ERRLEN];
+    cli_scene_opts so;
+    cli_scene_opts_init(&so, argc);
+    const char *pattern = NULL;
+    int rc = 2;
+    for (int i = 0; i < argc; i++) {
+        int r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);
+        if (r < 0) goto usage_err;
+        if (r > 0) continue;
+        if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
+            pattern = argv[++i];
+        } else {
+            snprintf(err, sizeof err, "render: unknown option '%s'", argv[i]);
+            goto usage_err;
+        }
+    }
+    if (!pattern) {
+        snprintf(err, sizeof err, "render: --out PATTERN is required");
+        goto usage_err;
+    }
+    scene_t s;
+    int first, last;
+    if (cli_scene_build(&so, &s, &first, &last, err, sizeof err) ||
+        cli_check_job(&s, first, last, pattern, CLI_OUT_IMAGE, err, sizeof err))
+        goto usage_err;
+
+    rc = 0;
+    anim_t *an = anim_new(&s);
+    pset_t ps;
+    pset_init(&ps);
+    float *rgba = xmalloc((size_t)s.width * (size_t)s.height * 4 * sizeof(float));
+    for (int f = first; f <= last && rc == 0; f++) {
+        double c0 = s_cpu_now(), t0 = clock_now();
+        render_frame_t *rf = NULL;
+        if (anim_frame(an, f, &ps) || !(rf = render_frame_new(&s, &ps, f))) {
+            log_error("frame %d: the dynamics or the particle map failed", f);
+            rc = 1;
+            break;
+        }
+        render_frame_tiled(rf, 32, rgba, NULL, NULL, NULL);
+        render_frame_free(rf);
+        double cpu = s_cpu_now() - c0, wall = clock_now() - t0;
+        char path[4096];
+        image_meta meta = {f, s.spp, s.history, cpu, s.name, s.exr_half};
+        if (cli_frame_path(pattern, f, path, sizeof path, err, sizeof err) ||
+            image_write(path, s.width, s.height, rgba, &meta, err, sizeof err)) {
+            log_error("%s", err);
+            rc = 1;
+            break;
+        }
+        printf("frame %d: %.4f s cpu, %.4f s wall, %zu particles -> %s\n", f, cpu, wall, ps.n, path);
+    }
+    free(rgba);
+    pset_free(&ps);
+    anim_free(an);
+    cli_scene_opts_free(&so);
+    return rc;
+
+usage_err:
+    log_error("%s", err);
+    cli_scene_opts_free(&so);
+    return 2;
+}
+
+/* Jobs separated by --next, run in order in this one process: the start-up costs more CPU than
+ * a small render, so the study batches its sweeps. Stops at the first failing job. */
+static int s_cmd_render(int argc, char **argv)
+{
+    int start = 0;
+    for (int i = 0; i <= argc; i++) {
+        if (i < argc && strcmp(argv[i], "--next") != 0) continue;
+        int rc = s_render_job(i - start, argv + start);
+        if (rc != 0) return rc;
+        start = i + 1;
+    }
+    return 0;
 }
 
 /* ---- Scenes and particle sets ------------------------------------------------------------- */
@@ -658,11 +769,22 @@ static void s_track_free(s_track *t)
 
 static int s_cmd_dyn(int argc, char **argv)
 {
+    double ref_dt = 1e-5;
+    if (argc >= 2 && strcmp(argv[0], "--ref-dt") == 0) {
+        char *end;
+        ref_dt = strtod(argv[1], &end);
+        if (*end != '\0' || !(ref_dt > 0 && ref_dt < 1.0 / 3072)) {
+            log_error("--ref-dt %s: expected a number in (0, 1/3072)", argv[1]);
+            return 2;
+        }
+        argc -= 2;
+        argv += 2;
+    }
     scene_t s0;
     if (s_scene_args(argc, argv, &s0) != 0) return 2;
     const int divs[] = {24, 48, 96, 192, 384, 768, 1536, 3072};
     const int nd = (int)(sizeof divs / sizeof divs[0]);
-    const double ref_dt = 1e-5, T = anim_frame_time(&s0, 48);
+    const double T = anim_frame_time(&s0, 48);
     const double drags[] = {s0.drag, 1e4};
     printf("# trajectory error at t = %.4f s (frame 48): RMS position difference over particles "
            "alive in both runs, matched by id, against dt = %g; order from consecutive halvings "
@@ -714,6 +836,7 @@ int main(int argc, char **argv)
     const char *cmd = argv[1];
     int n = argc - 2;
     char **rest = argv + 2;
+    if (strcmp(cmd, "render") == 0) return s_cmd_render(n, rest);
     if (strcmp(cmd, "compare") == 0) return s_cmd_compare(n, rest);
     if (strcmp(cmd, "flicker") == 0) return s_cmd_flicker(n, rest);
     if (strcmp(cmd, "mean") == 0) return s_cmd_mean(n, rest);

@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # study.sh: `make study`: error against run time of bin/stf render (spp, step, k, both transmittance
 # modes), the paper's claims (a)-(d) in numbers, eq. 3 against the analytic integral and the
-# dynamics' convergence. Writes out/study/{error_vs_time.csv,error_vs_time_plume.csv,error_vs_time.png,summary.md}.
-# usage: scripts/study.sh [--quick]   (--quick: lower resolution and spp, under 3 minutes on 2 cores)
+# dynamics' convergence. Times are CPU seconds of each frame (bin/stf-study render, bin/stf render's
+# loop), so that other processes do not change them. Writes out/study/{error_vs_time.csv,
+# error_vs_time_plume.csv,error_vs_time.png,summary.md}.
+# usage: scripts/study.sh [--quick]   (--quick: lower resolution and spp, ~80 CPU seconds)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -10,7 +12,7 @@ QUICK=0
 case "${1:-}" in
     --quick) QUICK=1 ;;
     "") ;;
-    -h|--help) sed -n 2,5p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,7p "$0"; exit 0 ;;
     *) echo "study.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
 esac
 
@@ -26,40 +28,79 @@ rm -rf "$IMG"
 mkdir -p "$IMG"
 
 FRAME=48
+# Step values stay at or below the march's clamp (below), so that each is the step rendered.
 if [ "$QUICK" = 1 ]; then
-    W=64; H=48; REF_SPP=256; ANA_REF_SPP=128; DENSE_SPP=64; CLAIM_SPP=16; SWEEP_SPP=16
-    SPPS="1 2 4 8 16 32 64 128"
+    W=64; H=48; REF_SPP=256; ANA_REF_SPP=48; DENSE_SPP=32; CLAIM_SPP=16; SWEEP_SPP=16
+    SPPS="1 2 4 8 16 32 64"; ANA_SPPS="1 2 4 8 16 32"
+    STEPS="0.14 0.08 0.04 0.02"; KS="1 2 4 8 16 32 64"; RATES="30 60 120 180"; DYN_REF_DT=4e-5
 else
     W=128; H=96; REF_SPP=1024; ANA_REF_SPP=512; DENSE_SPP=256; CLAIM_SPP=64; SWEEP_SPP=64
-    SPPS="1 2 4 8 16 32 64 128 256"
+    SPPS="1 2 4 8 16 32 64 128 256"; ANA_SPPS=$SPPS
+    STEPS="0.14 0.1 0.08 0.06 0.04 0.03 0.02"; KS="1 2 4 8 16 32 64"; RATES="30 45 60 90 120 180"
+    DYN_REF_DT=1e-5
 fi
+REPS=3
 REF_STEP=0.02
+# worker/render.c marches at min(step, max(0.5 / sqrt(gas.k2), step / 8)): a render.step above
+# 0.5 / sqrt(k2) (0.144 at the default k2 = 12) renders at that clamp instead.
+K2=$("$STF" scene | awk -F' *= *' '/^\[/ {sec = $0} sec == "[gas]" && $1 == "k2" {print $2}')
+STEP_CLAMP=$(awk -v k2="$K2" 'BEGIN {printf "%.4f", 0.5 / sqrt(k2)}')
+for st in $STEPS; do
+    awk -v s="$st" -v c="$STEP_CLAMP" 'BEGIN {exit !(s <= c)}' ||
+        { echo "study.sh: render.step $st is above the clamp $STEP_CLAMP" >&2; exit 1; }
+done
 # The plume rectangle, as fractions of the frame (read off the default frame 48): x in
 # [0.40, 0.68), y in [0.15, 0.72) from the top.
 RX0=$((W * 40 / 100)); RX1=$((W * 68 / 100)); RY0=$((H * 15 / 100)); RY1=$((H * 72 / 100))
 REGION="$RX0,$RY0,$RX1,$RY1"
 # The dense reference for claims (b)-(d): 8x the rate, k scaled by 8 so that the kNN radius is
 # the same, rp scaled by 1/sqrt(8) so that eq. 3's optical depth per unit of gas is the same.
+# It keeps dynamics.seed, which keys the curl-noise flow as well as the births: another seed is
+# another plume, whose difference swamps the blobbiness. The rate sweep stops below 240, so that
+# no point has the reference's particles (births are keyed on (seed, id) at time id / rate).
 DENSE="--set gas.rate=240 --set gas.k=64 --set gas.rp=0.035355339 --set gas.history=1"
 COMMON=(--set image.width=$W --set image.height=$H --set image.exr_half=0)
 
 T_START=$(date +%s)
 JOBS=2
 
-# render NAME FRAMES ARGS...: bin/stf render into $IMG/NAME_%04d.exr; its stderr into NAME.log.
-render() {
-    local name=$1 frames=$2
-    shift 2
-    "$STF" render --frames "$frames" --out "$IMG/${name}_%04d.exr" "${COMMON[@]}" "$@" \
-        2>"$IMG/$name.log" || { echo "study.sh: render $name failed:" >&2; cat "$IMG/$name.log" >&2; return 1; }
+# batch LOG "NAME FRAMES ARGS..."...: bin/stf render's loop (bin/stf-study render, which prints
+# each frame's CPU seconds and image path) for every NAME into $IMG/NAME_%04d.exr, in one process
+# (a start-up costs more than a small render); its output into $IMG/LOG.log.
+batch() {
+    local log=$1 spec name frames rest args=()
+    shift
+    for spec in "$@"; do
+        read -r name frames rest <<<"$spec"
+        [ ${#args[@]} -eq 0 ] || args+=(--next)
+        # shellcheck disable=SC2206 # rest is --set k=v words without spaces
+        args+=(--frames "$frames" --out "$IMG/${name}_%04d.exr" "${COMMON[@]}" $rest)
+    done
+    "$STUDY" render "${args[@]}" >"$IMG/$log.log" 2>&1 ||
+        { echo "study.sh: render batch $log failed:" >&2; cat "$IMG/$log.log" >&2; return 1; }
 }
+# render NAME FRAMES ARGS...: a batch of one.
+render() { local name=$1; shift; batch "$name" "$name $*"; }
 # Runs its arguments in the background, at most $JOBS at a time.
 spawn() {
     while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do wait -n; done
     "$@" &
 }
-# Sum of the seconds that bin/stf printed for NAME's frames.
-secs() { awk '/^frame [0-9]+:/ {s += $3} END {printf "%.4f", s}' "$IMG/$1.log"; }
+# lines NAME: the "frame N: ..." lines of render NAME, from whichever log holds them.
+lines() {
+    local p="$IMG/${1}_"
+    cat "$IMG"/*.log | awk -v p="$p" '/^frame [0-9]+:/ && index($NF, p) == 1 && substr($NF, length(p) + 1) ~ /^[0-9]+\.exr$/'
+}
+# alias_of NAME SRC: NAME is the same render as SRC (identical settings): its images and times.
+alias_of() {
+    local f
+    for f in $(lines "$2" | awk '{sub(":", "", $2); print $2}'); do
+        ln -sf "$(basename "$(img "$2" "$f")")" "$(img "$1" "$f")"
+    done
+    lines "$2" | sed "s|$IMG/${2}_|$IMG/${1}_|" >"$IMG/alias_$1.log"
+}
+# Sum of the CPU seconds of NAME's frames.
+secs() { lines "$1" | awk '{s += $3} END {printf "%.4f", s}'; }
 img() { echo "$IMG/${1}_$(printf %04d "${2:-$FRAME}").exr"; }
 kv() { tr ' ' '\n' | awk -F= -v k="$1" '$1 == k {print $2}'; }
 
@@ -71,33 +112,48 @@ spawn render ref_cyl_a $F --set render.spp=$((REF_SPP / 2)) --set render.step=$R
 spawn render ref_cyl_b $F --set render.spp=$((REF_SPP / 2)) --set render.step=$REF_STEP --set render.seed=1002
 spawn render ref_ana_a $F --set render.spp=$((ANA_REF_SPP / 2)) --set render.step=$REF_STEP --set render.seed=1001 --set render.transmittance=analytic
 spawn render ref_ana_b $F --set render.spp=$((ANA_REF_SPP / 2)) --set render.step=$REF_STEP --set render.seed=1002 --set render.transmittance=analytic
-spawn render dense_a $F $DENSE --set render.spp=$((DENSE_SPP / 2)) --set render.seed=1001
-spawn render dense_b $F $DENSE --set render.spp=$((DENSE_SPP / 2)) --set render.seed=1002
-spawn render ref_same_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001
-spawn render ref_same_b $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1002
+spawn batch dense "dense_a $F $DENSE --set render.spp=$((DENSE_SPP / 2)) --set render.seed=1001" \
+    "dense_b $F $DENSE --set render.spp=$((DENSE_SPP / 2)) --set render.seed=1002"
+spawn batch ref_same "ref_same_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001" \
+    "ref_same_b $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1002"
 # Paired with ref_ana_a (same seed, so common random numbers): analytic mode at the sweeps' step.
 spawn render ana_same_a $F --set render.spp=$((ANA_REF_SPP / 2)) --set render.seed=1001 --set render.transmittance=analytic
-spawn sh -c "$STUDY dyn > $OUT/dyn.txt"
+spawn sh -c "$STUDY dyn --ref-dt $DYN_REF_DT > $OUT/dyn.txt"
 spawn sh -c "$STUDY grid > $OUT/grid.txt"
 spawn sh -c "$STUDY eq3 > $OUT/eq3.txt"
-for n in $SPPS; do
-    spawn render spp_$n $F --set render.spp=$n
-    spawn render spp_analytic_$n $F --set render.spp=$n --set render.transmittance=analytic
+# Each sweep is one batch process.
+specs=(); for n in $SPPS; do specs+=("spp_$n $F --set render.spp=$n"); done
+spawn batch sweep_spp "${specs[@]}"
+specs=(); for n in $ANA_SPPS; do specs+=("spp_analytic_$n $F --set render.spp=$n --set render.transmittance=analytic"); done
+spawn batch sweep_analytic "${specs[@]}"
+# The default step (0.08) and k (8) at spp $SWEEP_SPP are the spp sweep's render of that spp.
+DEF_STEP=0.08; DEF_K=8
+case " $SPPS " in *" $SWEEP_SPP "*) ;; *) echo "study.sh: SWEEP_SPP must be in SPPS" >&2; exit 1 ;; esac
+specs=(); for st in $STEPS; do [ "$st" = "$DEF_STEP" ] || specs+=("step_$st $F --set render.spp=$SWEEP_SPP --set render.step=$st"); done
+spawn batch sweep_step "${specs[@]}"
+specs=(); for k in $KS; do [ "$k" = "$DEF_K" ] || specs+=("k_$k $F --set render.spp=$SWEEP_SPP --set gas.k=$k"); done
+spawn batch sweep_k "${specs[@]}"
+# Claims (b)-(d): rate 30 (tens of particles per second), history 1 against 5. The sequences
+# run $REPS times, history 1 and 5 alternating, for the spread of claim (c)'s time ratio.
+for i in $(seq 1 $REPS); do
+    spawn render seq_h1_$i 41-48 --set render.spp=$CLAIM_SPP --set gas.history=1
+    spawn render seq_h5_$i 41-48 --set render.spp=$CLAIM_SPP --set gas.history=5
 done
-for st in 0.32 0.16 0.08 0.04 0.02; do spawn render step_$st $F --set render.spp=$SWEEP_SPP --set render.step=$st; done
-for k in 1 2 4 8 16 32 64; do spawn render k_$k $F --set render.spp=$SWEEP_SPP --set gas.k=$k; done
-# Claims (b)-(d): rate 30 (tens of particles per second), history 1 against 5.
-spawn render seq_h1 41-48 --set render.spp=$CLAIM_SPP --set gas.history=1
-spawn render seq_h5 41-48 --set render.spp=$CLAIM_SPP --set gas.history=5
-spawn render noise_h1 $F --set render.spp=$CLAIM_SPP --set gas.history=1 --set render.seed=2
-spawn render noise_h5 $F --set render.spp=$CLAIM_SPP --set gas.history=5 --set render.seed=2
-for r in 30 45 60 90 120 180 240; do
+spawn batch noise "noise_h1 $F --set render.spp=$CLAIM_SPP --set gas.history=1 --set render.seed=2" \
+    "noise_h5 $F --set render.spp=$CLAIM_SPP --set gas.history=5 --set render.seed=2"
+specs=()
+for r in $RATES; do
     k=$(( (8 * r + 15) / 30 ))
     rp=$(awk -v r=$r 'BEGIN {printf "%.6f", 0.1 * sqrt(30 / r)}')
-    spawn render rate_h1_$r $F --set render.spp=$CLAIM_SPP --set gas.history=1 --set gas.rate=$r --set gas.k=$k --set gas.rp=$rp
+    specs+=("rate_h1_$r $F --set render.spp=$CLAIM_SPP --set gas.history=1 --set gas.rate=$r --set gas.k=$k --set gas.rp=$rp")
 done
+spawn batch sweep_rate "${specs[@]}"
 wait
 T_RENDER=$(date +%s)
+for st in $STEPS; do if [ "$st" = "$DEF_STEP" ]; then alias_of step_$st spp_$SWEEP_SPP; fi; done
+for k in $KS; do if [ "$k" = "$DEF_K" ]; then alias_of k_$k spp_$SWEEP_SPP; fi; done
+alias_of seq_h1 seq_h1_1
+alias_of seq_h5 seq_h5_1
 
 "$STUDY" mean "$(img ref_cyl)" "$(img ref_cyl_a)" "$(img ref_cyl_b)"
 "$STUDY" mean "$(img ref_ana)" "$(img ref_ana_a)" "$(img ref_ana_b)"
@@ -109,55 +165,91 @@ CSV=$OUT/error_vs_time.csv
 PCSV=$OUT/error_vs_time_plume.csv
 echo "sweep,value,seconds,rmse,rel_l1,psnr" >"$CSV"
 echo "sweep,value,seconds,rmse,rel_l1,psnr" >"$PCSV"
-# row SWEEP VALUE NAME REFNAME: one line in each CSV.
-row() {
-    local line
-    line=$("$STUDY" compare "$(img "$4")" "$(img "$3")" --region "$REGION")
-    local s; s=$(secs "$3")
-    echo "$1,$2,$s,$(echo "$line" | kv rmse),$(echo "$line" | kv rel_l1),$(echo "$line" | kv psnr)" >>"$CSV"
-    echo "$1,$2,$s,$(echo "$line" | kv region_rmse),$(echo "$line" | kv region_rel_l1),$(echo "$line" | kv region_psnr)" >>"$PCSV"
+# rows REFNAME SWEEP VALUE NAME [VALUE NAME]...: one line per image in each CSV, from one
+# bin/stf-study compare against REFNAME.
+rows() {
+    local ref=$1 sw=$2
+    shift 2
+    local vals=() names=() files=()
+    while [ $# -ge 2 ]; do vals+=("$1"); names+=("$2"); files+=("$(img "$2")"); shift 2; done
+    local i=0 line s
+    while IFS= read -r line; do
+        s=$(secs "${names[$i]}")
+        echo "$sw,${vals[$i]},$s,$(echo "$line" | kv rmse),$(echo "$line" | kv rel_l1),$(echo "$line" | kv psnr)" >>"$CSV"
+        echo "$sw,${vals[$i]},$s,$(echo "$line" | kv region_rmse),$(echo "$line" | kv region_rel_l1),$(echo "$line" | kv region_psnr)" >>"$PCSV"
+        i=$((i + 1))
+    done < <("$STUDY" compare "$(img "$ref")" "${files[@]}" --region "$REGION")
 }
-for n in $SPPS; do row spp $n spp_$n ref_cyl; done
-for n in $SPPS; do row spp_samestep $n spp_$n ref_same; done
-for n in $SPPS; do row spp_analytic $n spp_analytic_$n ref_ana; done
-for st in 0.32 0.16 0.08 0.04 0.02; do row step $st step_$st ref_cyl; done
-for k in 1 2 4 8 16 32 64; do row k $k k_$k ref_cyl; done
-for r in 30 45 60 90 120 180 240; do row rate_h1 $r rate_h1_$r dense; done
-row history_h1 30 seq_h1 dense
-row history_h5 30 seq_h5 dense
+pairs() { local p=$1; shift; for v in "$@"; do echo "$v ${p}_$v"; done; }
+rows ref_cyl spp $(pairs spp $SPPS)
+rows ref_same spp_samestep $(pairs spp $SPPS)
+rows ref_ana spp_analytic $(pairs spp_analytic $ANA_SPPS)
+rows ref_cyl step $(pairs step $STEPS)
+rows ref_cyl k $(pairs k $KS)
+rows dense rate_h1 $(pairs rate_h1 $RATES)
+rows dense history_h1 30 seq_h1
+rows dense history_h5 30 seq_h5
 
 # The history sequences' CSV rows above take frame 48 but the whole sequence's seconds: redo
 # their seconds as the frame-48 time only.
-fix_secs() { awk '/^frame 48:/ {print $3}' "$IMG/$1.log"; }
+fix_secs() { lines "$1" | awk '$2 == "48:" {print $3}'; }
 for c in "$CSV" "$PCSV"; do
     awk -F, -v s1="$(fix_secs seq_h1)" -v s5="$(fix_secs seq_h5)" 'BEGIN {OFS=","}
         $1 == "history_h1" {$3 = s1} $1 == "history_h5" {$3 = s5} {print}' "$c" >"$c.tmp" && mv "$c.tmp" "$c"
 done
 
 # ---- Fits and ratios ----
-# slope SWEEP FILE: least-squares slope of log rmse on log seconds (and on log value).
-slope() {
-    awk -F, -v sw="$1" -v col="$3" '$1 == sw && $4 > 0 {x = log($col); y = log($4); n++; sx += x; sy += y; sxx += x * x; sxy += x * y}
-        END {if (n > 1) printf "%.3f", (n * sxy - sx * sy) / (n * sxx - sx * sx); else printf "nan"}' "$2"
+# fit SWEEP FILE XCOL NOISE LO HI: least-squares slope of log rmse on log column XCOL (3 = seconds,
+# 2 = value) over the rows with LO <= value <= HI, and the value range actually used. NOISE = 0:
+# the raw rmse; NOISE > 0: the reference's own RMSE taken out, sqrt(rmse^2 - NOISE^2), over the
+# rows whose rmse exceeds 2 NOISE only (below that the correction is mostly noise itself).
+fit() {
+    awk -F, -v sw="$1" -v col="$3" -v nz="$4" -v lo="$5" -v hi="$6" '
+        $1 == sw && $2 >= lo && $2 <= hi && $4 > 2 * nz {
+            y = nz > 0 ? 0.5 * log($4 * $4 - nz * nz) : log($4); x = log($col)
+            n++; sx += x; sy += y; sxx += x * x; sxy += x * y
+            if (n == 1) a = $2; b = $2 }
+        END {if (n > 1) printf "%.3f (%s %g-%g, %d points)", (n * sxy - sx * sy) / (n * sxx - sx * sx), (sw == "step" ? "step" : "spp"), a, b, n
+             else printf "nan (fewer than 2 points)"}' "$2"
 }
-# slope over the spp range [lo, hi] only
-slope_range() {
-    awk -F, -v sw="$1" -v lo="$3" -v hi="$4" '$1 == sw && $2 >= lo && $2 <= hi && $4 > 0 {x = log($3); y = log($4); n++; sx += x; sy += y; sxx += x * x; sxy += x * y}
-        END {if (n > 1) printf "%.3f", (n * sxy - sx * sy) / (n * sxx - sx * sx); else printf "nan"}' "$2"
+# noise A B: the whole-frame and plume RMSE of the mean of the independent renders A and B
+# against its limit, RMSE(A, B) / 2 (the difference has twice the variance of either half, the
+# mean half of that).
+noise() {
+    local line; line=$("$STUDY" compare "$(img "$1")" "$(img "$2")" --region "$REGION")
+    echo "$line" | kv rmse | awk '{printf "%.6g ", $1 / 2}'
+    echo "$line" | kv region_rmse | awk '{printf "%.6g", $1 / 2}'
 }
-SL_SPP=$(slope spp "$CSV" 3); SL_SPP_N=$(slope spp "$CSV" 2)
-SL_SAME=$(slope spp_samestep "$CSV" 3); SL_SAME_N=$(slope spp_samestep "$CSV" 2)
-SL_ANA=$(slope spp_analytic "$CSV" 3)
-SL_SPP_LO=$(slope_range spp "$CSV" 1 16); SL_SPP_HI=$(slope_range spp "$CSV" 16 256)
-SL_SAME_LO=$(slope_range spp_samestep "$CSV" 1 16); SL_SAME_HI=$(slope_range spp_samestep "$CSV" 16 256)
-SL_PLUME=$(slope spp "$PCSV" 3); SL_PLUME_SAME=$(slope spp_samestep "$PCSV" 3)
+read -r NZ_CYL NZP_CYL <<<"$(noise ref_cyl_a ref_cyl_b)"
+read -r NZ_SAME NZP_SAME <<<"$(noise ref_same_a ref_same_b)"
+read -r NZ_ANA _ <<<"$(noise ref_ana_a ref_ana_b)"
+read -r NZ_DENSE NZP_DENSE <<<"$(noise dense_a dense_b)"
+BIG=1e9
+SL_SPP=$(fit spp "$CSV" 3 0 0 $BIG); SL_SPP_N=$(fit spp "$CSV" 2 0 0 $BIG)
+SL_SAME=$(fit spp_samestep "$CSV" 3 0 0 $BIG); SL_SAME_N=$(fit spp_samestep "$CSV" 2 0 0 $BIG)
+SL_ANA=$(fit spp_analytic "$CSV" 3 0 0 $BIG)
+SL_SPP_LO=$(fit spp "$CSV" 3 0 1 16); SL_SPP_HI=$(fit spp "$CSV" 3 0 16 $BIG)
+SL_SAME_LO=$(fit spp_samestep "$CSV" 3 0 1 16); SL_SAME_HI=$(fit spp_samestep "$CSV" 3 0 16 $BIG)
+SL_PLUME=$(fit spp "$PCSV" 3 0 0 $BIG); SL_PLUME_SAME=$(fit spp_samestep "$PCSV" 3 0 0 $BIG)
+# The same fits on the noise-corrected rmse.
+C_SPP=$(fit spp "$CSV" 3 "$NZ_CYL" 0 $BIG); C_SPP_N=$(fit spp "$CSV" 2 "$NZ_CYL" 0 $BIG)
+C_SAME=$(fit spp_samestep "$CSV" 3 "$NZ_SAME" 0 $BIG); C_SAME_N=$(fit spp_samestep "$CSV" 2 "$NZ_SAME" 0 $BIG)
+C_ANA=$(fit spp_analytic "$CSV" 3 "$NZ_ANA" 0 $BIG)
+C_SPP_LO=$(fit spp "$CSV" 3 "$NZ_CYL" 1 16); C_SPP_HI=$(fit spp "$CSV" 3 "$NZ_CYL" 16 $BIG)
+C_SAME_LO=$(fit spp_samestep "$CSV" 3 "$NZ_SAME" 1 16); C_SAME_HI=$(fit spp_samestep "$CSV" 3 "$NZ_SAME" 16 $BIG)
+C_SAME_N_LO=$(fit spp_samestep "$CSV" 2 "$NZ_SAME" 1 16); C_SAME_N_HI=$(fit spp_samestep "$CSV" 2 "$NZ_SAME" 16 $BIG)
+C_PLUME=$(fit spp "$PCSV" 3 "$NZP_CYL" 0 $BIG); C_PLUME_SAME=$(fit spp_samestep "$PCSV" 3 "$NZP_SAME" 0 $BIG)
+# corr_table SWEEP NOISE: value, raw rmse and noise-corrected rmse of a sweep's whole-frame rows.
+corr_table() {
+    awk -F, -v sw="$1" -v nz="$2" 'BEGIN {print "spp,seconds,rmse,rmse_corrected,used_in_fit"}
+        $1 == sw {c = $4 * $4 - nz * nz; printf "%s,%s,%s,%.4g,%s\n", $2, $3, $4, (c > 0 ? sqrt(c) : 0), ($4 > 2 * nz ? "yes" : "no")}' "$CSV"
+}
 # Cost ratio analytic / cylinder at equal spp, per spp and as the ratio of the summed times.
-COST=$(for n in $SPPS; do echo "$n $(secs spp_$n) $(secs spp_analytic_$n)"; done |
+COST=$(for n in $ANA_SPPS; do echo "$n $(secs spp_$n) $(secs spp_analytic_$n)"; done |
        awk '{printf "%s:%.2f ", $1, $3 / $2; a += $3; c += $2} END {printf "total:%.2f", a / c}')
 MODEL_DIFF=$("$STUDY" compare "$(img ref_cyl)" "$(img ref_ana)" --region "$REGION")
 STEP_BIAS=$("$STUDY" compare "$(img ref_cyl)" "$(img ref_same)" --region "$REGION")
 ANA_STEP_BIAS=$("$STUDY" compare "$(img ref_ana_a)" "$(img ana_same_a)" --region "$REGION")
-REF_NOISE=$("$STUDY" compare "$(img ref_cyl_a)" "$(img ref_cyl_b)" --region "$REGION")
 
 # Claim (b): flicker over frames 41-48, whole frame and plume; the noise floor is the same
 # statistic between two seeds of one frame.
@@ -174,12 +266,20 @@ BL_H1=$(awk -F, '$1 == "history_h1" {print $4}' "$PCSV")
 BL_H5=$(awk -F, '$1 == "history_h5" {print $4}' "$PCSV")
 BLW_H1=$(awk -F, '$1 == "history_h1" {print $4}' "$CSV")
 BLW_H5=$(awk -F, '$1 == "history_h5" {print $4}' "$CSV")
-# Claim (c): time per frame, history 5 / history 1, at equal spp (the 8-frame sequences).
-TR_SEQ=$(awk '/^frame/ {s += $3} END {printf "%.4f", s / 8}' "$IMG/seq_h5.log")
-TR_SEQ1=$(awk '/^frame/ {s += $3} END {printf "%.4f", s / 8}' "$IMG/seq_h1.log")
-TRATIO=$(awk -v a="$TR_SEQ" -v b="$TR_SEQ1" 'BEGIN {printf "%.3f", a / b}')
-PART_H1=$(awk '/^frame 48:/ {print $7}' "$IMG/seq_h1.log")
-PART_H5=$(awk '/^frame 48:/ {print $7}' "$IMG/seq_h5.log")
+# Claim (c): CPU time per frame, history 5 / history 1, at equal spp (the 8-frame sequences):
+# each repeat's ratio, then their median and range.
+per_frame() { lines "$1" | awk '{s += $3; n++} END {printf "%.4f", s / n}'; }
+TR_SEQ1=$(per_frame seq_h1_1); TR_SEQ=$(per_frame seq_h5_1)
+TR_ALL=$(for i in $(seq 1 $REPS); do awk -v a="$(per_frame seq_h5_$i)" -v b="$(per_frame seq_h1_$i)" 'BEGIN {printf "%.3f\n", a / b}'; done | sort -g)
+TRATIO=$(echo "$TR_ALL" | awk '{v[NR] = $1} END {printf "%.3f", NR % 2 ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2}')
+TR_MIN=$(echo "$TR_ALL" | head -1); TR_MAX=$(echo "$TR_ALL" | tail -1)
+TR_LIST=$(echo $TR_ALL)
+# The least disturbed estimate: each frame's fastest repeat, summed, history 5 over history 1
+# (CPU time still grows a little when other processes share the caches).
+min_sum() { for i in $(seq 1 $REPS); do lines "$1_$i"; done | awk '{f = $2; if (!(f in m) || $3 < m[f]) m[f] = $3} END {for (f in m) s += m[f]; printf "%.4f", s}'; }
+TR_MIN_RATIO=$(awk -v a="$(min_sum seq_h5)" -v b="$(min_sum seq_h1)" 'BEGIN {printf "%.3f", a / b}')
+PART_H1=$(lines seq_h1 | awk '$2 == "48:" {print $9}')
+PART_H5=$(lines seq_h5 | awk '$2 == "48:" {print $9}')
 # Claim (d): the rate at which history 1's plume error falls to history 5's (log-log
 # interpolation between the bracketing rates).
 RATE_MATCH=$(awk -F, -v e5="$BL_H5" 'BEGIN {n = 0} $1 == "rate_h1" {r[n] = $2; e[n] = $4; n++}
@@ -200,7 +300,7 @@ set output "$PNG"
 set datafile separator ","
 set termoption noenhanced
 set logscale xy
-set xlabel "render time of frame $FRAME (s)"
+set xlabel "render CPU time of frame $FRAME (s)"
 set ylabel "RMSE against the reference (whole frame, linear RGB)"
 set title "error against run time, ${W}x${H}" . ($QUICK ? " (quick)" : "")
 set key outside right
@@ -210,22 +310,26 @@ plot for [s in sweeps] "$CSV" using (strcol(1) eq s ? \$3 : NaN):4 with linespoi
 EOF
 
 T_END=$(date +%s)
+# CPU seconds (user + sys) of every process this script waited for, the start-ups included.
+times >"$OUT/times.txt"
+CPU_ALL=$(tail -1 "$OUT/times.txt" | awk '{split($1, u, /[ms]/); split($2, y, /[ms]/); printf "%.1f", 60 * u[1] + u[2] + 60 * y[1] + y[2]}')
 
 # ---- Summary ----
 SUM=$OUT/summary.md
 {
 echo "# Study: error against run time and the paper's claims"
 echo
-echo "Produced by \`scripts/study.sh$([ "$QUICK" = 1 ] && echo " --quick")\` (\`make study\` runs the full mode) in $((T_END - T_START)) s wall time ($((T_RENDER - T_START)) s of renders, $JOBS at a time, on $(nproc) cores). Image ${W}x${H}, frame $FRAME of the default teepee scene."
+echo "Produced by \`scripts/study.sh$([ "$QUICK" = 1 ] && echo " --quick")\` (\`make study\` runs the full mode) in $((T_END - T_START)) s wall time ($((T_RENDER - T_START)) s of renders, $JOBS at a time, on $(nproc) cores; $CPU_ALL CPU seconds, user + sys, of all processes). Image ${W}x${H}, frame $FRAME of the default teepee scene."
 echo
 echo "## Settings"
 echo
 echo "- **Reference** (\`ref_cyl\`): render.spp $REF_SPP (the mean of two renders of $((REF_SPP / 2)) spp with render.seed 1001 and 1002, so that it shares no random numbers with the sweeps, which use seed 1), render.step $REF_STEP, eq. 3 (cylinder) transmittance, everything else default. The random numbers are keyed on (seed, frame, pixel, sample), so a same-seed reference would share its first samples with every sweep point and bias the error down."
 echo "- **Same-step reference** (\`ref_same\`): as above at the sweeps' default render.step 0.08, to isolate the Monte Carlo error (sweep \`spp_samestep\`)."
 echo "- **Analytic reference** (\`ref_ana\`): render.transmittance=analytic, spp $ANA_REF_SPP (seeds 1001+1002), step $REF_STEP; the \`spp_analytic\` sweep is measured against it, because the two modes converge to different images."
-echo "- **Dense reference** for claims (b)-(d) (\`dense\`): gas.rate 240 (8x the default 30), gas.k 64 (8x, so the kNN radius stays the same), gas.rp 0.0354 (1/sqrt 8, so eq. 3's optical depth per unit of gas stays the same), gas.history 1, spp $DENSE_SPP (seeds 1001+1002)."
+echo "- **Dense reference** for claims (b)-(d) (\`dense\`): gas.rate 240 (8x the default 30), gas.k 64 (8x, so the kNN radius stays the same), gas.rp 0.0354 (1/sqrt 8, so eq. 3's optical depth per unit of gas stays the same), gas.history 1, spp $DENSE_SPP (seeds 1001+1002; its own Monte Carlo RMSE is $NZ_DENSE whole frame, $NZP_DENSE plume). It keeps dynamics.seed 7, the seed of the flow (curl noise) as well as of the births, because another seed is another plume: with dynamics.seed 1001/1002 every rate_h1 point, rate 240 included, was 0.095-0.102 from it in the plume, the difference of the plumes, not blobbiness. The rate sweep stops at ${RATES##* }, so that no point shares the reference's particles: births are keyed on (seed, id) at time id / rate, so other rates place their particles independently in the same flow."
 echo "- **Plume region**: pixels x in [$RX0, $RX1), y in [$RY0, $RY1) (40-68% of the width, 15-72% of the height from the top), around the smoke column above the teepee."
-echo "- Sweeps: spp $SPPS (step 0.08); render.step 0.32 ... 0.02 and gas.k 1 ... 64 at spp $SWEEP_SPP. Times are the seconds bin/stf render prints for the frame (render only, single-threaded, two renders running at once)."
+echo "- Sweeps: spp $SPPS (step 0.08; analytic: $ANA_SPPS); render.step $STEPS and gas.k $KS at spp $SWEEP_SPP (step 0.08 and k 8 there are the spp sweep's spp-$SWEEP_SPP render). worker/render.c marches at min(step, max(0.5 / sqrt(gas.k2), step / 8)), and 0.5 / sqrt(12) = $STEP_CLAMP: every step above it would render at $STEP_CLAMP, so the sweep stays at or below it and each step listed is the step rendered."
+echo "- **Times** are the CPU seconds (user + sys) of the frame: dynamics, particle map and tiles, as bin/stf render's frame time, measured by \`bin/stf-study render\` (bin/stf render's frame loop, bit-identical images) with CLOCK_PROCESS_CPUTIME_ID. The render is single-threaded (the process's 4 library threads stay at 0 CPU ticks), so CPU time is the work whatever else runs; wall time depended on contention ($JOBS renders at a time, plus other load). The process start-up (~0.4 CPU s loading ~260 shared libraries, which would swamp a 0.03 s render) and the EXR write are left out."
 echo "- PSNR uses peak 1.0 on linear RGB; rel_l1 = sum |img - ref| / sum |ref| over RGB."
 echo
 echo "## Error against time (whole frame): out/study/error_vs_time.csv"
@@ -244,15 +348,40 @@ echo "![error against time](error_vs_time.png)"
 echo
 echo "## Slopes of log RMSE against log time"
 echo
-echo "| sweep | whole frame, all spp | spp 1-16 | spp 16-256 | against log spp | plume |"
-echo "|---|---|---|---|---|---|"
-echo "| spp vs ref_cyl (step 0.02) | $SL_SPP | $SL_SPP_LO | $SL_SPP_HI | $SL_SPP_N | $SL_PLUME |"
-echo "| spp_samestep vs ref_same (step 0.08) | $SL_SAME | $SL_SAME_LO | $SL_SAME_HI | $SL_SAME_N | $SL_PLUME_SAME |"
-echo "| spp_analytic vs ref_ana | $SL_ANA | | | | |"
+echo "Raw: log RMSE against the reference. Noise-corrected: the reference's own RMSE n taken out, sqrt(rmse^2 - n^2), fitted only over the points with rmse > 2n; each cell names the spp range it used. n = RMSE(half a, half b) / 2, the RMSE of the mean of two independent halves."
+echo
+echo "- Reference noise n, whole frame / plume: ref_cyl $NZ_CYL / $NZP_CYL; ref_same $NZ_SAME / $NZP_SAME; ref_ana $NZ_ANA (whole frame)"
+echo
+echo "| sweep | fit | whole frame, all spp | spp 1-16 | spp >= 16 | against log spp | plume |"
+echo "|---|---|---|---|---|---|---|"
+echo "| spp vs ref_cyl (step 0.02) | raw | $SL_SPP | $SL_SPP_LO | $SL_SPP_HI | $SL_SPP_N | $SL_PLUME |"
+echo "| spp vs ref_cyl (step 0.02) | noise-corrected | $C_SPP | $C_SPP_LO | $C_SPP_HI | $C_SPP_N | $C_PLUME |"
+echo "| spp_samestep vs ref_same (step 0.08) | raw | $SL_SAME | $SL_SAME_LO | $SL_SAME_HI | $SL_SAME_N | $SL_PLUME_SAME |"
+echo "| spp_samestep vs ref_same (step 0.08) | noise-corrected | $C_SAME | $C_SAME_LO | $C_SAME_HI | $C_SAME_N | $C_PLUME_SAME |"
+echo "| spp_samestep, against log spp | noise-corrected | $C_SAME_N | $C_SAME_N_LO | $C_SAME_N_HI | | |"
+echo "| spp_analytic vs ref_ana | raw | $SL_ANA | | | | |"
+echo "| spp_analytic vs ref_ana | noise-corrected | $C_ANA | | | | |"
+echo
+# verdict SLOPE: how a fitted slope stands against plain Monte Carlo's -0.5.
+verdict() {
+    awk -v v="${1%% *}" 'BEGIN {if (v != v + 0) print "not measurable"; else if (v < -0.6) print "steeper than -0.5"; else if (v > -0.4) print "flatter than -0.5"; else print "near -0.5"}'
+}
+echo "- **Does -0.5 appear once the reference noise is taken out?** Against log spp (pure Monte Carlo error, spp_samestep): $C_SAME_N_LO at low spp and $C_SAME_N_HI at high spp, i.e. $(verdict "$C_SAME_N_HI") at the top of the range. A slope steeper than -0.5 is what stratified sampling gives (render.c takes Latin-hypercube strata of pixel area and time per pixel), so it is not a defect; removing the reference noise makes the slopes steeper, not closer to -0.5. Against log CPU seconds the slopes are steeper still, because a frame has a fixed cost (dynamics and particle map: spp 1 takes $(secs spp_1) s, spp 2 $(secs spp_2) s)."
+echo
+echo "Noise-corrected whole-frame RMSE, spp_samestep (pure Monte Carlo error: same step as its reference):"
+echo
+echo '```'
+corr_table spp_samestep "$NZ_SAME" | column -t -s,
+echo '```'
+echo
+echo "Same for spp against the step-0.02 reference (includes the step bias below, which no spp removes):"
+echo
+echo '```'
+corr_table spp "$NZ_CYL" | column -t -s,
+echo '```'
 echo
 echo "- Step bias, cylinder mode (ref_same against ref_cyl: step 0.08 against 0.02, same seeds, so common random numbers): $STEP_BIAS"
 echo "- Step bias, analytic mode (ana_same_a against ref_ana_a: step 0.08 against 0.02, seed 1001, $((ANA_REF_SPP / 2)) spp each): $ANA_STEP_BIAS"
-echo "- Reference noise (its two halves against each other; the reference's own RMSE is about half of this): $REF_NOISE"
 echo "- Model difference at reference quality (analytic against eq. 3): $MODEL_DIFF"
 echo "- Cost ratio analytic / cylinder at equal spp (per spp, and summed): $COST"
 echo
@@ -273,9 +402,9 @@ echo "| (b) flicker, plume | $FLP_H1 | $FLP_H5 |"
 echo "| (b) Monte Carlo floor of that statistic (two seeds, one frame), whole / plume | $NF_H1 / $NFP_H1 | $NF_H5 / $NFP_H5 |"
 echo "| (b) blobbiness: RMSE against the dense reference, whole frame | $BLW_H1 | $BLW_H5 |"
 echo "| (b) blobbiness: RMSE against the dense reference, plume | $BL_H1 | $BL_H5 |"
-echo "| (c) mean seconds per frame (frames 41-48) | $TR_SEQ1 | $TR_SEQ |"
+echo "| (c) mean CPU seconds per frame (frames 41-48, repeat 1) | $TR_SEQ1 | $TR_SEQ |"
 echo
-echo "- (c) time ratio history 5 / history 1 at equal spp: **$TRATIO**"
+echo "- (c) CPU time ratio history 5 / history 1 at equal spp: **$TRATIO** (median of $REPS repeats of the 8-frame sequences, history 1 and 5 alternating; range $TR_MIN-$TR_MAX; all: $TR_LIST). From each frame's fastest repeat: **$TR_MIN_RATIO**."
 echo "- (d) gas.rate that history 1 needs for the plume RMSE of history 5 at rate 30 (k and rp scaled with the rate as in the dense reference; log-log interpolation of the rate_h1 rows): **$RATE_MATCH**"
 echo
 echo "## Eq. 3 against the analytic transmittance (\`bin/stf-study eq3\`)"
@@ -296,9 +425,13 @@ echo '```'
 
 column -t -s, "$CSV"
 echo
-echo "spp slope of log RMSE on log seconds: $SL_SPP (vs step-0.02 reference; spp 1-16: $SL_SPP_LO, 16-256: $SL_SPP_HI)"
-echo "spp slope against the same-step reference: $SL_SAME (spp 1-16: $SL_SAME_LO, 16-256: $SL_SAME_HI)"
-echo "analytic spp slope: $SL_ANA; cost ratio analytic/cylinder: $COST"
-echo "flicker h1=$FL_H1 h5=$FL_H5 (plume $FLP_H1 / $FLP_H5); blobbiness plume h1=$BL_H1 h5=$BL_H5; time ratio h5/h1=$TRATIO; rate match=$RATE_MATCH"
+echo "reference noise (whole frame): ref_cyl $NZ_CYL, ref_same $NZ_SAME, ref_ana $NZ_ANA, dense $NZ_DENSE"
+echo "spp slope of log RMSE on log CPU seconds, vs step-0.02 reference: raw $SL_SPP; spp 1-16 $SL_SPP_LO; spp >= 16 $SL_SPP_HI"
+echo "    noise-corrected: $C_SPP; spp 1-16 $C_SPP_LO; spp >= 16 $C_SPP_HI"
+echo "spp slope vs the same-step reference: raw $SL_SAME; spp 1-16 $SL_SAME_LO; spp >= 16 $SL_SAME_HI"
+echo "    noise-corrected: $C_SAME; spp 1-16 $C_SAME_LO; spp >= 16 $C_SAME_HI"
+echo "    noise-corrected, against log spp: $C_SAME_N; spp 1-16 $C_SAME_N_LO; spp >= 16 $C_SAME_N_HI"
+echo "analytic spp slope: raw $SL_ANA, noise-corrected $C_ANA; cost ratio analytic/cylinder: $COST"
+echo "flicker h1=$FL_H1 h5=$FL_H5 (plume $FLP_H1 / $FLP_H5); blobbiness plume h1=$BL_H1 h5=$BL_H5; CPU time ratio h5/h1=$TRATIO (median; range $TR_MIN-$TR_MAX over $REPS repeats; fastest repeat per frame $TR_MIN_RATIO); rate match=$RATE_MATCH"
 grep '^dyn_fit' "$OUT/dyn.txt"
-echo "wrote $CSV $PCSV $PNG $SUM in $((T_END - T_START)) s"
+echo "wrote $CSV $PCSV $PNG $SUM in $((T_END - T_START)) s wall, $CPU_ALL s user+sys"
