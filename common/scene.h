@@ -98,7 +98,7 @@ typedef struct {
      * what the scene means: scene_to_ini leaves it out. */
     unsigned origin[SCENE_MAX_KEYS];
     unsigned origin_sets;   /* --set stamps handed out */
-    char origin_file[256];  /* the NAME of the last scene_load / scene_load_string */
+    char origin_file[4096]; /* the NAME of the last scene_load / scene_load_string */
 } scene_t;
 
 /* Fills s with every default (the teepee scene). */

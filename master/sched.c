@@ -353,9 +353,10 @@ sched_worker *sched_worker_hello(sched_t *s, const void *ident, size_t ident_len
     w->pid = pid;
     w->cores = cores;
     w->last_seen = now;
-    /* A worker we gave up on that comes back (SIGCONT, a network that healed) is no longer lost. */
+    /* A worker we gave up on that comes back (SIGCONT, a network that healed, a restart under
+     * the same --name) is no longer lost. */
     for (int i = 0; i < s->nlost;) {
-        if (s->lost[i]->pid == pid && strcmp(s->lost[i]->name, name) == 0) {
+        if (strcmp(s->lost[i]->name, name) == 0) {
             s_worker_free(s->lost[i]);
             memmove(&s->lost[i], &s->lost[i + 1], (size_t)(s->nlost - i - 1) * sizeof s->lost[0]);
             s->nlost--;

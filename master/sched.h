@@ -155,7 +155,7 @@ void sched_worker_ready(sched_t *s, sched_worker *w, uint32_t credit);
 /* Removes a worker (BYE, heartbeat death, failed send); its tiles go back to the queue, and
  * when as_failure they count as failed on it (which may fail the job). w is then no longer
  * usable: a worker lost as_failure is listed as lost by sched_worker_infos (the latest
- * SCHED_KEEP_LOST of them, until it says HELLO again), one that left is freed.
+ * SCHED_KEEP_LOST of them, until a worker of that name says HELLO), one that left is freed.
  * Returns the number of tiles requeued. */
 int sched_worker_lost(sched_t *s, sched_worker *w, int as_failure, const char *why, double now);
 

@@ -7,7 +7,7 @@
 #include <stdint.h>
 #include "pset.h"
 
-#define PROTO_VERSION 1
+#define PROTO_VERSION 2  /* 2: WELCOME; scenes with [light2] .. [light4] */
 #define PROTO_HEADER_SIZE 12
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
 #define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */

@@ -4,7 +4,7 @@
 # dynamics' convergence. Times are CPU seconds of each frame (bin/stf-study render, bin/stf render's
 # loop), so that other processes do not change them. Writes out/study/{error_vs_time.csv,
 # error_vs_time_plume.csv,error_vs_time.png,summary.md}.
-# usage: scripts/study.sh [--quick]   (--quick: lower resolution and spp, ~80 CPU seconds)
+# usage: scripts/study.sh [--quick]   (--quick: lower resolution and spp, ~70 CPU seconds)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

@@ -32,6 +32,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (proto_decode_ready(data, size, &ready, err, sizeof err) == 0)
         s_same(&b, proto_encode_ready(&b, &ready), data, size);
 
+    proto_welcome welcome;
+    if (proto_decode_welcome(data, size, &welcome, err, sizeof err) == 0)
+        s_same(&b, proto_encode_welcome(&b, &welcome), data, size);
+
     proto_frame frame;
     if (proto_decode_frame(data, size, &frame, err, sizeof err) == 0)
         s_same(&b, proto_encode_frame(&b, &frame), data, size);

@@ -398,6 +398,7 @@ static void test_broken_worker(void **state)
     proto_ready rd = {1};
     assert_int_equal(proto_encode_ready(&b, &rd), 0);
     assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
+    assert_int_equal(s_recv_type(sock, S_REPLY_MS), PROTO_WELCOME);
     assert_int_equal(s_recv_type(sock, S_REPLY_MS), PROTO_FRAME);
     assert_int_equal(s_recv_type(sock, S_REPLY_MS), PROTO_TILE);
     /* A RESULT header with a consistent length but no payload. */

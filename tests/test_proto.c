@@ -299,7 +299,8 @@ static void test_header_bytes(void **state)
     proto_buf b = {0};
     int type = 0;
     assert_int_equal(proto_encode_empty(&b, PROTO_HEARTBEAT), 0);
-    static const unsigned char hb[12] = {'S', 'T', 'F', '1', 1, 0, PROTO_HEARTBEAT, 0, 0, 0, 0, 0};
+    static const unsigned char hb[12] = {'S', 'T', 'F', '1', PROTO_VERSION, 0, PROTO_HEARTBEAT, 0,
+                                         0, 0, 0, 0};
     assert_int_equal(b.len, 12);
     assert_memory_equal(b.data, hb, 12);
     assert_int_equal(proto_peek_type(b.data, b.len, &type, s_err, sizeof s_err), 0);
@@ -309,7 +310,7 @@ static void test_header_bytes(void **state)
                     .rect = {.x0 = 256, .y0 = 1, .w = 64, .h = 0x102}};
     assert_int_equal(proto_encode_tile(&b, &t), 0);
     static const unsigned char tb[48] = {
-        'S', 'T', 'F', '1', 1, 0, PROTO_TILE, 0, 36, 0, 0, 0,
+        'S', 'T', 'F', '1', PROTO_VERSION, 0, PROTO_TILE, 0, 36, 0, 0, 0,
         0x88, 0x77, 0x66, 0x55, 0x44, 0x33, 0x22, 0x11, 0xfe, 0xff, 0xff, 0xff,
         4, 3, 2, 1, 5, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0, 64, 0, 0, 0, 2, 1, 0, 0};
     assert_int_equal(b.len, 48);
@@ -477,10 +478,10 @@ static void test_reject_framing(void **state)
         m[3] = '2';
         assert_int_equal(s_decode_any(type, m, n), PROTO_EMAGIC);
         m[3] = '1';
-        m[4] = 2;
+        m[4] = PROTO_VERSION + 1;
         assert_int_equal(s_decode_any(type, m, n), PROTO_EVERSION);
-        assert_non_null(strstr(s_err, "version 2"));
-        m[4] = 1;
+        assert_non_null(strstr(s_err, "version 3"));
+        m[4] = PROTO_VERSION;
         m[6] = PROTO_TYPE_END;
         assert_int_equal(proto_peek_type(m, n, &type, s_err, sizeof s_err), PROTO_ETYPE);
         m[6] = 0;
