@@ -26,8 +26,8 @@ enum {
 /* Socket options. Zero-initialise or transport_opts_init. The CURVE keys are Z85 strings
  * (40 characters, zmq_curve_keypair makes them); NULL leaves CURVE off.
  * - ROUTER: curve_secret set → CURVE server (clients must know curve_server_public).
- *   Caveat: without a ZAP handler on inproc://zeromq.zap.01 a CURVE server encrypts but
- *   accepts any client key; real authentication needs that handler with an allow-list.
+ *   Without a ZAP handler (auth_zap_start) a CURVE server encrypts but accepts any client
+ *   key.
  * - DEALER: curve_server_public set → CURVE client; curve_public/curve_secret are its own
  *   keypair (both required then). */
 typedef struct {

@@ -2,6 +2,7 @@
  * per invocation, one bounded request/reply at a time, key=value or JSON on stdout. */
 #include "client.h"
 #include "anim.h"
+#include "auth.h"
 #include "cli.h"
 #include "log.h"
 #include "proto.h"
@@ -27,6 +28,9 @@ static const char s_common_help[] =
     "common options:\n"
     "  --master EP      master endpoint (default: $STF_MASTER, then " S_DEFAULT_MASTER ")\n"
     "  --json           print JSON instead of key=value lines\n"
+    "  --curve-key FILE    CURVE: this client's key pair (stf keygen FILE; default\n"
+    "                      $STF_CURVE_KEY), listed in the master's --curve-allow\n"
+    "  --curve-server FILE the master's public key file (default $STF_CURVE_SERVER)\n"
     "  --help           this text\n";
 
 static const char s_exit_help[] =
@@ -106,6 +110,7 @@ static const char s_workers_help[] =
 /* Options every client command takes. */
 typedef struct {
     const char *master;
+    const char *curve_key, *curve_server;   /* key files; CURVE when both are set */
     double timeout;      /* seconds; per request, or in total for wait */
     int timeout_set;
     int json;
@@ -124,6 +129,10 @@ static void s_opts_init(s_opts *o)
     memset(o, 0, sizeof *o);
     const char *env = getenv("STF_MASTER");
     o->master = env && *env ? env : S_DEFAULT_MASTER;
+    env = getenv("STF_CURVE_KEY");
+    o->curve_key = env && *env ? env : NULL;
+    env = getenv("STF_CURVE_SERVER");
+    o->curve_server = env && *env ? env : NULL;
     o->timeout = S_DEFAULT_TIMEOUT;
 }
 
@@ -139,6 +148,15 @@ static int s_common_arg(s_opts *o, int want_job, int argc, char **argv, int *i, 
     }
     if (strcmp(a, "--json") == 0) {
         o->json = 1;
+        return 1;
+    }
+    if (strcmp(a, "--curve-key") == 0 || strcmp(a, "--curve-server") == 0) {
+        if (*i + 1 >= argc) {
+            snprintf(err, errlen, "%s needs a value", a);
+            return -1;
+        }
+        if (strcmp(a, "--curve-key") == 0) o->curve_key = argv[++*i];
+        else o->curve_server = argv[++*i];
         return 1;
     }
     if (strcmp(a, "--master") == 0 || strcmp(a, "--timeout") == 0) {
@@ -208,14 +226,27 @@ static void s_conn_close(s_conn *c)
     }
 }
 
-/* Connects a DEALER to ep. LINGER 0: a client that gives up must not hang on exit waiting to
- * deliver a request nobody reads. Returns 0, STF_EXIT_USAGE for a malformed endpoint, or
- * STF_EXIT_FAIL; the error is logged. */
-static int s_conn_open(s_conn *c, const char *ep)
+/* Connects a DEALER to o's master, with CURVE when o names both key files. LINGER 0: a client
+ * that gives up must not hang on exit waiting to deliver a request nobody reads. Returns 0,
+ * STF_EXIT_USAGE for a malformed endpoint or bad key files, or STF_EXIT_FAIL; the error is
+ * logged. */
+static int s_conn_open(s_conn *c, const s_opts *so)
 {
     char err[512];
+    const char *ep = so->master;
     memset(c, 0, sizeof *c);
     c->ep = ep;
+    auth_keys mine, server;
+    if (!so->curve_key != !so->curve_server) {
+        log_error("--curve-key and --curve-server go together (or $STF_CURVE_KEY and "
+                  "$STF_CURVE_SERVER)");
+        return STF_EXIT_USAGE;
+    }
+    if (so->curve_key && (auth_read_keys(so->curve_key, 1, &mine, err, sizeof err) ||
+                          auth_read_keys(so->curve_server, 0, &server, err, sizeof err))) {
+        log_error("%s", err);
+        return STF_EXIT_USAGE;
+    }
     if (!(c->ctx = zmq_ctx_new())) {
         log_error("zmq_ctx_new: %s", zmq_strerror(zmq_errno()));
         return STF_EXIT_FAIL;
@@ -223,6 +254,11 @@ static int s_conn_open(s_conn *c, const char *ep)
     transport_opts o;
     transport_opts_init(&o);
     o.linger_ms = 0;
+    if (so->curve_key) {
+        o.curve_server_public = server.public_key;
+        o.curve_public = mine.public_key;
+        o.curve_secret = mine.secret_key;
+    }
     if (!(c->sock = transport_dealer_connect(c->ctx, ep, &o, err, sizeof err))) {
         /* errno is still zmq_connect's: transport_close does not touch it on success. */
         int e = errno;
@@ -627,7 +663,7 @@ static int s_cmd_submit(int argc, char **argv)
         snprintf(err, sizeof err, "cannot encode the job: %s", proto_strerror(e));
         goto usage;
     }
-    if ((rc = s_conn_open(&c, o.master))) goto done;
+    if ((rc = s_conn_open(&c, &o))) goto done;
     if ((rc = s_call(&c, &req, o.timeout, PROTO_SUBMIT_REPLY, &rep))) goto done;
     proto_reply r;
     if (proto_decode_reply(rep.data, rep.len, PROTO_SUBMIT_REPLY, &r, err, sizeof err)) {
@@ -686,7 +722,7 @@ static int s_cmd_status(int argc, char **argv)
     int rc = s_simple_args("status", s_status_help, 1, 0, argc, argv, &o);
     if (rc >= 0) return rc;
     s_conn c;
-    if ((rc = s_conn_open(&c, o.master))) return rc;
+    if ((rc = s_conn_open(&c, &o))) return rc;
     proto_status_reply st;
     rc = s_get_status(&c, o.job, o.timeout, &st);
     s_conn_close(&c);
@@ -707,7 +743,7 @@ static int s_cmd_wait(int argc, char **argv)
     int rc = s_simple_args("wait", s_wait_help, 1, 1, argc, argv, &o);
     if (rc >= 0) return rc;
     s_conn c;
-    if ((rc = s_conn_open(&c, o.master))) return rc;
+    if ((rc = s_conn_open(&c, &o))) return rc;
     rc = s_wait_job(&c, o.job, S_DEFAULT_TIMEOUT, o.timeout_set ? o.timeout : 0, o.json);
     s_conn_close(&c);
     return rc;
@@ -728,7 +764,7 @@ static int s_cmd_cancel(int argc, char **argv)
         return STF_EXIT_FAIL;
     }
     s_conn c;
-    if ((rc = s_conn_open(&c, o.master))) goto out;
+    if ((rc = s_conn_open(&c, &o))) goto out;
     if ((rc = s_call(&c, &req, o.timeout, PROTO_CANCEL_REPLY, &rep))) goto out;
     proto_reply r;
     if (proto_decode_reply(rep.data, rep.len, PROTO_CANCEL_REPLY, &r, err, sizeof err)) {
@@ -771,7 +807,7 @@ static int s_cmd_workers(int argc, char **argv)
         return STF_EXIT_FAIL;
     }
     s_conn c;
-    if ((rc = s_conn_open(&c, o.master))) goto out;
+    if ((rc = s_conn_open(&c, &o))) goto out;
     if ((rc = s_call(&c, &req, o.timeout, PROTO_WORKERS_REPLY, &rep))) goto out;
     proto_workers_reply w;
     if (proto_decode_workers_reply(rep.data, rep.len, &w, err, sizeof err)) {

@@ -1,6 +1,7 @@
 /* stf_main.c: bin/stf, the command line: one-process rendering, particle export, scene
  * defaults, and the farm client commands (submit, status, wait, cancel, workers). */
 #include "anim.h"
+#include "auth.h"
 #include "cli.h"
 #include "client.h"
 #include "image.h"
@@ -32,9 +33,12 @@ static const char s_usage[] =
     "  wait   [--master EP] JOB [--timeout S]   block until the job ends\n"
     "  cancel [--master EP] JOB                 cancel a queued or running job\n"
     "  workers [--master EP] [--json]           list the workers the master knows\n"
+    "  keygen FILE                  write a CURVE key pair to FILE (mode 0600) and FILE.pub\n"
     "\n"
     "--master defaults to $STF_MASTER, then tcp://127.0.0.1:5555. Every farm command also takes\n"
-    "--timeout S (seconds to wait for each reply, default 10; for wait: in total) and --json.\n"
+    "--timeout S (seconds to wait for each reply, default 10; for wait: in total), --json, and\n"
+    "--curve-key FILE --curve-server FILE.pub (default $STF_CURVE_KEY, $STF_CURVE_SERVER) for a\n"
+    "master that runs CURVE.\n"
     "\n"
     "exit codes:\n"
     "  0  success\n"
@@ -280,6 +284,27 @@ static int s_cmd_scene(int argc, char **argv)
     return STF_EXIT_OK;
 }
 
+/* stf keygen FILE: a CURVE key pair for a master, a worker or a client. */
+static int s_cmd_keygen(int argc, char **argv)
+{
+    char err[1024];
+    if (argc == 2 && (strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0)) {
+        puts("usage: stf keygen FILE\n\nWrites a new CURVE key pair to FILE (mode 0600) and its public key to\n"
+             "FILE.pub; neither may exist. Exit codes: 0 written, 1 cannot write, 2 usage.");
+        return STF_EXIT_OK;
+    }
+    if (argc != 2 || argv[1][0] == '-') {
+        log_error("usage: stf keygen FILE");
+        return STF_EXIT_USAGE;
+    }
+    if (auth_keygen(argv[1], err, sizeof err)) {
+        log_error("%s", err);
+        return STF_EXIT_FAIL;
+    }
+    printf("key pair in %s, public key in %s.pub\n", argv[1], argv[1]);
+    return STF_EXIT_OK;
+}
+
 int main(int argc, char **argv)
 {
     log_set_program("stf");
@@ -292,6 +317,7 @@ int main(int argc, char **argv)
     if (strcmp(cmd, "render") == 0) return s_cmd_render(argc - 1, argv + 1);
     if (strcmp(cmd, "particles") == 0) return s_cmd_particles(argc - 1, argv + 1);
     if (strcmp(cmd, "scene") == 0) return s_cmd_scene(argc - 1, argv + 1);
+    if (strcmp(cmd, "keygen") == 0) return s_cmd_keygen(argc - 1, argv + 1);
     int rc = client_main(cmd, argc - 1, argv + 1);
     if (rc >= 0) return rc;
     log_error("unknown command '%s' (see stf --help)", cmd);

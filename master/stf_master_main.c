@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "anim.h"
+#include "auth.h"
 #include "cli.h"
 #include "image.h"
 #include "log.h"
@@ -18,7 +19,7 @@
 
 static const char s_usage[] =
     "usage: stf-master [--bind EP] [--tile N] [--heartbeat-ms MS] [--task-timeout S]\n"
-    "                  [--keep-jobs N] [--verbose]\n"
+    "                  [--keep-jobs N] [--curve-key FILE --curve-allow FILE] [--verbose]\n"
     "Runs the render farm's master: a job queue (FIFO within priority, one job at a time, no\n"
     "preemption) whose frames are cut into tiles for bin/stf-worker processes; frames are\n"
     "stitched and written through OpenImageIO. Jobs come from bin/stf submit.\n"
@@ -30,6 +31,11 @@ static const char s_usage[] =
     "  --task-timeout S    seconds before an unanswered tile counts as failed (default 300)\n"
     "  --keep-jobs N       ended jobs that status and wait still know, 1..1000000 (default 1000);\n"
     "                      older ones are forgotten as others end (then: unknown job, exit 6)\n"
+    "  --curve-key FILE    CURVE: encrypt every connection with this key pair (stf keygen FILE);\n"
+    "                      workers and clients then need --curve-server FILE.pub\n"
+    "  --curve-allow FILE  with --curve-key: accept only the clients and workers whose public\n"
+    "                      keys this file lists (\"public = KEY\" lines under [curve]: the .pub\n"
+    "                      files of stf keygen, concatenated); others are refused and logged\n"
     "  --verbose           debug messages\n"
     "SIGINT/SIGTERM stop the master cleanly; jobs in flight are lost (no persistence yet).\n"
     "Exit codes: 0 stopped by a signal, 1 runtime failure (e.g. cannot bind), 2 usage.\n";
@@ -442,6 +448,7 @@ int main(int argc, char **argv)
     const char *bind_ep = TRANSPORT_DEFAULT_ENDPOINT;
     long tile = 32, hb_ms = TRANSPORT_HEARTBEAT_INTERVAL_MS, task_timeout = 300;
     long keep_jobs = SCHED_KEEP_FINISHED;
+    const char *curve_key = NULL, *curve_allow = NULL;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int has = i + 1 < argc;
@@ -458,6 +465,10 @@ int main(int argc, char **argv)
             if (cli_parse_int(argv[++i], 10, 60000, &hb_ms)) goto bad_value;
         } else if (!strcmp(a, "--task-timeout") && has) {
             if (cli_parse_int(argv[++i], 1, 86400 * 7, &task_timeout)) goto bad_value;
+        } else if (!strcmp(a, "--curve-key") && has) {
+            curve_key = argv[++i];
+        } else if (!strcmp(a, "--curve-allow") && has) {
+            curve_allow = argv[++i];
         } else if (!strcmp(a, "--keep-jobs") && has) {
             if (cli_parse_int(argv[++i], 1, 1000000, &keep_jobs)) goto bad_value;
         } else {
@@ -467,6 +478,10 @@ int main(int argc, char **argv)
         continue;
     bad_value:
         log_error("%s %s: out of range or not an integer (see stf-master --help)", a, argv[i]);
+        return STF_EXIT_USAGE;
+    }
+    if (!curve_key != !curve_allow) {
+        log_error("--curve-key and --curve-allow go together (see stf-master --help)");
         return STF_EXIT_USAGE;
     }
 
@@ -491,8 +506,21 @@ int main(int argc, char **argv)
     }
     transport_opts to;
     transport_opts_init(&to);
-    /* Until CURVE authenticates peers, anyone may connect: take no more than a message can be. */
+    /* Without CURVE anyone may connect: take no more than a message can be. */
     to.max_msg = proto_max_to_master((uint32_t)(tile * tile));
+    auth_zap *zap = NULL;
+    auth_keys keys;
+    if (curve_key) {
+        /* The ZAP handler must be up before the CURVE socket accepts anyone. */
+        if (auth_read_keys(curve_key, 1, &keys, m.err, sizeof m.err) ||
+            !(zap = auth_zap_start(ctx, curve_allow, m.err, sizeof m.err))) {
+            log_error("%s", m.err);
+            rc = STF_EXIT_USAGE;
+            goto out;
+        }
+        to.curve_secret = keys.secret_key;
+        log_info("CURVE on: %zu client key(s) allowed", auth_zap_count(zap));
+    }
     m.sock = transport_router_bind(ctx, bind_ep, &to, m.err, sizeof m.err);
     if (!m.sock) {
         log_error("%s", m.err);
@@ -513,6 +541,7 @@ out:
     sched_free(m.sched);
     proto_buf_free(&m.out);
     transport_close(&m.sock);
+    auth_zap_stop(zap);
     if (zmq_ctx_term(ctx)) log_warn("zmq_ctx_term: %s", zmq_strerror(errno));
     return rc;
 }

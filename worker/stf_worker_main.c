@@ -1,6 +1,7 @@
 /* stf_worker_main.c: bin/stf-worker, a render node. The main thread owns the DEALER to the
  * master (HELLO/READY, Paranoid Pirate heartbeats, reconnect with backoff, BYE on a signal);
  * a render thread owns the frame cache and renders tiles, so heartbeats never wait on a tile. */
+#include "auth.h"
 #include "cli.h"
 #include "log.h"
 #include "proto.h"
@@ -26,7 +27,8 @@
 #define S_BYE_LINGER_MS 1000
 
 static const char s_usage[] =
-    "usage: stf-worker --connect EP [--credit N] [--heartbeat-ms MS] [--name NAME] [--verbose]\n"
+    "usage: stf-worker --connect EP [--credit N] [--heartbeat-ms MS] [--name NAME]\n"
+    "                  [--curve-key FILE --curve-server FILE.pub] [--verbose]\n"
     "\n"
     "Connects to an stf-master, caches the frames it sends (the last 4) and renders the tiles\n"
     "it hands out, one at a time on a render thread. Reconnects with backoff (1 s .. 32 s) when\n"
@@ -39,6 +41,9 @@ static const char s_usage[] =
     "                      is then used), 10..60000 (default 1000); the master is taken for\n"
     "                      gone after 3 intervals of silence\n"
     "  --name NAME         worker name shown by `stf workers` (default HOST:PID)\n"
+    "  --curve-key FILE    CURVE: this worker's key pair (stf keygen FILE), whose FILE.pub\n"
+    "                      the master's --curve-allow must list\n"
+    "  --curve-server FILE the master's public key file (its --curve-key's .pub)\n"
     "  --verbose           debug messages on stderr\n"
     "  --help              this text\n"
     "\n"
@@ -166,6 +171,7 @@ typedef struct {
     const char *endpoint;
     long credit, hb_ms;
     char name[S_MAX_NAME + 1];
+    auth_keys keys, server;     /* CURVE, when server.public_key is set */
 } s_opts;
 
 /* One connection's state in the main thread. */
@@ -394,6 +400,11 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
     /* While the master is away libzmq keeps trying to connect, backing off from 1 s to 32 s. */
     to.reconnect_min_ms = TRANSPORT_RECONNECT_MIN_MS;
     to.reconnect_max_ms = TRANSPORT_RECONNECT_MAX_MS;
+    if (o->server.public_key[0]) {
+        to.curve_server_public = o->server.public_key;
+        to.curve_public = o->keys.public_key;
+        to.curve_secret = o->keys.secret_key;
+    }
     long backoff = TRANSPORT_RECONNECT_MIN_MS;
     char err[256];
     for (int first = 1;; first = 0) {
@@ -439,6 +450,10 @@ static int s_parse(int argc, char **argv, s_opts *o)
     o->credit = S_DEFAULT_CREDIT;
     o->hb_ms = TRANSPORT_HEARTBEAT_INTERVAL_MS;
     o->name[0] = '\0';
+    memset(&o->keys, 0, sizeof o->keys);
+    memset(&o->server, 0, sizeof o->server);
+    const char *key_path = NULL, *server_path = NULL;
+    char err[512];
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -469,10 +484,23 @@ static int s_parse(int argc, char **argv, s_opts *o)
             }
             snprintf(o->name, sizeof o->name, "%s", v);
             i++;
+        } else if (strcmp(a, "--curve-key") == 0 && v) {
+            key_path = argv[++i];
+        } else if (strcmp(a, "--curve-server") == 0 && v) {
+            server_path = argv[++i];
         } else {
             log_error("unknown or incomplete option '%s' (see stf-worker --help)", a);
             return STF_EXIT_USAGE;
         }
+    }
+    if (!key_path != !server_path) {
+        log_error("--curve-key and --curve-server go together (see stf-worker --help)");
+        return STF_EXIT_USAGE;
+    }
+    if (key_path && (auth_read_keys(key_path, 1, &o->keys, err, sizeof err) ||
+                     auth_read_keys(server_path, 0, &o->server, err, sizeof err))) {
+        log_error("%s", err);
+        return STF_EXIT_USAGE;
     }
     if (!o->name[0]) {
         char host[128];

@@ -1,0 +1,39 @@
+/* auth.h: CURVE keys and authentication for the farm's sockets: key files (INI, libinih), and
+ * a ZAP handler that lets only listed client keys connect to a CURVE master. */
+#ifndef STF_AUTH_H
+#define STF_AUTH_H
+#include <stddef.h>
+
+#define AUTH_KEY_LEN 40         /* a Z85 CURVE key, without its NUL */
+#define AUTH_MAX_ALLOWED 4096   /* client keys one allow file may list */
+
+/* A key file: "[curve]" with "public = Z85" and, in a key pair's file, "secret = Z85". */
+typedef struct {
+    char public_key[AUTH_KEY_LEN + 1];
+    char secret_key[AUTH_KEY_LEN + 1];  /* "" when the file has only the public key */
+} auth_keys;
+
+/* Makes a new key pair and writes it to path (mode 0600, refusing to overwrite) and its
+ * public half to path.pub. Returns 0 or -1 with a message. */
+int auth_keygen(const char *path, char *err, size_t errlen);
+
+/* Reads a key file. need_secret: the file must hold the secret key too (a key pair). Every key
+ * is checked to be valid Z85 of 32 bytes. Returns 0 or -1 with "FILE:LINE: message" or
+ * "FILE: message". */
+int auth_read_keys(const char *path, int need_secret, auth_keys *k, char *err, size_t errlen);
+
+typedef struct auth_zap auth_zap;
+
+/* Starts a ZAP handler in ctx (before any CURVE server socket of ctx binds) that accepts the
+ * CURVE clients whose public keys allow_path lists: "public = Z85" lines under [curve], so
+ * that concatenated .pub files make an allow file. Every refusal is logged. Returns NULL with
+ * a message if the file is bad or the handler cannot start. */
+auth_zap *auth_zap_start(void *ctx, const char *allow_path, char *err, size_t errlen);
+
+/* The number of client keys the handler accepts. */
+size_t auth_zap_count(const auth_zap *z);
+
+/* Stops the handler and frees it (NULL-safe); call before zmq_ctx_term. */
+void auth_zap_stop(auth_zap *z);
+
+#endif
