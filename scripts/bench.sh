@@ -4,7 +4,7 @@
 # bin/stf render to 1 and 2 workers, the bytes the master sends per frame, and the master's
 # intake rate of tiny tile results.
 #
-# usage: BUILD=build/release scripts/bench.sh       (about 6 minutes on 2 cores)
+# usage: BUILD=build/release scripts/bench.sh       (about 7 minutes on 2 cores; BENCH_REPS=2: 12)
 # environment: BUILD (where tests/bench_kdtree is, default build/release),
 #   BENCH_QUICK=1 (kd-tree only up to 100k points, not 1M), BENCH_REPS=N (scaling runs per setting, the
 #   fastest counts; default 1), SCALE_FRAMES=A-B (default 1-48, the default animation).
