@@ -71,33 +71,63 @@ int auth_keygen(const char *path, char *err, size_t errlen)
 }
 
 typedef struct {
+    FILE *f;
+    int line;                   /* physical line last handed to libinih */
     auth_keys *one;             /* auth_read_keys: the file's keys */
     char (*list)[AUTH_KEY_LEN + 1]; /* the allow list: every public key */
     size_t n;
+    int fail_line;              /* our first complaint, at this line (0 = none) */
     char msg[160];
 } s_parse;
+
+static void s_complain(s_parse *p, const char *fmt, const char *arg)
+{
+    if (p->fail_line) return;   /* the first one is the one reported */
+    snprintf(p->msg, sizeof p->msg, fmt, arg);
+    p->fail_line = p->line;
+}
+
+/* libinih's reader, one whole physical line per call, so that our line count is libinih's:
+ * a line too long for its buffer is refused rather than split into lines that do not exist. */
+static char *s_reader(char *str, int num, void *user)
+{
+    s_parse *p = user;
+    if (p->fail_line || !fgets(str, num, p->f)) return NULL;
+    p->line++;
+    size_t len = strlen(str);
+    if (len == (size_t)num - 1 && str[len - 1] != '\n' && !feof(p->f)) {
+        s_complain(p, "line longer than %s characters", "198");
+        return NULL;
+    }
+    return str;
+}
 
 static int s_on_key(void *user, const char *section, const char *name, const char *value)
 {
     s_parse *p = user;
     if (strcmp(section, "curve") != 0) {
-        snprintf(p->msg, sizeof p->msg, "unknown section [%s] (expected [curve])", section);
+        s_complain(p, "unknown section [%s] (expected [curve])", section);
         return 0;
     }
     int pub = strcmp(name, "public") == 0, sec = strcmp(name, "secret") == 0;
     if (!pub && !sec) {
-        snprintf(p->msg, sizeof p->msg, "unknown key '%s' (expected public, secret)", name);
+        s_complain(p, "unknown key '%s' (expected public, secret)", name);
         return 0;
     }
     if (!s_key_ok(value)) {
-        snprintf(p->msg, sizeof p->msg, "%s: not a 40-character Z85 CURVE key", name);
+        s_complain(p, "%s: not a 40-character Z85 CURVE key", name);
+        return 0;
+    }
+    if (sec && !p->one) {
+        /* an allow list is public: a key pair's file would leave a secret with the master */
+        s_complain(p, "a %s key in an allow list (concatenate the .pub files)", name);
         return 0;
     }
     if (p->one) {
         snprintf(pub ? p->one->public_key : p->one->secret_key, AUTH_KEY_LEN + 1, "%s", value);
-    } else if (pub) {
+    } else {
         if (p->n == AUTH_MAX_ALLOWED) {
-            snprintf(p->msg, sizeof p->msg, "more than %d keys", AUTH_MAX_ALLOWED);
+            s_complain(p, "more than %s keys", "4096");
             return 0;
         }
         snprintf(p->list[p->n++], AUTH_KEY_LEN + 1, "%s", value);
@@ -108,11 +138,21 @@ static int s_on_key(void *user, const char *section, const char *name, const cha
 /* Parses path into p; returns 0 or -1 with the message. */
 static int s_parse_file(const char *path, s_parse *p, char *err, size_t errlen)
 {
-    int rc = ini_parse(path, s_on_key, p);
-    if (rc == -1) snprintf(err, errlen, "%s: cannot open: %s", path, strerror(errno));
-    else if (rc == -2) snprintf(err, errlen, "%s: out of memory in the INI parser", path);
-    else if (rc > 0) snprintf(err, errlen, "%s:%d: %s", path, rc, p->msg[0] ? p->msg : "syntax error");
-    return rc ? -1 : 0;
+    if (!(p->f = fopen(path, "r"))) {
+        snprintf(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+        return -1;
+    }
+    int rc = ini_parse_stream(s_reader, p, s_on_key, p);
+    int bad = ferror(p->f);
+    fclose(p->f);
+    p->f = NULL;
+    if (bad) snprintf(err, errlen, "%s: read error", path);
+    else if (p->fail_line && (rc <= 0 || rc >= p->fail_line))
+        snprintf(err, errlen, "%s:%d: %s", path, p->fail_line, p->msg);
+    else if (rc > 0) snprintf(err, errlen, "%s:%d: syntax error", path, rc);
+    else if (rc < 0) snprintf(err, errlen, "%s: out of memory in the INI parser", path);
+    else return 0;
+    return -1;
 }
 
 int auth_read_keys(const char *path, int need_secret, auth_keys *k, char *err, size_t errlen)
@@ -126,6 +166,16 @@ int auth_read_keys(const char *path, int need_secret, auth_keys *k, char *err, s
                  need_secret ? " (a key pair from `stf keygen FILE` is needed)" : "");
         return -1;
     }
+    if (!need_secret && k->secret_key[0]) {
+        snprintf(err, errlen, "%s: holds a secret key; give the public key file (FILE.pub)", path);
+        return -1;
+    }
+    char derived[AUTH_KEY_LEN + 1];
+    if (k->secret_key[0] &&
+        (zmq_curve_public(derived, k->secret_key) || strcmp(derived, k->public_key) != 0)) {
+        snprintf(err, errlen, "%s: the public key is not the secret key's", path);
+        return -1;
+    }
     return 0;
 }
 
@@ -135,6 +185,7 @@ struct auth_zap {
     void *sock;                 /* REP on S_ZAP_ENDPOINT, used by the thread only */
     pthread_t thread;
     atomic_int stop;
+    atomic_int failed;          /* the handler thread gave up */
     char (*allowed)[AUTH_KEY_LEN + 1];
     size_t nallowed;
 };
@@ -142,6 +193,11 @@ struct auth_zap {
 size_t auth_zap_count(const auth_zap *z)
 {
     return z->nallowed;
+}
+
+int auth_zap_failed(auth_zap *z)
+{
+    return z && atomic_load(&z->failed);
 }
 
 /* Receives one part into buf (NUL-terminated, truncated to cap - 1); returns its size or -1. */
@@ -160,31 +216,30 @@ static int s_part(void *sock, char *buf, size_t cap, int *more)
 /* Answers one ZAP request. Returns -1 if the socket failed. */
 static int s_answer(auth_zap *z)
 {
-    /* version, request id, domain, address, routing id, mechanism, then the credentials. */
-    char part[7][256];
+    /* version, request id, domain, address, routing id, mechanism, then the credentials; any
+     * further parts are drained (the request is then malformed, but its id is still echoed). */
+    char part[7][256], junk[64];
     int len[7], more = 1, n = 0;
-    while (more && n < 7) {
-        if ((len[n] = s_part(z->sock, part[n], sizeof part[n], &more)) < 0) return -1;
+    while (more) {
+        int got = s_part(z->sock, n < 7 ? part[n] : junk, n < 7 ? sizeof part[0] : sizeof junk, &more);
+        if (got < 0) return -1;
+        if (n < 7) len[n] = got;
         n++;
     }
-    while (more) {              /* a malformed request: drain it, then refuse it */
-        char junk[64];
-        if (s_part(z->sock, junk, sizeof junk, &more) < 0) return -1;
-        n = 0;
-    }
-    const char *status = "400", *text = "unknown client key";
+    const char *status = "500", *text = "malformed ZAP request";
     char key[AUTH_KEY_LEN + 1] = "";
     if (n == 7 && strcmp(part[0], "1.0") == 0 && strcmp(part[5], "CURVE") == 0 && len[6] == 32) {
         zmq_z85_encode(key, (const uint8_t *)part[6], 32);
+        status = "400", text = "unknown client key";
         for (size_t i = 0; i < z->nallowed; i++)
             if (strcmp(z->allowed[i], key) == 0) status = "200", text = "OK";
-    } else {
-        text = "malformed ZAP request or not CURVE";
     }
-    if (status[0] != '2') log_warn("refused a client (%s): %s", n >= 4 ? part[3] : "?", key[0] ? key : text);
+    if (status[0] != '2')
+        log_warn("refused a client (%s): %s", n >= 4 ? part[3] : "?", key[0] ? key : text);
+    size_t idlen = n >= 2 ? (size_t)len[1] : 0;
+    if (idlen > sizeof part[1] - 1) idlen = sizeof part[1] - 1;
     const char *reply[6] = {"1.0", n >= 2 ? part[1] : "", status, text, "", ""};
-    size_t rlen[6] = {3, n >= 2 ? (size_t)len[1] : 0, 3, strlen(text), 0, 0};
-    if (n >= 2 && rlen[1] > sizeof part[1] - 1) rlen[1] = sizeof part[1] - 1;
+    size_t rlen[6] = {3, idlen, 3, strlen(text), 0, 0};
     for (int i = 0; i < 6; i++)
         if (zmq_send(z->sock, reply[i], rlen[i], i < 5 ? ZMQ_SNDMORE : 0) < 0) return -1;
     return 0;
@@ -198,25 +253,29 @@ static void *s_zap_run(void *arg)
         int r = zmq_poll(&it, 1, S_POLL_MS);
         if (r < 0 && zmq_errno() != EINTR) break;
         if (r > 0 && s_answer(z)) {
-            if (zmq_errno() == ETERM) break;
             log_error("ZAP handler: %s", zmq_strerror(zmq_errno()));
             break;
         }
     }
+    /* Without the handler no CURVE client can get in: the master must notice and stop. */
+    if (!atomic_load(&z->stop)) atomic_store(&z->failed, 1);
     return NULL;
 }
 
-auth_zap *auth_zap_start(void *ctx, const char *allow_path, char *err, size_t errlen)
+auth_zap *auth_zap_start(void *ctx, const char *allow_path, int *bad_file, char *err,
+                          size_t errlen)
 {
     auth_zap *z = xcalloc(1, sizeof *z);
     z->allowed = xcalloc(AUTH_MAX_ALLOWED, sizeof *z->allowed);
     s_parse p = {.list = z->allowed};
+    *bad_file = 1;
     if (s_parse_file(allow_path, &p, err, errlen)) goto fail;
     z->nallowed = p.n;
     if (!z->nallowed) {
         snprintf(err, errlen, "%s: no public keys under [curve]", allow_path);
         goto fail;
     }
+    *bad_file = 0;
     if (!(z->sock = zmq_socket(ctx, ZMQ_REP))) {
         snprintf(err, errlen, "zmq_socket(REP): %s", zmq_strerror(zmq_errno()));
         goto fail;

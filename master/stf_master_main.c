@@ -38,7 +38,8 @@ static const char s_usage[] =
     "                      files of stf keygen, concatenated); others are refused and logged\n"
     "  --verbose           debug messages\n"
     "SIGINT/SIGTERM stop the master cleanly; jobs in flight are lost (no persistence yet).\n"
-    "Exit codes: 0 stopped by a signal, 1 runtime failure (e.g. cannot bind), 2 usage.\n";
+    "Exit codes: 0 stopped by a signal, 1 runtime failure (e.g. cannot bind), 2 usage (also a\n"
+    "bad key or allow file).\n";
 
 static volatile sig_atomic_t s_stop;
 
@@ -55,6 +56,7 @@ typedef struct {
     uint64_t prod_job;       /* job the producer works for (0 = none) */
     double hb_interval;      /* seconds */
     uint64_t to_workers, from_workers; /* message bytes since the last frame was written */
+    auth_zap *zap;           /* CURVE's ZAP handler, or NULL */
     proto_buf out;
     char err[1024];
 } s_master;
@@ -393,6 +395,10 @@ static int s_run(s_master *m, long max_batch)
      * the loop (a slow frame write, a busy machine) their heartbeats are still in the socket. */
     int drained = 1;
     while (!s_stop) {
+        if (auth_zap_failed(m->zap)) {
+            log_error("the CURVE authentication handler stopped: no worker or client can join");
+            return STF_EXIT_FAIL;
+        }
         double now = clock_now();
         s_feed_frames(m, now);
         s_assign(m, now);
@@ -508,18 +514,18 @@ int main(int argc, char **argv)
     transport_opts_init(&to);
     /* Without CURVE anyone may connect: take no more than a message can be. */
     to.max_msg = proto_max_to_master((uint32_t)(tile * tile));
-    auth_zap *zap = NULL;
     auth_keys keys;
     if (curve_key) {
         /* The ZAP handler must be up before the CURVE socket accepts anyone. */
+        int bad_file = 1;
         if (auth_read_keys(curve_key, 1, &keys, m.err, sizeof m.err) ||
-            !(zap = auth_zap_start(ctx, curve_allow, m.err, sizeof m.err))) {
+            !(m.zap = auth_zap_start(ctx, curve_allow, &bad_file, m.err, sizeof m.err))) {
             log_error("%s", m.err);
-            rc = STF_EXIT_USAGE;
+            rc = bad_file ? STF_EXIT_USAGE : STF_EXIT_FAIL;
             goto out;
         }
         to.curve_secret = keys.secret_key;
-        log_info("CURVE on: %zu client key(s) allowed", auth_zap_count(zap));
+        log_info("CURVE on: %zu client key(s) allowed", auth_zap_count(m.zap));
     }
     m.sock = transport_router_bind(ctx, bind_ep, &to, m.err, sizeof m.err);
     if (!m.sock) {
@@ -541,7 +547,7 @@ out:
     sched_free(m.sched);
     proto_buf_free(&m.out);
     transport_close(&m.sock);
-    auth_zap_stop(zap);
+    auth_zap_stop(m.zap);
     if (zmq_ctx_term(ctx)) log_warn("zmq_ctx_term: %s", zmq_strerror(errno));
     return rc;
 }

@@ -14,7 +14,8 @@
 # Assumptions: passwordless ssh (keys or an agent) to every host; the project is built at the
 #   same path (or STF_ROOT) on every host, e.g. on a shared file system; the master binds an
 #   address the hosts can reach (stf-master --bind tcp://0.0.0.0:5555, or its host's address) and
-#   MASTER names it as the hosts see it (not 127.0.0.1). Traffic is not encrypted (CURVE is off).
+#   MASTER names it as the hosts see it (not 127.0.0.1). Traffic is plain unless the master runs
+#   CURVE: then pass WORKER_ARGS="--curve-key FILE --curve-server MASTER.pub" (see README).
 # Exit status: 0, 1 if ssh or the remote command failed on some host, 2 usage.
 set -euo pipefail
 

@@ -30,6 +30,11 @@ check "keygen: the .pub file has no secret" 1 $?
 stf keygen "$tmp/master.key" >/dev/null 2>"$tmp/err"
 check "keygen: refuses to overwrite (exit 1)" 1 $?
 cat "$tmp/worker.key.pub" "$tmp/client.key.pub" >"$tmp/allow"
+# A key pair whose halves do not belong together; an allow file with a secret in it; a syntax
+# error before a bad key (the first problem is the one named).
+{ grep '^\[\|^public' "$tmp/worker.key"; grep '^secret' "$tmp/client.key"; } >"$tmp/mixed.key"
+cat "$tmp/worker.key" "$tmp/client.key.pub" >"$tmp/leaky"
+printf '[curve]\nfoo\npublic = bad\n' >"$tmp/two"
 
 ep="ipc://$tmp/m.sock"
 printf '[curve]\npublic = not-a-key\n' >"$tmp/bad.pub"
@@ -43,10 +48,24 @@ check "master: --curve-key without --curve-allow exits 2" 2 $?
 "$BIN/stf-master" --bind "$ep" --curve-key "$tmp/master.key.pub" --curve-allow "$tmp/allow" \
   >/dev/null 2>"$tmp/err"
 check "master: a public key where a pair is needed exits 2" 2 $?
+"$BIN/stf-master" --bind "$ep" --curve-key "$tmp/mixed.key" --curve-allow "$tmp/allow" \
+  >/dev/null 2>"$tmp/err"
+check "master: a pair whose public key is not its secret's exits 2" 2 $?
+grep -q "mixed.key: the public key is not the secret key's" "$tmp/err"
+check "master: and says so" 0 $?
+"$BIN/stf-master" --bind "$ep" --curve-key "$tmp/master.key" --curve-allow "$tmp/leaky" \
+  >/dev/null 2>"$tmp/err"
+grep -q "leaky:4: a secret key in an allow list" "$tmp/err"
+check "master: an allow file with a secret key in it is refused" 0 $?
+"$BIN/stf-master" --bind "$ep" --curve-key "$tmp/master.key" --curve-allow "$tmp/two" \
+  >/dev/null 2>"$tmp/err"
+grep -q "two:2: syntax error" "$tmp/err"
+check "master: the first bad line is the one named" 0 $?
 
 "$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 --curve-key "$tmp/master.key" \
   --curve-allow "$tmp/allow" >"$tmp/m.log" 2>&1 &
-pids+=("$!")
+master_pid=$!
+pids+=("$master_pid")
 "$BIN/stf-worker" --connect "$ep" --name good --curve-key "$tmp/worker.key" \
   --curve-server "$tmp/master.key.pub" >"$tmp/good.log" 2>&1 &
 pids+=("$!")
@@ -79,6 +98,15 @@ stf status --master "$ep" --curve-server "$tmp/bad.pub" >/dev/null 2>"$tmp/err"
 check "a client with a bad server key file exits 2" 2 $?
 STF_CURVE_SERVER='' stf status --master "$ep" >/dev/null 2>&1
 check "a client with a key but no server key exits 2" 2 $?
+stf status --master "$ep" --curve-server "$tmp/master.key" >/dev/null 2>"$tmp/err"
+check "a client given the master's key pair, not its .pub, exits 2" 2 $?
+
+kill -TERM "$master_pid"
+for _ in $(seq 50); do [ -n "$(ps -o stat= -p "$master_pid" | grep -v Z)" ] || break; sleep 0.1; done
+[ -z "$(ps -o stat= -p "$master_pid" | grep -v Z)" ]
+check "the CURVE master stops on SIGTERM within 5 s" 0 $?
+wait "$master_pid" 2>/dev/null
+check "and exits 0" 0 $?
 
 [ "$fail" = 0 ] && echo "e2e_curve: all passed" || { echo "e2e_curve: FAILED"; tail -n 20 "$tmp"/*.log; }
 exit "$fail"
