@@ -7,7 +7,6 @@
 #include <fcntl.h>
 #include <ini.h>
 #include <pthread.h>
-#include <signal.h>
 #include <stdatomic.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -17,6 +16,7 @@
 #include <zmq.h>
 
 #include "log.h"
+#include "thread.h"
 #include "xalloc.h"
 
 #define S_ZAP_ENDPOINT "inproc://zeromq.zap.01"
@@ -286,14 +286,7 @@ auth_zap *auth_zap_start(void *ctx, const char *allow_path, int *bad_file, char 
         snprintf(err, errlen, "ZAP handler on %s: %s", S_ZAP_ENDPOINT, zmq_strerror(zmq_errno()));
         goto fail;
     }
-    /* The handler never takes SIGINT/SIGTERM: the main loop's poll must see them. */
-    sigset_t block, old;
-    sigemptyset(&block);
-    sigaddset(&block, SIGINT);
-    sigaddset(&block, SIGTERM);
-    pthread_sigmask(SIG_BLOCK, &block, &old);
-    int rc = pthread_create(&z->thread, NULL, s_zap_run, z);
-    pthread_sigmask(SIG_SETMASK, &old, NULL);
+    int rc = thread_start(&z->thread, s_zap_run, z);
     if (rc) {
         snprintf(err, errlen, "pthread_create: %s", strerror(rc));
         goto fail;

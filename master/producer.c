@@ -6,7 +6,6 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <pthread.h>
-#include <signal.h>
 #include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -15,6 +14,7 @@
 
 #include "anim.h"
 #include "proto.h"
+#include "thread.h"
 #include "xalloc.h"
 
 typedef struct {
@@ -161,14 +161,7 @@ producer_t *producer_new(char *err, size_t errlen)
     }
     pthread_mutex_init(&p->mu, NULL);
     pthread_cond_init(&p->cv, NULL);
-    /* The dynamics thread never takes SIGINT/SIGTERM, so they interrupt the main loop's poll. */
-    sigset_t block, old;
-    sigemptyset(&block);
-    sigaddset(&block, SIGINT);
-    sigaddset(&block, SIGTERM);
-    pthread_sigmask(SIG_BLOCK, &block, &old);
-    int rc = pthread_create(&p->thread, NULL, s_run, p);
-    pthread_sigmask(SIG_SETMASK, &old, NULL);
+    int rc = thread_start(&p->thread, s_run, p);
     if (rc) {
         snprintf(err, errlen, "pthread_create: %s", strerror(rc));
         pthread_mutex_destroy(&p->mu);
