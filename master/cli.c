@@ -1,6 +1,6 @@
 /* cli.c: scene options, frame ranges and output patterns for the command line. */
 #include "cli.h"
-#include "anim.h"
+#include "log.h"
 #include "xalloc.h"
 #include <errno.h>
 #include <limits.h>
@@ -222,4 +222,32 @@ int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen)
     if (!e && !why) return 0;
     snprintf(err, errlen, "%s: cannot write: %s", path, why ? why : strerror(e));
     return -1;
+}
+
+int cli_job_build(const cli_scene_opts *o, const char *pattern, cli_output kind, scene_t *s,
+                  int *first, int *last, char *err, size_t errlen)
+{
+    if (cli_scene_build(o, s, first, last, err, errlen) ||
+        cli_check_job(s, *first, *last, pattern, kind, err, errlen))
+        return STF_EXIT_USAGE;
+    /* Found now, not after the first frame has rendered. */
+    return cli_check_writable(pattern, *first, err, errlen) ? STF_EXIT_FAIL : STF_EXIT_OK;
+}
+
+int cli_render_frame(anim_t *an, const scene_t *s, int frame, int tile, pset_t *ps, float *rgba,
+                     render_stats *st, void (*progress)(void *ctx, double fraction), void *ctx,
+                     char *err, size_t errlen)
+{
+    if (anim_frame(an, frame, ps)) {
+        snprintf(err, errlen, "frame %d: the dynamics cannot run this scene", frame);
+        return -1;
+    }
+    render_frame_t *rf = render_frame_new(s, ps, frame);
+    if (!rf) {
+        snprintf(err, errlen, "frame %d: cannot build the particle map of %zu points", frame, ps->n);
+        return -1;
+    }
+    render_frame_tiled(rf, tile, rgba, st, progress, ctx);
+    render_frame_free(rf);
+    return 0;
 }

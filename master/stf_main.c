@@ -122,17 +122,9 @@ static int s_cmd_render(int argc, char **argv)
     }
     scene_t s;
     int first, last;
-    if (cli_scene_build(&so, &s, &first, &last, err, sizeof err) ||
-        cli_check_job(&s, first, last, pattern, CLI_OUT_IMAGE, err, sizeof err))
-        goto usage_err;
-    /* Found now, not after the first frame has rendered. */
-    if (cli_check_writable(pattern, first, err, sizeof err)) {
-        log_error("%s", err);
-        cli_scene_opts_free(&so);
-        return STF_EXIT_FAIL;
-    }
+    if ((rc = cli_job_build(&so, pattern, CLI_OUT_IMAGE, &s, &first, &last, err, sizeof err)))
+        goto job_err;
 
-    rc = STF_EXIT_OK;
     anim_t *an = anim_new(&s);
     pset_t ps;
     pset_init(&ps);
@@ -141,20 +133,13 @@ static int s_cmd_render(int argc, char **argv)
     for (int f = first; f <= last && rc == STF_EXIT_OK; f++, pc.frame_i++) {
         double t0 = clock_now();
         pc.t_frame = t0;
-        if (anim_frame(an, f, &ps)) {
-            log_error("frame %d: the dynamics cannot run this scene", f);
-            rc = STF_EXIT_FAIL;
-            break;
-        }
-        render_frame_t *rf = render_frame_new(&s, &ps, f);
-        if (!rf) {
-            log_error("frame %d: cannot build the particle map of %zu points", f, ps.n);
-            rc = STF_EXIT_FAIL;
-            break;
-        }
         render_stats st = {0};
-        render_frame_tiled(rf, (int)tile, rgba, &st, s_progress, &pc);
-        render_frame_free(rf);
+        if (cli_render_frame(an, &s, f, (int)tile, &ps, rgba, &st, s_progress, &pc, err,
+                             sizeof err)) {
+            log_error("%s", err);
+            rc = STF_EXIT_FAIL;
+            break;
+        }
         double secs = clock_now() - t0;
         char path[4096];
         image_meta meta = {f, s.spp, s.history, secs, s.name, s.exr_half};
@@ -181,14 +166,17 @@ static int s_cmd_render(int argc, char **argv)
     return rc;
 
 usage_err:
+    rc = STF_EXIT_USAGE;
+job_err:
     log_error("%s", err);
     cli_scene_opts_free(&so);
-    return STF_EXIT_USAGE;
+    return rc;
 }
 
 static int s_cmd_particles(int argc, char **argv)
 {
     char err[1024];
+    int rc;
     cli_scene_opts so;
     cli_scene_opts_init(&so, argc);
     const char *pattern = NULL;
@@ -216,18 +204,11 @@ static int s_cmd_particles(int argc, char **argv)
     }
     scene_t s;
     int first, last;
-    if (cli_scene_build(&so, &s, &first, &last, err, sizeof err) ||
-        cli_check_job(&s, first, last, pattern, CLI_OUT_PARTICLES, err, sizeof err))
-        goto usage_err;
-    if (cli_check_writable(pattern, first, err, sizeof err)) {
-        log_error("%s", err);
-        cli_scene_opts_free(&so);
-        return STF_EXIT_FAIL;
-    }
+    if ((rc = cli_job_build(&so, pattern, CLI_OUT_PARTICLES, &s, &first, &last, err, sizeof err)))
+        goto job_err;
     anim_t *an = anim_new(&s);
     pset_t ps;
     pset_init(&ps);
-    int rc = STF_EXIT_OK;
     for (int f = first; f <= last; f++) {
         char path[4096];
         if (anim_frame(an, f, &ps)) {
@@ -247,9 +228,11 @@ static int s_cmd_particles(int argc, char **argv)
     cli_scene_opts_free(&so);
     return rc;
 usage_err:
+    rc = STF_EXIT_USAGE;
+job_err:
     log_error("%s", err);
     cli_scene_opts_free(&so);
-    return STF_EXIT_USAGE;
+    return rc;
 }
 
 static int s_cmd_scene(int argc, char **argv)

@@ -304,25 +304,20 @@ static int s_render_job(int argc, char **argv)
     }
     scene_t s;
     int first, last;
-    if (cli_scene_build(&so, &s, &first, &last, err, sizeof err) ||
-        cli_check_job(&s, first, last, pattern, CLI_OUT_IMAGE, err, sizeof err))
-        goto usage_err;
+    if ((rc = cli_job_build(&so, pattern, CLI_OUT_IMAGE, &s, &first, &last, err, sizeof err)))
+        goto job_err;
 
-    rc = 0;
     anim_t *an = anim_new(&s);
     pset_t ps;
     pset_init(&ps);
     float *rgba = xmalloc((size_t)s.width * (size_t)s.height * 4 * sizeof(float));
     for (int f = first; f <= last && rc == 0; f++) {
         double c0 = s_cpu_now(), t0 = clock_now();
-        render_frame_t *rf = NULL;
-        if (anim_frame(an, f, &ps) || !(rf = render_frame_new(&s, &ps, f))) {
-            log_error("frame %d: the dynamics or the particle map failed", f);
+        if (cli_render_frame(an, &s, f, 32, &ps, rgba, NULL, NULL, NULL, err, sizeof err)) {
+            log_error("%s", err);
             rc = 1;
             break;
         }
-        render_frame_tiled(rf, 32, rgba, NULL, NULL, NULL);
-        render_frame_free(rf);
         double cpu = s_cpu_now() - c0, wall = clock_now() - t0;
         char path[4096];
         image_meta meta = {f, s.spp, s.history, cpu, s.name, s.exr_half};
@@ -341,9 +336,11 @@ static int s_render_job(int argc, char **argv)
     return rc;
 
 usage_err:
+    rc = 2;
+job_err:
     log_error("%s", err);
     cli_scene_opts_free(&so);
-    return 2;
+    return rc;
 }
 
 /* Jobs separated by --next, run in order in this one process: the start-up costs more CPU than
