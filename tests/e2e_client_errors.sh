@@ -6,12 +6,7 @@ cd "$(dirname "$0")/.."
 STF=bin/stf
 [ -x "$STF" ] || { echo "e2e_client_errors: $STF not built"; exit 1; }
 
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-fail=0
-check() {  # check NAME EXPECTED ACTUAL
-  if [ "$2" = "$3" ]; then echo "ok   $1"; else echo "FAIL $1: expected $2, got $3"; fail=1; fi
-}
+. tests/lib_e2e.sh
 
 # A loopback port that was free a moment ago and has nothing listening on it.
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1]); s.close()')

@@ -6,20 +6,7 @@
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
-tmp=$(mktemp -d)
-pids=()
-cleanup() {
-  local p
-  for p in "${pids[@]}"; do kill -9 "$p" 2>/dev/null; done
-  for p in "${pids[@]}"; do { wait "$p"; } 2>/dev/null; done
-  rm -rf "$tmp"
-}
-trap cleanup EXIT
-trap 'exit 1' INT TERM HUP
-fail=0
-check() {  # check NAME EXPECTED ACTUAL
-  if [ "$2" = "$3" ]; then echo "ok   $1"; else echo "FAIL $1: expected $2, got $3"; fail=1; fi
-}
+. tests/lib_e2e.sh
 stf() { timeout 30 "$BIN/stf" "$@"; }
 
 # Keys: one pair each for the master, a worker, a client, and a stranger.
@@ -102,8 +89,8 @@ stf status --master "$ep" --curve-server "$tmp/master.key" >/dev/null 2>"$tmp/er
 check "a client given the master's key pair, not its .pub, exits 2" 2 $?
 
 kill -TERM "$master_pid"
-for _ in $(seq 50); do [ -n "$(ps -o stat= -p "$master_pid" | grep -v Z)" ] || break; sleep 0.1; done
-[ -z "$(ps -o stat= -p "$master_pid" | grep -v Z)" ]
+for _ in $(seq 50); do exited "$master_pid" && break; sleep 0.1; done
+exited "$master_pid"
 check "the CURVE master stops on SIGTERM within 5 s" 0 $?
 wait "$master_pid" 2>/dev/null
 check "and exits 0" 0 $?

@@ -13,15 +13,7 @@ for p in stf stf-master stf-worker; do
 done
 command -v idiff >/dev/null || { echo "e2e_farm: idiff (openimageio-tools) not installed"; exit 1; }
 
-tmp=$(mktemp -d)
-pids=()
-cleanup() {
-  local p
-  for p in "${pids[@]}"; do kill -9 "$p" 2>/dev/null; done
-  for p in "${pids[@]}"; do { wait "$p"; } 2>/dev/null; done
-  rm -rf "$tmp"
-}
-trap cleanup EXIT
+. tests/lib_e2e.sh
 trap 'echo "e2e_farm: interrupted"; exit 1' INT TERM HUP
 # A watchdog, so that even a wait this file forgot to bound cannot hang it.
 # Short sleeps with their own output closed: killing the watchdog leaves nothing holding a pipe.
@@ -29,12 +21,8 @@ trap 'echo "e2e_farm: interrupted"; exit 1' INT TERM HUP
   echo "e2e_farm: watchdog: over 120 s, giving up" >&2; kill -TERM $$ ) &
 pids+=("$!")
 
-fail=0
 t_start=$(date +%s.%N)
 section() { echo "-- $1 ($(python3 -c "print('%.1f' % ($(date +%s.%N) - $t_start))") s)"; }
-check() {  # check NAME EXPECTED ACTUAL
-  if [ "$2" = "$3" ]; then echo "ok   $1"; else echo "FAIL $1: expected $2, got $3"; fail=1; fi
-}
 # wait_for SECONDS COMMAND...: polls COMMAND every 20 ms; 0 once it succeeds, 1 on the deadline.
 wait_for() {
   local end=$(( $(date +%s%N) + ${1%.*} * 1000000000 )); shift
@@ -68,7 +56,6 @@ worker_field() {
 job_field() {  # job_field JOB KEY
   stf status "$1" --timeout 2 | awk -v k="$2=" 'index($0, k) == 1 {print substr($0, length(k) + 1)}'
 }
-exited() { [ -z "$(ps -o stat= -p "$1" | grep -v Z)" ]; }  # gone or a zombie
 gt0() { [ "${1:-0}" -gt 0 ] 2>/dev/null; }
 worker_known() { [ -n "$(worker_field "$1" name)" ]; }
 worker_lost() { [ "$(worker_field "$1" state)" = lost ]; }

@@ -5,20 +5,7 @@
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
-tmp=$(mktemp -d)
-pids=()
-cleanup() {
-  local p
-  for p in "${pids[@]}"; do kill -9 "$p" 2>/dev/null; done
-  for p in "${pids[@]}"; do { wait "$p"; } 2>/dev/null; done
-  rm -rf "$tmp"
-}
-trap cleanup EXIT
-trap 'exit 1' INT TERM HUP
-fail=0
-check() {  # check NAME EXPECTED ACTUAL
-  if [ "$2" = "$3" ]; then echo "ok   $1"; else echo "FAIL $1: expected $2, got $3"; fail=1; fi
-}
+. tests/lib_e2e.sh
 ep="ipc://$tmp/m.sock"
 # joined SECONDS: polls the master's log until the worker has joined N times (N = $2).
 joined() {

@@ -8,7 +8,7 @@ for p in bin/stf bin/stf-master bin/stf-worker; do
   [ -x "$p" ] || { echo "e2e_scripts: $p not built"; exit 1; }
 done
 
-tmp=$(mktemp -d)
+. tests/lib_e2e.sh
 master_pid=
 # shellcheck disable=SC2317  # called from the EXIT trap
 cleanup() {
@@ -16,13 +16,9 @@ cleanup() {
   # Workers the ssh test may have left behind, found by their pid files only.
   for f in "$tmp"/run/*.pid; do [ -f "$f" ] && kill -KILL "$(cat "$f")" 2>/dev/null; done
   wait 2>/dev/null
-  rm -rf "$tmp"
+  e2e_cleanup
 }
 trap cleanup EXIT
-fail=0
-check() {  # check NAME EXPECTED ACTUAL
-  if [ "$2" = "$3" ]; then echo "ok   $1"; else echo "FAIL $1: expected $2, got $3"; fail=1; fi
-}
 
 # local-farm.sh: a 2-frame 64x48 job with 2 workers writes both frames and exits 0.
 TMPDIR=$tmp WORKERS=2 FARM_TIMEOUT=60 timeout 90 scripts/local-farm.sh --frames 1-2 --set image.width=64 \

@@ -1,0 +1,19 @@
+# tests/lib_e2e.sh: what the end-to-end scripts share, sourced once they are at the top of the
+# checkout: a temporary folder $tmp, the array pids of processes to kill on exit (with SIGKILL,
+# then reaped), and the check and exited helpers. Not a test itself (tests/run.sh runs e2e_*.sh).
+tmp=$(mktemp -d)
+pids=()
+# shellcheck disable=SC2317  # called from the EXIT trap
+e2e_cleanup() {
+  local p
+  for p in "${pids[@]}"; do kill -9 "$p" 2>/dev/null; done
+  for p in "${pids[@]}"; do { wait "$p"; } 2>/dev/null; done
+  rm -rf "$tmp"
+}
+trap e2e_cleanup EXIT
+trap 'exit 1' INT TERM HUP
+fail=0
+check() {  # check NAME EXPECTED ACTUAL
+  if [ "$2" = "$3" ]; then echo "ok   $1"; else echo "FAIL $1: expected $2, got $3"; fail=1; fi
+}
+exited() { [ -z "$(ps -o stat= -p "$1" | grep -v Z)" ]; }  # exited PID: gone or a zombie
