@@ -9,6 +9,8 @@ V       ?= 0
 OPT     ?= -O2
 
 comma := ,
+empty :=
+space := $(empty) $(empty)
 ifeq ($(SANITIZE),)
 BUILD   := build/release
 else
@@ -17,8 +19,8 @@ endif
 BIN     := bin
 
 WARN    := -Wall -Wextra -Wshadow -Wmissing-prototypes -Wstrict-prototypes -Wvla
-CFLAGS  := -std=c17 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(OPT) -g $(WARN) -iquote common -iquote worker -iquote master -iquote protocol -MMD -MP
-CXXFLAGS:= -std=c++17 $(OPT) -g -Wall -Wextra -iquote common -MMD -MP
+CFLAGS  := -std=c17 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(OPT) -g $(WARN) -iquote . -MMD -MP
+CXXFLAGS:= -std=c++17 $(OPT) -g -Wall -Wextra -iquote . -MMD -MP
 LDLIBS  := -lOpenImageIO -lOpenImageIO_Util -lzmq -linih -lm -lpthread
 ifneq ($(SANITIZE),)
 CFLAGS  += -fsanitize=$(SANITIZE) -fno-omit-frame-pointer -fno-sanitize-recover=undefined
@@ -32,15 +34,31 @@ else
 Q :=
 endif
 
-# Library sources: everything under the four module folders except the programs' mains.
-LIB_C   := $(filter-out %_main.c,$(wildcard common/*.c protocol/*.c master/*.c worker/*.c))
-LIB_CXX := $(wildcard common/*.cpp)
-LIB_OBJ := $(LIB_C:%.c=$(BUILD)/%.o) $(LIB_CXX:%.cpp=$(BUILD)/%.o)
-LIB     := $(BUILD)/libstf.a
+# One static library per layer, common <- protocol <- worker <- master: a layer's objects may
+# use only its own layer and those below it (make check-layers checks includes and links).
+LAYERS  := common protocol worker master
+layer_objs = $(patsubst %.c,$(BUILD)/%.o,$(filter-out %_main.c,$(wildcard $(1)/*.c))) \
+             $(patsubst %.cpp,$(BUILD)/%.o,$(wildcard $(1)/*.cpp))
+LIB_common   := $(BUILD)/libcommon.a
+LIB_protocol := $(BUILD)/libprotocol.a
+LIB_worker   := $(BUILD)/libworker.a
+LIB_master   := $(BUILD)/libmaster.a
+$(foreach l,$(LAYERS),$(eval $(LIB_$(l)): $(call layer_objs,$(l))))
+# Link order: highest layer first, so each archive resolves against the ones after it.
+ALL_LIBS := $(LIB_master) $(LIB_worker) $(LIB_protocol) $(LIB_common)
 
-# master/stf_main.c -> bin/stf, master/stf_master_main.c -> bin/stf-master, and so on.
-MAINS   := $(wildcard master/*_main.c worker/*_main.c)
-PROGS   := $(foreach m,$(MAINS),$(BIN)/$(subst _,-,$(patsubst %_main.c,%,$(notdir $(m)))))
+# Each program and the layers it links (highest first). bin/stf renders in-process, so it needs
+# the worker layer; bin/stf-master never traces a ray and bin/stf-worker never runs dynamics.
+PROG_stf        := master/stf_main.c
+PROG_stf-master := master/stf_master_main.c
+PROG_stf-worker := worker/stf_worker_main.c
+PROG_stf-study  := tests/study_main.c
+LAYERS_stf        := master worker protocol common
+LAYERS_stf-master := master protocol common
+LAYERS_stf-worker := worker protocol common
+LAYERS_stf-study  := master worker protocol common
+PROG_NAMES := stf stf-master stf-worker stf-study
+PROGS   := $(PROG_NAMES:%=$(BIN)/%)
 TESTS_C := $(wildcard tests/test_*.c)
 TESTS   := $(TESTS_C:tests/%.c=$(BUILD)/tests/%)
 BENCHES := $(patsubst tests/%.c,$(BUILD)/tests/%,$(wildcard tests/bench_*.c)) \
@@ -49,7 +67,7 @@ BENCHES := $(patsubst tests/%.c,$(BUILD)/tests/%,$(wildcard tests/bench_*.c)) \
 DEB_PKGS := build-essential pkg-config libopenimageio-dev openimageio-tools libinih-dev \
             libcmocka-dev libzmq3-dev gnuplot-nox libnanoflann-dev python3 bsdextrautils
 
-.PHONY: all deps test demo bench study clean
+.PHONY: all deps test demo bench study clean check-layers tests-build
 all: $(PROGS)
 
 # The flags file makes every object rebuild when the compiler flags change.
@@ -71,27 +89,31 @@ $(BUILD)/%.o: %.cpp $(FLAGS_FILE)
 	@[ "$(V)" = 0 ] && echo "  CXX   $<" || true
 	$(Q)$(CXX) $(CXXFLAGS) -c $< -o $@
 
-$(LIB): $(LIB_OBJ)
+$(BUILD)/lib%.a:
 	$(Q)rm -f $@ && ar rcs $@ $^
 
-# Each program links its main object with the library.
+# Each program links its main object with its own layers' libraries only.
 define prog_rule
-$(BIN)/$(subst _,-,$(patsubst %_main.c,%,$(notdir $(1)))): $(BUILD)/$(1:.c=.o) $(LIB) $(BIN_STAMP)
+$(BIN)/$(1): $(BUILD)/$(PROG_$(1):.c=.o) $(foreach l,$(LAYERS_$(1)),$(LIB_$(l))) $(BIN_STAMP)
 	@mkdir -p $(BIN)
 	@[ "$(V)" = 0 ] && echo "  LINK  $$@" || true
-	$(Q)$(CXX) $(LDFLAGS) $(BUILD)/$(1:.c=.o) $(LIB) $(LDLIBS) -o $$@
+	$(Q)$(CXX) $(LDFLAGS) $(BUILD)/$(PROG_$(1):.c=.o) $(foreach l,$(LAYERS_$(1)),$(LIB_$(l))) $(LDLIBS) -o $$@
 endef
-$(foreach m,$(MAINS),$(eval $(call prog_rule,$(m))))
+$(foreach p,$(PROG_NAMES),$(eval $(call prog_rule,$(p))))
 
-$(BUILD)/tests/%: $(BUILD)/tests/%.o $(LIB)
+# Tests may use any layer.
+$(BUILD)/tests/%: $(BUILD)/tests/%.o $(ALL_LIBS)
 	@[ "$(V)" = 0 ] && echo "  LINK  $@" || true
 	$(Q)$(CXX) $(LDFLAGS) $^ $(LDLIBS) -lcmocka -o $@
 
-# Bench programs include worker/ headers (not -Imaster: master/sched.h would shadow <sched.h>).
-$(BUILD)/tests/bench_%.o: CXXFLAGS += -iquote worker
-
-$(BUILD)/tests/bench_%: $(BUILD)/tests/bench_%.o $(LIB)
+$(BUILD)/tests/bench_%: $(BUILD)/tests/bench_%.o $(ALL_LIBS)
 	$(Q)$(CXX) $(LDFLAGS) $^ $(LDLIBS) -o $@
+
+# Fails on an include that points up a layer, or a program that links a layer it must not.
+check-layers: $(PROGS)
+	$(Q)LIBS="$(foreach l,$(LAYERS),$(l)=$(LIB_$(l)))" \
+	  PROGS="$(foreach p,$(PROG_NAMES),$(p)=$(subst $(space),+,$(LAYERS_$(p))))" \
+	  BIN=$(BIN) scripts/check-layers.sh
 
 # Missing Debian packages are installed non-interactively (root, or via sudo when available).
 deps:
@@ -105,6 +127,7 @@ deps:
 
 test: deps
 	$(Q)$(MAKE) --no-print-directory all tests-build
+	$(Q)$(MAKE) --no-print-directory check-layers
 	$(Q)BUILD=$(BUILD) tests/run.sh
 
 tests-build: $(TESTS) $(PROGS)

@@ -1,7 +1,7 @@
 /* auth.c: CURVE key files and the ZAP handler (ZeroMQ RFC 27) that authenticates the clients
  * of a CURVE master against an allow list. Without a handler libzmq's CURVE server encrypts
  * but accepts any client key. */
-#include "auth.h"
+#include "common/auth.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -15,9 +15,9 @@
 #include <unistd.h>
 #include <zmq.h>
 
-#include "log.h"
-#include "thread.h"
-#include "xalloc.h"
+#include "common/log.h"
+#include "common/thread.h"
+#include "common/xalloc.h"
 
 #define S_ZAP_ENDPOINT "inproc://zeromq.zap.01"
 #define S_POLL_MS 100           /* how soon the handler notices auth_zap_stop */

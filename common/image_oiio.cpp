@@ -1,9 +1,9 @@
 /* image_oiio.cpp: the OpenImageIO shim behind image.h, the project's only C++ (apart from
  * benchmarks). Every entry point catches all exceptions and reports them as -1 + message. */
-#include "image.h"
+#include "common/image.h"
 
 extern "C" {
-#include "xalloc.h"
+#include "common/xalloc.h"
 }
 
 #include <OpenImageIO/imagebuf.h>

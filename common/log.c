@@ -1,5 +1,5 @@
 /* log.c: stderr diagnostics with a program prefix, and the monotonic clock. */
-#include "log.h"
+#include "common/log.h"
 #include <stdarg.h>
 #include <stdio.h>
 #include <time.h>

@@ -1,6 +1,6 @@
 /* pset.c: the 4D particle set container, its bounds, and CSV/PLY export for other tools. */
-#include "pset.h"
-#include "xalloc.h"
+#include "common/pset.h"
+#include "common/xalloc.h"
 #include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>

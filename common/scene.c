@@ -1,6 +1,6 @@
 /* scene.c: the scene description. One table of key descriptors drives the defaults, INI parsing
  * (libinih), range checks, --set overrides, the printed defaults and the wire form. */
-#include "scene.h"
+#include "common/scene.h"
 #include <assert.h>
 #include <errno.h>
 #include <ini.h>
@@ -10,8 +10,8 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
-#include "pset.h"
-#include "xalloc.h"
+#include "common/pset.h"
+#include "common/xalloc.h"
 
 typedef enum { T_INT, T_UINT, T_DOUBLE, T_VEC3, T_STRING, T_BOOL, T_ENUM } s_type;
 

@@ -4,7 +4,7 @@
 #define STF_SCENE_H
 #include <stddef.h>
 #include <stdio.h>
-#include "vec.h"
+#include "common/vec.h"
 
 enum { SCENE_TRANS_CYLINDER = 0, SCENE_TRANS_ANALYTIC = 1 };
 

@@ -1,6 +1,6 @@
 /* thread.c: helper threads that never take SIGINT/SIGTERM, so that the signals interrupt the
  * main loop's poll instead of landing in a thread that does not look at the stop flag. */
-#include "thread.h"
+#include "common/thread.h"
 
 #include <signal.h>
 

@@ -1,5 +1,5 @@
 /* tiles.c: the tile grid of a frame and the stitch of a tile into its frame. */
-#include "tiles.h"
+#include "common/tiles.h"
 #include <string.h>
 
 int tiles_count(int width, int height, int tile)

@@ -1,15 +1,13 @@
 /* transport.c: ROUTER/DEALER socket setup and checked single-frame send/receive over libzmq.
  * Every zmq_* result is checked: run-time failures are reported with zmq_strerror, and the
  * calls that can only fail on a programming error (zmq_msg_init/close, zmq_close) abort. */
-#include "transport.h"
+#include "common/transport.h"
 
 #include <errno.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-
-#include "proto.h"
 
 void transport_opts_init(transport_opts *o)
 {
@@ -41,17 +39,17 @@ static int s_setkey(void *sock, int opt, const char *z85, const char *name, char
 /* Options common to both socket kinds. */
 static int s_common(void *sock, const transport_opts *o, char *err, size_t errlen)
 {
-    int64_t maxmsg = (int64_t)(o && o->max_msg ? o->max_msg : PROTO_MAX_MSG);
+    if (!o || o->max_msg == 0) {
+        snprintf(err, errlen, "transport: no maximum message size given");
+        return -1;
+    }
+    int64_t maxmsg = (int64_t)o->max_msg;
     if (zmq_setsockopt(sock, ZMQ_MAXMSGSIZE, &maxmsg, sizeof maxmsg)) {
         snprintf(err, errlen, "zmq_setsockopt(ZMQ_MAXMSGSIZE): %s", zmq_strerror(errno));
         return -1;
     }
-    if (s_setint(sock, ZMQ_LINGER, o ? o->linger_ms : 0, "ZMQ_LINGER", err, errlen)) return -1;
-    if (o && o->hwm > 0 &&
-        (s_setint(sock, ZMQ_SNDHWM, o->hwm, "ZMQ_SNDHWM", err, errlen) ||
-         s_setint(sock, ZMQ_RCVHWM, o->hwm, "ZMQ_RCVHWM", err, errlen)))
-        return -1;
-    if (o && o->reconnect_min_ms > 0 &&
+    if (s_setint(sock, ZMQ_LINGER, o->linger_ms, "ZMQ_LINGER", err, errlen)) return -1;
+    if (o->reconnect_min_ms > 0 &&
         (s_setint(sock, ZMQ_RECONNECT_IVL, o->reconnect_min_ms, "ZMQ_RECONNECT_IVL", err, errlen) ||
          s_setint(sock, ZMQ_RECONNECT_IVL_MAX, o->reconnect_max_ms, "ZMQ_RECONNECT_IVL_MAX", err,
                   errlen)))
@@ -77,7 +75,7 @@ void *transport_router_bind(void *ctx, const char *endpoint, const transport_opt
     if (s_common(sock, o, err, errlen) ||
         s_setint(sock, ZMQ_ROUTER_MANDATORY, 1, "ZMQ_ROUTER_MANDATORY", err, errlen))
         goto fail;
-    if (o && o->curve_secret) {
+    if (o->curve_secret) {
         if (s_need_curve(err, errlen) ||
             s_setint(sock, ZMQ_CURVE_SERVER, 1, "ZMQ_CURVE_SERVER", err, errlen) ||
             s_setkey(sock, ZMQ_CURVE_SECRETKEY, o->curve_secret, "ZMQ_CURVE_SECRETKEY", err, errlen))
@@ -102,7 +100,7 @@ void *transport_dealer_connect(void *ctx, const char *endpoint, const transport_
         return NULL;
     }
     if (s_common(sock, o, err, errlen)) goto fail;
-    if (o && o->curve_server_public) {
+    if (o->curve_server_public) {
         if (!o->curve_public || !o->curve_secret) {
             snprintf(err, errlen, "CURVE client needs its own public and secret keys");
             goto fail;

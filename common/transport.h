@@ -35,10 +35,10 @@ typedef struct {
     const char *curve_public;
     const char *curve_secret;
     int linger_ms;          /* ZMQ_LINGER on close: 0 for clients, ~1000 for a worker's BYE */
-    int hwm;                /* SNDHWM and RCVHWM in messages; 0 = libzmq default (1000) */
     int reconnect_min_ms;   /* > 0: libzmq's reconnect interval, doubled on each failed try ... */
     int reconnect_max_ms;   /* ... up to this (ZMQ_RECONNECT_IVL and ZMQ_RECONNECT_IVL_MAX) */
-    size_t max_msg;         /* ZMQ_MAXMSGSIZE: longer messages drop their peer; 0 = PROTO_MAX_MSG */
+    size_t max_msg;         /* ZMQ_MAXMSGSIZE, required: longer messages drop their peer (the
+                             * protocol layer knows the bound, e.g. PROTO_MAX_MSG) */
 } transport_opts;
 
 /* ROUTER peer identity (the first frame of everything a ROUTER receives). */
@@ -50,12 +50,12 @@ typedef struct {
 void transport_opts_init(transport_opts *o);
 
 /* Creates a ROUTER with ZMQ_ROUTER_MANDATORY, ZMQ_MAXMSGSIZE (o->max_msg) and the options,
- * and binds it to endpoint. Returns the socket, or NULL with a message. o may be NULL. */
+ * and binds it to endpoint. Returns the socket, or NULL with a message. */
 void *transport_router_bind(void *ctx, const char *endpoint, const transport_opts *o, char *err,
                             size_t errlen);
 
-/* Creates a DEALER with ZMQ_MAXMSGSIZE = PROTO_MAX_MSG and the options, and connects it.
- * Returns the socket, or NULL with a message. o may be NULL. */
+/* Creates a DEALER with ZMQ_MAXMSGSIZE (o->max_msg) and the options, and connects it.
+ * Returns the socket, or NULL with a message. */
 void *transport_dealer_connect(void *ctx, const char *endpoint, const transport_opts *o,
                                char *err, size_t errlen);
 

@@ -1,5 +1,5 @@
 /* xalloc.c: aborting allocators; the single place where out-of-memory ends the process. */
-#include "xalloc.h"
+#include "common/xalloc.h"
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>

@@ -1,6 +1,6 @@
 /* anim.c: the frame clock over the dynamics (history samples land on frame times). */
-#include "anim.h"
-#include "xalloc.h"
+#include "master/anim.h"
+#include "common/xalloc.h"
 #include <math.h>
 #include <stdlib.h>
 

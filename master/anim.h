@@ -2,9 +2,9 @@
  * so that frame f's 4D particle set is the same however the frames are requested. */
 #ifndef STF_ANIM_H
 #define STF_ANIM_H
-#include "dyn.h"
-#include "pset.h"
-#include "scene.h"
+#include "master/dyn.h"
+#include "common/pset.h"
+#include "common/scene.h"
 
 typedef struct anim anim_t;
 

@@ -1,7 +1,9 @@
 /* cli.c: scene options, frame ranges and output patterns for the command line. */
-#include "cli.h"
-#include "log.h"
-#include "xalloc.h"
+#include "master/cli.h"
+#include "common/args.h"
+#include "master/anim.h"
+#include "common/log.h"
+#include "common/xalloc.h"
 #include <errno.h>
 #include <limits.h>
 #include <stdio.h>
@@ -25,38 +27,6 @@ void cli_scene_opts_free(cli_scene_opts *o)
     o->sets = NULL;
 }
 
-int cli_parse_int(const char *text, long lo, long hi, long *out)
-{
-    if (!text || !*text) return -1;
-    char *end;
-    errno = 0;
-    long v = strtol(text, &end, 10);
-    if (errno || *end || v < lo || v > hi) return -1;
-    *out = v;
-    return 0;
-}
-
-int cli_parse_frames(const char *text, int *first, int *last)
-{
-    char buf[64];
-    if (!text || strlen(text) >= sizeof buf) return -1;
-    strcpy(buf, text);
-    char *dash = strchr(buf + 1, '-');  /* buf + 1: a leading '-' would be a sign */
-    long a, b;
-    if (dash) {
-        *dash = 0;
-        if (cli_parse_int(buf, 0, CLI_MAX_FRAME, &a) || cli_parse_int(dash + 1, 0, CLI_MAX_FRAME, &b))
-            return -1;
-    } else {
-        if (cli_parse_int(buf, 0, CLI_MAX_FRAME, &a)) return -1;
-        b = a;
-    }
-    if (a > b) return -1;
-    *first = (int)a;
-    *last = (int)b;
-    return 0;
-}
-
 int cli_scene_arg(cli_scene_opts *o, int argc, char **argv, int *i, char *err, size_t errlen)
 {
     const char *a = argv[*i];
@@ -68,7 +38,7 @@ int cli_scene_arg(cli_scene_opts *o, int argc, char **argv, int *i, char *err, s
         const char *v = argv[++*i];
         if (a[2] == 's') {
             o->sets[o->nsets++] = v;
-        } else if (cli_parse_frames(v, &o->first, &o->last)) {
+        } else if (args_parse_frames(v, &o->first, &o->last)) {
             snprintf(err, errlen, "--frames %s: expected A-B or N with 0 <= A <= B", v);
             return -1;
         }
@@ -154,9 +124,9 @@ int cli_check_job(const scene_t *s, int first, int last, const char *pattern, cl
                  kind == CLI_OUT_IMAGE ? ".exr or .png" : ".csv or .ply");
         return -1;
     }
-    if (first < 0 || last > CLI_MAX_FRAME || first > last) {
+    if (first < 0 || last > ARGS_MAX_FRAME || first > last) {
         snprintf(err, errlen, "frames %d-%d: expected 0 <= first <= last <= %d", first, last,
-                 CLI_MAX_FRAME);
+                 ARGS_MAX_FRAME);
         return -1;
     }
     if (first != last && !strchr(pattern, '%')) {
@@ -232,22 +202,4 @@ int cli_job_build(const cli_scene_opts *o, const char *pattern, cli_output kind,
         return STF_EXIT_USAGE;
     /* Found now, not after the first frame has rendered. */
     return cli_check_writable(pattern, *first, err, errlen) ? STF_EXIT_FAIL : STF_EXIT_OK;
-}
-
-int cli_render_frame(anim_t *an, const scene_t *s, int frame, int tile, pset_t *ps, float *rgba,
-                     render_stats *st, void (*progress)(void *ctx, double fraction), void *ctx,
-                     char *err, size_t errlen)
-{
-    if (anim_frame(an, frame, ps)) {
-        snprintf(err, errlen, "frame %d: the dynamics cannot run this scene", frame);
-        return -1;
-    }
-    render_frame_t *rf = render_frame_new(s, ps, frame);
-    if (!rf) {
-        snprintf(err, errlen, "frame %d: cannot build the particle map of %zu points", frame, ps->n);
-        return -1;
-    }
-    render_frame_tiled(rf, tile, rgba, st, progress, ctx);
-    render_frame_free(rf);
-    return 0;
 }

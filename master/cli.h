@@ -1,16 +1,10 @@
-/* cli.h: the command-line pieces shared by bin/stf's subcommands: the scene options
- * ([SCENE.ini] --set k=v --frames A-B), output patterns and exit-code conventions, and the
- * one-process frame step of stf render, stf particles and stf-study render. */
+/* cli.h: the command-line pieces shared by bin/stf's subcommands and the master: the scene
+ * options ([SCENE.ini] --set k=v --frames A-B), output patterns and the checks a job passes
+ * before any work. */
 #ifndef STF_CLI_H
 #define STF_CLI_H
 #include <stddef.h>
-#include "anim.h"
-#include "pset.h"
-#include "render.h"
-#include "scene.h"
-
-/* The largest frame number, as anim.last allows: frame counters never come near overflow. */
-#define CLI_MAX_FRAME 1000000
+#include "common/scene.h"
 
 /* Scene-related options collected from argv; the scene is loaded once all are seen, so that
  * --set always wins over the file whatever the order. */
@@ -60,19 +54,5 @@ int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen)
  * job is bad) or STF_EXIT_FAIL (the output cannot be written), with a message. */
 int cli_job_build(const cli_scene_opts *o, const char *pattern, cli_output kind, scene_t *s,
                   int *first, int *last, char *err, size_t errlen);
-
-/* One frame in this process: the dynamics up to frame (an keeps them for the next), its
- * particle map, and every tile of tile pixels into rgba (width x height RGBA). st (may be
- * NULL) gets the searches; progress as for render_frame_tiled. Returns 0, or -1 with a
- * message. */
-int cli_render_frame(anim_t *an, const scene_t *s, int frame, int tile, pset_t *ps, float *rgba,
-                     render_stats *st, void (*progress)(void *ctx, double fraction), void *ctx,
-                     char *err, size_t errlen);
-
-/* Parses "A-B" or "N" into a frame range. Returns 0 or -1. */
-int cli_parse_frames(const char *text, int *first, int *last);
-
-/* Strict integer parse of a whole string within [lo, hi]. Returns 0 or -1. */
-int cli_parse_int(const char *text, long lo, long hi, long *out);
 
 #endif

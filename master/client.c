@@ -1,14 +1,15 @@
 /* client.c: bin/stf's farm client commands (submit, status, wait, cancel, workers): one DEALER
  * per invocation, one bounded request/reply at a time, key=value or JSON on stdout. */
-#include "client.h"
-#include "anim.h"
-#include "auth.h"
-#include "cli.h"
-#include "log.h"
-#include "proto.h"
-#include "scene.h"
-#include "transport.h"
-#include "xalloc.h"
+#include "master/client.h"
+#include "master/anim.h"
+#include "common/args.h"
+#include "common/auth.h"
+#include "master/cli.h"
+#include "common/log.h"
+#include "protocol/proto.h"
+#include "common/scene.h"
+#include "common/transport.h"
+#include "common/xalloc.h"
 #include <errno.h>
 #include <limits.h>
 #include <math.h>
@@ -190,7 +191,7 @@ static int s_common_arg(s_opts *o, int want_job, int argc, char **argv, int *i, 
             snprintf(err, errlen, "unexpected argument '%s' (one JOB only)", a);
             return -1;
         }
-        if (cli_parse_int(a, 1, LONG_MAX, &id)) {
+        if (args_parse_int(a, 1, LONG_MAX, &id)) {
             snprintf(err, errlen, "job id '%s': expected a positive integer", a);
             return -1;
         }
@@ -254,6 +255,7 @@ static int s_conn_open(s_conn *c, const s_opts *so)
     transport_opts o;
     transport_opts_init(&o);
     o.linger_ms = 0;
+    o.max_msg = PROTO_MAX_MSG;
     if (so->curve_key) {
         o.curve_server_public = server.public_key;
         o.curve_public = mine.public_key;
@@ -628,7 +630,7 @@ static int s_cmd_submit(int argc, char **argv)
         if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
             pattern = argv[++i];
         } else if (strcmp(argv[i], "--priority") == 0 && i + 1 < argc) {
-            if (cli_parse_int(argv[++i], INT32_MIN, INT32_MAX, &priority)) {
+            if (args_parse_int(argv[++i], INT32_MIN, INT32_MAX, &priority)) {
                 snprintf(err, sizeof err, "--priority %s: expected an integer", argv[i]);
                 goto usage;
             }

@@ -1,9 +1,9 @@
 /* dyn.c: the master's particle dynamics (step 5 of the paper's algorithm, "update particle
  * locations using dynamics equations"): emitter, buoyancy, exact linear drag towards a wind plus
  * curl-noise turbulence, and the ring of past positions that becomes the 4D particle map. */
-#include "dyn.h"
-#include "rng.h"
-#include "xalloc.h"
+#include "master/dyn.h"
+#include "common/rng.h"
+#include "common/xalloc.h"
 #include <assert.h>
 #include <math.h>
 #include <stdlib.h>

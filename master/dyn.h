@@ -4,9 +4,9 @@
 #ifndef STF_DYN_H
 #define STF_DYN_H
 #include <stdint.h>
-#include "pset.h"
-#include "scene.h"
-#include "vec.h"
+#include "common/pset.h"
+#include "common/scene.h"
+#include "common/vec.h"
 
 typedef struct dyn dyn_t;
 

@@ -1,7 +1,7 @@
 /* producer.c: the dynamics thread. It runs anim_frame for the running job's frames in
  * increasing order on one anim_t (so frames match bin/stf render bit for bit) and encodes each
  * FRAME once, staying at most PRODUCER_AHEAD ready frames ahead of the main loop. */
-#include "producer.h"
+#include "master/producer.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -12,10 +12,10 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "anim.h"
-#include "proto.h"
-#include "thread.h"
-#include "xalloc.h"
+#include "master/anim.h"
+#include "protocol/proto.h"
+#include "common/thread.h"
+#include "common/xalloc.h"
 
 typedef struct {
     int frame;

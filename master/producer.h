@@ -4,7 +4,7 @@
 #define STF_PRODUCER_H
 #include <stddef.h>
 #include <stdint.h>
-#include "scene.h"
+#include "common/scene.h"
 
 #define PRODUCER_AHEAD 2    /* ready frames queued before the thread waits */
 

@@ -1,14 +1,14 @@
 /* sched.c: job queue, frames in flight, tile assignment with attempts, credit and failure
  * accounting per worker. Plain state machines and arrays; the main loop does the I/O. */
-#include "sched.h"
+#include "master/sched.h"
 
 #include <assert.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "log.h"
-#include "xalloc.h"
+#include "common/log.h"
+#include "common/xalloc.h"
 
 struct sched {
     int tile;

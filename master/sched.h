@@ -4,9 +4,9 @@
 #define STF_SCHED_H
 #include <stddef.h>
 #include <stdint.h>
-#include "proto.h"
-#include "scene.h"
-#include "tiles.h"
+#include "protocol/proto.h"
+#include "common/scene.h"
+#include "common/tiles.h"
 
 #define SCHED_MAX_FRAMES_IN_FLIGHT 2
 #define SCHED_FAIL_WORKERS 3        /* distinct workers a tile may fail on before its job fails */

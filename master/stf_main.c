@@ -1,15 +1,17 @@
 /* stf_main.c: bin/stf, the command line: one-process rendering, particle export, scene
  * defaults, and the farm client commands (submit, status, wait, cancel, workers). */
-#include "anim.h"
-#include "auth.h"
-#include "cli.h"
-#include "client.h"
-#include "image.h"
-#include "log.h"
-#include "pset.h"
-#include "render.h"
-#include "scene.h"
-#include "xalloc.h"
+#include "master/anim.h"
+#include "common/args.h"
+#include "common/auth.h"
+#include "master/cli.h"
+#include "master/local.h"
+#include "master/client.h"
+#include "common/image.h"
+#include "common/log.h"
+#include "common/pset.h"
+#include "worker/render.h"
+#include "common/scene.h"
+#include "common/xalloc.h"
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -107,7 +109,7 @@ static int s_cmd_render(int argc, char **argv)
         } else if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
             pattern = argv[++i];
         } else if (strcmp(argv[i], "--tile") == 0 && i + 1 < argc) {
-            if (cli_parse_int(argv[++i], 1, 16384, &tile)) {
+            if (args_parse_int(argv[++i], 1, 16384, &tile)) {
                 snprintf(err, sizeof err, "--tile %s: expected an integer in 1..16384", argv[i]);
                 goto usage_err;
             }
@@ -134,7 +136,7 @@ static int s_cmd_render(int argc, char **argv)
         double t0 = clock_now();
         pc.t_frame = t0;
         render_stats st = {0};
-        if (cli_render_frame(an, &s, f, (int)tile, &ps, rgba, &st, s_progress, &pc, err,
+        if (local_render_frame(an, &s, f, (int)tile, &ps, rgba, &st, s_progress, &pc, err,
                              sizeof err)) {
             log_error("%s", err);
             rc = STF_EXIT_FAIL;

@@ -6,16 +6,17 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "anim.h"
-#include "auth.h"
-#include "cli.h"
-#include "image.h"
-#include "log.h"
-#include "producer.h"
-#include "proto.h"
-#include "sched.h"
-#include "transport.h"
-#include "xalloc.h"
+#include "master/anim.h"
+#include "common/args.h"
+#include "common/auth.h"
+#include "master/cli.h"
+#include "common/image.h"
+#include "common/log.h"
+#include "master/producer.h"
+#include "protocol/proto.h"
+#include "master/sched.h"
+#include "common/transport.h"
+#include "common/xalloc.h"
 
 static const char s_usage[] =
     "usage: stf-master [--bind EP] [--tile N] [--heartbeat-ms MS] [--task-timeout S]\n"
@@ -466,17 +467,17 @@ int main(int argc, char **argv)
         } else if (!strcmp(a, "--bind") && has) {
             bind_ep = argv[++i];
         } else if (!strcmp(a, "--tile") && has) {
-            if (cli_parse_int(argv[++i], 1, 4096, &tile)) goto bad_value;
+            if (args_parse_int(argv[++i], 1, 4096, &tile)) goto bad_value;
         } else if (!strcmp(a, "--heartbeat-ms") && has) {
-            if (cli_parse_int(argv[++i], 10, 60000, &hb_ms)) goto bad_value;
+            if (args_parse_int(argv[++i], 10, 60000, &hb_ms)) goto bad_value;
         } else if (!strcmp(a, "--task-timeout") && has) {
-            if (cli_parse_int(argv[++i], 1, 86400 * 7, &task_timeout)) goto bad_value;
+            if (args_parse_int(argv[++i], 1, 86400 * 7, &task_timeout)) goto bad_value;
         } else if (!strcmp(a, "--curve-key") && has) {
             curve_key = argv[++i];
         } else if (!strcmp(a, "--curve-allow") && has) {
             curve_allow = argv[++i];
         } else if (!strcmp(a, "--keep-jobs") && has) {
-            if (cli_parse_int(argv[++i], 1, 1000000, &keep_jobs)) goto bad_value;
+            if (args_parse_int(argv[++i], 1, 1000000, &keep_jobs)) goto bad_value;
         } else {
             log_error("unknown option '%s' (see stf-master --help)", a);
             return STF_EXIT_USAGE;

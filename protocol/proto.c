@@ -1,8 +1,8 @@
 /* proto.c: encoders and bounds-checked decoders of every wire message. Decoders are written to
  * be fuzzed: each length is checked against the bytes left before it is used, and every
  * encoder runs the same consistency checks as its decoder, so what we send is what we accept. */
-#include "proto.h"
-#include "xalloc.h"
+#include "protocol/proto.h"
+#include "common/xalloc.h"
 #include <inttypes.h>
 #include <math.h>
 #include <stdarg.h>

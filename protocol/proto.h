@@ -5,7 +5,7 @@
 #define STF_PROTO_H
 #include <stddef.h>
 #include <stdint.h>
-#include "pset.h"
+#include "common/pset.h"
 
 #define PROTO_VERSION 2  /* 2: WELCOME; scenes with [light2] .. [light4] */
 #define PROTO_HEADER_SIZE 12

@@ -12,8 +12,8 @@
 
 #include <nanoflann.hpp>
 
-#include "kdtree.h"
-#include "rng.h"
+#include "worker/kdtree.h"
+#include "common/rng.h"
 
 namespace {
 

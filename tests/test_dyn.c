@@ -10,8 +10,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include "dyn.h"
-#include "rng.h"
+#include "master/dyn.h"
+#include "common/rng.h"
 
 /* A scene filled by hand with only the fields dyn reads (scene_defaults lives elsewhere). */
 static void s_scene(scene_t *s)

@@ -6,8 +6,8 @@
 #include <setjmp.h>
 #include <cmocka.h>
 #include <math.h>
-#include "gas.h"
-#include "rng.h"
+#include "worker/gas.h"
+#include "common/rng.h"
 
 static void test_eq3_by_hand(void **state)
 {

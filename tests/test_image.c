@@ -6,7 +6,7 @@
 #include <setjmp.h>
 #include <cmocka.h>
 
-#include "image.h"
+#include "common/image.h"
 
 #include <dirent.h>
 #include <errno.h>

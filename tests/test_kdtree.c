@@ -10,9 +10,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "kdtree.h"
-#include "rng.h"
-#include "xalloc.h"
+#include "worker/kdtree.h"
+#include "common/rng.h"
+#include "common/xalloc.h"
 
 #define KMAX 64
 #define NSLICE 5

@@ -16,7 +16,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 #include <zmq.h>
-#include "proto.h"
+#include "protocol/proto.h"
 
 #define S_MASTER "bin/stf-master"
 #define S_REPLY_MS 3000  /* every receive is bounded by this */

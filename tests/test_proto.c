@@ -8,9 +8,9 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include "proto.h"
-#include "pset.h"
-#include "xalloc.h"
+#include "protocol/proto.h"
+#include "common/pset.h"
+#include "common/xalloc.h"
 
 static char s_err[256];
 

@@ -9,15 +9,15 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include "anim.h"
-#include "gas.h"
-#include "kdtree.h"
-#include "pset.h"
-#include "render.h"
-#include "rng.h"
-#include "scene.h"
-#include "tiles.h"
-#include "xalloc.h"
+#include "master/anim.h"
+#include "worker/gas.h"
+#include "worker/kdtree.h"
+#include "common/pset.h"
+#include "worker/render.h"
+#include "common/rng.h"
+#include "common/scene.h"
+#include "common/tiles.h"
+#include "common/xalloc.h"
 
 /* A small frame of the default teepee scene. */
 static void s_small_scene(scene_t *s, int w, int h, int spp)

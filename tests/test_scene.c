@@ -10,7 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
-#include "scene.h"
+#include "common/scene.h"
 
 static char s_dir[64];
 

@@ -9,8 +9,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "sched.h"
-#include "xalloc.h"
+#include "master/sched.h"
+#include "common/xalloc.h"
 
 /* A 64 x 32 image in 32-pixel tiles: 2 tiles per frame. */
 static scene_t s_scene(void)

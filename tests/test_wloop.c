@@ -8,13 +8,13 @@
 #include <cmocka.h>
 #include <stdlib.h>
 #include <string.h>
-#include "anim.h"
-#include "proto.h"
-#include "render.h"
-#include "scene.h"
-#include "tiles.h"
-#include "wloop.h"
-#include "xalloc.h"
+#include "master/anim.h"
+#include "protocol/proto.h"
+#include "worker/render.h"
+#include "common/scene.h"
+#include "common/tiles.h"
+#include "worker/wloop.h"
+#include "common/xalloc.h"
 
 static void s_scene(scene_t *s)
 {

@@ -1,6 +1,6 @@
 /* gas.c: eq. 3, eq. 4, the section-5 time weights, the phase function and the analytic kernel
  * line integral. Everything is in double and written so that extreme inputs give finite values. */
-#include "gas.h"
+#include "worker/gas.h"
 #include <math.h>
 
 double gas_eq3_depth(double N, double rp, double R)

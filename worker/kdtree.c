@@ -1,8 +1,8 @@
 /* kdtree.c: the 4D particle map (the paper's section 3): a median-split kd-tree over
  * (x, y, z, t) held in flat structure-of-arrays storage, with time-restricted kNN and capsule
  * queries that allocate nothing. */
-#include "kdtree.h"
-#include "xalloc.h"
+#include "worker/kdtree.h"
+#include "common/xalloc.h"
 #include <assert.h>
 #include <math.h>
 #include <stdlib.h>

@@ -1,13 +1,13 @@
 /* render.c: spacetime ray tracing of the 4D particle map (the paper's sections 4 and 5) in a
  * static 3D scene of a ground plane, a cone and a sphere. The static scene is traced in 3D;
  * spacetime searches happen only for rays that enter the gas's bounds. */
-#include "render.h"
-#include "gas.h"
-#include "kdtree.h"
-#include "rng.h"
-#include "tiles.h"
-#include "vec.h"
-#include "xalloc.h"
+#include "worker/render.h"
+#include "worker/gas.h"
+#include "worker/kdtree.h"
+#include "common/rng.h"
+#include "common/tiles.h"
+#include "common/vec.h"
+#include "common/xalloc.h"
 #include <float.h>
 #include <math.h>
 #include <stdlib.h>

@@ -4,8 +4,8 @@
 #ifndef STF_RENDER_H
 #define STF_RENDER_H
 #include <stdint.h>
-#include "pset.h"
-#include "scene.h"
+#include "common/pset.h"
+#include "common/scene.h"
 
 typedef struct render_frame render_frame_t;
 

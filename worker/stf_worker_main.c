@@ -1,13 +1,13 @@
 /* stf_worker_main.c: bin/stf-worker, a render node. The main thread owns the DEALER to the
  * master (HELLO/READY, Paranoid Pirate heartbeats, reconnect with backoff, BYE on a signal);
  * a render thread owns the frame cache and renders tiles, so heartbeats never wait on a tile. */
-#include "auth.h"
-#include "cli.h"
-#include "log.h"
-#include "proto.h"
-#include "transport.h"
-#include "wloop.h"
-#include "xalloc.h"
+#include "common/args.h"
+#include "common/auth.h"
+#include "common/log.h"
+#include "protocol/proto.h"
+#include "common/transport.h"
+#include "worker/wloop.h"
+#include "common/xalloc.h"
 #include <errno.h>
 #include <inttypes.h>
 #include <signal.h>
@@ -397,6 +397,7 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
     transport_opts to;
     transport_opts_init(&to);
     to.linger_ms = S_BYE_LINGER_MS;
+    to.max_msg = PROTO_MAX_MSG;
     /* While the master is away libzmq keeps trying to connect, backing off from 1 s to 32 s. */
     to.reconnect_min_ms = TRANSPORT_RECONNECT_MIN_MS;
     to.reconnect_max_ms = TRANSPORT_RECONNECT_MAX_MS;
@@ -466,13 +467,13 @@ static int s_parse(int argc, char **argv, s_opts *o)
             o->endpoint = v;
             i++;
         } else if (strcmp(a, "--credit") == 0 && v) {
-            if (cli_parse_int(v, 1, PROTO_MAX_CREDIT, &o->credit)) {
+            if (args_parse_int(v, 1, PROTO_MAX_CREDIT, &o->credit)) {
                 log_error("--credit %s: expected an integer in 1..%d", v, PROTO_MAX_CREDIT);
                 return STF_EXIT_USAGE;
             }
             i++;
         } else if (strcmp(a, "--heartbeat-ms") == 0 && v) {
-            if (cli_parse_int(v, 10, 60000, &o->hb_ms)) {
+            if (args_parse_int(v, 10, 60000, &o->hb_ms)) {
                 log_error("--heartbeat-ms %s: expected an integer in 10..60000", v);
                 return STF_EXIT_USAGE;
             }

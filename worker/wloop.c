@@ -1,10 +1,10 @@
 /* wloop.c: the worker's frame cache and tile handler. Entries never move while cached,
  * because each render_frame points at the particle set stored beside it. */
-#include "wloop.h"
-#include "log.h"
-#include "render.h"
-#include "scene.h"
-#include "xalloc.h"
+#include "worker/wloop.h"
+#include "common/log.h"
+#include "worker/render.h"
+#include "common/scene.h"
+#include "common/xalloc.h"
 #include <inttypes.h>
 #include <stdio.h>
 #include <stdlib.h>

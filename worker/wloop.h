@@ -5,7 +5,7 @@
 #define STF_WLOOP_H
 #include <stddef.h>
 #include <stdint.h>
-#include "proto.h"
+#include "protocol/proto.h"
 
 #define WLOOP_CACHE 4
 

@@ -1,18 +1,19 @@
-/* stf_study_main.c: bin/stf-study, the measurements behind `make study`: CPU-timed renders, image
+/* study_main.c: bin/stf-study, the measurements behind `make study`: CPU-timed renders, image
  * error and flicker, the paper's particle map against grids (claim a), eq. 3 against the analytic
  * kernel integral, and the dynamics' error against dt. Every subcommand prints key=value or CSV lines. */
-#include "anim.h"
-#include "cli.h"
-#include "dyn.h"
-#include "gas.h"
-#include "image.h"
-#include "kdtree.h"
-#include "log.h"
-#include "pset.h"
-#include "render.h"
-#include "rng.h"
-#include "scene.h"
-#include "xalloc.h"
+#include "master/anim.h"
+#include "master/cli.h"
+#include "master/local.h"
+#include "master/dyn.h"
+#include "worker/gas.h"
+#include "common/image.h"
+#include "worker/kdtree.h"
+#include "common/log.h"
+#include "common/pset.h"
+#include "worker/render.h"
+#include "common/rng.h"
+#include "common/scene.h"
+#include "common/xalloc.h"
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -313,7 +314,7 @@ static int s_render_job(int argc, char **argv)
     float *rgba = xmalloc((size_t)s.width * (size_t)s.height * 4 * sizeof(float));
     for (int f = first; f <= last && rc == 0; f++) {
         double c0 = s_cpu_now(), t0 = clock_now();
-        if (cli_render_frame(an, &s, f, 32, &ps, rgba, NULL, NULL, NULL, err, sizeof err)) {
+        if (local_render_frame(an, &s, f, 32, &ps, rgba, NULL, NULL, NULL, err, sizeof err)) {
             log_error("%s", err);
             rc = 1;
             break;

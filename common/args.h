@@ -1,0 +1,15 @@
+/* args.h: strict parsing of command-line values (whole numbers, frame ranges) shared by every
+ * program, master and worker alike. */
+#ifndef STF_ARGS_H
+#define STF_ARGS_H
+
+/* The largest frame number, as anim.last allows: frame counters never come near overflow. */
+#define ARGS_MAX_FRAME 1000000
+
+/* Strict integer parse of a whole string within [lo, hi]. Returns 0 or -1. */
+int args_parse_int(const char *text, long lo, long hi, long *out);
+
+/* Parses "A-B" or "N" into a frame range, 0 <= A <= B <= ARGS_MAX_FRAME. Returns 0 or -1. */
+int args_parse_frames(const char *text, int *first, int *last);
+
+#endif
