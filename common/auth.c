@@ -73,7 +73,7 @@ int auth_keygen(const char *path, char *err, size_t errlen)
 typedef struct {
     FILE *f;
     int line;                   /* physical line last handed to libinih */
-    auth_keys *one;             /* auth_read_keys: the file's keys */
+    auth_keys_t *one;             /* auth_read_keys: the file's keys */
     char (*list)[AUTH_KEY_LEN + 1]; /* the allow list: every public key */
     size_t n;
     int fail_line;              /* our first complaint, at this line (0 = none) */
@@ -155,7 +155,7 @@ static int s_parse_file(const char *path, s_parse *p, char *err, size_t errlen)
     return -1;
 }
 
-int auth_read_keys(const char *path, int need_secret, auth_keys *k, char *err, size_t errlen)
+int auth_read_keys(const char *path, int need_secret, auth_keys_t *k, char *err, size_t errlen)
 {
     memset(k, 0, sizeof *k);
     s_parse p = {.one = k};
@@ -190,12 +190,12 @@ struct auth_zap {
     size_t nallowed;
 };
 
-size_t auth_zap_count(const auth_zap *z)
+size_t auth_zap_count(const auth_zap_t *z)
 {
     return z->nallowed;
 }
 
-int auth_zap_failed(auth_zap *z)
+int auth_zap_failed(auth_zap_t *z)
 {
     return z && atomic_load(&z->failed);
 }
@@ -214,7 +214,7 @@ static int s_part(void *sock, char *buf, size_t cap, int *more)
 }
 
 /* Answers one ZAP request. Returns -1 if the socket failed. */
-static int s_answer(auth_zap *z)
+static int s_answer(auth_zap_t *z)
 {
     /* version, request id, domain, address, routing id, mechanism, then the credentials; any
      * further parts are drained (the request is then malformed, but its id is still echoed). */
@@ -247,7 +247,7 @@ static int s_answer(auth_zap *z)
 
 static void *s_zap_run(void *arg)
 {
-    auth_zap *z = arg;
+    auth_zap_t *z = arg;
     while (!atomic_load(&z->stop)) {
         zmq_pollitem_t it = {z->sock, 0, ZMQ_POLLIN, 0};
         int r = zmq_poll(&it, 1, S_POLL_MS);
@@ -262,10 +262,10 @@ static void *s_zap_run(void *arg)
     return NULL;
 }
 
-auth_zap *auth_zap_start(void *ctx, const char *allow_path, int *bad_file, char *err,
+auth_zap_t *auth_zap_start(void *ctx, const char *allow_path, int *bad_file, char *err,
                           size_t errlen)
 {
-    auth_zap *z = xcalloc(1, sizeof *z);
+    auth_zap_t *z = xcalloc(1, sizeof *z);
     z->allowed = xcalloc(AUTH_MAX_ALLOWED, sizeof *z->allowed);
     s_parse p = {.list = z->allowed};
     *bad_file = 1;
@@ -299,7 +299,7 @@ fail:
     return NULL;
 }
 
-void auth_zap_stop(auth_zap *z)
+void auth_zap_stop(auth_zap_t *z)
 {
     if (!z) return;
     atomic_store(&z->stop, 1);

@@ -11,7 +11,7 @@
 typedef struct {
     char public_key[AUTH_KEY_LEN + 1];
     char secret_key[AUTH_KEY_LEN + 1];  /* "" when the file has only the public key */
-} auth_keys;
+} auth_keys_t;
 
 /* Makes a new key pair and writes it to path (mode 0600, refusing to overwrite) and its
  * public half to path.pub. Returns 0 or -1 with a message. */
@@ -20,26 +20,26 @@ int auth_keygen(const char *path, char *err, size_t errlen);
 /* Reads a key file. need_secret: the file must be a key pair (its public key the secret's);
  * else it must hold only a public key. Every key is checked to be valid Z85 of 32 bytes.
  * Returns 0 or -1 with "FILE:LINE: message" or "FILE: message". */
-int auth_read_keys(const char *path, int need_secret, auth_keys *k, char *err, size_t errlen);
+int auth_read_keys(const char *path, int need_secret, auth_keys_t *k, char *err, size_t errlen);
 
-typedef struct auth_zap auth_zap;
+typedef struct auth_zap auth_zap_t;
 
 /* Starts a ZAP handler in ctx (before any CURVE server socket of ctx binds) that accepts the
  * CURVE clients whose public keys allow_path lists: "public = Z85" lines under [curve], so
  * that concatenated .pub files make an allow file (a secret key in it is an error). Every
  * refusal is logged. Returns NULL with a message, and *bad_file set if the file was at fault
  * rather than the handler's start. */
-auth_zap *auth_zap_start(void *ctx, const char *allow_path, int *bad_file, char *err,
+auth_zap_t *auth_zap_start(void *ctx, const char *allow_path, int *bad_file, char *err,
                          size_t errlen);
 
 /* The number of client keys the handler accepts. */
-size_t auth_zap_count(const auth_zap *z);
+size_t auth_zap_count(const auth_zap_t *z);
 
 /* Non-zero once the handler has stopped on a socket error (no CURVE client can then get in);
  * 0 for NULL. */
-int auth_zap_failed(auth_zap *z);
+int auth_zap_failed(auth_zap_t *z);
 
 /* Stops the handler and frees it (NULL-safe); call before zmq_ctx_term. */
-void auth_zap_stop(auth_zap *z);
+void auth_zap_stop(auth_zap_t *z);
 
 #endif

@@ -16,7 +16,7 @@ typedef struct {
     double seconds;         /* render time of the frame */
     const char *scene_name;
     int exr_half;           /* .exr only: 1 = half, 0 = float */
-} image_meta;
+} image_meta_t;
 
 /* Writes a w x h linear float RGBA image (row-major, top row first, alpha associated as in
  * EXR). meta may be NULL, else it is stored as "stf:frame", "stf:spp", "stf:history",
@@ -25,7 +25,7 @@ typedef struct {
  * is written under a temporary name in the same directory and renamed into place, so the final
  * name never holds a partial frame. Returns 0 if OK, -1 with a one-line message "PATH: why" in
  * err (unwritable path, unknown extension, OpenImageIO failure). */
-int image_write(const char *path, int w, int h, const float *rgba, const image_meta *meta,
+int image_write(const char *path, int w, int h, const float *rgba, const image_meta_t *meta,
                 char *err, size_t errlen);
 
 /* Reads an image as float RGBA (for tests and the study), top row first; 3-channel files get

@@ -116,7 +116,7 @@ void s_attr_int(ImageSpec &spec, const char *name, int v, bool as_text)
         spec.attribute(name, v);
 }
 
-int s_write(const char *path, int w, int h, const float *rgba, const image_meta *meta,
+int s_write(const char *path, int w, int h, const float *rgba, const image_meta_t *meta,
             char *err, size_t errlen)
 {
     s_format fmt = s_format_of(path);
@@ -277,7 +277,7 @@ int s_read_meta_int(const char *path, const char *name, int *value, char *err, s
 } // namespace
 
 extern "C" int image_write(const char *path, int w, int h, const float *rgba,
-                           const image_meta *meta, char *err, size_t errlen)
+                           const image_meta_t *meta, char *err, size_t errlen)
 {
     try {
         if (!path) {

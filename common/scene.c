@@ -180,7 +180,7 @@ static int s_check_range(const s_key *d, double v, const char *tok, char *msg)
 }
 
 /* Three numbers; each separator is one comma and/or whitespace, so "1,,2" is an error. */
-static int s_parse_vec3(const s_key *d, const char *text, vec3 *out, char *msg)
+static int s_parse_vec3(const s_key *d, const char *text, vec3_t *out, char *msg)
 {
     double c[3];
     const char *p = text;
@@ -254,7 +254,7 @@ static int s_apply(const s_key *d, scene_t *s, const char *text, char *msg)
     char *field = (char *)s + d->off;
     long long iv;
     double dv;
-    vec3 vv;
+    vec3_t vv;
     int bv;
     char sv[sizeof s->name];
     switch (d->type) {
@@ -271,9 +271,9 @@ static int s_apply(const s_key *d, scene_t *s, const char *text, char *msg)
         *(double *)field = dv;
         return 0;
     case T_VEC3:
-        assert(d->size == sizeof(vec3));
+        assert(d->size == sizeof(vec3_t));
         if (s_parse_vec3(d, text, &vv, msg)) return -1;
-        *(vec3 *)field = vv;
+        *(vec3_t *)field = vv;
         return 0;
     case T_BOOL:
         assert(d->size == sizeof(int));
@@ -500,7 +500,7 @@ static int s_invalid(const scene_t *s, char *err, size_t errlen, const char *con
 
 int scene_validate(const scene_t *s, char *err, size_t errlen)
 {
-    vec3 view = v3_sub(s->cam_look, s->cam_pos);
+    vec3_t view = v3_sub(s->cam_look, s->cam_pos);
     if (s->first > s->last)
         return s_invalid(s, err, errlen, KEYS("anim.first", "anim.last"),
                          "anim.first (%d) is after anim.last (%d)", s->first, s->last);
@@ -565,7 +565,7 @@ static void s_put_double(s_buf *b, double v)
 static void s_put_value(s_buf *b, const s_key *d, const scene_t *s)
 {
     const char *field = (const char *)s + d->off;
-    const vec3 *v = (const vec3 *)field;
+    const vec3_t *v = (const vec3_t *)field;
     switch (d->type) {
     case T_INT: s_printf(b, "%d", *(const int *)field); break;
     case T_UINT: s_printf(b, "%u", *(const unsigned *)field); break;

@@ -12,9 +12,9 @@ enum { SCENE_TRANS_CYLINDER = 0, SCENE_TRANS_ANALYTIC = 1 };
 #define SCENE_MAX_LIGHTS 4
 
 typedef struct {
-    vec3 pos, color;        /* light.position, light.color */
+    vec3_t pos, color;        /* light.position, light.color */
     double intensity;       /* light.intensity: radiant intensity; 0 = off */
-} scene_light;
+} scene_light_t;
 
 typedef struct {
     char name[64];          /* scene.name: written into image metadata */
@@ -36,32 +36,32 @@ typedef struct {
     int transmittance;      /* render.transmittance: cylinder (eq. 3) | analytic */
 
     /* [camera] */
-    vec3 cam_pos, cam_look, cam_up;
+    vec3_t cam_pos, cam_look, cam_up;
     double fov;             /* camera.fov: vertical field of view, degrees */
 
     /* [light], [light2] ... [light4]: point lights; intensity 0 removes one (light2 to light4
      * are off by default) */
-    scene_light light[SCENE_MAX_LIGHTS];
+    scene_light_t light[SCENE_MAX_LIGHTS];
 
     /* [sky] vertical gradient background */
-    vec3 sky_zenith, sky_horizon;
+    vec3_t sky_zenith, sky_horizon;
 
     /* [ground] the plane y = height */
     int ground_enabled;
     double ground_height;
-    vec3 ground_color;
+    vec3_t ground_color;
 
     /* [teepee] a cone, apex up */
     int teepee_enabled;
-    vec3 teepee_base;       /* centre of the base disc */
+    vec3_t teepee_base;       /* centre of the base disc */
     double teepee_radius, teepee_height;
-    vec3 teepee_color;
+    vec3_t teepee_color;
 
     /* [sphere] */
     int sphere_enabled;
-    vec3 sphere_center;
+    vec3_t sphere_center;
     double sphere_radius;
-    vec3 sphere_color;
+    vec3_t sphere_color;
 
     /* [gas] the particle map and the low-albedo medium of eq. 1 */
     double rate;            /* gas.rate: particles emitted per second; 0 = no gas */
@@ -73,13 +73,13 @@ typedef struct {
     double rp;              /* gas.rp: particle radius of eq. 3 */
     double tau;             /* gas.tau: scattering scale of the density in eq. 1 */
     double g;               /* gas.g: Henyey-Greenstein asymmetry, 0 = isotropic */
-    vec3 gas_color;         /* gas.color: single-scattering albedo per channel */
+    vec3_t gas_color;         /* gas.color: single-scattering albedo per channel */
     double ambient;         /* gas.ambient: sky light scattered by the gas (departure) */
 
     /* [emitter] */
-    vec3 emit_pos;          /* emitter.position: default is the teepee apex */
+    vec3_t emit_pos;          /* emitter.position: default is the teepee apex */
     double emit_radius;     /* emitter.radius: particles start in a disc of this radius */
-    vec3 emit_vel;          /* emitter.velocity */
+    vec3_t emit_vel;          /* emitter.velocity */
     double emit_jitter;     /* emitter.jitter: random velocity magnitude */
 
     /* [dynamics] */
@@ -87,7 +87,7 @@ typedef struct {
     unsigned dyn_seed;      /* dynamics.seed */
     double buoyancy;        /* dynamics.buoyancy: upward acceleration */
     double drag;            /* dynamics.drag: k of the linear drag towards the wind */
-    vec3 wind;              /* dynamics.wind */
+    vec3_t wind;              /* dynamics.wind */
     double turbulence;      /* dynamics.turbulence: curl-noise velocity amplitude */
     double turb_scale;      /* dynamics.turb_scale: curl-noise feature size */
     double turb_speed;      /* dynamics.turb_speed: how fast the noise field evolves */

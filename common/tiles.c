@@ -8,10 +8,10 @@ int tiles_count(int width, int height, int tile)
     return ((width + tile - 1) / tile) * ((height + tile - 1) / tile);
 }
 
-tile_rect tiles_rect(int width, int height, int tile, int i)
+tile_rect_t tiles_rect(int width, int height, int tile, int i)
 {
     int tx = (width + tile - 1) / tile;
-    tile_rect r;
+    tile_rect_t r;
     r.x0 = (i % tx) * tile;
     r.y0 = (i / tx) * tile;
     r.w = width - r.x0 < tile ? width - r.x0 : tile;
@@ -19,7 +19,7 @@ tile_rect tiles_rect(int width, int height, int tile, int i)
     return r;
 }
 
-void tiles_blit(float *frame, int width, const float *tile_rgba, tile_rect r)
+void tiles_blit(float *frame, int width, const float *tile_rgba, tile_rect_t r)
 {
     for (int y = 0; y < r.h; y++)
         memcpy(frame + 4 * ((size_t)(r.y0 + y) * (size_t)width + (size_t)r.x0),

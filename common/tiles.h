@@ -6,15 +6,15 @@
 
 typedef struct {
     int x0, y0, w, h;
-} tile_rect;
+} tile_rect_t;
 
 /* Number of tiles of size `tile` covering a width x height image (row-major order). */
 int tiles_count(int width, int height, int tile);
 
 /* The rectangle of tile i (0 <= i < tiles_count); edge tiles are clipped to the image. */
-tile_rect tiles_rect(int width, int height, int tile, int i);
+tile_rect_t tiles_rect(int width, int height, int tile, int i);
 
 /* Copies a w x h RGBA tile into a frame of the given width at (x0, y0). */
-void tiles_blit(float *frame, int width, const float *tile_rgba, tile_rect r);
+void tiles_blit(float *frame, int width, const float *tile_rgba, tile_rect_t r);
 
 #endif

@@ -9,7 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-void transport_opts_init(transport_opts *o)
+void transport_opts_init(transport_opts_t *o)
 {
     memset(o, 0, sizeof *o);
 }
@@ -37,7 +37,7 @@ static int s_setkey(void *sock, int opt, const char *z85, const char *name, char
 }
 
 /* Options common to both socket kinds. */
-static int s_common(void *sock, const transport_opts *o, char *err, size_t errlen)
+static int s_common(void *sock, const transport_opts_t *o, char *err, size_t errlen)
 {
     if (!o || o->max_msg == 0) {
         snprintf(err, errlen, "transport: no maximum message size given");
@@ -64,7 +64,7 @@ static int s_need_curve(char *err, size_t errlen)
     return -1;
 }
 
-void *transport_router_bind(void *ctx, const char *endpoint, const transport_opts *o, char *err,
+void *transport_router_bind(void *ctx, const char *endpoint, const transport_opts_t *o, char *err,
                             size_t errlen)
 {
     void *sock = zmq_socket(ctx, ZMQ_ROUTER);
@@ -91,7 +91,7 @@ fail:
     return NULL;
 }
 
-void *transport_dealer_connect(void *ctx, const char *endpoint, const transport_opts *o,
+void *transport_dealer_connect(void *ctx, const char *endpoint, const transport_opts_t *o,
                                char *err, size_t errlen)
 {
     void *sock = zmq_socket(ctx, ZMQ_DEALER);
@@ -202,7 +202,7 @@ int transport_recv(void *sock, zmq_msg_t *msg, int flags, char *err, size_t errl
     return 0;
 }
 
-int transport_router_send(void *sock, const transport_peer *peer, const void *data, size_t len,
+int transport_router_send(void *sock, const transport_peer_t *peer, const void *data, size_t len,
                           char *err, size_t errlen)
 {
     /* With ROUTER_MANDATORY an unroutable or full peer fails on the identity frame, before
@@ -226,7 +226,7 @@ int transport_router_send(void *sock, const transport_peer *peer, const void *da
     return 0;
 }
 
-int transport_router_recv(void *sock, transport_peer *peer, zmq_msg_t *msg, int flags, char *err,
+int transport_router_recv(void *sock, transport_peer_t *peer, zmq_msg_t *msg, int flags, char *err,
                           size_t errlen)
 {
     peer->len = 0;

@@ -39,24 +39,24 @@ typedef struct {
     int reconnect_max_ms;   /* ... up to this (ZMQ_RECONNECT_IVL and ZMQ_RECONNECT_IVL_MAX) */
     size_t max_msg;         /* ZMQ_MAXMSGSIZE, required: longer messages drop their peer (the
                              * protocol layer knows the bound, e.g. PROTO_MAX_MSG) */
-} transport_opts;
+} transport_opts_t;
 
 /* ROUTER peer identity (the first frame of everything a ROUTER receives). */
 typedef struct {
     unsigned char data[TRANSPORT_MAX_IDENTITY];
     size_t len;
-} transport_peer;
+} transport_peer_t;
 
-void transport_opts_init(transport_opts *o);
+void transport_opts_init(transport_opts_t *o);
 
 /* Creates a ROUTER with ZMQ_ROUTER_MANDATORY, ZMQ_MAXMSGSIZE (o->max_msg) and the options,
  * and binds it to endpoint. Returns the socket, or NULL with a message. */
-void *transport_router_bind(void *ctx, const char *endpoint, const transport_opts *o, char *err,
+void *transport_router_bind(void *ctx, const char *endpoint, const transport_opts_t *o, char *err,
                             size_t errlen);
 
 /* Creates a DEALER with ZMQ_MAXMSGSIZE (o->max_msg) and the options, and connects it.
  * Returns the socket, or NULL with a message. */
-void *transport_dealer_connect(void *ctx, const char *endpoint, const transport_opts *o,
+void *transport_dealer_connect(void *ctx, const char *endpoint, const transport_opts_t *o,
                                char *err, size_t errlen);
 
 /* zmq_msg_init and zmq_msg_close, checked. They can only fail on an invalid message (EFAULT),
@@ -78,13 +78,13 @@ int transport_recv(void *sock, zmq_msg_t *msg, int flags, char *err, size_t errl
 
 /* ROUTER: sends [peer][data] without blocking. Returns 0, TRANSPORT_EGONE (the peer is
  * unreachable or its queue is full: nothing was sent, the caller treats it as lost) or -1. */
-int transport_router_send(void *sock, const transport_peer *peer, const void *data, size_t len,
+int transport_router_send(void *sock, const transport_peer_t *peer, const void *data, size_t len,
                           char *err, size_t errlen);
 
 /* ROUTER: receives [peer][payload] into *peer and msg (initialised by the caller as above).
  * flags may be ZMQ_DONTWAIT. Returns 0, TRANSPORT_EAGAIN, TRANSPORT_EFRAMING (not exactly two
  * frames: the rest is drained; *peer is valid when peer->len > 0) or -1. */
-int transport_router_recv(void *sock, transport_peer *peer, zmq_msg_t *msg, int flags, char *err,
+int transport_router_recv(void *sock, transport_peer_t *peer, zmq_msg_t *msg, int flags, char *err,
                           size_t errlen);
 
 /* zmq_poll with a millisecond timeout (-1 = forever). Returns the number of ready items, 0 on

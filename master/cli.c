@@ -13,21 +13,21 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-void cli_scene_opts_init(cli_scene_opts *o, int argc)
+void cli_scene_opts_init(cli_scene_opts_t *o, int argc)
 {
     memset(o, 0, sizeof *o);
     o->sets = xcalloc((size_t)(argc > 0 ? argc : 1), sizeof *o->sets);
     o->first = o->last = -1;
 }
 
-void cli_scene_opts_free(cli_scene_opts *o)
+void cli_scene_opts_free(cli_scene_opts_t *o)
 {
     if (!o) return;
     free(o->sets);
     o->sets = NULL;
 }
 
-int cli_scene_arg(cli_scene_opts *o, int argc, char **argv, int *i, char *err, size_t errlen)
+int cli_scene_arg(cli_scene_opts_t *o, int argc, char **argv, int *i, char *err, size_t errlen)
 {
     const char *a = argv[*i];
     if (strcmp(a, "--set") == 0 || strcmp(a, "--frames") == 0) {
@@ -59,7 +59,7 @@ int cli_scene_arg(cli_scene_opts *o, int argc, char **argv, int *i, char *err, s
     return 0;
 }
 
-int cli_scene_build(const cli_scene_opts *o, scene_t *s, int *first, int *last, char *err,
+int cli_scene_build(const cli_scene_opts_t *o, scene_t *s, int *first, int *last, char *err,
                     size_t errlen)
 {
     scene_defaults(s);
@@ -113,7 +113,7 @@ static int s_has_ext(const char *path, const char *ext)
     return n >= m && strcasecmp(path + n - m, ext) == 0;
 }
 
-int cli_check_job(const scene_t *s, int first, int last, const char *pattern, cli_output kind,
+int cli_check_job(const scene_t *s, int first, int last, const char *pattern, cli_output_t kind,
                   char *err, size_t errlen)
 {
     if (cli_check_pattern(pattern, err, errlen)) return -1;
@@ -194,7 +194,7 @@ int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen)
     return -1;
 }
 
-int cli_job_build(const cli_scene_opts *o, const char *pattern, cli_output kind, scene_t *s,
+int cli_job_build(const cli_scene_opts_t *o, const char *pattern, cli_output_t kind, scene_t *s,
                   int *first, int *last, char *err, size_t errlen)
 {
     if (cli_scene_build(o, s, first, last, err, errlen) ||

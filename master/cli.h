@@ -13,18 +13,18 @@ typedef struct {
     const char **sets;          /* --set assignments, in order */
     int nsets;
     int first, last;            /* --frames; -1 = the scene's anim.first/last */
-} cli_scene_opts;
+} cli_scene_opts_t;
 
-void cli_scene_opts_init(cli_scene_opts *o, int argc);
-void cli_scene_opts_free(cli_scene_opts *o);
+void cli_scene_opts_init(cli_scene_opts_t *o, int argc);
+void cli_scene_opts_free(cli_scene_opts_t *o);
 
 /* Consumes argv[*i] (and its value) if it is --set or --frames, or a positional scene path.
  * Returns 1 if consumed, 0 if not ours, -1 on an error (message in err). */
-int cli_scene_arg(cli_scene_opts *o, int argc, char **argv, int *i, char *err, size_t errlen);
+int cli_scene_arg(cli_scene_opts_t *o, int argc, char **argv, int *i, char *err, size_t errlen);
 
 /* Builds the scene: defaults, then the file, then every --set, then validation; resolves the
  * frame range. Returns 0 or -1 with a one-line message. */
-int cli_scene_build(const cli_scene_opts *o, scene_t *s, int *first, int *last, char *err,
+int cli_scene_build(const cli_scene_opts_t *o, scene_t *s, int *first, int *last, char *err,
                     size_t errlen);
 
 /* Checks an output pattern: at most one printf integer conversion (%d, %04d, ...) and
@@ -32,12 +32,12 @@ int cli_scene_build(const cli_scene_opts *o, scene_t *s, int *first, int *last, 
 int cli_check_pattern(const char *pattern, char *err, size_t errlen);
 
 /* What an output pattern names: images (.exr, .png) or particle sets (.csv, .ply). */
-typedef enum { CLI_OUT_IMAGE, CLI_OUT_PARTICLES } cli_output;
+typedef enum { CLI_OUT_IMAGE, CLI_OUT_PARTICLES } cli_output_t;
 
 /* The checks every job passes before anything is rendered: the pattern (cli_check_pattern) and
  * its extension, a frame number in it when there are several frames, the frame range, and a
  * first frame that is not before the simulation starts. Returns 0 or -1 with a message. */
-int cli_check_job(const scene_t *s, int first, int last, const char *pattern, cli_output kind,
+int cli_check_job(const scene_t *s, int first, int last, const char *pattern, cli_output_t kind,
                   char *err, size_t errlen);
 
 /* Formats the pattern for a frame (pattern must have passed cli_check_pattern) and creates the
@@ -52,7 +52,7 @@ int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen)
 /* Everything a one-process job checks before it works: cli_scene_build, cli_check_job, and
  * cli_check_writable for the first frame. Returns STF_EXIT_OK, STF_EXIT_USAGE (the scene or
  * job is bad) or STF_EXIT_FAIL (the output cannot be written), with a message. */
-int cli_job_build(const cli_scene_opts *o, const char *pattern, cli_output kind, scene_t *s,
+int cli_job_build(const cli_scene_opts_t *o, const char *pattern, cli_output_t kind, scene_t *s,
                   int *first, int *last, char *err, size_t errlen);
 
 #endif

@@ -237,7 +237,7 @@ static int s_conn_open(s_conn *c, const s_opts *so)
     const char *ep = so->master;
     memset(c, 0, sizeof *c);
     c->ep = ep;
-    auth_keys mine, server;
+    auth_keys_t mine, server;
     if (!so->curve_key != !so->curve_server) {
         log_error("--curve-key and --curve-server go together (or $STF_CURVE_KEY and "
                   "$STF_CURVE_SERVER)");
@@ -252,7 +252,7 @@ static int s_conn_open(s_conn *c, const s_opts *so)
         log_error("zmq_ctx_new: %s", zmq_strerror(zmq_errno()));
         return STF_EXIT_FAIL;
     }
-    transport_opts o;
+    transport_opts_t o;
     transport_opts_init(&o);
     o.linger_ms = 0;
     o.max_msg = PROTO_MAX_MSG;
@@ -274,7 +274,7 @@ static int s_conn_open(s_conn *c, const s_opts *so)
 
 /* Sends req and waits at most timeout seconds for one single-frame reply, copied into *reply
  * (replaced). Returns 0, STF_EXIT_UNREACHABLE or STF_EXIT_FAIL; the error is logged. */
-static int s_request(s_conn *c, const proto_buf *req, double timeout, proto_buf *reply)
+static int s_request(s_conn *c, const proto_buf_t *req, double timeout, proto_buf_t *reply)
 {
     char err[512];
     /* DONTWAIT: a full queue to an absent master is the same as no answer. */
@@ -357,7 +357,7 @@ static int s_status_exit(int status)
 
 /* Sends req and checks the reply: *type is want, or an ERROR reply has been turned into its
  * exit code. Returns 0 (reply holds a message of type want) or an exit code, logged. */
-static int s_call(s_conn *c, const proto_buf *req, double timeout, int want, proto_buf *reply)
+static int s_call(s_conn *c, const proto_buf_t *req, double timeout, int want, proto_buf_t *reply)
 {
     char err[512];
     int rc = s_request(c, req, timeout, reply);
@@ -369,7 +369,7 @@ static int s_call(s_conn *c, const proto_buf *req, double timeout, int want, pro
     }
     if (type == want) return 0;
     if (type == PROTO_ERROR) {
-        proto_reply r;
+        proto_reply_t r;
         if (proto_decode_reply(reply->data, reply->len, PROTO_ERROR, &r, err, sizeof err)) {
             log_error("bad ERROR reply from %s: %s", c->ep, err);
             return STF_EXIT_FAIL;
@@ -453,7 +453,7 @@ static void s_json_str(FILE *f, const char *s)
     fputc('"', f);
 }
 
-static void s_print_job(const proto_job_info *j, int json)
+static void s_print_job(const proto_job_info_t *j, int json)
 {
     if (json) {
         printf("{\"id\":%llu,\"state\":\"%s\",\"frames_done\":%u,\"frames_total\":%u,"
@@ -481,7 +481,7 @@ static void s_print_job(const proto_job_info *j, int json)
     s_kv_str(stdout, "message", j->message);
 }
 
-static void s_print_worker(const proto_worker_info *w, int json)
+static void s_print_worker(const proto_worker_info_t *w, int json)
 {
     if (json) {
         fputs("{\"name\":", stdout);
@@ -500,7 +500,7 @@ static void s_print_worker(const proto_worker_info *w, int json)
 }
 
 /* Prints the end of a waited-for job and maps its state to the exit code. */
-static int s_print_end(const proto_job_info *j, int json)
+static int s_print_end(const proto_job_info_t *j, int json)
 {
     if (json) {
         printf("{\"job\":%llu,\"state\":\"%s\",\"message\":", (unsigned long long)j->id,
@@ -525,13 +525,13 @@ static int s_print_end(const proto_job_info *j, int json)
 
 /* Asks the master for one job's status (job > 0) or all (job == 0) into *out.
  * Returns 0 or an exit code, logged. */
-static int s_get_status(s_conn *c, uint64_t job, double timeout, proto_status_reply *out)
+static int s_get_status(s_conn *c, uint64_t job, double timeout, proto_status_reply_t *out)
 {
     char err[512];
-    proto_buf req, rep;
+    proto_buf_t req, rep;
     proto_buf_init(&req);
     proto_buf_init(&rep);
-    proto_job_req m = {job};
+    proto_job_req_t m = {job};
     int rc = STF_EXIT_FAIL;
     if (proto_encode_job_req(&req, PROTO_STATUS, &m)) {
         log_error("cannot encode STATUS");
@@ -573,7 +573,7 @@ static int s_wait_job(s_conn *c, uint64_t job, double per_req, double total, int
             if (left <= 0) break;
             if (left < t) t = left;
         }
-        proto_status_reply st;
+        proto_status_reply_t st;
         int rc = s_get_status(c, job, t, &st);
         if (rc) return rc;
         int ended = st.jobs[0].state == PROTO_JOB_DONE || st.jobs[0].state == PROTO_JOB_FAILED ||
@@ -612,13 +612,13 @@ static int s_cmd_submit(int argc, char **argv)
     char err[1024];
     s_opts o;
     s_opts_init(&o);
-    cli_scene_opts so;
+    cli_scene_opts_t so;
     cli_scene_opts_init(&so, argc);
     const char *pattern = "out/frame_%04d.exr";
     long priority = 0;
     int wait = 0, rc = STF_EXIT_USAGE;
     char *ini = NULL, *out = NULL;
-    proto_buf req, rep;
+    proto_buf_t req, rep;
     proto_buf_init(&req);
     proto_buf_init(&rep);
     s_conn c = {0};
@@ -659,7 +659,7 @@ static int s_cmd_submit(int argc, char **argv)
         goto done;
     }
     ini = scene_to_ini(&s);
-    proto_submit m = {ini, first, last, out, (int32_t)priority, 0};
+    proto_submit_t m = {ini, first, last, out, (int32_t)priority, 0};
     int e = proto_encode_submit(&req, &m);
     if (e) {
         snprintf(err, sizeof err, "cannot encode the job: %s", proto_strerror(e));
@@ -667,7 +667,7 @@ static int s_cmd_submit(int argc, char **argv)
     }
     if ((rc = s_conn_open(&c, &o))) goto done;
     if ((rc = s_call(&c, &req, o.timeout, PROTO_SUBMIT_REPLY, &rep))) goto done;
-    proto_reply r;
+    proto_reply_t r;
     if (proto_decode_reply(rep.data, rep.len, PROTO_SUBMIT_REPLY, &r, err, sizeof err)) {
         log_error("bad SUBMIT_REPLY from %s: %s", o.master, err);
         rc = STF_EXIT_FAIL;
@@ -725,7 +725,7 @@ static int s_cmd_status(int argc, char **argv)
     if (rc >= 0) return rc;
     s_conn c;
     if ((rc = s_conn_open(&c, &o))) return rc;
-    proto_status_reply st;
+    proto_status_reply_t st;
     rc = s_get_status(&c, o.job, o.timeout, &st);
     s_conn_close(&c);
     if (rc) return rc;
@@ -757,10 +757,10 @@ static int s_cmd_cancel(int argc, char **argv)
     s_opts o;
     int rc = s_simple_args("cancel", s_cancel_help, 1, 1, argc, argv, &o);
     if (rc >= 0) return rc;
-    proto_buf req, rep;
+    proto_buf_t req, rep;
     proto_buf_init(&req);
     proto_buf_init(&rep);
-    proto_job_req m = {o.job};
+    proto_job_req_t m = {o.job};
     if (proto_encode_job_req(&req, PROTO_CANCEL, &m)) {
         log_error("cannot encode CANCEL");
         return STF_EXIT_FAIL;
@@ -768,7 +768,7 @@ static int s_cmd_cancel(int argc, char **argv)
     s_conn c;
     if ((rc = s_conn_open(&c, &o))) goto out;
     if ((rc = s_call(&c, &req, o.timeout, PROTO_CANCEL_REPLY, &rep))) goto out;
-    proto_reply r;
+    proto_reply_t r;
     if (proto_decode_reply(rep.data, rep.len, PROTO_CANCEL_REPLY, &r, err, sizeof err)) {
         log_error("bad CANCEL_REPLY from %s: %s", o.master, err);
         rc = STF_EXIT_FAIL;
@@ -801,7 +801,7 @@ static int s_cmd_workers(int argc, char **argv)
     s_opts o;
     int rc = s_simple_args("workers", s_workers_help, 0, 0, argc, argv, &o);
     if (rc >= 0) return rc;
-    proto_buf req, rep;
+    proto_buf_t req, rep;
     proto_buf_init(&req);
     proto_buf_init(&rep);
     if (proto_encode_empty(&req, PROTO_WORKERS)) {
@@ -811,7 +811,7 @@ static int s_cmd_workers(int argc, char **argv)
     s_conn c;
     if ((rc = s_conn_open(&c, &o))) goto out;
     if ((rc = s_call(&c, &req, o.timeout, PROTO_WORKERS_REPLY, &rep))) goto out;
-    proto_workers_reply w;
+    proto_workers_reply_t w;
     if (proto_decode_workers_reply(rep.data, rep.len, &w, err, sizeof err)) {
         log_error("bad WORKERS_REPLY from %s: %s", o.master, err);
         rc = STF_EXIT_FAIL;

@@ -34,8 +34,8 @@
  * cos(theta_m), whose divergence -sin(theta_m) k_m . c_m is zero exactly because c_m is
  * perpendicular to k_m. */
 typedef struct {
-    vec3 k;         /* wave vector, |k| = 2 pi f / scale with f in [0.5, 2) */
-    vec3 c;         /* amp * (khat x b) */
+    vec3_t k;         /* wave vector, |k| = 2 pi f / scale with f in [0.5, 2) */
+    vec3_t c;         /* amp * (khat x b) */
     double omega;   /* 2 pi * speed * g, g in [0.5, 1.5) */
     double phase;
 } s_mode_t;
@@ -55,7 +55,7 @@ struct dyn {
     size_t n, cap;      /* living particles, ordered by id */
     uint32_t *id;
     double *birth;
-    vec3 *x, *v;
+    vec3_t *x, *v;
     s_mode_t modes[S_MODES];
     int nrec;           /* stored samples, <= s.history */
     int head;           /* ring index of the newest sample */
@@ -74,12 +74,12 @@ static void s_modes_init(s_mode_t *m, double scale, double speed, unsigned seed)
     for (int i = 0; i < S_MODES; i++) {
         double cz = 2.0 * rng_uniform(&r) - 1.0, ph = 2.0 * M_PI * rng_uniform(&r);
         double sz = sqrt(1.0 - cz * cz);
-        vec3 kh = v3(sz * cos(ph), cz, sz * sin(ph));
+        vec3_t kh = v3(sz * cos(ph), cz, sz * sin(ph));
         /* Orthonormal pair perpendicular to kh, from whichever axis is least parallel. */
-        vec3 ref = fabs(kh.y) < 0.9 ? v3(0, 1, 0) : v3(1, 0, 0);
-        vec3 e1 = v3_norm(v3_cross(kh, ref)), e2 = v3_cross(kh, e1);
+        vec3_t ref = fabs(kh.y) < 0.9 ? v3(0, 1, 0) : v3(1, 0, 0);
+        vec3_t e1 = v3_norm(v3_cross(kh, ref)), e2 = v3_cross(kh, e1);
         double al = 2.0 * M_PI * rng_uniform(&r);
-        vec3 b = v3_add(v3_scale(e1, cos(al)), v3_scale(e2, sin(al)));
+        vec3_t b = v3_add(v3_scale(e1, cos(al)), v3_scale(e2, sin(al)));
         double f = exp2(2.0 * rng_uniform(&r) - 1.0);
         m[i].k = v3_scale(kh, 2.0 * M_PI * f / scale);
         m[i].c = v3_scale(v3_cross(kh, b), amp);
@@ -88,9 +88,9 @@ static void s_modes_init(s_mode_t *m, double scale, double speed, unsigned seed)
     }
 }
 
-static vec3 s_modes_eval(const s_mode_t *m, vec3 p, double t)
+static vec3_t s_modes_eval(const s_mode_t *m, vec3_t p, double t)
 {
-    vec3 u = v3(0, 0, 0);
+    vec3_t u = v3(0, 0, 0);
     for (int i = 0; i < S_MODES; i++)
         u = v3_madd(u, m[i].c, cos(v3_dot(m[i].k, p) + m[i].omega * t + m[i].phase));
     return u;
@@ -98,7 +98,7 @@ static vec3 s_modes_eval(const s_mode_t *m, vec3 p, double t)
 
 /* Unit-amplitude field (RMS speed 1 over space); wavelengths scale/2 .. 2*scale, each mode's
  * phase turning at speed * [0.5, 1.5) cycles per second. scale > 0. */
-vec3 dyn_curl_noise(vec3 p, double t, double scale, double speed, unsigned seed)
+vec3_t dyn_curl_noise(vec3_t p, double t, double scale, double speed, unsigned seed)
 {
     assert(scale > 0);
     s_mode_t m[S_MODES];
@@ -120,7 +120,7 @@ static const double s_rfact[19] = {
     1.0 / 20922789888000.0, 1.0 / 355687428096000.0, 1.0 / 6402373705728000.0
 };
 
-void dyn_drag_step(vec3 *x, vec3 *v, vec3 u, vec3 a, double k, double h)
+void dyn_drag_step(vec3_t *x, vec3_t *v, vec3_t u, vec3_t a, double k, double h)
 {
     assert(k >= 0 && h >= 0);
     double z = k * h, E = exp(-z), phi1, phi2;
@@ -136,12 +136,12 @@ void dyn_drag_step(vec3 *x, vec3 *v, vec3 u, vec3 a, double k, double h)
         phi1 = -expm1(-z) / k;
         phi2 = (h - phi1) / k;
     }
-    vec3 d = v3_sub(*v, u);
+    vec3_t d = v3_sub(*v, u);
     *x = v3_add(*x, v3_add(v3_add(v3_scale(u, h), v3_scale(d, phi1)), v3_scale(a, phi2)));
     *v = v3_add(u, v3_add(v3_scale(d, E), v3_scale(a, phi1)));
 }
 
-static int s_finite3(vec3 a) { return isfinite(a.x) && isfinite(a.y) && isfinite(a.z); }
+static int s_finite3(vec3_t a) { return isfinite(a.x) && isfinite(a.y) && isfinite(a.z); }
 
 /* Rejects what the model cannot run: lifetime and world_radius may be +inf (never die). */
 static int s_params_ok(const scene_t *s)
@@ -188,7 +188,7 @@ double dyn_time(const dyn_t *d) { return d->t; }
 size_t dyn_alive(const dyn_t *d) { return d->n; }
 
 /* The flow velocity u(x, t) the drag pulls towards. */
-static vec3 s_wind(const dyn_t *d, vec3 p, double t)
+static vec3_t s_wind(const dyn_t *d, vec3_t p, double t)
 {
     if (d->s.turbulence == 0) return d->s.wind;
     return v3_madd(d->s.wind, s_modes_eval(d->modes, p, t), d->s.turbulence);
@@ -196,7 +196,7 @@ static vec3 s_wind(const dyn_t *d, vec3 p, double t)
 
 static void s_step_particle(const dyn_t *d, size_t i, double t0, double h)
 {
-    vec3 a = v3(0, d->s.buoyancy, 0);
+    vec3_t a = v3(0, d->s.buoyancy, 0);
     dyn_drag_step(&d->x[i], &d->v[i], s_wind(d, d->x[i], t0), a, d->s.drag, h);
 }
 
@@ -225,7 +225,7 @@ static void s_emit(dyn_t *d, double t1)
         rng_t r;
         rng_init(&r, s->dyn_seed, d->next_id, 0, 0);
         double rad = s->emit_radius * sqrt(rng_uniform(&r)), th = 2.0 * M_PI * rng_uniform(&r);
-        vec3 b;
+        vec3_t b;
         do {
             b = v3(2.0 * rng_uniform(&r) - 1.0, 2.0 * rng_uniform(&r) - 1.0,
                    2.0 * rng_uniform(&r) - 1.0);
@@ -330,7 +330,7 @@ void dyn_export(const dyn_t *d, pset_t *ps)
     ps->step_dt = d->nrec >= 2 ? s_snap_at(d, 0)->t - s_snap_at(d, 1)->t : 1.0 / d->s.fps;
 }
 
-size_t dyn_positions(const dyn_t *d, uint32_t *id, vec3 *pos, vec3 *vel, size_t cap)
+size_t dyn_positions(const dyn_t *d, uint32_t *id, vec3_t *pos, vec3_t *vel, size_t cap)
 {
     size_t n = d->n < cap ? d->n : cap;
     for (size_t i = 0; i < n; i++) {

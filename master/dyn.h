@@ -28,14 +28,14 @@ size_t dyn_alive(const dyn_t *d);
 void dyn_export(const dyn_t *d, pset_t *ps);
 
 /* Positions of the living particles (for tests and the study); returns the count written. */
-size_t dyn_positions(const dyn_t *d, uint32_t *id, vec3 *pos, vec3 *vel, size_t cap);
+size_t dyn_positions(const dyn_t *d, uint32_t *id, vec3_t *pos, vec3_t *vel, size_t cap);
 
 /* One exact step of v' = -k (v - u) + a over h, with position update, where u is the wind and
  * a a constant acceleration. Stable and exact for any k*h >= 0 (k = 0 is the ballistic limit).
  * Exposed for the stiffness tests. */
-void dyn_drag_step(vec3 *x, vec3 *v, vec3 u, vec3 a, double k, double h);
+void dyn_drag_step(vec3_t *x, vec3_t *v, vec3_t u, vec3_t a, double k, double h);
 
 /* The divergence-free turbulence velocity at p and time t (the curl of a noise potential). */
-vec3 dyn_curl_noise(vec3 p, double t, double scale, double speed, unsigned seed);
+vec3_t dyn_curl_noise(vec3_t p, double t, double scale, double speed, unsigned seed);
 
 #endif

@@ -5,7 +5,7 @@
 #include <stdio.h>
 
 int local_render_frame(anim_t *an, const scene_t *s, int frame, int tile, pset_t *ps, float *rgba,
-                       render_stats *st, void (*progress)(void *ctx, double fraction), void *ctx,
+                       render_stats_t *st, void (*progress)(void *ctx, double fraction), void *ctx,
                        char *err, size_t errlen)
 {
     if (anim_frame(an, frame, ps)) {

@@ -12,7 +12,7 @@
  * NULL) gets the searches; progress as for render_frame_tiled. Returns 0, or -1 with a
  * message. */
 int local_render_frame(anim_t *an, const scene_t *s, int frame, int tile, pset_t *ps, float *rgba,
-                       render_stats *st, void (*progress)(void *ctx, double fraction), void *ctx,
+                       render_stats_t *st, void (*progress)(void *ctx, double fraction), void *ctx,
                        char *err, size_t errlen);
 
 #endif

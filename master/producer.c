@@ -113,8 +113,8 @@ static void *s_run(void *arg)
         if (arc) {
             snprintf(it.err, sizeof it.err, "frame %d: dynamics failed (time before the start)", frame);
         } else {
-            proto_frame m = {job, frame, ini, fields, ps};
-            proto_buf b;
+            proto_frame_t m = {job, frame, ini, fields, ps};
+            proto_buf_t b;
             proto_buf_init(&b);
             int rc = proto_encode_frame(&b, &m);
             if (rc) {

@@ -13,21 +13,21 @@
 struct sched {
     int tile;
     double task_timeout;
-    sched_job **jobs;            /* jobs[id - 1]; ended jobs stay for STATUS until retired */
+    sched_job_t **jobs;            /* jobs[id - 1]; ended jobs stay for STATUS until retired */
     size_t njobs, capjobs;
     size_t keep_finished;        /* ended jobs to keep */
     uint64_t *ended;             /* ring of the kept ended jobs' ids, in the order they ended */
     size_t ended_head, nended;
     size_t retired;              /* jobs[0 .. retired) are all NULL (forgotten) */
     uint64_t next_job_id;
-    sched_job *current;
-    sched_frame *frames[SCHED_MAX_FRAMES_IN_FLIGHT]; /* oldest first */
+    sched_job_t *current;
+    sched_frame_t *frames[SCHED_MAX_FRAMES_IN_FLIGHT]; /* oldest first */
     int nframes;
-    sched_worker **workers;
+    sched_worker_t **workers;
     size_t nworkers, capworkers;
     /* The latest lost workers, oldest first, kept (without identity or tiles) only so that
      * WORKERS can show which hosts died and their counts. */
-    sched_worker *lost[SCHED_KEEP_LOST];
+    sched_worker_t *lost[SCHED_KEEP_LOST];
     int nlost;
     uint64_t next_serial;
 };
@@ -51,7 +51,7 @@ void sched_set_keep_finished(sched_t *s, size_t keep)
     s->ended = NULL;
 }
 
-static void s_frame_free(sched_frame *f)
+static void s_frame_free(sched_frame_t *f)
 {
     if (!f) return;
     for (int i = 0; i < f->ntiles; i++) free(f->tiles[i].last_error);
@@ -62,7 +62,7 @@ static void s_frame_free(sched_frame *f)
     free(f);
 }
 
-static void s_worker_free(sched_worker *w)
+static void s_worker_free(sched_worker_t *w)
 {
     if (!w) return;
     free(w->name);
@@ -89,7 +89,7 @@ void sched_free(sched_t *s)
 uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, const char *output,
                       int32_t priority, uint32_t flags, double now)
 {
-    sched_job *j = xcalloc(1, sizeof *j);
+    sched_job_t *j = xcalloc(1, sizeof *j);
     j->id = s->next_job_id++;
     j->state = SCHED_JOB_QUEUED;
     j->scene = *scene;
@@ -109,14 +109,14 @@ uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, con
     return j->id;
 }
 
-sched_job *sched_job_get(sched_t *s, uint64_t id)
+sched_job_t *sched_job_get(sched_t *s, uint64_t id)
 {
     /* Ids are dense and never reused, so the id is the index + 1. */
     if (id == 0 || id > s->njobs) return NULL;
     return s->jobs[id - 1];     /* NULL once retired */
 }
 
-static sched_worker *s_worker_by_serial(sched_t *s, uint64_t serial)
+static sched_worker_t *s_worker_by_serial(sched_t *s, uint64_t serial)
 {
     for (size_t i = 0; i < s->nworkers; i++)
         if (s->workers[i]->serial == serial) return s->workers[i];
@@ -128,10 +128,10 @@ static sched_worker *s_worker_by_serial(sched_t *s, uint64_t serial)
 static void s_drop_frames(sched_t *s)
 {
     for (int i = 0; i < s->nframes; i++) {
-        sched_frame *f = s->frames[i];
+        sched_frame_t *f = s->frames[i];
         for (int t = 0; t < f->ntiles; t++) {
             if (f->tiles[t].state != SCHED_TILE_ASSIGNED) continue;
-            sched_worker *w = s_worker_by_serial(s, f->tiles[t].worker);
+            sched_worker_t *w = s_worker_by_serial(s, f->tiles[t].worker);
             if (w) w->inflight--;
         }
         s_frame_free(f);
@@ -152,14 +152,14 @@ static void s_retire(sched_t *s, uint64_t id)
     uint64_t old = s->ended[s->ended_head];
     s->ended_head = (s->ended_head + 1) % cap;
     s->nended--;
-    sched_job *j = s->jobs[old - 1];
+    sched_job_t *j = s->jobs[old - 1];
     free(j->output);
     free(j);
     s->jobs[old - 1] = NULL;
     while (s->retired < s->njobs && !s->jobs[s->retired]) s->retired++;
 }
 
-static void s_end_job(sched_t *s, sched_job *j, sched_job_state state, const char *message)
+static void s_end_job(sched_t *s, sched_job_t *j, sched_job_state_t state, const char *message)
 {
     j->state = state;
     if (message) snprintf(j->message, sizeof j->message, "%s", message);
@@ -170,12 +170,12 @@ static void s_end_job(sched_t *s, sched_job *j, sched_job_state state, const cha
     s_retire(s, j->id);
 }
 
-sched_job *sched_current(sched_t *s, double now)
+sched_job_t *sched_current(sched_t *s, double now)
 {
     if (s->current) return s->current;
-    sched_job *best = NULL;
+    sched_job_t *best = NULL;
     for (size_t i = s->retired; i < s->njobs; i++) {
-        sched_job *j = s->jobs[i];
+        sched_job_t *j = s->jobs[i];
         if (j && j->state == SCHED_JOB_QUEUED && (!best || j->priority > best->priority)) best = j;
     }
     if (best) {
@@ -188,10 +188,10 @@ sched_job *sched_current(sched_t *s, double now)
 
 int sched_wants_frame(const sched_t *s, uint64_t *job, int *frame)
 {
-    const sched_job *j = s->current;
+    const sched_job_t *j = s->current;
     if (!j || j->next_frame > j->last || s->nframes >= SCHED_MAX_FRAMES_IN_FLIGHT) return 0;
     if (s->nframes > 0) {
-        const sched_frame *newest = s->frames[s->nframes - 1];
+        const sched_frame_t *newest = s->frames[s->nframes - 1];
         if (newest->tiles_assigned + newest->tiles_done < newest->ntiles) return 0;
     }
     *job = j->id;
@@ -205,7 +205,7 @@ int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, s
     uint64_t wj;
     int wf;
     if (!sched_wants_frame(s, &wj, &wf) || wj != job || wf != frame) return -1;
-    sched_job *j = s->current;
+    sched_job_t *j = s->current;
     /* A valid scene may ask for 16384 x 16384 (4 GiB a frame): running out of memory fails
      * that job, not the master. */
     float *rgba = calloc((size_t)j->scene.width * (size_t)j->scene.height * 4, sizeof(float));
@@ -216,7 +216,7 @@ int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, s
         s_end_job(s, j, SCHED_JOB_FAILED, why);
         return -1;
     }
-    sched_frame *f = xcalloc(1, sizeof *f);
+    sched_frame_t *f = xcalloc(1, sizeof *f);
     f->job = job;
     f->frame = frame;
     f->width = j->scene.width;
@@ -235,27 +235,27 @@ int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, s
 
 void sched_job_fail(sched_t *s, uint64_t job, const char *message)
 {
-    sched_job *j = sched_job_get(s, job);
+    sched_job_t *j = sched_job_get(s, job);
     if (j && j->state == SCHED_JOB_RUNNING) s_end_job(s, j, SCHED_JOB_FAILED, message);
 }
 
 int sched_cancel(sched_t *s, uint64_t id)
 {
-    sched_job *j = sched_job_get(s, id);
+    sched_job_t *j = sched_job_get(s, id);
     if (!j) return PROTO_ST_NOTFOUND;
     if (j->state != SCHED_JOB_QUEUED && j->state != SCHED_JOB_RUNNING) return PROTO_ST_STATE;
     s_end_job(s, j, SCHED_JOB_CANCELLED, "cancelled");
     return PROTO_ST_OK;
 }
 
-static sched_frame *s_frame_find(sched_t *s, uint64_t job, int frame)
+static sched_frame_t *s_frame_find(sched_t *s, uint64_t job, int frame)
 {
     for (int i = 0; i < s->nframes; i++)
         if (s->frames[i]->job == job && s->frames[i]->frame == frame) return s->frames[i];
     return NULL;
 }
 
-static void s_unsend(sched_frame *f, uint64_t serial)
+static void s_unsend(sched_frame_t *f, uint64_t serial)
 {
     for (size_t i = 0; i < f->nsent; i++)
         if (f->sent[i] == serial) {
@@ -264,7 +264,7 @@ static void s_unsend(sched_frame *f, uint64_t serial)
         }
 }
 
-static int s_was_sent(const sched_frame *f, uint64_t serial)
+static int s_was_sent(const sched_frame_t *f, uint64_t serial)
 {
     for (size_t i = 0; i < f->nsent; i++)
         if (f->sent[i] == serial) return 1;
@@ -273,10 +273,10 @@ static int s_was_sent(const sched_frame *f, uint64_t serial)
 
 /* Puts an assigned tile back in the queue. As a failure it is remembered against the worker;
  * the third distinct worker fails the job. Returns 1 if the job failed. */
-static int s_requeue(sched_t *s, sched_frame *f, int t, sched_worker *w, int as_failure,
+static int s_requeue(sched_t *s, sched_frame_t *f, int t, sched_worker_t *w, int as_failure,
                      const char *why)
 {
-    sched_tile *tl = &f->tiles[t];
+    sched_tile_t *tl = &f->tiles[t];
     tl->state = SCHED_TILE_PENDING;
     f->tiles_assigned--;
     if (t < f->next_pending) f->next_pending = t;
@@ -304,11 +304,11 @@ static int s_requeue(sched_t *s, sched_frame *f, int t, sched_worker *w, int as_
 }
 
 /* Requeues every tile w holds. Stops early if the job failed (its frames are gone). */
-static int s_requeue_worker(sched_t *s, sched_worker *w, int as_failure, const char *why)
+static int s_requeue_worker(sched_t *s, sched_worker_t *w, int as_failure, const char *why)
 {
     int n = 0;
     for (int i = 0; i < s->nframes; i++) {
-        sched_frame *f = s->frames[i];
+        sched_frame_t *f = s->frames[i];
         s_unsend(f, w->serial);
         for (int t = 0; t < f->ntiles; t++) {
             if (f->tiles[t].state != SCHED_TILE_ASSIGNED || f->tiles[t].worker != w->serial) continue;
@@ -319,19 +319,19 @@ static int s_requeue_worker(sched_t *s, sched_worker *w, int as_failure, const c
     return n;
 }
 
-sched_worker *sched_worker_find(sched_t *s, const void *ident, size_t ident_len)
+sched_worker_t *sched_worker_find(sched_t *s, const void *ident, size_t ident_len)
 {
     for (size_t i = 0; i < s->nworkers; i++) {
-        sched_worker *w = s->workers[i];
+        sched_worker_t *w = s->workers[i];
         if (w->ident_len == ident_len && memcmp(w->ident, ident, ident_len) == 0) return w;
     }
     return NULL;
 }
 
-sched_worker *sched_worker_hello(sched_t *s, const void *ident, size_t ident_len, const char *name,
+sched_worker_t *sched_worker_hello(sched_t *s, const void *ident, size_t ident_len, const char *name,
                                  uint32_t pid, uint32_t cores, double now)
 {
-    sched_worker *w = sched_worker_find(s, ident, ident_len);
+    sched_worker_t *w = sched_worker_find(s, ident, ident_len);
     if (w) {
         s_requeue_worker(s, w, 0, NULL);
         w->capacity = 0;
@@ -367,13 +367,13 @@ sched_worker *sched_worker_hello(sched_t *s, const void *ident, size_t ident_len
     return w;
 }
 
-void sched_worker_ready(sched_t *s, sched_worker *w, uint32_t credit)
+void sched_worker_ready(sched_t *s, sched_worker_t *w, uint32_t credit)
 {
     (void)s;
     w->capacity = w->inflight + (int)credit;
 }
 
-int sched_worker_lost(sched_t *s, sched_worker *w, int as_failure, const char *why, double now)
+int sched_worker_lost(sched_t *s, sched_worker_t *w, int as_failure, const char *why, double now)
 {
     (void)now;
     int n = s_requeue_worker(s, w, as_failure, why);
@@ -401,7 +401,7 @@ int sched_expire_workers(sched_t *s, double now, double dead_after)
 {
     int n = 0;
     for (size_t i = 0; i < s->nworkers;) {
-        sched_worker *w = s->workers[i];
+        sched_worker_t *w = s->workers[i];
         if (now - w->last_seen <= dead_after) {
             i++;
             continue;
@@ -420,9 +420,9 @@ int sched_check_timeouts(sched_t *s, double now)
 {
     int n = 0;
     for (int i = 0; i < s->nframes; i++) {
-        sched_frame *f = s->frames[i];
+        sched_frame_t *f = s->frames[i];
         for (int t = 0; t < f->ntiles; t++) {
-            sched_tile *tl = &f->tiles[t];
+            sched_tile_t *tl = &f->tiles[t];
             if (tl->state != SCHED_TILE_ASSIGNED || now - tl->t_assigned <= s->task_timeout) continue;
             char why[128];
             snprintf(why, sizeof why, "no result within the task timeout of %g s", s->task_timeout);
@@ -433,23 +433,23 @@ int sched_check_timeouts(sched_t *s, double now)
     return n;
 }
 
-int sched_assign_next(sched_t *s, double now, sched_assign *a)
+int sched_assign_next(sched_t *s, double now, sched_assign_t *a)
 {
-    sched_frame *f = NULL;
+    sched_frame_t *f = NULL;
     for (int i = 0; i < s->nframes && !f; i++)
         if (s->frames[i]->tiles_assigned + s->frames[i]->tiles_done < s->frames[i]->ntiles)
             f = s->frames[i];
     if (!f) return 0;
     int t = f->next_pending;
     while (f->tiles[t].state != SCHED_TILE_PENDING) t++;
-    sched_tile *tl = &f->tiles[t];
+    sched_tile_t *tl = &f->tiles[t];
     /* The worker with the most free credit, so that tiles spread over idle workers first; a
      * worker the tile already failed on only when no other one has room, so that a retry goes
      * elsewhere instead of bouncing off the same worker. */
-    sched_worker *best = NULL;
+    sched_worker_t *best = NULL;
     int best_failed = 1;
     for (size_t i = 0; i < s->nworkers; i++) {
-        sched_worker *w = s->workers[i];
+        sched_worker_t *w = s->workers[i];
         int free_w = w->capacity - w->inflight;
         if (free_w <= 0) continue;
         int failed = 0;
@@ -488,30 +488,30 @@ int sched_assign_next(sched_t *s, double now, sched_assign *a)
 }
 
 /* The frame and tile index of w's current assignment (job, frame, tile, attempt), or NULL. */
-static sched_frame *s_match(sched_t *s, const sched_worker *w, uint64_t job, int frame,
+static sched_frame_t *s_match(sched_t *s, const sched_worker_t *w, uint64_t job, int frame,
                             uint32_t tile, uint32_t attempt)
 {
-    sched_frame *f = s_frame_find(s, job, frame);
+    sched_frame_t *f = s_frame_find(s, job, frame);
     if (!f || tile >= (uint32_t)f->ntiles) return NULL;
-    const sched_tile *tl = &f->tiles[tile];
+    const sched_tile_t *tl = &f->tiles[tile];
     if (tl->state != SCHED_TILE_ASSIGNED || tl->attempt != attempt || tl->worker != w->serial)
         return NULL;
     return f;
 }
 
-int sched_result(sched_t *s, sched_worker *w, uint64_t job, int frame, uint32_t tile,
-                 uint32_t attempt, tile_rect r, const float *pixels, double now,
-                 sched_frame **done)
+int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
+                 uint32_t attempt, tile_rect_t r, const float *pixels, double now,
+                 sched_frame_t **done)
 {
     (void)now;
     *done = NULL;
-    sched_frame *f = s_match(s, w, job, frame, tile, attempt);
+    sched_frame_t *f = s_match(s, w, job, frame, tile, attempt);
     if (!f) {
         log_debug("dropped late or duplicate result job %llu frame %d tile %u attempt %u from %s",
                   (unsigned long long)job, frame, tile, attempt, w->name);
         return SCHED_R_DROPPED;
     }
-    tile_rect want = tiles_rect(f->width, f->height, s->tile, (int)tile);
+    tile_rect_t want = tiles_rect(f->width, f->height, s->tile, (int)tile);
     if (r.x0 != want.x0 || r.y0 != want.y0 || r.w != want.w || r.h != want.h) {
         char why[160];
         snprintf(why, sizeof why, "result rectangle %dx%d+%d+%d, expected %dx%d+%d+%d", r.w, r.h,
@@ -530,11 +530,11 @@ int sched_result(sched_t *s, sched_worker *w, uint64_t job, int frame, uint32_t 
     return SCHED_R_FRAME_DONE;
 }
 
-int sched_tile_failed(sched_t *s, sched_worker *w, uint64_t job, int frame, uint32_t tile,
+int sched_tile_failed(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
                       uint32_t attempt, const char *message, double now)
 {
     (void)now;
-    sched_frame *f = s_frame_find(s, job, frame);
+    sched_frame_t *f = s_frame_find(s, job, frame);
     if (f) s_unsend(f, w->serial);
     f = s_match(s, w, job, frame, tile, attempt);
     if (!f) {
@@ -547,12 +547,12 @@ int sched_tile_failed(sched_t *s, sched_worker *w, uint64_t job, int frame, uint
     return s_requeue(s, f, (int)tile, w, 1, why) ? SCHED_R_JOB_FAILED : SCHED_R_ACCEPTED;
 }
 
-void sched_frame_finish(sched_t *s, sched_frame *f, const char *write_err)
+void sched_frame_finish(sched_t *s, sched_frame_t *f, const char *write_err)
 {
     int i = 0;
     while (i < s->nframes && s->frames[i] != f) i++;
     if (i == s->nframes) return;
-    sched_job *j = s->current;
+    sched_job_t *j = s->current;
     memmove(&s->frames[i], &s->frames[i + 1], (size_t)(s->nframes - i - 1) * sizeof *s->frames);
     s->nframes--;
     s_frame_free(f);
@@ -564,7 +564,7 @@ void sched_frame_finish(sched_t *s, sched_frame *f, const char *write_err)
     if (j->frames_done == (uint32_t)(j->last - j->first + 1)) s_end_job(s, j, SCHED_JOB_DONE, NULL);
 }
 
-void sched_job_info(const sched_t *s, const sched_job *j, double now, proto_job_info *info)
+void sched_job_info(const sched_t *s, const sched_job_t *j, double now, proto_job_info_t *info)
 {
     memset(info, 0, sizeof *info);
     info->id = j->id;
@@ -581,7 +581,7 @@ void sched_job_info(const sched_t *s, const sched_job *j, double now, proto_job_
         return;
     }
     if (s->nframes > 0) {
-        const sched_frame *f = s->frames[0];
+        const sched_frame_t *f = s->frames[0];
         info->frame = f->frame;
         info->tiles_done = (uint32_t)f->tiles_done;
         info->tiles_total = (uint32_t)f->ntiles;
@@ -596,19 +596,19 @@ void sched_job_info(const sched_t *s, const sched_job *j, double now, proto_job_
     if (done > 0 && elapsed > 0) info->eta = elapsed / done * (info->frames_total - done);
 }
 
-size_t sched_jobs(const sched_t *s, sched_job ***jobs)
+size_t sched_jobs(const sched_t *s, sched_job_t ***jobs)
 {
     *jobs = s->jobs;
     return s->njobs;
 }
 
-proto_worker_info *sched_worker_infos(const sched_t *s, double now, uint32_t *count)
+proto_worker_info_t *sched_worker_infos(const sched_t *s, double now, uint32_t *count)
 {
     size_t n = s->nworkers + (size_t)s->nlost;
-    proto_worker_info *v = xcalloc(n ? n : 1, sizeof *v);
+    proto_worker_info_t *v = xcalloc(n ? n : 1, sizeof *v);
     for (size_t i = 0; i < n; i++) {
         int lost = i >= s->nworkers;
-        const sched_worker *w = lost ? s->lost[i - s->nworkers] : s->workers[i];
+        const sched_worker_t *w = lost ? s->lost[i - s->nworkers] : s->workers[i];
         v[i].name = w->name;
         v[i].pid = w->pid;
         v[i].cores = w->cores;
@@ -623,7 +623,7 @@ proto_worker_info *sched_worker_infos(const sched_t *s, double now, uint32_t *co
     return v;
 }
 
-size_t sched_workers(const sched_t *s, sched_worker ***workers)
+size_t sched_workers(const sched_t *s, sched_worker_t ***workers)
 {
     *workers = s->workers;
     return s->nworkers;

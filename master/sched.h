@@ -21,12 +21,12 @@ typedef enum {
     SCHED_JOB_DONE = PROTO_JOB_DONE,
     SCHED_JOB_FAILED = PROTO_JOB_FAILED,
     SCHED_JOB_CANCELLED = PROTO_JOB_CANCELLED
-} sched_job_state;
+} sched_job_state_t;
 
-typedef enum { SCHED_TILE_PENDING = 0, SCHED_TILE_ASSIGNED, SCHED_TILE_DONE } sched_tile_state;
+typedef enum { SCHED_TILE_PENDING = 0, SCHED_TILE_ASSIGNED, SCHED_TILE_DONE } sched_tile_state_t;
 
 typedef struct {
-    sched_tile_state state;
+    sched_tile_state_t state;
     uint32_t attempt;            /* of the latest assignment; 0 = never assigned */
     uint64_t worker;             /* serial of the worker holding it (ASSIGNED) */
     double t_assigned;
@@ -34,14 +34,14 @@ typedef struct {
     int nfailed;
     int failures;                /* failures in all, counting repeats on one worker */
     char *last_error;
-} sched_tile;
+} sched_tile_t;
 
 /* A frame in flight: its tiles, the stitched pixels and the encoded FRAME message. */
 typedef struct {
     uint64_t job;
     int frame;
     int width, height, ntiles;
-    sched_tile *tiles;
+    sched_tile_t *tiles;
     int tiles_done, tiles_assigned;
     int next_pending;            /* no PENDING tile has a lower index */
     float *rgba;
@@ -50,11 +50,11 @@ typedef struct {
     size_t msg_len;
     uint64_t *sent;              /* serials of the workers that have the FRAME */
     size_t nsent, capsent;
-} sched_frame;
+} sched_frame_t;
 
 typedef struct {
     uint64_t id;
-    sched_job_state state;
+    sched_job_state_t state;
     scene_t scene;
     int first, last;
     int next_frame;              /* next frame to activate */
@@ -65,7 +65,7 @@ typedef struct {
     uint32_t frames_done;
     int last_frame;              /* latest frame activated (for STATUS) */
     double t_submit, t_start, frame_seconds;
-} sched_job;
+} sched_job_t;
 
 typedef struct {
     uint64_t serial;             /* unique for the master's life; failures are counted by it */
@@ -78,7 +78,7 @@ typedef struct {
     uint64_t tiles_done;
     uint32_t failures;
     double last_seen, last_sent;
-} sched_worker;
+} sched_worker_t;
 
 typedef struct sched sched_t;
 
@@ -93,14 +93,14 @@ enum {
 
 /* One assignment to send: FRAME first when frame_msg is set, then TILE. */
 typedef struct {
-    sched_worker *worker;
+    sched_worker_t *worker;
     uint64_t job;
     int frame;
     uint32_t tile, attempt;
-    tile_rect rect;
+    tile_rect_t rect;
     const unsigned char *frame_msg;
     size_t frame_len;
-} sched_assign;
+} sched_assign_t;
 
 /* tile: tile edge in pixels (>= 1); task_timeout: seconds before an assigned tile counts as
  * failed on its worker. */
@@ -118,11 +118,11 @@ uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, con
                       int32_t priority, uint32_t flags, double now);
 
 /* The job looked up by id, or NULL. */
-sched_job *sched_job_get(sched_t *s, uint64_t id);
+sched_job_t *sched_job_get(sched_t *s, uint64_t id);
 
 /* The running job, starting the best queued one (highest priority, then oldest) when none
  * runs. NULL when there is nothing to do. Jobs are not preempted. */
-sched_job *sched_current(sched_t *s, double now);
+sched_job_t *sched_current(sched_t *s, double now);
 
 /* Returns 1 and the next frame when the running job can activate one (fewer than
  * SCHED_MAX_FRAMES_IN_FLIGHT in flight and every tile of the newest one assigned), else 0. */
@@ -143,21 +143,21 @@ int sched_cancel(sched_t *s, uint64_t id);
 
 /* Registers a worker on HELLO, or resets a known identity: its tiles are requeued (not as
  * failures) and its frames must be sent again. Returns the worker. */
-sched_worker *sched_worker_hello(sched_t *s, const void *ident, size_t ident_len, const char *name,
+sched_worker_t *sched_worker_hello(sched_t *s, const void *ident, size_t ident_len, const char *name,
                                  uint32_t pid, uint32_t cores, double now);
 
 /* The worker with this identity, or NULL. */
-sched_worker *sched_worker_find(sched_t *s, const void *ident, size_t ident_len);
+sched_worker_t *sched_worker_find(sched_t *s, const void *ident, size_t ident_len);
 
 /* READY: the worker may hold `credit` tiles on top of those it holds now. */
-void sched_worker_ready(sched_t *s, sched_worker *w, uint32_t credit);
+void sched_worker_ready(sched_t *s, sched_worker_t *w, uint32_t credit);
 
 /* Removes a worker (BYE, heartbeat death, failed send); its tiles go back to the queue, and
  * when as_failure they count as failed on it (which may fail the job). w is then no longer
  * usable: a worker lost as_failure is listed as lost by sched_worker_infos (the latest
  * SCHED_KEEP_LOST of them, until a worker of that name says HELLO), one that left is freed.
  * Returns the number of tiles requeued. */
-int sched_worker_lost(sched_t *s, sched_worker *w, int as_failure, const char *why, double now);
+int sched_worker_lost(sched_t *s, sched_worker_t *w, int as_failure, const char *why, double now);
 
 /* Removes every worker silent since before now - dead_after. Returns how many. */
 int sched_expire_workers(sched_t *s, double now, double dead_after);
@@ -168,30 +168,30 @@ int sched_check_timeouts(sched_t *s, double now);
 /* Picks the next tile for the worker with the most free credit (oldest frame first, lowest
  * tile first). Returns 1 with *a filled (the tile is then ASSIGNED and the FRAME marked as
  * sent), 0 if no tile or no credit. */
-int sched_assign_next(sched_t *s, double now, sched_assign *a);
+int sched_assign_next(sched_t *s, double now, sched_assign_t *a);
 
 /* A RESULT from w. pixels holds r.w * r.h RGBA. Returns SCHED_R_DROPPED, SCHED_R_ACCEPTED,
  * SCHED_R_FRAME_DONE (with *done set), SCHED_R_REJECTED or SCHED_R_JOB_FAILED. */
-int sched_result(sched_t *s, sched_worker *w, uint64_t job, int frame, uint32_t tile,
-                 uint32_t attempt, tile_rect r, const float *pixels, double now,
-                 sched_frame **done);
+int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
+                 uint32_t attempt, tile_rect_t r, const float *pixels, double now,
+                 sched_frame_t **done);
 
 /* A TILE_FAILED from w: the frame is also marked as not sent to w, so that the retry resends
  * it. Returns SCHED_R_DROPPED, SCHED_R_ACCEPTED or SCHED_R_JOB_FAILED. */
-int sched_tile_failed(sched_t *s, sched_worker *w, uint64_t job, int frame, uint32_t tile,
+int sched_tile_failed(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
                       uint32_t attempt, const char *message, double now);
 
 /* After SCHED_R_FRAME_DONE: write_err NULL = the frame was written (frames_done++, the job is DONE
  * after its last frame), else the job FAILED with that message. The frame is freed. */
-void sched_frame_finish(sched_t *s, sched_frame *f, const char *write_err);
+void sched_frame_finish(sched_t *s, sched_frame_t *f, const char *write_err);
 
 /* STATUS and WORKERS replies (WORKERS: the connected workers, then the lost ones). Strings point into the scheduler: valid until the next call
  * that changes it. info arrays are malloc'd; the caller frees them (not their strings). */
-void sched_job_info(const sched_t *s, const sched_job *j, double now, proto_job_info *info);
-size_t sched_jobs(const sched_t *s, sched_job ***jobs);  /* in id order; NULL = forgotten */
-proto_worker_info *sched_worker_infos(const sched_t *s, double now, uint32_t *count);
+void sched_job_info(const sched_t *s, const sched_job_t *j, double now, proto_job_info_t *info);
+size_t sched_jobs(const sched_t *s, sched_job_t ***jobs);  /* in id order; NULL = forgotten */
+proto_worker_info_t *sched_worker_infos(const sched_t *s, double now, uint32_t *count);
 
 /* Workers, for heartbeats: the array stays valid until a worker is added or removed. */
-size_t sched_workers(const sched_t *s, sched_worker ***workers);
+size_t sched_workers(const sched_t *s, sched_worker_t ***workers);
 
 #endif

@@ -93,7 +93,7 @@ static void s_progress(void *ctx, double fraction)
 static int s_cmd_render(int argc, char **argv)
 {
     char err[1024];
-    cli_scene_opts so;
+    cli_scene_opts_t so;
     cli_scene_opts_init(&so, argc);
     const char *pattern = "out/frame_%04d.exr";
     long tile = 32;
@@ -135,7 +135,7 @@ static int s_cmd_render(int argc, char **argv)
     for (int f = first; f <= last && rc == STF_EXIT_OK; f++, pc.frame_i++) {
         double t0 = clock_now();
         pc.t_frame = t0;
-        render_stats st = {0};
+        render_stats_t st = {0};
         if (local_render_frame(an, &s, f, (int)tile, &ps, rgba, &st, s_progress, &pc, err,
                              sizeof err)) {
             log_error("%s", err);
@@ -144,7 +144,7 @@ static int s_cmd_render(int argc, char **argv)
         }
         double secs = clock_now() - t0;
         char path[4096];
-        image_meta meta = {f, s.spp, s.history, secs, s.name, s.exr_half};
+        image_meta_t meta = {f, s.spp, s.history, secs, s.name, s.exr_half};
         if (cli_frame_path(pattern, f, path, sizeof path, err, sizeof err) ||
             image_write(path, s.width, s.height, rgba, &meta, err, sizeof err)) {
             if (show) fputc('\n', stderr);
@@ -179,7 +179,7 @@ static int s_cmd_particles(int argc, char **argv)
 {
     char err[1024];
     int rc;
-    cli_scene_opts so;
+    cli_scene_opts_t so;
     cli_scene_opts_init(&so, argc);
     const char *pattern = NULL;
     for (int i = 1; i < argc; i++) {
@@ -244,7 +244,7 @@ static int s_cmd_scene(int argc, char **argv)
         scene_print_defaults(stdout);
         return STF_EXIT_OK;
     }
-    cli_scene_opts so;
+    cli_scene_opts_t so;
     cli_scene_opts_init(&so, argc);
     for (int i = 1; i < argc; i++) {
         int r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);

@@ -57,17 +57,17 @@ typedef struct {
     uint64_t prod_job;       /* job the producer works for (0 = none) */
     double hb_interval;      /* seconds */
     uint64_t to_workers, from_workers; /* message bytes since the last frame was written */
-    auth_zap *zap;           /* CURVE's ZAP handler, or NULL */
-    proto_buf out;
+    auth_zap_t *zap;           /* CURVE's ZAP handler, or NULL */
+    proto_buf_t out;
     char err[1024];
 } s_master;
 
 /* Sends to a peer; a peer that cannot take it is dropped from the worker table. Returns 0. */
-static int s_send(s_master *m, const transport_peer *peer, const void *data, size_t len)
+static int s_send(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
 {
     char err[256];
     int rc = transport_router_send(m->sock, peer, data, len, err, sizeof err);
-    sched_worker *w = sched_worker_find(m->sched, peer->data, peer->len);
+    sched_worker_t *w = sched_worker_find(m->sched, peer->data, peer->len);
     if (rc == 0) {
         if (w) {
             w->last_sent = clock_now();
@@ -85,26 +85,26 @@ static int s_send(s_master *m, const transport_peer *peer, const void *data, siz
     return -1;
 }
 
-static void s_send_buf(s_master *m, const transport_peer *peer)
+static void s_send_buf(s_master *m, const transport_peer_t *peer)
 {
     if (m->out.len) s_send(m, peer, m->out.data, m->out.len);
 }
 
-static void s_reply(s_master *m, const transport_peer *peer, int type, int status, uint64_t job,
+static void s_reply(s_master *m, const transport_peer_t *peer, int type, int status, uint64_t job,
                     const char *message)
 {
-    proto_reply r = {status, job, (char *)message};
+    proto_reply_t r = {status, job, (char *)message};
     if (proto_encode_reply(&m->out, type, &r) == 0) s_send_buf(m, peer);
 }
 
-static void s_send_empty(s_master *m, const transport_peer *peer, int type)
+static void s_send_empty(s_master *m, const transport_peer_t *peer, int type)
 {
     if (proto_encode_empty(&m->out, type) == 0) s_send_buf(m, peer);
 }
 
-static void s_on_submit(s_master *m, const transport_peer *peer, const void *data, size_t len)
+static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
 {
-    proto_submit sub;
+    proto_submit_t sub;
     char err[1024];
     if (proto_decode_submit(data, len, &sub, err, sizeof err)) {
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, 0, err);
@@ -129,18 +129,18 @@ static void s_on_submit(s_master *m, const transport_peer *peer, const void *dat
     proto_submit_free(&sub);
 }
 
-static void s_on_status(s_master *m, const transport_peer *peer, const void *data, size_t len)
+static void s_on_status(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
 {
-    proto_job_req req;
+    proto_job_req_t req;
     char err[256];
     if (proto_decode_job_req(data, len, PROTO_STATUS, &req, err, sizeof err)) {
         s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
         return;
     }
     double now = clock_now();
-    proto_status_reply rep = {0, NULL};
+    proto_status_reply_t rep = {0, NULL};
     if (req.job) {
-        sched_job *j = sched_job_get(m->sched, req.job);
+        sched_job_t *j = sched_job_get(m->sched, req.job);
         if (!j) {
             snprintf(err, sizeof err, "no job %llu", (unsigned long long)req.job);
             s_reply(m, peer, PROTO_ERROR, PROTO_ST_NOTFOUND, 0, err);
@@ -150,7 +150,7 @@ static void s_on_status(s_master *m, const transport_peer *peer, const void *dat
         sched_job_info(m->sched, j, now, &rep.jobs[0]);
         rep.count = 1;
     } else {
-        sched_job **jobs;
+        sched_job_t **jobs;
         size_t n = sched_jobs(m->sched, &jobs);
         rep.jobs = xcalloc(n ? n : 1, sizeof *rep.jobs);
         for (size_t i = 0; i < n; i++)
@@ -162,9 +162,9 @@ static void s_on_status(s_master *m, const transport_peer *peer, const void *dat
     else s_reply(m, peer, PROTO_ERROR, PROTO_ST_INTERNAL, 0, proto_strerror(rc));
 }
 
-static void s_on_cancel(s_master *m, const transport_peer *peer, const void *data, size_t len)
+static void s_on_cancel(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
 {
-    proto_job_req req;
+    proto_job_req_t req;
     char err[256];
     if (proto_decode_job_req(data, len, PROTO_CANCEL, &req, err, sizeof err)) {
         s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
@@ -178,9 +178,9 @@ static void s_on_cancel(s_master *m, const transport_peer *peer, const void *dat
     s_reply(m, peer, PROTO_CANCEL_REPLY, st, req.job, msg);
 }
 
-static void s_on_workers(s_master *m, const transport_peer *peer)
+static void s_on_workers(s_master *m, const transport_peer_t *peer)
 {
-    proto_workers_reply rep;
+    proto_workers_reply_t rep;
     rep.workers = sched_worker_infos(m->sched, clock_now(), &rep.count);
     int rc = proto_encode_workers_reply(&m->out, &rep);
     free(rep.workers);
@@ -189,11 +189,11 @@ static void s_on_workers(s_master *m, const transport_peer *peer)
 }
 
 /* Stitching is done; writes the frame and tells the scheduler how it went. */
-static void s_write_frame(s_master *m, sched_frame *f, double now)
+static void s_write_frame(s_master *m, sched_frame_t *f, double now)
 {
-    sched_job *j = sched_job_get(m->sched, f->job);
+    sched_job_t *j = sched_job_get(m->sched, f->job);
     char path[4096], err[1024];
-    image_meta meta = {f->frame, j->scene.spp, j->scene.history, now - f->t_start, j->scene.name,
+    image_meta_t meta = {f->frame, j->scene.spp, j->scene.history, now - f->t_start, j->scene.name,
                        j->scene.exr_half};
     int bad = cli_frame_path(j->output, f->frame, path, sizeof path, err, sizeof err) ||
               image_write(path, f->width, f->height, f->rgba, &meta, err, sizeof err);
@@ -209,7 +209,7 @@ static void s_write_frame(s_master *m, sched_frame *f, double now)
 /* A worker whose message we cannot decode is broken, and we cannot tell which tile it meant:
  * its tiles are requeued at once (as failures on it, so that a tile that breaks workers still
  * fails its job) rather than when the task timeout ends, and DISCONNECT makes it start over. */
-static void s_drop_broken(s_master *m, sched_worker *w, const transport_peer *peer,
+static void s_drop_broken(s_master *m, sched_worker_t *w, const transport_peer_t *peer,
                           const char *what, const char *err)
 {
     char why[512];
@@ -219,27 +219,27 @@ static void s_drop_broken(s_master *m, sched_worker *w, const transport_peer *pe
     s_send_empty(m, peer, PROTO_DISCONNECT);
 }
 
-static void s_on_result(s_master *m, sched_worker *w, const transport_peer *peer,
+static void s_on_result(s_master *m, sched_worker_t *w, const transport_peer_t *peer,
                         const void *data, size_t len)
 {
-    proto_result r;
+    proto_result_t r;
     char err[256];
     if (proto_decode_result(data, len, &r, err, sizeof err)) {
         s_drop_broken(m, w, peer, "RESULT", err);
         return;
     }
     double now = clock_now();
-    sched_frame *done;
-    tile_rect rect = {r.rect.x0, r.rect.y0, r.rect.w, r.rect.h};
+    sched_frame_t *done;
+    tile_rect_t rect = {r.rect.x0, r.rect.y0, r.rect.w, r.rect.h};
     int rc = sched_result(m->sched, w, r.job, r.frame, r.tile, r.attempt, rect, r.pixels, now, &done);
     if (rc == SCHED_R_FRAME_DONE) s_write_frame(m, done, now);
     proto_result_free(&r);
 }
 
-static void s_on_tile_failed(s_master *m, sched_worker *w, const transport_peer *peer,
+static void s_on_tile_failed(s_master *m, sched_worker_t *w, const transport_peer_t *peer,
                              const void *data, size_t len)
 {
-    proto_tile_failed tf;
+    proto_tile_failed_t tf;
     char err[256];
     if (proto_decode_tile_failed(data, len, &tf, err, sizeof err)) {
         s_drop_broken(m, w, peer, "TILE_FAILED", err);
@@ -252,10 +252,10 @@ static void s_on_tile_failed(s_master *m, sched_worker *w, const transport_peer 
 }
 
 /* known: the worker the peer already was (from s_on_message's lookup), or NULL. */
-static void s_on_hello(s_master *m, const transport_peer *peer, const sched_worker *known,
+static void s_on_hello(s_master *m, const transport_peer_t *peer, const sched_worker_t *known,
                        const void *data, size_t len)
 {
-    proto_hello h;
+    proto_hello_t h;
     char err[256];
     if (proto_decode_hello(data, len, &h, err, sizeof err)) {
         s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
@@ -266,13 +266,13 @@ static void s_on_hello(s_master *m, const transport_peer *peer, const sched_work
     proto_hello_free(&h);
     /* An answer at once, so that the worker knows it was heard before any tile is due, with
      * our heartbeat interval, which the worker adopts. */
-    proto_welcome wm = {(uint32_t)(m->hb_interval * 1000.0 + 0.5)};
+    proto_welcome_t wm = {(uint32_t)(m->hb_interval * 1000.0 + 0.5)};
     if (proto_encode_welcome(&m->out, &wm) == 0) s_send_buf(m, peer);
 }
 
 /* One message from the ROUTER. Nothing here trusts the payload: every decoder checks it, and
  * anything we cannot use gets an ERROR reply (the identity is always known at a ROUTER). */
-static void s_on_message(s_master *m, const transport_peer *peer, const void *data, size_t len)
+static void s_on_message(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
 {
     int type;
     char err[256];
@@ -281,7 +281,7 @@ static void s_on_message(s_master *m, const transport_peer *peer, const void *da
         s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
         return;
     }
-    sched_worker *w = sched_worker_find(m->sched, peer->data, peer->len);
+    sched_worker_t *w = sched_worker_find(m->sched, peer->data, peer->len);
     if (w) {
         w->last_seen = clock_now();
         m->from_workers += len;
@@ -310,7 +310,7 @@ static void s_on_message(s_master *m, const transport_peer *peer, const void *da
         return;
     }
     if (type == PROTO_READY) {
-        proto_ready r;
+        proto_ready_t r;
         if (proto_decode_ready(data, len, &r, err, sizeof err) == 0) sched_worker_ready(m->sched, w, r.credit);
         else s_drop_broken(m, w, peer, "READY", err);
     } else if (type == PROTO_BYE) {
@@ -328,7 +328,7 @@ static void s_on_message(s_master *m, const transport_peer *peer, const void *da
 /* Keeps the producer on the running job and hands its frames to the scheduler. */
 static void s_feed_frames(s_master *m, double now)
 {
-    sched_job *j = sched_current(m->sched, now);
+    sched_job_t *j = sched_current(m->sched, now);
     uint64_t id = j ? j->id : 0;
     if (id != m->prod_job) {
         if (j) log_info("job %llu started", (unsigned long long)id);
@@ -357,28 +357,28 @@ static void s_feed_frames(s_master *m, double now)
 
 static void s_assign(s_master *m, double now)
 {
-    sched_assign a;
+    sched_assign_t a;
     while (sched_assign_next(m->sched, now, &a)) {
-        transport_peer peer;
+        transport_peer_t peer;
         peer.len = a.worker->ident_len;
         memcpy(peer.data, a.worker->ident, peer.len);
         if (a.frame_msg && s_send(m, &peer, a.frame_msg, a.frame_len)) continue;
-        proto_tile t = {a.job, a.frame, a.tile, a.attempt, {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}};
+        proto_tile_t t = {a.job, a.frame, a.tile, a.attempt, {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}};
         if (proto_encode_tile(&m->out, &t) == 0) s_send_buf(m, &peer);
     }
 }
 
 static void s_heartbeats(s_master *m, double now)
 {
-    sched_worker **ws;
+    sched_worker_t **ws;
     size_t n = sched_workers(m->sched, &ws);
     for (size_t i = 0; i < n;) {
-        sched_worker *w = ws[i];
+        sched_worker_t *w = ws[i];
         if (now - w->last_sent < m->hb_interval) {
             i++;
             continue;
         }
-        transport_peer peer;
+        transport_peer_t peer;
         peer.len = w->ident_len;
         memcpy(peer.data, w->ident, peer.len);
         size_t before = sched_workers(m->sched, &ws);
@@ -391,7 +391,7 @@ static void s_heartbeats(s_master *m, double now)
 static int s_run(s_master *m, long max_batch)
 {
     zmq_msg_t msg;
-    transport_peer peer;
+    transport_peer_t peer;
     /* Workers are expired only once every message that has arrived was read: after a stall of
      * the loop (a slow frame write, a busy machine) their heartbeats are still in the socket. */
     int drained = 1;
@@ -511,11 +511,11 @@ int main(int argc, char **argv)
         log_error("zmq_ctx_new: %s", zmq_strerror(errno));
         return STF_EXIT_FAIL;
     }
-    transport_opts to;
+    transport_opts_t to;
     transport_opts_init(&to);
     /* Without CURVE anyone may connect: take no more than a message can be. */
     to.max_msg = proto_max_to_master((uint32_t)(tile * tile));
-    auth_keys keys;
+    auth_keys_t keys;
     if (curve_key) {
         /* The ZAP handler must be up before the CURVE socket accepts anyone. */
         int bad_file = 1;

@@ -94,9 +94,9 @@ static uint32_t s_bits_f32(float f)
 
 /* ---- writer ---- */
 
-void proto_buf_init(proto_buf *b) { memset(b, 0, sizeof *b); }
+void proto_buf_init(proto_buf_t *b) { memset(b, 0, sizeof *b); }
 
-void proto_buf_free(proto_buf *b)
+void proto_buf_free(proto_buf_t *b)
 {
     if (!b) return;
     free(b->data);
@@ -104,7 +104,7 @@ void proto_buf_free(proto_buf *b)
 }
 
 /* Returns room for n more bytes at b->data + b->len; the caller advances len. */
-static unsigned char *s_room(proto_buf *b, size_t n)
+static unsigned char *s_room(proto_buf_t *b, size_t n)
 {
     if (n > b->cap - b->len) {
         size_t cap = b->cap ? b->cap : 256;
@@ -115,7 +115,7 @@ static unsigned char *s_room(proto_buf *b, size_t n)
     return b->data + b->len;
 }
 
-static void s_put_u16(proto_buf *b, uint16_t v)
+static void s_put_u16(proto_buf_t *b, uint16_t v)
 {
     unsigned char *p = s_room(b, 2);
     p[0] = (unsigned char)v;
@@ -123,42 +123,42 @@ static void s_put_u16(proto_buf *b, uint16_t v)
     b->len += 2;
 }
 
-static void s_put_u32(proto_buf *b, uint32_t v)
+static void s_put_u32(proto_buf_t *b, uint32_t v)
 {
     s_store32(s_room(b, 4), v);
     b->len += 4;
 }
 
-static void s_put_i32(proto_buf *b, int32_t v) { s_put_u32(b, (uint32_t)v); }
+static void s_put_i32(proto_buf_t *b, int32_t v) { s_put_u32(b, (uint32_t)v); }
 
-static void s_put_u64(proto_buf *b, uint64_t v)
+static void s_put_u64(proto_buf_t *b, uint64_t v)
 {
     s_put_u32(b, (uint32_t)v);
     s_put_u32(b, (uint32_t)(v >> 32));
 }
 
-static void s_put_f64(proto_buf *b, double v)
+static void s_put_f64(proto_buf_t *b, double v)
 {
     uint64_t u;
     memcpy(&u, &v, 8);
     s_put_u64(b, u);
 }
 
-static void s_put_f32s(proto_buf *b, const float *v, size_t n)
+static void s_put_f32s(proto_buf_t *b, const float *v, size_t n)
 {
     unsigned char *p = s_room(b, 4 * n);
     for (size_t i = 0; i < n; i++) s_store32(p + 4 * i, s_bits_f32(v[i]));
     b->len += 4 * n;
 }
 
-static void s_put_u32s(proto_buf *b, const uint32_t *v, size_t n)
+static void s_put_u32s(proto_buf_t *b, const uint32_t *v, size_t n)
 {
     unsigned char *p = s_room(b, 4 * n);
     for (size_t i = 0; i < n; i++) s_store32(p + 4 * i, v[i]);
     b->len += 4 * n;
 }
 
-static void s_put_str(proto_buf *b, const char *s)
+static void s_put_str(proto_buf_t *b, const char *s)
 {
     size_t n = s ? strlen(s) : 0;
     s_put_u32(b, (uint32_t)n);
@@ -166,7 +166,7 @@ static void s_put_str(proto_buf *b, const char *s)
     b->len += n;
 }
 
-static void s_begin(proto_buf *b, int type)
+static void s_begin(proto_buf_t *b, int type)
 {
     b->len = 0;
     memcpy(s_room(b, 4), s_magic, 4);
@@ -177,7 +177,7 @@ static void s_begin(proto_buf *b, int type)
 }
 
 /* Patches the payload length in. */
-static int s_end(proto_buf *b)
+static int s_end(proto_buf_t *b)
 {
     if (b->len > PROTO_MAX_MSG) {
         b->len = 0;
@@ -187,7 +187,7 @@ static int s_end(proto_buf *b)
     return 0;
 }
 
-static int s_enc_fail(proto_buf *b, int rc)
+static int s_enc_fail(proto_buf_t *b, int rc)
 {
     b->len = 0;
     return rc;
@@ -346,7 +346,7 @@ static int s_str_ok(const char *s)
     return !s || strlen(s) <= PROTO_MAX_STR;
 }
 
-static int s_check_rect(const proto_rect *rc, const char *msg, char *err, size_t errlen)
+static int s_check_rect(const proto_rect_t *rc, const char *msg, char *err, size_t errlen)
 {
     if (rc->x0 < 0 || rc->y0 < 0 || rc->w < 1 || rc->h < 1 || rc->w > PROTO_MAX_DIM ||
         rc->h > PROTO_MAX_DIM || rc->x0 > PROTO_MAX_DIM - rc->w || rc->y0 > PROTO_MAX_DIM - rc->h ||
@@ -364,7 +364,7 @@ static int s_is_empty_type(int type)
            type == PROTO_WORKERS;
 }
 
-int proto_encode_empty(proto_buf *b, int type)
+int proto_encode_empty(proto_buf_t *b, int type)
 {
     if (!s_is_empty_type(type)) return s_enc_fail(b, PROTO_ETYPE);
     s_begin(b, type);
@@ -382,7 +382,7 @@ int proto_decode_empty(const void *data, size_t len, int type, char *err, size_t
 
 /* ---- HELLO, READY ---- */
 
-static int s_check_hello(const proto_hello *m, char *err, size_t errlen)
+static int s_check_hello(const proto_hello_t *m, char *err, size_t errlen)
 {
     if (!m->name || !m->name[0] || !s_str_ok(m->name))
         return s_errf(err, errlen, PROTO_EINVAL, "HELLO: empty or oversized worker name");
@@ -392,7 +392,7 @@ static int s_check_hello(const proto_hello *m, char *err, size_t errlen)
     return 0;
 }
 
-int proto_encode_hello(proto_buf *b, const proto_hello *m)
+int proto_encode_hello(proto_buf_t *b, const proto_hello_t *m)
 {
     int rc = s_check_hello(m, NULL, 0);
     if (rc) return s_enc_fail(b, rc);
@@ -404,7 +404,7 @@ int proto_encode_hello(proto_buf *b, const proto_hello *m)
     return s_end(b);
 }
 
-int proto_decode_hello(const void *data, size_t len, proto_hello *m, char *err, size_t errlen)
+int proto_decode_hello(const void *data, size_t len, proto_hello_t *m, char *err, size_t errlen)
 {
     s_rd r;
     memset(m, 0, sizeof *m);
@@ -418,14 +418,14 @@ int proto_decode_hello(const void *data, size_t len, proto_hello *m, char *err, 
     return rc;
 }
 
-void proto_hello_free(proto_hello *m)
+void proto_hello_free(proto_hello_t *m)
 {
     if (!m) return;
     free(m->name);
     memset(m, 0, sizeof *m);
 }
 
-static int s_check_ready(const proto_ready *m, char *err, size_t errlen)
+static int s_check_ready(const proto_ready_t *m, char *err, size_t errlen)
 {
     if (m->credit > PROTO_MAX_CREDIT)
         return s_errf(err, errlen, PROTO_EINVAL, "READY: credit %u over %u", m->credit,
@@ -433,7 +433,7 @@ static int s_check_ready(const proto_ready *m, char *err, size_t errlen)
     return 0;
 }
 
-int proto_encode_ready(proto_buf *b, const proto_ready *m)
+int proto_encode_ready(proto_buf_t *b, const proto_ready_t *m)
 {
     int rc = s_check_ready(m, NULL, 0);
     if (rc) return s_enc_fail(b, rc);
@@ -442,7 +442,7 @@ int proto_encode_ready(proto_buf *b, const proto_ready *m)
     return s_end(b);
 }
 
-int proto_decode_ready(const void *data, size_t len, proto_ready *m, char *err, size_t errlen)
+int proto_decode_ready(const void *data, size_t len, proto_ready_t *m, char *err, size_t errlen)
 {
     s_rd r;
     memset(m, 0, sizeof *m);
@@ -455,7 +455,7 @@ int proto_decode_ready(const void *data, size_t len, proto_ready *m, char *err, 
 
 /* ---- WELCOME ---- */
 
-static int s_check_welcome(const proto_welcome *m, char *err, size_t errlen)
+static int s_check_welcome(const proto_welcome_t *m, char *err, size_t errlen)
 {
     if (m->heartbeat_ms < PROTO_MIN_HEARTBEAT_MS || m->heartbeat_ms > PROTO_MAX_HEARTBEAT_MS)
         return s_errf(err, errlen, PROTO_EINVAL, "WELCOME: heartbeat %u ms outside %u .. %u",
@@ -463,7 +463,7 @@ static int s_check_welcome(const proto_welcome *m, char *err, size_t errlen)
     return 0;
 }
 
-int proto_encode_welcome(proto_buf *b, const proto_welcome *m)
+int proto_encode_welcome(proto_buf_t *b, const proto_welcome_t *m)
 {
     int rc = s_check_welcome(m, NULL, 0);
     if (rc) return s_enc_fail(b, rc);
@@ -472,7 +472,7 @@ int proto_encode_welcome(proto_buf *b, const proto_welcome *m)
     return s_end(b);
 }
 
-int proto_decode_welcome(const void *data, size_t len, proto_welcome *m, char *err, size_t errlen)
+int proto_decode_welcome(const void *data, size_t len, proto_welcome_t *m, char *err, size_t errlen)
 {
     s_rd r;
     memset(m, 0, sizeof *m);
@@ -486,7 +486,7 @@ int proto_decode_welcome(const void *data, size_t len, proto_welcome *m, char *e
 /* ---- FRAME ---- */
 
 /* Everything but the grouping of points by step, which the decoder builds itself. */
-static int s_check_frame(const proto_frame *m, char *err, size_t errlen)
+static int s_check_frame(const proto_frame_t *m, char *err, size_t errlen)
 {
     const pset_t *ps = &m->pset;
     if (!s_str_ok(m->scene)) return s_errf(err, errlen, PROTO_ELONG, "FRAME: scene too long");
@@ -527,7 +527,7 @@ static int s_step_counts(const pset_t *ps, uint32_t *counts)
     return 0;
 }
 
-int proto_encode_frame(proto_buf *b, const proto_frame *m)
+int proto_encode_frame(proto_buf_t *b, const proto_frame_t *m)
 {
     const pset_t *ps = &m->pset;
     uint32_t counts[PSET_MAX_STEPS];
@@ -563,7 +563,7 @@ static void s_rd_f32s(s_rd *r, float *dst, size_t n, const char *what)
     for (size_t i = 0; i < n; i++) dst[i] = s_f32_bits(s_le32(p + 4 * i));
 }
 
-int proto_decode_frame(const void *data, size_t len, proto_frame *m, char *err, size_t errlen)
+int proto_decode_frame(const void *data, size_t len, proto_frame_t *m, char *err, size_t errlen)
 {
     s_rd r;
     uint32_t counts[PSET_MAX_STEPS];
@@ -614,7 +614,7 @@ int proto_decode_frame(const void *data, size_t len, proto_frame *m, char *err, 
     return rc;
 }
 
-void proto_frame_free(proto_frame *m)
+void proto_frame_free(proto_frame_t *m)
 {
     if (!m) return;
     free(m->scene);
@@ -624,7 +624,7 @@ void proto_frame_free(proto_frame *m)
 
 /* ---- TILE, RESULT, TILE_FAILED ---- */
 
-static void s_put_rect(proto_buf *b, const proto_rect *rc)
+static void s_put_rect(proto_buf_t *b, const proto_rect_t *rc)
 {
     s_put_i32(b, rc->x0);
     s_put_i32(b, rc->y0);
@@ -632,7 +632,7 @@ static void s_put_rect(proto_buf *b, const proto_rect *rc)
     s_put_i32(b, rc->h);
 }
 
-static void s_rd_rect(s_rd *r, proto_rect *rc)
+static void s_rd_rect(s_rd *r, proto_rect_t *rc)
 {
     rc->x0 = s_rd_i32(r, "rect");
     rc->y0 = s_rd_i32(r, "rect");
@@ -640,7 +640,7 @@ static void s_rd_rect(s_rd *r, proto_rect *rc)
     rc->h = s_rd_i32(r, "rect");
 }
 
-int proto_encode_tile(proto_buf *b, const proto_tile *m)
+int proto_encode_tile(proto_buf_t *b, const proto_tile_t *m)
 {
     int rc = s_check_rect(&m->rect, "TILE", NULL, 0);
     if (rc) return s_enc_fail(b, rc);
@@ -653,7 +653,7 @@ int proto_encode_tile(proto_buf *b, const proto_tile *m)
     return s_end(b);
 }
 
-int proto_decode_tile(const void *data, size_t len, proto_tile *m, char *err, size_t errlen)
+int proto_decode_tile(const void *data, size_t len, proto_tile_t *m, char *err, size_t errlen)
 {
     s_rd r;
     memset(m, 0, sizeof *m);
@@ -668,7 +668,7 @@ int proto_decode_tile(const void *data, size_t len, proto_tile *m, char *err, si
     return rc;
 }
 
-static int s_check_result(const proto_result *m, char *err, size_t errlen)
+static int s_check_result(const proto_result_t *m, char *err, size_t errlen)
 {
     int rc = s_check_rect(&m->rect, "RESULT", err, errlen);
     if (rc) return rc;
@@ -686,7 +686,7 @@ size_t proto_max_to_master(uint32_t tile_pixels)
     return result > submit ? result : submit;
 }
 
-int proto_encode_result(proto_buf *b, const proto_result *m)
+int proto_encode_result(proto_buf_t *b, const proto_result_t *m)
 {
     int rc = s_check_result(m, NULL, 0);
     if (!rc && !m->pixels) rc = PROTO_EINVAL;
@@ -705,7 +705,7 @@ int proto_encode_result(proto_buf *b, const proto_result *m)
     return s_end(b);
 }
 
-int proto_decode_result(const void *data, size_t len, proto_result *m, char *err, size_t errlen)
+int proto_decode_result(const void *data, size_t len, proto_result_t *m, char *err, size_t errlen)
 {
     s_rd r;
     memset(m, 0, sizeof *m);
@@ -732,14 +732,14 @@ int proto_decode_result(const void *data, size_t len, proto_result *m, char *err
     return rc;
 }
 
-void proto_result_free(proto_result *m)
+void proto_result_free(proto_result_t *m)
 {
     if (!m) return;
     free(m->pixels);
     memset(m, 0, sizeof *m);
 }
 
-int proto_encode_tile_failed(proto_buf *b, const proto_tile_failed *m)
+int proto_encode_tile_failed(proto_buf_t *b, const proto_tile_failed_t *m)
 {
     if (!s_str_ok(m->message)) return s_enc_fail(b, PROTO_ELONG);
     s_begin(b, PROTO_TILE_FAILED);
@@ -751,7 +751,7 @@ int proto_encode_tile_failed(proto_buf *b, const proto_tile_failed *m)
     return s_end(b);
 }
 
-int proto_decode_tile_failed(const void *data, size_t len, proto_tile_failed *m, char *err,
+int proto_decode_tile_failed(const void *data, size_t len, proto_tile_failed_t *m, char *err,
                              size_t errlen)
 {
     s_rd r;
@@ -767,7 +767,7 @@ int proto_decode_tile_failed(const void *data, size_t len, proto_tile_failed *m,
     return rc;
 }
 
-void proto_tile_failed_free(proto_tile_failed *m)
+void proto_tile_failed_free(proto_tile_failed_t *m)
 {
     if (!m) return;
     free(m->message);
@@ -776,7 +776,7 @@ void proto_tile_failed_free(proto_tile_failed *m)
 
 /* ---- SUBMIT and the replies ---- */
 
-static int s_check_submit(const proto_submit *m, char *err, size_t errlen)
+static int s_check_submit(const proto_submit_t *m, char *err, size_t errlen)
 {
     if (!m->scene || !m->scene[0] || !s_str_ok(m->scene) || !s_str_ok(m->output))
         return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: empty or oversized scene or output");
@@ -790,7 +790,7 @@ static int s_check_submit(const proto_submit *m, char *err, size_t errlen)
     return 0;
 }
 
-int proto_encode_submit(proto_buf *b, const proto_submit *m)
+int proto_encode_submit(proto_buf_t *b, const proto_submit_t *m)
 {
     int rc = s_check_submit(m, NULL, 0);
     if (rc) return s_enc_fail(b, rc);
@@ -804,7 +804,7 @@ int proto_encode_submit(proto_buf *b, const proto_submit *m)
     return s_end(b);
 }
 
-int proto_decode_submit(const void *data, size_t len, proto_submit *m, char *err, size_t errlen)
+int proto_decode_submit(const void *data, size_t len, proto_submit_t *m, char *err, size_t errlen)
 {
     s_rd r;
     memset(m, 0, sizeof *m);
@@ -820,7 +820,7 @@ int proto_decode_submit(const void *data, size_t len, proto_submit *m, char *err
     return rc;
 }
 
-void proto_submit_free(proto_submit *m)
+void proto_submit_free(proto_submit_t *m)
 {
     if (!m) return;
     free(m->scene);
@@ -833,7 +833,7 @@ static int s_is_reply_type(int type)
     return type == PROTO_SUBMIT_REPLY || type == PROTO_CANCEL_REPLY || type == PROTO_ERROR;
 }
 
-static int s_check_reply(int type, const proto_reply *m, char *err, size_t errlen)
+static int s_check_reply(int type, const proto_reply_t *m, char *err, size_t errlen)
 {
     const char *name = proto_type_name(type);
     if (!s_str_ok(m->message)) return s_errf(err, errlen, PROTO_ELONG, "%s: message too long", name);
@@ -846,7 +846,7 @@ static int s_check_reply(int type, const proto_reply *m, char *err, size_t errle
     return 0;
 }
 
-int proto_encode_reply(proto_buf *b, int type, const proto_reply *m)
+int proto_encode_reply(proto_buf_t *b, int type, const proto_reply_t *m)
 {
     if (!s_is_reply_type(type)) return s_enc_fail(b, PROTO_ETYPE);
     int rc = s_check_reply(type, m, NULL, 0);
@@ -858,7 +858,7 @@ int proto_encode_reply(proto_buf *b, int type, const proto_reply *m)
     return s_end(b);
 }
 
-int proto_decode_reply(const void *data, size_t len, int type, proto_reply *m, char *err,
+int proto_decode_reply(const void *data, size_t len, int type, proto_reply_t *m, char *err,
                        size_t errlen)
 {
     s_rd r;
@@ -874,14 +874,14 @@ int proto_decode_reply(const void *data, size_t len, int type, proto_reply *m, c
     return rc;
 }
 
-void proto_reply_free(proto_reply *m)
+void proto_reply_free(proto_reply_t *m)
 {
     if (!m) return;
     free(m->message);
     memset(m, 0, sizeof *m);
 }
 
-static int s_check_job_req(int type, const proto_job_req *m, char *err, size_t errlen)
+static int s_check_job_req(int type, const proto_job_req_t *m, char *err, size_t errlen)
 {
     if (type != PROTO_STATUS && type != PROTO_CANCEL)
         return s_errf(err, errlen, PROTO_ETYPE, "%s is not a job request", proto_type_name(type));
@@ -890,7 +890,7 @@ static int s_check_job_req(int type, const proto_job_req *m, char *err, size_t e
     return 0;
 }
 
-int proto_encode_job_req(proto_buf *b, int type, const proto_job_req *m)
+int proto_encode_job_req(proto_buf_t *b, int type, const proto_job_req_t *m)
 {
     int rc = s_check_job_req(type, m, NULL, 0);
     if (rc) return s_enc_fail(b, rc);
@@ -899,7 +899,7 @@ int proto_encode_job_req(proto_buf *b, int type, const proto_job_req *m)
     return s_end(b);
 }
 
-int proto_decode_job_req(const void *data, size_t len, int type, proto_job_req *m, char *err,
+int proto_decode_job_req(const void *data, size_t len, int type, proto_job_req_t *m, char *err,
                          size_t errlen)
 {
     s_rd r;
@@ -915,7 +915,7 @@ int proto_decode_job_req(const void *data, size_t len, int type, proto_job_req *
 
 /* ---- STATUS_REPLY, WORKERS_REPLY ---- */
 
-static int s_check_job_info(const proto_job_info *j, uint32_t i, char *err, size_t errlen)
+static int s_check_job_info(const proto_job_info_t *j, uint32_t i, char *err, size_t errlen)
 {
     if (!s_str_ok(j->message) || !s_str_ok(j->output))
         return s_errf(err, errlen, PROTO_ELONG, "STATUS_REPLY: job %u: string too long", i);
@@ -927,7 +927,7 @@ static int s_check_job_info(const proto_job_info *j, uint32_t i, char *err, size
     return 0;
 }
 
-int proto_encode_status_reply(proto_buf *b, const proto_status_reply *m)
+int proto_encode_status_reply(proto_buf_t *b, const proto_status_reply_t *m)
 {
     for (uint32_t i = 0; i < m->count; i++) {
         int rc = s_check_job_info(&m->jobs[i], i, NULL, 0);
@@ -936,7 +936,7 @@ int proto_encode_status_reply(proto_buf *b, const proto_status_reply *m)
     s_begin(b, PROTO_STATUS_REPLY);
     s_put_u32(b, m->count);
     for (uint32_t i = 0; i < m->count; i++) {
-        const proto_job_info *j = &m->jobs[i];
+        const proto_job_info_t *j = &m->jobs[i];
         s_put_u64(b, j->id);
         s_put_i32(b, j->state);
         s_put_i32(b, j->frame);
@@ -954,7 +954,7 @@ int proto_encode_status_reply(proto_buf *b, const proto_status_reply *m)
     return s_end(b);
 }
 
-int proto_decode_status_reply(const void *data, size_t len, proto_status_reply *m, char *err,
+int proto_decode_status_reply(const void *data, size_t len, proto_status_reply_t *m, char *err,
                               size_t errlen)
 {
     s_rd r;
@@ -967,7 +967,7 @@ int proto_decode_status_reply(const void *data, size_t len, proto_status_reply *
         m->count = count;
     }
     for (uint32_t i = 0; i < m->count && !r.rc && !check; i++) {
-        proto_job_info *j = &m->jobs[i];
+        proto_job_info_t *j = &m->jobs[i];
         j->id = s_rd_u64(&r, "id");
         j->state = s_rd_i32(&r, "state");
         j->frame = s_rd_i32(&r, "frame");
@@ -988,7 +988,7 @@ int proto_decode_status_reply(const void *data, size_t len, proto_status_reply *
     return rc;
 }
 
-void proto_status_reply_free(proto_status_reply *m)
+void proto_status_reply_free(proto_status_reply_t *m)
 {
     if (!m) return;
     for (uint32_t i = 0; i < m->count; i++) {
@@ -999,7 +999,7 @@ void proto_status_reply_free(proto_status_reply *m)
     memset(m, 0, sizeof *m);
 }
 
-static int s_check_worker_info(const proto_worker_info *w, uint32_t i, char *err, size_t errlen)
+static int s_check_worker_info(const proto_worker_info_t *w, uint32_t i, char *err, size_t errlen)
 {
     if (!s_str_ok(w->name))
         return s_errf(err, errlen, PROTO_ELONG, "WORKERS_REPLY: worker %u: name too long", i);
@@ -1010,7 +1010,7 @@ static int s_check_worker_info(const proto_worker_info *w, uint32_t i, char *err
     return 0;
 }
 
-int proto_encode_workers_reply(proto_buf *b, const proto_workers_reply *m)
+int proto_encode_workers_reply(proto_buf_t *b, const proto_workers_reply_t *m)
 {
     for (uint32_t i = 0; i < m->count; i++) {
         int rc = s_check_worker_info(&m->workers[i], i, NULL, 0);
@@ -1019,7 +1019,7 @@ int proto_encode_workers_reply(proto_buf *b, const proto_workers_reply *m)
     s_begin(b, PROTO_WORKERS_REPLY);
     s_put_u32(b, m->count);
     for (uint32_t i = 0; i < m->count; i++) {
-        const proto_worker_info *w = &m->workers[i];
+        const proto_worker_info_t *w = &m->workers[i];
         s_put_str(b, w->name);
         s_put_u32(b, w->pid);
         s_put_u32(b, w->cores);
@@ -1032,7 +1032,7 @@ int proto_encode_workers_reply(proto_buf *b, const proto_workers_reply *m)
     return s_end(b);
 }
 
-int proto_decode_workers_reply(const void *data, size_t len, proto_workers_reply *m, char *err,
+int proto_decode_workers_reply(const void *data, size_t len, proto_workers_reply_t *m, char *err,
                                size_t errlen)
 {
     s_rd r;
@@ -1045,7 +1045,7 @@ int proto_decode_workers_reply(const void *data, size_t len, proto_workers_reply
         m->count = count;
     }
     for (uint32_t i = 0; i < m->count && !r.rc && !check; i++) {
-        proto_worker_info *w = &m->workers[i];
+        proto_worker_info_t *w = &m->workers[i];
         w->name = s_rd_str(&r, "name");
         w->pid = s_rd_u32(&r, "pid");
         w->cores = s_rd_u32(&r, "cores");
@@ -1061,7 +1061,7 @@ int proto_decode_workers_reply(const void *data, size_t len, proto_workers_reply
     return rc;
 }
 
-void proto_workers_reply_free(proto_workers_reply *m)
+void proto_workers_reply_free(proto_workers_reply_t *m)
 {
     if (!m) return;
     for (uint32_t i = 0; i < m->count; i++) free(m->workers[i].name);

@@ -49,7 +49,7 @@ typedef enum {
     PROTO_ERROR,          /* master -> anyone, for requests it cannot answer */
     PROTO_WELCOME,        /* master -> worker, the answer to HELLO */
     PROTO_TYPE_END
-} proto_type;
+} proto_type_t;
 
 /* Worker capabilities (HELLO). Bits a master does not know are ignored, not rejected. */
 enum { PROTO_CAP_ANALYTIC = 1u << 0, PROTO_CAP_CURVE = 1u << 1 };
@@ -69,23 +69,23 @@ typedef enum {
     PROTO_ST_STATE,       /* not possible in the job's state (e.g. cancelling a done job) */
     PROTO_ST_INTERNAL,
     PROTO_ST_END
-} proto_status;
+} proto_status_t;
 
 typedef enum {
     PROTO_JOB_QUEUED = 0, PROTO_JOB_RUNNING, PROTO_JOB_DONE, PROTO_JOB_FAILED,
     PROTO_JOB_CANCELLED, PROTO_JOB_END
-} proto_job_state;
+} proto_job_state_t;
 
-typedef enum { PROTO_WORKER_IDLE = 0, PROTO_WORKER_BUSY, PROTO_WORKER_LOST, PROTO_WORKER_END } proto_worker_state;
+typedef enum { PROTO_WORKER_IDLE = 0, PROTO_WORKER_BUSY, PROTO_WORKER_LOST, PROTO_WORKER_END } proto_worker_state_t;
 
 /* The growable output buffer of every encoder. Zero-initialise or proto_buf_init. */
 typedef struct {
     unsigned char *data;
     size_t len, cap;
-} proto_buf;
+} proto_buf_t;
 
-void proto_buf_init(proto_buf *b);
-void proto_buf_free(proto_buf *b);  /* NULL-safe; leaves b empty and reusable */
+void proto_buf_init(proto_buf_t *b);
+void proto_buf_free(proto_buf_t *b);  /* NULL-safe; leaves b empty and reusable */
 
 /* Decoded strings and arrays are malloc'd copies owned by the message struct and released
  * by its proto_X_free (NULL-safe, leaves the struct zeroed). Strings are NUL-terminated and
@@ -102,17 +102,17 @@ typedef struct {
     char *name;          /* non-empty, e.g. "host:pid" */
     uint32_t pid;        /* > 0 */
     uint32_t cores;      /* 1 .. PROTO_MAX_CORES */
-} proto_hello;
+} proto_hello_t;
 
 typedef struct {
     uint32_t credit;     /* tiles it can take on top of those it holds, 0 .. PROTO_MAX_CREDIT */
-} proto_ready;
+} proto_ready_t;
 
 /* The master's heartbeat interval, which the worker adopts, so that the two judge each other's
  * silence by the same clock even when only one of them was given --heartbeat-ms. */
 typedef struct {
     uint32_t heartbeat_ms;  /* PROTO_MIN_HEARTBEAT_MS .. PROTO_MAX_HEARTBEAT_MS */
-} proto_welcome;
+} proto_welcome_t;
 
 /* pset: points grouped by step, newest first, with t[i] == step_t[step of i] exactly and
  * step_t strictly decreasing; nsteps <= PSET_MAX_STEPS, x, y, z, tc, step_t finite,
@@ -126,37 +126,37 @@ typedef struct {
     char *scene;         /* INI text (scene_to_ini) */
     uint32_t fields;     /* PROTO_FIELD_* */
     pset_t pset;
-} proto_frame;
+} proto_frame_t;
 
 typedef struct {
     int32_t x0, y0, w, h;   /* x0, y0 >= 0; w, h >= 1; x0 + w, y0 + h <= PROTO_MAX_DIM;
                              * w * h <= PROTO_MAX_TILE_PIXELS */
-} proto_rect;
+} proto_rect_t;
 
 typedef struct {
     uint64_t job;
     int32_t frame;
     uint32_t tile;
     uint32_t attempt;    /* the master drops results whose attempt is not the current one */
-    proto_rect rect;
-} proto_tile;
+    proto_rect_t rect;
+} proto_tile_t;
 
 typedef struct {
     uint64_t job;
     int32_t frame;
     uint32_t tile, attempt;
-    proto_rect rect;
+    proto_rect_t rect;
     double seconds;      /* render time, finite and >= 0 */
     uint64_t samples;
     float *pixels;       /* rect.w * rect.h RGBA, row-major; any float values */
-} proto_result;
+} proto_result_t;
 
 typedef struct {
     uint64_t job;
     int32_t frame;
     uint32_t tile, attempt;
     char *message;
-} proto_tile_failed;
+} proto_tile_failed_t;
 
 typedef struct {
     char *scene;         /* INI text */
@@ -164,24 +164,24 @@ typedef struct {
     char *output;        /* absolute path pattern, starts with '/' */
     int32_t priority;    /* higher runs first */
     uint32_t flags;      /* PROTO_SUBMIT_* */
-} proto_submit;
+} proto_submit_t;
 
 /* SUBMIT_REPLY, CANCEL_REPLY and ERROR. job is only sent in SUBMIT_REPLY; ERROR needs a
  * status other than PROTO_ST_OK. */
 typedef struct {
-    int32_t status;      /* proto_status */
+    int32_t status;      /* proto_status_t */
     uint64_t job;
     char *message;
-} proto_reply;
+} proto_reply_t;
 
 /* STATUS and CANCEL: one job id (STATUS: 0 = all jobs). */
 typedef struct {
     uint64_t job;
-} proto_job_req;
+} proto_job_req_t;
 
 typedef struct {
     uint64_t id;
-    int32_t state;       /* proto_job_state */
+    int32_t state;       /* proto_job_state_t */
     int32_t frame;       /* frame being rendered (or last rendered) */
     uint32_t frames_done, frames_total;
     uint32_t tiles_done, tiles_total;   /* of the current frame */
@@ -190,27 +190,27 @@ typedef struct {
     int32_t priority;
     char *message;       /* error reason, may be "" */
     char *output;
-} proto_job_info;
+} proto_job_info_t;
 
 typedef struct {
     uint32_t count;
-    proto_job_info *jobs;
-} proto_status_reply;
+    proto_job_info_t *jobs;
+} proto_status_reply_t;
 
 typedef struct {
     char *name;
     uint32_t pid, cores;
-    int32_t state;       /* proto_worker_state */
+    int32_t state;       /* proto_worker_state_t */
     uint64_t tiles_done;
     uint32_t tiles_inflight;
     double last_seen;    /* seconds since last message, finite and >= 0 */
     uint32_t failures;
-} proto_worker_info;
+} proto_worker_info_t;
 
 typedef struct {
     uint32_t count;
-    proto_worker_info *workers;
-} proto_workers_reply;
+    proto_worker_info_t *workers;
+} proto_workers_reply_t;
 
 /* Checks the header (size limit, magic, version, known type, payload length == the bytes
  * after the header) and stores the type. Returns 0 or a PROTO_E* code with err filled. */
@@ -226,57 +226,57 @@ const char *proto_type_name(int type);
 const char *proto_strerror(int code);
 
 /* HEARTBEAT, BYE, DISCONNECT and WORKERS carry nothing. The decoder accepts exactly type. */
-int proto_encode_empty(proto_buf *b, int type);
+int proto_encode_empty(proto_buf_t *b, int type);
 int proto_decode_empty(const void *data, size_t len, int type, char *err, size_t errlen);
 
-int proto_encode_hello(proto_buf *b, const proto_hello *m);
-int proto_decode_hello(const void *data, size_t len, proto_hello *m, char *err, size_t errlen);
-void proto_hello_free(proto_hello *m);
+int proto_encode_hello(proto_buf_t *b, const proto_hello_t *m);
+int proto_decode_hello(const void *data, size_t len, proto_hello_t *m, char *err, size_t errlen);
+void proto_hello_free(proto_hello_t *m);
 
-int proto_encode_ready(proto_buf *b, const proto_ready *m);
-int proto_encode_welcome(proto_buf *b, const proto_welcome *m);
-int proto_decode_welcome(const void *data, size_t len, proto_welcome *m, char *err, size_t errlen);
-int proto_decode_ready(const void *data, size_t len, proto_ready *m, char *err, size_t errlen);
+int proto_encode_ready(proto_buf_t *b, const proto_ready_t *m);
+int proto_encode_welcome(proto_buf_t *b, const proto_welcome_t *m);
+int proto_decode_welcome(const void *data, size_t len, proto_welcome_t *m, char *err, size_t errlen);
+int proto_decode_ready(const void *data, size_t len, proto_ready_t *m, char *err, size_t errlen);
 
-int proto_encode_frame(proto_buf *b, const proto_frame *m);
-int proto_decode_frame(const void *data, size_t len, proto_frame *m, char *err, size_t errlen);
-void proto_frame_free(proto_frame *m);
+int proto_encode_frame(proto_buf_t *b, const proto_frame_t *m);
+int proto_decode_frame(const void *data, size_t len, proto_frame_t *m, char *err, size_t errlen);
+void proto_frame_free(proto_frame_t *m);
 
-int proto_encode_tile(proto_buf *b, const proto_tile *m);
-int proto_decode_tile(const void *data, size_t len, proto_tile *m, char *err, size_t errlen);
+int proto_encode_tile(proto_buf_t *b, const proto_tile_t *m);
+int proto_decode_tile(const void *data, size_t len, proto_tile_t *m, char *err, size_t errlen);
 
-int proto_encode_result(proto_buf *b, const proto_result *m);
-int proto_decode_result(const void *data, size_t len, proto_result *m, char *err, size_t errlen);
-void proto_result_free(proto_result *m);
+int proto_encode_result(proto_buf_t *b, const proto_result_t *m);
+int proto_decode_result(const void *data, size_t len, proto_result_t *m, char *err, size_t errlen);
+void proto_result_free(proto_result_t *m);
 
-int proto_encode_tile_failed(proto_buf *b, const proto_tile_failed *m);
-int proto_decode_tile_failed(const void *data, size_t len, proto_tile_failed *m, char *err,
+int proto_encode_tile_failed(proto_buf_t *b, const proto_tile_failed_t *m);
+int proto_decode_tile_failed(const void *data, size_t len, proto_tile_failed_t *m, char *err,
                              size_t errlen);
-void proto_tile_failed_free(proto_tile_failed *m);
+void proto_tile_failed_free(proto_tile_failed_t *m);
 
-int proto_encode_submit(proto_buf *b, const proto_submit *m);
-int proto_decode_submit(const void *data, size_t len, proto_submit *m, char *err, size_t errlen);
-void proto_submit_free(proto_submit *m);
+int proto_encode_submit(proto_buf_t *b, const proto_submit_t *m);
+int proto_decode_submit(const void *data, size_t len, proto_submit_t *m, char *err, size_t errlen);
+void proto_submit_free(proto_submit_t *m);
 
 /* type is PROTO_SUBMIT_REPLY, PROTO_CANCEL_REPLY or PROTO_ERROR. */
-int proto_encode_reply(proto_buf *b, int type, const proto_reply *m);
-int proto_decode_reply(const void *data, size_t len, int type, proto_reply *m, char *err,
+int proto_encode_reply(proto_buf_t *b, int type, const proto_reply_t *m);
+int proto_decode_reply(const void *data, size_t len, int type, proto_reply_t *m, char *err,
                        size_t errlen);
-void proto_reply_free(proto_reply *m);
+void proto_reply_free(proto_reply_t *m);
 
 /* type is PROTO_STATUS or PROTO_CANCEL. */
-int proto_encode_job_req(proto_buf *b, int type, const proto_job_req *m);
-int proto_decode_job_req(const void *data, size_t len, int type, proto_job_req *m, char *err,
+int proto_encode_job_req(proto_buf_t *b, int type, const proto_job_req_t *m);
+int proto_decode_job_req(const void *data, size_t len, int type, proto_job_req_t *m, char *err,
                          size_t errlen);
 
-int proto_encode_status_reply(proto_buf *b, const proto_status_reply *m);
-int proto_decode_status_reply(const void *data, size_t len, proto_status_reply *m, char *err,
+int proto_encode_status_reply(proto_buf_t *b, const proto_status_reply_t *m);
+int proto_decode_status_reply(const void *data, size_t len, proto_status_reply_t *m, char *err,
                               size_t errlen);
-void proto_status_reply_free(proto_status_reply *m);
+void proto_status_reply_free(proto_status_reply_t *m);
 
-int proto_encode_workers_reply(proto_buf *b, const proto_workers_reply *m);
-int proto_decode_workers_reply(const void *data, size_t len, proto_workers_reply *m, char *err,
+int proto_encode_workers_reply(proto_buf_t *b, const proto_workers_reply_t *m);
+int proto_decode_workers_reply(const void *data, size_t len, proto_workers_reply_t *m, char *err,
                                size_t errlen);
-void proto_workers_reply_free(proto_workers_reply *m);
+void proto_workers_reply_free(proto_workers_reply_t *m);
 
 #endif

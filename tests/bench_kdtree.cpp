@@ -103,7 +103,7 @@ int brute_knn(const Points &p, const float q[3], float t0, float t1, int k, uint
     int m = 0;
     for (size_t i = 0; i < p.x.size(); i++) {
         if (p.t[i] < t0 || p.t[i] > t1) continue;
-        float d = kd_dist2(q, p.x[i], p.y[i], p.z[i]);
+        float d = kdtree_dist2(q, p.x[i], p.y[i], p.z[i]);
         if (m == k && !(d < d2[m - 1])) continue; // scanned in index order: ties keep the first
         int j = m < k ? m++ : m - 1;
         while (j > 0 && d < d2[j - 1]) {
@@ -119,12 +119,12 @@ size_t brute_capsule(const Points &p, const float a[3], const float b[3], float 
                      float t1)
 {
     float dir[3], len, r2 = r * r, s;
-    kd_segment_setup(a, b, dir, &len);
+    kdtree_segment_setup(a, b, dir, &len);
     size_t m = 0;
     for (size_t i = 0; i < p.x.size(); i++) {
         if (p.t[i] < t0 || p.t[i] > t1) continue;
         float q[3] = {p.x[i], p.y[i], p.z[i]};
-        m += kd_seg_dist2(q, a, dir, len, &s) <= r2;
+        m += kdtree_seg_dist2(q, a, dir, len, &s) <= r2;
     }
     return m;
 }
@@ -143,7 +143,7 @@ using NfTree = nanoflann::KDTreeSingleIndexAdaptor<
 
 // nanoflann has no capsule query: its radius search over the sphere around the segment's
 // midpoint that encloses the cylinder, with this result set counting, as the points arrive, those
-// that pass the tree's own exact test (kd_seg_dist2 and the projection inside [0, len]), so that
+// that pass the tree's own exact test (kdtree_seg_dist2 and the projection inside [0, len]), so that
 // no hit list is built and both count by the same float arithmetic.
 struct NfCylinderCount {
     const SliceCloud &cloud;
@@ -152,7 +152,7 @@ struct NfCylinderCount {
     NfCylinderCount(const SliceCloud &c, const float a_[3], const float b[3], float r) : cloud(c)
     {
         std::memcpy(a, a_, sizeof a);
-        kd_segment_setup(a_, b, dir, &len);
+        kdtree_segment_setup(a_, b, dir, &len);
         r2 = r * r;
         // Widened by 1e-4 so that float rounding in nanoflann's distance drops no hit.
         float rs = (0.5f * len + r) * (1.0f + 1e-4f);
@@ -164,7 +164,7 @@ struct NfCylinderCount {
     bool addPoint(float, uint32_t i)
     {
         float s, q[3] = {cloud.xyz[3 * i], cloud.xyz[3 * i + 1], cloud.xyz[3 * i + 2]};
-        count += kd_seg_dist2(q, a, dir, len, &s) <= r2 && s >= 0.0f && s <= len;
+        count += kdtree_seg_dist2(q, a, dir, len, &s) <= r2 && s >= 0.0f && s <= len;
         return true;
     }
 };
@@ -181,12 +181,12 @@ size_t nf_cylinder_count(const NfTree &tree, const SliceCloud &cloud, const floa
 size_t brute_cylinder(const Points &p, const float a[3], const float b[3], float r, float ts)
 {
     float dir[3], len, r2 = r * r, s;
-    kd_segment_setup(a, b, dir, &len);
+    kdtree_segment_setup(a, b, dir, &len);
     size_t m = 0;
     for (size_t i = 0; i < p.x.size(); i++) {
         if (p.t[i] != ts) continue;
         float q[3] = {p.x[i], p.y[i], p.z[i]};
-        m += kd_seg_dist2(q, a, dir, len, &s) <= r2 && s >= 0.0f && s <= len;
+        m += kdtree_seg_dist2(q, a, dir, len, &s) <= r2 && s >= 0.0f && s <= len;
     }
     return m;
 }

@@ -8,7 +8,7 @@
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
 /* A decoded message that does not re-encode bit for bit means two peers disagree. */
-static void s_same(proto_buf *b, int rc, const uint8_t *data, size_t size)
+static void s_same(proto_buf_t *b, int rc, const uint8_t *data, size_t size)
 {
     if (rc != 0 || b->len != size || memcmp(b->data, data, size) != 0) abort();
 }
@@ -16,53 +16,53 @@ static void s_same(proto_buf *b, int rc, const uint8_t *data, size_t size)
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     char err[256];
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     int type;
 
     for (type = 1; type < PROTO_TYPE_END; type++)
         if (proto_decode_empty(data, size, type, err, sizeof err) == 0)
             s_same(&b, proto_encode_empty(&b, type), data, size);
 
-    proto_hello hello;
+    proto_hello_t hello;
     if (proto_decode_hello(data, size, &hello, err, sizeof err) == 0)
         s_same(&b, proto_encode_hello(&b, &hello), data, size);
     proto_hello_free(&hello);
 
-    proto_ready ready;
+    proto_ready_t ready;
     if (proto_decode_ready(data, size, &ready, err, sizeof err) == 0)
         s_same(&b, proto_encode_ready(&b, &ready), data, size);
 
-    proto_welcome welcome;
+    proto_welcome_t welcome;
     if (proto_decode_welcome(data, size, &welcome, err, sizeof err) == 0)
         s_same(&b, proto_encode_welcome(&b, &welcome), data, size);
 
-    proto_frame frame;
+    proto_frame_t frame;
     if (proto_decode_frame(data, size, &frame, err, sizeof err) == 0)
         s_same(&b, proto_encode_frame(&b, &frame), data, size);
     proto_frame_free(&frame);
 
-    proto_tile tile;
+    proto_tile_t tile;
     if (proto_decode_tile(data, size, &tile, err, sizeof err) == 0)
         s_same(&b, proto_encode_tile(&b, &tile), data, size);
 
-    proto_result result;
+    proto_result_t result;
     if (proto_decode_result(data, size, &result, err, sizeof err) == 0)
         s_same(&b, proto_encode_result(&b, &result), data, size);
     proto_result_free(&result);
 
-    proto_tile_failed failed;
+    proto_tile_failed_t failed;
     if (proto_decode_tile_failed(data, size, &failed, err, sizeof err) == 0)
         s_same(&b, proto_encode_tile_failed(&b, &failed), data, size);
     proto_tile_failed_free(&failed);
 
-    proto_submit submit;
+    proto_submit_t submit;
     if (proto_decode_submit(data, size, &submit, err, sizeof err) == 0)
         s_same(&b, proto_encode_submit(&b, &submit), data, size);
     proto_submit_free(&submit);
 
     static const int replies[3] = {PROTO_SUBMIT_REPLY, PROTO_CANCEL_REPLY, PROTO_ERROR};
     for (int i = 0; i < 3; i++) {
-        proto_reply reply;
+        proto_reply_t reply;
         if (proto_decode_reply(data, size, replies[i], &reply, err, sizeof err) == 0)
             s_same(&b, proto_encode_reply(&b, replies[i], &reply), data, size);
         proto_reply_free(&reply);
@@ -70,17 +70,17 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 
     static const int reqs[2] = {PROTO_STATUS, PROTO_CANCEL};
     for (int i = 0; i < 2; i++) {
-        proto_job_req req;
+        proto_job_req_t req;
         if (proto_decode_job_req(data, size, reqs[i], &req, err, sizeof err) == 0)
             s_same(&b, proto_encode_job_req(&b, reqs[i], &req), data, size);
     }
 
-    proto_status_reply status;
+    proto_status_reply_t status;
     if (proto_decode_status_reply(data, size, &status, err, sizeof err) == 0)
         s_same(&b, proto_encode_status_reply(&b, &status), data, size);
     proto_status_reply_free(&status);
 
-    proto_workers_reply workers;
+    proto_workers_reply_t workers;
     if (proto_decode_workers_reply(data, size, &workers, err, sizeof err) == 0)
         s_same(&b, proto_encode_workers_reply(&b, &workers), data, size);
     proto_workers_reply_free(&workers);

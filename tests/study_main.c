@@ -284,7 +284,7 @@ static double s_cpu_now(void)
 static int s_render_job(int argc, char **argv)
 {
     char err[S_ERRLEN];
-    cli_scene_opts so;
+    cli_scene_opts_t so;
     cli_scene_opts_init(&so, argc);
     const char *pattern = NULL;
     int rc = 2;
@@ -321,7 +321,7 @@ static int s_render_job(int argc, char **argv)
         }
         double cpu = s_cpu_now() - c0, wall = clock_now() - t0;
         char path[4096];
-        image_meta meta = {f, s.spp, s.history, cpu, s.name, s.exr_half};
+        image_meta_t meta = {f, s.spp, s.history, cpu, s.name, s.exr_half};
         if (cli_frame_path(pattern, f, path, sizeof path, err, sizeof err) ||
             image_write(path, s.width, s.height, rgba, &meta, err, sizeof err)) {
             log_error("%s", err);
@@ -406,7 +406,7 @@ static double s_gauss(rng_t *r)
 static double s_kernel_sum(const pset_t *ps, const float q[3], double k2)
 {
     double sum = 0;
-    for (size_t i = 0; i < ps->n; i++) sum += exp(-k2 * (double)kd_dist2(q, ps->x[i], ps->y[i], ps->z[i]));
+    for (size_t i = 0; i < ps->n; i++) sum += exp(-k2 * (double)kdtree_dist2(q, ps->x[i], ps->y[i], ps->z[i]));
     return sqrt(k2 / M_PI) * sum;
 }
 
@@ -671,11 +671,11 @@ static int s_cmd_eq3(int argc, char **argv)
             b[k] = (float)(c[k] + half * dv[k] / dn);
         }
         float L;
-        kd_segment_setup(a + 3 * i, b, dir + 3 * i, &L);
+        kdtree_segment_setup(a + 3 * i, b, dir + 3 * i, &L);
         double sum = 0;
         for (size_t j = 0; j < ps.n; j++) {
             float q[3] = {ps.x[j], ps.y[j], ps.z[j]}, sp;
-            d2[(size_t)i * ps.n + j] = kd_seg_dist2(q, a + 3 * i, dir + 3 * i, L, &sp);
+            d2[(size_t)i * ps.n + j] = kdtree_seg_dist2(q, a + 3 * i, dir + 3 * i, L, &sp);
             /* The analytic side uses the distance from the line, as the renderer does when the
              * particle projects inside the segment (all do: the segment overhangs the bounds). */
             sum += gas_kernel_line_integral(d2[(size_t)i * ps.n + j], sp, 0.0, L, s.k2);
@@ -722,7 +722,7 @@ static int s_cmd_eq3(int argc, char **argv)
 typedef struct {
     size_t n;
     uint32_t *id;
-    vec3 *pos;
+    vec3_t *pos;
     double seconds;
 } s_track;
 
@@ -748,7 +748,7 @@ static double s_track_err(const s_track *a, const s_track *ref, size_t *matched)
         if (a->id[i] < ref->id[j]) i++;
         else if (a->id[i] > ref->id[j]) j++;
         else {
-            vec3 dd = v3_sub(a->pos[i], ref->pos[j]);
+            vec3_t dd = v3_sub(a->pos[i], ref->pos[j]);
             se += v3_dot(dd, dd);
             m++;
             i++;

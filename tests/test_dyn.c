@@ -47,8 +47,8 @@ static void s_single(scene_t *s)
     s->lifetime = INFINITY;
 }
 
-static double s_vdist(vec3 a, vec3 b) { return v3_len(v3_sub(a, b)); }
-static int s_finite(vec3 a) { return isfinite(a.x) && isfinite(a.y) && isfinite(a.z); }
+static double s_vdist(vec3_t a, vec3_t b) { return v3_len(v3_sub(a, b)); }
+static int s_finite(vec3_t a) { return isfinite(a.x) && isfinite(a.y) && isfinite(a.z); }
 
 /* ---- dyn_drag_step ---------------------------------------------------------------------- */
 
@@ -56,7 +56,7 @@ typedef struct { long double x, y, z; } s_lv3;
 
 /* The textbook form with w = u + a/k, in long double: v = w + (v0 - w) e^{-kh},
  * x = x0 + w h + (v0 - w)(1 - e^{-kh})/k. Independent of the code under test's phi form. */
-static void s_closed(vec3 x0, vec3 v0, vec3 u, vec3 a, double k, double h, vec3 *x, vec3 *v)
+static void s_closed(vec3_t x0, vec3_t v0, vec3_t u, vec3_t a, double k, double h, vec3_t *x, vec3_t *v)
 {
     long double K = k, H = h, E = expl(-K * H), P = -expm1l(-K * H) / K;
     long double w[3] = {u.x + a.x / K, u.y + a.y / K, u.z + a.z / K};
@@ -72,14 +72,14 @@ static void s_closed(vec3 x0, vec3 v0, vec3 u, vec3 a, double k, double h, vec3 
 static void test_drag_closed_form(void **state)
 {
     (void)state;
-    const vec3 x0 = v3(0.3, -1, 2), v0 = v3(1, 2, -3), u = v3(0.5, -0.2, 0.1), a = v3(0.4, 9.8, 0);
+    const vec3_t x0 = v3(0.3, -1, 2), v0 = v3(1, 2, -3), u = v3(0.5, -0.2, 0.1), a = v3(0.4, 9.8, 0);
     const double kh[] = {1e-6, 1, 1e3, 1e4}, h = 0.1;
     for (size_t c = 0; c < sizeof kh / sizeof kh[0]; c++) {
         double k = kh[c] / h;
-        vec3 xr, vr;
+        vec3_t xr, vr;
         s_closed(x0, v0, u, a, k, h, &xr, &vr);
 
-        vec3 x = x0, v = v0;
+        vec3_t x = x0, v = v0;
         dyn_drag_step(&x, &v, u, a, k, h);
         assert_true(s_finite(x) && s_finite(v));
         assert_true(s_vdist(x, xr) <= 1e-12 * v3_len(xr));
@@ -97,17 +97,17 @@ static void test_drag_closed_form(void **state)
 static void test_drag_stiff_bounded(void **state)
 {
     (void)state;
-    const vec3 u = v3(1, 0, -1), a = v3(0, 3, 0);
+    const vec3_t u = v3(1, 0, -1), a = v3(0, 3, 0);
     const double h = 0.01, k = 1000 / h;
-    vec3 w = v3_madd(u, a, 1 / k);
+    vec3_t w = v3_madd(u, a, 1 / k);
 
     /* Explicit Euler multiplies v - w by (1 - kh) = -999 per step. */
-    vec3 ve = v3(5, 5, 5);
-    vec3 fe = v3_madd(v3_scale(v3_sub(ve, u), -k), a, 1);
-    vec3 ve1 = v3_madd(ve, fe, h);
+    vec3_t ve = v3(5, 5, 5);
+    vec3_t fe = v3_madd(v3_scale(v3_sub(ve, u), -k), a, 1);
+    vec3_t ve1 = v3_madd(ve, fe, h);
     assert_true(s_vdist(ve1, w) > 900 * s_vdist(ve, w));
 
-    vec3 x = v3(0, 0, 0), v = v3(5, 5, 5);
+    vec3_t x = v3(0, 0, 0), v = v3(5, 5, 5);
     double prev = s_vdist(v, w);
     for (int i = 0; i < 100; i++) {
         dyn_drag_step(&x, &v, u, a, k, h);
@@ -122,22 +122,22 @@ static void test_drag_stiff_bounded(void **state)
 static void test_drag_ballistic_limit(void **state)
 {
     (void)state;
-    const vec3 x0 = v3(1, 2, 3), v0 = v3(-1, 0.5, 2), u = v3(7, 7, 7), a = v3(0, -9.81, 0.5);
+    const vec3_t x0 = v3(1, 2, 3), v0 = v3(-1, 0.5, 2), u = v3(7, 7, 7), a = v3(0, -9.81, 0.5);
     const double h = 0.37;
-    vec3 x = x0, v = v0;
+    vec3_t x = x0, v = v0;
     dyn_drag_step(&x, &v, u, a, 0, h);
-    vec3 xr = v3_add(v3_madd(x0, v0, h), v3_scale(a, h * h / 2)), vr = v3_madd(v0, a, h);
+    vec3_t xr = v3_add(v3_madd(x0, v0, h), v3_scale(a, h * h / 2)), vr = v3_madd(v0, a, h);
     assert_true(s_vdist(x, xr) <= 1e-15 * v3_len(xr));
     assert_true(s_vdist(v, vr) <= 1e-15 * v3_len(vr));
 
     /* k = 1e-12 differs from ballistic by O(k h) only: no 1/k blow-up. */
-    vec3 x2 = x0, v2 = v0;
+    vec3_t x2 = x0, v2 = v0;
     dyn_drag_step(&x2, &v2, u, a, 1e-12, h);
     assert_true(s_vdist(x2, xr) <= 1e-11 * v3_len(xr));
     assert_true(s_vdist(v2, vr) <= 1e-11 * v3_len(vr));
 
     /* h = 0 leaves the state untouched. */
-    vec3 x3 = x0, v3v = v0;
+    vec3_t x3 = x0, v3v = v0;
     dyn_drag_step(&x3, &v3v, u, a, 5, 0);
     assert_memory_equal(&x3, &x0, sizeof x0);
     assert_memory_equal(&v3v, &v0, sizeof v0);
@@ -155,13 +155,13 @@ static void test_curl_noise_divergence_free(void **state)
     double worst = 0, diag_sum = 0, u2 = 0;
     const int npts = 400;
     for (int n = 0; n < npts; n++) {
-        vec3 p = v3(10 * rng_uniform(&r) - 5, 10 * rng_uniform(&r) - 5, 10 * rng_uniform(&r) - 5);
+        vec3_t p = v3(10 * rng_uniform(&r) - 5, 10 * rng_uniform(&r) - 5, 10 * rng_uniform(&r) - 5);
         double t = 10 * rng_uniform(&r);
         double J[3][3], fro = 0;
         for (int j = 0; j < 3; j++) {
-            vec3 dp = v3(j == 0 ? e : 0, j == 1 ? e : 0, j == 2 ? e : 0);
-            vec3 up = dyn_curl_noise(v3_add(p, dp), t, scale, speed, seed);
-            vec3 um = dyn_curl_noise(v3_sub(p, dp), t, scale, speed, seed);
+            vec3_t dp = v3(j == 0 ? e : 0, j == 1 ? e : 0, j == 2 ? e : 0);
+            vec3_t up = dyn_curl_noise(v3_add(p, dp), t, scale, speed, seed);
+            vec3_t um = dyn_curl_noise(v3_sub(p, dp), t, scale, speed, seed);
             J[0][j] = (up.x - um.x) / (2 * e);
             J[1][j] = (up.y - um.y) / (2 * e);
             J[2][j] = (up.z - um.z) / (2 * e);
@@ -173,7 +173,7 @@ static void test_curl_noise_divergence_free(void **state)
         diag_sum += fabs(J[0][0]) + fabs(J[1][1]) + fabs(J[2][2]);
         assert_true(fro > 0);
         if (fabs(div) / fro > worst) worst = fabs(div) / fro;
-        vec3 u = dyn_curl_noise(p, t, scale, speed, seed);
+        vec3_t u = dyn_curl_noise(p, t, scale, speed, seed);
         u2 += v3_dot(u, u);
     }
     print_message("curl noise: worst |div|/|J| = %.3g, mean |J_ii| sum = %.3g, RMS |u| = %.3f\n",
@@ -183,7 +183,7 @@ static void test_curl_noise_divergence_free(void **state)
     assert_true(sqrt(u2 / npts) > 0.7 && sqrt(u2 / npts) < 1.3);
 
     /* The field evolves in time and depends on the seed. */
-    vec3 p = v3(0.1, 0.2, 0.3);
+    vec3_t p = v3(0.1, 0.2, 0.3);
     assert_true(s_vdist(dyn_curl_noise(p, 0, scale, speed, seed), dyn_curl_noise(p, 1, scale, speed, seed)) > 1e-3);
     assert_true(s_vdist(dyn_curl_noise(p, 0, scale, speed, seed), dyn_curl_noise(p, 0, scale, speed, seed + 1)) > 1e-3);
 }
@@ -201,9 +201,9 @@ static void test_sim_uses_curl_noise(void **state)
     dyn_t *d = dyn_new(&s);
     assert_non_null(d);
     dyn_advance_to(d, s.dt);
-    vec3 v;
+    vec3_t v;
     assert_int_equal(dyn_positions(d, NULL, NULL, &v, 1), 1);
-    vec3 ur = v3_madd(s.wind, dyn_curl_noise(s.emit_pos, 0, s.turb_scale, s.turb_speed, s.dyn_seed), 2);
+    vec3_t ur = v3_madd(s.wind, dyn_curl_noise(s.emit_pos, 0, s.turb_scale, s.turb_speed, s.dyn_seed), 2);
     assert_true(s_vdist(v, ur) <= 1e-12 * v3_len(ur));
     dyn_free(d);
 }
@@ -278,11 +278,11 @@ static void test_emission_ballistic(void **state)
         dyn_t *d = dyn_new(&s);
         for (int f = 1; f <= 30; f++) dyn_advance_to(d, f / 24.0);
         uint32_t id[64];
-        vec3 x[64];
+        vec3_t x[64];
         size_t n = dyn_positions(d, id, x, NULL, 64);
         assert_int_equal(n, (size_t)floor(9 * 30 / 24.0) + 1);
         for (size_t i = 0; i < n; i++) {
-            vec3 xr = v3_madd(s.emit_pos, s.emit_vel, 30 / 24.0 - id[i] / 9.0);
+            vec3_t xr = v3_madd(s.emit_pos, s.emit_vel, 30 / 24.0 - id[i] / 9.0);
             assert_true(s_vdist(x[i], xr) <= 1e-12 * v3_len(xr));
         }
         dyn_free(d);
@@ -315,7 +315,7 @@ static void test_deaths(void **state)
     s.world_radius = 1.05;
     d = dyn_new(&s);
     for (int f = 1; f <= 50; f++) dyn_advance_to(d, f / 10.0);
-    vec3 x[8];
+    vec3_t x[8];
     assert_int_equal(dyn_positions(d, id, x, NULL, 8), 2);
     assert_int_equal(id[0], 49);
     assert_int_equal(id[1], 50);
@@ -381,7 +381,7 @@ static void test_export_history(void **state)
     s.history = 3;
     dyn_t *d = dyn_new(&s);
     uint32_t id[S_FRAMES][16];
-    vec3 x[S_FRAMES][16];
+    vec3_t x[S_FRAMES][16];
     size_t n[S_FRAMES];
     double T[S_FRAMES];
     for (int f = 0; f < S_FRAMES; f++) {
@@ -477,13 +477,13 @@ static void test_bad_params(void **state)
 
 /* ---- convergence, extremes ----------------------------------------------------------------- */
 
-static vec3 s_track(const scene_t *s0, double dt, double T)
+static vec3_t s_track(const scene_t *s0, double dt, double T)
 {
     scene_t s = *s0;
     s.dt = dt;
     dyn_t *d = dyn_new(&s);
     dyn_advance_to(d, T);
-    vec3 x;
+    vec3_t x;
     assert_int_equal(dyn_positions(d, NULL, &x, NULL, 1), 1);
     dyn_free(d);
     return x;
@@ -501,7 +501,7 @@ static void test_convergence(void **state)
     s.wind = v3(0.3, 0, 0);
     const double T = 2, dts[] = {0.01, 0.005, 0.0025, 0.00125, 0.000625};
     const int m = 5;
-    vec3 ref = s_track(&s, 1e-6, T);
+    vec3_t ref = s_track(&s, 1e-6, T);
     double le[5], sx = 0, sy = 0, sxx = 0, sxy = 0;
     for (int i = 0; i < m; i++) {
         double e = s_vdist(s_track(&s, dts[i], T), ref);
@@ -531,7 +531,7 @@ static void test_extremes(void **state)
     s.buoyancy = 1e6;
     s.drag = 0.5;
     dyn_t *d;
-    vec3 x, v;
+    vec3_t x, v;
 
     /* 1e6 steps of 1e-6 s, then 100 steps of 1 s. The exact steps compose, so without
      * turbulence both land on the closed form from birth (particle 0: t = 0, x0 = emit_pos,
@@ -550,7 +550,7 @@ static void test_extremes(void **state)
             else for (int f = 1; f <= 100; f++) dyn_advance_to(d, f);
             assert_int_equal(dyn_positions(d, NULL, &x, &v, 1), 1);
             assert_true(s_finite(x) && s_finite(v));
-            vec3 xr, vr, a = v3(0, s.buoyancy, 0);
+            vec3_t xr, vr, a = v3(0, s.buoyancy, 0);
             s_closed(s.emit_pos, s.emit_vel, s.wind, a, s.drag, t_end[c], &xr, &vr);
             if (turb == 0) {
                 assert_true(s_vdist(x, xr) <= 1e-9 * v3_len(xr));
@@ -560,7 +560,7 @@ static void test_extremes(void **state)
                 assert_true(s_vdist(x, xr) <= 4 * s.turbulence * t_end[c]);
             }
             if (c == 1) {   /* k t = 50: e^-50 of the start is left, so v is terminal */
-                vec3 term = v3_madd(s.wind, v3(0, 1, 0), s.buoyancy / s.drag);
+                vec3_t term = v3_madd(s.wind, v3(0, 1, 0), s.buoyancy / s.drag);
                 assert_true(s_vdist(v, term) <= (turb ? 4 * s.turbulence : 1e-12 * v3_len(term)));
             }
             dyn_free(d);
@@ -579,7 +579,7 @@ static void test_extremes(void **state)
         assert_int_equal(dyn_positions(d, NULL, &x, &v, 1), 1);
         assert_true(s_finite(x) && s_finite(v));
         if (kdt >= 10) {
-            vec3 term = v3_madd(s.wind, v3(0, s.buoyancy, 0), 1 / s.drag);
+            vec3_t term = v3_madd(s.wind, v3(0, s.buoyancy, 0), 1 / s.drag);
             assert_true(s_vdist(v, term) <= 1e-9 * v3_len(term));
         }
         dyn_free(d);
@@ -594,7 +594,7 @@ static void test_extremes(void **state)
     s.dt = 1;
     d = dyn_new(&s);
     for (int f = 1; f <= 10; f++) dyn_advance_to(d, f * 0.5);
-    vec3 xs[8];
+    vec3_t xs[8];
     size_t n = dyn_positions(d, NULL, xs, NULL, 8);
     assert_true(n <= 1);    /* only one born exactly at the step end */
     for (size_t i = 0; i < n; i++) assert_true(s_finite(xs[i]) && s_vdist(xs[i], s.emit_pos) <= 1);

@@ -99,7 +99,7 @@ static void test_exr_float_exact(void **state)
     s_path(f, "frame.exr", path, sizeof path);
     float px[W * H * 4];
     s_gradient(px);
-    image_meta m = {.frame = 1, .spp = 4, .history = 2, .seconds = 0.5, .scene_name = "t"};
+    image_meta_t m = {.frame = 1, .spp = 4, .history = 2, .seconds = 0.5, .scene_name = "t"};
     assert_int_equal(image_write(path, W, H, px, &m, err, sizeof err), 0);
 
     int w = 0, h = 0;
@@ -126,7 +126,7 @@ static void test_exr_half_precision(void **state)
     s_path(f, "frame_half.EXR", path, sizeof path);
     float px[W * H * 4];
     s_gradient(px);
-    image_meta m = {.exr_half = 1};
+    image_meta_t m = {.exr_half = 1};
     assert_int_equal(image_write(path, W, H, px, &m, err, sizeof err), 0);
 
     int w = 0, h = 0;
@@ -226,7 +226,7 @@ static void test_exr_metadata(void **state)
     s_path(f, "meta.exr", path, sizeof path);
     float px[W * H * 4];
     s_gradient(px);
-    image_meta m = {.frame = 42, .spp = 256, .history = -3, .seconds = 12.5, .scene_name = "fire"};
+    image_meta_t m = {.frame = 42, .spp = 256, .history = -3, .seconds = 12.5, .scene_name = "fire"};
     assert_int_equal(image_write(path, W, H, px, &m, err, sizeof err), 0);
     int v = 0;
     assert_int_equal(image_read_meta_int(path, "stf:frame", &v, err, sizeof err), 0);
@@ -249,7 +249,7 @@ static void test_png_metadata(void **state)
     char path[256], err[512];
     s_path(f, "meta.png", path, sizeof path);
     const float px[4] = {0.5f, 0.5f, 0.5f, 1.0f};
-    image_meta m = {.frame = 7, .spp = 16, .history = -1, .seconds = 1.0, .scene_name = "x"};
+    image_meta_t m = {.frame = 7, .spp = 16, .history = -1, .seconds = 1.0, .scene_name = "x"};
     assert_int_equal(image_write(path, 1, 1, px, &m, err, sizeof err), 0);
     /* OIIO's PNG writer drops int attributes, so the shim stores them as text; they must come
      * back as the same ints, and text that is not an int must not pass for one. */

@@ -120,7 +120,7 @@ static int s_cand_cmp(const void *pa, const void *pb)
 
 static int s_hit_cmp(const void *pa, const void *pb)
 {
-    const kd_hit *a = pa, *b = pb;
+    const kdtree_hit_t *a = pa, *b = pb;
     return a->idx < b->idx ? -1 : (a->idx > b->idx);
 }
 
@@ -139,7 +139,7 @@ static void s_check_knn(const kdtree_t *kd, const pts_t *p, const float q[3], fl
     for (size_t i = 0; i < p->n; i++) {
         if (p->t[i] < t0 || p->t[i] > t1) continue;
         scratch[m].idx = (uint32_t)i;
-        scratch[m++].d2 = kd_dist2(q, p->x[i], p->y[i], p->z[i]);
+        scratch[m++].d2 = kdtree_dist2(q, p->x[i], p->y[i], p->z[i]);
     }
     qsort(scratch, m, sizeof *scratch, s_cand_cmp);
     uint32_t idx[KMAX];
@@ -155,18 +155,18 @@ static void s_check_knn(const kdtree_t *kd, const pts_t *p, const float q[3], fl
 
 /* Checks count and list for one capsule against brute force; hits and ref hold n entries. */
 static void s_check_capsule(const kdtree_t *kd, const pts_t *p, const float a[3],
-                            const float b[3], float r, float t0, float t1, kd_hit *hits,
-                            kd_hit *ref)
+                            const float b[3], float r, float t0, float t1, kdtree_hit_t *hits,
+                            kdtree_hit_t *ref)
 {
     float dir[3], len;
-    kd_segment_setup(a, b, dir, &len);
+    kdtree_segment_setup(a, b, dir, &len);
     float r2 = r * r;
     size_t m = 0;
     for (size_t i = 0; i < p->n; i++) {
         if (p->t[i] < t0 || p->t[i] > t1) continue;
         float q[3] = {p->x[i], p->y[i], p->z[i]}, s;
-        float d2 = kd_seg_dist2(q, a, dir, len, &s);
-        if (d2 <= r2) ref[m++] = (kd_hit){(uint32_t)i, s, d2};
+        float d2 = kdtree_seg_dist2(q, a, dir, len, &s);
+        if (d2 <= r2) ref[m++] = (kdtree_hit_t){(uint32_t)i, s, d2};
     }
     assert_int_equal(kdtree_capsule_count(kd, a, b, r, t0, t1), m);
     /* The cylinder is the capsule without its caps: the hits projecting inside [0, len]. */
@@ -177,7 +177,7 @@ static void s_check_capsule(const kdtree_t *kd, const pts_t *p, const float a[3]
     assert_int_equal(got, m);
     /* A truncated list is the prefix of the full one (tree order) with the full total. */
     if (m > 1) {
-        kd_hit few[4];
+        kdtree_hit_t few[4];
         size_t cap = m < 4 ? m - 1 : 4;
         assert_int_equal(kdtree_capsule_list(kd, a, b, r, t0, t1, few, cap), m);
         assert_memory_equal(few, hits, cap * sizeof *few);
@@ -220,7 +220,7 @@ static void s_run_queries(const pts_t *p, uint64_t seed, int discrete, float lo,
     assert_non_null(kd);
     assert_int_equal(kdtree_size(kd), p->n);
     cand_t *scratch = xmalloc((p->n + 1) * sizeof *scratch);
-    kd_hit *hits = xmalloc((p->n + 1) * sizeof *hits), *ref = xmalloc((p->n + 1) * sizeof *ref);
+    kdtree_hit_t *hits = xmalloc((p->n + 1) * sizeof *hits), *ref = xmalloc((p->n + 1) * sizeof *ref);
     rng_t r;
     rng_init(&r, seed, 10, 0, 0);
     static const int ks[] = {1, 2, 8, 16, KMAX};
@@ -319,7 +319,7 @@ static void test_empty(void **state)
     assert_int_equal(kdtree_size(kd), 0);
     float q[3] = {0, 0, 0}, b[3] = {1, 0, 0}, d2[4];
     uint32_t idx[4];
-    kd_hit hit[4];
+    kdtree_hit_t hit[4];
     assert_int_equal(kdtree_knn(kd, q, -1e30f, 1e30f, 4, idx, d2), 0);
     assert_int_equal(kdtree_capsule_count(kd, q, b, 10.0f, -1e30f, 1e30f), 0);
     assert_int_equal(kdtree_capsule_list(kd, q, b, 10.0f, -1e30f, 1e30f, hit, 4), 0);
@@ -342,7 +342,7 @@ static void test_single_point(void **state)
     assert_int_equal(kdtree_knn(kd, q, 0.5f, 0.5f, 0, idx, d2), 0);
     /* Segment along y = 0 from x = 0 to x = 10: the point is 4 away, projection s = 3. */
     float a[3] = {0, 0, 0}, b[3] = {10, 0, 0};
-    kd_hit h;
+    kdtree_hit_t h;
     assert_int_equal(kdtree_capsule_count(kd, a, b, 4.0f, 0.0f, 1.0f), 1);
     assert_int_equal(kdtree_capsule_count(kd, a, b, 3.99f, 0.0f, 1.0f), 0);
     assert_int_equal(kdtree_capsule_count(kd, a, b, 4.0f, 0.6f, 1.0f), 0);
@@ -390,7 +390,7 @@ static void test_enclosing_and_determinism(void **state)
     for (size_t i = 0; i < p.n; i++) inwin += p.t[i] >= 0.25f && p.t[i] <= 0.75f;
     assert_int_equal(kdtree_capsule_count(k1, a, b, 100.0f, 0.25f, 0.75f), inwin);
     assert_int_equal(kdtree_capsule_count(k1, a, b, 100.0f, -1.0f, 2.0f), p.n);
-    kd_hit *h1 = xmalloc(p.n * sizeof *h1), *h2 = xmalloc(p.n * sizeof *h2);
+    kdtree_hit_t *h1 = xmalloc(p.n * sizeof *h1), *h2 = xmalloc(p.n * sizeof *h2);
     float c[3] = {0.5f, 0.5f, 0.5f};
     size_t m1 = kdtree_capsule_list(k1, a, c, 1.5f, 0.0f, 0.5f, h1, p.n);
     size_t m2 = kdtree_capsule_list(k2, a, c, 1.5f, 0.0f, 0.5f, h2, p.n);
@@ -408,10 +408,10 @@ static void test_segment_setup(void **state)
 {
     (void)state;
     float a[3] = {1, 2, 3}, b[3] = {1, 5, 7}, dir[3], len;
-    kd_segment_setup(a, b, dir, &len);
+    kdtree_segment_setup(a, b, dir, &len);
     assert_true(len == 5.0f);
     assert_true(dir[0] == 0.0f && dir[1] == 0.6f && dir[2] == 0.8f);
-    kd_segment_setup(a, a, dir, &len);
+    kdtree_segment_setup(a, a, dir, &len);
     assert_true(len == 0.0f);
     assert_true(dir[0] == 1.0f && dir[1] == 0.0f && dir[2] == 0.0f);
 }

@@ -88,7 +88,7 @@ static s_reply s_request1(const void *data, size_t len)
 static void s_expect_reply(s_reply *r, int type, int status, const char *needle)
 {
     assert_int_equal(r->type, type);
-    proto_reply rep;
+    proto_reply_t rep;
     assert_int_equal(proto_decode_reply(r->data, r->len, type, &rep, s_err, sizeof s_err), 0);
     assert_int_equal(rep.status, status);
     if (status != PROTO_ST_OK) assert_true(strlen(rep.message) > 0);
@@ -97,15 +97,15 @@ static void s_expect_reply(s_reply *r, int type, int status, const char *needle)
     s_reply_free(r);
 }
 
-static void s_encode_status(proto_buf *b, uint64_t job)
+static void s_encode_status(proto_buf_t *b, uint64_t job)
 {
-    proto_job_req q = {job};
+    proto_job_req_t q = {job};
     assert_int_equal(proto_encode_job_req(b, PROTO_STATUS, &q), 0);
 }
 
-static void s_encode_submit(proto_buf *b, const char *scene, const char *output)
+static void s_encode_submit(proto_buf_t *b, const char *scene, const char *output)
 {
-    proto_submit sub = {(char *)scene, 1, 2, (char *)output, 0, 0};
+    proto_submit_t sub = {(char *)scene, 1, 2, (char *)output, 0, 0};
     assert_int_equal(proto_encode_submit(b, &sub), 0);
 }
 
@@ -136,8 +136,8 @@ static int s_setup(void **state)
     }
     s_ctx = zmq_ctx_new();
     if (!s_ctx) return -1;
-    proto_buf b = {0};
-    proto_job_req q = {0};
+    proto_buf_t b = {0};
+    proto_job_req_t q = {0};
     if (proto_encode_job_req(&b, PROTO_STATUS, &q)) return -1;
     int up = 0;
     for (int i = 0; i < 50 && !up; i++) {
@@ -208,7 +208,7 @@ static void test_empty(void **state)
 static void test_wrong_version(void **state)
 {
     (void)state;
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     s_encode_status(&b, 0);
     b.data[4] = PROTO_VERSION + 1; /* version is the little-endian u16 after the magic */
     s_reply r = s_request1(b.data, b.len);
@@ -220,7 +220,7 @@ static void test_wrong_version(void **state)
 static void test_truncated_submit(void **state)
 {
     (void)state;
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     s_encode_submit(&b, "[image]\nwidth = 64\n", "/tmp/x_%04d.exr");
     /* Cut inside the payload: the header's length no longer matches. */
     s_reply r = s_request1(b.data, b.len - 7);
@@ -238,7 +238,7 @@ static void test_truncated_submit(void **state)
 static void test_multipart(void **state)
 {
     (void)state;
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     s_encode_status(&b, 0);
     const void *parts[2] = {b.data, b.data};
     size_t lens[2] = {b.len, b.len};
@@ -251,11 +251,11 @@ static void test_multipart(void **state)
 static void test_unknown_job(void **state)
 {
     (void)state;
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     s_encode_status(&b, 12345);
     s_reply r = s_request1(b.data, b.len);
     s_expect_reply(&r, PROTO_ERROR, PROTO_ST_NOTFOUND, "12345");
-    proto_job_req q = {12345};
+    proto_job_req_t q = {12345};
     assert_int_equal(proto_encode_job_req(&b, PROTO_CANCEL, &q), 0);
     r = s_request1(b.data, b.len);
     s_expect_reply(&r, PROTO_CANCEL_REPLY, PROTO_ST_NOTFOUND, "");
@@ -266,7 +266,7 @@ static void test_unknown_job(void **state)
 static void test_bad_scene(void **state)
 {
     (void)state;
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     s_encode_submit(&b, "[gas]\nk2 = -1\n", "/tmp/x_%04d.exr");
     s_reply r = s_request1(b.data, b.len);
     s_expect_reply(&r, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, "k2");
@@ -284,12 +284,12 @@ static void test_bad_scene(void **state)
 static void test_stranger_messages(void **state)
 {
     (void)state;
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     assert_int_equal(proto_encode_empty(&b, PROTO_HEARTBEAT), 0);
     s_reply r = s_request1(b.data, b.len);
     assert_int_equal(r.type, PROTO_DISCONNECT); /* "say HELLO first" */
     s_reply_free(&r);
-    proto_tile t = {1, 1, 0, 1, {0, 0, 8, 8}};
+    proto_tile_t t = {1, 1, 0, 1, {0, 0, 8, 8}};
     assert_int_equal(proto_encode_tile(&b, &t), 0);
     r = s_request1(b.data, b.len);
     s_expect_reply(&r, PROTO_ERROR, PROTO_ST_BADREQ, "unexpected message type");
@@ -305,7 +305,7 @@ static void test_oversized(void **state)
     size_t n = proto_max_to_master(32 * 32) + 1;
     unsigned char *big = calloc(1, n);
     assert_non_null(big);
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     s_encode_status(&b, 0);
     memcpy(big, b.data, PROTO_HEADER_SIZE);
     s_reply r = s_request1(big, n);
@@ -323,11 +323,11 @@ static void test_oversized(void **state)
 static void test_still_serving(void **state)
 {
     (void)state;
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     s_encode_status(&b, 0);
     s_reply r = s_request1(b.data, b.len);
     assert_int_equal(r.type, PROTO_STATUS_REPLY);
-    proto_status_reply st;
+    proto_status_reply_t st;
     assert_int_equal(proto_decode_status_reply(r.data, r.len, &st, s_err, sizeof s_err), 0);
     assert_int_equal(st.count, 0);
     proto_status_reply_free(&st);
@@ -338,7 +338,7 @@ static void test_still_serving(void **state)
     s_encode_submit(&b, "[image]\nwidth = 8\nheight = 8\n", out);
     r = s_request1(b.data, b.len);
     assert_int_equal(r.type, PROTO_SUBMIT_REPLY);
-    proto_reply rep;
+    proto_reply_t rep;
     assert_int_equal(proto_decode_reply(r.data, r.len, PROTO_SUBMIT_REPLY, &rep, s_err, sizeof s_err), 0);
     assert_int_equal(rep.status, PROTO_ST_OK);
     assert_int_equal(rep.job, 1);
@@ -391,11 +391,11 @@ static void test_broken_worker(void **state)
     int linger = 0;
     assert_int_equal(zmq_setsockopt(sock, ZMQ_LINGER, &linger, sizeof linger), 0);
     assert_int_equal(zmq_connect(sock, s_ep), 0);
-    proto_buf b = {0};
-    proto_hello h = {0, "broken", 4242, 1};
+    proto_buf_t b = {0};
+    proto_hello_t h = {0, "broken", 4242, 1};
     assert_int_equal(proto_encode_hello(&b, &h), 0);
     assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
-    proto_ready rd = {1};
+    proto_ready_t rd = {1};
     assert_int_equal(proto_encode_ready(&b, &rd), 0);
     assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
     assert_int_equal(s_recv_type(sock, S_REPLY_MS), PROTO_WELCOME);
@@ -414,7 +414,7 @@ static void test_broken_worker(void **state)
     assert_int_equal(proto_encode_empty(&b, PROTO_WORKERS), 0);
     s_reply r = s_request1(b.data, b.len);
     assert_int_equal(r.type, PROTO_WORKERS_REPLY);
-    proto_workers_reply wr;
+    proto_workers_reply_t wr;
     assert_int_equal(proto_decode_workers_reply(r.data, r.len, &wr, s_err, sizeof s_err), 0);
     assert_int_equal(wr.count, 1);
     assert_string_equal(wr.workers[0].name, "broken");

@@ -18,7 +18,7 @@ static char s_err[256];
  * identical (the format is canonical). Returns the decoder's code. */
 static int s_decode_any(int type, const unsigned char *d, size_t n)
 {
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     int rc;
     switch (type) {
     case PROTO_HEARTBEAT: case PROTO_BYE: case PROTO_DISCONNECT: case PROTO_WORKERS:
@@ -26,80 +26,80 @@ static int s_decode_any(int type, const unsigned char *d, size_t n)
         if (!rc) assert_int_equal(proto_encode_empty(&b, type), 0);
         break;
     case PROTO_HELLO: {
-        proto_hello m;
+        proto_hello_t m;
         rc = proto_decode_hello(d, n, &m, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_hello(&b, &m), 0);
         proto_hello_free(&m);
         break;
     }
     case PROTO_READY: {
-        proto_ready m;
+        proto_ready_t m;
         rc = proto_decode_ready(d, n, &m, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_ready(&b, &m), 0);
         break;
     }
     case PROTO_WELCOME: {
-        proto_welcome m;
+        proto_welcome_t m;
         rc = proto_decode_welcome(d, n, &m, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_welcome(&b, &m), 0);
         break;
     }
     case PROTO_FRAME: {
-        proto_frame m;
+        proto_frame_t m;
         rc = proto_decode_frame(d, n, &m, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_frame(&b, &m), 0);
         proto_frame_free(&m);
         break;
     }
     case PROTO_TILE: {
-        proto_tile m;
+        proto_tile_t m;
         rc = proto_decode_tile(d, n, &m, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_tile(&b, &m), 0);
         break;
     }
     case PROTO_RESULT: {
-        proto_result m;
+        proto_result_t m;
         rc = proto_decode_result(d, n, &m, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_result(&b, &m), 0);
         proto_result_free(&m);
         break;
     }
     case PROTO_TILE_FAILED: {
-        proto_tile_failed m;
+        proto_tile_failed_t m;
         rc = proto_decode_tile_failed(d, n, &m, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_tile_failed(&b, &m), 0);
         proto_tile_failed_free(&m);
         break;
     }
     case PROTO_SUBMIT: {
-        proto_submit m;
+        proto_submit_t m;
         rc = proto_decode_submit(d, n, &m, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_submit(&b, &m), 0);
         proto_submit_free(&m);
         break;
     }
     case PROTO_SUBMIT_REPLY: case PROTO_CANCEL_REPLY: case PROTO_ERROR: {
-        proto_reply m;
+        proto_reply_t m;
         rc = proto_decode_reply(d, n, type, &m, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_reply(&b, type, &m), 0);
         proto_reply_free(&m);
         break;
     }
     case PROTO_STATUS: case PROTO_CANCEL: {
-        proto_job_req m;
+        proto_job_req_t m;
         rc = proto_decode_job_req(d, n, type, &m, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_job_req(&b, type, &m), 0);
         break;
     }
     case PROTO_STATUS_REPLY: {
-        proto_status_reply m;
+        proto_status_reply_t m;
         rc = proto_decode_status_reply(d, n, &m, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_status_reply(&b, &m), 0);
         proto_status_reply_free(&m);
         break;
     }
     case PROTO_WORKERS_REPLY: {
-        proto_workers_reply m;
+        proto_workers_reply_t m;
         rc = proto_decode_workers_reply(d, n, &m, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_workers_reply(&b, &m), 0);
         proto_workers_reply_free(&m);
@@ -139,7 +139,7 @@ static void s_make_pset(pset_t *ps, int history)
     }
 }
 
-static proto_job_info s_jobs[2] = {
+static proto_job_info_t s_jobs[2] = {
     {.id = 1, .state = PROTO_JOB_RUNNING, .frame = 7, .frames_done = 6, .frames_total = 48,
      .tiles_done = 10, .tiles_total = 64, .tiles_inflight = 12, .workers = 3, .eta = 93.5,
      .priority = 5, .message = "", .output = "/tmp/out/f%04d.exr"},
@@ -147,7 +147,7 @@ static proto_job_info s_jobs[2] = {
      .tiles_done = 0, .tiles_total = 16, .tiles_inflight = 0, .workers = 0, .eta = -1,
      .priority = -2, .message = "tile 3 failed on 3 workers", .output = "/x/%d.png"},
 };
-static proto_worker_info s_workers[2] = {
+static proto_worker_info_t s_workers[2] = {
     {.name = "alpha:101", .pid = 101, .cores = 8, .state = PROTO_WORKER_BUSY,
      .tiles_done = 1ull << 40, .tiles_inflight = 24, .last_seen = 0.25, .failures = 1},
     {.name = "beta:7", .pid = 7, .cores = 1, .state = PROTO_WORKER_LOST, .tiles_done = 0,
@@ -156,7 +156,7 @@ static proto_worker_info s_workers[2] = {
 static float s_pix[3 * 2 * 4];
 
 /* Encodes sample k of a list covering every type; returns its type, or 0 past the end. */
-static int s_sample(int k, proto_buf *b)
+static int s_sample(int k, proto_buf_t *b)
 {
     static pset_t ps1, ps5;
     if (ps1.nsteps == 0) {
@@ -170,72 +170,72 @@ static int s_sample(int k, proto_buf *b)
     case 2: assert_int_equal(proto_encode_empty(b, PROTO_DISCONNECT), 0); return PROTO_DISCONNECT;
     case 3: assert_int_equal(proto_encode_empty(b, PROTO_WORKERS), 0); return PROTO_WORKERS;
     case 4: {
-        proto_hello m = {.caps = PROTO_CAP_ANALYTIC | PROTO_CAP_CURVE, .name = "host:42",
+        proto_hello_t m = {.caps = PROTO_CAP_ANALYTIC | PROTO_CAP_CURVE, .name = "host:42",
                          .pid = 42, .cores = 16};
         assert_int_equal(proto_encode_hello(b, &m), 0);
         return PROTO_HELLO;
     }
     case 5: {
-        proto_ready m = {.credit = 48};
+        proto_ready_t m = {.credit = 48};
         assert_int_equal(proto_encode_ready(b, &m), 0);
         return PROTO_READY;
     }
     case 6: case 7: {
-        proto_frame m = {.job = 0x0102030405060708ull, .frame = -3, .scene = "[gas]\nrate=5\n",
+        proto_frame_t m = {.job = 0x0102030405060708ull, .frame = -3, .scene = "[gas]\nrate=5\n",
                          .fields = k == 7 ? PROTO_FIELD_ID : 0, .pset = k == 7 ? ps5 : ps1};
         assert_int_equal(proto_encode_frame(b, &m), 0);
         return PROTO_FRAME;
     }
     case 8: {
-        proto_tile m = {.job = 9, .frame = 2, .tile = 33, .attempt = 2,
+        proto_tile_t m = {.job = 9, .frame = 2, .tile = 33, .attempt = 2,
                         .rect = {.x0 = 64, .y0 = 128, .w = 3, .h = 2}};
         assert_int_equal(proto_encode_tile(b, &m), 0);
         return PROTO_TILE;
     }
     case 9: {
-        proto_result m = {.job = 9, .frame = 2, .tile = 33, .attempt = 2,
+        proto_result_t m = {.job = 9, .frame = 2, .tile = 33, .attempt = 2,
                           .rect = {.x0 = 64, .y0 = 128, .w = 3, .h = 2}, .seconds = 1.5,
                           .samples = 6 * 64, .pixels = s_pix};
         assert_int_equal(proto_encode_result(b, &m), 0);
         return PROTO_RESULT;
     }
     case 10: {
-        proto_tile_failed m = {.job = 9, .frame = 2, .tile = 33, .attempt = 1,
+        proto_tile_failed_t m = {.job = 9, .frame = 2, .tile = 33, .attempt = 1,
                                .message = "out of memory"};
         assert_int_equal(proto_encode_tile_failed(b, &m), 0);
         return PROTO_TILE_FAILED;
     }
     case 11: {
-        proto_submit m = {.scene = "[image]\nwidth=64\n", .first = 1, .last = 48,
+        proto_submit_t m = {.scene = "[image]\nwidth=64\n", .first = 1, .last = 48,
                           .output = "/tmp/o/f%04d.exr", .priority = -1, .flags = PROTO_SUBMIT_IDS};
         assert_int_equal(proto_encode_submit(b, &m), 0);
         return PROTO_SUBMIT;
     }
     case 12: case 13: case 14: {
         static const int types[3] = {PROTO_SUBMIT_REPLY, PROTO_CANCEL_REPLY, PROTO_ERROR};
-        proto_reply m = {.status = k == 12 ? PROTO_ST_OK : PROTO_ST_NOTFOUND,
+        proto_reply_t m = {.status = k == 12 ? PROTO_ST_OK : PROTO_ST_NOTFOUND,
                          .job = k == 12 ? 77 : 0, .message = k == 12 ? "" : "no job 5"};
         assert_int_equal(proto_encode_reply(b, types[k - 12], &m), 0);
         return types[k - 12];
     }
     case 15: case 16: {
-        proto_job_req m = {.job = 5};
+        proto_job_req_t m = {.job = 5};
         int type = k == 15 ? PROTO_STATUS : PROTO_CANCEL;
         assert_int_equal(proto_encode_job_req(b, type, &m), 0);
         return type;
     }
     case 17: {
-        proto_status_reply m = {.count = 2, .jobs = s_jobs};
+        proto_status_reply_t m = {.count = 2, .jobs = s_jobs};
         assert_int_equal(proto_encode_status_reply(b, &m), 0);
         return PROTO_STATUS_REPLY;
     }
     case 18: {
-        proto_workers_reply m = {.count = 2, .workers = s_workers};
+        proto_workers_reply_t m = {.count = 2, .workers = s_workers};
         assert_int_equal(proto_encode_workers_reply(b, &m), 0);
         return PROTO_WORKERS_REPLY;
     }
     case 19: {
-        proto_welcome m = {.heartbeat_ms = 250};
+        proto_welcome_t m = {.heartbeat_ms = 250};
         assert_int_equal(proto_encode_welcome(b, &m), 0);
         return PROTO_WELCOME;
     }
@@ -251,10 +251,10 @@ static int s_sample(int k, proto_buf *b)
 static void s_frame_roundtrip(int history, uint32_t fields)
 {
     pset_t ps;
-    proto_buf b = {0};
-    proto_frame out;
+    proto_buf_t b = {0};
+    proto_frame_t out;
     s_make_pset(&ps, history);
-    proto_frame in = {.job = 42, .frame = 17, .scene = "[anim]\nfps=24\n", .fields = fields,
+    proto_frame_t in = {.job = 42, .frame = 17, .scene = "[anim]\nfps=24\n", .fields = fields,
                       .pset = ps};
     assert_int_equal(proto_encode_frame(&b, &in), 0);
     /* 12 header + job 8 + frame 4 + scene 4+len + tc 8 + step_dt 8 + nsteps 2
@@ -296,7 +296,7 @@ static void test_frame_roundtrip(void **state)
 static void test_header_bytes(void **state)
 {
     (void)state;
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     int type = 0;
     assert_int_equal(proto_encode_empty(&b, PROTO_HEARTBEAT), 0);
     static const unsigned char hb[12] = {'S', 'T', 'F', '1', PROTO_VERSION, 0, PROTO_HEARTBEAT, 0,
@@ -306,7 +306,7 @@ static void test_header_bytes(void **state)
     assert_int_equal(proto_peek_type(b.data, b.len, &type, s_err, sizeof s_err), 0);
     assert_int_equal(type, PROTO_HEARTBEAT);
 
-    proto_tile t = {.job = 0x1122334455667788ull, .frame = -2, .tile = 0x01020304u, .attempt = 5,
+    proto_tile_t t = {.job = 0x1122334455667788ull, .frame = -2, .tile = 0x01020304u, .attempt = 5,
                     .rect = {.x0 = 256, .y0 = 1, .w = 64, .h = 0x102}};
     assert_int_equal(proto_encode_tile(&b, &t), 0);
     static const unsigned char tb[48] = {
@@ -317,7 +317,7 @@ static void test_header_bytes(void **state)
     assert_memory_equal(b.data, tb, 48);
 
     /* 1.5 = 0x3FF8000000000000: seconds sit after job, frame, tile, attempt and rect. */
-    proto_result r = {.rect = {0, 0, 1, 1}, .seconds = 1.5, .pixels = (float[4]){1.0f, -2.0f, 0, 0}};
+    proto_result_t r = {.rect = {0, 0, 1, 1}, .seconds = 1.5, .pixels = (float[4]){1.0f, -2.0f, 0, 0}};
     assert_int_equal(proto_encode_result(&b, &r), 0);
     static const unsigned char sec[8] = {0, 0, 0, 0, 0, 0, 0xf8, 0x3f};
     assert_memory_equal(b.data + 48, sec, 8);
@@ -330,11 +330,11 @@ static void test_header_bytes(void **state)
 static void test_roundtrip_fields(void **state)
 {
     (void)state;
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     int k, type;
 
     s_sample(4, &b);
-    proto_hello h;
+    proto_hello_t h;
     assert_int_equal(proto_decode_hello(b.data, b.len, &h, s_err, sizeof s_err), 0);
     assert_int_equal(h.caps, PROTO_CAP_ANALYTIC | PROTO_CAP_CURVE);
     assert_string_equal(h.name, "host:42");
@@ -343,14 +343,14 @@ static void test_roundtrip_fields(void **state)
     proto_hello_free(&h);
 
     s_sample(5, &b);
-    proto_ready rd;
+    proto_ready_t rd;
     assert_int_equal(proto_decode_ready(b.data, b.len, &rd, s_err, sizeof s_err), 0);
     assert_int_equal(rd.credit, 48);
     s_sample(19, &b);
-    proto_welcome wm;
+    proto_welcome_t wm;
     assert_int_equal(proto_decode_welcome(b.data, b.len, &wm, s_err, sizeof s_err), 0);
     assert_int_equal(wm.heartbeat_ms, 250);
-    proto_welcome bad = {.heartbeat_ms = PROTO_MAX_HEARTBEAT_MS + 1};
+    proto_welcome_t bad = {.heartbeat_ms = PROTO_MAX_HEARTBEAT_MS + 1};
     assert_int_equal(proto_encode_welcome(&b, &bad), PROTO_EINVAL);
     bad.heartbeat_ms = PROTO_MIN_HEARTBEAT_MS - 1;
     assert_int_equal(proto_encode_welcome(&b, &bad), PROTO_EINVAL);
@@ -361,13 +361,13 @@ static void test_roundtrip_fields(void **state)
     assert_int_equal(wm.heartbeat_ms, 0);
 
     s_sample(8, &b);
-    proto_tile t;
+    proto_tile_t t;
     assert_int_equal(proto_decode_tile(b.data, b.len, &t, s_err, sizeof s_err), 0);
     assert_true(t.job == 9 && t.frame == 2 && t.tile == 33 && t.attempt == 2);
     assert_true(t.rect.x0 == 64 && t.rect.y0 == 128 && t.rect.w == 3 && t.rect.h == 2);
 
     s_sample(9, &b);
-    proto_result r;
+    proto_result_t r;
     assert_int_equal(proto_decode_result(b.data, b.len, &r, s_err, sizeof s_err), 0);
     assert_true(r.job == 9 && r.frame == 2 && r.tile == 33 && r.attempt == 2);
     assert_true(r.rect.w == 3 && r.rect.h == 2 && r.seconds == 1.5 && r.samples == 384);
@@ -375,14 +375,14 @@ static void test_roundtrip_fields(void **state)
     proto_result_free(&r);
 
     s_sample(10, &b);
-    proto_tile_failed f;
+    proto_tile_failed_t f;
     assert_int_equal(proto_decode_tile_failed(b.data, b.len, &f, s_err, sizeof s_err), 0);
     assert_true(f.job == 9 && f.frame == 2 && f.tile == 33 && f.attempt == 1);
     assert_string_equal(f.message, "out of memory");
     proto_tile_failed_free(&f);
 
     s_sample(11, &b);
-    proto_submit s;
+    proto_submit_t s;
     assert_int_equal(proto_decode_submit(b.data, b.len, &s, s_err, sizeof s_err), 0);
     assert_string_equal(s.scene, "[image]\nwidth=64\n");
     assert_string_equal(s.output, "/tmp/o/f%04d.exr");
@@ -391,7 +391,7 @@ static void test_roundtrip_fields(void **state)
 
     for (k = 12; k <= 14; k++) {
         type = s_sample(k, &b);
-        proto_reply rp;
+        proto_reply_t rp;
         assert_int_equal(proto_decode_reply(b.data, b.len, type, &rp, s_err, sizeof s_err), 0);
         assert_int_equal(rp.status, k == 12 ? PROTO_ST_OK : PROTO_ST_NOTFOUND);
         assert_true(rp.job == (k == 12 ? 77u : 0u));
@@ -401,17 +401,17 @@ static void test_roundtrip_fields(void **state)
 
     for (k = 15; k <= 16; k++) {
         type = s_sample(k, &b);
-        proto_job_req jr;
+        proto_job_req_t jr;
         assert_int_equal(proto_decode_job_req(b.data, b.len, type, &jr, s_err, sizeof s_err), 0);
         assert_true(jr.job == 5);
     }
 
     s_sample(17, &b);
-    proto_status_reply sr;
+    proto_status_reply_t sr;
     assert_int_equal(proto_decode_status_reply(b.data, b.len, &sr, s_err, sizeof s_err), 0);
     assert_int_equal(sr.count, 2);
     for (int i = 0; i < 2; i++) {
-        const proto_job_info *a = &sr.jobs[i], *e = &s_jobs[i];
+        const proto_job_info_t *a = &sr.jobs[i], *e = &s_jobs[i];
         assert_true(a->id == e->id && a->state == e->state && a->frame == e->frame);
         assert_true(a->frames_done == e->frames_done && a->frames_total == e->frames_total);
         assert_true(a->tiles_done == e->tiles_done && a->tiles_total == e->tiles_total);
@@ -423,11 +423,11 @@ static void test_roundtrip_fields(void **state)
     proto_status_reply_free(&sr);
 
     s_sample(18, &b);
-    proto_workers_reply wr;
+    proto_workers_reply_t wr;
     assert_int_equal(proto_decode_workers_reply(b.data, b.len, &wr, s_err, sizeof s_err), 0);
     assert_int_equal(wr.count, 2);
     for (int i = 0; i < 2; i++) {
-        const proto_worker_info *a = &wr.workers[i], *e = &s_workers[i];
+        const proto_worker_info_t *a = &wr.workers[i], *e = &s_workers[i];
         assert_string_equal(a->name, e->name);
         assert_true(a->pid == e->pid && a->cores == e->cores && a->state == e->state);
         assert_true(a->tiles_done == e->tiles_done && a->tiles_inflight == e->tiles_inflight);
@@ -435,7 +435,7 @@ static void test_roundtrip_fields(void **state)
     }
     proto_workers_reply_free(&wr);
 
-    proto_status_reply empty = {0};
+    proto_status_reply_t empty = {0};
     assert_int_equal(proto_encode_status_reply(&b, &empty), 0);
     assert_int_equal(b.len, 16);
     assert_int_equal(proto_decode_status_reply(b.data, b.len, &sr, s_err, sizeof s_err), 0);
@@ -454,7 +454,7 @@ static void s_put32(unsigned char *p, uint32_t v)
 static void test_reject_framing(void **state)
 {
     (void)state;
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     int type;
     for (int k = 0; (type = s_sample(k, &b)) != 0; k++) {
         size_t n = b.len;
@@ -507,8 +507,8 @@ static void test_reject_framing(void **state)
 static void test_reject_frame(void **state)
 {
     (void)state;
-    proto_buf b = {0};
-    proto_frame m;
+    proto_buf_t b = {0};
+    proto_frame_t m;
     s_sample(7, &b);
     size_t sl = strlen("[gas]\nrate=5\n"), n = b.len;
     unsigned char *d = xmalloc(n);
@@ -556,7 +556,7 @@ static void test_reject_frame(void **state)
     /* Encoders refuse what decoders refuse. */
     pset_t ps;
     s_make_pset(&ps, 3);
-    proto_frame in = {.scene = "x", .pset = ps};
+    proto_frame_t in = {.scene = "x", .pset = ps};
     in.pset.nsteps = PSET_MAX_STEPS + 1;
     assert_int_equal(proto_encode_frame(&b, &in), PROTO_EINVAL);
     assert_int_equal(b.len, 0);
@@ -580,9 +580,9 @@ static void test_reject_frame(void **state)
 static void test_reject_rects(void **state)
 {
     (void)state;
-    proto_buf b = {0};
-    proto_tile t;
-    static const proto_rect bad[] = {
+    proto_buf_t b = {0};
+    proto_tile_t t;
+    static const proto_rect_t bad[] = {
         {-1, 0, 8, 8}, {0, -5, 8, 8}, {0, 0, 0, 8}, {0, 0, 8, -1}, {0, 0, INT32_MIN, 8},
         {PROTO_MAX_DIM - 7, 0, 8, 8}, {0, 0, PROTO_MAX_DIM + 1, 1}, {INT32_MAX, 0, INT32_MAX, 1},
         {0, 0, PROTO_MAX_DIM, PROTO_MAX_DIM}, {0, 0, 8192, 4096},
@@ -597,14 +597,14 @@ static void test_reject_rects(void **state)
         s_put32(d + 40, (uint32_t)bad[i].w);
         s_put32(d + 44, (uint32_t)bad[i].h);
         assert_int_equal(proto_decode_tile(d, 48, &t, s_err, sizeof s_err), PROTO_EINVAL);
-        proto_tile in = {.rect = bad[i]};
+        proto_tile_t in = {.rect = bad[i]};
         assert_int_equal(proto_encode_tile(&b, &in), PROTO_EINVAL);
         s_sample(8, &b);
     }
     /* The largest legal tiles. */
-    proto_tile in = {.rect = {PROTO_MAX_DIM - 1, 0, 1, PROTO_MAX_DIM}};
+    proto_tile_t in = {.rect = {PROTO_MAX_DIM - 1, 0, 1, PROTO_MAX_DIM}};
     assert_int_equal(proto_encode_tile(&b, &in), 0);
-    in.rect = (proto_rect){0, 0, 4096, 4096};
+    in.rect = (proto_rect_t){0, 0, 4096, 4096};
     assert_int_equal(proto_encode_tile(&b, &in), 0);
     assert_int_equal(proto_decode_tile(b.data, b.len, &t, s_err, sizeof s_err), 0);
     proto_buf_free(&b);
@@ -613,8 +613,8 @@ static void test_reject_rects(void **state)
 static void test_reject_result(void **state)
 {
     (void)state;
-    proto_buf b = {0};
-    proto_result r;
+    proto_buf_t b = {0};
+    proto_result_t r;
     s_sample(9, &b);
     size_t n = b.len;
     unsigned char *d = xmalloc(n);
@@ -641,7 +641,7 @@ static void test_reject_result(void **state)
     d[55] = 0x7f;
     d[54] = 0xf8;
     assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_EINVAL);
-    proto_result in = {.rect = {0, 0, 2, 2}, .pixels = NULL};
+    proto_result_t in = {.rect = {0, 0, 2, 2}, .pixels = NULL};
     assert_int_equal(proto_encode_result(&b, &in), PROTO_EINVAL);
     free(d);
     proto_buf_free(&b);
@@ -651,12 +651,12 @@ static void test_reject_result(void **state)
 static void test_max_to_master(void **state)
 {
     (void)state;
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     const int edges[] = {1, 32, 512};
     for (size_t i = 0; i < sizeof edges / sizeof edges[0]; i++) {
         int e = edges[i];
         float *px = xcalloc((size_t)e * e * 4, sizeof(float));
-        proto_result r = {.job = 1, .frame = 1, .rect = {0, 0, e, e}, .pixels = px};
+        proto_result_t r = {.job = 1, .frame = 1, .rect = {0, 0, e, e}, .pixels = px};
         assert_int_equal(proto_encode_result(&b, &r), 0);
         size_t bound = proto_max_to_master((uint32_t)(e * e));
         assert_true(b.len <= bound);
@@ -667,7 +667,7 @@ static void test_max_to_master(void **state)
     memset(big, 'a', PROTO_MAX_STR);
     big[PROTO_MAX_STR] = 0;
     big[0] = '/';
-    proto_submit sub = {big, 1, 2, big, 0, 0};
+    proto_submit_t sub = {big, 1, 2, big, 0, 0};
     assert_int_equal(proto_encode_submit(&b, &sub), 0);
     assert_int_equal(b.len, proto_max_to_master(1));
     free(big);
@@ -677,8 +677,8 @@ static void test_max_to_master(void **state)
 static void test_reject_strings_and_lists(void **state)
 {
     (void)state;
-    proto_buf b = {0};
-    proto_hello h;
+    proto_buf_t b = {0};
+    proto_hello_t h;
     s_sample(4, &b);
     size_t n = b.len;
     unsigned char *d = xmalloc(n);
@@ -697,8 +697,8 @@ static void test_reject_strings_and_lists(void **state)
     free(d);
 
     /* List counts that would overflow count * sizeof(record). */
-    proto_status_reply sr;
-    proto_workers_reply wr;
+    proto_status_reply_t sr;
+    proto_workers_reply_t wr;
     s_sample(17, &b);
     s_put32(b.data + 12, 0xffffffffu);
     assert_int_equal(proto_decode_status_reply(b.data, b.len, &sr, s_err, sizeof s_err), PROTO_ETRUNC);
@@ -713,22 +713,22 @@ static void test_reject_strings_and_lists(void **state)
     assert_int_equal(proto_decode_workers_reply(b.data, b.len, &wr, s_err, sizeof s_err), PROTO_ETRUNC);
 
     /* Bad enums and values in the small messages. */
-    proto_reply rp;
+    proto_reply_t rp;
     s_sample(14, &b);
     s_put32(b.data + 12, 0);
     assert_int_equal(proto_decode_reply(b.data, b.len, PROTO_ERROR, &rp, s_err, sizeof s_err), PROTO_EINVAL);
     s_put32(b.data + 12, PROTO_ST_END);
     assert_int_equal(proto_decode_reply(b.data, b.len, PROTO_ERROR, &rp, s_err, sizeof s_err), PROTO_EINVAL);
-    proto_submit s = {.scene = "[a]\n", .first = 1, .last = 2, .output = "rel/out.exr"};
+    proto_submit_t s = {.scene = "[a]\n", .first = 1, .last = 2, .output = "rel/out.exr"};
     assert_int_equal(proto_encode_submit(&b, &s), PROTO_EINVAL);
     s.output = "/abs/out.exr";
     s.first = 3;
     assert_int_equal(proto_encode_submit(&b, &s), PROTO_EINVAL);
-    proto_hello hh = {.name = "", .pid = 1, .cores = 1};
+    proto_hello_t hh = {.name = "", .pid = 1, .cores = 1};
     assert_int_equal(proto_encode_hello(&b, &hh), PROTO_EINVAL);
-    proto_ready rd = {.credit = PROTO_MAX_CREDIT + 1};
+    proto_ready_t rd = {.credit = PROTO_MAX_CREDIT + 1};
     assert_int_equal(proto_encode_ready(&b, &rd), PROTO_EINVAL);
-    proto_job_req jr = {0};
+    proto_job_req_t jr = {0};
     assert_int_equal(proto_encode_job_req(&b, PROTO_CANCEL, &jr), PROTO_EINVAL);
     assert_int_equal(proto_encode_job_req(&b, PROTO_STATUS, &jr), 0);
     proto_buf_free(&b);
@@ -739,7 +739,7 @@ static void test_reject_strings_and_lists(void **state)
 static void test_random_corruption(void **state)
 {
     (void)state;
-    proto_buf b = {0};
+    proto_buf_t b = {0};
     uint64_t rng = 0x9e3779b97f4a7c15ull;
     int type, accepted = 0, total = 0;
     for (int k = 0; (type = s_sample(k, &b)) != 0; k++) {

@@ -28,7 +28,7 @@ static void s_small_scene(scene_t *s, int w, int h, int spp)
     s->spp = spp;
 }
 
-static float *s_render(const scene_t *s, int frame, int tile, render_stats *st)
+static float *s_render(const scene_t *s, int frame, int tile, render_stats_t *st)
 {
     anim_t *a = anim_new(s);
     pset_t ps;
@@ -57,7 +57,7 @@ static void test_tile_invariance(void **state)
     (void)state;
     scene_t s;
     s_small_scene(&s, 61, 45, 3);
-    render_stats a = {0}, b = {0};
+    render_stats_t a = {0}, b = {0};
     /* One tile for the whole frame, at the largest --tile: its buffer fits the image. */
     float *whole = s_render(&s, 40, 16384, &a);
     float *sevens = s_render(&s, 40, 7, &b);
@@ -73,7 +73,7 @@ static void test_tile_invariance(void **state)
     float *rev = xcalloc((size_t)s.width * s.height * 4, sizeof(float));
     int n = tiles_count(s.width, s.height, 13);
     for (int i = n - 1; i >= 0; i--) {
-        tile_rect r = tiles_rect(s.width, s.height, 13, i);
+        tile_rect_t r = tiles_rect(s.width, s.height, 13, i);
         float *buf = xmalloc((size_t)r.w * r.h * 4 * sizeof(float));
         assert_int_equal(render_tile(rf, r.x0, r.y0, r.w, r.h, buf, NULL), 0);
         tiles_blit(rev, s.width, buf, r);
@@ -96,7 +96,7 @@ static void test_smoke_visible(void **state)
     (void)state;
     scene_t s;
     s_small_scene(&s, 64, 48, 4);
-    render_stats with = {0}, without = {0};
+    render_stats_t with = {0}, without = {0};
     float *gas = s_render(&s, 48, 16, &with);
     s.rate = 0;
     float *none = s_render(&s, 48, 16, &without);
@@ -129,7 +129,7 @@ static void test_left_out(void **state)
     scene_t s;
     s_small_scene(&s, 48, 36, 2);
     s.light[0].intensity = 0;          /* no lights: the only searches are the eye rays' */
-    render_stats st = {0};
+    render_stats_t st = {0};
     float *img = s_render(&s, 48, 16, &st);
     assert_true(st.gas_rays > 0);
     assert_true(st.capsule_queries == st.gas_rays);
@@ -138,7 +138,7 @@ static void test_left_out(void **state)
     /* A camera looking away from the gas traces no gas rays at all. */
     s_small_scene(&s, 48, 36, 2);
     s.cam_look = v3(0, 2.2, 20);
-    render_stats away = {0};
+    render_stats_t away = {0};
     img = s_render(&s, 48, 16, &away);
     assert_true(away.samples > 0 && away.gas_rays == 0 && away.knn_queries == 0);
     free(img);
@@ -146,7 +146,7 @@ static void test_left_out(void **state)
 
 /* Renders a 24x18 frame of a hand-made particle set; every pixel must be finite and bounded.
  * Returns the image (the caller frees it). */
-static float *s_render_pset(const scene_t *s, const pset_t *ps, render_stats *st)
+static float *s_render_pset(const scene_t *s, const pset_t *ps, render_stats_t *st)
 {
     render_frame_t *rf = render_frame_new(s, ps, 1);
     assert_non_null(rf);
@@ -213,7 +213,7 @@ static void test_extremes(void **state)
     scene_defaults(&def);
     s_small_scene(&s, 24, 18, 2);
     pset_t ps;
-    render_stats st = {0};
+    render_stats_t st = {0};
 
     /* Every particle at one point, which is on the view axis. */
     s_one_step_pset(&ps, 1.0);
@@ -317,7 +317,7 @@ static void test_on_ray(void **state)
     const float a[3] = {0, 0, 0}, b[3] = {0, 0, -2};
     assert_int_equal(kdtree_capsule_count(kd, a, b, 0.25f, 1, 1), 3);
     assert_int_equal(kdtree_cylinder_count(kd, a, b, 0.25f, 1, 1), 3);
-    kd_hit hits[4];
+    kdtree_hit_t hits[4];
     assert_int_equal(kdtree_capsule_list(kd, a, b, 0.25f, 1, 1, hits, 4), 3);
     int seen = 0;
     for (int i = 0; i < 3; i++) {
@@ -389,7 +389,7 @@ static void test_time_extremes(void **state)
 {
     (void)state;
     scene_t s;
-    render_stats st = {0};
+    render_stats_t st = {0};
     /* gas.history 64 and 1, gas.rate 1e5 (short-lived so the test stays quick). */
     int hist[] = {1, 64};
     for (int i = 0; i < 2; i++) {
@@ -595,7 +595,7 @@ static void test_lights_add(void **state)
         s.light[1].color = v3(0.3, 0.5, 1.0);
         s.light[1].intensity = 200;
         size_t n = (size_t)s.width * s.height * 4;
-        render_stats st_both = {0}, st_a = {0}, st_b = {0}, st_none = {0};
+        render_stats_t st_both = {0}, st_a = {0}, st_b = {0}, st_none = {0};
         float *both = s_render(&s, 40, 16, &st_both);
         scene_t a = s, b = s, none = s;
         a.light[1].intensity = 0;

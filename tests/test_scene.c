@@ -73,7 +73,7 @@ static void s_assert_same(const scene_t *a, const scene_t *b)
 #undef SAME
 }
 
-static void s_assert_vec(vec3 v, double x, double y, double z)
+static void s_assert_vec(vec3_t v, double x, double y, double z)
 {
     assert_true(v.x == x && v.y == y && v.z == z);
 }
@@ -179,7 +179,7 @@ static double s_uniform(double lo, double hi)
     s_rng = s_rng * 6364136223846793005u + 1442695040888963407u;
     return lo + (hi - lo) * (double)(s_rng >> 11) * 0x1p-53;
 }
-static vec3 s_uvec(double lo, double hi) { return v3(s_uniform(lo, hi), s_uniform(lo, hi), s_uniform(lo, hi)); }
+static vec3_t s_uvec(double lo, double hi) { return v3(s_uniform(lo, hi), s_uniform(lo, hi), s_uniform(lo, hi)); }
 
 static void test_to_ini_round_trip(void **state)
 {

@@ -30,9 +30,9 @@ static sched_t *s_new(int first, int last, uint64_t *job)
     return s;
 }
 
-static sched_worker *s_worker(sched_t *s, const char *name, uint32_t credit)
+static sched_worker_t *s_worker(sched_t *s, const char *name, uint32_t credit)
 {
-    sched_worker *w = sched_worker_hello(s, name, strlen(name), name, 1, 1, 0.0);
+    sched_worker_t *w = sched_worker_hello(s, name, strlen(name), name, 1, 1, 0.0);
     sched_worker_ready(s, w, credit);
     return w;
 }
@@ -51,7 +51,7 @@ static void s_feed(sched_t *s)
 
 static float s_px[32 * 32 * 4];
 
-static int s_complete(sched_t *s, const sched_assign *a, sched_frame **done)
+static int s_complete(sched_t *s, const sched_assign_t *a, sched_frame_t **done)
 {
     return sched_result(s, a->worker, a->job, a->frame, a->tile, a->attempt, a->rect, s_px, 1.0, done);
 }
@@ -69,7 +69,7 @@ static void test_fifo_within_priority(void **st)
     assert_int_equal(d, 4);
     uint64_t order[4] = {b, c, a, d};
     for (int i = 0; i < 4; i++) {
-        sched_job *j = sched_current(s, 0.0);
+        sched_job_t *j = sched_current(s, 0.0);
         assert_non_null(j);
         assert_int_equal(j->id, order[i]);
         assert_int_equal(sched_cancel(s, j->id), PROTO_ST_OK);
@@ -83,9 +83,9 @@ static void test_credit_and_frame_once(void **st)
     (void)st;
     uint64_t job;
     sched_t *s = s_new(1, 3, &job);
-    sched_worker *w1 = s_worker(s, "w1", 1), *w2 = s_worker(s, "w2", 2);
+    sched_worker_t *w1 = s_worker(s, "w1", 1), *w2 = s_worker(s, "w2", 2);
     s_feed(s);
-    sched_assign a[4];
+    sched_assign_t a[4];
     /* frame 1's 2 tiles: one each (w2 has the most credit first) */
     assert_int_equal(sched_assign_next(s, 0.0, &a[0]), 1);
     assert_ptr_equal(a[0].worker, w2);
@@ -104,8 +104,8 @@ static void test_credit_and_frame_once(void **st)
     uint64_t jj;
     int ff;
     assert_int_equal(sched_wants_frame(s, &jj, &ff), 0);
-    sched_frame *done;
-    sched_worker *holder = a[2].worker;
+    sched_frame_t *done;
+    sched_worker_t *holder = a[2].worker;
     assert_int_equal(s_complete(s, &a[2], &done), SCHED_R_ACCEPTED);
     /* the credit came back; frame 2's other tile goes to the same worker without a FRAME */
     assert_int_equal(sched_assign_next(s, 0.0, &a[3]), 1);
@@ -120,12 +120,12 @@ static void test_attempts_and_late_results(void **st)
     (void)st;
     uint64_t job;
     sched_t *s = s_new(1, 1, &job);
-    sched_worker *w1 = s_worker(s, "w1", 2);
+    sched_worker_t *w1 = s_worker(s, "w1", 2);
     s_feed(s);
-    sched_assign a, b;
+    sched_assign_t a, b;
     assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
     assert_int_equal(a.attempt, 1);
-    sched_worker *w2 = s_worker(s, "w2", 1);
+    sched_worker_t *w2 = s_worker(s, "w2", 1);
     /* w1 fails the tile: the retry is attempt 2 */
     assert_int_equal(sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, "boom", 1.0),
                      SCHED_R_ACCEPTED);
@@ -133,18 +133,18 @@ static void test_attempts_and_late_results(void **st)
     assert_int_equal(b.tile, a.tile);
     assert_int_equal(b.attempt, 2);
     (void)w2;
-    sched_frame *done;
+    sched_frame_t *done;
     /* the late attempt-1 result is dropped, even from the same worker */
-    sched_assign late = a;
+    sched_assign_t late = a;
     late.worker = b.worker;
     assert_int_equal(s_complete(s, &late, &done), SCHED_R_DROPPED);
     assert_int_equal(s_complete(s, &b, &done), SCHED_R_ACCEPTED);
     /* a duplicate of an accepted result is dropped */
     assert_int_equal(s_complete(s, &b, &done), SCHED_R_DROPPED);
     /* a wrong rectangle is rejected and requeued */
-    sched_assign c;
+    sched_assign_t c;
     assert_int_equal(sched_assign_next(s, 0.0, &c), 1);
-    sched_assign bad = c;
+    sched_assign_t bad = c;
     bad.rect.w -= 1;
     assert_int_equal(s_complete(s, &bad, &done), SCHED_R_REJECTED);
     sched_free(s);
@@ -155,14 +155,14 @@ static void test_requeue_on_worker_loss(void **st)
     (void)st;
     uint64_t job;
     sched_t *s = s_new(1, 1, &job);
-    sched_worker *w1 = s_worker(s, "w1", 4);
+    sched_worker_t *w1 = s_worker(s, "w1", 4);
     s_feed(s);
-    sched_assign a, b;
+    sched_assign_t a, b;
     assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
     assert_int_equal(sched_assign_next(s, 0.0, &b), 1);
     assert_int_equal(sched_worker_lost(s, w1, 1, "gone", 1.0), 2);
-    sched_worker *w2 = s_worker(s, "w2", 4);
-    sched_assign c;
+    sched_worker_t *w2 = s_worker(s, "w2", 4);
+    sched_assign_t c;
     assert_int_equal(sched_assign_next(s, 0.0, &c), 1);
     assert_ptr_equal(c.worker, w2);
     assert_int_equal(c.attempt, 2);
@@ -171,7 +171,7 @@ static void test_requeue_on_worker_loss(void **st)
     w2->last_seen = 0.0;
     assert_int_equal(sched_expire_workers(s, 0.5, 1.0), 0);
     assert_int_equal(sched_expire_workers(s, 2.0, 1.0), 1);
-    sched_worker **ws;
+    sched_worker_t **ws;
     assert_int_equal(sched_workers(s, &ws), 0);
     sched_free(s);
 }
@@ -181,9 +181,9 @@ static void test_three_distinct_workers_fail_job(void **st)
     (void)st;
     uint64_t job;
     sched_t *s = s_new(1, 1, &job);
-    sched_worker *w1 = s_worker(s, "w1", 1);
+    sched_worker_t *w1 = s_worker(s, "w1", 1);
     s_feed(s);
-    sched_assign a;
+    sched_assign_t a;
     /* the same worker failing 5 times does not fail the job */
     for (int i = 0; i < 5; i++) {
         assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
@@ -193,16 +193,16 @@ static void test_three_distinct_workers_fail_job(void **st)
     }
     assert_int_equal(sched_job_get(s, job)->state, SCHED_JOB_RUNNING);
     sched_worker_lost(s, w1, 0, "bye", 1.0);
-    sched_worker *w2 = s_worker(s, "w2", 1);
+    sched_worker_t *w2 = s_worker(s, "w2", 1);
     assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
     assert_int_equal(sched_tile_failed(s, w2, job, a.frame, a.tile, a.attempt, "bad", 1.0),
                      SCHED_R_ACCEPTED);
     sched_worker_lost(s, w2, 0, "bye", 1.0);
-    sched_worker *w3 = s_worker(s, "w3", 1);
+    sched_worker_t *w3 = s_worker(s, "w3", 1);
     assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
     assert_int_equal(sched_tile_failed(s, w3, job, a.frame, a.tile, a.attempt, "disk full", 1.0),
                      SCHED_R_JOB_FAILED);
-    sched_job *j = sched_job_get(s, job);
+    sched_job_t *j = sched_job_get(s, job);
     assert_int_equal(j->state, SCHED_JOB_FAILED);
     assert_non_null(strstr(j->message, "frame 1 tile 0 failed on 3 workers: disk full"));
     assert_int_equal(w3->inflight, 0);
@@ -215,15 +215,15 @@ static void test_retry_elsewhere_and_failure_cap(void **st)
     (void)st;
     uint64_t job;
     sched_t *s = s_new(1, 1, &job);
-    sched_worker *w1 = s_worker(s, "w1", 2);
+    sched_worker_t *w1 = s_worker(s, "w1", 2);
     s_feed(s);
-    sched_assign a;
+    sched_assign_t a;
     assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
     assert_ptr_equal(a.worker, w1);
     assert_int_equal(sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, "bad", 1.0),
                      SCHED_R_ACCEPTED);
     /* w1 has more free credit than w2, but the retry goes to w2, where the tile has not failed. */
-    sched_worker *w2 = s_worker(s, "w2", 1);
+    sched_worker_t *w2 = s_worker(s, "w2", 1);
     assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
     assert_ptr_equal(a.worker, w2);
     sched_worker_lost(s, w2, 0, "bye", 1.0);
@@ -246,14 +246,14 @@ static void test_eta_within_first_frame(void **st)
     (void)st;
     uint64_t job;
     sched_t *s = s_new(1, 2, &job);     /* 2 frames of 2 tiles each */
-    sched_worker *w = s_worker(s, "w", 1);
+    sched_worker_t *w = s_worker(s, "w", 1);
     (void)w;
     s_feed(s);
-    proto_job_info info;
+    proto_job_info_t info;
     sched_job_info(s, sched_job_get(s, job), 10.0, &info);
     assert_true(info.eta < 0);          /* nothing done yet: unknown */
-    sched_assign a;
-    sched_frame *done;
+    sched_assign_t a;
+    sched_frame_t *done;
     assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
     assert_int_equal(s_complete(s, &a, &done), SCHED_R_ACCEPTED);
     /* Half a frame in 10 s: 1.5 frames to go take 30 s. */
@@ -269,15 +269,15 @@ static void test_cancel(void **st)
     (void)st;
     uint64_t job;
     sched_t *s = s_new(1, 2, &job);
-    sched_worker *w = s_worker(s, "w", 2);
+    sched_worker_t *w = s_worker(s, "w", 2);
     s_feed(s);
-    sched_assign a;
+    sched_assign_t a;
     assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
     assert_int_equal(sched_cancel(s, job), PROTO_ST_OK);
     assert_int_equal(w->inflight, 0);
     assert_int_equal(sched_cancel(s, job), PROTO_ST_STATE);
     assert_int_equal(sched_cancel(s, 99), PROTO_ST_NOTFOUND);
-    sched_frame *done;
+    sched_frame_t *done;
     assert_int_equal(s_complete(s, &a, &done), SCHED_R_DROPPED);
     assert_int_equal(sched_job_get(s, job)->state, SCHED_JOB_CANCELLED);
     sched_free(s);
@@ -290,13 +290,13 @@ static void test_frame_completion(void **st)
     sched_t *s = s_new(3, 4, &job);
     s_worker(s, "w", 8);
     s_feed(s);
-    sched_assign a[4];
+    sched_assign_t a[4];
     for (int i = 0; i < 2; i++) assert_int_equal(sched_assign_next(s, 0.0, &a[i]), 1);
     s_feed(s);
     for (int i = 2; i < 4; i++) assert_int_equal(sched_assign_next(s, 0.0, &a[i]), 1);
     assert_int_equal(a[0].frame, 3);
     assert_int_equal(a[3].frame, 4);
-    sched_frame *done;
+    sched_frame_t *done;
     /* frame 4 completes first: written first, the job still runs */
     assert_int_equal(s_complete(s, &a[2], &done), SCHED_R_ACCEPTED);
     for (int i = 0; i < 32 * 32 * 4; i++) s_px[i] = 0.5f;
@@ -331,18 +331,18 @@ static void test_lost_workers_listed(void **st)
     (void)st;
     uint64_t job;
     sched_t *s = s_new(1, 1, &job);
-    sched_worker *a = s_worker(s, "a", 2);
-    sched_worker *b = s_worker(s, "b", 2);
-    sched_worker *c = s_worker(s, "c", 2);
+    sched_worker_t *a = s_worker(s, "a", 2);
+    sched_worker_t *b = s_worker(s, "b", 2);
+    sched_worker_t *c = s_worker(s, "c", 2);
     s_feed(s);
-    sched_assign as;
+    sched_assign_t as;
     assert_int_equal(sched_assign_next(s, 0.0, &as), 1);
-    sched_worker *holder = as.worker;
+    sched_worker_t *holder = as.worker;
     assert_int_equal(sched_worker_lost(s, holder, 1, "silent", 0.5), 1);
-    sched_worker *gone = holder == a ? b : a;
+    sched_worker_t *gone = holder == a ? b : a;
     assert_int_equal(sched_worker_lost(s, gone, 0, "BYE", 0.5), 0);
     uint32_t n;
-    proto_worker_info *v = sched_worker_infos(s, 2.0, &n);
+    proto_worker_info_t *v = sched_worker_infos(s, 2.0, &n);
     assert_int_equal(n, 2);
     assert_ptr_equal(v[0].name, c->name);
     assert_int_not_equal(v[0].state, PROTO_WORKER_LOST);
@@ -362,7 +362,7 @@ static void test_lost_workers_listed(void **st)
     for (int i = 0; i < SCHED_KEEP_LOST + 5; i++) {
         char name[16];
         snprintf(name, sizeof name, "w%d", i);
-        sched_worker *w = sched_worker_hello(s, name, strlen(name), name, 100 + (uint32_t)i, 1, 4.0);
+        sched_worker_t *w = sched_worker_hello(s, name, strlen(name), name, 100 + (uint32_t)i, 1, 4.0);
         sched_worker_lost(s, w, 1, "silent", 5.0);
     }
     v = sched_worker_infos(s, 6.0, &n);
@@ -394,14 +394,14 @@ static void test_keep_finished(void **state)
     assert_non_null(sched_job_get(s, id[1]));
     assert_non_null(sched_job_get(s, id[0]));
     /* The running job and the queued ones stay. */
-    sched_job *run = sched_current(s, 0.0);
+    sched_job_t *run = sched_current(s, 0.0);
     assert_non_null(run);
     assert_int_equal(run->id, id[2]);
     assert_int_equal(sched_cancel(s, id[3]), PROTO_ST_NOTFOUND);
     assert_int_equal(sched_cancel(s, id[2]), PROTO_ST_OK);   /* forgets id[1] */
     assert_null(sched_job_get(s, id[1]));
     assert_int_equal(sched_job_get(s, id[2])->state, SCHED_JOB_CANCELLED);
-    sched_job **jobs;
+    sched_job_t **jobs;
     size_t n = sched_jobs(s, &jobs), live = 0;
     for (size_t i = 0; i < n; i++) live += jobs[i] != NULL;
     assert_int_equal(live, 4);                   /* 2 ended + 2 queued */

@@ -20,13 +20,13 @@ typedef struct {
     float lo[4], hi[4]; /* bounding box over x, y, z, t */
     uint32_t begin, end; /* points [begin, end) in tree order */
     uint32_t right; /* right child; the left child is the next node (preorder); 0 in a leaf */
-} kd_node;
+} s_node;
 
 struct kdtree {
     size_t n;
     float *x, *y, *z, *t; /* coordinates in tree order */
     uint32_t *idx; /* original index of each tree-order point */
-    kd_node *nodes;
+    s_node *nodes;
     uint32_t nnodes;
 };
 
@@ -91,7 +91,7 @@ static uint32_t s_split(kdtree_t *kd, const float *key, uint32_t begin, uint32_t
     return mid;
 }
 
-static void s_bound(const kdtree_t *kd, kd_node *nd)
+static void s_bound(const kdtree_t *kd, s_node *nd)
 {
     const float *c[4] = {kd->x, kd->y, kd->z, kd->t};
     for (int a = 0; a < 4; a++) {
@@ -113,7 +113,7 @@ static uint32_t s_build(kdtree_t *kd, uint32_t begin, uint32_t end, uint32_t cap
     uint32_t id = kd->nnodes++;
     assert(id < cap);
     (void)cap;
-    kd_node *nd = &kd->nodes[id];
+    s_node *nd = &kd->nodes[id];
     nd->begin = begin;
     nd->end = end;
     nd->right = 0;
@@ -201,7 +201,7 @@ void kdtree_free(kdtree_t *kd)
 
 size_t kdtree_size(const kdtree_t *kd) { return kd ? kd->n : 0; }
 
-void kd_segment_setup(const float a[3], const float b[3], float dir[3], float *len)
+void kdtree_segment_setup(const float a[3], const float b[3], float dir[3], float *len)
 {
     float d0 = b[0] - a[0], d1 = b[1] - a[1], d2 = b[2] - a[2];
     float l = sqrtf(d0 * d0 + d1 * d1 + d2 * d2);
@@ -213,15 +213,15 @@ void kd_segment_setup(const float a[3], const float b[3], float dir[3], float *l
     *len = l;
 }
 
-static inline int s_time_misses(const kd_node *nd, float t0, float t1)
+static inline int s_time_misses(const s_node *nd, float t0, float t1)
 {
     return nd->hi[3] < t0 || nd->lo[3] > t1;
 }
 
-/* Squared distance from p to the node's spatial box, summed in the same order as kd_dist2.
+/* Squared distance from p to the node's spatial box, summed in the same order as kdtree_dist2.
  * Float subtraction and addition round monotonically, so this never exceeds the computed
  * d2 of any point inside the box, which makes pruning on it exact. */
-static inline float s_box_dist2(const kd_node *nd, const float p[3])
+static inline float s_box_dist2(const s_node *nd, const float p[3])
 {
     float s = 0.0f;
     for (int a = 0; a < 3; a++) {
@@ -274,7 +274,7 @@ int kdtree_knn(const kdtree_t *kd, const float p[3], float t0, float t1, int k,
         uint32_t node;
         float d2;
     } stack[KD_STACK];
-    const kd_node *nodes = kd->nodes;
+    const s_node *nodes = kd->nodes;
     int sp = 0, cnt = 0;
     if (s_time_misses(&nodes[0], t0, t1)) return 0;
     stack[sp].node = 0;
@@ -285,12 +285,12 @@ int kdtree_knn(const kdtree_t *kd, const float p[3], float t0, float t1, int k,
          * a tie with a smaller index, which ranks ahead of the current worst. */
         if (cnt == k && stack[sp].d2 > out_d2[0]) continue;
         uint32_t ni = stack[sp].node;
-        const kd_node *nd = &nodes[ni];
+        const s_node *nd = &nodes[ni];
         if (nd->right == 0) {
             for (uint32_t i = nd->begin; i < nd->end; i++) {
                 float ti = kd->t[i];
                 if (ti < t0 || ti > t1) continue;
-                float d = kd_dist2(p, kd->x[i], kd->y[i], kd->z[i]);
+                float d = kdtree_dist2(p, kd->x[i], kd->y[i], kd->z[i]);
                 uint32_t id = kd->idx[i];
                 if (cnt < k) {
                     out_d2[cnt] = d;
@@ -335,14 +335,14 @@ int kdtree_knn(const kdtree_t *kd, const float p[3], float t0, float t1, int k,
 /* Whether all 8 spatial corners of the box lie within sqrt(rin2) of the segment (and, for a
  * cylinder, project inside [sin, len - sin]); capsule and cylinder are convex, so then the
  * whole box does. */
-static int s_corners_inside(const kd_node *nd, const float a[3], const float dir[3], float len,
+static int s_corners_inside(const s_node *nd, const float a[3], const float dir[3], float len,
                             float rin2, int cylinder, float sin)
 {
     for (int c = 0; c < 8; c++) {
         float q[3] = {(c & 1) ? nd->hi[0] : nd->lo[0], (c & 2) ? nd->hi[1] : nd->lo[1],
                       (c & 4) ? nd->hi[2] : nd->lo[2]};
         float s;
-        if (kd_seg_dist2(q, a, dir, len, &s) > rin2) return 0;
+        if (kdtree_seg_dist2(q, a, dir, len, &s) > rin2) return 0;
         if (cylinder && (s < sin || s > len - sin)) return 0;
     }
     return 1;
@@ -350,17 +350,17 @@ static int s_corners_inside(const kd_node *nd, const float a[3], const float dir
 
 /* The one capsule traversal behind count and list. With out == NULL it counts, and may then
  * accept whole subtrees; with out it must visit every hit to report s and d2.
- * Node tests are geometric and so carry a slack: the per-point test is kd_seg_dist2 in
+ * Node tests are geometric and so carry a slack: the per-point test is kdtree_seg_dist2 in
  * float, and a point whose exact distance is just over r may still pass it. Pruning uses
  * r + slack and acceptance r - slack, where slack is far above the few-ulp float error of
  * both the node test and the point test (errors scale with the coordinates' magnitude and the
  * segment's length). */
 static size_t s_capsule(const kdtree_t *kd, const float a[3], const float b[3], float r,
-                        float t0, float t1, int cylinder, kd_hit *out, size_t cap)
+                        float t0, float t1, int cylinder, kdtree_hit_t *out, size_t cap)
 {
     if (!kd || kd->nnodes == 0 || !(t0 <= t1) || !(r >= 0.0f)) return 0;
     float dir[3], len;
-    kd_segment_setup(a, b, dir, &len);
+    kdtree_segment_setup(a, b, dir, &len);
     float r2 = r * r;
     float mag = 0.0f;
     for (int i = 0; i < 3; i++) {
@@ -376,14 +376,14 @@ static size_t s_capsule(const kdtree_t *kd, const float a[3], const float b[3], 
         blo[i] = (a[i] < b[i] ? a[i] : b[i]) - rout;
         bhi[i] = (a[i] > b[i] ? a[i] : b[i]) + rout;
     }
-    const kd_node *nodes = kd->nodes;
+    const s_node *nodes = kd->nodes;
     uint32_t stack[KD_STACK];
     int sp = 0;
     size_t total = 0;
     stack[sp++] = 0;
     while (sp > 0) {
         uint32_t ni = stack[--sp];
-        const kd_node *nd = &nodes[ni];
+        const s_node *nd = &nodes[ni];
         if (s_time_misses(nd, t0, t1)) continue;
         if (nd->lo[0] > bhi[0] || nd->hi[0] < blo[0] || nd->lo[1] > bhi[1] ||
             nd->hi[1] < blo[1] || nd->lo[2] > bhi[2] || nd->hi[2] < blo[2])
@@ -394,7 +394,7 @@ static size_t s_capsule(const kdtree_t *kd, const float a[3], const float b[3], 
             ctr[i] = nd->lo[i] + e;
             h2 += e * e;
         }
-        float s, dc = sqrtf(kd_seg_dist2(ctr, a, dir, len, &s));
+        float s, dc = sqrtf(kdtree_seg_dist2(ctr, a, dir, len, &s));
         float h = sqrtf(h2);
         if (dc > (rout + h) * (1.0f + 1e-5f)) continue;
         if (!out && dc <= rin && nd->lo[3] >= t0 && nd->hi[3] <= t1 &&
@@ -407,7 +407,7 @@ static size_t s_capsule(const kdtree_t *kd, const float a[3], const float b[3], 
                 float ti = kd->t[i];
                 if (ti < t0 || ti > t1) continue;
                 float q[3] = {kd->x[i], kd->y[i], kd->z[i]};
-                float d2 = kd_seg_dist2(q, a, dir, len, &s);
+                float d2 = kdtree_seg_dist2(q, a, dir, len, &s);
                 if (d2 <= r2 && (!cylinder || (s >= 0.0f && s <= len))) {
                     if (total < cap) {
                         out[total].idx = kd->idx[i];
@@ -439,7 +439,7 @@ size_t kdtree_capsule_count(const kdtree_t *kd, const float a[3], const float b[
 }
 
 size_t kdtree_capsule_list(const kdtree_t *kd, const float a[3], const float b[3], float r,
-                           float t0, float t1, kd_hit *out, size_t cap)
+                           float t0, float t1, kdtree_hit_t *out, size_t cap)
 {
     return s_capsule(kd, a, b, r, t0, t1, 0, out, cap);
 }

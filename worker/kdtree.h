@@ -18,7 +18,7 @@ typedef struct {
     uint32_t idx;
     float s;
     float d2;
-} kd_hit;
+} kdtree_hit_t;
 
 /* Builds the tree over n points (copied). Returns NULL only if n exceeds UINT32_MAX. */
 kdtree_t *kdtree_new(const float *x, const float *y, const float *z, const float *t, size_t n);
@@ -43,12 +43,12 @@ size_t kdtree_cylinder_count(const kdtree_t *kd, const float a[3], const float b
 /* As kdtree_capsule_count, and writes the first `cap` hits (in tree order) into out.
  * Returns the total number of hits, which may exceed cap. */
 size_t kdtree_capsule_list(const kdtree_t *kd, const float a[3], const float b[3], float r,
-                           float t0, float t1, kd_hit *out, size_t cap);
+                           float t0, float t1, kdtree_hit_t *out, size_t cap);
 
 /* Squared distance from q to the segment a-b and the projection s of q on the line (from a,
  * world units). The kd-tree and every brute-force check use this one function, so that they
  * agree bit for bit. len is |b - a| and dir the unit direction (any unit vector if len = 0). */
-static inline float kd_seg_dist2(const float q[3], const float a[3], const float dir[3],
+static inline float kdtree_seg_dist2(const float q[3], const float a[3], const float dir[3],
                                  float len, float *s_out)
 {
     float w0 = q[0] - a[0], w1 = q[1] - a[1], w2 = q[2] - a[2];
@@ -59,12 +59,12 @@ static inline float kd_seg_dist2(const float q[3], const float a[3], const float
     return d0 * d0 + d1 * d1 + d2 * d2;
 }
 
-/* Computes dir and len for kd_seg_dist2 from the endpoints. */
-void kd_segment_setup(const float a[3], const float b[3], float dir[3], float *len);
+/* Computes dir and len for kdtree_seg_dist2 from the endpoints. */
+void kdtree_segment_setup(const float a[3], const float b[3], float dir[3], float *len);
 
 /* Squared 3D distance from q to (x, y, z): the kNN metric. The tree and every brute-force
  * check use this one function, so that their d2 agree bit for bit. */
-static inline float kd_dist2(const float q[3], float x, float y, float z)
+static inline float kdtree_dist2(const float q[3], float x, float y, float z)
 {
     float d0 = x - q[0], d1 = y - q[1], d2 = z - q[2];
     return d0 * d0 + d1 * d1 + d2 * d2;

@@ -31,37 +31,37 @@ struct render_frame {
     int frame;
     int has_gas, analytic;
     int nlights;                /* the lights that are on, first nlights of lights */
-    scene_light lights[SCENE_MAX_LIGHTS];
+    scene_light_t lights[SCENE_MAX_LIGHTS];
     double glo[3], ghi[3];      /* gas bounds, widened by search_r */
     double search_r;            /* radius of the eye-side list search */
     double march_h;             /* step inside the gas near particles */
     double depth_per_hit;       /* eq. 3: (rp/R)^2 */
-    vec3 gas_ambient;           /* gas.ambient x the mean sky colour */
+    vec3_t gas_ambient;           /* gas.ambient x the mean sky colour */
     double min_depth;           /* optical depth past which the march stops */
-    vec3 eye, cu, cv, cw;
+    vec3_t eye, cu, cv, cw;
     double tan_half, aspect;
     int gx0, gy0, gx1, gy1;     /* screen rectangle that can see the gas, [gx0,gx1) x [gy0,gy1) */
 };
 
 typedef struct {
     double t;
-    vec3 n;
-    vec3 albedo;
+    vec3_t n;
+    vec3_t albedo;
 } hit_t;
 
 /* Per-tile scratch, allocated once per tile and never per ray. The eye ray's sorted hits stay
  * live during its march, so the light-side list searches need a buffer of their own. */
 typedef struct {
-    kd_hit *hits;       /* the eye ray's search */
-    kd_hit *lhits;      /* light-side and shadow searches (analytic mode) */
+    kdtree_hit_t *hits;       /* the eye ray's search */
+    kdtree_hit_t *lhits;      /* light-side and shadow searches (analytic mode) */
     size_t cap;
 } scratch_t;
 
 /* ---- Static scene (3D) -------------------------------------------------------------------- */
 
-static int s_hit_sphere(vec3 o, vec3 d, vec3 c, double r, double tmax, double *t_out)
+static int s_hit_sphere(vec3_t o, vec3_t d, vec3_t c, double r, double tmax, double *t_out)
 {
-    vec3 oc = v3_sub(o, c);
+    vec3_t oc = v3_sub(o, c);
     double b = v3_dot(oc, d), cc = v3_dot(oc, oc) - r * r;
     double disc = b * b - cc;
     if (disc < 0) return 0;
@@ -74,13 +74,13 @@ static int s_hit_sphere(vec3 o, vec3 d, vec3 c, double r, double tmax, double *t
 }
 
 /* The teepee: a cone with its apex up, plus its base disc. */
-static int s_hit_cone(const scene_t *s, vec3 o, vec3 d, double tmax, double *t_out, vec3 *n_out)
+static int s_hit_cone(const scene_t *s, vec3_t o, vec3_t d, double tmax, double *t_out, vec3_t *n_out)
 {
     double H = s->teepee_height, r = s->teepee_radius;
-    vec3 apex = v3_add(s->teepee_base, v3(0, H, 0));
-    vec3 axis = v3(0, -1, 0);
+    vec3_t apex = v3_add(s->teepee_base, v3(0, H, 0));
+    vec3_t axis = v3(0, -1, 0);
     double c2 = H * H / (H * H + r * r);
-    vec3 co = v3_sub(o, apex);
+    vec3_t co = v3_sub(o, apex);
     double dv = v3_dot(d, axis), cov = v3_dot(co, axis);
     double A = dv * dv - c2, B = 2.0 * (dv * cov - c2 * v3_dot(d, co)), C = cov * cov - c2 * v3_dot(co, co);
     int found = 0;
@@ -93,7 +93,7 @@ static int s_hit_cone(const scene_t *s, vec3 o, vec3 d, double tmax, double *t_o
             for (int i = 0; i < 2; i++) {
                 double t = roots[i];
                 if (t <= RAY_EPS || t >= best) continue;
-                vec3 q = v3_madd(co, d, t);
+                vec3_t q = v3_madd(co, d, t);
                 double h = v3_dot(q, axis);
                 if (h < 0 || h > H) continue;
                 best = t;
@@ -105,7 +105,7 @@ static int s_hit_cone(const scene_t *s, vec3 o, vec3 d, double tmax, double *t_o
     if (fabs(d.y) > 1e-12) {            /* the base disc */
         double t = (s->teepee_base.y - o.y) / d.y;
         if (t > RAY_EPS && t < best) {
-            vec3 p = v3_sub(v3_madd(o, d, t), s->teepee_base);
+            vec3_t p = v3_sub(v3_madd(o, d, t), s->teepee_base);
             if (p.x * p.x + p.z * p.z <= r * r) {
                 best = t;
                 found = 1;
@@ -118,11 +118,11 @@ static int s_hit_cone(const scene_t *s, vec3 o, vec3 d, double tmax, double *t_o
 }
 
 /* Nearest static hit before tmax; 0 if none. */
-static int s_trace_static(const scene_t *s, vec3 o, vec3 d, double tmax, hit_t *hit)
+static int s_trace_static(const scene_t *s, vec3_t o, vec3_t d, double tmax, hit_t *hit)
 {
     int found = 0;
     double t;
-    vec3 n;
+    vec3_t n;
     if (s->ground_enabled && fabs(d.y) > 1e-12) {
         t = (s->ground_height - o.y) / d.y;
         if (t > RAY_EPS && t < tmax) {
@@ -149,20 +149,20 @@ static int s_trace_static(const scene_t *s, vec3 o, vec3 d, double tmax, hit_t *
     return found;
 }
 
-static int s_occluded(const scene_t *s, vec3 o, vec3 d, double dist)
+static int s_occluded(const scene_t *s, vec3_t o, vec3_t d, double dist)
 {
     hit_t h;
     return s_trace_static(s, o, d, dist, &h);
 }
 
-static vec3 s_sky(const render_frame_t *rf, vec3 d)
+static vec3_t s_sky(const render_frame_t *rf, vec3_t d)
 {
     double t = d.y < 0 ? 0 : d.y;
     return v3_add(v3_scale(rf->s.sky_horizon, 1 - t), v3_scale(rf->s.sky_zenith, t));
 }
 
 /* Slab test of the ray against the gas bounds; [*t0, *t1] is the overlap with [0, tmax]. */
-static int s_gas_interval(const render_frame_t *rf, vec3 o, vec3 d, double tmax, double *t0,
+static int s_gas_interval(const render_frame_t *rf, vec3_t o, vec3_t d, double tmax, double *t0,
                           double *t1)
 {
     double lo = 0, hi = tmax;
@@ -186,7 +186,7 @@ static int s_gas_interval(const render_frame_t *rf, vec3 o, vec3 d, double tmax,
 
 /* ---- Gas ---------------------------------------------------------------------------------- */
 
-static void s_to_f3(vec3 v, float f[3])
+static void s_to_f3(vec3_t v, float f[3])
 {
     f[0] = (float)v.x;
     f[1] = (float)v.y;
@@ -195,7 +195,7 @@ static void s_to_f3(vec3 v, float f[3])
 
 /* The analytic kernel integral of one hit over [s0, s1] of a segment of length len. The tree
  * reports the distance to the clamped segment; the integral needs the distance to the line. */
-static double s_hit_integral(const render_frame_t *rf, const kd_hit *h, double len, double s0,
+static double s_hit_integral(const render_frame_t *rf, const kdtree_hit_t *h, double len, double s0,
                              double s1)
 {
     double s = h->s, c = s < 0 ? 0 : (s > len ? len : s), ds = s - c;
@@ -205,8 +205,8 @@ static double s_hit_integral(const render_frame_t *rf, const kd_hit *h, double l
 
 /* Optical depth along the segment o + [0, len] d inside the gas at time slice tq: eq. 3 over a
  * cylinder count, or the analytic kernel integral. Used for the light side and for shadows. */
-static double s_segment_depth(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, double len,
-                              float tq, render_stats *st)
+static double s_segment_depth(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t d, double len,
+                              float tq, render_stats_t *st)
 {
     float a[3], b[3];
     s_to_f3(o, a);
@@ -224,7 +224,7 @@ static double s_segment_depth(const render_frame_t *rf, scratch_t *sc, vec3 o, v
 }
 
 /* Eq. 4 at P in time slice tq. */
-static double s_density(const render_frame_t *rf, vec3 p, float tq, render_stats *st)
+static double s_density(const render_frame_t *rf, vec3_t p, float tq, render_stats_t *st)
 {
     float q[3], d2[KNN_MAX];
     uint32_t idx[KNN_MAX];
@@ -253,9 +253,9 @@ static float s_time_of(const render_frame_t *rf, s_time *tm)
 
 /* The unit direction *l and distance *dl from p to a light at lp; 0 when the light sits on p
  * and has no direction from it. */
-static int s_light_dir(vec3 lp, vec3 p, vec3 *l, double *dl)
+static int s_light_dir(vec3_t lp, vec3_t p, vec3_t *l, double *dl)
 {
-    vec3 L = v3_sub(lp, p);
+    vec3_t L = v3_sub(lp, p);
     *dl = v3_len(L);
     if (!(*dl > 1e-12)) return 0;
     *l = v3_scale(L, 1.0 / *dl);
@@ -264,8 +264,8 @@ static int s_light_dir(vec3 lp, vec3 p, vec3 *l, double *dl)
 
 /* Transmittance from p along l to the light at distance dl through the gas (eq. 2 via eq. 3),
  * 0 if a static object blocks it. */
-static double s_light_transmittance(const render_frame_t *rf, scratch_t *sc, vec3 p, vec3 l,
-                                    double dl, s_time *tm, render_stats *st)
+static double s_light_transmittance(const render_frame_t *rf, scratch_t *sc, vec3_t p, vec3_t l,
+                                    double dl, s_time *tm, render_stats_t *st)
 {
     if (s_occluded(&rf->s, p, l, dl)) return 0.0;
     double g0, g1;
@@ -284,7 +284,7 @@ static double s_falloff(const render_frame_t *rf, double dl)
 
 static int s_cmp_hit(const void *a, const void *b)
 {
-    const kd_hit *x = a, *y = b;
+    const kdtree_hit_t *x = a, *y = b;
     if (x->s != y->s) return x->s < y->s ? -1 : 1;
     return x->idx < y->idx ? -1 : (x->idx > y->idx);
 }
@@ -297,7 +297,7 @@ typedef struct {
     double depth;
 } eye_acc;
 
-static void s_eye_advance(const render_frame_t *rf, const kd_hit *h, size_t n, double len,
+static void s_eye_advance(const render_frame_t *rf, const kdtree_hit_t *h, size_t n, double len,
                           eye_acc *acc, double t_prev, double t)
 {
     if (!rf->analytic) {
@@ -320,21 +320,21 @@ static void s_eye_advance(const render_frame_t *rf, const kd_hit *h, size_t n, d
 /* Eq. 1 along o + [g0, g1] d at time slice tq, by an adaptive jittered march: the step is
  * march_h where particles are within reach of the ray and whole empty stretches are skipped.
  * Returns the in-scattered radiance and the transmittance through the whole interval. */
-static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, double g0, double g1,
-                    s_time *tm, double jitter, double *T_out, render_stats *st)
+static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t d, double g0, double g1,
+                    s_time *tm, double jitter, double *T_out, render_stats_t *st)
 {
     const scene_t *s = &rf->s;
-    vec3 A = v3_madd(o, d, g0);
+    vec3_t A = v3_madd(o, d, g0);
     double len = g1 - g0;
     float a[3], b[3], tq = s_time_of(rf, tm);
     s_to_f3(A, a);
     s_to_f3(v3_madd(o, d, g1), b);
     st->capsule_queries++;
     size_t n = kdtree_capsule_list(rf->kd, a, b, (float)rf->search_r, tq, tq, sc->hits, sc->cap);
-    kd_hit *h = sc->hits;
+    kdtree_hit_t *h = sc->hits;
     if (n > 1) qsort(h, n, sizeof *h, s_cmp_hit);
 
-    vec3 L = v3(0, 0, 0);
+    vec3_t L = v3(0, 0, 0);
     eye_acc acc = {0, 0.0};
     double step = rf->march_h, reach = rf->search_r;
     if (len > step * MAX_MARCH_STEPS) step = len / MAX_MARCH_STEPS;
@@ -351,16 +351,16 @@ static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, dou
         t_prev = t;
         if (acc.depth > min_depth) break;   /* early termination: negligible transmittance */
         st->march_steps++;
-        vec3 P = v3_madd(A, d, t);
+        vec3_t P = v3_madd(A, d, t);
         double rho = s_density(rf, P, tq, st);
         if (rho > 0) {
             double Te = exp(-acc.depth);
             /* Departure: a constant sky term besides eq. 1's lights, so that the unlit side of
              * the smoke is not black. */
-            vec3 in = rf->gas_ambient;
+            vec3_t in = rf->gas_ambient;
             for (int i = 0; i < rf->nlights; i++) {
-                const scene_light *lt = &rf->lights[i];
-                vec3 l;
+                const scene_light_t *lt = &rf->lights[i];
+                vec3_t l;
                 double dl, Tl;
                 if (s_light_dir(lt->pos, P, &l, &dl) &&
                     (Tl = s_light_transmittance(rf, sc, P, l, dl, tm, st)) > 0) {
@@ -380,15 +380,15 @@ static vec3 s_march(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, dou
 }
 
 /* Lambert shading of a static hit, with shadows from static objects and from the gas. */
-static vec3 s_shade_static(const render_frame_t *rf, scratch_t *sc, vec3 o, vec3 d, const hit_t *h,
-                           s_time *tm, render_stats *st)
+static vec3_t s_shade_static(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t d, const hit_t *h,
+                           s_time *tm, render_stats_t *st)
 {
     const scene_t *s = &rf->s;
-    vec3 p = v3_madd(o, d, h->t);
-    vec3 c = v3_scale(v3_mul(h->albedo, s->sky_horizon), STATIC_AMBIENT);
+    vec3_t p = v3_madd(o, d, h->t);
+    vec3_t c = v3_scale(v3_mul(h->albedo, s->sky_horizon), STATIC_AMBIENT);
     for (int i = 0; i < rf->nlights; i++) {
-        const scene_light *lt = &rf->lights[i];
-        vec3 l;
+        const scene_light_t *lt = &rf->lights[i];
+        vec3_t l;
         double dl, cosl;
         if (s_light_dir(lt->pos, p, &l, &dl) && (cosl = v3_dot(l, h->n)) > 0) {
             double T = s_light_transmittance(rf, sc, p, l, dl, tm, st);
@@ -424,8 +424,8 @@ static uint32_t s_permute(uint32_t i, uint32_t n, uint32_t key)
 
 /* One camera sample: area jitter, time stratum and march jitter all come from the stream keyed
  * on (seed, frame, pixel, sample), so the value is independent of tiling and process. */
-static vec3 s_sample(const render_frame_t *rf, scratch_t *sc, int px, int py, int si,
-                     uint64_t perm_key, render_stats *st)
+static vec3_t s_sample(const render_frame_t *rf, scratch_t *sc, int px, int py, int si,
+                     uint64_t perm_key, render_stats_t *st)
 {
     const scene_t *s = &rf->s;
     rng_t r;
@@ -440,8 +440,8 @@ static vec3 s_sample(const render_frame_t *rf, scratch_t *sc, int px, int py, in
 
     double ndx = (2.0 * (px + sx) / s->width - 1.0) * rf->tan_half * rf->aspect;
     double ndy = (1.0 - 2.0 * (py + sy) / s->height) * rf->tan_half;
-    vec3 d = v3_norm(v3_add(rf->cw, v3_add(v3_scale(rf->cu, ndx), v3_scale(rf->cv, ndy))));
-    vec3 o = rf->eye;
+    vec3_t d = v3_norm(v3_add(rf->cw, v3_add(v3_scale(rf->cu, ndx), v3_scale(rf->cv, ndy))));
+    vec3_t o = rf->eye;
     st->samples++;
 
     /* Section 5 weights densities by 1/(tc - te); here that (regularized) weight is the density
@@ -452,14 +452,14 @@ static vec3 s_sample(const render_frame_t *rf, scratch_t *sc, int px, int py, in
     hit_t h;
     int hit = s_trace_static(s, o, d, DBL_MAX, &h);
     double tmax = hit ? h.t : 1e30;
-    vec3 behind = hit ? s_shade_static(rf, sc, o, d, &h, &tm, st) : s_sky(rf, d);
+    vec3_t behind = hit ? s_shade_static(rf, sc, o, d, &h, &tm, st) : s_sky(rf, d);
 
     double g0, g1;
     int in_rect = px >= rf->gx0 && px < rf->gx1 && py >= rf->gy0 && py < rf->gy1;
     if (!rf->has_gas || !in_rect || !s_gas_interval(rf, o, d, tmax, &g0, &g1)) return behind;
     st->gas_rays++;
     double T;
-    vec3 Lg = s_march(rf, sc, o, d, g0, g1, &tm, jm, &T, st);
+    vec3_t Lg = s_march(rf, sc, o, d, g0, g1, &tm, jm, &T, st);
     return v3_madd(Lg, behind, T);
 }
 
@@ -472,9 +472,9 @@ static void s_gas_screen_rect(render_frame_t *rf)
     const scene_t *s = &rf->s;
     double x0 = DBL_MAX, y0 = DBL_MAX, x1 = -DBL_MAX, y1 = -DBL_MAX;
     for (int c = 0; c < 8; c++) {
-        vec3 p = v3(c & 1 ? rf->ghi[0] : rf->glo[0], c & 2 ? rf->ghi[1] : rf->glo[1],
+        vec3_t p = v3(c & 1 ? rf->ghi[0] : rf->glo[0], c & 2 ? rf->ghi[1] : rf->glo[1],
                     c & 4 ? rf->ghi[2] : rf->glo[2]);
-        vec3 q = v3_sub(p, rf->eye);
+        vec3_t q = v3_sub(p, rf->eye);
         double z = v3_dot(q, rf->cw);
         if (z <= 1e-9) {
             rf->gx0 = rf->gy0 = 0;
@@ -505,7 +505,7 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame)
     rf->analytic = s->transmittance == SCENE_TRANS_ANALYTIC;
     /* Lights that add nothing are left out, so they cost no searches. */
     for (int i = 0; i < SCENE_MAX_LIGHTS; i++) {
-        const scene_light *lt = &s->light[i];
+        const scene_light_t *lt = &s->light[i];
         if (lt->intensity > 0 && (lt->color.x > 0 || lt->color.y > 0 || lt->color.z > 0))
             rf->lights[rf->nlights++] = *lt;
     }
@@ -551,11 +551,11 @@ void render_frame_free(render_frame_t *rf)
 }
 
 int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *rgba,
-                render_stats *stats)
+                render_stats_t *stats)
 {
     const scene_t *s = &rf->s;
     if (x0 < 0 || y0 < 0 || w <= 0 || h <= 0 || x0 > s->width - w || y0 > s->height - h) return -1;
-    render_stats st = {0};
+    render_stats_t st = {0};
     scratch_t sc = {0};
     /* The list searches can return at most every particle. */
     sc.cap = rf->has_gas ? rf->ps->n : 0;
@@ -567,7 +567,7 @@ int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *r
             rng_init(&pr, s->seed, (uint64_t)rf->frame,
                      (uint64_t)y * (uint64_t)s->width + (uint64_t)x, UINT64_MAX);
             uint64_t perm_key = rng_u64(&pr);
-            vec3 sum = v3(0, 0, 0);
+            vec3_t sum = v3(0, 0, 0);
             for (int i = 0; i < s->spp; i++) sum = v3_add(sum, s_sample(rf, &sc, x, y, i, perm_key, &st));
             float *px = rgba + 4 * ((size_t)(y - y0) * (size_t)w + (size_t)(x - x0));
             px[0] = (float)(sum.x / s->spp);
@@ -582,7 +582,7 @@ int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *r
     return 0;
 }
 
-int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_stats *stats,
+int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_stats_t *stats,
                        void (*progress)(void *ctx, double fraction), void *ctx)
 {
     const scene_t *s = &rf->s;
@@ -593,7 +593,7 @@ int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_s
     size_t th = (size_t)(tile < s->height ? tile : s->height);
     float *buf = xmalloc(tw * th * 4 * sizeof(float));
     for (int i = 0; i < n; i++) {
-        tile_rect r = tiles_rect(s->width, s->height, tile, i);
+        tile_rect_t r = tiles_rect(s->width, s->height, tile, i);
         render_tile(rf, r.x0, r.y0, r.w, r.h, buf, stats);
         tiles_blit(rgba, s->width, buf, r);
         if (progress) progress(ctx, (double)(i + 1) / n);
@@ -602,7 +602,7 @@ int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_s
     return 0;
 }
 
-void render_stats_add(render_stats *into, const render_stats *s)
+void render_stats_add(render_stats_t *into, const render_stats_t *s)
 {
     into->samples += s->samples;
     into->gas_rays += s->gas_rays;

@@ -16,7 +16,7 @@ typedef struct {
     uint64_t knn_queries;    /* eq. 4 density estimates */
     uint64_t capsule_queries;/* eq. 3 range searches (eye, light and shadow) */
     uint64_t march_steps;    /* points P along rays inside the gas */
-} render_stats;
+} render_stats_t;
 
 /* Builds the frame: the 4D particle map over ps (which must outlive the frame), the gas bounds,
  * the camera. frame is the frame number that keys the random numbers. */
@@ -27,13 +27,13 @@ void render_frame_free(render_frame_t *rf);
  * first). The rectangle must lie inside the image. stats may be NULL. Returns 0, or -1 on a bad
  * rectangle. */
 int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *rgba,
-                render_stats *stats);
+                render_stats_t *stats);
 
 /* Renders the whole frame as tiles of tile x tile pixels into rgba (width * height * 4).
  * progress (may be NULL) is called after each tile with the fraction done. */
-int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_stats *stats,
+int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_stats_t *stats,
                        void (*progress)(void *ctx, double fraction), void *ctx);
 
-void render_stats_add(render_stats *into, const render_stats *s);
+void render_stats_add(render_stats_t *into, const render_stats_t *s);
 
 #endif

@@ -6,7 +6,7 @@
 #include "common/log.h"
 #include "protocol/proto.h"
 #include "common/transport.h"
-#include "worker/wloop.h"
+#include "worker/frames.h"
 #include "common/xalloc.h"
 #include <errno.h>
 #include <inttypes.h>
@@ -124,8 +124,8 @@ static int s_pipe_send(void *pipe, unsigned epoch, zmq_msg_t *msg, const void *d
 static int s_render_main(void *arg)
 {
     s_render *r = arg;
-    wloop_t *w = wloop_new();
-    proto_buf reply;
+    frames_t *w = frames_new();
+    proto_buf_t reply;
     proto_buf_init(&reply);
     zmq_msg_t msg;
     char err[256];
@@ -152,7 +152,7 @@ static int s_render_main(void *arg)
             transport_msg_close(&msg);
             continue;
         }
-        rc = wloop_handle(w, data, len, &reply, err, sizeof err);
+        rc = frames_handle(w, data, len, &reply, err, sizeof err);
         transport_msg_close(&msg);
         if (rc < 0) {
             log_warn("dropped a message from the master: %s", err);
@@ -163,7 +163,7 @@ static int s_render_main(void *arg)
         }
     }
     proto_buf_free(&reply);
-    wloop_free(w);
+    frames_free(w);
     return 0;
 }
 
@@ -171,7 +171,7 @@ typedef struct {
     const char *endpoint;
     long credit, hb_ms;
     char name[S_MAX_NAME + 1];
-    auth_keys keys, server;     /* CURVE, when server.public_key is set */
+    auth_keys_t keys, server;     /* CURVE, when server.public_key is set */
 } s_opts;
 
 /* One connection's state in the main thread. */
@@ -214,7 +214,7 @@ static int s_send(s_conn *c, const void *data, size_t len, const char *what)
 
 static int s_send_empty(s_conn *c, int type)
 {
-    proto_buf b;
+    proto_buf_t b;
     proto_buf_init(&b);
     int rc = proto_encode_empty(&b, type) ? -1 : s_send(c, b.data, b.len, proto_type_name(type));
     proto_buf_free(&b);
@@ -223,10 +223,10 @@ static int s_send_empty(s_conn *c, int type)
 
 static int s_greet(s_conn *c, const s_opts *o)
 {
-    proto_buf b;
+    proto_buf_t b;
     proto_buf_init(&b);
-    proto_hello h = {PROTO_CAP_ANALYTIC, (char *)o->name, (uint32_t)getpid(), 1};
-    proto_ready rd = {(uint32_t)o->credit};
+    proto_hello_t h = {PROTO_CAP_ANALYTIC, (char *)o->name, (uint32_t)getpid(), 1};
+    proto_ready_t rd = {(uint32_t)o->credit};
     int rc = proto_encode_hello(&b, &h);
     if (rc == 0) rc = s_send(c, b.data, b.len, "HELLO");
     if (rc == 0) rc = proto_encode_ready(&b, &rd);
@@ -269,7 +269,7 @@ static int s_from_master(s_conn *c, zmq_msg_t *msg)
     case PROTO_HEARTBEAT:
         return 0;
     case PROTO_WELCOME: {
-        proto_welcome wm;
+        proto_welcome_t wm;
         if (proto_decode_welcome(data, len, &wm, err, sizeof err)) {
             log_warn("dropped a malformed WELCOME from the master: %s", err);
         } else if ((long)wm.heartbeat_ms != c->hb_ms) {
@@ -291,7 +291,7 @@ static int s_from_master(s_conn *c, zmq_msg_t *msg)
         return rc;
     }
     case PROTO_ERROR: {
-        proto_reply r;
+        proto_reply_t r;
         if (proto_decode_reply(data, len, PROTO_ERROR, &r, err, sizeof err)) {
             log_warn("dropped a malformed ERROR from the master: %s", err);
         } else {
@@ -394,7 +394,7 @@ static void s_close_now(s_conn *c)
 /* Connects, greets and serves until a signal; reconnects after silence. Returns an exit code. */
 static int s_run(void *ctx, s_conn *c, const s_opts *o)
 {
-    transport_opts to;
+    transport_opts_t to;
     transport_opts_init(&to);
     to.linger_ms = S_BYE_LINGER_MS;
     to.max_msg = PROTO_MAX_MSG;

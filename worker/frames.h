@@ -1,18 +1,18 @@
-/* wloop.h: the worker's task handler, free of sockets and threads: a cache of the last
- * WLOOP_CACHE frames (decoded particle set, scene, render_frame built once) and the turn of a
+/* frames.h: the worker's task handler, free of sockets and threads: a cache of the last
+ * FRAMES_CACHE frames (decoded particle set, scene, render_frame built once) and the turn of a
  * FRAME or TILE message from the master into the RESULT or TILE_FAILED to send back. */
-#ifndef STF_WLOOP_H
-#define STF_WLOOP_H
+#ifndef STF_FRAMES_H
+#define STF_FRAMES_H
 #include <stddef.h>
 #include <stdint.h>
 #include "protocol/proto.h"
 
-#define WLOOP_CACHE 4
+#define FRAMES_CACHE 4
 
-typedef struct wloop wloop_t;
+typedef struct frames frames_t;
 
-wloop_t *wloop_new(void);
-void wloop_free(wloop_t *w);    /* NULL-safe */
+frames_t *frames_new(void);
+void frames_free(frames_t *w);    /* NULL-safe */
 
 /* Handles one message from the master (the whole proto message: header and payload).
  * - FRAME: decodes it, loads the scene over scene_defaults, validates it and builds the
@@ -23,10 +23,10 @@ void wloop_free(wloop_t *w);    /* NULL-safe */
  *   scene, rectangle outside the image). Returns 1.
  * Anything else or undecodable: returns -1 with a one-line reason in err (the caller logs
  * and drops it); the cache is unchanged. */
-int wloop_handle(wloop_t *w, const void *data, size_t len, proto_buf *reply, char *err,
+int frames_handle(frames_t *w, const void *data, size_t len, proto_buf_t *reply, char *err,
                  size_t errlen);
 
 /* 1 if a usable (not error) entry for (job, frame) is cached, else 0. */
-int wloop_cached(const wloop_t *w, uint64_t job, int32_t frame);
+int frames_cached(const frames_t *w, uint64_t job, int32_t frame);
 
 #endif

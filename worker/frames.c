@@ -1,6 +1,6 @@
-/* wloop.c: the worker's frame cache and tile handler. Entries never move while cached,
+/* frames.c: the worker's frame cache and tile handler. Entries never move while cached,
  * because each render_frame points at the particle set stored beside it. */
-#include "worker/wloop.h"
+#include "worker/frames.h"
 #include "common/log.h"
 #include "worker/render.h"
 #include "common/scene.h"
@@ -13,20 +13,20 @@
 typedef struct {
     int used;
     uint64_t stamp;         /* last use, for LRU eviction */
-    proto_frame msg;        /* owns the decoded particle set that rf points into */
+    proto_frame_t msg;        /* owns the decoded particle set that rf points into */
     scene_t scene;
     render_frame_t *rf;     /* NULL for an error entry */
     char err[256];          /* why rf is NULL */
 } s_entry;
 
-struct wloop {
-    s_entry e[WLOOP_CACHE];
+struct frames {
+    s_entry e[FRAMES_CACHE];
     uint64_t clock;
 };
 
-wloop_t *wloop_new(void)
+frames_t *frames_new(void)
 {
-    return xcalloc(1, sizeof(wloop_t));
+    return xcalloc(1, sizeof(frames_t));
 }
 
 static void s_entry_clear(s_entry *e)
@@ -36,24 +36,24 @@ static void s_entry_clear(s_entry *e)
     memset(e, 0, sizeof *e);
 }
 
-void wloop_free(wloop_t *w)
+void frames_free(frames_t *w)
 {
     if (!w) return;
-    for (int i = 0; i < WLOOP_CACHE; i++)
+    for (int i = 0; i < FRAMES_CACHE; i++)
         if (w->e[i].used) s_entry_clear(&w->e[i]);
     free(w);
 }
 
-static s_entry *s_find(const wloop_t *w, uint64_t job, int32_t frame)
+static s_entry *s_find(const frames_t *w, uint64_t job, int32_t frame)
 {
-    for (int i = 0; i < WLOOP_CACHE; i++) {
+    for (int i = 0; i < FRAMES_CACHE; i++) {
         const s_entry *e = &w->e[i];
         if (e->used && e->msg.job == job && e->msg.frame == frame) return (s_entry *)e;
     }
     return NULL;
 }
 
-int wloop_cached(const wloop_t *w, uint64_t job, int32_t frame)
+int frames_cached(const frames_t *w, uint64_t job, int32_t frame)
 {
     const s_entry *e = s_find(w, job, frame);
     return e && e->rf;
@@ -61,12 +61,12 @@ int wloop_cached(const wloop_t *w, uint64_t job, int32_t frame)
 
 /* The slot for a new frame: its old entry (a master that restarted may reuse job ids, so a
  * FRAME always replaces), else a free slot, else the least recently used. */
-static s_entry *s_slot(wloop_t *w, uint64_t job, int32_t frame)
+static s_entry *s_slot(frames_t *w, uint64_t job, int32_t frame)
 {
     s_entry *e = s_find(w, job, frame);
     if (!e) {
         e = &w->e[0];
-        for (int i = 0; i < WLOOP_CACHE; i++) {
+        for (int i = 0; i < FRAMES_CACHE; i++) {
             if (!w->e[i].used) {
                 e = &w->e[i];
                 break;
@@ -81,7 +81,7 @@ static s_entry *s_slot(wloop_t *w, uint64_t job, int32_t frame)
     return e;
 }
 
-static void s_frame(wloop_t *w, proto_frame *m)
+static void s_frame(frames_t *w, proto_frame_t *m)
 {
     s_entry *e = s_slot(w, m->job, m->frame);
     e->used = 1;
@@ -105,10 +105,10 @@ static void s_frame(wloop_t *w, proto_frame *m)
         log_warn("job %" PRIu64 " frame %" PRId32 ": %s", e->msg.job, e->msg.frame, e->err);
 }
 
-static int s_failed(proto_buf *reply, const proto_tile *t, const char *message, char *err,
+static int s_failed(proto_buf_t *reply, const proto_tile_t *t, const char *message, char *err,
                     size_t errlen)
 {
-    proto_tile_failed f = {t->job, t->frame, t->tile, t->attempt, (char *)message};
+    proto_tile_failed_t f = {t->job, t->frame, t->tile, t->attempt, (char *)message};
     log_debug("job %" PRIu64 " frame %" PRId32 " tile %" PRIu32 ": failed: %s", t->job, t->frame,
               t->tile, message);
     int rc = proto_encode_tile_failed(reply, &f);
@@ -119,13 +119,13 @@ static int s_failed(proto_buf *reply, const proto_tile *t, const char *message, 
     return 1;
 }
 
-static int s_tile(wloop_t *w, const proto_tile *t, proto_buf *reply, char *err, size_t errlen)
+static int s_tile(frames_t *w, const proto_tile_t *t, proto_buf_t *reply, char *err, size_t errlen)
 {
     s_entry *e = s_find(w, t->job, t->frame);
     if (!e) return s_failed(reply, t, "frame data missing", err, errlen);
     e->stamp = ++w->clock;
     if (!e->rf) return s_failed(reply, t, e->err, err, errlen);
-    const proto_rect *r = &t->rect;
+    const proto_rect_t *r = &t->rect;
     if (r->x0 + r->w > e->scene.width || r->y0 + r->h > e->scene.height) {
         char msg[160];
         snprintf(msg, sizeof msg, "tile %dx%d at (%d, %d) is outside the %dx%d image", r->w, r->h,
@@ -134,7 +134,7 @@ static int s_tile(wloop_t *w, const proto_tile *t, proto_buf *reply, char *err, 
     }
     /* The protocol bounds w * h, so the buffer size cannot overflow. */
     float *px = xmalloc((size_t)r->w * (size_t)r->h * 4 * sizeof(float));
-    render_stats st = {0};
+    render_stats_t st = {0};
     double t0 = clock_now();
     int rc = render_tile(e->rf, r->x0, r->y0, r->w, r->h, px, &st);
     double secs = clock_now() - t0;
@@ -142,7 +142,7 @@ static int s_tile(wloop_t *w, const proto_tile *t, proto_buf *reply, char *err, 
         free(px);
         return s_failed(reply, t, "render_tile rejected the rectangle", err, errlen);
     }
-    proto_result res = {t->job, t->frame, t->tile, t->attempt, *r, secs, st.samples, px};
+    proto_result_t res = {t->job, t->frame, t->tile, t->attempt, *r, secs, st.samples, px};
     rc = proto_encode_result(reply, &res);
     free(px);
     if (rc) {
@@ -152,7 +152,7 @@ static int s_tile(wloop_t *w, const proto_tile *t, proto_buf *reply, char *err, 
     return 1;
 }
 
-int wloop_handle(wloop_t *w, const void *data, size_t len, proto_buf *reply, char *err,
+int frames_handle(frames_t *w, const void *data, size_t len, proto_buf_t *reply, char *err,
                  size_t errlen)
 {
     char derr[200];
@@ -162,7 +162,7 @@ int wloop_handle(wloop_t *w, const void *data, size_t len, proto_buf *reply, cha
         return -1;
     }
     if (type == PROTO_FRAME) {
-        proto_frame m;
+        proto_frame_t m;
         if ((rc = proto_decode_frame(data, len, &m, derr, sizeof derr))) {
             snprintf(err, errlen, "malformed FRAME: %s", derr);
             return -1;
@@ -171,7 +171,7 @@ int wloop_handle(wloop_t *w, const void *data, size_t len, proto_buf *reply, cha
         return 0;
     }
     if (type == PROTO_TILE) {
-        proto_tile t;
+        proto_tile_t t;
         if ((rc = proto_decode_tile(data, len, &t, derr, sizeof derr))) {
             snprintf(err, errlen, "malformed TILE: %s", derr);
             return -1;
