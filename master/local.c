@@ -1,23 +1,209 @@
-/* local.c: one frame rendered inside this process (stf render, stf-study): the dynamics, the
- * particle map and every tile, without a farm. */
+/* local.c: the one-process job loop. Frames are made in order on one anim_t, as the master's
+ * producer makes them; images then take the farm's path in memory: the scheduler and its
+ * stitch (master/sched.c) on one side, one worker's frame handler (worker/frames.c) on the
+ * other, and the protocol's own messages between them. */
 #include "master/local.h"
 
 #include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
 
-int local_render_frame(anim_t *an, const scene_t *s, int frame, int tile, pset_t *ps, float *rgba,
-                       render_stats_t *st, void (*progress)(void *ctx, double fraction), void *ctx,
-                       char *err, size_t errlen)
+#include "common/log.h"
+#include "common/pset.h"
+#include "common/tiles.h"
+#include "master/anim.h"
+#include "master/output.h"
+#include "master/sched.h"
+#include "protocol/proto.h"
+#include "worker/frames.h"
+
+/* The in-memory farm: a scheduler with one worker, which holds one tile at a time. */
+typedef struct {
+    sched_t *sched;
+    sched_worker_t *worker;
+    frames_t *frames;
+    uint64_t job;
+    int width, height, tile;
+    char *ini;              /* the scene as FRAME carries it */
+    proto_buf_t buf, reply;
+} s_farm;
+
+void local_opts_init(local_opts_t *o)
 {
-    if (anim_frame(an, frame, ps)) {
-        snprintf(err, errlen, "frame %d: the dynamics cannot run this scene", frame);
-        return -1;
+    memset(o, 0, sizeof *o);
+    o->tile = 32;
+}
+
+static void s_farm_free(s_farm *f)
+{
+    sched_free(f->sched);
+    frames_free(f->frames);
+    free(f->ini);
+    proto_buf_free(&f->buf);
+    proto_buf_free(&f->reply);
+}
+
+static void s_farm_init(s_farm *f, const scene_t *s, int first, int last, const char *pattern,
+                        int tile)
+{
+    static const char ident[] = "local";
+    memset(f, 0, sizeof *f);
+    double now = clock_now();
+    /* No tile ever times out here: the worker is this thread. The protocol's tile limit
+     * bounds the edge; a smaller edge gives the same pixels. */
+    if (tile > PROTO_MAX_TILE_EDGE) tile = PROTO_MAX_TILE_EDGE;
+    f->width = s->width;
+    f->height = s->height;
+    f->tile = tile;
+    f->sched = sched_new(tile, 1e30);
+    f->job = sched_submit(f->sched, s, first, last, pattern, 0, 0, now);
+    sched_current(f->sched, now);
+    f->worker = sched_worker_hello(f->sched, ident, sizeof ident - 1, ident, (uint32_t)getpid(),
+                                   1, now);
+    sched_worker_ready(f->sched, f->worker, 1);
+    f->frames = frames_new();
+    f->ini = scene_to_ini(s);
+}
+
+/* Hands one message to the worker's frame handler; reply holds its answer when it returns 1. */
+static int s_to_worker(s_farm *f, const void *data, size_t len, char *err, size_t errlen)
+{
+    char werr[256];
+    int rc = frames_handle(f->frames, data, len, &f->reply, werr, sizeof werr);
+    if (rc < 0) snprintf(err, errlen, "worker: %s", werr);
+    return rc;
+}
+
+/* The worker's answer to one TILE, given to the scheduler. Returns the frame when it is
+ * complete, NULL with *failed 0 when more tiles are due, or NULL with *failed 1 and a message. */
+static sched_frame_t *s_from_worker(s_farm *f, int *failed, char *err, size_t errlen)
+{
+    char derr[256];
+    int type = 0;
+    *failed = 1;
+    if (proto_peek_type(f->reply.data, f->reply.len, &type, derr, sizeof derr) == 0 &&
+        type == PROTO_TILE_FAILED) {
+        proto_tile_failed_t tf;
+        if (proto_decode_tile_failed(f->reply.data, f->reply.len, &tf, derr, sizeof derr) == 0) {
+            snprintf(err, errlen, "frame %d: %s", (int)tf.frame, tf.message);
+            proto_tile_failed_free(&tf);
+        } else {
+            snprintf(err, errlen, "bad TILE_FAILED from the worker: %s", derr);
+        }
+        return NULL;
     }
-    render_frame_t *rf = render_frame_new(s, ps, frame);
-    if (!rf) {
-        snprintf(err, errlen, "frame %d: cannot build the particle map of %zu points", frame, ps->n);
-        return -1;
+    proto_result_t r;
+    if (proto_decode_result(f->reply.data, f->reply.len, &r, derr, sizeof derr)) {
+        snprintf(err, errlen, "bad answer from the worker: %s", derr);
+        return NULL;
     }
-    render_frame_tiled(rf, tile, rgba, st, progress, ctx);
-    render_frame_free(rf);
-    return 0;
+    sched_frame_t *done = NULL;
+    tile_rect_t rect = {r.rect.x0, r.rect.y0, r.rect.w, r.rect.h};
+    int rc = sched_result(f->sched, f->worker, r.job, r.frame, r.tile, r.attempt, rect, r.pixels,
+                          clock_now(), &done);
+    int frame = (int)r.frame;
+    proto_result_free(&r);
+    if (rc == SCHED_R_ACCEPTED || rc == SCHED_R_FRAME_DONE) {
+        *failed = 0;
+        return done;
+    }
+    snprintf(err, errlen, "frame %d: the scheduler refused a tile", frame);
+    return NULL;
+}
+
+/* Renders frame (its particle set ps) through the scheduler and the worker's handler. Returns
+ * the stitched frame, or NULL with a message. */
+static sched_frame_t *s_farm_frame(s_farm *f, int frame, const pset_t *ps, const local_opts_t *o,
+                                   char *err, size_t errlen)
+{
+    uint64_t job;
+    int want;
+    if (!sched_wants_frame(f->sched, &job, &want) || job != f->job || want != frame) {
+        snprintf(err, errlen, "frame %d: the scheduler does not want it", frame);
+        return NULL;
+    }
+    proto_frame_t m = {job, frame, f->ini, 0, *ps};
+    int rc = proto_encode_frame(&f->buf, &m);
+    if (rc) {
+        snprintf(err, errlen, "frame %d: cannot encode FRAME: %s", frame, proto_strerror(rc));
+        return NULL;
+    }
+    /* The scheduler takes the message's bytes. */
+    if (sched_frame_ready(f->sched, job, frame, f->buf.data, f->buf.len, clock_now())) {
+        snprintf(err, errlen, "frame %d: %s", frame, sched_job_get(f->sched, job)->message);
+        return NULL;
+    }
+    proto_buf_init(&f->buf);
+    int ntiles = tiles_count(f->width, f->height, f->tile), ndone = 0;
+    sched_assign_t a;
+    while (sched_assign_next(f->sched, clock_now(), &a)) {
+        if (a.frame_msg && s_to_worker(f, a.frame_msg, a.frame_len, err, errlen) < 0) return NULL;
+        proto_tile_t t = {a.job, a.frame, a.tile, a.attempt,
+                          {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}};
+        if ((rc = proto_encode_tile(&f->buf, &t))) {
+            snprintf(err, errlen, "frame %d: cannot encode TILE: %s", frame, proto_strerror(rc));
+            return NULL;
+        }
+        if (s_to_worker(f, f->buf.data, f->buf.len, err, errlen) != 1) {
+            if (!err[0]) snprintf(err, errlen, "frame %d: the worker did not answer a TILE", frame);
+            return NULL;
+        }
+        int failed;
+        sched_frame_t *done = s_from_worker(f, &failed, err, errlen);
+        if (!failed && o->progress) o->progress(o->ctx, (double)++ndone / ntiles);
+        if (done || failed) return done;
+    }
+    snprintf(err, errlen, "frame %d: the scheduler stopped handing out tiles", frame);
+    return NULL;
+}
+
+int local_run(const scene_t *s, int first, int last, const char *pattern, cli_output_t kind,
+              const local_opts_t *o, char *err, size_t errlen)
+{
+    double (*clk)(void) = o->clock ? o->clock : clock_now;
+    int images = kind == CLI_OUT_IMAGE, rc = 0;
+    s_farm farm;
+    if (images) s_farm_init(&farm, s, first, last, pattern, o->tile);
+    anim_t *an = anim_new(s);
+    pset_t ps;
+    pset_init(&ps);
+    err[0] = '\0';
+    for (int frame = first; frame <= last && rc == 0; frame++) {
+        char path[4096];
+        local_frame_t info = {frame, path, 0, 0, 0, {0}};
+        double c0 = clk(), w0 = clock_now();
+        if (anim_frame(an, frame, &ps)) {
+            snprintf(err, errlen, "frame %d: the dynamics cannot run this scene", frame);
+            rc = -1;
+            break;
+        }
+        info.particles = ps.n;
+        if (!images) {
+            info.seconds = clk() - c0;
+            info.wall = clock_now() - w0;
+            rc = cli_frame_path(pattern, frame, path, sizeof path, err, errlen) ||
+                         pset_write_file(&ps, path, err, errlen)
+                     ? -1
+                     : 0;
+        } else {
+            frames_take_stats(farm.frames, &info.stats);   /* starts the frame's count */
+            sched_frame_t *done = s_farm_frame(&farm, frame, &ps, o, err, errlen);
+            if (!done) {
+                rc = -1;
+                break;
+            }
+            info.seconds = clk() - c0;
+            info.wall = clock_now() - w0;
+            frames_take_stats(farm.frames, &info.stats);
+            rc = output_write_frame(sched_job_get(farm.sched, farm.job), done, info.seconds, path,
+                                    sizeof path, err, errlen);
+            sched_frame_finish(farm.sched, done, rc ? err : NULL);
+        }
+        if (rc == 0 && o->frame_done) o->frame_done(o->ctx, &info);
+    }
+    pset_free(&ps);
+    anim_free(an);
+    if (images) s_farm_free(&farm);
+    return rc;
 }

@@ -1,18 +1,42 @@
-/* local.h: one frame rendered inside this process, without a farm: the dynamics, the
- * particle map and every tile (stf render, stf-study). */
+/* local.h: the job loop of the one-process commands (stf render, stf particles, stf-study
+ * render). Images go through the farm's own pipeline with no sockets in between: the
+ * scheduler cuts each frame into tiles, the worker's frame handler (worker/frames.c) builds the
+ * particle map and renders them, and the scheduler stitches the results, so that a local frame
+ * is the farm's frame by construction. */
 #ifndef STF_LOCAL_H
 #define STF_LOCAL_H
-#include "common/pset.h"
+#include <stddef.h>
 #include "common/scene.h"
-#include "master/anim.h"
+#include "master/cli.h"
 #include "worker/render.h"
 
-/* One frame in this process: the dynamics up to frame (an keeps them for the next), its
- * particle map, and every tile of tile pixels into rgba (width x height RGBA). st (may be
- * NULL) gets the searches; progress as for render_frame_tiled. Returns 0, or -1 with a
+/* What the loop reports after each frame it wrote. */
+typedef struct {
+    int frame;
+    const char *path;       /* the file written */
+    double seconds;         /* dynamics and render, not the write, by the options' clock */
+    double wall;            /* the same span in wall-clock seconds */
+    size_t particles;
+    render_stats_t stats;   /* images: the frame's samples and searches */
+} local_frame_t;
+
+typedef struct {
+    int tile;               /* images: tile edge in pixels (>= 1); any edge gives the same bits */
+    double (*clock)(void);  /* times each frame for its report and metadata; NULL = clock_now */
+    /* images (may be NULL): after each tile, with the fraction of the frame's tiles done */
+    void (*progress)(void *ctx, double fraction);
+    void (*frame_done)(void *ctx, const local_frame_t *f);  /* may be NULL */
+    void *ctx;
+} local_opts_t;
+
+/* Zeroes o and sets the tile edge to 32. */
+void local_opts_init(local_opts_t *o);
+
+/* Runs the job: frames first..last of scene s (checked by cli_job_build), in order on one
+ * dynamics, each written to pattern as an image (kind CLI_OUT_IMAGE) or a particle set
+ * (CLI_OUT_PARTICLES). Stops at the first frame that fails. Returns 0, or -1 with a one-line
  * message. */
-int local_render_frame(anim_t *an, const scene_t *s, int frame, int tile, pset_t *ps, float *rgba,
-                       render_stats_t *st, void (*progress)(void *ctx, double fraction), void *ctx,
-                       char *err, size_t errlen);
+int local_run(const scene_t *s, int first, int last, const char *pattern, cli_output_t kind,
+              const local_opts_t *o, char *err, size_t errlen);
 
 #endif

@@ -74,8 +74,9 @@ static const char s_render_usage[] =
 
 typedef struct {
     int frame_i, frame_n;
-    double t_start, t_frame;
-    int show;
+    double t_start;
+    int show, quiet;
+    int line_open;          /* a progress line waits for its newline */
 } progress_ctx;
 
 static void s_progress(void *ctx, double fraction)
@@ -88,6 +89,28 @@ static void s_progress(void *ctx, double fraction)
     fprintf(stderr, "\rframe %d of %d  %5.1f%% of tiles  elapsed %.1fs  ETA %.1fs   ", p->frame_i + 1,
             p->frame_n, 100.0 * fraction, el, eta);
     fflush(stderr);
+    p->line_open = 1;
+}
+
+static void s_end_line(progress_ctx *p)
+{
+    if (p->line_open) fputc('\n', stderr);
+    p->line_open = 0;
+}
+
+static void s_frame_done(void *ctx, const local_frame_t *f)
+{
+    progress_ctx *p = ctx;
+    s_end_line(p);
+    p->frame_i++;
+    if (p->quiet) return;
+    const render_stats_t *st = &f->stats;
+    fprintf(stderr,
+            "frame %d: %.3f s, %.0f samples/s, %zu particles, %llu gas rays, %llu march points, "
+            "%llu kNN, %llu cylinder searches -> %s\n",
+            f->frame, f->seconds, (double)st->samples / (f->seconds > 0 ? f->seconds : 1e-9),
+            f->particles, (unsigned long long)st->gas_rays, (unsigned long long)st->march_steps,
+            (unsigned long long)st->knn_queries, (unsigned long long)st->capsule_queries, f->path);
 }
 
 static int s_cmd_render(int argc, char **argv)
@@ -127,43 +150,18 @@ static int s_cmd_render(int argc, char **argv)
     if ((rc = cli_job_build(&so, pattern, CLI_OUT_IMAGE, &s, &first, &last, err, sizeof err)))
         goto job_err;
 
-    anim_t *an = anim_new(&s);
-    pset_t ps;
-    pset_init(&ps);
-    float *rgba = xmalloc((size_t)s.width * (size_t)s.height * 4 * sizeof(float));
-    progress_ctx pc = {0, last - first + 1, clock_now(), 0, show};
-    for (int f = first; f <= last && rc == STF_EXIT_OK; f++, pc.frame_i++) {
-        double t0 = clock_now();
-        pc.t_frame = t0;
-        render_stats_t st = {0};
-        if (local_render_frame(an, &s, f, (int)tile, &ps, rgba, &st, s_progress, &pc, err,
-                             sizeof err)) {
-            log_error("%s", err);
-            rc = STF_EXIT_FAIL;
-            break;
-        }
-        double secs = clock_now() - t0;
-        char path[4096];
-        image_meta_t meta = {f, s.spp, s.history, secs, s.name, s.exr_half};
-        if (cli_frame_path(pattern, f, path, sizeof path, err, sizeof err) ||
-            image_write(path, s.width, s.height, rgba, &meta, err, sizeof err)) {
-            if (show) fputc('\n', stderr);
-            log_error("%s", err);
-            rc = STF_EXIT_FAIL;
-            break;
-        }
-        if (show) fputc('\n', stderr);
-        if (!quiet)
-            fprintf(stderr,
-                    "frame %d: %.3f s, %.0f samples/s, %zu particles, %llu gas rays, %llu march points, "
-                    "%llu kNN, %llu cylinder searches -> %s\n",
-                    f, secs, (double)st.samples / (secs > 0 ? secs : 1e-9), ps.n,
-                    (unsigned long long)st.gas_rays, (unsigned long long)st.march_steps,
-                    (unsigned long long)st.knn_queries, (unsigned long long)st.capsule_queries, path);
+    progress_ctx pc = {0, last - first + 1, clock_now(), show, quiet, 0};
+    local_opts_t lo;
+    local_opts_init(&lo);
+    lo.tile = (int)tile;
+    lo.progress = s_progress;
+    lo.frame_done = s_frame_done;
+    lo.ctx = &pc;
+    if (local_run(&s, first, last, pattern, CLI_OUT_IMAGE, &lo, err, sizeof err)) {
+        s_end_line(&pc);
+        log_error("%s", err);
+        rc = STF_EXIT_FAIL;
     }
-    free(rgba);
-    pset_free(&ps);
-    anim_free(an);
     cli_scene_opts_free(&so);
     return rc;
 
@@ -208,25 +206,12 @@ static int s_cmd_particles(int argc, char **argv)
     int first, last;
     if ((rc = cli_job_build(&so, pattern, CLI_OUT_PARTICLES, &s, &first, &last, err, sizeof err)))
         goto job_err;
-    anim_t *an = anim_new(&s);
-    pset_t ps;
-    pset_init(&ps);
-    for (int f = first; f <= last; f++) {
-        char path[4096];
-        if (anim_frame(an, f, &ps)) {
-            log_error("frame %d: the dynamics cannot run this scene", f);
-            rc = STF_EXIT_FAIL;
-            break;
-        }
-        if (cli_frame_path(pattern, f, path, sizeof path, err, sizeof err) ||
-            pset_write_file(&ps, path, err, sizeof err)) {
-            log_error("%s", err);
-            rc = STF_EXIT_FAIL;
-            break;
-        }
+    local_opts_t lo;
+    local_opts_init(&lo);
+    if (local_run(&s, first, last, pattern, CLI_OUT_PARTICLES, &lo, err, sizeof err)) {
+        log_error("%s", err);
+        rc = STF_EXIT_FAIL;
     }
-    pset_free(&ps);
-    anim_free(an);
     cli_scene_opts_free(&so);
     return rc;
 usage_err:

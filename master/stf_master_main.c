@@ -12,6 +12,7 @@
 #include "master/cli.h"
 #include "common/image.h"
 #include "common/log.h"
+#include "master/output.h"
 #include "master/producer.h"
 #include "protocol/proto.h"
 #include "master/sched.h"
@@ -191,12 +192,9 @@ static void s_on_workers(s_master *m, const transport_peer_t *peer)
 /* Stitching is done; writes the frame and tells the scheduler how it went. */
 static void s_write_frame(s_master *m, sched_frame_t *f, double now)
 {
-    sched_job_t *j = sched_job_get(m->sched, f->job);
     char path[4096], err[1024];
-    image_meta_t meta = {f->frame, j->scene.spp, j->scene.history, now - f->t_start, j->scene.name,
-                       j->scene.exr_half};
-    int bad = cli_frame_path(j->output, f->frame, path, sizeof path, err, sizeof err) ||
-              image_write(path, f->width, f->height, f->rgba, &meta, err, sizeof err);
+    int bad = output_write_frame(sched_job_get(m->sched, f->job), f, now - f->t_start, path,
+                                 sizeof path, err, sizeof err);
     if (bad) log_error("job %llu: %s", (unsigned long long)f->job, err);
     else
         log_info("job %llu frame %d: %.3f s, %llu bytes to workers and %llu from them -> %s",

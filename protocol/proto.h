@@ -12,7 +12,9 @@
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
 #define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */
 #define PROTO_MAX_DIM 16384         /* image coordinates: x0 + w and y0 + h never exceed it */
-#define PROTO_MAX_TILE_PIXELS (1u << 24) /* w * h of one tile: its RESULT is <= 256 MiB */
+#define PROTO_MAX_TILE_EDGE 4096   /* the largest square tile, a master's --tile limit */
+#define PROTO_MAX_TILE_PIXELS (1u << 24) /* w * h of one tile (PROTO_MAX_TILE_EDGE squared): its
+                                          * RESULT is <= 256 MiB */
 #define PROTO_MAX_CREDIT 4096
 #define PROTO_MAX_CORES 65536
 #define PROTO_MIN_HEARTBEAT_MS 10

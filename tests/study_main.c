@@ -279,8 +279,16 @@ static double s_cpu_now(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* One job of s_cmd_render: bin/stf render's loop (dynamics, particle map, tiles of 32; the EXR
- * write is not timed), so that the study times exactly the span whose wall seconds bin/stf prints. */
+static void s_print_frame(void *ctx, const local_frame_t *f)
+{
+    (void)ctx;
+    printf("frame %d: %.4f s cpu, %.4f s wall, %zu particles -> %s\n", f->frame, f->seconds, f->wall,
+           f->particles, f->path);
+}
+
+/* One job of s_cmd_render: bin/stf render's loop (master/local.c: dynamics, particle map, tiles
+ * of 32; the image write is not timed), so that the study times exactly the span whose wall
+ * seconds bin/stf prints. */
 static int s_render_job(int argc, char **argv)
 {
     char err[S_ERRLEN];
@@ -308,31 +316,14 @@ static int s_render_job(int argc, char **argv)
     if ((rc = cli_job_build(&so, pattern, CLI_OUT_IMAGE, &s, &first, &last, err, sizeof err)))
         goto job_err;
 
-    anim_t *an = anim_new(&s);
-    pset_t ps;
-    pset_init(&ps);
-    float *rgba = xmalloc((size_t)s.width * (size_t)s.height * 4 * sizeof(float));
-    for (int f = first; f <= last && rc == 0; f++) {
-        double c0 = s_cpu_now(), t0 = clock_now();
-        if (local_render_frame(an, &s, f, 32, &ps, rgba, NULL, NULL, NULL, err, sizeof err)) {
-            log_error("%s", err);
-            rc = 1;
-            break;
-        }
-        double cpu = s_cpu_now() - c0, wall = clock_now() - t0;
-        char path[4096];
-        image_meta_t meta = {f, s.spp, s.history, cpu, s.name, s.exr_half};
-        if (cli_frame_path(pattern, f, path, sizeof path, err, sizeof err) ||
-            image_write(path, s.width, s.height, rgba, &meta, err, sizeof err)) {
-            log_error("%s", err);
-            rc = 1;
-            break;
-        }
-        printf("frame %d: %.4f s cpu, %.4f s wall, %zu particles -> %s\n", f, cpu, wall, ps.n, path);
+    local_opts_t lo;
+    local_opts_init(&lo);
+    lo.clock = s_cpu_now;
+    lo.frame_done = s_print_frame;
+    if (local_run(&s, first, last, pattern, CLI_OUT_IMAGE, &lo, err, sizeof err)) {
+        log_error("%s", err);
+        rc = 1;
     }
-    free(rgba);
-    pset_free(&ps);
-    anim_free(an);
     cli_scene_opts_free(&so);
     return rc;
 

@@ -22,6 +22,7 @@ typedef struct {
 struct frames {
     s_entry e[FRAMES_CACHE];
     uint64_t clock;
+    render_stats_t stats;   /* since the last frames_take_stats */
 };
 
 frames_t *frames_new(void)
@@ -138,6 +139,7 @@ static int s_tile(frames_t *w, const proto_tile_t *t, proto_buf_t *reply, char *
     double t0 = clock_now();
     int rc = render_tile(e->rf, r->x0, r->y0, r->w, r->h, px, &st);
     double secs = clock_now() - t0;
+    render_stats_add(&w->stats, &st);
     if (rc) {
         free(px);
         return s_failed(reply, t, "render_tile rejected the rectangle", err, errlen);
@@ -150,6 +152,12 @@ static int s_tile(frames_t *w, const proto_tile_t *t, proto_buf_t *reply, char *
         return -1;
     }
     return 1;
+}
+
+void frames_take_stats(frames_t *w, render_stats_t *st)
+{
+    *st = w->stats;
+    memset(&w->stats, 0, sizeof w->stats);
 }
 
 int frames_handle(frames_t *w, const void *data, size_t len, proto_buf_t *reply, char *err,

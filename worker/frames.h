@@ -6,6 +6,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include "protocol/proto.h"
+#include "worker/render.h"
 
 #define FRAMES_CACHE 4
 
@@ -25,6 +26,10 @@ void frames_free(frames_t *w);    /* NULL-safe */
  * and drops it); the cache is unchanged. */
 int frames_handle(frames_t *w, const void *data, size_t len, proto_buf_t *reply, char *err,
                  size_t errlen);
+
+/* The samples and searches of the tiles rendered since the last call (or frames_new) into
+ * *st, and starts the count again. */
+void frames_take_stats(frames_t *w, render_stats_t *st);
 
 /* 1 if a usable (not error) entry for (job, frame) is cached, else 0. */
 int frames_cached(const frames_t *w, uint64_t job, int32_t frame);

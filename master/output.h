@@ -1,0 +1,14 @@
+/* output.h: a stitched frame written to its file, the same for bin/stf-master's farm jobs and
+ * bin/stf's one-process jobs. */
+#ifndef STF_OUTPUT_H
+#define STF_OUTPUT_H
+#include <stddef.h>
+#include "master/sched.h"
+
+/* Writes frame f of job j (its stitched RGBA) to the file the job's output pattern names for
+ * it, with seconds as the render time in the image's metadata; the path goes to path. Returns
+ * 0, or -1 with a one-line message. */
+int output_write_frame(const sched_job_t *j, const sched_frame_t *f, double seconds, char *path,
+                       size_t pathlen, char *err, size_t errlen);
+
+#endif
