@@ -6,6 +6,10 @@
 /* The largest frame number, as anim.last allows: frame counters never come near overflow. */
 #define ARGS_MAX_FRAME 1000000
 
+/* A macro's value as a string literal, for --help texts that quote a limit defined elsewhere. */
+#define ARGS_STR(x) ARGS_STR_(x)
+#define ARGS_STR_(x) #x
+
 /* Strict integer parse of a whole string within [lo, hi]. Returns 0 or -1. */
 int args_parse_int(const char *text, long lo, long hi, long *out);
 

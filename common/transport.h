@@ -1,18 +1,12 @@
 /* transport.h: the ZeroMQ plumbing shared by bin/stf-master, bin/stf-worker and the client:
  * ROUTER (master, binds) and DEALER (worker/client, connects) sockets with the farm's options,
- * checked single-frame send/receive, a poll wrapper, heartbeat constants and the CURVE hook. */
+ * checked single-frame send/receive, a poll wrapper and the CURVE hook. The protocol's
+ * timing and size limits come in as options (transport_opts_t). */
 #ifndef STF_TRANSPORT_H
 #define STF_TRANSPORT_H
 #include <stddef.h>
 #include <zmq.h>
 
-/* Paranoid Pirate: a peer silent for LIVENESS * INTERVAL is dead; anything sent counts as a
- * heartbeat, so HEARTBEAT is only sent after an interval with nothing else sent. */
-#define TRANSPORT_HEARTBEAT_INTERVAL_MS 1000
-#define TRANSPORT_HEARTBEAT_LIVENESS 3
-/* Worker reconnect backoff: doubles from MIN to MAX, reset after a successful exchange. */
-#define TRANSPORT_RECONNECT_MIN_MS 1000
-#define TRANSPORT_RECONNECT_MAX_MS 32000
 #define TRANSPORT_DEFAULT_ENDPOINT "tcp://127.0.0.1:5555"
 #define TRANSPORT_MAX_IDENTITY 255  /* libzmq's limit on a ROUTER peer identity */
 

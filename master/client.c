@@ -659,7 +659,7 @@ static int s_cmd_submit(int argc, char **argv)
         goto done;
     }
     ini = scene_to_ini(&s);
-    proto_submit_t m = {ini, first, last, out, (int32_t)priority, 0};
+    proto_submit_t m = {ini, first, last, out, (int32_t)priority, NULL};
     int e = proto_encode_submit(&req, &m);
     if (e) {
         snprintf(err, sizeof err, "cannot encode the job: %s", proto_strerror(e));

@@ -25,7 +25,6 @@ typedef struct {
     frames_t *frames;
     uint64_t job;
     int width, height, tile;
-    char *ini;              /* the scene as FRAME carries it */
     proto_buf_t buf, reply;
 } s_farm;
 
@@ -39,7 +38,6 @@ static void s_farm_free(s_farm *f)
 {
     sched_free(f->sched);
     frames_free(f->frames);
-    free(f->ini);
     proto_buf_free(&f->buf);
     proto_buf_free(&f->reply);
 }
@@ -57,13 +55,12 @@ static void s_farm_init(s_farm *f, const scene_t *s, int first, int last, const 
     f->height = s->height;
     f->tile = tile;
     f->sched = sched_new(tile, 1e30);
-    f->job = sched_submit(f->sched, s, first, last, pattern, 0, 0, now);
+    f->job = sched_submit(f->sched, s, first, last, pattern, 0, now);
     sched_current(f->sched, now);
     f->worker = sched_worker_hello(f->sched, ident, sizeof ident - 1, ident, (uint32_t)getpid(),
                                    1, now);
     sched_worker_ready(f->sched, f->worker, 1);
     f->frames = frames_new();
-    f->ini = scene_to_ini(s);
 }
 
 /* Hands one message to the worker's frame handler; reply holds its answer when it returns 1. */
@@ -123,7 +120,7 @@ static sched_frame_t *s_farm_frame(s_farm *f, int frame, const pset_t *ps, const
         snprintf(err, errlen, "frame %d: the scheduler does not want it", frame);
         return NULL;
     }
-    proto_frame_t m = {job, frame, f->ini, 0, *ps};
+    proto_frame_t m = {job, frame, ps};
     int rc = proto_encode_frame(&f->buf, &m);
     if (rc) {
         snprintf(err, errlen, "frame %d: cannot encode FRAME: %s", frame, proto_strerror(rc));
@@ -138,6 +135,7 @@ static sched_frame_t *s_farm_frame(s_farm *f, int frame, const pset_t *ps, const
     int ntiles = tiles_count(f->width, f->height, f->tile), ndone = 0;
     sched_assign_t a;
     while (sched_assign_next(f->sched, clock_now(), &a)) {
+        if (a.job_msg && s_to_worker(f, a.job_msg, a.job_len, err, errlen) < 0) return NULL;
         if (a.frame_msg && s_to_worker(f, a.frame_msg, a.frame_len, err, errlen) < 0) return NULL;
         proto_tile_t t = {a.job, a.frame, a.tile, a.attempt,
                           {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}};

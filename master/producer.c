@@ -34,7 +34,6 @@ struct producer {
     atomic_uint_fast64_t gen; /* bumped by every producer_start, so stale work is discarded */
     scene_t scene;
     int next, last;
-    uint32_t fields;
     int failed;             /* a frame failed: produce nothing more for this job */
     s_item queue[PRODUCER_AHEAD];
     int nq;
@@ -77,7 +76,6 @@ static void *s_run(void *arg)
 {
     producer_t *p = arg;
     anim_t *an = NULL;
-    char *ini = NULL;
     uint64_t my_gen = 0;
     s_stop_ctx stop = {p, 0};
     pset_t ps;
@@ -90,16 +88,13 @@ static void *s_run(void *arg)
         }
         uint64_t gen = p->gen, job = p->job;
         int frame = p->next;
-        uint32_t fields = p->fields;
         scene_t scene = p->scene;
         pthread_mutex_unlock(&p->mu);
 
         if (gen != my_gen) {
             /* One anim_t per job, as bin/stf render uses one for its whole frame range. */
             anim_free(an);
-            free(ini);
             an = anim_new(&scene);
-            ini = scene_to_ini(&scene);
             my_gen = gen;
             stop.gen = gen;
             anim_set_stop(an, s_stop, &stop);
@@ -113,7 +108,7 @@ static void *s_run(void *arg)
         if (arc) {
             snprintf(it.err, sizeof it.err, "frame %d: dynamics failed (time before the start)", frame);
         } else {
-            proto_frame_t m = {job, frame, ini, fields, ps};
+            proto_frame_t m = {job, frame, &ps};
             proto_buf_t b;
             proto_buf_init(&b);
             int rc = proto_encode_frame(&b, &m);
@@ -140,7 +135,6 @@ static void *s_run(void *arg)
     pthread_mutex_unlock(&p->mu);
     pset_free(&ps);
     anim_free(an);
-    free(ini);
     return NULL;
 }
 
@@ -197,8 +191,7 @@ int producer_fd(const producer_t *p)
     return p->pipefd[0];
 }
 
-void producer_start(producer_t *p, uint64_t job, const scene_t *s, int first, int last,
-                    uint32_t fields)
+void producer_start(producer_t *p, uint64_t job, const scene_t *s, int first, int last)
 {
     pthread_mutex_lock(&p->mu);
     s_clear_queue(p);
@@ -208,7 +201,6 @@ void producer_start(producer_t *p, uint64_t job, const scene_t *s, int first, in
     if (s) p->scene = *s;
     p->next = first;
     p->last = last;
-    p->fields = fields;
     p->failed = 0;
     pthread_cond_signal(&p->cv);
     pthread_mutex_unlock(&p->mu);

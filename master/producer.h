@@ -20,10 +20,9 @@ void producer_free(producer_t *p);
  * producer_pop until it returns 0, which also clears it. */
 int producer_fd(const producer_t *p);
 
-/* Switches to job (scene copied, frames first..last, fields PROTO_FIELD_*), discarding what was
- * computed for any other job. job 0 stops producing. */
-void producer_start(producer_t *p, uint64_t job, const scene_t *s, int first, int last,
-                    uint32_t fields);
+/* Switches to job (scene copied, frames first..last), discarding what was computed for any
+ * other job. job 0 stops producing. */
+void producer_start(producer_t *p, uint64_t job, const scene_t *s, int first, int last);
 
 /* Takes the oldest ready frame of the current job. Returns 1 with *msg (malloc'd FRAME bytes,
  * the caller owns them) or with *msg NULL and a message in err when the frame could not be

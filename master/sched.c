@@ -21,6 +21,9 @@ struct sched {
     size_t retired;              /* jobs[0 .. retired) are all NULL (forgotten) */
     uint64_t next_job_id;
     sched_job_t *current;
+    unsigned char *job_msg;      /* the current job's JOB message */
+    size_t job_len;
+    sched_sent_t job_sent;       /* the workers that have it */
     sched_frame_t *frames[SCHED_MAX_FRAMES_IN_FLIGHT]; /* oldest first */
     int nframes;
     sched_worker_t **workers;
@@ -58,7 +61,7 @@ static void s_frame_free(sched_frame_t *f)
     free(f->tiles);
     free(f->rgba);
     free(f->msg);
-    free(f->sent);
+    free(f->sent.serials);
     free(f);
 }
 
@@ -80,6 +83,8 @@ void sched_free(sched_t *s)
     }
     free(s->jobs);
     free(s->ended);
+    free(s->job_msg);
+    free(s->job_sent.serials);
     for (size_t i = 0; i < s->nworkers; i++) s_worker_free(s->workers[i]);
     free(s->workers);
     for (int i = 0; i < s->nlost; i++) s_worker_free(s->lost[i]);
@@ -87,7 +92,7 @@ void sched_free(sched_t *s)
 }
 
 uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, const char *output,
-                      int32_t priority, uint32_t flags, double now)
+                      int32_t priority, double now)
 {
     sched_job_t *j = xcalloc(1, sizeof *j);
     j->id = s->next_job_id++;
@@ -97,7 +102,6 @@ uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, con
     j->last = last;
     j->next_frame = first;
     j->last_frame = first;
-    j->flags = flags;
     j->priority = priority;
     j->output = xstrdup(output);
     j->t_submit = now;
@@ -166,24 +170,52 @@ static void s_end_job(sched_t *s, sched_job_t *j, sched_job_state_t state, const
     if (s->current == j) {
         s_drop_frames(s);
         s->current = NULL;
+        free(s->job_msg);
+        s->job_msg = NULL;
+        s->job_len = 0;
+        s->job_sent.n = 0;
     }
     s_retire(s, j->id);
 }
 
+/* Encodes the JOB message of the job that starts. Returns 0, or -1 with the job failed. */
+static int s_job_msg(sched_t *s, sched_job_t *j)
+{
+    char *ini = scene_to_ini(&j->scene);
+    proto_job_t m = {.job = j->id, .scene = ini};
+    proto_buf_t b;
+    proto_buf_init(&b);
+    int rc = proto_encode_job(&b, &m);
+    free(ini);
+    if (rc) {
+        char why[128];
+        snprintf(why, sizeof why, "cannot encode the JOB message: %s", proto_strerror(rc));
+        proto_buf_free(&b);
+        s_end_job(s, j, SCHED_JOB_FAILED, why);
+        return -1;
+    }
+    s->job_msg = b.data;
+    s->job_len = b.len;
+    s->job_sent.n = 0;
+    return 0;
+}
+
 sched_job_t *sched_current(sched_t *s, double now)
 {
-    if (s->current) return s->current;
-    sched_job_t *best = NULL;
-    for (size_t i = s->retired; i < s->njobs; i++) {
-        sched_job_t *j = s->jobs[i];
-        if (j && j->state == SCHED_JOB_QUEUED && (!best || j->priority > best->priority)) best = j;
-    }
-    if (best) {
+    while (!s->current) {
+        sched_job_t *best = NULL;
+        for (size_t i = s->retired; i < s->njobs; i++) {
+            sched_job_t *j = s->jobs[i];
+            if (j && j->state == SCHED_JOB_QUEUED && (!best || j->priority > best->priority))
+                best = j;
+        }
+        if (!best) return NULL;
         best->state = SCHED_JOB_RUNNING;
         best->t_start = now;
         s->current = best;
+        s_job_msg(s, best);     /* on failure the job ended: look again */
     }
-    return best;
+    return s->current;
 }
 
 int sched_wants_frame(const sched_t *s, uint64_t *job, int *frame)
@@ -255,20 +287,26 @@ static sched_frame_t *s_frame_find(sched_t *s, uint64_t job, int frame)
     return NULL;
 }
 
-static void s_unsend(sched_frame_t *f, uint64_t serial)
+static void s_unsend(sched_sent_t *set, uint64_t serial)
 {
-    for (size_t i = 0; i < f->nsent; i++)
-        if (f->sent[i] == serial) {
-            f->sent[i] = f->sent[--f->nsent];
+    for (size_t i = 0; i < set->n; i++)
+        if (set->serials[i] == serial) {
+            set->serials[i] = set->serials[--set->n];
             return;
         }
 }
 
-static int s_was_sent(const sched_frame_t *f, uint64_t serial)
+/* Marks the message as sent to serial. Returns 1 if it was not sent before. */
+static int s_mark_sent(sched_sent_t *set, uint64_t serial)
 {
-    for (size_t i = 0; i < f->nsent; i++)
-        if (f->sent[i] == serial) return 1;
-    return 0;
+    for (size_t i = 0; i < set->n; i++)
+        if (set->serials[i] == serial) return 0;
+    if (set->n == set->cap) {
+        set->cap = set->cap ? 2 * set->cap : 8;
+        set->serials = xrealloc(set->serials, set->cap * sizeof *set->serials);
+    }
+    set->serials[set->n++] = serial;
+    return 1;
 }
 
 /* Puts an assigned tile back in the queue. As a failure it is remembered against the worker;
@@ -307,9 +345,10 @@ static int s_requeue(sched_t *s, sched_frame_t *f, int t, sched_worker_t *w, int
 static int s_requeue_worker(sched_t *s, sched_worker_t *w, int as_failure, const char *why)
 {
     int n = 0;
+    s_unsend(&s->job_sent, w->serial);
     for (int i = 0; i < s->nframes; i++) {
         sched_frame_t *f = s->frames[i];
-        s_unsend(f, w->serial);
+        s_unsend(&f->sent, w->serial);
         for (int t = 0; t < f->ntiles; t++) {
             if (f->tiles[t].state != SCHED_TILE_ASSIGNED || f->tiles[t].worker != w->serial) continue;
             n++;
@@ -475,14 +514,13 @@ int sched_assign_next(sched_t *s, double now, sched_assign_t *a)
     a->tile = (uint32_t)t;
     a->attempt = tl->attempt;
     a->rect = tiles_rect(f->width, f->height, s->tile, t);
-    if (!s_was_sent(f, best->serial)) {
+    if (s_mark_sent(&s->job_sent, best->serial)) {
+        a->job_msg = s->job_msg;
+        a->job_len = s->job_len;
+    }
+    if (s_mark_sent(&f->sent, best->serial)) {
         a->frame_msg = f->msg;
         a->frame_len = f->msg_len;
-        if (f->nsent == f->capsent) {
-            f->capsent = f->capsent ? 2 * f->capsent : 8;
-            f->sent = xrealloc(f->sent, f->capsent * sizeof *f->sent);
-        }
-        f->sent[f->nsent++] = best->serial;
     }
     return 1;
 }
@@ -535,7 +573,8 @@ int sched_tile_failed(sched_t *s, sched_worker_t *w, uint64_t job, int frame, ui
 {
     (void)now;
     sched_frame_t *f = s_frame_find(s, job, frame);
-    if (f) s_unsend(f, w->serial);
+    if (f) s_unsend(&f->sent, w->serial);
+    if (s->current && s->current->id == job) s_unsend(&s->job_sent, w->serial);
     f = s_match(s, w, job, frame, tile, attempt);
     if (!f) {
         log_debug("dropped late TILE_FAILED job %llu frame %d tile %u attempt %u from %s",
@@ -573,7 +612,7 @@ void sched_job_info(const sched_t *s, const sched_job_t *j, double now, proto_jo
     info->frames_done = j->frames_done;
     info->frames_total = (uint32_t)(j->last - j->first + 1);
     info->priority = j->priority;
-    info->message = (char *)j->message;
+    info->message = j->message;
     info->output = j->output;
     info->eta = -1;
     if (s->current != j) {

@@ -36,6 +36,13 @@ typedef struct {
     char *last_error;
 } sched_tile_t;
 
+/* The workers, by serial, that were sent a message (a FRAME, or the running job's JOB) and may
+ * be taken to hold it. */
+typedef struct {
+    uint64_t *serials;
+    size_t n, cap;
+} sched_sent_t;
+
 /* A frame in flight: its tiles, the stitched pixels and the encoded FRAME message. */
 typedef struct {
     uint64_t job;
@@ -48,8 +55,7 @@ typedef struct {
     double t_start;
     unsigned char *msg;          /* FRAME bytes, owned */
     size_t msg_len;
-    uint64_t *sent;              /* serials of the workers that have the FRAME */
-    size_t nsent, capsent;
+    sched_sent_t sent;           /* the workers that have the FRAME */
 } sched_frame_t;
 
 typedef struct {
@@ -58,7 +64,6 @@ typedef struct {
     scene_t scene;
     int first, last;
     int next_frame;              /* next frame to activate */
-    uint32_t flags;              /* PROTO_SUBMIT_* */
     int32_t priority;
     char *output;
     char message[512];
@@ -91,13 +96,16 @@ enum {
     SCHED_R_JOB_FAILED     /* the failure made the job fail (message in the job) */
 };
 
-/* One assignment to send: FRAME first when frame_msg is set, then TILE. */
+/* One assignment to send, in this order: the JOB when job_msg is set (the worker does not
+ * have the job's scene), the FRAME when frame_msg is set, then the TILE. */
 typedef struct {
     sched_worker_t *worker;
     uint64_t job;
     int frame;
     uint32_t tile, attempt;
     tile_rect_t rect;
+    const unsigned char *job_msg;
+    size_t job_len;
     const unsigned char *frame_msg;
     size_t frame_len;
 } sched_assign_t;
@@ -115,13 +123,14 @@ void sched_set_keep_finished(sched_t *s, size_t keep);
 /* Queues a job (the scene is copied, output duplicated). Returns its id (1, 2, ...; never
  * reused). */
 uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, const char *output,
-                      int32_t priority, uint32_t flags, double now);
+                      int32_t priority, double now);
 
 /* The job looked up by id, or NULL. */
 sched_job_t *sched_job_get(sched_t *s, uint64_t id);
 
 /* The running job, starting the best queued one (highest priority, then oldest) when none
- * runs. NULL when there is nothing to do. Jobs are not preempted. */
+ * runs; starting it encodes its JOB message (a job whose scene cannot be encoded fails).
+ * NULL when there is nothing to do. Jobs are not preempted. */
 sched_job_t *sched_current(sched_t *s, double now);
 
 /* Returns 1 and the next frame when the running job can activate one (fewer than
@@ -142,7 +151,7 @@ void sched_job_fail(sched_t *s, uint64_t job, const char *message);
 int sched_cancel(sched_t *s, uint64_t id);
 
 /* Registers a worker on HELLO, or resets a known identity: its tiles are requeued (not as
- * failures) and its frames must be sent again. Returns the worker. */
+ * failures) and its job and frames must be sent again. Returns the worker. */
 sched_worker_t *sched_worker_hello(sched_t *s, const void *ident, size_t ident_len, const char *name,
                                  uint32_t pid, uint32_t cores, double now);
 
@@ -166,8 +175,8 @@ int sched_expire_workers(sched_t *s, double now, double dead_after);
 int sched_check_timeouts(sched_t *s, double now);
 
 /* Picks the next tile for the worker with the most free credit (oldest frame first, lowest
- * tile first). Returns 1 with *a filled (the tile is then ASSIGNED and the FRAME marked as
- * sent), 0 if no tile or no credit. */
+ * tile first). Returns 1 with *a filled (the tile is then ASSIGNED and the JOB and FRAME
+ * marked as sent), 0 if no tile or no credit. */
 int sched_assign_next(sched_t *s, double now, sched_assign_t *a);
 
 /* A RESULT from w. pixels holds r.w * r.h RGBA. Returns SCHED_R_DROPPED, SCHED_R_ACCEPTED,
@@ -176,8 +185,9 @@ int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_
                  uint32_t attempt, tile_rect_t r, const float *pixels, double now,
                  sched_frame_t **done);
 
-/* A TILE_FAILED from w: the frame is also marked as not sent to w, so that the retry resends
- * it. Returns SCHED_R_DROPPED, SCHED_R_ACCEPTED or SCHED_R_JOB_FAILED. */
+/* A TILE_FAILED from w: the job and the frame are also marked as not sent to w, so that the
+ * retry resends them (the worker may have evicted them). Returns SCHED_R_DROPPED,
+ * SCHED_R_ACCEPTED or SCHED_R_JOB_FAILED. */
 int sched_tile_failed(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
                       uint32_t attempt, const char *message, double now);
 

@@ -26,8 +26,10 @@ static const char s_usage[] =
     "preemption) whose frames are cut into tiles for bin/stf-worker processes; frames are\n"
     "stitched and written through OpenImageIO. Jobs come from bin/stf submit.\n"
     "  --bind EP           ZeroMQ endpoint to bind (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
-    "  --tile N            tile edge in pixels, 1..4096 (default 32)\n"
-    "  --heartbeat-ms MS   heartbeat interval, 10..60000 (default 1000); a worker silent for 3 intervals\n"
+    "  --tile N            tile edge in pixels, 1.." ARGS_STR(PROTO_MAX_TILE_EDGE) " (default 32)\n"
+    "  --heartbeat-ms MS   heartbeat interval, " ARGS_STR(PROTO_MIN_HEARTBEAT_MS) ".."
+    ARGS_STR(PROTO_MAX_HEARTBEAT_MS) " (default " ARGS_STR(PROTO_HEARTBEAT_MS) "); a worker silent for "
+    ARGS_STR(PROTO_HEARTBEAT_LIVENESS) " intervals\n"
     "                      is presumed dead and its tiles are requeued; workers are told\n"
     "                      this interval when they join, and use it\n"
     "  --task-timeout S    seconds before an unanswered tile counts as failed (default 300)\n"
@@ -94,7 +96,7 @@ static void s_send_buf(s_master *m, const transport_peer_t *peer)
 static void s_reply(s_master *m, const transport_peer_t *peer, int type, int status, uint64_t job,
                     const char *message)
 {
-    proto_reply_t r = {status, job, (char *)message};
+    proto_reply_t r = {status, job, message, NULL};
     if (proto_encode_reply(&m->out, type, &r) == 0) s_send_buf(m, peer);
 }
 
@@ -122,7 +124,7 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, 0, err);
     } else {
         uint64_t id = sched_submit(m->sched, &sc, sub.first, sub.last, sub.output, sub.priority,
-                                   sub.flags, clock_now());
+                                   clock_now());
         log_info("job %llu: frames %d-%d -> %s (priority %d)", (unsigned long long)id, sub.first,
                  sub.last, sub.output, sub.priority);
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_OK, id, "");
@@ -139,7 +141,7 @@ static void s_on_status(s_master *m, const transport_peer_t *peer, const void *d
         return;
     }
     double now = clock_now();
-    proto_status_reply_t rep = {0, NULL};
+    proto_status_reply_t rep = {0, NULL, NULL};
     if (req.job) {
         sched_job_t *j = sched_job_get(m->sched, req.job);
         if (!j) {
@@ -181,7 +183,7 @@ static void s_on_cancel(s_master *m, const transport_peer_t *peer, const void *d
 
 static void s_on_workers(s_master *m, const transport_peer_t *peer)
 {
-    proto_workers_reply_t rep;
+    proto_workers_reply_t rep = {0, NULL, NULL};
     rep.workers = sched_worker_infos(m->sched, clock_now(), &rep.count);
     int rc = proto_encode_workers_reply(&m->out, &rep);
     free(rep.workers);
@@ -330,8 +332,7 @@ static void s_feed_frames(s_master *m, double now)
     uint64_t id = j ? j->id : 0;
     if (id != m->prod_job) {
         if (j) log_info("job %llu started", (unsigned long long)id);
-        producer_start(m->prod, id, j ? &j->scene : NULL, j ? j->first : 0, j ? j->last : -1,
-                       j && (j->flags & PROTO_SUBMIT_IDS) ? PROTO_FIELD_ID : 0);
+        producer_start(m->prod, id, j ? &j->scene : NULL, j ? j->first : 0, j ? j->last : -1);
         m->prod_job = id;
     }
     uint64_t wjob, pjob;
@@ -360,6 +361,7 @@ static void s_assign(s_master *m, double now)
         transport_peer_t peer;
         peer.len = a.worker->ident_len;
         memcpy(peer.data, a.worker->ident, peer.len);
+        if (a.job_msg && s_send(m, &peer, a.job_msg, a.job_len)) continue;
         if (a.frame_msg && s_send(m, &peer, a.frame_msg, a.frame_len)) continue;
         proto_tile_t t = {a.job, a.frame, a.tile, a.attempt, {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}};
         if (proto_encode_tile(&m->out, &t) == 0) s_send_buf(m, &peer);
@@ -402,7 +404,7 @@ static int s_run(s_master *m, long max_batch)
         s_feed_frames(m, now);
         s_assign(m, now);
         s_heartbeats(m, now);
-        if (drained) sched_expire_workers(m->sched, now, TRANSPORT_HEARTBEAT_LIVENESS * m->hb_interval);
+        if (drained) sched_expire_workers(m->sched, now, PROTO_HEARTBEAT_LIVENESS * m->hb_interval);
         sched_check_timeouts(m->sched, now);
 
         uint64_t wj;
@@ -451,7 +453,7 @@ int main(int argc, char **argv)
     log_set_program("stf-master");
     log_set_timestamps(1);
     const char *bind_ep = TRANSPORT_DEFAULT_ENDPOINT;
-    long tile = 32, hb_ms = TRANSPORT_HEARTBEAT_INTERVAL_MS, task_timeout = 300;
+    long tile = 32, hb_ms = PROTO_HEARTBEAT_MS, task_timeout = 300;
     long keep_jobs = SCHED_KEEP_FINISHED;
     const char *curve_key = NULL, *curve_allow = NULL;
     for (int i = 1; i < argc; i++) {
@@ -465,9 +467,10 @@ int main(int argc, char **argv)
         } else if (!strcmp(a, "--bind") && has) {
             bind_ep = argv[++i];
         } else if (!strcmp(a, "--tile") && has) {
-            if (args_parse_int(argv[++i], 1, 4096, &tile)) goto bad_value;
+            if (args_parse_int(argv[++i], 1, PROTO_MAX_TILE_EDGE, &tile)) goto bad_value;
         } else if (!strcmp(a, "--heartbeat-ms") && has) {
-            if (args_parse_int(argv[++i], 10, 60000, &hb_ms)) goto bad_value;
+            if (args_parse_int(argv[++i], PROTO_MIN_HEARTBEAT_MS, PROTO_MAX_HEARTBEAT_MS, &hb_ms))
+                goto bad_value;
         } else if (!strcmp(a, "--task-timeout") && has) {
             if (args_parse_int(argv[++i], 1, 86400 * 7, &task_timeout)) goto bad_value;
         } else if (!strcmp(a, "--curve-key") && has) {

@@ -39,7 +39,7 @@ const char *proto_type_name(int type)
         [PROTO_STATUS] = "STATUS", [PROTO_STATUS_REPLY] = "STATUS_REPLY",
         [PROTO_CANCEL] = "CANCEL", [PROTO_CANCEL_REPLY] = "CANCEL_REPLY",
         [PROTO_WORKERS] = "WORKERS", [PROTO_WORKERS_REPLY] = "WORKERS_REPLY",
-        [PROTO_ERROR] = "ERROR", [PROTO_WELCOME] = "WELCOME",
+        [PROTO_ERROR] = "ERROR", [PROTO_WELCOME] = "WELCOME", [PROTO_JOB] = "JOB",
     };
     if (type <= 0 || type >= PROTO_TYPE_END) return "unknown";
     return names[type];
@@ -202,6 +202,10 @@ typedef struct {
     int type;
     char *err;
     size_t errlen;
+    /* Decoded strings, one after the other: a string of n bytes takes n + 4 bytes of payload
+     * and n + 1 here, so the payload's length is always room enough. */
+    char *store;
+    size_t store_used, payload;
 } s_rd;
 
 static void s_fail(s_rd *r, int rc, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
@@ -258,8 +262,8 @@ static double s_rd_f64(s_rd *r, const char *what)
     return d;
 }
 
-/* A malloc'd NUL-terminated copy, or NULL after an error. */
-static char *s_rd_str(s_rd *r, const char *what)
+/* A NUL-terminated copy in r->store, or NULL after an error. */
+static const char *s_rd_str(s_rd *r, const char *what)
 {
     uint32_t n = s_rd_u32(r, what);
     if (r->rc) return NULL;
@@ -273,9 +277,11 @@ static char *s_rd_str(s_rd *r, const char *what)
         s_fail(r, PROTO_EINVAL, "%s contains a NUL byte", what);
         return NULL;
     }
-    char *s = xmalloc((size_t)n + 1);
+    if (!r->store) r->store = xmalloc(r->payload);
+    char *s = r->store + r->store_used;
     memcpy(s, p, n);
     s[n] = 0;
+    r->store_used += (size_t)n + 1;
     return s;
 }
 
@@ -322,6 +328,9 @@ static void s_open(s_rd *r, const void *data, size_t len, int type, char *err, s
     int got = 0;
     r->p = (const unsigned char *)data + PROTO_HEADER_SIZE;
     r->left = len >= PROTO_HEADER_SIZE ? len - PROTO_HEADER_SIZE : 0;
+    r->payload = r->left;
+    r->store = NULL;
+    r->store_used = 0;
     r->type = type;
     r->err = err;
     r->errlen = errlen;
@@ -413,6 +422,7 @@ int proto_decode_hello(const void *data, size_t len, proto_hello_t *m, char *err
     m->name = s_rd_str(&r, "name");
     m->pid = s_rd_u32(&r, "pid");
     m->cores = s_rd_u32(&r, "cores");
+    m->store = r.store;
     int rc = s_close(&r, r.rc ? 0 : s_check_hello(m, err, errlen));
     if (rc) proto_hello_free(m);
     return rc;
@@ -421,7 +431,7 @@ int proto_decode_hello(const void *data, size_t len, proto_hello_t *m, char *err
 void proto_hello_free(proto_hello_t *m)
 {
     if (!m) return;
-    free(m->name);
+    free(m->store);
     memset(m, 0, sizeof *m);
 }
 
@@ -488,10 +498,8 @@ int proto_decode_welcome(const void *data, size_t len, proto_welcome_t *m, char 
 /* Everything but the grouping of points by step, which the decoder builds itself. */
 static int s_check_frame(const proto_frame_t *m, char *err, size_t errlen)
 {
-    const pset_t *ps = &m->pset;
-    if (!s_str_ok(m->scene)) return s_errf(err, errlen, PROTO_ELONG, "FRAME: scene too long");
-    if (m->fields & ~(uint32_t)PROTO_FIELD_ALL)
-        return s_errf(err, errlen, PROTO_EINVAL, "FRAME: unknown field bits 0x%x", m->fields);
+    const pset_t *ps = m->pset;
+    if (!ps) return s_errf(err, errlen, PROTO_EINVAL, "FRAME: no particle set");
     if (ps->nsteps < 0 || ps->nsteps > PSET_MAX_STEPS)
         return s_errf(err, errlen, PROTO_EINVAL, "FRAME: %d steps, limit %d", ps->nsteps,
                       PSET_MAX_STEPS);
@@ -529,7 +537,7 @@ static int s_step_counts(const pset_t *ps, uint32_t *counts)
 
 int proto_encode_frame(proto_buf_t *b, const proto_frame_t *m)
 {
-    const pset_t *ps = &m->pset;
+    const pset_t *ps = m->pset;
     uint32_t counts[PSET_MAX_STEPS];
     int rc = s_check_frame(m, NULL, 0);
     if (!rc) rc = s_step_counts(ps, counts);
@@ -538,21 +546,17 @@ int proto_encode_frame(proto_buf_t *b, const proto_frame_t *m)
     s_begin(b, PROTO_FRAME);
     s_put_u64(b, m->job);
     s_put_i32(b, m->frame);
-    s_put_str(b, m->scene);
     s_put_f64(b, ps->tc);
     s_put_f64(b, ps->step_dt);
     s_put_u16(b, (uint16_t)ps->nsteps);
     s_put_f32s(b, ps->step_t, (size_t)ps->nsteps);
     s_put_u32s(b, counts, (size_t)ps->nsteps);
     s_put_u32(b, (uint32_t)ps->n);
-    s_put_u32(b, m->fields);
-    /* A tile's message could be far past the limit: refuse before copying the points. */
-    size_t per = 12 + ((m->fields & PROTO_FIELD_ID) ? 4 : 0);
-    if (ps->n > (PROTO_MAX_MSG - b->len) / per) return s_enc_fail(b, PROTO_ELONG);
+    /* A frame's message could be far past the limit: refuse before copying the points. */
+    if (ps->n > (PROTO_MAX_MSG - b->len) / 12) return s_enc_fail(b, PROTO_ELONG);
     s_put_f32s(b, ps->x, ps->n);
     s_put_f32s(b, ps->y, ps->n);
     s_put_f32s(b, ps->z, ps->n);
-    if (m->fields & PROTO_FIELD_ID) s_put_u32s(b, ps->id, ps->n);
     return s_end(b);
 }
 
@@ -563,17 +567,17 @@ static void s_rd_f32s(s_rd *r, float *dst, size_t n, const char *what)
     for (size_t i = 0; i < n; i++) dst[i] = s_f32_bits(s_le32(p + 4 * i));
 }
 
-int proto_decode_frame(const void *data, size_t len, proto_frame_t *m, char *err, size_t errlen)
+int proto_decode_frame(const void *data, size_t len, proto_frame_t *m, pset_t *ps, char *err,
+                       size_t errlen)
 {
     s_rd r;
     uint32_t counts[PSET_MAX_STEPS];
-    pset_t *ps = &m->pset;
     memset(m, 0, sizeof *m);
     pset_init(ps);
+    m->pset = ps;
     s_open(&r, data, len, PROTO_FRAME, err, errlen);
     m->job = s_rd_u64(&r, "job");
     m->frame = s_rd_i32(&r, "frame");
-    m->scene = s_rd_str(&r, "scene");
     ps->tc = s_rd_f64(&r, "tc");
     ps->step_dt = s_rd_f64(&r, "step_dt");
     unsigned nsteps = s_rd_u16(&r, "nsteps");
@@ -587,38 +591,65 @@ int proto_decode_frame(const void *data, size_t len, proto_frame_t *m, char *err
         sum += counts[j];
     }
     uint32_t n = s_rd_u32(&r, "point count");
-    m->fields = s_rd_u32(&r, "fields");
     if (!r.rc && sum != n)
         s_fail(&r, PROTO_EINVAL, "step counts sum to %" PRIu64 ", point count is %u", sum, n);
-    if (!r.rc && (m->fields & ~(uint32_t)PROTO_FIELD_ALL))
-        s_fail(&r, PROTO_EINVAL, "unknown field bits 0x%x", m->fields);
-    size_t per = 12 + ((m->fields & PROTO_FIELD_ID) ? 4 : 0);
-    if (s_count_ok(&r, n, per, "points") && n > 0) {
+    if (s_count_ok(&r, n, 12, "points") && n > 0) {
         pset_reserve(ps, n);
         s_rd_f32s(&r, ps->x, n, "x");
         s_rd_f32s(&r, ps->y, n, "y");
         s_rd_f32s(&r, ps->z, n, "z");
-        if (m->fields & PROTO_FIELD_ID) {
-            const unsigned char *p = s_take(&r, 4 * (size_t)n, "id");
-            for (size_t i = 0; p && i < n; i++) ps->id[i] = s_le32(p + 4 * i);
-        } else {
-            memset(ps->id, 0, sizeof(uint32_t) * n);
-        }
+        memset(ps->id, 0, sizeof(uint32_t) * n);
         size_t i = 0;
         for (int j = 0; j < ps->nsteps; j++)
             for (uint32_t k = 0; k < counts[j]; k++) ps->t[i++] = ps->step_t[j];
         ps->n = n;
     }
     int rc = s_close(&r, r.rc ? 0 : s_check_frame(m, err, errlen));
-    if (rc) proto_frame_free(m);
+    if (rc) {
+        pset_free(ps);
+        pset_init(ps);
+        memset(m, 0, sizeof *m);
+    }
     return rc;
 }
 
-void proto_frame_free(proto_frame_t *m)
+/* ---- JOB ---- */
+
+static int s_check_job(const proto_job_t *m, char *err, size_t errlen)
+{
+    if (m->job == 0) return s_errf(err, errlen, PROTO_EINVAL, "JOB: job 0");
+    if (!m->scene || !m->scene[0] || !s_str_ok(m->scene))
+        return s_errf(err, errlen, PROTO_EINVAL, "JOB: empty or oversized scene");
+    return 0;
+}
+
+int proto_encode_job(proto_buf_t *b, const proto_job_t *m)
+{
+    int rc = s_check_job(m, NULL, 0);
+    if (rc) return s_enc_fail(b, rc);
+    s_begin(b, PROTO_JOB);
+    s_put_u64(b, m->job);
+    s_put_str(b, m->scene);
+    return s_end(b);
+}
+
+int proto_decode_job(const void *data, size_t len, proto_job_t *m, char *err, size_t errlen)
+{
+    s_rd r;
+    memset(m, 0, sizeof *m);
+    s_open(&r, data, len, PROTO_JOB, err, errlen);
+    m->job = s_rd_u64(&r, "job");
+    m->scene = s_rd_str(&r, "scene");
+    m->store = r.store;
+    int rc = s_close(&r, r.rc ? 0 : s_check_job(m, err, errlen));
+    if (rc) proto_job_free(m);
+    return rc;
+}
+
+void proto_job_free(proto_job_t *m)
 {
     if (!m) return;
-    free(m->scene);
-    pset_free(&m->pset);
+    free(m->store);
     memset(m, 0, sizeof *m);
 }
 
@@ -681,8 +712,8 @@ size_t proto_max_to_master(uint32_t tile_pixels)
 {
     /* RESULT: job 8, frame/tile/attempt 12, rect 16, seconds 8, samples 8, count 4, RGBA f32. */
     size_t result = PROTO_HEADER_SIZE + 56 + (size_t)tile_pixels * 4 * sizeof(float);
-    /* SUBMIT, the longest of the rest: two strings (u32 length each) and four 4-byte fields. */
-    size_t submit = PROTO_HEADER_SIZE + 2 * (4 + (size_t)PROTO_MAX_STR) + 16;
+    /* SUBMIT, the longest of the rest: two strings (u32 length each) and three 4-byte fields. */
+    size_t submit = PROTO_HEADER_SIZE + 2 * (4 + (size_t)PROTO_MAX_STR) + 12;
     return result > submit ? result : submit;
 }
 
@@ -724,8 +755,9 @@ int proto_decode_result(const void *data, size_t len, proto_result_t *m, char *e
         s_fail(&r, PROTO_EINVAL, "%u floats for a %dx%d tile", nf, (int)m->rect.w,
                (int)m->rect.h);
     if (s_count_ok(&r, nf, 4, "pixel floats")) {
-        m->pixels = xmalloc(sizeof(float) * nf);
-        s_rd_f32s(&r, m->pixels, nf, "pixels");
+        m->store = xmalloc(sizeof(float) * nf);
+        m->pixels = m->store;
+        s_rd_f32s(&r, m->store, nf, "pixels");
     }
     int rc = s_close(&r, 0);
     if (rc) proto_result_free(m);
@@ -735,7 +767,7 @@ int proto_decode_result(const void *data, size_t len, proto_result_t *m, char *e
 void proto_result_free(proto_result_t *m)
 {
     if (!m) return;
-    free(m->pixels);
+    free(m->store);
     memset(m, 0, sizeof *m);
 }
 
@@ -762,6 +794,7 @@ int proto_decode_tile_failed(const void *data, size_t len, proto_tile_failed_t *
     m->tile = s_rd_u32(&r, "tile");
     m->attempt = s_rd_u32(&r, "attempt");
     m->message = s_rd_str(&r, "message");
+    m->store = r.store;
     int rc = s_close(&r, 0);
     if (rc) proto_tile_failed_free(m);
     return rc;
@@ -770,7 +803,7 @@ int proto_decode_tile_failed(const void *data, size_t len, proto_tile_failed_t *
 void proto_tile_failed_free(proto_tile_failed_t *m)
 {
     if (!m) return;
-    free(m->message);
+    free(m->store);
     memset(m, 0, sizeof *m);
 }
 
@@ -785,8 +818,6 @@ static int s_check_submit(const proto_submit_t *m, char *err, size_t errlen)
     if (m->first > m->last)
         return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: first frame %d after last %d",
                       (int)m->first, (int)m->last);
-    if (m->flags & ~(uint32_t)PROTO_SUBMIT_ALL)
-        return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: unknown flags 0x%x", m->flags);
     return 0;
 }
 
@@ -800,7 +831,6 @@ int proto_encode_submit(proto_buf_t *b, const proto_submit_t *m)
     s_put_i32(b, m->last);
     s_put_str(b, m->output);
     s_put_i32(b, m->priority);
-    s_put_u32(b, m->flags);
     return s_end(b);
 }
 
@@ -814,7 +844,7 @@ int proto_decode_submit(const void *data, size_t len, proto_submit_t *m, char *e
     m->last = s_rd_i32(&r, "last");
     m->output = s_rd_str(&r, "output");
     m->priority = s_rd_i32(&r, "priority");
-    m->flags = s_rd_u32(&r, "flags");
+    m->store = r.store;
     int rc = s_close(&r, r.rc ? 0 : s_check_submit(m, err, errlen));
     if (rc) proto_submit_free(m);
     return rc;
@@ -823,8 +853,7 @@ int proto_decode_submit(const void *data, size_t len, proto_submit_t *m, char *e
 void proto_submit_free(proto_submit_t *m)
 {
     if (!m) return;
-    free(m->scene);
-    free(m->output);
+    free(m->store);
     memset(m, 0, sizeof *m);
 }
 
@@ -869,6 +898,7 @@ int proto_decode_reply(const void *data, size_t len, int type, proto_reply_t *m,
     m->status = s_rd_i32(&r, "status");
     if (type == PROTO_SUBMIT_REPLY) m->job = s_rd_u64(&r, "job");
     m->message = s_rd_str(&r, "message");
+    m->store = r.store;
     int rc = s_close(&r, r.rc ? 0 : s_check_reply(type, m, err, errlen));
     if (rc) proto_reply_free(m);
     return rc;
@@ -877,7 +907,7 @@ int proto_decode_reply(const void *data, size_t len, int type, proto_reply_t *m,
 void proto_reply_free(proto_reply_t *m)
 {
     if (!m) return;
-    free(m->message);
+    free(m->store);
     memset(m, 0, sizeof *m);
 }
 
@@ -983,6 +1013,7 @@ int proto_decode_status_reply(const void *data, size_t len, proto_status_reply_t
         j->output = s_rd_str(&r, "output");
         if (!r.rc) check = s_check_job_info(j, i, err, errlen);
     }
+    m->store = r.store;
     int rc = check ? check : s_close(&r, 0);
     if (rc) proto_status_reply_free(m);
     return rc;
@@ -991,11 +1022,8 @@ int proto_decode_status_reply(const void *data, size_t len, proto_status_reply_t
 void proto_status_reply_free(proto_status_reply_t *m)
 {
     if (!m) return;
-    for (uint32_t i = 0; i < m->count; i++) {
-        free(m->jobs[i].message);
-        free(m->jobs[i].output);
-    }
     free(m->jobs);
+    free(m->store);
     memset(m, 0, sizeof *m);
 }
 
@@ -1056,6 +1084,7 @@ int proto_decode_workers_reply(const void *data, size_t len, proto_workers_reply
         w->failures = s_rd_u32(&r, "failures");
         if (!r.rc) check = s_check_worker_info(w, i, err, errlen);
     }
+    m->store = r.store;
     int rc = check ? check : s_close(&r, 0);
     if (rc) proto_workers_reply_free(m);
     return rc;
@@ -1064,7 +1093,7 @@ int proto_decode_workers_reply(const void *data, size_t len, proto_workers_reply
 void proto_workers_reply_free(proto_workers_reply_t *m)
 {
     if (!m) return;
-    for (uint32_t i = 0; i < m->count; i++) free(m->workers[i].name);
     free(m->workers);
+    free(m->store);
     memset(m, 0, sizeof *m);
 }

@@ -7,7 +7,7 @@
 #include <stdint.h>
 #include "common/pset.h"
 
-#define PROTO_VERSION 2  /* 2: WELCOME; scenes with [light2] .. [light4] */
+#define PROTO_VERSION 3  /* 3: JOB carries the scene once per job and worker; FRAME has none */
 #define PROTO_HEADER_SIZE 12
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
 #define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */
@@ -17,8 +17,18 @@
                                           * RESULT is <= 256 MiB */
 #define PROTO_MAX_CREDIT 4096
 #define PROTO_MAX_CORES 65536
+
+/* Paranoid Pirate heartbeats: a peer silent for LIVENESS intervals is taken for dead; anything
+ * sent counts as a heartbeat, so HEARTBEAT goes out only after an interval with nothing else.
+ * The master's interval rules: it tells each worker in WELCOME. */
+#define PROTO_HEARTBEAT_MS 1000     /* default interval (--heartbeat-ms) */
 #define PROTO_MIN_HEARTBEAT_MS 10
 #define PROTO_MAX_HEARTBEAT_MS 60000
+#define PROTO_HEARTBEAT_LIVENESS 3
+/* A worker that lost its master reconnects after MIN, doubling up to MAX, back to MIN once the
+ * master has answered. */
+#define PROTO_RECONNECT_MIN_MS 1000
+#define PROTO_RECONNECT_MAX_MS 32000
 
 /* Decoder (and encoder) results: 0 or one of these. */
 enum {
@@ -50,18 +60,12 @@ typedef enum {
     PROTO_WORKERS_REPLY,
     PROTO_ERROR,          /* master -> anyone, for requests it cannot answer */
     PROTO_WELCOME,        /* master -> worker, the answer to HELLO */
+    PROTO_JOB,            /* master -> worker, a job's scene: before the job's first FRAME */
     PROTO_TYPE_END
 } proto_type_t;
 
 /* Worker capabilities (HELLO). Bits a master does not know are ignored, not rejected. */
 enum { PROTO_CAP_ANALYTIC = 1u << 0, PROTO_CAP_CURVE = 1u << 1 };
-
-/* FRAME field mask: which optional per-point arrays follow x, y, z. */
-enum { PROTO_FIELD_ID = 1u << 0, PROTO_FIELD_ALL = PROTO_FIELD_ID };
-
-/* SUBMIT flags. */
-enum { PROTO_SUBMIT_IDS = 1u << 0, /* send particle ids to workers (debugging, export) */
-       PROTO_SUBMIT_ALL = PROTO_SUBMIT_IDS };
 
 /* Reply status (SUBMIT_REPLY, CANCEL_REPLY, ERROR). */
 typedef enum {
@@ -89,10 +93,11 @@ typedef struct {
 void proto_buf_init(proto_buf_t *b);
 void proto_buf_free(proto_buf_t *b);  /* NULL-safe; leaves b empty and reusable */
 
-/* Decoded strings and arrays are malloc'd copies owned by the message struct and released
- * by its proto_X_free (NULL-safe, leaves the struct zeroed). Strings are NUL-terminated and
- * never contain NUL. For encoding, the same structs are filled with borrowed pointers
- * (NULL strings are sent as ""); encoders only read them.
+/* The message structs are views: their strings and arrays are const pointers that an encoder
+ * only reads, so a caller fills them with whatever it has (NULL strings are sent as ""). A
+ * decoder points them into storage of its own, held in the struct's `store` (NULL when
+ * encoding) and released by proto_X_free (NULL-safe, leaves the struct zeroed). Decoded
+ * strings are NUL-terminated and never contain NUL.
  *
  * Every encoder replaces b's contents with one message and returns 0, or a PROTO_E* code
  * with b->len = 0 when the struct breaks a rule its decoder enforces (so nothing is sent
@@ -101,9 +106,10 @@ void proto_buf_free(proto_buf_t *b);  /* NULL-safe; leaves b empty and reusable 
 
 typedef struct {
     uint32_t caps;       /* PROTO_CAP_* */
-    char *name;          /* non-empty, e.g. "host:pid" */
+    const char *name;    /* non-empty, e.g. "host:pid" */
     uint32_t pid;        /* > 0 */
     uint32_t cores;      /* 1 .. PROTO_MAX_CORES */
+    char *store;
 } proto_hello_t;
 
 typedef struct {
@@ -116,18 +122,25 @@ typedef struct {
     uint32_t heartbeat_ms;  /* PROTO_MIN_HEARTBEAT_MS .. PROTO_MAX_HEARTBEAT_MS */
 } proto_welcome_t;
 
-/* pset: points grouped by step, newest first, with t[i] == step_t[step of i] exactly and
- * step_t strictly decreasing; nsteps <= PSET_MAX_STEPS, x, y, z, tc, step_t finite,
- * step_dt finite and >= 0. t is not sent: the decoder rebuilds it from the grouping.
- * ids are sent when fields has PROTO_FIELD_ID; otherwise the decoder fills them with 0.
- * For encoding a shallow copy of the master's pset_t is fine (proto_frame_free is then
- * not called). */
+/* A job's scene, sent to a worker once, before the first FRAME of the job it gets, and again
+ * after it reconnects or reports a tile it could not render (it may have evicted the job). A
+ * worker keeps the parsed and validated scene for the job's frames; a JOB with a known id
+ * replaces it (and the frames it had of that id: a restarted master reuses ids). */
+typedef struct {
+    uint64_t job;        /* > 0 */
+    const char *scene;   /* INI text (scene_to_ini), non-empty */
+    char *store;
+} proto_job_t;
+
+/* One frame of a job: its number and 4D particle set, and nothing the JOB already said.
+ * pset: points grouped by step, newest first, with t[i] == step_t[step of i] exactly and
+ * step_t strictly decreasing; nsteps <= PSET_MAX_STEPS, x, y, z, tc, step_t finite, step_dt
+ * finite and >= 0. Neither t nor the ids are sent: the decoder rebuilds t from the grouping
+ * and sets every id to 0. */
 typedef struct {
     uint64_t job;
     int32_t frame;
-    char *scene;         /* INI text (scene_to_ini) */
-    uint32_t fields;     /* PROTO_FIELD_* */
-    pset_t pset;
+    const pset_t *pset;
 } proto_frame_t;
 
 typedef struct {
@@ -150,22 +163,24 @@ typedef struct {
     proto_rect_t rect;
     double seconds;      /* render time, finite and >= 0 */
     uint64_t samples;
-    float *pixels;       /* rect.w * rect.h RGBA, row-major; any float values */
+    const float *pixels; /* rect.w * rect.h RGBA, row-major; any float values */
+    float *store;
 } proto_result_t;
 
 typedef struct {
     uint64_t job;
     int32_t frame;
     uint32_t tile, attempt;
-    char *message;
+    const char *message;
+    char *store;
 } proto_tile_failed_t;
 
 typedef struct {
-    char *scene;         /* INI text */
+    const char *scene;   /* INI text */
     int32_t first, last; /* first <= last */
-    char *output;        /* absolute path pattern, starts with '/' */
+    const char *output;  /* absolute path pattern, starts with '/' */
     int32_t priority;    /* higher runs first */
-    uint32_t flags;      /* PROTO_SUBMIT_* */
+    char *store;
 } proto_submit_t;
 
 /* SUBMIT_REPLY, CANCEL_REPLY and ERROR. job is only sent in SUBMIT_REPLY; ERROR needs a
@@ -173,7 +188,8 @@ typedef struct {
 typedef struct {
     int32_t status;      /* proto_status_t */
     uint64_t job;
-    char *message;
+    const char *message;
+    char *store;
 } proto_reply_t;
 
 /* STATUS and CANCEL: one job id (STATUS: 0 = all jobs). */
@@ -190,17 +206,18 @@ typedef struct {
     uint32_t tiles_inflight, workers;
     double eta;          /* seconds, finite; negative = unknown */
     int32_t priority;
-    char *message;       /* error reason, may be "" */
-    char *output;
+    const char *message; /* error reason, may be "" */
+    const char *output;
 } proto_job_info_t;
 
 typedef struct {
     uint32_t count;
-    proto_job_info_t *jobs;
+    proto_job_info_t *jobs;  /* decoded: malloc'd, freed by proto_status_reply_free */
+    char *store;             /* the jobs' strings */
 } proto_status_reply_t;
 
 typedef struct {
-    char *name;
+    const char *name;
     uint32_t pid, cores;
     int32_t state;       /* proto_worker_state_t */
     uint64_t tiles_done;
@@ -211,7 +228,8 @@ typedef struct {
 
 typedef struct {
     uint32_t count;
-    proto_worker_info_t *workers;
+    proto_worker_info_t *workers;  /* decoded: malloc'd, freed by proto_workers_reply_free */
+    char *store;                   /* the workers' names */
 } proto_workers_reply_t;
 
 /* Checks the header (size limit, magic, version, known type, payload length == the bytes
@@ -240,9 +258,15 @@ int proto_encode_welcome(proto_buf_t *b, const proto_welcome_t *m);
 int proto_decode_welcome(const void *data, size_t len, proto_welcome_t *m, char *err, size_t errlen);
 int proto_decode_ready(const void *data, size_t len, proto_ready_t *m, char *err, size_t errlen);
 
+int proto_encode_job(proto_buf_t *b, const proto_job_t *m);
+int proto_decode_job(const void *data, size_t len, proto_job_t *m, char *err, size_t errlen);
+void proto_job_free(proto_job_t *m);
+
+/* The decoder fills ps (which it initialises: on success the caller pset_free's it, on
+ * failure it is left empty) and points m->pset at it. */
 int proto_encode_frame(proto_buf_t *b, const proto_frame_t *m);
-int proto_decode_frame(const void *data, size_t len, proto_frame_t *m, char *err, size_t errlen);
-void proto_frame_free(proto_frame_t *m);
+int proto_decode_frame(const void *data, size_t len, proto_frame_t *m, pset_t *ps, char *err,
+                       size_t errlen);
 
 int proto_encode_tile(proto_buf_t *b, const proto_tile_t *m);
 int proto_decode_tile(const void *data, size_t len, proto_tile_t *m, char *err, size_t errlen);

@@ -126,7 +126,7 @@ bytes_line() {
 }
 for nw in 1 2; do
   read -r sent got <<<"$(bytes_line "$nw")"
-  printf '  %-44s %s\n' "sent to $nw worker(s) (FRAME, TILEs, heartbeats)" "${sent:-?}"
+  printf '  %-44s %s\n' "sent to $nw worker(s) (JOB, FRAME, TILEs, heartbeats)" "${sent:-?}"
   printf '  %-44s %s\n' "received from $nw worker(s) (RESULTs, ...)" "${got:-?}"
 done
 echo

@@ -36,10 +36,16 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (proto_decode_welcome(data, size, &welcome, err, sizeof err) == 0)
         s_same(&b, proto_encode_welcome(&b, &welcome), data, size);
 
+    proto_job_t job;
+    if (proto_decode_job(data, size, &job, err, sizeof err) == 0)
+        s_same(&b, proto_encode_job(&b, &job), data, size);
+    proto_job_free(&job);
+
     proto_frame_t frame;
-    if (proto_decode_frame(data, size, &frame, err, sizeof err) == 0)
+    pset_t ps;
+    if (proto_decode_frame(data, size, &frame, &ps, err, sizeof err) == 0)
         s_same(&b, proto_encode_frame(&b, &frame), data, size);
-    proto_frame_free(&frame);
+    pset_free(&ps);
 
     proto_tile_t tile;
     if (proto_decode_tile(data, size, &tile, err, sizeof err) == 0)

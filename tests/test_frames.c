@@ -1,6 +1,7 @@
-/* test_frames.c: the worker's message handler without sockets: a FRAME then TILEs give RESULTs
- * whose pixels equal an in-process render bit for bit; uncached frames, bad scenes, bad rects
- * and garbage fail cleanly; the cache evicts the least recently used frame. */
+/* test_frames.c: the worker's message handler without sockets: a JOB, a FRAME, then TILEs give
+ * RESULTs whose pixels equal an in-process render bit for bit; uncached frames, frames of an
+ * unknown job, bad scenes, bad rects and garbage fail cleanly; a JOB again replaces the job's
+ * scene and frames; the caches evict the least recently used job and frame. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -24,17 +25,38 @@ static void s_scene(scene_t *s)
     s->spp = 2;
 }
 
+/* Hands the worker the JOB of job with scene s, or with scene_text when it is set. */
+static void s_job(frames_t *w, uint64_t job, const scene_t *s, const char *scene_text)
+{
+    proto_buf_t b = {0}, reply = {0};
+    char err[256];
+    char *ini = scene_text ? NULL : scene_to_ini(s);
+    proto_job_t m = {job, scene_text ? scene_text : ini, NULL};
+    assert_int_equal(proto_encode_job(&b, &m), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    free(ini);
+    proto_buf_free(&b);
+    proto_buf_free(&reply);
+}
+
 /* Encodes the FRAME of (job, frame) for scene s; also returns the particle set. */
-static void s_frame_msg(const scene_t *s, uint64_t job, int frame, const char *scene_text,
-                        proto_buf_t *b, pset_t *ps)
+static void s_frame_msg(const scene_t *s, uint64_t job, int frame, proto_buf_t *b, pset_t *ps)
 {
     anim_t *a = anim_new(s);
     assert_int_equal(anim_frame(a, frame, ps), 0);
     anim_free(a);
-    char *ini = scene_text ? NULL : scene_to_ini(s);
-    proto_frame_t m = {job, frame, (char *)(scene_text ? scene_text : ini), 0, *ps};
+    proto_frame_t m = {job, frame, ps};
     assert_int_equal(proto_encode_frame(b, &m), 0);
-    free(ini);
+}
+
+/* The message of the TILE_FAILED in reply. */
+static void s_expect_failed(const proto_buf_t *reply, const char *part)
+{
+    char err[256];
+    proto_tile_failed_t tf;
+    assert_int_equal(proto_decode_tile_failed(reply->data, reply->len, &tf, err, sizeof err), 0);
+    if (!strstr(tf.message, part)) fail_msg("TILE_FAILED says '%s', not '%s'", tf.message, part);
+    proto_tile_failed_free(&tf);
 }
 
 static int s_tile(frames_t *w, uint64_t job, int frame, uint32_t tile, tile_rect_t r, proto_buf_t *reply,
@@ -58,7 +80,8 @@ static void test_frame_then_tiles(void **state)
     pset_t ps;
     pset_init(&ps);
     char err[256];
-    s_frame_msg(&s, 7, 30, NULL, &b, &ps);
+    s_job(w, 7, &s, NULL);
+    s_frame_msg(&s, 7, 30, &b, &ps);
     assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
     assert_true(frames_cached(w, 7, 30));
 
@@ -91,9 +114,7 @@ static void test_frame_then_tiles(void **state)
     proto_tile_failed_free(&tf);
     tile_rect_t r0 = {0, 0, 4, 4};
     assert_int_equal(s_tile(w, 7, 31, 0, r0, &reply, err, sizeof err), 1);
-    assert_int_equal(proto_decode_tile_failed(reply.data, reply.len, &tf, err, sizeof err), 0);
-    assert_string_equal(tf.message, "frame data missing");
-    proto_tile_failed_free(&tf);
+    s_expect_failed(&reply, "frame data missing");
 
     /* Garbage is refused and leaves the cache alone. */
     unsigned char junk[40];
@@ -119,24 +140,62 @@ static void test_bad_scene_and_eviction(void **state)
     pset_t ps;
     pset_init(&ps);
     char err[256];
-    /* A FRAME whose scene does not parse: its tiles fail with the scene's error. */
-    s_frame_msg(&s, 1, 10, "[gas]\nk2 = -1\n", &b, &ps);
+    tile_rect_t r0 = {0, 0, 4, 4};
+    /* A FRAME of a job whose JOB never came: its tiles say so. */
+    s_frame_msg(&s, 5, 10, &b, &ps);
+    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_false(frames_cached(w, 5, 10));
+    assert_int_equal(s_tile(w, 5, 10, 0, r0, &reply, err, sizeof err), 1);
+    s_expect_failed(&reply, "no scene for job 5");
+
+    /* A JOB whose scene does not parse: its frames' tiles fail with the scene's error. */
+    s_job(w, 1, &s, "[gas]\nk2 = -1\n");
+    s_frame_msg(&s, 1, 10, &b, &ps);
     assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
     assert_false(frames_cached(w, 1, 10));
-    tile_rect_t r0 = {0, 0, 4, 4};
     assert_int_equal(s_tile(w, 1, 10, 0, r0, &reply, err, sizeof err), 1);
-    proto_tile_failed_t tf;
-    assert_int_equal(proto_decode_tile_failed(reply.data, reply.len, &tf, err, sizeof err), 0);
-    assert_non_null(strstr(tf.message, "k2"));
-    proto_tile_failed_free(&tf);
+    s_expect_failed(&reply, "k2");
 
-    /* FRAMES_CACHE + 1 frames: the first one is evicted, the newest are kept. */
+    /* A JOB again for an id replaces its scene and drops its frames (a restarted master
+     * reuses ids): the good scene now serves the job's next FRAME. */
+    s_job(w, 1, &s, NULL);
+    assert_int_equal(s_tile(w, 1, 10, 0, r0, &reply, err, sizeof err), 1);
+    s_expect_failed(&reply, "frame data missing");
+    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_true(frames_cached(w, 1, 10));
+    s_job(w, 1, &s, NULL);
+    assert_false(frames_cached(w, 1, 10));
+
+    /* FRAMES_CACHE + 1 frames of one job: the first one is evicted, the newest are kept. */
+    s_job(w, 2, &s, NULL);
     for (int f = 1; f <= FRAMES_CACHE + 1; f++) {
-        s_frame_msg(&s, 2, f, NULL, &b, &ps);
+        s_frame_msg(&s, 2, f, &b, &ps);
         assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
     }
     assert_false(frames_cached(w, 2, 1));
     for (int f = 2; f <= FRAMES_CACHE + 1; f++) assert_true(frames_cached(w, 2, f));
+
+    /* FRAMES_JOBS more jobs: job 2, used least recently, is evicted, and a new FRAME of it
+     * fails for want of its scene; the frames it had stay renderable. */
+    for (uint64_t j = 10; j < 10 + FRAMES_JOBS; j++) s_job(w, j, &s, NULL);
+    s_frame_msg(&s, 2, 20, &b, &ps);
+    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_false(frames_cached(w, 2, 20));
+    assert_true(frames_cached(w, 2, FRAMES_CACHE + 1));
+    assert_int_equal(s_tile(w, 2, 20, 0, r0, &reply, err, sizeof err), 1);
+    s_expect_failed(&reply, "no scene for job 2");
+    assert_int_equal(s_tile(w, 2, FRAMES_CACHE + 1, 0, r0, &reply, err, sizeof err), 1);
+    int type;
+    assert_int_equal(proto_peek_type(reply.data, reply.len, &type, err, sizeof err), 0);
+    assert_int_equal(type, PROTO_RESULT);
+
+    /* A malformed JOB is refused. */
+    proto_job_t bad = {3, "x", NULL};
+    assert_int_equal(proto_encode_job(&b, &bad), 0);
+    b.data[12] = b.data[13] = b.data[14] = b.data[15] = b.data[16] = b.data[17] = b.data[18] =
+        b.data[19] = 0;   /* job 0 */
+    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), -1);
+    assert_non_null(strstr(err, "JOB"));
     pset_free(&ps);
     proto_buf_free(&b);
     proto_buf_free(&reply);

@@ -105,7 +105,7 @@ static void s_encode_status(proto_buf_t *b, uint64_t job)
 
 static void s_encode_submit(proto_buf_t *b, const char *scene, const char *output)
 {
-    proto_submit_t sub = {(char *)scene, 1, 2, (char *)output, 0, 0};
+    proto_submit_t sub = {scene, 1, 2, output, 0, NULL};
     assert_int_equal(proto_encode_submit(b, &sub), 0);
 }
 
@@ -392,13 +392,15 @@ static void test_broken_worker(void **state)
     assert_int_equal(zmq_setsockopt(sock, ZMQ_LINGER, &linger, sizeof linger), 0);
     assert_int_equal(zmq_connect(sock, s_ep), 0);
     proto_buf_t b = {0};
-    proto_hello_t h = {0, "broken", 4242, 1};
+    proto_hello_t h = {0, "broken", 4242, 1, NULL};
     assert_int_equal(proto_encode_hello(&b, &h), 0);
     assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
     proto_ready_t rd = {1};
     assert_int_equal(proto_encode_ready(&b, &rd), 0);
     assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
     assert_int_equal(s_recv_type(sock, S_REPLY_MS), PROTO_WELCOME);
+    /* The job's scene comes once, before its first FRAME. */
+    assert_int_equal(s_recv_type(sock, S_REPLY_MS), PROTO_JOB);
     assert_int_equal(s_recv_type(sock, S_REPLY_MS), PROTO_FRAME);
     assert_int_equal(s_recv_type(sock, S_REPLY_MS), PROTO_TILE);
     /* A RESULT header with a consistent length but no payload. */

@@ -6,6 +6,7 @@
 #include <setjmp.h>
 #include <cmocka.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include "protocol/proto.h"
@@ -46,9 +47,18 @@ static int s_decode_any(int type, const unsigned char *d, size_t n)
     }
     case PROTO_FRAME: {
         proto_frame_t m;
-        rc = proto_decode_frame(d, n, &m, s_err, sizeof s_err);
+        pset_t ps;
+        rc = proto_decode_frame(d, n, &m, &ps, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_frame(&b, &m), 0);
-        proto_frame_free(&m);
+        if (rc) assert_true(ps.n == 0 && ps.x == NULL);
+        pset_free(&ps);
+        break;
+    }
+    case PROTO_JOB: {
+        proto_job_t m;
+        rc = proto_decode_job(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_job(&b, &m), 0);
+        proto_job_free(&m);
         break;
     }
     case PROTO_TILE: {
@@ -181,8 +191,8 @@ static int s_sample(int k, proto_buf_t *b)
         return PROTO_READY;
     }
     case 6: case 7: {
-        proto_frame_t m = {.job = 0x0102030405060708ull, .frame = -3, .scene = "[gas]\nrate=5\n",
-                         .fields = k == 7 ? PROTO_FIELD_ID : 0, .pset = k == 7 ? ps5 : ps1};
+        proto_frame_t m = {.job = 0x0102030405060708ull, .frame = -3,
+                           .pset = k == 7 ? &ps5 : &ps1};
         assert_int_equal(proto_encode_frame(b, &m), 0);
         return PROTO_FRAME;
     }
@@ -207,7 +217,7 @@ static int s_sample(int k, proto_buf_t *b)
     }
     case 11: {
         proto_submit_t m = {.scene = "[image]\nwidth=64\n", .first = 1, .last = 48,
-                          .output = "/tmp/o/f%04d.exr", .priority = -1, .flags = PROTO_SUBMIT_IDS};
+                          .output = "/tmp/o/f%04d.exr", .priority = -1};
         assert_int_equal(proto_encode_submit(b, &m), 0);
         return PROTO_SUBMIT;
     }
@@ -239,6 +249,11 @@ static int s_sample(int k, proto_buf_t *b)
         assert_int_equal(proto_encode_welcome(b, &m), 0);
         return PROTO_WELCOME;
     }
+    case 20: {
+        proto_job_t m = {.job = 0x0a0b0c0d0e0f1011ull, .scene = "[gas]\nrate=5\n"};
+        assert_int_equal(proto_encode_job(b, &m), 0);
+        return PROTO_JOB;
+    }
     default:
         pset_free(&ps1);
         pset_free(&ps5);
@@ -248,36 +263,31 @@ static int s_sample(int k, proto_buf_t *b)
 
 /* ---- round trips ---- */
 
-static void s_frame_roundtrip(int history, uint32_t fields)
+static void s_frame_roundtrip(int history)
 {
-    pset_t ps;
+    pset_t ps, got;
     proto_buf_t b = {0};
     proto_frame_t out;
     s_make_pset(&ps, history);
-    proto_frame_t in = {.job = 42, .frame = 17, .scene = "[anim]\nfps=24\n", .fields = fields,
-                      .pset = ps};
+    proto_frame_t in = {.job = 42, .frame = 17, .pset = &ps};
     assert_int_equal(proto_encode_frame(&b, &in), 0);
-    /* 12 header + job 8 + frame 4 + scene 4+len + tc 8 + step_dt 8 + nsteps 2
-     * + 8 per step + n 4 + fields 4, then 12 bytes per point (16 with ids). */
-    size_t per = (fields & PROTO_FIELD_ID) ? 16 : 12;
-    assert_int_equal(b.len, 54 + strlen(in.scene) + 8 * (size_t)history + per * ps.n);
-    assert_int_equal(proto_decode_frame(b.data, b.len, &out, s_err, sizeof s_err), 0);
+    /* 12 header + job 8 + frame 4 + tc 8 + step_dt 8 + nsteps 2 + 8 per step + n 4, then
+     * 12 bytes per point: the FRAME carries no scene and no ids. */
+    assert_int_equal(b.len, 46 + 8 * (size_t)history + 12 * ps.n);
+    assert_int_equal(proto_decode_frame(b.data, b.len, &out, &got, s_err, sizeof s_err), 0);
     assert_true(out.job == 42);
     assert_int_equal(out.frame, 17);
-    assert_string_equal(out.scene, in.scene);
-    assert_int_equal(out.fields, fields);
-    assert_int_equal(out.pset.n, ps.n);
-    assert_int_equal(out.pset.nsteps, history);
-    assert_true(out.pset.tc == ps.tc && out.pset.step_dt == ps.step_dt);
-    assert_memory_equal(out.pset.step_t, ps.step_t, sizeof(float) * (size_t)history);
+    assert_ptr_equal(out.pset, &got);
+    assert_int_equal(got.n, ps.n);
+    assert_int_equal(got.nsteps, history);
+    assert_true(got.tc == ps.tc && got.step_dt == ps.step_dt);
+    assert_memory_equal(got.step_t, ps.step_t, sizeof(float) * (size_t)history);
     for (size_t i = 0; i < ps.n; i++) {
-        assert_true(out.pset.x[i] == ps.x[i] && out.pset.y[i] == ps.y[i]);
-        assert_true(out.pset.z[i] == ps.z[i] && out.pset.t[i] == ps.t[i]);
-        assert_int_equal(out.pset.id[i], (fields & PROTO_FIELD_ID) ? ps.id[i] : 0);
+        assert_true(got.x[i] == ps.x[i] && got.y[i] == ps.y[i]);
+        assert_true(got.z[i] == ps.z[i] && got.t[i] == ps.t[i]);
+        assert_int_equal(got.id[i], 0);
     }
-    proto_frame_free(&out);
-    assert_null(out.scene);
-    proto_frame_free(&out);
+    pset_free(&got);
     pset_free(&ps);
     proto_buf_free(&b);
 }
@@ -285,12 +295,49 @@ static void s_frame_roundtrip(int history, uint32_t fields)
 static void test_frame_roundtrip(void **state)
 {
     (void)state;
-    s_frame_roundtrip(1, 0);
-    s_frame_roundtrip(1, PROTO_FIELD_ID);
-    s_frame_roundtrip(5, 0);
-    s_frame_roundtrip(5, PROTO_FIELD_ID);
-    s_frame_roundtrip(PSET_MAX_STEPS, PROTO_FIELD_ID);
-    s_frame_roundtrip(0, 0);
+    s_frame_roundtrip(1);
+    s_frame_roundtrip(5);
+    s_frame_roundtrip(PSET_MAX_STEPS);
+    s_frame_roundtrip(0);
+}
+
+/* JOB: job id and scene text, laid out by hand; a job 0 or an empty scene is refused both
+ * ways. */
+static void test_job(void **state)
+{
+    (void)state;
+    proto_buf_t b = {0};
+    proto_job_t in = {.job = 0x0102030405060708ull, .scene = "[anim]\nfps=24\n"}, out;
+    assert_int_equal(proto_encode_job(&b, &in), 0);
+    size_t sl = strlen(in.scene);
+    assert_int_equal(b.len, 12 + 8 + 4 + sl);
+    assert_int_equal(b.data[6], PROTO_JOB);
+    assert_int_equal(b.data[12], 0x08);
+    assert_int_equal(b.data[19], 0x01);
+    assert_int_equal(b.data[20], (unsigned char)sl);
+    assert_memory_equal(b.data + 24, in.scene, sl);
+    assert_int_equal(proto_decode_job(b.data, b.len, &out, s_err, sizeof s_err), 0);
+    assert_true(out.job == in.job);
+    assert_string_equal(out.scene, in.scene);
+    proto_job_free(&out);
+    assert_null(out.scene);
+    proto_job_free(&out);
+
+    unsigned char *d = xmalloc(b.len);
+    memcpy(d, b.data, b.len);
+    memset(d + 12, 0, 8);   /* job 0 */
+    assert_int_equal(proto_decode_job(d, b.len, &out, s_err, sizeof s_err), PROTO_EINVAL);
+    assert_null(out.scene);
+    free(d);
+    proto_job_t bad = {.job = 0, .scene = "x"};
+    assert_int_equal(proto_encode_job(&b, &bad), PROTO_EINVAL);
+    assert_int_equal(b.len, 0);
+    bad.job = 1;
+    bad.scene = "";
+    assert_int_equal(proto_encode_job(&b, &bad), PROTO_EINVAL);
+    bad.scene = NULL;
+    assert_int_equal(proto_encode_job(&b, &bad), PROTO_EINVAL);
+    proto_buf_free(&b);
 }
 
 static void test_header_bytes(void **state)
@@ -386,7 +433,7 @@ static void test_roundtrip_fields(void **state)
     assert_int_equal(proto_decode_submit(b.data, b.len, &s, s_err, sizeof s_err), 0);
     assert_string_equal(s.scene, "[image]\nwidth=64\n");
     assert_string_equal(s.output, "/tmp/o/f%04d.exr");
-    assert_true(s.first == 1 && s.last == 48 && s.priority == -1 && s.flags == PROTO_SUBMIT_IDS);
+    assert_true(s.first == 1 && s.last == 48 && s.priority == -1);
     proto_submit_free(&s);
 
     for (k = 12; k <= 14; k++) {
@@ -480,7 +527,9 @@ static void test_reject_framing(void **state)
         m[3] = '1';
         m[4] = PROTO_VERSION + 1;
         assert_int_equal(s_decode_any(type, m, n), PROTO_EVERSION);
-        assert_non_null(strstr(s_err, "version 3"));
+        char want[64];
+        snprintf(want, sizeof want, "version %d, we speak %d", PROTO_VERSION + 1, PROTO_VERSION);
+        assert_non_null(strstr(s_err, want));
         m[4] = PROTO_VERSION;
         m[6] = PROTO_TYPE_END;
         assert_int_equal(proto_peek_type(m, n, &type, s_err, sizeof s_err), PROTO_ETYPE);
@@ -500,77 +549,80 @@ static void test_reject_framing(void **state)
 
 /* ---- message-specific rejections ---- */
 
-/* FRAME offsets for the sample with history h and scene length sl. */
-#define FR_NSTEPS(sl) (12 + 8 + 4 + 4 + (sl) + 16)
-#define FR_STEP_T(sl) (FR_NSTEPS(sl) + 2)
+/* FRAME offsets: nsteps after the header, job, frame, tc and step_dt. */
+#define FR_NSTEPS (12 + 8 + 4 + 16)
+#define FR_STEP_T (FR_NSTEPS + 2)
 
 static void test_reject_frame(void **state)
 {
     (void)state;
     proto_buf_t b = {0};
     proto_frame_t m;
+    pset_t got;
     s_sample(7, &b);
-    size_t sl = strlen("[gas]\nrate=5\n"), n = b.len;
+    size_t n = b.len;
     unsigned char *d = xmalloc(n);
 
     /* Step counts no longer summing to n. */
     memcpy(d, b.data, n);
-    size_t counts = FR_STEP_T(sl) + 5 * 4;
+    size_t counts = FR_STEP_T + 5 * 4;
     s_put32(d + counts, 4);
-    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
-    assert_null(m.scene);
+    assert_int_equal(proto_decode_frame(d, n, &m, &got, s_err, sizeof s_err), PROTO_EINVAL);
+    assert_null(m.pset);
+    assert_true(got.n == 0 && got.x == NULL);
 
     /* Counts and n both huge: the size check must come before any allocation. */
     s_put32(d + counts, 0xffffffffu);
     for (int j = 1; j < 5; j++) s_put32(d + counts + 4 * (size_t)j, 0);
     s_put32(d + counts + 20, 0xffffffffu);
-    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_ETRUNC);
+    assert_int_equal(proto_decode_frame(d, n, &m, &got, s_err, sizeof s_err), PROTO_ETRUNC);
     for (int j = 0; j < 5; j++) s_put32(d + counts + 4 * (size_t)j, 0xffffffffu);
-    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
+    assert_int_equal(proto_decode_frame(d, n, &m, &got, s_err, sizeof s_err), PROTO_EINVAL);
 
     /* nsteps over the limit. */
     memcpy(d, b.data, n);
-    d[FR_NSTEPS(sl)] = PSET_MAX_STEPS + 1;
-    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
-    d[FR_NSTEPS(sl)] = 0xff;
-    d[FR_NSTEPS(sl) + 1] = 0xff;
-    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
+    d[FR_NSTEPS] = PSET_MAX_STEPS + 1;
+    assert_int_equal(proto_decode_frame(d, n, &m, &got, s_err, sizeof s_err), PROTO_EINVAL);
+    d[FR_NSTEPS] = 0xff;
+    d[FR_NSTEPS + 1] = 0xff;
+    assert_int_equal(proto_decode_frame(d, n, &m, &got, s_err, sizeof s_err), PROTO_EINVAL);
 
     /* step_t out of order, and NaN. */
     memcpy(d, b.data, n);
-    memcpy(d + FR_STEP_T(sl) + 4, d + FR_STEP_T(sl), 4);
-    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
+    memcpy(d + FR_STEP_T + 4, d + FR_STEP_T, 4);
+    assert_int_equal(proto_decode_frame(d, n, &m, &got, s_err, sizeof s_err), PROTO_EINVAL);
     memcpy(d, b.data, n);
-    s_put32(d + FR_STEP_T(sl), 0x7fc00000u);
-    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
+    s_put32(d + FR_STEP_T, 0x7fc00000u);
+    assert_int_equal(proto_decode_frame(d, n, &m, &got, s_err, sizeof s_err), PROTO_EINVAL);
 
-    /* A non-finite position (the first x), and unknown field bits. */
+    /* A non-finite position (the first x). */
     memcpy(d, b.data, n);
-    size_t fields = counts + 5 * 4 + 4;
-    s_put32(d + fields + 4, 0x7f800000u);
-    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
-    memcpy(d, b.data, n);
-    d[fields] |= 0x80;
-    assert_int_equal(proto_decode_frame(d, n, &m, s_err, sizeof s_err), PROTO_EINVAL);
+    size_t points = counts + 5 * 4 + 4;
+    s_put32(d + points, 0x7f800000u);
+    assert_int_equal(proto_decode_frame(d, n, &m, &got, s_err, sizeof s_err), PROTO_EINVAL);
 
     /* Encoders refuse what decoders refuse. */
     pset_t ps;
     s_make_pset(&ps, 3);
-    proto_frame_t in = {.scene = "x", .pset = ps};
-    in.pset.nsteps = PSET_MAX_STEPS + 1;
+    proto_frame_t in = {.pset = NULL};
+    assert_int_equal(proto_encode_frame(&b, &in), PROTO_EINVAL);
+    in.pset = &ps;
+    ps.nsteps = PSET_MAX_STEPS + 1;
     assert_int_equal(proto_encode_frame(&b, &in), PROTO_EINVAL);
     assert_int_equal(b.len, 0);
-    in.pset = ps;
-    in.pset.t[0] = 99.0f; /* a point whose time is no step's */
+    ps.nsteps = 3;
+    float keep_t = ps.t[0];
+    ps.t[0] = 99.0f; /* a point whose time is no step's */
     assert_int_equal(proto_encode_frame(&b, &in), PROTO_EINVAL);
-    in.pset.t[0] = ps.step_t[0];
+    ps.t[0] = keep_t;
     float keep = ps.y[1];
-    in.pset.y[1] = NAN;
+    ps.y[1] = NAN;
     assert_int_equal(proto_encode_frame(&b, &in), PROTO_EINVAL);
-    in.pset.y[1] = keep;
-    in.pset.step_dt = INFINITY;
+    ps.y[1] = keep;
+    double keep_dt = ps.step_dt;
+    ps.step_dt = INFINITY;
     assert_int_equal(proto_encode_frame(&b, &in), PROTO_EINVAL);
-    in.pset.step_dt = ps.step_dt;
+    ps.step_dt = keep_dt;
     assert_int_equal(proto_encode_frame(&b, &in), 0);
     pset_free(&ps);
     free(d);
@@ -771,6 +823,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_header_bytes),
         cmocka_unit_test(test_frame_roundtrip),
+        cmocka_unit_test(test_job),
         cmocka_unit_test(test_roundtrip_fields),
         cmocka_unit_test(test_reject_framing),
         cmocka_unit_test(test_reject_frame),

@@ -1,4 +1,4 @@
-/* test_sched.c: the scheduler without sockets: queue order, credit, FRAME once per worker,
+/* test_sched.c: the scheduler without sockets: queue order, credit, JOB and FRAME once per worker,
  * attempts and late results, requeue on loss, the 3-distinct-workers rule, cancel, frames. */
 #include <stdarg.h>
 #include <stddef.h>
@@ -26,7 +26,7 @@ static sched_t *s_new(int first, int last, uint64_t *job)
 {
     sched_t *s = sched_new(32, 10.0);
     scene_t sc = s_scene();
-    *job = sched_submit(s, &sc, first, last, "/tmp/x_%d.exr", 0, 0, 0.0);
+    *job = sched_submit(s, &sc, first, last, "/tmp/x_%d.exr", 0, 0.0);
     return s;
 }
 
@@ -61,10 +61,10 @@ static void test_fifo_within_priority(void **st)
     (void)st;
     sched_t *s = sched_new(32, 10.0);
     scene_t sc = s_scene();
-    uint64_t a = sched_submit(s, &sc, 1, 1, "/tmp/a.exr", 0, 0, 0.0);
-    uint64_t b = sched_submit(s, &sc, 1, 1, "/tmp/b.exr", 5, 0, 0.0);
-    uint64_t c = sched_submit(s, &sc, 1, 1, "/tmp/c.exr", 5, 0, 0.0);
-    uint64_t d = sched_submit(s, &sc, 1, 1, "/tmp/d.exr", 0, 0, 0.0);
+    uint64_t a = sched_submit(s, &sc, 1, 1, "/tmp/a.exr", 0, 0.0);
+    uint64_t b = sched_submit(s, &sc, 1, 1, "/tmp/b.exr", 5, 0.0);
+    uint64_t c = sched_submit(s, &sc, 1, 1, "/tmp/c.exr", 5, 0.0);
+    uint64_t d = sched_submit(s, &sc, 1, 1, "/tmp/d.exr", 0, 0.0);
     assert_int_equal(a, 1);
     assert_int_equal(d, 4);
     uint64_t order[4] = {b, c, a, d};
@@ -112,6 +112,59 @@ static void test_credit_and_frame_once(void **st)
     assert_ptr_equal(a[3].worker, holder);
     assert_int_equal(a[3].frame, 2);
     assert_null(a[3].frame_msg);
+    sched_free(s);
+}
+
+/* The JOB goes to each worker once per job, before its first FRAME, and again after the worker
+ * said HELLO again or failed a tile; it carries the job's id and scene. */
+static void test_job_once_per_worker(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(1, 3, &job);
+    sched_worker_t *w1 = s_worker(s, "w1", 1);
+    s_feed(s);
+    sched_assign_t a, b;
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_non_null(a.job_msg);
+    assert_non_null(a.frame_msg);
+    proto_job_t m;
+    char err[256];
+    assert_int_equal(proto_decode_job(a.job_msg, a.job_len, &m, err, sizeof err), 0);
+    assert_true(m.job == job);
+    scene_t got, want = s_scene();
+    scene_defaults(&got);
+    assert_int_equal(scene_load_string(&got, m.scene, "JOB", err, sizeof err), 0);
+    assert_true(got.width == want.width && got.height == want.height);
+    proto_job_free(&m);
+    sched_frame_t *done;
+    assert_int_equal(s_complete(s, &a, &done), SCHED_R_ACCEPTED);
+    /* the second tile of frame 1, then frame 2: neither JOB nor frame 1's FRAME again */
+    assert_int_equal(sched_assign_next(s, 0.0, &b), 1);
+    assert_null(b.job_msg);
+    assert_null(b.frame_msg);
+    assert_int_equal(s_complete(s, &b, &done), SCHED_R_FRAME_DONE);
+    sched_frame_finish(s, done, NULL);
+    s_feed(s);
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_null(a.job_msg);
+    assert_non_null(a.frame_msg);
+    /* a failed tile: the retry carries the JOB and the FRAME */
+    assert_int_equal(sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, "evicted", 1.0),
+                     SCHED_R_ACCEPTED);
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_non_null(a.job_msg);
+    assert_non_null(a.frame_msg);
+    /* a second worker gets its own JOB; a HELLO again makes w1 get it once more */
+    sched_worker_t *w2 = s_worker(s, "w2", 1);
+    assert_int_equal(sched_assign_next(s, 0.0, &b), 1);
+    assert_ptr_equal(b.worker, w2);
+    assert_non_null(b.job_msg);
+    assert_ptr_equal(sched_worker_hello(s, "w1", 2, "w1", 1, 1, 2.0), w1);
+    sched_worker_ready(s, w1, 1);
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_ptr_equal(a.worker, w1);
+    assert_non_null(a.job_msg);
     sched_free(s);
 }
 
@@ -313,7 +366,7 @@ static void test_frame_completion(void **st)
     assert_int_equal(sched_job_get(s, job)->state, SCHED_JOB_DONE);
     /* a write error fails the next job */
     scene_t sc = s_scene();
-    uint64_t j2 = sched_submit(s, &sc, 1, 1, "/tmp/y.exr", 0, 0, 0.0);
+    uint64_t j2 = sched_submit(s, &sc, 1, 1, "/tmp/y.exr", 0, 0.0);
     s_feed(s);
     for (int i = 0; i < 2; i++) assert_int_equal(sched_assign_next(s, 0.0, &a[i]), 1);
     s_complete(s, &a[0], &done);
@@ -384,7 +437,7 @@ static void test_keep_finished(void **state)
     sched_set_keep_finished(s, 2);
     scene_t sc = s_scene();
     uint64_t id[6];
-    for (int i = 0; i < 6; i++) id[i] = sched_submit(s, &sc, 1, 1, "/tmp/x.exr", 0, 0, 0.0);
+    for (int i = 0; i < 6; i++) id[i] = sched_submit(s, &sc, 1, 1, "/tmp/x.exr", 0, 0.0);
     /* End 4, 2, 1 in that order: 4 is forgotten when the third ends. */
     assert_int_equal(sched_cancel(s, id[3]), PROTO_ST_OK);
     assert_int_equal(sched_cancel(s, id[1]), PROTO_ST_OK);
@@ -405,7 +458,7 @@ static void test_keep_finished(void **state)
     size_t n = sched_jobs(s, &jobs), live = 0;
     for (size_t i = 0; i < n; i++) live += jobs[i] != NULL;
     assert_int_equal(live, 4);                   /* 2 ended + 2 queued */
-    assert_int_equal(sched_submit(s, &sc, 1, 1, "/tmp/x.exr", 0, 0, 0.0), 7);
+    assert_int_equal(sched_submit(s, &sc, 1, 1, "/tmp/x.exr", 0, 0.0), 7);
     sched_free(s);
 }
 
@@ -414,6 +467,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_fifo_within_priority),
         cmocka_unit_test(test_credit_and_frame_once),
+        cmocka_unit_test(test_job_once_per_worker),
         cmocka_unit_test(test_attempts_and_late_results),
         cmocka_unit_test(test_requeue_on_worker_loss),
         cmocka_unit_test(test_three_distinct_workers_fail_job),

@@ -1,8 +1,7 @@
-/* frames.c: the worker's frame cache and tile handler. Entries never move while cached,
- * because each render_frame points at the particle set stored beside it. */
+/* frames.c: the worker's job and frame caches and its tile handler. Frame entries never move
+ * while cached, because each render_frame points at the particle set stored beside it. */
 #include "worker/frames.h"
 #include "common/log.h"
-#include "worker/render.h"
 #include "common/scene.h"
 #include "common/xalloc.h"
 #include <inttypes.h>
@@ -10,16 +9,28 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* A job's scene, parsed and validated once for all its frames. */
 typedef struct {
     int used;
     uint64_t stamp;         /* last use, for LRU eviction */
-    proto_frame_t msg;        /* owns the decoded particle set that rf points into */
+    uint64_t job;
     scene_t scene;
+    char err[256];          /* non-empty: the scene failed, and why */
+} s_job;
+
+typedef struct {
+    int used;
+    uint64_t stamp;
+    uint64_t job;
+    int32_t frame;
+    int width, height;      /* of the job's image */
+    pset_t ps;              /* the decoded particle set that rf points into */
     render_frame_t *rf;     /* NULL for an error entry */
     char err[256];          /* why rf is NULL */
 } s_entry;
 
 struct frames {
+    s_job jobs[FRAMES_JOBS];
     s_entry e[FRAMES_CACHE];
     uint64_t clock;
     render_stats_t stats;   /* since the last frames_take_stats */
@@ -33,7 +44,7 @@ frames_t *frames_new(void)
 static void s_entry_clear(s_entry *e)
 {
     render_frame_free(e->rf);
-    proto_frame_free(&e->msg);
+    pset_free(&e->ps);
     memset(e, 0, sizeof *e);
 }
 
@@ -45,71 +56,120 @@ void frames_free(frames_t *w)
     free(w);
 }
 
-static s_entry *s_find(const frames_t *w, uint64_t job, int32_t frame)
+/* The index of (job, frame) in the frame cache, or -1. */
+static int s_find(const frames_t *w, uint64_t job, int32_t frame)
 {
     for (int i = 0; i < FRAMES_CACHE; i++) {
         const s_entry *e = &w->e[i];
-        if (e->used && e->msg.job == job && e->msg.frame == frame) return (s_entry *)e;
+        if (e->used && e->job == job && e->frame == frame) return i;
     }
+    return -1;
+}
+
+static s_job *s_find_job(frames_t *w, uint64_t job)
+{
+    for (int i = 0; i < FRAMES_JOBS; i++)
+        if (w->jobs[i].used && w->jobs[i].job == job) return &w->jobs[i];
     return NULL;
 }
 
 int frames_cached(const frames_t *w, uint64_t job, int32_t frame)
 {
-    const s_entry *e = s_find(w, job, frame);
-    return e && e->rf;
+    int i = s_find(w, job, frame);
+    return i >= 0 && w->e[i].rf;
 }
 
-/* The slot for a new frame: its old entry (a master that restarted may reuse job ids, so a
- * FRAME always replaces), else a free slot, else the least recently used. */
+/* The slot for a new job: its old entry, else a free slot, else the least recently used. */
+static s_job *s_job_slot(frames_t *w, uint64_t job)
+{
+    s_job *j = s_find_job(w, job);
+    for (int i = 0; !j && i < FRAMES_JOBS; i++)
+        if (!w->jobs[i].used) j = &w->jobs[i];
+    if (!j) {
+        j = &w->jobs[0];
+        for (int i = 1; i < FRAMES_JOBS; i++)
+            if (w->jobs[i].stamp < j->stamp) j = &w->jobs[i];
+        log_debug("job cache: dropping job %" PRIu64, j->job);
+    }
+    memset(j, 0, sizeof *j);
+    return j;
+}
+
+static void s_job_msg(frames_t *w, const proto_job_t *m)
+{
+    for (int i = 0; i < FRAMES_CACHE; i++)
+        if (w->e[i].used && w->e[i].job == m->job) s_entry_clear(&w->e[i]);
+    s_job *j = s_job_slot(w, m->job);
+    j->used = 1;
+    j->stamp = ++w->clock;
+    j->job = m->job;
+    char err[200];
+    scene_defaults(&j->scene);
+    if (scene_load_string(&j->scene, m->scene, "scene", err, sizeof err) ||
+        scene_validate(&j->scene, err, sizeof err)) {
+        snprintf(j->err, sizeof j->err, "bad scene in JOB: %s", err);
+        log_warn("job %" PRIu64 ": %s", m->job, j->err);
+    } else {
+        log_debug("job cache: job %" PRIu64 ": %dx%d, %d spp", m->job, j->scene.width,
+                  j->scene.height, j->scene.spp);
+    }
+}
+
+/* The slot for a new frame: its old entry (a FRAME always replaces), else a free slot, else
+ * the least recently used. */
 static s_entry *s_slot(frames_t *w, uint64_t job, int32_t frame)
 {
-    s_entry *e = s_find(w, job, frame);
-    if (!e) {
-        e = &w->e[0];
-        for (int i = 0; i < FRAMES_CACHE; i++) {
-            if (!w->e[i].used) {
-                e = &w->e[i];
-                break;
-            }
-            if (w->e[i].stamp < e->stamp) e = &w->e[i];
+    int k = s_find(w, job, frame);
+    s_entry *e = k >= 0 ? &w->e[k] : &w->e[0];
+    for (int i = 0; k < 0 && i < FRAMES_CACHE; i++) {
+        if (!w->e[i].used) {
+            e = &w->e[i];
+            break;
         }
+        if (w->e[i].stamp < e->stamp) e = &w->e[i];
     }
     if (e->used) {
-        log_debug("frame cache: dropping job %" PRIu64 " frame %" PRId32, e->msg.job, e->msg.frame);
+        log_debug("frame cache: dropping job %" PRIu64 " frame %" PRId32, e->job, e->frame);
         s_entry_clear(e);
     }
     return e;
 }
 
-static void s_frame(frames_t *w, proto_frame_t *m)
+/* Takes the decoded particle set ps. */
+static void s_frame(frames_t *w, const proto_frame_t *m, pset_t *ps)
 {
     s_entry *e = s_slot(w, m->job, m->frame);
     e->used = 1;
     e->stamp = ++w->clock;
-    e->msg = *m;            /* takes ownership of the decoded strings and arrays */
-    memset(m, 0, sizeof *m);
+    e->job = m->job;
+    e->frame = m->frame;
+    e->ps = *ps;
+    pset_init(ps);
 
-    char err[200];
-    scene_defaults(&e->scene);
-    if (scene_load_string(&e->scene, e->msg.scene, "scene", err, sizeof err) ||
-        scene_validate(&e->scene, err, sizeof err)) {
-        snprintf(e->err, sizeof e->err, "bad scene in FRAME: %s", err);
-    } else if (!(e->rf = render_frame_new(&e->scene, &e->msg.pset, e->msg.frame))) {
-        snprintf(e->err, sizeof e->err, "cannot build the particle map of %zu points",
-                 e->msg.pset.n);
+    s_job *j = s_find_job(w, m->job);
+    if (!j) {
+        snprintf(e->err, sizeof e->err, "no scene for job %" PRIu64 " (its JOB is missing)", m->job);
+    } else if (j->err[0]) {
+        snprintf(e->err, sizeof e->err, "%s", j->err);
+    } else {
+        j->stamp = e->stamp;
+        e->width = j->scene.width;
+        e->height = j->scene.height;
+        if (!(e->rf = render_frame_new(&j->scene, &e->ps, e->frame)))
+            snprintf(e->err, sizeof e->err, "cannot build the particle map of %zu points",
+                     e->ps.n);
     }
     if (e->rf)
-        log_debug("frame cache: job %" PRIu64 " frame %" PRId32 ": %zu particles", e->msg.job,
-                  e->msg.frame, e->msg.pset.n);
+        log_debug("frame cache: job %" PRIu64 " frame %" PRId32 ": %zu particles", e->job,
+                  e->frame, e->ps.n);
     else
-        log_warn("job %" PRIu64 " frame %" PRId32 ": %s", e->msg.job, e->msg.frame, e->err);
+        log_warn("job %" PRIu64 " frame %" PRId32 ": %s", e->job, e->frame, e->err);
 }
 
 static int s_failed(proto_buf_t *reply, const proto_tile_t *t, const char *message, char *err,
                     size_t errlen)
 {
-    proto_tile_failed_t f = {t->job, t->frame, t->tile, t->attempt, (char *)message};
+    proto_tile_failed_t f = {t->job, t->frame, t->tile, t->attempt, message, NULL};
     log_debug("job %" PRIu64 " frame %" PRId32 " tile %" PRIu32 ": failed: %s", t->job, t->frame,
               t->tile, message);
     int rc = proto_encode_tile_failed(reply, &f);
@@ -122,15 +182,16 @@ static int s_failed(proto_buf_t *reply, const proto_tile_t *t, const char *messa
 
 static int s_tile(frames_t *w, const proto_tile_t *t, proto_buf_t *reply, char *err, size_t errlen)
 {
-    s_entry *e = s_find(w, t->job, t->frame);
-    if (!e) return s_failed(reply, t, "frame data missing", err, errlen);
+    int k = s_find(w, t->job, t->frame);
+    if (k < 0) return s_failed(reply, t, "frame data missing", err, errlen);
+    s_entry *e = &w->e[k];
     e->stamp = ++w->clock;
     if (!e->rf) return s_failed(reply, t, e->err, err, errlen);
     const proto_rect_t *r = &t->rect;
-    if (r->x0 + r->w > e->scene.width || r->y0 + r->h > e->scene.height) {
+    if (r->x0 + r->w > e->width || r->y0 + r->h > e->height) {
         char msg[160];
         snprintf(msg, sizeof msg, "tile %dx%d at (%d, %d) is outside the %dx%d image", r->w, r->h,
-                 r->x0, r->y0, e->scene.width, e->scene.height);
+                 r->x0, r->y0, e->width, e->height);
         return s_failed(reply, t, msg, err, errlen);
     }
     /* The protocol bounds w * h, so the buffer size cannot overflow. */
@@ -144,7 +205,7 @@ static int s_tile(frames_t *w, const proto_tile_t *t, proto_buf_t *reply, char *
         free(px);
         return s_failed(reply, t, "render_tile rejected the rectangle", err, errlen);
     }
-    proto_result_t res = {t->job, t->frame, t->tile, t->attempt, *r, secs, st.samples, px};
+    proto_result_t res = {t->job, t->frame, t->tile, t->attempt, *r, secs, st.samples, px, NULL};
     rc = proto_encode_result(reply, &res);
     free(px);
     if (rc) {
@@ -161,7 +222,7 @@ void frames_take_stats(frames_t *w, render_stats_t *st)
 }
 
 int frames_handle(frames_t *w, const void *data, size_t len, proto_buf_t *reply, char *err,
-                 size_t errlen)
+                  size_t errlen)
 {
     char derr[200];
     int type, rc = proto_peek_type(data, len, &type, derr, sizeof derr);
@@ -169,18 +230,29 @@ int frames_handle(frames_t *w, const void *data, size_t len, proto_buf_t *reply,
         snprintf(err, errlen, "malformed message: %s", derr);
         return -1;
     }
+    if (type == PROTO_JOB) {
+        proto_job_t m;
+        if (proto_decode_job(data, len, &m, derr, sizeof derr)) {
+            snprintf(err, errlen, "malformed JOB: %s", derr);
+            return -1;
+        }
+        s_job_msg(w, &m);
+        proto_job_free(&m);
+        return 0;
+    }
     if (type == PROTO_FRAME) {
         proto_frame_t m;
-        if ((rc = proto_decode_frame(data, len, &m, derr, sizeof derr))) {
+        pset_t ps;
+        if (proto_decode_frame(data, len, &m, &ps, derr, sizeof derr)) {
             snprintf(err, errlen, "malformed FRAME: %s", derr);
             return -1;
         }
-        s_frame(w, &m);
+        s_frame(w, &m, &ps);
         return 0;
     }
     if (type == PROTO_TILE) {
         proto_tile_t t;
-        if ((rc = proto_decode_tile(data, len, &t, derr, sizeof derr))) {
+        if (proto_decode_tile(data, len, &t, derr, sizeof derr)) {
             snprintf(err, errlen, "malformed TILE: %s", derr);
             return -1;
         }

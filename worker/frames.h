@@ -1,6 +1,7 @@
-/* frames.h: the worker's task handler, free of sockets and threads: a cache of the last
- * FRAMES_CACHE frames (decoded particle set, scene, render_frame built once) and the turn of a
- * FRAME or TILE message from the master into the RESULT or TILE_FAILED to send back. */
+/* frames.h: the worker's task handler, free of sockets and threads: a cache of the scenes of
+ * the last FRAMES_JOBS jobs (parsed and validated once per job) and of the last FRAMES_CACHE
+ * frames (decoded particle set, render_frame built once), and the turn of a JOB, FRAME or TILE
+ * message from the master into the RESULT or TILE_FAILED to send back. */
 #ifndef STF_FRAMES_H
 #define STF_FRAMES_H
 #include <stddef.h>
@@ -9,6 +10,7 @@
 #include "worker/render.h"
 
 #define FRAMES_CACHE 4
+#define FRAMES_JOBS 4
 
 typedef struct frames frames_t;
 
@@ -16,16 +18,20 @@ frames_t *frames_new(void);
 void frames_free(frames_t *w);    /* NULL-safe */
 
 /* Handles one message from the master (the whole proto message: header and payload).
- * - FRAME: decodes it, loads the scene over scene_defaults, validates it and builds the
- *   render frame, replacing any entry for the same (job, frame) and evicting the least
- *   recently used one when the cache is full. A frame whose scene or particle map fails is
+ * - JOB: decodes it, loads the scene over scene_defaults and validates it, replacing any entry
+ *   for the same job (and dropping that job's cached frames: a restarted master reuses ids) and
+ *   evicting the least recently used job when the cache is full. A scene that fails is kept
+ *   as an error entry, so that the job's frames fail with that reason. Returns 0, no reply.
+ * - FRAME: decodes it and builds the render frame over its job's scene, replacing any entry
+ *   for the same (job, frame) and evicting the least recently used one when the cache is full.
+ *   A frame whose job is not cached, whose job's scene failed or whose particle map fails is
  *   kept as an error entry, so that its tiles fail with that reason. Returns 0, no reply.
  * - TILE: renders it and puts a RESULT in reply, or a TILE_FAILED (frame not cached, bad
  *   scene, rectangle outside the image). Returns 1.
  * Anything else or undecodable: returns -1 with a one-line reason in err (the caller logs
- * and drops it); the cache is unchanged. */
+ * and drops it); the caches are unchanged. */
 int frames_handle(frames_t *w, const void *data, size_t len, proto_buf_t *reply, char *err,
-                 size_t errlen);
+                  size_t errlen);
 
 /* The samples and searches of the tiles rendered since the last call (or frames_new) into
  * *st, and starts the count again. */

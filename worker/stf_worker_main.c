@@ -38,8 +38,9 @@ static const char s_usage[] =
     "  --connect EP        master endpoint (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
     "  --credit N          tiles the master may keep in flight here, 1..4096 (default 2)\n"
     "  --heartbeat-ms MS   heartbeat interval until the master's WELCOME gives its own (which\n"
-    "                      is then used), 10..60000 (default 1000); the master is taken for\n"
-    "                      gone after 3 intervals of silence\n"
+    "                      is then used), " ARGS_STR(PROTO_MIN_HEARTBEAT_MS) ".."
+    ARGS_STR(PROTO_MAX_HEARTBEAT_MS) " (default " ARGS_STR(PROTO_HEARTBEAT_MS) "); the master is taken for\n"
+    "                      gone after " ARGS_STR(PROTO_HEARTBEAT_LIVENESS) " intervals of silence\n"
     "  --name NAME         worker name shown by `stf workers` (default HOST:PID)\n"
     "  --curve-key FILE    CURVE: this worker's key pair (stf keygen FILE), whose FILE.pub\n"
     "                      the master's --curve-allow must list\n"
@@ -145,7 +146,7 @@ static int s_render_main(void *arg)
             transport_msg_close(&msg);
             continue;
         }
-        /* FRAMEs from an old connection still fill the cache; only tiles go stale */
+        /* JOBs and FRAMEs from an old connection still fill the caches; only tiles go stale */
         if (proto_peek_type(data, len, &type, err, sizeof err) == 0 && type == PROTO_TILE &&
             epoch != atomic_load(&r->epoch)) {
             log_debug("skipping a tile from before the reconnect");
@@ -225,7 +226,7 @@ static int s_greet(s_conn *c, const s_opts *o)
 {
     proto_buf_t b;
     proto_buf_init(&b);
-    proto_hello_t h = {PROTO_CAP_ANALYTIC, (char *)o->name, (uint32_t)getpid(), 1};
+    proto_hello_t h = {PROTO_CAP_ANALYTIC, o->name, (uint32_t)getpid(), 1, NULL};
     proto_ready_t rd = {(uint32_t)o->credit};
     int rc = proto_encode_hello(&b, &h);
     if (rc == 0) rc = s_send(c, b.data, b.len, "HELLO");
@@ -281,6 +282,7 @@ static int s_from_master(s_conn *c, zmq_msg_t *msg)
     }
     case PROTO_DISCONNECT:
         return 1;
+    case PROTO_JOB:
     case PROTO_FRAME:
     case PROTO_TILE: {
         int rc = s_pipe_send(c->pipe, c->epoch, msg, NULL, 0, ZMQ_DONTWAIT, "main thread");
@@ -313,7 +315,7 @@ static int s_session(s_conn *c)
     char err[256];
     for (;;) {
         const double hb = (double)c->hb_ms / 1000.0;
-        const double dead = hb * TRANSPORT_HEARTBEAT_LIVENESS;
+        const double dead = hb * PROTO_HEARTBEAT_LIVENESS;
         if (s_stop) return S_OUT_STOP;
         if (atomic_load(&c->render->failed)) return S_OUT_FAIL;
         double now = clock_now();
@@ -399,14 +401,14 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
     to.linger_ms = S_BYE_LINGER_MS;
     to.max_msg = PROTO_MAX_MSG;
     /* While the master is away libzmq keeps trying to connect, backing off from 1 s to 32 s. */
-    to.reconnect_min_ms = TRANSPORT_RECONNECT_MIN_MS;
-    to.reconnect_max_ms = TRANSPORT_RECONNECT_MAX_MS;
+    to.reconnect_min_ms = PROTO_RECONNECT_MIN_MS;
+    to.reconnect_max_ms = PROTO_RECONNECT_MAX_MS;
     if (o->server.public_key[0]) {
         to.curve_server_public = o->server.public_key;
         to.curve_public = o->keys.public_key;
         to.curve_secret = o->keys.secret_key;
     }
-    long backoff = TRANSPORT_RECONNECT_MIN_MS;
+    long backoff = PROTO_RECONNECT_MIN_MS;
     char err[256];
     for (int first = 1;; first = 0) {
         c->sock = transport_dealer_connect(ctx, o->endpoint, &to, err, sizeof err);
@@ -434,12 +436,12 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
             log_info("master asked for a reconnect");
             continue;
         }
-        if (c->got_any) backoff = TRANSPORT_RECONNECT_MIN_MS;
+        if (c->got_any) backoff = PROTO_RECONNECT_MIN_MS;
         log_warn("master silent for %ld ms; reconnecting in %ld ms",
-                 c->hb_ms * TRANSPORT_HEARTBEAT_LIVENESS, backoff);
+                 c->hb_ms * PROTO_HEARTBEAT_LIVENESS, backoff);
         if (s_backoff(c, backoff)) return STF_EXIT_FAIL;
         if (s_stop) return STF_EXIT_OK;   /* nobody is listening for a BYE */
-        backoff = backoff * 2 > TRANSPORT_RECONNECT_MAX_MS ? TRANSPORT_RECONNECT_MAX_MS
+        backoff = backoff * 2 > PROTO_RECONNECT_MAX_MS ? PROTO_RECONNECT_MAX_MS
                                                             : backoff * 2;
     }
 }
@@ -449,7 +451,7 @@ static int s_parse(int argc, char **argv, s_opts *o)
 {
     o->endpoint = TRANSPORT_DEFAULT_ENDPOINT;
     o->credit = S_DEFAULT_CREDIT;
-    o->hb_ms = TRANSPORT_HEARTBEAT_INTERVAL_MS;
+    o->hb_ms = PROTO_HEARTBEAT_MS;
     o->name[0] = '\0';
     memset(&o->keys, 0, sizeof o->keys);
     memset(&o->server, 0, sizeof o->server);
@@ -473,8 +475,9 @@ static int s_parse(int argc, char **argv, s_opts *o)
             }
             i++;
         } else if (strcmp(a, "--heartbeat-ms") == 0 && v) {
-            if (args_parse_int(v, 10, 60000, &o->hb_ms)) {
-                log_error("--heartbeat-ms %s: expected an integer in 10..60000", v);
+            if (args_parse_int(v, PROTO_MIN_HEARTBEAT_MS, PROTO_MAX_HEARTBEAT_MS, &o->hb_ms)) {
+                log_error("--heartbeat-ms %s: expected an integer in %d..%d", v,
+                          PROTO_MIN_HEARTBEAT_MS, PROTO_MAX_HEARTBEAT_MS);
                 return STF_EXIT_USAGE;
             }
             i++;
