@@ -17,7 +17,7 @@ void transport_opts_init(transport_opts_t *o)
 static int s_setint(void *sock, int opt, int value, const char *name, char *err, size_t errlen)
 {
     if (zmq_setsockopt(sock, opt, &value, sizeof value) == 0) return 0;
-    snprintf(err, errlen, "zmq_setsockopt(%s): %s", name, zmq_strerror(errno));
+    snprintf(err, errlen, "zmq_setsockopt(%s): %s", name, zmq_strerror(zmq_errno()));
     return -1;
 }
 
@@ -32,7 +32,7 @@ static int s_setkey(void *sock, int opt, const char *z85, const char *name, char
         return -1;
     }
     if (zmq_setsockopt(sock, opt, key, sizeof key) == 0) return 0;
-    snprintf(err, errlen, "zmq_setsockopt(%s): %s", name, zmq_strerror(errno));
+    snprintf(err, errlen, "zmq_setsockopt(%s): %s", name, zmq_strerror(zmq_errno()));
     return -1;
 }
 
@@ -45,7 +45,7 @@ static int s_common(void *sock, const transport_opts_t *o, char *err, size_t err
     }
     int64_t maxmsg = (int64_t)o->max_msg;
     if (zmq_setsockopt(sock, ZMQ_MAXMSGSIZE, &maxmsg, sizeof maxmsg)) {
-        snprintf(err, errlen, "zmq_setsockopt(ZMQ_MAXMSGSIZE): %s", zmq_strerror(errno));
+        snprintf(err, errlen, "zmq_setsockopt(ZMQ_MAXMSGSIZE): %s", zmq_strerror(zmq_errno()));
         return -1;
     }
     if (s_setint(sock, ZMQ_LINGER, o->linger_ms, "ZMQ_LINGER", err, errlen)) return -1;
@@ -69,7 +69,7 @@ void *transport_router_bind(void *ctx, const char *endpoint, const transport_opt
 {
     void *sock = zmq_socket(ctx, ZMQ_ROUTER);
     if (!sock) {
-        snprintf(err, errlen, "zmq_socket(ROUTER): %s", zmq_strerror(errno));
+        snprintf(err, errlen, "zmq_socket(ROUTER): %s", zmq_strerror(zmq_errno()));
         return NULL;
     }
     if (s_common(sock, o, err, errlen) ||
@@ -82,7 +82,7 @@ void *transport_router_bind(void *ctx, const char *endpoint, const transport_opt
             goto fail;
     }
     if (zmq_bind(sock, endpoint)) {
-        snprintf(err, errlen, "bind %s: %s", endpoint, zmq_strerror(errno));
+        snprintf(err, errlen, "bind %s: %s", endpoint, zmq_strerror(zmq_errno()));
         goto fail;
     }
     return sock;
@@ -96,7 +96,7 @@ void *transport_dealer_connect(void *ctx, const char *endpoint, const transport_
 {
     void *sock = zmq_socket(ctx, ZMQ_DEALER);
     if (!sock) {
-        snprintf(err, errlen, "zmq_socket(DEALER): %s", zmq_strerror(errno));
+        snprintf(err, errlen, "zmq_socket(DEALER): %s", zmq_strerror(zmq_errno()));
         return NULL;
     }
     if (s_common(sock, o, err, errlen)) goto fail;
@@ -113,7 +113,7 @@ void *transport_dealer_connect(void *ctx, const char *endpoint, const transport_
             goto fail;
     }
     if (zmq_connect(sock, endpoint)) {
-        snprintf(err, errlen, "connect %s: %s", endpoint, zmq_strerror(errno));
+        snprintf(err, errlen, "connect %s: %s", endpoint, zmq_strerror(zmq_errno()));
         goto fail;
     }
     return sock;
@@ -149,9 +149,9 @@ int transport_send(void *sock, const void *data, size_t len, int flags, char *er
 {
     for (;;) {
         if (zmq_send(sock, data, len, flags) >= 0) return 0;
-        if (errno == EINTR && !(flags & ZMQ_DONTWAIT)) continue;
-        if (errno == EAGAIN || errno == EINTR) return TRANSPORT_EAGAIN;
-        snprintf(err, errlen, "zmq_send: %s", zmq_strerror(errno));
+        if (zmq_errno() == EINTR && !(flags & ZMQ_DONTWAIT)) continue;
+        if (zmq_errno() == EAGAIN || zmq_errno() == EINTR) return TRANSPORT_EAGAIN;
+        snprintf(err, errlen, "zmq_send: %s", zmq_strerror(zmq_errno()));
         return -1;
     }
 }
@@ -183,9 +183,9 @@ static int s_recv_part(void *sock, zmq_msg_t *msg, int flags, int in_message, ch
 {
     for (;;) {
         if (zmq_msg_recv(msg, sock, flags) >= 0) return 0;
-        if (errno == EINTR && in_message) continue;
-        if (errno == EAGAIN || errno == EINTR) return TRANSPORT_EAGAIN;
-        snprintf(err, errlen, "zmq_msg_recv: %s", zmq_strerror(errno));
+        if (zmq_errno() == EINTR && in_message) continue;
+        if (zmq_errno() == EAGAIN || zmq_errno() == EINTR) return TRANSPORT_EAGAIN;
+        snprintf(err, errlen, "zmq_msg_recv: %s", zmq_strerror(zmq_errno()));
         return -1;
     }
 }
@@ -208,19 +208,19 @@ int transport_router_send(void *sock, const transport_peer_t *peer, const void *
     /* With ROUTER_MANDATORY an unroutable or full peer fails on the identity frame, before
      * anything is queued, so a failed send never leaves half a message behind. */
     if (zmq_send(sock, peer->data, peer->len, ZMQ_SNDMORE | ZMQ_DONTWAIT) < 0) {
-        if (errno == EHOSTUNREACH || errno == EAGAIN) {
-            snprintf(err, errlen, "peer unreachable or full: %s", zmq_strerror(errno));
+        if (zmq_errno() == EHOSTUNREACH || zmq_errno() == EAGAIN) {
+            snprintf(err, errlen, "peer unreachable or full: %s", zmq_strerror(zmq_errno()));
             return TRANSPORT_EGONE;
         }
-        snprintf(err, errlen, "zmq_send(identity): %s", zmq_strerror(errno));
+        snprintf(err, errlen, "zmq_send(identity): %s", zmq_strerror(zmq_errno()));
         return -1;
     }
     if (zmq_send(sock, data, len, ZMQ_DONTWAIT) < 0) {
-        if (errno == EHOSTUNREACH || errno == EAGAIN) {
-            snprintf(err, errlen, "peer unreachable or full: %s", zmq_strerror(errno));
+        if (zmq_errno() == EHOSTUNREACH || zmq_errno() == EAGAIN) {
+            snprintf(err, errlen, "peer unreachable or full: %s", zmq_strerror(zmq_errno()));
             return TRANSPORT_EGONE;
         }
-        snprintf(err, errlen, "zmq_send(payload): %s", zmq_strerror(errno));
+        snprintf(err, errlen, "zmq_send(payload): %s", zmq_strerror(zmq_errno()));
         return -1;
     }
     return 0;
@@ -257,7 +257,7 @@ int transport_poll(zmq_pollitem_t *items, int nitems, long timeout_ms, char *err
 {
     int r = zmq_poll(items, nitems, timeout_ms);
     if (r >= 0) return r;
-    if (errno == EINTR) return 0;
-    snprintf(err, errlen, "zmq_poll: %s", zmq_strerror(errno));
+    if (zmq_errno() == EINTR) return 0;
+    snprintf(err, errlen, "zmq_poll: %s", zmq_strerror(zmq_errno()));
     return -1;
 }

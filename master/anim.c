@@ -2,6 +2,7 @@
 #include "master/anim.h"
 #include "common/xalloc.h"
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 
 struct anim {
@@ -47,15 +48,18 @@ void anim_set_stop(anim_t *a, int (*stop)(void *ctx), void *ctx)
     a->stop_ctx = ctx;
 }
 
-int anim_frame(anim_t *a, int frame, pset_t *ps)
+int anim_frame(anim_t *a, int frame, pset_t *ps, char *err, size_t errlen)
 {
-    if (anim_frame_time(&a->s, frame) < 0) return -1;
+    if (anim_frame_time(&a->s, frame) < 0) {
+        snprintf(err, errlen, "frame %d is before the simulation starts (anim.start_time)", frame);
+        return -1;
+    }
     if (a->d && frame < a->next - 1) {
         dyn_free(a->d);
         a->d = NULL;
     }
     if (!a->d) {
-        a->d = dyn_new(&a->s);
+        a->d = dyn_new(&a->s, err, errlen);
         if (!a->d) return -1;
         a->next = s_first_frame(&a->s);
     }

@@ -2,6 +2,7 @@
  * so that frame f's 4D particle set is the same however the frames are requested. */
 #ifndef STF_ANIM_H
 #define STF_ANIM_H
+#include <stddef.h>
 #include "master/dyn.h"
 #include "common/pset.h"
 #include "common/scene.h"
@@ -23,9 +24,10 @@ void anim_set_stop(anim_t *a, int (*stop)(void *ctx), void *ctx);
 
 /* Fills ps with frame's 4D particle set. The dynamics always record a history sample at every
  * frame time from t = 0, so the set does not depend on which frames were asked before; asking
- * for an earlier frame than the last one restarts the simulation. Returns 0, -1 if the frame
- * time is negative, or ANIM_STOPPED if the stop callback ended it (the simulation is then
- * kept where it stopped, and a later call resumes it). */
-int anim_frame(anim_t *a, int frame, pset_t *ps);
+ * for an earlier frame than the last one restarts the simulation. Returns 0, -1 with a
+ * one-line message (the frame time is negative, or the dynamics cannot run the scene), or
+ * ANIM_STOPPED if the stop callback ended it (the simulation is then kept where it stopped,
+ * and a later call resumes it). err may be NULL when errlen is 0. */
+int anim_frame(anim_t *a, int frame, pset_t *ps, char *err, size_t errlen);
 
 #endif

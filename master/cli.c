@@ -199,7 +199,6 @@ int cli_job_build(const cli_scene_opts_t *o, const char *pattern, cli_output_t k
 {
     if (cli_scene_build(o, s, first, last, err, errlen) ||
         cli_check_job(s, *first, *last, pattern, kind, err, errlen))
-        return STF_EXIT_USAGE;
-    /* Found now, not after the first frame has rendered. */
-    return cli_check_writable(pattern, *first, err, errlen) ? STF_EXIT_FAIL : STF_EXIT_OK;
+        return -1;
+    return 0;
 }

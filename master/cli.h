@@ -49,9 +49,9 @@ int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, cha
  * Returns 0 or -1 with "PATH: cannot write: why". */
 int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen);
 
-/* Everything a one-process job checks before it works: cli_scene_build, cli_check_job, and
- * cli_check_writable for the first frame. Returns STF_EXIT_OK, STF_EXIT_USAGE (the scene or
- * job is bad) or STF_EXIT_FAIL (the output cannot be written), with a message. */
+/* A one-process job from its options: cli_scene_build, then cli_check_job. Returns 0, or -1
+ * with a one-line message when the scene or the job is bad (whether the output can be written
+ * is local_run's first check). */
 int cli_job_build(const cli_scene_opts_t *o, const char *pattern, cli_output_t kind, scene_t *s,
                   int *first, int *last, char *err, size_t errlen);
 

@@ -262,8 +262,8 @@ static int s_conn_open(s_conn *c, const s_opts *so)
         o.curve_secret = mine.secret_key;
     }
     if (!(c->sock = transport_dealer_connect(c->ctx, ep, &o, err, sizeof err))) {
-        /* errno is still zmq_connect's: transport_close does not touch it on success. */
-        int e = errno;
+        /* zmq_errno() is still zmq_connect's: transport_close does not touch it on success. */
+        int e = zmq_errno();
         log_error("--master %s: %s", ep, err);
         s_conn_close(c);
         return e == EINVAL || e == EPROTONOSUPPORT || e == ENOCOMPATPROTO ? STF_EXIT_USAGE

@@ -2,10 +2,12 @@
  * locations using dynamics equations"): emitter, buoyancy, exact linear drag towards a wind plus
  * curl-noise turbulence, and the ring of past positions that becomes the 4D particle map. */
 #include "master/dyn.h"
+#include "common/args.h"
 #include "common/rng.h"
 #include "common/xalloc.h"
 #include <assert.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 
 /* The paper gives no dynamics equations, so everything below is our model (a departure by
@@ -143,25 +145,40 @@ void dyn_drag_step(vec3_t *x, vec3_t *v, vec3_t u, vec3_t a, double k, double h)
 
 static int s_finite3(vec3_t a) { return isfinite(a.x) && isfinite(a.y) && isfinite(a.z); }
 
-/* Rejects what the model cannot run: lifetime and world_radius may be +inf (never die). */
-static int s_params_ok(const scene_t *s)
+/* The first parameter the model cannot run, or NULL: lifetime and world_radius may be +inf
+ * (never die). scene_validate already holds every key to its range; this guards callers that
+ * fill a scene_t by hand. */
+static const char *s_bad_param(const scene_t *s)
 {
-    if (!(s->dt > 0) || !isfinite(s->dt)) return 0;
-    if (s->history < 1 || s->history > PSET_MAX_STEPS) return 0;
-    if (!(s->rate >= 0) || !isfinite(s->rate)) return 0;
-    if (!(s->lifetime > 0) || !(s->world_radius > 0)) return 0;
-    if (!(s->fps > 0) || !isfinite(s->fps)) return 0;
-    if (!(s->drag >= 0) || !isfinite(s->drag) || !isfinite(s->buoyancy)) return 0;
-    if (!(s->emit_radius >= 0) || !(s->emit_jitter >= 0)) return 0;
-    if (!isfinite(s->emit_radius) || !isfinite(s->emit_jitter)) return 0;
-    if (!isfinite(s->turbulence) || !isfinite(s->turb_speed)) return 0;
-    if (s->turbulence != 0 && (!(s->turb_scale > 0) || !isfinite(s->turb_scale))) return 0;
-    return s_finite3(s->emit_pos) && s_finite3(s->emit_vel) && s_finite3(s->wind);
+    if (!(s->dt > 0) || !isfinite(s->dt)) return "dynamics.dt must be finite and > 0";
+    if (s->history < 1 || s->history > PSET_MAX_STEPS) return "gas.history must be 1.." ARGS_STR(PSET_MAX_STEPS);
+    if (!(s->rate >= 0) || !isfinite(s->rate)) return "gas.rate must be finite and >= 0";
+    if (!(s->lifetime > 0)) return "gas.lifetime must be > 0";
+    if (!(s->world_radius > 0)) return "dynamics.world_radius must be > 0";
+    if (!(s->fps > 0) || !isfinite(s->fps)) return "anim.fps must be finite and > 0";
+    if (!(s->drag >= 0) || !isfinite(s->drag)) return "dynamics.drag must be finite and >= 0";
+    if (!isfinite(s->buoyancy)) return "dynamics.buoyancy must be finite";
+    if (!(s->emit_radius >= 0) || !isfinite(s->emit_radius))
+        return "emitter.radius must be finite and >= 0";
+    if (!(s->emit_jitter >= 0) || !isfinite(s->emit_jitter))
+        return "emitter.jitter must be finite and >= 0";
+    if (!isfinite(s->turbulence)) return "dynamics.turbulence must be finite";
+    if (!isfinite(s->turb_speed)) return "dynamics.turb_speed must be finite";
+    if (s->turbulence != 0 && (!(s->turb_scale > 0) || !isfinite(s->turb_scale)))
+        return "dynamics.turb_scale must be finite and > 0 when there is turbulence";
+    if (!s_finite3(s->emit_pos)) return "emitter.position must be finite";
+    if (!s_finite3(s->emit_vel)) return "emitter.velocity must be finite";
+    if (!s_finite3(s->wind)) return "dynamics.wind must be finite";
+    return NULL;
 }
 
-dyn_t *dyn_new(const scene_t *s)
+dyn_t *dyn_new(const scene_t *s, char *err, size_t errlen)
 {
-    if (!s_params_ok(s)) return NULL;
+    const char *bad = s_bad_param(s);
+    if (bad) {
+        snprintf(err, errlen, "the dynamics cannot run this scene: %s", bad);
+        return NULL;
+    }
     dyn_t *d = xcalloc(1, sizeof *d);
     d->s = *s;
     if (s->turbulence != 0) s_modes_init(d->modes, s->turb_scale, s->turb_speed, s->dyn_seed);

@@ -3,6 +3,7 @@
  * turbulence. It keeps each particle's last gas.history frame positions as 4D points. */
 #ifndef STF_DYN_H
 #define STF_DYN_H
+#include <stddef.h>
 #include <stdint.h>
 #include "common/pset.h"
 #include "common/scene.h"
@@ -10,8 +11,9 @@
 
 typedef struct dyn dyn_t;
 
-/* Creates the simulation at time 0 with no particles. NULL only on bad parameters. */
-dyn_t *dyn_new(const scene_t *s);
+/* Creates the simulation at time 0 with no particles. Returns NULL with a one-line message
+ * naming the first parameter the model cannot run (err may be NULL when errlen is 0). */
+dyn_t *dyn_new(const scene_t *s, char *err, size_t errlen);
 void dyn_free(dyn_t *d);
 
 /* Advances the simulation to absolute time t_end (>= current) in steps of at most

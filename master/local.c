@@ -161,18 +161,18 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
 {
     double (*clk)(void) = o->clock ? o->clock : clock_now;
     int images = kind == CLI_OUT_IMAGE, rc = 0;
+    /* Found now, not after the first frame has rendered. */
+    if (cli_check_writable(pattern, first, err, errlen)) return -1;
     s_farm farm;
     if (images) s_farm_init(&farm, s, first, last, pattern, o->tile);
     anim_t *an = anim_new(s);
     pset_t ps;
     pset_init(&ps);
-    err[0] = '\0';
     for (int frame = first; frame <= last && rc == 0; frame++) {
         char path[4096];
         local_frame_t info = {frame, path, 0, 0, 0, {0}};
         double c0 = clk(), w0 = clock_now();
-        if (anim_frame(an, frame, &ps)) {
-            snprintf(err, errlen, "frame %d: the dynamics cannot run this scene", frame);
+        if (anim_frame(an, frame, &ps, err, errlen)) {
             rc = -1;
             break;
         }

@@ -100,14 +100,12 @@ static void *s_run(void *arg)
             anim_set_stop(an, s_stop, &stop);
         }
         s_item it = {frame, NULL, 0, ""};
-        int arc = anim_frame(an, frame, &ps);
+        int arc = anim_frame(an, frame, &ps, it.err, sizeof it.err);
         if (arc == ANIM_STOPPED) {
             pthread_mutex_lock(&p->mu);
             continue;           /* the loop sees the new job or quit */
         }
-        if (arc) {
-            snprintf(it.err, sizeof it.err, "frame %d: dynamics failed (time before the start)", frame);
-        } else {
+        if (arc == 0) {
             proto_frame_t m = {job, frame, &ps};
             proto_buf_t b;
             proto_buf_init(&b);

@@ -147,8 +147,9 @@ static int s_cmd_render(int argc, char **argv)
     }
     scene_t s;
     int first, last;
-    if ((rc = cli_job_build(&so, pattern, CLI_OUT_IMAGE, &s, &first, &last, err, sizeof err)))
-        goto job_err;
+    if (cli_job_build(&so, pattern, CLI_OUT_IMAGE, &s, &first, &last, err, sizeof err))
+        goto usage_err;
+    rc = STF_EXIT_OK;
 
     progress_ctx pc = {0, last - first + 1, clock_now(), show, quiet, 0};
     local_opts_t lo;
@@ -167,7 +168,6 @@ static int s_cmd_render(int argc, char **argv)
 
 usage_err:
     rc = STF_EXIT_USAGE;
-job_err:
     log_error("%s", err);
     cli_scene_opts_free(&so);
     return rc;
@@ -204,8 +204,9 @@ static int s_cmd_particles(int argc, char **argv)
     }
     scene_t s;
     int first, last;
-    if ((rc = cli_job_build(&so, pattern, CLI_OUT_PARTICLES, &s, &first, &last, err, sizeof err)))
-        goto job_err;
+    if (cli_job_build(&so, pattern, CLI_OUT_PARTICLES, &s, &first, &last, err, sizeof err))
+        goto usage_err;
+    rc = STF_EXIT_OK;
     local_opts_t lo;
     local_opts_init(&lo);
     if (local_run(&s, first, last, pattern, CLI_OUT_PARTICLES, &lo, err, sizeof err)) {
@@ -216,7 +217,6 @@ static int s_cmd_particles(int argc, char **argv)
     return rc;
 usage_err:
     rc = STF_EXIT_USAGE;
-job_err:
     log_error("%s", err);
     cli_scene_opts_free(&so);
     return rc;

@@ -509,7 +509,7 @@ int main(int argc, char **argv)
     int rc = STF_EXIT_FAIL;
     void *ctx = zmq_ctx_new();
     if (!ctx) {
-        log_error("zmq_ctx_new: %s", zmq_strerror(errno));
+        log_error("zmq_ctx_new: %s", zmq_strerror(zmq_errno()));
         return STF_EXIT_FAIL;
     }
     transport_opts_t to;
@@ -550,6 +550,6 @@ out:
     proto_buf_free(&m.out);
     transport_close(&m.sock);
     auth_zap_stop(m.zap);
-    if (zmq_ctx_term(ctx)) log_warn("zmq_ctx_term: %s", zmq_strerror(errno));
+    if (zmq_ctx_term(ctx)) log_warn("zmq_ctx_term: %s", zmq_strerror(zmq_errno()));
     return rc;
 }

@@ -313,8 +313,9 @@ static int s_render_job(int argc, char **argv)
     }
     scene_t s;
     int first, last;
-    if ((rc = cli_job_build(&so, pattern, CLI_OUT_IMAGE, &s, &first, &last, err, sizeof err)))
-        goto job_err;
+    if (cli_job_build(&so, pattern, CLI_OUT_IMAGE, &s, &first, &last, err, sizeof err))
+        goto usage_err;
+    rc = 0;
 
     local_opts_t lo;
     local_opts_init(&lo);
@@ -329,7 +330,6 @@ static int s_render_job(int argc, char **argv)
 
 usage_err:
     rc = 2;
-job_err:
     log_error("%s", err);
     cli_scene_opts_free(&so);
     return rc;
@@ -381,7 +381,7 @@ static int s_frame_particles(const scene_t *s0, int frame, pset_t *ps)
     s.history = 1;
     anim_t *a = anim_new(&s);
     if (!a) return -1;
-    int rc = anim_frame(a, frame, ps);
+    int rc = anim_frame(a, frame, ps, NULL, 0);
     anim_free(a);
     return rc;
 }
@@ -719,7 +719,7 @@ typedef struct {
 
 static void s_run(const scene_t *s, double T, s_track *tr)
 {
-    dyn_t *d = dyn_new(s);
+    dyn_t *d = dyn_new(s, NULL, 0);
     double t0 = clock_now();
     dyn_advance_to(d, T);
     tr->seconds = clock_now() - t0;

@@ -198,7 +198,7 @@ static void test_sim_uses_curl_noise(void **state)
     s.drag = 1e9;
     s.buoyancy = 0;
     s.turbulence = 2;
-    dyn_t *d = dyn_new(&s);
+    dyn_t *d = dyn_new(&s, NULL, 0);
     assert_non_null(d);
     dyn_advance_to(d, s.dt);
     vec3_t v;
@@ -212,7 +212,7 @@ static void test_sim_uses_curl_noise(void **state)
 
 static size_t s_alive_after(scene_t *s, double T)
 {
-    dyn_t *d = dyn_new(s);
+    dyn_t *d = dyn_new(s, NULL, 0);
     assert_non_null(d);
     dyn_advance_to(d, T);
     size_t n = dyn_alive(d);
@@ -239,7 +239,7 @@ static void test_emission_count(void **state)
 
     /* Frames that do not fall on dt, ids 0..n-1 ascending. */
     s.rate = 7.3;
-    dyn_t *d = dyn_new(&s);
+    dyn_t *d = dyn_new(&s, NULL, 0);
     for (int f = 1; f <= 48; f++) dyn_advance_to(d, f / 24.0);
     assert_int_equal(dyn_alive(d), 15);     /* floor(14.6) + 1 */
     uint32_t id[32];
@@ -249,7 +249,7 @@ static void test_emission_count(void **state)
     dyn_free(d);
 
     s.rate = 0;
-    d = dyn_new(&s);
+    d = dyn_new(&s, NULL, 0);
     dyn_advance_to(d, 1);
     pset_t ps;
     pset_init(&ps);
@@ -275,7 +275,7 @@ static void test_emission_ballistic(void **state)
         s.emit_vel = v3(0.5, 2, -1);
         s.rate = 9;
         s.world_radius = s.lifetime = INFINITY;
-        dyn_t *d = dyn_new(&s);
+        dyn_t *d = dyn_new(&s, NULL, 0);
         for (int f = 1; f <= 30; f++) dyn_advance_to(d, f / 24.0);
         uint32_t id[64];
         vec3_t x[64];
@@ -298,7 +298,7 @@ static void test_deaths(void **state)
     s.rate = 10;
     s.lifetime = 0.35;
     /* alive iff 2 - i/10 < 0.35, i <= 20: i = 17..20 */
-    dyn_t *d = dyn_new(&s);
+    dyn_t *d = dyn_new(&s, NULL, 0);
     dyn_advance_to(d, 2);
     uint32_t id[8];
     assert_int_equal(dyn_positions(d, id, NULL, NULL, 8), 4);
@@ -313,7 +313,7 @@ static void test_deaths(void **state)
     s.rate = 10;
     s.lifetime = INFINITY;
     s.world_radius = 1.05;
-    d = dyn_new(&s);
+    d = dyn_new(&s, NULL, 0);
     for (int f = 1; f <= 50; f++) dyn_advance_to(d, f / 10.0);
     vec3_t x[8];
     assert_int_equal(dyn_positions(d, id, x, NULL, 8), 2);
@@ -327,7 +327,7 @@ static void test_deaths(void **state)
 
 static void s_run_export(const scene_t *s, pset_t *ps)
 {
-    dyn_t *d = dyn_new(s);
+    dyn_t *d = dyn_new(s, NULL, 0);
     assert_non_null(d);
     for (int f = 1; f <= 20; f++) dyn_advance_to(d, f / s->fps);
     dyn_export(d, ps);
@@ -379,7 +379,7 @@ static void test_export_history(void **state)
     s.rate = 10;
     s.lifetime = 0.35;
     s.history = 3;
-    dyn_t *d = dyn_new(&s);
+    dyn_t *d = dyn_new(&s, NULL, 0);
     uint32_t id[S_FRAMES][16];
     vec3_t x[S_FRAMES][16];
     size_t n[S_FRAMES];
@@ -426,7 +426,7 @@ static void test_export_history(void **state)
 
     /* Fewer samples than history; one sample gives step_dt = 1/fps. */
     s.history = 64;
-    d = dyn_new(&s);
+    d = dyn_new(&s, NULL, 0);
     dyn_export(d, &ps);
     assert_int_equal(ps.nsteps, 0);
     assert_int_equal(ps.n, 0);
@@ -446,31 +446,35 @@ static void test_bad_params(void **state)
     (void)state;
     scene_t s;
     s_scene(&s);
-    dyn_t *d = dyn_new(&s);
+    dyn_t *d = dyn_new(&s, NULL, 0);
     assert_non_null(d);
     dyn_free(d);
     dyn_free(NULL);
+    char err[256];
     s.dt = 0;
-    assert_null(dyn_new(&s));
+    assert_null(dyn_new(&s, err, sizeof err));
+    assert_non_null(strstr(err, "dynamics.dt"));
     s.dt = NAN;
-    assert_null(dyn_new(&s));
+    assert_null(dyn_new(&s, NULL, 0));
     s_scene(&s);
     s.history = 0;
-    assert_null(dyn_new(&s));
+    assert_null(dyn_new(&s, err, sizeof err));
+    assert_non_null(strstr(err, "gas.history must be 1..64"));
     s.history = PSET_MAX_STEPS + 1;
-    assert_null(dyn_new(&s));
+    assert_null(dyn_new(&s, NULL, 0));
     s.history = PSET_MAX_STEPS;
-    d = dyn_new(&s);
+    d = dyn_new(&s, NULL, 0);
     assert_non_null(d);
     dyn_free(d);
     s_scene(&s);
     s.rate = -1;
-    assert_null(dyn_new(&s));
+    assert_null(dyn_new(&s, NULL, 0));
     s_scene(&s);
     s.turb_scale = 0;
-    assert_null(dyn_new(&s));
+    assert_null(dyn_new(&s, err, sizeof err));
+    assert_non_null(strstr(err, "dynamics.turb_scale"));
     s.turbulence = 0;   /* no turbulence: the scale is unused */
-    d = dyn_new(&s);
+    d = dyn_new(&s, NULL, 0);
     assert_non_null(d);
     dyn_free(d);
 }
@@ -481,7 +485,7 @@ static vec3_t s_track(const scene_t *s0, double dt, double T)
 {
     scene_t s = *s0;
     s.dt = dt;
-    dyn_t *d = dyn_new(&s);
+    dyn_t *d = dyn_new(&s, NULL, 0);
     dyn_advance_to(d, T);
     vec3_t x;
     assert_int_equal(dyn_positions(d, NULL, &x, NULL, 1), 1);
@@ -545,7 +549,7 @@ static void test_extremes(void **state)
         for (int turb = 0; turb <= 1; turb++) {
             s.dt = dts[c];
             s.turbulence = turb;
-            d = dyn_new(&s);
+            d = dyn_new(&s, NULL, 0);
             if (c == 0) dyn_advance_to(d, t_end[c]);
             else for (int f = 1; f <= 100; f++) dyn_advance_to(d, f);
             assert_int_equal(dyn_positions(d, NULL, &x, &v, 1), 1);
@@ -574,7 +578,7 @@ static void test_extremes(void **state)
     s.dt = 0.01;
     for (double kdt = 1e-6; kdt <= 1e4 * 1.001; kdt *= 10) {
         s.drag = kdt / s.dt;
-        d = dyn_new(&s);
+        d = dyn_new(&s, NULL, 0);
         dyn_advance_to(d, 1);
         assert_int_equal(dyn_positions(d, NULL, &x, &v, 1), 1);
         assert_true(s_finite(x) && s_finite(v));
@@ -592,7 +596,7 @@ static void test_extremes(void **state)
     s.emit_vel = v3(1e3, 0, 0);
     s.world_radius = 1;
     s.dt = 1;
-    d = dyn_new(&s);
+    d = dyn_new(&s, NULL, 0);
     for (int f = 1; f <= 10; f++) dyn_advance_to(d, f * 0.5);
     vec3_t xs[8];
     size_t n = dyn_positions(d, NULL, xs, NULL, 8);

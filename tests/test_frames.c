@@ -43,7 +43,7 @@ static void s_job(frames_t *w, uint64_t job, const scene_t *s, const char *scene
 static void s_frame_msg(const scene_t *s, uint64_t job, int frame, proto_buf_t *b, pset_t *ps)
 {
     anim_t *a = anim_new(s);
-    assert_int_equal(anim_frame(a, frame, ps), 0);
+    assert_int_equal(anim_frame(a, frame, ps, NULL, 0), 0);
     anim_free(a);
     proto_frame_t m = {job, frame, ps};
     assert_int_equal(proto_encode_frame(b, &m), 0);
@@ -85,7 +85,7 @@ static void test_frame_then_tiles(void **state)
     assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
     assert_true(frames_cached(w, 7, 30));
 
-    render_frame_t *rf = render_frame_new(&s, &ps, 30);
+    render_frame_t *rf = render_frame_new(&s, &ps, 30, NULL, 0);
     int n = tiles_count(s.width, s.height, 16);
     for (int i = 0; i < n; i++) {
         tile_rect_t r = tiles_rect(s.width, s.height, 16, i);

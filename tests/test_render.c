@@ -33,8 +33,8 @@ static float *s_render(const scene_t *s, int frame, int tile, render_stats_t *st
     anim_t *a = anim_new(s);
     pset_t ps;
     pset_init(&ps);
-    assert_int_equal(anim_frame(a, frame, &ps), 0);
-    render_frame_t *rf = render_frame_new(s, &ps, frame);
+    assert_int_equal(anim_frame(a, frame, &ps, NULL, 0), 0);
+    render_frame_t *rf = render_frame_new(s, &ps, frame, NULL, 0);
     assert_non_null(rf);
     float *rgba = xmalloc((size_t)s->width * s->height * 4 * sizeof(float));
     assert_int_equal(render_frame_tiled(rf, tile, rgba, st, NULL, NULL), 0);
@@ -68,8 +68,8 @@ static void test_tile_invariance(void **state)
     anim_t *an = anim_new(&s);
     pset_t ps;
     pset_init(&ps);
-    anim_frame(an, 40, &ps);
-    render_frame_t *rf = render_frame_new(&s, &ps, 40);
+    anim_frame(an, 40, &ps, NULL, 0);
+    render_frame_t *rf = render_frame_new(&s, &ps, 40, NULL, 0);
     float *rev = xcalloc((size_t)s.width * s.height * 4, sizeof(float));
     int n = tiles_count(s.width, s.height, 13);
     for (int i = n - 1; i >= 0; i--) {
@@ -148,7 +148,7 @@ static void test_left_out(void **state)
  * Returns the image (the caller frees it). */
 static float *s_render_pset(const scene_t *s, const pset_t *ps, render_stats_t *st)
 {
-    render_frame_t *rf = render_frame_new(s, ps, 1);
+    render_frame_t *rf = render_frame_new(s, ps, 1, NULL, 0);
     assert_non_null(rf);
     float *rgba = xmalloc((size_t)s->width * s->height * 4 * sizeof(float));
     assert_int_equal(render_frame_tiled(rf, 8, rgba, st, NULL, NULL), 0);
@@ -187,7 +187,7 @@ static void s_axis_scene(scene_t *s, double fov, int spp)
 
 static void s_axis_pixel(const scene_t *s, const pset_t *ps, float px[4])
 {
-    render_frame_t *rf = render_frame_new(s, ps, 1);
+    render_frame_t *rf = render_frame_new(s, ps, 1, NULL, 0);
     assert_non_null(rf);
     assert_int_equal(render_tile(rf, 0, 0, 1, 1, px, NULL), 0);
     for (int c = 0; c < 3; c++) assert_true(isfinite(px[c]) && px[c] >= 0.0f);
@@ -508,7 +508,7 @@ static double s_one_particle_T(int analytic, float z)
     pset_t ps;
     s_one_step_pset(&ps, 1.0);
     pset_push(&ps, 0, 0.0f, 0.0f, z, 1.0f);
-    render_frame_t *rf = render_frame_new(&s, &ps, 1);
+    render_frame_t *rf = render_frame_new(&s, &ps, 1, NULL, 0);
     float px[4];
     assert_int_equal(render_tile(rf, 0, 0, 1, 1, px, NULL), 0);
     render_frame_free(rf);
@@ -557,7 +557,7 @@ static double s_shadow_T(int analytic, int npart)
         s_one_step_pset(&ps, 1.0);
         if (run == 2)
             for (int i = 0; i < npart; i++) pset_push(&ps, (uint32_t)i, 0.0f, 1.0f, 0.0f, 1.0f);
-        render_frame_t *rf = render_frame_new(&r, &ps, 1);
+        render_frame_t *rf = render_frame_new(&r, &ps, 1, NULL, 0);
         float out[4];
         assert_int_equal(render_tile(rf, 0, 0, 1, 1, out, NULL), 0);
         px[run] = out[1];

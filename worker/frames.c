@@ -155,9 +155,7 @@ static void s_frame(frames_t *w, const proto_frame_t *m, pset_t *ps)
         j->stamp = e->stamp;
         e->width = j->scene.width;
         e->height = j->scene.height;
-        if (!(e->rf = render_frame_new(&j->scene, &e->ps, e->frame)))
-            snprintf(e->err, sizeof e->err, "cannot build the particle map of %zu points",
-                     e->ps.n);
+        e->rf = render_frame_new(&j->scene, &e->ps, e->frame, e->err, sizeof e->err);
     }
     if (e->rf)
         log_debug("frame cache: job %" PRIu64 " frame %" PRId32 ": %zu particles", e->job,

@@ -10,6 +10,7 @@
 #include "common/xalloc.h"
 #include <float.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -496,7 +497,8 @@ static void s_gas_screen_rect(render_frame_t *rf)
     rf->gy1 = cy1 < 0 ? 0 : cy1 > s->height ? s->height : (int)cy1;
 }
 
-render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame)
+render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, char *err,
+                                 size_t errlen)
 {
     render_frame_t *rf = xcalloc(1, sizeof *rf);
     rf->s = *s;
@@ -531,6 +533,9 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame)
     if (rf->has_gas) {
         rf->kd = kdtree_new(ps->x, ps->y, ps->z, ps->t, ps->n);
         if (!rf->kd) {
+            /* kdtree_new's only failure: its indices are 32 bits */
+            snprintf(err, errlen, "frame %d: %zu particles, more than the particle map's %u",
+                     frame, ps->n, (unsigned)UINT32_MAX);
             free(rf);
             return NULL;
         }

@@ -3,6 +3,7 @@
  * A frame is the stitch of its tiles, bit for bit, whatever the tiling. */
 #ifndef STF_RENDER_H
 #define STF_RENDER_H
+#include <stddef.h>
 #include <stdint.h>
 #include "common/pset.h"
 #include "common/scene.h"
@@ -19,8 +20,10 @@ typedef struct {
 } render_stats_t;
 
 /* Builds the frame: the 4D particle map over ps (which must outlive the frame), the gas bounds,
- * the camera. frame is the frame number that keys the random numbers. */
-render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame);
+ * the camera. frame is the frame number that keys the random numbers. Returns NULL with a
+ * one-line message when the particle map cannot hold ps (err may be NULL when errlen is 0). */
+render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, char *err,
+                                 size_t errlen);
 void render_frame_free(render_frame_t *rf);
 
 /* Traces the pixels [x0, x0 + w) x [y0, y0 + h) into rgba (w * h * 4 floats, row-major, top row
