@@ -1,18 +1,31 @@
 #!/usr/bin/env bash
-# tests/run.sh: runs every cmocka unit-test binary and every end-to-end script; exit 1 if any fails.
+# tests/run.sh: runs every cmocka unit-test binary and every end-to-end script; exit 1 if any
+# fails, if the binary of a tests/test_*.c is missing from $BUILD/tests, or if no test ran.
+# TESTS_E2E=0 runs the unit tests only (tests/e2e_runsh.sh uses it on fake build folders).
 set -u
 BUILD=${BUILD:-build/release}
 fail=0
-for t in "$BUILD"/tests/test_*; do
-  [ -x "$t" ] || continue
-  case "$t" in *.o|*.d) continue;; esac
+ran=0
+for src in tests/test_*.c; do
+  [ -f "$src" ] || continue
+  t="$BUILD/tests/$(basename "$src" .c)"
+  if [ ! -x "$t" ]; then
+    echo "FAILED: $t is missing (build it with make tests-build)"
+    fail=1
+    continue
+  fi
   echo "== $(basename "$t")"
+  ran=$((ran + 1))
   if ! timeout 300 "$t"; then echo "FAILED: $t"; fail=1; fi
 done
-for t in tests/e2e_*.sh; do
-  [ -f "$t" ] || continue
-  echo "== $(basename "$t")"
-  if ! BUILD=$BUILD timeout 300 bash "$t"; then echo "FAILED: $t"; fail=1; fi
-done
-[ $fail = 0 ] && echo "all tests passed" || echo "some tests FAILED"
+if [ "${TESTS_E2E:-1}" != 0 ]; then
+  for t in tests/e2e_*.sh; do
+    [ -f "$t" ] || continue
+    echo "== $(basename "$t")"
+    ran=$((ran + 1))
+    if ! BUILD=$BUILD timeout 300 bash "$t"; then echo "FAILED: $t"; fail=1; fi
+  done
+fi
+if [ $ran = 0 ]; then echo "FAILED: no test ran (BUILD=$BUILD)"; fail=1; fi
+[ $fail = 0 ] && echo "all $ran tests passed" || echo "some tests FAILED"
 exit $fail
