@@ -21,7 +21,7 @@ BIN     := bin
 WARN    := -Wall -Wextra -Wshadow -Wmissing-prototypes -Wstrict-prototypes -Wvla
 CFLAGS  := -std=c17 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(OPT) -g $(WARN) -iquote . -MMD -MP
 CXXFLAGS:= -std=c++17 $(OPT) -g -Wall -Wextra -iquote . -MMD -MP
-LDLIBS  := -lOpenImageIO -lOpenImageIO_Util -lzmq -linih -lm -lpthread
+LDLIBS  := -lOpenImageIO -lOpenImageIO_Util -lzmq -linih -lsqlite3 -lm -lpthread
 ifneq ($(SANITIZE),)
 CFLAGS  += -fsanitize=$(SANITIZE) -fno-omit-frame-pointer -fno-sanitize-recover=undefined
 CXXFLAGS+= -fsanitize=$(SANITIZE) -fno-omit-frame-pointer
@@ -65,7 +65,8 @@ BENCHES := $(patsubst tests/%.c,$(BUILD)/tests/%,$(wildcard tests/bench_*.c)) \
            $(patsubst tests/%.cpp,$(BUILD)/tests/%,$(wildcard tests/bench_*.cpp))
 
 DEB_PKGS := build-essential pkg-config libopenimageio-dev openimageio-tools libinih-dev \
-            libcmocka-dev libzmq3-dev gnuplot-nox libnanoflann-dev python3 bsdextrautils
+            libcmocka-dev libzmq3-dev gnuplot-nox libnanoflann-dev python3 bsdextrautils \
+            libsqlite3-dev sqlite3
 
 .PHONY: all deps test demo bench study clean check-layers tests-build
 all: $(PROGS)

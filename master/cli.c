@@ -159,7 +159,8 @@ static int s_mkdirs(char *path, char *err, size_t errlen)
     return 0;
 }
 
-int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, char *err, size_t errlen)
+int cli_format_path(const char *pattern, int frame, char *out, size_t outlen, char *err,
+                    size_t errlen)
 {
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wformat-nonliteral"
@@ -169,6 +170,12 @@ int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, cha
         snprintf(err, errlen, "output path for frame %d is too long", frame);
         return -1;
     }
+    return 0;
+}
+
+int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, char *err, size_t errlen)
+{
+    if (cli_format_path(pattern, frame, out, outlen, err, errlen)) return -1;
     return s_mkdirs(out, err, errlen);
 }
 

@@ -40,6 +40,11 @@ typedef enum { CLI_OUT_IMAGE, CLI_OUT_PARTICLES } cli_output_t;
 int cli_check_job(const scene_t *s, int first, int last, const char *pattern, cli_output_t kind,
                   char *err, size_t errlen);
 
+/* Formats the pattern for a frame (pattern must have passed cli_check_pattern), creating
+ * nothing. Returns 0 or -1 with a message (too long). */
+int cli_format_path(const char *pattern, int frame, char *out, size_t outlen, char *err,
+                    size_t errlen);
+
 /* Formats the pattern for a frame (pattern must have passed cli_check_pattern) and creates the
  * parent directories. Returns 0 or -1 with a message. */
 int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, char *err, size_t errlen);

@@ -23,6 +23,7 @@
 #define S_DEFAULT_MASTER TRANSPORT_DEFAULT_ENDPOINT
 #define S_DEFAULT_TIMEOUT 10.0
 #define S_POLL_SECONDS 0.25
+#define S_OUTAGE_SECONDS 60.0   /* wait without a total timeout: the master may be silent this long */
 #define S_MAX_TIMEOUT (365.0 * 86400.0)
 
 static const char s_common_help[] =
@@ -59,7 +60,8 @@ static const char s_submit_help[] =
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
     "  --priority N     higher runs first, FIFO within a priority (default 0)\n"
     "  --wait           then poll the job every 0.25 s until it ends and print state=STATE\n"
-    "                   (and message=... if it failed); with --json a second JSON line\n"
+    "                   (and message=... if it failed); with --json a second JSON line;\n"
+    "                   through a restart of the master, as stf wait does\n"
     "  --timeout S      seconds to wait for each reply (default 10)\n";
 
 static const char s_status_help[] =
@@ -83,7 +85,9 @@ static const char s_wait_help[] =
     "\n"
     "options:\n"
     "  --timeout S      give up after S seconds in total, exit 5 (default: wait as long as the\n"
-    "                   job runs; each poll still waits at most 10 s for its reply)\n";
+    "                   job runs; each poll still waits at most 10 s for its reply)\n"
+    "A master that stops answering (it is restarting on its state file) is asked again until\n"
+    "the --timeout ends, or, without one, until it has been silent for 60 s (then exit 5).\n";
 
 static const char s_cancel_help[] =
     "usage: stf cancel JOB [options]\n"
@@ -123,6 +127,7 @@ typedef struct {
 typedef struct {
     void *ctx, *sock;
     const char *ep;
+    int quiet;           /* no message for a request that gets no reply (the caller retries) */
 } s_conn;
 
 static void s_opts_init(s_opts *o)
@@ -314,7 +319,7 @@ static int s_request(s_conn *c, const proto_buf_t *req, double timeout, proto_bu
     transport_msg_close(&msg);
     return rc;
 unreachable:
-    log_error("no reply from %s within %.3gs", c->ep, timeout);
+    if (!c->quiet) log_error("no reply from %s within %.3gs", c->ep, timeout);
     return STF_EXIT_UNREACHABLE;
 }
 
@@ -566,6 +571,7 @@ static void s_sleep(double seconds)
 static int s_wait_job(s_conn *c, uint64_t job, double per_req, double total, int json)
 {
     double deadline = total > 0 ? clock_now() + total : 0;
+    double silent_since = 0;     /* the first poll that got no reply, or 0 */
     for (;;) {
         double t = per_req;
         if (deadline) {
@@ -574,8 +580,28 @@ static int s_wait_job(s_conn *c, uint64_t job, double per_req, double total, int
             if (left < t) t = left;
         }
         proto_status_reply_t st;
+        double asked = clock_now();
+        c->quiet = 1;
         int rc = s_get_status(c, job, t, &st);
+        c->quiet = 0;
+        if (rc == STF_EXIT_UNREACHABLE) {
+            /* Requests the dead master never read stay queued in our socket and reach the
+             * restarted one; their replies are STATUS replies for this job as well. */
+            if (!silent_since) {
+                silent_since = asked;
+                log_warn("no reply from %s within %.3gs: asking again (the master may be "
+                         "restarting)", c->ep, t);
+            }
+            if (!deadline && clock_now() - silent_since >= S_OUTAGE_SECONDS) {
+                log_error("no reply from %s for %gs", c->ep, S_OUTAGE_SECONDS);
+                return rc;
+            }
+            s_sleep(S_POLL_SECONDS);
+            continue;
+        }
         if (rc) return rc;
+        if (silent_since) log_info("the master answers again");
+        silent_since = 0;
         int ended = st.jobs[0].state == PROTO_JOB_DONE || st.jobs[0].state == PROTO_JOB_FAILED ||
                     st.jobs[0].state == PROTO_JOB_CANCELLED;
         if (ended) rc = s_print_end(&st.jobs[0], json);

@@ -1,6 +1,7 @@
 /* output.c: writing a stitched frame: its path from the job's pattern, its metadata from the
- * job's scene, and the image through OpenImageIO. */
+ * job's scene, and the image through OpenImageIO, under a temporary name renamed into place. */
 #include "master/output.h"
+#include "common/atomic_file.h"
 #include "common/image.h"
 #include "master/cli.h"
 
@@ -9,6 +10,12 @@ int output_write_frame(const sched_job_t *j, const sched_frame_t *f, double seco
 {
     const scene_t *s = &j->scene;
     image_meta_t meta = {f->frame, s->spp, s->history, seconds, s->name, s->exr_half};
-    if (cli_frame_path(j->output, f->frame, path, pathlen, err, errlen)) return -1;
-    return image_write(path, f->width, f->height, f->rgba, &meta, err, errlen);
+    char tmp[4096];
+    /* A crash (or a kill) mid-write leaves at most the temporary file: never a truncated frame
+     * under its name, which a resumed job would take for written. */
+    if (cli_frame_path(j->output, f->frame, path, pathlen, err, errlen) ||
+        atomic_file_tmp_name(path, tmp, sizeof tmp, err, errlen) ||
+        image_write(tmp, f->width, f->height, f->rgba, &meta, err, errlen))
+        return -1;
+    return atomic_file_commit(tmp, path, err, errlen);
 }

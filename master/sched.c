@@ -33,6 +33,8 @@ struct sched {
     sched_worker_t *lost[SCHED_KEEP_LOST];
     int nlost;
     uint64_t next_serial;
+    uint64_t *changes;           /* job ids for sched_next_change, from changes_head on */
+    size_t nchanges, changes_head, capchanges;
 };
 
 sched_t *sched_new(int tile, double task_timeout)
@@ -65,6 +67,45 @@ static void s_frame_free(sched_frame_t *f)
     free(f);
 }
 
+static void s_job_free(sched_job_t *j)
+{
+    if (!j) return;
+    free(j->output);
+    free(j->written);
+    free(j);
+}
+
+/* Queues id for sched_next_change (once while j is queued; always for a forgotten job). */
+static void s_changed(sched_t *s, uint64_t id, sched_job_t *j)
+{
+    if (j) {
+        if (j->changed) return;
+        j->changed = 1;
+    }
+    if (s->nchanges == s->capchanges) {
+        s->capchanges = s->capchanges ? 2 * s->capchanges : 16;
+        s->changes = xrealloc(s->changes, s->capchanges * sizeof *s->changes);
+    }
+    s->changes[s->nchanges++] = id;
+}
+
+int sched_next_change(sched_t *s, uint64_t *id)
+{
+    if (s->changes_head == s->nchanges) {
+        s->changes_head = s->nchanges = 0;
+        return 0;
+    }
+    *id = s->changes[s->changes_head++];
+    sched_job_t *j = sched_job_get(s, *id);
+    if (j) j->changed = 0;
+    return 1;
+}
+
+int sched_has_changes(const sched_t *s)
+{
+    return s->changes_head < s->nchanges;
+}
+
 static void s_worker_free(sched_worker_t *w)
 {
     if (!w) return;
@@ -76,12 +117,9 @@ void sched_free(sched_t *s)
 {
     if (!s) return;
     for (int i = 0; i < s->nframes; i++) s_frame_free(s->frames[i]);
-    for (size_t i = 0; i < s->njobs; i++) {
-        if (!s->jobs[i]) continue;
-        free(s->jobs[i]->output);
-        free(s->jobs[i]);
-    }
+    for (size_t i = 0; i < s->njobs; i++) s_job_free(s->jobs[i]);
     free(s->jobs);
+    free(s->changes);
     free(s->ended);
     free(s->job_msg);
     free(s->job_sent.serials);
@@ -91,11 +129,12 @@ void sched_free(sched_t *s)
     free(s);
 }
 
-uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, const char *output,
-                      int32_t priority, double now)
+/* A new job with the given id in the jobs array (slots of ids never seen stay NULL). */
+static sched_job_t *s_job_add(sched_t *s, uint64_t id, const scene_t *scene, int first, int last,
+                              const char *output, int32_t priority, double now)
 {
     sched_job_t *j = xcalloc(1, sizeof *j);
-    j->id = s->next_job_id++;
+    j->id = id;
     j->state = SCHED_JOB_QUEUED;
     j->scene = *scene;
     j->first = first;
@@ -104,13 +143,41 @@ uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, con
     j->last_frame = first;
     j->priority = priority;
     j->output = xstrdup(output);
+    j->written = xcalloc((size_t)(last - first + 1), 1);
     j->t_submit = now;
-    if (s->njobs == s->capjobs) {
-        s->capjobs = s->capjobs ? 2 * s->capjobs : 16;
-        s->jobs = xrealloc(s->jobs, s->capjobs * sizeof *s->jobs);
+    while (s->njobs < id) {
+        if (s->njobs == s->capjobs) {
+            s->capjobs = s->capjobs ? 2 * s->capjobs : 16;
+            s->jobs = xrealloc(s->jobs, s->capjobs * sizeof *s->jobs);
+        }
+        s->jobs[s->njobs++] = NULL;
     }
-    s->jobs[s->njobs++] = j;
-    return j->id;
+    s->jobs[id - 1] = j;
+    if (s->next_job_id <= id) s->next_job_id = id + 1;
+    while (s->retired < s->njobs && !s->jobs[s->retired]) s->retired++;
+    return j;
+}
+
+uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, const char *output,
+                      int32_t priority, double now)
+{
+    return s_job_add(s, s->next_job_id, scene, first, last, output, priority, now)->id;
+}
+
+uint64_t sched_next_id(const sched_t *s)
+{
+    return s->next_job_id;
+}
+
+void sched_set_next_id(sched_t *s, uint64_t next)
+{
+    if (next > s->next_job_id) s->next_job_id = next;
+}
+
+/* Moves next_frame past the frames already written. */
+static void s_skip_written(sched_job_t *j)
+{
+    while (j->next_frame <= j->last && j->written[j->next_frame - j->first]) j->next_frame++;
 }
 
 sched_job_t *sched_job_get(sched_t *s, uint64_t id)
@@ -156,10 +223,9 @@ static void s_retire(sched_t *s, uint64_t id)
     uint64_t old = s->ended[s->ended_head];
     s->ended_head = (s->ended_head + 1) % cap;
     s->nended--;
-    sched_job_t *j = s->jobs[old - 1];
-    free(j->output);
-    free(j);
+    s_job_free(s->jobs[old - 1]);
     s->jobs[old - 1] = NULL;
+    s_changed(s, old, NULL);
     while (s->retired < s->njobs && !s->jobs[s->retired]) s->retired++;
 }
 
@@ -167,6 +233,10 @@ static void s_end_job(sched_t *s, sched_job_t *j, sched_job_state_t state, const
 {
     j->state = state;
     if (message) snprintf(j->message, sizeof j->message, "%s", message);
+    s_changed(s, j->id, j);
+    /* An ended job activates no frame again: only STATUS's counts are kept. */
+    free(j->written);
+    j->written = NULL;
     if (s->current == j) {
         s_drop_frames(s);
         s->current = NULL;
@@ -200,6 +270,51 @@ static int s_job_msg(sched_t *s, sched_job_t *j)
     return 0;
 }
 
+int sched_restore(sched_t *s, uint64_t id, const scene_t *scene, int first, int last,
+                  const char *output, int32_t priority, sched_job_state_t state,
+                  const char *message, const int *written, size_t nwritten, double now,
+                  char *err, size_t errlen)
+{
+    if (id < s->next_job_id || id < s->njobs + 1 || first > last) {
+        snprintf(err, errlen, "job %llu: id not above the known ones (%llu) or an empty range",
+                 (unsigned long long)id, (unsigned long long)s->next_job_id);
+        return -1;
+    }
+    if (state != SCHED_JOB_QUEUED && state != SCHED_JOB_RUNNING && state != SCHED_JOB_DONE &&
+        state != SCHED_JOB_FAILED && state != SCHED_JOB_CANCELLED) {
+        snprintf(err, errlen, "job %llu: unknown state %d", (unsigned long long)id, (int)state);
+        return -1;
+    }
+    sched_job_t *j = s_job_add(s, id, scene, first, last, output, priority, now);
+    for (size_t i = 0; i < nwritten; i++) {
+        if (written[i] < first || written[i] > last || j->written[written[i] - first]) continue;
+        j->written[written[i] - first] = 1;
+        j->frames_done++;
+    }
+    s_skip_written(j);
+    if (j->next_frame > last) j->last_frame = last;
+    else if (j->next_frame > first) j->last_frame = j->next_frame - 1;
+    if (message) snprintf(j->message, sizeof j->message, "%s", message);
+    int ended = state == SCHED_JOB_DONE || state == SCHED_JOB_FAILED || state == SCHED_JOB_CANCELLED;
+    if (!ended && j->frames_done == (uint32_t)(last - first + 1)) {
+        /* Every frame was written but the end was not recorded: the job is done. */
+        s_end_job(s, j, SCHED_JOB_DONE, NULL);
+        return 0;
+    }
+    if (ended) {
+        j->state = state;
+        free(j->written);
+        j->written = NULL;
+        s_retire(s, id);
+    } else if (state == SCHED_JOB_RUNNING && !s->current) {
+        j->state = SCHED_JOB_RUNNING;
+        j->t_start = now;
+        s->current = j;
+        s_job_msg(s, j);        /* on failure the job ended, with its message */
+    }
+    return 0;
+}
+
 sched_job_t *sched_current(sched_t *s, double now)
 {
     while (!s->current) {
@@ -213,6 +328,7 @@ sched_job_t *sched_current(sched_t *s, double now)
         best->state = SCHED_JOB_RUNNING;
         best->t_start = now;
         s->current = best;
+        s_changed(s, best->id, best);
         s_job_msg(s, best);     /* on failure the job ended: look again */
     }
     return s->current;
@@ -261,6 +377,7 @@ int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, s
     f->msg_len = len;
     s->frames[s->nframes++] = f;
     j->next_frame++;
+    s_skip_written(j);
     j->last_frame = frame;
     return 0;
 }
@@ -592,6 +709,7 @@ void sched_frame_finish(sched_t *s, sched_frame_t *f, const char *write_err)
     while (i < s->nframes && s->frames[i] != f) i++;
     if (i == s->nframes) return;
     sched_job_t *j = s->current;
+    int f_frame = f->frame;
     memmove(&s->frames[i], &s->frames[i + 1], (size_t)(s->nframes - i - 1) * sizeof *s->frames);
     s->nframes--;
     s_frame_free(f);
@@ -600,6 +718,8 @@ void sched_frame_finish(sched_t *s, sched_frame_t *f, const char *write_err)
         return;
     }
     j->frames_done++;
+    j->written[f_frame - j->first] = 1;
+    s_changed(s, j->id, j);
     if (j->frames_done == (uint32_t)(j->last - j->first + 1)) s_end_job(s, j, SCHED_JOB_DONE, NULL);
 }
 

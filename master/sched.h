@@ -68,7 +68,9 @@ typedef struct {
     char *output;
     char message[512];
     uint32_t frames_done;
+    unsigned char *written;      /* written[f - first]: frame f is written (restored or done) */
     int last_frame;              /* latest frame activated (for STATUS) */
+    int changed;                 /* queued for sched_next_change */
     double t_submit, t_start, frame_seconds;
 } sched_job_t;
 
@@ -124,6 +126,28 @@ void sched_set_keep_finished(sched_t *s, size_t keep);
  * reused). */
 uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, const char *output,
                       int32_t priority, double now);
+
+/* Puts back a job read from the master's state file (ids ascending, above every id known so
+ * far). written lists the frames already written; they are never activated again. A running
+ * job becomes the current job again (its frames in flight are gone: it resumes at its first
+ * unwritten frame); a queued one is queued; an ended one is kept as the latest ended.
+ * Returns 0, or -1 with a message for an id that is not above the known ones or a state that
+ * is not a job state. */
+int sched_restore(sched_t *s, uint64_t id, const scene_t *scene, int first, int last,
+                  const char *output, int32_t priority, sched_job_state_t state,
+                  const char *message, const int *written, size_t nwritten, double now,
+                  char *err, size_t errlen);
+
+/* The id the next sched_submit returns; sched_set_next_id raises it (never lowers it), so that
+ * ids stay unique across restarts even after jobs are forgotten. */
+uint64_t sched_next_id(const sched_t *s);
+void sched_set_next_id(sched_t *s, uint64_t next);
+
+/* Jobs whose state, message or written frames changed since they were last returned here, one
+ * id per call, oldest change first, so that the main loop can record them. Returns 1 with *id,
+ * 0 when there is none. A returned id with no job (sched_job_get NULL) was forgotten. */
+int sched_next_change(sched_t *s, uint64_t *id);
+int sched_has_changes(const sched_t *s);
 
 /* The job looked up by id, or NULL. */
 sched_job_t *sched_job_get(sched_t *s, uint64_t id);
@@ -191,8 +215,9 @@ int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_
 int sched_tile_failed(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
                       uint32_t attempt, const char *message, double now);
 
-/* After SCHED_R_FRAME_DONE: write_err NULL = the frame was written (frames_done++, the job is DONE
- * after its last frame), else the job FAILED with that message. The frame is freed. */
+/* After SCHED_R_FRAME_DONE: write_err NULL = the frame was written (frames_done++, marked
+ * written, the job is DONE after its last frame), else the job FAILED with that message. The
+ * frame is freed. */
 void sched_frame_finish(sched_t *s, sched_frame_t *f, const char *write_err);
 
 /* STATUS and WORKERS replies (WORKERS: the connected workers, then the lost ones). Strings point into the scheduler: valid until the next call

@@ -10,18 +10,20 @@
 #include "common/args.h"
 #include "common/auth.h"
 #include "master/cli.h"
-#include "common/image.h"
 #include "common/log.h"
 #include "master/output.h"
+#include "master/outroot.h"
 #include "master/producer.h"
 #include "protocol/proto.h"
 #include "master/sched.h"
+#include "master/store.h"
 #include "common/transport.h"
 #include "common/xalloc.h"
 
 static const char s_usage[] =
     "usage: stf-master [--bind EP] [--tile N] [--heartbeat-ms MS] [--task-timeout S]\n"
-    "                  [--keep-jobs N] [--curve-key FILE --curve-allow FILE] [--verbose]\n"
+    "                  [--keep-jobs N] [--state FILE] [--out-root DIR]\n"
+    "                  [--curve-key FILE --curve-allow FILE] [--verbose]\n"
     "Runs the render farm's master: a job queue (FIFO within priority, one job at a time, no\n"
     "preemption) whose frames are cut into tiles for bin/stf-worker processes; frames are\n"
     "stitched and written through OpenImageIO. Jobs come from bin/stf submit.\n"
@@ -40,10 +42,16 @@ static const char s_usage[] =
     "  --curve-allow FILE  with --curve-key: accept only the clients and workers whose public\n"
     "                      keys this file lists (\"public = KEY\" lines under [curve]: the .pub\n"
     "                      files of stf keygen, concatenated); others are refused and logged\n"
+    "  --state FILE        the job state (SQLite): jobs, written frames, job ids, events; a\n"
+    "                      master started again on it resumes the queue and the running job\n"
+    "                      at its first unwritten frame (default stf-master.db in the working\n"
+    "                      directory; :memory: keeps nothing). One master per file.\n"
+    "  --out-root DIR      write frames only under DIR (default: the working directory); a job\n"
+    "                      whose output resolves elsewhere is refused\n"
     "  --verbose           debug messages\n"
-    "SIGINT/SIGTERM stop the master cleanly; jobs in flight are lost (no persistence yet).\n"
-    "Exit codes: 0 stopped by a signal, 1 runtime failure (e.g. cannot bind), 2 usage (also a\n"
-    "bad key or allow file).\n";
+    "SIGINT/SIGTERM stop the master cleanly; so does SIGKILL, as far as the state goes.\n"
+    "Exit codes: 0 stopped by a signal, 1 runtime failure (e.g. cannot bind, a state file that\n"
+    "is not ours, corrupt, newer or in use), 2 usage (also a bad key or allow file).\n";
 
 static volatile sig_atomic_t s_stop;
 
@@ -61,6 +69,10 @@ typedef struct {
     double hb_interval;      /* seconds */
     uint64_t to_workers, from_workers; /* message bytes since the last frame was written */
     auth_zap_t *zap;           /* CURVE's ZAP handler, or NULL */
+    store_t *store;
+    char *out_root;            /* real path */
+    double t_up;               /* when the master started (clock_now) */
+    int had_result;            /* a tile came back since the start */
     proto_buf_t out;
     char err[1024];
 } s_master;
@@ -105,6 +117,65 @@ static void s_send_empty(s_master *m, const transport_peer_t *peer, int type)
     if (proto_encode_empty(&m->out, type) == 0) s_send_buf(m, peer);
 }
 
+/* Records the jobs the scheduler changed (state, message, frames), with an event for each new
+ * state. Inside the caller's transaction. */
+static void s_record_changes(s_master *m)
+{
+    char err[512];
+    uint64_t id;
+    double now = store_wall_now();
+    while (sched_next_change(m->sched, &id)) {
+        sched_job_t *j = sched_job_get(m->sched, id);
+        if (!j) {
+            if (store_job_forget(m->store, id, err, sizeof err)) log_error("%s", err);
+            continue;
+        }
+        int rc = store_job_update(m->store, id, (int)j->state, j->message, now, err, sizeof err);
+        if (rc < 0) log_error("%s", err);
+        static const char *const kinds[PROTO_JOB_END] = {"queued", "started", "done", "failed",
+                                                         "cancelled"};
+        if (rc > 0 && store_event_add(m->store, id, now, kinds[j->state], j->message, err, sizeof err))
+            log_error("%s", err);
+    }
+}
+
+/* Makes what the scheduler changed durable, in one transaction. A failing store is logged and
+ * the master goes on: the farm still works, only a restart would lose the latest changes. */
+static void s_persist(s_master *m)
+{
+    char err[512];
+    if (!sched_has_changes(m->sched)) return;
+    if (store_begin(m->store, err, sizeof err)) {
+        log_error("%s", err);
+        return;
+    }
+    s_record_changes(m);
+    if (store_commit(m->store, err, sizeof err)) log_error("%s", err);
+}
+
+/* Adds a job about to be submitted to the store, with its "submitted" event. Returns 0 or -1
+ * (logged). */
+static int s_store_add(s_master *m, uint64_t id, const proto_submit_t *sub)
+{
+    char err[512];
+    double now = store_wall_now();
+    store_job_t sj = {id, sub->priority, sub->scene, sub->first, sub->last, sub->output,
+                      PROTO_JOB_QUEUED, "", now, 0, 0};
+    char text[600];
+    snprintf(text, sizeof text, "frames %d-%d -> %s", sub->first, sub->last, sub->output);
+    if (store_begin(m->store, err, sizeof err)) goto fail;
+    if (store_job_add(m->store, &sj, err, sizeof err) ||
+        store_event_add(m->store, id, now, "submitted", text, err, sizeof err)) {
+        store_rollback(m->store);
+        goto fail;
+    }
+    if (store_commit(m->store, err, sizeof err)) goto fail;
+    return 0;
+fail:
+    log_error("job %llu not queued: %s", (unsigned long long)id, err);
+    return -1;
+}
+
 static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
 {
     proto_submit_t sub;
@@ -115,16 +186,21 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
     }
     scene_t sc;
     scene_defaults(&sc);
+    /* The root is checked before cli_check_writable, which creates directories. */
     int bad = scene_load_string(&sc, sub.scene, "scene", err, sizeof err) ||
               scene_validate(&sc, err, sizeof err) ||
               cli_check_job(&sc, sub.first, sub.last, sub.output, CLI_OUT_IMAGE, err, sizeof err) ||
+              outroot_check_pattern(m->out_root, sub.output, sub.first, sub.last, err, sizeof err) ||
               cli_check_writable(sub.output, sub.first, err, sizeof err);
+    uint64_t id = sched_next_id(m->sched);
     if (bad) {
         log_info("submit rejected: %s", err);
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, 0, err);
+    } else if (s_store_add(m, id, &sub)) {
+        s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_INTERNAL, 0, "the master cannot record the job");
     } else {
-        uint64_t id = sched_submit(m->sched, &sc, sub.first, sub.last, sub.output, sub.priority,
-                                   clock_now());
+        /* Recorded before the reply: a job the client was told about survives a crash. */
+        sched_submit(m->sched, &sc, sub.first, sub.last, sub.output, sub.priority, clock_now());
         log_info("job %llu: frames %d-%d -> %s (priority %d)", (unsigned long long)id, sub.first,
                  sub.last, sub.output, sub.priority);
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_OK, id, "");
@@ -178,6 +254,7 @@ static void s_on_cancel(s_master *m, const transport_peer_t *peer, const void *d
                       : st == PROTO_ST_NOTFOUND ? "no such job"
                                                 : "job already finished";
     if (st == PROTO_ST_OK) log_info("job %llu cancelled", (unsigned long long)req.job);
+    s_persist(m);
     s_reply(m, peer, PROTO_CANCEL_REPLY, st, req.job, msg);
 }
 
@@ -195,15 +272,32 @@ static void s_on_workers(s_master *m, const transport_peer_t *peer)
 static void s_write_frame(s_master *m, sched_frame_t *f, double now)
 {
     char path[4096], err[1024];
-    int bad = output_write_frame(sched_job_get(m->sched, f->job), f, now - f->t_start, path,
-                                 sizeof path, err, sizeof err);
+    /* The root is checked before output_write_frame makes any directory (a directory named by
+     * the frame number may exist as a symlink by now). */
+    sched_job_t *j = sched_job_get(m->sched, f->job);
+    int bad = cli_format_path(j->output, f->frame, path, sizeof path, err, sizeof err) ||
+              outroot_check(m->out_root, path, err, sizeof err) ||
+              output_write_frame(j, f, now - f->t_start, path, sizeof path, err, sizeof err);
     if (bad) log_error("job %llu: %s", (unsigned long long)f->job, err);
     else
         log_info("job %llu frame %d: %.3f s, %llu bytes to workers and %llu from them -> %s",
                  (unsigned long long)f->job, f->frame, now - f->t_start,
                  (unsigned long long)m->to_workers, (unsigned long long)m->from_workers, path);
     m->to_workers = m->from_workers = 0;
+    /* The frame's row and the job's new state in one transaction, right after the rename. */
+    char serr[512];
+    uint64_t job = f->job;
+    int frame = f->frame, in_txn = store_begin(m->store, serr, sizeof serr) == 0;
+    if (!in_txn) log_error("%s", serr);
+    double wall = store_wall_now();
+    if (in_txn && !bad && (store_frame_written(m->store, job, frame, wall, serr, sizeof serr) ||
+                           store_event_add(m->store, job, wall, "frame", path, serr, sizeof serr)))
+        log_error("%s", serr);
     sched_frame_finish(m->sched, f, bad ? err : NULL);
+    if (in_txn) {
+        s_record_changes(m);
+        if (store_commit(m->store, serr, sizeof serr)) log_error("%s", serr);
+    }
 }
 
 /* A worker whose message we cannot decode is broken, and we cannot tell which tile it meant:
@@ -232,6 +326,10 @@ static void s_on_result(s_master *m, sched_worker_t *w, const transport_peer_t *
     sched_frame_t *done;
     tile_rect_t rect = {r.rect.x0, r.rect.y0, r.rect.w, r.rect.h};
     int rc = sched_result(m->sched, w, r.job, r.frame, r.tile, r.attempt, rect, r.pixels, now, &done);
+    if (rc != SCHED_R_DROPPED && !m->had_result) {
+        m->had_result = 1;
+        log_info("first tile result %.3f s after the start", now - m->t_up);
+    }
     if (rc == SCHED_R_FRAME_DONE) s_write_frame(m, done, now);
     proto_result_free(&r);
 }
@@ -332,7 +430,8 @@ static void s_feed_frames(s_master *m, double now)
     uint64_t id = j ? j->id : 0;
     if (id != m->prod_job) {
         if (j) log_info("job %llu started", (unsigned long long)id);
-        producer_start(m->prod, id, j ? &j->scene : NULL, j ? j->first : 0, j ? j->last : -1);
+        /* next_frame: a resumed job starts at its first unwritten frame. */
+        producer_start(m->prod, id, j ? &j->scene : NULL, j ? j->next_frame : 0, j ? j->last : -1);
         m->prod_job = id;
     }
     uint64_t wjob, pjob;
@@ -406,6 +505,7 @@ static int s_run(s_master *m, long max_batch)
         s_heartbeats(m, now);
         if (drained) sched_expire_workers(m->sched, now, PROTO_HEARTBEAT_LIVENESS * m->hb_interval);
         sched_check_timeouts(m->sched, now);
+        s_persist(m);
 
         uint64_t wj;
         int wf;
@@ -443,9 +543,73 @@ static int s_run(s_master *m, long max_batch)
             /* Results free credit: hand out the next tiles right away. */
             s_feed_frames(m, clock_now());
             s_assign(m, clock_now());
+            s_persist(m);
         }
     }
     return STF_EXIT_OK;
+}
+
+typedef struct {
+    s_master *m;
+    double now;
+    size_t jobs, queued;
+    uint64_t running;       /* the job stored as running, or 0 */
+} s_restore_ctx;
+
+/* One stored job back into the scheduler. A stored scene that no longer loads (a key this
+ * master does not know) fails its job rather than the start. */
+static int s_restore_job(void *arg, const store_job_t *sj, const int *written, size_t nwritten)
+{
+    s_restore_ctx *c = arg;
+    scene_t sc;
+    char err[512];
+    int state = sj->state;
+    const char *message = sj->message;
+    scene_defaults(&sc);
+    int ended = state == PROTO_JOB_DONE || state == PROTO_JOB_FAILED || state == PROTO_JOB_CANCELLED;
+    if (!ended && (scene_load_string(&sc, sj->scene, "stored scene", err, sizeof err) ||
+                   scene_validate(&sc, err, sizeof err))) {
+        state = PROTO_JOB_FAILED;
+        message = err;
+        log_warn("job %llu: %s", (unsigned long long)sj->id, err);
+    }
+    if (sched_restore(c->m->sched, sj->id, &sc, sj->first, sj->last, sj->output, sj->priority,
+                      (sched_job_state_t)state, message, written, nwritten, c->now,
+                      c->m->err, sizeof c->m->err))
+        return -1;
+    c->jobs++;
+    c->queued += state == PROTO_JOB_QUEUED;
+    if (state == PROTO_JOB_RUNNING) c->running = sj->id;
+    return 0;
+}
+
+/* Loads the state file into the scheduler and reconciles it: the job that was running is
+ * running again from its first unwritten frame. Returns 0, or -1 (logged). */
+static int s_restore(s_master *m, const char *path)
+{
+    s_restore_ctx c = {m, clock_now(), 0, 0, 0};
+    uint64_t next;
+    if (store_load(m->store, s_restore_job, &c, m->err, sizeof m->err) ||
+        store_next_id(m->store, &next, m->err, sizeof m->err)) {
+        log_error("%s", m->err);
+        return -1;
+    }
+    sched_set_next_id(m->sched, next);
+    /* Jobs the restore ended (every frame written, or a scene that no longer loads). */
+    s_persist(m);
+    sched_job_t *j = sched_current(m->sched, c.now);
+    if (j && j->id == c.running) {
+        char text[128];
+        snprintf(text, sizeof text, "at frame %d, %u of %d frames already written", j->next_frame,
+                 j->frames_done, j->last - j->first + 1);
+        log_info("job %llu resumed %s", (unsigned long long)j->id, text);
+        if (store_event_add(m->store, j->id, store_wall_now(), "resumed", text, m->err, sizeof m->err))
+            log_error("%s", m->err);
+    }
+    s_persist(m);
+    log_info("state %s: %zu job(s), %zu queued%s, next job id %llu", path, c.jobs, c.queued,
+             j ? ", one running" : "", (unsigned long long)sched_next_id(m->sched));
+    return 0;
 }
 
 int main(int argc, char **argv)
@@ -456,6 +620,7 @@ int main(int argc, char **argv)
     long tile = 32, hb_ms = PROTO_HEARTBEAT_MS, task_timeout = 300;
     long keep_jobs = SCHED_KEEP_FINISHED;
     const char *curve_key = NULL, *curve_allow = NULL;
+    const char *state_path = "stf-master.db", *out_root = ".";
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int has = i + 1 < argc;
@@ -477,6 +642,10 @@ int main(int argc, char **argv)
             curve_key = argv[++i];
         } else if (!strcmp(a, "--curve-allow") && has) {
             curve_allow = argv[++i];
+        } else if (!strcmp(a, "--state") && has) {
+            state_path = argv[++i];
+        } else if (!strcmp(a, "--out-root") && has) {
+            out_root = argv[++i];
         } else if (!strcmp(a, "--keep-jobs") && has) {
             if (args_parse_int(argv[++i], 1, 1000000, &keep_jobs)) goto bad_value;
         } else {
@@ -504,7 +673,12 @@ int main(int argc, char **argv)
 
     s_master m;
     memset(&m, 0, sizeof m);
+    m.t_up = clock_now();
     m.hb_interval = (double)hb_ms / 1000.0;
+    if (!(m.out_root = outroot_resolve(out_root, m.err, sizeof m.err))) {
+        log_error("%s", m.err);
+        return STF_EXIT_USAGE;
+    }
     proto_buf_init(&m.out);
     int rc = STF_EXIT_FAIL;
     void *ctx = zmq_ctx_new();
@@ -529,6 +703,14 @@ int main(int argc, char **argv)
         to.curve_secret = keys.secret_key;
         log_info("CURVE on: %zu client key(s) allowed", auth_zap_count(m.zap));
     }
+    m.sched = sched_new((int)tile, (double)task_timeout);
+    sched_set_keep_finished(m.sched, (size_t)keep_jobs);
+    /* The state before the socket: a master that cannot have its file binds nothing. */
+    if (!(m.store = store_open(state_path, m.err, sizeof m.err))) {
+        log_error("%s", m.err);
+        goto out;
+    }
+    if (s_restore(&m, state_path)) goto out;
     m.sock = transport_router_bind(ctx, bind_ep, &to, m.err, sizeof m.err);
     if (!m.sock) {
         log_error("%s", m.err);
@@ -539,12 +721,12 @@ int main(int argc, char **argv)
         log_error("%s", m.err);
         goto out;
     }
-    m.sched = sched_new((int)tile, (double)task_timeout);
-    sched_set_keep_finished(m.sched, (size_t)keep_jobs);
     log_info("listening on %s (tile %ld, heartbeat %ld ms)", bind_ep, tile, hb_ms);
     rc = s_run(&m, 4096);
-    if (rc == STF_EXIT_OK) log_info("stopping on signal; jobs in flight are not kept");
+    if (rc == STF_EXIT_OK) log_info("stopping on signal; the state is in %s", state_path);
 out:
+    store_close(&m.store);
+    free(m.out_root);
     producer_free(m.prod);
     sched_free(m.sched);
     proto_buf_free(&m.out);

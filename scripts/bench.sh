@@ -116,7 +116,7 @@ printf '  %-44s %s\n' "4D particle set (x,y,z,t float32: 16 n)" "$((16 * n))"
 # bytes_line WORKERS: a one-frame job on a fresh master; prints the master's line for frame 48.
 bytes_line() {
   local ep="ipc://$tmp/b$1.sock" pids=() p line
-  bin/stf-master --bind "$ep" >"$tmp/b$1.log" 2>&1 & pids+=("$!")
+  bin/stf-master --bind "$ep" --state :memory: --out-root "$tmp" >"$tmp/b$1.log" 2>&1 & pids+=("$!")
   for _ in $(seq "$1"); do bin/stf-worker --connect "$ep" >/dev/null 2>&1 & pids+=("$!"); done
   timeout 120 bin/stf submit --master "$ep" --frames 48 --out "$tmp/b$1_%04d.exr" --wait >/dev/null 2>&1 || true
   line=$(grep 'frame 48:' "$tmp/b$1.log" || true)

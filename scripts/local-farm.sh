@@ -63,8 +63,11 @@ trap cleanup EXIT
 trap 'exit 130' INT
 trap 'exit 143' TERM
 
+# The master's state lives and dies with this one-job farm. Its socket sits in a folder only this
+# user can open (mktemp -d), so no one else can submit: the output root is /, and --out may
+# name any folder this user can write (MASTER_ARGS may set another --out-root).
 # shellcheck disable=SC2086  # MASTER_ARGS / WORKER_ARGS are word lists on purpose
-"$bin/stf-master" --bind "$ep" ${MASTER_ARGS:-} >"$tmp/master.log" 2>&1 &
+"$bin/stf-master" --bind "$ep" --state "$tmp/state.db" --out-root / ${MASTER_ARGS:-} >"$tmp/master.log" 2>&1 &
 pids+=($!)
 
 # The master is up once it answers; bounded to 10 s.

@@ -25,31 +25,31 @@ printf '[curve]\nfoo\npublic = bad\n' >"$tmp/two"
 
 ep="ipc://$tmp/m.sock"
 printf '[curve]\npublic = not-a-key\n' >"$tmp/bad.pub"
-"$BIN/stf-master" --bind "$ep" --curve-key "$tmp/master.key" --curve-allow "$tmp/bad.pub" \
+"$BIN/stf-master" --bind "$ep" --state :memory: --out-root "$tmp" --curve-key "$tmp/master.key" --curve-allow "$tmp/bad.pub" \
   >/dev/null 2>"$tmp/err"
 check "master: a bad allow file exits 2" 2 $?
 grep -q "bad.pub:2: public: not a 40-character Z85 CURVE key" "$tmp/err"
 check "master: and names its line" 0 $?
-"$BIN/stf-master" --bind "$ep" --curve-key "$tmp/master.key" >/dev/null 2>&1
+"$BIN/stf-master" --bind "$ep" --state :memory: --out-root "$tmp" --curve-key "$tmp/master.key" >/dev/null 2>&1
 check "master: --curve-key without --curve-allow exits 2" 2 $?
-"$BIN/stf-master" --bind "$ep" --curve-key "$tmp/master.key.pub" --curve-allow "$tmp/allow" \
+"$BIN/stf-master" --bind "$ep" --state :memory: --out-root "$tmp" --curve-key "$tmp/master.key.pub" --curve-allow "$tmp/allow" \
   >/dev/null 2>"$tmp/err"
 check "master: a public key where a pair is needed exits 2" 2 $?
-"$BIN/stf-master" --bind "$ep" --curve-key "$tmp/mixed.key" --curve-allow "$tmp/allow" \
+"$BIN/stf-master" --bind "$ep" --state :memory: --out-root "$tmp" --curve-key "$tmp/mixed.key" --curve-allow "$tmp/allow" \
   >/dev/null 2>"$tmp/err"
 check "master: a pair whose public key is not its secret's exits 2" 2 $?
 grep -q "mixed.key: the public key is not the secret key's" "$tmp/err"
 check "master: and says so" 0 $?
-"$BIN/stf-master" --bind "$ep" --curve-key "$tmp/master.key" --curve-allow "$tmp/leaky" \
+"$BIN/stf-master" --bind "$ep" --state :memory: --out-root "$tmp" --curve-key "$tmp/master.key" --curve-allow "$tmp/leaky" \
   >/dev/null 2>"$tmp/err"
 grep -q "leaky:4: a secret key in an allow list" "$tmp/err"
 check "master: an allow file with a secret key in it is refused" 0 $?
-"$BIN/stf-master" --bind "$ep" --curve-key "$tmp/master.key" --curve-allow "$tmp/two" \
+"$BIN/stf-master" --bind "$ep" --state :memory: --out-root "$tmp" --curve-key "$tmp/master.key" --curve-allow "$tmp/two" \
   >/dev/null 2>"$tmp/err"
 grep -q "two:2: syntax error" "$tmp/err"
 check "master: the first bad line is the one named" 0 $?
 
-"$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 --curve-key "$tmp/master.key" \
+"$BIN/stf-master" --bind "$ep" --state :memory: --out-root "$tmp" --heartbeat-ms 200 --curve-key "$tmp/master.key" \
   --curve-allow "$tmp/allow" >"$tmp/m.log" 2>&1 &
 master_pid=$!
 pids+=("$master_pid")

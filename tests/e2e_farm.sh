@@ -37,7 +37,7 @@ HB=200
 start_master() {  # start_master NAME [master options...]: endpoint in $ep, log in $tmp/NAME.log
   local name=$1; shift
   ep="ipc://$tmp/$name.sock"
-  "$BIN/stf-master" --bind "$ep" --heartbeat-ms $HB --verbose "$@" >"$tmp/$name.log" 2>&1 &
+  "$BIN/stf-master" --bind "$ep" --state :memory: --out-root "$tmp" --heartbeat-ms $HB --verbose "$@" >"$tmp/$name.log" 2>&1 &
   master_pid=$!
   pids+=("$master_pid")
   wait_for 5 stf status --timeout 0.5 || { echo "FAIL $name did not start"; cat "$tmp/$name.log"; exit 1; }

@@ -21,7 +21,7 @@ joined() {
 "$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --name w1 >"$tmp/w.log" 2>&1 &
 pids+=("$!")
 sleep 1.5                                   # well past the worker's 600 ms liveness
-"$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 >"$tmp/m1.log" 2>&1 &
+"$BIN/stf-master" --bind "$ep" --state :memory: --out-root "$tmp" --heartbeat-ms 200 >"$tmp/m1.log" 2>&1 &
 m1=$!
 pids+=("$m1")
 joined 10 1
@@ -31,7 +31,7 @@ check "and is not dropped as a stale connection" 0 "$(grep -c 'presumed' "$tmp/m
 
 kill -9 "$m1"; wait "$m1" 2>/dev/null
 sleep 1                                     # the worker notices the silence and backs off
-"$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 >"$tmp/m2.log" 2>&1 &
+"$BIN/stf-master" --bind "$ep" --state :memory: --out-root "$tmp" --heartbeat-ms 200 >"$tmp/m2.log" 2>&1 &
 pids+=("$!")
 joined 15 2
 check "the worker rejoins a restarted master" 0 $?
@@ -48,7 +48,7 @@ check "its frame is written" 0 $?
 # adopts the master's interval from its WELCOME, so it does not take the master's 1 s heartbeats
 # for silence past its own 600 ms liveness.
 ep3="ipc://$tmp/m3.sock"
-"$BIN/stf-master" --bind "$ep3" >"$tmp/m3.log" 2>&1 &
+"$BIN/stf-master" --bind "$ep3" --state :memory: --out-root "$tmp" >"$tmp/m3.log" 2>&1 &
 pids+=("$!")
 "$BIN/stf-worker" --connect "$ep3" --heartbeat-ms 200 --name w3 >"$tmp/w3.log" 2>&1 &
 pids+=("$!")

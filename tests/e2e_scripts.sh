@@ -42,7 +42,7 @@ exec sh -c "$1"
 EOF
 chmod +x "$tmp/shim/ssh"
 ep="ipc://$tmp/m.sock"
-bin/stf-master --bind "$ep" --heartbeat-ms 200 >"$tmp/master.log" 2>&1 &
+bin/stf-master --bind "$ep" --state :memory: --out-root "$tmp" --heartbeat-ms 200 >"$tmp/master.log" 2>&1 &
 master_pid=$!
 count_workers() { bin/stf workers --master "$ep" --timeout 2 2>/dev/null | grep -c '^name='; }
 wait_workers() {  # wait_workers N: up to 10 s for the master to list N workers

@@ -131,7 +131,9 @@ static int s_setup(void **state)
             dup2(fd, 1);
             close(fd);
         }
-        execl(S_MASTER, S_MASTER, "--bind", s_ep, "--heartbeat-ms", "200", "--verbose", (char *)NULL);
+        execl(S_MASTER, S_MASTER, "--bind", s_ep, "--state", ":memory:", "--out-root", s_dir,
+              "--heartbeat-ms", "200",
+              "--verbose", (char *)NULL);
         _exit(127);
     }
     s_ctx = zmq_ctx_new();

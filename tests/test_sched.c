@@ -462,6 +462,105 @@ static void test_keep_finished(void **state)
     sched_free(s);
 }
 
+/* Completes every tile of the frames in flight on w; returns the frames finished. */
+static int s_finish_all(sched_t *s, sched_worker_t *w)
+{
+    (void)w;
+    int n = 0;
+    sched_assign_t a;
+    sched_frame_t *done;
+    while (sched_assign_next(s, 1.0, &a))
+        if (s_complete(s, &a, &done) == SCHED_R_FRAME_DONE) {
+            sched_frame_finish(s, done, NULL);
+            n++;
+        }
+    return n;
+}
+
+/* A job restored as running resumes at its first unwritten frame and never activates a written
+ * one again; it ends done once the rest are written; ids continue above the stored ones. */
+static void test_restore_resumes_unwritten(void **st)
+{
+    (void)st;
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    char err[256];
+    assert_int_equal(sched_restore(s, 3, &sc, 1, 1, "/tmp/q.exr", 5, SCHED_JOB_DONE, "", NULL,
+                                   0, 0.0, err, sizeof err), 0);
+    int written[] = {1, 2, 4, 7};
+    assert_int_equal(sched_restore(s, 5, &sc, 1, 8, "/tmp/x_%d.exr", 0, SCHED_JOB_RUNNING, "",
+                                   written, 4, 0.0, err, sizeof err), 0);
+    assert_int_equal(sched_restore(s, 6, &sc, 1, 2, "/tmp/y_%d.exr", 9, SCHED_JOB_QUEUED, "",
+                                   NULL, 0, 0.0, err, sizeof err), 0);
+    assert_int_equal(sched_restore(s, 6, &sc, 1, 2, "/tmp/z.exr", 0, SCHED_JOB_QUEUED, "", NULL,
+                                   0, 0.0, err, sizeof err), -1);
+    sched_set_next_id(s, 9);
+    assert_null(sched_job_get(s, 1));
+    assert_null(sched_job_get(s, 4));
+    assert_int_equal(sched_job_get(s, 3)->state, SCHED_JOB_DONE);
+    /* The running job comes first although job 6 has a higher priority: no preemption. */
+    sched_job_t *j = sched_current(s, 0.0);
+    assert_int_equal(j->id, 5);
+    assert_int_equal(j->frames_done, 4);
+    sched_worker_t *w = s_worker(s, "w", 8);
+    int order[8], n = 0;
+    for (;;) {
+        uint64_t job;
+        int frame;
+        if (!sched_wants_frame(s, &job, &frame)) {
+            if (!s_finish_all(s, w)) break;
+            continue;
+        }
+        assert_true(n < 8);
+        order[n++] = frame;
+        unsigned char *msg = xmalloc(4);
+        memcpy(msg, "FRM", 4);
+        assert_int_equal(sched_frame_ready(s, job, frame, msg, 4, 0.0), 0);
+    }
+    assert_int_equal(n, 4);
+    assert_int_equal(order[0], 3);
+    assert_int_equal(order[1], 5);
+    assert_int_equal(order[2], 6);
+    assert_int_equal(order[3], 8);
+    assert_int_equal(sched_job_get(s, 5)->state, SCHED_JOB_DONE);
+    assert_int_equal(sched_job_get(s, 5)->frames_done, 8);
+    assert_int_equal(sched_submit(s, &sc, 1, 1, "/tmp/n.exr", 0, 0.0), 9);
+    sched_free(s);
+}
+
+/* Every state change is reported once for the store, forgotten jobs included. */
+static void test_changes_for_the_store(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(1, 1, &job);
+    sched_set_keep_finished(s, 1);
+    uint64_t id;
+    assert_int_equal(sched_next_change(s, &id), 0);
+    sched_worker_t *w = s_worker(s, "w", 4);
+    s_feed(s);
+    assert_int_equal(sched_next_change(s, &id), 1);
+    assert_int_equal(id, job);
+    assert_int_equal(sched_job_get(s, id)->state, SCHED_JOB_RUNNING);
+    assert_int_equal(sched_next_change(s, &id), 0);
+    assert_int_equal(s_finish_all(s, w), 1);
+    assert_int_equal(sched_next_change(s, &id), 1);
+    assert_int_equal(sched_job_get(s, id)->state, SCHED_JOB_DONE);
+    assert_int_equal(sched_has_changes(s), 0);
+    scene_t sc = s_scene();
+    uint64_t j2 = sched_submit(s, &sc, 1, 1, "/tmp/b.exr", 0, 0.0);
+    assert_int_equal(sched_cancel(s, j2), PROTO_ST_OK);
+    /* The cancel changed job 2 and made job 1 forgotten (keep 1). */
+    int seen2 = 0, forgot1 = 0;
+    while (sched_next_change(s, &id)) {
+        seen2 += id == j2;
+        forgot1 += id == job && sched_job_get(s, id) == NULL;
+    }
+    assert_int_equal(seen2, 1);
+    assert_int_equal(forgot1, 1);
+    sched_free(s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -475,6 +574,8 @@ int main(void)
         cmocka_unit_test(test_frame_completion),
         cmocka_unit_test(test_lost_workers_listed),
         cmocka_unit_test(test_keep_finished),
+        cmocka_unit_test(test_restore_resumes_unwritten),
+        cmocka_unit_test(test_changes_for_the_store),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

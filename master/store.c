@@ -1,0 +1,499 @@
+/* store.c: the master's job state in SQLite: a small schema with numbered migrations (the
+ * version is PRAGMA user_version), WAL with synchronous=NORMAL, and a flock on the file so that
+ * two masters never share one. */
+#include "master/store.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <sqlite3.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/file.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "protocol/proto.h"
+#include "common/xalloc.h"
+
+struct store {
+    sqlite3 *db;
+    char *path;
+    int lock_fd;              /* holds the flock; -1 for STORE_MEMORY */
+};
+
+/* Migration i takes a file from user_version i to i + 1. Never edit one that has shipped:
+ * add the next. Columns are always named (a SELECT * copy once swapped columns elsewhere). */
+static const char *const s_migrations[STORE_SCHEMA_VERSION] = {
+    "CREATE TABLE meta (key TEXT PRIMARY KEY, value INTEGER NOT NULL);"
+    "INSERT INTO meta (key, value) VALUES ('next_job_id', 1);"
+    "CREATE TABLE jobs ("
+    "  id INTEGER PRIMARY KEY,"
+    "  priority INTEGER NOT NULL,"
+    "  scene TEXT NOT NULL,"
+    "  first_frame INTEGER NOT NULL,"
+    "  last_frame INTEGER NOT NULL CHECK (last_frame >= first_frame),"
+    "  output TEXT NOT NULL,"
+    "  state TEXT NOT NULL CHECK (state IN ('queued','running','done','failed','cancelled')),"
+    "  message TEXT NOT NULL DEFAULT '',"
+    "  submitted REAL NOT NULL,"
+    "  started REAL,"
+    "  ended REAL);"
+    "CREATE TABLE frames ("
+    "  job INTEGER NOT NULL REFERENCES jobs (id) ON DELETE CASCADE,"
+    "  frame INTEGER NOT NULL,"
+    "  written REAL NOT NULL,"
+    "  PRIMARY KEY (job, frame)) WITHOUT ROWID;"
+    "CREATE TABLE events ("
+    "  seq INTEGER PRIMARY KEY AUTOINCREMENT,"
+    "  job INTEGER NOT NULL REFERENCES jobs (id) ON DELETE CASCADE,"
+    "  t REAL NOT NULL,"
+    "  kind TEXT NOT NULL,"
+    "  text TEXT NOT NULL);"
+    "CREATE INDEX events_by_job ON events (job, seq);",
+};
+
+/* Stored state names, indexed by PROTO_JOB_*. */
+static const char *const s_states[PROTO_JOB_END] = {"queued", "running", "done", "failed",
+                                                    "cancelled"};
+
+static int s_fail(const store_t *st, const char *what, char *err, size_t errlen)
+{
+    snprintf(err, errlen, "%s: %s: %s", st->path, what, sqlite3_errmsg(st->db));
+    return -1;
+}
+
+static int s_exec(store_t *st, const char *sql, const char *what, char *err, size_t errlen)
+{
+    char *msg = NULL;
+    if (sqlite3_exec(st->db, sql, NULL, NULL, &msg) == SQLITE_OK) return 0;
+    snprintf(err, errlen, "%s: %s: %s", st->path, what, msg ? msg : sqlite3_errmsg(st->db));
+    sqlite3_free(msg);
+    return -1;
+}
+
+static sqlite3_stmt *s_prepare(store_t *st, const char *sql, char *err, size_t errlen)
+{
+    sqlite3_stmt *q = NULL;
+    if (sqlite3_prepare_v2(st->db, sql, -1, &q, NULL) != SQLITE_OK) {
+        s_fail(st, "prepare", err, errlen);
+        return NULL;
+    }
+    return q;
+}
+
+/* Runs a statement that returns no rows, then finalizes it. */
+static int s_step_done(store_t *st, sqlite3_stmt *q, const char *what, char *err, size_t errlen)
+{
+    int rc = sqlite3_step(q);
+    int bad = rc != SQLITE_DONE;
+    if (bad) s_fail(st, what, err, errlen);
+    sqlite3_finalize(q);
+    return bad ? -1 : 0;
+}
+
+/* A pragma's single integer. */
+static int s_pragma_int(store_t *st, const char *sql, long long *v, char *err, size_t errlen)
+{
+    sqlite3_stmt *q = s_prepare(st, sql, err, errlen);
+    if (!q) return -1;
+    int rc = sqlite3_step(q);
+    if (rc != SQLITE_ROW) {
+        s_fail(st, "read", err, errlen);
+        sqlite3_finalize(q);
+        return -1;
+    }
+    *v = sqlite3_column_int64(q, 0);
+    sqlite3_finalize(q);
+    return 0;
+}
+
+/* Nothing here writes: a file that fails is left exactly as it was. */
+static int s_check(store_t *st, char *err, size_t errlen)
+{
+    long long v;
+    if (s_pragma_int(st, "PRAGMA user_version", &v, err, errlen)) {
+        snprintf(err, errlen, "%s: not a state file of stf-master (%s)", st->path,
+                 sqlite3_errmsg(st->db));
+        return -1;
+    }
+    if (v > STORE_SCHEMA_VERSION) {
+        snprintf(err, errlen, "%s: schema version %lld is newer than this stf-master's (%d); "
+                 "run a newer stf-master on it", st->path, v, STORE_SCHEMA_VERSION);
+        return -1;
+    }
+    if (v < 0) {
+        snprintf(err, errlen, "%s: schema version %lld is not one of stf-master's", st->path, v);
+        return -1;
+    }
+    sqlite3_stmt *q = NULL;
+    if (sqlite3_prepare_v2(st->db, "PRAGMA integrity_check(1)", -1, &q, NULL) != SQLITE_OK) {
+        snprintf(err, errlen, "%s: corrupt (%s)", st->path, sqlite3_errmsg(st->db));
+        return -1;
+    }
+    int rc = sqlite3_step(q);
+    const unsigned char *res = rc == SQLITE_ROW ? sqlite3_column_text(q, 0) : NULL;
+    if (rc != SQLITE_ROW) snprintf(err, errlen, "%s: corrupt (%s)", st->path, sqlite3_errmsg(st->db));
+    else if (!res || strcmp((const char *)res, "ok") != 0)
+        snprintf(err, errlen, "%s: corrupt (integrity_check: %s)", st->path,
+                 res ? (const char *)res : "no answer");
+    int bad = rc != SQLITE_ROW || !res || strcmp((const char *)res, "ok") != 0;
+    sqlite3_finalize(q);
+    if (bad) return -1;
+    /* A version-0 file must be empty: anything else is some other program's database. */
+    if (v == 0) {
+        long long tables;
+        if (s_pragma_int(st, "SELECT count(*) FROM sqlite_schema", &tables, err, errlen)) return -1;
+        if (tables) {
+            snprintf(err, errlen, "%s: an SQLite database of another program (no stf-master "
+                     "schema version, %lld table(s))", st->path, tables);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static int s_migrate(store_t *st, char *err, size_t errlen)
+{
+    long long v;
+    if (s_pragma_int(st, "PRAGMA user_version", &v, err, errlen)) return -1;
+    for (; v < STORE_SCHEMA_VERSION; v++) {
+        char set[64];
+        snprintf(set, sizeof set, "PRAGMA user_version = %lld", v + 1);
+        if (s_exec(st, "BEGIN IMMEDIATE", "migrate", err, errlen)) return -1;
+        if (s_exec(st, s_migrations[v], "migrate", err, errlen) ||
+            s_exec(st, set, "migrate", err, errlen) ||
+            s_exec(st, "COMMIT", "migrate", err, errlen)) {
+            sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* The flock is taken on a descriptor of the database file itself: SQLite's own locks are POSIX
+ * record locks, which Linux keeps apart from flock, and the kernel drops ours when the process
+ * dies, SIGKILL included. O_CREAT without O_TRUNC never changes an existing file. */
+static int s_lock(store_t *st, char *err, size_t errlen)
+{
+    st->lock_fd = open(st->path, O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (st->lock_fd < 0) {
+        snprintf(err, errlen, "%s: cannot open: %s", st->path, strerror(errno));
+        return -1;
+    }
+    if (flock(st->lock_fd, LOCK_EX | LOCK_NB) == 0) return 0;
+    if (errno == EWOULDBLOCK)
+        snprintf(err, errlen, "%s: in use by another running stf-master (give each master its "
+                 "own --state file)", st->path);
+    else snprintf(err, errlen, "%s: cannot lock: %s", st->path, strerror(errno));
+    return -1;
+}
+
+store_t *store_open(const char *path, char *err, size_t errlen)
+{
+    store_t *st = xcalloc(1, sizeof *st);
+    st->path = xstrdup(path);
+    st->lock_fd = -1;
+    int memory = strcmp(path, STORE_MEMORY) == 0;
+    if (!memory && s_lock(st, err, errlen)) goto fail;
+    if (sqlite3_open_v2(path, &st->db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, NULL) !=
+        SQLITE_OK) {
+        if (st->db) s_fail(st, "cannot open", err, errlen);
+        else snprintf(err, errlen, "%s: cannot open: out of memory", path);
+        goto fail;
+    }
+    if (sqlite3_busy_timeout(st->db, 5000) != SQLITE_OK) {
+        s_fail(st, "busy timeout", err, errlen);
+        goto fail;
+    }
+    if (s_check(st, err, errlen)) goto fail;
+    if (!memory) {
+        sqlite3_stmt *q = s_prepare(st, "PRAGMA journal_mode = WAL", err, errlen);
+        if (!q) goto fail;
+        int rc = sqlite3_step(q);
+        int wal = rc == SQLITE_ROW &&
+                  strcmp((const char *)sqlite3_column_text(q, 0), "wal") == 0;
+        if (rc != SQLITE_ROW) s_fail(st, "journal_mode", err, errlen);
+        else if (!wal) snprintf(err, errlen, "%s: cannot switch to WAL journaling", path);
+        sqlite3_finalize(q);
+        if (!wal) goto fail;
+    }
+    /* NORMAL in WAL mode survives any crash of the process; only a power loss may lose the
+     * last transactions, never the file. */
+    if (s_exec(st, "PRAGMA synchronous = NORMAL", "synchronous", err, errlen) ||
+        s_exec(st, "PRAGMA foreign_keys = ON", "foreign_keys", err, errlen) ||
+        s_migrate(st, err, errlen))
+        goto fail;
+    return st;
+fail:
+    store_close(&st);
+    return NULL;
+}
+
+void store_close(store_t **stp)
+{
+    store_t *st = *stp;
+    if (!st) return;
+    if (st->db) sqlite3_close(st->db);     /* statements are always finalized: never BUSY */
+    if (st->lock_fd >= 0) close(st->lock_fd);
+    free(st->path);
+    free(st);
+    *stp = NULL;
+}
+
+int store_begin(store_t *st, char *err, size_t errlen)
+{
+    return s_exec(st, "BEGIN IMMEDIATE", "begin", err, errlen);
+}
+
+int store_commit(store_t *st, char *err, size_t errlen)
+{
+    if (s_exec(st, "COMMIT", "commit", err, errlen) == 0) return 0;
+    sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
+    return -1;
+}
+
+void store_rollback(store_t *st)
+{
+    sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
+}
+
+int store_next_id(store_t *st, uint64_t *next, char *err, size_t errlen)
+{
+    long long v;
+    if (s_pragma_int(st, "SELECT value FROM meta WHERE key = 'next_job_id'", &v, err, errlen))
+        return -1;
+    if (v < 1) {
+        snprintf(err, errlen, "%s: next job id %lld out of range", st->path, v);
+        return -1;
+    }
+    *next = (uint64_t)v;
+    return 0;
+}
+
+int store_job_add(store_t *st, const store_job_t *j, char *err, size_t errlen)
+{
+    if (j->state < 0 || j->state >= PROTO_JOB_END || j->id > INT64_MAX - 1) {
+        snprintf(err, errlen, "%s: job %llu: bad state or id", st->path, (unsigned long long)j->id);
+        return -1;
+    }
+    sqlite3_stmt *q = s_prepare(st,
+        "INSERT INTO jobs (id, priority, scene, first_frame, last_frame, output, state, message,"
+        " submitted, started, ended) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, nullif(?10, 0),"
+        " nullif(?11, 0))", err, errlen);
+    if (!q) return -1;
+    sqlite3_bind_int64(q, 1, (sqlite3_int64)j->id);
+    sqlite3_bind_int(q, 2, j->priority);
+    sqlite3_bind_text(q, 3, j->scene, -1, SQLITE_STATIC);
+    sqlite3_bind_int(q, 4, j->first);
+    sqlite3_bind_int(q, 5, j->last);
+    sqlite3_bind_text(q, 6, j->output, -1, SQLITE_STATIC);
+    sqlite3_bind_text(q, 7, s_states[j->state], -1, SQLITE_STATIC);
+    sqlite3_bind_text(q, 8, j->message ? j->message : "", -1, SQLITE_STATIC);
+    sqlite3_bind_double(q, 9, j->submitted);
+    sqlite3_bind_double(q, 10, j->started);
+    sqlite3_bind_double(q, 11, j->ended);
+    if (s_step_done(st, q, "add job", err, errlen)) return -1;
+    q = s_prepare(st, "UPDATE meta SET value = max(value, ?1) WHERE key = 'next_job_id'", err,
+                  errlen);
+    if (!q) return -1;
+    sqlite3_bind_int64(q, 1, (sqlite3_int64)j->id + 1);
+    return s_step_done(st, q, "next job id", err, errlen);
+}
+
+int store_job_update(store_t *st, uint64_t id, int state, const char *message, double now,
+                     char *err, size_t errlen)
+{
+    if (state < 0 || state >= PROTO_JOB_END) {
+        snprintf(err, errlen, "%s: job %llu: bad state %d", st->path, (unsigned long long)id, state);
+        return -1;
+    }
+    int ended = state == PROTO_JOB_DONE || state == PROTO_JOB_FAILED ||
+                state == PROTO_JOB_CANCELLED;
+    sqlite3_stmt *q = s_prepare(st,
+        "UPDATE jobs SET state = ?2, message = ?3,"
+        " started = CASE WHEN ?2 = 'running' THEN coalesce(started, ?4) ELSE started END,"
+        " ended = CASE WHEN ?5 THEN coalesce(ended, ?4) ELSE NULL END"
+        " WHERE id = ?1 AND (state != ?2 OR message != ?3)", err, errlen);
+    if (!q) return -1;
+    sqlite3_bind_int64(q, 1, (sqlite3_int64)id);
+    sqlite3_bind_text(q, 2, s_states[state], -1, SQLITE_STATIC);
+    sqlite3_bind_text(q, 3, message ? message : "", -1, SQLITE_STATIC);
+    sqlite3_bind_double(q, 4, now);
+    sqlite3_bind_int(q, 5, ended);
+    if (s_step_done(st, q, "update job", err, errlen)) return -1;
+    if (sqlite3_changes(st->db) > 0) return 1;
+    long long n;
+    char sql[96];
+    snprintf(sql, sizeof sql, "SELECT count(*) FROM jobs WHERE id = %llu", (unsigned long long)id);
+    if (s_pragma_int(st, sql, &n, err, errlen)) return -1;
+    if (n == 0) {
+        snprintf(err, errlen, "%s: no job %llu to update", st->path, (unsigned long long)id);
+        return -1;
+    }
+    return 0;
+}
+
+int store_job_forget(store_t *st, uint64_t id, char *err, size_t errlen)
+{
+    sqlite3_stmt *q = s_prepare(st, "DELETE FROM jobs WHERE id = ?1", err, errlen);
+    if (!q) return -1;
+    sqlite3_bind_int64(q, 1, (sqlite3_int64)id);
+    return s_step_done(st, q, "forget job", err, errlen);
+}
+
+int store_frame_written(store_t *st, uint64_t job, int frame, double now, char *err, size_t errlen)
+{
+    sqlite3_stmt *q = s_prepare(st,
+        "INSERT OR IGNORE INTO frames (job, frame, written) VALUES (?1, ?2, ?3)", err, errlen);
+    if (!q) return -1;
+    sqlite3_bind_int64(q, 1, (sqlite3_int64)job);
+    sqlite3_bind_int(q, 2, frame);
+    sqlite3_bind_double(q, 3, now);
+    return s_step_done(st, q, "frame written", err, errlen);
+}
+
+static int s_state_of(const char *name)
+{
+    for (int i = 0; i < PROTO_JOB_END; i++)
+        if (name && strcmp(name, s_states[i]) == 0) return i;
+    return -1;
+}
+
+static const char *s_text(sqlite3_stmt *q, int col)
+{
+    const unsigned char *t = sqlite3_column_text(q, col);
+    return t ? (const char *)t : "";
+}
+
+/* The written frames of one job into *v (grown as needed). */
+static int s_load_frames(store_t *st, sqlite3_stmt *fq, uint64_t id, int **v, size_t *cap,
+                         size_t *n, char *err, size_t errlen)
+{
+    *n = 0;
+    sqlite3_reset(fq);
+    sqlite3_bind_int64(fq, 1, (sqlite3_int64)id);
+    int rc;
+    while ((rc = sqlite3_step(fq)) == SQLITE_ROW) {
+        if (*n == *cap) {
+            *cap = *cap ? 2 * *cap : 64;
+            *v = xrealloc(*v, *cap * sizeof **v);
+        }
+        (*v)[(*n)++] = sqlite3_column_int(fq, 0);
+    }
+    return rc == SQLITE_DONE ? 0 : s_fail(st, "load frames", err, errlen);
+}
+
+int store_load(store_t *st, store_job_fn fn, void *ctx, char *err, size_t errlen)
+{
+    sqlite3_stmt *q = s_prepare(st,
+        "SELECT id, priority, scene, first_frame, last_frame, output, state, message,"
+        " submitted, coalesce(started, 0), coalesce(ended, 0) FROM jobs ORDER BY id", err, errlen);
+    if (!q) return -1;
+    sqlite3_stmt *fq = s_prepare(st, "SELECT frame FROM frames WHERE job = ?1 ORDER BY frame",
+                                 err, errlen);
+    if (!fq) {
+        sqlite3_finalize(q);
+        return -1;
+    }
+    int *frames = NULL;
+    size_t cap = 0, n = 0;
+    int rc, out = 0;
+    while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
+        store_job_t j;
+        j.id = (uint64_t)sqlite3_column_int64(q, 0);
+        j.priority = sqlite3_column_int(q, 1);
+        j.scene = s_text(q, 2);
+        j.first = sqlite3_column_int(q, 3);
+        j.last = sqlite3_column_int(q, 4);
+        j.output = s_text(q, 5);
+        j.state = s_state_of(s_text(q, 6));
+        j.message = s_text(q, 7);
+        j.submitted = sqlite3_column_double(q, 8);
+        j.started = sqlite3_column_double(q, 9);
+        j.ended = sqlite3_column_double(q, 10);
+        if (j.state < 0) {     /* the CHECK constraint makes this a corrupt file */
+            snprintf(err, errlen, "%s: job %llu has an unknown state", st->path,
+                     (unsigned long long)j.id);
+            out = -1;
+            break;
+        }
+        if (s_load_frames(st, fq, j.id, &frames, &cap, &n, err, errlen)) {
+            out = -1;
+            break;
+        }
+        if ((out = fn(ctx, &j, frames, n))) break;
+    }
+    if (out == 0 && rc != SQLITE_DONE) out = s_fail(st, "load jobs", err, errlen);
+    free(frames);
+    sqlite3_finalize(fq);
+    sqlite3_finalize(q);
+    return out;
+}
+
+int store_event_add(store_t *st, uint64_t job, double t, const char *kind, const char *text,
+                    char *err, size_t errlen)
+{
+    sqlite3_stmt *q = s_prepare(st, "INSERT INTO events (job, t, kind, text) VALUES (?1, ?2, ?3, ?4)",
+                                err, errlen);
+    if (!q) return -1;
+    sqlite3_bind_int64(q, 1, (sqlite3_int64)job);
+    sqlite3_bind_double(q, 2, t);
+    sqlite3_bind_text(q, 3, kind, -1, SQLITE_STATIC);
+    sqlite3_bind_text(q, 4, text ? text : "", -1, SQLITE_STATIC);
+    return s_step_done(st, q, "add event", err, errlen);
+}
+
+int store_events(store_t *st, uint64_t job, int64_t after, size_t max, store_event_t **out,
+                 size_t *n, char *err, size_t errlen)
+{
+    *out = NULL;
+    *n = 0;
+    sqlite3_stmt *q = s_prepare(st,
+        "SELECT seq, job, t, kind, text FROM events WHERE (?1 = 0 OR job = ?1) AND seq > ?2"
+        " ORDER BY seq LIMIT ?3", err, errlen);
+    if (!q) return -1;
+    sqlite3_bind_int64(q, 1, (sqlite3_int64)job);
+    sqlite3_bind_int64(q, 2, after);
+    sqlite3_bind_int64(q, 3, max > INT64_MAX ? INT64_MAX : (sqlite3_int64)max);
+    size_t cap = 0;
+    int rc;
+    while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
+        if (*n == cap) {
+            cap = cap ? 2 * cap : 16;
+            *out = xrealloc(*out, cap * sizeof **out);
+        }
+        store_event_t *e = &(*out)[(*n)++];
+        e->seq = sqlite3_column_int64(q, 0);
+        e->job = (uint64_t)sqlite3_column_int64(q, 1);
+        e->t = sqlite3_column_double(q, 2);
+        e->kind = xstrdup(s_text(q, 3));
+        e->text = xstrdup(s_text(q, 4));
+    }
+    if (rc != SQLITE_DONE) {
+        s_fail(st, "list events", err, errlen);
+        store_events_free(*out, *n);
+        *out = NULL;
+        *n = 0;
+        sqlite3_finalize(q);
+        return -1;
+    }
+    sqlite3_finalize(q);
+    return 0;
+}
+
+void store_events_free(store_event_t *ev, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        free(ev[i].kind);
+        free(ev[i].text);
+    }
+    free(ev);
+}
+
+double store_wall_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_REALTIME, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}

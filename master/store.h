@@ -1,0 +1,87 @@
+/* store.h: the master's durable job state in one SQLite file (WAL): jobs, which of their frames
+ * are written, the next job id, and an event log per job. It records what master/sched.c
+ * decided; it decides nothing. */
+#ifndef STF_STORE_H
+#define STF_STORE_H
+#include <stddef.h>
+#include <stdint.h>
+
+#define STORE_SCHEMA_VERSION 1    /* PRAGMA user_version of a file this master writes */
+#define STORE_MEMORY ":memory:"   /* the path that keeps nothing */
+
+typedef struct store store_t;
+
+/* One job as stored. Times are Unix seconds (0 = not yet). state is a PROTO_JOB_* value. */
+typedef struct {
+    uint64_t id;
+    int32_t priority;
+    const char *scene;        /* the scene text the job was submitted with */
+    int first, last;
+    const char *output;       /* output pattern, absolute */
+    int state;
+    const char *message;
+    double submitted, started, ended;
+} store_job_t;
+
+/* One event of a job's log. */
+typedef struct {
+    int64_t seq;              /* increasing over the whole file: list "after" this */
+    uint64_t job;
+    double t;                 /* Unix seconds */
+    char *kind;               /* "submitted", "started", "resumed", "frame", "done", ... */
+    char *text;
+} store_event_t;
+
+/* Opens (or creates) path, or an in-memory store for STORE_MEMORY. The file is locked for this
+ * process (flock beside SQLite's own locks, released by the kernel however the process ends),
+ * checked with PRAGMA integrity_check and migrated to STORE_SCHEMA_VERSION. A file that is not
+ * SQLite, is corrupt, has a newer schema or is held by another live master is refused and left
+ * untouched. Returns NULL with a one-line message naming the file. */
+store_t *store_open(const char *path, char *err, size_t errlen);
+
+/* Closes the store (NULL-safe) and clears *st. */
+void store_close(store_t **st);
+
+/* Groups the writes that follow into one transaction until store_commit, so that a crash keeps
+ * all of them or none. Each returns 0 or -1 with a message. */
+int store_begin(store_t *st, char *err, size_t errlen);
+int store_commit(store_t *st, char *err, size_t errlen);
+void store_rollback(store_t *st);    /* drops the writes since store_begin */
+
+/* The next job id to hand out (1 for a new file). Returns 0 or -1 with a message. */
+int store_next_id(store_t *st, uint64_t *next, char *err, size_t errlen);
+
+/* Adds a job and records that ids up to j->id are used. Returns 0 or -1 with a message. */
+int store_job_add(store_t *st, const store_job_t *j, char *err, size_t errlen);
+
+/* Records a job's state and message at time now; the start time is kept from the first call
+ * that says running, the end time is set when the state is an ended one. Returns 1 if the state
+ * or message changed, 0 if not, -1 with a message on failure (or an unknown id). */
+int store_job_update(store_t *st, uint64_t id, int state, const char *message, double now,
+                     char *err, size_t errlen);
+
+/* Forgets a job, its frames and its events (the id is still never reused). Returns 0 or -1. */
+int store_job_forget(store_t *st, uint64_t id, char *err, size_t errlen);
+
+/* Records that a frame of a job is written. Returns 0 or -1 with a message. */
+int store_frame_written(store_t *st, uint64_t job, int frame, double now, char *err, size_t errlen);
+
+/* Calls fn for every job in id order, with the frames already written (ascending, borrowed for
+ * the call). A non-zero return from fn stops the walk and is returned. Returns 0 or -1. */
+typedef int (*store_job_fn)(void *ctx, const store_job_t *j, const int *written, size_t nwritten);
+int store_load(store_t *st, store_job_fn fn, void *ctx, char *err, size_t errlen);
+
+/* Appends an event to a job's log. Returns 0 or -1 with a message. */
+int store_event_add(store_t *st, uint64_t job, double t, const char *kind, const char *text,
+                    char *err, size_t errlen);
+
+/* The events of job (0 = every job) with seq > after, oldest first, at most max of them, into a
+ * malloc'd array (*out, *n; free it with store_events_free). Returns 0 or -1 with a message. */
+int store_events(store_t *st, uint64_t job, int64_t after, size_t max, store_event_t **out,
+                 size_t *n, char *err, size_t errlen);
+void store_events_free(store_event_t *ev, size_t n);
+
+/* Unix time in seconds, for the times stored. */
+double store_wall_now(void);
+
+#endif

@@ -1,0 +1,132 @@
+#!/usr/bin/env bash
+# tests/e2e_resume.sh: the master's state file. A master killed with SIGKILL in the middle of a
+# job and started again on the same file resumes it at its first unwritten frame, without
+# rendering the written frames again (their mtimes stay); the queued job stays queued; stf wait
+# rides through the restart; job ids are never reused; the frames match stf render. Bad state
+# files (not SQLite, newer schema, corrupt, held by a live master) are refused and left
+# untouched; outputs outside --out-root are refused with nothing created. Every wait is bounded
+# and every process started here is killed on exit.
+set -u
+cd "$(dirname "$0")/.." || exit 1
+BIN=$(pwd)/bin
+. tests/lib_e2e.sh
+root="$tmp/root"
+mkdir -p "$root"
+ep="ipc://$tmp/m.sock"
+scene=(--set image.width=64 --set image.height=48 --set render.spp=4)
+# master LOG [ARGS...]: a master in $root on $root/state.db; its pid is in $master.
+master() {
+  local log=$1; shift
+  (cd "$root" && exec "$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 --state state.db "$@") \
+    >"$tmp/$log" 2>&1 &
+  master=$!
+  pids+=("$master")
+}
+frames_written() { find "$root/out" -name 'a_*.exr' 2>/dev/null | wc -l; }
+mtimes() { find "$root/out" -name 'a_*.exr' -printf '%f %T@\n' | sort; }
+
+master m1.log
+"$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --name w1 >"$tmp/w.log" 2>&1 &
+pids+=("$!")
+(cd "$root" && "$BIN/stf" submit --master "$ep" --frames 1-40 "${scene[@]}" \
+  --out out/a_%04d.exr) >"$tmp/s1.out" 2>&1
+check "job 1 is submitted" "job=1" "$(cat "$tmp/s1.out")"
+(cd "$root" && "$BIN/stf" submit --master "$ep" --frames 1-2 "${scene[@]}" \
+  --out out/b_%04d.exr) >"$tmp/s2.out" 2>&1
+check "job 2 is queued behind it" "job=2" "$(cat "$tmp/s2.out")"
+"$BIN/stf" wait 1 --master "$ep" --timeout 120 >"$tmp/wait.out" 2>"$tmp/wait.err" &
+waiter=$!
+pids+=("$waiter")
+for _ in $(seq 300); do [ "$(frames_written)" -ge 6 ] && break; sleep 0.05; done
+kill -9 "$master"; wait "$master" 2>/dev/null
+n=$(frames_written)
+[ "$n" -ge 6 ] && [ "$n" -lt 40 ]
+check "the master is killed in the middle of job 1 ($n of 40 frames)" 0 $?
+before=$(mtimes)
+ls "$root"/out/.*partial* >/dev/null 2>&1
+check "no frame is left half-written under its name or a temporary one" 2 $?
+
+sleep 0.5
+master m2.log
+wait "$waiter"
+check "stf wait rides through the restart and ends with the job's exit code" 0 $?
+grep -q 'state=done' "$tmp/wait.out"
+check "and prints state=done" 0 $?
+grep -q "job 1 resumed at frame" "$tmp/m2.log"
+check "the restarted master resumes job 1" 0 $?
+check "every frame of job 1 is written" 40 "$(frames_written)"
+after=$(mtimes)
+changed=$(join <(echo "$before") <(echo "$after") | awk '$2 != $3' | wc -l)
+check "frames written before the kill are not rendered again (mtimes kept)" 0 "$changed"
+check "none of them is missing" "$(echo "$before" | wc -l)" "$(join <(echo "$before") <(echo "$after") | wc -l)"
+first_new=$(grep -o 'job 1 frame [0-9]*' "$tmp/m2.log" | head -1 | awk '{print $4}')
+check "the first frame rendered after the restart is the first unwritten one" "$((n + 1))" "${first_new:-none}"
+timeout 60 "$BIN/stf" wait 2 --master "$ep" --timeout 60 >/dev/null 2>&1
+check "the queued job 2 stayed queued and runs after the restart" 0 $?
+(cd "$root" && "$BIN/stf" render --frames 39-40 "${scene[@]}" --out ref/a_%04d.exr --quiet)
+same=0
+for f in 0039 0040 "$(printf %04d "$((n - 1))")"; do
+  [ -f "$root/ref/a_$f.exr" ] || (cd "$root" && "$BIN/stf" render --frames "$((10#$f))" "${scene[@]}" --out ref/a_%04d.exr --quiet)
+  idiff -q "$root/out/a_$f.exr" "$root/ref/a_$f.exr" >/dev/null 2>&1 && same=$((same + 1))
+done
+check "frames before and after the restart match stf render pixel for pixel" 3 "$same"
+
+# Ids are never reused, even across restarts with the old jobs forgotten.
+kill -9 "$master"; wait "$master" 2>/dev/null
+master m3.log --keep-jobs 1
+(cd "$root" && "$BIN/stf" submit --master "$ep" --frames 1 "${scene[@]}" --out out/c.exr --wait \
+  --timeout 20) >"$tmp/s3.out" 2>&1
+check "a job submitted after two restarts gets a new id" "job=3" "$(head -1 "$tmp/s3.out")"
+"$BIN/stf" status 1 --master "$ep" >/dev/null 2>&1
+check "a job forgotten by --keep-jobs stays unknown" 6 $?
+check "and is gone from the state file" 0 "$(sqlite3 "$root/state.db" 'SELECT count(*) FROM jobs WHERE id = 1')"
+check "the events of job 3 are in the state file" "submitted started frame done" \
+  "$(sqlite3 "$root/state.db" 'SELECT kind FROM events WHERE job = 3 ORDER BY seq' | tr '\n' ' ' | sed 's/ $//')"
+
+# A second master on a file a live master holds.
+(cd "$root" && timeout 10 "$BIN/stf-master" --bind "ipc://$tmp/m2.sock" --state state.db) >"$tmp/second.log" 2>&1
+check "a second master on a held state file exits 1" 1 $?
+grep -q 'state.db: in use by another running stf-master' "$tmp/second.log"
+check "naming the file" 0 $?
+
+# Outputs outside the root: nothing is created anywhere.
+mkdir -p "$tmp/outside"
+ln -s "$tmp/outside" "$root/link"
+for out in "$tmp/outside/new/x_%04d.exr" "../outside/new/x_%04d.exr" "out/../../outside/new/x.exr" \
+           "link/new/x_%04d.exr" "out/nodir/../../../outside/x.exr"; do
+  (cd "$root" && timeout 20 "$BIN/stf" submit --master "$ep" --frames 1 "${scene[@]}" --out "$out") \
+    >"$tmp/sub.out" 2>"$tmp/sub.err"
+  check "--out $out is refused (exit 2)" 2 $?
+  grep -q 'outside the output root' "$tmp/sub.err"
+  check "with a message" 0 $?
+done
+check "nothing was created outside the root" "" "$(ls -A "$tmp/outside")"
+check "nor inside it" "" "$(ls -d "$root"/out/nodir 2>/dev/null)"
+mkdir -p "$root/sub"
+(cd "$root/sub" && timeout 20 "$BIN/stf" submit --master "$ep" --frames 1 "${scene[@]}" --out deep/x.exr --wait --timeout 20) >/dev/null 2>&1
+check "a relative pattern from a directory under the root works" 0 $?
+[ -f "$root/sub/deep/x.exr" ]
+check "and writes there" 0 $?
+
+# Bad state files: exit 1 naming the file, and the file is left as it was.
+kill -9 "$master"; wait "$master" 2>/dev/null
+echo "not a database at all, just some text long enough" >"$tmp/text.db"
+cp "$root/state.db" "$tmp/newer.db"
+sqlite3 "$tmp/newer.db" 'PRAGMA user_version = 99'
+cp "$root/state.db" "$tmp/corrupt.db"
+pages=$(sqlite3 "$tmp/corrupt.db" 'PRAGMA page_count')
+printf 'garbage%.0s' $(seq 500) | dd of="$tmp/corrupt.db" bs=1 seek=$((4096 * (pages / 2) + 100)) conv=notrunc 2>/dev/null
+sqlite3 "$tmp/other.db" 'CREATE TABLE t (x)'
+for f in text newer corrupt other; do
+  cp "$tmp/$f.db" "$tmp/$f.copy"
+  timeout 10 "$BIN/stf-master" --bind "ipc://$tmp/bad.sock" --state "$tmp/$f.db" >"$tmp/$f.log" 2>&1
+  check "state file $f: exit 1" 1 $?
+  check "state file $f: one line" 1 "$(wc -l <"$tmp/$f.log")"
+  grep -q "$tmp/$f.db" "$tmp/$f.log"
+  check "state file $f: the message names the file" 0 $?
+  cmp -s "$tmp/$f.db" "$tmp/$f.copy"
+  check "state file $f: left untouched" 0 $?
+done
+
+[ "$fail" = 0 ] && echo "e2e_resume: all passed" || { echo "e2e_resume: FAILED"; tail -n 5 "$tmp"/*.log "$tmp"/*.err; }
+exit "$fail"
