@@ -28,14 +28,15 @@ typedef struct {
 int image_write(const char *path, int w, int h, const float *rgba, const image_meta_t *meta,
                 char *err, size_t errlen);
 
-/* Reads an image as float RGBA (for tests and the study), top row first; 3-channel files get
+/* Test-only (the tests and the study): reads an image as float RGBA, top row first; 3-channel files get
  * alpha 1, 1-channel files are replicated to RGB. Values are as stored: a PNG gives its
  * sRGB-encoded, straight-alpha values / 255, not linearized. *rgba is malloc'd; the caller frees
  * it. Returns 0 if OK, -1 with a message. */
 int image_read(const char *path, int *w, int *h, float **rgba, char *err, size_t errlen);
 
-/* Reads the int metadata attribute name (e.g. "stf:frame") of the file at path into *value;
- * a text attribute holding a whole decimal int (how .png stores them) counts. Returns 0 if OK, -1 with a message if the file is unreadable or has no such int attribute. */
+/* Test-only: reads the int metadata attribute name (e.g. "stf:frame") of the file at path into
+ * *value; a text attribute holding a whole decimal int (how .png stores them) counts. Returns 0
+ * if OK, -1 with a message if the file is unreadable or has no such int attribute. */
 int image_read_meta_int(const char *path, const char *name, int *value, char *err,
                         size_t errlen);
 

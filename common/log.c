@@ -11,7 +11,6 @@ static int s_timestamps = 0;
 void log_set_program(const char *name) { s_prog = name; }
 void log_set_verbose(int verbose) { s_verbose = verbose; }
 void log_set_timestamps(int on) { s_timestamps = on; }
-int log_verbose(void) { return s_verbose; }
 
 static void s_vlog(const char *level, const char *fmt, va_list ap)
 {

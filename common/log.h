@@ -18,7 +18,6 @@ void log_set_program(const char *name);
 void log_set_verbose(int verbose);
 /* Daemons prefix every line with a UTC ISO-8601 time in milliseconds. */
 void log_set_timestamps(int on);
-int log_verbose(void);
 
 void log_error(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 void log_warn(const char *fmt, ...) __attribute__((format(printf, 1, 2)));

@@ -20,7 +20,7 @@ void dyn_free(dyn_t *d);
  * dynamics.dt, and records a history sample of every living particle at t_end. */
 void dyn_advance_to(dyn_t *d, double t_end);
 
-/* Current simulation time and number of living particles. */
+/* Test-only: the current simulation time and number of living particles. */
 double dyn_time(const dyn_t *d);
 size_t dyn_alive(const dyn_t *d);
 
@@ -29,7 +29,8 @@ size_t dyn_alive(const dyn_t *d);
  * window are left out. Step j = 0 is the newest. */
 void dyn_export(const dyn_t *d, pset_t *ps);
 
-/* Positions of the living particles (for tests and the study); returns the count written. */
+/* Test-only (the tests and the study): positions of the living particles; returns the count
+ * written. */
 size_t dyn_positions(const dyn_t *d, uint32_t *id, vec3_t *pos, vec3_t *vel, size_t cap);
 
 /* One exact step of v' = -k (v - u) + a over h, with position update, where u is the wind and
@@ -37,7 +38,8 @@ size_t dyn_positions(const dyn_t *d, uint32_t *id, vec3_t *pos, vec3_t *vel, siz
  * Exposed for the stiffness tests. */
 void dyn_drag_step(vec3_t *x, vec3_t *v, vec3_t u, vec3_t a, double k, double h);
 
-/* The divergence-free turbulence velocity at p and time t (the curl of a noise potential). */
+/* Test-only (the divergence test): the divergence-free turbulence velocity at p and time t
+ * (the curl of a noise potential), as dyn_advance_to evaluates it. */
 vec3_t dyn_curl_noise(vec3_t p, double t, double scale, double speed, unsigned seed);
 
 #endif

@@ -55,7 +55,7 @@ static void s_farm_init(s_farm *f, const scene_t *s, int first, int last, const 
     f->height = s->height;
     f->tile = tile;
     f->sched = sched_new(tile, 1e30);
-    f->job = sched_submit(f->sched, s, first, last, pattern, 0, now);
+    f->job = sched_submit(f->sched, s, first, last, pattern, 0);
     sched_current(f->sched, now);
     f->worker = sched_worker_hello(f->sched, ident, sizeof ident - 1, ident, (uint32_t)getpid(),
                                    1, now);

@@ -12,6 +12,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "common/log.h"
 #include "master/anim.h"
 #include "protocol/proto.h"
 #include "common/thread.h"
@@ -40,11 +41,14 @@ struct producer {
     int pipefd[2];
 };
 
+/* Wakes the main loop's poll. A full pipe already holds a wake-up, so EAGAIN is fine; any
+ * other failure is a bug worth a line, which costs only latency: the main loop also takes
+ * ready frames on every turn, at least twice a heartbeat interval. */
 static void s_wake(producer_t *p)
 {
     char c = 1;
-    /* A full pipe already holds a wake-up, so EAGAIN is fine. */
-    if (write(p->pipefd[1], &c, 1) < 0 && errno != EAGAIN) return;
+    if (write(p->pipefd[1], &c, 1) < 0 && errno != EAGAIN)
+        log_error("dynamics thread: wake-up pipe: %s", strerror(errno));
 }
 
 static void s_unwake(producer_t *p)

@@ -131,7 +131,7 @@ void sched_free(sched_t *s)
 
 /* A new job with the given id in the jobs array (slots of ids never seen stay NULL). */
 static sched_job_t *s_job_add(sched_t *s, uint64_t id, const scene_t *scene, int first, int last,
-                              const char *output, int32_t priority, double now)
+                              const char *output, int32_t priority)
 {
     sched_job_t *j = xcalloc(1, sizeof *j);
     j->id = id;
@@ -144,7 +144,6 @@ static sched_job_t *s_job_add(sched_t *s, uint64_t id, const scene_t *scene, int
     j->priority = priority;
     j->output = xstrdup(output);
     j->written = xcalloc((size_t)(last - first + 1), 1);
-    j->t_submit = now;
     while (s->njobs < id) {
         if (s->njobs == s->capjobs) {
             s->capjobs = s->capjobs ? 2 * s->capjobs : 16;
@@ -159,9 +158,9 @@ static sched_job_t *s_job_add(sched_t *s, uint64_t id, const scene_t *scene, int
 }
 
 uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, const char *output,
-                      int32_t priority, double now)
+                      int32_t priority)
 {
-    return s_job_add(s, s->next_job_id, scene, first, last, output, priority, now)->id;
+    return s_job_add(s, s->next_job_id, scene, first, last, output, priority)->id;
 }
 
 uint64_t sched_next_id(const sched_t *s)
@@ -285,7 +284,7 @@ int sched_restore(sched_t *s, uint64_t id, const scene_t *scene, int first, int 
         snprintf(err, errlen, "job %llu: unknown state %d", (unsigned long long)id, (int)state);
         return -1;
     }
-    sched_job_t *j = s_job_add(s, id, scene, first, last, output, priority, now);
+    sched_job_t *j = s_job_add(s, id, scene, first, last, output, priority);
     for (size_t i = 0; i < nwritten; i++) {
         if (written[i] < first || written[i] > last || j->written[written[i] - first]) continue;
         j->written[written[i] - first] = 1;

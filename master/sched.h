@@ -71,7 +71,7 @@ typedef struct {
     unsigned char *written;      /* written[f - first]: frame f is written (restored or done) */
     int last_frame;              /* latest frame activated (for STATUS) */
     int changed;                 /* queued for sched_next_change */
-    double t_submit, t_start, frame_seconds;
+    double t_start;
 } sched_job_t;
 
 typedef struct {
@@ -125,7 +125,7 @@ void sched_set_keep_finished(sched_t *s, size_t keep);
 /* Queues a job (the scene is copied, output duplicated). Returns its id (1, 2, ...; never
  * reused). */
 uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, const char *output,
-                      int32_t priority, double now);
+                      int32_t priority);
 
 /* Puts back a job read from the master's state file (ids ascending, above every id known so
  * far). written lists the frames already written; they are never activated again. A running

@@ -200,7 +200,7 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_INTERNAL, 0, "the master cannot record the job");
     } else {
         /* Recorded before the reply: a job the client was told about survives a crash. */
-        sched_submit(m->sched, &sc, sub.first, sub.last, sub.output, sub.priority, clock_now());
+        sched_submit(m->sched, &sc, sub.first, sub.last, sub.output, sub.priority);
         log_info("job %llu: frames %d-%d -> %s (priority %d)", (unsigned long long)id, sub.first,
                  sub.last, sub.output, sub.priority);
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_OK, id, "");

@@ -406,7 +406,6 @@ int proto_encode_hello(proto_buf_t *b, const proto_hello_t *m)
     int rc = s_check_hello(m, NULL, 0);
     if (rc) return s_enc_fail(b, rc);
     s_begin(b, PROTO_HELLO);
-    s_put_u32(b, m->caps);
     s_put_str(b, m->name);
     s_put_u32(b, m->pid);
     s_put_u32(b, m->cores);
@@ -418,7 +417,6 @@ int proto_decode_hello(const void *data, size_t len, proto_hello_t *m, char *err
     s_rd r;
     memset(m, 0, sizeof *m);
     s_open(&r, data, len, PROTO_HELLO, err, errlen);
-    m->caps = s_rd_u32(&r, "caps");
     m->name = s_rd_str(&r, "name");
     m->pid = s_rd_u32(&r, "pid");
     m->cores = s_rd_u32(&r, "cores");

@@ -7,7 +7,8 @@
 #include <stdint.h>
 #include "common/pset.h"
 
-#define PROTO_VERSION 3  /* 3: JOB carries the scene once per job and worker; FRAME has none */
+/* 3: JOB carries the scene once per job and worker, FRAME has none; HELLO has no capabilities */
+#define PROTO_VERSION 3
 #define PROTO_HEADER_SIZE 12
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
 #define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */
@@ -64,9 +65,6 @@ typedef enum {
     PROTO_TYPE_END
 } proto_type_t;
 
-/* Worker capabilities (HELLO). Bits a master does not know are ignored, not rejected. */
-enum { PROTO_CAP_ANALYTIC = 1u << 0, PROTO_CAP_CURVE = 1u << 1 };
-
 /* Reply status (SUBMIT_REPLY, CANCEL_REPLY, ERROR). */
 typedef enum {
     PROTO_ST_OK = 0,
@@ -105,7 +103,6 @@ void proto_buf_free(proto_buf_t *b);  /* NULL-safe; leaves b empty and reusable 
  * message in err and *m zeroed (nothing to free). */
 
 typedef struct {
-    uint32_t caps;       /* PROTO_CAP_* */
     const char *name;    /* non-empty, e.g. "host:pid" */
     uint32_t pid;        /* > 0 */
     uint32_t cores;      /* 1 .. PROTO_MAX_CORES */

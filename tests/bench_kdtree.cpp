@@ -1,6 +1,6 @@
 // bench_kdtree.cpp: prints build time and kNN, capsule and cylinder query rates of the 4D
 // particle map (worker/kdtree.c) against brute force and against nanoflann with one 3D tree per
-// time slice (NOTES.md), on clustered particles in 5 time slices. Usage: bench_kdtree [--quick]
+// time slice (the obvious index for a discrete history), on clustered particles in 5 time slices. Usage: bench_kdtree [--quick]
 #include <algorithm>
 #include <chrono>
 #include <cmath>

@@ -180,7 +180,7 @@ static int s_sample(int k, proto_buf_t *b)
     case 2: assert_int_equal(proto_encode_empty(b, PROTO_DISCONNECT), 0); return PROTO_DISCONNECT;
     case 3: assert_int_equal(proto_encode_empty(b, PROTO_WORKERS), 0); return PROTO_WORKERS;
     case 4: {
-        proto_hello_t m = {.caps = PROTO_CAP_ANALYTIC | PROTO_CAP_CURVE, .name = "host:42",
+        proto_hello_t m = {.name = "host:42",
                          .pid = 42, .cores = 16};
         assert_int_equal(proto_encode_hello(b, &m), 0);
         return PROTO_HELLO;
@@ -383,7 +383,6 @@ static void test_roundtrip_fields(void **state)
     s_sample(4, &b);
     proto_hello_t h;
     assert_int_equal(proto_decode_hello(b.data, b.len, &h, s_err, sizeof s_err), 0);
-    assert_int_equal(h.caps, PROTO_CAP_ANALYTIC | PROTO_CAP_CURVE);
     assert_string_equal(h.name, "host:42");
     assert_int_equal(h.pid, 42);
     assert_int_equal(h.cores, 16);
@@ -736,14 +735,14 @@ static void test_reject_strings_and_lists(void **state)
     unsigned char *d = xmalloc(n);
     /* name length: past the end, over the limit, and with a NUL inside. */
     memcpy(d, b.data, n);
-    s_put32(d + 16, 1000);
+    s_put32(d + 12, 1000);
     assert_int_equal(proto_decode_hello(d, n, &h, s_err, sizeof s_err), PROTO_ETRUNC);
-    s_put32(d + 16, PROTO_MAX_STR + 1);
+    s_put32(d + 12, PROTO_MAX_STR + 1);
     assert_int_equal(proto_decode_hello(d, n, &h, s_err, sizeof s_err), PROTO_ELONG);
-    s_put32(d + 16, 0xffffffffu);
+    s_put32(d + 12, 0xffffffffu);
     assert_int_equal(proto_decode_hello(d, n, &h, s_err, sizeof s_err), PROTO_ELONG);
     memcpy(d, b.data, n);
-    d[22] = 0;
+    d[18] = 0;
     assert_int_equal(proto_decode_hello(d, n, &h, s_err, sizeof s_err), PROTO_EINVAL);
     assert_null(h.name);
     free(d);

@@ -26,7 +26,7 @@ static sched_t *s_new(int first, int last, uint64_t *job)
 {
     sched_t *s = sched_new(32, 10.0);
     scene_t sc = s_scene();
-    *job = sched_submit(s, &sc, first, last, "/tmp/x_%d.exr", 0, 0.0);
+    *job = sched_submit(s, &sc, first, last, "/tmp/x_%d.exr", 0);
     return s;
 }
 
@@ -61,10 +61,10 @@ static void test_fifo_within_priority(void **st)
     (void)st;
     sched_t *s = sched_new(32, 10.0);
     scene_t sc = s_scene();
-    uint64_t a = sched_submit(s, &sc, 1, 1, "/tmp/a.exr", 0, 0.0);
-    uint64_t b = sched_submit(s, &sc, 1, 1, "/tmp/b.exr", 5, 0.0);
-    uint64_t c = sched_submit(s, &sc, 1, 1, "/tmp/c.exr", 5, 0.0);
-    uint64_t d = sched_submit(s, &sc, 1, 1, "/tmp/d.exr", 0, 0.0);
+    uint64_t a = sched_submit(s, &sc, 1, 1, "/tmp/a.exr", 0);
+    uint64_t b = sched_submit(s, &sc, 1, 1, "/tmp/b.exr", 5);
+    uint64_t c = sched_submit(s, &sc, 1, 1, "/tmp/c.exr", 5);
+    uint64_t d = sched_submit(s, &sc, 1, 1, "/tmp/d.exr", 0);
     assert_int_equal(a, 1);
     assert_int_equal(d, 4);
     uint64_t order[4] = {b, c, a, d};
@@ -366,7 +366,7 @@ static void test_frame_completion(void **st)
     assert_int_equal(sched_job_get(s, job)->state, SCHED_JOB_DONE);
     /* a write error fails the next job */
     scene_t sc = s_scene();
-    uint64_t j2 = sched_submit(s, &sc, 1, 1, "/tmp/y.exr", 0, 0.0);
+    uint64_t j2 = sched_submit(s, &sc, 1, 1, "/tmp/y.exr", 0);
     s_feed(s);
     for (int i = 0; i < 2; i++) assert_int_equal(sched_assign_next(s, 0.0, &a[i]), 1);
     s_complete(s, &a[0], &done);
@@ -437,7 +437,7 @@ static void test_keep_finished(void **state)
     sched_set_keep_finished(s, 2);
     scene_t sc = s_scene();
     uint64_t id[6];
-    for (int i = 0; i < 6; i++) id[i] = sched_submit(s, &sc, 1, 1, "/tmp/x.exr", 0, 0.0);
+    for (int i = 0; i < 6; i++) id[i] = sched_submit(s, &sc, 1, 1, "/tmp/x.exr", 0);
     /* End 4, 2, 1 in that order: 4 is forgotten when the third ends. */
     assert_int_equal(sched_cancel(s, id[3]), PROTO_ST_OK);
     assert_int_equal(sched_cancel(s, id[1]), PROTO_ST_OK);
@@ -458,7 +458,7 @@ static void test_keep_finished(void **state)
     size_t n = sched_jobs(s, &jobs), live = 0;
     for (size_t i = 0; i < n; i++) live += jobs[i] != NULL;
     assert_int_equal(live, 4);                   /* 2 ended + 2 queued */
-    assert_int_equal(sched_submit(s, &sc, 1, 1, "/tmp/x.exr", 0, 0.0), 7);
+    assert_int_equal(sched_submit(s, &sc, 1, 1, "/tmp/x.exr", 0), 7);
     sched_free(s);
 }
 
@@ -524,7 +524,7 @@ static void test_restore_resumes_unwritten(void **st)
     assert_int_equal(order[3], 8);
     assert_int_equal(sched_job_get(s, 5)->state, SCHED_JOB_DONE);
     assert_int_equal(sched_job_get(s, 5)->frames_done, 8);
-    assert_int_equal(sched_submit(s, &sc, 1, 1, "/tmp/n.exr", 0, 0.0), 9);
+    assert_int_equal(sched_submit(s, &sc, 1, 1, "/tmp/n.exr", 0), 9);
     sched_free(s);
 }
 
@@ -548,7 +548,7 @@ static void test_changes_for_the_store(void **st)
     assert_int_equal(sched_job_get(s, id)->state, SCHED_JOB_DONE);
     assert_int_equal(sched_has_changes(s), 0);
     scene_t sc = s_scene();
-    uint64_t j2 = sched_submit(s, &sc, 1, 1, "/tmp/b.exr", 0, 0.0);
+    uint64_t j2 = sched_submit(s, &sc, 1, 1, "/tmp/b.exr", 0);
     assert_int_equal(sched_cancel(s, j2), PROTO_ST_OK);
     /* The cancel changed job 2 and made job 1 forgotten (keep 1). */
     int seen2 = 0, forgot1 = 0;

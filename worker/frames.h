@@ -37,7 +37,7 @@ int frames_handle(frames_t *w, const void *data, size_t len, proto_buf_t *reply,
  * *st, and starts the count again. */
 void frames_take_stats(frames_t *w, render_stats_t *st);
 
-/* 1 if a usable (not error) entry for (job, frame) is cached, else 0. */
+/* Test-only: 1 if a usable (not error) entry for (job, frame) is cached, else 0. */
 int frames_cached(const frames_t *w, uint64_t job, int32_t frame);
 
 #endif

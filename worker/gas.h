@@ -9,14 +9,16 @@
  * N = 0 gives 0 for any R (also R -> 0, where (rp/R)^2 overflows). */
 double gas_eq3_depth(double N, double rp, double R);
 
-/* Eq. 3 as a transmittance, exp(-N (rp/R)^2); 0 (never NaN) for huge depths. */
+/* Test-only (the renderer sums depths): eq. 3 as a transmittance, exp(-N (rp/R)^2); 0 (never
+ * NaN) for huge depths. */
 double gas_eq3_transmittance(double N, double rp, double R);
 
 /* Eq. 4: rho = (1/n) sqrt(k2/pi) sum_i exp(-k2 d_i^2) over the n nearest neighbours, given
  * their squared distances. n = 0 gives 0. */
 double gas_eq4_density(const float *d2, int n, double k2);
 
-/* Section 5's time weight, proportional to 1/(tc - te), regularized as 1/(age + dt) with
+/* Test-only (the renderer draws from it with gas_time_sample, and the tests check one against
+ * the other): section 5's time weight, proportional to 1/(tc - te), regularized as 1/(age + dt) with
  * age = tc - te >= 0, so it is finite at te = tc; normalized over age in [0, H dt):
  * w(age) = 1 / ((age + dt) ln(H + 1)). */
 double gas_time_weight(double age, double dt, int H);
@@ -26,7 +28,7 @@ double gas_time_weight(double age, double dt, int H);
  * sample uses; *age_out (may be NULL) receives the continuous age. H = 1 always gives 0. */
 int gas_time_sample(double u, double dt, int H, double *age_out);
 
-/* The probability that a sample uses stored step j: ln((j + 2) / (j + 1)) / ln(H + 1). */
+/* Test-only: the probability that a sample uses stored step j: ln((j + 2) / (j + 1)) / ln(H + 1). */
 double gas_step_probability(int j, int H);
 
 /* Henyey-Greenstein phase function with asymmetry g (g = 0 is isotropic, 1 / (4 pi)). */

@@ -140,7 +140,8 @@ static uint32_t s_build(kdtree_t *kd, uint32_t begin, uint32_t end, uint32_t cap
  * rescaled to make the whole history count as KD_TIME_WEIGHT times the cloud's largest spatial
  * extent. Most queries cover one time step, and a leaf mixing m steps scans m times the
  * points it needs; the weight makes the top levels separate the renderer's few discrete steps
- * first, which gives the per-step trees of NOTES.md inside one 4D tree. */
+ * first, so that one 4D tree behaves like a separate 3D tree per time step (the obvious
+ * index for a discrete history) without keeping several trees. */
 #define KD_TIME_WEIGHT 8.0f
 
 static float s_time_scale(const float *x, const float *y, const float *z, const float *t,

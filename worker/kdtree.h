@@ -23,7 +23,7 @@ typedef struct {
 /* Builds the tree over n points (copied). Returns NULL only if n exceeds UINT32_MAX. */
 kdtree_t *kdtree_new(const float *x, const float *y, const float *z, const float *t, size_t n);
 void kdtree_free(kdtree_t *kd);
-size_t kdtree_size(const kdtree_t *kd);
+size_t kdtree_size(const kdtree_t *kd);     /* test-only: the number of points */
 
 /* The k nearest points to p (3D distance) among those with t0 <= t <= t1, sorted by
  * (d2, index) ascending so that ties break deterministically. Writes up to k results and
@@ -31,7 +31,8 @@ size_t kdtree_size(const kdtree_t *kd);
 int kdtree_knn(const kdtree_t *kd, const float p[3], float t0, float t1, int k,
                uint32_t *out_idx, float *out_d2);
 
-/* The number of points with t0 <= t <= t1 within distance r of the segment a-b (a capsule). */
+/* Test-only (the tests and the benchmark; the renderer uses kdtree_capsule_list): the number
+ * of points with t0 <= t <= t1 within distance r of the segment a-b (a capsule). */
 size_t kdtree_capsule_count(const kdtree_t *kd, const float a[3], const float b[3], float r,
                             float t0, float t1);
 

@@ -32,8 +32,9 @@ void render_frame_free(render_frame_t *rf);
 int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *rgba,
                 render_stats_t *stats);
 
-/* Renders the whole frame as tiles of tile x tile pixels into rgba (width * height * 4).
- * progress (may be NULL) is called after each tile with the fraction done. */
+/* Test-only (the tiling tests; the programs render frames through worker/frames.c): renders
+ * the whole frame as tiles of tile x tile pixels into rgba (width * height * 4). progress (may
+ * be NULL) is called after each tile with the fraction done. */
 int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_stats_t *stats,
                        void (*progress)(void *ctx, double fraction), void *ctx);
 

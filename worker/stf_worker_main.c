@@ -226,7 +226,7 @@ static int s_greet(s_conn *c, const s_opts *o)
 {
     proto_buf_t b;
     proto_buf_init(&b);
-    proto_hello_t h = {PROTO_CAP_ANALYTIC, o->name, (uint32_t)getpid(), 1, NULL};
+    proto_hello_t h = {o->name, (uint32_t)getpid(), 1, NULL};
     proto_ready_t rd = {(uint32_t)o->credit};
     int rc = proto_encode_hello(&b, &h);
     if (rc == 0) rc = s_send(c, b.data, b.len, "HELLO");
