@@ -52,11 +52,18 @@ static const s_key s_keys[] = {
 
     NUM("render", "spp", T_INT, spp, "8", 1, 65536, "samples per pixel, stratified in area and time"),
     NUM("render", "seed", T_UINT, seed, "1", 0, UINT_MAX, "keys every random number of the renderer"),
-    NUM("render", "step", T_DOUBLE, step, "0.08", 1e-6, BIG, "ray-march step inside the gas (world units), > 0"),
+    NUM("render", "step", T_DOUBLE, step, "0.3", 1e-6, BIG,
+        "ray-march step inside the gas (world units), > 0; the march takes at most one kernel width 1/sqrt(gas.k2)"),
     NUM("render", "min_transmittance", T_DOUBLE, min_transmittance, "0.001", 0, 1,
         "stop marching a ray once its transmittance falls below this"),
-    { "render", "transmittance", T_ENUM, F(transmittance), "cylinder", 0, 0, s_trans_names,
-      "cylinder: range-search count of eq. 3; analytic: integrated Gaussian kernels" },
+    { "render", "transmittance", T_ENUM, F(transmittance), "analytic", 0, 0, s_trans_names,
+      "analytic: integrated Gaussian kernels (smooth, the default); cylinder: the paper's eq. 3 count" },
+    NUM("render", "knn_cutoff", T_BOOL, knn_cutoff, "1", 0, 1,
+        "1: eq. 4's neighbours only within 3 kernel widths, farther ones adding less than exp(-9) "
+        "each (a shortcut); 0: the exact k nearest"),
+    NUM("render", "light_cache", T_BOOL, light_cache, "1", 0, 1,
+        "1: light transmittance cached at the particles and interpolated by eq. 4's weights "
+        "(a shortcut); 0: a search towards each light at every march point (exact)"),
 
     NUM("camera", "position", T_VEC3, cam_pos, "0, 2.2, 10", -BIG, BIG, "eye point"),
     NUM("camera", "look_at", T_VEC3, cam_look, "0, 2.6, 0", -BIG, BIG, "point the camera looks at, != position"),
@@ -78,6 +85,8 @@ static const s_key s_keys[] = {
 
     NUM("sky", "zenith", T_VEC3, sky_zenith, "0.25, 0.45, 0.85", 0, BIG, "sky radiance straight up"),
     NUM("sky", "horizon", T_VEC3, sky_horizon, "0.75, 0.8, 0.9", 0, BIG, "sky radiance at the horizon"),
+    NUM("sky", "ambient", T_DOUBLE, sky_ambient, "0.35", 0, BIG,
+        "fraction of the horizon radiance lighting every static surface (a departure from the paper)"),
 
     NUM("ground", "enabled", T_BOOL, ground_enabled, "1", 0, 1, "draw the ground plane y = height"),
     NUM("ground", "height", T_DOUBLE, ground_height, "0", -BIG, BIG, "height of the ground plane"),
@@ -98,7 +107,7 @@ static const s_key s_keys[] = {
     NUM("gas", "history", T_INT, history, "5", 1, PSET_MAX_STEPS,
         "time steps stored in the 4D map; 1 = no spacetime"),
     NUM("gas", "lifetime", T_DOUBLE, lifetime, "4", 1e-6, BIG, "seconds a particle lives, > 0"),
-    NUM("gas", "k", T_INT, k, "8", 1, 64, "nearest neighbours in the density estimate (eq. 4)"),
+    NUM("gas", "k", T_INT, k, "8", 1, GAS_MAX_K, "nearest neighbours in the density estimate (eq. 4)"),
     NUM("gas", "k2", T_DOUBLE, k2, "12", 1e-12, 1e12, "Gaussian kernel parameter of eq. 4, > 0"),
     NUM("gas", "R", T_DOUBLE, R, "0.25", 1e-9, BIG, "cylinder radius of eq. 3, > 0"),
     NUM("gas", "rp", T_DOUBLE, rp, "0.1", 0, BIG, "particle radius of eq. 3, <= R for the cylinder model"),

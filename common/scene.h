@@ -10,6 +10,8 @@ enum { SCENE_TRANS_CYLINDER = 0, SCENE_TRANS_ANALYTIC = 1 };
 
 #define SCENE_MAX_KEYS 128      /* room in scene_t.origin; scene.c asserts its table fits */
 #define SCENE_MAX_LIGHTS 4
+/* The largest gas.k: eq. 4's neighbour buffers (worker/gas.h, the study) are this long. */
+#define GAS_MAX_K 64
 
 typedef struct {
     vec3_t pos, color;        /* light.position, light.color */
@@ -34,6 +36,10 @@ typedef struct {
     double step;            /* render.step: ray-march step inside the gas (world units) */
     double min_transmittance; /* render.min_transmittance: early termination threshold */
     int transmittance;      /* render.transmittance: cylinder (eq. 3) | analytic */
+    int knn_cutoff;         /* render.knn_cutoff: 1 looks for eq. 4's neighbours only within
+                             * the kernel's reach (a shortcut), 0 finds the exact k nearest */
+    int light_cache;        /* render.light_cache: 1 interpolates light transmittance cached at
+                             * the particles (a shortcut), 0 searches towards each light */
 
     /* [camera] */
     vec3_t cam_pos, cam_look, cam_up;
@@ -45,6 +51,7 @@ typedef struct {
 
     /* [sky] vertical gradient background */
     vec3_t sky_zenith, sky_horizon;
+    double sky_ambient;     /* sky.ambient: horizon light reaching static surfaces (departure) */
 
     /* [ground] the plane y = height */
     int ground_enabled;

@@ -21,7 +21,6 @@
 #include <time.h>
 
 #define S_ERRLEN 512
-#define S_KNN_MAX 64
 
 static void s_usage(FILE *out)
 {
@@ -592,10 +591,10 @@ static int s_cmd_grid(int argc, char **argv)
         for (size_t ki = 0; ki < sizeof ks / sizeof ks[0]; ki++) {
             s_acc a = {0};
             for (int p = 0; p < npts; p++) {
-                float d2[S_KNN_MAX];
-                uint32_t idx[S_KNN_MAX];
+                float d2[GAS_MAX_K];
+                uint32_t idx[GAS_MAX_K];
                 int n = kdtree_knn(kd, q + 3 * p, -INFINITY, INFINITY, ks[ki], idx, d2);
-                s_acc_add(&a, gas_eq4_density(d2, n, k2) * n, ref[p]);
+                s_acc_add(&a, gas_eq4_density(d2, n, n, k2, NULL) * n, ref[p]);
             }
             s_acc_print("knn", ks[ki], s.rate, ps.n, &a, -1);
         }

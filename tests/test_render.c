@@ -183,6 +183,7 @@ static void s_axis_scene(scene_t *s, double fov, int spp)
     s->light[0].intensity = 0;
     s->ambient = 0;
     s->tau = 0;
+    s->transmittance = SCENE_TRANS_CYLINDER;    /* the tests below switch modes themselves */
 }
 
 static void s_axis_pixel(const scene_t *s, const pset_t *ps, float px[4])
@@ -334,7 +335,7 @@ static void test_on_ray(void **state)
     assert_true(d2[0] == 0.0f && idx[0] == 1);
     double k2 = 12;
     double rho = sqrt(k2 / M_PI) * (1 + exp(-k2 * (double)(0.3f * 0.3f)) + 2 * exp(-k2)) / 4;
-    assert_float_equal(gas_eq4_density(d2, 4, k2), rho, 1e-12 * rho);
+    assert_float_equal(gas_eq4_density(d2, 4, 4, k2, NULL), rho, 1e-12 * rho);
     kdtree_free(kd);
 
     /* The renderer: a particle at the camera (projection 0, counted: the cylinder is closed)

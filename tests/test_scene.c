@@ -57,11 +57,12 @@ static void s_assert_same(const scene_t *a, const scene_t *b)
     SAME(width); SAME(height); SAME(exr_half);
     SAME(first); SAME(last); SAME(fps); SAME(start_time);
     SAME(spp); SAME(seed); SAME(step); SAME(min_transmittance); SAME(transmittance);
+    SAME(light_cache); SAME(knn_cutoff);
     SAME(cam_pos); SAME(cam_look); SAME(cam_up); SAME(fov);
     for (int i = 0; i < SCENE_MAX_LIGHTS; i++) {
         SAME(light[i].pos); SAME(light[i].color); SAME(light[i].intensity);
     }
-    SAME(sky_zenith); SAME(sky_horizon);
+    SAME(sky_zenith); SAME(sky_horizon); SAME(sky_ambient);
     SAME(ground_enabled); SAME(ground_height); SAME(ground_color);
     SAME(teepee_enabled); SAME(teepee_base); SAME(teepee_radius); SAME(teepee_height); SAME(teepee_color);
     SAME(sphere_enabled); SAME(sphere_center); SAME(sphere_radius); SAME(sphere_color);
@@ -88,14 +89,15 @@ static void test_defaults(void **state)
     assert_int_equal(s.first, 1); assert_int_equal(s.last, 48);
     assert_true(s.fps == 24 && s.start_time == 3.0);
     assert_int_equal(s.spp, 8); assert_int_equal(s.seed, 1);
-    assert_true(s.step == 0.08 && s.min_transmittance == 0.001);
-    assert_int_equal(s.transmittance, SCENE_TRANS_CYLINDER);
+    assert_true(s.step == 0.3 && s.min_transmittance == 0.001);
+    assert_int_equal(s.transmittance, SCENE_TRANS_ANALYTIC);
     s_assert_vec(s.cam_pos, 0, 2.2, 10); s_assert_vec(s.cam_look, 0, 2.6, 0); s_assert_vec(s.cam_up, 0, 1, 0);
     assert_true(s.fov == 40);
     s_assert_vec(s.light[0].pos, 5, 8, 6); s_assert_vec(s.light[0].color, 1, 0.95, 0.85);
     assert_true(s.light[0].intensity == 300);
     for (int i = 1; i < SCENE_MAX_LIGHTS; i++) assert_true(s.light[i].intensity == 0);
     s_assert_vec(s.sky_zenith, 0.25, 0.45, 0.85); s_assert_vec(s.sky_horizon, 0.75, 0.8, 0.9);
+    assert_true(s.sky_ambient == 0.35); assert_int_equal(s.light_cache, 1); assert_int_equal(s.knn_cutoff, 1);
     assert_int_equal(s.ground_enabled, 1); assert_true(s.ground_height == 0);
     s_assert_vec(s.ground_color, 0.45, 0.4, 0.3);
     assert_int_equal(s.teepee_enabled, 1); s_assert_vec(s.teepee_base, 0, 0, 0);
@@ -158,8 +160,8 @@ static void test_print_defaults_round_trip(void **state)
     assert_non_null(strstr(text, "\n; Gaussian kernel parameter of eq. 4, > 0 (1e-12 .. 1e+12)\nk2 = 12\n"));
     assert_non_null(strstr(text, "\ndt = 0.010416666666666666\n"));
     assert_non_null(strstr(text, "\nposition = 0, 2.2, 10\n"));
-    assert_non_null(strstr(text, "\ntransmittance = cylinder\n"));
-    /* 67 keys, each right below its "; help (range)" line; one title comment on top */
+    assert_non_null(strstr(text, "\ntransmittance = analytic\n"));
+    /* 70 keys, each right below its "; help (range)" line; one title comment on top */
     int comments = 0, keys = 0;
     for (char *line = strtok(text, "\n"); line; line = strtok(NULL, "\n")) {
         if (line[0] == ';') comments++;
@@ -169,7 +171,7 @@ static void test_print_defaults_round_trip(void **state)
             assert_int_equal(comments, keys + 1);
         }
     }
-    assert_int_equal(keys, 67);
+    assert_int_equal(keys, 70);
 }
 
 /* A small deterministic generator so the random scenes are the same on every run. */
@@ -192,13 +194,13 @@ static void test_to_ini_round_trip(void **state)
         a.width = 1 + it * 80; a.height = 16384 - it; a.exr_half = it & 1;
         a.first = it; a.last = it * 3 + 1; a.fps = s_uniform(1e-3, 120); a.start_time = s_uniform(0, 100);
         a.spp = 1 + it * 300; a.seed = 4294967295u - (unsigned)it; a.step = s_uniform(1e-4, 1);
-        a.min_transmittance = s_uniform(0, 1); a.transmittance = it % 2;
+        a.min_transmittance = s_uniform(0, 1); a.transmittance = it % 2; a.light_cache = (it >> 1) & 1; a.knn_cutoff = (it >> 2) & 1;
         a.cam_pos = s_uvec(-1e3, 1e3); a.cam_look = s_uvec(-1e-7, 1e-7); a.cam_up = s_uvec(-1, 1);
         a.fov = s_uniform(1, 179);
         for (int l = 0; l < SCENE_MAX_LIGHTS; l++) {
             a.light[l].pos = s_uvec(-50, 50); a.light[l].color = s_uvec(0, 10); a.light[l].intensity = s_uniform(0, 1e8);
         }
-        a.sky_zenith = s_uvec(0, 3); a.sky_horizon = s_uvec(0, 3);
+        a.sky_zenith = s_uvec(0, 3); a.sky_horizon = s_uvec(0, 3); a.sky_ambient = s_uniform(0, 2);
         a.ground_enabled = !(it & 2); a.ground_height = -s_uniform(0, 5); a.ground_color = s_uvec(0, 1);
         a.teepee_enabled = !(it & 4); a.teepee_base = s_uvec(-5, 5);
         a.teepee_radius = s_uniform(0, 3); a.teepee_height = s_uniform(1e-3, 3); a.teepee_color = s_uvec(0, 1);
@@ -430,6 +432,8 @@ static void test_validate(void **state)
 
     scene_defaults(&s);
     s.rp = 0.5;
+    assert_int_equal(scene_validate(&s, err, sizeof err), 0);    /* the default is analytic */
+    s.transmittance = SCENE_TRANS_CYLINDER;
     assert_int_equal(scene_validate(&s, err, sizeof err), -1);
     assert_string_equal(err, "gas.rp (0.5) exceeds gas.R (0.25) with render.transmittance = cylinder");
     s.transmittance = SCENE_TRANS_ANALYTIC;
@@ -463,6 +467,7 @@ static void test_validate_blames(void **state)
 
     /* A default key paired with a set one: the set one is named. */
     scene_defaults(&s);
+    assert_int_equal(scene_set(&s, "render.transmittance=cylinder", err, sizeof err), 0);
     assert_int_equal(scene_set(&s, "gas.rp=1", err, sizeof err), 0);
     assert_int_equal(scene_validate(&s, err, sizeof err), -1);
     assert_string_equal(err, "--set gas.rp: gas.rp (1) exceeds gas.R (0.25) with "

@@ -2,6 +2,7 @@
  * line integral. Everything is in double and written so that extreme inputs give finite values. */
 #include "worker/gas.h"
 #include <math.h>
+#include <pthread.h>
 
 double gas_eq3_depth(double N, double rp, double R)
 {
@@ -16,12 +17,16 @@ double gas_eq3_transmittance(double N, double rp, double R)
     return exp(-gas_eq3_depth(N, rp, R));
 }
 
-double gas_eq4_density(const float *d2, int n, double k2)
+double gas_eq4_density(const float *d2, int n, int nk, double k2, double *w)
 {
-    if (n <= 0) return 0.0;
+    if (n <= 0 || nk <= 0) return 0.0;
     double sum = 0.0;
-    for (int i = 0; i < n; i++) sum += exp(-k2 * (double)d2[i]);
-    return sqrt(k2 / M_PI) * sum / n;
+    for (int i = 0; i < n; i++) {
+        double e = exp(-k2 * (double)d2[i]);
+        if (w) w[i] = e;
+        sum += e;
+    }
+    return sqrt(k2 / M_PI) * sum / nk;
 }
 
 double gas_time_weight(double age, double dt, int H)
@@ -69,6 +74,57 @@ double gas_kernel_line_integral(double h2, double b, double s0, double s1, doubl
     else if (a0 < -3.0 && a1 < -3.0)    /* both far left: erf ~ -1 */
         diff = erfc(-a1) - erfc(-a0);
     else
-        diff = erf(a1) - erf(a0);
+        diff = gas_erf(a1) - gas_erf(a0);
     return 0.5 * exp(-k2 * h2) * diff;
+}
+
+/* The erf table: x in [0, S_ERF_MAX] at S_ERF_N points a unit; beyond it erf is 1 to within
+ * erfc(6) = 2e-17. Cubic Hermite on a step h errs by at most h^4/384 max|erf^(4)| < 1e-11. */
+#define S_ERF_MAX 6
+#define S_ERF_N 128
+static double s_erf_v[S_ERF_MAX * S_ERF_N + 2], s_erf_d[S_ERF_MAX * S_ERF_N + 2];
+static pthread_once_t s_erf_once = PTHREAD_ONCE_INIT;
+
+static void s_erf_init(void)
+{
+    for (int i = 0; i < S_ERF_MAX * S_ERF_N + 2; i++) {
+        double x = (double)i / S_ERF_N;
+        s_erf_v[i] = erf(x);
+        s_erf_d[i] = 2.0 / sqrt(M_PI) * exp(-x * x) / S_ERF_N;   /* per table step */
+    }
+}
+
+double gas_erf(double x)
+{
+    pthread_once(&s_erf_once, s_erf_init);
+    double ax = fabs(x);
+    if (!(ax < S_ERF_MAX)) return isnan(x) ? x : copysign(1.0, x);
+    double f = ax * S_ERF_N;
+    int i = (int)f;
+    double u = f - i, u2 = u * u, u3 = u2 * u;
+    double y0 = s_erf_v[i], y1 = s_erf_v[i + 1], d0 = s_erf_d[i], d1 = s_erf_d[i + 1];
+    double y = (2 * u3 - 3 * u2 + 1) * y0 + (u3 - 2 * u2 + u) * d0 + (-2 * u3 + 3 * u2) * y1 +
+               (u3 - u2) * d1;
+    return copysign(y, x);
+}
+
+double gas_analytic_depth(double sum, double k2, double rp)
+{
+    return k2 * rp * rp * sum;
+}
+
+double gas_falloff(double dl, double dmin)
+{
+    double d = dl > dmin ? dl : dmin;
+    return 1.0 / (d * d);
+}
+
+double gas_eq1_lit(double intensity, double T, double falloff, double cos_theta, double g)
+{
+    return intensity * T * falloff * gas_phase_hg(cos_theta, g);
+}
+
+double gas_eq1_weight(double Te, double tau, double rho, double h)
+{
+    return Te * tau * rho * h;
 }

@@ -3,6 +3,7 @@
  * Henyey-Greenstein phase p(cos theta) of eq. 1, and the analytic line integral (beyond the paper). */
 #ifndef STF_GAS_H
 #define STF_GAS_H
+#include "common/scene.h"   /* GAS_MAX_K */
 
 /* Eq. 3: the optical depth N (rp/R)^2 of N particles of radius rp in a cylinder of radius R.
  * f(N) = 1 - exp(-depth) is the paper's attenuation; the transmittance is exp(-depth).
@@ -13,9 +14,12 @@ double gas_eq3_depth(double N, double rp, double R);
  * NaN) for huge depths. */
 double gas_eq3_transmittance(double N, double rp, double R);
 
-/* Eq. 4: rho = (1/n) sqrt(k2/pi) sum_i exp(-k2 d_i^2) over the n nearest neighbours, given
- * their squared distances. n = 0 gives 0. */
-double gas_eq4_density(const float *d2, int n, double k2);
+/* Eq. 4: rho = (1/nk) sqrt(k2/pi) sum_i exp(-k2 d_i^2) over the n nearest neighbours, given
+ * their squared distances (n <= nk <= GAS_MAX_K). nk is the number of neighbours eq. 4 asks
+ * for: n itself, or more when the search stopped at the kernel's reach (render.knn_cutoff)
+ * and those not found add nothing. n = 0 gives 0. w (may be NULL) receives the n kernel
+ * weights exp(-k2 d_i^2), which the light cache reuses. */
+double gas_eq4_density(const float *d2, int n, int nk, double k2, double *w);
 
 /* Test-only (the renderer draws from it with gas_time_sample, and the tests check one against
  * the other): section 5's time weight, proportional to 1/(tc - te), regularized as 1/(age + dt) with
@@ -39,5 +43,30 @@ double gas_phase_hg(double cos_theta, double g);
  * b: 1/2 exp(-k2 h2) [erf(sqrt(k2)(s1 - b)) - erf(sqrt(k2)(s0 - b))], using erfc when both
  * arguments are large and of one sign. Over the whole line it is exp(-k2 h2). */
 double gas_kernel_line_integral(double h2, double b, double s0, double s1, double k2);
+
+/* erf(x) from a table with cubic Hermite interpolation (the derivative 2/sqrt(pi) exp(-x^2) is
+ * tabled too): absolute error below 1e-11 for every x, several times cheaper than libm's.
+ * The kernel integrals use it; the table is filled once, thread-safely, on first use. */
+double gas_erf(double x);
+
+/* Beyond the paper: the optical depth of a sum of kernel line integrals (each integral over the
+ * whole line is exp(-k2 h^2)): k2 rp^2 sum, so that one particle removes the cross-section
+ * pi rp^2 from a uniform beam, as eq. 3 gives it. */
+double gas_analytic_depth(double sum, double k2, double rp);
+
+/* The point light's falloff 1/d^2, with d kept at least dmin: a light inside the gas would
+ * otherwise give the march points next to it unbounded weight (a departure from eq. 2). */
+double gas_falloff(double dl, double dmin);
+
+/* Eq. 1's lit term for one light at P: I_i p(cos theta) = intensity x T x falloff x
+ * p_HG(cos theta), where T is eq. 2's transmittance towards the light and cos theta = l . d,
+ * l the unit direction from P to the light and d the eye ray's direction (the light travels
+ * along -l and leaves towards the eye along -d). */
+double gas_eq1_lit(double intensity, double T, double falloff, double cos_theta, double g);
+
+/* Eq. 1's integrand at one march point times its step h: Te x tau x rho x h, the factor of
+ * the in-scattered light (lit terms plus ambient) x the albedo gas.color. tau scales the
+ * density here because eq. 3 has replaced the exponent it scales in the paper (departure). */
+double gas_eq1_weight(double Te, double tau, double rho, double h);
 
 #endif

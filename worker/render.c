@@ -1,8 +1,10 @@
-/* render.c: spacetime ray tracing of the 4D particle map (the paper's sections 4 and 5) in a
- * static 3D scene of a ground plane, a cone and a sphere. The static scene is traced in 3D;
- * spacetime searches happen only for rays that enter the gas's bounds. */
+/* render.c: the spacetime integrator (the paper's sections 4 and 5): camera samples with their
+ * times, the march of eq. 1 through the 4D particle map, eq. 2's light and shadow searches, and
+ * the tile loop. The static scene (worker/geom.c) is traced in 3D; spacetime work happens only
+ * for rays that enter the gas's bounds. Every formula is in worker/gas.c. */
 #include "worker/render.h"
 #include "worker/gas.h"
+#include "worker/geom.h"
 #include "worker/kdtree.h"
 #include "common/rng.h"
 #include "common/tiles.h"
@@ -14,167 +16,107 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define KNN_MAX 64
-#define RAY_EPS 1e-6
 /* Particles farther than this many kernel widths (1/sqrt(k2)) from a point contribute less than
  * exp(-9) to eq. 4 or to the analytic integral, so the eye search reaches at least that far. */
 #define KERNEL_REACH 3.0
-/* Sky light reaching the static surfaces (a constant ambient term; the paper has none). */
-#define STATIC_AMBIENT 0.35
 /* At most this many march points per ray: a very wide kernel (tiny k2) makes the gas bounds
  * huge, and the step then grows with the ray's length instead of stalling the render. */
 #define MAX_MARCH_STEPS 2048
+/* A time step with at most this many particles is searched by a plain scan of its points (the
+ * same per-point tests as the kd-tree's, so the same hits): for a small cloud a scan beats the
+ * tree's descent. Larger steps use the tree. */
+#define SCAN_MAX 2048
+/* Slack, in world units, for the float rounding of positions and projections when the eye
+ * list's window stands in for a kNN search (s_window_knn). */
+#define WIN_EPS 1e-4
+
+/* The scans below work in blocks of this many points, a loop the compiler turns into vector
+ * code; the step arrays and the scratch carry this much padding past their ends. */
+#define BLOCK 8
+
+/* One time step's particles, gathered into flat arrays in step order. */
+typedef struct {
+    size_t off, n;              /* positions [off, off + n) of the frame's step arrays */
+    double lo[3], hi[3];        /* the step's bounds, widened by search_r (empty: lo > hi) */
+} s_step;
 
 struct render_frame {
     scene_t s;
     const pset_t *ps;
     kdtree_t *kd;
     int frame;
-    int has_gas, analytic;
+    int has_gas, analytic, light_cache, knn_cutoff;
     int nlights;                /* the lights that are on, first nlights of lights */
     scene_light_t lights[SCENE_MAX_LIGHTS];
+    geom_camera_t cam;
     double glo[3], ghi[3];      /* gas bounds, widened by search_r */
     double search_r;            /* radius of the eye-side list search */
     double march_h;             /* step inside the gas near particles */
     double depth_per_hit;       /* eq. 3: (rp/R)^2 */
-    vec3_t gas_ambient;           /* gas.ambient x the mean sky colour */
+    vec3_t gas_ambient;         /* gas.ambient x the mean sky colour */
     double min_depth;           /* optical depth past which the march stops */
-    vec3_t eye, cu, cv, cw;
-    double tan_half, aspect;
     int gx0, gy0, gx1, gy1;     /* screen rectangle that can see the gas, [gx0,gx1) x [gy0,gy1) */
+    /* The particles by time step: px/py/pz[pos], their index in ps (porig), and each step's
+     * range; pos_of maps an index of ps to its position (UINT32_MAX if in no step). */
+    int nsteps;
+    s_step step[PSET_MAX_STEPS];
+    size_t max_step_n;
+    float *px, *py, *pz;
+    uint32_t *porig, *pos_of;
+    /* The light cache (render.light_cache): the gas's transmittance from each particle to each
+     * light, in the particle's own time step; NULL when off. */
+    float *light_T[SCENE_MAX_LIGHTS];
 };
-
-typedef struct {
-    double t;
-    vec3_t n;
-    vec3_t albedo;
-} hit_t;
 
 /* Per-tile scratch, allocated once per tile and never per ray. The eye ray's sorted hits stay
  * live during its march, so the light-side list searches need a buffer of their own. */
 typedef struct {
-    kdtree_hit_t *hits;       /* the eye ray's search */
-    kdtree_hit_t *lhits;      /* light-side and shadow searches (analytic mode) */
+    kdtree_hit_t *hits;         /* the eye ray's search, idx = position in the step arrays */
+    kdtree_hit_t *lhits;        /* light-side and shadow searches */
+    float *hx, *hy, *hz;        /* the eye hits' points, in order of projection */
+    uint32_t *hid;              /* their index in ps (ties of eq. 4 break on it, as the tree's) */
+    double *hc, *ha, *he0;      /* analytic: 1/2 exp(-k2 h^2), sqrt(k2) s, erf(-sqrt(k2) s) */
+    float *fs, *fd;             /* a block scan's projections and squared distances */
     size_t cap;
 } scratch_t;
 
-/* ---- Static scene (3D) -------------------------------------------------------------------- */
+/* A sample's time, mapped to its stored step only when a ray of the sample reaches the gas, so
+ * that samples which never meet the gas pay nothing for time. */
+typedef struct {
+    double u;           /* the sample's time stratum in [0, 1) */
+    int j;              /* the step, once ready */
+    int ready;
+} s_time;
 
-static int s_hit_sphere(vec3_t o, vec3_t d, vec3_t c, double r, double tmax, double *t_out)
+static int s_step_of(const render_frame_t *rf, s_time *tm)
 {
-    vec3_t oc = v3_sub(o, c);
-    double b = v3_dot(oc, d), cc = v3_dot(oc, oc) - r * r;
-    double disc = b * b - cc;
-    if (disc < 0) return 0;
-    double sq = sqrt(disc);
-    double t = -b - sq;
-    if (t <= RAY_EPS) t = -b + sq;
-    if (t <= RAY_EPS || t >= tmax) return 0;
-    *t_out = t;
-    return 1;
+    if (!tm->ready) {
+        tm->j = gas_time_sample(tm->u, rf->ps->step_dt, rf->ps->nsteps, NULL);
+        tm->ready = 1;
+    }
+    return tm->j;
 }
 
-/* The teepee: a cone with its apex up, plus its base disc. */
-static int s_hit_cone(const scene_t *s, vec3_t o, vec3_t d, double tmax, double *t_out, vec3_t *n_out)
+static void s_to_f3(vec3_t v, float f[3])
 {
-    double H = s->teepee_height, r = s->teepee_radius;
-    vec3_t apex = v3_add(s->teepee_base, v3(0, H, 0));
-    vec3_t axis = v3(0, -1, 0);
-    double c2 = H * H / (H * H + r * r);
-    vec3_t co = v3_sub(o, apex);
-    double dv = v3_dot(d, axis), cov = v3_dot(co, axis);
-    double A = dv * dv - c2, B = 2.0 * (dv * cov - c2 * v3_dot(d, co)), C = cov * cov - c2 * v3_dot(co, co);
-    int found = 0;
-    double best = tmax;
-    if (fabs(A) > 1e-12) {
-        double disc = B * B - 4 * A * C;
-        if (disc >= 0) {
-            double sq = sqrt(disc);
-            double roots[2] = {(-B - sq) / (2 * A), (-B + sq) / (2 * A)};
-            for (int i = 0; i < 2; i++) {
-                double t = roots[i];
-                if (t <= RAY_EPS || t >= best) continue;
-                vec3_t q = v3_madd(co, d, t);
-                double h = v3_dot(q, axis);
-                if (h < 0 || h > H) continue;
-                best = t;
-                found = 1;
-                *n_out = v3_norm(v3_sub(v3_scale(q, c2), v3_scale(axis, h)));
-            }
-        }
-    }
-    if (fabs(d.y) > 1e-12) {            /* the base disc */
-        double t = (s->teepee_base.y - o.y) / d.y;
-        if (t > RAY_EPS && t < best) {
-            vec3_t p = v3_sub(v3_madd(o, d, t), s->teepee_base);
-            if (p.x * p.x + p.z * p.z <= r * r) {
-                best = t;
-                found = 1;
-                *n_out = v3(0, -1, 0);
-            }
-        }
-    }
-    if (found) *t_out = best;
-    return found;
+    f[0] = (float)v.x;
+    f[1] = (float)v.y;
+    f[2] = (float)v.z;
 }
 
-/* Nearest static hit before tmax; 0 if none. */
-static int s_trace_static(const scene_t *s, vec3_t o, vec3_t d, double tmax, hit_t *hit)
-{
-    int found = 0;
-    double t;
-    vec3_t n;
-    if (s->ground_enabled && fabs(d.y) > 1e-12) {
-        t = (s->ground_height - o.y) / d.y;
-        if (t > RAY_EPS && t < tmax) {
-            tmax = t;
-            hit->t = t;
-            hit->n = v3(0, d.y < 0 ? 1 : -1, 0);
-            hit->albedo = s->ground_color;
-            found = 1;
-        }
-    }
-    if (s->sphere_enabled && s_hit_sphere(o, d, s->sphere_center, s->sphere_radius, tmax, &t)) {
-        tmax = t;
-        hit->t = t;
-        hit->n = v3_norm(v3_sub(v3_madd(o, d, t), s->sphere_center));
-        hit->albedo = s->sphere_color;
-        found = 1;
-    }
-    if (s->teepee_enabled && s_hit_cone(s, o, d, tmax, &t, &n)) {
-        hit->t = t;
-        hit->n = n;
-        hit->albedo = s->teepee_color;
-        found = 1;
-    }
-    return found;
-}
-
-static int s_occluded(const scene_t *s, vec3_t o, vec3_t d, double dist)
-{
-    hit_t h;
-    return s_trace_static(s, o, d, dist, &h);
-}
-
-static vec3_t s_sky(const render_frame_t *rf, vec3_t d)
-{
-    double t = d.y < 0 ? 0 : d.y;
-    return v3_add(v3_scale(rf->s.sky_horizon, 1 - t), v3_scale(rf->s.sky_zenith, t));
-}
-
-/* Slab test of the ray against the gas bounds; [*t0, *t1] is the overlap with [0, tmax]. */
-static int s_gas_interval(const render_frame_t *rf, vec3_t o, vec3_t d, double tmax, double *t0,
-                          double *t1)
+/* Slab test of the ray against the box [glo, ghi]; [*t0, *t1] is the overlap with [0, tmax]. */
+static int s_box_interval(const double *glo, const double *ghi, vec3_t o, vec3_t d, double tmax,
+                          double *t0, double *t1)
 {
     double lo = 0, hi = tmax;
     double oo[3] = {o.x, o.y, o.z}, dd[3] = {d.x, d.y, d.z};
     for (int a = 0; a < 3; a++) {
         if (fabs(dd[a]) < 1e-15) {
-            if (oo[a] < rf->glo[a] || oo[a] > rf->ghi[a]) return 0;
+            if (oo[a] < glo[a] || oo[a] > ghi[a]) return 0;
             continue;
         }
         double inv = 1.0 / dd[a];
-        double ta = (rf->glo[a] - oo[a]) * inv, tb = (rf->ghi[a] - oo[a]) * inv;
+        double ta = (glo[a] - oo[a]) * inv, tb = (ghi[a] - oo[a]) * inv;
         if (ta > tb) { double x = ta; ta = tb; tb = x; }
         if (ta > lo) lo = ta;
         if (tb < hi) hi = tb;
@@ -185,16 +127,85 @@ static int s_gas_interval(const render_frame_t *rf, vec3_t o, vec3_t d, double t
     return hi > lo;
 }
 
-/* ---- Gas ---------------------------------------------------------------------------------- */
-
-static void s_to_f3(vec3_t v, float f[3])
+/* The ray's overlap with step j's bounds: no particle of the step is within reach outside it. */
+static int s_gas_interval(const render_frame_t *rf, int j, vec3_t o, vec3_t d, double tmax,
+                          double *t0, double *t1)
 {
-    f[0] = (float)v.x;
-    f[1] = (float)v.y;
-    f[2] = (float)v.z;
+    return rf->step[j].n > 0 && s_box_interval(rf->step[j].lo, rf->step[j].hi, o, d, tmax, t0, t1);
 }
 
-/* The analytic kernel integral of one hit over [s0, s1] of a segment of length len. The tree
+/* ---- Searches within one time step ------------------------------------------------------- */
+
+/* Squared distances from q to points [0, n) of x, y, z into d2, as kdtree_dist2 computes them
+ * (so bit for bit the tree's). Reads and writes up to BLOCK - 1 entries past n. */
+static void s_dist2_scan(const float *restrict x, const float *restrict y, const float *restrict z,
+                         size_t n, const float q[3], float *restrict d2)
+{
+    const float q0 = q[0], q1 = q[1], q2 = q[2];
+    for (size_t b = 0; b < n; b += BLOCK) {
+        for (int k = 0; k < BLOCK; k++) {
+            float d0 = x[b + k] - q0, d1 = y[b + k] - q1, e2 = z[b + k] - q2;
+            d2[b + k] = d0 * d0 + d1 * d1 + e2 * e2;
+        }
+    }
+}
+
+/* Projections s and squared distances to the segment a + [0, len] dir of points [0, n), as
+ * kdtree_seg_dist2 computes them. Reads and writes up to BLOCK - 1 entries past n. */
+static void s_seg_scan(const float *restrict x, const float *restrict y, const float *restrict z,
+                       size_t n, const float a[3], const float dir[3], float len,
+                       float *restrict so, float *restrict d2)
+{
+    const float a0 = a[0], a1 = a[1], a2 = a[2], u0 = dir[0], u1 = dir[1], u2 = dir[2];
+    for (size_t b = 0; b < n; b += BLOCK) {
+        for (int k = 0; k < BLOCK; k++) {
+            float w0 = x[b + k] - a0, w1 = y[b + k] - a1, w2 = z[b + k] - a2;
+            float sv = w0 * u0 + w1 * u1 + w2 * u2;
+            float c = sv < 0.0f ? 0.0f : (sv > len ? len : sv);
+            float d0 = w0 - c * u0, d1 = w1 - c * u1, e2 = w2 - c * u2;
+            so[b + k] = sv;
+            d2[b + k] = d0 * d0 + d1 * d1 + e2 * e2;
+        }
+    }
+}
+
+/* The points of step j within r of the segment a-b (a capsule), with idx their position in the
+ * step arrays; cylinder keeps only those projecting onto [0, |b - a|]. A scan of the step or
+ * the kd-tree, whichever is cheaper; both compute kdtree_seg_dist2's values and keep
+ * d2 <= r*r, so the hits are the same. fs, fd are scan scratch of the largest step + BLOCK.
+ * Returns the number of hits (all of them fit: out holds the largest step). */
+static size_t s_seg_list(const render_frame_t *rf, int j, const float a[3], const float b[3], float r,
+                         int cylinder, kdtree_hit_t *out, float *fs, float *fd)
+{
+    const s_step *st = &rf->step[j];
+    float r2 = r * r, dir[3], len;
+    size_t n = 0;
+    kdtree_segment_setup(a, b, dir, &len);
+    if (st->n <= SCAN_MAX) {
+        s_seg_scan(rf->px + st->off, rf->py + st->off, rf->pz + st->off, st->n, a, dir, len, fs, fd);
+        for (size_t i = 0; i < st->n; i++) {
+            if (fd[i] <= r2 && (!cylinder || (fs[i] >= 0.0f && fs[i] <= len))) {
+                out[n].idx = (uint32_t)(st->off + i);
+                out[n].s = fs[i];
+                out[n].d2 = fd[i];
+                n++;
+            }
+        }
+        return n;
+    }
+    float tq = rf->ps->step_t[j];
+    n = kdtree_capsule_list(rf->kd, a, b, r, tq, tq, out, rf->max_step_n);
+    size_t m = 0;
+    for (size_t i = 0; i < n; i++) {
+        if (cylinder && (out[i].s < 0.0f || out[i].s > len)) continue;
+        out[m] = out[i];
+        out[m].idx = rf->pos_of[out[i].idx];
+        m++;
+    }
+    return m;
+}
+
+/* The analytic kernel integral of one hit over [s0, s1] of a segment of length len. The search
  * reports the distance to the clamped segment; the integral needs the distance to the line. */
 static double s_hit_integral(const render_frame_t *rf, const kdtree_hit_t *h, double len, double s0,
                              double s1)
@@ -204,197 +215,346 @@ static double s_hit_integral(const render_frame_t *rf, const kdtree_hit_t *h, do
     return gas_kernel_line_integral(h2 > 0 ? h2 : 0, s, s0, s1, rf->s.k2);
 }
 
-/* Optical depth along the segment o + [0, len] d inside the gas at time slice tq: eq. 3 over a
+/* Optical depth along the segment o + [0, len] d inside the gas in step j: eq. 3 over a
  * cylinder count, or the analytic kernel integral. Used for the light side and for shadows. */
-static double s_segment_depth(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t d, double len,
-                              float tq, render_stats_t *st)
+static double s_segment_depth(const render_frame_t *rf, kdtree_hit_t *buf, float *fs, float *fd,
+                              vec3_t o, vec3_t d, double len, int j, render_stats_t *st)
 {
     float a[3], b[3];
     s_to_f3(o, a);
     s_to_f3(v3_madd(o, d, len), b);
-    st->capsule_queries++;
+    if (st) st->capsule_queries++;
     if (!rf->analytic) {
-        size_t n = kdtree_cylinder_count(rf->kd, a, b, (float)rf->s.R, tq, tq);
+        size_t n = s_seg_list(rf, j, a, b, (float)rf->s.R, 1, buf, fs, fd);
         return gas_eq3_depth((double)n, rf->s.rp, rf->s.R);
     }
-    size_t n = kdtree_capsule_list(rf->kd, a, b, (float)rf->search_r, tq, tq, sc->lhits, sc->cap);
+    size_t n = s_seg_list(rf, j, a, b, (float)rf->search_r, 0, buf, fs, fd);
     double sum = 0;
-    for (size_t i = 0; i < n; i++)
-        sum += s_hit_integral(rf, &sc->lhits[i], len, 0.0, len);
-    return rf->s.k2 * rf->s.rp * rf->s.rp * sum;
+    for (size_t i = 0; i < n; i++) sum += s_hit_integral(rf, &buf[i], len, 0.0, len);
+    return gas_analytic_depth(sum, rf->s.k2, rf->s.rp);
 }
 
-/* Eq. 4 at P in time slice tq. */
-static double s_density(const render_frame_t *rf, vec3_t p, float tq, render_stats_t *st)
+/* The gas's transmittance from p along l towards a light at distance dl (eq. 2 via eq. 3 or the
+ * analytic integral), in step j; static objects are not looked at. */
+static double s_gas_transmittance(const render_frame_t *rf, kdtree_hit_t *buf, float *fs, float *fd,
+                                  vec3_t p, vec3_t l, double dl, int j, render_stats_t *st)
 {
-    float q[3], d2[KNN_MAX];
-    uint32_t idx[KNN_MAX];
-    s_to_f3(p, q);
-    st->knn_queries++;
-    int n = kdtree_knn(rf->kd, q, tq, tq, rf->s.k, idx, d2);
-    return gas_eq4_density(d2, n, rf->s.k2);
+    double g0, g1;
+    if (!s_gas_interval(rf, j, p, l, dl, &g0, &g1)) return 1.0;
+    return exp(-s_segment_depth(rf, buf, fs, fd, v3_madd(p, l, g0), l, g1 - g0, j, st));
 }
 
-/* A sample's time, mapped to its stored step only when a ray of the sample reaches the gas, so
- * that samples which never meet the gas pay nothing for time. */
-typedef struct {
-    double u;           /* the sample's time stratum in [0, 1) */
-    float tq;           /* the step's time, once ready */
-    int ready;
-} s_time;
-
-static float s_time_of(const render_frame_t *rf, s_time *tm)
-{
-    if (!tm->ready) {
-        tm->tq = rf->ps->step_t[gas_time_sample(tm->u, rf->ps->step_dt, rf->ps->nsteps, NULL)];
-        tm->ready = 1;
-    }
-    return tm->tq;
-}
-
-/* The unit direction *l and distance *dl from p to a light at lp; 0 when the light sits on p
- * and has no direction from it. */
-static int s_light_dir(vec3_t lp, vec3_t p, vec3_t *l, double *dl)
-{
-    vec3_t L = v3_sub(lp, p);
-    *dl = v3_len(L);
-    if (!(*dl > 1e-12)) return 0;
-    *l = v3_scale(L, 1.0 / *dl);
-    return 1;
-}
-
-/* Transmittance from p along l to the light at distance dl through the gas (eq. 2 via eq. 3),
- * 0 if a static object blocks it. */
+/* Transmittance from p along l to the light at distance dl: 0 if a static object blocks it,
+ * else the gas's (departure: eq. 2 only has the gas). */
 static double s_light_transmittance(const render_frame_t *rf, scratch_t *sc, vec3_t p, vec3_t l,
                                     double dl, s_time *tm, render_stats_t *st)
 {
-    if (s_occluded(&rf->s, p, l, dl)) return 0.0;
-    double g0, g1;
-    if (!rf->has_gas || !s_gas_interval(rf, p, l, dl, &g0, &g1)) return 1.0;
-    double depth = s_segment_depth(rf, sc, v3_madd(p, l, g0), l, g1 - g0, s_time_of(rf, tm), st);
-    return exp(-depth);
+    if (geom_occluded(&rf->s, p, l, dl)) return 0.0;
+    if (!rf->has_gas) return 1.0;
+    return s_gas_transmittance(rf, sc->lhits, sc->fs, sc->fd, p, l, dl, s_step_of(rf, tm), st);
 }
 
-/* The point light's 1/d^2, with d kept at least one march step: a light inside the gas would
- * otherwise give march points next to it unbounded weight (fireflies). */
-static double s_falloff(const render_frame_t *rf, double dl)
-{
-    double d = dl > rf->march_h ? dl : rf->march_h;
-    return 1.0 / (d * d);
-}
+/* ---- Eq. 4: the k nearest neighbours of a march point ------------------------------------- */
 
-static int s_cmp_hit(const void *a, const void *b)
-{
-    const kdtree_hit_t *x = a, *y = b;
-    if (x->s != y->s) return x->s < y->s ? -1 : 1;
-    return x->idx < y->idx ? -1 : (x->idx > y->idx);
-}
-
-/* Eye-side optical depth of the sorted hits between march points t_prev and t (eq. 3: a running
- * count of the cylinder's particles by their projection; analytic: the kernel integrals). The
- * cursor *c advances monotonically, so a whole ray costs one pass over its hits. */
+/* The k nearest found so far, sorted by (d2, index in ps) as kdtree_knn sorts them, so that
+ * eq. 4 sums the same values in the same order whichever way they were found. */
 typedef struct {
-    size_t next;        /* eq. 3: first hit not yet counted; analytic: first hit in reach */
-    double depth;
-} eye_acc;
+    int n, k;
+    float d2[GAS_MAX_K];
+    uint32_t id[GAS_MAX_K];     /* index in ps */
+    uint32_t pos[GAS_MAX_K];    /* position in the step arrays */
+} s_knn;
 
-static void s_eye_advance(const render_frame_t *rf, const kdtree_hit_t *h, size_t n, double len,
-                          eye_acc *acc, double t_prev, double t)
+static inline void s_knn_offer(s_knn *kn, float d2, uint32_t id, uint32_t pos)
 {
-    if (!rf->analytic) {
-        /* The cylinder of eq. 3: within R of the ray and projecting after its start. */
-        double R2 = (double)((float)rf->s.R * (float)rf->s.R);
-        while (acc->next < n && h[acc->next].s <= t) {
-            if (h[acc->next].d2 <= R2 && h[acc->next].s >= 0) acc->depth += rf->depth_per_hit;
-            acc->next++;
+    int i = kn->n;
+    if (i == kn->k) {
+        if (d2 > kn->d2[i - 1] || (d2 == kn->d2[i - 1] && id > kn->id[i - 1])) return;
+        i--;
+    } else {
+        kn->n++;
+    }
+    while (i > 0 && (kn->d2[i - 1] > d2 || (kn->d2[i - 1] == d2 && kn->id[i - 1] > id))) {
+        kn->d2[i] = kn->d2[i - 1];
+        kn->id[i] = kn->id[i - 1];
+        kn->pos[i] = kn->pos[i - 1];
+        i--;
+    }
+    kn->d2[i] = d2;
+    kn->id[i] = id;
+    kn->pos[i] = pos;
+}
+
+/* The exact k nearest of q in step j, by a scan of the step or the kd-tree. fd is scan scratch
+ * of the largest step + BLOCK. */
+static void s_full_knn(const render_frame_t *rf, const float q[3], int j, s_knn *kn, float *fd)
+{
+    const s_step *st = &rf->step[j];
+    kn->n = 0;
+    if (st->n <= SCAN_MAX) {
+        s_dist2_scan(rf->px + st->off, rf->py + st->off, rf->pz + st->off, st->n, q, fd);
+        for (size_t i = 0; i < st->n; i++)
+            if (kn->n < kn->k || fd[i] <= kn->d2[kn->k - 1])
+                s_knn_offer(kn, fd[i], rf->porig[st->off + i], (uint32_t)(st->off + i));
+        return;
+    }
+    float tq = rf->ps->step_t[j];
+    uint32_t idx[GAS_MAX_K];
+    kn->n = kdtree_knn(rf->kd, q, tq, tq, kn->k, idx, kn->d2);
+    for (int i = 0; i < kn->n; i++) {
+        kn->id[i] = idx[i];
+        kn->pos[i] = rf->pos_of[idx[i]];
+    }
+}
+
+/* The k nearest of march point q at t from the eye list alone, when that is provably exact:
+ * every point within rs of q lies within rs of the ray (so in the list, whose radius exceeds
+ * rs) and projects within rs of t (so in the window scanned). If k of them lie within rs, they
+ * are the k nearest. rs is the previous point's k-th distance plus the distance moved, which
+ * holds k points by the triangle inequality; the whole list radius is tried next. Returns 1
+ * if the list sufficed; else the caller searches the whole step. With render.knn_cutoff the
+ * second pass is the answer: the (up to k) nearest within the list radius. */
+static int s_window_knn(const render_frame_t *rf, scratch_t *sc, size_t lo, size_t n,
+                        const kdtree_hit_t *h, const float q[3], double t, double rs, s_knn *kn)
+{
+    double cap = rf->search_r - 2 * WIN_EPS;
+    for (int pass = 0; pass < 2; pass++) {
+        if (pass == 1) {
+            if (rs >= cap) return rf->knn_cutoff;
+            rs = cap;
+        } else if (!(rs < cap)) {
+            rs = cap;
+        }
+        kn->n = 0;
+        double w0 = t - rs - WIN_EPS, w1 = t + rs + WIN_EPS, acc = rs - WIN_EPS;
+        float acc2 = (float)(acc * acc);
+        size_t i0 = lo, i1;
+        while (i0 < n && h[i0].s < w0) i0++;
+        for (i1 = i0; i1 < n && h[i1].s <= w1; i1++) {}
+        s_dist2_scan(sc->hx + i0, sc->hy + i0, sc->hz + i0, i1 - i0, q, sc->fd);
+        for (size_t i = i0; i < i1; i++) {
+            float d2 = sc->fd[i - i0];
+            if (d2 <= acc2 && (kn->n < kn->k || d2 <= kn->d2[kn->k - 1]))
+                s_knn_offer(kn, d2, sc->hid[i], h[i].idx);
+        }
+        if (kn->n == kn->k) return 1;
+    }
+    return rf->knn_cutoff;
+}
+
+/* ---- Eq. 1 along an eye ray --------------------------------------------------------------- */
+
+static inline int s_hit_before(const kdtree_hit_t *x, const kdtree_hit_t *y)
+{
+    return x->s < y->s || (x->s == y->s && x->idx < y->idx);
+}
+
+/* Sorts the hits by (s, idx): insertion sort for short lists, else a bottom-up merge sort
+ * through tmp (room for n hits). */
+static void s_sort_hits(kdtree_hit_t *h, size_t n, kdtree_hit_t *tmp)
+{
+    if (n <= 24) {
+        for (size_t i = 1; i < n; i++) {
+            kdtree_hit_t x = h[i];
+            size_t k = i;
+            while (k > 0 && s_hit_before(&x, &h[k - 1])) {
+                h[k] = h[k - 1];
+                k--;
+            }
+            h[k] = x;
         }
         return;
     }
-    double reach = rf->search_r;
-    while (acc->next < n && h[acc->next].s < t_prev - reach) acc->next++;
-    double sum = 0;
-    for (size_t i = acc->next; i < n && h[i].s <= t + reach; i++)
-        sum += s_hit_integral(rf, &h[i], len, t_prev, t);
-    acc->depth += rf->s.k2 * rf->s.rp * rf->s.rp * sum;
+    kdtree_hit_t *src = h, *dst = tmp;
+    for (size_t w = 1; w < n; w *= 2) {
+        for (size_t lo = 0; lo < n; lo += 2 * w) {
+            size_t mid = lo + w < n ? lo + w : n, hi = lo + 2 * w < n ? lo + 2 * w : n;
+            size_t a = lo, b = mid, o = lo;
+            while (a < mid && b < hi) dst[o++] = s_hit_before(&src[b], &src[a]) ? src[b++] : src[a++];
+            while (a < mid) dst[o++] = src[a++];
+            while (b < hi) dst[o++] = src[b++];
+        }
+        kdtree_hit_t *x = src;
+        src = dst;
+        dst = x;
+    }
+    if (src != h) memcpy(h, src, n * sizeof *h);
 }
 
-/* Eq. 1 along o + [g0, g1] d at time slice tq, by an adaptive jittered march: the step is
- * march_h where particles are within reach of the ray and whole empty stretches are skipped.
+/* The light that reaches march point P, scattered towards the eye before the albedo: the
+ * ambient term and, for each light, eq. 1's lit term with eq. 2's transmittance, either
+ * searched (exact) or interpolated from the light cache through eq. 4's weights w. */
+static vec3_t s_inscatter(const render_frame_t *rf, scratch_t *sc, vec3_t P, vec3_t d,
+                          const s_knn *kn, const double *w, s_time *tm, render_stats_t *st)
+{
+    /* Departure: a constant sky term besides eq. 1's lights, so that the unlit side of the
+     * smoke is not black. */
+    vec3_t in = rf->gas_ambient;
+    for (int i = 0; i < rf->nlights; i++) {
+        const scene_light_t *lt = &rf->lights[i];
+        vec3_t l;
+        double dl, Tl;
+        if (!geom_light_dir(lt->pos, P, &l, &dl)) continue;
+        if (rf->light_cache) {
+            /* Shortcut: the gas's transmittance at the k nearest particles, weighted as eq. 4
+             * weighs their density; static occlusion is still traced at P itself. */
+            if (geom_occluded(&rf->s, P, l, dl)) continue;
+            double sw = 0, sT = 0;
+            const float *T = rf->light_T[i];
+            for (int k = 0; k < kn->n; k++) {
+                sw += w[k];
+                sT += w[k] * T[kn->pos[k]];
+            }
+            Tl = sw > 0 ? sT / sw : T[kn->pos[0]];
+        } else {
+            Tl = s_light_transmittance(rf, sc, P, l, dl, tm, st);
+        }
+        if (Tl > 0)
+            in = v3_madd(in, lt->color,
+                         gas_eq1_lit(lt->intensity, Tl, gas_falloff(dl, rf->march_h), v3_dot(l, d), rf->s.g));
+    }
+    return in;
+}
+
+/* Eq. 1 along o + [g0, g1] d in the sample's time step, by an adaptive jittered march: the step
+ * is march_h where particles are within reach of the ray, and whole empty stretches are
+ * skipped. The eye-side optical depth comes from one list search of the ray, sorted by
+ * projection: eq. 3 counts the hits in the cylinder up to P; the analytic mode sums each hit's
+ * kernel integral from the ray's start to P in closed form (one erf per hit within reach of P).
  * Returns the in-scattered radiance and the transmittance through the whole interval. */
 static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t d, double g0, double g1,
-                    s_time *tm, double jitter, double *T_out, render_stats_t *st)
+                      s_time *tm, double jitter, double *T_out, render_stats_t *st)
 {
     const scene_t *s = &rf->s;
     vec3_t A = v3_madd(o, d, g0);
     double len = g1 - g0;
-    float a[3], b[3], tq = s_time_of(rf, tm);
+    int j = s_step_of(rf, tm);
+    float a[3], b[3];
     s_to_f3(A, a);
     s_to_f3(v3_madd(o, d, g1), b);
     st->capsule_queries++;
-    size_t n = kdtree_capsule_list(rf->kd, a, b, (float)rf->search_r, tq, tq, sc->hits, sc->cap);
     kdtree_hit_t *h = sc->hits;
-    if (n > 1) qsort(h, n, sizeof *h, s_cmp_hit);
+    size_t n = s_seg_list(rf, j, a, b, (float)rf->search_r, 0, h, sc->fs, sc->fd);
+    s_sort_hits(h, n, sc->lhits);
+
+    const double sk = sqrt(s->k2), reach = rf->search_r;
+    const float R2 = (float)s->R * (float)s->R;
+    double total = 0;                   /* the optical depth through the whole interval */
+    for (size_t i = 0; i < n; i++) {
+        uint32_t p = h[i].idx;
+        sc->hx[i] = rf->px[p];
+        sc->hy[i] = rf->py[p];
+        sc->hz[i] = rf->pz[p];
+        sc->hid[i] = rf->porig[p];
+        if (rf->analytic) {
+            double sv = h[i].s, c = sv < 0 ? 0 : (sv > len ? len : sv), ds = sv - c;
+            double h2 = (double)h[i].d2 - ds * ds;
+            sc->hc[i] = 0.5 * exp(-s->k2 * (h2 > 0 ? h2 : 0));
+            sc->ha[i] = sk * sv;
+            sc->he0[i] = gas_erf(-sc->ha[i]);
+        } else if (h[i].d2 <= R2 && h[i].s >= 0 && h[i].s <= len) {
+            total += 1.0;
+        }
+    }
+    total *= rf->depth_per_hit;         /* eq. 3; the analytic total is taken after the march */
 
     vec3_t L = v3(0, 0, 0);
-    eye_acc acc = {0, 0.0};
-    double step = rf->march_h, reach = rf->search_r;
+    double step = rf->march_h;
     if (len > step * MAX_MARCH_STEPS) step = len / MAX_MARCH_STEPS;
-    double t = jitter * step, t_prev = 0.0;
+    double t = jitter * step;
     size_t ahead = 0;                   /* first hit whose reach is not yet behind t */
+    size_t counted = 0;                 /* eq. 3: first hit not yet counted */
+    double passed = 0, count = 0;       /* analytic: integrals of hits left behind; eq. 3: count */
+    double knn_r = -1, knn_t = 0;       /* the last point's k-th distance (-1: none) and its t */
     const double min_depth = rf->min_depth;
+    int stopped = 0;
+    s_knn kn;
+    kn.k = s->k;
+    double w[GAS_MAX_K];
     while (t < len) {
-        while (ahead < n && h[ahead].s < t - reach) ahead++;
+        while (ahead < n && h[ahead].s < t - reach) {
+            if (rf->analytic) passed += sc->hc[ahead] * (1.0 - sc->he0[ahead]);
+            ahead++;
+        }
         if (ahead == n) break;          /* nothing within reach of the rest of the ray */
-        if (h[ahead].s - reach > t)     /* skip the empty stretch, staying on the jittered grid */
+        if (h[ahead].s - reach > t) {   /* skip the empty stretch, staying on the jittered grid */
             t += step * ceil((h[ahead].s - reach - t) / step);
-        if (t >= len) break;
-        s_eye_advance(rf, h, n, len, &acc, t_prev, t);
-        t_prev = t;
-        if (acc.depth > min_depth) break;   /* early termination: negligible transmittance */
+            continue;                   /* t moved: re-check what is behind and the end */
+        }
+        double depth = 0;
+        if (!rf->analytic) {
+            /* The cylinder of eq. 3: within R of the ray and projecting after its start. */
+            while (counted < n && h[counted].s <= t) {
+                if (h[counted].d2 <= R2 && h[counted].s >= 0) count += 1.0;
+                counted++;
+            }
+            depth = count * rf->depth_per_hit;
+            if (depth > min_depth) {    /* early termination: negligible transmittance */
+                stopped = 1;
+                break;
+            }
+        }
         st->march_steps++;
+        st->knn_queries++;
         vec3_t P = v3_madd(A, d, t);
-        double rho = s_density(rf, P, tq, st);
+        float q[3];
+        s_to_f3(P, q);
+        double rs = knn_r >= 0 ? knn_r + (t - knn_t) + 2 * WIN_EPS : reach;
+        if (!s_window_knn(rf, sc, ahead, n, h, q, t, rs, &kn)) s_full_knn(rf, q, j, &kn, sc->fd);
+        if (kn.n == kn.k) {
+            knn_r = sqrt((double)kn.d2[kn.k - 1]);
+            knn_t = t;
+        } else {
+            knn_r = -1;
+        }
+        /* Eq. 4 divides by the neighbours asked for; with the cut-off, those beyond the list
+         * radius add nothing (less than exp(-9) each). */
+        int nk = (size_t)kn.k < rf->step[j].n ? kn.k : (int)rf->step[j].n;
+        double rho = gas_eq4_density(kn.d2, kn.n, nk, s->k2, w);
         if (rho > 0) {
-            double Te = exp(-acc.depth);
-            /* Departure: a constant sky term besides eq. 1's lights, so that the unlit side of
-             * the smoke is not black. */
-            vec3_t in = rf->gas_ambient;
-            for (int i = 0; i < rf->nlights; i++) {
-                const scene_light_t *lt = &rf->lights[i];
-                vec3_t l;
-                double dl, Tl;
-                if (s_light_dir(lt->pos, P, &l, &dl) &&
-                    (Tl = s_light_transmittance(rf, sc, P, l, dl, tm, st)) > 0) {
-                    double E = lt->intensity * Tl * s_falloff(rf, dl) * gas_phase_hg(v3_dot(l, d), s->g);
-                    in = v3_madd(in, lt->color, E);
+            if (rf->analytic) {
+                /* The eye-side depth is needed only where there is density to attenuate. */
+                double D = passed, x = sk * t;
+                for (size_t i = ahead; i < n && h[i].s <= t + reach; i++)
+                    D += sc->hc[i] * (gas_erf(x - sc->ha[i]) - sc->he0[i]);
+                depth = gas_analytic_depth(D, s->k2, s->rp);
+                if (depth > min_depth) {
+                    stopped = 1;
+                    break;
                 }
             }
-            /* Eq. 1's integrand: eye transmittance x light term x density; tau scales the
-             * density here because eq. 3 has replaced the exponent it scales in the paper. */
-            L = v3_madd(L, v3_mul(in, s->gas_color), Te * s->tau * rho * step);
+            vec3_t in = s_inscatter(rf, sc, P, d, &kn, w, tm, st);
+            L = v3_madd(L, v3_mul(in, s->gas_color), gas_eq1_weight(exp(-depth), s->tau, rho, step));
         }
         t += step;
     }
-    if (acc.depth <= min_depth) s_eye_advance(rf, h, n, len, &acc, t_prev, len);
-    *T_out = acc.depth > min_depth ? 0.0 : exp(-acc.depth);
+    if (rf->analytic && !stopped) {     /* the depth at len, as at a march point */
+        while (ahead < n && h[ahead].s < len - reach) {
+            passed += sc->hc[ahead] * (1.0 - sc->he0[ahead]);
+            ahead++;
+        }
+        double D = passed, x = sk * len;
+        for (size_t i = ahead; i < n; i++) D += sc->hc[i] * (gas_erf(x - sc->ha[i]) - sc->he0[i]);
+        total = gas_analytic_depth(D, s->k2, s->rp);
+    }
+    *T_out = stopped || total > min_depth ? 0.0 : exp(-total);
     return L;
 }
 
 /* Lambert shading of a static hit, with shadows from static objects and from the gas. */
-static vec3_t s_shade_static(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t d, const hit_t *h,
-                           s_time *tm, render_stats_t *st)
+static vec3_t s_shade_static(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t d,
+                             const geom_hit_t *h, s_time *tm, render_stats_t *st)
 {
-    const scene_t *s = &rf->s;
     vec3_t p = v3_madd(o, d, h->t);
-    vec3_t c = v3_scale(v3_mul(h->albedo, s->sky_horizon), STATIC_AMBIENT);
+    vec3_t c = geom_ambient(&rf->s, h->albedo);
     for (int i = 0; i < rf->nlights; i++) {
         const scene_light_t *lt = &rf->lights[i];
         vec3_t l;
         double dl, cosl;
-        if (s_light_dir(lt->pos, p, &l, &dl) && (cosl = v3_dot(l, h->n)) > 0) {
+        if (geom_light_dir(lt->pos, p, &l, &dl) && (cosl = v3_dot(l, h->n)) > 0) {
             double T = s_light_transmittance(rf, sc, p, l, dl, tm, st);
-            double E = lt->intensity * T * cosl * s_falloff(rf, dl) / M_PI;
-            c = v3_madd(c, v3_mul(h->albedo, lt->color), E);
+            c = v3_add(c, geom_lambert(h->albedo, lt->color,
+                                       lt->intensity * T * cosl * gas_falloff(dl, rf->march_h)));
         }
     }
     return c;
@@ -426,7 +586,7 @@ static uint32_t s_permute(uint32_t i, uint32_t n, uint32_t key)
 /* One camera sample: area jitter, time stratum and march jitter all come from the stream keyed
  * on (seed, frame, pixel, sample), so the value is independent of tiling and process. */
 static vec3_t s_sample(const render_frame_t *rf, scratch_t *sc, int px, int py, int si,
-                     uint64_t perm_key, render_stats_t *st)
+                       uint64_t perm_key, render_stats_t *st)
 {
     const scene_t *s = &rf->s;
     rng_t r;
@@ -439,25 +599,25 @@ static vec3_t s_sample(const render_frame_t *rf, scratch_t *sc, int px, int py, 
     double sy = (s_permute((uint32_t)si, n, (uint32_t)perm_key) + jy) / n;
     double u = (s_permute((uint32_t)si, n, (uint32_t)(perm_key >> 32)) + jt) / n;
 
-    double ndx = (2.0 * (px + sx) / s->width - 1.0) * rf->tan_half * rf->aspect;
-    double ndy = (1.0 - 2.0 * (py + sy) / s->height) * rf->tan_half;
-    vec3_t d = v3_norm(v3_add(rf->cw, v3_add(v3_scale(rf->cu, ndx), v3_scale(rf->cv, ndy))));
-    vec3_t o = rf->eye;
+    vec3_t d = geom_camera_dir(&rf->cam, px + sx, py + sy);
+    vec3_t o = rf->cam.eye;
     st->samples++;
 
     /* Section 5 weights densities by 1/(tc - te); here that (regularized) weight is the density
      * of the sample's time instead, and the whole ray lives in that one stored step. Departure
      * from the paper: it averages the steps' images rather than weighting densities (README). */
-    s_time tm = {u, 0.0f, 0};
+    s_time tm = {u, 0, 0};
 
-    hit_t h;
-    int hit = s_trace_static(s, o, d, DBL_MAX, &h);
+    geom_hit_t h;
+    int hit = geom_trace(s, o, d, DBL_MAX, &h);
     double tmax = hit ? h.t : 1e30;
-    vec3_t behind = hit ? s_shade_static(rf, sc, o, d, &h, &tm, st) : s_sky(rf, d);
+    vec3_t behind = hit ? s_shade_static(rf, sc, o, d, &h, &tm, st) : geom_sky(s, d);
 
     double g0, g1;
     int in_rect = px >= rf->gx0 && px < rf->gx1 && py >= rf->gy0 && py < rf->gy1;
-    if (!rf->has_gas || !in_rect || !s_gas_interval(rf, o, d, tmax, &g0, &g1)) return behind;
+    if (!rf->has_gas || !in_rect || !s_box_interval(rf->glo, rf->ghi, o, d, tmax, &g0, &g1) ||
+        !s_gas_interval(rf, s_step_of(rf, &tm), o, d, tmax, &g0, &g1))
+        return behind;
     st->gas_rays++;
     double T;
     vec3_t Lg = s_march(rf, sc, o, d, g0, g1, &tm, jm, &T, st);
@@ -474,17 +634,14 @@ static void s_gas_screen_rect(render_frame_t *rf)
     double x0 = DBL_MAX, y0 = DBL_MAX, x1 = -DBL_MAX, y1 = -DBL_MAX;
     for (int c = 0; c < 8; c++) {
         vec3_t p = v3(c & 1 ? rf->ghi[0] : rf->glo[0], c & 2 ? rf->ghi[1] : rf->glo[1],
-                    c & 4 ? rf->ghi[2] : rf->glo[2]);
-        vec3_t q = v3_sub(p, rf->eye);
-        double z = v3_dot(q, rf->cw);
-        if (z <= 1e-9) {
+                      c & 4 ? rf->ghi[2] : rf->glo[2]);
+        double sx, sy;
+        if (!geom_camera_project(&rf->cam, p, &sx, &sy)) {
             rf->gx0 = rf->gy0 = 0;
             rf->gx1 = s->width;
             rf->gy1 = s->height;
             return;
         }
-        double sx = (v3_dot(q, rf->cu) / z / (rf->tan_half * rf->aspect) + 1.0) * 0.5 * s->width;
-        double sy = (1.0 - v3_dot(q, rf->cv) / z / rf->tan_half) * 0.5 * s->height;
         if (sx < x0) x0 = sx;
         if (sx > x1) x1 = sx;
         if (sy < y0) y0 = sy;
@@ -497,6 +654,74 @@ static void s_gas_screen_rect(render_frame_t *rf)
     rf->gy1 = cy1 < 0 ? 0 : cy1 > s->height ? s->height : (int)cy1;
 }
 
+/* Gathers the particles by time step (a point belongs to step j when its t is step_t[j], the
+ * only times any search asks for). */
+static void s_gather_steps(render_frame_t *rf)
+{
+    const pset_t *ps = rf->ps;
+    rf->nsteps = ps->nsteps;
+    rf->px = xcalloc(ps->n + BLOCK, sizeof *rf->px);      /* padded for the block scans */
+    rf->py = xcalloc(ps->n + BLOCK, sizeof *rf->py);
+    rf->pz = xcalloc(ps->n + BLOCK, sizeof *rf->pz);
+    rf->porig = xmalloc(ps->n * sizeof *rf->porig);
+    rf->pos_of = xmalloc(ps->n * sizeof *rf->pos_of);
+    size_t count[PSET_MAX_STEPS] = {0};
+    for (size_t i = 0; i < ps->n; i++) {        /* pos_of holds the step for now */
+        int j = 0;
+        while (j < rf->nsteps && ps->t[i] != ps->step_t[j]) j++;
+        rf->pos_of[i] = j < rf->nsteps ? (uint32_t)j : UINT32_MAX;
+        if (j < rf->nsteps) count[j]++;
+    }
+    size_t fill[PSET_MAX_STEPS], pos = 0;
+    for (int j = 0; j < rf->nsteps; j++) {
+        rf->step[j].off = fill[j] = pos;
+        rf->step[j].n = count[j];
+        pos += count[j];
+        if (count[j] > rf->max_step_n) rf->max_step_n = count[j];
+        for (int a = 0; a < 3; a++) {
+            rf->step[j].lo[a] = DBL_MAX;
+            rf->step[j].hi[a] = -DBL_MAX;
+        }
+    }
+    for (size_t i = 0; i < ps->n; i++) {
+        if (rf->pos_of[i] == UINT32_MAX) continue;
+        size_t p = fill[rf->pos_of[i]]++;
+        rf->px[p] = ps->x[i];
+        rf->py[p] = ps->y[i];
+        rf->pz[p] = ps->z[i];
+        rf->porig[p] = (uint32_t)i;
+        s_step *st = &rf->step[rf->pos_of[i]];
+        double c[3] = {ps->x[i], ps->y[i], ps->z[i]};
+        for (int a = 0; a < 3; a++) {
+            if (c[a] - rf->search_r < st->lo[a]) st->lo[a] = c[a] - rf->search_r;
+            if (c[a] + rf->search_r > st->hi[a]) st->hi[a] = c[a] + rf->search_r;
+        }
+        rf->pos_of[i] = (uint32_t)p;
+    }
+}
+
+/* The light cache: for each particle and light, the gas's transmittance (the mode's own, exact)
+ * from the particle to the light in the particle's step. */
+static void s_fill_light_cache(render_frame_t *rf)
+{
+    kdtree_hit_t *buf = xmalloc((rf->max_step_n ? rf->max_step_n : 1) * sizeof *buf);
+    float *fs = xmalloc((rf->max_step_n + BLOCK) * sizeof *fs), *fd = xmalloc((rf->max_step_n + BLOCK) * sizeof *fd);
+    for (int i = 0; i < rf->nlights; i++) {
+        float *T = rf->light_T[i] = xmalloc((rf->ps->n ? rf->ps->n : 1) * sizeof *T);
+        for (int j = 0; j < rf->nsteps; j++) {
+            for (size_t p = rf->step[j].off; p < rf->step[j].off + rf->step[j].n; p++) {
+                vec3_t P = v3(rf->px[p], rf->py[p], rf->pz[p]), l;
+                double dl;
+                T[p] = geom_light_dir(rf->lights[i].pos, P, &l, &dl)
+                           ? (float)s_gas_transmittance(rf, buf, fs, fd, P, l, dl, j, NULL) : 1.0f;
+            }
+        }
+    }
+    free(buf);
+    free(fs);
+    free(fd);
+}
+
 render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, char *err,
                                  size_t errlen)
 {
@@ -505,38 +730,35 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
     rf->ps = ps;
     rf->frame = frame;
     rf->analytic = s->transmittance == SCENE_TRANS_ANALYTIC;
-    /* Lights that add nothing are left out, so they cost no searches. */
-    for (int i = 0; i < SCENE_MAX_LIGHTS; i++) {
-        const scene_light_t *lt = &s->light[i];
-        if (lt->intensity > 0 && (lt->color.x > 0 || lt->color.y > 0 || lt->color.z > 0))
-            rf->lights[rf->nlights++] = *lt;
-    }
+    rf->light_cache = s->light_cache;
+    rf->knn_cutoff = s->knn_cutoff;
+    rf->nlights = geom_lights_on(s, rf->lights);
     double kw = KERNEL_REACH / sqrt(s->k2);
     rf->search_r = s->R > kw ? s->R : kw;
     /* Tie the step to the kernel width so that a sharp kernel is not stepped over, within
      * a factor 8 of render.step so that a huge k2 cannot stall the march. */
-    double kstep = 0.5 / sqrt(s->k2);
+    double kstep = 1.0 / sqrt(s->k2);
     rf->march_h = kstep < s->step ? (kstep > s->step / 8 ? kstep : s->step / 8) : s->step;
     rf->depth_per_hit = gas_eq3_depth(1.0, s->rp, s->R);
     rf->gas_ambient = v3_scale(v3_add(s->sky_zenith, s->sky_horizon), 0.5 * s->ambient);
     rf->min_depth = -log(s->min_transmittance > 0 ? s->min_transmittance : 1e-300);
-
-    rf->eye = s->cam_pos;
-    rf->cw = v3_norm(v3_sub(s->cam_look, s->cam_pos));
-    rf->cu = v3_norm(v3_cross(rf->cw, s->cam_up));
-    rf->cv = v3_cross(rf->cu, rf->cw);
-    rf->tan_half = tan(0.5 * s->fov * M_PI / 180.0);
-    rf->aspect = (double)s->width / s->height;
+    geom_camera_init(&rf->cam, s);
 
     float lo[3], hi[3];
     rf->has_gas = ps && ps->n > 0 && ps->nsteps > 0 && pset_bounds(ps, lo, hi);
     if (rf->has_gas) {
-        rf->kd = kdtree_new(ps->x, ps->y, ps->z, ps->t, ps->n);
-        if (!rf->kd) {
-            /* kdtree_new's only failure: its indices are 32 bits */
+        if (ps->n > UINT32_MAX) {
+            /* the particle map's indices are 32 bits */
             snprintf(err, errlen, "frame %d: %zu particles, more than the particle map's %u",
                      frame, ps->n, (unsigned)UINT32_MAX);
             free(rf);
+            return NULL;
+        }
+        s_gather_steps(rf);
+        /* The kd-tree only serves steps too large to scan. */
+        if (rf->max_step_n > SCAN_MAX && !(rf->kd = kdtree_new(ps->x, ps->y, ps->z, ps->t, ps->n))) {
+            snprintf(err, errlen, "frame %d: the particle map cannot hold %zu particles", frame, ps->n);
+            render_frame_free(rf);
             return NULL;
         }
         for (int a = 0; a < 3; a++) {
@@ -544,6 +766,7 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
             rf->ghi[a] = hi[a] + rf->search_r;
         }
         s_gas_screen_rect(rf);
+        if (rf->light_cache) s_fill_light_cache(rf);
     }
     return rf;
 }
@@ -552,6 +775,12 @@ void render_frame_free(render_frame_t *rf)
 {
     if (!rf) return;
     kdtree_free(rf->kd);
+    free(rf->px);
+    free(rf->py);
+    free(rf->pz);
+    free(rf->porig);
+    free(rf->pos_of);
+    for (int i = 0; i < SCENE_MAX_LIGHTS; i++) free(rf->light_T[i]);
     free(rf);
 }
 
@@ -562,10 +791,23 @@ int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *r
     if (x0 < 0 || y0 < 0 || w <= 0 || h <= 0 || x0 > s->width - w || y0 > s->height - h) return -1;
     render_stats_t st = {0};
     scratch_t sc = {0};
-    /* The list searches can return at most every particle. */
-    sc.cap = rf->has_gas ? rf->ps->n : 0;
-    sc.hits = sc.cap ? xmalloc(sc.cap * sizeof *sc.hits) : NULL;
-    sc.lhits = sc.cap && rf->analytic ? xmalloc(sc.cap * sizeof *sc.lhits) : NULL;
+    /* Every search lies inside one time step, so the largest step bounds its hits. */
+    sc.cap = rf->has_gas ? rf->max_step_n : 0;
+    if (sc.cap) {
+        sc.hits = xmalloc(sc.cap * sizeof *sc.hits);
+        sc.lhits = xmalloc(sc.cap * sizeof *sc.lhits);
+        sc.hx = xcalloc(sc.cap + BLOCK, sizeof *sc.hx);      /* padded for the block scans */
+        sc.hy = xcalloc(sc.cap + BLOCK, sizeof *sc.hy);
+        sc.hz = xcalloc(sc.cap + BLOCK, sizeof *sc.hz);
+        sc.fs = xmalloc((sc.cap + BLOCK) * sizeof *sc.fs);
+        sc.fd = xmalloc((sc.cap + BLOCK) * sizeof *sc.fd);
+        sc.hid = xmalloc(sc.cap * sizeof *sc.hid);
+        if (rf->analytic) {
+            sc.hc = xmalloc(sc.cap * sizeof *sc.hc);
+            sc.ha = xmalloc(sc.cap * sizeof *sc.ha);
+            sc.he0 = xmalloc(sc.cap * sizeof *sc.he0);
+        }
+    }
     for (int y = y0; y < y0 + h; y++) {
         for (int x = x0; x < x0 + w; x++) {
             rng_t pr;
@@ -583,6 +825,15 @@ int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *r
     }
     free(sc.hits);
     free(sc.lhits);
+    free(sc.hx);
+    free(sc.hy);
+    free(sc.hz);
+    free(sc.hid);
+    free(sc.fs);
+    free(sc.fd);
+    free(sc.hc);
+    free(sc.ha);
+    free(sc.he0);
     if (stats) render_stats_add(stats, &st);
     return 0;
 }
