@@ -17,11 +17,14 @@
 #include "master/sched.h"
 #include "protocol/proto.h"
 #include "worker/frames.h"
+#include "worker/pool.h"
 
-/* The in-memory farm: a scheduler with one worker, which holds one tile at a time. */
+/* The in-memory farm: a scheduler with one worker, which holds one tile at a time and renders
+ * it on every thread of the pool, as stf-worker does. */
 typedef struct {
     sched_t *sched;
     sched_worker_t *worker;
+    pool_t *pool;
     frames_t *frames;
     uint64_t job;
     int width, height, tile;
@@ -32,18 +35,21 @@ void local_opts_init(local_opts_t *o)
 {
     memset(o, 0, sizeof *o);
     o->tile = 32;
+    o->threads = pool_default_threads();
 }
 
 static void s_farm_free(s_farm *f)
 {
     sched_free(f->sched);
     frames_free(f->frames);
+    pool_free(f->pool);
     proto_buf_free(&f->buf);
     proto_buf_free(&f->reply);
 }
 
-static void s_farm_init(s_farm *f, const scene_t *s, int first, int last, const char *pattern,
-                        int tile)
+/* Returns 0, or -1 with a message when the threads cannot start (f is then freed). */
+static int s_farm_init(s_farm *f, const scene_t *s, int first, int last, const char *pattern,
+                       int tile, int threads, char *err, size_t errlen)
 {
     static const char ident[] = "local";
     memset(f, 0, sizeof *f);
@@ -60,7 +66,12 @@ static void s_farm_init(s_farm *f, const scene_t *s, int first, int last, const 
     f->worker = sched_worker_hello(f->sched, ident, sizeof ident - 1, ident, (uint32_t)getpid(),
                                    1, now);
     sched_worker_ready(f->sched, f->worker, 1);
-    f->frames = frames_new();
+    if (!(f->pool = pool_new(threads, err, errlen))) {
+        s_farm_free(f);
+        return -1;
+    }
+    f->frames = frames_new(f->pool);
+    return 0;
 }
 
 /* Hands one message to the worker's frame handler; reply holds its answer when it returns 1. */
@@ -164,7 +175,8 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     /* Found now, not after the first frame has rendered. */
     if (cli_check_writable(pattern, first, err, errlen)) return -1;
     s_farm farm;
-    if (images) s_farm_init(&farm, s, first, last, pattern, o->tile);
+    if (images && s_farm_init(&farm, s, first, last, pattern, o->tile, o->threads, err, errlen))
+        return -1;
     anim_t *an = anim_new(s);
     pset_t ps;
     pset_init(&ps);

@@ -22,6 +22,8 @@ typedef struct {
 
 typedef struct {
     int tile;               /* images: tile edge in pixels (>= 1); any edge gives the same bits */
+    int threads;            /* images: render threads, 1..POOL_MAX_THREADS; any number gives
+                             * the same bits */
     double (*clock)(void);  /* times each frame for its report and metadata; NULL = clock_now */
     /* images (may be NULL): after each tile, with the fraction of the frame's tiles done */
     void (*progress)(void *ctx, double fraction);
@@ -29,14 +31,14 @@ typedef struct {
     void *ctx;
 } local_opts_t;
 
-/* Zeroes o and sets the tile edge to 32. */
+/* Zeroes o and sets the tile edge to 32 and the threads to pool_default_threads(). */
 void local_opts_init(local_opts_t *o);
 
 /* Runs the job: frames first..last of scene s (checked by cli_job_build), in order on one
  * dynamics, each written to pattern as an image (kind CLI_OUT_IMAGE) or a particle set
- * (CLI_OUT_PARTICLES). First checks that the first frame's file can be written
- * (cli_check_writable); stops at the first frame that fails. Returns 0, or -1 with a one-line
- * message. */
+ * (CLI_OUT_PARTICLES). Images are rendered on a pool of o->threads threads, started once for
+ * the job. First checks that the first frame's file can be written (cli_check_writable); stops
+ * at the first frame that fails. Returns 0, or -1 with a one-line message. */
 int local_run(const scene_t *s, int first, int last, const char *pattern, cli_output_t kind,
               const local_opts_t *o, char *err, size_t errlen);
 

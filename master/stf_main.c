@@ -6,6 +6,7 @@
 #include "master/cli.h"
 #include "master/local.h"
 #include "master/client.h"
+#include "worker/pool.h"
 #include "common/image.h"
 #include "common/log.h"
 #include "common/pset.h"
@@ -23,7 +24,8 @@ static const char s_usage[] =
     "Spacetime ray tracing of gases modelled by particle systems (Adabala & Manohar).\n"
     "\n"
     "commands:\n"
-    "  render [SCENE.ini] [--frames A-B] [--out PATTERN] [--set k=v]... [--tile N] [--progress]\n"
+    "  render [SCENE.ini] [--frames A-B] [--out PATTERN] [--set k=v]... [--tile N] [--threads N]\n"
+    "         [--progress]\n"
     "        render frames in this process (see stf render --help)\n"
     "  particles [SCENE.ini] [--frames A-B] --out PATTERN [--set k=v]...\n"
     "        write each frame's 4D particle set (id,x,y,z,t) as .csv or .ply\n"
@@ -64,6 +66,8 @@ static const char s_render_usage[] =
     "                   .exr writes linear float/half RGBA, .png 8-bit sRGB\n"
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
     "  --tile N         tile size in pixels (default 32); any N gives identical pixels\n"
+    "  --threads N      render threads, 1..1024 (default: the CPUs this process may run on, as\n"
+    "                   taskset, cgroups or Slurm allow); any N gives identical pixels\n"
     "  --progress       show progress on stderr even when it is not a terminal\n"
     "  --quiet          no per-frame summary lines\n"
     "\n"
@@ -119,7 +123,7 @@ static int s_cmd_render(int argc, char **argv)
     cli_scene_opts_t so;
     cli_scene_opts_init(&so, argc);
     const char *pattern = "out/frame_%04d.exr";
-    long tile = 32;
+    long tile = 32, threads = pool_default_threads();
     int show = isatty(2), quiet = 0, rc = STF_EXIT_USAGE;
     for (int i = 1; i < argc; i++) {
         int r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);
@@ -134,6 +138,12 @@ static int s_cmd_render(int argc, char **argv)
         } else if (strcmp(argv[i], "--tile") == 0 && i + 1 < argc) {
             if (args_parse_int(argv[++i], 1, 16384, &tile)) {
                 snprintf(err, sizeof err, "--tile %s: expected an integer in 1..16384", argv[i]);
+                goto usage_err;
+            }
+        } else if (strcmp(argv[i], "--threads") == 0 && i + 1 < argc) {
+            if (args_parse_int(argv[++i], 1, POOL_MAX_THREADS, &threads)) {
+                snprintf(err, sizeof err, "--threads %s: expected an integer in 1..%d", argv[i],
+                         POOL_MAX_THREADS);
                 goto usage_err;
             }
         } else if (strcmp(argv[i], "--progress") == 0) {
@@ -155,6 +165,7 @@ static int s_cmd_render(int argc, char **argv)
     local_opts_t lo;
     local_opts_init(&lo);
     lo.tile = (int)tile;
+    lo.threads = (int)threads;
     lo.progress = s_progress;
     lo.frame_done = s_frame_done;
     lo.ctx = &pc;

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # tests/e2e_farm.sh: real stf-master, stf-worker and stf client processes on ipc:// endpoints in a
-# temporary folder: farm frames are pixel-identical to `stf render` (with 2 workers, after a
-# worker's SIGKILL mid-frame, with a late worker), client exit codes, and the time from a worker's
+# temporary folder: farm frames are pixel-identical to `stf render` (with 2 workers, with a
+# 3-thread worker against `stf render --threads 1`, after a worker's SIGKILL mid-frame, with a
+# late worker), --threads checks, client exit codes, and the time from a worker's
 # death to the requeue of its tiles (printed, not asserted). Every wait is bounded; every process
 # started here is killed on exit, also when a check fails midway.
 set -u
@@ -42,8 +43,9 @@ start_master() {  # start_master NAME [master options...]: endpoint in $ep, log 
   pids+=("$master_pid")
   wait_for 5 stf status --timeout 0.5 || { echo "FAIL $name did not start"; cat "$tmp/$name.log"; exit 1; }
 }
-start_worker() {  # start_worker NAME: pid in $worker_pid
-  "$BIN/stf-worker" --connect "$ep" --heartbeat-ms $HB --name "$1" >"$tmp/$1.log" 2>&1 &
+start_worker() {  # start_worker NAME [worker options...]: pid in $worker_pid
+  local name=$1; shift
+  "$BIN/stf-worker" --connect "$ep" --heartbeat-ms $HB --name "$name" "$@" >"$tmp/$name.log" 2>&1 &
   worker_pid=$!
   pids+=("$worker_pid")
 }
@@ -151,6 +153,44 @@ wait_for 5 exited "$master_pid"
 check "d: SIGTERM mid-dynamics stops the master within 5 s" 0 $?
 wait_for 1 exited "$master_pid" && wait "$master_pid"
 check "d: and it exits 0" 0 $?
+
+# --- t. threads: a 3-thread worker says 3 cores and renders stf render --threads 1's bits -------
+section "t"
+start_master mt --tile 16
+start_worker t1 --threads 3
+wait_for 10 worker_known t1
+check "t: the 3-thread worker joined" 0 $?
+check "t: stf workers shows its 3 cores" 3 "$(worker_field t1 cores)"
+stf workers --json --timeout 2 | grep -q '"name":"t1","pid":[0-9]*,"cores":3,'
+check "t: stf workers --json shows its 3 cores" 0 $?
+stf submit --frames 1-3 --out "$tmp/t_%04d.exr" "${SMALL[@]}" --wait --timeout 30 >/dev/null
+check "t: the job on the 3-thread worker completes" 0 $?
+render_ref "$tmp/t1ref" 1-3 "${SMALL[@]}" --threads 1
+same_frames "$tmp/t" "$tmp/t1ref" 1 3
+check "t: 3-thread worker frames 1-3 are pixel-identical to stf render --threads 1" 0 $?
+same_frames "$tmp/ref" "$tmp/t1ref" 1 3
+check "t: stf render on all cores ($(nproc)) gives the bits of --threads 1" 0 $?
+render_ref "$tmp/t5ref" 2 "${SMALL[@]}" --threads 5 --tile 7
+same_frames "$tmp/t5ref" "$tmp/t1ref" 2 2
+check "t: stf render --threads 5 --tile 7 gives the same bits" 0 $?
+: >"$tmp/threads.err"
+for bad in 0 1025 -1 x 2.5 ""; do
+  "$BIN/stf-worker" --connect "$ep" --threads "$bad" >/dev/null 2>>"$tmp/threads.err"
+  rc=$?
+  check "t: stf-worker --threads '$bad' exits 2" 2 $rc
+  timeout 10 "$BIN/stf" render --frames 1 --out "$tmp/never_%04d.exr" --threads "$bad" 2>>"$tmp/threads.err"
+  check "t: stf render --threads '$bad' exits 2" 2 $?
+done
+check "t: each bad --threads got one line saying what is expected" 12 \
+  "$(grep -c 'threads.*expected an integer in 1\.\.1024' "$tmp/threads.err")"
+[ ! -e "$tmp/never_0001.exr" ]
+check "t: and nothing was rendered" 0 $?
+"$BIN/stf-worker" --help | grep -q -- '--threads N'
+check "t: stf-worker --help lists --threads" 0 $?
+"$BIN/stf" render --help | grep -q -- '--threads N'
+check "t: stf render --help lists --threads" 0 $?
+kill -TERM "$master_pid"
+wait_for 5 exited "$master_pid"
 
 # --- b, e. SIGKILL one of two workers mid-frame: the job completes with identical pixels --------
 section "b, e"

@@ -4,6 +4,8 @@
 #include "master/anim.h"
 #include "master/cli.h"
 #include "master/local.h"
+#include "common/args.h"
+#include "worker/pool.h"
 #include "master/dyn.h"
 #include "worker/gas.h"
 #include "common/image.h"
@@ -26,11 +28,14 @@ static void s_usage(FILE *out)
 {
     fputs("usage: stf-study COMMAND [options]\n"
           "\n"
-          "  render [SCENE.ini] [--frames A-B] --out PATTERN [--set k=v]... [--next JOB]...\n"
-          "        bin/stf render's frame loop, timed in CPU seconds of this process (the\n"
-          "        render is single-threaded) and wall seconds, without the program's start-up\n"
-          "        cost; prints \"frame N: CPU s cpu, WALL s wall, P particles -> PATH\" on stdout.\n"
-          "        Each --next starts another job (same options) in the same process\n"
+          "  render [SCENE.ini] [--frames A-B] --out PATTERN [--set k=v]... [--threads N]\n"
+          "         [--next JOB]...\n"
+          "        bin/stf render's frame loop, timed in CPU seconds of this process (all its\n"
+          "        threads) and wall seconds, without the program's start-up cost; prints\n"
+          "        \"frame N: CPU s cpu, WALL s wall, P particles -> PATH\" on stdout. --threads:\n"
+          "        render threads, 1..1024 (default 1, unlike bin/stf render: scripts/study.sh\n"
+          "        runs several renders at once and compares CPU time). Each --next starts\n"
+          "        another job (same options) in the same process\n"
           "  compare REF.exr IMG.exr [IMG.exr ...] [--region x0,y0,x1,y1]\n"
           "        one line per IMG, in order: rmse, rel_l1 = sum|a-b|/sum|ref|, psnr (peak 1.0)\n"
           "        over RGB; region_* over the pixels x0 <= x < x1, y0 <= y < y1\n"
@@ -294,6 +299,7 @@ static int s_render_job(int argc, char **argv)
     cli_scene_opts_t so;
     cli_scene_opts_init(&so, argc);
     const char *pattern = NULL;
+    long threads = 1;
     int rc = 2;
     for (int i = 0; i < argc; i++) {
         int r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);
@@ -301,6 +307,12 @@ static int s_render_job(int argc, char **argv)
         if (r > 0) continue;
         if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
             pattern = argv[++i];
+        } else if (strcmp(argv[i], "--threads") == 0 && i + 1 < argc) {
+            if (args_parse_int(argv[++i], 1, POOL_MAX_THREADS, &threads)) {
+                snprintf(err, sizeof err, "--threads %s: expected an integer in 1..%d", argv[i],
+                         POOL_MAX_THREADS);
+                goto usage_err;
+            }
         } else {
             snprintf(err, sizeof err, "render: unknown option '%s'", argv[i]);
             goto usage_err;
@@ -319,6 +331,7 @@ static int s_render_job(int argc, char **argv)
     local_opts_t lo;
     local_opts_init(&lo);
     lo.clock = s_cpu_now;
+    lo.threads = (int)threads;
     lo.frame_done = s_print_frame;
     if (local_run(&s, first, last, pattern, CLI_OUT_IMAGE, &lo, err, sizeof err)) {
         log_error("%s", err);

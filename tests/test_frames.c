@@ -15,6 +15,7 @@
 #include "common/scene.h"
 #include "common/tiles.h"
 #include "worker/frames.h"
+#include "worker/pool.h"
 #include "common/xalloc.h"
 
 static void s_scene(scene_t *s)
@@ -75,11 +76,14 @@ static void test_frame_then_tiles(void **state)
     (void)state;
     scene_t s;
     s_scene(&s);
-    frames_t *w = frames_new();
+    char err[256];
+    /* Three threads share the cached frame; each RESULT must still be render_tile's bits. */
+    pool_t *pool = pool_new(3, err, sizeof err);
+    assert_non_null(pool);
+    frames_t *w = frames_new(pool);
     proto_buf_t b = {0}, reply = {0};
     pset_t ps;
     pset_init(&ps);
-    char err[256];
     s_job(w, 7, &s, NULL);
     s_frame_msg(&s, 7, 30, &b, &ps);
     assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
@@ -128,6 +132,7 @@ static void test_frame_then_tiles(void **state)
     proto_buf_free(&b);
     proto_buf_free(&reply);
     frames_free(w);
+    pool_free(pool);
 }
 
 static void test_bad_scene_and_eviction(void **state)
@@ -135,7 +140,10 @@ static void test_bad_scene_and_eviction(void **state)
     (void)state;
     scene_t s;
     s_scene(&s);
-    frames_t *w = frames_new();
+    char perr[128];
+    pool_t *pool = pool_new(1, perr, sizeof perr);
+    assert_non_null(pool);
+    frames_t *w = frames_new(pool);
     proto_buf_t b = {0}, reply = {0};
     pset_t ps;
     pset_init(&ps);
@@ -200,6 +208,7 @@ static void test_bad_scene_and_eviction(void **state)
     proto_buf_free(&b);
     proto_buf_free(&reply);
     frames_free(w);
+    pool_free(pool);
 }
 
 int main(void)

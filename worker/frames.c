@@ -31,14 +31,17 @@ typedef struct {
 
 struct frames {
     s_job jobs[FRAMES_JOBS];
+    pool_t *pool;           /* borrowed */
     s_entry e[FRAMES_CACHE];
     uint64_t clock;
     render_stats_t stats;   /* since the last frames_take_stats */
 };
 
-frames_t *frames_new(void)
+frames_t *frames_new(pool_t *pool)
 {
-    return xcalloc(1, sizeof(frames_t));
+    frames_t *w = xcalloc(1, sizeof(frames_t));
+    w->pool = pool;
+    return w;
 }
 
 static void s_entry_clear(s_entry *e)
@@ -196,7 +199,8 @@ static int s_tile(frames_t *w, const proto_tile_t *t, proto_buf_t *reply, char *
     float *px = xmalloc((size_t)r->w * (size_t)r->h * 4 * sizeof(float));
     render_stats_t st = {0};
     double t0 = clock_now();
-    int rc = render_tile(e->rf, r->x0, r->y0, r->w, r->h, px, &st);
+    tile_rect_t tr = {r->x0, r->y0, r->w, r->h};
+    int rc = pool_render(w->pool, e->rf, tr, px, (size_t)r->w, &st);
     double secs = clock_now() - t0;
     render_stats_add(&w->stats, &st);
     if (rc) {

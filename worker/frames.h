@@ -1,12 +1,14 @@
-/* frames.h: the worker's task handler, free of sockets and threads: a cache of the scenes of
- * the last FRAMES_JOBS jobs (parsed and validated once per job) and of the last FRAMES_CACHE
- * frames (decoded particle set, render_frame built once), and the turn of a JOB, FRAME or TILE
- * message from the master into the RESULT or TILE_FAILED to send back. */
+/* frames.h: the worker's task handler, free of sockets: a cache of the scenes of the last
+ * FRAMES_JOBS jobs (parsed and validated once per job) and of the last FRAMES_CACHE frames
+ * (decoded particle set, render_frame built once), and the turn of a JOB, FRAME or TILE message
+ * from the master into the RESULT or TILE_FAILED to send back. Tiles are rendered by the
+ * threads of a pool; the caches belong to the one thread that calls frames_handle. */
 #ifndef STF_FRAMES_H
 #define STF_FRAMES_H
 #include <stddef.h>
 #include <stdint.h>
 #include "protocol/proto.h"
+#include "worker/pool.h"
 #include "worker/render.h"
 
 #define FRAMES_CACHE 4
@@ -14,7 +16,8 @@
 
 typedef struct frames frames_t;
 
-frames_t *frames_new(void);
+/* pool renders the tiles (borrowed: it must outlive the frames). */
+frames_t *frames_new(pool_t *pool);
 void frames_free(frames_t *w);    /* NULL-safe */
 
 /* Handles one message from the master (the whole proto message: header and payload).

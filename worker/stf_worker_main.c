@@ -1,12 +1,14 @@
 /* stf_worker_main.c: bin/stf-worker, a render node. The main thread owns the DEALER to the
  * master (HELLO/READY, Paranoid Pirate heartbeats, reconnect with backoff, BYE on a signal);
- * a render thread owns the frame cache and renders tiles, so heartbeats never wait on a tile. */
+ * a render thread owns the frame cache and renders each tile on every thread of the process's
+ * pool (worker/pool.c), so heartbeats never wait on a tile. */
 #include "common/args.h"
 #include "common/auth.h"
 #include "common/log.h"
 #include "protocol/proto.h"
 #include "common/transport.h"
 #include "worker/frames.h"
+#include "worker/pool.h"
 #include "common/xalloc.h"
 #include <errno.h>
 #include <inttypes.h>
@@ -27,16 +29,20 @@
 #define S_BYE_LINGER_MS 1000
 
 static const char s_usage[] =
-    "usage: stf-worker --connect EP [--credit N] [--heartbeat-ms MS] [--name NAME]\n"
+    "usage: stf-worker --connect EP [--threads N] [--credit N] [--heartbeat-ms MS] [--name NAME]\n"
     "                  [--curve-key FILE --curve-server FILE.pub] [--verbose]\n"
     "\n"
-    "Connects to an stf-master, caches the frames it sends (the last 4) and renders the tiles\n"
-    "it hands out, one at a time on a render thread. Reconnects with backoff (1 s .. 32 s) when\n"
-    "the master goes silent; SIGINT or SIGTERM tells the master BYE and exits.\n"
+    "Connects to an stf-master, caches the frames it sends (the last 4, one copy shared by all\n"
+    "threads) and renders the tiles it hands out one at a time, every render thread taking rows\n"
+    "of the tile as it frees up. Reconnects with backoff (1 s .. 32 s) when the master goes\n"
+    "silent; SIGINT or SIGTERM tells the master BYE and exits.\n"
     "\n"
     "options:\n"
     "  --connect EP        master endpoint (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
-    "  --credit N          tiles the master may keep in flight here, 1..4096 (default 2)\n"
+    "  --threads N         render threads, 1..1024 (default: the CPUs this process may run on,\n"
+    "                      as taskset, cgroups or Slurm allow); sent to the master as its cores\n"
+    "  --credit N          tiles per thread the master may keep in flight here, 1..4096\n"
+    "                      (default 2; the master keeps credit x threads, at most 512)\n"
     "  --heartbeat-ms MS   heartbeat interval until the master's WELCOME gives its own (which\n"
     "                      is then used), " ARGS_STR(PROTO_MIN_HEARTBEAT_MS) ".."
     ARGS_STR(PROTO_MAX_HEARTBEAT_MS) " (default " ARGS_STR(PROTO_HEARTBEAT_MS) "); the master is taken for\n"
@@ -65,6 +71,7 @@ static void s_on_signal(int sig)
  * results dropped: the master requeued them when the worker said HELLO again. */
 typedef struct {
     void *pipe;
+    pool_t *pool;           /* renders every tile */
     atomic_uint epoch;
     atomic_int quit;
     atomic_int failed;      /* the thread stopped on a pipe error */
@@ -125,7 +132,7 @@ static int s_pipe_send(void *pipe, unsigned epoch, zmq_msg_t *msg, const void *d
 static int s_render_main(void *arg)
 {
     s_render *r = arg;
-    frames_t *w = frames_new();
+    frames_t *w = frames_new(r->pool);
     proto_buf_t reply;
     proto_buf_init(&reply);
     zmq_msg_t msg;
@@ -170,7 +177,7 @@ static int s_render_main(void *arg)
 
 typedef struct {
     const char *endpoint;
-    long credit, hb_ms;
+    long credit, hb_ms, threads;
     char name[S_MAX_NAME + 1];
     auth_keys_t keys, server;     /* CURVE, when server.public_key is set */
 } s_opts;
@@ -226,7 +233,7 @@ static int s_greet(s_conn *c, const s_opts *o)
 {
     proto_buf_t b;
     proto_buf_init(&b);
-    proto_hello_t h = {o->name, (uint32_t)getpid(), 1, NULL};
+    proto_hello_t h = {o->name, (uint32_t)getpid(), (uint32_t)o->threads, NULL};
     proto_ready_t rd = {(uint32_t)o->credit};
     int rc = proto_encode_hello(&b, &h);
     if (rc == 0) rc = s_send(c, b.data, b.len, "HELLO");
@@ -451,6 +458,7 @@ static int s_parse(int argc, char **argv, s_opts *o)
 {
     o->endpoint = TRANSPORT_DEFAULT_ENDPOINT;
     o->credit = S_DEFAULT_CREDIT;
+    o->threads = pool_default_threads();
     o->hb_ms = PROTO_HEARTBEAT_MS;
     o->name[0] = '\0';
     memset(&o->keys, 0, sizeof o->keys);
@@ -471,6 +479,12 @@ static int s_parse(int argc, char **argv, s_opts *o)
         } else if (strcmp(a, "--credit") == 0 && v) {
             if (args_parse_int(v, 1, PROTO_MAX_CREDIT, &o->credit)) {
                 log_error("--credit %s: expected an integer in 1..%d", v, PROTO_MAX_CREDIT);
+                return STF_EXIT_USAGE;
+            }
+            i++;
+        } else if (strcmp(a, "--threads") == 0 && v) {
+            if (args_parse_int(v, 1, POOL_MAX_THREADS, &o->threads)) {
+                log_error("--threads %s: expected an integer in 1..%d", v, POOL_MAX_THREADS);
                 return STF_EXIT_USAGE;
             }
             i++;
@@ -516,12 +530,20 @@ static int s_parse(int argc, char **argv, s_opts *o)
 }
 
 /* Both ends of the render pipe, bound and connected in this thread before the render
- * thread starts (thrd_create is the memory barrier that lets it take its socket). */
+ * thread starts (thrd_create is the memory barrier that lets it take its socket). No
+ * high-water mark: the master's credit already bounds the tiles in flight, and with credit
+ * scaled by the threads it may exceed ZeroMQ's default of 1000 messages, past which the
+ * main thread would drop tiles. */
 static int s_pipe_open(void *ctx, void **mine, void **theirs)
 {
+    int zero = 0;
     *mine = zmq_socket(ctx, ZMQ_PAIR);
     *theirs = zmq_socket(ctx, ZMQ_PAIR);
-    if (!*mine || !*theirs || zmq_bind(*mine, S_PIPE_EP) || zmq_connect(*theirs, S_PIPE_EP)) {
+    if (!*mine || !*theirs || zmq_setsockopt(*mine, ZMQ_SNDHWM, &zero, sizeof zero) ||
+        zmq_setsockopt(*mine, ZMQ_RCVHWM, &zero, sizeof zero) ||
+        zmq_setsockopt(*theirs, ZMQ_SNDHWM, &zero, sizeof zero) ||
+        zmq_setsockopt(*theirs, ZMQ_RCVHWM, &zero, sizeof zero) || zmq_bind(*mine, S_PIPE_EP) ||
+        zmq_connect(*theirs, S_PIPE_EP)) {
         log_error("render pipe: %s", zmq_strerror(zmq_errno()));
         return -1;
     }
@@ -554,7 +576,12 @@ int main(int argc, char **argv)
     pthread_sigmask(SIG_BLOCK, &block, &old);
 
     rc = STF_EXIT_FAIL;
-    s_render render = {.pipe = NULL};
+    char err[256];
+    s_render render = {.pool = pool_new((int)o.threads, err, sizeof err)};
+    if (!render.pool) {
+        log_error("%s", err);
+        return STF_EXIT_FAIL;
+    }
     atomic_init(&render.epoch, 0);
     atomic_init(&render.quit, 0);
     atomic_init(&render.failed, 0);
@@ -564,6 +591,7 @@ int main(int argc, char **argv)
     void *ctx = zmq_ctx_new();
     if (!ctx) {
         log_error("zmq_ctx_new: %s", zmq_strerror(zmq_errno()));
+        pool_free(render.pool);
         return STF_EXIT_FAIL;
     }
     if (s_pipe_open(ctx, &c.pipe, &render.pipe) == 0) {
@@ -587,5 +615,6 @@ int main(int argc, char **argv)
     transport_close(&c.pipe);
     transport_close(&render.pipe);
     if (zmq_ctx_term(ctx)) log_error("zmq_ctx_term: %s", zmq_strerror(zmq_errno()));
+    pool_free(render.pool);
     return rc;
 }

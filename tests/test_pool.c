@@ -1,0 +1,225 @@
+/* test_pool.c: the render threads: pool_run hands every unit out exactly once on any number
+ * of threads, and pool_render gives render_tile's pixels and counters bit for bit for 1, 2, 3
+ * and 7 threads, odd tile sizes and strides, and through local_run (bin/stf render). */
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <setjmp.h>
+#include <cmocka.h>
+#include <stdatomic.h>
+#include <stdlib.h>
+#include <string.h>
+#include <stdio.h>
+#include <unistd.h>
+#include "common/image.h"
+#include "common/pset.h"
+#include "common/scene.h"
+#include "common/tiles.h"
+#include "common/xalloc.h"
+#include "master/anim.h"
+#include "master/local.h"
+#include "worker/pool.h"
+#include "worker/render.h"
+
+static const int s_threads[] = {1, 2, 3, 7};
+#define S_NTHREADS (sizeof s_threads / sizeof s_threads[0])
+
+typedef struct {
+    atomic_int *count;      /* per unit: how many times it ran */
+    atomic_int bad_thread;
+    int nthreads;
+} s_count_ctx;
+
+static void s_count(void *ctx, size_t unit, int thread)
+{
+    s_count_ctx *c = ctx;
+    atomic_fetch_add(&c->count[unit], 1);
+    if (thread < 0 || thread >= c->nthreads) atomic_store(&c->bad_thread, 1);
+}
+
+static void test_run_every_unit_once(void **state)
+{
+    (void)state;
+    char err[128];
+    const size_t sizes[] = {0, 1, 5, 1000};
+    for (size_t t = 0; t < S_NTHREADS; t++) {
+        pool_t *p = pool_new(s_threads[t], err, sizeof err);
+        assert_non_null(p);
+        assert_int_equal(pool_threads(p), s_threads[t]);
+        /* Several runs on one pool: the helpers go back to waiting between them. */
+        for (int rep = 0; rep < 3; rep++) {
+            for (size_t k = 0; k < sizeof sizes / sizeof sizes[0]; k++) {
+                size_t n = sizes[k];
+                s_count_ctx c = {xcalloc(n ? n : 1, sizeof(atomic_int)), 0, s_threads[t]};
+                for (size_t u = 0; u < n; u++) atomic_init(&c.count[u], 0);
+                atomic_init(&c.bad_thread, 0);
+                pool_run(p, n, s_count, &c);
+                for (size_t u = 0; u < n; u++) assert_int_equal(atomic_load(&c.count[u]), 1);
+                assert_int_equal(atomic_load(&c.bad_thread), 0);
+                free(c.count);
+            }
+        }
+        pool_free(p);
+    }
+    pool_free(NULL);
+    assert_null(pool_new(0, err, sizeof err));
+    assert_true(strlen(err) > 0);
+    assert_null(pool_new(POOL_MAX_THREADS + 1, err, sizeof err));
+    int d = pool_default_threads();
+    assert_true(d >= 1 && d <= POOL_MAX_THREADS);
+}
+
+/* A small frame of the default scene, with gas in view. */
+typedef struct {
+    scene_t s;
+    anim_t *an;
+    pset_t ps;
+    render_frame_t *rf;
+    float *ref;             /* render_tile of the whole frame in one call */
+    render_stats_t ref_st;
+} s_frame;
+
+static void s_frame_new(s_frame *f, int w, int h, int spp, int frame)
+{
+    scene_defaults(&f->s);
+    f->s.width = w;
+    f->s.height = h;
+    f->s.spp = spp;
+    f->an = anim_new(&f->s);
+    pset_init(&f->ps);
+    assert_int_equal(anim_frame(f->an, frame, &f->ps, NULL, 0), 0);
+    f->rf = render_frame_new(&f->s, &f->ps, frame, NULL, 0);
+    assert_non_null(f->rf);
+    f->ref = xmalloc((size_t)w * h * 4 * sizeof(float));
+    memset(&f->ref_st, 0, sizeof f->ref_st);
+    assert_int_equal(render_tile(f->rf, 0, 0, w, h, f->ref, &f->ref_st), 0);
+    assert_true(f->ref_st.gas_rays > 0 && f->ref_st.knn_queries > 0);
+}
+
+static void s_frame_free(s_frame *f)
+{
+    free(f->ref);
+    render_frame_free(f->rf);
+    pset_free(&f->ps);
+    anim_free(f->an);
+}
+
+static void s_assert_stats_equal(const render_stats_t *a, const render_stats_t *b)
+{
+    assert_true(a->samples == b->samples);
+    assert_true(a->gas_rays == b->gas_rays);
+    assert_true(a->knn_queries == b->knn_queries);
+    assert_true(a->capsule_queries == b->capsule_queries);
+    assert_true(a->march_steps == b->march_steps);
+}
+
+static void test_render_bitwise(void **state)
+{
+    (void)state;
+    s_frame f;
+    s_frame_new(&f, 61, 45, 3, 40);
+    const int W = f.s.width, H = f.s.height;
+    const int tiles[] = {1, 7, 13, 61};     /* odd sizes, clipped edge tiles, one tile per row */
+    const size_t bytes = (size_t)W * H * 4 * sizeof(float);
+    float *img = xmalloc(bytes);
+    float *buf = xmalloc(bytes);
+    char err[128];
+    for (size_t t = 0; t < S_NTHREADS; t++) {
+        pool_t *p = pool_new(s_threads[t], err, sizeof err);
+        assert_non_null(p);
+        for (size_t k = 0; k < sizeof tiles / sizeof tiles[0]; k++) {
+            /* Into each tile's own buffer (the worker), stitched, in reverse order. */
+            memset(img, 0xff, bytes);
+            render_stats_t st = {0};
+            int n = tiles_count(W, H, tiles[k]);
+            for (int i = n - 1; i >= 0; i--) {
+                tile_rect_t r = tiles_rect(W, H, tiles[k], i);
+                assert_int_equal(pool_render(p, f.rf, r, buf, (size_t)r.w, &st), 0);
+                tiles_blit(img, W, buf, r);
+            }
+            assert_memory_equal(img, f.ref, bytes);
+            s_assert_stats_equal(&st, &f.ref_st);
+            /* Straight into the frame, rows W apart (bin/stf render). */
+            memset(img, 0xff, bytes);
+            for (int i = 0; i < n; i++) {
+                tile_rect_t r = tiles_rect(W, H, tiles[k], i);
+                float *at = img + 4 * ((size_t)r.y0 * W + (size_t)r.x0);
+                assert_int_equal(pool_render(p, f.rf, r, at, (size_t)W, NULL), 0);
+            }
+            assert_memory_equal(img, f.ref, bytes);
+        }
+        /* The whole frame as one tile, and a rectangle outside the image is refused. */
+        memset(img, 0xff, bytes);
+        render_stats_t st = {0};
+        tile_rect_t all = {0, 0, W, H};
+        assert_int_equal(pool_render(p, f.rf, all, img, (size_t)W, &st), 0);
+        assert_memory_equal(img, f.ref, bytes);
+        s_assert_stats_equal(&st, &f.ref_st);
+        tile_rect_t out = {W - 3, 0, 5, 2};
+        assert_int_equal(pool_render(p, f.rf, out, buf, 5, NULL), -1);
+        assert_int_equal(pool_render(p, f.rf, all, buf, (size_t)W - 1, NULL), -1);
+        pool_free(p);
+    }
+    free(buf);
+    free(img);
+    s_frame_free(&f);
+}
+
+/* bin/stf render's job loop (local_run) on 1 and 3 threads: its frame file holds the bits of
+ * one render_tile call, and its counters are that call's. */
+typedef struct {
+    render_stats_t st;
+    int frames;
+} s_done_ctx;
+
+static void s_done(void *ctx, const local_frame_t *f)
+{
+    s_done_ctx *d = ctx;
+    d->st = f->stats;
+    d->frames++;
+}
+
+static void test_local_run(void **state)
+{
+    (void)state;
+    s_frame f;
+    s_frame_new(&f, 37, 29, 2, 45);
+    f.s.exr_half = 0;
+    char dir[] = "/tmp/test_pool.XXXXXX", pattern[64], path[64], err[256];
+    assert_non_null(mkdtemp(dir));
+    snprintf(pattern, sizeof pattern, "%s/f_%%04d.exr", dir);
+    snprintf(path, sizeof path, "%s/f_0045.exr", dir);
+    const int threads[] = {1, 3};
+    for (int t = 0; t < 2; t++) {
+        local_opts_t lo;
+        local_opts_init(&lo);
+        assert_true(lo.threads >= 1);
+        lo.tile = 9;
+        lo.threads = threads[t];
+        s_done_ctx d = {{0}, 0};
+        lo.frame_done = s_done;
+        lo.ctx = &d;
+        assert_int_equal(local_run(&f.s, 45, 45, pattern, CLI_OUT_IMAGE, &lo, err, sizeof err), 0);
+        assert_int_equal(d.frames, 1);
+        s_assert_stats_equal(&d.st, &f.ref_st);
+        int w, h;
+        float *img = NULL;
+        assert_int_equal(image_read(path, &w, &h, &img, err, sizeof err), 0);
+        assert_true(w == f.s.width && h == f.s.height);
+        assert_memory_equal(img, f.ref, (size_t)w * h * 4 * sizeof(float));
+        free(img);
+        assert_int_equal(unlink(path), 0);
+    }
+    assert_int_equal(rmdir(dir), 0);
+    s_frame_free(&f);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_run_every_unit_once),
+        cmocka_unit_test(test_render_bitwise),
+        cmocka_unit_test(test_local_run),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
