@@ -168,6 +168,50 @@ static void test_job_once_per_worker(void **st)
     sched_free(s);
 }
 
+/* Credit is per render thread: a 4-thread worker holds 4 times the tiles of a 1-thread one
+ * with the same --credit, and nobody holds more than SCHED_MAX_CREDIT. */
+static void test_credit_scales_with_cores(void **st)
+{
+    (void)st;
+    assert_int_equal(sched_credit(2, 1), 2);
+    assert_int_equal(sched_credit(2, 8), 16);
+    assert_int_equal(sched_credit(3, 0), 3);
+    assert_int_equal(sched_credit(0, 16), 0);
+    assert_int_equal(sched_credit(PROTO_MAX_CREDIT, PROTO_MAX_CORES), SCHED_MAX_CREDIT);
+
+    /* 256 x 64 in 32-pixel tiles: 16 tiles per frame, more than both workers can hold. */
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    sc.width = 256;
+    sc.height = 64;
+    sched_submit(s, &sc, 1, 1, "/tmp/x_%d.exr", 0);
+    sched_worker_t *wide = sched_worker_hello(s, "wide", 4, "wide", 1, 4, 0.0);
+    sched_worker_t *narrow = sched_worker_hello(s, "narrow", 6, "narrow", 2, 1, 0.0);
+    sched_worker_t *huge = sched_worker_hello(s, "huge", 4, "huge", 3, 100000, 0.0);
+    sched_worker_ready(s, wide, 2);
+    sched_worker_ready(s, narrow, 2);
+    sched_worker_ready(s, huge, PROTO_MAX_CREDIT);
+    assert_int_equal(wide->capacity, 8);
+    assert_int_equal(narrow->capacity, 2);
+    assert_int_equal(huge->capacity, SCHED_MAX_CREDIT);
+    sched_worker_lost(s, huge, 0, "bye", 0.0);
+    s_feed(s);
+    sched_assign_t a;
+    int first_wide = -1, got = 0;
+    while (sched_assign_next(s, 0.0, &a)) {
+        if (first_wide < 0) first_wide = a.worker == wide;
+        got++;
+    }
+    assert_int_equal(got, 10);
+    assert_int_equal(first_wide, 1);
+    assert_int_equal(wide->inflight, 8);
+    assert_int_equal(narrow->inflight, 2);
+    /* A second READY adds credit on top of the tiles held, within the cap. */
+    sched_worker_ready(s, narrow, 1);
+    assert_int_equal(narrow->capacity, 3);
+    sched_free(s);
+}
+
 static void test_attempts_and_late_results(void **st)
 {
     (void)st;
@@ -567,6 +611,7 @@ int main(void)
         cmocka_unit_test(test_fifo_within_priority),
         cmocka_unit_test(test_credit_and_frame_once),
         cmocka_unit_test(test_job_once_per_worker),
+        cmocka_unit_test(test_credit_scales_with_cores),
         cmocka_unit_test(test_attempts_and_late_results),
         cmocka_unit_test(test_requeue_on_worker_loss),
         cmocka_unit_test(test_three_distinct_workers_fail_job),
