@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # scripts/bench.sh: what `make bench` runs: prints a table of figures (no pass/fail): the kd-tree
 # against brute force and nanoflann, the renderer's samples per second, the farm's scaling from
-# bin/stf render to 1 and 2 workers, the bytes the master sends per frame, and the master's
-# intake rate of tiny tile results.
+# bin/stf render to 1 and 2 one-thread workers and to one worker on all cores, the bytes the
+# master sends per frame, and the master's intake rate of tiny tile results.
 #
 # usage: BUILD=build/release scripts/bench.sh       (about 7 minutes on 2 cores; BENCH_REPS=2: 12)
 # environment: BUILD (where tests/bench_kdtree is, default build/release),
@@ -70,41 +70,49 @@ printf '  %-44s %s\n' "camera rays (samples) per second" "$sps"
 printf '  %-44s %s\n' "rays through the gas per second" "$(calc '%.0f' "$gas / $secs")"
 echo
 
+# Process scaling: every render and worker here has one thread (--threads 1), so that 1 and 2
+# workers compare like with like; the last row is one worker on all cores instead.
 echo "== farm scaling: default scene frames $scale_frames (320x240, spp 8), fastest of $reps run(s), wall s"
-best_r='' best_1='' best_2=''
+best_r='' best_1='' best_2='' best_t=''
 for _ in $(seq "$reps"); do
   t0=$(now)
-  run bin/stf render --frames "$scale_frames" --out "$tmp/s_%04d.exr" --quiet 2>"$tmp/render.err"
+  run bin/stf render --frames "$scale_frames" --out "$tmp/s_%04d.exr" --quiet --threads 1 2>"$tmp/render.err"
   t=$(calc '%.3f' "$(now) - $t0")
   best_r=$(calc '%.3f' "${best_r:-1e9} < $t ? ${best_r:-1e9} : $t")
-  t=$(farm_time 1 "" "" --frames "$scale_frames" --out "$tmp/f1_%04d.exr")
+  t=$(farm_time 1 "" "--threads 1" --frames "$scale_frames" --out "$tmp/f1_%04d.exr")
   best_1=$(calc '%.3f' "${best_1:-1e9} < $t ? ${best_1:-1e9} : $t")
-  t=$(farm_time 2 "" "" --frames "$scale_frames" --out "$tmp/f2_%04d.exr")
+  t=$(farm_time 2 "" "--threads 1" --frames "$scale_frames" --out "$tmp/f2_%04d.exr")
   best_2=$(calc '%.3f' "${best_2:-1e9} < $t ? ${best_2:-1e9} : $t")
+  t=$(farm_time 1 "" "" --frames "$scale_frames" --out "$tmp/ft_%04d.exr")
+  best_t=$(calc '%.3f' "${best_t:-1e9} < $t ? ${best_t:-1e9} : $t")
 done
 # The machine's own ceiling: the same short render alone, then two copies at once (equal work).
 cf=1-12
 t0=$(now)
-run bin/stf render --frames "$cf" --out "$tmp/c1_%04d.exr" --quiet 2>/dev/null
+run bin/stf render --frames "$cf" --out "$tmp/c1_%04d.exr" --quiet --threads 1 2>/dev/null
 t_one=$(calc '%.3f' "$(now) - $t0")
 t0=$(now)
-timeout 600 bin/stf render --frames "$cf" --out "$tmp/c2_%04d.exr" --quiet 2>/dev/null &
+timeout 600 bin/stf render --frames "$cf" --out "$tmp/c2_%04d.exr" --quiet --threads 1 2>/dev/null &
 child=$!
-run bin/stf render --frames "$cf" --out "$tmp/c3_%04d.exr" --quiet 2>/dev/null
+run bin/stf render --frames "$cf" --out "$tmp/c3_%04d.exr" --quiet --threads 1 2>/dev/null
 child=$(jobs -p | head -1)
 [ -z "$child" ] || wait "$child"
 child=
 t_two=$(calc '%.3f' "$(now) - $t0")
-printf '  %-44s %s\n' "bin/stf render (1 process)" "$best_r"
+printf '  %-44s %s\n' "bin/stf render --threads 1 (1 process)" "$best_r"
 printf '  %-44s %s / %s\n' "stf render frames $cf alone / 2 copies at once" "$t_one" "$t_two"
-printf '  %-44s %s\n' "farm, 1 worker (scripts/local-farm.sh)" "$best_1"
-printf '  %-44s %s\n' "farm, 2 workers" "$best_2"
+printf '  %-44s %s\n' "farm, 1 worker x 1 thread (local-farm.sh)" "$best_1"
+printf '  %-44s %s\n' "farm, 2 workers x 1 thread" "$best_2"
+printf '  %-44s %s\n' "farm, 1 worker x $(nproc) threads" "$best_t"
 printf '  %-44s %s   (target >= 1.8 on 2 cores)\n' "t(1 worker) / t(2 workers)" "$(calc '%.3f' "$best_1 / $best_2")"
 printf '  %-44s %s   (target <= 1.05)\n' "t(farm, 1 worker) / t(stf render)" "$(calc '%.3f' "$best_1 / $best_r")"
 printf '  %-44s %s   (what this machine allows)\n' "ceiling: 2 t(alone) / t(2 copies at once)" "$(calc '%.3f' "2 * $t_one / $t_two")"
-same=identical
-oiiotool "$tmp/s_0001.exr" "$tmp/f2_0001.exr" --diff >/dev/null 2>&1 || same=DIFFERENT
-printf '  %-44s %s\n' "frame 1 pixels: stf render vs farm (oiiotool)" "$same"
+printf '  %-44s %s\n' "t(2 workers x 1) / t(1 worker x $(nproc))" "$(calc '%.3f' "$best_2 / $best_t")"
+for f in f2 ft; do
+  same=identical
+  oiiotool "$tmp/s_0001.exr" "$tmp/${f}_0001.exr" --diff >/dev/null 2>&1 || same=DIFFERENT
+  printf '  %-44s %s\n' "frame 1 pixels: stf render vs farm $f (oiiotool)" "$same"
+done
 echo
 
 echo "== bytes per frame, default scene frame 48, counted by the master (its log line for the frame)"

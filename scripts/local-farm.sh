@@ -1,18 +1,23 @@
 #!/usr/bin/env bash
 # scripts/local-farm.sh: a whole render farm on this machine for one job: starts bin/stf-master on an
-# ipc:// endpoint in a temporary folder and $WORKERS bin/stf-worker processes (default 2), submits
-# the scene, waits for the job, stops every process and exits with `stf submit --wait`'s exit code.
+# ipc:// endpoint in a temporary folder and $WORKERS bin/stf-worker processes (default 2) that share
+# this machine's cores, submits the scene, waits for the job, stops every process and exits with
+# `stf submit --wait`'s exit code.
 #
 # usage: scripts/local-farm.sh [SCENE.ini] [stf submit options: --frames A-B --out PATTERN --set k=v ...]
 #   No SCENE.ini renders the built-in default scene. A relative --out resolves against the current
 #   directory (default out/frame_%04d.exr).
 # environment:
-#   WORKERS=N          worker processes (default 2)
+#   WORKERS=N          worker processes (default 2: the smallest farm that sends each frame to two
+#                      workers and stitches tiles from both; WORKERS=1 is one worker on every core)
+#   THREADS=N          render threads per worker (default: the CPUs this script may use, nproc,
+#                      divided among the workers, at least 1), passed as --threads N
 #   MASTER_ARGS="..."  extra bin/stf-master options, e.g. "--tile 16"
 #   WORKER_ARGS="..."  extra bin/stf-worker options, e.g. "--credit 4"
 #   FARM_TIMEOUT=S     bound on the whole job in seconds (default 3600); then exit 124
 #   KEEP_LOGS=1        keep the log folder (its path is printed); logs are printed on failure anyway
-# On stderr it prints "local-farm: job took S s" (submit to end, measured here).
+# On stderr it prints "local-farm: W worker(s) x T thread(s)" and "local-farm: job took S s" (submit
+# to end, measured here).
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -23,6 +28,17 @@ for p in stf stf-master stf-worker; do
   [ -x "$bin/$p" ] || { echo "local-farm: $bin/$p is not built (run make)" >&2; exit 1; }
 done
 case $workers in ''|*[!0-9]*|0) echo "local-farm: WORKERS must be a positive integer" >&2; exit 2;; esac
+# The workers split the cores rather than each taking all of them: two workers of all cores
+# each would oversubscribe the machine and time-slice their threads.
+if [ -n "${THREADS:-}" ]; then
+  threads=$THREADS
+  case $threads in *[!0-9]*|0|00*) echo "local-farm: THREADS must be an integer in 1..1024" >&2; exit 2;; esac
+  [ "${#threads}" -le 4 ] && [ "$threads" -le 1024 ] ||
+    { echo "local-farm: THREADS must be an integer in 1..1024" >&2; exit 2; }
+else
+  threads=$(( $(nproc) / workers ))
+  [ "$threads" -ge 1 ] || threads=1
+fi
 
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/stf-farm.XXXXXX")
 ep="ipc://$tmp/master.sock"
@@ -81,7 +97,8 @@ done
 
 for i in $(seq "$workers"); do
   # shellcheck disable=SC2086
-  "$bin/stf-worker" --connect "$ep" --name "local-$i" ${WORKER_ARGS:-} >"$tmp/worker-$i.log" 2>&1 &
+  "$bin/stf-worker" --connect "$ep" --name "local-$i" --threads "$threads" ${WORKER_ARGS:-} \
+    >"$tmp/worker-$i.log" 2>&1 &
   pids+=($!)
 done
 
@@ -94,6 +111,7 @@ for _ in $(seq 40); do
 done
 [ "$joined" -ge "$workers" ] || { echo "local-farm: only $joined of $workers workers joined" >&2; exit 1; }
 
+echo "local-farm: $workers worker(s) x $threads thread(s)" >&2
 t0=$(date +%s.%N)
 # In the background, so that SIGINT/SIGTERM reach the traps at once rather than after the job.
 timeout "$farm_timeout" "$bin/stf" submit "$@" --master "$ep" --wait &

@@ -6,9 +6,13 @@
 #   start: on each host, N background `bin/stf-worker --connect $MASTER` processes (nohup), named
 #          HOST-i, with pid files and logs $STF_RUN/worker-HOST-i.{pid,log} on that host
 #          (STF_RUN default /tmp/stf-workers-$USER); a worker whose pid file is live is kept.
+#          By default one worker per host renders on all of that host's cores: one copy of each
+#          frame and its particle map per host, and a tile on every thread.
 #   stop:  SIGTERM to each worker of that host's pid files (workers tell the master BYE; SIGKILL
 #          after 10 s), then the pid files are removed.
 # environment: HOSTS (required), N (workers per host, default 1), MASTER (required for start),
+#   THREADS (render threads per worker, default: the CPUs the remote shell may use, its nproc,
+#   divided by N, at least 1),
 #   STF_ROOT (the checkout on the remote hosts, default: this checkout's path), STF_RUN,
 #   WORKER_ARGS (extra stf-worker options), SSH (ssh command, default "ssh -o BatchMode=yes ...").
 # Assumptions: passwordless ssh (keys or an agent) to every host; the project is built at the
@@ -19,15 +23,22 @@
 # Exit status: 0, 1 if ssh or the remote command failed on some host, 2 usage.
 set -euo pipefail
 
-usage() { sed -n '4,18p' "$0" >&2; exit 2; }
+usage() { sed -n '4,23p' "$0" >&2; exit 2; }
 cmd=${1:-}
 [ $# = 1 ] || usage
-case $cmd in start|stop) ;; -h|--help) sed -n '2,18p' "$0"; exit 0 ;; *) usage ;; esac
+case $cmd in start|stop) ;; -h|--help) sed -n '2,23p' "$0"; exit 0 ;; *) usage ;; esac
 
 hosts=${HOSTS:-}
 [ -n "$hosts" ] || { echo "workers-ssh: set HOSTS=\"host1 host2 ...\"" >&2; exit 2; }
 n=${N:-1}
 case $n in ''|*[!0-9]*|0) echo "workers-ssh: N must be a positive integer" >&2; exit 2;; esac
+threads=${THREADS:-}
+case $threads in
+  '') ;;
+  *[!0-9]*|0|00*) echo "workers-ssh: THREADS must be an integer in 1..1024" >&2; exit 2 ;;
+  *) [ "${#threads}" -le 4 ] && [ "$threads" -le 1024 ] ||
+       { echo "workers-ssh: THREADS must be an integer in 1..1024" >&2; exit 2; } ;;
+esac
 root=${STF_ROOT:-$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)}
 run=${STF_RUN:-/tmp/stf-workers-${USER:-$(id -un)}}
 master=${MASTER:-}
@@ -49,14 +60,16 @@ remote_cmd() {  # remote_cmd HOST
     cat <<EOF
 set -e; mkdir -p $(q "$run"); cd $(q "$root")
 [ -x bin/stf-worker ] || { echo "$h: $(q "$root")/bin/stf-worker is not built" >&2; exit 1; }
+th=$(q "$threads")
+if [ -z "\$th" ]; then th=\$(( \$(nproc) / $n )); [ "\$th" -ge 1 ] || th=1; fi
 for i in \$(seq 1 $n); do
   pidf=$tag-\$i.pid
   if [ -f "\$pidf" ] && kill -0 "\$(cat "\$pidf")" 2>/dev/null; then
     echo "$h: worker \$i already running (pid \$(cat "\$pidf"))"; continue
   fi
-  nohup bin/stf-worker --connect $(q "$master") --name $(q "$h")-\$i ${WORKER_ARGS:-} >$tag-\$i.log 2>&1 </dev/null &
+  nohup bin/stf-worker --connect $(q "$master") --name $(q "$h")-\$i --threads "\$th" ${WORKER_ARGS:-} >$tag-\$i.log 2>&1 </dev/null &
   echo \$! >"\$pidf"
-  echo "$h: worker \$i started (pid \$!)"
+  echo "$h: worker \$i started (pid \$!, \$th threads)"
 done
 EOF
   else

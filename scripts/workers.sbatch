@@ -4,9 +4,11 @@
 #
 # usage: on the master's host:  bin/stf-master --bind tcp://0.0.0.0:5555
 #        then, from the checkout: STF_MASTER=tcp://MASTERHOST:5555 sbatch scripts/workers.sbatch
-#        more workers or time:    sbatch --ntasks=32 --time=04:00:00 scripts/workers.sbatch
+#        more nodes, cores, time: sbatch --nodes=16 --cpus-per-task=32 --time=04:00:00 scripts/workers.sbatch
 #        submit jobs as usual:    bin/stf submit scene.ini --master tcp://MASTERHOST:5555
-# Each Slurm task is one single-threaded bin/stf-worker (hence --cpus-per-task=1). The workers run
+# One Slurm task per node, each one bin/stf-worker with --threads $SLURM_CPUS_PER_TASK: a node keeps
+# one copy of each frame and its particle map, and all its threads share it. Set --cpus-per-task to
+# the nodes' core count (the default 8 below is only a guess at a small node). The workers run
 # until the allocation's time limit (Slurm sends SIGTERM, and a worker tells the master BYE, so its
 # tiles are requeued at once) or `scancel JOBID`. The master requeues the tiles of a worker that
 # vanishes without BYE after 3 missed heartbeats, so preemption or a node failure costs only time.
@@ -14,8 +16,9 @@
 # nodes share; STF_MASTER (exported by sbatch with the default --export=ALL) names the master as
 # the compute nodes see it; its port is open to them. Worker logs: stf-workers-JOBID.out.
 #SBATCH --job-name=stf-workers
-#SBATCH --ntasks=4
-#SBATCH --cpus-per-task=1
+#SBATCH --nodes=4
+#SBATCH --ntasks-per-node=1
+#SBATCH --cpus-per-task=8
 #SBATCH --time=01:00:00
 #SBATCH --output=stf-workers-%j.out
 #SBATCH --signal=TERM@30
@@ -28,9 +31,11 @@ case $STF_MASTER in
   *://127.*|*://localhost*|ipc://*) echo "workers.sbatch: warning: $STF_MASTER is local to each node" >&2 ;;
 esac
 
-echo "workers.sbatch: ${SLURM_NTASKS:-?} worker(s) on ${SLURM_JOB_NODELIST:-?} -> $STF_MASTER"
-# --kill-on-bad-exit=0: one worker's failure does not end the others. The name shows in
-# `stf workers` as node-taskid.
+cpus=${SLURM_CPUS_PER_TASK:-1}
+echo "workers.sbatch: ${SLURM_NTASKS:-?} worker(s) x $cpus thread(s) on ${SLURM_JOB_NODELIST:-?} -> $STF_MASTER"
+# --kill-on-bad-exit=0: one worker's failure does not end the others. --cpus-per-task is passed
+# on because srun does not inherit it from sbatch since Slurm 22.05: without it each task would
+# get one CPU. The name shows in `stf workers` as node-taskid.
 # shellcheck disable=SC2016  # expanded by the task's shell on its node
-srun --kill-on-bad-exit=0 bash -c \
-  'exec bin/stf-worker --connect "$STF_MASTER" --name "$(hostname -s)-$SLURM_PROCID" ${STF_WORKER_ARGS:-}'
+srun --kill-on-bad-exit=0 --ntasks-per-node=1 --cpus-per-task="$cpus" bash -c \
+  'exec bin/stf-worker --connect "$STF_MASTER" --name "$(hostname -s)-$SLURM_PROCID" --threads "${SLURM_CPUS_PER_TASK:-1}" ${STF_WORKER_ARGS:-}'

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# tests/e2e_scripts.sh: the farm scripts end to end: scripts/local-farm.sh renders a small job and
-# passes on a scene error's exit code; scripts/workers-ssh.sh start/stop against a fake `ssh` that
-# runs the command here; scripts/workers.sbatch parses. Every wait is bounded; all processes die.
+# tests/e2e_scripts.sh: the farm scripts end to end: scripts/local-farm.sh renders a small job,
+# splits the cores among its workers and passes on a scene error's exit code;
+# scripts/workers-ssh.sh start/stop against a fake `ssh` that runs the command here, with the
+# host's cores split among its workers; scripts/workers.sbatch parses and, under a fake `srun`,
+# gives each node's worker --threads $SLURM_CPUS_PER_TASK. Every wait is bounded; all processes die.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 for p in bin/stf bin/stf-master bin/stf-worker; do
@@ -27,6 +29,13 @@ check "local-farm: exit 0" 0 $?
 check "local-farm: frames written" 2 "$(find "$tmp" -maxdepth 1 -name 'farm_*.exr' | wc -l)"
 grep -q '^state=done' "$tmp/lf.out"
 check "local-farm: job done" 0 $?
+half=$(( $(nproc) / 2 )); [ "$half" -ge 1 ] || half=1
+grep -q "^local-farm: 2 worker(s) x $half thread(s)$" "$tmp/lf.out"
+check "local-farm: 2 workers split the $(nproc) cores" 0 $?
+TMPDIR=$tmp THREADS=0 timeout 60 scripts/local-farm.sh >"$tmp/lf3.out" 2>&1
+check "local-farm: THREADS=0 exits 2" 2 $?
+grep -q 'THREADS must be an integer in 1..1024' "$tmp/lf3.out"
+check "local-farm: and says what THREADS takes" 0 $?
 TMPDIR=$tmp timeout 60 scripts/local-farm.sh --set no_such.key=1 >"$tmp/lf2.out" 2>&1
 check "local-farm: scene error passes exit 2 on" 2 $?
 
@@ -58,6 +67,8 @@ wait_workers 4
 check "workers-ssh start: master lists 4 workers" 0 $?
 bin/stf workers --master "$ep" --timeout 2 2>/dev/null | grep -q '^name=hostb-2$'
 check "workers-ssh start: workers named HOST-i" 0 $?
+check "workers-ssh start: N=2 workers split the host's cores" "$half $half $half $half" \
+  "$(echo $(bin/stf workers --master "$ep" --timeout 2 2>/dev/null | sed -n 's/^cores=//p'))"
 PATH="$tmp/shim:$PATH" HOSTS="hosta" STF_RUN=$tmp/run timeout 30 scripts/workers-ssh.sh stop >>"$tmp/ssh.out" 2>&1
 check "workers-ssh stop hosta: exit 0" 0 $?
 wait_workers 2
@@ -68,9 +79,44 @@ check "workers-ssh stop hostb: no workers left" 0 $?
 check "workers-ssh stop: pid files removed" 0 "$(find "$tmp/run" -name '*.pid' | wc -l)"
 HOSTS=hosta timeout 10 scripts/workers-ssh.sh start >/dev/null 2>&1
 check "workers-ssh start without MASTER: exit 2" 2 $?
+PATH="$tmp/shim:$PATH" HOSTS="hostc" THREADS=3 MASTER=$ep STF_RUN=$tmp/run WORKER_ARGS="--heartbeat-ms 200" \
+  timeout 30 scripts/workers-ssh.sh start >>"$tmp/ssh.out" 2>&1
+wait_workers 1
+check "workers-ssh THREADS=3: one worker" 0 $?
+check "workers-ssh THREADS=3: it has 3 cores" 3 \
+  "$(bin/stf workers --master "$ep" --timeout 2 2>/dev/null | sed -n 's/^cores=//p')"
+PATH="$tmp/shim:$PATH" HOSTS="hostc" STF_RUN=$tmp/run timeout 30 scripts/workers-ssh.sh stop >>"$tmp/ssh.out" 2>&1
+wait_workers 0
+check "workers-ssh stop hostc: no workers left" 0 $?
+HOSTS=hosta THREADS=x MASTER=$ep timeout 10 scripts/workers-ssh.sh start >/dev/null 2>&1
+check "workers-ssh THREADS=x: exit 2" 2 $?
 
 bash -n scripts/workers.sbatch
 check "workers.sbatch: parses" 0 $?
+# Under a fake srun that, like Slurm since 22.05, gives the task only the --cpus-per-task it was
+# passed, and a fake worker that records its command line.
+mkdir -p "$tmp/slurm/bin"
+cat >"$tmp/shim/srun" <<'EOF'
+#!/bin/sh
+echo "$@" >"$SRUN_LOG"
+cpt=
+while [ $# -gt 0 ]; do
+  case $1 in --cpus-per-task=*) cpt=${1#*=}; shift ;; -*) shift ;; *) break ;; esac
+done
+SLURM_PROCID=0 SLURM_CPUS_PER_TASK=$cpt exec "$@"
+EOF
+printf '#!/bin/sh\necho "$@" >"$WORKER_LOG"\n' >"$tmp/slurm/bin/stf-worker"
+chmod +x "$tmp/shim/srun" "$tmp/slurm/bin/stf-worker"
+PATH="$tmp/shim:$PATH" SLURM_SUBMIT_DIR=$tmp/slurm SLURM_CPUS_PER_TASK=6 SLURM_NTASKS=2 \
+  STF_MASTER=tcp://farm-master:5555 SRUN_LOG=$tmp/srun.args WORKER_LOG=$tmp/worker.args \
+  timeout 10 bash scripts/workers.sbatch >"$tmp/sbatch.out" 2>&1
+check "workers.sbatch: runs under a fake srun" 0 $?
+grep -q -- '--ntasks-per-node=1 --cpus-per-task=6 ' "$tmp/srun.args"
+check "workers.sbatch: srun gets one task per node and --cpus-per-task" 0 $?
+grep -q -- '--connect tcp://farm-master:5555 .*--threads 6' "$tmp/worker.args"
+check "workers.sbatch: the worker gets --threads \$SLURM_CPUS_PER_TASK" 0 $?
+grep -q '^#SBATCH --ntasks-per-node=1$' scripts/workers.sbatch
+check "workers.sbatch: asks for one task per node" 0 $?
 
 [ $fail = 0 ] || { echo "---- master.log"; tail -n 30 "$tmp/master.log"; echo "---- ssh.out"; cat "$tmp/ssh.out"; }
 exit $fail
