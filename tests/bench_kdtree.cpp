@@ -1,8 +1,11 @@
 // bench_kdtree.cpp: prints build time and kNN, capsule and cylinder query rates of the 4D
 // particle map (worker/kdtree.c) against brute force and against nanoflann with one 3D tree per
-// time slice (the obvious index for a discrete history), on clustered particles in 5 time slices. Usage: bench_kdtree [--quick]
+// time slice (the obvious index for a discrete history), on clustered particles in 5 time
+// slices. Every rate is the best of kReps runs in thread CPU time, ours and nanoflann's runs
+// interleaved, so that the ratios survive a shared machine.
+// Usage: bench_kdtree [--quick] [--knn]   (--knn: the kNN table only)
 #include <algorithm>
-#include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -20,13 +23,42 @@ namespace {
 constexpr int kSlices = 5;
 constexpr int kK = 8;
 constexpr size_t kQueries = 200000;
+constexpr int kReps = 5;
+constexpr int kMarchSteps = 32; // march points per ray, as a ray crosses a neighbourhood 16 times
 constexpr float kCapsuleLen = 0.5f; // a ray crossing a good part of the unit-sized cloud
 constexpr float kCapsuleR = 0.02f;
 
-double now_ms()
+double cpu_ms()
 {
-    using namespace std::chrono;
-    return duration<double, std::milli>(steady_clock::now().time_since_epoch()).count();
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return 1e3 * (double)ts.tv_sec + 1e-6 * (double)ts.tv_nsec;
+}
+
+// The best of kReps runs of each function in CPU ms, alternating which one goes first.
+template <class F, class G> void best_of(F f, G g, double *bf, double *bg)
+{
+    *bf = *bg = 1e300;
+    for (int r = 0; r < kReps; r++) {
+        for (int w = 0; w < 2; w++) {
+            double t = cpu_ms();
+            ((r + w) % 2 == 0) ? f() : g();
+            t = cpu_ms() - t;
+            double *b = ((r + w) % 2 == 0) ? bf : bg;
+            *b = std::min(*b, t);
+        }
+    }
+}
+
+template <class F> double best_of1(F f)
+{
+    double b = 1e300;
+    for (int r = 0; r < kReps; r++) {
+        double t = cpu_ms();
+        f();
+        b = std::min(b, cpu_ms() - t);
+    }
+    return b;
 }
 
 float unif(rng_t *r) { return (float)rng_uniform(r); }
@@ -191,173 +223,310 @@ size_t brute_cylinder(const Points &p, const float a[3], const float b[3], float
     return m;
 }
 
-// The second table's row: the renderer's eq. 3 cylinder inside one slice.
-struct CylRow {
-    size_t n, nc, nb, bad;
-    double qps, bqps, nf_qps, hits;
+// Renderer-like marches: kMarchSteps points P + i h d in one slice along a ray whose middle
+// passes near a particle, h half the median k-th neighbour distance (the default scene's march
+// step is about 0.45 of its k-th neighbour distance), so that consecutive queries share most
+// of their neighbours, as at the renderer's march points.
+std::vector<Query> make_march(const Points &p, size_t nrays, float h)
+{
+    std::vector<Query> qs(nrays * kMarchSteps);
+    rng_t r;
+    rng_init(&r, 44, p.x.size(), 0, 0);
+    for (size_t i = 0; i < nrays; i++) {
+        size_t j = (size_t)(rng_u64(&r) % p.x.size());
+        float c[3] = {p.x[j] + 0.02f * gauss(&r), p.y[j] + 0.02f * gauss(&r),
+                      p.z[j] + 0.02f * gauss(&r)};
+        int slice = (int)(rng_u64(&r) % kSlices);
+        float d[3] = {gauss(&r), gauss(&r), gauss(&r)};
+        float dl = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) + 1e-12f;
+        for (int s = 0; s < kMarchSteps; s++) {
+            Query &q = qs[i * kMarchSteps + (size_t)s];
+            float u = h * (float)(s - kMarchSteps / 2);
+            for (int a = 0; a < 3; a++) q.q[a] = c[a] + u * d[a] / dl;
+            q.slice = slice;
+        }
+    }
+    return qs;
+}
+
+struct Clouds {
+    SliceCloud c[kSlices];
+    std::vector<NfTree *> trees;
+    ~Clouds()
+    {
+        for (NfTree *tr : trees) delete tr;
+    }
 };
 
-CylRow run(size_t n, double *sink)
+void nf_build(const Points &p, Clouds *cl)
 {
-    Points p = make_points(n);
-    n = p.x.size();
-    std::vector<Query> qs = make_queries(p, kQueries);
+    for (NfTree *tr : cl->trees) delete tr;
+    cl->trees.clear();
+    for (int s = 0; s < kSlices; s++)
+        cl->trees.push_back(new NfTree(3, cl->c[s], nanoflann::KDTreeSingleIndexAdaptorParams(10)));
+    (void)p;
+}
 
-    double t = now_ms();
-    kdtree_t *kd = kdtree_new(p.x.data(), p.y.data(), p.z.data(), p.t.data(), n);
-    double build_ms = now_ms() - t;
-
+// Our kNN over a query list, cold (each query on its own) or warm (kdtree_knn_warm, restarted
+// at each ray's first point); the k-th d2 of each query is summed into *sink.
+void our_knn(const kdtree_t *kd, const std::vector<Query> &qs, bool warm, double *sink)
+{
     uint32_t idx[kK];
     float d2[kK];
-    t = now_ms();
+    double s = 0;
+    kdtree_warm_t w;
+    for (size_t i = 0; i < qs.size(); i++) {
+        float ts = slice_t(qs[i].slice);
+        int m;
+        if (warm) {
+            if (i % kMarchSteps == 0) kdtree_warm_reset(&w);
+            m = kdtree_knn_warm(kd, &w, qs[i].q, ts, ts, kK, idx, d2);
+        } else {
+            m = kdtree_knn(kd, qs[i].q, ts, ts, kK, idx, d2);
+        }
+        s += d2[m - 1];
+    }
+    *sink += s;
+}
+
+void nf_knn(const Clouds &cl, const std::vector<Query> &qs, double *sink)
+{
+    uint32_t idx[kK];
+    float d2[kK];
+    double s = 0;
     for (const Query &q : qs) {
-        float ts = slice_t(q.slice);
-        int m = kdtree_knn(kd, q.q, ts, ts, kK, idx, d2);
-        *sink += d2[m - 1];
+        size_t m = cl.trees[q.slice]->knnSearch(q.q, kK, idx, d2);
+        s += d2[m - 1];
     }
-    double knn_qps = kQueries / ((now_ms() - t) * 1e-3);
+    *sink += s;
+}
 
-    size_t hits = 0;
-    t = now_ms();
-    for (const Query &q : qs) hits += kdtree_capsule_count(kd, q.a, q.b, kCapsuleR, 0.0f, 1.0f);
-    double cap_qps = kQueries / ((now_ms() - t) * 1e-3);
-
-    // Brute force on a prefix of the queries, sized to a fixed amount of work, and checked
-    // against the tree on the same queries (indices and d2 must match exactly).
-    size_t nb = std::min(kQueries, std::max<size_t>(50, (size_t)(1.5e7 / (double)n)));
-    uint32_t bidx[kK];
-    float bd2[kK];
+// Queries whose kNN differs from nanoflann's (which breaks ties arbitrarily, so d2 lists are
+// compared, and indices where d2 is unique), among the first nmax of qs.
+size_t nf_disagree(const kdtree_t *kd, const Clouds &cl, const std::vector<Query> &qs, size_t nmax)
+{
+    uint32_t idx[kK], nidx[kK];
+    float d2[kK], nd2[kK];
     size_t bad = 0;
-    t = now_ms();
-    for (size_t i = 0; i < nb; i++) {
-        float ts = slice_t(qs[i].slice);
-        int m = brute_knn(p, qs[i].q, ts, ts, kK, bidx, bd2);
-        *sink += bd2[m - 1];
+    for (size_t i = 0; i < std::min(nmax, qs.size()); i++) {
+        const Query &q = qs[i];
+        float ts = slice_t(q.slice);
+        int mt = kdtree_knn(kd, q.q, ts, ts, kK, idx, d2);
+        size_t m = cl.trees[q.slice]->knnSearch(q.q, kK, nidx, nd2);
+        bool ok = (size_t)mt == m && std::memcmp(d2, nd2, m * sizeof *d2) == 0;
+        for (size_t j = 0; ok && j < m; j++) {
+            bool tied = (j > 0 && d2[j] == d2[j - 1]) || (j + 1 < m && d2[j] == d2[j + 1]);
+            ok = tied || idx[j] == cl.c[q.slice].gidx[nidx[j]];
+        }
+        bad += !ok;
     }
-    double bknn_qps = nb / ((now_ms() - t) * 1e-3);
-    t = now_ms();
-    for (size_t i = 0; i < nb; i++) *sink += (double)brute_capsule(p, qs[i].a, qs[i].b, kCapsuleR, 0.0f, 1.0f);
-    double bcap_qps = nb / ((now_ms() - t) * 1e-3);
-    for (size_t i = 0; i < nb; i++) {
-        float ts = slice_t(qs[i].slice);
-        int mb = brute_knn(p, qs[i].q, ts, ts, kK, bidx, bd2);
-        int mt = kdtree_knn(kd, qs[i].q, ts, ts, kK, idx, d2);
-        bad += mb != mt || std::memcmp(bidx, idx, sizeof idx) || std::memcmp(bd2, d2, sizeof d2);
-        bad += brute_capsule(p, qs[i].a, qs[i].b, kCapsuleR, 0.0f, 1.0f) !=
-               kdtree_capsule_count(kd, qs[i].a, qs[i].b, kCapsuleR, 0.0f, 1.0f);
-    }
+    return bad;
+}
 
-    SliceCloud clouds[kSlices];
+struct KnnRow {
+    size_t n;
+    double build, nf_build, knn, nf_knn, march, warm, nf_march; // ms, ms, then M queries/s
+    size_t bad_bf, nb, bad_nf, nnf, bad_warm;
+};
+
+// The kNN table's row: builds, random queries and marches, ours against nanoflann's.
+KnnRow knn_row(size_t n0, double *sink)
+{
+    Points p = make_points(n0);
+    size_t n = p.x.size();
+    KnnRow row{};
+    row.n = n;
+    std::vector<Query> qs = make_queries(p, kQueries);
+    Clouds cl;
     for (size_t i = 0; i < n; i++) {
-        SliceCloud &c = clouds[(int)std::lround(p.t[i] * 4.0f)];
+        SliceCloud &c = cl.c[(int)std::lround(p.t[i] * 4.0f)];
         c.xyz.insert(c.xyz.end(), {p.x[i], p.y[i], p.z[i]});
         c.gidx.push_back((uint32_t)i);
     }
-    t = now_ms();
-    std::vector<NfTree *> trees;
-    for (int s = 0; s < kSlices; s++)
-        trees.push_back(new NfTree(3, clouds[s], nanoflann::KDTreeSingleIndexAdaptorParams(10)));
-    double nf_build_ms = now_ms() - t;
-    uint32_t nidx[kK];
-    float nd2[kK];
-    t = now_ms();
-    for (const Query &q : qs) {
-        size_t m = trees[q.slice]->knnSearch(q.q, kK, nidx, nd2);
-        *sink += nd2[m - 1];
-    }
-    double nf_qps = kQueries / ((now_ms() - t) * 1e-3);
+    kdtree_t *kd = nullptr;
+    best_of(
+        [&] {
+            kdtree_free(kd);
+            kd = kdtree_new(p.x.data(), p.y.data(), p.z.data(), p.t.data(), n);
+        },
+        [&] { nf_build(p, &cl); }, &row.build, &row.nf_build);
 
-    // Cylinders as the renderer asks for them (kdtree_cylinder_count at t0 = t1 = the slice's
-    // time), on the same segments; each count is kept, and every one must equal nanoflann's.
-    // nanoflann's sphere holds ~100 times the cylinder's points, so at 1M points a prefix of the
-    // queries keeps its run to seconds; both trees answer that same prefix.
-    CylRow cr{};
-    size_t nc = std::min(kQueries, (size_t)(2e10 / (double)n));
-    cr.n = n, cr.nc = nc, cr.nb = std::min(nb, nc);
-    std::vector<uint32_t> ccount(nc), nccount(nc);
-    t = now_ms();
-    for (size_t i = 0; i < nc; i++) {
+    double ms, nf_ms;
+    best_of([&] { our_knn(kd, qs, false, sink); }, [&] { nf_knn(cl, qs, sink); }, &ms, &nf_ms);
+    row.knn = qs.size() / ms * 1e-3, row.nf_knn = qs.size() / nf_ms * 1e-3;
+
+    // The march step: half the median k-th neighbour distance of the random queries.
+    std::vector<float> rk;
+    uint32_t idx[kK], bidx[kK];
+    float d2[kK], bd2[kK];
+    for (size_t i = 0; i < 20000; i++) {
         float ts = slice_t(qs[i].slice);
-        ccount[i] = (uint32_t)kdtree_cylinder_count(kd, qs[i].a, qs[i].b, kCapsuleR, ts, ts);
+        int m = kdtree_knn(kd, qs[i].q, ts, ts, kK, idx, d2);
+        rk.push_back(std::sqrt(d2[m - 1]));
     }
-    cr.qps = nc / ((now_ms() - t) * 1e-3);
-    t = now_ms();
-    for (size_t i = 0; i < nc; i++) {
-        const Query &q = qs[i];
-        nccount[i] = (uint32_t)nf_cylinder_count(*trees[q.slice], clouds[q.slice], q.a, q.b,
-                                                 kCapsuleR);
+    std::nth_element(rk.begin(), rk.begin() + (long)rk.size() / 2, rk.end());
+    std::vector<Query> mq = make_march(p, kQueries / kMarchSteps, 0.5f * rk[rk.size() / 2]);
+    double warm_ms;
+    best_of([&] { our_knn(kd, mq, false, sink); }, [&] { nf_knn(cl, mq, sink); }, &ms, &nf_ms);
+    warm_ms = best_of1([&] { our_knn(kd, mq, true, sink); });
+    row.march = mq.size() / ms * 1e-3, row.nf_march = mq.size() / nf_ms * 1e-3;
+    row.warm = mq.size() / warm_ms * 1e-3;
+
+    // Exactness: brute force on a prefix of both query sets (indices and d2 bit for bit), the
+    // warm march against the cold one on every query, nanoflann on a sample.
+    row.nb = std::min(kQueries, std::max<size_t>(50, (size_t)(1.5e7 / (double)n)));
+    for (size_t i = 0; i < row.nb; i++) {
+        for (const Query *q : {&qs[i], &mq[i]}) {
+            float ts = slice_t(q->slice);
+            int mb = brute_knn(p, q->q, ts, ts, kK, bidx, bd2);
+            int mt = kdtree_knn(kd, q->q, ts, ts, kK, idx, d2);
+            row.bad_bf += mb != mt || std::memcmp(bidx, idx, sizeof idx) ||
+                          std::memcmp(bd2, d2, sizeof d2);
+        }
     }
-    cr.nf_qps = nc / ((now_ms() - t) * 1e-3);
-    for (size_t i = 0; i < nc; i++) {
-        cr.hits += ccount[i];
+    row.nb *= 2;
+    kdtree_warm_t w;
+    for (size_t i = 0; i < mq.size(); i++) {
+        float ts = slice_t(mq[i].slice);
+        if (i % kMarchSteps == 0) kdtree_warm_reset(&w);
+        int mw = kdtree_knn_warm(kd, &w, mq[i].q, ts, ts, kK, bidx, bd2);
+        int mt = kdtree_knn(kd, mq[i].q, ts, ts, kK, idx, d2);
+        row.bad_warm += mw != mt || std::memcmp(bidx, idx, sizeof idx) ||
+                        std::memcmp(bd2, d2, sizeof d2);
+    }
+    row.nnf = 20000;
+    row.bad_nf = nf_disagree(kd, cl, qs, row.nnf / 2) + nf_disagree(kd, cl, mq, row.nnf / 2);
+    kdtree_free(kd);
+    std::printf("%8zu %8.2f %8.2f %6.2f %8.3f %8.3f %6.2f %8.3f %8.3f %8.3f %6.2f %6.2f "
+                "%5zu/%zu %zu/%zu %zu/%zu\n",
+                row.n, row.build, row.nf_build, row.nf_build / row.build, row.knn, row.nf_knn,
+                row.knn / row.nf_knn, row.march, row.warm, row.nf_march, row.march / row.nf_march,
+                row.warm / row.nf_march, row.bad_bf, row.nb, row.bad_warm, mq.size(), row.bad_nf,
+                row.nnf);
+    std::fflush(stdout);
+    return row;
+}
+
+// The range table's row: capsules over all slices, and the renderer's eq. 3 cylinders inside
+// one slice (kdtree_cylinder_count at t0 = t1 = the slice's time) against nanoflann, on the
+// same segments. nanoflann's sphere holds ~100 times the cylinder's points, so large n use a
+// prefix of the queries; both trees answer that same prefix, and every count must be equal.
+void range_row(size_t n0, double *sink)
+{
+    Points p = make_points(n0);
+    size_t n = p.x.size();
+    std::vector<Query> qs = make_queries(p, kQueries);
+    qs.resize(std::min(kQueries, (size_t)(2e9 / (double)n)));
+    size_t nq = qs.size();
+    kdtree_t *kd = kdtree_new(p.x.data(), p.y.data(), p.z.data(), p.t.data(), n);
+    Clouds cl;
+    for (size_t i = 0; i < n; i++) {
+        SliceCloud &c = cl.c[(int)std::lround(p.t[i] * 4.0f)];
+        c.xyz.insert(c.xyz.end(), {p.x[i], p.y[i], p.z[i]});
+        c.gidx.push_back((uint32_t)i);
+    }
+    nf_build(p, &cl);
+
+    double hits = 0, cyl_hits = 0;
+    double cap_ms = best_of1([&] {
+        hits = 0;
+        for (const Query &q : qs) hits += (double)kdtree_capsule_count(kd, q.a, q.b, kCapsuleR, 0.0f, 1.0f);
+    });
+    std::vector<uint32_t> ccount(nq), nccount(nq);
+    double cyl_ms, nf_ms;
+    best_of(
+        [&] {
+            for (size_t i = 0; i < nq; i++) {
+                float ts = slice_t(qs[i].slice);
+                ccount[i] = (uint32_t)kdtree_cylinder_count(kd, qs[i].a, qs[i].b, kCapsuleR, ts, ts);
+            }
+        },
+        [&] {
+            for (size_t i = 0; i < nq; i++) {
+                const Query &q = qs[i];
+                nccount[i] = (uint32_t)nf_cylinder_count(*cl.trees[q.slice], cl.c[q.slice], q.a, q.b, kCapsuleR);
+            }
+        },
+        &cyl_ms, &nf_ms);
+    for (size_t i = 0; i < nq; i++) {
+        cyl_hits += ccount[i];
         if (ccount[i] == nccount[i]) continue;
         std::fflush(stdout);
         std::fprintf(stderr, "bench_kdtree: n %zu query %zu: cylinder count %u, nanoflann %u\n", n,
                      i, ccount[i], nccount[i]);
         std::abort();
     }
-    cr.hits /= (double)nc;
-    t = now_ms();
-    for (size_t i = 0; i < cr.nb; i++)
+    // Brute force once on a prefix sized to a fixed amount of work, checked against the tree.
+    size_t nb = std::min(nq, std::max<size_t>(50, (size_t)(1.5e7 / (double)n))), bad = 0;
+    double t = cpu_ms();
+    for (size_t i = 0; i < nb; i++) *sink += (double)brute_capsule(p, qs[i].a, qs[i].b, kCapsuleR, 0.0f, 1.0f);
+    double bcap_ms = cpu_ms() - t;
+    t = cpu_ms();
+    for (size_t i = 0; i < nb; i++)
         *sink += (double)brute_cylinder(p, qs[i].a, qs[i].b, kCapsuleR, slice_t(qs[i].slice));
-    cr.bqps = cr.nb / ((now_ms() - t) * 1e-3);
-    for (size_t i = 0; i < cr.nb; i++)
-        cr.bad += brute_cylinder(p, qs[i].a, qs[i].b, kCapsuleR, slice_t(qs[i].slice)) != ccount[i];
-    // nanoflann breaks ties arbitrarily, so compare d2 lists, and indices where d2 is unique.
-    size_t nf_bad = 0, nsample = std::min<size_t>(kQueries, 20000);
-    for (size_t i = 0; i < nsample; i++) {
-        const Query &q = qs[i];
-        float ts = slice_t(q.slice);
-        int mt = kdtree_knn(kd, q.q, ts, ts, kK, idx, d2);
-        size_t m = trees[q.slice]->knnSearch(q.q, kK, nidx, nd2);
-        bool ok = (size_t)mt == m && std::memcmp(d2, nd2, m * sizeof *d2) == 0;
-        for (size_t j = 0; ok && j < m; j++) {
-            bool tied = (j > 0 && d2[j] == d2[j - 1]) || (j + 1 < m && d2[j] == d2[j + 1]);
-            ok = tied || idx[j] == clouds[q.slice].gidx[nidx[j]];
-        }
-        nf_bad += !ok;
+    double bcyl_ms = cpu_ms() - t;
+    for (size_t i = 0; i < nb; i++) {
+        bad += brute_capsule(p, qs[i].a, qs[i].b, kCapsuleR, 0.0f, 1.0f) !=
+               kdtree_capsule_count(kd, qs[i].a, qs[i].b, kCapsuleR, 0.0f, 1.0f);
+        bad += brute_cylinder(p, qs[i].a, qs[i].b, kCapsuleR, slice_t(qs[i].slice)) != ccount[i];
     }
-    for (NfTree *tr : trees) delete tr;
     kdtree_free(kd);
-
-    std::printf("%8zu %9.1f %10.3f %10.3f %9.3f %9.3f %6.1f %9.1f %10.3f %6zu/%zu %6zu/%zu\n",
-                n, build_ms, knn_qps * 1e-6, cap_qps * 1e-6, bknn_qps * 1e-6,
-                bcap_qps * 1e-6, (double)hits / kQueries, nf_build_ms, nf_qps * 1e-6, bad,
-                nb, nf_bad, nsample);
+    std::printf("%8zu %8zu %10.4f %9.4f %7.1f %10.4f %9.4f %10.4f %7.2f %6.1f %6zu/%zu\n", n, nq,
+                nq / cap_ms * 1e-3, nb / bcap_ms * 1e-3, hits / (double)nq, nq / cyl_ms * 1e-3,
+                nb / bcyl_ms * 1e-3, nq / nf_ms * 1e-3, nf_ms / cyl_ms, cyl_hits / (double)nq,
+                bad, 2 * nb);
     std::fflush(stdout);
-    return cr;
 }
 
 } // namespace
 
 int main(int argc, char **argv)
 {
-    bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
-    std::printf("clustered points, %d time slices; %zu queries per row; kNN k=%d within one "
-                "slice;\ncapsule len %.2f r %.3f over all slices; rates in M queries/s; brute "
-                "force on a prefix (bad = disagreements)\n",
-                kSlices, kQueries, kK, kCapsuleLen, kCapsuleR);
-    std::printf("%8s %9s %10s %10s %9s %9s %6s %9s %10s %13s %13s\n", "n", "build_ms",
-                "knn_Mq/s", "caps_Mq/s", "bf_knn", "bf_caps", "hits", "nf_build", "nf_knn",
-                "bad_vs_bf", "bad_vs_nf");
-    double sink = 0;
+    bool quick = false, knn_only = false;
+    for (int i = 1; i < argc; i++) {
+        if (std::strcmp(argv[i], "--quick") == 0) {
+            quick = true;
+        } else if (std::strcmp(argv[i], "--knn") == 0) {
+            knn_only = true;
+        } else {
+            std::fprintf(stderr, "usage: bench_kdtree [--quick] [--knn]\n");
+            return 2;
+        }
+    }
     const size_t ns[] = {1000, 10000, 100000, 1000000};
-    std::vector<CylRow> cyl;
+    double sink = 0;
+    std::printf("kNN, k=%d within one of %d time slices of clustered points; best of %d runs in CPU "
+                "time, interleaved with nanoflann's\n(one 3D tree per slice, leaf size 10); build in "
+                "ms; rates in M queries/s; x/nf = nanoflann's build time / ours, or our rate / "
+                "nanoflann's;\n%zu random queries; %zu marches of %d points (step = half the median "
+                "k-th neighbour distance): cold = kdtree_knn,\nwarm = kdtree_knn_warm; bad = "
+                "disagreements with brute force (random and march prefixes), warm with cold, and "
+                "nanoflann\n",
+                kK, kSlices, kReps, kQueries, kQueries / kMarchSteps, kMarchSteps);
+    std::printf("%8s %8s %8s %6s %8s %8s %6s %8s %8s %8s %6s %6s %9s %9s %9s\n", "n", "build",
+                "nf_build", "x/nf", "knn", "nf_knn", "x/nf", "march", "warm", "nf_march", "cold/nf",
+                "warm/nf", "bad_bf", "bad_warm", "bad_nf");
     for (size_t n : ns) {
         if (quick && n > 100000) break;
-        cyl.push_back(run(n, &sink));
+        knn_row(n, &sink);
     }
-    std::printf("\ncylinders (the renderer's eq. 3 query) len %.2f r %.3f within one slice, on the "
-                "same segments\n(the first `queries` of them); nanoflann: radius search on the "
-                "slice's tree over the enclosing\nsphere plus the same exact test, equal counts "
-                "on every query (checked); cyl/nf = our rate / nanoflann's\n",
-                kCapsuleLen, kCapsuleR);
-    std::printf("%8s %8s %10s %9s %10s %7s %6s %13s\n", "n", "queries", "cyl_Mq/s", "bf_cyl",
-                "nf_cyl", "cyl/nf", "hits", "bad_vs_bf");
-    for (const CylRow &c : cyl)
-        std::printf("%8zu %8zu %10.4f %9.4f %10.4f %7.2f %6.1f %6zu/%zu\n", c.n, c.nc,
-                    c.qps * 1e-6, c.bqps * 1e-6, c.nf_qps * 1e-6, c.qps / c.nf_qps, c.hits,
-                    c.bad, c.nb);
+    if (!knn_only) {
+        std::printf("\nranges, segments of length %.2f, r %.3f through the random queries' points: "
+                    "capsules (kdtree_capsule_count) over all\nslices, and the renderer's eq. 3 "
+                    "cylinders (kdtree_cylinder_count) inside one slice; nanoflann: radius search "
+                    "on the\nslice's tree over the sphere enclosing the cylinder plus the same "
+                    "exact test (equal counts checked on every query);\ncyl/nf = our cylinder rate / "
+                    "nanoflann's; brute force once on a prefix; M queries/s, best of %d for ours and "
+                    "nanoflann's\n",
+                    kCapsuleLen, kCapsuleR, kReps);
+        std::printf("%8s %8s %10s %9s %7s %10s %9s %10s %7s %6s %13s\n", "n", "queries",
+                    "caps", "bf_caps", "hits", "cyl", "bf_cyl", "nf_cyl", "cyl/nf", "hits",
+                    "bad_vs_bf");
+        for (size_t n : ns) {
+            if (quick && n > 100000) break;
+            range_row(n, &sink);
+        }
+    }
     std::printf("(checksum %g)\n", sink);
     return 0;
 }

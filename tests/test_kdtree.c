@@ -131,9 +131,10 @@ static uint32_t s_bits(float f)
     return u;
 }
 
-/* Checks one kNN query against a full sort; scratch holds n candidates. */
+/* Checks one kNN query against a full sort; scratch holds n candidates. With w, the query is
+ * kdtree_knn_warm's with that warm start. */
 static void s_check_knn(const kdtree_t *kd, const pts_t *p, const float q[3], float t0, float t1,
-                        int k, cand_t *scratch)
+                        int k, cand_t *scratch, kdtree_warm_t *w)
 {
     size_t m = 0;
     for (size_t i = 0; i < p->n; i++) {
@@ -144,7 +145,7 @@ static void s_check_knn(const kdtree_t *kd, const pts_t *p, const float q[3], fl
     qsort(scratch, m, sizeof *scratch, s_cand_cmp);
     uint32_t idx[KMAX];
     float d2[KMAX];
-    int got = kdtree_knn(kd, q, t0, t1, k, idx, d2);
+    int got = w ? kdtree_knn_warm(kd, w, q, t0, t1, k, idx, d2) : kdtree_knn(kd, q, t0, t1, k, idx, d2);
     int want = (size_t)k < m ? k : (int)m;
     assert_int_equal(got, want);
     for (int i = 0; i < got; i++) {
@@ -236,7 +237,28 @@ static void s_run_queries(const pts_t *p, uint64_t seed, int discrete, float lo,
             for (int c = 0; c < 3; c++) q[c] = s_unif(&r, lo - 0.5f, hi + 0.5f);
         }
         s_window(&r, discrete, &t0, &t1);
-        s_check_knn(kd, p, q, t0, t1, ks[qi % 5], scratch);
+        s_check_knn(kd, p, q, t0, t1, ks[qi % 5], scratch, NULL);
+    }
+    /* Marches as the renderer makes them, warm-started: steps along a line from near a data
+     * point, of a random length up to a tenth of the box (sometimes 0: the same point again),
+     * with the window or k changed now and then mid-march (the warm start must then not
+     * carry over). */
+    for (int mi = 0; mi < nk / 20; mi++) {
+        kdtree_warm_t w;
+        kdtree_warm_reset(&w);
+        float q[3], d[3] = {s_gauss(&r), s_gauss(&r), s_gauss(&r)}, t0, t1;
+        size_t j = p->n > 0 ? (size_t)(rng_u64(&r) % p->n) : 0;
+        for (int c = 0; c < 3; c++)
+            q[c] = p->n > 0 ? (c == 0 ? p->x[j] : c == 1 ? p->y[j] : p->z[j]) : 0.0f;
+        float h = mi % 9 == 0 ? 0.0f : s_unif(&r, 0.0f, 0.1f * (hi - lo));
+        int k = ks[mi % 5];
+        s_window(&r, discrete, &t0, &t1);
+        for (int st = 0; st < 20; st++) {
+            if (st % 7 == 6) s_window(&r, discrete, &t0, &t1);
+            if (st % 11 == 10) k = ks[(mi + st) % 5];
+            s_check_knn(kd, p, q, t0, t1, k, scratch, &w);
+            for (int c = 0; c < 3; c++) q[c] += h * d[c];
+        }
     }
     static const float rs[] = {0.0f, 0.01f, 0.05f, 0.2f, 1.0f};
     for (int qi = 0; qi < nc; qi++) {
@@ -404,6 +426,41 @@ static void test_enclosing_and_determinism(void **state)
     s_pts_free(&p);
 }
 
+/* A warm start left over from another tree (or another window) must not change any result:
+ * its indices may not even exist in the new tree. */
+static void test_warm_stale(void **state)
+{
+    (void)state;
+    pts_t pa = s_clustered(9, 5000, 1), pb = s_uniform(10, 300, 1);
+    kdtree_t *ka = kdtree_new(pa.x, pa.y, pa.z, pa.t, pa.n);
+    kdtree_t *kb = kdtree_new(pb.x, pb.y, pb.z, pb.t, pb.n);
+    cand_t *scratch = xmalloc(pa.n * sizeof *scratch);
+    rng_t r;
+    rng_init(&r, 11, 0, 0, 0);
+    for (int i = 0; i < 300; i++) {
+        kdtree_warm_t w;
+        kdtree_warm_reset(&w);
+        float q[3] = {s_unif(&r, 0, 1), s_unif(&r, 0, 1), s_unif(&r, 0, 1)};
+        float ts = s_slice_t(i % NSLICE);
+        s_check_knn(ka, &pa, q, ts, ts, 8, scratch, &w);
+        /* The same window and k on the other tree, then corrupted records: indices past the
+         * tree's end, and all k set to the nearest point, whose bound then holds fewer than k
+         * points and the search must start again. */
+        s_check_knn(kb, &pb, q, ts, ts, 8, scratch, &w);
+        w.kd = ka;
+        for (int j = 0; j < KDTREE_WARM_MAX; j++) w.idx[j] = (uint32_t)(rng_u64(&r) % (2 * pa.n));
+        s_check_knn(ka, &pa, q, ts, ts, 8, scratch, &w);
+        uint32_t near = scratch[0].idx;
+        for (int j = 0; j < KDTREE_WARM_MAX; j++) w.idx[j] = near;
+        s_check_knn(ka, &pa, q, ts, ts, 8, scratch, &w);
+    }
+    free(scratch);
+    kdtree_free(ka);
+    kdtree_free(kb);
+    s_pts_free(&pa);
+    s_pts_free(&pb);
+}
+
 static void test_segment_setup(void **state)
 {
     (void)state;
@@ -430,6 +487,7 @@ int main(void)
         cmocka_unit_test(test_clustered_continuous),
         cmocka_unit_test(test_lattice_ties),
         cmocka_unit_test(test_enclosing_and_determinism),
+        cmocka_unit_test(test_warm_stale),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

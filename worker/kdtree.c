@@ -5,15 +5,20 @@
 #include "common/xalloc.h"
 #include <assert.h>
 #include <math.h>
+#if defined(__SSE__)
+#include <xmmintrin.h>
+#endif
 #include <stdlib.h>
 #include <string.h>
 
 /* At most this many points per leaf: a leaf scan is a tight loop over contiguous floats, so
  * small leaves buy little more pruning than they cost in node visits. */
-#define KD_LEAF 12
+#ifndef KD_LEAF
+#define KD_LEAF 48
+#endif
 /* Every split keeps at least a quarter of its range on each side, so the depth is below
- * log_{4/3}(2^32) = 78 and a depth-first traversal never holds more than depth + 1 pending
- * nodes. */
+ * log_{4/3}(2^32) + a few = 80 and a depth-first traversal never holds more than depth + 1
+ * pending nodes. */
 #define KD_STACK 128
 
 typedef struct {
@@ -26,89 +31,105 @@ struct kdtree {
     size_t n;
     float *x, *y, *z, *t; /* coordinates in tree order */
     uint32_t *idx; /* original index of each tree-order point */
+    uint32_t *pos; /* tree position of each original index (idx's inverse) */
     s_node *nodes;
     uint32_t nnodes;
 };
 
-static void s_swap(kdtree_t *kd, size_t i, size_t j)
-{
-    float f;
-    uint32_t u;
-    f = kd->x[i], kd->x[i] = kd->x[j], kd->x[j] = f;
-    f = kd->y[i], kd->y[i] = kd->y[j], kd->y[j] = f;
-    f = kd->z[i], kd->z[i] = kd->z[j], kd->z[j] = f;
-    f = kd->t[i], kd->t[i] = kd->t[j], kd->t[j] = f;
-    u = kd->idx[i], kd->idx[i] = kd->idx[j], kd->idx[j] = u;
-}
+/* A point while the tree is built: its four coordinates and original index side by side, so
+ * that partitioning moves one 20-byte record per swap instead of touching five arrays. The
+ * finished order is scattered into the structure-of-arrays storage the queries read. */
+typedef struct {
+    float c[4];
+    uint32_t idx;
+} s_pt;
 
-/* Hoare/Wirth selection on the key array: afterwards position k holds the element of rank k
- * in [lo, hi], everything before it is <= and everything after it >=. Hoare partitioning
- * splits runs of equal keys evenly, so coincident points cannot make it quadratic. The points
- * are moved physically (all five arrays) so that every pass reads memory sequentially. */
-static void s_select(kdtree_t *kd, const float *key, ptrdiff_t lo, ptrdiff_t hi, ptrdiff_t k)
+/* Hoare partition of [lo, hi) by key < v (le = 0) or key <= v (le = 1): returns p with the
+ * keys of [lo, p) passing and those of [p, hi) failing. */
+static size_t s_partition(s_pt *pt, size_t lo, size_t hi, int axis, float v, int le)
 {
-    while (hi > lo) {
-        float p0 = key[lo], p1 = key[lo + (hi - lo) / 2], p2 = key[hi];
-        float piv = p0 < p1 ? (p1 < p2 ? p1 : (p0 < p2 ? p2 : p0))
-                            : (p0 < p2 ? p0 : (p1 < p2 ? p2 : p1));
-        ptrdiff_t i = lo, j = hi;
-        while (i <= j) {
-            while (key[i] < piv) i++;
-            while (key[j] > piv) j--;
-            if (i <= j) {
-                s_swap(kd, (size_t)i, (size_t)j);
-                i++;
-                j--;
-            }
-        }
-        if (k <= j)
-            hi = j;
-        else if (k >= i)
-            lo = i;
-        else
-            return;
+    size_t i = lo, j = hi;
+    for (;;) {
+        while (i < j && (le ? pt[i].c[axis] <= v : pt[i].c[axis] < v)) i++;
+        while (i < j && !(le ? pt[j - 1].c[axis] <= v : pt[j - 1].c[axis] < v)) j--;
+        if (i >= j) return i;
+        s_pt tmp = pt[i];
+        pt[i] = pt[j - 1];
+        pt[j - 1] = tmp;
+        i++;
+        j--;
     }
 }
 
-/* Partitions [begin, end) at the median on key and returns the split position. When the
- * median sits in a run of equal keys, the split moves to the nearer end of the run if that
- * leaves at least a quarter on each side: discrete time slices (and lattice coordinates) then
- * never straddle two children, so a one-slice query does not scan other slices' points. */
-static uint32_t s_split(kdtree_t *kd, const float *key, uint32_t begin, uint32_t end)
+/* The median of a fixed sample of [lo, hi) on one axis: evenly spaced positions, so the same
+ * input always gives the same pivot and hence the same tree. */
+static float s_pivot(const s_pt *pt, size_t lo, size_t hi, int axis)
 {
-    uint32_t n = end - begin, mid = begin + n / 2;
-    s_select(kd, key, begin, (ptrdiff_t)end - 1, mid);
-    float v = key[mid];
-    uint32_t lo = mid, hi = mid + 1;
-    for (uint32_t i = mid; i-- > begin;)
-        if (key[i] == v) s_swap(kd, i, --lo);
-    for (uint32_t i = mid + 1; i < end; i++)
-        if (key[i] == v) s_swap(kd, i, hi++);
-    uint32_t qlo = begin + n / 4, qhi = end - n / 4;
-    int lo_ok = lo > begin && lo >= qlo, hi_ok = hi < end && hi <= qhi;
-    if (lo_ok && (!hi_ok || mid - lo <= hi - mid)) return lo;
-    if (hi_ok) return hi;
-    return mid;
+    size_t m = hi - lo;
+    int ns = m >= 1024 ? 31 : (m >= 128 ? 15 : (m >= 7 ? 7 : (int)m));
+    float s[31];
+    for (int i = 0; i < ns; i++) {
+        float v = pt[lo + (size_t)(2 * i + 1) * m / (size_t)(2 * ns)].c[axis];
+        int j = i;
+        while (j > 0 && s[j - 1] > v) {
+            s[j] = s[j - 1];
+            j--;
+        }
+        s[j] = v;
+    }
+    return s[ns / 2];
 }
 
-static void s_bound(const kdtree_t *kd, s_node *nd)
+/* Partitions [begin, end) on one axis and returns the split position, which lies in the
+ * middle half [begin + n/4, end - n/4]. Instead of selecting the exact median it partitions
+ * around sample medians until a partition boundary falls into that window (usually one pass).
+ * Every boundary it can return has keys < v on its left and >= v on its right, so a run of
+ * equal keys never straddles two children (discrete time slices and lattice coordinates stay
+ * whole, and a one-slice query does not scan other slices' points), unless a single run covers
+ * the whole window; then the split is its middle. */
+static size_t s_split(s_pt *pt, size_t begin, size_t end, int axis)
 {
-    const float *c[4] = {kd->x, kd->y, kd->z, kd->t};
-    for (int a = 0; a < 4; a++) {
-        float lo = c[a][nd->begin], hi = lo;
-        for (uint32_t i = nd->begin + 1; i < nd->end; i++) {
-            float v = c[a][i];
-            lo = v < lo ? v : lo;
-            hi = v > hi ? v : hi;
+    size_t n = end - begin, mid = begin + n / 2;
+    size_t qlo = begin + n / 4, qhi = end - n / 4;
+    size_t lo = begin, hi = end;
+    for (;;) {
+        float v = s_pivot(pt, lo, hi, axis);
+        size_t p = s_partition(pt, lo, hi, axis, v, 0);
+        if (p > qhi) {
+            hi = p; /* v is in [p, hi), so the range shrinks */
+            continue;
         }
-        nd->lo[a] = lo;
-        nd->hi[a] = hi;
+        size_t q = s_partition(pt, p, hi, axis, v, 1); /* [p, q) == v: at least v itself */
+        int p_ok = p >= qlo, q_ok = q <= qhi;
+        if (p_ok && (!q_ok || mid - p <= q - mid)) return p;
+        if (q_ok && q >= qlo) return q;
+        if (q < qlo) {
+            lo = q;
+            continue;
+        }
+        return mid;
     }
+}
+
+static void s_bound(const s_pt *pt, s_node *nd)
+{
+    float lo[4], hi[4];
+    for (int a = 0; a < 4; a++) lo[a] = hi[a] = pt[nd->begin].c[a];
+    for (uint32_t i = nd->begin + 1; i < nd->end; i++) {
+        for (int a = 0; a < 4; a++) {
+            float v = pt[i].c[a];
+            lo[a] = v < lo[a] ? v : lo[a];
+            hi[a] = v > hi[a] ? v : hi[a];
+        }
+    }
+    memcpy(nd->lo, lo, sizeof lo);
+    memcpy(nd->hi, hi, sizeof hi);
 }
 
 /* Builds the subtree over [begin, end) and returns its node id. Recursion is safe: the
  * depth is bounded as for KD_STACK. */
-static uint32_t s_build(kdtree_t *kd, uint32_t begin, uint32_t end, uint32_t cap, float tscale)
+static uint32_t s_build(kdtree_t *kd, s_pt *pt, uint32_t begin, uint32_t end, uint32_t cap,
+                        float tscale)
 {
     uint32_t id = kd->nnodes++;
     assert(id < cap);
@@ -117,7 +138,7 @@ static uint32_t s_build(kdtree_t *kd, uint32_t begin, uint32_t end, uint32_t cap
     nd->begin = begin;
     nd->end = end;
     nd->right = 0;
-    s_bound(kd, nd);
+    s_bound(pt, nd);
     if (end - begin <= KD_LEAF) return id;
     /* The axis of largest spread, with t measured in tscale units (see kdtree_new). Strict >
      * keeps the lowest axis on ties, so with a single time step t (spread 0) is never chosen
@@ -128,10 +149,9 @@ static uint32_t s_build(kdtree_t *kd, uint32_t begin, uint32_t end, uint32_t cap
         float sp = (nd->hi[a] - nd->lo[a]) * (a == 3 ? tscale : 1.0f);
         if (sp > best) best = sp, axis = a;
     }
-    const float *key[4] = {kd->x, kd->y, kd->z, kd->t};
-    uint32_t mid = s_split(kd, key[axis], begin, end);
-    s_build(kd, begin, mid, cap, tscale);
-    uint32_t r = s_build(kd, mid, end, cap, tscale);
+    uint32_t mid = (uint32_t)s_split(pt, begin, end, axis);
+    s_build(kd, pt, begin, mid, cap, tscale);
+    uint32_t r = s_build(kd, pt, mid, end, cap, tscale);
     kd->nodes[id].right = r;
     return id;
 }
@@ -141,22 +161,14 @@ static uint32_t s_build(kdtree_t *kd, uint32_t begin, uint32_t end, uint32_t cap
  * extent. Most queries cover one time step, and a leaf mixing m steps scans m times the
  * points it needs; the weight makes the top levels separate the renderer's few discrete steps
  * first, so that one 4D tree behaves like a separate 3D tree per time step (the obvious
- * index for a discrete history) without keeping several trees. */
+ * index for a discrete history) without keeping several trees. The extents are the root's
+ * bounding box. */
 #define KD_TIME_WEIGHT 8.0f
 
-static float s_time_scale(const float *x, const float *y, const float *z, const float *t,
-                          size_t n)
+static float s_time_scale(const s_node *root)
 {
-    const float *c[4] = {x, y, z, t};
     float ext[4];
-    for (int a = 0; a < 4; a++) {
-        float lo = c[a][0], hi = lo;
-        for (size_t i = 1; i < n; i++) {
-            lo = c[a][i] < lo ? c[a][i] : lo;
-            hi = c[a][i] > hi ? c[a][i] : hi;
-        }
-        ext[a] = hi - lo;
-    }
+    for (int a = 0; a < 4; a++) ext[a] = root->hi[a] - root->lo[a];
     float e = ext[0] > ext[1] ? ext[0] : ext[1];
     e = e > ext[2] ? e : ext[2];
     if (!(ext[3] > 0.0f) || !(e > 0.0f)) return 1.0f;
@@ -169,22 +181,34 @@ kdtree_t *kdtree_new(const float *x, const float *y, const float *z, const float
     kdtree_t *kd = xcalloc(1, sizeof *kd);
     kd->n = n;
     if (n == 0) return kd;
-    kd->x = xmalloc(n * sizeof *kd->x);
-    kd->y = xmalloc(n * sizeof *kd->y);
-    kd->z = xmalloc(n * sizeof *kd->z);
-    kd->t = xmalloc(n * sizeof *kd->t);
-    kd->idx = xmalloc(n * sizeof *kd->idx);
-    memcpy(kd->x, x, n * sizeof *x);
-    memcpy(kd->y, y, n * sizeof *y);
-    memcpy(kd->z, z, n * sizeof *z);
-    memcpy(kd->t, t, n * sizeof *t);
-    for (size_t i = 0; i < n; i++) kd->idx[i] = (uint32_t)i;
+    s_pt *pt = xmalloc(n * sizeof *pt);
+    for (size_t i = 0; i < n; i++) {
+        pt[i].c[0] = x[i], pt[i].c[1] = y[i], pt[i].c[2] = z[i], pt[i].c[3] = t[i];
+        pt[i].idx = (uint32_t)i;
+    }
     /* Every split of more than KD_LEAF points leaves at least a quarter, (KD_LEAF + 1) / 4, on
      * each side, which bounds the leaf count and so the node count (2 * leaves - 1). */
     size_t cap = n <= KD_LEAF ? 1 : 2 * (n / ((KD_LEAF + 1) / 4)) + 1;
     kd->nodes = xmalloc(cap * sizeof *kd->nodes);
-    s_build(kd, 0, (uint32_t)n, (uint32_t)cap, s_time_scale(x, y, z, t, n));
+    s_node root;
+    root.begin = 0;
+    root.end = (uint32_t)n;
+    s_bound(pt, &root);
+    s_build(kd, pt, 0, (uint32_t)n, (uint32_t)cap, s_time_scale(&root));
     kd->nodes = xrealloc(kd->nodes, kd->nnodes * sizeof *kd->nodes);
+    /* 3 spare slots at the end for s_leaf_dist2's four-wide reads. */
+    kd->x = xcalloc(n + 3, sizeof *kd->x);
+    kd->y = xcalloc(n + 3, sizeof *kd->y);
+    kd->z = xcalloc(n + 3, sizeof *kd->z);
+    kd->t = xcalloc(n + 3, sizeof *kd->t);
+    kd->idx = xmalloc(n * sizeof *kd->idx);
+    kd->pos = xmalloc(n * sizeof *kd->pos);
+    for (size_t i = 0; i < n; i++) {
+        kd->x[i] = pt[i].c[0], kd->y[i] = pt[i].c[1], kd->z[i] = pt[i].c[2];
+        kd->t[i] = pt[i].c[3], kd->idx[i] = pt[i].idx;
+        kd->pos[pt[i].idx] = (uint32_t)i;
+    }
+    free(pt);
     return kd;
 }
 
@@ -196,6 +220,7 @@ void kdtree_free(kdtree_t *kd)
     free(kd->z);
     free(kd->t);
     free(kd->idx);
+    free(kd->pos);
     free(kd->nodes);
     free(kd);
 }
@@ -226,7 +251,10 @@ static inline float s_box_dist2(const s_node *nd, const float p[3])
 {
     float s = 0.0f;
     for (int a = 0; a < 3; a++) {
-        float v = p[a] < nd->lo[a] ? nd->lo[a] - p[a] : (p[a] > nd->hi[a] ? p[a] - nd->hi[a] : 0.0f);
+        /* At most one of u, w is positive (lo <= hi), and the sign of a float difference is
+         * exact, so v is exactly the distance term the branchy form would pick. */
+        float u = nd->lo[a] - p[a], w = p[a] - nd->hi[a];
+        float v = (u > 0.0f ? u : 0.0f) + (w > 0.0f ? w : 0.0f);
         s += v * v;
     }
     return s;
@@ -238,32 +266,137 @@ static inline int s_less(float da, uint32_t ia, float db, uint32_t ib)
     return da < db || (da == db && ia < ib);
 }
 
-/* Max-heap on (d2, index) kept in the caller's output arrays. */
-static void s_sift_down(float *d, uint32_t *id, int cnt, int i)
+/* Four floats at once: GCC and Clang map this onto SSE (or NEON), and the arithmetic is the
+ * same IEEE single precision as kdtree_dist2's, lane by lane, so the results agree bit for bit. */
+typedef float s_v4 __attribute__((vector_size(16)));
+typedef int32_t s_i4 __attribute__((vector_size(16)));
+
+static inline s_v4 s_load4(const float *f)
 {
-    for (;;) {
-        int m = 2 * i + 1;
-        if (m >= cnt) return;
-        if (m + 1 < cnt && s_less(d[m], id[m], d[m + 1], id[m + 1])) m++;
-        if (!s_less(d[i], id[i], d[m], id[m])) return;
-        float fd = d[i];
-        d[i] = d[m], d[m] = fd;
-        uint32_t u = id[i];
-        id[i] = id[m], id[m] = u;
-        i = m;
-    }
+    s_v4 v;
+    memcpy(&v, f, sizeof v);
+    return v;
 }
 
-static void s_sift_up(float *d, uint32_t *id, int i)
+static inline unsigned s_movemask(s_i4 m)
 {
-    while (i > 0) {
-        int p = (i - 1) / 2;
-        if (!s_less(d[p], id[p], d[i], id[i])) return;
-        float fd = d[i];
-        d[i] = d[p], d[p] = fd;
-        uint32_t u = id[i];
-        id[i] = id[p], id[p] = u;
-        i = p;
+#if defined(__SSE__)
+    return (unsigned)_mm_movemask_ps((__m128)m);
+#else
+    return (unsigned)((m[0] & 1) | (m[1] & 2) | (m[2] & 4) | (m[3] & 8));
+#endif
+}
+
+/* d2 from p to the m <= 64 points from tree position b into dd[0 .. m), four at a time, each
+ * summed as in kdtree_dist2; points outside [t0, t1] (checked only if check_t) get NaN, which
+ * fails every comparison. Returns the bit mask of the points with d2 <= lim. Reads up to 3
+ * points past the leaf: the coordinate arrays carry 3 spare slots, and the mask drops them. */
+static inline uint64_t s_leaf_dist2(const kdtree_t *kd, uint32_t b, uint32_t m, const float p[3],
+                                    float t0, float t1, int check_t, float lim, float *dd)
+{
+    s_v4 px = {p[0], p[0], p[0], p[0]}, py = {p[1], p[1], p[1], p[1]};
+    s_v4 pz = {p[2], p[2], p[2], p[2]}, vl = {lim, lim, lim, lim};
+    s_v4 vt0 = {t0, t0, t0, t0}, vt1 = {t1, t1, t1, t1};
+    s_i4 nan = {0x7fc00000, 0x7fc00000, 0x7fc00000, 0x7fc00000};
+    uint64_t mask = 0;
+    for (uint32_t j = 0; j < m; j += 4) {
+        s_v4 d0 = s_load4(kd->x + b + j) - px, d1 = s_load4(kd->y + b + j) - py;
+        s_v4 d2 = s_load4(kd->z + b + j) - pz;
+        s_v4 d = d0 * d0 + d1 * d1 + d2 * d2;
+        if (check_t) {
+            s_v4 t = s_load4(kd->t + b + j);
+            s_i4 in = (t >= vt0) & (t <= vt1), di;
+            memcpy(&di, &d, sizeof di);
+            di = (di & in) | (nan & ~in);
+            memcpy(&d, &di, sizeof d);
+        }
+        memcpy(dd + j, &d, sizeof d);
+        mask |= (uint64_t)s_movemask(d <= vl) << j;
+    }
+    return m < 64 ? mask & ((UINT64_C(1) << m) - 1) : mask;
+}
+
+/* The k best points on (d2, index) among those with d2 <= bound2, kept sorted in the caller's
+ * output arrays: k is small (the renderer's 8), so an insertion into a sorted array costs a few
+ * moves and the worst entry is always at [k - 1]. Returns how many it found; when that is k,
+ * they are the k nearest of the whole window whatever bound2 was (see kdtree_knn_warm).
+ *
+ * Pruning is exact: lim is bound2 while fewer than k points are held and the worst held d2
+ * afterwards (never more than bound2). A box whose distance exceeds lim holds no point with
+ * d2 <= lim, because s_box_dist2 never exceeds a contained point's d2, and such a point could
+ * not rank ahead of the worst held one (its d2 is strictly larger); only strictly farther boxes
+ * are pruned, since a box at exactly lim may hold a tie with a smaller index. */
+static int s_knn(const kdtree_t *kd, const float p[3], float t0, float t1, int k, float bound2,
+                 uint32_t *oi, float *od)
+{
+    struct {
+        uint32_t node;
+        float d2;
+    } stack[KD_STACK];
+    const s_node *nodes = kd->nodes;
+    float lim = bound2;
+    int sp = 0, cnt = 0;
+    if (s_time_misses(&nodes[0], t0, t1) || s_box_dist2(&nodes[0], p) > lim) return 0;
+    uint32_t ni = 0;
+    for (;;) {
+        const s_node *nd = &nodes[ni];
+        if (nd->right != 0) {
+            /* Descend into the nearer live child at once; keep the farther one for later. */
+            uint32_t c0 = ni + 1, c1 = nd->right;
+            int l0 = !s_time_misses(&nodes[c0], t0, t1), l1 = !s_time_misses(&nodes[c1], t0, t1);
+            float d0 = l0 ? s_box_dist2(&nodes[c0], p) : 0.0f;
+            float d1 = l1 ? s_box_dist2(&nodes[c1], p) : 0.0f;
+            l0 = l0 && d0 <= lim;
+            l1 = l1 && d1 <= lim;
+            if (l1 && (!l0 || d1 < d0)) {
+                uint32_t cu = c0;
+                float du = d0;
+                int lu = l0;
+                c0 = c1, d0 = d1, l0 = l1;
+                c1 = cu, d1 = du, l1 = lu;
+            }
+            if (l0) {
+                if (l1) {
+                    assert(sp < KD_STACK);
+                    stack[sp].node = c1;
+                    stack[sp++].d2 = d1;
+                }
+                ni = c0;
+                continue;
+            }
+        } else {
+            uint32_t b = nd->begin, m = nd->end - b;
+            float dd[KD_LEAF + 3];
+            uint64_t mask = s_leaf_dist2(kd, b, m, p, t0, t1,
+                                         !(nd->lo[3] >= t0 && nd->hi[3] <= t1), lim, dd);
+            for (; mask; mask &= mask - 1) {
+                uint32_t j = (uint32_t)__builtin_ctzll(mask);
+                float d = dd[j];
+                if (!(d <= lim)) continue; /* lim has shrunk since the mask was taken */
+                uint32_t id = kd->idx[b + j];
+                int q;
+                if (cnt < k) {
+                    q = cnt++;
+                } else {
+                    if (!s_less(d, id, od[k - 1], oi[k - 1])) continue;
+                    q = k - 1;
+                }
+                while (q > 0 && s_less(d, id, od[q - 1], oi[q - 1])) {
+                    od[q] = od[q - 1];
+                    oi[q] = oi[q - 1];
+                    q--;
+                }
+                od[q] = d;
+                oi[q] = id;
+                if (cnt == k) lim = od[k - 1];
+            }
+        }
+        /* The next pending node still within reach (lim may have shrunk since it was pushed). */
+        do {
+            if (sp == 0) return cnt;
+            sp--;
+        } while (stack[sp].d2 > lim);
+        ni = stack[sp].node;
     }
 }
 
@@ -271,66 +404,43 @@ int kdtree_knn(const kdtree_t *kd, const float p[3], float t0, float t1, int k,
                uint32_t *out_idx, float *out_d2)
 {
     if (!kd || kd->nnodes == 0 || k <= 0 || !(t0 <= t1)) return 0;
-    struct {
-        uint32_t node;
-        float d2;
-    } stack[KD_STACK];
-    const s_node *nodes = kd->nodes;
-    int sp = 0, cnt = 0;
-    if (s_time_misses(&nodes[0], t0, t1)) return 0;
-    stack[sp].node = 0;
-    stack[sp++].d2 = s_box_dist2(&nodes[0], p);
-    while (sp > 0) {
-        sp--;
-        /* Only strictly farther boxes are pruned: a box at exactly the worst d2 may still hold
-         * a tie with a smaller index, which ranks ahead of the current worst. */
-        if (cnt == k && stack[sp].d2 > out_d2[0]) continue;
-        uint32_t ni = stack[sp].node;
-        const s_node *nd = &nodes[ni];
-        if (nd->right == 0) {
-            for (uint32_t i = nd->begin; i < nd->end; i++) {
-                float ti = kd->t[i];
-                if (ti < t0 || ti > t1) continue;
-                float d = kdtree_dist2(p, kd->x[i], kd->y[i], kd->z[i]);
-                uint32_t id = kd->idx[i];
-                if (cnt < k) {
-                    out_d2[cnt] = d;
-                    out_idx[cnt] = id;
-                    s_sift_up(out_d2, out_idx, cnt++);
-                } else if (s_less(d, id, out_d2[0], out_idx[0])) {
-                    out_d2[0] = d;
-                    out_idx[0] = id;
-                    s_sift_down(out_d2, out_idx, cnt, 0);
-                }
-            }
-            continue;
-        }
-        uint32_t c[2] = {ni + 1, nd->right};
-        float cd[2];
-        int live[2];
-        for (int j = 0; j < 2; j++) {
-            live[j] = !s_time_misses(&nodes[c[j]], t0, t1);
-            cd[j] = live[j] ? s_box_dist2(&nodes[c[j]], p) : 0.0f;
-            if (live[j] && cnt == k && cd[j] > out_d2[0]) live[j] = 0;
-        }
-        /* Push the far child first so the near one is searched first and tightens the bound. */
-        int near = cd[1] < cd[0];
-        for (int j = 0; j < 2; j++) {
-            int w = j == 0 ? !near : near;
-            if (!live[w]) continue;
-            assert(sp < KD_STACK);
-            stack[sp].node = c[w];
-            stack[sp++].d2 = cd[w];
+    return s_knn(kd, p, t0, t1, k, INFINITY, out_idx, out_d2);
+}
+
+void kdtree_warm_reset(kdtree_warm_t *w)
+{
+    w->kd = NULL;
+    w->k = 0;
+}
+
+/* Exact for any bound: s_knn returns the k best points with d2 <= bound2, and when it finds k
+ * of them every point it did not return has d2 > bound2 >= the k-th d2 it did return, or was
+ * outranked, so they are the k nearest overall; when it finds fewer, the query is repeated
+ * without a bound. The bound is the largest d2 from p to the previous query's k neighbours,
+ * computed by the search's own kdtree_dist2: those k points lie in the window (same tree and
+ * window) at d2 <= bound2, so the repeat never happens in a real march. */
+int kdtree_knn_warm(const kdtree_t *kd, kdtree_warm_t *w, const float p[3], float t0, float t1,
+                    int k, uint32_t *out_idx, float *out_d2)
+{
+    if (!kd || kd->nnodes == 0 || k <= 0 || !(t0 <= t1)) return 0;
+    float bound2 = INFINITY;
+    if (w->kd == kd && w->k == k && w->t0 == t0 && w->t1 == t1) {
+        bound2 = 0.0f;
+        for (int j = 0; j < k; j++) {
+            /* idx < n only guards memory: exactness does not depend on the bound. */
+            uint32_t i = w->idx[j] < kd->n ? kd->pos[w->idx[j]] : 0;
+            float d = kdtree_dist2(p, kd->x[i], kd->y[i], kd->z[i]);
+            bound2 = d > bound2 ? d : bound2;
         }
     }
-    for (int m = cnt - 1; m > 0; m--) {
-        float fd = out_d2[0];
-        out_d2[0] = out_d2[m], out_d2[m] = fd;
-        uint32_t u = out_idx[0];
-        out_idx[0] = out_idx[m], out_idx[m] = u;
-        s_sift_down(out_d2, out_idx, m, 0);
-    }
-    return cnt;
+    int n = s_knn(kd, p, t0, t1, k, bound2, out_idx, out_d2);
+    if (n < k && bound2 < INFINITY) n = s_knn(kd, p, t0, t1, k, INFINITY, out_idx, out_d2);
+    w->kd = kd;
+    w->t0 = t0, w->t1 = t1;
+    /* Fewer than k in the window, or k too large to keep: nothing to pass on. */
+    w->k = n == k && k <= KDTREE_WARM_MAX ? k : 0;
+    if (w->k) memcpy(w->idx, out_idx, (size_t)k * sizeof *out_idx);
+    return n;
 }
 
 /* Whether all 8 spatial corners of the box lie within sqrt(rin2) of the segment (and, for a

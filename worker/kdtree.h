@@ -31,6 +31,26 @@ size_t kdtree_size(const kdtree_t *kd);     /* test-only: the number of points *
 int kdtree_knn(const kdtree_t *kd, const float p[3], float t0, float t1, int k,
                uint32_t *out_idx, float *out_d2);
 
+/* A warm start for a march of kNN queries (P, P + h d, P + 2 h d, ...): the neighbours of the
+ * previous query. Their distances from the next point bound its k-th neighbour's distance
+ * from the start of the search, which then skips most of what a cold search visits. Keep one
+ * per march (per thread, on the stack: no allocation), reset it when a march begins. */
+#define KDTREE_WARM_MAX 64 /* larger k run cold */
+typedef struct {
+    const kdtree_t *kd; /* the tree of the previous query; NULL after a reset */
+    float t0, t1;       /* its time window */
+    int k;              /* its k; 0 = nothing to reuse */
+    uint32_t idx[KDTREE_WARM_MAX]; /* its neighbours */
+} kdtree_warm_t;
+
+void kdtree_warm_reset(kdtree_warm_t *w);
+
+/* Exactly kdtree_knn (the same results in the same order, whatever w holds), faster when p is
+ * near w's previous query with the same tree, window and k; then records this query in w.
+ * Queries with another tree, window or k simply start cold. No allocation. */
+int kdtree_knn_warm(const kdtree_t *kd, kdtree_warm_t *w, const float p[3], float t0, float t1,
+                    int k, uint32_t *out_idx, float *out_d2);
+
 /* Test-only (the tests and the benchmark; the renderer uses kdtree_capsule_list): the number
  * of points with t0 <= t <= t1 within distance r of the segment a-b (a capsule). */
 size_t kdtree_capsule_count(const kdtree_t *kd, const float a[3], const float b[3], float r,
