@@ -47,7 +47,8 @@ static void s_farm_free(s_farm *f)
     proto_buf_free(&f->reply);
 }
 
-/* Returns 0, or -1 with a message when the threads cannot start (f is then freed). */
+/* Returns 0, or -1 with a message when the threads cannot start or the job cannot (f is then
+ * freed). */
 static int s_farm_init(s_farm *f, const scene_t *s, int first, int last, const char *pattern,
                        int tile, int threads, char *err, size_t errlen)
 {
@@ -62,7 +63,11 @@ static int s_farm_init(s_farm *f, const scene_t *s, int first, int last, const c
     f->tile = tile;
     f->sched = sched_new(tile, 1e30);
     f->job = sched_submit(f->sched, s, first, last, pattern, 0);
-    sched_current(f->sched, now);
+    if (!sched_current(f->sched, now)) {   /* its JOB message could not be encoded */
+        snprintf(err, errlen, "%s", sched_job_get(f->sched, f->job)->message);
+        s_farm_free(f);
+        return -1;
+    }
     f->worker = sched_worker_hello(f->sched, ident, sizeof ident - 1, ident, (uint32_t)getpid(),
                                    1, now);
     sched_worker_ready(f->sched, f->worker, 1);
@@ -154,8 +159,8 @@ static sched_frame_t *s_farm_frame(s_farm *f, int frame, const pset_t *ps, const
             snprintf(err, errlen, "frame %d: cannot encode TILE: %s", frame, proto_strerror(rc));
             return NULL;
         }
-        if (s_to_worker(f, f->buf.data, f->buf.len, err, errlen) != 1) {
-            if (!err[0]) snprintf(err, errlen, "frame %d: the worker did not answer a TILE", frame);
+        if ((rc = s_to_worker(f, f->buf.data, f->buf.len, err, errlen)) != 1) {
+            if (rc == 0) snprintf(err, errlen, "frame %d: the worker did not answer a TILE", frame);
             return NULL;
         }
         int failed;

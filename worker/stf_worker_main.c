@@ -32,10 +32,13 @@ static const char s_usage[] =
     "usage: stf-worker --connect EP [--threads N] [--credit N] [--heartbeat-ms MS] [--name NAME]\n"
     "                  [--curve-key FILE --curve-server FILE.pub] [--verbose]\n"
     "\n"
-    "Connects to an stf-master, caches the frames it sends (the last 4, one copy shared by all\n"
-    "threads) and renders the tiles it hands out one at a time, every render thread taking rows\n"
-    "of the tile as it frees up. Reconnects with backoff (1 s .. 32 s) when the master goes\n"
-    "silent; SIGINT or SIGTERM tells the master BYE and exits.\n"
+    "Connects to an stf-master, caches the scenes and frames it sends (the last "
+    ARGS_STR(FRAMES_JOBS) " jobs and the\n"
+    "last " ARGS_STR(FRAMES_CACHE) " frames, one copy shared by all threads) and renders the tiles it hands out one at a\n"
+    "time, every render thread taking rows of the tile as it frees up. Reconnects with backoff\n"
+    "(" ARGS_STR(PROTO_RECONNECT_MIN_MS) " ms .. " ARGS_STR(PROTO_RECONNECT_MAX_MS)
+    " ms) when the master goes silent; SIGINT or SIGTERM tells the master BYE\n"
+    "and exits.\n"
     "\n"
     "options:\n"
     "  --connect EP        master endpoint (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
@@ -407,7 +410,7 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
     transport_opts_init(&to);
     to.linger_ms = S_BYE_LINGER_MS;
     to.max_msg = PROTO_MAX_MSG;
-    /* While the master is away libzmq keeps trying to connect, backing off from 1 s to 32 s. */
+    /* While the master is away libzmq keeps trying to connect, backing off from MIN to MAX. */
     to.reconnect_min_ms = PROTO_RECONNECT_MIN_MS;
     to.reconnect_max_ms = PROTO_RECONNECT_MAX_MS;
     if (o->server.public_key[0]) {
