@@ -52,43 +52,94 @@ static void s_assert_finite(const float *rgba, size_t n, float hi)
     }
 }
 
+/* Every mode and shortcut: a whole-frame tile, 7-pixel tiles and tiles traced in reverse
+ * order into their own buffers give the same bits; another seed gives other bits. */
 static void test_tile_invariance(void **state)
 {
     (void)state;
-    scene_t s;
-    s_small_scene(&s, 61, 45, 3);
-    render_stats_t a = {0}, b = {0};
-    /* One tile for the whole frame, at the largest --tile: its buffer fits the image. */
-    float *whole = s_render(&s, 40, 16384, &a);
-    float *sevens = s_render(&s, 40, 7, &b);
-    assert_true(a.gas_rays > 0);
-    assert_memory_equal(whole, sevens, (size_t)s.width * s.height * 4 * sizeof(float));
+    for (int mode = 0; mode < 8; mode++) {
+        scene_t s;
+        s_small_scene(&s, 61, 45, 3);
+        s.transmittance = mode & 1 ? SCENE_TRANS_CYLINDER : SCENE_TRANS_ANALYTIC;
+        s.light_cache = !(mode & 2);
+        s.knn_cutoff = !(mode & 4);
+        size_t bytes = (size_t)s.width * s.height * 4 * sizeof(float);
+        render_stats_t a = {0}, b = {0};
+        /* One tile for the whole frame, at the largest --tile: its buffer fits the image. */
+        float *whole = s_render(&s, 40, 16384, &a);
+        float *sevens = s_render(&s, 40, 7, &b);
+        assert_true(a.gas_rays > 0);
+        assert_memory_equal(whole, sevens, bytes);
 
-    /* Tiles traced in reverse order, each into its own buffer, stitch to the same bits. */
-    anim_t *an = anim_new(&s);
-    pset_t ps;
-    pset_init(&ps);
-    anim_frame(an, 40, &ps, NULL, 0);
-    render_frame_t *rf = render_frame_new(&s, &ps, 40, NULL, 0);
-    float *rev = xcalloc((size_t)s.width * s.height * 4, sizeof(float));
-    int n = tiles_count(s.width, s.height, 13);
-    for (int i = n - 1; i >= 0; i--) {
-        tile_rect_t r = tiles_rect(s.width, s.height, 13, i);
-        float *buf = xmalloc((size_t)r.w * r.h * 4 * sizeof(float));
-        assert_int_equal(render_tile(rf, r.x0, r.y0, r.w, r.h, buf, NULL), 0);
-        tiles_blit(rev, s.width, buf, r);
-        free(buf);
+        /* Tiles traced in reverse order, each into its own buffer, stitch to the same bits. */
+        anim_t *an = anim_new(&s);
+        pset_t ps;
+        pset_init(&ps);
+        anim_frame(an, 40, &ps, NULL, 0);
+        render_frame_t *rf = render_frame_new(&s, &ps, 40, NULL, 0);
+        float *rev = xcalloc((size_t)s.width * s.height * 4, sizeof(float));
+        int n = tiles_count(s.width, s.height, 13);
+        for (int i = n - 1; i >= 0; i--) {
+            tile_rect_t r = tiles_rect(s.width, s.height, 13, i);
+            float *buf = xmalloc((size_t)r.w * r.h * 4 * sizeof(float));
+            assert_int_equal(render_tile(rf, r.x0, r.y0, r.w, r.h, buf, NULL), 0);
+            tiles_blit(rev, s.width, buf, r);
+            free(buf);
+        }
+        assert_memory_equal(whole, rev, bytes);
+        /* A rectangle outside the image is refused. */
+        float px[4];
+        assert_int_equal(render_tile(rf, s.width, 0, 1, 1, px, NULL), -1);
+        render_frame_free(rf);
+        /* The negative control: another seed changes the pixels. */
+        s.seed = 2;
+        float *other = s_render(&s, 40, 16, NULL);
+        assert_true(memcmp(whole, other, bytes) != 0);
+        pset_free(&ps);
+        anim_free(an);
+        free(rev);
+        free(whole);
+        free(sevens);
+        free(other);
     }
-    assert_memory_equal(whole, rev, (size_t)s.width * s.height * 4 * sizeof(float));
-    /* A rectangle outside the image is refused. */
-    float px[4];
-    assert_int_equal(render_tile(rf, s.width, 0, 1, 1, px, NULL), -1);
-    render_frame_free(rf);
-    pset_free(&ps);
-    anim_free(an);
-    free(rev);
-    free(whole);
-    free(sevens);
+}
+
+/* The shortcuts trade little: against the exact path at equal seeds, render.knn_cutoff moves no
+ * pixel by more than 1e-3 and render.light_cache changes the frame's mean by under 2 %, and
+ * each one does change the frame (so the switch is live). */
+static void test_shortcuts_close(void **state)
+{
+    (void)state;
+    for (int mode = 0; mode < 2; mode++) {
+        scene_t s;
+        s_small_scene(&s, 48, 36, 4);
+        s.transmittance = mode ? SCENE_TRANS_CYLINDER : SCENE_TRANS_ANALYTIC;
+        s.light_cache = s.knn_cutoff = 0;
+        float *exact = s_render(&s, 48, 16, NULL);
+        s.knn_cutoff = 1;
+        float *cut = s_render(&s, 48, 16, NULL);
+        s.knn_cutoff = 0;
+        s.light_cache = 1;
+        float *cache = s_render(&s, 48, 16, NULL);
+        size_t n = (size_t)s.width * s.height * 4;
+        double dcut = 0, sum_e = 0, sum_c = 0;
+        int cut_differs = 0, cache_differs = 0;
+        for (size_t i = 0; i < n; i++) {
+            if (i % 4 == 3) continue;
+            double d = fabs((double)cut[i] - exact[i]);
+            if (d > dcut) dcut = d;
+            cut_differs |= cut[i] != exact[i];
+            cache_differs |= cache[i] != exact[i];
+            sum_e += exact[i];
+            sum_c += cache[i];
+        }
+        assert_true(dcut < 1e-3);
+        assert_true(fabs(sum_c - sum_e) < 0.02 * sum_e);
+        assert_true(cut_differs && cache_differs);
+        free(exact);
+        free(cut);
+        free(cache);
+    }
 }
 
 static void test_smoke_visible(void **state)
@@ -630,6 +681,56 @@ static void test_lights_add(void **state)
     }
 }
 
+/* Eq. 1's lit term in closed form: one particle on the axis of a one-pixel camera, k = 1, no
+ * extinction (rp = 0, so every transmittance is 1), a black sky, no ambient, and one light far
+ * away (distance D, intensity D^2: irradiance 1) in direction l from the particle. The pixel is
+ * then albedo x tau x p_HG(l . d, g) x the kernel's integral along the ray inside the gas,
+ * erf(3) (the bounds reach 3 kernel widths). Flipping the phase function's argument or leaving
+ * out gas.color moves the pixel by far more than the tolerance. */
+static void s_lit_pixel(int mode, int cache, double cos_theta, float px[4], double *want)
+{
+    scene_t s;
+    s_axis_scene(&s, 1e-30, 1);
+    s.transmittance = mode ? SCENE_TRANS_ANALYTIC : SCENE_TRANS_CYLINDER;
+    s.light_cache = cache;
+    s.sky_zenith = s.sky_horizon = v3(0, 0, 0);
+    s.k = 1;
+    s.rp = 0;
+    s.tau = 0.5;
+    s.g = 0.5;
+    s.step = 0.002;             /* a fine march: the jitter moves the integral by < 1e-6 */
+    s.gas_color = v3(0.9, 0.5, 0.2);
+    const double D = 1e4, sin_theta = sqrt(1 - cos_theta * cos_theta);
+    /* The eye ray runs along d = -z; the light sits at the particle + D l, l . d = cos theta. */
+    s.light[0].pos = v3(D * sin_theta, 0, -2 - D * cos_theta);
+    s.light[0].color = v3(1, 1, 1);
+    s.light[0].intensity = D * D;
+    pset_t ps;
+    s_one_step_pset(&ps, 1.0);
+    pset_push(&ps, 0, 0.0f, 0.0f, -2.0f, 1.0f);
+    s_axis_pixel(&s, &ps, px);
+    pset_free(&ps);
+    double hg = (1 - s.g * s.g) / (4 * M_PI * pow(1 + s.g * s.g - 2 * s.g * cos_theta, 1.5));
+    double c[3] = {s.gas_color.x, s.gas_color.y, s.gas_color.z};
+    for (int i = 0; i < 3; i++) want[i] = c[i] * s.tau * hg * erf(3.0);
+}
+
+static void test_lit_closed_form(void **state)
+{
+    (void)state;
+    for (int mode = 0; mode < 2; mode++) {
+        for (int cache = 0; cache < 2; cache++) {
+            const double cosines[] = {0.5, -0.5, 0.9};     /* forward, backward, near-forward */
+            for (int i = 0; i < 3; i++) {
+                float px[4];
+                double want[3];
+                s_lit_pixel(mode, cache, cosines[i], px, want);
+                for (int c = 0; c < 3; c++) assert_float_equal(px[c], want[c], 2e-4 * want[c]);
+            }
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -639,6 +740,7 @@ int main(void)
         cmocka_unit_test(test_closed_form_transmittance), cmocka_unit_test(test_on_ray),
         cmocka_unit_test(test_lights_add),
         cmocka_unit_test(test_shadow_closed_form),
+        cmocka_unit_test(test_shortcuts_close), cmocka_unit_test(test_lit_closed_form),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
