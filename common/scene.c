@@ -52,7 +52,7 @@ static const s_key s_keys[] = {
 
     NUM("render", "spp", T_INT, spp, "8", 1, 65536, "samples per pixel, stratified in area and time"),
     NUM("render", "seed", T_UINT, seed, "1", 0, UINT_MAX, "keys every random number of the renderer"),
-    NUM("render", "step", T_DOUBLE, step, "0.3", 1e-6, BIG,
+    NUM("render", "step", T_DOUBLE, step, "0.28", 1e-6, BIG,
         "ray-march step inside the gas (world units), > 0; the march takes at most one kernel width 1/sqrt(gas.k2)"),
     NUM("render", "min_transmittance", T_DOUBLE, min_transmittance, "0.001", 0, 1,
         "stop marching a ray once its transmittance falls below this"),
@@ -61,7 +61,7 @@ static const s_key s_keys[] = {
     NUM("render", "knn_cutoff", T_BOOL, knn_cutoff, "1", 0, 1,
         "1: eq. 4's neighbours only within 3 kernel widths, farther ones adding less than exp(-9) "
         "each (a shortcut); 0: the exact k nearest"),
-    NUM("render", "light_cache", T_BOOL, light_cache, "1", 0, 1,
+    NUM("render", "light_cache", T_BOOL, light_cache, "0", 0, 1,
         "1: light transmittance cached at the particles and interpolated by eq. 4's weights "
         "(a shortcut); 0: a search towards each light at every march point (exact)"),
 

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # scripts/bench.sh: what `make bench` runs: prints a table of figures (no pass/fail): the kd-tree
-# against brute force and nanoflann, the renderer's samples per second, the farm's scaling from
+# against brute force and nanoflann, the renderer's frame-time table, the farm's scaling from
 # bin/stf render to 1 and 2 one-thread workers and to one worker on all cores, the bytes the
 # master sends per frame, and the master's intake rate of tiny tile results.
 #
@@ -59,15 +59,50 @@ echo "== kd-tree (worker/kdtree.c) against brute force and nanoflann: $build/tes
 if [ "${BENCH_QUICK:-0}" = 1 ]; then run "$build/tests/bench_kdtree" --quick; else run "$build/tests/bench_kdtree"; fi
 echo
 
-echo "== renderer: bin/stf render, default scene (320x240, spp 8, history 5), frame 48, one process"
-run bin/stf render --frames 48 --out "$tmp/r_%04d.exr" 2>"$tmp/render.err"
-line=$(grep '^frame 48:' "$tmp/render.err")
-secs=$(sed -n 's/^frame 48: \([0-9.]*\) s,.*/\1/p' <<<"$line")
-sps=$(sed -n 's/.* \([0-9]*\) samples\/s.*/\1/p' <<<"$line")
-gas=$(sed -n 's/.* \([0-9]*\) gas rays.*/\1/p' <<<"$line")
-printf '  %-44s %s\n' "seconds for the frame" "$secs"
-printf '  %-44s %s\n' "camera rays (samples) per second" "$sps"
-printf '  %-44s %s\n' "rays through the gas per second" "$(calc '%.0f' "$gas / $secs")"
+# The frame-time table: the default frame 48 at 640x480, 16 spp, for each transmittance mode,
+# gas.history 1 and 5, one thread and all of them (when bin/stf render has --threads).
+fw=640 fh=480 fspp=16
+echo "== frame time: bin/stf render --frames 48 --set image.width=$fw --set image.height=$fh" \
+  "--set render.spp=$fspp [--set render.transmittance=M --set gas.history=H --threads N]," \
+  "fastest of $reps run(s); 'frame s' is the frame's wall time, 'CPU s' the process's user + sys"
+ncores=$(nproc)
+has_threads=0
+bin/stf render --help 2>&1 | grep -q -- '--threads' && has_threads=1
+printf '  %-9s %-7s %-7s %9s %9s %11s %18s\n' mode history threads "frame s" "CPU s" "samples/s" "searches/sample"
+for mode in analytic cylinder; do
+  for hist in 1 5; do
+    for thr in 1 all; do
+      targs=()
+      if [ "$thr" = all ]; then
+        if [ "$has_threads" = 0 ]; then
+          printf '  %-9s %-7s %-7s %9s\n' "$mode" "$hist" "$ncores" "(bin/stf render has no --threads)"
+          continue
+        fi
+        targs=(--threads "$ncores")
+      elif [ "$has_threads" = 1 ]; then
+        targs=(--threads 1)
+      fi
+      best='' best_cpu='' best_line=''
+      for _ in $(seq "$reps"); do
+        TIMEFORMAT=%U+%S
+        cpu=$( { time run bin/stf render --frames 48 --set image.width=$fw --set image.height=$fh \
+          --set render.spp=$fspp --set render.transmittance=$mode --set gas.history=$hist "${targs[@]}" \
+          --out "$tmp/ft_%04d.exr" 2>"$tmp/ft.err" >/dev/null; } 2>&1 | tail -1)
+        line=$(grep '^frame 48:' "$tmp/ft.err")
+        t=$(sed -n 's/^frame 48: \([0-9.]*\) s,.*/\1/p' <<<"$line")
+        if [ -z "$best" ] || awk "BEGIN {exit !($t < $best)}"; then
+          best=$t best_cpu=$(calc '%.2f' "$cpu") best_line=$line
+        fi
+      done
+      sps=$(sed -n 's/.* \([0-9]*\) samples\/s.*/\1/p' <<<"$best_line")
+      knn=$(sed -n 's/.* \([0-9]*\) kNN.*/\1/p' <<<"$best_line")
+      cyl=$(sed -n 's/.* \([0-9]*\) cylinder searches.*/\1/p' <<<"$best_line")
+      printf '  %-9s %-7s %-7s %9s %9s %11s %18s\n' "$mode" "$hist" "${thr/all/$ncores}" "$best" "$best_cpu" \
+        "$sps" "$(calc '%.3f' "($knn + $cyl) / ($fw * $fh * $fspp)")"
+    done
+  done
+done
+echo "  (searches = eq. 4 estimates + range searches: eye, light and shadow; CPU s includes start-up)"
 echo
 
 # Process scaling: every render and worker here has one thread (--threads 1), so that 1 and 2

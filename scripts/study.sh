@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # study.sh: `make study`: error against run time of bin/stf render (spp, step, k, both transmittance
-# modes), the paper's claims (a)-(d) in numbers, eq. 3 against the analytic integral and the
-# dynamics' convergence. Times are CPU seconds of each frame (bin/stf-study render, bin/stf render's
+# modes), the bias and cost of each shortcut against the exact path, the paper's claims (a)-(d) in
+# numbers, eq. 3 against the analytic integral and the dynamics' convergence. Times are CPU seconds of each frame (bin/stf-study render, bin/stf render's
 # loop), so that other processes do not change them. Writes out/study/{error_vs_time.csv,
 # error_vs_time_plume.csv,error_vs_time.png,summary.md}.
 # usage: scripts/study.sh [--quick]   (--quick: lower resolution and spp, ~70 CPU seconds)
@@ -30,21 +30,24 @@ mkdir -p "$IMG"
 FRAME=48
 # Step values stay at or below the march's clamp (below), so that each is the step rendered.
 if [ "$QUICK" = 1 ]; then
-    W=64; H=48; REF_SPP=256; ANA_REF_SPP=48; DENSE_SPP=32; CLAIM_SPP=16; SWEEP_SPP=16
-    SPPS="1 2 4 8 16 32 64"; ANA_SPPS="1 2 4 8 16 32"
-    STEPS="0.14 0.08 0.04 0.02"; KS="1 2 4 8 16 32 64"; RATES="30 60 120 180"; DYN_REF_DT=4e-5
+    W=64; H=48; REF_SPP=256; CYL_REF_SPP=256; DENSE_SPP=32; CLAIM_SPP=16; SWEEP_SPP=16
+    SPPS="1 2 4 8 16 32 64"; CYL_SPPS="1 2 4 8 16 32 64"
+    STEPS="0.28 0.14 0.04 0.02"; KS="1 2 4 8 16 32 64"; RATES="30 60 120 180"; DYN_REF_DT=4e-5
 else
-    W=128; H=96; REF_SPP=1024; ANA_REF_SPP=512; DENSE_SPP=256; CLAIM_SPP=64; SWEEP_SPP=64
-    SPPS="1 2 4 8 16 32 64 128 256"; ANA_SPPS=$SPPS
-    STEPS="0.14 0.1 0.08 0.06 0.04 0.03 0.02"; KS="1 2 4 8 16 32 64"; RATES="30 45 60 90 120 180"
+    W=128; H=96; REF_SPP=1024; CYL_REF_SPP=1024; DENSE_SPP=256; CLAIM_SPP=64; SWEEP_SPP=64
+    SPPS="1 2 4 8 16 32 64 128 256"; CYL_SPPS=$SPPS
+    STEPS="0.28 0.2 0.14 0.1 0.08 0.04 0.02"; KS="1 2 4 8 16 32 64"; RATES="30 45 60 90 120 180"
     DYN_REF_DT=1e-5
 fi
 REPS=3
 REF_STEP=0.02
-# worker/render.c marches at min(step, max(0.5 / sqrt(gas.k2), step / 8)): a render.step above
-# 0.5 / sqrt(k2) (0.144 at the default k2 = 12) renders at that clamp instead.
+# worker/render.c marches at min(step, max(1 / sqrt(gas.k2), step / 8)): a render.step above
+# one kernel width 1 / sqrt(k2) (0.289 at the default k2 = 12) renders at that clamp instead.
 K2=$("$STF" scene | awk -F' *= *' '/^\[/ {sec = $0} sec == "[gas]" && $1 == "k2" {print $2}')
-STEP_CLAMP=$(awk -v k2="$K2" 'BEGIN {printf "%.4f", 0.5 / sqrt(k2)}')
+STEP_CLAMP=$(awk -v k2="$K2" 'BEGIN {printf "%.4f", 1 / sqrt(k2)}')
+# The exact path: both shortcuts off (render.knn_cutoff, render.light_cache).
+EXACT="--set render.knn_cutoff=0 --set render.light_cache=0"
+CYL="--set render.transmittance=cylinder"
 for st in $STEPS; do
     awk -v s="$st" -v c="$STEP_CLAMP" 'BEGIN {exit !(s <= c)}' ||
         { echo "study.sh: render.step $st is above the clamp $STEP_CLAMP" >&2; exit 1; }
@@ -108,26 +111,32 @@ echo "study: ${W}x${H}, quick=$QUICK, frame $FRAME, plume region $REGION (x0,y0,
 
 # ---- Renders: the slowest first so that the pool stays full. ----
 F=$FRAME-$FRAME
-spawn render ref_cyl_a $F --set render.spp=$((REF_SPP / 2)) --set render.step=$REF_STEP --set render.seed=1001
-spawn render ref_cyl_b $F --set render.spp=$((REF_SPP / 2)) --set render.step=$REF_STEP --set render.seed=1002
-spawn render ref_ana_a $F --set render.spp=$((ANA_REF_SPP / 2)) --set render.step=$REF_STEP --set render.seed=1001 --set render.transmittance=analytic
-spawn render ref_ana_b $F --set render.spp=$((ANA_REF_SPP / 2)) --set render.step=$REF_STEP --set render.seed=1002 --set render.transmittance=analytic
+spawn render ref_a $F --set render.spp=$((REF_SPP / 2)) --set render.step=$REF_STEP --set render.seed=1001 $EXACT
+spawn render ref_b $F --set render.spp=$((REF_SPP / 2)) --set render.step=$REF_STEP --set render.seed=1002 $EXACT
+spawn render ref_cyl_a $F --set render.spp=$((CYL_REF_SPP / 2)) --set render.step=$REF_STEP --set render.seed=1001 $CYL $EXACT
+spawn render ref_cyl_b $F --set render.spp=$((CYL_REF_SPP / 2)) --set render.step=$REF_STEP --set render.seed=1002 $CYL $EXACT
 spawn batch dense "dense_a $F $DENSE --set render.spp=$((DENSE_SPP / 2)) --set render.seed=1001" \
     "dense_b $F $DENSE --set render.spp=$((DENSE_SPP / 2)) --set render.seed=1002"
 spawn batch ref_same "ref_same_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001" \
     "ref_same_b $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1002"
-# Paired with ref_ana_a (same seed, so common random numbers): analytic mode at the sweeps' step.
-spawn render ana_same_a $F --set render.spp=$((ANA_REF_SPP / 2)) --set render.seed=1001 --set render.transmittance=analytic
+# Paired with ref_cyl_a (same seed, so common random numbers): cylinder mode at the sweeps' step.
+spawn render cyl_same_a $F --set render.spp=$((CYL_REF_SPP / 2)) --set render.seed=1001 $CYL $EXACT
+# The shortcuts, each alone and both (ref_same_a), against the exact path at the sweeps' step,
+# all with seed 1001 (common random numbers: the differences are the shortcuts' bias).
+spawn batch shortcuts "sc_exact_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 $EXACT" \
+    "sc_cut_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 --set render.light_cache=0" \
+    "sc_cache_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 --set render.knn_cutoff=0"
 spawn sh -c "$STUDY dyn --ref-dt $DYN_REF_DT > $OUT/dyn.txt"
 spawn sh -c "$STUDY grid > $OUT/grid.txt"
 spawn sh -c "$STUDY eq3 > $OUT/eq3.txt"
 # Each sweep is one batch process.
 specs=(); for n in $SPPS; do specs+=("spp_$n $F --set render.spp=$n"); done
 spawn batch sweep_spp "${specs[@]}"
-specs=(); for n in $ANA_SPPS; do specs+=("spp_analytic_$n $F --set render.spp=$n --set render.transmittance=analytic"); done
-spawn batch sweep_analytic "${specs[@]}"
-# The default step (0.08) and k (8) at spp $SWEEP_SPP are the spp sweep's render of that spp.
-DEF_STEP=0.08; DEF_K=8
+specs=(); for n in $CYL_SPPS; do specs+=("spp_cylinder_$n $F --set render.spp=$n $CYL"); done
+spawn batch sweep_cylinder "${specs[@]}"
+# The default step and k (8) at spp $SWEEP_SPP are the spp sweep's render of that spp.
+DEF_STEP=$("$STF" scene | awk -F' *= *' '/^\[/ {sec = $0} sec == "[render]" && $1 == "step" {print $2}'); DEF_K=8
+case " $STEPS " in *" $DEF_STEP "*) ;; *) echo "study.sh: STEPS must hold the default render.step $DEF_STEP" >&2; exit 1 ;; esac
 case " $SPPS " in *" $SWEEP_SPP "*) ;; *) echo "study.sh: SWEEP_SPP must be in SPPS" >&2; exit 1 ;; esac
 specs=(); for st in $STEPS; do [ "$st" = "$DEF_STEP" ] || specs+=("step_$st $F --set render.spp=$SWEEP_SPP --set render.step=$st"); done
 spawn batch sweep_step "${specs[@]}"
@@ -155,8 +164,8 @@ for k in $KS; do if [ "$k" = "$DEF_K" ]; then alias_of k_$k spp_$SWEEP_SPP; fi; 
 alias_of seq_h1 seq_h1_1
 alias_of seq_h5 seq_h5_1
 
+"$STUDY" mean "$(img ref)" "$(img ref_a)" "$(img ref_b)"
 "$STUDY" mean "$(img ref_cyl)" "$(img ref_cyl_a)" "$(img ref_cyl_b)"
-"$STUDY" mean "$(img ref_ana)" "$(img ref_ana_a)" "$(img ref_ana_b)"
 "$STUDY" mean "$(img dense)" "$(img dense_a)" "$(img dense_b)"
 "$STUDY" mean "$(img ref_same)" "$(img ref_same_a)" "$(img ref_same_b)"
 
@@ -181,11 +190,11 @@ rows() {
     done < <("$STUDY" compare "$(img "$ref")" "${files[@]}" --region "$REGION")
 }
 pairs() { local p=$1; shift; for v in "$@"; do echo "$v ${p}_$v"; done; }
-rows ref_cyl spp $(pairs spp $SPPS)
+rows ref spp $(pairs spp $SPPS)
 rows ref_same spp_samestep $(pairs spp $SPPS)
-rows ref_ana spp_analytic $(pairs spp_analytic $ANA_SPPS)
-rows ref_cyl step $(pairs step $STEPS)
-rows ref_cyl k $(pairs k $KS)
+rows ref_cyl spp_cylinder $(pairs spp_cylinder $CYL_SPPS)
+rows ref step $(pairs step $STEPS)
+rows ref k $(pairs k $KS)
 rows dense rate_h1 $(pairs rate_h1 $RATES)
 rows dense history_h1 30 seq_h1
 rows dense history_h5 30 seq_h5
@@ -220,36 +229,45 @@ noise() {
     echo "$line" | kv rmse | awk '{printf "%.6g ", $1 / 2}'
     echo "$line" | kv region_rmse | awk '{printf "%.6g", $1 / 2}'
 }
-read -r NZ_CYL NZP_CYL <<<"$(noise ref_cyl_a ref_cyl_b)"
+read -r NZ_REF NZP_REF <<<"$(noise ref_a ref_b)"
 read -r NZ_SAME NZP_SAME <<<"$(noise ref_same_a ref_same_b)"
-read -r NZ_ANA _ <<<"$(noise ref_ana_a ref_ana_b)"
+read -r NZ_CYL _ <<<"$(noise ref_cyl_a ref_cyl_b)"
 read -r NZ_DENSE NZP_DENSE <<<"$(noise dense_a dense_b)"
 BIG=1e9
 SL_SPP=$(fit spp "$CSV" 3 0 0 $BIG); SL_SPP_N=$(fit spp "$CSV" 2 0 0 $BIG)
 SL_SAME=$(fit spp_samestep "$CSV" 3 0 0 $BIG); SL_SAME_N=$(fit spp_samestep "$CSV" 2 0 0 $BIG)
-SL_ANA=$(fit spp_analytic "$CSV" 3 0 0 $BIG)
+SL_CYL=$(fit spp_cylinder "$CSV" 3 0 0 $BIG)
 SL_SPP_LO=$(fit spp "$CSV" 3 0 1 16); SL_SPP_HI=$(fit spp "$CSV" 3 0 16 $BIG)
 SL_SAME_LO=$(fit spp_samestep "$CSV" 3 0 1 16); SL_SAME_HI=$(fit spp_samestep "$CSV" 3 0 16 $BIG)
 SL_PLUME=$(fit spp "$PCSV" 3 0 0 $BIG); SL_PLUME_SAME=$(fit spp_samestep "$PCSV" 3 0 0 $BIG)
 # The same fits on the noise-corrected rmse.
-C_SPP=$(fit spp "$CSV" 3 "$NZ_CYL" 0 $BIG); C_SPP_N=$(fit spp "$CSV" 2 "$NZ_CYL" 0 $BIG)
+C_SPP=$(fit spp "$CSV" 3 "$NZ_REF" 0 $BIG); C_SPP_N=$(fit spp "$CSV" 2 "$NZ_REF" 0 $BIG)
 C_SAME=$(fit spp_samestep "$CSV" 3 "$NZ_SAME" 0 $BIG); C_SAME_N=$(fit spp_samestep "$CSV" 2 "$NZ_SAME" 0 $BIG)
-C_ANA=$(fit spp_analytic "$CSV" 3 "$NZ_ANA" 0 $BIG)
-C_SPP_LO=$(fit spp "$CSV" 3 "$NZ_CYL" 1 16); C_SPP_HI=$(fit spp "$CSV" 3 "$NZ_CYL" 16 $BIG)
+C_CYL=$(fit spp_cylinder "$CSV" 3 "$NZ_CYL" 0 $BIG)
+C_SPP_LO=$(fit spp "$CSV" 3 "$NZ_REF" 1 16); C_SPP_HI=$(fit spp "$CSV" 3 "$NZ_REF" 16 $BIG)
 C_SAME_LO=$(fit spp_samestep "$CSV" 3 "$NZ_SAME" 1 16); C_SAME_HI=$(fit spp_samestep "$CSV" 3 "$NZ_SAME" 16 $BIG)
 C_SAME_N_LO=$(fit spp_samestep "$CSV" 2 "$NZ_SAME" 1 16); C_SAME_N_HI=$(fit spp_samestep "$CSV" 2 "$NZ_SAME" 16 $BIG)
-C_PLUME=$(fit spp "$PCSV" 3 "$NZP_CYL" 0 $BIG); C_PLUME_SAME=$(fit spp_samestep "$PCSV" 3 "$NZP_SAME" 0 $BIG)
+C_PLUME=$(fit spp "$PCSV" 3 "$NZP_REF" 0 $BIG); C_PLUME_SAME=$(fit spp_samestep "$PCSV" 3 "$NZP_SAME" 0 $BIG)
 # corr_table SWEEP NOISE: value, raw rmse and noise-corrected rmse of a sweep's whole-frame rows.
 corr_table() {
     awk -F, -v sw="$1" -v nz="$2" 'BEGIN {print "spp,seconds,rmse,rmse_corrected,used_in_fit"}
         $1 == sw {c = $4 * $4 - nz * nz; printf "%s,%s,%s,%.4g,%s\n", $2, $3, $4, (c > 0 ? sqrt(c) : 0), ($4 > 2 * nz ? "yes" : "no")}' "$CSV"
 }
-# Cost ratio analytic / cylinder at equal spp, per spp and as the ratio of the summed times.
-COST=$(for n in $ANA_SPPS; do echo "$n $(secs spp_$n) $(secs spp_analytic_$n)"; done |
+# Cost ratio analytic (the default) / cylinder at equal spp, per spp and as the ratio of the
+# summed times.
+COST=$(for n in $CYL_SPPS; do echo "$n $(secs spp_cylinder_$n) $(secs spp_$n)"; done |
        awk '{printf "%s:%.2f ", $1, $3 / $2; a += $3; c += $2} END {printf "total:%.2f", a / c}')
-MODEL_DIFF=$("$STUDY" compare "$(img ref_cyl)" "$(img ref_ana)" --region "$REGION")
-STEP_BIAS=$("$STUDY" compare "$(img ref_cyl)" "$(img ref_same)" --region "$REGION")
-ANA_STEP_BIAS=$("$STUDY" compare "$(img ref_ana_a)" "$(img ana_same_a)" --region "$REGION")
+MODEL_DIFF=$("$STUDY" compare "$(img ref_cyl)" "$(img ref)" --region "$REGION")
+STEP_BIAS=$("$STUDY" compare "$(img ref_a)" "$(img sc_exact_a)" --region "$REGION")
+CYL_STEP_BIAS=$("$STUDY" compare "$(img ref_cyl_a)" "$(img cyl_same_a)" --region "$REGION")
+# Each shortcut's bias (against the exact path with the same random numbers) and its CPU time
+# relative to the exact path's.
+SC_TABLE=$(for sc in sc_cut_a sc_cache_a ref_same_a; do
+    line=$("$STUDY" compare "$(img sc_exact_a)" "$(img $sc)" --region "$REGION")
+    echo "$sc $(echo "$line" | kv rmse) $(echo "$line" | kv region_rmse) $(secs $sc) $(secs sc_exact_a)"
+done | awk 'BEGIN {n["sc_cut_a"] = "render.knn_cutoff"; n["sc_cache_a"] = "render.light_cache"; n["ref_same_a"] = "both (the default)"}
+    {printf "| %s | %s | %s | %s | %s | %.3f |\n", n[$1], $2, $3, $4, $5, $4 / $5}')
+SC_BOTH=$("$STUDY" compare "$(img sc_exact_a)" "$(img ref_same_a)" --region "$REGION")
 
 # Claim (b): flicker over frames 41-48, whole frame and plume; the noise floor is the same
 # statistic between two seeds of one frame.
@@ -305,7 +323,7 @@ set ylabel "RMSE against the reference (whole frame, linear RGB)"
 set title "error against run time, ${W}x${H}" . ($QUICK ? " (quick)" : "")
 set key outside right
 set grid
-sweeps = "spp spp_samestep spp_analytic step k rate_h1"
+sweeps = "spp spp_samestep spp_cylinder step k rate_h1"
 plot for [s in sweeps] "$CSV" using (strcol(1) eq s ? \$3 : NaN):4 with linespoints title s
 EOF
 
@@ -323,12 +341,12 @@ echo "Produced by \`scripts/study.sh$([ "$QUICK" = 1 ] && echo " --quick")\` (\`
 echo
 echo "## Settings"
 echo
-echo "- **Reference** (\`ref_cyl\`): render.spp $REF_SPP (the mean of two renders of $((REF_SPP / 2)) spp with render.seed 1001 and 1002, so that it shares no random numbers with the sweeps, which use seed 1), render.step $REF_STEP, eq. 3 (cylinder) transmittance, everything else default. The random numbers are keyed on (seed, frame, pixel, sample), so a same-seed reference would share its first samples with every sweep point and bias the error down."
-echo "- **Same-step reference** (\`ref_same\`): as above at the sweeps' default render.step 0.08, to isolate the Monte Carlo error (sweep \`spp_samestep\`)."
-echo "- **Analytic reference** (\`ref_ana\`): render.transmittance=analytic, spp $ANA_REF_SPP (seeds 1001+1002), step $REF_STEP; the \`spp_analytic\` sweep is measured against it, because the two modes converge to different images."
+echo "- **Reference** (\`ref\`): the exact path of the default (analytic) mode, both shortcuts off (render.knn_cutoff=0, render.light_cache=0), render.spp $REF_SPP (the mean of two renders of $((REF_SPP / 2)) spp with render.seed 1001 and 1002, so that it shares no random numbers with the sweeps, which use seed 1), render.step $REF_STEP, everything else default. The random numbers are keyed on (seed, frame, pixel, sample), so a same-seed reference would share its first samples with every sweep point and bias the error down."
+echo "- **Same-step reference** (\`ref_same\`): the default itself (shortcuts on) at the sweeps' render.step $DEF_STEP, to isolate the Monte Carlo error (sweep \`spp_samestep\`)."
+echo "- **Cylinder reference** (\`ref_cyl\`): render.transmittance=cylinder (the paper's eq. 3), exact path, spp $CYL_REF_SPP (seeds 1001+1002), step $REF_STEP; the \`spp_cylinder\` sweep (shortcuts on, as the default) is measured against it, because the two modes converge to different images."
 echo "- **Dense reference** for claims (b)-(d) (\`dense\`): gas.rate 240 (8x the default 30), gas.k 64 (8x, so the kNN radius stays the same), gas.rp 0.0354 (1/sqrt 8, so eq. 3's optical depth per unit of gas stays the same), gas.history 1, spp $DENSE_SPP (seeds 1001+1002; its own Monte Carlo RMSE is $NZ_DENSE whole frame, $NZP_DENSE plume). It keeps dynamics.seed 7, the seed of the flow (curl noise) as well as of the births, because another seed is another plume: with dynamics.seed 1001/1002 every rate_h1 point, rate 240 included, was 0.095-0.102 from it in the plume, the difference of the plumes, not blobbiness. The rate sweep stops at ${RATES##* }, so that no point shares the reference's particles: births are keyed on (seed, id) at time id / rate, so other rates place their particles independently in the same flow."
 echo "- **Plume region**: pixels x in [$RX0, $RX1), y in [$RY0, $RY1) (40-68% of the width, 15-72% of the height from the top), around the smoke column above the teepee."
-echo "- Sweeps: spp $SPPS (step 0.08; analytic: $ANA_SPPS); render.step $STEPS and gas.k $KS at spp $SWEEP_SPP (step 0.08 and k 8 there are the spp sweep's spp-$SWEEP_SPP render). worker/render.c marches at min(step, max(0.5 / sqrt(gas.k2), step / 8)), and 0.5 / sqrt(12) = $STEP_CLAMP: every step above it would render at $STEP_CLAMP, so the sweep stays at or below it and each step listed is the step rendered."
+echo "- Sweeps: spp $SPPS (step $DEF_STEP; cylinder: $CYL_SPPS); render.step $STEPS and gas.k $KS at spp $SWEEP_SPP (step $DEF_STEP and k 8 there are the spp sweep's spp-$SWEEP_SPP render). worker/render.c marches at min(step, max(1 / sqrt(gas.k2), step / 8)), and 1 / sqrt(12) = $STEP_CLAMP: every step above it would render at $STEP_CLAMP, so the sweep stays at or below it and each step listed is the step rendered."
 echo "- **Times** are the CPU seconds (user + sys) of the frame: dynamics, particle map and tiles, as bin/stf render's frame time, measured by \`bin/stf-study render\` (bin/stf render's frame loop, bit-identical images) with CLOCK_PROCESS_CPUTIME_ID. The render runs on one thread (bin/stf-study render's default --threads 1; the process's 4 library threads stay at 0 CPU ticks), so CPU time is the work whatever else runs; wall time depended on contention ($JOBS renders at a time, plus other load). The process start-up (~0.4 CPU s loading ~260 shared libraries, which would swamp a 0.03 s render) and the EXR write are left out."
 echo "- PSNR uses peak 1.0 on linear RGB; rel_l1 = sum |img - ref| / sum |ref| over RGB."
 echo
@@ -350,17 +368,17 @@ echo "## Slopes of log RMSE against log time"
 echo
 echo "Raw: log RMSE against the reference. Noise-corrected: the reference's own RMSE n taken out, sqrt(rmse^2 - n^2), fitted only over the points with rmse > 2n; each cell names the spp range it used. n = RMSE(half a, half b) / 2, the RMSE of the mean of two independent halves."
 echo
-echo "- Reference noise n, whole frame / plume: ref_cyl $NZ_CYL / $NZP_CYL; ref_same $NZ_SAME / $NZP_SAME; ref_ana $NZ_ANA (whole frame)"
+echo "- Reference noise n, whole frame / plume: ref $NZ_REF / $NZP_REF; ref_same $NZ_SAME / $NZP_SAME; ref_cyl $NZ_CYL (whole frame)"
 echo
 echo "| sweep | fit | whole frame, all spp | spp 1-16 | spp >= 16 | against log spp | plume |"
 echo "|---|---|---|---|---|---|---|"
-echo "| spp vs ref_cyl (step 0.02) | raw | $SL_SPP | $SL_SPP_LO | $SL_SPP_HI | $SL_SPP_N | $SL_PLUME |"
-echo "| spp vs ref_cyl (step 0.02) | noise-corrected | $C_SPP | $C_SPP_LO | $C_SPP_HI | $C_SPP_N | $C_PLUME |"
-echo "| spp_samestep vs ref_same (step 0.08) | raw | $SL_SAME | $SL_SAME_LO | $SL_SAME_HI | $SL_SAME_N | $SL_PLUME_SAME |"
-echo "| spp_samestep vs ref_same (step 0.08) | noise-corrected | $C_SAME | $C_SAME_LO | $C_SAME_HI | $C_SAME_N | $C_PLUME_SAME |"
+echo "| spp vs ref (exact, step $REF_STEP) | raw | $SL_SPP | $SL_SPP_LO | $SL_SPP_HI | $SL_SPP_N | $SL_PLUME |"
+echo "| spp vs ref (exact, step $REF_STEP) | noise-corrected | $C_SPP | $C_SPP_LO | $C_SPP_HI | $C_SPP_N | $C_PLUME |"
+echo "| spp_samestep vs ref_same (step $DEF_STEP) | raw | $SL_SAME | $SL_SAME_LO | $SL_SAME_HI | $SL_SAME_N | $SL_PLUME_SAME |"
+echo "| spp_samestep vs ref_same (step $DEF_STEP) | noise-corrected | $C_SAME | $C_SAME_LO | $C_SAME_HI | $C_SAME_N | $C_PLUME_SAME |"
 echo "| spp_samestep, against log spp | noise-corrected | $C_SAME_N | $C_SAME_N_LO | $C_SAME_N_HI | | |"
-echo "| spp_analytic vs ref_ana | raw | $SL_ANA | | | | |"
-echo "| spp_analytic vs ref_ana | noise-corrected | $C_ANA | | | | |"
+echo "| spp_cylinder vs ref_cyl | raw | $SL_CYL | | | | |"
+echo "| spp_cylinder vs ref_cyl | noise-corrected | $C_CYL | | | | |"
 echo
 # verdict SLOPE: how a fitted slope stands against plain Monte Carlo's -0.5.
 verdict() {
@@ -377,13 +395,21 @@ echo
 echo "Same for spp against the step-0.02 reference (includes the step bias below, which no spp removes):"
 echo
 echo '```'
-corr_table spp "$NZ_CYL" | column -t -s,
+corr_table spp "$NZ_REF" | column -t -s,
 echo '```'
 echo
-echo "- Step bias, cylinder mode (ref_same against ref_cyl: step 0.08 against 0.02, same seeds, so common random numbers): $STEP_BIAS"
-echo "- Step bias, analytic mode (ana_same_a against ref_ana_a: step 0.08 against 0.02, seed 1001, $((ANA_REF_SPP / 2)) spp each): $ANA_STEP_BIAS"
+echo "- Step bias, analytic mode, exact path (sc_exact_a against ref_a: step $DEF_STEP against $REF_STEP, seed 1001, so common random numbers, $((REF_SPP / 2)) spp each): $STEP_BIAS"
+echo "- Step bias, cylinder mode (cyl_same_a against ref_cyl_a: step $DEF_STEP against $REF_STEP, seed 1001, $((CYL_REF_SPP / 2)) spp each): $CYL_STEP_BIAS"
+echo
+echo "## Shortcuts: bias against the exact path, and CPU time"
+echo
+echo "Each shortcut against the exact path (both off) at step $DEF_STEP, $((REF_SPP / 2)) spp, seed 1001 for both, so the difference is the shortcut's bias, not noise. For scale: the reference's own noise is $NZ_REF (whole frame), and the default at spp $SWEEP_SPP is $(awk -F, -v n=$SWEEP_SPP '$1 == "spp" && $2 == n {print $4}' "$CSV") from the reference."
+echo
+echo "| shortcut | bias, RMSE whole frame | bias, RMSE plume | CPU s | CPU s, exact path | time / exact |"
+echo "|---|---|---|---|---|---|"
+echo "$SC_TABLE"
 echo "- Model difference at reference quality (analytic against eq. 3): $MODEL_DIFF"
-echo "- Cost ratio analytic / cylinder at equal spp (per spp, and summed): $COST"
+echo "- Cost ratio analytic (the default) / cylinder at equal spp, shortcuts on in both (per spp, and summed): $COST"
 echo
 echo "## Claim (a): particle map against grids (\`bin/stf-study grid\`)"
 echo
@@ -425,13 +451,15 @@ echo '```'
 
 column -t -s, "$CSV"
 echo
-echo "reference noise (whole frame): ref_cyl $NZ_CYL, ref_same $NZ_SAME, ref_ana $NZ_ANA, dense $NZ_DENSE"
+echo "reference noise (whole frame): ref $NZ_REF, ref_same $NZ_SAME, ref_cyl $NZ_CYL, dense $NZ_DENSE"
 echo "spp slope of log RMSE on log CPU seconds, vs step-0.02 reference: raw $SL_SPP; spp 1-16 $SL_SPP_LO; spp >= 16 $SL_SPP_HI"
 echo "    noise-corrected: $C_SPP; spp 1-16 $C_SPP_LO; spp >= 16 $C_SPP_HI"
 echo "spp slope vs the same-step reference: raw $SL_SAME; spp 1-16 $SL_SAME_LO; spp >= 16 $SL_SAME_HI"
 echo "    noise-corrected: $C_SAME; spp 1-16 $C_SAME_LO; spp >= 16 $C_SAME_HI"
 echo "    noise-corrected, against log spp: $C_SAME_N; spp 1-16 $C_SAME_N_LO; spp >= 16 $C_SAME_N_HI"
-echo "analytic spp slope: raw $SL_ANA, noise-corrected $C_ANA; cost ratio analytic/cylinder: $COST"
+echo "cylinder spp slope: raw $SL_CYL, noise-corrected $C_CYL; cost ratio analytic/cylinder: $COST"
+echo "shortcuts (bias rmse whole, plume, CPU s, exact CPU s, ratio):"
+echo "$SC_TABLE"
 echo "flicker h1=$FL_H1 h5=$FL_H5 (plume $FLP_H1 / $FLP_H5); blobbiness plume h1=$BL_H1 h5=$BL_H5; CPU time ratio h5/h1=$TRATIO (median; range $TR_MIN-$TR_MAX over $REPS repeats; fastest repeat per frame $TR_MIN_RATIO); rate match=$RATE_MATCH"
 grep '^dyn_fit' "$OUT/dyn.txt"
 echo "wrote $CSV $PCSV $PNG $SUM in $((T_END - T_START)) s wall, $CPU_ALL s user+sys"

@@ -175,10 +175,26 @@ static void test_line_integral(void **state)
     assert_float_equal(farl, qf, 1e-6 * qf);
 }
 
+/* The table erf against libm's on a dense grid (every table cell, inside and on its knots),
+ * and at the special values. */
+static void test_erf_table(void **state)
+{
+    (void)state;
+    double worst = 0;
+    for (int i = -700000; i <= 700000; i++) {
+        double x = i * 1e-5 + 1e-7 * (i % 7);
+        double e = fabs(gas_erf(x) - erf(x));
+        if (e > worst) worst = e;
+    }
+    assert_true(worst < 1e-10);
+    assert_true(gas_erf(0.0) == 0.0 && gas_erf(6.0) == 1.0 && gas_erf(-1e300) == -1.0);
+    assert_true(gas_erf(INFINITY) == 1.0 && gas_erf(-INFINITY) == -1.0 && isnan(gas_erf(NAN)));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_eq3_by_hand),   cmocka_unit_test(test_eq3_extremes),
+        cmocka_unit_test(test_erf_table), cmocka_unit_test(test_eq3_by_hand),   cmocka_unit_test(test_eq3_extremes),
         cmocka_unit_test(test_eq4_by_hand),   cmocka_unit_test(test_eq4_extremes),
         cmocka_unit_test(test_time_weights),  cmocka_unit_test(test_phase),
         cmocka_unit_test(test_line_integral),

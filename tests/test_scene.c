@@ -89,7 +89,7 @@ static void test_defaults(void **state)
     assert_int_equal(s.first, 1); assert_int_equal(s.last, 48);
     assert_true(s.fps == 24 && s.start_time == 3.0);
     assert_int_equal(s.spp, 8); assert_int_equal(s.seed, 1);
-    assert_true(s.step == 0.3 && s.min_transmittance == 0.001);
+    assert_true(s.step == 0.28 && s.min_transmittance == 0.001);
     assert_int_equal(s.transmittance, SCENE_TRANS_ANALYTIC);
     s_assert_vec(s.cam_pos, 0, 2.2, 10); s_assert_vec(s.cam_look, 0, 2.6, 0); s_assert_vec(s.cam_up, 0, 1, 0);
     assert_true(s.fov == 40);
@@ -97,7 +97,7 @@ static void test_defaults(void **state)
     assert_true(s.light[0].intensity == 300);
     for (int i = 1; i < SCENE_MAX_LIGHTS; i++) assert_true(s.light[i].intensity == 0);
     s_assert_vec(s.sky_zenith, 0.25, 0.45, 0.85); s_assert_vec(s.sky_horizon, 0.75, 0.8, 0.9);
-    assert_true(s.sky_ambient == 0.35); assert_int_equal(s.light_cache, 1); assert_int_equal(s.knn_cutoff, 1);
+    assert_true(s.sky_ambient == 0.35); assert_int_equal(s.light_cache, 0); assert_int_equal(s.knn_cutoff, 1);
     assert_int_equal(s.ground_enabled, 1); assert_true(s.ground_height == 0);
     s_assert_vec(s.ground_color, 0.45, 0.4, 0.3);
     assert_int_equal(s.teepee_enabled, 1); s_assert_vec(s.teepee_base, 0, 0, 0);

@@ -3,6 +3,7 @@
 #include "worker/gas.h"
 #include <math.h>
 #include <pthread.h>
+#include <stdatomic.h>
 
 double gas_eq3_depth(double N, double rp, double R)
 {
@@ -79,11 +80,12 @@ double gas_kernel_line_integral(double h2, double b, double s0, double s1, doubl
 }
 
 /* The erf table: x in [0, S_ERF_MAX] at S_ERF_N points a unit; beyond it erf is 1 to within
- * erfc(6) = 2e-17. Cubic Hermite on a step h errs by at most h^4/384 max|erf^(4)| < 1e-11. */
+ * erfc(6) = 2e-17. Cubic Hermite on a step h errs by at most h^4/384 max|erf^(4)| < 1e-10. */
 #define S_ERF_MAX 6
 #define S_ERF_N 128
 static double s_erf_v[S_ERF_MAX * S_ERF_N + 2], s_erf_d[S_ERF_MAX * S_ERF_N + 2];
 static pthread_once_t s_erf_once = PTHREAD_ONCE_INIT;
+static atomic_int s_erf_ready;          /* set once the table is filled: skips pthread_once */
 
 static void s_erf_init(void)
 {
@@ -92,11 +94,12 @@ static void s_erf_init(void)
         s_erf_v[i] = erf(x);
         s_erf_d[i] = 2.0 / sqrt(M_PI) * exp(-x * x) / S_ERF_N;   /* per table step */
     }
+    atomic_store_explicit(&s_erf_ready, 1, memory_order_release);
 }
 
 double gas_erf(double x)
 {
-    pthread_once(&s_erf_once, s_erf_init);
+    if (!atomic_load_explicit(&s_erf_ready, memory_order_acquire)) pthread_once(&s_erf_once, s_erf_init);
     double ax = fabs(x);
     if (!(ax < S_ERF_MAX)) return isnan(x) ? x : copysign(1.0, x);
     double f = ax * S_ERF_N;

@@ -45,7 +45,7 @@ double gas_phase_hg(double cos_theta, double g);
 double gas_kernel_line_integral(double h2, double b, double s0, double s1, double k2);
 
 /* erf(x) from a table with cubic Hermite interpolation (the derivative 2/sqrt(pi) exp(-x^2) is
- * tabled too): absolute error below 1e-11 for every x, several times cheaper than libm's.
+ * tabled too): absolute error below 1e-10 for every x (4.3e-11 measured), cheaper than libm's.
  * The kernel integrals use it; the table is filled once, thread-safely, on first use. */
 double gas_erf(double x);
 

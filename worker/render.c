@@ -63,9 +63,12 @@ struct render_frame {
     size_t max_step_n;
     float *px, *py, *pz;
     uint32_t *porig, *pos_of;
-    /* The light cache (render.light_cache): the gas's transmittance from each particle to each
-     * light, in the particle's own time step; NULL when off. */
-    float *light_T[SCENE_MAX_LIGHTS];
+    /* The light cache (render.light_cache): the gas's optical depth from each particle to each
+     * light, in the particle's own time step, and the extinction coefficient at each particle
+     * (the depth's rate of change along the light ray); NULL when off. */
+    float *light_D[SCENE_MAX_LIGHTS];
+    float *light_self[SCENE_MAX_LIGHTS];  /* the particle's own share of light_D */
+    float *sigma;
 };
 
 /* Per-tile scratch, allocated once per tile and never per ray. The eye ray's sorted hits stay
@@ -396,16 +399,25 @@ static vec3_t s_inscatter(const render_frame_t *rf, scratch_t *sc, vec3_t P, vec
         double dl, Tl;
         if (!geom_light_dir(lt->pos, P, &l, &dl)) continue;
         if (rf->light_cache) {
-            /* Shortcut: the gas's transmittance at the k nearest particles, weighted as eq. 4
-             * weighs their density; static occlusion is still traced at P itself. */
+            /* Shortcut: the optical depth towards the light at the k nearest particles, each
+             * carried to P to first order (the depth falls by the extinction sigma per unit
+             * moved towards the light), weighted as eq. 4 weighs their density. Static
+             * occlusion is still traced at P itself. */
             if (geom_occluded(&rf->s, P, l, dl)) continue;
-            double sw = 0, sT = 0;
-            const float *T = rf->light_T[i];
+            double sw = 0, sD = 0;
+            const float *D = rf->light_D[i], *self = rf->light_self[i];
             for (int k = 0; k < kn->n; k++) {
+                uint32_t p = kn->pos[k];
+                vec3_t r = v3(rf->px[p] - P.x, rf->py[p] - P.y, rf->pz[p] - P.z);
+                double b = v3_dot(r, l), h2 = v3_dot(r, r) - b * b;
+                double own = rf->analytic
+                    ? gas_analytic_depth(gas_kernel_line_integral(h2 > 0 ? h2 : 0, b, 0, dl, rf->s.k2), rf->s.k2, rf->s.rp)
+                    : (h2 <= rf->s.R * rf->s.R && b >= 0 ? rf->depth_per_hit : 0);
+                double Dk = D[p] - self[p] + own + rf->sigma[p] * b;
                 sw += w[k];
-                sT += w[k] * T[kn->pos[k]];
+                sD += w[k] * (Dk > 0 ? Dk : 0);
             }
-            Tl = sw > 0 ? sT / sw : T[kn->pos[0]];
+            Tl = exp(-(sw > 0 ? sD / sw : D[kn->pos[0]]));
         } else {
             Tl = s_light_transmittance(rf, sc, P, l, dl, tm, st);
         }
@@ -700,20 +712,42 @@ static void s_gather_steps(render_frame_t *rf)
     }
 }
 
-/* The light cache: for each particle and light, the gas's transmittance (the mode's own, exact)
- * from the particle to the light in the particle's step. */
+/* The light cache: for each particle and light, the gas's optical depth (the mode's own,
+ * exact) from the particle to the light in the particle's step; and at each particle the
+ * analytic extinction coefficient k2 rp^2 sum_i sqrt(k2/pi) exp(-k2 d_i^2) over its step. */
 static void s_fill_light_cache(render_frame_t *rf)
 {
-    kdtree_hit_t *buf = xmalloc((rf->max_step_n ? rf->max_step_n : 1) * sizeof *buf);
-    float *fs = xmalloc((rf->max_step_n + BLOCK) * sizeof *fs), *fd = xmalloc((rf->max_step_n + BLOCK) * sizeof *fd);
+    size_t nb = rf->max_step_n ? rf->max_step_n : 1;
+    kdtree_hit_t *buf = xmalloc(nb * sizeof *buf);
+    float *fs = xmalloc((nb + BLOCK) * sizeof *fs), *fd = xmalloc((nb + BLOCK) * sizeof *fd);
+    size_t n = rf->ps->n ? rf->ps->n : 1;
+    rf->sigma = xmalloc(n * sizeof *rf->sigma);
     for (int i = 0; i < rf->nlights; i++) {
-        float *T = rf->light_T[i] = xmalloc((rf->ps->n ? rf->ps->n : 1) * sizeof *T);
-        for (int j = 0; j < rf->nsteps; j++) {
-            for (size_t p = rf->step[j].off; p < rf->step[j].off + rf->step[j].n; p++) {
-                vec3_t P = v3(rf->px[p], rf->py[p], rf->pz[p]), l;
-                double dl;
-                T[p] = geom_light_dir(rf->lights[i].pos, P, &l, &dl)
-                           ? (float)s_gas_transmittance(rf, buf, fs, fd, P, l, dl, j, NULL) : 1.0f;
+        rf->light_D[i] = xmalloc(n * sizeof *rf->light_D[i]);
+        rf->light_self[i] = xmalloc(n * sizeof *rf->light_self[i]);
+    }
+    const double k2 = rf->s.k2;
+    for (int j = 0; j < rf->nsteps; j++) {
+        for (size_t p = rf->step[j].off; p < rf->step[j].off + rf->step[j].n; p++) {
+            vec3_t P = v3(rf->px[p], rf->py[p], rf->pz[p]), l;
+            float q[3] = {rf->px[p], rf->py[p], rf->pz[p]};
+            size_t nh = s_seg_list(rf, j, q, q, (float)rf->search_r, 0, buf, fs, fd);
+            double sum = 0;
+            for (size_t h = 0; h < nh; h++)
+                if (buf[h].idx != p) sum += exp(-k2 * (double)buf[h].d2);   /* not its own */
+            rf->sigma[p] = (float)gas_analytic_depth(sqrt(k2 / M_PI) * sum, k2, rf->s.rp);
+            for (int i = 0; i < rf->nlights; i++) {
+                double dl, g0, g1, D = 0;
+                double own = 0;
+                if (geom_light_dir(rf->lights[i].pos, P, &l, &dl)) {
+                    if (s_gas_interval(rf, j, P, l, dl, &g0, &g1))
+                        D = s_segment_depth(rf, buf, fs, fd, v3_madd(P, l, g0), l, g1 - g0, j, NULL);
+                    own = rf->analytic
+                        ? gas_analytic_depth(gas_kernel_line_integral(0, 0, 0, dl, k2), k2, rf->s.rp)
+                        : rf->depth_per_hit;
+                }
+                rf->light_D[i][p] = (float)D;
+                rf->light_self[i][p] = (float)own;
             }
         }
     }
@@ -780,7 +814,11 @@ void render_frame_free(render_frame_t *rf)
     free(rf->pz);
     free(rf->porig);
     free(rf->pos_of);
-    for (int i = 0; i < SCENE_MAX_LIGHTS; i++) free(rf->light_T[i]);
+    for (int i = 0; i < SCENE_MAX_LIGHTS; i++) {
+        free(rf->light_D[i]);
+        free(rf->light_self[i]);
+    }
+    free(rf->sigma);
     free(rf);
 }
 

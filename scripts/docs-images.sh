@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# docs-images.sh: regenerates docs/modes.png and docs/modes_crop.png: the default frame 48 at
+# 640x480 in both transmittance modes side by side (left: analytic, the default; right: cylinder,
+# the paper's eq. 3), and the same 160x120 patch of the plume from each, enlarged 4x by pixel
+# replication so that single pixels stay visible.
+# usage: scripts/docs-images.sh [SPP]   (default 16, the frame-time setting; needs bin/stf and oiiotool)
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+spp=${1:-16}
+case "$spp" in ''|*[!0-9]*) echo "docs-images.sh: SPP must be a positive integer, got '$spp'" >&2; exit 2 ;; esac
+[ -x bin/stf ] || { echo "docs-images.sh: bin/stf is missing; run make first" >&2; exit 1; }
+command -v oiiotool >/dev/null || { echo "docs-images.sh: oiiotool is missing (make deps)" >&2; exit 1; }
+tmp=$(mktemp -d "${TMPDIR:-/tmp}/stf-docs.XXXXXX")
+trap 'rm -rf "$tmp"' EXIT
+
+# The plume patch: 160x120 pixels from (260, 130), around the smoke above the teepee.
+crop=160x120+260+130
+for mode in analytic cylinder; do
+    bin/stf render --frames 48 --set image.width=640 --set image.height=480 --set render.spp="$spp" \
+        --set render.transmittance=$mode --out "$tmp/${mode}_%04d.png" --quiet
+    oiiotool "$tmp/${mode}_0048.png" --cut "$crop" --resample 640x480 -o "$tmp/${mode}_crop.png"
+done
+mkdir -p docs
+oiiotool "$tmp/analytic_0048.png" "$tmp/cylinder_0048.png" --mosaic 2x1 -o docs/modes.png
+oiiotool "$tmp/analytic_crop.png" "$tmp/cylinder_crop.png" --mosaic 2x1 -o docs/modes_crop.png
+echo "docs-images.sh: wrote docs/modes.png and docs/modes_crop.png (frame 48, 640x480, spp $spp;" \
+    "left analytic, right cylinder; the crop is pixels $crop, 4x)"
