@@ -29,6 +29,9 @@ typedef struct {
 #define MSG_MAX 256
 #define BIG 1e6                 /* bound for coordinates and magnitudes with no natural limit */
 
+static const char *const s_cache_names[] = {
+    [SCENE_CACHE_OFF] = "off", [SCENE_CACHE_ON] = "on", [SCENE_CACHE_AUTO] = "auto", NULL,
+};
 static const char *const s_trans_names[] = {
     [SCENE_TRANS_CYLINDER] = "cylinder", [SCENE_TRANS_ANALYTIC] = "analytic", NULL,
 };
@@ -61,9 +64,9 @@ static const s_key s_keys[] = {
     NUM("render", "knn_cutoff", T_BOOL, knn_cutoff, "1", 0, 1,
         "1: eq. 4's neighbours only within 3 kernel widths, farther ones adding less than exp(-9) "
         "each (a shortcut); 0: the exact k nearest"),
-    NUM("render", "light_cache", T_BOOL, light_cache, "0", 0, 1,
-        "1: light transmittance cached at the particles and interpolated by eq. 4's weights "
-        "(a shortcut); 0: a search towards each light at every march point (exact)"),
+    { "render", "light_cache", T_ENUM, F(light_cache), "auto", 0, 0, s_cache_names,
+      "off: eq. 2 searched from every march point (exact); on: a depth grid per light (a "
+      "shortcut); auto: on when the frame has 4 samples in the gas per grid node" },
 
     NUM("camera", "position", T_VEC3, cam_pos, "0, 2.2, 10", -BIG, BIG, "eye point"),
     NUM("camera", "look_at", T_VEC3, cam_look, "0, 2.6, 0", -BIG, BIG, "point the camera looks at, != position"),

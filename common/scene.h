@@ -7,6 +7,7 @@
 #include "common/vec.h"
 
 enum { SCENE_TRANS_CYLINDER = 0, SCENE_TRANS_ANALYTIC = 1 };
+enum { SCENE_CACHE_OFF = 0, SCENE_CACHE_ON = 1, SCENE_CACHE_AUTO = 2 };
 
 #define SCENE_MAX_KEYS 128      /* room in scene_t.origin; scene.c asserts its table fits */
 #define SCENE_MAX_LIGHTS 4
@@ -38,8 +39,9 @@ typedef struct {
     int transmittance;      /* render.transmittance: cylinder (eq. 3) | analytic */
     int knn_cutoff;         /* render.knn_cutoff: 1 looks for eq. 4's neighbours only within
                              * the kernel's reach (a shortcut), 0 finds the exact k nearest */
-    int light_cache;        /* render.light_cache: 1 interpolates light transmittance cached at
-                             * the particles (a shortcut), 0 searches towards each light */
+    int light_cache;        /* render.light_cache: off (exact) | on (a depth grid per light,
+                             * a shortcut) | auto (on when the frame has enough samples in the
+                             * gas to pay for the grid) */
 
     /* [camera] */
     vec3_t cam_pos, cam_look, cam_up;

@@ -607,7 +607,7 @@ static int s_cmd_grid(int argc, char **argv)
                 float d2[GAS_MAX_K];
                 uint32_t idx[GAS_MAX_K];
                 int n = kdtree_knn(kd, q + 3 * p, -INFINITY, INFINITY, ks[ki], idx, d2);
-                s_acc_add(&a, gas_eq4_density(d2, n, n, k2, NULL) * n, ref[p]);
+                s_acc_add(&a, gas_eq4_density(d2, n, n, k2) * n, ref[p]);
             }
             s_acc_print("knn", ks[ki], s.rate, ps.n, &a, -1);
         }

@@ -37,13 +37,13 @@ static void test_eq4_by_hand(void **state)
     (void)state;
     float d2a[2] = {0.0f, 0.1f};
     /* sqrt(2/pi) (1 + e^-0.2) / 2 */
-    assert_float_equal(gas_eq4_density(d2a, 2, 2, 2.0, NULL), 0.7255685940691451, 1e-7);
+    assert_float_equal(gas_eq4_density(d2a, 2, 2, 2.0), 0.7255685940691451, 1e-7);
     float d2b[3] = {0.01f, 0.04f, 0.09f};
-    assert_float_equal(gas_eq4_density(d2b, 3, 3, 5.0, NULL), 1.012444068840314, 1e-6);
-    assert_true(gas_eq4_density(d2a, 0, 0, 2.0, NULL) == 0.0);              /* no neighbours */
+    assert_float_equal(gas_eq4_density(d2b, 3, 3, 5.0), 1.012444068840314, 1e-6);
+    assert_true(gas_eq4_density(d2a, 0, 0, 2.0) == 0.0);              /* no neighbours */
     /* One particle at the point: the kernel's peak sqrt(k2 / pi). */
     float z = 0.0f;
-    assert_float_equal(gas_eq4_density(&z, 1, 1, 7.0, NULL), sqrt(7.0 / M_PI), 1e-12);
+    assert_float_equal(gas_eq4_density(&z, 1, 1, 7.0), sqrt(7.0 / M_PI), 1e-12);
 }
 
 static void test_eq4_extremes(void **state)
@@ -51,7 +51,7 @@ static void test_eq4_extremes(void **state)
     (void)state;
     float d2[4] = {0.0f, 0.0f, 1.0f, 100.0f};   /* includes particles at the point itself */
     for (double k2 = 1e-8; k2 <= 1e8; k2 *= 10) {
-        double rho = gas_eq4_density(d2, 4, 4, k2, NULL);
+        double rho = gas_eq4_density(d2, 4, 4, k2);
         assert_true(isfinite(rho) && rho >= 0.0);
         /* Two of four particles at distance 0: at least half the peak, at most the peak. */
         assert_true(rho >= 0.5 * sqrt(k2 / M_PI) * (1 - 1e-12));

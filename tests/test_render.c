@@ -61,7 +61,7 @@ static void test_tile_invariance(void **state)
         scene_t s;
         s_small_scene(&s, 61, 45, 3);
         s.transmittance = mode & 1 ? SCENE_TRANS_CYLINDER : SCENE_TRANS_ANALYTIC;
-        s.light_cache = !(mode & 2);
+        s.light_cache = mode & 2 ? SCENE_CACHE_OFF : SCENE_CACHE_ON;
         s.knn_cutoff = !(mode & 4);
         size_t bytes = (size_t)s.width * s.height * 4 * sizeof(float);
         render_stats_t a = {0}, b = {0};
@@ -105,8 +105,8 @@ static void test_tile_invariance(void **state)
 }
 
 /* The shortcuts trade little: against the exact path at equal seeds, render.knn_cutoff moves no
- * pixel by more than 1e-3 and render.light_cache changes the frame's mean by under 2 %, and
- * each one does change the frame (so the switch is live). */
+ * pixel by more than 1e-3 and render.light_cache (its depth grid) none by more than 0.02 and
+ * the frame's mean by under 0.5 %; each one does change the frame (so the switch is live). */
 static void test_shortcuts_close(void **state)
 {
     (void)state;
@@ -114,27 +114,30 @@ static void test_shortcuts_close(void **state)
         scene_t s;
         s_small_scene(&s, 48, 36, 4);
         s.transmittance = mode ? SCENE_TRANS_CYLINDER : SCENE_TRANS_ANALYTIC;
-        s.light_cache = s.knn_cutoff = 0;
+        s.light_cache = SCENE_CACHE_OFF;
+        s.knn_cutoff = 0;
         float *exact = s_render(&s, 48, 16, NULL);
         s.knn_cutoff = 1;
         float *cut = s_render(&s, 48, 16, NULL);
         s.knn_cutoff = 0;
-        s.light_cache = 1;
+        s.light_cache = SCENE_CACHE_ON;
         float *cache = s_render(&s, 48, 16, NULL);
         size_t n = (size_t)s.width * s.height * 4;
-        double dcut = 0, sum_e = 0, sum_c = 0;
+        double dcut = 0, dcache = 0, sum_e = 0, sum_c = 0;
         int cut_differs = 0, cache_differs = 0;
         for (size_t i = 0; i < n; i++) {
             if (i % 4 == 3) continue;
             double d = fabs((double)cut[i] - exact[i]);
             if (d > dcut) dcut = d;
+            if (fabs((double)cache[i] - exact[i]) > dcache) dcache = fabs((double)cache[i] - exact[i]);
             cut_differs |= cut[i] != exact[i];
             cache_differs |= cache[i] != exact[i];
             sum_e += exact[i];
             sum_c += cache[i];
         }
         assert_true(dcut < 1e-3);
-        assert_true(fabs(sum_c - sum_e) < 0.02 * sum_e);
+        assert_true(dcache < 0.02);
+        assert_true(fabs(sum_c - sum_e) < 0.005 * sum_e);
         assert_true(cut_differs && cache_differs);
         free(exact);
         free(cut);
@@ -386,7 +389,7 @@ static void test_on_ray(void **state)
     assert_true(d2[0] == 0.0f && idx[0] == 1);
     double k2 = 12;
     double rho = sqrt(k2 / M_PI) * (1 + exp(-k2 * (double)(0.3f * 0.3f)) + 2 * exp(-k2)) / 4;
-    assert_float_equal(gas_eq4_density(d2, 4, 4, k2, NULL), rho, 1e-12 * rho);
+    assert_float_equal(gas_eq4_density(d2, 4, 4, k2), rho, 1e-12 * rho);
     kdtree_free(kd);
 
     /* The renderer: a particle at the camera (projection 0, counted: the cylinder is closed)
@@ -692,7 +695,7 @@ static void s_lit_pixel(int mode, int cache, double cos_theta, float px[4], doub
     scene_t s;
     s_axis_scene(&s, 1e-30, 1);
     s.transmittance = mode ? SCENE_TRANS_ANALYTIC : SCENE_TRANS_CYLINDER;
-    s.light_cache = cache;
+    s.light_cache = cache ? SCENE_CACHE_ON : SCENE_CACHE_OFF;
     s.sky_zenith = s.sky_horizon = v3(0, 0, 0);
     s.k = 1;
     s.rp = 0;

@@ -97,7 +97,7 @@ static void test_defaults(void **state)
     assert_true(s.light[0].intensity == 300);
     for (int i = 1; i < SCENE_MAX_LIGHTS; i++) assert_true(s.light[i].intensity == 0);
     s_assert_vec(s.sky_zenith, 0.25, 0.45, 0.85); s_assert_vec(s.sky_horizon, 0.75, 0.8, 0.9);
-    assert_true(s.sky_ambient == 0.35); assert_int_equal(s.light_cache, 0); assert_int_equal(s.knn_cutoff, 1);
+    assert_true(s.sky_ambient == 0.35); assert_int_equal(s.light_cache, SCENE_CACHE_AUTO); assert_int_equal(s.knn_cutoff, 1);
     assert_int_equal(s.ground_enabled, 1); assert_true(s.ground_height == 0);
     s_assert_vec(s.ground_color, 0.45, 0.4, 0.3);
     assert_int_equal(s.teepee_enabled, 1); s_assert_vec(s.teepee_base, 0, 0, 0);
@@ -194,7 +194,7 @@ static void test_to_ini_round_trip(void **state)
         a.width = 1 + it * 80; a.height = 16384 - it; a.exr_half = it & 1;
         a.first = it; a.last = it * 3 + 1; a.fps = s_uniform(1e-3, 120); a.start_time = s_uniform(0, 100);
         a.spp = 1 + it * 300; a.seed = 4294967295u - (unsigned)it; a.step = s_uniform(1e-4, 1);
-        a.min_transmittance = s_uniform(0, 1); a.transmittance = it % 2; a.light_cache = (it >> 1) & 1; a.knn_cutoff = (it >> 2) & 1;
+        a.min_transmittance = s_uniform(0, 1); a.transmittance = it % 2; a.light_cache = (it >> 1) % 3; a.knn_cutoff = (it >> 2) & 1;
         a.cam_pos = s_uvec(-1e3, 1e3); a.cam_look = s_uvec(-1e-7, 1e-7); a.cam_up = s_uvec(-1, 1);
         a.fov = s_uniform(1, 179);
         for (int l = 0; l < SCENE_MAX_LIGHTS; l++) {

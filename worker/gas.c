@@ -18,15 +18,11 @@ double gas_eq3_transmittance(double N, double rp, double R)
     return exp(-gas_eq3_depth(N, rp, R));
 }
 
-double gas_eq4_density(const float *d2, int n, int nk, double k2, double *w)
+double gas_eq4_density(const float *d2, int n, int nk, double k2)
 {
     if (n <= 0 || nk <= 0) return 0.0;
     double sum = 0.0;
-    for (int i = 0; i < n; i++) {
-        double e = exp(-k2 * (double)d2[i]);
-        if (w) w[i] = e;
-        sum += e;
-    }
+    for (int i = 0; i < n; i++) sum += exp(-k2 * (double)d2[i]);
     return sqrt(k2 / M_PI) * sum / nk;
 }
 

@@ -17,9 +17,8 @@ double gas_eq3_transmittance(double N, double rp, double R);
 /* Eq. 4: rho = (1/nk) sqrt(k2/pi) sum_i exp(-k2 d_i^2) over the n nearest neighbours, given
  * their squared distances (n <= nk <= GAS_MAX_K). nk is the number of neighbours eq. 4 asks
  * for: n itself, or more when the search stopped at the kernel's reach (render.knn_cutoff)
- * and those not found add nothing. n = 0 gives 0. w (may be NULL) receives the n kernel
- * weights exp(-k2 d_i^2), which the light cache reuses. */
-double gas_eq4_density(const float *d2, int n, int nk, double k2, double *w);
+ * and those not found add nothing. n = 0 gives 0. */
+double gas_eq4_density(const float *d2, int n, int nk, double k2);
 
 /* Test-only (the renderer draws from it with gas_time_sample, and the tests check one against
  * the other): section 5's time weight, proportional to 1/(tc - te), regularized as 1/(age + dt) with

@@ -11,6 +11,7 @@
 #include "common/vec.h"
 #include "common/xalloc.h"
 #include <float.h>
+#include <stdatomic.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -40,6 +41,16 @@ typedef struct {
     double lo[3], hi[3];        /* the step's bounds, widened by search_r (empty: lo > hi) */
 } s_step;
 
+/* One light's depth grid over one step's bounds: nodes lo + h (i, j, k), filled on first use.
+ * A node's value is a pure function of its position, so whichever thread fills it first
+ * stores the same bits; the atomics only make the sharing well defined. */
+typedef struct {
+    double lo[3], h, inv_h;
+    int n[3];
+    _Atomic uint32_t *v;        /* float bits of each node's depth; S_UNSET until computed */
+} s_lgrid;
+#define S_UNSET 0xFFFFFFFFu     /* a NaN pattern: never a depth */
+
 struct render_frame {
     scene_t s;
     const pset_t *ps;
@@ -63,12 +74,9 @@ struct render_frame {
     size_t max_step_n;
     float *px, *py, *pz;
     uint32_t *porig, *pos_of;
-    /* The light cache (render.light_cache): the gas's optical depth from each particle to each
-     * light, in the particle's own time step, and the extinction coefficient at each particle
-     * (the depth's rate of change along the light ray); NULL when off. */
-    float *light_D[SCENE_MAX_LIGHTS];
-    float *light_self[SCENE_MAX_LIGHTS];  /* the particle's own share of light_D */
-    float *sigma;
+    /* The light cache (render.light_cache): per light and time step, a grid over the step's
+     * bounds of the gas's optical depth towards the light; v is NULL when off. */
+    s_lgrid lgrid[SCENE_MAX_LIGHTS][PSET_MAX_STEPS];
 };
 
 /* Per-tile scratch, allocated once per tile and never per ray. The eye ray's sorted hits stay
@@ -265,10 +273,9 @@ typedef struct {
     int n, k;
     float d2[GAS_MAX_K];
     uint32_t id[GAS_MAX_K];     /* index in ps */
-    uint32_t pos[GAS_MAX_K];    /* position in the step arrays */
 } s_knn;
 
-static inline void s_knn_offer(s_knn *kn, float d2, uint32_t id, uint32_t pos)
+static inline void s_knn_offer(s_knn *kn, float d2, uint32_t id)
 {
     int i = kn->n;
     if (i == kn->k) {
@@ -280,12 +287,10 @@ static inline void s_knn_offer(s_knn *kn, float d2, uint32_t id, uint32_t pos)
     while (i > 0 && (kn->d2[i - 1] > d2 || (kn->d2[i - 1] == d2 && kn->id[i - 1] > id))) {
         kn->d2[i] = kn->d2[i - 1];
         kn->id[i] = kn->id[i - 1];
-        kn->pos[i] = kn->pos[i - 1];
         i--;
     }
     kn->d2[i] = d2;
     kn->id[i] = id;
-    kn->pos[i] = pos;
 }
 
 /* The exact k nearest of q in step j, by a scan of the step or the kd-tree. fd is scan scratch
@@ -298,16 +303,13 @@ static void s_full_knn(const render_frame_t *rf, const float q[3], int j, s_knn 
         s_dist2_scan(rf->px + st->off, rf->py + st->off, rf->pz + st->off, st->n, q, fd);
         for (size_t i = 0; i < st->n; i++)
             if (kn->n < kn->k || fd[i] <= kn->d2[kn->k - 1])
-                s_knn_offer(kn, fd[i], rf->porig[st->off + i], (uint32_t)(st->off + i));
+                s_knn_offer(kn, fd[i], rf->porig[st->off + i]);
         return;
     }
     float tq = rf->ps->step_t[j];
     uint32_t idx[GAS_MAX_K];
     kn->n = kdtree_knn(rf->kd, q, tq, tq, kn->k, idx, kn->d2);
-    for (int i = 0; i < kn->n; i++) {
-        kn->id[i] = idx[i];
-        kn->pos[i] = rf->pos_of[idx[i]];
-    }
+    for (int i = 0; i < kn->n; i++) kn->id[i] = idx[i];
 }
 
 /* The k nearest of march point q at t from the eye list alone, when that is provably exact:
@@ -338,7 +340,7 @@ static int s_window_knn(const render_frame_t *rf, scratch_t *sc, size_t lo, size
         for (size_t i = i0; i < i1; i++) {
             float d2 = sc->fd[i - i0];
             if (d2 <= acc2 && (kn->n < kn->k || d2 <= kn->d2[kn->k - 1]))
-                s_knn_offer(kn, d2, sc->hid[i], h[i].idx);
+                s_knn_offer(kn, d2, sc->hid[i]);
         }
         if (kn->n == kn->k) return 1;
     }
@@ -384,11 +386,57 @@ static void s_sort_hits(kdtree_hit_t *h, size_t n, kdtree_hit_t *tmp)
     if (src != h) memcpy(h, src, n * sizeof *h);
 }
 
+/* ---- The light cache: a depth grid per light and step ------------------------------------ */
+
+/* The exact depth at node (x, y, z) of light li's grid for step j, computing it on first use. */
+static float s_lgrid_node(const render_frame_t *rf, scratch_t *sc, int li, int j, int x, int y, int z)
+{
+    const s_lgrid *g = &rf->lgrid[li][j];
+    _Atomic uint32_t *slot = &g->v[((size_t)z * g->n[1] + y) * g->n[0] + x];
+    uint32_t bits = atomic_load_explicit(slot, memory_order_relaxed);
+    float f;
+    if (bits == S_UNSET) {
+        vec3_t P = v3(g->lo[0] + x * g->h, g->lo[1] + y * g->h, g->lo[2] + z * g->h), l;
+        double dl, g0, g1, D = 0;
+        if (geom_light_dir(rf->lights[li].pos, P, &l, &dl) && s_gas_interval(rf, j, P, l, dl, &g0, &g1))
+            D = s_segment_depth(rf, sc->lhits, sc->fs, sc->fd, v3_madd(P, l, g0), l, g1 - g0, j, NULL);
+        f = (float)D;
+        memcpy(&bits, &f, sizeof bits);
+        atomic_store_explicit(slot, bits, memory_order_relaxed);
+        return f;
+    }
+    memcpy(&f, &bits, sizeof f);
+    return f;
+}
+
+/* The depth towards light li at P (inside step j's bounds), trilinear in the grid. */
+static double s_lgrid_depth(const render_frame_t *rf, scratch_t *sc, int li, int j, vec3_t P)
+{
+    const s_lgrid *g = &rf->lgrid[li][j];
+    double c[3] = {P.x, P.y, P.z}, f[3];
+    int i0[3];
+    for (int a = 0; a < 3; a++) {
+        double u = (c[a] - g->lo[a]) * g->inv_h;
+        int i = u > 0 ? (int)u : 0;
+        if (i > g->n[a] - 2) i = g->n[a] - 2;
+        double fr = u - i;
+        f[a] = fr < 0 ? 0 : (fr > 1 ? 1 : fr);
+        i0[a] = i;
+    }
+    double D = 0;
+    for (int k = 0; k < 8; k++) {
+        int dx = k & 1, dy = (k >> 1) & 1, dz = k >> 2;
+        double wgt = (dx ? f[0] : 1 - f[0]) * (dy ? f[1] : 1 - f[1]) * (dz ? f[2] : 1 - f[2]);
+        if (wgt > 0) D += wgt * s_lgrid_node(rf, sc, li, j, i0[0] + dx, i0[1] + dy, i0[2] + dz);
+    }
+    return D;
+}
+
 /* The light that reaches march point P, scattered towards the eye before the albedo: the
  * ambient term and, for each light, eq. 1's lit term with eq. 2's transmittance, either
  * searched (exact) or interpolated from the light cache through eq. 4's weights w. */
 static vec3_t s_inscatter(const render_frame_t *rf, scratch_t *sc, vec3_t P, vec3_t d,
-                          const s_knn *kn, const double *w, s_time *tm, render_stats_t *st)
+                          s_time *tm, render_stats_t *st)
 {
     /* Departure: a constant sky term besides eq. 1's lights, so that the unlit side of the
      * smoke is not black. */
@@ -399,25 +447,10 @@ static vec3_t s_inscatter(const render_frame_t *rf, scratch_t *sc, vec3_t P, vec
         double dl, Tl;
         if (!geom_light_dir(lt->pos, P, &l, &dl)) continue;
         if (rf->light_cache) {
-            /* Shortcut: the optical depth towards the light at the k nearest particles, each
-             * carried to P to first order (the depth falls by the extinction sigma per unit
-             * moved towards the light), weighted as eq. 4 weighs their density. Static
-             * occlusion is still traced at P itself. */
+            /* Shortcut: the optical depth towards the light interpolated trilinearly in the
+             * step's depth grid; static occlusion is still traced at P itself. */
             if (geom_occluded(&rf->s, P, l, dl)) continue;
-            double sw = 0, sD = 0;
-            const float *D = rf->light_D[i], *self = rf->light_self[i];
-            for (int k = 0; k < kn->n; k++) {
-                uint32_t p = kn->pos[k];
-                vec3_t r = v3(rf->px[p] - P.x, rf->py[p] - P.y, rf->pz[p] - P.z);
-                double b = v3_dot(r, l), h2 = v3_dot(r, r) - b * b;
-                double own = rf->analytic
-                    ? gas_analytic_depth(gas_kernel_line_integral(h2 > 0 ? h2 : 0, b, 0, dl, rf->s.k2), rf->s.k2, rf->s.rp)
-                    : (h2 <= rf->s.R * rf->s.R && b >= 0 ? rf->depth_per_hit : 0);
-                double Dk = D[p] - self[p] + own + rf->sigma[p] * b;
-                sw += w[k];
-                sD += w[k] * (Dk > 0 ? Dk : 0);
-            }
-            Tl = exp(-(sw > 0 ? sD / sw : D[kn->pos[0]]));
+            Tl = exp(-s_lgrid_depth(rf, sc, i, s_step_of(rf, tm), P));
         } else {
             Tl = s_light_transmittance(rf, sc, P, l, dl, tm, st);
         }
@@ -482,7 +515,6 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
     int stopped = 0;
     s_knn kn;
     kn.k = s->k;
-    double w[GAS_MAX_K];
     while (t < len) {
         while (ahead < n && h[ahead].s < t - reach) {
             if (rf->analytic) passed += sc->hc[ahead] * (1.0 - sc->he0[ahead]);
@@ -522,7 +554,7 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
         /* Eq. 4 divides by the neighbours asked for; with the cut-off, those beyond the list
          * radius add nothing (less than exp(-9) each). */
         int nk = (size_t)kn.k < rf->step[j].n ? kn.k : (int)rf->step[j].n;
-        double rho = gas_eq4_density(kn.d2, kn.n, nk, s->k2, w);
+        double rho = gas_eq4_density(kn.d2, kn.n, nk, s->k2);
         if (rho > 0) {
             if (rf->analytic) {
                 /* The eye-side depth is needed only where there is density to attenuate. */
@@ -535,7 +567,7 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
                     break;
                 }
             }
-            vec3_t in = s_inscatter(rf, sc, P, d, &kn, w, tm, st);
+            vec3_t in = s_inscatter(rf, sc, P, d, tm, st);
             L = v3_madd(L, v3_mul(in, s->gas_color), gas_eq1_weight(exp(-depth), s->tau, rho, step));
         }
         t += step;
@@ -712,48 +744,50 @@ static void s_gather_steps(render_frame_t *rf)
     }
 }
 
-/* The light cache: for each particle and light, the gas's optical depth (the mode's own,
- * exact) from the particle to the light in the particle's step; and at each particle the
- * analytic extinction coefficient k2 rp^2 sum_i sqrt(k2/pi) exp(-k2 d_i^2) over its step. */
-static void s_fill_light_cache(render_frame_t *rf)
+/* The light cache's grids: nodes every half kernel width over each step's bounds (coarser if
+ * that would exceed S_LGRID_MAX nodes), all unset. With render.light_cache = auto, only when
+ * the samples that can see the gas number at least S_AUTO_SAMPLES per node: a node costs about
+ * what one march point's search does, so a small frame is cheaper exact. */
+#define S_LGRID_MAX (1 << 22)
+#define S_AUTO_SAMPLES 4
+static void s_alloc_light_cache(render_frame_t *rf)
 {
-    size_t nb = rf->max_step_n ? rf->max_step_n : 1;
-    kdtree_hit_t *buf = xmalloc(nb * sizeof *buf);
-    float *fs = xmalloc((nb + BLOCK) * sizeof *fs), *fd = xmalloc((nb + BLOCK) * sizeof *fd);
-    size_t n = rf->ps->n ? rf->ps->n : 1;
-    rf->sigma = xmalloc(n * sizeof *rf->sigma);
-    for (int i = 0; i < rf->nlights; i++) {
-        rf->light_D[i] = xmalloc(n * sizeof *rf->light_D[i]);
-        rf->light_self[i] = xmalloc(n * sizeof *rf->light_self[i]);
-    }
-    const double k2 = rf->s.k2;
-    for (int j = 0; j < rf->nsteps; j++) {
-        for (size_t p = rf->step[j].off; p < rf->step[j].off + rf->step[j].n; p++) {
-            vec3_t P = v3(rf->px[p], rf->py[p], rf->pz[p]), l;
-            float q[3] = {rf->px[p], rf->py[p], rf->pz[p]};
-            size_t nh = s_seg_list(rf, j, q, q, (float)rf->search_r, 0, buf, fs, fd);
-            double sum = 0;
-            for (size_t h = 0; h < nh; h++)
-                if (buf[h].idx != p) sum += exp(-k2 * (double)buf[h].d2);   /* not its own */
-            rf->sigma[p] = (float)gas_analytic_depth(sqrt(k2 / M_PI) * sum, k2, rf->s.rp);
-            for (int i = 0; i < rf->nlights; i++) {
-                double dl, g0, g1, D = 0;
-                double own = 0;
-                if (geom_light_dir(rf->lights[i].pos, P, &l, &dl)) {
-                    if (s_gas_interval(rf, j, P, l, dl, &g0, &g1))
-                        D = s_segment_depth(rf, buf, fs, fd, v3_madd(P, l, g0), l, g1 - g0, j, NULL);
-                    own = rf->analytic
-                        ? gas_analytic_depth(gas_kernel_line_integral(0, 0, 0, dl, k2), k2, rf->s.rp)
-                        : rf->depth_per_hit;
-                }
-                rf->light_D[i][p] = (float)D;
-                rf->light_self[i][p] = (float)own;
-            }
+    if (rf->s.light_cache == SCENE_CACHE_AUTO) {
+        double nodes = 0, h0 = 0.5 / sqrt(rf->s.k2);
+        for (int j = 0; j < rf->nsteps; j++) {
+            const s_step *st = &rf->step[j];
+            if (st->n == 0) continue;
+            double c = 1;
+            for (int a = 0; a < 3; a++) c *= (st->hi[a] - st->lo[a]) / h0 + 2;
+            nodes += (c < S_LGRID_MAX ? c : S_LGRID_MAX) * rf->nlights;
+        }
+        double samples = (double)(rf->gx1 - rf->gx0) * (rf->gy1 - rf->gy0) * rf->s.spp;
+        if (samples < S_AUTO_SAMPLES * nodes) {
+            rf->light_cache = 0;
+            return;
         }
     }
-    free(buf);
-    free(fs);
-    free(fd);
+    for (int j = 0; j < rf->nsteps; j++) {
+        const s_step *st = &rf->step[j];
+        if (st->n == 0) continue;
+        double h = 0.5 / sqrt(rf->s.k2), ext[3];
+        for (int a = 0; a < 3; a++) ext[a] = st->hi[a] - st->lo[a];
+        double cells = (ext[0] / h + 2) * (ext[1] / h + 2) * (ext[2] / h + 2);
+        if (cells > S_LGRID_MAX) h *= cbrt(cells / S_LGRID_MAX) * 1.01;
+        for (int i = 0; i < rf->nlights; i++) {
+            s_lgrid *g = &rf->lgrid[i][j];
+            g->h = h;
+            g->inv_h = 1.0 / h;
+            size_t total = 1;
+            for (int a = 0; a < 3; a++) {
+                g->lo[a] = st->lo[a];
+                g->n[a] = (int)ceil(ext[a] / h) + 2;
+                total *= (size_t)g->n[a];
+            }
+            g->v = xmalloc(total * sizeof *g->v);
+            for (size_t k = 0; k < total; k++) atomic_init(&g->v[k], S_UNSET);
+        }
+    }
 }
 
 render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, char *err,
@@ -764,7 +798,7 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
     rf->ps = ps;
     rf->frame = frame;
     rf->analytic = s->transmittance == SCENE_TRANS_ANALYTIC;
-    rf->light_cache = s->light_cache;
+    rf->light_cache = s->light_cache != SCENE_CACHE_OFF;
     rf->knn_cutoff = s->knn_cutoff;
     rf->nlights = geom_lights_on(s, rf->lights);
     double kw = KERNEL_REACH / sqrt(s->k2);
@@ -800,7 +834,7 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
             rf->ghi[a] = hi[a] + rf->search_r;
         }
         s_gas_screen_rect(rf);
-        if (rf->light_cache) s_fill_light_cache(rf);
+        if (rf->light_cache) s_alloc_light_cache(rf);
     }
     return rf;
 }
@@ -814,11 +848,8 @@ void render_frame_free(render_frame_t *rf)
     free(rf->pz);
     free(rf->porig);
     free(rf->pos_of);
-    for (int i = 0; i < SCENE_MAX_LIGHTS; i++) {
-        free(rf->light_D[i]);
-        free(rf->light_self[i]);
-    }
-    free(rf->sigma);
+    for (int i = 0; i < SCENE_MAX_LIGHTS; i++)
+        for (int j = 0; j < PSET_MAX_STEPS; j++) free((void *)rf->lgrid[i][j].v);
     free(rf);
 }
 
