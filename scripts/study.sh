@@ -46,7 +46,7 @@ REF_STEP=0.02
 K2=$("$STF" scene | awk -F' *= *' '/^\[/ {sec = $0} sec == "[gas]" && $1 == "k2" {print $2}')
 STEP_CLAMP=$(awk -v k2="$K2" 'BEGIN {printf "%.4f", 1 / sqrt(k2)}')
 # The exact path: both shortcuts off (render.knn_cutoff, render.light_cache).
-EXACT="--set render.knn_cutoff=0 --set render.light_cache=0"
+EXACT="--set render.knn_cutoff=0 --set render.light_cache=off"
 CYL="--set render.transmittance=cylinder"
 for st in $STEPS; do
     awk -v s="$st" -v c="$STEP_CLAMP" 'BEGIN {exit !(s <= c)}' ||
@@ -124,8 +124,9 @@ spawn render cyl_same_a $F --set render.spp=$((CYL_REF_SPP / 2)) --set render.se
 # The shortcuts, each alone and both (ref_same_a), against the exact path at the sweeps' step,
 # all with seed 1001 (common random numbers: the differences are the shortcuts' bias).
 spawn batch shortcuts "sc_exact_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 $EXACT" \
-    "sc_cut_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 --set render.light_cache=0" \
-    "sc_cache_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 --set render.knn_cutoff=0"
+    "sc_cut_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 --set render.light_cache=off" \
+    "sc_cache_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 --set render.knn_cutoff=0 --set render.light_cache=on" \
+    "sc_both_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 --set render.light_cache=on"
 spawn sh -c "$STUDY dyn --ref-dt $DYN_REF_DT > $OUT/dyn.txt"
 spawn sh -c "$STUDY grid > $OUT/grid.txt"
 spawn sh -c "$STUDY eq3 > $OUT/eq3.txt"
@@ -262,10 +263,10 @@ STEP_BIAS=$("$STUDY" compare "$(img ref_a)" "$(img sc_exact_a)" --region "$REGIO
 CYL_STEP_BIAS=$("$STUDY" compare "$(img ref_cyl_a)" "$(img cyl_same_a)" --region "$REGION")
 # Each shortcut's bias (against the exact path with the same random numbers) and its CPU time
 # relative to the exact path's.
-SC_TABLE=$(for sc in sc_cut_a sc_cache_a ref_same_a; do
+SC_TABLE=$(for sc in sc_cut_a sc_cache_a sc_both_a ref_same_a; do
     line=$("$STUDY" compare "$(img sc_exact_a)" "$(img $sc)" --region "$REGION")
     echo "$sc $(echo "$line" | kv rmse) $(echo "$line" | kv region_rmse) $(secs $sc) $(secs sc_exact_a)"
-done | awk 'BEGIN {n["sc_cut_a"] = "render.knn_cutoff"; n["sc_cache_a"] = "render.light_cache"; n["ref_same_a"] = "both (the default)"}
+done | awk 'BEGIN {n["sc_cut_a"] = "render.knn_cutoff"; n["sc_cache_a"] = "render.light_cache"; n["sc_both_a"] = "both"; n["ref_same_a"] = "the default (light_cache auto)"}
     {printf "| %s | %s | %s | %s | %s | %.3f |\n", n[$1], $2, $3, $4, $5, $4 / $5}')
 SC_BOTH=$("$STUDY" compare "$(img sc_exact_a)" "$(img ref_same_a)" --region "$REGION")
 
@@ -341,7 +342,7 @@ echo "Produced by \`scripts/study.sh$([ "$QUICK" = 1 ] && echo " --quick")\` (\`
 echo
 echo "## Settings"
 echo
-echo "- **Reference** (\`ref\`): the exact path of the default (analytic) mode, both shortcuts off (render.knn_cutoff=0, render.light_cache=0), render.spp $REF_SPP (the mean of two renders of $((REF_SPP / 2)) spp with render.seed 1001 and 1002, so that it shares no random numbers with the sweeps, which use seed 1), render.step $REF_STEP, everything else default. The random numbers are keyed on (seed, frame, pixel, sample), so a same-seed reference would share its first samples with every sweep point and bias the error down."
+echo "- **Reference** (\`ref\`): the exact path of the default (analytic) mode, both shortcuts off (render.knn_cutoff=0, render.light_cache=off), render.spp $REF_SPP (the mean of two renders of $((REF_SPP / 2)) spp with render.seed 1001 and 1002, so that it shares no random numbers with the sweeps, which use seed 1), render.step $REF_STEP, everything else default. The random numbers are keyed on (seed, frame, pixel, sample), so a same-seed reference would share its first samples with every sweep point and bias the error down."
 echo "- **Same-step reference** (\`ref_same\`): the default itself (shortcuts on) at the sweeps' render.step $DEF_STEP, to isolate the Monte Carlo error (sweep \`spp_samestep\`)."
 echo "- **Cylinder reference** (\`ref_cyl\`): render.transmittance=cylinder (the paper's eq. 3), exact path, spp $CYL_REF_SPP (seeds 1001+1002), step $REF_STEP; the \`spp_cylinder\` sweep (shortcuts on, as the default) is measured against it, because the two modes converge to different images."
 echo "- **Dense reference** for claims (b)-(d) (\`dense\`): gas.rate 240 (8x the default 30), gas.k 64 (8x, so the kNN radius stays the same), gas.rp 0.0354 (1/sqrt 8, so eq. 3's optical depth per unit of gas stays the same), gas.history 1, spp $DENSE_SPP (seeds 1001+1002; its own Monte Carlo RMSE is $NZ_DENSE whole frame, $NZP_DENSE plume). It keeps dynamics.seed 7, the seed of the flow (curl noise) as well as of the births, because another seed is another plume: with dynamics.seed 1001/1002 every rate_h1 point, rate 240 included, was 0.095-0.102 from it in the plume, the difference of the plumes, not blobbiness. The rate sweep stops at ${RATES##* }, so that no point shares the reference's particles: births are keyed on (seed, id) at time id / rate, so other rates place their particles independently in the same flow."

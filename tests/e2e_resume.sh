@@ -13,7 +13,7 @@ BIN=$(pwd)/bin
 root="$tmp/root"
 mkdir -p "$root"
 ep="ipc://$tmp/m.sock"
-scene=(--set image.width=64 --set image.height=48 --set render.spp=4)
+scene=(--set image.width=64 --set image.height=48 --set render.spp=48)  # frames slow enough to kill mid-job
 # master LOG [ARGS...]: a master in $root on $root/state.db; its pid is in $master.
 master() {
   local log=$1; shift
