@@ -14,7 +14,7 @@
 /* At most this many points per leaf: a leaf scan is a tight loop over contiguous floats, so
  * small leaves buy little more pruning than they cost in node visits. */
 #ifndef KD_LEAF
-#define KD_LEAF 48
+#define KD_LEAF 64
 #endif
 /* Every split keeps at least a quarter of its range on each side, so the depth is below
  * log_{4/3}(2^32) + a few = 80 and a depth-first traversal never holds more than depth + 1
@@ -25,6 +25,8 @@ typedef struct {
     float lo[4], hi[4]; /* bounding box over x, y, z, t */
     uint32_t begin, end; /* points [begin, end) in tree order */
     uint32_t right; /* right child; the left child is the next node (preorder); 0 in a leaf */
+    float split; /* inner node: keys <= split on the left, >= split on the right */
+    int axis;    /* inner node: the axis of split (3 = t) */
 } s_node;
 
 struct kdtree {
@@ -87,13 +89,14 @@ static float s_pivot(const s_pt *pt, size_t lo, size_t hi, int axis)
  * equal keys never straddles two children (discrete time slices and lattice coordinates stay
  * whole, and a one-slice query does not scan other slices' points), unless a single run covers
  * the whole window; then the split is its middle. */
-static size_t s_split(s_pt *pt, size_t begin, size_t end, int axis)
+static size_t s_split(s_pt *pt, size_t begin, size_t end, int axis, float *split)
 {
     size_t n = end - begin, mid = begin + n / 2;
     size_t qlo = begin + n / 4, qhi = end - n / 4;
     size_t lo = begin, hi = end;
     for (;;) {
         float v = s_pivot(pt, lo, hi, axis);
+        *split = v;
         size_t p = s_partition(pt, lo, hi, axis, v, 0);
         if (p > qhi) {
             hi = p; /* v is in [p, hi), so the range shrinks */
@@ -138,6 +141,8 @@ static uint32_t s_build(kdtree_t *kd, s_pt *pt, uint32_t begin, uint32_t end, ui
     nd->begin = begin;
     nd->end = end;
     nd->right = 0;
+    nd->split = 0.0f;
+    nd->axis = 0;
     s_bound(pt, nd);
     if (end - begin <= KD_LEAF) return id;
     /* The axis of largest spread, with t measured in tscale units (see kdtree_new). Strict >
@@ -149,7 +154,10 @@ static uint32_t s_build(kdtree_t *kd, s_pt *pt, uint32_t begin, uint32_t end, ui
         float sp = (nd->hi[a] - nd->lo[a]) * (a == 3 ? tscale : 1.0f);
         if (sp > best) best = sp, axis = a;
     }
-    uint32_t mid = (uint32_t)s_split(pt, begin, end, axis);
+    float split;
+    uint32_t mid = (uint32_t)s_split(pt, begin, end, axis, &split);
+    nd->split = split;
+    nd->axis = axis;
     s_build(kd, pt, begin, mid, cap, tscale);
     uint32_t r = s_build(kd, pt, mid, end, cap, tscale);
     kd->nodes[id].right = r;
@@ -260,10 +268,14 @@ static inline float s_box_dist2(const s_node *nd, const float p[3])
     return s;
 }
 
-/* Order on (d2, index), the result order of kdtree_knn. */
-static inline int s_less(float da, uint32_t ia, float db, uint32_t ib)
+/* The order on (d2, index), the result order of kdtree_knn, as one integer: d2 is a sum of
+ * squares, so +0 or positive (or NaN, which never enters a result), and non-negative floats
+ * order as their bit patterns. */
+static inline uint64_t s_key(float d2, uint32_t idx)
 {
-    return da < db || (da == db && ia < ib);
+    uint32_t u;
+    memcpy(&u, &d2, sizeof u);
+    return (uint64_t)u << 32 | idx;
 }
 
 /* Four floats at once: GCC and Clang map this onto SSE (or NEON), and the arithmetic is the
@@ -334,36 +346,38 @@ static int s_knn(const kdtree_t *kd, const float p[3], float t0, float t1, int k
         float d2;
     } stack[KD_STACK];
     const s_node *nodes = kd->nodes;
+    const uint32_t *ix = kd->idx;
     float lim = bound2;
     int sp = 0, cnt = 0;
     if (s_time_misses(&nodes[0], t0, t1) || s_box_dist2(&nodes[0], p) > lim) return 0;
     uint32_t ni = 0;
     for (;;) {
         const s_node *nd = &nodes[ni];
+        /* A node's own box is tested when it is visited, so a node that is never reached costs
+         * nothing; the root has passed this test above. */
+        if (ni != 0 && (s_time_misses(nd, t0, t1) || s_box_dist2(nd, p) > lim)) goto next;
         if (nd->right != 0) {
-            /* Descend into the nearer live child at once; keep the farther one for later. */
+            /* Go to the child on p's side of the split at once; keep the other one with the
+             * plane's distance as its lower bound: its keys lie beyond split, so each of its
+             * points has a coordinate difference at least |p - split| on that axis, and its
+             * computed d2 is at least (p - split)^2 because float rounding is monotone and the
+             * other terms are >= 0. Time splits give no spatial bound (0). */
             uint32_t c0 = ni + 1, c1 = nd->right;
-            int l0 = !s_time_misses(&nodes[c0], t0, t1), l1 = !s_time_misses(&nodes[c1], t0, t1);
-            float d0 = l0 ? s_box_dist2(&nodes[c0], p) : 0.0f;
-            float d1 = l1 ? s_box_dist2(&nodes[c1], p) : 0.0f;
-            l0 = l0 && d0 <= lim;
-            l1 = l1 && d1 <= lim;
-            if (l1 && (!l0 || d1 < d0)) {
-                uint32_t cu = c0;
-                float du = d0;
-                int lu = l0;
-                c0 = c1, d0 = d1, l0 = l1;
-                c1 = cu, d1 = du, l1 = lu;
-            }
-            if (l0) {
-                if (l1) {
-                    assert(sp < KD_STACK);
-                    stack[sp].node = c1;
-                    stack[sp++].d2 = d1;
+            float lb = 0.0f;
+            if (nd->axis < 3) {
+                float dp = p[nd->axis] - nd->split;
+                if (dp > 0.0f) {
+                    c0 = nd->right, c1 = ni + 1;
                 }
-                ni = c0;
-                continue;
+                lb = dp * dp;
             }
+            if (lb <= lim) {
+                assert(sp < KD_STACK);
+                stack[sp].node = c1;
+                stack[sp++].d2 = lb;
+            }
+            ni = c0;
+            continue;
         } else {
             uint32_t b = nd->begin, m = nd->end - b;
             float dd[KD_LEAF + 3];
@@ -373,24 +387,25 @@ static int s_knn(const kdtree_t *kd, const float p[3], float t0, float t1, int k
                 uint32_t j = (uint32_t)__builtin_ctzll(mask);
                 float d = dd[j];
                 if (!(d <= lim)) continue; /* lim has shrunk since the mask was taken */
-                uint32_t id = kd->idx[b + j];
+                uint64_t key = s_key(d, ix[b + j]);
                 int q;
                 if (cnt < k) {
                     q = cnt++;
                 } else {
-                    if (!s_less(d, id, od[k - 1], oi[k - 1])) continue;
+                    if (key >= s_key(od[k - 1], oi[k - 1])) continue;
                     q = k - 1;
                 }
-                while (q > 0 && s_less(d, id, od[q - 1], oi[q - 1])) {
+                while (q > 0 && key < s_key(od[q - 1], oi[q - 1])) {
                     od[q] = od[q - 1];
                     oi[q] = oi[q - 1];
                     q--;
                 }
                 od[q] = d;
-                oi[q] = id;
+                oi[q] = (uint32_t)key;
                 if (cnt == k) lim = od[k - 1];
             }
         }
+    next:
         /* The next pending node still within reach (lim may have shrunk since it was pushed). */
         do {
             if (sp == 0) return cnt;
@@ -441,6 +456,47 @@ int kdtree_knn_warm(const kdtree_t *kd, kdtree_warm_t *w, const float p[3], floa
     w->k = n == k && k <= KDTREE_WARM_MAX ? k : 0;
     if (w->k) memcpy(w->idx, out_idx, (size_t)k * sizeof *out_idx);
     return n;
+}
+
+/* kdtree_seg_dist2 for the m <= 64 points from tree position b, four at a time with the same
+ * float operations lane by lane (so the same bits): projections into ss, squared distances
+ * into dd. Returns the bit mask of the hits: d2 <= r2, inside [t0, t1] (checked only if
+ * check_t) and, for a cylinder, projecting onto [0, len]. Reads up to 3 points past the leaf,
+ * as s_leaf_dist2. */
+static inline uint64_t s_leaf_seg(const kdtree_t *kd, uint32_t b, uint32_t m, const float a[3],
+                                  const float dir[3], float len, float r2, int cylinder, float t0,
+                                  float t1, int check_t, float *ss, float *dd)
+{
+    s_v4 a0 = {a[0], a[0], a[0], a[0]}, a1 = {a[1], a[1], a[1], a[1]};
+    s_v4 a2 = {a[2], a[2], a[2], a[2]}, u0 = {dir[0], dir[0], dir[0], dir[0]};
+    s_v4 u1 = {dir[1], dir[1], dir[1], dir[1]}, u2 = {dir[2], dir[2], dir[2], dir[2]};
+    s_v4 vlen = {len, len, len, len}, vr2 = {r2, r2, r2, r2}, zero = {0, 0, 0, 0};
+    s_v4 vt0 = {t0, t0, t0, t0}, vt1 = {t1, t1, t1, t1};
+    uint64_t mask = 0;
+    for (uint32_t j = 0; j < m; j += 4) {
+        s_v4 w0 = s_load4(kd->x + b + j) - a0, w1 = s_load4(kd->y + b + j) - a1;
+        s_v4 w2 = s_load4(kd->z + b + j) - a2;
+        s_v4 sv = w0 * u0 + w1 * u1 + w2 * u2;
+        /* c = s < 0 ? 0 : (s > len ? len : s), by lane masks */
+        s_i4 lo = sv < zero, hi = sv > vlen, si, li, ci;
+        memcpy(&si, &sv, sizeof si);
+        memcpy(&li, &vlen, sizeof li);
+        ci = ((si & ~hi) | (li & hi)) & ~lo;
+        s_v4 c;
+        memcpy(&c, &ci, sizeof c);
+        s_v4 d0 = w0 - c * u0, d1 = w1 - c * u1, d2 = w2 - c * u2;
+        s_v4 d = d0 * d0 + d1 * d1 + d2 * d2;
+        s_i4 hit = d <= vr2;
+        if (cylinder) hit &= (sv >= zero) & (sv <= vlen);
+        if (check_t) {
+            s_v4 t = s_load4(kd->t + b + j);
+            hit &= (t >= vt0) & (t <= vt1);
+        }
+        memcpy(ss + j, &sv, sizeof sv);
+        memcpy(dd + j, &d, sizeof d);
+        mask |= (uint64_t)s_movemask(hit) << j;
+    }
+    return m < 64 ? mask & ((UINT64_C(1) << m) - 1) : mask;
 }
 
 /* Whether all 8 spatial corners of the box lie within sqrt(rin2) of the segment (and, for a
@@ -514,18 +570,20 @@ static size_t s_capsule(const kdtree_t *kd, const float a[3], const float b[3], 
             continue;
         }
         if (nd->right == 0) {
-            for (uint32_t i = nd->begin; i < nd->end; i++) {
-                float ti = kd->t[i];
-                if (ti < t0 || ti > t1) continue;
-                float q[3] = {kd->x[i], kd->y[i], kd->z[i]};
-                float d2 = kdtree_seg_dist2(q, a, dir, len, &s);
-                if (d2 <= r2 && (!cylinder || (s >= 0.0f && s <= len))) {
-                    if (total < cap) {
-                        out[total].idx = kd->idx[i];
-                        out[total].s = s;
-                        out[total].d2 = d2;
-                    }
-                    total++;
+            uint32_t first = nd->begin, m = nd->end - first;
+            float ss[KD_LEAF + 3], dd[KD_LEAF + 3];
+            uint64_t mask = s_leaf_seg(kd, first, m, a, dir, len, r2, cylinder, t0, t1,
+                                       !(nd->lo[3] >= t0 && nd->hi[3] <= t1), ss, dd);
+            if (!out) {
+                total += (size_t)__builtin_popcountll(mask);
+                continue;
+            }
+            for (; mask; mask &= mask - 1, total++) {
+                uint32_t j = (uint32_t)__builtin_ctzll(mask);
+                if (total < cap) {
+                    out[total].idx = kd->idx[first + j];
+                    out[total].s = ss[j];
+                    out[total].d2 = dd[j];
                 }
             }
             continue;
