@@ -43,7 +43,7 @@ typedef struct {
     uint32_t idx[KDTREE_WARM_MAX]; /* its neighbours */
 } kdtree_warm_t;
 
-void kdtree_warm_reset(kdtree_warm_t *w);
+void kdtree_warm_reset(kdtree_warm_t *w);  /* test-only (the tests and the benchmark) */
 
 /* Exactly kdtree_knn (the same results in the same order, whatever w holds), faster when p is
  * near w's previous query with the same tree, window and k; then records this query in w.
@@ -56,7 +56,8 @@ int kdtree_knn_warm(const kdtree_t *kd, kdtree_warm_t *w, const float p[3], floa
 size_t kdtree_capsule_count(const kdtree_t *kd, const float a[3], const float b[3], float r,
                             float t0, float t1);
 
-/* The paper's cylinder: points with t0 <= t <= t1 within distance r of the segment a-b whose
+/* Test-only (the tests and the benchmark; the renderer counts from kdtree_capsule_list): the
+ * paper's cylinder: points with t0 <= t <= t1 within distance r of the segment a-b whose
  * projection on it lies inside [0, |b - a|] (a capsule without its caps). */
 size_t kdtree_cylinder_count(const kdtree_t *kd, const float a[3], const float b[3], float r,
                              float t0, float t1);

@@ -24,7 +24,7 @@ pool_t *pool_new(int nthreads, char *err, size_t errlen);
 /* Stops and joins the helpers. NULL-safe. */
 void pool_free(pool_t *p);
 
-int pool_threads(const pool_t *p);
+int pool_threads(const pool_t *p);     /* test-only: the number of threads */
 
 /* Calls fn(ctx, unit, thread) once for every unit in [0, nunits), spread over the pool's
  * threads (thread in [0, pool_threads)), and returns when all have returned. Units are handed
