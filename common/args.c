@@ -2,6 +2,7 @@
 #include "common/args.h"
 
 #include <errno.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -35,4 +36,43 @@ int args_parse_frames(const char *text, int *first, int *last)
     *first = (int)a;
     *last = (int)b;
     return 0;
+}
+
+int args_check_pattern(const char *p, char *err, size_t errlen)
+{
+    int conv = 0;
+    for (const char *c = p; *c; c++) {
+        if (*c != '%') continue;
+        if (c[1] == '%') {
+            c++;
+            continue;
+        }
+        const char *q = c + 1;
+        if (*q == '0') q++;
+        while (*q >= '0' && *q <= '9') q++;
+        if (*q != 'd' || q - c > 4) {
+            snprintf(err, errlen, "pattern '%s': only %%d-style frame numbers (e.g. %%04d) are allowed", p);
+            return -1;
+        }
+        conv++;
+        c = q;
+    }
+    if (conv > 1) {
+        snprintf(err, errlen, "pattern '%s' has more than one frame number", p);
+        return -1;
+    }
+    if (!*p) {
+        snprintf(err, errlen, "empty pattern");
+        return -1;
+    }
+    return 0;
+}
+
+int args_format_frame(const char *pattern, int frame, char *out, size_t outlen)
+{
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wformat-nonliteral"
+    int n = snprintf(out, outlen, pattern, frame);   /* checked by args_check_pattern */
+#pragma GCC diagnostic pop
+    return n < 0 || (size_t)n >= outlen ? -1 : 0;
 }

@@ -2,6 +2,7 @@
  * program, master and worker alike. */
 #ifndef STF_ARGS_H
 #define STF_ARGS_H
+#include <stddef.h>
 
 /* The largest frame number, as anim.last allows: frame counters never come near overflow. */
 #define ARGS_MAX_FRAME 1000000
@@ -15,5 +16,13 @@ int args_parse_int(const char *text, long lo, long hi, long *out);
 
 /* Parses "A-B" or "N" into a frame range, 0 <= A <= B <= ARGS_MAX_FRAME. Returns 0 or -1. */
 int args_parse_frames(const char *text, int *first, int *last);
+
+/* Checks a path pattern (frame outputs, gas.particles): at most one printf integer conversion
+ * (%d, %04d, ...) and otherwise only "%%", not empty. Returns 0 or -1 with
+ * "pattern 'P': why" in err. */
+int args_check_pattern(const char *pattern, char *err, size_t errlen);
+
+/* Formats a checked pattern for a frame into out. Returns 0, or -1 if it does not fit. */
+int args_format_frame(const char *pattern, int frame, char *out, size_t outlen);
 
 #endif

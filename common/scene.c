@@ -10,10 +10,11 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include "common/args.h"
 #include "common/pset.h"
 #include "common/xalloc.h"
 
-typedef enum { T_INT, T_UINT, T_DOUBLE, T_VEC3, T_STRING, T_BOOL, T_ENUM } s_type;
+typedef enum { T_INT, T_UINT, T_DOUBLE, T_VEC3, T_STRING, T_PATH, T_BOOL, T_ENUM } s_type;
 
 typedef struct {
     const char *section, *key;
@@ -34,6 +35,10 @@ static const char *const s_cache_names[] = {
 };
 static const char *const s_trans_names[] = {
     [SCENE_TRANS_CYLINDER] = "cylinder", [SCENE_TRANS_ANALYTIC] = "analytic", NULL,
+};
+
+static const char *const s_source_names[] = {
+    [SCENE_SOURCE_DYNAMICS] = "dynamics", [SCENE_SOURCE_FILES] = "files", NULL,
 };
 
 #define F(field) offsetof(scene_t, field), sizeof(((scene_t *)0)->field)
@@ -106,6 +111,10 @@ static const s_key s_keys[] = {
     NUM("sphere", "radius", T_DOUBLE, sphere_radius, "0.5", 0, BIG, "sphere radius, > 0 when enabled"),
     NUM("sphere", "color", T_VEC3, sphere_color, "0.3, 0.4, 0.6", 0, 1, "diffuse reflectance"),
 
+    { "gas", "source", T_ENUM, F(source), "dynamics", 0, 0, s_source_names,
+      "dynamics: our particle system; files: each frame's particles from gas.particles" },
+    { "gas", "particles", T_PATH, F(particles), "", 0, 0, NULL,
+      "with source = files: CSV or PLY path with a printf frame number (as stf particles writes)" },
     NUM("gas", "rate", T_DOUBLE, rate, "30", 0, BIG, "particles emitted per second; 0 = no gas"),
     NUM("gas", "history", T_INT, history, "5", 1, PSET_MAX_STEPS,
         "time steps stored in the 4D map; 1 = no spacetime"),
@@ -260,6 +269,22 @@ static int s_parse_string(const s_key *d, const char *tok, char *out, char *msg)
     return 0;
 }
 
+/* A file path or pattern, empty allowed: no control characters, and nothing that the INI
+ * reader would take as a comment or strip (';', '#', blanks at either end). */
+static int s_parse_path(const s_key *d, const char *tok, char *msg)
+{
+    size_t len = strlen(tok);
+    if (len >= d->size) return snprintf(msg, MSG_MAX, "longer than %zu characters", d->size - 1), -1;
+    for (size_t i = 0; i < len; i++) {
+        unsigned char c = (unsigned char)tok[i];
+        if (c < 0x20 || c == 0x7f || c == ';' || c == '#')
+            return snprintf(msg, MSG_MAX, "character 0x%02x is not allowed in a path", c), -1;
+    }
+    if (len && (tok[0] == ' ' || tok[len - 1] == ' '))
+        return snprintf(msg, MSG_MAX, "a path may not start or end with a blank"), -1;
+    return 0;
+}
+
 /* Parses text as the value of key d and stores it into s; on error s is untouched. */
 static int s_apply(const s_key *d, scene_t *s, const char *text, char *msg)
 {
@@ -301,6 +326,11 @@ static int s_apply(const s_key *d, scene_t *s, const char *text, char *msg)
         assert(d->size <= sizeof sv);
         if (s_parse_string(d, text, sv, msg)) return -1;
         memcpy(field, sv, d->size);
+        return 0;
+    case T_PATH:
+        if (s_parse_path(d, text, msg)) return -1;
+        memset(field, 0, d->size);
+        memcpy(field, text, strlen(text));
         return 0;
     }
     assert(!"unknown key type");
@@ -534,6 +564,18 @@ int scene_validate(const scene_t *s, char *err, size_t errlen)
     if (s->sphere_enabled && s->sphere_radius <= 0)
         return s_invalid(s, err, errlen, KEYS("sphere.radius", "sphere.enabled"),
                          "sphere.radius must be > 0 when sphere.enabled = 1");
+    if (s->source == SCENE_SOURCE_FILES) {
+        char msg[MSG_MAX];
+        if (!s->particles[0])
+            return s_invalid(s, err, errlen, KEYS("gas.source", "gas.particles"),
+                             "gas.source = files needs gas.particles (a CSV or PLY path pattern)");
+        if (args_check_pattern(s->particles, msg, sizeof msg))
+            return s_invalid(s, err, errlen, KEYS("gas.particles", "gas.source"), "gas.particles: %s", msg);
+        size_t n = strlen(s->particles);
+        if (n < 4 || (strcasecmp(s->particles + n - 4, ".csv") && strcasecmp(s->particles + n - 4, ".ply")))
+            return s_invalid(s, err, errlen, KEYS("gas.particles", "gas.source"),
+                             "gas.particles %s: the extension must be .csv or .ply", s->particles);
+    }
     /* eq. 3 is the chance that a ray in the cylinder hits a particle; rp > R breaks it */
     if (s->transmittance == SCENE_TRANS_CYLINDER && s->rp > s->R)
         return s_invalid(s, err, errlen, KEYS("gas.rp", "gas.R", "render.transmittance"),
@@ -583,7 +625,7 @@ static void s_put_value(s_buf *b, const s_key *d, const scene_t *s)
     case T_UINT: s_printf(b, "%u", *(const unsigned *)field); break;
     case T_BOOL: s_printf(b, "%d", *(const int *)field != 0); break;
     case T_DOUBLE: s_put_double(b, *(const double *)field); break;
-    case T_STRING: s_printf(b, "%s", field); break;
+    case T_STRING: case T_PATH: s_printf(b, "%s", field); break;
     case T_ENUM: s_printf(b, "%s", d->names[*(const int *)field]); break;
     case T_VEC3:
         s_put_double(b, v->x);
@@ -604,6 +646,7 @@ static void s_put_range(s_buf *b, const s_key *d)
     case T_VEC3: s_printf(b, "x, y, z each %g .. %g", d->min, d->max); break;
     case T_BOOL: s_printf(b, "0/1/true/false/yes/no/on/off"); break;
     case T_STRING: s_printf(b, "1-%zu of A-Z a-z 0-9 . _ -", d->size - 1); break;
+    case T_PATH: s_printf(b, "a path of up to %zu characters, no ; or #", d->size - 1); break;
     case T_ENUM:
         for (int i = 0; d->names[i]; i++) s_printf(b, "%s%s", i ? "|" : "", d->names[i]);
         break;

@@ -8,6 +8,9 @@
 
 enum { SCENE_TRANS_CYLINDER = 0, SCENE_TRANS_ANALYTIC = 1 };
 enum { SCENE_CACHE_OFF = 0, SCENE_CACHE_ON = 1, SCENE_CACHE_AUTO = 2 };
+enum { SCENE_SOURCE_DYNAMICS = 0, SCENE_SOURCE_FILES = 1 };
+
+#define SCENE_MAX_PATH 1024     /* gas.particles, with its NUL */
 
 #define SCENE_MAX_KEYS 128      /* room in scene_t.origin; scene.c asserts its table fits */
 #define SCENE_MAX_LIGHTS 4
@@ -73,6 +76,8 @@ typedef struct {
     vec3_t sphere_color;
 
     /* [gas] the particle map and the low-albedo medium of eq. 1 */
+    int source;             /* gas.source: dynamics (ours) | files (imported, gas.particles) */
+    char particles[SCENE_MAX_PATH]; /* gas.particles: CSV/PLY path pattern, printf frame number */
     double rate;            /* gas.rate: particles emitted per second; 0 = no gas */
     int history;            /* gas.history: stored time steps in the 4D map; 1 = no spacetime */
     double lifetime;        /* gas.lifetime: seconds a particle lives */

@@ -1,5 +1,7 @@
 /* anim.c: the frame clock over the dynamics (history samples land on frame times). */
 #include "master/anim.h"
+#include "common/args.h"
+#include "common/pset_io.h"
 #include "common/xalloc.h"
 #include <math.h>
 #include <stdio.h>
@@ -48,12 +50,28 @@ void anim_set_stop(anim_t *a, int (*stop)(void *ctx), void *ctx)
     a->stop_ctx = ctx;
 }
 
+/* gas.source = files: tc and step_dt as dyn_export gives them for the same frame, so that a
+ * set written by stf particles and read back renders bit for bit as the original. */
+static int s_frame_from_file(const anim_t *a, int frame, pset_t *ps, char *err, size_t errlen)
+{
+    char path[SCENE_MAX_PATH + 32];
+    if (args_format_frame(a->s.particles, frame, path, sizeof path)) {
+        snprintf(err, errlen, "frame %d: gas.particles path too long", frame);
+        return -1;
+    }
+    if (pset_read_file(path, a->s.history, ps, err, errlen)) return -1;
+    ps->tc = anim_frame_time(&a->s, frame);
+    ps->step_dt = ps->nsteps >= 2 ? ps->tc - anim_frame_time(&a->s, frame - 1) : 1.0 / a->s.fps;
+    return 0;
+}
+
 int anim_frame(anim_t *a, int frame, pset_t *ps, char *err, size_t errlen)
 {
     if (anim_frame_time(&a->s, frame) < 0) {
         snprintf(err, errlen, "frame %d is before the simulation starts (anim.start_time)", frame);
         return -1;
     }
+    if (a->s.source == SCENE_SOURCE_FILES) return s_frame_from_file(a, frame, ps, err, errlen);
     if (a->d && frame < a->next - 1) {
         dyn_free(a->d);
         a->d = NULL;

@@ -22,12 +22,15 @@ void anim_free(anim_t *a);
  * simulation away. stop may be NULL (never stop); it is called from anim_frame's thread. */
 void anim_set_stop(anim_t *a, int (*stop)(void *ctx), void *ctx);
 
-/* Fills ps with frame's 4D particle set. The dynamics always record a history sample at every
- * frame time from t = 0, so the set does not depend on which frames were asked before; asking
- * for an earlier frame than the last one restarts the simulation. Returns 0, -1 with a
- * one-line message (the frame time is negative, or the dynamics cannot run the scene), or
- * ANIM_STOPPED if the stop callback ended it (the simulation is then kept where it stopped,
- * and a later call resumes it). err may be NULL when errlen is 0. */
+/* Fills ps with frame's 4D particle set. With gas.source = dynamics the dynamics always record
+ * a history sample at every frame time from t = 0, so the set does not depend on which frames
+ * were asked before; asking for an earlier frame than the last one restarts the simulation.
+ * With gas.source = files the set is read from gas.particles formatted with the frame
+ * (pset_read_file), its steps taken one frame interval apart as the dynamics' are. Returns 0,
+ * -1 with a message in err (the frame time is negative; the file is missing or bad, named in
+ * the message), or ANIM_STOPPED if the stop callback ended it (the simulation is then kept
+ * where it stopped, and a later call resumes it). err may be NULL when errlen
+ * is 0. */
 int anim_frame(anim_t *a, int frame, pset_t *ps, char *err, size_t errlen);
 
 #endif

@@ -78,32 +78,10 @@ int cli_scene_build(const cli_scene_opts_t *o, scene_t *s, int *first, int *last
 
 int cli_check_pattern(const char *p, char *err, size_t errlen)
 {
-    int conv = 0;
-    for (const char *c = p; *c; c++) {
-        if (*c != '%') continue;
-        if (c[1] == '%') {
-            c++;
-            continue;
-        }
-        const char *q = c + 1;
-        if (*q == '0') q++;
-        while (*q >= '0' && *q <= '9') q++;
-        if (*q != 'd' || q - c > 4) {
-            snprintf(err, errlen, "output pattern '%s': only %%d-style frame numbers (e.g. %%04d) are allowed", p);
-            return -1;
-        }
-        conv++;
-        c = q;
-    }
-    if (conv > 1) {
-        snprintf(err, errlen, "output pattern '%s' has more than one frame number", p);
-        return -1;
-    }
-    if (!*p) {
-        snprintf(err, errlen, "empty output pattern");
-        return -1;
-    }
-    return 0;
+    char msg[1024];
+    if (args_check_pattern(p, msg, sizeof msg) == 0) return 0;
+    snprintf(err, errlen, "output %s", msg);
+    return -1;
 }
 
 /* Case-insensitive test of a path's extension. */
@@ -162,11 +140,7 @@ static int s_mkdirs(char *path, char *err, size_t errlen)
 int cli_format_path(const char *pattern, int frame, char *out, size_t outlen, char *err,
                     size_t errlen)
 {
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wformat-nonliteral"
-    int n = snprintf(out, outlen, pattern, frame);   /* checked by cli_check_pattern */
-#pragma GCC diagnostic pop
-    if (n < 0 || (size_t)n >= outlen) {
+    if (args_format_frame(pattern, frame, out, outlen)) {
         snprintf(err, errlen, "output path for frame %d is too long", frame);
         return -1;
     }
@@ -201,11 +175,26 @@ int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen)
     return -1;
 }
 
+/* gas.source = files: every frame's file is read once before anything renders, so that a
+ * missing file or a bad row is a bad scene (nothing written), not a failure at frame 40. */
+static int s_check_particles(const scene_t *s, int first, int last, char *err, size_t errlen)
+{
+    anim_t *a = anim_new(s);
+    pset_t ps;
+    pset_init(&ps);
+    int rc = 0;
+    for (int f = first; f <= last && rc == 0; f++) rc = anim_frame(a, f, &ps, err, errlen);
+    pset_free(&ps);
+    anim_free(a);
+    return rc;
+}
+
 int cli_job_build(const cli_scene_opts_t *o, const char *pattern, cli_output_t kind, scene_t *s,
                   int *first, int *last, char *err, size_t errlen)
 {
     if (cli_scene_build(o, s, first, last, err, errlen) ||
-        cli_check_job(s, *first, *last, pattern, kind, err, errlen))
+        cli_check_job(s, *first, *last, pattern, kind, err, errlen) ||
+        (s->source == SCENE_SOURCE_FILES && s_check_particles(s, *first, *last, err, errlen)))
         return -1;
     return 0;
 }

@@ -54,9 +54,9 @@ int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, cha
  * Returns 0 or -1 with "PATH: cannot write: why". */
 int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen);
 
-/* A one-process job from its options: cli_scene_build, then cli_check_job. Returns 0, or -1
- * with a one-line message when the scene or the job is bad (whether the output can be written
- * is local_run's first check). */
+/* A one-process job from its options: cli_scene_build, cli_check_job, and with gas.source =
+ * files a read of every frame's particle file. Returns 0, or -1 with a one-line message when
+ * the scene or the job is bad (whether the output can be written is local_run's first check). */
 int cli_job_build(const cli_scene_opts_t *o, const char *pattern, cli_output_t kind, scene_t *s,
                   int *first, int *last, char *err, size_t errlen);
 

@@ -22,7 +22,7 @@ typedef struct {
     int frame;
     unsigned char *msg;     /* NULL: failed, err says why */
     size_t len;
-    char err[256];
+    char err[1200];
 } s_item;
 
 struct producer {

@@ -24,14 +24,6 @@ pids+=("$!")
 
 t_start=$(date +%s.%N)
 section() { echo "-- $1 ($(python3 -c "print('%.1f' % ($(date +%s.%N) - $t_start))") s)"; }
-# wait_for SECONDS COMMAND...: polls COMMAND every 20 ms; 0 once it succeeds, 1 on the deadline.
-wait_for() {
-  local end=$(( $(date +%s%N) + ${1%.*} * 1000000000 )); shift
-  while ! "$@" >/dev/null 2>&1; do
-    [ "$(date +%s%N)" -lt "$end" ] || return 1
-    sleep 0.02
-  done
-}
 now() { date +%s.%N; }
 
 HB=200
@@ -61,14 +53,6 @@ job_field() {  # job_field JOB KEY
 gt0() { [ "${1:-0}" -gt 0 ] 2>/dev/null; }
 worker_known() { [ -n "$(worker_field "$1" name)" ]; }
 worker_lost() { [ "$(worker_field "$1" state)" = lost ]; }
-# same_frames PREFIX_A PREFIX_B FIRST LAST: every frame pixel-identical (zero tolerance)?
-same_frames() {
-  local f
-  for f in $(seq "$3" "$4"); do
-    idiff -fail 0 -failpercent 0 -warn 0 "$(printf "%s_%04d.exr" "$1" "$f")" \
-      "$(printf "%s_%04d.exr" "$2" "$f")" >"$tmp/idiff.out" 2>&1 || return 1
-  done
-}
 render_ref() {  # render_ref PREFIX FRAMES SET...
   local out=$1 frames=$2; shift 2
   timeout 60 "$BIN/stf" render --frames "$frames" --out "${out}_%04d.exr" --quiet "$@" >/dev/null

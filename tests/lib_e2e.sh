@@ -1,6 +1,6 @@
 # tests/lib_e2e.sh: what the end-to-end scripts share, sourced once they are at the top of the
 # checkout: a temporary folder $tmp, the array pids of processes to kill on exit (with SIGKILL,
-# then reaped), and the check and exited helpers. Not a test itself (tests/run.sh runs e2e_*.sh).
+# then reaped), and the check, exited, wait_for and same_frames helpers. Not a test itself (tests/run.sh runs e2e_*.sh).
 tmp=$(mktemp -d)
 pids=()
 # shellcheck disable=SC2317  # called from the EXIT trap
@@ -17,3 +17,20 @@ check() {  # check NAME EXPECTED ACTUAL
   if [ "$2" = "$3" ]; then echo "ok   $1"; else echo "FAIL $1: expected $2, got $3"; fail=1; fi
 }
 exited() { [ -z "$(ps -o stat= -p "$1" | grep -v Z)" ]; }  # exited PID: gone or a zombie
+# wait_for SECONDS COMMAND...: polls COMMAND every 20 ms; 0 once it succeeds, 1 on the deadline.
+wait_for() {
+  local end=$(( $(date +%s%N) + ${1%.*} * 1000000000 )); shift
+  while ! "$@" >/dev/null 2>&1; do
+    [ "$(date +%s%N)" -lt "$end" ] || return 1
+    sleep 0.02
+  done
+}
+# same_frames PREFIX_A PREFIX_B FIRST LAST: every frame PREFIX_%04d.exr pixel-identical (zero
+# tolerance)?
+same_frames() {
+  local f
+  for f in $(seq "$3" "$4"); do
+    idiff -fail 0 -failpercent 0 -warn 0 "$(printf "%s_%04d.exr" "$1" "$f")" \
+      "$(printf "%s_%04d.exr" "$2" "$f")" >"$tmp/idiff.out" 2>&1 || return 1
+  done
+}

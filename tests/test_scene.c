@@ -161,7 +161,7 @@ static void test_print_defaults_round_trip(void **state)
     assert_non_null(strstr(text, "\ndt = 0.010416666666666666\n"));
     assert_non_null(strstr(text, "\nposition = 0, 2.2, 10\n"));
     assert_non_null(strstr(text, "\ntransmittance = analytic\n"));
-    /* 70 keys, each right below its "; help (range)" line; one title comment on top */
+    /* 72 keys, each right below its "; help (range)" line; one title comment on top */
     int comments = 0, keys = 0;
     for (char *line = strtok(text, "\n"); line; line = strtok(NULL, "\n")) {
         if (line[0] == ';') comments++;
@@ -171,7 +171,7 @@ static void test_print_defaults_round_trip(void **state)
             assert_int_equal(comments, keys + 1);
         }
     }
-    assert_int_equal(keys, 70);
+    assert_int_equal(keys, 72);
 }
 
 /* A small deterministic generator so the random scenes are the same on every run. */
@@ -379,6 +379,19 @@ static void test_set(void **state)
     assert_int_equal(scene_set(&s, "gas.history=1", err, sizeof err), 0);
     assert_int_equal(s.history, 1);
 
+    assert_int_equal(scene_set(&s, "gas.source=files", err, sizeof err), 0);
+    assert_int_equal(s.source, SCENE_SOURCE_FILES);
+    assert_int_equal(scene_set(&s, "gas.particles = /cache/my smoke_%04d.ply ", err, sizeof err), 0);
+    assert_string_equal(s.particles, "/cache/my smoke_%04d.ply");
+    char *ini = scene_to_ini(&s);
+    scene_t back;
+    scene_defaults(&back);
+    assert_int_equal(scene_load_string(&back, ini, "wire", err, sizeof err), 0);
+    assert_string_equal(back.particles, s.particles);
+    assert_int_equal(back.source, SCENE_SOURCE_FILES);
+    free(ini);
+    s_expect_set_error("gas.source=cache", "--set gas.source: unknown value 'cache' (expected dynamics|files)");
+    s_expect_set_error("gas.particles=a;b.csv", "--set gas.particles: character 0x3b is not allowed in a path");
     s_expect_set_error("gas.k2=-1", "--set gas.k2: value -1 out of range (1e-12 .. 1e+12)");
     s_expect_set_error("foo.bar=1", "--set foo.bar: unknown key");
     s_expect_set_error("gas.foo=1", "--set gas.foo: unknown key");
@@ -401,6 +414,22 @@ static void test_validate(void **state)
     s.first = 10; s.last = 9;
     assert_int_equal(scene_validate(&s, err, sizeof err), -1);
     assert_string_equal(err, "anim.first (10) is after anim.last (9)");
+
+    scene_defaults(&s);
+    s.source = SCENE_SOURCE_FILES;
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    assert_string_equal(err, "gas.source = files needs gas.particles (a CSV or PLY path pattern)");
+    strcpy(s.particles, "p_%04d_%d.csv");
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    assert_string_equal(err, "gas.particles: pattern 'p_%04d_%d.csv' has more than one frame number");
+    strcpy(s.particles, "p_%04d.txt");
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    assert_string_equal(err, "gas.particles p_%04d.txt: the extension must be .csv or .ply");
+    strcpy(s.particles, "p_%04d.PLY");
+    assert_int_equal(scene_validate(&s, err, sizeof err), 0);
+    s.source = SCENE_SOURCE_DYNAMICS;
+    strcpy(s.particles, "p_%s.txt");   /* not used with our dynamics */
+    assert_int_equal(scene_validate(&s, err, sizeof err), 0);
 
     scene_defaults(&s);
     s.start_time = 1e6;             /* 2.4e7 frame intervals: float time stamps would merge */

@@ -1,0 +1,26 @@
+/* pset_io.h: reads a frame's 4D particle set from the CSV or PLY files that `stf particles`
+ * writes (or that Blender, Houdini and other tools export in the same shape), so that a scene
+ * can render imported particles instead of its own dynamics (gas.source = files). */
+#ifndef STF_PSET_IO_H
+#define STF_PSET_IO_H
+#include <stddef.h>
+#include "common/pset.h"
+
+/* Reads path (.csv or .ply, by its extension) into ps, replacing its points.
+ *
+ * Each point has x, y, z, t and an optional id. CSV: an optional header naming the columns
+ * "x,y,z,t" or "id,x,y,z,t", else 4 columns are x,y,z,t and 5 are id,x,y,z,t. PLY: ascii or
+ * binary_little_endian, a first element "vertex" with properties x, y, z, t (any numeric
+ * type) and optionally id; other properties and later elements are ignored. Without ids the
+ * points are numbered 0, 1, ... in file order.
+ *
+ * Points must be grouped by time, newest first, as stf particles writes them: each distinct t
+ * starts a stored step (step_t), and t may never increase. At most max_steps steps (<=
+ * PSET_MAX_STEPS). ps->tc and ps->step_dt are left to the caller, who knows the frame clock.
+ *
+ * Returns 0, or -1 with "FILE:LINE: message" (binary PLY: "FILE: vertex N: message") in err for
+ * a bad row (NaN or infinity, a wrong column count, t out of order, too many steps), or
+ * "FILE: why" when the file cannot be opened or read. ps is then emptied. */
+int pset_read_file(const char *path, int max_steps, pset_t *ps, char *err, size_t errlen);
+
+#endif
