@@ -1,10 +1,11 @@
-/* client.c: bin/stf's farm client commands (submit, status, wait, cancel, workers): one DEALER
+/* client.c: bin/stf's farm client commands (submit, status, wait, cancel, workers, logs): one DEALER
  * per invocation, one bounded request/reply at a time, key=value or JSON on stdout. */
 #include "master/client.h"
 #include "master/anim.h"
 #include "common/args.h"
 #include "common/auth.h"
 #include "master/cli.h"
+#include "master/json.h"
 #include "common/log.h"
 #include "protocol/proto.h"
 #include "common/scene.h"
@@ -18,6 +19,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 #include <zmq.h>
 
 #define S_DEFAULT_MASTER TRANSPORT_DEFAULT_ENDPOINT
@@ -61,7 +63,9 @@ static const char s_submit_help[] =
     "  --priority N     higher runs first, FIFO within a priority (default 0)\n"
     "  --wait           then poll the job every 0.25 s until it ends and print state=STATE\n"
     "                   (and message=... if it failed); with --json a second JSON line;\n"
-    "                   through a restart of the master, as stf wait does\n"
+    "                   through a restart of the master, as stf wait does; when stderr is a\n"
+    "                   terminal, a progress line there (frames done/total, tiles per second,\n"
+    "                   ETA) is redrawn in place meanwhile\n"
     "  --timeout S      seconds to wait for each reply (default 10)\n";
 
 static const char s_status_help[] =
@@ -81,7 +85,9 @@ static const char s_wait_help[] =
     "usage: stf wait JOB [options]\n"
     "\n"
     "Polls JOB every 0.25 s until it ends, then prints state=STATE (and message=... if it\n"
-    "failed); --json prints {\"job\":ID,\"state\":STATE,\"message\":...}.\n"
+    "failed); --json prints {\"job\":ID,\"state\":STATE,\"message\":...}. Meanwhile, when\n"
+    "stderr is a terminal, one progress line there is redrawn in place: frames done/total, the\n"
+    "current frame's tiles, tiles per second and ETA (no carriage returns when it is not).\n"
     "\n"
     "options:\n"
     "  --timeout S      give up after S seconds in total, exit 5 (default: wait as long as the\n"
@@ -97,6 +103,24 @@ static const char s_cancel_help[] =
     "\n"
     "options:\n"
     "  --timeout S      seconds to wait for the reply (default 10)\n";
+
+static const char s_logs_help[] =
+    "usage: stf logs JOB [--follow] [options]\n"
+    "\n"
+    "Prints what happened to JOB, one event a line with its UTC time:\n"
+    "  TIME submitted frames A-B -> OUTPUT, priority P\n"
+    "  TIME started\n"
+    "  TIME frame N written in S s        (S: from its first tile out to its last one in)\n"
+    "  TIME tile_failed frame N tile T on WORKER: ERROR\n"
+    "  TIME worker_lost WORKER: WHY; K tile(s) requeued\n"
+    "  TIME cancelled | done | failed: MESSAGE\n"
+    "--json prints an array of {\"seq\",\"time\",\"unix_time\",\"event\",\"frame\",\"tile\",\n"
+    "\"seconds\",\"worker\",\"message\"} objects (with --follow: one object a line). The master\n"
+    "keeps the events of the jobs that status knows (--keep-jobs), at most 100000 a job.\n"
+    "\n"
+    "options:\n"
+    "  --follow         keep printing new events every 0.5 s until the job ends\n"
+    "  --timeout S      seconds to wait for each reply (default 10)\n";
 
 static const char s_workers_help[] =
     "usage: stf workers [options]\n"
@@ -391,93 +415,15 @@ static int s_call(s_conn *c, const proto_buf_t *req, double timeout, int want, p
 
 /* ---- output ---- */
 
-static const char *s_job_state(int32_t st)
-{
-    static const char *const names[PROTO_JOB_END] = {"queued", "running", "done", "failed",
-                                                     "cancelled"};
-    return st >= 0 && st < PROTO_JOB_END ? names[st] : "unknown";
-}
-
-static const char *s_worker_state(int32_t st)
-{
-    static const char *const names[PROTO_WORKER_END] = {"idle", "busy", "lost"};
-    return st >= 0 && st < PROTO_WORKER_END ? names[st] : "unknown";
-}
-
-/* Length of the valid UTF-8 sequence at p (1..4), or 0 if it is not one. */
-static int s_utf8_len(const unsigned char *p)
-{
-    unsigned c = p[0];
-    int n;
-    unsigned min;
-    if (c < 0x80) return 1;
-    if (c >= 0xc2 && c <= 0xdf) n = 2, min = 0x80;
-    else if (c >= 0xe0 && c <= 0xef) n = 3, min = 0x800;
-    else if (c >= 0xf0 && c <= 0xf4) n = 4, min = 0x10000;
-    else return 0;
-    unsigned cp = c & (0x3fu >> (n - 1));
-    for (int k = 1; k < n; k++) {
-        if ((p[k] & 0xc0) != 0x80) return 0;
-        cp = (cp << 6) | (p[k] & 0x3fu);
-    }
-    if (cp < min || cp > 0x10ffff || (cp >= 0xd800 && cp <= 0xdfff)) return 0;
-    return n;
-}
-
-/* Writes s as a JSON string; bytes that are not UTF-8 (paths may be anything) become U+FFFD
- * so the output always parses. */
-static void s_json_str(FILE *f, const char *s)
-{
-    fputc('"', f);
-    for (const unsigned char *p = (const unsigned char *)s; *p;) {
-        unsigned c = *p;
-        int n = s_utf8_len(p);
-        if (n == 0) {
-            fputs("\\ufffd", f);
-            p++;
-            continue;
-        }
-        if (n > 1) {
-            fwrite(p, 1, (size_t)n, f);
-        } else if (c == '"' || c == '\\') {
-            fputc('\\', f);
-            fputc((int)c, f);
-        } else if (c == '\n') {
-            fputs("\\n", f);
-        } else if (c == '\r') {
-            fputs("\\r", f);
-        } else if (c == '\t') {
-            fputs("\\t", f);
-        } else if (c < 0x20 || c == 0x7f) {
-            fprintf(f, "\\u%04x", c);
-        } else {
-            fputc((int)c, f);
-        }
-        p += n;
-    }
-    fputc('"', f);
-}
-
 static void s_print_job(const proto_job_info_t *j, int json)
 {
     if (json) {
-        printf("{\"id\":%llu,\"state\":\"%s\",\"frames_done\":%u,\"frames_total\":%u,"
-               "\"frame\":%d,\"tiles_done\":%u,\"tiles_total\":%u,\"tiles_inflight\":%u,"
-               "\"workers\":%u,\"eta\":",
-               (unsigned long long)j->id, s_job_state(j->state), j->frames_done, j->frames_total,
-               j->frame, j->tiles_done, j->tiles_total, j->tiles_inflight, j->workers);
-        if (j->eta >= 0) printf("%.3f", j->eta);
-        else fputs("null", stdout);
-        printf(",\"priority\":%d,\"output\":", j->priority);
-        s_json_str(stdout, j->output);
-        fputs(",\"message\":", stdout);
-        s_json_str(stdout, j->message);
-        fputc('}', stdout);
+        json_job(stdout, j);
         return;
     }
     printf("id=%llu\nstate=%s\nframes_done=%u\nframes_total=%u\nframe=%d\ntiles_done=%u\n"
            "tiles_total=%u\ntiles_inflight=%u\nworkers=%u\n",
-           (unsigned long long)j->id, s_job_state(j->state), j->frames_done, j->frames_total,
+           (unsigned long long)j->id, proto_job_state_name(j->state), j->frames_done, j->frames_total,
            j->frame, j->tiles_done, j->tiles_total, j->tiles_inflight, j->workers);
     if (j->eta >= 0) printf("eta=%.1f\n", j->eta);
     else fputs("eta=unknown\n", stdout);
@@ -489,18 +435,13 @@ static void s_print_job(const proto_job_info_t *j, int json)
 static void s_print_worker(const proto_worker_info_t *w, int json)
 {
     if (json) {
-        fputs("{\"name\":", stdout);
-        s_json_str(stdout, w->name);
-        printf(",\"pid\":%u,\"cores\":%u,\"state\":\"%s\",\"tiles_done\":%llu,"
-               "\"tiles_inflight\":%u,\"last_seen\":%.3f,\"failures\":%u}",
-               w->pid, w->cores, s_worker_state(w->state), (unsigned long long)w->tiles_done,
-               w->tiles_inflight, w->last_seen, w->failures);
+        json_worker(stdout, w);
         return;
     }
     s_kv_str(stdout, "name", w->name);
     printf("pid=%u\ncores=%u\nstate=%s\ntiles_done=%llu\ntiles_inflight=%u\nlast_seen=%.1f\n"
            "failures=%u\n",
-           w->pid, w->cores, s_worker_state(w->state), (unsigned long long)w->tiles_done,
+           w->pid, w->cores, proto_worker_state_name(w->state), (unsigned long long)w->tiles_done,
            w->tiles_inflight, w->last_seen, w->failures);
 }
 
@@ -509,11 +450,11 @@ static int s_print_end(const proto_job_info_t *j, int json)
 {
     if (json) {
         printf("{\"job\":%llu,\"state\":\"%s\",\"message\":", (unsigned long long)j->id,
-               s_job_state(j->state));
-        s_json_str(stdout, j->message);
+               proto_job_state_name(j->state));
+        json_str(stdout, j->message);
         fputs("}\n", stdout);
     } else {
-        printf("state=%s\n", s_job_state(j->state));
+        printf("state=%s\n", proto_job_state_name(j->state));
         if (j->state == PROTO_JOB_FAILED) s_kv_str(stdout, "message", j->message);
     }
     fflush(stdout);
@@ -566,12 +507,58 @@ static void s_sleep(double seconds)
     while (nanosleep(&ts, &ts) && errno == EINTR) {}
 }
 
+/* The progress line of wait and submit --wait: on a terminal (stderr) only, redrawn in place
+ * with a carriage return; elsewhere nothing, so logs and pipes never see a CR. */
+typedef struct {
+    int on;
+    int width;                   /* characters of the line on screen, to blank it */
+    double t0;                   /* first poll that saw the job running */
+    double tiles0;               /* tiles done by then */
+} s_progress;
+
+static void s_progress_clear(s_progress *p)
+{
+    if (!p->on || !p->width) return;
+    fprintf(stderr, "\r%*s\r", p->width, "");
+    fflush(stderr);
+    p->width = 0;
+}
+
+static void s_progress_show(s_progress *p, const proto_job_info_t *j)
+{
+    if (!p->on) return;
+    char line[256], eta[32], rate[32];
+    /* Every frame of a job has the same tiles, so done tiles are counted across frames. */
+    double tiles = (double)j->frames_done * j->tiles_total + j->tiles_done, now = clock_now();
+    if (j->state == PROTO_JOB_RUNNING && p->t0 == 0) {
+        p->t0 = now;
+        p->tiles0 = tiles;
+    }
+    if (p->t0 > 0 && now - p->t0 >= 0.5) snprintf(rate, sizeof rate, "%.1f", (tiles - p->tiles0) / (now - p->t0));
+    else snprintf(rate, sizeof rate, "-");
+    if (j->eta >= 0) {
+        long e = (long)(j->eta + 0.5);
+        snprintf(eta, sizeof eta, "%ld:%02ld:%02ld", e / 3600, e / 60 % 60, e % 60);
+    } else {
+        snprintf(eta, sizeof eta, "unknown");
+    }
+    int n = snprintf(line, sizeof line, "job %llu %s: %u/%u frames, frame %d %u/%u tiles, %s tiles/s, ETA %s",
+                     (unsigned long long)j->id, proto_job_state_name(j->state), j->frames_done,
+                     j->frames_total, j->frame, j->tiles_done, j->tiles_total, rate, eta);
+    if (n < 0) return;
+    if (n > (int)sizeof line - 1) n = (int)sizeof line - 1;
+    fprintf(stderr, "\r%s%*s", line, p->width > n ? p->width - n : 0, "");
+    fflush(stderr);
+    p->width = n > p->width ? n : p->width;
+}
+
 /* Polls job until it ends. per_req bounds each reply; total > 0 bounds the whole wait.
  * Returns the exit code (0 done, 3 failed, 4 cancelled, 5, 6, 1). */
 static int s_wait_job(s_conn *c, uint64_t job, double per_req, double total, int json)
 {
     double deadline = total > 0 ? clock_now() + total : 0;
     double silent_since = 0;     /* the first poll that got no reply, or 0 */
+    s_progress pr = {isatty(2), 0, 0, 0};
     for (;;) {
         double t = per_req;
         if (deadline) {
@@ -589,27 +576,38 @@ static int s_wait_job(s_conn *c, uint64_t job, double per_req, double total, int
              * restarted one; their replies are STATUS replies for this job as well. */
             if (!silent_since) {
                 silent_since = asked;
+                s_progress_clear(&pr);
                 log_warn("no reply from %s within %.3gs: asking again (the master may be "
                          "restarting)", c->ep, t);
             }
             if (!deadline && clock_now() - silent_since >= S_OUTAGE_SECONDS) {
+                s_progress_clear(&pr);
                 log_error("no reply from %s for %gs", c->ep, S_OUTAGE_SECONDS);
                 return rc;
             }
             s_sleep(S_POLL_SECONDS);
             continue;
         }
-        if (rc) return rc;
+        if (rc) {
+            s_progress_clear(&pr);
+            return rc;
+        }
         if (silent_since) log_info("the master answers again");
         silent_since = 0;
         int ended = st.jobs[0].state == PROTO_JOB_DONE || st.jobs[0].state == PROTO_JOB_FAILED ||
                     st.jobs[0].state == PROTO_JOB_CANCELLED;
-        if (ended) rc = s_print_end(&st.jobs[0], json);
+        if (ended) {
+            s_progress_clear(&pr);
+            rc = s_print_end(&st.jobs[0], json);
+        } else {
+            s_progress_show(&pr, &st.jobs[0]);
+        }
         proto_status_reply_free(&st);
         if (ended) return rc;
         if (deadline && clock_now() + S_POLL_SECONDS >= deadline) break;
         s_sleep(S_POLL_SECONDS);
     }
+    s_progress_clear(&pr);
     log_error("job %llu did not end within %gs", (unsigned long long)job, total);
     return STF_EXIT_UNREACHABLE;
 }
@@ -683,6 +681,23 @@ static int s_cmd_submit(int argc, char **argv)
         log_error("%s", err);
         rc = STF_EXIT_FAIL;
         goto done;
+    }
+    if (s.source == SCENE_SOURCE_FILES) {
+        /* The master reads the files: a relative pattern means this working directory. */
+        char *abs = s_abs_pattern(s.particles, err, sizeof err);
+        if (!abs) {
+            log_error("%s", err);
+            rc = STF_EXIT_FAIL;
+            goto done;
+        }
+        int fits = strlen(abs) < sizeof s.particles;
+        if (fits) snprintf(s.particles, sizeof s.particles, "%s", abs);
+        free(abs);
+        if (!fits) {
+            snprintf(err, sizeof err, "gas.particles: the absolute path is longer than %zu characters",
+                     sizeof s.particles - 1);
+            goto usage;
+        }
     }
     ini = scene_to_ini(&s);
     proto_submit_t m = {ini, first, last, out, (int32_t)priority, NULL};
@@ -821,6 +836,90 @@ out:
     return rc;
 }
 
+/* One event as a line of text (see s_logs_help). */
+static void s_print_event(const proto_event_t *e)
+{
+    char t[64];
+    json_iso_time(e->time, t, sizeof t);
+    char *msg = s_flat(e->message), *worker = s_flat(e->worker);
+    printf("%s %s", t, proto_event_name(e->kind));
+    switch (e->kind) {
+    case PROTO_EV_SUBMITTED: printf(" %s", msg); break;
+    case PROTO_EV_FRAME: printf(" %d written in %.3f s", e->frame, e->seconds); break;
+    case PROTO_EV_TILE_FAILED: printf(" frame %d tile %d on %s: %s", e->frame, e->tile, worker, msg); break;
+    case PROTO_EV_WORKER_LOST: printf(" %s: %s", worker, msg); break;
+    case PROTO_EV_FAILED: printf(": %s", msg); break;
+    default: break;
+    }
+    fputc('\n', stdout);
+    free(msg);
+    free(worker);
+}
+
+static int s_cmd_logs(int argc, char **argv)
+{
+    char err[512];
+    s_opts o;
+    int follow = 0, rc;
+    /* --follow is ours; the rest are the common options and JOB. */
+    char **rest = xcalloc((size_t)argc + 1, sizeof *rest);
+    int nrest = 0;
+    for (int i = 0; i < argc; i++) {
+        if (i > 0 && strcmp(argv[i], "--follow") == 0) follow = 1;
+        else rest[nrest++] = argv[i];
+    }
+    rc = s_simple_args("logs", s_logs_help, 1, 1, nrest, rest, &o);
+    free(rest);
+    if (rc >= 0) return rc;
+    s_conn c;
+    if ((rc = s_conn_open(&c, &o))) return rc;
+    proto_buf_t req, rep;
+    proto_buf_init(&req);
+    proto_buf_init(&rep);
+    uint32_t after = 0;
+    int printed = 0;
+    if (o.json && !follow) fputc('[', stdout);
+    for (;;) {
+        proto_logs_req_t m = {o.job, after};
+        proto_logs_reply_t lr;
+        if (proto_encode_logs_req(&req, &m)) {
+            log_error("cannot encode LOGS");
+            rc = STF_EXIT_FAIL;
+            break;
+        }
+        if ((rc = s_call(&c, &req, o.timeout, PROTO_LOGS_REPLY, &rep))) break;
+        if (proto_decode_logs_reply(rep.data, rep.len, &lr, err, sizeof err) || lr.job != o.job) {
+            log_error("bad LOGS_REPLY from %s: %s", o.master, lr.job != o.job ? "another job" : err);
+            proto_logs_reply_free(&lr);
+            rc = STF_EXIT_FAIL;
+            break;
+        }
+        for (uint32_t k = 0; k < lr.count; k++) {
+            if (o.json) {
+                if (printed && !follow) fputc(',', stdout);
+                json_event(stdout, &lr.events[k]);
+                if (follow) fputc('\n', stdout);
+            } else {
+                s_print_event(&lr.events[k]);
+            }
+            printed++;
+        }
+        fflush(stdout);
+        if (lr.count) after = lr.events[lr.count - 1].seq + 1;
+        int more = after < lr.total, ended = lr.state == PROTO_JOB_DONE ||
+                   lr.state == PROTO_JOB_FAILED || lr.state == PROTO_JOB_CANCELLED;
+        proto_logs_reply_free(&lr);
+        if (more) continue;
+        if (!follow || ended) break;
+        s_sleep(0.5);
+    }
+    if (o.json && !follow && rc == 0) fputs("]\n", stdout);
+    s_conn_close(&c);
+    proto_buf_free(&req);
+    proto_buf_free(&rep);
+    return rc;
+}
+
 static int s_cmd_workers(int argc, char **argv)
 {
     char err[512];
@@ -864,5 +963,6 @@ int client_main(const char *cmd, int argc, char **argv)
     if (strcmp(cmd, "wait") == 0) return s_cmd_wait(argc, argv);
     if (strcmp(cmd, "cancel") == 0) return s_cmd_cancel(argc, argv);
     if (strcmp(cmd, "workers") == 0) return s_cmd_workers(argc, argv);
+    if (strcmp(cmd, "logs") == 0) return s_cmd_logs(argc, argv);
     return -1;
 }

@@ -1,4 +1,4 @@
-/* client.h: bin/stf's farm commands (submit, status, wait, cancel, workers): requests to a
+/* client.h: bin/stf's farm commands (submit, status, wait, cancel, workers, logs): requests to a
  * master over ZeroMQ, with key=value or JSON output for shell scripts. */
 #ifndef STF_CLIENT_H
 #define STF_CLIENT_H

@@ -56,7 +56,7 @@ typedef struct {
     int tiles_done, tiles_assigned;
     int next_pending;            /* no PENDING tile has a lower index */
     float *rgba;
-    double t_start;
+    double t_start, t_done;      /* activated; its last tile arrived */
     unsigned char *msg;          /* FRAME bytes, owned */
     size_t msg_len;
     sched_sent_t sent;           /* the workers that have the FRAME */
@@ -93,6 +93,15 @@ typedef struct {
 
 typedef struct sched sched_t;
 
+/* The scheduler's listener (the job logs): on_event is called as each thing happens to a job,
+ * with e's seq and time left 0 for the listener to stamp (kind PROTO_EV_*; frame, tile -1 when
+ * none; strings borrowed for the call); on_forget when the job is forgotten. */
+typedef struct {
+    void (*on_event)(void *ctx, uint64_t job, const proto_event_t *e);
+    void (*on_forget)(void *ctx, uint64_t job);
+    void *ctx;
+} sched_listener_t;
+
 /* Result of sched_result / sched_tile_failed. */
 enum {
     SCHED_R_DROPPED = 0,     /* not the tile's current assignment: late or duplicate */
@@ -120,6 +129,9 @@ typedef struct {
  * failed on its worker. */
 sched_t *sched_new(int tile, double task_timeout);
 void sched_free(sched_t *s);
+
+/* Sets (or, with NULL, clears) the listener; l is copied. */
+void sched_set_listener(sched_t *s, const sched_listener_t *l);
 
 /* How many ended (done, failed, cancelled) jobs to keep for STATUS and wait; older ones are
  * forgotten, oldest id first, as others end (>= 1; default SCHED_KEEP_FINISHED), so that a
@@ -170,6 +182,9 @@ int sched_wants_frame(const sched_t *s, uint64_t *job, int *frame);
  * not be allocated, which fails the job (msg is then left to the caller). */
 int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, size_t len,
                       double now);
+
+/* Frames of the running job in flight (activated, not yet finished). */
+int sched_frames_in_flight(const sched_t *s);
 
 /* Fails the running job `job` (e.g. the dynamics failed), if it is still running. */
 void sched_job_fail(sched_t *s, uint64_t job, const char *message);

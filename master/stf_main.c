@@ -37,6 +37,7 @@ static const char s_usage[] =
     "  wait   [--master EP] JOB [--timeout S]   block until the job ends\n"
     "  cancel [--master EP] JOB                 cancel a queued or running job\n"
     "  workers [--master EP] [--json]           list the workers the master knows\n"
+    "  logs   [--master EP] JOB [--follow]      the job's events with their times\n"
     "  keygen FILE                  write a CURVE key pair to FILE (mode 0600) and FILE.pub\n"
     "\n"
     "--master defaults to $STF_MASTER, then tcp://127.0.0.1:5555. Every farm command also takes\n"

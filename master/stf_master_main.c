@@ -10,6 +10,8 @@
 #include "common/args.h"
 #include "common/auth.h"
 #include "master/cli.h"
+#include "master/events.h"
+#include "common/image.h"
 #include "common/log.h"
 #include "master/output.h"
 #include "master/outroot.h"
@@ -73,6 +75,8 @@ typedef struct {
     char *out_root;            /* real path */
     double t_up;               /* when the master started (clock_now) */
     int had_result;            /* a tile came back since the start */
+    uint64_t fail_job;         /* the producer could not make a frame of this job: it fails */
+    char fail_msg[1200];       /* once the frames before that one are written */
     proto_buf_t out;
     char err[1024];
 } s_master;
@@ -192,6 +196,10 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
               cli_check_job(&sc, sub.first, sub.last, sub.output, CLI_OUT_IMAGE, err, sizeof err) ||
               outroot_check_pattern(m->out_root, sub.output, sub.first, sub.last, err, sizeof err) ||
               cli_check_writable(sub.output, sub.first, err, sizeof err);
+    if (!bad && sc.source == SCENE_SOURCE_FILES && sc.particles[0] != '/') {
+        snprintf(err, sizeof err, "gas.particles %.900s: the master needs an absolute path", sc.particles);
+        bad = 1;
+    }
     uint64_t id = sched_next_id(m->sched);
     if (bad) {
         log_info("submit rejected: %s", err);
@@ -264,6 +272,44 @@ static void s_on_workers(s_master *m, const transport_peer_t *peer)
     rep.workers = sched_worker_infos(m->sched, clock_now(), &rep.count);
     int rc = proto_encode_workers_reply(&m->out, &rep);
     free(rep.workers);
+    if (rc == 0) s_send_buf(m, peer);
+    else s_reply(m, peer, PROTO_ERROR, PROTO_ST_INTERNAL, 0, proto_strerror(rc));
+}
+
+/* The scheduler's events go into the job logs, stamped with the wall clock. */
+static void s_on_event(void *ctx, uint64_t job, const proto_event_t *e)
+{
+    s_master *m = ctx;
+    proto_event_t t = *e;
+    t.time = clock_wall();
+    events_append(m->events, job, &t);
+}
+
+static void s_on_forget(void *ctx, uint64_t job)
+{
+    s_master *m = ctx;
+    events_forget(m->events, job);
+}
+
+static void s_on_logs(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
+{
+    proto_logs_req_t req;
+    char err[256];
+    if (proto_decode_logs_req(data, len, &req, err, sizeof err)) {
+        s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
+        return;
+    }
+    const sched_job_t *j = sched_job_get(m->sched, req.job);
+    if (!j) {
+        snprintf(err, sizeof err, "no job %llu", (unsigned long long)req.job);
+        s_reply(m, peer, PROTO_ERROR, PROTO_ST_NOTFOUND, 0, err);
+        return;
+    }
+    const proto_event_t *ev;
+    proto_logs_reply_t rep = {req.job, (int32_t)j->state, 0, 0, NULL, NULL};
+    rep.count = (uint32_t)events_list(m->events, req.job, req.after, PROTO_MAX_EVENTS, &ev, &rep.total);
+    rep.events = ev;
+    int rc = proto_encode_logs_reply(&m->out, &rep);
     if (rc == 0) s_send_buf(m, peer);
     else s_reply(m, peer, PROTO_ERROR, PROTO_ST_INTERNAL, 0, proto_strerror(rc));
 }
@@ -389,6 +435,7 @@ static void s_on_message(s_master *m, const transport_peer_t *peer, const void *
     case PROTO_SUBMIT: s_on_submit(m, peer, data, len); return;
     case PROTO_STATUS: s_on_status(m, peer, data, len); return;
     case PROTO_CANCEL: s_on_cancel(m, peer, data, len); return;
+    case PROTO_LOGS: s_on_logs(m, peer, data, len); return;
     case PROTO_WORKERS:
         if (proto_decode_empty(data, len, type, err, sizeof err))
             s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
@@ -423,10 +470,22 @@ static void s_on_message(s_master *m, const transport_peer_t *peer, const void *
     }
 }
 
+/* A frame the producer could not make fails its job once the frames before it are written. */
+static void s_fail_held(s_master *m)
+{
+    if (!m->fail_job || sched_frames_in_flight(m->sched) > 0) return;
+    log_error("job %llu: %s", (unsigned long long)m->fail_job, m->fail_msg);
+    sched_job_fail(m->sched, m->fail_job, m->fail_msg);
+    m->fail_job = 0;
+}
+
 /* Keeps the producer on the running job and hands its frames to the scheduler. */
 static void s_feed_frames(s_master *m, double now)
 {
     sched_job_t *j = sched_current(m->sched, now);
+    if (m->fail_job && (!j || j->id != m->fail_job)) m->fail_job = 0;   /* cancelled meanwhile */
+    s_fail_held(m);
+    j = sched_current(m->sched, now);
     uint64_t id = j ? j->id : 0;
     if (id != m->prod_job) {
         if (j) log_info("job %llu started", (unsigned long long)id);
@@ -438,12 +497,14 @@ static void s_feed_frames(s_master *m, double now)
     int wframe, pframe;
     unsigned char *msg;
     size_t len;
-    char err[256];
-    while (sched_wants_frame(m->sched, &wjob, &wframe) &&
+    char err[sizeof m->fail_msg];
+    while (!m->fail_job && sched_wants_frame(m->sched, &wjob, &wframe) &&
            producer_pop(m->prod, &pjob, &pframe, &msg, &len, err, sizeof err)) {
         if (!msg) {
-            log_error("job %llu: %s", (unsigned long long)pjob, err);
-            sched_job_fail(m->sched, pjob, err);
+            /* The frames before this one are still written: it fails when its turn comes. */
+            m->fail_job = pjob;
+            snprintf(m->fail_msg, sizeof m->fail_msg, "%s", err);
+            s_fail_held(m);
             return;
         }
         if (sched_frame_ready(m->sched, pjob, pframe, msg, len, now)) {
@@ -721,6 +782,8 @@ int main(int argc, char **argv)
         log_error("%s", m.err);
         goto out;
     }
+    sched_listener_t listener = {s_on_event, s_on_forget, &m};
+    sched_set_listener(m.sched, &listener);
     log_info("listening on %s (tile %ld, heartbeat %ld ms)", bind_ep, tile, hb_ms);
     rc = s_run(&m, 4096);
     if (rc == STF_EXIT_OK) log_info("stopping on signal; the state is in %s", state_path);
@@ -729,6 +792,7 @@ out:
     free(m.out_root);
     producer_free(m.prod);
     sched_free(m.sched);
+    events_free(m.events);
     proto_buf_free(&m.out);
     transport_close(&m.sock);
     auth_zap_stop(m.zap);

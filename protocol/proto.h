@@ -7,7 +7,8 @@
 #include <stdint.h>
 #include "common/pset.h"
 
-/* 3: JOB carries the scene once per job and worker, FRAME has none; HELLO has no capabilities */
+/* 3: JOB carries the scene once per job and worker, FRAME has none; HELLO has no capabilities;
+ * LOGS; scenes with gas.source and gas.particles */
 #define PROTO_VERSION 3
 #define PROTO_HEADER_SIZE 12
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
@@ -30,6 +31,7 @@
  * master has answered. */
 #define PROTO_RECONNECT_MIN_MS 1000
 #define PROTO_RECONNECT_MAX_MS 32000
+#define PROTO_MAX_EVENTS 10000      /* events in one LOGS_REPLY; the client asks again for more */
 
 /* Decoder (and encoder) results: 0 or one of these. */
 enum {
@@ -62,6 +64,8 @@ typedef enum {
     PROTO_ERROR,          /* master -> anyone, for requests it cannot answer */
     PROTO_WELCOME,        /* master -> worker, the answer to HELLO */
     PROTO_JOB,            /* master -> worker, a job's scene: before the job's first FRAME */
+    PROTO_LOGS,           /* client -> master: a job's events */
+    PROTO_LOGS_REPLY,
     PROTO_TYPE_END
 } proto_type_t;
 
@@ -79,6 +83,12 @@ typedef enum {
     PROTO_JOB_QUEUED = 0, PROTO_JOB_RUNNING, PROTO_JOB_DONE, PROTO_JOB_FAILED,
     PROTO_JOB_CANCELLED, PROTO_JOB_END
 } proto_job_state_t;
+
+/* What happened to a job (LOGS_REPLY). */
+typedef enum {
+    PROTO_EV_SUBMITTED = 0, PROTO_EV_STARTED, PROTO_EV_FRAME, PROTO_EV_TILE_FAILED,
+    PROTO_EV_WORKER_LOST, PROTO_EV_CANCELLED, PROTO_EV_DONE, PROTO_EV_FAILED, PROTO_EV_END
+} proto_event_kind_t;
 
 typedef enum { PROTO_WORKER_IDLE = 0, PROTO_WORKER_BUSY, PROTO_WORKER_LOST, PROTO_WORKER_END } proto_worker_state_t;
 
@@ -229,6 +239,34 @@ typedef struct {
     char *store;                   /* the workers' names */
 } proto_workers_reply_t;
 
+/* LOGS: the events of job numbered from `after` on (0 = from the first). */
+typedef struct {
+    uint64_t job;        /* > 0 */
+    uint32_t after;
+} proto_logs_req_t;
+
+typedef struct {
+    uint32_t seq;        /* 0, 1, ... in the order they happened */
+    double time;         /* seconds since the Unix epoch, finite and >= 0 */
+    int32_t kind;        /* proto_event_kind_t */
+    int32_t frame;       /* -1 when none */
+    int32_t tile;        /* -1 when none */
+    double seconds;      /* FRAME: its render time (activated to stitched); else 0; finite */
+    const char *worker;  /* "" when none */
+    const char *message; /* "" when none */
+} proto_event_t;
+
+/* The job's state, the number of events it has in all (the next seq), and count of them from
+ * the request's `after`, in seq order (at most PROTO_MAX_EVENTS). */
+typedef struct {
+    uint64_t job;
+    int32_t state;       /* proto_job_state_t */
+    uint32_t total;
+    uint32_t count;
+    const proto_event_t *events;  /* decoded: malloc'd, freed by proto_logs_reply_free */
+    char *store;                  /* the events, then their strings */
+} proto_logs_reply_t;
+
 /* Checks the header (size limit, magic, version, known type, payload length == the bytes
  * after the header) and stores the type. Returns 0 or a PROTO_E* code with err filled. */
 int proto_peek_type(const void *data, size_t len, int *type, char *err, size_t errlen);
@@ -301,5 +339,19 @@ int proto_encode_workers_reply(proto_buf_t *b, const proto_workers_reply_t *m);
 int proto_decode_workers_reply(const void *data, size_t len, proto_workers_reply_t *m, char *err,
                                size_t errlen);
 void proto_workers_reply_free(proto_workers_reply_t *m);
+
+int proto_encode_logs_req(proto_buf_t *b, const proto_logs_req_t *m);
+int proto_decode_logs_req(const void *data, size_t len, proto_logs_req_t *m, char *err, size_t errlen);
+
+int proto_encode_logs_reply(proto_buf_t *b, const proto_logs_reply_t *m);
+int proto_decode_logs_reply(const void *data, size_t len, proto_logs_reply_t *m, char *err,
+                            size_t errlen);
+void proto_logs_reply_free(proto_logs_reply_t *m);
+
+/* Short names of job states ("running"), worker states ("busy") and event kinds ("frame"), as
+ * clients print them; "unknown" when out of range. */
+const char *proto_job_state_name(int32_t state);
+const char *proto_worker_state_name(int32_t state);
+const char *proto_event_name(int32_t kind);
 
 #endif

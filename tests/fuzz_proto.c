@@ -91,6 +91,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         s_same(&b, proto_encode_workers_reply(&b, &workers), data, size);
     proto_workers_reply_free(&workers);
 
+    proto_logs_req_t logs_req;
+    if (proto_decode_logs_req(data, size, &logs_req, err, sizeof err) == 0)
+        s_same(&b, proto_encode_logs_req(&b, &logs_req), data, size);
+    proto_logs_reply_t logs;
+    if (proto_decode_logs_reply(data, size, &logs, err, sizeof err) == 0)
+        s_same(&b, proto_encode_logs_reply(&b, &logs), data, size);
+    proto_logs_reply_free(&logs);
+
     proto_buf_free(&b);
     return 0;
 }

@@ -430,6 +430,111 @@ static void test_broken_worker(void **state)
     s_assert_alive();
 }
 
+/* Asks the master for job's log (after = 0) and decodes it into *lr. */
+static void s_get_logs(uint64_t job, proto_logs_reply_t *lr)
+{
+    proto_buf_t b = {0};
+    proto_logs_req_t q = {job, 0};
+    assert_int_equal(proto_encode_logs_req(&b, &q), 0);
+    s_reply r = s_request1(b.data, b.len);
+    assert_int_equal(r.type, PROTO_LOGS_REPLY);
+    assert_int_equal(proto_decode_logs_reply(r.data, r.len, lr, s_err, sizeof s_err), 0);
+    s_reply_free(&r);
+    proto_buf_free(&b);
+}
+
+/* The job log holds what happened to job 1: submitted, started, the broken worker lost, a tile
+ * failure reported by another worker (with its name and error), that worker lost when it goes
+ * silent, and the cancel. Unknown and malformed LOGS requests get errors. */
+static void test_job_log(void **state)
+{
+    (void)state;
+    void *sock = s_worker_sock = zmq_socket(s_ctx, ZMQ_DEALER);
+    assert_non_null(sock);
+    int linger = 0;
+    assert_int_equal(zmq_setsockopt(sock, ZMQ_LINGER, &linger, sizeof linger), 0);
+    assert_int_equal(zmq_connect(sock, s_ep), 0);
+    proto_buf_t b = {0};
+    proto_hello_t h = {0, "flaky", 4343, 1, NULL};
+    assert_int_equal(proto_encode_hello(&b, &h), 0);
+    assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
+    proto_ready_t rd = {1};
+    assert_int_equal(proto_encode_ready(&b, &rd), 0);
+    assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
+    assert_int_equal(s_recv_type(sock, S_REPLY_MS), PROTO_WELCOME);
+    assert_int_equal(s_recv_type(sock, S_REPLY_MS), PROTO_JOB);
+    assert_int_equal(s_recv_type(sock, S_REPLY_MS), PROTO_FRAME);
+    /* The tile itself, to answer it. */
+    zmq_msg_t msg;
+    proto_tile_t t;
+    for (;;) {
+        zmq_pollitem_t item = {sock, 0, ZMQ_POLLIN, 0};
+        assert_int_equal(zmq_poll(&item, 1, S_REPLY_MS), 1);
+        assert_int_equal(zmq_msg_init(&msg), 0);
+        assert_true(zmq_msg_recv(&msg, sock, 0) >= 0);
+        int rc = proto_decode_tile(zmq_msg_data(&msg), zmq_msg_size(&msg), &t, s_err, sizeof s_err);
+        assert_int_equal(zmq_msg_close(&msg), 0);
+        if (rc == 0) break;
+    }
+    proto_tile_failed_t tf = {t.job, t.frame, t.tile, t.attempt, "out of memory", NULL};
+    assert_int_equal(proto_encode_tile_failed(&b, &tf), 0);
+    assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
+    /* Then silence: the master gives up on it after 3 heartbeats of 200 ms. */
+    s_worker_sock = NULL;
+    assert_int_equal(zmq_close(sock), 0);
+    proto_logs_reply_t lr;
+    int lost = 0;
+    for (int i = 0; i < 40 && !lost; i++) {
+        usleep(100000);
+        s_get_logs(1, &lr);
+        lost = lr.count >= 5;
+        if (!lost) proto_logs_reply_free(&lr);
+    }
+    assert_true(lost);
+    static const int want[5] = {PROTO_EV_SUBMITTED, PROTO_EV_STARTED, PROTO_EV_WORKER_LOST,
+                                PROTO_EV_TILE_FAILED, PROTO_EV_WORKER_LOST};
+    assert_int_equal(lr.total, lr.count);
+    assert_int_equal(lr.state, PROTO_JOB_RUNNING);
+    for (int i = 0; i < 5; i++) {
+        assert_int_equal(lr.events[i].kind, want[i]);
+        assert_int_equal(lr.events[i].seq, i);
+        assert_true(lr.events[i].time > 1.7e9);   /* wall-clock seconds, after 2023 */
+    }
+    assert_string_equal(lr.events[2].worker, "broken");
+    assert_non_null(strstr(lr.events[2].message, "sent a bad RESULT"));
+    assert_string_equal(lr.events[3].worker, "flaky");
+    assert_string_equal(lr.events[3].message, "out of memory");
+    assert_int_equal(lr.events[3].frame, t.frame);
+    assert_int_equal(lr.events[3].tile, (int)t.tile);
+    assert_string_equal(lr.events[4].worker, "flaky");
+    if (!strstr(lr.events[4].message, "silent for") && !strstr(lr.events[4].message, "send to worker failed"))
+        fail_msg("worker_lost message: %s", lr.events[4].message);
+    assert_non_null(strstr(lr.events[0].message, "frames 1-2 -> "));
+    proto_logs_reply_free(&lr);
+
+    proto_job_req_t c = {1};
+    assert_int_equal(proto_encode_job_req(&b, PROTO_CANCEL, &c), 0);
+    s_reply r = s_request1(b.data, b.len);
+    assert_int_equal(r.type, PROTO_CANCEL_REPLY);
+    s_reply_free(&r);
+    s_get_logs(1, &lr);
+    assert_int_equal(lr.state, PROTO_JOB_CANCELLED);
+    assert_int_equal(lr.events[lr.count - 1].kind, PROTO_EV_CANCELLED);
+    proto_logs_reply_free(&lr);
+
+    proto_logs_req_t q = {99, 0};
+    assert_int_equal(proto_encode_logs_req(&b, &q), 0);
+    r = s_request1(b.data, b.len);
+    s_expect_reply(&r, PROTO_ERROR, PROTO_ST_NOTFOUND, "no job 99");
+    q.job = 1;
+    assert_int_equal(proto_encode_logs_req(&b, &q), 0);
+    memset(b.data + 12, 0, 8);      /* job 0 */
+    r = s_request1(b.data, b.len);
+    s_expect_reply(&r, PROTO_ERROR, PROTO_ST_BADREQ, "job 0");
+    proto_buf_free(&b);
+    s_assert_alive();
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -444,6 +549,7 @@ int main(void)
         cmocka_unit_test(test_oversized),
         cmocka_unit_test(test_still_serving),
         cmocka_unit_test(test_broken_worker),
+        cmocka_unit_test(test_job_log),
     };
     return cmocka_run_group_tests(tests, s_setup, s_teardown);
 }

@@ -115,6 +115,19 @@ static int s_decode_any(int type, const unsigned char *d, size_t n)
         proto_workers_reply_free(&m);
         break;
     }
+    case PROTO_LOGS: {
+        proto_logs_req_t m;
+        rc = proto_decode_logs_req(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_logs_req(&b, &m), 0);
+        break;
+    }
+    case PROTO_LOGS_REPLY: {
+        proto_logs_reply_t m;
+        rc = proto_decode_logs_reply(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_logs_reply(&b, &m), 0);
+        proto_logs_reply_free(&m);
+        break;
+    }
     default:
         fail_msg("no decoder for type %d", type);
         return 0;
@@ -162,6 +175,14 @@ static proto_worker_info_t s_workers[2] = {
      .tiles_done = 1ull << 40, .tiles_inflight = 24, .last_seen = 0.25, .failures = 1},
     {.name = "beta:7", .pid = 7, .cores = 1, .state = PROTO_WORKER_LOST, .tiles_done = 0,
      .tiles_inflight = 0, .last_seen = 3.5, .failures = 0},
+};
+static proto_event_t s_events[3] = {
+    {.seq = 4, .time = 1797000000.125, .kind = PROTO_EV_FRAME, .frame = 12, .tile = -1,
+     .seconds = 3.25, .worker = "", .message = ""},
+    {.seq = 5, .time = 1797000001.5, .kind = PROTO_EV_TILE_FAILED, .frame = 13, .tile = 7,
+     .seconds = 0, .worker = "alpha:101", .message = "out of memory"},
+    {.seq = 6, .time = 1797000002, .kind = PROTO_EV_FAILED, .frame = -1, .tile = -1,
+     .seconds = 0, .worker = "", .message = "frame 13 tile 7 failed on 3 workers"},
 };
 static float s_pix[3 * 2 * 4];
 
@@ -253,6 +274,17 @@ static int s_sample(int k, proto_buf_t *b)
         proto_job_t m = {.job = 0x0a0b0c0d0e0f1011ull, .scene = "[gas]\nrate=5\n"};
         assert_int_equal(proto_encode_job(b, &m), 0);
         return PROTO_JOB;
+    }
+    case 21: {
+        proto_logs_req_t m = {.job = 9, .after = 4};
+        assert_int_equal(proto_encode_logs_req(b, &m), 0);
+        return PROTO_LOGS;
+    }
+    case 22: {
+        proto_logs_reply_t m = {.job = 9, .state = PROTO_JOB_FAILED, .total = 7, .count = 3,
+                                .events = s_events};
+        assert_int_equal(proto_encode_logs_reply(b, &m), 0);
+        return PROTO_LOGS_REPLY;
     }
     default:
         pset_free(&ps1);
@@ -762,6 +794,33 @@ static void test_reject_strings_and_lists(void **state)
     s_sample(18, &b);
     s_put32(b.data + 12, 0x80000000u);
     assert_int_equal(proto_decode_workers_reply(b.data, b.len, &wr, s_err, sizeof s_err), PROTO_ETRUNC);
+
+    /* LOGS_REPLY: counts past the bytes or the limit, gaps in seq, events past total. */
+    proto_logs_reply_t lr;
+    s_sample(22, &b);
+    s_put32(b.data + 12 + 12 + 4, 0xffffffffu);      /* count, after job, state, total */
+    assert_int_equal(proto_decode_logs_reply(b.data, b.len, &lr, s_err, sizeof s_err), PROTO_ELONG);
+    s_put32(b.data + 12 + 12 + 4, 4);
+    assert_int_equal(proto_decode_logs_reply(b.data, b.len, &lr, s_err, sizeof s_err), PROTO_ETRUNC);
+    s_put32(b.data + 12 + 12 + 4, 3);
+    s_put32(b.data + 12 + 12, 6);                    /* total 6 < seq 6 + 1 */
+    assert_int_equal(proto_decode_logs_reply(b.data, b.len, &lr, s_err, sizeof s_err), PROTO_EINVAL);
+    assert_null(lr.events);
+    proto_event_t gap[3];
+    memcpy(gap, s_events, sizeof gap);
+    gap[1].seq = 9;
+    proto_logs_reply_t bad = {.job = 9, .state = PROTO_JOB_FAILED, .total = 10, .count = 3, .events = gap};
+    assert_int_equal(proto_encode_logs_reply(&b, &bad), PROTO_EINVAL);
+    gap[1].seq = 5;
+    gap[2].kind = PROTO_EV_END;
+    assert_int_equal(proto_encode_logs_reply(&b, &bad), PROTO_EINVAL);
+    gap[2].kind = PROTO_EV_DONE;
+    gap[0].time = -1;
+    assert_int_equal(proto_encode_logs_reply(&b, &bad), PROTO_EINVAL);
+    gap[0].time = 1;
+    assert_int_equal(proto_encode_logs_reply(&b, &bad), 0);
+    proto_logs_req_t lq = {.job = 0};
+    assert_int_equal(proto_encode_logs_req(&b, &lq), PROTO_EINVAL);
 
     /* Bad enums and values in the small messages. */
     proto_reply_t rp;

@@ -1,0 +1,117 @@
+/* json.c: JSON output of jobs, workers and events for bin/stf --json and the HTTP API. */
+#include "master/json.h"
+
+#include <math.h>
+#include <time.h>
+
+/* Length of the valid UTF-8 sequence at p (1..4), or 0 if it is not one. */
+static int s_utf8_len(const unsigned char *p)
+{
+    unsigned c = p[0];
+    int n;
+    unsigned min;
+    if (c < 0x80) return 1;
+    if (c >= 0xc2 && c <= 0xdf) n = 2, min = 0x80;
+    else if (c >= 0xe0 && c <= 0xef) n = 3, min = 0x800;
+    else if (c >= 0xf0 && c <= 0xf4) n = 4, min = 0x10000;
+    else return 0;
+    unsigned cp = c & (0x3fu >> (n - 1));
+    for (int k = 1; k < n; k++) {
+        if ((p[k] & 0xc0) != 0x80) return 0;
+        cp = (cp << 6) | (p[k] & 0x3fu);
+    }
+    if (cp < min || cp > 0x10ffff || (cp >= 0xd800 && cp <= 0xdfff)) return 0;
+    return n;
+}
+
+void json_str(FILE *f, const char *s)
+{
+    fputc('"', f);
+    for (const unsigned char *p = (const unsigned char *)(s ? s : ""); *p;) {
+        unsigned c = *p;
+        int n = s_utf8_len(p);
+        if (n == 0) {
+            fputs("\\ufffd", f);
+            p++;
+            continue;
+        }
+        if (n > 1) {
+            fwrite(p, 1, (size_t)n, f);
+        } else if (c == '"' || c == '\\') {
+            fputc('\\', f);
+            fputc((int)c, f);
+        } else if (c == '\n') {
+            fputs("\\n", f);
+        } else if (c == '\r') {
+            fputs("\\r", f);
+        } else if (c == '\t') {
+            fputs("\\t", f);
+        } else if (c < 0x20 || c == 0x7f || c == '<' || c == '>' || c == '&') {
+            /* <, > and & escaped too, so that JSON inside a page can never close a tag. */
+            fprintf(f, "\\u%04x", c);
+        } else {
+            fputc((int)c, f);
+        }
+        p += n;
+    }
+    fputc('"', f);
+}
+
+void json_job(FILE *f, const proto_job_info_t *j)
+{
+    fprintf(f, "{\"id\":%llu,\"state\":\"%s\",\"frames_done\":%u,\"frames_total\":%u,"
+               "\"frame\":%d,\"tiles_done\":%u,\"tiles_total\":%u,\"tiles_inflight\":%u,"
+               "\"workers\":%u,\"eta\":",
+            (unsigned long long)j->id, proto_job_state_name(j->state), j->frames_done,
+            j->frames_total, j->frame, j->tiles_done, j->tiles_total, j->tiles_inflight,
+            j->workers);
+    if (j->eta >= 0) fprintf(f, "%.3f", j->eta);
+    else fputs("null", f);
+    fprintf(f, ",\"priority\":%d,\"output\":", j->priority);
+    json_str(f, j->output);
+    fputs(",\"message\":", f);
+    json_str(f, j->message);
+    fputc('}', f);
+}
+
+void json_worker(FILE *f, const proto_worker_info_t *w)
+{
+    fputs("{\"name\":", f);
+    json_str(f, w->name);
+    fprintf(f, ",\"pid\":%u,\"cores\":%u,\"state\":\"%s\",\"tiles_done\":%llu,"
+               "\"tiles_inflight\":%u,\"last_seen\":%.3f,\"failures\":%u}",
+            w->pid, w->cores, proto_worker_state_name(w->state), (unsigned long long)w->tiles_done,
+            w->tiles_inflight, w->last_seen, w->failures);
+}
+
+void json_iso_time(double unix_time, char *out, size_t outlen)
+{
+    time_t sec = (time_t)floor(unix_time);
+    int ms = (int)((unix_time - (double)sec) * 1000.0);
+    if (ms > 999) ms = 999;
+    struct tm tm;
+    if (!gmtime_r(&sec, &tm)) {
+        snprintf(out, outlen, "?");
+        return;
+    }
+    snprintf(out, outlen, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900, tm.tm_mon + 1,
+             tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec, ms);
+}
+
+void json_event(FILE *f, const proto_event_t *e)
+{
+    char t[64];
+    json_iso_time(e->time, t, sizeof t);
+    fprintf(f, "{\"seq\":%u,\"time\":\"%s\",\"unix_time\":%.3f,\"event\":\"%s\",\"frame\":", e->seq,
+            t, e->time, proto_event_name(e->kind));
+    if (e->frame >= 0) fprintf(f, "%d", e->frame);
+    else fputs("null", f);
+    fputs(",\"tile\":", f);
+    if (e->tile >= 0) fprintf(f, "%d", e->tile);
+    else fputs("null", f);
+    fprintf(f, ",\"seconds\":%.3f,\"worker\":", e->seconds);
+    json_str(f, e->worker);
+    fputs(",\"message\":", f);
+    json_str(f, e->message);
+    fputc('}', f);
+}

@@ -1,0 +1,127 @@
+#!/usr/bin/env bash
+# tests/e2e_progress_logs.sh: what a user watches on a real farm (master + worker on ipc://):
+# stf wait and stf submit --wait draw one progress line in place on a terminal (a pty from
+# python3's pty module) and write no carriage return when their output is a pipe; stf logs (and
+# --follow, and --json) prints the job's events with their times. Every wait is bounded; every
+# process started here is killed on exit.
+set -u
+cd "$(dirname "$0")/.." || exit 1
+BIN=$(pwd)/bin
+for p in stf stf-master stf-worker; do
+  [ -x "$BIN/$p" ] || { echo "e2e_progress_logs: $BIN/$p not built"; exit 1; }
+done
+. tests/lib_e2e.sh
+( for _ in $(seq 1200); do sleep 0.1 >/dev/null 2>&1; kill -0 $$ 2>/dev/null || exit 0; done
+  echo "e2e_progress_logs: watchdog: over 120 s, giving up" >&2; kill -TERM $$ ) &
+pids+=("$!")
+
+ep="ipc://$tmp/m.sock"
+"$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 >"$tmp/m.log" 2>&1 &
+pids+=("$!")
+stf() { timeout 60 "$BIN/stf" "$@" --master "$ep"; }
+wait_for 5 stf status --timeout 0.5
+check "master up" 0 $?
+"$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --name w1 >"$tmp/w1.log" 2>&1 &
+pids+=("$!")
+# About 0.3 s a frame on one core: several polls see the job running.
+SLOW=(--set image.width=96 --set image.height=72 --set render.spp=16)
+
+# ontty OUT CMD...: runs CMD with stdin, stdout and stderr on a new pty; its bytes go to OUT and
+# its exit status is ours.
+ontty() {
+  local out=$1; shift
+  python3 - "$out" "$@" <<'EOF'
+import os, pty, sys
+out, argv = sys.argv[1], sys.argv[2:]
+pid, fd = pty.fork()
+if pid == 0:
+    os.execvp(argv[0], argv)
+data = b""
+while True:
+    try:
+        chunk = os.read(fd, 65536)
+    except OSError:
+        break
+    if not chunk:
+        break
+    data += chunk
+open(out, "wb").write(data)
+sys.exit(os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]))
+EOF
+}
+# progress_ok FILE: carriage returns, and a redrawn line with frames, tiles per second and ETA.
+progress_ok() {
+  python3 - "$1" <<'EOF'
+import re, sys
+d = open(sys.argv[1], "rb").read().decode()
+lines = [l for l in d.split("\r") if re.search(r"job \d+ running: \d+/6 frames, frame \d+ \d+/\d+ tiles, [0-9.]+ tiles/s, ETA \d+:\d\d:\d\d", l)]
+sys.exit(0 if d.count("\r") >= 3 and len(lines) >= 2 else 1)
+EOF
+}
+
+# --- progress on a terminal, and none in a pipe ----------------------------------------------------
+ontty "$tmp/submit.tty" "$BIN/stf" submit --master "$ep" --frames 1-6 --out "$tmp/a_%04d.png" "${SLOW[@]}" --wait
+check "submit --wait on a pty exits 0" 0 $?
+progress_ok "$tmp/submit.tty"
+check "submit --wait on a pty redraws a progress line (frames, tiles/s, ETA) with CRs" 0 $?
+# The pty turns each newline into CR LF; what is left after the last bare CR is what shows.
+check "and the line is blanked before the job's state" "blank state=done" \
+  "$(python3 -c 'import sys; d = open(sys.argv[1], "rb").read().decode().replace("\r\n", "\n")
+s = d.rstrip("\n").split("\n")[-1].split("\r"); print(("blank" if s[-2].strip() == "" else "dirty"), s[-1])' "$tmp/submit.tty")"
+job=$(stf submit --frames 1-6 --out "$tmp/b_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
+ontty "$tmp/wait.tty" "$BIN/stf" wait "$job" --master "$ep"
+check "stf wait on a pty exits 0" 0 $?
+progress_ok "$tmp/wait.tty"
+check "stf wait on a pty redraws a progress line" 0 $?
+stf submit --frames 1-6 --out "$tmp/c_%04d.png" "${SLOW[@]}" --wait >"$tmp/submit.out" 2>"$tmp/submit.err"
+check "submit --wait into files exits 0" 0 $?
+check "and writes no carriage return to stdout or stderr" 0 "$(cat "$tmp/submit.out" "$tmp/submit.err" | tr -cd '\r' | wc -c)"
+check "stdout holds the job and its end" "job=3 state=done" "$(echo $(cat "$tmp/submit.out"))"
+job=$(stf submit --frames 1-6 --out "$tmp/d_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
+stf wait "$job" 2>&1 | cat >"$tmp/wait.pipe"
+check "stf wait into a pipe writes no carriage return" "0 state=done" \
+  "$(tr -cd '\r' <"$tmp/wait.pipe" | wc -c) $(cat "$tmp/wait.pipe")"
+# The progress check can fail: a pipe's output has no progress line.
+progress_ok "$tmp/wait.pipe"
+check "the progress check fails on output without a progress line" 1 $?
+
+# --- stf logs ------------------------------------------------------------------------------------
+job=$(stf submit --frames 1-4 --out "$tmp/e_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
+stf logs "$job" --follow >"$tmp/follow.out" 2>&1
+check "stf logs --follow exits 0 once the job ends" 0 $?
+T='[0-9]{4}-[0-9]{2}-[0-9]{2}T[0-9]{2}:[0-9]{2}:[0-9]{2}\.[0-9]{3}Z'
+pattern="^$T submitted frames 1-4 -> $tmp/e_%04d.png, priority 0
+$T started
+$T frame 1 written in [0-9.]+ s
+$T frame 2 written in [0-9.]+ s
+$T frame 3 written in [0-9.]+ s
+$T frame 4 written in [0-9.]+ s
+$T done$"
+python3 -c 'import re,sys; sys.exit(0 if re.fullmatch(sys.argv[1], open(sys.argv[2]).read().rstrip("\n")) else 1)' \
+  "$pattern" "$tmp/follow.out"
+check "--follow printed submitted, started, each frame with its seconds, done (with times)" 0 $?
+stf logs "$job" >"$tmp/logs.out"
+check "stf logs afterwards prints the same lines" "" "$(diff "$tmp/follow.out" "$tmp/logs.out")"
+stf logs "$job" --json | python3 -c '
+import json, sys
+ev = json.load(sys.stdin)
+kinds = [e["event"] for e in ev]
+assert kinds == ["submitted", "started", "frame", "frame", "frame", "frame", "done"], kinds
+assert [e["seq"] for e in ev] == list(range(7))
+assert [e["frame"] for e in ev if e["event"] == "frame"] == [1, 2, 3, 4]
+assert all(e["seconds"] > 0 for e in ev if e["event"] == "frame")
+assert all(ev[i]["unix_time"] <= ev[i + 1]["unix_time"] for i in range(6))
+'
+check "stf logs --json: the same events, in order, with frames and seconds" 0 $?
+# A cancelled job's log ends with cancelled.
+job=$(stf submit --frames 1-40 --out "$tmp/f_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
+wait_for 10 grep -q " started" <(stf logs "$job")
+stf cancel "$job" >/dev/null
+check "cancelled job's log ends with cancelled" cancelled "$(stf logs "$job" | tail -1 | cut -d' ' -f2)"
+stf logs 999 >/dev/null 2>&1
+check "stf logs of an unknown job exits 6" 6 $?
+stf logs >/dev/null 2>&1
+check "stf logs without JOB exits 2" 2 $?
+
+[ $fail = 0 ] && echo "e2e_progress_logs: all passed" || { echo "e2e_progress_logs: FAILED; logs:"; tail -n 20 "$tmp"/*.log; }
+exit $fail
