@@ -21,7 +21,7 @@ BIN     := bin
 WARN    := -Wall -Wextra -Wshadow -Wmissing-prototypes -Wstrict-prototypes -Wvla
 CFLAGS  := -std=c17 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(OPT) -g $(WARN) -iquote . -MMD -MP
 CXXFLAGS:= -std=c++17 $(OPT) -g -Wall -Wextra -iquote . -MMD -MP
-LDLIBS  := -lOpenImageIO -lOpenImageIO_Util -lzmq -linih -lsqlite3 -lm -lpthread
+LDLIBS  := -lOpenImageIO -lOpenImageIO_Util -lzmq -linih -lsqlite3 -lmicrohttpd -lm -lpthread
 ifneq ($(SANITIZE),)
 CFLAGS  += -fsanitize=$(SANITIZE) -fno-omit-frame-pointer -fno-sanitize-recover=undefined
 CXXFLAGS+= -fsanitize=$(SANITIZE) -fno-omit-frame-pointer
@@ -66,7 +66,7 @@ BENCHES := $(patsubst tests/%.c,$(BUILD)/tests/%,$(wildcard tests/bench_*.c)) \
 
 DEB_PKGS := build-essential pkg-config libopenimageio-dev openimageio-tools libinih-dev \
             libcmocka-dev libzmq3-dev gnuplot-nox libnanoflann-dev python3 bsdextrautils \
-            libsqlite3-dev sqlite3
+            libsqlite3-dev sqlite3 libmicrohttpd-dev xxd chromium curl slurm-wlm munge
 
 .PHONY: all deps test demo bench study clean check-layers tests-build
 all: $(PROGS)
@@ -92,6 +92,18 @@ $(BUILD)/%.o: %.cpp $(FLAGS_FILE)
 
 $(BUILD)/lib%.a:
 	$(Q)rm -f $@ && ar rcs $@ $^
+
+# The dashboard's page files, compiled into libmaster as byte arrays (xxd -i) and served from
+# memory by master/http.c.
+DASH_FILES := master/dash/index.html master/dash/dash.js master/dash/dash.css
+DASH_OBJ   := $(BUILD)/gen/dash_assets.o
+$(BUILD)/gen/dash_assets.c: $(DASH_FILES)
+	@mkdir -p $(dir $@)
+	@[ "$(V)" = 0 ] && echo "  XXD   $(DASH_FILES)" || true
+	$(Q)for f in $(DASH_FILES); do xxd -i $$f || exit 1; done > $@.tmp && mv $@.tmp $@
+$(DASH_OBJ): $(BUILD)/gen/dash_assets.c $(FLAGS_FILE)
+	$(Q)$(CC) $(CFLAGS) -c $< -o $@
+$(LIB_master): $(DASH_OBJ)
 
 # Each program links its main object with its own layers' libraries only.
 define prog_rule

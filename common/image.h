@@ -40,6 +40,18 @@ int image_read(const char *path, int *w, int *h, float **rgba, char *err, size_t
 int image_read_meta_int(const char *path, const char *name, int *value, char *err,
                         size_t errlen);
 
+/* Shrinks a w x h linear RGBA image (associated alpha) with OpenImageIO's filtered resize so that
+ * it fits max_edge x max_edge, keeping its aspect (never enlarged; a small image is copied).
+ * *out (ow x oh RGBA) is malloc'd; the caller frees it. Returns 0, or -1 with a message. */
+int image_downscale(int w, int h, const float *rgba, int max_edge, int *ow, int *oh, float **out,
+                    char *err, size_t errlen);
+
+/* Encodes a w x h linear RGBA image as an 8-bit sRGB PNG in memory, converted as image_write
+ * converts a .png. *png (*len bytes) is malloc'd; the caller frees it. Returns 0, or -1 with a
+ * message. */
+int image_png_memory(int w, int h, const float *rgba, unsigned char **png, size_t *len,
+                     char *err, size_t errlen);
+
 #ifdef __cplusplus
 }
 #endif

@@ -8,6 +8,7 @@ extern "C" {
 
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
 #include <fcntl.h>
@@ -24,6 +25,7 @@ extern "C" {
 #include <exception>
 #include <memory>
 #include <string>
+#include <vector>
 
 using namespace OIIO;
 
@@ -108,6 +110,17 @@ bool s_encode_png(int w, int h, const float *rgba, ImageBuf &out, std::string &w
     return true;
 }
 
+/* The ImageSpec of an 8-bit sRGB PNG with straight alpha, as image_write writes them. */
+ImageSpec s_png_spec(int w, int h)
+{
+    ImageSpec spec(w, h, 4, TypeDesc::UINT8);
+    spec.attribute("oiio:ColorSpace", "sRGB");
+    spec.attribute("oiio:UnassociatedAlpha", 1);
+    spec.alpha_channel = 3;
+    spec.attribute("Software", "spacetime-farm");
+    return spec;
+}
+
 void s_attr_int(ImageSpec &spec, const char *name, int v, bool as_text)
 {
     if (as_text)
@@ -143,9 +156,7 @@ int s_write(const char *path, int w, int h, const float *rgba, const image_meta_
             return -1;
         }
         pixels = static_cast<const float *>(encoded.localpixels());
-        spec.set_format(TypeDesc::UINT8);
-        spec.attribute("oiio:ColorSpace", "sRGB");
-        spec.attribute("oiio:UnassociatedAlpha", 1);
+        spec = s_png_spec(w, h);
     }
     spec.alpha_channel = 3;
     spec.attribute("Software", "spacetime-farm");
@@ -274,7 +285,114 @@ int s_read_meta_int(const char *path, const char *name, int *value, char *err, s
     return -1;
 }
 
+int s_downscale(int w, int h, const float *rgba, int max_edge, int *ow, int *oh, float **out,
+                char *err, size_t errlen)
+{
+    const char *what = "preview";
+    if (w <= 0 || h <= 0 || !rgba || max_edge <= 0) {
+        s_error(err, errlen, what, "invalid image (need w > 0, h > 0, pixels and max_edge > 0)");
+        return -1;
+    }
+    int nw = w, nh = h;
+    if (w > max_edge || h > max_edge) {
+        /* The long side becomes max_edge; the short one keeps the aspect, at least 1. */
+        if (w >= h) {
+            nw = max_edge;
+            nh = std::max(1, (int)((long long)h * max_edge / w));
+        } else {
+            nh = max_edge;
+            nw = std::max(1, (int)((long long)w * max_edge / h));
+        }
+    }
+    float *px = static_cast<float *>(xmalloc((size_t)nw * (size_t)nh * 4 * sizeof(float)));
+    if (nw == w && nh == h) {
+        std::memcpy(px, rgba, (size_t)w * (size_t)h * 4 * sizeof(float));
+    } else {
+        /* Associated alpha filters correctly as it is. */
+        ImageBuf src(ImageSpec(w, h, 4, TypeDesc::FLOAT), const_cast<float *>(rgba));
+        ImageBuf dst(ImageSpec(nw, nh, 4, TypeDesc::FLOAT), px);
+        if (!ImageBufAlgo::resize(dst, src, "", 0.0f, ROI(0, nw, 0, nh, 0, 1, 0, 4))) {
+            s_error(err, errlen, what, s_why(dst.geterror(), 0));
+            free(px);
+            return -1;
+        }
+    }
+    *ow = nw;
+    *oh = nh;
+    *out = px;
+    return 0;
+}
+
+int s_png_memory(int w, int h, const float *rgba, unsigned char **png, size_t *len, char *err,
+                 size_t errlen)
+{
+    const char *what = "PNG in memory";
+    if (w <= 0 || h <= 0 || !rgba) {
+        s_error(err, errlen, what, "invalid image (need w > 0, h > 0 and pixels)");
+        return -1;
+    }
+    ImageBuf encoded;
+    std::string why;
+    if (!s_encode_png(w, h, rgba, encoded, why)) {
+        s_error(err, errlen, what, s_why(why, 0));
+        return -1;
+    }
+    auto out = ImageOutput::create("png");
+    if (!out || !out->supports("ioproxy")) {
+        s_error(err, errlen, what, out ? "the PNG writer cannot write to memory" : s_why(OIIO::geterror(), 0));
+        return -1;
+    }
+    std::vector<unsigned char> bytes;
+    Filesystem::IOVecOutput vec(bytes);
+    out->set_ioproxy(&vec);
+    bool ok = out->open("preview.png", s_png_spec(w, h)) &&
+              out->write_image(TypeDesc::FLOAT, encoded.localpixels());
+    ok = out->close() && ok;
+    if (!ok || bytes.empty()) {
+        s_error(err, errlen, what, s_why(out->geterror(), 0));
+        return -1;
+    }
+    *png = static_cast<unsigned char *>(xmalloc(bytes.size()));
+    std::memcpy(*png, bytes.data(), bytes.size());
+    *len = bytes.size();
+    return 0;
+}
+
 } // namespace
+
+extern "C" int image_downscale(int w, int h, const float *rgba, int max_edge, int *ow, int *oh,
+                               float **out, char *err, size_t errlen)
+{
+    try {
+        if (!ow || !oh || !out) {
+            s_error(err, errlen, "preview", "null argument");
+            return -1;
+        }
+        return s_downscale(w, h, rgba, max_edge, ow, oh, out, err, errlen);
+    } catch (const std::exception &e) {
+        s_error(err, errlen, "preview", std::string("OpenImageIO exception: ") + e.what());
+    } catch (...) {
+        s_error(err, errlen, "preview", "unknown exception in OpenImageIO");
+    }
+    return -1;
+}
+
+extern "C" int image_png_memory(int w, int h, const float *rgba, unsigned char **png, size_t *len,
+                                char *err, size_t errlen)
+{
+    try {
+        if (!png || !len) {
+            s_error(err, errlen, "PNG in memory", "null argument");
+            return -1;
+        }
+        return s_png_memory(w, h, rgba, png, len, err, errlen);
+    } catch (const std::exception &e) {
+        s_error(err, errlen, "PNG in memory", std::string("OpenImageIO exception: ") + e.what());
+    } catch (...) {
+        s_error(err, errlen, "PNG in memory", "unknown exception in OpenImageIO");
+    }
+    return -1;
+}
 
 extern "C" int image_write(const char *path, int w, int h, const float *rgba,
                            const image_meta_t *meta, char *err, size_t errlen)

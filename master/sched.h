@@ -55,7 +55,8 @@ typedef struct {
     sched_tile_t *tiles;
     int tiles_done, tiles_assigned;
     int next_pending;            /* no PENDING tile has a lower index */
-    float *rgba;
+    float *rgba;                 /* stitched; the caller may take it (and set NULL) before
+                                  * sched_frame_finish */
     double t_start, t_done;      /* activated; its last tile arrived */
     unsigned char *msg;          /* FRAME bytes, owned */
     size_t msg_len;

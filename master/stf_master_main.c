@@ -11,6 +11,8 @@
 #include "common/auth.h"
 #include "master/cli.h"
 #include "master/events.h"
+#include "master/http.h"
+#include "master/json.h"
 #include "common/image.h"
 #include "common/log.h"
 #include "master/output.h"
@@ -25,7 +27,8 @@
 static const char s_usage[] =
     "usage: stf-master [--bind EP] [--tile N] [--heartbeat-ms MS] [--task-timeout S]\n"
     "                  [--keep-jobs N] [--state FILE] [--out-root DIR]\n"
-    "                  [--curve-key FILE --curve-allow FILE] [--verbose]\n"
+    "                  [--curve-key FILE --curve-allow FILE]\n"
+    "                  [--http ADDR:PORT [--http-token FILE]] [--verbose]\n"
     "Runs the render farm's master: a job queue (FIFO within priority, one job at a time, no\n"
     "preemption) whose frames are cut into tiles for bin/stf-worker processes; frames are\n"
     "stitched and written through OpenImageIO. Jobs come from bin/stf submit.\n"
@@ -50,10 +53,17 @@ static const char s_usage[] =
     "                      directory; :memory: keeps nothing). One master per file.\n"
     "  --out-root DIR      write frames only under DIR (default: the working directory); a job\n"
     "                      whose output resolves elsewhere is refused\n"
+    "  --http ADDR:PORT    serve the dashboard (/) and the JSON API (/api/jobs, /api/jobs/ID,\n"
+    "                      /api/jobs/ID/log, /api/jobs/ID/latest.png, /api/workers; POST\n"
+    "                      /api/jobs/ID/cancel) on this address (off by default; PORT 0 = any\n"
+    "                      free port, logged); a non-loopback ADDR needs --http-token\n"
+    "  --http-token FILE   every HTTP request must carry \"Authorization: Bearer TOKEN\", TOKEN\n"
+    "                      the first line of FILE (16..256 printable characters, mode 0600)\n"
     "  --verbose           debug messages\n"
     "SIGINT/SIGTERM stop the master cleanly; so does SIGKILL, as far as the state goes.\n"
     "Exit codes: 0 stopped by a signal, 1 runtime failure (e.g. cannot bind, a state file that\n"
-    "is not ours, corrupt, newer or in use), 2 usage (also a bad key or allow file).\n";
+    "is not ours, corrupt, newer or in use), 2 usage (also a bad key or allow file, a\n"
+    "non-loopback --http without --http-token, a bad token file).\n";
 
 static volatile sig_atomic_t s_stop;
 
@@ -75,6 +85,7 @@ typedef struct {
     char *out_root;            /* real path */
     double t_up;               /* when the master started (clock_now) */
     int had_result;            /* a tile came back since the start */
+    http_t *http;              /* the dashboard, or NULL */
     uint64_t fail_job;         /* the producer could not make a frame of this job: it fails */
     char fail_msg[1200];       /* once the frames before that one are written */
     proto_buf_t out;
@@ -314,6 +325,78 @@ static void s_on_logs(s_master *m, const transport_peer_t *peer, const void *dat
     else s_reply(m, peer, PROTO_ERROR, PROTO_ST_INTERNAL, 0, proto_strerror(rc));
 }
 
+/* Answers one dashboard query from the scheduler and the job logs, as JSON built like bin/stf's
+ * --json output. */
+static void s_answer(void *ctx, http_query_t *q)
+{
+    s_master *m = ctx;
+    double now = clock_now();
+    char *body = NULL;
+    size_t len = 0;
+    FILE *f = open_memstream(&body, &len);
+    if (!f) {
+        q->status = 500;
+        return;
+    }
+    q->status = 200;
+    proto_job_info_t info;
+    sched_job_t *j = q->job ? sched_job_get(m->sched, q->job) : NULL;
+    if (q->kind != HTTP_Q_JOBS && q->kind != HTTP_Q_WORKERS && !j) {
+        q->status = 404;
+    } else if (q->kind == HTTP_Q_JOBS) {
+        sched_job_t **jobs;
+        size_t n = sched_jobs(m->sched, &jobs);
+        int k = 0;
+        fputc('[', f);
+        for (size_t i = 0; i < n; i++) {
+            if (!jobs[i]) continue;
+            if (k++) fputc(',', f);
+            sched_job_info(m->sched, jobs[i], now, &info);
+            json_job(f, &info);
+        }
+        fputc(']', f);
+    } else if (q->kind == HTTP_Q_JOB) {
+        sched_job_info(m->sched, j, now, &info);
+        json_job(f, &info);
+    } else if (q->kind == HTTP_Q_WORKERS) {
+        uint32_t n;
+        proto_worker_info_t *ws = sched_worker_infos(m->sched, now, &n);
+        fputc('[', f);
+        for (uint32_t i = 0; i < n; i++) {
+            if (i) fputc(',', f);
+            json_worker(f, &ws[i]);
+        }
+        fputc(']', f);
+        free(ws);
+    } else if (q->kind == HTTP_Q_LOG) {
+        const proto_event_t *ev;
+        uint32_t total;
+        size_t n = events_list(m->events, q->job, q->after, PROTO_MAX_EVENTS, &ev, &total);
+        fputc('[', f);
+        for (size_t i = 0; i < n; i++) {
+            if (i) fputc(',', f);
+            json_event(f, &ev[i]);
+        }
+        fputc(']', f);
+    } else {
+        int st = sched_cancel(m->sched, q->job);
+        if (st == PROTO_ST_OK) {
+            log_info("job %llu cancelled (dashboard)", (unsigned long long)q->job);
+            fprintf(f, "{\"job\":%llu,\"state\":\"cancelled\"}", (unsigned long long)q->job);
+        } else {
+            q->status = 409;
+        }
+    }
+    fputc('\n', f);
+    if (fclose(f) || q->status != 200) {
+        free(body);
+        if (q->status == 200) q->status = 500;
+        return;
+    }
+    q->body = body;
+    q->len = len;
+}
+
 /* Stitching is done; writes the frame and tells the scheduler how it went. */
 static void s_write_frame(s_master *m, sched_frame_t *f, double now)
 {
@@ -329,6 +412,11 @@ static void s_write_frame(s_master *m, sched_frame_t *f, double now)
         log_info("job %llu frame %d: %.3f s, %llu bytes to workers and %llu from them -> %s",
                  (unsigned long long)f->job, f->frame, now - f->t_start,
                  (unsigned long long)m->to_workers, (unsigned long long)m->from_workers, path);
+    if (!bad && m->http) {
+        /* The stitched pixels move to the dashboard rather than being freed with the frame. */
+        http_set_preview(m->http, f->job, f->frame, f->width, f->height, f->rgba);
+        f->rgba = NULL;
+    }
     m->to_workers = m->from_workers = 0;
     /* The frame's row and the job's new state in one transaction, right after the rename. */
     char serr[512];
@@ -570,8 +658,13 @@ static int s_run(s_master *m, long max_batch)
 
         uint64_t wj;
         int wf;
-        zmq_pollitem_t items[2] = {{m->sock, 0, ZMQ_POLLIN, 0}, {NULL, producer_fd(m->prod), ZMQ_POLLIN, 0}};
-        int nitems = sched_wants_frame(m->sched, &wj, &wf) ? 2 : 1;
+        if (m->http) http_serve(m->http, s_answer, m);
+        /* The socket, the dashboard's queries, and a ready frame when one is wanted. */
+        zmq_pollitem_t items[3] = {{m->sock, 0, ZMQ_POLLIN, 0}};
+        int nitems = 1;
+        if (m->http) items[nitems++] = (zmq_pollitem_t){NULL, http_fd(m->http), ZMQ_POLLIN, 0};
+        if (sched_wants_frame(m->sched, &wj, &wf))
+            items[nitems++] = (zmq_pollitem_t){NULL, producer_fd(m->prod), ZMQ_POLLIN, 0};
         int rc = transport_poll(items, nitems, (long)(m->hb_interval * 1000 / 2 + 1), m->err, sizeof m->err);
         if (rc < 0) {
             log_error("%s", m->err);
@@ -680,7 +773,7 @@ int main(int argc, char **argv)
     const char *bind_ep = TRANSPORT_DEFAULT_ENDPOINT;
     long tile = 32, hb_ms = PROTO_HEARTBEAT_MS, task_timeout = 300;
     long keep_jobs = SCHED_KEEP_FINISHED;
-    const char *curve_key = NULL, *curve_allow = NULL;
+    const char *curve_key = NULL, *curve_allow = NULL, *http_bind = NULL, *http_token = NULL;
     const char *state_path = "stf-master.db", *out_root = ".";
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
@@ -707,6 +800,10 @@ int main(int argc, char **argv)
             state_path = argv[++i];
         } else if (!strcmp(a, "--out-root") && has) {
             out_root = argv[++i];
+        } else if (!strcmp(a, "--http") && has) {
+            http_bind = argv[++i];
+        } else if (!strcmp(a, "--http-token") && has) {
+            http_token = argv[++i];
         } else if (!strcmp(a, "--keep-jobs") && has) {
             if (args_parse_int(argv[++i], 1, 1000000, &keep_jobs)) goto bad_value;
         } else {
@@ -720,6 +817,10 @@ int main(int argc, char **argv)
     }
     if (!curve_key != !curve_allow) {
         log_error("--curve-key and --curve-allow go together (see stf-master --help)");
+        return STF_EXIT_USAGE;
+    }
+    if (http_token && !http_bind) {
+        log_error("--http-token needs --http (see stf-master --help)");
         return STF_EXIT_USAGE;
     }
 
@@ -746,6 +847,16 @@ int main(int argc, char **argv)
     if (!ctx) {
         log_error("zmq_ctx_new: %s", zmq_strerror(zmq_errno()));
         return STF_EXIT_FAIL;
+    }
+    /* First, so that a bad --http or token file is a usage error before anything listens. */
+    if (http_bind) {
+        int bad_usage;
+        if (!(m.http = http_start(http_bind, http_token, &bad_usage, m.err, sizeof m.err))) {
+            log_error("%s", m.err);
+            rc = bad_usage ? STF_EXIT_USAGE : STF_EXIT_FAIL;
+            goto out;
+        }
+        log_info("dashboard on http://%s/", http_address(m.http));
     }
     transport_opts_t to;
     transport_opts_init(&to);
@@ -788,6 +899,7 @@ int main(int argc, char **argv)
     rc = s_run(&m, 4096);
     if (rc == STF_EXIT_OK) log_info("stopping on signal; the state is in %s", state_path);
 out:
+    http_stop(m.http);
     store_close(&m.store);
     free(m.out_root);
     producer_free(m.prod);

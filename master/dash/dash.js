@@ -1,0 +1,98 @@
+// master/dash/dash.js: polls the master's JSON API once a second and redraws the tables and the
+// latest stitched frame of each job. No library; text goes in with textContent, never as HTML.
+"use strict";
+
+const POLL_MS = 1000;
+const MAX_FRAMES = 6;          // previews shown: the newest jobs that wrote a frame
+
+function el(tag, attrs, ...children) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs || {})) e.setAttribute(k, v);
+  for (const c of children) e.append(c instanceof Node ? c : document.createTextNode(String(c)));
+  return e;
+}
+
+function duration(s) {
+  if (s === null || s === undefined) return "unknown";
+  s = Math.round(s);
+  const h = Math.floor(s / 3600), m = Math.floor(s / 60) % 60, sec = s % 60;
+  return (h ? h + "h " : "") + (h || m ? m + "m " : "") + sec + "s";
+}
+
+function stateCell(state) {
+  return el("td", {class: "state " + state}, state);
+}
+
+// The bar's width goes through the CSSOM: the page's CSP forbids inline style attributes.
+function progress(done, total) {
+  const fillBar = el("span", {});
+  fillBar.style.width = (total ? 100 * done / total : 0) + "%";
+  return el("td", {}, el("span", {class: "bar"}, fillBar), done + " / " + total);
+}
+
+function fill(table, rows, empty, columns) {
+  const body = table.tBodies[0];
+  body.replaceChildren(...(rows.length ? rows : [el("tr", {}, el("td", {colspan: columns, class: "muted"}, empty))]));
+}
+
+function drawJobs(jobs) {
+  const rows = jobs.slice().reverse().map(j => el("tr", {"data-job": j.id},
+    el("td", {}, j.id), stateCell(j.state), el("td", {}, j.priority),
+    progress(j.frames_done, j.frames_total),
+    el("td", {}, j.state === "running" ? j.frame + " (" + j.tiles_done + "/" + j.tiles_total + " tiles)" : ""),
+    el("td", {}, j.state === "running" || j.state === "queued" ? duration(j.eta) : ""),
+    el("td", {class: "wrap"}, j.output), el("td", {class: "wrap"}, j.message)));
+  fill(document.getElementById("jobs"), rows, "no jobs yet", 8);
+}
+
+function drawWorkers(workers) {
+  const rows = workers.map(w => el("tr", {"data-worker": w.name},
+    el("td", {}, w.name), stateCell(w.state), el("td", {}, w.cores), el("td", {}, w.tiles_done),
+    el("td", {}, w.tiles_inflight), el("td", {}, w.failures), el("td", {}, duration(w.last_seen) + " ago")));
+  fill(document.getElementById("workers"), rows, "no workers yet", 7);
+}
+
+// One figure per recent job with a written frame; the image URL changes with frames_done, so a
+// new frame is fetched as soon as it is written and not before.
+const shown = new Map();
+function drawFrames(jobs) {
+  const box = document.getElementById("frames");
+  const recent = jobs.filter(j => j.frames_done > 0).slice(-MAX_FRAMES).reverse();
+  const keep = new Set(recent.map(j => j.id));
+  for (const [id, fig] of shown) if (!keep.has(id)) { fig.remove(); shown.delete(id); }
+  for (const j of recent) {
+    let fig = shown.get(j.id);
+    if (!fig) {
+      fig = el("figure", {"data-job": j.id}, el("img", {alt: "latest frame of job " + j.id}), el("figcaption", {}));
+      fig.querySelector("img").addEventListener("error", () => { fig.hidden = true; });
+      fig.querySelector("img").addEventListener("load", () => { fig.hidden = false; });
+      shown.set(j.id, fig);
+    }
+    const src = "/api/jobs/" + j.id + "/latest.png?done=" + j.frames_done;
+    const img = fig.querySelector("img");
+    if (img.getAttribute("src") !== src) img.setAttribute("src", src);
+    fig.querySelector("figcaption").textContent =
+      "job " + j.id + " (" + j.state + "), " + j.frames_done + " of " + j.frames_total + " frames";
+    box.append(fig);
+  }
+  const none = box.querySelector("p");
+  if (recent.length && none) none.remove();
+}
+
+async function poll() {
+  const status = document.getElementById("status");
+  try {
+    const [jr, wr] = await Promise.all([fetch("/api/jobs"), fetch("/api/workers")]);
+    if (!jr.ok || !wr.ok) throw new Error("HTTP " + (jr.ok ? wr.status : jr.status));
+    const jobs = await jr.json(), workers = await wr.json();
+    drawJobs(jobs);
+    drawWorkers(workers);
+    drawFrames(jobs);
+    status.textContent = "updated " + new Date().toLocaleTimeString();
+  } catch (e) {
+    status.textContent = "master unreachable (" + e.message + ")";
+  }
+  setTimeout(poll, POLL_MS);
+}
+
+poll();
