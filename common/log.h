@@ -27,7 +27,5 @@ void log_debug(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 
 /* Monotonic seconds, for timing and timeouts. */
 double clock_now(void);
-/* Seconds since the Unix epoch, for times shown to people (job logs). */
-double clock_wall(void);
 
 #endif

@@ -107,16 +107,16 @@ static const char s_cancel_help[] =
 static const char s_logs_help[] =
     "usage: stf logs JOB [--follow] [options]\n"
     "\n"
-    "Prints what happened to JOB, one event a line with its UTC time:\n"
-    "  TIME submitted frames A-B -> OUTPUT, priority P\n"
-    "  TIME started\n"
-    "  TIME frame N written in S s        (S: from its first tile out to its last one in)\n"
+    "Prints what happened to JOB, one event a line with its UTC time, as the master's state keeps\n"
+    "them:\n"
+    "  TIME submitted frames A-B -> OUTPUT\n"
+    "  TIME started | resumed ...\n"
+    "  TIME frame N written in S s -> PATH   (S: from its first tile out to its write)\n"
     "  TIME tile_failed frame N tile T on WORKER: ERROR\n"
     "  TIME worker_lost WORKER: WHY; K tile(s) requeued\n"
-    "  TIME cancelled | done | failed: MESSAGE\n"
-    "--json prints an array of {\"seq\",\"time\",\"unix_time\",\"event\",\"frame\",\"tile\",\n"
-    "\"seconds\",\"worker\",\"message\"} objects (with --follow: one object a line). The master\n"
-    "keeps the events of the jobs that status knows (--keep-jobs), at most 100000 a job.\n"
+    "  TIME cancelled | done | failed MESSAGE\n"
+    "--json prints an array of {\"seq\",\"time\",\"unix_time\",\"event\",\"text\"} objects (with\n"
+    "--follow: one object a line). The events go with the job: kept while status knows it.\n"
     "\n"
     "options:\n"
     "  --follow         keep printing new events every 0.5 s until the job ends\n"
@@ -841,19 +841,12 @@ static void s_print_event(const proto_event_t *e)
 {
     char t[64];
     json_iso_time(e->time, t, sizeof t);
-    char *msg = s_flat(e->message), *worker = s_flat(e->worker);
-    printf("%s %s", t, proto_event_name(e->kind));
-    switch (e->kind) {
-    case PROTO_EV_SUBMITTED: printf(" %s", msg); break;
-    case PROTO_EV_FRAME: printf(" %d written in %.3f s", e->frame, e->seconds); break;
-    case PROTO_EV_TILE_FAILED: printf(" frame %d tile %d on %s: %s", e->frame, e->tile, worker, msg); break;
-    case PROTO_EV_WORKER_LOST: printf(" %s: %s", worker, msg); break;
-    case PROTO_EV_FAILED: printf(": %s", msg); break;
-    default: break;
-    }
-    fputc('\n', stdout);
-    free(msg);
-    free(worker);
+    char *kind = s_flat(e->kind), *text = s_flat(e->text);
+    /* A cancelled job's message is "cancelled": not said twice. */
+    if (text[0] && strcmp(text, kind)) printf("%s %s %s\n", t, kind, text);
+    else printf("%s %s\n", t, kind);
+    free(kind);
+    free(text);
 }
 
 static int s_cmd_logs(int argc, char **argv)
@@ -876,7 +869,7 @@ static int s_cmd_logs(int argc, char **argv)
     proto_buf_t req, rep;
     proto_buf_init(&req);
     proto_buf_init(&rep);
-    uint32_t after = 0;
+    uint64_t after = 0;
     int printed = 0;
     if (o.json && !follow) fputc('[', stdout);
     for (;;) {
@@ -905,13 +898,15 @@ static int s_cmd_logs(int argc, char **argv)
             printed++;
         }
         fflush(stdout);
-        if (lr.count) after = lr.events[lr.count - 1].seq + 1;
-        int more = after < lr.total, ended = lr.state == PROTO_JOB_DONE ||
-                   lr.state == PROTO_JOB_FAILED || lr.state == PROTO_JOB_CANCELLED;
+        uint32_t got = lr.count;
+        if (got) after = lr.events[got - 1].seq;
+        int ended = lr.state == PROTO_JOB_DONE || lr.state == PROTO_JOB_FAILED ||
+                    lr.state == PROTO_JOB_CANCELLED;
         proto_logs_reply_free(&lr);
-        if (more) continue;
-        if (!follow || ended) break;
-        s_sleep(0.5);
+        if (got == PROTO_MAX_EVENTS) continue;       /* more are waiting */
+        /* Once the job has ended, one more question catches an event recorded with its end. */
+        if (!follow || (ended && got == 0)) break;
+        if (!ended) s_sleep(0.5);
     }
     if (o.json && !follow && rc == 0) fputs("]\n", stdout);
     s_conn_close(&c);

@@ -319,10 +319,10 @@ static enum MHD_Result s_api(http_t *h, struct MHD_Connection *c, const char *ur
         if (after) {
             char *end;
             errno = 0;
-            unsigned long v = strtoul(after, &end, 10);
-            if (!*after || *end || errno || v > UINT32_MAX || after[0] == '-')
+            unsigned long long v = strtoull(after, &end, 10);
+            if (!*after || *end || errno || after[0] == '-' || after[0] == '+')
                 return s_error(c, MHD_HTTP_BAD_REQUEST, "after: expected an event number");
-            q.after = (uint32_t)v;
+            q.after = (uint64_t)v;
         }
     }
     if (s_ask(h, &q)) return s_error(c, MHD_HTTP_SERVICE_UNAVAILABLE, "the master is stopping");

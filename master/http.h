@@ -12,7 +12,7 @@ typedef enum {
     HTTP_Q_JOBS,        /* GET /api/jobs: the JSON array of stf status --json */
     HTTP_Q_JOB,         /* GET /api/jobs/ID: one job's object */
     HTTP_Q_WORKERS,     /* GET /api/workers: the array of stf workers --json */
-    HTTP_Q_LOG,         /* GET /api/jobs/ID/log[?after=N]: the array of stf logs --json */
+    HTTP_Q_LOG,         /* GET /api/jobs/ID/log[?after=SEQ]: the array of stf logs --json */
     HTTP_Q_CANCEL       /* POST /api/jobs/ID/cancel */
 } http_kind_t;
 
@@ -21,7 +21,7 @@ typedef enum {
 typedef struct {
     http_kind_t kind;
     uint64_t job;
-    uint32_t after;
+    uint64_t after;      /* HTTP_Q_LOG: events with seq greater than this */
     int status;
     char *body;
     size_t len;

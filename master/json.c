@@ -102,16 +102,10 @@ void json_event(FILE *f, const proto_event_t *e)
 {
     char t[64];
     json_iso_time(e->time, t, sizeof t);
-    fprintf(f, "{\"seq\":%u,\"time\":\"%s\",\"unix_time\":%.3f,\"event\":\"%s\",\"frame\":", e->seq,
-            t, e->time, proto_event_name(e->kind));
-    if (e->frame >= 0) fprintf(f, "%d", e->frame);
-    else fputs("null", f);
-    fputs(",\"tile\":", f);
-    if (e->tile >= 0) fprintf(f, "%d", e->tile);
-    else fputs("null", f);
-    fprintf(f, ",\"seconds\":%.3f,\"worker\":", e->seconds);
-    json_str(f, e->worker);
-    fputs(",\"message\":", f);
-    json_str(f, e->message);
+    fprintf(f, "{\"seq\":%llu,\"time\":\"%s\",\"unix_time\":%.3f,\"event\":",
+            (unsigned long long)e->seq, t, e->time);
+    json_str(f, e->kind);
+    fputs(",\"text\":", f);
+    json_str(f, e->text);
     fputc('}', f);
 }

@@ -18,8 +18,7 @@ void json_job(FILE *f, const proto_job_info_t *j);
  * "tiles_inflight":..,"last_seen":SECONDS_AGO,"failures":..} */
 void json_worker(FILE *f, const proto_worker_info_t *w);
 
-/* {"seq":..,"time":"ISO-8601 UTC","unix_time":..,"event":"frame",...,"frame":N|null,
- * "tile":N|null,"seconds":..,"worker":"..","message":".."} */
+/* {"seq":..,"time":"ISO-8601 UTC","unix_time":..,"event":"frame","text":".."} */
 void json_event(FILE *f, const proto_event_t *e);
 
 /* The UTC ISO-8601 form of a Unix time, with milliseconds ("2026-12-15T09:29:11.549Z"). */

@@ -3,6 +3,7 @@
 #include "master/sched.h"
 
 #include <assert.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -38,14 +39,18 @@ struct sched {
     sched_listener_t listener;
 };
 
-/* Tells the listener, if any. */
-static void s_event(sched_t *s, uint64_t job, int kind, int frame, int tile, double seconds,
-                    const char *worker, const char *message)
+/* Tells the listener, if any, with a printf-formatted text. */
+static void s_event(sched_t *s, uint64_t job, const char *kind, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
+static void s_event(sched_t *s, uint64_t job, const char *kind, const char *fmt, ...)
 {
     if (!s->listener.on_event) return;
-    proto_event_t e = {0, 0, kind, frame, tile, seconds, (char *)(worker ? worker : ""),
-                       (char *)(message ? message : "")};
-    s->listener.on_event(s->listener.ctx, job, &e);
+    char text[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    s->listener.on_event(s->listener.ctx, job, kind, text);
 }
 
 void sched_set_listener(sched_t *s, const sched_listener_t *l)
@@ -560,11 +565,9 @@ void sched_worker_ready(sched_t *s, sched_worker_t *w, uint32_t credit)
 int sched_worker_lost(sched_t *s, sched_worker_t *w, int as_failure, const char *why, double now)
 {
     (void)now;
-    if (as_failure && s->current) {
-        char what[600];
-        snprintf(what, sizeof what, "%s; %d tile(s) requeued", why ? why : "lost", w->inflight);
-        s_event(s, s->current->id, PROTO_EV_WORKER_LOST, -1, -1, 0, w->name, what);
-    }
+    if (as_failure && s->current)
+        s_event(s, s->current->id, "worker_lost", "%s: %s; %d tile(s) requeued", w->name,
+                why ? why : "lost", w->inflight);
     int n = s_requeue_worker(s, w, as_failure, why);
     for (size_t i = 0; i < s->nworkers; i++)
         if (s->workers[i] == w) {
@@ -617,7 +620,8 @@ int sched_check_timeouts(sched_t *s, double now)
             snprintf(why, sizeof why, "no result within the task timeout of %g s", s->task_timeout);
             n++;
             sched_worker_t *w = s_worker_by_serial(s, tl->worker);
-            s_event(s, f->job, PROTO_EV_TILE_FAILED, f->frame, t, 0, w ? w->name : "?", why);
+            s_event(s, f->job, "tile_failed", "frame %d tile %d on %s: %s", f->frame, t,
+                    w ? w->name : "?", why);
             if (s_requeue(s, f, t, w, 1, why)) return n;
         }
     }
@@ -693,6 +697,7 @@ int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_
                  uint32_t attempt, tile_rect_t r, const float *pixels, double now,
                  sched_frame_t **done)
 {
+    (void)now;
     *done = NULL;
     sched_frame_t *f = s_match(s, w, job, frame, tile, attempt);
     if (!f) {
@@ -706,7 +711,7 @@ int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_
         snprintf(why, sizeof why, "result rectangle %dx%d+%d+%d, expected %dx%d+%d+%d", r.w, r.h,
                  r.x0, r.y0, want.w, want.h, want.x0, want.y0);
         log_warn("worker %s: %s", w->name, why);
-        s_event(s, job, PROTO_EV_TILE_FAILED, frame, (int)tile, 0, w->name, why);
+        s_event(s, job, "tile_failed", "frame %d tile %u on %s: %s", frame, tile, w->name, why);
         return s_requeue(s, f, (int)tile, w, 1, why) ? SCHED_R_JOB_FAILED : SCHED_R_REJECTED;
     }
     tiles_blit(f->rgba, f->width, pixels, want);
@@ -716,7 +721,6 @@ int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_
     w->inflight--;
     w->tiles_done++;
     if (f->tiles_done < f->ntiles) return SCHED_R_ACCEPTED;
-    f->t_done = now;
     *done = f;
     return SCHED_R_FRAME_DONE;
 }
@@ -736,7 +740,7 @@ int sched_tile_failed(sched_t *s, sched_worker_t *w, uint64_t job, int frame, ui
     }
     char why[600];
     snprintf(why, sizeof why, "%s (worker %s)", message, w->name);
-    s_event(s, job, PROTO_EV_TILE_FAILED, frame, (int)tile, 0, w->name, message);
+    s_event(s, job, "tile_failed", "frame %d tile %u on %s: %s", frame, tile, w->name, message);
     return s_requeue(s, f, (int)tile, w, 1, why) ? SCHED_R_JOB_FAILED : SCHED_R_ACCEPTED;
 }
 
@@ -749,14 +753,11 @@ void sched_frame_finish(sched_t *s, sched_frame_t *f, const char *write_err)
     int f_frame = f->frame;
     memmove(&s->frames[i], &s->frames[i + 1], (size_t)(s->nframes - i - 1) * sizeof *s->frames);
     s->nframes--;
-    int frame = f->frame;
-    double seconds = f->t_done - f->t_start;
     s_frame_free(f);
     if (write_err) {
         s_end_job(s, j, SCHED_JOB_FAILED, write_err);
         return;
     }
-    s_event(s, j->id, PROTO_EV_FRAME, frame, -1, seconds, NULL, NULL);
     j->frames_done++;
     j->written[f_frame - j->first] = 1;
     s_changed(s, j->id, j);

@@ -57,7 +57,7 @@ typedef struct {
     int next_pending;            /* no PENDING tile has a lower index */
     float *rgba;                 /* stitched; the caller may take it (and set NULL) before
                                   * sched_frame_finish */
-    double t_start, t_done;      /* activated; its last tile arrived */
+    double t_start;
     unsigned char *msg;          /* FRAME bytes, owned */
     size_t msg_len;
     sched_sent_t sent;           /* the workers that have the FRAME */
@@ -94,12 +94,12 @@ typedef struct {
 
 typedef struct sched sched_t;
 
-/* The scheduler's listener (the job logs): on_event is called as each thing happens to a job,
- * with e's seq and time left 0 for the listener to stamp (kind PROTO_EV_*; frame, tile -1 when
- * none; strings borrowed for the call); on_forget when the job is forgotten. */
+/* The scheduler's listener, for the job logs: told what only the scheduler sees happen to a
+ * running job, as it happens: "tile_failed" ("frame F tile T on WORKER: ERROR", for a failure
+ * the worker reported, a task timeout or a wrong rectangle) and "worker_lost" ("WORKER: WHY; N
+ * tile(s) requeued"). Job states and written frames reach the log through the change feed. */
 typedef struct {
-    void (*on_event)(void *ctx, uint64_t job, const proto_event_t *e);
-    void (*on_forget)(void *ctx, uint64_t job);
+    void (*on_event)(void *ctx, uint64_t job, const char *kind, const char *text);
     void *ctx;
 } sched_listener_t;
 

@@ -10,7 +10,6 @@
 #include "common/args.h"
 #include "common/auth.h"
 #include "master/cli.h"
-#include "master/events.h"
 #include "master/http.h"
 #include "master/json.h"
 #include "common/image.h"
@@ -287,19 +286,32 @@ static void s_on_workers(s_master *m, const transport_peer_t *peer)
     else s_reply(m, peer, PROTO_ERROR, PROTO_ST_INTERNAL, 0, proto_strerror(rc));
 }
 
-/* The scheduler's events go into the job logs, stamped with the wall clock. */
-static void s_on_event(void *ctx, uint64_t job, const proto_event_t *e)
+/* What only the scheduler sees (tile failures, lost workers) goes into the job's log. */
+static void s_on_event(void *ctx, uint64_t job, const char *kind, const char *text)
 {
     s_master *m = ctx;
-    proto_event_t t = *e;
-    t.time = clock_wall();
-    events_append(m->events, job, &t);
+    char err[512];
+    if (store_event_add(m->store, job, store_wall_now(), kind, text, err, sizeof err))
+        log_error("%s", err);
 }
 
-static void s_on_forget(void *ctx, uint64_t job)
+/* The events of job after seq `after` (at most PROTO_MAX_EVENTS) as wire events pointing into
+ * *sev. Returns the count, or -1 with the store's message logged. Free both arrays. */
+static long s_job_events(s_master *m, uint64_t job, uint64_t after, store_event_t **sev,
+                         proto_event_t **ev)
 {
-    s_master *m = ctx;
-    events_forget(m->events, job);
+    char err[512];
+    size_t n = 0;
+    *ev = NULL;
+    if (store_events(m->store, job, after > INT64_MAX ? INT64_MAX : (int64_t)after,
+                     PROTO_MAX_EVENTS, sev, &n, err, sizeof err)) {
+        log_error("%s", err);
+        return -1;
+    }
+    *ev = xcalloc(n ? n : 1, sizeof **ev);
+    for (size_t i = 0; i < n; i++)
+        (*ev)[i] = (proto_event_t){(uint64_t)(*sev)[i].seq, (*sev)[i].t, (*sev)[i].kind, (*sev)[i].text};
+    return (long)n;
 }
 
 static void s_on_logs(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
@@ -316,13 +328,19 @@ static void s_on_logs(s_master *m, const transport_peer_t *peer, const void *dat
         s_reply(m, peer, PROTO_ERROR, PROTO_ST_NOTFOUND, 0, err);
         return;
     }
-    const proto_event_t *ev;
-    proto_logs_reply_t rep = {req.job, (int32_t)j->state, 0, 0, NULL, NULL};
-    rep.count = (uint32_t)events_list(m->events, req.job, req.after, PROTO_MAX_EVENTS, &ev, &rep.total);
-    rep.events = ev;
+    store_event_t *sev = NULL;
+    proto_event_t *ev = NULL;
+    long n = s_job_events(m, req.job, req.after, &sev, &ev);
+    if (n < 0) {
+        s_reply(m, peer, PROTO_ERROR, PROTO_ST_INTERNAL, 0, "cannot read the job's log");
+        return;
+    }
+    proto_logs_reply_t rep = {req.job, (int32_t)j->state, (uint32_t)n, ev, NULL};
     int rc = proto_encode_logs_reply(&m->out, &rep);
     if (rc == 0) s_send_buf(m, peer);
     else s_reply(m, peer, PROTO_ERROR, PROTO_ST_INTERNAL, 0, proto_strerror(rc));
+    free(ev);
+    store_events_free(sev, (size_t)n);
 }
 
 /* Answers one dashboard query from the scheduler and the job logs, as JSON built like bin/stf's
@@ -369,17 +387,21 @@ static void s_answer(void *ctx, http_query_t *q)
         fputc(']', f);
         free(ws);
     } else if (q->kind == HTTP_Q_LOG) {
-        const proto_event_t *ev;
-        uint32_t total;
-        size_t n = events_list(m->events, q->job, q->after, PROTO_MAX_EVENTS, &ev, &total);
+        store_event_t *sev = NULL;
+        proto_event_t *ev = NULL;
+        long n = s_job_events(m, q->job, q->after, &sev, &ev);
+        if (n < 0) q->status = 500;
         fputc('[', f);
-        for (size_t i = 0; i < n; i++) {
+        for (long i = 0; i < n; i++) {
             if (i) fputc(',', f);
             json_event(f, &ev[i]);
         }
         fputc(']', f);
+        free(ev);
+        if (n >= 0) store_events_free(sev, (size_t)n);
     } else {
         int st = sched_cancel(m->sched, q->job);
+        s_persist(m);
         if (st == PROTO_ST_OK) {
             log_info("job %llu cancelled (dashboard)", (unsigned long long)q->job);
             fprintf(f, "{\"job\":%llu,\"state\":\"cancelled\"}", (unsigned long long)q->job);
@@ -424,8 +446,10 @@ static void s_write_frame(s_master *m, sched_frame_t *f, double now)
     int frame = f->frame, in_txn = store_begin(m->store, serr, sizeof serr) == 0;
     if (!in_txn) log_error("%s", serr);
     double wall = store_wall_now();
+    char text[4200];
+    snprintf(text, sizeof text, "%d written in %.3f s -> %.4000s", frame, now - f->t_start, path);
     if (in_txn && !bad && (store_frame_written(m->store, job, frame, wall, serr, sizeof serr) ||
-                           store_event_add(m->store, job, wall, "frame", path, serr, sizeof serr)))
+                           store_event_add(m->store, job, wall, "frame", text, serr, sizeof serr)))
         log_error("%s", serr);
     sched_frame_finish(m->sched, f, bad ? err : NULL);
     if (in_txn) {
@@ -893,7 +917,7 @@ int main(int argc, char **argv)
         log_error("%s", m.err);
         goto out;
     }
-    sched_listener_t listener = {s_on_event, s_on_forget, &m};
+    sched_listener_t listener = {s_on_event, &m};
     sched_set_listener(m.sched, &listener);
     log_info("listening on %s (tile %ld, heartbeat %ld ms)", bind_ep, tile, hb_ms);
     rc = s_run(&m, 4096);
@@ -904,7 +928,6 @@ out:
     free(m.out_root);
     producer_free(m.prod);
     sched_free(m.sched);
-    events_free(m.events);
     proto_buf_free(&m.out);
     transport_close(&m.sock);
     auth_zap_stop(m.zap);

@@ -15,7 +15,7 @@ static const char s_magic[4] = {'S', 'T', 'F', '1'};
 /* Byte-exact sizes of the fixed parts of list records; counts are checked against them. */
 #define S_JOB_MIN 60
 #define S_WORKER_MIN 40
-#define S_EVENT_MIN 40
+#define S_EVENT_MIN 24
 
 /* ---- errors ---- */
 
@@ -1105,7 +1105,7 @@ int proto_encode_logs_req(proto_buf_t *b, const proto_logs_req_t *m)
     if (m->job == 0) return s_enc_fail(b, PROTO_EINVAL);
     s_begin(b, PROTO_LOGS);
     s_put_u64(b, m->job);
-    s_put_u32(b, m->after);
+    s_put_u64(b, m->after);
     return s_end(b);
 }
 
@@ -1115,38 +1115,27 @@ int proto_decode_logs_req(const void *data, size_t len, proto_logs_req_t *m, cha
     memset(m, 0, sizeof *m);
     s_open(&r, data, len, PROTO_LOGS, err, errlen);
     m->job = s_rd_u64(&r, "job");
-    m->after = s_rd_u32(&r, "after");
+    m->after = s_rd_u64(&r, "after");
     if (!r.rc && m->job == 0) s_fail(&r, PROTO_EINVAL, "job 0");
     int rc = s_close(&r, 0);
     if (rc) memset(m, 0, sizeof *m);
     return rc;
 }
 
-static int s_check_event(const proto_event_t *e, uint32_t i, char *err, size_t errlen)
-{
-    if (!s_str_ok(e->worker) || !s_str_ok(e->message))
-        return s_errf(err, errlen, PROTO_ELONG, "LOGS_REPLY: event %u: string too long", i);
-    if (e->kind < 0 || e->kind >= PROTO_EV_END || !isfinite(e->time) || e->time < 0 ||
-        !isfinite(e->seconds) || e->frame < -1 || e->tile < -1)
-        return s_errf(err, errlen, PROTO_EINVAL, "LOGS_REPLY: event %u: bad kind %d, time %g, "
-                      "seconds %g, frame %d or tile %d", i, (int)e->kind, e->time, e->seconds,
-                      (int)e->frame, (int)e->tile);
-    return 0;
-}
-
 static int s_check_logs_reply(const proto_logs_reply_t *m, char *err, size_t errlen)
 {
-    if (m->job == 0 || m->state < 0 || m->state >= PROTO_JOB_END || m->count > PROTO_MAX_EVENTS ||
-        m->count > m->total)
-        return s_errf(err, errlen, PROTO_EINVAL, "LOGS_REPLY: job %" PRIu64 ", state %d, %u of "
-                      "%u events", m->job, (int)m->state, m->count, m->total);
+    if (m->job == 0 || m->state < 0 || m->state >= PROTO_JOB_END || m->count > PROTO_MAX_EVENTS)
+        return s_errf(err, errlen, PROTO_EINVAL, "LOGS_REPLY: job %" PRIu64 ", state %d, %u events",
+                      m->job, (int)m->state, m->count);
     for (uint32_t i = 0; i < m->count; i++) {
-        int rc = s_check_event(&m->events[i], i, err, errlen);
-        if (rc) return rc;
-        /* Consecutive and ending at most at total: a client can resume from the last one. */
-        if ((i > 0 && m->events[i].seq != m->events[i - 1].seq + 1) || m->events[i].seq >= m->total)
-            return s_errf(err, errlen, PROTO_EINVAL, "LOGS_REPLY: event %u has seq %u", i,
-                          m->events[i].seq);
+        const proto_event_t *e = &m->events[i];
+        size_t k = e->kind ? strlen(e->kind) : 0;
+        if (!s_str_ok(e->text) || k == 0 || k > PROTO_MAX_EVENT_KIND)
+            return s_errf(err, errlen, PROTO_EINVAL, "LOGS_REPLY: event %u: kind of %zu "
+                          "characters or text too long", i, k);
+        if (!isfinite(e->time) || e->time < 0 || (i > 0 && e->seq <= m->events[i - 1].seq))
+            return s_errf(err, errlen, PROTO_EINVAL, "LOGS_REPLY: event %u: time %g or seq %"
+                          PRIu64 " not after the one before", i, e->time, e->seq);
     }
     return 0;
 }
@@ -1158,18 +1147,13 @@ int proto_encode_logs_reply(proto_buf_t *b, const proto_logs_reply_t *m)
     s_begin(b, PROTO_LOGS_REPLY);
     s_put_u64(b, m->job);
     s_put_i32(b, m->state);
-    s_put_u32(b, m->total);
     s_put_u32(b, m->count);
     for (uint32_t i = 0; i < m->count; i++) {
         const proto_event_t *e = &m->events[i];
-        s_put_u32(b, e->seq);
+        s_put_u64(b, e->seq);
         s_put_f64(b, e->time);
-        s_put_i32(b, e->kind);
-        s_put_i32(b, e->frame);
-        s_put_i32(b, e->tile);
-        s_put_f64(b, e->seconds);
-        s_put_str(b, e->worker);
-        s_put_str(b, e->message);
+        s_put_str(b, e->kind);
+        s_put_str(b, e->text);
     }
     return s_end(b);
 }
@@ -1183,7 +1167,6 @@ int proto_decode_logs_reply(const void *data, size_t len, proto_logs_reply_t *m,
     s_open(&r, data, len, PROTO_LOGS_REPLY, err, errlen);
     m->job = s_rd_u64(&r, "job");
     m->state = s_rd_i32(&r, "state");
-    m->total = s_rd_u32(&r, "total");
     uint32_t count = s_rd_u32(&r, "event count");
     if (!r.rc && count > PROTO_MAX_EVENTS)
         s_fail(&r, PROTO_ELONG, "%u events, limit %u", count, PROTO_MAX_EVENTS);
@@ -1193,14 +1176,10 @@ int proto_decode_logs_reply(const void *data, size_t len, proto_logs_reply_t *m,
     }
     for (uint32_t i = 0; i < m->count && !r.rc; i++) {
         proto_event_t *e = &events[i];
-        e->seq = s_rd_u32(&r, "seq");
+        e->seq = s_rd_u64(&r, "seq");
         e->time = s_rd_f64(&r, "time");
-        e->kind = s_rd_i32(&r, "kind");
-        e->frame = s_rd_i32(&r, "frame");
-        e->tile = s_rd_i32(&r, "tile");
-        e->seconds = s_rd_f64(&r, "seconds");
-        e->worker = s_rd_str(&r, "worker");
-        e->message = s_rd_str(&r, "message");
+        e->kind = s_rd_str(&r, "kind");
+        e->text = s_rd_str(&r, "text");
     }
     m->events = events;
     m->store = r.store;
@@ -1228,15 +1207,4 @@ const char *proto_worker_state_name(int32_t state)
 {
     static const char *const names[PROTO_WORKER_END] = {"idle", "busy", "lost"};
     return state >= 0 && state < PROTO_WORKER_END ? names[state] : "unknown";
-}
-
-const char *proto_event_name(int32_t kind)
-{
-    static const char *const names[PROTO_EV_END] = {
-        [PROTO_EV_SUBMITTED] = "submitted", [PROTO_EV_STARTED] = "started",
-        [PROTO_EV_FRAME] = "frame", [PROTO_EV_TILE_FAILED] = "tile_failed",
-        [PROTO_EV_WORKER_LOST] = "worker_lost", [PROTO_EV_CANCELLED] = "cancelled",
-        [PROTO_EV_DONE] = "done", [PROTO_EV_FAILED] = "failed",
-    };
-    return kind >= 0 && kind < PROTO_EV_END ? names[kind] : "unknown";
 }

@@ -32,6 +32,7 @@
 #define PROTO_RECONNECT_MIN_MS 1000
 #define PROTO_RECONNECT_MAX_MS 32000
 #define PROTO_MAX_EVENTS 10000      /* events in one LOGS_REPLY; the client asks again for more */
+#define PROTO_MAX_EVENT_KIND 32
 
 /* Decoder (and encoder) results: 0 or one of these. */
 enum {
@@ -83,12 +84,6 @@ typedef enum {
     PROTO_JOB_QUEUED = 0, PROTO_JOB_RUNNING, PROTO_JOB_DONE, PROTO_JOB_FAILED,
     PROTO_JOB_CANCELLED, PROTO_JOB_END
 } proto_job_state_t;
-
-/* What happened to a job (LOGS_REPLY). */
-typedef enum {
-    PROTO_EV_SUBMITTED = 0, PROTO_EV_STARTED, PROTO_EV_FRAME, PROTO_EV_TILE_FAILED,
-    PROTO_EV_WORKER_LOST, PROTO_EV_CANCELLED, PROTO_EV_DONE, PROTO_EV_FAILED, PROTO_EV_END
-} proto_event_kind_t;
 
 typedef enum { PROTO_WORKER_IDLE = 0, PROTO_WORKER_BUSY, PROTO_WORKER_LOST, PROTO_WORKER_END } proto_worker_state_t;
 
@@ -239,32 +234,28 @@ typedef struct {
     char *store;                   /* the workers' names */
 } proto_workers_reply_t;
 
-/* LOGS: the events of job numbered from `after` on (0 = from the first). */
+/* LOGS: the events of job with seq greater than `after` (0 = from the first). */
 typedef struct {
     uint64_t job;        /* > 0 */
-    uint32_t after;
+    uint64_t after;
 } proto_logs_req_t;
 
+/* One event of a job's log, as the master's state keeps it. */
 typedef struct {
-    uint32_t seq;        /* 0, 1, ... in the order they happened */
+    uint64_t seq;        /* increasing: the next LOGS asks for those after the last one seen */
     double time;         /* seconds since the Unix epoch, finite and >= 0 */
-    int32_t kind;        /* proto_event_kind_t */
-    int32_t frame;       /* -1 when none */
-    int32_t tile;        /* -1 when none */
-    double seconds;      /* FRAME: its render time (activated to stitched); else 0; finite */
-    const char *worker;  /* "" when none */
-    const char *message; /* "" when none */
+    const char *kind;    /* 1 .. PROTO_MAX_EVENT_KIND characters: "submitted", "frame", ... */
+    const char *text;    /* may be "" */
 } proto_event_t;
 
-/* The job's state, the number of events it has in all (the next seq), and count of them from
- * the request's `after`, in seq order (at most PROTO_MAX_EVENTS). */
+/* The job's state and at most PROTO_MAX_EVENTS of its events, oldest first (fewer than that:
+ * there are no more for now). */
 typedef struct {
     uint64_t job;
     int32_t state;       /* proto_job_state_t */
-    uint32_t total;
     uint32_t count;
     const proto_event_t *events;  /* decoded: malloc'd, freed by proto_logs_reply_free */
-    char *store;                  /* the events, then their strings */
+    char *store;                  /* the events' strings */
 } proto_logs_reply_t;
 
 /* Checks the header (size limit, magic, version, known type, payload length == the bytes
@@ -348,10 +339,9 @@ int proto_decode_logs_reply(const void *data, size_t len, proto_logs_reply_t *m,
                             size_t errlen);
 void proto_logs_reply_free(proto_logs_reply_t *m);
 
-/* Short names of job states ("running"), worker states ("busy") and event kinds ("frame"), as
- * clients print them; "unknown" when out of range. */
+/* Short names of job states ("running") and worker states ("busy"), as clients print them;
+ * "unknown" when out of range. */
 const char *proto_job_state_name(int32_t state);
 const char *proto_worker_state_name(int32_t state);
-const char *proto_event_name(int32_t kind);
 
 #endif

@@ -25,7 +25,7 @@ ep="ipc://$tmp/m.sock"
 # start_http NAME OPTIONS...: a master with --http, its port in $port (from its log).
 start_http() {
   local name=$1; shift
-  "$BIN/stf-master" --bind "ipc://$tmp/$name.sock" --heartbeat-ms 200 "$@" >"$tmp/$name.log" 2>&1 &
+  "$BIN/stf-master" --bind "ipc://$tmp/$name.sock" --state "$tmp/$name.db" --out-root "$tmp" --heartbeat-ms 200 "$@" >"$tmp/$name.log" 2>&1 &
   pids+=("$!")
   http_pid=$!
   wait_for 5 grep -q 'dashboard on http://' "$tmp/$name.log" || { echo "FAIL $name: no dashboard"; cat "$tmp/$name.log"; exit 1; }
@@ -48,8 +48,9 @@ check "GET /api/jobs/1 is 200" 200 "$(code "$url/api/jobs/1")"
 check "GET /api/jobs/1 is stf status 1 --json" "$(stf status 1 --json)" "$(cat "$tmp/body")"
 check "GET /api/jobs is stf status --json" "$(stf status --json)" "$(curl -s "$url/api/jobs")"
 check "GET /api/jobs/1/log is stf logs 1 --json" "$(stf logs 1 --json)" "$(curl -s "$url/api/jobs/1/log")"
-check "GET /api/jobs/1/log?after=4 has the last event only" '4 done' \
-  "$(curl -s "$url/api/jobs/1/log?after=4" | python3 -c 'import json,sys; e=json.load(sys.stdin); print(len(e) == 1 and e[0]["seq"], e[0]["event"])')"
+before_last=$(curl -s "$url/api/jobs/1/log" | python3 -c 'import json,sys; print(json.load(sys.stdin)[-2]["seq"])')
+check "GET /api/jobs/1/log?after=SEQ has the events after SEQ" '1 done' \
+  "$(curl -s "$url/api/jobs/1/log?after=$before_last" | python3 -c 'import json,sys; e=json.load(sys.stdin); print(len(e), e[0]["event"])')"
 check "GET /api/jobs/1/log?after=x is 400" 400 "$(code "$url/api/jobs/1/log?after=x")"
 curl -s "$url/api/workers" >"$tmp/w.json"
 stf workers --json >"$tmp/w.cli"
@@ -138,18 +139,18 @@ done
 check "GET / is the page" "200 1" "$(code "$url/") $(grep -c '<title>spacetime-farm</title>' "$tmp/body")"
 
 # --- tokens ----------------------------------------------------------------------------------------
-"$BIN/stf-master" --bind "ipc://$tmp/n1.sock" --http 0.0.0.0:0 >"$tmp/n1.log" 2>&1
+"$BIN/stf-master" --bind "ipc://$tmp/n1.sock" --state :memory: --http 0.0.0.0:0 >"$tmp/n1.log" 2>&1
 check "a non-loopback --http without --http-token exits 2" 2 $?
 check "and says why" 1 "$(grep -c 'not a loopback address: it needs --http-token FILE' "$tmp/n1.log")"
 printf 'short\n' >"$tmp/short.tok"; chmod 600 "$tmp/short.tok"
-"$BIN/stf-master" --bind "ipc://$tmp/n2.sock" --http 0.0.0.0:0 --http-token "$tmp/short.tok" >"$tmp/n2.log" 2>&1
+"$BIN/stf-master" --bind "ipc://$tmp/n2.sock" --state :memory: --http 0.0.0.0:0 --http-token "$tmp/short.tok" >"$tmp/n2.log" 2>&1
 check "a token under 16 characters exits 2" 2 $?
 printf 'correct-horse-battery-staple-42\n' >"$tmp/good.tok"; chmod 644 "$tmp/good.tok"
-"$BIN/stf-master" --bind "ipc://$tmp/n3.sock" --http 0.0.0.0:0 --http-token "$tmp/good.tok" >"$tmp/n3.log" 2>&1
+"$BIN/stf-master" --bind "ipc://$tmp/n3.sock" --state :memory: --http 0.0.0.0:0 --http-token "$tmp/good.tok" >"$tmp/n3.log" 2>&1
 check "a token file readable by others exits 2" 2 $?
-"$BIN/stf-master" --bind "ipc://$tmp/n4.sock" --http 127.0.0.1:99999 >"$tmp/n4.log" 2>&1
+"$BIN/stf-master" --bind "ipc://$tmp/n4.sock" --state :memory: --http 127.0.0.1:99999 >"$tmp/n4.log" 2>&1
 check "--http with a bad port exits 2" 2 $?
-"$BIN/stf-master" --bind "ipc://$tmp/n5.sock" --http-token "$tmp/good.tok" >"$tmp/n5.log" 2>&1
+"$BIN/stf-master" --bind "ipc://$tmp/n5.sock" --state :memory: --http-token "$tmp/good.tok" >"$tmp/n5.log" 2>&1
 check "--http-token without --http exits 2" 2 $?
 chmod 600 "$tmp/good.tok"
 start_http t --http 0.0.0.0:0 --http-token "$tmp/good.tok"

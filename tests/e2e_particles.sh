@@ -66,7 +66,7 @@ check "and names it" "stf: error: $tmp/p_0033.csv: cannot open: No such file or 
 
 # --- the farm -------------------------------------------------------------------------------------
 ep="ipc://$tmp/m.sock"
-"$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 >"$tmp/m.log" 2>&1 &
+"$BIN/stf-master" --bind "$ep" --state "$tmp/state.db" --out-root "$tmp" --heartbeat-ms 200 >"$tmp/m.log" 2>&1 &
 pids+=("$!")
 stf() { timeout 30 "$BIN/stf" "$@" --master "$ep"; }
 wait_for 5 stf status --timeout 0.5

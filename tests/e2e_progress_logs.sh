@@ -16,15 +16,15 @@ done
 pids+=("$!")
 
 ep="ipc://$tmp/m.sock"
-"$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 >"$tmp/m.log" 2>&1 &
+"$BIN/stf-master" --bind "$ep" --state "$tmp/state.db" --out-root "$tmp" --heartbeat-ms 200 >"$tmp/m.log" 2>&1 &
 pids+=("$!")
 stf() { timeout 60 "$BIN/stf" "$@" --master "$ep"; }
 wait_for 5 stf status --timeout 0.5
 check "master up" 0 $?
 "$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --name w1 >"$tmp/w1.log" 2>&1 &
 pids+=("$!")
-# About 0.3 s a frame on one core: several polls see the job running.
-SLOW=(--set image.width=96 --set image.height=72 --set render.spp=16)
+# About 0.5 s a frame on one core: several polls see the job running.
+SLOW=(--set image.width=96 --set image.height=72 --set render.spp=48)
 
 # ontty OUT CMD...: runs CMD with stdin, stdout and stderr on a new pty; its bytes go to OUT and
 # its exit status is ours.
@@ -90,12 +90,12 @@ job=$(stf submit --frames 1-4 --out "$tmp/e_%04d.png" "${SLOW[@]}" | sed 's/^job
 stf logs "$job" --follow >"$tmp/follow.out" 2>&1
 check "stf logs --follow exits 0 once the job ends" 0 $?
 T='[0-9]{4}-[0-9]{2}-[0-9]{2}T[0-9]{2}:[0-9]{2}:[0-9]{2}\.[0-9]{3}Z'
-pattern="^$T submitted frames 1-4 -> $tmp/e_%04d.png, priority 0
+pattern="^$T submitted frames 1-4 -> $tmp/e_%04d.png
 $T started
-$T frame 1 written in [0-9.]+ s
-$T frame 2 written in [0-9.]+ s
-$T frame 3 written in [0-9.]+ s
-$T frame 4 written in [0-9.]+ s
+$T frame 1 written in [0-9.]+ s -> $tmp/e_0001.png
+$T frame 2 written in [0-9.]+ s -> $tmp/e_0002.png
+$T frame 3 written in [0-9.]+ s -> $tmp/e_0003.png
+$T frame 4 written in [0-9.]+ s -> $tmp/e_0004.png
 $T done$"
 python3 -c 'import re,sys; sys.exit(0 if re.fullmatch(sys.argv[1], open(sys.argv[2]).read().rstrip("\n")) else 1)' \
   "$pattern" "$tmp/follow.out"
@@ -103,14 +103,15 @@ check "--follow printed submitted, started, each frame with its seconds, done (w
 stf logs "$job" >"$tmp/logs.out"
 check "stf logs afterwards prints the same lines" "" "$(diff "$tmp/follow.out" "$tmp/logs.out")"
 stf logs "$job" --json | python3 -c '
-import json, sys
+import json, re, sys
 ev = json.load(sys.stdin)
 kinds = [e["event"] for e in ev]
 assert kinds == ["submitted", "started", "frame", "frame", "frame", "frame", "done"], kinds
-assert [e["seq"] for e in ev] == list(range(7))
-assert [e["frame"] for e in ev if e["event"] == "frame"] == [1, 2, 3, 4]
-assert all(e["seconds"] > 0 for e in ev if e["event"] == "frame")
+assert all(ev[i]["seq"] < ev[i + 1]["seq"] for i in range(6))
 assert all(ev[i]["unix_time"] <= ev[i + 1]["unix_time"] for i in range(6))
+frames = [re.match(r"(\d+) written in ([0-9.]+) s -> ", e["text"]) for e in ev if e["event"] == "frame"]
+assert [int(m.group(1)) for m in frames] == [1, 2, 3, 4], frames
+assert all(float(m.group(2)) > 0 for m in frames)
 '
 check "stf logs --json: the same events, in order, with frames and seconds" 0 $?
 # A cancelled job's log ends with cancelled.

@@ -455,7 +455,7 @@ static void test_job_log(void **state)
     assert_int_equal(zmq_setsockopt(sock, ZMQ_LINGER, &linger, sizeof linger), 0);
     assert_int_equal(zmq_connect(sock, s_ep), 0);
     proto_buf_t b = {0};
-    proto_hello_t h = {0, "flaky", 4343, 1, NULL};
+    proto_hello_t h = {"flaky", 4343, 1, NULL};
     assert_int_equal(proto_encode_hello(&b, &h), 0);
     assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
     proto_ready_t rd = {1};
@@ -491,25 +491,35 @@ static void test_job_log(void **state)
         if (!lost) proto_logs_reply_free(&lr);
     }
     assert_true(lost);
-    static const int want[5] = {PROTO_EV_SUBMITTED, PROTO_EV_STARTED, PROTO_EV_WORKER_LOST,
-                                PROTO_EV_TILE_FAILED, PROTO_EV_WORKER_LOST};
-    assert_int_equal(lr.total, lr.count);
+    static const char *const want[5] = {"submitted", "started", "worker_lost", "tile_failed",
+                                        "worker_lost"};
     assert_int_equal(lr.state, PROTO_JOB_RUNNING);
     for (int i = 0; i < 5; i++) {
-        assert_int_equal(lr.events[i].kind, want[i]);
-        assert_int_equal(lr.events[i].seq, i);
+        assert_string_equal(lr.events[i].kind, want[i]);
+        if (i) assert_true(lr.events[i].seq > lr.events[i - 1].seq);
         assert_true(lr.events[i].time > 1.7e9);   /* wall-clock seconds, after 2023 */
     }
-    assert_string_equal(lr.events[2].worker, "broken");
-    assert_non_null(strstr(lr.events[2].message, "sent a bad RESULT"));
-    assert_string_equal(lr.events[3].worker, "flaky");
-    assert_string_equal(lr.events[3].message, "out of memory");
-    assert_int_equal(lr.events[3].frame, t.frame);
-    assert_int_equal(lr.events[3].tile, (int)t.tile);
-    assert_string_equal(lr.events[4].worker, "flaky");
-    if (!strstr(lr.events[4].message, "silent for") && !strstr(lr.events[4].message, "send to worker failed"))
-        fail_msg("worker_lost message: %s", lr.events[4].message);
-    assert_non_null(strstr(lr.events[0].message, "frames 1-2 -> "));
+    assert_non_null(strstr(lr.events[0].text, "frames 1-2 -> "));
+    assert_non_null(strstr(lr.events[2].text, "broken: worker broken sent a bad RESULT"));
+    char want_tf[128];
+    snprintf(want_tf, sizeof want_tf, "frame %d tile %u on flaky: out of memory", (int)t.frame, t.tile);
+    assert_string_equal(lr.events[3].text, want_tf);
+    if (strncmp(lr.events[4].text, "flaky: ", 7) ||
+        (!strstr(lr.events[4].text, "silent for") && !strstr(lr.events[4].text, "send to worker failed")))
+        fail_msg("worker_lost text: %s", lr.events[4].text);
+    /* Asking from after the third event gives the last two. */
+    proto_logs_reply_t tail;
+    proto_buf_t qb = {0};
+    proto_logs_req_t tq = {1, lr.events[2].seq};
+    assert_int_equal(proto_encode_logs_req(&qb, &tq), 0);
+    s_reply tr = s_request1(qb.data, qb.len);
+    assert_int_equal(tr.type, PROTO_LOGS_REPLY);
+    assert_int_equal(proto_decode_logs_reply(tr.data, tr.len, &tail, s_err, sizeof s_err), 0);
+    assert_int_equal(tail.count, lr.count - 3);
+    assert_true(tail.events[0].seq == lr.events[3].seq);
+    proto_logs_reply_free(&tail);
+    s_reply_free(&tr);
+    proto_buf_free(&qb);
     proto_logs_reply_free(&lr);
 
     proto_job_req_t c = {1};
@@ -519,7 +529,7 @@ static void test_job_log(void **state)
     s_reply_free(&r);
     s_get_logs(1, &lr);
     assert_int_equal(lr.state, PROTO_JOB_CANCELLED);
-    assert_int_equal(lr.events[lr.count - 1].kind, PROTO_EV_CANCELLED);
+    assert_string_equal(lr.events[lr.count - 1].kind, "cancelled");
     proto_logs_reply_free(&lr);
 
     proto_logs_req_t q = {99, 0};

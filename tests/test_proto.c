@@ -177,12 +177,9 @@ static proto_worker_info_t s_workers[2] = {
      .tiles_inflight = 0, .last_seen = 3.5, .failures = 0},
 };
 static proto_event_t s_events[3] = {
-    {.seq = 4, .time = 1797000000.125, .kind = PROTO_EV_FRAME, .frame = 12, .tile = -1,
-     .seconds = 3.25, .worker = "", .message = ""},
-    {.seq = 5, .time = 1797000001.5, .kind = PROTO_EV_TILE_FAILED, .frame = 13, .tile = 7,
-     .seconds = 0, .worker = "alpha:101", .message = "out of memory"},
-    {.seq = 6, .time = 1797000002, .kind = PROTO_EV_FAILED, .frame = -1, .tile = -1,
-     .seconds = 0, .worker = "", .message = "frame 13 tile 7 failed on 3 workers"},
+    {.seq = 4, .time = 1797000000.125, .kind = "frame", .text = "12 written in 3.250 s -> /o/12.exr"},
+    {.seq = 9, .time = 1797000001.5, .kind = "tile_failed", .text = "frame 13 tile 7 on alpha: out of memory"},
+    {.seq = 10, .time = 1797000002, .kind = "failed", .text = ""},
 };
 static float s_pix[3 * 2 * 4];
 
@@ -281,8 +278,7 @@ static int s_sample(int k, proto_buf_t *b)
         return PROTO_LOGS;
     }
     case 22: {
-        proto_logs_reply_t m = {.job = 9, .state = PROTO_JOB_FAILED, .total = 7, .count = 3,
-                                .events = s_events};
+        proto_logs_reply_t m = {.job = 9, .state = PROTO_JOB_FAILED, .count = 3, .events = s_events};
         assert_int_equal(proto_encode_logs_reply(b, &m), 0);
         return PROTO_LOGS_REPLY;
     }
@@ -795,30 +791,36 @@ static void test_reject_strings_and_lists(void **state)
     s_put32(b.data + 12, 0x80000000u);
     assert_int_equal(proto_decode_workers_reply(b.data, b.len, &wr, s_err, sizeof s_err), PROTO_ETRUNC);
 
-    /* LOGS_REPLY: counts past the bytes or the limit, gaps in seq, events past total. */
+    /* LOGS_REPLY: counts past the bytes or the limit, seq going back, bad kinds and times. */
     proto_logs_reply_t lr;
     s_sample(22, &b);
-    s_put32(b.data + 12 + 12 + 4, 0xffffffffu);      /* count, after job, state, total */
+    s_put32(b.data + 12 + 12, 0xffffffffu);          /* count, after job and state */
     assert_int_equal(proto_decode_logs_reply(b.data, b.len, &lr, s_err, sizeof s_err), PROTO_ELONG);
-    s_put32(b.data + 12 + 12 + 4, 4);
+    s_put32(b.data + 12 + 12, 4);
     assert_int_equal(proto_decode_logs_reply(b.data, b.len, &lr, s_err, sizeof s_err), PROTO_ETRUNC);
-    s_put32(b.data + 12 + 12 + 4, 3);
-    s_put32(b.data + 12 + 12, 6);                    /* total 6 < seq 6 + 1 */
+    s_put32(b.data + 12 + 12, 3);
+    b.data[12 + 16] = 11;                            /* the first seq after the second */
     assert_int_equal(proto_decode_logs_reply(b.data, b.len, &lr, s_err, sizeof s_err), PROTO_EINVAL);
     assert_null(lr.events);
-    proto_event_t gap[3];
-    memcpy(gap, s_events, sizeof gap);
-    gap[1].seq = 9;
-    proto_logs_reply_t bad = {.job = 9, .state = PROTO_JOB_FAILED, .total = 10, .count = 3, .events = gap};
+    proto_event_t bad_ev[3];
+    memcpy(bad_ev, s_events, sizeof bad_ev);
+    proto_logs_reply_t bad = {.job = 9, .state = PROTO_JOB_FAILED, .count = 3, .events = bad_ev};
+    bad_ev[1].seq = 4;
     assert_int_equal(proto_encode_logs_reply(&b, &bad), PROTO_EINVAL);
-    gap[1].seq = 5;
-    gap[2].kind = PROTO_EV_END;
+    bad_ev[1].seq = 9;
+    bad_ev[2].kind = "";
     assert_int_equal(proto_encode_logs_reply(&b, &bad), PROTO_EINVAL);
-    gap[2].kind = PROTO_EV_DONE;
-    gap[0].time = -1;
+    bad_ev[2].kind = "a-kind-name-longer-than-32-chars-x";
     assert_int_equal(proto_encode_logs_reply(&b, &bad), PROTO_EINVAL);
-    gap[0].time = 1;
+    bad_ev[2].kind = "done";
+    bad_ev[0].time = -1;
+    assert_int_equal(proto_encode_logs_reply(&b, &bad), PROTO_EINVAL);
+    bad_ev[0].time = NAN;
+    assert_int_equal(proto_encode_logs_reply(&b, &bad), PROTO_EINVAL);
+    bad_ev[0].time = 1;
     assert_int_equal(proto_encode_logs_reply(&b, &bad), 0);
+    bad.state = PROTO_JOB_END;
+    assert_int_equal(proto_encode_logs_reply(&b, &bad), PROTO_EINVAL);
     proto_logs_req_t lq = {.job = 0};
     assert_int_equal(proto_encode_logs_req(&b, &lq), PROTO_EINVAL);
 
