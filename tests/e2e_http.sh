@@ -103,7 +103,7 @@ def cells(attr):
 j1, j2, w = cells('job="1"'), cells('job="2"'), cells('worker="w1"')
 assert j1 and j1[1] == "done" and "2 / 2" in j1[3], j1
 assert j2 and j2[1] == "running" and re.search(r"\d+ / 200", j2[3]) and j2[5] not in ("", "unknown"), j2
-assert w and w[1] in ("busy", "idle") and w[2] == "1" and int(w[3]) > 0, w
+assert w and w[1] in ("busy", "idle") and int(w[2]) >= 1 and int(w[3]) > 0, w
 assert re.search(r'<figure data-job="2"><img [^>]*src="/api/jobs/2/latest.png\?done=\d+"', d), "no preview of job 2"
 assert re.search(r'<figure data-job="1"><img [^>]*src="/api/jobs/1/latest.png\?done=2"', d), "no preview of job 1"
 assert "updated" in d, "the page's script did not run"

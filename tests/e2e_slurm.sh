@@ -119,8 +119,11 @@ pids+=("$!")
 stf() { timeout 60 "$BIN/stf" "$@" --master "$ep"; }
 wait_for 5 stf status --timeout 0.5
 check "master up on $ep" 0 $?
-ntasks=$(( $(nproc) < 2 ? 1 : 2 ))
-slurm_job=$(STF_MASTER=$ep sbatch --parsable --ntasks=$ntasks --time=00:10:00 \
+# workers.sbatch runs one worker per node with --threads = --cpus-per-task; this cluster has one
+# node, whose every CPU the worker gets.
+ntasks=1
+cpus=$(nproc)
+slurm_job=$(STF_MASTER=$ep sbatch --parsable --nodes=1 --cpus-per-task="$cpus" --time=00:10:00 \
             --output="$tmp/slurm-%j.out" --chdir="$top" scripts/workers.sbatch 2>"$tmp/sbatch.err")
 check "sbatch scripts/workers.sbatch was accepted" 0 "$([ -n "$slurm_job" ]; echo $?)"
 joined() { [ "$(stf workers --timeout 2 | grep -c '^state=\(idle\|busy\)')" = "$ntasks" ]; }
@@ -129,6 +132,7 @@ check "the batch job's $ntasks worker(s) joined the master" 0 $?
 check "they are named HOST-TASK, as workers.sbatch names them" "$(seq -f "$host-%g" 0 $((ntasks - 1)) | tr '\n' ' ')" \
   "$(stf workers | sed -n 's/^name=//p' | sort | tr '\n' ' ')"
 check "squeue shows the batch job running" R "$(squeue -h -j "$slurm_job" -o %t 2>/dev/null)"
+check "the worker runs a thread per CPU of its allocation" "$cpus" "$(stf workers | sed -n 's/^cores=//p')"
 
 SMALL=(--set image.width=96 --set image.height=72 --set render.spp=4 --set image.exr_half=0)
 out=$(stf submit --frames 10-13 --out "$tmp/farm_%04d.exr" "${SMALL[@]}" --wait --timeout 30)
