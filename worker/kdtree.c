@@ -1,6 +1,7 @@
-/* kdtree.c: the 4D particle map (the paper's section 3): a median-split kd-tree over
- * (x, y, z, t) held in flat structure-of-arrays storage, with time-restricted kNN and capsule
- * queries that allocate nothing. */
+/* kdtree.c: the 4D particle map (the paper's section 3): a kd-tree over (x, y, z, t) split
+ * near the median, with leaves of up to 64 points in flat structure-of-arrays storage scanned
+ * four at a time, and time-restricted kNN (cold or warm-started) and capsule queries that
+ * allocate nothing. */
 #include "worker/kdtree.h"
 #include "common/xalloc.h"
 #include <assert.h>
@@ -328,6 +329,49 @@ static inline uint64_t s_leaf_dist2(const kdtree_t *kd, uint32_t b, uint32_t m, 
     return m < 64 ? mask & ((UINT64_C(1) << m) - 1) : mask;
 }
 
+/* The first full leaf of a search for k <= 8 (m >= 32 points, all in the window): instead of
+ * inserting every point while the result is short, bound the search at once. The leaf's four
+ * lanes times two halves are 8 disjoint groups of points; the k-th smallest of their minima is
+ * the d2 of k distinct points, so the k-th nearest lies within it, and lowering lim to it is
+ * exact like any bound2 (every point with d2 <= lim is still inserted). Returns the mask of
+ * the points within the new lim. */
+static uint64_t s_first_bound(float *dd, uint32_t m, int k, float *lim, uint64_t mask)
+{
+    uint32_t nv = (m + 3) / 4, half = nv / 2; /* both halves hold >= 4 vectors */
+    for (uint32_t j = m; j < 4 * nv; j++) dd[j] = INFINITY; /* the padding lanes */
+    s_v4 g[2];
+    for (int h = 0; h < 2; h++) {
+        uint32_t v0 = h ? half : 0, v1 = h ? nv : half;
+        s_v4 mn = s_load4(dd + 4 * v0);
+        for (uint32_t v = v0 + 1; v < v1; v++) {
+            s_v4 x = s_load4(dd + 4 * v);
+            s_i4 lt = x < mn, xi, mi;
+            memcpy(&xi, &x, sizeof xi);
+            memcpy(&mi, &mn, sizeof mi);
+            mi = (xi & lt) | (mi & ~lt);
+            memcpy(&mn, &mi, sizeof mn);
+        }
+        g[h] = mn;
+    }
+    float srt[8];
+    for (int i = 0; i < 8; i++) {
+        float v = g[i / 4][i % 4];
+        int j = i;
+        while (j > 0 && srt[j - 1] > v) {
+            srt[j] = srt[j - 1];
+            j--;
+        }
+        srt[j] = v;
+    }
+    float bound = srt[k - 1];
+    if (!(bound < *lim)) return mask;
+    *lim = bound;
+    s_v4 vb = {bound, bound, bound, bound};
+    uint64_t nm = 0;
+    for (uint32_t v = 0; v < nv; v++) nm |= (uint64_t)s_movemask(s_load4(dd + 4 * v) <= vb) << (4 * v);
+    return mask & nm;
+}
+
 /* The k best points on (d2, index) among those with d2 <= bound2, kept sorted in the caller's
  * output arrays: k is small (the renderer's 8), so an insertion into a sorted array costs a few
  * moves and the worst entry is always at [k - 1]. Returns how many it found; when that is k,
@@ -381,8 +425,10 @@ static int s_knn(const kdtree_t *kd, const float p[3], float t0, float t1, int k
         } else {
             uint32_t b = nd->begin, m = nd->end - b;
             float dd[KD_LEAF + 3];
-            uint64_t mask = s_leaf_dist2(kd, b, m, p, t0, t1,
-                                         !(nd->lo[3] >= t0 && nd->hi[3] <= t1), lim, dd);
+            int whole = nd->lo[3] >= t0 && nd->hi[3] <= t1;
+            uint64_t mask = s_leaf_dist2(kd, b, m, p, t0, t1, !whole, lim, dd);
+            if (cnt == 0 && lim == INFINITY && k <= 8 && m >= 32 && whole)
+                mask = s_first_bound(dd, m, k, &lim, mask);
             for (; mask; mask &= mask - 1) {
                 uint32_t j = (uint32_t)__builtin_ctzll(mask);
                 float d = dd[j];
