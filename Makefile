@@ -68,7 +68,9 @@ DEB_PKGS := build-essential pkg-config libopenimageio-dev openimageio-tools libi
             libcmocka-dev libzmq3-dev gnuplot-nox libnanoflann-dev python3 bsdextrautils \
             libsqlite3-dev sqlite3 libmicrohttpd-dev xxd chromium curl slurm-wlm munge
 
-.PHONY: all deps test demo bench study clean check-layers tests-build
+.PHONY: all deps test demo bench study clean check-layers tests-build fuzz
+# Objects are kept even when only a chain of rules made them (fuzz and replay objects)
+.SECONDARY:
 all: $(PROGS)
 
 # The flags file makes every object rebuild when the compiler flags change.
@@ -143,7 +145,56 @@ test: deps
 	$(Q)$(MAKE) --no-print-directory check-layers
 	$(Q)BUILD=$(BUILD) tests/run.sh
 
-tests-build: $(TESTS) $(PROGS)
+# Fuzzing. Each target is tests/fuzz_NAME.c (every protocol decoder, the scene parser, the key
+# file reader) over the C sources of common/ and protocol/. `make fuzz` builds them with
+# clang-14's libFuzzer under ASan and UBSan and runs each for FUZZ_EXECS inputs, starting from
+# the committed seeds in tests/corpus/NAME (what it finds goes to build/fuzz/corpus/NAME, a
+# crash to build/fuzz/crash-NAME-*). `make test` replays tests/corpus under gcc's ASan and UBSan
+# (tests/fuzz_replay.c), whatever SANITIZE says.
+FUZZ_NAMES  := proto scene auth
+FUZZ_EXECS  ?= 10000000
+FUZZ_CC     ?= clang-14
+FUZZ_DIR    := build/fuzz
+REPLAY_DIR  := $(BUILD)/replay
+FUZZ_SRCS   := $(wildcard common/*.c protocol/*.c)
+FUZZ_BASE   := -std=c17 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -g -O1 -iquote . \
+               -fno-omit-frame-pointer -fno-sanitize-recover=undefined -MMD -MP
+FUZZ_LIBS   := -lzmq -linih -lm -lpthread
+FUZZERS     := $(FUZZ_NAMES:%=$(FUZZ_DIR)/fuzz_%)
+REPLAYS     := $(FUZZ_NAMES:%=$(REPLAY_DIR)/fuzz_%)
+
+tests-build: $(TESTS) $(PROGS) $(REPLAYS)
+
+$(FUZZ_DIR)/%.o: %.c
+	@mkdir -p $(dir $@)
+	@[ "$(V)" = 0 ] && echo "  FUZZCC $<" || true
+	$(Q)$(FUZZ_CC) $(FUZZ_BASE) -fsanitize=fuzzer-no-link,address,undefined -c $< -o $@
+
+$(REPLAY_DIR)/%.o: %.c
+	@mkdir -p $(dir $@)
+	@[ "$(V)" = 0 ] && echo "  CC    $< (replay)" || true
+	$(Q)$(CC) $(FUZZ_BASE) -fsanitize=address,undefined -c $< -o $@
+
+$(FUZZ_DIR)/fuzz_%: $(FUZZ_DIR)/tests/fuzz_%.o $(FUZZ_SRCS:%.c=$(FUZZ_DIR)/%.o)
+	$(Q)$(FUZZ_CC) -fsanitize=fuzzer,address,undefined $^ $(FUZZ_LIBS) -o $@
+
+$(REPLAY_DIR)/fuzz_%: $(REPLAY_DIR)/tests/fuzz_%.o $(REPLAY_DIR)/tests/fuzz_replay.o \
+                      $(FUZZ_SRCS:%.c=$(REPLAY_DIR)/%.o)
+	$(Q)$(CC) -fsanitize=address,undefined $^ $(FUZZ_LIBS) -o $@
+
+# Fails if any target crashes; prints libFuzzer's own "Done N runs" line for each.
+fuzz: $(FUZZERS)
+	$(Q)fail=0; for t in $(FUZZ_NAMES); do \
+	  mkdir -p $(FUZZ_DIR)/corpus/$$t; \
+	  echo "== fuzz_$$t: -runs=$(FUZZ_EXECS)"; \
+	  if $(FUZZ_DIR)/fuzz_$$t -runs=$(FUZZ_EXECS) -timeout=10 -rss_limit_mb=2048 \
+	       -print_final_stats=1 -artifact_prefix=$(FUZZ_DIR)/crash-$$t- \
+	       $(FUZZ_DIR)/corpus/$$t tests/corpus/$$t >$(FUZZ_DIR)/fuzz_$$t.log 2>&1; then \
+	    grep -E '^Done [0-9]+ runs|^stat::(number_of_executed_units|new_units_added|peak_rss)' $(FUZZ_DIR)/fuzz_$$t.log; \
+	  else \
+	    echo "FAILED: fuzz_$$t (log: $(FUZZ_DIR)/fuzz_$$t.log)"; tail -n 30 $(FUZZ_DIR)/fuzz_$$t.log; fail=1; \
+	  fi; \
+	done; exit $$fail
 
 bench: deps
 	$(Q)$(MAKE) --no-print-directory all $(BENCHES)

@@ -135,16 +135,12 @@ static int s_on_key(void *user, const char *section, const char *name, const cha
     return 1;
 }
 
-/* Parses path into p; returns 0 or -1 with the message. */
-static int s_parse_file(const char *path, s_parse *p, char *err, size_t errlen)
+/* Parses the open file f (named path in messages) into p; returns 0 or -1 with the message. */
+static int s_parse_stream(FILE *f, const char *path, s_parse *p, char *err, size_t errlen)
 {
-    if (!(p->f = fopen(path, "r"))) {
-        snprintf(err, errlen, "%s: cannot open: %s", path, strerror(errno));
-        return -1;
-    }
+    p->f = f;
     int rc = ini_parse_stream(s_reader, p, s_on_key, p);
     int bad = ferror(p->f);
-    fclose(p->f);
     p->f = NULL;
     if (bad) snprintf(err, errlen, "%s: read error", path);
     else if (p->fail_line && (rc <= 0 || rc >= p->fail_line))
@@ -155,11 +151,38 @@ static int s_parse_file(const char *path, s_parse *p, char *err, size_t errlen)
     return -1;
 }
 
+/* Parses path into p; returns 0 or -1 with the message. */
+static int s_parse_file(const char *path, s_parse *p, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        snprintf(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+        return -1;
+    }
+    int rc = s_parse_stream(f, path, p, err, errlen);
+    fclose(f);
+    return rc;
+}
+
 int auth_read_keys(const char *path, int need_secret, auth_keys_t *k, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        memset(k, 0, sizeof *k);
+        snprintf(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+        return -1;
+    }
+    int rc = auth_read_keys_stream(f, path, need_secret, k, err, errlen);
+    fclose(f);
+    return rc;
+}
+
+int auth_read_keys_stream(FILE *f, const char *path, int need_secret, auth_keys_t *k, char *err,
+                          size_t errlen)
 {
     memset(k, 0, sizeof *k);
     s_parse p = {.one = k};
-    if (s_parse_file(path, &p, err, errlen)) return -1;
+    if (s_parse_stream(f, path, &p, err, errlen)) return -1;
     if (!k->public_key[0] || (need_secret && !k->secret_key[0])) {
         snprintf(err, errlen, "%s: no %s key under [curve]%s", path,
                  k->public_key[0] ? "secret" : "public",

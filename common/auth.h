@@ -3,6 +3,7 @@
 #ifndef STF_AUTH_H
 #define STF_AUTH_H
 #include <stddef.h>
+#include <stdio.h>
 
 #define AUTH_KEY_LEN 40         /* a Z85 CURVE key, without its NUL */
 #define AUTH_MAX_ALLOWED 4096   /* client keys one allow file may list */
@@ -21,6 +22,11 @@ int auth_keygen(const char *path, char *err, size_t errlen);
  * else it must hold only a public key. Every key is checked to be valid Z85 of 32 bytes.
  * Returns 0 or -1 with "FILE:LINE: message" or "FILE: message". */
 int auth_read_keys(const char *path, int need_secret, auth_keys_t *k, char *err, size_t errlen);
+
+/* auth_read_keys on a file already open (path only names it in messages); the fuzzer's way in.
+ * f is not closed. */
+int auth_read_keys_stream(FILE *f, const char *path, int need_secret, auth_keys_t *k, char *err,
+                          size_t errlen);
 
 typedef struct auth_zap auth_zap_t;
 

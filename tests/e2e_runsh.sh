@@ -5,7 +5,7 @@
 set -u
 cd "$(dirname "$0")/.." || exit 1
 . tests/lib_e2e.sh
-mkdir -p "$tmp/empty/tests" "$tmp/fake/tests"
+mkdir -p "$tmp/empty/tests" "$tmp/fake/tests" "$tmp/fake/replay"
 TESTS_E2E=0 BUILD="$tmp/empty" tests/run.sh >"$tmp/empty.out" 2>&1
 check "run.sh fails on an empty build folder" 1 $?
 grep -q 'is missing' "$tmp/empty.out"
@@ -14,6 +14,12 @@ n=0
 for src in tests/test_*.c; do
   printf '#!/bin/sh\nexit 0\n' >"$tmp/fake/tests/$(basename "$src" .c)"
   chmod +x "$tmp/fake/tests/$(basename "$src" .c)"
+  n=$((n + 1))
+done
+for src in tests/fuzz_*.c; do
+  [ "$(basename "$src")" = fuzz_replay.c ] && continue
+  printf '#!/bin/sh\nexit 0\n' >"$tmp/fake/replay/$(basename "$src" .c)"
+  chmod +x "$tmp/fake/replay/$(basename "$src" .c)"
   n=$((n + 1))
 done
 TESTS_E2E=0 BUILD="$tmp/fake" tests/run.sh >"$tmp/fake.out" 2>&1
