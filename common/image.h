@@ -22,8 +22,8 @@ typedef struct {
  * EXR). meta may be NULL, else it is stored as "stf:frame", "stf:spp", "stf:history",
  * "stf:seconds", "stf:scene" (typed in .exr, decimal text chunks in .png). .exr keeps linear
  * values; .png un-premultiplies, encodes sRGB and quantizes to 8 bits (clamping to [0,1]). The file
- * is written under a temporary name in the same directory and renamed into place, so the final
- * name never holds a partial frame. Returns 0 if OK, -1 with a one-line message "PATH: why" in
+ * is written under a temporary name in the same directory, fsync'd and renamed into place (the
+ * directory fsync'd too), so the final name never holds a partial frame, even after a crash. Returns 0 if OK, -1 with a one-line message "PATH: why" in
  * err (unwritable path, unknown extension, OpenImageIO failure). */
 int image_write(const char *path, int w, int h, const float *rgba, const image_meta_t *meta,
                 char *err, size_t errlen);

@@ -89,6 +89,27 @@ std::string s_create_temp(const char *path)
     return "";
 }
 
+/* fsync of a file or directory by name. Returns 0, or -1 with errno set. */
+int s_fsync_path(const char *path, int flags)
+{
+    int fd = open(path, flags | O_CLOEXEC);
+    if (fd < 0) return -1;
+    int rc = fsync(fd);
+    int e = errno;
+    if (close(fd) && rc == 0) return -1;
+    errno = e;
+    return rc;
+}
+
+/* The directory part of path ("." when there is none). */
+std::string s_dir_of(const char *path)
+{
+    const char *slash = std::strrchr(path, '/');
+    if (!slash) return ".";
+    if (slash == path) return "/";
+    return std::string(path, (size_t)(slash - path));
+}
+
 /* Turns the caller's linear, associated-alpha buffer into the pixels to hand to ImageOutput.
  * PNG stores straight alpha, so un-premultiply in float before the sRGB encode; leaving it to
  * the PNG writer would divide after 8-bit quantization and lose precision at low alpha.
@@ -202,10 +223,24 @@ int s_write(const char *path, int w, int h, const float *rgba, const image_meta_
         return -1;
     }
     out.reset();
+    /* On disk before the rename, and the rename on disk after it: a master that resumes a job
+     * after a crash takes a frame under its name for written, so it must never be a truncated
+     * one (the rename alone orders nothing against a power cut). */
+    if (s_fsync_path(tmp.c_str(), O_RDONLY) != 0) {
+        int e = errno;
+        s_error(err, errlen, path, std::string("fsync of the temporary file: ") + std::strerror(e));
+        std::remove(tmp.c_str());
+        return -1;
+    }
     if (std::rename(tmp.c_str(), path) != 0) {
         int e = errno;
         s_error(err, errlen, path, std::string("rename from temporary file: ") + std::strerror(e));
         std::remove(tmp.c_str());
+        return -1;
+    }
+    if (s_fsync_path(s_dir_of(path).c_str(), O_RDONLY | O_DIRECTORY) != 0) {
+        int e = errno;
+        s_error(err, errlen, path, std::string("fsync of its directory: ") + std::strerror(e));
         return -1;
     }
     return 0;

@@ -6,9 +6,8 @@
 #include "master/sched.h"
 
 /* Writes frame f of job j (its stitched RGBA) to the file the job's output pattern names for
- * it, with seconds as the render time in the image's metadata; the path goes to path. The file
- * is written under a temporary name, fsync'd and renamed (common/atomic_file.h). Returns 0, or
- * -1 with a one-line message. */
+ * it, with seconds as the render time in the image's metadata; the path goes to path. Returns
+ * 0, or -1 with a one-line message. */
 int output_write_frame(const sched_job_t *j, const sched_frame_t *f, double seconds, char *path,
                        size_t pathlen, char *err, size_t errlen);
 

@@ -43,8 +43,9 @@ n=$(frames_written)
 [ "$n" -ge 6 ] && [ "$n" -lt 40 ]
 check "the master is killed in the middle of job 1 ($n of 40 frames)" 0 $?
 before=$(mtimes)
-ls "$root"/out/.*partial* >/dev/null 2>&1
-check "no frame is left half-written under its name or a temporary one" 2 $?
+bad=0
+for f in "$root"/out/a_*.exr; do iinfo "$f" >/dev/null 2>&1 || bad=$((bad + 1)); done
+check "no frame under its name is truncated" 0 "$bad"
 
 sleep 0.5
 master m2.log
