@@ -671,6 +671,9 @@ int sched_assign_next(sched_t *s, double now, sched_assign_t *a)
     a->attempt = tl->attempt;
     a->rect = tiles_rect(f->width, f->height, s->tile, t);
     if (s_mark_sent(&s->job_sent, best->serial)) {
+        /* A worker drops the frames it had of a job when the job's JOB comes again, so every
+         * frame in flight must reach it again too, not only this one. */
+        for (int i = 0; i < s->nframes; i++) s_unsend(&s->frames[i]->sent, best->serial);
         a->job_msg = s->job_msg;
         a->job_len = s->job_len;
     }

@@ -212,6 +212,35 @@ static void test_credit_scales_with_cores(void **st)
     sched_free(s);
 }
 
+/* A worker that gets the JOB again drops every frame it had of the job, so the frames in
+ * flight go to it again, not only the one of the tile it failed. */
+static void test_job_again_resends_every_frame(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(1, 3, &job);
+    sched_worker_t *w1 = s_worker(s, "w1", 8);
+    s_feed(s);
+    sched_assign_t a[4];
+    assert_int_equal(sched_assign_next(s, 0.0, &a[0]), 1);       /* JOB + frame 1 */
+    assert_int_equal(sched_assign_next(s, 0.0, &a[1]), 1);
+    s_feed(s);
+    assert_int_equal(sched_assign_next(s, 0.0, &a[2]), 1);       /* frame 2's FRAME */
+    assert_int_equal(a[2].frame, 2);
+    assert_non_null(a[2].frame_msg);
+    assert_int_equal(sched_tile_failed(s, w1, job, 1, a[1].tile, a[1].attempt, "evicted", 1.0),
+                     SCHED_R_ACCEPTED);
+    assert_int_equal(sched_assign_next(s, 0.0, &a[3]), 1);
+    assert_int_equal(a[3].frame, 1);
+    assert_non_null(a[3].job_msg);
+    assert_non_null(a[3].frame_msg);
+    assert_int_equal(sched_assign_next(s, 0.0, &a[3]), 1);
+    assert_int_equal(a[3].frame, 2);
+    assert_null(a[3].job_msg);
+    assert_non_null(a[3].frame_msg);                           /* frame 2 again */
+    sched_free(s);
+}
+
 static void test_attempts_and_late_results(void **st)
 {
     (void)st;
@@ -620,6 +649,7 @@ int main(void)
         cmocka_unit_test(test_lost_workers_listed),
         cmocka_unit_test(test_keep_finished),
         cmocka_unit_test(test_restore_resumes_unwritten),
+        cmocka_unit_test(test_job_again_resends_every_frame),
         cmocka_unit_test(test_changes_for_the_store),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
