@@ -34,6 +34,7 @@ struct sched {
     sched_worker_t *lost[SCHED_KEEP_LOST];
     int nlost;
     uint64_t next_serial;
+    uint64_t activated;          /* frames activated so far (sched_frame_t.seq) */
     uint64_t *changes;           /* job ids for sched_next_change, from changes_head on */
     size_t nchanges, changes_head, capchanges;
     sched_listener_t listener;
@@ -362,6 +363,11 @@ int sched_wants_frame(const sched_t *s, uint64_t *job, int *frame)
     if (s->nframes > 0) {
         const sched_frame_t *newest = s->frames[s->nframes - 1];
         if (newest->tiles_assigned + newest->tiles_done < newest->ntiles) return 0;
+        /* The window counts from the oldest unfinished frame, not the number alive: a frame
+         * whose last tiles hang on a dead worker must not let the frames after it stream past,
+         * or a worker's small cache (worker/frames.c keeps 4) drops it by the time its tiles
+         * are requeued there, and they fail as "frame data missing". */
+        if (s->activated - s->frames[0]->seq >= SCHED_MAX_FRAMES_IN_FLIGHT) return 0;
     }
     *job = j->id;
     *frame = j->next_frame;
@@ -396,6 +402,7 @@ int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, s
     f->t_start = now;
     f->msg = msg;
     f->msg_len = len;
+    f->seq = s->activated++;
     s->frames[s->nframes++] = f;
     j->next_frame++;
     s_skip_written(j);

@@ -58,6 +58,7 @@ typedef struct {
     float *rgba;                 /* stitched; the caller may take it (and set NULL) before
                                   * sched_frame_finish */
     double t_start;
+    uint64_t seq;                /* activation order over the master's life */
     unsigned char *msg;          /* FRAME bytes, owned */
     size_t msg_len;
     sched_sent_t sent;           /* the workers that have the FRAME */
@@ -175,7 +176,8 @@ sched_job_t *sched_job_get(sched_t *s, uint64_t id);
 sched_job_t *sched_current(sched_t *s, double now);
 
 /* Returns 1 and the next frame when the running job can activate one (fewer than
- * SCHED_MAX_FRAMES_IN_FLIGHT in flight and every tile of the newest one assigned), else 0. */
+ * SCHED_MAX_FRAMES_IN_FLIGHT activated since the oldest one still in flight, and every tile of
+ * the newest one assigned), else 0. */
 int sched_wants_frame(const sched_t *s, uint64_t *job, int *frame);
 
 /* Activates the frame sched_wants_frame asked for, taking ownership of its FRAME message

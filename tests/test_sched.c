@@ -634,6 +634,34 @@ static void test_changes_for_the_store(void **st)
     sched_free(s);
 }
 
+/* A frame whose last tile hangs on one worker holds the window: the frames after it do not
+ * stream past it (a worker's frame cache would drop it before its tile is requeued there). */
+static void test_window_from_oldest_frame(void **st)
+{
+    (void)st;
+    uint64_t job, wj;
+    int wf;
+    sched_t *s = s_new(1, 5, &job);
+    sched_worker_t *slow = s_worker(s, "slow", 1);
+    s_feed(s);
+    sched_assign_t a, b;
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);        /* frame 1 tile 0 on slow */
+    assert_ptr_equal(a.worker, slow);
+    sched_worker_t *fast = s_worker(s, "fast", 8);
+    sched_frame_t *done;
+    assert_int_equal(sched_assign_next(s, 0.0, &b), 1);        /* frame 1 tile 1 on fast */
+    assert_ptr_equal(b.worker, fast);
+    assert_int_equal(s_complete(s, &b, &done), SCHED_R_ACCEPTED);
+    s_feed(s);                                                   /* frame 2 */
+    assert_int_equal(s_finish_all(s, fast), 1);                  /* frame 2 done on fast */
+    assert_int_equal(sched_wants_frame(s, &wj, &wf), 0);         /* frame 1 still holds it */
+    assert_int_equal(s_complete(s, &a, &done), SCHED_R_FRAME_DONE);
+    sched_frame_finish(s, done, NULL);
+    assert_int_equal(sched_wants_frame(s, &wj, &wf), 1);
+    assert_int_equal(wf, 3);
+    sched_free(s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -650,6 +678,7 @@ int main(void)
         cmocka_unit_test(test_keep_finished),
         cmocka_unit_test(test_restore_resumes_unwritten),
         cmocka_unit_test(test_job_again_resends_every_frame),
+        cmocka_unit_test(test_window_from_oldest_frame),
         cmocka_unit_test(test_changes_for_the_store),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
