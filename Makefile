@@ -68,7 +68,7 @@ DEB_PKGS := build-essential pkg-config libopenimageio-dev openimageio-tools libi
             libcmocka-dev libzmq3-dev gnuplot-nox libnanoflann-dev python3 bsdextrautils \
             libsqlite3-dev sqlite3 libmicrohttpd-dev xxd chromium curl slurm-wlm munge
 
-.PHONY: all deps test demo bench study clean check-layers tests-build fuzz
+.PHONY: all deps test demo bench study clean check-layers tests-build fuzz soak
 # Objects are kept even when only a chain of rules made them (fuzz and replay objects)
 .SECONDARY:
 all: $(PROGS)
@@ -124,6 +124,11 @@ $(BUILD)/tests/%: $(BUILD)/tests/%.o $(ALL_LIBS)
 $(BUILD)/tests/bench_%: $(BUILD)/tests/bench_%.o $(ALL_LIBS)
 	$(Q)$(CXX) $(LDFLAGS) $^ $(LDLIBS) -o $@
 
+# The fault soak's pixel check (tests/soak.py runs it).
+SOAK_TOOLS := $(BUILD)/tests/soak_compare
+$(BUILD)/tests/soak_%: $(BUILD)/tests/soak_%.o $(ALL_LIBS)
+	$(Q)$(CXX) $(LDFLAGS) $^ $(LDLIBS) -o $@
+
 # Fails on an include that points up a layer, or a program that links a layer it must not.
 check-layers: $(PROGS)
 	$(Q)LIBS="$(foreach l,$(LAYERS),$(l)=$(LIB_$(l)))" \
@@ -163,7 +168,7 @@ FUZZ_LIBS   := -lzmq -linih -lm -lpthread
 FUZZERS     := $(FUZZ_NAMES:%=$(FUZZ_DIR)/fuzz_%)
 REPLAYS     := $(FUZZ_NAMES:%=$(REPLAY_DIR)/fuzz_%)
 
-tests-build: $(TESTS) $(PROGS) $(REPLAYS)
+tests-build: $(TESTS) $(PROGS) $(REPLAYS) $(SOAK_TOOLS)
 
 $(FUZZ_DIR)/%.o: %.c
 	@mkdir -p $(dir $@)
@@ -195,6 +200,13 @@ fuzz: $(FUZZERS)
 	    echo "FAILED: fuzz_$$t (log: $(FUZZ_DIR)/fuzz_$$t.log)"; tail -n 30 $(FUZZ_DIR)/fuzz_$$t.log; fail=1; \
 	  fi; \
 	done; exit $$fail
+
+# 100 faults on a master and 3 workers over loopback TCP (tests/soak.py; SOAK_SEED, SOAK_FAULTS).
+SOAK_SEED   ?= 1
+SOAK_FAULTS ?= 100
+soak: deps
+	$(Q)$(MAKE) --no-print-directory all $(SOAK_TOOLS)
+	$(Q)python3 tests/soak.py --faults $(SOAK_FAULTS) --seed $(SOAK_SEED) --build $(BUILD)
 
 bench: deps
 	$(Q)$(MAKE) --no-print-directory all $(BENCHES)
