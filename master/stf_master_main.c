@@ -5,6 +5,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #include "master/anim.h"
 #include "common/args.h"
@@ -419,6 +420,40 @@ static void s_answer(void *ctx, http_query_t *q)
     q->len = len;
 }
 
+/* Notes in the store what is at path before the frame replaces it, so that a restart after a
+ * crash between the rename and the frame's row still knows the frame is written. A store that
+ * fails is logged: at worst the frame is rendered again after a crash. Returns 0. */
+static int s_frame_pending(s_master *m, uint64_t job, int frame, const char *path)
+{
+    char err[512];
+    struct stat st;
+    uint64_t ino = 0;
+    int64_t mtime = 0;
+    if (stat(path, &st) == 0) {
+        ino = (uint64_t)st.st_ino;
+        mtime = (int64_t)st.st_mtim.tv_sec * 1000000000 + st.st_mtim.tv_nsec;
+    }
+    if (store_frame_pending(m->store, job, frame, path, ino, mtime, err, sizeof err))
+        log_error("%s", err);
+    return 0;
+}
+
+/* At start: a frame pending in the store whose path now holds another file than before was
+ * renamed into place just before a crash. */
+static int s_settle_one(void *ctx, uint64_t job, int frame, const char *path, uint64_t prev_ino,
+                        int64_t prev_mtime_ns)
+{
+    (void)ctx;
+    struct stat st;
+    if (stat(path, &st) != 0) return 0;
+    int64_t mtime = (int64_t)st.st_mtim.tv_sec * 1000000000 + st.st_mtim.tv_nsec;
+    int written = (uint64_t)st.st_ino != prev_ino || mtime != prev_mtime_ns;
+    if (written)
+        log_info("job %llu frame %d: %s was renamed into place before the crash: written",
+                 (unsigned long long)job, frame, path);
+    return written;
+}
+
 /* Stitching is done; writes the frame and tells the scheduler how it went. */
 static void s_write_frame(s_master *m, sched_frame_t *f, double now)
 {
@@ -428,6 +463,7 @@ static void s_write_frame(s_master *m, sched_frame_t *f, double now)
     sched_job_t *j = sched_job_get(m->sched, f->job);
     int bad = cli_format_path(j->output, f->frame, path, sizeof path, err, sizeof err) ||
               outroot_check(m->out_root, path, err, sizeof err) ||
+              s_frame_pending(m, f->job, f->frame, path) ||
               output_write_frame(j, f, now - f->t_start, path, sizeof path, err, sizeof err);
     if (bad) log_error("job %llu: %s", (unsigned long long)f->job, err);
     else
@@ -767,6 +803,13 @@ static int s_restore(s_master *m, const char *path)
 {
     s_restore_ctx c = {m, clock_now(), 0, 0, 0};
     uint64_t next;
+    if (store_begin(m->store, m->err, sizeof m->err) ||
+        store_settle_pending(m->store, s_settle_one, NULL, store_wall_now(), m->err,
+                             sizeof m->err) < 0 ||
+        store_commit(m->store, m->err, sizeof m->err)) {
+        log_error("%s", m->err);
+        return -1;
+    }
     if (store_load(m->store, s_restore_job, &c, m->err, sizeof m->err) ||
         store_next_id(m->store, &next, m->err, sizeof m->err)) {
         log_error("%s", m->err);

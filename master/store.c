@@ -51,7 +51,18 @@ static const char *const s_migrations[STORE_SCHEMA_VERSION] = {
     "  kind TEXT NOT NULL,"
     "  text TEXT NOT NULL);"
     "CREATE INDEX events_by_job ON events (job, seq);",
+    /* 1 -> 2: frames about to be written, so that a crash between a frame's rename and its
+     * row does not render it again. */
+    "CREATE TABLE pending_frames ("
+    "  job INTEGER NOT NULL REFERENCES jobs (id) ON DELETE CASCADE,"
+    "  frame INTEGER NOT NULL,"
+    "  path TEXT NOT NULL,"
+    "  prev_ino INTEGER NOT NULL,"
+    "  prev_mtime_ns INTEGER NOT NULL,"
+    "  PRIMARY KEY (job, frame)) WITHOUT ROWID;",
 };
+
+static const char *s_text(sqlite3_stmt *q, int col);
 
 /* Stored state names, indexed by PROTO_JOB_*. */
 static const char *const s_states[PROTO_JOB_END] = {"queued", "running", "done", "failed",
@@ -350,7 +361,75 @@ int store_frame_written(store_t *st, uint64_t job, int frame, double now, char *
     sqlite3_bind_int64(q, 1, (sqlite3_int64)job);
     sqlite3_bind_int(q, 2, frame);
     sqlite3_bind_double(q, 3, now);
+    if (s_step_done(st, q, "frame written", err, errlen)) return -1;
+    q = s_prepare(st, "DELETE FROM pending_frames WHERE job = ?1 AND frame = ?2", err, errlen);
+    if (!q) return -1;
+    sqlite3_bind_int64(q, 1, (sqlite3_int64)job);
+    sqlite3_bind_int(q, 2, frame);
     return s_step_done(st, q, "frame written", err, errlen);
+}
+
+int store_frame_pending(store_t *st, uint64_t job, int frame, const char *path, uint64_t prev_ino,
+                        int64_t prev_mtime_ns, char *err, size_t errlen)
+{
+    sqlite3_stmt *q = s_prepare(st,
+        "INSERT OR REPLACE INTO pending_frames (job, frame, path, prev_ino, prev_mtime_ns)"
+        " VALUES (?1, ?2, ?3, ?4, ?5)", err, errlen);
+    if (!q) return -1;
+    sqlite3_bind_int64(q, 1, (sqlite3_int64)job);
+    sqlite3_bind_int(q, 2, frame);
+    sqlite3_bind_text(q, 3, path, -1, SQLITE_STATIC);
+    sqlite3_bind_int64(q, 4, (sqlite3_int64)prev_ino);
+    sqlite3_bind_int64(q, 5, prev_mtime_ns);
+    return s_step_done(st, q, "frame pending", err, errlen);
+}
+
+int store_settle_pending(store_t *st, store_pending_fn fn, void *ctx, double now, char *err,
+                         size_t errlen)
+{
+    typedef struct {
+        uint64_t job;
+        int frame, written;
+    } s_row;
+    s_row *rows = NULL;
+    size_t n = 0, cap = 0;
+    sqlite3_stmt *q = s_prepare(st,
+        "SELECT job, frame, path, prev_ino, prev_mtime_ns FROM pending_frames", err, errlen);
+    if (!q) return -1;
+    int rc;
+    while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
+        if (n == cap) {
+            cap = cap ? 2 * cap : 8;
+            rows = xrealloc(rows, cap * sizeof *rows);
+        }
+        s_row *r = &rows[n++];
+        r->job = (uint64_t)sqlite3_column_int64(q, 0);
+        r->frame = sqlite3_column_int(q, 1);
+        r->written = fn(ctx, r->job, r->frame, s_text(q, 2),
+                        (uint64_t)sqlite3_column_int64(q, 3), sqlite3_column_int64(q, 4));
+    }
+    int bad = rc != SQLITE_DONE;
+    if (bad) s_fail(st, "pending frames", err, errlen);
+    sqlite3_finalize(q);
+    int found = 0;
+    for (size_t i = 0; !bad && i < n; i++) {
+        if (rows[i].written) {
+            bad = store_frame_written(st, rows[i].job, rows[i].frame, now, err, errlen) != 0;
+            found++;
+            continue;
+        }
+        sqlite3_stmt *d = s_prepare(st, "DELETE FROM pending_frames WHERE job = ?1 AND frame = ?2",
+                                    err, errlen);
+        if (!d) {
+            bad = 1;
+            break;
+        }
+        sqlite3_bind_int64(d, 1, (sqlite3_int64)rows[i].job);
+        sqlite3_bind_int(d, 2, rows[i].frame);
+        bad = s_step_done(st, d, "pending frames", err, errlen) != 0;
+    }
+    free(rows);
+    return bad ? -1 : found;
 }
 
 static int s_state_of(const char *name)

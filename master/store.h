@@ -6,7 +6,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define STORE_SCHEMA_VERSION 1    /* PRAGMA user_version of a file this master writes */
+#define STORE_SCHEMA_VERSION 2    /* PRAGMA user_version of a file this master writes */
 #define STORE_MEMORY ":memory:"   /* the path that keeps nothing */
 
 typedef struct store store_t;
@@ -63,8 +63,22 @@ int store_job_update(store_t *st, uint64_t id, int state, const char *message, d
 /* Forgets a job, its frames and its events (the id is still never reused). Returns 0 or -1. */
 int store_job_forget(store_t *st, uint64_t id, char *err, size_t errlen);
 
-/* Records that a frame of a job is written. Returns 0 or -1 with a message. */
+/* Records that a frame of a job is written (and no longer pending). Returns 0 or -1. */
 int store_frame_written(store_t *st, uint64_t job, int frame, double now, char *err, size_t errlen);
+
+/* Records, before a frame's file is written, its path and what was at that path then (inode and
+ * mtime in ns of the file, 0 and 0 for none). A crash between the file's rename and
+ * store_frame_written leaves the row: at the next start a file at path that is no longer the
+ * same one (the rename made a new inode) is the frame, written. Returns 0 or -1. */
+int store_frame_pending(store_t *st, uint64_t job, int frame, const char *path, uint64_t prev_ino,
+                        int64_t prev_mtime_ns, char *err, size_t errlen);
+
+/* Calls fn for every pending frame; fn returns 1 if the frame turns out written, 0 if not, and
+ * the row becomes a written frame or goes. Returns the number found written, or -1. */
+typedef int (*store_pending_fn)(void *ctx, uint64_t job, int frame, const char *path,
+                                uint64_t prev_ino, int64_t prev_mtime_ns);
+int store_settle_pending(store_t *st, store_pending_fn fn, void *ctx, double now, char *err,
+                         size_t errlen);
 
 /* Calls fn for every job in id order, with the frames already written (ascending, borrowed for
  * the call). A non-zero return from fn stops the walk and is returned. Returns 0 or -1. */

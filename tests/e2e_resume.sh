@@ -31,9 +31,12 @@ pids+=("$!")
 (cd "$root" && "$BIN/stf" submit --master "$ep" --frames 1-40 "${scene[@]}" \
   --out out/a_%04d.exr) >"$tmp/s1.out" 2>&1
 check "job 1 is submitted" "job=1" "$(cat "$tmp/s1.out")"
-(cd "$root" && "$BIN/stf" submit --master "$ep" --frames 1-2 "${scene[@]}" \
-  --out out/b_%04d.exr) >"$tmp/s2.out" 2>&1
-check "job 2 is queued behind it" "job=2" "$(cat "$tmp/s2.out")"
+(cd "$root" && exec "$BIN/stf" submit --master "$ep" --frames 1-2 "${scene[@]}" \
+  --out out/b_%04d.exr --wait) >"$tmp/s2.out" 2>&1 &
+submitter=$!
+pids+=("$submitter")
+for _ in $(seq 100); do grep -q 'job=2' "$tmp/s2.out" && break; sleep 0.05; done
+check "job 2 is queued behind it" "job=2" "$(head -1 "$tmp/s2.out")"
 "$BIN/stf" wait 1 --master "$ep" --timeout 120 >"$tmp/wait.out" 2>"$tmp/wait.err" &
 waiter=$!
 pids+=("$waiter")
@@ -62,8 +65,9 @@ check "frames written before the kill are not rendered again (mtimes kept)" 0 "$
 check "none of them is missing" "$(echo "$before" | wc -l)" "$(join <(echo "$before") <(echo "$after") | wc -l)"
 first_new=$(grep -o 'job 1 frame [0-9]*' "$tmp/m2.log" | head -1 | awk '{print $4}')
 check "the first frame rendered after the restart is the first unwritten one" "$((n + 1))" "${first_new:-none}"
-timeout 60 "$BIN/stf" wait 2 --master "$ep" --timeout 60 >/dev/null 2>&1
-check "the queued job 2 stayed queued and runs after the restart" 0 $?
+wait "$submitter"
+check "submit --wait of the queued job 2 rides through the restart too" 0 $?
+check "job 2 stayed queued and ran after the restart" "state=done" "$(tail -1 "$tmp/s2.out")"
 (cd "$root" && "$BIN/stf" render --frames 39-40 "${scene[@]}" --out ref/a_%04d.exr --quiet)
 same=0
 for f in 0039 0040 "$(printf %04d "$((n - 1))")"; do
@@ -128,6 +132,26 @@ for f in text newer corrupt other; do
   cmp -s "$tmp/$f.db" "$tmp/$f.copy"
   check "state file $f: left untouched" 0 $?
 done
+
+# The crash window between a frame's rename and its row: the frame was pending, and its path now
+# holds a new file, so the restarted master counts it written and does not render it again.
+sqlite3 "$root/state.db" "INSERT INTO jobs (id, priority, scene, first_frame, last_frame, output,
+  state, message, submitted) SELECT 10, 0, scene, 1, 2, '$root/out/p_%04d.exr', 'running', '', 0
+  FROM jobs WHERE id = (SELECT max(id) FROM jobs);
+  INSERT INTO pending_frames (job, frame, path, prev_ino, prev_mtime_ns)
+  VALUES (10, 1, '$root/out/p_0001.exr', 0, 0)"
+check "a job with a frame pending at the crash is in the state file" 0 $?
+cp "$root/out/a_0001.exr" "$root/out/p_0001.exr"
+pending_mtime=$(find "$root/out" -name p_0001.exr -printf '%T@')
+master m4.log
+timeout 60 "$BIN/stf" wait 10 --master "$ep" --timeout 60 >/dev/null 2>&1
+check "the job ends done" 0 $?
+grep -q "job 10 frame 1: .* renamed into place before the crash: written" "$tmp/m4.log"
+check "the pending frame counts as written" 0 $?
+check "and is not rendered again" "$pending_mtime" "$(find "$root/out" -name p_0001.exr -printf '%T@')"
+[ -f "$root/out/p_0002.exr" ]
+check "the other frame is rendered" 0 $?
+kill -9 "$master"; wait "$master" 2>/dev/null
 
 [ "$fail" = 0 ] && echo "e2e_resume: all passed" || { echo "e2e_resume: FAILED"; tail -n 5 "$tmp"/*.log "$tmp"/*.err; }
 exit "$fail"

@@ -235,11 +235,56 @@ static void test_bad_files_refused(void **st)
     s_refused_untouched(path, "another program");
 }
 
+static int s_settle_odd(void *ctx, uint64_t job, int frame, const char *path, uint64_t ino,
+                        int64_t mtime)
+{
+    (void)job;
+    int *calls = ctx;
+    (*calls)++;
+    assert_string_equal(path, frame == 1 ? "/r/a_0001.exr" : "/r/a_0002.exr");
+    assert_int_equal(ino, frame == 1 ? 11 : 0);
+    assert_int_equal(mtime, frame == 1 ? 22 : 0);
+    return frame % 2;
+}
+
+/* A pending frame becomes written or goes, as the caller finds its file. */
+static void test_pending_frames(void **st)
+{
+    (void)st;
+    char err[512];
+    unlink(s_path);
+    store_t *s = store_open(s_path, err, sizeof err);
+    assert_non_null(s);
+    store_job_t a = {1, 0, "", 1, 3, "/r/a_%04d.exr", PROTO_JOB_RUNNING, "", 1.0, 0, 0};
+    assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
+    assert_int_equal(store_frame_pending(s, 1, 1, "/r/a_0001.exr", 11, 22, err, sizeof err), 0);
+    assert_int_equal(store_frame_pending(s, 1, 2, "/r/a_0002.exr", 0, 0, err, sizeof err), 0);
+    assert_int_equal(store_frame_pending(s, 1, 3, "/r/a_0003.exr", 0, 0, err, sizeof err), 0);
+    assert_int_equal(store_frame_written(s, 1, 3, 2.0, err, sizeof err), 0);  /* no longer pending */
+    store_close(&s);
+    s = store_open(s_path, err, sizeof err);
+    assert_non_null(s);
+    int calls = 0;
+    assert_int_equal(store_settle_pending(s, s_settle_odd, &calls, 3.0, err, sizeof err), 1);
+    assert_int_equal(calls, 2);
+    calls = 0;
+    assert_int_equal(store_settle_pending(s, s_settle_odd, &calls, 3.0, err, sizeof err), 0);
+    assert_int_equal(calls, 0);
+    s_loaded l;
+    memset(&l, 0, sizeof l);
+    assert_int_equal(store_load(s, s_collect, &l, err, sizeof err), 0);
+    assert_int_equal(l.nwritten[0], 2);
+    assert_int_equal(l.written[0][0], 1);
+    assert_int_equal(l.written[0][1], 3);
+    store_close(&s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_round_trip),
         cmocka_unit_test(test_rollback),
+        cmocka_unit_test(test_pending_frames),
         cmocka_unit_test(test_held_file_refused),
         cmocka_unit_test(test_bad_files_refused),
     };
