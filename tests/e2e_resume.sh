@@ -46,6 +46,8 @@ n=$(frames_written)
 [ "$n" -ge 6 ] && [ "$n" -lt 40 ]
 check "the master is killed in the middle of job 1 ($n of 40 frames)" 0 $?
 before=$(mtimes)
+gap=1   # the first frame without a file at the kill (two frames are in flight: not always n + 1)
+while [ -f "$root/out/a_$(printf %04d $gap).exr" ]; do gap=$((gap + 1)); done
 bad=0
 for f in "$root"/out/a_*.exr; do iinfo "$f" >/dev/null 2>&1 || bad=$((bad + 1)); done
 check "no frame under its name is truncated" 0 "$bad"
@@ -64,7 +66,7 @@ changed=$(join <(echo "$before") <(echo "$after") | awk '$2 != $3' | wc -l)
 check "frames written before the kill are not rendered again (mtimes kept)" 0 "$changed"
 check "none of them is missing" "$(echo "$before" | wc -l)" "$(join <(echo "$before") <(echo "$after") | wc -l)"
 first_new=$(grep -o 'job 1 frame [0-9]*' "$tmp/m2.log" | head -1 | awk '{print $4}')
-check "the first frame rendered after the restart is the first unwritten one" "$((n + 1))" "${first_new:-none}"
+check "the first frame rendered after the restart is the first unwritten one" "$gap" "${first_new:-none}"
 wait "$submitter"
 check "submit --wait of the queued job 2 rides through the restart too" 0 $?
 check "job 2 stayed queued and ran after the restart" "state=done" "$(tail -1 "$tmp/s2.out")"
