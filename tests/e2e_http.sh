@@ -71,7 +71,7 @@ idiff -fail 0 -failpercent 0 -warn 0 "$tmp/latest.png" "$tmp/a_0047.png" >"$tmp/
 check "and not the frame before it (the comparison can fail)" 1 "$([ $? -ne 0 ] && echo 1)"
 
 # --- a big frame is shrunk; the preview follows the running job ----------------------------------
-stf submit --frames 1-200 --out "$tmp/b_%04d.exr" --set image.width=960 --set image.height=540 \
+stf submit --frames 1-1000 --out "$tmp/b_%04d.exr" --set image.width=960 --set image.height=540 \
   --set render.spp=1 >/dev/null
 wait_for 30 sh -c "[ \$(curl -s -o /dev/null -w '%{http_code}' $url/api/jobs/2/latest.png) = 200 ]"
 check "a running job's first frame is shown" 0 $?
@@ -102,7 +102,7 @@ def cells(attr):
     return re.findall(r'<td[^>]*>(.*?)</td>', m.group(1), re.S) if m else None
 j1, j2, w = cells('job="1"'), cells('job="2"'), cells('worker="w1"')
 assert j1 and j1[1] == "done" and "2 / 2" in j1[3], j1
-assert j2 and j2[1] == "running" and re.search(r"\d+ / 200", j2[3]) and j2[5] not in ("", "unknown"), j2
+assert j2 and j2[1] == "running" and re.search(r"\d+ / 1000", j2[3]) and j2[5] not in ("", "unknown"), j2
 assert w and w[1] in ("busy", "idle") and int(w[2]) >= 1 and int(w[3]) > 0, w
 assert re.search(r'<figure data-job="2"><img [^>]*src="/api/jobs/2/latest.png\?done=\d+"', d), "no preview of job 2"
 assert re.search(r'<figure data-job="1"><img [^>]*src="/api/jobs/1/latest.png\?done=2"', d), "no preview of job 1"
