@@ -2,6 +2,7 @@
  * (libinih), range checks, --set overrides, the printed defaults and the wire form. */
 #include "common/scene.h"
 #include <assert.h>
+#include <ctype.h>
 #include <errno.h>
 #include <ini.h>
 #include <limits.h>
@@ -10,6 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/stat.h>
 #include "common/args.h"
 #include "common/pset.h"
 #include "common/xalloc.h"
@@ -150,18 +152,67 @@ _Static_assert(NKEYS <= SCENE_MAX_KEYS, "raise SCENE_MAX_KEYS");
 /* origin stamps: a file line is its number, a --set comes after every line, in order. */
 #define ORIGIN_SET 0x40000000u
 
+/* Sections and keys match without regard to case, as INI users expect ([Camera] is [camera]);
+ * the table has no two names that differ only in case. */
 static const s_key *s_find(const char *section, const char *key)
 {
     for (size_t i = 0; i < NKEYS; i++)
-        if (!strcmp(s_keys[i].section, section) && !strcmp(s_keys[i].key, key)) return &s_keys[i];
+        if (!strcasecmp(s_keys[i].section, section) && !strcasecmp(s_keys[i].key, key))
+            return &s_keys[i];
     return NULL;
 }
 
 static int s_known_section(const char *section)
 {
     for (size_t i = 0; i < NKEYS; i++)
-        if (!strcmp(s_keys[i].section, section)) return 1;
+        if (!strcasecmp(s_keys[i].section, section)) return 1;
     return 0;
+}
+
+/* Levenshtein distance between a and b, without regard to case, capped at 99 (names are short). */
+static int s_distance(const char *a, const char *b)
+{
+    size_t n = strlen(a), m = strlen(b);
+    int row[MSG_MAX + 1];
+    if (n >= MSG_MAX || m >= MSG_MAX) return 99;
+    for (size_t j = 0; j <= m; j++) row[j] = (int)j;
+    for (size_t i = 1; i <= n; i++) {
+        int diag = row[0];
+        row[0] = (int)i;
+        for (size_t j = 1; j <= m; j++) {
+            int up = row[j];
+            int cost = tolower((unsigned char)a[i - 1]) != tolower((unsigned char)b[j - 1]);
+            int best = diag + cost;
+            if (up + 1 < best) best = up + 1;
+            if (row[j - 1] + 1 < best) best = row[j - 1] + 1;
+            row[j] = best;
+            diag = up;
+        }
+    }
+    return row[m] < 99 ? row[m] : 99;
+}
+
+/* The known name nearest to what was written: "section.key" when key is given, else a section
+ * name. NULL when nothing is close enough to be a likely typo (a third of the length, at
+ * least 1 edit). */
+static const char *s_suggest(const char *section, const char *key, char *buf, size_t buflen)
+{
+    char want[2 * MSG_MAX];
+    if (key) snprintf(want, sizeof want, "%s.%s", section, key);
+    else snprintf(want, sizeof want, "%s", section);
+    int best = 99;
+    for (size_t i = 0; i < NKEYS; i++) {
+        char name[2 * MSG_MAX];
+        if (key) snprintf(name, sizeof name, "%s.%s", s_keys[i].section, s_keys[i].key);
+        else snprintf(name, sizeof name, "%s", s_keys[i].section);
+        int d = s_distance(want, name);
+        if (d < best) {
+            best = d;
+            snprintf(buf, buflen, "%s", name);
+        }
+    }
+    int limit = (int)strlen(want) / 3;
+    return best <= (limit > 1 ? limit : 1) ? buf : NULL;
 }
 
 /* ---- value parsing: each fills msg and returns -1 on error ---- */
@@ -358,6 +409,7 @@ typedef struct {
     int line;                   /* physical line last handed to libinih */
     int failed;                 /* our first error, at line fail_line */
     int fail_line;
+    int seen[NKEYS];            /* the line that set each key in this text, 0 = not yet */
     char *err;
     size_t errlen;
 } s_parser;
@@ -393,6 +445,16 @@ static char *s_reader(char *str, int num, void *user)
     str[len + 1] = '\0';
     p->pos += len + (p->pos[len] == '\n');
 
+    /* '#' starts a comment as ';' does, also after a value ("fov = 30 # narrow"): libinih
+     * only takes ';' inline. As for ';', the '#' must open the line or follow a blank; no
+     * value can hold one (names allow only A-Z a-z 0-9 . _ -). */
+    for (char *c = str; *c; c++)
+        if (*c == '#' && (c == str || c[-1] == ' ' || c[-1] == '\t')) {
+            c[0] = '\n';
+            c[1] = '\0';
+            break;
+        }
+
     const char *h = str;
     if (p->line == 1 && !strncmp(h, "\xEF\xBB\xBF", 3)) h += 3;     /* libinih skips a BOM */
     h += strspn(h, " \t\r");
@@ -401,7 +463,11 @@ static char *s_reader(char *str, int num, void *user)
         char section[MSG_MAX];
         snprintf(section, sizeof section, "%.*s", (int)(close - h - 1), h + 1);
         if (!s_known_section(section)) {
-            s_fail(p, "unknown section [%s]", section);
+            char near[MSG_MAX];
+            if (s_suggest(section, NULL, near, sizeof near))
+                s_fail(p, "unknown section [%s] (did you mean [%s]?)", section, near);
+            else
+                s_fail(p, "unknown section [%s] (see stf scene --defaults)", section);
             return NULL;
         }
     }
@@ -415,10 +481,20 @@ static int s_handler(void *user, const char *section, const char *key, const cha
     if (p->failed) return 1;
     const s_key *d = s_find(section, key);
     if (!d) {
+        char near[2 * MSG_MAX];
         if (!*section) s_fail(p, "key '%s' outside any section", key);
-        else s_fail(p, "unknown key '%s' in section [%s]", key, section);
+        else if (s_suggest(section, key, near, sizeof near))
+            s_fail(p, "unknown key '%s' in section [%s] (did you mean `%s`?)", key, section, near);
+        else s_fail(p, "unknown key '%s' in section [%s] (see stf scene --defaults)", key, section);
         return 0;
     }
+    /* A key given twice is a mistake whichever value was meant: keeping either would hide it. */
+    int *seen = &p->seen[d - s_keys];
+    if (*seen) {
+        s_fail(p, "%s.%s is set again (first set at line %d)", d->section, d->key, *seen);
+        return 0;
+    }
+    *seen = p->line;
     if (s_apply(d, p->s, value, msg)) {
         s_fail(p, "%s.%s: %s", d->section, d->key, msg);
         return 0;
@@ -454,18 +530,25 @@ int scene_load(scene_t *s, const char *path, char *err, size_t errlen)
         snprintf(err, errlen, "%s: cannot open: %s", path, strerror(errno));
         return -1;
     }
+    struct stat st;
+    if (fstat(fileno(f), &st) == 0 && S_ISDIR(st.st_mode)) {
+        fclose(f);
+        snprintf(err, errlen, "%s: is a directory, not a scene file", path);
+        return -1;
+    }
     size_t len = 0, cap = 4096;
     char *text = xmalloc(cap);
     size_t got;
+    errno = 0;
     while ((got = fread(text + len, 1, cap - len - 1, f)) > 0) {
         len += got;
         if (cap - len - 1 == 0) text = xrealloc(text, cap *= 2);
     }
-    int bad = ferror(f);
+    int bad = ferror(f) ? (errno ? errno : EIO) : 0;
     fclose(f);
     text[len] = '\0';
     int rc = -1;
-    if (bad) snprintf(err, errlen, "%s: read error", path);
+    if (bad) snprintf(err, errlen, "%s: read error: %s", path, strerror(bad));
     else if (strlen(text) != len) snprintf(err, errlen, "%s: contains a NUL byte", path);
     else rc = scene_load_string(s, text, path, err, errlen);
     free(text);
@@ -492,7 +575,18 @@ int scene_set(scene_t *s, const char *assignment, char *err, size_t errlen)
         *dot = '.';
     }
     if (!d) {
-        snprintf(err, errlen, "--set %s: unknown key", key);
+        char near[2 * MSG_MAX];
+        if (dot) {
+            *dot = '\0';
+            const char *hit = s_suggest(key, dot + 1, near, sizeof near);
+            *dot = '.';
+            if (hit) {
+                snprintf(err, errlen, "--set %s: unknown key (did you mean `%s`?)", key, near);
+                return -1;
+            }
+        }
+        snprintf(err, errlen, "--set %s: unknown key (keys are section.key: stf scene --defaults)",
+                 key);
         return -1;
     }
     const char *v0 = eq + 1 + strspn(eq + 1, " \t");

@@ -244,9 +244,9 @@ static void s_expect_load_error(const char *text, const char *suffix)
 static void test_load_errors(void **state)
 {
     (void)state;
-    s_expect_load_error("[image]\nwidth = 10\n[gass]\nk = 3\n", ":3: unknown section [gass]");
-    s_expect_load_error("[gas]\nk = 3\n\n[nothing]\n", ":4: unknown section [nothing]");
-    s_expect_load_error("[gas]\n; comment\nfoo = 1\n", ":3: unknown key 'foo' in section [gas]");
+    s_expect_load_error("[image]\nwidth = 10\n[gass]\nk = 3\n", ":3: unknown section [gass] (did you mean [gas]?)");
+    s_expect_load_error("[gas]\nk = 3\n\n[nothing]\n", ":4: unknown section [nothing] (see stf scene --defaults)");
+    s_expect_load_error("[gas]\n; comment\nfoo = 1\n", ":3: unknown key 'foo' in section [gas] (see stf scene --defaults)");
     s_expect_load_error("width = 3\n", ":1: key 'width' outside any section");
     s_expect_load_error("[gas]\nk2 = 1.2.3\n", ":2: gas.k2: malformed number '1.2.3'");
     s_expect_load_error("[gas]\ntau = 5x\n", ":2: gas.tau: malformed number '5x'");
@@ -257,7 +257,7 @@ static void test_load_errors(void **state)
     s_expect_load_error("[gas]\nk2 = inf\n", ":2: gas.k2: non-finite number 'inf'");
     s_expect_load_error("[gas]\ng = -inf\n", ":2: gas.g: non-finite number '-inf'");
     s_expect_load_error("[gas]\nk2 = 1e999\n", ":2: gas.k2: non-finite number '1e999'");
-    s_expect_load_error("[a]\n", ":1: unknown section [a]");
+    s_expect_load_error("[a]\n", ":1: unknown section [a] (see stf scene --defaults)");
     s_expect_load_error("\n\n\n\n\n[gas]\nk2 = 0\n", ":7: gas.k2: value 0 out of range (1e-12 .. 1e+12)");
     s_expect_load_error("[gas]\nrp = -0.1\n", ":2: gas.rp: value -0.1 out of range (0 .. 1e+06)");
     s_expect_load_error("[gas]\ng = 1\n", ":2: gas.g: value 1 out of range (-0.999 .. 0.999)");
@@ -393,9 +393,16 @@ static void test_set(void **state)
     s_expect_set_error("gas.source=cache", "--set gas.source: unknown value 'cache' (expected dynamics|files)");
     s_expect_set_error("gas.particles=a;b.csv", "--set gas.particles: character 0x3b is not allowed in a path");
     s_expect_set_error("gas.k2=-1", "--set gas.k2: value -1 out of range (1e-12 .. 1e+12)");
-    s_expect_set_error("foo.bar=1", "--set foo.bar: unknown key");
-    s_expect_set_error("gas.foo=1", "--set gas.foo: unknown key");
-    s_expect_set_error("gas=1", "--set gas: unknown key");
+    s_expect_set_error("foo.bar=1",
+                       "--set foo.bar: unknown key (keys are section.key: stf scene --defaults)");
+    s_expect_set_error("gas.foo=1",
+                       "--set gas.foo: unknown key (keys are section.key: stf scene --defaults)");
+    s_expect_set_error("gas=1", "--set gas: unknown key (keys are section.key: stf scene --defaults)");
+    s_expect_set_error("camera.fow=30", "--set camera.fow: unknown key (did you mean `camera.fov`?)");
+    s_expect_set_error("gas.kk2=1", "--set gas.kk2: unknown key (did you mean `gas.k2`?)");
+    /* names match without regard to case, in --set as in files */
+    assert_int_equal(scene_set(&s, "Camera.FOV=33", err, sizeof err), 0);
+    assert_true(s.fov == 33);
     s_expect_set_error("gas.k2", "--set gas.k2: expected section.key=value");
     s_expect_set_error("gas.k2=", "--set gas.k2: empty value");
     s_expect_set_error("gas.k2=inf", "--set gas.k2: non-finite number 'inf'");
@@ -542,8 +549,54 @@ static void test_file_errors(void **state)
     snprintf(want, sizeof want, "%s: contains a NUL byte", path);
     assert_string_equal(err, want);
     assert_int_equal(scene_load(&s, s_dir, err, sizeof err), -1);
-    snprintf(want, sizeof want, "%s: read error", s_dir);
+    snprintf(want, sizeof want, "%s: is a directory, not a scene file", s_dir);
     assert_string_equal(err, want);
+}
+
+/* What a new user writes: repeated keys, '#' comments, capitals, typos. */
+static void test_user_mistakes(void **state)
+{
+    (void)state;
+    /* a repeated key names both lines, also across two headers of one section */
+    s_expect_load_error("[camera]\nfov = 30\n\nfov = 35\n",
+                        ":4: camera.fov is set again (first set at line 2)");
+    s_expect_load_error("[gas]\nk = 3\n[camera]\nfov = 30\n[gas]\nk = 4\n",
+                        ":6: gas.k is set again (first set at line 2)");
+    s_expect_load_error("[Camera]\nfov = 30\n[camera]\nFOV = 31\n",
+                        ":4: camera.fov is set again (first set at line 2)");
+    /* typos get the nearest known name; far-off names point at the list */
+    s_expect_load_error("[camera]\nfow = 30\n",
+                        ":2: unknown key 'fow' in section [camera] (did you mean `camera.fov`?)");
+    s_expect_load_error("[camera]\nlookat = 0, 1, 0\n",
+                        ":2: unknown key 'lookat' in section [camera] (did you mean `camera.look_at`?)");
+    s_expect_load_error("[gas]\nzzzzzz = 1\n",
+                        ":2: unknown key 'zzzzzz' in section [gas] (see stf scene --defaults)");
+    s_expect_load_error("[camra]\n", ":1: unknown section [camra] (did you mean [camera]?)");
+    s_expect_load_error("[xyzzyplugh]\n", ":1: unknown section [xyzzyplugh] (see stf scene --defaults)");
+    /* '#' comments where ';' works; a '#' inside a token is still part of it */
+    s_expect_load_error("[camera]\nfov = 30#narrow\n", ":2: camera.fov: malformed number '30#narrow'");
+
+    const char *path = s_write("user.ini",
+        "# a scene written by hand\n"
+        "[Camera]   # capitals are fine\n"
+        "FOV = 30 # narrow\n"
+        "Position = 1, 2, 3\t# tab before the comment\n"
+        "  # an indented comment\n"
+        "[GAS]\nR = 0.5 ; semicolon comment\nrp = 0.2\n");
+    scene_t s;
+    scene_defaults(&s);
+    char err[512] = "";
+    assert_int_equal(scene_load(&s, path, err, sizeof err), 0);
+    assert_true(s.fov == 30);
+    s_assert_vec(s.cam_pos, 1, 2, 3);
+    assert_true(s.R == 0.5 && s.rp == 0.2);
+    /* the printed form is lowercase and reads back the same */
+    char *ini = scene_to_ini(&s);
+    scene_t back;
+    scene_defaults(&back);
+    assert_int_equal(scene_load_string(&back, ini, "ini", err, sizeof err), 0);
+    s_assert_same(&s, &back);
+    free(ini);
 }
 
 int main(void)
@@ -559,6 +612,7 @@ int main(void)
         cmocka_unit_test(test_validate),
         cmocka_unit_test(test_validate_blames),
         cmocka_unit_test(test_file_errors),
+        cmocka_unit_test(test_user_mistakes),
     };
     return cmocka_run_group_tests(tests, s_setup, s_teardown);
 }
