@@ -2,6 +2,7 @@
  * Every zmq_* result is checked: run-time failures are reported with zmq_strerror, and the
  * calls that can only fail on a programming error (zmq_msg_init/close, zmq_close) abort. */
 #include "common/transport.h"
+#include "common/endpoint.h"
 
 #include <errno.h>
 #include <stdint.h>
@@ -67,6 +68,7 @@ static int s_need_curve(char *err, size_t errlen)
 void *transport_router_bind(void *ctx, const char *endpoint, const transport_opts_t *o, char *err,
                             size_t errlen)
 {
+    if (endpoint_check(endpoint, 1, err, errlen)) return NULL;
     void *sock = zmq_socket(ctx, ZMQ_ROUTER);
     if (!sock) {
         snprintf(err, errlen, "zmq_socket(ROUTER): %s", zmq_strerror(zmq_errno()));
@@ -94,6 +96,7 @@ fail:
 void *transport_dealer_connect(void *ctx, const char *endpoint, const transport_opts_t *o,
                                char *err, size_t errlen)
 {
+    if (endpoint_check(endpoint, 0, err, errlen)) return NULL;
     void *sock = zmq_socket(ctx, ZMQ_DEALER);
     if (!sock) {
         snprintf(err, errlen, "zmq_socket(DEALER): %s", zmq_strerror(zmq_errno()));

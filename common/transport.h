@@ -44,12 +44,13 @@ typedef struct {
 void transport_opts_init(transport_opts_t *o);
 
 /* Creates a ROUTER with ZMQ_ROUTER_MANDATORY, ZMQ_MAXMSGSIZE (o->max_msg) and the options,
- * and binds it to endpoint. Returns the socket, or NULL with a message. */
+ * and binds it to endpoint (which must pass endpoint_check first: nothing is made otherwise).
+ * Returns the socket, or NULL with a message. */
 void *transport_router_bind(void *ctx, const char *endpoint, const transport_opts_t *o, char *err,
                             size_t errlen);
 
-/* Creates a DEALER with ZMQ_MAXMSGSIZE (o->max_msg) and the options, and connects it.
- * Returns the socket, or NULL with a message. */
+/* Creates a DEALER with ZMQ_MAXMSGSIZE (o->max_msg) and the options, and connects it (the
+ * endpoint must pass endpoint_check first). Returns the socket, or NULL with a message. */
 void *transport_dealer_connect(void *ctx, const char *endpoint, const transport_opts_t *o,
                                char *err, size_t errlen);
 

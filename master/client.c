@@ -4,6 +4,7 @@
 #include "master/anim.h"
 #include "common/args.h"
 #include "common/auth.h"
+#include "common/endpoint.h"
 #include "master/cli.h"
 #include "master/json.h"
 #include "common/log.h"
@@ -139,6 +140,7 @@ static const char s_workers_help[] =
 /* Options every client command takes. */
 typedef struct {
     const char *master;
+    int master_from_env;    /* master came from $STF_MASTER, not --master */
     const char *curve_key, *curve_server;   /* key files; CURVE when both are set */
     double timeout;      /* seconds; per request, or in total for wait */
     int timeout_set;
@@ -159,6 +161,7 @@ static void s_opts_init(s_opts *o)
     memset(o, 0, sizeof *o);
     const char *env = getenv("STF_MASTER");
     o->master = env && *env ? env : S_DEFAULT_MASTER;
+    o->master_from_env = env && *env;
     env = getenv("STF_CURVE_KEY");
     o->curve_key = env && *env ? env : NULL;
     env = getenv("STF_CURVE_SERVER");
@@ -201,6 +204,7 @@ static int s_common_arg(s_opts *o, int want_job, int argc, char **argv, int *i, 
                 return -1;
             }
             o->master = v;
+            o->master_from_env = 0;
             return 1;
         }
         char *end;
@@ -266,6 +270,10 @@ static int s_conn_open(s_conn *c, const s_opts *so)
     const char *ep = so->master;
     memset(c, 0, sizeof *c);
     c->ep = ep;
+    if (endpoint_check(ep, 0, err, sizeof err)) {
+        log_error("%s: %s", so->master_from_env ? "$STF_MASTER" : "--master", err);
+        return STF_EXIT_USAGE;
+    }
     auth_keys_t mine, server;
     if (!so->curve_key != !so->curve_server) {
         log_error("--curve-key and --curve-server go together (or $STF_CURVE_KEY and "

@@ -10,6 +10,7 @@
 #include "master/anim.h"
 #include "common/args.h"
 #include "common/auth.h"
+#include "common/endpoint.h"
 #include "master/cli.h"
 #include "master/http.h"
 #include "master/json.h"
@@ -842,6 +843,7 @@ int main(int argc, char **argv)
     long keep_jobs = SCHED_KEEP_FINISHED;
     const char *curve_key = NULL, *curve_allow = NULL, *http_bind = NULL, *http_token = NULL;
     const char *state_path = "stf-master.db", *out_root = ".";
+    char m_err[512];
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int has = i + 1 < argc;
@@ -888,6 +890,10 @@ int main(int argc, char **argv)
     }
     if (http_token && !http_bind) {
         log_error("--http-token needs --http (see stf-master --help)");
+        return STF_EXIT_USAGE;
+    }
+    if (endpoint_check(bind_ep, 1, m_err, sizeof m_err)) {
+        log_error("--bind: %s", m_err);
         return STF_EXIT_USAGE;
     }
 

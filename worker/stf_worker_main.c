@@ -4,6 +4,7 @@
  * pool (worker/pool.c), so heartbeats never wait on a tile. */
 #include "common/args.h"
 #include "common/auth.h"
+#include "common/endpoint.h"
 #include "common/log.h"
 #include "protocol/proto.h"
 #include "common/transport.h"
@@ -513,6 +514,10 @@ static int s_parse(int argc, char **argv, s_opts *o)
             log_error("unknown or incomplete option '%s' (see stf-worker --help)", a);
             return STF_EXIT_USAGE;
         }
+    }
+    if (endpoint_check(o->endpoint, 0, err, sizeof err)) {
+        log_error("--connect: %s", err);
+        return STF_EXIT_USAGE;
     }
     if (!key_path != !server_path) {
         log_error("--curve-key and --curve-server go together (see stf-worker --help)");
