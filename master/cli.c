@@ -5,6 +5,7 @@
 #include "common/log.h"
 #include "common/xalloc.h"
 #include <errno.h>
+#include <fcntl.h>
 #include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -155,7 +156,7 @@ int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, cha
 
 int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen)
 {
-    char path[4096], dir[4096];
+    char path[4096], dir[4096], probe[4200];
     if (cli_frame_path(pattern, frame, path, sizeof path, err, errlen))
         return -1;
     const char *slash = strrchr(path, '/');
@@ -167,10 +168,28 @@ int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen)
     int e = 0;
     if (stat(dir, &st)) e = errno;
     else if (!S_ISDIR(st.st_mode)) e = ENOTDIR;
-    else if (access(dir, W_OK | X_OK)) e = errno;
     else if (stat(path, &st) == 0 && S_ISDIR(st.st_mode)) why = "is a directory";
-    else if (access(path, F_OK) == 0 && access(path, W_OK)) e = errno;
-    if (!e && !why) return 0;
+    if (e || why) goto refused;
+    /* access(W_OK) says yes to root everywhere, and /proc or a read-only mount only refuse
+     * when a file is made: so make one. An existing file is opened for writing (not
+     * truncated); otherwise a probe file is created in the directory and removed. */
+    int fd;
+    if (access(path, F_OK) == 0) {
+        fd = open(path, O_WRONLY | O_NONBLOCK | O_CLOEXEC);
+        if (fd < 0) e = errno;
+        else close(fd);
+    } else {
+        snprintf(probe, sizeof probe, "%s/.stf-probe-XXXXXX", dir);
+        fd = mkstemp(probe);
+        if (fd < 0) {
+            e = errno;
+        } else {
+            close(fd);
+            if (unlink(probe)) e = errno;
+        }
+    }
+    if (!e) return 0;
+refused:
     snprintf(err, errlen, "%s: cannot write: %s", path, why ? why : strerror(e));
     return -1;
 }

@@ -50,8 +50,10 @@ int cli_format_path(const char *pattern, int frame, char *out, size_t outlen, ch
 int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, char *err, size_t errlen);
 
 /* Checks, before any work, that frame's file can be written: its directories are created (as
- * cli_frame_path does) and the last one must be writable, and the file, if it exists, too.
- * Returns 0 or -1 with "PATH: cannot write: why". */
+ * cli_frame_path does), an existing file must open for writing, and otherwise a probe file
+ * must be creatable (and is removed) in its directory: so /proc, read-only mounts and root's
+ * access() answers are all caught. The one check stf render, stf particles and the master's
+ * SUBMIT make. Returns 0 or -1 with "PATH: cannot write: why". */
 int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen);
 
 /* A one-process job from its options: cli_scene_build, cli_check_job, and with gas.source =

@@ -71,6 +71,7 @@ static const char s_render_usage[] =
     "                   taskset, cgroups or Slurm allow); any N gives identical pixels\n"
     "  --progress       show progress on stderr even when it is not a terminal\n"
     "  --quiet          no per-frame summary lines\n"
+    "  --help           this text\n"
     "\n"
     "Scene keys: stf scene --defaults.\n"
     "\n"
@@ -185,6 +186,20 @@ usage_err:
     return rc;
 }
 
+static const char s_particles_usage[] =
+    "usage: stf particles [SCENE.ini] --out PATTERN [options]\n"
+    "\n"
+    "Writes each frame's 4D particle set as CSV (id,x,y,z,t) or binary PLY, by the extension\n"
+    "of PATTERN (e.g. out/p_%04d.ply).\n"
+    "\n"
+    "options:\n"
+    "  --out PATTERN    output path with a printf frame number (.csv or .ply), required\n"
+    "  --frames A-B     frame range (default: anim.first-anim.last of the scene); N = one frame\n"
+    "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
+    "  --help           this text\n"
+    "\n"
+    "exit codes: 0 written, 1 I/O error (e.g. unwritable output), 2 bad command line or scene.\n";
+
 static int s_cmd_particles(int argc, char **argv)
 {
     char err[1024];
@@ -198,15 +213,13 @@ static int s_cmd_particles(int argc, char **argv)
         if (r > 0) continue;
         if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
             pattern = argv[++i];
-        } else if (strcmp(argv[i], "--help") == 0) {
-            fputs("usage: stf particles [SCENE.ini] [--frames A-B] --out PATTERN [--set k=v]...\n"
-                  "Writes each frame's 4D particle set as CSV (id,x,y,z,t) or binary PLY, by the\n"
-                  "extension of PATTERN (e.g. out/p_%04d.ply). Exit codes: 0 ok, 1 I/O error, 2 usage.\n",
-                  stdout);
+        } else if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
+            fputs(s_particles_usage, stdout);
             cli_scene_opts_free(&so);
             return STF_EXIT_OK;
         } else {
-            snprintf(err, sizeof err, "particles: unknown option '%s'", argv[i]);
+            snprintf(err, sizeof err, "particles: unknown option '%s' (see stf particles --help)",
+                     argv[i]);
             goto usage_err;
         }
     }
@@ -234,10 +247,35 @@ usage_err:
     return rc;
 }
 
+static const char s_scene_usage[] =
+    "usage: stf scene --defaults\n"
+    "       stf scene [SCENE.ini] [--set KEY=VALUE]... [--frames A-B]\n"
+    "\n"
+    "--defaults prints every scene key with its default, range and meaning, as a valid INI\n"
+    "file. Otherwise prints the resolved scene (defaults, then SCENE.ini, then every --set) as\n"
+    "INI, after the checks a job makes; --frames is checked against the scene too.\n"
+    "\n"
+    "options:\n"
+    "  --defaults       every key, its default and meaning\n"
+    "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
+    "  --frames A-B     a frame range to check (A-B or N)\n"
+    "  --help           this text\n"
+    "\n"
+    "exit codes: 0 printed, 2 bad command line or scene.\n";
+
 static int s_cmd_scene(int argc, char **argv)
 {
     char err[1024];
+    for (int i = 1; i < argc; i++)
+        if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
+            fputs(s_scene_usage, stdout);
+            return STF_EXIT_OK;
+        }
     if (argc >= 2 && strcmp(argv[1], "--defaults") == 0) {
+        if (argc > 2) {
+            log_error("scene: --defaults takes no other arguments (see stf scene --help)");
+            return STF_EXIT_USAGE;
+        }
         scene_print_defaults(stdout);
         return STF_EXIT_OK;
     }
@@ -245,7 +283,8 @@ static int s_cmd_scene(int argc, char **argv)
     cli_scene_opts_init(&so, argc);
     for (int i = 1; i < argc; i++) {
         int r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);
-        if (r == 0) snprintf(err, sizeof err, "scene: unknown option '%s'", argv[i]);
+        if (r == 0)
+            snprintf(err, sizeof err, "scene: unknown option '%s' (see stf scene --help)", argv[i]);
         if (r <= 0) {
             log_error("%s", err);
             cli_scene_opts_free(&so);
@@ -272,7 +311,8 @@ static int s_cmd_keygen(int argc, char **argv)
     char err[1024];
     if (argc == 2 && (strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0)) {
         puts("usage: stf keygen FILE\n\nWrites a new CURVE key pair to FILE (mode 0600) and its public key to\n"
-             "FILE.pub; neither may exist. Exit codes: 0 written, 1 cannot write, 2 usage.");
+             "FILE.pub; neither may exist.\n\noptions:\n  --help           this text\n\n"
+             "exit codes: 0 written, 1 cannot write, 2 usage.");
         return STF_EXIT_OK;
     }
     if (argc != 2 || argv[1][0] == '-') {

@@ -61,6 +61,7 @@ static const char s_usage[] =
     "  --http-token FILE   every HTTP request must carry \"Authorization: Bearer TOKEN\", TOKEN\n"
     "                      the first line of FILE (16..256 printable characters, mode 0600)\n"
     "  --verbose           debug messages\n"
+    "  --help              this text\n"
     "SIGINT/SIGTERM stop the master cleanly; so does SIGKILL, as far as the state goes.\n"
     "Exit codes: 0 stopped by a signal, 1 runtime failure (e.g. cannot bind, a state file that\n"
     "is not ours, corrupt, newer or in use), 2 usage (also a bad key or allow file, a\n"

@@ -46,6 +46,7 @@ static void s_usage(FILE *out)
           "  eq3  [--set k=v]...       eq. 3 against the analytic transmittance over R and rp\n"
           "  dyn  [--ref-dt DT] [--set k=v]...  trajectory error against dynamics.dt and the\n"
           "        observed order, against a run at dt = DT (default 1e-5)\n"
+          "  --help              this text (also after any COMMAND)\n"
           "\n"
           "exit codes: 0 success, 1 runtime failure (I/O), 2 bad command line or scene\n",
           out);
@@ -837,6 +838,12 @@ int main(int argc, char **argv)
     const char *cmd = argv[1];
     int n = argc - 2;
     char **rest = argv + 2;
+    /* One text documents every command's options: COMMAND --help prints it. */
+    for (int i = 0; i < n; i++)
+        if (strcmp(rest[i], "--help") == 0 || strcmp(rest[i], "-h") == 0) {
+            s_usage(stdout);
+            return 0;
+        }
     if (strcmp(cmd, "render") == 0) return s_cmd_render(n, rest);
     if (strcmp(cmd, "compare") == 0) return s_cmd_compare(n, rest);
     if (strcmp(cmd, "flicker") == 0) return s_cmd_flicker(n, rest);
