@@ -16,11 +16,12 @@ typedef struct {
     double seconds;         /* render time of the frame */
     const char *scene_name;
     int exr_half;           /* .exr only: 1 = half, 0 = float */
+    const char *scene_hash; /* scene_hash of the scene, or NULL */
 } image_meta_t;
 
 /* Writes a w x h linear float RGBA image (row-major, top row first, alpha associated as in
  * EXR). meta may be NULL, else it is stored as "stf:frame", "stf:spp", "stf:history",
- * "stf:seconds", "stf:scene" (typed in .exr, decimal text chunks in .png). .exr keeps linear
+ * "stf:seconds", "stf:scene", "stf:scene_hash" (typed in .exr, decimal text chunks in .png). .exr keeps linear
  * values; .png un-premultiplies, encodes sRGB and quantizes to 8 bits (clamping to [0,1]). The file
  * is written under a temporary name in the same directory, fsync'd and renamed into place (the
  * directory fsync'd too), so the final name never holds a partial frame, even after a crash. Returns 0 if OK, -1 with a one-line message "PATH: why" in
@@ -51,6 +52,12 @@ int image_downscale(int w, int h, const float *rgba, int max_edge, int *ow, int 
  * message. */
 int image_png_memory(int w, int h, const float *rgba, unsigned char **png, size_t *len,
                      char *err, size_t errlen);
+
+/* Reads the text metadata attribute name (e.g. "stf:scene") of the file at path into out.
+ * Returns 0 if OK, -1 with a message if the file is unreadable, has no such text attribute, or
+ * it does not fit in outlen bytes. */
+int image_read_meta_str(const char *path, const char *name, char *out, size_t outlen, char *err,
+                        size_t errlen);
 
 #ifdef __cplusplus
 }

@@ -17,6 +17,7 @@ extern "C" {
 #include <algorithm>
 #include <atomic>
 #include <cctype>
+#include <cstring>
 #include <cerrno>
 #include <climits>
 #include <cstdlib>
@@ -193,6 +194,7 @@ int s_write(const char *path, int w, int h, const float *rgba, const image_meta_
         else
             spec.attribute("stf:seconds", (float)meta->seconds);
         if (meta->scene_name) spec.attribute("stf:scene", meta->scene_name);
+        if (meta->scene_hash) spec.attribute("stf:scene_hash", meta->scene_hash);
     }
 
     /* The writer is chosen by format name because the temporary name has no image extension. */
@@ -393,6 +395,25 @@ int s_png_memory(int w, int h, const float *rgba, unsigned char **png, size_t *l
     return 0;
 }
 
+int s_read_meta_str(const char *path, const char *name, char *out, size_t outlen, char *err,
+                    size_t errlen)
+{
+    auto in = s_open(path, err, errlen);
+    if (!in) return -1;
+    const ParamValue *p = in->spec().find_attribute(name);
+    if (!p || p->type() != TypeString || p->nvalues() != 1) {
+        s_error(err, errlen, path, std::string("no text attribute \"") + name + "\"");
+        return -1;
+    }
+    std::string text = p->get_string();
+    if (text.size() >= outlen) {
+        s_error(err, errlen, path, std::string("attribute \"") + name + "\" is too long");
+        return -1;
+    }
+    std::memcpy(out, text.c_str(), text.size() + 1);
+    return 0;
+}
+
 } // namespace
 
 extern "C" int image_downscale(int w, int h, const float *rgba, int max_edge, int *ow, int *oh,
@@ -425,6 +446,23 @@ extern "C" int image_png_memory(int w, int h, const float *rgba, unsigned char *
         s_error(err, errlen, "PNG in memory", std::string("OpenImageIO exception: ") + e.what());
     } catch (...) {
         s_error(err, errlen, "PNG in memory", "unknown exception in OpenImageIO");
+    }
+    return -1;
+}
+
+extern "C" int image_read_meta_str(const char *path, const char *name, char *out, size_t outlen,
+                                   char *err, size_t errlen)
+{
+    try {
+        if (!path || !name || !out || outlen == 0) {
+            s_error(err, errlen, path, "null argument");
+            return -1;
+        }
+        return s_read_meta_str(path, name, out, outlen, err, errlen);
+    } catch (const std::exception &e) {
+        s_error(err, errlen, path, std::string("OpenImageIO exception: ") + e.what());
+    } catch (...) {
+        s_error(err, errlen, path, "unknown exception in OpenImageIO");
     }
     return -1;
 }

@@ -7,6 +7,7 @@
 #include <ini.h>
 #include <limits.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
@@ -781,4 +782,20 @@ void scene_print_defaults(FILE *out)
 char *scene_to_ini(const scene_t *s)
 {
     return s_format(s, 0);
+}
+
+void scene_hash(const scene_t *s, char out[SCENE_HASH_LEN + 1])
+{
+    /* The frame range is the job's, not the picture's: a longer animation of the same scene
+     * has the same frames. */
+    scene_t c = *s;
+    c.first = c.last = 0;
+    char *text = s_format(&c, 0);
+    uint64_t h = 0xcbf29ce484222325ull;     /* FNV-1a, 64 bits */
+    for (const unsigned char *p = (const unsigned char *)text; *p; p++) {
+        h ^= *p;
+        h *= 0x100000001b3ull;
+    }
+    free(text);
+    snprintf(out, SCENE_HASH_LEN + 1, "%016llx", (unsigned long long)h);
 }

@@ -137,6 +137,13 @@ void scene_print_defaults(FILE *out);
 /* Writes the current values of every key as INI text into a malloc'd string (the wire form of
  * a scene: workers parse it with scene_load_string). */
 char *scene_to_ini(const scene_t *s);
+
+#define SCENE_HASH_LEN 16
+
+/* A hash of everything in s that shapes its frames (its canonical INI text with anim.first and
+ * anim.last left out), as 16 hex digits: frames carry it as "stf:scene_hash", so that a frame
+ * on disk can be known to be this scene's, whatever its name. */
+void scene_hash(const scene_t *s, char out[SCENE_HASH_LEN + 1]);
 int scene_load_string(scene_t *s, const char *text, const char *name, char *err, size_t errlen);
 
 #endif

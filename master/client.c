@@ -32,7 +32,8 @@
 static const char s_common_help[] =
     "common options:\n"
     "  --master EP      master endpoint (default: $STF_MASTER, then " S_DEFAULT_MASTER ")\n"
-    "  --json           print JSON instead of key=value lines\n"
+    "  --json           print JSON instead of key=value lines; an error is then also one\n"
+    "                   object on stdout, {\"error\":MESSAGE,\"exit\":N}, besides stderr\n"
     "  --curve-key FILE    CURVE: this client's key pair (stf keygen FILE; default\n"
     "                      $STF_CURVE_KEY), listed in the master's --curve-allow\n"
     "  --curve-server FILE the master's public key file (default $STF_CURVE_SERVER)\n"
@@ -47,7 +48,7 @@ static const char s_exit_help[] =
     "  3  the job failed (wait, submit --wait)\n"
     "  4  the job was cancelled (wait, submit --wait)\n"
     "  5  no reply from the master within the timeout (wait: or the job did not end in time)\n"
-    "  6  unknown job id\n";
+    "  6  unknown job id (\"unknown job ID\")\n";
 
 static const char s_submit_help[] =
     "usage: stf submit [SCENE.ini] [options]\n"
@@ -63,32 +64,44 @@ static const char s_submit_help[] =
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
     "  --priority N     higher runs first, FIFO within a priority (default 0)\n"
     "  --wait           then poll the job every 0.25 s until it ends and print state=STATE\n"
-    "                   (and message=... if it failed); with --json a second JSON line;\n"
-    "                   through a restart of the master, as stf wait does; when stderr is a\n"
+    "                   (and message=... if it failed), through a restart of the master, as\n"
+    "                   stf wait does; with --json one document at the end,\n"
+    "                   {\"job\":ID,\"state\":STATE,\"message\":...,\"exit\":N}; when stderr is a\n"
     "                   terminal, a progress line there (frames done/total, tiles per second,\n"
     "                   ETA) is redrawn in place meanwhile\n"
+    "  --skip-existing  the master leaves out each frame whose file exists and was written for\n"
+    "                   this scene (stf:scene, stf:spp and stf:scene_hash in its metadata)\n"
+    "  --check          check everything that can be checked here (scene, frames, output\n"
+    "                   pattern, endpoint, key files) and print what would be sent, without\n"
+    "                   contacting a master; exit 0 or the exit code the submit would have\n"
     "  --timeout S      seconds to wait for each reply (default 10)\n";
 
 static const char s_status_help[] =
     "usage: stf status [JOB] [options]\n"
     "\n"
     "Prints each job (or only JOB) as key=value lines, a blank line between jobs:\n"
-    "  id state(queued|running|done|failed|cancelled) frames_done frames_total frame\n"
-    "  tiles_done tiles_total (of the current frame) tiles_inflight (of the frames in flight)\n"
-    "  workers eta (seconds or unknown) priority output message\n"
-    "Control characters in values are printed as spaces, so each key is one line.\n"
-    "--json prints an object for JOB, else an array (eta null when unknown).\n"
+    "  id state(queued|running|done|failed|cancelled) scene (its name) frames (A-B)\n"
+    "  frames_done frames_total frame tiles_done tiles_total (of the current frame)\n"
+    "  tiles_inflight (of the frames in flight) workers eta (seconds or unknown)\n"
+    "  submitted started ended (UTC, ISO 8601; empty until then) elapsed (seconds from start\n"
+    "  to end, or to now while running; empty if not started) priority output message\n"
+    "Control characters in values are printed as spaces, so each key is one line. With no\n"
+    "job to list it says so on stderr (exit 0). --json prints an object for JOB, else an\n"
+    "array (eta, started, ended and elapsed null when unknown).\n"
     "\n"
     "options:\n"
+    "  --state STATE    list only jobs in STATE: queued, running, done, failed, cancelled,\n"
+    "                   or ended (done, failed or cancelled)\n"
+    "  --last N         list only the N most recent (highest id) of those, in id order\n"
     "  --timeout S      seconds to wait for the reply (default 10)\n";
 
 static const char s_wait_help[] =
     "usage: stf wait JOB [options]\n"
     "\n"
     "Polls JOB every 0.25 s until it ends, then prints state=STATE (and message=... if it\n"
-    "failed); --json prints {\"job\":ID,\"state\":STATE,\"message\":...}. Meanwhile, when\n"
-    "stderr is a terminal, one progress line there is redrawn in place: frames done/total, the\n"
-    "current frame's tiles, tiles per second and ETA (no carriage returns when it is not).\n"
+    "failed); --json prints {\"job\":ID,\"state\":STATE,\"message\":...,\"exit\":N}. Meanwhile,\n"
+    "when stderr is a terminal, one progress line there is redrawn in place: frames done/total,\n"
+    "the current frame's tiles, tiles per second and ETA (no carriage returns when it is not).\n"
     "\n"
     "options:\n"
     "  --timeout S      give up after S seconds in total, exit 5 (default: wait as long as the\n"
@@ -147,7 +160,15 @@ typedef struct {
     int json;
     int help;
     uint64_t job;        /* positional JOB; 0 = none */
+    int state;           /* status --state: a PROTO_JOB_* state, S_STATE_ENDED, or -1 = all */
+    long last;           /* status --last N; 0 = all */
 } s_opts;
+
+#define S_STATE_ENDED PROTO_JOB_END
+
+/* What --json must still answer at exit: set once a JSON document is on stdout. */
+static int s_json_printed;
+static uint64_t s_json_job;     /* the job an error concerns, 0 = none */
 
 /* One DEALER connection to the master for the whole command. */
 typedef struct {
@@ -167,6 +188,7 @@ static void s_opts_init(s_opts *o)
     env = getenv("STF_CURVE_SERVER");
     o->curve_server = env && *env ? env : NULL;
     o->timeout = S_DEFAULT_TIMEOUT;
+    o->state = -1;
 }
 
 /* Consumes argv[*i] if it is a common option or (when want_job) the positional JOB.
@@ -264,27 +286,39 @@ static void s_conn_close(s_conn *c)
  * that gives up must not hang on exit waiting to deliver a request nobody reads. Returns 0,
  * STF_EXIT_USAGE for a malformed endpoint or bad key files, or STF_EXIT_FAIL; the error is
  * logged. */
+/* The checks made before connecting: the endpoint, and the key files (read into mine and
+ * server when not NULL). Returns 0 or STF_EXIT_USAGE, logged. */
+static int s_conn_check(const s_opts *so, auth_keys_t *mine, auth_keys_t *server)
+{
+    char err[512];
+    auth_keys_t m, sv;
+    if (endpoint_check(so->master, 0, err, sizeof err)) {
+        log_error("%s: %s", so->master_from_env ? "$STF_MASTER" : "--master", err);
+        return STF_EXIT_USAGE;
+    }
+    if (!so->curve_key != !so->curve_server) {
+        log_error("--curve-key and --curve-server go together (or $STF_CURVE_KEY and "
+                  "$STF_CURVE_SERVER)");
+        return STF_EXIT_USAGE;
+    }
+    if (so->curve_key && (auth_read_keys(so->curve_key, 1, mine ? mine : &m, err, sizeof err) ||
+                          auth_read_keys(so->curve_server, 0, server ? server : &sv, err,
+                                         sizeof err))) {
+        log_error("%s", err);
+        return STF_EXIT_USAGE;
+    }
+    return 0;
+}
+
 static int s_conn_open(s_conn *c, const s_opts *so)
 {
     char err[512];
     const char *ep = so->master;
     memset(c, 0, sizeof *c);
     c->ep = ep;
-    if (endpoint_check(ep, 0, err, sizeof err)) {
-        log_error("%s: %s", so->master_from_env ? "$STF_MASTER" : "--master", err);
-        return STF_EXIT_USAGE;
-    }
     auth_keys_t mine, server;
-    if (!so->curve_key != !so->curve_server) {
-        log_error("--curve-key and --curve-server go together (or $STF_CURVE_KEY and "
-                  "$STF_CURVE_SERVER)");
-        return STF_EXIT_USAGE;
-    }
-    if (so->curve_key && (auth_read_keys(so->curve_key, 1, &mine, err, sizeof err) ||
-                          auth_read_keys(so->curve_server, 0, &server, err, sizeof err))) {
-        log_error("%s", err);
-        return STF_EXIT_USAGE;
-    }
+    int rc = s_conn_check(so, &mine, &server);
+    if (rc) return rc;
     if (!(c->ctx = zmq_ctx_new())) {
         log_error("zmq_ctx_new: %s", zmq_strerror(zmq_errno()));
         return STF_EXIT_FAIL;
@@ -377,7 +411,8 @@ static void s_kv_str(FILE *f, const char *key, const char *v)
 static void s_log_master(const char *what, const char *message)
 {
     char *flat = s_flat(message);
-    log_error("%s: %s", what, flat);
+    if (!what) log_error("%s", flat);
+    else log_error("%s: %s", what, flat);
     free(flat);
 }
 
@@ -411,7 +446,9 @@ static int s_call(s_conn *c, const proto_buf_t *req, double timeout, int want, p
             log_error("bad ERROR reply from %s: %s", c->ep, err);
             return STF_EXIT_FAIL;
         }
-        s_log_master("master", r.message[0] ? r.message : "request refused");
+        /* "unknown job N" reads the same from every command, with no "master:" before it. */
+        if (r.status == PROTO_ST_NOTFOUND && r.message[0]) s_log_master(NULL, r.message);
+        else s_log_master("master", r.message[0] ? r.message : "request refused");
         rc = s_status_exit(r.status);
         proto_reply_free(&r);
         return rc;
@@ -425,14 +462,27 @@ static int s_call(s_conn *c, const proto_buf_t *req, double timeout, int want, p
 
 static void s_print_job(const proto_job_info_t *j, int json)
 {
+    char iso[64];
+    double elapsed = json_job_elapsed(j);
     if (json) {
         json_job(stdout, j);
         return;
     }
-    printf("id=%llu\nstate=%s\nframes_done=%u\nframes_total=%u\nframe=%d\ntiles_done=%u\n"
+    printf("id=%llu\nstate=%s\n", (unsigned long long)j->id, proto_job_state_name(j->state));
+    s_kv_str(stdout, "scene", j->scene ? j->scene : "");
+    printf("frames=%d-%d\nframes_done=%u\nframes_total=%u\nframe=%d\ntiles_done=%u\n"
            "tiles_total=%u\ntiles_inflight=%u\nworkers=%u\n",
-           (unsigned long long)j->id, proto_job_state_name(j->state), j->frames_done, j->frames_total,
+           j->first, j->last, j->frames_done, j->frames_total,
            j->frame, j->tiles_done, j->tiles_total, j->tiles_inflight, j->workers);
+    static const char *const names[3] = {"submitted", "started", "ended"};
+    const double times[3] = {j->submitted, j->started, j->ended};
+    for (int k = 0; k < 3; k++) {
+        iso[0] = '\0';
+        if (times[k] > 0) json_iso_time(times[k], iso, sizeof iso);
+        printf("%s=%s\n", names[k], iso);
+    }
+    if (elapsed >= 0) printf("elapsed=%.1f\n", elapsed);
+    else fputs("elapsed=\n", stdout);
     if (j->eta >= 0) printf("eta=%.1f\n", j->eta);
     else fputs("eta=unknown\n", stdout);
     printf("priority=%d\n", j->priority);
@@ -456,23 +506,31 @@ static void s_print_worker(const proto_worker_info_t *w, int json)
 /* Prints the end of a waited-for job and maps its state to the exit code. */
 static int s_print_end(const proto_job_info_t *j, int json)
 {
+    int rc = j->state == PROTO_JOB_FAILED      ? STF_EXIT_JOB_FAILED
+             : j->state == PROTO_JOB_CANCELLED ? STF_EXIT_JOB_CANCELLED
+                                               : STF_EXIT_OK;
+    if (j->state == PROTO_JOB_FAILED) {
+        char what[64];
+        snprintf(what, sizeof what, "job %llu failed", (unsigned long long)j->id);
+        s_log_master(what, j->message);
+    }
     if (json) {
+        /* One document: the error and the exit code are in it, not in a second one. */
         printf("{\"job\":%llu,\"state\":\"%s\",\"message\":", (unsigned long long)j->id,
                proto_job_state_name(j->state));
         json_str(stdout, j->message);
-        fputs("}\n", stdout);
+        if (j->state == PROTO_JOB_FAILED) {
+            fputs(",\"error\":", stdout);
+            json_str(stdout, log_first_error());
+        }
+        printf(",\"exit\":%d}\n", rc);
+        s_json_printed = 1;
     } else {
         printf("state=%s\n", proto_job_state_name(j->state));
         if (j->state == PROTO_JOB_FAILED) s_kv_str(stdout, "message", j->message);
     }
     fflush(stdout);
-    if (j->state == PROTO_JOB_FAILED) {
-        char what[64];
-        snprintf(what, sizeof what, "job %llu failed", (unsigned long long)j->id);
-        s_log_master(what, j->message);
-        return STF_EXIT_JOB_FAILED;
-    }
-    return j->state == PROTO_JOB_CANCELLED ? STF_EXIT_JOB_CANCELLED : STF_EXIT_OK;
+    return rc;
 }
 
 /* ---- requests ---- */
@@ -500,7 +558,7 @@ static int s_get_status(s_conn *c, uint64_t job, double timeout, proto_status_re
     }
     if (job && (out->count != 1 || out->jobs[0].id != job)) {
         proto_status_reply_free(out);
-        log_error("job %llu not found", (unsigned long long)job);
+        log_error("unknown job %llu", (unsigned long long)job);
         rc = STF_EXIT_NOT_FOUND;
     }
 out:
@@ -648,7 +706,8 @@ static int s_cmd_submit(int argc, char **argv)
     cli_scene_opts_init(&so, argc);
     const char *pattern = "out/frame_%04d.exr";
     long priority = 0;
-    int wait = 0, rc = STF_EXIT_USAGE;
+    int wait = 0, check = 0, rc = STF_EXIT_USAGE;
+    uint32_t flags = 0;
     char *ini = NULL, *out = NULL;
     proto_buf_t req, rep;
     proto_buf_init(&req);
@@ -668,6 +727,10 @@ static int s_cmd_submit(int argc, char **argv)
             }
         } else if (strcmp(argv[i], "--wait") == 0) {
             wait = 1;
+        } else if (strcmp(argv[i], "--check") == 0) {
+            check = 1;
+        } else if (strcmp(argv[i], "--skip-existing") == 0) {
+            flags |= PROTO_SUBMIT_SKIP_EXISTING;
         } else {
             snprintf(err, sizeof err, "unknown option or missing value '%s'", argv[i]);
             goto usage;
@@ -708,11 +771,31 @@ static int s_cmd_submit(int argc, char **argv)
         }
     }
     ini = scene_to_ini(&s);
-    proto_submit_t m = {ini, first, last, out, (int32_t)priority, NULL};
+    proto_submit_t m = {ini, first, last, out, (int32_t)priority, flags, NULL};
     int e = proto_encode_submit(&req, &m);
     if (e) {
         snprintf(err, sizeof err, "cannot encode the job: %s", proto_strerror(e));
         goto usage;
+    }
+    if (check) {
+        if ((rc = s_conn_check(&o, NULL, NULL))) goto done;
+        if (o.json) {
+            printf("{\"check\":\"ok\",\"scene\":");
+            json_str(stdout, s.name);
+            printf(",\"first\":%d,\"last\":%d,\"output\":", first, last);
+            json_str(stdout, out);
+            fputs(",\"master\":", stdout);
+            json_str(stdout, o.master);
+            printf(",\"bytes\":%zu}\n", req.len);
+            s_json_printed = 1;
+        } else {
+            printf("check=ok\nscene=%s\nframes=%d-%d\n", s.name, first, last);
+            s_kv_str(stdout, "output", out);
+            s_kv_str(stdout, "master", o.master);
+            printf("bytes=%zu\n", req.len);
+        }
+        rc = STF_EXIT_OK;
+        goto done;
     }
     if ((rc = s_conn_open(&c, &o))) goto done;
     if ((rc = s_call(&c, &req, o.timeout, PROTO_SUBMIT_REPLY, &rep))) goto done;
@@ -730,8 +813,11 @@ static int s_cmd_submit(int argc, char **argv)
         goto done;
     }
     proto_reply_free(&r);
-    if (o.json) printf("{\"job\":%llu}\n", (unsigned long long)job);
-    else printf("job=%llu\n", (unsigned long long)job);
+    /* --wait --json prints one document, at the end (s_print_end), with the job in it. */
+    if (o.json && !wait) printf("{\"job\":%llu}\n", (unsigned long long)job);
+    else if (!o.json) printf("job=%llu\n", (unsigned long long)job);
+    s_json_printed = o.json && !wait;
+    s_json_job = job;
     fflush(stdout);
     rc = wait ? s_wait_job(&c, job, o.timeout, 0, o.json) : STF_EXIT_OK;
     goto done;
@@ -747,6 +833,41 @@ done:
     return rc;
 }
 
+/* status's own options, --state and --last: returns 1 if consumed, 0 if not ours, -1. */
+static int s_status_arg(s_opts *o, int argc, char **argv, int *i, char *err, size_t errlen)
+{
+    const char *a = argv[*i];
+    if (strcmp(a, "--state") && strcmp(a, "--last")) return 0;
+    if (*i + 1 >= argc) {
+        snprintf(err, errlen, "%s needs a value", a);
+        return -1;
+    }
+    const char *v = argv[++*i];
+    if (a[2] == 'l') {
+        if (args_parse_int(v, 1, LONG_MAX, &o->last)) {
+            snprintf(err, errlen, "--last %s: expected a positive integer", v);
+            return -1;
+        }
+        return 1;
+    }
+    static const char *const names[] = {"queued", "running", "done", "failed", "cancelled", "ended"};
+    for (int k = 0; k < 6; k++)
+        if (strcmp(v, names[k]) == 0) {
+            o->state = k == 5 ? S_STATE_ENDED : k;
+            return 1;
+        }
+    snprintf(err, errlen, "--state %s: expected queued, running, done, failed, cancelled or ended", v);
+    return -1;
+}
+
+static int s_state_matches(int32_t state, int want)
+{
+    if (want < 0) return 1;
+    if (want == S_STATE_ENDED)
+        return state == PROTO_JOB_DONE || state == PROTO_JOB_FAILED || state == PROTO_JOB_CANCELLED;
+    return state == want;
+}
+
 /* Parses the options of status, wait, cancel and workers (all: common options + JOB).
  * Returns -1 to go on, else the exit code (help printed, or a usage error logged). */
 static int s_simple_args(const char *cmd, const char *help, int want_job, int need_job,
@@ -754,8 +875,10 @@ static int s_simple_args(const char *cmd, const char *help, int want_job, int ne
 {
     char err[512];
     s_opts_init(o);
+    int status = strcmp(cmd, "status") == 0;
     for (int i = 1; i < argc; i++) {
         int r = s_common_arg(o, want_job, argc, argv, &i, err, sizeof err);
+        if (r == 0 && status) r = s_status_arg(o, argc, argv, &i, err, sizeof err);
         if (r == 0) snprintf(err, sizeof err, "unknown option '%s'", argv[i]);
         if (r <= 0) return s_usage_error(cmd, err);
     }
@@ -764,6 +887,7 @@ static int s_simple_args(const char *cmd, const char *help, int want_job, int ne
         return STF_EXIT_OK;
     }
     if (need_job && !o->job) return s_usage_error(cmd, "JOB is required");
+    s_json_job = o->job;
     return -1;
 }
 
@@ -778,12 +902,31 @@ static int s_cmd_status(int argc, char **argv)
     rc = s_get_status(&c, o.job, o.timeout, &st);
     s_conn_close(&c);
     if (rc) return rc;
+    if (o.job && (o.state >= 0 || o.last)) {
+        proto_status_reply_free(&st);
+        return s_usage_error("status", "--state and --last filter the list; not with JOB");
+    }
+    /* The filters: the jobs in the state, then the last N of them (ids grow with time). */
+    uint32_t from = 0, n = 0;
+    for (uint32_t k = 0; k < st.count; k++) n += s_state_matches(st.jobs[k].state, o.state);
+    uint32_t skip = o.last > 0 && (uint32_t)o.last < n ? n - (uint32_t)o.last : 0;
+    for (; from < st.count && skip; from++) skip -= s_state_matches(st.jobs[from].state, o.state);
     if (o.json && !o.job) fputc('[', stdout);
-    for (uint32_t k = 0; k < st.count; k++) {
-        if (k) fputs(o.json ? "," : "\n", stdout);
+    int shown = 0;
+    for (uint32_t k = from; k < st.count; k++) {
+        if (!s_state_matches(st.jobs[k].state, o.state)) continue;
+        if (shown++) fputs(o.json ? "," : "\n", stdout);
         s_print_job(&st.jobs[k], o.json);
     }
     if (o.json) fputs(o.job ? "\n" : "]\n", stdout);
+    s_json_printed = o.json;
+    if (!shown && !o.json) {
+        if (o.state >= 0)
+            fprintf(stderr, "stf: no %s jobs on %s\n",
+                    o.state == S_STATE_ENDED ? "ended" : proto_job_state_name(o.state), o.master);
+        else
+            fprintf(stderr, "stf: no jobs on %s\n", o.master);
+    }
     proto_status_reply_free(&st);
     return STF_EXIT_OK;
 }
@@ -828,8 +971,9 @@ static int s_cmd_cancel(int argc, char **argv)
             printf("{\"job\":%llu,\"state\":\"cancelled\"}\n", (unsigned long long)o.job);
         else
             fputs("state=cancelled\n", stdout);
+        s_json_printed = o.json;
     } else if (r.status == PROTO_ST_NOTFOUND) {
-        log_error("job %llu not found", (unsigned long long)o.job);
+        log_error("unknown job %llu", (unsigned long long)o.job);
     } else {
         char what[64];
         snprintf(what, sizeof what, "cannot cancel job %llu", (unsigned long long)o.job);
@@ -951,6 +1095,8 @@ static int s_cmd_workers(int argc, char **argv)
         s_print_worker(&w.workers[k], o.json);
     }
     if (o.json) fputs("]\n", stdout);
+    s_json_printed = o.json;
+    if (!w.count && !o.json) fprintf(stderr, "stf: no workers on %s\n", o.master);
     proto_workers_reply_free(&w);
 out:
     s_conn_close(&c);
@@ -961,11 +1107,25 @@ out:
 
 int client_main(const char *cmd, int argc, char **argv)
 {
-    if (strcmp(cmd, "submit") == 0) return s_cmd_submit(argc, argv);
-    if (strcmp(cmd, "status") == 0) return s_cmd_status(argc, argv);
-    if (strcmp(cmd, "wait") == 0) return s_cmd_wait(argc, argv);
-    if (strcmp(cmd, "cancel") == 0) return s_cmd_cancel(argc, argv);
-    if (strcmp(cmd, "workers") == 0) return s_cmd_workers(argc, argv);
-    if (strcmp(cmd, "logs") == 0) return s_cmd_logs(argc, argv);
-    return -1;
+    int rc;
+    if (strcmp(cmd, "submit") == 0) rc = s_cmd_submit(argc, argv);
+    else if (strcmp(cmd, "status") == 0) rc = s_cmd_status(argc, argv);
+    else if (strcmp(cmd, "wait") == 0) rc = s_cmd_wait(argc, argv);
+    else if (strcmp(cmd, "cancel") == 0) rc = s_cmd_cancel(argc, argv);
+    else if (strcmp(cmd, "workers") == 0) rc = s_cmd_workers(argc, argv);
+    else if (strcmp(cmd, "logs") == 0) rc = s_cmd_logs(argc, argv);
+    else return -1;
+    /* With --json (anywhere on the line, even after a bad option) an error that printed no
+     * document yet becomes one: {"error": the first message on stderr, "exit": the code}. */
+    int json = 0;
+    for (int i = 1; i < argc; i++) json |= strcmp(argv[i], "--json") == 0;
+    if (json && rc != STF_EXIT_OK && !s_json_printed) {
+        fputc('{', stdout);
+        if (s_json_job) printf("\"job\":%llu,", (unsigned long long)s_json_job);
+        fputs("\"error\":", stdout);
+        json_str(stdout, log_first_error()[0] ? log_first_error() : "failed");
+        printf(",\"exit\":%d}\n", rc);
+        fflush(stdout);
+    }
+    return rc;
 }

@@ -71,7 +71,36 @@ void json_job(FILE *f, const proto_job_info_t *j)
     json_str(f, j->output);
     fputs(",\"message\":", f);
     json_str(f, j->message);
-    fputc('}', f);
+    fputs(",\"scene\":", f);
+    json_str(f, j->scene ? j->scene : "");
+    fprintf(f, ",\"first\":%d,\"last\":%d", j->first, j->last);
+    static const char *const names[3] = {"submitted", "started", "ended"};
+    const double times[3] = {j->submitted, j->started, j->ended};
+    for (int k = 0; k < 3; k++) {
+        char iso[64];
+        fprintf(f, ",\"%s\":", names[k]);
+        if (times[k] > 0) {
+            json_iso_time(times[k], iso, sizeof iso);
+            fprintf(f, "\"%s\"", iso);
+        } else {
+            fputs("null", f);
+        }
+    }
+    double elapsed = json_job_elapsed(j);
+    if (elapsed >= 0) fprintf(f, ",\"elapsed\":%.3f}", elapsed);
+    else fputs(",\"elapsed\":null}", f);
+}
+
+double json_job_elapsed(const proto_job_info_t *j)
+{
+    if (!(j->started > 0)) return -1;
+    double end = j->ended;
+    if (!(end > 0)) {
+        struct timespec ts;
+        clock_gettime(CLOCK_REALTIME, &ts);
+        end = (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+    }
+    return end > j->started ? end - j->started : 0;
 }
 
 void json_worker(FILE *f, const proto_worker_info_t *w)

@@ -11,8 +11,12 @@ void json_str(FILE *f, const char *s);
 
 /* {"id":..,"state":"running","frames_done":..,"frames_total":..,"frame":..,"tiles_done":..,
  * "tiles_total":..,"tiles_inflight":..,"workers":..,"eta":SECONDS|null,"priority":..,
- * "output":"..","message":".."} */
+ * "output":"..","message":"..","scene":"..","first":..,"last":..,"submitted":ISO|null,
+ * "started":ISO|null,"ended":ISO|null,"elapsed":SECONDS|null} */
 void json_job(FILE *f, const proto_job_info_t *j);
+
+/* Seconds from the job's start to its end, or to now while it runs; negative before it starts. */
+double json_job_elapsed(const proto_job_info_t *j);
 
 /* {"name":"..","pid":..,"cores":..,"state":"idle|busy|lost","tiles_done":..,
  * "tiles_inflight":..,"last_seen":SECONDS_AGO,"failures":..} */

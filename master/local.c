@@ -187,7 +187,7 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     pset_init(&ps);
     for (int frame = first; frame <= last && rc == 0; frame++) {
         char path[4096];
-        local_frame_t info = {frame, path, 0, 0, 0, {0}};
+        local_frame_t info = {frame, path, 0, 0, 0, {0}, 0};
         double c0 = clk(), w0 = clock_now();
         if (anim_frame(an, frame, &ps, err, errlen)) {
             rc = -1;
@@ -201,6 +201,13 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
                          pset_write_file(&ps, path, err, errlen)
                      ? -1
                      : 0;
+        } else if (o->skip_existing && output_frame_current(s, pattern, frame, path, sizeof path)) {
+            /* The dynamics above still ran: the next frame starts from this one's state. */
+            info.skipped = 1;
+            if (sched_frame_skip(farm.sched, farm.job, frame, clock_now())) {
+                snprintf(err, errlen, "frame %d: the scheduler did not expect it", frame);
+                rc = -1;
+            }
         } else {
             frames_take_stats(farm.frames, &info.stats);   /* starts the frame's count */
             sched_frame_t *done = s_farm_frame(&farm, frame, &ps, o, err, errlen);

@@ -18,12 +18,14 @@ typedef struct {
     double wall;            /* the same span in wall-clock seconds */
     size_t particles;
     render_stats_t stats;   /* images: the frame's samples and searches */
+    int skipped;            /* skip_existing: the file was this scene's already, not rendered */
 } local_frame_t;
 
 typedef struct {
     int tile;               /* images: tile edge in pixels (>= 1); any edge gives the same bits */
     int threads;            /* images: render threads, 1..POOL_MAX_THREADS; any number gives
                              * the same bits */
+    int skip_existing;      /* images: leave out frames output_frame_current finds on disk */
     double (*clock)(void);  /* times each frame for its report and metadata; NULL = clock_now */
     /* images (may be NULL): after each tile, with the fraction of the frame's tiles done */
     void (*progress)(void *ctx, double fraction);

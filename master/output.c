@@ -3,12 +3,34 @@
 #include "master/output.h"
 #include "common/image.h"
 #include "master/cli.h"
+#include <string.h>
+#include <unistd.h>
 
 int output_write_frame(const sched_job_t *j, const sched_frame_t *f, double seconds, char *path,
                        size_t pathlen, char *err, size_t errlen)
 {
     const scene_t *s = &j->scene;
-    image_meta_t meta = {f->frame, s->spp, s->history, seconds, s->name, s->exr_half};
+    char hash[SCENE_HASH_LEN + 1];
+    scene_hash(s, hash);
+    image_meta_t meta = {f->frame, s->spp, s->history, seconds, s->name, s->exr_half, hash};
     if (cli_frame_path(j->output, f->frame, path, pathlen, err, errlen)) return -1;
     return image_write(path, f->width, f->height, f->rgba, &meta, err, errlen);
+}
+
+int output_frame_current(const scene_t *s, const char *pattern, int frame, char *path,
+                         size_t pathlen)
+{
+    char err[512], name[sizeof s->name], hash[SCENE_HASH_LEN + 1], want[SCENE_HASH_LEN + 1];
+    int spp, fr;
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wformat-nonliteral"
+    int n = snprintf(path, pathlen, pattern, frame);   /* checked by cli_check_pattern */
+#pragma GCC diagnostic pop
+    if (n < 0 || (size_t)n >= pathlen || access(path, F_OK)) return 0;
+    scene_hash(s, want);
+    return image_read_meta_str(path, "stf:scene", name, sizeof name, err, sizeof err) == 0 &&
+           image_read_meta_str(path, "stf:scene_hash", hash, sizeof hash, err, sizeof err) == 0 &&
+           image_read_meta_int(path, "stf:spp", &spp, err, sizeof err) == 0 &&
+           image_read_meta_int(path, "stf:frame", &fr, err, sizeof err) == 0 &&
+           strcmp(name, s->name) == 0 && strcmp(hash, want) == 0 && spp == s->spp && fr == frame;
 }

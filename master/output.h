@@ -11,4 +11,11 @@
 int output_write_frame(const sched_job_t *j, const sched_frame_t *f, double seconds, char *path,
                        size_t pathlen, char *err, size_t errlen);
 
+/* --skip-existing: 1 if frame's file (pattern formatted into path) exists and was written for
+ * this scene: its metadata has this frame, the scene's name (stf:scene), spp (stf:spp) and
+ * scene_hash (stf:scene_hash, since names are not unique). 0 otherwise, also for a file that
+ * cannot be read as an image (it is then rendered again, and replaced). */
+int output_frame_current(const scene_t *s, const char *pattern, int frame, char *path,
+                         size_t pathlen);
+
 #endif

@@ -38,6 +38,7 @@ struct sched {
     uint64_t *changes;           /* job ids for sched_next_change, from changes_head on */
     size_t nchanges, changes_head, capchanges;
     sched_listener_t listener;
+    double clock;                /* the latest time a call gave: stamps the end of a job */
 };
 
 /* Tells the listener, if any, with a printf-formatted text. */
@@ -158,6 +159,7 @@ static sched_job_t *s_job_add(sched_t *s, uint64_t id, const scene_t *scene, int
 {
     sched_job_t *j = xcalloc(1, sizeof *j);
     j->id = id;
+    j->t_submit = s->clock;
     j->state = SCHED_JOB_QUEUED;
     j->scene = *scene;
     j->first = first;
@@ -254,6 +256,7 @@ static void s_retire(sched_t *s, uint64_t id)
 static void s_end_job(sched_t *s, sched_job_t *j, sched_job_state_t state, const char *message)
 {
     j->state = state;
+    j->t_end = s->clock;
     if (message) snprintf(j->message, sizeof j->message, "%s", message);
     s_changed(s, j->id, j);
     /* An ended job activates no frame again: only STATUS's counts are kept. */
@@ -339,6 +342,7 @@ int sched_restore(sched_t *s, uint64_t id, const scene_t *scene, int first, int 
 
 sched_job_t *sched_current(sched_t *s, double now)
 {
+    s->clock = now;
     while (!s->current) {
         sched_job_t *best = NULL;
         for (size_t i = s->retired; i < s->njobs; i++) {
@@ -377,6 +381,7 @@ int sched_wants_frame(const sched_t *s, uint64_t *job, int *frame)
 int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, size_t len,
                       double now)
 {
+    s->clock = now;
     uint64_t wj;
     int wf;
     if (!sched_wants_frame(s, &wj, &wf) || wj != job || wf != frame) return -1;
@@ -571,6 +576,7 @@ void sched_worker_ready(sched_t *s, sched_worker_t *w, uint32_t credit)
 
 int sched_worker_lost(sched_t *s, sched_worker_t *w, int as_failure, const char *why, double now)
 {
+    s->clock = now;
     (void)now;
     if (as_failure && s->current)
         s_event(s, s->current->id, "worker_lost", "%s: %s; %d tile(s) requeued", w->name,
@@ -617,6 +623,7 @@ int sched_expire_workers(sched_t *s, double now, double dead_after)
 
 int sched_check_timeouts(sched_t *s, double now)
 {
+    s->clock = now;
     int n = 0;
     for (int i = 0; i < s->nframes; i++) {
         sched_frame_t *f = s->frames[i];
@@ -707,6 +714,7 @@ int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_
                  uint32_t attempt, tile_rect_t r, const float *pixels, double now,
                  sched_frame_t **done)
 {
+    s->clock = now;
     (void)now;
     *done = NULL;
     sched_frame_t *f = s_match(s, w, job, frame, tile, attempt);
@@ -738,6 +746,7 @@ int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_
 int sched_tile_failed(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
                       uint32_t attempt, const char *message, double now)
 {
+    s->clock = now;
     (void)now;
     sched_frame_t *f = s_frame_find(s, job, frame);
     if (f) s_unsend(&f->sent, w->serial);
@@ -774,9 +783,39 @@ void sched_frame_finish(sched_t *s, sched_frame_t *f, const char *write_err)
     if (j->frames_done == (uint32_t)(j->last - j->first + 1)) s_end_job(s, j, SCHED_JOB_DONE, NULL);
 }
 
+int sched_frame_skip(sched_t *s, uint64_t job, int frame, double now)
+{
+    s->clock = now;
+    uint64_t wj;
+    int wf;
+    if (!sched_wants_frame(s, &wj, &wf) || wj != job || wf != frame) return -1;
+    sched_job_t *j = s->current;
+    /* The file is this job's frame already: it counts as written, for STATUS and the store. */
+    j->written[frame - j->first] = 1;
+    j->next_frame++;
+    s_skip_written(j);
+    j->last_frame = frame;
+    j->frames_done++;
+    j->frames_skipped++;
+    s_changed(s, j->id, j);
+    if (j->frames_done == (uint32_t)(j->last - j->first + 1)) s_end_job(s, j, SCHED_JOB_DONE, NULL);
+    return 0;
+}
+
+void sched_clock(sched_t *s, double now)
+{
+    s->clock = now;
+}
+
 void sched_job_info(const sched_t *s, const sched_job_t *j, double now, proto_job_info_t *info)
 {
     memset(info, 0, sizeof *info);
+    info->first = j->first;
+    info->last = j->last;
+    info->scene = (char *)j->scene.name;
+    info->submitted = j->t_submit;
+    info->started = j->state != SCHED_JOB_QUEUED ? j->t_start : 0;
+    info->ended = j->state >= SCHED_JOB_DONE ? j->t_end : 0;
     info->id = j->id;
     info->state = (int32_t)j->state;
     info->frame = j->last_frame;

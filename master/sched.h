@@ -71,13 +71,16 @@ typedef struct {
     int first, last;
     int next_frame;              /* next frame to activate */
     int32_t priority;
+    uint32_t flags;              /* PROTO_SUBMIT_*, set by the caller after sched_submit */
     char *output;
     char message[512];
-    uint32_t frames_done;
+    uint32_t frames_done;        /* written, or skipped (--skip-existing) */
+    uint32_t frames_skipped;     /* --skip-existing: frames whose file was already there */
     unsigned char *written;      /* written[f - first]: frame f is written (restored or done) */
     int last_frame;              /* latest frame activated (for STATUS) */
     int changed;                 /* queued for sched_next_change */
-    double t_start;
+    double t_submit, t_start;    /* the scheduler's clock (sched_clock); 0 = not known */
+    double t_end;                /* when it ended, once it has */
 } sched_job_t;
 
 typedef struct {
@@ -180,6 +183,11 @@ sched_job_t *sched_current(sched_t *s, double now);
  * the newest one assigned), else 0. */
 int sched_wants_frame(const sched_t *s, uint64_t *job, int *frame);
 
+/* Counts the frame sched_wants_frame asked for as done without rendering it (--skip-existing:
+ * its file is already there); the job is DONE if that was its last frame. Returns 0, or -1 if
+ * the frame was not wanted. */
+int sched_frame_skip(sched_t *s, uint64_t job, int frame, double now);
+
 /* Activates the frame sched_wants_frame asked for, taking ownership of its FRAME message
  * (msg from malloc). Returns 0, or -1 if the frame was not wanted or its frame buffer could
  * not be allocated, which fails the job (msg is then left to the caller). */
@@ -251,8 +259,14 @@ int sched_tile_failed(sched_t *s, sched_worker_t *w, uint64_t job, int frame, ui
  * frame is freed. */
 void sched_frame_finish(sched_t *s, sched_frame_t *f, const char *write_err);
 
+/* Tells the scheduler the time before a call that takes none (sched_cancel, sched_job_fail,
+ * sched_frame_finish): a job that ends is stamped with the latest time any call gave. */
+void sched_clock(sched_t *s, double now);
+
 /* STATUS and WORKERS replies (WORKERS: the connected workers, then the lost ones). Strings point into the scheduler: valid until the next call
- * that changes it. info arrays are malloc'd; the caller frees them (not their strings). */
+ * that changes it. info arrays are malloc'd; the caller frees them (not their strings). The
+ * job's submitted, started and ended times are in the scheduler's clock (0 = not yet); the
+ * caller turns them into UNIX seconds. */
 void sched_job_info(const sched_t *s, const sched_job_t *j, double now, proto_job_info_t *info);
 size_t sched_jobs(const sched_t *s, sched_job_t ***jobs);  /* in id order; NULL = forgotten */
 proto_worker_info_t *sched_worker_infos(const sched_t *s, double now, uint32_t *count);

@@ -71,6 +71,9 @@ static const char s_render_usage[] =
     "                   taskset, cgroups or Slurm allow); any N gives identical pixels\n"
     "  --progress       show progress on stderr even when it is not a terminal\n"
     "  --quiet          no per-frame summary lines\n"
+    "  --skip-existing  leave out each frame whose file exists and was written for this scene\n"
+    "                   (its stf:scene, stf:spp and stf:scene_hash metadata match): after a\n"
+    "                   crash, the same command renders only the missing frames\n"
     "  --help           this text\n"
     "\n"
     "Scene keys: stf scene --defaults.\n"
@@ -110,6 +113,10 @@ static void s_frame_done(void *ctx, const local_frame_t *f)
     s_end_line(p);
     p->frame_i++;
     if (p->quiet) return;
+    if (f->skipped) {
+        fprintf(stderr, "frame %d: skipped, %s is this scene's already\n", f->frame, f->path);
+        return;
+    }
     const render_stats_t *st = &f->stats;
     fprintf(stderr,
             "frame %d: %.3f s, %.0f samples/s, %zu particles, %llu gas rays, %llu march points, "
@@ -126,7 +133,7 @@ static int s_cmd_render(int argc, char **argv)
     cli_scene_opts_init(&so, argc);
     const char *pattern = "out/frame_%04d.exr";
     long tile = 32, threads = pool_default_threads();
-    int show = isatty(2), quiet = 0, rc = STF_EXIT_USAGE;
+    int show = isatty(2), quiet = 0, skip = 0, rc = STF_EXIT_USAGE;
     for (int i = 1; i < argc; i++) {
         int r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);
         if (r < 0) goto usage_err;
@@ -152,6 +159,8 @@ static int s_cmd_render(int argc, char **argv)
             show = 1;
         } else if (strcmp(argv[i], "--quiet") == 0) {
             quiet = 1;
+        } else if (strcmp(argv[i], "--skip-existing") == 0) {
+            skip = 1;
         } else {
             snprintf(err, sizeof err, "render: unknown option '%s' (see stf render --help)", argv[i]);
             goto usage_err;
@@ -168,6 +177,7 @@ static int s_cmd_render(int argc, char **argv)
     local_opts_init(&lo);
     lo.tile = (int)tile;
     lo.threads = (int)threads;
+    lo.skip_existing = skip;
     lo.progress = s_progress;
     lo.frame_done = s_frame_done;
     lo.ctx = &pc;

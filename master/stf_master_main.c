@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <time.h>
 
 #include "master/anim.h"
 #include "common/args.h"
@@ -222,11 +223,20 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
     } else {
         /* Recorded before the reply: a job the client was told about survives a crash. */
         sched_submit(m->sched, &sc, sub.first, sub.last, sub.output, sub.priority);
+        sched_job_get(m->sched, id)->flags = sub.flags;
         log_info("job %llu: frames %d-%d -> %s (priority %d)", (unsigned long long)id, sub.first,
                  sub.last, sub.output, sub.priority);
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_OK, id, "");
     }
     proto_submit_free(&sub);
+}
+
+/* The scheduler's monotonic times as UNIX seconds (0 stays "not yet"). */
+static void s_unix_times(proto_job_info_t *j, double to_unix)
+{
+    if (j->submitted > 0) j->submitted += to_unix;
+    if (j->started > 0) j->started += to_unix;
+    if (j->ended > 0) j->ended += to_unix;
 }
 
 static void s_on_status(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
@@ -239,22 +249,29 @@ static void s_on_status(s_master *m, const transport_peer_t *peer, const void *d
     }
     double now = clock_now();
     proto_status_reply_t rep = {0, NULL, NULL};
+    struct timespec wall;
+    clock_gettime(CLOCK_REALTIME, &wall);
+    double to_unix = (double)wall.tv_sec + 1e-9 * (double)wall.tv_nsec - now;
     if (req.job) {
         sched_job_t *j = sched_job_get(m->sched, req.job);
         if (!j) {
-            snprintf(err, sizeof err, "no job %llu", (unsigned long long)req.job);
+            snprintf(err, sizeof err, "unknown job %llu", (unsigned long long)req.job);
             s_reply(m, peer, PROTO_ERROR, PROTO_ST_NOTFOUND, 0, err);
             return;
         }
         rep.jobs = xcalloc(1, sizeof *rep.jobs);
         sched_job_info(m->sched, j, now, &rep.jobs[0]);
         rep.count = 1;
+        s_unix_times(&rep.jobs[0], to_unix);
     } else {
         sched_job_t **jobs;
         size_t n = sched_jobs(m->sched, &jobs);
         rep.jobs = xcalloc(n ? n : 1, sizeof *rep.jobs);
         for (size_t i = 0; i < n; i++)
-            if (jobs[i]) sched_job_info(m->sched, jobs[i], now, &rep.jobs[rep.count++]);
+            if (jobs[i]) {
+                sched_job_info(m->sched, jobs[i], now, &rep.jobs[rep.count]);
+                s_unix_times(&rep.jobs[rep.count++], to_unix);
+            }
     }
     int rc = proto_encode_status_reply(&m->out, &rep);
     free(rep.jobs);
@@ -272,7 +289,7 @@ static void s_on_cancel(s_master *m, const transport_peer_t *peer, const void *d
     }
     int st = sched_cancel(m->sched, req.job);
     const char *msg = st == PROTO_ST_OK ? "cancelled"
-                      : st == PROTO_ST_NOTFOUND ? "no such job"
+                      : st == PROTO_ST_NOTFOUND ? "unknown job"
                                                 : "job already finished";
     if (st == PROTO_ST_OK) log_info("job %llu cancelled", (unsigned long long)req.job);
     s_persist(m);
@@ -576,6 +593,7 @@ static void s_on_message(s_master *m, const transport_peer_t *peer, const void *
         return;
     }
     sched_worker_t *w = sched_worker_find(m->sched, peer->data, peer->len);
+    sched_clock(m->sched, clock_now());
     if (w) {
         w->last_seen = clock_now();
         m->from_workers += len;
@@ -656,6 +674,18 @@ static void s_feed_frames(s_master *m, double now)
             snprintf(m->fail_msg, sizeof m->fail_msg, "%s", err);
             s_fail_held(m);
             return;
+        }
+        /* --skip-existing: the dynamics ran (the next frame needs them), the render is left
+         * out when this scene's frame is on disk already. */
+        const sched_job_t *pj = sched_job_get(m->sched, pjob);
+        char path[4096];
+        if (pj && (pj->flags & PROTO_SUBMIT_SKIP_EXISTING) &&
+            output_frame_current(&pj->scene, pj->output, pframe, path, sizeof path)) {
+            free(msg);
+            if (sched_frame_skip(m->sched, pjob, pframe, now) == 0)
+                log_info("job %llu frame %d: %s is this scene's already: skipped",
+                         (unsigned long long)pjob, pframe, path);
+            continue;
         }
         if (sched_frame_ready(m->sched, pjob, pframe, msg, len, now)) {
             log_debug("producer frame %d of job %llu not wanted", pframe, (unsigned long long)pjob);

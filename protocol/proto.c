@@ -13,7 +13,7 @@
 static const char s_magic[4] = {'S', 'T', 'F', '1'};
 
 /* Byte-exact sizes of the fixed parts of list records; counts are checked against them. */
-#define S_JOB_MIN 60
+#define S_JOB_MIN 96
 #define S_WORKER_MIN 40
 #define S_EVENT_MIN 24
 
@@ -712,8 +712,8 @@ size_t proto_max_to_master(uint32_t tile_pixels)
 {
     /* RESULT: job 8, frame/tile/attempt 12, rect 16, seconds 8, samples 8, count 4, RGBA f32. */
     size_t result = PROTO_HEADER_SIZE + 56 + (size_t)tile_pixels * 4 * sizeof(float);
-    /* SUBMIT, the longest of the rest: two strings (u32 length each) and three 4-byte fields. */
-    size_t submit = PROTO_HEADER_SIZE + 2 * (4 + (size_t)PROTO_MAX_STR) + 12;
+    /* SUBMIT, the longest of the rest: two strings (u32 length each) and four 4-byte fields. */
+    size_t submit = PROTO_HEADER_SIZE + 2 * (4 + (size_t)PROTO_MAX_STR) + 16;
     return result > submit ? result : submit;
 }
 
@@ -818,6 +818,8 @@ static int s_check_submit(const proto_submit_t *m, char *err, size_t errlen)
     if (m->first > m->last)
         return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: first frame %d after last %d",
                       (int)m->first, (int)m->last);
+    if (m->flags & ~(uint32_t)PROTO_SUBMIT_ALL)
+        return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: unknown flags 0x%x", m->flags);
     return 0;
 }
 
@@ -831,6 +833,7 @@ int proto_encode_submit(proto_buf_t *b, const proto_submit_t *m)
     s_put_i32(b, m->last);
     s_put_str(b, m->output);
     s_put_i32(b, m->priority);
+    s_put_u32(b, m->flags);
     return s_end(b);
 }
 
@@ -844,6 +847,7 @@ int proto_decode_submit(const void *data, size_t len, proto_submit_t *m, char *e
     m->last = s_rd_i32(&r, "last");
     m->output = s_rd_str(&r, "output");
     m->priority = s_rd_i32(&r, "priority");
+    m->flags = s_rd_u32(&r, "flags");
     m->store = r.store;
     int rc = s_close(&r, r.rc ? 0 : s_check_submit(m, err, errlen));
     if (rc) proto_submit_free(m);
@@ -947,13 +951,18 @@ int proto_decode_job_req(const void *data, size_t len, int type, proto_job_req_t
 
 static int s_check_job_info(const proto_job_info_t *j, uint32_t i, char *err, size_t errlen)
 {
-    if (!s_str_ok(j->message) || !s_str_ok(j->output))
+    if (!s_str_ok(j->message) || !s_str_ok(j->output) || !s_str_ok(j->scene))
         return s_errf(err, errlen, PROTO_ELONG, "STATUS_REPLY: job %u: string too long", i);
     if (j->state < 0 || j->state >= PROTO_JOB_END || !isfinite(j->eta) ||
         j->frames_done > j->frames_total || j->tiles_done > j->tiles_total)
         return s_errf(err, errlen, PROTO_EINVAL,
                       "STATUS_REPLY: job %u: bad state %d, eta %g or done > total", i,
                       (int)j->state, j->eta);
+    if (j->first > j->last || !isfinite(j->submitted) || !isfinite(j->started) ||
+        !isfinite(j->ended) || j->submitted < 0 || j->started < 0 || j->ended < 0)
+        return s_errf(err, errlen, PROTO_EINVAL,
+                      "STATUS_REPLY: job %u: bad frame range %d-%d or times", i, (int)j->first,
+                      (int)j->last);
     return 0;
 }
 
@@ -980,6 +989,12 @@ int proto_encode_status_reply(proto_buf_t *b, const proto_status_reply_t *m)
         s_put_i32(b, j->priority);
         s_put_str(b, j->message);
         s_put_str(b, j->output);
+        s_put_i32(b, j->first);
+        s_put_i32(b, j->last);
+        s_put_str(b, j->scene);
+        s_put_f64(b, j->submitted);
+        s_put_f64(b, j->started);
+        s_put_f64(b, j->ended);
     }
     return s_end(b);
 }
@@ -1011,6 +1026,12 @@ int proto_decode_status_reply(const void *data, size_t len, proto_status_reply_t
         j->priority = s_rd_i32(&r, "priority");
         j->message = s_rd_str(&r, "message");
         j->output = s_rd_str(&r, "output");
+        j->first = s_rd_i32(&r, "first frame");
+        j->last = s_rd_i32(&r, "last frame");
+        j->scene = s_rd_str(&r, "scene name");
+        j->submitted = s_rd_f64(&r, "submitted");
+        j->started = s_rd_f64(&r, "started");
+        j->ended = s_rd_f64(&r, "ended");
         if (!r.rc) check = s_check_job_info(j, i, err, errlen);
     }
     m->store = r.store;

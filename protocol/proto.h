@@ -8,8 +8,9 @@
 #include "common/pset.h"
 
 /* 3: JOB carries the scene once per job and worker, FRAME has none; HELLO has no capabilities;
- * LOGS; scenes with gas.source and gas.particles */
-#define PROTO_VERSION 3
+ * LOGS; scenes with gas.source and gas.particles. 4: STATUS_REPLY gives frame range, scene name
+ * and times; SUBMIT has flags */
+#define PROTO_VERSION 4
 #define PROTO_HEADER_SIZE 12
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
 #define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */
@@ -69,6 +70,10 @@ typedef enum {
     PROTO_LOGS_REPLY,
     PROTO_TYPE_END
 } proto_type_t;
+
+/* SUBMIT flags. */
+enum { PROTO_SUBMIT_SKIP_EXISTING = 1u << 0, /* leave out frames whose file is this scene's */
+       PROTO_SUBMIT_ALL = PROTO_SUBMIT_SKIP_EXISTING };
 
 /* Reply status (SUBMIT_REPLY, CANCEL_REPLY, ERROR). */
 typedef enum {
@@ -182,6 +187,7 @@ typedef struct {
     int32_t first, last; /* first <= last */
     const char *output;  /* absolute path pattern, starts with '/' */
     int32_t priority;    /* higher runs first */
+    uint32_t flags;      /* PROTO_SUBMIT_* */
     char *store;
 } proto_submit_t;
 
@@ -210,6 +216,9 @@ typedef struct {
     int32_t priority;
     const char *message; /* error reason, may be "" */
     const char *output;
+    int32_t first, last; /* the job's frame range */
+    const char *scene;   /* the scene's name (scene.name), may be "" */
+    double submitted, started, ended;   /* UNIX seconds, finite; 0 = not yet */
 } proto_job_info_t;
 
 typedef struct {

@@ -2,23 +2,56 @@
 # scripts/local-farm.sh: a whole render farm on this machine for one job: starts bin/stf-master on an
 # ipc:// endpoint in a temporary folder and $WORKERS bin/stf-worker processes (default 2) that share
 # this machine's cores, submits the scene, waits for the job, stops every process and exits with
-# `stf submit --wait`'s exit code.
-#
-# usage: scripts/local-farm.sh [SCENE.ini] [stf submit options: --frames A-B --out PATTERN --set k=v ...]
-#   No SCENE.ini renders the built-in default scene. A relative --out resolves against the current
-#   directory (default out/frame_%04d.exr).
-# environment:
-#   WORKERS=N          worker processes (default 2: the smallest farm that sends each frame to two
-#                      workers and stitches tiles from both; WORKERS=1 is one worker on every core)
-#   THREADS=N          render threads per worker (default: the CPUs this script may use, nproc,
-#                      divided among the workers, at least 1), passed as --threads N
-#   MASTER_ARGS="..."  extra bin/stf-master options, e.g. "--tile 16"
-#   WORKER_ARGS="..."  extra bin/stf-worker options, e.g. "--credit 4"
-#   FARM_TIMEOUT=S     bound on the whole job in seconds (default 3600); then exit 124
-#   KEEP_LOGS=1        keep the log folder (its path is printed); logs are printed on failure anyway
-# On stderr it prints "local-farm: W worker(s) x T thread(s)" and "local-farm: job took S s" (submit
-# to end, measured here).
+# `stf submit --wait`'s exit code. The arguments are checked first (`stf submit --check`), so a
+# bad one starts nothing; on a failure the logs are printed and the error comes last; the
+# temporary folder is always removed. `scripts/local-farm.sh --help` lists the options and the
+# environment (WORKERS, THREADS, MASTER_ARGS, WORKER_ARGS, FARM_TIMEOUT, KEEP_LOGS, STF_BIN).
 set -euo pipefail
+
+usage() {
+  cat <<'EOF'
+usage: scripts/local-farm.sh [SCENE.ini] [stf submit options]
+
+Runs one job on a farm started here for it: a master on an ipc:// socket in a temporary
+folder and WORKERS workers, then `stf submit ... --wait`; stops everything and exits with the
+submit's exit code (0 done, 2 bad arguments, 3 job failed, 4 cancelled, 124 FARM_TIMEOUT, ...).
+The arguments are checked with `stf submit --check` before anything starts.
+
+arguments (passed to stf submit; see stf submit --help):
+  SCENE.ini          the scene (default: the built-in one)
+  --frames A-B       frame range
+  --out PATTERN      output path with a printf frame number (default out/frame_%04d.exr);
+                     a relative path resolves against the current directory
+  --set KEY=VALUE    override a scene key, repeatable
+  --priority N, --json, --timeout S   as for stf submit
+  --help             this text (nothing is started)
+  (--master and --wait are this script's own: the farm is local and the job is waited for)
+
+environment:
+  WORKERS=N          worker processes (default 2: the smallest farm that sends each frame
+                     to two workers and stitches tiles from both; 1 = one worker on every core)
+  THREADS=N          render threads per worker (default: nproc divided among the workers, at
+                     least 1), passed as --threads N
+  MASTER_ARGS="..."  extra bin/stf-master options, e.g. "--tile 16"
+  WORKER_ARGS="..."  extra bin/stf-worker options, e.g. "--credit 4"
+  FARM_TIMEOUT=S     bound on the whole job in seconds (default 3600); then exit 124
+  KEEP_LOGS=1        keep the temporary folder with the logs (its path is printed)
+  STF_BIN=DIR        where stf, stf-master and stf-worker are (default: this checkout's bin/)
+  TMPDIR=DIR         where the temporary folder is made (default /tmp)
+
+On stderr it prints "local-farm: W worker(s) x T thread(s)" and "local-farm: job took S s"
+(submit to end, measured here).
+EOF
+}
+
+for a in "$@"; do
+  case $a in
+    --help|-h) usage; exit 0 ;;
+    --master|--master=*|--wait)
+      echo "local-farm: error: $a is not for this script: it runs its own master and waits (see --help)" >&2
+      exit 2 ;;
+  esac
+done
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 bin=${STF_BIN:-$root/bin}
@@ -27,22 +60,25 @@ farm_timeout=${FARM_TIMEOUT:-3600}
 for p in stf stf-master stf-worker; do
   [ -x "$bin/$p" ] || { echo "local-farm: $bin/$p is not built (run make)" >&2; exit 1; }
 done
-case $workers in ''|*[!0-9]*|0) echo "local-farm: WORKERS must be a positive integer" >&2; exit 2;; esac
+case $workers in ''|*[!0-9]*|0) echo "local-farm: error: WORKERS=$workers: expected a positive integer" >&2; exit 2;; esac
+case $farm_timeout in ''|*[!0-9]*|0) echo "local-farm: error: FARM_TIMEOUT=$farm_timeout: expected a positive integer" >&2; exit 2;; esac
 # The workers split the cores rather than each taking all of them: two workers of all cores
 # each would oversubscribe the machine and time-slice their threads.
 if [ -n "${THREADS:-}" ]; then
   threads=$THREADS
-  case $threads in *[!0-9]*|0|00*) echo "local-farm: THREADS must be an integer in 1..1024" >&2; exit 2;; esac
+  case $threads in *[!0-9]*|0|00*) echo "local-farm: error: THREADS=$threads: expected an integer in 1..1024" >&2; exit 2;; esac
   [ "${#threads}" -le 4 ] && [ "$threads" -le 1024 ] ||
-    { echo "local-farm: THREADS must be an integer in 1..1024" >&2; exit 2; }
+    { echo "local-farm: error: THREADS=$threads: expected an integer in 1..1024" >&2; exit 2; }
 else
   threads=$(( $(nproc) / workers ))
   [ "$threads" -ge 1 ] || threads=1
 fi
+# stf submit's own checks, before anything starts: its message is the one line printed.
+"$bin/stf" submit "$@" --check >/dev/null || exit $?
 
-tmp=$(mktemp -d "${TMPDIR:-/tmp}/stf-farm.XXXXXX")
-ep="ipc://$tmp/master.sock"
+tmp=
 pids=()
+failure=
 
 # shellcheck disable=SC2317  # called from the EXIT trap
 print_logs() {
@@ -68,16 +104,25 @@ cleanup() {
   done
   for p in "${pids[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
   wait 2>/dev/null || true
+  [ -n "$tmp" ] || exit "$rc"
+  if [ "$rc" = 0 ] && [ -s "$tmp/submit.err" ]; then cat "$tmp/submit.err" >&2; fi
   if [ "$rc" != 0 ]; then
-    echo "local-farm: failed (exit $rc); logs in $tmp" >&2
     print_logs
+    # The error comes last, where it is seen: the submit's own lines, then what failed here.
+    if [ -s "$tmp/submit.err" ]; then
+      echo "---- stf submit" >&2
+      cat "$tmp/submit.err" >&2
+    fi
+    echo "local-farm: error: ${failure:-the job did not succeed} (exit $rc)" >&2
   fi
-  if [ "$rc" = 0 ] && [ "${KEEP_LOGS:-0}" != 1 ]; then rm -rf "$tmp"; else echo "local-farm: logs kept in $tmp" >&2; fi
+  if [ "${KEEP_LOGS:-0}" = 1 ]; then echo "local-farm: logs kept in $tmp" >&2; else rm -rf "$tmp"; fi
   exit "$rc"
 }
 trap cleanup EXIT
 trap 'exit 130' INT
 trap 'exit 143' TERM
+tmp=$(mktemp -d "${TMPDIR:-/tmp}/stf-farm.XXXXXX")
+ep="ipc://$tmp/master.sock"
 
 # The master's state lives and dies with this one-job farm. Its socket sits in a folder only this
 # user can open (mktemp -d), so no one else can submit: the output root is /, and --out may
@@ -93,7 +138,7 @@ for _ in $(seq 40); do
   kill -0 "${pids[0]}" 2>/dev/null || break
   sleep 0.25
 done
-[ $up = 1 ] || { echo "local-farm: master did not come up on $ep" >&2; exit 1; }
+[ $up = 1 ] || { failure="the master did not come up on $ep (see master.log above)"; exit 1; }
 
 for i in $(seq "$workers"); do
   # shellcheck disable=SC2086
@@ -109,15 +154,19 @@ for _ in $(seq 40); do
   [ "$joined" -ge "$workers" ] && break
   sleep 0.25
 done
-[ "$joined" -ge "$workers" ] || { echo "local-farm: only $joined of $workers workers joined" >&2; exit 1; }
+[ "$joined" -ge "$workers" ] || { failure="only $joined of $workers workers joined (see the worker logs above)"; exit 1; }
 
 echo "local-farm: $workers worker(s) x $threads thread(s)" >&2
 t0=$(date +%s.%N)
 # In the background, so that SIGINT/SIGTERM reach the traps at once rather than after the job.
-timeout "$farm_timeout" "$bin/stf" submit "$@" --master "$ep" --wait &
+timeout "$farm_timeout" "$bin/stf" submit "$@" --master "$ep" --wait 2>"$tmp/submit.err" &
 pids+=($!)
 rc=0
 wait "${pids[-1]}" || rc=$?
+if [ $rc = 124 ]; then failure="the job did not end within FARM_TIMEOUT=$farm_timeout s"; fi
+if [ $rc != 0 ] && [ -z "$failure" ]; then
+  failure=$(grep -m1 'error:' "$tmp/submit.err" | sed 's/^stf: error: //' || true)
+fi
 t1=$(date +%s.%N)
 awk -v a="$t0" -v b="$t1" -v n="$workers" 'BEGIN { printf "local-farm: job took %.3f s with %d worker(s)\n", b - a, n }' >&2
 exit $rc

@@ -10,10 +10,15 @@ for p in bin/stf bin/stf-master bin/stf-worker bin/stf-study; do
 done
 . tests/lib_e2e.sh
 
-# opts FILE FUNCTION...: the "--option" literals in the bodies of these C functions.
+# opts FILE FUNCTION...: the "--option" literals in the bodies of these C functions; for
+# FUNCTION "script", the options a shell script's case patterns match.
 opts() {
   local file=$1 fn
   shift
+  if [ "$1" = script ]; then  # a shell script: the patterns of its case statements
+    grep -oE -- '--[a-z][a-z0-9-]*[|)]' "$file" | tr -d '|)' | sort -u
+    return
+  fi
   for fn in "$@"; do
     awk -v fn="$fn" '
       $0 ~ "^(static )?int " fn "\\(" { on = 1 }
@@ -65,7 +70,7 @@ for c in render compare flicker mean grid eq3 dyn; do
   help_case "stf-study $c" "bin/stf-study $c" "tests/study_main.c:s_cmd_$c" \
     "tests/study_main.c:s_render_job" "tests/study_main.c:s_scene_args"
 done
-help_case "local-farm.sh" "scripts/local-farm.sh" "/dev/null:none"
+help_case "local-farm.sh" "scripts/local-farm.sh" "scripts/local-farm.sh:script"
 
 # The README's command lines: each option shown after "stf CMD", "stf-master" or "stf-worker"
 # must be in that program's --help.

@@ -39,6 +39,44 @@ check "local-farm: and says what THREADS takes" 0 $?
 TMPDIR=$tmp timeout 60 scripts/local-farm.sh --set no_such.key=1 >"$tmp/lf2.out" 2>&1
 check "local-farm: scene error passes exit 2 on" 2 $?
 
+# local-farm.sh's own --help, and arguments checked before anything starts: the error is the
+# last line, no "job took", and no temporary folder is left, whatever the outcome.
+mkdir -p "$tmp/lft"
+farm_dirs() { find "$tmp/lft" -maxdepth 1 -name 'stf-farm.*' | wc -l; }
+TMPDIR=$tmp/lft timeout 30 scripts/local-farm.sh --help >"$tmp/lfh.out" 2>"$tmp/lfh.err"
+check "local-farm --help: exit 0" 0 $?
+for w in WORKERS MASTER_ARGS WORKER_ARGS FARM_TIMEOUT KEEP_LOGS --frames --out --set; do
+  grep -q -- "$w" "$tmp/lfh.out"
+  check "local-farm --help: names $w" 0 $?
+done
+check "local-farm --help: starts nothing" "" "$(cat "$tmp/lfh.err")"
+check "local-farm --help: no temporary folder" 0 "$(farm_dirs)"
+bad_case() {  # bad_case NAME WANTED_LAST_LINE_PART ARGS...
+  local name=$1 want=$2
+  shift 2
+  TMPDIR=$tmp/lft timeout 60 scripts/local-farm.sh "$@" >"$tmp/lfb.out" 2>"$tmp/lfb.err"
+  check "local-farm $name: exit 2" 2 $?
+  tail -n 1 "$tmp/lfb.err" | grep -q -- "$want"
+  check "local-farm $name: the error is the last line" 0 $?
+  check "local-farm $name: nothing started" 0 "$(grep -c -e 'job took' -e stf-master -e stf-worker "$tmp/lfb.err")"
+  check "local-farm $name: no temporary folder" 0 "$(farm_dirs)"
+}
+bad_case "--bogus" "unknown option or missing value '--bogus'" --bogus
+bad_case "--frames 3-1" "--frames 3-1: expected A-B" --frames 3-1
+bad_case "--out x.jpg" "the extension must be .exr or .png" --out x.jpg
+bad_case "--master" "it runs its own master" --master tcp://127.0.0.1:5555
+WORKERS=0 bad_case "WORKERS=0" "WORKERS=0: expected a positive integer"
+# A failure once the farm runs: the master refuses the output; logs first, the error last.
+TMPDIR=$tmp/lft FARM_TIMEOUT=60 timeout 90 scripts/local-farm.sh --frames 1 --out /proc/x_%d.png \
+  >"$tmp/lfp.out" 2>"$tmp/lfp.err"
+check "local-farm, unwritable output: exit 2" 2 $?
+tail -n 1 "$tmp/lfp.err" | grep -q '^local-farm: error: master refused the job: /proc/x_1.png: cannot write'
+check "local-farm, unwritable output: the error is the last line" 0 $?
+check "local-farm, unwritable output: no temporary folder" 0 "$(farm_dirs)"
+KEEP_LOGS=1 TMPDIR=$tmp/lft FARM_TIMEOUT=60 timeout 90 scripts/local-farm.sh --frames 1 \
+  --out /proc/x_%d.png >/dev/null 2>&1
+check "local-farm, KEEP_LOGS=1: the folder is kept" 1 "$(farm_dirs)"
+
 # workers-ssh.sh with a fake ssh: skips options, takes the host, runs the command with sh here.
 mkdir -p "$tmp/shim"
 cat >"$tmp/shim/ssh" <<'EOF'

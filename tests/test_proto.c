@@ -165,10 +165,13 @@ static void s_make_pset(pset_t *ps, int history)
 static proto_job_info_t s_jobs[2] = {
     {.id = 1, .state = PROTO_JOB_RUNNING, .frame = 7, .frames_done = 6, .frames_total = 48,
      .tiles_done = 10, .tiles_total = 64, .tiles_inflight = 12, .workers = 3, .eta = 93.5,
-     .priority = 5, .message = "", .output = "/tmp/out/f%04d.exr"},
+     .priority = 5, .message = "", .output = "/tmp/out/f%04d.exr", .first = 1, .last = 48,
+     .scene = "teepee", .submitted = 1765791000.25, .started = 1765791002.5, .ended = 0},
     {.id = 2, .state = PROTO_JOB_FAILED, .frame = 1, .frames_done = 0, .frames_total = 10,
      .tiles_done = 0, .tiles_total = 16, .tiles_inflight = 0, .workers = 0, .eta = -1,
-     .priority = -2, .message = "tile 3 failed on 3 workers", .output = "/x/%d.png"},
+     .priority = -2, .message = "tile 3 failed on 3 workers", .output = "/x/%d.png",
+     .first = 3, .last = 12, .scene = "", .submitted = 1765791000, .started = 1765791001,
+     .ended = 1765791060.125},
 };
 static proto_worker_info_t s_workers[2] = {
     {.name = "alpha:101", .pid = 101, .cores = 8, .state = PROTO_WORKER_BUSY,
@@ -235,7 +238,8 @@ static int s_sample(int k, proto_buf_t *b)
     }
     case 11: {
         proto_submit_t m = {.scene = "[image]\nwidth=64\n", .first = 1, .last = 48,
-                          .output = "/tmp/o/f%04d.exr", .priority = -1};
+                          .output = "/tmp/o/f%04d.exr", .priority = -1,
+                          .flags = PROTO_SUBMIT_SKIP_EXISTING};
         assert_int_equal(proto_encode_submit(b, &m), 0);
         return PROTO_SUBMIT;
     }
@@ -493,8 +497,23 @@ static void test_roundtrip_fields(void **state)
         assert_true(a->eta == e->eta && a->priority == e->priority);
         assert_string_equal(a->message, e->message);
         assert_string_equal(a->output, e->output);
+        assert_true(a->first == e->first && a->last == e->last);
+        assert_string_equal(a->scene, e->scene);
+        assert_true(a->submitted == e->submitted && a->started == e->started &&
+                    a->ended == e->ended);
     }
     proto_status_reply_free(&sr);
+    /* A frame range backwards or a time that is not a time is refused by both ends. */
+    proto_job_info_t badj = s_jobs[0];
+    proto_status_reply_t one = {.count = 1, .jobs = &badj};
+    badj.first = 5;
+    badj.last = 4;
+    assert_int_equal(proto_encode_status_reply(&b, &one), PROTO_EINVAL);
+    badj = s_jobs[0];
+    badj.ended = -1;
+    assert_int_equal(proto_encode_status_reply(&b, &one), PROTO_EINVAL);
+    badj.ended = NAN;
+    assert_int_equal(proto_encode_status_reply(&b, &one), PROTO_EINVAL);
 
     s_sample(18, &b);
     proto_workers_reply_t wr;
@@ -746,7 +765,7 @@ static void test_max_to_master(void **state)
     memset(big, 'a', PROTO_MAX_STR);
     big[PROTO_MAX_STR] = 0;
     big[0] = '/';
-    proto_submit_t sub = {big, 1, 2, big, 0, 0};
+    proto_submit_t sub = {big, 1, 2, big, 0, PROTO_SUBMIT_ALL, NULL};
     assert_int_equal(proto_encode_submit(&b, &sub), 0);
     assert_int_equal(b.len, proto_max_to_master(1));
     free(big);
@@ -831,6 +850,9 @@ static void test_reject_strings_and_lists(void **state)
     assert_int_equal(proto_decode_reply(b.data, b.len, PROTO_ERROR, &rp, s_err, sizeof s_err), PROTO_EINVAL);
     s_put32(b.data + 12, PROTO_ST_END);
     assert_int_equal(proto_decode_reply(b.data, b.len, PROTO_ERROR, &rp, s_err, sizeof s_err), PROTO_EINVAL);
+    proto_submit_t unknown = {.scene = "[a]\n", .first = 1, .last = 2, .output = "/o.exr",
+                              .flags = PROTO_SUBMIT_ALL + 1};
+    assert_int_equal(proto_encode_submit(&b, &unknown), PROTO_EINVAL);
     proto_submit_t s = {.scene = "[a]\n", .first = 1, .last = 2, .output = "rel/out.exr"};
     assert_int_equal(proto_encode_submit(&b, &s), PROTO_EINVAL);
     s.output = "/abs/out.exr";
