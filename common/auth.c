@@ -250,19 +250,24 @@ static int s_answer(auth_zap_t *z)
         n++;
     }
     const char *status = "500", *text = "malformed ZAP request";
-    char key[AUTH_KEY_LEN + 1] = "";
+    char key[AUTH_KEY_LEN + 1] = "", user[AUTH_KEY_LEN + 16] = "";
     if (n == 7 && strcmp(part[0], "1.0") == 0 && strcmp(part[5], "CURVE") == 0 && len[6] == 32) {
         zmq_z85_encode(key, (const uint8_t *)part[6], 32);
-        status = "400", text = "unknown client key";
+        /* A key that is not listed still completes the handshake, marked in its User-Id, so
+         * that the master sees its first message and can log whether a worker or a client
+         * was refused (ZAP cannot tell: its identity frame is the master's own), and tell it
+         * why. The master acts on nothing such a peer sends (auth_refused_key). */
+        status = "200", text = "OK";
+        snprintf(user, sizeof user, "%s%s", AUTH_REFUSED_PREFIX, key);
         for (size_t i = 0; i < z->nallowed; i++)
-            if (strcmp(z->allowed[i], key) == 0) status = "200", text = "OK";
+            if (strcmp(z->allowed[i], key) == 0) snprintf(user, sizeof user, "allowed");
     }
     if (status[0] != '2')
-        log_warn("refused a client (%s): %s", n >= 4 ? part[3] : "?", key[0] ? key : text);
+        log_warn("refused a CURVE handshake (%s): %s", n >= 4 ? part[3] : "?", text);
     size_t idlen = n >= 2 ? (size_t)len[1] : 0;
     if (idlen > sizeof part[1] - 1) idlen = sizeof part[1] - 1;
-    const char *reply[6] = {"1.0", n >= 2 ? part[1] : "", status, text, "", ""};
-    size_t rlen[6] = {3, idlen, 3, strlen(text), 0, 0};
+    const char *reply[6] = {"1.0", n >= 2 ? part[1] : "", status, text, user, ""};
+    size_t rlen[6] = {3, idlen, 3, strlen(text), strlen(user), 0};
     for (int i = 0; i < 6; i++)
         if (zmq_send(z->sock, reply[i], rlen[i], i < 5 ? ZMQ_SNDMORE : 0) < 0) return -1;
     return 0;
@@ -330,4 +335,63 @@ void auth_zap_stop(auth_zap_t *z)
     if (zmq_close(z->sock)) log_error("zmq_close: %s", zmq_strerror(zmq_errno()));
     free(z->allowed);
     free(z);
+}
+
+int auth_watch_event(auth_watch_t *w, int event, unsigned value, char *msg, size_t msglen)
+{
+    switch (event) {
+    case ZMQ_EVENT_CONNECTED:
+        w->connected = 1;
+        return 0;
+    case ZMQ_EVENT_HANDSHAKE_SUCCEEDED:
+        w->connected = 0;
+        w->succeeded = 1;
+        w->failures = 0;
+        return 0;
+    case ZMQ_EVENT_DISCONNECTED:
+    case ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL:
+        /* A CURVE server that cannot open our HELLO (we hold another server key) just closes
+         * the connection, and a mechanism mismatch may show as a broken pipe before its own
+         * event: only a repeated failure of the handshake is taken as one. */
+        if (event == ZMQ_EVENT_DISCONNECTED && !w->connected) return 0;
+        w->connected = 0;
+        if (++w->failures < AUTH_WATCH_TRIES) return 0;
+        if (w->curve)
+            snprintf(msg, msglen, "authentication failed: the master closed the connection during "
+                     "the CURVE handshake %d times; check that --curve-server is this master's "
+                     "public key (the .pub of its --curve-key)", w->failures);
+        else
+            snprintf(msg, msglen, "authentication failed: the master closed the connection during "
+                     "the handshake %d times; it may require CURVE (--curve-key, --curve-server)",
+                     w->failures);
+        return 1;
+    case ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL:
+        w->connected = 0;
+        if (value == ZMQ_PROTOCOL_ERROR_ZMTP_MECHANISM_MISMATCH && w->curve)
+            snprintf(msg, msglen, "authentication failed: the master does not use CURVE; leave "
+                     "out --curve-key and --curve-server ($STF_CURVE_KEY, $STF_CURVE_SERVER)");
+        else if (value == ZMQ_PROTOCOL_ERROR_ZMTP_MECHANISM_MISMATCH)
+            snprintf(msg, msglen, "authentication failed: the master requires CURVE; give "
+                     "--curve-key FILE (a key pair whose .pub the master's --curve-allow lists) "
+                     "and --curve-server FILE.pub (the master's public key)");
+        else
+            snprintf(msg, msglen, "authentication failed: CURVE handshake error 0x%x; check "
+                     "that --curve-server is this master's public key and --curve-key a key pair",
+                     value);
+        return 1;
+    case ZMQ_EVENT_HANDSHAKE_FAILED_AUTH:
+        w->connected = 0;
+        snprintf(msg, msglen, "authentication failed: the master refused this key (ZAP status "
+                 "%u); its --curve-allow must list the .pub of --curve-key", value);
+        return 1;
+    default:
+        return 0;
+    }
+}
+
+const char *auth_refused_key(void *msg)
+{
+    const char *user = zmq_msg_gets((zmq_msg_t *)msg, "User-Id");
+    if (!user || strncmp(user, AUTH_REFUSED_PREFIX, strlen(AUTH_REFUSED_PREFIX))) return NULL;
+    return user + strlen(AUTH_REFUSED_PREFIX);
 }

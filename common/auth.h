@@ -30,10 +30,18 @@ int auth_read_keys_stream(FILE *f, const char *path, int need_secret, auth_keys_
 
 typedef struct auth_zap auth_zap_t;
 
+#define AUTH_REFUSED_PREFIX "refused:"
+
+/* For a message (a zmq_msg_t *) received on a socket whose ZAP handler is auth_zap_start's:
+ * the Z85 public key of its sender if that key is not in the allow list (the master must then
+ * refuse whatever it sent), or NULL for an allowed sender. */
+const char *auth_refused_key(void *msg);
+
 /* Starts a ZAP handler in ctx (before any CURVE server socket of ctx binds) that accepts the
  * CURVE clients whose public keys allow_path lists: "public = Z85" lines under [curve], so
- * that concatenated .pub files make an allow file (a secret key in it is an error). Every
- * refusal is logged. Returns NULL with a message, and *bad_file set if the file was at fault
+ * that concatenated .pub files make an allow file (a secret key in it is an error). A key not
+ * listed is let through the handshake marked as refused (auth_refused_key), so that the
+ * master can log who it refused and answer why. Returns NULL with a message, and *bad_file set if the file was at fault
  * rather than the handler's start. */
 auth_zap_t *auth_zap_start(void *ctx, const char *allow_path, int *bad_file, char *err,
                          size_t errlen);
@@ -47,5 +55,21 @@ int auth_zap_failed(auth_zap_t *z);
 
 /* Stops the handler and frees it (NULL-safe); call before zmq_ctx_term. */
 void auth_zap_stop(auth_zap_t *z);
+
+/* The handshake watcher of a worker or client: fed every monitor event of its DEALER, it says
+ * when the connection to the master failed for authentication, with what to check. */
+typedef struct {
+    int curve;              /* this side uses CURVE */
+    int connected;          /* CONNECTED seen, no handshake result yet */
+    int succeeded;          /* a handshake succeeded on this socket */
+    int failures;           /* handshakes broken off in a row */
+} auth_watch_t;
+
+#define AUTH_WATCH_TRIES 3      /* handshakes broken off without a reason before we say so */
+
+/* Feeds one event (ZMQ_EVENT_* and its value, see transport_event_t). Returns 1 with a
+ * one-line "authentication failed: why; check ..." in msg when the event shows the master
+ * refused us or the handshake cannot succeed, else 0. */
+int auth_watch_event(auth_watch_t *w, int event, unsigned value, char *msg, size_t msglen);
 
 #endif

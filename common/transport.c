@@ -115,12 +115,14 @@ void *transport_dealer_connect(void *ctx, const char *endpoint, const transport_
             s_setkey(sock, ZMQ_CURVE_SECRETKEY, o->curve_secret, "ZMQ_CURVE_SECRETKEY", err, errlen))
             goto fail;
     }
+    if (o->monitor && !(*o->monitor = transport_monitor_open(ctx, sock, err, errlen))) goto fail;
     if (zmq_connect(sock, endpoint)) {
         snprintf(err, errlen, "connect %s: %s", endpoint, zmq_strerror(zmq_errno()));
         goto fail;
     }
     return sock;
 fail:
+    if (o->monitor) transport_monitor_close(sock, o->monitor);
     transport_close(&sock);
     return NULL;
 }
@@ -254,6 +256,62 @@ int transport_router_recv(void *sock, transport_peer_t *peer, zmq_msg_t *msg, in
         return TRANSPORT_EFRAMING;
     }
     return 0;
+}
+
+void *transport_monitor_open(void *ctx, void *sock, char *err, size_t errlen)
+{
+    char ep[64];
+    snprintf(ep, sizeof ep, "inproc://stf-monitor-%p", sock);
+    int events = ZMQ_EVENT_CONNECTED | ZMQ_EVENT_DISCONNECTED | ZMQ_EVENT_HANDSHAKE_SUCCEEDED |
+                 ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL | ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL |
+                 ZMQ_EVENT_HANDSHAKE_FAILED_AUTH;
+    if (zmq_socket_monitor(sock, ep, events)) {
+        snprintf(err, errlen, "zmq_socket_monitor: %s", zmq_strerror(errno));
+        return NULL;
+    }
+    void *mon = zmq_socket(ctx, ZMQ_PAIR);
+    if (!mon) {
+        snprintf(err, errlen, "zmq_socket(PAIR): %s", zmq_strerror(errno));
+        goto fail;
+    }
+    int zero = 0;
+    if (zmq_setsockopt(mon, ZMQ_LINGER, &zero, sizeof zero) || zmq_connect(mon, ep)) {
+        snprintf(err, errlen, "monitor connect %s: %s", ep, zmq_strerror(errno));
+        goto fail;
+    }
+    return mon;
+fail:
+    transport_close(&mon);
+    if (zmq_socket_monitor(sock, NULL, 0)) {}   /* stopping cannot fail on a live socket */
+    return NULL;
+}
+
+int transport_monitor_read(void *mon, transport_event_t *ev)
+{
+    /* Two frames: u16 event and u32 value (host order), then the endpoint. */
+    unsigned char head[6];
+    int n = zmq_recv(mon, head, sizeof head, ZMQ_DONTWAIT);
+    if (n < 0) return errno == EAGAIN || errno == EINTR ? 0 : -1;
+    uint16_t e;
+    uint32_t v;
+    memcpy(&e, head, 2);
+    memcpy(&v, head + 2, 4);
+    ev->event = e;
+    ev->value = v;
+    ev->address[0] = '\0';
+    if (s_more(mon)) {
+        int a = zmq_recv(mon, ev->address, sizeof ev->address - 1, 0);
+        ev->address[a < 0 ? 0 : (size_t)a < sizeof ev->address - 1 ? (size_t)a : sizeof ev->address - 1] = '\0';
+        s_drain(mon);
+    }
+    return n == (int)sizeof head ? 1 : 0;
+}
+
+void transport_monitor_close(void *sock, void **mon)
+{
+    if (!mon || !*mon) return;
+    if (sock && zmq_socket_monitor(sock, NULL, 0)) {}   /* a closed socket has no monitor left */
+    transport_close(mon);
 }
 
 int transport_poll(zmq_pollitem_t *items, int nitems, long timeout_ms, char *err, size_t errlen)

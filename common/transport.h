@@ -33,6 +33,8 @@ typedef struct {
     int reconnect_max_ms;   /* ... up to this (ZMQ_RECONNECT_IVL and ZMQ_RECONNECT_IVL_MAX) */
     size_t max_msg;         /* ZMQ_MAXMSGSIZE, required: longer messages drop their peer (the
                              * protocol layer knows the bound, e.g. PROTO_MAX_MSG) */
+    void **monitor;         /* DEALER: if set, gets a transport_monitor_open socket, started
+                             * before the connect so that no handshake event is missed */
 } transport_opts_t;
 
 /* ROUTER peer identity (the first frame of everything a ROUTER receives). */
@@ -81,6 +83,26 @@ int transport_router_send(void *sock, const transport_peer_t *peer, const void *
  * frames: the rest is drained; *peer is valid when peer->len > 0) or -1. */
 int transport_router_recv(void *sock, transport_peer_t *peer, zmq_msg_t *msg, int flags, char *err,
                           size_t errlen);
+
+/* Socket monitor (zmq_socket_monitor): how a connection and its handshake went, which is the
+ * only place libzmq says that a CURVE handshake failed. The events watched are CONNECTED,
+ * DISCONNECTED, HANDSHAKE_SUCCEEDED and the HANDSHAKE_FAILED_* ones (stable API in 4.3). */
+typedef struct {
+    int event;              /* ZMQ_EVENT_* */
+    unsigned value;         /* HANDSHAKE_FAILED_PROTOCOL: ZMQ_PROTOCOL_ERROR_*; _AUTH: the ZAP
+                             * status code */
+    char address[256];      /* the endpoint it concerns */
+} transport_event_t;
+
+/* Starts monitoring sock (before it connects or binds, so that no event is missed); returns
+ * the PAIR socket to poll for events, or NULL with a message. */
+void *transport_monitor_open(void *ctx, void *sock, char *err, size_t errlen);
+
+/* Reads one event without blocking. Returns 1 (*ev filled), 0 (none waiting) or -1. */
+int transport_monitor_read(void *mon, transport_event_t *ev);
+
+/* Stops monitoring sock and closes *mon (NULL-safe; clears it). Call before closing sock. */
+void transport_monitor_close(void *sock, void **mon);
 
 /* zmq_poll with a millisecond timeout (-1 = forever). Returns the number of ready items, 0 on
  * timeout or a signal (EINTR), -1 with a message. */

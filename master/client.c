@@ -42,7 +42,8 @@ static const char s_common_help[] =
 static const char s_exit_help[] =
     "exit codes:\n"
     "  0  success\n"
-    "  1  runtime failure (transport error, bad reply, job not cancellable)\n"
+    "  1  runtime failure (transport error, bad reply, job not cancellable), or refused by a\n"
+    "     CURVE master (\"authentication failed: ...\" says what to check)\n"
     "  2  bad command line or bad scene (nothing was sent), or a submit the master refused\n"
     "     (e.g. an output it cannot write; no job was made)\n"
     "  3  the job failed (wait, submit --wait)\n"
@@ -173,6 +174,8 @@ static uint64_t s_json_job;     /* the job an error concerns, 0 = none */
 /* One DEALER connection to the master for the whole command. */
 typedef struct {
     void *ctx, *sock;
+    void *mon;              /* the DEALER's monitor: a failed CURVE handshake shows there only */
+    auth_watch_t watch;
     const char *ep;
     int quiet;           /* no message for a request that gets no reply (the caller retries) */
 } s_conn;
@@ -275,6 +278,7 @@ static void s_print_help(const char *text)
 
 static void s_conn_close(s_conn *c)
 {
+    transport_monitor_close(c->sock, &c->mon);
     transport_close(&c->sock);
     if (c->ctx) {
         while (zmq_ctx_term(c->ctx) && zmq_errno() == EINTR) {}
@@ -327,6 +331,8 @@ static int s_conn_open(s_conn *c, const s_opts *so)
     transport_opts_init(&o);
     o.linger_ms = 0;
     o.max_msg = PROTO_MAX_MSG;
+    o.monitor = &c->mon;
+    c->watch.curve = so->curve_key != NULL;
     if (so->curve_key) {
         o.curve_server_public = server.public_key;
         o.curve_public = mine.public_key;
@@ -359,13 +365,19 @@ static int s_request(s_conn *c, const proto_buf_t *req, double timeout, proto_bu
     for (;;) {
         double left = deadline - clock_now();
         if (left <= 0) goto unreachable;
-        zmq_pollitem_t it = {c->sock, 0, ZMQ_POLLIN, 0};
-        int n = transport_poll(&it, 1, (long)ceil(left * 1000.0), err, sizeof err);
+        zmq_pollitem_t it[2] = {{c->sock, 0, ZMQ_POLLIN, 0}, {c->mon, 0, ZMQ_POLLIN, 0}};
+        int n = transport_poll(it, c->mon ? 2 : 1, (long)ceil(left * 1000.0), err, sizeof err);
         if (n < 0) {
             log_error("%s", err);
             return STF_EXIT_FAIL;
         }
-        if (n > 0 && (it.revents & ZMQ_POLLIN)) break;
+        transport_event_t ev;
+        while (c->mon && (it[1].revents & ZMQ_POLLIN) && transport_monitor_read(c->mon, &ev) == 1)
+            if (auth_watch_event(&c->watch, ev.event, ev.value, err, sizeof err)) {
+                log_error("%s", err);
+                return STF_EXIT_FAIL;
+            }
+        if (n > 0 && (it[0].revents & ZMQ_POLLIN)) break;
     }
     zmq_msg_t msg;
     transport_msg_init(&msg);
@@ -447,7 +459,8 @@ static int s_call(s_conn *c, const proto_buf_t *req, double timeout, int want, p
             return STF_EXIT_FAIL;
         }
         /* "unknown job N" reads the same from every command, with no "master:" before it. */
-        if (r.status == PROTO_ST_NOTFOUND && r.message[0]) s_log_master(NULL, r.message);
+        if ((r.status == PROTO_ST_NOTFOUND || r.status == PROTO_ST_DENIED) && r.message[0])
+            s_log_master(NULL, r.message);
         else s_log_master("master", r.message[0] ? r.message : "request refused");
         rc = s_status_exit(r.status);
         proto_reply_free(&r);

@@ -48,7 +48,8 @@ static const char s_usage[] =
     "                      workers and clients then need --curve-server FILE.pub\n"
     "  --curve-allow FILE  with --curve-key: accept only the clients and workers whose public\n"
     "                      keys this file lists (\"public = KEY\" lines under [curve]: the .pub\n"
-    "                      files of stf keygen, concatenated); others are refused and logged\n"
+    "                      files of stf keygen, concatenated); others are refused (told\n"
+    "                      why) and logged as a worker or a client, with their .pub key\n"
     "  --state FILE        the job state (SQLite): jobs, written frames, job ids, events; a\n"
     "                      master started again on it resumes the queue and the running job\n"
     "                      at its first unwritten frame (default stf-master.db in the working\n"
@@ -91,9 +92,16 @@ typedef struct {
     http_t *http;              /* the dashboard, or NULL */
     uint64_t fail_job;         /* the producer could not make a frame of this job: it fails */
     char fail_msg[1200];       /* once the frames before that one are written */
+    void *mon;                 /* the ROUTER's monitor: failed handshakes are logged */
+    struct { char key[AUTH_KEY_LEN + 1]; int worker; double logged; } refused[16];
+    struct { int event; unsigned value; double logged; } failed[8];  /* handshakes, by kind */
     proto_buf_t out;
     char err[1024];
 } s_master;
+
+/* Refusals and failed handshakes are logged once a minute per key: a refused worker that keeps
+ * trying must not flood the log. */
+#define S_REFUSED_LOG_S 60.0
 
 /* Sends to a peer; a peer that cannot take it is dropped from the worker table. Returns 0. */
 static int s_send(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
@@ -581,6 +589,98 @@ static void s_on_hello(s_master *m, const transport_peer_t *peer, const sched_wo
     if (proto_encode_welcome(&m->out, &wm) == 0) s_send_buf(m, peer);
 }
 
+/* A message from a peer whose CURVE key the allow list does not hold (auth_refused_key): it
+ * is answered with DENIED and otherwise ignored. What it sent tells a worker (HELLO, READY, ...)
+ * from a client (SUBMIT, STATUS, ...), which the log says, with the key as .pub files hold it. */
+static void s_on_refused(s_master *m, const transport_peer_t *peer, zmq_msg_t *msg,
+                         const char *key)
+{
+    const void *data = zmq_msg_data(msg);
+    size_t len = zmq_msg_size(msg);
+    int type = -1;
+    char err[256], who[320] = "";
+    if (proto_peek_type(data, len, &type, err, sizeof err)) type = -1;
+    int worker = type == PROTO_HELLO || type == PROTO_READY || type == PROTO_HEARTBEAT ||
+                 type == PROTO_RESULT || type == PROTO_TILE_FAILED || type == PROTO_BYE;
+    int client = type == PROTO_SUBMIT || type == PROTO_STATUS || type == PROTO_CANCEL ||
+                 type == PROTO_WORKERS;
+    if (type == PROTO_HELLO) {
+        proto_hello_t h;
+        if (proto_decode_hello(data, len, &h, err, sizeof err) == 0) {
+            snprintf(who, sizeof who, " %.200s (pid %u)", h.name, h.pid);
+            proto_hello_free(&h);
+        }
+    }
+    double now = clock_now();
+    size_t slot = 0, n = sizeof m->refused / sizeof m->refused[0];
+    for (size_t i = 0; i < n; i++) {
+        if (strcmp(m->refused[i].key, key) == 0 && m->refused[i].worker == worker) {
+            slot = i;
+            break;
+        }
+        if (m->refused[i].logged < m->refused[slot].logged) slot = i;
+    }
+    if (strcmp(m->refused[slot].key, key) || m->refused[slot].worker != worker ||
+        now - m->refused[slot].logged >= S_REFUSED_LOG_S) {
+        const char *addr = zmq_msg_gets(msg, "Peer-Address");
+        log_warn("refused a %s%s from %s: its CURVE public key %s is not in --curve-allow "
+                 "(add its .pub file there to let it in)",
+                 worker ? "worker" : client ? "client" : "peer that sent no farm message", who,
+                 addr ? addr : "an unknown address", key);
+        snprintf(m->refused[slot].key, sizeof m->refused[slot].key, "%s", key);
+        m->refused[slot].worker = worker;
+        m->refused[slot].logged = now;
+    }
+    char why[256];
+    snprintf(why, sizeof why, "authentication failed: the master's --curve-allow does not list "
+             "this key (%s); check --curve-key, or add its .pub to the master's allow list", key);
+    s_reply(m, peer, PROTO_ERROR, PROTO_ST_DENIED, 0, why);
+}
+
+/* Logs the handshakes that failed since the last call (a peer holding another master's public
+ * key, or one without CURVE where CURVE is on, or the other way round). */
+static void s_monitor_drain(s_master *m)
+{
+    transport_event_t ev;
+    int r;
+    while (m->mon && (r = transport_monitor_read(m->mon, &ev)) == 1) {
+        int failed = ev.event == ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL ||
+                     ev.event == ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL ||
+                     ev.event == ZMQ_EVENT_HANDSHAKE_FAILED_AUTH;
+        if (!failed) continue;
+        double now = clock_now();
+        size_t slot = 0, n = sizeof m->failed / sizeof m->failed[0];
+        for (size_t i = 0; i < n; i++) {
+            if (m->failed[i].event == ev.event && m->failed[i].value == ev.value) {
+                slot = i;
+                break;
+            }
+            if (m->failed[i].logged < m->failed[slot].logged) slot = i;
+        }
+        if (m->failed[slot].event == ev.event && m->failed[slot].value == ev.value &&
+            now - m->failed[slot].logged < S_REFUSED_LOG_S)
+            continue;
+        m->failed[slot].event = ev.event;
+        m->failed[slot].value = ev.value;
+        m->failed[slot].logged = now;
+        /* A peer that finds the mechanism wrong first just hangs up: this side may see only the
+         * broken pipe (NO_DETAIL), not the mismatch. */
+        const char *why =
+            ev.event == ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL
+                ? (m->zap ? "the peer broke the handshake off (it may not use CURVE, or hold "
+                            "another master's public key)"
+                          : "the peer broke the handshake off (it may use CURVE, which this "
+                            "master runs without)")
+            : ev.event != ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL ? "the handshake failed"
+            : ev.value == ZMQ_PROTOCOL_ERROR_ZMTP_MECHANISM_MISMATCH
+                ? (m->zap ? "it does not use CURVE (no --curve-key and --curve-server)"
+                          : "it uses CURVE, which this master runs without")
+                : "its CURVE HELLO did not open: its --curve-server is not this master's public key";
+        log_warn("authentication failed for a worker or client on %s: %s (event 0x%x, 0x%x; "
+                 "logged once a minute)", ev.address, why, (unsigned)ev.event, ev.value);
+    }
+}
+
 /* One message from the ROUTER. Nothing here trusts the payload: every decoder checks it, and
  * anything we cannot use gets an ERROR reply (the identity is always known at a ROUTER). */
 static void s_on_message(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
@@ -740,6 +840,7 @@ static int s_run(s_master *m, long max_batch)
             log_error("the CURVE authentication handler stopped: no worker or client can join");
             return STF_EXIT_FAIL;
         }
+        s_monitor_drain(m);
         double now = clock_now();
         s_feed_frames(m, now);
         s_assign(m, now);
@@ -771,7 +872,10 @@ static int s_run(s_master *m, long max_batch)
         for (long k = 0; k < max_batch && !s_stop; k++) {
             transport_msg_init(&msg);
             rc = transport_router_recv(m->sock, &peer, &msg, ZMQ_DONTWAIT, m->err, sizeof m->err);
-            if (rc == 0) {
+            const char *refused = rc == 0 && m->zap ? auth_refused_key(&msg) : NULL;
+            if (refused) {
+                s_on_refused(m, &peer, &msg, refused);
+            } else if (rc == 0) {
                 s_on_message(m, &peer, zmq_msg_data(&msg), zmq_msg_size(&msg));
             } else if (rc == TRANSPORT_EFRAMING) {
                 log_debug("%s", m->err);
@@ -992,6 +1096,9 @@ int main(int argc, char **argv)
         log_error("%s", m.err);
         goto out;
     }
+    /* Only for the log: a master without it still serves, it just cannot say who failed. */
+    if (!(m.mon = transport_monitor_open(ctx, m.sock, m.err, sizeof m.err)))
+        log_warn("%s: failed handshakes will not be logged", m.err);
     m.prod = producer_new(m.err, sizeof m.err);
     if (!m.prod) {
         log_error("%s", m.err);
@@ -1009,6 +1116,7 @@ out:
     producer_free(m.prod);
     sched_free(m.sched);
     proto_buf_free(&m.out);
+    transport_monitor_close(m.sock, &m.mon);
     transport_close(&m.sock);
     auth_zap_stop(m.zap);
     if (zmq_ctx_term(ctx)) log_warn("zmq_ctx_term: %s", zmq_strerror(zmq_errno()));

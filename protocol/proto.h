@@ -82,6 +82,7 @@ typedef enum {
     PROTO_ST_NOTFOUND,    /* unknown job id */
     PROTO_ST_STATE,       /* not possible in the job's state (e.g. cancelling a done job) */
     PROTO_ST_INTERNAL,
+    PROTO_ST_DENIED,      /* the sender's CURVE key is not in the master's allow list */
     PROTO_ST_END
 } proto_status_t;
 

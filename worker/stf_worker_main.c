@@ -30,7 +30,7 @@
 #define S_BYE_LINGER_MS 1000
 
 static const char s_usage[] =
-    "usage: stf-worker --connect EP [--threads N] [--credit N] [--heartbeat-ms MS] [--name NAME]\n"
+    "usage: stf-worker [--connect EP] [--threads N] [--credit N] [--heartbeat-ms MS] [--name NAME]\n"
     "                  [--curve-key FILE --curve-server FILE.pub] [--verbose]\n"
     "\n"
     "Connects to an stf-master, caches the scenes and frames it sends (the last "
@@ -58,8 +58,8 @@ static const char s_usage[] =
     "  --verbose           debug messages on stderr\n"
     "  --help              this text\n"
     "\n"
-    "exit codes: 0 stopped by SIGINT/SIGTERM, 1 transport or internal failure,\n"
-    "            2 bad command line\n";
+    "exit codes: 0 stopped by SIGINT/SIGTERM, 1 transport or internal failure, or refused\n"
+    "            by a CURVE master (the message says what to check), 2 bad command line\n";
 
 static volatile sig_atomic_t s_stop;
 
@@ -189,6 +189,8 @@ typedef struct {
 /* One connection's state in the main thread. */
 typedef struct {
     void *sock;
+    void *mon;              /* sock's monitor: a failed CURVE handshake shows only there */
+    auth_watch_t watch;
     void *pipe;             /* main thread's end */
     s_render *render;
     unsigned epoch;
@@ -307,6 +309,11 @@ static int s_from_master(s_conn *c, zmq_msg_t *msg)
         proto_reply_t r;
         if (proto_decode_reply(data, len, PROTO_ERROR, &r, err, sizeof err)) {
             log_warn("dropped a malformed ERROR from the master: %s", err);
+        } else if (r.status == PROTO_ST_DENIED) {
+            /* Our key is not let in: retrying cannot help until the master's list changes. */
+            log_error("%s", r.message);
+            proto_reply_free(&r);
+            return -1;
         } else {
             log_warn("master says: %s", r.message);
             proto_reply_free(&r);
@@ -345,13 +352,21 @@ static int s_session(s_conn *c)
         long wait_ms = (long)((next - clock_now()) * 1000.0) + 1;
         if (wait_ms < 0) wait_ms = 0;
 
-        zmq_pollitem_t items[2] = {{c->sock, 0, ZMQ_POLLIN, 0}, {c->pipe, 0, ZMQ_POLLIN, 0}};
-        int n = transport_poll(items, 2, wait_ms, err, sizeof err);
+        zmq_pollitem_t items[3] = {{c->sock, 0, ZMQ_POLLIN, 0}, {c->pipe, 0, ZMQ_POLLIN, 0},
+                                   {c->mon, 0, ZMQ_POLLIN, 0}};
+        int n = transport_poll(items, c->mon ? 3 : 2, wait_ms, err, sizeof err);
         if (n < 0) {
             log_error("%s", err);
             return S_OUT_FAIL;
         }
         if (n == 0) continue;
+        transport_event_t ev;
+        while (c->mon && (items[2].revents & ZMQ_POLLIN) && transport_monitor_read(c->mon, &ev) == 1)
+            if (auth_watch_event(&c->watch, ev.event, ev.value, err, sizeof err)) {
+                /* A key or mechanism mismatch does not fix itself: say so once, and stop. */
+                log_error("%s", err);
+                return S_OUT_FAIL;
+            }
         if ((items[1].revents & ZMQ_POLLIN) && s_from_render(c)) return S_OUT_FAIL;
         if (!(items[0].revents & ZMQ_POLLIN)) continue;
         for (int i = 0; i < S_DRAIN_MAX; i++) {
@@ -401,6 +416,7 @@ static void s_close_now(s_conn *c)
     /* HELLOs queued for a master that never answered must not reach a later one */
     if (c->sock && zmq_setsockopt(c->sock, ZMQ_LINGER, &zero, sizeof zero))
         log_warn("ZMQ_LINGER: %s", zmq_strerror(zmq_errno()));
+    transport_monitor_close(c->sock, &c->mon);
     transport_close(&c->sock);
 }
 
@@ -419,9 +435,12 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
         to.curve_public = o->keys.public_key;
         to.curve_secret = o->keys.secret_key;
     }
+    to.monitor = &c->mon;
+    c->watch.curve = o->server.public_key[0] != 0;
     long backoff = PROTO_RECONNECT_MIN_MS;
     char err[256];
     for (int first = 1;; first = 0) {
+        c->watch.connected = c->watch.succeeded = 0;
         c->sock = transport_dealer_connect(ctx, o->endpoint, &to, err, sizeof err);
         if (!c->sock) {
             log_error("--connect %s: %s", o->endpoint, err);
@@ -438,6 +457,7 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
         if (out == S_OUT_STOP) {
             log_info("stopping: telling the master BYE");
             int rc = s_send_empty(c, PROTO_BYE);
+            transport_monitor_close(c->sock, &c->mon);
             transport_close(&c->sock);  /* lingers so that the BYE gets out */
             return rc ? STF_EXIT_FAIL : STF_EXIT_OK;
         }
@@ -619,6 +639,7 @@ int main(int argc, char **argv)
         }
         thrd_join(th, NULL);
     }
+    transport_monitor_close(c.sock, &c.mon);
     transport_close(&c.sock);
     transport_close(&c.pipe);
     transport_close(&render.pipe);
