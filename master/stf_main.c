@@ -10,6 +10,7 @@
 #include "common/image.h"
 #include "common/log.h"
 #include "common/pset.h"
+#include "protocol/proto.h"
 #include "worker/render.h"
 #include "common/scene.h"
 #include "common/xalloc.h"
@@ -25,15 +26,17 @@ static const char s_usage[] =
     "\n"
     "commands:\n"
     "  render [SCENE.ini] [--frames A-B] [--out PATTERN] [--set k=v]... [--tile N] [--threads N]\n"
-    "         [--progress]\n"
+    "         [--progress] [--skip-existing]\n"
     "        render frames in this process (see stf render --help)\n"
     "  particles [SCENE.ini] [--frames A-B] --out PATTERN [--set k=v]...\n"
     "        write each frame's 4D particle set (id,x,y,z,t) as .csv or .ply\n"
     "  scene --defaults             print every scene key, its default and meaning (valid INI)\n"
     "  scene [SCENE.ini] [--set k=v]...  print the resolved scene as INI\n"
     "  submit [SCENE.ini] [--master EP] [--frames A-B] [--out PATTERN] [--set k=v]...\n"
-    "         [--priority N] [--wait] [--json]   queue a job on a farm master, print its id\n"
-    "  status [--master EP] [JOB] [--json]      job state, frames done, tiles in flight, ETA\n"
+    "         [--priority N] [--wait] [--skip-existing] [--check] [--json]\n"
+    "                                           queue a job on a farm master, print its id\n"
+    "  status [--master EP] [JOB] [--state S] [--last N] [--json]\n"
+    "                                           jobs: state, frames, times, tiles, ETA\n"
     "  wait   [--master EP] JOB [--timeout S]   block until the job ends\n"
     "  cancel [--master EP] JOB                 cancel a queued or running job\n"
     "  workers [--master EP] [--json]           list the workers the master knows\n"
@@ -47,8 +50,11 @@ static const char s_usage[] =
     "\n"
     "exit codes:\n"
     "  0  success\n"
-    "  1  runtime failure (I/O, OpenImageIO, transport)\n"
-    "  2  bad command line or bad scene; nothing was written\n"
+    "  1  runtime failure (I/O, OpenImageIO, transport; render/particles: an output that\n"
+    "     cannot be written), a cancel the master refused (the job already ended), or a\n"
+    "     CURVE refusal (\"authentication failed: ...\")\n"
+    "  2  bad command line or bad scene; nothing was written or sent; also a submit the master\n"
+    "     refused (e.g. an output it cannot write: no job was made)\n"
     "  3  the job failed (wait, submit --wait)\n"
     "  4  the job was cancelled (wait, submit --wait)\n"
     "  5  the master did not answer in time\n"
@@ -66,7 +72,8 @@ static const char s_render_usage[] =
     "  --out PATTERN    output path with a printf frame number, default out/frame_%04d.exr;\n"
     "                   .exr writes linear float/half RGBA, .png 8-bit sRGB\n"
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
-    "  --tile N         tile size in pixels (default 32); any N gives identical pixels\n"
+    "  --tile N         tile edge in pixels, 1.." ARGS_STR(PROTO_MAX_TILE_EDGE) " (default 32, the\n"
+    "                   master's limit too); any N gives identical pixels\n"
     "  --threads N      render threads, 1..1024 (default: the CPUs this process may run on, as\n"
     "                   taskset, cgroups or Slurm allow); any N gives identical pixels\n"
     "  --progress       show progress on stderr even when it is not a terminal\n"
@@ -145,8 +152,9 @@ static int s_cmd_render(int argc, char **argv)
         } else if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
             pattern = argv[++i];
         } else if (strcmp(argv[i], "--tile") == 0 && i + 1 < argc) {
-            if (args_parse_int(argv[++i], 1, 16384, &tile)) {
-                snprintf(err, sizeof err, "--tile %s: expected an integer in 1..16384", argv[i]);
+            if (args_parse_int(argv[++i], 1, PROTO_MAX_TILE_EDGE, &tile)) {
+                snprintf(err, sizeof err, "--tile %s: expected an integer in 1..%d", argv[i],
+                         PROTO_MAX_TILE_EDGE);
                 goto usage_err;
             }
         } else if (strcmp(argv[i], "--threads") == 0 && i + 1 < argc) {

@@ -309,25 +309,77 @@ RATE_MATCH=$(awk -F, -v e5="$BL_H5" 'BEGIN {n = 0} $1 == "rate_h1" {r[n] = $2; e
             printf "%.0f", exp(log(r[i - 1]) + t * (log(r[i]) - log(r[i - 1]))); exit }
         print ">" r[n - 1] }' "$PCSV")
 
+# ---- Headline: CPU time to a given error for the default frame at its real size ----
+# The error model: rmse(spp)^2 = bias^2 + (c * spp^s)^2, where bias is the default's (ref_same,
+# the default settings at high spp, against ref, the exact path at step $REF_STEP, with both
+# references' own noise taken out) and
+# c, s the least-squares fit of the noise-corrected spp_samestep RMSE on log spp (pure Monte
+# Carlo error). The time model: t(spp) = a + b * spp at the study's size, fitted over the spp
+# sweep; at the real size the per-sample part scales with the pixel count and the fixed part
+# (dynamics and particle map) does not: t_real = a + b * spp * P_real / P_study.
+REAL_W=$("$STF" scene | awk -F' *= *' '/^\[/ {sec = $0} sec == "[image]" && $1 == "width" {print $2}')
+REAL_H=$("$STF" scene | awk -F' *= *' '/^\[/ {sec = $0} sec == "[image]" && $1 == "height" {print $2}')
+REAL_SPP=$("$STF" scene | awk -F' *= *' '/^\[/ {sec = $0} sec == "[render]" && $1 == "spp" {print $2}')
+BIAS=$("$STUDY" compare "$(img ref)" "$(img ref_same)" | kv rmse |
+    awk -v a="$NZ_REF" -v b="$NZ_SAME" '{c = $1 * $1 - a * a - b * b; printf "%.4g", c > 0 ? sqrt(c) : 0}')
+read -r MC_C MC_S MC_N <<<"$(awk -F, -v nz="$NZ_SAME" '
+    $1 == "spp_samestep" && $4 > 2 * nz {
+        x = log($2); y = 0.5 * log($4 * $4 - nz * nz); n++; sx += x; sy += y; sxx += x * x; sxy += x * y }
+    END {s = (n * sxy - sx * sy) / (n * sxx - sx * sx); printf "%.6g %.4f %d", exp((sy - s * sx) / n), s, n}' "$CSV")"
+read -r T_A T_B <<<"$(awk -F, '$1 == "spp" {x = $2; y = $3; n++; sx += x; sy += y; sxx += x * x; sxy += x * y}
+    END {b = (n * sxy - sx * sy) / (n * sxx - sx * sx); printf "%.6g %.6g", (sy - b * sx) / n, b}' "$CSV")"
+PIX_SCALE=$(awk -v a="$REAL_W" -v b="$REAL_H" -v c="$W" -v d="$H" 'BEGIN {printf "%.4g", a * b / (c * d)}')
+# headline_row LABEL RMSE: spp needed and CPU seconds at the study's and the real size.
+headline_row() {
+    awk -v label="$1" -v e="$2" -v bias="$BIAS" -v c="$MC_C" -v s="$MC_S" -v a="$T_A" -v b="$T_B" \
+        -v k="$PIX_SCALE" 'BEGIN {
+        psnr = -20 * log(e) / log(10)
+        if (e <= bias) { printf "| %s | %.4g | %.1f | not reachable with the default settings (their bias is %.4g): lower render.step, shortcuts off | | |\n", label, e, psnr, bias; exit }
+        spp = exp(log(sqrt(e * e - bias * bias) / c) / s)
+        spp = spp <= 1 ? 1 : (spp == int(spp) ? spp : int(spp) + 1)   # whole samples, rounded up
+        printf "| %s | %.4g | %.1f | %d | %.3g | %.3g |\n", label, e, psnr, spp, a + b * spp, a + b * spp * k }'
+}
+HEADLINE=$(
+    for e in 0.04 0.02 0.01 0.005; do headline_row "RMSE $e" "$e"; done
+    for p in 30 35 40; do headline_row "PSNR $p dB" "$(awk -v p=$p 'BEGIN {printf "%.6g", exp(-p / 20 * log(10))}')"; done)
+DEF_RMSE=$(awk -v bias="$BIAS" -v c="$MC_C" -v s="$MC_S" -v n="$REAL_SPP" 'BEGIN {m = c * exp(s * log(n)); printf "%.4g", sqrt(bias * bias + m * m)}')
+DEF_T=$(awk -v a="$T_A" -v b="$T_B" -v n="$REAL_SPP" -v k="$PIX_SCALE" 'BEGIN {printf "%.3g", a + b * n * k}')
+
 # ---- Plot ----
 PNG=$OUT/error_vs_time.png
 TERM_PNG=png
 gnuplot -e 'set terminal' 2>&1 | grep -q pngcairo && TERM_PNG=pngcairo
+# Two panels: the sweeps that trade time for error (against CPU seconds), and the biases (k and
+# the particle rate, against their value), each point labelled with its spp, step, k or rate.
 gnuplot <<EOF
-set terminal $TERM_PNG size 900,600
+set terminal $TERM_PNG size 1400,620
 set output "$PNG"
 set datafile separator ","
 set termoption noenhanced
+set multiplot layout 1,2 title "frame $FRAME, ${W}x${H}" . ($QUICK ? " (quick)" : "") . ": RMSE against the reference, whole frame, linear RGB"
 set logscale xy
-set xlabel "render CPU time of frame $FRAME (s)"
-set ylabel "RMSE against the reference (whole frame, linear RGB)"
-set title "error against run time, ${W}x${H}" . ($QUICK ? " (quick)" : "")
-set key outside right
 set grid
-sweeps = "spp spp_samestep spp_cylinder step k rate_h1"
-plot for [s in sweeps] "$CSV" using (strcol(1) eq s ? \$3 : NaN):4 with linespoints title s
+set key top right
+set title "time sweeps: error against CPU time (labels: spp; step sweep: render.step)"
+set xlabel "render CPU time of frame $FRAME (s)"
+set ylabel "RMSE"
+sel(s) = strcol(1) eq s
+plot "$CSV" using (sel("spp") ? \$3 : NaN):4 with linespoints lw 2 pt 7 lc rgb "#1f77b4" title "spp, vs the exact step-$REF_STEP reference", \
+     "" using (sel("spp") ? \$3 : NaN):4:2 with labels offset 0,1.1 tc rgb "#1f77b4" notitle, \
+     "" using (sel("spp_samestep") ? \$3 : NaN):4 with linespoints lw 2 dt 2 pt 5 lc rgb "#ff7f0e" title "spp, vs the default at step $DEF_STEP (Monte Carlo part)", \
+     "" using (sel("spp_samestep") ? \$3 : NaN):4:2 with labels offset 0,-1.1 tc rgb "#ff7f0e" notitle, \
+     "" using (sel("spp_cylinder") ? \$3 : NaN):4 with linespoints lw 2 pt 9 lc rgb "#2ca02c" title "spp, cylinder transmittance (eq. 3)", \
+     "" using (sel("spp_cylinder") ? \$3 : NaN):4:2 with labels offset 1.8,0 tc rgb "#2ca02c" notitle, \
+     "" using (sel("step") ? \$3 : NaN):4 with linespoints lw 2 pt 11 lc rgb "#d62728" title "render.step at spp $SWEEP_SPP", \
+     "" using (sel("step") ? \$3 : NaN):4:(sprintf("step %s", strcol(2))) with labels left rotate by -50 offset 0.3,-0.6 tc rgb "#d62728" notitle
+set title "biases: error against the parameter (labels: its value)"
+set xlabel "gas.k (spp $SWEEP_SPP, vs ref) / gas.rate (history 1, spp $CLAIM_SPP, vs the dense reference)"
+plot "$CSV" using (sel("k") ? \$2 : NaN):4 with linespoints lw 2 pt 13 lc rgb "#9467bd" title "gas.k", \
+     "" using (sel("k") ? \$2 : NaN):4:2 with labels offset 0,1.1 tc rgb "#9467bd" notitle, \
+     "" using (sel("rate_h1") ? \$2 : NaN):4 with linespoints lw 2 pt 15 lc rgb "#8c564b" title "gas.rate", \
+     "" using (sel("rate_h1") ? \$2 : NaN):4:2 with labels offset 0,-1.1 tc rgb "#8c564b" notitle
+unset multiplot
 EOF
-
 T_END=$(date +%s)
 # CPU seconds (user + sys) of every process this script waited for, the start-ups included.
 times >"$OUT/times.txt"
@@ -337,6 +389,19 @@ CPU_ALL=$(tail -1 "$OUT/times.txt" | awk '{split($1, u, /[ms]/); split($2, y, /[
 SUM=$OUT/summary.md
 {
 echo "# Study: error against run time and the paper's claims"
+echo
+echo "## Headline: CPU time per frame for a given error, the default frame at ${REAL_W}x${REAL_H}"
+echo
+echo "| target | RMSE | PSNR (dB) | spp needed | CPU s per frame at ${W}x${H} (measured size) | CPU s per frame at ${REAL_W}x${REAL_H} (extrapolated) |"
+echo "|---|---|---|---|---|---|"
+echo "$HEADLINE"
+echo
+echo "The default scene renders at spp $REAL_SPP: predicted RMSE $DEF_RMSE, $DEF_T CPU s per frame at ${REAL_W}x${REAL_H} (one core; the render is single-threaded here)."
+echo
+echo "How the table is made, from this run's sweeps (frame $FRAME of the default scene with its default settings: render.step $DEF_STEP, the default transmittance mode and shortcuts):"
+echo
+echo "- **Error**: rmse(spp)^2 = bias^2 + (c spp^s)^2. The bias is the default settings', $BIAS (ref_same, the default at high spp, against ref, the exact path at step $REF_STEP, both references' own noise taken out); no spp removes it, so a target at or below it needs a smaller render.step or the shortcuts off. c = $MC_C and s = $MC_S are the least-squares fit of the noise-corrected spp_samestep RMSE on log spp ($MC_N points). The per-pixel error at a given spp is taken as independent of the resolution; at ${REAL_W}x${REAL_H} a pixel covers $PIX_SCALE times less of the image, so edges average less within a pixel and the real error can be somewhat higher."
+echo "- **Time**: t(spp) = a + b spp, fitted over the spp sweep at ${W}x${H}: a = $T_A s and b = $T_B s per spp. a is the frame's cost as a one-frame job: the dynamics from the simulation's start to frame $FRAME and the particle map, neither of which depends on the image size (in a job of consecutive frames the dynamics run once, so its later frames cost less than a). At ${REAL_W}x${REAL_H} the per-sample part scales with the pixel count ($PIX_SCALE x): t = a + b spp $PIX_SCALE. Times are CPU seconds (see Settings)."
 echo
 echo "Produced by \`scripts/study.sh$([ "$QUICK" = 1 ] && echo " --quick")\` (\`make study\` runs the full mode) in $((T_END - T_START)) s wall time ($((T_RENDER - T_START)) s of renders, $JOBS at a time, on $(nproc) cores; $CPU_ALL CPU seconds, user + sys, of all processes). Image ${W}x${H}, frame $FRAME of the default teepee scene."
 echo
@@ -463,4 +528,5 @@ echo "shortcuts (bias rmse whole, plume, CPU s, exact CPU s, ratio):"
 echo "$SC_TABLE"
 echo "flicker h1=$FL_H1 h5=$FL_H5 (plume $FLP_H1 / $FLP_H5); blobbiness plume h1=$BL_H1 h5=$BL_H5; CPU time ratio h5/h1=$TRATIO (median; range $TR_MIN-$TR_MAX over $REPS repeats; fastest repeat per frame $TR_MIN_RATIO); rate match=$RATE_MATCH"
 grep '^dyn_fit' "$OUT/dyn.txt"
+echo "headline (${REAL_W}x${REAL_H}, extrapolated): default spp $REAL_SPP -> RMSE $DEF_RMSE in $DEF_T CPU s per frame"
 echo "wrote $CSV $PCSV $PNG $SUM in $((T_END - T_START)) s wall, $CPU_ALL s user+sys"

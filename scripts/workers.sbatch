@@ -4,6 +4,8 @@
 #
 # usage: on the master's host:  bin/stf-master --bind tcp://0.0.0.0:5555
 #        then, from the checkout: STF_MASTER=tcp://MASTERHOST:5555 sbatch scripts/workers.sbatch
+#        or, naming it for sbatch: sbatch --export=ALL,STF_MASTER=tcp://MASTERHOST:5555 scripts/workers.sbatch
+#        (--export=STF_MASTER=... alone would drop the rest of the environment: PATH and all)
 #        more nodes, cores, time: sbatch --nodes=16 --cpus-per-task=32 --time=04:00:00 scripts/workers.sbatch
 #        submit jobs as usual:    bin/stf submit scene.ini --master tcp://MASTERHOST:5555
 # One Slurm task per node, each one bin/stf-worker with --threads $SLURM_CPUS_PER_TASK: a node keeps

@@ -97,5 +97,26 @@ check "README: every option on a command line is in that program's --help ($read
   "" "$readme_missing"
 [ "$readme_n" -gt 20 ] || { echo "FAIL README: only $readme_n options found"; fail=1; }
 
+# What the issue found out of step: the sbatch line, the exit codes, the tile limit, the
+# worker's usage. Each is checked against the code's behaviour, not only its text.
+check "README: sbatch keeps the environment (--export=ALL,...)" 0 \
+  "$(grep -c -- '--export=STF_MASTER=tcp' README.md scripts/workers.sbatch | awk -F: '{s += $2} END {print s}')"
+grep -q -- '--export=ALL,STF_MASTER=' README.md && grep -q -- '--export=ALL,STF_MASTER=' scripts/workers.sbatch
+check "README and workers.sbatch: --export=ALL,STF_MASTER=..." 0 $?
+grep -q 'a cancel the master refused' "$tmp/help_stf.txt" && grep -q 'a submit the master' "$tmp/help_stf.txt"
+check "stf --help: exit codes include the refused cancel (1) and submit (2)" 0 $?
+limit=$(sed -n 's/^#define PROTO_MAX_TILE_EDGE \([0-9]*\).*/\1/p' protocol/proto.h)
+for p in "stf render" stf-master; do
+  grep -q -- "--tile N .*1\.\.$limit" "$tmp/help_${p// /_}.txt"
+  check "$p --help: --tile 1..$limit" 0 $?
+done
+timeout 10 bin/stf render --tile $((limit + 1)) --frames 1 --out "$tmp/x.png" 2>/dev/null
+check "stf render --tile $((limit + 1)): exit 2" 2 $?
+timeout 10 bin/stf-master --tile $((limit + 1)) --bind "ipc://$tmp/m.sock" 2>/dev/null
+check "stf-master --tile $((limit + 1)): exit 2" 2 $?
+grep -q '^usage: stf-worker \[--connect EP\]' "$tmp/help_stf-worker.txt" &&
+  grep -q -- '--connect EP .*(default tcp://127.0.0.1:5555)' "$tmp/help_stf-worker.txt"
+check "stf-worker --help: --connect is optional, with its default" 0 $?
+
 [ $fail = 0 ] && echo "e2e_help: all passed"
 exit $fail
