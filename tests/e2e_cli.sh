@@ -17,7 +17,7 @@ json_ok() { python3 -m json.tool "$1" >/dev/null 2>&1; }  # json_ok FILE: one JS
 field() { awk -v k="$2=" 'index($0, k) == 1 {print substr($0, length(k) + 1); exit}' "$1"; }
 
 # -- endpoints: refused before anything binds or connects
-timeout 10 "$BIN/stf-master" --bind tcp://127.0.0.1:80x 2>"$tmp/e.err"
+timeout 10 "$BIN/stf-master" --bind tcp://127.0.0.1:80x --state :memory: 2>"$tmp/e.err"
 check "master: --bind tcp://127.0.0.1:80x exits 2" 2 $?
 grep -q "endpoint 'tcp://127.0.0.1:80x': the port must be a whole number 1..65535" "$tmp/e.err"
 check "master: the bad port is named" 0 $?
@@ -36,7 +36,7 @@ check "client: --json error document with exit 2" 0 $?
 
 # -- a farm: one master, one worker
 ep="ipc://$tmp/m.sock"
-"$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 >"$tmp/master.log" 2>&1 &
+"$BIN/stf-master" --bind "$ep" --state :memory: --out-root / --heartbeat-ms 200 >"$tmp/master.log" 2>&1 &
 pids+=("$!")
 "$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --name w1 >"$tmp/w1.log" 2>&1 &
 pids+=("$!")

@@ -138,7 +138,7 @@ wait "$master_pid" 2>/dev/null
 check "and exits 0" 0 $?
 
 # A CURVE client against a master without CURVE is told to leave the keys out.
-"$BIN/stf-master" --bind "$ep" >"$tmp/plainm.log" 2>&1 &
+"$BIN/stf-master" --bind "$ep" --state :memory: --out-root "$tmp" >"$tmp/plainm.log" 2>&1 &
 pids+=("$!")
 for _ in $(seq 50); do STF_CURVE_KEY='' STF_CURVE_SERVER='' stf workers --master "$ep" --timeout 0.2 >/dev/null 2>&1 && break; done
 stf status --master "$ep" --timeout 5 >/dev/null 2>"$tmp/err"

@@ -16,7 +16,8 @@ opts() {
   local file=$1 fn
   shift
   if [ "$1" = script ]; then  # a shell script: the patterns of its case statements
-    grep -oE -- '--[a-z][a-z0-9-]*[|)]' "$file" | tr -d '|)' | sort -u
+    grep -E '^[[:space:]]*--[a-z][a-z0-9=*|-]*\)' "$file" | sed 's/^[[:space:]]*//; s/).*//' | tr '|' '\n' |
+      grep -oE -- '^--[a-z][a-z0-9-]*' | sort -u
     return
   fi
   for fn in "$@"; do
@@ -112,7 +113,7 @@ for p in "stf render" stf-master; do
 done
 timeout 10 bin/stf render --tile $((limit + 1)) --frames 1 --out "$tmp/x.png" 2>/dev/null
 check "stf render --tile $((limit + 1)): exit 2" 2 $?
-timeout 10 bin/stf-master --tile $((limit + 1)) --bind "ipc://$tmp/m.sock" 2>/dev/null
+timeout 10 bin/stf-master --tile $((limit + 1)) --bind "ipc://$tmp/m.sock" --state :memory: 2>/dev/null
 check "stf-master --tile $((limit + 1)): exit 2" 2 $?
 grep -q '^usage: stf-worker \[--connect EP\]' "$tmp/help_stf-worker.txt" &&
   grep -q -- '--connect EP .*(default tcp://127.0.0.1:5555)' "$tmp/help_stf-worker.txt"

@@ -659,6 +659,44 @@ static void test_window_from_oldest_frame(void **st)
     sched_frame_finish(s, done, NULL);
     assert_int_equal(sched_wants_frame(s, &wj, &wf), 1);
     assert_int_equal(wf, 3);
+/* --skip-existing and STATUS's times: skipped frames count as written, a job whose every frame
+ * is skipped ends DONE without a tile, and the times are the clock the calls gave. */
+static void test_skip_and_times(void **st)
+{
+    (void)st;
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    sched_clock(s, 5.0);
+    uint64_t job = sched_submit(s, &sc, 3, 5, "/tmp/x_%d.exr", 0);
+    proto_job_info_t info;
+    sched_job_info(s, sched_job_get(s, job), 5.0, &info);
+    assert_true(info.first == 3 && info.last == 5 && strcmp(info.scene, sc.name) == 0);
+    assert_true(info.submitted == 5.0 && info.started == 0 && info.ended == 0);
+    assert_non_null(sched_current(s, 7.0));
+    uint64_t wj;
+    int wf;
+    assert_int_equal(sched_wants_frame(s, &wj, &wf), 1);
+    assert_int_equal(wf, 3);
+    assert_int_equal(sched_frame_skip(s, job, 4, 7.5), -1);   /* not the frame it wants */
+    assert_int_equal(sched_frame_skip(s, job, 3, 7.5), 0);
+    assert_int_equal(sched_wants_frame(s, &wj, &wf), 1);
+    assert_int_equal(wf, 4);
+    assert_int_equal(sched_frame_skip(s, job, 4, 8.0), 0);
+    sched_job_t *j = sched_job_get(s, job);
+    assert_int_equal(j->frames_done, 2);
+    assert_int_equal(j->state, SCHED_JOB_RUNNING);
+    assert_true(j->written[0] && j->written[1] && !j->written[2]);
+    assert_int_equal(sched_frame_skip(s, job, 5, 9.25), 0);
+    assert_int_equal(j->state, SCHED_JOB_DONE);
+    assert_int_equal(j->frames_skipped, 3);
+    sched_job_info(s, j, 12.0, &info);
+    assert_true(info.started == 7.0 && info.ended == 9.25 && info.frames_done == 3);
+    /* a cancel is stamped with the latest clock */
+    uint64_t job2 = sched_submit(s, &sc, 1, 1, "/tmp/y_%d.exr", 0);
+    sched_clock(s, 20.0);
+    assert_int_equal(sched_cancel(s, job2), PROTO_ST_OK);
+    sched_job_info(s, sched_job_get(s, job2), 21.0, &info);
+    assert_true(info.started == 0 && info.ended == 20.0);
     sched_free(s);
 }
 
@@ -680,6 +718,7 @@ int main(void)
         cmocka_unit_test(test_job_again_resends_every_frame),
         cmocka_unit_test(test_window_from_oldest_frame),
         cmocka_unit_test(test_changes_for_the_store),
+        cmocka_unit_test(test_skip_and_times),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
