@@ -359,7 +359,8 @@ int auth_watch_event(auth_watch_t *w, int event, unsigned value, char *msg, size
         if (w->curve)
             snprintf(msg, msglen, "authentication failed: the master closed the connection during "
                      "the CURVE handshake %d times; check that --curve-server is this master's "
-                     "public key (the .pub of its --curve-key)", w->failures);
+                     "public key (the .pub of its --curve-key), or whether it runs without CURVE "
+                     "(then leave out --curve-key and --curve-server)", w->failures);
         else
             snprintf(msg, msglen, "authentication failed: the master closed the connection during "
                      "the handshake %d times; it may require CURVE (--curve-key, --curve-server)",

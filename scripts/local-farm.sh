@@ -66,9 +66,9 @@ case $farm_timeout in ''|*[!0-9]*|0) echo "local-farm: error: FARM_TIMEOUT=$farm
 # each would oversubscribe the machine and time-slice their threads.
 if [ -n "${THREADS:-}" ]; then
   threads=$THREADS
-  case $threads in *[!0-9]*|0|00*) echo "local-farm: error: THREADS=$threads: expected an integer in 1..1024" >&2; exit 2;; esac
+  case $threads in *[!0-9]*|0|00*) echo "local-farm: error: THREADS must be an integer in 1..1024 (THREADS=$threads)" >&2; exit 2;; esac
   [ "${#threads}" -le 4 ] && [ "$threads" -le 1024 ] ||
-    { echo "local-farm: error: THREADS=$threads: expected an integer in 1..1024" >&2; exit 2; }
+    { echo "local-farm: error: THREADS must be an integer in 1..1024 (THREADS=$threads)" >&2; exit 2; }
 else
   threads=$(( $(nproc) / workers ))
   [ "$threads" -ge 1 ] || threads=1

@@ -143,7 +143,8 @@ pids+=("$!")
 for _ in $(seq 50); do STF_CURVE_KEY='' STF_CURVE_SERVER='' stf workers --master "$ep" --timeout 0.2 >/dev/null 2>&1 && break; done
 stf status --master "$ep" --timeout 5 >/dev/null 2>"$tmp/err"
 check "a CURVE client of a plain master is refused (exit 1)" 1 $?
-grep -q '^stf: error: authentication failed: the master does not use CURVE; leave out --curve-key and --curve-server' "$tmp/err"
+# The mismatch itself, or (when the master hung up first) the repeated failure naming it too.
+grep -qE '^stf: error: authentication failed: (the master does not use CURVE; leave out --curve-key and --curve-server|.*runs without CURVE \(then leave out --curve-key and --curve-server\))' "$tmp/err"
 check "and is told to leave out the keys" 0 $?
 
 [ "$fail" = 0 ] && echo "e2e_curve: all passed" || { echo "e2e_curve: FAILED"; tail -n 20 "$tmp"/*.log; }
