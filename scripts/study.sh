@@ -321,7 +321,7 @@ REAL_W=$("$STF" scene | awk -F' *= *' '/^\[/ {sec = $0} sec == "[image]" && $1 =
 REAL_H=$("$STF" scene | awk -F' *= *' '/^\[/ {sec = $0} sec == "[image]" && $1 == "height" {print $2}')
 REAL_SPP=$("$STF" scene | awk -F' *= *' '/^\[/ {sec = $0} sec == "[render]" && $1 == "spp" {print $2}')
 BIAS=$("$STUDY" compare "$(img ref)" "$(img ref_same)" | kv rmse |
-    awk -v a="$NZ_REF" -v b="$NZ_SAME" '{c = $1 * $1 - a * a - b * b; printf "%.4g", c > 0 ? sqrt(c) : 0}')
+    awk -v a="$NZ_REF" -v b="$NZ_SAME" '{c = $1 * $1 - a * a - b * b; printf "%.4g", (c > 0 ? sqrt(c) : 0)}')
 read -r MC_C MC_S MC_N <<<"$(awk -F, -v nz="$NZ_SAME" '
     $1 == "spp_samestep" && $4 > 2 * nz {
         x = log($2); y = 0.5 * log($4 * $4 - nz * nz); n++; sx += x; sy += y; sxx += x * x; sxy += x * y }
