@@ -363,7 +363,8 @@ int auth_watch_event(auth_watch_t *w, int event, unsigned value, char *msg, size
                      "(then leave out --curve-key and --curve-server)", w->failures);
         else
             snprintf(msg, msglen, "authentication failed: the master closed the connection during "
-                     "the handshake %d times; it may require CURVE (--curve-key, --curve-server)",
+                     "the handshake %d times; it may require CURVE: give --curve-key FILE and "
+                     "--curve-server FILE.pub",
                      w->failures);
         return 1;
     case ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL:

@@ -96,7 +96,8 @@ grep -qF "error: authentication failed: the master's --curve-allow does not list
 check "worker stranger: names authentication, its key and --curve-key" 0 $?
 grep -q "error: authentication failed: the master closed the connection during the CURVE handshake 3 times; check that --curve-server is this master's public key" "$tmp/wrongserver.log"
 check "worker wrongserver: names authentication and --curve-server" 0 $?
-grep -q "error: authentication failed: the master requires CURVE; give --curve-key FILE" "$tmp/plain.log"
+# The mismatch, or (when the master hung up first) the repeated failure: both name --curve-key.
+grep -qE "error: authentication failed: the master (requires CURVE; give --curve-key FILE|closed the connection during the handshake 3 times; it may require CURVE: give --curve-key FILE)" "$tmp/plain.log"
 check "worker plain: names authentication and --curve-key" 0 $?
 # The master says who it refused: a worker (by name) or a client, with the .pub form of the key.
 grep -qF "refused a worker stranger (pid $stranger_pid) from " "$tmp/m.log" &&
@@ -112,7 +113,7 @@ grep -F "refused a client from " "$tmp/m.log" | grep -qF "$(pubkey "$tmp/strange
 check "master: logs the refused client as a client" 0 $?
 STF_CURVE_KEY='' STF_CURVE_SERVER='' stf status --master "$ep" --timeout 5 >/dev/null 2>"$tmp/err"
 check "a plain client is refused (exit 1)" 1 $?
-grep -q '^stf: error: authentication failed: the master requires CURVE; give --curve-key FILE' "$tmp/err"
+grep -qE '^stf: error: authentication failed: the master (requires CURVE; give --curve-key FILE|closed the connection during the handshake 3 times; it may require CURVE: give --curve-key FILE)' "$tmp/err"
 check "and is told to give --curve-key and --curve-server" 0 $?
 # The master sees the mismatch, or only the broken pipe when the peer noticed first.
 noplain='authentication failed for a worker or client on .*: (it does not use CURVE|the peer broke the handshake off \(it may not use CURVE)'
