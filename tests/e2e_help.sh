@@ -61,7 +61,7 @@ help_case "stf particles" "bin/stf particles" "$main:s_cmd_particles" "$cli:cli_
 help_case "stf scene" "bin/stf scene" "$main:s_cmd_scene" "$cli:cli_scene_arg"
 help_case "stf keygen" "bin/stf keygen" "$main:s_cmd_keygen"
 help_case "stf submit" "bin/stf submit" "$client:s_cmd_submit" "$client:s_common_arg" "$cli:cli_scene_arg"
-for c in status wait cancel workers; do
+for c in status wait cancel workers logs; do
   help_case "stf $c" "bin/stf $c" "$client:s_cmd_$c" "$client:s_common_arg"
 done
 help_case "stf-master" "bin/stf-master" "master/stf_master_main.c:main"
@@ -73,19 +73,20 @@ for c in render compare flicker mean grid eq3 dyn; do
 done
 help_case "local-farm.sh" "scripts/local-farm.sh" "scripts/local-farm.sh:script"
 
-# The README's command lines: each option shown after "stf CMD", "stf-master" or "stf-worker"
+# The README's command lines: each option shown after "bin/stf CMD", "bin/stf-master",
+# "bin/stf-worker" or "local-farm.sh"
 # must be in that program's --help.
 readme_missing=""
 readme_n=0
 while IFS= read -r line; do
   prog=""
   case $line in
-    *stf-master\ *) prog="stf-master" ;;
-    *stf-worker\ *) prog="stf-worker" ;;
+    *bin/stf-master\ *) prog="stf-master" ;;
+    *bin/stf-worker\ *) prog="stf-worker" ;;
     *local-farm.sh\ *) prog="local-farm.sh" ;;
-    *stf\ render*|*stf\ particles*|*stf\ scene*|*stf\ keygen*|*stf\ submit*|*stf\ status*|\
-    *stf\ wait*|*stf\ cancel*|*stf\ workers*)
-      prog="stf $(sed -E 's/.*stf (render|particles|scene|keygen|submit|status|wait|cancel|workers).*/\1/' <<<"$line")" ;;
+    *bin/stf\ render*|*bin/stf\ particles*|*bin/stf\ scene*|*bin/stf\ keygen*|*bin/stf\ submit*|\
+    *bin/stf\ status*|*bin/stf\ wait*|*bin/stf\ cancel*|*bin/stf\ workers*|*bin/stf\ logs*)
+      prog="stf $(sed -E 's/.*bin\/stf (render|particles|scene|keygen|submit|status|wait|cancel|workers|logs).*/\1/' <<<"$line")" ;;
   esac
   [ -n "$prog" ] || continue
   f="$tmp/help_${prog// /_}.txt"
