@@ -93,6 +93,7 @@ typedef struct {
     uint64_t fail_job;         /* the producer could not make a frame of this job: it fails */
     char fail_msg[1200];       /* once the frames before that one are written */
     void *mon;                 /* the ROUTER's monitor: failed handshakes are logged */
+    double to_unix;            /* UNIX seconds minus clock_now(), taken at start */
     struct { char key[AUTH_KEY_LEN + 1]; int worker; double logged; } refused[16];
     struct { int event; unsigned value; double logged; } failed[8];  /* handshakes, by kind */
     proto_buf_t out;
@@ -239,12 +240,15 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
     proto_submit_free(&sub);
 }
 
-/* The scheduler's monotonic times as UNIX seconds (0 stays "not yet"). */
-static void s_unix_times(proto_job_info_t *j, double to_unix)
+/* A job's STATUS record, for the STATUS reply and the HTTP API alike: the scheduler's, with its
+ * monotonic times turned into UNIX seconds (0 stays "not yet") by one offset taken at start,
+ * so that the same time reads the same in every reply. */
+static void s_job_info(s_master *m, const sched_job_t *j, double now, proto_job_info_t *info)
 {
-    if (j->submitted > 0) j->submitted += to_unix;
-    if (j->started > 0) j->started += to_unix;
-    if (j->ended > 0) j->ended += to_unix;
+    sched_job_info(m->sched, j, now, info);
+    if (info->submitted > 0) info->submitted += m->to_unix;
+    if (info->started > 0) info->started += m->to_unix;
+    if (info->ended > 0) info->ended += m->to_unix;
 }
 
 static void s_on_status(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
@@ -257,9 +261,6 @@ static void s_on_status(s_master *m, const transport_peer_t *peer, const void *d
     }
     double now = clock_now();
     proto_status_reply_t rep = {0, NULL, NULL};
-    struct timespec wall;
-    clock_gettime(CLOCK_REALTIME, &wall);
-    double to_unix = (double)wall.tv_sec + 1e-9 * (double)wall.tv_nsec - now;
     if (req.job) {
         sched_job_t *j = sched_job_get(m->sched, req.job);
         if (!j) {
@@ -268,18 +269,14 @@ static void s_on_status(s_master *m, const transport_peer_t *peer, const void *d
             return;
         }
         rep.jobs = xcalloc(1, sizeof *rep.jobs);
-        sched_job_info(m->sched, j, now, &rep.jobs[0]);
+        s_job_info(m, j, now, &rep.jobs[0]);
         rep.count = 1;
-        s_unix_times(&rep.jobs[0], to_unix);
     } else {
         sched_job_t **jobs;
         size_t n = sched_jobs(m->sched, &jobs);
         rep.jobs = xcalloc(n ? n : 1, sizeof *rep.jobs);
         for (size_t i = 0; i < n; i++)
-            if (jobs[i]) {
-                sched_job_info(m->sched, jobs[i], now, &rep.jobs[rep.count]);
-                s_unix_times(&rep.jobs[rep.count++], to_unix);
-            }
+            if (jobs[i]) s_job_info(m, jobs[i], now, &rep.jobs[rep.count++]);
     }
     int rc = proto_encode_status_reply(&m->out, &rep);
     free(rep.jobs);
@@ -397,12 +394,12 @@ static void s_answer(void *ctx, http_query_t *q)
         for (size_t i = 0; i < n; i++) {
             if (!jobs[i]) continue;
             if (k++) fputc(',', f);
-            sched_job_info(m->sched, jobs[i], now, &info);
+            s_job_info(m, jobs[i], now, &info);
             json_job(f, &info);
         }
         fputc(']', f);
     } else if (q->kind == HTTP_Q_JOB) {
-        sched_job_info(m->sched, j, now, &info);
+        s_job_info(m, j, now, &info);
         json_job(f, &info);
     } else if (q->kind == HTTP_Q_WORKERS) {
         uint32_t n;
@@ -1045,6 +1042,9 @@ int main(int argc, char **argv)
     memset(&m, 0, sizeof m);
     m.t_up = clock_now();
     m.hb_interval = (double)hb_ms / 1000.0;
+    struct timespec wall;
+    clock_gettime(CLOCK_REALTIME, &wall);
+    m.to_unix = (double)wall.tv_sec + 1e-9 * (double)wall.tv_nsec - clock_now();
     if (!(m.out_root = outroot_resolve(out_root, m.err, sizeof m.err))) {
         log_error("%s", m.err);
         return STF_EXIT_USAGE;
