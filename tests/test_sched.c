@@ -659,6 +659,9 @@ static void test_window_from_oldest_frame(void **st)
     sched_frame_finish(s, done, NULL);
     assert_int_equal(sched_wants_frame(s, &wj, &wf), 1);
     assert_int_equal(wf, 3);
+    sched_free(s);
+}
+
 /* --skip-existing and STATUS's times: skipped frames count as written, a job whose every frame
  * is skipped ends DONE without a tile, and the times are the clock the calls gave. */
 static void test_skip_and_times(void **st)
