@@ -5,6 +5,8 @@
 # master sends per frame, and the master's intake rate of tiny tile results.
 #
 # usage: BUILD=build/release scripts/bench.sh       (about 7 minutes on 2 cores; BENCH_REPS=2: 12)
+# The kd-tree's figures are the best of 5 runs in thread CPU time (tests/bench_kdtree.cpp);
+# `bench_kdtree --knn` prints its kNN table alone.
 # environment: BUILD (where tests/bench_kdtree is, default build/release),
 #   BENCH_QUICK=1 (kd-tree only up to 100k points, not 1M), BENCH_REPS=N (scaling runs per setting, the
 #   fastest counts; default 1), SCALE_FRAMES=A-B (default 1-48, the default animation).
