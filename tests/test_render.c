@@ -105,8 +105,9 @@ static void test_tile_invariance(void **state)
 }
 
 /* The shortcuts trade little: against the exact path at equal seeds, render.knn_cutoff moves no
- * pixel by more than 1e-3 and render.light_cache (its depth grid) none by more than 0.02 and
- * the frame's mean by under 0.5 %; each one does change the frame (so the switch is live). */
+ * pixel by more than 1e-3 and render.light_cache (its depth grid) none by more than 0.01 (0.05
+ * for eq. 3) and the frame's mean by under 0.5 %; each one does change the frame (so the switch
+ * is live). */
 static void test_shortcuts_close(void **state)
 {
     (void)state;
@@ -136,7 +137,8 @@ static void test_shortcuts_close(void **state)
             sum_c += cache[i];
         }
         assert_true(dcut < 1e-3);
-        assert_true(dcache < 0.02);
+        /* eq. 3's count is a step function of position, which the grid's interpolation smooths */
+        assert_true(dcache < (mode ? 0.05 : 0.01));
         assert_true(fabs(sum_c - sum_e) < 0.005 * sum_e);
         assert_true(cut_differs && cache_differs);
         free(exact);

@@ -72,7 +72,12 @@ double gas_kernel_line_integral(double h2, double b, double s0, double s1, doubl
         diff = erfc(-a1) - erfc(-a0);
     else
         diff = gas_erf(a1) - gas_erf(a0);
-    return 0.5 * exp(-k2 * h2) * diff;
+    return gas_kernel_amp(h2, k2) * diff;
+}
+
+double gas_kernel_amp(double h2, double k2)
+{
+    return 0.5 * exp(-k2 * h2);
 }
 
 /* The erf table: x in [0, S_ERF_MAX] at S_ERF_N points a unit; beyond it erf is 1 to within

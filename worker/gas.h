@@ -43,6 +43,12 @@ double gas_phase_hg(double cos_theta, double g);
  * arguments are large and of one sign. Over the whole line it is exp(-k2 h2). */
 double gas_kernel_line_integral(double h2, double b, double s0, double s1, double k2);
 
+/* The amplitude 1/2 exp(-k2 h2) of a particle's kernel line integral at squared distance h2
+ * from the line: gas_kernel_line_integral(h2, b, s0, s1, k2) is gas_kernel_amp(h2, k2) x
+ * [erf(sqrt(k2) (s1 - b)) - erf(sqrt(k2) (s0 - b))], which the march evaluates in pieces: the
+ * amplitude and the lower term once per hit, the upper one at each march point. */
+double gas_kernel_amp(double h2, double k2);
+
 /* erf(x) from a table with cubic Hermite interpolation (the derivative 2/sqrt(pi) exp(-x^2) is
  * tabled too): absolute error below 1e-10 for every x (4.3e-11 measured), cheaper than libm's.
  * The kernel integrals use it; the table is filled once, thread-safely, on first use. */

@@ -494,7 +494,9 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
         if (rf->analytic) {
             double sv = h[i].s, c = sv < 0 ? 0 : (sv > len ? len : sv), ds = sv - c;
             double h2 = (double)h[i].d2 - ds * ds;
-            sc->hc[i] = 0.5 * exp(-s->k2 * (h2 > 0 ? h2 : 0));
+            /* gas_kernel_line_integral in pieces (gas.h): per hit the amplitude and the term of
+             * the ray's start, per march point erf at P. */
+            sc->hc[i] = gas_kernel_amp(h2 > 0 ? h2 : 0, s->k2);
             sc->ha[i] = sk * sv;
             sc->he0[i] = gas_erf(-sc->ha[i]);
         } else if (h[i].d2 <= R2 && h[i].s >= 0 && h[i].s <= len) {
@@ -585,6 +587,20 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
     return L;
 }
 
+/* The transmittance from static surface point p towards light li (unit direction l, distance
+ * dl): 0 if a static object blocks it; else the gas's, exact, or with the light cache from the
+ * depth grid at the point where the ray enters the step's bounds (no gas lies before it). */
+static double s_shadow_transmittance(const render_frame_t *rf, scratch_t *sc, int li, vec3_t p,
+                                     vec3_t l, double dl, s_time *tm, render_stats_t *st)
+{
+    if (!rf->light_cache) return s_light_transmittance(rf, sc, p, l, dl, tm, st);
+    if (geom_occluded(&rf->s, p, l, dl)) return 0.0;
+    int j = s_step_of(rf, tm);
+    double g0, g1;
+    if (!s_gas_interval(rf, j, p, l, dl, &g0, &g1)) return 1.0;
+    return exp(-s_lgrid_depth(rf, sc, li, j, v3_madd(p, l, g0)));
+}
+
 /* Lambert shading of a static hit, with shadows from static objects and from the gas. */
 static vec3_t s_shade_static(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t d,
                              const geom_hit_t *h, s_time *tm, render_stats_t *st)
@@ -596,7 +612,7 @@ static vec3_t s_shade_static(const render_frame_t *rf, scratch_t *sc, vec3_t o, 
         vec3_t l;
         double dl, cosl;
         if (geom_light_dir(lt->pos, p, &l, &dl) && (cosl = v3_dot(l, h->n)) > 0) {
-            double T = s_light_transmittance(rf, sc, p, l, dl, tm, st);
+            double T = s_shadow_transmittance(rf, sc, i, p, l, dl, tm, st);
             c = v3_add(c, geom_lambert(h->albedo, lt->color,
                                        lt->intensity * T * cosl * gas_falloff(dl, rf->march_h)));
         }
@@ -749,11 +765,12 @@ static void s_gather_steps(render_frame_t *rf)
  * the samples that can see the gas number at least S_AUTO_SAMPLES per node: a node costs about
  * what one march point's search does, so a small frame is cheaper exact. */
 #define S_LGRID_MAX (1 << 22)
+#define S_LGRID_H 0.5           /* node spacing in kernel widths 1/sqrt(k2) */
 #define S_AUTO_SAMPLES 4
 static void s_alloc_light_cache(render_frame_t *rf)
 {
     if (rf->s.light_cache == SCENE_CACHE_AUTO) {
-        double nodes = 0, h0 = 0.5 / sqrt(rf->s.k2);
+        double nodes = 0, h0 = S_LGRID_H / sqrt(rf->s.k2);
         for (int j = 0; j < rf->nsteps; j++) {
             const s_step *st = &rf->step[j];
             if (st->n == 0) continue;
@@ -770,7 +787,7 @@ static void s_alloc_light_cache(render_frame_t *rf)
     for (int j = 0; j < rf->nsteps; j++) {
         const s_step *st = &rf->step[j];
         if (st->n == 0) continue;
-        double h = 0.5 / sqrt(rf->s.k2), ext[3];
+        double h = S_LGRID_H / sqrt(rf->s.k2), ext[3];
         for (int a = 0; a < 3; a++) ext[a] = st->hi[a] - st->lo[a];
         double cells = (ext[0] / h + 2) * (ext[1] / h + 2) * (ext[2] / h + 2);
         if (cells > S_LGRID_MAX) h *= cbrt(cells / S_LGRID_MAX) * 1.01;
@@ -835,6 +852,8 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
         }
         s_gas_screen_rect(rf);
         if (rf->light_cache) s_alloc_light_cache(rf);
+    } else {
+        rf->light_cache = 0;
     }
     return rf;
 }
