@@ -261,7 +261,9 @@ static double s_light_transmittance(const render_frame_t *rf, scratch_t *sc, vec
                                     double dl, s_time *tm, render_stats_t *st)
 {
     if (geom_occluded(&rf->s, p, l, dl)) return 0.0;
-    if (!rf->has_gas) return 1.0;
+    double g0, g1;
+    /* The frame's bounds first: a ray that misses them needs no time step. */
+    if (!rf->has_gas || !s_box_interval(rf->glo, rf->ghi, p, l, dl, &g0, &g1)) return 1.0;
     return s_gas_transmittance(rf, sc->lhits, sc->fs, sc->fd, p, l, dl, s_step_of(rf, tm), st);
 }
 
@@ -595,8 +597,9 @@ static double s_shadow_transmittance(const render_frame_t *rf, scratch_t *sc, in
 {
     if (!rf->light_cache) return s_light_transmittance(rf, sc, p, l, dl, tm, st);
     if (geom_occluded(&rf->s, p, l, dl)) return 0.0;
-    int j = s_step_of(rf, tm);
     double g0, g1;
+    if (!s_box_interval(rf->glo, rf->ghi, p, l, dl, &g0, &g1)) return 1.0;
+    int j = s_step_of(rf, tm);
     if (!s_gas_interval(rf, j, p, l, dl, &g0, &g1)) return 1.0;
     return exp(-s_lgrid_depth(rf, sc, li, j, v3_madd(p, l, g0)));
 }
