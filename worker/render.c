@@ -537,7 +537,9 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
                 counted++;
             }
             depth = count * rf->depth_per_hit;
-            if (depth > min_depth) {    /* early termination: negligible transmittance */
+            /* Early termination. Departure: a bias, not a shortcut of eq. 1: what lies beyond
+             * (gas and background) is dropped, at most min_transmittance of it, never added. */
+            if (depth > min_depth) {
                 stopped = 1;
                 break;
             }
@@ -572,6 +574,8 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
                 }
             }
             vec3_t in = s_inscatter(rf, sc, P, d, tm, st);
+            /* Departure: gas.color is a per-channel albedo on the scattered light; the paper's
+             * low-albedo medium has one scalar. */
             L = v3_madd(L, v3_mul(in, s->gas_color), gas_eq1_weight(exp(-depth), s->tau, rho, step));
         }
         t += step;
