@@ -206,7 +206,7 @@ def main():
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--bin", default="bin")
     ap.add_argument("--build", default=os.environ.get("BUILD", "build/release"))
-    ap.add_argument("--gap", type=float, nargs=2, default=[1.0, 3.0],
+    ap.add_argument("--gap", type=float, nargs=2, default=[0.8, 2.4],
                     help="seconds between faults: uniform in [MIN, MAX]")
     ap.add_argument("--keep", action="store_true", help="keep the temporary folder")
     a = ap.parse_args()
