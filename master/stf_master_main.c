@@ -924,6 +924,13 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
                       (sched_job_state_t)state, message, written, nwritten, c->now,
                       c->m->err, sizeof c->m->err))
         return -1;
+    /* The stored times are UNIX seconds; the scheduler keeps its own clock. A time that falls
+     * before this clock's zero (a job from before a reboot) stays "not known". */
+    sched_job_t *j = sched_job_get(c->m->sched, sj->id);
+    const double *from[3] = {&sj->submitted, &sj->started, &sj->ended};
+    double *to[3] = {j ? &j->t_submit : NULL, j ? &j->t_start : NULL, j ? &j->t_end : NULL};
+    for (int i = 0; i < 3 && j; i++)
+        if (*from[i] > 0 && *from[i] - c->m->to_unix > 0) *to[i] = *from[i] - c->m->to_unix;
     c->jobs++;
     c->queued += state == PROTO_JOB_QUEUED;
     if (state == PROTO_JOB_RUNNING) c->running = sj->id;

@@ -70,6 +70,17 @@ check "the first frame rendered after the restart is the first unwritten one" "$
 wait "$submitter"
 check "submit --wait of the queued job 2 rides through the restart too" 0 $?
 check "job 2 stayed queued and ran after the restart" "state=done" "$(tail -1 "$tmp/s2.out")"
+"$BIN/stf" status 1 --master "$ep" --json >"$tmp/st1.json" 2>&1
+python3 - "$tmp/st1.json" "$(sqlite3 "$root/state.db" 'SELECT submitted, started FROM jobs WHERE id = 1')" <<'PY'
+import datetime, json, sys
+d = json.load(open(sys.argv[1]))
+unix = lambda k: datetime.datetime.fromisoformat(d[k].replace("Z", "+00:00")).timestamp()
+sub, start = (float(x) for x in sys.argv[2].split("|"))
+ok = abs(unix("submitted") - sub) < 0.002 and abs(unix("started") - start) < 0.002
+ok or print("status", d["submitted"], d["started"], "stored", sub, start, file=sys.stderr)
+sys.exit(0 if ok else 1)
+PY
+check "job 1 keeps its stored submit and start times through the restart" 0 $?
 (cd "$root" && "$BIN/stf" render --frames 39-40 "${scene[@]}" --out ref/a_%04d.exr --quiet)
 same=0
 for f in 0039 0040 "$(printf %04d "$((n - 1))")"; do
