@@ -17,10 +17,7 @@ command -v idiff >/dev/null || { echo "e2e_farm: idiff (openimageio-tools) not i
 . tests/lib_e2e.sh
 trap 'echo "e2e_farm: interrupted"; exit 1' INT TERM HUP
 # A watchdog, so that even a wait this file forgot to bound cannot hang it.
-# Short sleeps with their own output closed: killing the watchdog leaves nothing holding a pipe.
-( for _ in $(seq 1800); do sleep 0.1 >/dev/null 2>&1; kill -0 $$ 2>/dev/null || exit 0; done
-  echo "e2e_farm: watchdog: over 180 s, giving up" >&2; kill -TERM $$ ) &
-pids+=("$!")
+watchdog e2e_farm 180
 
 t_start=$(date +%s.%N)
 section() { echo "-- $1 ($(python3 -c "print('%.1f' % ($(date +%s.%N) - $t_start))") s)"; }

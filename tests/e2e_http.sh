@@ -17,9 +17,7 @@ for c in curl chromium idiff; do
   command -v $c >/dev/null || { echo "e2e_http: $c is not installed (make deps)"; exit 1; }
 done
 . tests/lib_e2e.sh
-( for _ in $(seq 1800); do sleep 0.1 >/dev/null 2>&1; kill -0 $$ 2>/dev/null || exit 0; done
-  echo "e2e_http: watchdog: over 180 s, giving up" >&2; kill -TERM $$ ) &
-pids+=("$!")
+watchdog e2e_http 180
 
 ep="ipc://$tmp/m.sock"
 # start_http NAME OPTIONS...: a master with --http, its port in $port (from its log).

@@ -12,9 +12,7 @@ for p in stf stf-master stf-worker; do
 done
 command -v idiff >/dev/null || { echo "e2e_particles: idiff (openimageio-tools) not installed"; exit 1; }
 . tests/lib_e2e.sh
-( for _ in $(seq 1200); do sleep 0.1 >/dev/null 2>&1; kill -0 $$ 2>/dev/null || exit 0; done
-  echo "e2e_particles: watchdog: over 120 s, giving up" >&2; kill -TERM $$ ) &
-pids+=("$!")
+watchdog e2e_particles 120
 
 SMALL=(--set image.width=80 --set image.height=60 --set render.spp=2 --set image.exr_half=0)
 FILES=(--set gas.source=files)

@@ -11,9 +11,7 @@ for p in stf stf-master stf-worker; do
   [ -x "$BIN/$p" ] || { echo "e2e_progress_logs: $BIN/$p not built"; exit 1; }
 done
 . tests/lib_e2e.sh
-( for _ in $(seq 1200); do sleep 0.1 >/dev/null 2>&1; kill -0 $$ 2>/dev/null || exit 0; done
-  echo "e2e_progress_logs: watchdog: over 120 s, giving up" >&2; kill -TERM $$ ) &
-pids+=("$!")
+watchdog e2e_progress_logs 120
 
 ep="ipc://$tmp/m.sock"
 "$BIN/stf-master" --bind "$ep" --state "$tmp/state.db" --out-root "$tmp" --heartbeat-ms 200 >"$tmp/m.log" 2>&1 &

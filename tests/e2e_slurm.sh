@@ -22,9 +22,7 @@ id munge >/dev/null 2>&1 || skip "there is no munge user (the munge package make
 command -v idiff >/dev/null || { echo "e2e_slurm: idiff (openimageio-tools) not installed"; exit 1; }
 
 . tests/lib_e2e.sh
-( for _ in $(seq 1800); do sleep 0.1 >/dev/null 2>&1; kill -0 $$ 2>/dev/null || exit 0; done
-  echo "e2e_slurm: watchdog: over 180 s, giving up" >&2; kill -TERM $$ ) &
-pids+=("$!")
+watchdog e2e_slurm 180
 
 # The daemons are stopped with SIGTERM first (slurmd then kills its job steps), then SIGKILL by
 # lib_e2e.sh's cleanup; scancel runs before, while slurmctld can still take it.

@@ -1,6 +1,6 @@
 # tests/lib_e2e.sh: what the end-to-end scripts share, sourced once they are at the top of the
 # checkout: a temporary folder $tmp, the array pids of processes to kill on exit (with SIGKILL,
-# then reaped), and the check, exited, wait_for and same_frames helpers. Not a test itself (tests/run.sh runs e2e_*.sh).
+# then reaped), and the watchdog, check, exited, wait_for and same_frames helpers. Not a test itself (tests/run.sh runs e2e_*.sh).
 tmp=$(mktemp -d)
 pids=()
 # shellcheck disable=SC2317  # called from the EXIT trap
@@ -33,4 +33,13 @@ same_frames() {
     idiff -fail 0 -failpercent 0 -warn 0 "$(printf "%s_%04d.exr" "$1" "$f")" \
       "$(printf "%s_%04d.exr" "$2" "$f")" >"$tmp/idiff.out" 2>&1 || return 1
   done
+}
+# watchdog NAME SECONDS: TERMs this script if it is still running after SECONDS (the watcher is
+# in pids, so it is killed on exit like everything else). Its short sleeps have their output
+# closed, so that killing it leaves nothing holding a pipe.
+watchdog() {
+  local n=$(( $2 * 10 ))
+  ( for _ in $(seq "$n"); do sleep 0.1 >/dev/null 2>&1; kill -0 $$ 2>/dev/null || exit 0; done
+    echo "$1: watchdog: over $2 s, giving up" >&2; kill -TERM $$ ) &
+  pids+=("$!")
 }
