@@ -21,7 +21,8 @@ BIN     := bin
 WARN    := -Wall -Wextra -Wshadow -Wmissing-prototypes -Wstrict-prototypes -Wvla
 CFLAGS  := -std=c17 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(OPT) -g $(WARN) -iquote . -MMD -MP
 CXXFLAGS:= -std=c++17 $(OPT) -g -Wall -Wextra -iquote . -MMD -MP
-LDLIBS  := -lOpenImageIO -lOpenImageIO_Util -lzmq -linih -lsqlite3 -lmicrohttpd -lm -lpthread
+LDLIBS  := -lzmq -linih -lsqlite3 -lmicrohttpd -lm -lpthread -ldl
+OIIO_LIBS := -lOpenImageIO -lOpenImageIO_Util
 ifneq ($(SANITIZE),)
 CFLAGS  += -fsanitize=$(SANITIZE) -fno-omit-frame-pointer -fno-sanitize-recover=undefined
 CXXFLAGS+= -fsanitize=$(SANITIZE) -fno-omit-frame-pointer
@@ -37,8 +38,7 @@ endif
 # One static library per layer, common <- protocol <- worker <- master: a layer's objects may
 # use only its own layer and those below it (make check-layers checks includes and links).
 LAYERS  := common protocol worker master
-layer_objs = $(patsubst %.c,$(BUILD)/%.o,$(filter-out %_main.c,$(wildcard $(1)/*.c))) \
-             $(patsubst %.cpp,$(BUILD)/%.o,$(wildcard $(1)/*.cpp))
+layer_objs = $(patsubst %.c,$(BUILD)/%.o,$(filter-out %_main.c,$(wildcard $(1)/*.c)))
 LIB_common   := $(BUILD)/libcommon.a
 LIB_protocol := $(BUILD)/libprotocol.a
 LIB_worker   := $(BUILD)/libworker.a
@@ -59,6 +59,9 @@ LAYERS_stf-worker := worker protocol common
 LAYERS_stf-study  := master worker protocol common
 PROG_NAMES := stf stf-master stf-worker stf-study
 PROGS   := $(PROG_NAMES:%=$(BIN)/%)
+# OpenImageIO's shim is a module of its own, loaded by common/image.c on first use (next to the
+# programs, or from this tree's bin/ for the tests), so that only image work pays its start-up.
+IMAGE_MOD := $(BIN)/stf-oiio.so
 TESTS_C := $(wildcard tests/test_*.c)
 TESTS   := $(TESTS_C:tests/%.c=$(BUILD)/tests/%)
 BENCHES := $(patsubst tests/%.c,$(BUILD)/tests/%,$(wildcard tests/bench_*.c)) \
@@ -71,7 +74,7 @@ DEB_PKGS := build-essential pkg-config libopenimageio-dev openimageio-tools libi
 .PHONY: all deps test demo bench study clean check-layers tests-build fuzz soak
 # Objects are kept even when only a chain of rules made them (fuzz and replay objects)
 .SECONDARY:
-all: $(PROGS)
+all: $(PROGS) $(IMAGE_MOD)
 
 # The flags file makes every object rebuild when the compiler flags change.
 FLAGS_FILE := $(BUILD)/.flags
@@ -91,6 +94,21 @@ $(BUILD)/%.o: %.cpp $(FLAGS_FILE)
 	@mkdir -p $(dir $@)
 	@[ "$(V)" = 0 ] && echo "  CXX   $<" || true
 	$(Q)$(CXX) $(CXXFLAGS) -c $< -o $@
+
+# The module's objects: position-independent, exporting only image_module_v1.
+$(BUILD)/pic/%.o: %.cpp $(FLAGS_FILE)
+	@mkdir -p $(dir $@)
+	@[ "$(V)" = 0 ] && echo "  CXX   $< (module)" || true
+	$(Q)$(CXX) $(CXXFLAGS) -fPIC -fvisibility=hidden -c $< -o $@
+$(BUILD)/pic/%.o: %.c $(FLAGS_FILE)
+	@mkdir -p $(dir $@)
+	@[ "$(V)" = 0 ] && echo "  CC    $< (module)" || true
+	$(Q)$(CC) $(CFLAGS) -fPIC -fvisibility=hidden -c $< -o $@
+$(IMAGE_MOD): $(BUILD)/pic/common/image_oiio.o $(BUILD)/pic/common/xalloc.o $(BIN_STAMP)
+	@mkdir -p $(BIN)
+	@[ "$(V)" = 0 ] && echo "  LINK  $@" || true
+	$(Q)$(CXX) -shared $(LDFLAGS) $(filter %.o,$^) $(OIIO_LIBS) -o $@
+$(BUILD)/common/image.o: CFLAGS += -DSTF_BUILD_BIN='"$(CURDIR)/$(BIN)"'
 
 $(BUILD)/lib%.a:
 	$(Q)rm -f $@ && ar rcs $@ $^
@@ -112,7 +130,7 @@ define prog_rule
 $(BIN)/$(1): $(BUILD)/$(PROG_$(1):.c=.o) $(foreach l,$(LAYERS_$(1)),$(LIB_$(l))) $(BIN_STAMP)
 	@mkdir -p $(BIN)
 	@[ "$(V)" = 0 ] && echo "  LINK  $$@" || true
-	$(Q)$(CXX) $(LDFLAGS) $(BUILD)/$(PROG_$(1):.c=.o) $(foreach l,$(LAYERS_$(1)),$(LIB_$(l))) $(LDLIBS) -o $$@
+	$(Q)$(CC) $(LDFLAGS) $(BUILD)/$(PROG_$(1):.c=.o) $(foreach l,$(LAYERS_$(1)),$(LIB_$(l))) $(LDLIBS) -o $$@
 endef
 $(foreach p,$(PROG_NAMES),$(eval $(call prog_rule,$(p))))
 
@@ -168,7 +186,7 @@ FUZZ_LIBS   := -lzmq -linih -lm -lpthread
 FUZZERS     := $(FUZZ_NAMES:%=$(FUZZ_DIR)/fuzz_%)
 REPLAYS     := $(FUZZ_NAMES:%=$(REPLAY_DIR)/fuzz_%)
 
-tests-build: $(TESTS) $(PROGS) $(REPLAYS) $(SOAK_TOOLS)
+tests-build: $(TESTS) $(PROGS) $(IMAGE_MOD) $(REPLAYS) $(SOAK_TOOLS)
 
 $(FUZZ_DIR)/%.o: %.c
 	@mkdir -p $(dir $@)

@@ -1,6 +1,8 @@
 /* image.h: image output through OpenImageIO, behind a C interface (the C++ lives in
- * image_oiio.cpp and catches every exception). The path's extension picks the format:
- * .exr is linear float or half RGBA, .png is 8-bit sRGB. */
+ * image_oiio.cpp, a module loaded on first use by image.c, and catches every exception). The
+ * path's extension picks the format: .exr is linear float or half RGBA, .png is 8-bit sRGB.
+ * Every function fails with "cannot load the OpenImageIO module: ..." if bin/stf-oiio.so is
+ * missing from the program's folder. */
 #ifndef STF_IMAGE_H
 #define STF_IMAGE_H
 #include <stddef.h>
@@ -8,6 +10,11 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/* Starts loading the OpenImageIO module in a background thread, so that a process that will
+ * write images pays the load while it renders instead of before its first write. Optional: the
+ * functions below load it themselves, waiting for a load in progress. */
+void image_preload(void);
 
 typedef struct {
     int frame;

@@ -1,6 +1,8 @@
 /* image_oiio.cpp: the OpenImageIO shim behind image.h, the project's only C++ (apart from
- * benchmarks). Every entry point catches all exceptions and reports them as -1 + message. */
-#include "common/image.h"
+ * benchmarks). It is built as a module of its own (bin/stf-oiio.so) that common/image.c loads on
+ * first use, so that only the processes that touch an image pay OpenImageIO's start-up. Every
+ * entry point catches all exceptions and reports them as -1 + message. */
+#include "common/image_module.h"
 
 extern "C" {
 #include "common/xalloc.h"
@@ -416,7 +418,7 @@ int s_read_meta_str(const char *path, const char *name, char *out, size_t outlen
 
 } // namespace
 
-extern "C" int image_downscale(int w, int h, const float *rgba, int max_edge, int *ow, int *oh,
+static int s_api_downscale(int w, int h, const float *rgba, int max_edge, int *ow, int *oh,
                                float **out, char *err, size_t errlen)
 {
     try {
@@ -433,7 +435,7 @@ extern "C" int image_downscale(int w, int h, const float *rgba, int max_edge, in
     return -1;
 }
 
-extern "C" int image_png_memory(int w, int h, const float *rgba, unsigned char **png, size_t *len,
+static int s_api_png_memory(int w, int h, const float *rgba, unsigned char **png, size_t *len,
                                 char *err, size_t errlen)
 {
     try {
@@ -450,7 +452,7 @@ extern "C" int image_png_memory(int w, int h, const float *rgba, unsigned char *
     return -1;
 }
 
-extern "C" int image_read_meta_str(const char *path, const char *name, char *out, size_t outlen,
+static int s_api_read_meta_str(const char *path, const char *name, char *out, size_t outlen,
                                    char *err, size_t errlen)
 {
     try {
@@ -467,7 +469,7 @@ extern "C" int image_read_meta_str(const char *path, const char *name, char *out
     return -1;
 }
 
-extern "C" int image_write(const char *path, int w, int h, const float *rgba,
+static int s_api_write(const char *path, int w, int h, const float *rgba,
                            const image_meta_t *meta, char *err, size_t errlen)
 {
     try {
@@ -484,7 +486,7 @@ extern "C" int image_write(const char *path, int w, int h, const float *rgba,
     return -1;
 }
 
-extern "C" int image_read(const char *path, int *w, int *h, float **rgba, char *err,
+static int s_api_read(const char *path, int *w, int *h, float **rgba, char *err,
                           size_t errlen)
 {
     try {
@@ -501,7 +503,7 @@ extern "C" int image_read(const char *path, int *w, int *h, float **rgba, char *
     return -1;
 }
 
-extern "C" int image_read_meta_int(const char *path, const char *name, int *value, char *err,
+static int s_api_read_meta_int(const char *path, const char *name, int *value, char *err,
                                    size_t errlen)
 {
     try {
@@ -517,3 +519,8 @@ extern "C" int image_read_meta_int(const char *path, const char *name, int *valu
     }
     return -1;
 }
+
+extern "C" __attribute__((visibility("default"))) const image_module_t image_module_v1 = {
+    s_api_write, s_api_read, s_api_read_meta_int, s_api_read_meta_str, s_api_downscale,
+    s_api_png_memory,
+};

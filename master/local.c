@@ -9,6 +9,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "common/image.h"
 #include "common/log.h"
 #include "common/pset.h"
 #include "common/tiles.h"
@@ -179,6 +180,7 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     int images = kind == CLI_OUT_IMAGE, rc = 0;
     /* Found now, not after the first frame has rendered. */
     if (cli_check_writable(pattern, first, err, errlen)) return -1;
+    if (images) image_preload();        /* OpenImageIO loads while the first frame renders */
     s_farm farm;
     if (images && s_farm_init(&farm, s, first, last, pattern, o->tile, o->threads, err, errlen))
         return -1;

@@ -1114,6 +1114,7 @@ int main(int argc, char **argv)
     sched_listener_t listener = {s_on_event, &m};
     sched_set_listener(m.sched, &listener);
     log_info("listening on %s (tile %ld, heartbeat %ld ms)", bind_ep, tile, hb_ms);
+    image_preload();                    /* OpenImageIO loads while the first frame renders */
     rc = s_run(&m, 4096);
     if (rc == STF_EXIT_OK) log_info("stopping on signal; the state is in %s", state_path);
 out:
