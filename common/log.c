@@ -7,7 +7,6 @@
 static const char *s_prog = "stf";
 static int s_verbose = 0;
 static int s_timestamps = 0;
-static char s_first_error[1024];
 
 void log_set_program(const char *name) { s_prog = name; }
 void log_set_verbose(int verbose) { s_verbose = verbose; }
@@ -17,7 +16,6 @@ static void s_vlog(const char *level, const char *fmt, va_list ap)
 {
     char line[1024], stamp[40] = "";
     vsnprintf(line, sizeof line, fmt, ap);
-    if (level[0] == 'e' && !s_first_error[0]) snprintf(s_first_error, sizeof s_first_error, "%s", line);
     if (s_timestamps) {
         struct timespec ts;
         struct tm tm;
@@ -60,11 +58,6 @@ void log_debug(const char *fmt, ...)
     va_start(ap, fmt);
     s_vlog("debug: ", fmt, ap);
     va_end(ap);
-}
-
-const char *log_first_error(void)
-{
-    return s_first_error;
 }
 
 double clock_now(void)

@@ -25,10 +25,6 @@ void log_info(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 /* Only printed when verbose. */
 void log_debug(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 
-/* The first message log_error printed in this process (without prefix), or "": what a
- * program reports again in machine-readable form (e.g. stf --json). */
-const char *log_first_error(void);
-
 /* Monotonic seconds, for timing and timeouts. */
 double clock_now(void);
 

@@ -15,6 +15,7 @@
 #include <errno.h>
 #include <limits.h>
 #include <math.h>
+#include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -167,9 +168,14 @@ typedef struct {
 
 #define S_STATE_ENDED PROTO_JOB_END
 
-/* What --json must still answer at exit: set once a JSON document is on stdout. */
-static int s_json_printed;
-static uint64_t s_json_job;     /* the job an error concerns, 0 = none */
+/* One command's run: what it reports to the main (client_run's res and err) and how the main
+ * numbers outcomes, for the "exit" field of a JSON end document. */
+typedef struct {
+    client_result_t *res;
+    client_exit_fn exit_code;
+    char *err;
+    size_t errlen;
+} s_run;
 
 /* One DEALER connection to the master for the whole command. */
 typedef struct {
@@ -177,7 +183,6 @@ typedef struct {
     void *mon;              /* the DEALER's monitor: a failed CURVE handshake shows there only */
     auth_watch_t watch;
     const char *ep;
-    int quiet;           /* no message for a request that gets no reply (the caller retries) */
 } s_conn;
 
 static void s_opts_init(s_opts *o)
@@ -259,10 +264,25 @@ static int s_common_arg(s_opts *o, int want_job, int argc, char **argv, int *i, 
     return 0;
 }
 
-static int s_usage_error(const char *cmd, const char *err)
+/* Ends a command: why in the result, the message formatted into its err. Returns -1. */
+static int s_fail(s_run *r, client_outcome_t why, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+static int s_fail(s_run *r, client_outcome_t why, const char *fmt, ...)
 {
-    log_error("%s: %s (see stf %s --help)", cmd, err, cmd);
-    return STF_EXIT_USAGE;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(r->err, r->errlen, fmt, ap);
+    va_end(ap);
+    r->res->outcome = why;
+    return -1;
+}
+
+/* A bad command line: the message msg (which may be r->err) and where to read more. */
+static int s_usage_error(s_run *r, const char *cmd, const char *msg)
+{
+    char copy[1024];
+    snprintf(copy, sizeof copy, "%s", msg);
+    return s_fail(r, CLIENT_BAD_REQUEST, "%s: %s (see stf %s --help)", cmd, copy, cmd);
 }
 
 static void s_print_help(const char *text)
@@ -286,46 +306,48 @@ static void s_conn_close(s_conn *c)
     }
 }
 
-/* Connects a DEALER to o's master, with CURVE when o names both key files. LINGER 0: a client
- * that gives up must not hang on exit waiting to deliver a request nobody reads. Returns 0,
- * STF_EXIT_USAGE for a malformed endpoint or bad key files, or STF_EXIT_FAIL; the error is
- * logged. */
 /* The checks made before connecting: the endpoint, and the key files (read into mine and
- * server when not NULL). Returns 0 or STF_EXIT_USAGE, logged. */
-static int s_conn_check(const s_opts *so, auth_keys_t *mine, auth_keys_t *server)
+ * server when not NULL). All refuse the command line. Returns 0 or -1 with a message. */
+static int s_conn_check(const s_opts *so, auth_keys_t *mine, auth_keys_t *server, char *err,
+                        size_t errlen)
 {
-    char err[512];
+    char why[512];
     auth_keys_t m, sv;
-    if (endpoint_check(so->master, 0, err, sizeof err)) {
-        log_error("%s: %s", so->master_from_env ? "$STF_MASTER" : "--master", err);
-        return STF_EXIT_USAGE;
+    if (endpoint_check(so->master, 0, why, sizeof why)) {
+        snprintf(err, errlen, "%s: %s", so->master_from_env ? "$STF_MASTER" : "--master", why);
+        return -1;
     }
     if (!so->curve_key != !so->curve_server) {
-        log_error("--curve-key and --curve-server go together (or $STF_CURVE_KEY and "
-                  "$STF_CURVE_SERVER)");
-        return STF_EXIT_USAGE;
+        snprintf(err, errlen, "--curve-key and --curve-server go together (or $STF_CURVE_KEY and "
+                              "$STF_CURVE_SERVER)");
+        return -1;
     }
-    if (so->curve_key && (auth_read_keys(so->curve_key, 1, mine ? mine : &m, err, sizeof err) ||
-                          auth_read_keys(so->curve_server, 0, server ? server : &sv, err,
-                                         sizeof err))) {
-        log_error("%s", err);
-        return STF_EXIT_USAGE;
-    }
+    if (so->curve_key && (auth_read_keys(so->curve_key, 1, mine ? mine : &m, err, errlen) ||
+                          auth_read_keys(so->curve_server, 0, server ? server : &sv, err, errlen)))
+        return -1;
     return 0;
 }
 
-static int s_conn_open(s_conn *c, const s_opts *so)
+/* Connects a DEALER to o's master, with CURVE when o names both key files. LINGER 0: a client
+ * that gives up must not hang on exit waiting to deliver a request nobody reads. Returns 0, or
+ * -1 with a message and *why CLIENT_BAD_REQUEST (a malformed endpoint, bad key files) or
+ * CLIENT_FAILED. */
+static int s_conn_open(s_conn *c, const s_opts *so, client_outcome_t *why, char *err,
+                       size_t errlen)
 {
-    char err[512];
+    char terr[512];
     const char *ep = so->master;
     memset(c, 0, sizeof *c);
     c->ep = ep;
     auth_keys_t mine, server;
-    int rc = s_conn_check(so, &mine, &server);
-    if (rc) return rc;
+    if (s_conn_check(so, &mine, &server, err, errlen)) {
+        *why = CLIENT_BAD_REQUEST;
+        return -1;
+    }
     if (!(c->ctx = zmq_ctx_new())) {
-        log_error("zmq_ctx_new: %s", zmq_strerror(zmq_errno()));
-        return STF_EXIT_FAIL;
+        snprintf(err, errlen, "zmq_ctx_new: %s", zmq_strerror(zmq_errno()));
+        *why = CLIENT_FAILED;
+        return -1;
     }
     transport_opts_t o;
     transport_opts_init(&o);
@@ -338,55 +360,49 @@ static int s_conn_open(s_conn *c, const s_opts *so)
         o.curve_public = mine.public_key;
         o.curve_secret = mine.secret_key;
     }
-    if (!(c->sock = transport_dealer_connect(c->ctx, ep, &o, err, sizeof err))) {
+    if (!(c->sock = transport_dealer_connect(c->ctx, ep, &o, terr, sizeof terr))) {
         /* zmq_errno() is still zmq_connect's: transport_close does not touch it on success. */
         int e = zmq_errno();
-        log_error("--master %s: %s", ep, err);
+        snprintf(err, errlen, "--master %s: %s", ep, terr);
         s_conn_close(c);
-        return e == EINVAL || e == EPROTONOSUPPORT || e == ENOCOMPATPROTO ? STF_EXIT_USAGE
-                                                                          : STF_EXIT_FAIL;
+        *why = e == EINVAL || e == EPROTONOSUPPORT || e == ENOCOMPATPROTO ? CLIENT_BAD_REQUEST
+                                                                          : CLIENT_FAILED;
+        return -1;
     }
     return 0;
 }
 
 /* Sends req and waits at most timeout seconds for one single-frame reply, copied into *reply
- * (replaced). Returns 0, STF_EXIT_UNREACHABLE or STF_EXIT_FAIL; the error is logged. */
-static int s_request(s_conn *c, const proto_buf_t *req, double timeout, proto_buf_t *reply)
+ * (replaced). Returns 0, or -1 with a message and *why CLIENT_NO_REPLY or CLIENT_FAILED. */
+static int s_request(s_conn *c, const proto_buf_t *req, double timeout, proto_buf_t *reply,
+                     client_outcome_t *why, char *err, size_t errlen)
 {
-    char err[512];
+    char terr[512];
     /* DONTWAIT: a full queue to an absent master is the same as no answer. */
-    int r = transport_send(c->sock, req->data, req->len, ZMQ_DONTWAIT, err, sizeof err);
+    int r = transport_send(c->sock, req->data, req->len, ZMQ_DONTWAIT, terr, sizeof terr);
     if (r == TRANSPORT_EAGAIN) goto unreachable;
     if (r) {
-        log_error("send to %s: %s", c->ep, err);
-        return STF_EXIT_FAIL;
+        snprintf(err, errlen, "send to %s: %s", c->ep, terr);
+        goto failed;
     }
     double deadline = clock_now() + timeout;
     for (;;) {
         double left = deadline - clock_now();
         if (left <= 0) goto unreachable;
         zmq_pollitem_t it[2] = {{c->sock, 0, ZMQ_POLLIN, 0}, {c->mon, 0, ZMQ_POLLIN, 0}};
-        int n = transport_poll(it, c->mon ? 2 : 1, (long)ceil(left * 1000.0), err, sizeof err);
-        if (n < 0) {
-            log_error("%s", err);
-            return STF_EXIT_FAIL;
-        }
+        int n = transport_poll(it, c->mon ? 2 : 1, (long)ceil(left * 1000.0), err, errlen);
+        if (n < 0) goto failed;
         transport_event_t ev;
         while (c->mon && (it[1].revents & ZMQ_POLLIN) && transport_monitor_read(c->mon, &ev) == 1)
-            if (auth_watch_event(&c->watch, ev.event, ev.value, err, sizeof err)) {
-                log_error("%s", err);
-                return STF_EXIT_FAIL;
-            }
+            if (auth_watch_event(&c->watch, ev.event, ev.value, err, errlen)) goto failed;
         if (n > 0 && (it[0].revents & ZMQ_POLLIN)) break;
     }
     zmq_msg_t msg;
     transport_msg_init(&msg);
-    int rc = STF_EXIT_OK;
-    r = transport_recv(c->sock, &msg, ZMQ_DONTWAIT, err, sizeof err);
+    r = transport_recv(c->sock, &msg, ZMQ_DONTWAIT, terr, sizeof terr);
     if (r) {
-        log_error("bad reply from %s: %s", c->ep,
-                  r == TRANSPORT_EAGAIN ? "nothing to read after POLLIN" : err);
-        rc = STF_EXIT_FAIL;
+        snprintf(err, errlen, "bad reply from %s: %s", c->ep,
+                 r == TRANSPORT_EAGAIN ? "nothing to read after POLLIN" : terr);
     } else {
         size_t len = zmq_msg_size(&msg);
         proto_buf_free(reply);
@@ -395,10 +411,14 @@ static int s_request(s_conn *c, const proto_buf_t *req, double timeout, proto_bu
         reply->len = reply->cap = len;
     }
     transport_msg_close(&msg);
-    return rc;
+    if (!r) return 0;
+failed:
+    *why = CLIENT_FAILED;
+    return -1;
 unreachable:
-    if (!c->quiet) log_error("no reply from %s within %.3gs", c->ep, timeout);
-    return STF_EXIT_UNREACHABLE;
+    snprintf(err, errlen, "no reply from %s within %.3gs", c->ep, timeout);
+    *why = CLIENT_NO_REPLY;
+    return -1;
 }
 
 /* A copy of a master-supplied message with control characters as spaces, so that a log
@@ -419,56 +439,62 @@ static void s_kv_str(FILE *f, const char *key, const char *v)
     free(flat);
 }
 
-/* Logs "what: message" for a message that came from the master. */
-static void s_log_master(const char *what, const char *message)
+/* "what: message" (or only message when what is NULL) into err, for a message that came from
+ * the master. */
+static void s_master_msg(char *err, size_t errlen, const char *what, const char *message)
 {
     char *flat = s_flat(message);
-    if (!what) log_error("%s", flat);
-    else log_error("%s: %s", what, flat);
+    if (!what) snprintf(err, errlen, "%s", flat);
+    else snprintf(err, errlen, "%s: %s", what, flat);
     free(flat);
 }
 
 /* ---- replies ---- */
 
-static int s_status_exit(int status)
+/* What a refusal from the master (a PROTO_ST_* other than OK) means for the command. */
+static client_outcome_t s_refusal(int status)
 {
     switch (status) {
-    case PROTO_ST_NOTFOUND: return STF_EXIT_NOT_FOUND;
-    case PROTO_ST_BADREQ: return STF_EXIT_USAGE;
-    default: return STF_EXIT_FAIL;
+    case PROTO_ST_NOTFOUND: return CLIENT_UNKNOWN_JOB;
+    case PROTO_ST_BADREQ: return CLIENT_BAD_REQUEST;
+    default: return CLIENT_FAILED;
     }
 }
 
-/* Sends req and checks the reply: *type is want, or an ERROR reply has been turned into its
- * exit code. Returns 0 (reply holds a message of type want) or an exit code, logged. */
-static int s_call(s_conn *c, const proto_buf_t *req, double timeout, int want, proto_buf_t *reply)
+/* Sends req and checks the reply: its type is want, or an ERROR reply has been turned into
+ * its message and outcome. Returns 0 (reply holds a message of type want), or -1 with a
+ * message and *why. */
+static int s_call(s_conn *c, const proto_buf_t *req, double timeout, int want, proto_buf_t *reply,
+                  client_outcome_t *why, char *err, size_t errlen)
 {
-    char err[512];
-    int rc = s_request(c, req, timeout, reply);
-    if (rc) return rc;
+    char derr[512];
+    if (s_request(c, req, timeout, reply, why, err, errlen)) return -1;
     int type;
-    if (proto_peek_type(reply->data, reply->len, &type, err, sizeof err)) {
-        log_error("bad reply from %s: %s", c->ep, err);
-        return STF_EXIT_FAIL;
+    if (proto_peek_type(reply->data, reply->len, &type, derr, sizeof derr)) {
+        snprintf(err, errlen, "bad reply from %s: %s", c->ep, derr);
+        *why = CLIENT_FAILED;
+        return -1;
     }
     if (type == want) return 0;
     if (type == PROTO_ERROR) {
         proto_reply_t r;
-        if (proto_decode_reply(reply->data, reply->len, PROTO_ERROR, &r, err, sizeof err)) {
-            log_error("bad ERROR reply from %s: %s", c->ep, err);
-            return STF_EXIT_FAIL;
+        if (proto_decode_reply(reply->data, reply->len, PROTO_ERROR, &r, derr, sizeof derr)) {
+            snprintf(err, errlen, "bad ERROR reply from %s: %s", c->ep, derr);
+            *why = CLIENT_FAILED;
+            return -1;
         }
         /* "unknown job N" reads the same from every command, with no "master:" before it. */
         if ((r.status == PROTO_ST_NOTFOUND || r.status == PROTO_ST_DENIED) && r.message[0])
-            s_log_master(NULL, r.message);
-        else s_log_master("master", r.message[0] ? r.message : "request refused");
-        rc = s_status_exit(r.status);
+            s_master_msg(err, errlen, NULL, r.message);
+        else s_master_msg(err, errlen, "master", r.message[0] ? r.message : "request refused");
+        *why = s_refusal(r.status);
         proto_reply_free(&r);
-        return rc;
+        return -1;
     }
-    log_error("bad reply from %s: %s where %s was expected", c->ep, proto_type_name(type),
-              proto_type_name(want));
-    return STF_EXIT_FAIL;
+    snprintf(err, errlen, "bad reply from %s: %s where %s was expected", c->ep,
+             proto_type_name(type), proto_type_name(want));
+    *why = CLIENT_FAILED;
+    return -1;
 }
 
 /* ---- output ---- */
@@ -516,16 +542,18 @@ static void s_print_worker(const proto_worker_info_t *w, int json)
            w->tiles_inflight, w->last_seen, w->failures);
 }
 
-/* Prints the end of a waited-for job and maps its state to the exit code. */
-static int s_print_end(const proto_job_info_t *j, int json)
+/* Prints the end of a waited-for job (r->res->json_printed set for a JSON document). Returns 0
+ * with *how CLIENT_OK (done) or CLIENT_JOB_CANCELLED, or -1 with *how CLIENT_JOB_FAILED and
+ * "job N failed: MESSAGE" in r->err. */
+static int s_print_end(const proto_job_info_t *j, int json, s_run *r, client_outcome_t *how)
 {
-    int rc = j->state == PROTO_JOB_FAILED      ? STF_EXIT_JOB_FAILED
-             : j->state == PROTO_JOB_CANCELLED ? STF_EXIT_JOB_CANCELLED
-                                               : STF_EXIT_OK;
+    *how = j->state == PROTO_JOB_FAILED      ? CLIENT_JOB_FAILED
+           : j->state == PROTO_JOB_CANCELLED ? CLIENT_JOB_CANCELLED
+                                             : CLIENT_OK;
     if (j->state == PROTO_JOB_FAILED) {
         char what[64];
         snprintf(what, sizeof what, "job %llu failed", (unsigned long long)j->id);
-        s_log_master(what, j->message);
+        s_master_msg(r->err, r->errlen, what, j->message);
     }
     if (json) {
         /* One document: the error and the exit code are in it, not in a second one. */
@@ -534,46 +562,49 @@ static int s_print_end(const proto_job_info_t *j, int json)
         json_str(stdout, j->message);
         if (j->state == PROTO_JOB_FAILED) {
             fputs(",\"error\":", stdout);
-            json_str(stdout, log_first_error());
+            json_str(stdout, r->err);
         }
-        printf(",\"exit\":%d}\n", rc);
-        s_json_printed = 1;
+        printf(",\"exit\":%d}\n", r->exit_code(*how));
+        r->res->json_printed = 1;
     } else {
         printf("state=%s\n", proto_job_state_name(j->state));
         if (j->state == PROTO_JOB_FAILED) s_kv_str(stdout, "message", j->message);
     }
     fflush(stdout);
-    return rc;
+    return j->state == PROTO_JOB_FAILED ? -1 : 0;
 }
 
 /* ---- requests ---- */
 
-/* Asks the master for one job's status (job > 0) or all (job == 0) into *out.
- * Returns 0 or an exit code, logged. */
-static int s_get_status(s_conn *c, uint64_t job, double timeout, proto_status_reply_t *out)
+/* Asks the master for one job's status (job > 0) or all (job == 0) into *out. Returns 0, or
+ * -1 with a message and *why. */
+static int s_get_status(s_conn *c, uint64_t job, double timeout, proto_status_reply_t *out,
+                        client_outcome_t *why, char *err, size_t errlen)
 {
-    char err[512];
+    char derr[512];
     proto_buf_t req, rep;
     proto_buf_init(&req);
     proto_buf_init(&rep);
     proto_job_req_t m = {job};
-    int rc = STF_EXIT_FAIL;
+    int rc = -1;
     if (proto_encode_job_req(&req, PROTO_STATUS, &m)) {
-        log_error("cannot encode STATUS");
+        snprintf(err, errlen, "cannot encode STATUS");
+        *why = CLIENT_FAILED;
         goto out;
     }
-    rc = s_call(c, &req, timeout, PROTO_STATUS_REPLY, &rep);
-    if (rc) goto out;
-    if (proto_decode_status_reply(rep.data, rep.len, out, err, sizeof err)) {
-        log_error("bad STATUS_REPLY from %s: %s", c->ep, err);
-        rc = STF_EXIT_FAIL;
+    if (s_call(c, &req, timeout, PROTO_STATUS_REPLY, &rep, why, err, errlen)) goto out;
+    if (proto_decode_status_reply(rep.data, rep.len, out, derr, sizeof derr)) {
+        snprintf(err, errlen, "bad STATUS_REPLY from %s: %s", c->ep, derr);
+        *why = CLIENT_FAILED;
         goto out;
     }
     if (job && (out->count != 1 || out->jobs[0].id != job)) {
         proto_status_reply_free(out);
-        log_error("unknown job %llu", (unsigned long long)job);
-        rc = STF_EXIT_NOT_FOUND;
+        snprintf(err, errlen, "unknown job %llu", (unsigned long long)job);
+        *why = CLIENT_UNKNOWN_JOB;
+        goto out;
     }
+    rc = 0;
 out:
     proto_buf_free(&req);
     proto_buf_free(&rep);
@@ -632,8 +663,11 @@ static void s_progress_show(s_progress *p, const proto_job_info_t *j)
 }
 
 /* Polls job until it ends. per_req bounds each reply; total > 0 bounds the whole wait.
- * Returns the exit code (0 done, 3 failed, 4 cancelled, 5, 6, 1). */
-static int s_wait_job(s_conn *c, uint64_t job, double per_req, double total, int json)
+ * Returns as s_print_end does once the job has ended (*how CLIENT_OK, CLIENT_JOB_CANCELLED,
+ * or -1 with CLIENT_JOB_FAILED), else -1 with r->err and *how CLIENT_NO_REPLY (the master
+ * silent or the job still running at the end), CLIENT_UNKNOWN_JOB or CLIENT_FAILED. */
+static int s_wait_job(s_conn *c, uint64_t job, double per_req, double total, int json, s_run *r,
+                      client_outcome_t *how)
 {
     double deadline = total > 0 ? clock_now() + total : 0;
     double silent_since = 0;     /* the first poll that got no reply, or 0 */
@@ -647,10 +681,11 @@ static int s_wait_job(s_conn *c, uint64_t job, double per_req, double total, int
         }
         proto_status_reply_t st;
         double asked = clock_now();
-        c->quiet = 1;
-        int rc = s_get_status(c, job, t, &st);
-        c->quiet = 0;
-        if (rc == STF_EXIT_UNREACHABLE) {
+        if (s_get_status(c, job, t, &st, how, r->err, r->errlen)) {
+            if (*how != CLIENT_NO_REPLY) {
+                s_progress_clear(&pr);
+                return -1;
+            }
             /* Requests the dead master never read stay queued in our socket and reach the
              * restarted one; their replies are STATUS replies for this job as well. */
             if (!silent_since) {
@@ -661,23 +696,20 @@ static int s_wait_job(s_conn *c, uint64_t job, double per_req, double total, int
             }
             if (!deadline && clock_now() - silent_since >= S_OUTAGE_SECONDS) {
                 s_progress_clear(&pr);
-                log_error("no reply from %s for %gs", c->ep, S_OUTAGE_SECONDS);
-                return rc;
+                snprintf(r->err, r->errlen, "no reply from %s for %gs", c->ep, S_OUTAGE_SECONDS);
+                return -1;
             }
             s_sleep(S_POLL_SECONDS);
             continue;
-        }
-        if (rc) {
-            s_progress_clear(&pr);
-            return rc;
         }
         if (silent_since) log_info("the master answers again");
         silent_since = 0;
         int ended = st.jobs[0].state == PROTO_JOB_DONE || st.jobs[0].state == PROTO_JOB_FAILED ||
                     st.jobs[0].state == PROTO_JOB_CANCELLED;
+        int rc = 0;
         if (ended) {
             s_progress_clear(&pr);
-            rc = s_print_end(&st.jobs[0], json);
+            rc = s_print_end(&st.jobs[0], json, r, how);
         } else {
             s_progress_show(&pr, &st.jobs[0]);
         }
@@ -687,8 +719,9 @@ static int s_wait_job(s_conn *c, uint64_t job, double per_req, double total, int
         s_sleep(S_POLL_SECONDS);
     }
     s_progress_clear(&pr);
-    log_error("job %llu did not end within %gs", (unsigned long long)job, total);
-    return STF_EXIT_UNREACHABLE;
+    snprintf(r->err, r->errlen, "job %llu did not end within %gs", (unsigned long long)job, total);
+    *how = CLIENT_NO_REPLY;
+    return -1;
 }
 
 /* Resolves a relative pattern against the real path of the working directory, since the
@@ -710,7 +743,7 @@ static char *s_abs_pattern(const char *pattern, char *err, size_t errlen)
 
 /* ---- commands ---- */
 
-static int s_cmd_submit(int argc, char **argv)
+static int s_cmd_submit(int argc, char **argv, s_run *run)
 {
     char err[1024];
     s_opts o;
@@ -719,7 +752,8 @@ static int s_cmd_submit(int argc, char **argv)
     cli_scene_opts_init(&so, argc);
     const char *pattern = "out/frame_%04d.exr";
     long priority = 0;
-    int wait = 0, check = 0, rc = STF_EXIT_USAGE;
+    int wait = 0, check = 0, rc = -1;
+    client_outcome_t *why = &run->res->outcome;
     uint32_t flags = 0;
     char *ini = NULL, *out = NULL;
     proto_buf_t req, rep;
@@ -751,27 +785,25 @@ static int s_cmd_submit(int argc, char **argv)
     }
     if (o.help) {
         s_print_help(s_submit_help);
-        rc = STF_EXIT_OK;
+        rc = 0;
         goto done;
     }
     scene_t s;
     int first, last;
     if (cli_scene_build(&so, &s, &first, &last, err, sizeof err)) {
-        log_error("%s", err);
+        s_fail(run, CLIENT_BAD_REQUEST, "%s", err);
         goto done;
     }
     if (cli_check_job(&s, first, last, pattern, CLI_OUT_IMAGE, err, sizeof err)) goto usage;
     if (!(out = s_abs_pattern(pattern, err, sizeof err))) {
-        log_error("%s", err);
-        rc = STF_EXIT_FAIL;
+        s_fail(run, CLIENT_FAILED, "%s", err);
         goto done;
     }
     if (s.source == SCENE_SOURCE_FILES) {
         /* The master reads the files: a relative pattern means this working directory. */
         char *abs = s_abs_pattern(s.particles, err, sizeof err);
         if (!abs) {
-            log_error("%s", err);
-            rc = STF_EXIT_FAIL;
+            s_fail(run, CLIENT_FAILED, "%s", err);
             goto done;
         }
         int fits = strlen(abs) < sizeof s.particles;
@@ -791,7 +823,10 @@ static int s_cmd_submit(int argc, char **argv)
         goto usage;
     }
     if (check) {
-        if ((rc = s_conn_check(&o, NULL, NULL))) goto done;
+        if (s_conn_check(&o, NULL, NULL, err, sizeof err)) {
+            s_fail(run, CLIENT_BAD_REQUEST, "%s", err);
+            goto done;
+        }
         if (o.json) {
             printf("{\"check\":\"ok\",\"scene\":");
             json_str(stdout, s.name);
@@ -800,28 +835,29 @@ static int s_cmd_submit(int argc, char **argv)
             fputs(",\"master\":", stdout);
             json_str(stdout, o.master);
             printf(",\"bytes\":%zu}\n", req.len);
-            s_json_printed = 1;
+            run->res->json_printed = 1;
         } else {
             printf("check=ok\nscene=%s\nframes=%d-%d\n", s.name, first, last);
             s_kv_str(stdout, "output", out);
             s_kv_str(stdout, "master", o.master);
             printf("bytes=%zu\n", req.len);
         }
-        rc = STF_EXIT_OK;
+        rc = 0;
         goto done;
     }
-    if ((rc = s_conn_open(&c, &o))) goto done;
-    if ((rc = s_call(&c, &req, o.timeout, PROTO_SUBMIT_REPLY, &rep))) goto done;
+    if (s_conn_open(&c, &o, why, run->err, run->errlen) ||
+        s_call(&c, &req, o.timeout, PROTO_SUBMIT_REPLY, &rep, why, run->err, run->errlen))
+        goto done;
     proto_reply_t r;
     if (proto_decode_reply(rep.data, rep.len, PROTO_SUBMIT_REPLY, &r, err, sizeof err)) {
-        log_error("bad SUBMIT_REPLY from %s: %s", o.master, err);
-        rc = STF_EXIT_FAIL;
+        s_fail(run, CLIENT_FAILED, "bad SUBMIT_REPLY from %s: %s", o.master, err);
         goto done;
     }
     uint64_t job = r.job;
     if (r.status != PROTO_ST_OK) {
-        s_log_master("master refused the job", r.message[0] ? r.message : "no reason given");
-        rc = s_status_exit(r.status);
+        s_master_msg(run->err, run->errlen, "master refused the job",
+                     r.message[0] ? r.message : "no reason given");
+        *why = s_refusal(r.status);
         proto_reply_free(&r);
         goto done;
     }
@@ -829,13 +865,13 @@ static int s_cmd_submit(int argc, char **argv)
     /* --wait --json prints one document, at the end (s_print_end), with the job in it. */
     if (o.json && !wait) printf("{\"job\":%llu}\n", (unsigned long long)job);
     else if (!o.json) printf("job=%llu\n", (unsigned long long)job);
-    s_json_printed = o.json && !wait;
-    s_json_job = job;
+    run->res->json_printed = o.json && !wait;
+    run->res->job = job;
     fflush(stdout);
-    rc = wait ? s_wait_job(&c, job, o.timeout, 0, o.json) : STF_EXIT_OK;
+    rc = wait ? s_wait_job(&c, job, o.timeout, 0, o.json, run, why) : 0;
     goto done;
 usage:
-    rc = s_usage_error("submit", err);
+    s_usage_error(run, "submit", err);
 done:
     s_conn_close(&c);
     proto_buf_free(&req);
@@ -881,10 +917,11 @@ static int s_state_matches(int32_t state, int want)
     return state == want;
 }
 
-/* Parses the options of status, wait, cancel and workers (all: common options + JOB).
- * Returns -1 to go on, else the exit code (help printed, or a usage error logged). */
+/* Parses the options of status, wait, cancel, workers and logs (all: common options + JOB).
+ * Returns 0 to go on, 1 when --help was printed (the command is done), or -1 (a usage error,
+ * in run). */
 static int s_simple_args(const char *cmd, const char *help, int want_job, int need_job,
-                         int argc, char **argv, s_opts *o)
+                         int argc, char **argv, s_opts *o, s_run *run)
 {
     char err[512];
     s_opts_init(o);
@@ -893,31 +930,32 @@ static int s_simple_args(const char *cmd, const char *help, int want_job, int ne
         int r = s_common_arg(o, want_job, argc, argv, &i, err, sizeof err);
         if (r == 0 && status) r = s_status_arg(o, argc, argv, &i, err, sizeof err);
         if (r == 0) snprintf(err, sizeof err, "unknown option '%s'", argv[i]);
-        if (r <= 0) return s_usage_error(cmd, err);
+        if (r <= 0) return s_usage_error(run, cmd, err);
     }
     if (o->help) {
         s_print_help(help);
-        return STF_EXIT_OK;
+        return 1;
     }
-    if (need_job && !o->job) return s_usage_error(cmd, "JOB is required");
-    s_json_job = o->job;
-    return -1;
+    if (need_job && !o->job) return s_usage_error(run, cmd, "JOB is required");
+    run->res->job = o->job;
+    return 0;
 }
 
-static int s_cmd_status(int argc, char **argv)
+static int s_cmd_status(int argc, char **argv, s_run *run)
 {
     s_opts o;
-    int rc = s_simple_args("status", s_status_help, 1, 0, argc, argv, &o);
-    if (rc >= 0) return rc;
+    int rc = s_simple_args("status", s_status_help, 1, 0, argc, argv, &o, run);
+    if (rc) return rc < 0 ? -1 : 0;
     s_conn c;
-    if ((rc = s_conn_open(&c, &o))) return rc;
+    client_outcome_t *why = &run->res->outcome;
+    if (s_conn_open(&c, &o, why, run->err, run->errlen)) return -1;
     proto_status_reply_t st;
-    rc = s_get_status(&c, o.job, o.timeout, &st);
+    rc = s_get_status(&c, o.job, o.timeout, &st, why, run->err, run->errlen);
     s_conn_close(&c);
-    if (rc) return rc;
+    if (rc) return -1;
     if (o.job && (o.state >= 0 || o.last)) {
         proto_status_reply_free(&st);
-        return s_usage_error("status", "--state and --last filter the list; not with JOB");
+        return s_usage_error(run, "status", "--state and --last filter the list; not with JOB");
     }
     /* The filters: the jobs in the state, then the last N of them (ids grow with time). */
     uint32_t from = 0, n = 0;
@@ -932,7 +970,7 @@ static int s_cmd_status(int argc, char **argv)
         s_print_job(&st.jobs[k], o.json);
     }
     if (o.json) fputs(o.job ? "\n" : "]\n", stdout);
-    s_json_printed = o.json;
+    run->res->json_printed = o.json;
     if (!shown && !o.json) {
         if (o.state >= 0)
             fprintf(stderr, "stf: no %s jobs on %s\n",
@@ -941,42 +979,45 @@ static int s_cmd_status(int argc, char **argv)
             fprintf(stderr, "stf: no jobs on %s\n", o.master);
     }
     proto_status_reply_free(&st);
-    return STF_EXIT_OK;
+    return 0;
 }
 
-static int s_cmd_wait(int argc, char **argv)
+static int s_cmd_wait(int argc, char **argv, s_run *run)
 {
     s_opts o;
-    int rc = s_simple_args("wait", s_wait_help, 1, 1, argc, argv, &o);
-    if (rc >= 0) return rc;
+    int rc = s_simple_args("wait", s_wait_help, 1, 1, argc, argv, &o, run);
+    if (rc) return rc < 0 ? -1 : 0;
     s_conn c;
-    if ((rc = s_conn_open(&c, &o))) return rc;
-    rc = s_wait_job(&c, o.job, S_DEFAULT_TIMEOUT, o.timeout_set ? o.timeout : 0, o.json);
+    if (s_conn_open(&c, &o, &run->res->outcome, run->err, run->errlen)) return -1;
+    rc = s_wait_job(&c, o.job, S_DEFAULT_TIMEOUT, o.timeout_set ? o.timeout : 0, o.json, run,
+                    &run->res->outcome);
     s_conn_close(&c);
     return rc;
 }
 
-static int s_cmd_cancel(int argc, char **argv)
+static int s_cmd_cancel(int argc, char **argv, s_run *run)
 {
     char err[512];
     s_opts o;
-    int rc = s_simple_args("cancel", s_cancel_help, 1, 1, argc, argv, &o);
-    if (rc >= 0) return rc;
+    int rc = s_simple_args("cancel", s_cancel_help, 1, 1, argc, argv, &o, run);
+    if (rc) return rc < 0 ? -1 : 0;
+    client_outcome_t *why = &run->res->outcome;
     proto_buf_t req, rep;
     proto_buf_init(&req);
     proto_buf_init(&rep);
     proto_job_req_t m = {o.job};
+    s_conn c = {0};
+    rc = -1;
     if (proto_encode_job_req(&req, PROTO_CANCEL, &m)) {
-        log_error("cannot encode CANCEL");
-        return STF_EXIT_FAIL;
+        s_fail(run, CLIENT_FAILED, "cannot encode CANCEL");
+        goto out;
     }
-    s_conn c;
-    if ((rc = s_conn_open(&c, &o))) goto out;
-    if ((rc = s_call(&c, &req, o.timeout, PROTO_CANCEL_REPLY, &rep))) goto out;
+    if (s_conn_open(&c, &o, why, run->err, run->errlen) ||
+        s_call(&c, &req, o.timeout, PROTO_CANCEL_REPLY, &rep, why, run->err, run->errlen))
+        goto out;
     proto_reply_t r;
     if (proto_decode_reply(rep.data, rep.len, PROTO_CANCEL_REPLY, &r, err, sizeof err)) {
-        log_error("bad CANCEL_REPLY from %s: %s", o.master, err);
-        rc = STF_EXIT_FAIL;
+        s_fail(run, CLIENT_FAILED, "bad CANCEL_REPLY from %s: %s", o.master, err);
         goto out;
     }
     if (r.status == PROTO_ST_OK) {
@@ -984,15 +1025,16 @@ static int s_cmd_cancel(int argc, char **argv)
             printf("{\"job\":%llu,\"state\":\"cancelled\"}\n", (unsigned long long)o.job);
         else
             fputs("state=cancelled\n", stdout);
-        s_json_printed = o.json;
+        run->res->json_printed = o.json;
+        rc = 0;
     } else if (r.status == PROTO_ST_NOTFOUND) {
-        log_error("unknown job %llu", (unsigned long long)o.job);
+        s_fail(run, s_refusal(r.status), "unknown job %llu", (unsigned long long)o.job);
     } else {
         char what[64];
         snprintf(what, sizeof what, "cannot cancel job %llu", (unsigned long long)o.job);
-        s_log_master(what, r.message[0] ? r.message : "refused");
+        s_master_msg(run->err, run->errlen, what, r.message[0] ? r.message : "refused");
+        *why = s_refusal(r.status);
     }
-    rc = r.status == PROTO_ST_OK ? STF_EXIT_OK : s_status_exit(r.status);
     proto_reply_free(&r);
 out:
     s_conn_close(&c);
@@ -1014,7 +1056,7 @@ static void s_print_event(const proto_event_t *e)
     free(text);
 }
 
-static int s_cmd_logs(int argc, char **argv)
+static int s_cmd_logs(int argc, char **argv, s_run *run)
 {
     char err[512];
     s_opts o;
@@ -1026,11 +1068,12 @@ static int s_cmd_logs(int argc, char **argv)
         if (i > 0 && strcmp(argv[i], "--follow") == 0) follow = 1;
         else rest[nrest++] = argv[i];
     }
-    rc = s_simple_args("logs", s_logs_help, 1, 1, nrest, rest, &o);
+    rc = s_simple_args("logs", s_logs_help, 1, 1, nrest, rest, &o, run);
     free(rest);
-    if (rc >= 0) return rc;
+    if (rc) return rc < 0 ? -1 : 0;
+    client_outcome_t *why = &run->res->outcome;
     s_conn c;
-    if ((rc = s_conn_open(&c, &o))) return rc;
+    if (s_conn_open(&c, &o, why, run->err, run->errlen)) return -1;
     proto_buf_t req, rep;
     proto_buf_init(&req);
     proto_buf_init(&rep);
@@ -1041,15 +1084,16 @@ static int s_cmd_logs(int argc, char **argv)
         proto_logs_req_t m = {o.job, after};
         proto_logs_reply_t lr;
         if (proto_encode_logs_req(&req, &m)) {
-            log_error("cannot encode LOGS");
-            rc = STF_EXIT_FAIL;
+            rc = s_fail(run, CLIENT_FAILED, "cannot encode LOGS");
             break;
         }
-        if ((rc = s_call(&c, &req, o.timeout, PROTO_LOGS_REPLY, &rep))) break;
+        if ((rc = s_call(&c, &req, o.timeout, PROTO_LOGS_REPLY, &rep, why, run->err,
+                         run->errlen)))
+            break;
         if (proto_decode_logs_reply(rep.data, rep.len, &lr, err, sizeof err) || lr.job != o.job) {
-            log_error("bad LOGS_REPLY from %s: %s", o.master, lr.job != o.job ? "another job" : err);
+            rc = s_fail(run, CLIENT_FAILED, "bad LOGS_REPLY from %s: %s", o.master,
+                        lr.job != o.job ? "another job" : err);
             proto_logs_reply_free(&lr);
-            rc = STF_EXIT_FAIL;
             break;
         }
         for (uint32_t k = 0; k < lr.count; k++) {
@@ -1080,26 +1124,28 @@ static int s_cmd_logs(int argc, char **argv)
     return rc;
 }
 
-static int s_cmd_workers(int argc, char **argv)
+static int s_cmd_workers(int argc, char **argv, s_run *run)
 {
     char err[512];
     s_opts o;
-    int rc = s_simple_args("workers", s_workers_help, 0, 0, argc, argv, &o);
-    if (rc >= 0) return rc;
+    int rc = s_simple_args("workers", s_workers_help, 0, 0, argc, argv, &o, run);
+    if (rc) return rc < 0 ? -1 : 0;
+    client_outcome_t *why = &run->res->outcome;
     proto_buf_t req, rep;
     proto_buf_init(&req);
     proto_buf_init(&rep);
+    s_conn c = {0};
+    rc = -1;
     if (proto_encode_empty(&req, PROTO_WORKERS)) {
-        log_error("cannot encode WORKERS");
-        return STF_EXIT_FAIL;
+        s_fail(run, CLIENT_FAILED, "cannot encode WORKERS");
+        goto out;
     }
-    s_conn c;
-    if ((rc = s_conn_open(&c, &o))) goto out;
-    if ((rc = s_call(&c, &req, o.timeout, PROTO_WORKERS_REPLY, &rep))) goto out;
+    if (s_conn_open(&c, &o, why, run->err, run->errlen) ||
+        s_call(&c, &req, o.timeout, PROTO_WORKERS_REPLY, &rep, why, run->err, run->errlen))
+        goto out;
     proto_workers_reply_t w;
     if (proto_decode_workers_reply(rep.data, rep.len, &w, err, sizeof err)) {
-        log_error("bad WORKERS_REPLY from %s: %s", o.master, err);
-        rc = STF_EXIT_FAIL;
+        s_fail(run, CLIENT_FAILED, "bad WORKERS_REPLY from %s: %s", o.master, err);
         goto out;
     }
     if (o.json) fputc('[', stdout);
@@ -1108,9 +1154,10 @@ static int s_cmd_workers(int argc, char **argv)
         s_print_worker(&w.workers[k], o.json);
     }
     if (o.json) fputs("]\n", stdout);
-    s_json_printed = o.json;
+    run->res->json_printed = o.json;
     if (!w.count && !o.json) fprintf(stderr, "stf: no workers on %s\n", o.master);
     proto_workers_reply_free(&w);
+    rc = 0;
 out:
     s_conn_close(&c);
     proto_buf_free(&req);
@@ -1118,27 +1165,41 @@ out:
     return rc;
 }
 
-int client_main(const char *cmd, int argc, char **argv)
+/* The client commands by name. */
+static const struct {
+    const char *name;
+    int (*run)(int argc, char **argv, s_run *run);
+} s_commands[] = {
+    {"submit", s_cmd_submit}, {"status", s_cmd_status},   {"wait", s_cmd_wait},
+    {"cancel", s_cmd_cancel}, {"workers", s_cmd_workers}, {"logs", s_cmd_logs},
+};
+
+int client_is_command(const char *cmd)
 {
-    int rc;
-    if (strcmp(cmd, "submit") == 0) rc = s_cmd_submit(argc, argv);
-    else if (strcmp(cmd, "status") == 0) rc = s_cmd_status(argc, argv);
-    else if (strcmp(cmd, "wait") == 0) rc = s_cmd_wait(argc, argv);
-    else if (strcmp(cmd, "cancel") == 0) rc = s_cmd_cancel(argc, argv);
-    else if (strcmp(cmd, "workers") == 0) rc = s_cmd_workers(argc, argv);
-    else if (strcmp(cmd, "logs") == 0) rc = s_cmd_logs(argc, argv);
-    else return -1;
-    /* With --json (anywhere on the line, even after a bad option) an error that printed no
-     * document yet becomes one: {"error": the first message on stderr, "exit": the code}. */
-    int json = 0;
-    for (int i = 1; i < argc; i++) json |= strcmp(argv[i], "--json") == 0;
-    if (json && rc != STF_EXIT_OK && !s_json_printed) {
-        fputc('{', stdout);
-        if (s_json_job) printf("\"job\":%llu,", (unsigned long long)s_json_job);
-        fputs("\"error\":", stdout);
-        json_str(stdout, log_first_error()[0] ? log_first_error() : "failed");
-        printf(",\"exit\":%d}\n", rc);
-        fflush(stdout);
-    }
-    return rc;
+    for (size_t k = 0; k < sizeof s_commands / sizeof s_commands[0]; k++)
+        if (strcmp(cmd, s_commands[k].name) == 0) return 1;
+    return 0;
+}
+
+int client_run(const char *cmd, int argc, char **argv, client_exit_fn exit_code,
+               client_result_t *res, char *err, size_t errlen)
+{
+    memset(res, 0, sizeof *res);
+    err[0] = '\0';
+    /* --json anywhere on the line, even after a bad option, asks for a JSON error. */
+    for (int i = 1; i < argc; i++) res->json |= strcmp(argv[i], "--json") == 0;
+    s_run run = {res, exit_code, err, errlen};
+    for (size_t k = 0; k < sizeof s_commands / sizeof s_commands[0]; k++)
+        if (strcmp(cmd, s_commands[k].name) == 0) return s_commands[k].run(argc, argv, &run);
+    return s_fail(&run, CLIENT_BAD_REQUEST, "unknown command '%s' (see stf --help)", cmd);
+}
+
+void client_json_error(const client_result_t *res, const char *message, int exit_code)
+{
+    fputc('{', stdout);
+    if (res->job) printf("\"job\":%llu,", (unsigned long long)res->job);
+    fputs("\"error\":", stdout);
+    json_str(stdout, message[0] ? message : "failed");
+    printf(",\"exit\":%d}\n", exit_code);
+    fflush(stdout);
 }

@@ -345,6 +345,35 @@ static int s_cmd_keygen(int argc, char **argv)
     return STF_EXIT_OK;
 }
 
+/* The exit code of each client outcome (the table in s_usage and in stf COMMAND --help). */
+static int s_client_exit(client_outcome_t outcome)
+{
+    switch (outcome) {
+    case CLIENT_OK: return STF_EXIT_OK;
+    case CLIENT_FAILED: return STF_EXIT_FAIL;
+    case CLIENT_BAD_REQUEST: return STF_EXIT_USAGE;
+    case CLIENT_JOB_FAILED: return STF_EXIT_JOB_FAILED;
+    case CLIENT_JOB_CANCELLED: return STF_EXIT_JOB_CANCELLED;
+    case CLIENT_NO_REPLY: return STF_EXIT_UNREACHABLE;
+    case CLIENT_UNKNOWN_JOB: return STF_EXIT_NOT_FOUND;
+    }
+    return STF_EXIT_FAIL;
+}
+
+/* A farm command: its message on stderr and, with --json, also as a document on stdout when
+ * the command printed none. */
+static int s_cmd_client(const char *cmd, int argc, char **argv)
+{
+    char err[1024];
+    client_result_t res;
+    int bad = client_run(cmd, argc, argv, s_client_exit, &res, err, sizeof err);
+    int rc = s_client_exit(res.outcome);
+    if (bad) log_error("%s", err);
+    if (res.json && rc != STF_EXIT_OK && !res.json_printed)
+        client_json_error(&res, bad ? err : "", rc);
+    return rc;
+}
+
 int main(int argc, char **argv)
 {
     log_set_program("stf");
@@ -358,8 +387,7 @@ int main(int argc, char **argv)
     if (strcmp(cmd, "particles") == 0) return s_cmd_particles(argc - 1, argv + 1);
     if (strcmp(cmd, "scene") == 0) return s_cmd_scene(argc - 1, argv + 1);
     if (strcmp(cmd, "keygen") == 0) return s_cmd_keygen(argc - 1, argv + 1);
-    int rc = client_main(cmd, argc - 1, argv + 1);
-    if (rc >= 0) return rc;
+    if (client_is_command(cmd)) return s_cmd_client(cmd, argc - 1, argv + 1);
     log_error("unknown command '%s' (see stf --help)", cmd);
     return STF_EXIT_USAGE;
 }
