@@ -6,7 +6,7 @@
 enum {
     STF_EXIT_OK = 0,
     STF_EXIT_FAIL = 1,      /* runtime failure: I/O, OpenImageIO, transport */
-    STF_EXIT_USAGE = 2,     /* bad command line or bad scene (nothing was written) */
+    STF_EXIT_USAGE = 2,     /* bad command line, scene or output (nothing was written) */
     STF_EXIT_JOB_FAILED = 3,    /* a waited-for job failed */
     STF_EXIT_JOB_CANCELLED = 4, /* a waited-for job was cancelled */
     STF_EXIT_UNREACHABLE = 5,   /* the master did not answer in time */

@@ -157,28 +157,38 @@ int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, cha
 int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen)
 {
     char path[4096], dir[4096], probe[4200];
-    if (cli_frame_path(pattern, frame, path, sizeof path, err, errlen))
-        return -1;
+    if (cli_format_path(pattern, frame, path, sizeof path, err, errlen)) return -1;
+    /* dir: the file's directory, then its deepest existing ancestor. */
     const char *slash = strrchr(path, '/');
     if (!slash) snprintf(dir, sizeof dir, ".");
     else if (slash == path) snprintf(dir, sizeof dir, "/");
     else snprintf(dir, sizeof dir, "%.*s", (int)(slash - path), path);
     struct stat st;
     const char *why = NULL;
-    int e = 0;
-    if (stat(dir, &st)) e = errno;
-    else if (!S_ISDIR(st.st_mode)) e = ENOTDIR;
-    else if (stat(path, &st) == 0 && S_ISDIR(st.st_mode)) why = "is a directory";
+    int e = 0, missing = 0;   /* missing: directories the write will have to make */
+    while (stat(dir, &st)) {
+        e = errno;
+        if (e != ENOENT || strcmp(dir, ".") == 0 || strcmp(dir, "/") == 0) break;
+        e = 0;
+        char *up = strrchr(dir, '/');
+        missing = 1;
+        if (!up) snprintf(dir, sizeof dir, ".");
+        else if (up == dir) up[1] = '\0';
+        else *up = '\0';
+    }
+    if (!e && !S_ISDIR(st.st_mode)) e = ENOTDIR;
+    else if (!e && !missing && stat(path, &st) == 0 && S_ISDIR(st.st_mode)) why = "is a directory";
     if (e || why) goto refused;
     /* access(W_OK) says yes to root everywhere, and /proc or a read-only mount only refuse
-     * when a file is made: so make one. An existing file is opened for writing (not
-     * truncated); otherwise a probe file is created in the directory and removed. */
+     * when something is made: so make it, and remove it. An existing file is opened for
+     * writing (not truncated); a new one is a probe file in its directory; below directories
+     * that do not exist yet, a probe directory where the first of them will go. */
     int fd;
-    if (access(path, F_OK) == 0) {
+    if (!missing && access(path, F_OK) == 0) {
         fd = open(path, O_WRONLY | O_NONBLOCK | O_CLOEXEC);
         if (fd < 0) e = errno;
         else close(fd);
-    } else {
+    } else if (!missing) {
         snprintf(probe, sizeof probe, "%s/.stf-probe-XXXXXX", dir);
         fd = mkstemp(probe);
         if (fd < 0) {
@@ -187,6 +197,10 @@ int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen)
             close(fd);
             if (unlink(probe)) e = errno;
         }
+    } else {
+        snprintf(probe, sizeof probe, "%s/.stf-probe-XXXXXX", dir);
+        if (!mkdtemp(probe)) e = errno;
+        else if (rmdir(probe)) e = errno;
     }
     if (!e) return 0;
 refused:
@@ -213,6 +227,7 @@ int cli_job_build(const cli_scene_opts_t *o, const char *pattern, cli_output_t k
 {
     if (cli_scene_build(o, s, first, last, err, errlen) ||
         cli_check_job(s, *first, *last, pattern, kind, err, errlen) ||
+        cli_check_writable(pattern, *first, err, errlen) ||
         (s->source == SCENE_SOURCE_FILES && s_check_particles(s, *first, *last, err, errlen)))
         return -1;
     return 0;

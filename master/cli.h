@@ -49,16 +49,19 @@ int cli_format_path(const char *pattern, int frame, char *out, size_t outlen, ch
  * parent directories. Returns 0 or -1 with a message. */
 int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, char *err, size_t errlen);
 
-/* Checks, before any work, that frame's file can be written: its directories are created (as
- * cli_frame_path does), an existing file must open for writing, and otherwise a probe file
- * must be creatable (and is removed) in its directory: so /proc, read-only mounts and root's
- * access() answers are all caught. The one check stf render, stf particles and the master's
- * SUBMIT make. Returns 0 or -1 with "PATH: cannot write: why". */
+/* Checks, before any work, that frame's file can be written, creating nothing: an existing
+ * file must open for writing (it is not truncated), a new one needs a probe file to be
+ * creatable (and is removed) in its directory, and where directories are missing, a probe
+ * directory where the first of them will be made. So /proc, read-only mounts and what root's
+ * access() would wave through are all caught, and a refused job leaves nothing behind. The one
+ * check of stf render, stf particles, stf submit --check and the master's SUBMIT. Returns 0 or
+ * -1 with "PATH: cannot write: why". */
 int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen);
 
-/* A one-process job from its options: cli_scene_build, cli_check_job, and with gas.source =
- * files a read of every frame's particle file. Returns 0, or -1 with a one-line message when
- * the scene or the job is bad (whether the output can be written is local_run's first check). */
+/* A one-process job from its options: cli_scene_build, cli_check_job, cli_check_writable for
+ * the first frame, and with gas.source = files a read of every frame's particle file. Returns
+ * 0, or -1 with a one-line message when the scene, the job or its output is bad: nothing has
+ * been rendered or written then. */
 int cli_job_build(const cli_scene_opts_t *o, const char *pattern, cli_output_t kind, scene_t *s,
                   int *first, int *last, char *err, size_t errlen);
 

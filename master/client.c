@@ -45,8 +45,8 @@ static const char s_exit_help[] =
     "  0  success\n"
     "  1  runtime failure (transport error, bad reply, job not cancellable), or refused by a\n"
     "     CURVE master (\"authentication failed: ...\" says what to check)\n"
-    "  2  bad command line or bad scene (nothing was sent), or a submit the master refused\n"
-    "     (e.g. an output it cannot write; no job was made)\n"
+    "  2  bad command line, bad scene or an output that cannot be written, found here\n"
+    "     (submit --check; nothing was sent) or by the master (no job was made)\n"
     "  3  the job failed (wait, submit --wait)\n"
     "  4  the job was cancelled (wait, submit --wait)\n"
     "  5  no reply from the master within the timeout (wait: or the job did not end in time)\n"
@@ -74,8 +74,10 @@ static const char s_submit_help[] =
     "  --skip-existing  the master leaves out each frame whose file exists and was written for\n"
     "                   this scene (stf:scene, stf:spp and stf:scene_hash in its metadata)\n"
     "  --check          check everything that can be checked here (scene, frames, output\n"
-    "                   pattern, endpoint, key files) and print what would be sent, without\n"
-    "                   contacting a master; exit 0 or the exit code the submit would have\n"
+    "                   pattern, endpoint, key files, and, as stf render does, that the first\n"
+    "                   frame's file can be written from this machine, creating nothing) and\n"
+    "                   print what would be sent, without contacting a master; exit 0 or the\n"
+    "                   exit code the submit would have\n"
     "  --timeout S      seconds to wait for each reply (default 10)\n";
 
 static const char s_status_help[] =
@@ -823,7 +825,10 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
         goto usage;
     }
     if (check) {
-        if (s_conn_check(&o, NULL, NULL, err, sizeof err)) {
+        /* The output check the master's SUBMIT makes (and stf render), made here: the same
+         * message and outcome as there. */
+        if (cli_check_writable(out, first, err, sizeof err) ||
+            s_conn_check(&o, NULL, NULL, err, sizeof err)) {
             s_fail(run, CLIENT_BAD_REQUEST, "%s", err);
             goto done;
         }

@@ -178,8 +178,6 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
 {
     double (*clk)(void) = o->clock ? o->clock : clock_now;
     int images = kind == CLI_OUT_IMAGE, rc = 0;
-    /* Found now, not after the first frame has rendered. */
-    if (cli_check_writable(pattern, first, err, errlen)) return -1;
     if (images) image_preload();        /* OpenImageIO loads while the first frame renders */
     s_farm farm;
     if (images && s_farm_init(&farm, s, first, last, pattern, o->tile, o->threads, err, errlen))

@@ -54,8 +54,9 @@ int outroot_check(const char *root, const char *path, char *err, size_t errlen)
     snprintf(dir, sizeof dir, "%s", full);
     size_t rest = strlen(dir);   /* dir[rest..] (in full) does not exist */
     struct stat st;
+    /* ENOTDIR: a file where a directory goes; the writability check says so, as for any job. */
     while (lstat(dir, &st) != 0) {
-        if (errno != ENOENT) {
+        if (errno != ENOENT && errno != ENOTDIR) {
             snprintf(err, errlen, "%s: cannot check: %s: %s", path, dir, strerror(errno));
             return -1;
         }

@@ -50,11 +50,11 @@ static const char s_usage[] =
     "\n"
     "exit codes:\n"
     "  0  success\n"
-    "  1  runtime failure (I/O, OpenImageIO, transport; render/particles: an output that\n"
-    "     cannot be written), a cancel the master refused (the job already ended), or a\n"
-    "     CURVE refusal (\"authentication failed: ...\")\n"
-    "  2  bad command line or bad scene; nothing was written or sent; also a submit the master\n"
-    "     refused (e.g. an output it cannot write: no job was made)\n"
+    "  1  runtime failure (I/O, OpenImageIO, transport), a cancel the master refused (the job\n"
+    "     already ended), or a CURVE refusal (\"authentication failed: ...\")\n"
+    "  2  bad command line, bad scene, or an output that cannot be written (\"PATH: cannot\n"
+    "     write: why\": render, particles, submit --check); nothing was written or sent; also\n"
+    "     a submit the master refused (the same checks, made there: no job was made)\n"
     "  3  the job failed (wait, submit --wait)\n"
     "  4  the job was cancelled (wait, submit --wait)\n"
     "  5  the master did not answer in time\n"
@@ -85,8 +85,9 @@ static const char s_render_usage[] =
     "\n"
     "Scene keys: stf scene --defaults.\n"
     "\n"
-    "exit codes: 0 success, 1 runtime failure (e.g. unwritable output), 2 bad command line or\n"
-    "scene (nothing is written).\n";
+    "exit codes: 0 success, 1 runtime failure (e.g. a write that fails midway), 2 bad command\n"
+    "line or scene, or an output that cannot be written (checked before anything renders):\n"
+    "nothing is written.\n";
 
 typedef struct {
     int frame_i, frame_n;
@@ -216,7 +217,8 @@ static const char s_particles_usage[] =
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
     "  --help           this text\n"
     "\n"
-    "exit codes: 0 written, 1 I/O error (e.g. unwritable output), 2 bad command line or scene.\n";
+    "exit codes: 0 written, 1 I/O error while writing, 2 bad command line or scene, or an output\n"
+    "that cannot be written (checked first: nothing is written).\n";
 
 static int s_cmd_particles(int argc, char **argv)
 {

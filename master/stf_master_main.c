@@ -213,7 +213,7 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
     }
     scene_t sc;
     scene_defaults(&sc);
-    /* The root is checked before cli_check_writable, which creates directories. */
+    /* An output outside the root is refused for that, before its writability is probed. */
     int bad = scene_load_string(&sc, sub.scene, "scene", err, sizeof err) ||
               scene_validate(&sc, err, sizeof err) ||
               cli_check_job(&sc, sub.first, sub.last, sub.output, CLI_OUT_IMAGE, err, sizeof err) ||

@@ -52,17 +52,17 @@ grep -q "extension must be .exr or .png" "$tmp/err"
 check "unsupported image extension: says which" 0 $?
 timeout 10 "$STF" render --frames 48 --out "$tmp/f_%04d.jpg" >/dev/null 2>&1
 check "render with an unsupported extension: exit 2, nothing rendered" 2 $?
-# An output that cannot be written is found before any frame renders.
+# An output that cannot be written is found before any frame renders: a bad command line, exit 2.
 mkdir "$tmp/taken.exr"
 timeout 10 "$STF" render --frames 48 --out "$tmp/taken.exr" --progress >/dev/null 2>"$tmp/err"
-check "render to a directory's name: exit 1" 1 $?
+check "render to a directory's name: exit 2" 2 $?
 grep -q "$tmp/taken.exr: cannot write: is a directory" "$tmp/err"
 check "render to a directory's name: says why" 0 $?
 grep -q "frame 1 of" "$tmp/err"
 check "render to a directory's name: before rendering" 1 $?
 touch "$tmp/file"
 timeout 10 "$STF" particles --frames 1-2 --out "$tmp/file/p_%d.csv" >/dev/null 2>"$tmp/err"
-check "particles under a regular file: exit 1" 1 $?
+check "particles under a regular file: exit 2" 2 $?
 grep -q "$tmp/file/p_1.csv: cannot write: Not a directory" "$tmp/err"
 check "particles under a regular file: says why" 0 $?
 

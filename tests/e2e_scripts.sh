@@ -65,16 +65,19 @@ bad_case "--bogus" "unknown option or missing value '--bogus'" --bogus
 bad_case "--frames 3-1" "--frames 3-1: expected A-B" --frames 3-1
 bad_case "--out x.jpg" "the extension must be .exr or .png" --out x.jpg
 bad_case "--master" "it runs its own master" --master tcp://127.0.0.1:5555
+bad_case "--out /proc/x_%d.png" "/proc/x_1.png: cannot write" --frames 1 --out /proc/x_%d.png
 WORKERS=0 bad_case "WORKERS=0" "WORKERS=0: expected a positive integer"
-# A failure once the farm runs: the master refuses the output; logs first, the error last.
-TMPDIR=$tmp/lft FARM_TIMEOUT=60 timeout 90 scripts/local-farm.sh --frames 1 --out /proc/x_%d.png \
-  >"$tmp/lfp.out" 2>"$tmp/lfp.err"
-check "local-farm, unwritable output: exit 2" 2 $?
-tail -n 1 "$tmp/lfp.err" | grep -q '^local-farm: error: master refused the job: /proc/x_1.png: cannot write'
-check "local-farm, unwritable output: the error is the last line" 0 $?
-check "local-farm, unwritable output: no temporary folder" 0 "$(farm_dirs)"
-KEEP_LOGS=1 TMPDIR=$tmp/lft FARM_TIMEOUT=60 timeout 90 scripts/local-farm.sh --frames 1 \
-  --out /proc/x_%d.png >/dev/null 2>&1
+# A failure once the farm runs: the master refuses an output outside its --out-root, which
+# stf submit --check cannot know; logs first, the error last.
+mkdir -p "$tmp/root"
+TMPDIR=$tmp/lft FARM_TIMEOUT=60 MASTER_ARGS="--out-root $tmp/root" timeout 90 scripts/local-farm.sh \
+  --frames 1 --out "$tmp/outside_%d.png" >"$tmp/lfp.out" 2>"$tmp/lfp.err"
+check "local-farm, output outside the master's root: exit 2" 2 $?
+tail -n 1 "$tmp/lfp.err" | grep -q "^local-farm: error: master refused the job: $tmp/outside_1.png: outside the output root"
+check "local-farm, output outside the master's root: the error is the last line" 0 $?
+check "local-farm, output outside the master's root: no temporary folder" 0 "$(farm_dirs)"
+KEEP_LOGS=1 TMPDIR=$tmp/lft FARM_TIMEOUT=60 MASTER_ARGS="--out-root $tmp/root" timeout 90 \
+  scripts/local-farm.sh --frames 1 --out "$tmp/outside_%d.png" >/dev/null 2>&1
 check "local-farm, KEEP_LOGS=1: the folder is kept" 1 "$(farm_dirs)"
 
 # workers-ssh.sh with a fake ssh: skips options, takes the host, runs the command with sh here.

@@ -1,0 +1,98 @@
+#!/usr/bin/env bash
+# tests/e2e_unwritable.sh: one check for an output that cannot be written (cli_check_writable),
+# made before any work by stf render, stf particles, stf submit --check and the master's SUBMIT.
+# For each unwritable path, all four exit 2 with the same "PATH: cannot write: WHY" (the master's
+# refusal after "master refused the job: ") and leave nothing behind; a writable path that needs
+# new directories passes all four, and only a real write makes the directories.
+set -u
+cd "$(dirname "$0")/.." || exit 1
+BIN=$(pwd)/bin
+for p in stf stf-master; do
+  [ -x "$BIN/$p" ] || { echo "e2e_unwritable: $BIN/$p not built"; exit 1; }
+done
+. tests/lib_e2e.sh
+watchdog e2e_unwritable 240
+
+# Root writes through permission bits (CAP_DAC_OVERRIDE): as root, every process here runs
+# without that capability, so that a mode-0555 directory refuses it as it refuses anyone else.
+as=()
+if [ "$(id -u)" = 0 ]; then as=(setpriv --bounding-set=-dac_override,-dac_read_search); fi
+stf() { "${as[@]}" "$BIN/stf" "$@"; }
+small=(--frames 1 --set image.width=16 --set image.height=12 --set render.spp=1)
+
+ep="ipc://$tmp/m.sock"
+"${as[@]}" "$BIN/stf-master" --bind "$ep" --state :memory: --out-root / >"$tmp/master.log" 2>&1 &
+pids+=("$!")
+wait_for 10 "$BIN/stf" workers --master "$ep" --timeout 0.5
+check "the master answers" 0 $?
+
+touch "$tmp/file"
+mkdir "$tmp/taken_1.png" "$tmp/taken_1.csv" "$tmp/ro"
+chmod 0555 "$tmp/ro"
+"${as[@]}" touch "$tmp/ro/probe" 2>/dev/null
+check "the read-only directory refuses this test's processes" 1 $?
+# Each unwritable pattern (without its extension), and the reason every command must give.
+cases=(
+  "/proc/stf_x_%d|No such file or directory"          # no file can be made in /proc
+  "/proc/stf_nodir/x_%d|No such file or directory"    # a missing directory that cannot be made
+  "/sys/stf_x_%d|Permission denied"                   # sysfs refuses root too
+  "$tmp/file/x_%d|Not a directory"                    # a regular file where the directory goes
+  "$tmp/file/sub/x_%d|Not a directory"                # ... with a missing directory below it
+  "$tmp/taken_%d|is a directory"                      # a directory with the frame's name
+  "$tmp/ro/x_%d|Permission denied"                    # a read-only directory
+  "$tmp/ro/new/x_%d|Permission denied"                # a missing directory in a read-only one
+)
+for c in "${cases[@]}"; do
+  pat=${c%%|*}
+  why=${c#*|}
+  for ext in png csv; do
+    want="$(printf "$pat" 1).$ext: cannot write: $why"
+    if [ $ext = csv ]; then
+      stf particles "${small[@]}" --out "$pat.csv" >/dev/null 2>"$tmp/err"
+      check "particles $pat.csv: exit 2" 2 $?
+      check "particles $pat.csv: the message" "stf: error: $want" "$(cat "$tmp/err")"
+      continue
+    fi
+    stf render "${small[@]}" --out "$pat.png" --quiet >/dev/null 2>"$tmp/err"
+    check "render $pat.png: exit 2" 2 $?
+    check "render $pat.png: the message" "stf: error: $want" "$(cat "$tmp/err")"
+    stf submit "${small[@]}" --out "$pat.png" --check >"$tmp/out" 2>"$tmp/err"
+    check "submit --check $pat.png: exit 2" 2 $?
+    check "submit --check $pat.png: the message" "stf: error: $want" "$(cat "$tmp/err")"
+    check "submit --check $pat.png: no check=ok" "" "$(cat "$tmp/out")"
+    stf submit "${small[@]}" --out "$pat.png" --master "$ep" >"$tmp/out" 2>"$tmp/err"
+    check "submit $pat.png: exit 2" 2 $?
+    check "submit $pat.png: the master's message" "stf: error: master refused the job: $want" \
+      "$(cat "$tmp/err")"
+    check "submit $pat.png: no job" "" "$(cat "$tmp/out")"
+  done
+done
+# --json: the same message in the error document.
+stf submit "${small[@]}" --out "$tmp/ro/x_%d.png" --check --json >"$tmp/out" 2>/dev/null
+check "submit --check --json: exit 2" 2 $?
+python3 -c 'import json,sys; d=json.load(open(sys.argv[1])); sys.exit(0 if d=={"error":sys.argv[2]+"/ro/x_1.png: cannot write: Permission denied","exit":2} else 1)' \
+  "$tmp/out" "$tmp"
+check "submit --check --json: the message and exit 2 in the document" 0 $?
+# Nothing was left behind: no probe, no directory, no file, no job.
+check "nothing written in the read-only directory" "" "$(ls -A "$tmp/ro")"
+check "the file is still a file" 1 "$([ -f "$tmp/file" ] && echo 1)"
+stf status --master "$ep" 2>"$tmp/err" >"$tmp/out"
+check "the master made no job" "stf: no jobs on $ep" "$(cat "$tmp/err")"
+
+# A writable output below directories that do not exist yet: every check passes and creates
+# nothing; the render then makes them.
+new="$tmp/new/a/x_%d"
+stf submit "${small[@]}" --out "$new.png" --check >"$tmp/out" 2>&1
+check "submit --check to new directories: exit 0" 0 $?
+check "submit --check to new directories: check=ok" 1 "$(grep -c '^check=ok$' "$tmp/out")"
+stf submit "${small[@]}" --out "$new.png" --master "$ep" >"$tmp/out" 2>&1
+check "submit to new directories: queued" "job=1" "$(cat "$tmp/out")"
+check "the checks made no directory" 0 "$(ls -d "$tmp/new" 2>/dev/null | wc -l)"
+stf particles "${small[@]}" --out "$new.csv" >/dev/null 2>&1
+check "particles to new directories: exit 0" 0 $?
+stf render "${small[@]}" --out "$new.png" --quiet >/dev/null 2>&1
+check "render to new directories: exit 0" 0 $?
+check "the writes made the directories, and left no probe" "x_1.csv x_1.png" \
+  "$(ls -A "$tmp/new/a" | xargs)"
+
+exit $fail
