@@ -48,7 +48,8 @@ static void s_usage(FILE *out)
           "        observed order, against a run at dt = DT (default 1e-5)\n"
           "  --help              this text (also after any COMMAND)\n"
           "\n"
-          "exit codes: 0 success, 1 runtime failure (I/O), 2 bad command line or scene\n",
+          "exit codes: 0 success, 1 runtime failure (I/O), 2 bad command line or scene, or an\n"
+          "output render cannot write (checked before anything renders)\n",
           out);
 }
 
