@@ -187,9 +187,10 @@ static int s_store_add(s_master *m, uint64_t id, const proto_submit_t *sub)
     char err[512];
     double now = store_wall_now();
     store_job_t sj = {id, sub->priority, sub->scene, sub->first, sub->last, sub->output,
-                      PROTO_JOB_QUEUED, "", now, 0, 0};
+                      PROTO_JOB_QUEUED, "", now, 0, 0, sub->flags};
     char text[600];
-    snprintf(text, sizeof text, "frames %d-%d -> %s", sub->first, sub->last, sub->output);
+    snprintf(text, sizeof text, "frames %d-%d -> %.500s%s", sub->first, sub->last, sub->output,
+             sub->flags & PROTO_SUBMIT_SKIP_EXISTING ? " (skip existing)" : "");
     if (store_begin(m->store, err, sizeof err)) goto fail;
     if (store_job_add(m->store, &sj, err, sizeof err) ||
         store_event_add(m->store, id, now, "submitted", text, err, sizeof err)) {
@@ -478,6 +479,26 @@ static int s_settle_one(void *ctx, uint64_t job, int frame, const char *path, ui
     return written;
 }
 
+/* Records, in one transaction, a frame's row and its event (text: NULL when the frame failed,
+ * and has no row) with the job's new state: right after a frame's rename, or when
+ * --skip-existing leaves it out (skipped = 1), so that a restart neither renders it nor looks
+ * at its file again. */
+static void s_record_frame(s_master *m, uint64_t job, int frame, int skipped, const char *text)
+{
+    char err[512];
+    double wall = store_wall_now();
+    if (store_begin(m->store, err, sizeof err)) {
+        log_error("%s", err);
+        return;
+    }
+    if (text && (store_frame_written(m->store, job, frame, skipped, wall, err, sizeof err) ||
+                 store_event_add(m->store, job, wall, skipped ? "skipped" : "frame", text, err,
+                                 sizeof err)))
+        log_error("%s", err);
+    s_record_changes(m);
+    if (store_commit(m->store, err, sizeof err)) log_error("%s", err);
+}
+
 /* Stitching is done; writes the frame and tells the scheduler how it went. */
 static void s_write_frame(s_master *m, sched_frame_t *f, double now)
 {
@@ -500,22 +521,12 @@ static void s_write_frame(s_master *m, sched_frame_t *f, double now)
         f->rgba = NULL;
     }
     m->to_workers = m->from_workers = 0;
-    /* The frame's row and the job's new state in one transaction, right after the rename. */
-    char serr[512];
-    uint64_t job = f->job;
-    int frame = f->frame, in_txn = store_begin(m->store, serr, sizeof serr) == 0;
-    if (!in_txn) log_error("%s", serr);
-    double wall = store_wall_now();
     char text[4200];
+    uint64_t job = f->job;
+    int frame = f->frame;
     snprintf(text, sizeof text, "%d written in %.3f s -> %.4000s", frame, now - f->t_start, path);
-    if (in_txn && !bad && (store_frame_written(m->store, job, frame, wall, serr, sizeof serr) ||
-                           store_event_add(m->store, job, wall, "frame", text, serr, sizeof serr)))
-        log_error("%s", serr);
     sched_frame_finish(m->sched, f, bad ? err : NULL);
-    if (in_txn) {
-        s_record_changes(m);
-        if (store_commit(m->store, serr, sizeof serr)) log_error("%s", serr);
-    }
+    s_record_frame(m, job, frame, 0, bad ? NULL : text);
 }
 
 /* A worker whose message we cannot decode is broken, and we cannot tell which tile it meant:
@@ -779,9 +790,13 @@ static void s_feed_frames(s_master *m, double now)
         if (pj && (pj->flags & PROTO_SUBMIT_SKIP_EXISTING) &&
             output_frame_current(&pj->scene, pj->output, pframe, path, sizeof path)) {
             free(msg);
-            if (sched_frame_skip(m->sched, pjob, pframe, now) == 0)
+            if (sched_frame_skip(m->sched, pjob, pframe, now) == 0) {
+                char text[4200];
                 log_info("job %llu frame %d: %s is this scene's already: skipped",
                          (unsigned long long)pjob, pframe, path);
+                snprintf(text, sizeof text, "%d: %.4000s is this scene's already", pframe, path);
+                s_record_frame(m, pjob, pframe, 1, text);
+            }
             continue;
         }
         if (sched_frame_ready(m->sched, pjob, pframe, msg, len, now)) {
@@ -919,6 +934,12 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
         state = PROTO_JOB_FAILED;
         message = err;
         log_warn("job %llu: %s", (unsigned long long)sj->id, err);
+    } else if (!ended && (sj->flags & ~(uint32_t)PROTO_SUBMIT_ALL)) {
+        snprintf(err, sizeof err, "stored submit flags 0x%x hold options this master does not know",
+                 (unsigned)sj->flags);
+        state = PROTO_JOB_FAILED;
+        message = err;
+        log_warn("job %llu: %s", (unsigned long long)sj->id, err);
     }
     if (sched_restore(c->m->sched, sj->id, &sc, sj->first, sj->last, sj->output, sj->priority,
                       (sched_job_state_t)state, message, written, nwritten, c->now,
@@ -927,6 +948,7 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
     /* The stored times are UNIX seconds; the scheduler keeps its own clock. A time that falls
      * before this clock's zero (a job from before a reboot) stays "not known". */
     sched_job_t *j = sched_job_get(c->m->sched, sj->id);
+    if (j) j->flags = sj->flags & PROTO_SUBMIT_ALL;
     const double *from[3] = {&sj->submitted, &sj->started, &sj->ended};
     double *to[3] = {j ? &j->t_submit : NULL, j ? &j->t_start : NULL, j ? &j->t_end : NULL};
     for (int i = 0; i < 3 && j; i++)
@@ -1097,6 +1119,10 @@ int main(int argc, char **argv)
         log_error("%s", m.err);
         goto out;
     }
+    int found = store_found_version(m.store);
+    if (found > 0 && found < STORE_SCHEMA_VERSION)
+        log_info("state %s: schema upgraded from version %d to %d", state_path, found,
+                 STORE_SCHEMA_VERSION);
     if (s_restore(&m, state_path)) goto out;
     m.sock = transport_router_bind(ctx, bind_ep, &to, m.err, sizeof m.err);
     if (!m.sock) {

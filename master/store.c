@@ -20,6 +20,7 @@ struct store {
     sqlite3 *db;
     char *path;
     int lock_fd;              /* holds the flock; -1 for STORE_MEMORY */
+    int found_version;        /* user_version when opened */
 };
 
 /* Migration i takes a file from user_version i to i + 1. Never edit one that has shipped:
@@ -60,6 +61,10 @@ static const char *const s_migrations[STORE_SCHEMA_VERSION] = {
     "  prev_ino INTEGER NOT NULL,"
     "  prev_mtime_ns INTEGER NOT NULL,"
     "  PRIMARY KEY (job, frame)) WITHOUT ROWID;",
+    /* 2 -> 3: the SUBMIT's flags (--skip-existing), which a resumed job needs, and which frames
+     * were skipped rather than written. ADD COLUMN rewrites no row: existing jobs get 0. */
+    "ALTER TABLE frames ADD COLUMN skipped INTEGER NOT NULL DEFAULT 0 CHECK (skipped IN (0, 1));"
+    "ALTER TABLE jobs ADD COLUMN flags INTEGER NOT NULL DEFAULT 0 CHECK (flags >= 0);",
 };
 
 static const char *s_text(sqlite3_stmt *q, int col);
@@ -164,22 +169,27 @@ static int s_check(store_t *st, char *err, size_t errlen)
     return 0;
 }
 
+/* Every step from the file's version to ours in one transaction, the version read inside it:
+ * a file is either upgraded whole or left as it was, and an older master can still open it. */
 static int s_migrate(store_t *st, char *err, size_t errlen)
 {
     long long v;
-    if (s_pragma_int(st, "PRAGMA user_version", &v, err, errlen)) return -1;
-    for (; v < STORE_SCHEMA_VERSION; v++) {
-        char set[64];
-        snprintf(set, sizeof set, "PRAGMA user_version = %lld", v + 1);
-        if (s_exec(st, "BEGIN IMMEDIATE", "migrate", err, errlen)) return -1;
-        if (s_exec(st, s_migrations[v], "migrate", err, errlen) ||
-            s_exec(st, set, "migrate", err, errlen) ||
-            s_exec(st, "COMMIT", "migrate", err, errlen)) {
-            sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
-            return -1;
-        }
+    if (s_exec(st, "BEGIN IMMEDIATE", "migrate", err, errlen)) return -1;
+    int bad = s_pragma_int(st, "PRAGMA user_version", &v, err, errlen);
+    st->found_version = bad ? 0 : (int)v;
+    for (; !bad && v < STORE_SCHEMA_VERSION; v++) {
+        char what[64];
+        snprintf(what, sizeof what, "migrate from schema version %lld", v);
+        bad = s_exec(st, s_migrations[v], what, err, errlen);
     }
-    return 0;
+    if (!bad && st->found_version < STORE_SCHEMA_VERSION) {
+        char set[64];
+        snprintf(set, sizeof set, "PRAGMA user_version = %d", STORE_SCHEMA_VERSION);
+        bad = s_exec(st, set, "migrate", err, errlen);
+    }
+    if (!bad && s_exec(st, "COMMIT", "migrate", err, errlen) == 0) return 0;
+    sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
+    return -1;
 }
 
 /* The flock is taken on a descriptor of the database file itself: SQLite's own locks are POSIX
@@ -241,6 +251,11 @@ fail:
     return NULL;
 }
 
+int store_found_version(const store_t *st)
+{
+    return st->found_version;
+}
+
 void store_close(store_t **stp)
 {
     store_t *st = *stp;
@@ -290,8 +305,8 @@ int store_job_add(store_t *st, const store_job_t *j, char *err, size_t errlen)
     }
     sqlite3_stmt *q = s_prepare(st,
         "INSERT INTO jobs (id, priority, scene, first_frame, last_frame, output, state, message,"
-        " submitted, started, ended) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, nullif(?10, 0),"
-        " nullif(?11, 0))", err, errlen);
+        " submitted, started, ended, flags) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9,"
+        " nullif(?10, 0), nullif(?11, 0), ?12)", err, errlen);
     if (!q) return -1;
     sqlite3_bind_int64(q, 1, (sqlite3_int64)j->id);
     sqlite3_bind_int(q, 2, j->priority);
@@ -304,6 +319,7 @@ int store_job_add(store_t *st, const store_job_t *j, char *err, size_t errlen)
     sqlite3_bind_double(q, 9, j->submitted);
     sqlite3_bind_double(q, 10, j->started);
     sqlite3_bind_double(q, 11, j->ended);
+    sqlite3_bind_int64(q, 12, j->flags);
     if (s_step_done(st, q, "add job", err, errlen)) return -1;
     q = s_prepare(st, "UPDATE meta SET value = max(value, ?1) WHERE key = 'next_job_id'", err,
                   errlen);
@@ -353,14 +369,17 @@ int store_job_forget(store_t *st, uint64_t id, char *err, size_t errlen)
     return s_step_done(st, q, "forget job", err, errlen);
 }
 
-int store_frame_written(store_t *st, uint64_t job, int frame, double now, char *err, size_t errlen)
+int store_frame_written(store_t *st, uint64_t job, int frame, int skipped, double now, char *err,
+                        size_t errlen)
 {
     sqlite3_stmt *q = s_prepare(st,
-        "INSERT OR IGNORE INTO frames (job, frame, written) VALUES (?1, ?2, ?3)", err, errlen);
+        "INSERT OR IGNORE INTO frames (job, frame, written, skipped) VALUES (?1, ?2, ?3, ?4)", err,
+        errlen);
     if (!q) return -1;
     sqlite3_bind_int64(q, 1, (sqlite3_int64)job);
     sqlite3_bind_int(q, 2, frame);
     sqlite3_bind_double(q, 3, now);
+    sqlite3_bind_int(q, 4, skipped != 0);
     if (s_step_done(st, q, "frame written", err, errlen)) return -1;
     q = s_prepare(st, "DELETE FROM pending_frames WHERE job = ?1 AND frame = ?2", err, errlen);
     if (!q) return -1;
@@ -414,7 +433,7 @@ int store_settle_pending(store_t *st, store_pending_fn fn, void *ctx, double now
     int found = 0;
     for (size_t i = 0; !bad && i < n; i++) {
         if (rows[i].written) {
-            bad = store_frame_written(st, rows[i].job, rows[i].frame, now, err, errlen) != 0;
+            bad = store_frame_written(st, rows[i].job, rows[i].frame, 0, now, err, errlen) != 0;
             found++;
             continue;
         }
@@ -467,7 +486,8 @@ int store_load(store_t *st, store_job_fn fn, void *ctx, char *err, size_t errlen
 {
     sqlite3_stmt *q = s_prepare(st,
         "SELECT id, priority, scene, first_frame, last_frame, output, state, message,"
-        " submitted, coalesce(started, 0), coalesce(ended, 0) FROM jobs ORDER BY id", err, errlen);
+        " submitted, coalesce(started, 0), coalesce(ended, 0), flags FROM jobs ORDER BY id", err,
+        errlen);
     if (!q) return -1;
     sqlite3_stmt *fq = s_prepare(st, "SELECT frame FROM frames WHERE job = ?1 ORDER BY frame",
                                  err, errlen);
@@ -491,8 +511,10 @@ int store_load(store_t *st, store_job_fn fn, void *ctx, char *err, size_t errlen
         j.submitted = sqlite3_column_double(q, 8);
         j.started = sqlite3_column_double(q, 9);
         j.ended = sqlite3_column_double(q, 10);
-        if (j.state < 0) {     /* the CHECK constraint makes this a corrupt file */
-            snprintf(err, errlen, "%s: job %llu has an unknown state", st->path,
+        sqlite3_int64 flags = sqlite3_column_int64(q, 11);
+        j.flags = (uint32_t)flags;
+        if (j.state < 0 || flags < 0 || flags > UINT32_MAX) {  /* CHECK constraints: corrupt */
+            snprintf(err, errlen, "%s: job %llu has an unknown state or flags", st->path,
                      (unsigned long long)j.id);
             out = -1;
             break;

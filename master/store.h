@@ -6,7 +6,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define STORE_SCHEMA_VERSION 2    /* PRAGMA user_version of a file this master writes */
+#define STORE_SCHEMA_VERSION 3    /* PRAGMA user_version of a file this master writes */
 #define STORE_MEMORY ":memory:"   /* the path that keeps nothing */
 
 typedef struct store store_t;
@@ -21,6 +21,7 @@ typedef struct {
     int state;
     const char *message;
     double submitted, started, ended;
+    uint32_t flags;           /* the SUBMIT's PROTO_SUBMIT_* (--skip-existing); 0 before v3 */
 } store_job_t;
 
 /* One event of a job's log. */
@@ -34,10 +35,15 @@ typedef struct {
 
 /* Opens (or creates) path, or an in-memory store for STORE_MEMORY. The file is locked for this
  * process (flock beside SQLite's own locks, released by the kernel however the process ends),
- * checked with PRAGMA integrity_check and migrated to STORE_SCHEMA_VERSION. A file that is not
- * SQLite, is corrupt, has a newer schema or is held by another live master is refused and left
- * untouched. Returns NULL with a one-line message naming the file. */
+ * checked with PRAGMA integrity_check and migrated to STORE_SCHEMA_VERSION, every step in one
+ * transaction (a failed migration leaves the file at its old version, as it was). A file that
+ * is not SQLite, is corrupt, has a newer schema or is held by another live master is refused
+ * and left untouched. Returns NULL with a one-line message naming the file. */
 store_t *store_open(const char *path, char *err, size_t errlen);
+
+/* The schema version the file had when store_open found it: 0 for a new file, below
+ * STORE_SCHEMA_VERSION when store_open migrated it. */
+int store_found_version(const store_t *st);
 
 /* Closes the store (NULL-safe) and clears *st. */
 void store_close(store_t **st);
@@ -63,8 +69,10 @@ int store_job_update(store_t *st, uint64_t id, int state, const char *message, d
 /* Forgets a job, its frames and its events (the id is still never reused). Returns 0 or -1. */
 int store_job_forget(store_t *st, uint64_t id, char *err, size_t errlen);
 
-/* Records that a frame of a job is written (and no longer pending). Returns 0 or -1. */
-int store_frame_written(store_t *st, uint64_t job, int frame, double now, char *err, size_t errlen);
+/* Records that a frame of a job is written (and no longer pending); skipped = 1 when its file
+ * was already this job's (--skip-existing) rather than written now. Returns 0 or -1. */
+int store_frame_written(store_t *st, uint64_t job, int frame, int skipped, double now, char *err,
+                        size_t errlen);
 
 /* Records, before a frame's file is written, its path and what was at that path then (inode and
  * mtime in ns of the file, 0 and 0 for none). A crash between the file's rename and
@@ -80,8 +88,9 @@ typedef int (*store_pending_fn)(void *ctx, uint64_t job, int frame, const char *
 int store_settle_pending(store_t *st, store_pending_fn fn, void *ctx, double now, char *err,
                          size_t errlen);
 
-/* Calls fn for every job in id order, with the frames already written (ascending, borrowed for
- * the call). A non-zero return from fn stops the walk and is returned. Returns 0 or -1. */
+/* Calls fn for every job in id order, with the frames already written or skipped (ascending,
+ * borrowed for the call). A non-zero return from fn stops the walk and is returned. Returns 0
+ * or -1. */
 typedef int (*store_job_fn)(void *ctx, const store_job_t *j, const int *written, size_t nwritten);
 int store_load(store_t *st, store_job_fn fn, void *ctx, char *err, size_t errlen);
 

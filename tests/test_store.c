@@ -1,7 +1,9 @@
 /* test_store.c: the master's SQLite state: what is written comes back after a reopen (jobs,
  * written frames, events, the next id after jobs are forgotten); the start and end times follow
- * the states; a second open of a held file, a file that is not SQLite and a newer schema are
- * refused and leave the file as it was. */
+ * the states; files of the old schema versions (tests/store/vN.sql, run from the checkout's
+ * top) are migrated in place with every job and field kept, into the schema a new file gets,
+ * in one transaction; a second open of a held file, a file that is not SQLite and a newer
+ * schema are refused and leave the file as it was. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -38,16 +40,16 @@ static int s_teardown(void **st)
 
 typedef struct {
     int n;
-    store_job_t jobs[4];
-    char scene[4][64], output[4][64], message[4][64];
-    int written[4][8];
-    size_t nwritten[4];
+    store_job_t jobs[8];
+    char scene[8][64], output[8][64], message[8][64];
+    int written[8][8];
+    size_t nwritten[8];
 } s_loaded;
 
 static int s_collect(void *ctx, const store_job_t *j, const int *written, size_t nwritten)
 {
     s_loaded *l = ctx;
-    if (l->n == 4) return -1;
+    if (l->n == 8) return -1;
     int i = l->n++;
     l->jobs[i] = *j;
     snprintf(l->scene[i], sizeof l->scene[i], "%s", j->scene);
@@ -56,6 +58,23 @@ static int s_collect(void *ctx, const store_job_t *j, const int *written, size_t
     l->nwritten[i] = nwritten;
     for (size_t k = 0; k < nwritten && k < 8; k++) l->written[i][k] = written[k];
     return 0;
+}
+
+/* Checks that job's events (0: every job's) are `want`, the first of kind first_kind and the
+ * last with last_text; returns the first one's seq. */
+static int64_t s_events_are(store_t *s, uint64_t job, size_t want, const char *first_kind,
+                            const char *last_text)
+{
+    char err[512];
+    store_event_t *ev;
+    size_t n;
+    assert_int_equal(store_events(s, job, 0, 10, &ev, &n, err, sizeof err), 0);
+    assert_int_equal(n, want);
+    assert_string_equal(ev[0].kind, first_kind);
+    assert_string_equal(ev[n - 1].text, last_text);
+    int64_t seq = ev[0].seq;
+    store_events_free(ev, n);
+    return seq;
 }
 
 static void test_round_trip(void **st)
@@ -69,9 +88,9 @@ static void test_round_trip(void **st)
     assert_int_equal(store_next_id(s, &next, err, sizeof err), 0);
     assert_int_equal(next, 1);
     store_job_t a = {1, 7, "[image]\nwidth = 8\n", 3, 9, "/r/a_%04d.exr", PROTO_JOB_QUEUED, "",
-                     100.0, 0, 0};
+                     100.0, 0, 0, PROTO_SUBMIT_SKIP_EXISTING};
     store_job_t b = {2, -1, "[image]\nwidth = 9\n", 1, 1, "/r/b.exr", PROTO_JOB_QUEUED, "", 101.0,
-                     0, 0};
+                     0, 0, 0};
     assert_int_equal(store_begin(s, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &b, err, sizeof err), 0);
@@ -80,10 +99,10 @@ static void test_round_trip(void **st)
     assert_int_equal(store_job_update(s, 1, PROTO_JOB_RUNNING, "", 110.0, err, sizeof err), 1);
     assert_int_equal(store_job_update(s, 1, PROTO_JOB_RUNNING, "", 111.0, err, sizeof err), 0);
     assert_int_equal(store_job_update(s, 99, PROTO_JOB_RUNNING, "", 111.0, err, sizeof err), -1);
-    assert_int_equal(store_frame_written(s, 1, 5, 112.0, err, sizeof err), 0);
-    assert_int_equal(store_frame_written(s, 1, 3, 113.0, err, sizeof err), 0);
-    assert_int_equal(store_frame_written(s, 1, 3, 114.0, err, sizeof err), 0);  /* once */
-    assert_int_equal(store_frame_written(s, 42, 3, 114.0, err, sizeof err), -1); /* foreign key */
+    assert_int_equal(store_frame_written(s, 1, 5, 0, 112.0, err, sizeof err), 0);
+    assert_int_equal(store_frame_written(s, 1, 3, 0, 113.0, err, sizeof err), 0);
+    assert_int_equal(store_frame_written(s, 1, 3, 0, 114.0, err, sizeof err), 0);  /* once */
+    assert_int_equal(store_frame_written(s, 42, 3, 0, 114.0, err, sizeof err), -1); /* foreign key */
     assert_int_equal(store_job_update(s, 2, PROTO_JOB_FAILED, "it broke", 120.0, err, sizeof err), 1);
     assert_int_equal(store_event_add(s, 1, 110.0, "started", "", err, sizeof err), 0);
     assert_int_equal(store_event_add(s, 2, 120.0, "failed", "it broke", err, sizeof err), 0);
@@ -104,6 +123,8 @@ static void test_round_trip(void **st)
     assert_int_equal(l.jobs[0].first, 3);
     assert_int_equal(l.jobs[0].last, 9);
     assert_int_equal(l.jobs[0].state, PROTO_JOB_RUNNING);
+    assert_int_equal(l.jobs[0].flags, PROTO_SUBMIT_SKIP_EXISTING);
+    assert_int_equal(l.jobs[1].flags, 0);
     assert_true(l.jobs[0].started == 110.0);      /* the first running update's time */
     assert_true(l.jobs[0].ended == 0);
     assert_int_equal(l.nwritten[0], 2);
@@ -112,14 +133,9 @@ static void test_round_trip(void **st)
     assert_int_equal(l.jobs[1].state, PROTO_JOB_FAILED);
     assert_string_equal(l.message[1], "it broke");
     assert_true(l.jobs[1].ended == 120.0);
+    int64_t after = s_events_are(s, 1, 2, "started", "/r/a_0005.exr");
     store_event_t *ev;
     size_t n;
-    assert_int_equal(store_events(s, 1, 0, 10, &ev, &n, err, sizeof err), 0);
-    assert_int_equal(n, 2);
-    assert_string_equal(ev[0].kind, "started");
-    assert_string_equal(ev[1].text, "/r/a_0005.exr");
-    int64_t after = ev[0].seq;
-    store_events_free(ev, n);
     assert_int_equal(store_events(s, 0, after, 10, &ev, &n, err, sizeof err), 0);
     assert_int_equal(n, 2);        /* every job's events after the first */
     assert_int_equal(ev[0].job, 2);
@@ -149,7 +165,7 @@ static void test_rollback(void **st)
     unlink(s_path);
     store_t *s = store_open(s_path, err, sizeof err);
     assert_non_null(s);
-    store_job_t a = {4, 0, "", 1, 1, "/r/a.exr", PROTO_JOB_QUEUED, "", 1.0, 0, 0};
+    store_job_t a = {4, 0, "", 1, 1, "/r/a.exr", PROTO_JOB_QUEUED, "", 1.0, 0, 0, 0};
     assert_int_equal(store_begin(s, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     store_rollback(s);
@@ -255,12 +271,12 @@ static void test_pending_frames(void **st)
     unlink(s_path);
     store_t *s = store_open(s_path, err, sizeof err);
     assert_non_null(s);
-    store_job_t a = {1, 0, "", 1, 3, "/r/a_%04d.exr", PROTO_JOB_RUNNING, "", 1.0, 0, 0};
+    store_job_t a = {1, 0, "", 1, 3, "/r/a_%04d.exr", PROTO_JOB_RUNNING, "", 1.0, 0, 0, 0};
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     assert_int_equal(store_frame_pending(s, 1, 1, "/r/a_0001.exr", 11, 22, err, sizeof err), 0);
     assert_int_equal(store_frame_pending(s, 1, 2, "/r/a_0002.exr", 0, 0, err, sizeof err), 0);
     assert_int_equal(store_frame_pending(s, 1, 3, "/r/a_0003.exr", 0, 0, err, sizeof err), 0);
-    assert_int_equal(store_frame_written(s, 1, 3, 2.0, err, sizeof err), 0);  /* no longer pending */
+    assert_int_equal(store_frame_written(s, 1, 3, 0, 2.0, err, sizeof err), 0);  /* no longer pending */
     store_close(&s);
     s = store_open(s_path, err, sizeof err);
     assert_non_null(s);
@@ -279,6 +295,271 @@ static void test_pending_frames(void **st)
     store_close(&s);
 }
 
+/* Runs the SQL of a file (or a string, file NULL) on path with the sqlite3 API, not the store. */
+static void s_sql(const char *path, const char *file, const char *sql)
+{
+    char *text = NULL;
+    if (file) {
+        FILE *f = fopen(file, "rb");
+        if (!f) fail_msg("%s: cannot open (run the test from the checkout's top)", file);
+        assert_int_equal(fseek(f, 0, SEEK_END), 0);
+        long n = ftell(f);
+        assert_true(n > 0);
+        rewind(f);
+        text = calloc(1, (size_t)n + 1);
+        assert_int_equal(fread(text, 1, (size_t)n, f), (size_t)n);
+        fclose(f);
+        sql = text;
+    }
+    sqlite3 *db;
+    char *msg = NULL;
+    assert_int_equal(sqlite3_open(path, &db), SQLITE_OK);
+    if (sqlite3_exec(db, sql, NULL, NULL, &msg) != SQLITE_OK) fail_msg("%s: %s", path, msg);
+    sqlite3_close(db);
+    free(text);
+}
+
+/* One integer (or text, into buf) that a query on path returns. */
+static long long s_query(const char *path, const char *sql, char *buf, size_t len)
+{
+    sqlite3 *db;
+    sqlite3_stmt *q;
+    assert_int_equal(sqlite3_open(path, &db), SQLITE_OK);
+    assert_int_equal(sqlite3_prepare_v2(db, sql, -1, &q, NULL), SQLITE_OK);
+    assert_int_equal(sqlite3_step(q), SQLITE_ROW);
+    long long v = sqlite3_column_int64(q, 0);
+    if (buf) snprintf(buf, len, "%s", (const char *)sqlite3_column_text(q, 0));
+    sqlite3_finalize(q);
+    sqlite3_close(db);
+    return v;
+}
+
+/* What an old master left: jobs in every state, written frames, events, ids used up to 8 (7
+ * and 8 were forgotten), and in v2 a frame pending at the crash. */
+static const char s_old_jobs[] =
+    "PRAGMA journal_mode = WAL;"
+    "UPDATE meta SET value = 9 WHERE key = 'next_job_id';"
+    "INSERT INTO jobs (id, priority, scene, first_frame, last_frame, output, state, message,"
+    " submitted, started, ended) VALUES"
+    " (2, 5, '[image]\nwidth = 8\n', 1, 1, '/r/q.exr', 'queued', '', 1000.25, NULL, NULL),"
+    " (3, 0, '[render]\nspp = 4\n', 10, 20, '/r/run_%04d.exr', 'running', '', 1001.5, 1002.75, NULL),"
+    " (4, -3, '', 0, 4, '/r/d_%d.png', 'done', '', 900, 901, 950.5),"
+    " (5, 1, 'x', 2, 3, '/r/f_%d.exr', 'failed', 'tile 3 failed on 3 workers', 800, 801, 802),"
+    " (6, 0, 'y', 1, 9, '/r/c_%d.exr', 'cancelled', 'cancelled', 700, NULL, 705);"
+    "INSERT INTO frames (job, frame, written) VALUES (3, 10, 1003), (3, 12, 1004), (4, 0, 910),"
+    " (4, 1, 911), (4, 2, 912), (4, 3, 913), (4, 4, 914);"
+    "INSERT INTO events (job, t, kind, text) VALUES (2, 1000.25, 'submitted', 'frames 1-1'),"
+    " (3, 1002.75, 'started', ''), (5, 802, 'failed', 'tile 3 failed on 3 workers');";
+
+typedef struct {
+    int calls;
+} s_pending_seen;
+
+static int s_settle_seen(void *ctx, uint64_t job, int frame, const char *path, uint64_t ino,
+                         int64_t mtime)
+{
+    s_pending_seen *p = ctx;
+    p->calls++;
+    assert_int_equal(job, 3);
+    assert_int_equal(frame, 11);
+    assert_string_equal(path, "/r/run_0011.exr");
+    assert_int_equal(ino, 77);
+    assert_int_equal(mtime, 123456789012345LL);
+    return 1;
+}
+
+/* Builds a version-`version` file at path from the frozen schemas (tests/store/v1.sql, then each
+ * later step up to vVERSION.sql, as the masters of those versions made it) with s_old_jobs in
+ * it. */
+static void s_old_file(const char *path, int version)
+{
+    char fixture[64], set[64];
+    unlink(path);
+    for (int v = 1; v <= version; v++) {
+        snprintf(fixture, sizeof fixture, "tests/store/v%d.sql", v);
+        s_sql(path, fixture, NULL);
+    }
+    snprintf(set, sizeof set, "PRAGMA user_version = %d", version);
+    s_sql(path, NULL, set);
+    s_sql(path, NULL, s_old_jobs);
+    if (version >= 2)
+        s_sql(path, NULL, "INSERT INTO pending_frames (job, frame, path, prev_ino, prev_mtime_ns)"
+                          " VALUES (3, 11, '/r/run_0011.exr', 77, 123456789012345)");
+}
+
+/* The schema as SQLite keeps it, every object's SQL text in name order, one string. */
+static char *s_schema(const char *path)
+{
+    sqlite3 *db;
+    sqlite3_stmt *q;
+    assert_int_equal(sqlite3_open(path, &db), SQLITE_OK);
+    assert_int_equal(sqlite3_prepare_v2(db, "SELECT type || ' ' || name || ': ' || coalesce(sql, '')"
+                                        " FROM sqlite_schema ORDER BY name", -1, &q, NULL),
+                     SQLITE_OK);
+    size_t len = 0;
+    char *out = calloc(1, 1);
+    while (sqlite3_step(q) == SQLITE_ROW) {
+        const char *t = (const char *)sqlite3_column_text(q, 0);
+        out = realloc(out, len + strlen(t) + 2);
+        assert_non_null(out);
+        memcpy(out + len, t, strlen(t));
+        len += strlen(t);
+        out[len++] = '\n';
+        out[len] = 0;
+    }
+    sqlite3_finalize(q);
+    sqlite3_close(db);
+    return out;
+}
+
+static void s_migrate_from(int version)
+{
+    char err[512], path[300], fresh[300];
+    snprintf(path, sizeof path, "%s/v%d.db", s_dir, version);
+    s_old_file(path, version);
+    store_t *s = store_open(path, err, sizeof err);
+    if (!s) fail_msg("%s", err);
+    assert_int_equal(store_found_version(s), version);
+    s_loaded l;
+    memset(&l, 0, sizeof l);
+    assert_int_equal(store_load(s, s_collect, &l, err, sizeof err), 0);
+    assert_int_equal(l.n, 5);
+    static const struct {
+        uint64_t id;
+        int priority, first, last, state;
+        const char *scene, *output, *message;
+        double submitted, started, ended;
+        size_t nwritten;
+    } want[5] = {
+        {2, 5, 1, 1, PROTO_JOB_QUEUED, "[image]\nwidth = 8\n", "/r/q.exr", "", 1000.25, 0, 0, 0},
+        {3, 0, 10, 20, PROTO_JOB_RUNNING, "[render]\nspp = 4\n", "/r/run_%04d.exr", "", 1001.5,
+         1002.75, 0, 2},
+        {4, -3, 0, 4, PROTO_JOB_DONE, "", "/r/d_%d.png", "", 900, 901, 950.5, 5},
+        {5, 1, 2, 3, PROTO_JOB_FAILED, "x", "/r/f_%d.exr", "tile 3 failed on 3 workers", 800, 801,
+         802, 0},
+        {6, 0, 1, 9, PROTO_JOB_CANCELLED, "y", "/r/c_%d.exr", "cancelled", 700, 0, 705, 0},
+    };
+    for (int i = 0; i < 5; i++) {
+        assert_int_equal(l.jobs[i].id, want[i].id);
+        assert_int_equal(l.jobs[i].priority, want[i].priority);
+        assert_int_equal(l.jobs[i].first, want[i].first);
+        assert_int_equal(l.jobs[i].last, want[i].last);
+        assert_int_equal(l.jobs[i].state, want[i].state);
+        assert_string_equal(l.scene[i], want[i].scene);
+        assert_string_equal(l.output[i], want[i].output);
+        assert_string_equal(l.message[i], want[i].message);
+        assert_true(l.jobs[i].submitted == want[i].submitted);
+        assert_true(l.jobs[i].started == want[i].started);
+        assert_true(l.jobs[i].ended == want[i].ended);
+        assert_int_equal(l.jobs[i].flags, 0);     /* no old job had --skip-existing kept */
+        assert_int_equal(l.nwritten[i], want[i].nwritten);
+    }
+    assert_int_equal(l.written[1][0], 10);
+    assert_int_equal(l.written[1][1], 12);
+    assert_int_equal(l.written[2][4], 4);
+    uint64_t next;
+    assert_int_equal(store_next_id(s, &next, err, sizeof err), 0);
+    assert_int_equal(next, 9);
+    s_events_are(s, 0, 3, "submitted", "tile 3 failed on 3 workers");
+    s_pending_seen seen = {0};
+    assert_int_equal(store_settle_pending(s, s_settle_seen, &seen, 2000, err, sizeof err),
+                     version >= 2 ? 1 : 0);
+    assert_int_equal(seen.calls, version >= 2);
+    /* The new columns work on the old rows. */
+    store_job_t j = {9, 0, "", 1, 2, "/r/n_%d.exr", PROTO_JOB_QUEUED, "", 3000, 0, 0,
+                     PROTO_SUBMIT_SKIP_EXISTING};
+    assert_int_equal(store_job_add(s, &j, err, sizeof err), 0);
+    assert_int_equal(store_frame_written(s, 9, 1, 1, 3001, err, sizeof err), 0);
+    store_close(&s);
+    assert_int_equal(s_query(path, "PRAGMA user_version", NULL, 0), STORE_SCHEMA_VERSION);
+    assert_int_equal(s_query(path, "SELECT count(*) FROM jobs", NULL, 0), 6);
+    assert_int_equal(s_query(path, "SELECT flags FROM jobs WHERE id = 9", NULL, 0),
+                     PROTO_SUBMIT_SKIP_EXISTING);
+    char mode[16], skipped[16];
+    s_query(path, "SELECT group_concat(skipped, '') FROM (SELECT skipped FROM frames ORDER BY"
+            " job, frame)", skipped, sizeof skipped);
+    /* The old frames (and in v2 the settled pending one) are written, the new one skipped. */
+    assert_string_equal(skipped, version >= 2 ? "000000001" : "00000001");
+    s_query(path, "PRAGMA journal_mode", mode, sizeof mode);
+    assert_string_equal(mode, "wal");
+    /* The same schema, to the byte, as a file this master makes new. */
+    snprintf(fresh, sizeof fresh, "%s/fresh.db", s_dir);
+    unlink(fresh);
+    s = store_open(fresh, err, sizeof err);
+    assert_non_null(s);
+    assert_int_equal(store_found_version(s), 0);
+    store_close(&s);
+    char *a = s_schema(path), *b = s_schema(fresh);
+    assert_string_equal(a, b);
+    free(a);
+    free(b);
+    /* Opened again: nothing left to migrate. */
+    s = store_open(path, err, sizeof err);
+    assert_non_null(s);
+    assert_int_equal(store_found_version(s), STORE_SCHEMA_VERSION);
+    store_close(&s);
+}
+
+static void test_migrate_v1(void **st)
+{
+    (void)st;
+    s_migrate_from(1);
+}
+
+static void test_migrate_v2(void **st)
+{
+    (void)st;
+    s_migrate_from(2);
+}
+
+/* A migration that fails half-way leaves the file at its old version with none of its steps:
+ * here a version-1 file, where step 1 -> 2 and the first ALTER of 2 -> 3 (frames.skipped) run
+ * before the second one meets a column someone added by hand. */
+static void test_migrate_atomic(void **st)
+{
+    (void)st;
+    char err[512], path[300];
+    snprintf(path, sizeof path, "%s/half.db", s_dir);
+    s_old_file(path, 1);
+    s_sql(path, NULL, "ALTER TABLE jobs ADD COLUMN flags TEXT");
+    assert_null(store_open(path, err, sizeof err));
+    assert_non_null(strstr(err, path));
+    assert_non_null(strstr(err, "migrate from schema version 2"));
+    assert_null(strchr(err, '\n'));
+    assert_int_equal(s_query(path, "PRAGMA user_version", NULL, 0), 1);
+    assert_int_equal(s_query(path, "SELECT count(*) FROM sqlite_schema WHERE name ="
+                             " 'pending_frames'", NULL, 0), 0);
+    assert_int_equal(s_query(path, "SELECT count(*) FROM pragma_table_info('frames')"
+                             " WHERE name = 'skipped'", NULL, 0), 0);
+    assert_int_equal(s_query(path, "SELECT count(*) FROM jobs", NULL, 0), 5);
+}
+
+/* A file from a newer master, ours but for user_version: refused in one line naming the file
+ * and both versions; its bytes stay, and no journal is left beside it. */
+static void test_newer_refused(void **st)
+{
+    (void)st;
+    char err[512], path[300], side[320];
+    snprintf(path, sizeof path, "%s/future.db", s_dir);
+    s_old_file(path, 2);
+    store_t *s = store_open(path, err, sizeof err);
+    assert_non_null(s);
+    store_close(&s);
+    char set[64];
+    snprintf(set, sizeof set, "PRAGMA user_version = %d", STORE_SCHEMA_VERSION + 1);
+    s_sql(path, NULL, set);
+    char why[96];
+    snprintf(why, sizeof why, "schema version %d is newer than this stf-master's (%d)",
+             STORE_SCHEMA_VERSION + 1, STORE_SCHEMA_VERSION);
+    s_refused_untouched(path, why);
+    assert_null(store_open(path, err, sizeof err));
+    assert_null(strchr(err, '\n'));
+    snprintf(side, sizeof side, "%s-wal", path);
+    assert_int_equal(access(side, F_OK), -1);
+    assert_int_equal(s_query(path, "PRAGMA user_version", NULL, 0), STORE_SCHEMA_VERSION + 1);
+    assert_int_equal(s_query(path, "SELECT count(*) FROM jobs", NULL, 0), 5);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -287,6 +568,10 @@ int main(void)
         cmocka_unit_test(test_pending_frames),
         cmocka_unit_test(test_held_file_refused),
         cmocka_unit_test(test_bad_files_refused),
+        cmocka_unit_test(test_migrate_v1),
+        cmocka_unit_test(test_migrate_v2),
+        cmocka_unit_test(test_migrate_atomic),
+        cmocka_unit_test(test_newer_refused),
     };
     return cmocka_run_group_tests(tests, s_setup, s_teardown);
 }

@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# tests/e2e_skip_resume.sh: `stf submit --skip-existing` survives a master killed with SIGKILL.
+# Some frames of the job are on disk before it is submitted (rendered by stf render with the
+# same scene); the master is killed mid-job and started again on its state file; the resumed
+# job still leaves out the frames already there (their mtimes stay) and writes the missing
+# ones, which match stf render. Every wait is bounded and every process started here is killed
+# on exit.
+set -u
+cd "$(dirname "$0")/.." || exit 1
+BIN=$(pwd)/bin
+. tests/lib_e2e.sh
+watchdog e2e_skip_resume 240
+root="$tmp/root"
+mkdir -p "$root/out"
+ep="ipc://$tmp/m.sock"
+scene=(--set image.width=64 --set image.height=48 --set render.spp=48)  # slow enough to kill mid-job
+# master LOG: a master in $root on $root/state.db; its pid is in $master.
+master() {
+  (cd "$root" && exec "$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 --state state.db) \
+    >"$tmp/$1" 2>&1 &
+  master=$!
+  pids+=("$master")
+}
+frame() { printf '%s/out/a_%04d.exr' "$root" "$1"; }
+mtimes() { for f in "$@"; do find "$(frame "$f")" -printf '%f %T@\n'; done; }
+
+# Frames 3, 12, 13 and 19 of 1-20 exist already: 3 comes before the kill, the others after it.
+pre=(3 12 13 19)
+for f in "${pre[@]}"; do
+  (cd "$root" && timeout 60 "$BIN/stf" render --frames "$f" "${scene[@]}" --out out/a_%04d.exr --quiet)
+done
+check "the frames already there are rendered" 4 "$(find "$root/out" -name 'a_*.exr' | wc -l)"
+sleep 0.05   # a rewrite after this would show in the mtimes
+before=$(mtimes "${pre[@]}")
+
+master m1.log
+"$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --name w1 >"$tmp/w.log" 2>&1 &
+pids+=("$!")
+(cd "$root" && timeout 20 "$BIN/stf" submit --master "$ep" --frames 1-20 "${scene[@]}" \
+  --out out/a_%04d.exr --skip-existing) >"$tmp/s.out" 2>&1
+check "the job is submitted with --skip-existing" "job=1" "$(cat "$tmp/s.out")"
+wait_for 60 test -f "$(frame 2)"
+check "frames 1 and 2 are written before the kill" 0 $?
+kill -9 "$master"; wait "$master" 2>/dev/null
+[ ! -f "$(frame 11)" ]
+check "the master is killed before frame 11 is written" 0 $?
+grep -q 'job 1 frame 3: .* skipped' "$tmp/m1.log"
+check "before the kill, frame 3 was skipped" 0 $?
+check "the state file holds the job's --skip-existing" 1 \
+  "$(sqlite3 "$root/state.db" 'SELECT flags FROM jobs WHERE id = 1')"
+
+master m2.log
+timeout 120 "$BIN/stf" wait 1 --master "$ep" --timeout 120 >"$tmp/wait.out" 2>&1
+check "the resumed job ends done" 0 $?
+grep -q "job 1 resumed at frame" "$tmp/m2.log"
+check "the restarted master resumes job 1" 0 $?
+check "every frame is there" 20 "$(find "$root/out" -name 'a_*.exr' | wc -l)"
+check "the frames already there keep their mtimes (not rewritten)" "$before" "$(mtimes "${pre[@]}")"
+check "after the restart, frames 12, 13 and 19 are skipped" "12 13 19" \
+  "$(grep -o 'job 1 frame [0-9]*: .* skipped' "$tmp/m2.log" | awk '{printf "%s%s", s, $4; s=" "}' | tr -d :)"
+grep -q 'job 1 frame 3: .* skipped' "$tmp/m2.log"
+check "frame 3, skipped before the kill, is not looked at again" 1 $?
+check "the store counts the four as skipped, the other 16 as written" "0 16
+1 4" "$(sqlite3 -separator ' ' "$root/state.db" 'SELECT skipped, count(*) FROM frames WHERE job = 1 GROUP BY skipped')"
+(cd "$root" && timeout 60 "$BIN/stf" render --frames 11-11 "${scene[@]}" --out ref/a_%04d.exr --quiet)
+same_frames "$root/out/a" "$root/ref/a" 11 11
+check "a frame written after the restart matches stf render" 0 $?
+
+[ "$fail" = 0 ] && echo "e2e_skip_resume: all passed" || { echo "e2e_skip_resume: FAILED"; tail -n 5 "$tmp"/*.log; }
+exit "$fail"
