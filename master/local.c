@@ -16,6 +16,7 @@
 #include "master/anim.h"
 #include "master/output.h"
 #include "master/sched.h"
+#include "master/staletmp.h"
 #include "protocol/proto.h"
 #include "worker/frames.h"
 #include "worker/pool.h"
@@ -179,6 +180,10 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     double (*clk)(void) = o->clock ? o->clock : clock_now;
     int images = kind == CLI_OUT_IMAGE, rc = 0;
     if (images) image_preload();        /* OpenImageIO loads while the first frame renders */
+    /* A crashed run's temporaries beside these frames (staletmp.h); a failure is not this job's. */
+    char terr[1024];
+    if (images && staletmp_clean(pattern, first, last, NULL, terr, sizeof terr) < 0)
+        log_warn("%s", terr);
     s_farm farm;
     if (images && s_farm_init(&farm, s, first, last, pattern, o->tile, o->threads, err, errlen))
         return -1;

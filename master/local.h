@@ -39,8 +39,9 @@ void local_opts_init(local_opts_t *o);
 /* Runs the job: frames first..last of scene s (checked by cli_job_build), in order on one
  * dynamics, each written to pattern as an image (kind CLI_OUT_IMAGE) or a particle set
  * (CLI_OUT_PARTICLES). Images are rendered on a pool of o->threads threads, started once for
- * the job. Stops at the first frame that fails (cli_job_build has checked that the output can
- * be written). Returns 0, or -1 with a one-line message. */
+ * the job; first the temporaries a crashed writer left beside the images are removed
+ * (staletmp_clean). Stops at the first frame that fails (cli_job_build has checked that the
+ * output can be written). Returns 0, or -1 with a one-line message. */
 int local_run(const scene_t *s, int first, int last, const char *pattern, cli_output_t kind,
               const local_opts_t *o, char *err, size_t errlen);
 

@@ -22,6 +22,7 @@
 #include "master/producer.h"
 #include "protocol/proto.h"
 #include "master/sched.h"
+#include "master/staletmp.h"
 #include "master/store.h"
 #include "common/transport.h"
 #include "common/xalloc.h"
@@ -953,6 +954,9 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
     double *to[3] = {j ? &j->t_submit : NULL, j ? &j->t_start : NULL, j ? &j->t_end : NULL};
     for (int i = 0; i < 3 && j; i++)
         if (*from[i] > 0 && *from[i] - c->m->to_unix > 0) *to[i] = *from[i] - c->m->to_unix;
+    /* What a crash of the writer left beside this job's frames goes before any is written. */
+    if (!ended && staletmp_clean(sj->output, sj->first, sj->last, c->m->out_root, err, sizeof err) < 0)
+        log_warn("job %llu: %s", (unsigned long long)sj->id, err);
     c->jobs++;
     c->queued += state == PROTO_JOB_QUEUED;
     if (state == PROTO_JOB_RUNNING) c->running = sj->id;

@@ -3,8 +3,10 @@
 # Some frames of the job are on disk before it is submitted (rendered by stf render with the
 # same scene); the master is killed mid-job and started again on its state file; the resumed
 # job still leaves out the frames already there (their mtimes stay) and writes the missing
-# ones, which match stf render. Every wait is bounded and every process started here is killed
-# on exit.
+# ones, which match stf render. Temporary frames a crashed writer left (NAME.tmp.PID.N) are
+# removed at the restart, and by stf render, when their pid is gone, and only then: a live
+# writer's and a file with a similar name stay. Every wait is bounded and every process started
+# here is killed on exit.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
@@ -49,6 +51,15 @@ check "before the kill, frame 3 was skipped" 0 $?
 check "the state file holds the job's --skip-existing" 1 \
   "$(sqlite3 "$root/state.db" 'SELECT flags FROM jobs WHERE id = 1')"
 
+# Leftovers of frame writers: one whose pid is gone, one whose writer lives, and a look-alike.
+sh -c 'exit 0' & dead=$!
+wait "$dead"
+sleep 300 & live=$!
+pids+=("$live")
+for n in "a_0015.exr.tmp.$dead.0" "a_0015.exr.tmp.$live.0" "a_0015.exr.tmp.$dead.0.part"; do
+  echo partial >"$root/out/$n"
+done
+
 master m2.log
 timeout 120 "$BIN/stf" wait 1 --master "$ep" --timeout 120 >"$tmp/wait.out" 2>&1
 check "the resumed job ends done" 0 $?
@@ -62,6 +73,25 @@ grep -q 'job 1 frame 3: .* skipped' "$tmp/m2.log"
 check "frame 3, skipped before the kill, is not looked at again" 1 $?
 check "the store counts the four as skipped, the other 16 as written" "0 16
 1 4" "$(sqlite3 -separator ' ' "$root/state.db" 'SELECT skipped, count(*) FROM frames WHERE job = 1 GROUP BY skipped')"
+[ ! -e "$root/out/a_0015.exr.tmp.$dead.0" ]
+check "the restart removes the temporary frame of a writer that is gone" 0 $?
+grep -q "removed $root/out/a_0015.exr.tmp.$dead.0: a temporary frame" "$tmp/m2.log"
+check "and logs it" 0 $?
+[ -f "$root/out/a_0015.exr.tmp.$live.0" ] && [ -f "$root/out/a_0015.exr.tmp.$dead.0.part" ]
+check "a live writer's temporary and a look-alike stay" 0 $?
+check "nothing else is removed" 1 "$(grep -c 'a temporary frame' "$tmp/m2.log")"
+
+mkdir -p "$root/r"
+for n in "r_0001.exr.tmp.$dead.3" "r_0001.exr.tmp.$live.3" "r_0001.exr.tmp.$dead.3x"; do
+  echo partial >"$root/r/$n"
+done
+(cd "$root" && timeout 60 "$BIN/stf" render --frames 1 "${scene[@]}" --out r/r_%04d.exr --quiet) 2>"$tmp/render.err"
+check "stf render with leftovers: exit 0" 0 $?
+check "stf render removes only the dead writer's temporary" \
+  "r_0001.exr r_0001.exr.tmp.$dead.3x r_0001.exr.tmp.$live.3" "$(ls "$root/r" | tr '\n' ' ' | sed 's/ $//')"
+grep -q "removed r/r_0001.exr.tmp.$dead.3: a temporary frame" "$tmp/render.err"
+check "and says so" 0 $?
+
 (cd "$root" && timeout 60 "$BIN/stf" render --frames 11-11 "${scene[@]}" --out ref/a_%04d.exr --quiet)
 same_frames "$root/out/a" "$root/ref/a" 11 11
 check "a frame written after the restart matches stf render" 0 $?
