@@ -1143,7 +1143,8 @@ int main(int argc, char **argv)
     }
     sched_listener_t listener = {s_on_event, &m};
     sched_set_listener(m.sched, &listener);
-    log_info("listening on %s (tile %ld, heartbeat %ld ms)", bind_ep, tile, hb_ms);
+    log_info("listening on %s (tile %ld, heartbeat %ld ms); frames are written only under %s",
+             bind_ep, tile, hb_ms, m.out_root);
     image_preload();                    /* OpenImageIO loads while the first frame renders */
     rc = s_run(&m, 4096);
     if (rc == STF_EXIT_OK) log_info("stopping on signal; the state is in %s", state_path);

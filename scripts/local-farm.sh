@@ -21,7 +21,8 @@ arguments (passed to stf submit; see stf submit --help):
   SCENE.ini          the scene (default: the built-in one)
   --frames A-B       frame range
   --out PATTERN      output path with a printf frame number (default out/frame_%04d.exr);
-                     a relative path resolves against the current directory
+                     a relative path resolves against the current directory; the farm's
+                     master writes only under the deepest existing folder of its directory
   --set KEY=VALUE    override a scene key, repeatable
   --priority N, --json, --timeout S   as for stf submit
   --help             this text (nothing is started)
@@ -80,6 +81,26 @@ tmp=
 pids=()
 failure=
 
+# The master's --out-root for the submit's arguments: the part of --out's directory before any
+# frame number, as stf submit resolves it (against the current directory), cut back to the
+# deepest folder that exists (the master makes the rest) and resolved as the master resolves
+# its root (symlinks followed). Arguments with values are stepped over as stf submit reads them.
+output_root() {
+  local out="out/frame_%04d.exr" d   # stf submit's default --out
+  while [ $# -gt 0 ]; do
+    case $1 in
+      --out) out=${2:-}; shift ;;
+      --set|--frames|--priority|--timeout) shift ;;
+    esac
+    shift
+  done
+  d=$(dirname -- "$out")
+  while [[ $d == *%* ]]; do d=$(dirname -- "$d"); done
+  [[ $d == /* ]] || d="$PWD/$d"
+  while [ ! -d "$d" ]; do d=$(dirname -- "$d"); done
+  (cd -- "$d" && pwd -P)
+}
+
 # shellcheck disable=SC2317  # called from the EXIT trap
 print_logs() {
   for f in "$tmp"/*.log; do
@@ -125,10 +146,12 @@ tmp=$(mktemp -d "${TMPDIR:-/tmp}/stf-farm.XXXXXX")
 ep="ipc://$tmp/master.sock"
 
 # The master's state lives and dies with this one-job farm. Its socket sits in a folder only this
-# user can open (mktemp -d), so no one else can submit: the output root is /, and --out may
-# name any folder this user can write (MASTER_ARGS may set another --out-root).
+# user can open (mktemp -d), so no one else can submit; still, its output root is no wider than
+# the job needs (MASTER_ARGS may set another --out-root, which wins).
+out_root=$(output_root "$@")
 # shellcheck disable=SC2086  # MASTER_ARGS / WORKER_ARGS are word lists on purpose
-"$bin/stf-master" --bind "$ep" --state "$tmp/state.db" --out-root / ${MASTER_ARGS:-} >"$tmp/master.log" 2>&1 &
+"$bin/stf-master" --bind "$ep" --state "$tmp/state.db" --out-root "$out_root" ${MASTER_ARGS:-} \
+  >"$tmp/master.log" 2>&1 &
 pids+=($!)
 
 # The master is up once it answers; bounded to 10 s.

@@ -32,6 +32,23 @@ check "local-farm: job done" 0 $?
 half=$(( $(nproc) / 2 )); [ "$half" -ge 1 ] || half=1
 grep -q "^local-farm: 2 worker(s) x $half thread(s)$" "$tmp/lf.out"
 check "local-farm: 2 workers split the $(nproc) cores" 0 $?
+# Its master may write only where --out points: the deepest existing folder of --out's
+# directory before a frame number (the master makes the rest), resolved; not /.
+mkdir -p "$tmp/lfr/real" "$tmp/lfr/cwd"
+ln -s "$tmp/lfr/real" "$tmp/lfr/link"
+(cd "$tmp/lfr/cwd" && TMPDIR=$tmp KEEP_LOGS=1 FARM_TIMEOUT=60 timeout 90 "$OLDPWD/scripts/local-farm.sh" \
+  --frames 1-2 --set image.width=16 --set image.height=12 --out ../link/new/s_%d/f.png) >"$tmp/lfr.out" 2>&1
+check "local-farm: an output in a folder still to make, below a symlink: exit 0" 0 $?
+check "local-farm: both frames are there" 2 "$(find "$tmp/lfr/real/new" -name f.png | wc -l)"
+lfr_logs=$(sed -n 's/^local-farm: logs kept in //p' "$tmp/lfr.out")
+grep -q "frames are written only under $(cd "$tmp/lfr/real" && pwd -P)\$" "$lfr_logs/master.log"
+check "local-farm: the master's output root is the resolved folder --out needs" 0 $?
+rm -rf "$lfr_logs"
+TMPDIR=$tmp FARM_TIMEOUT=60 timeout 90 scripts/local-farm.sh --frames 1 --set image.width=16 \
+  --set image.height=12 --out "$tmp/lfr/real/g.png" >"$tmp/lfr2.out" 2>&1
+check "local-farm: an absolute --out with no frame number: exit 0" 0 $?
+[ -f "$tmp/lfr/real/g.png" ]
+check "local-farm: and the frame is there" 0 $?
 TMPDIR=$tmp THREADS=0 timeout 60 scripts/local-farm.sh >"$tmp/lf3.out" 2>&1
 check "local-farm: THREADS=0 exits 2" 2 $?
 grep -q 'THREADS must be an integer in 1..1024' "$tmp/lf3.out"
