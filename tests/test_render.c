@@ -104,6 +104,49 @@ static void test_tile_invariance(void **state)
     }
 }
 
+/* The three ways of finding an eye ray's points (the pixel block's candidates, a scan of the
+ * whole step, the kd-tree) give the same bits in every mode, also for a wide lens and for a
+ * camera inside the smoke, where a block's rays diverge most; a block cone that is too narrow
+ * (the bug this guards against) would lose points at the block's edges. */
+static void test_search_invariance(void **state)
+{
+    (void)state;
+    static const struct { double fov, pos[3]; } cams[] = {
+        {40, {0, 2.2, 10}}, {150, {0, 2.2, 10}}, {100, {0.1, 2.6, 0.2}},
+    };
+    for (size_t c = 0; c < sizeof cams / sizeof cams[0]; c++) {
+        for (int mode = 0; mode < 4; mode++) {
+            scene_t s;
+            s_small_scene(&s, 53, 41, 2);
+            s.fov = cams[c].fov;
+            s.cam_pos = v3(cams[c].pos[0], cams[c].pos[1], cams[c].pos[2]);
+            s.transmittance = mode & 1 ? SCENE_TRANS_CYLINDER : SCENE_TRANS_ANALYTIC;
+            s.knn_cutoff = !(mode & 2);
+            anim_t *an = anim_new(&s);
+            pset_t ps;
+            pset_init(&ps);
+            assert_int_equal(anim_frame(an, 40, &ps, NULL, 0), 0);
+            size_t n = (size_t)s.width * s.height * 4;
+            float *img[3];
+            render_stats_t st = {0};
+            for (int how = 0; how < 3; how++) {
+                render_frame_t *rf = render_frame_new(&s, &ps, 40, NULL, 0);
+                assert_non_null(rf);
+                assert_int_equal(render_frame_set_search(rf, (render_search_t)how, NULL, 0), 0);
+                img[how] = xmalloc(n * sizeof(float));
+                assert_int_equal(render_frame_tiled(rf, 16, img[how], &st, NULL, NULL), 0);
+                render_frame_free(rf);
+            }
+            assert_true(st.gas_rays > 0);
+            assert_memory_equal(img[0], img[1], n * sizeof(float));
+            assert_memory_equal(img[0], img[2], n * sizeof(float));
+            for (int how = 0; how < 3; how++) free(img[how]);
+            pset_free(&ps);
+            anim_free(an);
+        }
+    }
+}
+
 /* The shortcuts trade little: against the exact path at equal seeds, render.knn_cutoff moves no
  * pixel by more than 1e-3 and render.light_cache (its depth grid) none by more than 0.01 (0.05
  * for eq. 3) and the frame's mean by under 0.5 %; each one does change the frame (so the switch
@@ -739,7 +782,8 @@ static void test_lit_closed_form(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_tile_invariance), cmocka_unit_test(test_smoke_visible),
+        cmocka_unit_test(test_tile_invariance), cmocka_unit_test(test_search_invariance),
+        cmocka_unit_test(test_smoke_visible),
         cmocka_unit_test(test_left_out),        cmocka_unit_test(test_extremes),
         cmocka_unit_test(test_time_extremes),   cmocka_unit_test(test_step_invariance),
         cmocka_unit_test(test_closed_form_transmittance), cmocka_unit_test(test_on_ray),

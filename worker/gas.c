@@ -81,35 +81,56 @@ double gas_kernel_amp(double h2, double k2)
 }
 
 /* The erf table: x in [0, S_ERF_MAX] at S_ERF_N points a unit; beyond it erf is 1 to within
- * erfc(6) = 2e-17. Cubic Hermite on a step h errs by at most h^4/384 max|erf^(4)| < 1e-10. */
+ * erfc(6) = 2e-17. Each interval holds the cubic Hermite interpolant of erf and its derivative
+ * 2/sqrt(pi) exp(-x^2) at its ends, as coefficients in u = the position within the interval, so
+ * that an evaluation is one Horner step per degree. It errs by at most h^4/384 max|erf^(4)| <
+ * 1e-10. */
 #define S_ERF_MAX 6
 #define S_ERF_N 128
-static double s_erf_v[S_ERF_MAX * S_ERF_N + 2], s_erf_d[S_ERF_MAX * S_ERF_N + 2];
+static double s_erf_c[S_ERF_MAX * S_ERF_N + 1][4];
 static pthread_once_t s_erf_once = PTHREAD_ONCE_INIT;
 static atomic_int s_erf_ready;          /* set once the table is filled: skips pthread_once */
 
 static void s_erf_init(void)
 {
-    for (int i = 0; i < S_ERF_MAX * S_ERF_N + 2; i++) {
-        double x = (double)i / S_ERF_N;
-        s_erf_v[i] = erf(x);
-        s_erf_d[i] = 2.0 / sqrt(M_PI) * exp(-x * x) / S_ERF_N;   /* per table step */
+    for (int i = 0; i <= S_ERF_MAX * S_ERF_N; i++) {
+        double x0 = (double)i / S_ERF_N, x1 = (double)(i + 1) / S_ERF_N;
+        double y0 = erf(x0), y1 = erf(x1);
+        double d0 = 2.0 / sqrt(M_PI) * exp(-x0 * x0) / S_ERF_N;    /* per table step */
+        double d1 = 2.0 / sqrt(M_PI) * exp(-x1 * x1) / S_ERF_N;
+        /* Hermite: y0 h00 + d0 h10 + y1 h01 + d1 h11, collected by powers of u. */
+        s_erf_c[i][0] = y0;
+        s_erf_c[i][1] = d0;
+        s_erf_c[i][2] = 3 * (y1 - y0) - 2 * d0 - d1;
+        s_erf_c[i][3] = 2 * (y0 - y1) + d0 + d1;
     }
     atomic_store_explicit(&s_erf_ready, 1, memory_order_release);
+}
+
+/* erf(x) from the filled table. */
+static inline double s_erf(double x)
+{
+    double ax = fabs(x);
+    if (!(ax < S_ERF_MAX)) return isnan(x) ? x : copysign(1.0, x);
+    double f = ax * S_ERF_N;
+    int i = (int)f;
+    double u = f - i;
+    const double *c = s_erf_c[i];
+    return copysign(((c[3] * u + c[2]) * u + c[1]) * u + c[0], x);
 }
 
 double gas_erf(double x)
 {
     if (!atomic_load_explicit(&s_erf_ready, memory_order_acquire)) pthread_once(&s_erf_once, s_erf_init);
-    double ax = fabs(x);
-    if (!(ax < S_ERF_MAX)) return isnan(x) ? x : copysign(1.0, x);
-    double f = ax * S_ERF_N;
-    int i = (int)f;
-    double u = f - i, u2 = u * u, u3 = u2 * u;
-    double y0 = s_erf_v[i], y1 = s_erf_v[i + 1], d0 = s_erf_d[i], d1 = s_erf_d[i + 1];
-    double y = (2 * u3 - 3 * u2 + 1) * y0 + (u3 - 2 * u2 + u) * d0 + (-2 * u3 + 3 * u2) * y1 +
-               (u3 - u2) * d1;
-    return copysign(y, x);
+    return s_erf(x);
+}
+
+double gas_erf_sum(const double *amp, const double *a, const double *e0, size_t n, double x)
+{
+    if (!atomic_load_explicit(&s_erf_ready, memory_order_acquire)) pthread_once(&s_erf_once, s_erf_init);
+    double sum = 0;
+    for (size_t i = 0; i < n; i++) sum += amp[i] * (s_erf(x - a[i]) - e0[i]);
+    return sum;
 }
 
 double gas_analytic_depth(double sum, double k2, double rp)

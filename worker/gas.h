@@ -54,6 +54,13 @@ double gas_kernel_amp(double h2, double k2);
  * The kernel integrals use it; the table is filled once, thread-safely, on first use. */
 double gas_erf(double x);
 
+/* The march's eye-side kernel sum at x = sqrt(k2) t: sum over i < n of
+ * amp[i] (erf(x - a[i]) - e0[i]), in order, each erf as gas_erf's: with amp = gas_kernel_amp,
+ * a = sqrt(k2) b and e0 = erf(sqrt(k2) (s0 - b)) per particle, the sum of
+ * gas_kernel_line_integral over [s0, t]. One call per march point keeps the table lookups in
+ * one loop. */
+double gas_erf_sum(const double *amp, const double *a, const double *e0, size_t n, double x);
+
 /* Beyond the paper: the optical depth of a sum of kernel line integrals (each integral over the
  * whole line is exp(-k2 h^2)): k2 rp^2 sum, so that one particle removes the cross-section
  * pi rp^2 from a uniform beam, as eq. 3 gives it. */

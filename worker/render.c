@@ -57,6 +57,8 @@ struct render_frame {
     kdtree_t *kd;
     int frame;
     int has_gas, analytic, light_cache, knn_cutoff;
+    size_t scan_max;            /* steps of at most this many points are scanned (SCAN_MAX) */
+    int blocks;                 /* scanned eye searches go through the block's candidates */
     int nlights;                /* the lights that are on, first nlights of lights */
     scene_light_t lights[SCENE_MAX_LIGHTS];
     geom_camera_t cam;
@@ -88,7 +90,17 @@ typedef struct {
     uint32_t *hid;              /* their index in ps (ties of eq. 4 break on it, as the tree's) */
     double *hc, *ha, *he0;      /* analytic: 1/2 exp(-k2 h^2), sqrt(k2) s, erf(-sqrt(k2) s) */
     float *fs, *fd;             /* a block scan's projections and squared distances */
+    uint32_t *fid;              /* the window kNN's packed ids */
     size_t cap;
+    /* The pixel block's eye candidates (s_block_candidates): per scanned step, the points
+     * that can lie within search_r of any eye ray of the block, in step order, packed for
+     * the block scans; cvalid[j] once built for the current block. */
+    float *cx, *cy, *cz;        /* nsteps x (cap + BLOCK) */
+    uint32_t *cpos;             /* their positions in the step arrays */
+    size_t cn[PSET_MAX_STEPS];
+    int cvalid[PSET_MAX_STEPS];
+    vec3_t bdir;                /* the block's central eye direction */
+    double bsin;                /* the sine of the widest angle from bdir to a ray of the block */
 } scratch_t;
 
 /* A sample's time, mapped to its stored step only when a ray of the sample reaches the gas, so
@@ -192,7 +204,7 @@ static size_t s_seg_list(const render_frame_t *rf, int j, const float a[3], cons
     float r2 = r * r, dir[3], len;
     size_t n = 0;
     kdtree_segment_setup(a, b, dir, &len);
-    if (st->n <= SCAN_MAX) {
+    if (st->n <= rf->scan_max) {
         s_seg_scan(rf->px + st->off, rf->py + st->off, rf->pz + st->off, st->n, a, dir, len, fs, fd);
         for (size_t i = 0; i < st->n; i++) {
             if (fd[i] <= r2 && (!cylinder || (fs[i] >= 0.0f && fs[i] <= len))) {
@@ -214,6 +226,57 @@ static size_t s_seg_list(const render_frame_t *rf, int j, const float a[3], cons
         m++;
     }
     return m;
+}
+
+/* The block's candidates in step j: every point p with
+ *   dist(p, eye + [0, inf) bdir) <= r + (|p - eye| + r) bsin + slack,
+ * a superset of the points within r of any eye ray whose direction is within the block's angle
+ * of bdir (the nearest point q of such a ray to p is at most |p - eye| + r from the eye, and
+ * q is within that distance x bsin of the central ray). slack covers the float rounding of the
+ * searches' own arithmetic. */
+#define CAND_SLACK 1e-3
+static void s_block_candidates(const render_frame_t *rf, scratch_t *sc, int j, double r)
+{
+    const s_step *st = &rf->step[j];
+    const vec3_t e = rf->cam.eye, c = sc->bdir;
+    size_t base = (size_t)j * (sc->cap + BLOCK), m = 0;
+    for (size_t i = 0; i < st->n; i++) {
+        size_t p = st->off + i;
+        vec3_t w = v3(rf->px[p] - e.x, rf->py[p] - e.y, rf->pz[p] - e.z);
+        double ww = v3_dot(w, w), along = v3_dot(w, c), wl = sqrt(ww);
+        double perp2 = along > 0 ? ww - along * along : ww;
+        double lim = r + (wl + r) * sc->bsin + CAND_SLACK * (1.0 + wl);
+        if (perp2 <= lim * lim) {
+            sc->cx[base + m] = rf->px[p];
+            sc->cy[base + m] = rf->py[p];
+            sc->cz[base + m] = rf->pz[p];
+            sc->cpos[base + m] = (uint32_t)p;
+            m++;
+        }
+    }
+    sc->cn[j] = m;
+    sc->cvalid[j] = 1;
+}
+
+/* The eye ray's capsule a-b of radius r in step j, as s_seg_list finds it (the same hits, in
+ * the same order), from the block's candidates when the step is scanned. */
+static size_t s_eye_list(const render_frame_t *rf, scratch_t *sc, int j, const float a[3],
+                         const float b[3], float r, kdtree_hit_t *out)
+{
+    if (rf->step[j].n > rf->scan_max || !rf->blocks) return s_seg_list(rf, j, a, b, r, 0, out, sc->fs, sc->fd);
+    if (!sc->cvalid[j]) s_block_candidates(rf, sc, j, r);
+    size_t base = (size_t)j * (sc->cap + BLOCK), n = 0, m = sc->cn[j];
+    float r2 = r * r, dir[3], len;
+    kdtree_segment_setup(a, b, dir, &len);
+    s_seg_scan(sc->cx + base, sc->cy + base, sc->cz + base, m, a, dir, len, sc->fs, sc->fd);
+    for (size_t i = 0; i < m; i++) {
+        /* Branch-free: the entry is written either way and kept when it is a hit. */
+        out[n].idx = sc->cpos[base + i];
+        out[n].s = sc->fs[i];
+        out[n].d2 = sc->fd[i];
+        n += sc->fd[i] <= r2;
+    }
+    return n;
 }
 
 /* The analytic kernel integral of one hit over [s0, s1] of a segment of length len. The search
@@ -301,7 +364,7 @@ static void s_full_knn(const render_frame_t *rf, const float q[3], int j, s_knn 
 {
     const s_step *st = &rf->step[j];
     kn->n = 0;
-    if (st->n <= SCAN_MAX) {
+    if (st->n <= rf->scan_max) {
         s_dist2_scan(rf->px + st->off, rf->py + st->off, rf->pz + st->off, st->n, q, fd);
         for (size_t i = 0; i < st->n; i++)
             if (kn->n < kn->k || fd[i] <= kn->d2[kn->k - 1])
@@ -312,6 +375,19 @@ static void s_full_knn(const render_frame_t *rf, const float q[3], int j, s_knn 
     uint32_t idx[GAS_MAX_K];
     kn->n = kdtree_knn(rf->kd, q, tq, tq, kn->k, idx, kn->d2);
     for (int i = 0; i < kn->n; i++) kn->id[i] = idx[i];
+}
+
+/* The first index in [lo, n) of the hits (sorted by s) with s >= v (past = 0) or s > v
+ * (past = 1), else n: a binary search. */
+static size_t s_first_after(const kdtree_hit_t *h, size_t lo, size_t n, double v, int past)
+{
+    size_t hi = n;
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (past ? h[mid].s <= v : h[mid].s < v) lo = mid + 1;
+        else hi = mid;
+    }
+    return lo;
 }
 
 /* The k nearest of march point q at t from the eye list alone, when that is provably exact:
@@ -335,15 +411,22 @@ static int s_window_knn(const render_frame_t *rf, scratch_t *sc, size_t lo, size
         kn->n = 0;
         double w0 = t - rs - WIN_EPS, w1 = t + rs + WIN_EPS, acc = rs - WIN_EPS;
         float acc2 = (float)(acc * acc);
-        size_t i0 = lo, i1;
-        while (i0 < n && h[i0].s < w0) i0++;
-        for (i1 = i0; i1 < n && h[i1].s <= w1; i1++) {}
+        size_t i0 = s_first_after(h, lo, n, w0, 0), i1 = s_first_after(h, i0, n, w1, 1);
         s_dist2_scan(sc->hx + i0, sc->hy + i0, sc->hz + i0, i1 - i0, q, sc->fd);
+        /* The points within acc, packed without a branch per point (in place in fd); the
+         * first k are insertion-sorted, and the rest are offered past the k-th distance. */
+        float *cd = sc->fd;
+        uint32_t *cid = sc->fid;
+        size_t m = 0;
         for (size_t i = i0; i < i1; i++) {
             float d2 = sc->fd[i - i0];
-            if (d2 <= acc2 && (kn->n < kn->k || d2 <= kn->d2[kn->k - 1]))
-                s_knn_offer(kn, d2, sc->hid[i]);
+            cd[m] = d2;
+            cid[m] = sc->hid[i];
+            m += d2 <= acc2;
         }
+        if (pass == 0 && m < (size_t)kn->k && rs < cap) continue;  /* too few: widen */
+        for (size_t i = 0; i < m; i++)
+            if (kn->n < kn->k || cd[i] <= kn->d2[kn->k - 1]) s_knn_offer(kn, cd[i], cid[i]);
         if (kn->n == kn->k) return 1;
     }
     return rf->knn_cutoff;
@@ -356,11 +439,12 @@ static inline int s_hit_before(const kdtree_hit_t *x, const kdtree_hit_t *y)
     return x->s < y->s || (x->s == y->s && x->idx < y->idx);
 }
 
-/* Sorts the hits by (s, idx): insertion sort for short lists, else a bottom-up merge sort
- * through tmp (room for n hits). */
-static void s_sort_hits(kdtree_hit_t *h, size_t n, kdtree_hit_t *tmp)
+/* Sorts the hits by (s, idx): insertion sort for short lists and for nearly sorted ones (a
+ * scan of a step, whose points are in order of distance from the eye: an eye ray's hits then
+ * come almost in order of projection), else a bottom-up merge sort through tmp (room for n). */
+static void s_sort_hits(kdtree_hit_t *h, size_t n, kdtree_hit_t *tmp, int nearly_sorted)
 {
-    if (n <= 24) {
+    if (n <= 24 || nearly_sorted) {
         for (size_t i = 1; i < n; i++) {
             kdtree_hit_t x = h[i];
             size_t k = i;
@@ -481,8 +565,8 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
     s_to_f3(v3_madd(o, d, g1), b);
     st->capsule_queries++;
     kdtree_hit_t *h = sc->hits;
-    size_t n = s_seg_list(rf, j, a, b, (float)rf->search_r, 0, h, sc->fs, sc->fd);
-    s_sort_hits(h, n, sc->lhits);
+    size_t n = s_eye_list(rf, sc, j, a, b, (float)rf->search_r, h);
+    s_sort_hits(h, n, sc->lhits, rf->step[j].n <= rf->scan_max);
 
     const double sk = sqrt(s->k2), reach = rf->search_r;
     const float R2 = (float)s->R * (float)s->R;
@@ -513,6 +597,7 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
     double t = jitter * step;
     size_t ahead = 0;                   /* first hit whose reach is not yet behind t */
     size_t counted = 0;                 /* eq. 3: first hit not yet counted */
+    size_t end = 0;                     /* analytic: first hit beyond reach ahead of t */
     double passed = 0, count = 0;       /* analytic: integrals of hits left behind; eq. 3: count */
     double knn_r = -1, knn_t = 0;       /* the last point's k-th distance (-1: none) and its t */
     const double min_depth = rf->min_depth;
@@ -564,9 +649,10 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
         if (rho > 0) {
             if (rf->analytic) {
                 /* The eye-side depth is needed only where there is density to attenuate. */
-                double D = passed, x = sk * t;
-                for (size_t i = ahead; i < n && h[i].s <= t + reach; i++)
-                    D += sc->hc[i] * (gas_erf(x - sc->ha[i]) - sc->he0[i]);
+                if (end < ahead) end = ahead;   /* end only moves on: t grows */
+                while (end < n && h[end].s <= t + reach) end++;
+                double D = passed + gas_erf_sum(sc->hc + ahead, sc->ha + ahead, sc->he0 + ahead,
+                                                end - ahead, sk * t);
                 depth = gas_analytic_depth(D, s->k2, s->rp);
                 if (depth > min_depth) {
                     stopped = 1;
@@ -585,8 +671,7 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
             passed += sc->hc[ahead] * (1.0 - sc->he0[ahead]);
             ahead++;
         }
-        double D = passed, x = sk * len;
-        for (size_t i = ahead; i < n; i++) D += sc->hc[i] * (gas_erf(x - sc->ha[i]) - sc->he0[i]);
+        double D = passed + gas_erf_sum(sc->hc + ahead, sc->ha + ahead, sc->he0 + ahead, n - ahead, sk * len);
         total = gas_analytic_depth(D, s->k2, s->rp);
     }
     *T_out = stopped || total > min_depth ? 0.0 : exp(-total);
@@ -721,6 +806,19 @@ static void s_gas_screen_rect(render_frame_t *rf)
     rf->gy1 = cy1 < 0 ? 0 : cy1 > s->height ? s->height : (int)cy1;
 }
 
+typedef struct {
+    uint32_t step, i;
+    double d2;
+} s_eye_key;
+
+static int s_eye_key_cmp(const void *pa, const void *pb)
+{
+    const s_eye_key *a = pa, *b = pb;
+    if (a->step != b->step) return a->step < b->step ? -1 : 1;
+    if (a->d2 != b->d2) return a->d2 < b->d2 ? -1 : 1;
+    return a->i < b->i ? -1 : a->i > b->i;
+}
+
 /* Gathers the particles by time step (a point belongs to step j when its t is step_t[j], the
  * only times any search asks for). */
 static void s_gather_steps(render_frame_t *rf)
@@ -750,8 +848,21 @@ static void s_gather_steps(render_frame_t *rf)
             rf->step[j].hi[a] = -DBL_MAX;
         }
     }
+    /* Within a step, points go in order of distance from the eye (ties by index), so that an
+     * eye ray's hits come nearly in order of projection (s_sort_hits). */
+    s_eye_key *order = xmalloc((ps->n ? ps->n : 1) * sizeof *order);
+    size_t m = 0;
     for (size_t i = 0; i < ps->n; i++) {
         if (rf->pos_of[i] == UINT32_MAX) continue;
+        double dx = ps->x[i] - rf->cam.eye.x, dy = ps->y[i] - rf->cam.eye.y, dz = ps->z[i] - rf->cam.eye.z;
+        order[m].step = rf->pos_of[i];
+        order[m].d2 = dx * dx + dy * dy + dz * dz;
+        order[m].i = (uint32_t)i;
+        m++;
+    }
+    qsort(order, m, sizeof *order, s_eye_key_cmp);
+    for (size_t k = 0; k < m; k++) {
+        size_t i = order[k].i;
         size_t p = fill[rf->pos_of[i]]++;
         rf->px[p] = ps->x[i];
         rf->py[p] = ps->y[i];
@@ -765,6 +876,7 @@ static void s_gather_steps(render_frame_t *rf)
         }
         rf->pos_of[i] = (uint32_t)p;
     }
+    free(order);
 }
 
 /* The light cache's grids: nodes every half kernel width over each step's bounds (coarser if
@@ -824,6 +936,8 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
     rf->analytic = s->transmittance == SCENE_TRANS_ANALYTIC;
     rf->light_cache = s->light_cache != SCENE_CACHE_OFF;
     rf->knn_cutoff = s->knn_cutoff;
+    rf->scan_max = SCAN_MAX;
+    rf->blocks = 1;
     rf->nlights = geom_lights_on(s, rf->lights);
     double kw = KERNEL_REACH / sqrt(s->k2);
     rf->search_r = s->R > kw ? s->R : kw;
@@ -848,7 +962,7 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
         }
         s_gather_steps(rf);
         /* The kd-tree only serves steps too large to scan. */
-        if (rf->max_step_n > SCAN_MAX && !(rf->kd = kdtree_new(ps->x, ps->y, ps->z, ps->t, ps->n))) {
+        if (rf->max_step_n > rf->scan_max && !(rf->kd = kdtree_new(ps->x, ps->y, ps->z, ps->t, ps->n))) {
             snprintf(err, errlen, "frame %d: the particle map cannot hold %zu particles", frame, ps->n);
             render_frame_free(rf);
             return NULL;
@@ -865,6 +979,18 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
     return rf;
 }
 
+int render_frame_set_search(render_frame_t *rf, render_search_t how, char *err, size_t errlen)
+{
+    rf->blocks = how == RENDER_SEARCH_BLOCKS;
+    rf->scan_max = how == RENDER_SEARCH_TREE ? 0 : SCAN_MAX;
+    if (rf->has_gas && rf->max_step_n > rf->scan_max && !rf->kd &&
+        !(rf->kd = kdtree_new(rf->ps->x, rf->ps->y, rf->ps->z, rf->ps->t, rf->ps->n))) {
+        snprintf(err, errlen, "the particle map cannot hold %zu particles", rf->ps->n);
+        return -1;
+    }
+    return 0;
+}
+
 void render_frame_free(render_frame_t *rf)
 {
     if (!rf) return;
@@ -877,6 +1003,28 @@ void render_frame_free(render_frame_t *rf)
     for (int i = 0; i < SCENE_MAX_LIGHTS; i++)
         for (int j = 0; j < PSET_MAX_STEPS; j++) free((void *)rf->lgrid[i][j].v);
     free(rf);
+}
+
+/* A pixel block is this many pixels of a row: its eye rays share one candidate list per step. */
+#define PIXEL_BLOCK 8
+
+/* The cone of the eye rays through pixels [x0, x1) of row y: the central direction and the sine
+ * of the widest angle to it, which a pinhole attains at a corner of the block (the directions
+ * within an angle of bdir meet the image plane in a convex set). The candidates are reset. */
+static void s_block_cone(const render_frame_t *rf, scratch_t *sc, int x0, int x1, int y)
+{
+    const geom_camera_t *c = &rf->cam;
+    vec3_t d[4] = {geom_camera_dir(c, x0, y), geom_camera_dir(c, x1, y),
+                   geom_camera_dir(c, x0, y + 1), geom_camera_dir(c, x1, y + 1)};
+    sc->bdir = geom_camera_dir(c, 0.5 * (x0 + x1), y + 0.5);
+    double cmin = 1;
+    for (int i = 0; i < 4; i++) {
+        double cs = v3_dot(d[i], sc->bdir);
+        if (cs < cmin) cmin = cs;
+    }
+    double s2 = 1 - cmin * cmin;
+    sc->bsin = s2 > 0 ? sqrt(s2) * 1.01 + 1e-9 : 1e-9;
+    memset(sc->cvalid, 0, sizeof sc->cvalid);
 }
 
 int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *rgba,
@@ -897,6 +1045,12 @@ int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *r
         sc.fs = xmalloc((sc.cap + BLOCK) * sizeof *sc.fs);
         sc.fd = xmalloc((sc.cap + BLOCK) * sizeof *sc.fd);
         sc.hid = xmalloc(sc.cap * sizeof *sc.hid);
+        sc.fid = xmalloc((sc.cap + BLOCK) * sizeof *sc.fid);
+        size_t cn = (size_t)rf->nsteps * (sc.cap + BLOCK);
+        sc.cx = xcalloc(cn, sizeof *sc.cx);
+        sc.cy = xcalloc(cn, sizeof *sc.cy);
+        sc.cz = xcalloc(cn, sizeof *sc.cz);
+        sc.cpos = xmalloc(cn * sizeof *sc.cpos);
         if (rf->analytic) {
             sc.hc = xmalloc(sc.cap * sizeof *sc.hc);
             sc.ha = xmalloc(sc.cap * sizeof *sc.ha);
@@ -905,6 +1059,10 @@ int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *r
     }
     for (int y = y0; y < y0 + h; y++) {
         for (int x = x0; x < x0 + w; x++) {
+            if ((x - x0) % PIXEL_BLOCK == 0 && sc.cap) {
+                int xe = x + PIXEL_BLOCK < x0 + w ? x + PIXEL_BLOCK : x0 + w;
+                s_block_cone(rf, &sc, x, xe, y);
+            }
             rng_t pr;
             rng_init(&pr, s->seed, (uint64_t)rf->frame,
                      (uint64_t)y * (uint64_t)s->width + (uint64_t)x, UINT64_MAX);
@@ -924,11 +1082,16 @@ int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *r
     free(sc.hy);
     free(sc.hz);
     free(sc.hid);
+    free(sc.fid);
     free(sc.fs);
     free(sc.fd);
     free(sc.hc);
     free(sc.ha);
     free(sc.he0);
+    free(sc.cx);
+    free(sc.cy);
+    free(sc.cz);
+    free(sc.cpos);
     if (stats) render_stats_add(stats, &st);
     return 0;
 }

@@ -40,4 +40,11 @@ int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_s
 
 void render_stats_add(render_stats_t *into, const render_stats_t *s);
 
+/* Test-only: how the searches of steps small enough to scan find their points. Every way finds
+ * the same points and orders them alike, so the pixels are the same bits; the tests check it.
+ * BLOCKS (the default) scans each pixel block's candidates, SCAN the whole step per ray, TREE
+ * uses the kd-tree for every step. Returns 0, or -1 with a message if the tree cannot be built. */
+typedef enum { RENDER_SEARCH_BLOCKS, RENDER_SEARCH_SCAN, RENDER_SEARCH_TREE } render_search_t;
+int render_frame_set_search(render_frame_t *rf, render_search_t how, char *err, size_t errlen);
+
 #endif
