@@ -46,6 +46,37 @@ static void test_eq4_by_hand(void **state)
     assert_float_equal(gas_eq4_density(&z, 1, 1, 7.0), sqrt(7.0 / M_PI), 1e-12);
 }
 
+/* The searches find the neighbours in their own orders: eq. 4 gives the same bits for every
+ * order (here all 40320 of 8 neighbours), and 64 unit terms (the most) do not overflow. */
+static void test_eq4_any_order(void **state)
+{
+    (void)state;
+    const float base[8] = {0.3f, 0.01f, 0.7f, 0.0f, 0.25f, 0.3f, 1e-7f, 0.05f};
+    int perm[8] = {0, 1, 2, 3, 4, 5, 6, 7};
+    float d2[8];
+    for (int i = 0; i < 8; i++) d2[i] = base[i];
+    double ref = gas_eq4_density(d2, 8, 8, 12.0);
+    double plain = 0;                   /* the formula in double, in one order */
+    for (int i = 0; i < 8; i++) plain += exp(-12.0 * base[i]);
+    assert_float_equal(ref, sqrt(12.0 / M_PI) * plain / 8, 1e-15);
+    for (int count = 0;; count++) {     /* the next permutation, lexicographically */
+        for (int i = 0; i < 8; i++) d2[i] = base[perm[i]];
+        assert_true(gas_eq4_density(d2, 8, 8, 12.0) == ref);
+        int i = 6;
+        while (i >= 0 && perm[i] > perm[i + 1]) i--;
+        if (i < 0) {
+            assert_int_equal(count + 1, 40320);
+            break;
+        }
+        int j = 7;
+        while (perm[j] < perm[i]) j--;
+        int x = perm[i]; perm[i] = perm[j]; perm[j] = x;
+        for (int a = i + 1, b = 7; a < b; a++, b--) { x = perm[a]; perm[a] = perm[b]; perm[b] = x; }
+    }
+    float zeros[GAS_MAX_K] = {0};
+    assert_float_equal(gas_eq4_density(zeros, GAS_MAX_K, GAS_MAX_K, 1.0), sqrt(1.0 / M_PI), 1e-15);
+}
+
 static void test_eq4_extremes(void **state)
 {
     (void)state;
@@ -195,7 +226,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_erf_table), cmocka_unit_test(test_eq3_by_hand),   cmocka_unit_test(test_eq3_extremes),
-        cmocka_unit_test(test_eq4_by_hand),   cmocka_unit_test(test_eq4_extremes),
+        cmocka_unit_test(test_eq4_by_hand),   cmocka_unit_test(test_eq4_any_order), cmocka_unit_test(test_eq4_extremes),
         cmocka_unit_test(test_time_weights),  cmocka_unit_test(test_phase),
         cmocka_unit_test(test_line_integral),
     };

@@ -2,6 +2,7 @@
  * line integral. Everything is in double and written so that extreme inputs give finite values. */
 #include "worker/gas.h"
 #include <math.h>
+#include <stdint.h>
 #include <pthread.h>
 #include <stdatomic.h>
 
@@ -21,9 +22,12 @@ double gas_eq3_transmittance(double N, double rp, double R)
 double gas_eq4_density(const float *d2, int n, int nk, double k2)
 {
     if (n <= 0 || nk <= 0) return 0.0;
-    double sum = 0.0;
-    for (int i = 0; i < n; i++) sum += exp(-k2 * (double)d2[i]);
-    return sqrt(k2 / M_PI) * sum / nk;
+    /* Each term in [0, 1] becomes an integer multiple of 2^-56 (rounded down; at most 64 terms
+     * cannot overflow), so that the sum does not depend on the order of the neighbours, which
+     * each search finds in its own order. */
+    uint64_t sum = 0;
+    for (int i = 0; i < n; i++) sum += (uint64_t)(exp(-k2 * (double)d2[i]) * 0x1p56);
+    return sqrt(k2 / M_PI) * ((double)sum * 0x1p-56) / nk;
 }
 
 double gas_time_weight(double age, double dt, int H)
@@ -128,9 +132,15 @@ double gas_erf(double x)
 double gas_erf_sum(const double *amp, const double *a, const double *e0, size_t n, double x)
 {
     if (!atomic_load_explicit(&s_erf_ready, memory_order_acquire)) pthread_once(&s_erf_once, s_erf_init);
-    double sum = 0;
-    for (size_t i = 0; i < n; i++) sum += amp[i] * (s_erf(x - a[i]) - e0[i]);
-    return sum;
+    /* Two running sums, even and odd terms, so that the additions do not wait on each other. */
+    double s0 = 0, s1 = 0;
+    size_t i = 0;
+    for (; i + 1 < n; i += 2) {
+        s0 += amp[i] * (s_erf(x - a[i]) - e0[i]);
+        s1 += amp[i + 1] * (s_erf(x - a[i + 1]) - e0[i + 1]);
+    }
+    if (i < n) s0 += amp[i] * (s_erf(x - a[i]) - e0[i]);
+    return s0 + s1;
 }
 
 double gas_analytic_depth(double sum, double k2, double rp)

@@ -17,7 +17,8 @@ double gas_eq3_transmittance(double N, double rp, double R);
 /* Eq. 4: rho = (1/nk) sqrt(k2/pi) sum_i exp(-k2 d_i^2) over the n nearest neighbours, given
  * their squared distances (n <= nk <= GAS_MAX_K). nk is the number of neighbours eq. 4 asks
  * for: n itself, or more when the search stopped at the kernel's reach (render.knn_cutoff)
- * and those not found add nothing. n = 0 gives 0. */
+ * and those not found add nothing. n = 0 gives 0. The terms are summed in fixed point (2^-56), so
+ * the result is the same bits in any order of the neighbours. */
 double gas_eq4_density(const float *d2, int n, int nk, double k2);
 
 /* Test-only (the renderer draws from it with gas_time_sample, and the tests check one against
@@ -55,7 +56,8 @@ double gas_kernel_amp(double h2, double k2);
 double gas_erf(double x);
 
 /* The march's eye-side kernel sum at x = sqrt(k2) t: sum over i < n of
- * amp[i] (erf(x - a[i]) - e0[i]), in order, each erf as gas_erf's: with amp = gas_kernel_amp,
+ * amp[i] (erf(x - a[i]) - e0[i]) (the even and the odd terms summed apart, then added), each
+ * erf as gas_erf's: with amp = gas_kernel_amp,
  * a = sqrt(k2) b and e0 = erf(sqrt(k2) (s0 - b)) per particle, the sum of
  * gas_kernel_line_integral over [s0, t]. One call per march point keeps the table lookups in
  * one loop. */

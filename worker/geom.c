@@ -55,6 +55,11 @@ static int s_hit_cone(const scene_t *s, vec3_t o, vec3_t d, double tmax, double 
     double H = s->teepee_height, r = s->teepee_radius;
     vec3_t apex = v3_add(s->teepee_base, v3(0, H, 0));
     vec3_t axis = v3(0, -1, 0);
+    /* Most rays miss the teepee: first its bounding sphere (centre half-way up the axis, through
+     * the base circle and the apex), which rejects them without the cone's quadratic. */
+    vec3_t mid = v3_add(s->teepee_base, v3(0, 0.5 * H, 0)), om = v3_sub(o, mid);
+    double bb = v3_dot(om, d), cc = v3_dot(om, om) - (r * r + 0.25 * H * H) * (1 + 1e-9);
+    if (bb * bb - cc < 0 || (cc > 0 && bb > 0)) return 0;   /* misses it, or it is behind */
     double c2 = H * H / (H * H + r * r);
     vec3_t co = v3_sub(o, apex);
     double dv = v3_dot(d, axis), cov = v3_dot(co, axis);

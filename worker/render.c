@@ -90,7 +90,7 @@ typedef struct {
     uint32_t *hid;              /* their index in ps (ties of eq. 4 break on it, as the tree's) */
     double *hc, *ha, *he0;      /* analytic: 1/2 exp(-k2 h^2), sqrt(k2) s, erf(-sqrt(k2) s) */
     float *fs, *fd;             /* a block scan's projections and squared distances */
-    uint32_t *fid;              /* the window kNN's packed ids */
+    uint64_t *fkey;             /* the window kNN's packed keys (s_knn_key) */
     size_t cap;
     /* The pixel block's eye candidates (s_block_candidates): per scanned step, the points
      * that can lie within search_r of any eye ray of the block, in step order, packed for
@@ -332,30 +332,52 @@ static double s_light_transmittance(const render_frame_t *rf, scratch_t *sc, vec
 
 /* ---- Eq. 4: the k nearest neighbours of a march point ------------------------------------- */
 
-/* The k nearest found so far, sorted by (d2, index in ps) as kdtree_knn sorts them, so that
- * eq. 4 sums the same values in the same order whichever way they were found. */
+/* The k nearest found so far, as keys (float bits of d2 << 32) | index in ps: for d2 >= 0 the
+ * keys order as (d2, index), the order kdtree_knn breaks ties in, so every search keeps the
+ * same set. The set is not kept sorted (eq. 4's sum does not depend on the order,
+ * gas_eq4_density); worst is the entry with the largest key once the set is full. */
 typedef struct {
-    int n, k;
-    float d2[GAS_MAX_K];
-    uint32_t id[GAS_MAX_K];     /* index in ps */
+    int n, k, worst;
+    uint64_t key[GAS_MAX_K];
 } s_knn;
 
-static inline void s_knn_offer(s_knn *kn, float d2, uint32_t id)
+static inline uint64_t s_knn_key(float d2, uint32_t id)
 {
-    int i = kn->n;
-    if (i == kn->k) {
-        if (d2 > kn->d2[i - 1] || (d2 == kn->d2[i - 1] && id > kn->id[i - 1])) return;
-        i--;
-    } else {
-        kn->n++;
+    uint32_t bits;
+    memcpy(&bits, &d2, sizeof bits);
+    return (uint64_t)bits << 32 | id;
+}
+
+static inline float s_knn_d2(uint64_t key)
+{
+    uint32_t bits = (uint32_t)(key >> 32);
+    float f;
+    memcpy(&f, &bits, sizeof f);
+    return f;
+}
+
+static inline void s_knn_find_worst(s_knn *kn)
+{
+    int w = 0;
+    uint64_t wk = kn->key[0];
+    for (int i = 1; i < kn->n; i++) {
+        int more = kn->key[i] > wk;
+        w = more ? i : w;
+        wk = more ? kn->key[i] : wk;
     }
-    while (i > 0 && (kn->d2[i - 1] > d2 || (kn->d2[i - 1] == d2 && kn->id[i - 1] > id))) {
-        kn->d2[i] = kn->d2[i - 1];
-        kn->id[i] = kn->id[i - 1];
-        i--;
+    kn->worst = w;
+}
+
+/* Offers a point: kept while the set is not full, else in place of the worst if nearer. */
+static inline void s_knn_offer(s_knn *kn, uint64_t key)
+{
+    if (kn->n < kn->k) {
+        kn->key[kn->n++] = key;
+        if (kn->n == kn->k) s_knn_find_worst(kn);
+    } else if (key < kn->key[kn->worst]) {
+        kn->key[kn->worst] = key;
+        s_knn_find_worst(kn);
     }
-    kn->d2[i] = d2;
-    kn->id[i] = id;
 }
 
 /* The exact k nearest of q in step j, by a scan of the step or the kd-tree. fd is scan scratch
@@ -366,15 +388,14 @@ static void s_full_knn(const render_frame_t *rf, const float q[3], int j, s_knn 
     kn->n = 0;
     if (st->n <= rf->scan_max) {
         s_dist2_scan(rf->px + st->off, rf->py + st->off, rf->pz + st->off, st->n, q, fd);
-        for (size_t i = 0; i < st->n; i++)
-            if (kn->n < kn->k || fd[i] <= kn->d2[kn->k - 1])
-                s_knn_offer(kn, fd[i], rf->porig[st->off + i]);
+        for (size_t i = 0; i < st->n; i++) s_knn_offer(kn, s_knn_key(fd[i], rf->porig[st->off + i]));
         return;
     }
-    float tq = rf->ps->step_t[j];
+    float tq = rf->ps->step_t[j], d2[GAS_MAX_K];
     uint32_t idx[GAS_MAX_K];
-    kn->n = kdtree_knn(rf->kd, q, tq, tq, kn->k, idx, kn->d2);
-    for (int i = 0; i < kn->n; i++) kn->id[i] = idx[i];
+    kn->n = kdtree_knn(rf->kd, q, tq, tq, kn->k, idx, d2);
+    for (int i = 0; i < kn->n; i++) kn->key[i] = s_knn_key(d2[i], idx[i]);
+    kn->worst = kn->n > 0 ? kn->n - 1 : 0;  /* the tree's list is sorted */
 }
 
 /* The first index in [lo, n) of the hits (sorted by s) with s >= v (past = 0) or s > v
@@ -396,9 +417,11 @@ static size_t s_first_after(const kdtree_hit_t *h, size_t lo, size_t n, double v
  * are the k nearest. rs is the previous point's k-th distance plus the distance moved, which
  * holds k points by the triangle inequality; the whole list radius is tried next. Returns 1
  * if the list sufficed; else the caller searches the whole step. With render.knn_cutoff the
- * second pass is the answer: the (up to k) nearest within the list radius. */
+ * second pass is the answer: the (up to k) nearest within the list radius. tau (or -1) is a
+ * guess at the k-th distance that narrows what is offered. */
 static int s_window_knn(const render_frame_t *rf, scratch_t *sc, size_t lo, size_t n,
-                        const kdtree_hit_t *h, const float q[3], double t, double rs, s_knn *kn)
+                        const kdtree_hit_t *h, const float q[3], double t, double rs, double tau,
+                        s_knn *kn)
 {
     double cap = rf->search_r - 2 * WIN_EPS;
     for (int pass = 0; pass < 2; pass++) {
@@ -413,20 +436,32 @@ static int s_window_knn(const render_frame_t *rf, scratch_t *sc, size_t lo, size
         float acc2 = (float)(acc * acc);
         size_t i0 = s_first_after(h, lo, n, w0, 0), i1 = s_first_after(h, i0, n, w1, 1);
         s_dist2_scan(sc->hx + i0, sc->hy + i0, sc->hz + i0, i1 - i0, q, sc->fd);
-        /* The points within acc, packed without a branch per point (in place in fd); the
-         * first k are insertion-sorted, and the rest are offered past the k-th distance. */
-        float *cd = sc->fd;
-        uint32_t *cid = sc->fid;
+        /* The points within acc, packed as keys without a branch per point. */
+        uint64_t *ck = sc->fkey;
         size_t m = 0;
         for (size_t i = i0; i < i1; i++) {
             float d2 = sc->fd[i - i0];
-            cd[m] = d2;
-            cid[m] = sc->hid[i];
+            ck[m] = s_knn_key(d2, sc->hid[i]);
             m += d2 <= acc2;
         }
         if (pass == 0 && m < (size_t)kn->k && rs < cap) continue;  /* too few: widen */
-        for (size_t i = 0; i < m; i++)
-            if (kn->n < kn->k || cd[i] <= kn->d2[kn->k - 1]) s_knn_offer(kn, cd[i], cid[i]);
+        /* A guess tau (< acc) at the k-th distance: if k packed points lie within it, the k
+         * nearest are among them (every point within tau is packed), and only they are offered. */
+        float tau2 = (float)(tau * tau);
+        if (m > (size_t)kn->k && tau > 0 && tau2 < acc2) {
+            uint64_t lim = s_knn_key(tau2, UINT32_MAX);
+            size_t c = 0;
+            for (size_t i = 0; i < m; i++) c += ck[i] <= lim;
+            if (c >= (size_t)kn->k) {
+                size_t w = 0;
+                for (size_t i = 0; i < m; i++) {
+                    ck[w] = ck[i];
+                    w += ck[i] <= lim;
+                }
+                m = w;
+            }
+        }
+        for (size_t i = 0; i < m; i++) s_knn_offer(kn, ck[i]);
         if (kn->n == kn->k) return 1;
     }
     return rf->knn_cutoff;
@@ -602,8 +637,7 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
     double knn_r = -1, knn_t = 0;       /* the last point's k-th distance (-1: none) and its t */
     const double min_depth = rf->min_depth;
     int stopped = 0;
-    s_knn kn;
-    kn.k = s->k;
+    s_knn kn = {.k = s->k};
     while (t < len) {
         while (ahead < n && h[ahead].s < t - reach) {
             if (rf->analytic) passed += sc->hc[ahead] * (1.0 - sc->he0[ahead]);
@@ -635,9 +669,13 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
         float q[3];
         s_to_f3(P, q);
         double rs = knn_r >= 0 ? knn_r + (t - knn_t) + 2 * WIN_EPS : reach;
-        if (!s_window_knn(rf, sc, ahead, n, h, q, t, rs, &kn)) s_full_knn(rf, q, j, &kn, sc->fd);
+        /* The k-th distance moves by at most the step; half of it is the guess. */
+        double tau = knn_r >= 0 ? knn_r + 0.5 * (t - knn_t) : -1;
+        if (!s_window_knn(rf, sc, ahead, n, h, q, t, rs, tau, &kn)) s_full_knn(rf, q, j, &kn, sc->fd);
+        float kd2[GAS_MAX_K];
+        for (int i = 0; i < kn.n; i++) kd2[i] = s_knn_d2(kn.key[i]);
         if (kn.n == kn.k) {
-            knn_r = sqrt((double)kn.d2[kn.k - 1]);
+            knn_r = sqrt((double)s_knn_d2(kn.key[kn.worst]));
             knn_t = t;
         } else {
             knn_r = -1;
@@ -645,7 +683,7 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
         /* Eq. 4 divides by the neighbours asked for; with the cut-off, those beyond the list
          * radius add nothing (less than exp(-9) each). */
         int nk = (size_t)kn.k < rf->step[j].n ? kn.k : (int)rf->step[j].n;
-        double rho = gas_eq4_density(kn.d2, kn.n, nk, s->k2);
+        double rho = gas_eq4_density(kd2, kn.n, nk, s->k2);
         if (rho > 0) {
             if (rf->analytic) {
                 /* The eye-side depth is needed only where there is density to attenuate. */
@@ -1045,7 +1083,7 @@ int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *r
         sc.fs = xmalloc((sc.cap + BLOCK) * sizeof *sc.fs);
         sc.fd = xmalloc((sc.cap + BLOCK) * sizeof *sc.fd);
         sc.hid = xmalloc(sc.cap * sizeof *sc.hid);
-        sc.fid = xmalloc((sc.cap + BLOCK) * sizeof *sc.fid);
+        sc.fkey = xmalloc((sc.cap + BLOCK) * sizeof *sc.fkey);
         size_t cn = (size_t)rf->nsteps * (sc.cap + BLOCK);
         sc.cx = xcalloc(cn, sizeof *sc.cx);
         sc.cy = xcalloc(cn, sizeof *sc.cy);
@@ -1082,7 +1120,7 @@ int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *r
     free(sc.hy);
     free(sc.hz);
     free(sc.hid);
-    free(sc.fid);
+    free(sc.fkey);
     free(sc.fs);
     free(sc.fd);
     free(sc.hc);
