@@ -21,8 +21,9 @@ wait_for 5 stf status --timeout 0.5
 check "master up" 0 $?
 "$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --name w1 >"$tmp/w1.log" 2>&1 &
 pids+=("$!")
-# About 0.5 s a frame on one core: several polls see the job running.
-SLOW=(--set image.width=96 --set image.height=72 --set render.spp=48)
+# About 0.5 s a frame on one worker (0.15 s a frame at spp 48 was too short once the renderer got
+# faster): several polls see the job running.
+SLOW=(--set image.width=96 --set image.height=72 --set render.spp=160)
 
 # ontty OUT CMD...: runs CMD with stdin, stdout and stderr on a new pty; its bytes go to OUT and
 # its exit status is ours.
