@@ -9,6 +9,7 @@
 #include <limits.h>
 #include <pthread.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
 
@@ -72,16 +73,24 @@ static void *s_preload_run(void *arg)
     return NULL;
 }
 
+static pthread_t s_preloader;
+static int s_preloading;
+
+/* At exit, the load finishes first: a process must not end while a thread is inside dlopen
+ * (LeakSanitizer's exit-time scan crashed on that). */
+static void s_join_preloader(void)
+{
+    if (s_preloading) pthread_join(s_preloader, NULL);
+    s_preloading = 0;
+}
+
 void image_preload(void)
 {
-    pthread_t th;
-    pthread_attr_t at;
-    if (pthread_attr_init(&at)) return;
-    /* Detached: nobody joins it; a failure to start only means loading on first use instead. */
-    if (!pthread_attr_setdetachstate(&at, PTHREAD_CREATE_DETACHED)) {
-        if (pthread_create(&th, &at, s_preload_run, NULL) != 0) { /* loads on first use */ }
-    }
-    pthread_attr_destroy(&at);
+    /* Once per process; a failure to start only means loading on first use instead. */
+    if (s_preloading || s_mod) return;
+    if (pthread_create(&s_preloader, NULL, s_preload_run, NULL) != 0) return;
+    s_preloading = 1;
+    if (atexit(s_join_preloader)) { /* exit then simply waits for the loader lock */ }
 }
 
 int image_write(const char *path, int w, int h, const float *rgba, const image_meta_t *meta,

@@ -12,8 +12,9 @@ extern "C" {
 #endif
 
 /* Starts loading the OpenImageIO module in a background thread, so that a process that will
- * write images pays the load while it renders instead of before its first write. Optional: the
- * functions below load it themselves, waiting for a load in progress. */
+ * write images pays the load while it renders instead of before its first write; the process's
+ * exit waits for it. Call it from one thread. Optional: the functions below load the module
+ * themselves, waiting for a load in progress. */
 void image_preload(void);
 
 typedef struct {
