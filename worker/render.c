@@ -544,11 +544,21 @@ static double s_lgrid_depth(const render_frame_t *rf, scratch_t *sc, int li, int
         f[a] = fr < 0 ? 0 : (fr > 1 ? 1 : fr);
         i0[a] = i;
     }
+    /* The 8 corners in the order x fastest; a node is read (and filled) only where its weight
+     * is positive. */
+    const double wx[2] = {1 - f[0], f[0]}, wy[2] = {1 - f[1], f[1]}, wz[2] = {1 - f[2], f[2]};
+    const size_t sy = (size_t)g->n[0], sz = sy * (size_t)g->n[1];
+    const size_t base = (size_t)i0[2] * sz + (size_t)i0[1] * sy + (size_t)i0[0];
     double D = 0;
     for (int k = 0; k < 8; k++) {
         int dx = k & 1, dy = (k >> 1) & 1, dz = k >> 2;
-        double wgt = (dx ? f[0] : 1 - f[0]) * (dy ? f[1] : 1 - f[1]) * (dz ? f[2] : 1 - f[2]);
-        if (wgt > 0) D += wgt * s_lgrid_node(rf, sc, li, j, i0[0] + dx, i0[1] + dy, i0[2] + dz);
+        double wgt = wx[dx] * wy[dy] * wz[dz];
+        if (!(wgt > 0)) continue;
+        uint32_t bits = atomic_load_explicit(&g->v[base + dz * sz + dy * sy + dx], memory_order_relaxed);
+        float v;
+        if (bits == S_UNSET) v = s_lgrid_node(rf, sc, li, j, i0[0] + dx, i0[1] + dy, i0[2] + dz);
+        else memcpy(&v, &bits, sizeof v);
+        D += wgt * v;
     }
     return D;
 }
