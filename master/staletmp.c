@@ -110,7 +110,7 @@ static void s_scan(s_group *g, char *err, size_t errlen)
     }
     if (errno) s_fail(g, err, errlen, "%s: cannot list: %s", g->dir);
     closedir(d);
-    qsort(g->c, g->n, sizeof *g->c, s_cand_cmp);
+    if (g->n > 1) qsort(g->c, g->n, sizeof *g->c, s_cand_cmp);
 }
 
 /* Marks the candidates that are temporaries of the frame file name. */
