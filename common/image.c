@@ -66,6 +66,11 @@ static const image_module_t *s_module(char *err, size_t errlen)
     return s_mod;
 }
 
+int image_load(char *err, size_t errlen)
+{
+    return s_module(err, errlen) ? 0 : -1;
+}
+
 static void *s_preload_run(void *arg)
 {
     (void)arg;

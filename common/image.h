@@ -17,6 +17,10 @@ extern "C" {
  * themselves, waiting for a load in progress. */
 void image_preload(void);
 
+/* Loads the OpenImageIO module now (or waits for a load in progress). Returns 0, or -1 with
+ * "cannot load the OpenImageIO module: ..." in err. */
+int image_load(char *err, size_t errlen);
+
 typedef struct {
     int frame;
     int spp;

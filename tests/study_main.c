@@ -330,6 +330,13 @@ static int s_render_job(int argc, char **argv)
         goto usage_err;
     rc = 0;
 
+    /* The frames are timed in process CPU time, so OpenImageIO is loaded first: a load in the
+     * background (local_run's image_preload) would be counted in the first frames. */
+    if (image_load(err, sizeof err)) {
+        log_error("%s", err);
+        cli_scene_opts_free(&so);
+        return 1;
+    }
     local_opts_t lo;
     local_opts_init(&lo);
     lo.clock = s_cpu_now;
