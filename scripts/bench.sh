@@ -5,6 +5,7 @@
 # master sends per frame, and the master's intake rate of tiny tile results.
 #
 # usage: BUILD=build/release scripts/bench.sh       (about 7 minutes on 2 cores; BENCH_REPS=2: 12)
+# The frame-time table runs each setting BENCH_FRAME_REPS times (default 3), interleaved.
 # The kd-tree's figures are the best of 5 runs in thread CPU time (tests/bench_kdtree.cpp);
 # `bench_kdtree --knn` prints its kNN table alone.
 # environment: BUILD (where tests/bench_kdtree is, default build/release),
@@ -16,6 +17,7 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 build=${BUILD:-build/release}
 reps=${BENCH_REPS:-1}
+freps=${BENCH_FRAME_REPS:-3}
 scale_frames=${SCALE_FRAMES:-1-48}
 for p in bin/stf bin/stf-master bin/stf-worker "$build/tests/bench_kdtree"; do
   [ -x "$p" ] || { echo "bench: $p is not built (make bench builds it)" >&2; exit 1; }
@@ -66,44 +68,74 @@ echo
 fw=640 fh=480 fspp=16
 echo "== frame time: bin/stf render --frames 48 --set image.width=$fw --set image.height=$fh" \
   "--set render.spp=$fspp [--set render.transmittance=M --set gas.history=H --threads N]," \
-  "fastest of $reps run(s); 'frame s' is the frame's wall time, 'CPU s' the process's user + sys"
+  "fastest of $freps interleaved run(s); 'frame s' is the frame's wall time, 'CPU s' the process's user + sys"
 ncores=$(nproc)
 has_threads=0
 bin/stf render --help 2>&1 | grep -q -- '--threads' && has_threads=1
 printf '  %-9s %-7s %-7s %9s %9s %11s %18s\n' mode history threads "frame s" "CPU s" "samples/s" "searches/sample"
+# The repetitions are interleaved (every setting once, then again), so that a burst of load
+# from elsewhere touches every setting alike; each setting keeps its fastest frame and, apart,
+# its least CPU time.
+declare -A best best_cpu best_line
+configs=()
 for mode in analytic cylinder; do
   for hist in 1 5; do
-    for thr in 1 all; do
-      targs=()
-      if [ "$thr" = all ]; then
-        if [ "$has_threads" = 0 ]; then
-          printf '  %-9s %-7s %-7s %9s\n' "$mode" "$hist" "$ncores" "(bin/stf render has no --threads)"
-          continue
-        fi
-        targs=(--threads "$ncores")
-      elif [ "$has_threads" = 1 ]; then
-        targs=(--threads 1)
-      fi
-      best='' best_cpu='' best_line=''
-      for _ in $(seq "$reps"); do
-        TIMEFORMAT=%U+%S
-        cpu=$( { time run bin/stf render --frames 48 --set image.width=$fw --set image.height=$fh \
-          --set render.spp=$fspp --set render.transmittance=$mode --set gas.history=$hist "${targs[@]}" \
-          --out "$tmp/ft_%04d.exr" 2>"$tmp/ft.err" >/dev/null; } 2>&1 | tail -1)
-        line=$(grep '^frame 48:' "$tmp/ft.err")
-        t=$(sed -n 's/^frame 48: \([0-9.]*\) s,.*/\1/p' <<<"$line")
-        if [ -z "$best" ] || awk "BEGIN {exit !($t < $best)}"; then
-          best=$t best_cpu=$(calc '%.2f' "$cpu") best_line=$line
-        fi
-      done
-      sps=$(sed -n 's/.* \([0-9]*\) samples\/s.*/\1/p' <<<"$best_line")
-      knn=$(sed -n 's/.* \([0-9]*\) kNN.*/\1/p' <<<"$best_line")
-      cyl=$(sed -n 's/.* \([0-9]*\) cylinder searches.*/\1/p' <<<"$best_line")
-      printf '  %-9s %-7s %-7s %9s %9s %11s %18s\n' "$mode" "$hist" "${thr/all/$ncores}" "$best" "$best_cpu" \
-        "$sps" "$(calc '%.3f' "($knn + $cyl) / ($fw * $fh * $fspp)")"
-    done
+    for thr in 1 all; do configs+=("$mode:$hist:$thr"); done
   done
 done
+for _ in $(seq "$freps"); do
+  for c in "${configs[@]}"; do
+    IFS=: read -r mode hist thr <<<"$c"
+    targs=()
+    if [ "$thr" = all ]; then
+      [ "$has_threads" = 1 ] || continue
+      targs=(--threads "$ncores")
+    elif [ "$has_threads" = 1 ]; then
+      targs=(--threads 1)
+    fi
+    TIMEFORMAT=%U+%S
+    cpu=$( { time run bin/stf render --frames 48 --set image.width=$fw --set image.height=$fh \
+      --set render.spp=$fspp --set render.transmittance=$mode --set gas.history=$hist "${targs[@]}" \
+      --out "$tmp/ft_%04d.exr" 2>"$tmp/ft.err" >/dev/null; } 2>&1 | tail -1)
+    cpu=$(calc '%.2f' "$cpu")
+    line=$(grep '^frame 48:' "$tmp/ft.err")
+    t=$(sed -n 's/^frame 48: \([0-9.]*\) s,.*/\1/p' <<<"$line")
+    if [ -z "${best[$c]:-}" ] || awk "BEGIN {exit !($t < ${best[$c]})}"; then
+      best[$c]=$t best_line[$c]=$line
+    fi
+    if [ -z "${best_cpu[$c]:-}" ] || awk "BEGIN {exit !($cpu < ${best_cpu[$c]})}"; then best_cpu[$c]=$cpu; fi
+  done
+done
+for c in "${configs[@]}"; do
+  IFS=: read -r mode hist thr <<<"$c"
+  if [ -z "${best[$c]:-}" ]; then
+    printf '  %-9s %-7s %-7s %9s\n' "$mode" "$hist" "$ncores" "(bin/stf render has no --threads)"
+    continue
+  fi
+  l=${best_line[$c]}
+  sps=$(sed -n 's/.* \([0-9]*\) samples\/s.*/\1/p' <<<"$l")
+  knn=$(sed -n 's/.* \([0-9]*\) kNN.*/\1/p' <<<"$l")
+  cyl=$(sed -n 's/.* \([0-9]*\) cylinder searches.*/\1/p' <<<"$l")
+  printf '  %-9s %-7s %-7s %9s %9s %11s %18s\n' "$mode" "$hist" "${thr/all/$ncores}" "${best[$c]}" \
+    "${best_cpu[$c]}" "$sps" "$(calc '%.3f' "($knn + $cyl) / ($fw * $fh * $fspp)")"
+done
+# The ratios the issue sets targets for, from the table above at one thread: of the CPU s
+# column, which includes the start-up that every setting pays alike (about 0.25 s, most of it
+# loading OpenImageIO beside the render), and of the frame s column, which at one thread is the
+# render's own CPU time on a core of its own (the load runs on the other core).
+if [ -n "${best_cpu[analytic:1:1]:-}" ]; then
+  printf '  %-44s %-12s %s\n' "one thread" "CPU s" "frame s"
+  for h in 1 5; do
+    printf '  %-44s %-12s %s   (target <= 1.3)\n' "analytic / cylinder, history $h" \
+      "$(calc '%.3f' "${best_cpu[analytic:$h:1]} / ${best_cpu[cylinder:$h:1]}")" \
+      "$(calc '%.3f' "${best[analytic:$h:1]} / ${best[cylinder:$h:1]}")"
+  done
+  for m in analytic cylinder; do
+    printf '  %-44s %-12s %s   (target <= 1.10)\n' "history 5 / history 1, $m" \
+      "$(calc '%.3f' "${best_cpu[$m:5:1]} / ${best_cpu[$m:1:1]}")" \
+      "$(calc '%.3f' "${best[$m:5:1]} / ${best[$m:1:1]}")"
+  done
+fi
 echo "  (searches = eq. 4 estimates + range searches: eye, light and shadow; CPU s includes start-up)"
 echo
 
