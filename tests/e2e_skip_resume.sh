@@ -5,8 +5,9 @@
 # job still leaves out the frames already there (their mtimes stay) and writes the missing
 # ones, which match stf render. Temporary frames a crashed writer left (NAME.tmp.PID.N) are
 # removed at the restart, and by stf render, when their pid is gone, and only then: a live
-# writer's and a file with a similar name stay. Every wait is bounded and every process started
-# here is killed on exit.
+# writer's and a file with a similar name stay. A state file of schema version 2 is upgraded in
+# place by the master, which runs its queued job. Every wait is bounded and every process
+# started here is killed on exit.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
@@ -95,6 +96,31 @@ check "and says so" 0 $?
 (cd "$root" && timeout 60 "$BIN/stf" render --frames 11-11 "${scene[@]}" --out ref/a_%04d.exr --quiet)
 same_frames "$root/out/a" "$root/ref/a" 11 11
 check "a frame written after the restart matches stf render" 0 $?
+
+# A state file an older master (schema version 2) left, with a queued job: the master upgrades
+# it in place, says so, and runs the job.
+kill -9 "$master"; wait "$master" 2>/dev/null
+rm -f "$root"/state.db*
+{ cat tests/store/v1.sql tests/store/v2.sql
+  cat <<SQL
+PRAGMA journal_mode = WAL;
+PRAGMA user_version = 2;
+UPDATE meta SET value = 8 WHERE key = 'next_job_id';
+INSERT INTO jobs (id, priority, scene, first_frame, last_frame, output, state, submitted)
+  VALUES (7, 0, '[image]
+width = 16
+height = 12
+', 1, 2, '$root/old/o_%d.exr', 'queued', 1000);
+SQL
+} | sqlite3 "$root/state.db" >/dev/null
+master m3.log
+timeout 60 "$BIN/stf" wait 7 --master "$ep" --timeout 60 >/dev/null 2>&1
+check "a queued job from a version-2 state file runs" 0 $?
+grep -q "state state.db: schema upgraded from version 2 to 3" "$tmp/m3.log"
+check "the master says it upgraded the file" 0 $?
+check "the file is at version 3, the job done with its flags 0" "3 done|0" \
+  "$(sqlite3 "$root/state.db" 'PRAGMA user_version' 'SELECT state, flags FROM jobs WHERE id = 7' | tr '\n' ' ' | sed 's/ $//')"
+check "both frames are written" 2 "$(find "$root/old" -name 'o_*.exr' | wc -l)"
 
 [ "$fail" = 0 ] && echo "e2e_skip_resume: all passed" || { echo "e2e_skip_resume: FAILED"; tail -n 5 "$tmp"/*.log; }
 exit "$fail"
