@@ -91,8 +91,9 @@ static void s_join_preloader(void)
 
 void image_preload(void)
 {
-    /* Once per process; a failure to start only means loading on first use instead. */
-    if (s_preloading || s_mod) return;
+    /* Once per process (a module already loaded makes the thread return at once); a failure
+     * to start only means loading on first use instead. */
+    if (s_preloading) return;
     if (pthread_create(&s_preloader, NULL, s_preload_run, NULL) != 0) return;
     s_preloading = 1;
     if (atexit(s_join_preloader)) { /* exit then simply waits for the loader lock */ }
