@@ -34,6 +34,17 @@ using namespace OIIO;
 
 namespace {
 
+/* OpenImageIO and OpenEXR start thread pools of their own for a write. The frames are written
+ * one at a time by processes whose cores are busy rendering, so their pools only add threads,
+ * and threads alive at exit crashed LeakSanitizer's exit-time scan. */
+struct s_single_threaded {
+    s_single_threaded()
+    {
+        OIIO::attribute("threads", 1);
+        OIIO::attribute("exr_threads", -1);
+    }
+} s_single_threaded_once;
+
 enum s_format { S_FMT_NONE, S_FMT_EXR, S_FMT_PNG };
 
 /* Copies "path: why" into err as one line: OIIO error text can span several lines, and callers
