@@ -45,12 +45,22 @@ int gas_time_sample(double u, double dt, int H, double *age_out)
     /* expm1 keeps the small-u end exact: age = dt ((H+1)^u - 1); the step does not need dt,
      * so a zero dt cannot divide 0 by 0. */
     double steps = expm1(u * log1p((double)H));
-    double age = dt * steps;
-    int j = (int)floor(steps);
-    if (j < 0) j = 0;
-    if (j >= H) j = H - 1;
-    if (age_out) *age_out = age;
+    if (age_out) *age_out = dt * steps;
+    /* The step is floor(steps), found against gas_time_bounds' values (the same expression,
+     * so the same bits) so that it is the renderer's gas_time_step exactly:
+     * (H + 1)^u >= j + 1 when u >= ln(j + 1) / ln(H + 1). */
+    double L = log1p((double)H);
+    int j = 0;
+    while (j + 1 < H && u >= log1p((double)(j + 1)) / L) j++;
     return j;
+}
+
+void gas_time_bounds(int H, double *c)
+{
+    double L = log1p((double)H);
+    c[0] = 0.0;
+    for (int j = 1; j < H; j++) c[j] = log1p((double)j) / L;
+    c[H] = 1.0;
 }
 
 double gas_step_probability(int j, int H)

@@ -32,6 +32,19 @@ double gas_time_weight(double age, double dt, int H);
  * sample uses; *age_out (may be NULL) receives the continuous age. H = 1 always gives 0. */
 int gas_time_sample(double u, double dt, int H, double *age_out);
 
+/* The strata bounds of gas_time_sample's steps: c[j] = ln(j + 1) / ln(H + 1) for j in [0, H]
+ * (c[0] = 0, c[H] = 1), so that u in [c[j], c[j + 1]) uses step j. c holds H + 1 values. */
+void gas_time_bounds(int H, double *c);
+
+/* The step of u from gas_time_bounds' c, as gas_time_sample picks it, without its expm1: the
+ * renderer asks once for each sample that reaches the gas. */
+static inline int gas_time_step(double u, const double *c, int H)
+{
+    int j = 0;
+    while (j + 1 < H && u >= c[j + 1]) j++;
+    return j;
+}
+
 /* Test-only: the probability that a sample uses stored step j: ln((j + 2) / (j + 1)) / ln(H + 1). */
 double gas_step_probability(int j, int H);
 

@@ -72,6 +72,7 @@ struct render_frame {
     /* The particles by time step: px/py/pz[pos], their index in ps (porig), and each step's
      * range; pos_of maps an index of ps to its position (UINT32_MAX if in no step). */
     int nsteps;
+    double time_bounds[PSET_MAX_STEPS + 1];     /* gas_time_bounds of ps->nsteps */
     s_step step[PSET_MAX_STEPS];
     size_t max_step_n;
     float *px, *py, *pz;
@@ -114,7 +115,7 @@ typedef struct {
 static int s_step_of(const render_frame_t *rf, s_time *tm)
 {
     if (!tm->ready) {
-        tm->j = gas_time_sample(tm->u, rf->ps->step_dt, rf->ps->nsteps, NULL);
+        tm->j = gas_time_step(tm->u, rf->time_bounds, rf->ps->nsteps);
         tm->ready = 1;
     }
     return tm->j;
@@ -207,12 +208,11 @@ static size_t s_seg_list(const render_frame_t *rf, int j, const float a[3], cons
     if (st->n <= rf->scan_max) {
         s_seg_scan(rf->px + st->off, rf->py + st->off, rf->pz + st->off, st->n, a, dir, len, fs, fd);
         for (size_t i = 0; i < st->n; i++) {
-            if (fd[i] <= r2 && (!cylinder || (fs[i] >= 0.0f && fs[i] <= len))) {
-                out[n].idx = (uint32_t)(st->off + i);
-                out[n].s = fs[i];
-                out[n].d2 = fd[i];
-                n++;
-            }
+            /* Branch-free: the entry is written either way and kept when it is a hit. */
+            out[n].idx = (uint32_t)(st->off + i);
+            out[n].s = fs[i];
+            out[n].d2 = fd[i];
+            n += (fd[i] <= r2) & ((cylinder == 0) | ((fs[i] >= 0.0f) & (fs[i] <= len)));
         }
         return n;
     }
@@ -226,6 +226,21 @@ static size_t s_seg_list(const render_frame_t *rf, int j, const float a[3], cons
         m++;
     }
     return m;
+}
+
+/* Eq. 3's N: the number of points of step j in the cylinder of radius r around a-b, as
+ * s_seg_list(..., cylinder = 1, ...) counts them; a scanned step is counted without a list. */
+static size_t s_cylinder_count(const render_frame_t *rf, int j, const float a[3], const float b[3],
+                               float r, kdtree_hit_t *buf, float *fs, float *fd)
+{
+    const s_step *st = &rf->step[j];
+    if (st->n > rf->scan_max) return s_seg_list(rf, j, a, b, r, 1, buf, fs, fd);
+    float r2 = r * r, dir[3], len;
+    kdtree_segment_setup(a, b, dir, &len);
+    s_seg_scan(rf->px + st->off, rf->py + st->off, rf->pz + st->off, st->n, a, dir, len, fs, fd);
+    size_t n = 0;
+    for (size_t i = 0; i < st->n; i++) n += (fd[i] <= r2) & (fs[i] >= 0.0f) & (fs[i] <= len);
+    return n;
 }
 
 /* The block's candidates in step j: every point p with
@@ -299,7 +314,7 @@ static double s_segment_depth(const render_frame_t *rf, kdtree_hit_t *buf, float
     s_to_f3(v3_madd(o, d, len), b);
     if (st) st->capsule_queries++;
     if (!rf->analytic) {
-        size_t n = s_seg_list(rf, j, a, b, (float)rf->s.R, 1, buf, fs, fd);
+        size_t n = s_cylinder_count(rf, j, a, b, (float)rf->s.R, buf, fs, fd);
         return gas_eq3_depth((double)n, rf->s.rp, rf->s.R);
     }
     size_t n = s_seg_list(rf, j, a, b, (float)rf->search_r, 0, buf, fs, fd);
@@ -1009,6 +1024,7 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
             return NULL;
         }
         s_gather_steps(rf);
+        gas_time_bounds(ps->nsteps, rf->time_bounds);
         /* The kd-tree only serves steps too large to scan. */
         if (rf->max_step_n > rf->scan_max && !(rf->kd = kdtree_new(ps->x, ps->y, ps->z, ps->t, ps->n))) {
             snprintf(err, errlen, "frame %d: the particle map cannot hold %zu particles", frame, ps->n);
