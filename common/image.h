@@ -11,6 +11,10 @@
 extern "C" {
 #endif
 
+/* image_write's temporary for a frame NAME is NAME IMAGE_TMP_TAG "." PID "." N (N counts the
+ * process's writes); master/staletmp.c finds a crashed writer's leftovers by this name. */
+#define IMAGE_TMP_TAG ".tmp"
+
 /* Starts loading the OpenImageIO module in a background thread, so that a process that will
  * write images pays the load while it renders instead of before its first write; the process's
  * exit waits for it. Call it from one thread. Optional: the functions below load the module

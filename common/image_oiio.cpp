@@ -91,7 +91,7 @@ std::string s_create_temp(const char *path)
     static std::atomic<unsigned> counter{0};
     for (int attempt = 0; attempt < 100; attempt++) {
         char suffix[64];
-        std::snprintf(suffix, sizeof suffix, ".tmp.%ld.%u", (long)getpid(), counter++);
+        std::snprintf(suffix, sizeof suffix, IMAGE_TMP_TAG ".%ld.%u", (long)getpid(), counter++);
         std::string tmp = std::string(path) + suffix;
         int fd = open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
         if (fd >= 0) {

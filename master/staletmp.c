@@ -3,6 +3,8 @@
  * job's frames is read once; its candidates are matched against the frames' names. */
 #include "master/staletmp.h"
 
+#include "common/image.h"
+
 #include <dirent.h>
 #include <errno.h>
 #include <limits.h>
@@ -14,6 +16,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "common/image.h"
 #include "common/log.h"
 #include "common/xalloc.h"
 #include "master/cli.h"
@@ -38,7 +41,7 @@ static long long s_number_before(const char *begin, const char *end, long long m
 
 long staletmp_parse(const char *entry, size_t *namelen)
 {
-    static const char tag[] = ".tmp";
+    static const char tag[] = IMAGE_TMP_TAG;
     const char *end = entry + strlen(entry), *dot_n, *dot_pid;
     if (s_number_before(entry, end, UINT32_MAX, &dot_n) < 0) return 0;
     long long pid = s_number_before(entry, dot_n, INT_MAX, &dot_pid);
