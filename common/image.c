@@ -9,7 +9,6 @@
 #include <limits.h>
 #include <pthread.h>
 #include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
 
@@ -81,9 +80,7 @@ static void *s_preload_run(void *arg)
 static pthread_t s_preloader;
 static int s_preloading;
 
-/* At exit, the load finishes first: a process must not end while a thread is inside dlopen
- * (LeakSanitizer's exit-time scan crashed on that). */
-static void s_join_preloader(void)
+void image_preload_wait(void)
 {
     if (s_preloading) pthread_join(s_preloader, NULL);
     s_preloading = 0;
@@ -91,12 +88,34 @@ static void s_join_preloader(void)
 
 void image_preload(void)
 {
-    /* Once per process (a module already loaded makes the thread return at once); a failure
-     * to start only means loading on first use instead. */
+    /* Once until image_preload_wait (a module already loaded makes the thread return at once);
+     * a failure to start only means loading on first use instead. */
     if (s_preloading) return;
     if (pthread_create(&s_preloader, NULL, s_preload_run, NULL) != 0) return;
     s_preloading = 1;
-    if (atexit(s_join_preloader)) { /* exit then simply waits for the loader lock */ }
+}
+
+int image_check(char *err, size_t errlen)
+{
+    char dirs[2][PATH_MAX], path[PATH_MAX];
+    int nd = 0;
+    ssize_t n = readlink("/proc/self/exe", dirs[0], sizeof dirs[0] - 1);
+    char *slash = n > 0 ? (dirs[0][n] = '\0', strrchr(dirs[0], '/')) : NULL;
+    if (slash) {
+        *slash = '\0';
+        nd = 1;
+    }
+    if (STF_BUILD_BIN[0] && strlen(STF_BUILD_BIN) < sizeof dirs[1] &&
+        !(nd == 1 && strcmp(dirs[0], STF_BUILD_BIN) == 0))
+        strcpy(dirs[nd++], STF_BUILD_BIN);
+    for (int i = 0; i < nd; i++)
+        if ((size_t)snprintf(path, sizeof path, "%s/%s", dirs[i], IMAGE_MODULE_FILE) < sizeof path &&
+            access(path, R_OK) == 0)
+            return 0;
+    snprintf(err, errlen, "cannot load the OpenImageIO module: no readable %s in %s%s%s",
+             IMAGE_MODULE_FILE, nd > 0 ? dirs[0] : "the program's folder", nd > 1 ? " or " : "",
+             nd > 1 ? dirs[1] : "");
+    return -1;
 }
 
 int image_write(const char *path, int w, int h, const float *rgba, const image_meta_t *meta,

@@ -16,10 +16,17 @@ extern "C" {
 #define IMAGE_TMP_TAG ".tmp"
 
 /* Starts loading the OpenImageIO module in a background thread, so that a process that will
- * write images pays the load while it renders instead of before its first write; the process's
- * exit waits for it. Call it from one thread. Optional: the functions below load the module
- * themselves, waiting for a load in progress. */
+ * write images pays the load while it renders instead of before its first write. A caller that
+ * started it calls image_preload_wait before it returns towards exit: a process must not end
+ * while the module's constructors run. Call both from one thread. Optional: the functions below
+ * load the module themselves, waiting for a load in progress. */
 void image_preload(void);
+void image_preload_wait(void);
+
+/* 0 if the module file is where image.c looks for it (beside the program, or in the build
+ * tree's bin/), else -1 with "cannot load the OpenImageIO module: ..." in err. Cheap: it does
+ * not load the module, so a program can refuse a job before rendering a frame it cannot write. */
+int image_check(char *err, size_t errlen);
 
 /* Loads the OpenImageIO module now (or waits for a load in progress). Returns 0, or -1 with
  * "cannot load the OpenImageIO module: ..." in err. */

@@ -179,14 +179,17 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
 {
     double (*clk)(void) = o->clock ? o->clock : clock_now;
     int images = kind == CLI_OUT_IMAGE, rc = 0;
+    if (images && image_check(err, errlen)) return -1;
     if (images) image_preload();        /* OpenImageIO loads while the first frame renders */
     /* A crashed run's temporaries beside these frames (staletmp.h); a failure is not this job's. */
     char terr[1024];
     if (images && staletmp_clean(pattern, first, last, NULL, terr, sizeof terr) < 0)
         log_warn("%s", terr);
     s_farm farm;
-    if (images && s_farm_init(&farm, s, first, last, pattern, o->tile, o->threads, err, errlen))
+    if (images && s_farm_init(&farm, s, first, last, pattern, o->tile, o->threads, err, errlen)) {
+        image_preload_wait();
         return -1;
+    }
     anim_t *an = anim_new(s);
     pset_t ps;
     pset_init(&ps);
@@ -232,5 +235,6 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     pset_free(&ps);
     anim_free(an);
     if (images) s_farm_free(&farm);
+    if (images) image_preload_wait();
     return rc;
 }

@@ -1118,6 +1118,11 @@ int main(int argc, char **argv)
     }
     m.sched = sched_new((int)tile, (double)task_timeout);
     sched_set_keep_finished(m.sched, (size_t)keep_jobs);
+    /* A master that could not write a frame takes no job. */
+    if (image_check(m.err, sizeof m.err)) {
+        log_error("%s", m.err);
+        goto out;
+    }
     /* The state before the socket: a master that cannot have its file binds nothing. */
     if (!(m.store = store_open(state_path, m.err, sizeof m.err))) {
         log_error("%s", m.err);
@@ -1147,6 +1152,7 @@ int main(int argc, char **argv)
              bind_ep, tile, hb_ms, m.out_root);
     image_preload();                    /* OpenImageIO loads while the first frame renders */
     rc = s_run(&m, 4096);
+    image_preload_wait();
     if (rc == STF_EXIT_OK) log_info("stopping on signal; the state is in %s", state_path);
 out:
     http_stop(m.http);

@@ -111,15 +111,27 @@ static void test_tile_invariance(void **state)
 static void test_search_invariance(void **state)
 {
     (void)state;
-    static const struct { double fov, pos[3]; } cams[] = {
-        {40, {0, 2.2, 10}}, {150, {0, 2.2, 10}}, {100, {0.1, 2.6, 0.2}},
+    /* The last moves the whole scene a million units out, where float positions are 1/16
+     * apart and the searches' segment ends are rounded by as much. (Points that the rounding
+     * moves across a capsule's edge are rare in so small a frame; a targeted check with points
+     * placed at the edge found misses there until the candidates' slack grew with the
+     * coordinates' magnitude.) */
+    static const struct { double fov, pos[3], off; } cams[] = {
+        {40, {0, 2.2, 10}, 0}, {150, {0, 2.2, 10}, 0}, {100, {0.1, 2.6, 0.2}, 0},
+        {100, {0.1, 2.6, 0.2}, 1e6},
     };
     for (size_t c = 0; c < sizeof cams / sizeof cams[0]; c++) {
         for (int mode = 0; mode < 4; mode++) {
             scene_t s;
             s_small_scene(&s, 53, 41, 2);
             s.fov = cams[c].fov;
-            s.cam_pos = v3(cams[c].pos[0], cams[c].pos[1], cams[c].pos[2]);
+            vec3_t off = v3(cams[c].off, 0, cams[c].off);
+            s.cam_pos = v3_add(v3(cams[c].pos[0], cams[c].pos[1], cams[c].pos[2]), off);
+            s.cam_look = v3_add(s.cam_look, off);
+            s.emit_pos = v3_add(s.emit_pos, off);
+            s.light[0].pos = v3_add(s.light[0].pos, off);
+            s.teepee_base = v3_add(s.teepee_base, off);
+            s.sphere_center = v3_add(s.sphere_center, off);
             s.transmittance = mode & 1 ? SCENE_TRANS_CYLINDER : SCENE_TRANS_ANALYTIC;
             s.knn_cutoff = !(mode & 2);
             anim_t *an = anim_new(&s);

@@ -25,8 +25,14 @@ double gas_eq4_density(const float *d2, int n, int nk, double k2)
     /* Each term in [0, 1] becomes an integer multiple of 2^-56 (rounded down; at most 64 terms
      * cannot overflow), so that the sum does not depend on the order of the neighbours, which
      * each search finds in its own order. */
+    _Static_assert(GAS_MAX_K <= 64, "2^56 x 64 terms must fit in 64 bits");
+    if (n > GAS_MAX_K) return NAN;
     uint64_t sum = 0;
-    for (int i = 0; i < n; i++) sum += (uint64_t)(exp(-k2 * (double)d2[i]) * 0x1p56);
+    for (int i = 0; i < n; i++) {
+        double e = exp(-k2 * (double)d2[i]);
+        if (!(e >= 0.0 && e <= 1.0)) return NAN;    /* a NaN or negative squared distance */
+        sum += (uint64_t)(e * 0x1p56);
+    }
     return sqrt(k2 / M_PI) * ((double)sum * 0x1p-56) / nk;
 }
 
@@ -46,9 +52,10 @@ int gas_time_sample(double u, double dt, int H, double *age_out)
      * so a zero dt cannot divide 0 by 0. */
     double steps = expm1(u * log1p((double)H));
     if (age_out) *age_out = dt * steps;
-    /* The step is floor(steps), found against gas_time_bounds' values (the same expression,
-     * so the same bits) so that it is the renderer's gas_time_step exactly:
-     * (H + 1)^u >= j + 1 when u >= ln(j + 1) / ln(H + 1). */
+    /* The step is found against gas_time_bounds' values (the same expression, so the same
+     * bits), so that it is the renderer's gas_time_step exactly: mathematically floor(steps),
+     * as (H + 1)^u >= j + 1 when u >= ln(j + 1) / ln(H + 1); within an ulp or so of a bound the
+     * rounded steps may still read as the step below. */
     double L = log1p((double)H);
     int j = 0;
     while (j + 1 < H && u >= log1p((double)(j + 1)) / L) j++;

@@ -58,6 +58,7 @@ struct render_frame {
     int frame;
     int has_gas, analytic, light_cache, knn_cutoff;
     size_t scan_max;            /* steps of at most this many points are scanned (SCAN_MAX) */
+    double cand_slack;          /* 4 x 2^-24 x the largest |coordinate| of the eye and the gas */
     int blocks;                 /* scanned eye searches go through the block's candidates */
     int nlights;                /* the lights that are on, first nlights of lights */
     scene_light_t lights[SCENE_MAX_LIGHTS];
@@ -96,10 +97,12 @@ typedef struct {
     /* The pixel block's eye candidates (s_block_candidates): per scanned step, the points
      * that can lie within search_r of any eye ray of the block, in step order, packed for
      * the block scans; cvalid[j] once built for the current block. */
-    float *cx, *cy, *cz;        /* nsteps x (cap + BLOCK) */
+    float *cx, *cy, *cz;        /* nsteps x ccap */
     uint32_t *cpos;             /* their positions in the step arrays */
     size_t cn[PSET_MAX_STEPS];
     int cvalid[PSET_MAX_STEPS];
+    size_t ccap;                /* room per step: the largest scanned step + BLOCK */
+    double cslack;              /* the candidates' slack for coordinates far from the origin */
     vec3_t bdir;                /* the block's central eye direction */
     double bsin;                /* the sine of the widest angle from bdir to a ray of the block */
 } scratch_t;
@@ -247,20 +250,22 @@ static size_t s_cylinder_count(const render_frame_t *rf, int j, const float a[3]
  *   dist(p, eye + [0, inf) bdir) <= r + (|p - eye| + r) bsin + slack,
  * a superset of the points within r of any eye ray whose direction is within the block's angle
  * of bdir (the nearest point q of such a ray to p is at most |p - eye| + r from the eye, and
- * q is within that distance x bsin of the central ray). slack covers the float rounding of the
- * searches' own arithmetic. */
+ * q is within that distance x bsin of the central ray). The slack covers the float rounding of
+ * the searches' own arithmetic: a part that grows with the distance from the eye, and cslack,
+ * which grows with the coordinates' magnitude (the segment's ends are rounded to float, off by
+ * up to 2^-24 of the largest coordinate per axis). */
 #define CAND_SLACK 1e-3
 static void s_block_candidates(const render_frame_t *rf, scratch_t *sc, int j, double r)
 {
     const s_step *st = &rf->step[j];
     const vec3_t e = rf->cam.eye, c = sc->bdir;
-    size_t base = (size_t)j * (sc->cap + BLOCK), m = 0;
+    size_t base = (size_t)j * sc->ccap, m = 0;
     for (size_t i = 0; i < st->n; i++) {
         size_t p = st->off + i;
         vec3_t w = v3(rf->px[p] - e.x, rf->py[p] - e.y, rf->pz[p] - e.z);
         double ww = v3_dot(w, w), along = v3_dot(w, c), wl = sqrt(ww);
         double perp2 = along > 0 ? ww - along * along : ww;
-        double lim = r + (wl + r) * sc->bsin + CAND_SLACK * (1.0 + wl);
+        double lim = r + (wl + r) * sc->bsin + CAND_SLACK * (1.0 + wl) + sc->cslack;
         if (perp2 <= lim * lim) {
             sc->cx[base + m] = rf->px[p];
             sc->cy[base + m] = rf->py[p];
@@ -280,7 +285,7 @@ static size_t s_eye_list(const render_frame_t *rf, scratch_t *sc, int j, const f
 {
     if (rf->step[j].n > rf->scan_max || !rf->blocks) return s_seg_list(rf, j, a, b, r, 0, out, sc->fs, sc->fd);
     if (!sc->cvalid[j]) s_block_candidates(rf, sc, j, r);
-    size_t base = (size_t)j * (sc->cap + BLOCK), n = 0, m = sc->cn[j];
+    size_t base = (size_t)j * sc->ccap, n = 0, m = sc->cn[j];
     float r2 = r * r, dir[3], len;
     kdtree_segment_setup(a, b, dir, &len);
     s_seg_scan(sc->cx + base, sc->cy + base, sc->cz + base, m, a, dir, len, sc->fs, sc->fd);
@@ -869,6 +874,8 @@ static void s_gas_screen_rect(render_frame_t *rf)
     rf->gy1 = cy1 < 0 ? 0 : cy1 > s->height ? s->height : (int)cy1;
 }
 
+/* A point's place in s_gather_steps' order: its step, then its squared distance from the eye,
+ * then its index. */
 typedef struct {
     uint32_t step, i;
     double d2;
@@ -1036,6 +1043,9 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
             rf->ghi[a] = hi[a] + rf->search_r;
         }
         s_gas_screen_rect(rf);
+        double mag = fmax(fabs(rf->cam.eye.x), fmax(fabs(rf->cam.eye.y), fabs(rf->cam.eye.z)));
+        for (int a = 0; a < 3; a++) mag = fmax(mag, fmax(fabs(rf->glo[a]), fabs(rf->ghi[a])));
+        rf->cand_slack = 4 * 0x1p-24 * mag;
         if (rf->light_cache) s_alloc_light_cache(rf);
     } else {
         rf->light_cache = 0;
@@ -1110,7 +1120,13 @@ int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *r
         sc.fd = xmalloc((sc.cap + BLOCK) * sizeof *sc.fd);
         sc.hid = xmalloc(sc.cap * sizeof *sc.hid);
         sc.fkey = xmalloc((sc.cap + BLOCK) * sizeof *sc.fkey);
-        size_t cn = (size_t)rf->nsteps * (sc.cap + BLOCK);
+        /* Candidates are built only for scanned steps. */
+        size_t scanned = 0;
+        for (int j = 0; j < rf->nsteps; j++)
+            if (rf->step[j].n <= rf->scan_max && rf->step[j].n > scanned) scanned = rf->step[j].n;
+        sc.ccap = scanned + BLOCK;
+        sc.cslack = rf->cand_slack;
+        size_t cn = (size_t)rf->nsteps * sc.ccap;
         sc.cx = xcalloc(cn, sizeof *sc.cx);
         sc.cy = xcalloc(cn, sizeof *sc.cy);
         sc.cz = xcalloc(cn, sizeof *sc.cz);
