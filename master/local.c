@@ -180,16 +180,17 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     double (*clk)(void) = o->clock ? o->clock : clock_now;
     int images = kind == CLI_OUT_IMAGE, rc = 0;
     if (images && image_check(err, errlen)) return -1;
-    if (images) image_preload();        /* OpenImageIO loads while the first frame renders */
     /* A crashed run's temporaries beside these frames (staletmp.h); a failure is not this job's. */
     char terr[1024];
     if (images && staletmp_clean(pattern, first, last, NULL, terr, sizeof terr) < 0)
         log_warn("%s", terr);
     s_farm farm;
-    if (images && s_farm_init(&farm, s, first, last, pattern, o->tile, o->threads, err, errlen)) {
-        image_preload_wait();
+    if (images && s_farm_init(&farm, s, first, last, pattern, o->tile, o->threads, err, errlen))
         return -1;
-    }
+    /* OpenImageIO loads while the first frame renders. Only now: the load holds the dynamic
+     * loader's lock for a quarter of a second, and starting a thread needs that lock (for its
+     * TLS), so the render threads are started first. */
+    if (images) image_preload();
     anim_t *an = anim_new(s);
     pset_t ps;
     pset_init(&ps);
