@@ -196,6 +196,25 @@ static void s_seg_scan(const float *restrict x, const float *restrict y, const f
     }
 }
 
+/* The hits among points [0, n) of x, y, z (scanned by s_seg_scan into fs, fd): within r2 of
+ * the segment a + [0, len] dir, and with cylinder only those projecting onto [0, len]. A hit's
+ * idx is pos[i], or first + i when pos is NULL. Branch-free: each entry is written either way
+ * and kept when it is a hit, so out needs room for n. */
+static size_t s_scan_hits(const float *x, const float *y, const float *z, const uint32_t *pos,
+                          uint32_t first, size_t n, const float a[3], const float dir[3], float len,
+                          float r2, int cylinder, kdtree_hit_t *out, float *fs, float *fd)
+{
+    s_seg_scan(x, y, z, n, a, dir, len, fs, fd);
+    size_t m = 0;
+    for (size_t i = 0; i < n; i++) {
+        out[m].idx = pos ? pos[i] : first + (uint32_t)i;
+        out[m].s = fs[i];
+        out[m].d2 = fd[i];
+        m += (fd[i] <= r2) & ((cylinder == 0) | ((fs[i] >= 0.0f) & (fs[i] <= len)));
+    }
+    return m;
+}
+
 /* The points of step j within r of the segment a-b (a capsule), with idx their position in the
  * step arrays; cylinder keeps only those projecting onto [0, |b - a|]. A scan of the step or
  * the kd-tree, whichever is cheaper; both compute kdtree_seg_dist2's values and keep
@@ -205,22 +224,13 @@ static size_t s_seg_list(const render_frame_t *rf, int j, const float a[3], cons
                          int cylinder, kdtree_hit_t *out, float *fs, float *fd)
 {
     const s_step *st = &rf->step[j];
-    float r2 = r * r, dir[3], len;
-    size_t n = 0;
+    float dir[3], len;
     kdtree_segment_setup(a, b, dir, &len);
-    if (st->n <= rf->scan_max) {
-        s_seg_scan(rf->px + st->off, rf->py + st->off, rf->pz + st->off, st->n, a, dir, len, fs, fd);
-        for (size_t i = 0; i < st->n; i++) {
-            /* Branch-free: the entry is written either way and kept when it is a hit. */
-            out[n].idx = (uint32_t)(st->off + i);
-            out[n].s = fs[i];
-            out[n].d2 = fd[i];
-            n += (fd[i] <= r2) & ((cylinder == 0) | ((fs[i] >= 0.0f) & (fs[i] <= len)));
-        }
-        return n;
-    }
+    if (st->n <= rf->scan_max)
+        return s_scan_hits(rf->px + st->off, rf->py + st->off, rf->pz + st->off, NULL,
+                           (uint32_t)st->off, st->n, a, dir, len, r * r, cylinder, out, fs, fd);
     float tq = rf->ps->step_t[j];
-    n = kdtree_capsule_list(rf->kd, a, b, r, tq, tq, out, rf->max_step_n);
+    size_t n = kdtree_capsule_list(rf->kd, a, b, r, tq, tq, out, rf->max_step_n);
     size_t m = 0;
     for (size_t i = 0; i < n; i++) {
         if (cylinder && (out[i].s < 0.0f || out[i].s > len)) continue;
@@ -285,18 +295,11 @@ static size_t s_eye_list(const render_frame_t *rf, scratch_t *sc, int j, const f
 {
     if (rf->step[j].n > rf->scan_max || !rf->blocks) return s_seg_list(rf, j, a, b, r, 0, out, sc->fs, sc->fd);
     if (!sc->cvalid[j]) s_block_candidates(rf, sc, j, r);
-    size_t base = (size_t)j * sc->ccap, n = 0, m = sc->cn[j];
-    float r2 = r * r, dir[3], len;
+    size_t base = (size_t)j * sc->ccap;
+    float dir[3], len;
     kdtree_segment_setup(a, b, dir, &len);
-    s_seg_scan(sc->cx + base, sc->cy + base, sc->cz + base, m, a, dir, len, sc->fs, sc->fd);
-    for (size_t i = 0; i < m; i++) {
-        /* Branch-free: the entry is written either way and kept when it is a hit. */
-        out[n].idx = sc->cpos[base + i];
-        out[n].s = sc->fs[i];
-        out[n].d2 = sc->fd[i];
-        n += sc->fd[i] <= r2;
-    }
-    return n;
+    return s_scan_hits(sc->cx + base, sc->cy + base, sc->cz + base, sc->cpos + base, 0, sc->cn[j], a,
+                       dir, len, r * r, 0, out, sc->fs, sc->fd);
 }
 
 /* The analytic kernel integral of one hit over [s0, s1] of a segment of length len. The search
