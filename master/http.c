@@ -369,6 +369,21 @@ static enum MHD_Result s_handler(void *cls, struct MHD_Connection *c, const char
 
 /* ---- start and stop ---- */
 
+/* Decodes %HH as libmicrohttpd does, except that a decoded NUL empties the whole string: the
+ * routes are compared as C strings, which would stop at it and take "/dash.js%00.png" for
+ * "/dash.js". An emptied path matches nothing (404), an emptied argument is malformed (400). */
+static size_t s_unescape(void *cls, struct MHD_Connection *c, char *s)
+{
+    (void)cls;
+    (void)c;
+    size_t n = MHD_http_unescape(s);
+    if (memchr(s, 0, n)) {
+        s[0] = 0;
+        return 0;
+    }
+    return n;
+}
+
 static int s_read_token(const char *path, char *token, char *err, size_t errlen)
 {
     struct stat st;
@@ -474,6 +489,7 @@ http_t *http_start(const char *bind, const char *token_file, int *bad_usage, cha
                                  MHD_OPTION_SOCK_ADDR, ai->ai_addr,
                                  MHD_OPTION_CONNECTION_LIMIT, (unsigned)S_MAX_CONNECTIONS,
                                  MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)S_CONNECTION_TIMEOUT,
+                                 MHD_OPTION_UNESCAPE_CALLBACK, s_unescape, NULL,
                                  MHD_OPTION_END);
     int e = errno;
     pthread_sigmask(SIG_SETMASK, &old, NULL);

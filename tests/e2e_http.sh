@@ -134,7 +134,24 @@ for path in /../../../../etc/passwd /%2e%2e/%2e%2e/etc/passwd /dash.js/../../../
   c=$(code --path-as-is "$url$path")
   check "GET $path is 404 and no file" "404 0" "$c $(grep -c 'root:' "$tmp/body")"
 done
+# A %00 must not cut a path short: C string compares would take /dash.js%00.png for /dash.js.
+for path in /dash.js%00.png /%00/../etc/passwd /api/jobs/1%00 /index.html%00/../../etc/passwd; do
+  check "GET $path is 404" 404 "$(code --path-as-is "$url$path")"
+done
+check "GET /api/jobs/1/log?after=%00 is 400" 400 "$(code "$url/api/jobs/1/log?after=%00")"
+# Escapes that decode to an asset's own name are that asset.
+check "GET /dash%2ejs is the script" "200 1" "$(code "$url/dash%2ejs") $(grep -c 'master/dash/dash.js' "$tmp/body")"
+long=$(head -c 100000 /dev/zero | tr '\0' a)
+c=$(code --path-as-is "$url/$long")
+check "a 100 KB path is refused (414 or 404)" 1 "$([ "$c" = 414 ] || [ "$c" = 404 ]; echo $((1 - $?)))"
+c=$(code --path-as-is "$url/api/jobs/1$(printf '/..%.0s' $(seq 3000))/etc/passwd")
+check "3000 /.. after a job is 404" 404 "$c"
+for m in PUT PATCH OPTIONS TRACE CONNECT PROPFIND; do
+  check "$m / is 405" 405 "$(code -X $m "$url/")"
+done
+check "HEAD /api/jobs/1 is 200 with no body" "200 0" "$(code -I "$url/api/jobs/1") $(grep -c '"id"' "$tmp/body")"
 check "GET / is the page" "200 1" "$(code "$url/") $(grep -c '<title>spacetime-farm</title>' "$tmp/body")"
+check "and the master still serves after all that" "$(stf status 1 --json)" "$(curl -s "$url/api/jobs/1")"
 
 # --- tokens ----------------------------------------------------------------------------------------
 "$BIN/stf-master" --bind "ipc://$tmp/n1.sock" --state :memory: --http 0.0.0.0:0 >"$tmp/n1.log" 2>&1
