@@ -20,6 +20,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/ioctl.h>
 #include <time.h>
 #include <unistd.h>
 #include <zmq.h>
@@ -636,6 +637,13 @@ static void s_progress_clear(s_progress *p)
     p->width = 0;
 }
 
+/* The terminal's width in columns, or 0 when it is unknown. */
+static int s_term_columns(void)
+{
+    struct winsize ws;
+    return ioctl(2, TIOCGWINSZ, &ws) == 0 ? ws.ws_col : 0;
+}
+
 static void s_progress_show(s_progress *p, const proto_job_info_t *j)
 {
     if (!p->on) return;
@@ -657,11 +665,20 @@ static void s_progress_show(s_progress *p, const proto_job_info_t *j)
     int n = snprintf(line, sizeof line, "job %llu %s: %u/%u frames, frame %d %u/%u tiles, %s tiles/s, ETA %s",
                      (unsigned long long)j->id, proto_job_state_name(j->state), j->frames_done,
                      j->frames_total, j->frame, j->tiles_done, j->tiles_total, rate, eta);
+    /* A line as wide as the terminal wraps, and the carriage return then redraws only its last
+     * row: narrower terminals get the short form, cut to fit if even that is too wide. */
+    int cols = s_term_columns();
+    if (cols > 0 && n >= cols)
+        n = snprintf(line, sizeof line, "job %llu: %u/%u frames, %s tiles/s, ETA %s",
+                     (unsigned long long)j->id, j->frames_done, j->frames_total, rate, eta);
     if (n < 0) return;
     if (n > (int)sizeof line - 1) n = (int)sizeof line - 1;
-    fprintf(stderr, "\r%s%*s", line, p->width > n ? p->width - n : 0, "");
+    if (cols > 1 && n > cols - 1) n = cols - 1;
+    int pad = p->width > n ? p->width - n : 0;
+    if (cols > 1 && n + pad > cols - 1) pad = cols - 1 - n;
+    fprintf(stderr, "\r%.*s%*s", n, line, pad, "");
     fflush(stderr);
-    p->width = n > p->width ? n : p->width;
+    p->width = n + pad;
 }
 
 /* Polls job until it ends. per_req bounds each reply; total > 0 bounds the whole wait.

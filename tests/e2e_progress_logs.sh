@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # tests/e2e_progress_logs.sh: what a user watches on a real farm (master + worker on ipc://):
 # stf wait and stf submit --wait draw one progress line in place on a terminal (a pty from
-# python3's pty module) and write no carriage return when their output is a pipe; stf logs (and
-# --follow, and --json) prints the job's events with their times. Every wait is bounded; every
-# process started here is killed on exit.
+# python3's pty module; on a narrow one it must fit in a row) and write no carriage return when
+# their output is a pipe; stf logs (and --follow, and --json) prints the job's events with their
+# times. Every wait is bounded; every process started here is killed on exit.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
@@ -25,15 +25,18 @@ pids+=("$!")
 # faster): several polls see the job running.
 SLOW=(--set image.width=96 --set image.height=72 --set render.spp=160)
 
-# ontty OUT CMD...: runs CMD with stdin, stdout and stderr on a new pty; its bytes go to OUT and
-# its exit status is ours.
+# ontty OUT CMD...: runs CMD with stdin, stdout and stderr on a new pty (COLS=N columns wide,
+# else of unknown size); its bytes go to OUT and its exit status is ours.
 ontty() {
   local out=$1; shift
-  python3 - "$out" "$@" <<'EOF'
-import os, pty, sys
+  COLS=${COLS:-0} python3 - "$out" "$@" <<'EOF'
+import fcntl, os, pty, struct, sys, termios
 out, argv = sys.argv[1], sys.argv[2:]
 pid, fd = pty.fork()
 if pid == 0:
+    cols = int(os.environ.pop("COLS"))
+    if cols:
+        fcntl.ioctl(0, termios.TIOCSWINSZ, struct.pack("HHHH", 24, cols, 0, 0))
     os.execvp(argv[0], argv)
 data = b""
 while True:
@@ -72,10 +75,28 @@ ontty "$tmp/wait.tty" "$BIN/stf" wait "$job" --master "$ep"
 check "stf wait on a pty exits 0" 0 $?
 progress_ok "$tmp/wait.tty"
 check "stf wait on a pty redraws a progress line" 0 $?
+# A narrow terminal: a line as wide as it would wrap, and each redraw would leave a row behind.
+# At 50 columns the short form (frames, tiles/s, ETA); at 20 that cut to 19 columns.
+job=$(stf submit --frames 1-6 --out "$tmp/n_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
+COLS=50 ontty "$tmp/narrow.tty" "$BIN/stf" wait "$job" --master "$ep"
+check "stf wait on a 50-column pty exits 0" 0 $?
+python3 - "$tmp/narrow.tty" <<'EOF'
+import re, sys
+d = open(sys.argv[1], "rb").read().decode().replace("\r\n", "\n")
+segs = [s for l in d.split("\n") for s in l.split("\r")]
+short = [s for s in segs if re.fullmatch(r"job \d+: \d+/6 frames, [0-9.-]+ tiles/s, ETA \d+:\d\d:\d\d *", s)]
+assert len(short) >= 2 and max(len(s) for s in segs) <= 49, (len(short), max(len(s) for s in segs), segs[:4])
+EOF
+check "a 50-column pty: the short form (frames, tiles/s, ETA), no row over 49 columns" 0 $?
+job=$(stf submit --frames 1-6 --out "$tmp/m_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
+COLS=20 ontty "$tmp/tiny.tty" "$BIN/stf" wait "$job" --master "$ep"
+check "a 20-column pty: no row over 19 columns, and the end is printed" "19 state=done" \
+  "$(python3 -c 'import sys; d = open(sys.argv[1], "rb").read().decode().replace("\r\n", "\n")
+print(max(len(s) for l in d.split("\n") for s in l.split("\r")), d.rstrip("\n").split("\r")[-1])' "$tmp/tiny.tty")"
 stf submit --frames 1-6 --out "$tmp/c_%04d.png" "${SLOW[@]}" --wait >"$tmp/submit.out" 2>"$tmp/submit.err"
 check "submit --wait into files exits 0" 0 $?
 check "and writes no carriage return to stdout or stderr" 0 "$(cat "$tmp/submit.out" "$tmp/submit.err" | tr -cd '\r' | wc -c)"
-check "stdout holds the job and its end" "job=3 state=done" "$(echo $(cat "$tmp/submit.out"))"
+check "stdout holds the job and its end" "job=5 state=done" "$(echo $(cat "$tmp/submit.out"))"
 job=$(stf submit --frames 1-6 --out "$tmp/d_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
 stf wait "$job" 2>&1 | cat >"$tmp/wait.pipe"
 check "stf wait into a pipe writes no carriage return" "0 state=done" \
