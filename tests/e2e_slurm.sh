@@ -48,15 +48,18 @@ dd if=/dev/urandom of="$mdir/munge.key" bs=1024 count=1 status=none
 chown munge: "$mdir/munge.key"
 chmod 0400 "$mdir/munge.key"
 msock=$mdir/munge.socket
-# --force: /tmp above is world-writable (sticky), which munged otherwise refuses.
-runuser -u munge -- munged --force --foreground --socket="$msock" --key-file="$mdir/munge.key" \
+# --force: /tmp above is world-writable (sticky), which munged otherwise refuses. setpriv execs
+# munged itself (runuser would stay as its parent), so the pid stopped and checked is munged's.
+setpriv --reuid=munge --regid=munge --init-groups -- munged --force --foreground --socket="$msock" --key-file="$mdir/munge.key" \
   --pid-file="$mdir/munged.pid" --log-file="$mdir/munged.log" --seed-file="$mdir/munged.seed" \
   >"$tmp/munged.out" 2>&1 &
+munged_pid=$!
 daemons+=("$!")
 pids+=("$!")
 wait_for 10 test -S "$msock" || skip "munged did not start: $(tail -n 3 "$tmp/munged.out" "$mdir/munged.log" 2>/dev/null | tr '\n' ' ')"
 echo hi | munge --socket="$msock" 2>/dev/null | unmunge --socket="$msock" >/dev/null 2>&1 ||
   skip "munge cannot encode and decode a credential on $msock"
+check "munged is the process this test stops" "$munged_pid" "$(cat "$mdir/munged.pid" 2>/dev/null)"
 
 # --- slurm.conf ------------------------------------------------------------------------------------
 sdir=$tmp/slurm
@@ -103,6 +106,7 @@ slurmctld -D -i -f "$conf" >"$tmp/slurmctld.out" 2>&1 &
 daemons+=("$!")
 pids+=("$!")
 slurmd -D -N stfnode -f "$conf" >"$tmp/slurmd.out" 2>&1 &
+slurmd_pid=$!
 daemons+=("$!")
 pids+=("$!")
 node_up() { scontrol show node stfnode 2>/dev/null | grep -Eq 'State=(IDLE|MIXED|ALLOCATED)'; }
@@ -131,6 +135,14 @@ check "they are named HOST-TASK, as workers.sbatch names them" "$(seq -f "$host-
   "$(stf workers | sed -n 's/^name=//p' | sort | tr '\n' ' ')"
 check "squeue shows the batch job running" R "$(squeue -h -j "$slurm_job" -o %t 2>/dev/null)"
 check "the worker runs a thread per CPU of its allocation" "$cpus" "$(stf workers | sed -n 's/^cores=//p')"
+# What the batch job runs, to check at the end that none of it is left: the workers (found by
+# their endpoint), the batch script (slurmd's copy in our spool folder) and the slurmstepd
+# parents of both (they detach from slurmd, so only their children lead to them).
+workers=$(pgrep -f -- "stf-worker --connect $ep" | tr '\n' ' ')
+script=$(pgrep -f -- "$sdir/spool/" | tr '\n' ' ')
+steps=$(for p in $workers $script; do ps -o ppid= -p "$p"; done | tr -d ' ' | sort -u | tr '\n' ' ')
+check "the batch job runs $ntasks worker(s) and its script, each under a slurmstepd" \
+  "$ntasks 1 slurmstepd" "$(echo $workers | wc -w) $(echo $script | wc -w) $(for p in $steps; do ps -o comm= -p "$p"; done | sort -u | tr '\n' ' ' | sed 's/ $//')"
 
 SMALL=(--set image.width=96 --set image.height=72 --set render.spp=4 --set image.exr_half=0)
 out=$(stf submit --frames 10-13 --out "$tmp/farm_%04d.exr" "${SMALL[@]}" --wait --timeout 30)
@@ -155,6 +167,9 @@ stop_slurm
 daemons_left=0
 for p in "${daemons[@]}"; do exited "$p" || daemons_left=$((daemons_left + 1)); done
 check "munged, slurmctld and slurmd stopped" 0 "$daemons_left"
+left_over=0
+for p in $steps $workers; do exited "$p" || left_over=$((left_over + 1)); done
+check "no slurmstepd or worker of the batch job is left" 0 "$left_over"
 daemons=()
 
 [ $fail = 0 ] && echo "e2e_slurm: all passed" || {
