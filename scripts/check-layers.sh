@@ -3,9 +3,13 @@
 # include that does not name its folder or that points up a layer, and on a program that links
 # a symbol from a layer it must not (make check-layers passes LIBS, PROGS and BIN).
 #   LIBS="common=build/release/libcommon.a ..."   PROGS="stf-worker=worker+protocol+common ..."
+# A program must not link a layer its PROGS entry leaves out, nor, whatever the Makefile's
+# LAYERS_x say, a layer FORBIDDEN names for it: a worker runs no dynamics and a master traces
+# no ray, so that a LAYERS_x edit that makes such a link build still fails here.
 set -u
 cd "$(dirname "$0")/.."
 LAYERS="common protocol worker master"
+FORBIDDEN="stf-worker=master stf-master=worker"
 rank() { local i=0; for l in $LAYERS; do [ "$l" = "$1" ] && { echo $i; return; }; i=$((i+1)); done; echo -1; }
 bad=0
 
@@ -40,11 +44,20 @@ for kv in ${LIBS:?LIBS not set}; do
 done
 for kv in ${PROGS:?PROGS not set}; do
   prog=${kv%%=*}; allowed=" ${kv#*=} "; allowed=${allowed//+/ }
+  forbidden=" "
+  for f in $FORBIDDEN; do [ "${f%%=*}" = "$prog" ] && forbidden="$forbidden${f#*=} "; done
   bin="${BIN:-bin}/$prog"
   [ -x "$bin" ] || { echo "check-layers: $bin missing"; exit 1; }
   nm --defined-only "$bin" | awk 'NF==3 {print $3}' | sort -u > "$tmp/prog"
   for layer in $LAYERS; do
-    case "$allowed" in *" $layer "*) continue;; esac
+    case "$forbidden" in
+      *" $layer "*)
+        case "$allowed" in *" $layer "*)
+          echo "check-layers: LAYERS_$prog lists the $layer layer, which $prog must never link"
+          bad=1;;
+        esac;;
+      *) case "$allowed" in *" $layer "*) continue;; esac;;
+    esac
     hits=$(comm -12 "$tmp/prog" "$tmp/$layer")
     if [ -n "$hits" ]; then
       echo "check-layers: $bin links the $layer layer, which it must not: $(echo $hits | cut -c1-200)"
