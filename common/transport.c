@@ -266,17 +266,17 @@ void *transport_monitor_open(void *ctx, void *sock, char *err, size_t errlen)
                  ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL | ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL |
                  ZMQ_EVENT_HANDSHAKE_FAILED_AUTH;
     if (zmq_socket_monitor(sock, ep, events)) {
-        snprintf(err, errlen, "zmq_socket_monitor: %s", zmq_strerror(errno));
+        snprintf(err, errlen, "zmq_socket_monitor: %s", zmq_strerror(zmq_errno()));
         return NULL;
     }
     void *mon = zmq_socket(ctx, ZMQ_PAIR);
     if (!mon) {
-        snprintf(err, errlen, "zmq_socket(PAIR): %s", zmq_strerror(errno));
+        snprintf(err, errlen, "zmq_socket(PAIR): %s", zmq_strerror(zmq_errno()));
         goto fail;
     }
     int zero = 0;
     if (zmq_setsockopt(mon, ZMQ_LINGER, &zero, sizeof zero) || zmq_connect(mon, ep)) {
-        snprintf(err, errlen, "monitor connect %s: %s", ep, zmq_strerror(errno));
+        snprintf(err, errlen, "monitor connect %s: %s", ep, zmq_strerror(zmq_errno()));
         goto fail;
     }
     return mon;
@@ -286,12 +286,16 @@ fail:
     return NULL;
 }
 
-int transport_monitor_read(void *mon, transport_event_t *ev)
+int transport_monitor_read(void *mon, transport_event_t *ev, char *err, size_t errlen)
 {
     /* Two frames: u16 event and u32 value (host order), then the endpoint. */
     unsigned char head[6];
     int n = zmq_recv(mon, head, sizeof head, ZMQ_DONTWAIT);
-    if (n < 0) return errno == EAGAIN || errno == EINTR ? 0 : -1;
+    if (n < 0) {
+        if (zmq_errno() == EAGAIN || zmq_errno() == EINTR) return 0;
+        snprintf(err, errlen, "socket monitor: %s", zmq_strerror(zmq_errno()));
+        return -1;
+    }
     uint16_t e;
     uint32_t v;
     memcpy(&e, head, 2);

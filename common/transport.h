@@ -98,8 +98,9 @@ typedef struct {
  * the PAIR socket to poll for events, or NULL with a message. */
 void *transport_monitor_open(void *ctx, void *sock, char *err, size_t errlen);
 
-/* Reads one event without blocking. Returns 1 (*ev filled), 0 (none waiting) or -1. */
-int transport_monitor_read(void *mon, transport_event_t *ev);
+/* Reads one event without blocking. Returns 1 (*ev filled), 0 (none waiting) or -1 with a
+ * message. */
+int transport_monitor_read(void *mon, transport_event_t *ev, char *err, size_t errlen);
 
 /* Stops monitoring sock and closes *mon (NULL-safe; clears it). Call before closing sock. */
 void transport_monitor_close(void *sock, void **mon);

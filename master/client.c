@@ -396,8 +396,12 @@ static int s_request(s_conn *c, const proto_buf_t *req, double timeout, proto_bu
         int n = transport_poll(it, c->mon ? 2 : 1, (long)ceil(left * 1000.0), err, errlen);
         if (n < 0) goto failed;
         transport_event_t ev;
-        while (c->mon && (it[1].revents & ZMQ_POLLIN) && transport_monitor_read(c->mon, &ev) == 1)
+        char merr[256];
+        int mr = 0;
+        while (c->mon && (it[1].revents & ZMQ_POLLIN) &&
+               (mr = transport_monitor_read(c->mon, &ev, merr, sizeof merr)) == 1)
             if (auth_watch_event(&c->watch, ev.event, ev.value, err, errlen)) goto failed;
+        if (mr < 0) log_warn("%s", merr);
         if (n > 0 && (it[0].revents & ZMQ_POLLIN)) break;
     }
     zmq_msg_t msg;

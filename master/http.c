@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include "common/image.h"
+#include "common/log.h"
 #include "common/xalloc.h"
 
 /* The page's files, compiled in by the Makefile (xxd -i master/dash/...). */
@@ -157,8 +158,11 @@ static int s_ask(http_t *h, http_query_t *q)
     }
     p.next = h->queue;
     h->queue = &p;
-    /* A full pipe already holds a wake-up. */
-    if (write(h->pipefd[1], &c, 1) < 0 && errno != EAGAIN) {}
+    /* A full pipe already holds a wake-up, so EAGAIN is fine; any other failure costs only
+     * latency (the main loop also serves queries on every turn, at least twice a heartbeat
+     * interval), but is a bug worth a line. */
+    if (write(h->pipefd[1], &c, 1) < 0 && errno != EAGAIN)
+        log_error("http: wake-up pipe: %s", strerror(errno));
     while (!p.done && !h->quit) pthread_cond_wait(&h->cv, &h->mu);
     if (!p.done) {
         /* Stopping: take it out of the queue if the main loop never saw it. */

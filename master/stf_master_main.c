@@ -651,8 +651,9 @@ static void s_on_refused(s_master *m, const transport_peer_t *peer, zmq_msg_t *m
 static void s_monitor_drain(s_master *m)
 {
     transport_event_t ev;
-    int r;
-    while (m->mon && (r = transport_monitor_read(m->mon, &ev)) == 1) {
+    char err[256];
+    int r = 0;
+    while (m->mon && (r = transport_monitor_read(m->mon, &ev, err, sizeof err)) == 1) {
         int failed = ev.event == ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL ||
                      ev.event == ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL ||
                      ev.event == ZMQ_EVENT_HANDSHAKE_FAILED_AUTH;
@@ -688,6 +689,7 @@ static void s_monitor_drain(s_master *m)
         log_warn("authentication failed for a worker or client on %s: %s (event 0x%x, 0x%x; "
                  "logged once a minute)", ev.address, why, (unsigned)ev.event, ev.value);
     }
+    if (r < 0) log_warn("%s", err);
 }
 
 /* One message from the ROUTER. Nothing here trusts the payload: every decoder checks it, and

@@ -361,12 +361,15 @@ static int s_session(s_conn *c)
         }
         if (n == 0) continue;
         transport_event_t ev;
-        while (c->mon && (items[2].revents & ZMQ_POLLIN) && transport_monitor_read(c->mon, &ev) == 1)
+        int mr = 0;
+        while (c->mon && (items[2].revents & ZMQ_POLLIN) &&
+               (mr = transport_monitor_read(c->mon, &ev, err, sizeof err)) == 1)
             if (auth_watch_event(&c->watch, ev.event, ev.value, err, sizeof err)) {
                 /* A key or mechanism mismatch does not fix itself: say so once, and stop. */
                 log_error("%s", err);
                 return S_OUT_FAIL;
             }
+        if (mr < 0) log_warn("%s", err);
         if ((items[1].revents & ZMQ_POLLIN) && s_from_render(c)) return S_OUT_FAIL;
         if (!(items[0].revents & ZMQ_POLLIN)) continue;
         for (int i = 0; i < S_DRAIN_MAX; i++) {
