@@ -71,7 +71,7 @@ struct http {
 
 static const struct {
     const char *path, *type;
-    const unsigned char *data;
+    unsigned char *data;        /* xxd's arrays; MHD's API takes a (never written) void * */
     const unsigned int *len;
 } s_assets[] = {
     {"/", "text/html; charset=utf-8", master_dash_index_html, &master_dash_index_html_len},
@@ -365,7 +365,7 @@ static enum MHD_Result s_handler(void *cls, struct MHD_Connection *c, const char
     for (size_t i = 0; i < sizeof s_assets / sizeof s_assets[0]; i++) {
         if (strcmp(url, s_assets[i].path)) continue;
         if (post) return s_error(c, MHD_HTTP_METHOD_NOT_ALLOWED, "read-only");
-        return s_respond(c, MHD_HTTP_OK, s_assets[i].type, (void *)s_assets[i].data,
+        return s_respond(c, MHD_HTTP_OK, s_assets[i].type, s_assets[i].data,
                          *s_assets[i].len, MHD_RESPMEM_PERSISTENT);
     }
     return s_error(c, MHD_HTTP_NOT_FOUND, "not found");

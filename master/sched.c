@@ -812,7 +812,7 @@ void sched_job_info(const sched_t *s, const sched_job_t *j, double now, proto_jo
     memset(info, 0, sizeof *info);
     info->first = j->first;
     info->last = j->last;
-    info->scene = (char *)j->scene.name;
+    info->scene = j->scene.name;
     info->submitted = j->t_submit;
     info->started = j->state != SCHED_JOB_QUEUED ? j->t_start : 0;
     info->ended = j->state >= SCHED_JOB_DONE ? j->t_end : 0;

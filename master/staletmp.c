@@ -76,12 +76,17 @@ typedef struct {
     int bad;                /* err holds the first failure */
 } s_group;
 
+/* Orders frame names a[0..an) and b[0..bn) bytewise, a prefix first. */
+static int s_name_cmp(const char *a, size_t an, const char *b, size_t bn)
+{
+    int c = memcmp(a, b, an < bn ? an : bn);
+    return c ? c : (an > bn) - (an < bn);
+}
+
 static int s_cand_cmp(const void *a, const void *b)
 {
     const s_cand *x = a, *y = b;
-    size_t n = x->namelen < y->namelen ? x->namelen : y->namelen;
-    int c = memcmp(x->entry, y->entry, n);
-    return c ? c : (x->namelen > y->namelen) - (x->namelen < y->namelen);
+    return s_name_cmp(x->entry, x->namelen, y->entry, y->namelen);
 }
 
 static void s_fail(s_group *g, char *err, size_t errlen, const char *fmt, const char *what)
@@ -119,14 +124,14 @@ static void s_scan(s_group *g, char *err, size_t errlen)
 /* Marks the candidates that are temporaries of the frame file name. */
 static void s_mark(s_group *g, const char *name)
 {
-    s_cand key = {(char *)name, strlen(name), 0, 0};
-    size_t lo = 0, hi = g->n;
+    size_t len = strlen(name), lo = 0, hi = g->n;
     while (lo < hi) {
         size_t mid = lo + (hi - lo) / 2;
-        if (s_cand_cmp(&g->c[mid], &key) < 0) lo = mid + 1;
+        if (s_name_cmp(g->c[mid].entry, g->c[mid].namelen, name, len) < 0) lo = mid + 1;
         else hi = mid;
     }
-    for (; lo < g->n && s_cand_cmp(&g->c[lo], &key) == 0; lo++) g->c[lo].ours = 1;
+    for (; lo < g->n && s_name_cmp(g->c[lo].entry, g->c[lo].namelen, name, len) == 0; lo++)
+        g->c[lo].ours = 1;
 }
 
 /* Removes the group's marked candidates whose writer is gone, and empties the group. */

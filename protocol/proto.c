@@ -1212,7 +1212,7 @@ int proto_decode_logs_reply(const void *data, size_t len, proto_logs_reply_t *m,
 void proto_logs_reply_free(proto_logs_reply_t *m)
 {
     if (!m) return;
-    free((void *)m->events);
+    free(m->events);
     free(m->store);
     memset(m, 0, sizeof *m);
 }

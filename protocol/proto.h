@@ -264,7 +264,7 @@ typedef struct {
     uint64_t job;
     int32_t state;       /* proto_job_state_t */
     uint32_t count;
-    const proto_event_t *events;  /* decoded: malloc'd, freed by proto_logs_reply_free */
+    proto_event_t *events;        /* decoded: malloc'd, freed by proto_logs_reply_free */
     char *store;                  /* the events' strings */
 } proto_logs_reply_t;
 
