@@ -77,14 +77,6 @@ int cli_scene_build(const cli_scene_opts_t *o, scene_t *s, int *first, int *last
     return 0;
 }
 
-int cli_check_pattern(const char *p, char *err, size_t errlen)
-{
-    char msg[1024];
-    if (args_check_pattern(p, msg, sizeof msg) == 0) return 0;
-    snprintf(err, errlen, "output %s", msg);
-    return -1;
-}
-
 /* Case-insensitive test of a path's extension. */
 static int s_has_ext(const char *path, const char *ext)
 {
@@ -95,7 +87,11 @@ static int s_has_ext(const char *path, const char *ext)
 int cli_check_job(const scene_t *s, int first, int last, const char *pattern, cli_output_t kind,
                   char *err, size_t errlen)
 {
-    if (cli_check_pattern(pattern, err, errlen)) return -1;
+    char msg[1024];
+    if (args_check_pattern(pattern, msg, sizeof msg)) {
+        snprintf(err, errlen, "output %s", msg);
+        return -1;
+    }
     int ok = kind == CLI_OUT_IMAGE ? s_has_ext(pattern, ".exr") || s_has_ext(pattern, ".png")
                                    : s_has_ext(pattern, ".csv") || s_has_ext(pattern, ".ply");
     if (!ok) {

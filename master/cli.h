@@ -27,25 +27,21 @@ int cli_scene_arg(cli_scene_opts_t *o, int argc, char **argv, int *i, char *err,
 int cli_scene_build(const cli_scene_opts_t *o, scene_t *s, int *first, int *last, char *err,
                     size_t errlen);
 
-/* Checks an output pattern: at most one printf integer conversion (%d, %04d, ...) and
- * otherwise only "%%". Returns 0 or -1 with a message. */
-int cli_check_pattern(const char *pattern, char *err, size_t errlen);
-
 /* What an output pattern names: images (.exr, .png) or particle sets (.csv, .ply). */
 typedef enum { CLI_OUT_IMAGE, CLI_OUT_PARTICLES } cli_output_t;
 
-/* The checks every job passes before anything is rendered: the pattern (cli_check_pattern) and
+/* The checks every job passes before anything is rendered: the pattern (args_check_pattern) and
  * its extension, a frame number in it when there are several frames, the frame range, and a
  * first frame that is not before the simulation starts. Returns 0 or -1 with a message. */
 int cli_check_job(const scene_t *s, int first, int last, const char *pattern, cli_output_t kind,
                   char *err, size_t errlen);
 
-/* Formats the pattern for a frame (pattern must have passed cli_check_pattern), creating
+/* Formats the pattern for a frame (pattern must have passed args_check_pattern), creating
  * nothing. Returns 0 or -1 with a message (too long). */
 int cli_format_path(const char *pattern, int frame, char *out, size_t outlen, char *err,
                     size_t errlen);
 
-/* Formats the pattern for a frame (pattern must have passed cli_check_pattern) and creates the
+/* Formats the pattern for a frame (pattern must have passed args_check_pattern) and creates the
  * parent directories. Returns 0 or -1 with a message. */
 int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, char *err, size_t errlen);
 

@@ -55,7 +55,6 @@ struct http {
     struct MHD_Daemon *daemon;
     char token[S_TOKEN_MAX + 1];  /* "" = no token */
     char address[300];
-    int port;
     pthread_mutex_t mu;
     pthread_cond_t cv;
     s_pending *queue;           /* waiting for the main loop, newest first */
@@ -506,9 +505,9 @@ http_t *http_start(const char *bind, const char *token_file, int *bad_usage, cha
         goto fail;
     }
     const union MHD_DaemonInfo *info = MHD_get_daemon_info(h->daemon, MHD_DAEMON_INFO_BIND_PORT);
-    h->port = info ? (int)info->port : atoi(port);
+    int bound = info ? (int)info->port : atoi(port);
     snprintf(h->address, sizeof h->address, "%s%s%s:%d", ai->ai_family == AF_INET6 ? "[" : "", host,
-             ai->ai_family == AF_INET6 ? "]" : "", h->port);
+             ai->ai_family == AF_INET6 ? "]" : "", bound);
     freeaddrinfo(ai);
     return h;
 fail:
@@ -538,11 +537,6 @@ void http_stop(http_t *h)
     close(h->pipefd[0]);
     close(h->pipefd[1]);
     free(h);
-}
-
-int http_port(const http_t *h)
-{
-    return h->port;
 }
 
 const char *http_address(const http_t *h)

@@ -30,7 +30,7 @@ typedef struct {
 typedef struct http http_t;
 
 /* Starts serving on bind ("ADDR:PORT": an IPv4 address, [IPv6] or a host name; PORT 0 picks a
- * free one, see http_port). A bind that is not loopback needs token_file (the file holds the
+ * free one, see http_address). A bind that is not loopback needs token_file (the file holds the
  * bearer token on its first line: 16 to 256 printable characters, no blanks, and the file must
  * not be readable by group or others); with a token every request needs
  * "Authorization: Bearer TOKEN". Returns NULL with a message, and *bad_usage 1 when the
@@ -41,8 +41,7 @@ http_t *http_start(const char *bind, const char *token_file, int *bad_usage, cha
 /* Answers every waiting request with 503 and stops the server's threads (NULL-safe). */
 void http_stop(http_t *h);
 
-/* The port it listens on, and "ADDR:PORT" as bound. */
-int http_port(const http_t *h);
+/* "ADDR:PORT" as bound (with the port picked for PORT 0). */
 const char *http_address(const http_t *h);
 
 /* A file descriptor that becomes readable when queries wait (for zmq_poll). */

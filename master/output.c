@@ -1,6 +1,7 @@
 /* output.c: writing a stitched frame: its path from the job's pattern, its metadata from the
  * job's scene, and the image through OpenImageIO. */
 #include "master/output.h"
+#include "common/args.h"
 #include "common/image.h"
 #include "master/cli.h"
 #include <string.h>
@@ -22,11 +23,7 @@ int output_frame_current(const scene_t *s, const char *pattern, int frame, char 
 {
     char err[512], name[sizeof s->name], hash[SCENE_HASH_LEN + 1], want[SCENE_HASH_LEN + 1];
     int spp, fr;
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wformat-nonliteral"
-    int n = snprintf(path, pathlen, pattern, frame);   /* checked by cli_check_pattern */
-#pragma GCC diagnostic pop
-    if (n < 0 || (size_t)n >= pathlen || access(path, F_OK)) return 0;
+    if (args_format_frame(pattern, frame, path, pathlen) || access(path, F_OK)) return 0;
     scene_hash(s, want);
     return image_read_meta_str(path, "stf:scene", name, sizeof name, err, sizeof err) == 0 &&
            image_read_meta_str(path, "stf:scene_hash", hash, sizeof hash, err, sizeof err) == 0 &&

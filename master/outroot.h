@@ -16,7 +16,7 @@ char *outroot_resolve(const char *dir, char *err, size_t errlen);
 int outroot_check(const char *root, const char *path, char *err, size_t errlen);
 
 /* outroot_check for the first and last frame of an output pattern (which passed
- * cli_check_pattern); a frame number only ever adds digits, so those two stand for all, except
+ * args_check_pattern); a frame number only ever adds digits, so those two stand for all, except
  * for a directory of the pattern that a frame number names and that already exists as a
  * symlink: the master checks every frame again before it writes it. Returns 0 or -1. */
 int outroot_check_pattern(const char *root, const char *pattern, int first, int last, char *err,

@@ -796,7 +796,6 @@ int sched_frame_skip(sched_t *s, uint64_t job, int frame, double now)
     s_skip_written(j);
     j->last_frame = frame;
     j->frames_done++;
-    j->frames_skipped++;
     s_changed(s, j->id, j);
     if (j->frames_done == (uint32_t)(j->last - j->first + 1)) s_end_job(s, j, SCHED_JOB_DONE, NULL);
     return 0;

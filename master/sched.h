@@ -75,7 +75,6 @@ typedef struct {
     char *output;
     char message[512];
     uint32_t frames_done;        /* written, or skipped (--skip-existing) */
-    uint32_t frames_skipped;     /* --skip-existing: frames whose file was already there */
     unsigned char *written;      /* written[f - first]: frame f is written (restored or done) */
     int last_frame;              /* latest frame activated (for STATUS) */
     int changed;                 /* queued for sched_next_change */

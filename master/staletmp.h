@@ -11,7 +11,7 @@
  * in 1..INT_MAX, N below 2^32), returns PID and the length of NAME in *namelen; otherwise 0. */
 long staletmp_parse(const char *entry, size_t *namelen);
 
-/* Removes, for the frames first..last of pattern (which passed cli_check_pattern), each regular
+/* Removes, for the frames first..last of pattern (which passed args_check_pattern), each regular
  * file in a frame's directory that staletmp_parse reads as that frame's own temporary (its NAME
  * is the frame's file name) and whose PID is no live process on this machine, or is this one:
  * call it before this process writes any frame, when a temporary with its pid can only be an

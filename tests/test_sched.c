@@ -691,7 +691,6 @@ static void test_skip_and_times(void **st)
     assert_true(j->written[0] && j->written[1] && !j->written[2]);
     assert_int_equal(sched_frame_skip(s, job, 5, 9.25), 0);
     assert_int_equal(j->state, SCHED_JOB_DONE);
-    assert_int_equal(j->frames_skipped, 3);
     sched_job_info(s, j, 12.0, &info);
     assert_true(info.started == 7.0 && info.ended == 9.25 && info.frames_done == 3);
     /* a cancel is stamped with the latest clock */
