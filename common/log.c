@@ -1,4 +1,4 @@
-/* log.c: stderr diagnostics with a program prefix, and the monotonic clock. */
+/* log.c: stderr diagnostics with a program prefix. */
 #include "common/log.h"
 #include <stdarg.h>
 #include <stdio.h>
@@ -58,11 +58,4 @@ void log_debug(const char *fmt, ...)
     va_start(ap, fmt);
     s_vlog("debug: ", fmt, ap);
     va_end(ap);
-}
-
-double clock_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }

@@ -25,7 +25,4 @@ void log_info(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 /* Only printed when verbose. */
 void log_debug(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 
-/* Monotonic seconds, for timing and timeouts. */
-double clock_now(void);
-
 #endif

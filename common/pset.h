@@ -26,8 +26,4 @@ void pset_free(pset_t *ps);                /* NULL-safe on a zeroed pset */
 /* Axis-aligned bounds of all points of all steps; returns 0 if empty. */
 int pset_bounds(const pset_t *ps, float lo[3], float hi[3]);
 
-/* Writes the set as CSV (id,x,y,z,t) or binary little-endian PLY, chosen by the path's
- * extension. Returns 0 if OK, -1 with a message in err. */
-int pset_write_file(const pset_t *ps, const char *path, char *err, size_t errlen);
-
 #endif

@@ -1,5 +1,5 @@
-/* pset_io.c: the CSV and PLY particle readers behind gas.source = files. Both feed one point
- * check (finite values, time grouped newest first, a bounded number of steps), so that a bad
+/* pset_io.c: particle files. The CSV and PLY writer of stf particles, and the readers behind
+ * gas.source = files; both readers feed one point check (finite values, time grouped newest first, a bounded number of steps), so that a bad
  * row gets the same FILE:LINE: message whatever the format. */
 #include "common/pset_io.h"
 
@@ -405,14 +405,19 @@ out:
     return rc;
 }
 
-int pset_read_file(const char *path, int max_steps, pset_t *ps, char *err, size_t errlen)
+static int s_has_ext(const char *path, const char *ext)
 {
-    size_t n = strlen(path);
-    int ply = n >= 4 && !strcasecmp(path + n - 4, ".ply");
+    size_t n = strlen(path), m = strlen(ext);
+    return n >= m && strcasecmp(path + n - m, ext) == 0;
+}
+
+int pset_io_read(const char *path, int max_steps, pset_t *ps, char *err, size_t errlen)
+{
+    int ply = s_has_ext(path, ".ply");
     s_in in = {ps, max_steps < PSET_MAX_STEPS ? max_steps : PSET_MAX_STEPS, path, err, errlen, 0, 0, 0};
     pset_clear(ps);
     ps->nsteps = 0;
-    if (!ply && !(n >= 4 && !strcasecmp(path + n - 4, ".csv")))
+    if (!ply && !s_has_ext(path, ".csv"))
         return s_fail(&in, "particle files must end in .csv or .ply");
     FILE *f = fopen(path, ply ? "rb" : "r");
     if (!f) return s_fail(&in, "cannot open: %s", strerror(errno));
@@ -423,4 +428,58 @@ int pset_read_file(const char *path, int max_steps, pset_t *ps, char *err, size_
         ps->nsteps = 0;
     }
     return rc;
+}
+
+static void s_put_f32(FILE *f, float v)
+{
+    unsigned char b[4];
+    uint32_t u;
+    memcpy(&u, &v, 4);
+    for (int i = 0; i < 4; i++) b[i] = (unsigned char)(u >> (8 * i));
+    fwrite(b, 1, 4, f);
+}
+
+static void s_put_u32(FILE *f, uint32_t u)
+{
+    unsigned char b[4];
+    for (int i = 0; i < 4; i++) b[i] = (unsigned char)(u >> (8 * i));
+    fwrite(b, 1, 4, f);
+}
+
+int pset_io_write(const pset_t *ps, const char *path, char *err, size_t errlen)
+{
+    int ply = s_has_ext(path, ".ply");
+    if (!ply && !s_has_ext(path, ".csv")) {
+        snprintf(err, errlen, "%s: particle output must end in .csv or .ply", path);
+        return -1;
+    }
+    FILE *f = fopen(path, ply ? "wb" : "w");
+    if (!f) {
+        snprintf(err, errlen, "%s: %s", path, strerror(errno));
+        return -1;
+    }
+    if (ply) {
+        fprintf(f, "ply\nformat binary_little_endian 1.0\n"
+                   "comment spacetime-farm 4D particle set, t in seconds\n"
+                   "element vertex %zu\nproperty uint id\nproperty float x\nproperty float y\n"
+                   "property float z\nproperty float t\nend_header\n", ps->n);
+        for (size_t i = 0; i < ps->n; i++) {
+            s_put_u32(f, ps->id[i]);
+            s_put_f32(f, ps->x[i]);
+            s_put_f32(f, ps->y[i]);
+            s_put_f32(f, ps->z[i]);
+            s_put_f32(f, ps->t[i]);
+        }
+    } else {
+        fprintf(f, "id,x,y,z,t\n");
+        for (size_t i = 0; i < ps->n; i++)
+            fprintf(f, "%u,%.9g,%.9g,%.9g,%.9g\n", ps->id[i], ps->x[i], ps->y[i], ps->z[i], ps->t[i]);
+    }
+    int bad = ferror(f);
+    if (fclose(f) != 0) bad = 1;
+    if (bad) {
+        snprintf(err, errlen, "%s: write failed: %s", path, strerror(errno));
+        return -1;
+    }
+    return 0;
 }

@@ -1,6 +1,6 @@
-/* pset_io.h: reads a frame's 4D particle set from the CSV or PLY files that `stf particles`
- * writes (or that Blender, Houdini and other tools export in the same shape), so that a scene
- * can render imported particles instead of its own dynamics (gas.source = files). */
+/* pset_io.h: a frame's 4D particle set as a CSV or PLY file: `stf particles` writes them, and
+ * a scene can render them (or what Blender, Houdini and other tools export in the same shape)
+ * instead of its own dynamics (gas.source = files). */
 #ifndef STF_PSET_IO_H
 #define STF_PSET_IO_H
 #include <stddef.h>
@@ -21,6 +21,10 @@
  * Returns 0, or -1 with "FILE:LINE: message" (binary PLY: "FILE: vertex N: message") in err for
  * a bad row (NaN or infinity, a wrong column count, t out of order, too many steps), or
  * "FILE: why" when the file cannot be opened or read. ps is then emptied. */
-int pset_read_file(const char *path, int max_steps, pset_t *ps, char *err, size_t errlen);
+int pset_io_read(const char *path, int max_steps, pset_t *ps, char *err, size_t errlen);
+
+/* Writes the set as CSV (id,x,y,z,t) or binary little-endian PLY, chosen by the path's
+ * extension. Returns 0 if OK, -1 with a message in err. */
+int pset_io_write(const pset_t *ps, const char *path, char *err, size_t errlen);
 
 #endif

@@ -59,7 +59,7 @@ static int s_frame_from_file(const anim_t *a, int frame, pset_t *ps, char *err, 
         snprintf(err, errlen, "frame %d: gas.particles path too long", frame);
         return -1;
     }
-    if (pset_read_file(path, a->s.history, ps, err, errlen)) return -1;
+    if (pset_io_read(path, a->s.history, ps, err, errlen)) return -1;
     ps->tc = anim_frame_time(&a->s, frame);
     ps->step_dt = ps->nsteps >= 2 ? ps->tc - anim_frame_time(&a->s, frame - 1) : 1.0 / a->s.fps;
     return 0;

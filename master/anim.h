@@ -26,7 +26,7 @@ void anim_set_stop(anim_t *a, int (*stop)(void *ctx), void *ctx);
  * a history sample at every frame time from t = 0, so the set does not depend on which frames
  * were asked before; asking for an earlier frame than the last one restarts the simulation.
  * With gas.source = files the set is read from gas.particles formatted with the frame
- * (pset_read_file), its steps taken one frame interval apart as the dynamics' are. Returns 0,
+ * (pset_io_read), its steps taken one frame interval apart as the dynamics' are. Returns 0,
  * -1 with a message in err (the frame time is negative; the file is missing or bad, named in
  * the message), or ANIM_STOPPED if the stop callback ended it (the simulation is then kept
  * where it stopped, and a later call resumes it). err may be NULL when errlen

@@ -4,6 +4,7 @@
 #include "master/anim.h"
 #include "common/args.h"
 #include "common/auth.h"
+#include "common/clock.h"
 #include "common/endpoint.h"
 #include "master/cli.h"
 #include "master/json.h"
@@ -175,7 +176,7 @@ typedef struct {
  * numbers outcomes, for the "exit" field of a JSON end document. */
 typedef struct {
     client_result_t *res;
-    client_exit_fn exit_code;
+    client_exit_fn_t exit_code;
     char *err;
     size_t errlen;
 } s_run;
@@ -1207,7 +1208,7 @@ int client_is_command(const char *cmd)
     return 0;
 }
 
-int client_run(const char *cmd, int argc, char **argv, client_exit_fn exit_code,
+int client_run(const char *cmd, int argc, char **argv, client_exit_fn_t exit_code,
                client_result_t *res, char *err, size_t errlen)
 {
     memset(res, 0, sizeof *res);

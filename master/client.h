@@ -30,7 +30,7 @@ typedef struct {
 
 /* The main's mapping from an outcome to the process exit code; client_run reports it as the
  * "exit" field of the JSON document that ends wait and submit --wait. */
-typedef int (*client_exit_fn)(client_outcome_t outcome);
+typedef int (*client_exit_fn_t)(client_outcome_t outcome);
 
 /* 1 if cmd names a client command (submit, status, wait, cancel, workers, logs), else 0. */
 int client_is_command(const char *cmd);
@@ -39,7 +39,7 @@ int client_is_command(const char *cmd);
  * CLIENT_OK, or CLIENT_JOB_CANCELLED for a waited-for job that was cancelled (its end is on
  * stdout; it is not an error); otherwise -1 with a one-line message in err and why in
  * res->outcome. */
-int client_run(const char *cmd, int argc, char **argv, client_exit_fn exit_code,
+int client_run(const char *cmd, int argc, char **argv, client_exit_fn_t exit_code,
                client_result_t *res, char *err, size_t errlen);
 
 /* --json: a command that failed without printing a document (res->json_printed 0) prints one

@@ -9,9 +9,11 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "common/clock.h"
 #include "common/image.h"
 #include "common/log.h"
 #include "common/pset.h"
+#include "common/pset_io.h"
 #include "common/tiles.h"
 #include "master/anim.h"
 #include "master/output.h"
@@ -207,7 +209,7 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
             info.seconds = clk() - c0;
             info.wall = clock_now() - w0;
             rc = cli_frame_path(pattern, frame, path, sizeof path, err, errlen) ||
-                         pset_write_file(&ps, path, err, errlen)
+                         pset_io_write(&ps, path, err, errlen)
                      ? -1
                      : 0;
         } else if (o->skip_existing && output_frame_current(s, pattern, frame, path, sizeof path)) {

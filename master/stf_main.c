@@ -7,6 +7,7 @@
 #include "master/local.h"
 #include "master/client.h"
 #include "worker/pool.h"
+#include "common/clock.h"
 #include "common/image.h"
 #include "common/log.h"
 #include "common/pset.h"
@@ -94,11 +95,11 @@ typedef struct {
     double t_start;
     int show, quiet;
     int line_open;          /* a progress line waits for its newline */
-} progress_ctx;
+} s_progress_ctx;
 
 static void s_progress(void *ctx, double fraction)
 {
-    progress_ctx *p = ctx;
+    s_progress_ctx *p = ctx;
     if (!p->show) return;
     double now = clock_now(), el = now - p->t_start;
     double done = (p->frame_i + fraction) / p->frame_n;
@@ -109,7 +110,7 @@ static void s_progress(void *ctx, double fraction)
     p->line_open = 1;
 }
 
-static void s_end_line(progress_ctx *p)
+static void s_end_line(s_progress_ctx *p)
 {
     if (p->line_open) fputc('\n', stderr);
     p->line_open = 0;
@@ -117,7 +118,7 @@ static void s_end_line(progress_ctx *p)
 
 static void s_frame_done(void *ctx, const local_frame_t *f)
 {
-    progress_ctx *p = ctx;
+    s_progress_ctx *p = ctx;
     s_end_line(p);
     p->frame_i++;
     if (p->quiet) return;
@@ -181,7 +182,7 @@ static int s_cmd_render(int argc, char **argv)
         goto usage_err;
     rc = STF_EXIT_OK;
 
-    progress_ctx pc = {0, last - first + 1, clock_now(), show, quiet, 0};
+    s_progress_ctx pc = {0, last - first + 1, clock_now(), show, quiet, 0};
     local_opts_t lo;
     local_opts_init(&lo);
     lo.tile = (int)tile;

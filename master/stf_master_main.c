@@ -11,6 +11,7 @@
 #include "master/anim.h"
 #include "common/args.h"
 #include "common/auth.h"
+#include "common/clock.h"
 #include "common/endpoint.h"
 #include "master/cli.h"
 #include "master/http.h"

@@ -403,7 +403,7 @@ int store_frame_pending(store_t *st, uint64_t job, int frame, const char *path, 
     return s_step_done(st, q, "frame pending", err, errlen);
 }
 
-int store_settle_pending(store_t *st, store_pending_fn fn, void *ctx, double now, char *err,
+int store_settle_pending(store_t *st, store_pending_fn_t fn, void *ctx, double now, char *err,
                          size_t errlen)
 {
     typedef struct {
@@ -482,7 +482,7 @@ static int s_load_frames(store_t *st, sqlite3_stmt *fq, uint64_t id, int **v, si
     return rc == SQLITE_DONE ? 0 : s_fail(st, "load frames", err, errlen);
 }
 
-int store_load(store_t *st, store_job_fn fn, void *ctx, char *err, size_t errlen)
+int store_load(store_t *st, store_job_fn_t fn, void *ctx, char *err, size_t errlen)
 {
     sqlite3_stmt *q = s_prepare(st,
         "SELECT id, priority, scene, first_frame, last_frame, output, state, message,"

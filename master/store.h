@@ -83,16 +83,16 @@ int store_frame_pending(store_t *st, uint64_t job, int frame, const char *path, 
 
 /* Calls fn for every pending frame; fn returns 1 if the frame turns out written, 0 if not, and
  * the row becomes a written frame or goes. Returns the number found written, or -1. */
-typedef int (*store_pending_fn)(void *ctx, uint64_t job, int frame, const char *path,
+typedef int (*store_pending_fn_t)(void *ctx, uint64_t job, int frame, const char *path,
                                 uint64_t prev_ino, int64_t prev_mtime_ns);
-int store_settle_pending(store_t *st, store_pending_fn fn, void *ctx, double now, char *err,
+int store_settle_pending(store_t *st, store_pending_fn_t fn, void *ctx, double now, char *err,
                          size_t errlen);
 
 /* Calls fn for every job in id order, with the frames already written or skipped (ascending,
  * borrowed for the call). A non-zero return from fn stops the walk and is returned. Returns 0
  * or -1. */
-typedef int (*store_job_fn)(void *ctx, const store_job_t *j, const int *written, size_t nwritten);
-int store_load(store_t *st, store_job_fn fn, void *ctx, char *err, size_t errlen);
+typedef int (*store_job_fn_t)(void *ctx, const store_job_t *j, const int *written, size_t nwritten);
+int store_load(store_t *st, store_job_fn_t fn, void *ctx, char *err, size_t errlen);
 
 /* Appends an event to a job's log. Returns 0 or -1 with a message. */
 int store_event_add(store_t *st, uint64_t job, double t, const char *kind, const char *text,

@@ -8,6 +8,7 @@
 #include "worker/pool.h"
 #include "master/dyn.h"
 #include "worker/gas.h"
+#include "common/clock.h"
 #include "common/image.h"
 #include "worker/kdtree.h"
 #include "common/log.h"

@@ -1,4 +1,4 @@
-/* test_pset_io.c: the particle file readers: what pset_write_file writes reads back bit for bit
+/* test_pset_io.c: the particle file readers: what pset_io_write writes reads back bit for bit
  * (CSV and PLY), other tools' shapes (no ids, headers, ascii PLY with doubles, extra
  * properties), and every bad row named by FILE:LINE. */
 #include <stdarg.h>
@@ -90,15 +90,15 @@ static void test_round_trip(void **state)
     for (int k = 0; k < 3; k++) {
         char path[256];
         snprintf(path, sizeof path, "%s", s_path(names[k]));
-        assert_int_equal(pset_write_file(&a, path, err, sizeof err), 0);
-        assert_int_equal(pset_read_file(path, 64, &b, err, sizeof err), 0);
+        assert_int_equal(pset_io_write(&a, path, err, sizeof err), 0);
+        assert_int_equal(pset_io_read(path, 64, &b, err, sizeof err), 0);
         s_same(&a, &b);
     }
     /* An empty set reads back empty, without steps. */
     pset_t e;
     pset_init(&e);
-    assert_int_equal(pset_write_file(&e, s_path("empty.ply"), err, sizeof err), 0);
-    assert_int_equal(pset_read_file(s_path("empty.ply"), 64, &b, err, sizeof err), 0);
+    assert_int_equal(pset_io_write(&e, s_path("empty.ply"), err, sizeof err), 0);
+    assert_int_equal(pset_io_read(s_path("empty.ply"), 64, &b, err, sizeof err), 0);
     assert_int_equal(b.n, 0);
     assert_int_equal(b.nsteps, 0);
     pset_free(&a);
@@ -112,14 +112,14 @@ static void test_other_shapes(void **state)
     pset_t ps;
     pset_init(&ps);
     /* No header, no ids: numbered in file order; CRLF and blanks are fine. */
-    assert_int_equal(pset_read_file(s_text("a.csv", "1, 2, 3, 0.5\r\n\r\n4,5,6,0.5\r\n7,8,9,0.25\r\n"),
+    assert_int_equal(pset_io_read(s_text("a.csv", "1, 2, 3, 0.5\r\n\r\n4,5,6,0.5\r\n7,8,9,0.25\r\n"),
                                     4, &ps, err, sizeof err), 0);
     assert_int_equal(ps.n, 3);
     assert_int_equal(ps.nsteps, 2);
     assert_true(ps.step_t[0] == 0.5f && ps.step_t[1] == 0.25f);
     assert_true(ps.id[0] == 0 && ps.id[2] == 2 && ps.x[1] == 4.0f && ps.z[2] == 9.0f);
     /* A header x,y,z,t. */
-    assert_int_equal(pset_read_file(s_text("b.csv", "X,Y,Z,T\n1,2,3,1\n"), 4, &ps, err, sizeof err), 0);
+    assert_int_equal(pset_io_read(s_text("b.csv", "X,Y,Z,T\n1,2,3,1\n"), 4, &ps, err, sizeof err), 0);
     assert_int_equal(ps.n, 1);
     /* Ascii PLY, doubles, properties in another order and one we ignore, a later element. */
     const char *ply = "ply\nformat ascii 1.0\ncomment from elsewhere\nelement vertex 2\n"
@@ -127,20 +127,20 @@ static void test_other_shapes(void **state)
                       "property float z\nproperty int id\nelement face 0\n"
                       "property list uchar int vertex_indices\nend_header\n"
                       "0.5 1 2 255 3 41\n0.5 -1 -2 0 -3 42\n";
-    assert_int_equal(pset_read_file(s_text("c.ply", ply), 4, &ps, err, sizeof err), 0);
+    assert_int_equal(pset_io_read(s_text("c.ply", ply), 4, &ps, err, sizeof err), 0);
     assert_int_equal(ps.n, 2);
     assert_true(ps.x[1] == -1.0f && ps.y[1] == -2.0f && ps.z[1] == -3.0f && ps.id[1] == 42);
     pset_free(&ps);
 }
 
-/* Expects pset_read_file to fail with exactly msg. */
+/* Expects pset_io_read to fail with exactly msg. */
 static void s_bad(const char *name, const char *text, size_t len, int max_steps, const char *msg)
 {
     char err[512], want[512];
     pset_t ps;
     pset_init(&ps);
     const char *path = s_write(name, text, len);
-    assert_int_equal(pset_read_file(path, max_steps, &ps, err, sizeof err), -1);
+    assert_int_equal(pset_io_read(path, max_steps, &ps, err, sizeof err), -1);
     snprintf(want, sizeof want, "%s%s", path, msg);
     assert_string_equal(err, want);
     assert_int_equal(ps.n, 0);
@@ -199,12 +199,12 @@ static void test_empty_and_missing(void **state)
     char err[512], want[512];
     pset_t ps;
     pset_init(&ps);
-    assert_int_equal(pset_read_file(s_text("empty.csv", ""), 4, &ps, err, sizeof err), 0);
+    assert_int_equal(pset_io_read(s_text("empty.csv", ""), 4, &ps, err, sizeof err), 0);
     assert_int_equal(ps.n, 0);
-    assert_int_equal(pset_read_file(s_path("none_0007.csv"), 4, &ps, err, sizeof err), -1);
+    assert_int_equal(pset_io_read(s_path("none_0007.csv"), 4, &ps, err, sizeof err), -1);
     snprintf(want, sizeof want, "%s: cannot open: No such file or directory", s_path("none_0007.csv"));
     assert_string_equal(err, want);
-    assert_int_equal(pset_read_file(s_text("p.txt", "1,2,3,4\n"), 4, &ps, err, sizeof err), -1);
+    assert_int_equal(pset_io_read(s_text("p.txt", "1,2,3,4\n"), 4, &ps, err, sizeof err), -1);
     snprintf(want, sizeof want, "%s: particle files must end in .csv or .ply", s_path("p.txt"));
     assert_string_equal(err, want);
     pset_free(&ps);

@@ -1,6 +1,7 @@
 /* frames.c: the worker's job and frame caches and its tile handler. Frame entries never move
  * while cached, because each render_frame points at the particle set stored beside it. */
 #include "worker/frames.h"
+#include "common/clock.h"
 #include "common/log.h"
 #include "common/scene.h"
 #include "common/xalloc.h"

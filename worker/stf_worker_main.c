@@ -4,6 +4,7 @@
  * pool (worker/pool.c), so heartbeats never wait on a tile. */
 #include "common/args.h"
 #include "common/auth.h"
+#include "common/clock.h"
 #include "common/endpoint.h"
 #include "common/log.h"
 #include "protocol/proto.h"
