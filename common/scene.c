@@ -52,8 +52,8 @@ static const char *const s_source_names[] = {
 static const s_key s_keys[] = {
     { "scene", "name", T_STRING, F(name), "teepee", 0, 0, NULL, "scene name for image metadata" },
 
-    NUM("image", "width", T_INT, width, "320", 1, 16384, "image width in pixels"),
-    NUM("image", "height", T_INT, height, "240", 1, 16384, "image height in pixels"),
+    NUM("image", "width", T_INT, width, "320", 1, SCENE_MAX_DIM, "image width in pixels"),
+    NUM("image", "height", T_INT, height, "240", 1, SCENE_MAX_DIM, "image height in pixels"),
     NUM("image", "exr_half", T_BOOL, exr_half, "1", 0, 1, "1 writes half-float EXR, 0 float"),
 
     NUM("anim", "first", T_INT, first, "1", 0, BIG, "first frame; frame f is at start_time + (f - 1) / fps"),

@@ -11,6 +11,7 @@ enum { SCENE_CACHE_OFF = 0, SCENE_CACHE_ON = 1, SCENE_CACHE_AUTO = 2 };
 enum { SCENE_SOURCE_DYNAMICS = 0, SCENE_SOURCE_FILES = 1 };
 
 #define SCENE_MAX_PATH 1024     /* gas.particles, with its NUL */
+#define SCENE_MAX_DIM 16384     /* image.width and image.height; the wire's limit (PROTO_MAX_DIM) */
 
 #define SCENE_MAX_KEYS 128      /* room in scene_t.origin; scene.c asserts its table fits */
 #define SCENE_MAX_LIGHTS 4

@@ -564,14 +564,14 @@ sched_worker_t *sched_worker_hello(sched_t *s, const void *ident, size_t ident_l
 uint32_t sched_credit(uint32_t credit, uint32_t cores)
 {
     uint64_t c = (uint64_t)credit * (cores ? cores : 1);
-    return c > SCHED_MAX_CREDIT ? SCHED_MAX_CREDIT : (uint32_t)c;
+    return c > PROTO_MAX_HELD ? PROTO_MAX_HELD : (uint32_t)c;
 }
 
 void sched_worker_ready(sched_t *s, sched_worker_t *w, uint32_t credit)
 {
     (void)s;
     int cap = w->inflight + (int)sched_credit(credit, w->cores);
-    w->capacity = cap > SCHED_MAX_CREDIT ? SCHED_MAX_CREDIT : cap;
+    w->capacity = cap > PROTO_MAX_HELD ? PROTO_MAX_HELD : cap;
 }
 
 int sched_worker_lost(sched_t *s, sched_worker_t *w, int as_failure, const char *why, double now)

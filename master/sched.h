@@ -13,10 +13,7 @@
 #define SCHED_MAX_TILE_FAILURES 9   /* failures in all, on however few workers, before it fails */
 #define SCHED_KEEP_LOST 32          /* lost workers WORKERS still lists */
 #define SCHED_KEEP_FINISHED 1000    /* default number of ended jobs STATUS still knows */
-/* Tiles one worker may hold at most, whatever its credit and cores: well below ZeroMQ's send
- * queue of 1000 messages per peer, which a burst of TILEs must never fill (a full queue fails
- * the send, and the worker is dropped). */
-#define SCHED_MAX_CREDIT 512
+#define SCHED_MAX_KEEP_FINISHED 1000000   /* the most a master may be told to keep */
 
 /* Job states are the wire's, so STATUS needs no translation. */
 typedef enum {
@@ -212,7 +209,7 @@ sched_worker_t *sched_worker_hello(sched_t *s, const void *ident, size_t ident_l
 sched_worker_t *sched_worker_find(sched_t *s, const void *ident, size_t ident_len);
 
 /* The tiles a READY of `credit` lets a worker of `cores` render threads hold: credit x cores,
- * at most SCHED_MAX_CREDIT (cores 0 counts as 1). A worker renders one tile at a time on all
+ * at most PROTO_MAX_HELD (cores 0 counts as 1). A worker renders one tile at a time on all
  * its threads, so a tile takes 1/cores of a one-thread worker's time; credit per core keeps
  * the same seconds of work queued on every worker (enough to cover the master's round trip
  * and a slow frame write) and hands a wide worker proportionally more tiles, without letting
@@ -220,7 +217,7 @@ sched_worker_t *sched_worker_find(sched_t *s, const void *ident, size_t ident_le
 uint32_t sched_credit(uint32_t credit, uint32_t cores);
 
 /* READY: the worker may hold sched_credit(credit, w->cores) tiles on top of those it holds now
- * (in all at most SCHED_MAX_CREDIT). */
+ * (in all at most PROTO_MAX_HELD). */
 void sched_worker_ready(sched_t *s, sched_worker_t *w, uint32_t credit);
 
 /* Removes a worker (BYE, heartbeat death, failed send); its tiles go back to the queue, and

@@ -75,7 +75,8 @@ static const char s_render_usage[] =
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
     "  --tile N         tile edge in pixels, 1.." ARGS_STR(PROTO_MAX_TILE_EDGE) " (default 32, the\n"
     "                   master's limit too); any N gives identical pixels\n"
-    "  --threads N      render threads, 1..1024 (default: the CPUs this process may run on, as\n"
+    "  --threads N      render threads, 1.." ARGS_STR(POOL_MAX_THREADS)
+    " (default: the CPUs this process may run on, as\n"
     "                   taskset, cgroups or Slurm allow); any N gives identical pixels\n"
     "  --progress       show progress on stderr even when it is not a terminal\n"
     "  --quiet          no per-frame summary lines\n"

@@ -44,7 +44,8 @@ static const char s_usage[] =
     "                      is presumed dead and its tiles are requeued; workers are told\n"
     "                      this interval when they join, and use it\n"
     "  --task-timeout S    seconds before an unanswered tile counts as failed (default 300)\n"
-    "  --keep-jobs N       ended jobs that status and wait still know, 1..1000000 (default 1000);\n"
+    "  --keep-jobs N       ended jobs that status and wait still know, 1.."
+    ARGS_STR(SCHED_MAX_KEEP_FINISHED) " (default " ARGS_STR(SCHED_KEEP_FINISHED) ");\n"
     "                      older ones are forgotten as others end (then: unknown job, exit 6)\n"
     "  --curve-key FILE    CURVE: encrypt every connection with this key pair (stf keygen FILE);\n"
     "                      workers and clients then need --curve-server FILE.pub\n"
@@ -1042,7 +1043,7 @@ int main(int argc, char **argv)
         } else if (!strcmp(a, "--http-token") && has) {
             http_token = argv[++i];
         } else if (!strcmp(a, "--keep-jobs") && has) {
-            if (args_parse_int(argv[++i], 1, 1000000, &keep_jobs)) goto bad_value;
+            if (args_parse_int(argv[++i], 1, SCHED_MAX_KEEP_FINISHED, &keep_jobs)) goto bad_value;
         } else {
             log_error("unknown option '%s' (see stf-master --help)", a);
             return STF_EXIT_USAGE;

@@ -6,6 +6,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include "common/pset.h"
+#include "common/scene.h"
 
 /* 3: JOB carries the scene once per job and worker, FRAME has none; HELLO has no capabilities;
  * LOGS; scenes with gas.source and gas.particles. 4: STATUS_REPLY gives frame range, scene name
@@ -14,11 +15,15 @@
 #define PROTO_HEADER_SIZE 12
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
 #define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */
-#define PROTO_MAX_DIM 16384         /* image coordinates: x0 + w and y0 + h never exceed it */
+#define PROTO_MAX_DIM SCENE_MAX_DIM /* image coordinates: x0 + w and y0 + h never exceed it */
 #define PROTO_MAX_TILE_EDGE 4096   /* the largest square tile, a master's --tile limit */
 #define PROTO_MAX_TILE_PIXELS (1u << 24) /* w * h of one tile (PROTO_MAX_TILE_EDGE squared): its
                                           * RESULT is <= 256 MiB */
 #define PROTO_MAX_CREDIT 4096
+/* Tiles a master lets one worker hold at most, whatever its credit and cores: well below
+ * ZeroMQ's send queue of 1000 messages per peer, which a burst of TILEs must never fill (a
+ * full queue fails the send, and the worker is dropped). */
+#define PROTO_MAX_HELD 512
 #define PROTO_MAX_CORES 65536
 
 /* Paranoid Pirate heartbeats: a peer silent for LIVENESS intervals is taken for dead; anything

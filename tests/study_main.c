@@ -34,7 +34,8 @@ static void s_usage(FILE *out)
           "        bin/stf render's frame loop, timed in CPU seconds of this process (all its\n"
           "        threads) and wall seconds, without the program's start-up cost; prints\n"
           "        \"frame N: CPU s cpu, WALL s wall, P particles -> PATH\" on stdout. --threads:\n"
-          "        render threads, 1..1024 (default 1, unlike bin/stf render: scripts/study.sh\n"
+          "        render threads, 1.." ARGS_STR(POOL_MAX_THREADS)
+          " (default 1, unlike bin/stf render: scripts/study.sh\n"
           "        runs several renders at once and compares CPU time). Each --next starts\n"
           "        another job (same options) in the same process\n"
           "  compare REF.exr IMG.exr [IMG.exr ...] [--region x0,y0,x1,y1]\n"

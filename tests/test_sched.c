@@ -169,7 +169,7 @@ static void test_job_once_per_worker(void **st)
 }
 
 /* Credit is per render thread: a 4-thread worker holds 4 times the tiles of a 1-thread one
- * with the same --credit, and nobody holds more than SCHED_MAX_CREDIT. */
+ * with the same --credit, and nobody holds more than PROTO_MAX_HELD. */
 static void test_credit_scales_with_cores(void **st)
 {
     (void)st;
@@ -177,7 +177,7 @@ static void test_credit_scales_with_cores(void **st)
     assert_int_equal(sched_credit(2, 8), 16);
     assert_int_equal(sched_credit(3, 0), 3);
     assert_int_equal(sched_credit(0, 16), 0);
-    assert_int_equal(sched_credit(PROTO_MAX_CREDIT, PROTO_MAX_CORES), SCHED_MAX_CREDIT);
+    assert_int_equal(sched_credit(PROTO_MAX_CREDIT, PROTO_MAX_CORES), PROTO_MAX_HELD);
 
     /* 256 x 64 in 32-pixel tiles: 16 tiles per frame, more than both workers can hold. */
     sched_t *s = sched_new(32, 10.0);
@@ -193,7 +193,7 @@ static void test_credit_scales_with_cores(void **st)
     sched_worker_ready(s, huge, PROTO_MAX_CREDIT);
     assert_int_equal(wide->capacity, 8);
     assert_int_equal(narrow->capacity, 2);
-    assert_int_equal(huge->capacity, SCHED_MAX_CREDIT);
+    assert_int_equal(huge->capacity, PROTO_MAX_HELD);
     sched_worker_lost(s, huge, 0, "bye", 0.0);
     s_feed(s);
     sched_assign_t a;

@@ -44,10 +44,13 @@ static const char s_usage[] =
     "\n"
     "options:\n"
     "  --connect EP        master endpoint (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
-    "  --threads N         render threads, 1..1024 (default: the CPUs this process may run on,\n"
+    "  --threads N         render threads, 1.." ARGS_STR(POOL_MAX_THREADS)
+    " (default: the CPUs this process may run on,\n"
     "                      as taskset, cgroups or Slurm allow); sent to the master as its cores\n"
-    "  --credit N          tiles per thread the master may keep in flight here, 1..4096\n"
-    "                      (default 2; the master keeps credit x threads, at most 512)\n"
+    "  --credit N          tiles per thread the master may keep in flight here, 1.."
+    ARGS_STR(PROTO_MAX_CREDIT) "\n"
+    "                      (default " ARGS_STR(S_DEFAULT_CREDIT)
+    "; the master keeps credit x threads, at most " ARGS_STR(PROTO_MAX_HELD) ")\n"
     "  --heartbeat-ms MS   heartbeat interval until the master's WELCOME gives its own (which\n"
     "                      is then used), " ARGS_STR(PROTO_MIN_HEARTBEAT_MS) ".."
     ARGS_STR(PROTO_MAX_HEARTBEAT_MS) " (default " ARGS_STR(PROTO_HEARTBEAT_MS) "); the master is taken for\n"
