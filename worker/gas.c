@@ -82,25 +82,6 @@ double gas_phase_hg(double cos_theta, double g)
     return (1.0 - g * g) / (4.0 * M_PI * d * sqrt(d));
 }
 
-double gas_kernel_line_integral(double h2, double b, double s0, double s1, double k2)
-{
-    double sk = sqrt(k2);
-    double a0 = sk * (s0 - b), a1 = sk * (s1 - b);
-    double diff;
-    if (a0 > 3.0 && a1 > 3.0)           /* both far right: erf ~ 1, cancellation */
-        diff = erfc(a0) - erfc(a1);
-    else if (a0 < -3.0 && a1 < -3.0)    /* both far left: erf ~ -1 */
-        diff = erfc(-a1) - erfc(-a0);
-    else
-        diff = gas_erf(a1) - gas_erf(a0);
-    return gas_kernel_amp(h2, k2) * diff;
-}
-
-double gas_kernel_amp(double h2, double k2)
-{
-    return 0.5 * exp(-k2 * h2);
-}
-
 /* The erf table: x in [0, S_ERF_MAX] at S_ERF_N points a unit; beyond it erf is 1 to within
  * erfc(6) = 2e-17. Each interval holds the cubic Hermite interpolant of erf and its derivative
  * 2/sqrt(pi) exp(-x^2) at its ends, as coefficients in u = the position within the interval, so
@@ -158,6 +139,53 @@ double gas_erf_sum(const double *amp, const double *a, const double *e0, size_t 
     }
     if (i < n) s0 += amp[i] * (s_erf(x - a[i]) - e0[i]);
     return s0 + s1;
+}
+
+static inline double s_kernel_amp(double h2, double k2)
+{
+    return 0.5 * exp(-k2 * h2);
+}
+
+/* gas_kernel_line_integral with sqrt(k2) given and the erf table filled. */
+static inline double s_line_integral(double h2, double b, double s0, double s1, double k2, double sk)
+{
+    double a0 = sk * (s0 - b), a1 = sk * (s1 - b);
+    double diff;
+    if (a0 > 3.0 && a1 > 3.0)           /* both far right: erf ~ 1, cancellation */
+        diff = erfc(a0) - erfc(a1);
+    else if (a0 < -3.0 && a1 < -3.0)    /* both far left: erf ~ -1 */
+        diff = erfc(-a1) - erfc(-a0);
+    else
+        diff = s_erf(a1) - s_erf(a0);
+    return s_kernel_amp(h2, k2) * diff;
+}
+
+double gas_kernel_line_integral(double h2, double b, double s0, double s1, double k2)
+{
+    if (!atomic_load_explicit(&s_erf_ready, memory_order_acquire)) pthread_once(&s_erf_once, s_erf_init);
+    return s_line_integral(h2, b, s0, s1, k2, sqrt(k2));
+}
+
+double gas_kernel_segment_sum(const float *s, const float *d2, const uint32_t *pos, size_t n, double len,
+                              double k2)
+{
+    if (!atomic_load_explicit(&s_erf_ready, memory_order_acquire)) pthread_once(&s_erf_once, s_erf_init);
+    const double sk = sqrt(k2);
+    double sum = 0;
+    for (size_t k = 0; k < n; k++) {
+        size_t i = pos ? pos[k] : k;
+        /* The search gives the distance to the clamped segment; the integral needs the
+         * distance to the line. */
+        double sv = s[i], c = sv < 0 ? 0 : (sv > len ? len : sv), ds = sv - c;
+        double h2 = (double)d2[i] - ds * ds;
+        sum += s_line_integral(h2 > 0 ? h2 : 0, sv, 0.0, len, k2, sk);
+    }
+    return sum;
+}
+
+double gas_kernel_amp(double h2, double k2)
+{
+    return s_kernel_amp(h2, k2);
 }
 
 double gas_analytic_depth(double sum, double k2, double rp)

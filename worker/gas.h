@@ -4,6 +4,8 @@
 #ifndef STF_GAS_H
 #define STF_GAS_H
 #include "common/scene.h"   /* GAS_MAX_K */
+#include <stddef.h>
+#include <stdint.h>
 
 /* Eq. 3: the optical depth N (rp/R)^2 of N particles of radius rp in a cylinder of radius R.
  * f(N) = 1 - exp(-depth) is the paper's attenuation; the transmittance is exp(-depth).
@@ -56,6 +58,12 @@ double gas_phase_hg(double cos_theta, double g);
  * b: 1/2 exp(-k2 h2) [erf(sqrt(k2)(s1 - b)) - erf(sqrt(k2)(s0 - b))], using erfc when both
  * arguments are large and of one sign. Over the whole line it is exp(-k2 h2). */
 double gas_kernel_line_integral(double h2, double b, double s0, double s1, double k2);
+
+/* The sum of gas_kernel_line_integral over [0, len] of a segment for the hits pos[0..n) (or
+ * 0..n when pos is NULL) of a capsule search: s[i] their projections on the segment and d2[i]
+ * their squared distances to the segment clamped to [0, len], as the searches report them. */
+double gas_kernel_segment_sum(const float *s, const float *d2, const uint32_t *pos, size_t n, double len,
+                              double k2);
 
 /* The amplitude 1/2 exp(-k2 h2) of a particle's kernel line integral at squared distance h2
  * from the line: gas_kernel_line_integral(h2, b, s0, s1, k2) is gas_kernel_amp(h2, k2) x

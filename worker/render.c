@@ -302,16 +302,6 @@ static size_t s_eye_list(const render_frame_t *rf, scratch_t *sc, int j, const f
                        dir, len, r * r, 0, out, sc->fs, sc->fd);
 }
 
-/* The analytic kernel integral of one hit over [s0, s1] of a segment of length len. The search
- * reports the distance to the clamped segment; the integral needs the distance to the line. */
-static double s_hit_integral(const render_frame_t *rf, const kdtree_hit_t *h, double len, double s0,
-                             double s1)
-{
-    double s = h->s, c = s < 0 ? 0 : (s > len ? len : s), ds = s - c;
-    double h2 = (double)h->d2 - ds * ds;
-    return gas_kernel_line_integral(h2 > 0 ? h2 : 0, s, s0, s1, rf->s.k2);
-}
-
 /* Optical depth along the segment o + [0, len] d inside the gas in step j: eq. 3 over a
  * cylinder count, or the analytic kernel integral. Used for the light side and for shadows. */
 static double s_segment_depth(const render_frame_t *rf, kdtree_hit_t *buf, float *fs, float *fd,
@@ -325,9 +315,31 @@ static double s_segment_depth(const render_frame_t *rf, kdtree_hit_t *buf, float
         size_t n = s_cylinder_count(rf, j, a, b, (float)rf->s.R, buf, fs, fd);
         return gas_eq3_depth((double)n, rf->s.rp, rf->s.R);
     }
-    size_t n = s_seg_list(rf, j, a, b, (float)rf->search_r, 0, buf, fs, fd);
-    double sum = 0;
-    for (size_t i = 0; i < n; i++) sum += s_hit_integral(rf, &buf[i], len, 0.0, len);
+    const s_step *sp = &rf->step[j];
+    const float r = (float)rf->search_r;
+    double sum;
+    if (sp->n <= rf->scan_max) {
+        /* A scanned step: only the hits' positions are kept (branch-free), and their integrals
+         * are summed from the scan's arrays in scan order, which is s_seg_list's order: the
+         * same sum, bit for bit, without a hit record per point. */
+        float dir[3], flen, r2 = r * r;
+        kdtree_segment_setup(a, b, dir, &flen);
+        s_seg_scan(rf->px + sp->off, rf->py + sp->off, rf->pz + sp->off, sp->n, a, dir, flen, fs, fd);
+        uint32_t *pos = &buf[0].idx, m = 0;     /* buf holds a hit per point: room to spare */
+        _Static_assert(sizeof(kdtree_hit_t) >= sizeof(uint32_t), "one position per hit");
+        for (size_t i = 0; i < sp->n; i++) {
+            pos[m] = (uint32_t)i;
+            m += fd[i] <= r2;
+        }
+        sum = gas_kernel_segment_sum(fs, fd, pos, m, len, rf->s.k2);
+    } else {
+        size_t n = s_seg_list(rf, j, a, b, r, 0, buf, fs, fd);
+        for (size_t i = 0; i < n; i++) {
+            fs[i] = buf[i].s;
+            fd[i] = buf[i].d2;
+        }
+        sum = gas_kernel_segment_sum(fs, fd, NULL, n, len, rf->s.k2);
+    }
     return gas_analytic_depth(sum, rf->s.k2, rf->s.rp);
 }
 
