@@ -222,10 +222,31 @@ static void test_erf_table(void **state)
     assert_true(gas_erf(INFINITY) == 1.0 && gas_erf(-INFINITY) == -1.0 && isnan(gas_erf(NAN)));
 }
 
+/* The table exp behind eq. 4 and the kernel amplitude, against libm's: relative error on a
+ * dense grid over the table (every cell, inside and on its knots) and past it, and the
+ * values eq. 4 must refuse. */
+static void test_exp_table(void **state)
+{
+    (void)state;
+    double worst = 0;
+    for (int i = 0; i <= 2000000; i++) {
+        double x = i * 1e-5 + 1e-7 * (i % 7);   /* 0 .. 20, past the table's end at 16 */
+        double want = 0.5 * exp(-x), e = fabs(gas_kernel_amp(x, 1.0) - want) / want;
+        if (e > worst) worst = e;
+    }
+    assert_true(worst < 2e-12);
+    assert_true(gas_kernel_amp(0.0, 3.0) == 0.5 && gas_kernel_amp(1e300, 1e300) == 0.0);
+    assert_true(gas_kernel_amp(-1.0, 1.0) == 0.5 * exp(1.0));   /* outside the table: libm */
+    float bad[2] = {0.5f, -0.25f}, nan1[1] = {NAN};
+    assert_true(isnan(gas_eq4_density(bad, 2, 2, 1.0)) && isnan(gas_eq4_density(nan1, 1, 1, 1.0)));
+    float one[1] = {0.75f};             /* one neighbour, checked against libm */
+    assert_float_equal(gas_eq4_density(one, 1, 1, 2.0), sqrt(2.0 / M_PI) * exp(-1.5), 1e-15);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_erf_table), cmocka_unit_test(test_eq3_by_hand),   cmocka_unit_test(test_eq3_extremes),
+        cmocka_unit_test(test_erf_table), cmocka_unit_test(test_exp_table), cmocka_unit_test(test_eq3_by_hand),   cmocka_unit_test(test_eq3_extremes),
         cmocka_unit_test(test_eq4_by_hand),   cmocka_unit_test(test_eq4_any_order), cmocka_unit_test(test_eq4_extremes),
         cmocka_unit_test(test_time_weights),  cmocka_unit_test(test_phase),
         cmocka_unit_test(test_line_integral),

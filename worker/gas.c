@@ -6,6 +6,72 @@
 #include <pthread.h>
 #include <stdatomic.h>
 
+/* The erf table: x in [0, S_ERF_MAX] at S_ERF_N points a unit; beyond it erf is 1 to within
+ * erfc(6) = 2e-17. Each interval holds the cubic Hermite interpolant of erf and its derivative
+ * 2/sqrt(pi) exp(-x^2) at its ends, as coefficients in u = the position within the interval, so
+ * that an evaluation is one Horner step per degree. It errs by at most h^4/384 max|erf^(4)| <
+ * 1e-10. */
+#define S_ERF_MAX 6
+#define S_ERF_N 128
+static double s_erf_c[S_ERF_MAX * S_ERF_N + 1][4];
+
+/* The exp table: exp(-x) for x in [0, S_EXP_MAX) as exp(-i/S_EXP_N) times the degree-5 Taylor
+ * polynomial of exp(-u), u = x - i/S_EXP_N in [0, 1/S_EXP_N), exact in double (S_EXP_N is a
+ * power of 2): relative error u^6/720 < 1.3e-12, far below what the float positions carry.
+ * Beyond the table (and for negative or NaN x) it is libm's exp. */
+#define S_EXP_MAX 16
+#define S_EXP_N 32
+static double s_exp_t[S_EXP_MAX * S_EXP_N];
+
+static pthread_once_t s_tables_once = PTHREAD_ONCE_INIT;
+static atomic_int s_tables_ready;       /* set once the tables are filled: skips pthread_once */
+
+static void s_tables_init(void)
+{
+    for (int i = 0; i < S_EXP_MAX * S_EXP_N; i++) s_exp_t[i] = exp(-(double)i / S_EXP_N);
+    for (int i = 0; i <= S_ERF_MAX * S_ERF_N; i++) {
+        double x0 = (double)i / S_ERF_N, x1 = (double)(i + 1) / S_ERF_N;
+        double y0 = erf(x0), y1 = erf(x1);
+        double d0 = 2.0 / sqrt(M_PI) * exp(-x0 * x0) / S_ERF_N;    /* per table step */
+        double d1 = 2.0 / sqrt(M_PI) * exp(-x1 * x1) / S_ERF_N;
+        /* Hermite: y0 h00 + d0 h10 + y1 h01 + d1 h11, collected by powers of u. */
+        s_erf_c[i][0] = y0;
+        s_erf_c[i][1] = d0;
+        s_erf_c[i][2] = 3 * (y1 - y0) - 2 * d0 - d1;
+        s_erf_c[i][3] = 2 * (y0 - y1) + d0 + d1;
+    }
+    atomic_store_explicit(&s_tables_ready, 1, memory_order_release);
+}
+
+/* erf(x) from the filled table. */
+static inline double s_erf(double x)
+{
+    double ax = fabs(x);
+    if (!(ax < S_ERF_MAX)) return isnan(x) ? x : copysign(1.0, x);
+    double f = ax * S_ERF_N;
+    int i = (int)f;
+    double u = f - i;
+    const double *c = s_erf_c[i];
+    return copysign(((c[3] * u + c[2]) * u + c[1]) * u + c[0], x);
+}
+
+/* exp(-x) from the filled table. */
+static inline double s_exp_neg(double x)
+{
+    if (!(x >= 0.0 && x < S_EXP_MAX)) return exp(-x);
+    double f = x * S_EXP_N;
+    int i = (int)f;
+    double u = (f - i) * (1.0 / S_EXP_N);
+    double p = 1.0 - u * (1.0 - u * (1.0 / 2 - u * (1.0 / 6 - u * (1.0 / 24 - u * (1.0 / 120)))));
+    return s_exp_t[i] * p;
+}
+
+/* Fills the tables on first use, from any thread. */
+static inline void s_tables(void)
+{
+    if (!atomic_load_explicit(&s_tables_ready, memory_order_acquire)) pthread_once(&s_tables_once, s_tables_init);
+}
+
 double gas_eq3_depth(double N, double rp, double R)
 {
     if (N <= 0.0 || rp <= 0.0) return 0.0;
@@ -27,9 +93,10 @@ double gas_eq4_density(const float *d2, int n, int nk, double k2)
      * each search finds in its own order. */
     _Static_assert(GAS_MAX_K <= 64, "2^56 x 64 terms must fit in 64 bits");
     if (n > GAS_MAX_K) return NAN;
+    s_tables();
     uint64_t sum = 0;
     for (int i = 0; i < n; i++) {
-        double e = exp(-k2 * (double)d2[i]);
+        double e = s_exp_neg(k2 * (double)d2[i]);
         if (!(e >= 0.0 && e <= 1.0)) return NAN;    /* a NaN or negative squared distance */
         sum += (uint64_t)(e * 0x1p56);
     }
@@ -82,54 +149,15 @@ double gas_phase_hg(double cos_theta, double g)
     return (1.0 - g * g) / (4.0 * M_PI * d * sqrt(d));
 }
 
-/* The erf table: x in [0, S_ERF_MAX] at S_ERF_N points a unit; beyond it erf is 1 to within
- * erfc(6) = 2e-17. Each interval holds the cubic Hermite interpolant of erf and its derivative
- * 2/sqrt(pi) exp(-x^2) at its ends, as coefficients in u = the position within the interval, so
- * that an evaluation is one Horner step per degree. It errs by at most h^4/384 max|erf^(4)| <
- * 1e-10. */
-#define S_ERF_MAX 6
-#define S_ERF_N 128
-static double s_erf_c[S_ERF_MAX * S_ERF_N + 1][4];
-static pthread_once_t s_erf_once = PTHREAD_ONCE_INIT;
-static atomic_int s_erf_ready;          /* set once the table is filled: skips pthread_once */
-
-static void s_erf_init(void)
-{
-    for (int i = 0; i <= S_ERF_MAX * S_ERF_N; i++) {
-        double x0 = (double)i / S_ERF_N, x1 = (double)(i + 1) / S_ERF_N;
-        double y0 = erf(x0), y1 = erf(x1);
-        double d0 = 2.0 / sqrt(M_PI) * exp(-x0 * x0) / S_ERF_N;    /* per table step */
-        double d1 = 2.0 / sqrt(M_PI) * exp(-x1 * x1) / S_ERF_N;
-        /* Hermite: y0 h00 + d0 h10 + y1 h01 + d1 h11, collected by powers of u. */
-        s_erf_c[i][0] = y0;
-        s_erf_c[i][1] = d0;
-        s_erf_c[i][2] = 3 * (y1 - y0) - 2 * d0 - d1;
-        s_erf_c[i][3] = 2 * (y0 - y1) + d0 + d1;
-    }
-    atomic_store_explicit(&s_erf_ready, 1, memory_order_release);
-}
-
-/* erf(x) from the filled table. */
-static inline double s_erf(double x)
-{
-    double ax = fabs(x);
-    if (!(ax < S_ERF_MAX)) return isnan(x) ? x : copysign(1.0, x);
-    double f = ax * S_ERF_N;
-    int i = (int)f;
-    double u = f - i;
-    const double *c = s_erf_c[i];
-    return copysign(((c[3] * u + c[2]) * u + c[1]) * u + c[0], x);
-}
-
 double gas_erf(double x)
 {
-    if (!atomic_load_explicit(&s_erf_ready, memory_order_acquire)) pthread_once(&s_erf_once, s_erf_init);
+    s_tables();
     return s_erf(x);
 }
 
 double gas_erf_sum(const double *amp, const double *a, const double *e0, size_t n, double x)
 {
-    if (!atomic_load_explicit(&s_erf_ready, memory_order_acquire)) pthread_once(&s_erf_once, s_erf_init);
+    s_tables();
     /* Two running sums, even and odd terms, so that the additions do not wait on each other. */
     double s0 = 0, s1 = 0;
     size_t i = 0;
@@ -143,7 +171,7 @@ double gas_erf_sum(const double *amp, const double *a, const double *e0, size_t 
 
 static inline double s_kernel_amp(double h2, double k2)
 {
-    return 0.5 * exp(-k2 * h2);
+    return 0.5 * s_exp_neg(k2 * h2);
 }
 
 /* gas_kernel_line_integral with sqrt(k2) given and the erf table filled. */
@@ -162,14 +190,14 @@ static inline double s_line_integral(double h2, double b, double s0, double s1, 
 
 double gas_kernel_line_integral(double h2, double b, double s0, double s1, double k2)
 {
-    if (!atomic_load_explicit(&s_erf_ready, memory_order_acquire)) pthread_once(&s_erf_once, s_erf_init);
+    s_tables();
     return s_line_integral(h2, b, s0, s1, k2, sqrt(k2));
 }
 
 double gas_kernel_segment_sum(const float *s, const float *d2, const uint32_t *pos, size_t n, double len,
                               double k2)
 {
-    if (!atomic_load_explicit(&s_erf_ready, memory_order_acquire)) pthread_once(&s_erf_once, s_erf_init);
+    s_tables();
     const double sk = sqrt(k2);
     double sum = 0;
     for (size_t k = 0; k < n; k++) {
