@@ -216,6 +216,17 @@ double gas_kernel_amp(double h2, double k2)
     return s_kernel_amp(h2, k2);
 }
 
+void gas_kernel_pieces(double *amp, double *a, double *e0, size_t n, double k2)
+{
+    s_tables();
+    const double sk = sqrt(k2);
+    for (size_t i = 0; i < n; i++) {
+        amp[i] = s_kernel_amp(amp[i], k2);
+        a[i] = sk * a[i];
+        e0[i] = s_erf(-a[i]);
+    }
+}
+
 double gas_analytic_depth(double sum, double k2, double rp)
 {
     return k2 * rp * rp * sum;

@@ -71,6 +71,12 @@ double gas_kernel_segment_sum(const float *s, const float *d2, const uint32_t *p
  * amplitude and the lower term once per hit, the upper one at each march point. */
 double gas_kernel_amp(double h2, double k2);
 
+/* gas_erf_sum's pieces for n hits of a ray from its start (s0 = 0), in place: on input amp[i]
+ * holds the hit's squared distance h2 from the line and a[i] its projection b; on output
+ * amp[i] = gas_kernel_amp(h2, k2), a[i] = sqrt(k2) b and e0[i] = gas_erf(-a[i]). One loop
+ * for the ray's hits instead of two calls a hit. */
+void gas_kernel_pieces(double *amp, double *a, double *e0, size_t n, double k2);
+
 /* erf(x) from a table with cubic Hermite interpolation (the derivative 2/sqrt(pi) exp(-x^2) is
  * tabled too): absolute error below 1e-10 for every x (4.3e-11 measured), cheaper than libm's.
  * The kernel integrals use it; the table is filled once, thread-safely, on first use. */

@@ -660,15 +660,15 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
         if (rf->analytic) {
             double sv = h[i].s, c = sv < 0 ? 0 : (sv > len ? len : sv), ds = sv - c;
             double h2 = (double)h[i].d2 - ds * ds;
-            /* gas_kernel_line_integral in pieces (gas.h): per hit the amplitude and the term of
-             * the ray's start, per march point erf at P. */
-            sc->hc[i] = gas_kernel_amp(h2 > 0 ? h2 : 0, s->k2);
-            sc->ha[i] = sk * sv;
-            sc->he0[i] = gas_erf(-sc->ha[i]);
+            sc->hc[i] = h2 > 0 ? h2 : 0;        /* made the pieces below */
+            sc->ha[i] = sv;
         } else if (h[i].d2 <= R2 && h[i].s >= 0 && h[i].s <= len) {
             total += 1.0;
         }
     }
+    /* gas_kernel_line_integral in pieces (gas.h): per hit the amplitude and the term of the
+     * ray's start, per march point erf at P. */
+    if (rf->analytic) gas_kernel_pieces(sc->hc, sc->ha, sc->he0, n, s->k2);
     total *= rf->depth_per_hit;         /* eq. 3; the analytic total is taken after the march */
 
     vec3_t L = v3(0, 0, 0);
