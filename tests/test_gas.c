@@ -243,10 +243,40 @@ static void test_exp_table(void **state)
     assert_float_equal(gas_eq4_density(one, 1, 1, 2.0), sqrt(2.0 / M_PI) * exp(-1.5), 1e-15);
 }
 
+/* The march's sum (two lanes) against the scalar formula, with the even and the odd terms
+ * summed apart as it documents: the same bits, for arguments inside and outside the table, of
+ * both signs, and an odd count; a NaN argument makes the sum NaN. */
+static void test_erf_sum(void **state)
+{
+    (void)state;
+    enum { N = 41 };
+    double amp[N], a[N], e0[N];
+    uint32_t r = 12345;
+    for (int i = 0; i < N; i++) {
+        r = r * 1664525u + 1013904223u;
+        amp[i] = (r >> 8) * 0x1p-24;
+        a[i] = ((double)(r >> 8) * 0x1p-24 - 0.5) * 20.0;  /* x - a spans -10 .. 10 */
+        e0[i] = gas_erf(-a[i]);
+    }
+    for (int m = 0; m <= N; m++) {
+        for (double x = -4.0; x <= 4.0; x += 0.37) {
+            double s0 = 0, s1 = 0;
+            for (int i = 0; i < m; i++) {
+                double t = amp[i] * (gas_erf(x - a[i]) - e0[i]);
+                if (i & 1) s1 += t;
+                else s0 += t;
+            }
+            assert_true(gas_erf_sum(amp, a, e0, (size_t)m, x) == s0 + s1);
+        }
+    }
+    a[3] = NAN;
+    assert_true(isnan(gas_erf_sum(amp, a, e0, N, 0.5)));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_erf_table), cmocka_unit_test(test_exp_table), cmocka_unit_test(test_eq3_by_hand),   cmocka_unit_test(test_eq3_extremes),
+        cmocka_unit_test(test_erf_table), cmocka_unit_test(test_exp_table), cmocka_unit_test(test_erf_sum), cmocka_unit_test(test_eq3_by_hand),   cmocka_unit_test(test_eq3_extremes),
         cmocka_unit_test(test_eq4_by_hand),   cmocka_unit_test(test_eq4_any_order), cmocka_unit_test(test_eq4_extremes),
         cmocka_unit_test(test_time_weights),  cmocka_unit_test(test_phase),
         cmocka_unit_test(test_line_integral),
