@@ -973,6 +973,9 @@ static int s_cmd_status(int argc, char **argv, s_run *run)
     s_opts o;
     int rc = s_simple_args("status", s_status_help, 1, 0, argc, argv, &o, run);
     if (rc) return rc < 0 ? -1 : 0;
+    /* A usage error, found before any master is asked. */
+    if (o.job && (o.state >= 0 || o.last))
+        return s_usage_error(run, "status", "--state and --last filter the list; not with JOB");
     s_conn c;
     client_outcome_t *why = &run->res->outcome;
     if (s_conn_open(&c, &o, why, run->err, run->errlen)) return -1;
@@ -980,10 +983,6 @@ static int s_cmd_status(int argc, char **argv, s_run *run)
     rc = s_get_status(&c, o.job, o.timeout, &st, why, run->err, run->errlen);
     s_conn_close(&c);
     if (rc) return -1;
-    if (o.job && (o.state >= 0 || o.last)) {
-        proto_status_reply_free(&st);
-        return s_usage_error(run, "status", "--state and --last filter the list; not with JOB");
-    }
     /* The filters: the jobs in the state, then the last N of them (ids grow with time). */
     uint32_t from = 0, n = 0;
     for (uint32_t k = 0; k < st.count; k++) n += s_state_matches(st.jobs[k].state, o.state);
@@ -1106,7 +1105,16 @@ static int s_cmd_logs(int argc, char **argv, s_run *run)
     proto_buf_init(&rep);
     uint64_t after = 0;
     int printed = 0;
-    if (o.json && !follow) fputc('[', stdout);
+    /* Without --follow the JSON array is printed only once every page has come, so that an
+     * error (an unknown job, a timeout) leaves one document on stdout: the error's. */
+    char *arr = NULL;
+    size_t arrlen = 0;
+    FILE *out = stdout;
+    if (o.json && !follow && !(out = open_memstream(&arr, &arrlen))) {
+        s_conn_close(&c);
+        return s_fail(run, CLIENT_FAILED, "open_memstream: %s", strerror(errno));
+    }
+    if (o.json && !follow) fputc('[', out);
     for (;;) {
         proto_logs_req_t m = {o.job, after};
         proto_logs_reply_t lr;
@@ -1125,9 +1133,9 @@ static int s_cmd_logs(int argc, char **argv, s_run *run)
         }
         for (uint32_t k = 0; k < lr.count; k++) {
             if (o.json) {
-                if (printed && !follow) fputc(',', stdout);
-                json_event(stdout, &lr.events[k]);
-                if (follow) fputc('\n', stdout);
+                if (printed && !follow) fputc(',', out);
+                json_event(out, &lr.events[k]);
+                if (follow) fputc('\n', out);
             } else {
                 s_print_event(&lr.events[k]);
             }
@@ -1144,7 +1152,12 @@ static int s_cmd_logs(int argc, char **argv, s_run *run)
         if (!follow || (ended && got == 0)) break;
         if (!ended) s_sleep(0.5);
     }
-    if (o.json && !follow && rc == 0) fputs("]\n", stdout);
+    if (out != stdout) {
+        fputs("]\n", out);
+        if (fclose(out) && rc == 0) rc = s_fail(run, CLIENT_FAILED, "open_memstream: %s", strerror(errno));
+        if (rc == 0) fwrite(arr, 1, arrlen, stdout);
+        free(arr);
+    }
     s_conn_close(&c);
     proto_buf_free(&req);
     proto_buf_free(&rep);

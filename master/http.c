@@ -330,7 +330,10 @@ static enum MHD_Result s_api(http_t *h, struct MHD_Connection *c, const char *ur
     }
     if (s_ask(h, &q)) return s_error(c, MHD_HTTP_SERVICE_UNAVAILABLE, "the master is stopping");
     if (!q.body) {
-        const char *why = q.status == MHD_HTTP_NOT_FOUND ? "no such job"
+        /* "unknown job N", as stf says it */
+        char unknown[48];
+        snprintf(unknown, sizeof unknown, "unknown job %llu", (unsigned long long)q.job);
+        const char *why = q.status == MHD_HTTP_NOT_FOUND ? unknown
                           : q.status == MHD_HTTP_CONFLICT ? "the job already ended"
                                                           : "cannot answer";
         return s_error(c, (unsigned)(q.status ? q.status : MHD_HTTP_INTERNAL_SERVER_ERROR), why);

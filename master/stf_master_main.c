@@ -65,7 +65,7 @@ static const char s_usage[] =
     "                      free port, logged); a non-loopback ADDR needs --http-token\n"
     "  --http-token FILE   every HTTP request must carry \"Authorization: Bearer TOKEN\", TOKEN\n"
     "                      the first line of FILE (16..256 printable characters, mode 0600)\n"
-    "  --verbose           debug messages\n"
+    "  --verbose, -v       debug messages\n"
     "  --help              this text\n"
     "SIGINT/SIGTERM stop the master cleanly; so does SIGKILL, as far as the state goes.\n"
     "Exit codes: 0 stopped by a signal, 1 runtime failure (e.g. cannot bind, a state file that\n"
@@ -353,7 +353,7 @@ static void s_on_logs(s_master *m, const transport_peer_t *peer, const void *dat
     }
     const sched_job_t *j = sched_job_get(m->sched, req.job);
     if (!j) {
-        snprintf(err, sizeof err, "no job %llu", (unsigned long long)req.job);
+        snprintf(err, sizeof err, "unknown job %llu", (unsigned long long)req.job);
         s_reply(m, peer, PROTO_ERROR, PROTO_ST_NOTFOUND, 0, err);
         return;
     }

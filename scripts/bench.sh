@@ -14,6 +14,11 @@
 # Timings are wall clock on a shared machine: compare them as ratios within one run.
 set -euo pipefail
 
+case ${1:-} in
+  '') ;;
+  -h|--help) sed -n '2,14s/^# \{0,1\}//p' "$0"; exit 0 ;;
+  *) echo "bench: unknown argument '$1' (it takes none; see scripts/bench.sh --help)" >&2; exit 2 ;;
+esac
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 build=${BUILD:-build/release}
 reps=${BENCH_REPS:-1}

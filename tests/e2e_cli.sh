@@ -34,6 +34,9 @@ check "client: blames \$STF_MASTER" 0 $?
 json_ok "$tmp/e.json" && grep -q '"exit": *2' "$tmp/e.json"
 check "client: --json error document with exit 2" 0 $?
 
+timeout 10 "$BIN/stf" status 1 --last 2 --master "ipc://$tmp/nobody.sock" --timeout 5 2>"$tmp/e.err"
+check "client: status JOB --last is a usage error, found before asking any master (exit 2)" 2 $?
+
 # -- a farm: one master, one worker
 ep="ipc://$tmp/m.sock"
 "$BIN/stf-master" --bind "$ep" --state :memory: --out-root / --heartbeat-ms 200 >"$tmp/master.log" 2>&1 &
@@ -109,7 +112,7 @@ stf status --state bogus 2>/dev/null
 check "status --state bogus: exit 2" 2 $?
 
 # one wording for an unknown job, and --json errors everywhere
-for c in status wait cancel; do
+for c in status wait cancel logs; do
   stf $c 99 --json >"$tmp/u.json" 2>"$tmp/u.err"
   check "$c 99: exit 6" 6 $?
   check "$c 99: the message" "stf: error: unknown job 99" "$(cat "$tmp/u.err")"

@@ -96,6 +96,8 @@ grep -qF "error: authentication failed: the master's --curve-allow does not list
 check "worker stranger: names authentication, its key and --curve-key" 0 $?
 grep -q "error: authentication failed: the master closed the connection during the CURVE handshake 3 times; check that --curve-server is this master's public key" "$tmp/wrongserver.log"
 check "worker wrongserver: names authentication and --curve-server" 0 $?
+grep -q "error: authentication failed: .*(then leave out --curve-key and --curve-server)\$" "$tmp/wrongserver.log"
+check "worker wrongserver: the whole message, not cut short" 0 $?
 # The mismatch, or (when the master hung up first) the repeated failure: both name --curve-key.
 grep -qE "error: authentication failed: the master (requires CURVE; give --curve-key FILE|closed the connection during the handshake 3 times; it may require CURVE: give --curve-key FILE)" "$tmp/plain.log"
 check "worker plain: names authentication and --curve-key" 0 $?

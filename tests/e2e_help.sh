@@ -22,16 +22,18 @@ opts() {
   fi
   for fn in "$@"; do
     awk -v fn="$fn" '
-      $0 ~ "^(static )?int " fn "\\(" { on = 1 }
+      $0 ~ "^[a-z].*[ *]" fn "\\(" && $0 !~ /;[[:space:]]*$/ { on = 1 }
       on { print }
       on && /^}/ { on = 0 }' "$file"
-  done | grep -o '"--[a-z][a-z0-9-]*' | tr -d '"' | sort -u
+  done | grep -oE '"(--[a-z][a-z0-9-]*|-[a-gi-z]")' | tr -d '"' | sort -u  # -h: checked below
 }
 
 # help_case NAME "COMMAND..." FILE:FUNCTION...
+covered=" "  # every FILE:FUNCTION some help_case scanned
 help_case() {
   local name=$1 cmd=$2 spec file fn o missing="" n=0
   shift 2
+  covered="$covered$* "
   # shellcheck disable=SC2086  # the command is words on purpose
   timeout 10 $cmd --help >"$tmp/help.out" 2>"$tmp/help.err"
   check "$name --help exits 0" 0 $?
@@ -44,7 +46,7 @@ help_case() {
     fn=${spec#*:}
     for o in $(opts "$file" "$fn"); do
       n=$((n + 1))
-      grep -q -- "$o\\b" "$tmp/help.out" || missing="$missing $o"
+      grep -qE -- "(^|[^a-z-])$o([^a-z0-9-]|\$)" "$tmp/help.out" || missing="$missing $o"
     done
   done
   check "$name --help names every option it parses ($n found in the source)" "" "$missing"
@@ -61,7 +63,9 @@ help_case "stf particles" "bin/stf particles" "$main:s_cmd_particles" "$cli:cli_
 help_case "stf scene" "bin/stf scene" "$main:s_cmd_scene" "$cli:cli_scene_arg"
 help_case "stf keygen" "bin/stf keygen" "$main:s_cmd_keygen"
 help_case "stf submit" "bin/stf submit" "$client:s_cmd_submit" "$client:s_common_arg" "$cli:cli_scene_arg"
-for c in status wait cancel workers logs; do
+help_case "stf status" "bin/stf status" "$client:s_cmd_status" "$client:s_common_arg" \
+  "$client:s_status_arg"
+for c in wait cancel workers logs; do
   help_case "stf $c" "bin/stf $c" "$client:s_cmd_$c" "$client:s_common_arg"
 done
 help_case "stf-master" "bin/stf-master" "master/stf_master_main.c:main"
@@ -73,31 +77,52 @@ for c in render compare flicker mean grid eq3 dyn; do
 done
 help_case "local-farm.sh" "scripts/local-farm.sh" "scripts/local-farm.sh:script"
 
-# The README's command lines: each option shown after "bin/stf CMD", "bin/stf-master",
-# "bin/stf-worker" or "local-farm.sh"
-# must be in that program's --help.
-readme_missing=""
-readme_n=0
-while IFS= read -r line; do
-  prog=""
-  case $line in
-    *bin/stf-master\ *) prog="stf-master" ;;
-    *bin/stf-worker\ *) prog="stf-worker" ;;
-    *local-farm.sh\ *) prog="local-farm.sh" ;;
-    *bin/stf\ render*|*bin/stf\ particles*|*bin/stf\ scene*|*bin/stf\ keygen*|*bin/stf\ submit*|\
-    *bin/stf\ status*|*bin/stf\ wait*|*bin/stf\ cancel*|*bin/stf\ workers*|*bin/stf\ logs*)
-      prog="stf $(sed -E 's/.*bin\/stf (render|particles|scene|keygen|submit|status|wait|cancel|workers|logs).*/\1/' <<<"$line")" ;;
-  esac
-  [ -n "$prog" ] || continue
-  f="$tmp/help_${prog// /_}.txt"
-  for o in $(grep -o -- '--[a-z][a-z0-9-]*' <<<"${line#*"${prog#stf }"}" | sort -u); do
-    readme_n=$((readme_n + 1))
-    grep -q -- "$o\\b" "$f" || readme_missing="$readme_missing $prog:$o"
+# Every function that compares an argument with an option literal is one of those scanned
+# above, so an option parsed in a new function cannot escape the check. client_run only looks
+# for --json to choose the error format; s_common_arg parses it.
+unscanned=""
+for file in "$main" "$cli" "$client" master/stf_master_main.c worker/stf_worker_main.c \
+            tests/study_main.c; do
+  for fn in $(awk '
+      /^[a-z].*[ *][a-z_0-9]+\(/ && !/;[[:space:]]*$/ {
+        match($0, /[a-z_0-9]+\(/); fn = substr($0, RSTART, RLENGTH - 1) }
+      /^}/ { fn = "" }
+      fn != "" && /str(n)?cmp\([^"]*"-/ { print fn }' "$file" | sort -u); do
+    [ "$file:$fn" = "$client:client_run" ] && continue
+    case $covered in *" $file:$fn "*) ;; *) unscanned="$unscanned $file:$fn" ;; esac
   done
-done < README.md
-check "README: every option on a command line is in that program's --help ($readme_n checked)" \
-  "" "$readme_missing"
-[ "$readme_n" -gt 20 ] || { echo "FAIL README: only $readme_n options found"; fail=1; }
+done
+check "every function that parses an option is scanned against a --help" "" "$unscanned"
+
+# The other scripts: --help (and -h) prints their usage on stdout and starts nothing; an
+# unknown argument exits 2. (bench.sh and docs-images.sh would otherwise run for minutes.)
+for sc in study.sh demo.sh bench.sh workers-ssh.sh docs-images.sh; do
+  timeout 10 "scripts/$sc" --help >"$tmp/help_$sc.txt" 2>"$tmp/sc.err"
+  check "$sc --help exits 0" 0 $?
+  check "$sc --help writes nothing on stderr" "" "$(cat "$tmp/sc.err")"
+  grep -q "usage: .*$sc" "$tmp/help_$sc.txt"
+  check "$sc --help shows its usage" 0 $?
+  check "$sc --help is text, not the script's comments" 0 "$(grep -c '^#' "$tmp/help_$sc.txt")"
+  timeout 10 "scripts/$sc" -h 2>/dev/null | cmp -s - "$tmp/help_$sc.txt"
+  check "$sc -h is --help" 0 $?
+  missing=""
+  for o in $(opts "scripts/$sc" script); do
+    grep -qE -- "(^|[^a-z-])$o([^a-z0-9-]|\$)" "$tmp/help_$sc.txt" || missing="$missing $o"
+  done
+  check "$sc --help names every option it parses" "" "$missing"
+done
+for sc in study.sh demo.sh bench.sh docs-images.sh; do
+  timeout 10 "scripts/$sc" --no-such-option >/dev/null 2>&1
+  check "$sc --no-such-option exits 2" 2 $?
+done
+
+# The README: every option it names is in a --help, and on a command line (or a code span
+# after a program's name) in that program's own.
+python3 tests/readme_opts.py README.md "$tmp" >"$tmp/readme.out"
+check "README: every option it names is in the --help it belongs to" 0 $?
+readme_n=$(sed -n 's/^\([0-9]*\) checked$/\1/p' "$tmp/readme.out")
+[ "${readme_n:-0}" -gt 100 ] || { echo "FAIL README: only ${readme_n:-0} options found"; fail=1; }
+grep -v ' checked$' "$tmp/readme.out"
 
 # What the issue found out of step: the sbatch line, the exit codes, the tile limit, the
 # worker's usage. Each is checked against the code's behaviour, not only its text.

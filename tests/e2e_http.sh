@@ -121,6 +121,7 @@ check "the job is cancelled" cancelled "$(stf status 2 | sed -n 's/^state=//p')"
 check "its log ends with cancelled" cancelled "$(stf logs 2 | tail -1 | cut -d' ' -f2)"
 check "POST cancel again is 409" 409 "$(code -X POST "$url/api/jobs/2/cancel")"
 check "POST cancel of an unknown job is 404" 404 "$(code -X POST "$url/api/jobs/77/cancel")"
+check "and says \"unknown job 77\", as stf does" '{"error":"unknown job 77"}' "$(cat "$tmp/body")"
 
 # --- unknown ids, odd paths, traversal ------------------------------------------------------------
 for path in /api/jobs/77 /api/jobs/77/log /api/jobs/77/latest.png /api/jobs/0 /api/jobs/-1 \

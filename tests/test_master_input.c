@@ -535,7 +535,7 @@ static void test_job_log(void **state)
     proto_logs_req_t q = {99, 0};
     assert_int_equal(proto_encode_logs_req(&b, &q), 0);
     r = s_request1(b.data, b.len);
-    s_expect_reply(&r, PROTO_ERROR, PROTO_ST_NOTFOUND, "no job 99");
+    s_expect_reply(&r, PROTO_ERROR, PROTO_ST_NOTFOUND, "unknown job 99");
     q.job = 1;
     assert_int_equal(proto_encode_logs_req(&b, &q), 0);
     memset(b.data + 12, 0, 8);      /* job 0 */

@@ -334,7 +334,7 @@ static int s_from_master(s_conn *c, zmq_msg_t *msg)
  * (S_OUT_RESET) or a socket failure (S_OUT_FAIL). */
 static int s_session(s_conn *c)
 {
-    char err[256];
+    char err[512]; /* room for the longest "authentication failed: ..." */
     for (;;) {
         const double hb = (double)c->hb_ms / 1000.0;
         const double dead = hb * PROTO_HEARTBEAT_LIVENESS;
