@@ -82,7 +82,12 @@ int outroot_check(const char *root, const char *path, char *err, size_t errlen)
         return -1;
     }
     int ok = s_under(root, real);
-    if (!ok) snprintf(err, errlen, "%s: outside the output root %s (%s is %s)", path, root, dir, real);
+    /* The resolved folder is named only when a symlink or ".." made it another. */
+    if (!ok && strcmp(dir, real))
+        snprintf(err, errlen, "%s: outside the output root %s (the master's --out-root; %s is %s)",
+                 path, root, dir, real);
+    else if (!ok)
+        snprintf(err, errlen, "%s: outside the output root %s (the master's --out-root)", path, root);
     free(real);
     return ok ? 0 : -1;
 }

@@ -137,6 +137,7 @@ specs=(); for n in $CYL_SPPS; do specs+=("spp_cylinder_$n $F --set render.spp=$n
 spawn batch sweep_cylinder "${specs[@]}"
 # The default step and k (8) at spp $SWEEP_SPP are the spp sweep's render of that spp.
 DEF_STEP=$("$STF" scene | awk -F' *= *' '/^\[/ {sec = $0} sec == "[render]" && $1 == "step" {print $2}'); DEF_K=8
+DEF_RATE=$("$STF" scene | awk -F' *= *' '/^\[/ {sec = $0} sec == "[gas]" && $1 == "rate" {print $2}')
 case " $STEPS " in *" $DEF_STEP "*) ;; *) echo "study.sh: STEPS must hold the default render.step $DEF_STEP" >&2; exit 1 ;; esac
 case " $SPPS " in *" $SWEEP_SPP "*) ;; *) echo "study.sh: SWEEP_SPP must be in SPPS" >&2; exit 1 ;; esac
 specs=(); for st in $STEPS; do [ "$st" = "$DEF_STEP" ] || specs+=("step_$st $F --set render.spp=$SWEEP_SPP --set render.step=$st"); done
@@ -342,6 +343,10 @@ headline_row() {
 HEADLINE=$(
     for e in 0.04 0.02 0.01 0.005; do headline_row "RMSE $e" "$e"; done
     for p in 30 35 40; do headline_row "PSNR $p dB" "$(awk -v p=$p 'BEGIN {printf "%.6g", exp(-p / 20 * log(10))}')"; done)
+# The fits need at least two points each: a NaN or Inf here is a bug, not a result.
+case "$HEADLINE $MC_C $MC_S $T_A $T_B" in
+    *nan*|*inf*|*NaN*|*Inf*) echo "study.sh: the headline fit failed: c=$MC_C s=$MC_S a=$T_A b=$T_B" >&2; exit 1 ;;
+esac
 DEF_RMSE=$(awk -v bias="$BIAS" -v c="$MC_C" -v s="$MC_S" -v n="$REAL_SPP" 'BEGIN {m = c * exp(s * log(n)); printf "%.4g", sqrt(bias * bias + m * m)}')
 DEF_T=$(awk -v a="$T_A" -v b="$T_B" -v n="$REAL_SPP" -v k="$PIX_SCALE" 'BEGIN {printf "%.3g", a + b * n * k}')
 
@@ -349,35 +354,44 @@ DEF_T=$(awk -v a="$T_A" -v b="$T_B" -v n="$REAL_SPP" -v k="$PIX_SCALE" 'BEGIN {p
 PNG=$OUT/error_vs_time.png
 TERM_PNG=png
 gnuplot -e 'set terminal' 2>&1 | grep -q pngcairo && TERM_PNG=pngcairo
-# Two panels: the sweeps that trade time for error (against CPU seconds), and the biases (k and
-# the particle rate, against their value), each point labelled with its spp, step, k or rate.
+# Four panels, each point labelled with its spp, step, k or rate: the top row the sweeps that
+# trade CPU time for error (spp in both transmittance modes; render.step), the bottom row the
+# biases against their own parameter (gas.k; the particle rate), so no two kinds share axes.
 gnuplot <<EOF
-set terminal $TERM_PNG size 1400,620
+set terminal $TERM_PNG size 1400,1100
 set output "$PNG"
 set datafile separator ","
 set termoption noenhanced
-set multiplot layout 1,2 title "frame $FRAME, ${W}x${H}" . ($QUICK ? " (quick)" : "") . ": RMSE against the reference, whole frame, linear RGB"
+set multiplot layout 2,2 title "frame $FRAME, ${W}x${H}" . ($QUICK ? " (quick)" : "") . ": RMSE against the reference, whole frame, linear RGB"
 set logscale xy
 set grid
 set key top right
-set title "time sweeps: error against CPU time (labels: spp; step sweep: render.step)"
-set xlabel "render CPU time of frame $FRAME (s)"
 set ylabel "RMSE"
 sel(s) = strcol(1) eq s
-plot "$CSV" using (sel("spp") ? \$3 : NaN):4 with linespoints lw 2 pt 7 lc rgb "#1f77b4" title "spp, vs the exact step-$REF_STEP reference", \
+set title "time sweep: spp (labels: spp)"
+set key top right Left reverse
+set offsets 0, 0, graph 0.35, 0   # room above the points for the key, whatever the times
+set xlabel "render CPU time of frame $FRAME (s)"
+plot "$CSV" using (sel("spp") ? \$3 : NaN):4 with linespoints lw 2 pt 7 lc rgb "#1f77b4" title "vs the exact reference (step $REF_STEP)", \
      "" using (sel("spp") ? \$3 : NaN):4:2 with labels offset 0,1.1 tc rgb "#1f77b4" notitle, \
-     "" using (sel("spp_samestep") ? \$3 : NaN):4 with linespoints lw 2 dt 2 pt 5 lc rgb "#ff7f0e" title "spp, vs the default at step $DEF_STEP (Monte Carlo part)", \
+     "" using (sel("spp_samestep") ? \$3 : NaN):4 with linespoints lw 2 dt 2 pt 5 lc rgb "#ff7f0e" title "vs the default at step $DEF_STEP (Monte Carlo part)", \
      "" using (sel("spp_samestep") ? \$3 : NaN):4:2 with labels offset 0,-1.1 tc rgb "#ff7f0e" notitle, \
-     "" using (sel("spp_cylinder") ? \$3 : NaN):4 with linespoints lw 2 pt 9 lc rgb "#2ca02c" title "spp, cylinder transmittance (eq. 3)", \
-     "" using (sel("spp_cylinder") ? \$3 : NaN):4:2 with labels offset 1.8,0 tc rgb "#2ca02c" notitle, \
-     "" using (sel("step") ? \$3 : NaN):4 with linespoints lw 2 pt 11 lc rgb "#d62728" title "render.step at spp $SWEEP_SPP", \
-     "" using (sel("step") ? \$3 : NaN):4:(sprintf("step %s", strcol(2))) with labels left rotate by -50 offset 0.3,-0.6 tc rgb "#d62728" notitle
-set title "biases: error against the parameter (labels: its value)"
-set xlabel "gas.k (spp $SWEEP_SPP, vs ref) / gas.rate (history 1, spp $CLAIM_SPP, vs the dense reference)"
-plot "$CSV" using (sel("k") ? \$2 : NaN):4 with linespoints lw 2 pt 13 lc rgb "#9467bd" title "gas.k", \
-     "" using (sel("k") ? \$2 : NaN):4:2 with labels offset 0,1.1 tc rgb "#9467bd" notitle, \
-     "" using (sel("rate_h1") ? \$2 : NaN):4 with linespoints lw 2 pt 15 lc rgb "#8c564b" title "gas.rate", \
-     "" using (sel("rate_h1") ? \$2 : NaN):4:2 with labels offset 0,-1.1 tc rgb "#8c564b" notitle
+     "" using (sel("spp_cylinder") ? \$3 : NaN):4 with linespoints lw 2 pt 9 lc rgb "#2ca02c" title "cylinder mode (eq. 3), vs its exact reference", \
+     "" using (sel("spp_cylinder") ? \$3 : NaN):4:2 with labels offset -1.8,0 tc rgb "#2ca02c" notitle
+set title "time sweep: render.step at spp $SWEEP_SPP (labels: step)"
+set key top right
+set offsets graph 0.05, graph 0.15, 0, 0
+plot "$CSV" using (sel("step") ? \$3 : NaN):4 with linespoints lw 2 pt 11 lc rgb "#d62728" title "render.step, vs the exact step-$REF_STEP reference", \
+     "" using (sel("step") ? \$3 : NaN):4:2 with labels left rotate by 45 offset 0.6,0.6 tc rgb "#d62728" notitle
+set title "bias: gas.k at spp $SWEEP_SPP (labels: k)"
+set offsets graph 0.05, graph 0.05, 0, 0
+set xlabel "gas.k (the kNN count; default $DEF_K)"
+plot "$CSV" using (sel("k") ? \$2 : NaN):4 with linespoints lw 2 pt 13 lc rgb "#9467bd" title "gas.k, vs the exact step-$REF_STEP reference", \
+     "" using (sel("k") ? \$2 : NaN):4:2 with labels offset 0,1.1 tc rgb "#9467bd" notitle
+set title "bias: gas.rate, history 1, spp $CLAIM_SPP (labels: rate)"
+set xlabel "gas.rate (particles emitted per second; default $DEF_RATE)"
+plot "$CSV" using (sel("rate_h1") ? \$2 : NaN):4 with linespoints lw 2 pt 15 lc rgb "#8c564b" title "gas.rate, vs the dense reference", \
+     "" using (sel("rate_h1") ? \$2 : NaN):4:2 with labels offset 0,1.1 tc rgb "#8c564b" notitle
 unset multiplot
 EOF
 T_END=$(date +%s)
@@ -429,6 +443,8 @@ column -t -s, "$PCSV"
 echo '```'
 echo
 echo "![error against time](error_vs_time.png)"
+echo
+echo "Top: the time sweeps, error against CPU time (spp in both modes; render.step at spp $SWEEP_SPP). Bottom: the biases against their own parameter (gas.k; gas.rate at history 1 against the dense reference). The spp line against the exact reference and the spp_samestep line against the default at high spp lie on each other when the default's bias is below the references' noise (bias $BIAS here): then all of the error at each spp is Monte Carlo error."
 echo
 echo "## Slopes of log RMSE against log time"
 echo

@@ -130,6 +130,10 @@ check "README: sbatch keeps the environment (--export=ALL,...)" 0 \
   "$(grep -c -- '--export=STF_MASTER=tcp' README.md scripts/workers.sbatch | awk -F: '{s += $2} END {print s}')"
 grep -q -- '--export=ALL,STF_MASTER=' README.md && grep -q -- '--export=ALL,STF_MASTER=' scripts/workers.sbatch
 check "README and workers.sbatch: --export=ALL,STF_MASTER=..." 0 $?
+readme_codes=$(sed -n '/^| code | meaning |/,/^$/s/^| \([0-9]\) |.*/\1/p' README.md | xargs)
+help_codes=$(sed -n '/^exit codes:/,/^$/s/^  \([0-9]\)  .*/\1/p' "$tmp/help_stf.txt" | xargs)
+check "stf --help lists exit codes 0..6" "0 1 2 3 4 5 6" "$help_codes"
+check "README's exit-code table has the same codes" "$help_codes" "$readme_codes"
 grep -q 'a cancel the master refused' "$tmp/help_stf.txt" && grep -q 'a submit the master' "$tmp/help_stf.txt"
 check "stf --help: exit codes include the refused cancel (1) and submit (2)" 0 $?
 limit=$(sed -n 's/^#define PROTO_MAX_TILE_EDGE \([0-9]*\).*/\1/p' protocol/proto.h)

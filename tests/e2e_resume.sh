@@ -117,6 +117,12 @@ for out in "$tmp/outside/new/x_%04d.exr" "../outside/new/x_%04d.exr" "out/../../
   check "--out $out is refused (exit 2)" 2 $?
   grep -q 'outside the output root' "$tmp/sub.err"
   check "with a message" 0 $?
+  case $out in  # the resolved folder is named only when it is another
+    /*) grep -q "outside the output root [^ ]* (the master's --out-root)\$" "$tmp/sub.err"
+        check "  that names --out-root and no resolved folder" 0 $? ;;
+    link/*) grep -q "(the master's --out-root; [^ ]*/link is [^ ]*/outside)\$" "$tmp/sub.err"
+        check "  that names the folder the link resolves to" 0 $? ;;
+  esac
 done
 check "nothing was created outside the root" "" "$(ls -A "$tmp/outside")"
 check "nor inside it" "" "$(ls -d "$root"/out/nodir 2>/dev/null)"
