@@ -99,7 +99,11 @@ check "worker wrongserver: names authentication and --curve-server" 0 $?
 grep -q "error: authentication failed: .*(then leave out --curve-key and --curve-server)\$" "$tmp/wrongserver.log"
 check "worker wrongserver: the whole message, not cut short" 0 $?
 # The mismatch, or (when the master hung up first) the repeated failure: both name --curve-key.
-grep -qE "error: authentication failed: the master (requires CURVE; give --curve-key FILE|closed the connection during the handshake 3 times; it may require CURVE: give --curve-key FILE)" "$tmp/plain.log"
+# The repeated failure takes three reconnects (1 s, then 2 s apart), which a loaded machine can
+# stretch past the waits above: a bounded wait of its own.
+plainerr="error: authentication failed: the master (requires CURVE; give --curve-key FILE|closed the connection during the handshake 3 times; it may require CURVE: give --curve-key FILE)"
+for _ in $(seq 150); do grep -qE "$plainerr" "$tmp/plain.log" && break; sleep 0.1; done
+grep -qE "$plainerr" "$tmp/plain.log"
 check "worker plain: names authentication and --curve-key" 0 $?
 # The master says who it refused: a worker (by name) or a client, with the .pub form of the key.
 grep -qF "refused a worker stranger (pid $stranger_pid) from " "$tmp/m.log" &&
