@@ -129,7 +129,10 @@ static int s_check(store_t *st, char *err, size_t errlen)
 {
     long long v;
     if (s_pragma_int(st, "PRAGMA user_version", &v, err, errlen)) {
-        snprintf(err, errlen, "%s: not a state file of stf-master (%s)", st->path,
+        /* A truncated or damaged file (SQLITE_CORRUPT) is said to be corrupt, not foreign. */
+        int code = sqlite3_errcode(st->db);
+        snprintf(err, errlen, "%s: %s (%s)", st->path,
+                 code == SQLITE_CORRUPT ? "corrupt" : "not a state file of stf-master",
                  sqlite3_errmsg(st->db));
         return -1;
     }
@@ -150,9 +153,13 @@ static int s_check(store_t *st, char *err, size_t errlen)
     int rc = sqlite3_step(q);
     const unsigned char *res = rc == SQLITE_ROW ? sqlite3_column_text(q, 0) : NULL;
     if (rc != SQLITE_ROW) snprintf(err, errlen, "%s: corrupt (%s)", st->path, sqlite3_errmsg(st->db));
-    else if (!res || strcmp((const char *)res, "ok") != 0)
+    else if (!res || strcmp((const char *)res, "ok") != 0) {
         snprintf(err, errlen, "%s: corrupt (integrity_check: %s)", st->path,
                  res ? (const char *)res : "no answer");
+        /* SQLite's report spans lines ("*** in database main ***\nOn tree page ..."). */
+        for (char *c = err; *c; c++)
+            if (*c == '\n') *c = ' ';
+    }
     int bad = rc != SQLITE_ROW || !res || strcmp((const char *)res, "ok") != 0;
     sqlite3_finalize(q);
     if (bad) return -1;

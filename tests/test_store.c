@@ -2,8 +2,8 @@
  * written frames, events, the next id after jobs are forgotten); the start and end times follow
  * the states; files of the old schema versions (tests/store/vN.sql, run from the checkout's
  * top) are migrated in place with every job and field kept, into the schema a new file gets,
- * in one transaction; a second open of a held file, a file that is not SQLite and a newer
- * schema are refused and leave the file as it was. */
+ * in one transaction; a second open of a held file, a file that is not SQLite, a corrupt one
+ * (cut short, or a damaged page) and a newer schema are refused and leave the file as it was. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -560,6 +560,57 @@ static void test_newer_refused(void **st)
     assert_int_equal(s_query(path, "SELECT count(*) FROM jobs", NULL, 0), 5);
 }
 
+/* A state file a crash or a disk damaged: cut short after its first page (what SQLite reads
+ * first says so), or with a page in its middle overwritten (only PRAGMA integrity_check finds
+ * it). Both are refused as corrupt in one line naming the file, and left as they were. A new
+ * file is in WAL mode. */
+static void test_corrupt_refused(void **st)
+{
+    (void)st;
+    char err[512], good[300], path[300];
+    snprintf(good, sizeof good, "%s/good.db", s_dir);
+    unlink(good);
+    store_t *s = store_open(good, err, sizeof err);
+    assert_non_null(s);
+    char scene[3000];
+    memset(scene, 'x', sizeof scene - 1);
+    scene[sizeof scene - 1] = 0;
+    for (uint64_t id = 1; id <= 40; id++) {
+        store_job_t j = {id, 0, scene, 1, 9, "/r/a_%04d.exr", PROTO_JOB_QUEUED, "", 100.0, 0, 0, 0};
+        assert_int_equal(store_job_add(s, &j, err, sizeof err), 0);
+    }
+    store_close(&s);
+    char mode[16];
+    s_query(good, "PRAGMA journal_mode", mode, sizeof mode);
+    assert_string_equal(mode, "wal");
+    s_sql(good, NULL, "PRAGMA wal_checkpoint(TRUNCATE)");
+    long pagesize = s_query(good, "PRAGMA page_size", NULL, 0);
+    long pages = s_query(good, "PRAGMA page_count", NULL, 0);
+    assert_true(pages >= 8);
+    long n;
+    char *bytes = s_slurp(good, &n);
+    assert_int_equal(n, pagesize * pages);
+
+    snprintf(path, sizeof path, "%s/cut.db", s_dir);
+    FILE *f = fopen(path, "wb");
+    assert_non_null(f);
+    assert_int_equal(fwrite(bytes, 1, (size_t)(pagesize + pagesize / 2), f),
+                     (size_t)(pagesize + pagesize / 2));
+    fclose(f);
+    s_refused_untouched(path, ": corrupt (");
+
+    snprintf(path, sizeof path, "%s/damaged.db", s_dir);
+    memset(bytes + pagesize * (pages / 2) + 100, 'g', (size_t)pagesize / 2);
+    f = fopen(path, "wb");
+    assert_non_null(f);
+    assert_int_equal(fwrite(bytes, 1, (size_t)n, f), (size_t)n);
+    fclose(f);
+    s_refused_untouched(path, ": corrupt (integrity_check: ");
+    assert_null(store_open(path, err, sizeof err));
+    assert_null(strchr(err, '\n'));
+    free(bytes);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -572,6 +623,7 @@ int main(void)
         cmocka_unit_test(test_migrate_v2),
         cmocka_unit_test(test_migrate_atomic),
         cmocka_unit_test(test_newer_refused),
+        cmocka_unit_test(test_corrupt_refused),
     };
     return cmocka_run_group_tests(tests, s_setup, s_teardown);
 }
