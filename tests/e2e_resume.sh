@@ -2,9 +2,11 @@
 # tests/e2e_resume.sh: the master's state file. A master killed with SIGKILL in the middle of a
 # job and started again on the same file resumes it at its first unwritten frame, without
 # rendering the written frames again (their mtimes stay); the queued job stays queued; stf wait
-# rides through the restart; job ids are never reused; the frames match stf render. Bad state
+# rides through the restart, and ends with the job's exit code (0 done, 4 cancelled after the
+# restart); job ids are never reused; the frames match stf render. Bad state
 # files (not SQLite, newer schema, corrupt, held by a live master) are refused and left
-# untouched; outputs outside --out-root are refused with nothing created. Every wait is bounded
+# untouched; outputs outside --out-root are refused with nothing created. The default state file
+# is ./stf-master.db, and --state :memory: keeps nothing. Every wait is bounded
 # and every process started here is killed on exit.
 set -u
 cd "$(dirname "$0")/.." || exit 1
@@ -35,7 +37,7 @@ check "job 1 is submitted" "job=1" "$(cat "$tmp/s1.out")"
   --out out/b_%04d.exr --wait) >"$tmp/s2.out" 2>&1 &
 submitter=$!
 pids+=("$submitter")
-for _ in $(seq 100); do grep -q 'job=2' "$tmp/s2.out" && break; sleep 0.05; done
+for _ in $(seq 100); do grep -q 'job=2' "$tmp/s2.out" 2>/dev/null && break; sleep 0.05; done
 check "job 2 is queued behind it" "job=2" "$(head -1 "$tmp/s2.out")"
 "$BIN/stf" wait 1 --master "$ep" --timeout 120 >"$tmp/wait.out" 2>"$tmp/wait.err" &
 waiter=$!
@@ -100,6 +102,23 @@ check "a job forgotten by --keep-jobs stays unknown" 6 $?
 check "and is gone from the state file" 0 "$(sqlite3 "$root/state.db" 'SELECT count(*) FROM jobs WHERE id = 1')"
 check "the events of job 3 are in the state file" "submitted started frame done" \
   "$(sqlite3 "$root/state.db" 'SELECT kind FROM events WHERE job = 3 ORDER BY seq' | tr '\n' ' ' | sed 's/ $//')"
+
+# The job's real exit code, not only 0: a waiter that rides through a restart on a job that is
+# cancelled after it exits 4.
+(cd "$root" && "$BIN/stf" submit --master "$ep" --frames 1-40 "${scene[@]}" --out out/d_%04d.exr) \
+  >"$tmp/s4.out" 2>&1
+check "job 4 is submitted" "job=4" "$(cat "$tmp/s4.out")"
+"$BIN/stf" wait 4 --master "$ep" --timeout 60 >"$tmp/wait4.out" 2>"$tmp/wait4.err" &
+waiter=$!
+pids+=("$waiter")
+wait_for 60 test -f "$root/out/d_0002.exr"
+kill -9 "$master"; wait "$master" 2>/dev/null
+master m3b.log --keep-jobs 1
+timeout 20 "$BIN/stf" cancel 4 --master "$ep" --timeout 10 >/dev/null 2>&1
+check "job 4 is cancelled by the restarted master" 0 $?
+wait "$waiter"
+check "stf wait 4 rides through the restart and exits 4 (cancelled)" 4 $?
+check "and prints state=cancelled" "state=cancelled" "$(head -1 "$tmp/wait4.out")"
 
 # A second master on a file a live master holds.
 (cd "$root" && timeout 10 "$BIN/stf-master" --bind "ipc://$tmp/m2.sock" --state state.db) >"$tmp/second.log" 2>&1
@@ -171,6 +190,35 @@ check "and is not rendered again" "$pending_mtime" "$(find "$root/out" -name p_0
 [ -f "$root/out/p_0002.exr" ]
 check "the other frame is rendered" 0 $?
 kill -9 "$master"; wait "$master" 2>/dev/null
+
+# Without --state the master keeps its jobs in stf-master.db in its working directory (WAL, the
+# current schema); --state :memory: keeps nothing, in no file.
+mkdir -p "$tmp/def" "$tmp/mem"
+(cd "$tmp/def" && exec "$BIN/stf-master" --bind "ipc://$tmp/def.sock") >"$tmp/def.log" 2>&1 &
+master=$!
+pids+=("$master")
+(cd "$tmp/def" && "$BIN/stf" submit --master "ipc://$tmp/def.sock" --frames 1 "${scene[@]}" \
+  --out d.exr) >/dev/null 2>&1
+check "a master without --state takes a job" 0 $?
+check "into ./stf-master.db, WAL, schema 3" "1 wal 3" "$(sqlite3 "$tmp/def/stf-master.db" \
+  'SELECT count(*) FROM jobs; PRAGMA journal_mode; PRAGMA user_version' | tr '\n' ' ' | sed 's/ $//')"
+kill -9 "$master"; wait "$master" 2>/dev/null
+for run in 1 2; do
+  (cd "$tmp/mem" && exec "$BIN/stf-master" --bind "ipc://$tmp/mem.sock" --state :memory:) \
+    >"$tmp/mem$run.log" 2>&1 &
+  master=$!
+  pids+=("$master")
+  if [ $run = 1 ]; then
+    (cd "$tmp/mem" && "$BIN/stf" submit --master "ipc://$tmp/mem.sock" --frames 1 "${scene[@]}" \
+      --out out/m.exr) >/dev/null 2>&1
+    check "a master on --state :memory: takes a job" 0 $?
+  else
+    "$BIN/stf" status 1 --master "ipc://$tmp/mem.sock" --timeout 10 >/dev/null 2>&1
+    check "and after a restart knows no job" 6 $?
+  fi
+  kill -9 "$master"; wait "$master" 2>/dev/null
+done
+check "no file is left by --state :memory:" "" "$(find "$tmp/mem" -type f)"
 
 [ "$fail" = 0 ] && echo "e2e_resume: all passed" || { echo "e2e_resume: FAILED"; tail -n 5 "$tmp"/*.log "$tmp"/*.err; }
 exit "$fail"
