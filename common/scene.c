@@ -202,18 +202,24 @@ static const char *s_suggest(const char *section, const char *key, char *buf, si
     if (key) snprintf(want, sizeof want, "%s.%s", section, key);
     else snprintf(want, sizeof want, "%s", section);
     int best = 99;
+    int limit = (int)strlen(want) / 3;
+    if (limit < 1) limit = 1;
     for (size_t i = 0; i < NKEYS; i++) {
         char name[2 * MSG_MAX];
         if (key) snprintf(name, sizeof name, "%s.%s", s_keys[i].section, s_keys[i].key);
         else snprintf(name, sizeof name, "%s", s_keys[i].section);
+        /* The lengths' difference is a lower bound of the distance: a name it puts past the
+         * limit cannot be the answer, so the quadratic distance is not computed for it (a long
+         * garbage key then costs no more than a short one). */
+        int dlen = (int)strlen(want) - (int)strlen(name);
+        if (dlen > limit || -dlen > limit) continue;
         int d = s_distance(want, name);
         if (d < best) {
             best = d;
             snprintf(buf, buflen, "%s", name);
         }
     }
-    int limit = (int)strlen(want) / 3;
-    return best <= (limit > 1 ? limit : 1) ? buf : NULL;
+    return best <= limit ? buf : NULL;
 }
 
 /* ---- value parsing: each fills msg and returns -1 on error ---- */
