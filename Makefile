@@ -205,18 +205,24 @@ $(REPLAY_DIR)/fuzz_%: $(REPLAY_DIR)/tests/fuzz_%.o $(REPLAY_DIR)/tests/fuzz_repl
                       $(FUZZ_SRCS:%.c=$(REPLAY_DIR)/%.o)
 	$(Q)$(CC) -fsanitize=address,undefined $^ $(FUZZ_LIBS) -o $@
 
-# Fails if any target crashes; prints libFuzzer's own "Done N runs" line for each.
+# Fails if any target crashes; prints libFuzzer's own "Done N runs" line for each, then
+# "fuzz_NAME: N execs, C crashes" (C: the artifacts this run left: crash, leak, timeout, oom;
+# libFuzzer stops at the first, so 0 or 1).
 fuzz: $(FUZZERS)
 	$(Q)fail=0; for t in $(FUZZ_NAMES); do \
-	  mkdir -p $(FUZZ_DIR)/corpus/$$t; \
+	  mkdir -p $(FUZZ_DIR)/corpus/$$t; rm -f $(FUZZ_DIR)/crash-$$t-*; \
 	  echo "== fuzz_$$t: -runs=$(FUZZ_EXECS)"; \
-	  if $(FUZZ_DIR)/fuzz_$$t -runs=$(FUZZ_EXECS) -timeout=10 -rss_limit_mb=2048 \
+	  $(FUZZ_DIR)/fuzz_$$t -runs=$(FUZZ_EXECS) -timeout=10 -rss_limit_mb=2048 \
 	       -print_final_stats=1 -artifact_prefix=$(FUZZ_DIR)/crash-$$t- \
-	       $(FUZZ_DIR)/corpus/$$t tests/corpus/$$t >$(FUZZ_DIR)/fuzz_$$t.log 2>&1; then \
-	    grep -E '^Done [0-9]+ runs|^stat::(number_of_executed_units|new_units_added|peak_rss)' $(FUZZ_DIR)/fuzz_$$t.log; \
+	       $(FUZZ_DIR)/corpus/$$t tests/corpus/$$t >$(FUZZ_DIR)/fuzz_$$t.log 2>&1; rc=$$?; \
+	  crashes=$$(ls $(FUZZ_DIR)/crash-$$t-* 2>/dev/null | wc -l); \
+	  execs=$$(sed -n 's/^stat::number_of_executed_units: *//p' $(FUZZ_DIR)/fuzz_$$t.log); \
+	  if [ $$rc = 0 ] && [ $$crashes = 0 ]; then \
+	    grep -E '^Done [0-9]+ runs|^stat::(new_units_added|peak_rss)' $(FUZZ_DIR)/fuzz_$$t.log; \
 	  else \
-	    echo "FAILED: fuzz_$$t (log: $(FUZZ_DIR)/fuzz_$$t.log)"; tail -n 30 $(FUZZ_DIR)/fuzz_$$t.log; fail=1; \
+	    echo "FAILED: fuzz_$$t (exit $$rc, log: $(FUZZ_DIR)/fuzz_$$t.log)"; tail -n 30 $(FUZZ_DIR)/fuzz_$$t.log; fail=1; \
 	  fi; \
+	  echo "fuzz_$$t: $${execs:-?} execs, $$crashes crashes"; \
 	done; exit $$fail
 
 # 100 faults on a master and 3 workers over loopback TCP (tests/soak.py; SOAK_SEED, SOAK_FAULTS).

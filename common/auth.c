@@ -151,18 +151,6 @@ static int s_parse_stream(FILE *f, const char *path, s_parse *p, char *err, size
     return -1;
 }
 
-/* Parses path into p; returns 0 or -1 with the message. */
-static int s_parse_file(const char *path, s_parse *p, char *err, size_t errlen)
-{
-    FILE *f = fopen(path, "r");
-    if (!f) {
-        snprintf(err, errlen, "%s: cannot open: %s", path, strerror(errno));
-        return -1;
-    }
-    int rc = s_parse_stream(f, path, p, err, errlen);
-    fclose(f);
-    return rc;
-}
 
 int auth_read_keys(const char *path, int need_secret, auth_keys_t *k, char *err, size_t errlen)
 {
@@ -199,6 +187,20 @@ int auth_read_keys_stream(FILE *f, const char *path, int need_secret, auth_keys_
         snprintf(err, errlen, "%s: the public key is not the secret key's", path);
         return -1;
     }
+    return 0;
+}
+
+int auth_read_allowed_stream(FILE *f, const char *path, char (*list)[AUTH_KEY_LEN + 1],
+                             size_t *n, char *err, size_t errlen)
+{
+    s_parse p = {.list = list};
+    *n = 0;
+    if (s_parse_stream(f, path, &p, err, errlen)) return -1;
+    if (!p.n) {
+        snprintf(err, errlen, "%s: no public keys under [curve]", path);
+        return -1;
+    }
+    *n = p.n;
     return 0;
 }
 
@@ -295,14 +297,15 @@ auth_zap_t *auth_zap_start(void *ctx, const char *allow_path, int *bad_file, cha
 {
     auth_zap_t *z = xcalloc(1, sizeof *z);
     z->allowed = xcalloc(AUTH_MAX_ALLOWED, sizeof *z->allowed);
-    s_parse p = {.list = z->allowed};
     *bad_file = 1;
-    if (s_parse_file(allow_path, &p, err, errlen)) goto fail;
-    z->nallowed = p.n;
-    if (!z->nallowed) {
-        snprintf(err, errlen, "%s: no public keys under [curve]", allow_path);
+    FILE *f = fopen(allow_path, "r");
+    if (!f) {
+        snprintf(err, errlen, "%s: cannot open: %s", allow_path, strerror(errno));
         goto fail;
     }
+    int bad = auth_read_allowed_stream(f, allow_path, z->allowed, &z->nallowed, err, errlen);
+    fclose(f);
+    if (bad) goto fail;
     *bad_file = 0;
     if (!(z->sock = zmq_socket(ctx, ZMQ_REP))) {
         snprintf(err, errlen, "zmq_socket(REP): %s", zmq_strerror(zmq_errno()));

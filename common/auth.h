@@ -28,6 +28,14 @@ int auth_read_keys(const char *path, int need_secret, auth_keys_t *k, char *err,
 int auth_read_keys_stream(FILE *f, const char *path, int need_secret, auth_keys_t *k, char *err,
                           size_t errlen);
 
+/* Reads an allow file already open (path only names it in messages): every "public = Z85"
+ * under [curve] into list (room for AUTH_MAX_ALLOWED keys), their number into *n. A secret key,
+ * another section or key, a bad key or no key at all is an error. f is not closed; the fuzzer's
+ * way in to the allow-file reader of auth_zap_start. Returns 0 or -1 with "FILE:LINE: message"
+ * or "FILE: message". */
+int auth_read_allowed_stream(FILE *f, const char *path, char (*list)[AUTH_KEY_LEN + 1],
+                             size_t *n, char *err, size_t errlen);
+
 typedef struct auth_zap auth_zap_t;
 
 #define AUTH_REFUSED_PREFIX "refused:"

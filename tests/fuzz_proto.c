@@ -1,5 +1,6 @@
-/* fuzz_proto.c: libFuzzer entry point that feeds arbitrary bytes to every decoder, and checks
- * that whatever a decoder accepts re-encodes to exactly the same bytes. */
+/* fuzz_proto.c: libFuzzer entry point that feeds arbitrary bytes to the header reader and to
+ * every decoder of protocol/proto.c, and checks that whatever a decoder accepts re-encodes to
+ * exactly the same bytes. */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -18,6 +19,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     char err[256];
     proto_buf_t b = {0};
     int type;
+
+    /* The header reader every decoder starts with: what it accepts is one whole message. */
+    if (proto_peek_type(data, size, &type, err, sizeof err) == 0 &&
+        (type < 1 || type >= PROTO_TYPE_END || size < PROTO_HEADER_SIZE || size > PROTO_MAX_MSG))
+        abort();
 
     for (type = 1; type < PROTO_TYPE_END; type++)
         if (proto_decode_empty(data, size, type, err, sizeof err) == 0)

@@ -37,8 +37,18 @@ static int s_run_file(const char *path)
         free(buf);
         return -1;
     }
-    LLVMFuzzerTestOneInput(buf, n);
+    /* Exactly n bytes, as libFuzzer hands them over: a read past the input's end is then a
+     * heap overflow ASan reports, not a read of the rest of a bigger buffer. */
+    uint8_t *exact = malloc(n ? n : 1);
+    if (!exact) {
+        fprintf(stderr, "fuzz_replay: %s: out of memory\n", path);
+        free(buf);
+        return -1;
+    }
+    memcpy(exact, buf, n);
     free(buf);
+    LLVMFuzzerTestOneInput(exact, n);
+    free(exact);
     return 0;
 }
 
