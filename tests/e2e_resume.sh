@@ -143,6 +143,15 @@ for out in "$tmp/outside/new/x_%04d.exr" "../outside/new/x_%04d.exr" "out/../../
         check "  that names the folder the link resolves to" 0 $? ;;
   esac
 done
+# A folder named by a frame number between the first and the last, a link out: the check
+# before each write refuses it, and the job fails with nothing written there.
+mkdir -p "$root/out/p"
+ln -s "$tmp/outside" "$root/out/p/0002"
+(cd "$root" && timeout 60 "$BIN/stf" submit --master "$ep" --frames 1-3 "${scene[@]}" \
+  --out 'out/p/%04d/f.exr' --wait --timeout 50) >"$tmp/sub.out" 2>"$tmp/sub.err"
+check "a frame's folder that links out fails the job (exit 3)" 3 $?
+grep -q 'out/p/0002/f.exr: outside the output root' "$tmp/sub.err"
+check "with a message naming the frame" 0 $?
 check "nothing was created outside the root" "" "$(ls -A "$tmp/outside")"
 check "nor inside it" "" "$(ls -d "$root"/out/nodir 2>/dev/null)"
 mkdir -p "$root/sub"
