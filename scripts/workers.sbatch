@@ -37,7 +37,8 @@ cpus=${SLURM_CPUS_PER_TASK:-1}
 echo "workers.sbatch: ${SLURM_NTASKS:-?} worker(s) x $cpus thread(s) on ${SLURM_JOB_NODELIST:-?} -> $STF_MASTER"
 # --kill-on-bad-exit=0: one worker's failure does not end the others. --cpus-per-task is passed
 # on because srun does not inherit it from sbatch since Slurm 22.05: without it each task would
-# get one CPU. The name shows in `stf workers` as node-taskid.
+# get one CPU. The name shows in `stf workers` as node-jobid-taskid: unique when two batch jobs
+# share a node.
 # shellcheck disable=SC2016  # expanded by the task's shell on its node
 srun --kill-on-bad-exit=0 --ntasks-per-node=1 --cpus-per-task="$cpus" bash -c \
-  'exec bin/stf-worker --connect "$STF_MASTER" --name "$(hostname -s)-$SLURM_PROCID" --threads "${SLURM_CPUS_PER_TASK:-1}" ${STF_WORKER_ARGS:-}'
+  'exec bin/stf-worker --connect "$STF_MASTER" --name "$(hostname -s)-$SLURM_JOB_ID-$SLURM_PROCID" --threads "${SLURM_CPUS_PER_TASK:-1}" ${STF_WORKER_ARGS:-}'

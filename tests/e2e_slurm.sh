@@ -2,9 +2,9 @@
 # tests/e2e_slurm.sh: scripts/workers.sbatch under a real one-node Slurm started here: munged,
 # slurmctld and slurmd from Debian's slurm-wlm and munge, on private ports, with a generated
 # slurm.conf and every state, spool, socket and log file in the test's temporary folder. The
-# batch job's workers join a master on loopback, render a job whose frames must be
-# pixel-identical to stf render, then the job is scancelled and every daemon started here is
-# stopped. Needs root (slurmd runs jobs as their user, munged as user munge): otherwise, or when
+# workers of two batch jobs join a master on loopback, render a job whose frames must be
+# pixel-identical to stf render, then the batch jobs are scancelled, every daemon started here is
+# stopped, and nothing the batch jobs ran is left. Needs root (slurmd runs jobs as their user, munged as user munge): otherwise, or when
 # Slurm cannot start, it prints SKIP with the reason and exits 77, which tests/run.sh counts.
 set -u
 cd "$(dirname "$0")/.." || exit 1
@@ -27,10 +27,10 @@ watchdog e2e_slurm 180
 # The daemons are stopped with SIGTERM first (slurmd then kills its job steps), then SIGKILL by
 # lib_e2e.sh's cleanup; scancel runs before, while slurmctld can still take it.
 daemons=()
-slurm_job=
+slurm_jobs=()
 stop_slurm() {
   local p
-  [ -n "$slurm_job" ] && timeout 10 scancel "$slurm_job" >/dev/null 2>&1
+  [ ${#slurm_jobs[@]} = 0 ] || timeout 10 scancel "${slurm_jobs[@]}" >/dev/null 2>&1
   for p in "${daemons[@]}"; do kill -TERM "$p" 2>/dev/null; done
   for p in "${daemons[@]}"; do wait_for 10 exited "$p"; done
 }
@@ -98,7 +98,8 @@ SlurmctldTimeout=30
 SlurmdTimeout=30
 InactiveLimit=0
 KillWait=5
-NodeName=stfnode NodeAddr=127.0.0.1 NodeHostname=$host CPUs=$(nproc) State=UNKNOWN
+SlurmdParameters=config_overrides
+NodeName=stfnode NodeAddr=127.0.0.1 NodeHostname=$host CPUs=4 State=UNKNOWN
 PartitionName=stf Nodes=stfnode Default=YES MaxTime=INFINITE State=UP
 EOF
 export SLURM_CONF=$conf
@@ -121,28 +122,33 @@ pids+=("$!")
 stf() { timeout 60 "$BIN/stf" "$@" --master "$ep"; }
 wait_for 5 stf status --timeout 0.5
 check "master up on $ep" 0 $?
-# workers.sbatch runs one worker per node with --threads = --cpus-per-task; this cluster has one
-# node, whose every CPU the worker gets.
-ntasks=1
-cpus=$(nproc)
-slurm_job=$(STF_MASTER=$ep sbatch --parsable --nodes=1 --cpus-per-task="$cpus" --time=00:10:00 \
-            --output="$tmp/slurm-%j.out" --chdir="$top" scripts/workers.sbatch 2>"$tmp/sbatch.err")
-check "sbatch scripts/workers.sbatch was accepted" 0 "$([ -n "$slurm_job" ]; echo $?)"
+# workers.sbatch runs one worker per node with --threads = --cpus-per-task. The one node says it
+# has 4 CPUs whatever this machine has (config_overrides), so that two batch jobs fit on it side
+# by side, one of 3 CPUs and one of 1: two workers, as a farm that grows by a second sbatch has.
+declare -A want_cores
+for cpus in 3 1; do
+  job=$(STF_MASTER=$ep sbatch --parsable --nodes=1 --cpus-per-task=$cpus --time=00:10:00 \
+        --output="$tmp/slurm-%j.out" --chdir="$top" scripts/workers.sbatch 2>>"$tmp/sbatch.err")
+  check "sbatch --cpus-per-task=$cpus scripts/workers.sbatch was accepted" 0 "$([ -n "$job" ]; echo $?)"
+  [ -n "$job" ] && slurm_jobs+=("$job") && want_cores[$host-$job-0]=$cpus
+done
+ntasks=${#slurm_jobs[@]}
 joined() { [ "$(stf workers --timeout 2 | grep -c '^state=\(idle\|busy\)')" = "$ntasks" ]; }
 wait_for 60 joined
-check "the batch job's $ntasks worker(s) joined the master" 0 $?
-check "they are named HOST-TASK, as workers.sbatch names them" "$(seq -f "$host-%g" 0 $((ntasks - 1)) | tr '\n' ' ')" \
-  "$(stf workers | sed -n 's/^name=//p' | sort | tr '\n' ' ')"
-check "squeue shows the batch job running" R "$(squeue -h -j "$slurm_job" -o %t 2>/dev/null)"
-check "the worker runs a thread per CPU of its allocation" "$cpus" "$(stf workers | sed -n 's/^cores=//p')"
-# What the batch job runs, to check at the end that none of it is left: the workers (found by
-# their endpoint), the batch script (slurmd's copy in our spool folder) and the slurmstepd
+check "the batch jobs' $ntasks workers joined the master" 0 $?
+check "squeue shows the batch jobs running" "R R" "$(echo $(squeue -h -j "$(IFS=,; echo "${slurm_jobs[*]}")" -o %t 2>/dev/null))"
+# name=... comes before cores=... in each block of stf workers.
+check "each is named HOST-JOBID-TASK, as workers.sbatch names them, with a thread per CPU of its job" \
+  "$(for n in "${!want_cores[@]}"; do echo "$n ${want_cores[$n]}"; done | sort | tr '\n' ' ')" \
+  "$(stf workers | awk -F= '$1 == "name" {n = $2} $1 == "cores" {print n, $2}' | sort | tr '\n' ' ')"
+# What the batch jobs run, to check at the end that none of it is left: the workers (found by
+# their endpoint), the batch scripts (slurmd's copies in our spool folder) and the slurmstepd
 # parents of both (they detach from slurmd, so only their children lead to them).
 workers=$(pgrep -f -- "stf-worker --connect $ep" | tr '\n' ' ')
-script=$(pgrep -f -- "$sdir/spool/" | tr '\n' ' ')
-steps=$(for p in $workers $script; do ps -o ppid= -p "$p"; done | tr -d ' ' | sort -u | tr '\n' ' ')
-check "the batch job runs $ntasks worker(s) and its script, each under a slurmstepd" \
-  "$ntasks 1 slurmstepd" "$(echo $workers | wc -w) $(echo $script | wc -w) $(for p in $steps; do ps -o comm= -p "$p"; done | sort -u | tr '\n' ' ' | sed 's/ $//')"
+scripts=$(pgrep -f -- "$sdir/spool/" | tr '\n' ' ')
+steps=$(for p in $workers $scripts; do ps -o ppid= -p "$p"; done | tr -d ' ' | sort -u | tr '\n' ' ')
+check "the batch jobs run $ntasks workers and $ntasks scripts, each under a slurmstepd" \
+  "$ntasks $ntasks slurmstepd" "$(echo $workers | wc -w) $(echo $scripts | wc -w) $(for p in $steps; do ps -o comm= -p "$p"; done | sort -u | tr '\n' ' ' | sed 's/ $//')"
 
 SMALL=(--set image.width=96 --set image.height=72 --set render.spp=4 --set image.exr_half=0)
 out=$(stf submit --frames 10-13 --out "$tmp/farm_%04d.exr" "${SMALL[@]}" --wait --timeout 30)
@@ -154,22 +160,22 @@ busy=$(stf workers | awk -F= '$1 == "tiles_done" && $2 > 0' | wc -l)
 check "every Slurm worker rendered tiles" "$ntasks" "$busy"
 
 # --- scancel: the workers leave, the master notices --------------------------------------------------
-scancel "$slurm_job"
+scancel "${slurm_jobs[@]}"
 check "scancel accepted" 0 $?
-gone() { ! squeue -h -j "$slurm_job" 2>/dev/null | grep -q .; }
+gone() { ! squeue -h -j "$(IFS=,; echo "${slurm_jobs[*]}")" 2>/dev/null | grep -q .; }
 wait_for 30 gone
-check "the batch job is gone from squeue" 0 $?
-slurm_job=
+check "the batch jobs are gone from squeue" 0 $?
+slurm_jobs=()
 left() { [ "$(stf workers --timeout 2 | grep -c '^state=\(idle\|busy\)')" = 0 ]; }
 wait_for 20 left
-check "its workers left the master (BYE on SIGTERM)" 0 $?
+check "their workers left the master (BYE on SIGTERM)" 0 $?
 stop_slurm
 daemons_left=0
 for p in "${daemons[@]}"; do exited "$p" || daemons_left=$((daemons_left + 1)); done
 check "munged, slurmctld and slurmd stopped" 0 "$daemons_left"
 left_over=0
-for p in $steps $workers; do exited "$p" || left_over=$((left_over + 1)); done
-check "no slurmstepd or worker of the batch job is left" 0 "$left_over"
+for p in $steps $scripts $workers; do exited "$p" || left_over=$((left_over + 1)); done
+check "no slurmstepd, script or worker of the batch jobs is left" 0 "$left_over"
 daemons=()
 
 [ $fail = 0 ] && echo "e2e_slurm: all passed" || {
