@@ -3,7 +3,8 @@
 # stf wait and stf submit --wait draw one progress line in place on a terminal (a pty from
 # python3's pty module; on a narrow one it must fit in a row) and write no carriage return when
 # their output is a pipe; stf logs (and --follow, and --json) prints the job's events with their
-# times. Every wait is bounded; every process started here is killed on exit.
+# times, the same after a restart of the master, and --follow goes on through one. Every wait is
+# bounded; every process started here is killed on exit.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
@@ -14,8 +15,12 @@ done
 watchdog e2e_progress_logs 120
 
 ep="ipc://$tmp/m.sock"
-"$BIN/stf-master" --bind "$ep" --state "$tmp/state.db" --out-root "$tmp" --heartbeat-ms 200 >"$tmp/m.log" 2>&1 &
-pids+=("$!")
+start_master() {
+  "$BIN/stf-master" --bind "$ep" --state "$tmp/state.db" --out-root "$tmp" --heartbeat-ms 200 >>"$tmp/m.log" 2>&1 &
+  pids+=("$!")
+  master_pid=$!
+}
+start_master
 stf() { timeout 60 "$BIN/stf" "$@" --master "$ep"; }
 wait_for 5 stf status --timeout 0.5
 check "master up" 0 $?
@@ -121,6 +126,7 @@ python3 -c 'import re,sys; sys.exit(0 if re.fullmatch(sys.argv[1], open(sys.argv
   "$pattern" "$tmp/follow.out"
 check "--follow printed submitted, started, each frame with its seconds, done (with times)" 0 $?
 stf logs "$job" >"$tmp/logs.out"
+done_job=$job
 check "stf logs afterwards prints the same lines" "" "$(diff "$tmp/follow.out" "$tmp/logs.out")"
 stf logs "$job" --json | python3 -c '
 import json, re, sys
@@ -143,6 +149,27 @@ stf logs 999 >/dev/null 2>&1
 check "stf logs of an unknown job exits 6" 6 $?
 stf logs >/dev/null 2>&1
 check "stf logs without JOB exits 2" 2 $?
+
+# --- the log survives a restart of the master; --follow goes on through it ------------------------
+job=$(stf submit --frames 1-8 --out "$tmp/g_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
+stf logs "$job" --follow >"$tmp/restart.out" 2>"$tmp/restart.err" &
+follow_pid=$!
+pids+=("$follow_pid")
+wait_for 20 grep -q " frame 2 written" "$tmp/restart.out"
+stf logs "$done_job" >"$tmp/done.before"
+kill -TERM "$master_pid"
+wait_for 10 exited "$master_pid"
+check "the master stops on SIGTERM mid-job" 0 $?
+start_master
+wait_for 60 exited "$follow_pid"
+check "stf logs --follow ended once the job did, after the restart" 0 $?
+wait "$follow_pid"
+check "and exited 0" 0 $?
+check "a finished job's log is the same after the restart" "" "$(stf logs "$done_job" | diff "$tmp/done.before" -)"
+check "the followed log: submitted, started, frames, resumed, frames, done; every frame once" \
+  "submitted started frame resumed frame done 1 2 3 4 5 6 7 8" \
+  "$(cut -d' ' -f2 "$tmp/restart.out" | uniq | tr '\n' ' ')$(sed -n 's/.* frame \([0-9]*\) written.*/\1/p' "$tmp/restart.out" | sort -n | tr '\n' ' ' | sed 's/ $//')"
+check "and it is what stf logs prints now" "" "$(stf logs "$job" | diff "$tmp/restart.out" -)"
 
 [ $fail = 0 ] && echo "e2e_progress_logs: all passed" || { echo "e2e_progress_logs: FAILED; logs:"; tail -n 20 "$tmp"/*.log; }
 exit $fail
