@@ -38,7 +38,7 @@ typedef struct {
 void local_opts_init(local_opts_t *o)
 {
     memset(o, 0, sizeof *o);
-    o->tile = 32;
+    o->tile = SCHED_DEFAULT_TILE;
     o->threads = pool_default_threads();
 }
 

@@ -33,7 +33,7 @@ typedef struct {
     void *ctx;
 } local_opts_t;
 
-/* Zeroes o and sets the tile edge to 32 and the threads to pool_default_threads(). */
+/* Zeroes o and sets the tile edge to SCHED_DEFAULT_TILE and the threads to pool_default_threads(). */
 void local_opts_init(local_opts_t *o);
 
 /* Runs the job: frames first..last of scene s (checked by cli_job_build), in order on one

@@ -9,6 +9,8 @@
 #include "common/tiles.h"
 
 #define SCHED_MAX_FRAMES_IN_FLIGHT 2
+#define SCHED_DEFAULT_TILE 32       /* tile edge in pixels of stf-master and stf render */
+#define SCHED_DEFAULT_TASK_TIMEOUT 300  /* seconds before an unanswered tile counts as failed */
 #define SCHED_FAIL_WORKERS 3        /* distinct workers a tile may fail on before its job fails */
 #define SCHED_MAX_TILE_FAILURES 9   /* failures in all, on however few workers, before it fails */
 #define SCHED_KEEP_LOST 32          /* lost workers WORKERS still lists */

@@ -5,6 +5,7 @@
 #include "common/auth.h"
 #include "master/cli.h"
 #include "master/local.h"
+#include "master/sched.h"
 #include "master/client.h"
 #include "worker/pool.h"
 #include "common/clock.h"
@@ -73,7 +74,7 @@ static const char s_render_usage[] =
     "  --out PATTERN    output path with a printf frame number, default out/frame_%04d.exr;\n"
     "                   .exr writes linear float/half RGBA, .png 8-bit sRGB\n"
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
-    "  --tile N         tile edge in pixels, 1.." ARGS_STR(PROTO_MAX_TILE_EDGE) " (default 32, the\n"
+    "  --tile N         tile edge in pixels, 1.." ARGS_STR(PROTO_MAX_TILE_EDGE) " (default " ARGS_STR(SCHED_DEFAULT_TILE) ", the\n"
     "                   master's limit too); any N gives identical pixels\n"
     "  --threads N      render threads, 1.." ARGS_STR(POOL_MAX_THREADS)
     " (default: the CPUs this process may run on, as\n"
@@ -142,7 +143,7 @@ static int s_cmd_render(int argc, char **argv)
     cli_scene_opts_t so;
     cli_scene_opts_init(&so, argc);
     const char *pattern = "out/frame_%04d.exr";
-    long tile = 32, threads = pool_default_threads();
+    long tile = SCHED_DEFAULT_TILE, threads = pool_default_threads();
     int show = isatty(2), quiet = 0, skip = 0, rc = STF_EXIT_USAGE;
     for (int i = 1; i < argc; i++) {
         int r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);

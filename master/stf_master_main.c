@@ -37,13 +37,15 @@ static const char s_usage[] =
     "preemption) whose frames are cut into tiles for bin/stf-worker processes; frames are\n"
     "stitched and written through OpenImageIO. Jobs come from bin/stf submit.\n"
     "  --bind EP           ZeroMQ endpoint to bind (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
-    "  --tile N            tile edge in pixels, 1.." ARGS_STR(PROTO_MAX_TILE_EDGE) " (default 32)\n"
+    "  --tile N            tile edge in pixels, 1.." ARGS_STR(PROTO_MAX_TILE_EDGE) " (default "
+    ARGS_STR(SCHED_DEFAULT_TILE) ")\n"
     "  --heartbeat-ms MS   heartbeat interval, " ARGS_STR(PROTO_MIN_HEARTBEAT_MS) ".."
     ARGS_STR(PROTO_MAX_HEARTBEAT_MS) " (default " ARGS_STR(PROTO_HEARTBEAT_MS) "); a worker silent for "
     ARGS_STR(PROTO_HEARTBEAT_LIVENESS) " intervals\n"
     "                      is presumed dead and its tiles are requeued; workers are told\n"
     "                      this interval when they join, and use it\n"
-    "  --task-timeout S    seconds before an unanswered tile counts as failed (default 300)\n"
+    "  --task-timeout S    seconds before an unanswered tile counts as failed (default "
+    ARGS_STR(SCHED_DEFAULT_TASK_TIMEOUT) ")\n"
     "  --keep-jobs N       ended jobs that status and wait still know, 1.."
     ARGS_STR(SCHED_MAX_KEEP_FINISHED) " (default " ARGS_STR(SCHED_KEEP_FINISHED) ");\n"
     "                      older ones are forgotten as others end (then: unknown job, exit 6)\n"
@@ -1008,7 +1010,8 @@ int main(int argc, char **argv)
     log_set_program("stf-master");
     log_set_timestamps(1);
     const char *bind_ep = TRANSPORT_DEFAULT_ENDPOINT;
-    long tile = 32, hb_ms = PROTO_HEARTBEAT_MS, task_timeout = 300;
+    long tile = SCHED_DEFAULT_TILE, hb_ms = PROTO_HEARTBEAT_MS;
+    long task_timeout = SCHED_DEFAULT_TASK_TIMEOUT;
     long keep_jobs = SCHED_KEEP_FINISHED;
     const char *curve_key = NULL, *curve_allow = NULL, *http_bind = NULL, *http_token = NULL;
     const char *state_path = "stf-master.db", *out_root = ".";
