@@ -137,6 +137,31 @@ static void s_frame_done(void *ctx, const local_frame_t *f)
             (unsigned long long)st->knn_queries, (unsigned long long)st->capsule_queries, f->path);
 }
 
+/* The one-process job of stf render and stf particles: the checks (cli_job_build, exit 2 with
+ * nothing written), then master/local.c's job loop (exit 1 if a frame fails). pc (may be NULL)
+ * is told the number of frames before the first starts. */
+static int s_run_job(const cli_scene_opts_t *so, const char *pattern, cli_output_t kind,
+                     local_opts_t *lo, s_progress_ctx *pc)
+{
+    char err[1024];
+    scene_t s;
+    int first, last;
+    if (cli_job_build(so, pattern, kind, &s, &first, &last, err, sizeof err)) {
+        log_error("%s", err);
+        return STF_EXIT_USAGE;
+    }
+    if (pc) {
+        pc->frame_n = last - first + 1;
+        pc->t_start = clock_now();
+    }
+    if (local_run(&s, first, last, pattern, kind, lo, err, sizeof err)) {
+        if (pc) s_end_line(pc);
+        log_error("%s", err);
+        return STF_EXIT_FAIL;
+    }
+    return STF_EXIT_OK;
+}
+
 static int s_cmd_render(int argc, char **argv)
 {
     char err[1024];
@@ -178,13 +203,7 @@ static int s_cmd_render(int argc, char **argv)
             goto usage_err;
         }
     }
-    scene_t s;
-    int first, last;
-    if (cli_job_build(&so, pattern, CLI_OUT_IMAGE, &s, &first, &last, err, sizeof err))
-        goto usage_err;
-    rc = STF_EXIT_OK;
-
-    s_progress_ctx pc = {0, last - first + 1, clock_now(), show, quiet, 0};
+    s_progress_ctx pc = {0, 0, 0, show, quiet, 0};
     local_opts_t lo;
     local_opts_init(&lo);
     lo.tile = (int)tile;
@@ -193,11 +212,7 @@ static int s_cmd_render(int argc, char **argv)
     lo.progress = s_progress;
     lo.frame_done = s_frame_done;
     lo.ctx = &pc;
-    if (local_run(&s, first, last, pattern, CLI_OUT_IMAGE, &lo, err, sizeof err)) {
-        s_end_line(&pc);
-        log_error("%s", err);
-        rc = STF_EXIT_FAIL;
-    }
+    rc = s_run_job(&so, pattern, CLI_OUT_IMAGE, &lo, &pc);
     cli_scene_opts_free(&so);
     return rc;
 
@@ -250,17 +265,9 @@ static int s_cmd_particles(int argc, char **argv)
         snprintf(err, sizeof err, "particles: --out PATTERN is required (.csv or .ply)");
         goto usage_err;
     }
-    scene_t s;
-    int first, last;
-    if (cli_job_build(&so, pattern, CLI_OUT_PARTICLES, &s, &first, &last, err, sizeof err))
-        goto usage_err;
-    rc = STF_EXIT_OK;
     local_opts_t lo;
     local_opts_init(&lo);
-    if (local_run(&s, first, last, pattern, CLI_OUT_PARTICLES, &lo, err, sizeof err)) {
-        log_error("%s", err);
-        rc = STF_EXIT_FAIL;
-    }
+    rc = s_run_job(&so, pattern, CLI_OUT_PARTICLES, &lo, NULL);
     cli_scene_opts_free(&so);
     return rc;
 usage_err:
