@@ -10,7 +10,10 @@
 # `bench_kdtree --knn` prints its kNN table alone.
 # environment: BUILD (where tests/bench_kdtree is, default build/release),
 #   BENCH_QUICK=1 (kd-tree only up to 100k points, not 1M), BENCH_REPS=N (scaling runs per setting, the
-#   fastest counts; default 1), SCALE_FRAMES=A-B (default 1-48, the default animation).
+#   fastest counts; default 1), SCALE_FRAMES=A-B (default 1-48, the default animation),
+#   BENCH_BEFORE=DIR (another build's bin/: its frame-time table too, interleaved; at commit
+#   48bd17f a frame takes 15-60 s, so that adds about 10 minutes at BENCH_FRAME_REPS=3),
+#   BENCH_ONLY=frame (the frame-time table alone).
 # Timings are wall clock on a shared machine: compare them as ratios within one run.
 set -euo pipefail
 
@@ -63,24 +66,35 @@ farm_time() {  # farm_time WORKERS MASTER_ARGS WORKER_ARGS SUBMIT_ARGS...
   sed -n 's/^local-farm: job took \([0-9.]*\) s.*/\1/p' "$tmp/farm.err"
 }
 
-echo "== kd-tree (worker/kdtree.c) against brute force and nanoflann: $build/tests/bench_kdtree" \
-  "$([ "${BENCH_QUICK:-0}" = 1 ] && echo --quick)"
-if [ "${BENCH_QUICK:-0}" = 1 ]; then run "$build/tests/bench_kdtree" --quick; else run "$build/tests/bench_kdtree"; fi
-echo
+if [ "${BENCH_ONLY:-}" != frame ]; then
+  echo "== kd-tree (worker/kdtree.c) against brute force and nanoflann: $build/tests/bench_kdtree" \
+    "$([ "${BENCH_QUICK:-0}" = 1 ] && echo --quick)"
+  if [ "${BENCH_QUICK:-0}" = 1 ]; then run "$build/tests/bench_kdtree" --quick; else run "$build/tests/bench_kdtree"; fi
+  echo
+fi
 
 # The frame-time table: the default frame 48 at 640x480, 16 spp, for each transmittance mode,
-# gas.history 1 and 5, one thread and all of them (when bin/stf render has --threads).
+# gas.history 1 and 5, one thread and all of them (when bin/stf render has --threads). With
+# BENCH_BEFORE=DIR (the bin/ of another build, e.g. an older commit's worktree), the same
+# settings also run with DIR/stf, interleaved with this build's, and the table shows both.
 fw=640 fh=480 fspp=16
-echo "== frame time: bin/stf render --frames 48 --set image.width=$fw --set image.height=$fh" \
+bins=(bin)
+if [ -n "${BENCH_BEFORE:-}" ]; then
+  [ -x "$BENCH_BEFORE/stf" ] || { echo "bench: BENCH_BEFORE=$BENCH_BEFORE holds no executable stf" >&2; exit 1; }
+  bins+=("$BENCH_BEFORE")
+fi
+echo "== frame time: stf render --frames 48 --set image.width=$fw --set image.height=$fh" \
   "--set render.spp=$fspp [--set render.transmittance=M --set gas.history=H --threads N]," \
   "fastest of $freps interleaved run(s); 'frame s' is the frame's wall time, 'CPU s' the process's user + sys"
 ncores=$(nproc)
-has_threads=0
-bin/stf render --help 2>&1 | grep -q -- '--threads' && has_threads=1
-printf '  %-9s %-7s %-7s %9s %9s %11s %18s\n' mode history threads "frame s" "CPU s" "samples/s" "searches/sample"
-# The repetitions are interleaved (every setting once, then again), so that a burst of load
-# from elsewhere touches every setting alike; each setting keeps its fastest frame and, apart,
-# its least CPU time.
+declare -A has_threads
+for b in "${bins[@]}"; do
+  has_threads[$b]=0
+  "$b/stf" render --help 2>&1 | grep -q -- '--threads' && has_threads[$b]=1
+done
+# The repetitions are interleaved (every setting of every build once, then again), so that a
+# burst of load from elsewhere touches every setting alike; each setting keeps its fastest
+# frame and, apart, its least CPU time.
 declare -A best best_cpu best_line
 configs=()
 for mode in analytic cylinder; do
@@ -91,58 +105,80 @@ done
 for _ in $(seq "$freps"); do
   for c in "${configs[@]}"; do
     IFS=: read -r mode hist thr <<<"$c"
-    targs=()
-    if [ "$thr" = all ]; then
-      [ "$has_threads" = 1 ] || continue
-      targs=(--threads "$ncores")
-    elif [ "$has_threads" = 1 ]; then
-      targs=(--threads 1)
-    fi
-    TIMEFORMAT=%U+%S
-    cpu=$( { time run bin/stf render --frames 48 --set image.width=$fw --set image.height=$fh \
-      --set render.spp=$fspp --set render.transmittance=$mode --set gas.history=$hist "${targs[@]}" \
-      --out "$tmp/ft_%04d.exr" 2>"$tmp/ft.err" >/dev/null; } 2>&1 | tail -1)
-    cpu=$(calc '%.2f' "$cpu")
-    line=$(grep '^frame 48:' "$tmp/ft.err")
-    t=$(sed -n 's/^frame 48: \([0-9.]*\) s,.*/\1/p' <<<"$line")
-    if [ -z "${best[$c]:-}" ] || awk "BEGIN {exit !($t < ${best[$c]})}"; then
-      best[$c]=$t best_line[$c]=$line
-    fi
-    if [ -z "${best_cpu[$c]:-}" ] || awk "BEGIN {exit !($cpu < ${best_cpu[$c]})}"; then best_cpu[$c]=$cpu; fi
+    for b in "${bins[@]}"; do
+      targs=()
+      if [ "$thr" = all ]; then
+        [ "${has_threads[$b]}" = 1 ] || continue
+        targs=(--threads "$ncores")
+      elif [ "${has_threads[$b]}" = 1 ]; then
+        targs=(--threads 1)
+      fi
+      TIMEFORMAT=%U+%S
+      cpu=$( { time run "$b/stf" render --frames 48 --set image.width=$fw --set image.height=$fh \
+        --set render.spp=$fspp --set render.transmittance=$mode --set gas.history=$hist "${targs[@]}" \
+        --out "$tmp/ft_%04d.exr" 2>"$tmp/ft.err" >/dev/null; } 2>&1 | tail -1)
+      cpu=$(calc '%.2f' "$cpu")
+      line=$(grep '^frame 48:' "$tmp/ft.err")
+      t=$(sed -n 's/^frame 48: \([0-9.]*\) s,.*/\1/p' <<<"$line")
+      k="$b|$c"
+      if [ -z "${best[$k]:-}" ] || awk "BEGIN {exit !($t < ${best[$k]})}"; then
+        best[$k]=$t best_line[$k]=$line
+      fi
+      if [ -z "${best_cpu[$k]:-}" ] || awk "BEGIN {exit !($cpu < ${best_cpu[$k]})}"; then best_cpu[$k]=$cpu; fi
+    done
   done
 done
-for c in "${configs[@]}"; do
-  IFS=: read -r mode hist thr <<<"$c"
-  if [ -z "${best[$c]:-}" ]; then
-    printf '  %-9s %-7s %-7s %9s\n' "$mode" "$hist" "$ncores" "(bin/stf render has no --threads)"
-    continue
+for b in "${bins[@]}"; do
+  if [ "${#bins[@]}" -gt 1 ]; then
+    if [ "$b" = bin ]; then echo "  this build (bin/stf):"; else echo "  before ($b/stf):"; fi
   fi
-  l=${best_line[$c]}
-  sps=$(sed -n 's/.* \([0-9]*\) samples\/s.*/\1/p' <<<"$l")
-  knn=$(sed -n 's/.* \([0-9]*\) kNN.*/\1/p' <<<"$l")
-  cyl=$(sed -n 's/.* \([0-9]*\) cylinder searches.*/\1/p' <<<"$l")
-  printf '  %-9s %-7s %-7s %9s %9s %11s %18s\n' "$mode" "$hist" "${thr/all/$ncores}" "${best[$c]}" \
-    "${best_cpu[$c]}" "$sps" "$(calc '%.3f' "($knn + $cyl) / ($fw * $fh * $fspp)")"
-done
-# The ratios the issue sets targets for, from the table above at one thread: of the CPU s
-# column, which includes the start-up that every setting pays alike (about 0.25 s, most of it
-# loading OpenImageIO beside the render), and of the frame s column, which at one thread is the
-# render's own CPU time on a core of its own (the load runs on the other core).
-if [ -n "${best_cpu[analytic:1:1]:-}" ]; then
+  printf '  %-9s %-7s %-7s %9s %9s %11s %18s\n' mode history threads "frame s" "CPU s" "samples/s" "searches/sample"
+  for c in "${configs[@]}"; do
+    IFS=: read -r mode hist thr <<<"$c"
+    k="$b|$c"
+    if [ -z "${best[$k]:-}" ]; then
+      printf '  %-9s %-7s %-7s %9s\n' "$mode" "$hist" "$ncores" "($b/stf render has no --threads)"
+      continue
+    fi
+    l=${best_line[$k]}
+    sps=$(sed -n 's/.* \([0-9]*\) samples\/s.*/\1/p' <<<"$l")
+    knn=$(sed -n 's/.* \([0-9]*\) kNN.*/\1/p' <<<"$l")
+    cyl=$(sed -n 's/.* \([0-9]*\) cylinder searches.*/\1/p' <<<"$l")
+    printf '  %-9s %-7s %-7s %9s %9s %11s %18s\n' "$mode" "$hist" "${thr/all/$ncores}" "${best[$k]}" \
+      "${best_cpu[$k]}" "$sps" "$(calc '%.3f' "($knn + $cyl) / ($fw * $fh * $fspp)")"
+  done
+  # The ratios the issue sets targets for, from the table above at one thread: of the CPU s
+  # column, which includes the start-up that every setting pays alike (about 0.25 s, most of it
+  # loading OpenImageIO beside the render), and of the frame s column, which at one thread is
+  # the render's own CPU time on a core of its own (the load runs on the other core).
   printf '  %-44s %-12s %s\n' "one thread" "CPU s" "frame s"
   for h in 1 5; do
     printf '  %-44s %-12s %s   (target <= 1.3)\n' "analytic / cylinder, history $h" \
-      "$(calc '%.3f' "${best_cpu[analytic:$h:1]} / ${best_cpu[cylinder:$h:1]}")" \
-      "$(calc '%.3f' "${best[analytic:$h:1]} / ${best[cylinder:$h:1]}")"
+      "$(calc '%.3f' "${best_cpu[$b|analytic:$h:1]} / ${best_cpu[$b|cylinder:$h:1]}")" \
+      "$(calc '%.3f' "${best[$b|analytic:$h:1]} / ${best[$b|cylinder:$h:1]}")"
   done
   for m in analytic cylinder; do
     printf '  %-44s %-12s %s   (target <= 1.10)\n' "history 5 / history 1, $m" \
-      "$(calc '%.3f' "${best_cpu[$m:5:1]} / ${best_cpu[$m:1:1]}")" \
-      "$(calc '%.3f' "${best[$m:5:1]} / ${best[$m:1:1]}")"
+      "$(calc '%.3f' "${best_cpu[$b|$m:5:1]} / ${best_cpu[$b|$m:1:1]}")" \
+      "$(calc '%.3f' "${best[$b|$m:5:1]} / ${best[$b|$m:1:1]}")"
+  done
+done
+if [ "${#bins[@]}" -gt 1 ]; then
+  b=${bins[1]}
+  echo "  before / this build, fastest frame s (and CPU s), same setting; 'all' threads compared to"
+  echo "  the before build's one thread when it has no --threads:"
+  for c in "${configs[@]}"; do
+    IFS=: read -r mode hist thr <<<"$c"
+    kb="$b|$c"
+    [ -n "${best[$kb]:-}" ] || kb="$b|$mode:$hist:1"
+    printf '  %-9s %-7s %-7s %9s (%s)\n' "$mode" "$hist" "${thr/all/$ncores}" \
+      "$(calc '%.2f' "${best[$kb]} / ${best[bin|$c]}")" "$(calc '%.2f' "${best_cpu[$kb]} / ${best_cpu[bin|$c]}")"
   done
 fi
 echo "  (searches = eq. 4 estimates + range searches: eye, light and shadow; CPU s includes start-up)"
 echo
+
+[ "${BENCH_ONLY:-}" != frame ] || exit 0
 
 # Process scaling: every render and worker here has one thread (--threads 1), so that 1 and 2
 # workers compare like with like; the last row is one worker on all cores instead.
