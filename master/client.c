@@ -803,7 +803,9 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
         } else if (strcmp(argv[i], "--skip-existing") == 0) {
             flags |= PROTO_SUBMIT_SKIP_EXISTING;
         } else {
-            snprintf(err, sizeof err, "unknown option or missing value '%s'", argv[i]);
+            if (!strcmp(argv[i], "--out") || !strcmp(argv[i], "--priority"))
+                snprintf(err, sizeof err, "%s needs a value", argv[i]);
+            else snprintf(err, sizeof err, "unknown option '%s'", argv[i]);
             goto usage;
         }
     }

@@ -198,6 +198,10 @@ static int s_cmd_render(int argc, char **argv)
             quiet = 1;
         } else if (strcmp(argv[i], "--skip-existing") == 0) {
             skip = 1;
+        } else if (!strcmp(argv[i], "--out") || !strcmp(argv[i], "--tile") ||
+                   !strcmp(argv[i], "--threads")) {
+            snprintf(err, sizeof err, "render: %s needs a value (see stf render --help)", argv[i]);
+            goto usage_err;
         } else {
             snprintf(err, sizeof err, "render: unknown option '%s' (see stf render --help)", argv[i]);
             goto usage_err;
@@ -255,6 +259,9 @@ static int s_cmd_particles(int argc, char **argv)
             fputs(s_particles_usage, stdout);
             cli_scene_opts_free(&so);
             return STF_EXIT_OK;
+        } else if (!strcmp(argv[i], "--out")) {
+            snprintf(err, sizeof err, "particles: --out needs a value (see stf particles --help)");
+            goto usage_err;
         } else {
             snprintf(err, sizeof err, "particles: unknown option '%s' (see stf particles --help)",
                      argv[i]);

@@ -1016,9 +1016,13 @@ int main(int argc, char **argv)
     const char *curve_key = NULL, *curve_allow = NULL, *http_bind = NULL, *http_token = NULL;
     const char *state_path = "stf-master.db", *out_root = ".";
     char m_err[512];
+    static const char *const value_opts[] = {"--bind", "--tile", "--heartbeat-ms", "--task-timeout",
+        "--curve-key", "--curve-allow", "--state", "--out-root", "--http", "--http-token",
+        "--keep-jobs"};
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int has = i + 1 < argc;
+        long *num = NULL, lo = 0, hi = 0;  /* a whole-number option: where, and its range */
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
             fputs(s_usage, stdout);
             return STF_EXIT_OK;
@@ -1027,12 +1031,11 @@ int main(int argc, char **argv)
         } else if (!strcmp(a, "--bind") && has) {
             bind_ep = argv[++i];
         } else if (!strcmp(a, "--tile") && has) {
-            if (args_parse_int(argv[++i], 1, PROTO_MAX_TILE_EDGE, &tile)) goto bad_value;
+            num = &tile, lo = 1, hi = PROTO_MAX_TILE_EDGE;
         } else if (!strcmp(a, "--heartbeat-ms") && has) {
-            if (args_parse_int(argv[++i], PROTO_MIN_HEARTBEAT_MS, PROTO_MAX_HEARTBEAT_MS, &hb_ms))
-                goto bad_value;
+            num = &hb_ms, lo = PROTO_MIN_HEARTBEAT_MS, hi = PROTO_MAX_HEARTBEAT_MS;
         } else if (!strcmp(a, "--task-timeout") && has) {
-            if (args_parse_int(argv[++i], 1, 86400 * 7, &task_timeout)) goto bad_value;
+            num = &task_timeout, lo = 1, hi = 86400 * 7;
         } else if (!strcmp(a, "--curve-key") && has) {
             curve_key = argv[++i];
         } else if (!strcmp(a, "--curve-allow") && has) {
@@ -1046,15 +1049,21 @@ int main(int argc, char **argv)
         } else if (!strcmp(a, "--http-token") && has) {
             http_token = argv[++i];
         } else if (!strcmp(a, "--keep-jobs") && has) {
-            if (args_parse_int(argv[++i], 1, SCHED_MAX_KEEP_FINISHED, &keep_jobs)) goto bad_value;
+            num = &keep_jobs, lo = 1, hi = SCHED_MAX_KEEP_FINISHED;
         } else {
+            for (size_t k = 0; k < sizeof value_opts / sizeof value_opts[0]; k++)
+                if (!strcmp(a, value_opts[k])) {
+                    log_error("%s needs a value (see stf-master --help)", a);
+                    return STF_EXIT_USAGE;
+                }
             log_error("unknown option '%s' (see stf-master --help)", a);
             return STF_EXIT_USAGE;
         }
-        continue;
-    bad_value:
-        log_error("%s %s: out of range or not an integer (see stf-master --help)", a, argv[i]);
-        return STF_EXIT_USAGE;
+        if (num && args_parse_int(argv[++i], lo, hi, num)) {
+            log_error("%s %s: expected an integer in %ld..%ld (see stf-master --help)", a, argv[i],
+                      lo, hi);
+            return STF_EXIT_USAGE;
+        }
     }
     if (!curve_key != !curve_allow) {
         log_error("--curve-key and --curve-allow go together (see stf-master --help)");

@@ -141,10 +141,23 @@ for p in "stf render" stf-master; do
   grep -q -- "--tile N .*1\.\.$limit" "$tmp/help_${p// /_}.txt"
   check "$p --help: --tile 1..$limit" 0 $?
 done
-timeout 10 bin/stf render --tile $((limit + 1)) --frames 1 --out "$tmp/x.png" 2>/dev/null
+timeout 10 bin/stf render --tile $((limit + 1)) --frames 1 --out "$tmp/x.png" 2>"$tmp/t1.err"
 check "stf render --tile $((limit + 1)): exit 2" 2 $?
-timeout 10 bin/stf-master --tile $((limit + 1)) --bind "ipc://$tmp/m.sock" --state :memory: 2>/dev/null
+timeout 10 bin/stf-master --tile $((limit + 1)) --bind "ipc://$tmp/m.sock" --state :memory: 2>"$tmp/t2.err"
 check "stf-master --tile $((limit + 1)): exit 2" 2 $?
+for e in t1 t2; do
+  grep -q -- "error: --tile $((limit + 1)): expected an integer in 1\.\.$limit" "$tmp/$e.err"
+  check "$e: the error names the range 1..$limit" 0 $?
+done
+# An option given without its value says so, in every program (not "unknown option").
+for c in "stf render --out" "stf render --tile" "stf particles --out" "stf submit --out" \
+         "stf submit --priority" "stf status --state" "stf render --frames" "stf-worker --connect"; do
+  # shellcheck disable=SC2086
+  timeout 10 bin/$c 2>"$tmp/nv.err"
+  check "$c (no value): exit 2, 'needs a value'" "2 1" "$? $(grep -c -- "${c##* } needs a value" "$tmp/nv.err")"
+done
+timeout 10 bin/stf-master --bind 2>"$tmp/t3.err"
+check "stf-master --bind without its value: exit 2, says so" "2 1" "$? $(grep -c -- 'error: --bind needs a value' "$tmp/t3.err")"
 grep -q '^usage: stf-worker \[--connect EP\]' "$tmp/help_stf-worker.txt" &&
   grep -q -- '--connect EP .*(default tcp://127.0.0.1:5555)' "$tmp/help_stf-worker.txt"
 check "stf-worker --help: --connect is optional, with its default" 0 $?

@@ -538,7 +538,15 @@ static int s_parse(int argc, char **argv, s_opts *o)
         } else if (strcmp(a, "--curve-server") == 0 && v) {
             server_path = argv[++i];
         } else {
-            log_error("unknown or incomplete option '%s' (see stf-worker --help)", a);
+            static const char *const with_value[] = {"--connect", "--credit", "--threads",
+                                                     "--heartbeat-ms", "--name", "--curve-key",
+                                                     "--curve-server"};
+            for (size_t k = 0; k < sizeof with_value / sizeof with_value[0]; k++)
+                if (!strcmp(a, with_value[k])) {
+                    log_error("%s needs a value (see stf-worker --help)", a);
+                    return STF_EXIT_USAGE;
+                }
+            log_error("unknown option '%s' (see stf-worker --help)", a);
             return STF_EXIT_USAGE;
         }
     }
