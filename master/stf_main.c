@@ -74,8 +74,9 @@ static const char s_render_usage[] =
     "  --out PATTERN    output path with a printf frame number, default out/frame_%04d.exr;\n"
     "                   .exr writes linear float/half RGBA, .png 8-bit sRGB\n"
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
-    "  --tile N         tile edge in pixels, 1.." ARGS_STR(PROTO_MAX_TILE_EDGE) " (default " ARGS_STR(SCHED_DEFAULT_TILE) ", the\n"
-    "                   master's limit too); any N gives identical pixels\n"
+    "  --tile N         tile edge in pixels, 1.." ARGS_STR(PROTO_MAX_TILE_EDGE) " as stf-master's (default "
+    ARGS_STR(SCHED_DEFAULT_TILE) ");\n"
+    "                   any N gives identical pixels\n"
     "  --threads N      render threads, 1.." ARGS_STR(POOL_MAX_THREADS)
     " (default: the CPUs this process may run on, as\n"
     "                   taskset, cgroups or Slurm allow); any N gives identical pixels\n"
