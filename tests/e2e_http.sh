@@ -70,7 +70,7 @@ check "and not the frame before it (the comparison can fail)" 1 "$([ $? -ne 0 ] 
 
 # --- a big frame is shrunk; the preview follows the running job ----------------------------------
 stf submit --frames 1-1000 --out "$tmp/b_%04d.exr" --set image.width=960 --set image.height=540 \
-  --set render.spp=1 >/dev/null
+  --set render.spp=1 --priority 5 >/dev/null
 wait_for 30 sh -c "[ \$(curl -s -o /dev/null -w '%{http_code}' $url/api/jobs/2/latest.png) = 200 ]"
 check "a running job's first frame is shown" 0 $?
 curl -s -o "$tmp/b1.png" "$url/api/jobs/2/latest.png"
@@ -100,13 +100,16 @@ def cells(attr):
     return re.findall(r'<td[^>]*>(.*?)</td>', m.group(1), re.S) if m else None
 j1, j2, w = cells('job="1"'), cells('job="2"'), cells('worker="w1"')
 assert j1 and j1[1] == "done" and "2 / 2" in j1[3], j1
-assert j2 and j2[1] == "running" and re.search(r"\d+ / 1000", j2[3]) and j2[5] not in ("", "unknown"), j2
+assert j2 and j2[1] == "running" and j2[2] == "5" and re.search(r"\d+ / 1000", j2[3]), j2
+assert re.fullmatch(r"(\d+h )?(\d+m )?\d+s", j2[5]), j2      # the ETA
+assert j1[2] == "0", j1
 assert w and w[1] in ("busy", "idle") and int(w[2]) >= 1 and int(w[3]) > 0, w
+assert re.fullmatch(r"\d+s ago", w[6]), w                     # last seen
 assert re.search(r'<figure data-job="2"><img [^>]*src="/api/jobs/2/latest.png\?done=\d+"', d), "no preview of job 2"
 assert re.search(r'<figure data-job="1"><img [^>]*src="/api/jobs/1/latest.png\?done=2"', d), "no preview of job 1"
 assert "updated" in d, "the page's script did not run"
 EOF
-check "the rendered DOM shows both jobs (state, frames, ETA), the worker and the previews" 0 $?
+check "the rendered DOM shows both jobs (state, priority, frames, ETA), the worker (state, cores, tiles, last seen) and the previews" 0 $?
 rm -f out/dashboard.png
 chrome --window-size=1100,760 --screenshot="$top/out/dashboard.png" "$url/" >/dev/null
 check "chromium wrote the screenshot out/dashboard.png" 0 "$([ -s out/dashboard.png ]; echo $?)"
