@@ -348,7 +348,6 @@ int auth_watch_event(auth_watch_t *w, int event, unsigned value, char *msg, size
         return 0;
     case ZMQ_EVENT_HANDSHAKE_SUCCEEDED:
         w->connected = 0;
-        w->succeeded = 1;
         w->failures = 0;
         return 0;
     case ZMQ_EVENT_DISCONNECTED:

@@ -69,7 +69,6 @@ void auth_zap_stop(auth_zap_t *z);
 typedef struct {
     int curve;              /* this side uses CURVE */
     int connected;          /* CONNECTED seen, no handshake result yet */
-    int succeeded;          /* a handshake succeeded on this socket */
     int failures;           /* handshakes broken off in a row */
 } auth_watch_t;
 

@@ -447,7 +447,7 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
     long backoff = PROTO_RECONNECT_MIN_MS;
     char err[256];
     for (int first = 1;; first = 0) {
-        c->watch.connected = c->watch.succeeded = 0;
+        c->watch.connected = 0;
         c->sock = transport_dealer_connect(ctx, o->endpoint, &to, err, sizeof err);
         if (!c->sock) {
             log_error("--connect %s: %s", o->endpoint, err);
