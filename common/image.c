@@ -4,6 +4,7 @@
  * rendering process paid it before its first sample. */
 #include "common/image.h"
 #include "common/image_module.h"
+#include "common/thread.h"
 
 #include <dlfcn.h>
 #include <limits.h>
@@ -91,7 +92,7 @@ void image_preload(void)
     /* Once until image_preload_wait (a module already loaded makes the thread return at once);
      * a failure to start only means loading on first use instead. */
     if (s_preloading) return;
-    if (pthread_create(&s_preloader, NULL, s_preload_run, NULL) != 0) return;
+    if (thread_start(&s_preloader, s_preload_run, NULL) != 0) return;
     s_preloading = 1;
 }
 

@@ -11,7 +11,6 @@
 #include <netdb.h>
 #include <netinet/in.h>
 #include <pthread.h>
-#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -21,6 +20,7 @@
 
 #include "common/image.h"
 #include "common/log.h"
+#include "common/thread.h"
 #include "common/xalloc.h"
 
 /* The page's files, compiled in by the Makefile (xxd -i master/dash/...). */
@@ -484,11 +484,8 @@ http_t *http_start(const char *bind, const char *token_file, int *bad_usage, cha
     pthread_mutex_init(&h->pmu, NULL);
     pthread_cond_init(&h->pcv, NULL);
     /* Its threads inherit this mask: SIGINT and SIGTERM stay with the main thread. */
-    sigset_t block, old;
-    sigemptyset(&block);
-    sigaddset(&block, SIGINT);
-    sigaddset(&block, SIGTERM);
-    pthread_sigmask(SIG_BLOCK, &block, &old);
+    sigset_t old;
+    thread_block_signals(&old);
     unsigned flags = MHD_USE_THREAD_PER_CONNECTION | MHD_USE_INTERNAL_POLLING_THREAD |
                      (ai->ai_family == AF_INET6 ? MHD_USE_IPv6 : 0);
     h->daemon = MHD_start_daemon(flags, 0, NULL, NULL, s_handler, h,
@@ -498,7 +495,7 @@ http_t *http_start(const char *bind, const char *token_file, int *bad_usage, cha
                                  MHD_OPTION_UNESCAPE_CALLBACK, s_unescape, NULL,
                                  MHD_OPTION_END);
     int e = errno;
-    pthread_sigmask(SIG_SETMASK, &old, NULL);
+    thread_unblock_signals(&old);
     if (!h->daemon) {
         snprintf(err, errlen, "--http %s: cannot listen: %s", bind, e ? strerror(e) : "libmicrohttpd failed");
         pthread_mutex_destroy(&h->mu);

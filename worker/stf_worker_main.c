@@ -7,6 +7,7 @@
 #include "common/clock.h"
 #include "common/endpoint.h"
 #include "common/log.h"
+#include "common/thread.h"
 #include "protocol/proto.h"
 #include "common/transport.h"
 #include "worker/frames.h"
@@ -612,11 +613,8 @@ int main(int argc, char **argv)
     }
     /* Threads inherit the mask: blocked while libzmq's and the render thread start, so the
      * signals go to the main thread, the one that polls. */
-    sigset_t block, old;
-    sigemptyset(&block);
-    sigaddset(&block, SIGINT);
-    sigaddset(&block, SIGTERM);
-    pthread_sigmask(SIG_BLOCK, &block, &old);
+    sigset_t old;
+    thread_block_signals(&old);
 
     rc = STF_EXIT_FAIL;
     char err[256];
@@ -641,7 +639,7 @@ int main(int argc, char **argv)
         started = thrd_create(&th, s_render_main, &render) == thrd_success;
         if (!started) log_error("cannot start the render thread");
     }
-    pthread_sigmask(SIG_SETMASK, &old, NULL);
+    thread_unblock_signals(&old);
     if (started) rc = s_run(ctx, &c, &o);
 
     if (started) {
