@@ -104,6 +104,59 @@ static void test_tile_invariance(void **state)
     }
 }
 
+/* The light cache's grids stay within a frame's budget whatever the scene: 64 time steps, four
+ * lights and a kernel so narrow that half-width nodes would need billions (this took 4.4 GB and
+ * 10 s for an 8x8 frame before the budget). With on the grids are made coarser; auto leaves
+ * the cache off rather than change its spacing; the frame still renders. */
+static void test_light_cache_budget(void **state)
+{
+    (void)state;
+    for (int on = 0; on < 2; on++) {
+        scene_t s;
+        s_small_scene(&s, 8, 8, 1);
+        s.history = 64;
+        s.k2 = 1e6;
+        s.rp = 1e-4;
+        s.light_cache = on ? SCENE_CACHE_ON : SCENE_CACHE_AUTO;
+        for (int i = 1; i < SCENE_MAX_LIGHTS; i++) {
+            s.light[i] = s.light[0];
+            s.light[i].pos.x += i;
+        }
+        anim_t *a = anim_new(&s);
+        pset_t ps;
+        pset_init(&ps);
+        assert_int_equal(anim_frame(a, 64, &ps, NULL, 0), 0);
+        assert_int_equal(ps.nsteps, 64);
+        render_frame_t *rf = render_frame_new(&s, &ps, 64, NULL, 0);
+        assert_non_null(rf);
+        size_t nodes = render_frame_light_nodes(rf);
+        if (on) assert_true(nodes > 0 && nodes <= (size_t)1 << 23);
+        else assert_true(nodes == 0);
+        float *rgba = xmalloc((size_t)s.width * s.height * 4 * sizeof(float));
+        assert_int_equal(render_tile(rf, 0, 0, s.width, s.height, rgba, NULL), 0);
+        s_assert_finite(rgba, (size_t)s.width * s.height * 4, 1e3f);
+        free(rgba);
+        render_frame_free(rf);
+        pset_free(&ps);
+        anim_free(a);
+    }
+    /* The default frame's grid is the half-width one, well inside the budget. */
+    scene_t s;
+    s_small_scene(&s, 64, 48, 1);
+    s.light_cache = SCENE_CACHE_ON;
+    anim_t *a = anim_new(&s);
+    pset_t ps;
+    pset_init(&ps);
+    assert_int_equal(anim_frame(a, 48, &ps, NULL, 0), 0);
+    render_frame_t *rf = render_frame_new(&s, &ps, 48, NULL, 0);
+    assert_non_null(rf);
+    size_t nodes = render_frame_light_nodes(rf);
+    assert_true(nodes > 1000 && nodes < (size_t)1 << 20);
+    render_frame_free(rf);
+    pset_free(&ps);
+    anim_free(a);
+}
+
 /* The three ways of finding an eye ray's points (the pixel block's candidates, a scan of the
  * whole step, the kd-tree) give the same bits in every mode, also for a wide lens and for a
  * camera inside the smoke, where a block's rays diverge most; a block cone that is too narrow
@@ -801,7 +854,7 @@ int main(void)
         cmocka_unit_test(test_closed_form_transmittance), cmocka_unit_test(test_on_ray),
         cmocka_unit_test(test_lights_add),
         cmocka_unit_test(test_shadow_closed_form),
-        cmocka_unit_test(test_shortcuts_close), cmocka_unit_test(test_lit_closed_form),
+        cmocka_unit_test(test_shortcuts_close), cmocka_unit_test(test_lit_closed_form), cmocka_unit_test(test_light_cache_budget),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

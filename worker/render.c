@@ -11,7 +11,10 @@
 #include "common/vec.h"
 #include "common/xalloc.h"
 #include <float.h>
+#include <limits.h>
+#include <math.h>
 #include <stdatomic.h>
+#include <limits.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -964,23 +967,53 @@ static void s_gather_steps(render_frame_t *rf)
     free(order);
 }
 
-/* The light cache's grids: nodes every half kernel width over each step's bounds (coarser if
- * that would exceed S_LGRID_MAX nodes), all unset. With render.light_cache = auto, only when
- * the samples that can see the gas number at least S_AUTO_SAMPLES per node: a node costs about
- * what one march point's search does, so a small frame is cheaper exact. */
+/* The light cache's grids: nodes every half kernel width over each step's bounds, all unset.
+ * A grid holds at most S_LGRID_MAX nodes and a frame's grids together S_LGRID_FRAME_MAX (a
+ * worker keeps a few frames, and a scene may have 64 steps and 4 lights): with
+ * render.light_cache = on a grid that would exceed its share is made coarser. With auto, the
+ * grids are made only if every one fits at the half-width spacing (so auto's bias is the one
+ * the study measures) and the samples that can see the gas number at least S_AUTO_SAMPLES per
+ * node: a node costs about what one march point's search does, so a small frame is cheaper
+ * exact. */
 #define S_LGRID_MAX (1 << 22)
+#define S_LGRID_FRAME_MAX (1 << 23)     /* 32 MiB of nodes a frame */
 #define S_LGRID_H 0.5           /* node spacing in kernel widths 1/sqrt(k2) */
 #define S_AUTO_SAMPLES 4
+
+/* The nodes of a grid with spacing h over extent ext, and its node counts n. */
+static double s_lgrid_dims(const double ext[3], double h, int n[3])
+{
+    double total = 1;
+    for (int a = 0; a < 3; a++) {
+        double c = ceil(ext[a] / h) + 2;
+        n[a] = c < INT_MAX ? (int)c : INT_MAX;
+        total *= c;
+    }
+    return total;
+}
+
 static void s_alloc_light_cache(render_frame_t *rf)
 {
+    int grids = 0;
+    for (int j = 0; j < rf->nsteps; j++) grids += rf->step[j].n > 0;
+    grids *= rf->nlights;
+    if (grids == 0) return;
+    const double cap = fmin(S_LGRID_MAX, (double)S_LGRID_FRAME_MAX / grids);
+    const double h0 = S_LGRID_H / sqrt(rf->s.k2);
     if (rf->s.light_cache == SCENE_CACHE_AUTO) {
-        double nodes = 0, h0 = S_LGRID_H / sqrt(rf->s.k2);
+        double nodes = 0;
         for (int j = 0; j < rf->nsteps; j++) {
             const s_step *st = &rf->step[j];
             if (st->n == 0) continue;
-            double c = 1;
-            for (int a = 0; a < 3; a++) c *= (st->hi[a] - st->lo[a]) / h0 + 2;
-            nodes += (c < S_LGRID_MAX ? c : S_LGRID_MAX) * rf->nlights;
+            double ext[3] = {st->hi[0] - st->lo[0], st->hi[1] - st->lo[1], st->hi[2] - st->lo[2]};
+            int n[3];
+            if (!(s_lgrid_dims(ext, h0, n) <= cap)) {
+                rf->light_cache = 0;
+                return;
+            }
+            double c = 1;       /* about the grid's nodes (the same estimate since auto began) */
+            for (int a = 0; a < 3; a++) c *= ext[a] / h0 + 2;
+            nodes += c * rf->nlights;
         }
         double samples = (double)(rf->gx1 - rf->gx0) * (rf->gy1 - rf->gy0) * rf->s.spp;
         if (samples < S_AUTO_SAMPLES * nodes) {
@@ -991,22 +1024,22 @@ static void s_alloc_light_cache(render_frame_t *rf)
     for (int j = 0; j < rf->nsteps; j++) {
         const s_step *st = &rf->step[j];
         if (st->n == 0) continue;
-        double h = S_LGRID_H / sqrt(rf->s.k2), ext[3];
-        for (int a = 0; a < 3; a++) ext[a] = st->hi[a] - st->lo[a];
-        double cells = (ext[0] / h + 2) * (ext[1] / h + 2) * (ext[2] / h + 2);
-        if (cells > S_LGRID_MAX) h *= cbrt(cells / S_LGRID_MAX) * 1.01;
+        double ext[3] = {st->hi[0] - st->lo[0], st->hi[1] - st->lo[1], st->hi[2] - st->lo[2]};
+        double h = h0;
+        int n[3];
+        double total = s_lgrid_dims(ext, h, n);
+        if (total > cap) h *= cbrt(total / cap);
+        while ((total = s_lgrid_dims(ext, h, n)) > cap) h *= 1.05;     /* the +2 nodes an axis */
         for (int i = 0; i < rf->nlights; i++) {
             s_lgrid *g = &rf->lgrid[i][j];
             g->h = h;
             g->inv_h = 1.0 / h;
-            size_t total = 1;
             for (int a = 0; a < 3; a++) {
                 g->lo[a] = st->lo[a];
-                g->n[a] = (int)ceil(ext[a] / h) + 2;
-                total *= (size_t)g->n[a];
+                g->n[a] = n[a];
             }
-            g->v = xmalloc(total * sizeof *g->v);
-            for (size_t k = 0; k < total; k++) atomic_init(&g->v[k], S_UNSET);
+            g->v = xmalloc((size_t)total * sizeof *g->v);
+            for (size_t k = 0; k < (size_t)total; k++) atomic_init(&g->v[k], S_UNSET);
         }
     }
 }
@@ -1078,6 +1111,17 @@ int render_frame_set_search(render_frame_t *rf, render_search_t how, char *err, 
         return -1;
     }
     return 0;
+}
+
+size_t render_frame_light_nodes(const render_frame_t *rf)
+{
+    size_t total = 0;
+    for (int i = 0; i < rf->nlights; i++)
+        for (int j = 0; j < rf->nsteps; j++) {
+            const s_lgrid *g = &rf->lgrid[i][j];
+            if (g->v) total += (size_t)g->n[0] * g->n[1] * g->n[2];
+        }
+    return total;
 }
 
 void render_frame_free(render_frame_t *rf)

@@ -47,4 +47,7 @@ void render_stats_add(render_stats_t *into, const render_stats_t *s);
 typedef enum { RENDER_SEARCH_BLOCKS, RENDER_SEARCH_SCAN, RENDER_SEARCH_TREE } render_search_t;
 int render_frame_set_search(render_frame_t *rf, render_search_t how, char *err, size_t errlen);
 
+/* Test-only: the nodes of the frame's light-cache grids together (0 when the cache is off). */
+size_t render_frame_light_nodes(const render_frame_t *rf);
+
 #endif
