@@ -158,7 +158,8 @@ static void test_light_cache_budget(void **state)
 }
 
 /* The three ways of finding an eye ray's points (the pixel block's candidates, a scan of the
- * whole step, the kd-tree) give the same bits in every mode, also for a wide lens and for a
+ * whole step, the kd-tree), and eq. 4's neighbours found by brute force instead of the eye
+ * list's window, give the same bits in every mode, also for a wide lens and for a
  * camera inside the smoke, where a block's rays diverge most; a block cone that is too narrow
  * (the bug this guards against) would lose points at the block's edges. */
 static void test_search_invariance(void **state)
@@ -192,9 +193,9 @@ static void test_search_invariance(void **state)
             pset_init(&ps);
             assert_int_equal(anim_frame(an, 40, &ps, NULL, 0), 0);
             size_t n = (size_t)s.width * s.height * 4;
-            float *img[3];
+            float *img[4];
             render_stats_t st = {0};
-            for (int how = 0; how < 3; how++) {
+            for (int how = 0; how < 4; how++) {
                 render_frame_t *rf = render_frame_new(&s, &ps, 40, NULL, 0);
                 assert_non_null(rf);
                 assert_int_equal(render_frame_set_search(rf, (render_search_t)how, NULL, 0), 0);
@@ -205,7 +206,8 @@ static void test_search_invariance(void **state)
             assert_true(st.gas_rays > 0);
             assert_memory_equal(img[0], img[1], n * sizeof(float));
             assert_memory_equal(img[0], img[2], n * sizeof(float));
-            for (int how = 0; how < 3; how++) free(img[how]);
+            assert_memory_equal(img[0], img[3], n * sizeof(float));     /* eq. 4 by brute force */
+            for (int how = 0; how < 4; how++) free(img[how]);
             pset_free(&ps);
             anim_free(an);
         }

@@ -31,7 +31,8 @@
  * tree's descent. Larger steps use the tree. */
 #define SCAN_MAX 2048
 /* Slack, in world units, for the float rounding of positions and projections when the eye
- * list's window stands in for a kNN search (s_window_knn). */
+ * list's window stands in for a kNN search (s_window_knn); the frame adds cand_slack, which
+ * grows with the coordinates' magnitude (render_frame_t.win_eps). */
 #define WIN_EPS 1e-4
 
 /* The scans below work in blocks of this many points, a loop the compiler turns into vector
@@ -62,6 +63,9 @@ struct render_frame {
     int has_gas, analytic, light_cache, knn_cutoff;
     size_t scan_max;            /* steps of at most this many points are scanned (SCAN_MAX) */
     double cand_slack;          /* 4 x 2^-24 x the largest |coordinate| of the eye and the gas */
+    double win_eps;             /* WIN_EPS + cand_slack */
+    float knn_cut2;             /* knn_cutoff's squared radius, as s_window_knn's last pass has it */
+    int brute_knn;              /* test-only: eq. 4's neighbours by a scan of the whole step */
     int blocks;                 /* scanned eye searches go through the block's candidates */
     int nlights;                /* the lights that are on, first nlights of lights */
     scene_light_t lights[SCENE_MAX_LIGHTS];
@@ -420,13 +424,20 @@ static inline void s_knn_offer(s_knn *kn, uint64_t key)
 
 /* The exact k nearest of q in step j, by a scan of the step or the kd-tree. fd is scan scratch
  * of the largest step + BLOCK. */
-static void s_full_knn(const render_frame_t *rf, const float q[3], int j, s_knn *kn, float *fd)
+/* The k nearest of step j to q by a scan of all its points (fd: scratch of the step + BLOCK). */
+static void s_scan_knn(const render_frame_t *rf, const float q[3], int j, s_knn *kn, float *fd)
 {
     const s_step *st = &rf->step[j];
     kn->n = 0;
+    s_dist2_scan(rf->px + st->off, rf->py + st->off, rf->pz + st->off, st->n, q, fd);
+    for (size_t i = 0; i < st->n; i++) s_knn_offer(kn, s_knn_key(fd[i], rf->porig[st->off + i]));
+}
+
+static void s_full_knn(const render_frame_t *rf, const float q[3], int j, s_knn *kn, float *fd)
+{
+    const s_step *st = &rf->step[j];
     if (st->n <= rf->scan_max) {
-        s_dist2_scan(rf->px + st->off, rf->py + st->off, rf->pz + st->off, st->n, q, fd);
-        for (size_t i = 0; i < st->n; i++) s_knn_offer(kn, s_knn_key(fd[i], rf->porig[st->off + i]));
+        s_scan_knn(rf, q, j, kn, fd);
         return;
     }
     float tq = rf->ps->step_t[j], d2[GAS_MAX_K];
@@ -434,6 +445,22 @@ static void s_full_knn(const render_frame_t *rf, const float q[3], int j, s_knn 
     kn->n = kdtree_knn(rf->kd, q, tq, tq, kn->k, idx, d2);
     for (int i = 0; i < kn->n; i++) kn->key[i] = s_knn_key(d2[i], idx[i]);
     kn->worst = kn->n > 0 ? kn->n - 1 : 0;  /* the tree's list is sorted */
+}
+
+/* Test-only (render_frame_set_search's BRUTE): eq. 4's neighbours without the eye list, by a
+ * scan of the whole step, with knn_cutoff's radius applied to the result; the window search
+ * must find exactly these. */
+static void s_brute_knn(const render_frame_t *rf, const float q[3], int j, s_knn *kn, float *fd)
+{
+    s_scan_knn(rf, q, j, kn, fd);
+    if (!rf->knn_cutoff || !(rf->knn_cut2 > 0)) return;
+    int w = 0;
+    for (int i = 0; i < kn->n; i++) {
+        kn->key[w] = kn->key[i];
+        w += s_knn_d2(kn->key[i]) <= rf->knn_cut2;
+    }
+    kn->n = w;
+    if (kn->n == kn->k) s_knn_find_worst(kn);
 }
 
 /* The first index in [lo, n) of the hits (sorted by s) with s >= v (past = 0) or s > v
@@ -461,7 +488,8 @@ static int s_window_knn(const render_frame_t *rf, scratch_t *sc, size_t lo, size
                         const kdtree_hit_t *h, const float q[3], double t, double rs, double tau,
                         s_knn *kn)
 {
-    double cap = rf->search_r - 2 * WIN_EPS;
+    const double eps = rf->win_eps, cap = rf->search_r - 2 * eps;
+    if (!(cap > eps)) return 0;         /* coordinates too large for the window to be exact */
     for (int pass = 0; pass < 2; pass++) {
         if (pass == 1) {
             if (rs >= cap) return rf->knn_cutoff;
@@ -470,7 +498,7 @@ static int s_window_knn(const render_frame_t *rf, scratch_t *sc, size_t lo, size
             rs = cap;
         }
         kn->n = 0;
-        double w0 = t - rs - WIN_EPS, w1 = t + rs + WIN_EPS, acc = rs - WIN_EPS;
+        double w0 = t - rs - eps, w1 = t + rs + eps, acc = rs - eps;
         float acc2 = (float)(acc * acc);
         size_t i0 = s_first_after(h, lo, n, w0, 0), i1 = s_first_after(h, i0, n, w1, 1);
         s_dist2_scan(sc->hx + i0, sc->hy + i0, sc->hz + i0, i1 - i0, q, sc->fd);
@@ -716,10 +744,11 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
         vec3_t P = v3_madd(A, d, t);
         float q[3];
         s_to_f3(P, q);
-        double rs = knn_r >= 0 ? knn_r + (t - knn_t) + 2 * WIN_EPS : reach;
+        double rs = knn_r >= 0 ? knn_r + (t - knn_t) + 2 * rf->win_eps : reach;
         /* The k-th distance moves by at most the step; half of it is the guess. */
         double tau = knn_r >= 0 ? knn_r + 0.5 * (t - knn_t) : -1;
-        if (!s_window_knn(rf, sc, ahead, n, h, q, t, rs, tau, &kn)) s_full_knn(rf, q, j, &kn, sc->fd);
+        if (rf->brute_knn) s_brute_knn(rf, q, j, &kn, sc->fd);
+        else if (!s_window_knn(rf, sc, ahead, n, h, q, t, rs, tau, &kn)) s_full_knn(rf, q, j, &kn, sc->fd);
         float kd2[GAS_MAX_K];
         for (int i = 0; i < kn.n; i++) kd2[i] = s_knn_d2(kn.key[i]);
         if (kn.n == kn.k) {
@@ -1094,6 +1123,10 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
         double mag = fmax(fabs(rf->cam.eye.x), fmax(fabs(rf->cam.eye.y), fabs(rf->cam.eye.z)));
         for (int a = 0; a < 3; a++) mag = fmax(mag, fmax(fabs(rf->glo[a]), fabs(rf->ghi[a])));
         rf->cand_slack = 4 * 0x1p-24 * mag;
+        rf->win_eps = WIN_EPS + rf->cand_slack;
+        /* s_window_knn's last pass: rs = cap = search_r - 2 eps, acc = rs - eps. */
+        double acc = rf->search_r - 3 * rf->win_eps;
+        rf->knn_cut2 = acc > 0 ? (float)(acc * acc) : 0.0f;
         if (rf->light_cache) s_alloc_light_cache(rf);
     } else {
         rf->light_cache = 0;
@@ -1105,6 +1138,7 @@ int render_frame_set_search(render_frame_t *rf, render_search_t how, char *err, 
 {
     rf->blocks = how == RENDER_SEARCH_BLOCKS;
     rf->scan_max = how == RENDER_SEARCH_TREE ? 0 : SCAN_MAX;
+    rf->brute_knn = how == RENDER_SEARCH_BRUTE;
     if (rf->has_gas && rf->max_step_n > rf->scan_max && !rf->kd &&
         !(rf->kd = kdtree_new(rf->ps->x, rf->ps->y, rf->ps->z, rf->ps->t, rf->ps->n))) {
         snprintf(err, errlen, "the particle map cannot hold %zu particles", rf->ps->n);

@@ -43,8 +43,10 @@ void render_stats_add(render_stats_t *into, const render_stats_t *s);
 /* Test-only: how the searches of steps small enough to scan find their points. Every way finds
  * the same points and orders them alike, so the pixels are the same bits; the tests check it.
  * BLOCKS (the default) scans each pixel block's candidates, SCAN the whole step per ray, TREE
- * uses the kd-tree for every step. Returns 0, or -1 with a message if the tree cannot be built. */
-typedef enum { RENDER_SEARCH_BLOCKS, RENDER_SEARCH_SCAN, RENDER_SEARCH_TREE } render_search_t;
+ * uses the kd-tree for every step; BRUTE is SCAN with eq. 4's neighbours found by a scan of
+ * the whole step instead of the eye list's window (and render.knn_cutoff's radius applied to
+ * them). Returns 0, or -1 with a message if the tree cannot be built. */
+typedef enum { RENDER_SEARCH_BLOCKS, RENDER_SEARCH_SCAN, RENDER_SEARCH_TREE, RENDER_SEARCH_BRUTE } render_search_t;
 int render_frame_set_search(render_frame_t *rf, render_search_t how, char *err, size_t errlen);
 
 /* Test-only: the nodes of the frame's light-cache grids together (0 when the cache is off). */
