@@ -79,9 +79,10 @@ typedef struct {
     render_stats_t ref_st;
 } s_frame;
 
-static void s_frame_new(s_frame *f, int w, int h, int spp, int frame)
+static void s_frame_new_cache(s_frame *f, int w, int h, int spp, int frame, int cache)
 {
     scene_defaults(&f->s);
+    f->s.light_cache = cache;
     f->s.width = w;
     f->s.height = h;
     f->s.spp = spp;
@@ -94,6 +95,11 @@ static void s_frame_new(s_frame *f, int w, int h, int spp, int frame)
     memset(&f->ref_st, 0, sizeof f->ref_st);
     assert_int_equal(render_tile(f->rf, 0, 0, w, h, f->ref, &f->ref_st), 0);
     assert_true(f->ref_st.gas_rays > 0 && f->ref_st.knn_queries > 0);
+}
+
+static void s_frame_new(s_frame *f, int w, int h, int spp, int frame)
+{
+    s_frame_new_cache(f, w, h, spp, frame, SCENE_CACHE_AUTO);
 }
 
 static void s_frame_free(s_frame *f)
@@ -165,6 +171,42 @@ static void test_render_bitwise(void **state)
     s_frame_free(&f);
 }
 
+/* The light cache is the one thing render threads write: each fills the grid nodes its rays
+ * reach first. Threads that race to fill a fresh frame's grid give the bits of one thread. */
+static void test_render_bitwise_cache(void **state)
+{
+    (void)state;
+    s_frame f;
+    s_frame_new_cache(&f, 61, 45, 3, 40, SCENE_CACHE_ON);
+    const int W = f.s.width, H = f.s.height;
+    const size_t bytes = (size_t)W * H * 4 * sizeof(float);
+    float *img = xmalloc(bytes);
+    char err[128];
+    for (size_t t = 0; t < S_NTHREADS; t++) {
+        pool_t *p = pool_new(s_threads[t], err, sizeof err);
+        assert_non_null(p);
+        for (int tile = 1; tile <= 61; tile += 12) {
+            render_frame_t *rf = render_frame_new(&f.s, &f.ps, 40, err, sizeof err);   /* unfilled */
+            assert_non_null(rf);
+            assert_true(render_frame_light_nodes(rf) > 0);
+            memset(img, 0xff, bytes);
+            render_stats_t st = {0};
+            int n = tiles_count(W, H, tile);
+            for (int i = 0; i < n; i++) {
+                tile_rect_t r = tiles_rect(W, H, tile, i);
+                float *at = img + 4 * ((size_t)r.y0 * W + (size_t)r.x0);
+                assert_int_equal(pool_render(p, rf, r, at, (size_t)W, &st), 0);
+            }
+            assert_memory_equal(img, f.ref, bytes);
+            s_assert_stats_equal(&st, &f.ref_st);
+            render_frame_free(rf);
+        }
+        pool_free(p);
+    }
+    free(img);
+    s_frame_free(&f);
+}
+
 /* bin/stf render's job loop (local_run) on 1 and 3 threads: its frame file holds the bits of
  * one render_tile call, and its counters are that call's. */
 typedef struct {
@@ -218,7 +260,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_run_every_unit_once),
-        cmocka_unit_test(test_render_bitwise),
+        cmocka_unit_test(test_render_bitwise), cmocka_unit_test(test_render_bitwise_cache),
         cmocka_unit_test(test_local_run),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
