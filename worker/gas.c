@@ -79,6 +79,11 @@ double gas_eq3_depth(double N, double rp, double R)
     return N * q * q;
 }
 
+double gas_transmittance(double depth)
+{
+    return exp(-depth);
+}
+
 double gas_eq3_transmittance(double N, double rp, double R)
 {
     /* exp(-inf) = 0 and exp of a huge negative is 0, never NaN. */
@@ -169,6 +174,16 @@ double gas_erf_sum(const double *amp, const double *a, const double *e0, size_t 
     return s0 + s1;
 }
 
+/* The squared distance from the line of a segment [0, len] of a point whose projection on it is
+ * s and whose squared distance from the segment (clamped to its ends) is d2, as the capsule
+ * searches report them; never negative. */
+static inline double s_line_h2(double d2, double s, double len)
+{
+    double c = s < 0 ? 0 : (s > len ? len : s), ds = s - c;
+    double h2 = d2 - ds * ds;
+    return h2 > 0 ? h2 : 0;
+}
+
 static inline double s_kernel_amp(double h2, double k2)
 {
     return 0.5 * s_exp_neg(k2 * h2);
@@ -204,11 +219,19 @@ double gas_kernel_segment_sum(const float *s, const float *d2, const uint32_t *p
         size_t i = pos ? pos[k] : k;
         /* The search gives the distance to the clamped segment; the integral needs the
          * distance to the line. */
-        double sv = s[i], c = sv < 0 ? 0 : (sv > len ? len : sv), ds = sv - c;
-        double h2 = (double)d2[i] - ds * ds;
-        sum += s_line_integral(h2 > 0 ? h2 : 0, sv, 0.0, len, k2, sk);
+        sum += s_line_integral(s_line_h2(d2[i], s[i], len), s[i], 0.0, len, k2, sk);
     }
     return sum;
+}
+
+double gas_kernel_passed(double amp, double e0)
+{
+    return amp * (1.0 - e0);
+}
+
+vec3_t gas_ambient_light(vec3_t zenith, vec3_t horizon, double ambient)
+{
+    return v3_scale(v3_add(zenith, horizon), 0.5 * ambient);
 }
 
 double gas_kernel_amp(double h2, double k2)
@@ -216,12 +239,12 @@ double gas_kernel_amp(double h2, double k2)
     return s_kernel_amp(h2, k2);
 }
 
-void gas_kernel_pieces(double *amp, double *a, double *e0, size_t n, double k2)
+void gas_kernel_pieces(double *amp, double *a, double *e0, size_t n, double len, double k2)
 {
     s_tables();
     const double sk = sqrt(k2);
     for (size_t i = 0; i < n; i++) {
-        amp[i] = s_kernel_amp(amp[i], k2);
+        amp[i] = s_kernel_amp(s_line_h2(amp[i], a[i], len), k2);
         a[i] = sk * a[i];
         e0[i] = s_erf(-a[i]);
     }

@@ -65,17 +65,29 @@ double gas_kernel_line_integral(double h2, double b, double s0, double s1, doubl
 double gas_kernel_segment_sum(const float *s, const float *d2, const uint32_t *pos, size_t n, double len,
                               double k2);
 
+/* The transmittance exp(-depth) of an optical depth (eq. 2's and eq. 3's exponential). */
+double gas_transmittance(double depth);
+
+/* A hit's kernel integral from the ray's start to beyond its reach: amp (erf(inf) - e0), with
+ * amp and e0 from gas_kernel_pieces. */
+double gas_kernel_passed(double amp, double e0);
+
+/* The gas's ambient light: gas.ambient times the sky's mean colour, (zenith + horizon) / 2.
+ * Departure: the paper's eq. 1 has only the lights. */
+vec3_t gas_ambient_light(vec3_t zenith, vec3_t horizon, double ambient);
+
 /* The amplitude 1/2 exp(-k2 h2) of a particle's kernel line integral at squared distance h2
  * from the line: gas_kernel_line_integral(h2, b, s0, s1, k2) is gas_kernel_amp(h2, k2) x
  * [erf(sqrt(k2) (s1 - b)) - erf(sqrt(k2) (s0 - b))], which the march evaluates in pieces: the
  * amplitude and the lower term once per hit, the upper one at each march point. */
 double gas_kernel_amp(double h2, double k2);
 
-/* gas_erf_sum's pieces for n hits of a ray from its start (s0 = 0), in place: on input amp[i]
- * holds the hit's squared distance h2 from the line and a[i] its projection b; on output
- * amp[i] = gas_kernel_amp(h2, k2), a[i] = sqrt(k2) b and e0[i] = gas_erf(-a[i]). One loop
- * for the ray's hits instead of two calls a hit. */
-void gas_kernel_pieces(double *amp, double *a, double *e0, size_t n, double k2);
+/* gas_erf_sum's pieces for n hits of a ray's segment [0, len] from its start, in place: on input
+ * amp[i] holds the hit's squared distance from the segment (clamped to its ends) and a[i] its
+ * projection b, as the capsule searches report them; on output amp[i] = gas_kernel_amp(h2, k2)
+ * with h2 the squared distance from the line, a[i] = sqrt(k2) b and e0[i] = gas_erf(-a[i]).
+ * One loop for the ray's hits instead of calls a hit. */
+void gas_kernel_pieces(double *amp, double *a, double *e0, size_t n, double len, double k2);
 
 /* erf(x) from a table with cubic Hermite interpolation (the derivative 2/sqrt(pi) exp(-x^2) is
  * tabled too): absolute error below 1e-10 for every x (4.3e-11 measured), cheaper than libm's.

@@ -1,7 +1,9 @@
 /* render.c: the spacetime integrator (the paper's sections 4 and 5): camera samples with their
  * times, the march of eq. 1 through the 4D particle map, eq. 2's light and shadow searches, and
  * the tile loop. The static scene (worker/geom.c) is traced in 3D; spacetime work happens only
- * for rays that enter the gas's bounds. Every formula is in worker/gas.c. */
+ * for rays that enter the gas's bounds. Every formula of the method (the paper's equations, the
+ * kernel integrals, the time weights, the transmittance) is in worker/gas.c; this file does the
+ * searches' geometry and the bookkeeping. */
 #include "worker/render.h"
 #include "worker/gas.h"
 #include "worker/geom.h"
@@ -357,7 +359,7 @@ static double s_gas_transmittance(const render_frame_t *rf, kdtree_hit_t *buf, f
 {
     double g0, g1;
     if (!s_gas_interval(rf, j, p, l, dl, &g0, &g1)) return 1.0;
-    return exp(-s_segment_depth(rf, buf, fs, fd, v3_madd(p, l, g0), l, g1 - g0, j, st));
+    return gas_transmittance(s_segment_depth(rf, buf, fs, fd, v3_madd(p, l, g0), l, g1 - g0, j, st));
 }
 
 /* Transmittance from p along l to the light at distance dl: 0 if a static object blocks it,
@@ -647,7 +649,7 @@ static vec3_t s_inscatter(const render_frame_t *rf, scratch_t *sc, vec3_t P, vec
             /* Shortcut: the optical depth towards the light interpolated trilinearly in the
              * step's depth grid; static occlusion is still traced at P itself. */
             if (geom_occluded(&rf->s, P, l, dl)) continue;
-            Tl = exp(-s_lgrid_depth(rf, sc, i, s_step_of(rf, tm), P));
+            Tl = gas_transmittance(s_lgrid_depth(rf, sc, i, s_step_of(rf, tm), P));
         } else {
             Tl = s_light_transmittance(rf, sc, P, l, dl, tm, st);
         }
@@ -689,17 +691,15 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
         sc->hz[i] = rf->pz[p];
         sc->hid[i] = rf->porig[p];
         if (rf->analytic) {
-            double sv = h[i].s, c = sv < 0 ? 0 : (sv > len ? len : sv), ds = sv - c;
-            double h2 = (double)h[i].d2 - ds * ds;
-            sc->hc[i] = h2 > 0 ? h2 : 0;        /* made the pieces below */
-            sc->ha[i] = sv;
+            sc->hc[i] = h[i].d2;        /* made the pieces below */
+            sc->ha[i] = h[i].s;
         } else if (h[i].d2 <= R2 && h[i].s >= 0 && h[i].s <= len) {
             total += 1.0;
         }
     }
     /* gas_kernel_line_integral in pieces (gas.h): per hit the amplitude and the term of the
      * ray's start, per march point erf at P. */
-    if (rf->analytic) gas_kernel_pieces(sc->hc, sc->ha, sc->he0, n, s->k2);
+    if (rf->analytic) gas_kernel_pieces(sc->hc, sc->ha, sc->he0, n, len, s->k2);
     total *= rf->depth_per_hit;         /* eq. 3; the analytic total is taken after the march */
 
     vec3_t L = v3(0, 0, 0);
@@ -716,7 +716,7 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
     s_knn kn = {.k = s->k};
     while (t < len) {
         while (ahead < n && h[ahead].s < t - reach) {
-            if (rf->analytic) passed += sc->hc[ahead] * (1.0 - sc->he0[ahead]);
+            if (rf->analytic) passed += gas_kernel_passed(sc->hc[ahead], sc->he0[ahead]);
             ahead++;
         }
         if (ahead == n) break;          /* nothing within reach of the rest of the ray */
@@ -777,19 +777,19 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
             vec3_t in = s_inscatter(rf, sc, P, d, tm, st);
             /* Departure: gas.color is a per-channel albedo on the scattered light; the paper's
              * low-albedo medium has one scalar. */
-            L = v3_madd(L, v3_mul(in, s->gas_color), gas_eq1_weight(exp(-depth), s->tau, rho, step));
+            L = v3_madd(L, v3_mul(in, s->gas_color), gas_eq1_weight(gas_transmittance(depth), s->tau, rho, step));
         }
         t += step;
     }
     if (rf->analytic && !stopped) {     /* the depth at len, as at a march point */
         while (ahead < n && h[ahead].s < len - reach) {
-            passed += sc->hc[ahead] * (1.0 - sc->he0[ahead]);
+            passed += gas_kernel_passed(sc->hc[ahead], sc->he0[ahead]);
             ahead++;
         }
         double D = passed + gas_erf_sum(sc->hc + ahead, sc->ha + ahead, sc->he0 + ahead, n - ahead, sk * len);
         total = gas_analytic_depth(D, s->k2, s->rp);
     }
-    *T_out = stopped || total > min_depth ? 0.0 : exp(-total);
+    *T_out = stopped || total > min_depth ? 0.0 : gas_transmittance(total);
     return L;
 }
 
@@ -805,7 +805,7 @@ static double s_shadow_transmittance(const render_frame_t *rf, scratch_t *sc, in
     if (!s_box_interval(rf->glo, rf->ghi, p, l, dl, &g0, &g1)) return 1.0;
     int j = s_step_of(rf, tm);
     if (!s_gas_interval(rf, j, p, l, dl, &g0, &g1)) return 1.0;
-    return exp(-s_lgrid_depth(rf, sc, li, j, v3_madd(p, l, g0)));
+    return gas_transmittance(s_lgrid_depth(rf, sc, li, j, v3_madd(p, l, g0)));
 }
 
 /* Lambert shading of a static hit, with shadows from static objects and from the gas. */
@@ -1093,7 +1093,7 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
     double kstep = 1.0 / sqrt(s->k2);
     rf->march_h = kstep < s->step ? (kstep > s->step / 8 ? kstep : s->step / 8) : s->step;
     rf->depth_per_hit = gas_eq3_depth(1.0, s->rp, s->R);
-    rf->gas_ambient = v3_scale(v3_add(s->sky_zenith, s->sky_horizon), 0.5 * s->ambient);
+    rf->gas_ambient = gas_ambient_light(s->sky_zenith, s->sky_horizon, s->ambient);
     rf->min_depth = -log(s->min_transmittance > 0 ? s->min_transmittance : 1e-300);
     geom_camera_init(&rf->cam, s);
 
