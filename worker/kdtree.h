@@ -35,7 +35,7 @@ int kdtree_knn(const kdtree_t *kd, const float p[3], float t0, float t1, int k,
  * previous query. Their distances from the next point bound its k-th neighbour's distance
  * from the start of the search, which then skips most of what a cold search visits. Keep one
  * per march (per thread, on the stack: no allocation), reset it when a march begins. */
-#define KDTREE_WARM_MAX 64 /* larger k run cold */
+#define KDTREE_WARM_MAX 64 /* larger k run cold (the tree's own limit, whoever asks) */
 typedef struct {
     const kdtree_t *kd; /* the tree of the previous query; NULL after a reset */
     float t0, t1;       /* its time window */
@@ -47,7 +47,9 @@ void kdtree_warm_reset(kdtree_warm_t *w);  /* test-only (the tests and the bench
 
 /* Exactly kdtree_knn (the same results in the same order, whatever w holds), faster when p is
  * near w's previous query with the same tree, window and k; then records this query in w.
- * Queries with another tree, window or k simply start cold. No allocation. */
+ * Queries with another tree, window or k simply start cold. No allocation. Test- and
+ * bench-only: the renderer's march reuses the previous point's neighbours through the eye ray's
+ * own hit list instead (worker/render.c, s_window_knn). */
 int kdtree_knn_warm(const kdtree_t *kd, kdtree_warm_t *w, const float p[3], float t0, float t1,
                     int k, uint32_t *out_idx, float *out_d2);
 
