@@ -143,7 +143,7 @@ for b in "${bins[@]}"; do
     l=${best_line[$k]}
     sps=$(sed -n 's/.* \([0-9]*\) samples\/s.*/\1/p' <<<"$l")
     knn=$(sed -n 's/.* \([0-9]*\) kNN.*/\1/p' <<<"$l")
-    cyl=$(sed -n 's/.* \([0-9]*\) cylinder searches.*/\1/p' <<<"$l")
+    cyl=$(sed -n 's/.* \([0-9]*\) \(cylinder\|range\) searches.*/\1/p' <<<"$l")   # older builds say cylinder
     printf '  %-9s %-7s %-7s %9s %9s %11s %18s\n' "$mode" "$hist" "${thr/all/$ncores}" "${best[$k]}" \
       "${best_cpu[$k]}" "$sps" "$(calc '%.3f' "($knn + $cyl) / ($fw * $fh * $fspp)")"
   done

@@ -240,6 +240,7 @@ static size_t s_seg_list(const render_frame_t *rf, int j, const float a[3], cons
                            (uint32_t)st->off, st->n, a, dir, len, r * r, cylinder, out, fs, fd);
     float tq = rf->ps->step_t[j];
     size_t n = kdtree_capsule_list(rf->kd, a, b, r, tq, tq, out, rf->max_step_n);
+    if (n > rf->max_step_n) n = rf->max_step_n;     /* cannot happen: the hits are one step's */
     size_t m = 0;
     for (size_t i = 0; i < n; i++) {
         if (cylinder && (out[i].s < 0.0f || out[i].s > len)) continue;
@@ -633,7 +634,7 @@ static double s_lgrid_depth(const render_frame_t *rf, scratch_t *sc, int li, int
 
 /* The light that reaches march point P, scattered towards the eye before the albedo: the
  * ambient term and, for each light, eq. 1's lit term with eq. 2's transmittance, either
- * searched (exact) or interpolated from the light cache through eq. 4's weights w. */
+ * searched (exact) or interpolated trilinearly in the light cache's depth grid. */
 static vec3_t s_inscatter(const render_frame_t *rf, scratch_t *sc, vec3_t P, vec3_t d,
                           s_time *tm, render_stats_t *st)
 {

@@ -15,7 +15,7 @@ typedef struct {
     uint64_t samples;        /* camera samples traced */
     uint64_t gas_rays;       /* samples whose ray entered the gas bounds */
     uint64_t knn_queries;    /* eq. 4 density estimates */
-    uint64_t capsule_queries;/* eq. 3 range searches (eye, light and shadow) */
+    uint64_t capsule_queries;/* range searches, eye, light and shadow (capsules and cylinders) */
     uint64_t march_steps;    /* points P along rays inside the gas */
 } render_stats_t;
 
