@@ -37,6 +37,7 @@ struct pool {
     int started;            /* helpers running */
     render_stats_t *slots;  /* one per thread, for pool_render: render_tile adds to its counters
                              * once per call, so threads sharing cache lines cost nothing */
+    render_scratch_t **scratch;     /* one per thread, kept across spans and frames */
 
     pthread_mutex_t mu;
     pthread_cond_t go;      /* a new run (or quit) for the helpers */
@@ -115,6 +116,8 @@ pool_t *pool_new(int nthreads, char *err, size_t errlen)
     pool_t *p = xcalloc(1, sizeof *p);
     p->n = nthreads;
     p->slots = xcalloc((size_t)nthreads, sizeof *p->slots);
+    p->scratch = xcalloc((size_t)nthreads, sizeof *p->scratch);
+    for (int i = 0; i < nthreads; i++) p->scratch[i] = render_scratch_new();
     p->th = xcalloc((size_t)nthreads, sizeof *p->th);
     p->helpers = xcalloc((size_t)nthreads, sizeof *p->helpers);
     atomic_init(&p->next, 0);
@@ -143,6 +146,8 @@ pool_t *pool_new(int nthreads, char *err, size_t errlen)
 
 no_sync:
     snprintf(err, errlen, "cannot create the render threads' mutex or condition variables");
+    for (int i = 0; i < nthreads; i++) render_scratch_free(p->scratch[i]);
+    free(p->scratch);
     free(p->helpers);
     free(p->th);
     free(p->slots);
@@ -161,6 +166,8 @@ void pool_free(pool_t *p)
     pthread_cond_destroy(&p->done);
     pthread_cond_destroy(&p->go);
     pthread_mutex_destroy(&p->mu);
+    for (int i = 0; i < p->n; i++) render_scratch_free(p->scratch[i]);
+    free(p->scratch);
     free(p->helpers);
     free(p->th);
     free(p->slots);
@@ -206,6 +213,7 @@ typedef struct {
     int span;               /* pixels per span; the last one of a row may be shorter */
     int spans_per_row;
     render_stats_t *slots;
+    render_scratch_t **scratch;
     atomic_int failed;
 } s_job;
 
@@ -216,7 +224,8 @@ static void s_render_span(void *ctx, size_t unit, int thread)
     int x = (int)(unit % (size_t)j->spans_per_row) * j->span;
     int w = j->r.w - x < j->span ? j->r.w - x : j->span;
     float *out = j->rgba + 4 * ((size_t)row * j->stride + (size_t)x);
-    if (render_tile(j->rf, j->r.x0 + x, j->r.y0 + row, w, 1, out, &j->slots[thread]))
+    if (render_tile_scratch(j->rf, j->scratch[thread], j->r.x0 + x, j->r.y0 + row, w, 1, out,
+                            &j->slots[thread]))
         atomic_store(&j->failed, 1);
 }
 
@@ -225,14 +234,16 @@ int pool_render(pool_t *p, const render_frame_t *rf, tile_rect_t r, float *rgba,
 {
     if (r.w <= 0 || r.h <= 0 || stride < (size_t)r.w) return -1;
     if (p->n == 1 && stride == (size_t)r.w)     /* one call: nothing to balance */
-        return render_tile(rf, r.x0, r.y0, r.w, r.h, rgba, stats);
-    /* Whole rows when there are enough of them, else each row cut into equal spans. */
+        return render_tile_scratch(rf, p->scratch[0], r.x0, r.y0, r.w, r.h, rgba, stats);
+    /* Whole rows when there are enough of them, else each row cut into equal spans, of at
+     * least a pixel block (whose eye rays share their candidates) where the row allows. */
     int want = S_SPANS_PER_THREAD * p->n;
     int spr = p->n == 1 || r.h >= want ? 1 : (want + r.h - 1) / r.h;
-    if (spr > r.w) spr = r.w;
+    int most = (r.w + RENDER_PIXEL_BLOCK - 1) / RENDER_PIXEL_BLOCK;
+    if (spr > most) spr = most;
     int span = (r.w + spr - 1) / spr;
     s_job j = {.rf = rf, .r = r, .rgba = rgba, .stride = stride, .span = span,
-               .spans_per_row = (r.w + span - 1) / span, .slots = p->slots};
+               .spans_per_row = (r.w + span - 1) / span, .slots = p->slots, .scratch = p->scratch};
     atomic_init(&j.failed, 0);
     memset(p->slots, 0, (size_t)p->n * sizeof *p->slots);
     pool_run(p, (size_t)r.h * (size_t)j.spans_per_row, s_render_span, &j);

@@ -92,8 +92,9 @@ struct render_frame {
     s_lgrid lgrid[SCENE_MAX_LIGHTS][PSET_MAX_STEPS];
 };
 
-/* Per-tile scratch, allocated once per tile and never per ray. The eye ray's sorted hits stay
- * live during its march, so the light-side list searches need a buffer of their own. */
+/* Per-thread scratch (in render_scratch_t), allocated when a frame needs more and never per ray.
+ * The eye ray's sorted hits stay live during its march, so the light-side list searches need a
+ * buffer of their own. */
 typedef struct {
     kdtree_hit_t *hits;         /* the eye ray's search, idx = position in the step arrays */
     kdtree_hit_t *lhits;        /* light-side and shadow searches */
@@ -1173,8 +1174,6 @@ void render_frame_free(render_frame_t *rf)
     free(rf);
 }
 
-/* A pixel block is this many pixels of a row: its eye rays share one candidate list per step. */
-#define PIXEL_BLOCK 8
 
 /* The cone of the eye rays through pixels [x0, x1) of row y: the central direction and the sine
  * of the widest angle to it, which a pinhole attains at a corner of the block (the directions
@@ -1195,54 +1194,112 @@ static void s_block_cone(const render_frame_t *rf, scratch_t *sc, int x0, int x1
     memset(sc->cvalid, 0, sizeof sc->cvalid);
 }
 
-int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *rgba,
-                render_stats_t *stats)
+struct render_scratch {
+    scratch_t sc;
+    size_t cap, ccap, cn;       /* what the arrays hold: hits, candidates a step, candidates */
+    int analytic;               /* hc, ha, he0 are allocated */
+};
+
+render_scratch_t *render_scratch_new(void)
+{
+    return xcalloc(1, sizeof(render_scratch_t));
+}
+
+static void s_scratch_release(render_scratch_t *r)
+{
+    scratch_t *sc = &r->sc;
+    free(sc->hits);
+    free(sc->lhits);
+    free(sc->hx);
+    free(sc->hy);
+    free(sc->hz);
+    free(sc->hid);
+    free(sc->fkey);
+    free(sc->fs);
+    free(sc->fd);
+    free(sc->hc);
+    free(sc->ha);
+    free(sc->he0);
+    free(sc->cx);
+    free(sc->cy);
+    free(sc->cz);
+    free(sc->cpos);
+    memset(r, 0, sizeof *r);
+}
+
+void render_scratch_free(render_scratch_t *r)
+{
+    if (!r) return;
+    s_scratch_release(r);
+    free(r);
+}
+
+/* Makes r's arrays large enough for rf's rays (allocating only when they grow) and sets the
+ * frame's values in its scratch. */
+static scratch_t *s_scratch_fit(render_scratch_t *r, const render_frame_t *rf)
+{
+    /* Every search lies inside one time step, so the largest step bounds its hits. Candidates
+     * are built only for scanned steps. */
+    size_t cap = rf->has_gas ? rf->max_step_n : 0, scanned = 0;
+    for (int j = 0; j < rf->nsteps; j++)
+        if (rf->step[j].n <= rf->scan_max && rf->step[j].n > scanned) scanned = rf->step[j].n;
+    size_t ccap = scanned + BLOCK, cn = (size_t)rf->nsteps * ccap;
+    if (cap > r->cap || ccap > r->ccap || cn > r->cn || (rf->analytic && !r->analytic)) {
+        size_t c = cap > r->cap ? cap : r->cap, cc = ccap > r->ccap ? ccap : r->ccap;
+        size_t ncn = cn > r->cn ? cn : r->cn;
+        int an = rf->analytic || r->analytic;
+        s_scratch_release(r);
+        scratch_t *sc = &r->sc;
+        sc->hits = xmalloc(c * sizeof *sc->hits);
+        sc->lhits = xmalloc(c * sizeof *sc->lhits);
+        sc->hx = xcalloc(c + BLOCK, sizeof *sc->hx);      /* padded for the block scans */
+        sc->hy = xcalloc(c + BLOCK, sizeof *sc->hy);
+        sc->hz = xcalloc(c + BLOCK, sizeof *sc->hz);
+        sc->fs = xcalloc(c + BLOCK, sizeof *sc->fs);
+        sc->fd = xcalloc(c + BLOCK, sizeof *sc->fd);
+        sc->hid = xmalloc(c * sizeof *sc->hid);
+        sc->fkey = xmalloc((c + BLOCK) * sizeof *sc->fkey);
+        sc->cx = xcalloc(ncn, sizeof *sc->cx);
+        sc->cy = xcalloc(ncn, sizeof *sc->cy);
+        sc->cz = xcalloc(ncn, sizeof *sc->cz);
+        sc->cpos = xmalloc(ncn * sizeof *sc->cpos);
+        if (an) {
+            sc->hc = xmalloc(c * sizeof *sc->hc);
+            sc->ha = xmalloc(c * sizeof *sc->ha);
+            sc->he0 = xmalloc(c * sizeof *sc->he0);
+        }
+        r->cap = c;
+        r->ccap = cc;
+        r->cn = ncn;
+        r->analytic = an;
+    }
+    scratch_t *sc = &r->sc;
+    sc->cap = cap;
+    sc->ccap = ccap;            /* the candidates' layout: a step every ccap entries */
+    sc->cslack = rf->cand_slack;
+    memset(sc->cvalid, 0, sizeof sc->cvalid);
+    return sc;
+}
+
+int render_tile_scratch(const render_frame_t *rf, render_scratch_t *r, int x0, int y0, int w, int h,
+                        float *rgba, render_stats_t *stats)
 {
     const scene_t *s = &rf->s;
     if (x0 < 0 || y0 < 0 || w <= 0 || h <= 0 || x0 > s->width - w || y0 > s->height - h) return -1;
     render_stats_t st = {0};
-    scratch_t sc = {0};
-    /* Every search lies inside one time step, so the largest step bounds its hits. */
-    sc.cap = rf->has_gas ? rf->max_step_n : 0;
-    if (sc.cap) {
-        sc.hits = xmalloc(sc.cap * sizeof *sc.hits);
-        sc.lhits = xmalloc(sc.cap * sizeof *sc.lhits);
-        sc.hx = xcalloc(sc.cap + BLOCK, sizeof *sc.hx);      /* padded for the block scans */
-        sc.hy = xcalloc(sc.cap + BLOCK, sizeof *sc.hy);
-        sc.hz = xcalloc(sc.cap + BLOCK, sizeof *sc.hz);
-        sc.fs = xmalloc((sc.cap + BLOCK) * sizeof *sc.fs);
-        sc.fd = xmalloc((sc.cap + BLOCK) * sizeof *sc.fd);
-        sc.hid = xmalloc(sc.cap * sizeof *sc.hid);
-        sc.fkey = xmalloc((sc.cap + BLOCK) * sizeof *sc.fkey);
-        /* Candidates are built only for scanned steps. */
-        size_t scanned = 0;
-        for (int j = 0; j < rf->nsteps; j++)
-            if (rf->step[j].n <= rf->scan_max && rf->step[j].n > scanned) scanned = rf->step[j].n;
-        sc.ccap = scanned + BLOCK;
-        sc.cslack = rf->cand_slack;
-        size_t cn = (size_t)rf->nsteps * sc.ccap;
-        sc.cx = xcalloc(cn, sizeof *sc.cx);
-        sc.cy = xcalloc(cn, sizeof *sc.cy);
-        sc.cz = xcalloc(cn, sizeof *sc.cz);
-        sc.cpos = xmalloc(cn * sizeof *sc.cpos);
-        if (rf->analytic) {
-            sc.hc = xmalloc(sc.cap * sizeof *sc.hc);
-            sc.ha = xmalloc(sc.cap * sizeof *sc.ha);
-            sc.he0 = xmalloc(sc.cap * sizeof *sc.he0);
-        }
-    }
+    scratch_t *sc = s_scratch_fit(r, rf);
     for (int y = y0; y < y0 + h; y++) {
         for (int x = x0; x < x0 + w; x++) {
-            if ((x - x0) % PIXEL_BLOCK == 0 && sc.cap) {
-                int xe = x + PIXEL_BLOCK < x0 + w ? x + PIXEL_BLOCK : x0 + w;
-                s_block_cone(rf, &sc, x, xe, y);
+            if ((x - x0) % RENDER_PIXEL_BLOCK == 0 && sc->cap) {
+                int xe = x + RENDER_PIXEL_BLOCK < x0 + w ? x + RENDER_PIXEL_BLOCK : x0 + w;
+                s_block_cone(rf, sc, x, xe, y);
             }
             rng_t pr;
             rng_init(&pr, s->seed, (uint64_t)rf->frame,
                      (uint64_t)y * (uint64_t)s->width + (uint64_t)x, UINT64_MAX);
             uint64_t perm_key = rng_u64(&pr);
             vec3_t sum = v3(0, 0, 0);
-            for (int i = 0; i < s->spp; i++) sum = v3_add(sum, s_sample(rf, &sc, x, y, i, perm_key, &st));
+            for (int i = 0; i < s->spp; i++) sum = v3_add(sum, s_sample(rf, sc, x, y, i, perm_key, &st));
             float *px = rgba + 4 * ((size_t)(y - y0) * (size_t)w + (size_t)(x - x0));
             px[0] = (float)(sum.x / s->spp);
             px[1] = (float)(sum.y / s->spp);
@@ -1250,24 +1307,17 @@ int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *r
             px[3] = 1.0f;
         }
     }
-    free(sc.hits);
-    free(sc.lhits);
-    free(sc.hx);
-    free(sc.hy);
-    free(sc.hz);
-    free(sc.hid);
-    free(sc.fkey);
-    free(sc.fs);
-    free(sc.fd);
-    free(sc.hc);
-    free(sc.ha);
-    free(sc.he0);
-    free(sc.cx);
-    free(sc.cy);
-    free(sc.cz);
-    free(sc.cpos);
     if (stats) render_stats_add(stats, &st);
     return 0;
+}
+
+int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *rgba,
+                render_stats_t *stats)
+{
+    render_scratch_t r = {0};
+    int rc = render_tile_scratch(rf, &r, x0, y0, w, h, rgba, stats);
+    s_scratch_release(&r);
+    return rc;
 }
 
 int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_stats_t *stats,

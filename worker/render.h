@@ -32,6 +32,20 @@ void render_frame_free(render_frame_t *rf);
 int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *rgba,
                 render_stats_t *stats);
 
+/* A pixel block is this many pixels of a row: its eye rays share one candidate list per time
+ * step, so spans of a row (worker/pool.c) are at least this long where the row allows. */
+#define RENDER_PIXEL_BLOCK 8
+
+/* A render thread's scratch, kept across calls and frames so that a thread that renders many
+ * small spans allocates only when a frame needs more room than any before. One per thread. */
+typedef struct render_scratch render_scratch_t;
+render_scratch_t *render_scratch_new(void);
+void render_scratch_free(render_scratch_t *r);     /* NULL is fine */
+
+/* render_tile with the thread's scratch r: the same pixels and counters. */
+int render_tile_scratch(const render_frame_t *rf, render_scratch_t *r, int x0, int y0, int w, int h,
+                        float *rgba, render_stats_t *stats);
+
 /* Test-only (the tiling tests; the programs render frames through worker/frames.c): renders
  * the whole frame as tiles of tile x tile pixels into rgba (width * height * 4). progress (may
  * be NULL) is called after each tile with the fraction done. */
