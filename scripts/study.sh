@@ -45,8 +45,9 @@ REF_STEP=0.02
 # one kernel width 1 / sqrt(k2) (0.289 at the default k2 = 12) renders at that clamp instead.
 K2=$("$STF" scene | awk -F' *= *' '/^\[/ {sec = $0} sec == "[gas]" && $1 == "k2" {print $2}')
 STEP_CLAMP=$(awk -v k2="$K2" 'BEGIN {printf "%.4f", 1 / sqrt(k2)}')
-# The exact path: both shortcuts off (render.knn_cutoff, render.light_cache).
-EXACT="--set render.knn_cutoff=0 --set render.light_cache=off"
+# The exact path: every shortcut off (render.knn_cutoff, render.light_cache, and the march's
+# early stop render.min_transmittance).
+EXACT="--set render.knn_cutoff=0 --set render.light_cache=off --set render.min_transmittance=0"
 CYL="--set render.transmittance=cylinder"
 for st in $STEPS; do
     awk -v s="$st" -v c="$STEP_CLAMP" 'BEGIN {exit !(s <= c)}' ||
@@ -121,11 +122,13 @@ spawn batch ref_same "ref_same_a $F --set render.spp=$((REF_SPP / 2)) --set rend
     "ref_same_b $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1002"
 # Paired with ref_cyl_a (same seed, so common random numbers): cylinder mode at the sweeps' step.
 spawn render cyl_same_a $F --set render.spp=$((CYL_REF_SPP / 2)) --set render.seed=1001 $CYL $EXACT
-# The shortcuts, each alone and both (ref_same_a), against the exact path at the sweeps' step,
-# all with seed 1001 (common random numbers: the differences are the shortcuts' bias).
+# The shortcuts, each alone, all of them, and the default (ref_same_a), against the exact path
+# at the sweeps' step, all with seed 1001 (common random numbers: the differences are the
+# shortcuts' bias).
 spawn batch shortcuts "sc_exact_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 $EXACT" \
-    "sc_cut_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 --set render.light_cache=off" \
-    "sc_cache_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 --set render.knn_cutoff=0 --set render.light_cache=on" \
+    "sc_cut_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 --set render.light_cache=off --set render.min_transmittance=0" \
+    "sc_cache_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 --set render.knn_cutoff=0 --set render.light_cache=on --set render.min_transmittance=0" \
+    "sc_mint_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 --set render.knn_cutoff=0 --set render.light_cache=off" \
     "sc_both_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001 --set render.light_cache=on"
 spawn sh -c "$STUDY dyn --ref-dt $DYN_REF_DT > $OUT/dyn.txt"
 spawn sh -c "$STUDY grid > $OUT/grid.txt"
@@ -264,10 +267,10 @@ STEP_BIAS=$("$STUDY" compare "$(img ref_a)" "$(img sc_exact_a)" --region "$REGIO
 CYL_STEP_BIAS=$("$STUDY" compare "$(img ref_cyl_a)" "$(img cyl_same_a)" --region "$REGION")
 # Each shortcut's bias (against the exact path with the same random numbers) and its CPU time
 # relative to the exact path's.
-SC_TABLE=$(for sc in sc_cut_a sc_cache_a sc_both_a ref_same_a; do
+SC_TABLE=$(for sc in sc_cut_a sc_cache_a sc_mint_a sc_both_a ref_same_a; do
     line=$("$STUDY" compare "$(img sc_exact_a)" "$(img $sc)" --region "$REGION")
     echo "$sc $(echo "$line" | kv rmse) $(echo "$line" | kv region_rmse) $(secs $sc) $(secs sc_exact_a)"
-done | awk 'BEGIN {n["sc_cut_a"] = "render.knn_cutoff"; n["sc_cache_a"] = "render.light_cache"; n["sc_both_a"] = "both"; n["ref_same_a"] = "the default (light_cache auto)"}
+done | awk 'BEGIN {n["sc_cut_a"] = "render.knn_cutoff"; n["sc_cache_a"] = "render.light_cache"; n["sc_mint_a"] = "render.min_transmittance (0.001)"; n["sc_both_a"] = "all three"; n["ref_same_a"] = "the default (light_cache auto)"}
     {printf "| %s | %s | %s | %s | %s | %.3f |\n", n[$1], $2, $3, $4, $5, $4 / $5}')
 SC_BOTH=$("$STUDY" compare "$(img sc_exact_a)" "$(img ref_same_a)" --region "$REGION")
 
@@ -421,7 +424,7 @@ echo "Produced by \`scripts/study.sh$([ "$QUICK" = 1 ] && echo " --quick")\` (\`
 echo
 echo "## Settings"
 echo
-echo "- **Reference** (\`ref\`): the exact path of the default (analytic) mode, both shortcuts off (render.knn_cutoff=0, render.light_cache=off), render.spp $REF_SPP (the mean of two renders of $((REF_SPP / 2)) spp with render.seed 1001 and 1002, so that it shares no random numbers with the sweeps, which use seed 1), render.step $REF_STEP, everything else default. The random numbers are keyed on (seed, frame, pixel, sample), so a same-seed reference would share its first samples with every sweep point and bias the error down."
+echo "- **Reference** (\`ref\`): the exact path of the default (analytic) mode, every shortcut off (render.knn_cutoff=0, render.light_cache=off, render.min_transmittance=0), render.spp $REF_SPP (the mean of two renders of $((REF_SPP / 2)) spp with render.seed 1001 and 1002, so that it shares no random numbers with the sweeps, which use seed 1), render.step $REF_STEP, everything else default. The random numbers are keyed on (seed, frame, pixel, sample), so a same-seed reference would share its first samples with every sweep point and bias the error down."
 echo "- **Same-step reference** (\`ref_same\`): the default itself (shortcuts on) at the sweeps' render.step $DEF_STEP, to isolate the Monte Carlo error (sweep \`spp_samestep\`)."
 echo "- **Cylinder reference** (\`ref_cyl\`): render.transmittance=cylinder (the paper's eq. 3), exact path, spp $CYL_REF_SPP (seeds 1001+1002), step $REF_STEP; the \`spp_cylinder\` sweep (shortcuts on, as the default) is measured against it, because the two modes converge to different images."
 echo "- **Dense reference** for claims (b)-(d) (\`dense\`): gas.rate 240 (8x the default 30), gas.k 64 (8x, so the kNN radius stays the same), gas.rp 0.0354 (1/sqrt 8, so eq. 3's optical depth per unit of gas stays the same), gas.history 1, spp $DENSE_SPP (seeds 1001+1002; its own Monte Carlo RMSE is $NZ_DENSE whole frame, $NZP_DENSE plume). It keeps dynamics.seed 7, the seed of the flow (curl noise) as well as of the births, because another seed is another plume: with dynamics.seed 1001/1002 every rate_h1 point, rate 240 included, was 0.095-0.102 from it in the plume, the difference of the plumes, not blobbiness. The rate sweep stops at ${RATES##* }, so that no point shares the reference's particles: births are keyed on (seed, id) at time id / rate, so other rates place their particles independently in the same flow."
@@ -485,7 +488,7 @@ echo "- Step bias, cylinder mode (cyl_same_a against ref_cyl_a: step $DEF_STEP a
 echo
 echo "## Shortcuts: bias against the exact path, and CPU time"
 echo
-echo "Each shortcut against the exact path (both off) at step $DEF_STEP, $((REF_SPP / 2)) spp, seed 1001 for both, so the difference is the shortcut's bias, not noise. For scale: the reference's own noise is $NZ_REF (whole frame), and the default at spp $SWEEP_SPP is $(awk -F, -v n=$SWEEP_SPP '$1 == "spp" && $2 == n {print $4}' "$CSV") from the reference."
+echo "Each shortcut against the exact path (all off: knn_cutoff 0, light_cache off, min_transmittance 0) at step $DEF_STEP, $((REF_SPP / 2)) spp, seed 1001 for both, so the difference is the shortcut's bias, not noise. For scale: the reference's own noise is $NZ_REF (whole frame), and the default at spp $SWEEP_SPP is $(awk -F, -v n=$SWEEP_SPP '$1 == "spp" && $2 == n {print $4}' "$CSV") from the reference."
 echo
 echo "| shortcut | bias, RMSE whole frame | bias, RMSE plume | CPU s | CPU s, exact path | time / exact |"
 echo "|---|---|---|---|---|---|"

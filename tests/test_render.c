@@ -216,8 +216,9 @@ static void test_search_invariance(void **state)
 
 /* The shortcuts trade little: against the exact path at equal seeds, render.knn_cutoff moves no
  * pixel by more than 1e-3 and render.light_cache (its depth grid) none by more than 0.01 (0.05
- * for eq. 3) and the frame's mean by under 0.5 %; each one does change the frame (so the switch
- * is live). */
+ * for eq. 3) and the frame's mean by under 0.5 %, and render.min_transmittance only darkens, by
+ * at most its value x the light behind; each one does change the frame (so the switch is
+ * live). */
 static void test_shortcuts_close(void **state)
 {
     (void)state;
@@ -254,6 +255,25 @@ static void test_shortcuts_close(void **state)
         free(exact);
         free(cut);
         free(cache);
+        /* render.min_transmittance's early stop (departure 15): the default smoke never gets
+         * that opaque, so with rp = R it is made to; what the stop drops is at most
+         * min_transmittance x the radiance behind, and a pixel only ever gets darker. */
+        s.light_cache = SCENE_CACHE_OFF;
+        s.rp = s.R;
+        s.min_transmittance = 0;
+        float *full = s_render(&s, 48, 16, NULL);
+        s.min_transmittance = 1e-3;
+        float *stop = s_render(&s, 48, 16, NULL);
+        int stop_differs = 0;
+        for (size_t i = 0; i < n; i++) {
+            if (i % 4 == 3) continue;
+            assert_true(stop[i] <= full[i]);
+            assert_true(full[i] - stop[i] <= 2e-3f);
+            stop_differs |= stop[i] != full[i];
+        }
+        assert_true(stop_differs);
+        free(full);
+        free(stop);
     }
 }
 
