@@ -16,7 +16,7 @@ docs=0
 case ${1:-} in
   '') ;;
   --docs) docs=1 ;;
-  -h|--help) sed -n '2,11s/^# \{0,1\}//p' "$0"; exit 0 ;;
+  -h|--help) awk 'NR > 1 && !/^#/ {exit} NR > 1 {sub(/^# ?/, ""); print}' "$0"; exit 0 ;;
   *) echo "demo: unknown option '$1' (usage: scripts/demo.sh [--docs])" >&2; exit 2 ;;
 esac
 command -v oiiotool >/dev/null || { echo "demo: oiiotool not found (make deps installs openimageio-tools)" >&2; exit 1; }

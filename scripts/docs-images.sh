@@ -7,7 +7,7 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-case ${1:-} in -h|--help) sed -n '2,6s/^# \{0,1\}//p' "$0"; exit 0 ;; esac
+case ${1:-} in -h|--help) awk 'NR > 1 && !/^#/ {exit} NR > 1 {sub(/^# ?/, ""); print}' "$0"; exit 0 ;; esac
 [ $# -le 1 ] || { echo "docs-images.sh: one argument at most, SPP (see --help)" >&2; exit 2; }
 spp=${1:-16}
 case "$spp" in ''|*[!0-9]*) echo "docs-images.sh: SPP must be a positive integer, got '$spp'" >&2; exit 2 ;; esac

@@ -12,7 +12,7 @@ QUICK=0
 case "${1:-}" in
     --quick) QUICK=1 ;;
     "") ;;
-    -h|--help) sed -n '2,7s/^# \{0,1\}//p' "$0"; exit 0 ;;
+    -h|--help) awk 'NR > 1 && !/^#/ {exit} NR > 1 {sub(/^# ?/, ""); print}' "$0"; exit 0 ;;
     *) echo "study.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
 esac
 

@@ -26,7 +26,7 @@ set -euo pipefail
 usage() { sed -n '4,23s/^# \{0,1\}//p' "$0" >&2; exit 2; }
 cmd=${1:-}
 [ $# = 1 ] || usage
-case $cmd in start|stop) ;; -h|--help) sed -n '2,23s/^# \{0,1\}//p' "$0"; exit 0 ;; *) usage ;; esac
+case $cmd in start|stop) ;; -h|--help) awk 'NR > 1 && !/^#/ {exit} NR > 1 {sub(/^# ?/, ""); print}' "$0"; exit 0 ;; *) usage ;; esac
 
 hosts=${HOSTS:-}
 [ -n "$hosts" ] || { echo "workers-ssh: set HOSTS=\"host1 host2 ...\"" >&2; exit 2; }

@@ -103,6 +103,9 @@ for sc in study.sh demo.sh bench.sh workers-ssh.sh docs-images.sh; do
   grep -q "usage: .*$sc" "$tmp/help_$sc.txt"
   check "$sc --help shows its usage" 0 $?
   check "$sc --help is text, not the script's comments" 0 "$(grep -c '^#' "$tmp/help_$sc.txt")"
+  # the whole header comment, however long it grows: its last line too
+  last=$(awk 'NR > 1 && !/^#/ {exit} NR > 1 {l = $0} END {sub(/^# ?/, "", l); print l}' "scripts/$sc")
+  check "$sc --help ends with its header's last line" "$last" "$(tail -n 1 "$tmp/help_$sc.txt")"
   timeout 10 "scripts/$sc" -h 2>/dev/null | cmp -s - "$tmp/help_$sc.txt"
   check "$sc -h is --help" 0 $?
   missing=""
