@@ -3,7 +3,8 @@
 # ipc:// in a temporary folder: endpoints refused before any bind or connect (exit 2), --json
 # errors as one object on stdout (each output checked by python3 -m json.tool), one wording for
 # an unknown job, stf status's times, range, scene and filters, and --skip-existing in one
-# process and on the farm (only the missing frames are written; the others keep their mtime).
+# process and on the farm (only the missing frames are written; the others keep their mtime,
+# to the nanosecond, and their inode).
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
@@ -133,7 +134,7 @@ out="$tmp/sk_%d.exr"
 timeout 60 "$BIN/stf" render --frames 1-4 "${small[@]}" --out "$out" --quiet
 check "render 1-4: written" 4 "$(ls "$tmp"/sk_*.exr | wc -l)"
 rm "$tmp/sk_2.exr" "$tmp/sk_4.exr"
-before=$(stat -c %Y.%N "$tmp/sk_1.exr" "$tmp/sk_3.exr" | md5sum)
+before=$(stat -c "%n %.9Y %i" "$tmp/sk_1.exr" "$tmp/sk_3.exr" | md5sum)
 m1=$(stat -c %y "$tmp/sk_1.exr")
 sleep 1.1
 timeout 60 "$BIN/stf" render --frames 1-4 "${small[@]}" --out "$out" --skip-existing 2>"$tmp/sk.err"
@@ -142,19 +143,19 @@ check "render --skip-existing: frames 1 and 3 skipped" 2 "$(grep -c 'skipped' "$
 check "render --skip-existing: frames 2 and 4 rendered" 2 "$(grep -c -- '-> .*sk_[24].exr' "$tmp/sk.err")"
 check "render --skip-existing: all four there" 4 "$(ls "$tmp"/sk_*.exr | wc -l)"
 check "render --skip-existing: the others keep their mtime" "$before" \
-  "$(stat -c %Y.%N "$tmp/sk_1.exr" "$tmp/sk_3.exr" | md5sum)"
+  "$(stat -c "%n %.9Y %i" "$tmp/sk_1.exr" "$tmp/sk_3.exr" | md5sum)"
 # the same frames of another scene (another spp) are not this job's
 timeout 60 "$BIN/stf" render --frames 1-4 "${small[@]}" --set render.spp=3 --out "$out" --skip-existing 2>"$tmp/sk2.err"
 check "render --skip-existing, other spp: nothing skipped" 0 "$(grep -c 'skipped' "$tmp/sk2.err")"
 [ "$(stat -c %y "$tmp/sk_1.exr")" != "$m1" ]
 check "render --skip-existing, other spp: frame 1 rewritten" 0 $?
 # the farm, on files the farm wrote: job 1's frames 2-3 of a_%d.png, plus frame 4 missing
-m2=$(stat -c %Y.%N "$tmp/a_2.png" "$tmp/a_3.png" | md5sum)
+m2=$(stat -c "%n %.9Y %i" "$tmp/a_2.png" "$tmp/a_3.png" | md5sum)
 stf submit --frames 2-4 "${small[@]}" --out "$tmp/a_%d.png" --skip-existing --wait >"$tmp/fs.out" 2>&1
 check "submit --skip-existing: done" "state=done" "$(grep '^state=' "$tmp/fs.out")"
 check "submit --skip-existing: frame 4 written" 1 "$(ls "$tmp"/a_4.png 2>/dev/null | wc -l)"
 check "submit --skip-existing: frames 2 and 3 keep their mtime" "$m2" \
-  "$(stat -c %Y.%N "$tmp/a_2.png" "$tmp/a_3.png" | md5sum)"
+  "$(stat -c "%n %.9Y %i" "$tmp/a_2.png" "$tmp/a_3.png" | md5sum)"
 check "submit --skip-existing: the master logged two skips" 2 "$(grep -c 'skipped' "$tmp/master.log")"
 job=$(grep -c '^id=' <(stf status))
 check "submit --skip-existing: status counts the skipped frames as done" "3" \
