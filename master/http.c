@@ -5,7 +5,6 @@
 
 #include <arpa/inet.h>
 #include <errno.h>
-#include <fcntl.h>
 #include <limits.h>
 #include <microhttpd.h>
 #include <netdb.h>
@@ -19,8 +18,8 @@
 #include <unistd.h>
 
 #include "common/image.h"
-#include "common/log.h"
 #include "common/thread.h"
+#include "common/wake.h"
 #include "common/xalloc.h"
 
 /* The page's files, compiled in by the Makefile (xxd -i master/dash/...). */
@@ -59,7 +58,7 @@ struct http {
     pthread_cond_t cv;
     s_pending *queue;           /* waiting for the main loop, newest first */
     int quit;
-    int pipefd[2];
+    wake_t wake;                /* wakes the main loop's poll when queries wait */
     /* The previews have their own lock, which no one holds for long: the main loop only swaps
      * a pointer in, and encoding happens outside it. */
     pthread_mutex_t pmu;
@@ -122,13 +121,12 @@ static enum MHD_Result s_error(struct MHD_Connection *c, unsigned status, const 
 
 int http_fd(const http_t *h)
 {
-    return h->pipefd[0];
+    return wake_fd(&h->wake);
 }
 
 void http_serve(http_t *h, void (*answer)(void *ctx, http_query_t *q), void *ctx)
 {
-    char buf[64];
-    while (read(h->pipefd[0], buf, sizeof buf) > 0) {}
+    wake_drain(&h->wake);
     pthread_mutex_lock(&h->mu);
     s_pending *list = h->queue;
     h->queue = NULL;
@@ -149,7 +147,6 @@ void http_serve(http_t *h, void (*answer)(void *ctx, http_query_t *q), void *ctx
 static int s_ask(http_t *h, http_query_t *q)
 {
     s_pending p = {*q, 0, NULL};
-    char c = 1;
     pthread_mutex_lock(&h->mu);
     if (h->quit) {
         pthread_mutex_unlock(&h->mu);
@@ -157,11 +154,9 @@ static int s_ask(http_t *h, http_query_t *q)
     }
     p.next = h->queue;
     h->queue = &p;
-    /* A full pipe already holds a wake-up, so EAGAIN is fine; any other failure costs only
-     * latency (the main loop also serves queries on every turn, at least twice a heartbeat
-     * interval), but is a bug worth a line. */
-    if (write(h->pipefd[1], &c, 1) < 0 && errno != EAGAIN)
-        log_error("http: wake-up pipe: %s", strerror(errno));
+    /* A failed wake costs only latency: the main loop also serves queries on every turn, at
+     * least twice a heartbeat interval. */
+    wake_signal(&h->wake, "http");
     while (!p.done && !h->quit) pthread_cond_wait(&h->cv, &h->mu);
     if (!p.done) {
         /* Stopping: take it out of the queue if the main loop never saw it. */
@@ -461,24 +456,14 @@ http_t *http_start(const char *bind, const char *token_file, int *bad_usage, cha
         return NULL;
     }
     http_t *h = xcalloc(1, sizeof *h);
-    h->pipefd[0] = h->pipefd[1] = -1;
+    wake_init(&h->wake);
     if (!s_is_loopback(ai->ai_addr) && !token_file) {
         snprintf(err, errlen, "--http %s is not a loopback address: it needs --http-token FILE", bind);
         goto fail;
     }
     if (token_file && s_read_token(token_file, h->token, err, errlen)) goto fail;
     *bad_usage = 0;
-    if (pipe(h->pipefd)) {
-        snprintf(err, errlen, "pipe: %s", strerror(errno));
-        goto fail;
-    }
-    for (int i = 0; i < 2; i++) {
-        int fl = fcntl(h->pipefd[i], F_GETFL);
-        if (fl < 0 || fcntl(h->pipefd[i], F_SETFL, fl | O_NONBLOCK) < 0) {
-            snprintf(err, errlen, "fcntl: %s", strerror(errno));
-            goto fail;
-        }
-    }
+    if (wake_open(&h->wake, err, errlen)) goto fail;
     pthread_mutex_init(&h->mu, NULL);
     pthread_cond_init(&h->cv, NULL);
     pthread_mutex_init(&h->pmu, NULL);
@@ -512,8 +497,7 @@ http_t *http_start(const char *bind, const char *token_file, int *bad_usage, cha
     return h;
 fail:
     freeaddrinfo(ai);
-    if (h->pipefd[0] >= 0) close(h->pipefd[0]);
-    if (h->pipefd[1] >= 0) close(h->pipefd[1]);
+    wake_close(&h->wake);
     free(h);
     return NULL;
 }
@@ -534,8 +518,7 @@ void http_stop(http_t *h)
     pthread_cond_destroy(&h->cv);
     pthread_mutex_destroy(&h->pmu);
     pthread_cond_destroy(&h->pcv);
-    close(h->pipefd[0]);
-    close(h->pipefd[1]);
+    wake_close(&h->wake);
     free(h);
 }
 

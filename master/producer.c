@@ -3,19 +3,17 @@
  * FRAME once, staying at most PRODUCER_AHEAD ready frames ahead of the main loop. */
 #include "master/producer.h"
 
-#include <errno.h>
-#include <fcntl.h>
 #include <pthread.h>
 #include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <unistd.h>
 
 #include "common/log.h"
 #include "master/anim.h"
 #include "protocol/proto.h"
 #include "common/thread.h"
+#include "common/wake.h"
 #include "common/xalloc.h"
 
 typedef struct {
@@ -38,23 +36,14 @@ struct producer {
     int failed;             /* a frame failed: produce nothing more for this job */
     s_item queue[PRODUCER_AHEAD];
     int nq;
-    int pipefd[2];
+    wake_t wake;            /* wakes the main loop's poll when a frame is ready */
 };
 
-/* Wakes the main loop's poll. A full pipe already holds a wake-up, so EAGAIN is fine; any
- * other failure is a bug worth a line, which costs only latency: the main loop also takes
- * ready frames on every turn, at least twice a heartbeat interval. */
+/* Wakes the main loop's poll; a failed wake costs only latency: the main loop also takes ready
+ * frames on every turn, at least twice a heartbeat interval. */
 static void s_wake(producer_t *p)
 {
-    char c = 1;
-    if (write(p->pipefd[1], &c, 1) < 0 && errno != EAGAIN)
-        log_error("dynamics thread: wake-up pipe: %s", strerror(errno));
-}
-
-static void s_unwake(producer_t *p)
-{
-    char buf[64];
-    while (read(p->pipefd[0], buf, sizeof buf) > 0) {}
+    wake_signal(&p->wake, "dynamics thread");
 }
 
 static void s_clear_queue(producer_t *p)
@@ -143,17 +132,9 @@ static void *s_run(void *arg)
 producer_t *producer_new(char *err, size_t errlen)
 {
     producer_t *p = xcalloc(1, sizeof *p);
-    if (pipe(p->pipefd)) {
-        snprintf(err, errlen, "pipe: %s", strerror(errno));
+    if (wake_open(&p->wake, err, errlen)) {
         free(p);
         return NULL;
-    }
-    for (int i = 0; i < 2; i++) {
-        int fl = fcntl(p->pipefd[i], F_GETFL);
-        if (fl < 0 || fcntl(p->pipefd[i], F_SETFL, fl | O_NONBLOCK) < 0) {
-            snprintf(err, errlen, "fcntl: %s", strerror(errno));
-            goto fail;
-        }
     }
     pthread_mutex_init(&p->mu, NULL);
     pthread_cond_init(&p->cv, NULL);
@@ -166,8 +147,7 @@ producer_t *producer_new(char *err, size_t errlen)
     }
     return p;
 fail:
-    close(p->pipefd[0]);
-    close(p->pipefd[1]);
+    wake_close(&p->wake);
     free(p);
     return NULL;
 }
@@ -183,21 +163,20 @@ void producer_free(producer_t *p)
     s_clear_queue(p);
     pthread_mutex_destroy(&p->mu);
     pthread_cond_destroy(&p->cv);
-    close(p->pipefd[0]);
-    close(p->pipefd[1]);
+    wake_close(&p->wake);
     free(p);
 }
 
 int producer_fd(const producer_t *p)
 {
-    return p->pipefd[0];
+    return wake_fd(&p->wake);
 }
 
 void producer_start(producer_t *p, uint64_t job, const scene_t *s, int first, int last)
 {
     pthread_mutex_lock(&p->mu);
     s_clear_queue(p);
-    s_unwake(p);
+    wake_drain(&p->wake);
     p->gen++;
     p->job = job;
     if (s) p->scene = *s;
@@ -224,7 +203,7 @@ int producer_pop(producer_t *p, uint64_t *job, int *frame, unsigned char **msg, 
         if (!it.msg) snprintf(err, errlen, "%s", it.err);
         pthread_cond_signal(&p->cv);
     }
-    if (p->nq == 0) s_unwake(p);
+    if (p->nq == 0) wake_drain(&p->wake);
     pthread_mutex_unlock(&p->mu);
     return got;
 }
