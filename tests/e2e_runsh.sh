@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # tests/e2e_runsh.sh: tests/run.sh itself fails on an empty build folder, on a missing test
-# binary and on a failing one, and passes when every binary is there and passes (fake binaries
+# binary, on a failing one and when no test ran (none there, or the only one skipped), and
+# passes when every binary is there and passes (fake binaries
 # stand in for the real ones, and TESTS_E2E=0 keeps it from running the e2e scripts again).
 set -u
 cd "$(dirname "$0")/.." || exit 1
@@ -35,5 +36,18 @@ TESTS_E2E=0 BUILD="$tmp/fake" tests/run.sh >"$tmp/miss.out" 2>&1
 check "run.sh fails when one binary is missing" 1 $?
 grep -q "$one is missing" "$tmp/miss.out"
 check "and names it" 0 $?
+# A checkout with nothing to run: no test sources at all, or only an end-to-end script that
+# skips (exit 77). Nothing is missing, yet nothing ran: that fails too.
+run=$(pwd)/tests/run.sh
+mkdir -p "$tmp/nosrc/tests" "$tmp/skiponly/tests"
+(cd "$tmp/nosrc" && BUILD="$tmp/empty" bash "$run") >"$tmp/nosrc.out" 2>&1
+check "run.sh fails when there is no test at all" 1 $?
+grep -q 'no test ran' "$tmp/nosrc.out"
+check "and says no test ran" 0 $?
+printf 'echo "SKIP: not here"\nexit 77\n' >"$tmp/skiponly/tests/e2e_skip.sh"
+(cd "$tmp/skiponly" && BUILD="$tmp/empty" bash "$run") >"$tmp/skiponly.out" 2>&1
+check "run.sh fails when the only test skips" 1 $?
+grep -q 'no test ran' "$tmp/skiponly.out"
+check "and says no test ran" 0 $?
 [ "$fail" = 0 ] && echo "e2e_runsh: all passed" || echo "e2e_runsh: FAILED"
 exit "$fail"
