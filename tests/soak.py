@@ -385,9 +385,13 @@ def main():
     kinds_done = {k: sum(1 for f in faults if f[0] == k) for k in KINDS}
     log(f"{len(jobs)} jobs, {last_count[0]} frames in {time.monotonic() - t0:.0f} s; faults: "
         + ", ".join(f"{k} {v}" for k, v in kinds_done.items()))
-    if restart_tile:
-        log(f"master restarts: {len(restart_tile)}, start to first tile result: max "
-            f"{max(restart_tile):.3f} s, mean {sum(restart_tile) / len(restart_tile):.3f} s")
+    if farm.nmaster > 1:
+        # A restarted master killed again before any tile came back has no figure.
+        line = f"master restarts: {farm.nmaster - 1}, {len(restart_tile)} with a tile result back"
+        if restart_tile:
+            line += (f"; start to first tile result: max {max(restart_tile):.3f} s, "
+                     f"mean {sum(restart_tile) / len(restart_tile):.3f} s")
+        log(line)
     ok = survived == len(faults) and lost == 0 and mismatched == 0 and len(faults) == a.faults
     if not ok or a.keep:
         log(f"logs kept in {tmp}")
