@@ -147,7 +147,8 @@ static const char s_workers_help[] =
     "usage: stf workers [options]\n"
     "\n"
     "Prints each worker the master knows as key=value lines, a blank line between workers:\n"
-    "  name pid cores state(idle|busy|lost) tiles_done tiles_inflight last_seen (seconds ago)\n"
+    "  name pid cores (the CPUs it may run on) threads (its render threads; its credit scales\n"
+    "  with them) state(idle|busy|lost) tiles_done tiles_inflight last_seen (seconds ago)\n"
     "  failures\n"
     "Connected workers come first, then the latest 32 the master gave up on (silent past the\n"
     "heartbeat liveness, a failed send, or a message it could not decode), as state=lost until\n"
@@ -545,9 +546,10 @@ static void s_print_worker(const proto_worker_info_t *w, int json)
         return;
     }
     s_kv_str(stdout, "name", w->name);
-    printf("pid=%u\ncores=%u\nstate=%s\ntiles_done=%llu\ntiles_inflight=%u\nlast_seen=%.1f\n"
-           "failures=%u\n",
-           w->pid, w->cores, proto_worker_state_name(w->state), (unsigned long long)w->tiles_done,
+    printf("pid=%u\ncores=%u\nthreads=%u\nstate=%s\ntiles_done=%llu\ntiles_inflight=%u\n"
+           "last_seen=%.1f\nfailures=%u\n",
+           w->pid, w->cores, w->threads, proto_worker_state_name(w->state),
+           (unsigned long long)w->tiles_done,
            w->tiles_inflight, w->last_seen, w->failures);
 }
 

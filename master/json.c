@@ -107,10 +107,10 @@ void json_worker(FILE *f, const proto_worker_info_t *w)
 {
     fputs("{\"name\":", f);
     json_str(f, w->name);
-    fprintf(f, ",\"pid\":%u,\"cores\":%u,\"state\":\"%s\",\"tiles_done\":%llu,"
+    fprintf(f, ",\"pid\":%u,\"cores\":%u,\"threads\":%u,\"state\":\"%s\",\"tiles_done\":%llu,"
                "\"tiles_inflight\":%u,\"last_seen\":%.3f,\"failures\":%u}",
-            w->pid, w->cores, proto_worker_state_name(w->state), (unsigned long long)w->tiles_done,
-            w->tiles_inflight, w->last_seen, w->failures);
+            w->pid, w->cores, w->threads, proto_worker_state_name(w->state),
+            (unsigned long long)w->tiles_done, w->tiles_inflight, w->last_seen, w->failures);
 }
 
 void json_iso_time(double unix_time, char *out, size_t outlen)

@@ -18,7 +18,7 @@ void json_job(FILE *f, const proto_job_info_t *j);
 /* Seconds from the job's start to its end, or to now while it runs; negative before it starts. */
 double json_job_elapsed(const proto_job_info_t *j);
 
-/* {"name":"..","pid":..,"cores":..,"state":"idle|busy|lost","tiles_done":..,
+/* {"name":"..","pid":..,"cores":..,"threads":..,"state":"idle|busy|lost","tiles_done":..,
  * "tiles_inflight":..,"last_seen":SECONDS_AGO,"failures":..} */
 void json_worker(FILE *f, const proto_worker_info_t *w);
 

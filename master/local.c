@@ -72,8 +72,9 @@ static int s_farm_init(s_farm *f, const scene_t *s, int first, int last, const c
         s_farm_free(f);
         return -1;
     }
+    /* One tile at a time, each on the whole pool: credit 1 of a one-thread worker. */
     f->worker = sched_worker_hello(f->sched, ident, sizeof ident - 1, ident, (uint32_t)getpid(),
-                                   1, now);
+                                   1, 1, now);
     sched_worker_ready(f->sched, f->worker, 1);
     if (!(f->pool = pool_new(threads, err, errlen))) {
         s_farm_free(f);

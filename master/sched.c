@@ -523,7 +523,7 @@ sched_worker_t *sched_worker_find(sched_t *s, const void *ident, size_t ident_le
 }
 
 sched_worker_t *sched_worker_hello(sched_t *s, const void *ident, size_t ident_len, const char *name,
-                                 uint32_t pid, uint32_t cores, double now)
+                                 uint32_t pid, uint32_t cores, uint32_t threads, double now)
 {
     sched_worker_t *w = sched_worker_find(s, ident, ident_len);
     if (w) {
@@ -546,6 +546,7 @@ sched_worker_t *sched_worker_hello(sched_t *s, const void *ident, size_t ident_l
     w->name = xstrdup(name);
     w->pid = pid;
     w->cores = cores;
+    w->threads = threads;
     w->last_seen = now;
     /* A worker we gave up on that comes back (SIGCONT, a network that healed, a restart under
      * the same --name) is no longer lost. */
@@ -561,16 +562,16 @@ sched_worker_t *sched_worker_hello(sched_t *s, const void *ident, size_t ident_l
     return w;
 }
 
-uint32_t sched_credit(uint32_t credit, uint32_t cores)
+uint32_t sched_credit(uint32_t credit, uint32_t threads)
 {
-    uint64_t c = (uint64_t)credit * (cores ? cores : 1);
+    uint64_t c = (uint64_t)credit * (threads ? threads : 1);
     return c > PROTO_MAX_HELD ? PROTO_MAX_HELD : (uint32_t)c;
 }
 
 void sched_worker_ready(sched_t *s, sched_worker_t *w, uint32_t credit)
 {
     (void)s;
-    int cap = w->inflight + (int)sched_credit(credit, w->cores);
+    int cap = w->inflight + (int)sched_credit(credit, w->threads);
     w->capacity = cap > PROTO_MAX_HELD ? PROTO_MAX_HELD : cap;
 }
 
@@ -860,6 +861,7 @@ proto_worker_info_t *sched_worker_infos(const sched_t *s, double now, uint32_t *
         v[i].name = w->name;
         v[i].pid = w->pid;
         v[i].cores = w->cores;
+        v[i].threads = w->threads;
         v[i].state = lost ? PROTO_WORKER_LOST
                      : w->inflight > 0 ? PROTO_WORKER_BUSY : PROTO_WORKER_IDLE;
         v[i].tiles_done = w->tiles_done;

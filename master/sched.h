@@ -86,7 +86,7 @@ typedef struct {
     unsigned char ident[256];    /* transport identity, opaque here */
     size_t ident_len;
     char *name;
-    uint32_t pid, cores;         /* cores: its render threads, from HELLO */
+    uint32_t pid, cores, threads;  /* from HELLO: the CPUs it may use, its render threads */
     int capacity;                /* tiles it may hold (scaled READY credit on top of those it held) */
     int inflight;
     uint64_t tiles_done;
@@ -205,20 +205,21 @@ int sched_cancel(sched_t *s, uint64_t id);
 /* Registers a worker on HELLO, or resets a known identity: its tiles are requeued (not as
  * failures) and its job and frames must be sent again. Returns the worker. */
 sched_worker_t *sched_worker_hello(sched_t *s, const void *ident, size_t ident_len, const char *name,
-                                 uint32_t pid, uint32_t cores, double now);
+                                 uint32_t pid, uint32_t cores, uint32_t threads, double now);
 
 /* The worker with this identity, or NULL. */
 sched_worker_t *sched_worker_find(sched_t *s, const void *ident, size_t ident_len);
 
-/* The tiles a READY of `credit` lets a worker of `cores` render threads hold: credit x cores,
- * at most PROTO_MAX_HELD (cores 0 counts as 1). A worker renders one tile at a time on all
- * its threads, so a tile takes 1/cores of a one-thread worker's time; credit per core keeps
- * the same seconds of work queued on every worker (enough to cover the master's round trip
- * and a slow frame write) and hands a wide worker proportionally more tiles, without letting
- * it hoard more of a frame's end than a narrow one. */
-uint32_t sched_credit(uint32_t credit, uint32_t cores);
+/* The tiles a READY of `credit` lets a worker of `threads` render threads hold: credit x
+ * threads, at most PROTO_MAX_HELD (threads 0 counts as 1). A worker renders one tile at a time
+ * on all its threads, so a tile takes 1/threads of a one-thread worker's time; credit per
+ * thread keeps the same seconds of work queued on every worker (enough to cover the master's
+ * round trip and a slow frame write) and hands a wide worker proportionally more tiles,
+ * without letting it hoard more of a frame's end than a narrow one. Threads, not cores: they
+ * are what renders, whether --threads leaves CPUs idle or oversubscribes them. */
+uint32_t sched_credit(uint32_t credit, uint32_t threads);
 
-/* READY: the worker may hold sched_credit(credit, w->cores) tiles on top of those it holds now
+/* READY: the worker may hold sched_credit(credit, w->threads) tiles on top of those it holds now
  * (in all at most PROTO_MAX_HELD). */
 void sched_worker_ready(sched_t *s, sched_worker_t *w, uint32_t credit);
 

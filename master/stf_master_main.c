@@ -593,8 +593,10 @@ static void s_on_hello(s_master *m, const transport_peer_t *peer, const sched_wo
         s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
         return;
     }
-    sched_worker_hello(m->sched, peer->data, peer->len, h.name, h.pid, h.cores, clock_now());
-    log_info("worker %s %s (pid %u)", h.name, known ? "said HELLO again: reset" : "joined", h.pid);
+    sched_worker_hello(m->sched, peer->data, peer->len, h.name, h.pid, h.cores, h.threads,
+                       clock_now());
+    log_info("worker %s %s (pid %u, cores=%u threads=%u)", h.name,
+             known ? "said HELLO again: reset" : "joined", h.pid, h.cores, h.threads);
     proto_hello_free(&h);
     /* An answer at once, so that the worker knows it was heard before any tile is due, with
      * our heartbeat interval, which the worker adopts. */

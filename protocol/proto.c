@@ -14,7 +14,7 @@ static const char s_magic[4] = {'S', 'T', 'F', '1'};
 
 /* Byte-exact sizes of the fixed parts of list records; counts are checked against them. */
 #define S_JOB_MIN 96
-#define S_WORKER_MIN 40
+#define S_WORKER_MIN 44
 #define S_EVENT_MIN 24
 
 /* ---- errors ---- */
@@ -400,6 +400,8 @@ static int s_check_hello(const proto_hello_t *m, char *err, size_t errlen)
     if (m->pid == 0) return s_errf(err, errlen, PROTO_EINVAL, "HELLO: pid 0");
     if (m->cores < 1 || m->cores > PROTO_MAX_CORES)
         return s_errf(err, errlen, PROTO_EINVAL, "HELLO: %u cores", m->cores);
+    if (m->threads < 1 || m->threads > PROTO_MAX_CORES)
+        return s_errf(err, errlen, PROTO_EINVAL, "HELLO: %u threads", m->threads);
     return 0;
 }
 
@@ -411,6 +413,7 @@ int proto_encode_hello(proto_buf_t *b, const proto_hello_t *m)
     s_put_str(b, m->name);
     s_put_u32(b, m->pid);
     s_put_u32(b, m->cores);
+    s_put_u32(b, m->threads);
     return s_end(b);
 }
 
@@ -422,6 +425,7 @@ int proto_decode_hello(const void *data, size_t len, proto_hello_t *m, char *err
     m->name = s_rd_str(&r, "name");
     m->pid = s_rd_u32(&r, "pid");
     m->cores = s_rd_u32(&r, "cores");
+    m->threads = s_rd_u32(&r, "threads");
     m->store = r.store;
     int rc = s_close(&r, r.rc ? 0 : s_check_hello(m, err, errlen));
     if (rc) proto_hello_free(m);
@@ -1072,6 +1076,7 @@ int proto_encode_workers_reply(proto_buf_t *b, const proto_workers_reply_t *m)
         s_put_str(b, w->name);
         s_put_u32(b, w->pid);
         s_put_u32(b, w->cores);
+        s_put_u32(b, w->threads);
         s_put_i32(b, w->state);
         s_put_u64(b, w->tiles_done);
         s_put_u32(b, w->tiles_inflight);
@@ -1098,6 +1103,7 @@ int proto_decode_workers_reply(const void *data, size_t len, proto_workers_reply
         w->name = s_rd_str(&r, "name");
         w->pid = s_rd_u32(&r, "pid");
         w->cores = s_rd_u32(&r, "cores");
+        w->threads = s_rd_u32(&r, "threads");
         w->state = s_rd_i32(&r, "state");
         w->tiles_done = s_rd_u64(&r, "tiles done");
         w->tiles_inflight = s_rd_u32(&r, "tiles in flight");

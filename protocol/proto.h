@@ -10,8 +10,9 @@
 
 /* 3: JOB carries the scene once per job and worker, FRAME has none; HELLO has no capabilities;
  * LOGS; scenes with gas.source and gas.particles. 4: STATUS_REPLY gives frame range, scene name
- * and times; SUBMIT has flags */
-#define PROTO_VERSION 4
+ * and times; SUBMIT has flags. 5: HELLO and WORKERS_REPLY carry a worker's render threads next
+ * to its cores, which are now the CPUs it may run on (version 4's cores were its threads) */
+#define PROTO_VERSION 5
 #define PROTO_HEADER_SIZE 12
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
 #define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */
@@ -24,7 +25,7 @@
  * ZeroMQ's send queue of 1000 messages per peer, which a burst of TILEs must never fill (a
  * full queue fails the send, and the worker is dropped). */
 #define PROTO_MAX_HELD 512
-#define PROTO_MAX_CORES 65536
+#define PROTO_MAX_CORES 65536      /* a worker's cores, and its render threads */
 
 /* Paranoid Pirate heartbeats: a peer silent for LIVENESS intervals is taken for dead; anything
  * sent counts as a heartbeat, so HEARTBEAT goes out only after an interval with nothing else.
@@ -121,7 +122,9 @@ void proto_buf_free(proto_buf_t *b);  /* NULL-safe; leaves b empty and reusable 
 typedef struct {
     const char *name;    /* non-empty, e.g. "host:pid" */
     uint32_t pid;        /* > 0 */
-    uint32_t cores;      /* 1 .. PROTO_MAX_CORES */
+    uint32_t cores;      /* the CPUs it may run on (sched_getaffinity), 1 .. PROTO_MAX_CORES */
+    uint32_t threads;    /* its render threads (--threads, which may differ), 1 .. PROTO_MAX_CORES:
+                          * the master scales its credit with them */
     char *store;
 } proto_hello_t;
 
@@ -235,7 +238,7 @@ typedef struct {
 
 typedef struct {
     const char *name;
-    uint32_t pid, cores;
+    uint32_t pid, cores, threads;   /* as its HELLO said */
     int32_t state;       /* proto_worker_state_t */
     uint64_t tiles_done;
     uint32_t tiles_inflight;

@@ -135,15 +135,34 @@ check "d: SIGTERM mid-dynamics stops the master within 5 s" 0 $?
 wait_for 1 exited "$master_pid" && wait "$master_pid"
 check "d: and it exits 0" 0 $?
 
-# --- t. threads: a 3-thread worker says 3 cores and renders stf render --threads 1's bits -------
+# --- t. threads: a 3-thread worker says its cores and 3 threads, renders stf render --threads 1's bits
 section "t"
 start_master mt --tile 16
 start_worker t1 --threads 3
 wait_for 10 worker_known t1
 check "t: the 3-thread worker joined" 0 $?
-check "t: stf workers shows its 3 cores" 3 "$(worker_field t1 cores)"
-stf workers --json --timeout 2 | grep -q '"name":"t1","pid":[0-9]*,"cores":3,'
-check "t: stf workers --json shows its 3 cores" 0 $?
+ncpu=$(nproc)   # the CPUs this shell, and so the worker, may run on (sched_getaffinity)
+check "t: stf workers shows its $ncpu cores and 3 threads" "$ncpu 3" \
+  "$(worker_field t1 cores) $(worker_field t1 threads)"
+stf workers --json --timeout 2 | grep -q "\"name\":\"t1\",\"pid\":[0-9]*,\"cores\":$ncpu,\"threads\":3,"
+check "t: stf workers --json shows its $ncpu cores and 3 threads" 0 $?
+grep -q "worker t1 joined (pid [0-9]*, cores=$ncpu threads=3)" "$tmp/mt.log"
+check "t: the master's log says cores=$ncpu threads=3" 0 $?
+# Pinned to one CPU (the first this test may use: CPU 0 on an unpinned machine), a worker has 1
+# core, and --threads defaults to it (taskset execs the worker, so $! is the worker's pid). It
+# leaves before the job, which is the 3-thread worker's.
+cpu1=$(taskset -pc $$ | sed 's/.*: *//; s/[-,].*//')
+taskset -c "$cpu1" "$BIN/stf-worker" --connect "$ep" --heartbeat-ms $HB --name t0 >"$tmp/t0.log" 2>&1 &
+t0_pid=$!
+pids+=("$t0_pid")
+wait_for 10 worker_known t0
+check "t: a worker under taskset -c $cpu1 shows 1 core and 1 thread" "1 1" \
+  "$(worker_field t0 cores) $(worker_field t0 threads)"
+kill -TERM "$t0_pid"
+wait_for 5 exited "$t0_pid"
+t0_gone() { ! worker_known t0; }
+wait_for 5 t0_gone
+check "t: and it left (BYE)" 0 $?
 stf submit --frames 1-2 --out "$tmp/t_%04d.exr" "${SMALL[@]}" --wait --timeout 30 >/dev/null
 check "t: the job on the 3-thread worker completes" 0 $?
 render_ref "$tmp/t1ref" 1-2 "${SMALL[@]}" --threads 1

@@ -34,7 +34,7 @@ url="http://127.0.0.1:$port"
 stf() { timeout 60 "$BIN/stf" "$@" --master "$ep"; }
 # code [CURL ARGS...] URL: the HTTP status; the body goes to $tmp/body.
 code() { curl -s -m 10 -o "$tmp/body" -w '%{http_code}' "$@"; }
-"$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --name w1 >"$tmp/w1.log" 2>&1 &
+"$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --name w1 --threads 3 >"$tmp/w1.log" 2>&1 &
 pids+=("$!")
 wait_for 10 sh -c "$BIN/stf workers --master $ep | grep -q name=w1"
 check "the worker joined" 0 $?
@@ -52,13 +52,15 @@ check "GET /api/jobs/1/log?after=SEQ has the events after SEQ" '1 done' \
 check "GET /api/jobs/1/log?after=x is 400" 400 "$(code "$url/api/jobs/1/log?after=x")"
 curl -s "$url/api/workers" >"$tmp/w.json"
 stf workers --json >"$tmp/w.cli"
-python3 - "$tmp/w.json" "$tmp/w.cli" <<'EOF'
+python3 - "$tmp/w.json" "$tmp/w.cli" "$(nproc)" <<'EOF'
 import json, sys
-a, b = (json.load(open(p)) for p in sys.argv[1:])
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
 assert [list(w) for w in a] == [list(w) for w in b], (a, b)     # the same fields in the same order
-assert [(w["name"], w["cores"], w["tiles_done"]) for w in a] == [(w["name"], w["cores"], w["tiles_done"]) for w in b]
+key = lambda w: (w["name"], w["cores"], w["threads"], w["tiles_done"])
+assert [key(w) for w in a] == [key(w) for w in b], (a, b)
+assert [key(w)[:3] for w in a] == [("w1", int(sys.argv[3]), 3)], a   # its nproc cores, --threads 3
 EOF
-check "GET /api/workers has stf workers --json's fields and values" 0 $?
+check "GET /api/workers has stf workers --json's fields and values (cores $(nproc), threads 3)" 0 $?
 check "GET /api/jobs/1/latest.png is 200" 200 "$(code -D "$tmp/headers" "$url/api/jobs/1/latest.png")"
 grep -qi '^content-type: image/png' "$tmp/headers"
 check "as image/png" 0 $?
@@ -92,7 +94,7 @@ chrome() {  # chrome ARGS...: headless Chromium as root, with a fresh profile in
 }
 chrome --dump-dom "$url/" >"$tmp/dom.html"
 check "chromium --dump-dom exits 0" 0 $?
-python3 - "$tmp/dom.html" <<'EOF'
+python3 - "$tmp/dom.html" "$(nproc)" <<'EOF'
 import re, sys
 d = open(sys.argv[1]).read()
 def cells(attr):
@@ -103,13 +105,13 @@ assert j1 and j1[1] == "done" and "2 / 2" in j1[3], j1
 assert j2 and j2[1] == "running" and j2[2] == "5" and re.search(r"\d+ / 1000", j2[3]), j2
 assert re.fullmatch(r"(\d+h )?(\d+m )?\d+s", j2[5]), j2      # the ETA
 assert j1[2] == "0", j1
-assert w and w[1] in ("busy", "idle") and int(w[2]) >= 1 and int(w[3]) > 0, w
-assert re.fullmatch(r"\d+s ago", w[6]), w                     # last seen
+assert w and w[1] in ("busy", "idle") and w[2:4] == [sys.argv[2], "3"] and int(w[4]) > 0, w
+assert re.fullmatch(r"\d+s ago", w[7]), w                     # last seen
 assert re.search(r'<figure data-job="2"><img [^>]*src="/api/jobs/2/latest.png\?done=\d+"', d), "no preview of job 2"
 assert re.search(r'<figure data-job="1"><img [^>]*src="/api/jobs/1/latest.png\?done=2"', d), "no preview of job 1"
 assert "updated" in d, "the page's script did not run"
 EOF
-check "the rendered DOM shows both jobs (state, priority, frames, ETA), the worker (state, cores, tiles, last seen) and the previews" 0 $?
+check "the rendered DOM shows both jobs (state, priority, frames, ETA), the worker (state, cores, threads, tiles, last seen) and the previews" 0 $?
 rm -f out/dashboard.png
 chrome --window-size=1100,760 --screenshot="$top/out/dashboard.png" "$url/" >/dev/null
 check "chromium wrote the screenshot out/dashboard.png" 0 "$([ -s out/dashboard.png ]; echo $?)"

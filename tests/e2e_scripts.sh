@@ -126,7 +126,7 @@ check "workers-ssh start: master lists 4 workers" 0 $?
 bin/stf workers --master "$ep" --timeout 2 2>/dev/null | grep -q '^name=hostb-2$'
 check "workers-ssh start: workers named HOST-i" 0 $?
 check "workers-ssh start: N=2 workers split the host's cores" "$half $half $half $half" \
-  "$(echo $(bin/stf workers --master "$ep" --timeout 2 2>/dev/null | sed -n 's/^cores=//p'))"
+  "$(echo $(bin/stf workers --master "$ep" --timeout 2 2>/dev/null | sed -n 's/^threads=//p'))"
 PATH="$tmp/shim:$PATH" HOSTS="hosta" STF_RUN=$tmp/run timeout 30 scripts/workers-ssh.sh stop >>"$tmp/ssh.out" 2>&1
 check "workers-ssh stop hosta: exit 0" 0 $?
 wait_workers 2
@@ -141,8 +141,8 @@ PATH="$tmp/shim:$PATH" HOSTS="hostc" THREADS=3 MASTER=$ep STF_RUN=$tmp/run WORKE
   timeout 30 scripts/workers-ssh.sh start >>"$tmp/ssh.out" 2>&1
 wait_workers 1
 check "workers-ssh THREADS=3: one worker" 0 $?
-check "workers-ssh THREADS=3: it has 3 cores" 3 \
-  "$(bin/stf workers --master "$ep" --timeout 2 2>/dev/null | sed -n 's/^cores=//p')"
+check "workers-ssh THREADS=3: it has 3 threads, and the $(nproc) cores it may run on" "$(nproc) 3" \
+  "$(echo $(bin/stf workers --master "$ep" --timeout 2 2>/dev/null | sed -n 's/^\(cores\|threads\)=//p'))"
 PATH="$tmp/shim:$PATH" HOSTS="hostc" STF_RUN=$tmp/run timeout 30 scripts/workers-ssh.sh stop >>"$tmp/ssh.out" 2>&1
 wait_workers 0
 check "workers-ssh stop hostc: no workers left" 0 $?

@@ -394,7 +394,7 @@ static void test_broken_worker(void **state)
     assert_int_equal(zmq_setsockopt(sock, ZMQ_LINGER, &linger, sizeof linger), 0);
     assert_int_equal(zmq_connect(sock, s_ep), 0);
     proto_buf_t b = {0};
-    proto_hello_t h = {"broken", 4242, 1, NULL};
+    proto_hello_t h = {"broken", 4242, 1, 1, NULL};
     assert_int_equal(proto_encode_hello(&b, &h), 0);
     assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
     proto_ready_t rd = {1};
@@ -455,7 +455,7 @@ static void test_job_log(void **state)
     assert_int_equal(zmq_setsockopt(sock, ZMQ_LINGER, &linger, sizeof linger), 0);
     assert_int_equal(zmq_connect(sock, s_ep), 0);
     proto_buf_t b = {0};
-    proto_hello_t h = {"flaky", 4343, 1, NULL};
+    proto_hello_t h = {"flaky", 4343, 1, 1, NULL};
     assert_int_equal(proto_encode_hello(&b, &h), 0);
     assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
     proto_ready_t rd = {1};

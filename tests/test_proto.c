@@ -174,9 +174,9 @@ static proto_job_info_t s_jobs[2] = {
      .ended = 1765791060.125},
 };
 static proto_worker_info_t s_workers[2] = {
-    {.name = "alpha:101", .pid = 101, .cores = 8, .state = PROTO_WORKER_BUSY,
+    {.name = "alpha:101", .pid = 101, .cores = 8, .threads = 12, .state = PROTO_WORKER_BUSY,
      .tiles_done = 1ull << 40, .tiles_inflight = 24, .last_seen = 0.25, .failures = 1},
-    {.name = "beta:7", .pid = 7, .cores = 1, .state = PROTO_WORKER_LOST, .tiles_done = 0,
+    {.name = "beta:7", .pid = 7, .cores = 64, .threads = 1, .state = PROTO_WORKER_LOST, .tiles_done = 0,
      .tiles_inflight = 0, .last_seen = 3.5, .failures = 0},
 };
 static proto_event_t s_events[3] = {
@@ -201,8 +201,7 @@ static int s_sample(int k, proto_buf_t *b)
     case 2: assert_int_equal(proto_encode_empty(b, PROTO_DISCONNECT), 0); return PROTO_DISCONNECT;
     case 3: assert_int_equal(proto_encode_empty(b, PROTO_WORKERS), 0); return PROTO_WORKERS;
     case 4: {
-        proto_hello_t m = {.name = "host:42",
-                         .pid = 42, .cores = 16};
+        proto_hello_t m = {.name = "host:42", .pid = 42, .cores = 16, .threads = 3};
         assert_int_equal(proto_encode_hello(b, &m), 0);
         return PROTO_HELLO;
     }
@@ -324,6 +323,62 @@ static void s_frame_roundtrip(int history)
     proto_buf_free(&b);
 }
 
+static void s_put32(unsigned char *p, uint32_t v)
+{
+    for (int i = 0; i < 4; i++) p[i] = (unsigned char)(v >> (8 * i));
+}
+
+/* HELLO's bytes: name, pid, cores, threads. Both counts are checked by encoder and decoder, and
+ * version 4's HELLO (no threads: its cores were the threads) is refused, under its own version
+ * by the header and under ours as truncated. */
+static void test_hello(void **state)
+{
+    (void)state;
+    proto_buf_t b = {0};
+    proto_hello_t h = {.name = "n1", .pid = 0x0a0b0c0d, .cores = 2, .threads = 0x102};
+    assert_int_equal(proto_encode_hello(&b, &h), 0);
+    static const unsigned char hb[30] = {
+        'S', 'T', 'F', '1', PROTO_VERSION, 0, PROTO_HELLO, 0, 18, 0, 0, 0,
+        2, 0, 0, 0, 'n', '1', 0x0d, 0x0c, 0x0b, 0x0a, 2, 0, 0, 0, 2, 1, 0, 0};
+    assert_int_equal(b.len, 30);
+    assert_memory_equal(b.data, hb, 30);
+    proto_hello_t d;
+    assert_int_equal(proto_decode_hello(b.data, b.len, &d, s_err, sizeof s_err), 0);
+    assert_true(d.pid == h.pid && d.cores == 2 && d.threads == 0x102);
+    proto_hello_free(&d);
+
+    unsigned char m[30];
+    static const uint32_t bad[] = {0, PROTO_MAX_CORES + 1};
+    for (int field = 0; field < 2; field++)
+        for (int i = 0; i < 2; i++) {
+            proto_hello_t e = h;
+            *(field ? &e.threads : &e.cores) = bad[i];
+            assert_int_equal(proto_encode_hello(&b, &e), PROTO_EINVAL);
+            assert_int_equal(b.len, 0);
+            memcpy(m, hb, sizeof m);
+            s_put32(m + (field ? 26 : 22), bad[i]);
+            assert_int_equal(proto_decode_hello(m, sizeof m, &d, s_err, sizeof s_err), PROTO_EINVAL);
+            assert_non_null(strstr(s_err, field ? "threads" : "cores"));
+        }
+    h.threads = PROTO_MAX_CORES;
+    h.cores = PROTO_MAX_CORES;
+    assert_int_equal(proto_encode_hello(&b, &h), 0);
+
+    /* Version 4's HELLO of a worker with 3 threads. */
+    memcpy(m, hb, 26);
+    m[4] = 4;
+    m[8] = 14;
+    s_put32(m + 22, 3);
+    assert_int_equal(proto_decode_hello(m, 26, &d, s_err, sizeof s_err), PROTO_EVERSION);
+    char want[64];
+    snprintf(want, sizeof want, "version 4, we speak %d", PROTO_VERSION);
+    assert_non_null(strstr(s_err, want));
+    m[4] = PROTO_VERSION;
+    assert_int_equal(proto_decode_hello(m, 26, &d, s_err, sizeof s_err), PROTO_ETRUNC);
+    assert_non_null(strstr(s_err, "threads"));
+    proto_buf_free(&b);
+}
+
 static void test_frame_roundtrip(void **state)
 {
     (void)state;
@@ -418,6 +473,7 @@ static void test_roundtrip_fields(void **state)
     assert_string_equal(h.name, "host:42");
     assert_int_equal(h.pid, 42);
     assert_int_equal(h.cores, 16);
+    assert_int_equal(h.threads, 3);
     proto_hello_free(&h);
 
     s_sample(5, &b);
@@ -522,7 +578,8 @@ static void test_roundtrip_fields(void **state)
     for (int i = 0; i < 2; i++) {
         const proto_worker_info_t *a = &wr.workers[i], *e = &s_workers[i];
         assert_string_equal(a->name, e->name);
-        assert_true(a->pid == e->pid && a->cores == e->cores && a->state == e->state);
+        assert_true(a->pid == e->pid && a->cores == e->cores && a->threads == e->threads);
+        assert_true(a->state == e->state);
         assert_true(a->tiles_done == e->tiles_done && a->tiles_inflight == e->tiles_inflight);
         assert_true(a->last_seen == e->last_seen && a->failures == e->failures);
     }
@@ -538,11 +595,6 @@ static void test_roundtrip_fields(void **state)
 }
 
 /* ---- generic rejections over every sample ---- */
-
-static void s_put32(unsigned char *p, uint32_t v)
-{
-    for (int i = 0; i < 4; i++) p[i] = (unsigned char)(v >> (8 * i));
-}
 
 static void test_reject_framing(void **state)
 {
@@ -858,7 +910,7 @@ static void test_reject_strings_and_lists(void **state)
     s.output = "/abs/out.exr";
     s.first = 3;
     assert_int_equal(proto_encode_submit(&b, &s), PROTO_EINVAL);
-    proto_hello_t hh = {.name = "", .pid = 1, .cores = 1};
+    proto_hello_t hh = {.name = "", .pid = 1, .cores = 1, .threads = 1};
     assert_int_equal(proto_encode_hello(&b, &hh), PROTO_EINVAL);
     proto_ready_t rd = {.credit = PROTO_MAX_CREDIT + 1};
     assert_int_equal(proto_encode_ready(&b, &rd), PROTO_EINVAL);
@@ -904,6 +956,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_header_bytes),
+        cmocka_unit_test(test_hello),
         cmocka_unit_test(test_frame_roundtrip),
         cmocka_unit_test(test_job),
         cmocka_unit_test(test_roundtrip_fields),

@@ -32,7 +32,7 @@ static sched_t *s_new(int first, int last, uint64_t *job)
 
 static sched_worker_t *s_worker(sched_t *s, const char *name, uint32_t credit)
 {
-    sched_worker_t *w = sched_worker_hello(s, name, strlen(name), name, 1, 1, 0.0);
+    sched_worker_t *w = sched_worker_hello(s, name, strlen(name), name, 1, 1, 1, 0.0);
     sched_worker_ready(s, w, credit);
     return w;
 }
@@ -160,7 +160,7 @@ static void test_job_once_per_worker(void **st)
     assert_int_equal(sched_assign_next(s, 0.0, &b), 1);
     assert_ptr_equal(b.worker, w2);
     assert_non_null(b.job_msg);
-    assert_ptr_equal(sched_worker_hello(s, "w1", 2, "w1", 1, 1, 2.0), w1);
+    assert_ptr_equal(sched_worker_hello(s, "w1", 2, "w1", 1, 1, 1, 2.0), w1);
     sched_worker_ready(s, w1, 1);
     assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
     assert_ptr_equal(a.worker, w1);
@@ -168,9 +168,10 @@ static void test_job_once_per_worker(void **st)
     sched_free(s);
 }
 
-/* Credit is per render thread: a 4-thread worker holds 4 times the tiles of a 1-thread one
- * with the same --credit, and nobody holds more than PROTO_MAX_HELD. */
-static void test_credit_scales_with_cores(void **st)
+/* Credit is per render thread, whatever the cores: a 4-thread worker on 2 CPUs holds 4 times
+ * the tiles of a 1-thread one on 16 CPUs with the same --credit, and nobody holds more than
+ * PROTO_MAX_HELD. */
+static void test_credit_scales_with_threads(void **st)
 {
     (void)st;
     assert_int_equal(sched_credit(2, 1), 2);
@@ -185,9 +186,10 @@ static void test_credit_scales_with_cores(void **st)
     sc.width = 256;
     sc.height = 64;
     sched_submit(s, &sc, 1, 1, "/tmp/x_%d.exr", 0);
-    sched_worker_t *wide = sched_worker_hello(s, "wide", 4, "wide", 1, 4, 0.0);
-    sched_worker_t *narrow = sched_worker_hello(s, "narrow", 6, "narrow", 2, 1, 0.0);
-    sched_worker_t *huge = sched_worker_hello(s, "huge", 4, "huge", 3, 100000, 0.0);
+    sched_worker_t *wide = sched_worker_hello(s, "wide", 4, "wide", 1, 2, 4, 0.0);
+    sched_worker_t *narrow = sched_worker_hello(s, "narrow", 6, "narrow", 2, 16, 1, 0.0);
+    sched_worker_t *huge = sched_worker_hello(s, "huge", 4, "huge", 3, 1, 100000, 0.0);
+    assert_true(wide->cores == 2 && wide->threads == 4 && narrow->cores == 16 && narrow->threads == 1);
     sched_worker_ready(s, wide, 2);
     sched_worker_ready(s, narrow, 2);
     sched_worker_ready(s, huge, PROTO_MAX_CREDIT);
@@ -479,7 +481,7 @@ static void test_lost_workers_listed(void **st)
     snprintf(lost_name, sizeof lost_name, "%s", v[1].name);
     free(v);
     /* The lost one comes back under a new identity: listed once, connected. */
-    sched_worker_hello(s, "new", 3, lost_name, 1, 1, 3.0);
+    sched_worker_hello(s, "new", 3, lost_name, 1, 1, 1, 3.0);
     v = sched_worker_infos(s, 3.0, &n);
     assert_int_equal(n, 2);
     for (uint32_t i = 0; i < n; i++) assert_int_not_equal(v[i].state, PROTO_WORKER_LOST);
@@ -488,7 +490,7 @@ static void test_lost_workers_listed(void **st)
     for (int i = 0; i < SCHED_KEEP_LOST + 5; i++) {
         char name[16];
         snprintf(name, sizeof name, "w%d", i);
-        sched_worker_t *w = sched_worker_hello(s, name, strlen(name), name, 100 + (uint32_t)i, 1, 4.0);
+        sched_worker_t *w = sched_worker_hello(s, name, strlen(name), name, 100 + (uint32_t)i, 1, 1, 4.0);
         sched_worker_lost(s, w, 1, "silent", 5.0);
     }
     v = sched_worker_infos(s, 6.0, &n);
@@ -708,7 +710,7 @@ int main(void)
         cmocka_unit_test(test_fifo_within_priority),
         cmocka_unit_test(test_credit_and_frame_once),
         cmocka_unit_test(test_job_once_per_worker),
-        cmocka_unit_test(test_credit_scales_with_cores),
+        cmocka_unit_test(test_credit_scales_with_threads),
         cmocka_unit_test(test_attempts_and_late_results),
         cmocka_unit_test(test_requeue_on_worker_loss),
         cmocka_unit_test(test_three_distinct_workers_fail_job),

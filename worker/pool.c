@@ -53,7 +53,7 @@ struct pool {
     atomic_size_t next;     /* the next unit to hand out */
 };
 
-int pool_default_threads(void)
+int pool_cpus(void)
 {
     /* CPU_ALLOC, grown until the kernel's mask fits: a fixed cpu_set_t fails (EINVAL) on
      * machines with more than CPU_SETSIZE CPUs. */
@@ -65,13 +65,19 @@ int pool_default_threads(void)
         if (sched_getaffinity(0, size, set) == 0) {
             int n = CPU_COUNT_S(size, set);
             CPU_FREE(set);
-            return n < 1 ? 1 : n > POOL_MAX_THREADS ? POOL_MAX_THREADS : n;
+            return n < 1 ? 1 : n;
         }
         int e = errno;
         CPU_FREE(set);
         if (e != EINVAL) break;
     }
     return 1;
+}
+
+int pool_default_threads(void)
+{
+    int n = pool_cpus();
+    return n > POOL_MAX_THREADS ? POOL_MAX_THREADS : n;
 }
 
 /* Takes units until none is left. */

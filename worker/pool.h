@@ -13,7 +13,10 @@
 typedef struct pool pool_t;
 
 /* The number of CPUs this process may run on (sched_getaffinity: a taskset, cgroup cpuset or
- * Slurm binding counts, not the machine's), clamped to 1..POOL_MAX_THREADS. */
+ * Slurm binding counts, not the machine's), at least 1: the cores a worker says it has. */
+int pool_cpus(void);
+
+/* pool_cpus() clamped to 1..POOL_MAX_THREADS: the default --threads. */
 int pool_default_threads(void);
 
 /* Starts nthreads - 1 helper threads (1 <= nthreads <= POOL_MAX_THREADS); the thread that

@@ -47,7 +47,8 @@ static const char s_usage[] =
     "  --connect EP        master endpoint (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
     "  --threads N         render threads, 1.." ARGS_STR(POOL_MAX_THREADS)
     " (default: the CPUs this process may run on,\n"
-    "                      as taskset, cgroups or Slurm allow); sent to the master as its cores\n"
+    "                      as taskset, cgroups or Slurm allow); the master is told both\n"
+    "                      (stf workers: threads=N, cores=those CPUs)\n"
     "  --credit N          tiles per thread the master may keep in flight here, 1.."
     ARGS_STR(PROTO_MAX_CREDIT) "\n"
     "                      (default " ARGS_STR(S_DEFAULT_CREDIT)
@@ -244,7 +245,10 @@ static int s_greet(s_conn *c, const s_opts *o)
 {
     proto_buf_t b;
     proto_buf_init(&b);
-    proto_hello_t h = {o->name, (uint32_t)getpid(), (uint32_t)o->threads, NULL};
+    int cpus = pool_cpus();   /* asked at every HELLO: `taskset -p` may have changed it */
+    proto_hello_t h = {o->name, (uint32_t)getpid(),
+                       (uint32_t)(cpus > PROTO_MAX_CORES ? PROTO_MAX_CORES : cpus),
+                       (uint32_t)o->threads, NULL};
     proto_ready_t rd = {(uint32_t)o->credit};
     int rc = proto_encode_hello(&b, &h);
     if (rc == 0) rc = s_send(c, b.data, b.len, "HELLO");
@@ -460,7 +464,8 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
         c->got_any = 0;
         c->waiting_logged = 0;
         c->hb_ms = o->hb_ms;
-        log_info("connecting to %s as %s", o->endpoint, o->name);
+        log_info("connecting to %s as %s (cores=%d threads=%ld)", o->endpoint, o->name, pool_cpus(),
+                 o->threads);
         int out = s_greet(c, o) ? S_OUT_FAIL : s_session(c);
         if (out == S_OUT_STOP) {
             log_info("stopping: telling the master BYE");

@@ -47,9 +47,10 @@ function drawJobs(jobs) {
 
 function drawWorkers(workers) {
   const rows = workers.map(w => el("tr", {"data-worker": w.name},
-    el("td", {}, w.name), stateCell(w.state), el("td", {}, w.cores), el("td", {}, w.tiles_done),
-    el("td", {}, w.tiles_inflight), el("td", {}, w.failures), el("td", {}, duration(w.last_seen) + " ago")));
-  fill(document.getElementById("workers"), rows, "no workers yet", 7);
+    el("td", {}, w.name), stateCell(w.state), el("td", {}, w.cores), el("td", {}, w.threads),
+    el("td", {}, w.tiles_done), el("td", {}, w.tiles_inflight), el("td", {}, w.failures),
+    el("td", {}, duration(w.last_seen) + " ago")));
+  fill(document.getElementById("workers"), rows, "no workers yet", 8);
 }
 
 // One figure per recent job with a written frame; the image URL changes with frames_done, so a
