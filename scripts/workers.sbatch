@@ -6,21 +6,27 @@
 #        then, from the checkout: STF_MASTER=tcp://MASTERHOST:5555 sbatch scripts/workers.sbatch
 #        or, naming it for sbatch: sbatch --export=ALL,STF_MASTER=tcp://MASTERHOST:5555 scripts/workers.sbatch
 #        (--export=STF_MASTER=... alone would drop the rest of the environment: PATH and all)
-#        more nodes, cores, time: sbatch --nodes=16 --cpus-per-task=32 --time=04:00:00 scripts/workers.sbatch
+#        more nodes, time:        sbatch --nodes=16 --time=04:00:00 scripts/workers.sbatch
+#        share nodes instead:     sbatch --oversubscribe --cpus-per-task=8 scripts/workers.sbatch
 #        submit jobs as usual:    bin/stf submit scene.ini --master tcp://MASTERHOST:5555
-# One Slurm task per node, each one bin/stf-worker with --threads $SLURM_CPUS_PER_TASK: a node keeps
-# one copy of each frame and its particle map, and all its threads share it. Set --cpus-per-task to
-# the nodes' core count (the default 8 below is only a guess at a small node). The workers run
-# until the allocation's time limit (Slurm sends SIGTERM, and a worker tells the master BYE, so its
+# One worker per node on all of the node's CPUs: --exclusive gives the job every CPU of each node,
+# and srun, not given --cpus-per-task, gives its one task per node all the job's CPUs there. The
+# worker gets --threads $SLURM_CPUS_ON_NODE, the CPUs of its step on its own node, so nodes of
+# different sizes each get their own count (and a Slurm without CPU binding, task/none, cannot
+# leave it at the whole machine's). A node keeps one copy of each frame and its particle map,
+# and all its threads share it. With --cpus-per-task=N (and --oversubscribe, so that the job takes
+# N CPUs of a node instead of the whole node) each worker gets N threads. The workers run until
+# the allocation's time limit (Slurm sends SIGTERM, and a worker tells the master BYE, so its
 # tiles are requeued at once) or `scancel JOBID`. The master requeues the tiles of a worker that
 # vanishes without BYE after 3 missed heartbeats, so preemption or a node failure costs only time.
+# `stf workers` shows each worker's threads and its cores (the CPUs it may run on).
 # Assumptions: the checkout is built at the submission directory on a file system the compute
 # nodes share; STF_MASTER (exported by sbatch with the default --export=ALL) names the master as
 # the compute nodes see it; its port is open to them. Worker logs: stf-workers-JOBID.out.
 #SBATCH --job-name=stf-workers
 #SBATCH --nodes=4
 #SBATCH --ntasks-per-node=1
-#SBATCH --cpus-per-task=8
+#SBATCH --exclusive
 #SBATCH --time=01:00:00
 #SBATCH --output=stf-workers-%j.out
 #SBATCH --signal=TERM@30
@@ -33,12 +39,21 @@ case $STF_MASTER in
   *://127.*|*://localhost*|ipc://*) echo "workers.sbatch: warning: $STF_MASTER is local to each node" >&2 ;;
 esac
 
-cpus=${SLURM_CPUS_PER_TASK:-1}
-echo "workers.sbatch: ${SLURM_NTASKS:-?} worker(s) x $cpus thread(s) on ${SLURM_JOB_NODELIST:-?} -> $STF_MASTER"
-# --kill-on-bad-exit=0: one worker's failure does not end the others. --cpus-per-task is passed
-# on because srun does not inherit it from sbatch since Slurm 22.05: without it each task would
-# get one CPU. The name shows in `stf workers` as node-jobid-taskid: unique when two batch jobs
-# share a node.
+# --kill-on-bad-exit=0: one worker's failure does not end the others. --cpus-per-task, when
+# sbatch was given it, is passed on because srun does not inherit it from sbatch since Slurm
+# 22.05 (each task would get one CPU); without it srun's step has every CPU of the job on each
+# node. The name shows in `stf workers` as node-jobid-taskid: unique when two batch jobs share a
+# node.
+if [ -n "${SLURM_CPUS_PER_TASK:-}" ]; then
+  step=(--cpus-per-task="$SLURM_CPUS_PER_TASK")
+  echo "workers.sbatch: ${SLURM_NTASKS:-?} worker(s) x $SLURM_CPUS_PER_TASK thread(s) on ${SLURM_JOB_NODELIST:-?} -> $STF_MASTER"
+else
+  step=()
+  echo "workers.sbatch: ${SLURM_NTASKS:-?} worker(s), each on all of its node's CPUs (${SLURM_JOB_CPUS_PER_NODE:-?}), on ${SLURM_JOB_NODELIST:-?} -> $STF_MASTER"
+fi
+# In the task: --cpus-per-task's N, else SLURM_CPUS_ON_NODE, its step's CPUs on its node (neither:
+# the worker's default, the CPUs it may run on).
 # shellcheck disable=SC2016  # expanded by the task's shell on its node
-srun --kill-on-bad-exit=0 --ntasks-per-node=1 --cpus-per-task="$cpus" bash -c \
-  'exec bin/stf-worker --connect "$STF_MASTER" --name "$(hostname -s)-$SLURM_JOB_ID-$SLURM_PROCID" --threads "${SLURM_CPUS_PER_TASK:-1}" ${STF_WORKER_ARGS:-}'
+srun --kill-on-bad-exit=0 --ntasks-per-node=1 "${step[@]}" bash -c \
+  'n=${SLURM_CPUS_PER_TASK:-${SLURM_CPUS_ON_NODE:-}}
+   exec bin/stf-worker --connect "$STF_MASTER" --name "$(hostname -s)-$SLURM_JOB_ID-$SLURM_PROCID" ${n:+--threads "$n"} ${STF_WORKER_ARGS:-}'

@@ -3,7 +3,8 @@
 # splits the cores among its workers and passes on a scene error's exit code;
 # scripts/workers-ssh.sh start/stop against a fake `ssh` that runs the command here, with the
 # host's cores split among its workers; scripts/workers.sbatch parses and, under a fake `srun`,
-# gives each node's worker --threads $SLURM_CPUS_PER_TASK. Every wait is bounded; all processes die.
+# gives each node's worker all the node's CPUs (--threads $SLURM_CPUS_ON_NODE) or --cpus-per-task's.
+# Every wait is bounded; all processes die.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 for p in bin/stf bin/stf-master bin/stf-worker; do
@@ -152,7 +153,8 @@ check "workers-ssh THREADS=x: exit 2" 2 $?
 bash -n scripts/workers.sbatch
 check "workers.sbatch: parses" 0 $?
 # Under a fake srun that, like Slurm since 22.05, gives the task only the --cpus-per-task it was
-# passed, and a fake worker that records its command line.
+# passed, and otherwise every CPU of the job on the node (SLURM_CPUS_ON_NODE, FAKE_NODE_CPUS
+# here), and a fake worker that records its command line.
 mkdir -p "$tmp/slurm/bin"
 cat >"$tmp/shim/srun" <<'EOF'
 #!/bin/sh
@@ -161,20 +163,34 @@ cpt=
 while [ $# -gt 0 ]; do
   case $1 in --cpus-per-task=*) cpt=${1#*=}; shift ;; -*) shift ;; *) break ;; esac
 done
-SLURM_PROCID=0 SLURM_CPUS_PER_TASK=$cpt exec "$@"
+if [ -n "$cpt" ]; then
+  SLURM_PROCID=0 SLURM_CPUS_PER_TASK=$cpt SLURM_CPUS_ON_NODE=$cpt exec "$@"
+fi
+unset SLURM_CPUS_PER_TASK
+SLURM_PROCID=0 SLURM_CPUS_ON_NODE=$FAKE_NODE_CPUS exec "$@"
 EOF
 printf '#!/bin/sh\necho "$@" >"$WORKER_LOG"\n' >"$tmp/slurm/bin/stf-worker"
 chmod +x "$tmp/shim/srun" "$tmp/slurm/bin/stf-worker"
-PATH="$tmp/shim:$PATH" SLURM_SUBMIT_DIR=$tmp/slurm SLURM_CPUS_PER_TASK=6 SLURM_NTASKS=2 \
-  STF_MASTER=tcp://farm-master:5555 SRUN_LOG=$tmp/srun.args WORKER_LOG=$tmp/worker.args \
-  timeout 10 bash scripts/workers.sbatch >"$tmp/sbatch.out" 2>&1
+fake_sbatch() {  # fake_sbatch [VAR=VALUE...]: the batch script as Slurm would run it on a 12-CPU node
+  env PATH="$tmp/shim:$PATH" SLURM_SUBMIT_DIR=$tmp/slurm SLURM_NTASKS=2 FAKE_NODE_CPUS=12 \
+    STF_MASTER=tcp://farm-master:5555 SRUN_LOG=$tmp/srun.args WORKER_LOG=$tmp/worker.args "$@" \
+    timeout 10 bash scripts/workers.sbatch >"$tmp/sbatch.out" 2>&1
+}
+fake_sbatch
 check "workers.sbatch: runs under a fake srun" 0 $?
+grep -q -- '--ntasks-per-node=1 bash ' "$tmp/srun.args"
+check "workers.sbatch: srun gets one task per node and no --cpus-per-task (all the job's CPUs)" 0 $?
+grep -q -- '--connect tcp://farm-master:5555 .*--threads 12' "$tmp/worker.args"
+check "workers.sbatch: by default the worker gets --threads \$SLURM_CPUS_ON_NODE, all 12" 0 $?
+fake_sbatch SLURM_CPUS_PER_TASK=6
+check "workers.sbatch --cpus-per-task=6: runs under a fake srun" 0 $?
 grep -q -- '--ntasks-per-node=1 --cpus-per-task=6 ' "$tmp/srun.args"
-check "workers.sbatch: srun gets one task per node and --cpus-per-task" 0 $?
+check "workers.sbatch --cpus-per-task=6: srun gets it too" 0 $?
 grep -q -- '--connect tcp://farm-master:5555 .*--threads 6' "$tmp/worker.args"
-check "workers.sbatch: the worker gets --threads \$SLURM_CPUS_PER_TASK" 0 $?
-grep -q '^#SBATCH --ntasks-per-node=1$' scripts/workers.sbatch
-check "workers.sbatch: asks for one task per node" 0 $?
+check "workers.sbatch --cpus-per-task=6: the worker gets --threads 6" 0 $?
+check "workers.sbatch: asks for one task per node and whole nodes, and no --cpus-per-task" \
+  "#SBATCH --ntasks-per-node=1 #SBATCH --exclusive" \
+  "$(echo $(grep -E '^#SBATCH --(ntasks-per-node|exclusive|cpus-per-task)' scripts/workers.sbatch))"
 
 [ $fail = 0 ] || { echo "---- master.log"; tail -n 30 "$tmp/master.log"; echo "---- ssh.out"; cat "$tmp/ssh.out"; }
 exit $fail

@@ -122,25 +122,45 @@ pids+=("$!")
 stf() { timeout 60 "$BIN/stf" "$@" --master "$ep"; }
 wait_for 5 stf status --timeout 0.5
 check "master up on $ep" 0 $?
-# workers.sbatch runs one worker per node with --threads = --cpus-per-task. The one node says it
-# has 4 CPUs whatever this machine has (config_overrides), so that two batch jobs fit on it side
-# by side, one of 3 CPUs and one of 1: two workers, as a farm that grows by a second sbatch has.
-declare -A want_cores
+ncpu=$(nproc)   # a worker's cores: task/none binds nothing, so it may run on what this test may
+# By default workers.sbatch takes whole nodes (--exclusive) and runs one worker per node on all
+# of the node's CPUs: 4 here, as the node says it has (config_overrides), whatever the machine has.
+count_workers() { stf workers --timeout 2 | grep -c '^state=\(idle\|busy\)'; }
+# name=... comes before cores=... and threads=... in each block of stf workers.
+worker_cpus() { stf workers | awk -F= '$1 == "name" {n = $2} $1 == "cores" {c = $2} $1 == "threads" {print n, c, $2}' | sort | tr '\n' ' '; }
+job=$(STF_MASTER=$ep sbatch --parsable --nodes=1 --time=00:10:00 --output="$tmp/slurm-%j.out" \
+      --chdir="$top" scripts/workers.sbatch 2>>"$tmp/sbatch.err")
+check "sbatch scripts/workers.sbatch (its defaults) was accepted" 0 "$([ -n "$job" ]; echo $?)"
+[ -n "$job" ] && slurm_jobs+=("$job")
+one_joined() { [ "$(count_workers)" = 1 ]; }
+wait_for 60 one_joined
+check "its worker joined the master" 0 $?
+check "the job has the whole node: 4 CPUs" "4" "$(scontrol show job "$job" | sed -n 's/.*NumCPUs=\([0-9]*\).*/\1/p')"
+check "its one worker renders on all 4 of the node's CPUs (cores: the $ncpu it may run on)" \
+  "$host-$job-0 $ncpu 4 " "$(worker_cpus)"
+scancel "$job"
+none_joined() { [ "$(count_workers)" = 0 ]; }
+wait_for 30 none_joined
+check "scancel: its worker left" 0 $?
+slurm_jobs=()
+# With --cpus-per-task=N (and --oversubscribe, which undoes the script's --exclusive) a job takes
+# N CPUs of a node and its worker N threads, so that two batch jobs fit on the node side by side,
+# one of 3 CPUs and one of 1: two workers, as a farm that grows by a second sbatch has.
+declare -A want_threads
 for cpus in 3 1; do
-  job=$(STF_MASTER=$ep sbatch --parsable --nodes=1 --cpus-per-task=$cpus --time=00:10:00 \
+  job=$(STF_MASTER=$ep sbatch --parsable --nodes=1 --oversubscribe --cpus-per-task=$cpus --time=00:10:00 \
         --output="$tmp/slurm-%j.out" --chdir="$top" scripts/workers.sbatch 2>>"$tmp/sbatch.err")
-  check "sbatch --cpus-per-task=$cpus scripts/workers.sbatch was accepted" 0 "$([ -n "$job" ]; echo $?)"
-  [ -n "$job" ] && slurm_jobs+=("$job") && want_cores[$host-$job-0]=$cpus
+  check "sbatch --oversubscribe --cpus-per-task=$cpus scripts/workers.sbatch was accepted" 0 "$([ -n "$job" ]; echo $?)"
+  [ -n "$job" ] && slurm_jobs+=("$job") && want_threads[$host-$job-0]=$cpus
 done
 ntasks=${#slurm_jobs[@]}
-joined() { [ "$(stf workers --timeout 2 | grep -c '^state=\(idle\|busy\)')" = "$ntasks" ]; }
+joined() { [ "$(count_workers)" = "$ntasks" ]; }
 wait_for 60 joined
 check "the batch jobs' $ntasks workers joined the master" 0 $?
 check "squeue shows the batch jobs running" "R R" "$(echo $(squeue -h -j "$(IFS=,; echo "${slurm_jobs[*]}")" -o %t 2>/dev/null))"
-# name=... comes before cores=... in each block of stf workers.
 check "each is named HOST-JOBID-TASK, as workers.sbatch names them, with a thread per CPU of its job" \
-  "$(for n in "${!want_cores[@]}"; do echo "$n ${want_cores[$n]}"; done | sort | tr '\n' ' ')" \
-  "$(stf workers | awk -F= '$1 == "name" {n = $2} $1 == "cores" {print n, $2}' | sort | tr '\n' ' ')"
+  "$(for n in "${!want_threads[@]}"; do echo "$n $ncpu ${want_threads[$n]}"; done | sort | tr '\n' ' ')" \
+  "$(worker_cpus)"
 # What the batch jobs run, to check at the end that none of it is left: the workers (found by
 # their endpoint), the batch scripts (slurmd's copies in our spool folder) and the slurmstepd
 # parents of both (they detach from slurmd, so only their children lead to them).
@@ -166,8 +186,7 @@ gone() { ! squeue -h -j "$(IFS=,; echo "${slurm_jobs[*]}")" 2>/dev/null | grep -
 wait_for 30 gone
 check "the batch jobs are gone from squeue" 0 $?
 slurm_jobs=()
-left() { [ "$(stf workers --timeout 2 | grep -c '^state=\(idle\|busy\)')" = 0 ]; }
-wait_for 20 left
+wait_for 20 none_joined
 check "their workers left the master (BYE on SIGTERM)" 0 $?
 stop_slurm
 daemons_left=0

@@ -27,7 +27,8 @@ PROG = re.compile(
     r"workers-ssh\.sh|docs-images\.sh|stf|" + "|".join(re.escape(e) for e in EXTERNAL) + r")"
     r"(?![\w-])(?:\s+(?P<sub>[a-z0-9]+))?")
 # sbatch's options, which the README names in prose about scripts/workers.sbatch.
-EXTERNAL_OPTS = {"--cpus-per-task", "--export", "--ntasks-per-node", "--nodes", "--time"}
+EXTERNAL_OPTS = {"--cpus-per-task", "--exclusive", "--export", "--ntasks-per-node", "--nodes",
+                 "--oversubscribe", "--time"}
 OPT = re.compile(r"(?<![\w-])--[a-z][a-z0-9-]*")
 BARE_SUB = re.compile(r"^\s*(" + SUBS + r")\b")
 
