@@ -201,10 +201,10 @@ static int s_cmd_render(int argc, char **argv)
             skip = 1;
         } else if (!strcmp(argv[i], "--out") || !strcmp(argv[i], "--tile") ||
                    !strcmp(argv[i], "--threads")) {
-            snprintf(err, sizeof err, "render: %s needs a value (see stf render --help)", argv[i]);
+            snprintf(err, sizeof err, "%s needs a value", argv[i]);
             goto usage_err;
         } else {
-            snprintf(err, sizeof err, "render: unknown option '%s' (see stf render --help)", argv[i]);
+            snprintf(err, sizeof err, "unknown option '%s'", argv[i]);
             goto usage_err;
         }
     }
@@ -221,9 +221,9 @@ static int s_cmd_render(int argc, char **argv)
     cli_scene_opts_free(&so);
     return rc;
 
-usage_err:
+usage_err:  /* a bad command line (the scene is checked in s_run_job) */
     rc = STF_EXIT_USAGE;
-    log_error("%s", err);
+    log_error("render: %s (see stf render --help)", err);
     cli_scene_opts_free(&so);
     return rc;
 }
@@ -261,16 +261,15 @@ static int s_cmd_particles(int argc, char **argv)
             cli_scene_opts_free(&so);
             return STF_EXIT_OK;
         } else if (!strcmp(argv[i], "--out")) {
-            snprintf(err, sizeof err, "particles: --out needs a value (see stf particles --help)");
+            snprintf(err, sizeof err, "--out needs a value");
             goto usage_err;
         } else {
-            snprintf(err, sizeof err, "particles: unknown option '%s' (see stf particles --help)",
-                     argv[i]);
+            snprintf(err, sizeof err, "unknown option '%s'", argv[i]);
             goto usage_err;
         }
     }
     if (!pattern) {
-        snprintf(err, sizeof err, "particles: --out PATTERN is required (.csv or .ply)");
+        snprintf(err, sizeof err, "--out PATTERN is required (.csv or .ply)");
         goto usage_err;
     }
     local_opts_t lo;
@@ -278,9 +277,9 @@ static int s_cmd_particles(int argc, char **argv)
     rc = s_run_job(&so, pattern, CLI_OUT_PARTICLES, &lo, NULL);
     cli_scene_opts_free(&so);
     return rc;
-usage_err:
+usage_err:  /* a bad command line (the scene is checked in s_run_job) */
     rc = STF_EXIT_USAGE;
-    log_error("%s", err);
+    log_error("particles: %s (see stf particles --help)", err);
     cli_scene_opts_free(&so);
     return rc;
 }
@@ -321,10 +320,9 @@ static int s_cmd_scene(int argc, char **argv)
     cli_scene_opts_init(&so, argc);
     for (int i = 1; i < argc; i++) {
         int r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);
-        if (r == 0)
-            snprintf(err, sizeof err, "scene: unknown option '%s' (see stf scene --help)", argv[i]);
+        if (r == 0) snprintf(err, sizeof err, "unknown option '%s'", argv[i]);
         if (r <= 0) {
-            log_error("%s", err);
+            log_error("scene: %s (see stf scene --help)", err);
             cli_scene_opts_free(&so);
             return STF_EXIT_USAGE;
         }
