@@ -62,9 +62,12 @@ SLOW=(--set image.width=96 --set image.height=72 --set render.spp=32 --set image
 
 # --- a. two workers: pixel-identical to stf render; the comparison can fail ---------------------
 section "a"
-start_master ma --tile 32
-start_worker a1
-start_worker a2
+# One thread each and small tiles (90 in the job), so that neither worker's credit can hold the
+# whole job while the other is slow to ask: "both workers rendered tiles" must not depend on
+# how fast this machine is.
+start_master ma --tile 16
+start_worker a1 --threads 1
+start_worker a2 --threads 1
 wait_for 10 worker_known a1 && wait_for 10 worker_known a2
 check "a: both workers joined" 0 $?
 out=$(stf submit --frames 1-3 --out "$tmp/a_%04d.exr" "${SMALL[@]}" --wait --timeout 30)
