@@ -11,8 +11,9 @@
 # environment: BUILD (where tests/bench_kdtree is, default build/release),
 #   BENCH_QUICK=1 (kd-tree only up to 100k points, not 1M), BENCH_REPS=N (scaling runs per setting, the
 #   fastest counts; default 1), SCALE_FRAMES=A-B (default 1-48, the default animation),
-#   BENCH_BEFORE=DIR (another build's bin/: its frame-time table too, interleaved; at commit
-#   48bd17f a frame takes 15-60 s, so that adds about 10 minutes at BENCH_FRAME_REPS=3),
+#   BENCH_BEFORE=DIR (another build's bin/: its frame-time table too, interleaved with the
+#   first BENCH_BEFORE_REPS (default 1) of this build's repetitions; at commit 48bd17f a frame
+#   takes 15-60 s, which adds about 2.5 minutes a repetition),
 #   BENCH_ONLY=frame (the frame-time table alone).
 # Timings are wall clock on a shared machine: compare them as ratios within one run.
 set -euo pipefail
@@ -102,10 +103,12 @@ for mode in analytic cylinder; do
     for thr in 1 all; do configs+=("$mode:$hist:$thr"); done
   done
 done
-for _ in $(seq "$freps"); do
+before_reps=${BENCH_BEFORE_REPS:-1}
+for rep in $(seq "$freps"); do
   for c in "${configs[@]}"; do
     IFS=: read -r mode hist thr <<<"$c"
     for b in "${bins[@]}"; do
+      [ "$b" = bin ] || [ "$rep" -le "$before_reps" ] || continue
       targs=()
       if [ "$thr" = all ]; then
         [ "${has_threads[$b]}" = 1 ] || continue
@@ -165,7 +168,7 @@ for b in "${bins[@]}"; do
 done
 if [ "${#bins[@]}" -gt 1 ]; then
   b=${bins[1]}
-  echo "  before / this build, fastest frame s (and CPU s), same setting; 'all' threads compared to"
+  echo "  before / this build, fastest frame s (and CPU s), same setting ($before_reps run(s) of the before build); 'all' threads compared to"
   echo "  the before build's one thread when it has no --threads:"
   for c in "${configs[@]}"; do
     IFS=: read -r mode hist thr <<<"$c"
