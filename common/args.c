@@ -17,6 +17,14 @@ int args_parse_int(const char *text, long lo, long hi, long *out)
     return 0;
 }
 
+int args_option_int(const char *opt, const char *text, long lo, long hi, long *out, char *err,
+                    size_t errlen)
+{
+    if (args_parse_int(text, lo, hi, out) == 0) return 0;
+    snprintf(err, errlen, "%s %s: expected an integer in %ld..%ld", opt, text ? text : "", lo, hi);
+    return -1;
+}
+
 int args_parse_frames(const char *text, int *first, int *last)
 {
     char buf[64];

@@ -14,6 +14,11 @@
 /* Strict integer parse of a whole string within [lo, hi]. Returns 0 or -1. */
 int args_parse_int(const char *text, long lo, long hi, long *out);
 
+/* args_parse_int of option opt's value text, with the message every program gives: returns 0,
+ * or -1 with "OPT TEXT: expected an integer in LO..HI" in err. */
+int args_option_int(const char *opt, const char *text, long lo, long hi, long *out, char *err,
+                    size_t errlen);
+
 /* Parses "A-B" or "N" into a frame range, 0 <= A <= B <= ARGS_MAX_FRAME. Returns 0 or -1. */
 int args_parse_frames(const char *text, int *first, int *last);
 

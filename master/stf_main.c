@@ -182,17 +182,13 @@ static int s_cmd_render(int argc, char **argv)
         } else if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
             pattern = argv[++i];
         } else if (strcmp(argv[i], "--tile") == 0 && i + 1 < argc) {
-            if (args_parse_int(argv[++i], 1, PROTO_MAX_TILE_EDGE, &tile)) {
-                snprintf(err, sizeof err, "--tile %s: expected an integer in 1..%d", argv[i],
-                         PROTO_MAX_TILE_EDGE);
+            if (args_option_int("--tile", argv[++i], 1, PROTO_MAX_TILE_EDGE, &tile, err,
+                                sizeof err))
                 goto usage_err;
-            }
         } else if (strcmp(argv[i], "--threads") == 0 && i + 1 < argc) {
-            if (args_parse_int(argv[++i], 1, POOL_MAX_THREADS, &threads)) {
-                snprintf(err, sizeof err, "--threads %s: expected an integer in 1..%d", argv[i],
-                         POOL_MAX_THREADS);
+            if (args_option_int("--threads", argv[++i], 1, POOL_MAX_THREADS, &threads, err,
+                                sizeof err))
                 goto usage_err;
-            }
         } else if (strcmp(argv[i], "--progress") == 0) {
             show = 1;
         } else if (strcmp(argv[i], "--quiet") == 0) {

@@ -1061,9 +1061,9 @@ int main(int argc, char **argv)
             log_error("unknown option '%s' (see stf-master --help)", a);
             return STF_EXIT_USAGE;
         }
-        if (num && args_parse_int(argv[++i], lo, hi, num)) {
-            log_error("%s %s: expected an integer in %ld..%ld (see stf-master --help)", a, argv[i],
-                      lo, hi);
+        char nerr[256];
+        if (num && args_option_int(a, argv[++i], lo, hi, num, nerr, sizeof nerr)) {
+            log_error("%s (see stf-master --help)", nerr);
             return STF_EXIT_USAGE;
         }
     }

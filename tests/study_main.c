@@ -312,11 +312,9 @@ static int s_render_job(int argc, char **argv)
         if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
             pattern = argv[++i];
         } else if (strcmp(argv[i], "--threads") == 0 && i + 1 < argc) {
-            if (args_parse_int(argv[++i], 1, POOL_MAX_THREADS, &threads)) {
-                snprintf(err, sizeof err, "--threads %s: expected an integer in 1..%d", argv[i],
-                         POOL_MAX_THREADS);
+            if (args_option_int("--threads", argv[++i], 1, POOL_MAX_THREADS, &threads, err,
+                                sizeof err))
                 goto usage_err;
-            }
         } else {
             snprintf(err, sizeof err, "render: unknown option '%s'", argv[i]);
             goto usage_err;

@@ -514,21 +514,21 @@ static int s_parse(int argc, char **argv, s_opts *o)
             o->endpoint = v;
             i++;
         } else if (strcmp(a, "--credit") == 0 && v) {
-            if (args_parse_int(v, 1, PROTO_MAX_CREDIT, &o->credit)) {
-                log_error("--credit %s: expected an integer in 1..%d", v, PROTO_MAX_CREDIT);
+            if (args_option_int(a, v, 1, PROTO_MAX_CREDIT, &o->credit, err, sizeof err)) {
+                log_error("%s", err);
                 return STF_EXIT_USAGE;
             }
             i++;
         } else if (strcmp(a, "--threads") == 0 && v) {
-            if (args_parse_int(v, 1, POOL_MAX_THREADS, &o->threads)) {
-                log_error("--threads %s: expected an integer in 1..%d", v, POOL_MAX_THREADS);
+            if (args_option_int(a, v, 1, POOL_MAX_THREADS, &o->threads, err, sizeof err)) {
+                log_error("%s", err);
                 return STF_EXIT_USAGE;
             }
             i++;
         } else if (strcmp(a, "--heartbeat-ms") == 0 && v) {
-            if (args_parse_int(v, PROTO_MIN_HEARTBEAT_MS, PROTO_MAX_HEARTBEAT_MS, &o->hb_ms)) {
-                log_error("--heartbeat-ms %s: expected an integer in %d..%d", v,
-                          PROTO_MIN_HEARTBEAT_MS, PROTO_MAX_HEARTBEAT_MS);
+            if (args_option_int(a, v, PROTO_MIN_HEARTBEAT_MS, PROTO_MAX_HEARTBEAT_MS, &o->hb_ms, err,
+                                sizeof err)) {
+                log_error("%s", err);
                 return STF_EXIT_USAGE;
             }
             i++;
