@@ -69,7 +69,8 @@ BENCHES := $(patsubst tests/%.c,$(BUILD)/tests/%,$(wildcard tests/bench_*.c)) \
 
 DEB_PKGS := build-essential pkg-config libopenimageio-dev openimageio-tools libinih-dev \
             libcmocka-dev libzmq3-dev gnuplot-nox libnanoflann-dev python3 bsdextrautils \
-            libsqlite3-dev sqlite3 libmicrohttpd-dev xxd chromium curl slurm-wlm munge
+            libsqlite3-dev sqlite3 libmicrohttpd-dev xxd chromium curl slurm-wlm munge \
+            clang-14 libclang-rt-14-dev
 
 .PHONY: all deps test demo bench study clean check-layers tests-build fuzz soak
 # Objects are kept even when only a chain of rules made them (fuzz and replay objects)
@@ -208,7 +209,8 @@ $(REPLAY_DIR)/fuzz_%: $(REPLAY_DIR)/tests/fuzz_%.o $(REPLAY_DIR)/tests/fuzz_repl
 # Fails if any target crashes; prints libFuzzer's own "Done N runs" line for each, then
 # "fuzz_NAME: N execs, C crashes" (C: the artifacts this run left: crash, leak, timeout, oom;
 # libFuzzer stops at the first, so 0 or 1).
-fuzz: $(FUZZERS)
+fuzz: deps
+	$(Q)$(MAKE) -s --no-print-directory $(FUZZERS)
 	$(Q)fail=0; for t in $(FUZZ_NAMES); do \
 	  mkdir -p $(FUZZ_DIR)/corpus/$$t; rm -f $(FUZZ_DIR)/crash-$$t-*; \
 	  echo "== fuzz_$$t: -runs=$(FUZZ_EXECS)"; \
