@@ -3,13 +3,14 @@
 queue of jobs on 127.0.0.1; a driver injects faults at moments drawn from a seeded schedule:
 SIGKILL of a worker (restarted at once), SIGSTOP of a worker for longer than 3 heartbeats then
 SIGCONT, SIGKILL of the master (restarted on the same state file), a worker that joins late, and
-a network freeze (the proxy stops forwarding for a few seconds). The queue is topped up while
-faults are injected, then drained. Every job must end done exactly once with every frame
+a network freeze (the proxy stops forwarding for a few seconds). The queue is topped up to 4
+jobs before every fault (so that a killed master leaves queued jobs behind), then drained. Every job must end done exactly once with every frame
 pixel-identical to `stf render` of the same job.
 
-A fault survived when the farm wrote a new frame within 60 s after the fault ended (the master
-was back, the worker resumed, the network healed); its recovery is that delay. Each master
-restart also reports its own time from start to the first tile result back.
+A fault survived when the farm wrote a new frame (by the frames' mtimes) within 60 s after the
+fault ended (the master was back, the worker resumed, the network healed); its recovery is that
+delay, also printed as a maximum per kind. Each master restart also reports its own time from
+start to the first tile result back, and the queued jobs it found in the state file.
 
 usage: tests/soak.py [--faults N] [--seed S] [--bin DIR] [--build DIR] [--keep]
 Its last line: soak: F faults, F survived, 0 lost, 0 mismatched, recovery max S s
@@ -39,6 +40,7 @@ SPECS = [  # (frames, extra scene options); each job is one of these, with its o
     ("1-8", ["--set", "render.seed=3", "--set", "gas.history=2"]),
     ("20-27", ["--set", "render.seed=4"]),
 ]
+QUEUE_DEPTH = 4               # jobs queued or running when a fault comes
 KINDS = ["kill_worker", "stop_worker", "kill_master", "late_join", "net_freeze"]
 
 
@@ -192,6 +194,13 @@ class Farm:
             p.wait()
 
 
+def frame_mtimes(root):
+    """The mtime (wall clock) of every frame written, ascending."""
+    out = os.path.join(root, "out")
+    return sorted(os.stat(os.path.join(out, d, f)).st_mtime for d in os.listdir(out)
+                  for f in os.listdir(os.path.join(out, d)) if f.endswith(".exr"))
+
+
 def frames_written(root):
     n = 0
     out = os.path.join(root, "out")
@@ -229,8 +238,8 @@ def main():
     farm = Farm(a, tmp)
     jobs = {}                    # output folder name -> (id, spec index)
     t0 = time.monotonic()
-    progress = []                # monotonic times at which the frame count grew
-    last_count = [0]
+    t0_wall = time.time()
+    last_count = [0]             # frames on disk at the last look, for the progress lines
     restart_tile = []            # seconds from a master's start to its first tile result
     faults = []                  # (kind, end time)
     ok = True
@@ -238,7 +247,6 @@ def main():
     def watch():
         n = frames_written(farm.root)
         if n > last_count[0]:
-            progress.append(time.monotonic())
             last_count[0] = n
 
     def submit(k):
@@ -287,10 +295,13 @@ def main():
             while time.monotonic() < end:
                 watch()
                 time.sleep(0.05)
+            # Topped up to QUEUE_DEPTH before every fault, so that a master killed now has
+            # queued jobs besides the running one to bring back.
             p = pending()
-            if p is not None and p < 3:
+            while p is not None and p < QUEUE_DEPTH:
                 submit(nextjob)
                 nextjob += 1
+                p += 1
             victim = rng.choice(["w1", "w2", "w3"])
             if kind == "kill_worker":
                 farm.workers[victim].send_signal(signal.SIGKILL)
@@ -314,7 +325,7 @@ def main():
                 farm.proxy.frozen.set()
                 time.sleep(rng.uniform(2.0, 4.0))
                 farm.proxy.frozen.clear()
-            faults.append((kind, time.monotonic()))
+            faults.append((kind, time.time()))   # wall clock, as the frames' mtimes
             if (i + 1) % 10 == 0:
                 log(f"{i + 1} faults in {time.monotonic() - t0:.0f} s, {last_count[0]} frames")
         # Drain: every job to its end, bounded.
@@ -331,11 +342,16 @@ def main():
     finally:
         farm.stop_all()
 
+    carried = 0                  # queued jobs the restarted masters found in the state file
     for n in range(1, farm.nmaster + 1):
         with open(os.path.join(tmp, f"master{n}.log"), errors="replace") as f:
-            m = re.search(r"first tile result ([0-9.]+) s after the start", f.read())
+            text = f.read()
+        m = re.search(r"first tile result ([0-9.]+) s after the start", text)
         if m and n > 1:
             restart_tile.append(float(m.group(1)))
+        q = re.search(r"state state\.db: \d+ job\(s\), (\d+) queued", text)
+        if q and n > 1:
+            carried += int(q.group(1))
 
     # Verification: each job once, done, every frame there and identical to stf render's.
     lost = mismatched = 0
@@ -374,20 +390,27 @@ def main():
             log(f"{name} (job {jid}): {p.stdout.strip()} {p.stderr.strip()}")
         mismatched += bad
 
+    # Recovery from the frames' own mtimes, not from when the driver looked: a frame renamed
+    # into place while a fault was going on (before its end) does not count for it.
+    written = frame_mtimes(farm.root)
     survived, recovery = 0, 0.0
+    by_kind = {}
     for kind, end in faults:
-        nxt = next((t for t in progress if t > end), None)
+        nxt = next((t for t in written if t > end), None)
         if nxt is not None and nxt - end <= SURVIVE_S:
             survived += 1
             recovery = max(recovery, nxt - end)
+            by_kind[kind] = max(by_kind.get(kind, 0.0), nxt - end)
         else:
-            log(f"fault {kind} at {end - t0:.1f} s: no frame written within {SURVIVE_S:.0f} s")
+            log(f"fault {kind} at {end - t0_wall:.1f} s: no frame written within {SURVIVE_S:.0f} s")
     kinds_done = {k: sum(1 for f in faults if f[0] == k) for k in KINDS}
+    log("recovery max by kind: " + ", ".join(f"{k} {v:.2f} s" for k, v in sorted(by_kind.items())))
     log(f"{len(jobs)} jobs, {last_count[0]} frames in {time.monotonic() - t0:.0f} s; faults: "
         + ", ".join(f"{k} {v}" for k, v in kinds_done.items()))
     if farm.nmaster > 1:
         # A restarted master killed again before any tile came back has no figure.
-        line = f"master restarts: {farm.nmaster - 1}, {len(restart_tile)} with a tile result back"
+        line = (f"master restarts: {farm.nmaster - 1}, {carried} queued job(s) found in the "
+                f"state file, {len(restart_tile)} with a tile result back")
         if restart_tile:
             line += (f"; start to first tile result: max {max(restart_tile):.3f} s, "
                      f"mean {sum(restart_tile) / len(restart_tile):.3f} s")
