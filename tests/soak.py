@@ -3,8 +3,9 @@
 queue of jobs on 127.0.0.1; a driver injects faults at moments drawn from a seeded schedule:
 SIGKILL of a worker (restarted at once), SIGSTOP of a worker for longer than 3 heartbeats then
 SIGCONT, SIGKILL of the master (restarted on the same state file), a worker that joins late, and
-a network freeze (the proxy stops forwarding for a few seconds). The queue is topped up to 4
-jobs before every fault (so that a killed master leaves queued jobs behind), then drained. Every job must end done exactly once with every frame
+a network freeze (the proxy stops forwarding for a few seconds). The queue is topped up to 8
+jobs before and after every fault (so that a killed master leaves queued jobs behind, and the
+farm has work when a fault ends), then drained. Every job must end done exactly once with every frame
 pixel-identical to `stf render` of the same job.
 
 A fault survived when the farm wrote a new frame (by the frames' mtimes) within 60 s after the
@@ -40,7 +41,9 @@ SPECS = [  # (frames, extra scene options); each job is one of these, with its o
     ("1-8", ["--set", "render.seed=3", "--set", "gas.history=2"]),
     ("20-27", ["--set", "render.seed=4"]),
 ]
-QUEUE_DEPTH = 4               # jobs queued or running when a fault comes
+# Jobs queued or running when a fault starts and after it ends: some 75 frames, more than the
+# farm renders during the longest fault (a 4 s freeze), so that there is work when it ends.
+QUEUE_DEPTH = 8
 KINDS = ["kill_worker", "stop_worker", "kill_master", "late_join", "net_freeze"]
 
 
@@ -280,6 +283,16 @@ def main():
             return None
         return sum(1 for j in st.values() if j["state"] in ("queued", "running"))
 
+    def top_up(k):
+        """Submits jobs from number k on until QUEUE_DEPTH are queued or running; returns the
+        next number."""
+        p = pending()
+        while p is not None and p < QUEUE_DEPTH:
+            submit(k)
+            k += 1
+            p += 1
+        return k
+
     try:
         farm.start_master()
         for w in ("w1", "w2", "w3"):
@@ -295,13 +308,8 @@ def main():
             while time.monotonic() < end:
                 watch()
                 time.sleep(0.05)
-            # Topped up to QUEUE_DEPTH before every fault, so that a master killed now has
-            # queued jobs besides the running one to bring back.
-            p = pending()
-            while p is not None and p < QUEUE_DEPTH:
-                submit(nextjob)
-                nextjob += 1
-                p += 1
+            # A master killed now has queued jobs besides the running one to bring back.
+            nextjob = top_up(nextjob)
             victim = rng.choice(["w1", "w2", "w3"])
             if kind == "kill_worker":
                 farm.workers[victim].send_signal(signal.SIGKILL)
@@ -326,6 +334,7 @@ def main():
                 time.sleep(rng.uniform(2.0, 4.0))
                 farm.proxy.frozen.clear()
             faults.append((kind, time.time()))   # wall clock, as the frames' mtimes
+            nextjob = top_up(nextjob)   # work for after the fault, even the last one
             if (i + 1) % 10 == 0:
                 log(f"{i + 1} faults in {time.monotonic() - t0:.0f} s, {last_count[0]} frames")
         # Drain: every job to its end, bounded.
@@ -373,6 +382,7 @@ def main():
         subprocess.run([os.path.join(a.bin, "stf"), "render", "--frames", frames, *SCENE, *extra,
                         "--out", os.path.join(refdir, f"s{s}", "f_%04d.exr"), "--quiet"],
                        check=True)
+    pairs, expect = [], {}       # every done job's frames against its spec's reference
     for name, (jid, spec) in sorted(jobs.items()):
         first, last = (int(x) for x in SPECS[spec][0].split("-"))
         st = final.get(jid, {}).get("state")
@@ -382,13 +392,22 @@ def main():
             log(f"lost: {name} (job {jid}) is {st}, {have} of {last - first + 1} frames")
             lost += 1
             continue
-        p = subprocess.run([compare, out, os.path.join(refdir, f"s{spec}")], capture_output=True,
-                           text=True)
-        m = re.search(r"(\d+) mismatched, (\d+) missing", p.stdout)
-        bad = int(m.group(1)) + int(m.group(2)) if m else have
-        if bad:
-            log(f"{name} (job {jid}): {p.stdout.strip()} {p.stderr.strip()}")
-        mismatched += bad
+        pairs += [out, os.path.join(refdir, f"s{spec}")]
+        expect[out] = (name, jid, have)
+    if pairs:
+        p = subprocess.run([compare, *pairs], capture_output=True, text=True)
+        seen = {}
+        for line in p.stdout.splitlines():
+            m = re.match(r"compare (.*): (\d+) frames, (\d+) mismatched, (\d+) missing$", line)
+            if m:
+                seen[m.group(1)] = int(m.group(3)) + int(m.group(4))
+        for out, (name, jid, have) in expect.items():
+            bad = seen.get(out, have)     # a job the check did not report is all mismatched
+            if bad:
+                log(f"{name} (job {jid}): {bad} of {have} frames mismatched or unreadable")
+            mismatched += bad
+        if mismatched:
+            log(p.stderr.strip()[:2000])
 
     # Recovery from the frames' own mtimes, not from when the driver looked: a frame renamed
     # into place while a fault was going on (before its end) does not count for it.
