@@ -145,7 +145,8 @@ class Farm:
     def start_master(self):
         self.nmaster += 1
         cmd = [os.path.join(self.a.bin, "stf-master"), "--bind", self.ep, "--state", "state.db",
-               "--out-root", self.root, "--heartbeat-ms", str(HB_MS), "--tile", "16"]
+               "--out-root", self.root, "--heartbeat-ms", str(HB_MS), "--tile", "16",
+               "--keep-jobs", "1000000"]   # the default 1000 would forget jobs the check needs
         self.master_log = os.path.join(self.tmp, f"master{self.nmaster}.log")
         with open(self.master_log, "wb") as f:
             self.master = subprocess.Popen(cmd, cwd=self.root, stdout=f, stderr=subprocess.STDOUT)
