@@ -23,13 +23,14 @@ double gas_eq3_transmittance(double N, double rp, double R);
  * the result is the same bits in any order of the neighbours. */
 double gas_eq4_density(const float *d2, int n, int nk, double k2);
 
-/* Test-only (the renderer draws from it with gas_time_sample, and the tests check one against
- * the other): section 5's time weight, proportional to 1/(tc - te), regularized as 1/(age + dt) with
+/* Test-only (the renderer draws from it with gas_time_bounds and gas_time_step, and the tests
+ * check those against this and gas_time_sample): section 5's time weight, proportional to 1/(tc - te), regularized as 1/(age + dt) with
  * age = tc - te >= 0, so it is finite at te = tc; normalized over age in [0, H dt):
  * w(age) = 1 / ((age + dt) ln(H + 1)). */
 double gas_time_weight(double age, double dt, int H);
 
-/* Maps a uniform u in [0, 1) to an age drawn with density gas_time_weight (inverse CDF):
+/* Test-only (the renderer uses gas_time_bounds and gas_time_step, which pick the same step):
+ * maps a uniform u in [0, 1) to an age drawn with density gas_time_weight (inverse CDF):
  * age = dt ((H + 1)^u - 1). Returns the stored step j = floor(age / dt) in [0, H) that the
  * sample uses; *age_out (may be NULL) receives the continuous age. H = 1 always gives 0. */
 int gas_time_sample(double u, double dt, int H, double *age_out);
@@ -53,7 +54,9 @@ double gas_step_probability(int j, int H);
 /* Henyey-Greenstein phase function with asymmetry g (g = 0 is isotropic, 1 / (4 pi)). */
 double gas_phase_hg(double cos_theta, double g);
 
-/* Beyond the paper: the exact integral over s in [s0, s1] along a line of the kernel
+/* Test- and study-only (the renderer sums many at once: gas_kernel_segment_sum, or
+ * gas_kernel_pieces and gas_erf_sum, which compute the same terms). Beyond the paper: the exact
+ * integral over s in [s0, s1] along a line of the kernel
  * sqrt(k2/pi) exp(-k2 d^2) of one particle at squared distance h2 from the line and projection
  * b: 1/2 exp(-k2 h2) [erf(sqrt(k2)(s1 - b)) - erf(sqrt(k2)(s0 - b))], using erfc when both
  * arguments are large and of one sign. Over the whole line it is exp(-k2 h2). */
@@ -76,8 +79,8 @@ double gas_kernel_passed(double amp, double e0);
  * Departure: the paper's eq. 1 has only the lights. */
 vec3_t gas_ambient_light(vec3_t zenith, vec3_t horizon, double ambient);
 
-/* The amplitude 1/2 exp(-k2 h2) of a particle's kernel line integral at squared distance h2
- * from the line: gas_kernel_line_integral(h2, b, s0, s1, k2) is gas_kernel_amp(h2, k2) x
+/* Test-only (the renderer's amplitudes come from gas_kernel_pieces): the amplitude
+ * 1/2 exp(-k2 h2) of a particle's kernel line integral at squared distance h2 from the line: gas_kernel_line_integral(h2, b, s0, s1, k2) is gas_kernel_amp(h2, k2) x
  * [erf(sqrt(k2) (s1 - b)) - erf(sqrt(k2) (s0 - b))], which the march evaluates in pieces: the
  * amplitude and the lower term once per hit, the upper one at each march point. */
 double gas_kernel_amp(double h2, double k2);
@@ -89,9 +92,10 @@ double gas_kernel_amp(double h2, double k2);
  * One loop for the ray's hits instead of calls a hit. */
 void gas_kernel_pieces(double *amp, double *a, double *e0, size_t n, double len, double k2);
 
-/* erf(x) from a table with cubic Hermite interpolation (the derivative 2/sqrt(pi) exp(-x^2) is
- * tabled too): absolute error below 1e-10 for every x (4.3e-11 measured), cheaper than libm's.
- * The kernel integrals use it; the table is filled once, thread-safely, on first use. */
+/* Test-only (the kernel sums evaluate the same table inside gas.c): erf(x) from a table with
+ * cubic Hermite interpolation (the derivative 2/sqrt(pi) exp(-x^2) is tabled too): absolute
+ * error below 1e-10 for every x (4.3e-11 measured), cheaper than libm's. The table is filled
+ * once, thread-safely, on first use. */
 double gas_erf(double x);
 
 /* The march's eye-side kernel sum at x = sqrt(k2) t: sum over i < n of

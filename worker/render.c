@@ -115,7 +115,7 @@ typedef struct {
     double cslack;              /* the candidates' slack for coordinates far from the origin */
     vec3_t bdir;                /* the block's central eye direction */
     double bsin;                /* the sine of the widest angle from bdir to a ray of the block */
-} scratch_t;
+} s_scratch;
 
 /* A sample's time, mapped to its stored step only when a ray of the sample reaches the gas, so
  * that samples which never meet the gas pay nothing for time. */
@@ -276,7 +276,7 @@ static size_t s_cylinder_count(const render_frame_t *rf, int j, const float a[3]
  * which grows with the coordinates' magnitude (the segment's ends are rounded to float, off by
  * up to 2^-24 of the largest coordinate per axis). */
 #define CAND_SLACK 1e-3
-static void s_block_candidates(const render_frame_t *rf, scratch_t *sc, int j, double r)
+static void s_block_candidates(const render_frame_t *rf, s_scratch *sc, int j, double r)
 {
     const s_step *st = &rf->step[j];
     const vec3_t e = rf->cam.eye, c = sc->bdir;
@@ -301,7 +301,7 @@ static void s_block_candidates(const render_frame_t *rf, scratch_t *sc, int j, d
 
 /* The eye ray's capsule a-b of radius r in step j, as s_seg_list finds it (the same hits, in
  * the same order), from the block's candidates when the step is scanned. */
-static size_t s_eye_list(const render_frame_t *rf, scratch_t *sc, int j, const float a[3],
+static size_t s_eye_list(const render_frame_t *rf, s_scratch *sc, int j, const float a[3],
                          const float b[3], float r, kdtree_hit_t *out)
 {
     if (rf->step[j].n > rf->scan_max || !rf->blocks) return s_seg_list(rf, j, a, b, r, 0, out, sc->fs, sc->fd);
@@ -366,7 +366,7 @@ static double s_gas_transmittance(const render_frame_t *rf, kdtree_hit_t *buf, f
 
 /* Transmittance from p along l to the light at distance dl: 0 if a static object blocks it,
  * else the gas's (departure: eq. 2 only has the gas). */
-static double s_light_transmittance(const render_frame_t *rf, scratch_t *sc, vec3_t p, vec3_t l,
+static double s_light_transmittance(const render_frame_t *rf, s_scratch *sc, vec3_t p, vec3_t l,
                                     double dl, s_time *tm, render_stats_t *st)
 {
     if (geom_occluded(&rf->s, p, l, dl)) return 0.0;
@@ -488,7 +488,7 @@ static size_t s_first_after(const kdtree_hit_t *h, size_t lo, size_t n, double v
  * if the list sufficed; else the caller searches the whole step. With render.knn_cutoff the
  * second pass is the answer: the (up to k) nearest within the list radius. tau (or -1) is a
  * guess at the k-th distance that narrows what is offered. */
-static int s_window_knn(const render_frame_t *rf, scratch_t *sc, size_t lo, size_t n,
+static int s_window_knn(const render_frame_t *rf, s_scratch *sc, size_t lo, size_t n,
                         const kdtree_hit_t *h, const float q[3], double t, double rs, double tau,
                         s_knn *kn)
 {
@@ -580,7 +580,7 @@ static void s_sort_hits(kdtree_hit_t *h, size_t n, kdtree_hit_t *tmp, int nearly
 /* ---- The light cache: a depth grid per light and step ------------------------------------ */
 
 /* The exact depth at node (x, y, z) of light li's grid for step j, computing it on first use. */
-static float s_lgrid_node(const render_frame_t *rf, scratch_t *sc, int li, int j, int x, int y, int z)
+static float s_lgrid_node(const render_frame_t *rf, s_scratch *sc, int li, int j, int x, int y, int z)
 {
     const s_lgrid *g = &rf->lgrid[li][j];
     _Atomic uint32_t *slot = &g->v[((size_t)z * g->n[1] + y) * g->n[0] + x];
@@ -601,7 +601,7 @@ static float s_lgrid_node(const render_frame_t *rf, scratch_t *sc, int li, int j
 }
 
 /* The depth towards light li at P (inside step j's bounds), trilinear in the grid. */
-static double s_lgrid_depth(const render_frame_t *rf, scratch_t *sc, int li, int j, vec3_t P)
+static double s_lgrid_depth(const render_frame_t *rf, s_scratch *sc, int li, int j, vec3_t P)
 {
     const s_lgrid *g = &rf->lgrid[li][j];
     double c[3] = {P.x, P.y, P.z}, f[3];
@@ -636,7 +636,7 @@ static double s_lgrid_depth(const render_frame_t *rf, scratch_t *sc, int li, int
 /* The light that reaches march point P, scattered towards the eye before the albedo: the
  * ambient term and, for each light, eq. 1's lit term with eq. 2's transmittance, either
  * searched (exact) or interpolated trilinearly in the light cache's depth grid. */
-static vec3_t s_inscatter(const render_frame_t *rf, scratch_t *sc, vec3_t P, vec3_t d,
+static vec3_t s_inscatter(const render_frame_t *rf, s_scratch *sc, vec3_t P, vec3_t d,
                           s_time *tm, render_stats_t *st)
 {
     /* Departure: a constant sky term besides eq. 1's lights, so that the unlit side of the
@@ -668,7 +668,7 @@ static vec3_t s_inscatter(const render_frame_t *rf, scratch_t *sc, vec3_t P, vec
  * projection: eq. 3 counts the hits in the cylinder up to P; the analytic mode sums each hit's
  * kernel integral from the ray's start to P in closed form (one erf per hit within reach of P).
  * Returns the in-scattered radiance and the transmittance through the whole interval. */
-static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t d, double g0, double g1,
+static vec3_t s_march(const render_frame_t *rf, s_scratch *sc, vec3_t o, vec3_t d, double g0, double g1,
                       s_time *tm, double jitter, double *T_out, render_stats_t *st)
 {
     const scene_t *s = &rf->s;
@@ -798,7 +798,7 @@ static vec3_t s_march(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t 
 /* The transmittance from static surface point p towards light li (unit direction l, distance
  * dl): 0 if a static object blocks it; else the gas's, exact, or with the light cache from the
  * depth grid at the point where the ray enters the step's bounds (no gas lies before it). */
-static double s_shadow_transmittance(const render_frame_t *rf, scratch_t *sc, int li, vec3_t p,
+static double s_shadow_transmittance(const render_frame_t *rf, s_scratch *sc, int li, vec3_t p,
                                      vec3_t l, double dl, s_time *tm, render_stats_t *st)
 {
     if (!rf->light_cache) return s_light_transmittance(rf, sc, p, l, dl, tm, st);
@@ -811,7 +811,7 @@ static double s_shadow_transmittance(const render_frame_t *rf, scratch_t *sc, in
 }
 
 /* Lambert shading of a static hit, with shadows from static objects and from the gas. */
-static vec3_t s_shade_static(const render_frame_t *rf, scratch_t *sc, vec3_t o, vec3_t d,
+static vec3_t s_shade_static(const render_frame_t *rf, s_scratch *sc, vec3_t o, vec3_t d,
                              const geom_hit_t *h, s_time *tm, render_stats_t *st)
 {
     vec3_t p = v3_madd(o, d, h->t);
@@ -854,7 +854,7 @@ static uint32_t s_permute(uint32_t i, uint32_t n, uint32_t key)
 
 /* One camera sample: area jitter, time stratum and march jitter all come from the stream keyed
  * on (seed, frame, pixel, sample), so the value is independent of tiling and process. */
-static vec3_t s_sample(const render_frame_t *rf, scratch_t *sc, int px, int py, int si,
+static vec3_t s_sample(const render_frame_t *rf, s_scratch *sc, int px, int py, int si,
                        uint64_t perm_key, render_stats_t *st)
 {
     const scene_t *s = &rf->s;
@@ -1170,7 +1170,7 @@ void render_frame_free(render_frame_t *rf)
     free(rf->porig);
     free(rf->pos_of);
     for (int i = 0; i < SCENE_MAX_LIGHTS; i++)
-        for (int j = 0; j < PSET_MAX_STEPS; j++) free((void *)rf->lgrid[i][j].v);
+        for (int j = 0; j < PSET_MAX_STEPS; j++) free((void *)rf->lgrid[i][j].v);   /* drops _Atomic */
     free(rf);
 }
 
@@ -1178,7 +1178,7 @@ void render_frame_free(render_frame_t *rf)
 /* The cone of the eye rays through pixels [x0, x1) of row y: the central direction and the sine
  * of the widest angle to it, which a pinhole attains at a corner of the block (the directions
  * within an angle of bdir meet the image plane in a convex set). The candidates are reset. */
-static void s_block_cone(const render_frame_t *rf, scratch_t *sc, int x0, int x1, int y)
+static void s_block_cone(const render_frame_t *rf, s_scratch *sc, int x0, int x1, int y)
 {
     const geom_camera_t *c = &rf->cam;
     vec3_t d[4] = {geom_camera_dir(c, x0, y), geom_camera_dir(c, x1, y),
@@ -1195,7 +1195,7 @@ static void s_block_cone(const render_frame_t *rf, scratch_t *sc, int x0, int x1
 }
 
 struct render_scratch {
-    scratch_t sc;
+    s_scratch sc;
     size_t cap, ccap, cn;       /* what the arrays hold: hits, candidates a step, candidates */
     int analytic;               /* hc, ha, he0 are allocated */
 };
@@ -1207,7 +1207,7 @@ render_scratch_t *render_scratch_new(void)
 
 static void s_scratch_release(render_scratch_t *r)
 {
-    scratch_t *sc = &r->sc;
+    s_scratch *sc = &r->sc;
     free(sc->hits);
     free(sc->lhits);
     free(sc->hx);
@@ -1236,7 +1236,7 @@ void render_scratch_free(render_scratch_t *r)
 
 /* Makes r's arrays large enough for rf's rays (allocating only when they grow) and sets the
  * frame's values in its scratch. */
-static scratch_t *s_scratch_fit(render_scratch_t *r, const render_frame_t *rf)
+static s_scratch *s_scratch_fit(render_scratch_t *r, const render_frame_t *rf)
 {
     /* Every search lies inside one time step, so the largest step bounds its hits. Candidates
      * are built only for scanned steps. */
@@ -1249,7 +1249,7 @@ static scratch_t *s_scratch_fit(render_scratch_t *r, const render_frame_t *rf)
         size_t ncn = cn > r->cn ? cn : r->cn;
         int an = rf->analytic || r->analytic;
         s_scratch_release(r);
-        scratch_t *sc = &r->sc;
+        s_scratch *sc = &r->sc;
         sc->hits = xmalloc(c * sizeof *sc->hits);
         sc->lhits = xmalloc(c * sizeof *sc->lhits);
         sc->hx = xcalloc(c + BLOCK, sizeof *sc->hx);      /* padded for the block scans */
@@ -1273,7 +1273,7 @@ static scratch_t *s_scratch_fit(render_scratch_t *r, const render_frame_t *rf)
         r->cn = ncn;
         r->analytic = an;
     }
-    scratch_t *sc = &r->sc;
+    s_scratch *sc = &r->sc;
     sc->cap = cap;
     sc->ccap = ccap;            /* the candidates' layout: a step every ccap entries */
     sc->cslack = rf->cand_slack;
@@ -1287,7 +1287,7 @@ int render_tile_scratch(const render_frame_t *rf, render_scratch_t *r, int x0, i
     const scene_t *s = &rf->s;
     if (x0 < 0 || y0 < 0 || w <= 0 || h <= 0 || x0 > s->width - w || y0 > s->height - h) return -1;
     render_stats_t st = {0};
-    scratch_t *sc = s_scratch_fit(r, rf);
+    s_scratch *sc = s_scratch_fit(r, rf);
     for (int y = y0; y < y0 + h; y++) {
         for (int x = x0; x < x0 + w; x++) {
             if ((x - x0) % RENDER_PIXEL_BLOCK == 0 && sc->cap) {
