@@ -407,7 +407,7 @@ KnnRow knn_row(size_t n0, double *sink)
     return row;
 }
 
-// The range table's row: capsules over all slices, and the renderer's eq. 3 cylinders inside
+// The range table's row: capsules over all slices, and eq. 3's cylinders inside
 // one slice (kdtree_cylinder_count at t0 = t1 = the slice's time) against nanoflann, on the
 // same segments. nanoflann's sphere holds ~100 times the cylinder's points, so large n use a
 // prefix of the queries; both trees answer that same prefix, and every count must be equal.
@@ -512,7 +512,7 @@ int main(int argc, char **argv)
     }
     if (!knn_only) {
         std::printf("\nranges, segments of length %.2f, r %.3f through the random queries' points: "
-                    "capsules (kdtree_capsule_count) over all\nslices, and the renderer's eq. 3 "
+                    "capsules (kdtree_capsule_count) over all\nslices, and eq. 3's "
                     "cylinders (kdtree_cylinder_count) inside one slice; nanoflann: radius search "
                     "on the\nslice's tree over the sphere enclosing the cylinder plus the same "
                     "exact test (equal counts checked on every query);\ncyl/nf = our cylinder rate / "
