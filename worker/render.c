@@ -1196,7 +1196,7 @@ static void s_block_cone(const render_frame_t *rf, s_scratch *sc, int x0, int x1
 
 struct render_scratch {
     s_scratch sc;
-    size_t cap, ccap, cn;       /* what the arrays hold: hits, candidates a step, candidates */
+    size_t cap, cn;             /* what the arrays hold: hits, and candidates of all steps */
     int analytic;               /* hc, ha, he0 are allocated */
 };
 
@@ -1244,9 +1244,8 @@ static s_scratch *s_scratch_fit(render_scratch_t *r, const render_frame_t *rf)
     for (int j = 0; j < rf->nsteps; j++)
         if (rf->step[j].n <= rf->scan_max && rf->step[j].n > scanned) scanned = rf->step[j].n;
     size_t ccap = scanned + BLOCK, cn = (size_t)rf->nsteps * ccap;
-    if (cap > r->cap || ccap > r->ccap || cn > r->cn || (rf->analytic && !r->analytic)) {
-        size_t c = cap > r->cap ? cap : r->cap, cc = ccap > r->ccap ? ccap : r->ccap;
-        size_t ncn = cn > r->cn ? cn : r->cn;
+    if (cap > r->cap || cn > r->cn || (rf->analytic && !r->analytic)) {
+        size_t c = cap > r->cap ? cap : r->cap, ncn = cn > r->cn ? cn : r->cn;
         int an = rf->analytic || r->analytic;
         s_scratch_release(r);
         s_scratch *sc = &r->sc;
@@ -1269,7 +1268,6 @@ static s_scratch *s_scratch_fit(render_scratch_t *r, const render_frame_t *rf)
             sc->he0 = xmalloc(c * sizeof *sc->he0);
         }
         r->cap = c;
-        r->ccap = cc;
         r->cn = ncn;
         r->analytic = an;
     }
