@@ -119,24 +119,24 @@ for sc in study.sh demo.sh bench.sh docs-images.sh; do
   check "$sc --no-such-option exits 2" 2 $?
 done
 
-# The README: every option it names is in a --help, and on a command line (or a code span
-# after a program's name) in that program's own.
-python3 tests/readme_opts.py README.md "$tmp" >"$tmp/readme.out"
-check "README: every option it names is in the --help it belongs to" 0 $?
+# The README and docs/: every option they name is in a --help, and on a command line (or a code
+# span after a program's name) in that program's own.
+python3 tests/readme_opts.py "$tmp" README.md docs/*.md >"$tmp/readme.out"
+check "README and docs/: every option they name is in the --help it belongs to" 0 $?
 readme_n=$(sed -n 's/^\([0-9]*\) checked$/\1/p' "$tmp/readme.out")
 [ "${readme_n:-0}" -gt 100 ] || { echo "FAIL README: only ${readme_n:-0} options found"; fail=1; }
 grep -v ' checked$' "$tmp/readme.out"
 
 # What the issue found out of step: the sbatch line, the exit codes, the tile limit, the
 # worker's usage. Each is checked against the code's behaviour, not only its text.
-check "README: sbatch keeps the environment (--export=ALL,...)" 0 \
-  "$(grep -c -- '--export=STF_MASTER=tcp' README.md scripts/workers.sbatch | awk -F: '{s += $2} END {print s}')"
-grep -q -- '--export=ALL,STF_MASTER=' README.md && grep -q -- '--export=ALL,STF_MASTER=' scripts/workers.sbatch
-check "README and workers.sbatch: --export=ALL,STF_MASTER=..." 0 $?
-readme_codes=$(sed -n '/^| code | meaning |/,/^$/s/^| \([0-9]\) |.*/\1/p' README.md | xargs)
+check "docs: sbatch keeps the environment (--export=ALL,...)" 0 \
+  "$(grep -c -- '--export=STF_MASTER=tcp' README.md docs/*.md scripts/workers.sbatch | awk -F: '{s += $2} END {print s}')"
+grep -q -- '--export=ALL,STF_MASTER=' docs/farm.md && grep -q -- '--export=ALL,STF_MASTER=' scripts/workers.sbatch
+check "docs/farm.md and workers.sbatch: --export=ALL,STF_MASTER=..." 0 $?
+readme_codes=$(sed -n '/^| code | meaning |/,/^$/s/^| \([0-9]\) |.*/\1/p' docs/cli.md | xargs)
 help_codes=$(sed -n '/^exit codes:/,/^$/s/^  \([0-9]\)  .*/\1/p' "$tmp/help_stf.txt" | xargs)
 check "stf --help lists exit codes 0..6" "0 1 2 3 4 5 6" "$help_codes"
-check "README's exit-code table has the same codes" "$help_codes" "$readme_codes"
+check "docs/cli.md's exit-code table has the same codes" "$help_codes" "$readme_codes"
 grep -q 'a cancel the master refused' "$tmp/help_stf.txt" && grep -q 'a submit the master' "$tmp/help_stf.txt"
 check "stf --help: exit codes include the refused cancel (1) and submit (2)" 0 $?
 limit=$(sed -n 's/^#define PROTO_MAX_TILE_EDGE \([0-9]*\).*/\1/p' protocol/proto.h)

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""tests/readme_opts.py: every option the README names must be in a --help text (run by
+"""tests/readme_opts.py: every option the README and docs/ name must be in a --help text (run by
 tests/e2e_help.sh, which saves each program's --help as HELPDIR/help_NAME.txt, NAME being e.g.
 "stf_submit", "stf-master", "local-farm.sh").
 
@@ -9,7 +9,7 @@ An option on a command line of a code block, or in an inline code span after a p
 quoted messages) must be in some program's --help. Options of other tools (sbatch, srun, curl,
 ...) are left out. Prints "N checked" and one line per option not found; exit 1 if any.
 
-usage: tests/readme_opts.py README.md HELPDIR
+usage: tests/readme_opts.py HELPDIR FILE.md...   (e.g. README.md docs/*.md)
 """
 import os
 import re
@@ -62,15 +62,24 @@ def scan(text, start_prog, out):
 
 
 def main():
-    readme, helpdir = sys.argv[1], sys.argv[2]
+    if len(sys.argv) < 3:
+        print("usage: tests/readme_opts.py HELPDIR FILE.md...", file=sys.stderr)
+        return 2
+    helpdir, docs = sys.argv[1], sys.argv[2:]
     helps = {}
     for f in os.listdir(helpdir):
         if f.startswith("help_") and f.endswith(".txt"):
             with open(os.path.join(helpdir, f), encoding="utf-8") as h:
                 helps[f[5:-4]] = h.read()
     found = []
-    with open(readme, encoding="utf-8") as f:
-        lines = f.read().split("\n")
+    for doc in docs:
+        with open(doc, encoding="utf-8") as f:
+            scan_doc(f.read().split("\n"), found)
+    return report(found, helps)
+
+
+def scan_doc(lines, found):
+    """Appends to found (program, option) for every option in one Markdown file's lines."""
     i = 0
     while i < len(lines):
         if lines[i].startswith("```"):
@@ -104,6 +113,10 @@ def main():
                 scan(part, "stf_" + m.group(1) if m else "", found)
             else:
                 scan(part, "", found)
+
+
+def report(found, helps):
+    """Prints the count and each option not in the --help it belongs to; 1 if any."""
     word = lambda o: re.compile(r"(^|[^a-z-])" + re.escape(o) + r"([^a-z0-9-]|$)", re.M)
     missing = []
     for prog, opt in found:
