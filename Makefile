@@ -67,15 +67,19 @@ TESTS   := $(TESTS_C:tests/%.c=$(BUILD)/tests/%)
 BENCHES := $(patsubst tests/%.c,$(BUILD)/tests/%,$(wildcard tests/bench_*.c)) \
            $(patsubst tests/%.cpp,$(BUILD)/tests/%,$(wildcard tests/bench_*.cpp))
 
+# Debian packages, in two sets (docs: README's Dependencies). DEB_PKGS is what building and
+# running need (`make deps`, all that `make demo` installs); TEST_PKGS adds what the tests, the
+# benchmarks, the study and the fuzzers need (`make test-deps`, which `make test` runs).
 DEB_PKGS := build-essential pkg-config libopenimageio-dev openimageio-tools libinih-dev \
-            libcmocka-dev libzmq3-dev gnuplot-nox libnanoflann-dev python3 bsdextrautils \
-            libsqlite3-dev sqlite3 libmicrohttpd-dev xxd chromium curl slurm-wlm munge \
-            clang-14 libclang-rt-14-dev
+            libzmq3-dev libsqlite3-dev libmicrohttpd-dev xxd help2man
+TEST_PKGS := libcmocka-dev python3 bsdextrautils sqlite3 gnuplot-nox libnanoflann-dev \
+            chromium curl slurm-wlm munge clang-14 libclang-rt-14-dev strace man-db
 
-.PHONY: all deps test demo bench study clean check-layers tests-build fuzz soak
+.PHONY: all deps test-deps test demo bench study clean check-layers tests-build fuzz soak \
+        man install uninstall
 # Objects are kept even when only a chain of rules made them (fuzz and replay objects)
 .SECONDARY:
-all: $(PROGS) $(IMAGE_MOD)
+all: $(PROGS) $(IMAGE_MOD) man
 
 # The flags file makes every object rebuild when the compiler flags change.
 FLAGS_FILE := $(BUILD)/.flags
@@ -155,16 +159,21 @@ check-layers: $(PROGS)
 	  BIN=$(BIN) scripts/check-layers.sh
 
 # Missing Debian packages are installed non-interactively (root, or via sudo when available).
-deps:
-	@missing=$$(for p in $(DEB_PKGS); do dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || echo $$p; done); \
+define install_missing
+@missing=$$(for p in $(1); do dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || echo $$p; done); \
 	if [ -n "$$missing" ]; then \
-	  echo "make deps: installing $$missing"; \
+	  echo "make $@: installing $$missing"; \
 	  SUDO=; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
 	  $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -q && \
 	  $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing; \
 	fi
+endef
+deps:
+	$(call install_missing,$(DEB_PKGS))
+test-deps:
+	$(call install_missing,$(DEB_PKGS) $(TEST_PKGS))
 
-test: deps
+test: test-deps
 	$(Q)$(MAKE) --no-print-directory all tests-build
 	$(Q)$(MAKE) --no-print-directory check-layers
 	$(Q)BUILD=$(BUILD) tests/run.sh
@@ -209,7 +218,7 @@ $(REPLAY_DIR)/fuzz_%: $(REPLAY_DIR)/tests/fuzz_%.o $(REPLAY_DIR)/tests/fuzz_repl
 # Fails if any target crashes; prints libFuzzer's own "Done N runs" line for each, then
 # "fuzz_NAME: N execs, C crashes" (C: the artifacts this run left: crash, leak, timeout, oom;
 # libFuzzer stops at the first, so 0 or 1).
-fuzz: deps
+fuzz: test-deps
 	$(Q)$(MAKE) -s --no-print-directory $(FUZZERS)
 	$(Q)fail=0; for t in $(FUZZ_NAMES); do \
 	  mkdir -p $(FUZZ_DIR)/corpus/$$t; rm -f $(FUZZ_DIR)/crash-$$t-*; \
@@ -230,11 +239,11 @@ fuzz: deps
 # 100 faults on a master and 3 workers over loopback TCP (tests/soak.py; SOAK_SEED, SOAK_FAULTS).
 SOAK_SEED   ?= 1
 SOAK_FAULTS ?= 100
-soak: deps
+soak: test-deps
 	$(Q)$(MAKE) --no-print-directory all $(SOAK_TOOLS)
 	$(Q)python3 tests/soak.py --faults $(SOAK_FAULTS) --seed $(SOAK_SEED) --build $(BUILD)
 
-bench: deps
+bench: test-deps
 	$(Q)$(MAKE) --no-print-directory all $(BENCHES)
 	$(Q)BUILD=$(BUILD) scripts/bench.sh
 
@@ -242,9 +251,52 @@ demo: deps
 	$(Q)$(MAKE) --no-print-directory all
 	$(Q)scripts/demo.sh
 
-study: deps
+study: test-deps
 	$(Q)$(MAKE) --no-print-directory all
 	$(Q)scripts/study.sh
+
+# Man pages, from each program's --help (scripts/man.sh, Debian's help2man): built, never
+# committed.
+MAN_PROGS := stf stf-master stf-worker
+MAN_DIR   := $(BUILD)/man
+MANS      := $(MAN_PROGS:%=$(MAN_DIR)/%.1)
+STF_VERSION ?= $(shell git describe --always --tags 2>/dev/null || echo unreleased)
+man: $(MANS)
+$(MAN_DIR)/%.1: $(BIN)/% $(IMAGE_MOD) scripts/man.sh
+	@mkdir -p $(MAN_DIR)
+	@[ "$(V)" = 0 ] && echo "  MAN   $@" || true
+	$(Q)scripts/man.sh $(BIN)/$* $@ $(STF_VERSION)
+
+# make install PREFIX=/usr/local DESTDIR=: the programs in PREFIX/bin, the modules they load
+# on first use in PREFIX/lib/spacetime-farm/ (common/image.c looks there, beside ../lib of the
+# program), the farm scripts in PREFIX/share/spacetime-farm/ and the man pages. make uninstall
+# removes exactly these files, then the project's own folders if they are empty.
+PREFIX  ?= /usr/local
+DESTDIR ?=
+INSTALL_PROGS   := stf stf-master stf-worker
+INSTALL_MODULES := $(IMAGE_MOD)
+INSTALL_SCRIPTS := $(wildcard scripts/local-farm.sh scripts/workers-ssh.sh scripts/workers.sbatch \
+                   scripts/blender/stf_export.py)
+I_BIN   := $(DESTDIR)$(PREFIX)/bin
+I_LIB   := $(DESTDIR)$(PREFIX)/lib/spacetime-farm
+I_SHARE := $(DESTDIR)$(PREFIX)/share/spacetime-farm
+I_MAN   := $(DESTDIR)$(PREFIX)/share/man/man1
+INSTALLED := $(INSTALL_PROGS:%=$(I_BIN)/%) $(patsubst $(BIN)/%,$(I_LIB)/%,$(INSTALL_MODULES)) \
+             $(patsubst scripts/%,$(I_SHARE)/%,$(INSTALL_SCRIPTS)) $(MAN_PROGS:%=$(I_MAN)/%.1)
+install: all
+	$(Q)install -d $(I_BIN) $(I_LIB) $(I_SHARE) $(I_MAN)
+	$(Q)install -m 0755 $(INSTALL_PROGS:%=$(BIN)/%) $(I_BIN)/
+	$(Q)install -m 0644 $(INSTALL_MODULES) $(I_LIB)/
+	$(Q)for f in $(INSTALL_SCRIPTS); do \
+	  mode=0644; [ -x $$f ] && mode=0755; \
+	  install -D -m $$mode $$f $(I_SHARE)/$${f#scripts/} || exit 1; \
+	done
+	$(Q)install -m 0644 $(MANS) $(I_MAN)/
+	@echo "installed under $(DESTDIR)$(PREFIX): $(words $(INSTALLED)) files"
+uninstall:
+	$(Q)rm -f $(INSTALLED)
+	$(Q)for d in $(I_SHARE)/blender $(I_SHARE) $(I_LIB); do [ ! -d $$d ] || rmdir --ignore-fail-on-non-empty $$d; done
+	@echo "removed from $(DESTDIR)$(PREFIX): $(words $(INSTALLED)) files"
 
 clean:
 	rm -rf build bin

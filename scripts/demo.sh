@@ -27,32 +27,26 @@ mkdir -p out
 scripts/local-farm.sh --frames "$first-$last" --out out/frame_%04d.exr
 t1=$(date +%s.%N)
 
-tmp=$(mktemp -d "${TMPDIR:-/tmp}/stf-demo.XXXXXX")
-trap 'rm -rf "$tmp"' EXIT
 
-# Linear EXR -> half-size 8-bit sRGB PNG without alpha.
-to_png() {  # to_png IN.exr OUT.png SIZE
-  oiiotool "$1" --ch R,G,B --colorconvert linear sRGB --resize "$3" -d uint8 -o "$2"
+# Each preview is one oiiotool run over all its frames: starting oiiotool costs about 0.4 s
+# (OpenImageIO's libraries), so a run per frame cost the demo more than its render. Each frame
+# is loaded, cut to RGB and shrunk on oiiotool's stack; the sRGB conversion and the 8-bit output
+# come once at the end.
+frame() { printf "out/frame_%04d.exr" "$1"; }
+small() {  # small FRAME...: oiiotool arguments loading each frame as half-size RGB
+  local f
+  for f in "$@"; do printf '%s\n' "$(frame "$f")" --ch R,G,B --resize 160x120; done
 }
-
-sheet=()
-for f in $(seq "$first" 4 "$last"); do
-  p=$tmp/sheet_$(printf %04d "$f").png
-  to_png "out/frame_$(printf %04d "$f").exr" "$p" 160x120
-  sheet+=("$p")
-done
-oiiotool "${sheet[@]}" --mosaic 4x3 -o out/preview.png
+mapfile -t sheet < <(small $(seq "$first" 4 "$last"))
+oiiotool "${sheet[@]}" --mosaic 4x3 --colorconvert linear sRGB -d uint8 -o out/preview.png
 
 formats=$(oiiotool --help 2>/dev/null | sed -n 's/^Output formats supported: //p')
 if [[ ", $formats," == *", gif,"* ]]; then
-  anim=()
-  for f in $(seq "$first" "$last"); do
-    p=$tmp/anim_$(printf %04d "$f").png
-    to_png "out/frame_$(printf %04d "$f").exr" "$p" 160x120
-    anim+=("$p")
-  done
+  mapfile -t anim < <(for f in $(seq "$first" "$last"); do
+    small "$f"; printf '%s\n' --colorconvert linear sRGB; done)
   # GIF delays are in 1/100 s, so 12/1 fps becomes 8/100 s per frame (12.5 fps).
-  oiiotool "${anim[@]}" --siappendall -a --attrib:type=rational FramesPerSecond 12/1 -o out/preview.gif
+  oiiotool "${anim[@]}" --siappendall -d uint8 -a --attrib:type=rational FramesPerSecond 12/1 \
+    -o out/preview.gif
   gif="out/preview.gif"
 else
   gif="(none: this oiiotool cannot write GIF)"
@@ -60,7 +54,7 @@ fi
 
 if [ $docs = 1 ]; then
   mkdir -p docs
-  to_png "out/frame_$(printf %04d "$last").exr" docs/preview.png 320x240
+  oiiotool "$(frame "$last")" --ch R,G,B --colorconvert linear sRGB -d uint8 -o docs/preview.png
 fi
 t2=$(date +%s.%N)
 

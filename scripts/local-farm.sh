@@ -37,7 +37,8 @@ environment:
   WORKER_ARGS="..."  extra bin/stf-worker options, e.g. "--credit 4"
   FARM_TIMEOUT=S     bound on the whole job in seconds (default 3600); then exit 124
   KEEP_LOGS=1        keep the temporary folder with the logs (its path is printed)
-  STF_BIN=DIR        where stf, stf-master and stf-worker are (default: this checkout's bin/)
+  STF_BIN=DIR        where stf, stf-master and stf-worker are (default: this checkout's bin/,
+                     or PREFIX/bin for a copy installed by make install)
   TMPDIR=DIR         where the temporary folder is made (default /tmp)
 
 On stderr it prints "local-farm: W worker(s) x T thread(s)" and "local-farm: job took S s"
@@ -54,7 +55,11 @@ for a in "$@"; do
   esac
 done
 
-root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+# In a checkout this script sits in scripts/ beside bin/; installed (make install), in
+# PREFIX/share/spacetime-farm/, two levels below PREFIX/bin/.
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+root=$(cd "$here/.." && pwd)
+[ ! -x "$root/bin/stf" ] && [ -x "$here/../../bin/stf" ] && root=$(cd "$here/../.." && pwd)
 bin=${STF_BIN:-$root/bin}
 workers=${WORKERS:-2}
 farm_timeout=${FARM_TIMEOUT:-3600}

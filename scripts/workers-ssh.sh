@@ -13,7 +13,7 @@
 # environment: HOSTS (required), N (workers per host, default 1), MASTER (required for start),
 #   THREADS (render threads per worker, default: the CPUs the remote shell may use, its nproc,
 #   divided by N, at least 1),
-#   STF_ROOT (the checkout on the remote hosts, default: this checkout's path), STF_RUN,
+#   STF_ROOT (the checkout, or the make install PREFIX, on the remote hosts; default: this one's path), STF_RUN,
 #   WORKER_ARGS (extra stf-worker options), SSH (ssh command, default "ssh -o BatchMode=yes ...").
 # Assumptions: passwordless ssh (keys or an agent) to every host; the project is built at the
 #   same path (or STF_ROOT) on every host, e.g. on a shared file system; the master binds an
@@ -39,7 +39,12 @@ case $threads in
   *) [ "${#threads}" -le 4 ] && [ "$threads" -le 1024 ] ||
        { echo "workers-ssh: THREADS must be an integer in 1..1024" >&2; exit 2; } ;;
 esac
-root=${STF_ROOT:-$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)}
+# The checkout (scripts/ beside bin/), or for a copy installed by make install in
+# PREFIX/share/spacetime-farm/, PREFIX: the hosts need the same path either way.
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+default_root=$(cd "$here/.." && pwd)
+[ ! -x "$default_root/bin/stf-worker" ] && [ -x "$here/../../bin/stf-worker" ] && default_root=$(cd "$here/../.." && pwd)
+root=${STF_ROOT:-$default_root}
 run=${STF_RUN:-/tmp/stf-workers-${USER:-$(id -un)}}
 master=${MASTER:-}
 if [ "$cmd" = start ] && [ -z "$master" ]; then

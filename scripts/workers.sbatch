@@ -34,7 +34,11 @@ set -euo pipefail
 
 : "${STF_MASTER:?set STF_MASTER=tcp://MASTERHOST:PORT before sbatch (the master as the nodes see it)}"
 cd "${SLURM_SUBMIT_DIR:-.}"
-[ -x bin/stf-worker ] || { echo "workers.sbatch: $(pwd)/bin/stf-worker is not built" >&2; exit 1; }
+# The submission directory's checkout, else an installed stf-worker on the PATH (make install).
+worker=bin/stf-worker
+[ -x "$worker" ] || worker=$(command -v stf-worker) ||
+  { echo "workers.sbatch: $(pwd)/bin/stf-worker is not built and no stf-worker is on the PATH" >&2; exit 1; }
+export STF_WORKER_BIN=$worker
 case $STF_MASTER in
   *://127.*|*://localhost*|ipc://*) echo "workers.sbatch: warning: $STF_MASTER is local to each node" >&2 ;;
 esac
@@ -56,4 +60,4 @@ fi
 # shellcheck disable=SC2016  # expanded by the task's shell on its node
 srun --kill-on-bad-exit=0 --ntasks-per-node=1 "${step[@]}" bash -c \
   'n=${SLURM_CPUS_PER_TASK:-${SLURM_CPUS_ON_NODE:-}}
-   exec bin/stf-worker --connect "$STF_MASTER" --name "$(hostname -s)-$SLURM_JOB_ID-$SLURM_PROCID" ${n:+--threads "$n"} ${STF_WORKER_ARGS:-}'
+   exec "$STF_WORKER_BIN" --connect "$STF_MASTER" --name "$(hostname -s)-$SLURM_JOB_ID-$SLURM_PROCID" ${n:+--threads "$n"} ${STF_WORKER_ARGS:-}'
