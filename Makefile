@@ -196,7 +196,14 @@ FUZZ_LIBS   := -lzmq -linih -lm -lpthread
 FUZZERS     := $(FUZZ_NAMES:%=$(FUZZ_DIR)/fuzz_%)
 REPLAYS     := $(FUZZ_NAMES:%=$(REPLAY_DIR)/fuzz_%)
 
-tests-build: $(TESTS) $(PROGS) $(IMAGE_MOD) $(REPLAYS) $(SOAK_TOOLS)
+# An LD_PRELOAD library that makes the master's WAL syncs fail on demand (tests/failsync.c),
+# built without sanitizers so that it loads into any build of the master.
+PRELOADS := $(BUILD)/tests/failsync.so
+$(BUILD)/tests/failsync.so: tests/failsync.c
+	@mkdir -p $(dir $@)
+	$(Q)$(CC) -std=c17 -D_GNU_SOURCE -O1 -Wall -Wextra -fPIC -shared $< -o $@
+
+tests-build: $(TESTS) $(PROGS) $(IMAGE_MOD) $(REPLAYS) $(SOAK_TOOLS) $(PRELOADS)
 
 $(FUZZ_DIR)/%.o: %.c
 	@mkdir -p $(dir $@)

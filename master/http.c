@@ -1,6 +1,21 @@
-/* http.c: the dashboard and JSON API on libmicrohttpd. Connection threads (one per connection,
- * so that each may wait) parse the route and check the token; the main loop answers queries
- * through http_serve; the latest frames sit here, shrunk and encoded by the requests. */
+/* http.c: the dashboard and JSON API on libmicrohttpd. A small pool of epoll threads parses
+ * requests, refuses what it must before any body is read, and hands queries to the main loop
+ * (http_serve); the latest frames sit here, shrunk and encoded by the requests.
+ *
+ * The rules every request meets, in this order, on the call that announces it (before a byte of
+ * its body is read):
+ *   1. Without a token, Host must be this master's own address with its port: the bound
+ *      address, localhost, 127.0.0.1 or [::1] (else 421). A DNS-rebinding page reaches the port
+ *      under its own name, so it is refused here.
+ *   2. With a token, "Authorization: Bearer TOKEN", exactly (else 401).
+ *   3. No route takes a body: Content-Length above 0 or a chunked body is 413, whatever the
+ *      method.
+ *   4. A POST must carry the header "X-STF-Request: 1", which a cross-site page cannot send
+ *      without a CORS preflight (and OPTIONS is 405 here, so no preflight ever succeeds); one
+ *      whose Origin is not this Host, or whose Sec-Fetch-Site is other than same-origin or none,
+ *      is refused too (403). The dashboard's own POSTs (master/dash/dash.js, apiPost) add the
+ *      header; any new button must go through apiPost, and any new POST route gets rule 4 for
+ *      free by being a POST. */
 #include "master/http.h"
 
 #include <arpa/inet.h>
@@ -13,6 +28,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -28,8 +44,16 @@ extern unsigned int master_dash_index_html_len, master_dash_dash_js_len, master_
 
 #define S_TOKEN_MIN 16
 #define S_TOKEN_MAX 256
-#define S_MAX_CONNECTIONS 64
-#define S_CONNECTION_TIMEOUT 30   /* seconds an idle connection is kept */
+/* Connections wait in epoll, not in threads, so that held-open ones cost a descriptor each and
+ * block no one; a request's thread waits only for the main loop's answer. Every user of a
+ * loopback bind shares 127.0.0.1, so the per-address limit is well above what one dashboard
+ * needs rather than tight. */
+#define S_THREADS 4
+#define S_MAX_CONNECTIONS 512
+#define S_MAX_PER_IP 128
+#define S_CONNECTION_TIMEOUT 10   /* seconds a connection may send nothing */
+#define S_CSRF_HEADER "X-STF-Request"
+#define S_HOSTS 8                 /* 4 names, with the port and (port 80) without */
 
 typedef struct s_pending {
     http_query_t q;
@@ -54,6 +78,8 @@ struct http {
     struct MHD_Daemon *daemon;
     char token[S_TOKEN_MAX + 1];  /* "" = no token */
     char address[300];
+    char hosts[S_HOSTS][300];   /* without a token, the Host values answered (rule 1) */
+    int nhosts;
     pthread_mutex_t mu;
     pthread_cond_t cv;
     s_pending *queue;           /* waiting for the main loop, newest first */
@@ -336,6 +362,42 @@ static enum MHD_Result s_api(http_t *h, struct MHD_Connection *c, const char *ur
     return s_respond(c, (unsigned)q.status, "application/json", q.body, q.len, MHD_RESPMEM_MUST_FREE);
 }
 
+/* Rule 1 (see the top of the file): the Host of a request to a master without a token. */
+static int s_host_ok(http_t *h, struct MHD_Connection *c)
+{
+    if (h->token[0]) return 1;
+    const char *host = MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_HOST);
+    int ok = 0;
+    pthread_mutex_lock(&h->mu);       /* the names are set once the port is known */
+    for (int i = 0; host && i < h->nhosts && !ok; i++) ok = !strcasecmp(host, h->hosts[i]);
+    pthread_mutex_unlock(&h->mu);
+    return ok;
+}
+
+/* Rule 3: 1 if the request announces a body (a Content-Length other than 0, or chunks). */
+static int s_has_body(struct MHD_Connection *c)
+{
+    const char *len = MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_LENGTH);
+    const char *te = MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_TRANSFER_ENCODING);
+    return te != NULL || (len && strspn(len, "0") != strlen(len));
+}
+
+/* Rule 4: NULL if a POST may go on, else why not. */
+static const char *s_post_refused(struct MHD_Connection *c)
+{
+    const char *mark = MHD_lookup_connection_value(c, MHD_HEADER_KIND, S_CSRF_HEADER);
+    const char *site = MHD_lookup_connection_value(c, MHD_HEADER_KIND, "Sec-Fetch-Site");
+    const char *origin = MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_ORIGIN);
+    const char *host = MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_HOST);
+    if (site && strcasecmp(site, "same-origin") && strcasecmp(site, "none"))
+        return "a cross-site POST is refused (Sec-Fetch-Site)";
+    if (origin && (!host || strncasecmp(origin, "http://", 7) || strcasecmp(origin + 7, host)))
+        return "a cross-origin POST is refused (Origin is not this Host)";
+    if (!mark || strcmp(mark, "1"))
+        return "a POST needs the header " S_CSRF_HEADER ": 1";
+    return NULL;
+}
+
 static enum MHD_Result s_handler(void *cls, struct MHD_Connection *c, const char *url,
                                  const char *method, const char *version, const char *upload,
                                  size_t *upload_size, void **con_cls)
@@ -344,20 +406,23 @@ static enum MHD_Result s_handler(void *cls, struct MHD_Connection *c, const char
     http_t *h = cls;
     (void)version;
     (void)upload;
-    /* The first call only announces the request; a body (which nothing here takes) is read
-     * and dropped in the calls after it. */
+    int post = !strcmp(method, MHD_HTTP_METHOD_POST);
+    /* The first call announces the request with its headers only: every refusal is queued
+     * here, so that MHD sends it and closes the connection without reading a body. */
     if (!*con_cls) {
         *con_cls = &s_seen;
+        const char *why;
+        if (!s_host_ok(h, c))
+            return s_error(c, MHD_HTTP_MISDIRECTED_REQUEST, "this Host is not the master's address");
+        if (!s_authorized(h, c)) return s_error(c, MHD_HTTP_UNAUTHORIZED, "a valid bearer token is needed");
+        if (s_has_body(c)) return s_error(c, MHD_HTTP_CONTENT_TOO_LARGE, "no request takes a body");
+        if (!post && strcmp(method, MHD_HTTP_METHOD_GET) && strcmp(method, MHD_HTTP_METHOD_HEAD))
+            return s_error(c, MHD_HTTP_METHOD_NOT_ALLOWED, "method not allowed");
+        if (post && (why = s_post_refused(c))) return s_error(c, MHD_HTTP_FORBIDDEN, why);
         return MHD_YES;
     }
-    if (*upload_size) {
-        *upload_size = 0;
-        return MHD_YES;
-    }
-    if (!s_authorized(h, c)) return s_error(c, MHD_HTTP_UNAUTHORIZED, "a valid bearer token is needed");
-    int post = !strcmp(method, MHD_HTTP_METHOD_POST);
-    if (!post && strcmp(method, MHD_HTTP_METHOD_GET) && strcmp(method, MHD_HTTP_METHOD_HEAD))
-        return s_error(c, MHD_HTTP_METHOD_NOT_ALLOWED, "method not allowed");
+    /* Announced without a body, so none comes. */
+    if (*upload_size) return MHD_NO;
     if (!strncmp(url, "/api/", 5)) return s_api(h, c, url, post);
     for (size_t i = 0; i < sizeof s_assets / sizeof s_assets[0]; i++) {
         if (strcmp(url, s_assets[i].path)) continue;
@@ -471,11 +536,12 @@ http_t *http_start(const char *bind, const char *token_file, int *bad_usage, cha
     /* Its threads inherit this mask: SIGINT and SIGTERM stay with the main thread. */
     sigset_t old;
     thread_block_signals(&old);
-    unsigned flags = MHD_USE_THREAD_PER_CONNECTION | MHD_USE_INTERNAL_POLLING_THREAD |
-                     (ai->ai_family == AF_INET6 ? MHD_USE_IPv6 : 0);
+    unsigned flags = MHD_USE_EPOLL_INTERNAL_THREAD | (ai->ai_family == AF_INET6 ? MHD_USE_IPv6 : 0);
     h->daemon = MHD_start_daemon(flags, 0, NULL, NULL, s_handler, h,
                                  MHD_OPTION_SOCK_ADDR, ai->ai_addr,
+                                 MHD_OPTION_THREAD_POOL_SIZE, (unsigned)S_THREADS,
                                  MHD_OPTION_CONNECTION_LIMIT, (unsigned)S_MAX_CONNECTIONS,
+                                 MHD_OPTION_PER_IP_CONNECTION_LIMIT, (unsigned)S_MAX_PER_IP,
                                  MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)S_CONNECTION_TIMEOUT,
                                  MHD_OPTION_UNESCAPE_CALLBACK, s_unescape, NULL,
                                  MHD_OPTION_END);
@@ -493,6 +559,19 @@ http_t *http_start(const char *bind, const char *token_file, int *bad_usage, cha
     int bound = info ? (int)info->port : atoi(port);
     snprintf(h->address, sizeof h->address, "%s%s%s:%d", ai->ai_family == AF_INET6 ? "[" : "", host,
              ai->ai_family == AF_INET6 ? "]" : "", bound);
+    /* Rule 1's names; a browser leaves out the port only when it is 80. */
+    const char *names[4] = {NULL, "localhost", "127.0.0.1", "[::1]"};
+    pthread_mutex_lock(&h->mu);
+    for (int i = 0; i < 4; i++) {
+        char *name = h->hosts[h->nhosts++];
+        if (names[i]) snprintf(name, sizeof h->hosts[0], "%s:%d", names[i], bound);
+        else memcpy(name, h->address, sizeof h->address);
+        if (bound == 80) {
+            memcpy(h->hosts[h->nhosts], name, sizeof h->hosts[0]);
+            h->hosts[h->nhosts++][strlen(name) - 3] = 0;
+        }
+    }
+    pthread_mutex_unlock(&h->mu);
     freeaddrinfo(ai);
     return h;
 fail:

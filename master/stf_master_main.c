@@ -64,7 +64,10 @@ static const char s_usage[] =
     "  --http ADDR:PORT    serve the dashboard (/) and the JSON API (/api/jobs, /api/jobs/ID,\n"
     "                      /api/jobs/ID/log, /api/jobs/ID/latest.png, /api/workers; POST\n"
     "                      /api/jobs/ID/cancel) on this address (off by default; PORT 0 = any\n"
-    "                      free port, logged); a non-loopback ADDR needs --http-token\n"
+    "                      free port, logged); a non-loopback ADDR needs --http-token. Without\n"
+    "                      a token only Host 127.0.0.1, localhost, [::1] or ADDR (with PORT) is\n"
+    "                      answered; a POST needs the header \"X-STF-Request: 1\"; no request\n"
+    "                      may have a body\n"
     "  --http-token FILE   every HTTP request must carry \"Authorization: Bearer TOKEN\", TOKEN\n"
     "                      the first line of FILE (16..256 printable characters, mode 0600)\n"
     "  --verbose, -v       debug messages\n"
@@ -101,9 +104,16 @@ typedef struct {
     double to_unix;            /* UNIX seconds minus clock_now(), taken at start */
     struct { char key[AUTH_KEY_LEN + 1]; int worker; double logged; } refused[16];
     struct { int event; unsigned value; double logged; } failed[8];  /* handshakes, by kind */
+    uint64_t *unsaved;         /* jobs changed but not yet recorded (see s_take_changes) */
+    size_t nunsaved, capunsaved;
+    int persist_failing;       /* the last persist failed */
+    double persist_logged;     /* when a failing persist was last logged (clock_now) */
     proto_buf_t out;
     char err[1024];
 } s_master;
+
+/* A state file that keeps failing is logged once in this many seconds. */
+#define S_PERSIST_LOG_S 10.0
 
 /* Refusals and failed handshakes are logged once a minute per key: a refused worker that keeps
  * trying must not flood the log. */
@@ -149,40 +159,79 @@ static void s_send_empty(s_master *m, const transport_peer_t *peer, int type)
     if (proto_encode_empty(&m->out, type) == 0) s_send_buf(m, peer);
 }
 
-/* Records the jobs the scheduler changed (state, message, frames), with an event for each new
- * state. Inside the caller's transaction. */
-static void s_record_changes(s_master *m)
+/* Takes the ids of the jobs the scheduler changed into m->unsaved, where they stay until a
+ * transaction that records them commits. */
+static void s_take_changes(s_master *m)
 {
-    char err[512];
     uint64_t id;
-    double now = store_wall_now();
     while (sched_next_change(m->sched, &id)) {
-        sched_job_t *j = sched_job_get(m->sched, id);
-        if (!j) {
-            if (store_job_forget(m->store, id, err, sizeof err)) log_error("%s", err);
-            continue;
+        size_t i = 0;
+        while (i < m->nunsaved && m->unsaved[i] != id) i++;
+        if (i < m->nunsaved) continue;
+        if (m->nunsaved == m->capunsaved) {
+            m->capunsaved = m->capunsaved ? 2 * m->capunsaved : 16;
+            m->unsaved = xrealloc(m->unsaved, m->capunsaved * sizeof *m->unsaved);
         }
-        int rc = store_job_update(m->store, id, (int)j->state, j->message, now, err, sizeof err);
-        if (rc < 0) log_error("%s", err);
-        static const char *const kinds[PROTO_JOB_END] = {"queued", "started", "done", "failed",
-                                                         "cancelled"};
-        if (rc > 0 && store_event_add(m->store, id, now, kinds[j->state], j->message, err, sizeof err))
-            log_error("%s", err);
+        m->unsaved[m->nunsaved++] = id;
     }
 }
 
-/* Makes what the scheduler changed durable, in one transaction. A failing store is logged and
- * the master goes on: the farm still works, only a restart would lose the latest changes. */
-static void s_persist(s_master *m)
+/* Records the unsaved jobs (state and message, or that a job was forgotten), with an event for
+ * each new state. Inside the caller's transaction, which must roll back when this fails: after
+ * SQLITE_FULL or an I/O error SQLite may already have ended the transaction, and whatever ran
+ * after that would commit statement by statement. Returns 0, or -1 at the first failure. */
+static int s_record_changes(s_master *m, char *err, size_t errlen)
+{
+    double now = store_wall_now();
+    s_take_changes(m);
+    for (size_t i = 0; i < m->nunsaved; i++) {
+        uint64_t id = m->unsaved[i];
+        sched_job_t *j = sched_job_get(m->sched, id);
+        if (!j) {
+            if (store_job_forget(m->store, id, err, errlen)) return -1;
+            continue;
+        }
+        int rc = store_job_update(m->store, id, (int)j->state, j->message, now, err, errlen);
+        if (rc < 0) return -1;
+        static const char *const kinds[PROTO_JOB_END] = {"queued", "started", "done", "failed",
+                                                         "cancelled"};
+        if (rc > 0 && store_event_add(m->store, id, now, kinds[j->state], j->message, err, errlen))
+            return -1;
+    }
+    return 0;
+}
+
+/* Commits the transaction that recorded the unsaved jobs, or rolls it back: after a failure
+ * the jobs stay unsaved, so that the next persist records them again. A failing store is logged
+ * (once every S_PERSIST_LOG_S while it keeps failing) and the master goes on: the farm still
+ * works, only a restart would lose what is not recorded. Returns 0 or -1. */
+static int s_persist_end(s_master *m, int bad, char *err, size_t errlen)
+{
+    if (!bad && store_commit(m->store, err, errlen) == 0) {
+        m->nunsaved = 0;
+        if (m->persist_failing) log_info("the state file records again");
+        m->persist_failing = 0;
+        return 0;
+    }
+    if (bad) store_rollback(m->store);
+    double now = clock_now();
+    if (!m->persist_failing || now - m->persist_logged >= S_PERSIST_LOG_S) {
+        log_error("%s (%zu job(s) not recorded yet; retried)", err, m->nunsaved);
+        m->persist_logged = now;
+    }
+    m->persist_failing = 1;
+    return -1;
+}
+
+/* Makes what the scheduler changed durable, in one transaction, together with whatever an
+ * earlier failed one left unsaved. Returns 0 (also when there was nothing to record) or -1. */
+static int s_persist(s_master *m)
 {
     char err[512];
-    if (!sched_has_changes(m->sched)) return;
-    if (store_begin(m->store, err, sizeof err)) {
-        log_error("%s", err);
-        return;
-    }
-    s_record_changes(m);
-    if (store_commit(m->store, err, sizeof err)) log_error("%s", err);
+    if (!sched_has_changes(m->sched) && !m->nunsaved) return 0;
+    s_take_changes(m);
+    if (store_begin(m->store, err, sizeof err)) return s_persist_end(m, 1, err, sizeof err);
+    return s_persist_end(m, s_record_changes(m, err, sizeof err), err, sizeof err);
 }
 
 /* Adds a job about to be submitted to the store, with its "submitted" event. Returns 0 or -1
@@ -303,7 +352,12 @@ static void s_on_cancel(s_master *m, const transport_peer_t *peer, const void *d
                       : st == PROTO_ST_NOTFOUND ? "unknown job"
                                                 : "job already finished";
     if (st == PROTO_ST_OK) log_info("job %llu cancelled", (unsigned long long)req.job);
-    s_persist(m);
+    /* On disk before the reply; a cancel that is not says so (the job is cancelled here all
+     * the same, and recorded by a later persist). */
+    if (s_persist(m) && st == PROTO_ST_OK) {
+        st = PROTO_ST_INTERNAL;
+        msg = "cancelled, but the state file cannot record it yet (see the master's log)";
+    }
     s_reply(m, peer, PROTO_CANCEL_REPLY, st, req.job, msg);
 }
 
@@ -432,8 +486,9 @@ static void s_answer(void *ctx, http_query_t *q)
         if (n >= 0) store_events_free(sev, (size_t)n);
     } else {
         int st = sched_cancel(m->sched, q->job);
-        s_persist(m);
-        if (st == PROTO_ST_OK) {
+        if (s_persist(m) && st == PROTO_ST_OK) {
+            q->status = 500;
+        } else if (st == PROTO_ST_OK) {
             log_info("job %llu cancelled (dashboard)", (unsigned long long)q->job);
             fprintf(f, "{\"job\":%llu,\"state\":\"cancelled\"}", (unsigned long long)q->job);
         } else {
@@ -493,15 +548,15 @@ static void s_record_frame(s_master *m, uint64_t job, int frame, int skipped, co
     char err[512];
     double wall = store_wall_now();
     if (store_begin(m->store, err, sizeof err)) {
-        log_error("%s", err);
+        s_persist_end(m, 1, err, sizeof err);
         return;
     }
-    if (text && (store_frame_written(m->store, job, frame, skipped, wall, err, sizeof err) ||
-                 store_event_add(m->store, job, wall, skipped ? "skipped" : "frame", text, err,
-                                 sizeof err)))
-        log_error("%s", err);
-    s_record_changes(m);
-    if (store_commit(m->store, err, sizeof err)) log_error("%s", err);
+    /* A frame whose row is lost with a failed transaction still has its pending row (written
+     * before its file): the next start finds it written. */
+    int bad = text && (store_frame_written(m->store, job, frame, skipped, wall, err, sizeof err) ||
+                       store_event_add(m->store, job, wall, skipped ? "skipped" : "frame", text,
+                                       err, sizeof err));
+    s_persist_end(m, bad || s_record_changes(m, err, sizeof err), err, sizeof err);
 }
 
 /* Stitching is done; writes the frame and tells the scheduler how it went. */
@@ -741,8 +796,12 @@ static void s_on_message(s_master *m, const transport_peer_t *peer, const void *
     }
     if (type == PROTO_READY) {
         proto_ready_t r;
-        if (proto_decode_ready(data, len, &r, err, sizeof err) == 0) sched_worker_ready(m->sched, w, r.credit);
-        else s_drop_broken(m, w, peer, "READY", err);
+        if (proto_decode_ready(data, len, &r, err, sizeof err) == 0) {
+            log_debug("worker %s ready (credit %u)", w->name, (unsigned)r.credit);
+            sched_worker_ready(m->sched, w, r.credit);
+        } else {
+            s_drop_broken(m, w, peer, "READY", err);
+        }
     } else if (type == PROTO_BYE) {
         char name[256];
         snprintf(name, sizeof name, "%s", w->name);
@@ -915,6 +974,9 @@ static int s_run(s_master *m, long max_batch)
             s_feed_frames(m, clock_now());
             s_assign(m, clock_now());
             s_persist(m);
+            /* A batch of results that each finish a small frame can last seconds of frame
+             * writes: the dashboard's queries are answered between messages, not after it. */
+            if (m->http) http_serve(m->http, s_answer, m);
         }
     }
     return STF_EXIT_OK;
@@ -1179,6 +1241,7 @@ out:
     producer_free(m.prod);
     sched_free(m.sched);
     proto_buf_free(&m.out);
+    free(m.unsaved);
     transport_monitor_close(m.sock, &m.mon);
     transport_close(&m.sock);
     auth_zap_stop(m.zap);

@@ -1,5 +1,5 @@
 /* store.c: the master's job state in SQLite: a small schema with numbered migrations (the
- * version is PRAGMA user_version), WAL with synchronous=NORMAL, and a flock on the file so that
+ * version is PRAGMA user_version), WAL with synchronous=FULL, and a flock on the file so that
  * two masters never share one. */
 #include "master/store.h"
 
@@ -246,9 +246,11 @@ store_t *store_open(const char *path, char *err, size_t errlen)
         sqlite3_finalize(q);
         if (!wal) goto fail;
     }
-    /* NORMAL in WAL mode survives any crash of the process; only a power loss may lose the
-     * last transactions, never the file. */
-    if (s_exec(st, "PRAGMA synchronous = NORMAL", "synchronous", err, errlen) ||
+    /* FULL: every commit syncs the WAL before it returns, so what a reply reports (a submit's
+     * id, a cancel) survives an OS crash or a power cut too, and an id is never handed out
+     * twice. NORMAL would lose the last transactions there. The cost is one fdatasync per
+     * transaction: a few per frame written, which already syncs its image twice. */
+    if (s_exec(st, "PRAGMA synchronous = FULL", "synchronous", err, errlen) ||
         s_exec(st, "PRAGMA foreign_keys = ON", "foreign_keys", err, errlen) ||
         s_migrate(st, err, errlen))
         goto fail;

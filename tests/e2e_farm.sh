@@ -100,8 +100,9 @@ stf cancel 999 >/dev/null 2>&1
 check "d: cancel of an unknown job exits 6" 6 $?
 stf cancel 1 >/dev/null 2>&1
 check "d: cancel of a done job exits 1" 1 $?
-# A big job that cannot finish before it is cancelled; one waiter via submit --wait, one via wait.
-timeout 30 "$BIN/stf" submit --master "$ep" --frames 1-40 --out "$tmp/c_%04d.exr" "${SLOW[@]}" \
+# A job too big to finish before it is cancelled, however fast frames render; one waiter via
+# submit --wait, one via wait.
+timeout 30 "$BIN/stf" submit --master "$ep" --frames 1-100000 --out "$tmp/c_%06d.exr" "${SLOW[@]}" \
   --wait >"$tmp/sw.out" 2>&1 &
 sw_pid=$!
 pids+=("$sw_pid")
@@ -110,7 +111,7 @@ check "d: the big job got id 2" 0 $?
 timeout 30 "$BIN/stf" wait 2 --master "$ep" >"$tmp/w.out" 2>&1 &
 w_pid=$!
 pids+=("$w_pid")
-sleep 0.3
+wait_for 10 grep -q 'job 2 frame 1:' "$tmp/ma.log"
 check "d: cancel of a running job prints state=cancelled" "state=cancelled" "$(stf cancel 2)"
 wait $w_pid
 check "d: stf wait on a cancelled job exits 4" 4 $?
@@ -204,7 +205,8 @@ start_worker k1 --threads 1 --credit 2
 k1_pid=$worker_pid
 wait_for 10 worker_known k4 && wait_for 10 worker_known k1
 check "t: a 4-thread and a 1-thread worker joined" 0 $?
-sleep 0.3   # their READYs follow the HELLOs at once
+wait_for 10 grep -q 'worker k4 ready' "$tmp/mk.log" && wait_for 10 grep -q 'worker k1 ready' "$tmp/mk.log"
+check "t: and both are ready" 0 $?
 kill -STOP "$k4_pid" "$k1_pid"
 stf submit --frames 1 --out "$tmp/k_%04d.exr" "${SLOW[@]}" >/dev/null   # 30 tiles of 16 pixels
 inflight_is() { [ "$(worker_field "$1" tiles_inflight)" = "$2" ]; }
@@ -218,21 +220,29 @@ wait_for 5 exited "$master_pid"
 
 # --- b, e. SIGKILL one of two workers mid-frame: the job completes with identical pixels --------
 section "b, e"
-start_master mb --tile 16
+# Whether b2 holds tiles when it is killed must not depend on how fast frames render: both
+# workers are stopped (once the master has their READY) before the job is submitted, so the
+# tiles the master hands b2 stay in flight until b2 is killed, whatever the job's size. A 1 s
+# heartbeat (3 s liveness) keeps the master from giving up on them while they are stopped.
+HB_B=1000
+start_master mb --tile 16 --heartbeat-ms $HB_B
 start_worker b1
+b1_pid=$worker_pid
 start_worker b2
 b2_pid=$worker_pid
-wait_for 10 worker_known b1 && wait_for 10 worker_known b2
-check "b: both workers joined" 0 $?
+wait_for 10 grep -q 'worker b1 ready' "$tmp/mb.log" && wait_for 10 grep -q 'worker b2 ready' "$tmp/mb.log"
+check "b: both workers joined and are ready" 0 $?
+kill -STOP "$b1_pid" "$b2_pid"
 job=$(stf submit --frames 1-3 --out "$tmp/b_%04d.exr" "${SLOW[@]}" | sed 's/^job=//')
 check "b: slow job submitted" 1 "$job"
-# Frame 2's tiles go out while frame 1 is still being finished, so the moment frame 1 is written
-# both workers hold frame-2 tiles. The master's log is polled (cheap) rather than `stf workers`.
-wait_for 30 grep -q 'job 1 frame 1:' "$tmp/mb.log"
-check "b: frame 1 was written with both workers" 0 $?
+b2_holds() { gt0 "$(worker_field b2 tiles_inflight)"; }
+wait_for 10 b2_holds
+b2_held=$(worker_field b2 tiles_inflight)
+check "b: b2 holds tiles of the job (it cannot return them while stopped)" 1 "$(gt0 "$b2_held" && echo 1)"
 t_kill=$(now)
 kill -9 "$b2_pid"
 { wait "$b2_pid"; } 2>/dev/null  # reaped quietly
+kill -CONT "$b1_pid"
 # e. The master logs the requeue when it declares the worker dead (or a send to it fails).
 if wait_for 10 grep -Eq 'b2.*presumed' "$tmp/mb.log"; then
   t_requeue=$(now)
@@ -242,10 +252,9 @@ if wait_for 10 grep -Eq 'b2.*presumed' "$tmp/mb.log"; then
   silent=$(grep -Eo 'b2 silent for [0-9.]+ s' "$tmp/mb.log" | head -1)
   requeued=$(grep -A1 'b2.*presumed' "$tmp/mb.log" | grep -Eo '[0-9]+ tile\(s\) requeued' | head -1)
   echo "figure: SIGKILL -> tiles requeued (master log line seen): $(python3 -c "print('%.3f' % ($t_requeue - $t_kill))") s" \
-       "(heartbeat $HB ms; master: ${requeued:-no count}, ${silent:-found by a failed send})"
+       "(heartbeat $HB_B ms; master: ${requeued:-no count}, ${silent:-found by a failed send})"
   echo "figure: SIGKILL -> worker listed as lost by stf workers: $(python3 -c "print('%.3f' % ($t_gone - $t_kill))") s"
-  gt0 "$(echo "$requeued" | grep -Eo '^[0-9]+')"
-  check "b: b2 held tiles in flight when it was killed (the master requeued them)" 0 $?
+  check "b: the master requeued the $b2_held tiles b2 held when it was killed" "$b2_held tile(s) requeued" "$requeued"
 else
   check "e: the master logged the requeue of b2's tiles" 0 1
 fi
@@ -275,14 +284,23 @@ check "b: the surviving worker rendered the rest" 0 $?
 
 # --- c. a worker started after the job began takes work ----------------------------------------
 section "c"
-start_master mc --tile 16
+# c1 is stopped (once ready) before the job, so that the job is under way, its first tiles held
+# by c1, when c2 joins, and c2 gets tiles of its own however fast frames render; the 1 s
+# heartbeat keeps c1 from being given up on meanwhile.
+start_master mc --tile 16 --heartbeat-ms 1000
 start_worker c1
+c1_pid=$worker_pid
+wait_for 10 grep -q 'worker c1 ready' "$tmp/mc.log"
+kill -STOP "$c1_pid"
 job=$(stf submit --frames 1-4 --out "$tmp/cl_%04d.exr" "${SLOW[@]}" | sed 's/^job=//')
-wait_for 30 grep -q 'job 1 frame 1:' "$tmp/mc.log"
-check "c: the job is under way with one worker (frame 1 written)" 0 $?
+c1_holds() { gt0 "$(worker_field c1 tiles_inflight)"; }
+wait_for 10 c1_holds
+check "c: the job is under way with one worker (c1 holds its tiles)" 0 $?
 start_worker c2
-wait_for 10 worker_known c2
-check "c: the late worker joined" 0 $?
+c2_holds() { gt0 "$(worker_field c2 tiles_inflight)"; }
+wait_for 10 c2_holds
+check "c: the late worker joined and was given tiles" 0 $?
+kill -CONT "$c1_pid"
 stf wait "$job" --timeout 40 >/dev/null
 check "c: the job completes" 0 $?
 gt0 "$(worker_field c2 tiles_done)"

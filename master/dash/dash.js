@@ -80,6 +80,13 @@ function drawFrames(jobs) {
   if (recent.length && none) none.remove();
 }
 
+// Every POST the page makes goes through here (job buttons included): the master refuses a POST
+// without this header, which a page of another site cannot add without a CORS preflight, and
+// the master grants none (see master/http.c, rule 4).
+function apiPost(path) {
+  return fetch(path, {method: "POST", headers: {"X-STF-Request": "1"}});
+}
+
 async function poll() {
   const status = document.getElementById("status");
   try {
