@@ -19,7 +19,7 @@ endif
 BIN     := bin
 
 WARN    := -Wall -Wextra -Wshadow -Wmissing-prototypes -Wstrict-prototypes -Wvla
-CFLAGS  := -std=c17 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(OPT) -g $(WARN) -iquote . -MMD -MP
+CFLAGS  := -std=c17 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(OPT) -ffp-contract=off -g $(WARN) -iquote . -MMD -MP
 CXXFLAGS:= -std=c++17 $(OPT) -g -Wall -Wextra -iquote . -MMD -MP
 LDLIBS  := -lzmq -linih -lsqlite3 -lmicrohttpd -lm -lpthread -ldl
 OIIO_LIBS := -lOpenImageIO -lOpenImageIO_Util
@@ -77,6 +77,8 @@ TEST_PKGS := libcmocka-dev python3 bsdextrautils sqlite3 gnuplot-nox libnanoflan
 
 .PHONY: all deps test-deps test demo bench study clean check-layers tests-build fuzz soak \
         man install uninstall
+# The layers\' archive rules come first, so plain `make` would build only libcommon.a.
+.DEFAULT_GOAL := all
 # Objects are kept even when only a chain of rules made them (fuzz and replay objects)
 .SECONDARY:
 all: $(PROGS) $(IMAGE_MOD) man

@@ -11,6 +11,7 @@ struct anim {
     scene_t s;
     dyn_t *d;
     int next;           /* next frame whose time has not been recorded yet */
+    par_t *par;         /* borrowed */
     int (*stop)(void *);
     void *stop_ctx;
 };
@@ -42,6 +43,12 @@ void anim_free(anim_t *a)
     if (!a) return;
     dyn_free(a->d);
     free(a);
+}
+
+void anim_set_par(anim_t *a, par_t *par)
+{
+    a->par = par;
+    if (a->d) dyn_set_par(a->d, par);
 }
 
 void anim_set_stop(anim_t *a, int (*stop)(void *ctx), void *ctx)
@@ -79,6 +86,7 @@ int anim_frame(anim_t *a, int frame, pset_t *ps, char *err, size_t errlen)
     if (!a->d) {
         a->d = dyn_new(&a->s, err, errlen);
         if (!a->d) return -1;
+        dyn_set_par(a->d, a->par);
         a->next = s_first_frame(&a->s);
     }
     while (a->next <= frame) {

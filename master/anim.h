@@ -22,6 +22,10 @@ void anim_free(anim_t *a);
  * simulation away. stop may be NULL (never stop); it is called from anim_frame's thread. */
 void anim_set_stop(anim_t *a, int (*stop)(void *ctx), void *ctx);
 
+/* Runs the dynamics on par's threads (borrowed, may be NULL: the caller's thread); the sets are
+ * the same bits either way. */
+void anim_set_par(anim_t *a, par_t *par);
+
 /* Fills ps with frame's 4D particle set. With gas.source = dynamics the dynamics always record
  * a history sample at every frame time from t = 0, so the set does not depend on which frames
  * were asked before; asking for an earlier frame than the last one restarts the simulation.

@@ -3,12 +3,14 @@
  * curl-noise turbulence, and the ring of past positions that becomes the 4D particle map. */
 #include "master/dyn.h"
 #include "common/args.h"
+#include "common/par.h"
 #include "common/rng.h"
 #include "common/xalloc.h"
 #include <assert.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 /* The paper gives no dynamics equations, so everything below is our model (a departure by
  * omission, chosen to be cheap, deterministic and unconditionally stable):
@@ -34,13 +36,14 @@
 /* psi_m(x, t) = (amp / |k_m|) b_m sin(theta_m), theta_m = k_m . x + omega_m t + phase_m, with
  * b_m a unit vector perpendicular to k_m. Its curl is amp cos(theta_m) (khat_m x b_m) = c_m
  * cos(theta_m), whose divergence -sin(theta_m) k_m . c_m is zero exactly because c_m is
- * perpendicular to k_m. */
+ * perpendicular to k_m. Stored as structure of arrays for the vector loop. */
 typedef struct {
-    vec3_t k;         /* wave vector, |k| = 2 pi f / scale with f in [0.5, 2) */
-    vec3_t c;         /* amp * (khat x b) */
-    double omega;   /* 2 pi * speed * g, g in [0.5, 1.5) */
-    double phase;
-} s_mode_t;
+    int n;                  /* S_MODES, or 0 when there is no turbulence */
+    double kx[S_MODES], ky[S_MODES], kz[S_MODES];   /* |k| = 2 pi f / scale, f in [0.5, 2) */
+    double cx[S_MODES], cy[S_MODES], cz[S_MODES];   /* amp * (khat x b) */
+    double omega[S_MODES];  /* 2 pi * speed * g, g in [0.5, 1.5) */
+    double phase[S_MODES];
+} s_modes_t;
 
 /* The positions of one history sample, stored as floats because that is what is exported. */
 typedef struct {
@@ -52,13 +55,15 @@ typedef struct {
 
 struct dyn {
     scene_t s;          /* copy: the caller's scene may change or go away */
+    par_t *par;         /* borrowed; NULL runs on the caller's thread */
     double t;
     uint64_t next_id;   /* first particle not yet emitted */
-    size_t n, cap;      /* living particles, ordered by id */
+    size_t n, cap;      /* living particles, ordered by id (structure of arrays) */
     uint32_t *id;
+    unsigned char *gone;    /* died during the current dyn_advance_to */
     double *birth;
-    vec3_t *x, *v;
-    s_mode_t modes[S_MODES];
+    double *px, *py, *pz, *vx, *vy, *vz;
+    s_modes_t modes;
     int nrec;           /* stored samples, <= s.history */
     int head;           /* ring index of the newest sample */
     s_snap_t snap[PSET_MAX_STEPS];
@@ -68,11 +73,12 @@ struct dyn {
  * shares numbers with an emission stream. */
 #define S_NOISE_KEY (1ull << 32)
 
-static void s_modes_init(s_mode_t *m, double scale, double speed, unsigned seed)
+static void s_modes_init(s_modes_t *m, double scale, double speed, unsigned seed)
 {
     rng_t r;
     rng_init(&r, seed, S_NOISE_KEY, 0, 0);
     double amp = sqrt(2.0 / S_MODES);   /* E|u|^2 = 1 over space: each cos^2 averages 1/2 */
+    m->n = S_MODES;
     for (int i = 0; i < S_MODES; i++) {
         double cz = 2.0 * rng_uniform(&r) - 1.0, ph = 2.0 * M_PI * rng_uniform(&r);
         double sz = sqrt(1.0 - cz * cz);
@@ -83,19 +89,130 @@ static void s_modes_init(s_mode_t *m, double scale, double speed, unsigned seed)
         double al = 2.0 * M_PI * rng_uniform(&r);
         vec3_t b = v3_add(v3_scale(e1, cos(al)), v3_scale(e2, sin(al)));
         double f = exp2(2.0 * rng_uniform(&r) - 1.0);
-        m[i].k = v3_scale(kh, 2.0 * M_PI * f / scale);
-        m[i].c = v3_scale(v3_cross(kh, b), amp);
-        m[i].omega = 2.0 * M_PI * speed * (0.5 + rng_uniform(&r));
-        m[i].phase = 2.0 * M_PI * rng_uniform(&r);
+        vec3_t k = v3_scale(kh, 2.0 * M_PI * f / scale), c = v3_scale(v3_cross(kh, b), amp);
+        m->kx[i] = k.x;
+        m->ky[i] = k.y;
+        m->kz[i] = k.z;
+        m->cx[i] = c.x;
+        m->cy[i] = c.y;
+        m->cz[i] = c.z;
+        m->omega[i] = 2.0 * M_PI * speed * (0.5 + rng_uniform(&r));
+        m->phase[i] = 2.0 * M_PI * rng_uniform(&r);
     }
 }
 
-static vec3_t s_modes_eval(const s_mode_t *m, vec3_t p, double t)
+/* The turbulence's cosine, S_LANES at a time (departure from libm, for speed: 8 cosines a
+ * particle a step were 34 % of a 600k-particle frame). GCC's and Clang's vector extensions
+ * give elementwise IEEE operations, so a lane's result never depends on the other lanes, on
+ * the vector width the compiler picks, or on the thread; -ffp-contract=off (Makefile) keeps
+ * every product rounded. theta = n 2 pi + r with n = round(theta / 2 pi) (the 1.5 * 2^52 trick)
+ * and 2 pi in three parts whose first takes n up to 2^20 exactly (fdlibm's split of pi/2,
+ * times 4), so |r| <= pi; then cos r = 2 cos^2(r/2) - 1 with cos(r/2), |r/2| <= pi/2, from its
+ * Taylor series up to u^20 (the next term is below 2e-17). Against libm, tests/test_dyn.c
+ * holds the error below 2e-15 (absolute; 7.2e-16 at most in its 10^6 draws). Lanes with
+ * |theta| > S_VCOS_MAX (n past 2^20, where the split stops being exact) and NaNs take libm's
+ * cos. */
+#define S_LANES 4
+typedef double s_vd __attribute__((vector_size(S_LANES * sizeof(double))));
+typedef long long s_vl __attribute__((vector_size(S_LANES * sizeof(long long))));
+#define S_VCOS_MAX 6.5e6
+#define S_2PI_1 (4 * 1.57079632673412561417e+00)
+#define S_2PI_2 (4 * 6.07710050630396597660e-11)
+#define S_2PI_3 (4 * 2.02226624879595063154e-21)
+
+/* cos of S_MODES vectors at once: the Horner steps of independent vectors interleave, where
+ * one vector's would wait on each other's latency. */
+static inline __attribute__((always_inline)) void s_vcos(s_vd y[S_MODES], const s_vd th[S_MODES])
 {
-    vec3_t u = v3(0, 0, 0);
-    for (int i = 0; i < S_MODES; i++)
-        u = v3_madd(u, m[i].c, cos(v3_dot(m[i].k, p) + m[i].omega * t + m[i].phase));
-    return u;
+    const double inv2pi = 0.15915494309189533577, round = 0x1.8p52;
+    s_vd z[S_MODES], c[S_MODES];
+    s_vl bad = {0};
+#pragma GCC unroll 8
+    for (int m = 0; m < S_MODES; m++) {
+        s_vd n = (th[m] * inv2pi + round) - round;
+        s_vd r = ((th[m] - n * S_2PI_1) - n * S_2PI_2) - n * S_2PI_3;
+        s_vd u = r * 0.5;
+        z[m] = u * u;
+        bad |= (th[m] > S_VCOS_MAX) | (th[m] < -S_VCOS_MAX) | (th[m] != th[m]);
+    }
+    /* (-1)^k / (2k)!, k = 10 .. 0, by Horner in z */
+    static const double co[11] = {
+        1.0 / 2432902008176640000.0, -1.0 / 6402373705728000.0, 1.0 / 20922789888000.0,
+        -1.0 / 87178291200.0, 1.0 / 479001600.0, -1.0 / 3628800.0, 1.0 / 40320.0,
+        -1.0 / 720.0, 1.0 / 24.0, -0.5, 1.0
+    };
+#pragma GCC unroll 8
+    for (int m = 0; m < S_MODES; m++) c[m] = z[m] * co[0] + co[1];
+#pragma GCC unroll 9
+    for (int k = 2; k < 11; k++) {
+#pragma GCC unroll 8
+        for (int m = 0; m < S_MODES; m++) c[m] = c[m] * z[m] + co[k];
+    }
+#pragma GCC unroll 8
+    for (int m = 0; m < S_MODES; m++) y[m] = 2.0 * c[m] * c[m] - 1.0;
+    int any = 0;
+    for (int l = 0; l < S_LANES; l++) any |= bad[l] != 0;
+    if (any)
+        for (int m = 0; m < S_MODES; m++)
+            for (int l = 0; l < S_LANES; l++)
+                if (!(fabs(th[m][l]) <= S_VCOS_MAX)) y[m][l] = cos(th[m][l]);
+}
+
+double dyn_cos(double theta)
+{
+    s_vd th[S_MODES], c[S_MODES];
+    for (int m = 0; m < S_MODES; m++) th[m] = (s_vd){theta, theta, theta, theta};
+    s_vcos(c, th);
+    return c[0][0];
+}
+
+/* A block of S_LANES particles: x, y, z, vx, vy, vz, each S_LANES contiguous doubles (in the
+ * particle arrays themselves, or in a gathered copy), and for each lane the time the wind is
+ * taken at, the step h and the drag step's coefficients (s_drag_coef). */
+typedef struct {
+    double *p[6];
+    const double *t, *h, *E, *phi1, *phi2;
+} s_block_t;
+
+/* u = wind + turbulence * sum_m c_m cos(k_m . x + omega_m t + phase_m), then dyn_drag_step's
+ * update, for every lane of b: the operations, in order, of dyn_curl_noise and dyn_drag_step. */
+static inline __attribute__((always_inline)) void s_block_step(const dyn_t *d, const s_block_t *b)
+{
+    s_vd P[6], T, ux = {0}, uy = {0}, uz = {0};
+    for (int a = 0; a < 6; a++) memcpy(&P[a], b->p[a], sizeof P[a]);
+    memcpy(&T, b->t, sizeof T);
+    const s_modes_t *m = &d->modes;
+    if (m->n) {
+        s_vd th[S_MODES], c[S_MODES];
+        for (int i = 0; i < S_MODES; i++)
+            th[i] = ((P[0] * m->kx[i] + P[1] * m->ky[i]) + P[2] * m->kz[i]) +
+                    (T * m->omega[i] + m->phase[i]);
+        s_vcos(c, th);
+        for (int i = 0; i < S_MODES; i++) {
+            ux = ux + c[i] * m->cx[i];
+            uy = uy + c[i] * m->cy[i];
+            uz = uz + c[i] * m->cz[i];
+        }
+        const double tu = d->s.turbulence;
+        ux = d->s.wind.x + ux * tu;
+        uy = d->s.wind.y + uy * tu;
+        uz = d->s.wind.z + uz * tu;
+    } else {
+        ux = ux + d->s.wind.x;
+        uy = uy + d->s.wind.y;
+        uz = uz + d->s.wind.z;
+    }
+    s_vd H, E, P1, P2, zero = {0}, U[3] = {ux, uy, uz}, A[3] = {zero, zero + d->s.buoyancy, zero};
+    memcpy(&H, b->h, sizeof H);
+    memcpy(&E, b->E, sizeof E);
+    memcpy(&P1, b->phi1, sizeof P1);
+    memcpy(&P2, b->phi2, sizeof P2);
+    for (int a = 0; a < 3; a++) {
+        s_vd dv = P[3 + a] - U[a];
+        P[a] = P[a] + ((U[a] * H + dv * P1) + A[a] * P2);
+        P[3 + a] = U[a] + (dv * E + A[a] * P1);
+    }
+    for (int a = 0; a < 6; a++) memcpy(b->p[a], &P[a], sizeof P[a]);
 }
 
 /* Unit-amplitude field (RMS speed 1 over space); wavelengths scale/2 .. 2*scale, each mode's
@@ -103,9 +220,15 @@ static vec3_t s_modes_eval(const s_mode_t *m, vec3_t p, double t)
 vec3_t dyn_curl_noise(vec3_t p, double t, double scale, double speed, unsigned seed)
 {
     assert(scale > 0);
-    s_mode_t m[S_MODES];
-    s_modes_init(m, scale, speed, seed);
-    return s_modes_eval(m, p, t);
+    s_modes_t m;
+    s_modes_init(&m, scale, speed, seed);
+    vec3_t u = v3(0, 0, 0);
+    for (int i = 0; i < S_MODES; i++) {
+        double c = dyn_cos(((p.x * m.kx[i] + p.y * m.ky[i]) + p.z * m.kz[i]) +
+                           (t * m.omega[i] + m.phase[i]));
+        u = v3(u.x + c * m.cx[i], u.y + c * m.cy[i], u.z + c * m.cz[i]);
+    }
+    return u;
 }
 
 /* Solution of x' = v, v' = -k (v - u) + a with u, a constant, written with
@@ -122,22 +245,31 @@ static const double s_rfact[19] = {
     1.0 / 20922789888000.0, 1.0 / 355687428096000.0, 1.0 / 6402373705728000.0
 };
 
-void dyn_drag_step(vec3_t *x, vec3_t *v, vec3_t u, vec3_t a, double k, double h)
+/* E, phi1 and phi2 above for rate k over h: the same for every particle of a step, so the
+ * vector loop computes them once a step. */
+static void s_drag_coef(double k, double h, double *E, double *phi1, double *phi2)
 {
-    assert(k >= 0 && h >= 0);
-    double z = k * h, E = exp(-z), phi1, phi2;
+    double z = k * h;
+    *E = exp(-z);
     if (z < 0.5) {
         double s1 = 0, s2 = 0;
         for (int n = 16; n >= 0; n--) {
             s1 = s1 * -z + s_rfact[n + 1];
             s2 = s2 * -z + s_rfact[n + 2];
         }
-        phi1 = h * s1;
-        phi2 = h * h * s2;
+        *phi1 = h * s1;
+        *phi2 = h * h * s2;
     } else {
-        phi1 = -expm1(-z) / k;
-        phi2 = (h - phi1) / k;
+        *phi1 = -expm1(-z) / k;
+        *phi2 = (h - *phi1) / k;
     }
+}
+
+void dyn_drag_step(vec3_t *x, vec3_t *v, vec3_t u, vec3_t a, double k, double h)
+{
+    assert(k >= 0 && h >= 0);
+    double E, phi1, phi2;
+    s_drag_coef(k, h, &E, &phi1, &phi2);
     vec3_t d = v3_sub(*v, u);
     *x = v3_add(*x, v3_add(v3_add(v3_scale(u, h), v3_scale(d, phi1)), v3_scale(a, phi2)));
     *v = v3_add(u, v3_add(v3_scale(d, E), v3_scale(a, phi1)));
@@ -181,17 +313,27 @@ dyn_t *dyn_new(const scene_t *s, char *err, size_t errlen)
     }
     dyn_t *d = xcalloc(1, sizeof *d);
     d->s = *s;
-    if (s->turbulence != 0) s_modes_init(d->modes, s->turb_scale, s->turb_speed, s->dyn_seed);
+    if (s->turbulence != 0) s_modes_init(&d->modes, s->turb_scale, s->turb_speed, s->dyn_seed);
     return d;
+}
+
+void dyn_set_par(dyn_t *d, par_t *par)
+{
+    d->par = par;
 }
 
 void dyn_free(dyn_t *d)
 {
     if (!d) return;
     free(d->id);
+    free(d->gone);
     free(d->birth);
-    free(d->x);
-    free(d->v);
+    free(d->px);
+    free(d->py);
+    free(d->pz);
+    free(d->vx);
+    free(d->vy);
+    free(d->vz);
     for (int i = 0; i < PSET_MAX_STEPS; i++) {
         free(d->snap[i].id);
         free(d->snap[i].x);
@@ -204,32 +346,25 @@ void dyn_free(dyn_t *d)
 double dyn_time(const dyn_t *d) { return d->t; }
 size_t dyn_alive(const dyn_t *d) { return d->n; }
 
-/* The flow velocity u(x, t) the drag pulls towards. */
-static vec3_t s_wind(const dyn_t *d, vec3_t p, double t)
-{
-    if (d->s.turbulence == 0) return d->s.wind;
-    return v3_madd(d->s.wind, s_modes_eval(d->modes, p, t), d->s.turbulence);
-}
-
-static void s_step_particle(const dyn_t *d, size_t i, double t0, double h)
-{
-    vec3_t a = v3(0, d->s.buoyancy, 0);
-    dyn_drag_step(&d->x[i], &d->v[i], s_wind(d, d->x[i], t0), a, d->s.drag, h);
-}
-
 static void s_grow(dyn_t *d)
 {
     size_t cap = d->cap ? 2 * d->cap : 256;
     d->id = xrealloc(d->id, cap * sizeof *d->id);
+    d->gone = xrealloc(d->gone, cap * sizeof *d->gone);
     d->birth = xrealloc(d->birth, cap * sizeof *d->birth);
-    d->x = xrealloc(d->x, cap * sizeof *d->x);
-    d->v = xrealloc(d->v, cap * sizeof *d->v);
+    d->px = xrealloc(d->px, cap * sizeof *d->px);
+    d->py = xrealloc(d->py, cap * sizeof *d->py);
+    d->pz = xrealloc(d->pz, cap * sizeof *d->pz);
+    d->vx = xrealloc(d->vx, cap * sizeof *d->vx);
+    d->vy = xrealloc(d->vy, cap * sizeof *d->vy);
+    d->vz = xrealloc(d->vz, cap * sizeof *d->vz);
     d->cap = cap;
 }
 
-/* Emits every particle born at or before t1 and integrates it from its birth to t1. Its draws
- * come from the stream (dyn_seed, id, 0, 0): a point in the horizontal emitter disc, then a
- * point of the unit ball by rejection. Ids stop at UINT32_MAX (emission then ends). */
+/* Appends every particle born at or before t1 in its birth state; dyn_advance_to's steps then
+ * integrate it from its birth. Its draws come from the stream (dyn_seed, id, 0, 0): a point in
+ * the horizontal emitter disc, then a point of the unit ball by rejection. Ids stop at
+ * UINT32_MAX (emission then ends). */
 static void s_emit(dyn_t *d, double t1)
 {
     const scene_t *s = &d->s;
@@ -247,28 +382,193 @@ static void s_emit(dyn_t *d, double t1)
             b = v3(2.0 * rng_uniform(&r) - 1.0, 2.0 * rng_uniform(&r) - 1.0,
                    2.0 * rng_uniform(&r) - 1.0);
         } while (v3_dot(b, b) > 1.0);
+        vec3_t x = v3_add(s->emit_pos, v3(rad * cos(th), 0, rad * sin(th)));
+        vec3_t v = v3_madd(s->emit_vel, b, s->emit_jitter);
         d->id[i] = (uint32_t)d->next_id;
+        d->gone[i] = 0;
         d->birth[i] = tb;
-        d->x[i] = v3_add(s->emit_pos, v3(rad * cos(th), 0, rad * sin(th)));
-        d->v[i] = v3_madd(s->emit_vel, b, s->emit_jitter);
-        s_step_particle(d, i, tb, t1 - tb);
+        d->px[i] = x.x;
+        d->py[i] = x.y;
+        d->pz[i] = x.z;
+        d->vx[i] = v.x;
+        d->vy[i] = v.y;
+        d->vz[i] = v.z;
         d->next_id++;
     }
 }
 
+/* One dyn_advance_to: nsub equal sub-steps from t0 (tb_j = t0 + j h, the last exactly t_end),
+ * or none (nsub 0: only the particles born at t_end, at t = 0). Particles [0, first) lived
+ * before it; [first, n) were born in it. */
+typedef struct {
+    dyn_t *d;
+    double t0, t_end, h;
+    uint64_t nsub;
+    size_t first;
+} s_adv_t;
+
+/* Particles are independent between frames: each one's steps, birth and death depend only on
+ * its own state. So a chunk of them runs all of the sub-steps on its own, and chunks need no
+ * barrier between sub-steps; the order of the operations on a particle is the serial one's
+ * (step the living, then the newborn from their birth, then the deaths at the sub-step's end). */
+#define S_CHUNK 1024
+
+/* Lanes gathered from the particle arrays, for a block whose lanes do not all take the same
+ * step. */
+typedef struct {
+    double p[6][S_LANES];
+    double t[S_LANES], h[S_LANES], E[S_LANES], phi1[S_LANES], phi2[S_LANES];
+} s_lanes_t;
+
+static double *s_arr(dyn_t *d, int a)
+{
+    double *arr[6] = {d->px, d->py, d->pz, d->vx, d->vy, d->vz};
+    return arr[a];
+}
+
+/* Steps the lanes of mask (bit l: particle i + l) of the block at i, each with its own time
+ * and coefficients in g (the other lanes of g are copies of a stepped one, and are dropped). */
+static inline __attribute__((always_inline)) void s_step_lanes(dyn_t *d, size_t i, unsigned mask,
+                                                                s_lanes_t *g)
+{
+    int first = __builtin_ctz(mask);
+    for (int l = 0; l < S_LANES; l++) {
+        int src = mask >> l & 1 ? l : first;
+        for (int a = 0; a < 6; a++) g->p[a][l] = s_arr(d, a)[i + (size_t)src];
+        if (src != l) {
+            g->t[l] = g->t[src];
+            g->h[l] = g->h[src];
+            g->E[l] = g->E[src];
+            g->phi1[l] = g->phi1[src];
+            g->phi2[l] = g->phi2[src];
+        }
+    }
+    s_block_t b = {{g->p[0], g->p[1], g->p[2], g->p[3], g->p[4], g->p[5]},
+                   g->t, g->h, g->E, g->phi1, g->phi2};
+    s_block_step(d, &b);
+    for (int l = 0; l < S_LANES; l++)
+        if (mask >> l & 1)
+            for (int a = 0; a < 6; a++) s_arr(d, a)[i + (size_t)l] = g->p[a][l];
+}
+
 /* Alive at t means t - birth < lifetime and within world_radius of the emitter; both are
- * checked only at step ends. Stable compaction keeps the ids ascending. */
-static void s_cull(dyn_t *d, double t)
+ * checked only at sub-step ends, which are the only times anyone observes the particles. */
+static int s_dies(const dyn_t *d, size_t i, double t)
 {
     const scene_t *s = &d->s;
+    if (!(t - d->birth[i] < s->lifetime)) return 1;
+    double x = d->px[i] - s->emit_pos.x, y = d->py[i] - s->emit_pos.y, z = d->pz[i] - s->emit_pos.z;
+    return !(x * x + y * y + z * z <= s->world_radius * s->world_radius);
+}
+
+/* The vector loop is compiled twice on x86-64, for AVX2 and for the baseline, and the loader
+ * picks one (GCC's target_clones): the lanes' operations are the same IEEE ones in both, so the
+ * particles are the same bits on either. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define S_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define S_CLONES
+#endif
+
+S_CLONES static void s_adv_chunk(void *ctx, size_t c)
+{
+    const s_adv_t *a = ctx;
+    dyn_t *d = a->d;
+    size_t i0 = c * S_CHUNK, i1 = i0 + S_CHUNK < d->n ? i0 + S_CHUNK : d->n;
+    uint64_t nsub = a->nsub ? a->nsub : 1;
+    double ta = a->t0, T[S_LANES], H[S_LANES], E[S_LANES], P1[S_LANES], P2[S_LANES];
+    const unsigned all = (1u << S_LANES) - 1;
+    const double R2 = d->s.world_radius * d->s.world_radius;
+    s_lanes_t g;
+    for (uint64_t j = 1; j <= nsub; j++) {
+        double tb = j == a->nsub || !a->nsub ? a->t_end : a->t0 + (double)j * a->h, h = tb - ta;
+        s_drag_coef(d->s.drag, h, &E[0], &P1[0], &P2[0]);
+        for (int l = 0; l < S_LANES; l++) {
+            T[l] = ta;
+            H[l] = h;
+            E[l] = E[0];
+            P1[l] = P1[0];
+            P2[l] = P2[0];
+        }
+        for (size_t i = i0; i < i1; i += S_LANES) {
+            int nl = i1 - i < S_LANES ? (int)(i1 - i) : S_LANES;
+            unsigned old = 0, born = 0;
+            uint32_t gone4 = 1;       /* the four lanes' gone bytes at once */
+            _Static_assert(S_LANES == sizeof gone4, "one gone byte a lane");
+            if (nl == S_LANES && i + S_LANES <= a->first && a->nsub) memcpy(&gone4, d->gone + i, 4);
+            if (gone4 == 0) {
+                /* The common block: four particles that lived before this call, none dead. */
+                s_block_t b = {{d->px + i, d->py + i, d->pz + i, d->vx + i, d->vy + i, d->vz + i},
+                               T, H, E, P1, P2};
+                s_block_step(d, &b);
+                s_vd B, X = {0}, Y = {0}, Z = {0};
+                memcpy(&B, d->birth + i, sizeof B);
+                memcpy(&X, d->px + i, sizeof X);
+                memcpy(&Y, d->py + i, sizeof Y);
+                memcpy(&Z, d->pz + i, sizeof Z);
+                X = X - d->s.emit_pos.x;
+                Y = Y - d->s.emit_pos.y;
+                Z = Z - d->s.emit_pos.z;
+                s_vl live = (tb - B < d->s.lifetime) & (X * X + Y * Y + Z * Z <= R2);
+                for (int l = 0; l < S_LANES; l++) d->gone[i + (size_t)l] = live[l] == 0;
+                continue;
+            }
+            for (int l = 0; l < nl; l++) {
+                size_t k = i + (size_t)l;
+                if (d->gone[k]) continue;
+                int fresh = k >= a->first;
+                if (fresh && d->birth[k] <= tb && (j == 1 || d->birth[k] > ta))
+                    born |= 1u << l;
+                else if (a->nsub && (!fresh || d->birth[k] <= ta))
+                    old |= 1u << l;
+            }
+            if (old == all) {
+                s_block_t b = {{d->px + i, d->py + i, d->pz + i, d->vx + i, d->vy + i, d->vz + i},
+                               T, H, E, P1, P2};
+                s_block_step(d, &b);
+            } else if (old) {
+                for (int l = 0; l < S_LANES; l++) {
+                    g.t[l] = ta;
+                    g.h[l] = h;
+                    g.E[l] = E[0];
+                    g.phi1[l] = P1[0];
+                    g.phi2[l] = P2[0];
+                }
+                s_step_lanes(d, i, old, &g);
+            }
+            if (born) {
+                for (int l = 0; l < nl; l++) {
+                    if (!(born >> l & 1)) continue;
+                    g.t[l] = d->birth[i + (size_t)l];
+                    g.h[l] = tb - g.t[l];
+                    s_drag_coef(d->s.drag, g.h[l], &g.E[l], &g.phi1[l], &g.phi2[l]);
+                }
+                s_step_lanes(d, i, born, &g);
+            }
+            for (int l = 0; l < nl; l++)
+                if ((old | born) >> l & 1 && s_dies(d, i + (size_t)l, tb)) d->gone[i + (size_t)l] = 1;
+        }
+        ta = tb;
+    }
+}
+
+/* Stable compaction of the living: the ids stay ascending. */
+static void s_compact(dyn_t *d)
+{
     size_t j = 0;
     for (size_t i = 0; i < d->n; i++) {
-        if (!(t - d->birth[i] < s->lifetime)) continue;
-        if (!(v3_len(v3_sub(d->x[i], s->emit_pos)) <= s->world_radius)) continue;
-        d->id[j] = d->id[i];
-        d->birth[j] = d->birth[i];
-        d->x[j] = d->x[i];
-        d->v[j] = d->v[i];
+        if (d->gone[i]) continue;
+        if (j != i) {
+            d->id[j] = d->id[i];
+            d->birth[j] = d->birth[i];
+            d->px[j] = d->px[i];
+            d->py[j] = d->py[i];
+            d->pz[j] = d->pz[i];
+            d->vx[j] = d->vx[i];
+            d->vy[j] = d->vy[i];
+            d->vz[j] = d->vz[i];
+            d->gone[j] = 0;
+        }
         j++;
     }
     d->n = j;
@@ -291,35 +591,30 @@ static void s_record(dyn_t *d)
     sn->n = d->n;
     for (size_t i = 0; i < d->n; i++) {
         sn->id[i] = d->id[i];
-        sn->x[i] = (float)d->x[i].x;
-        sn->y[i] = (float)d->x[i].y;
-        sn->z[i] = (float)d->x[i].z;
+        sn->x[i] = (float)d->px[i];
+        sn->y[i] = (float)d->py[i];
+        sn->z[i] = (float)d->pz[i];
     }
 }
 
 /* n = max(1, ceil(span/dt - 1e-9)) equal sub-steps, so frames land exactly on t_end and a
- * span that is a whole number of dt (up to rounding) is not split into one extra sliver. */
+ * span that is a whole number of dt (up to rounding) is not split into one extra sliver. With
+ * span 0 (only at t = 0, where particle 0 is born: later times were emitted up to) nothing is
+ * stepped but the newborn. */
 void dyn_advance_to(dyn_t *d, double t_end)
 {
     assert(t_end >= d->t);
-    double t0 = d->t, span = t_end - t0;
+    s_adv_t a = {d, d->t, t_end, 0, 0, d->n};
+    double span = t_end - d->t;
     if (span > 0) {
         double nd = ceil(span / d->s.dt - 1e-9);
         assert(nd < 0x1p63);
-        uint64_t n = nd < 1 ? 1 : (uint64_t)nd;
-        double h = span / (double)n, ta = t0;
-        for (uint64_t j = 1; j <= n; j++) {
-            double tb = j == n ? t_end : t0 + (double)j * h;
-            for (size_t i = 0; i < d->n; i++) s_step_particle(d, i, ta, tb - ta);
-            s_emit(d, tb);
-            s_cull(d, tb);
-            ta = tb;
-        }
-    } else {
-        /* Only matters at t = 0, where particle 0 is born: later times were emitted up to. */
-        s_emit(d, t_end);
-        s_cull(d, t_end);
+        a.nsub = nd < 1 ? 1 : (uint64_t)nd;
+        a.h = span / (double)a.nsub;
     }
+    s_emit(d, t_end);
+    par_for(d->par, (d->n + S_CHUNK - 1) / S_CHUNK, s_adv_chunk, &a);
+    s_compact(d);
     d->t = t_end;
     s_record(d);
 }
@@ -352,8 +647,8 @@ size_t dyn_positions(const dyn_t *d, uint32_t *id, vec3_t *pos, vec3_t *vel, siz
     size_t n = d->n < cap ? d->n : cap;
     for (size_t i = 0; i < n; i++) {
         if (id) id[i] = d->id[i];
-        if (pos) pos[i] = d->x[i];
-        if (vel) vel[i] = d->v[i];
+        if (pos) pos[i] = v3(d->px[i], d->py[i], d->pz[i]);
+        if (vel) vel[i] = v3(d->vx[i], d->vy[i], d->vz[i]);
     }
     return n;
 }

@@ -5,6 +5,7 @@
 #define STF_DYN_H
 #include <stddef.h>
 #include <stdint.h>
+#include "common/par.h"
 #include "common/pset.h"
 #include "common/scene.h"
 #include "common/vec.h"
@@ -15,6 +16,10 @@ typedef struct dyn dyn_t;
  * naming the first parameter the model cannot run (err may be NULL when errlen is 0). */
 dyn_t *dyn_new(const scene_t *s, char *err, size_t errlen);
 void dyn_free(dyn_t *d);
+
+/* Runs the steps on par's threads (borrowed; NULL, the default, runs them on the caller's).
+ * The particles are the same bits for any number of threads. */
+void dyn_set_par(dyn_t *d, par_t *par);
 
 /* Advances the simulation to absolute time t_end (>= current) in steps of at most
  * dynamics.dt, and records a history sample of every living particle at t_end. */
@@ -37,6 +42,10 @@ size_t dyn_positions(const dyn_t *d, uint32_t *id, vec3_t *pos, vec3_t *vel, siz
  * a a constant acceleration. Stable and exact for any k*h >= 0 (k = 0 is the ballistic limit).
  * Exposed for the stiffness tests. */
 void dyn_drag_step(vec3_t *x, vec3_t *v, vec3_t u, vec3_t a, double k, double h);
+
+/* Test-only: the cosine the turbulence uses in place of libm's (vectorised; within 2e-15 of
+ * cos, measured by tests/test_dyn.c). */
+double dyn_cos(double theta);
 
 /* Test-only (the divergence test): the divergence-free turbulence velocity at p and time t
  * (the curl of a noise potential), as dyn_advance_to evaluates it. */

@@ -12,6 +12,7 @@
 #include "common/clock.h"
 #include "common/image.h"
 #include "common/log.h"
+#include "common/par.h"
 #include "common/pset.h"
 #include "common/pset_io.h"
 #include "common/tiles.h"
@@ -193,8 +194,16 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     /* OpenImageIO loads while the first frame renders. Only now: the load holds the dynamic
      * loader's lock for a quarter of a second, and starting a thread needs that lock (for its
      * TLS), so the render threads are started first. */
+    /* The dynamics run on as many threads as the render (between frames, while the render's
+     * sleep); the particle sets are the same bits for any number. */
+    par_t *par = NULL;
+    if (o->threads > 1 && !(par = par_new(o->threads, "dynamics", err, errlen))) {
+        if (images) s_farm_free(&farm);
+        return -1;
+    }
     if (images) image_preload();
     anim_t *an = anim_new(s);
+    anim_set_par(an, par);
     pset_t ps;
     pset_init(&ps);
     for (int frame = first; frame <= last && rc == 0; frame++) {
@@ -238,6 +247,7 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     }
     pset_free(&ps);
     anim_free(an);
+    par_free(par);
     if (images) s_farm_free(&farm);
     if (images) image_preload_wait();
     return rc;

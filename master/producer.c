@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "common/log.h"
+#include "common/par.h"
 #include "master/anim.h"
 #include "protocol/proto.h"
 #include "common/thread.h"
@@ -37,6 +38,7 @@ struct producer {
     s_item queue[PRODUCER_AHEAD];
     int nq;
     wake_t wake;            /* wakes the main loop's poll when a frame is ready */
+    par_t *par;             /* the dynamics' threads: every CPU the master may use */
 };
 
 /* Wakes the main loop's poll; a failed wake costs only latency: the main loop also takes ready
@@ -88,6 +90,7 @@ static void *s_run(void *arg)
             /* One anim_t per job, as bin/stf render uses one for its whole frame range. */
             anim_free(an);
             an = anim_new(&scene);
+            anim_set_par(an, p->par);
             my_gen = gen;
             stop.gen = gen;
             anim_set_stop(an, s_stop, &stop);
@@ -136,6 +139,9 @@ producer_t *producer_new(char *err, size_t errlen)
         free(p);
         return NULL;
     }
+    int cpus = par_cpus();
+    if (!(p->par = par_new(cpus < PAR_MAX_THREADS ? cpus : PAR_MAX_THREADS, "dynamics", err, errlen)))
+        goto fail;
     pthread_mutex_init(&p->mu, NULL);
     pthread_cond_init(&p->cv, NULL);
     int rc = thread_start(&p->thread, s_run, p);
@@ -147,6 +153,7 @@ producer_t *producer_new(char *err, size_t errlen)
     }
     return p;
 fail:
+    par_free(p->par);
     wake_close(&p->wake);
     free(p);
     return NULL;
@@ -164,6 +171,7 @@ void producer_free(producer_t *p)
     pthread_mutex_destroy(&p->mu);
     pthread_cond_destroy(&p->cv);
     wake_close(&p->wake);
+    par_free(p->par);
     free(p);
 }
 

@@ -1,6 +1,7 @@
 /* test_dyn.c: the dynamics against closed forms (exact drag step, ballistic emission, birth
  * counts, lifetimes), the divergence of the curl noise, determinism, history export, the
- * observed convergence order of the operator split, and extreme parameters. */
+ * observed convergence order of the operator split, extreme parameters, the vectorised
+ * turbulence against the scalar functions and libm's cos, and the same bits on any threads. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -11,6 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "master/dyn.h"
+#include "common/par.h"
 #include "common/rng.h"
 
 /* A scene filled by hand with only the fields dyn reads (scene_defaults lives elsewhere). */
@@ -610,6 +612,138 @@ static void test_extremes(void **state)
     dyn_free(d);
 }
 
+/* ---- the vector loop: against the scalar functions, libm, and any number of threads --------- */
+
+/* One particle stepped by hand with the scalar dyn_curl_noise and dyn_drag_step, sub-step by
+ * sub-step as dyn_advance_to splits a frame, gives the simulation's bits. */
+static void test_block_matches_scalar(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_single(&s);
+    s.emit_jitter = 0.4;
+    dyn_t *d = dyn_new(&s, NULL, 0);
+    assert_non_null(d);
+    dyn_advance_to(d, 0);
+    vec3_t x, v, a = v3(0, s.buoyancy, 0);
+    assert_int_equal(dyn_positions(d, NULL, &x, &v, 1), 1);
+    double t = 0;
+    for (int f = 1; f <= 30; f++) {
+        double t_end = f / s.fps, span = t_end - t, nd = ceil(span / s.dt - 1e-9), h = span / nd;
+        double ta = t;
+        for (int j = 1; j <= (int)nd; j++) {
+            double tb = j == (int)nd ? t_end : t + j * h;
+            vec3_t u = v3_madd(s.wind, dyn_curl_noise(x, ta, s.turb_scale, s.turb_speed, s.dyn_seed),
+                               s.turbulence);
+            dyn_drag_step(&x, &v, u, a, s.drag, tb - ta);
+            ta = tb;
+        }
+        t = t_end;
+        dyn_advance_to(d, t_end);
+    }
+    vec3_t xs, vs;
+    assert_int_equal(dyn_positions(d, NULL, &xs, &vs, 1), 1);
+    assert_memory_equal(&xs, &x, sizeof x);
+    assert_memory_equal(&vs, &v, sizeof v);
+    dyn_free(d);
+}
+
+/* dyn_cos against libm: within 2e-15 (7.2e-16 measured) where it computes (|theta| <= 6.5e6), libm's own bits
+ * beyond, NaN for NaN. */
+static void test_cos_accuracy(void **state)
+{
+    (void)state;
+    rng_t r;
+    rng_init(&r, 3, 0, 0, 0);
+    double worst = 0;
+    const double range[] = {4, 100, 1e4, 6.4e6};
+    for (int k = 0; k < 4; k++)
+        for (int i = 0; i < 250000; i++) {
+            double th = (2 * rng_uniform(&r) - 1) * range[k], e = fabs(dyn_cos(th) - cos(th));
+            if (e > worst) worst = e;
+        }
+    for (int i = -8; i <= 8; i++) {     /* multiples of pi / 4, where the reduction is tested */
+        double e = fabs(dyn_cos(i * M_PI / 4) - cos(i * M_PI / 4));
+        if (e > worst) worst = e;
+    }
+    printf("dyn_cos: largest error against cos %.3g\n", worst);
+    assert_true(worst < 2e-15);
+    for (double th = 7e6; th < 1e300; th *= 1000) {
+        double c = cos(th), m = cos(-th);
+        assert_memory_equal(&(double){dyn_cos(th)}, &c, sizeof c);
+        assert_memory_equal(&(double){dyn_cos(-th)}, &m, sizeof m);
+    }
+    assert_true(isnan(dyn_cos(NAN)));
+    assert_true(isnan(dyn_cos(INFINITY)));
+}
+
+/* Runs s for frames 1..nf on par (NULL: the caller's thread) and returns every living
+ * particle's id, position and velocity at the end. */
+static size_t s_run_on(const scene_t *s, par_t *par, int nf, uint32_t *id, vec3_t *x, vec3_t *v,
+                       size_t cap, pset_t *ps)
+{
+    dyn_t *d = dyn_new(s, NULL, 0);
+    assert_non_null(d);
+    dyn_set_par(d, par);
+    dyn_advance_to(d, 0);
+    for (int f = 1; f <= nf; f++) dyn_advance_to(d, f / s->fps);
+    size_t n = dyn_positions(d, id, x, v, cap);
+    assert_true(n < cap);
+    dyn_export(d, ps);
+    dyn_free(d);
+    return n;
+}
+
+/* Thousands of particles (several chunks), deaths by age and by distance, births inside the
+ * frames: 1, 2, 3 and 7 threads give the same bits, positions and velocities in double. */
+static void test_threads_bitwise(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_scene(&s);
+    s.rate = 12000;
+    s.lifetime = 0.4;
+    s.world_radius = 0.6;
+    s.emit_jitter = 2;
+    enum { CAP = 12000 };
+    uint32_t *id0 = malloc(CAP * sizeof *id0), *id = malloc(CAP * sizeof *id);
+    vec3_t *x0 = malloc(CAP * sizeof *x0), *v0 = malloc(CAP * sizeof *v0);
+    vec3_t *x = malloc(CAP * sizeof *x), *v = malloc(CAP * sizeof *v);
+    assert_true(id0 && id && x0 && v0 && x && v);
+    pset_t p0, p;
+    pset_init(&p0);
+    pset_init(&p);
+    size_t n0 = s_run_on(&s, NULL, 20, id0, x0, v0, CAP, &p0);
+    printf("%zu particles alive\n", n0);
+    assert_true(n0 > 2500);
+    /* deaths by distance too: far fewer live than rate * lifetime */
+    assert_true(n0 < 0.9 * s.rate * s.lifetime);
+    const int counts[] = {1, 2, 3, 7};
+    for (int k = 0; k < 4; k++) {
+        char err[128];
+        par_t *par = par_new(counts[k], "test", err, sizeof err);
+        assert_non_null(par);
+        assert_int_equal(par_threads(par), counts[k]);
+        size_t n = s_run_on(&s, par, 20, id, x, v, CAP, &p);
+        par_free(par);
+        assert_int_equal(n, n0);
+        assert_memory_equal(id, id0, n * sizeof *id);
+        assert_memory_equal(x, x0, n * sizeof *x);
+        assert_memory_equal(v, v0, n * sizeof *v);
+        assert_int_equal(p.n, p0.n);
+        assert_memory_equal(p.x, p0.x, p.n * sizeof *p.x);
+        assert_memory_equal(p.t, p0.t, p.n * sizeof *p.t);
+    }
+    pset_free(&p0);
+    pset_free(&p);
+    free(id0);
+    free(id);
+    free(x0);
+    free(v0);
+    free(x);
+    free(v);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -626,6 +760,9 @@ int main(void)
         cmocka_unit_test(test_bad_params),
         cmocka_unit_test(test_convergence),
         cmocka_unit_test(test_extremes),
+        cmocka_unit_test(test_block_matches_scalar),
+        cmocka_unit_test(test_cos_accuracy),
+        cmocka_unit_test(test_threads_bitwise),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

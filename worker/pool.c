@@ -10,13 +10,11 @@
  *   of sky. The threads wait at the end of a tile for the last span only: with at least
  *   S_SPANS_PER_THREAD spans each, a small fraction of the tile's time.
  * A pixel depends only on (seed, frame, pixel, sample), so the spans give render_tile's bits. */
-#define _GNU_SOURCE /* sched_getaffinity, CPU_ALLOC */
 #include "worker/pool.h"
+#include "common/par.h"
 #include "common/thread.h"
 #include "common/xalloc.h"
-#include <errno.h>
 #include <pthread.h>
-#include <sched.h>
 #include <stdatomic.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -55,23 +53,7 @@ struct pool {
 
 int pool_cpus(void)
 {
-    /* CPU_ALLOC, grown until the kernel's mask fits: a fixed cpu_set_t fails (EINVAL) on
-     * machines with more than CPU_SETSIZE CPUs. */
-    for (int ncpu = 1024; ncpu <= (1 << 20); ncpu *= 2) {
-        cpu_set_t *set = CPU_ALLOC((size_t)ncpu);
-        if (!set) return 1;
-        size_t size = CPU_ALLOC_SIZE((size_t)ncpu);
-        CPU_ZERO_S(size, set);
-        if (sched_getaffinity(0, size, set) == 0) {
-            int n = CPU_COUNT_S(size, set);
-            CPU_FREE(set);
-            return n < 1 ? 1 : n;
-        }
-        int e = errno;
-        CPU_FREE(set);
-        if (e != EINVAL) break;
-    }
-    return 1;
+    return par_cpus();
 }
 
 int pool_default_threads(void)

@@ -544,9 +544,22 @@ static inline int s_hit_before(const kdtree_hit_t *x, const kdtree_hit_t *y)
     return x->s < y->s || (x->s == y->s && x->idx < y->idx);
 }
 
+/* s as an unsigned key in the same order (-0 is taken as +0, which compares equal to it). */
+static inline uint32_t s_hit_key(float s)
+{
+    float f = s + 0.0f;
+    uint32_t u;
+    memcpy(&u, &f, sizeof u);
+    return u >> 31 ? ~u : u | 0x80000000u;
+}
+
 /* Sorts the hits by (s, idx): insertion sort for short lists and for nearly sorted ones (a
  * scan of a step, whose points are in order of distance from the eye: an eye ray's hits then
- * come almost in order of projection), else a bottom-up merge sort through tmp (room for n). */
+ * come almost in order of projection), else a stable radix sort of s's bits through tmp (room
+ * for n), four passes of a byte (a pass whose byte is the same for every hit is skipped), and
+ * runs of equal s put in idx order. The order is a total one, so any method gives the same
+ * list; the radix sort replaced a merge sort whose unpredictable compares were 70 % of
+ * render_tile's own time at 600k particles. */
 static void s_sort_hits(kdtree_hit_t *h, size_t n, kdtree_hit_t *tmp, int nearly_sorted)
 {
     if (n <= 24 || nearly_sorted) {
@@ -561,20 +574,37 @@ static void s_sort_hits(kdtree_hit_t *h, size_t n, kdtree_hit_t *tmp, int nearly
         }
         return;
     }
+    size_t cnt[4][256];
+    memset(cnt, 0, sizeof cnt);
+    for (size_t i = 0; i < n; i++) {
+        uint32_t k = s_hit_key(h[i].s);
+        for (int b = 0; b < 4; b++) cnt[b][k >> (8 * b) & 0xff]++;
+    }
     kdtree_hit_t *src = h, *dst = tmp;
-    for (size_t w = 1; w < n; w *= 2) {
-        for (size_t lo = 0; lo < n; lo += 2 * w) {
-            size_t mid = lo + w < n ? lo + w : n, hi = lo + 2 * w < n ? lo + 2 * w : n;
-            size_t a = lo, b = mid, o = lo;
-            while (a < mid && b < hi) dst[o++] = s_hit_before(&src[b], &src[a]) ? src[b++] : src[a++];
-            while (a < mid) dst[o++] = src[a++];
-            while (b < hi) dst[o++] = src[b++];
+    for (int b = 0; b < 4; b++) {
+        size_t *c = cnt[b], sum = 0;
+        if (c[s_hit_key(src[0].s) >> (8 * b) & 0xff] == n) continue;
+        for (int v = 0; v < 256; v++) {
+            size_t x = c[v];
+            c[v] = sum;
+            sum += x;
         }
+        for (size_t i = 0; i < n; i++) dst[c[s_hit_key(src[i].s) >> (8 * b) & 0xff]++] = src[i];
         kdtree_hit_t *x = src;
         src = dst;
         dst = x;
     }
     if (src != h) memcpy(h, src, n * sizeof *h);
+    for (size_t i = 1; i < n; i++) {
+        if (!(h[i].s == h[i - 1].s)) continue;
+        kdtree_hit_t x = h[i];
+        size_t k = i;
+        while (k > 0 && s_hit_before(&x, &h[k - 1])) {
+            h[k] = h[k - 1];
+            k--;
+        }
+        h[k] = x;
+    }
 }
 
 /* ---- The light cache: a depth grid per light and step ------------------------------------ */
