@@ -711,6 +711,12 @@ static sched_frame_t *s_match(sched_t *s, const sched_worker_t *w, uint64_t job,
     return f;
 }
 
+void sched_undelivered(sched_t *s, const sched_assign_t *a)
+{
+    sched_frame_t *f = s_match(s, a->worker, a->job, a->frame, a->tile, a->attempt);
+    if (f) s_requeue(s, f, (int)a->tile, a->worker, 0, NULL);
+}
+
 int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
                  uint32_t attempt, tile_rect_t r, const float *pixels, double now,
                  sched_frame_t **done)

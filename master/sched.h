@@ -230,6 +230,12 @@ void sched_worker_ready(sched_t *s, sched_worker_t *w, uint32_t credit);
  * Returns the number of tiles requeued. */
 int sched_worker_lost(sched_t *s, sched_worker_t *w, int as_failure, const char *why, double now);
 
+/* The assignment a could not be sent (its worker's send failed before the TILE went out): the
+ * tile goes back to the queue without counting as failed on a->worker, since that worker never
+ * had it. Call it before sched_worker_lost for the same worker, whose other tiles, delivered
+ * earlier, still count. No-op when a is no longer the tile's assignment. */
+void sched_undelivered(sched_t *s, const sched_assign_t *a);
+
 /* Removes every worker silent since before now - dead_after. Returns how many. */
 int sched_expire_workers(sched_t *s, double now, double dead_after);
 

@@ -119,8 +119,12 @@ typedef struct {
  * trying must not flood the log. */
 #define S_REFUSED_LOG_S 60.0
 
-/* Sends to a peer; a peer that cannot take it is dropped from the worker table. Returns 0. */
-static int s_send(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
+/* Sends to a peer; a peer that cannot take it is dropped from the worker table. undelivered,
+ * when not NULL, is the assignment this send is part of: on a failure it goes back to the queue
+ * unblamed (the worker never had it) before the worker's other tiles are requeued. Returns 0,
+ * or -1 when the send failed. */
+static int s_send_part(s_master *m, const transport_peer_t *peer, const void *data, size_t len,
+                       const sched_assign_t *undelivered)
 {
     char err[256];
     int rc = transport_router_send(m->sock, peer, data, len, err, sizeof err);
@@ -134,12 +138,18 @@ static int s_send(s_master *m, const transport_peer_t *peer, const void *data, s
     }
     if (w) {
         log_warn("worker %s: send failed (%s); presumed lost", w->name, err);
+        if (undelivered) sched_undelivered(m->sched, undelivered);
         int n = sched_worker_lost(m->sched, w, 1, "send to worker failed", clock_now());
         if (n) log_info("%d tile(s) requeued", n);
     } else {
         log_debug("reply dropped: %s", err);
     }
     return -1;
+}
+
+static int s_send(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
+{
+    return s_send_part(m, peer, data, len, NULL);
 }
 
 static void s_send_buf(s_master *m, const transport_peer_t *peer)
@@ -881,10 +891,13 @@ static void s_assign(s_master *m, double now)
         transport_peer_t peer;
         peer.len = a.worker->ident_len;
         memcpy(peer.data, a.worker->ident, peer.len);
-        if (a.job_msg && s_send(m, &peer, a.job_msg, a.job_len)) continue;
-        if (a.frame_msg && s_send(m, &peer, a.frame_msg, a.frame_len)) continue;
+        /* A tile whose JOB, FRAME or TILE could not be sent never reached the worker: it is
+         * not blamed for the loss (a master stalled under load can see every worker reconnect
+         * at once, and must not fail a job for it). */
+        if (a.job_msg && s_send_part(m, &peer, a.job_msg, a.job_len, &a)) continue;
+        if (a.frame_msg && s_send_part(m, &peer, a.frame_msg, a.frame_len, &a)) continue;
         proto_tile_t t = {a.job, a.frame, a.tile, a.attempt, {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}};
-        if (proto_encode_tile(&m->out, &t) == 0) s_send_buf(m, &peer);
+        if (proto_encode_tile(&m->out, &t) == 0) s_send_part(m, &peer, m->out.data, m->out.len, &a);
     }
 }
 

@@ -338,6 +338,47 @@ static void test_three_distinct_workers_fail_job(void **st)
     sched_free(s);
 }
 
+/* A send that fails before the TILE goes out (every worker reconnecting at once behind a
+ * stalled master) blames the worker's delivered tiles, never the one it did not get: the same
+ * tile undelivered to 4 workers in turn leaves the job running, and is then rendered. Without
+ * sched_undelivered the third loss fails the job (the control). */
+static void test_undelivered_not_blamed(void **st)
+{
+    (void)st;
+    for (int control = 0; control <= 1; control++) {
+        uint64_t job;
+        sched_t *s = s_new(1, 1, &job);
+        sched_worker_t *w = s_worker(s, "w0", 2);
+        s_feed(s);
+        sched_assign_t held, a;
+        assert_int_equal(sched_assign_next(s, 0.0, &held), 1);   /* delivered to w0 */
+        assert_int_equal(sched_assign_next(s, 0.0, &a), 1);      /* this send fails */
+        if (!control) sched_undelivered(s, &a);
+        assert_int_equal(sched_worker_lost(s, w, 1, "send to worker failed", 1.0),
+                         control ? 2 : 1);
+        int failed = 0;
+        for (int i = 1; i <= 3 && !failed; i++) {
+            char name[8];
+            snprintf(name, sizeof name, "w%d", i);
+            w = s_worker(s, name, 1);
+            assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+            assert_int_equal(a.tile, held.tile);  /* the tile w0 held, blamed on w0 once */
+            if (!control) sched_undelivered(s, &a);
+            sched_worker_lost(s, w, 1, "send to worker failed", 1.0);
+            failed = sched_job_get(s, job)->state == SCHED_JOB_FAILED;
+        }
+        assert_int_equal(failed, control);
+        if (!control) {
+            w = s_worker(s, "w4", 1);
+            assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+            sched_frame_t *done = NULL;
+            assert_int_not_equal(s_complete(s, &a, &done), SCHED_R_DROPPED);
+            assert_int_equal(sched_job_get(s, job)->state, SCHED_JOB_RUNNING);
+        }
+        sched_free(s);
+    }
+}
+
 static void test_retry_elsewhere_and_failure_cap(void **st)
 {
     (void)st;
@@ -714,6 +755,7 @@ int main(void)
         cmocka_unit_test(test_attempts_and_late_results),
         cmocka_unit_test(test_requeue_on_worker_loss),
         cmocka_unit_test(test_three_distinct_workers_fail_job),
+        cmocka_unit_test(test_undelivered_not_blamed),
         cmocka_unit_test(test_retry_elsewhere_and_failure_cap), cmocka_unit_test(test_eta_within_first_frame), cmocka_unit_test(test_cancel),
         cmocka_unit_test(test_frame_completion),
         cmocka_unit_test(test_lost_workers_listed),
