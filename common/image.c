@@ -7,10 +7,15 @@
 #include "common/thread.h"
 
 #include <dlfcn.h>
+#include <errno.h>
+#include <fcntl.h>
 #include <limits.h>
 #include <pthread.h>
+#include <stdatomic.h>
 #include <stdio.h>
 #include <string.h>
+#include <strings.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 /* The build tree's bin/ (the Makefile passes it), where tests and benchmarks find the module. */
@@ -126,11 +131,83 @@ int image_check(char *err, size_t errlen)
     return -1;
 }
 
+/* 1 if path's extension is a format the module writes (.exr, .png, any case); checked before
+ * anything is created, so that such a path leaves nothing behind. */
+static int s_supported(const char *path)
+{
+    const char *dot = strrchr(path, '.'), *slash = strrchr(path, '/');
+    return dot && (!slash || dot > slash) && (!strcasecmp(dot, ".exr") || !strcasecmp(dot, ".png"));
+}
+
+int image_write_at(int dirfd, const char *name, const char *path, int w, int h, const float *rgba,
+                   const image_meta_t *meta, char *err, size_t errlen)
+{
+    static atomic_uint counter;
+    const image_module_t *m = s_module(err, errlen);
+    if (!m) return -1;
+    if (!s_supported(path)) {
+        snprintf(err, errlen, "%s: unsupported image format (use .exr or .png)", path);
+        return -1;
+    }
+    char tmp[NAME_MAX + 64], target[64];
+    int fd = -1;
+    for (int attempt = 0; attempt < 100 && fd < 0; attempt++) {
+        snprintf(tmp, sizeof tmp, "%s" IMAGE_TMP_TAG ".%ld.%u", name, (long)getpid(),
+                 atomic_fetch_add(&counter, 1u));
+        fd = openat(dirfd, tmp, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0666);
+        if (fd < 0 && errno != EEXIST) break;
+    }
+    if (fd < 0) {
+        snprintf(err, errlen, "%s: %s", path, strerror(errno));
+        return -1;
+    }
+    /* OpenImageIO's writers open files by name; this name is the descriptor's own file, which no
+     * one can swap for a link as one could the temporary's name. */
+    snprintf(target, sizeof target, "/proc/self/fd/%d", fd);
+    int rc = m->write_to(target, path, w, h, rgba, meta, err, errlen);
+    /* On disk before the rename, and the rename on disk after it: a master that resumes a job
+     * after a crash takes a frame under its name for written, so it must never be a truncated
+     * one (the rename alone orders nothing against a power cut). */
+    const char *what = NULL;
+    if (!rc && fsync(fd)) what = "fsync of the temporary file";
+    if (close(fd) && !rc && !what) what = "close of the temporary file";
+    if (!rc && !what && renameat(dirfd, tmp, dirfd, name)) what = "rename from temporary file";
+    if (rc || what) {
+        if (what) snprintf(err, errlen, "%s: %s: %s", path, what, strerror(errno));
+        unlinkat(dirfd, tmp, 0);
+        return -1;
+    }
+    if (fsync(dirfd)) {
+        snprintf(err, errlen, "%s: fsync of its directory: %s", path, strerror(errno));
+        return -1;
+    }
+    return 0;
+}
+
 int image_write(const char *path, int w, int h, const float *rgba, const image_meta_t *meta,
                 char *err, size_t errlen)
 {
-    const image_module_t *m = s_module(err, errlen);
-    return m ? m->write(path, w, h, rgba, meta, err, errlen) : -1;
+    if (!s_supported(path)) {
+        snprintf(err, errlen, "%s: unsupported image format (use .exr or .png)", path);
+        return -1;
+    }
+    const char *slash = strrchr(path, '/');
+    char dir[PATH_MAX];
+    int n = !slash ? snprintf(dir, sizeof dir, ".")
+            : slash == path ? snprintf(dir, sizeof dir, "/")
+                            : snprintf(dir, sizeof dir, "%.*s", (int)(slash - path), path);
+    if (n < 0 || (size_t)n >= sizeof dir) {
+        snprintf(err, errlen, "%.200s...: path too long", path);
+        return -1;
+    }
+    int dirfd = open(dir, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (dirfd < 0) {
+        snprintf(err, errlen, "%s: %s", path, strerror(errno));
+        return -1;
+    }
+    int rc = image_write_at(dirfd, slash ? slash + 1 : path, path, w, h, rgba, meta, err, errlen);
+    close(dirfd);
+    return rc;
 }
 
 int image_read(const char *path, int *w, int *h, float **rgba, char *err, size_t errlen)

@@ -52,6 +52,13 @@ typedef struct {
 int image_write(const char *path, int w, int h, const float *rgba, const image_meta_t *meta,
                 char *err, size_t errlen);
 
+/* image_write by handle: the file name in the directory dirfd, with path only for the format
+ * (its extension) and the messages. The temporary is created there O_EXCL | O_NOFOLLOW and
+ * written through its descriptor, renamed with renameat and dirfd fsync'd, so that no symlink
+ * swapped in anywhere along the way is followed. */
+int image_write_at(int dirfd, const char *name, const char *path, int w, int h, const float *rgba,
+                   const image_meta_t *meta, char *err, size_t errlen);
+
 /* Test-only (the tests and the study): reads an image as float RGBA, top row first; 3-channel files get
  * alpha 1, 1-channel files are replicated to RGB. Values are as stored: a PNG gives its
  * sRGB-encoded, straight-alpha values / 255, not linearized. *rgba is malloc'd; the caller frees

@@ -8,10 +8,13 @@
 extern "C" {
 #endif
 
-/* Each entry has the contract of the image.h function of the same name. */
+/* Each entry has the contract of the image.h function of the same name, except write_to: it
+ * writes the image into the file named target (which exists: image.c made it, and passes its
+ * /proc/self/fd/N), with the format of path's extension, and names path in its messages. The
+ * temporary, the syncs and the rename are image.c's. */
 typedef struct {
-    int (*write)(const char *path, int w, int h, const float *rgba, const image_meta_t *meta,
-                 char *err, size_t errlen);
+    int (*write_to)(const char *target, const char *path, int w, int h, const float *rgba,
+                    const image_meta_t *meta, char *err, size_t errlen);
     int (*read)(const char *path, int *w, int *h, float **rgba, char *err, size_t errlen);
     int (*read_meta_int)(const char *path, const char *name, int *value, char *err, size_t errlen);
     int (*read_meta_str)(const char *path, const char *name, char *out, size_t outlen, char *err,
@@ -23,7 +26,7 @@ typedef struct {
 } image_module_t;
 
 /* The module's one exported symbol, a const image_module_t; the version changes with the table. */
-#define IMAGE_MODULE_SYMBOL "image_module_v1"
+#define IMAGE_MODULE_SYMBOL "image_module_v2"
 #define IMAGE_MODULE_FILE "stf-oiio.so"
 
 #ifdef __cplusplus

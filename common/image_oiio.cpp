@@ -13,11 +13,8 @@ extern "C" {
 #include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
-#include <fcntl.h>
-#include <unistd.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cctype>
 #include <cstring>
 #include <cerrno>
@@ -81,49 +78,6 @@ s_format s_format_of(const char *path)
     return S_FMT_NONE;
 }
 
-/* Creates an empty temporary beside path (same directory, so rename() is atomic) and returns
- * its name, or "" with errno set. O_EXCL makes the name ours even with many writers (pid +
- * counter make it unlikely to be taken); mode 0666 lets the umask decide, as for any file the
- * renderer makes (mkstemp would force 0600). Creating it here rather than in OIIO also gives a
- * missing directory or a permission problem a plain strerror for the caller. */
-std::string s_create_temp(const char *path)
-{
-    static std::atomic<unsigned> counter{0};
-    for (int attempt = 0; attempt < 100; attempt++) {
-        char suffix[64];
-        std::snprintf(suffix, sizeof suffix, IMAGE_TMP_TAG ".%ld.%u", (long)getpid(), counter++);
-        std::string tmp = std::string(path) + suffix;
-        int fd = open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-        if (fd >= 0) {
-            close(fd);
-            return tmp;
-        }
-        if (errno != EEXIST) return "";
-    }
-    return "";
-}
-
-/* fsync of a file or directory by name. Returns 0, or -1 with errno set. */
-int s_fsync_path(const char *path, int flags)
-{
-    int fd = open(path, flags | O_CLOEXEC);
-    if (fd < 0) return -1;
-    int rc = fsync(fd);
-    int e = errno;
-    if (close(fd) && rc == 0) return -1;
-    errno = e;
-    return rc;
-}
-
-/* The directory part of path ("." when there is none). */
-std::string s_dir_of(const char *path)
-{
-    const char *slash = std::strrchr(path, '/');
-    if (!slash) return ".";
-    if (slash == path) return "/";
-    return std::string(path, (size_t)(slash - path));
-}
-
 /* Turns the caller's linear, associated-alpha buffer into the pixels to hand to ImageOutput.
  * PNG stores straight alpha, so un-premultiply in float before the sRGB encode; leaving it to
  * the PNG writer would divide after 8-bit quantization and lose precision at low alpha.
@@ -164,8 +118,10 @@ void s_attr_int(ImageSpec &spec, const char *name, int v, bool as_text)
         spec.attribute(name, v);
 }
 
-int s_write(const char *path, int w, int h, const float *rgba, const image_meta_t *meta,
-            char *err, size_t errlen)
+/* Writes the image into the file named target, which image.c has created (a /proc/self/fd/N of
+ * its temporary); path gives the format by its extension, and names the file in messages. */
+int s_write(const char *target, const char *path, int w, int h, const float *rgba,
+            const image_meta_t *meta, char *err, size_t errlen)
 {
     s_format fmt = s_format_of(path);
     if (fmt == S_FMT_NONE) {
@@ -216,16 +172,10 @@ int s_write(const char *path, int w, int h, const float *rgba, const image_meta_
         s_error(err, errlen, path, s_why(OIIO::geterror(), 0));
         return -1;
     }
-    std::string tmp = s_create_temp(path);
-    if (tmp.empty()) {
-        s_error(err, errlen, path, std::strerror(errno));
-        return -1;
-    }
     errno = 0;
-    if (!out->open(tmp, spec)) {
+    if (!out->open(target, spec)) {
         int e = errno;
         s_error(err, errlen, path, s_why(out->geterror(), e));
-        std::remove(tmp.c_str());
         return -1;
     }
     errno = 0;
@@ -234,28 +184,6 @@ int s_write(const char *path, int w, int h, const float *rgba, const image_meta_
     if (!ok) {
         int e = errno;
         s_error(err, errlen, path, s_why(out->geterror(), e));
-        std::remove(tmp.c_str());
-        return -1;
-    }
-    out.reset();
-    /* On disk before the rename, and the rename on disk after it: a master that resumes a job
-     * after a crash takes a frame under its name for written, so it must never be a truncated
-     * one (the rename alone orders nothing against a power cut). */
-    if (s_fsync_path(tmp.c_str(), O_RDONLY) != 0) {
-        int e = errno;
-        s_error(err, errlen, path, std::string("fsync of the temporary file: ") + std::strerror(e));
-        std::remove(tmp.c_str());
-        return -1;
-    }
-    if (std::rename(tmp.c_str(), path) != 0) {
-        int e = errno;
-        s_error(err, errlen, path, std::string("rename from temporary file: ") + std::strerror(e));
-        std::remove(tmp.c_str());
-        return -1;
-    }
-    if (s_fsync_path(s_dir_of(path).c_str(), O_RDONLY | O_DIRECTORY) != 0) {
-        int e = errno;
-        s_error(err, errlen, path, std::string("fsync of its directory: ") + std::strerror(e));
         return -1;
     }
     return 0;
@@ -480,15 +408,15 @@ static int s_api_read_meta_str(const char *path, const char *name, char *out, si
     return -1;
 }
 
-static int s_api_write(const char *path, int w, int h, const float *rgba,
-                           const image_meta_t *meta, char *err, size_t errlen)
+static int s_api_write_to(const char *target, const char *path, int w, int h, const float *rgba,
+                          const image_meta_t *meta, char *err, size_t errlen)
 {
     try {
-        if (!path) {
+        if (!path || !target) {
             s_error(err, errlen, path, "no path");
             return -1;
         }
-        return s_write(path, w, h, rgba, meta, err, errlen);
+        return s_write(target, path, w, h, rgba, meta, err, errlen);
     } catch (const std::exception &e) {
         s_error(err, errlen, path, std::string("OpenImageIO exception: ") + e.what());
     } catch (...) {
@@ -531,7 +459,7 @@ static int s_api_read_meta_int(const char *path, const char *name, int *value, c
     return -1;
 }
 
-extern "C" __attribute__((visibility("default"))) const image_module_t image_module_v1 = {
-    s_api_write, s_api_read, s_api_read_meta_int, s_api_read_meta_str, s_api_downscale,
+extern "C" __attribute__((visibility("default"))) const image_module_t image_module_v2 = {
+    s_api_write_to, s_api_read, s_api_read_meta_int, s_api_read_meta_str, s_api_downscale,
     s_api_png_memory,
 };

@@ -7,15 +7,30 @@
 #include <string.h>
 #include <unistd.h>
 
+/* The metadata a frame's file carries; hash is the caller's buffer. */
+static image_meta_t s_meta(const sched_job_t *j, const sched_frame_t *f, double seconds,
+                           char hash[SCENE_HASH_LEN + 1])
+{
+    const scene_t *s = &j->scene;
+    scene_hash(s, hash);
+    return (image_meta_t){f->frame, s->spp, s->history, seconds, s->name, s->exr_half, hash};
+}
+
 int output_write_frame(const sched_job_t *j, const sched_frame_t *f, double seconds, char *path,
                        size_t pathlen, char *err, size_t errlen)
 {
-    const scene_t *s = &j->scene;
     char hash[SCENE_HASH_LEN + 1];
-    scene_hash(s, hash);
-    image_meta_t meta = {f->frame, s->spp, s->history, seconds, s->name, s->exr_half, hash};
+    image_meta_t meta = s_meta(j, f, seconds, hash);
     if (cli_frame_path(j->output, f->frame, path, pathlen, err, errlen)) return -1;
     return image_write(path, f->width, f->height, f->rgba, &meta, err, errlen);
+}
+
+int output_write_frame_at(const sched_job_t *j, const sched_frame_t *f, double seconds, int dirfd,
+                          const char *name, const char *path, char *err, size_t errlen)
+{
+    char hash[SCENE_HASH_LEN + 1];
+    image_meta_t meta = s_meta(j, f, seconds, hash);
+    return image_write_at(dirfd, name, path, f->width, f->height, f->rgba, &meta, err, errlen);
 }
 
 int output_frame_current(const scene_t *s, const char *pattern, int frame, char *path,

@@ -11,6 +11,12 @@
 int output_write_frame(const sched_job_t *j, const sched_frame_t *f, double seconds, char *path,
                        size_t pathlen, char *err, size_t errlen);
 
+/* output_write_frame by handle, for the master: the file name in the directory dirfd (which
+ * outroot_open_parent opened beneath the output root), path its name for messages. Returns 0 or
+ * -1 with a one-line message. */
+int output_write_frame_at(const sched_job_t *j, const sched_frame_t *f, double seconds, int dirfd,
+                          const char *name, const char *path, char *err, size_t errlen);
+
 /* --skip-existing: 1 if frame's file (pattern formatted into path) exists and was written for
  * this scene: its metadata has this frame, the scene's name (stf:scene), spp (stf:spp) and
  * scene_hash (stf:scene_hash, since names are not unique). 0 otherwise, also for a file that

@@ -19,6 +19,25 @@ int outroot_check(const char *root, const char *path, char *err, size_t errlen);
  * args_check_pattern); a frame number only ever adds digits, so those two stand for all, except
  * for a directory of the pattern that a frame number names and that already exists as a
  * symlink: the master checks every frame again before it writes it. Returns 0 or -1. */
+/* The root (a real path from outroot_resolve) opened as a directory, once, or -1 with a
+ * message. Frames are written beneath this descriptor, so that renaming or linking the root's
+ * path later changes nothing. */
+int outroot_open(const char *root, char *err, size_t errlen);
+
+/* Opens the directory of path beneath rootfd (root's descriptor, root its real path), making the
+ * missing directories with mkdirat: path is mapped below root as outroot_check maps it, then
+ * walked from rootfd one component at a time with O_NOFOLLOW, so that a symlink swapped in
+ * anywhere after the check is refused rather than followed. *name points at the file's name in
+ * path. Returns the directory's descriptor (the caller closes it), or -1 with a message. */
+int outroot_open_parent(int rootfd, const char *root, const char *path, const char **name,
+                        char *err, size_t errlen);
+
+/* Whether the master can write path (as cli_check_writable says it, "PATH: cannot write: why"),
+ * found beneath rootfd without following a symlink, so that the probe files it makes cannot
+ * land outside the root either. Creates nothing that stays. Returns 0 or -1. */
+int outroot_check_writable(int rootfd, const char *root, const char *path, char *err,
+                           size_t errlen);
+
 int outroot_check_pattern(const char *root, const char *pattern, int first, int last, char *err,
                           size_t errlen);
 

@@ -1,12 +1,14 @@
 /* stf_master_main.c: bin/stf-master, the farm's daemon: one ROUTER socket for workers and
  * clients, a zmq_poll loop around the scheduler, and the producer thread for the dynamics. */
 #include <errno.h>
+#include <fcntl.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "master/anim.h"
 #include "common/args.h"
@@ -95,6 +97,7 @@ typedef struct {
     auth_zap_t *zap;           /* CURVE's ZAP handler, or NULL */
     store_t *store;
     char *out_root;            /* real path */
+    int out_root_fd;           /* the root, opened once: frames are written beneath it */
     double t_up;               /* when the master started (clock_now) */
     int had_result;            /* a tile came back since the start */
     http_t *http;              /* the dashboard, or NULL */
@@ -271,7 +274,7 @@ fail:
 static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
 {
     proto_submit_t sub;
-    char err[1024];
+    char err[1024], path[4096];
     if (proto_decode_submit(data, len, &sub, err, sizeof err)) {
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, 0, err);
         return;
@@ -283,7 +286,8 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
               scene_validate(&sc, err, sizeof err) ||
               cli_check_job(&sc, sub.first, sub.last, sub.output, CLI_OUT_IMAGE, err, sizeof err) ||
               outroot_check_pattern(m->out_root, sub.output, sub.first, sub.last, err, sizeof err) ||
-              cli_check_writable(sub.output, sub.first, err, sizeof err);
+              cli_format_path(sub.output, sub.first, path, sizeof path, err, sizeof err) ||
+              outroot_check_writable(m->out_root_fd, m->out_root, path, err, sizeof err);
     if (!bad && sc.source == SCENE_SOURCE_FILES && sc.particles[0] != '/') {
         snprintf(err, sizeof err, "gas.particles %.900s: the master needs an absolute path", sc.particles);
         bad = 1;
@@ -518,13 +522,14 @@ static void s_answer(void *ctx, http_query_t *q)
 /* Notes in the store what is at path before the frame replaces it, so that a restart after a
  * crash between the rename and the frame's row still knows the frame is written. A store that
  * fails is logged: at worst the frame is rendered again after a crash. Returns 0. */
-static int s_frame_pending(s_master *m, uint64_t job, int frame, const char *path)
+static int s_frame_pending(s_master *m, uint64_t job, int frame, int dirfd, const char *name,
+                           const char *path)
 {
     char err[512];
     struct stat st;
     uint64_t ino = 0;
     int64_t mtime = 0;
-    if (stat(path, &st) == 0) {
+    if (fstatat(dirfd, name, &st, AT_SYMLINK_NOFOLLOW) == 0) {
         ino = (uint64_t)st.st_ino;
         mtime = (int64_t)st.st_mtim.tv_sec * 1000000000 + st.st_mtim.tv_nsec;
     }
@@ -573,13 +578,18 @@ static void s_record_frame(s_master *m, uint64_t job, int frame, int skipped, co
 static void s_write_frame(s_master *m, sched_frame_t *f, double now)
 {
     char path[4096], err[1024];
-    /* The root is checked before output_write_frame makes any directory (a directory named by
-     * the frame number may exist as a symlink by now). */
+    /* By handle, not by name: the frame's directory is opened (and made) beneath the root's
+     * descriptor following no symlink, and the frame written into it, so that a link swapped
+     * in after any check cannot send the file elsewhere. */
     sched_job_t *j = sched_job_get(m->sched, f->job);
+    const char *name = NULL;
+    int dirfd = -1;
     int bad = cli_format_path(j->output, f->frame, path, sizeof path, err, sizeof err) ||
-              outroot_check(m->out_root, path, err, sizeof err) ||
-              s_frame_pending(m, f->job, f->frame, path) ||
-              output_write_frame(j, f, now - f->t_start, path, sizeof path, err, sizeof err);
+              (dirfd = outroot_open_parent(m->out_root_fd, m->out_root, path, &name, err,
+                                           sizeof err)) < 0 ||
+              s_frame_pending(m, f->job, f->frame, dirfd, name, path) ||
+              output_write_frame_at(j, f, now - f->t_start, dirfd, name, path, err, sizeof err);
+    if (dirfd >= 0) close(dirfd);
     if (bad) log_error("job %llu: %s", (unsigned long long)f->job, err);
     else
         log_info("job %llu frame %d: %.3f s, %llu bytes to workers and %llu from them -> %s",
@@ -1171,8 +1181,10 @@ int main(int argc, char **argv)
     struct timespec wall;
     clock_gettime(CLOCK_REALTIME, &wall);
     m.to_unix = (double)wall.tv_sec + 1e-9 * (double)wall.tv_nsec - clock_now();
-    if (!(m.out_root = outroot_resolve(out_root, m.err, sizeof m.err))) {
+    if (!(m.out_root = outroot_resolve(out_root, m.err, sizeof m.err)) ||
+        (m.out_root_fd = outroot_open(m.out_root, m.err, sizeof m.err)) < 0) {
         log_error("%s", m.err);
+        free(m.out_root);
         return STF_EXIT_USAGE;
     }
     proto_buf_init(&m.out);
@@ -1251,6 +1263,7 @@ out:
     http_stop(m.http);
     store_close(&m.store);
     free(m.out_root);
+    close(m.out_root_fd);
     producer_free(m.prod);
     sched_free(m.sched);
     proto_buf_free(&m.out);

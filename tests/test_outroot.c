@@ -13,6 +13,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -169,12 +170,60 @@ static void test_pattern(void **st)
     assert_int_equal(outroot_check_pattern(s_root, "../x/f_%04d.exr", 1, 2, err, sizeof err), -1);
 }
 
+/* By handle: the frame's folder is opened (and made) beneath the root's descriptor; a link
+ * inside that points inside is the folder it names, one that points out is refused; and the
+ * writability probe says what cli_check_writable says, leaving nothing. */
+static void test_by_handle(void **st)
+{
+    (void)st;
+    char err[1024], path[512], want[600];
+    const char *name = NULL;
+    int rootfd = outroot_open(s_root, err, sizeof err);
+    assert_true(rootfd >= 0);
+    int fd = outroot_open_parent(rootfd, s_root, s_path("@/root/new/sub/f.exr", path, sizeof path),
+                                 &name, err, sizeof err);
+    assert_true(fd >= 0);
+    assert_string_equal(name, "f.exr");
+    struct stat a, b;
+    assert_int_equal(fstat(fd, &a), 0);
+    snprintf(want, sizeof want, "%s/root/new/sub", s_dir);
+    assert_int_equal(stat(want, &b), 0);
+    assert_true(a.st_ino == b.st_ino && a.st_dev == b.st_dev);
+    close(fd);
+    fd = outroot_open_parent(rootfd, s_root, s_path("@/root/link_in/f.exr", path, sizeof path),
+                             &name, err, sizeof err);
+    assert_true(fd >= 0);
+    assert_int_equal(fstat(fd, &a), 0);
+    snprintf(want, sizeof want, "%s/root/in", s_dir);
+    assert_int_equal(stat(want, &b), 0);
+    assert_true(a.st_ino == b.st_ino);
+    close(fd);
+    assert_int_equal(outroot_open_parent(rootfd, s_root, s_path("@/root/link_out/x/f.exr", path,
+                                         sizeof path), &name, err, sizeof err), -1);
+    assert_non_null(strstr(err, "outside the output root"));
+    char *before = s_tree();
+    assert_int_equal(outroot_check_writable(rootfd, s_root, s_path("@/root/in/f.exr", path,
+                                            sizeof path), err, sizeof err), 0);
+    assert_int_equal(outroot_check_writable(rootfd, s_root, s_path("@/root/in/a/b/f.exr", path,
+                                            sizeof path), err, sizeof err), 0);
+    assert_int_equal(outroot_check_writable(rootfd, s_root, s_path("@/root/in", path,
+                                            sizeof path), err, sizeof err), -1);
+    snprintf(want, sizeof want, "%s: cannot write: is a directory", path);
+    assert_string_equal(err, want);
+    char *after = s_tree();
+    assert_string_equal(before, after);         /* the probes are gone */
+    free(before);
+    free(after);
+    close(rootfd);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_under_root),
         cmocka_unit_test(test_outside_root),
         cmocka_unit_test(test_pattern),
+        cmocka_unit_test(test_by_handle),
     };
     return cmocka_run_group_tests(tests, s_setup, s_teardown);
 }
