@@ -1,6 +1,6 @@
 /* store.c: the master's job state in SQLite: a small schema with numbered migrations (the
  * version is PRAGMA user_version), WAL with synchronous=FULL, and a flock on the file so that
- * two masters never share one. */
+ * two masters never share one, on a local disk only. */
 #include "master/store.h"
 
 #include <errno.h>
@@ -9,7 +9,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <linux/magic.h>
 #include <sys/file.h>
+#include <sys/vfs.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -96,6 +98,14 @@ static sqlite3_stmt *s_prepare(store_t *st, const char *sql, char *err, size_t e
         return NULL;
     }
     return q;
+}
+
+/* A bind that failed (out of memory, or a value too big): the message, and q finalized. */
+static int s_bind_fail(store_t *st, sqlite3_stmt *q, char *err, size_t errlen)
+{
+    s_fail(st, "bind", err, errlen);
+    sqlite3_finalize(q);
+    return -1;
 }
 
 /* Runs a statement that returns no rows, then finalizes it. */
@@ -199,6 +209,45 @@ static int s_migrate(store_t *st, char *err, size_t errlen)
     return -1;
 }
 
+const char *store_fs_refused(long f_type)
+{
+    switch ((unsigned long)f_type & 0xffffffffUL) {
+    case NFS_SUPER_MAGIC: return "NFS";
+    case SMB_SUPER_MAGIC: case CIFS_SUPER_MAGIC: case SMB2_SUPER_MAGIC: return "SMB/CIFS";
+    case FUSE_SUPER_MAGIC: return "FUSE";
+    default: return NULL;
+    }
+}
+
+/* The state file must be on a local disk. On Linux NFS an flock becomes a whole-file fcntl lock
+ * that conflicts with SQLite's own, and with local_lock two masters on two hosts would share one
+ * WAL file, which SQLite forbids (its shared memory index is per host); SMB/CIFS and FUSE file
+ * systems give no better promise. The file's own file system is asked, or its directory's when
+ * it does not exist yet. */
+static int s_check_fs(store_t *st, char *err, size_t errlen)
+{
+    struct statfs fs;
+    int rc = statfs(st->path, &fs);
+    if (rc && errno == ENOENT) {
+        char dir[4096];
+        const char *slash = strrchr(st->path, '/');
+        int n = !slash ? snprintf(dir, sizeof dir, ".")
+                : slash == st->path ? snprintf(dir, sizeof dir, "/")
+                                    : snprintf(dir, sizeof dir, "%.*s", (int)(slash - st->path), st->path);
+        rc = n < 0 || (size_t)n >= sizeof dir ? (errno = ENAMETOOLONG, -1) : statfs(dir, &fs);
+    }
+    if (rc) {
+        snprintf(err, errlen, "%s: cannot open: %s", st->path, strerror(errno));
+        return -1;
+    }
+    const char *kind = store_fs_refused((long)fs.f_type);
+    if (kind)
+        snprintf(err, errlen, "%s: on a network or user-space file system (%s); the state file "
+                 "must be on a local disk (its lock and SQLite's WAL are not safe there)",
+                 st->path, kind);
+    return kind ? -1 : 0;
+}
+
 /* The flock is taken on a descriptor of the database file itself: SQLite's own locks are POSIX
  * record locks, which Linux keeps apart from flock, and the kernel drops ours when the process
  * dies, SIGKILL included. O_CREAT without O_TRUNC never changes an existing file. */
@@ -223,7 +272,7 @@ store_t *store_open(const char *path, char *err, size_t errlen)
     st->path = xstrdup(path);
     st->lock_fd = -1;
     int memory = strcmp(path, STORE_MEMORY) == 0;
-    if (!memory && s_lock(st, err, errlen)) goto fail;
+    if (!memory && (s_check_fs(st, err, errlen) || s_lock(st, err, errlen))) goto fail;
     if (sqlite3_open_v2(path, &st->db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, NULL) !=
         SQLITE_OK) {
         if (st->db) s_fail(st, "cannot open", err, errlen);
@@ -239,8 +288,7 @@ store_t *store_open(const char *path, char *err, size_t errlen)
         sqlite3_stmt *q = s_prepare(st, "PRAGMA journal_mode = WAL", err, errlen);
         if (!q) goto fail;
         int rc = sqlite3_step(q);
-        int wal = rc == SQLITE_ROW &&
-                  strcmp((const char *)sqlite3_column_text(q, 0), "wal") == 0;
+        int wal = rc == SQLITE_ROW && strcmp(s_text(q, 0), "wal") == 0;
         if (rc != SQLITE_ROW) s_fail(st, "journal_mode", err, errlen);
         else if (!wal) snprintf(err, errlen, "%s: cannot switch to WAL journaling", path);
         sqlite3_finalize(q);
@@ -317,23 +365,25 @@ int store_job_add(store_t *st, const store_job_t *j, char *err, size_t errlen)
         " submitted, started, ended, flags) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9,"
         " nullif(?10, 0), nullif(?11, 0), ?12)", err, errlen);
     if (!q) return -1;
-    sqlite3_bind_int64(q, 1, (sqlite3_int64)j->id);
-    sqlite3_bind_int(q, 2, j->priority);
-    sqlite3_bind_text(q, 3, j->scene, -1, SQLITE_STATIC);
-    sqlite3_bind_int(q, 4, j->first);
-    sqlite3_bind_int(q, 5, j->last);
-    sqlite3_bind_text(q, 6, j->output, -1, SQLITE_STATIC);
-    sqlite3_bind_text(q, 7, s_states[j->state], -1, SQLITE_STATIC);
-    sqlite3_bind_text(q, 8, j->message ? j->message : "", -1, SQLITE_STATIC);
-    sqlite3_bind_double(q, 9, j->submitted);
-    sqlite3_bind_double(q, 10, j->started);
-    sqlite3_bind_double(q, 11, j->ended);
-    sqlite3_bind_int64(q, 12, j->flags);
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)j->id) ||
+        sqlite3_bind_int(q, 2, j->priority) ||
+        sqlite3_bind_text(q, 3, j->scene, -1, SQLITE_STATIC) ||
+        sqlite3_bind_int(q, 4, j->first) ||
+        sqlite3_bind_int(q, 5, j->last) ||
+        sqlite3_bind_text(q, 6, j->output, -1, SQLITE_STATIC) ||
+        sqlite3_bind_text(q, 7, s_states[j->state], -1, SQLITE_STATIC) ||
+        sqlite3_bind_text(q, 8, j->message ? j->message : "", -1, SQLITE_STATIC) ||
+        sqlite3_bind_double(q, 9, j->submitted) ||
+        sqlite3_bind_double(q, 10, j->started) ||
+        sqlite3_bind_double(q, 11, j->ended) ||
+        sqlite3_bind_int64(q, 12, j->flags))
+        return s_bind_fail(st, q, err, errlen);
     if (s_step_done(st, q, "add job", err, errlen)) return -1;
     q = s_prepare(st, "UPDATE meta SET value = max(value, ?1) WHERE key = 'next_job_id'", err,
                   errlen);
     if (!q) return -1;
-    sqlite3_bind_int64(q, 1, (sqlite3_int64)j->id + 1);
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)j->id + 1))
+        return s_bind_fail(st, q, err, errlen);
     return s_step_done(st, q, "next job id", err, errlen);
 }
 
@@ -352,17 +402,22 @@ int store_job_update(store_t *st, uint64_t id, int state, const char *message, d
         " ended = CASE WHEN ?5 THEN coalesce(ended, ?4) ELSE NULL END"
         " WHERE id = ?1 AND (state != ?2 OR message != ?3)", err, errlen);
     if (!q) return -1;
-    sqlite3_bind_int64(q, 1, (sqlite3_int64)id);
-    sqlite3_bind_text(q, 2, s_states[state], -1, SQLITE_STATIC);
-    sqlite3_bind_text(q, 3, message ? message : "", -1, SQLITE_STATIC);
-    sqlite3_bind_double(q, 4, now);
-    sqlite3_bind_int(q, 5, ended);
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)id) ||
+        sqlite3_bind_text(q, 2, s_states[state], -1, SQLITE_STATIC) ||
+        sqlite3_bind_text(q, 3, message ? message : "", -1, SQLITE_STATIC) ||
+        sqlite3_bind_double(q, 4, now) ||
+        sqlite3_bind_int(q, 5, ended))
+        return s_bind_fail(st, q, err, errlen);
     if (s_step_done(st, q, "update job", err, errlen)) return -1;
     if (sqlite3_changes(st->db) > 0) return 1;
-    long long n;
-    char sql[96];
-    snprintf(sql, sizeof sql, "SELECT count(*) FROM jobs WHERE id = %llu", (unsigned long long)id);
-    if (s_pragma_int(st, sql, &n, err, errlen)) return -1;
+    q = s_prepare(st, "SELECT count(*) FROM jobs WHERE id = ?1", err, errlen);
+    if (!q) return -1;
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)id)) return s_bind_fail(st, q, err, errlen);
+    int rc = sqlite3_step(q);
+    long long n = rc == SQLITE_ROW ? sqlite3_column_int64(q, 0) : 0;
+    if (rc != SQLITE_ROW) s_fail(st, "update job", err, errlen);
+    sqlite3_finalize(q);
+    if (rc != SQLITE_ROW) return -1;
     if (n == 0) {
         snprintf(err, errlen, "%s: no job %llu to update", st->path, (unsigned long long)id);
         return -1;
@@ -374,7 +429,8 @@ int store_job_forget(store_t *st, uint64_t id, char *err, size_t errlen)
 {
     sqlite3_stmt *q = s_prepare(st, "DELETE FROM jobs WHERE id = ?1", err, errlen);
     if (!q) return -1;
-    sqlite3_bind_int64(q, 1, (sqlite3_int64)id);
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)id))
+        return s_bind_fail(st, q, err, errlen);
     return s_step_done(st, q, "forget job", err, errlen);
 }
 
@@ -385,15 +441,17 @@ int store_frame_written(store_t *st, uint64_t job, int frame, int skipped, doubl
         "INSERT OR IGNORE INTO frames (job, frame, written, skipped) VALUES (?1, ?2, ?3, ?4)", err,
         errlen);
     if (!q) return -1;
-    sqlite3_bind_int64(q, 1, (sqlite3_int64)job);
-    sqlite3_bind_int(q, 2, frame);
-    sqlite3_bind_double(q, 3, now);
-    sqlite3_bind_int(q, 4, skipped != 0);
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)job) ||
+        sqlite3_bind_int(q, 2, frame) ||
+        sqlite3_bind_double(q, 3, now) ||
+        sqlite3_bind_int(q, 4, skipped != 0))
+        return s_bind_fail(st, q, err, errlen);
     if (s_step_done(st, q, "frame written", err, errlen)) return -1;
     q = s_prepare(st, "DELETE FROM pending_frames WHERE job = ?1 AND frame = ?2", err, errlen);
     if (!q) return -1;
-    sqlite3_bind_int64(q, 1, (sqlite3_int64)job);
-    sqlite3_bind_int(q, 2, frame);
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)job) ||
+        sqlite3_bind_int(q, 2, frame))
+        return s_bind_fail(st, q, err, errlen);
     return s_step_done(st, q, "frame written", err, errlen);
 }
 
@@ -404,11 +462,12 @@ int store_frame_pending(store_t *st, uint64_t job, int frame, const char *path, 
         "INSERT OR REPLACE INTO pending_frames (job, frame, path, prev_ino, prev_mtime_ns)"
         " VALUES (?1, ?2, ?3, ?4, ?5)", err, errlen);
     if (!q) return -1;
-    sqlite3_bind_int64(q, 1, (sqlite3_int64)job);
-    sqlite3_bind_int(q, 2, frame);
-    sqlite3_bind_text(q, 3, path, -1, SQLITE_STATIC);
-    sqlite3_bind_int64(q, 4, (sqlite3_int64)prev_ino);
-    sqlite3_bind_int64(q, 5, prev_mtime_ns);
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)job) ||
+        sqlite3_bind_int(q, 2, frame) ||
+        sqlite3_bind_text(q, 3, path, -1, SQLITE_STATIC) ||
+        sqlite3_bind_int64(q, 4, (sqlite3_int64)prev_ino) ||
+        sqlite3_bind_int64(q, 5, prev_mtime_ns))
+        return s_bind_fail(st, q, err, errlen);
     return s_step_done(st, q, "frame pending", err, errlen);
 }
 
@@ -452,8 +511,11 @@ int store_settle_pending(store_t *st, store_pending_fn_t fn, void *ctx, double n
             bad = 1;
             break;
         }
-        sqlite3_bind_int64(d, 1, (sqlite3_int64)rows[i].job);
-        sqlite3_bind_int(d, 2, rows[i].frame);
+        if (sqlite3_bind_int64(d, 1, (sqlite3_int64)rows[i].job) ||
+            sqlite3_bind_int(d, 2, rows[i].frame)) {
+            bad = s_bind_fail(st, d, err, errlen) != 0;
+            break;
+        }
         bad = s_step_done(st, d, "pending frames", err, errlen) != 0;
     }
     free(rows);
@@ -479,7 +541,7 @@ static int s_load_frames(store_t *st, sqlite3_stmt *fq, uint64_t id, int **v, si
 {
     *n = 0;
     sqlite3_reset(fq);
-    sqlite3_bind_int64(fq, 1, (sqlite3_int64)id);
+    if (sqlite3_bind_int64(fq, 1, (sqlite3_int64)id)) return s_fail(st, "bind", err, errlen);
     int rc;
     while ((rc = sqlite3_step(fq)) == SQLITE_ROW) {
         if (*n == *cap) {
@@ -547,10 +609,11 @@ int store_event_add(store_t *st, uint64_t job, double t, const char *kind, const
     sqlite3_stmt *q = s_prepare(st, "INSERT INTO events (job, t, kind, text) VALUES (?1, ?2, ?3, ?4)",
                                 err, errlen);
     if (!q) return -1;
-    sqlite3_bind_int64(q, 1, (sqlite3_int64)job);
-    sqlite3_bind_double(q, 2, t);
-    sqlite3_bind_text(q, 3, kind, -1, SQLITE_STATIC);
-    sqlite3_bind_text(q, 4, text ? text : "", -1, SQLITE_STATIC);
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)job) ||
+        sqlite3_bind_double(q, 2, t) ||
+        sqlite3_bind_text(q, 3, kind, -1, SQLITE_STATIC) ||
+        sqlite3_bind_text(q, 4, text ? text : "", -1, SQLITE_STATIC))
+        return s_bind_fail(st, q, err, errlen);
     return s_step_done(st, q, "add event", err, errlen);
 }
 
@@ -563,9 +626,10 @@ int store_events(store_t *st, uint64_t job, int64_t after, size_t max, store_eve
         "SELECT seq, job, t, kind, text FROM events WHERE (?1 = 0 OR job = ?1) AND seq > ?2"
         " ORDER BY seq LIMIT ?3", err, errlen);
     if (!q) return -1;
-    sqlite3_bind_int64(q, 1, (sqlite3_int64)job);
-    sqlite3_bind_int64(q, 2, after);
-    sqlite3_bind_int64(q, 3, max > INT64_MAX ? INT64_MAX : (sqlite3_int64)max);
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)job) ||
+        sqlite3_bind_int64(q, 2, after) ||
+        sqlite3_bind_int64(q, 3, max > INT64_MAX ? INT64_MAX : (sqlite3_int64)max))
+        return s_bind_fail(st, q, err, errlen);
     size_t cap = 0;
     int rc;
     while ((rc = sqlite3_step(q)) == SQLITE_ROW) {

@@ -37,9 +37,14 @@ typedef struct {
  * process (flock beside SQLite's own locks, released by the kernel however the process ends),
  * checked with PRAGMA integrity_check and migrated to STORE_SCHEMA_VERSION, every step in one
  * transaction (a failed migration leaves the file at its old version, as it was). A file that
- * is not SQLite, is corrupt, has a newer schema or is held by another live master is refused
- * and left untouched. Returns NULL with a one-line message naming the file. */
+ * is not SQLite, is corrupt, has a newer schema, is held by another live master or is on a
+ * network or user-space file system (store_fs_refused) is refused and left untouched. Returns NULL with a one-line message naming the file. */
 store_t *store_open(const char *path, char *err, size_t errlen);
+
+/* What store_open refuses a state file on, by statfs's f_type: "NFS", "SMB/CIFS" or "FUSE" (a
+ * network or user-space file system, where neither the flock nor SQLite's WAL is safe), NULL
+ * for any other. Public for the tests. */
+const char *store_fs_refused(long f_type);
 
 /* The schema version the file had when store_open found it: 0 for a new file, below
  * STORE_SCHEMA_VERSION when store_open migrated it. */

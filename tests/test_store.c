@@ -611,6 +611,22 @@ static void test_corrupt_refused(void **st)
     free(bytes);
 }
 
+/* Network and user-space file systems are refused by statfs's magic number, local ones are not;
+ * f_type may come sign-extended from a 32-bit field. */
+static void test_fs_refused(void **st)
+{
+    (void)st;
+    assert_string_equal(store_fs_refused(0x6969), "NFS");
+    assert_string_equal(store_fs_refused(0x517B), "SMB/CIFS");
+    assert_string_equal(store_fs_refused(0xFF534D42L), "SMB/CIFS");
+    assert_string_equal(store_fs_refused((long)(int32_t)0xFF534D42u), "SMB/CIFS");
+    assert_string_equal(store_fs_refused(0xFE534D42L), "SMB/CIFS");
+    assert_string_equal(store_fs_refused(0x65735546), "FUSE");
+    const long local[] = {0xEF53 /* ext2/3/4 */, 0x01021994 /* tmpfs */, 0x9123683E /* btrfs */,
+                          0x58465342 /* xfs */, 0x794c7630 /* overlayfs */};
+    for (size_t i = 0; i < sizeof local / sizeof local[0]; i++) assert_null(store_fs_refused(local[i]));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -624,6 +640,7 @@ int main(void)
         cmocka_unit_test(test_migrate_atomic),
         cmocka_unit_test(test_newer_refused),
         cmocka_unit_test(test_corrupt_refused),
+        cmocka_unit_test(test_fs_refused),
     };
     return cmocka_run_group_tests(tests, s_setup, s_teardown);
 }
