@@ -73,18 +73,20 @@ check "and cancels" cancelled "$(state 1)"
 # --- held connections ---------------------------------------------------------------------------------------
 stf submit --frames 1-100000 --set image.width=16 --set image.height=16 --set render.spp=1 \
   --out "$tmp/$evil/g_%06d.png" >/dev/null
-# hold N: N connections that send half a request and keep it open; "held" in $tmp/held.N once all are
-# connected; with "count", how many the server closed within 1 s.
+# hold N EXPECT OUT: N connections that send half a request and keep it open; once all are
+# connected, "N CLOSED" goes to OUT, CLOSED being how many the server closed: waited for until
+# EXPECT are (at most 20 s), then 1 s more for any beyond.
 cat >"$tmp/hold.py" <<'PY'
 import socket, sys, time, select
-port, n, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+port, n, expect, out = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 socks = []
 for _ in range(n):
     s = socket.create_connection(("127.0.0.1", port), timeout=5)
     s.sendall(b"GET / HTTP/1.1\r\nHost: 127.0.0.1:%d\r\nX-a: " % port)
     socks.append(s)
-closed, end = set(), time.time() + 1
-while time.time() < end:
+closed, start, settle = set(), time.time(), None
+while time.time() < start + 20 and (settle is None or time.time() < settle):
+    if settle is None and len(closed) >= expect: settle = time.time() + 1
     r, _, _ = select.select([s for s in socks if s not in closed], [], [], 0.1)
     for s in r:
         try:
@@ -95,10 +97,10 @@ while time.time() < end:
 open(out, "w").write("%d %d\n" % (n, len(closed)))
 time.sleep(60)
 PY
-python3 "$tmp/hold.py" "$port" 70 "$tmp/held.70" &
+python3 "$tmp/hold.py" "$port" 70 0 "$tmp/held.70" &
 hold=$!
 pids+=("$hold")
-wait_for 20 test -s "$tmp/held.70"
+wait_for 30 test -s "$tmp/held.70"
 check "70 half-open connections are held, none closed" "70 0" "$(cat "$tmp/held.70")"
 t0=$(date +%s%N)
 check "with them open, GET /api/jobs answers within 2 s" 200 "$(curl -s -m 2 -o /dev/null -w '%{http_code}' "$url/api/jobs")"
@@ -106,11 +108,14 @@ check "and the page" 200 "$(curl -s -m 2 -o /dev/null -w '%{http_code}' "$url/")
 check "and the main loop answers stf status" running "$(timeout 2 "$BIN/stf" status 2 --master "$ep" | sed -n 's/^state=//p')"
 echo "     (three answers in $(( ($(date +%s%N) - t0) / 1000000 )) ms)"
 kill "$hold"; wait "$hold" 2>/dev/null
-python3 "$tmp/hold.py" "$port" 140 "$tmp/held.140" &
+python3 "$tmp/hold.py" "$port" 140 12 "$tmp/held.140" &
 hold=$!
 pids+=("$hold")
-wait_for 20 test -s "$tmp/held.140"
-check "of 140 connections from one address, the 12 past 128 are closed" "140 12" "$(cat "$tmp/held.140")"
+wait_for 30 test -s "$tmp/held.140"
+read -r n140 closed140 <"$tmp/held.140"
+# 12 exactly, unless some of the 70 before were not yet seen closed by the server.
+check "of 140 connections from one address, the 12 past 128 are closed ($closed140)" 1 \
+  "$([ "$n140" = 140 ] && [ "$closed140" -ge 12 ] && [ "$closed140" -le 20 ] && echo 1)"
 kill "$hold"; wait "$hold" 2>/dev/null
 
 # --- headless Chromium: hostile names are text -------------------------------------------------------------

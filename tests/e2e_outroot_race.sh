@@ -50,6 +50,10 @@ while time.time() < end:
 quiet(os.unlink, d) if os.path.islink(d) else None
 print(rounds)
 PY
+# The race starts once a first job writes frames, so that the worker is under way.
+stf submit --set image.width=8 --set image.height=8 --set render.spp=1 --frames 1-3 \
+  --out "$root/d/w_%06d.png" --wait >/dev/null
+check "a first job writes its frames" 0 $?
 python3 "$tmp/swap.py" "$root" "$outside" "$master" 6 >"$tmp/swap.out" 2>&1 &
 swapper=$!
 pids+=("$swapper")
@@ -64,7 +68,7 @@ while kill -0 "$swapper" 2>/dev/null; do
 done
 wait "$swapper"
 echo "     ($(cat "$tmp/swap.out") swap rounds, $jobs jobs submitted)"
-written=$(grep -c ' frame [0-9]*: .* -> ' "$tmp/m.log")
+written=$(grep -c ' frame [0-9]*: .* -> .*/[fp]' "$tmp/m.log")
 refused=$(grep -Ec 'error: job [0-9]+: .*(a symlink \(refused\)|outside the output root|cannot resolve)' "$tmp/m.log")
 echo "     ($written frames written, $refused refused for a symlink)"
 check "frames were written during the race" 1 "$([ "$written" -gt 0 ] && echo 1)"
