@@ -4,6 +4,8 @@
  * other, and the protocol's own messages between them. */
 #include "master/local.h"
 
+#include <assert.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -13,6 +15,7 @@
 #include "common/image.h"
 #include "common/log.h"
 #include "common/par.h"
+#include "common/thread.h"
 #include "common/pset.h"
 #include "common/pset_io.h"
 #include "common/tiles.h"
@@ -35,6 +38,131 @@ typedef struct {
     int width, height, tile;
     proto_buf_t buf, reply;
 } s_farm;
+
+/* The frame writer: frame f is written on this thread while frame f + 1 renders, so that the
+ * render threads do not wait for OpenImageIO (a 320x240 EXR is about 10 ms; a dozen of them
+ * were 4 % of a two-thread run's wall time). One frame at a time is handed over; its pixels are
+ * taken from the scheduler, which has finished the frame. */
+typedef struct {
+    pthread_t th;
+    pthread_mutex_t mu;
+    pthread_cond_t cv;
+    int started, quit;
+    int busy;               /* a frame is handed over and not yet written */
+    int ready;              /* a written (or failed) frame waits for s_writer_collect */
+    const sched_job_t *job;
+    sched_frame_t f;        /* frame, width, height and rgba (owned) */
+    local_frame_t info;
+    char path[4096];
+    int rc;
+    char err[1024];
+} s_writer;
+
+static void *s_writer_main(void *arg)
+{
+    s_writer *w = arg;
+    pthread_mutex_lock(&w->mu);
+    for (;;) {
+        while (!w->quit && !w->busy) pthread_cond_wait(&w->cv, &w->mu);
+        if (!w->busy) break;
+        pthread_mutex_unlock(&w->mu);
+        w->rc = output_write_frame(w->job, &w->f, w->info.seconds, w->path, sizeof w->path,
+                                   w->err, sizeof w->err);
+        free(w->f.rgba);
+        w->f.rgba = NULL;
+        pthread_mutex_lock(&w->mu);
+        w->busy = 0;
+        w->ready = 1;
+        pthread_cond_broadcast(&w->cv);
+    }
+    pthread_mutex_unlock(&w->mu);
+    return NULL;
+}
+
+/* Returns 0, or -1 with a message. */
+static int s_writer_start(s_writer *w, char *err, size_t errlen)
+{
+    memset(w, 0, sizeof *w);
+    if (pthread_mutex_init(&w->mu, NULL)) {
+        snprintf(err, errlen, "cannot create the frame writer's mutex");
+        return -1;
+    }
+    if (pthread_cond_init(&w->cv, NULL)) {
+        pthread_mutex_destroy(&w->mu);
+        snprintf(err, errlen, "cannot create the frame writer's condition variable");
+        return -1;
+    }
+    int rc = thread_start(&w->th, s_writer_main, w);
+    if (rc) {
+        pthread_cond_destroy(&w->cv);
+        pthread_mutex_destroy(&w->mu);
+        snprintf(err, errlen, "cannot start the frame writer: %s", strerror(rc));
+        return -1;
+    }
+    w->started = 1;
+    return 0;
+}
+
+/* The last frame handed over, once written: 1 with its report in *info (its rc and message
+ * returned through *rc and err), 0 if none is waiting. With wait, waits for a frame in writing. */
+static int s_writer_collect(s_writer *w, int wait, local_frame_t *info, int *rc, char *err,
+                            size_t errlen)
+{
+    pthread_mutex_lock(&w->mu);
+    while (wait && w->busy) pthread_cond_wait(&w->cv, &w->mu);
+    int got = w->ready;
+    if (got) {
+        w->ready = 0;
+        *info = w->info;
+        info->path = w->path;   /* stays valid until the next s_writer_put */
+        *rc = w->rc;
+        if (w->rc) snprintf(err, errlen, "%s", w->err);
+    }
+    pthread_mutex_unlock(&w->mu);
+    return got;
+}
+
+/* Hands frame done over (taking its pixels), after s_writer_collect has taken the last one. */
+static void s_writer_put(s_writer *w, const sched_job_t *job, sched_frame_t *done,
+                         const local_frame_t *info)
+{
+    pthread_mutex_lock(&w->mu);
+    assert(!w->busy && !w->ready);
+    w->job = job;
+    w->f = (sched_frame_t){.job = done->job, .frame = done->frame, .width = done->width,
+                           .height = done->height, .rgba = done->rgba};
+    done->rgba = NULL;
+    w->info = *info;
+    w->busy = 1;
+    pthread_cond_broadcast(&w->cv);
+    pthread_mutex_unlock(&w->mu);
+}
+
+/* Writes what is left and stops the thread. */
+static void s_writer_stop(s_writer *w)
+{
+    if (!w->started) return;
+    pthread_mutex_lock(&w->mu);
+    w->quit = 1;
+    pthread_cond_broadcast(&w->cv);
+    pthread_mutex_unlock(&w->mu);
+    pthread_join(w->th, NULL);
+    free(w->f.rgba);
+    pthread_cond_destroy(&w->cv);
+    pthread_mutex_destroy(&w->mu);
+    w->started = 0;
+}
+
+/* Reports the written frame (if any; with wait, after its write ends) through o->frame_done.
+ * Returns 0, or -1 with the write's message. */
+static int s_report_written(s_writer *w, int wait, const local_opts_t *o, char *err, size_t errlen)
+{
+    local_frame_t info;
+    int rc = 0;
+    if (s_writer_collect(w, wait, &info, &rc, err, errlen) && rc == 0 && o->frame_done)
+        o->frame_done(o->ctx, &info);
+    return rc;
+}
 
 void local_opts_init(local_opts_t *o)
 {
@@ -201,6 +329,12 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
         if (images) s_farm_free(&farm);
         return -1;
     }
+    s_writer writer = {0};
+    if (images && s_writer_start(&writer, err, errlen)) {
+        par_free(par);
+        s_farm_free(&farm);
+        return -1;
+    }
     if (images) image_preload();
     anim_t *an = anim_new(s);
     anim_set_par(an, par);
@@ -208,13 +342,15 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     pset_init(&ps);
     for (int frame = first; frame <= last && rc == 0; frame++) {
         char path[4096];
-        local_frame_t info = {frame, path, 0, 0, 0, {0}, 0};
+        local_frame_t info = {frame, path, 0, 0, 0, 0, {0}, 0};
         double c0 = clk(), w0 = clock_now();
         if (anim_frame(an, frame, &ps, err, errlen)) {
             rc = -1;
             break;
         }
+        info.dyn_wall = clock_now() - w0;
         info.particles = ps.n;
+        if (images && (rc = s_report_written(&writer, 0, o, err, errlen))) break;
         if (!images) {
             info.seconds = clk() - c0;
             info.wall = clock_now() - w0;
@@ -223,7 +359,9 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
                      ? -1
                      : 0;
         } else if (o->skip_existing && output_frame_current(s, pattern, frame, path, sizeof path)) {
-            /* The dynamics above still ran: the next frame starts from this one's state. */
+            /* The dynamics above still ran: the next frame starts from this one's state. The
+             * frame before is reported first. */
+            if ((rc = s_report_written(&writer, 1, o, err, errlen))) break;
             info.skipped = 1;
             if (sched_frame_skip(farm.sched, farm.job, frame, clock_now())) {
                 snprintf(err, errlen, "frame %d: the scheduler did not expect it", frame);
@@ -239,11 +377,18 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
             info.seconds = clk() - c0;
             info.wall = clock_now() - w0;
             frames_take_stats(farm.frames, &info.stats);
-            rc = output_write_frame(sched_job_get(farm.sched, farm.job), done, info.seconds, path,
-                                    sizeof path, err, errlen);
-            sched_frame_finish(farm.sched, done, rc ? err : NULL);
+            /* The frame before is written by now, or this waits for it. */
+            if ((rc = s_report_written(&writer, 1, o, err, errlen))) break;
+            s_writer_put(&writer, sched_job_get(farm.sched, farm.job), done, &info);
+            sched_frame_finish(farm.sched, done, NULL);
+            continue;           /* reported once written */
         }
         if (rc == 0 && o->frame_done) o->frame_done(o->ctx, &info);
+    }
+    if (images) {
+        int wrc = s_report_written(&writer, 1, o, rc ? terr : err, rc ? sizeof terr : errlen);
+        if (rc == 0) rc = wrc;
+        s_writer_stop(&writer);
     }
     pset_free(&ps);
     anim_free(an);

@@ -16,6 +16,7 @@ typedef struct {
     const char *path;       /* the file written */
     double seconds;         /* dynamics and render, not the write, by the options' clock */
     double wall;            /* the same span in wall-clock seconds */
+    double dyn_wall;        /* the part of wall spent in the dynamics (anim_frame) */
     size_t particles;
     render_stats_t stats;   /* images: the frame's samples and searches */
     int skipped;            /* skip_existing: the file was this scene's already, not rendered */
@@ -29,7 +30,10 @@ typedef struct {
     double (*clock)(void);  /* times each frame for its report and metadata; NULL = clock_now */
     /* images (may be NULL): after each tile, with the fraction of the frame's tiles done */
     void (*progress)(void *ctx, double fraction);
-    void (*frame_done)(void *ctx, const local_frame_t *f);  /* may be NULL */
+    /* may be NULL; called on local_run's thread, for an image once it is written (a frame is
+     * written on a thread of its own while the next one renders, so a process CPU clock counts
+     * that write in the next frame's seconds) */
+    void (*frame_done)(void *ctx, const local_frame_t *f);
     void *ctx;
 } local_opts_t;
 

@@ -132,10 +132,11 @@ static void s_frame_done(void *ctx, const local_frame_t *f)
     const render_stats_t *st = &f->stats;
     fprintf(stderr,
             "frame %d: %.3f s, %.0f samples/s, %zu particles, %llu gas rays, %llu march points, "
-            "%llu kNN, %llu range searches -> %s\n",
+            "%llu kNN, %llu range searches, dynamics %.3f s -> %s\n",
             f->frame, f->seconds, (double)st->samples / (f->seconds > 0 ? f->seconds : 1e-9),
             f->particles, (unsigned long long)st->gas_rays, (unsigned long long)st->march_steps,
-            (unsigned long long)st->knn_queries, (unsigned long long)st->capsule_queries, f->path);
+            (unsigned long long)st->knn_queries, (unsigned long long)st->capsule_queries,
+            f->dyn_wall, f->path);
 }
 
 /* The one-process job of stf render and stf particles: the checks (cli_job_build, exit 2 with

@@ -2,7 +2,8 @@
 # scripts/bench.sh: what `make bench` runs: prints a table of figures (no pass/fail): the kd-tree
 # against brute force and nanoflann, the renderer's frame-time table, the farm's scaling from
 # bin/stf render to 1 and 2 one-thread workers and to one worker on all cores, the bytes the
-# master sends per frame, and the master's intake rate of tiny tile results.
+# master sends per frame, the master's intake rate of tiny tile results, and the scale table
+# (frame 48 from 600 to 3M particles: time, the dynamics' share, RSS, FRAME bytes).
 #
 # usage: BUILD=build/release scripts/bench.sh       (about 7 minutes on 2 cores; BENCH_REPS=2: 12)
 # The frame-time table runs each setting BENCH_FRAME_REPS times (default 3), interleaved.
@@ -14,7 +15,8 @@
 #   BENCH_BEFORE=DIR (another build's bin/: its frame-time table too, interleaved with the
 #   first BENCH_BEFORE_REPS (default 1) of this build's repetitions; at commit 48bd17f a frame
 #   takes 15-60 s, which adds about 2.5 minutes a repetition),
-#   BENCH_ONLY=frame (the frame-time table alone).
+#   BENCH_ONLY=frame or scale (that table alone), SCALE_RATES="R..." (the scale table's
+#   gas.rate rows, default 30 300 3000 30000 150000: 600 to 3M points in frame 48).
 # Timings are wall clock on a shared machine: compare them as ratios within one run.
 set -euo pipefail
 
@@ -67,27 +69,34 @@ farm_time() {  # farm_time WORKERS MASTER_ARGS WORKER_ARGS SUBMIT_ARGS...
   sed -n 's/^local-farm: job took \([0-9.]*\) s.*/\1/p' "$tmp/farm.err"
 }
 
-if [ "${BENCH_ONLY:-}" != frame ]; then
+only=${BENCH_ONLY:-}
+case $only in
+  ''|frame|scale) ;;
+  *) echo "bench: BENCH_ONLY=$only: expected frame or scale" >&2; exit 2 ;;
+esac
+if [ -z "$only" ]; then
   echo "== kd-tree (worker/kdtree.c) against brute force and nanoflann: $build/tests/bench_kdtree" \
     "$([ "${BENCH_QUICK:-0}" = 1 ] && echo --quick)"
   if [ "${BENCH_QUICK:-0}" = 1 ]; then run "$build/tests/bench_kdtree" --quick; else run "$build/tests/bench_kdtree"; fi
   echo
 fi
 
-# The frame-time table: the default frame 48 at 640x480, 16 spp, for each transmittance mode,
-# gas.history 1 and 5, one thread and all of them (when bin/stf render has --threads). With
-# BENCH_BEFORE=DIR (the bin/ of another build, e.g. an older commit's worktree), the same
-# settings also run with DIR/stf, interleaved with this build's, and the table shows both.
 fw=640 fh=480 fspp=16
 bins=(bin)
 if [ -n "${BENCH_BEFORE:-}" ]; then
   [ -x "$BENCH_BEFORE/stf" ] || { echo "bench: BENCH_BEFORE=$BENCH_BEFORE holds no executable stf" >&2; exit 1; }
   bins+=("$BENCH_BEFORE")
 fi
+ncores=$(nproc)
+
+# The frame-time table: the default frame 48 at 640x480, 16 spp, for each transmittance mode,
+# gas.history 1 and 5, one thread and all of them (when bin/stf render has --threads). With
+# BENCH_BEFORE=DIR (the bin/ of another build, e.g. an older commit's worktree), the same
+# settings also run with DIR/stf, interleaved with this build's, and the table shows both.
+if [ -z "$only" ] || [ "$only" = frame ]; then
 echo "== frame time: stf render --frames 48 --set image.width=$fw --set image.height=$fh" \
   "--set render.spp=$fspp [--set render.transmittance=M --set gas.history=H --threads N]," \
   "fastest of $freps interleaved run(s); 'frame s' is the frame's wall time, 'CPU s' the process's user + sys"
-ncores=$(nproc)
 declare -A has_threads
 for b in "${bins[@]}"; do
   has_threads[$b]=0
@@ -180,8 +189,70 @@ if [ "${#bins[@]}" -gt 1 ]; then
 fi
 echo "  (searches = eq. 4 estimates + range searches: eye, light and shadow; CPU s includes start-up)"
 echo
+fi
 
-[ "${BENCH_ONLY:-}" != frame ] || exit 0
+if [ -z "$only" ] || [ "$only" = scale ]; then
+# The scale table: frame 48 at N particles. gas.rate sets N (history 5 x lifetime 4 s x rate
+# points); R, rp and render.step scale as N^(-1/3), k2 as N^(2/3) and tau as N^(-1/3) from the
+# default scene (rate 30), so that the smoke keeps its look: scenes/dense.ini is the rate-30000
+# row written out. stf render runs on every core; the farm row is a master and one worker on
+# every core, whose peak RSS (VmHWM) is read when the job is done, and the bytes the master
+# sent for the frame (its log line: JOB, FRAME, TILEs, heartbeats) go to that one worker.
+scale_sets() {  # scale_sets RATE: the --set arguments of that row
+  awk -v r="$1" 'BEGIN { f = r / 30; c = f ^ (-1 / 3)
+    printf "--set gas.rate=%s --set gas.R=%.6g --set gas.rp=%.6g --set render.step=%.6g --set gas.k2=%.6g --set gas.tau=%.6g",
+      r, 0.25 * c, 0.1 * c, 0.28 * c, 12 * f ^ (2 / 3), 4 * c }'
+}
+# scale_farm RATE: "BYTES MASTER_KB WORKER_KB" of a one-frame job on a fresh farm
+scale_farm() {
+  local ep="ipc://$tmp/sc.sock" m w line sent mk wk
+  # shellcheck disable=SC2046  # scale_sets gives separate words
+  bin/stf-master --bind "$ep" --state :memory: --out-root "$tmp" >"$tmp/sc.log" 2>&1 & m=$!
+  bin/stf-worker --connect "$ep" >/dev/null 2>&1 & w=$!
+  # shellcheck disable=SC2046
+  timeout 900 bin/stf submit --master "$ep" --frames 48 $(scale_sets "$1") --out "$tmp/sc_%04d.exr" \
+    --wait >/dev/null 2>&1 || true
+  mk=$(awk '/^VmHWM/ {print $2}' "/proc/$m/status" 2>/dev/null || echo '?')
+  wk=$(awk '/^VmHWM/ {print $2}' "/proc/$w/status" 2>/dev/null || echo '?')
+  kill -TERM "$m" "$w" 2>/dev/null || true
+  wait "$m" "$w" 2>/dev/null || true
+  line=$(grep 'frame 48:' "$tmp/sc.log" || true)
+  sent=$(sed -n 's/.* \([0-9]*\) bytes to workers and .*/\1/p' <<<"$line")
+  echo "${sent:-?} ${mk:-?} ${wk:-?}"
+}
+scale_rates=${SCALE_RATES:-30 300 3000 30000 150000}
+echo "== scale: frame 48 at N particles (gas.rate, kernels scaled with N; scenes/dense.ini is rate 30000)," \
+  "stf render --threads $ncores; 'dyn' is the share of the frame in dynamics; RSS peak MB of a"\
+  "one-worker farm; FRAME bytes the master sent its worker for the frame"
+printf '  %-8s %9s %-7s %8s %8s %6s %9s %9s %11s\n' rate points build "frame s" "CPU s" dyn \
+  "master MB" "worker MB" "FRAME B/w"
+for rate in $scale_rates; do
+  for b in "${bins[@]}"; do
+    TIMEFORMAT=%U+%S
+    # shellcheck disable=SC2046
+    cpu=$( { time run "$b/stf" render --frames 48 $(scale_sets "$rate") --threads "$ncores" \
+      --out "$tmp/sc_%04d.exr" 2>"$tmp/sc.err" >/dev/null; } 2>&1 | tail -1)
+    line=$(grep '^frame 48:' "$tmp/sc.err" || true)
+    t=$(sed -n 's/^frame 48: \([0-9.]*\) s,.*/\1/p' <<<"$line")
+    n=$(sed -n 's/.* \([0-9]*\) particles,.*/\1/p' <<<"$line")
+    dyn=$(sed -n 's/.*, dynamics \([0-9.]*\) s .*/\1/p' <<<"$line")
+    share=-
+    [ -z "$dyn" ] || share=$(calc '%.0f%%' "100 * $dyn / $t")
+    farm="- - -"
+    [ "$b" != bin ] || farm=$(scale_farm "$rate")
+    read -r sent mk wk <<<"$farm"
+    [ "$mk" = - ] || [ "$mk" = '?' ] || mk=$(calc '%.0f' "$mk / 1024")
+    [ "$wk" = - ] || [ "$wk" = '?' ] || wk=$(calc '%.0f' "$wk / 1024")
+    label=now
+    [ "$b" = bin ] || label=before
+    printf '  %-8s %9s %-7s %8s %8s %6s %9s %9s %11s\n' "$rate" "${n:-?}" "$label" "${t:-?}" \
+      "$(calc '%.2f' "$cpu")" "$share" "$mk" "$wk" "$sent"
+  done
+done
+echo
+fi
+
+[ -z "$only" ] || exit 0
 
 # Process scaling: every render and worker here has one thread (--threads 1), so that 1 and 2
 # workers compare like with like; the last row is one worker on all cores instead.
