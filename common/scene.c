@@ -74,7 +74,7 @@ static const s_key s_keys[] = {
         "each (a shortcut); 0: the exact k nearest"),
     { "render", "light_cache", T_ENUM, F(light_cache), "auto", 0, 0, s_cache_names,
       "off: eq. 2 searched from every march point (exact); on: a depth grid per light (a "
-      "shortcut); auto: on when the frame has 4 samples in the gas per grid node" },
+      "shortcut); auto: on when the frame has a sample in the gas per grid node" },
 
     NUM("camera", "position", T_VEC3, cam_pos, "0, 2.2, 10", -BIG, BIG, "eye point"),
     NUM("camera", "look_at", T_VEC3, cam_look, "0, 2.6, 0", -BIG, BIG, "point the camera looks at, != position"),

@@ -1035,11 +1035,15 @@ static void s_gather_steps(render_frame_t *rf)
  * grids are made only if every one fits at the half-width spacing (so auto's bias is the one
  * the study measures) and the samples that can see the gas number at least S_AUTO_SAMPLES per
  * node: a node costs about what one march point's search does, so a small frame is cheaper
- * exact. */
+ * exact. Nodes are filled only where march points reach, a fraction of the grid, so the grid
+ * already pays at a fifth of a sample per node (64x48, 16 spp, history 5: 0.06 CPU s on
+ * against 0.07 off); 1 keeps it off for the quick study's sweeps, and on for the default
+ * 320x240 at 8 spp and history 5 (2.1 a node), which the old 4 left exact at 1.9x the time of
+ * history 1. */
 #define S_LGRID_MAX (1 << 22)
 #define S_LGRID_FRAME_MAX (1 << 23)     /* 32 MiB of nodes a frame */
 #define S_LGRID_H 0.5           /* node spacing in kernel widths 1/sqrt(k2) */
-#define S_AUTO_SAMPLES 4
+#define S_AUTO_SAMPLES 1
 
 /* The nodes of a grid with spacing h over extent ext, and its node counts n. */
 static double s_lgrid_dims(const double ext[3], double h, int n[3])
