@@ -63,6 +63,11 @@ struct dyn {
     unsigned char *gone;    /* died during the current dyn_advance_to */
     double *birth;
     double *px, *py, *pz, *vx, *vy, *vz;
+    /* The spare arrays the survivors of a dyn_advance_to are moved into, in parallel, before
+     * they are swapped with the ones above; and each chunk's survivors, then its offset. */
+    uint32_t *sid;
+    double *sbirth, *spx, *spy, *spz, *svx, *svy, *svz;
+    size_t *off, off_cap;
     s_modes_t modes;
     int nrec;           /* stored samples, <= s.history */
     int head;           /* ring index of the newest sample */
@@ -334,6 +339,15 @@ void dyn_free(dyn_t *d)
     free(d->vx);
     free(d->vy);
     free(d->vz);
+    free(d->sid);
+    free(d->sbirth);
+    free(d->spx);
+    free(d->spy);
+    free(d->spz);
+    free(d->svx);
+    free(d->svy);
+    free(d->svz);
+    free(d->off);
     for (int i = 0; i < PSET_MAX_STEPS; i++) {
         free(d->snap[i].id);
         free(d->snap[i].x);
@@ -358,6 +372,14 @@ static void s_grow(dyn_t *d)
     d->vx = xrealloc(d->vx, cap * sizeof *d->vx);
     d->vy = xrealloc(d->vy, cap * sizeof *d->vy);
     d->vz = xrealloc(d->vz, cap * sizeof *d->vz);
+    d->sid = xrealloc(d->sid, cap * sizeof *d->sid);
+    d->sbirth = xrealloc(d->sbirth, cap * sizeof *d->sbirth);
+    d->spx = xrealloc(d->spx, cap * sizeof *d->spx);
+    d->spy = xrealloc(d->spy, cap * sizeof *d->spy);
+    d->spz = xrealloc(d->spz, cap * sizeof *d->spz);
+    d->svx = xrealloc(d->svx, cap * sizeof *d->svx);
+    d->svy = xrealloc(d->svy, cap * sizeof *d->svy);
+    d->svz = xrealloc(d->svz, cap * sizeof *d->svz);
     d->cap = cap;
 }
 
@@ -405,6 +427,7 @@ typedef struct {
     double t0, t_end, h;
     uint64_t nsub;
     size_t first;
+    s_snap_t *sn;       /* the history sample the survivors are recorded in */
 } s_adv_t;
 
 /* Particles are independent between frames: each one's steps, birth and death depend only on
@@ -550,51 +573,61 @@ S_CLONES static void s_adv_chunk(void *ctx, size_t c)
         }
         ta = tb;
     }
+    size_t live = 0;
+    for (size_t i = i0; i < i1; i++) live += !d->gone[i];
+    d->off[c] = live;
 }
 
-/* Stable compaction of the living: the ids stay ascending. */
-static void s_compact(dyn_t *d)
+/* Moves chunk c's survivors to the spare arrays at the chunk's offset (stable: the ids stay
+ * ascending) and records them, as floats, in the history sample. */
+static void s_move_chunk(void *ctx, size_t c)
 {
-    size_t j = 0;
-    for (size_t i = 0; i < d->n; i++) {
+    const s_adv_t *a = ctx;
+    dyn_t *d = a->d;
+    s_snap_t *sn = a->sn;
+    size_t i0 = c * S_CHUNK, i1 = i0 + S_CHUNK < d->n ? i0 + S_CHUNK : d->n, o = d->off[c];
+    for (size_t i = i0; i < i1; i++) {
         if (d->gone[i]) continue;
-        if (j != i) {
-            d->id[j] = d->id[i];
-            d->birth[j] = d->birth[i];
-            d->px[j] = d->px[i];
-            d->py[j] = d->py[i];
-            d->pz[j] = d->pz[i];
-            d->vx[j] = d->vx[i];
-            d->vy[j] = d->vy[i];
-            d->vz[j] = d->vz[i];
-            d->gone[j] = 0;
-        }
-        j++;
+        d->sid[o] = d->id[i];
+        d->sbirth[o] = d->birth[i];
+        d->spx[o] = d->px[i];
+        d->spy[o] = d->py[i];
+        d->spz[o] = d->pz[i];
+        d->svx[o] = d->vx[i];
+        d->svy[o] = d->vy[i];
+        d->svz[o] = d->vz[i];
+        sn->id[o] = d->id[i];
+        sn->x[o] = (float)d->px[i];
+        sn->y[o] = (float)d->py[i];
+        sn->z[o] = (float)d->pz[i];
+        o++;
     }
-    d->n = j;
 }
 
-static void s_record(dyn_t *d)
+/* The ring's next history sample, at time t with room for n particles. */
+static s_snap_t *s_record(dyn_t *d, double t, size_t n)
 {
     int H = d->s.history;
     d->head = d->nrec == 0 ? 0 : (d->head + 1) % H;
     if (d->nrec < H) d->nrec++;
     s_snap_t *sn = &d->snap[d->head];
-    if (d->n > sn->cap) {
-        sn->cap = d->n;
+    if (n > sn->cap) {
+        sn->cap = n;
         sn->id = xrealloc(sn->id, sn->cap * sizeof *sn->id);
         sn->x = xrealloc(sn->x, sn->cap * sizeof *sn->x);
         sn->y = xrealloc(sn->y, sn->cap * sizeof *sn->y);
         sn->z = xrealloc(sn->z, sn->cap * sizeof *sn->z);
     }
-    sn->t = d->t;
-    sn->n = d->n;
-    for (size_t i = 0; i < d->n; i++) {
-        sn->id[i] = d->id[i];
-        sn->x[i] = (float)d->px[i];
-        sn->y[i] = (float)d->py[i];
-        sn->z[i] = (float)d->pz[i];
-    }
+    sn->t = t;
+    sn->n = n;
+    return sn;
+}
+
+static void s_swap(double **a, double **b)
+{
+    double *x = *a;
+    *a = *b;
+    *b = x;
 }
 
 /* n = max(1, ceil(span/dt - 1e-9)) equal sub-steps, so frames land exactly on t_end and a
@@ -604,7 +637,7 @@ static void s_record(dyn_t *d)
 void dyn_advance_to(dyn_t *d, double t_end)
 {
     assert(t_end >= d->t);
-    s_adv_t a = {d, d->t, t_end, 0, 0, d->n};
+    s_adv_t a = {d, d->t, t_end, 0, 0, d->n, NULL};
     double span = t_end - d->t;
     if (span > 0) {
         double nd = ceil(span / d->s.dt - 1e-9);
@@ -613,10 +646,32 @@ void dyn_advance_to(dyn_t *d, double t_end)
         a.h = span / (double)a.nsub;
     }
     s_emit(d, t_end);
-    par_for(d->par, (d->n + S_CHUNK - 1) / S_CHUNK, s_adv_chunk, &a);
-    s_compact(d);
+    size_t nch = (d->n + S_CHUNK - 1) / S_CHUNK, live = 0;
+    if (nch > d->off_cap) {
+        d->off_cap = 2 * nch;
+        d->off = xrealloc(d->off, d->off_cap * sizeof *d->off);
+    }
+    par_for(d->par, nch, s_adv_chunk, &a);
+    for (size_t c = 0; c < nch; c++) {   /* survivors per chunk -> the chunk's offset */
+        size_t k = d->off[c];
+        d->off[c] = live;
+        live += k;
+    }
+    a.sn = s_record(d, t_end, live);
+    par_for(d->par, nch, s_move_chunk, &a);
+    uint32_t *id = d->id;
+    d->id = d->sid;
+    d->sid = id;
+    s_swap(&d->birth, &d->sbirth);
+    s_swap(&d->px, &d->spx);
+    s_swap(&d->py, &d->spy);
+    s_swap(&d->pz, &d->spz);
+    s_swap(&d->vx, &d->svx);
+    s_swap(&d->vy, &d->svy);
+    s_swap(&d->vz, &d->svz);
+    d->n = live;
+    if (live) memset(d->gone, 0, live * sizeof *d->gone);
     d->t = t_end;
-    s_record(d);
 }
 
 /* Sample j of the ring, j = 0 the newest; j < nrec. */
@@ -635,7 +690,13 @@ void dyn_export(const dyn_t *d, pset_t *ps)
         const s_snap_t *sn = s_snap_at(d, j);
         float t = (float)sn->t;
         ps->step_t[j] = t;
-        for (size_t i = 0; i < sn->n; i++) pset_push(ps, sn->id[i], sn->x[i], sn->y[i], sn->z[i], t);
+        if (sn->n == 0) continue;
+        memcpy(ps->id + ps->n, sn->id, sn->n * sizeof *ps->id);
+        memcpy(ps->x + ps->n, sn->x, sn->n * sizeof *ps->x);
+        memcpy(ps->y + ps->n, sn->y, sn->n * sizeof *ps->y);
+        memcpy(ps->z + ps->n, sn->z, sn->n * sizeof *ps->z);
+        for (size_t i = 0; i < sn->n; i++) ps->t[ps->n + i] = t;
+        ps->n += sn->n;
     }
     ps->nsteps = d->nrec;
     ps->tc = d->nrec ? s_snap_at(d, 0)->t : d->t;
