@@ -112,8 +112,8 @@ static void s_modes_init(s_modes_t *m, double scale, double speed, unsigned seed
  * the vector width the compiler picks, or on the thread; -ffp-contract=off (Makefile) keeps
  * every product rounded. theta = n 2 pi + r with n = round(theta / 2 pi) (the 1.5 * 2^52 trick)
  * and 2 pi in three parts whose first takes n up to 2^20 exactly (fdlibm's split of pi/2,
- * times 4), so |r| <= pi; then cos r = 2 cos^2(r/2) - 1 with cos(r/2), |r/2| <= pi/2, from its
- * Taylor series up to u^20 (the next term is below 2e-17). Against libm, tests/test_dyn.c
+ * times 4), so |r| <= pi; then cos r = 2 cos^2(r/2) - 1 with cos(r/2), |r/2| <= pi/2, from a
+ * polynomial of degree 8 in (r/2)^2 (below). Against libm, tests/test_dyn.c
  * holds the error below 2e-15 (absolute; 7.2e-16 at most in its 10^6 draws). Lanes with
  * |theta| > S_VCOS_MAX (n past 2^20, where the split stops being exact) and NaNs take libm's
  * cos. */
@@ -140,16 +140,18 @@ static inline __attribute__((always_inline)) void s_vcos(s_vd y[S_MODES], const 
         z[m] = u * u;
         bad |= (th[m] > S_VCOS_MAX) | (th[m] < -S_VCOS_MAX) | (th[m] != th[m]);
     }
-    /* (-1)^k / (2k)!, k = 10 .. 0, by Horner in z */
-    static const double co[11] = {
-        1.0 / 2432902008176640000.0, -1.0 / 6402373705728000.0, 1.0 / 20922789888000.0,
-        -1.0 / 87178291200.0, 1.0 / 479001600.0, -1.0 / 3628800.0, 1.0 / 40320.0,
-        -1.0 / 720.0, 1.0 / 24.0, -0.5, 1.0
+    /* cos(u) = sum_k co[8 - k] z^k, k = 0 .. 8, by Horner in z: the Taylor series to z^14
+     * economised to degree 8 on z <= (pi/2)^2 through its Chebyshev expansion (the terms
+     * dropped sum to 4e-18); within 2.5e-16 of cos(u) in double. */
+    static const double co[9] = {
+        4.6089921899142496e-14, -1.1462903400770854e-11, 2.087656190004232e-09,
+        -2.755731639228085e-07, 2.4801587277429444e-05, -0.0013888888888773081,
+        0.04166666666666388, -0.4999999999999997, 1.0
     };
 #pragma GCC unroll 8
     for (int m = 0; m < S_MODES; m++) c[m] = z[m] * co[0] + co[1];
-#pragma GCC unroll 9
-    for (int k = 2; k < 11; k++) {
+#pragma GCC unroll 7
+    for (int k = 2; k < 9; k++) {
 #pragma GCC unroll 8
         for (int m = 0; m < S_MODES; m++) c[m] = c[m] * z[m] + co[k];
     }
