@@ -319,9 +319,6 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     s_farm farm;
     if (images && s_farm_init(&farm, s, first, last, pattern, o->tile, o->threads, err, errlen))
         return -1;
-    /* OpenImageIO loads while the first frame renders. Only now: the load holds the dynamic
-     * loader's lock for a quarter of a second, and starting a thread needs that lock (for its
-     * TLS), so the render threads are started first. */
     /* The dynamics run on as many threads as the render (between frames, while the render's
      * sleep); the particle sets are the same bits for any number. */
     par_t *par = NULL;
@@ -335,7 +332,11 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
         s_farm_free(&farm);
         return -1;
     }
-    if (images) image_preload();
+    /* OpenImageIO loads while the first frame renders: after its dynamics, whose threads meet
+     * at every frame interval and lose more to a thread that takes a core than the render's
+     * tiles do, and after every thread is started, since the load holds the dynamic loader's
+     * lock for a quarter of a second and starting a thread needs that lock (for its TLS). */
+    int preloading = 0;
     anim_t *an = anim_new(s);
     anim_set_par(an, par);
     pset_t ps;
@@ -349,6 +350,10 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
             break;
         }
         info.dyn_wall = clock_now() - w0;
+        if (images && !preloading) {
+            image_preload();
+            preloading = 1;
+        }
         info.particles = ps.n;
         if (images && (rc = s_report_written(&writer, 0, o, err, errlen))) break;
         if (!images) {
