@@ -51,7 +51,7 @@ typedef struct {
     int busy;               /* a frame is handed over and not yet written */
     int ready;              /* a written (or failed) frame waits for s_writer_collect */
     const sched_job_t *job;
-    sched_frame_t f;        /* frame, width, height and rgba (owned) */
+    sched_frame_t f;        /* the frame's values; its rgba owned, no other pointer */
     local_frame_t info;
     char path[4096];
     int rc;
@@ -129,8 +129,13 @@ static void s_writer_put(s_writer *w, const sched_job_t *job, sched_frame_t *don
     pthread_mutex_lock(&w->mu);
     assert(!w->busy && !w->ready);
     w->job = job;
-    w->f = (sched_frame_t){.job = done->job, .frame = done->frame, .width = done->width,
-                           .height = done->height, .rgba = done->rgba};
+    /* A copy of the frame's values (what output_write_frame reads); its pointers go with the
+     * frame at sched_frame_finish, but the pixels, which are taken. */
+    w->f = *done;
+    w->f.tiles = NULL;
+    w->f.msg = NULL;
+    w->f.msg_len = 0;
+    memset(&w->f.sent, 0, sizeof w->f.sent);
     done->rgba = NULL;
     w->info = *info;
     w->busy = 1;
@@ -343,7 +348,7 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     pset_init(&ps);
     for (int frame = first; frame <= last && rc == 0; frame++) {
         char path[4096];
-        local_frame_t info = {frame, path, 0, 0, 0, 0, {0}, 0};
+        local_frame_t info = {.frame = frame, .path = path};
         double c0 = clk(), w0 = clock_now();
         if (anim_frame(an, frame, &ps, err, errlen)) {
             rc = -1;
