@@ -1023,8 +1023,11 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
     const char *message = sj->message;
     scene_defaults(&sc);
     int ended = state == PROTO_JOB_DONE || state == PROTO_JOB_FAILED || state == PROTO_JOB_CANCELLED;
-    if (!ended && (scene_load_string(&sc, sj->scene, "stored scene", err, sizeof err) ||
-                   scene_validate(&sc, err, sizeof err))) {
+    /* An ended job renders nothing, but status still shows its scene's name: its scene is
+     * loaded too (one that no longer loads shows the default name, as nothing of it is kept). */
+    int bad_scene = scene_load_string(&sc, sj->scene, "stored scene", err, sizeof err) ||
+                    scene_validate(&sc, err, sizeof err);
+    if (!ended && bad_scene) {
         state = PROTO_JOB_FAILED;
         message = err;
         log_warn("job %llu: %s", (unsigned long long)sj->id, err);

@@ -34,7 +34,7 @@ pids+=("$!")
   --out out/a_%04d.exr) >"$tmp/s1.out" 2>&1
 check "job 1 is submitted" "job=1" "$(cat "$tmp/s1.out")"
 (cd "$root" && exec "$BIN/stf" submit --master "$ep" --frames 1-2 "${scene[@]}" \
-  --out out/b_%04d.exr --wait) >"$tmp/s2.out" 2>&1 &
+  --set scene.name=shot_b --out out/b_%04d.exr --wait) >"$tmp/s2.out" 2>&1 &
 submitter=$!
 pids+=("$submitter")
 for _ in $(seq 100); do grep -q 'job=2' "$tmp/s2.out" 2>/dev/null && break; sleep 0.05; done
@@ -94,6 +94,8 @@ check "frames before and after the restart match stf render pixel for pixel" 3 "
 # Ids are never reused, even across restarts with the old jobs forgotten.
 kill -9 "$master"; wait "$master" 2>/dev/null
 master m3.log --keep-jobs 1
+check "an ended job keeps its scene's name through a restart" "scene=shot_b" \
+  "$("$BIN/stf" status 2 --master "$ep" 2>&1 | grep '^scene=')"
 (cd "$root" && "$BIN/stf" submit --master "$ep" --frames 1 "${scene[@]}" --out out/c.exr --wait \
   --timeout 20) >"$tmp/s3.out" 2>&1
 check "a job submitted after two restarts gets a new id" "job=3" "$(head -1 "$tmp/s3.out")"
