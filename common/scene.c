@@ -677,7 +677,15 @@ int scene_validate(const scene_t *s, char *err, size_t errlen)
             return s_invalid(s, err, errlen, KEYS("gas.particles", "gas.source"),
                              "gas.particles %s: the extension must be .csv or .ply", s->particles);
     }
-    /* eq. 3 is the chance that a ray in the cylinder hits a particle; rp > R breaks it */
+    /* A particle cache named but not read would render the built-in dynamics without a word. */
+    if (s->source != SCENE_SOURCE_FILES && s->particles[0])
+        return s_invalid(s, err, errlen, KEYS("gas.particles", "gas.source"),
+                         "gas.particles is set but gas.source is dynamics, so the files would "
+                         "not be read: add gas.source = files (--set gas.source=files), or "
+                         "leave gas.particles out");
+    /* eq. 3 is the chance that a ray in the cylinder hits a particle; rp > R breaks it. The
+     * analytic mode does not count particles in a cylinder of radius R (R only widens its
+     * search), so there rp > R is allowed. */
     if (s->transmittance == SCENE_TRANS_CYLINDER && s->rp > s->R)
         return s_invalid(s, err, errlen, KEYS("gas.rp", "gas.R", "render.transmittance"),
                          "gas.rp (%g) exceeds gas.R (%g) with render.transmittance = cylinder",

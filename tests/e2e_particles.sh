@@ -61,6 +61,11 @@ check "and its message names line $line" 0 $?
 render --frames 30-33 --out "$tmp/miss_%04d.exr" "${FILES[@]}" --set "gas.particles=$tmp/p_%04d.csv" 2>"$tmp/miss.err"
 check "a missing frame file: stf render exits 2" 2 $?
 check "and names it" "stf: error: $tmp/p_0033.csv: cannot open: No such file or directory" "$(cat "$tmp/miss.err")"
+render --frames 31 --out "$tmp/nosrc_%04d.exr" --set "gas.particles=$tmp/p_%04d.csv" 2>"$tmp/nosrc.err"
+check "gas.particles without gas.source=files: exit 2, not the dynamics rendered" 2 $?
+grep -q "^stf: error: --set gas.particles: gas.particles is set but gas.source is dynamics, .*--set gas.source=files" "$tmp/nosrc.err"
+check "and the message gives the fix" 0 $?
+check "and nothing is written" 0 "$(find "$tmp" -name 'nosrc_*' | wc -l)"
 
 # --- the farm -------------------------------------------------------------------------------------
 ep="ipc://$tmp/m.sock"

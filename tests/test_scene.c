@@ -434,8 +434,14 @@ static void test_validate(void **state)
     assert_string_equal(err, "gas.particles p_%04d.txt: the extension must be .csv or .ply");
     strcpy(s.particles, "p_%04d.PLY");
     assert_int_equal(scene_validate(&s, err, sizeof err), 0);
+    /* A cache named without gas.source = files would be ignored: refused, with the fix. */
     s.source = SCENE_SOURCE_DYNAMICS;
-    strcpy(s.particles, "p_%s.txt");   /* not used with our dynamics */
+    strcpy(s.particles, "p_%04d.csv");
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    assert_string_equal(err, "gas.particles is set but gas.source is dynamics, so the files would "
+                             "not be read: add gas.source = files (--set gas.source=files), or "
+                             "leave gas.particles out");
+    s.particles[0] = '\0';
     assert_int_equal(scene_validate(&s, err, sizeof err), 0);
 
     scene_defaults(&s);
