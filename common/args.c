@@ -21,8 +21,52 @@ int args_option_int(const char *opt, const char *text, long lo, long hi, long *o
                     size_t errlen)
 {
     if (args_parse_int(text, lo, hi, out) == 0) return 0;
-    snprintf(err, errlen, "%s %s: expected an integer in %ld..%ld", opt, text ? text : "", lo, hi);
+    /* A well-formed whole number (however large) is out of range, not "not an integer". */
+    const char *d = text ? text : "";
+    d += *d == '-' || *d == '+';
+    int digits = *d != '\0';
+    for (; *d; d++) digits &= *d >= '0' && *d <= '9';
+    snprintf(err, errlen, "%s %s: %sexpected an integer in %ld..%ld", opt, text ? text : "",
+             digits ? "out of range, " : "", lo, hi);
     return -1;
+}
+
+/* Levenshtein distance of a and b, capped: strings longer than 63 characters count as far. */
+static int s_edits(const char *a, const char *b)
+{
+    size_t n = strlen(a), m = strlen(b);
+    if (n > 63 || m > 63) return 99;
+    int row[64];
+    for (size_t j = 0; j <= m; j++) row[j] = (int)j;
+    for (size_t i = 1; i <= n; i++) {
+        int diag = row[0];
+        row[0] = (int)i;
+        for (size_t j = 1; j <= m; j++) {
+            int up = row[j];
+            int best = diag + (a[i - 1] != b[j - 1]);
+            if (up + 1 < best) best = up + 1;
+            if (row[j - 1] + 1 < best) best = row[j - 1] + 1;
+            row[j] = best;
+            diag = up;
+        }
+    }
+    return row[m];
+}
+
+void args_unknown_option(const char *opt, const char *const *known, char *err, size_t errlen)
+{
+    const char *best = NULL;
+    int best_d = 3, prefixed = 0;
+    const char *prefix_of = NULL;
+    size_t n = strlen(opt);
+    for (const char *const *k = known; k && *k; k++) {
+        int d = s_edits(opt, *k);
+        if (d < best_d) best_d = d, best = *k;
+        if (n > 3 && strncmp(*k, opt, n) == 0) prefixed++, prefix_of = *k;
+    }
+    if (!best && prefixed == 1) best = prefix_of;
+    if (best) snprintf(err, errlen, "unknown option '%s' (did you mean %s?)", opt, best);
+    else snprintf(err, errlen, "unknown option '%s'", opt);
 }
 
 int args_parse_frames(const char *text, int *first, int *last)
@@ -67,6 +111,15 @@ int args_check_pattern(const char *p, char *err, size_t errlen)
     }
     if (conv > 1) {
         snprintf(err, errlen, "pattern '%s' has more than one frame number", p);
+        return -1;
+    }
+    /* Blender's and Nuke's #### padding is not ours; a literal '#' in a frame's name is
+     * almost always that mistake, so it is refused with the printf form of the same pattern. */
+    const char *hash = strchr(p, '#');
+    if (!conv && hash) {
+        size_t run = strspn(hash, "#");
+        snprintf(err, errlen, "pattern '%s': %.*s is not a frame number here: write %.*s%%0%zud%s",
+                 p, (int)run, hash, (int)(hash - p), p, run, hash + run);
         return -1;
     }
     if (!*p) {

@@ -15,15 +15,22 @@
 int args_parse_int(const char *text, long lo, long hi, long *out);
 
 /* args_parse_int of option opt's value text, with the message every program gives: returns 0,
- * or -1 with "OPT TEXT: expected an integer in LO..HI" in err. */
+ * or -1 with "OPT TEXT: expected an integer in LO..HI" in err ("OPT TEXT: out of range,
+ * expected ..." when TEXT is a whole number outside the range). */
 int args_option_int(const char *opt, const char *text, long lo, long hi, long *out, char *err,
                     size_t errlen);
+
+/* "unknown option 'OPT'" into err, with " (did you mean --X?)" when one of known (a
+ * NULL-ended list of a command's options) is within two edits of OPT, or the only one that
+ * OPT (4 or more characters) begins. */
+void args_unknown_option(const char *opt, const char *const *known, char *err, size_t errlen);
 
 /* Parses "A-B" or "N" into a frame range, 0 <= A <= B <= ARGS_MAX_FRAME. Returns 0 or -1. */
 int args_parse_frames(const char *text, int *first, int *last);
 
 /* Checks a path pattern (frame outputs, gas.particles): at most one printf integer conversion
- * (%d, %04d, ...) and otherwise only "%%", not empty. Returns 0 or -1 with
+ * (%d, %04d, ...) and otherwise only "%%", not empty, and no '#' unless there is a frame
+ * number (a #### run gets the %04d form of the pattern as a hint). Returns 0 or -1 with
  * "pattern 'P': why" in err. */
 int args_check_pattern(const char *pattern, char *err, size_t errlen);
 

@@ -201,7 +201,9 @@ static int s_cmd_render(int argc, char **argv)
             snprintf(err, sizeof err, "%s needs a value", argv[i]);
             goto usage_err;
         } else {
-            snprintf(err, sizeof err, "unknown option '%s'", argv[i]);
+            static const char *const known[] = {"--frames", "--set", "--out", "--tile",
+                "--threads", "--progress", "--quiet", "--skip-existing", "--help", NULL};
+            args_unknown_option(argv[i], known, err, sizeof err);
             goto usage_err;
         }
     }
@@ -261,7 +263,8 @@ static int s_cmd_particles(int argc, char **argv)
             snprintf(err, sizeof err, "--out needs a value");
             goto usage_err;
         } else {
-            snprintf(err, sizeof err, "unknown option '%s'", argv[i]);
+            static const char *const known[] = {"--frames", "--set", "--out", "--help", NULL};
+            args_unknown_option(argv[i], known, err, sizeof err);
             goto usage_err;
         }
     }
@@ -317,7 +320,8 @@ static int s_cmd_scene(int argc, char **argv)
     cli_scene_opts_init(&so, argc);
     for (int i = 1; i < argc; i++) {
         int r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);
-        if (r == 0) snprintf(err, sizeof err, "unknown option '%s'", argv[i]);
+        static const char *const known[] = {"--defaults", "--frames", "--set", "--help", NULL};
+        if (r == 0) args_unknown_option(argv[i], known, err, sizeof err);
         if (r <= 0) {
             log_error("scene: %s (see stf scene --help)", err);
             cli_scene_opts_free(&so);

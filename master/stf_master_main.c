@@ -1146,7 +1146,15 @@ int main(int argc, char **argv)
                     log_error("%s needs a value (see stf-master --help)", a);
                     return STF_EXIT_USAGE;
                 }
-            log_error("unknown option '%s' (see stf-master --help)", a);
+            char uerr[256];
+            static const char *const known[] = {"--verbose", "--help", NULL};
+            const char *all[sizeof value_opts / sizeof value_opts[0] + 3];
+            size_t n = 0;
+            for (size_t k = 0; k < sizeof value_opts / sizeof value_opts[0]; k++) all[n++] = value_opts[k];
+            for (size_t k = 0; known[k]; k++) all[n++] = known[k];
+            all[n] = NULL;
+            args_unknown_option(a, all, uerr, sizeof uerr);
+            log_error("%s (see stf-master --help)", uerr);
             return STF_EXIT_USAGE;
         }
         char nerr[256];

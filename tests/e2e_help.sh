@@ -149,8 +149,8 @@ check "stf render --tile $((limit + 1)): exit 2" 2 $?
 timeout 10 bin/stf-master --tile $((limit + 1)) --bind "ipc://$tmp/m.sock" --state :memory: 2>"$tmp/t2.err"
 check "stf-master --tile $((limit + 1)): exit 2" 2 $?
 for e in t1 t2; do
-  grep -qE -- "error: (render: )?--tile $((limit + 1)): expected an integer in 1\.\.$limit" "$tmp/$e.err"
-  check "$e: the error names the range 1..$limit" 0 $?
+  grep -qE -- "error: (render: )?--tile $((limit + 1)): out of range, expected an integer in 1\.\.$limit" "$tmp/$e.err"
+  check "$e: the error says out of range and names the range 1..$limit" 0 $?
 done
 # An option given without its value says so, in every program (not "unknown option").
 for c in "stf render --out" "stf render --tile" "stf particles --out" "stf submit --out" \

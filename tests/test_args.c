@@ -39,10 +39,45 @@ static void test_option_int(void **state)
     assert_int_equal(v, 16);
     assert_string_equal(err, "");
     assert_int_equal(args_option_int("--tile", "0", 1, 4096, &v, err, sizeof err), -1);
-    assert_string_equal(err, "--tile 0: expected an integer in 1..4096");
+    assert_string_equal(err, "--tile 0: out of range, expected an integer in 1..4096");
+    assert_int_equal(args_option_int("--priority", "99999999999999999999", -5, 5, &v, err,
+                                     sizeof err), -1);
+    assert_string_equal(err, "--priority 99999999999999999999: out of range, expected an "
+                             "integer in -5..5");
     assert_int_equal(v, 16);
     assert_int_equal(args_option_int("--heartbeat-ms", "5ms", 10, 60000, &v, err, sizeof err), -1);
     assert_string_equal(err, "--heartbeat-ms 5ms: expected an integer in 10..60000");
+}
+
+static void test_unknown_option(void **state)
+{
+    (void)state;
+    char err[128];
+    static const char *const known[] = {"--frames", "--out", "--set", "--priority", NULL};
+    args_unknown_option("--frame", known, err, sizeof err);
+    assert_string_equal(err, "unknown option '--frame' (did you mean --frames?)");
+    args_unknown_option("--prio", known, err, sizeof err);
+    assert_string_equal(err, "unknown option '--prio' (did you mean --priority?)");
+    args_unknown_option("--ot", known, err, sizeof err);
+    assert_string_equal(err, "unknown option '--ot' (did you mean --out?)");
+    args_unknown_option("--bogus", known, err, sizeof err);
+    assert_string_equal(err, "unknown option '--bogus'");
+    args_unknown_option("--x", NULL, err, sizeof err);
+    assert_string_equal(err, "unknown option '--x'");
+}
+
+static void test_check_pattern(void **state)
+{
+    (void)state;
+    char err[256];
+    assert_int_equal(args_check_pattern("out/f_%04d.exr", err, sizeof err), 0);
+    assert_int_equal(args_check_pattern("one.exr", err, sizeof err), 0);
+    assert_int_equal(args_check_pattern("take#2_%04d.exr", err, sizeof err), 0);
+    assert_int_equal(args_check_pattern("out/f_####.exr", err, sizeof err), -1);
+    assert_string_equal(err, "pattern 'out/f_####.exr': #### is not a frame number here: write "
+                             "out/f_%04d.exr");
+    assert_int_equal(args_check_pattern("#.png", err, sizeof err), -1);
+    assert_string_equal(err, "pattern '#.png': # is not a frame number here: write %01d.png");
 }
 
 static void test_parse_frames(void **state)
@@ -63,6 +98,8 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_parse_int),
         cmocka_unit_test(test_option_int),
+        cmocka_unit_test(test_unknown_option),
+        cmocka_unit_test(test_check_pattern),
         cmocka_unit_test(test_parse_frames),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

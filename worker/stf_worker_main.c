@@ -552,7 +552,11 @@ static int s_parse(int argc, char **argv, s_opts *o)
                     log_error("%s needs a value (see stf-worker --help)", a);
                     return STF_EXIT_USAGE;
                 }
-            log_error("unknown option '%s' (see stf-worker --help)", a);
+            static const char *const known[] = {"--connect", "--credit", "--threads",
+                "--heartbeat-ms", "--name", "--curve-key", "--curve-server", "--verbose",
+                "--help", NULL};
+            args_unknown_option(a, known, err, sizeof err);
+            log_error("%s (see stf-worker --help)", err);
             return STF_EXIT_USAGE;
         }
     }
