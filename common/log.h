@@ -10,7 +10,8 @@ enum {
     STF_EXIT_JOB_FAILED = 3,    /* a waited-for job failed */
     STF_EXIT_JOB_CANCELLED = 4, /* a waited-for job was cancelled */
     STF_EXIT_UNREACHABLE = 5,   /* the master did not answer in time */
-    STF_EXIT_NOT_FOUND = 6      /* unknown job id */
+    STF_EXIT_NOT_FOUND = 6,     /* unknown job id */
+    STF_EXIT_WAIT_TIMEOUT = 7   /* wait --timeout ran out while the job was still running */
 };
 
 /* Program name used as the prefix of every message ("stf", "stf-master", ...). */

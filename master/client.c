@@ -51,8 +51,9 @@ static const char s_exit_help[] =
     "     (submit --check; nothing was sent) or by the master (no job was made)\n"
     "  3  the job failed (wait, submit --wait)\n"
     "  4  the job was cancelled (wait, submit --wait)\n"
-    "  5  no reply from the master within the timeout (wait: or the job did not end in time)\n"
-    "  6  unknown job id (\"unknown job ID\")\n";
+    "  5  no reply from the master within the timeout\n"
+    "  6  unknown job id (\"unknown job ID\")\n"
+    "  7  wait --timeout ran out while the job was still running (the master answered)\n";
 
 static const char s_submit_help[] =
     "usage: stf submit [SCENE.ini] [options]\n"
@@ -85,20 +86,26 @@ static const char s_submit_help[] =
 static const char s_status_help[] =
     "usage: stf status [JOB] [options]\n"
     "\n"
-    "Prints each job (or only JOB) as key=value lines, a blank line between jobs:\n"
+    "Without JOB, prints one line a job under a header: ID STATE PRI FRAMES DONE (frames\n"
+    "done/total) ETA ELAPSED (H:MM:SS, or - ; ETA \"no workers\" while none is connected)\n"
+    "SCENE SUBMITTED (UTC) MESSAGE. With JOB or --long, each job as key=value lines, a blank\n"
+    "line between jobs:\n"
     "  id state(queued|running|done|failed|cancelled) scene (its name) frames (A-B)\n"
     "  frames_done frames_total frame tiles_done tiles_total (of the current frame)\n"
-    "  tiles_inflight (of the frames in flight) workers eta (seconds or unknown)\n"
+    "  tiles_inflight (of the frames in flight) workers eta (seconds, unknown, or\n"
+    "  \"no workers\" for a running job while no worker is connected)\n"
     "  submitted started ended (UTC, ISO 8601; empty until then) elapsed (seconds from start\n"
     "  to end, or to now while running; empty if not started) priority output message\n"
     "Control characters in values are printed as spaces, so each key is one line. With no\n"
     "job to list it says so on stderr (exit 0). --json prints an object for JOB, else an\n"
-    "array (eta, started, ended and elapsed null when unknown).\n"
+    "array (eta, started, ended and elapsed null when unknown; no_workers true when the ETA\n"
+    "is missing for want of a worker).\n"
     "\n"
     "options:\n"
     "  --state STATE    list only jobs in STATE: queued, running, done, failed, cancelled,\n"
     "                   or ended (done, failed or cancelled)\n"
     "  --last N         list only the N most recent (highest id) of those, in id order\n"
+    "  --long           every job as key=value lines, as for one JOB\n"
     "  --timeout S      seconds to wait for the reply (default 10)\n";
 
 static const char s_wait_help[] =
@@ -111,8 +118,9 @@ static const char s_wait_help[] =
     "terminal too narrow for it; no carriage returns when stderr is not a terminal).\n"
     "\n"
     "options:\n"
-    "  --timeout S      give up after S seconds in total, exit 5 (default: wait as long as the\n"
-    "                   job runs; each poll still waits at most 10 s for its reply)\n"
+    "  --timeout S      give up after S seconds in total: exit 7 while the job still runs\n"
+    "                   (exit 5 if the master was silent at the end); default: wait as long\n"
+    "                   as the job runs, each poll waiting at most 10 s for its reply\n"
     "A master that stops answering (it is restarting on its state file) is asked again until\n"
     "the --timeout ends, or, without one, until it has been silent for 60 s (then exit 5).\n";
 
@@ -120,7 +128,8 @@ static const char s_cancel_help[] =
     "usage: stf cancel JOB [options]\n"
     "\n"
     "Cancels a queued or running job and prints state=cancelled. A job that already ended\n"
-    "cannot be cancelled (exit 1).\n"
+    "cannot be cancelled: exit 1, \"cannot cancel job N: job already cancelled\" (or done,\n"
+    "or failed).\n"
     "\n"
     "options:\n"
     "  --timeout S      seconds to wait for the reply (default 10)\n";
@@ -140,7 +149,9 @@ static const char s_logs_help[] =
     "--follow: one object a line). The events go with the job: kept while status knows it.\n"
     "\n"
     "options:\n"
-    "  --follow         keep printing new events every 0.5 s until the job ends\n"
+    "  --follow         keep printing new events every 0.5 s until the job ends, through a\n"
+    "                   restart of the master, as stf wait does (exit 5 once it has been\n"
+    "                   silent for 60 s)\n"
     "  --timeout S      seconds to wait for each reply (default 10)\n";
 
 static const char s_workers_help[] =
@@ -158,6 +169,14 @@ static const char s_workers_help[] =
     "options:\n"
     "  --timeout S      seconds to wait for the reply (default 10)\n";
 
+/* The options of every command, for "did you mean": the common ones, then each command's. */
+#define S_COMMON_OPTS "--master", "--json", "--curve-key", "--curve-server", "--timeout", "--help"
+static const char *const s_submit_opts[] = {S_COMMON_OPTS, "--frames", "--set", "--out",
+    "--priority", "--wait", "--check", "--skip-existing", NULL};
+static const char *const s_status_opts[] = {S_COMMON_OPTS, "--state", "--last", "--long", NULL};
+static const char *const s_logs_opts[] = {S_COMMON_OPTS, "--follow", NULL};
+static const char *const s_other_opts[] = {S_COMMON_OPTS, NULL};
+
 /* Options every client command takes. */
 typedef struct {
     const char *master;
@@ -170,6 +189,7 @@ typedef struct {
     uint64_t job;        /* positional JOB; 0 = none */
     int state;           /* status --state: a PROTO_JOB_* state, S_STATE_ENDED, or -1 = all */
     long last;           /* status --last N; 0 = all */
+    int long_form;       /* status --long */
 } s_opts;
 
 #define S_STATE_ENDED PROTO_JOB_END
@@ -509,6 +529,76 @@ static int s_call(s_conn *c, const proto_buf_t *req, double timeout, int want, p
 
 /* ---- output ---- */
 
+/* Seconds as H:MM:SS. */
+static void s_hms(double seconds, char *out, size_t outlen)
+{
+    long e = (long)(seconds + 0.5);
+    snprintf(out, outlen, "%ld:%02ld:%02ld", e / 3600, e / 60 % 60, e % 60);
+}
+
+/* A job's ETA for people: H:MM:SS, "no workers" or "unknown". */
+static void s_eta_text(const proto_job_info_t *j, char *out, size_t outlen)
+{
+    if (j->eta >= 0) s_hms(j->eta, out, outlen);
+    else snprintf(out, outlen, "%s", j->eta == PROTO_ETA_NO_WORKERS ? "no workers" : "unknown");
+}
+
+/* The one-line-a-job table of stf status without JOB: the columns are as wide as their widest
+ * cell, the message last and unpadded, control characters in it as spaces. */
+#define S_NCOLS 9
+static void s_print_table(const proto_job_info_t *const *jobs, size_t n)
+{
+    static const char *const head[S_NCOLS] = {"ID", "STATE", "PRI", "FRAMES", "DONE", "ETA",
+                                              "ELAPSED", "SCENE", "SUBMITTED"};
+    char **cell = xcalloc((n + 1) * S_NCOLS, sizeof *cell);
+    int width[S_NCOLS] = {0};
+    for (size_t r = 0; r <= n; r++) {
+        char c[S_NCOLS][96];
+        if (r == 0) {
+            for (int k = 0; k < S_NCOLS; k++) snprintf(c[k], sizeof c[k], "%s", head[k]);
+        } else {
+            const proto_job_info_t *j = jobs[r - 1];
+            int running = j->state == PROTO_JOB_RUNNING || j->state == PROTO_JOB_QUEUED;
+            double elapsed = json_job_elapsed(j);
+            snprintf(c[0], sizeof c[0], "%llu", (unsigned long long)j->id);
+            snprintf(c[1], sizeof c[1], "%s", proto_job_state_name(j->state));
+            snprintf(c[2], sizeof c[2], "%d", j->priority);
+            if (j->first == j->last) snprintf(c[3], sizeof c[3], "%d", j->first);
+            else snprintf(c[3], sizeof c[3], "%d-%d", j->first, j->last);
+            snprintf(c[4], sizeof c[4], "%u/%u", j->frames_done, j->frames_total);
+            if (running) s_eta_text(j, c[5], sizeof c[5]);
+            else snprintf(c[5], sizeof c[5], "-");
+            if (elapsed >= 0) s_hms(elapsed, c[6], sizeof c[6]);
+            else snprintf(c[6], sizeof c[6], "-");
+            snprintf(c[7], sizeof c[7], "%s", j->scene && j->scene[0] ? j->scene : "-");
+            if (j->submitted > 0) {
+                /* To the second: the milliseconds only widen the table. */
+                json_iso_time(j->submitted, c[8], sizeof c[8]);
+                char *dot = strchr(c[8], '.');
+                if (dot) snprintf(dot, sizeof c[8] - (size_t)(dot - c[8]), "Z");
+            } else {
+                snprintf(c[8], sizeof c[8], "-");
+            }
+        }
+        for (int k = 0; k < S_NCOLS; k++) {
+            cell[r * S_NCOLS + k] = s_flat(c[k]);
+            int w = (int)strlen(cell[r * S_NCOLS + k]);
+            if (w > width[k]) width[k] = w;
+        }
+    }
+    for (size_t r = 0; r <= n; r++) {
+        for (int k = 0; k < S_NCOLS; k++) printf("%-*s  ", width[k], cell[r * S_NCOLS + k]);
+        char *msg = s_flat(r == 0 ? "MESSAGE" : jobs[r - 1]->message);
+        /* No trailing blanks on a line without a message. */
+        if (msg[0]) fputs(msg, stdout);
+        else printf("%s", "-");
+        fputc('\n', stdout);
+        free(msg);
+    }
+    for (size_t k = 0; k < (n + 1) * S_NCOLS; k++) free(cell[k]);
+    free(cell);
+}
+
 static void s_print_job(const proto_job_info_t *j, int json)
 {
     char iso[64];
@@ -533,6 +623,7 @@ static void s_print_job(const proto_job_info_t *j, int json)
     if (elapsed >= 0) printf("elapsed=%.1f\n", elapsed);
     else fputs("elapsed=\n", stdout);
     if (j->eta >= 0) printf("eta=%.1f\n", j->eta);
+    else if (j->eta == PROTO_ETA_NO_WORKERS) fputs("eta=no workers\n", stdout);
     else fputs("eta=unknown\n", stdout);
     printf("priority=%d\n", j->priority);
     s_kv_str(stdout, "output", j->output);
@@ -664,12 +755,7 @@ static void s_progress_show(s_progress *p, const proto_job_info_t *j)
     }
     if (p->t0 > 0 && now - p->t0 >= 0.5) snprintf(rate, sizeof rate, "%.1f", (tiles - p->tiles0) / (now - p->t0));
     else snprintf(rate, sizeof rate, "-");
-    if (j->eta >= 0) {
-        long e = (long)(j->eta + 0.5);
-        snprintf(eta, sizeof eta, "%ld:%02ld:%02ld", e / 3600, e / 60 % 60, e % 60);
-    } else {
-        snprintf(eta, sizeof eta, "unknown");
-    }
+    s_eta_text(j, eta, sizeof eta);
     int n = snprintf(line, sizeof line, "job %llu %s: %u/%u frames, frame %d %u/%u tiles, %s tiles/s, ETA %s",
                      (unsigned long long)j->id, proto_job_state_name(j->state), j->frames_done,
                      j->frames_total, j->frame, j->tiles_done, j->tiles_total, rate, eta);
@@ -691,8 +777,9 @@ static void s_progress_show(s_progress *p, const proto_job_info_t *j)
 
 /* Polls job until it ends. per_req bounds each reply; total > 0 bounds the whole wait.
  * Returns as s_print_end does once the job has ended (*how CLIENT_OK, CLIENT_JOB_CANCELLED,
- * or -1 with CLIENT_JOB_FAILED), else -1 with r->err and *how CLIENT_NO_REPLY (the master
- * silent or the job still running at the end), CLIENT_UNKNOWN_JOB or CLIENT_FAILED. */
+ * or -1 with CLIENT_JOB_FAILED), else -1 with r->err and *how CLIENT_WAIT_TIMEOUT (the job
+ * still running at the end of total), CLIENT_NO_REPLY (the master silent then),
+ * CLIENT_UNKNOWN_JOB or CLIENT_FAILED. */
 static int s_wait_job(s_conn *c, uint64_t job, double per_req, double total, int json, s_run *r,
                       client_outcome_t *how)
 {
@@ -746,8 +833,14 @@ static int s_wait_job(s_conn *c, uint64_t job, double per_req, double total, int
         s_sleep(S_POLL_SECONDS);
     }
     s_progress_clear(&pr);
-    snprintf(r->err, r->errlen, "job %llu did not end within %gs", (unsigned long long)job, total);
-    *how = CLIENT_NO_REPLY;
+    /* The job is still running as far as anyone knows, unless the master went silent. */
+    if (silent_since) {
+        snprintf(r->err, r->errlen, "no reply from %s within the --timeout of %gs", c->ep, total);
+        *how = CLIENT_NO_REPLY;
+    } else {
+        snprintf(r->err, r->errlen, "job %llu did not end within %gs", (unsigned long long)job, total);
+        *how = CLIENT_WAIT_TIMEOUT;
+    }
     return -1;
 }
 
@@ -795,10 +888,9 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
         if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
             pattern = argv[++i];
         } else if (strcmp(argv[i], "--priority") == 0 && i + 1 < argc) {
-            if (args_parse_int(argv[++i], INT32_MIN, INT32_MAX, &priority)) {
-                snprintf(err, sizeof err, "--priority %s: expected an integer", argv[i]);
+            if (args_option_int("--priority", argv[++i], INT32_MIN, INT32_MAX, &priority, err,
+                                sizeof err))
                 goto usage;
-            }
         } else if (strcmp(argv[i], "--wait") == 0) {
             wait = 1;
         } else if (strcmp(argv[i], "--check") == 0) {
@@ -808,7 +900,7 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
         } else {
             if (!strcmp(argv[i], "--out") || !strcmp(argv[i], "--priority"))
                 snprintf(err, sizeof err, "%s needs a value", argv[i]);
-            else snprintf(err, sizeof err, "unknown option '%s'", argv[i]);
+            else args_unknown_option(argv[i], s_submit_opts, err, sizeof err);
             goto usage;
         }
     }
@@ -918,6 +1010,10 @@ done:
 static int s_status_arg(s_opts *o, int argc, char **argv, int *i, char *err, size_t errlen)
 {
     const char *a = argv[*i];
+    if (strcmp(a, "--long") == 0) {
+        o->long_form = 1;
+        return 1;
+    }
     if (strcmp(a, "--state") && strcmp(a, "--last")) return 0;
     if (*i + 1 >= argc) {
         snprintf(err, errlen, "%s needs a value", a);
@@ -958,10 +1054,13 @@ static int s_simple_args(const char *cmd, const char *help, int want_job, int ne
     char err[512];
     s_opts_init(o);
     int status = strcmp(cmd, "status") == 0;
+    const char *const *known = status                    ? s_status_opts
+                               : strcmp(cmd, "logs") == 0 ? s_logs_opts
+                                                          : s_other_opts;
     for (int i = 1; i < argc; i++) {
         int r = s_common_arg(o, want_job, argc, argv, &i, err, sizeof err);
         if (r == 0 && status) r = s_status_arg(o, argc, argv, &i, err, sizeof err);
-        if (r == 0) snprintf(err, sizeof err, "unknown option '%s'", argv[i]);
+        if (r == 0) args_unknown_option(argv[i], known, err, sizeof err);
         if (r <= 0) return s_usage_error(run, cmd, err);
     }
     if (o->help) {
@@ -994,12 +1093,19 @@ static int s_cmd_status(int argc, char **argv, s_run *run)
     uint32_t skip = o.last > 0 && (uint32_t)o.last < n ? n - (uint32_t)o.last : 0;
     for (; from < st.count && skip; from++) skip -= s_state_matches(st.jobs[from].state, o.state);
     if (o.json && !o.job) fputc('[', stdout);
-    int shown = 0;
+    int shown = 0, table = !o.json && !o.job && !o.long_form;
+    const proto_job_info_t **rows = xcalloc(st.count ? st.count : 1, sizeof *rows);
     for (uint32_t k = from; k < st.count; k++) {
         if (!s_state_matches(st.jobs[k].state, o.state)) continue;
+        if (table) {
+            rows[shown++] = &st.jobs[k];
+            continue;
+        }
         if (shown++) fputs(o.json ? "," : "\n", stdout);
         s_print_job(&st.jobs[k], o.json);
     }
+    if (table && shown) s_print_table(rows, (size_t)shown);
+    free(rows);
     if (o.json) fputs(o.job ? "\n" : "]\n", stdout);
     run->res->json_printed = o.json;
     if (!shown && !o.json) {
@@ -1120,6 +1226,7 @@ static int s_cmd_logs(int argc, char **argv, s_run *run)
         return s_fail(run, CLIENT_FAILED, "open_memstream: %s", strerror(errno));
     }
     if (o.json && !follow) fputc('[', out);
+    double silent_since = 0;     /* --follow: the first request that got no reply, or 0 */
     for (;;) {
         proto_logs_req_t m = {o.job, after};
         proto_logs_reply_t lr;
@@ -1127,16 +1234,38 @@ static int s_cmd_logs(int argc, char **argv, s_run *run)
             rc = s_fail(run, CLIENT_FAILED, "cannot encode LOGS");
             break;
         }
+        double asked = clock_now();
         if ((rc = s_call(&c, &req, o.timeout, PROTO_LOGS_REPLY, &rep, why, run->err,
-                         run->errlen)))
-            break;
+                         run->errlen))) {
+            /* --follow rides through a restart of the master as stf wait does. The requests
+             * the dead master never read reach the restarted one, and their replies may come
+             * after newer ones: events at or before `after` are dropped below. */
+            if (!follow || *why != CLIENT_NO_REPLY) break;
+            if (!silent_since) {
+                silent_since = asked;
+                log_warn("no reply from %s within %.3gs: asking again (the master may be "
+                         "restarting)", c.ep, o.timeout);
+            }
+            if (clock_now() - silent_since >= S_OUTAGE_SECONDS) {
+                rc = s_fail(run, CLIENT_NO_REPLY, "no reply from %s for %gs", c.ep,
+                            S_OUTAGE_SECONDS);
+                break;
+            }
+            s_sleep(S_POLL_SECONDS);
+            continue;
+        }
+        if (silent_since) log_info("the master answers again");
+        silent_since = 0;
+        *why = CLIENT_OK;
         if (proto_decode_logs_reply(rep.data, rep.len, &lr, err, sizeof err) || lr.job != o.job) {
             rc = s_fail(run, CLIENT_FAILED, "bad LOGS_REPLY from %s: %s", o.master,
                         lr.job != o.job ? "another job" : err);
             proto_logs_reply_free(&lr);
             break;
         }
+        uint32_t got = lr.count;
         for (uint32_t k = 0; k < lr.count; k++) {
+            if (lr.events[k].seq <= after) continue;    /* a late reply to an older request */
             if (o.json) {
                 if (printed && !follow) fputc(',', out);
                 json_event(out, &lr.events[k]);
@@ -1147,8 +1276,7 @@ static int s_cmd_logs(int argc, char **argv, s_run *run)
             printed++;
         }
         fflush(stdout);
-        uint32_t got = lr.count;
-        if (got) after = lr.events[got - 1].seq;
+        if (got && lr.events[got - 1].seq > after) after = lr.events[got - 1].seq;
         int ended = lr.state == PROTO_JOB_DONE || lr.state == PROTO_JOB_FAILED ||
                     lr.state == PROTO_JOB_CANCELLED;
         proto_logs_reply_free(&lr);

@@ -15,8 +15,8 @@ typedef enum {
                              * here (nothing was sent) or by the master (no job was made) */
     CLIENT_JOB_FAILED,      /* wait, submit --wait: the job ended failed */
     CLIENT_JOB_CANCELLED,   /* wait, submit --wait: the job ended cancelled */
-    CLIENT_NO_REPLY,        /* the master did not answer in time (wait: or the job did not end
-                             * within --timeout) */
+    CLIENT_NO_REPLY,        /* the master did not answer in time */
+    CLIENT_WAIT_TIMEOUT,    /* wait --timeout: the master answers, the job did not end in time */
     CLIENT_UNKNOWN_JOB      /* the master knows no job of that id */
 } client_outcome_t;
 

@@ -67,6 +67,7 @@ void json_job(FILE *f, const proto_job_info_t *j)
             j->workers);
     if (j->eta >= 0) fprintf(f, "%.3f", j->eta);
     else fputs("null", f);
+    fprintf(f, ",\"no_workers\":%s", j->eta == PROTO_ETA_NO_WORKERS ? "true" : "false");
     fprintf(f, ",\"priority\":%d,\"output\":", j->priority);
     json_str(f, j->output);
     fputs(",\"message\":", f);

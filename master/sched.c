@@ -845,6 +845,10 @@ void sched_job_info(const sched_t *s, const sched_job_t *j, double now, proto_jo
     for (size_t i = 0; i < s->nworkers; i++) info->workers += s->workers[i]->inflight > 0;
     /* Progress in frames, counting the finished tiles of the frames in flight, so that a job
      * has an ETA during its first frame; its rate so far is applied to the rest. */
+    if (s->nworkers == 0) {
+        info->eta = PROTO_ETA_NO_WORKERS;   /* nobody renders: the rate so far says nothing */
+        return;
+    }
     double elapsed = now - j->t_start, done = j->frames_done;
     for (int i = 0; i < s->nframes; i++)
         done += (double)s->frames[i]->tiles_done / s->frames[i]->ntiles;

@@ -37,8 +37,8 @@ static const char s_usage[] =
     "  submit [SCENE.ini] [--master EP] [--frames A-B] [--out PATTERN] [--set k=v]...\n"
     "         [--priority N] [--wait] [--skip-existing] [--check] [--json]\n"
     "                                           queue a job on a farm master, print its id\n"
-    "  status [--master EP] [JOB] [--state S] [--last N] [--json]\n"
-    "                                           jobs: state, frames, times, tiles, ETA\n"
+    "  status [--master EP] [JOB] [--state S] [--last N] [--long] [--json]\n"
+    "                                           jobs, one line each: state, frames, ETA\n"
     "  wait   [--master EP] JOB [--timeout S]   block until the job ends\n"
     "  cancel [--master EP] JOB                 cancel a queued or running job\n"
     "  workers [--master EP] [--json]           list the workers the master knows\n"
@@ -60,7 +60,8 @@ static const char s_usage[] =
     "  3  the job failed (wait, submit --wait)\n"
     "  4  the job was cancelled (wait, submit --wait)\n"
     "  5  the master did not answer in time\n"
-    "  6  unknown job id\n";
+    "  6  unknown job id\n"
+    "  7  wait --timeout ran out while the job was still running (the master answered)\n";
 
 static const char s_render_usage[] =
     "usage: stf render [SCENE.ini] [options]\n"
@@ -374,6 +375,7 @@ static int s_client_exit(client_outcome_t outcome)
     case CLIENT_JOB_FAILED: return STF_EXIT_JOB_FAILED;
     case CLIENT_JOB_CANCELLED: return STF_EXIT_JOB_CANCELLED;
     case CLIENT_NO_REPLY: return STF_EXIT_UNREACHABLE;
+    case CLIENT_WAIT_TIMEOUT: return STF_EXIT_WAIT_TIMEOUT;
     case CLIENT_UNKNOWN_JOB: return STF_EXIT_NOT_FOUND;
     }
     return STF_EXIT_FAIL;

@@ -362,15 +362,19 @@ static void s_on_cancel(s_master *m, const transport_peer_t *peer, const void *d
         return;
     }
     int st = sched_cancel(m->sched, req.job);
-    const char *msg = st == PROTO_ST_OK ? "cancelled"
-                      : st == PROTO_ST_NOTFOUND ? "unknown job"
-                                                : "job already finished";
+    const sched_job_t *j = sched_job_get(m->sched, req.job);
+    char msg[128];
+    /* An ended job: what it ended as, so that "already cancelled" reads as such. */
+    if (st == PROTO_ST_OK) snprintf(msg, sizeof msg, "cancelled");
+    else if (st == PROTO_ST_NOTFOUND || !j) snprintf(msg, sizeof msg, "unknown job");
+    else snprintf(msg, sizeof msg, "job already %s", proto_job_state_name((int)j->state));
     if (st == PROTO_ST_OK) log_info("job %llu cancelled", (unsigned long long)req.job);
     /* On disk before the reply; a cancel that is not says so (the job is cancelled here all
      * the same, and recorded by a later persist). */
     if (s_persist(m) && st == PROTO_ST_OK) {
         st = PROTO_ST_INTERNAL;
-        msg = "cancelled, but the state file cannot record it yet (see the master's log)";
+        snprintf(msg, sizeof msg, "cancelled, but the state file cannot record it yet (see "
+                                  "the master's log)");
     }
     s_reply(m, peer, PROTO_CANCEL_REPLY, st, req.job, msg);
 }

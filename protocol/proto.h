@@ -209,6 +209,10 @@ typedef struct {
     char *store;
 } proto_reply_t;
 
+/* proto_job_info_t's eta of a running job while no worker is connected: nothing renders, so
+ * there is no time left to estimate. Old readers take it as unknown (negative). */
+#define PROTO_ETA_NO_WORKERS (-2.0)
+
 /* STATUS and CANCEL: one job id (STATUS: 0 = all jobs). */
 typedef struct {
     uint64_t job;
@@ -221,7 +225,8 @@ typedef struct {
     uint32_t frames_done, frames_total;
     uint32_t tiles_done, tiles_total;   /* of the current frame */
     uint32_t tiles_inflight, workers;
-    double eta;          /* seconds, finite; negative = unknown */
+    double eta;          /* seconds, finite; negative = unknown (PROTO_ETA_NO_WORKERS: a
+                          * running job that no worker can render, none being connected) */
     int32_t priority;
     const char *message; /* error reason, may be "" */
     const char *output;

@@ -87,23 +87,28 @@ check "status 1 --json: range, scene, times" 0 $?
 # a long job to cancel, a failed one, then the filters
 stf submit --frames 1-48 --out "$tmp/long_%d.png" >/dev/null  # the default 320x240: seconds
 stf wait 2 --timeout 0.5 --json >"$tmp/w2.json" 2>"$tmp/w2.err"
-check "wait --timeout: exit 5" 5 $?
+check "wait --timeout: exit 7 (the master answers; the job runs on)" 7 $?
 json_ok "$tmp/w2.json" && grep -q '"error": "job 2 did not end within 0.5s"' <(python3 -m json.tool "$tmp/w2.json")
 check "wait --timeout --json: the error as a document" 0 $?
-stf status --state running >"$tmp/r.out"
+stf status --state running --long >"$tmp/r.out"
 check "status --state running: job 2 only" "2" "$(grep '^id=' "$tmp/r.out" | cut -d= -f2 | tr '\n' ' ' | xargs)"
 stf cancel 2 >/dev/null
 stf cancel 2 --json >"$tmp/c.json" 2>"$tmp/c.err"
 check "cancel of an ended job: exit 1" 1 $?
+check "cancel of a cancelled job says so" "stf: error: cannot cancel job 2: job already cancelled" \
+  "$(cat "$tmp/c.err")"
+stf cancel 1 2>"$tmp/c1.err"
+check "cancel of a done job says so" "stf: error: cannot cancel job 1: job already done" \
+  "$(cat "$tmp/c1.err")"
 json_ok "$tmp/c.json" && grep -q '"exit": 1' <(python3 -m json.tool "$tmp/c.json")
 check "cancel of an ended job --json: error document" 0 $?
 stf submit --frames 1 "${small[@]}" --set scene.name=three --out "$tmp/b_%d.png" --wait >/dev/null
-stf status --state ended >"$tmp/e.out"
+stf status --state ended --long >"$tmp/e.out"
 check "status --state ended: jobs 1 2 3" "1 2 3" "$(grep '^id=' "$tmp/e.out" | cut -d= -f2 | xargs)"
 stf status --state cancelled --json >"$tmp/cx.json"
 python3 -c 'import json,sys; d=json.load(open(sys.argv[1])); sys.exit(0 if [j["id"] for j in d]==[2] else 1)' "$tmp/cx.json"
 check "status --state cancelled --json: job 2" 0 $?
-stf status --last 2 >"$tmp/l.out"
+stf status --last 2 --long >"$tmp/l.out"
 check "status --last 2: jobs 2 3" "2 3" "$(grep '^id=' "$tmp/l.out" | cut -d= -f2 | xargs)"
 stf status --state failed 2>"$tmp/f.err"
 check "status --state failed: exit 0" 0 $?
@@ -111,6 +116,21 @@ grep -q "^stf: no failed jobs on" "$tmp/f.err"
 check "status --state failed: says there are none" 0 $?
 stf status --state bogus 2>/dev/null
 check "status --state bogus: exit 2" 2 $?
+# without JOB: one line a job under a header, the message last
+stf status >"$tmp/t.out"
+check "status: a header and one line a job" 4 "$(wc -l <"$tmp/t.out")"
+check "status: the header" "ID STATE PRI FRAMES DONE ETA ELAPSED SCENE SUBMITTED MESSAGE" \
+  "$(head -1 "$tmp/t.out" | xargs)"
+check "status: job 3's line" "3 done 0 1 1/1 - three" \
+  "$(awk '$1 == 3 {print $1, $2, $3, $4, $5, $6, $8}' "$tmp/t.out")"
+check "status: job 2's line ends with its message" "cancelled" "$(awk '$1 == 2 {print $NF}' "$tmp/t.out")"
+[[ $(awk '$1 == 1 {print $7, $9}' "$tmp/t.out") =~ ^[0-9]+:[0-9]{2}:[0-9]{2}\ [0-9]{4}-[0-9]{2}-[0-9]{2}T[0-9:]{8}Z$ ]]
+check "status: elapsed as H:MM:SS, submitted as a UTC time" 0 $?
+check "status --long: key=value lines" 3 "$(stf status --long | grep -c '^id=')"
+stf status --lon 2>"$tmp/dym.err"
+check "status --lon: exit 2" 2 $?
+grep -q "unknown option '--lon' (did you mean --long?)" "$tmp/dym.err"
+check "status --lon: did you mean --long" 0 $?
 
 # one wording for an unknown job, and --json errors everywhere
 for c in status wait cancel logs; do
@@ -157,7 +177,7 @@ check "submit --skip-existing: frame 4 written" 1 "$(ls "$tmp"/a_4.png 2>/dev/nu
 check "submit --skip-existing: frames 2 and 3 keep their mtime" "$m2" \
   "$(stat -c "%n %.9Y %i" "$tmp/a_2.png" "$tmp/a_3.png" | md5sum)"
 check "submit --skip-existing: the master logged two skips" 2 "$(grep -c 'skipped' "$tmp/master.log")"
-job=$(grep -c '^id=' <(stf status))
+job=$(grep -c '^id=' <(stf status --long))
 check "submit --skip-existing: status counts the skipped frames as done" "3" \
   "$(stf status "$job" | awk -F= '$1 == "frames_done" {print $2}')"
 

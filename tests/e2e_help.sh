@@ -135,7 +135,7 @@ grep -q -- '--export=ALL,STF_MASTER=' docs/farm.md && grep -q -- '--export=ALL,S
 check "docs/farm.md and workers.sbatch: --export=ALL,STF_MASTER=..." 0 $?
 readme_codes=$(sed -n '/^| code | meaning |/,/^$/s/^| \([0-9]\) |.*/\1/p' docs/cli.md | xargs)
 help_codes=$(sed -n '/^exit codes:/,/^$/s/^  \([0-9]\)  .*/\1/p' "$tmp/help_stf.txt" | xargs)
-check "stf --help lists exit codes 0..6" "0 1 2 3 4 5 6" "$help_codes"
+check "stf --help lists exit codes 0..7" "0 1 2 3 4 5 6 7" "$help_codes"
 check "docs/cli.md's exit-code table has the same codes" "$help_codes" "$readme_codes"
 grep -q 'a cancel the master refused' "$tmp/help_stf.txt" && grep -q 'a submit the master' "$tmp/help_stf.txt"
 check "stf --help: exit codes include the refused cancel (1) and submit (2)" 0 $?

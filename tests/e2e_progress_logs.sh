@@ -3,8 +3,10 @@
 # stf wait and stf submit --wait draw one progress line in place on a terminal (a pty from
 # python3's pty module; on a narrow one it must fit in a row) and write no carriage return when
 # their output is a pipe; stf logs (and --follow, and --json) prints the job's events with their
-# times, the same after a restart of the master, and --follow goes on through one. Every wait is
-# bounded; every process started here is killed on exit.
+# times, the same after a restart of the master, and --follow goes on through one (a SIGTERM, and
+# a SIGKILL with the master away longer than a reply may take); a running job with no worker
+# connected shows "no workers" instead of an ETA. Every wait is bounded; every process started
+# here is killed on exit.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
@@ -12,7 +14,7 @@ for p in stf stf-master stf-worker; do
   [ -x "$BIN/$p" ] || { echo "e2e_progress_logs: $BIN/$p not built"; exit 1; }
 done
 . tests/lib_e2e.sh
-watchdog e2e_progress_logs 120
+watchdog e2e_progress_logs 180
 
 ep="ipc://$tmp/m.sock"
 start_master() {
@@ -26,6 +28,7 @@ wait_for 5 stf status --timeout 0.5
 check "master up" 0 $?
 "$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --name w1 >"$tmp/w1.log" 2>&1 &
 pids+=("$!")
+echo $! >"$tmp/w1.pid"
 # About 0.5 s a frame on one worker (0.15 s a frame at spp 48 was too short once the renderer got
 # faster): several polls see the job running.
 SLOW=(--set image.width=96 --set image.height=72 --set render.spp=160)
@@ -170,6 +173,42 @@ check "the followed log: submitted, started, frames, resumed, frames, done; ever
   "submitted started frame resumed frame done 1 2 3 4 5 6 7 8" \
   "$(cut -d' ' -f2 "$tmp/restart.out" | uniq | tr '\n' ' ')$(sed -n 's/.* frame \([0-9]*\) written.*/\1/p' "$tmp/restart.out" | sort -n | tr '\n' ' ' | sed 's/ $//')"
 check "and it is what stf logs prints now" "" "$(stf logs "$job" | diff "$tmp/restart.out" -)"
+
+# --- and through a SIGKILL, with the master away longer than a reply may take -------------------
+job=$(stf submit --frames 1-3 --out "$tmp/k_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
+"$BIN/stf" logs "$job" --follow --timeout 1 --master "$ep" >"$tmp/kill.out" 2>"$tmp/kill.err" &
+follow_pid=$!
+pids+=("$follow_pid")
+wait_for 20 grep -q " frame 1 written" "$tmp/kill.out"
+kill -9 "$master_pid"
+wait "$master_pid" 2>/dev/null
+# Restarted only once the follower found the master silent: a follower that gives up is gone.
+wait_for 20 grep -q "no reply from .* asking again" "$tmp/kill.err"
+check "logs --follow finds the killed master silent and asks again" 0 $?
+exited "$follow_pid"
+check "and is still running" 1 $?
+start_master
+wait_for 60 exited "$follow_pid"
+wait "$follow_pid"
+check "logs --follow exits 0 once the job ends after the restart" 0 $?
+check "every frame once, every event once" "submitted started frame resumed frame done 1 2 3 0" \
+  "$(cut -d' ' -f2 "$tmp/kill.out" | uniq | tr '\n' ' ')$(sed -n 's/.* frame \([0-9]*\) written.*/\1/p' "$tmp/kill.out" | sort -n | tr '\n' ' ')$(sort "$tmp/kill.out" | uniq -d | wc -l)"
+check "and it is what stf logs prints now" "" "$(stf logs "$job" | diff "$tmp/kill.out" -)"
+
+# --- no worker: no ETA, and the status says why --------------------------------------------------
+job=$(stf submit --frames 1-40 --out "$tmp/h_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
+wait_for 20 grep -q " frame 1 written" <(stf logs "$job")
+kill -9 "$(cat "$tmp/w1.pid")"
+wait_for 10 sh -c "$BIN/stf status $job --master $ep | grep -qx 'eta=no workers'"
+check "a running job with no worker connected: eta=no workers" 0 $?
+check "and --json: eta null, no_workers true" "None True" \
+  "$(stf status "$job" --json | python3 -c 'import json,sys; d=json.load(sys.stdin); print(d["eta"], d["no_workers"])')"
+check "and the one-line status says so" "no workers" "$(stf status | awk -v j="$job" '$1 == j {print $6, $7}')"
+"$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --name w2 >"$tmp/w2.log" 2>&1 &
+pids+=("$!")
+wait_for 20 sh -c "$BIN/stf status $job --master $ep | grep -q '^eta=[0-9]'"
+check "a worker joins: an ETA in seconds again" 0 $?
+stf cancel "$job" >/dev/null
 
 [ $fail = 0 ] && echo "e2e_progress_logs: all passed" || { echo "e2e_progress_logs: FAILED; logs:"; tail -n 20 "$tmp"/*.log; }
 exit $fail
