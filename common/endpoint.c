@@ -1,7 +1,9 @@
 /* endpoint.c: ZeroMQ endpoint syntax checks (scheme, host, port) done before bind/connect. */
 #include "common/endpoint.h"
+#include <netdb.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/socket.h>
 
 static int s_fail(const char *ep, char *err, size_t errlen, const char *why)
 {
@@ -97,4 +99,25 @@ int endpoint_check(const char *ep, int for_bind, char *err, size_t errlen)
         return 0;
     }
     return s_fail(ep, err, errlen, "unsupported scheme (tcp, ipc or inproc)");
+}
+
+int endpoint_resolve(const char *ep, char *err, size_t errlen)
+{
+    if (strncmp(ep, "tcp://", 6) != 0 || ep[6] == '[') return 0;
+    const char *host = ep + 6, *colon = strrchr(host, ':');
+    if (!colon || colon == host || (colon - host == 1 && host[0] == '*')) return 0;
+    char name[256];
+    snprintf(name, sizeof name, "%.*s", (int)(colon - host), host);
+    struct addrinfo hints, *res = NULL;
+    memset(&hints, 0, sizeof hints);
+    hints.ai_socktype = SOCK_STREAM;
+    int rc = getaddrinfo(name, NULL, &hints, &res);
+    if (rc == 0) {
+        freeaddrinfo(res);
+        return 0;
+    }
+    snprintf(err, errlen, "%s: host %s does not resolve: %s", ep, name, gai_strerror(rc));
+    /* A server that could not answer may answer later; a name it says does not exist will
+     * not come into being by itself. */
+    return rc == EAI_AGAIN ? ENDPOINT_RESOLVE_LATER : -1;
 }

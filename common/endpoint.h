@@ -16,4 +16,13 @@
  * Returns 0, or -1 with "endpoint 'EP': why" in err. */
 int endpoint_check(const char *endpoint, int for_bind, char *err, size_t errlen);
 
+#define ENDPOINT_RESOLVE_LATER 1
+
+/* For a checked tcp:// endpoint to connect to: resolves its host name (getaddrinfo; an address
+ * or an ipc/inproc endpoint needs nothing), since libzmq retries an unresolvable name silently
+ * for ever. Returns 0, or with "EP: host H does not resolve: why" in err -1 when the name does
+ * not exist (EAI_NONAME, EAI_FAIL, ...) or ENDPOINT_RESOLVE_LATER when the resolver could not
+ * answer now (EAI_AGAIN). */
+int endpoint_resolve(const char *endpoint, char *err, size_t errlen);
+
 #endif

@@ -339,7 +339,10 @@ static int s_conn_check(const s_opts *so, auth_keys_t *mine, auth_keys_t *server
 {
     char why[512];
     auth_keys_t m, sv;
-    if (endpoint_check(so->master, 0, why, sizeof why)) {
+    /* A name that does not exist would only be "no reply" after the timeout (a resolver that
+     * cannot answer now is left to that). */
+    if (endpoint_check(so->master, 0, why, sizeof why) ||
+        endpoint_resolve(so->master, why, sizeof why) < 0) {
         snprintf(err, errlen, "%s: %s", so->master_from_env ? "$STF_MASTER" : "--master", why);
         return -1;
     }

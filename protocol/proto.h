@@ -35,9 +35,12 @@
 #define PROTO_MAX_HEARTBEAT_MS 60000
 #define PROTO_HEARTBEAT_LIVENESS 3
 /* A worker that lost its master reconnects after MIN, doubling up to MAX, back to MIN once the
- * master has answered. */
-#define PROTO_RECONNECT_MIN_MS 1000
-#define PROTO_RECONNECT_MAX_MS 32000
+ * master has answered; libzmq's own connect retries use the same bounds. MAX is low on purpose
+ * (the Paranoid Pirate's 32 s left a restarted master without workers for half a minute): a
+ * connect attempt a second per worker costs the network nothing, and a worker rejoins a master
+ * that comes back within about MAX however long it was away. */
+#define PROTO_RECONNECT_MIN_MS 250
+#define PROTO_RECONNECT_MAX_MS 1000
 #define PROTO_MAX_EVENTS 10000      /* events in one LOGS_REPLY; the client asks again for more */
 #define PROTO_MAX_EVENT_KIND 32
 

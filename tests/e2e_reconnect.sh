@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # tests/e2e_reconnect.sh: a worker started before its master joins when the master comes up, and
 # rejoins after the master is killed and restarted on the same endpoint; the farm then finishes a
-# job; a worker given another heartbeat interval than its master adopts the master's. Every wait is bounded and every process started here is killed on exit.
+# job; after a long outage (12 s) it rejoins within 2 s of the master coming back; a --connect
+# or --master host that does not resolve is named (exit 2); a worker given another heartbeat
+# interval than its master adopts the master's. Every wait is bounded and every process started
+# here is killed on exit.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
@@ -32,7 +35,8 @@ check "and is not dropped as a stale connection" 0 "$(grep -c 'presumed' "$tmp/m
 kill -9 "$m1"; wait "$m1" 2>/dev/null
 sleep 1                                     # the worker notices the silence and backs off
 "$BIN/stf-master" --bind "$ep" --state :memory: --out-root "$tmp" --heartbeat-ms 200 >"$tmp/m2.log" 2>&1 &
-pids+=("$!")
+m2=$!
+pids+=("$m2")
 joined 15 2
 check "the worker rejoins a restarted master" 0 $?
 grep -q 'master silent' "$tmp/w.log"
@@ -43,6 +47,46 @@ timeout 60 "$BIN/stf" submit --master "$ep" --frames 2 --set image.width=48 --se
 check "a job on the restarted master completes" 0 $?
 [ -f "$tmp/f_0002.exr" ]
 check "its frame is written" 0 $?
+
+# A long outage, over tcp (where libzmq's doubling retries, 1 s up to 32 s, bit): the master
+# away 12 s, after which the old retries (at 1, 2, 4, 8, 16 s) waited 4-5 s more. The worker
+# rejoins within 2 s of the new master binding, as the master's own log times it.
+ep5="tcp://127.0.0.1:$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
+"$BIN/stf-master" --bind "$ep5" --state :memory: --out-root "$tmp" --heartbeat-ms 200 >"$tmp/m5.log" 2>&1 &
+m5=$!
+pids+=("$m5")
+"$BIN/stf-worker" --connect "$ep5" --heartbeat-ms 200 --name w5 >"$tmp/w5.log" 2>&1 &
+pids+=("$!")
+wait_for 10 grep -q 'worker w5 joined' "$tmp/m5.log"
+check "a worker joins over tcp" 0 $?
+kill -9 "$m5"; wait "$m5" 2>/dev/null
+wait_for 10 grep -q 'master silent' "$tmp/w5.log"
+check "the worker notices the loss" 0 $?
+sleep 12                                    # the outage itself: a duration by definition
+"$BIN/stf-master" --bind "$ep5" --state :memory: --out-root "$tmp" --heartbeat-ms 200 >"$tmp/m6.log" 2>&1 &
+pids+=("$!")
+wait_for 20 grep -q 'worker w5 joined' "$tmp/m6.log"
+check "the worker rejoins after a long outage" 0 $?
+python3 - "$tmp/m6.log" <<'PY'
+import datetime, sys
+t = lambda l: datetime.datetime.fromisoformat(l.split()[0].rstrip("Z")).timestamp()
+lines = open(sys.argv[1]).read().splitlines()
+up = t(next(l for l in lines if "listening on" in l))
+joined = t(next(l for l in lines if "worker w5 joined" in l))
+print("rejoined %.2f s after the master was listening" % (joined - up))
+sys.exit(0 if joined - up <= 2.0 else 1)
+PY
+check "within 2 s of the master coming back" 0 $?
+
+# A host that does not resolve is named, and stops the worker (exit 2) and the client (exit 2),
+# instead of waiting for ever in libzmq's silent retries.
+timeout 20 "$BIN/stf-worker" --connect tcp://nosuch.invalid:31555 >"$tmp/nosuch.log" 2>&1
+check "stf-worker --connect an unresolvable host: exit 2" 2 $?
+grep -q "error: --connect tcp://nosuch.invalid:31555: host nosuch.invalid does not resolve" "$tmp/nosuch.log"
+check "naming the host" 0 $?
+timeout 20 "$BIN/stf" status --master tcp://nosuch.invalid:31555 2>"$tmp/nosuch.err"
+check "stf status --master an unresolvable host: exit 2, naming it" "2 1" \
+  "$? $(grep -c 'host nosuch.invalid does not resolve' "$tmp/nosuch.err")"
 
 # Mismatched intervals: a master at the default 1000 ms and a worker told 200 ms. The worker
 # adopts the master's interval from its WELCOME, so it does not take the master's 1 s heartbeats

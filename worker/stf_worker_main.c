@@ -40,8 +40,9 @@ static const char s_usage[] =
     "last " ARGS_STR(FRAMES_CACHE) " frames, one copy shared by all threads) and renders the tiles it hands out one at a\n"
     "time, every render thread taking rows of the tile as it frees up. Reconnects with backoff\n"
     "(" ARGS_STR(PROTO_RECONNECT_MIN_MS) " ms .. " ARGS_STR(PROTO_RECONNECT_MAX_MS)
-    " ms) when the master goes silent; SIGINT or SIGTERM tells the master BYE\n"
-    "and exits.\n"
+    " ms, so that it rejoins a master that comes back within about a second\n"
+    "however long it was away) when the master goes silent; SIGINT or SIGTERM tells the\n"
+    "master BYE and exits.\n"
     "\n"
     "options:\n"
     "  --connect EP        master endpoint (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
@@ -65,7 +66,10 @@ static const char s_usage[] =
     "  --help              this text\n"
     "\n"
     "exit codes: 0 stopped by SIGINT/SIGTERM, 1 transport or internal failure, or refused\n"
-    "            by a CURVE master (the message says what to check), 2 bad command line\n";
+    "            by a CURVE master (the message says what to check), 2 bad command line,\n"
+    "            also a --connect host that does not resolve at start (\"host H does not\n"
+    "            resolve\"; a resolver that cannot answer, or a host that stops resolving\n"
+    "            after the worker joined, is retried every " ARGS_STR(PROTO_RECONNECT_MAX_MS) " ms, saying so)\n";
 
 static volatile sig_atomic_t s_stop;
 
@@ -452,6 +456,22 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
     long backoff = PROTO_RECONNECT_MIN_MS;
     char err[256];
     for (int first = 1;; first = 0) {
+        /* libzmq would retry a name that does not resolve for ever, without a word. At start
+         * that is a typo or a host that does not exist: exit 2, naming it. A resolver that
+         * cannot answer now, or a name that stops resolving after it did (the master was
+         * there), is retried, saying so at once and then once a minute. */
+        for (long tries = 0;; tries++) {
+            int r = endpoint_resolve(o->endpoint, err, sizeof err);
+            if (r == 0) break;
+            if (r < 0 && first) {
+                log_error("--connect %s", err);
+                return STF_EXIT_USAGE;
+            }
+            if (tries % (60000 / PROTO_RECONNECT_MAX_MS) == 0)
+                log_warn("--connect %s; trying again every %d ms", err, PROTO_RECONNECT_MAX_MS);
+            if (s_backoff(c, PROTO_RECONNECT_MAX_MS)) return STF_EXIT_FAIL;
+            if (s_stop) return STF_EXIT_OK;
+        }
         c->watch.connected = 0;
         c->sock = transport_dealer_connect(ctx, o->endpoint, &to, err, sizeof err);
         if (!c->sock) {
