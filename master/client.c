@@ -143,6 +143,7 @@ static const char s_logs_help[] =
     "  TIME started | resumed ...\n"
     "  TIME frame N written in S s -> PATH   (S: from its first tile out to its write)\n"
     "  TIME tile_failed frame N tile T on WORKER: ERROR\n"
+    "  TIME write_failed frame N: ERROR; attempt K of 4 in S s\n"
     "  TIME worker_lost WORKER: WHY; K tile(s) requeued\n"
     "  TIME cancelled | done | failed MESSAGE\n"
     "--json prints an array of {\"seq\",\"time\",\"unix_time\",\"event\",\"text\"} objects (with\n"

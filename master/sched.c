@@ -442,6 +442,11 @@ static sched_frame_t *s_frame_find(sched_t *s, uint64_t job, int frame)
     return NULL;
 }
 
+sched_frame_t *sched_frame_get(sched_t *s, uint64_t job, int frame)
+{
+    return s_frame_find(s, job, frame);
+}
+
 static void s_unsend(sched_sent_t *set, uint64_t serial)
 {
     for (size_t i = 0; i < set->n; i++)

@@ -192,6 +192,10 @@ int sched_frame_skip(sched_t *s, uint64_t job, int frame, double now);
 int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, size_t len,
                       double now);
 
+/* The frame `frame` of job `job` while it is in flight (activated, not yet finished), or NULL:
+ * a caller that holds on to a frame between calls (a write to retry) looks it up again. */
+sched_frame_t *sched_frame_get(sched_t *s, uint64_t job, int frame);
+
 /* Frames of the running job in flight (activated, not yet finished). */
 int sched_frames_in_flight(const sched_t *s);
 

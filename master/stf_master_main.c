@@ -30,6 +30,12 @@
 #include "common/transport.h"
 #include "common/xalloc.h"
 
+/* A frame whose write fails (a full disk, an NFS hiccup, a folder made read-only for a moment)
+ * is written again after 1, 2 and 4 s before its job fails: S_WRITE_TRIES attempts in all.
+ * The frame stays in flight meanwhile, its pixels kept, and the loop goes on serving. */
+#define S_WRITE_TRIES 4
+#define S_WRITE_RETRY_S 1.0
+
 static const char s_usage[] =
     "usage: stf-master [--bind EP] [--tile N] [--heartbeat-ms MS] [--task-timeout S]\n"
     "                  [--keep-jobs N] [--state FILE] [--out-root DIR]\n"
@@ -74,6 +80,8 @@ static const char s_usage[] =
     "                      the first line of FILE (16..256 printable characters, mode 0600)\n"
     "  --verbose, -v       debug messages\n"
     "  --help              this text\n"
+    "A frame whose write fails (a full disk, a folder made read-only) is written again after\n"
+    "1, 2 and 4 s, the master serving meanwhile; its job fails after " ARGS_STR(S_WRITE_TRIES) " attempts.\n"
     "SIGINT/SIGTERM stop the master cleanly; so does SIGKILL, as far as the state goes.\n"
     "Exit codes: 0 stopped by a signal, 1 runtime failure (e.g. cannot bind, a state file that\n"
     "is not ours, corrupt, newer or in use), 2 usage (also a bad key or allow file, a\n"
@@ -111,6 +119,8 @@ typedef struct {
     size_t nunsaved, capunsaved;
     int persist_failing;       /* the last persist failed */
     double persist_logged;     /* when a failing persist was last logged (clock_now) */
+    struct s_retry { uint64_t job; int frame, tries; double at; } *retry; /* writes to retry */
+    size_t nretry, cap_retry;
     proto_buf_t out;
     char err[1024];
 } s_master;
@@ -578,22 +588,45 @@ static void s_record_frame(s_master *m, uint64_t job, int frame, int skipped, co
     s_persist_end(m, bad || s_record_changes(m, err, sizeof err), err, sizeof err);
 }
 
-/* Stitching is done; writes the frame and tells the scheduler how it went. */
-static void s_write_frame(s_master *m, sched_frame_t *f, double now)
+/* Stitching is done; writes the frame (tries: the attempts made before this one) and tells the
+ * scheduler how it went, or, when the write itself failed and tries are left, queues the next
+ * attempt and leaves the frame in flight. */
+static void s_write_frame(s_master *m, sched_frame_t *f, double now, int tries)
 {
     char path[4096], err[1024];
     /* By handle, not by name: the frame's directory is opened (and made) beneath the root's
      * descriptor following no symlink, and the frame written into it, so that a link swapped
-     * in after any check cannot send the file elsewhere. */
+     * in after any check cannot send the file elsewhere. A refusal there (outside the root, a
+     * symlink) is not retried; a write into the folder that fails is. */
     sched_job_t *j = sched_job_get(m->sched, f->job);
     const char *name = NULL;
     int dirfd = -1;
-    int bad = cli_format_path(j->output, f->frame, path, sizeof path, err, sizeof err) ||
-              (dirfd = outroot_open_parent(m->out_root_fd, m->out_root, path, &name, err,
-                                           sizeof err)) < 0 ||
-              s_frame_pending(m, f->job, f->frame, dirfd, name, path) ||
+    int refused = cli_format_path(j->output, f->frame, path, sizeof path, err, sizeof err) ||
+                  (dirfd = outroot_open_parent(m->out_root_fd, m->out_root, path, &name, err,
+                                               sizeof err)) < 0 ||
+                  s_frame_pending(m, f->job, f->frame, dirfd, name, path);
+    int bad = refused ||
               output_write_frame_at(j, f, now - f->t_start, dirfd, name, path, err, sizeof err);
     if (dirfd >= 0) close(dirfd);
+    if (bad && !refused && tries + 1 < S_WRITE_TRIES) {
+        double wait = S_WRITE_RETRY_S * (double)(1 << tries);
+        char text[1300];
+        snprintf(text, sizeof text, "frame %d: %.1100s; attempt %d of %d in %.0f s", f->frame, err,
+                 tries + 2, S_WRITE_TRIES, wait);
+        log_warn("job %llu: write failed: %s", (unsigned long long)f->job, text);
+        s_on_event(m, f->job, "write_failed", text);
+        if (m->nretry == m->cap_retry) {
+            m->cap_retry = m->cap_retry ? 2 * m->cap_retry : 4;
+            m->retry = xrealloc(m->retry, m->cap_retry * sizeof *m->retry);
+        }
+        m->retry[m->nretry++] = (struct s_retry){f->job, f->frame, tries + 1, now + wait};
+        return;
+    }
+    if (bad && !refused && tries) {
+        char last[1024];
+        snprintf(last, sizeof last, "%s", err);
+        snprintf(err, sizeof err, "%.900s (%d attempts)", last, tries + 1);
+    }
     if (bad) log_error("job %llu: %s", (unsigned long long)f->job, err);
     else
         log_info("job %llu frame %d: %.3f s, %llu bytes to workers and %llu from them -> %s",
@@ -643,7 +676,7 @@ static void s_on_result(s_master *m, sched_worker_t *w, const transport_peer_t *
         m->had_result = 1;
         log_info("first tile result %.3f s after the start", now - m->t_up);
     }
-    if (rc == SCHED_R_FRAME_DONE) s_write_frame(m, done, now);
+    if (rc == SCHED_R_FRAME_DONE) s_write_frame(m, done, now, 0);
     proto_result_free(&r);
 }
 
@@ -935,6 +968,22 @@ static void s_heartbeats(s_master *m, double now)
     }
 }
 
+/* Writes again each frame whose retry is due; a frame no longer in flight (its job was
+ * cancelled meanwhile) is forgotten. */
+static void s_retry_writes(s_master *m, double now)
+{
+    for (size_t i = 0; i < m->nretry;) {
+        struct s_retry r = m->retry[i];
+        if (r.at > now) {
+            i++;
+            continue;
+        }
+        m->retry[i] = m->retry[--m->nretry];
+        sched_frame_t *f = sched_frame_get(m->sched, r.job, r.frame);
+        if (f) s_write_frame(m, f, now, r.tries);
+    }
+}
+
 static int s_run(s_master *m, long max_batch)
 {
     zmq_msg_t msg;
@@ -949,6 +998,7 @@ static int s_run(s_master *m, long max_batch)
         }
         s_monitor_drain(m);
         double now = clock_now();
+        s_retry_writes(m, now);
         s_feed_frames(m, now);
         s_assign(m, now);
         s_heartbeats(m, now);
@@ -1281,6 +1331,7 @@ out:
     close(m.out_root_fd);
     producer_free(m.prod);
     sched_free(m.sched);
+    free(m.retry);
     proto_buf_free(&m.out);
     free(m.unsaved);
     transport_monitor_close(m.sock, &m.mon);

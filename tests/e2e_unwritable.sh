@@ -3,7 +3,8 @@
 # made before any work by stf render, stf particles, stf submit --check and the master's SUBMIT.
 # For each unwritable path, all four exit 2 with the same "PATH: cannot write: WHY" (the master's
 # refusal after "master refused the job: ") and leave nothing behind; a writable path that needs
-# new directories passes all four, and only a real write makes the directories.
+# new directories passes all four, and only a real write makes the directories. A frame write
+# that fails mid-job is retried a bounded number of times before the job fails.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
@@ -94,5 +95,29 @@ stf render "${small[@]}" --out "$new.png" --quiet >/dev/null 2>&1
 check "render to new directories: exit 0" 0 $?
 check "the writes made the directories, and left no probe" "x_1.csv x_1.png" \
   "$(ls -A "$tmp/new/a" | xargs)"
+
+# A frame write that fails mid-job is retried (after 1, 2, 4 s) before the job fails: frame 2's
+# folder is read-only, then made writable once the master has said the write failed.
+"${as[@]}" "$BIN/stf-worker" --connect "$ep" --name w1 >"$tmp/w1.log" 2>&1 &
+pids+=("$!")
+mkdir -p "$tmp/rw/2" "$tmp/rw2/2"
+chmod 0555 "$tmp/rw/2" "$tmp/rw2/2"
+job=$(stf submit --frames 1-3 --set image.width=16 --set image.height=12 --set render.spp=1 \
+      --out "$tmp/rw/%d/x.png" --master "$ep" | sed 's/^job=//')
+wait_for 30 grep -q "job $job: write failed: frame 2: .*attempt 2 of 4 in 1 s" "$tmp/master.log"
+check "a failed frame write is retried, and the master says so" 0 $?
+chmod 0755 "$tmp/rw/2"
+timeout 30 "$BIN/stf" wait "$job" --master "$ep" >/dev/null 2>&1
+check "once the folder is writable again the job ends done" 0 $?
+check "with every frame written" 3 "$(ls "$tmp"/rw/*/x.png | wc -l)"
+check "the job's log has the failed write" 1 "$(stf logs "$job" --master "$ep" | grep -c ' write_failed frame 2: ')"
+# A write that keeps failing: the job fails after 4 attempts, saying so.
+job=$(stf submit --frames 1-3 --set image.width=16 --set image.height=12 --set render.spp=1 \
+      --out "$tmp/rw2/%d/x.png" --master "$ep" | sed 's/^job=//')
+timeout 60 "$BIN/stf" wait "$job" --master "$ep" >"$tmp/rw2.out" 2>/dev/null
+check "a write that keeps failing fails the job (exit 3)" 3 $?
+grep -q "^message=.*rw2/2/x.png.* (4 attempts)$" "$tmp/rw2.out"
+check "after 4 attempts, named in its message" 0 $?
+check "3 retries in the log" 3 "$(grep -c "job $job: write failed: frame 2" "$tmp/master.log")"
 
 exit $fail
