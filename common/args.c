@@ -90,6 +90,92 @@ int args_parse_frames(const char *text, int *first, int *last)
     return 0;
 }
 
+/* One item of a frame list: "N", "A-B" or "A-BxS" in text[0..n). Returns 0 or -1. */
+static int s_frame_item(const char *text, size_t n, long *a, long *b, long *step)
+{
+    char buf[64];
+    if (n == 0 || n >= sizeof buf) return -1;
+    memcpy(buf, text, n);
+    buf[n] = '\0';
+    char *x = strchr(buf, 'x');
+    *step = 1;
+    if (x) {
+        *x = '\0';
+        if (args_parse_int(x + 1, 1, ARGS_MAX_FRAME, step) || !strchr(buf, '-')) return -1;
+    }
+    char *dash = strchr(buf + 1, '-');
+    if (dash) {
+        *dash = '\0';
+        if (args_parse_int(buf, 0, ARGS_MAX_FRAME, a) ||
+            args_parse_int(dash + 1, 0, ARGS_MAX_FRAME, b) || *a > *b)
+            return -1;
+        *b = *a + (*b - *a) / *step * *step;      /* the last frame the step reaches */
+    } else {
+        if (args_parse_int(buf, 0, ARGS_MAX_FRAME, a)) return -1;
+        *b = *a;
+    }
+    return 0;
+}
+
+int args_parse_frame_list(const char *text, int *first, int *last, char *list, size_t listlen,
+                          char *err, size_t errlen)
+{
+    const char *expected = "expected N, A-B, A-BxS (every S-th frame) or a comma-separated "
+                           "list of those, with 0 <= A <= B <= " ARGS_STR(ARGS_MAX_FRAME);
+    size_t len = text ? strlen(text) : 0;
+    if (!text || len == 0 || len > ARGS_MAX_FRAME_LIST || listlen <= len) {
+        snprintf(err, errlen, "%s", len > ARGS_MAX_FRAME_LIST ? "longer than "
+                 ARGS_STR(ARGS_MAX_FRAME_LIST) " characters" : expected);
+        return -1;
+    }
+    long lo = ARGS_MAX_FRAME + 1, hi = -1, count = 0;
+    int plain = 1;   /* one item without a step, or only single frames that form a range */
+    size_t out = 0;
+    for (const char *p = text;;) {
+        while (*p == ' ') p++;
+        size_t n = strcspn(p, ",");
+        size_t m = n;
+        while (m > 0 && p[m - 1] == ' ') m--;
+        long a, b, step;
+        if (s_frame_item(p, m, &a, &b, &step)) {
+            snprintf(err, errlen, "%s", expected);
+            return -1;
+        }
+        if (out) list[out++] = ',';
+        memcpy(list + out, p, m);
+        out += m;
+        if (step > 1 && b > a) plain = 0;
+        count++;
+        if (a < lo) lo = a;
+        if (b > hi) hi = b;
+        if (!p[n]) break;
+        p += n + 1;
+    }
+    list[out] = '\0';
+    *first = (int)lo;
+    *last = (int)hi;
+    /* A list whose frames are every one of lo..hi is a plain range: "" keeps it one. */
+    if (count > 1 || !plain) {
+        for (long f = lo; f <= hi && plain; f++) plain = args_frame_in_list(list, (int)f);
+    }
+    if (plain) list[0] = '\0';
+    return 0;
+}
+
+int args_frame_in_list(const char *list, int frame)
+{
+    if (!list || !*list) return 1;
+    for (const char *p = list;;) {
+        size_t n = strcspn(p, ",");
+        long a, b, step;
+        if (s_frame_item(p, n, &a, &b, &step) == 0 && frame >= a && frame <= b &&
+            (frame - a) % step == 0)
+            return 1;
+        if (!p[n]) return 0;
+        p += n + 1;
+    }
+}
+
 int args_check_pattern(const char *p, char *err, size_t errlen)
 {
     int conv = 0;

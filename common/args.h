@@ -28,6 +28,22 @@ void args_unknown_option(const char *opt, const char *const *known, char *err, s
 /* Parses "A-B" or "N" into a frame range, 0 <= A <= B <= ARGS_MAX_FRAME. Returns 0 or -1. */
 int args_parse_frames(const char *text, int *first, int *last);
 
+/* The longest frame list (its text) a job may carry. */
+#define ARGS_MAX_FRAME_LIST 4096
+
+/* Parses a frame list: comma-separated items "N", "A-B" or "A-BxS" (A, A+S, ... up to B; S >= 1),
+ * as render farms write them ("1-48x4", "1,5,9", "1-10,20-30x2"), each frame in
+ * 0..ARGS_MAX_FRAME, A <= B. Fills the range of the frames it holds (*first the smallest,
+ * *last the largest) and, in list (listlen >= ARGS_MAX_FRAME_LIST + 1), its canonical text:
+ * "" when the frames are every one of first..last (a plain range needs no list), else the
+ * items without blanks. Returns 0, or -1 with "expected ..." in err. */
+int args_parse_frame_list(const char *text, int *first, int *last, char *list, size_t listlen,
+                          char *err, size_t errlen);
+
+/* 1 if frame is in the canonical list from args_parse_frame_list ("" or NULL: every frame),
+ * else 0. */
+int args_frame_in_list(const char *list, int frame);
+
 /* Checks a path pattern (frame outputs, gas.particles): at most one printf integer conversion
  * (%d, %04d, ...) and otherwise only "%%", not empty, and no '#' unless there is a frame
  * number (a #### run gets the %04d form of the pattern as a hint). Returns 0 or -1 with

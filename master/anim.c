@@ -3,9 +3,14 @@
 #include "common/args.h"
 #include "common/pset_io.h"
 #include "common/xalloc.h"
+#include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 struct anim {
     scene_t s;
@@ -59,13 +64,39 @@ void anim_set_stop(anim_t *a, int (*stop)(void *ctx), void *ctx)
 
 /* gas.source = files: tc and step_dt as dyn_export gives them for the same frame, so that a
  * set written by stf particles and read back renders bit for bit as the original. */
-static int s_frame_from_file(const anim_t *a, int frame, pset_t *ps, char *err, size_t errlen)
+/* Frame's file: gas.particles formatted with it. Returns 0, or -1 with a message. */
+static int s_frame_path(const scene_t *s, int frame, char *path, size_t pathlen, char *err,
+                        size_t errlen)
 {
-    char path[SCENE_MAX_PATH + 32];
-    if (args_format_frame(a->s.particles, frame, path, sizeof path)) {
+    if (args_format_frame(s->particles, frame, path, pathlen)) {
         snprintf(err, errlen, "frame %d: gas.particles path too long", frame);
         return -1;
     }
+    return 0;
+}
+
+int anim_frame_file_check(const scene_t *s, int frame, char *err, size_t errlen)
+{
+    char path[SCENE_MAX_PATH + 32];
+    if (s_frame_path(s, frame, path, sizeof path, err, errlen)) return -1;
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0) {
+        snprintf(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+        return -1;
+    }
+    struct stat st;
+    int rc = fstat(fd, &st);
+    int e = errno;
+    close(fd);
+    if (rc) snprintf(err, errlen, "%s: cannot open: %s", path, strerror(e));
+    else if (!S_ISREG(st.st_mode)) snprintf(err, errlen, "%s: not a regular file", path);
+    return rc || !S_ISREG(st.st_mode) ? -1 : 0;
+}
+
+static int s_frame_from_file(const anim_t *a, int frame, pset_t *ps, char *err, size_t errlen)
+{
+    char path[SCENE_MAX_PATH + 32];
+    if (s_frame_path(&a->s, frame, path, sizeof path, err, errlen)) return -1;
     if (pset_io_read(path, a->s.history, ps, err, errlen)) return -1;
     ps->tc = anim_frame_time(&a->s, frame);
     ps->step_dt = ps->nsteps >= 2 ? ps->tc - anim_frame_time(&a->s, frame - 1) : 1.0 / a->s.fps;

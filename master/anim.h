@@ -37,4 +37,9 @@ void anim_set_par(anim_t *a, par_t *par);
  * is 0. */
 int anim_frame(anim_t *a, int frame, pset_t *ps, char *err, size_t errlen);
 
+/* gas.source = files: checks, without reading it, that frame's file (gas.particles formatted
+ * as anim_frame formats it) is a regular file that opens for reading. Returns 0, or -1 with
+ * "PATH: cannot open: why" (pset_io_read's wording) or "PATH: not a regular file". */
+int anim_frame_file_check(const scene_t *s, int frame, char *err, size_t errlen);
+
 #endif

@@ -39,9 +39,13 @@ int cli_scene_arg(cli_scene_opts_t *o, int argc, char **argv, int *i, char *err,
         const char *v = argv[++*i];
         if (a[2] == 's') {
             o->sets[o->nsets++] = v;
-        } else if (args_parse_frames(v, &o->first, &o->last)) {
-            snprintf(err, errlen, "--frames %s: expected A-B or N with 0 <= A <= B", v);
-            return -1;
+        } else {
+            char why[256];
+            if (args_parse_frame_list(v, &o->first, &o->last, o->frames, sizeof o->frames, why,
+                                      sizeof why)) {
+                snprintf(err, errlen, "--frames %s: %s", v, why);
+                return -1;
+            }
         }
         return 1;
     }
@@ -206,13 +210,15 @@ refused:
 
 /* gas.source = files: every frame's file is read once before anything renders, so that a
  * missing file or a bad row is a bad scene (nothing written), not a failure at frame 40. */
-static int s_check_particles(const scene_t *s, int first, int last, char *err, size_t errlen)
+static int s_check_particles(const scene_t *s, int first, int last, const char *frames,
+                             char *err, size_t errlen)
 {
     anim_t *a = anim_new(s);
     pset_t ps;
     pset_init(&ps);
     int rc = 0;
-    for (int f = first; f <= last && rc == 0; f++) rc = anim_frame(a, f, &ps, err, errlen);
+    for (int f = first; f <= last && rc == 0; f++)
+        if (args_frame_in_list(frames, f)) rc = anim_frame(a, f, &ps, err, errlen);
     pset_free(&ps);
     anim_free(a);
     return rc;
@@ -224,7 +230,8 @@ int cli_job_build(const cli_scene_opts_t *o, const char *pattern, cli_output_t k
     if (cli_scene_build(o, s, first, last, err, errlen) ||
         cli_check_job(s, *first, *last, pattern, kind, err, errlen) ||
         cli_check_writable(pattern, *first, err, errlen) ||
-        (s->source == SCENE_SOURCE_FILES && s_check_particles(s, *first, *last, err, errlen)))
+        (s->source == SCENE_SOURCE_FILES &&
+         s_check_particles(s, *first, *last, o->frames, err, errlen)))
         return -1;
     return 0;
 }

@@ -4,6 +4,7 @@
 #ifndef STF_CLI_H
 #define STF_CLI_H
 #include <stddef.h>
+#include "common/args.h"
 #include "common/scene.h"
 
 /* Scene-related options collected from argv; the scene is loaded once all are seen, so that
@@ -13,12 +14,15 @@ typedef struct {
     const char **sets;          /* --set assignments, in order */
     int nsets;
     int first, last;            /* --frames; -1 = the scene's anim.first/last */
+    char frames[ARGS_MAX_FRAME_LIST + 1];  /* --frames as a list (args_parse_frame_list): the
+                                            * frames of first..last it holds; "" = all */
 } cli_scene_opts_t;
 
 void cli_scene_opts_init(cli_scene_opts_t *o, int argc);
 void cli_scene_opts_free(cli_scene_opts_t *o);
 
-/* Consumes argv[*i] (and its value) if it is --set or --frames, or a positional scene path.
+/* Consumes argv[*i] (and its value) if it is --set or --frames (a frame list: "1-48x4",
+ * "1,5,9"), or a positional scene path.
  * Returns 1 if consumed, 0 if not ours, -1 on an error (message in err). */
 int cli_scene_arg(cli_scene_opts_t *o, int argc, char **argv, int *i, char *err, size_t errlen);
 

@@ -31,6 +31,7 @@
 #define S_POLL_SECONDS 0.25
 #define S_OUTAGE_SECONDS 60.0   /* wait without a total timeout: the master may be silent this long */
 #define S_MAX_TIMEOUT (365.0 * 86400.0)
+#define S_CHECK_PROBE_SECONDS 2.0   /* submit --check: how long a master may take to answer */
 
 static const char s_common_help[] =
     "common options:\n"
@@ -63,7 +64,9 @@ static const char s_submit_help[] =
     "as FILE:LINE: message and nothing is sent.\n"
     "\n"
     "options:\n"
-    "  --frames A-B     frame range (default: anim.first-anim.last of the scene); N = one frame\n"
+    "  --frames LIST    frames: A-B, N, A-BxS (every S-th: 1-48x4) or a comma-separated list\n"
+    "                   of those (1,5,9), sent to the master as the job's frame list; default\n"
+    "                   anim.first-anim.last of the scene\n"
     "  --out PATTERN    output path with a printf frame number (default out/frame_%04d.exr);\n"
     "                   a relative path is resolved against this working directory\n"
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
@@ -78,9 +81,13 @@ static const char s_submit_help[] =
     "                   this scene (stf:scene, stf:spp and stf:scene_hash in its metadata)\n"
     "  --check          check everything that can be checked here (scene, frames, output\n"
     "                   pattern, endpoint, key files, and, as stf render does, that the first\n"
-    "                   frame's file can be written from this machine, creating nothing) and\n"
-    "                   print what would be sent, without contacting a master; exit 0 or the\n"
-    "                   exit code the submit would have\n"
+    "                   frame's file can be written from this machine, creating nothing),\n"
+    "                   then, if the master answers within 2 s (or --timeout S), have it\n"
+    "                   make its own: the output under its --out-root and writable from\n"
+    "                   there, and with gas.source = files every frame's particle file; no\n"
+    "                   job is made. Prints what would be sent and master_check=ok (or none:\n"
+    "                   no master answered, said on stderr); exit 0 or the exit code the\n"
+    "                   submit would have\n"
     "  --timeout S      seconds to wait for each reply (default 10)\n";
 
 static const char s_status_help[] =
@@ -941,7 +948,9 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
         }
     }
     ini = scene_to_ini(&s);
-    proto_submit_t m = {ini, first, last, out, (int32_t)priority, flags, NULL};
+    if (check) flags |= PROTO_SUBMIT_CHECK;
+    proto_submit_t m = {.scene = ini, .first = first, .last = last, .output = out,
+                        .priority = (int32_t)priority, .flags = flags, .frames = so.frames};
     int e = proto_encode_submit(&req, &m);
     if (e) {
         snprintf(err, sizeof err, "cannot encode the job: %s", proto_strerror(e));
@@ -955,6 +964,36 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
             s_fail(run, CLIENT_BAD_REQUEST, "%s", err);
             goto done;
         }
+        /* Then the master's own checks, when one answers: its --out-root, the output from its
+         * side, and every frame's particle file, which only it reads. A master that does not
+         * answer within the probe leaves the check to this machine (local-farm.sh checks
+         * before its master starts). */
+        int master_ok = 0;
+        client_outcome_t cw = CLIENT_OK;
+        double probe = o.timeout_set ? o.timeout : S_CHECK_PROBE_SECONDS;
+        if (s_conn_open(&c, &o, &cw, err, sizeof err) == 0 &&
+            s_call(&c, &req, probe, PROTO_SUBMIT_REPLY, &rep, &cw, err, sizeof err) == 0) {
+            proto_reply_t r;
+            if (proto_decode_reply(rep.data, rep.len, PROTO_SUBMIT_REPLY, &r, err, sizeof err)) {
+                s_fail(run, CLIENT_FAILED, "bad SUBMIT_REPLY from %s: %s", o.master, err);
+                goto done;
+            }
+            if (r.status != PROTO_ST_OK) {
+                s_master_msg(run->err, run->errlen, "master refused the job",
+                             r.message[0] ? r.message : "no reason given");
+                *why = s_refusal(r.status);
+                proto_reply_free(&r);
+                goto done;
+            }
+            proto_reply_free(&r);
+            master_ok = 1;
+        } else if (cw == CLIENT_NO_REPLY) {
+            log_warn("no master answered at %s within %.3gs: checked here only (not the "
+                     "master's --out-root, nor the particle files)", o.master, probe);
+        } else {
+            s_fail(run, cw, "%s", err);
+            goto done;
+        }
         if (o.json) {
             printf("{\"check\":\"ok\",\"scene\":");
             json_str(stdout, s.name);
@@ -962,13 +1001,14 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
             json_str(stdout, out);
             fputs(",\"master\":", stdout);
             json_str(stdout, o.master);
-            printf(",\"bytes\":%zu}\n", req.len);
+            printf(",\"bytes\":%zu,\"master_check\":%s}\n", req.len,
+                   master_ok ? "\"ok\"" : "null");
             run->res->json_printed = 1;
         } else {
             printf("check=ok\nscene=%s\nframes=%d-%d\n", s.name, first, last);
             s_kv_str(stdout, "output", out);
             s_kv_str(stdout, "master", o.master);
-            printf("bytes=%zu\n", req.len);
+            printf("bytes=%zu\nmaster_check=%s\n", req.len, master_ok ? "ok" : "none");
         }
         rc = 0;
         goto done;

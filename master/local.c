@@ -188,7 +188,7 @@ static void s_farm_free(s_farm *f)
 /* Returns 0, or -1 with a message when the threads cannot start or the job cannot (f is then
  * freed). */
 static int s_farm_init(s_farm *f, const scene_t *s, int first, int last, const char *pattern,
-                       int tile, int threads, char *err, size_t errlen)
+                       const char *frames, int tile, int threads, char *err, size_t errlen)
 {
     static const char ident[] = "local";
     memset(f, 0, sizeof *f);
@@ -201,6 +201,7 @@ static int s_farm_init(s_farm *f, const scene_t *s, int first, int last, const c
     f->tile = tile;
     f->sched = sched_new(tile, 1e30);
     f->job = sched_submit(f->sched, s, first, last, pattern, 0);
+    sched_job_set_frames(f->sched, f->job, frames);
     if (!sched_current(f->sched, now)) {   /* its JOB message could not be encoded */
         snprintf(err, errlen, "%s", sched_job_get(f->sched, f->job)->message);
         s_farm_free(f);
@@ -322,7 +323,8 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     if (images && staletmp_clean(pattern, first, last, NULL, terr, sizeof terr) < 0)
         log_warn("%s", terr);
     s_farm farm;
-    if (images && s_farm_init(&farm, s, first, last, pattern, o->tile, o->threads, err, errlen))
+    if (images &&
+        s_farm_init(&farm, s, first, last, pattern, o->frames, o->tile, o->threads, err, errlen))
         return -1;
     /* The dynamics run on as many threads as the render (between frames, while the render's
      * sleep); the particle sets are the same bits for any number. */
@@ -347,6 +349,8 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     pset_t ps;
     pset_init(&ps);
     for (int frame = first; frame <= last && rc == 0; frame++) {
+        /* A frame the list leaves out is not made; the dynamics reach the next one anyway. */
+        if (!args_frame_in_list(o->frames, frame)) continue;
         char path[4096];
         local_frame_t info = {.frame = frame, .path = path};
         double c0 = clk(), w0 = clock_now();

@@ -27,6 +27,8 @@ typedef struct {
     int threads;            /* images: render threads, 1..POOL_MAX_THREADS; any number gives
                              * the same bits */
     int skip_existing;      /* images: leave out frames output_frame_current finds on disk */
+    const char *frames;     /* the frames of first..last to make: a canonical frame list
+                             * (args_parse_frame_list); NULL or "" = all of them */
     double (*clock)(void);  /* times each frame for its report and metadata; NULL = clock_now */
     /* images (may be NULL): after each tile, with the fraction of the frame's tiles done */
     void (*progress)(void *ctx, double fraction);

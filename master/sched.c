@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "common/args.h"
 #include "common/log.h"
 #include "common/xalloc.h"
 
@@ -95,6 +96,7 @@ static void s_job_free(sched_job_t *j)
 {
     if (!j) return;
     free(j->output);
+    free(j->frames);
     free(j->written);
     free(j);
 }
@@ -169,6 +171,7 @@ static sched_job_t *s_job_add(sched_t *s, uint64_t id, const scene_t *scene, int
     j->priority = priority;
     j->output = xstrdup(output);
     j->written = xcalloc((size_t)(last - first + 1), 1);
+    j->nframes = (uint32_t)(last - first + 1);
     while (s->njobs < id) {
         if (s->njobs == s->capjobs) {
             s->capjobs = s->capjobs ? 2 * s->capjobs : 16;
@@ -295,6 +298,30 @@ static int s_job_msg(sched_t *s, sched_job_t *j)
     return 0;
 }
 
+int sched_job_set_frames(sched_t *s, uint64_t id, const char *frames)
+{
+    sched_job_t *j = sched_job_get(s, id);
+    if (!j) return -1;
+    if (!frames || !*frames) return 0;
+    uint32_t n = 0;
+    for (int f = j->first; f <= j->last; f++) n += args_frame_in_list(frames, f);
+    if (n == 0) return -1;
+    free(j->frames);
+    j->frames = xstrdup(frames);
+    j->nframes = n;
+    if (!j->written) return 0;      /* ended: only STATUS's counts are kept */
+    j->frames_done = 0;
+    for (int f = j->first; f <= j->last; f++) {
+        unsigned char *w = &j->written[f - j->first];
+        if (!args_frame_in_list(frames, f)) *w = SCHED_NOT_IN_JOB;
+        else j->frames_done += *w == 1;
+    }
+    s_skip_written(j);
+    if (j->next_frame > j->last) j->last_frame = j->last;
+    if (j->frames_done == j->nframes) s_end_job(s, j, SCHED_JOB_DONE, NULL);
+    return 0;
+}
+
 int sched_restore(sched_t *s, uint64_t id, const scene_t *scene, int first, int last,
                   const char *output, int32_t priority, sched_job_state_t state,
                   const char *message, const int *written, size_t nwritten, double now,
@@ -321,7 +348,7 @@ int sched_restore(sched_t *s, uint64_t id, const scene_t *scene, int first, int 
     else if (j->next_frame > first) j->last_frame = j->next_frame - 1;
     if (message) snprintf(j->message, sizeof j->message, "%s", message);
     int ended = state == SCHED_JOB_DONE || state == SCHED_JOB_FAILED || state == SCHED_JOB_CANCELLED;
-    if (!ended && j->frames_done == (uint32_t)(last - first + 1)) {
+    if (!ended && j->frames_done == j->nframes) {
         /* Every frame was written but the end was not recorded: the job is done. */
         s_end_job(s, j, SCHED_JOB_DONE, NULL);
         return 0;
@@ -792,7 +819,7 @@ void sched_frame_finish(sched_t *s, sched_frame_t *f, const char *write_err)
     j->frames_done++;
     j->written[f_frame - j->first] = 1;
     s_changed(s, j->id, j);
-    if (j->frames_done == (uint32_t)(j->last - j->first + 1)) s_end_job(s, j, SCHED_JOB_DONE, NULL);
+    if (j->frames_done == j->nframes) s_end_job(s, j, SCHED_JOB_DONE, NULL);
 }
 
 int sched_frame_skip(sched_t *s, uint64_t job, int frame, double now)
@@ -809,7 +836,7 @@ int sched_frame_skip(sched_t *s, uint64_t job, int frame, double now)
     j->last_frame = frame;
     j->frames_done++;
     s_changed(s, j->id, j);
-    if (j->frames_done == (uint32_t)(j->last - j->first + 1)) s_end_job(s, j, SCHED_JOB_DONE, NULL);
+    if (j->frames_done == j->nframes) s_end_job(s, j, SCHED_JOB_DONE, NULL);
     return 0;
 }
 
@@ -831,7 +858,7 @@ void sched_job_info(const sched_t *s, const sched_job_t *j, double now, proto_jo
     info->state = (int32_t)j->state;
     info->frame = j->last_frame;
     info->frames_done = j->frames_done;
-    info->frames_total = (uint32_t)(j->last - j->first + 1);
+    info->frames_total = j->nframes;
     info->priority = j->priority;
     info->message = j->message;
     info->output = j->output;

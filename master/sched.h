@@ -9,6 +9,7 @@
 #include "common/tiles.h"
 
 #define SCHED_MAX_FRAMES_IN_FLIGHT 2
+#define SCHED_NOT_IN_JOB 2          /* sched_job_t.written: a frame the job's list leaves out */
 #define SCHED_DEFAULT_TILE 32       /* tile edge in pixels of stf-master and stf render */
 #define SCHED_DEFAULT_TASK_TIMEOUT 300  /* seconds before an unanswered tile counts as failed */
 #define SCHED_FAIL_WORKERS 3        /* distinct workers a tile may fail on before its job fails */
@@ -74,7 +75,10 @@ typedef struct {
     char *output;
     char message[512];
     uint32_t frames_done;        /* written, or skipped (--skip-existing) */
-    unsigned char *written;      /* written[f - first]: frame f is written (restored or done) */
+    uint32_t nframes;            /* the job's frames: first..last, or those its list holds */
+    char *frames;                /* the frame list (args_parse_frame_list), NULL = all */
+    unsigned char *written;      /* written[f - first]: frame f is written (restored or done),
+                                  * or SCHED_NOT_IN_JOB, left out by the frame list */
     int last_frame;              /* latest frame activated (for STATUS) */
     int changed;                 /* queued for sched_next_change */
     double t_submit, t_start;    /* the scheduler's clock (sched_clock); 0 = not known */
@@ -145,6 +149,13 @@ void sched_set_keep_finished(sched_t *s, size_t keep);
  * reused). */
 uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, const char *output,
                       int32_t priority);
+
+/* Restricts job id (just submitted or restored, before it runs) to the frames of its frame
+ * list (canonical, from args_parse_frame_list; NULL or "" = every frame of first..last): the
+ * others are never activated and do not count in frames_total. A job left with every frame
+ * written is done. Returns 0, or -1 for an unknown job or a list that holds none of its
+ * frames. */
+int sched_job_set_frames(sched_t *s, uint64_t id, const char *frames);
 
 /* Puts back a job read from the master's state file (ids ascending, above every id known so
  * far). written lists the frames already written; they are never activated again. A running

@@ -71,7 +71,8 @@ static const char s_render_usage[] =
     "built-in default scene (smoke rising from a teepee).\n"
     "\n"
     "options:\n"
-    "  --frames A-B     frame range (default: anim.first-anim.last of the scene); N = one frame\n"
+    "  --frames LIST    frames: A-B, N, A-BxS (every S-th: 1-48x4) or a comma-separated list\n"
+    "                   of those (1,5,9); default anim.first-anim.last of the scene\n"
     "  --out PATTERN    output path with a printf frame number, default out/frame_%04d.exr;\n"
     "                   .exr writes linear float/half RGBA, .png 8-bit sRGB\n"
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
@@ -153,8 +154,10 @@ static int s_run_job(const cli_scene_opts_t *so, const char *pattern, cli_output
         log_error("%s", err);
         return STF_EXIT_USAGE;
     }
+    lo->frames = so->frames;
     if (pc) {
-        pc->frame_n = last - first + 1;
+        pc->frame_n = 0;
+        for (int f = first; f <= last; f++) pc->frame_n += args_frame_in_list(so->frames, f);
         pc->t_start = clock_now();
     }
     if (local_run(&s, first, last, pattern, kind, lo, err, sizeof err)) {
@@ -236,7 +239,8 @@ static const char s_particles_usage[] =
     "\n"
     "options:\n"
     "  --out PATTERN    output path with a printf frame number (.csv or .ply), required\n"
-    "  --frames A-B     frame range (default: anim.first-anim.last of the scene); N = one frame\n"
+    "  --frames LIST    frames: A-B, N, A-BxS (every S-th: 1-48x4) or a comma-separated list\n"
+    "                   of those (1,5,9); default anim.first-anim.last of the scene\n"
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
     "  --help           this text\n"
     "\n"
@@ -296,7 +300,7 @@ static const char s_scene_usage[] =
     "options:\n"
     "  --defaults       every key, its default and meaning\n"
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
-    "  --frames A-B     a frame range to check (A-B or N)\n"
+    "  --frames LIST    frames to check (A-B, N, A-BxS or a comma-separated list of those)\n"
     "  --help           this text\n"
     "\n"
     "exit codes: 0 printed, 2 bad command line or scene.\n";

@@ -264,9 +264,11 @@ static int s_store_add(s_master *m, uint64_t id, const proto_submit_t *sub)
     char err[512];
     double now = store_wall_now();
     store_job_t sj = {id, sub->priority, sub->scene, sub->first, sub->last, sub->output,
-                      PROTO_JOB_QUEUED, "", now, 0, 0, sub->flags};
-    char text[600];
-    snprintf(text, sizeof text, "frames %d-%d -> %.500s%s", sub->first, sub->last, sub->output,
+                      PROTO_JOB_QUEUED, "", now, 0, 0, sub->flags, sub->frames};
+    char text[900], range[320];
+    if (sub->frames && sub->frames[0]) snprintf(range, sizeof range, "%.300s", sub->frames);
+    else snprintf(range, sizeof range, "%d-%d", sub->first, sub->last);
+    snprintf(text, sizeof text, "frames %s -> %.500s%s", range, sub->output,
              sub->flags & PROTO_SUBMIT_SKIP_EXISTING ? " (skip existing)" : "");
     if (store_begin(m->store, err, sizeof err)) goto fail;
     if (store_job_add(m->store, &sj, err, sizeof err) ||
@@ -302,8 +304,16 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
         snprintf(err, sizeof err, "gas.particles %.900s: the master needs an absolute path", sc.particles);
         bad = 1;
     }
+    /* --check also looks at every frame's particle file, as stf render does before it renders.
+     * A real submit does not: the files may still be on their way (a simulation job first). */
+    for (int f = sub.first; !bad && (sub.flags & PROTO_SUBMIT_CHECK) &&
+                            sc.source == SCENE_SOURCE_FILES && f <= sub.last; f++)
+        bad = args_frame_in_list(sub.frames, f) && anim_frame_file_check(&sc, f, err, sizeof err);
     uint64_t id = sched_next_id(m->sched);
-    if (bad) {
+    if (!bad && (sub.flags & PROTO_SUBMIT_CHECK)) {
+        log_debug("submit --check: ok (would be job %llu)", (unsigned long long)id);
+        s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_OK, id, "checked; no job made");
+    } else if (bad) {
         log_info("submit rejected: %s", err);
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, 0, err);
     } else if (s_store_add(m, id, &sub)) {
@@ -311,7 +321,8 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
     } else {
         /* Recorded before the reply: a job the client was told about survives a crash. */
         sched_submit(m->sched, &sc, sub.first, sub.last, sub.output, sub.priority);
-        sched_job_get(m->sched, id)->flags = sub.flags;
+        sched_job_get(m->sched, id)->flags = sub.flags & ~(uint32_t)PROTO_SUBMIT_FRAME_LIST;
+        sched_job_set_frames(m->sched, id, sub.frames);   /* checked by the decoder */
         log_info("job %llu: frames %d-%d -> %s (priority %d)", (unsigned long long)id, sub.first,
                  sub.last, sub.output, sub.priority);
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_OK, id, "");
@@ -1092,6 +1103,19 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
         message = err;
         log_warn("job %llu: %s", (unsigned long long)sj->id, err);
     }
+    /* A stored frame list that is not one of the job's frames: the file was edited. */
+    char list[ARGS_MAX_FRAME_LIST + 1], why[256];
+    int lf, ll;
+    int list_ok = sj->frames[0] &&
+                  !args_parse_frame_list(sj->frames, &lf, &ll, list, sizeof list, why, sizeof why) &&
+                  lf == sj->first && ll == sj->last;
+    if (!ended && sj->frames[0] && !list_ok) {
+        snprintf(err, sizeof err, "stored frame list '%.200s' is not one of frames %d-%d",
+                 sj->frames, sj->first, sj->last);
+        state = PROTO_JOB_FAILED;
+        message = err;
+        log_warn("job %llu: %s", (unsigned long long)sj->id, err);
+    }
     if (sched_restore(c->m->sched, sj->id, &sc, sj->first, sj->last, sj->output, sj->priority,
                       (sched_job_state_t)state, message, written, nwritten, c->now,
                       c->m->err, sizeof c->m->err))
@@ -1100,6 +1124,8 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
      * before this clock's zero (a job from before a reboot) stays "not known". */
     sched_job_t *j = sched_job_get(c->m->sched, sj->id);
     if (j) j->flags = sj->flags & PROTO_SUBMIT_ALL;
+    /* Its frame list before anything runs (checked above). */
+    if (j && list_ok) sched_job_set_frames(c->m->sched, sj->id, list);
     const double *from[3] = {&sj->submitted, &sj->started, &sj->ended};
     double *to[3] = {j ? &j->t_submit : NULL, j ? &j->t_start : NULL, j ? &j->t_end : NULL};
     for (int i = 0; i < 3 && j; i++)
@@ -1138,7 +1164,7 @@ static int s_restore(s_master *m, const char *path)
     if (j && j->id == c.running) {
         char text[128];
         snprintf(text, sizeof text, "at frame %d, %u of %d frames already written", j->next_frame,
-                 j->frames_done, j->last - j->first + 1);
+                 j->frames_done, (int)j->nframes);
         log_info("job %llu resumed %s", (unsigned long long)j->id, text);
         if (store_event_add(m->store, j->id, store_wall_now(), "resumed", text, m->err, sizeof m->err))
             log_error("%s", m->err);

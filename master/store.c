@@ -67,6 +67,8 @@ static const char *const s_migrations[STORE_SCHEMA_VERSION] = {
      * were skipped rather than written. ADD COLUMN rewrites no row: existing jobs get 0. */
     "ALTER TABLE frames ADD COLUMN skipped INTEGER NOT NULL DEFAULT 0 CHECK (skipped IN (0, 1));"
     "ALTER TABLE jobs ADD COLUMN flags INTEGER NOT NULL DEFAULT 0 CHECK (flags >= 0);",
+    /* 3 -> 4: the SUBMIT's frame list (stf submit --frames 1-48x4); '' = every frame. */
+    "ALTER TABLE jobs ADD COLUMN frames TEXT NOT NULL DEFAULT '';",
 };
 
 static const char *s_text(sqlite3_stmt *q, int col);
@@ -362,8 +364,8 @@ int store_job_add(store_t *st, const store_job_t *j, char *err, size_t errlen)
     }
     sqlite3_stmt *q = s_prepare(st,
         "INSERT INTO jobs (id, priority, scene, first_frame, last_frame, output, state, message,"
-        " submitted, started, ended, flags) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9,"
-        " nullif(?10, 0), nullif(?11, 0), ?12)", err, errlen);
+        " submitted, started, ended, flags, frames) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8,"
+        " ?9, nullif(?10, 0), nullif(?11, 0), ?12, ?13)", err, errlen);
     if (!q) return -1;
     if (sqlite3_bind_int64(q, 1, (sqlite3_int64)j->id) ||
         sqlite3_bind_int(q, 2, j->priority) ||
@@ -376,7 +378,8 @@ int store_job_add(store_t *st, const store_job_t *j, char *err, size_t errlen)
         sqlite3_bind_double(q, 9, j->submitted) ||
         sqlite3_bind_double(q, 10, j->started) ||
         sqlite3_bind_double(q, 11, j->ended) ||
-        sqlite3_bind_int64(q, 12, j->flags))
+        sqlite3_bind_int64(q, 12, j->flags) ||
+        sqlite3_bind_text(q, 13, j->frames ? j->frames : "", -1, SQLITE_STATIC))
         return s_bind_fail(st, q, err, errlen);
     if (s_step_done(st, q, "add job", err, errlen)) return -1;
     q = s_prepare(st, "UPDATE meta SET value = max(value, ?1) WHERE key = 'next_job_id'", err,
@@ -557,8 +560,8 @@ int store_load(store_t *st, store_job_fn_t fn, void *ctx, char *err, size_t errl
 {
     sqlite3_stmt *q = s_prepare(st,
         "SELECT id, priority, scene, first_frame, last_frame, output, state, message,"
-        " submitted, coalesce(started, 0), coalesce(ended, 0), flags FROM jobs ORDER BY id", err,
-        errlen);
+        " submitted, coalesce(started, 0), coalesce(ended, 0), flags, frames FROM jobs"
+        " ORDER BY id", err, errlen);
     if (!q) return -1;
     sqlite3_stmt *fq = s_prepare(st, "SELECT frame FROM frames WHERE job = ?1 ORDER BY frame",
                                  err, errlen);
@@ -584,6 +587,7 @@ int store_load(store_t *st, store_job_fn_t fn, void *ctx, char *err, size_t errl
         j.ended = sqlite3_column_double(q, 10);
         sqlite3_int64 flags = sqlite3_column_int64(q, 11);
         j.flags = (uint32_t)flags;
+        j.frames = s_text(q, 12);
         if (j.state < 0 || flags < 0 || flags > UINT32_MAX) {  /* CHECK constraints: corrupt */
             snprintf(err, errlen, "%s: job %llu has an unknown state or flags", st->path,
                      (unsigned long long)j.id);

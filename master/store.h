@@ -6,7 +6,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define STORE_SCHEMA_VERSION 3    /* PRAGMA user_version of a file this master writes */
+#define STORE_SCHEMA_VERSION 4    /* PRAGMA user_version of a file this master writes */
 #define STORE_MEMORY ":memory:"   /* the path that keeps nothing */
 
 typedef struct store store_t;
@@ -22,6 +22,8 @@ typedef struct {
     const char *message;
     double submitted, started, ended;
     uint32_t flags;           /* the SUBMIT's PROTO_SUBMIT_* (--skip-existing); 0 before v3 */
+    const char *frames;       /* the SUBMIT's frame list ("1-48x4"); "" = all of first..last
+                               * (also before v4) */
 } store_job_t;
 
 /* One event of a job's log. */

@@ -2,6 +2,7 @@
  * be fuzzed: each length is checked against the bytes left before it is used, and every
  * encoder runs the same consistency checks as its decoder, so what we send is what we accept. */
 #include "protocol/proto.h"
+#include "common/args.h"
 #include "common/xalloc.h"
 #include <inttypes.h>
 #include <math.h>
@@ -716,8 +717,10 @@ size_t proto_max_to_master(uint32_t tile_pixels)
 {
     /* RESULT: job 8, frame/tile/attempt 12, rect 16, seconds 8, samples 8, count 4, RGBA f32. */
     size_t result = PROTO_HEADER_SIZE + 56 + (size_t)tile_pixels * 4 * sizeof(float);
-    /* SUBMIT, the longest of the rest: two strings (u32 length each) and four 4-byte fields. */
-    size_t submit = PROTO_HEADER_SIZE + 2 * (4 + (size_t)PROTO_MAX_STR) + 16;
+    /* SUBMIT, the longest of the rest: two strings (u32 length each), four 4-byte fields and
+     * the frame list. */
+    size_t submit = PROTO_HEADER_SIZE + 2 * (4 + (size_t)PROTO_MAX_STR) + 16 +
+                    (4 + (size_t)ARGS_MAX_FRAME_LIST);
     return result > submit ? result : submit;
 }
 
@@ -824,6 +827,16 @@ static int s_check_submit(const proto_submit_t *m, char *err, size_t errlen)
                       (int)m->first, (int)m->last);
     if (m->flags & ~(uint32_t)PROTO_SUBMIT_ALL)
         return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: unknown flags 0x%x", m->flags);
+    if (m->frames && m->frames[0]) {
+        /* A list that holds frames outside first..last, or spans less, is another job. */
+        char list[ARGS_MAX_FRAME_LIST + 1], why[256];
+        int a, b;
+        if (strlen(m->frames) > ARGS_MAX_FRAME_LIST ||
+            args_parse_frame_list(m->frames, &a, &b, list, sizeof list, why, sizeof why) ||
+            a != m->first || b != m->last)
+            return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: a frame list that is not one "
+                          "of frames %d-%d", (int)m->first, (int)m->last);
+    }
     return 0;
 }
 
@@ -837,7 +850,10 @@ int proto_encode_submit(proto_buf_t *b, const proto_submit_t *m)
     s_put_i32(b, m->last);
     s_put_str(b, m->output);
     s_put_i32(b, m->priority);
-    s_put_u32(b, m->flags);
+    int list = m->frames && m->frames[0];
+    s_put_u32(b, (m->flags & ~(uint32_t)PROTO_SUBMIT_FRAME_LIST) |
+                     (list ? (uint32_t)PROTO_SUBMIT_FRAME_LIST : 0));
+    if (list) s_put_str(b, m->frames);
     return s_end(b);
 }
 
@@ -852,8 +868,12 @@ int proto_decode_submit(const void *data, size_t len, proto_submit_t *m, char *e
     m->output = s_rd_str(&r, "output");
     m->priority = s_rd_i32(&r, "priority");
     m->flags = s_rd_u32(&r, "flags");
+    m->frames = m->flags & PROTO_SUBMIT_FRAME_LIST ? s_rd_str(&r, "frames") : "";
     m->store = r.store;
-    int rc = s_close(&r, r.rc ? 0 : s_check_submit(m, err, errlen));
+    int rc = 0;
+    if (!r.rc && (m->flags & PROTO_SUBMIT_FRAME_LIST) && !(m->frames && m->frames[0]))
+        rc = s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: an empty frame list");
+    rc = s_close(&r, r.rc || rc ? rc : s_check_submit(m, err, errlen));
     if (rc) proto_submit_free(m);
     return rc;
 }

@@ -82,7 +82,12 @@ typedef enum {
 
 /* SUBMIT flags. */
 enum { PROTO_SUBMIT_SKIP_EXISTING = 1u << 0, /* leave out frames whose file is this scene's */
-       PROTO_SUBMIT_ALL = PROTO_SUBMIT_SKIP_EXISTING };
+       PROTO_SUBMIT_CHECK = 1u << 1,  /* stf submit --check: make the checks, make no job; the
+                                       * reply's job is the id the job would have had */
+       PROTO_SUBMIT_FRAME_LIST = 1u << 2, /* a frame list follows the flags (set by the
+                                           * encoder when proto_submit_t.frames is not "") */
+       PROTO_SUBMIT_ALL = PROTO_SUBMIT_SKIP_EXISTING | PROTO_SUBMIT_CHECK |
+                          PROTO_SUBMIT_FRAME_LIST };
 
 /* Reply status (SUBMIT_REPLY, CANCEL_REPLY, ERROR). */
 typedef enum {
@@ -200,6 +205,9 @@ typedef struct {
     const char *output;  /* absolute path pattern, starts with '/' */
     int32_t priority;    /* higher runs first */
     uint32_t flags;      /* PROTO_SUBMIT_* */
+    const char *frames;  /* the frames of first..last to render: a canonical frame list
+                          * (args_parse_frame_list) spanning exactly first..last, or NULL / ""
+                          * for all of them; sent after the flags only when not "" */
     char *store;
 } proto_submit_t;
 

@@ -79,8 +79,14 @@ else
   threads=$(( $(nproc) / workers ))
   [ "$threads" -ge 1 ] || threads=1
 fi
-# stf submit's own checks, before anything starts: its message is the one line printed.
-"$bin/stf" submit "$@" --check >/dev/null || exit $?
+# stf submit's own checks, before anything starts: its message is the one line printed. No
+# master is up yet: --check is pointed at none (and told not to wait for it), so that it checks
+# here only and never asks some other master on the default endpoint; its note saying so is
+# dropped.
+check_err=$("$bin/stf" submit "$@" --check --master "ipc:///nonexistent/stf-local-farm" \
+  --timeout 0.1 2>&1 >/dev/null)
+rc=$?
+[ "$rc" = 0 ] || { printf '%s\n' "$check_err" | grep -v '^stf: warning: no master answered' >&2; exit "$rc"; }
 
 tmp=
 pids=()

@@ -4,7 +4,8 @@
 # errors as one object on stdout (each output checked by python3 -m json.tool), one wording for
 # an unknown job, stf status's times, range, scene and filters, and --skip-existing in one
 # process and on the farm (only the missing frames are written; the others keep their mtime,
-# to the nanosecond, and their inode).
+# to the nanosecond, and their inode); frame lists and steps (1-9x4, 7,3,5-6) in stf render,
+# particles and on the farm.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
@@ -180,6 +181,29 @@ check "submit --skip-existing: the master logged two skips" 2 "$(grep -c 'skippe
 job=$(grep -c '^id=' <(stf status --long))
 check "submit --skip-existing: status counts the skipped frames as done" "3" \
   "$(stf status "$job" | awk -F= '$1 == "frames_done" {print $2}')"
+
+# -- frame lists and steps: one process, and the farm (the list goes to the master with the job)
+timeout 60 "$BIN/stf" render --frames 1-9x4 "${small[@]}" --out "$tmp/fl_%d.exr" --quiet
+check "render --frames 1-9x4: exit 0" 0 $?
+check "render --frames 1-9x4: frames 1 5 9, no other" "fl_1.exr fl_5.exr fl_9.exr" \
+  "$(cd "$tmp" && ls fl_*.exr | sort -V | xargs)"
+timeout 60 "$BIN/stf" render --frames 5 "${small[@]}" --out "$tmp/one_%d.exr" --quiet
+idiff -fail 0 -failpercent 0 -warn 0 "$tmp/fl_5.exr" "$tmp/one_5.exr" >/dev/null 2>&1
+check "render: frame 5 of a stepped list has the bits of frame 5 alone" 0 $?
+timeout 60 "$BIN/stf" particles --frames 2,4 "${small[@]}" --out "$tmp/pl_%d.csv"
+check "particles --frames 2,4: those two" "pl_2.csv pl_4.csv" "$(cd "$tmp" && ls pl_*.csv | xargs)"
+stf submit --frames 7,3,5-6 "${small[@]}" --out "$tmp/fj_%d.exr" --wait >"$tmp/fj.out" 2>&1
+check "submit --frames 7,3,5-6 --wait: done" "state=done" "$(grep '^state=' "$tmp/fj.out")"
+check "the farm wrote frames 3 5 6 7 only" "fj_3.exr fj_5.exr fj_6.exr fj_7.exr" \
+  "$(cd "$tmp" && ls fj_*.exr | sort -V | xargs)"
+job=$(sed -n 's/^job=//p' "$tmp/fj.out")
+stf status "$job" >"$tmp/fj.st"
+check "its status: frames 3-7, 4 of 4 done" "3-7 4 4" \
+  "$(field "$tmp/fj.st" frames) $(field "$tmp/fj.st" frames_done) $(field "$tmp/fj.st" frames_total)"
+check "its log names the list" 1 "$(stf logs "$job" | grep -c 'submitted frames 7,3,5-6 -> ')"
+timeout 10 "$BIN/stf" render --frames 1-9x0 --out "$tmp/bad_%d.exr" 2>"$tmp/fl.err"
+check "render --frames 1-9x0: exit 2, saying what a list is" "2 1" \
+  "$? $(grep -c -- '--frames 1-9x0: expected N, A-B, A-BxS' "$tmp/fl.err")"
 
 [ $fail = 0 ] && echo "e2e_cli: all passed"
 exit $fail

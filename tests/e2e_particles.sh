@@ -97,6 +97,24 @@ out=$(stf submit --frames 32-33 --out "$tmp/missfarm_%04d.exr" "${SMALL[@]}" "${
 check "farm: a file missing when its frame comes up fails the job (exit 3)" 3 $?
 check "farm: naming the file" "message=$tmp/p_0033.csv: cannot open: No such file or directory" \
   "$(echo "$out" | grep '^message=')"
+# submit --check asks the master, which looks at every frame's file before any job is made
+stf submit --check --frames 30-33 --out "$tmp/chk_%04d.exr" "${SMALL[@]}" "${FILES[@]}" \
+  --set "gas.particles=$tmp/p_%04d.csv" >"$tmp/chk.out" 2>"$tmp/chk.err"
+check "submit --check with frame 33's file missing: exit 2, no check=ok" "2 0" "$? $(grep -c check=ok "$tmp/chk.out")"
+check "submit --check: the master names the file" \
+  "stf: error: master refused the job: $tmp/p_0033.csv: cannot open: No such file or directory" "$(cat "$tmp/chk.err")"
+stf submit --check --frames 30-32 --out "$tmp/chk_%04d.exr" "${SMALL[@]}" "${FILES[@]}" \
+  --set "gas.particles=$tmp/p_%04d.csv" >"$tmp/chk.out" 2>&1
+check "submit --check with every file there: exit 0, the master's check too" "0 1" \
+  "$? $(grep -c '^master_check=ok$' "$tmp/chk.out")"
+mkdir -p "$tmp.outside"
+stf submit --check --frames 30 --out "$tmp.outside/x_%04d.exr" "${SMALL[@]}" >"$tmp/chk.out" 2>"$tmp/chk.err"
+check "submit --check outside the master's --out-root: exit 2" 2 $?
+grep -q "^stf: error: master refused the job: .*outside the output root" "$tmp/chk.err"
+check "submit --check: the master names its root" 0 $?
+rmdir "$tmp.outside"
+check "and no job was made by the checks" "$(stf status --long | grep -c '^id=')" \
+  "$(stf status --long | awk -F= '$1 == "id" {n = $2} END {print n}')"
 
 [ $fail = 0 ] && echo "e2e_particles: all passed" || { echo "e2e_particles: FAILED; logs:"; tail -n 20 "$tmp"/*.log; }
 exit $fail

@@ -122,6 +122,18 @@ wait "$waiter"
 check "stf wait 4 rides through the restart and exits 4 (cancelled)" 4 $?
 check "and prints state=cancelled" "state=cancelled" "$(head -1 "$tmp/wait4.out")"
 
+# A frame list survives a restart: the resumed job renders only the list's frames.
+(cd "$root" && "$BIN/stf" submit --master "$ep" --frames 1-25x3 "${scene[@]}" --out out/l_%04d.exr) \
+  >"$tmp/s5.out" 2>&1
+job5=$(sed -n 's/^job=//p' "$tmp/s5.out")
+wait_for 60 test -f "$root/out/l_0004.exr"
+kill -9 "$master"; wait "$master" 2>/dev/null
+master m3c.log --keep-jobs 1
+timeout 120 "$BIN/stf" wait "$job5" --master "$ep" >/dev/null 2>&1
+check "a job with a frame list resumes after a restart and ends done" 0 $?
+check "with the list's frames only: 1 4 7 ... 25" "1 4 7 10 13 16 19 22 25" \
+  "$(find "$root/out" -name 'l_*.exr' -printf '%f\n' | sed 's/l_0*\([0-9]*\).exr/\1/' | sort -n | xargs)"
+
 # A second master on a file a live master holds.
 (cd "$root" && timeout 10 "$BIN/stf-master" --bind "ipc://$tmp/m2.sock" --state state.db) >"$tmp/second.log" 2>&1
 check "a second master on a held state file exits 1" 1 $?
@@ -211,7 +223,8 @@ pids+=("$master")
 (cd "$tmp/def" && "$BIN/stf" submit --master "ipc://$tmp/def.sock" --frames 1 "${scene[@]}" \
   --out d.exr) >/dev/null 2>&1
 check "a master without --state takes a job" 0 $?
-check "into ./stf-master.db, WAL, schema 3" "1 wal 3" "$(sqlite3 "$tmp/def/stf-master.db" \
+schema=$(sed -n 's/^#define STORE_SCHEMA_VERSION \([0-9]*\).*/\1/p' master/store.h)
+check "into ./stf-master.db, WAL, schema $schema" "1 wal $schema" "$(sqlite3 "$tmp/def/stf-master.db" \
   'SELECT count(*) FROM jobs; PRAGMA journal_mode; PRAGMA user_version' | tr '\n' ' ' | sed 's/ $//')"
 kill -9 "$master"; wait "$master" 2>/dev/null
 for run in 1 2; do

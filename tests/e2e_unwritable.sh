@@ -83,9 +83,10 @@ check "the master made no job" "stf: no jobs on $ep" "$(cat "$tmp/err")"
 # A writable output below directories that do not exist yet: every check passes and creates
 # nothing; the render then makes them.
 new="$tmp/new/a/x_%d"
-stf submit "${small[@]}" --out "$new.png" --check >"$tmp/out" 2>&1
+stf submit "${small[@]}" --out "$new.png" --check --master "$ep" >"$tmp/out" 2>&1
 check "submit --check to new directories: exit 0" 0 $?
-check "submit --check to new directories: check=ok" 1 "$(grep -c '^check=ok$' "$tmp/out")"
+check "submit --check to new directories: check=ok, the master's too" "1 1" \
+  "$(grep -c '^check=ok$' "$tmp/out") $(grep -c '^master_check=ok$' "$tmp/out")"
 stf submit "${small[@]}" --out "$new.png" --master "$ep" >"$tmp/out" 2>&1
 check "submit to new directories: queued" "job=1" "$(cat "$tmp/out")"
 check "the checks made no directory" 0 "$(ls -d "$tmp/new" 2>/dev/null | wc -l)"

@@ -8,6 +8,7 @@
 #include <cmocka.h>
 #include <limits.h>
 #include <string.h>
+#include <stdio.h>
 #include "common/args.h"
 
 static void test_parse_int(void **state)
@@ -80,6 +81,45 @@ static void test_check_pattern(void **state)
     assert_string_equal(err, "pattern '#.png': # is not a frame number here: write %01d.png");
 }
 
+/* Frame lists and steps, as farms write them: the range they span, their canonical text ("" for
+ * a plain range), and membership checked against brute force over every frame. */
+static void test_frame_list(void **state)
+{
+    (void)state;
+    char list[ARGS_MAX_FRAME_LIST + 1], err[256];
+    int a = -1, b = -1;
+    static const struct { const char *text, *canon; int first, last; const char *members; } ok[] = {
+        {"1-48x4", "1-48x4", 1, 45, "1 5 9 13 17 21 25 29 33 37 41 45"},
+        {"1,5,9", "1,5,9", 1, 9, "1 5 9"},
+        {" 9, 1 ,5 ", "9,1,5", 1, 9, "1 5 9"},
+        {"3-7", "", 3, 7, "3 4 5 6 7"},
+        {"5", "", 5, 5, "5"},
+        {"1-3,4,5-6", "", 1, 6, "1 2 3 4 5 6"},
+        {"2-3x5", "", 2, 2, "2"},
+        {"0-10x5,1", "0-10x5,1", 0, 10, "0 1 5 10"},
+        {"4-6,5", "", 4, 6, "4 5 6"},
+    };
+    for (size_t i = 0; i < sizeof ok / sizeof ok[0]; i++) {
+        assert_int_equal(args_parse_frame_list(ok[i].text, &a, &b, list, sizeof list, err, sizeof err), 0);
+        assert_string_equal(list, ok[i].canon);
+        assert_int_equal(a, ok[i].first);
+        assert_int_equal(b, ok[i].last);
+        char got[256] = "";
+        for (int f = 0; f <= 60; f++)
+            if (args_frame_in_list(list, f) && (list[0] || (f >= a && f <= b)))
+                snprintf(got + strlen(got), sizeof got - strlen(got), "%s%d", got[0] ? " " : "", f);
+        assert_string_equal(got, ok[i].members);
+    }
+    const char *bad[] = {"", "7-3", "1-48x0", "1-48x", "x4", "5x2", "1,,2", "1,", "a", "-1",
+                         "1-1000001", "1-4y2", "1--2"};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        assert_int_equal(args_parse_frame_list(bad[i], &a, &b, list, sizeof list, err, sizeof err), -1);
+        assert_non_null(strstr(err, "expected N, A-B, A-BxS"));
+    }
+    assert_true(args_frame_in_list(NULL, 3) && args_frame_in_list("", 3));
+    assert_false(args_frame_in_list("1-48x4", 2));
+}
+
 static void test_parse_frames(void **state)
 {
     (void)state;
@@ -100,6 +140,7 @@ int main(void)
         cmocka_unit_test(test_option_int),
         cmocka_unit_test(test_unknown_option),
         cmocka_unit_test(test_check_pattern),
+        cmocka_unit_test(test_frame_list),
         cmocka_unit_test(test_parse_frames),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -10,6 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "protocol/proto.h"
+#include "common/args.h"
 #include "common/pset.h"
 #include "common/xalloc.h"
 
@@ -236,9 +237,9 @@ static int s_sample(int k, proto_buf_t *b)
         return PROTO_TILE_FAILED;
     }
     case 11: {
-        proto_submit_t m = {.scene = "[image]\nwidth=64\n", .first = 1, .last = 48,
+        proto_submit_t m = {.scene = "[image]\nwidth=64\n", .first = 1, .last = 45,
                           .output = "/tmp/o/f%04d.exr", .priority = -1,
-                          .flags = PROTO_SUBMIT_SKIP_EXISTING};
+                          .flags = PROTO_SUBMIT_SKIP_EXISTING, .frames = "1-48x4"};
         assert_int_equal(proto_encode_submit(b, &m), 0);
         return PROTO_SUBMIT;
     }
@@ -520,7 +521,9 @@ static void test_roundtrip_fields(void **state)
     assert_int_equal(proto_decode_submit(b.data, b.len, &s, s_err, sizeof s_err), 0);
     assert_string_equal(s.scene, "[image]\nwidth=64\n");
     assert_string_equal(s.output, "/tmp/o/f%04d.exr");
-    assert_true(s.first == 1 && s.last == 48 && s.priority == -1);
+    assert_true(s.first == 1 && s.last == 45 && s.priority == -1);
+    assert_string_equal(s.frames, "1-48x4");
+    assert_int_equal(s.flags, PROTO_SUBMIT_SKIP_EXISTING | PROTO_SUBMIT_FRAME_LIST);
     proto_submit_free(&s);
 
     for (k = 12; k <= 14; k++) {
@@ -817,8 +820,17 @@ static void test_max_to_master(void **state)
     memset(big, 'a', PROTO_MAX_STR);
     big[PROTO_MAX_STR] = 0;
     big[0] = '/';
-    proto_submit_t sub = {big, 1, 2, big, 0, PROTO_SUBMIT_ALL, NULL};
+    /* The longest frame list: "1,1,...,1, 2" (frames 1-2). */
+    char *list = xmalloc(ARGS_MAX_FRAME_LIST + 1);
+    size_t k = 0;
+    while (k + 5 <= ARGS_MAX_FRAME_LIST) k += (size_t)snprintf(list + k, 3, "1,");
+    while (k < ARGS_MAX_FRAME_LIST - 1) list[k++] = ' ';
+    list[k++] = '2';
+    list[k] = '\0';
+    assert_int_equal(strlen(list), ARGS_MAX_FRAME_LIST);
+    proto_submit_t sub = {big, 1, 2, big, 0, PROTO_SUBMIT_ALL, list, NULL};
     assert_int_equal(proto_encode_submit(&b, &sub), 0);
+    free(list);
     assert_int_equal(b.len, proto_max_to_master(1));
     free(big);
     proto_buf_free(&b);
@@ -910,6 +922,30 @@ static void test_reject_strings_and_lists(void **state)
     s.output = "/abs/out.exr";
     s.first = 3;
     assert_int_equal(proto_encode_submit(&b, &s), PROTO_EINVAL);
+    /* A frame list must parse and span first..last exactly. */
+    s.first = 1;
+    s.last = 45;
+    static const char *const bad_lists[] = {"1-48x0", "2-48x4", "1-49", "1,5,x", "0,45"};
+    for (size_t i = 0; i < sizeof bad_lists / sizeof bad_lists[0]; i++) {
+        s.frames = bad_lists[i];
+        assert_int_equal(proto_encode_submit(&b, &s), PROTO_EINVAL);
+    }
+    s.frames = "1-48x4";
+    assert_int_equal(proto_encode_submit(&b, &s), 0);
+    proto_submit_t back;
+    assert_int_equal(proto_decode_submit(b.data, b.len, &back, s_err, sizeof s_err), 0);
+    assert_string_equal(back.frames, "1-48x4");
+    assert_true(back.flags & PROTO_SUBMIT_FRAME_LIST);
+    proto_submit_free(&back);
+    s.frames = "";
+    assert_int_equal(proto_encode_submit(&b, &s), 0);
+    assert_int_equal(proto_decode_submit(b.data, b.len, &back, s_err, sizeof s_err), 0);
+    assert_string_equal(back.frames, "");
+    assert_false(back.flags & PROTO_SUBMIT_FRAME_LIST);
+    proto_submit_free(&back);
+    /* The flag set by hand with no list after it: the message ends early. */
+    s_put32(b.data + b.len - 4, PROTO_SUBMIT_FRAME_LIST);
+    assert_int_not_equal(proto_decode_submit(b.data, b.len, &back, s_err, sizeof s_err), 0);
     proto_hello_t hh = {.name = "", .pid = 1, .cores = 1, .threads = 1};
     assert_int_equal(proto_encode_hello(&b, &hh), PROTO_EINVAL);
     proto_ready_t rd = {.credit = PROTO_MAX_CREDIT + 1};

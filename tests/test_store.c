@@ -41,7 +41,7 @@ static int s_teardown(void **st)
 typedef struct {
     int n;
     store_job_t jobs[8];
-    char scene[8][64], output[8][64], message[8][64];
+    char scene[8][64], output[8][64], message[8][64], frames[8][64];
     int written[8][8];
     size_t nwritten[8];
 } s_loaded;
@@ -55,6 +55,7 @@ static int s_collect(void *ctx, const store_job_t *j, const int *written, size_t
     snprintf(l->scene[i], sizeof l->scene[i], "%s", j->scene);
     snprintf(l->output[i], sizeof l->output[i], "%s", j->output);
     snprintf(l->message[i], sizeof l->message[i], "%s", j->message);
+    snprintf(l->frames[i], sizeof l->frames[i], "%s", j->frames);
     l->nwritten[i] = nwritten;
     for (size_t k = 0; k < nwritten && k < 8; k++) l->written[i][k] = written[k];
     return 0;
@@ -88,9 +89,9 @@ static void test_round_trip(void **st)
     assert_int_equal(store_next_id(s, &next, err, sizeof err), 0);
     assert_int_equal(next, 1);
     store_job_t a = {1, 7, "[image]\nwidth = 8\n", 3, 9, "/r/a_%04d.exr", PROTO_JOB_QUEUED, "",
-                     100.0, 0, 0, PROTO_SUBMIT_SKIP_EXISTING};
+                     100.0, 0, 0, PROTO_SUBMIT_SKIP_EXISTING, "3-9x3"};
     store_job_t b = {2, -1, "[image]\nwidth = 9\n", 1, 1, "/r/b.exr", PROTO_JOB_QUEUED, "", 101.0,
-                     0, 0, 0};
+                     0, 0, 0, ""};
     assert_int_equal(store_begin(s, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &b, err, sizeof err), 0);
@@ -125,6 +126,8 @@ static void test_round_trip(void **st)
     assert_int_equal(l.jobs[0].state, PROTO_JOB_RUNNING);
     assert_int_equal(l.jobs[0].flags, PROTO_SUBMIT_SKIP_EXISTING);
     assert_int_equal(l.jobs[1].flags, 0);
+    assert_string_equal(l.frames[0], "3-9x3");      /* the frame list, or "" for all */
+    assert_string_equal(l.frames[1], "");
     assert_true(l.jobs[0].started == 110.0);      /* the first running update's time */
     assert_true(l.jobs[0].ended == 0);
     assert_int_equal(l.nwritten[0], 2);
@@ -165,7 +168,7 @@ static void test_rollback(void **st)
     unlink(s_path);
     store_t *s = store_open(s_path, err, sizeof err);
     assert_non_null(s);
-    store_job_t a = {4, 0, "", 1, 1, "/r/a.exr", PROTO_JOB_QUEUED, "", 1.0, 0, 0, 0};
+    store_job_t a = {4, 0, "", 1, 1, "/r/a.exr", PROTO_JOB_QUEUED, "", 1.0, 0, 0, 0, ""};
     assert_int_equal(store_begin(s, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     store_rollback(s);
@@ -271,7 +274,7 @@ static void test_pending_frames(void **st)
     unlink(s_path);
     store_t *s = store_open(s_path, err, sizeof err);
     assert_non_null(s);
-    store_job_t a = {1, 0, "", 1, 3, "/r/a_%04d.exr", PROTO_JOB_RUNNING, "", 1.0, 0, 0, 0};
+    store_job_t a = {1, 0, "", 1, 3, "/r/a_%04d.exr", PROTO_JOB_RUNNING, "", 1.0, 0, 0, 0, ""};
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     assert_int_equal(store_frame_pending(s, 1, 1, "/r/a_0001.exr", 11, 22, err, sizeof err), 0);
     assert_int_equal(store_frame_pending(s, 1, 2, "/r/a_0002.exr", 0, 0, err, sizeof err), 0);
@@ -452,6 +455,7 @@ static void s_migrate_from(int version)
         assert_true(l.jobs[i].started == want[i].started);
         assert_true(l.jobs[i].ended == want[i].ended);
         assert_int_equal(l.jobs[i].flags, 0);     /* no old job had --skip-existing kept */
+        assert_string_equal(l.frames[i], "");     /* nor a frame list */
         assert_int_equal(l.nwritten[i], want[i].nwritten);
     }
     assert_int_equal(l.written[1][0], 10);
@@ -467,7 +471,7 @@ static void s_migrate_from(int version)
     assert_int_equal(seen.calls, version >= 2);
     /* The new columns work on the old rows. */
     store_job_t j = {9, 0, "", 1, 2, "/r/n_%d.exr", PROTO_JOB_QUEUED, "", 3000, 0, 0,
-                     PROTO_SUBMIT_SKIP_EXISTING};
+                     PROTO_SUBMIT_SKIP_EXISTING, ""};
     assert_int_equal(store_job_add(s, &j, err, sizeof err), 0);
     assert_int_equal(store_frame_written(s, 9, 1, 1, 3001, err, sizeof err), 0);
     store_close(&s);
@@ -576,7 +580,7 @@ static void test_corrupt_refused(void **st)
     memset(scene, 'x', sizeof scene - 1);
     scene[sizeof scene - 1] = 0;
     for (uint64_t id = 1; id <= 40; id++) {
-        store_job_t j = {id, 0, scene, 1, 9, "/r/a_%04d.exr", PROTO_JOB_QUEUED, "", 100.0, 0, 0, 0};
+        store_job_t j = {id, 0, scene, 1, 9, "/r/a_%04d.exr", PROTO_JOB_QUEUED, "", 100.0, 0, 0, 0, ""};
         assert_int_equal(store_job_add(s, &j, err, sizeof err), 0);
     }
     store_close(&s);
