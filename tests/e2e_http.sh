@@ -101,10 +101,13 @@ def cells(attr):
     m = re.search(r'<tr data-%s>(.*?)</tr>' % attr, d, re.S)
     return re.findall(r'<td[^>]*>(.*?)</td>', m.group(1), re.S) if m else None
 j1, j2, w = cells('job="1"'), cells('job="2"'), cells('worker="w1"')
-assert j1 and j1[1] == "done" and "2 / 2" in j1[3], j1
-assert j2 and j2[1] == "running" and j2[2] == "5" and re.search(r"\d+ / 1000", j2[3]), j2
-assert re.fullmatch(r"(\d+h )?(\d+m )?\d+s", j2[5]), j2      # the ETA
-assert j1[2] == "0", j1
+assert j1 and j1[1] == "done" and "2 / 2" in j1[4], j1
+assert j2 and j2[1] == "running" and j2[2] == "5" and re.search(r"\d+ / 1000", j2[4]), j2
+assert re.fullmatch(r"(\d+h )?(\d+m )?\d+s", j2[6]), j2      # the ETA
+assert j1[2] == "0" and j1[3] == "teepee", j1                  # priority, scene
+for j in (j1, j2):                                             # submitted, elapsed
+    assert re.fullmatch(r"(\d{4}-\d\d-\d\d )?\d\d:\d\d:\d\d", j[7]), j
+    assert re.fullmatch(r"(\d+h )?(\d+m )?\d+s", j[8]), j
 assert w and w[1] in ("busy", "idle") and w[2:4] == [sys.argv[2], "3"] and int(w[4]) > 0, w
 assert re.fullmatch(r"\d+s ago", w[7]), w                     # last seen
 assert re.search(r'<figure data-job="2"><img [^>]*src="/api/jobs/2/latest.png\?done=\d+"', d), "no preview of job 2"

@@ -19,6 +19,21 @@ function duration(s) {
   return (h ? h + "h " : "") + (h || m ? m + "m " : "") + sec + "s";
 }
 
+// A UTC ISO time in the viewer's time zone, to the second: the time alone if it is today.
+function when(iso) {
+  if (!iso) return "";
+  const d = new Date(iso), now = new Date();
+  const p = n => String(n).padStart(2, "0");
+  const time = p(d.getHours()) + ":" + p(d.getMinutes()) + ":" + p(d.getSeconds());
+  return d.toDateString() === now.toDateString() ? time
+    : d.getFullYear() + "-" + p(d.getMonth() + 1) + "-" + p(d.getDate()) + " " + time;
+}
+
+function eta(j) {
+  if (j.state !== "running" && j.state !== "queued") return "";
+  return j.no_workers ? "no workers" : duration(j.eta);
+}
+
 function stateCell(state) {
   return el("td", {class: "state " + state}, state);
 }
@@ -38,11 +53,12 @@ function fill(table, rows, empty, columns) {
 function drawJobs(jobs) {
   const rows = jobs.slice().reverse().map(j => el("tr", {"data-job": j.id},
     el("td", {}, j.id), stateCell(j.state), el("td", {}, j.priority),
-    progress(j.frames_done, j.frames_total),
-    el("td", {}, j.state === "running" ? j.frame + " (" + j.tiles_done + "/" + j.tiles_total + " tiles)" : ""),
-    el("td", {}, j.state === "running" || j.state === "queued" ? duration(j.eta) : ""),
+    el("td", {class: "wrap"}, j.scene), progress(j.frames_done, j.frames_total),
+    el("td", {class: "wrap"}, j.state === "running" ? j.frame + " (" + j.tiles_done + "/" + j.tiles_total + " tiles)" : ""),
+    el("td", {}, eta(j)), el("td", {}, when(j.submitted)),
+    el("td", {}, j.elapsed === null ? "" : duration(j.elapsed)),
     el("td", {class: "wrap"}, j.output), el("td", {class: "wrap"}, j.message)));
-  fill(document.getElementById("jobs"), rows, "no jobs yet", 8);
+  fill(document.getElementById("jobs"), rows, "no jobs yet", 11);
 }
 
 function drawWorkers(workers) {
