@@ -116,10 +116,11 @@ SQL
 master m3.log
 timeout 60 "$BIN/stf" wait 7 --master "$ep" --timeout 60 >/dev/null 2>&1
 check "a queued job from a version-2 state file runs" 0 $?
-grep -q "state state.db: schema upgraded from version 2 to 3" "$tmp/m3.log"
+schema=$(sed -n 's/^#define STORE_SCHEMA_VERSION \([0-9]*\).*/\1/p' master/store.h)
+grep -q "state state.db: schema upgraded from version 2 to $schema" "$tmp/m3.log"
 check "the master says it upgraded the file" 0 $?
-check "the file is at version 3, the job done with its flags 0" "3 done|0" \
-  "$(sqlite3 "$root/state.db" 'PRAGMA user_version' 'SELECT state, flags FROM jobs WHERE id = 7' | tr '\n' ' ' | sed 's/ $//')"
+check "the file is at version $schema, the job done with its flags 0 and no frame list" "$schema done|0|" \
+  "$(sqlite3 "$root/state.db" 'PRAGMA user_version' 'SELECT state, flags, frames FROM jobs WHERE id = 7' | tr '\n' ' ' | sed 's/ $//')"
 check "both frames are written" 2 "$(find "$root/old" -name 'o_*.exr' | wc -l)"
 
 [ "$fail" = 0 ] && echo "e2e_skip_resume: all passed" || { echo "e2e_skip_resume: FAILED"; tail -n 5 "$tmp"/*.log; }
