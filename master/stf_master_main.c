@@ -323,8 +323,9 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
         sched_submit(m->sched, &sc, sub.first, sub.last, sub.output, sub.priority);
         sched_job_get(m->sched, id)->flags = sub.flags & ~(uint32_t)PROTO_SUBMIT_FRAME_LIST;
         sched_job_set_frames(m->sched, id, sub.frames);   /* checked by the decoder */
-        log_info("job %llu: frames %d-%d -> %s (priority %d)", (unsigned long long)id, sub.first,
-                 sub.last, sub.output, sub.priority);
+        log_info("job %llu: frames %d-%d%s%.200s%s -> %s (priority %d)", (unsigned long long)id,
+                 sub.first, sub.last, sub.frames[0] ? " (" : "", sub.frames,
+                 sub.frames[0] ? ")" : "", sub.output, sub.priority);
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_OK, id, "");
     }
     proto_submit_free(&sub);

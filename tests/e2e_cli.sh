@@ -183,8 +183,8 @@ check "submit --skip-existing: status counts the skipped frames as done" "3" \
   "$(stf status "$job" | awk -F= '$1 == "frames_done" {print $2}')"
 
 # -- frame lists and steps: one process, and the farm (the list goes to the master with the job)
-timeout 60 "$BIN/stf" render --frames 1-9x4 "${small[@]}" --out "$tmp/fl_%d.exr" --quiet
-check "render --frames 1-9x4: exit 0" 0 $?
+timeout 60 "$BIN/stf" render --frames 1-9x4 "${small[@]}" --out "$tmp/fl_%d.exr" --quiet 2>"$tmp/fl.err"; rc=$?; [ $rc = 0 ] || cat "$tmp/fl.err"
+check "render --frames 1-9x4: exit 0" 0 $rc
 check "render --frames 1-9x4: frames 1 5 9, no other" "fl_1.exr fl_5.exr fl_9.exr" \
   "$(cd "$tmp" && ls fl_*.exr | sort -V | xargs)"
 timeout 60 "$BIN/stf" render --frames 5 "${small[@]}" --out "$tmp/one_%d.exr" --quiet
