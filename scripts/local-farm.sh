@@ -83,10 +83,13 @@ fi
 # master is up yet: --check is pointed at none (and told not to wait for it), so that it checks
 # here only and never asks some other master on the default endpoint; its note saying so is
 # dropped.
+rc=0
 check_err=$("$bin/stf" submit "$@" --check --master "ipc:///nonexistent/stf-local-farm" \
-  --timeout 0.1 2>&1 >/dev/null)
-rc=$?
-[ "$rc" = 0 ] || { printf '%s\n' "$check_err" | grep -v '^stf: warning: no master answered' >&2; exit "$rc"; }
+  --timeout 0.1 2>&1 >/dev/null) || rc=$?
+if [ "$rc" != 0 ]; then
+  printf '%s\n' "$check_err" | grep -v '^stf: warning: no master answered' >&2 || true
+  exit "$rc"
+fi
 
 tmp=
 pids=()

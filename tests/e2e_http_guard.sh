@@ -135,7 +135,9 @@ assert m and html.unescape(m.group(1)) == "w" + evil, m and m.group(1)
 cells = re.findall(r'<td[^>]*>(.*?)</td>', m.group(2), re.S)
 assert html.unescape(cells[0]) == "w" + evil and "&lt;img" in cells[0], cells[0]
 jobs = re.findall(r'<tr data-job="\d+">(.*?)</tr>', d, re.S)
-outs = [re.findall(r'<td[^>]*>(.*?)</td>', j, re.S)[6] for j in jobs]
+heads = re.findall(r'<th>(.*?)</th>', re.search(r'<table id="jobs">(.*?)</thead>', d, re.S).group(1))
+col = heads.index("output")                     # the column, wherever the table puts it
+outs = [re.findall(r'<td[^>]*>(.*?)</td>', j, re.S)[col] for j in jobs]
 assert len(outs) == 2 and all(evil in html.unescape(o) and "&lt;img" in o for o in outs), outs
 PY
 check "the worker's name and the jobs' outputs are in the DOM as text, and no markup ran" 0 $?

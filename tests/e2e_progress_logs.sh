@@ -145,7 +145,7 @@ assert all(float(m.group(2)) > 0 for m in frames)
 check "stf logs --json: the same events, in order, with frames and seconds" 0 $?
 # A cancelled job's log ends with cancelled.
 job=$(stf submit --frames 1-40 --out "$tmp/f_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
-wait_for 10 grep -q " started" <(stf logs "$job")
+wait_for 10 sh -c "$BIN/stf logs $job --master $ep | grep -q ' started'"
 stf cancel "$job" >/dev/null
 check "cancelled job's log ends with cancelled" cancelled "$(stf logs "$job" | tail -1 | cut -d' ' -f2)"
 stf logs 999 >/dev/null 2>&1
@@ -196,8 +196,8 @@ check "every frame once, every event once" "submitted started frame resumed fram
 check "and it is what stf logs prints now" "" "$(stf logs "$job" | diff "$tmp/kill.out" -)"
 
 # --- no worker: no ETA, and the status says why --------------------------------------------------
-job=$(stf submit --frames 1-40 --out "$tmp/h_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
-wait_for 20 grep -q " frame 1 written" <(stf logs "$job")
+job=$(stf submit --frames 1-400 --out "$tmp/h_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
+wait_for 20 sh -c "$BIN/stf logs $job --master $ep | grep -q ' frame 1 written'"
 kill -9 "$(cat "$tmp/w1.pid")"
 wait_for 10 sh -c "$BIN/stf status $job --master $ep | grep -qx 'eta=no workers'"
 check "a running job with no worker connected: eta=no workers" 0 $?

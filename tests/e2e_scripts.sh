@@ -80,7 +80,7 @@ bad_case() {  # bad_case NAME WANTED_LAST_LINE_PART ARGS...
   check "local-farm $name: no temporary folder" 0 "$(farm_dirs)"
 }
 bad_case "--bogus" "unknown option '--bogus'" --bogus
-bad_case "--frames 3-1" "--frames 3-1: expected A-B" --frames 3-1
+bad_case "--frames 3-1" "--frames 3-1: expected N, A-B, A-BxS" --frames 3-1
 bad_case "--out x.jpg" "the extension must be .exr or .png" --out x.jpg
 bad_case "--master" "it runs its own master" --master tcp://127.0.0.1:5555
 bad_case "--out /proc/x_%d.png" "/proc/x_1.png: cannot write" --frames 1 --out /proc/x_%d.png
