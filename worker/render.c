@@ -960,12 +960,49 @@ typedef struct {
     double d2;
 } s_eye_key;
 
-static int s_eye_key_cmp(const void *pa, const void *pb)
+/* Sorts k (in index order) by (step, d2, i) through tmp (room for m): a stable radix sort of
+ * d2's bits, a byte a pass (d2 >= 0, so its bits order as the numbers do; a byte that is the
+ * same for every key costs no pass), then a stable counting pass by step; stability keeps
+ * ties in index order. It replaced qsort, whose compares were the frame's largest serial part
+ * at 600k particles. */
+static void s_eye_sort(s_eye_key *k, s_eye_key *tmp, size_t m, int nsteps)
 {
-    const s_eye_key *a = pa, *b = pb;
-    if (a->step != b->step) return a->step < b->step ? -1 : 1;
-    if (a->d2 != b->d2) return a->d2 < b->d2 ? -1 : 1;
-    return a->i < b->i ? -1 : a->i > b->i;
+    if (m < 2) return;
+    s_eye_key *src = k, *dst = tmp;
+    for (int b = 0; b < 8; b++) {
+        size_t cnt[256] = {0};
+        for (size_t i = 0; i < m; i++) {
+            uint64_t u;
+            memcpy(&u, &src[i].d2, sizeof u);
+            cnt[u >> (8 * b) & 0xff]++;
+        }
+        uint64_t u0;
+        memcpy(&u0, &src[0].d2, sizeof u0);
+        if (cnt[u0 >> (8 * b) & 0xff] == m) continue;
+        size_t sum = 0;
+        for (int v = 0; v < 256; v++) {
+            size_t x = cnt[v];
+            cnt[v] = sum;
+            sum += x;
+        }
+        for (size_t i = 0; i < m; i++) {
+            uint64_t u;
+            memcpy(&u, &src[i].d2, sizeof u);
+            dst[cnt[u >> (8 * b) & 0xff]++] = src[i];
+        }
+        s_eye_key *x = src;
+        src = dst;
+        dst = x;
+    }
+    size_t cnt[PSET_MAX_STEPS + 1] = {0}, sum = 0;
+    for (size_t i = 0; i < m; i++) cnt[src[i].step]++;
+    for (int j = 0; j < nsteps; j++) {
+        size_t x = cnt[j];
+        cnt[j] = sum;
+        sum += x;
+    }
+    for (size_t i = 0; i < m; i++) dst[cnt[src[i].step]++] = src[i];
+    if (dst != k) memcpy(k, dst, m * sizeof *k);
 }
 
 /* Gathers the particles by time step (a point belongs to step j when its t is step_t[j], the
@@ -1009,7 +1046,9 @@ static void s_gather_steps(render_frame_t *rf)
         order[m].i = (uint32_t)i;
         m++;
     }
-    qsort(order, m, sizeof *order, s_eye_key_cmp);
+    s_eye_key *tmp = xmalloc((m ? m : 1) * sizeof *tmp);
+    s_eye_sort(order, tmp, m, rf->nsteps);
+    free(tmp);
     for (size_t k = 0; k < m; k++) {
         size_t i = order[k].i;
         size_t p = fill[rf->pos_of[i]]++;
