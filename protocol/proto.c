@@ -43,6 +43,7 @@ const char *proto_type_name(int type)
         [PROTO_WORKERS] = "WORKERS", [PROTO_WORKERS_REPLY] = "WORKERS_REPLY",
         [PROTO_ERROR] = "ERROR", [PROTO_WELCOME] = "WELCOME", [PROTO_JOB] = "JOB",
         [PROTO_LOGS] = "LOGS", [PROTO_LOGS_REPLY] = "LOGS_REPLY",
+        [PROTO_FRAME_DELTA] = "FRAME_DELTA",
     };
     if (type <= 0 || type >= PROTO_TYPE_END) return "unknown";
     return names[type];
@@ -608,6 +609,232 @@ int proto_decode_frame(const void *data, size_t len, proto_frame_t *m, pset_t *p
         for (int j = 0; j < ps->nsteps; j++)
             for (uint32_t k = 0; k < counts[j]; k++) ps->t[i++] = ps->step_t[j];
         ps->n = n;
+    }
+    int rc = s_close(&r, r.rc ? 0 : s_check_frame(m, err, errlen));
+    if (rc) {
+        pset_free(ps);
+        pset_init(ps);
+        memset(m, 0, sizeof *m);
+    }
+    return rc;
+}
+
+/* ---- FRAME_DELTA ---- */
+
+/* Point i of a and point k of b have the same bits (positions are finite: no NaN to compare). */
+static int s_same_point(const pset_t *a, size_t i, const pset_t *b, size_t k)
+{
+    return s_bits_f32(a->x[i]) == s_bits_f32(b->x[k]) && s_bits_f32(a->y[i]) == s_bits_f32(b->y[k]) &&
+           s_bits_f32(a->z[i]) == s_bits_f32(b->z[k]);
+}
+
+/* Where each step's points start, from the step counts. */
+static void s_step_starts(const uint32_t *counts, int nsteps, size_t *start)
+{
+    size_t at = 0;
+    for (int j = 0; j < nsteps; j++) {
+        start[j] = at;
+        at += counts[j];
+    }
+}
+
+/* The steps of cur that are new against base: all those before the step whose time is base's
+ * newest (bit for bit, as the decoder copies the base's times), or all when there is none. */
+static int s_delta_new_steps(const pset_t *cur, const pset_t *base)
+{
+    if (base->nsteps == 0) return cur->nsteps;
+    int j = 0;
+    while (j < cur->nsteps && s_bits_f32(cur->step_t[j]) != s_bits_f32(base->step_t[0])) j++;
+    return j;
+}
+
+int proto_encode_frame_delta(proto_buf_t *b, const proto_frame_t *m, const proto_frame_t *base)
+{
+    uint32_t cc[PSET_MAX_STEPS], bc[PSET_MAX_STEPS];
+    size_t cs[PSET_MAX_STEPS], bs[PSET_MAX_STEPS];
+    int rc = base ? 0 : PROTO_EINVAL;
+    if (!rc) rc = s_check_frame(m, NULL, 0);
+    if (!rc) rc = s_check_frame(base, NULL, 0);
+    if (rc) return s_enc_fail(b, rc);
+    const pset_t *cur = m->pset, *old = base->pset;
+    if (m->job != base->job || m->frame == base->frame || s_step_counts(cur, cc) ||
+        s_step_counts(old, bc))
+        return s_enc_fail(b, PROTO_EINVAL);
+    if (cur->n > UINT32_MAX || old->n > UINT32_MAX) return s_enc_fail(b, PROTO_ELONG);
+    int nnew = s_delta_new_steps(cur, old), kept = cur->nsteps - nnew;
+    if (kept > old->nsteps) return s_enc_fail(b, PROTO_EINVAL);
+    for (int k = 0; k < kept; k++)
+        if (s_bits_f32(cur->step_t[nnew + k]) != s_bits_f32(old->step_t[k]))
+            return s_enc_fail(b, PROTO_EINVAL);
+    s_step_starts(cc, cur->nsteps, cs);
+    s_step_starts(bc, old->nsteps, bs);
+    size_t fresh = nnew < cur->nsteps ? cs[nnew] : cur->n;
+
+    s_begin(b, PROTO_FRAME_DELTA);
+    s_put_u64(b, m->job);
+    s_put_i32(b, m->frame);
+    s_put_i32(b, base->frame);
+    s_put_f64(b, cur->tc);
+    s_put_f64(b, cur->step_dt);
+    s_put_u16(b, (uint16_t)cur->nsteps);
+    s_put_u16(b, (uint16_t)nnew);
+    s_put_f32s(b, cur->step_t, (size_t)nnew);
+    s_put_u32s(b, cc, (size_t)nnew);
+    size_t at_left = b->len;
+    s_room(b, 4 * (size_t)kept);
+    b->len += 4 * (size_t)kept;
+    /* The points that left each shared step, found by walking it beside the base's: a base
+     * point is kept when it is the next one the step needs (the first of equal points). */
+    for (int k = 0; k < kept; k++) {
+        size_t c = cs[nnew + k], cend = c + cc[nnew + k];
+        uint32_t left = 0;
+        for (uint32_t o = 0; o < bc[k]; o++) {
+            if (c < cend && s_same_point(cur, c, old, bs[k] + o)) {
+                c++;
+            } else {
+                s_put_u32(b, o);
+                left++;
+            }
+            if (b->len > PROTO_MAX_MSG) return s_enc_fail(b, PROTO_ELONG);
+        }
+        if (c != cend) return s_enc_fail(b, PROTO_EINVAL);   /* a point the base does not hold */
+        s_store32(b->data + at_left + 4 * (size_t)k, left);
+    }
+    s_put_u32(b, (uint32_t)fresh);
+    if (fresh > (PROTO_MAX_MSG - b->len) / 12) return s_enc_fail(b, PROTO_ELONG);
+    s_put_f32s(b, cur->x, fresh);
+    s_put_f32s(b, cur->y, fresh);
+    s_put_f32s(b, cur->z, fresh);
+    return s_end(b);
+}
+
+int proto_peek_frame_delta(const void *data, size_t len, uint64_t *job, int32_t *frame,
+                           int32_t *base, char *err, size_t errlen)
+{
+    s_rd r;
+    s_open(&r, data, len, PROTO_FRAME_DELTA, err, errlen);
+    uint64_t j = s_rd_u64(&r, "job");
+    int32_t f = s_rd_i32(&r, "frame"), bf = s_rd_i32(&r, "base frame");
+    if (r.rc) return r.rc;
+    *job = j;
+    *frame = f;
+    *base = bf;
+    return 0;
+}
+
+/* Appends the base step's points that did not leave, checking that the indices of those that
+ * left (nl of them at lp) ascend within the step and are canonical: a point left only where
+ * the next kept one differs from it. */
+static void s_delta_keep(s_rd *r, pset_t *ps, const pset_t *old, size_t start, uint32_t count,
+                         const unsigned char *lp, uint32_t nl, float t, int k)
+{
+    for (uint32_t i = 0; i < nl && !r->rc; i++) {
+        uint32_t idx = s_le32(lp + 4 * (size_t)i);
+        if (idx >= count || (i > 0 && idx <= s_le32(lp + 4 * (size_t)(i - 1))))
+            s_fail(r, PROTO_EINVAL, "old step %d: left point %u is past the step's %u points or "
+                   "not after the one before", k, idx, count);
+    }
+    uint32_t li = 0;
+    for (uint32_t o = 0; o < count && !r->rc; o++) {
+        if (li < nl && s_le32(lp + 4 * (size_t)li) == o) {
+            /* A run of left points o .. q - 1; q is the next kept one, if any. */
+            uint32_t run = li;
+            while (run < nl && s_le32(lp + 4 * (size_t)run) == o + (run - li)) run++;
+            uint32_t q = o + (run - li);
+            for (uint32_t p = o; q < count && p < q; p++)
+                if (s_same_point(old, start + p, old, start + q))
+                    s_fail(r, PROTO_EINVAL, "old step %d: left point %u equals the kept point "
+                           "%u (not canonical)", k, p, q);
+            li = run;
+            o = q - 1;
+            continue;
+        }
+        size_t i = ps->n++;
+        ps->x[i] = old->x[start + o];
+        ps->y[i] = old->y[start + o];
+        ps->z[i] = old->z[start + o];
+        ps->t[i] = t;
+        ps->id[i] = 0;
+    }
+}
+
+int proto_decode_frame_delta(const void *data, size_t len, const proto_frame_t *base,
+                             proto_frame_t *m, pset_t *ps, char *err, size_t errlen)
+{
+    s_rd r;
+    uint32_t counts[PSET_MAX_STEPS], bc[PSET_MAX_STEPS], nleft[PSET_MAX_STEPS];
+    size_t bs[PSET_MAX_STEPS];
+    memset(m, 0, sizeof *m);
+    pset_init(ps);
+    m->pset = ps;
+    s_open(&r, data, len, PROTO_FRAME_DELTA, err, errlen);
+    m->job = s_rd_u64(&r, "job");
+    m->frame = s_rd_i32(&r, "frame");
+    int32_t bframe = s_rd_i32(&r, "base frame");
+    ps->tc = s_rd_f64(&r, "tc");
+    ps->step_dt = s_rd_f64(&r, "step_dt");
+    unsigned nsteps = s_rd_u16(&r, "nsteps"), nnew = s_rd_u16(&r, "new steps");
+    const pset_t *old = base ? base->pset : NULL;
+    if (!r.rc && (!old || base->job != m->job || base->frame != bframe || bframe == m->frame))
+        s_fail(&r, PROTO_EINVAL, "frame %d of job %" PRIu64 " on frame %d, but the set held is "
+               "frame %d of job %" PRIu64, (int)m->frame, m->job, (int)bframe,
+               old ? (int)base->frame : 0, old ? base->job : 0);
+    if (!r.rc && (nsteps > PSET_MAX_STEPS || nnew > nsteps))
+        s_fail(&r, PROTO_EINVAL, "%u steps, %u of them new, limit %d", nsteps, nnew,
+               PSET_MAX_STEPS);
+    if (!r.rc && (old->nsteps < 0 || old->nsteps > PSET_MAX_STEPS || s_step_counts(old, bc)))
+        s_fail(&r, PROTO_EINVAL, "the set held is not grouped by step");
+    int kept = (int)nsteps - (int)nnew;
+    if (!r.rc && kept > old->nsteps)
+        s_fail(&r, PROTO_EINVAL, "%d old steps, the set held has %d", kept, old->nsteps);
+    if (!r.rc) ps->nsteps = (int)nsteps;
+    for (int j = 0; j < ps->nsteps && j < (int)nnew; j++)
+        ps->step_t[j] = s_f32_bits(s_rd_u32(&r, "step_t"));
+    for (int k = 0; !r.rc && k < kept; k++) ps->step_t[(int)nnew + k] = old->step_t[k];
+    for (int j = 0; !r.rc && j < (int)nnew && old->nsteps > 0; j++)
+        if (s_bits_f32(ps->step_t[j]) == s_bits_f32(old->step_t[0]))
+            s_fail(&r, PROTO_EINVAL, "new step %d is the held set's newest (not canonical)", j);
+    uint64_t sum = 0, total_left = 0, kept_points = 0;
+    for (int j = 0; j < ps->nsteps && j < (int)nnew; j++) {
+        counts[j] = s_rd_u32(&r, "step counts");
+        sum += counts[j];
+    }
+    for (int k = 0; !r.rc && k < kept; k++) {
+        nleft[k] = s_rd_u32(&r, "left counts");
+        if (!r.rc && nleft[k] > bc[k])
+            s_fail(&r, PROTO_EINVAL, "%u points left old step %d of %u", nleft[k], k, bc[k]);
+        total_left += nleft[k];
+        kept_points += bc[k] - nleft[k];
+    }
+    const unsigned char *left = NULL, *pts = NULL;
+    if (s_count_ok(&r, total_left, 4, "left points")) left = s_take(&r, 4 * total_left, "left points");
+    uint32_t n = s_rd_u32(&r, "point count");
+    if (!r.rc && sum != n)
+        s_fail(&r, PROTO_EINVAL, "step counts sum to %" PRIu64 ", point count is %u", sum, n);
+    if (!r.rc && n + kept_points > UINT32_MAX)
+        s_fail(&r, PROTO_ELONG, "%" PRIu64 " points in all", n + kept_points);
+    if (s_count_ok(&r, n, 12, "points")) pts = s_take(&r, 12 * (size_t)n, "points");
+    if (!r.rc && r.left) s_fail(&r, PROTO_ELONG, "%zu trailing bytes after the last field", r.left);
+    size_t total = (size_t)n + (size_t)kept_points;
+    if (!r.rc && total > 0) {
+        pset_reserve(ps, total);
+        size_t i = 0;
+        for (int j = 0; j < (int)nnew; j++)
+            for (uint32_t k = 0; k < counts[j]; k++, i++) {
+                ps->x[i] = s_f32_bits(s_le32(pts + 4 * i));
+                ps->y[i] = s_f32_bits(s_le32(pts + 4 * ((size_t)n + i)));
+                ps->z[i] = s_f32_bits(s_le32(pts + 4 * (2 * (size_t)n + i)));
+                ps->t[i] = ps->step_t[j];
+                ps->id[i] = 0;
+            }
+        ps->n = n;
+        s_step_starts(bc, old->nsteps, bs);
+        size_t at = 0;
+        for (int k = 0; k < kept && !r.rc; k++) {
+            s_delta_keep(&r, ps, old, bs[k], bc[k], left + 4 * at, nleft[k],
+                         ps->step_t[(int)nnew + k], k);
+            at += nleft[k];
+        }
     }
     int rc = s_close(&r, r.rc ? 0 : s_check_frame(m, err, errlen));
     if (rc) {

@@ -11,8 +11,9 @@
 /* 3: JOB carries the scene once per job and worker, FRAME has none; HELLO has no capabilities;
  * LOGS; scenes with gas.source and gas.particles. 4: STATUS_REPLY gives frame range, scene name
  * and times; SUBMIT has flags. 5: HELLO and WORKERS_REPLY carry a worker's render threads next
- * to its cores, which are now the CPUs it may run on (version 4's cores were its threads) */
-#define PROTO_VERSION 5
+ * to its cores, which are now the CPUs it may run on (version 4's cores were its threads).
+ * 6: FRAME_DELTA, a frame as the new steps and the points that left of a frame the worker holds */
+#define PROTO_VERSION 6
 #define PROTO_HEADER_SIZE 12
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
 #define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */
@@ -77,6 +78,7 @@ typedef enum {
     PROTO_JOB,            /* master -> worker, a job's scene: before the job's first FRAME */
     PROTO_LOGS,           /* client -> master: a job's events */
     PROTO_LOGS_REPLY,
+    PROTO_FRAME_DELTA,    /* master -> worker: a FRAME told as a change to one the worker holds */
     PROTO_TYPE_END
 } proto_type_t;
 
@@ -327,6 +329,32 @@ void proto_job_free(proto_job_t *m);
 int proto_encode_frame(proto_buf_t *b, const proto_frame_t *m);
 int proto_decode_frame(const void *data, size_t len, proto_frame_t *m, pset_t *ps, char *err,
                        size_t errlen);
+
+/* FRAME_DELTA: frame m->frame of job m->job told to a worker that holds frame `base` of the
+ * same job: the set is some new steps (sent whole, newest first), then the base's steps from
+ * its newest, in order, each less the points that left it (their indices in the base's step,
+ * ascending). What it decodes to is bit for bit what the FRAME of the same set decodes to.
+ * The form is canonical: a step is shared exactly when its time is the base's newest step's
+ * or older, and a point is counted as left only where keeping it would not give the same set
+ * (the first of equal points is the one kept).
+ *
+ * The encoder takes both whole sets (base as the worker holds it, or as it was sent) and runs
+ * every check of the decoder; it returns PROTO_EINVAL when m's set is not of that form against
+ * base's (an old step that is not in the base, or holds a point it does not), and the caller
+ * sends a FRAME. */
+int proto_encode_frame_delta(proto_buf_t *b, const proto_frame_t *m, const proto_frame_t *base);
+
+/* Checks the header and reads the job, frame and base frame a FRAME_DELTA names, so that the
+ * receiver can look up the base before decoding. Returns 0 or a PROTO_E* code with err. */
+int proto_peek_frame_delta(const void *data, size_t len, uint64_t *job, int32_t *frame,
+                           int32_t *base, char *err, size_t errlen);
+
+/* Decodes a FRAME_DELTA on base (whose job and frame must be those the message names; base's
+ * set grouped as a decoded FRAME's is) into ps, as proto_decode_frame does: ps initialised,
+ * m->pset = ps, t rebuilt from the steps and every id 0. Every count, index and step time is
+ * checked against the message's bytes and the base before it is used. */
+int proto_decode_frame_delta(const void *data, size_t len, const proto_frame_t *base,
+                             proto_frame_t *m, pset_t *ps, char *err, size_t errlen);
 
 int proto_encode_tile(proto_buf_t *b, const proto_tile_t *m);
 int proto_decode_tile(const void *data, size_t len, proto_tile_t *m, char *err, size_t errlen);

@@ -1,12 +1,30 @@
 /* fuzz_proto.c: libFuzzer entry point that feeds arbitrary bytes to the header reader and to
  * every decoder of protocol/proto.c, and checks that whatever a decoder accepts re-encodes to
- * exactly the same bytes. */
+ * exactly the same bytes. FRAME_DELTA is decoded on a fixed held set named as the message's
+ * base, so that the input reaches the checks against it. */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 #include "protocol/proto.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+
+/* The held set: steps of 3, 0, 2 and 1 points at times 3, 2, 1 and 0.5, with a repeated point
+ * in the first (so a canonical delta has to keep the first of them). */
+static void s_held(pset_t *ps)
+{
+    static const float pts[6][3] = {{1, 2, 3}, {1, 2, 3}, {-4, 0.5f, 8}, {0, 0, 0}, {7, 7, -7}, {2, 2, 2}};
+    static const float t[6] = {3, 3, 3, 1, 1, 0.5f};
+    pset_init(ps);
+    ps->tc = 3;
+    ps->step_dt = 1;
+    ps->nsteps = 4;
+    ps->step_t[0] = 3;
+    ps->step_t[1] = 2;
+    ps->step_t[2] = 1;
+    ps->step_t[3] = 0.5f;
+    for (int i = 0; i < 6; i++) pset_push(ps, 0, pts[i][0], pts[i][1], pts[i][2], t[i]);
+}
 
 /* A decoded message that does not re-encode bit for bit means two peers disagree. */
 static void s_same(proto_buf_t *b, int rc, const uint8_t *data, size_t size)
@@ -52,6 +70,18 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (proto_decode_frame(data, size, &frame, &ps, err, sizeof err) == 0)
         s_same(&b, proto_encode_frame(&b, &frame), data, size);
     pset_free(&ps);
+
+    uint64_t djob;
+    int32_t dframe, dbase;
+    if (proto_peek_frame_delta(data, size, &djob, &dframe, &dbase, err, sizeof err) == 0) {
+        pset_t held;
+        s_held(&held);
+        proto_frame_t base = {djob, dbase, &held};
+        if (proto_decode_frame_delta(data, size, &base, &frame, &ps, err, sizeof err) == 0)
+            s_same(&b, proto_encode_frame_delta(&b, &frame, &base), data, size);
+        pset_free(&ps);
+        pset_free(&held);
+    }
 
     proto_tile_t tile;
     if (proto_decode_tile(data, size, &tile, err, sizeof err) == 0)

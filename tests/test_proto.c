@@ -16,6 +16,18 @@
 
 static char s_err[256];
 
+static void s_make_pset(pset_t *ps, int history);
+static void s_make_next(const pset_t *base, pset_t *cur, int drop);
+
+/* The set every FRAME_DELTA sample builds on: frame -4 of the FRAME samples' job, 5 steps. */
+static const proto_frame_t *s_delta_base(void)
+{
+    static pset_t ps;
+    static proto_frame_t f = {.job = 0x0102030405060708ull, .frame = -4, .pset = &ps};
+    if (ps.nsteps == 0) s_make_pset(&ps, 5);
+    return &f;
+}
+
 /* Decodes with the decoder of type, re-encodes on success and checks the bytes come back
  * identical (the format is canonical). Returns the decoder's code. */
 static int s_decode_any(int type, const unsigned char *d, size_t n)
@@ -51,6 +63,15 @@ static int s_decode_any(int type, const unsigned char *d, size_t n)
         pset_t ps;
         rc = proto_decode_frame(d, n, &m, &ps, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_frame(&b, &m), 0);
+        if (rc) assert_true(ps.n == 0 && ps.x == NULL);
+        pset_free(&ps);
+        break;
+    }
+    case PROTO_FRAME_DELTA: {
+        proto_frame_t m;
+        pset_t ps;
+        rc = proto_decode_frame_delta(d, n, s_delta_base(), &m, &ps, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_frame_delta(&b, &m, s_delta_base()), 0);
         if (rc) assert_true(ps.n == 0 && ps.x == NULL);
         pset_free(&ps);
         break;
@@ -160,6 +181,30 @@ static void s_make_pset(pset_t *ps, int history)
         for (int k = 0; k < cnt; k++, id++)
             pset_push(ps, id, 0.5f * (float)k - (float)j, 1e-3f * (float)id, -7.25f + (float)k,
                       ps->step_t[j]);
+    }
+}
+
+/* The next frame's set after base: a new step of 2 points one step_dt later, then base's steps
+ * but the oldest, less point 1 of every step that has 2 or more when drop is set. */
+static void s_make_next(const pset_t *base, pset_t *cur, int drop)
+{
+    pset_init(cur);
+    cur->tc = base->tc + base->step_dt;
+    cur->step_dt = base->step_dt;
+    int keep = base->nsteps < 5 ? base->nsteps : 4;
+    cur->nsteps = keep + 1;
+    cur->step_t[0] = (float)cur->tc;
+    pset_push(cur, 7, 1.5f, 2.5f, -3.5f, cur->step_t[0]);
+    pset_push(cur, 8, -0.0f, 1e-30f, 4.0f, cur->step_t[0]);
+    size_t i = 0;
+    for (int j = 0; j < base->nsteps; j++) {
+        size_t k0 = i;
+        while (i < base->n && base->t[i] == base->step_t[j]) i++;
+        if (j >= keep) continue;
+        cur->step_t[j + 1] = base->step_t[j];
+        for (size_t k = k0; k < i; k++)
+            if (!(drop && i - k0 >= 2 && k == k0 + 1))
+                pset_push(cur, base->id[k], base->x[k], base->y[k], base->z[k], base->step_t[j]);
     }
 }
 
@@ -285,6 +330,14 @@ static int s_sample(int k, proto_buf_t *b)
         proto_logs_reply_t m = {.job = 9, .state = PROTO_JOB_FAILED, .count = 3, .events = s_events};
         assert_int_equal(proto_encode_logs_reply(b, &m), 0);
         return PROTO_LOGS_REPLY;
+    }
+    case 23: case 24: {
+        pset_t next;
+        s_make_next(s_delta_base()->pset, &next, k == 24);
+        proto_frame_t m = {.job = s_delta_base()->job, .frame = -3, .pset = &next};
+        assert_int_equal(proto_encode_frame_delta(b, &m, s_delta_base()), 0);
+        pset_free(&next);
+        return PROTO_FRAME_DELTA;
     }
     default:
         pset_free(&ps1);
@@ -956,6 +1009,220 @@ static void test_reject_strings_and_lists(void **state)
     proto_buf_free(&b);
 }
 
+/* ---- FRAME_DELTA ---- */
+
+/* Decodes FRAME bytes of the same set as the delta's and compares the two sets bit for bit. */
+static void s_same_as_frame(const pset_t *got, const pset_t *full_set, uint64_t job, int32_t frame)
+{
+    proto_buf_t b = {0};
+    proto_frame_t in = {.job = job, .frame = frame, .pset = full_set}, out;
+    pset_t want;
+    assert_int_equal(proto_encode_frame(&b, &in), 0);
+    assert_int_equal(proto_decode_frame(b.data, b.len, &out, &want, s_err, sizeof s_err), 0);
+    assert_int_equal(got->n, want.n);
+    assert_int_equal(got->nsteps, want.nsteps);
+    assert_memory_equal(&got->tc, &want.tc, sizeof want.tc);
+    assert_memory_equal(&got->step_dt, &want.step_dt, sizeof want.step_dt);
+    assert_memory_equal(got->step_t, want.step_t, sizeof(float) * (size_t)want.nsteps);
+    if (want.n) {
+        assert_memory_equal(got->x, want.x, sizeof(float) * want.n);
+        assert_memory_equal(got->y, want.y, sizeof(float) * want.n);
+        assert_memory_equal(got->z, want.z, sizeof(float) * want.n);
+        assert_memory_equal(got->t, want.t, sizeof(float) * want.n);
+        assert_memory_equal(got->id, want.id, sizeof(uint32_t) * want.n);
+    }
+    pset_free(&want);
+    proto_buf_free(&b);
+}
+
+/* A frame told as a delta decodes to exactly what its FRAME decodes to; the bytes are the new
+ * step, the counts and the indices of the points that left, laid out by hand. */
+static void test_frame_delta(void **state)
+{
+    (void)state;
+    const proto_frame_t *base = s_delta_base();
+    proto_buf_t b = {0};
+    for (int drop = 0; drop < 2; drop++) {
+        pset_t next, got;
+        s_make_next(base->pset, &next, drop);
+        proto_frame_t m = {.job = base->job, .frame = -3, .pset = &next}, out;
+        assert_int_equal(proto_encode_frame_delta(&b, &m, base), 0);
+        /* base steps hold 3, 0, 5, 6, 7 points; the delta keeps the first 4 steps. Header, job
+         * 8, frame 4, base 4, tc 8, step_dt 8, nsteps 2, new 2, one step_t and count 8, four
+         * left counts 16, n 4, 2 new points 24, and the left indices: point 1 of the steps of
+         * 3, 5 and 6 points when drop is set. */
+        assert_int_equal(b.len, 12 + 36 + 8 + 16 + 4 + 24 + (drop ? 12 : 0));
+        size_t at_left = 12 + 36 + 8;
+        static const uint32_t nleft[2][4] = {{0, 0, 0, 0}, {1, 0, 1, 1}};
+        for (int k = 0; k < 4; k++) {
+            const unsigned char *p = b.data + at_left + 4 * (size_t)k;
+            assert_int_equal(p[0] | p[1] << 8 | p[2] << 16 | (uint32_t)p[3] << 24, nleft[drop][k]);
+        }
+        if (drop)
+            for (int k = 0; k < 3; k++) assert_int_equal(b.data[at_left + 16 + 4 * (size_t)k], 1);
+        uint64_t job;
+        int32_t frame, bf;
+        assert_int_equal(proto_peek_frame_delta(b.data, b.len, &job, &frame, &bf, s_err, sizeof s_err), 0);
+        assert_true(job == base->job && frame == -3 && bf == -4);
+        assert_int_equal(proto_decode_frame_delta(b.data, b.len, base, &out, &got, s_err,
+                                                  sizeof s_err), 0);
+        assert_true(out.job == base->job && out.frame == -3 && out.pset == &got);
+        s_same_as_frame(&got, &next, base->job, -3);
+        pset_free(&got);
+
+        /* Another base frame, another job, or no base: refused, and nothing is left to free. */
+        proto_frame_t other = *base;
+        other.frame = -5;
+        assert_int_equal(proto_decode_frame_delta(b.data, b.len, &other, &out, &got, s_err,
+                                                  sizeof s_err), PROTO_EINVAL);
+        assert_non_null(strstr(s_err, "set held is frame -5"));
+        assert_true(got.n == 0 && got.x == NULL && out.pset == NULL);
+        other = *base;
+        other.job++;
+        assert_int_equal(proto_decode_frame_delta(b.data, b.len, &other, &out, &got, s_err,
+                                                  sizeof s_err), PROTO_EINVAL);
+        assert_int_equal(proto_decode_frame_delta(b.data, b.len, NULL, &out, &got, s_err,
+                                                  sizeof s_err), PROTO_EINVAL);
+        pset_free(&next);
+    }
+
+    /* A chain of deltas, each on the last one decoded, stays the sets the frames hold. */
+    pset_t cur, held;
+    pset_init(&held);
+    s_make_pset(&cur, 1);
+    proto_frame_t hf = {.job = 3, .frame = 1, .pset = &cur}, out;
+    assert_int_equal(proto_encode_frame(&b, &hf), 0);
+    assert_int_equal(proto_decode_frame(b.data, b.len, &hf, &held, s_err, sizeof s_err), 0);
+    pset_free(&cur);
+    for (int f = 2; f < 9; f++) {
+        pset_t next, got;
+        s_make_next(&held, &next, f % 3 == 0);
+        proto_frame_t m = {.job = 3, .frame = f, .pset = &next};
+        proto_frame_t hb = {.job = 3, .frame = f - 1, .pset = &held};
+        assert_int_equal(proto_encode_frame_delta(&b, &m, &hb), 0);
+        assert_int_equal(proto_decode_frame_delta(b.data, b.len, &hb, &out, &got, s_err,
+                                                  sizeof s_err), 0);
+        s_same_as_frame(&got, &next, 3, f);
+        assert_int_equal(got.nsteps, f < 5 ? f : 5);
+        pset_free(&next);
+        pset_free(&held);
+        held = got;
+    }
+    pset_free(&held);
+    proto_buf_free(&b);
+}
+
+/* What no delta on the base can say is refused by the encoder (the caller sends a FRAME), and
+ * what breaks a rule is refused by the decoder: indices out of range or order, more points left
+ * than a step has, a point left where the same one is kept, a new step that is the base's. */
+static void test_reject_frame_delta(void **state)
+{
+    (void)state;
+    const proto_frame_t *base = s_delta_base();
+    proto_buf_t b = {0};
+    pset_t next, got;
+    proto_frame_t out;
+    s_make_next(base->pset, &next, 0);
+    proto_frame_t m = {.job = base->job, .frame = -3, .pset = &next};
+
+    /* An old step's point that the base does not hold. */
+    float keep = next.x[3];
+    next.x[3] = 1234.5f;
+    assert_int_equal(proto_encode_frame_delta(&b, &m, base), PROTO_EINVAL);
+    assert_int_equal(b.len, 0);
+    next.x[3] = keep;
+    /* The same frame, another job, no base, a broken set. */
+    proto_frame_t same = m;
+    same.frame = base->frame;
+    assert_int_equal(proto_encode_frame_delta(&b, &same, base), PROTO_EINVAL);
+    same = m;
+    same.job++;
+    assert_int_equal(proto_encode_frame_delta(&b, &same, base), PROTO_EINVAL);
+    assert_int_equal(proto_encode_frame_delta(&b, &m, NULL), PROTO_EINVAL);
+    keep = next.y[0];
+    next.y[0] = NAN;
+    assert_int_equal(proto_encode_frame_delta(&b, &m, base), PROTO_EINVAL);
+    next.y[0] = keep;
+    /* More old steps than the base holds: a sixth step older than its oldest. */
+    pset_t six;
+    s_make_pset(&six, 6);
+    six.tc = base->pset->tc;
+    proto_frame_t m6 = {.job = base->job, .frame = -3, .pset = &six};
+    assert_int_equal(proto_encode_frame_delta(&b, &m6, base), PROTO_EINVAL);
+    pset_free(&six);
+
+    /* The decoder: the sample with drop (point 1 of old steps 0, 2 and 3 left). */
+    pset_free(&next);
+    s_make_next(base->pset, &next, 1);
+    assert_int_equal(proto_encode_frame_delta(&b, &m, base), 0);
+    size_t n = b.len, at_nleft = 12 + 36 + 8, at_idx = at_nleft + 16;
+    unsigned char *d = xmalloc(n);
+#define S_DEC() proto_decode_frame_delta(d, n, base, &out, &got, s_err, sizeof s_err)
+    memcpy(d, b.data, n);
+    s_put32(d + at_idx, 3);             /* old step 0 has 3 points: index 3 is past it */
+    assert_int_equal(S_DEC(), PROTO_EINVAL);
+    assert_non_null(strstr(s_err, "past the step"));
+    memcpy(d, b.data, n);
+    s_put32(d + at_idx, 0);             /* point 0 left, point 1 kept: another set... */
+    /* ... unless points 0 and 1 are equal; here they differ, so this one decodes. */
+    assert_int_equal(S_DEC(), 0);
+    pset_free(&got);
+    memcpy(d, b.data, n);
+    s_put32(d + at_nleft, 4);           /* 4 points left a step of 3 */
+    assert_int_equal(S_DEC(), PROTO_EINVAL);
+    memcpy(d, b.data, n);
+    s_put32(d + at_nleft, 0xffffffffu);
+    assert_int_equal(S_DEC(), PROTO_EINVAL);
+    memcpy(d, b.data, n);
+    s_put32(d + at_nleft + 8, 2);       /* the indices 1, 1 sent for old steps 2 and 3, */
+    s_put32(d + at_nleft + 12, 0);      /* now both old step 2's: not ascending */
+    assert_int_equal(S_DEC(), PROTO_EINVAL);
+    assert_non_null(strstr(s_err, "not after the one before"));
+    memcpy(d, b.data, n);
+    s_put32(d + 12 + 36, 0x41460000u);  /* the new step's time := base's newest, 12.375f */
+    assert_int_equal(S_DEC(), PROTO_EINVAL);
+    assert_non_null(strstr(s_err, "not canonical"));
+    memcpy(d, b.data, n);
+    d[12 + 34] = 6;                     /* 6 new steps of 5 */
+    assert_int_equal(S_DEC(), PROTO_EINVAL);
+    memcpy(d, b.data, n);
+    d[12 + 32] = PSET_MAX_STEPS + 1;
+    assert_int_equal(S_DEC(), PROTO_EINVAL);
+    memcpy(d, b.data, n);
+    d[12 + 32] = 7;                     /* 7 steps, 6 of them old: the base has 5 */
+    assert_int_equal(S_DEC(), PROTO_EINVAL);
+    assert_non_null(strstr(s_err, "old steps"));
+    free(d);
+
+    /* Equal points: the first is the one kept, so a delta that drops it is not canonical. */
+    pset_t dup, dn;
+    pset_init(&dup);
+    dup.tc = 2.0;
+    dup.step_dt = 1.0;
+    dup.nsteps = 1;
+    dup.step_t[0] = 2.0f;
+    pset_push(&dup, 1, 1, 1, 1, 2.0f);
+    pset_push(&dup, 2, 1, 1, 1, 2.0f);
+    pset_push(&dup, 3, 5, 5, 5, 2.0f);
+    s_make_next(&dup, &dn, 1);         /* drops point 1 of the 3: left index 1 */
+    proto_frame_t db = {.job = 5, .frame = 1, .pset = &dup}, dm = {.job = 5, .frame = 2, .pset = &dn};
+    assert_int_equal(proto_encode_frame_delta(&b, &dm, &db), 0);
+    size_t di = b.len - 4 - 24 - 4;
+    assert_int_equal(b.data[di], 1);
+    assert_int_equal(proto_decode_frame_delta(b.data, b.len, &db, &out, &got, s_err, sizeof s_err), 0);
+    s_same_as_frame(&got, &dn, 5, 2);
+    pset_free(&got);
+    b.data[di] = 0;                     /* the same set, told the other way */
+    assert_int_equal(proto_decode_frame_delta(b.data, b.len, &db, &out, &got, s_err, sizeof s_err),
+                     PROTO_EINVAL);
+    assert_non_null(strstr(s_err, "not canonical"));
+    pset_free(&dup);
+    pset_free(&dn);
+#undef S_DEC
+    pset_free(&next);
+    proto_buf_free(&b);
+}
+
 /* Random byte flips and overwrites: never a crash (run under ASan), a leak or a non-canonical
  * accept; every decoded message re-encodes to the same bytes. */
 static void test_random_corruption(void **state)
@@ -998,6 +1265,8 @@ int main(void)
         cmocka_unit_test(test_roundtrip_fields),
         cmocka_unit_test(test_reject_framing),
         cmocka_unit_test(test_reject_frame),
+        cmocka_unit_test(test_frame_delta),
+        cmocka_unit_test(test_reject_frame_delta),
         cmocka_unit_test(test_reject_rects),
         cmocka_unit_test(test_reject_result),
         cmocka_unit_test(test_max_to_master),
