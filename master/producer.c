@@ -1,6 +1,7 @@
 /* producer.c: the dynamics thread. It runs anim_frame for the running job's frames in
  * increasing order on one anim_t (so frames match bin/stf render bit for bit) and encodes each
- * FRAME once, staying at most PRODUCER_AHEAD ready frames ahead of the main loop. */
+ * FRAME once, and its FRAME_DELTA on the frame before when that is shorter, staying at most
+ * PRODUCER_AHEAD ready frames ahead of the main loop. */
 #include "master/producer.h"
 
 #include <pthread.h>
@@ -21,6 +22,8 @@ typedef struct {
     int frame;
     unsigned char *msg;     /* NULL: failed, err says why */
     size_t len;
+    unsigned char *delta;   /* FRAME_DELTA on frame - 1, or NULL */
+    size_t delta_len;
     char err[1200];
 } s_item;
 
@@ -50,7 +53,10 @@ static void s_wake(producer_t *p)
 
 static void s_clear_queue(producer_t *p)
 {
-    for (int i = 0; i < p->nq; i++) free(p->queue[i].msg);
+    for (int i = 0; i < p->nq; i++) {
+        free(p->queue[i].msg);
+        free(p->queue[i].delta);
+    }
     p->nq = 0;
 }
 
@@ -67,14 +73,35 @@ static int s_stop(void *arg)
     return atomic_load(&c->p->quit) || atomic_load(&c->p->gen) != c->gen;
 }
 
+/* Adds to it the FRAME_DELTA of m on the set of frame m->frame - 1 (prev, or NULL when there is
+ * none), when one can say it in fewer bytes than the FRAME. A set that no delta can tell (a
+ * file source whose old steps changed) just has none: the FRAME goes to everyone. */
+static void s_delta(s_item *it, const proto_frame_t *m, const pset_t *prev)
+{
+    if (!prev) return;
+    proto_frame_t base = {m->job, m->frame - 1, prev};
+    proto_buf_t b;
+    proto_buf_init(&b);
+    if (proto_encode_frame_delta(&b, m, &base) == 0 && b.len < it->len) {
+        it->delta = b.data;
+        it->delta_len = b.len;
+        return;
+    }
+    proto_buf_free(&b);
+}
+
 static void *s_run(void *arg)
 {
     producer_t *p = arg;
     anim_t *an = NULL;
     uint64_t my_gen = 0;
     s_stop_ctx stop = {p, 0};
-    pset_t ps;
-    pset_init(&ps);
+    /* This frame's set and the one before (prev_frame of the same generation, or none), which
+     * its FRAME_DELTA builds on. */
+    pset_t sets[2], *ps = &sets[0], *prev = &sets[1];
+    int prev_frame = 0, have_prev = 0;
+    pset_init(&sets[0]);
+    pset_init(&sets[1]);
     pthread_mutex_lock(&p->mu);
     while (!p->quit) {
         if (!p->job || p->failed || p->nq >= PRODUCER_AHEAD || p->next > p->last) {
@@ -94,15 +121,16 @@ static void *s_run(void *arg)
             my_gen = gen;
             stop.gen = gen;
             anim_set_stop(an, s_stop, &stop);
+            have_prev = 0;
         }
-        s_item it = {frame, NULL, 0, ""};
-        int arc = anim_frame(an, frame, &ps, it.err, sizeof it.err);
+        s_item it = {frame, NULL, 0, NULL, 0, ""};
+        int arc = anim_frame(an, frame, ps, it.err, sizeof it.err);
         if (arc == ANIM_STOPPED) {
             pthread_mutex_lock(&p->mu);
             continue;           /* the loop sees the new job or quit */
         }
         if (arc == 0) {
-            proto_frame_t m = {job, frame, &ps};
+            proto_frame_t m = {job, frame, ps};
             proto_buf_t b;
             proto_buf_init(&b);
             int rc = proto_encode_frame(&b, &m);
@@ -113,7 +141,15 @@ static void *s_run(void *arg)
             } else {
                 it.msg = b.data;
                 it.len = b.len;
+                s_delta(&it, &m, have_prev && prev_frame == frame - 1 ? prev : NULL);
             }
+            pset_t *t = prev;
+            prev = ps;
+            ps = t;
+            prev_frame = frame;
+            have_prev = 1;
+        } else {
+            have_prev = 0;
         }
 
         pthread_mutex_lock(&p->mu);
@@ -124,10 +160,12 @@ static void *s_run(void *arg)
             s_wake(p);
         } else {
             free(it.msg);
+            free(it.delta);
         }
     }
     pthread_mutex_unlock(&p->mu);
-    pset_free(&ps);
+    pset_free(&sets[0]);
+    pset_free(&sets[1]);
     anim_free(an);
     return NULL;
 }
@@ -196,7 +234,7 @@ void producer_start(producer_t *p, uint64_t job, const scene_t *s, int first, in
 }
 
 int producer_pop(producer_t *p, uint64_t *job, int *frame, unsigned char **msg, size_t *len,
-                 char *err, size_t errlen)
+                 unsigned char **delta, size_t *delta_len, char *err, size_t errlen)
 {
     pthread_mutex_lock(&p->mu);
     int got = p->nq > 0;
@@ -208,6 +246,8 @@ int producer_pop(producer_t *p, uint64_t *job, int *frame, unsigned char **msg, 
         *frame = it.frame;
         *msg = it.msg;
         *len = it.len;
+        *delta = it.delta;
+        *delta_len = it.delta_len;
         if (!it.msg) snprintf(err, errlen, "%s", it.err);
         pthread_cond_signal(&p->cv);
     }

@@ -36,6 +36,7 @@ struct sched {
     int nlost;
     uint64_t next_serial;
     uint64_t activated;          /* frames activated so far (sched_frame_t.seq) */
+    uint64_t held_clock;         /* stamps sched_held_t */
     uint64_t *changes;           /* job ids for sched_next_change, from changes_head on */
     size_t nchanges, changes_head, capchanges;
     sched_listener_t listener;
@@ -88,6 +89,7 @@ static void s_frame_free(sched_frame_t *f)
     free(f->tiles);
     free(f->rgba);
     free(f->msg);
+    free(f->delta_msg);
     free(f->sent.serials);
     free(f);
 }
@@ -442,6 +444,18 @@ int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, s
     return 0;
 }
 
+int sched_frame_delta(sched_t *s, uint64_t job, int frame, unsigned char *msg, size_t len)
+{
+    for (int i = 0; i < s->nframes; i++) {
+        sched_frame_t *f = s->frames[i];
+        if (f->job != job || f->frame != frame || f->delta_msg) continue;
+        f->delta_msg = msg;
+        f->delta_len = len;
+        return 0;
+    }
+    return -1;
+}
+
 int sched_frames_in_flight(const sched_t *s)
 {
     return s->nframes;
@@ -481,6 +495,68 @@ static void s_unsend(sched_sent_t *set, uint64_t serial)
             set->serials[i] = set->serials[--set->n];
             return;
         }
+}
+
+static int s_in_sent(const sched_sent_t *set, uint64_t serial)
+{
+    for (size_t i = 0; i < set->n; i++)
+        if (set->serials[i] == serial) return 1;
+    return 0;
+}
+
+/* ---- what each worker holds of each job, for FRAME_DELTA ---- */
+
+static sched_held_t *s_held_find(sched_worker_t *w, uint64_t job)
+{
+    for (int i = 0; i < SCHED_HELD_JOBS; i++)
+        if (w->held[i].job == job) return &w->held[i];
+    return NULL;
+}
+
+/* Forgets what w holds of job (all jobs when job is 0): its JOB came again, it reconnected or a
+ * tile of the job failed on it, and it may have dropped the job's frames. */
+static void s_held_forget(sched_worker_t *w, uint64_t job)
+{
+    for (int i = 0; i < SCHED_HELD_JOBS; i++)
+        if (job == 0 || w->held[i].job == job) memset(&w->held[i], 0, sizeof w->held[i]);
+}
+
+/* w was sent job's frame: it keeps the highest-numbered one it has of the job, as
+ * worker/frames.c does. A new job takes an empty slot or the one sent to longest ago. */
+static void s_held_note(sched_t *s, sched_worker_t *w, uint64_t job, int frame)
+{
+    sched_held_t *h = s_held_find(w, job);
+    if (!h) {
+        h = &w->held[0];
+        for (int i = 1; i < SCHED_HELD_JOBS && h->job; i++)
+            if (!w->held[i].job || w->held[i].stamp < h->stamp) h = &w->held[i];
+        h->job = job;
+        h->frame = frame;
+    } else if (frame > h->frame) {
+        h->frame = frame;
+    }
+    h->stamp = ++s->held_clock;
+}
+
+int sched_affinity(const sched_worker_t *w, const sched_frame_t *f)
+{
+    if (s_in_sent(&f->sent, w->serial)) return 2;
+    if (!f->delta_msg) return 0;
+    for (int i = 0; i < SCHED_HELD_JOBS; i++)
+        if (w->held[i].job == f->job && w->held[i].frame == f->frame - 1) return 1;
+    return 0;
+}
+
+int sched_prefer(const sched_worker_t *a, int failed_a, const sched_worker_t *b, int failed_b,
+                 const sched_frame_t *f)
+{
+    if (failed_a != failed_b) return failed_a < failed_b ? 1 : -1;
+    int idle_a = a->inflight == 0, idle_b = b->inflight == 0;
+    if (idle_a != idle_b) return idle_a ? 1 : -1;
+    int aff_a = sched_affinity(a, f), aff_b = sched_affinity(b, f);
+    if (aff_a != aff_b) return aff_a > aff_b ? 1 : -1;
+    int free_a = a->capacity - a->inflight, free_b = b->capacity - b->inflight;
+    return (free_a > free_b) - (free_a < free_b);
 }
 
 /* Marks the message as sent to serial. Returns 1 if it was not sent before. */
@@ -533,6 +609,7 @@ static int s_requeue_worker(sched_t *s, sched_worker_t *w, int as_failure, const
 {
     int n = 0;
     s_unsend(&s->job_sent, w->serial);
+    s_held_forget(w, 0);
     for (int i = 0; i < s->nframes; i++) {
         sched_frame_t *f = s->frames[i];
         s_unsend(&f->sent, w->serial);
@@ -685,19 +762,15 @@ int sched_assign_next(sched_t *s, double now, sched_assign_t *a)
     int t = f->next_pending;
     while (f->tiles[t].state != SCHED_TILE_PENDING) t++;
     sched_tile_t *tl = &f->tiles[t];
-    /* The worker with the most free credit, so that tiles spread over idle workers first; a
-     * worker the tile already failed on only when no other one has room, so that a retry goes
-     * elsewhere instead of bouncing off the same worker. */
+    /* The worker sched_prefer ranks first (ties: the first in the list). */
     sched_worker_t *best = NULL;
     int best_failed = 1;
     for (size_t i = 0; i < s->nworkers; i++) {
         sched_worker_t *w = s->workers[i];
-        int free_w = w->capacity - w->inflight;
-        if (free_w <= 0) continue;
+        if (w->capacity - w->inflight <= 0) continue;
         int failed = 0;
         for (int k = 0; k < tl->nfailed; k++) failed |= tl->failed_by[k] == w->serial;
-        if (!best || failed < best_failed ||
-            (failed == best_failed && free_w > best->capacity - best->inflight)) {
+        if (!best || sched_prefer(w, failed, best, best_failed, f) > 0) {
             best = w;
             best_failed = failed;
         }
@@ -721,12 +794,16 @@ int sched_assign_next(sched_t *s, double now, sched_assign_t *a)
         /* A worker drops the frames it had of a job when the job's JOB comes again, so every
          * frame in flight must reach it again too, not only this one. */
         for (int i = 0; i < s->nframes; i++) s_unsend(&s->frames[i]->sent, best->serial);
+        s_held_forget(best, f->job);
         a->job_msg = s->job_msg;
         a->job_len = s->job_len;
     }
-    if (s_mark_sent(&f->sent, best->serial)) {
-        a->frame_msg = f->msg;
-        a->frame_len = f->msg_len;
+    if (!s_in_sent(&f->sent, best->serial)) {
+        a->frame_delta = sched_affinity(best, f) == 1;
+        a->frame_msg = a->frame_delta ? f->delta_msg : f->msg;
+        a->frame_len = a->frame_delta ? f->delta_len : f->msg_len;
+        s_mark_sent(&f->sent, best->serial);
+        s_held_note(s, best, f->job, f->frame);
     }
     return 1;
 }
@@ -790,6 +867,7 @@ int sched_tile_failed(sched_t *s, sched_worker_t *w, uint64_t job, int frame, ui
     sched_frame_t *f = s_frame_find(s, job, frame);
     if (f) s_unsend(&f->sent, w->serial);
     if (s->current && s->current->id == job) s_unsend(&s->job_sent, w->serial);
+    s_held_forget(w, job);
     f = s_match(s, w, job, frame, tile, attempt);
     if (!f) {
         log_debug("dropped late TILE_FAILED job %llu frame %d tile %u attempt %u from %s",

@@ -61,6 +61,8 @@ typedef struct {
     uint64_t seq;                /* activation order over the master's life */
     unsigned char *msg;          /* FRAME bytes, owned */
     size_t msg_len;
+    unsigned char *delta_msg;    /* FRAME_DELTA on frame - 1, owned, or NULL */
+    size_t delta_len;
     sched_sent_t sent;           /* the workers that have the FRAME */
 } sched_frame_t;
 
@@ -85,6 +87,18 @@ typedef struct {
     double t_end;                /* when it ended, once it has */
 } sched_job_t;
 
+/* Jobs per worker whose newest frame the scheduler remembers sending (worker/frames.c keeps
+ * the newest frame of each job it holds, FRAMES_JOBS = 4 of them, for FRAME_DELTA to build on). */
+#define SCHED_HELD_JOBS 4
+
+/* Job `job`'s frame with the highest number that the worker was sent since the job's JOB, which
+ * the worker keeps while it keeps the job; job 0 = an empty slot. */
+typedef struct {
+    uint64_t job;
+    int frame;
+    uint64_t stamp;              /* last sent, to replace the oldest slot */
+} sched_held_t;
+
 typedef struct {
     uint64_t serial;             /* unique for the master's life; failures are counted by it */
     unsigned char ident[256];    /* transport identity, opaque here */
@@ -96,6 +110,7 @@ typedef struct {
     uint64_t tiles_done;
     uint32_t failures;
     double last_seen, last_sent;
+    sched_held_t held[SCHED_HELD_JOBS];   /* per job: what a FRAME_DELTA may build on */
 } sched_worker_t;
 
 typedef struct sched sched_t;
@@ -119,7 +134,8 @@ enum {
 };
 
 /* One assignment to send, in this order: the JOB when job_msg is set (the worker does not
- * have the job's scene), the FRAME when frame_msg is set, then the TILE. */
+ * have the job's scene), the FRAME when frame_msg is set (a FRAME_DELTA when frame_delta: the
+ * worker holds frame - 1), then the TILE. */
 typedef struct {
     sched_worker_t *worker;
     uint64_t job;
@@ -130,6 +146,7 @@ typedef struct {
     size_t job_len;
     const unsigned char *frame_msg;
     size_t frame_len;
+    int frame_delta;
 } sched_assign_t;
 
 /* tile: tile edge in pixels (>= 1); task_timeout: seconds before an assigned tile counts as
@@ -207,6 +224,11 @@ int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, s
  * a caller that holds on to a frame between calls (a write to retry) looks it up again. */
 sched_frame_t *sched_frame_get(sched_t *s, uint64_t job, int frame);
 
+/* Gives the frame just activated by sched_frame_ready its FRAME_DELTA on frame - 1 (msg from
+ * malloc, owned from then on), sent instead of the FRAME to the workers that hold frame - 1.
+ * Returns 0, or -1 if (job, frame) is not in flight (msg is then left to the caller). */
+int sched_frame_delta(sched_t *s, uint64_t job, int frame, unsigned char *msg, size_t len);
+
 /* Frames of the running job in flight (activated, not yet finished). */
 int sched_frames_in_flight(const sched_t *s);
 
@@ -257,10 +279,26 @@ int sched_expire_workers(sched_t *s, double now, double dead_after);
 /* Requeues, as failures, tiles assigned longer than the task timeout. Returns how many. */
 int sched_check_timeouts(sched_t *s, double now);
 
-/* Picks the next tile for the worker with the most free credit (oldest frame first, lowest
- * tile first). Returns 1 with *a filled (the tile is then ASSIGNED and the JOB and FRAME
- * marked as sent), 0 if no tile or no credit. */
+/* Picks the next tile (oldest frame first, lowest tile first) and the worker with free credit
+ * that sched_prefer ranks first. Returns 1 with *a filled (the tile is then ASSIGNED and the
+ * JOB and FRAME marked as sent), 0 if no tile or no credit. */
 int sched_assign_next(sched_t *s, double now, sched_assign_t *a);
+
+/* The order in which workers get a frame's tile: > 0 when a is the better choice, < 0 when b
+ * is, 0 when they are equal. Keys, most important first:
+ * - failed_a / failed_b: 1 when the tile already failed on it (a retry goes elsewhere);
+ * - idle (nothing in flight): a tile given to an idle worker starts at once, one queued behind
+ *   another waits, so spreading over idle workers keeps the job time;
+ * - affinity: it has the frame's set already (2), or frame - 1's, and so takes a FRAME_DELTA
+ *   (1), or needs the whole FRAME (0). This is what keeps consecutive frames on the same
+ *   workers, so that fewer of them need each frame's set and most get only a delta;
+ * - free credit, most first. */
+int sched_prefer(const sched_worker_t *a, int failed_a, const sched_worker_t *b, int failed_b,
+                 const sched_frame_t *f);
+
+/* 2 when w was sent frame f (and keeps it, as far as the scheduler knows), 1 when it holds
+ * f's frame - 1 and f has a FRAME_DELTA, else 0. */
+int sched_affinity(const sched_worker_t *w, const sched_frame_t *f);
 
 /* A RESULT from w. pixels holds r.w * r.h RGBA. Returns SCHED_R_DROPPED, SCHED_R_ACCEPTED,
  * SCHED_R_FRAME_DONE (with *done set), SCHED_R_REJECTED or SCHED_R_JOB_FAILED. */

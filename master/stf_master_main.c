@@ -102,6 +102,7 @@ typedef struct {
     uint64_t prod_job;       /* job the producer works for (0 = none) */
     double hb_interval;      /* seconds */
     uint64_t to_workers, from_workers; /* message bytes since the last frame was written */
+    unsigned sets_full, sets_delta;    /* FRAMEs and FRAME_DELTAs sent since then */
     auth_zap_t *zap;           /* CURVE's ZAP handler, or NULL */
     store_t *store;
     char *out_root;            /* real path */
@@ -641,15 +642,18 @@ static void s_write_frame(s_master *m, sched_frame_t *f, double now, int tries)
     }
     if (bad) log_error("job %llu: %s", (unsigned long long)f->job, err);
     else
-        log_info("job %llu frame %d: %.3f s, %llu bytes to workers and %llu from them -> %s",
+        log_info("job %llu frame %d: %.3f s, %llu bytes to workers and %llu from them, sets sent: "
+                 "%u FRAME, %u FRAME_DELTA -> %s",
                  (unsigned long long)f->job, f->frame, now - f->t_start,
-                 (unsigned long long)m->to_workers, (unsigned long long)m->from_workers, path);
+                 (unsigned long long)m->to_workers, (unsigned long long)m->from_workers,
+                 m->sets_full, m->sets_delta, path);
     if (!bad && m->http) {
         /* The stitched pixels move to the dashboard rather than being freed with the frame. */
         http_set_preview(m->http, f->job, f->frame, f->width, f->height, f->rgba);
         f->rgba = NULL;
     }
     m->to_workers = m->from_workers = 0;
+    m->sets_full = m->sets_delta = 0;
     char text[4200];
     uint64_t job = f->job;
     int frame = f->frame;
@@ -908,11 +912,12 @@ static void s_feed_frames(s_master *m, double now)
     }
     uint64_t wjob, pjob;
     int wframe, pframe;
-    unsigned char *msg;
-    size_t len;
+    unsigned char *msg, *delta;
+    size_t len, delta_len;
     char err[sizeof m->fail_msg];
     while (!m->fail_job && sched_wants_frame(m->sched, &wjob, &wframe) &&
-           producer_pop(m->prod, &pjob, &pframe, &msg, &len, err, sizeof err)) {
+           producer_pop(m->prod, &pjob, &pframe, &msg, &len, &delta, &delta_len, err,
+                        sizeof err)) {
         if (!msg) {
             /* The frames before this one are still written: it fails when its turn comes. */
             m->fail_job = pjob;
@@ -927,6 +932,7 @@ static void s_feed_frames(s_master *m, double now)
         if (pj && (pj->flags & PROTO_SUBMIT_SKIP_EXISTING) &&
             output_frame_current(&pj->scene, pj->output, pframe, path, sizeof path)) {
             free(msg);
+            free(delta);
             if (sched_frame_skip(m->sched, pjob, pframe, now) == 0) {
                 char text[4200];
                 log_info("job %llu frame %d: %s is this scene's already: skipped",
@@ -939,6 +945,9 @@ static void s_feed_frames(s_master *m, double now)
         if (sched_frame_ready(m->sched, pjob, pframe, msg, len, now)) {
             log_debug("producer frame %d of job %llu not wanted", pframe, (unsigned long long)pjob);
             free(msg);
+            free(delta);
+        } else if (delta && sched_frame_delta(m->sched, pjob, pframe, delta, delta_len)) {
+            free(delta);
         }
     }
 }
@@ -955,6 +964,10 @@ static void s_assign(s_master *m, double now)
          * at once, and must not fail a job for it). */
         if (a.job_msg && s_send_part(m, &peer, a.job_msg, a.job_len, &a)) continue;
         if (a.frame_msg && s_send_part(m, &peer, a.frame_msg, a.frame_len, &a)) continue;
+        if (a.frame_msg) {
+            if (a.frame_delta) m->sets_delta++;
+            else m->sets_full++;
+        }
         proto_tile_t t = {a.job, a.frame, a.tile, a.attempt, {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}};
         if (proto_encode_tile(&m->out, &t) == 0) s_send_part(m, &peer, m->out.data, m->out.len, &a);
     }

@@ -1,7 +1,8 @@
 /* test_frames.c: the worker's message handler without sockets: a JOB, a FRAME, then TILEs give
  * RESULTs whose pixels equal an in-process render bit for bit; uncached frames, frames of an
  * unknown job, bad scenes, bad rects and garbage fail cleanly; a JOB again replaces the job's
- * scene and frames; the caches evict the least recently used job and frame. */
+ * scene and frames; the caches evict the least recently used job and frame; a FRAME_DELTA
+ * renders as its FRAME does. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -211,11 +212,92 @@ static void test_bad_scene_and_eviction(void **state)
     pool_free(pool);
 }
 
+/* A FRAME_DELTA on a cached frame renders bit for bit as the FRAME of the same set would; one on
+ * a frame that is not cached is refused; the newest frame of a job outlives the frames of
+ * another job that fill the cache, so that the job's next delta still finds its base. */
+static void test_frame_delta(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_scene(&s);
+    s.history = 5;
+    char err[256];
+    pool_t *pool = pool_new(2, err, sizeof err);
+    assert_non_null(pool);
+    frames_t *w = frames_new(pool);
+    proto_buf_t b = {0}, reply = {0};
+    pset_t ps[4];
+    anim_t *a = anim_new(&s);
+    for (int i = 0; i < 4; i++) {
+        pset_init(&ps[i]);
+        assert_int_equal(anim_frame(a, 30 + i, &ps[i], NULL, 0), 0);
+    }
+    anim_free(a);
+    s_job(w, 7, &s, NULL);
+    proto_frame_t f30 = {7, 30, &ps[0]}, f31 = {7, 31, &ps[1]}, f32 = {7, 32, &ps[2]};
+    assert_int_equal(proto_encode_frame(&b, &f30), 0);
+    size_t full = b.len;
+    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_int_equal(proto_encode_frame_delta(&b, &f31, &f30), 0);
+    /* history 5: the newest step of five, and no point leaves an old step */
+    assert_true(b.len < full / 3);
+    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_true(frames_cached(w, 7, 31));
+    render_frame_t *rf = render_frame_new(&s, &ps[1], 31, NULL, 0);
+    int n = tiles_count(s.width, s.height, 16);
+    for (int i = 0; i < n; i++) {
+        tile_rect_t r = tiles_rect(s.width, s.height, 16, i);
+        assert_int_equal(s_tile(w, 7, 31, (uint32_t)i, r, &reply, err, sizeof err), 1);
+        proto_result_t res;
+        assert_int_equal(proto_decode_result(reply.data, reply.len, &res, err, sizeof err), 0);
+        float *local = xmalloc((size_t)r.w * r.h * 4 * sizeof(float));
+        assert_int_equal(render_tile(rf, r.x0, r.y0, r.w, r.h, local, NULL), 0);
+        assert_memory_equal(local, res.pixels, (size_t)r.w * r.h * 4 * sizeof(float));
+        free(local);
+        proto_result_free(&res);
+    }
+    render_frame_free(rf);
+
+    /* Frame 33 on 32, which never came: refused, nothing cached. */
+    proto_frame_t f33 = {7, 33, &ps[3]};
+    assert_int_equal(proto_encode_frame_delta(&b, &f33, &f32), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), -1);
+    assert_non_null(strstr(err, "on frame 32, which is not cached"));
+    assert_false(frames_cached(w, 7, 33));
+
+    /* Another job's FRAMEs fill the cache: job 7's newest, frame 31, stays; 30 goes. */
+    s_job(w, 8, &s, NULL);
+    for (int f = 1; f <= FRAMES_CACHE; f++) {
+        proto_frame_t o = {8, f, &ps[0]};
+        assert_int_equal(proto_encode_frame(&b, &o), 0);
+        assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    }
+    assert_true(frames_cached(w, 7, 31));
+    assert_false(frames_cached(w, 7, 30));
+    assert_true(frames_cached(w, 8, FRAMES_CACHE));
+    assert_int_equal(proto_encode_frame_delta(&b, &f32, &f31), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_true(frames_cached(w, 7, 32));
+    /* A delta that its base cannot decode (more new steps than steps) is refused. */
+    assert_int_equal(proto_encode_frame_delta(&b, &f33, &f32), 0);
+    b.data[12 + 34] = 9;
+    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), -1);
+    assert_non_null(strstr(err, "malformed FRAME_DELTA"));
+    assert_false(frames_cached(w, 7, 33));
+
+    for (int i = 0; i < 4; i++) pset_free(&ps[i]);
+    proto_buf_free(&b);
+    proto_buf_free(&reply);
+    frames_free(w);
+    pool_free(pool);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_frame_then_tiles),
         cmocka_unit_test(test_bad_scene_and_eviction),
+        cmocka_unit_test(test_frame_delta),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

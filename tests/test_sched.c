@@ -1,5 +1,6 @@
 /* test_sched.c: the scheduler without sockets: queue order, credit, JOB and FRAME once per worker,
- * attempts and late results, requeue on loss, the 3-distinct-workers rule, cancel, frames. */
+ * attempts and late results, requeue on loss, the 3-distinct-workers rule, cancel, frames,
+ * FRAME_DELTA to the workers that hold the frame before, and the order workers are chosen in. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -745,6 +746,174 @@ static void test_skip_and_times(void **st)
     sched_free(s);
 }
 
+/* Activates the next frame with a dummy FRAME ("FRM") and, from the second frame of the job on,
+ * a dummy FRAME_DELTA ("DLT") on the frame before. */
+static int s_feed_delta(sched_t *s)
+{
+    uint64_t job;
+    int frame;
+    assert_true(sched_current(s, 0.0) != NULL);
+    assert_int_equal(sched_wants_frame(s, &job, &frame), 1);
+    unsigned char *msg = xmalloc(4), *delta = xmalloc(4);
+    memcpy(msg, "FRM", 4);
+    memcpy(delta, "DLT", 4);
+    assert_int_equal(sched_frame_ready(s, job, frame, msg, 4, 0.0), 0);
+    if (frame > sched_job_get(s, job)->first) {
+        assert_int_equal(sched_frame_delta(s, job, frame, delta, 4), 0);
+        /* one delta a frame, and none for a frame not in flight */
+        assert_int_equal(sched_frame_delta(s, job, frame, delta, 4), -1);
+        assert_int_equal(sched_frame_delta(s, job, frame + 1, delta, 4), -1);
+    }
+    free(frame > sched_job_get(s, job)->first ? NULL : delta);
+    return frame;
+}
+
+/* What assignment i of the last s_frame_round sent before its TILE: 'J' for the JOB, then 'F'
+ * for the FRAME or 'D' for the FRAME_DELTA (the messages are freed with the frame). */
+static char s_sent[2][3];
+
+static void s_note(int i, const sched_assign_t *a)
+{
+    int k = 0;
+    memset(s_sent[i], 0, sizeof s_sent[i]);
+    if (a->job_msg) s_sent[i][k++] = 'J';
+    if (a->frame_msg && a->frame_len == 4 && memcmp(a->frame_msg, "FRM", 4) == 0 && !a->frame_delta)
+        s_sent[i][k++] = 'F';
+    if (a->frame_msg && a->frame_len == 4 && memcmp(a->frame_msg, "DLT", 4) == 0 && a->frame_delta)
+        s_sent[i][k++] = 'D';
+}
+
+/* Assigns a frame's 2 tiles and completes them; a[0..1] get the assignments, s_sent what they
+ * sent. */
+static void s_frame_round(sched_t *s, sched_assign_t *a)
+{
+    sched_frame_t *done = NULL;
+    for (int i = 0; i < 2; i++) {
+        assert_int_equal(sched_assign_next(s, 0.0, &a[i]), 1);
+        s_note(i, &a[i]);
+    }
+    assert_int_equal(s_complete(s, &a[0], &done), SCHED_R_ACCEPTED);
+    assert_int_equal(s_complete(s, &a[1], &done), SCHED_R_FRAME_DONE);
+    sched_frame_finish(s, done, NULL);
+}
+
+/* A worker that holds frame f - 1 of the job gets frame f's FRAME_DELTA, one that does not
+ * (it joined later, it failed a tile of the job, its JOB came again) gets the FRAME. Frames stay
+ * on the workers that hold the one before: a third idle worker first in the list gets nothing
+ * while they can take the tiles. */
+static void test_delta_to_holders(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(1, 5, &job);
+    sched_worker_t *c = s_worker(s, "c", 0);    /* first in the list, no credit yet */
+    sched_worker_t *a = s_worker(s, "a", 1), *b = s_worker(s, "b", 1);
+    sched_assign_t as[2];
+    assert_int_equal(s_feed_delta(s), 1);
+    s_frame_round(s, as);
+    assert_true(as[0].worker == a && as[1].worker == b);
+    assert_string_equal(s_sent[0], "JF");
+    assert_string_equal(s_sent[1], "JF");
+    sched_worker_ready(s, a, 1);
+    sched_worker_ready(s, b, 1);
+    sched_worker_ready(s, c, 1);
+    /* Frame 2: a and b hold frame 1 and take the deltas; c, idle too, would need the FRAME. */
+    assert_int_equal(s_feed_delta(s), 2);
+    s_frame_round(s, as);
+    assert_true(as[0].worker == a && as[1].worker == b);
+    assert_string_equal(s_sent[0], "D");
+    assert_string_equal(s_sent[1], "D");
+    sched_worker_ready(s, a, 1);
+    sched_worker_ready(s, b, 1);
+    /* Frame 3: a's tile fails; the retry goes to c, which gets the JOB and the FRAME. */
+    assert_int_equal(s_feed_delta(s), 3);
+    for (int i = 0; i < 2; i++) {
+        assert_int_equal(sched_assign_next(s, 0.0, &as[i]), 1);
+        s_note(i, &as[i]);
+    }
+    assert_true(as[0].worker == a);
+    assert_string_equal(s_sent[0], "D");
+    assert_int_equal(sched_tile_failed(s, a, job, 3, as[0].tile, as[0].attempt, "no base", 0.0),
+                     SCHED_R_ACCEPTED);
+    sched_assign_t r;
+    assert_int_equal(sched_assign_next(s, 0.0, &r), 1);
+    assert_ptr_equal(r.worker, c);
+    s_note(0, &r);
+    assert_string_equal(s_sent[0], "JF");
+    sched_frame_t *done = NULL;
+    assert_int_equal(s_complete(s, &r, &done), SCHED_R_ACCEPTED);
+    assert_int_equal(s_complete(s, &as[1], &done), SCHED_R_FRAME_DONE);
+    sched_frame_finish(s, done, NULL);
+    sched_worker_ready(s, a, 1);
+    sched_worker_ready(s, b, 1);
+    sched_worker_ready(s, c, 1);
+    /* Frame 4: b and c hold frame 3 (deltas); a, whose held frames were forgotten, does not. */
+    assert_int_equal(s_feed_delta(s), 4);
+    s_frame_round(s, as);
+    assert_true(as[0].worker == c && as[1].worker == b);
+    assert_string_equal(s_sent[0], "D");
+    assert_string_equal(s_sent[1], "D");
+    /* A worker that says HELLO again holds nothing: its next frame comes whole, after the JOB. */
+    sched_worker_hello(s, "b", 1, "b", 1, 1, 1, 0.0);
+    sched_worker_ready(s, b, 1);
+    sched_worker_ready(s, c, 1);
+    sched_worker_lost(s, a, 0, "bye", 0.0);
+    assert_int_equal(s_feed_delta(s), 5);
+    s_frame_round(s, as);
+    assert_true(as[0].worker == c && as[1].worker == b);
+    assert_string_equal(s_sent[0], "D");
+    assert_string_equal(s_sent[1], "JF");
+    sched_free(s);
+}
+
+/* sched_prefer's keys in order: not failed on the tile, idle, affinity, free credit. */
+static void test_prefer_order(void **st)
+{
+    (void)st;
+    sched_frame_t f;
+    memset(&f, 0, sizeof f);
+    f.job = 7;
+    f.frame = 10;
+    uint64_t sent[1] = {3};
+    f.sent.serials = sent;
+    f.sent.n = 1;
+    unsigned char dummy = 0;
+    f.delta_msg = &dummy;
+    sched_worker_t has, prev, none;
+    memset(&has, 0, sizeof has);
+    memset(&prev, 0, sizeof prev);
+    memset(&none, 0, sizeof none);
+    has.serial = 3;                 /* was sent frame 10 */
+    prev.serial = 4;
+    prev.held[2] = (sched_held_t){.job = 7, .frame = 9, .stamp = 1};
+    none.serial = 5;
+    none.held[0] = (sched_held_t){.job = 8, .frame = 9, .stamp = 1};   /* another job's 9 */
+    has.capacity = prev.capacity = none.capacity = 4;
+    assert_int_equal(sched_affinity(&has, &f), 2);
+    assert_int_equal(sched_affinity(&prev, &f), 1);
+    assert_int_equal(sched_affinity(&none, &f), 0);
+    f.delta_msg = NULL;             /* no delta: holding frame 9 is worth nothing */
+    assert_int_equal(sched_affinity(&prev, &f), 0);
+    f.delta_msg = &dummy;
+    /* all idle: affinity decides, whatever the free credit */
+    none.capacity = 8;
+    assert_true(sched_prefer(&has, 0, &prev, 0, &f) > 0);
+    assert_true(sched_prefer(&prev, 0, &none, 0, &f) > 0);
+    assert_true(sched_prefer(&none, 0, &has, 0, &f) < 0);
+    /* an idle worker before a busy one that holds the frame */
+    has.inflight = 1;
+    assert_true(sched_prefer(&none, 0, &has, 0, &f) > 0);
+    /* a worker the tile failed on last of all */
+    assert_true(sched_prefer(&none, 1, &has, 0, &f) < 0);
+    /* equal keys: free credit; all equal: 0 */
+    has.inflight = 0;
+    sched_worker_t twin = has;
+    twin.capacity = 2;
+    assert_true(sched_prefer(&has, 0, &twin, 0, &f) > 0);
+    twin.capacity = 4;
+    assert_int_equal(sched_prefer(&has, 0, &twin, 0, &f), 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -765,6 +934,8 @@ int main(void)
         cmocka_unit_test(test_window_from_oldest_frame),
         cmocka_unit_test(test_changes_for_the_store),
         cmocka_unit_test(test_skip_and_times),
+        cmocka_unit_test(test_delta_to_holders),
+        cmocka_unit_test(test_prefer_order),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

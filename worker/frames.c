@@ -1,5 +1,6 @@
 /* frames.c: the worker's job and frame caches and its tile handler. Frame entries never move
- * while cached, because each render_frame points at the particle set stored beside it. */
+ * while cached, because each render_frame points at the particle set stored beside it. The
+ * newest frame of each cached job stays cached, as the base of the job's next FRAME_DELTA. */
 #include "worker/frames.h"
 #include "common/clock.h"
 #include "common/log.h"
@@ -119,19 +120,35 @@ static void s_job_msg(frames_t *w, const proto_job_t *m)
     }
 }
 
+/* 1 if e is the highest-numbered frame of a job in the job cache, and the incoming (job, frame)
+ * does not take that place: the master counts on it as the base of the job's next FRAME_DELTA
+ * (master/sched.c's held). */
+static int s_pinned(const frames_t *w, const s_entry *e, uint64_t job, int32_t frame)
+{
+    int cached = 0;
+    for (int i = 0; i < FRAMES_JOBS; i++) cached |= w->jobs[i].used && w->jobs[i].job == e->job;
+    if (!cached || (e->job == job && frame > e->frame)) return 0;
+    for (int i = 0; i < FRAMES_CACHE; i++) {
+        const s_entry *o = &w->e[i];
+        if (o != e && o->used && o->job == e->job && o->frame > e->frame) return 0;
+    }
+    return 1;
+}
+
 /* The slot for a new frame: its old entry (a FRAME always replaces), else a free slot, else
- * the least recently used. */
+ * the least recently used that is not pinned (else the least recently used: the master learns
+ * from the tiles that fail that a FRAME_DELTA's base is gone). */
 static s_entry *s_slot(frames_t *w, uint64_t job, int32_t frame)
 {
     int k = s_find(w, job, frame);
-    s_entry *e = k >= 0 ? &w->e[k] : &w->e[0];
-    for (int i = 0; k < 0 && i < FRAMES_CACHE; i++) {
-        if (!w->e[i].used) {
-            e = &w->e[i];
-            break;
+    s_entry *e = k >= 0 ? &w->e[k] : NULL;
+    for (int i = 0; !e && i < FRAMES_CACHE; i++)
+        if (!w->e[i].used) e = &w->e[i];
+    for (int pass = 0; !e && pass < 2; pass++)
+        for (int i = 0; i < FRAMES_CACHE; i++) {
+            if (pass == 0 && s_pinned(w, &w->e[i], job, frame)) continue;
+            if (!e || w->e[i].stamp < e->stamp) e = &w->e[i];
         }
-        if (w->e[i].stamp < e->stamp) e = &w->e[i];
-    }
     if (e->used) {
         log_debug("frame cache: dropping job %" PRIu64 " frame %" PRId32, e->job, e->frame);
         s_entry_clear(e);
@@ -248,6 +265,28 @@ int frames_handle(frames_t *w, const void *data, size_t len, proto_buf_t *reply,
         pset_t ps;
         if (proto_decode_frame(data, len, &m, &ps, derr, sizeof derr)) {
             snprintf(err, errlen, "malformed FRAME: %s", derr);
+            return -1;
+        }
+        s_frame(w, &m, &ps);
+        return 0;
+    }
+    if (type == PROTO_FRAME_DELTA) {
+        uint64_t job;
+        int32_t frame, base;
+        if (proto_peek_frame_delta(data, len, &job, &frame, &base, derr, sizeof derr)) {
+            snprintf(err, errlen, "malformed FRAME_DELTA: %s", derr);
+            return -1;
+        }
+        int k = s_find(w, job, base);
+        if (k < 0) {
+            snprintf(err, errlen, "FRAME_DELTA for job %" PRIu64 " frame %" PRId32 " is on frame %"
+                     PRId32 ", which is not cached", job, frame, base);
+            return -1;
+        }
+        proto_frame_t held = {job, base, &w->e[k].ps}, m;
+        pset_t ps;
+        if (proto_decode_frame_delta(data, len, &held, &m, &ps, derr, sizeof derr)) {
+            snprintf(err, errlen, "malformed FRAME_DELTA: %s", derr);
             return -1;
         }
         s_frame(w, &m, &ps);

@@ -1,7 +1,7 @@
 /* frames.h: the worker's task handler, free of sockets: a cache of the scenes of the last
  * FRAMES_JOBS jobs (parsed and validated once per job) and of the last FRAMES_CACHE frames
- * (decoded particle set, render_frame built once), and the turn of a JOB, FRAME or TILE message
- * from the master into the RESULT or TILE_FAILED to send back. Tiles are rendered by the
+ * (decoded particle set, render_frame built once), and the turn of a JOB, FRAME, FRAME_DELTA or
+ * TILE message from the master into the RESULT or TILE_FAILED to send back. Tiles are rendered by the
  * threads of a pool; the caches belong to the one thread that calls frames_handle. */
 #ifndef STF_FRAMES_H
 #define STF_FRAMES_H
@@ -29,6 +29,11 @@ void frames_free(frames_t *w);    /* NULL-safe */
  *   for the same (job, frame) and evicting the least recently used one when the cache is full.
  *   A frame whose job is not cached, whose job's scene failed or whose particle map fails is
  *   kept as an error entry, so that its tiles fail with that reason. Returns 0, no reply.
+ *   The highest-numbered frame of each cached job is evicted last (only when every entry is
+ *   such a frame): the master sends the job's next frame as a FRAME_DELTA on it.
+ * - FRAME_DELTA: decoded on the cached frame it names and then kept as a FRAME is. A base that
+ *   is not cached is an error (-1, as undecodable): the tiles then fail as "frame data
+ *   missing", and the master sends the JOB and the whole FRAME again.
  * - TILE: renders it and puts a RESULT in reply, or a TILE_FAILED (frame not cached, bad
  *   scene, rectangle outside the image). Returns 1.
  * Anything else or undecodable: returns -1 with a one-line reason in err (the caller logs

@@ -310,6 +310,7 @@ static int s_from_master(s_conn *c, zmq_msg_t *msg)
         return 1;
     case PROTO_JOB:
     case PROTO_FRAME:
+    case PROTO_FRAME_DELTA:
     case PROTO_TILE: {
         int rc = s_pipe_send(c->pipe, c->epoch, msg, NULL, 0, ZMQ_DONTWAIT, "main thread");
         if (rc == TRANSPORT_EAGAIN) {
