@@ -37,6 +37,12 @@ struct sched {
     uint64_t next_serial;
     uint64_t activated;          /* frames activated so far (sched_frame_t.seq) */
     uint64_t held_clock;         /* stamps sched_held_t */
+    /* The FRAME_DELTA of the running job's latest finished frame (frame 0 = none), for a worker
+     * that holds the frame before it and is sent the next one. */
+    uint64_t done_job;
+    int done_frame;
+    unsigned char *done_delta;
+    size_t done_delta_len;
     uint64_t *changes;           /* job ids for sched_next_change, from changes_head on */
     size_t nchanges, changes_head, capchanges;
     sched_listener_t listener;
@@ -150,6 +156,7 @@ void sched_free(sched_t *s)
     free(s->changes);
     free(s->ended);
     free(s->job_msg);
+    free(s->done_delta);
     free(s->job_sent.serials);
     for (size_t i = 0; i < s->nworkers; i++) s_worker_free(s->workers[i]);
     free(s->workers);
@@ -238,6 +245,9 @@ static void s_drop_frames(sched_t *s)
         s->frames[i] = NULL;
     }
     s->nframes = 0;
+    free(s->done_delta);
+    s->done_delta = NULL;
+    s->done_frame = 0;
 }
 
 /* Remembers that job id ended and forgets the job that ended longest ago beyond keep_finished.
@@ -538,22 +548,48 @@ static void s_held_note(sched_t *s, sched_worker_t *w, uint64_t job, int frame)
     h->stamp = ++s->held_clock;
 }
 
-int sched_affinity(const sched_worker_t *w, const sched_frame_t *f)
+/* The FRAME_DELTA of job's frame: in flight, or the latest finished one. 1 with it, else 0. */
+static int s_delta_of(const sched_t *s, uint64_t job, int frame, const unsigned char **msg,
+                      size_t *len, sched_frame_t **in_flight)
 {
-    if (s_in_sent(&f->sent, w->serial)) return 2;
-    if (!f->delta_msg) return 0;
-    for (int i = 0; i < SCHED_HELD_JOBS; i++)
-        if (w->held[i].job == f->job && w->held[i].frame == f->frame - 1) return 1;
-    return 0;
+    *in_flight = NULL;
+    for (int i = 0; i < s->nframes; i++) {
+        sched_frame_t *f = s->frames[i];
+        if (f->job != job || f->frame != frame) continue;
+        *in_flight = f;
+        *msg = f->delta_msg;
+        *len = f->delta_len;
+        return f->delta_msg != NULL;
+    }
+    if (!s->done_delta || s->done_job != job || s->done_frame != frame) return 0;
+    *msg = s->done_delta;
+    *len = s->done_delta_len;
+    return 1;
 }
 
-int sched_prefer(const sched_worker_t *a, int failed_a, const sched_worker_t *b, int failed_b,
-                 const sched_frame_t *f)
+int sched_affinity(const sched_t *s, const sched_worker_t *w, const sched_frame_t *f)
+{
+    if (s_in_sent(&f->sent, w->serial)) return SCHED_NEEDS_NOTHING;
+    const sched_held_t *h = NULL;
+    for (int i = 0; i < SCHED_HELD_JOBS && !h; i++)
+        if (w->held[i].job == f->job) h = &w->held[i];
+    if (!f->delta_msg || !h) return SCHED_NEEDS_FRAME;
+    if (h->frame == f->frame - 1) return SCHED_NEEDS_DELTA;
+    const unsigned char *m;
+    size_t len;
+    sched_frame_t *prev;
+    if (h->frame == f->frame - 2 && s_delta_of(s, f->job, f->frame - 1, &m, &len, &prev))
+        return SCHED_NEEDS_TWO_DELTAS;
+    return SCHED_NEEDS_FRAME;
+}
+
+int sched_prefer(const sched_t *s, const sched_worker_t *a, int failed_a, const sched_worker_t *b,
+                 int failed_b, const sched_frame_t *f)
 {
     if (failed_a != failed_b) return failed_a < failed_b ? 1 : -1;
     int idle_a = a->inflight == 0, idle_b = b->inflight == 0;
     if (idle_a != idle_b) return idle_a ? 1 : -1;
-    int aff_a = sched_affinity(a, f), aff_b = sched_affinity(b, f);
+    int aff_a = sched_affinity(s, a, f), aff_b = sched_affinity(s, b, f);
     if (aff_a != aff_b) return aff_a > aff_b ? 1 : -1;
     int free_a = a->capacity - a->inflight, free_b = b->capacity - b->inflight;
     return (free_a > free_b) - (free_a < free_b);
@@ -770,7 +806,7 @@ int sched_assign_next(sched_t *s, double now, sched_assign_t *a)
         if (w->capacity - w->inflight <= 0) continue;
         int failed = 0;
         for (int k = 0; k < tl->nfailed; k++) failed |= tl->failed_by[k] == w->serial;
-        if (!best || sched_prefer(w, failed, best, best_failed, f) > 0) {
+        if (!best || sched_prefer(s, w, failed, best, best_failed, f) > 0) {
             best = w;
             best_failed = failed;
         }
@@ -798,8 +834,14 @@ int sched_assign_next(sched_t *s, double now, sched_assign_t *a)
         a->job_msg = s->job_msg;
         a->job_len = s->job_len;
     }
-    if (!s_in_sent(&f->sent, best->serial)) {
-        a->frame_delta = sched_affinity(best, f) == 1;
+    int need = sched_affinity(s, best, f);
+    if (need == SCHED_NEEDS_TWO_DELTAS) {
+        sched_frame_t *prev;
+        s_delta_of(s, f->job, f->frame - 1, &a->gap_msg, &a->gap_len, &prev);
+        if (prev) s_mark_sent(&prev->sent, best->serial);
+    }
+    if (need != SCHED_NEEDS_NOTHING) {
+        a->frame_delta = need != SCHED_NEEDS_FRAME;
         a->frame_msg = a->frame_delta ? f->delta_msg : f->msg;
         a->frame_len = a->frame_delta ? f->delta_len : f->msg_len;
         s_mark_sent(&f->sent, best->serial);
@@ -889,6 +931,16 @@ void sched_frame_finish(sched_t *s, sched_frame_t *f, const char *write_err)
     int f_frame = f->frame;
     memmove(&s->frames[i], &s->frames[i + 1], (size_t)(s->nframes - i - 1) * sizeof *s->frames);
     s->nframes--;
+    /* Kept for a worker that holds the frame before and is sent the next one. Frames finish
+     * out of order: the highest-numbered one is the one the next frame builds on. */
+    if (f->delta_msg && (!s->done_delta || s->done_job != f->job || f->frame > s->done_frame)) {
+        free(s->done_delta);
+        s->done_job = f->job;
+        s->done_frame = f->frame;
+        s->done_delta = f->delta_msg;
+        s->done_delta_len = f->delta_len;
+        f->delta_msg = NULL;
+    }
     s_frame_free(f);
     if (write_err) {
         s_end_job(s, j, SCHED_JOB_FAILED, write_err);

@@ -134,8 +134,9 @@ enum {
 };
 
 /* One assignment to send, in this order: the JOB when job_msg is set (the worker does not
- * have the job's scene), the FRAME when frame_msg is set (a FRAME_DELTA when frame_delta: the
- * worker holds frame - 1), then the TILE. */
+ * have the job's scene), gap_msg when set (the FRAME_DELTA of frame - 1, for a worker that
+ * holds frame - 2), the FRAME when frame_msg is set (a FRAME_DELTA when frame_delta: the worker
+ * holds frame - 1, or will once gap_msg is in), then the TILE. */
 typedef struct {
     sched_worker_t *worker;
     uint64_t job;
@@ -144,6 +145,8 @@ typedef struct {
     tile_rect_t rect;
     const unsigned char *job_msg;
     size_t job_len;
+    const unsigned char *gap_msg;
+    size_t gap_len;
     const unsigned char *frame_msg;
     size_t frame_len;
     int frame_delta;
@@ -284,21 +287,28 @@ int sched_check_timeouts(sched_t *s, double now);
  * JOB and FRAME marked as sent), 0 if no tile or no credit. */
 int sched_assign_next(sched_t *s, double now, sched_assign_t *a);
 
+/* What a worker needs to be sent before a tile of frame f (sched_affinity), best first. */
+enum {
+    SCHED_NEEDS_FRAME = 0,      /* the whole FRAME */
+    SCHED_NEEDS_TWO_DELTAS,     /* it holds f - 2: the FRAME_DELTAs of f - 1 and of f */
+    SCHED_NEEDS_DELTA,          /* it holds f - 1: f's FRAME_DELTA */
+    SCHED_NEEDS_NOTHING         /* it was sent f (and keeps it, as far as the scheduler knows) */
+};
+
+/* The SCHED_NEEDS_* of worker w for frame f. The deltas count only when the scheduler has them:
+ * f's, and for SCHED_NEEDS_TWO_DELTAS f - 1's (in flight, or the job's latest finished frame). */
+int sched_affinity(const sched_t *s, const sched_worker_t *w, const sched_frame_t *f);
+
 /* The order in which workers get a frame's tile: > 0 when a is the better choice, < 0 when b
  * is, 0 when they are equal. Keys, most important first:
  * - failed_a / failed_b: 1 when the tile already failed on it (a retry goes elsewhere);
  * - idle (nothing in flight): a tile given to an idle worker starts at once, one queued behind
  *   another waits, so spreading over idle workers keeps the job time;
- * - affinity: it has the frame's set already (2), or frame - 1's, and so takes a FRAME_DELTA
- *   (1), or needs the whole FRAME (0). This is what keeps consecutive frames on the same
- *   workers, so that fewer of them need each frame's set and most get only a delta;
+ * - affinity (sched_affinity), highest first: this keeps consecutive frames on the same
+ *   workers, so that fewer of them need each frame's whole set and most get only a delta;
  * - free credit, most first. */
-int sched_prefer(const sched_worker_t *a, int failed_a, const sched_worker_t *b, int failed_b,
-                 const sched_frame_t *f);
-
-/* 2 when w was sent frame f (and keeps it, as far as the scheduler knows), 1 when it holds
- * f's frame - 1 and f has a FRAME_DELTA, else 0. */
-int sched_affinity(const sched_worker_t *w, const sched_frame_t *f);
+int sched_prefer(const sched_t *s, const sched_worker_t *a, int failed_a, const sched_worker_t *b,
+                 int failed_b, const sched_frame_t *f);
 
 /* A RESULT from w. pixels holds r.w * r.h RGBA. Returns SCHED_R_DROPPED, SCHED_R_ACCEPTED,
  * SCHED_R_FRAME_DONE (with *done set), SCHED_R_REJECTED or SCHED_R_JOB_FAILED. */

@@ -963,11 +963,10 @@ static void s_assign(s_master *m, double now)
          * not blamed for the loss (a master stalled under load can see every worker reconnect
          * at once, and must not fail a job for it). */
         if (a.job_msg && s_send_part(m, &peer, a.job_msg, a.job_len, &a)) continue;
+        if (a.gap_msg && s_send_part(m, &peer, a.gap_msg, a.gap_len, &a)) continue;
         if (a.frame_msg && s_send_part(m, &peer, a.frame_msg, a.frame_len, &a)) continue;
-        if (a.frame_msg) {
-            if (a.frame_delta) m->sets_delta++;
-            else m->sets_full++;
-        }
+        m->sets_delta += (a.gap_msg != NULL) + (a.frame_msg && a.frame_delta);
+        m->sets_full += a.frame_msg && !a.frame_delta;
         proto_tile_t t = {a.job, a.frame, a.tile, a.attempt, {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}};
         if (proto_encode_tile(&m->out, &t) == 0) s_send_part(m, &peer, m->out.data, m->out.len, &a);
     }

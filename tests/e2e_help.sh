@@ -95,8 +95,9 @@ done
 check "every function that parses an option is scanned against a --help" "" "$unscanned"
 
 # The other scripts: --help (and -h) prints their usage on stdout and starts nothing; an
-# unknown argument exits 2. (bench.sh and docs-images.sh would otherwise run for minutes.)
-for sc in study.sh demo.sh bench.sh workers-ssh.sh docs-images.sh; do
+# unknown argument exits 2. (bench.sh, bench-fanout.sh and docs-images.sh would otherwise run for
+# minutes.)
+for sc in study.sh demo.sh bench.sh bench-fanout.sh workers-ssh.sh docs-images.sh; do
   timeout 10 "scripts/$sc" --help >"$tmp/help_$sc.txt" 2>"$tmp/sc.err"
   check "$sc --help exits 0" 0 $?
   check "$sc --help writes nothing on stderr" "" "$(cat "$tmp/sc.err")"
@@ -114,7 +115,7 @@ for sc in study.sh demo.sh bench.sh workers-ssh.sh docs-images.sh; do
   done
   check "$sc --help names every option it parses" "" "$missing"
 done
-for sc in study.sh demo.sh bench.sh docs-images.sh; do
+for sc in study.sh demo.sh bench.sh bench-fanout.sh docs-images.sh; do
   timeout 10 "scripts/$sc" --no-such-option >/dev/null 2>&1
   check "$sc --no-such-option exits 2" 2 $?
 done

@@ -747,7 +747,7 @@ static void test_skip_and_times(void **st)
 }
 
 /* Activates the next frame with a dummy FRAME ("FRM") and, from the second frame of the job on,
- * a dummy FRAME_DELTA ("DLT") on the frame before. */
+ * a dummy FRAME_DELTA ("DL", the frame number, 0) on the frame before. */
 static int s_feed_delta(sched_t *s)
 {
     uint64_t job;
@@ -756,7 +756,9 @@ static int s_feed_delta(sched_t *s)
     assert_int_equal(sched_wants_frame(s, &job, &frame), 1);
     unsigned char *msg = xmalloc(4), *delta = xmalloc(4);
     memcpy(msg, "FRM", 4);
-    memcpy(delta, "DLT", 4);
+    memcpy(delta, "DL", 2);
+    delta[2] = (unsigned char)frame;
+    delta[3] = 0;
     assert_int_equal(sched_frame_ready(s, job, frame, msg, 4, 0.0), 0);
     if (frame > sched_job_get(s, job)->first) {
         assert_int_equal(sched_frame_delta(s, job, frame, delta, 4), 0);
@@ -770,16 +772,20 @@ static int s_feed_delta(sched_t *s)
 
 /* What assignment i of the last s_frame_round sent before its TILE: 'J' for the JOB, then 'F'
  * for the FRAME or 'D' for the FRAME_DELTA (the messages are freed with the frame). */
-static char s_sent[2][3];
+static char s_sent[2][4];
 
 static void s_note(int i, const sched_assign_t *a)
 {
     int k = 0;
     memset(s_sent[i], 0, sizeof s_sent[i]);
     if (a->job_msg) s_sent[i][k++] = 'J';
+    if (a->gap_msg && a->gap_len == 4 && memcmp(a->gap_msg, "DL", 2) == 0 &&
+        a->gap_msg[2] == a->frame - 1)
+        s_sent[i][k++] = 'G';
     if (a->frame_msg && a->frame_len == 4 && memcmp(a->frame_msg, "FRM", 4) == 0 && !a->frame_delta)
         s_sent[i][k++] = 'F';
-    if (a->frame_msg && a->frame_len == 4 && memcmp(a->frame_msg, "DLT", 4) == 0 && a->frame_delta)
+    if (a->frame_msg && a->frame_len == 4 && memcmp(a->frame_msg, "DL", 2) == 0 &&
+        a->frame_msg[2] == a->frame && a->frame_delta)
         s_sent[i][k++] = 'D';
 }
 
@@ -866,6 +872,59 @@ static void test_delta_to_holders(void **st)
     sched_free(s);
 }
 
+/* A worker that missed one frame gets that frame's FRAME_DELTA and then the next one's (even
+ * when the frame it missed is finished); one that missed two gets the whole FRAME. */
+static void test_delta_after_a_gap(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(1, 6, &job);
+    sched_worker_t *a = s_worker(s, "a", 1), *b = s_worker(s, "b", 1);
+    sched_assign_t as[2];
+    sched_frame_t *done = NULL;
+    s_feed_delta(s);
+    s_frame_round(s, as);
+    assert_string_equal(s_sent[0], "JF");
+    assert_string_equal(s_sent[1], "JF");
+    /* Frame 2 on a alone (b has no credit). */
+    sched_worker_ready(s, a, 1);
+    sched_worker_ready(s, b, 0);
+    s_feed_delta(s);
+    for (int i = 0; i < 2; i++) {
+        assert_int_equal(sched_assign_next(s, 0.0, &as[i]), 1);
+        assert_ptr_equal(as[i].worker, a);
+        s_note(i, &as[i]);
+        assert_int_equal(s_complete(s, &as[i], &done), i ? SCHED_R_FRAME_DONE : SCHED_R_ACCEPTED);
+        sched_worker_ready(s, a, 1);
+    }
+    assert_string_equal(s_sent[0], "D");
+    assert_string_equal(s_sent[1], "");
+    sched_frame_finish(s, done, NULL);
+    /* Frame 3: a holds 2 (one delta); b holds 1: frame 2's delta, finished as it is, then 3's. */
+    sched_worker_ready(s, b, 1);
+    s_feed_delta(s);
+    s_frame_round(s, as);
+    assert_true(as[0].worker == a && as[1].worker == b);
+    assert_string_equal(s_sent[0], "D");
+    assert_string_equal(s_sent[1], "GD");
+    /* Frames 4 and 5 on a alone, then frame 6: b holds 3, two behind 5: the whole FRAME. */
+    for (int f = 4; f <= 5; f++) {
+        sched_worker_ready(s, a, 2);
+        sched_worker_ready(s, b, 0);
+        s_feed_delta(s);
+        s_frame_round(s, as);
+        assert_true(as[0].worker == a && as[1].worker == a);
+    }
+    sched_worker_ready(s, a, 1);
+    sched_worker_ready(s, b, 1);
+    s_feed_delta(s);
+    s_frame_round(s, as);
+    assert_true(as[0].worker == a && as[1].worker == b);
+    assert_string_equal(s_sent[0], "D");
+    assert_string_equal(s_sent[1], "F");
+    sched_free(s);
+}
+
 /* sched_prefer's keys in order: not failed on the tile, idle, affinity, free credit. */
 static void test_prefer_order(void **st)
 {
@@ -879,6 +938,7 @@ static void test_prefer_order(void **st)
     f.sent.n = 1;
     unsigned char dummy = 0;
     f.delta_msg = &dummy;
+    sched_t *s = sched_new(32, 10.0);
     sched_worker_t has, prev, none;
     memset(&has, 0, sizeof has);
     memset(&prev, 0, sizeof prev);
@@ -889,29 +949,35 @@ static void test_prefer_order(void **st)
     none.serial = 5;
     none.held[0] = (sched_held_t){.job = 8, .frame = 9, .stamp = 1};   /* another job's 9 */
     has.capacity = prev.capacity = none.capacity = 4;
-    assert_int_equal(sched_affinity(&has, &f), 2);
-    assert_int_equal(sched_affinity(&prev, &f), 1);
-    assert_int_equal(sched_affinity(&none, &f), 0);
+    assert_int_equal(sched_affinity(s, &has, &f), SCHED_NEEDS_NOTHING);
+    assert_int_equal(sched_affinity(s, &prev, &f), SCHED_NEEDS_DELTA);
+    assert_int_equal(sched_affinity(s, &none, &f), SCHED_NEEDS_FRAME);
     f.delta_msg = NULL;             /* no delta: holding frame 9 is worth nothing */
-    assert_int_equal(sched_affinity(&prev, &f), 0);
+    assert_int_equal(sched_affinity(s, &prev, &f), SCHED_NEEDS_FRAME);
+    /* frame 8 without frame 9's delta (the scheduler has no frame 9) */
+    f.delta_msg = &dummy;
+    prev.held[2].frame = 8;
+    assert_int_equal(sched_affinity(s, &prev, &f), SCHED_NEEDS_FRAME);
+    prev.held[2].frame = 9;
     f.delta_msg = &dummy;
     /* all idle: affinity decides, whatever the free credit */
     none.capacity = 8;
-    assert_true(sched_prefer(&has, 0, &prev, 0, &f) > 0);
-    assert_true(sched_prefer(&prev, 0, &none, 0, &f) > 0);
-    assert_true(sched_prefer(&none, 0, &has, 0, &f) < 0);
+    assert_true(sched_prefer(s, &has, 0, &prev, 0, &f) > 0);
+    assert_true(sched_prefer(s, &prev, 0, &none, 0, &f) > 0);
+    assert_true(sched_prefer(s, &none, 0, &has, 0, &f) < 0);
     /* an idle worker before a busy one that holds the frame */
     has.inflight = 1;
-    assert_true(sched_prefer(&none, 0, &has, 0, &f) > 0);
+    assert_true(sched_prefer(s, &none, 0, &has, 0, &f) > 0);
     /* a worker the tile failed on last of all */
-    assert_true(sched_prefer(&none, 1, &has, 0, &f) < 0);
+    assert_true(sched_prefer(s, &none, 1, &has, 0, &f) < 0);
     /* equal keys: free credit; all equal: 0 */
     has.inflight = 0;
     sched_worker_t twin = has;
     twin.capacity = 2;
-    assert_true(sched_prefer(&has, 0, &twin, 0, &f) > 0);
+    assert_true(sched_prefer(s, &has, 0, &twin, 0, &f) > 0);
     twin.capacity = 4;
-    assert_int_equal(sched_prefer(&has, 0, &twin, 0, &f), 0);
+    assert_int_equal(sched_prefer(s, &has, 0, &twin, 0, &f), 0);
+    sched_free(s);
 }
 
 int main(void)
@@ -935,6 +1001,7 @@ int main(void)
         cmocka_unit_test(test_changes_for_the_store),
         cmocka_unit_test(test_skip_and_times),
         cmocka_unit_test(test_delta_to_holders),
+        cmocka_unit_test(test_delta_after_a_gap),
         cmocka_unit_test(test_prefer_order),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
