@@ -87,9 +87,9 @@ typedef struct {
     double t_end;                /* when it ended, once it has */
 } sched_job_t;
 
-/* Jobs per worker whose newest frame the scheduler remembers sending (worker/frames.c keeps
- * the newest frame of each job it holds, FRAMES_JOBS = 4 of them, for FRAME_DELTA to build on). */
-#define SCHED_HELD_JOBS 4
+/* Jobs per worker whose newest frame the scheduler remembers sending: as many as a worker keeps
+ * the newest frame of, for FRAME_DELTA to build on. */
+#define SCHED_HELD_JOBS PROTO_HELD_JOBS
 
 /* Job `job`'s frame with the highest number that the worker was sent since the job's JOB, which
  * the worker keeps while it keeps the job; job 0 = an empty slot. */

@@ -27,6 +27,10 @@
  * full queue fails the send, and the worker is dropped). */
 #define PROTO_MAX_HELD 512
 #define PROTO_MAX_CORES 65536      /* a worker's cores, and its render threads */
+/* A worker keeps the highest-numbered frame of each of the last PROTO_HELD_JOBS jobs it was sent
+ * a frame of (last by arrival), for the job's next FRAME_DELTA to build on; the master counts on
+ * that and on nothing more. */
+#define PROTO_HELD_JOBS 2
 
 /* Paranoid Pirate heartbeats: a peer silent for LIVENESS intervals is taken for dead; anything
  * sent counts as a heartbeat, so HEARTBEAT goes out only after an interval with nothing else.

@@ -278,6 +278,17 @@ static void test_frame_delta(void **state)
     assert_int_equal(proto_encode_frame_delta(&b, &f32, &f31), 0);
     assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
     assert_true(frames_cached(w, 7, 32));
+    /* A third job's FRAMEs: only the newest frames of the last PROTO_HELD_JOBS jobs to get one
+     * (job 9 and job 7) are kept for deltas; job 8's goes like any other. */
+    s_job(w, 9, &s, NULL);
+    for (int f = 1; f <= FRAMES_CACHE; f++) {
+        proto_frame_t o = {9, f, &ps[0]};
+        assert_int_equal(proto_encode_frame(&b, &o), 0);
+        assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    }
+    assert_true(frames_cached(w, 7, 32));
+    assert_false(frames_cached(w, 8, FRAMES_CACHE));
+    assert_true(frames_cached(w, 9, FRAMES_CACHE));
     /* A delta that its base cannot decode (more new steps than steps) is refused. */
     assert_int_equal(proto_encode_frame_delta(&b, &f33, &f32), 0);
     b.data[12 + 34] = 9;

@@ -945,7 +945,7 @@ static void test_prefer_order(void **st)
     memset(&none, 0, sizeof none);
     has.serial = 3;                 /* was sent frame 10 */
     prev.serial = 4;
-    prev.held[2] = (sched_held_t){.job = 7, .frame = 9, .stamp = 1};
+    prev.held[1] = (sched_held_t){.job = 7, .frame = 9, .stamp = 1};
     none.serial = 5;
     none.held[0] = (sched_held_t){.job = 8, .frame = 9, .stamp = 1};   /* another job's 9 */
     has.capacity = prev.capacity = none.capacity = 4;
@@ -956,9 +956,9 @@ static void test_prefer_order(void **st)
     assert_int_equal(sched_affinity(s, &prev, &f), SCHED_NEEDS_FRAME);
     /* frame 8 without frame 9's delta (the scheduler has no frame 9) */
     f.delta_msg = &dummy;
-    prev.held[2].frame = 8;
+    prev.held[1].frame = 8;
     assert_int_equal(sched_affinity(s, &prev, &f), SCHED_NEEDS_FRAME);
-    prev.held[2].frame = 9;
+    prev.held[1].frame = 9;
     f.delta_msg = &dummy;
     /* all idle: affinity decides, whatever the free credit */
     none.capacity = 8;

@@ -16,6 +16,7 @@ typedef struct {
     int used;
     uint64_t stamp;         /* last use, for LRU eviction */
     uint64_t job;
+    uint64_t frame_stamp;   /* the arrival of its latest frame, 0 = none yet */
     scene_t scene;
     char err[256];          /* non-empty: the scene failed, and why */
 } s_job;
@@ -120,19 +121,26 @@ static void s_job_msg(frames_t *w, const proto_job_t *m)
     }
 }
 
-/* 1 if e is the highest-numbered frame of a job in the job cache, and the incoming (job, frame)
- * does not take that place: the master counts on it as the base of the job's next FRAME_DELTA
- * (master/sched.c's held). */
+/* 1 if e is the highest-numbered frame of one of the PROTO_HELD_JOBS cached jobs whose frames
+ * came last (the incoming (job, frame) counting as the latest), and that frame does not take
+ * its place: the master counts on it as the base of the job's next FRAME_DELTA (master/sched.c's
+ * held). Only that many, so that the frames of ended jobs do not crowd out those in flight. */
 static int s_pinned(const frames_t *w, const s_entry *e, uint64_t job, int32_t frame)
 {
-    int cached = 0;
-    for (int i = 0; i < FRAMES_JOBS; i++) cached |= w->jobs[i].used && w->jobs[i].job == e->job;
-    if (!cached || (e->job == job && frame > e->frame)) return 0;
+    const s_job *ej = NULL;
+    for (int i = 0; i < FRAMES_JOBS; i++)
+        if (w->jobs[i].used && w->jobs[i].job == e->job) ej = &w->jobs[i];
+    if (!ej || (e->job == job && frame > e->frame)) return 0;
     for (int i = 0; i < FRAMES_CACHE; i++) {
         const s_entry *o = &w->e[i];
         if (o != e && o->used && o->job == e->job && o->frame > e->frame) return 0;
     }
-    return 1;
+    int later = e->job != job;
+    for (int i = 0; i < FRAMES_JOBS; i++) {
+        const s_job *j = &w->jobs[i];
+        later += j->used && j != ej && j->job != job && j->frame_stamp > ej->frame_stamp;
+    }
+    return later < PROTO_HELD_JOBS;
 }
 
 /* The slot for a new frame: its old entry (a FRAME always replaces), else a free slot, else
@@ -174,6 +182,7 @@ static void s_frame(frames_t *w, const proto_frame_t *m, pset_t *ps)
         snprintf(e->err, sizeof e->err, "%s", j->err);
     } else {
         j->stamp = e->stamp;
+        j->frame_stamp = e->stamp;
         e->width = j->scene.width;
         e->height = j->scene.height;
         e->rf = render_frame_new(&j->scene, &e->ps, e->frame, e->err, sizeof e->err);

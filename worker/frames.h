@@ -29,8 +29,9 @@ void frames_free(frames_t *w);    /* NULL-safe */
  *   for the same (job, frame) and evicting the least recently used one when the cache is full.
  *   A frame whose job is not cached, whose job's scene failed or whose particle map fails is
  *   kept as an error entry, so that its tiles fail with that reason. Returns 0, no reply.
- *   The highest-numbered frame of each cached job is evicted last (only when every entry is
- *   such a frame): the master sends the job's next frame as a FRAME_DELTA on it.
+ *   The highest-numbered frame of each of the PROTO_HELD_JOBS cached jobs whose frames came
+ *   last is evicted last (only when every entry is such a frame): the master sends the job's
+ *   next frame as a FRAME_DELTA on it.
  * - FRAME_DELTA: decoded on the cached frame it names and then kept as a FRAME is. A base that
  *   is not cached is an error (-1, as undecodable): the tiles then fail as "frame data
  *   missing", and the master sends the JOB and the whole FRAME again.
