@@ -102,7 +102,7 @@ $(BUILD)/%.o: %.cpp $(FLAGS_FILE)
 	@[ "$(V)" = 0 ] && echo "  CXX   $<" || true
 	$(Q)$(CXX) $(CXXFLAGS) -c $< -o $@
 
-# The module's objects: position-independent, exporting only image_module_v1.
+# The module's objects: position-independent, exporting only image_module_v3.
 $(BUILD)/pic/%.o: %.cpp $(FLAGS_FILE)
 	@mkdir -p $(dir $@)
 	@[ "$(V)" = 0 ] && echo "  CXX   $< (module)" || true

@@ -139,14 +139,25 @@ static int s_supported(const char *path)
     return dot && (!slash || dot > slash) && (!strcasecmp(dot, ".exr") || !strcasecmp(dot, ".png"));
 }
 
-int image_write_at(int dirfd, const char *name, const char *path, int w, int h, const float *rgba,
-                   const image_meta_t *meta, char *err, size_t errlen)
+/* 1 if path ends in .exr (any case). */
+static int s_is_exr(const char *path)
+{
+    const char *dot = strrchr(path, '.'), *slash = strrchr(path, '/');
+    return dot && (!slash || dot > slash) && !strcasecmp(dot, ".exr");
+}
+
+int image_write_frame_at(int dirfd, const char *name, const char *path, const image_frame_t *f,
+                         const image_meta_t *meta, char *err, size_t errlen)
 {
     static atomic_uint counter;
     const image_module_t *m = s_module(err, errlen);
     if (!m) return -1;
     if (!s_supported(path)) {
         snprintf(err, errlen, "%s: unsupported image format (use .exr or .png)", path);
+        return -1;
+    }
+    if ((f->deep || (f->layers && f->layers->n > 0)) && !s_is_exr(path)) {
+        snprintf(err, errlen, "%s: %s need an .exr file", path, f->deep ? "deep samples" : "extra channels");
         return -1;
     }
     char tmp[NAME_MAX + 64], target[64];
@@ -164,7 +175,7 @@ int image_write_at(int dirfd, const char *name, const char *path, int w, int h, 
     /* OpenImageIO's writers open files by name; this name is the descriptor's own file, which no
      * one can swap for a link as one could the temporary's name. */
     snprintf(target, sizeof target, "/proc/self/fd/%d", fd);
-    int rc = m->write_to(target, path, w, h, rgba, meta, err, errlen);
+    int rc = m->write_to(target, path, f, meta, err, errlen);
     /* On disk before the rename, and the rename on disk after it: a master that resumes a job
      * after a crash takes a frame under its name for written, so it must never be a truncated
      * one (the rename alone orders nothing against a power cut). */
@@ -184,8 +195,22 @@ int image_write_at(int dirfd, const char *name, const char *path, int w, int h, 
     return 0;
 }
 
+int image_write_at(int dirfd, const char *name, const char *path, int w, int h, const float *rgba,
+                   const image_meta_t *meta, char *err, size_t errlen)
+{
+    image_frame_t f = {w, h, rgba, NULL, NULL};
+    return image_write_frame_at(dirfd, name, path, &f, meta, err, errlen);
+}
+
 int image_write(const char *path, int w, int h, const float *rgba, const image_meta_t *meta,
                 char *err, size_t errlen)
+{
+    image_frame_t f = {w, h, rgba, NULL, NULL};
+    return image_write_frame(path, &f, meta, err, errlen);
+}
+
+int image_write_frame(const char *path, const image_frame_t *f, const image_meta_t *meta,
+                      char *err, size_t errlen)
 {
     if (!s_supported(path)) {
         snprintf(err, errlen, "%s: unsupported image format (use .exr or .png)", path);
@@ -205,7 +230,7 @@ int image_write(const char *path, int w, int h, const float *rgba, const image_m
         snprintf(err, errlen, "%s: %s", path, strerror(errno));
         return -1;
     }
-    int rc = image_write_at(dirfd, slash ? slash + 1 : path, path, w, h, rgba, meta, err, errlen);
+    int rc = image_write_frame_at(dirfd, slash ? slash + 1 : path, path, f, meta, err, errlen);
     close(dirfd);
     return rc;
 }

@@ -59,6 +59,41 @@ int image_write(const char *path, int w, int h, const float *rgba, const image_m
 int image_write_at(int dirfd, const char *name, const char *path, int w, int h, const float *rgba,
                    const image_meta_t *meta, char *err, size_t errlen);
 
+/* Channels written after R G B A into an .exr: n floats per pixel (w * h * n, row-major, the
+ * frame's layout), channel i named names[i] ("gas.R", "Z": OIIO's and Blender's layer.channel).
+ * A channel named Z is written in float even when meta->exr_half asks for half. */
+typedef struct {
+    int n;
+    const char *const *names;
+    const float *pixels;
+} image_layers_t;
+
+/* A deep image: count[p] samples for pixel p (row-major, top row first), and the samples of
+ * every pixel in that order, IMAGE_DEEP_CHANNELS floats each (R G B A Z ZBack: premultiplied
+ * colour, alpha, front and back depth), sorted front to back within a pixel. */
+#define IMAGE_DEEP_CHANNELS 6
+typedef struct {
+    const unsigned *count;
+    const float *samples;
+} image_deep_t;
+
+/* What one frame's file holds: w x h RGBA pixels (rgba) and the extra channels of layers (NULL
+ * or n = 0: none); or, when deep is not NULL, instead of both, a scanline deep OpenEXR of
+ * channels R G B A Z ZBack (R G B A in half when meta->exr_half, Z and ZBack always in float).
+ * Layers and deep need an .exr path. */
+typedef struct {
+    int w, h;
+    const float *rgba;
+    const image_layers_t *layers;
+    const image_deep_t *deep;
+} image_frame_t;
+
+/* image_write and image_write_at of a whole frame f. */
+int image_write_frame(const char *path, const image_frame_t *f, const image_meta_t *meta,
+                      char *err, size_t errlen);
+int image_write_frame_at(int dirfd, const char *name, const char *path, const image_frame_t *f,
+                         const image_meta_t *meta, char *err, size_t errlen);
+
 /* Test-only (the tests and the study): reads an image as float RGBA, top row first; 3-channel files get
  * alpha 1, 1-channel files are replicated to RGB. Values are as stored: a PNG gives its
  * sRGB-encoded, straight-alpha values / 255, not linearized. *rgba is malloc'd; the caller frees

@@ -9,11 +9,11 @@ extern "C" {
 #endif
 
 /* Each entry has the contract of the image.h function of the same name, except write_to: it
- * writes the image into the file named target (which exists: image.c made it, and passes its
+ * writes the frame (image_write_frame's) into the file named target (which exists: image.c made it, and passes its
  * /proc/self/fd/N), with the format of path's extension, and names path in its messages. The
  * temporary, the syncs and the rename are image.c's. */
 typedef struct {
-    int (*write_to)(const char *target, const char *path, int w, int h, const float *rgba,
+    int (*write_to)(const char *target, const char *path, const image_frame_t *f,
                     const image_meta_t *meta, char *err, size_t errlen);
     int (*read)(const char *path, int *w, int *h, float **rgba, char *err, size_t errlen);
     int (*read_meta_int)(const char *path, const char *name, int *value, char *err, size_t errlen);
@@ -26,7 +26,7 @@ typedef struct {
 } image_module_t;
 
 /* The module's one exported symbol, a const image_module_t; the version changes with the table. */
-#define IMAGE_MODULE_SYMBOL "image_module_v2"
+#define IMAGE_MODULE_SYMBOL "image_module_v3"
 #define IMAGE_MODULE_FILE "stf-oiio.so"
 
 #ifdef __cplusplus

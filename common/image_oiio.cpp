@@ -10,6 +10,7 @@ extern "C" {
 
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/deepdata.h>
 #include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
@@ -118,58 +119,35 @@ void s_attr_int(ImageSpec &spec, const char *name, int v, bool as_text)
         spec.attribute(name, v);
 }
 
-/* Writes the image into the file named target, which image.c has created (a /proc/self/fd/N of
- * its temporary); path gives the format by its extension, and names the file in messages. */
-int s_write(const char *target, const char *path, int w, int h, const float *rgba,
-            const image_meta_t *meta, char *err, size_t errlen)
+void s_put_meta(ImageSpec &spec, const image_meta_t *meta, bool text)
 {
-    s_format fmt = s_format_of(path);
-    if (fmt == S_FMT_NONE) {
-        s_error(err, errlen, path, "unsupported image format (use .exr or .png)");
-        return -1;
-    }
-    if (w <= 0 || h <= 0 || !rgba) {
-        s_error(err, errlen, path, "invalid image (need w > 0, h > 0 and pixels)");
-        return -1;
-    }
+    if (!meta) return;
+    /* OIIO's PNG writer keeps only string attributes (as text chunks) and silently drops
+     * ints and floats, so PNG gets the numbers as decimal text. */
+    s_attr_int(spec, "stf:frame", meta->frame, text);
+    s_attr_int(spec, "stf:spp", meta->spp, text);
+    s_attr_int(spec, "stf:history", meta->history, text);
+    if (text)
+        spec.attribute("stf:seconds", Strutil::fmt::format("{:.9g}", meta->seconds));
+    else
+        spec.attribute("stf:seconds", (float)meta->seconds);
+    if (meta->scene_name) spec.attribute("stf:scene", meta->scene_name);
+    if (meta->scene_hash) spec.attribute("stf:scene_hash", meta->scene_hash);
+}
 
-    const float *pixels = rgba;
-    ImageBuf encoded;
-    ImageSpec spec(w, h, 4, TypeDesc::FLOAT);
-    if (fmt == S_FMT_EXR) {
-        if (meta && meta->exr_half) spec.set_format(TypeDesc::HALF);
-        spec.attribute("compression", "zip");
-        spec.attribute("oiio:ColorSpace", "linear");
-    } else {
-        std::string why;
-        if (!s_encode_png(w, h, rgba, encoded, why)) {
-            s_error(err, errlen, path, s_why(why, 0));
-            return -1;
-        }
-        pixels = static_cast<const float *>(encoded.localpixels());
-        spec = s_png_spec(w, h);
-    }
-    spec.alpha_channel = 3;
-    spec.attribute("Software", "spacetime-farm");
-    if (meta) {
-        /* OIIO's PNG writer keeps only string attributes (as text chunks) and silently drops
-         * ints and floats, so PNG gets the numbers as decimal text. */
-        bool text = fmt == S_FMT_PNG;
-        s_attr_int(spec, "stf:frame", meta->frame, text);
-        s_attr_int(spec, "stf:spp", meta->spp, text);
-        s_attr_int(spec, "stf:history", meta->history, text);
-        if (text)
-            spec.attribute("stf:seconds", Strutil::fmt::format("{:.9g}", meta->seconds));
-        else
-            spec.attribute("stf:seconds", (float)meta->seconds);
-        if (meta->scene_name) spec.attribute("stf:scene", meta->scene_name);
-        if (meta->scene_hash) spec.attribute("stf:scene_hash", meta->scene_hash);
-    }
-
-    /* The writer is chosen by format name because the temporary name has no image extension. */
-    auto out = ImageOutput::create(fmt == S_FMT_EXR ? "openexr" : "png");
+/* Opens target with spec (the writer chosen by format name, because the temporary's name has no
+ * image extension), runs write_fn on it and closes it. Returns 0, or -1 naming path. */
+template <typename F>
+int s_output(const char *target, const char *path, const char *format, const ImageSpec &spec,
+             F write_fn, char *err, size_t errlen)
+{
+    auto out = ImageOutput::create(format);
     if (!out) {
         s_error(err, errlen, path, s_why(OIIO::geterror(), 0));
+        return -1;
+    }
+    if (spec.deep && !out->supports("deepdata")) {
+        s_error(err, errlen, path, std::string(format) + " cannot write deep images here");
         return -1;
     }
     errno = 0;
@@ -179,7 +157,7 @@ int s_write(const char *target, const char *path, int w, int h, const float *rgb
         return -1;
     }
     errno = 0;
-    bool ok = out->write_image(TypeDesc::FLOAT, pixels);
+    bool ok = write_fn(*out);
     ok = out->close() && ok;
     if (!ok) {
         int e = errno;
@@ -187,6 +165,117 @@ int s_write(const char *target, const char *path, int w, int h, const float *rgb
         return -1;
     }
     return 0;
+}
+
+/* image.deep: d as a scanline deep OpenEXR. Scanline, not tiled: Nuke reads only scanline
+ * deep files. */
+int s_write_deep(const char *target, const char *path, int w, int h, const image_deep_t *d,
+                 const image_meta_t *meta, char *err, size_t errlen)
+{
+    if (!d->count || !d->samples) {
+        s_error(err, errlen, path, "invalid deep image (no samples)");
+        return -1;
+    }
+    ImageSpec spec(w, h, IMAGE_DEEP_CHANNELS, TypeDesc::FLOAT);
+    spec.channelnames = {"R", "G", "B", "A", "Z", "ZBack"};
+    /* Colour and alpha in half when the flat frame would be (image.exr_half); depths always in
+     * float, as for the flat Z. */
+    TypeDesc cf = meta && meta->exr_half ? TypeDesc::HALF : TypeDesc::FLOAT;
+    spec.channelformats = {cf, cf, cf, cf, TypeDesc::FLOAT, TypeDesc::FLOAT};
+    spec.alpha_channel = 3;
+    spec.z_channel = 4;
+    spec.deep = true;
+    spec.attribute("compression", "zips");
+    spec.attribute("oiio:ColorSpace", "linear");
+    spec.attribute("Software", "spacetime-farm");
+    s_put_meta(spec, meta, false);
+    size_t npix = (size_t)w * (size_t)h;
+    DeepData dd;
+    dd.init(spec);
+    std::vector<unsigned int> counts(d->count, d->count + npix);
+    dd.set_all_samples(counts);
+    const float *smp = d->samples;
+    for (size_t p = 0; p < npix; p++)
+        for (unsigned k = 0; k < d->count[p]; k++, smp += IMAGE_DEEP_CHANNELS)
+            for (int c = 0; c < IMAGE_DEEP_CHANNELS; c++)
+                dd.set_deep_value((int64_t)p, c, (int)k, smp[c]);
+    return s_output(target, path, "openexr", spec,
+                    [&](ImageOutput &out) { return out.write_deep_image(dd); }, err, errlen);
+}
+
+/* Writes the frame into the file named target, which image.c has created (a /proc/self/fd/N of
+ * its temporary); path gives the format by its extension, and names the file in messages. */
+int s_write(const char *target, const char *path, const image_frame_t *f, const image_meta_t *meta,
+            char *err, size_t errlen)
+{
+    s_format fmt = s_format_of(path);
+    if (fmt == S_FMT_NONE) {
+        s_error(err, errlen, path, "unsupported image format (use .exr or .png)");
+        return -1;
+    }
+    int w = f->w, h = f->h;
+    if (w <= 0 || h <= 0 || (!f->rgba && !f->deep)) {
+        s_error(err, errlen, path, "invalid image (need w > 0, h > 0 and pixels)");
+        return -1;
+    }
+    const image_layers_t *layers = f->layers;
+    int nx = layers ? layers->n : 0;
+    if (nx < 0 || (nx > 0 && (!layers->names || !layers->pixels))) {
+        s_error(err, errlen, path, "invalid extra channels");
+        return -1;
+    }
+    if ((nx > 0 || f->deep) && fmt != S_FMT_EXR) {
+        s_error(err, errlen, path, f->deep ? "a deep image needs an .exr file"
+                                           : "extra channels need an .exr file");
+        return -1;
+    }
+    if (f->deep) return s_write_deep(target, path, w, h, f->deep, meta, err, errlen);
+
+    const float *pixels = f->rgba;
+    ImageBuf encoded;
+    std::vector<float> all;
+    ImageSpec spec(w, h, 4 + nx, TypeDesc::FLOAT);
+    if (fmt == S_FMT_EXR) {
+        TypeDesc pf = meta && meta->exr_half ? TypeDesc::HALF : TypeDesc::FLOAT;
+        spec.set_format(pf);
+        if (nx > 0) {
+            /* One interleaved buffer of R G B A and the layers, as the file holds them. */
+            size_t npix = (size_t)w * (size_t)h, nc = 4 + (size_t)nx;
+            all.resize(npix * nc);
+            for (size_t i = 0; i < npix; i++) {
+                std::memcpy(&all[i * nc], f->rgba + 4 * i, 4 * sizeof(float));
+                std::memcpy(&all[i * nc + 4], layers->pixels + (size_t)nx * i, (size_t)nx * sizeof(float));
+            }
+            pixels = all.data();
+            spec.channelnames.resize(nc);
+            spec.channelformats.assign(nc, pf);
+            spec.z_channel = -1;
+            for (int c = 0; c < nx; c++) {
+                spec.channelnames[4 + (size_t)c] = layers->names[c];
+                /* Half keeps 11 bits: a depth of 100 would be off by 0.03. */
+                if (!std::strcmp(layers->names[c], "Z")) {
+                    spec.channelformats[4 + (size_t)c] = TypeDesc::FLOAT;
+                    spec.z_channel = 4 + c;
+                }
+            }
+        }
+        spec.attribute("compression", "zip");
+        spec.attribute("oiio:ColorSpace", "linear");
+    } else {
+        std::string why;
+        if (!s_encode_png(w, h, f->rgba, encoded, why)) {
+            s_error(err, errlen, path, s_why(why, 0));
+            return -1;
+        }
+        pixels = static_cast<const float *>(encoded.localpixels());
+        spec = s_png_spec(w, h);
+    }
+    spec.alpha_channel = 3;
+    spec.attribute("Software", "spacetime-farm");
+    s_put_meta(spec, meta, fmt == S_FMT_PNG);
+    return s_output(target, path, fmt == S_FMT_EXR ? "openexr" : "png", spec,
+                    [&](ImageOutput &out) { return out.write_image(TypeDesc::FLOAT, pixels); },
+                    err, errlen);
 }
 
 /* Opens path for reading, with PNG alpha left straight so that reads give the stored values. */
@@ -408,15 +497,15 @@ static int s_api_read_meta_str(const char *path, const char *name, char *out, si
     return -1;
 }
 
-static int s_api_write_to(const char *target, const char *path, int w, int h, const float *rgba,
+static int s_api_write_to(const char *target, const char *path, const image_frame_t *f,
                           const image_meta_t *meta, char *err, size_t errlen)
 {
     try {
-        if (!path || !target) {
-            s_error(err, errlen, path, "no path");
+        if (!path || !target || !f) {
+            s_error(err, errlen, path, "no path or no frame");
             return -1;
         }
-        return s_write(target, path, w, h, rgba, meta, err, errlen);
+        return s_write(target, path, f, meta, err, errlen);
     } catch (const std::exception &e) {
         s_error(err, errlen, path, std::string("OpenImageIO exception: ") + e.what());
     } catch (...) {
@@ -459,7 +548,7 @@ static int s_api_read_meta_int(const char *path, const char *name, int *value, c
     return -1;
 }
 
-extern "C" __attribute__((visibility("default"))) const image_module_t image_module_v2 = {
+extern "C" __attribute__((visibility("default"))) const image_module_t image_module_v3 = {
     s_api_write_to, s_api_read, s_api_read_meta_int, s_api_read_meta_str, s_api_downscale,
     s_api_png_memory,
 };

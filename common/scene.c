@@ -17,7 +17,7 @@
 #include "common/pset.h"
 #include "common/xalloc.h"
 
-typedef enum { T_INT, T_UINT, T_DOUBLE, T_VEC3, T_STRING, T_PATH, T_BOOL, T_ENUM } s_type;
+typedef enum { T_INT, T_UINT, T_DOUBLE, T_VEC3, T_STRING, T_PATH, T_BOOL, T_ENUM, T_FLAGS } s_type;
 
 typedef struct {
     const char *section, *key;
@@ -25,7 +25,8 @@ typedef struct {
     size_t off, size;           /* the field in scene_t; size lets s_apply check the type */
     const char *def;            /* default, as INI text: defaults go through the parser too */
     double min, max;            /* inclusive; per component for T_VEC3 */
-    const char *const *names;   /* T_ENUM: value names indexed by the enum value, NULL-ended */
+    const char *const *names;   /* T_ENUM: value names indexed by the enum value, NULL-ended;
+                                 * T_FLAGS: names of bits 0, 1, ..., NULL-ended */
     const char *help;
 } s_key;
 
@@ -44,6 +45,8 @@ static const char *const s_source_names[] = {
     [SCENE_SOURCE_DYNAMICS] = "dynamics", [SCENE_SOURCE_FILES] = "files", NULL,
 };
 
+static const char *const s_pass_names[] = { "beauty", "gas", "z", NULL };
+
 #define F(field) offsetof(scene_t, field), sizeof(((scene_t *)0)->field)
 #define NUM(sec, key, type, field, def, lo, hi, help) \
     { sec, key, type, F(field), def, lo, hi, NULL, help }
@@ -54,7 +57,16 @@ static const s_key s_keys[] = {
 
     NUM("image", "width", T_INT, width, "320", 1, SCENE_MAX_DIM, "image width in pixels"),
     NUM("image", "height", T_INT, height, "240", 1, SCENE_MAX_DIM, "image height in pixels"),
-    NUM("image", "exr_half", T_BOOL, exr_half, "1", 0, 1, "1 writes half-float EXR, 0 float"),
+    NUM("image", "exr_half", T_BOOL, exr_half, "1", 0, 1, "1 writes half-float EXR, 0 float (Z is always float)"),
+    NUM("image", "transparent", T_BOOL, transparent, "0", 0, 1,
+        "1: the sky lights the scene but is not drawn, A is coverage (Cycles' Film > Transparent)"),
+    { "image", "passes", T_FLAGS, F(passes), "beauty", 0, 0, s_pass_names,
+      "comma list of layers; beauty (R G B A) is always written, gas adds gas.R gas.G gas.B gas.A, "
+      "z adds Z (camera distance to the first surface); .exr only" },
+    NUM("image", "deep", T_BOOL, deep, "0", 0, 1,
+        "1 writes a scanline deep EXR (R G B A Z ZBack): the gas as samples front to back, the first surface last"),
+    NUM("image", "deep_samples", T_INT, deep_samples, "16", 1, SCENE_MAX_DEEP,
+        "with image.deep: at most this many gas samples a pixel, merged by depth"),
 
     NUM("anim", "first", T_INT, first, "1", 0, BIG, "first frame; frame f is at start_time + (f - 1) / fps"),
     NUM("anim", "last", T_INT, last, "48", 0, BIG, "last frame, >= first"),
@@ -312,6 +324,36 @@ static int s_parse_enum(const s_key *d, const char *tok, int *out, char *msg)
     return -1;
 }
 
+/* A comma list of d->names (blanks around names allowed, each at most once) into bits. */
+static int s_parse_flags(const s_key *d, const char *text, int *out, char *msg)
+{
+    int bits = 0;
+    const char *p = text;
+    if (!*text) return snprintf(msg, MSG_MAX, "empty value"), -1;
+    for (;;) {
+        p += strspn(p, " \t");
+        size_t len = strcspn(p, ",");
+        size_t tl = len;
+        while (tl > 0 && (p[tl - 1] == ' ' || p[tl - 1] == '\t')) tl--;
+        int found = -1;
+        for (int i = 0; d->names[i]; i++)
+            if (strlen(d->names[i]) == tl && !strncmp(p, d->names[i], tl)) found = i;
+        if (found < 0) {
+            char list[96] = "";
+            for (int i = 0; d->names[i]; i++)
+                snprintf(list + strlen(list), sizeof list - strlen(list), "%s%s", i ? "," : "", d->names[i]);
+            return snprintf(msg, MSG_MAX, "unknown layer '%.*s' (expected a comma list of %s)",
+                            (int)(tl > 100 ? 100 : tl), p, list), -1;
+        }
+        if (bits & (1 << found)) return snprintf(msg, MSG_MAX, "'%s' is listed twice", d->names[found]), -1;
+        bits |= 1 << found;
+        if (!p[len]) break;
+        p += len + 1;
+    }
+    *out = bits;
+    return 0;
+}
+
 /* Restricted so that the name survives INI quoting rules, metadata and file names unchanged. */
 static int s_parse_string(const s_key *d, const char *tok, char *out, char *msg)
 {
@@ -378,6 +420,11 @@ static int s_apply(const s_key *d, scene_t *s, const char *text, char *msg)
     case T_ENUM:
         assert(d->size == sizeof(int));
         if (s_parse_enum(d, text, &bv, msg)) return -1;
+        *(int *)field = bv;
+        return 0;
+    case T_FLAGS:
+        assert(d->size == sizeof(int));
+        if (s_parse_flags(d, text, &bv, msg)) return -1;
         *(int *)field = bv;
         return 0;
     case T_STRING:
@@ -683,6 +730,9 @@ int scene_validate(const scene_t *s, char *err, size_t errlen)
                          "gas.particles is set but gas.source is dynamics, so the files would "
                          "not be read: add gas.source = files (--set gas.source=files), or "
                          "leave gas.particles out");
+    if (s->deep && (s->passes & ~SCENE_PASS_BEAUTY))
+        return s_invalid(s, err, errlen, KEYS("image.passes", "image.deep"),
+                         "image.deep = 1 writes only R G B A Z ZBack: image.passes must be beauty");
     /* eq. 3 is the chance that a ray in the cylinder hits a particle; rp > R breaks it. The
      * analytic mode does not count particles in a cylinder of radius R (R only widens its
      * search), so there rp > R is allowed. */
@@ -736,6 +786,13 @@ static void s_put_value(s_buf *b, const s_key *d, const scene_t *s)
     case T_DOUBLE: s_put_double(b, *(const double *)field); break;
     case T_STRING: case T_PATH: s_printf(b, "%s", field); break;
     case T_ENUM: s_printf(b, "%s", d->names[*(const int *)field]); break;
+    case T_FLAGS:
+        for (int i = 0, first = 1; d->names[i]; i++)
+            if (*(const int *)field & (1 << i)) {
+                s_printf(b, "%s%s", first ? "" : ",", d->names[i]);
+                first = 0;
+            }
+        break;
     case T_VEC3:
         s_put_double(b, v->x);
         s_printf(b, ", ");
@@ -758,6 +815,10 @@ static void s_put_range(s_buf *b, const s_key *d)
     case T_PATH: s_printf(b, "a path of up to %zu characters, no ; or #", d->size - 1); break;
     case T_ENUM:
         for (int i = 0; d->names[i]; i++) s_printf(b, "%s%s", i ? "|" : "", d->names[i]);
+        break;
+    case T_FLAGS:
+        s_printf(b, "a comma list of ");
+        for (int i = 0; d->names[i]; i++) s_printf(b, "%s%s", i ? ", " : "", d->names[i]);
         break;
     }
 }
@@ -813,3 +874,4 @@ void scene_hash(const scene_t *s, char out[SCENE_HASH_LEN + 1])
     free(text);
     snprintf(out, SCENE_HASH_LEN + 1, "%016llx", (unsigned long long)h);
 }
+

@@ -9,12 +9,15 @@
 enum { SCENE_TRANS_CYLINDER = 0, SCENE_TRANS_ANALYTIC = 1 };
 enum { SCENE_CACHE_OFF = 0, SCENE_CACHE_ON = 1, SCENE_CACHE_AUTO = 2 };
 enum { SCENE_SOURCE_DYNAMICS = 0, SCENE_SOURCE_FILES = 1 };
+/* image.passes: bits of the layers written besides the beauty (R G B A, always written). */
+enum { SCENE_PASS_BEAUTY = 1, SCENE_PASS_GAS = 2, SCENE_PASS_Z = 4 };
 
 #define SCENE_MAX_PATH 1024     /* gas.particles, with its NUL */
 #define SCENE_MAX_DIM 16384     /* image.width and image.height; the wire's limit (PROTO_MAX_DIM) */
 
-#define SCENE_MAX_KEYS 128      /* room in scene_t.origin; scene.c asserts its table fits */
+#define SCENE_MAX_KEYS 192      /* room in scene_t.origin; scene.c asserts its table fits */
 #define SCENE_MAX_LIGHTS 4
+#define SCENE_MAX_DEEP 64       /* image.deep_samples */
 /* The largest gas.k: eq. 4's neighbour buffers (worker/gas.h, the study) are this long. */
 #define GAS_MAX_K 64
 
@@ -29,6 +32,10 @@ typedef struct {
     /* [image] */
     int width, height;      /* image.width, image.height: pixels */
     int exr_half;           /* image.exr_half: 1 writes half-float EXR, 0 float */
+    int transparent;        /* image.transparent: the sky is not drawn; A is coverage */
+    int passes;             /* image.passes: SCENE_PASS_* bits */
+    int deep;               /* image.deep: 1 writes a scanline deep EXR instead of a flat one */
+    int deep_samples;       /* image.deep_samples: at most this many gas samples a pixel */
 
     /* [anim] frames are at t = start_time + (frame - 1) / fps */
     int first, last;        /* anim.first, anim.last: default frame range */
@@ -146,5 +153,6 @@ char *scene_to_ini(const scene_t *s);
  * on disk can be known to be this scene's, whatever its name. */
 void scene_hash(const scene_t *s, char out[SCENE_HASH_LEN + 1]);
 int scene_load_string(scene_t *s, const char *text, const char *name, char *err, size_t errlen);
+
 
 #endif

@@ -25,3 +25,19 @@ void tiles_blit(float *frame, int width, const float *tile_rgba, tile_rect_t r)
         memcpy(frame + 4 * ((size_t)(r.y0 + y) * (size_t)width + (size_t)r.x0),
                tile_rgba + 4 * (size_t)y * (size_t)r.w, (size_t)r.w * 4 * sizeof(float));
 }
+
+void tiles_blit_channels(float *frame, int width, int fch, const float *tile, int tch, int c0,
+                         tile_rect_t r)
+{
+    if (fch == tch) {
+        for (int y = 0; y < r.h; y++)
+            memcpy(frame + (size_t)fch * ((size_t)(r.y0 + y) * (size_t)width + (size_t)r.x0),
+                   tile + (size_t)tch * (size_t)y * (size_t)r.w, (size_t)r.w * (size_t)fch * sizeof(float));
+        return;
+    }
+    for (int y = 0; y < r.h; y++)
+        for (int x = 0; x < r.w; x++)
+            memcpy(frame + (size_t)fch * ((size_t)(r.y0 + y) * (size_t)width + (size_t)(r.x0 + x)),
+                   tile + (size_t)tch * ((size_t)y * (size_t)r.w + (size_t)x) + c0,
+                   (size_t)fch * sizeof(float));
+}

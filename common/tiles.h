@@ -17,4 +17,9 @@ tile_rect_t tiles_rect(int width, int height, int tile, int i);
 /* Copies a w x h RGBA tile into a frame of the given width at (x0, y0). */
 void tiles_blit(float *frame, int width, const float *tile_rgba, tile_rect_t r);
 
+/* Copies channels [c0, c0 + fch) of each pixel of a w x h tile of tch channels into a frame
+ * of fch channels per pixel and the given width at (x0, y0); c0 + fch <= tch. */
+void tiles_blit_channels(float *frame, int width, int fch, const float *tile, int tch, int c0,
+                         tile_rect_t r);
+
 #endif

@@ -103,6 +103,15 @@ int cli_check_job(const scene_t *s, int first, int last, const char *pattern, cl
                  kind == CLI_OUT_IMAGE ? ".exr or .png" : ".csv or .ply");
         return -1;
     }
+    if (kind == CLI_OUT_IMAGE && s_has_ext(pattern, ".png") && (s->passes & ~SCENE_PASS_BEAUTY)) {
+        snprintf(err, errlen, "output %s: image.passes beyond beauty need an .exr output "
+                 "(a PNG holds only R G B A)", pattern);
+        return -1;
+    }
+    if (kind == CLI_OUT_IMAGE && s_has_ext(pattern, ".png") && s->deep) {
+        snprintf(err, errlen, "output %s: image.deep = 1 needs an .exr output", pattern);
+        return -1;
+    }
     if (first < 0 || last > ARGS_MAX_FRAME || first > last) {
         snprintf(err, errlen, "frames %d-%d: expected 0 <= first <= last <= %d", first, last,
                  ARGS_MAX_FRAME);

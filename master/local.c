@@ -253,7 +253,7 @@ static sched_frame_t *s_from_worker(s_farm *f, int *failed, char *err, size_t er
     }
     sched_frame_t *done = NULL;
     tile_rect_t rect = {r.rect.x0, r.rect.y0, r.rect.w, r.rect.h};
-    int rc = sched_result(f->sched, f->worker, r.job, r.frame, r.tile, r.attempt, rect, r.pixels,
+    int rc = sched_result(f->sched, f->worker, r.job, r.frame, r.tile, r.attempt, rect, r.channels, r.pixels,
                           clock_now(), &done);
     int frame = (int)r.frame;
     proto_result_free(&r);

@@ -4,6 +4,8 @@
 #include "common/args.h"
 #include "common/image.h"
 #include "master/cli.h"
+#include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
 
@@ -16,21 +18,63 @@ static image_meta_t s_meta(const sched_job_t *j, const sched_frame_t *f, double 
     return (image_meta_t){f->frame, s->spp, s->history, seconds, s->name, s->exr_half, hash};
 }
 
-int output_write_frame(const sched_job_t *j, const sched_frame_t *f, double seconds, char *path,
-                       size_t pathlen, char *err, size_t errlen)
+/* The frame's file: its beauty, with the layers its scene asks for, or its deep samples; by
+ * handle (dirfd, name) when dirfd >= 0, else by path. */
+static int s_write(const sched_job_t *j, const sched_frame_t *f, double seconds, int dirfd,
+                   const char *name, const char *path, char *err, size_t errlen)
 {
     char hash[SCENE_HASH_LEN + 1];
     image_meta_t meta = s_meta(j, f, seconds, hash);
+    const passes_t *pl = &f->layout;
+    size_t npix = (size_t)f->width * (size_t)f->height, nx = (size_t)(pl->channels - 4);
+    const char *names[PASSES_MAX_CHANNELS];
+    image_layers_t layers = {0, names, f->extra};
+    image_deep_t deep = {NULL, NULL};
+    image_frame_t fr = {f->width, f->height, f->rgba, &layers, NULL};
+    unsigned *count = NULL;
+    float *smp = NULL;
+    int rc = -1;
+    if (pl->deep >= 0) {
+        /* image.deep: every pixel's bins as deep samples (passes_deep_samples). */
+        count = calloc(npix, sizeof *count);
+        smp = malloc(npix * ((size_t)pl->deep_bins + 1) * IMAGE_DEEP_CHANNELS * sizeof(float));
+        if (!count || !smp) {
+            snprintf(err, errlen, "%s: cannot allocate the deep samples of a %d x %d frame", path,
+                     f->width, f->height);
+            goto out;
+        }
+        size_t n = 0;
+        for (size_t p = 0; p < npix; p++) {
+            const float *px = f->extra + p * nx + (size_t)(pl->deep - 4);
+            count[p] = (unsigned)passes_deep_samples(pl, px, smp + n * IMAGE_DEEP_CHANNELS);
+            n += count[p];
+        }
+        deep = (image_deep_t){count, smp};
+        fr.deep = &deep;
+        fr.layers = NULL;
+    } else {
+        for (int c = 4; c < pl->nflat; c++) names[c - 4] = passes_channel_name(pl, c);
+        layers.n = pl->nflat - 4;
+    }
+    rc = dirfd >= 0 ? image_write_frame_at(dirfd, name, path, &fr, &meta, err, errlen)
+                    : image_write_frame(path, &fr, &meta, err, errlen);
+out:
+    free(count);
+    free(smp);
+    return rc;
+}
+
+int output_write_frame(const sched_job_t *j, const sched_frame_t *f, double seconds, char *path,
+                       size_t pathlen, char *err, size_t errlen)
+{
     if (cli_frame_path(j->output, f->frame, path, pathlen, err, errlen)) return -1;
-    return image_write(path, f->width, f->height, f->rgba, &meta, err, errlen);
+    return s_write(j, f, seconds, -1, NULL, path, err, errlen);
 }
 
 int output_write_frame_at(const sched_job_t *j, const sched_frame_t *f, double seconds, int dirfd,
                           const char *name, const char *path, char *err, size_t errlen)
 {
-    char hash[SCENE_HASH_LEN + 1];
-    image_meta_t meta = s_meta(j, f, seconds, hash);
-    return image_write_at(dirfd, name, path, f->width, f->height, f->rgba, &meta, err, errlen);
+    return s_write(j, f, seconds, dirfd, name, path, err, errlen);
 }
 
 int output_frame_current(const scene_t *s, const char *pattern, int frame, char *path,

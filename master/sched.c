@@ -94,6 +94,7 @@ static void s_frame_free(sched_frame_t *f)
     for (int i = 0; i < f->ntiles; i++) free(f->tiles[i].last_error);
     free(f->tiles);
     free(f->rgba);
+    free(f->extra);
     free(f->msg);
     free(f->delta_msg);
     free(f->sent.serials);
@@ -435,7 +436,22 @@ int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, s
         s_end_job(s, j, SCHED_JOB_FAILED, why);
         return -1;
     }
+    passes_t pl;
+    passes_layout(&j->scene, &pl);
+    float *extra = NULL;
+    if (pl.channels > 4 &&
+        !(extra = calloc((size_t)j->scene.width * (size_t)j->scene.height * (size_t)(pl.channels - 4),
+                         sizeof(float)))) {
+        char why[160];
+        snprintf(why, sizeof why, "cannot allocate the %d extra channels of a %d x %d frame",
+                 pl.channels - 4, j->scene.width, j->scene.height);
+        free(rgba);
+        s_end_job(s, j, SCHED_JOB_FAILED, why);
+        return -1;
+    }
     sched_frame_t *f = xcalloc(1, sizeof *f);
+    f->layout = pl;
+    f->extra = extra;
     f->job = job;
     f->frame = frame;
     f->width = j->scene.width;
@@ -869,8 +885,8 @@ void sched_undelivered(sched_t *s, const sched_assign_t *a)
 }
 
 int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
-                 uint32_t attempt, tile_rect_t r, const float *pixels, double now,
-                 sched_frame_t **done)
+                 uint32_t attempt, tile_rect_t r, uint32_t channels, const float *pixels,
+                 double now, sched_frame_t **done)
 {
     s->clock = now;
     (void)now;
@@ -882,15 +898,22 @@ int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_
         return SCHED_R_DROPPED;
     }
     tile_rect_t want = tiles_rect(f->width, f->height, s->tile, (int)tile);
-    if (r.x0 != want.x0 || r.y0 != want.y0 || r.w != want.w || r.h != want.h) {
+    if (r.x0 != want.x0 || r.y0 != want.y0 || r.w != want.w || r.h != want.h ||
+        channels != (uint32_t)f->layout.channels) {
         char why[160];
-        snprintf(why, sizeof why, "result rectangle %dx%d+%d+%d, expected %dx%d+%d+%d", r.w, r.h,
-                 r.x0, r.y0, want.w, want.h, want.x0, want.y0);
+        if (channels != (uint32_t)f->layout.channels)
+            snprintf(why, sizeof why, "result of %u channels per pixel, expected %d", channels,
+                     f->layout.channels);
+        else
+            snprintf(why, sizeof why, "result rectangle %dx%d+%d+%d, expected %dx%d+%d+%d", r.w,
+                     r.h, r.x0, r.y0, want.w, want.h, want.x0, want.y0);
         log_warn("worker %s: %s", w->name, why);
         s_event(s, job, "tile_failed", "frame %d tile %u on %s: %s", frame, tile, w->name, why);
         return s_requeue(s, f, (int)tile, w, 1, why) ? SCHED_R_JOB_FAILED : SCHED_R_REJECTED;
     }
-    tiles_blit(f->rgba, f->width, pixels, want);
+    int nch = f->layout.channels;
+    tiles_blit_channels(f->rgba, f->width, 4, pixels, nch, 0, want);
+    if (f->extra) tiles_blit_channels(f->extra, f->width, nch - 4, pixels, nch, 4, want);
     f->tiles[tile].state = SCHED_TILE_DONE;
     f->tiles_assigned--;
     f->tiles_done++;

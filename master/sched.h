@@ -5,6 +5,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include "protocol/proto.h"
+#include "common/passes.h"
 #include "common/scene.h"
 #include "common/tiles.h"
 
@@ -57,6 +58,9 @@ typedef struct {
     int next_pending;            /* no PENDING tile has a lower index */
     float *rgba;                 /* stitched; the caller may take it (and set NULL) before
                                   * sched_frame_finish */
+    passes_t layout;             /* the job's channels per pixel (common/passes.h) */
+    float *extra;                /* stitched channels 4 .. layout.channels of every pixel, or
+                                  * NULL when the scene asks for none */
     double t_start;
     uint64_t seq;                /* activation order over the master's life */
     unsigned char *msg;          /* FRAME bytes, owned */
@@ -310,11 +314,12 @@ int sched_affinity(const sched_t *s, const sched_worker_t *w, const sched_frame_
 int sched_prefer(const sched_t *s, const sched_worker_t *a, int failed_a, const sched_worker_t *b,
                  int failed_b, const sched_frame_t *f);
 
-/* A RESULT from w. pixels holds r.w * r.h RGBA. Returns SCHED_R_DROPPED, SCHED_R_ACCEPTED,
+/* A RESULT from w. pixels holds r.w * r.h pixels of channels floats, which must be the job's
+ * layout.channels (else the tile is rejected as a failure of w). Returns SCHED_R_DROPPED, SCHED_R_ACCEPTED,
  * SCHED_R_FRAME_DONE (with *done set), SCHED_R_REJECTED or SCHED_R_JOB_FAILED. */
 int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
-                 uint32_t attempt, tile_rect_t r, const float *pixels, double now,
-                 sched_frame_t **done);
+                 uint32_t attempt, tile_rect_t r, uint32_t channels, const float *pixels,
+                 double now, sched_frame_t **done);
 
 /* A TILE_FAILED from w: the job and the frame are also marked as not sent to w, so that the
  * retry resends them (the worker may have evicted them). Returns SCHED_R_DROPPED,

@@ -687,7 +687,7 @@ static void s_on_result(s_master *m, sched_worker_t *w, const transport_peer_t *
     double now = clock_now();
     sched_frame_t *done;
     tile_rect_t rect = {r.rect.x0, r.rect.y0, r.rect.w, r.rect.h};
-    int rc = sched_result(m->sched, w, r.job, r.frame, r.tile, r.attempt, rect, r.pixels, now, &done);
+    int rc = sched_result(m->sched, w, r.job, r.frame, r.tile, r.attempt, rect, r.channels, r.pixels, now, &done);
     if (rc != SCHED_R_DROPPED && !m->had_result) {
         m->had_result = 1;
         log_info("first tile result %.3f s after the start", now - m->t_up);

@@ -937,13 +937,24 @@ static int s_check_result(const proto_result_t *m, char *err, size_t errlen)
     if (rc) return rc;
     if (!isfinite(m->seconds) || m->seconds < 0)
         return s_errf(err, errlen, PROTO_EINVAL, "RESULT: %g seconds", m->seconds);
+    if (m->channels < 4 || m->channels > PASSES_MAX_CHANNELS)
+        return s_errf(err, errlen, PROTO_EINVAL, "RESULT: %u channels (4 .. %d)", m->channels,
+                      PASSES_MAX_CHANNELS);
+    /* The rect is checked, so w * h * channels <= 2^24 * 4096 cannot overflow. */
+    if ((uint64_t)m->rect.w * (uint64_t)m->rect.h * m->channels > PROTO_MAX_TILE_FLOATS)
+        return s_errf(err, errlen, PROTO_ELONG, "RESULT: a %dx%d tile of %u channels is more than "
+                      "PROTO_MAX_TILE_FLOATS (%zu)", (int)m->rect.w, (int)m->rect.h, m->channels,
+                      PROTO_MAX_TILE_FLOATS);
     return 0;
 }
 
 size_t proto_max_to_master(uint32_t tile_pixels)
 {
-    /* RESULT: job 8, frame/tile/attempt 12, rect 16, seconds 8, samples 8, count 4, RGBA f32. */
-    size_t result = PROTO_HEADER_SIZE + 56 + (size_t)tile_pixels * 4 * sizeof(float);
+    /* RESULT: job 8, frame/tile/attempt 12, rect 16, seconds 8, samples 8, channels 4,
+     * count 4, the floats: as many channels as a tile of this size may carry. */
+    size_t floats = (size_t)tile_pixels * PASSES_MAX_CHANNELS;
+    if (floats > PROTO_MAX_TILE_FLOATS) floats = PROTO_MAX_TILE_FLOATS;
+    size_t result = PROTO_HEADER_SIZE + 60 + floats * sizeof(float);
     /* SUBMIT, the longest of the rest: two strings (u32 length each), four 4-byte fields and
      * the frame list. */
     size_t submit = PROTO_HEADER_SIZE + 2 * (4 + (size_t)PROTO_MAX_STR) + 16 +
@@ -956,7 +967,7 @@ int proto_encode_result(proto_buf_t *b, const proto_result_t *m)
     int rc = s_check_result(m, NULL, 0);
     if (!rc && !m->pixels) rc = PROTO_EINVAL;
     if (rc) return s_enc_fail(b, rc);
-    size_t nf = (size_t)m->rect.w * (size_t)m->rect.h * 4;
+    size_t nf = (size_t)m->rect.w * (size_t)m->rect.h * m->channels;
     s_begin(b, PROTO_RESULT);
     s_put_u64(b, m->job);
     s_put_i32(b, m->frame);
@@ -965,6 +976,7 @@ int proto_encode_result(proto_buf_t *b, const proto_result_t *m)
     s_put_rect(b, &m->rect);
     s_put_f64(b, m->seconds);
     s_put_u64(b, m->samples);
+    s_put_u32(b, m->channels);
     s_put_u32(b, (uint32_t)nf);
     s_put_f32s(b, m->pixels, nf);
     return s_end(b);
@@ -982,12 +994,13 @@ int proto_decode_result(const void *data, size_t len, proto_result_t *m, char *e
     s_rd_rect(&r, &m->rect);
     m->seconds = s_rd_f64(&r, "seconds");
     m->samples = s_rd_u64(&r, "samples");
+    m->channels = s_rd_u32(&r, "channels");
     uint32_t nf = s_rd_u32(&r, "pixel count");
     if (!r.rc) r.rc = s_check_result(m, err, errlen);
-    /* The rect is checked, so w * h * 4 <= 2^26 cannot overflow. */
-    if (!r.rc && nf != (uint64_t)m->rect.w * (uint64_t)m->rect.h * 4)
-        s_fail(&r, PROTO_EINVAL, "%u floats for a %dx%d tile", nf, (int)m->rect.w,
-               (int)m->rect.h);
+    /* The rect and channels are checked: w * h * channels <= 2^26. */
+    if (!r.rc && nf != (uint64_t)m->rect.w * (uint64_t)m->rect.h * m->channels)
+        s_fail(&r, PROTO_EINVAL, "%u floats for a %dx%d tile of %u channels", nf, (int)m->rect.w,
+               (int)m->rect.h, m->channels);
     if (s_count_ok(&r, nf, 4, "pixel floats")) {
         m->store = xmalloc(sizeof(float) * nf);
         m->pixels = m->store;

@@ -5,6 +5,7 @@
 #define STF_PROTO_H
 #include <stddef.h>
 #include <stdint.h>
+#include "common/passes.h"
 #include "common/pset.h"
 #include "common/scene.h"
 
@@ -12,8 +13,9 @@
  * LOGS; scenes with gas.source and gas.particles. 4: STATUS_REPLY gives frame range, scene name
  * and times; SUBMIT has flags. 5: HELLO and WORKERS_REPLY carry a worker's render threads next
  * to its cores, which are now the CPUs it may run on (version 4's cores were its threads).
- * 6: FRAME_DELTA, a frame as the new steps and the points that left of a frame the worker holds */
-#define PROTO_VERSION 6
+ * 6: FRAME_DELTA, a frame as the new steps and the points that left of a frame the worker holds.
+ * 7: RESULT carries its channels per pixel (R G B A, then the scene's extra layers) */
+#define PROTO_VERSION 7
 #define PROTO_HEADER_SIZE 12
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
 #define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */
@@ -21,6 +23,8 @@
 #define PROTO_MAX_TILE_EDGE 4096   /* the largest square tile, a master's --tile limit */
 #define PROTO_MAX_TILE_PIXELS (1u << 24) /* w * h of one tile (PROTO_MAX_TILE_EDGE squared): its
                                           * RESULT is <= 256 MiB */
+/* The floats of one RESULT: a full-size tile of RGBA, or a smaller one with more channels. */
+#define PROTO_MAX_TILE_FLOATS ((size_t)PROTO_MAX_TILE_PIXELS * 4)
 #define PROTO_MAX_CREDIT 4096
 /* Tiles a master lets one worker hold at most, whatever its credit and cores: well below
  * ZeroMQ's send queue of 1000 messages per peer, which a burst of TILEs must never fill (a
@@ -193,7 +197,10 @@ typedef struct {
     proto_rect_t rect;
     double seconds;      /* render time, finite and >= 0 */
     uint64_t samples;
-    const float *pixels; /* rect.w * rect.h RGBA, row-major; any float values */
+    uint32_t channels;   /* floats per pixel, 4 .. PASSES_MAX_CHANNELS: R G B A, then the
+                          * extra layers of the job's scene (common/passes.h) in its order;
+                          * w * h * channels <= PROTO_MAX_TILE_FLOATS */
+    const float *pixels; /* rect.w * rect.h * channels floats, row-major; any values */
     float *store;
 } proto_result_t;
 

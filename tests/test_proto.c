@@ -269,7 +269,7 @@ static int s_sample(int k, proto_buf_t *b)
         return PROTO_TILE;
     }
     case 9: {
-        proto_result_t m = {.job = 9, .frame = 2, .tile = 33, .attempt = 2,
+        proto_result_t m = {.job = 9, .frame = 2, .tile = 33, .attempt = 2, .channels = 4,
                           .rect = {.x0 = 64, .y0 = 128, .w = 3, .h = 2}, .seconds = 1.5,
                           .samples = 6 * 64, .pixels = s_pix};
         assert_int_equal(proto_encode_result(b, &m), 0);
@@ -505,13 +505,15 @@ static void test_header_bytes(void **state)
     assert_memory_equal(b.data, tb, 48);
 
     /* 1.5 = 0x3FF8000000000000: seconds sit after job, frame, tile, attempt and rect. */
-    proto_result_t r = {.rect = {0, 0, 1, 1}, .seconds = 1.5, .pixels = (float[4]){1.0f, -2.0f, 0, 0}};
+    proto_result_t r = {.rect = {0, 0, 1, 1}, .seconds = 1.5, .channels = 4, .pixels = (float[4]){1.0f, -2.0f, 0, 0}};
     assert_int_equal(proto_encode_result(&b, &r), 0);
     static const unsigned char sec[8] = {0, 0, 0, 0, 0, 0, 0xf8, 0x3f};
     assert_memory_equal(b.data + 48, sec, 8);
     static const unsigned char px[8] = {0, 0, 0x80, 0x3f, 0, 0, 0, 0xc0}; /* 1.0f, -2.0f */
-    assert_memory_equal(b.data + 68, px, 8);
-    assert_int_equal(b.len, 68 + 16);
+    static const unsigned char ch[4] = {4, 0, 0, 0};        /* channels, after samples */
+    assert_memory_equal(b.data + 64, ch, 4);
+    assert_memory_equal(b.data + 72, px, 8);
+    assert_int_equal(b.len, 72 + 16);
     proto_buf_free(&b);
 }
 
@@ -826,20 +828,26 @@ static void test_reject_result(void **state)
     unsigned char *d = xmalloc(n);
     /* One RGBA pixel short, with the header kept consistent. */
     memcpy(d, b.data, n);
-    s_put32(d + 64, 20);
+    s_put32(d + 68, 20);
     s_put32(d + 8, (uint32_t)(n - 16 - PROTO_HEADER_SIZE));
     assert_int_equal(proto_decode_result(d, n - 16, &r, s_err, sizeof s_err), PROTO_EINVAL);
     assert_null(r.pixels);
     /* A count that would overflow 4 * count in 32 bits. */
     memcpy(d, b.data, n);
-    s_put32(d + 64, 0x40000001u);
+    s_put32(d + 68, 0x40000001u);
     assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_EINVAL);
     /* A legal 4096x4096 rect whose 256 MiB of pixels are not there: no allocation. */
     memcpy(d, b.data, n);
     s_put32(d + 40, 4096);
     s_put32(d + 44, 4096);
-    s_put32(d + 64, 4096u * 4096u * 4u);
+    s_put32(d + 68, 4096u * 4096u * 4u);
     assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_ETRUNC);
+    /* The same tile with 5 channels is more than a RESULT may carry; 3 are too few. */
+    s_put32(d + 64, 5);
+    assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_ELONG);
+    s_put32(d + 64, 3);
+    assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_EINVAL);
+    s_put32(d + 64, 4);
     /* Negative and NaN seconds. */
     memcpy(d, b.data, n);
     d[55] = 0xbf;
@@ -847,7 +855,7 @@ static void test_reject_result(void **state)
     d[55] = 0x7f;
     d[54] = 0xf8;
     assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_EINVAL);
-    proto_result_t in = {.rect = {0, 0, 2, 2}, .pixels = NULL};
+    proto_result_t in = {.rect = {0, 0, 2, 2}, .channels = 4, .pixels = NULL};
     assert_int_equal(proto_encode_result(&b, &in), PROTO_EINVAL);
     free(d);
     proto_buf_free(&b);
@@ -858,17 +866,23 @@ static void test_max_to_master(void **state)
 {
     (void)state;
     proto_buf_t b = {0};
-    const int edges[] = {1, 32, 512};
+    /* The widest pixels a tile of that edge may carry. */
+    const int edges[] = {1, 32, 64};
     for (size_t i = 0; i < sizeof edges / sizeof edges[0]; i++) {
         int e = edges[i];
-        float *px = xcalloc((size_t)e * e * 4, sizeof(float));
-        proto_result_t r = {.job = 1, .frame = 1, .rect = {0, 0, e, e}, .pixels = px};
+        uint32_t ch = (size_t)e * e * PASSES_MAX_CHANNELS <= PROTO_MAX_TILE_FLOATS
+                          ? PASSES_MAX_CHANNELS : (uint32_t)(PROTO_MAX_TILE_FLOATS / ((size_t)e * e));
+        float *px = xcalloc((size_t)e * e * ch, sizeof(float));
+        proto_result_t r = {.job = 1, .frame = 1, .rect = {0, 0, e, e}, .channels = ch, .pixels = px};
         assert_int_equal(proto_encode_result(&b, &r), 0);
         size_t bound = proto_max_to_master((uint32_t)(e * e));
         assert_true(b.len <= bound);
         if (b.len > (2u << 20)) assert_int_equal(b.len, bound);  /* the RESULT term rules */
         free(px);
     }
+    /* A full-size tile: the RESULT's floats are capped, whatever the channels. */
+    assert_int_equal(proto_max_to_master(PROTO_MAX_TILE_PIXELS),
+                     PROTO_HEADER_SIZE + 60 + PROTO_MAX_TILE_FLOATS * sizeof(float));
     char *big = xmalloc(PROTO_MAX_STR + 1);
     memset(big, 'a', PROTO_MAX_STR);
     big[PROTO_MAX_STR] = 0;

@@ -222,8 +222,16 @@ static int s_tile(frames_t *w, const proto_tile_t *t, proto_buf_t *reply, char *
                  r->x0, r->y0, e->width, e->height);
         return s_failed(reply, t, msg, err, errlen);
     }
-    /* The protocol bounds w * h, so the buffer size cannot overflow. */
-    float *px = xmalloc((size_t)r->w * (size_t)r->h * 4 * sizeof(float));
+    /* The protocol bounds w * h, and the scene's layout the channels: no overflow. */
+    uint32_t nch = (uint32_t)render_frame_channels(e->rf);
+    if ((uint64_t)r->w * (uint64_t)r->h * nch > PROTO_MAX_TILE_FLOATS) {
+        char msg[200];
+        snprintf(msg, sizeof msg, "a %dx%d tile of %u channels is more than a RESULT carries "
+                 "(PROTO_MAX_TILE_FLOATS, %zu floats): use a smaller --tile", r->w, r->h, nch,
+                 PROTO_MAX_TILE_FLOATS);
+        return s_failed(reply, t, msg, err, errlen);
+    }
+    float *px = xmalloc((size_t)r->w * (size_t)r->h * nch * sizeof(float));
     render_stats_t st = {0};
     double t0 = clock_now();
     tile_rect_t tr = {r->x0, r->y0, r->w, r->h};
@@ -234,7 +242,7 @@ static int s_tile(frames_t *w, const proto_tile_t *t, proto_buf_t *reply, char *
         free(px);
         return s_failed(reply, t, "render_tile rejected the rectangle", err, errlen);
     }
-    proto_result_t res = {t->job, t->frame, t->tile, t->attempt, *r, secs, st.samples, px, NULL};
+    proto_result_t res = {t->job, t->frame, t->tile, t->attempt, *r, secs, st.samples, nch, px, NULL};
     rc = proto_encode_result(reply, &res);
     free(px);
     if (rc) {

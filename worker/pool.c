@@ -211,7 +211,7 @@ static void s_render_span(void *ctx, size_t unit, int thread)
     int row = (int)(unit / (size_t)j->spans_per_row);
     int x = (int)(unit % (size_t)j->spans_per_row) * j->span;
     int w = j->r.w - x < j->span ? j->r.w - x : j->span;
-    float *out = j->rgba + 4 * ((size_t)row * j->stride + (size_t)x);
+    float *out = j->rgba + (size_t)render_frame_channels(j->rf) * ((size_t)row * j->stride + (size_t)x);
     if (render_tile_scratch(j->rf, j->scratch[thread], j->r.x0 + x, j->r.y0 + row, w, 1, out,
                             &j->slots[thread]))
         atomic_store(&j->failed, 1);

@@ -35,8 +35,8 @@ int pool_threads(const pool_t *p);     /* test-only: the number of threads */
  * a time per pool (the pool is not reentrant). */
 void pool_run(pool_t *p, size_t nunits, void (*fn)(void *ctx, size_t unit, int thread), void *ctx);
 
-/* render_tile of the rectangle r of rf on every thread of the pool: rgba gets r.w x r.h RGBA
- * pixels whose rows are stride pixels apart (stride >= r.w; r.w for a tile buffer, the image
+/* render_tile of the rectangle r of rf on every thread of the pool: rgba gets r.w x r.h pixels
+ * of render_frame_channels floats whose rows are stride pixels apart (stride >= r.w; r.w for a tile buffer, the image
  * width to write straight into a frame). The pixels are those of render_tile, bit for bit,
  * whatever the number of threads. stats (may be NULL) gets the sum of every thread's counters.
  * Returns 0, or -1 when render_tile refuses the rectangle (rgba is then unspecified). */

@@ -8,6 +8,7 @@
 #include "worker/gas.h"
 #include "worker/geom.h"
 #include "worker/kdtree.h"
+#include "common/passes.h"
 #include "common/rng.h"
 #include "common/tiles.h"
 #include "common/vec.h"
@@ -63,6 +64,8 @@ struct render_frame {
     kdtree_t *kd;
     int frame;
     int has_gas, analytic, light_cache, knn_cutoff;
+    passes_t pl;                /* the pixel's channels: beauty and the extra layers */
+    int want_gas;               /* the gas layer is accumulated (image.passes has gas) */
     size_t scan_max;            /* steps of at most this many points are scanned (SCAN_MAX) */
     double cand_slack;          /* 4 x 2^-24 x the largest |coordinate| of the eye and the gas */
     double win_eps;             /* WIN_EPS + cand_slack */
@@ -92,6 +95,20 @@ struct render_frame {
     s_lgrid lgrid[SCENE_MAX_LIGHTS][PSET_MAX_STEPS];
 };
 
+/* image.deep: a pixel's bins of the gas along its eye rays (common/passes.h), summed over its
+ * samples, and the sample being marched. Bin b holds the distances [e0 + b w, e0 + (b + 1) w)
+ * from the eye, the first and last bins also what lies before and after. */
+typedef struct {
+    int nb;
+    double e0, inv_w;
+    double L[SCENE_MAX_DEEP][3], T[SCENE_MAX_DEEP];
+    float z0[SCENE_MAX_DEEP], z1[SCENE_MAX_DEEP];
+    int nclear;                 /* samples that saw no gas: T = 1 in every bin */
+    /* the sample: the transmittance at its last point in each bin (has: it has one) */
+    double sT[SCENE_MAX_DEEP];
+    int has[SCENE_MAX_DEEP], last;
+} s_deep;
+
 /* Per-thread scratch (in render_scratch_t), allocated when a frame needs more and never per ray.
  * The eye ray's sorted hits stay live during its march, so the light-side list searches need a
  * buffer of their own. */
@@ -113,6 +130,7 @@ typedef struct {
     int cvalid[PSET_MAX_STEPS];
     size_t ccap;                /* room per step: the largest scanned step + BLOCK */
     double cslack;              /* the candidates' slack for coordinates far from the origin */
+    s_deep *deep;               /* image.deep: the pixel's bins */
     vec3_t bdir;                /* the block's central eye direction */
     double bsin;                /* the sine of the widest angle from bdir to a ray of the block */
 } s_scratch;
@@ -692,6 +710,50 @@ static vec3_t s_inscatter(const render_frame_t *rf, s_scratch *sc, vec3_t P, vec
     return in;
 }
 
+static int s_deep_bin(const s_deep *dp, double z)
+{
+    double b = floor((z - dp->e0) * dp->inv_w);
+    return b < 0 ? 0 : b >= dp->nb ? dp->nb - 1 : (int)b;
+}
+
+/* A march point at distance z with transmittance T from the eye adds dl, as it reaches the eye. */
+static void s_deep_point(s_deep *dp, double z, vec3_t dl, double T)
+{
+    int b = s_deep_bin(dp, z);
+    dp->L[b][0] += dl.x;
+    dp->L[b][1] += dl.y;
+    dp->L[b][2] += dl.z;
+    dp->sT[b] = T;
+    dp->has[b] = 1;
+    if (b > dp->last) dp->last = b;
+    if ((float)z < dp->z0[b]) dp->z0[b] = (float)z;
+    if ((float)z > dp->z1[b]) dp->z1[b] = (float)z;
+}
+
+/* The end of a sample that marched the gas from distance g0 with transmittance T through it all:
+ * each bin gets the transmittance at its far end (the last point's, carried on through bins
+ * without points), and the whole's from the last bin with a point on, so that the bins' last T
+ * is the sample's. A sample with no point puts its drop at g0. */
+static void s_deep_end(s_deep *dp, double g0, double T)
+{
+    if (dp->last < 0) {
+        int b = s_deep_bin(dp, g0);
+        dp->has[b] = 1;
+        dp->sT[b] = T;
+        dp->last = b;
+        if ((float)g0 < dp->z0[b]) dp->z0[b] = (float)g0;
+        if ((float)g0 > dp->z1[b]) dp->z1[b] = (float)g0;
+    }
+    double run = 1;
+    for (int b = 0; b < dp->nb; b++) {
+        if (dp->has[b] && dp->sT[b] < run) run = dp->sT[b];
+        if (b >= dp->last && T < run) run = T;
+        dp->T[b] += run;
+        dp->has[b] = 0;
+    }
+    dp->last = -1;
+}
+
 /* Eq. 1 along o + [g0, g1] d in the sample's time step, by an adaptive jittered march: the step
  * is march_h where particles are within reach of the ray, and whole empty stretches are
  * skipped. The eye-side optical depth comes from one list search of the ray, sorted by
@@ -699,7 +761,7 @@ static vec3_t s_inscatter(const render_frame_t *rf, s_scratch *sc, vec3_t P, vec
  * kernel integral from the ray's start to P in closed form (one erf per hit within reach of P).
  * Returns the in-scattered radiance and the transmittance through the whole interval. */
 static vec3_t s_march(const render_frame_t *rf, s_scratch *sc, vec3_t o, vec3_t d, double g0, double g1,
-                      s_time *tm, double jitter, double *T_out, render_stats_t *st)
+                      s_time *tm, double jitter, double *T_out, s_deep *dp, render_stats_t *st)
 {
     const scene_t *s = &rf->s;
     vec3_t A = v3_madd(o, d, g0);
@@ -809,7 +871,10 @@ static vec3_t s_march(const render_frame_t *rf, s_scratch *sc, vec3_t o, vec3_t 
             vec3_t in = s_inscatter(rf, sc, P, d, tm, st);
             /* Departure: gas.color is a per-channel albedo on the scattered light; the paper's
              * low-albedo medium has one scalar. */
-            L = v3_madd(L, v3_mul(in, s->gas_color), gas_eq1_weight(gas_transmittance(depth), s->tau, rho, step));
+            double Tp = gas_transmittance(depth);
+            L = v3_madd(L, v3_mul(in, s->gas_color), gas_eq1_weight(Tp, s->tau, rho, step));
+            if (dp)
+                s_deep_point(dp, g0 + t, v3_scale(v3_mul(in, s->gas_color), gas_eq1_weight(Tp, s->tau, rho, step)), Tp);
         }
         t += step;
     }
@@ -822,6 +887,7 @@ static vec3_t s_march(const render_frame_t *rf, s_scratch *sc, vec3_t o, vec3_t 
         total = gas_analytic_depth(D, s->k2, s->rp);
     }
     *T_out = stopped || total > min_depth ? 0.0 : gas_transmittance(total);
+    if (dp) s_deep_end(dp, g0, *T_out);
     return L;
 }
 
@@ -884,8 +950,21 @@ static uint32_t s_permute(uint32_t i, uint32_t n, uint32_t key)
 
 /* One camera sample: area jitter, time stratum and march jitter all come from the stream keyed
  * on (seed, frame, pixel, sample), so the value is independent of tiling and process. */
-static vec3_t s_sample(const render_frame_t *rf, s_scratch *sc, int px, int py, int si,
-                       uint64_t perm_key, render_stats_t *st)
+/* What one camera sample gives its pixel: the beauty's colour (premultiplied) and coverage,
+ * the gas alone (its radiance and transmittance up to the first surface) and the distance to
+ * the first surface (INFINITY when there is none). */
+typedef struct {
+    vec3_t c;
+    double a;
+    vec3_t gas;
+    double gas_T;
+    double z;
+    vec3_t behind;      /* the gas's transmittance x what lies behind it, and x its coverage */
+    double cover;
+} s_out;
+
+static void s_sample(const render_frame_t *rf, s_scratch *sc, int px, int py, int si,
+                     uint64_t perm_key, s_out *out, s_deep *dp, render_stats_t *st)
 {
     const scene_t *s = &rf->s;
     rng_t r;
@@ -910,17 +989,44 @@ static vec3_t s_sample(const render_frame_t *rf, s_scratch *sc, int px, int py, 
     geom_hit_t h;
     int hit = geom_trace(s, o, d, DBL_MAX, &h);
     double tmax = hit ? h.t : 1e30;
-    vec3_t behind = hit ? s_shade_static(rf, sc, o, d, &h, &tm, st) : geom_sky(s, d);
+    /* What lies behind the gas and how much of the pixel it covers: a surface covers it, the
+     * sky only when it is drawn (image.transparent = 0). */
+    vec3_t behind;
+    double cover;
+    if (hit) {
+        behind = s_shade_static(rf, sc, o, d, &h, &tm, st);
+        cover = 1;
+    } else if (s->transparent) {
+        behind = v3(0, 0, 0);
+        cover = 0;
+    } else {
+        behind = geom_sky(s, d);
+        cover = 1;
+    }
+    out->z = hit ? h.t : INFINITY;
 
     double g0, g1;
     int in_rect = px >= rf->gx0 && px < rf->gx1 && py >= rf->gy0 && py < rf->gy1;
     if (!rf->has_gas || !in_rect || !s_box_interval(rf->glo, rf->ghi, o, d, tmax, &g0, &g1) ||
-        !s_gas_interval(rf, s_step_of(rf, &tm), o, d, tmax, &g0, &g1))
-        return behind;
+        !s_gas_interval(rf, s_step_of(rf, &tm), o, d, tmax, &g0, &g1)) {
+        out->c = behind;
+        out->a = cover;
+        out->gas = v3(0, 0, 0);
+        out->gas_T = 1;
+        out->behind = behind;
+        out->cover = cover;
+        if (dp) dp->nclear++;
+        return;
+    }
     st->gas_rays++;
     double T;
-    vec3_t Lg = s_march(rf, sc, o, d, g0, g1, &tm, jm, &T, st);
-    return v3_madd(Lg, behind, T);
+    vec3_t Lg = s_march(rf, sc, o, d, g0, g1, &tm, jm, &T, dp, st);
+    out->c = v3_madd(Lg, behind, T);
+    out->a = 1 - T + T * cover;
+    out->behind = v3_scale(behind, T);
+    out->cover = T * cover;
+    out->gas = Lg;
+    out->gas_T = T;
 }
 
 /* ---- Frame set-up and tiles --------------------------------------------------------------- */
@@ -1161,6 +1267,8 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
     rf->scan_max = SCAN_MAX;
     rf->blocks = 1;
     rf->nlights = geom_lights_on(s, rf->lights);
+    passes_layout(s, &rf->pl);
+    rf->want_gas = rf->pl.gas >= 0;
     double kw = KERNEL_REACH / sqrt(s->k2);
     rf->search_r = s->R > kw ? s->R : kw;
     /* Tie the step to the kernel width so that a sharp kernel is not stepped over, within
@@ -1220,6 +1328,11 @@ int render_frame_set_search(render_frame_t *rf, render_search_t how, char *err, 
         return -1;
     }
     return 0;
+}
+
+int render_frame_channels(const render_frame_t *rf)
+{
+    return rf->pl.channels;
 }
 
 size_t render_frame_light_nodes(const render_frame_t *rf)
@@ -1297,6 +1410,7 @@ static void s_scratch_release(render_scratch_t *r)
     free(sc->cy);
     free(sc->cz);
     free(sc->cpos);
+    free(sc->deep);
     memset(r, 0, sizeof *r);
 }
 
@@ -1345,11 +1459,63 @@ static s_scratch *s_scratch_fit(render_scratch_t *r, const render_frame_t *rf)
         r->analytic = an;
     }
     s_scratch *sc = &r->sc;
+    if (rf->pl.deep >= 0 && !sc->deep) sc->deep = xmalloc(sizeof *sc->deep);
     sc->cap = cap;
     sc->ccap = ccap;            /* the candidates' layout: a step every ccap entries */
     sc->cslack = rf->cand_slack;
     memset(sc->cvalid, 0, sizeof sc->cvalid);
     return sc;
+}
+
+/* The deep bins of pixel (x, y), emptied: they span the gas bounds along the rays through the
+ * pixel's corners and centre (the whole bounds' reach if the camera is inside them). */
+static s_deep *s_deep_begin(const render_frame_t *rf, s_scratch *sc, int x, int y)
+{
+    s_deep *dp = sc->deep;
+    dp->nb = rf->pl.deep_bins;
+    double lo = DBL_MAX, hi = 0;
+    for (int k = 0; k < 5 && rf->has_gas; k++) {
+        double fx = k < 4 ? x + (k & 1) : x + 0.5, fy = k < 4 ? y + (k >> 1) : y + 0.5;
+        double t0, t1;
+        if (s_box_interval(rf->glo, rf->ghi, rf->cam.eye, geom_camera_dir(&rf->cam, fx, fy), 1e30, &t0, &t1)) {
+            if (t0 < lo) lo = t0;
+            if (t1 > hi) hi = t1;
+        }
+    }
+    if (!(hi > lo)) lo = 0, hi = 1;
+    dp->e0 = lo;
+    dp->inv_w = dp->nb / (hi - lo);
+    memset(dp->L, 0, sizeof dp->L);
+    memset(dp->T, 0, sizeof dp->T);
+    memset(dp->has, 0, sizeof dp->has);
+    for (int b = 0; b < dp->nb; b++) {
+        dp->z0[b] = INFINITY;
+        dp->z1[b] = -INFINITY;
+    }
+    dp->nclear = 0;
+    dp->last = -1;
+    return dp;
+}
+
+/* The pixel's deep channels (common/passes.h) from its bins and its samples' sums of what lies
+ * behind the gas (bsum, csum) and their nearest surface. */
+static void s_deep_write(const s_deep *dp, int spp, vec3_t bsum, double csum, double zmin, float *out)
+{
+    for (int b = 0; b < dp->nb; b++) {
+        float *q = out + b * PASSES_BIN;
+        q[0] = (float)(dp->L[b][0] / spp);
+        q[1] = (float)(dp->L[b][1] / spp);
+        q[2] = (float)(dp->L[b][2] / spp);
+        q[3] = (float)((dp->T[b] + dp->nclear) / spp);
+        q[4] = dp->z0[b];
+        q[5] = dp->z1[b];
+    }
+    float *sf = out + dp->nb * PASSES_BIN;
+    sf[0] = (float)(bsum.x / spp);
+    sf[1] = (float)(bsum.y / spp);
+    sf[2] = (float)(bsum.z / spp);
+    sf[3] = (float)(csum / spp);
+    sf[4] = (float)zmin;
 }
 
 int render_tile_scratch(const render_frame_t *rf, render_scratch_t *r, int x0, int y0, int w, int h,
@@ -1358,6 +1524,7 @@ int render_tile_scratch(const render_frame_t *rf, render_scratch_t *r, int x0, i
     const scene_t *s = &rf->s;
     if (x0 < 0 || y0 < 0 || w <= 0 || h <= 0 || x0 > s->width - w || y0 > s->height - h) return -1;
     render_stats_t st = {0};
+    const int nch = rf->pl.channels;
     s_scratch *sc = s_scratch_fit(r, rf);
     for (int y = y0; y < y0 + h; y++) {
         for (int x = x0; x < x0 + w; x++) {
@@ -1369,13 +1536,40 @@ int render_tile_scratch(const render_frame_t *rf, render_scratch_t *r, int x0, i
             rng_init(&pr, s->seed, (uint64_t)rf->frame,
                      (uint64_t)y * (uint64_t)s->width + (uint64_t)x, UINT64_MAX);
             uint64_t perm_key = rng_u64(&pr);
-            vec3_t sum = v3(0, 0, 0);
-            for (int i = 0; i < s->spp; i++) sum = v3_add(sum, s_sample(rf, sc, x, y, i, perm_key, &st));
-            float *px = rgba + 4 * ((size_t)(y - y0) * (size_t)w + (size_t)(x - x0));
+            vec3_t sum = v3(0, 0, 0), gsum = v3(0, 0, 0), bsum = v3(0, 0, 0);
+            double asum = 0, tsum = 0, csum = 0, zmin = INFINITY;
+            s_deep *dp = rf->pl.deep >= 0 ? s_deep_begin(rf, sc, x, y) : NULL;
+            for (int i = 0; i < s->spp; i++) {
+                s_out o;
+                s_sample(rf, sc, x, y, i, perm_key, &o, dp, &st);
+                if (dp) {
+                    bsum = v3_add(bsum, o.behind);
+                    csum += o.cover;
+                }
+                sum = v3_add(sum, o.c);
+                asum += o.a;
+                if (rf->want_gas) {
+                    gsum = v3_add(gsum, o.gas);
+                    tsum += o.gas_T;
+                }
+                if (o.z < zmin) zmin = o.z;
+            }
+            float *px = rgba + (size_t)nch * ((size_t)(y - y0) * (size_t)w + (size_t)(x - x0));
             px[0] = (float)(sum.x / s->spp);
             px[1] = (float)(sum.y / s->spp);
             px[2] = (float)(sum.z / s->spp);
-            px[3] = 1.0f;
+            px[3] = (float)(asum / s->spp);
+            if (rf->want_gas) {
+                float *g = px + rf->pl.gas;
+                g[0] = (float)(gsum.x / s->spp);
+                g[1] = (float)(gsum.y / s->spp);
+                g[2] = (float)(gsum.z / s->spp);
+                g[3] = (float)(1 - tsum / s->spp);
+            }
+            /* Departure from a filtered Z: the nearest surface any sample of the pixel saw,
+             * so that Z never blends a near edge with what lies behind it. */
+            if (rf->pl.z >= 0) px[rf->pl.z] = (float)zmin;
+            if (dp) s_deep_write(dp, s->spp, bsum, csum, zmin, px + rf->pl.deep);
         }
     }
     if (stats) render_stats_add(stats, &st);
@@ -1400,11 +1594,12 @@ int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_s
     /* No tile is larger than the image, however large `tile` is. */
     size_t tw = (size_t)(tile < s->width ? tile : s->width);
     size_t th = (size_t)(tile < s->height ? tile : s->height);
-    float *buf = xmalloc(tw * th * 4 * sizeof(float));
+    size_t nch = (size_t)rf->pl.channels;
+    float *buf = xmalloc(tw * th * nch * sizeof(float));
     for (int i = 0; i < n; i++) {
         tile_rect_t r = tiles_rect(s->width, s->height, tile, i);
         render_tile(rf, r.x0, r.y0, r.w, r.h, buf, stats);
-        tiles_blit(rgba, s->width, buf, r);
+        tiles_blit_channels(rgba, s->width, (int)nch, buf, (int)nch, 0, r);
         if (progress) progress(ctx, (double)(i + 1) / n);
     }
     free(buf);

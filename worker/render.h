@@ -26,9 +26,13 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
                                  size_t errlen);
 void render_frame_free(render_frame_t *rf);
 
-/* Traces the pixels [x0, x0 + w) x [y0, y0 + h) into rgba (w * h * 4 floats, row-major, top row
- * first). The rectangle must lie inside the image. stats may be NULL. Returns 0, or -1 on a bad
- * rectangle. */
+/* The floats per pixel that render_tile writes: the scene's passes_layout (common/passes.h),
+ * R G B A first (premultiplied; A is the coverage), then the extra layers. */
+int render_frame_channels(const render_frame_t *rf);
+
+/* Traces the pixels [x0, x0 + w) x [y0, y0 + h) into rgba (w * h * render_frame_channels
+ * floats, row-major, top row first). The rectangle must lie inside the image. stats may be
+ * NULL. Returns 0, or -1 on a bad rectangle. */
 int render_tile(const render_frame_t *rf, int x0, int y0, int w, int h, float *rgba,
                 render_stats_t *stats);
 
@@ -47,7 +51,8 @@ int render_tile_scratch(const render_frame_t *rf, render_scratch_t *r, int x0, i
                         float *rgba, render_stats_t *stats);
 
 /* Test-only (the tiling tests; the programs render frames through worker/frames.c): renders
- * the whole frame as tiles of tile x tile pixels into rgba (width * height * 4). progress (may
+ * the whole frame as tiles of tile x tile pixels into rgba (width * height *
+ * render_frame_channels). progress (may
  * be NULL) is called after each tile with the fraction done. */
 int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_stats_t *stats,
                        void (*progress)(void *ctx, double fraction), void *ctx);
