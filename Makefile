@@ -23,6 +23,14 @@ CFLAGS  := -std=c17 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(OPT) -ffp-cont
 CXXFLAGS:= -std=c++17 $(OPT) -g -Wall -Wextra -iquote . -MMD -MP
 LDLIBS  := -lzmq -linih -lsqlite3 -lmicrohttpd -lm -lpthread -ldl
 OIIO_LIBS := -lOpenImageIO -lOpenImageIO_Util
+# The OBJ reader (common/obj_tinyobj.cpp, C++) for the programs that read meshes, and Embree for
+# those that trace them; bin/stf-worker never reads a file, bin/stf-master never traces a ray.
+OBJ_LIBS := -ltinyobjloader -lstdc++
+EMBREE_LIBS := -lembree3
+LIBS_stf        := $(OBJ_LIBS) $(EMBREE_LIBS)
+LIBS_stf-master := $(OBJ_LIBS)
+LIBS_stf-worker := $(EMBREE_LIBS)
+LIBS_stf-study  := $(OBJ_LIBS) $(EMBREE_LIBS)
 ifneq ($(SANITIZE),)
 CFLAGS  += -fsanitize=$(SANITIZE) -fno-omit-frame-pointer -fno-sanitize-recover=undefined
 CXXFLAGS+= -fsanitize=$(SANITIZE) -fno-omit-frame-pointer
@@ -38,7 +46,8 @@ endif
 # One static library per layer, common <- protocol <- worker <- master: a layer's objects may
 # use only its own layer and those below it (make check-layers checks includes and links).
 LAYERS  := common protocol worker master
-layer_objs = $(patsubst %.c,$(BUILD)/%.o,$(filter-out %_main.c,$(wildcard $(1)/*.c)))
+layer_objs = $(patsubst %.c,$(BUILD)/%.o,$(filter-out %_main.c,$(wildcard $(1)/*.c))) \
+             $(patsubst %.cpp,$(BUILD)/%.o,$(filter-out %_oiio.cpp,$(wildcard $(1)/*.cpp)))
 LIB_common   := $(BUILD)/libcommon.a
 LIB_protocol := $(BUILD)/libprotocol.a
 LIB_worker   := $(BUILD)/libworker.a
@@ -71,7 +80,8 @@ BENCHES := $(patsubst tests/%.c,$(BUILD)/tests/%,$(wildcard tests/bench_*.c)) \
 # running need (`make deps`, all that `make demo` installs); TEST_PKGS adds what the tests, the
 # benchmarks, the study and the fuzzers need (`make test-deps`, which `make test` runs).
 DEB_PKGS := build-essential pkg-config libopenimageio-dev openimageio-tools libinih-dev \
-            libzmq3-dev libsqlite3-dev libmicrohttpd-dev xxd help2man
+            libzmq3-dev libsqlite3-dev libmicrohttpd-dev xxd help2man libembree-dev \
+            libtinyobjloader-dev
 TEST_PKGS := libcmocka-dev python3 bsdextrautils sqlite3 gnuplot-nox libnanoflann-dev \
             chromium curl slurm-wlm munge clang-14 libclang-rt-14-dev strace man-db
 
@@ -137,22 +147,22 @@ define prog_rule
 $(BIN)/$(1): $(BUILD)/$(PROG_$(1):.c=.o) $(foreach l,$(LAYERS_$(1)),$(LIB_$(l))) $(BIN_STAMP)
 	@mkdir -p $(BIN)
 	@[ "$(V)" = 0 ] && echo "  LINK  $$@" || true
-	$(Q)$(CC) $(LDFLAGS) $(BUILD)/$(PROG_$(1):.c=.o) $(foreach l,$(LAYERS_$(1)),$(LIB_$(l))) $(LDLIBS) -o $$@
+	$(Q)$(CC) $(LDFLAGS) $(BUILD)/$(PROG_$(1):.c=.o) $(foreach l,$(LAYERS_$(1)),$(LIB_$(l))) $(LIBS_$(1)) $(LDLIBS) -o $$@
 endef
 $(foreach p,$(PROG_NAMES),$(eval $(call prog_rule,$(p))))
 
 # Tests may use any layer.
 $(BUILD)/tests/%: $(BUILD)/tests/%.o $(ALL_LIBS)
 	@[ "$(V)" = 0 ] && echo "  LINK  $@" || true
-	$(Q)$(CXX) $(LDFLAGS) $^ $(LDLIBS) -lcmocka -o $@
+	$(Q)$(CXX) $(LDFLAGS) $^ $(OBJ_LIBS) $(EMBREE_LIBS) $(LDLIBS) -lcmocka -o $@
 
 $(BUILD)/tests/bench_%: $(BUILD)/tests/bench_%.o $(ALL_LIBS)
-	$(Q)$(CXX) $(LDFLAGS) $^ $(LDLIBS) -o $@
+	$(Q)$(CXX) $(LDFLAGS) $^ $(OBJ_LIBS) $(EMBREE_LIBS) $(LDLIBS) -o $@
 
 # The fault soak's pixel check (tests/soak.py runs it).
 SOAK_TOOLS := $(BUILD)/tests/soak_compare
 $(BUILD)/tests/soak_%: $(BUILD)/tests/soak_%.o $(ALL_LIBS)
-	$(Q)$(CXX) $(LDFLAGS) $^ $(LDLIBS) -o $@
+	$(Q)$(CXX) $(LDFLAGS) $^ $(OBJ_LIBS) $(EMBREE_LIBS) $(LDLIBS) -o $@
 
 # Fails on an include that points up a layer, or a program that links a layer it must not.
 check-layers: $(PROGS)

@@ -126,6 +126,21 @@ static const s_key s_keys[] = {
     NUM("sphere", "radius", T_DOUBLE, sphere_radius, "0.5", 0, BIG, "sphere radius, > 0 when enabled"),
     NUM("sphere", "color", T_VEC3, sphere_color, "0.3, 0.4, 0.6", 0, 1, "diffuse reflectance"),
 
+    /* Meshes: off until a file is given; each costs an Embree scene per job on every worker. */
+#define MESH(sec, i) \
+    { sec, "file", T_PATH, F(mesh[i].file), "", 0, 0, NULL, \
+      "OBJ file of triangles (read by the master and sent to the workers); empty = no mesh" }, \
+    NUM(sec, "position", T_VEC3, mesh[i].pos, "0, 0, 0", -BIG, BIG, "where the mesh's origin goes"), \
+    NUM(sec, "scale", T_VEC3, mesh[i].scale, "1, 1, 1", 1e-6, BIG, "scale along x, y, z, > 0, applied first"), \
+    NUM(sec, "rotate", T_VEC3, mesh[i].rotate, "0, 0, 0", -BIG, BIG, \
+        "rotation in degrees about x, then y, then z, after the scale and before the position"), \
+    NUM(sec, "color", T_VEC3, mesh[i].color, "0.6, 0.6, 0.6", 0, 1, "diffuse reflectance"), \
+    NUM(sec, "holdout", T_BOOL, mesh[i].holdout, "0", 0, 1, \
+        "1: hides what is behind it, the gas included, with A = 0 and black; still casts shadows")
+    MESH("mesh", 0), MESH("mesh2", 1), MESH("mesh3", 2), MESH("mesh4", 3),
+    MESH("mesh5", 4), MESH("mesh6", 5), MESH("mesh7", 6), MESH("mesh8", 7),
+#undef MESH
+
     { "gas", "source", T_ENUM, F(source), "dynamics", 0, 0, s_source_names,
       "dynamics: our particle system; files: each frame's particles from gas.particles" },
     { "gas", "particles", T_PATH, F(particles), "", 0, 0, NULL,
@@ -875,3 +890,15 @@ void scene_hash(const scene_t *s, char out[SCENE_HASH_LEN + 1])
     snprintf(out, SCENE_HASH_LEN + 1, "%016llx", (unsigned long long)h);
 }
 
+void scene_mesh_section(int i, char *out, size_t outlen)
+{
+    if (i == 0) snprintf(out, outlen, "mesh");
+    else snprintf(out, outlen, "mesh%d", i + 1);
+}
+
+int scene_meshes(const scene_t *s)
+{
+    int n = 0;
+    for (int i = 0; i < SCENE_MAX_MESHES; i++) n += s->mesh[i].file[0] != 0;
+    return n;
+}

@@ -18,6 +18,7 @@ enum { SCENE_PASS_BEAUTY = 1, SCENE_PASS_GAS = 2, SCENE_PASS_Z = 4 };
 #define SCENE_MAX_KEYS 192      /* room in scene_t.origin; scene.c asserts its table fits */
 #define SCENE_MAX_LIGHTS 4
 #define SCENE_MAX_DEEP 64       /* image.deep_samples */
+#define SCENE_MAX_MESHES 8      /* [mesh], [mesh2] ... [mesh8] */
 /* The largest gas.k: eq. 4's neighbour buffers (worker/gas.h, the study) are this long. */
 #define GAS_MAX_K 64
 
@@ -25,6 +26,15 @@ typedef struct {
     vec3_t pos, color;        /* light.position, light.color */
     double intensity;       /* light.intensity: radiant intensity; 0 = off */
 } scene_light_t;
+
+/* [mesh], [mesh2] ... [mesh8]: an OBJ file placed in the scene (scale, then rotation about x,
+ * then y, then z, then position), a diffuse surface or a holdout. */
+typedef struct {
+    char file[SCENE_MAX_PATH];  /* mesh.file: OBJ path; "" = no mesh */
+    vec3_t pos, scale, rotate;  /* mesh.position, mesh.scale, mesh.rotate (degrees) */
+    vec3_t color;               /* mesh.color: diffuse reflectance */
+    int holdout;                /* mesh.holdout: 1 hides what is behind, with A = 0 and black */
+} scene_mesh_t;
 
 typedef struct {
     char name[64];          /* scene.name: written into image metadata */
@@ -82,6 +92,8 @@ typedef struct {
     vec3_t sphere_center;
     double sphere_radius;
     vec3_t sphere_color;
+
+    scene_mesh_t mesh[SCENE_MAX_MESHES];
 
     /* [gas] the particle map and the low-albedo medium of eq. 1 */
     int source;             /* gas.source: dynamics (ours) | files (imported, gas.particles) */
@@ -154,5 +166,10 @@ char *scene_to_ini(const scene_t *s);
 void scene_hash(const scene_t *s, char out[SCENE_HASH_LEN + 1]);
 int scene_load_string(scene_t *s, const char *text, const char *name, char *err, size_t errlen);
 
+/* The section name of mesh i (0 <= i < SCENE_MAX_MESHES): "mesh", "mesh2", ... */
+void scene_mesh_section(int i, char *out, size_t outlen);
+
+/* The number of meshes with a file. */
+int scene_meshes(const scene_t *s);
 
 #endif

@@ -1,5 +1,6 @@
 /* cli.c: scene options, frame ranges and output patterns for the command line. */
 #include "master/cli.h"
+#include "master/meshload.h"
 #include "common/args.h"
 #include "master/anim.h"
 #include "common/log.h"
@@ -234,13 +235,15 @@ static int s_check_particles(const scene_t *s, int first, int last, const char *
 }
 
 int cli_job_build(const cli_scene_opts_t *o, const char *pattern, cli_output_t kind, scene_t *s,
-                  int *first, int *last, char *err, size_t errlen)
+                  int *first, int *last, mesh_set_t *meshes, char *err, size_t errlen)
 {
+    mesh_set_init(meshes);
     if (cli_scene_build(o, s, first, last, err, errlen) ||
         cli_check_job(s, *first, *last, pattern, kind, err, errlen) ||
         cli_check_writable(pattern, *first, err, errlen) ||
         (s->source == SCENE_SOURCE_FILES &&
-         s_check_particles(s, *first, *last, o->frames, err, errlen)))
+         s_check_particles(s, *first, *last, o->frames, err, errlen)) ||
+        (kind == CLI_OUT_IMAGE && meshload_scene(s, meshes, err, errlen)))
         return -1;
     return 0;
 }

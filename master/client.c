@@ -947,6 +947,26 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
             goto usage;
         }
     }
+    for (int i = 0; i < SCENE_MAX_MESHES; i++) {
+        /* The master reads the meshes too: a relative file means this working directory. */
+        char *f = s.mesh[i].file;
+        if (!f[0] || f[0] == '/') continue;
+        char *abs = s_abs_pattern(f, err, sizeof err);
+        if (!abs) {
+            s_fail(run, CLIENT_FAILED, "%s", err);
+            goto done;
+        }
+        int fits = strlen(abs) < sizeof s.mesh[i].file;
+        if (fits) snprintf(f, sizeof s.mesh[i].file, "%s", abs);
+        free(abs);
+        if (!fits) {
+            char sec[16];
+            scene_mesh_section(i, sec, sizeof sec);
+            snprintf(err, sizeof err, "%s.file: the absolute path is longer than %zu characters", sec,
+                     sizeof s.mesh[i].file - 1);
+            goto usage;
+        }
+    }
     ini = scene_to_ini(&s);
     if (check) flags |= PROTO_SUBMIT_CHECK;
     proto_submit_t m = {.scene = ini, .first = first, .last = last, .output = out,

@@ -51,7 +51,7 @@ typedef struct {
     int busy;               /* a frame is handed over and not yet written */
     int ready;              /* a written (or failed) frame waits for s_writer_collect */
     const sched_job_t *job;
-    sched_frame_t f;        /* the frame's values; its rgba owned, no other pointer */
+    sched_frame_t f;        /* the frame's values; its rgba and extra owned, no other pointer */
     local_frame_t info;
     char path[4096];
     int rc;
@@ -69,7 +69,9 @@ static void *s_writer_main(void *arg)
         w->rc = output_write_frame(w->job, &w->f, w->info.seconds, w->path, sizeof w->path,
                                    w->err, sizeof w->err);
         free(w->f.rgba);
+        free(w->f.extra);
         w->f.rgba = NULL;
+        w->f.extra = NULL;
         pthread_mutex_lock(&w->mu);
         w->busy = 0;
         w->ready = 1;
@@ -122,7 +124,7 @@ static int s_writer_collect(s_writer *w, int wait, local_frame_t *info, int *rc,
     return got;
 }
 
-/* Hands frame done over (taking its pixels), after s_writer_collect has taken the last one. */
+/* Hands frame done over (taking its pixels and extra channels), after s_writer_collect has taken the last one. */
 static void s_writer_put(s_writer *w, const sched_job_t *job, sched_frame_t *done,
                          const local_frame_t *info)
 {
@@ -130,13 +132,14 @@ static void s_writer_put(s_writer *w, const sched_job_t *job, sched_frame_t *don
     assert(!w->busy && !w->ready);
     w->job = job;
     /* A copy of the frame's values (what output_write_frame reads); its pointers go with the
-     * frame at sched_frame_finish, but the pixels, which are taken. */
+     * frame at sched_frame_finish, but the pixels and the extra channels, which are taken. */
     w->f = *done;
     w->f.tiles = NULL;
     w->f.msg = NULL;
     w->f.msg_len = 0;
     memset(&w->f.sent, 0, sizeof w->f.sent);
     done->rgba = NULL;
+    done->extra = NULL;
     w->info = *info;
     w->busy = 1;
     pthread_cond_broadcast(&w->cv);
@@ -153,6 +156,7 @@ static void s_writer_stop(s_writer *w)
     pthread_mutex_unlock(&w->mu);
     pthread_join(w->th, NULL);
     free(w->f.rgba);
+    free(w->f.extra);
     pthread_cond_destroy(&w->cv);
     pthread_mutex_destroy(&w->mu);
     w->started = 0;
@@ -188,7 +192,8 @@ static void s_farm_free(s_farm *f)
 /* Returns 0, or -1 with a message when the threads cannot start or the job cannot (f is then
  * freed). */
 static int s_farm_init(s_farm *f, const scene_t *s, int first, int last, const char *pattern,
-                       const char *frames, int tile, int threads, char *err, size_t errlen)
+                       const char *frames, int tile, int threads, const mesh_set_t *meshes,
+                       char *err, size_t errlen)
 {
     static const char ident[] = "local";
     memset(f, 0, sizeof *f);
@@ -202,6 +207,11 @@ static int s_farm_init(s_farm *f, const scene_t *s, int first, int last, const c
     f->sched = sched_new(tile, 1e30);
     f->job = sched_submit(f->sched, s, first, last, pattern, 0);
     sched_job_set_frames(f->sched, f->job, frames);
+    if (meshes) {
+        mesh_set_t copy;
+        mesh_set_copy(&copy, meshes);
+        sched_job_take_meshes(sched_job_get(f->sched, f->job), &copy);
+    }
     if (!sched_current(f->sched, now)) {   /* its JOB message could not be encoded */
         snprintf(err, errlen, "%s", sched_job_get(f->sched, f->job)->message);
         s_farm_free(f);
@@ -323,8 +333,8 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     if (images && staletmp_clean(pattern, first, last, NULL, terr, sizeof terr) < 0)
         log_warn("%s", terr);
     s_farm farm;
-    if (images &&
-        s_farm_init(&farm, s, first, last, pattern, o->frames, o->tile, o->threads, err, errlen))
+    if (images && s_farm_init(&farm, s, first, last, pattern, o->frames, o->tile, o->threads,
+                              o->meshes, err, errlen))
         return -1;
     /* The dynamics run on as many threads as the render (between frames, while the render's
      * sleep); the particle sets are the same bits for any number. */

@@ -6,6 +6,7 @@
 #ifndef STF_LOCAL_H
 #define STF_LOCAL_H
 #include <stddef.h>
+#include "common/mesh.h"
 #include "common/scene.h"
 #include "master/cli.h"
 #include "worker/render.h"
@@ -36,6 +37,8 @@ typedef struct {
      * written on a thread of its own while the next one renders, so a process CPU clock counts
      * that write in the next frame's seconds) */
     void (*frame_done)(void *ctx, const local_frame_t *f);
+    const mesh_set_t *meshes;   /* images: the scene's meshes (meshload_scene), borrowed; NULL
+                                 * when it has none */
     void *ctx;
 } local_opts_t;
 

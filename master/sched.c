@@ -107,6 +107,7 @@ static void s_job_free(sched_job_t *j)
     free(j->output);
     free(j->frames);
     free(j->written);
+    mesh_set_free(&j->meshes);
     free(j);
 }
 
@@ -201,6 +202,12 @@ uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, con
     return s_job_add(s, s->next_job_id, scene, first, last, output, priority)->id;
 }
 
+void sched_job_take_meshes(sched_job_t *j, mesh_set_t *ms)
+{
+    mesh_set_free(&j->meshes);
+    mesh_set_move(&j->meshes, ms);
+}
+
 uint64_t sched_next_id(const sched_t *s)
 {
     return s->next_job_id;
@@ -278,6 +285,7 @@ static void s_end_job(sched_t *s, sched_job_t *j, sched_job_state_t state, const
     /* An ended job activates no frame again: only STATUS's counts are kept. */
     free(j->written);
     j->written = NULL;
+    mesh_set_free(&j->meshes);
     if (s->current == j) {
         s_drop_frames(s);
         s->current = NULL;
@@ -293,7 +301,7 @@ static void s_end_job(sched_t *s, sched_job_t *j, sched_job_state_t state, const
 static int s_job_msg(sched_t *s, sched_job_t *j)
 {
     char *ini = scene_to_ini(&j->scene);
-    proto_job_t m = {.job = j->id, .scene = ini};
+    proto_job_t m = {.job = j->id, .scene = ini, .meshes = &j->meshes};
     proto_buf_t b;
     proto_buf_init(&b);
     int rc = proto_encode_job(&b, &m);

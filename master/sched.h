@@ -5,6 +5,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include "protocol/proto.h"
+#include "common/mesh.h"
 #include "common/passes.h"
 #include "common/scene.h"
 #include "common/tiles.h"
@@ -79,6 +80,7 @@ typedef struct {
     int32_t priority;
     uint32_t flags;              /* PROTO_SUBMIT_*, set by the caller after sched_submit */
     char *output;
+    mesh_set_t meshes;           /* the scene's meshes, sent in its JOB (sched_job_take_meshes) */
     char message[512];
     uint32_t frames_done;        /* written, or skipped (--skip-existing) */
     uint32_t nframes;            /* the job's frames: first..last, or those its list holds */
@@ -171,6 +173,10 @@ void sched_set_keep_finished(sched_t *s, size_t keep);
 
 /* Queues a job (the scene is copied, output duplicated). Returns its id (1, 2, ...; never
  * reused). */
+/* Gives job j the meshes of its scene (moved out of *ms, which is left empty), to be sent in its
+ * JOB message: call before the job starts (sched_current). */
+void sched_job_take_meshes(sched_job_t *j, mesh_set_t *ms);
+
 uint64_t sched_submit(sched_t *s, const scene_t *scene, int first, int last, const char *output,
                       int32_t priority);
 

@@ -150,7 +150,8 @@ static int s_run_job(const cli_scene_opts_t *so, const char *pattern, cli_output
     char err[1024];
     scene_t s;
     int first, last;
-    if (cli_job_build(so, pattern, kind, &s, &first, &last, err, sizeof err)) {
+    mesh_set_t meshes;
+    if (cli_job_build(so, pattern, kind, &s, &first, &last, &meshes, err, sizeof err)) {
         log_error("%s", err);
         return STF_EXIT_USAGE;
     }
@@ -160,12 +161,16 @@ static int s_run_job(const cli_scene_opts_t *so, const char *pattern, cli_output
         for (int f = first; f <= last; f++) pc->frame_n += args_frame_in_list(so->frames, f);
         pc->t_start = clock_now();
     }
+    lo->meshes = &meshes;
+    int rc = STF_EXIT_OK;
     if (local_run(&s, first, last, pattern, kind, lo, err, sizeof err)) {
         if (pc) s_end_line(pc);
         log_error("%s", err);
-        return STF_EXIT_FAIL;
+        rc = STF_EXIT_FAIL;
     }
-    return STF_EXIT_OK;
+    lo->meshes = NULL;
+    mesh_set_free(&meshes);
+    return rc;
 }
 
 static int s_cmd_render(int argc, char **argv)

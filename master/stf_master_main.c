@@ -21,6 +21,7 @@
 #include "common/image.h"
 #include "common/log.h"
 #include "master/output.h"
+#include "master/meshload.h"
 #include "master/outroot.h"
 #include "master/producer.h"
 #include "protocol/proto.h"
@@ -310,6 +311,18 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
     for (int f = sub.first; !bad && (sub.flags & PROTO_SUBMIT_CHECK) &&
                             sc.source == SCENE_SOURCE_FILES && f <= sub.last; f++)
         bad = args_frame_in_list(sub.frames, f) && anim_frame_file_check(&sc, f, err, sizeof err);
+    for (int i = 0; !bad && i < SCENE_MAX_MESHES; i++)
+        if (sc.mesh[i].file[0] && sc.mesh[i].file[0] != '/') {
+            char sec[16];
+            scene_mesh_section(i, sec, sizeof sec);
+            snprintf(err, sizeof err, "%s.file %.900s: the master needs an absolute path", sec,
+                     sc.mesh[i].file);
+            bad = 1;
+        }
+    /* Read once here, so that a bad mesh refuses the job before anything renders. */
+    mesh_set_t meshes;
+    mesh_set_init(&meshes);
+    if (!bad && meshload_scene(&sc, &meshes, err, sizeof err)) bad = 1;
     uint64_t id = sched_next_id(m->sched);
     if (!bad && (sub.flags & PROTO_SUBMIT_CHECK)) {
         log_debug("submit --check: ok (would be job %llu)", (unsigned long long)id);
@@ -327,8 +340,10 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
         log_info("job %llu: frames %d-%d%s%.200s%s -> %s (priority %d)", (unsigned long long)id,
                  sub.first, sub.last, sub.frames[0] ? " (" : "", sub.frames,
                  sub.frames[0] ? ")" : "", sub.output, sub.priority);
+        sched_job_take_meshes(sched_job_get(m->sched, id), &meshes);
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_OK, id, "");
     }
+    mesh_set_free(&meshes);
     proto_submit_free(&sub);
 }
 
@@ -1099,6 +1114,8 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
     char err[512];
     int state = sj->state;
     const char *message = sj->message;
+    mesh_set_t meshes;
+    mesh_set_init(&meshes);
     scene_defaults(&sc);
     int ended = state == PROTO_JOB_DONE || state == PROTO_JOB_FAILED || state == PROTO_JOB_CANCELLED;
     /* An ended job renders nothing, but status still shows its scene's name: its scene is
@@ -1106,6 +1123,11 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
     int bad_scene = scene_load_string(&sc, sj->scene, "stored scene", err, sizeof err) ||
                     scene_validate(&sc, err, sizeof err);
     if (!ended && bad_scene) {
+        state = PROTO_JOB_FAILED;
+        message = err;
+        log_warn("job %llu: %s", (unsigned long long)sj->id, err);
+    } else if (!ended && scene_meshes(&sc) && meshload_scene(&sc, &meshes, err, sizeof err)) {
+        /* The mesh files are read again: a file changed or gone since the submit fails the job. */
         state = PROTO_JOB_FAILED;
         message = err;
         log_warn("job %llu: %s", (unsigned long long)sj->id, err);
@@ -1131,11 +1153,15 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
     }
     if (sched_restore(c->m->sched, sj->id, &sc, sj->first, sj->last, sj->output, sj->priority,
                       (sched_job_state_t)state, message, written, nwritten, c->now,
-                      c->m->err, sizeof c->m->err))
+                      c->m->err, sizeof c->m->err)) {
+        mesh_set_free(&meshes);
         return -1;
+    }
     /* The stored times are UNIX seconds; the scheduler keeps its own clock. A time that falls
      * before this clock's zero (a job from before a reboot) stays "not known". */
     sched_job_t *j = sched_job_get(c->m->sched, sj->id);
+    if (j && state != PROTO_JOB_FAILED) sched_job_take_meshes(j, &meshes);
+    mesh_set_free(&meshes);
     if (j) j->flags = sj->flags & PROTO_SUBMIT_ALL;
     /* Its frame list before anything runs (checked above). */
     if (j && list_ok) sched_job_set_frames(c->m->sched, sj->id, list);

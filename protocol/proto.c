@@ -852,6 +852,9 @@ static int s_check_job(const proto_job_t *m, char *err, size_t errlen)
     if (m->job == 0) return s_errf(err, errlen, PROTO_EINVAL, "JOB: job 0");
     if (!m->scene || !m->scene[0] || !s_str_ok(m->scene))
         return s_errf(err, errlen, PROTO_EINVAL, "JOB: empty or oversized scene");
+    char why[256];
+    if (m->meshes && mesh_set_check(m->meshes, why, sizeof why))
+        return s_errf(err, errlen, PROTO_EINVAL, "JOB: %s", why);
     return 0;
 }
 
@@ -862,7 +865,26 @@ int proto_encode_job(proto_buf_t *b, const proto_job_t *m)
     s_begin(b, PROTO_JOB);
     s_put_u64(b, m->job);
     s_put_str(b, m->scene);
+    uint32_t n = 0;
+    for (int i = 0; m->meshes && i < SCENE_MAX_MESHES; i++) n += m->meshes->m[i].nt > 0;
+    s_put_u32(b, n);
+    for (int i = 0; n && i < SCENE_MAX_MESHES; i++) {
+        const mesh_t *me = &m->meshes->m[i];
+        if (!me->nt) continue;
+        s_put_u32(b, (uint32_t)i);
+        s_put_u32(b, me->nv);
+        s_put_u32(b, me->nt);
+        s_put_f32s(b, me->v, 3 * (size_t)me->nv);
+        s_put_u32s(b, me->tri, 3 * (size_t)me->nt);
+    }
     return s_end(b);
+}
+
+static void s_rd_u32s(s_rd *r, uint32_t *dst, size_t n, const char *what)
+{
+    const unsigned char *p = s_take(r, 4 * n, what);
+    if (!p) return;
+    for (size_t i = 0; i < n; i++) dst[i] = s_le32(p + 4 * i);
 }
 
 int proto_decode_job(const void *data, size_t len, proto_job_t *m, char *err, size_t errlen)
@@ -873,6 +895,37 @@ int proto_decode_job(const void *data, size_t len, proto_job_t *m, char *err, si
     m->job = s_rd_u64(&r, "job");
     m->scene = s_rd_str(&r, "scene");
     m->store = r.store;
+    uint32_t n = s_rd_u32(&r, "mesh count");
+    if (!r.rc && n > SCENE_MAX_MESHES) s_fail(&r, PROTO_EINVAL, "%u meshes, at most %d", n, SCENE_MAX_MESHES);
+    if (!r.rc && n > 0) {
+        m->mesh_store = xmalloc(sizeof *m->mesh_store);
+        mesh_set_init(m->mesh_store);
+        m->meshes = m->mesh_store;
+    }
+    uint64_t nv_all = 0, nt_all = 0;
+    for (uint32_t k = 0; k < n && !r.rc; k++) {
+        uint32_t i = s_rd_u32(&r, "mesh section");
+        uint32_t nv = s_rd_u32(&r, "mesh vertices"), nt = s_rd_u32(&r, "mesh triangles");
+        if (r.rc) break;
+        nv_all += nv;
+        nt_all += nt;
+        if (i >= SCENE_MAX_MESHES || m->mesh_store->m[i].nt)
+            s_fail(&r, PROTO_EINVAL, "mesh section %u given twice or out of range", i);
+        else if (nt == 0 || nv_all > MESH_MAX_VERTICES || nt_all > MESH_MAX_TRIANGLES)
+            s_fail(&r, PROTO_ELONG, "meshes of %" PRIu64 " vertices and %" PRIu64 " triangles "
+                   "(at most %u of each, MESH_MAX_VERTICES and MESH_MAX_TRIANGLES)", nv_all, nt_all,
+                   MESH_MAX_TRIANGLES);
+        /* Both arrays are there before either is allocated. */
+        else if (s_count_ok(&r, (uint64_t)nv * 3 + (uint64_t)nt * 3, 4, "mesh values")) {
+            mesh_t *me = &m->mesh_store->m[i];
+            me->v = xmalloc(sizeof(float) * 3 * (size_t)(nv ? nv : 1));
+            me->tri = xmalloc(sizeof(uint32_t) * 3 * (size_t)nt);
+            me->nv = nv;
+            me->nt = nt;
+            s_rd_f32s(&r, me->v, 3 * (size_t)nv, "mesh vertices");
+            s_rd_u32s(&r, me->tri, 3 * (size_t)nt, "mesh triangles");
+        }
+    }
     int rc = s_close(&r, r.rc ? 0 : s_check_job(m, err, errlen));
     if (rc) proto_job_free(m);
     return rc;
@@ -882,6 +935,8 @@ void proto_job_free(proto_job_t *m)
 {
     if (!m) return;
     free(m->store);
+    mesh_set_free(m->mesh_store);
+    free(m->mesh_store);
     memset(m, 0, sizeof *m);
 }
 

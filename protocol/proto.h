@@ -5,6 +5,7 @@
 #define STF_PROTO_H
 #include <stddef.h>
 #include <stdint.h>
+#include "common/mesh.h"
 #include "common/passes.h"
 #include "common/pset.h"
 #include "common/scene.h"
@@ -14,8 +15,9 @@
  * and times; SUBMIT has flags. 5: HELLO and WORKERS_REPLY carry a worker's render threads next
  * to its cores, which are now the CPUs it may run on (version 4's cores were its threads).
  * 6: FRAME_DELTA, a frame as the new steps and the points that left of a frame the worker holds.
- * 7: RESULT carries its channels per pixel (R G B A, then the scene's extra layers) */
-#define PROTO_VERSION 7
+ * 7: RESULT carries its channels per pixel (R G B A, then the scene's extra layers). 8: JOB
+ * carries the scene's meshes */
+#define PROTO_VERSION 8
 #define PROTO_HEADER_SIZE 12
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
 #define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */
@@ -163,7 +165,13 @@ typedef struct {
 typedef struct {
     uint64_t job;        /* > 0 */
     const char *scene;   /* INI text (scene_to_ini), non-empty */
+    /* The meshes of the scene's [mesh] sections (NULL when encoding: none), so that workers,
+     * which share no file system, never read a file: per section with triangles, its index,
+     * vertex and triangle counts, the vertices (f32 x, y, z) and the triangles (u32 a, b, c),
+     * within mesh_set_check's rules and limits (MESH_MAX_TRIANGLES, MESH_MAX_VERTICES). */
+    const mesh_set_t *meshes;
     char *store;
+    mesh_set_t *mesh_store;      /* decoded: the meshes (meshes points at it), or NULL */
 } proto_job_t;
 
 /* One frame of a job: its number and 4D particle set, and nothing the JOB already said.

@@ -15,7 +15,7 @@
 #   BENCH_BEFORE=DIR (another build's bin/: its frame-time table too, interleaved with the
 #   first BENCH_BEFORE_REPS (default 1) of this build's repetitions; at commit 48bd17f a frame
 #   takes 15-60 s, which adds about 2.5 minutes a repetition),
-#   BENCH_ONLY=frame or scale (that table alone), SCALE_RATES="R..." (the scale table's
+#   BENCH_ONLY=frame, scale or mesh (that table alone), SCALE_RATES="R..." (the scale table's
 #   gas.rate rows, default 30 300 3000 30000 150000: 600 to 3M points in frame 48).
 # Timings are wall clock on a shared machine: compare them as ratios within one run.
 set -euo pipefail
@@ -71,8 +71,8 @@ farm_time() {  # farm_time WORKERS MASTER_ARGS WORKER_ARGS SUBMIT_ARGS...
 
 only=${BENCH_ONLY:-}
 case $only in
-  ''|frame|scale) ;;
-  *) echo "bench: BENCH_ONLY=$only: expected frame or scale" >&2; exit 2 ;;
+  ''|frame|scale|mesh) ;;
+  *) echo "bench: BENCH_ONLY=$only: expected frame, scale or mesh" >&2; exit 2 ;;
 esac
 if [ -z "$only" ]; then
   echo "== kd-tree (worker/kdtree.c) against brute force and nanoflann: $build/tests/bench_kdtree" \
@@ -89,6 +89,48 @@ if [ -n "${BENCH_BEFORE:-}" ]; then
 fi
 ncores=$(nproc)
 
+# The cost of a mesh: the default frame (frame 48, 320x240, 8 spp, one thread) with and without
+# a sphere of 100,000 triangles in view beside the teepee (generated here), fastest of freps
+# interleaved runs each, in frame s and CPU s.
+if [ -z "$only" ] || [ "$only" = mesh ]; then
+  awk -v nu=250 -v nv=201 -v r=0.6 'BEGIN {
+    pi = atan2(0, -1)
+    print "v 0 " r " 0"; print "v 0 " (-r) " 0"
+    for (j = 1; j < nv; j++) for (i = 0; i < nu; i++) {
+      th = pi * j / nv; ph = 2 * pi * i / nu
+      printf "v %.7g %.7g %.7g\n", r * sin(th) * cos(ph), r * cos(th), r * sin(th) * sin(ph)
+    }
+    for (j = 1; j < nv; j++) for (i = 0; i < nu; i++) {
+      a = 3 + (j - 1) * nu + i; b = 3 + (j - 1) * nu + (i + 1) % nu
+      if (j == 1) printf "f 1 %d %d\n", b, a
+      else { c = a - nu; d = b - nu; printf "f %d %d %d\nf %d %d %d\n", c, d, b, c, b, a }
+      if (j == nv - 1) printf "f 2 %d %d\n", a, b
+    }
+  }' >"$tmp/sphere.obj"
+  ntri=$(grep -c '^f ' "$tmp/sphere.obj")
+  echo "== a mesh in view: stf render --frames 48 --threads 1 [--set mesh.file=sphere.obj (a sphere of $ntri" \
+    "triangles) --set mesh.position=-1.7,0.6,1], fastest of $freps interleaved run(s)"
+  declare -A mbest mcpu
+  for rep in $(seq "$freps"); do
+    for with in 0 1; do
+      margs=()
+      [ "$with" = 0 ] || margs=(--set "mesh.file=$tmp/sphere.obj" --set mesh.position=-1.7,0.6,1)
+      TIMEFORMAT=%U+%S
+      cpu=$( { time run bin/stf render --frames 48 --threads 1 "${margs[@]}" --out "$tmp/mesh_%04d.exr" \
+        2>"$tmp/mesh.err" >/dev/null; } 2>&1 | tail -1)
+      cpu=$(calc '%.2f' "$cpu")
+      t=$(sed -n 's/^frame 48: \([0-9.]*\) s,.*/\1/p' "$tmp/mesh.err")
+      if [ -z "${mbest[$with]:-}" ] || awk "BEGIN {exit !($t < ${mbest[$with]})}"; then mbest[$with]=$t; fi
+      if [ -z "${mcpu[$with]:-}" ] || awk "BEGIN {exit !($cpu < ${mcpu[$with]})}"; then mcpu[$with]=$cpu; fi
+    done
+  done
+  printf '  %-28s %9s %9s\n' "" "frame s" "CPU s"
+  printf '  %-28s %9s %9s\n' "without the mesh" "${mbest[0]}" "${mcpu[0]}"
+  printf '  %-28s %9s %9s\n' "with $ntri triangles" "${mbest[1]}" "${mcpu[1]}"
+  printf '  %-28s %9s %9s   (target <= 1.3)\n' "with / without" "$(calc '%.3f' "${mbest[1]} / ${mbest[0]}")" \
+    "$(calc '%.3f' "${mcpu[1]} / ${mcpu[0]}")"
+  echo
+fi
 # The frame-time table: the default frame 48 at 640x480, 16 spp, for each transmittance mode,
 # gas.history 1 and 5, one thread and all of them (when bin/stf render has --threads). With
 # BENCH_BEFORE=DIR (the bin/ of another build, e.g. an older commit's worktree), the same

@@ -2,7 +2,9 @@
 # docs-images.sh: regenerates docs/modes.png and docs/modes_crop.png: the default frame 48 at
 # 640x480 in both transmittance modes side by side (left: analytic, the default; right: cylinder,
 # the paper's eq. 3), and the same 160x120 patch of the plume from each, enlarged 4x by pixel
-# replication so that single pixels stay visible.
+# replication so that single pixels stay visible; and docs/composite.png: the opaque frame 48 at
+# 320x240 (left) next to its gas layer (image.passes = gas) laid over a plate, a checker made by
+# oiiotool that stands for another renderer's frame (right).
 # usage: scripts/docs-images.sh [SPP]   (default 16, the frame-time setting; needs bin/stf and oiiotool)
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -28,3 +30,16 @@ oiiotool "$tmp/analytic_0048.png" "$tmp/cylinder_0048.png" --mosaic 2x1 -o docs/
 oiiotool "$tmp/analytic_crop.png" "$tmp/cylinder_crop.png" --mosaic 2x1 -o docs/modes_crop.png
 echo "docs-images.sh: wrote docs/modes.png and docs/modes_crop.png (frame 48, 640x480, spp $spp;" \
     "left analytic, right cylinder; the crop is pixels $crop, 4x)"
+
+# The gas layer over a plate: the layer's four channels renamed R G B A and composited with
+# oiiotool's --over (premultiplied, as the layer is), beside the opaque frame.
+bin/stf render --frames 48 --set image.width=320 --set image.height=240 --set render.spp="$spp" \
+    --set image.passes=gas --set image.exr_half=0 --out "$tmp/layers_%04d.exr" --quiet
+oiiotool --pattern checker:width=40:height=40:color1=0.16,0.2,0.12:color2=0.35,0.28,0.2 320x240 3 \
+    --ch R,G,B,A=1.0 -o "$tmp/plate.exr"
+oiiotool "$tmp/layers_0048.exr" --ch gas.R,gas.G,gas.B,gas.A --chnames R,G,B,A "$tmp/plate.exr" --over \
+    --ch R,G,B --colorconvert linear sRGB -d uint8 -o "$tmp/over.png"
+oiiotool "$tmp/layers_0048.exr" --ch R,G,B --colorconvert linear sRGB -d uint8 -o "$tmp/opaque.png"
+oiiotool "$tmp/opaque.png" "$tmp/over.png" --mosaic 2x1 -o docs/composite.png
+echo "docs-images.sh: wrote docs/composite.png (frame 48, 320x240, spp $spp; left the opaque frame," \
+    "right its gas layer over a checker plate)"

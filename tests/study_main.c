@@ -326,8 +326,11 @@ static int s_render_job(int argc, char **argv)
     }
     scene_t s;
     int first, last;
-    if (cli_job_build(&so, pattern, CLI_OUT_IMAGE, &s, &first, &last, err, sizeof err))
+    mesh_set_t meshes;
+    if (cli_job_build(&so, pattern, CLI_OUT_IMAGE, &s, &first, &last, &meshes, err, sizeof err)) {
+        mesh_set_free(&meshes);
         goto usage_err;
+    }
     rc = 0;
 
     /* The frames are timed in process CPU time, so OpenImageIO is loaded first: a load in the
@@ -342,10 +345,12 @@ static int s_render_job(int argc, char **argv)
     lo.clock = s_cpu_now;
     lo.threads = (int)threads;
     lo.frame_done = s_print_frame;
+    lo.meshes = &meshes;
     if (local_run(&s, first, last, pattern, CLI_OUT_IMAGE, &lo, err, sizeof err)) {
         log_error("%s", err);
         rc = 1;
     }
+    mesh_set_free(&meshes);
     cli_scene_opts_free(&so);
     return rc;
 

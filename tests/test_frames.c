@@ -33,7 +33,7 @@ static void s_job(frames_t *w, uint64_t job, const scene_t *s, const char *scene
     proto_buf_t b = {0}, reply = {0};
     char err[256];
     char *ini = scene_text ? NULL : scene_to_ini(s);
-    proto_job_t m = {job, scene_text ? scene_text : ini, NULL};
+    proto_job_t m = {.job = job, .scene = scene_text ? scene_text : ini};
     assert_int_equal(proto_encode_job(&b, &m), 0);
     assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
     free(ini);
@@ -199,7 +199,7 @@ static void test_bad_scene_and_eviction(void **state)
     assert_int_equal(type, PROTO_RESULT);
 
     /* A malformed JOB is refused. */
-    proto_job_t bad = {3, "x", NULL};
+    proto_job_t bad = {.job = 3, .scene = "x"};
     assert_int_equal(proto_encode_job(&b, &bad), 0);
     b.data[12] = b.data[13] = b.data[14] = b.data[15] = b.data[16] = b.data[17] = b.data[18] =
         b.data[19] = 0;   /* job 0 */

@@ -317,7 +317,12 @@ static int s_sample(int k, proto_buf_t *b)
         return PROTO_WELCOME;
     }
     case 20: {
-        proto_job_t m = {.job = 0x0a0b0c0d0e0f1011ull, .scene = "[gas]\nrate=5\n"};
+        /* With a mesh in [mesh3], so that the corruption tests reach the mesh decoder. */
+        static float v[12] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};
+        static uint32_t tri[6] = {0, 1, 2, 0, 2, 3};
+        static mesh_set_t ms;
+        ms.m[2] = (mesh_t){4, 2, v, tri};
+        proto_job_t m = {.job = 0x0a0b0c0d0e0f1011ull, .scene = "[gas]\nrate=5\n", .meshes = &ms};
         assert_int_equal(proto_encode_job(b, &m), 0);
         return PROTO_JOB;
     }
@@ -451,7 +456,7 @@ static void test_job(void **state)
     proto_job_t in = {.job = 0x0102030405060708ull, .scene = "[anim]\nfps=24\n"}, out;
     assert_int_equal(proto_encode_job(&b, &in), 0);
     size_t sl = strlen(in.scene);
-    assert_int_equal(b.len, 12 + 8 + 4 + sl);
+    assert_int_equal(b.len, 12 + 8 + 4 + sl + 4);       /* no meshes: a count of 0 */
     assert_int_equal(b.data[6], PROTO_JOB);
     assert_int_equal(b.data[12], 0x08);
     assert_int_equal(b.data[19], 0x01);
@@ -478,6 +483,48 @@ static void test_job(void **state)
     assert_int_equal(proto_encode_job(&b, &bad), PROTO_EINVAL);
     bad.scene = NULL;
     assert_int_equal(proto_encode_job(&b, &bad), PROTO_EINVAL);
+
+    /* Meshes: the bytes, a round trip, and every inconsistency refused by both sides. */
+    float v[12] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};
+    uint32_t tri[6] = {0, 1, 2, 0, 2, 3};
+    mesh_set_t ms;
+    mesh_set_init(&ms);
+    ms.m[4] = (mesh_t){4, 2, v, tri};
+    proto_job_t mj = {.job = 5, .scene = "x", .meshes = &ms};
+    assert_int_equal(proto_encode_job(&b, &mj), 0);
+    size_t at = 12 + 8 + 4 + 1;             /* the mesh count */
+    assert_int_equal(b.len, at + 4 + 12 + 48 + 24);
+    assert_int_equal(b.data[at], 1);
+    assert_int_equal(b.data[at + 4], 4);    /* the section */
+    assert_int_equal(b.data[at + 8], 4);    /* vertices */
+    assert_int_equal(b.data[at + 12], 2);   /* triangles */
+    assert_int_equal(proto_decode_job(b.data, b.len, &out, s_err, sizeof s_err), 0);
+    assert_non_null(out.meshes);
+    assert_int_equal(out.meshes->m[4].nt, 2);
+    assert_int_equal(out.meshes->m[0].nt, 0);
+    assert_memory_equal(out.meshes->m[4].v, v, sizeof v);
+    assert_memory_equal(out.meshes->m[4].tri, tri, sizeof tri);
+    proto_job_free(&out);
+    d = xmalloc(b.len);
+    struct { size_t off; uint32_t v; int rc; } bads[] = {
+        {at + 4, 8, PROTO_EINVAL},                      /* section out of range */
+        {at, 9, PROTO_EINVAL},                          /* more meshes than sections */
+        {at, 2, PROTO_ETRUNC},                          /* a second mesh that is not there */
+        {at + 12, 0, PROTO_ELONG},                      /* a mesh of no triangles */
+        {at + 12, 0x7fffffff, PROTO_ELONG},             /* over MESH_MAX_TRIANGLES */
+        {at + 8, 0x100000, PROTO_ETRUNC},               /* vertices that are not there */
+        {at + 16 + 48 + 20, 4, PROTO_EINVAL},           /* an index past the vertices */
+        {at + 16 + 8, 0x7fc00000u, PROTO_EINVAL},       /* a NaN vertex */
+    };
+    for (size_t i = 0; i < sizeof bads / sizeof bads[0]; i++) {
+        memcpy(d, b.data, b.len);
+        s_put32(d + bads[i].off, bads[i].v);
+        assert_int_equal(proto_decode_job(d, b.len, &out, s_err, sizeof s_err), bads[i].rc);
+        assert_null(out.meshes);
+    }
+    free(d);
+    tri[5] = 4;
+    assert_int_equal(proto_encode_job(&b, &mj), PROTO_EINVAL);
     proto_buf_free(&b);
 }
 

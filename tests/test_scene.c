@@ -161,7 +161,7 @@ static void test_print_defaults_round_trip(void **state)
     assert_non_null(strstr(text, "\ndt = 0.010416666666666666\n"));
     assert_non_null(strstr(text, "\nposition = 0, 2.2, 10\n"));
     assert_non_null(strstr(text, "\ntransmittance = analytic\n"));
-    /* 76 keys, each right below its "; help (range)" line; one title comment on top */
+    /* 124 keys, each right below its "; help (range)" line; one title comment on top */
     int comments = 0, keys = 0;
     for (char *line = strtok(text, "\n"); line; line = strtok(NULL, "\n")) {
         if (line[0] == ';') comments++;
@@ -171,7 +171,7 @@ static void test_print_defaults_round_trip(void **state)
             assert_int_equal(comments, keys + 1);
         }
     }
-    assert_int_equal(keys, 76);
+    assert_int_equal(keys, 124);
 }
 
 /* A small deterministic generator so the random scenes are the same on every run. */

@@ -6,6 +6,7 @@
 #include "common/log.h"
 #include "common/scene.h"
 #include "common/xalloc.h"
+#include "worker/meshes.h"
 #include <inttypes.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -18,6 +19,7 @@ typedef struct {
     uint64_t job;
     uint64_t frame_stamp;   /* the arrival of its latest frame, 0 = none yet */
     scene_t scene;
+    meshes_t *meshes;       /* the job's Embree scene, or NULL when it has no meshes */
     char err[256];          /* non-empty: the scene failed, and why */
 } s_job;
 
@@ -34,6 +36,7 @@ typedef struct {
 
 struct frames {
     s_job jobs[FRAMES_JOBS];
+    meshes_device_t *embree;    /* made for the first job with meshes, kept for the process */
     pool_t *pool;           /* borrowed */
     s_entry e[FRAMES_CACHE];
     uint64_t clock;
@@ -59,7 +62,14 @@ void frames_free(frames_t *w)
     if (!w) return;
     for (int i = 0; i < FRAMES_CACHE; i++)
         if (w->e[i].used) s_entry_clear(&w->e[i]);
+    for (int i = 0; i < FRAMES_JOBS; i++) meshes_free(w->jobs[i].meshes);
+    meshes_device_free(w->embree);
     free(w);
+}
+
+int frames_embree_started(const frames_t *w)
+{
+    return w->embree != NULL;
 }
 
 /* The index of (job, frame) in the frame cache, or -1. */
@@ -97,8 +107,29 @@ static s_job *s_job_slot(frames_t *w, uint64_t job)
             if (w->jobs[i].stamp < j->stamp) j = &w->jobs[i];
         log_debug("job cache: dropping job %" PRIu64, j->job);
     }
+    /* A cached frame keeps its own copy of the scene and stays renderable, unless it traces
+     * the job's meshes, which go with the job. */
+    if (j->used && j->meshes)
+        for (int i = 0; i < FRAMES_CACHE; i++)
+            if (w->e[i].used && w->e[i].job == j->job) s_entry_clear(&w->e[i]);
+    meshes_free(j->meshes);
     memset(j, 0, sizeof *j);
     return j;
+}
+
+/* The job's Embree scene from the JOB's meshes; the device is made on the first use. */
+static int s_job_meshes(frames_t *w, s_job *j, const proto_job_t *m, char *err, size_t errlen)
+{
+    if (!m->meshes) {
+        snprintf(err, errlen, "the scene has meshes but the JOB brought none");
+        return -1;
+    }
+    if (!w->embree && !(w->embree = meshes_device_new(err, errlen))) return -1;
+    double t0 = clock_now();
+    if (!(j->meshes = meshes_new(w->embree, &j->scene, m->meshes, err, errlen))) return -1;
+    log_debug("job %" PRIu64 ": %" PRIu64 " mesh triangles, Embree scene built in %.3f s", m->job,
+              mesh_set_triangles(m->meshes), clock_now() - t0);
+    return 0;
 }
 
 static void s_job_msg(frames_t *w, const proto_job_t *m)
@@ -114,6 +145,9 @@ static void s_job_msg(frames_t *w, const proto_job_t *m)
     if (scene_load_string(&j->scene, m->scene, "scene", err, sizeof err) ||
         scene_validate(&j->scene, err, sizeof err)) {
         snprintf(j->err, sizeof j->err, "bad scene in JOB: %s", err);
+        log_warn("job %" PRIu64 ": %s", m->job, j->err);
+    } else if (scene_meshes(&j->scene) && s_job_meshes(w, j, m, err, sizeof err)) {
+        snprintf(j->err, sizeof j->err, "meshes of the JOB: %s", err);
         log_warn("job %" PRIu64 ": %s", m->job, j->err);
     } else {
         log_debug("job cache: job %" PRIu64 ": %dx%d, %d spp", m->job, j->scene.width,
@@ -186,6 +220,7 @@ static void s_frame(frames_t *w, const proto_frame_t *m, pset_t *ps)
         e->width = j->scene.width;
         e->height = j->scene.height;
         e->rf = render_frame_new(&j->scene, &e->ps, e->frame, e->err, sizeof e->err);
+        if (e->rf) render_frame_use_meshes(e->rf, j->meshes);
     }
     if (e->rf)
         log_debug("frame cache: job %" PRIu64 " frame %" PRId32 ": %zu particles", e->job,

@@ -21,7 +21,9 @@ frames_t *frames_new(pool_t *pool);
 void frames_free(frames_t *w);    /* NULL-safe */
 
 /* Handles one message from the master (the whole proto message: header and payload).
- * - JOB: decodes it, loads the scene over scene_defaults and validates it, replacing any entry
+ * - JOB: decodes it, loads the scene over scene_defaults and validates it, builds the Embree
+ *   scene of its meshes (the process's Embree device is made for the first job that has any),
+ *   replacing any entry
  *   for the same job (and dropping that job's cached frames: a restarted master reuses ids) and
  *   evicting the least recently used job when the cache is full. A scene that fails is kept
  *   as an error entry, so that the job's frames fail with that reason. Returns 0, no reply.
@@ -45,6 +47,9 @@ int frames_handle(frames_t *w, const void *data, size_t len, proto_buf_t *reply,
 /* The samples and searches of the tiles rendered since the last call (or frames_new) into
  * *st, and starts the count again. */
 void frames_take_stats(frames_t *w, render_stats_t *st);
+
+/* Test-only: 1 once a job with meshes has made the process's Embree device, else 0. */
+int frames_embree_started(const frames_t *w);
 
 /* Test-only: 1 if a usable (not error) entry for (job, frame) is cached, else 0. */
 int frames_cached(const frames_t *w, uint64_t job, int32_t frame);

@@ -101,6 +101,7 @@ static int s_hit_cone(const scene_t *s, vec3_t o, vec3_t d, double tmax, double 
 int geom_trace(const scene_t *s, vec3_t o, vec3_t d, double tmax, geom_hit_t *hit)
 {
     int found = 0;
+    hit->holdout = 0;
     double t;
     vec3_t n;
     if (s->ground_enabled && fabs(d.y) > 1e-12) {

@@ -11,6 +11,7 @@ typedef struct {
     double t;
     vec3_t n;
     vec3_t albedo;
+    int holdout;        /* a holdout mesh (worker/meshes.h): hides what is behind, drawn as A = 0 */
 } geom_hit_t;
 
 /* The pinhole camera of scene.camera.* for an image of width x height. */

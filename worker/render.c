@@ -8,6 +8,7 @@
 #include "worker/gas.h"
 #include "worker/geom.h"
 #include "worker/kdtree.h"
+#include "worker/meshes.h"
 #include "common/passes.h"
 #include "common/rng.h"
 #include "common/tiles.h"
@@ -65,6 +66,7 @@ struct render_frame {
     int frame;
     int has_gas, analytic, light_cache, knn_cutoff;
     passes_t pl;                /* the pixel's channels: beauty and the extra layers */
+    const meshes_t *ms;         /* the job's meshes (render_frame_use_meshes), or NULL */
     int want_gas;               /* the gas layer is accumulated (image.passes has gas) */
     size_t scan_max;            /* steps of at most this many points are scanned (SCAN_MAX) */
     double cand_slack;          /* 4 x 2^-24 x the largest |coordinate| of the eye and the gas */
@@ -382,12 +384,27 @@ static double s_gas_transmittance(const render_frame_t *rf, kdtree_hit_t *buf, f
     return gas_transmittance(s_segment_depth(rf, buf, fs, fd, v3_madd(p, l, g0), l, g1 - g0, j, st));
 }
 
+/* The nearest static hit: the built-in objects (geom.c), then the meshes in front of it. */
+static int s_trace(const render_frame_t *rf, vec3_t o, vec3_t d, double tmax, geom_hit_t *h)
+{
+    int hit = geom_trace(&rf->s, o, d, tmax, h);
+    if (rf->ms && meshes_intersect(rf->ms, o, d, hit ? h->t : tmax, h)) hit = 1;
+    return hit;
+}
+
+/* 1 if a static object, built-in or mesh (a holdout too: it casts shadows), lies on
+ * o + (0, dist) d. */
+static int s_occluded(const render_frame_t *rf, vec3_t o, vec3_t d, double dist)
+{
+    return geom_occluded(&rf->s, o, d, dist) || (rf->ms && meshes_occluded(rf->ms, o, d, dist));
+}
+
 /* Transmittance from p along l to the light at distance dl: 0 if a static object blocks it,
  * else the gas's (departure: eq. 2 only has the gas). */
 static double s_light_transmittance(const render_frame_t *rf, s_scratch *sc, vec3_t p, vec3_t l,
                                     double dl, s_time *tm, render_stats_t *st)
 {
-    if (geom_occluded(&rf->s, p, l, dl)) return 0.0;
+    if (s_occluded(rf, p, l, dl)) return 0.0;
     double g0, g1;
     /* The frame's bounds first: a ray that misses them needs no time step. */
     if (!rf->has_gas || !s_box_interval(rf->glo, rf->ghi, p, l, dl, &g0, &g1)) return 1.0;
@@ -698,7 +715,7 @@ static vec3_t s_inscatter(const render_frame_t *rf, s_scratch *sc, vec3_t P, vec
         if (rf->light_cache) {
             /* Shortcut: the optical depth towards the light interpolated trilinearly in the
              * step's depth grid; static occlusion is still traced at P itself. */
-            if (geom_occluded(&rf->s, P, l, dl)) continue;
+            if (s_occluded(rf, P, l, dl)) continue;
             Tl = gas_transmittance(s_lgrid_depth(rf, sc, i, s_step_of(rf, tm), P));
         } else {
             Tl = s_light_transmittance(rf, sc, P, l, dl, tm, st);
@@ -898,7 +915,7 @@ static double s_shadow_transmittance(const render_frame_t *rf, s_scratch *sc, in
                                      vec3_t l, double dl, s_time *tm, render_stats_t *st)
 {
     if (!rf->light_cache) return s_light_transmittance(rf, sc, p, l, dl, tm, st);
-    if (geom_occluded(&rf->s, p, l, dl)) return 0.0;
+    if (s_occluded(rf, p, l, dl)) return 0.0;
     double g0, g1;
     if (!s_box_interval(rf->glo, rf->ghi, p, l, dl, &g0, &g1)) return 1.0;
     int j = s_step_of(rf, tm);
@@ -987,13 +1004,17 @@ static void s_sample(const render_frame_t *rf, s_scratch *sc, int px, int py, in
     s_time tm = {u, 0, 0};
 
     geom_hit_t h;
-    int hit = geom_trace(s, o, d, DBL_MAX, &h);
+    int hit = s_trace(rf, o, d, DBL_MAX, &h);
     double tmax = hit ? h.t : 1e30;
     /* What lies behind the gas and how much of the pixel it covers: a surface covers it, the
      * sky only when it is drawn (image.transparent = 0). */
     vec3_t behind;
     double cover;
-    if (hit) {
+    if (hit && h.holdout) {
+        /* A holdout, as Blender's Holdout shader: black and A = 0, hiding what is behind. */
+        behind = v3(0, 0, 0);
+        cover = 0;
+    } else if (hit) {
         behind = s_shade_static(rf, sc, o, d, &h, &tm, st);
         cover = 1;
     } else if (s->transparent) {
@@ -1328,6 +1349,11 @@ int render_frame_set_search(render_frame_t *rf, render_search_t how, char *err, 
         return -1;
     }
     return 0;
+}
+
+void render_frame_use_meshes(render_frame_t *rf, const meshes_t *ms)
+{
+    rf->ms = ms;
 }
 
 int render_frame_channels(const render_frame_t *rf)

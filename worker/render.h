@@ -9,6 +9,7 @@
 #include "common/scene.h"
 
 typedef struct render_frame render_frame_t;
+typedef struct meshes meshes_t;
 
 /* Counters for one or more tiles; summed by the caller. */
 typedef struct {
@@ -25,6 +26,10 @@ typedef struct {
 render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, char *err,
                                  size_t errlen);
 void render_frame_free(render_frame_t *rf);
+
+/* The job's meshes (worker/meshes.h, borrowed: they must outlive the frame), traced as static
+ * surfaces beside the built-in ones; NULL (the default) for none. */
+void render_frame_use_meshes(render_frame_t *rf, const meshes_t *ms);
 
 /* The floats per pixel that render_tile writes: the scene's passes_layout (common/passes.h),
  * R G B A first (premultiplied; A is the coverage), then the extra layers. */
