@@ -45,9 +45,10 @@ render --frames 40 --out "$tmp/flat_%04d.exr" --set image.exr_half=0
 render --frames 40 --out "$tmp/other_%04d.exr" --set image.exr_half=0 --set render.seed=2
 render --frames 40 --out "$tmp/deep_%04d.exr" --set image.deep=1
 check "stf render with image.deep exits 0" 0 $?
-check "it is a deep float file of R G B A Z ZBack" 1 \
-  "$(iinfo -v "$tmp/deep_0040.exr" | grep -c 'deep float openexr')"
-check "its channels" "R, G, B, A, Z, ZBack" "$(iinfo -v "$tmp/deep_0040.exr" | sed -n 's/^ *channel list: //p')"
+check "it is a deep file" 1 "$(iinfo -v "$tmp/deep_0040.exr" | grep -c ' deep .* openexr')"
+check "its channels: colour in half (image.exr_half), depths in float" \
+  "R (half), G (half), B (half), A (half), Z (float), ZBack (float)" \
+  "$(iinfo -v "$tmp/deep_0040.exr" | sed -n 's/^ *channel list: //p')"
 oiiotool "$tmp/deep_0040.exr" --flatten -d float -o "$tmp/flatd_0040.exr"
 check "oiiotool --flatten reads it" 0 $?
 oiiotool "$tmp/flatd_0040.exr" --ch R,G,B,A -o "$tmp/flatd4_0040.exr"
