@@ -888,10 +888,10 @@ static vec3_t s_march(const render_frame_t *rf, s_scratch *sc, vec3_t o, vec3_t 
             vec3_t in = s_inscatter(rf, sc, P, d, tm, st);
             /* Departure: gas.color is a per-channel albedo on the scattered light; the paper's
              * low-albedo medium has one scalar. */
-            double Tp = gas_transmittance(depth);
-            L = v3_madd(L, v3_mul(in, s->gas_color), gas_eq1_weight(Tp, s->tau, rho, step));
-            if (dp)
-                s_deep_point(dp, g0 + t, v3_scale(v3_mul(in, s->gas_color), gas_eq1_weight(Tp, s->tau, rho, step)), Tp);
+            double Tp = gas_transmittance(depth), wgt = gas_eq1_weight(Tp, s->tau, rho, step);
+            vec3_t lit = v3_mul(in, s->gas_color);
+            L = v3_madd(L, lit, wgt);
+            if (dp) s_deep_point(dp, g0 + t, v3_scale(lit, wgt), Tp);
         }
         t += step;
     }
