@@ -32,6 +32,19 @@ render --frames 40 --out "$tmp/b_%04d.exr"
 check "the default writes only R G B A" "R, G, B, A" \
   "$(iinfo -v "$tmp/b_0040.exr" | sed -n 's/^ *channel list: //p')"
 
+# oiiotool's --over: the transparent frame over the sky alone is the opaque frame (sky and gas
+# only, so that every pixel is above the horizon).
+OFF=(--set ground.enabled=0 --set teepee.enabled=0 --set sphere.enabled=0 --set image.exr_half=0)
+render --frames 40 --out "$tmp/to_%04d.exr" "${OFF[@]}"
+render --frames 40 --out "$tmp/tt_%04d.exr" "${OFF[@]}" --set image.transparent=1
+render --frames 40 --out "$tmp/ts_%04d.exr" "${OFF[@]}" --set gas.rate=0
+oiiotool "$tmp/tt_0040.exr" "$tmp/ts_0040.exr" --over -o "$tmp/tov_0040.exr"
+check "oiiotool --over of the transparent frame and the sky" 0 $?
+idiff -fail 2e-3 -failpercent 0 -warn 2e-3 "$tmp/tov_0040.exr" "$tmp/to_0040.exr" >"$tmp/over.idiff" 2>&1
+check "gives the opaque frame, every value within 2e-3" 0 $?
+idiff -fail 2e-3 -failpercent 0 -warn 2e-3 "$tmp/tt_0040.exr" "$tmp/to_0040.exr" >"$tmp/over2.idiff" 2>&1
+check "which the transparent frame alone is not" 1 $(( $? != 0 ))
+
 render --frames 40 --out "$tmp/p_%04d.png" --set image.passes=gas 2>"$tmp/png.err"
 check "a PNG with the gas layer: exit 2" 2 $?
 check "naming the key" 1 "$(grep -c 'image.passes beyond beauty need an .exr output' "$tmp/png.err")"
