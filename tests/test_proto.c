@@ -924,7 +924,8 @@ static void test_max_to_master(void **state)
         assert_int_equal(proto_encode_result(&b, &r), 0);
         size_t bound = proto_max_to_master((uint32_t)(e * e));
         assert_true(b.len <= bound);
-        if (b.len > (2u << 20)) assert_int_equal(b.len, bound);  /* the RESULT term rules */
+        /* Past the longest SUBMIT (the bound of a 1-pixel tile), the RESULT term rules. */
+        if (b.len > proto_max_to_master(1)) assert_int_equal(b.len, bound);
         free(px);
     }
     /* A full-size tile: the RESULT's floats are capped, whatever the channels. */
