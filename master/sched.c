@@ -11,6 +11,12 @@
 #include "common/args.h"
 #include "common/log.h"
 #include "common/xalloc.h"
+#include "worker/frames.h"
+
+/* Every frame a worker may be sent stays in its cache while its tiles are out. */
+_Static_assert(SCHED_MAX_RUNNING <= FRAMES_JOBS &&
+               SCHED_MAX_RUNNING * SCHED_MAX_FRAMES_IN_FLIGHT <= FRAMES_CACHE,
+               "a worker caches the scenes and frames of every running job");
 
 struct sched {
     int tile;
@@ -22,11 +28,9 @@ struct sched {
     size_t ended_head, nended;
     size_t retired;              /* jobs[0 .. retired) are all NULL (forgotten) */
     uint64_t next_job_id;
-    sched_job_t *current;
-    unsigned char *job_msg;      /* the current job's JOB message */
-    size_t job_len;
-    sched_sent_t job_sent;       /* the workers that have it */
-    sched_frame_t *frames[SCHED_MAX_FRAMES_IN_FLIGHT]; /* oldest first */
+    sched_job_t *running[SCHED_MAX_RUNNING]; /* best first (s_better) */
+    int nrunning;
+    sched_frame_t *frames[SCHED_MAX_RUNNING * SCHED_MAX_FRAMES_IN_FLIGHT]; /* oldest first */
     int nframes;
     sched_worker_t **workers;
     size_t nworkers, capworkers;
@@ -35,9 +39,8 @@ struct sched {
     sched_worker_t *lost[SCHED_KEEP_LOST];
     int nlost;
     uint64_t next_serial;
-    uint64_t activated;          /* frames activated so far (sched_frame_t.seq) */
     uint64_t held_clock;         /* stamps sched_held_t */
-    /* The FRAME_DELTA of the running job's latest finished frame (frame 0 = none), for a worker
+    /* The FRAME_DELTA of the latest finished frame of any job (frame 0 = none), for a worker
      * that holds the frame before it and is sent the next one. */
     uint64_t done_job;
     int done_frame;
@@ -108,6 +111,8 @@ static void s_job_free(sched_job_t *j)
     free(j->frames);
     free(j->written);
     mesh_set_free(&j->meshes);
+    free(j->job_msg);
+    free(j->job_sent.serials);
     free(j);
 }
 
@@ -157,9 +162,7 @@ void sched_free(sched_t *s)
     free(s->jobs);
     free(s->changes);
     free(s->ended);
-    free(s->job_msg);
     free(s->done_delta);
-    free(s->job_sent.serials);
     for (size_t i = 0; i < s->nworkers; i++) s_worker_free(s->workers[i]);
     free(s->workers);
     for (int i = 0; i < s->nlost; i++) s_worker_free(s->lost[i]);
@@ -238,24 +241,71 @@ static sched_worker_t *s_worker_by_serial(sched_t *s, uint64_t serial)
     return NULL;
 }
 
-/* Forgets every frame in flight; the workers' credits held by its tiles come back, and any
- * late results find no frame and are dropped. */
-static void s_drop_frames(sched_t *s)
+/* Forgets job j's frames in flight; the workers' credits held by their tiles come back, and
+ * any late results find no frame and are dropped. */
+static void s_drop_frames(sched_t *s, const sched_job_t *j)
 {
+    int k = 0;
     for (int i = 0; i < s->nframes; i++) {
         sched_frame_t *f = s->frames[i];
+        if (f->job != j->id) {
+            s->frames[k++] = f;
+            continue;
+        }
         for (int t = 0; t < f->ntiles; t++) {
             if (f->tiles[t].state != SCHED_TILE_ASSIGNED) continue;
             sched_worker_t *w = s_worker_by_serial(s, f->tiles[t].worker);
             if (w) w->inflight--;
         }
         s_frame_free(f);
-        s->frames[i] = NULL;
     }
-    s->nframes = 0;
-    free(s->done_delta);
-    s->done_delta = NULL;
-    s->done_frame = 0;
+    for (int i = k; i < s->nframes; i++) s->frames[i] = NULL;
+    s->nframes = k;
+    if (s->done_job == j->id) {
+        free(s->done_delta);
+        s->done_delta = NULL;
+        s->done_frame = 0;
+    }
+}
+
+/* a runs before b: higher priority, then the older (lower) id. */
+static int s_better(const sched_job_t *a, const sched_job_t *b)
+{
+    return a->priority != b->priority ? a->priority > b->priority : a->id < b->id;
+}
+
+static int s_is_running(const sched_t *s, const sched_job_t *j)
+{
+    for (int i = 0; i < s->nrunning; i++)
+        if (s->running[i] == j) return 1;
+    return 0;
+}
+
+/* Puts the running jobs back in s_better order (after a priority change or a start). */
+static void s_sort_running(sched_t *s)
+{
+    for (int i = 1; i < s->nrunning; i++)
+        for (int k = i; k > 0 && s_better(s->running[k], s->running[k - 1]); k--) {
+            sched_job_t *t = s->running[k];
+            s->running[k] = s->running[k - 1];
+            s->running[k - 1] = t;
+        }
+}
+
+/* Takes j out of the running set: its frames in flight are dropped and its JOB message freed
+ * (a new run sends it again to every worker). Its state is the caller's. */
+static void s_stop_running(sched_t *s, sched_job_t *j)
+{
+    int i = 0;
+    while (i < s->nrunning && s->running[i] != j) i++;
+    if (i == s->nrunning) return;
+    memmove(&s->running[i], &s->running[i + 1], (size_t)(s->nrunning - i - 1) * sizeof s->running[0]);
+    s->nrunning--;
+    s_drop_frames(s, j);
+    free(j->job_msg);
+    j->job_msg = NULL;
+    j->job_len = 0;
+    j->job_sent.n = 0;
 }
 
 /* Remembers that job id ended and forgets the job that ended longest ago beyond keep_finished.
@@ -276,25 +326,44 @@ static void s_retire(sched_t *s, uint64_t id)
     while (s->retired < s->njobs && !s->jobs[s->retired]) s->retired++;
 }
 
+static void s_end_job(sched_t *s, sched_job_t *j, sched_job_state_t state, const char *message);
+
+/* Job j ended: the queued jobs waiting for it no longer do if it is done, and fail if not, so
+ * that nothing waits for ever on a job that will not end done. */
+static void s_release_dependents(sched_t *s, uint64_t id, sched_job_state_t state)
+{
+    for (size_t i = s->retired; i < s->njobs; i++) {
+        sched_job_t *d = s->jobs[i];
+        if (!d || d->state != SCHED_JOB_QUEUED || d->nafter == 0) continue;
+        size_t k = 0;
+        while (k < d->nafter && d->after[k] != id) k++;
+        if (k == d->nafter) continue;
+        d->after[k] = d->after[--d->nafter];
+        if (state != SCHED_JOB_DONE) {
+            char why[128];
+            snprintf(why, sizeof why, "job %llu, which it runs after, %s",
+                     (unsigned long long)id, state == SCHED_JOB_CANCELLED ? "was cancelled" : "failed");
+            s_end_job(s, d, SCHED_JOB_FAILED, why);    /* and so on down its own dependents */
+        } else if (d->nafter == 0) {
+            d->message[0] = '\0';
+            s_changed(s, d->id, d);
+        }
+    }
+}
+
 static void s_end_job(sched_t *s, sched_job_t *j, sched_job_state_t state, const char *message)
 {
     j->state = state;
     j->t_end = s->clock;
     if (message) snprintf(j->message, sizeof j->message, "%s", message);
     s_changed(s, j->id, j);
-    /* An ended job activates no frame again: only STATUS's counts are kept. */
-    free(j->written);
-    j->written = NULL;
+    /* Its meshes go (a job may hold many MB of them); its written frames stay, for requeue. */
     mesh_set_free(&j->meshes);
-    if (s->current == j) {
-        s_drop_frames(s);
-        s->current = NULL;
-        free(s->job_msg);
-        s->job_msg = NULL;
-        s->job_len = 0;
-        s->job_sent.n = 0;
-    }
-    s_retire(s, j->id);
+    s_stop_running(s, j);
+    uint64_t id = j->id;
+    s_retire(s, id);
+    /* j may be forgotten from here on (a dependent's end retires the oldest ended job). */
+    s_release_dependents(s, id, state);
 }
 
 /* Encodes the JOB message of the job that starts. Returns 0, or -1 with the job failed. */
@@ -313,9 +382,10 @@ static int s_job_msg(sched_t *s, sched_job_t *j)
         s_end_job(s, j, SCHED_JOB_FAILED, why);
         return -1;
     }
-    s->job_msg = b.data;
-    s->job_len = b.len;
-    s->job_sent.n = 0;
+    free(j->job_msg);
+    j->job_msg = b.data;
+    j->job_len = b.len;
+    j->job_sent.n = 0;
     return 0;
 }
 
@@ -330,17 +400,42 @@ int sched_job_set_frames(sched_t *s, uint64_t id, const char *frames)
     free(j->frames);
     j->frames = xstrdup(frames);
     j->nframes = n;
-    if (!j->written) return 0;      /* ended: only STATUS's counts are kept */
+    for (int f = j->first; f <= j->last; f++)
+        if (!args_frame_in_list(frames, f)) j->written[f - j->first] = SCHED_NOT_IN_JOB;
+    if (j->state >= SCHED_JOB_DONE) return 0;   /* ended: its counts are the restored ones */
     j->frames_done = 0;
-    for (int f = j->first; f <= j->last; f++) {
-        unsigned char *w = &j->written[f - j->first];
-        if (!args_frame_in_list(frames, f)) *w = SCHED_NOT_IN_JOB;
-        else j->frames_done += *w == 1;
-    }
+    for (int f = j->first; f <= j->last; f++) j->frames_done += j->written[f - j->first] == 1;
     s_skip_written(j);
     if (j->next_frame > j->last) j->last_frame = j->last;
     if (j->frames_done == j->nframes) s_end_job(s, j, SCHED_JOB_DONE, NULL);
     return 0;
+}
+
+/* Job j runs (s->nrunning < SCHED_MAX_RUNNING), from its first unwritten frame. Returns 0, or
+ * -1 when its JOB message could not be encoded (the job failed). */
+static int s_start(sched_t *s, sched_job_t *j, double now)
+{
+    assert(s->nrunning < SCHED_MAX_RUNNING);
+    j->state = SCHED_JOB_RUNNING;
+    if (j->t_start <= 0) j->t_start = now;
+    j->starts++;
+    j->activated = 0;
+    j->next_frame = j->first;
+    s_skip_written(j);
+    s->running[s->nrunning++] = j;
+    s_sort_running(s);
+    s_changed(s, j->id, j);
+    return s_job_msg(s, j);
+}
+
+/* A running job goes back to queued (paused, pre-empted, or frames requeued before it). */
+static void s_suspend(sched_t *s, sched_job_t *j)
+{
+    s_stop_running(s, j);
+    j->state = SCHED_JOB_QUEUED;
+    j->next_frame = j->first;
+    s_skip_written(j);
+    s_changed(s, j->id, j);
 }
 
 int sched_restore(sched_t *s, uint64_t id, const scene_t *scene, int first, int last,
@@ -376,64 +471,100 @@ int sched_restore(sched_t *s, uint64_t id, const scene_t *scene, int first, int 
     }
     if (ended) {
         j->state = state;
-        free(j->written);
-        j->written = NULL;
         s_retire(s, id);
-    } else if (state == SCHED_JOB_RUNNING && !s->current) {
-        j->state = SCHED_JOB_RUNNING;
-        j->t_start = now;
-        s->current = j;
-        s_job_msg(s, j);        /* on failure the job ended, with its message */
+    } else if (state == SCHED_JOB_RUNNING && s->nrunning < SCHED_MAX_RUNNING) {
+        s_start(s, j, now);     /* on failure the job ended, with its message */
     }
     return 0;
 }
 
-sched_job_t *sched_current(sched_t *s, double now)
+/* The best queued job that may start, or NULL. */
+static sched_job_t *s_best_startable(sched_t *s)
+{
+    sched_job_t *best = NULL;
+    for (size_t i = s->retired; i < s->njobs; i++) {
+        sched_job_t *j = s->jobs[i];
+        if (j && j->state == SCHED_JOB_QUEUED && !j->paused && j->nafter == 0 &&
+            (!best || s_better(j, best)))
+            best = j;
+    }
+    return best;
+}
+
+size_t sched_running(sched_t *s, double now, sched_job_t *const **jobs)
 {
     s->clock = now;
-    while (!s->current) {
-        sched_job_t *best = NULL;
-        for (size_t i = s->retired; i < s->njobs; i++) {
-            sched_job_t *j = s->jobs[i];
-            if (j && j->state == SCHED_JOB_QUEUED && (!best || j->priority > best->priority))
-                best = j;
+    for (;;) {
+        sched_job_t *best = s_best_startable(s);
+        if (!best) break;
+        if (s->nrunning == SCHED_MAX_RUNNING) {
+            sched_job_t *worst = s->running[s->nrunning - 1];
+            if (!s_better(best, worst)) break;
+            s_event(s, worst->id, "preempted", "job %llu (priority %d) takes its place",
+                    (unsigned long long)best->id, best->priority);
+            s_suspend(s, worst);
         }
-        if (!best) return NULL;
-        best->state = SCHED_JOB_RUNNING;
-        best->t_start = now;
-        s->current = best;
-        s_changed(s, best->id, best);
-        s_job_msg(s, best);     /* on failure the job ended: look again */
+        s_start(s, best, now);  /* on failure the job ended: look again */
     }
-    return s->current;
+    *jobs = s->running;
+    return (size_t)s->nrunning;
+}
+
+sched_job_t *sched_current(sched_t *s, double now)
+{
+    sched_job_t *const *run;
+    return sched_running(s, now, &run) ? run[0] : NULL;
+}
+
+int sched_job_wants_frame(const sched_t *s, const sched_job_t *j, int *frame)
+{
+    if (!j || j->state != SCHED_JOB_RUNNING || j->next_frame > j->last) return 0;
+    const sched_frame_t *oldest = NULL, *newest = NULL;
+    int n = 0;
+    for (int i = 0; i < s->nframes; i++) {
+        if (s->frames[i]->job != j->id) continue;
+        if (!oldest) oldest = s->frames[i];
+        newest = s->frames[i];
+        n++;
+    }
+    if (n >= SCHED_MAX_FRAMES_IN_FLIGHT) return 0;
+    if (newest) {
+        if (newest->tiles_assigned + newest->tiles_done < newest->ntiles) return 0;
+        /* The window counts from the oldest unfinished frame, not the number alive: a frame
+         * whose last tiles hang on a dead worker must not let the frames after it stream past,
+         * or a worker's small cache (worker/frames.h) drops it by the time its tiles are
+         * requeued there, and they fail as "frame data missing". */
+        if (j->activated - oldest->seq >= SCHED_MAX_FRAMES_IN_FLIGHT) return 0;
+    }
+    *frame = j->next_frame;
+    return 1;
 }
 
 int sched_wants_frame(const sched_t *s, uint64_t *job, int *frame)
 {
-    const sched_job_t *j = s->current;
-    if (!j || j->next_frame > j->last || s->nframes >= SCHED_MAX_FRAMES_IN_FLIGHT) return 0;
-    if (s->nframes > 0) {
-        const sched_frame_t *newest = s->frames[s->nframes - 1];
-        if (newest->tiles_assigned + newest->tiles_done < newest->ntiles) return 0;
-        /* The window counts from the oldest unfinished frame, not the number alive: a frame
-         * whose last tiles hang on a dead worker must not let the frames after it stream past,
-         * or a worker's small cache (worker/frames.c keeps 4) drops it by the time its tiles
-         * are requeued there, and they fail as "frame data missing". */
-        if (s->activated - s->frames[0]->seq >= SCHED_MAX_FRAMES_IN_FLIGHT) return 0;
-    }
-    *job = j->id;
-    *frame = j->next_frame;
-    return 1;
+    for (int i = 0; i < s->nrunning; i++)
+        if (sched_job_wants_frame(s, s->running[i], frame)) {
+            *job = s->running[i]->id;
+            return 1;
+        }
+    return 0;
+}
+
+/* The running job `job` when it wants exactly `frame`, else NULL. */
+static sched_job_t *s_wanting(sched_t *s, uint64_t job, int frame)
+{
+    sched_job_t *j = sched_job_get(s, job);
+    int wf;
+    if (!j || !s_is_running(s, j) || !sched_job_wants_frame(s, j, &wf) || wf != frame) return NULL;
+    return j;
 }
 
 int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, size_t len,
                       double now)
 {
     s->clock = now;
-    uint64_t wj;
-    int wf;
-    if (!sched_wants_frame(s, &wj, &wf) || wj != job || wf != frame) return -1;
-    sched_job_t *j = s->current;
+    sched_job_t *j = s_wanting(s, job, frame);
+    if (!j) return -1;
     /* A valid scene may ask for 16384 x 16384 (4 GiB a frame): running out of memory fails
      * that job, not the master. */
     float *rgba = calloc((size_t)j->scene.width * (size_t)j->scene.height * 4, sizeof(float));
@@ -470,7 +601,8 @@ int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, s
     f->t_start = now;
     f->msg = msg;
     f->msg_len = len;
-    f->seq = s->activated++;
+    f->seq = j->activated++;
+    assert(s->nframes < (int)(sizeof s->frames / sizeof s->frames[0]));
     s->frames[s->nframes++] = f;
     j->next_frame++;
     s_skip_written(j);
@@ -490,15 +622,18 @@ int sched_frame_delta(sched_t *s, uint64_t job, int frame, unsigned char *msg, s
     return -1;
 }
 
-int sched_frames_in_flight(const sched_t *s)
+int sched_frames_in_flight(const sched_t *s, uint64_t job)
 {
-    return s->nframes;
+    int n = 0;
+    for (int i = 0; i < s->nframes; i++) n += !job || s->frames[i]->job == job;
+    return n;
 }
 
 void sched_job_fail(sched_t *s, uint64_t job, const char *message)
 {
     sched_job_t *j = sched_job_get(s, job);
-    if (j && j->state == SCHED_JOB_RUNNING) s_end_job(s, j, SCHED_JOB_FAILED, message);
+    if (j && (j->state == SCHED_JOB_RUNNING || j->state == SCHED_JOB_QUEUED))
+        s_end_job(s, j, SCHED_JOB_FAILED, message);
 }
 
 int sched_cancel(sched_t *s, uint64_t id)
@@ -507,6 +642,99 @@ int sched_cancel(sched_t *s, uint64_t id)
     if (!j) return PROTO_ST_NOTFOUND;
     if (j->state != SCHED_JOB_QUEUED && j->state != SCHED_JOB_RUNNING) return PROTO_ST_STATE;
     s_end_job(s, j, SCHED_JOB_CANCELLED, "cancelled");
+    return PROTO_ST_OK;
+}
+
+int sched_set_after(sched_t *s, uint64_t job, const uint64_t *after, size_t n)
+{
+    sched_job_t *j = sched_job_get(s, job);
+    if (!j || j->state != SCHED_JOB_QUEUED || n > SCHED_MAX_AFTER) return -1;
+    j->nafter = 0;
+    for (size_t i = 0; i < n; i++) {
+        const sched_job_t *d = sched_job_get(s, after[i]);
+        if (!d || d == j || d->state == SCHED_JOB_DONE) continue;
+        if (d->state == SCHED_JOB_FAILED || d->state == SCHED_JOB_CANCELLED) {
+            char why[128];
+            snprintf(why, sizeof why, "job %llu, which it runs after, %s",
+                     (unsigned long long)d->id,
+                     d->state == SCHED_JOB_CANCELLED ? "was cancelled" : "failed");
+            s_end_job(s, j, SCHED_JOB_FAILED, why);
+            return 0;
+        }
+        size_t k = 0;
+        while (k < j->nafter && j->after[k] != d->id) k++;
+        if (k == j->nafter) j->after[j->nafter++] = d->id;
+    }
+    if (j->nafter) {
+        int o = snprintf(j->message, sizeof j->message, "waiting for job");
+        for (size_t k = 0; k < j->nafter && o > 0 && (size_t)o < sizeof j->message; k++)
+            o += snprintf(j->message + o, sizeof j->message - (size_t)o, "%s %llu", k ? "," : "",
+                          (unsigned long long)j->after[k]);
+        s_changed(s, j->id, j);
+    }
+    return 0;
+}
+
+int sched_pause(sched_t *s, uint64_t job, int paused)
+{
+    sched_job_t *j = sched_job_get(s, job);
+    if (!j) return PROTO_ST_NOTFOUND;
+    if (j->state != SCHED_JOB_QUEUED && j->state != SCHED_JOB_RUNNING) return PROTO_ST_STATE;
+    if (j->paused == !!paused) return PROTO_ST_OK;
+    j->paused = !!paused;
+    if (paused && j->state == SCHED_JOB_RUNNING) s_suspend(s, j);
+    s_changed(s, j->id, j);
+    return PROTO_ST_OK;
+}
+
+int sched_set_priority(sched_t *s, uint64_t job, int32_t priority)
+{
+    sched_job_t *j = sched_job_get(s, job);
+    if (!j) return PROTO_ST_NOTFOUND;
+    if (j->state != SCHED_JOB_QUEUED && j->state != SCHED_JOB_RUNNING) return PROTO_ST_STATE;
+    j->priority = priority;
+    s_sort_running(s);
+    s_changed(s, j->id, j);
+    return PROTO_ST_OK;
+}
+
+/* Takes id out of the ring of ended jobs (it is queued again). */
+static void s_unretire(sched_t *s, uint64_t id)
+{
+    size_t cap = s->keep_finished + 1;
+    for (size_t k = 0; k < s->nended; k++) {
+        if (s->ended[(s->ended_head + k) % cap] != id) continue;
+        for (size_t m = k; m + 1 < s->nended; m++)
+            s->ended[(s->ended_head + m) % cap] = s->ended[(s->ended_head + m + 1) % cap];
+        s->nended--;
+        return;
+    }
+}
+
+int sched_requeue(sched_t *s, uint64_t job, int first, int last)
+{
+    sched_job_t *j = sched_job_get(s, job);
+    if (!j) return PROTO_ST_NOTFOUND;
+    if (first < j->first || last > j->last || first > last) return PROTO_ST_BADREQ;
+    /* An ended job's meshes are gone (s_end_job): it would render without them. */
+    if (j->state >= SCHED_JOB_DONE && scene_meshes(&j->scene)) return PROTO_ST_STATE;
+    for (int f = first; f <= last; f++) {
+        if (j->written[f - j->first] != 1) continue;     /* not written, or not in its list */
+        j->written[f - j->first] = 0;
+        j->frames_done--;
+    }
+    if (j->state == SCHED_JOB_RUNNING) {
+        s_suspend(s, j);
+    } else if (j->state != SCHED_JOB_QUEUED) {
+        s_unretire(s, j->id);
+        j->state = SCHED_JOB_QUEUED;
+        j->message[0] = '\0';
+        j->t_end = 0;
+        j->next_frame = j->first;
+        s_skip_written(j);
+    }
+    j->last_frame = first;
+    s_changed(s, j->id, j);
     return PROTO_ST_OK;
 }
 
@@ -660,24 +888,39 @@ static int s_requeue(sched_t *s, sched_frame_t *f, int t, sched_worker_t *w, int
         snprintf(msg, sizeof msg, "frame %d tile %d failed %d times on %d worker(s): %s", f->frame,
                  t, tl->failures, tl->nfailed, tl->last_error);
     log_warn("job %llu failed: %s", (unsigned long long)f->job, msg);
-    s_end_job(s, s->current, SCHED_JOB_FAILED, msg);
+    s_end_job(s, sched_job_get(s, f->job), SCHED_JOB_FAILED, msg);
     return 1;
 }
 
-/* Requeues every tile w holds. Stops early if the job failed (its frames are gone). */
+/* Requeues every tile w holds. A job that fails takes its frames with it: the walk starts
+ * over on what is left (the tiles requeued so far are no longer w's). */
 static int s_requeue_worker(sched_t *s, sched_worker_t *w, int as_failure, const char *why)
 {
     int n = 0;
-    s_unsend(&s->job_sent, w->serial);
+    for (int i = 0; i < s->nrunning; i++) s_unsend(&s->running[i]->job_sent, w->serial);
     s_held_forget(w, 0);
+again:
     for (int i = 0; i < s->nframes; i++) {
         sched_frame_t *f = s->frames[i];
         s_unsend(&f->sent, w->serial);
         for (int t = 0; t < f->ntiles; t++) {
             if (f->tiles[t].state != SCHED_TILE_ASSIGNED || f->tiles[t].worker != w->serial) continue;
             n++;
-            if (s_requeue(s, f, t, w, as_failure, why)) return n;
+            if (s_requeue(s, f, t, w, as_failure, why)) goto again;
         }
+    }
+    return n;
+}
+
+/* The tiles of job that w holds. */
+static int s_held(const sched_t *s, const sched_worker_t *w, uint64_t job)
+{
+    int n = 0;
+    for (int i = 0; i < s->nframes; i++) {
+        const sched_frame_t *f = s->frames[i];
+        if (f->job != job) continue;
+        for (int t = 0; t < f->ntiles; t++)
+            n += f->tiles[t].state == SCHED_TILE_ASSIGNED && f->tiles[t].worker == w->serial;
     }
     return n;
 }
@@ -748,9 +991,13 @@ int sched_worker_lost(sched_t *s, sched_worker_t *w, int as_failure, const char 
 {
     s->clock = now;
     (void)now;
-    if (as_failure && s->current)
-        s_event(s, s->current->id, "worker_lost", "%s: %s; %d tile(s) requeued", w->name,
-                why ? why : "lost", w->inflight);
+    /* Each running job it held tiles of hears of it (the best one also when it held none). */
+    for (int i = 0; as_failure && i < s->nrunning; i++) {
+        int held = s_held(s, w, s->running[i]->id);
+        if (held || i == 0)
+            s_event(s, s->running[i]->id, "worker_lost", "%s: %s; %d tile(s) requeued", w->name,
+                    why ? why : "lost", held);
+    }
     int n = s_requeue_worker(s, w, as_failure, why);
     for (size_t i = 0; i < s->nworkers; i++)
         if (s->workers[i] == w) {
@@ -795,6 +1042,7 @@ int sched_check_timeouts(sched_t *s, double now)
 {
     s->clock = now;
     int n = 0;
+again:      /* a job that failed took its frames: the walk starts over on the others' */
     for (int i = 0; i < s->nframes; i++) {
         sched_frame_t *f = s->frames[i];
         for (int t = 0; t < f->ntiles; t++) {
@@ -806,18 +1054,31 @@ int sched_check_timeouts(sched_t *s, double now)
             sched_worker_t *w = s_worker_by_serial(s, tl->worker);
             s_event(s, f->job, "tile_failed", "frame %d tile %d on %s: %s", f->frame, t,
                     w ? w->name : "?", why);
-            if (s_requeue(s, f, t, w, 1, why)) return n;
+            if (s_requeue(s, f, t, w, 1, why)) goto again;
         }
     }
     return n;
 }
 
+/* The frame the next tile comes from: of the best running job with a tile pending, its oldest
+ * such frame; NULL when every tile in flight is assigned. */
+static sched_frame_t *s_next_frame(sched_t *s, sched_job_t **job)
+{
+    for (int r = 0; r < s->nrunning; r++)
+        for (int i = 0; i < s->nframes; i++) {
+            sched_frame_t *f = s->frames[i];
+            if (f->job == s->running[r]->id && f->tiles_assigned + f->tiles_done < f->ntiles) {
+                *job = s->running[r];
+                return f;
+            }
+        }
+    return NULL;
+}
+
 int sched_assign_next(sched_t *s, double now, sched_assign_t *a)
 {
-    sched_frame_t *f = NULL;
-    for (int i = 0; i < s->nframes && !f; i++)
-        if (s->frames[i]->tiles_assigned + s->frames[i]->tiles_done < s->frames[i]->ntiles)
-            f = s->frames[i];
+    sched_job_t *j = NULL;
+    sched_frame_t *f = s_next_frame(s, &j);
     if (!f) return 0;
     int t = f->next_pending;
     while (f->tiles[t].state != SCHED_TILE_PENDING) t++;
@@ -850,13 +1111,14 @@ int sched_assign_next(sched_t *s, double now, sched_assign_t *a)
     a->tile = (uint32_t)t;
     a->attempt = tl->attempt;
     a->rect = tiles_rect(f->width, f->height, s->tile, t);
-    if (s_mark_sent(&s->job_sent, best->serial)) {
+    if (s_mark_sent(&j->job_sent, best->serial)) {
         /* A worker drops the frames it had of a job when the job's JOB comes again, so every
-         * frame in flight must reach it again too, not only this one. */
-        for (int i = 0; i < s->nframes; i++) s_unsend(&s->frames[i]->sent, best->serial);
+         * frame of it in flight must reach it again too, not only this one. */
+        for (int i = 0; i < s->nframes; i++)
+            if (s->frames[i]->job == j->id) s_unsend(&s->frames[i]->sent, best->serial);
         s_held_forget(best, f->job);
-        a->job_msg = s->job_msg;
-        a->job_len = s->job_len;
+        a->job_msg = j->job_msg;
+        a->job_len = j->job_len;
     }
     int need = sched_affinity(s, best, f);
     if (need == SCHED_NEEDS_TWO_DELTAS) {
@@ -939,7 +1201,8 @@ int sched_tile_failed(sched_t *s, sched_worker_t *w, uint64_t job, int frame, ui
     (void)now;
     sched_frame_t *f = s_frame_find(s, job, frame);
     if (f) s_unsend(&f->sent, w->serial);
-    if (s->current && s->current->id == job) s_unsend(&s->job_sent, w->serial);
+    sched_job_t *j = sched_job_get(s, job);
+    if (j && s_is_running(s, j)) s_unsend(&j->job_sent, w->serial);
     s_held_forget(w, job);
     f = s_match(s, w, job, frame, tile, attempt);
     if (!f) {
@@ -958,7 +1221,7 @@ void sched_frame_finish(sched_t *s, sched_frame_t *f, const char *write_err)
     int i = 0;
     while (i < s->nframes && s->frames[i] != f) i++;
     if (i == s->nframes) return;
-    sched_job_t *j = s->current;
+    sched_job_t *j = sched_job_get(s, f->job);
     int f_frame = f->frame;
     memmove(&s->frames[i], &s->frames[i + 1], (size_t)(s->nframes - i - 1) * sizeof *s->frames);
     s->nframes--;
@@ -986,10 +1249,8 @@ void sched_frame_finish(sched_t *s, sched_frame_t *f, const char *write_err)
 int sched_frame_skip(sched_t *s, uint64_t job, int frame, double now)
 {
     s->clock = now;
-    uint64_t wj;
-    int wf;
-    if (!sched_wants_frame(s, &wj, &wf) || wj != job || wf != frame) return -1;
-    sched_job_t *j = s->current;
+    sched_job_t *j = s_wanting(s, job, frame);
+    if (!j) return -1;
     /* The file is this job's frame already: it counts as written, for STATUS and the store. */
     j->written[frame - j->first] = 1;
     j->next_frame++;
@@ -1024,27 +1285,32 @@ void sched_job_info(const sched_t *s, const sched_job_t *j, double now, proto_jo
     info->message = j->message;
     info->output = j->output;
     info->eta = -1;
-    if (s->current != j) {
+    info->paused = (uint32_t)j->paused;
+    if (!s_is_running(s, j)) {
         if (j->state == SCHED_JOB_DONE) info->eta = 0;
         return;
     }
-    if (s->nframes > 0) {
-        const sched_frame_t *f = s->frames[0];
-        info->frame = f->frame;
-        info->tiles_done = (uint32_t)f->tiles_done;
-        info->tiles_total = (uint32_t)f->ntiles;
+    const sched_frame_t *oldest = NULL;
+    double elapsed = now - j->t_start, done = j->frames_done;
+    for (int i = 0; i < s->nframes; i++) {
+        const sched_frame_t *f = s->frames[i];
+        if (f->job != j->id) continue;
+        if (!oldest) oldest = f;
+        info->tiles_inflight += (uint32_t)f->tiles_assigned;
+        /* Progress in frames, counting the finished tiles of the frames in flight, so that a
+         * job has an ETA during its first frame; its rate so far is applied to the rest. */
+        done += (double)f->tiles_done / f->ntiles;
     }
-    for (int i = 0; i < s->nframes; i++) info->tiles_inflight += (uint32_t)s->frames[i]->tiles_assigned;
-    for (size_t i = 0; i < s->nworkers; i++) info->workers += s->workers[i]->inflight > 0;
-    /* Progress in frames, counting the finished tiles of the frames in flight, so that a job
-     * has an ETA during its first frame; its rate so far is applied to the rest. */
+    if (oldest) {
+        info->frame = oldest->frame;
+        info->tiles_done = (uint32_t)oldest->tiles_done;
+        info->tiles_total = (uint32_t)oldest->ntiles;
+    }
+    for (size_t i = 0; i < s->nworkers; i++) info->workers += s_held(s, s->workers[i], j->id) > 0;
     if (s->nworkers == 0) {
         info->eta = PROTO_ETA_NO_WORKERS;   /* nobody renders: the rate so far says nothing */
         return;
     }
-    double elapsed = now - j->t_start, done = j->frames_done;
-    for (int i = 0; i < s->nframes; i++)
-        done += (double)s->frames[i]->tiles_done / s->frames[i]->ntiles;
     if (done > 0 && elapsed > 0) info->eta = elapsed / done * (info->frames_total - done);
 }
 

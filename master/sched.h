@@ -10,7 +10,12 @@
 #include "common/scene.h"
 #include "common/tiles.h"
 
-#define SCHED_MAX_FRAMES_IN_FLIGHT 2
+#define SCHED_MAX_FRAMES_IN_FLIGHT 2   /* per running job */
+/* Jobs rendered side by side, each with its own dynamics thread in the master. A worker caches
+ * the scenes of FRAMES_JOBS jobs and FRAMES_CACHE frames (worker/frames.h): every frame of
+ * every running job fits (SCHED_MAX_RUNNING * SCHED_MAX_FRAMES_IN_FLIGHT <= FRAMES_CACHE). */
+#define SCHED_MAX_RUNNING 4
+#define SCHED_MAX_AFTER 16          /* jobs one job may wait for (submit --after) */
 #define SCHED_NOT_IN_JOB 2          /* sched_job_t.written: a frame the job's list leaves out */
 #define SCHED_DEFAULT_TILE 32       /* tile edge in pixels of stf-master and stf render */
 #define SCHED_DEFAULT_TASK_TIMEOUT 300  /* seconds before an unanswered tile counts as failed */
@@ -63,7 +68,7 @@ typedef struct {
     float *extra;                /* stitched channels 4 .. layout.channels of every pixel, or
                                   * NULL when the scene asks for none */
     double t_start;
-    uint64_t seq;                /* activation order over the master's life */
+    uint64_t seq;                /* activation order within its job's run (sched_job_t.activated) */
     unsigned char *msg;          /* FRAME bytes, owned */
     size_t msg_len;
     unsigned char *delta_msg;    /* FRAME_DELTA on frame - 1, owned, or NULL */
@@ -91,6 +96,14 @@ typedef struct {
     int changed;                 /* queued for sched_next_change */
     double t_submit, t_start;    /* the scheduler's clock (sched_clock); 0 = not known */
     double t_end;                /* when it ended, once it has */
+    int paused;                  /* sched_pause: not started (a running one went back to queued) */
+    uint64_t after[SCHED_MAX_AFTER]; /* the jobs it still waits for to end done */
+    size_t nafter;
+    uint32_t starts;             /* times it went running: the main loop restarts its dynamics */
+    uint64_t activated;          /* frames activated in this run (sched_frame_t.seq) */
+    unsigned char *job_msg;      /* its JOB message while it runs */
+    size_t job_len;
+    sched_sent_t job_sent;       /* the workers that have it */
 } sched_job_t;
 
 /* Jobs per worker whose newest frame the scheduler remembers sending: as many as a worker keeps
@@ -189,8 +202,10 @@ int sched_job_set_frames(sched_t *s, uint64_t id, const char *frames);
 
 /* Puts back a job read from the master's state file (ids ascending, above every id known so
  * far). written lists the frames already written; they are never activated again. A running
- * job becomes the current job again (its frames in flight are gone: it resumes at its first
- * unwritten frame); a queued one is queued; an ended one is kept as the latest ended.
+ * job runs again while fewer than SCHED_MAX_RUNNING do (its frames in flight are gone: it
+ * resumes at its first unwritten frame), else it is queued; a queued one is queued; an ended
+ * one is kept as the latest ended. Its pause flag and --after list are set by the caller
+ * (sched_pause, sched_set_after) after this call.
  * Returns 0, or -1 with a message for an id that is not above the known ones or a state that
  * is not a job state. */
 int sched_restore(sched_t *s, uint64_t id, const scene_t *scene, int first, int last,
@@ -212,14 +227,24 @@ int sched_has_changes(const sched_t *s);
 /* The job looked up by id, or NULL. */
 sched_job_t *sched_job_get(sched_t *s, uint64_t id);
 
-/* The running job, starting the best queued one (highest priority, then oldest) when none
- * runs; starting it encodes its JOB message (a job whose scene cannot be encoded fails).
- * NULL when there is nothing to do. Jobs are not preempted. */
+/* Starts jobs and returns the running ones, best first (highest priority, then oldest id).
+ * A queued job may start when it is not paused and every job it runs --after ended done; up
+ * to SCHED_MAX_RUNNING run side by side. A job that may start and is better than the worst
+ * running one when SCHED_MAX_RUNNING run takes its place: the worst goes back to queued, its
+ * frames in flight dropped (it resumes at its first unwritten frame). Starting a job encodes
+ * its JOB message (a job whose scene cannot be encoded fails). *jobs stays valid until the
+ * next call that changes the scheduler. */
+size_t sched_running(sched_t *s, double now, sched_job_t *const **jobs);
+
+/* The best running job after sched_running, or NULL when nothing runs. */
 sched_job_t *sched_current(sched_t *s, double now);
 
-/* Returns 1 and the next frame when the running job can activate one (fewer than
- * SCHED_MAX_FRAMES_IN_FLIGHT activated since the oldest one still in flight, and every tile of
- * the newest one assigned), else 0. */
+/* Returns 1 and the next frame when running job j can activate one (fewer than
+ * SCHED_MAX_FRAMES_IN_FLIGHT of its frames activated since its oldest one still in flight, and
+ * every tile of its newest one assigned), else 0. */
+int sched_job_wants_frame(const sched_t *s, const sched_job_t *j, int *frame);
+
+/* The same for the best running job that wants one. */
 int sched_wants_frame(const sched_t *s, uint64_t *job, int *frame);
 
 /* Counts the frame sched_wants_frame asked for as done without rendering it (--skip-existing:
@@ -242,11 +267,31 @@ sched_frame_t *sched_frame_get(sched_t *s, uint64_t job, int frame);
  * Returns 0, or -1 if (job, frame) is not in flight (msg is then left to the caller). */
 int sched_frame_delta(sched_t *s, uint64_t job, int frame, unsigned char *msg, size_t len);
 
-/* Frames of the running job in flight (activated, not yet finished). */
-int sched_frames_in_flight(const sched_t *s);
+/* Frames in flight (activated, not yet finished): of job, or of every job for 0. */
+int sched_frames_in_flight(const sched_t *s, uint64_t job);
 
-/* Fails the running job `job` (e.g. the dynamics failed), if it is still running. */
+/* Fails job `job` (e.g. the dynamics failed), if it is queued or running. */
 void sched_job_fail(sched_t *s, uint64_t job, const char *message);
+
+/* The jobs that must end done before job starts (submit --after): known ones still queued or
+ * running are waited for (the job's message says so); forgotten ones and ones done count as
+ * done; one that failed or was cancelled fails the job at once, with a message naming it, as
+ * it does when one of them fails or is cancelled later. At most SCHED_MAX_AFTER. Returns 0, or
+ * -1 for a job that is not queued or too many ids. */
+int sched_set_after(sched_t *s, uint64_t job, const uint64_t *after, size_t n);
+
+/* Job control; each returns PROTO_ST_OK, PROTO_ST_NOTFOUND, PROTO_ST_STATE (the job ended) or
+ * PROTO_ST_BADREQ (frames outside the job's range).
+ * - sched_pause: paused = 1 keeps a queued job from starting and sends a running one back to
+ *   queued (its tiles in flight finish and are dropped, its frames in flight are rendered
+ *   again after sched_pause with paused = 0).
+ * - sched_set_priority: the job's place in the queue and among the running jobs.
+ * - sched_requeue: frames first..last are rendered again (no longer written); an ended job is
+ *   queued again (its message cleared), a running one starts over at its first unwritten
+ *   frame. Works on any job the scheduler still knows. */
+int sched_pause(sched_t *s, uint64_t job, int paused);
+int sched_set_priority(sched_t *s, uint64_t job, int32_t priority);
+int sched_requeue(sched_t *s, uint64_t job, int first, int last);
 
 /* Cancels a job. Returns PROTO_ST_OK, PROTO_ST_NOTFOUND or PROTO_ST_STATE (done, failed or
  * already cancelled). Tiles in flight are forgotten: their results will be dropped. */
@@ -292,9 +337,11 @@ int sched_expire_workers(sched_t *s, double now, double dead_after);
 /* Requeues, as failures, tiles assigned longer than the task timeout. Returns how many. */
 int sched_check_timeouts(sched_t *s, double now);
 
-/* Picks the next tile (oldest frame first, lowest tile first) and the worker with free credit
- * that sched_prefer ranks first. Returns 1 with *a filled (the tile is then ASSIGNED and the
- * JOB and FRAME marked as sent), 0 if no tile or no credit. */
+/* Picks the next tile from the best running job that has a tile pending (sched_running's
+ * order), its oldest frame first, lowest tile first, so that a better job gets the next tile
+ * that goes out once its frame is ready, and the worker with free credit that sched_prefer
+ * ranks first. Returns 1 with *a filled (the tile is then ASSIGNED and the JOB and FRAME
+ * marked as sent), 0 if no tile or no credit. */
 int sched_assign_next(sched_t *s, double now, sched_assign_t *a);
 
 /* What a worker needs to be sent before a tile of frame f (sched_affinity), best first. */

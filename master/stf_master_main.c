@@ -1,5 +1,6 @@
 /* stf_master_main.c: bin/stf-master, the farm's daemon: one ROUTER socket for workers and
  * clients, a zmq_poll loop around the scheduler, and the producer thread for the dynamics. */
+#include <assert.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <signal.h>
@@ -96,11 +97,20 @@ static void s_on_signal(int sig)
     s_stop = 1;
 }
 
+/* The dynamics of one running job: its producer thread, and a frame it could not make, which
+ * fails the job once the frames before it are written. */
+typedef struct {
+    producer_t *prod;
+    uint64_t job;            /* the job it works for (0 = none) */
+    uint32_t starts;         /* that job's run (sched_job_t.starts) */
+    uint64_t fail_job;       /* the producer could not make a frame of this job */
+    char fail_msg[1200];
+} s_feed_t;
+
 typedef struct {
     void *sock;
     sched_t *sched;
-    producer_t *prod;
-    uint64_t prod_job;       /* job the producer works for (0 = none) */
+    s_feed_t feeds[SCHED_MAX_RUNNING];
     double hb_interval;      /* seconds */
     uint64_t to_workers, from_workers; /* message bytes since the last frame was written */
     unsigned sets_full, sets_delta;    /* FRAMEs and FRAME_DELTAs sent since then */
@@ -111,8 +121,6 @@ typedef struct {
     double t_up;               /* when the master started (clock_now) */
     int had_result;            /* a tile came back since the start */
     http_t *http;              /* the dashboard, or NULL */
-    uint64_t fail_job;         /* the producer could not make a frame of this job: it fails */
-    char fail_msg[1200];       /* once the frames before that one are written */
     void *mon;                 /* the ROUTER's monitor: failed handshakes are logged */
     double to_unix;            /* UNIX seconds minus clock_now(), taken at start */
     struct { char key[AUTH_KEY_LEN + 1]; int worker; double logged; } refused[16];
@@ -702,6 +710,8 @@ static void s_on_result(s_master *m, sched_worker_t *w, const transport_peer_t *
     double now = clock_now();
     sched_frame_t *done;
     tile_rect_t rect = {r.rect.x0, r.rect.y0, r.rect.w, r.rect.h};
+    log_debug("tile back: job %llu frame %d tile %u attempt %u from %s", (unsigned long long)r.job,
+              r.frame, r.tile, r.attempt, w->name);
     int rc = sched_result(m->sched, w, r.job, r.frame, r.tile, r.attempt, rect, r.channels, r.pixels, now, &done);
     if (rc != SCHED_R_DROPPED && !m->had_result) {
         m->had_result = 1;
@@ -903,49 +913,40 @@ static void s_on_message(s_master *m, const transport_peer_t *peer, const void *
 }
 
 /* A frame the producer could not make fails its job once the frames before it are written. */
-static void s_fail_held(s_master *m)
+static void s_fail_held(s_master *m, s_feed_t *fd)
 {
-    if (!m->fail_job || sched_frames_in_flight(m->sched) > 0) return;
-    log_error("job %llu: %s", (unsigned long long)m->fail_job, m->fail_msg);
-    sched_job_fail(m->sched, m->fail_job, m->fail_msg);
-    m->fail_job = 0;
+    if (!fd->fail_job || sched_frames_in_flight(m->sched, fd->fail_job) > 0) return;
+    log_error("job %llu: %s", (unsigned long long)fd->fail_job, fd->fail_msg);
+    sched_job_fail(m->sched, fd->fail_job, fd->fail_msg);
+    fd->fail_job = 0;
 }
 
-/* Keeps the producer on the running job and hands its frames to the scheduler. */
-static void s_feed_frames(s_master *m, double now)
+/* Hands the frames fd's producer made to the scheduler while its job wants them. */
+static void s_feed_one(s_master *m, s_feed_t *fd, double now)
 {
-    sched_job_t *j = sched_current(m->sched, now);
-    if (m->fail_job && (!j || j->id != m->fail_job)) m->fail_job = 0;   /* cancelled meanwhile */
-    s_fail_held(m);
-    j = sched_current(m->sched, now);
-    uint64_t id = j ? j->id : 0;
-    if (id != m->prod_job) {
-        if (j) log_info("job %llu started", (unsigned long long)id);
-        /* next_frame: a resumed job starts at its first unwritten frame. */
-        producer_start(m->prod, id, j ? &j->scene : NULL, j ? j->next_frame : 0, j ? j->last : -1);
-        m->prod_job = id;
-    }
-    uint64_t wjob, pjob;
+    uint64_t pjob;
     int wframe, pframe;
     unsigned char *msg, *delta;
     size_t len, delta_len;
-    char err[sizeof m->fail_msg];
-    while (!m->fail_job && sched_wants_frame(m->sched, &wjob, &wframe) &&
-           producer_pop(m->prod, &pjob, &pframe, &msg, &len, &delta, &delta_len, err,
-                        sizeof err)) {
+    char err[sizeof fd->fail_msg];
+    for (;;) {
+        sched_job_t *j = sched_job_get(m->sched, fd->job);
+        if (fd->fail_job || !sched_job_wants_frame(m->sched, j, &wframe) ||
+            !producer_pop(fd->prod, &pjob, &pframe, &msg, &len, &delta, &delta_len, err,
+                          sizeof err))
+            return;
         if (!msg) {
             /* The frames before this one are still written: it fails when its turn comes. */
-            m->fail_job = pjob;
-            snprintf(m->fail_msg, sizeof m->fail_msg, "%s", err);
-            s_fail_held(m);
+            fd->fail_job = pjob;
+            snprintf(fd->fail_msg, sizeof fd->fail_msg, "%s", err);
+            s_fail_held(m, fd);
             return;
         }
         /* --skip-existing: the dynamics ran (the next frame needs them), the render is left
          * out when this scene's frame is on disk already. */
-        const sched_job_t *pj = sched_job_get(m->sched, pjob);
         char path[4096];
-        if (pj && (pj->flags & PROTO_SUBMIT_SKIP_EXISTING) &&
-            output_frame_current(&pj->scene, pj->output, pframe, path, sizeof path)) {
+        if ((j->flags & PROTO_SUBMIT_SKIP_EXISTING) &&
+            output_frame_current(&j->scene, j->output, pframe, path, sizeof path)) {
             free(msg);
             free(delta);
             if (sched_frame_skip(m->sched, pjob, pframe, now) == 0) {
@@ -963,7 +964,59 @@ static void s_feed_frames(s_master *m, double now)
             free(delta);
         } else if (delta && sched_frame_delta(m->sched, pjob, pframe, delta, delta_len)) {
             free(delta);
+        } else {
+            log_debug("job %llu frame %d ready", (unsigned long long)pjob, pframe);
         }
+    }
+}
+
+/* Keeps one producer on each running job (a job that went back to queued and runs again
+ * starts its dynamics over, at its first unwritten frame) and hands their frames to the
+ * scheduler, the best job first. */
+static void s_feed_frames(s_master *m, double now)
+{
+    for (int i = 0; i < SCHED_MAX_RUNNING; i++) {
+        s_feed_t *fd = &m->feeds[i];
+        const sched_job_t *fj = fd->fail_job ? sched_job_get(m->sched, fd->fail_job) : NULL;
+        if (fd->fail_job && (!fj || fj->state != SCHED_JOB_RUNNING || fj->starts != fd->starts))
+            fd->fail_job = 0;    /* cancelled, paused or pre-empted meanwhile */
+        s_fail_held(m, fd);
+    }
+    sched_job_t *const *run;
+    size_t n = sched_running(m->sched, now, &run);
+    /* Producers whose job no longer runs (in this run) stop; free ones take the new jobs. */
+    for (int i = 0; i < SCHED_MAX_RUNNING; i++) {
+        s_feed_t *fd = &m->feeds[i];
+        if (!fd->job) continue;
+        int keep = 0;
+        for (size_t k = 0; k < n; k++) keep |= run[k]->id == fd->job && run[k]->starts == fd->starts;
+        if (keep) continue;
+        producer_start(fd->prod, 0, NULL, 0, -1);
+        fd->job = 0;
+        fd->fail_job = 0;
+    }
+    for (size_t k = 0; k < n; k++) {
+        int have = -1, free_slot = -1;
+        for (int i = 0; i < SCHED_MAX_RUNNING; i++) {
+            if (m->feeds[i].job == run[k]->id) have = i;
+            if (!m->feeds[i].job && free_slot < 0) free_slot = i;
+        }
+        if (have >= 0) continue;
+        assert(free_slot >= 0);
+        s_feed_t *fd = &m->feeds[free_slot];
+        log_info("job %llu started (priority %d)", (unsigned long long)run[k]->id, run[k]->priority);
+        /* next_frame: a resumed job starts at its first unwritten frame. */
+        producer_start(fd->prod, run[k]->id, &run[k]->scene, run[k]->next_frame, run[k]->last);
+        fd->job = run[k]->id;
+        fd->starts = run[k]->starts;
+    }
+    for (size_t k = 0; k < n; k++) {
+        for (int i = 0; i < SCHED_MAX_RUNNING; i++)
+            if (m->feeds[i].job && m->feeds[i].job == run[k]->id) {
+                s_feed_one(m, &m->feeds[i], now);
+                break;
+            }
+        n = sched_running(m->sched, now, &run);   /* a failure may have ended one */
     }
 }
 
@@ -983,6 +1036,8 @@ static void s_assign(s_master *m, double now)
         m->sets_delta += (a.gap_msg != NULL) + (a.frame_msg && a.frame_delta);
         m->sets_full += a.frame_msg && !a.frame_delta;
         proto_tile_t t = {a.job, a.frame, a.tile, a.attempt, {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}};
+        log_debug("tile out: job %llu frame %d tile %u attempt %u to %s", (unsigned long long)a.job,
+                  a.frame, a.tile, a.attempt, a.worker->name);
         if (proto_encode_tile(&m->out, &t) == 0) s_send_part(m, &peer, m->out.data, m->out.len, &a);
     }
 }
@@ -1045,15 +1100,16 @@ static int s_run(s_master *m, long max_batch)
         sched_check_timeouts(m->sched, now);
         s_persist(m);
 
-        uint64_t wj;
         int wf;
         if (m->http) http_serve(m->http, s_answer, m);
-        /* The socket, the dashboard's queries, and a ready frame when one is wanted. */
-        zmq_pollitem_t items[3] = {{m->sock, 0, ZMQ_POLLIN, 0}};
+        /* The socket, the dashboard's queries, and a ready frame of each job that wants one. */
+        zmq_pollitem_t items[2 + SCHED_MAX_RUNNING] = {{m->sock, 0, ZMQ_POLLIN, 0}};
         int nitems = 1;
         if (m->http) items[nitems++] = (zmq_pollitem_t){NULL, http_fd(m->http), ZMQ_POLLIN, 0};
-        if (sched_wants_frame(m->sched, &wj, &wf))
-            items[nitems++] = (zmq_pollitem_t){NULL, producer_fd(m->prod), ZMQ_POLLIN, 0};
+        for (int i = 0; i < SCHED_MAX_RUNNING; i++)
+            if (m->feeds[i].job &&
+                sched_job_wants_frame(m->sched, sched_job_get(m->sched, m->feeds[i].job), &wf))
+                items[nitems++] = (zmq_pollitem_t){NULL, producer_fd(m->feeds[i].prod), ZMQ_POLLIN, 0};
         int rc = transport_poll(items, nitems, (long)(m->hb_interval * 1000 / 2 + 1), m->err, sizeof m->err);
         if (rc < 0) {
             log_error("%s", m->err);
@@ -1102,7 +1158,8 @@ typedef struct {
     s_master *m;
     double now;
     size_t jobs, queued;
-    uint64_t running;       /* the job stored as running, or 0 */
+    uint64_t running[SCHED_MAX_RUNNING];   /* the jobs stored as running */
+    size_t nrunning;
 } s_restore_ctx;
 
 /* One stored job back into the scheduler. A stored scene that no longer loads (a key this
@@ -1174,7 +1231,7 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
         log_warn("job %llu: %s", (unsigned long long)sj->id, err);
     c->jobs++;
     c->queued += state == PROTO_JOB_QUEUED;
-    if (state == PROTO_JOB_RUNNING) c->running = sj->id;
+    if (state == PROTO_JOB_RUNNING && c->nrunning < SCHED_MAX_RUNNING) c->running[c->nrunning++] = sj->id;
     return 0;
 }
 
@@ -1182,7 +1239,7 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
  * running again from its first unwritten frame. Returns 0, or -1 (logged). */
 static int s_restore(s_master *m, const char *path)
 {
-    s_restore_ctx c = {m, clock_now(), 0, 0, 0};
+    s_restore_ctx c = {m, clock_now(), 0, 0, {0}, 0};
     uint64_t next;
     if (store_begin(m->store, m->err, sizeof m->err) ||
         store_settle_pending(m->store, s_settle_one, NULL, store_wall_now(), m->err,
@@ -1199,8 +1256,13 @@ static int s_restore(s_master *m, const char *path)
     sched_set_next_id(m->sched, next);
     /* Jobs the restore ended (every frame written, or a scene that no longer loads). */
     s_persist(m);
-    sched_job_t *j = sched_current(m->sched, c.now);
-    if (j && j->id == c.running) {
+    sched_job_t *const *run;
+    size_t nrun = sched_running(m->sched, c.now, &run);
+    for (size_t k = 0; k < nrun; k++) {
+        sched_job_t *j = run[k];
+        int was = 0;
+        for (size_t i = 0; i < c.nrunning; i++) was |= c.running[i] == j->id;
+        if (!was) continue;
         char text[128];
         snprintf(text, sizeof text, "at frame %d, %u of %d frames already written", j->next_frame,
                  j->frames_done, (int)j->nframes);
@@ -1209,8 +1271,8 @@ static int s_restore(s_master *m, const char *path)
             log_error("%s", m->err);
     }
     s_persist(m);
-    log_info("state %s: %zu job(s), %zu queued%s, next job id %llu", path, c.jobs, c.queued,
-             j ? ", one running" : "", (unsigned long long)sched_next_id(m->sched));
+    log_info("state %s: %zu job(s), %zu queued, %zu running, next job id %llu", path, c.jobs,
+             c.queued, nrun, (unsigned long long)sched_next_id(m->sched));
     return 0;
 }
 
@@ -1376,11 +1438,11 @@ int main(int argc, char **argv)
     /* Only for the log: a master without it still serves, it just cannot say who failed. */
     if (!(m.mon = transport_monitor_open(ctx, m.sock, m.err, sizeof m.err)))
         log_warn("%s: failed handshakes will not be logged", m.err);
-    m.prod = producer_new(m.err, sizeof m.err);
-    if (!m.prod) {
-        log_error("%s", m.err);
-        goto out;
-    }
+    for (int i = 0; i < SCHED_MAX_RUNNING; i++)
+        if (!(m.feeds[i].prod = producer_new(m.err, sizeof m.err))) {
+            log_error("%s", m.err);
+            goto out;
+        }
     sched_listener_t listener = {s_on_event, &m};
     sched_set_listener(m.sched, &listener);
     log_info("listening on %s (tile %ld, heartbeat %ld ms); frames are written only under %s",
@@ -1394,7 +1456,7 @@ out:
     store_close(&m.store);
     free(m.out_root);
     close(m.out_root_fd);
-    producer_free(m.prod);
+    for (int i = 0; i < SCHED_MAX_RUNNING; i++) producer_free(m.feeds[i].prod);
     sched_free(m.sched);
     free(m.retry);
     proto_buf_free(&m.out);

@@ -14,8 +14,8 @@
 static const char s_magic[4] = {'S', 'T', 'F', '1'};
 
 /* Byte-exact sizes of the fixed parts of list records; counts are checked against them. */
-#define S_JOB_MIN 96
-#define S_WORKER_MIN 44
+#define S_JOB_MIN 100
+#define S_WORKER_MIN 88
 #define S_EVENT_MIN 24
 
 /* ---- errors ---- */
@@ -44,6 +44,8 @@ const char *proto_type_name(int type)
         [PROTO_ERROR] = "ERROR", [PROTO_WELCOME] = "WELCOME", [PROTO_JOB] = "JOB",
         [PROTO_LOGS] = "LOGS", [PROTO_LOGS_REPLY] = "LOGS_REPLY",
         [PROTO_FRAME_DELTA] = "FRAME_DELTA",
+        [PROTO_CONTROL] = "CONTROL", [PROTO_CONTROL_REPLY] = "CONTROL_REPLY",
+        [PROTO_LOAD] = "LOAD",
     };
     if (type <= 0 || type >= PROTO_TYPE_END) return "unknown";
     return names[type];
@@ -1011,9 +1013,9 @@ size_t proto_max_to_master(uint32_t tile_pixels)
     if (floats > PROTO_MAX_TILE_FLOATS) floats = PROTO_MAX_TILE_FLOATS;
     size_t result = PROTO_HEADER_SIZE + 60 + floats * sizeof(float);
     /* SUBMIT, the longest of the rest: two strings (u32 length each), four 4-byte fields and
-     * the frame list. */
+     * the frame list and the --after list (a u32 count, u64 ids). */
     size_t submit = PROTO_HEADER_SIZE + 2 * (4 + (size_t)PROTO_MAX_STR) + 16 +
-                    (4 + (size_t)ARGS_MAX_FRAME_LIST);
+                    (4 + (size_t)ARGS_MAX_FRAME_LIST) + 4 + 8 * PROTO_MAX_AFTER;
     return result > submit ? result : submit;
 }
 
@@ -1132,6 +1134,11 @@ static int s_check_submit(const proto_submit_t *m, char *err, size_t errlen)
             return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: a frame list that is not one "
                           "of frames %d-%d", (int)m->first, (int)m->last);
     }
+    if (m->nafter > PROTO_MAX_AFTER || (m->nafter && !m->after))
+        return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: %u --after jobs (at most %u)",
+                      m->nafter, PROTO_MAX_AFTER);
+    for (uint32_t i = 0; i < m->nafter; i++)
+        if (m->after[i] == 0) return s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: --after job 0");
     return 0;
 }
 
@@ -1149,6 +1156,8 @@ int proto_encode_submit(proto_buf_t *b, const proto_submit_t *m)
     s_put_u32(b, (m->flags & ~(uint32_t)PROTO_SUBMIT_FRAME_LIST) |
                      (list ? (uint32_t)PROTO_SUBMIT_FRAME_LIST : 0));
     if (list) s_put_str(b, m->frames);
+    s_put_u32(b, m->nafter);
+    for (uint32_t i = 0; i < m->nafter; i++) s_put_u64(b, m->after[i]);
     return s_end(b);
 }
 
@@ -1164,6 +1173,12 @@ int proto_decode_submit(const void *data, size_t len, proto_submit_t *m, char *e
     m->priority = s_rd_i32(&r, "priority");
     m->flags = s_rd_u32(&r, "flags");
     m->frames = m->flags & PROTO_SUBMIT_FRAME_LIST ? s_rd_str(&r, "frames") : "";
+    m->nafter = s_rd_u32(&r, "after count");
+    if (!r.rc && m->nafter > PROTO_MAX_AFTER)
+        r.rc = s_errf(err, errlen, PROTO_EINVAL, "SUBMIT: %u --after jobs (at most %u)",
+                      m->nafter, PROTO_MAX_AFTER);
+    for (uint32_t i = 0; i < m->nafter && !r.rc; i++) m->after_store[i] = s_rd_u64(&r, "after job");
+    m->after = m->after_store;
     m->store = r.store;
     int rc = 0;
     if (!r.rc && (m->flags & PROTO_SUBMIT_FRAME_LIST) && !(m->frames && m->frames[0]))
@@ -1182,7 +1197,97 @@ void proto_submit_free(proto_submit_t *m)
 
 static int s_is_reply_type(int type)
 {
-    return type == PROTO_SUBMIT_REPLY || type == PROTO_CANCEL_REPLY || type == PROTO_ERROR;
+    return type == PROTO_SUBMIT_REPLY || type == PROTO_CANCEL_REPLY ||
+           type == PROTO_CONTROL_REPLY || type == PROTO_ERROR;
+}
+
+/* ---- CONTROL, LOAD ---- */
+
+static int s_check_control(const proto_control_t *m, char *err, size_t errlen)
+{
+    if (m->job == 0) return s_errf(err, errlen, PROTO_EINVAL, "CONTROL: job 0");
+    if (m->op < PROTO_CTL_PAUSE || m->op >= PROTO_CTL_END)
+        return s_errf(err, errlen, PROTO_EINVAL, "CONTROL: unknown operation %u", m->op);
+    if (m->all > 1 || (m->op == PROTO_CTL_REQUEUE && !m->all && m->first > m->last))
+        return s_errf(err, errlen, PROTO_EINVAL, "CONTROL: frames %d-%d", (int)m->first,
+                      (int)m->last);
+    return 0;
+}
+
+int proto_encode_control(proto_buf_t *b, const proto_control_t *m)
+{
+    int rc = s_check_control(m, NULL, 0);
+    if (rc) return s_enc_fail(b, rc);
+    s_begin(b, PROTO_CONTROL);
+    s_put_u64(b, m->job);
+    s_put_u32(b, m->op);
+    s_put_i32(b, m->priority);
+    s_put_i32(b, m->first);
+    s_put_i32(b, m->last);
+    s_put_u32(b, m->all);
+    return s_end(b);
+}
+
+int proto_decode_control(const void *data, size_t len, proto_control_t *m, char *err, size_t errlen)
+{
+    s_rd r;
+    memset(m, 0, sizeof *m);
+    s_open(&r, data, len, PROTO_CONTROL, err, errlen);
+    m->job = s_rd_u64(&r, "job");
+    m->op = s_rd_u32(&r, "operation");
+    m->priority = s_rd_i32(&r, "priority");
+    m->first = s_rd_i32(&r, "first");
+    m->last = s_rd_i32(&r, "last");
+    m->all = s_rd_u32(&r, "all");
+    int rc = s_close(&r, r.rc ? 0 : s_check_control(m, err, errlen));
+    if (rc) memset(m, 0, sizeof *m);
+    return rc;
+}
+
+static int s_check_load(const proto_load_t *m, char *err, size_t errlen)
+{
+    if (!m->host || !m->host[0] || !s_str_ok(m->host))
+        return s_errf(err, errlen, PROTO_EINVAL, "LOAD: empty or oversized host name");
+    for (int i = 0; i < 3; i++)
+        if (!isfinite(m->load[i]) || m->load[i] < 0)
+            return s_errf(err, errlen, PROTO_EINVAL, "LOAD: load average %g", m->load[i]);
+    if (m->mem_free > m->mem_total)
+        return s_errf(err, errlen, PROTO_EINVAL, "LOAD: free memory above the total");
+    return 0;
+}
+
+int proto_encode_load(proto_buf_t *b, const proto_load_t *m)
+{
+    int rc = s_check_load(m, NULL, 0);
+    if (rc) return s_enc_fail(b, rc);
+    s_begin(b, PROTO_LOAD);
+    s_put_str(b, m->host);
+    for (int i = 0; i < 3; i++) s_put_f64(b, m->load[i]);
+    s_put_u64(b, m->mem_free);
+    s_put_u64(b, m->mem_total);
+    return s_end(b);
+}
+
+int proto_decode_load(const void *data, size_t len, proto_load_t *m, char *err, size_t errlen)
+{
+    s_rd r;
+    memset(m, 0, sizeof *m);
+    s_open(&r, data, len, PROTO_LOAD, err, errlen);
+    m->host = s_rd_str(&r, "host");
+    for (int i = 0; i < 3; i++) m->load[i] = s_rd_f64(&r, "load average");
+    m->mem_free = s_rd_u64(&r, "free memory");
+    m->mem_total = s_rd_u64(&r, "total memory");
+    m->store = r.store;
+    int rc = s_close(&r, r.rc ? 0 : s_check_load(m, err, errlen));
+    if (rc) proto_load_free(m);
+    return rc;
+}
+
+void proto_load_free(proto_load_t *m)
+{
+    if (!m) return;
+    free(m->store);
+    memset(m, 0, sizeof *m);
 }
 
 static int s_check_reply(int type, const proto_reply_t *m, char *err, size_t errlen)
@@ -1278,7 +1383,8 @@ static int s_check_job_info(const proto_job_info_t *j, uint32_t i, char *err, si
                       "STATUS_REPLY: job %u: bad state %d, eta %g or done > total", i,
                       (int)j->state, j->eta);
     if (j->first > j->last || !isfinite(j->submitted) || !isfinite(j->started) ||
-        !isfinite(j->ended) || j->submitted < 0 || j->started < 0 || j->ended < 0)
+        !isfinite(j->ended) || j->submitted < 0 || j->started < 0 || j->ended < 0 ||
+        j->paused > 1)
         return s_errf(err, errlen, PROTO_EINVAL,
                       "STATUS_REPLY: job %u: bad frame range %d-%d or times", i, (int)j->first,
                       (int)j->last);
@@ -1314,6 +1420,7 @@ int proto_encode_status_reply(proto_buf_t *b, const proto_status_reply_t *m)
         s_put_f64(b, j->submitted);
         s_put_f64(b, j->started);
         s_put_f64(b, j->ended);
+        s_put_u32(b, j->paused);
     }
     return s_end(b);
 }
@@ -1351,6 +1458,7 @@ int proto_decode_status_reply(const void *data, size_t len, proto_status_reply_t
         j->submitted = s_rd_f64(&r, "submitted");
         j->started = s_rd_f64(&r, "started");
         j->ended = s_rd_f64(&r, "ended");
+        j->paused = s_rd_u32(&r, "paused");
         if (!r.rc) check = s_check_job_info(j, i, err, errlen);
     }
     m->store = r.store;
@@ -1369,8 +1477,12 @@ void proto_status_reply_free(proto_status_reply_t *m)
 
 static int s_check_worker_info(const proto_worker_info_t *w, uint32_t i, char *err, size_t errlen)
 {
-    if (!s_str_ok(w->name))
+    if (!s_str_ok(w->name) || !s_str_ok(w->host))
         return s_errf(err, errlen, PROTO_ELONG, "WORKERS_REPLY: worker %u: name too long", i);
+    for (int k = 0; k < 3; k++)
+        if (!isfinite(w->load[k]) || w->load[k] < 0)
+            return s_errf(err, errlen, PROTO_EINVAL, "WORKERS_REPLY: worker %u: load %g", i,
+                          w->load[k]);
     if (w->state < 0 || w->state >= PROTO_WORKER_END || !isfinite(w->last_seen) ||
         w->last_seen < 0)
         return s_errf(err, errlen, PROTO_EINVAL, "WORKERS_REPLY: worker %u: bad state %d or "
@@ -1397,6 +1509,10 @@ int proto_encode_workers_reply(proto_buf_t *b, const proto_workers_reply_t *m)
         s_put_u32(b, w->tiles_inflight);
         s_put_f64(b, w->last_seen);
         s_put_u32(b, w->failures);
+        s_put_str(b, w->host);
+        for (int k = 0; k < 3; k++) s_put_f64(b, w->load[k]);
+        s_put_u64(b, w->mem_free);
+        s_put_u64(b, w->mem_total);
     }
     return s_end(b);
 }
@@ -1424,6 +1540,10 @@ int proto_decode_workers_reply(const void *data, size_t len, proto_workers_reply
         w->tiles_inflight = s_rd_u32(&r, "tiles in flight");
         w->last_seen = s_rd_f64(&r, "last seen");
         w->failures = s_rd_u32(&r, "failures");
+        w->host = s_rd_str(&r, "host");
+        for (int k = 0; k < 3; k++) w->load[k] = s_rd_f64(&r, "load average");
+        w->mem_free = s_rd_u64(&r, "free memory");
+        w->mem_total = s_rd_u64(&r, "total memory");
         if (!r.rc) check = s_check_worker_info(w, i, err, errlen);
     }
     m->store = r.store;

@@ -16,8 +16,10 @@
  * to its cores, which are now the CPUs it may run on (version 4's cores were its threads).
  * 6: FRAME_DELTA, a frame as the new steps and the points that left of a frame the worker holds.
  * 7: RESULT carries its channels per pixel (R G B A, then the scene's extra layers). 8: JOB
- * carries the scene's meshes */
-#define PROTO_VERSION 8
+ * carries the scene's meshes. 9: SUBMIT has --after job ids; CONTROL (pause, resume, priority,
+ * requeue); STATUS_REPLY says paused; LOAD (a worker's host, load average and memory) and
+ * WORKERS_REPLY carries it; TILE_FAILED says when the worker lacked the frame or the job */
+#define PROTO_VERSION 9
 #define PROTO_HEADER_SIZE 12
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
 #define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */
@@ -54,6 +56,7 @@
 #define PROTO_RECONNECT_MAX_MS 1000
 #define PROTO_MAX_EVENTS 10000      /* events in one LOGS_REPLY; the client asks again for more */
 #define PROTO_MAX_EVENT_KIND 32
+#define PROTO_MAX_AFTER 16          /* jobs a SUBMIT may wait for */
 
 /* Decoder (and encoder) results: 0 or one of these. */
 enum {
@@ -89,6 +92,9 @@ typedef enum {
     PROTO_LOGS,           /* client -> master: a job's events */
     PROTO_LOGS_REPLY,
     PROTO_FRAME_DELTA,    /* master -> worker: a FRAME told as a change to one the worker holds */
+    PROTO_CONTROL,        /* client -> master: pause, resume, priority, requeue */
+    PROTO_CONTROL_REPLY,
+    PROTO_LOAD,           /* worker -> master, every heartbeat interval: host, load, memory */
     PROTO_TYPE_END
 } proto_type_t;
 
@@ -229,10 +235,36 @@ typedef struct {
     const char *frames;  /* the frames of first..last to render: a canonical frame list
                           * (args_parse_frame_list) spanning exactly first..last, or NULL / ""
                           * for all of them; sent after the flags only when not "" */
+    uint32_t nafter;     /* 0 .. PROTO_MAX_AFTER */
+    const uint64_t *after;   /* job ids (> 0) that must end done before this one starts */
+    uint64_t after_store[PROTO_MAX_AFTER];
     char *store;
 } proto_submit_t;
 
-/* SUBMIT_REPLY, CANCEL_REPLY and ERROR. job is only sent in SUBMIT_REPLY; ERROR needs a
+/* CONTROL operations. */
+typedef enum {
+    PROTO_CTL_PAUSE = 1, PROTO_CTL_RESUME, PROTO_CTL_PRIORITY, PROTO_CTL_REQUEUE, PROTO_CTL_END
+} proto_ctl_op_t;
+
+/* CONTROL: an operation on one job; the master answers with CONTROL_REPLY (proto_reply_t). */
+typedef struct {
+    uint64_t job;        /* > 0 */
+    uint32_t op;         /* proto_ctl_op_t */
+    int32_t priority;    /* PRIORITY */
+    int32_t first, last; /* REQUEUE: first <= last */
+    uint32_t all;        /* REQUEUE: 1 = the job's whole range (first, last unused) */
+} proto_control_t;
+
+/* LOAD: what a worker's machine looks like, sent on the heartbeat clock. */
+typedef struct {
+    const char *host;    /* gethostname, non-empty */
+    double load[3];      /* 1, 5 and 15 minute load averages, finite, >= 0 */
+    uint64_t mem_free;   /* bytes available (MemAvailable) */
+    uint64_t mem_total;  /* bytes */
+    char *store;
+} proto_load_t;
+
+/* SUBMIT_REPLY, CANCEL_REPLY, CONTROL_REPLY and ERROR. job is only sent in SUBMIT_REPLY; ERROR needs a
  * status other than PROTO_ST_OK. */
 typedef struct {
     int32_t status;      /* proto_status_t */
@@ -265,6 +297,7 @@ typedef struct {
     int32_t first, last; /* the job's frame range */
     const char *scene;   /* the scene's name (scene.name), may be "" */
     double submitted, started, ended;   /* UNIX seconds, finite; 0 = not yet */
+    uint32_t paused;     /* 0 or 1: stf pause holds it */
 } proto_job_info_t;
 
 typedef struct {
@@ -281,6 +314,9 @@ typedef struct {
     uint32_t tiles_inflight;
     double last_seen;    /* seconds since last message, finite and >= 0 */
     uint32_t failures;
+    const char *host;    /* its latest LOAD ("" before the first) */
+    double load[3];      /* load averages, finite, >= 0 */
+    uint64_t mem_free, mem_total;
 } proto_worker_info_t;
 
 typedef struct {
@@ -391,7 +427,14 @@ int proto_encode_submit(proto_buf_t *b, const proto_submit_t *m);
 int proto_decode_submit(const void *data, size_t len, proto_submit_t *m, char *err, size_t errlen);
 void proto_submit_free(proto_submit_t *m);
 
-/* type is PROTO_SUBMIT_REPLY, PROTO_CANCEL_REPLY or PROTO_ERROR. */
+int proto_encode_control(proto_buf_t *b, const proto_control_t *m);
+int proto_decode_control(const void *data, size_t len, proto_control_t *m, char *err, size_t errlen);
+
+int proto_encode_load(proto_buf_t *b, const proto_load_t *m);
+int proto_decode_load(const void *data, size_t len, proto_load_t *m, char *err, size_t errlen);
+void proto_load_free(proto_load_t *m);
+
+/* type is PROTO_SUBMIT_REPLY, PROTO_CANCEL_REPLY, PROTO_CONTROL_REPLY or PROTO_ERROR. */
 int proto_encode_reply(proto_buf_t *b, int type, const proto_reply_t *m);
 int proto_decode_reply(const void *data, size_t len, int type, proto_reply_t *m, char *err,
                        size_t errlen);

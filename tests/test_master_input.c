@@ -105,7 +105,7 @@ static void s_encode_status(proto_buf_t *b, uint64_t job)
 
 static void s_encode_submit(proto_buf_t *b, const char *scene, const char *output)
 {
-    proto_submit_t sub = {scene, 1, 2, output, 0, 0, NULL, NULL};
+    proto_submit_t sub = {.scene = scene, .first = 1, .last = 2, .output = output};
     assert_int_equal(proto_encode_submit(b, &sub), 0);
 }
 

@@ -943,7 +943,11 @@ static void test_max_to_master(void **state)
     list[k++] = '2';
     list[k] = '\0';
     assert_int_equal(strlen(list), ARGS_MAX_FRAME_LIST);
-    proto_submit_t sub = {big, 1, 2, big, 0, PROTO_SUBMIT_ALL, list, NULL};
+    uint64_t after[PROTO_MAX_AFTER];
+    for (int i = 0; i < PROTO_MAX_AFTER; i++) after[i] = (uint64_t)i + 1;
+    proto_submit_t sub = {.scene = big, .first = 1, .last = 2, .output = big,
+                          .flags = PROTO_SUBMIT_ALL, .frames = list, .nafter = PROTO_MAX_AFTER,
+                          .after = after};
     assert_int_equal(proto_encode_submit(&b, &sub), 0);
     free(list);
     assert_int_equal(b.len, proto_max_to_master(1));

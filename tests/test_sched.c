@@ -1,6 +1,7 @@
 /* test_sched.c: the scheduler without sockets: queue order, credit, JOB and FRAME once per worker,
  * attempts and late results, requeue on loss, the 3-distinct-workers rule, cancel, frames,
- * FRAME_DELTA to the workers that hold the frame before, and the order workers are chosen in. */
+ * FRAME_DELTA to the workers that hold the frame before, the order workers are chosen in, jobs
+ * side by side with pre-emption, pause, priority, requeue and --after. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -615,7 +616,12 @@ static void test_restore_resumes_unwritten(void **st)
     assert_null(sched_job_get(s, 1));
     assert_null(sched_job_get(s, 4));
     assert_int_equal(sched_job_get(s, 3)->state, SCHED_JOB_DONE);
-    /* The running job comes first although job 6 has a higher priority: no preemption. */
+    /* Both run side by side, the priority-9 job first; without it, job 5's frames. */
+    sched_job_t *const *run;
+    assert_int_equal(sched_running(s, 0.0, &run), 2);
+    assert_int_equal(run[0]->id, 6);
+    assert_int_equal(run[1]->id, 5);
+    assert_int_equal(sched_cancel(s, 6), PROTO_ST_OK);
     sched_job_t *j = sched_current(s, 0.0);
     assert_int_equal(j->id, 5);
     assert_int_equal(j->frames_done, 4);
@@ -980,6 +986,185 @@ static void test_prefer_order(void **st)
     sched_free(s);
 }
 
+/* Feeds job's next frame (it must want one). */
+static void s_feed_job(sched_t *s, uint64_t job)
+{
+    int frame;
+    sched_job_t *const *run;
+    sched_running(s, 0.0, &run);
+    assert_int_equal(sched_job_wants_frame(s, sched_job_get(s, job), &frame), 1);
+    unsigned char *msg = xmalloc(4);
+    memcpy(msg, "FRM", 4);
+    assert_int_equal(sched_frame_ready(s, job, frame, msg, 4, 0.0), 0);
+}
+
+/* Issue 23: a priority-5 job submitted while a long priority-0 job runs runs beside it; the
+ * tile in flight finishes, and once its frame is ready every next tile is the new job's,
+ * until it is done, while the long job still runs. */
+static void test_priority_job_beside_long_one(void **st)
+{
+    (void)st;
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    uint64_t a = sched_submit(s, &sc, 1, 100, "/tmp/a_%d.exr", 0);
+    sched_worker_t *w = s_worker(s, "w", 2);
+    s_feed_job(s, a);
+    sched_assign_t t, t1, u;
+    sched_frame_t *done;
+    assert_int_equal(sched_assign_next(s, 0.0, &t), 1);
+    assert_int_equal(sched_assign_next(s, 0.0, &t1), 1);
+    assert_int_equal(t1.job, a);
+    uint64_t b = sched_submit(s, &sc, 1, 2, "/tmp/b_%d.exr", 5);
+    sched_job_t *const *run;
+    assert_int_equal(sched_running(s, 0.0, &run), 2);
+    assert_int_equal(run[0]->id, b);
+    assert_int_equal(run[1]->id, a);
+    /* No credit while a's tiles are out: nothing goes, and b's frame is not ready yet. */
+    assert_int_equal(sched_assign_next(s, 0.0, &u), 0);
+    s_feed_job(s, b);
+    s_feed_job(s, a);       /* a's frame 1 is all assigned: its frame 2 is ready too */
+    assert_int_equal(s_complete(s, &t, &done), SCHED_R_ACCEPTED);
+    /* The next tiles are b's, its JOB and FRAME with the first, until b is done (its frames
+     * ready as soon as it wants them, as a producer that is ahead has them). */
+    int b_tiles = 0, frame;
+    while (sched_job_get(s, b)->state == SCHED_JOB_RUNNING) {
+        if (sched_job_wants_frame(s, sched_job_get(s, b), &frame)) s_feed_job(s, b);
+        assert_int_equal(sched_assign_next(s, 0.0, &u), 1);
+        assert_int_equal(u.job, b);
+        if (b_tiles++ == 0) {
+            assert_non_null(u.job_msg);
+            assert_non_null(u.frame_msg);
+        }
+        int rc = s_complete(s, &u, &done);
+        if (rc == SCHED_R_FRAME_DONE) sched_frame_finish(s, done, NULL);
+    }
+    assert_int_equal(b_tiles, 4);
+    assert_int_equal(sched_job_get(s, b)->state, SCHED_JOB_DONE);
+    assert_int_equal(sched_job_get(s, a)->state, SCHED_JOB_RUNNING);
+    /* Then a's tiles again, from its oldest frame with one pending. */
+    assert_int_equal(sched_assign_next(s, 0.0, &u), 1);
+    assert_int_equal(u.job, a);
+    assert_int_equal(u.frame, 2);
+    assert_int_equal(w->inflight, 2);
+    assert_int_equal(s_complete(s, &t1, &done), SCHED_R_FRAME_DONE);
+    sched_free(s);
+}
+
+/* Up to SCHED_MAX_RUNNING jobs run; a better one takes the worst one's place, which goes back
+ * to queued (its frames dropped, its credit back) and runs again when there is room. */
+static void test_preempt_beyond_max_running(void **st)
+{
+    (void)st;
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    uint64_t id[SCHED_MAX_RUNNING];
+    for (int i = 0; i < SCHED_MAX_RUNNING; i++) id[i] = sched_submit(s, &sc, 1, 3, "/tmp/p_%d.exr", 0);
+    sched_worker_t *w = s_worker(s, "w", 8);
+    sched_job_t *const *run;
+    assert_int_equal(sched_running(s, 0.0, &run), SCHED_MAX_RUNNING);
+    uint64_t worst = id[SCHED_MAX_RUNNING - 1];
+    s_feed_job(s, worst);
+    sched_assign_t t;
+    assert_int_equal(sched_assign_next(s, 0.0, &t), 1);
+    assert_int_equal(t.job, worst);
+    uint64_t hi = sched_submit(s, &sc, 1, 1, "/tmp/hi.exr", 5);
+    assert_int_equal(sched_running(s, 0.0, &run), SCHED_MAX_RUNNING);
+    assert_int_equal(run[0]->id, hi);
+    assert_int_equal(sched_job_get(s, worst)->state, SCHED_JOB_QUEUED);
+    assert_int_equal(sched_frames_in_flight(s, worst), 0);
+    assert_int_equal(w->inflight, 0);
+    sched_frame_t *done;
+    assert_int_equal(s_complete(s, &t, &done), SCHED_R_DROPPED);
+    assert_int_equal(sched_cancel(s, hi), PROTO_ST_OK);
+    assert_int_equal(sched_running(s, 0.0, &run), SCHED_MAX_RUNNING);
+    assert_int_equal(run[SCHED_MAX_RUNNING - 1]->id, worst);
+    assert_int_equal(sched_job_get(s, worst)->starts, 2);
+    sched_free(s);
+}
+
+/* Pause sends a running job back to queued and keeps it there; resume lets it run again;
+ * a priority change reorders the running jobs; requeue renders written frames again, also of
+ * a job that ended. */
+static void test_pause_priority_requeue(void **st)
+{
+    (void)st;
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    uint64_t a = sched_submit(s, &sc, 1, 2, "/tmp/a_%d.exr", 0);
+    uint64_t b = sched_submit(s, &sc, 1, 1, "/tmp/b.exr", 0);
+    sched_worker_t *w = s_worker(s, "w", 8);
+    sched_job_t *const *run;
+    assert_int_equal(sched_running(s, 0.0, &run), 2);
+    s_feed_job(s, a);
+    sched_assign_t t;
+    assert_int_equal(sched_assign_next(s, 0.0, &t), 1);
+    assert_int_equal(sched_pause(s, a, 1), PROTO_ST_OK);
+    assert_int_equal(sched_job_get(s, a)->state, SCHED_JOB_QUEUED);
+    assert_int_equal(sched_job_get(s, a)->paused, 1);
+    assert_int_equal(w->inflight, 0);
+    assert_int_equal(sched_running(s, 0.0, &run), 1);
+    assert_int_equal(run[0]->id, b);
+    assert_int_equal(sched_pause(s, a, 0), PROTO_ST_OK);
+    assert_int_equal(sched_running(s, 0.0, &run), 2);
+    assert_int_equal(run[0]->id, a);
+    assert_int_equal(sched_set_priority(s, b, 3), PROTO_ST_OK);
+    assert_int_equal(sched_running(s, 0.0, &run), 2);
+    assert_int_equal(run[0]->id, b);
+    assert_int_equal(sched_pause(s, 99, 1), PROTO_ST_NOTFOUND);
+    /* b done, then frame 1 of it again */
+    s_feed_job(s, b);
+    assert_int_equal(s_finish_all(s, w), 1);
+    assert_int_equal(sched_job_get(s, b)->state, SCHED_JOB_DONE);
+    assert_int_equal(sched_pause(s, b, 1), PROTO_ST_STATE);
+    assert_int_equal(sched_set_priority(s, b, 1), PROTO_ST_STATE);
+    assert_int_equal(sched_requeue(s, b, 2, 2), PROTO_ST_BADREQ);
+    assert_int_equal(sched_requeue(s, b, 1, 1), PROTO_ST_OK);
+    assert_int_equal(sched_job_get(s, b)->state, SCHED_JOB_QUEUED);
+    assert_int_equal(sched_job_get(s, b)->frames_done, 0);
+    assert_int_equal(sched_running(s, 0.0, &run), 2);
+    s_feed_job(s, b);
+    assert_int_equal(s_finish_all(s, w), 1);
+    assert_int_equal(sched_job_get(s, b)->state, SCHED_JOB_DONE);
+    sched_free(s);
+}
+
+/* --after: a job waits for its dependencies, starts when they are done, and fails naming the
+ * one that failed or was cancelled (down a chain); one after an ended failed job fails at once. */
+static void test_after(void **st)
+{
+    (void)st;
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    uint64_t a = sched_submit(s, &sc, 1, 1, "/tmp/a.exr", 0);
+    uint64_t b = sched_submit(s, &sc, 1, 1, "/tmp/b.exr", 9);
+    assert_int_equal(sched_set_after(s, b, &a, 1), 0);
+    uint64_t c = sched_submit(s, &sc, 1, 1, "/tmp/c.exr", 9);
+    assert_int_equal(sched_set_after(s, c, &b, 1), 0);
+    assert_string_equal(sched_job_get(s, c)->message, "waiting for job 2");
+    sched_worker_t *w = s_worker(s, "w", 8);
+    sched_job_t *const *run;
+    assert_int_equal(sched_running(s, 0.0, &run), 1);
+    assert_int_equal(run[0]->id, a);
+    s_feed_job(s, a);
+    assert_int_equal(s_finish_all(s, w), 1);
+    assert_int_equal(sched_running(s, 0.0, &run), 1);
+    assert_int_equal(run[0]->id, b);
+    assert_string_equal(sched_job_get(s, b)->message, "");
+    assert_int_equal(sched_cancel(s, b), PROTO_ST_OK);
+    assert_int_equal(sched_job_get(s, c)->state, SCHED_JOB_FAILED);
+    assert_string_equal(sched_job_get(s, c)->message, "job 2, which it runs after, was cancelled");
+    uint64_t d = sched_submit(s, &sc, 1, 1, "/tmp/d.exr", 0);
+    assert_int_equal(sched_set_after(s, d, &c, 1), 0);
+    assert_int_equal(sched_job_get(s, d)->state, SCHED_JOB_FAILED);
+    assert_string_equal(sched_job_get(s, d)->message, "job 3, which it runs after, failed");
+    uint64_t e = sched_submit(s, &sc, 1, 1, "/tmp/e.exr", 0);
+    uint64_t gone = 1000;
+    assert_int_equal(sched_set_after(s, e, &gone, 1), 0);
+    assert_int_equal(sched_running(s, 0.0, &run), 1);
+    assert_int_equal(run[0]->id, e);
+    sched_free(s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1003,6 +1188,10 @@ int main(void)
         cmocka_unit_test(test_delta_to_holders),
         cmocka_unit_test(test_delta_after_a_gap),
         cmocka_unit_test(test_prefer_order),
+        cmocka_unit_test(test_priority_job_beside_long_one),
+        cmocka_unit_test(test_preempt_beyond_max_running),
+        cmocka_unit_test(test_pause_priority_requeue),
+        cmocka_unit_test(test_after),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

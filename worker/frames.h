@@ -11,7 +11,7 @@
 #include "worker/pool.h"
 #include "worker/render.h"
 
-#define FRAMES_CACHE 4
+#define FRAMES_CACHE 8     /* master/sched.h: 4 running jobs x 2 frames in flight */
 #define FRAMES_JOBS 4
 
 typedef struct frames frames_t;
