@@ -1133,6 +1133,8 @@ int sched_assign_next(sched_t *s, double now, sched_assign_t *a)
         s_mark_sent(&f->sent, best->serial);
         s_held_note(s, best, f->job, f->frame);
     }
+    tl->carried_job = a->job_msg != NULL;
+    tl->carried_frame = a->frame_msg != NULL;
     return 1;
 }
 
@@ -1195,7 +1197,7 @@ int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_
 }
 
 int sched_tile_failed(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
-                      uint32_t attempt, const char *message, double now)
+                      uint32_t attempt, uint32_t missing, const char *message, double now)
 {
     s->clock = now;
     (void)now;
@@ -1209,6 +1211,14 @@ int sched_tile_failed(sched_t *s, sched_worker_t *w, uint64_t job, int frame, ui
         log_debug("dropped late TILE_FAILED job %llu frame %d tile %u attempt %u from %s",
                   (unsigned long long)job, frame, tile, attempt, w->name);
         return SCHED_R_DROPPED;
+    }
+    const sched_tile_t *tl = &f->tiles[tile];
+    if ((missing == PROTO_MISSING_FRAME && !tl->carried_frame) ||
+        (missing == PROTO_MISSING_JOB && !tl->carried_job)) {
+        log_debug("job %llu frame %d tile %u: %s had let it go (%s): sent again", (unsigned long long)job,
+                  frame, tile, w->name, message);
+        s_requeue(s, f, (int)tile, w, 0, NULL);
+        return SCHED_R_ACCEPTED;
     }
     char why[600];
     snprintf(why, sizeof why, "%s (worker %s)", message, w->name);

@@ -44,6 +44,7 @@ typedef struct {
     uint64_t failed_by[SCHED_FAIL_WORKERS]; /* distinct worker serials it failed on */
     int nfailed;
     int failures;                /* failures in all, counting repeats on one worker */
+    unsigned char carried_job, carried_frame;  /* its assignment came with the JOB, the FRAME */
     char *last_error;
 } sched_tile_t;
 
@@ -375,10 +376,13 @@ int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_
                  double now, sched_frame_t **done);
 
 /* A TILE_FAILED from w: the job and the frame are also marked as not sent to w, so that the
- * retry resends them (the worker may have evicted them). Returns SCHED_R_DROPPED,
- * SCHED_R_ACCEPTED or SCHED_R_JOB_FAILED. */
+ * retry resends them (the worker may have evicted them). missing (PROTO_MISSING_*) says the
+ * worker lacked the frame or the job: when that assignment did not carry it, the worker's cache
+ * let it go (as a starved job's frames may, while better jobs' frames stream through) and the
+ * tile is requeued without counting as a failure; when it did, it counts as one. Returns
+ * SCHED_R_DROPPED, SCHED_R_ACCEPTED or SCHED_R_JOB_FAILED. */
 int sched_tile_failed(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
-                      uint32_t attempt, const char *message, double now);
+                      uint32_t attempt, uint32_t missing, const char *message, double now);
 
 /* After SCHED_R_FRAME_DONE: write_err NULL = the frame was written (frames_done++, marked
  * written, the job is DONE after its last frame), else the job FAILED with that message. The

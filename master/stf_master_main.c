@@ -732,7 +732,8 @@ static void s_on_tile_failed(s_master *m, sched_worker_t *w, const transport_pee
     }
     log_warn("worker %s: job %llu frame %d tile %u attempt %u failed: %s", w->name,
              (unsigned long long)tf.job, tf.frame, tf.tile, tf.attempt, tf.message);
-    sched_tile_failed(m->sched, w, tf.job, tf.frame, tf.tile, tf.attempt, tf.message, clock_now());
+    sched_tile_failed(m->sched, w, tf.job, tf.frame, tf.tile, tf.attempt, tf.missing, tf.message,
+                      clock_now());
     proto_tile_failed_free(&tf);
 }
 

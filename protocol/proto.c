@@ -1078,12 +1078,14 @@ void proto_result_free(proto_result_t *m)
 int proto_encode_tile_failed(proto_buf_t *b, const proto_tile_failed_t *m)
 {
     if (!s_str_ok(m->message)) return s_enc_fail(b, PROTO_ELONG);
+    if (m->missing >= PROTO_MISSING_END) return s_enc_fail(b, PROTO_EINVAL);
     s_begin(b, PROTO_TILE_FAILED);
     s_put_u64(b, m->job);
     s_put_i32(b, m->frame);
     s_put_u32(b, m->tile);
     s_put_u32(b, m->attempt);
     s_put_str(b, m->message);
+    s_put_u32(b, m->missing);
     return s_end(b);
 }
 
@@ -1098,8 +1100,11 @@ int proto_decode_tile_failed(const void *data, size_t len, proto_tile_failed_t *
     m->tile = s_rd_u32(&r, "tile");
     m->attempt = s_rd_u32(&r, "attempt");
     m->message = s_rd_str(&r, "message");
+    m->missing = s_rd_u32(&r, "missing");
     m->store = r.store;
-    int rc = s_close(&r, 0);
+    int rc = s_close(&r, !r.rc && m->missing >= PROTO_MISSING_END
+                             ? s_errf(err, errlen, PROTO_EINVAL, "TILE_FAILED: missing %u", m->missing)
+                             : 0);
     if (rc) proto_tile_failed_free(m);
     return rc;
 }

@@ -223,8 +223,13 @@ typedef struct {
     int32_t frame;
     uint32_t tile, attempt;
     const char *message;
+    uint32_t missing;    /* PROTO_MISSING_*: why the worker could not even start the tile */
     char *store;
 } proto_tile_failed_t;
+
+/* TILE_FAILED's missing: the worker did not have the frame, or the frame's job (it evicted
+ * it): no fault of the tile's when the master had not sent it with this assignment. */
+enum { PROTO_MISSING_NONE = 0, PROTO_MISSING_FRAME, PROTO_MISSING_JOB, PROTO_MISSING_END };
 
 typedef struct {
     const char *scene;   /* INI text */

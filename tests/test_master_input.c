@@ -476,7 +476,8 @@ static void test_job_log(void **state)
         assert_int_equal(zmq_msg_close(&msg), 0);
         if (rc == 0) break;
     }
-    proto_tile_failed_t tf = {t.job, t.frame, t.tile, t.attempt, "out of memory", NULL};
+    proto_tile_failed_t tf = {.job = t.job, .frame = t.frame, .tile = t.tile, .attempt = t.attempt,
+                              .message = "out of memory"};
     assert_int_equal(proto_encode_tile_failed(&b, &tf), 0);
     assert_int_equal(zmq_send(sock, b.data, b.len, 0), (int)b.len);
     /* Then silence: the master gives up on it after 3 heartbeats of 200 ms. */

@@ -152,7 +152,7 @@ static void test_job_once_per_worker(void **st)
     assert_null(a.job_msg);
     assert_non_null(a.frame_msg);
     /* a failed tile: the retry carries the JOB and the FRAME */
-    assert_int_equal(sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, "evicted", 1.0),
+    assert_int_equal(sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, 0, "evicted", 1.0),
                      SCHED_R_ACCEPTED);
     assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
     assert_non_null(a.job_msg);
@@ -232,7 +232,7 @@ static void test_job_again_resends_every_frame(void **st)
     assert_int_equal(sched_assign_next(s, 0.0, &a[2]), 1);       /* frame 2's FRAME */
     assert_int_equal(a[2].frame, 2);
     assert_non_null(a[2].frame_msg);
-    assert_int_equal(sched_tile_failed(s, w1, job, 1, a[1].tile, a[1].attempt, "evicted", 1.0),
+    assert_int_equal(sched_tile_failed(s, w1, job, 1, a[1].tile, a[1].attempt, 0, "evicted", 1.0),
                      SCHED_R_ACCEPTED);
     assert_int_equal(sched_assign_next(s, 0.0, &a[3]), 1);
     assert_int_equal(a[3].frame, 1);
@@ -257,7 +257,7 @@ static void test_attempts_and_late_results(void **st)
     assert_int_equal(a.attempt, 1);
     sched_worker_t *w2 = s_worker(s, "w2", 1);
     /* w1 fails the tile: the retry is attempt 2 */
-    assert_int_equal(sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, "boom", 1.0),
+    assert_int_equal(sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, 0, "boom", 1.0),
                      SCHED_R_ACCEPTED);
     assert_int_equal(sched_assign_next(s, 0.0, &b), 1);
     assert_int_equal(b.tile, a.tile);
@@ -318,19 +318,19 @@ static void test_three_distinct_workers_fail_job(void **st)
     for (int i = 0; i < 5; i++) {
         assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
         assert_int_equal(a.tile, 0);
-        assert_int_equal(sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, "bad", 1.0),
+        assert_int_equal(sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, 0, "bad", 1.0),
                          SCHED_R_ACCEPTED);
     }
     assert_int_equal(sched_job_get(s, job)->state, SCHED_JOB_RUNNING);
     sched_worker_lost(s, w1, 0, "bye", 1.0);
     sched_worker_t *w2 = s_worker(s, "w2", 1);
     assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
-    assert_int_equal(sched_tile_failed(s, w2, job, a.frame, a.tile, a.attempt, "bad", 1.0),
+    assert_int_equal(sched_tile_failed(s, w2, job, a.frame, a.tile, a.attempt, 0, "bad", 1.0),
                      SCHED_R_ACCEPTED);
     sched_worker_lost(s, w2, 0, "bye", 1.0);
     sched_worker_t *w3 = s_worker(s, "w3", 1);
     assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
-    assert_int_equal(sched_tile_failed(s, w3, job, a.frame, a.tile, a.attempt, "disk full", 1.0),
+    assert_int_equal(sched_tile_failed(s, w3, job, a.frame, a.tile, a.attempt, 0, "disk full", 1.0),
                      SCHED_R_JOB_FAILED);
     sched_job_t *j = sched_job_get(s, job);
     assert_int_equal(j->state, SCHED_JOB_FAILED);
@@ -391,7 +391,7 @@ static void test_retry_elsewhere_and_failure_cap(void **st)
     sched_assign_t a;
     assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
     assert_ptr_equal(a.worker, w1);
-    assert_int_equal(sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, "bad", 1.0),
+    assert_int_equal(sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, 0, "bad", 1.0),
                      SCHED_R_ACCEPTED);
     /* w1 has more free credit than w2, but the retry goes to w2, where the tile has not failed. */
     sched_worker_t *w2 = s_worker(s, "w2", 1);
@@ -403,7 +403,7 @@ static void test_retry_elsewhere_and_failure_cap(void **st)
     int r = SCHED_R_ACCEPTED, n = 1;
     while (r == SCHED_R_ACCEPTED) {
         assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
-        r = sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, "bad", 1.0);
+        r = sched_tile_failed(s, w1, job, a.frame, a.tile, a.attempt, 0, "bad", 1.0);
         n++;
     }
     assert_int_equal(r, SCHED_R_JOB_FAILED);
@@ -1165,6 +1165,35 @@ static void test_after(void **st)
     sched_free(s);
 }
 
+/* A worker that lost a frame it was not sent again with the tile (its cache let it go) fails
+ * the tile as "missing": requeued, not counted, and the retry carries the FRAME; missing again
+ * after that counts as a failure. */
+static void test_missing_frame_is_no_failure(void **st)
+{
+    (void)st;
+    uint64_t job;
+    sched_t *s = s_new(1, 1, &job);
+    sched_worker_t *w = s_worker(s, "w", 1);
+    s_feed(s);
+    sched_assign_t a;
+    sched_frame_t *done;
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_non_null(a.frame_msg);
+    assert_int_equal(s_complete(s, &a, &done), SCHED_R_ACCEPTED);
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_null(a.frame_msg);
+    assert_int_equal(sched_tile_failed(s, w, job, a.frame, a.tile, a.attempt, PROTO_MISSING_FRAME,
+                                       "frame data missing", 1.0), SCHED_R_ACCEPTED);
+    assert_int_equal(w->failures, 0);
+    assert_int_equal(sched_assign_next(s, 0.0, &a), 1);
+    assert_non_null(a.frame_msg);
+    assert_non_null(a.job_msg);
+    assert_int_equal(sched_tile_failed(s, w, job, a.frame, a.tile, a.attempt, PROTO_MISSING_FRAME,
+                                       "frame data missing", 1.0), SCHED_R_ACCEPTED);
+    assert_int_equal(w->failures, 1);
+    sched_free(s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1192,6 +1221,7 @@ int main(void)
         cmocka_unit_test(test_preempt_beyond_max_running),
         cmocka_unit_test(test_pause_priority_requeue),
         cmocka_unit_test(test_after),
+        cmocka_unit_test(test_missing_frame_is_no_failure),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -32,6 +32,7 @@ typedef struct {
     pset_t ps;              /* the decoded particle set that rf points into */
     render_frame_t *rf;     /* NULL for an error entry */
     char err[256];          /* why rf is NULL */
+    int no_job;             /* rf is NULL for want of the job's scene */
 } s_entry;
 
 struct frames {
@@ -212,6 +213,7 @@ static void s_frame(frames_t *w, const proto_frame_t *m, pset_t *ps)
     s_job *j = s_find_job(w, m->job);
     if (!j) {
         snprintf(e->err, sizeof e->err, "no scene for job %" PRIu64 " (its JOB is missing)", m->job);
+        e->no_job = 1;
     } else if (j->err[0]) {
         snprintf(e->err, sizeof e->err, "%s", j->err);
     } else {
@@ -229,10 +231,11 @@ static void s_frame(frames_t *w, const proto_frame_t *m, pset_t *ps)
         log_warn("job %" PRIu64 " frame %" PRId32 ": %s", e->job, e->frame, e->err);
 }
 
-static int s_failed(proto_buf_t *reply, const proto_tile_t *t, const char *message, char *err,
-                    size_t errlen)
+static int s_failed(proto_buf_t *reply, const proto_tile_t *t, const char *message,
+                    uint32_t missing, char *err, size_t errlen)
 {
-    proto_tile_failed_t f = {t->job, t->frame, t->tile, t->attempt, message, NULL};
+    proto_tile_failed_t f = {.job = t->job, .frame = t->frame, .tile = t->tile,
+                             .attempt = t->attempt, .message = message, .missing = missing};
     log_debug("job %" PRIu64 " frame %" PRId32 " tile %" PRIu32 ": failed: %s", t->job, t->frame,
               t->tile, message);
     int rc = proto_encode_tile_failed(reply, &f);
@@ -246,16 +249,16 @@ static int s_failed(proto_buf_t *reply, const proto_tile_t *t, const char *messa
 static int s_tile(frames_t *w, const proto_tile_t *t, proto_buf_t *reply, char *err, size_t errlen)
 {
     int k = s_find(w, t->job, t->frame);
-    if (k < 0) return s_failed(reply, t, "frame data missing", err, errlen);
+    if (k < 0) return s_failed(reply, t, "frame data missing", PROTO_MISSING_FRAME, err, errlen);
     s_entry *e = &w->e[k];
     e->stamp = ++w->clock;
-    if (!e->rf) return s_failed(reply, t, e->err, err, errlen);
+    if (!e->rf) return s_failed(reply, t, e->err, e->no_job ? PROTO_MISSING_JOB : 0, err, errlen);
     const proto_rect_t *r = &t->rect;
     if (r->x0 + r->w > e->width || r->y0 + r->h > e->height) {
         char msg[160];
         snprintf(msg, sizeof msg, "tile %dx%d at (%d, %d) is outside the %dx%d image", r->w, r->h,
                  r->x0, r->y0, e->width, e->height);
-        return s_failed(reply, t, msg, err, errlen);
+        return s_failed(reply, t, msg, 0, err, errlen);
     }
     /* The protocol bounds w * h, and the scene's layout the channels: no overflow. */
     uint32_t nch = (uint32_t)render_frame_channels(e->rf);
@@ -275,7 +278,7 @@ static int s_tile(frames_t *w, const proto_tile_t *t, proto_buf_t *reply, char *
     render_stats_add(&w->stats, &st);
     if (rc) {
         free(px);
-        return s_failed(reply, t, "render_tile rejected the rectangle", err, errlen);
+        return s_failed(reply, t, "render_tile rejected the rectangle", 0, err, errlen);
     }
     proto_result_t res = {t->job, t->frame, t->tile, t->attempt, *r, secs, st.samples, nch, px, NULL};
     rc = proto_encode_result(reply, &res);
