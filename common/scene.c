@@ -869,6 +869,19 @@ void scene_print_defaults(FILE *out)
     free(text);
 }
 
+int scene_map_paths(scene_t *s, scene_path_fn_t fn, void *ctx)
+{
+    for (size_t i = 0; i < sizeof s_keys / sizeof s_keys[0]; i++) {
+        const s_key *k = &s_keys[i];
+        if (k->type != T_PATH) continue;
+        char name[64];
+        snprintf(name, sizeof name, "%s.%s", k->section, k->key);
+        int rc = fn(ctx, name, (char *)s + k->off, k->size);
+        if (rc) return rc;
+    }
+    return 0;
+}
+
 char *scene_to_ini(const scene_t *s)
 {
     return s_format(s, 0);

@@ -154,6 +154,13 @@ int scene_validate(const scene_t *s, char *err, size_t errlen);
 /* Prints every section, key, default and meaning as a valid INI file. */
 void scene_print_defaults(FILE *out);
 
+/* Calls fn on each path-valued key of s (T_PATH in the key table: gas.particles), with its
+ * name ("gas.particles"), its value in place and the field's size, so that a caller may
+ * rewrite it (stf-master --path-map). Stops at the first non-zero return of fn and returns
+ * it, else 0. */
+typedef int (*scene_path_fn_t)(void *ctx, const char *key, char *value, size_t size);
+int scene_map_paths(scene_t *s, scene_path_fn_t fn, void *ctx);
+
 /* Writes the current values of every key as INI text into a malloc'd string (the wire form of
  * a scene: workers parse it with scene_load_string). */
 char *scene_to_ini(const scene_t *s);

@@ -71,6 +71,8 @@ static const char s_submit_help[] =
     "                   a relative path is resolved against this working directory\n"
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
     "  --priority N     higher runs first, FIFO within a priority (default 0)\n"
+    "  --after JOB[,JOB...]  start only once every one of those jobs ended done; if one fails\n"
+    "                   or is cancelled, this job fails, its message naming that job\n"
     "  --wait           then poll the job every 0.25 s until it ends and print state=STATE\n"
     "                   (and message=... if it failed), through a restart of the master, as\n"
     "                   stf wait does; with --json one document at the end,\n"
@@ -102,7 +104,8 @@ static const char s_status_help[] =
     "  tiles_inflight (of the frames in flight) workers eta (seconds, unknown, or\n"
     "  \"no workers\" for a running job while no worker is connected)\n"
     "  submitted started ended (UTC, ISO 8601; empty until then) elapsed (seconds from start\n"
-    "  to end, or to now while running; empty if not started) priority output message\n"
+    "  to end, or to now while running; empty if not started) priority paused (yes|no: stf\n"
+    "  pause) output message (also \"waiting for job N\" for one submitted --after N)\n"
     "Control characters in values are printed as spaces, so each key is one line. With no\n"
     "job to list it says so on stderr (exit 0). --json prints an object for JOB, else an\n"
     "array (eta, started, ended and elapsed null when unknown; no_workers true when the ETA\n"
@@ -168,7 +171,8 @@ static const char s_workers_help[] =
     "Prints each worker the master knows as key=value lines, a blank line between workers:\n"
     "  name pid cores (the CPUs it may run on) threads (its render threads; its credit scales\n"
     "  with them) state(idle|busy|lost) tiles_done tiles_inflight last_seen (seconds ago)\n"
-    "  failures\n"
+    "  failures host load (1, 5 and 15 minute load averages) mem_free_mb (MemAvailable)\n"
+    "  mem_total_mb, the last three from the LOAD it sends every heartbeat interval\n"
     "Connected workers come first, then the latest 32 the master gave up on (silent past the\n"
     "heartbeat liveness, a failed send, or a message it could not decode), as state=lost until\n"
     "a worker of that name joins again. A worker that left (SIGINT/SIGTERM) is not listed.\n"
@@ -636,7 +640,7 @@ static void s_print_job(const proto_job_info_t *j, int json)
     if (j->eta >= 0) printf("eta=%.1f\n", j->eta);
     else if (j->eta == PROTO_ETA_NO_WORKERS) fputs("eta=no workers\n", stdout);
     else fputs("eta=unknown\n", stdout);
-    printf("priority=%d\n", j->priority);
+    printf("priority=%d\npaused=%s\n", j->priority, j->paused ? "yes" : "no");
     s_kv_str(stdout, "output", j->output);
     s_kv_str(stdout, "message", j->message);
 }
@@ -653,6 +657,9 @@ static void s_print_worker(const proto_worker_info_t *w, int json)
            w->pid, w->cores, w->threads, proto_worker_state_name(w->state),
            (unsigned long long)w->tiles_done,
            w->tiles_inflight, w->last_seen, w->failures);
+    s_kv_str(stdout, "host", w->host ? w->host : "");
+    printf("load=%.2f %.2f %.2f\nmem_free_mb=%.0f\nmem_total_mb=%.0f\n", w->load[0], w->load[1],
+           w->load[2], (double)w->mem_free / 1048576.0, (double)w->mem_total / 1048576.0);
 }
 
 /* Prints the end of a waited-for job (r->res->json_printed set for a JSON document). Returns 0
@@ -874,6 +881,28 @@ static char *s_abs_pattern(const char *pattern, char *err, size_t errlen)
 
 /* ---- commands ---- */
 
+/* --after JOB[,JOB...]: ids > 0, at most PROTO_MAX_AFTER. Returns 0 or -1 with a message. */
+static int s_parse_after(const char *text, uint64_t *after, uint32_t *n, char *err, size_t errlen)
+{
+    *n = 0;
+    for (const char *p = text;;) {
+        char *end;
+        errno = 0;
+        unsigned long long v = *p >= '0' && *p <= '9' ? strtoull(p, &end, 10) : 0;
+        if (!v || errno || (*end && *end != ',') || end == p) {
+            snprintf(err, errlen, "--after %s: expected job ids, JOB[,JOB...]", text);
+            return -1;
+        }
+        if (*n == PROTO_MAX_AFTER) {
+            snprintf(err, errlen, "--after %s: at most %d jobs", text, PROTO_MAX_AFTER);
+            return -1;
+        }
+        after[(*n)++] = v;
+        if (!*end) return 0;
+        p = end + 1;
+    }
+}
+
 static int s_cmd_submit(int argc, char **argv, s_run *run)
 {
     char err[1024];
@@ -885,7 +914,8 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
     long priority = 0;
     int wait = 0, check = 0, rc = -1;
     client_outcome_t *why = &run->res->outcome;
-    uint32_t flags = 0;
+    uint32_t flags = 0, nafter = 0;
+    uint64_t after[PROTO_MAX_AFTER];
     char *ini = NULL, *out = NULL;
     proto_buf_t req, rep;
     proto_buf_init(&req);
@@ -902,6 +932,8 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
             if (args_option_int("--priority", argv[++i], INT32_MIN, INT32_MAX, &priority, err,
                                 sizeof err))
                 goto usage;
+        } else if (strcmp(argv[i], "--after") == 0 && i + 1 < argc) {
+            if (s_parse_after(argv[++i], after, &nafter, err, sizeof err)) goto usage;
         } else if (strcmp(argv[i], "--wait") == 0) {
             wait = 1;
         } else if (strcmp(argv[i], "--check") == 0) {
@@ -909,7 +941,8 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
         } else if (strcmp(argv[i], "--skip-existing") == 0) {
             flags |= PROTO_SUBMIT_SKIP_EXISTING;
         } else {
-            if (!strcmp(argv[i], "--out") || !strcmp(argv[i], "--priority"))
+            if (!strcmp(argv[i], "--out") || !strcmp(argv[i], "--priority") ||
+                !strcmp(argv[i], "--after"))
                 snprintf(err, sizeof err, "%s needs a value", argv[i]);
             else args_unknown_option(argv[i], s_submit_opts, err, sizeof err);
             goto usage;
@@ -970,7 +1003,8 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
     ini = scene_to_ini(&s);
     if (check) flags |= PROTO_SUBMIT_CHECK;
     proto_submit_t m = {.scene = ini, .first = first, .last = last, .output = out,
-                        .priority = (int32_t)priority, .flags = flags, .frames = so.frames};
+                        .priority = (int32_t)priority, .flags = flags, .frames = so.frames,
+                        .nafter = nafter, .after = after};
     int e = proto_encode_submit(&req, &m);
     if (e) {
         snprintf(err, sizeof err, "cannot encode the job: %s", proto_strerror(e));
@@ -1402,6 +1436,173 @@ out:
     return rc;
 }
 
+static const char s_pause_help[] =
+    "usage: stf pause JOB [options]\n"
+    "\n"
+    "Holds a queued or running job: it starts no new tile. A running one goes back to queued at\n"
+    "once: its tiles in flight finish but are not kept, and the frames they were of are rendered\n"
+    "again on resume. Prints paused=yes; status shows paused=yes until stf resume. Kept in the\n"
+    "master's state file (a restart keeps it paused).\n"
+    "\n"
+    "options:\n"
+    "  --timeout S      seconds to wait for the reply (default 10)\n";
+
+static const char s_resume_help[] =
+    "usage: stf resume JOB [options]\n"
+    "\n"
+    "Lets a paused job run again, at its first unwritten frame, when its turn comes. Prints\n"
+    "paused=no.\n"
+    "\n"
+    "options:\n"
+    "  --timeout S      seconds to wait for the reply (default 10)\n";
+
+static const char s_priority_help[] =
+    "usage: stf priority JOB N [options]\n"
+    "\n"
+    "Sets a queued or running job's priority to N (higher runs first; a running job's next\n"
+    "tiles follow it at once). Prints priority=N.\n"
+    "\n"
+    "options:\n"
+    "  --timeout S      seconds to wait for the reply (default 10)\n";
+
+static const char s_requeue_help[] =
+    "usage: stf requeue JOB [--frames A-B] [options]\n"
+    "\n"
+    "Renders frames A-B of JOB again (default: all its frames): they count as not written, and\n"
+    "a job that ended (done, failed or cancelled) is queued again, its message cleared; a\n"
+    "running one starts over at its first unwritten frame. Prints state=queued or\n"
+    "state=running and frames=A-B.\n"
+    "\n"
+    "options:\n"
+    "  --frames A-B     the frames to render again (N = one frame); within the job's range\n"
+    "  --timeout S      seconds to wait for the reply (default 10)\n";
+
+/* pause, resume, priority and requeue: one CONTROL, one CONTROL_REPLY whose message is what
+ * is printed (key=value lines; --json: the object the master built). */
+static int s_control(const char *cmd, const char *help, int argc, char **argv, s_run *run)
+{
+    char err[512];
+    proto_control_t m = {0};
+    m.op = !strcmp(cmd, "pause") ? PROTO_CTL_PAUSE : !strcmp(cmd, "resume") ? PROTO_CTL_RESUME
+           : !strcmp(cmd, "priority") ? PROTO_CTL_PRIORITY : PROTO_CTL_REQUEUE;
+    m.all = 1;
+    /* Our own arguments (priority's N, requeue's --frames) out; the rest are the common options
+     * and JOB. N is the second word that is not an option or an option's value. */
+    char **rest = xcalloc((size_t)argc + 1, sizeof *rest);
+    int nrest = 0, words = 0, have_n = 0;
+    for (int i = 0; i < argc; i++) {
+        const char *a = argv[i];
+        int value_opt = !strcmp(a, "--master") || !strcmp(a, "--timeout") ||
+                        !strcmp(a, "--curve-key") || !strcmp(a, "--curve-server");
+        if (i > 0 && m.op == PROTO_CTL_REQUEUE && !strcmp(a, "--frames")) {
+            if (i + 1 >= argc) {
+                free(rest);
+                return s_usage_error(run, cmd, "--frames needs a value");
+            }
+            int first, last;
+            if (args_parse_frames(argv[++i], &first, &last)) {
+                snprintf(err, sizeof err, "--frames %s: expected A-B or N with 0 <= A <= B", argv[i]);
+                free(rest);
+                return s_usage_error(run, cmd, err);
+            }
+            m.first = first;
+            m.last = last;
+            m.all = 0;
+            continue;
+        }
+        if (i > 0 && value_opt && i + 1 < argc) {
+            rest[nrest++] = argv[i++];
+            rest[nrest++] = argv[i];
+            continue;
+        }
+        int word = i > 0 && (a[0] != '-' || (a[1] >= '0' && a[1] <= '9'));
+        if (word && ++words == 2 && m.op == PROTO_CTL_PRIORITY) {
+            long n;
+            if (args_parse_int(a, INT32_MIN, INT32_MAX, &n)) {
+                snprintf(err, sizeof err, "N %s: expected a whole number from %d to %d", a,
+                         INT32_MIN, INT32_MAX);
+                free(rest);
+                return s_usage_error(run, cmd, err);
+            }
+            m.priority = (int32_t)n;
+            have_n = 1;
+            continue;
+        }
+        rest[nrest++] = argv[i];
+    }
+    s_opts o;
+    int rc = s_simple_args(cmd, help, 1, 1, nrest, rest, &o, run);
+    free(rest);
+    if (rc) return rc < 0 ? -1 : 0;
+    if (m.op == PROTO_CTL_PRIORITY && !have_n) return s_usage_error(run, cmd, "N is required");
+    m.job = o.job;
+    client_outcome_t *why = &run->res->outcome;
+    proto_buf_t req, rep;
+    proto_buf_init(&req);
+    proto_buf_init(&rep);
+    s_conn c = {0};
+    rc = -1;
+    if (proto_encode_control(&req, &m)) {
+        s_fail(run, CLIENT_FAILED, "cannot encode CONTROL");
+        goto out;
+    }
+    if (s_conn_open(&c, &o, why, run->err, run->errlen) ||
+        s_call(&c, &req, o.timeout, PROTO_CONTROL_REPLY, &rep, why, run->err, run->errlen))
+        goto out;
+    proto_reply_t r;
+    if (proto_decode_reply(rep.data, rep.len, PROTO_CONTROL_REPLY, &r, err, sizeof err)) {
+        s_fail(run, CLIENT_FAILED, "bad CONTROL_REPLY from %s: %s", o.master, err);
+        goto out;
+    }
+    if (r.status == PROTO_ST_OK) {
+        /* The message is "key=value key=value": lines, or one JSON object. */
+        if (o.json) {
+            json_control(stdout, o.job, r.message);
+            fputc('\n', stdout);
+        } else {
+            char *kv = xstrdup(r.message);
+            for (char *save = NULL, *t = strtok_r(kv, " ", &save); t; t = strtok_r(NULL, " ", &save))
+                if (strchr(t, '=')) printf("%s\n", t);
+            free(kv);
+        }
+        run->res->json_printed = o.json;
+        rc = 0;
+    } else if (r.status == PROTO_ST_NOTFOUND) {
+        s_fail(run, s_refusal(r.status), "unknown job %llu", (unsigned long long)o.job);
+    } else {
+        char what[64];
+        snprintf(what, sizeof what, "cannot %s job %llu", cmd, (unsigned long long)o.job);
+        s_master_msg(run->err, run->errlen, what, r.message[0] ? r.message : "refused");
+        *why = s_refusal(r.status);
+    }
+    proto_reply_free(&r);
+out:
+    s_conn_close(&c);
+    proto_buf_free(&req);
+    proto_buf_free(&rep);
+    return rc;
+}
+
+static int s_cmd_pause(int argc, char **argv, s_run *run)
+{
+    return s_control("pause", s_pause_help, argc, argv, run);
+}
+
+static int s_cmd_resume(int argc, char **argv, s_run *run)
+{
+    return s_control("resume", s_resume_help, argc, argv, run);
+}
+
+static int s_cmd_priority(int argc, char **argv, s_run *run)
+{
+    return s_control("priority", s_priority_help, argc, argv, run);
+}
+
+static int s_cmd_requeue(int argc, char **argv, s_run *run)
+{
+    return s_control("requeue", s_requeue_help, argc, argv, run);
+}
+
 /* The client commands by name. */
 static const struct {
     const char *name;
@@ -1409,6 +1610,8 @@ static const struct {
 } s_commands[] = {
     {"submit", s_cmd_submit}, {"status", s_cmd_status},   {"wait", s_cmd_wait},
     {"cancel", s_cmd_cancel}, {"workers", s_cmd_workers}, {"logs", s_cmd_logs},
+    {"pause", s_cmd_pause},   {"resume", s_cmd_resume},   {"priority", s_cmd_priority},
+    {"requeue", s_cmd_requeue},
 };
 
 int client_is_command(const char *cmd)

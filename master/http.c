@@ -33,6 +33,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "common/args.h"
 #include "common/image.h"
 #include "common/thread.h"
 #include "common/wake.h"
@@ -319,7 +320,7 @@ static int s_parse_id(const char *s, uint64_t *id, const char **rest)
 
 static enum MHD_Result s_api(http_t *h, struct MHD_Connection *c, const char *url, int post)
 {
-    http_query_t q = {HTTP_Q_JOBS, 0, 0, 0, NULL, 0};
+    http_query_t q = {.kind = HTTP_Q_JOBS, .first = -1, .last = -1};
     const char *rest = "";
     int png = 0;
     if (!strcmp(url, "/api/jobs")) {
@@ -330,13 +331,30 @@ static enum MHD_Result s_api(http_t *h, struct MHD_Connection *c, const char *ur
         if (!*rest) q.kind = HTTP_Q_JOB;
         else if (!strcmp(rest, "/log")) q.kind = HTTP_Q_LOG;
         else if (!strcmp(rest, "/cancel")) q.kind = HTTP_Q_CANCEL;
+        else if (!strcmp(rest, "/pause")) q.kind = HTTP_Q_PAUSE;
+        else if (!strcmp(rest, "/resume")) q.kind = HTTP_Q_RESUME;
+        else if (!strcmp(rest, "/priority")) q.kind = HTTP_Q_PRIORITY;
+        else if (!strcmp(rest, "/requeue")) q.kind = HTTP_Q_REQUEUE;
         else if (!strcmp(rest, "/latest.png")) png = 1;
         else return s_error(c, MHD_HTTP_NOT_FOUND, "not found");
     } else {
         return s_error(c, MHD_HTTP_NOT_FOUND, "not found");
     }
-    if (post != (q.kind == HTTP_Q_CANCEL && !png))
-        return s_error(c, MHD_HTTP_METHOD_NOT_ALLOWED, post ? "read-only" : "cancel needs POST");
+    int action = !png && (q.kind == HTTP_Q_CANCEL || q.kind == HTTP_Q_PAUSE ||
+                          q.kind == HTTP_Q_RESUME || q.kind == HTTP_Q_PRIORITY ||
+                          q.kind == HTTP_Q_REQUEUE);
+    if (post != action)
+        return s_error(c, MHD_HTTP_METHOD_NOT_ALLOWED, post ? "read-only" : "job control needs POST");
+    if (q.kind == HTTP_Q_PRIORITY) {
+        const char *v = MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, "value");
+        if (!v || args_parse_int(v, INT32_MIN, INT32_MAX, &q.value))
+            return s_error(c, MHD_HTTP_BAD_REQUEST, "value: expected a whole-number priority");
+    }
+    if (q.kind == HTTP_Q_REQUEUE) {
+        const char *v = MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, "frames");
+        if (v && args_parse_frames(v, &q.first, &q.last))
+            return s_error(c, MHD_HTTP_BAD_REQUEST, "frames: expected A-B or N");
+    }
     if (png) return s_preview_png(h, c, q.job);
     if (q.kind == HTTP_Q_LOG) {
         const char *after = MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, "after");
@@ -356,6 +374,7 @@ static enum MHD_Result s_api(http_t *h, struct MHD_Connection *c, const char *ur
         snprintf(unknown, sizeof unknown, "unknown job %llu", (unsigned long long)q.job);
         const char *why = q.status == MHD_HTTP_NOT_FOUND ? unknown
                           : q.status == MHD_HTTP_CONFLICT ? "the job already ended"
+                          : q.status == MHD_HTTP_BAD_REQUEST ? "frames outside the job's range"
                                                           : "cannot answer";
         return s_error(c, (unsigned)(q.status ? q.status : MHD_HTTP_INTERNAL_SERVER_ERROR), why);
     }

@@ -13,7 +13,11 @@ typedef enum {
     HTTP_Q_JOB,         /* GET /api/jobs/ID: one job's object */
     HTTP_Q_WORKERS,     /* GET /api/workers: the array of stf workers --json */
     HTTP_Q_LOG,         /* GET /api/jobs/ID/log[?after=SEQ]: the array of stf logs --json */
-    HTTP_Q_CANCEL       /* POST /api/jobs/ID/cancel */
+    HTTP_Q_CANCEL,      /* POST /api/jobs/ID/cancel */
+    HTTP_Q_PAUSE,       /* POST /api/jobs/ID/pause */
+    HTTP_Q_RESUME,      /* POST /api/jobs/ID/resume */
+    HTTP_Q_PRIORITY,    /* POST /api/jobs/ID/priority?value=N */
+    HTTP_Q_REQUEUE      /* POST /api/jobs/ID/requeue[?frames=A-B] */
 } http_kind_t;
 
 /* One request for the main loop to answer: it sets status (an HTTP code) and body (malloc'd
@@ -22,6 +26,8 @@ typedef struct {
     http_kind_t kind;
     uint64_t job;
     uint64_t after;      /* HTTP_Q_LOG: events with seq greater than this */
+    long value;          /* HTTP_Q_PRIORITY: the new priority */
+    int first, last;     /* HTTP_Q_REQUEUE: the frames (first -1: all of them) */
     int status;
     char *body;
     size_t len;

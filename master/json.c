@@ -2,7 +2,11 @@
 #include "master/json.h"
 
 #include <math.h>
+#include <stdlib.h>
+#include <string.h>
 #include <time.h>
+
+#include "common/xalloc.h"
 
 /* Length of the valid UTF-8 sequence at p (1..4), or 0 if it is not one. */
 static int s_utf8_len(const unsigned char *p)
@@ -68,7 +72,8 @@ void json_job(FILE *f, const proto_job_info_t *j)
     if (j->eta >= 0) fprintf(f, "%.3f", j->eta);
     else fputs("null", f);
     fprintf(f, ",\"no_workers\":%s", j->eta == PROTO_ETA_NO_WORKERS ? "true" : "false");
-    fprintf(f, ",\"priority\":%d,\"output\":", j->priority);
+    fprintf(f, ",\"priority\":%d,\"paused\":%s,\"output\":", j->priority,
+            j->paused ? "true" : "false");
     json_str(f, j->output);
     fputs(",\"message\":", f);
     json_str(f, j->message);
@@ -109,9 +114,15 @@ void json_worker(FILE *f, const proto_worker_info_t *w)
     fputs("{\"name\":", f);
     json_str(f, w->name);
     fprintf(f, ",\"pid\":%u,\"cores\":%u,\"threads\":%u,\"state\":\"%s\",\"tiles_done\":%llu,"
-               "\"tiles_inflight\":%u,\"last_seen\":%.3f,\"failures\":%u}",
+               "\"tiles_inflight\":%u,\"last_seen\":%.3f,\"failures\":%u",
             w->pid, w->cores, w->threads, proto_worker_state_name(w->state),
             (unsigned long long)w->tiles_done, w->tiles_inflight, w->last_seen, w->failures);
+    /* The machine as its latest LOAD saw it (host "" before the first). */
+    fputs(",\"host\":", f);
+    json_str(f, w->host ? w->host : "");
+    fprintf(f, ",\"load\":[%.2f,%.2f,%.2f],\"mem_free\":%llu,\"mem_total\":%llu}", w->load[0],
+            w->load[1], w->load[2], (unsigned long long)w->mem_free,
+            (unsigned long long)w->mem_total);
 }
 
 void json_iso_time(double unix_time, char *out, size_t outlen)
@@ -137,5 +148,27 @@ void json_event(FILE *f, const proto_event_t *e)
     json_str(f, e->kind);
     fputs(",\"text\":", f);
     json_str(f, e->text);
+    fputc('}', f);
+}
+
+void json_control(FILE *f, uint64_t job, const char *kv)
+{
+    fprintf(f, "{\"job\":%llu", (unsigned long long)job);
+    char *copy = xstrdup(kv);
+    for (char *save = NULL, *t = strtok_r(copy, " ", &save); t; t = strtok_r(NULL, " ", &save)) {
+        char *eq = strchr(t, '=');
+        if (!eq) continue;
+        *eq = '\0';
+        const char *v = eq + 1;
+        fputc(',', f);
+        json_str(f, t);
+        fputc(':', f);
+        char *end;
+        long n = strtol(v, &end, 10);
+        if (!strcmp(v, "yes") || !strcmp(v, "no")) fputs(v[0] == 'y' ? "true" : "false", f);
+        else if (*v && !*end) fprintf(f, "%ld", n);
+        else json_str(f, v);
+    }
+    free(copy);
     fputc('}', f);
 }

@@ -28,4 +28,9 @@ void json_event(FILE *f, const proto_event_t *e);
 /* The UTC ISO-8601 form of a Unix time, with milliseconds ("2026-12-15T09:29:11.549Z"). */
 void json_iso_time(double unix_time, char *out, size_t outlen);
 
+/* A job control's answer, {"job":ID,KEY:VALUE...}, from the master's "key=value key=value"
+ * (stf pause --json and POST /api/jobs/ID/pause alike): yes and no as true and false, whole
+ * numbers as numbers, the rest as strings. */
+void json_control(FILE *f, uint64_t job, const char *kv);
+
 #endif

@@ -1347,6 +1347,10 @@ proto_worker_info_t *sched_worker_infos(const sched_t *s, double now, uint32_t *
         v[i].tiles_inflight = (uint32_t)w->inflight;
         v[i].last_seen = now > w->last_seen ? now - w->last_seen : 0;
         v[i].failures = w->failures;
+        v[i].host = w->host;
+        memcpy(v[i].load, w->load, sizeof v[i].load);
+        v[i].mem_free = w->mem_free;
+        v[i].mem_total = w->mem_total;
     }
     *count = (uint32_t)n;
     return v;

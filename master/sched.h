@@ -131,6 +131,9 @@ typedef struct {
     uint32_t failures;
     double last_seen, last_sent;
     sched_held_t held[SCHED_HELD_JOBS];   /* per job: what a FRAME_DELTA may build on */
+    char host[256];              /* from its latest LOAD ("" before one came) */
+    double load[3];              /* load averages */
+    uint64_t mem_free, mem_total;  /* bytes */
 } sched_worker_t;
 
 typedef struct sched sched_t;

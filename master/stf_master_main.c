@@ -17,6 +17,7 @@
 #include "common/clock.h"
 #include "common/endpoint.h"
 #include "master/cli.h"
+#include "master/hook.h"
 #include "master/http.h"
 #include "master/json.h"
 #include "common/image.h"
@@ -24,6 +25,7 @@
 #include "master/output.h"
 #include "master/meshload.h"
 #include "master/outroot.h"
+#include "master/pathmap.h"
 #include "master/producer.h"
 #include "protocol/proto.h"
 #include "master/sched.h"
@@ -59,6 +61,13 @@ static const char s_usage[] =
     "  --keep-jobs N       ended jobs that status and wait still know, 1.."
     ARGS_STR(SCHED_MAX_KEEP_FINISHED) " (default " ARGS_STR(SCHED_KEEP_FINISHED) ");\n"
     "                      older ones are forgotten as others end (then: unknown job, exit 6)\n"
+    "  --on-job-end CMD    run CMD through /bin/sh each time a job ends, with STF_JOB (its id),\n"
+    "                      STF_STATE (done, failed or cancelled), STF_EXIT (stf wait's code:\n"
+    "                      0, 3 or 4) and STF_MESSAGE set; never waited for (a failure is\n"
+    "                      logged); once per end, also for a job that ended while no master ran\n"
+    "  --path-map FROM=TO  rewrite the prefix FROM of submitted paths (output, gas.particles)\n"
+    "                      into TO, the master's view of the same files, before any check\n"
+    "                      (--out-root's included); repeatable, the longest FROM wins\n"
     "  --curve-key FILE    CURVE: encrypt every connection with this key pair (stf keygen FILE);\n"
     "                      workers and clients then need --curve-server FILE.pub\n"
     "  --curve-allow FILE  with --curve-key: accept only the clients and workers whose public\n"
@@ -121,6 +130,8 @@ typedef struct {
     double t_up;               /* when the master started (clock_now) */
     int had_result;            /* a tile came back since the start */
     http_t *http;              /* the dashboard, or NULL */
+    hook_t *hook;              /* --on-job-end, or NULL */
+    pathmap_t pmap;            /* --path-map */
     void *mon;                 /* the ROUTER's monitor: failed handshakes are logged */
     double to_unix;            /* UNIX seconds minus clock_now(), taken at start */
     struct { char key[AUTH_KEY_LEN + 1]; int worker; double logged; } refused[16];
@@ -209,8 +220,18 @@ static void s_take_changes(s_master *m)
     }
 }
 
-/* Records the unsaved jobs (state and message, or that a job was forgotten), with an event for
- * each new state. Inside the caller's transaction, which must roll back when this fails: after
+/* A job ended: the --on-job-end hook starts for it, and the store notes that it ran (also when
+ * there is no hook, so that a hook given later does not run for jobs that ended before). A job
+ * whose end was recorded but whose hook did not start (the master died in between) gets it at
+ * the next start (s_restore_job). Inside the caller's transaction. Returns 0 or -1. */
+static int s_job_ended(s_master *m, const sched_job_t *j, char *err, size_t errlen)
+{
+    if (m->hook && hook_run(m->hook, j->id, (int)j->state, j->message)) return 0;
+    return store_job_hook_ran(m->store, j->id, err, errlen);
+}
+
+/* Records the unsaved jobs (state, message, priority and pause, or that a job was forgotten),
+ * with an event for each new state, and starts the --on-job-end hook for each that ended. Inside the caller's transaction, which must roll back when this fails: after
  * SQLITE_FULL or an I/O error SQLite may already have ended the transaction, and whatever ran
  * after that would commit statement by statement. Returns 0, or -1 at the first failure. */
 static int s_record_changes(s_master *m, char *err, size_t errlen)
@@ -230,6 +251,8 @@ static int s_record_changes(s_master *m, char *err, size_t errlen)
                                                          "cancelled"};
         if (rc > 0 && store_event_add(m->store, id, now, kinds[j->state], j->message, err, errlen))
             return -1;
+        if (store_job_control(m->store, id, j->priority, j->paused, err, errlen)) return -1;
+        if (rc > 0 && j->state >= SCHED_JOB_DONE && s_job_ended(m, j, err, errlen)) return -1;
     }
     return 0;
 }
@@ -269,17 +292,24 @@ static int s_persist(s_master *m)
 
 /* Adds a job about to be submitted to the store, with its "submitted" event. Returns 0 or -1
  * (logged). */
-static int s_store_add(s_master *m, uint64_t id, const proto_submit_t *sub)
+static int s_store_add(s_master *m, uint64_t id, const proto_submit_t *sub, const char *scene,
+                       const char *output)
 {
-    char err[512];
+    char err[512], after[PROTO_MAX_AFTER * 24 + 1] = "";
+    for (uint32_t i = 0, o = 0; i < sub->nafter; i++)
+        o += (uint32_t)snprintf(after + o, sizeof after - o, "%s%llu", i ? "," : "",
+                                (unsigned long long)sub->after[i]);
     double now = store_wall_now();
-    store_job_t sj = {id, sub->priority, sub->scene, sub->first, sub->last, sub->output,
-                      PROTO_JOB_QUEUED, "", now, 0, 0, sub->flags, sub->frames};
-    char text[900], range[320];
+    store_job_t sj = {.id = id, .priority = sub->priority, .scene = scene, .first = sub->first,
+                      .last = sub->last, .output = output, .state = PROTO_JOB_QUEUED,
+                      .message = "", .submitted = now, .flags = sub->flags, .frames = sub->frames,
+                      .after = after};
+    char text[1200], range[320];
     if (sub->frames && sub->frames[0]) snprintf(range, sizeof range, "%.300s", sub->frames);
     else snprintf(range, sizeof range, "%d-%d", sub->first, sub->last);
-    snprintf(text, sizeof text, "frames %s -> %.500s%s", range, sub->output,
-             sub->flags & PROTO_SUBMIT_SKIP_EXISTING ? " (skip existing)" : "");
+    snprintf(text, sizeof text, "frames %s -> %.500s%s%s%s", range, output,
+             sub->flags & PROTO_SUBMIT_SKIP_EXISTING ? " (skip existing)" : "",
+             after[0] ? ", after " : "", after);
     if (store_begin(m->store, err, sizeof err)) goto fail;
     if (store_job_add(m->store, &sj, err, sizeof err) ||
         store_event_add(m->store, id, now, "submitted", text, err, sizeof err)) {
@@ -293,6 +323,56 @@ fail:
     return -1;
 }
 
+/* One path-valued scene key through --path-map (scene_map_paths's callback). */
+static int s_map_scene_path(void *ctx, const char *key, char *value, size_t size)
+{
+    void **c = ctx;
+    const s_master *m = c[0];
+    int *changed = c[1];
+    char *err = c[2];
+    char out[4096];
+    int r = pathmap_apply(&m->pmap, value, out, sizeof out);
+    if (r < 0 || (r > 0 && strlen(out) >= size)) {
+        snprintf(err, 1024, "%s %.900s: too long once --path-map rewrites it", key, value);
+        return -1;
+    }
+    if (r > 0) {
+        snprintf(value, size, "%s", out);
+        *changed = 1;
+    }
+    return 0;
+}
+
+/* Loads the submitted scene into sc and rewrites the output and the scene's paths by
+ * --path-map (out: the output as the master sees it). *mapped_ini is the scene's text to keep
+ * (malloc'd) when a path in it changed, else NULL. err holds 1024 bytes. Returns 0 or -1. */
+static int s_map_submit(s_master *m, const proto_submit_t *sub, scene_t *sc, char *out,
+                        size_t outlen, char **mapped_ini, char *err, size_t errlen)
+{
+    *mapped_ini = NULL;
+    if (scene_load_string(sc, sub->scene, "scene", err, errlen)) return -1;
+    if (pathmap_apply(&m->pmap, sub->output, out, outlen) < 0) {
+        snprintf(err, errlen, "output %.900s: too long once --path-map rewrites it", sub->output);
+        return -1;
+    }
+    int changed = 0;
+    void *ctx[3] = {m, &changed, err};
+    if (m->pmap.n && scene_map_paths(sc, s_map_scene_path, ctx)) return -1;
+    if (changed) *mapped_ini = scene_to_ini(sc);
+    return 0;
+}
+
+/* submit --after: every id must be a job this master knows. */
+static int s_check_after(s_master *m, const proto_submit_t *sub, char *err, size_t errlen)
+{
+    for (uint32_t i = 0; i < sub->nafter; i++)
+        if (!sched_job_get(m->sched, sub->after[i])) {
+            snprintf(err, errlen, "--after: unknown job %llu", (unsigned long long)sub->after[i]);
+            return -1;
+        }
+    return 0;
+}
+
 static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
 {
     proto_submit_t sub;
@@ -303,13 +383,17 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
     }
     scene_t sc;
     scene_defaults(&sc);
+    char out[4096];
+    char *mapped_ini = NULL;
+    /* --path-map first: every check below, the out-root's included, sees the master's paths. */
+    int bad = s_map_submit(m, &sub, &sc, out, sizeof out, &mapped_ini, err, sizeof err) ||
+              s_check_after(m, &sub, err, sizeof err);
     /* An output outside the root is refused for that, before its writability is probed. */
-    int bad = scene_load_string(&sc, sub.scene, "scene", err, sizeof err) ||
-              scene_validate(&sc, err, sizeof err) ||
-              cli_check_job(&sc, sub.first, sub.last, sub.output, CLI_OUT_IMAGE, err, sizeof err) ||
-              outroot_check_pattern(m->out_root, sub.output, sub.first, sub.last, err, sizeof err) ||
-              cli_format_path(sub.output, sub.first, path, sizeof path, err, sizeof err) ||
-              outroot_check_writable(m->out_root_fd, m->out_root, path, err, sizeof err);
+    bad = bad || scene_validate(&sc, err, sizeof err) ||
+          cli_check_job(&sc, sub.first, sub.last, out, CLI_OUT_IMAGE, err, sizeof err) ||
+          outroot_check_pattern(m->out_root, out, sub.first, sub.last, err, sizeof err) ||
+          cli_format_path(out, sub.first, path, sizeof path, err, sizeof err) ||
+          outroot_check_writable(m->out_root_fd, m->out_root, path, err, sizeof err);
     if (!bad && sc.source == SCENE_SOURCE_FILES && sc.particles[0] != '/') {
         snprintf(err, sizeof err, "gas.particles %.900s: the master needs an absolute path", sc.particles);
         bad = 1;
@@ -338,20 +422,23 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
     } else if (bad) {
         log_info("submit rejected: %s", err);
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_BADREQ, 0, err);
-    } else if (s_store_add(m, id, &sub)) {
+    } else if (s_store_add(m, id, &sub, mapped_ini ? mapped_ini : sub.scene, out)) {
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_INTERNAL, 0, "the master cannot record the job");
     } else {
         /* Recorded before the reply: a job the client was told about survives a crash. */
-        sched_submit(m->sched, &sc, sub.first, sub.last, sub.output, sub.priority);
+        sched_submit(m->sched, &sc, sub.first, sub.last, out, sub.priority);
         sched_job_get(m->sched, id)->flags = sub.flags & ~(uint32_t)PROTO_SUBMIT_FRAME_LIST;
         sched_job_set_frames(m->sched, id, sub.frames);   /* checked by the decoder */
+        sched_set_after(m->sched, id, sub.after, sub.nafter);
         log_info("job %llu: frames %d-%d%s%.200s%s -> %s (priority %d)", (unsigned long long)id,
                  sub.first, sub.last, sub.frames[0] ? " (" : "", sub.frames,
-                 sub.frames[0] ? ")" : "", sub.output, sub.priority);
+                 sub.frames[0] ? ")" : "", out, sub.priority);
         sched_job_take_meshes(sched_job_get(m->sched, id), &meshes);
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_OK, id, "");
+        s_persist(m);           /* a job --after one that already failed fails at once */
     }
     mesh_set_free(&meshes);
+    free(mapped_ini);
     proto_submit_free(&sub);
 }
 
@@ -423,6 +510,74 @@ static void s_on_cancel(s_master *m, const transport_peer_t *peer, const void *d
                                   "the master's log)");
     }
     s_reply(m, peer, PROTO_CANCEL_REPLY, st, req.job, msg);
+}
+
+/* One job control (CONTROL, or a dashboard button): applied by the scheduler, recorded before
+ * the answer, logged, and in the job's log. Returns a PROTO_ST_*, with msg "key=value ..." for
+ * the client to print when OK, else why not. */
+static int s_control(s_master *m, const proto_control_t *c, const char *via, char *msg,
+                     size_t msglen)
+{
+    static const char *const ops[PROTO_CTL_END] = {"", "paused", "resumed", "priority", "requeued"};
+    sched_job_t *j = sched_job_get(m->sched, c->job);
+    if (!j) {
+        snprintf(msg, msglen, "unknown job %llu", (unsigned long long)c->job);
+        return PROTO_ST_NOTFOUND;
+    }
+    int first = c->all ? j->first : c->first, last = c->all ? j->last : c->last, st;
+    char text[128] = "";
+    if (c->op == PROTO_CTL_PAUSE || c->op == PROTO_CTL_RESUME) {
+        st = sched_pause(m->sched, c->job, c->op == PROTO_CTL_PAUSE);
+        snprintf(msg, msglen, "paused=%s", c->op == PROTO_CTL_PAUSE ? "yes" : "no");
+    } else if (c->op == PROTO_CTL_PRIORITY) {
+        st = sched_set_priority(m->sched, c->job, c->priority);
+        snprintf(msg, msglen, "priority=%d", (int)c->priority);
+        snprintf(text, sizeof text, "%d", (int)c->priority);
+    } else {
+        st = sched_requeue(m->sched, c->job, first, last);
+        snprintf(msg, msglen, "state=%s frames=%d-%d", proto_job_state_name((int32_t)j->state),
+                 first, last);
+        snprintf(text, sizeof text, "frames %d-%d", first, last);
+    }
+    if (st == PROTO_ST_STATE) {
+        snprintf(msg, msglen, "job %llu already %s", (unsigned long long)c->job,
+                 proto_job_state_name((int32_t)j->state));
+        return st;
+    }
+    if (st == PROTO_ST_BADREQ) {
+        snprintf(msg, msglen, "frames %d-%d are not within job %llu's %d-%d", first, last,
+                 (unsigned long long)c->job, j->first, j->last);
+        return st;
+    }
+    log_info("job %llu %s%s%s%s", (unsigned long long)c->job, ops[c->op], text[0] ? " " : "", text, via);
+    char err[512];
+    double now = store_wall_now();
+    s_take_changes(m);
+    int bad = store_begin(m->store, err, sizeof err);
+    if (!bad) {
+        bad = (c->op == PROTO_CTL_REQUEUE &&
+               store_frames_forget(m->store, c->job, first, last, err, sizeof err)) ||
+              store_event_add(m->store, c->job, now, ops[c->op], text, err, sizeof err) ||
+              s_record_changes(m, err, sizeof err);
+    }
+    if (s_persist_end(m, bad, err, sizeof err)) {
+        snprintf(msg, msglen, "%s, but the state file cannot record it yet (see the master's log)",
+                 ops[c->op]);
+        return PROTO_ST_INTERNAL;
+    }
+    return PROTO_ST_OK;
+}
+
+static void s_on_control(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
+{
+    proto_control_t c;
+    char err[256], msg[256];
+    if (proto_decode_control(data, len, &c, err, sizeof err)) {
+        s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
+        return;
+    }
+    int st = s_control(m, &c, "", msg, sizeof msg);
+    s_reply(m, peer, PROTO_CONTROL_REPLY, st, c.job, msg);
 }
 
 static void s_on_workers(s_master *m, const transport_peer_t *peer)
@@ -548,6 +703,21 @@ static void s_answer(void *ctx, http_query_t *q)
         fputc(']', f);
         free(ev);
         if (n >= 0) store_events_free(sev, (size_t)n);
+    } else if (q->kind != HTTP_Q_CANCEL) {
+        /* Job control: the answer is stf's --json for it, {"job":ID, KEY:VALUE...}. */
+        proto_control_t c = {.job = q->job, .all = q->first < 0, .first = q->first,
+                             .last = q->last, .priority = (int32_t)q->value,
+                             .op = q->kind == HTTP_Q_PAUSE      ? PROTO_CTL_PAUSE
+                                   : q->kind == HTTP_Q_RESUME   ? PROTO_CTL_RESUME
+                                   : q->kind == HTTP_Q_PRIORITY ? PROTO_CTL_PRIORITY
+                                                                : PROTO_CTL_REQUEUE};
+        char msg[256];
+        int st = s_control(m, &c, " (HTTP)", msg, sizeof msg);
+        if (st == PROTO_ST_OK) {
+            json_control(f, q->job, msg);
+        } else {
+            q->status = st == PROTO_ST_STATE ? 409 : st == PROTO_ST_BADREQ ? 400 : 500;
+        }
     } else {
         int st = sched_cancel(m->sched, q->job);
         if (s_persist(m) && st == PROTO_ST_OK) {
@@ -770,9 +940,10 @@ static void s_on_refused(s_master *m, const transport_peer_t *peer, zmq_msg_t *m
     char err[256], who[320] = "";
     if (proto_peek_type(data, len, &type, err, sizeof err)) type = -1;
     int worker = type == PROTO_HELLO || type == PROTO_READY || type == PROTO_HEARTBEAT ||
-                 type == PROTO_RESULT || type == PROTO_TILE_FAILED || type == PROTO_BYE;
+                 type == PROTO_RESULT || type == PROTO_TILE_FAILED || type == PROTO_BYE ||
+                 type == PROTO_LOAD;
     int client = type == PROTO_SUBMIT || type == PROTO_STATUS || type == PROTO_CANCEL ||
-                 type == PROTO_WORKERS;
+                 type == PROTO_WORKERS || type == PROTO_CONTROL;
     if (type == PROTO_HELLO) {
         proto_hello_t h;
         if (proto_decode_hello(data, len, &h, err, sizeof err) == 0) {
@@ -875,13 +1046,14 @@ static void s_on_message(s_master *m, const transport_peer_t *peer, const void *
     case PROTO_STATUS: s_on_status(m, peer, data, len); return;
     case PROTO_CANCEL: s_on_cancel(m, peer, data, len); return;
     case PROTO_LOGS: s_on_logs(m, peer, data, len); return;
+    case PROTO_CONTROL: s_on_control(m, peer, data, len); return;
     case PROTO_WORKERS:
         if (proto_decode_empty(data, len, type, err, sizeof err))
             s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
         else s_on_workers(m, peer);
         return;
     case PROTO_READY: case PROTO_HEARTBEAT: case PROTO_BYE: case PROTO_RESULT:
-    case PROTO_TILE_FAILED:
+    case PROTO_TILE_FAILED: case PROTO_LOAD:
         break;
     default:
         snprintf(err, sizeof err, "unexpected message type %s", proto_type_name(type));
@@ -910,6 +1082,17 @@ static void s_on_message(s_master *m, const transport_peer_t *peer, const void *
         s_on_result(m, w, peer, data, len);
     } else if (type == PROTO_TILE_FAILED) {
         s_on_tile_failed(m, w, peer, data, len);
+    } else if (type == PROTO_LOAD) {
+        proto_load_t l;
+        if (proto_decode_load(data, len, &l, err, sizeof err)) {
+            s_drop_broken(m, w, peer, "LOAD", err);
+            return;
+        }
+        snprintf(w->host, sizeof w->host, "%s", l.host);
+        memcpy(w->load, l.load, sizeof w->load);
+        w->mem_free = l.mem_free;
+        w->mem_total = l.mem_total;
+        proto_load_free(&l);
     }
 }
 
@@ -1097,6 +1280,7 @@ static int s_run(s_master *m, long max_batch)
         s_feed_frames(m, now);
         s_assign(m, now);
         s_heartbeats(m, now);
+        if (m->hook) hook_reap(m->hook);
         if (drained) sched_expire_workers(m->sched, now, PROTO_HEARTBEAT_LIVENESS * m->hb_interval);
         sched_check_timeouts(m->sched, now);
         s_persist(m);
@@ -1161,6 +1345,8 @@ typedef struct {
     size_t jobs, queued;
     uint64_t running[SCHED_MAX_RUNNING];   /* the jobs stored as running */
     size_t nrunning;
+    uint64_t *hooks;        /* ended jobs whose --on-job-end has not run */
+    size_t nhooks, caphooks;
 } s_restore_ctx;
 
 /* One stored job back into the scheduler. A stored scene that no longer loads (a key this
@@ -1223,6 +1409,27 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
     if (j) j->flags = sj->flags & PROTO_SUBMIT_ALL;
     /* Its frame list before anything runs (checked above). */
     if (j && list_ok) sched_job_set_frames(c->m->sched, sj->id, list);
+    if (j && !ended) {
+        if (sj->paused) sched_pause(c->m->sched, sj->id, 1);
+        /* Its --after jobs are above in the file, so known by now (or forgotten: ended). */
+        uint64_t after[SCHED_MAX_AFTER];
+        size_t nafter = 0;
+        for (const char *p = sj->after; *p && nafter < SCHED_MAX_AFTER;) {
+            char *end;
+            unsigned long long v = strtoull(p, &end, 10);
+            if (end == p) break;
+            after[nafter++] = v;
+            p = *end == ',' ? end + 1 : end;
+        }
+        if (nafter && j->state == SCHED_JOB_QUEUED) sched_set_after(c->m->sched, sj->id, after, nafter);
+    }
+    if (ended && !sj->hook_ran) {
+        if (c->nhooks == c->caphooks) {
+            c->caphooks = c->caphooks ? 2 * c->caphooks : 8;
+            c->hooks = xrealloc(c->hooks, c->caphooks * sizeof *c->hooks);
+        }
+        c->hooks[c->nhooks++] = sj->id;
+    }
     const double *from[3] = {&sj->submitted, &sj->started, &sj->ended};
     double *to[3] = {j ? &j->t_submit : NULL, j ? &j->t_start : NULL, j ? &j->t_end : NULL};
     for (int i = 0; i < 3 && j; i++)
@@ -1240,7 +1447,7 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
  * running again from its first unwritten frame. Returns 0, or -1 (logged). */
 static int s_restore(s_master *m, const char *path)
 {
-    s_restore_ctx c = {m, clock_now(), 0, 0, {0}, 0};
+    s_restore_ctx c = {m, clock_now(), 0, 0, {0}, 0, NULL, 0, 0};
     uint64_t next;
     if (store_begin(m->store, m->err, sizeof m->err) ||
         store_settle_pending(m->store, s_settle_one, NULL, store_wall_now(), m->err,
@@ -1252,9 +1459,20 @@ static int s_restore(s_master *m, const char *path)
     if (store_load(m->store, s_restore_job, &c, m->err, sizeof m->err) ||
         store_next_id(m->store, &next, m->err, sizeof m->err)) {
         log_error("%s", m->err);
+        free(c.hooks);
         return -1;
     }
     sched_set_next_id(m->sched, next);
+    /* Jobs that ended without their --on-job-end (the master died between the two): now. */
+    for (size_t i = 0; i < c.nhooks; i++) {
+        const sched_job_t *j = sched_job_get(m->sched, c.hooks[i]);
+        if (j && m->hook) log_info("job %llu ended while its --on-job-end had not run: running it",
+                                   (unsigned long long)j->id);
+        if ((!j || !m->hook || hook_run(m->hook, j->id, (int)j->state, j->message) == 0) &&
+            store_job_hook_ran(m->store, c.hooks[i], m->err, sizeof m->err))
+            log_error("%s", m->err);
+    }
+    free(c.hooks);
     /* Jobs the restore ended (every frame written, or a scene that no longer loads). */
     s_persist(m);
     sched_job_t *const *run;
@@ -1286,11 +1504,13 @@ int main(int argc, char **argv)
     long task_timeout = SCHED_DEFAULT_TASK_TIMEOUT;
     long keep_jobs = SCHED_KEEP_FINISHED;
     const char *curve_key = NULL, *curve_allow = NULL, *http_bind = NULL, *http_token = NULL;
-    const char *state_path = "stf-master.db", *out_root = ".";
+    const char *state_path = "stf-master.db", *out_root = ".", *on_job_end = NULL;
+    pathmap_t pmap;
+    pathmap_init(&pmap);
     char m_err[512];
     static const char *const value_opts[] = {"--bind", "--tile", "--heartbeat-ms", "--task-timeout",
         "--curve-key", "--curve-allow", "--state", "--out-root", "--http", "--http-token",
-        "--keep-jobs"};
+        "--keep-jobs", "--on-job-end", "--path-map"};
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int has = i + 1 < argc;
@@ -1322,6 +1542,14 @@ int main(int argc, char **argv)
             http_token = argv[++i];
         } else if (!strcmp(a, "--keep-jobs") && has) {
             num = &keep_jobs, lo = 1, hi = SCHED_MAX_KEEP_FINISHED;
+        } else if (!strcmp(a, "--on-job-end") && has) {
+            on_job_end = argv[++i];
+        } else if (!strcmp(a, "--path-map") && has) {
+            if (pathmap_add(&pmap, argv[++i], m_err, sizeof m_err)) {
+                log_error("%s (see stf-master --help)", m_err);
+                pathmap_free(&pmap);
+                return STF_EXIT_USAGE;
+            }
         } else {
             for (size_t k = 0; k < sizeof value_opts / sizeof value_opts[0]; k++)
                 if (!strcmp(a, value_opts[k])) {
@@ -1414,6 +1642,8 @@ int main(int argc, char **argv)
         to.curve_secret = keys.secret_key;
         log_info("CURVE on: %zu client key(s) allowed", auth_zap_count(m.zap));
     }
+    m.pmap = pmap;
+    if (on_job_end) m.hook = hook_new(on_job_end);
     m.sched = sched_new((int)tile, (double)task_timeout);
     sched_set_keep_finished(m.sched, (size_t)keep_jobs);
     /* A master that could not write a frame takes no job. */
@@ -1454,6 +1684,8 @@ int main(int argc, char **argv)
     if (rc == STF_EXIT_OK) log_info("stopping on signal; the state is in %s", state_path);
 out:
     http_stop(m.http);
+    hook_free(m.hook);
+    pathmap_free(&m.pmap);
     store_close(&m.store);
     free(m.out_root);
     close(m.out_root_fd);

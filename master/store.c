@@ -69,6 +69,12 @@ static const char *const s_migrations[STORE_SCHEMA_VERSION] = {
     "ALTER TABLE jobs ADD COLUMN flags INTEGER NOT NULL DEFAULT 0 CHECK (flags >= 0);",
     /* 3 -> 4: the SUBMIT's frame list (stf submit --frames 1-48x4); '' = every frame. */
     "ALTER TABLE jobs ADD COLUMN frames TEXT NOT NULL DEFAULT '';",
+    /* 4 -> 5: job control (stf pause), dependencies (submit --after) and whether the
+     * --on-job-end hook ran for the job's end; the jobs that ended before have had theirs. */
+    "ALTER TABLE jobs ADD COLUMN paused INTEGER NOT NULL DEFAULT 0 CHECK (paused IN (0, 1));"
+    "ALTER TABLE jobs ADD COLUMN after TEXT NOT NULL DEFAULT '';"
+    "ALTER TABLE jobs ADD COLUMN hook_ran INTEGER NOT NULL DEFAULT 0 CHECK (hook_ran IN (0, 1));"
+    "UPDATE jobs SET hook_ran = 1 WHERE state IN ('done', 'failed', 'cancelled');",
 };
 
 static const char *s_text(sqlite3_stmt *q, int col);
@@ -364,8 +370,9 @@ int store_job_add(store_t *st, const store_job_t *j, char *err, size_t errlen)
     }
     sqlite3_stmt *q = s_prepare(st,
         "INSERT INTO jobs (id, priority, scene, first_frame, last_frame, output, state, message,"
-        " submitted, started, ended, flags, frames) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8,"
-        " ?9, nullif(?10, 0), nullif(?11, 0), ?12, ?13)", err, errlen);
+        " submitted, started, ended, flags, frames, paused, after, hook_ran) VALUES (?1, ?2, ?3,"
+        " ?4, ?5, ?6, ?7, ?8, ?9, nullif(?10, 0), nullif(?11, 0), ?12, ?13, ?14, ?15, 0)", err,
+        errlen);
     if (!q) return -1;
     if (sqlite3_bind_int64(q, 1, (sqlite3_int64)j->id) ||
         sqlite3_bind_int(q, 2, j->priority) ||
@@ -379,7 +386,9 @@ int store_job_add(store_t *st, const store_job_t *j, char *err, size_t errlen)
         sqlite3_bind_double(q, 10, j->started) ||
         sqlite3_bind_double(q, 11, j->ended) ||
         sqlite3_bind_int64(q, 12, j->flags) ||
-        sqlite3_bind_text(q, 13, j->frames ? j->frames : "", -1, SQLITE_STATIC))
+        sqlite3_bind_text(q, 13, j->frames ? j->frames : "", -1, SQLITE_STATIC) ||
+        sqlite3_bind_int(q, 14, j->paused != 0) ||
+        sqlite3_bind_text(q, 15, j->after ? j->after : "", -1, SQLITE_STATIC))
         return s_bind_fail(st, q, err, errlen);
     if (s_step_done(st, q, "add job", err, errlen)) return -1;
     q = s_prepare(st, "UPDATE meta SET value = max(value, ?1) WHERE key = 'next_job_id'", err,
@@ -402,7 +411,8 @@ int store_job_update(store_t *st, uint64_t id, int state, const char *message, d
     sqlite3_stmt *q = s_prepare(st,
         "UPDATE jobs SET state = ?2, message = ?3,"
         " started = CASE WHEN ?2 = 'running' THEN coalesce(started, ?4) ELSE started END,"
-        " ended = CASE WHEN ?5 THEN coalesce(ended, ?4) ELSE NULL END"
+        " ended = CASE WHEN ?5 THEN coalesce(ended, ?4) ELSE NULL END,"
+        " hook_ran = CASE WHEN ?5 THEN hook_ran ELSE 0 END"
         " WHERE id = ?1 AND (state != ?2 OR message != ?3)", err, errlen);
     if (!q) return -1;
     if (sqlite3_bind_int64(q, 1, (sqlite3_int64)id) ||
@@ -426,6 +436,37 @@ int store_job_update(store_t *st, uint64_t id, int state, const char *message, d
         return -1;
     }
     return 0;
+}
+
+int store_job_control(store_t *st, uint64_t id, int32_t priority, int paused, char *err,
+                      size_t errlen)
+{
+    sqlite3_stmt *q = s_prepare(st, "UPDATE jobs SET priority = ?2, paused = ?3 WHERE id = ?1", err,
+                                errlen);
+    if (!q) return -1;
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)id) || sqlite3_bind_int(q, 2, priority) ||
+        sqlite3_bind_int(q, 3, paused != 0))
+        return s_bind_fail(st, q, err, errlen);
+    return s_step_done(st, q, "job control", err, errlen);
+}
+
+int store_job_hook_ran(store_t *st, uint64_t id, char *err, size_t errlen)
+{
+    sqlite3_stmt *q = s_prepare(st, "UPDATE jobs SET hook_ran = 1 WHERE id = ?1", err, errlen);
+    if (!q) return -1;
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)id)) return s_bind_fail(st, q, err, errlen);
+    return s_step_done(st, q, "hook ran", err, errlen);
+}
+
+int store_frames_forget(store_t *st, uint64_t job, int first, int last, char *err, size_t errlen)
+{
+    sqlite3_stmt *q = s_prepare(st, "DELETE FROM frames WHERE job = ?1 AND frame BETWEEN ?2 AND ?3",
+                                err, errlen);
+    if (!q) return -1;
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)job) || sqlite3_bind_int(q, 2, first) ||
+        sqlite3_bind_int(q, 3, last))
+        return s_bind_fail(st, q, err, errlen);
+    return s_step_done(st, q, "forget frames", err, errlen);
 }
 
 int store_job_forget(store_t *st, uint64_t id, char *err, size_t errlen)
@@ -560,8 +601,8 @@ int store_load(store_t *st, store_job_fn_t fn, void *ctx, char *err, size_t errl
 {
     sqlite3_stmt *q = s_prepare(st,
         "SELECT id, priority, scene, first_frame, last_frame, output, state, message,"
-        " submitted, coalesce(started, 0), coalesce(ended, 0), flags, frames FROM jobs"
-        " ORDER BY id", err, errlen);
+        " submitted, coalesce(started, 0), coalesce(ended, 0), flags, frames, paused, after,"
+        " hook_ran FROM jobs ORDER BY id", err, errlen);
     if (!q) return -1;
     sqlite3_stmt *fq = s_prepare(st, "SELECT frame FROM frames WHERE job = ?1 ORDER BY frame",
                                  err, errlen);
@@ -588,6 +629,9 @@ int store_load(store_t *st, store_job_fn_t fn, void *ctx, char *err, size_t errl
         sqlite3_int64 flags = sqlite3_column_int64(q, 11);
         j.flags = (uint32_t)flags;
         j.frames = s_text(q, 12);
+        j.paused = sqlite3_column_int(q, 13);
+        j.after = s_text(q, 14);
+        j.hook_ran = sqlite3_column_int(q, 15);
         if (j.state < 0 || flags < 0 || flags > UINT32_MAX) {  /* CHECK constraints: corrupt */
             snprintf(err, errlen, "%s: job %llu has an unknown state or flags", st->path,
                      (unsigned long long)j.id);

@@ -6,7 +6,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define STORE_SCHEMA_VERSION 4    /* PRAGMA user_version of a file this master writes */
+#define STORE_SCHEMA_VERSION 5    /* PRAGMA user_version of a file this master writes */
 #define STORE_MEMORY ":memory:"   /* the path that keeps nothing */
 
 typedef struct store store_t;
@@ -24,6 +24,9 @@ typedef struct {
     uint32_t flags;           /* the SUBMIT's PROTO_SUBMIT_* (--skip-existing); 0 before v3 */
     const char *frames;       /* the SUBMIT's frame list ("1-48x4"); "" = all of first..last
                                * (also before v4) */
+    int paused;               /* stf pause (v5) */
+    const char *after;        /* submit --after: job ids, comma-separated, "" for none (v5) */
+    int hook_ran;             /* --on-job-end ran for its latest end (v5; store_job_add: 0) */
 } store_job_t;
 
 /* One event of a job's log. */
@@ -72,6 +75,17 @@ int store_job_add(store_t *st, const store_job_t *j, char *err, size_t errlen);
  * or message changed, 0 if not, -1 with a message on failure (or an unknown id). */
 int store_job_update(store_t *st, uint64_t id, int state, const char *message, double now,
                      char *err, size_t errlen);
+
+/* Records a job's priority and pause flag. Returns 0 or -1 with a message. */
+int store_job_control(store_t *st, uint64_t id, int32_t priority, int paused, char *err,
+                      size_t errlen);
+
+/* Records that the --on-job-end hook ran for the job's latest end (store_job_update clears it
+ * when the job is queued or running again). Returns 0 or -1 with a message. */
+int store_job_hook_ran(store_t *st, uint64_t id, char *err, size_t errlen);
+
+/* Forgets that frames first..last of a job were written (stf requeue). Returns 0 or -1. */
+int store_frames_forget(store_t *st, uint64_t job, int first, int last, char *err, size_t errlen);
 
 /* Forgets a job, its frames and its events (the id is still never reused). Returns 0 or -1. */
 int store_job_forget(store_t *st, uint64_t id, char *err, size_t errlen);

@@ -65,9 +65,10 @@ help_case "stf keygen" "bin/stf keygen" "$main:s_cmd_keygen"
 help_case "stf submit" "bin/stf submit" "$client:s_cmd_submit" "$client:s_common_arg" "$cli:cli_scene_arg"
 help_case "stf status" "bin/stf status" "$client:s_cmd_status" "$client:s_common_arg" \
   "$client:s_status_arg"
-for c in wait cancel workers logs; do
+for c in wait cancel workers logs pause resume priority; do
   help_case "stf $c" "bin/stf $c" "$client:s_cmd_$c" "$client:s_common_arg"
 done
+help_case "stf requeue" "bin/stf requeue" "$client:s_control" "$client:s_common_arg"
 help_case "stf-master" "bin/stf-master" "master/stf_master_main.c:main"
 help_case "stf-worker" "bin/stf-worker" "worker/stf_worker_main.c:s_parse"
 help_case "stf-study" "bin/stf-study" "tests/study_main.c:main"

@@ -15,7 +15,7 @@ import os
 import re
 import sys
 
-SUBS = "render|particles|scene|keygen|submit|status|wait|cancel|workers|logs"
+SUBS = "render|particles|scene|keygen|submit|status|wait|cancel|workers|logs|pause|resume|priority|requeue"
 STUDY = "render|compare|flicker|mean|grid|eq3|dyn"
 EXTERNAL = ("sbatch", "srun", "curl", "idiff", "oiiotool", "iinfo", "chromium", "make", "git",
             "hyperfine", "perf", "taskset", "ssh", "timeout", "python3", "workers.sbatch",

@@ -845,7 +845,7 @@ static void test_delta_to_holders(void **st)
     }
     assert_true(as[0].worker == a);
     assert_string_equal(s_sent[0], "D");
-    assert_int_equal(sched_tile_failed(s, a, job, 3, as[0].tile, as[0].attempt, "no base", 0.0),
+    assert_int_equal(sched_tile_failed(s, a, job, 3, as[0].tile, as[0].attempt, 0, "no base", 0.0),
                      SCHED_R_ACCEPTED);
     sched_assign_t r;
     assert_int_equal(sched_assign_next(s, 0.0, &r), 1);

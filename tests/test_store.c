@@ -89,9 +89,9 @@ static void test_round_trip(void **st)
     assert_int_equal(store_next_id(s, &next, err, sizeof err), 0);
     assert_int_equal(next, 1);
     store_job_t a = {1, 7, "[image]\nwidth = 8\n", 3, 9, "/r/a_%04d.exr", PROTO_JOB_QUEUED, "",
-                     100.0, 0, 0, PROTO_SUBMIT_SKIP_EXISTING, "3-9x3"};
+                     100.0, 0, 0, PROTO_SUBMIT_SKIP_EXISTING, "3-9x3", 0, "", 0};
     store_job_t b = {2, -1, "[image]\nwidth = 9\n", 1, 1, "/r/b.exr", PROTO_JOB_QUEUED, "", 101.0,
-                     0, 0, 0, ""};
+                     0, 0, 0, "", 0, "", 0};
     assert_int_equal(store_begin(s, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &b, err, sizeof err), 0);
@@ -168,7 +168,7 @@ static void test_rollback(void **st)
     unlink(s_path);
     store_t *s = store_open(s_path, err, sizeof err);
     assert_non_null(s);
-    store_job_t a = {4, 0, "", 1, 1, "/r/a.exr", PROTO_JOB_QUEUED, "", 1.0, 0, 0, 0, ""};
+    store_job_t a = {4, 0, "", 1, 1, "/r/a.exr", PROTO_JOB_QUEUED, "", 1.0, 0, 0, 0, "", 0, "", 0};
     assert_int_equal(store_begin(s, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     store_rollback(s);
@@ -274,7 +274,7 @@ static void test_pending_frames(void **st)
     unlink(s_path);
     store_t *s = store_open(s_path, err, sizeof err);
     assert_non_null(s);
-    store_job_t a = {1, 0, "", 1, 3, "/r/a_%04d.exr", PROTO_JOB_RUNNING, "", 1.0, 0, 0, 0, ""};
+    store_job_t a = {1, 0, "", 1, 3, "/r/a_%04d.exr", PROTO_JOB_RUNNING, "", 1.0, 0, 0, 0, "", 0, "", 0};
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     assert_int_equal(store_frame_pending(s, 1, 1, "/r/a_0001.exr", 11, 22, err, sizeof err), 0);
     assert_int_equal(store_frame_pending(s, 1, 2, "/r/a_0002.exr", 0, 0, err, sizeof err), 0);
@@ -471,7 +471,7 @@ static void s_migrate_from(int version)
     assert_int_equal(seen.calls, version >= 2);
     /* The new columns work on the old rows. */
     store_job_t j = {9, 0, "", 1, 2, "/r/n_%d.exr", PROTO_JOB_QUEUED, "", 3000, 0, 0,
-                     PROTO_SUBMIT_SKIP_EXISTING, ""};
+                     PROTO_SUBMIT_SKIP_EXISTING, "", 0, "", 0};
     assert_int_equal(store_job_add(s, &j, err, sizeof err), 0);
     assert_int_equal(store_frame_written(s, 9, 1, 1, 3001, err, sizeof err), 0);
     store_close(&s);
@@ -580,7 +580,7 @@ static void test_corrupt_refused(void **st)
     memset(scene, 'x', sizeof scene - 1);
     scene[sizeof scene - 1] = 0;
     for (uint64_t id = 1; id <= 40; id++) {
-        store_job_t j = {id, 0, scene, 1, 9, "/r/a_%04d.exr", PROTO_JOB_QUEUED, "", 100.0, 0, 0, 0, ""};
+        store_job_t j = {id, 0, scene, 1, 9, "/r/a_%04d.exr", PROTO_JOB_QUEUED, "", 100.0, 0, 0, 0, "", 0, "", 0};
         assert_int_equal(store_job_add(s, &j, err, sizeof err), 0);
     }
     store_close(&s);

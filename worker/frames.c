@@ -267,7 +267,7 @@ static int s_tile(frames_t *w, const proto_tile_t *t, proto_buf_t *reply, char *
         snprintf(msg, sizeof msg, "a %dx%d tile of %u channels is more than a RESULT carries "
                  "(PROTO_MAX_TILE_FLOATS, %zu floats): use a smaller --tile", r->w, r->h, nch,
                  PROTO_MAX_TILE_FLOATS);
-        return s_failed(reply, t, msg, err, errlen);
+        return s_failed(reply, t, msg, 0, err, errlen);
     }
     float *px = xmalloc((size_t)r->w * (size_t)r->h * nch * sizeof(float));
     render_stats_t st = {0};

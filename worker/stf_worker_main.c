@@ -205,6 +205,7 @@ typedef struct {
     s_render *render;
     unsigned epoch;
     double last_recv, last_send;
+    double last_load;       /* when the latest LOAD went */
     long hb_ms;             /* heartbeat interval: ours until the master's WELCOME gives its own */
     int got_any;            /* the master said something on this connection */
     int waiting_logged;     /* "waiting for the master" was said on this connection */
@@ -241,6 +242,36 @@ static int s_send_empty(s_conn *c, int type)
     proto_buf_t b;
     proto_buf_init(&b);
     int rc = proto_encode_empty(&b, type) ? -1 : s_send(c, b.data, b.len, proto_type_name(type));
+    proto_buf_free(&b);
+    return rc;
+}
+
+/* LOAD: this machine's name, load averages and memory (MemAvailable and MemTotal from
+ * /proc/meminfo), for stf workers. What cannot be read is sent as 0. Returns 0 or -1 on a
+ * socket error. */
+static int s_send_load(s_conn *c)
+{
+    char host[256] = "";
+    if (gethostname(host, sizeof host - 1) || !host[0]) snprintf(host, sizeof host, "unknown");
+    proto_load_t m = {.host = host};
+    double la[3];
+    if (getloadavg(la, 3) == 3)
+        for (int i = 0; i < 3; i++) m.load[i] = la[i] >= 0 ? la[i] : 0;
+    FILE *f = fopen("/proc/meminfo", "r");
+    if (f) {
+        char line[256];
+        unsigned long long kb;
+        while (fgets(line, sizeof line, f)) {
+            if (sscanf(line, "MemTotal: %llu kB", &kb) == 1) m.mem_total = kb * 1024;
+            else if (sscanf(line, "MemAvailable: %llu kB", &kb) == 1) m.mem_free = kb * 1024;
+        }
+        fclose(f);
+    }
+    if (m.mem_free > m.mem_total) m.mem_free = m.mem_total;
+    c->last_load = clock_now();
+    proto_buf_t b;
+    proto_buf_init(&b);
+    int rc = proto_encode_load(&b, &m) ? -1 : s_send(c, b.data, b.len, "LOAD");
     proto_buf_free(&b);
     return rc;
 }
@@ -360,8 +391,12 @@ static int s_session(s_conn *c)
             c->waiting_logged = 1;
             c->last_recv = now;
         }
+        /* LOAD goes on the heartbeat clock, busy or not, once the master has answered; it
+         * counts as a heartbeat too. */
+        if (c->got_any && now - c->last_load >= hb && s_send_load(c)) return S_OUT_FAIL;
         if (now - c->last_send >= hb && s_send_empty(c, PROTO_HEARTBEAT)) return S_OUT_FAIL;
         double next = c->last_send + hb;
+        if (c->got_any && c->last_load + hb < next) next = c->last_load + hb;
         if (c->last_recv + dead < next) next = c->last_recv + dead;
         long wait_ms = (long)((next - clock_now()) * 1000.0) + 1;
         if (wait_ms < 0) wait_ms = 0;

@@ -50,23 +50,43 @@ function fill(table, rows, empty, columns) {
   body.replaceChildren(...(rows.length ? rows : [el("tr", {}, el("td", {colspan: columns, class: "muted"}, empty))]));
 }
 
+// Pause or resume, and cancel, for a job that has not ended; each POSTs and redraws at once.
+function actions(j) {
+  const td = el("td", {class: "actions"});
+  if (j.state !== "queued" && j.state !== "running") return td;
+  const act = (label, what) => {
+    const b = el("button", {type: "button", "data-action": what}, label);
+    b.addEventListener("click", async () => {
+      b.disabled = true;
+      const r = await apiPost("/api/jobs/" + j.id + "/" + what).catch(() => null);
+      if (!r || !r.ok) document.getElementById("status").textContent = what + " of job " + j.id + " failed";
+      poll(true);
+    });
+    return b;
+  };
+  td.append(j.paused ? act("resume", "resume") : act("pause", "pause"), act("cancel", "cancel"));
+  return td;
+}
+
 function drawJobs(jobs) {
   const rows = jobs.slice().reverse().map(j => el("tr", {"data-job": j.id},
-    el("td", {}, j.id), stateCell(j.state), el("td", {}, j.priority),
+    el("td", {}, j.id), stateCell(j.paused ? "paused" : j.state), el("td", {}, j.priority),
     el("td", {class: "wrap"}, j.scene), progress(j.frames_done, j.frames_total),
     el("td", {class: "wrap"}, j.state === "running" ? j.frame + " (" + j.tiles_done + "/" + j.tiles_total + " tiles)" : ""),
     el("td", {}, eta(j)), el("td", {}, when(j.submitted)),
     el("td", {}, j.elapsed === null ? "" : duration(j.elapsed)),
-    el("td", {class: "wrap"}, j.output), el("td", {class: "wrap"}, j.message)));
-  fill(document.getElementById("jobs"), rows, "no jobs yet", 11);
+    el("td", {class: "wrap"}, j.output), el("td", {class: "wrap"}, j.message), actions(j)));
+  fill(document.getElementById("jobs"), rows, "no jobs yet", 12);
 }
 
 function drawWorkers(workers) {
   const rows = workers.map(w => el("tr", {"data-worker": w.name},
     el("td", {}, w.name), stateCell(w.state), el("td", {}, w.cores), el("td", {}, w.threads),
     el("td", {}, w.tiles_done), el("td", {}, w.tiles_inflight), el("td", {}, w.failures),
-    el("td", {}, duration(w.last_seen) + " ago")));
-  fill(document.getElementById("workers"), rows, "no workers yet", 8);
+    el("td", {}, duration(w.last_seen) + " ago"), el("td", {}, w.host),
+    el("td", {}, w.host ? w.load.map(x => x.toFixed(2)).join(" ") : ""),
+    el("td", {}, w.mem_total ? (w.mem_free / 1073741824).toFixed(1) + " / " + (w.mem_total / 1073741824).toFixed(1) + " GiB" : "")));
+  fill(document.getElementById("workers"), rows, "no workers yet", 11);
 }
 
 // One figure per recent job with a written frame; the image URL changes with frames_done, so a
@@ -103,7 +123,8 @@ function apiPost(path) {
   return fetch(path, {method: "POST", headers: {"X-STF-Request": "1"}});
 }
 
-async function poll() {
+// once: a redraw after a button, outside the polling chain.
+async function poll(once) {
   const status = document.getElementById("status");
   try {
     const [jr, wr] = await Promise.all([fetch("/api/jobs"), fetch("/api/workers")]);
@@ -116,7 +137,7 @@ async function poll() {
   } catch (e) {
     status.textContent = "master unreachable (" + e.message + ")";
   }
-  setTimeout(poll, POLL_MS);
+  if (!once) setTimeout(poll, POLL_MS);
 }
 
 poll();

@@ -1,0 +1,127 @@
+#!/usr/bin/env bash
+# tests/e2e_jobctl.sh: job control as a wrangler uses it (issue 23). stf pause stops new frames
+# and survives a master SIGKILL, resume starts them again; stf priority is kept; stf requeue
+# renders a done job's frame again; submit --after waits for its job, fails naming it when it
+# is cancelled, and keeps waiting across a restart; --on-job-end sees each end once, also one
+# recorded without its hook while the master was down; --path-map rewrites the output before
+# the out-root check; stf workers shows each worker's host, load and memory; the dashboard's
+# pause and resume POSTs work under the POST rules. Every wait is bounded and every process
+# started here is killed on exit.
+set -u
+cd "$(dirname "$0")/.." || exit 1
+BIN=$(pwd)/bin
+. tests/lib_e2e.sh
+watchdog e2e_jobctl 300
+root="$tmp/root"
+mkdir -p "$root"
+ep="ipc://$tmp/m.sock"
+small=(--set image.width=48 --set image.height=32 --set render.spp=2)
+# master LOG: a master on $tmp/m.db; its pid is in $master.
+master() {
+  "$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 --state "$tmp/m.db" --out-root "$root" \
+    --on-job-end 'echo "$STF_JOB $STF_STATE $STF_EXIT $STF_MESSAGE" >>'"$tmp/ends.txt" \
+    --path-map "/their/view=$root" --http 127.0.0.1:0 >"$tmp/$1" 2>&1 &
+  master=$!
+  pids+=("$master")
+  wait_for 10 grep -q 'listening on' "$tmp/$1"
+}
+stf() { "$BIN/stf" "$1" --master "$ep" "${@:2}"; }
+field() { stf status "$1" 2>/dev/null | awk -F= -v k="$2" '$1 == k {print substr($0, length(k) + 2)}'; }
+nframes() { find "$root" -name "$1_*.exr" | wc -l; }
+ends() { grep -c "^$1 " "$tmp/ends.txt" 2>/dev/null; }
+more_frames() { [ "$(nframes a)" -gt "$n2" ]; }
+ended_twice() { [ "$(ends "$1")" = 2 ]; }
+
+master m1.log
+"$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --threads 1 --name w1 >"$tmp/w.log" 2>&1 &
+pids+=("$!")
+
+# --path-map: the submitter's /their/view is the master's $root.
+p=$(stf submit --frames 1 "${small[@]}" --out /their/view/p_%04d.exr | sed 's/^job=//')
+stf wait "$p" --timeout 60 >/dev/null 2>&1
+check "a job whose output is under a --path-map FROM ends done" 0 $?
+check "its frame is written under TO" 1 "$([ -e "$root/p_0001.exr" ] && echo 1)"
+check "status shows the master's path" "$root/p_%04d.exr" "$(field "$p" output)"
+stf submit --frames 1 "${small[@]}" --out /their/viewer/q.exr >/dev/null 2>"$tmp/q.err"
+check "a prefix that is not a whole component is not mapped: outside the root, exit 2" 2 $?
+
+# stf workers: host, load, memory, from the worker's LOAD.
+wait_for 10 sh -c "'$BIN/stf' workers --master '$ep' | grep -q '^host=$(hostname)$'"
+check "stf workers shows the worker's host" 0 $?
+check "and a load average" 1 "$(stf workers | grep -cE '^load=[0-9]+\.[0-9]{2} [0-9]+\.[0-9]{2} [0-9]+\.[0-9]{2}$')"
+free_mb=$(stf workers | awk -F= '$1 == "mem_free_mb" {print $2}')
+[ "${free_mb:-0}" -gt 0 ] 2>/dev/null
+check "and its free memory ($free_mb MiB)" 0 $?
+
+# pause, kept across a SIGKILL of the master; resume; priority.
+a=$(stf submit --frames 1-1000 "${small[@]}" --set image.width=96 --set image.height=64 --set render.spp=32 --out "$root/a_%04d.exr" | sed 's/^job=//')
+wait_for 60 test -e "$root/a_0002.exr"
+check "the long job writes frames" 0 $?
+check "stf pause prints paused=yes" "paused=yes" "$(stf pause "$a")"
+check "status says paused" "yes queued" "$(field "$a" paused) $(field "$a" state)"
+n1=$(nframes a); sleep 1.5; n2=$(nframes a)
+check "no frame is written while paused" "$n1" "$n2"
+check "stf priority prints priority=3" "priority=3" "$(stf priority "$a" 3)"
+kill -9 "$master"; wait "$master" 2>/dev/null
+master m2.log
+check "after a restart the job is still paused, at priority 3" "yes 3" "$(field "$a" paused) $(field "$a" priority)"
+sleep 1
+check "and writes no frame" "$n2" "$(nframes a)"
+check "stf resume prints paused=no" "paused=no" "$(stf resume "$a")"
+wait_for 30 more_frames
+check "after resume frames come again" 0 $?
+check "pause of an unknown job: exit 6" 6 "$(stf pause 999 >/dev/null 2>&1; echo $?)"
+
+# The dashboard's buttons: a POST with the page's header pauses and resumes; one without is refused.
+port=$(grep -o 'dashboard on http://[^ ]*' "$tmp/m2.log" | sed 's|.*:\([0-9]*\)/$|\1|')
+url="http://127.0.0.1:$port"
+check "POST /api/jobs/A/pause from the page" '{"job":'"$a"',"paused":true}' \
+  "$(curl -s -m 10 -X POST -H 'X-STF-Request: 1' "$url/api/jobs/$a/pause")"
+check "the job reads paused" yes "$(field "$a" paused)"
+check "a POST without the page's header is refused" 403 \
+  "$(curl -s -m 10 -o /dev/null -w '%{http_code}' -X POST "$url/api/jobs/$a/resume")"
+check "POST /api/jobs/A/resume from the page" '{"job":'"$a"',"paused":false}' \
+  "$(curl -s -m 10 -X POST -H 'X-STF-Request: 1' "$url/api/jobs/$a/resume")"
+check "POST /api/jobs/A/priority?value=9" '{"job":'"$a"',"priority":9}' \
+  "$(curl -s -m 10 -X POST -H 'X-STF-Request: 1' "$url/api/jobs/$a/priority?value=9")"
+check "status --json has the priority and the pause flag" "9 False" "$(stf status "$a" --json | python3 -c 'import json,sys; j=json.load(sys.stdin); print(j["priority"], j["paused"])')"
+
+# --after: waits for its job, through a restart; fails naming it when it is cancelled.
+d=$(stf submit --frames 1 "${small[@]}" --after "$a" --out "$root/d.exr" | sed 's/^job=//')
+check "a job --after a running one waits" "queued waiting for job $a" "$(field "$d" state) $(field "$d" message)"
+kill -9 "$master"; wait "$master" 2>/dev/null
+master m3.log
+check "and still waits after a restart" "queued waiting for job $a" "$(field "$d" state) $(field "$d" message)"
+stf cancel "$a" >/dev/null
+stf wait "$d" --timeout 30 >/dev/null 2>&1
+check "once that job is cancelled, wait on the dependent exits 3" 3 $?
+check "its message names the job" "job $a, which it runs after, was cancelled" "$(field "$d" message)"
+e=$(stf submit --frames 1 "${small[@]}" --after "$p" --out "$root/e.exr" | sed 's/^job=//')
+stf wait "$e" --timeout 60 >/dev/null 2>&1
+check "a job --after a done one runs" 0 $?
+check "--after an unknown job: exit 2" 2 "$(stf submit --frames 1 --after 999 --out "$root/x.exr" >/dev/null 2>&1; echo $?)"
+
+# requeue: frame 1 of the done job p again.
+before=$(stat -c %Y.%y "$root/p_0001.exr")
+check "stf requeue of a done job" "state=queued frames=1-1" "$(stf requeue "$p" --frames 1-1 | tr '\n' ' ' | sed 's/ $//')"
+stf wait "$p" --timeout 60 >/dev/null 2>&1
+check "it ends done again" 0 $?
+[ "$(stat -c %Y.%y "$root/p_0001.exr")" != "$before" ]
+check "its frame is written again" 0 $?
+check "requeue outside the job's frames: exit 2" 2 "$(stf requeue "$p" --frames 5-6 >/dev/null 2>&1; echo $?)"
+check "the log says requeued" 1 "$(stf logs "$p" | grep -c ' requeued frames 1-1$')"
+
+# --on-job-end: each end once, with the state and stf wait's code.
+wait_for 10 ended_twice "$p"
+check "the hook saw p done twice (once per end)" "2 $p done 0" "$(ends "$p") $(grep "^$p " "$tmp/ends.txt" | sed 's/ *$//' | sort -u)"
+check "the hook saw a cancelled once, exit 4" "1 $a cancelled 4 cancelled" "$(ends "$a") $(grep "^$a " "$tmp/ends.txt")"
+check "the hook saw d failed, exit 3, with its message" "$d failed 3 job $a, which it runs after, was cancelled" "$(grep "^$d " "$tmp/ends.txt")"
+# An end recorded without its hook (a master killed between the two) gets it at the next start.
+kill -9 "$master"; wait "$master" 2>/dev/null
+sqlite3 "$tmp/m.db" "UPDATE jobs SET hook_ran = 0 WHERE id = $e"
+master m4.log
+wait_for 10 ended_twice "$e"
+check "the restart runs the hook of the job whose end had none" 2 "$(ends "$e")"
+check "and no other hook again" "2 1" "$(ends "$p") $(ends "$a")"
+[ "$fail" = 0 ] && echo "e2e_jobctl: all passed"
+exit "$fail"
