@@ -44,7 +44,11 @@ stf() { timeout 30 "$BIN/stf" "$@" --master "$ep"; }
 wait_for 5 stf status --timeout 0.5
 check "master up" 0 $?
 # The worker runs where the mesh files are not: its working directory is empty.
-mkdir "$tmp/w" && (cd "$tmp/w" && exec "$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --name w1 --threads 2) >"$tmp/w1.log" 2>&1 &
+# The subshell itself becomes the worker (exec), so that $! is the worker's pid and the exit trap
+# kills it: behind `mkdir && (...) &` the pid would be a parent shell's, and the worker would
+# outlive the test.
+mkdir "$tmp/w"
+(cd "$tmp/w" && exec "$BIN/stf-worker" --connect "$ep" --heartbeat-ms 200 --name w1 --threads 2) >"$tmp/w1.log" 2>&1 &
 pids+=("$!")
 out=$(cd "$tmp" && stf submit --frames 40-41 --out "$tmp/f_%04d.exr" "${SMALL[@]}" "${MESH[@]}" --wait --timeout 30)
 check "farm job with meshes completes" "state=done" "$(echo "$out" | tail -1)"
