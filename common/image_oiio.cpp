@@ -131,6 +131,12 @@ void s_put_meta(ImageSpec &spec, const image_meta_t *meta, bool text)
         spec.attribute("stf:seconds", Strutil::fmt::format("{:.9g}", meta->seconds));
     else
         spec.attribute("stf:seconds", (float)meta->seconds);
+    if (meta->error >= 0) {
+        if (text)
+            spec.attribute("stf:error", Strutil::fmt::format("{:.9g}", meta->error));
+        else
+            spec.attribute("stf:error", (float)meta->error);
+    }
     if (meta->scene_name) spec.attribute("stf:scene", meta->scene_name);
     if (meta->scene_hash) spec.attribute("stf:scene_hash", meta->scene_hash);
 }

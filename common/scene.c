@@ -75,6 +75,13 @@ static const s_key s_keys[] = {
 
     NUM("render", "spp", T_INT, spp, "8", 1, 65536, "samples per pixel, stratified in area and time"),
     NUM("render", "seed", T_UINT, seed, "1", 0, UINT_MAX, "keys every random number of the renderer"),
+    NUM("render", "target_error", T_DOUBLE, target_error, "0", 0, BIG,
+        "adaptive sampling to this frame RMSE (per channel, against the converged image): "
+        "render.min_spp .. render.max_spp samples instead of render.spp (0: off)"),
+    NUM("render", "min_spp", T_INT, min_spp, "4", 2, 65536,
+        "adaptive sampling: the first round's samples per pixel, which every pixel takes"),
+    NUM("render", "max_spp", T_INT, max_spp, "256", 2, 65536,
+        "adaptive sampling: the most samples a pixel takes, >= render.min_spp"),
     NUM("render", "step", T_DOUBLE, step, "0.28", 1e-6, BIG,
         "ray-march step inside the gas (world units), > 0; the march takes at most one kernel width 1/sqrt(gas.k2)"),
     NUM("render", "min_transmittance", T_DOUBLE, min_transmittance, "0.001", 0, 1,
@@ -739,6 +746,10 @@ int scene_validate(const scene_t *s, char *err, size_t errlen)
             return s_invalid(s, err, errlen, KEYS("gas.particles", "gas.source"),
                              "gas.particles %s: the extension must be .csv or .ply", s->particles);
     }
+    if (s->target_error > 0 && s->max_spp < s->min_spp)
+        return s_invalid(s, err, errlen, KEYS("render.max_spp", "render.min_spp", "render.target_error"),
+                         "render.max_spp (%d) is below render.min_spp (%d) with render.target_error set",
+                         s->max_spp, s->min_spp);
     /* A particle cache named but not read would render the built-in dynamics without a word. */
     if (s->source != SCENE_SOURCE_FILES && s->particles[0])
         return s_invalid(s, err, errlen, KEYS("gas.particles", "gas.source"),

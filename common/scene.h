@@ -54,6 +54,9 @@ typedef struct {
 
     /* [render] */
     int spp;                /* render.spp: samples per pixel (area and time strata) */
+    double target_error;    /* render.target_error: adaptive sampling's goal, 0 = off */
+    int min_spp;            /* render.min_spp: adaptive sampling's first round */
+    int max_spp;            /* render.max_spp: adaptive sampling's most samples per pixel */
     unsigned seed;          /* render.seed: keys every random number */
     double step;            /* render.step: ray-march step inside the gas (world units) */
     double min_transmittance; /* render.min_transmittance: early termination threshold */

@@ -20,6 +20,8 @@ void cli_scene_opts_init(cli_scene_opts_t *o, int argc)
     memset(o, 0, sizeof *o);
     o->sets = xcalloc((size_t)(argc > 0 ? argc : 1), sizeof *o->sets);
     o->first = o->last = -1;
+    o->owned = xcalloc((size_t)(argc > 0 ? argc : 1), sizeof *o->owned);
+    o->nowned = 0;
 }
 
 void cli_scene_opts_free(cli_scene_opts_t *o)
@@ -27,6 +29,27 @@ void cli_scene_opts_free(cli_scene_opts_t *o)
     if (!o) return;
     free(o->sets);
     o->sets = NULL;
+    for (int i = 0; i < o->nowned; i++) free(o->owned[i]);
+    free(o->owned);
+    o->owned = NULL;
+    o->nowned = 0;
+}
+
+int cli_target_error_arg(cli_scene_opts_t *o, int argc, char **argv, int *i, char *err,
+                         size_t errlen)
+{
+    if (strcmp(argv[*i], "--target-error") != 0) return 0;
+    if (*i + 1 >= argc) {
+        snprintf(err, errlen, "--target-error needs a value");
+        return -1;
+    }
+    const char *v = argv[++*i];
+    size_t n = strlen("render.target_error=") + strlen(v) + 1;
+    char *set = xmalloc(n);
+    snprintf(set, n, "render.target_error=%s", v);
+    o->owned[o->nowned++] = set;
+    o->sets[o->nsets++] = set;
+    return 1;
 }
 
 int cli_scene_arg(cli_scene_opts_t *o, int argc, char **argv, int *i, char *err, size_t errlen)

@@ -14,6 +14,8 @@ typedef struct {
     const char *scene_path;     /* NULL: the built-in default scene */
     const char **sets;          /* --set assignments, in order */
     int nsets;
+    char **owned;               /* the assignments --target-error made (cli_target_error_arg) */
+    int nowned;
     int first, last;            /* --frames; -1 = the scene's anim.first/last */
     char frames[ARGS_MAX_FRAME_LIST + 1];  /* --frames as a list (args_parse_frame_list): the
                                             * frames of first..last it holds; "" = all */
@@ -26,6 +28,12 @@ void cli_scene_opts_free(cli_scene_opts_t *o);
  * "1,5,9"), or a positional scene path.
  * Returns 1 if consumed, 0 if not ours, -1 on an error (message in err). */
 int cli_scene_arg(cli_scene_opts_t *o, int argc, char **argv, int *i, char *err, size_t errlen);
+
+/* stf render's and stf submit's --target-error E: consumes argv[*i] and its value if it is
+ * --target-error, as --set render.target_error=E at that place. Returns 1 if consumed, 0 if
+ * not ours, -1 when the value is missing (message in err); the key's own check judges E. */
+int cli_target_error_arg(cli_scene_opts_t *o, int argc, char **argv, int *i, char *err,
+                         size_t errlen);
 
 /* Builds the scene: defaults, then the file, then every --set, then validation; resolves the
  * frame range. Returns 0 or -1 with a one-line message. */

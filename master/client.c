@@ -70,6 +70,7 @@ static const char s_submit_help[] =
     "  --out PATTERN    output path with a printf frame number (default out/frame_%04d.exr);\n"
     "                   a relative path is resolved against this working directory\n"
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
+    "  --target-error E  adaptive sampling to the frame RMSE E: --set render.target_error=E\n"
     "  --priority N     higher runs first, FIFO within a priority (default 0)\n"
     "  --after JOB[,JOB...]  start only once every one of those jobs ended done; if one fails\n"
     "                   or is cancelled, this job fails, its message naming that job\n"
@@ -104,11 +105,12 @@ static const char s_status_help[] =
     "  tiles_inflight (of the frames in flight) workers eta (seconds, unknown, or\n"
     "  \"no workers\" for a running job while no worker is connected)\n"
     "  submitted started ended (UTC, ISO 8601; empty until then) elapsed (seconds from start\n"
-    "  to end, or to now while running; empty if not started) priority paused (yes|no: stf\n"
-    "  pause) output message (also \"waiting for job N\" for one submitted --after N)\n"
+    "  to end, or to now while running; empty if not started) error (stf:error, the\n"
+    "  estimated RMSE, of the latest frame written; empty until then) priority paused (yes|no:\n"
+    "  stf pause) output message (also \"waiting for job N\" for one submitted --after N)\n"
     "Control characters in values are printed as spaces, so each key is one line. With no\n"
     "job to list it says so on stderr (exit 0). --json prints an object for JOB, else an\n"
-    "array (eta, started, ended and elapsed null when unknown; no_workers true when the ETA\n"
+    "array (eta, started, ended, elapsed and error null when unknown; no_workers true when the ETA\n"
     "is missing for want of a worker).\n"
     "\n"
     "options:\n"
@@ -640,6 +642,8 @@ static void s_print_job(const proto_job_info_t *j, int json)
     if (j->eta >= 0) printf("eta=%.1f\n", j->eta);
     else if (j->eta == PROTO_ETA_NO_WORKERS) fputs("eta=no workers\n", stdout);
     else fputs("eta=unknown\n", stdout);
+    if (j->error >= 0) printf("error=%.6g\n", j->error);
+    else fputs("error=\n", stdout);
     printf("priority=%d\npaused=%s\n", j->priority, j->paused ? "yes" : "no");
     s_kv_str(stdout, "output", j->output);
     s_kv_str(stdout, "message", j->message);
@@ -924,6 +928,7 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
     for (int i = 1; i < argc; i++) {
         int r = s_common_arg(&o, 0, argc, argv, &i, err, sizeof err);
         if (r == 0) r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);
+        if (r == 0) r = cli_target_error_arg(&so, argc, argv, &i, err, sizeof err);
         if (r < 0) goto usage;
         if (r > 0) continue;
         if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {

@@ -79,7 +79,9 @@ void json_job(FILE *f, const proto_job_info_t *j)
     json_str(f, j->message);
     fputs(",\"scene\":", f);
     json_str(f, j->scene ? j->scene : "");
-    fprintf(f, ",\"first\":%d,\"last\":%d", j->first, j->last);
+    fprintf(f, ",\"first\":%d,\"last\":%d,\"error\":", j->first, j->last);
+    if (j->error >= 0) fprintf(f, "%.6g", j->error);
+    else fputs("null", f);
     static const char *const names[3] = {"submitted", "started", "ended"};
     const double times[3] = {j->submitted, j->started, j->ended};
     for (int k = 0; k < 3; k++) {

@@ -263,8 +263,9 @@ static sched_frame_t *s_from_worker(s_farm *f, int *failed, char *err, size_t er
     }
     sched_frame_t *done = NULL;
     tile_rect_t rect = {r.rect.x0, r.rect.y0, r.rect.w, r.rect.h};
-    int rc = sched_result(f->sched, f->worker, r.job, r.frame, r.tile, r.attempt, rect, r.channels, r.pixels,
-                          clock_now(), &done);
+    sched_tally_t tally = sched_tally_of(&r);
+    int rc = sched_result(f->sched, f->worker, r.job, r.frame, r.tile, r.attempt, rect, r.channels,
+                          r.pixels, &tally, clock_now(), &done);
     int frame = (int)r.frame;
     proto_result_free(&r);
     if (rc == SCHED_R_ACCEPTED || rc == SCHED_R_FRAME_DONE) {
@@ -401,6 +402,9 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
             info.seconds = clk() - c0;
             info.wall = clock_now() - w0;
             frames_take_stats(farm.frames, &info.stats);
+            info.error = sched_frame_error(done);
+            output_error_text(sched_job_get(farm.sched, farm.job), done, info.error_text,
+                              sizeof info.error_text);
             /* The frame before is written by now, or this waits for it. */
             if ((rc = s_report_written(&writer, 1, o, err, errlen))) break;
             s_writer_put(&writer, sched_job_get(farm.sched, farm.job), done, &info);

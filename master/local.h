@@ -20,6 +20,8 @@ typedef struct {
     double dyn_wall;        /* the part of wall spent in the dynamics (anim_frame) */
     size_t particles;
     render_stats_t stats;   /* images: the frame's samples and searches */
+    double error;           /* images: its stf:error (sched_frame_error) */
+    char error_text[200];   /* images: output_error_text's, for the frame's line */
     int skipped;            /* skip_existing: the file was this scene's already, not rendered */
 } local_frame_t;
 

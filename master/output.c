@@ -15,7 +15,8 @@ static image_meta_t s_meta(const sched_job_t *j, const sched_frame_t *f, double 
 {
     const scene_t *s = &j->scene;
     scene_hash(s, hash);
-    return (image_meta_t){f->frame, s->spp, s->history, seconds, s->name, s->exr_half, hash};
+    return (image_meta_t){f->frame, s->spp, s->history, seconds, s->name, s->exr_half, hash,
+                          sched_frame_error(f)};
 }
 
 /* The frame's file: its beauty, with the layers its scene asks for, or its deep samples; by
@@ -75,6 +76,22 @@ int output_write_frame_at(const sched_job_t *j, const sched_frame_t *f, double s
                           const char *name, const char *path, char *err, size_t errlen)
 {
     return s_write(j, f, seconds, dirfd, name, path, err, errlen);
+}
+
+void output_error_text(const sched_job_t *j, const sched_frame_t *f, char *buf, size_t len)
+{
+    const scene_t *s = &j->scene;
+    double e = sched_frame_error(f);
+    if (s->target_error <= 0) {
+        snprintf(buf, len, "error %.4g", e);
+        return;
+    }
+    double spp = (double)f->tally.samples / ((double)f->width * (double)f->height);
+    int n = snprintf(buf, len, "error %.4g (target %.4g, %.1f spp on average, %u rounds)", e,
+                     s->target_error, spp, (unsigned)f->tally.rounds + 1);
+    if (f->tally.capped > 0 && n > 0 && (size_t)n < len)
+        snprintf(buf + n, len - (size_t)n, ", stopped at max_spp %d for %llu pixels", s->max_spp,
+                 (unsigned long long)f->tally.capped);
 }
 
 int output_frame_current(const scene_t *s, const char *pattern, int frame, char *path,

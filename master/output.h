@@ -17,6 +17,11 @@ int output_write_frame(const sched_job_t *j, const sched_frame_t *f, double seco
 int output_write_frame_at(const sched_job_t *j, const sched_frame_t *f, double seconds, int dirfd,
                           const char *name, const char *path, char *err, size_t errlen);
 
+/* The frame's error for its log line and event: "error E", and with adaptive sampling its
+ * target, the mean samples per pixel, the rounds and, when pixels reached render.max_spp above
+ * the threshold, how many ("stopped at max_spp N for P pixels"). */
+void output_error_text(const sched_job_t *j, const sched_frame_t *f, char *buf, size_t len);
+
 /* --skip-existing: 1 if frame's file (pattern formatted into path) exists and was written for
  * this scene: its metadata has this frame, the scene's name (stf:scene), spp (stf:spp) and
  * scene_hash (stf:scene_hash, since names are not unique). 0 otherwise, also for a file that

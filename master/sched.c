@@ -3,6 +3,7 @@
 #include "master/sched.h"
 
 #include <assert.h>
+#include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -176,6 +177,7 @@ static sched_job_t *s_job_add(sched_t *s, uint64_t id, const scene_t *scene, int
     sched_job_t *j = xcalloc(1, sizeof *j);
     j->id = id;
     j->t_submit = s->clock;
+    j->last_error = -1;
     j->state = SCHED_JOB_QUEUED;
     j->scene = *scene;
     j->first = first;
@@ -1158,7 +1160,7 @@ void sched_undelivered(sched_t *s, const sched_assign_t *a)
 
 int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
                  uint32_t attempt, tile_rect_t r, uint32_t channels, const float *pixels,
-                 double now, sched_frame_t **done)
+                 const sched_tally_t *tally, double now, sched_frame_t **done)
 {
     s->clock = now;
     (void)now;
@@ -1186,6 +1188,12 @@ int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_
     int nch = f->layout.channels;
     tiles_blit_channels(f->rgba, f->width, 4, pixels, nch, 0, want);
     if (f->extra) tiles_blit_channels(f->extra, f->width, nch - 4, pixels, nch, 4, want);
+    if (tally) {
+        errsum_add(&f->tally.err2, tally->err2);
+        f->tally.samples += tally->samples;
+        f->tally.capped += tally->capped;
+        if (tally->rounds > f->tally.rounds) f->tally.rounds = tally->rounds;
+    }
     f->tiles[tile].state = SCHED_TILE_DONE;
     f->tiles_assigned--;
     f->tiles_done++;
@@ -1233,6 +1241,7 @@ void sched_frame_finish(sched_t *s, sched_frame_t *f, const char *write_err)
     if (i == s->nframes) return;
     sched_job_t *j = sched_job_get(s, f->job);
     int f_frame = f->frame;
+    double error = sched_frame_error(f);
     memmove(&s->frames[i], &s->frames[i + 1], (size_t)(s->nframes - i - 1) * sizeof *s->frames);
     s->nframes--;
     /* Kept for a worker that holds the frame before and is sent the next one. Frames finish
@@ -1252,6 +1261,7 @@ void sched_frame_finish(sched_t *s, sched_frame_t *f, const char *write_err)
     }
     j->frames_done++;
     j->written[f_frame - j->first] = 1;
+    j->last_error = error;
     s_changed(s, j->id, j);
     if (j->frames_done == j->nframes) s_end_job(s, j, SCHED_JOB_DONE, NULL);
 }
@@ -1296,6 +1306,7 @@ void sched_job_info(const sched_t *s, const sched_job_t *j, double now, proto_jo
     info->output = j->output;
     info->eta = -1;
     info->paused = (uint32_t)j->paused;
+    info->error = j->last_error;
     if (!s_is_running(s, j)) {
         if (j->state == SCHED_JOB_DONE) info->eta = 0;
         return;
@@ -1360,4 +1371,16 @@ size_t sched_workers(const sched_t *s, sched_worker_t ***workers)
 {
     *workers = s->workers;
     return s->nworkers;
+}
+
+double sched_frame_error(const sched_frame_t *f)
+{
+    double n = 3.0 * (double)f->width * (double)f->height;
+    return n > 0 ? sqrt(errsum_value(f->tally.err2) / n) : 0;
+}
+
+sched_tally_t sched_tally_of(const proto_result_t *r)
+{
+    sched_tally_t t = {r->err2, r->samples, r->capped, r->rounds};
+    return t;
 }

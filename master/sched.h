@@ -7,6 +7,7 @@
 #include "protocol/proto.h"
 #include "common/mesh.h"
 #include "common/passes.h"
+#include "common/errsum.h"
 #include "common/scene.h"
 #include "common/tiles.h"
 
@@ -55,6 +56,14 @@ typedef struct {
     size_t n, cap;
 } sched_sent_t;
 
+/* A tile's error estimate and counts (its RESULT's), summed over the frame's tiles. */
+typedef struct {
+    errsum_t err2;               /* the pixels' estimated squared errors, summed over RGB */
+    uint64_t samples;
+    uint64_t capped;             /* pixels that took render.max_spp above the threshold */
+    uint32_t rounds;             /* the most rounds after the first of any pixel (a maximum) */
+} sched_tally_t;
+
 /* A frame in flight: its tiles, the stitched pixels and the encoded FRAME message. */
 typedef struct {
     uint64_t job;
@@ -69,6 +78,7 @@ typedef struct {
     float *extra;                /* stitched channels 4 .. layout.channels of every pixel, or
                                   * NULL when the scene asks for none */
     double t_start;
+    sched_tally_t tally;         /* of the tiles done */
     uint64_t seq;                /* activation order within its job's run (sched_job_t.activated) */
     unsigned char *msg;          /* FRAME bytes, owned */
     size_t msg_len;
@@ -105,6 +115,7 @@ typedef struct {
     unsigned char *job_msg;      /* its JOB message while it runs */
     size_t job_len;
     sched_sent_t job_sent;       /* the workers that have it */
+    double last_error;           /* stf:error of the latest frame written; negative = none */
 } sched_job_t;
 
 /* Jobs per worker whose newest frame the scheduler remembers sending: as many as a worker keeps
@@ -372,11 +383,19 @@ int sched_prefer(const sched_t *s, const sched_worker_t *a, int failed_a, const 
                  int failed_b, const sched_frame_t *f);
 
 /* A RESULT from w. pixels holds r.w * r.h pixels of channels floats, which must be the job's
- * layout.channels (else the tile is rejected as a failure of w). Returns SCHED_R_DROPPED, SCHED_R_ACCEPTED,
+ * layout.channels (else the tile is rejected as a failure of w); tally (may be NULL: nothing) is
+ * added to the frame's when the result is accepted. Returns SCHED_R_DROPPED, SCHED_R_ACCEPTED,
  * SCHED_R_FRAME_DONE (with *done set), SCHED_R_REJECTED or SCHED_R_JOB_FAILED. */
 int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
                  uint32_t attempt, tile_rect_t r, uint32_t channels, const float *pixels,
-                 double now, sched_frame_t **done);
+                 const sched_tally_t *tally, double now, sched_frame_t **done);
+
+/* The frame's estimated RMSE per channel against the converged image, over all its pixels
+ * (stf:error): from its tiles' tallies, the same bits for any tiling and order. */
+double sched_frame_error(const sched_frame_t *f);
+
+/* The tally a RESULT carries. */
+sched_tally_t sched_tally_of(const proto_result_t *r);
 
 /* A TILE_FAILED from w: the job and the frame are also marked as not sent to w, so that the
  * retry resends them (the worker may have evicted them). missing (PROTO_MISSING_*) says the

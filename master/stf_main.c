@@ -28,14 +28,14 @@ static const char s_usage[] =
     "\n"
     "commands:\n"
     "  render [SCENE.ini] [--frames LIST] [--out PATTERN] [--set k=v]... [--tile N] [--threads N]\n"
-    "         [--progress] [--skip-existing]\n"
+    "         [--target-error E] [--progress] [--skip-existing]\n"
     "        render frames in this process (see stf render --help)\n"
     "  particles [SCENE.ini] [--frames LIST] --out PATTERN [--set k=v]...\n"
     "        write each frame's 4D particle set (id,x,y,z,t) as .csv or .ply\n"
     "  scene --defaults             print every scene key, its default and meaning (valid INI)\n"
     "  scene [SCENE.ini] [--set k=v]...  print the resolved scene as INI\n"
     "  submit [SCENE.ini] [--master EP] [--frames LIST] [--out PATTERN] [--set k=v]...\n"
-    "         [--priority N] [--after JOB[,JOB...]] [--wait] [--skip-existing] [--check]\n"
+    "         [--target-error E] [--priority N] [--after JOB[,JOB...]] [--wait] [--skip-existing] [--check]\n"
     "         [--json]\n"
     "                                           queue a job on a farm master, print its id\n"
     "  status [--master EP] [JOB] [--state S] [--last N] [--long] [--json]\n"
@@ -81,6 +81,7 @@ static const char s_render_usage[] =
     "  --out PATTERN    output path with a printf frame number, default out/frame_%04d.exr;\n"
     "                   .exr writes linear float/half RGBA, .png 8-bit sRGB\n"
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
+    "  --target-error E  adaptive sampling to the frame RMSE E: --set render.target_error=E\n"
     "  --tile N         tile edge in pixels, 1.." ARGS_STR(PROTO_MAX_TILE_EDGE) " as stf-master's (default "
     ARGS_STR(SCHED_DEFAULT_TILE) ");\n"
     "                   any N gives identical pixels\n"
@@ -138,10 +139,11 @@ static void s_frame_done(void *ctx, const local_frame_t *f)
     }
     const render_stats_t *st = &f->stats;
     fprintf(stderr,
-            "frame %d: %.3f s, %.0f samples/s, %zu particles, %llu gas rays, %llu march points, "
-            "%llu kNN, %llu range searches, dynamics %.3f s -> %s\n",
-            f->frame, f->seconds, (double)st->samples / (f->seconds > 0 ? f->seconds : 1e-9),
-            f->particles, (unsigned long long)st->gas_rays, (unsigned long long)st->march_steps,
+            "frame %d: %.3f s, %s, %.0f samples/s, %zu particles, %llu gas rays, "
+            "%llu march points, %llu kNN, %llu range searches, dynamics %.3f s -> %s\n",
+            f->frame, f->seconds, f->error_text,
+            (double)st->samples / (f->seconds > 0 ? f->seconds : 1e-9), f->particles,
+            (unsigned long long)st->gas_rays, (unsigned long long)st->march_steps,
             (unsigned long long)st->knn_queries, (unsigned long long)st->capsule_queries,
             f->dyn_wall, f->path);
 }
@@ -188,6 +190,7 @@ static int s_cmd_render(int argc, char **argv)
     int show = isatty(2), quiet = 0, skip = 0, rc = STF_EXIT_USAGE;
     for (int i = 1; i < argc; i++) {
         int r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);
+        if (r == 0) r = cli_target_error_arg(&so, argc, argv, &i, err, sizeof err);
         if (r < 0) goto usage_err;
         if (r > 0) continue;
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {

@@ -833,11 +833,13 @@ static void s_write_frame(s_master *m, sched_frame_t *f, double now, int tries)
         snprintf(last, sizeof last, "%s", err);
         snprintf(err, sizeof err, "%.900s (%d attempts)", last, tries + 1);
     }
+    char etext[200];
+    output_error_text(j, f, etext, sizeof etext);
     if (bad) log_error("job %llu: %s", (unsigned long long)f->job, err);
     else
-        log_info("job %llu frame %d: %.3f s, %llu bytes to workers and %llu from them, sets sent: "
-                 "%u FRAME, %u FRAME_DELTA -> %s",
-                 (unsigned long long)f->job, f->frame, now - f->t_start,
+        log_info("job %llu frame %d: %.3f s, %s, %llu bytes to workers and %llu from them, sets "
+                 "sent: %u FRAME, %u FRAME_DELTA -> %s",
+                 (unsigned long long)f->job, f->frame, now - f->t_start, etext,
                  (unsigned long long)m->to_workers, (unsigned long long)m->from_workers,
                  m->sets_full, m->sets_delta, path);
     if (!bad && m->http) {
@@ -850,7 +852,8 @@ static void s_write_frame(s_master *m, sched_frame_t *f, double now, int tries)
     char text[4200];
     uint64_t job = f->job;
     int frame = f->frame;
-    snprintf(text, sizeof text, "%d written in %.3f s -> %.4000s", frame, now - f->t_start, path);
+    snprintf(text, sizeof text, "%d written in %.3f s, %s -> %.3800s", frame, now - f->t_start, etext,
+             path);
     sched_frame_finish(m->sched, f, bad ? err : NULL);
     s_record_frame(m, job, frame, 0, bad ? NULL : text);
 }
@@ -882,7 +885,9 @@ static void s_on_result(s_master *m, sched_worker_t *w, const transport_peer_t *
     tile_rect_t rect = {r.rect.x0, r.rect.y0, r.rect.w, r.rect.h};
     log_debug("tile back: job %llu frame %d tile %u attempt %u from %s", (unsigned long long)r.job,
               r.frame, r.tile, r.attempt, w->name);
-    int rc = sched_result(m->sched, w, r.job, r.frame, r.tile, r.attempt, rect, r.channels, r.pixels, now, &done);
+    sched_tally_t tally = sched_tally_of(&r);
+    int rc = sched_result(m->sched, w, r.job, r.frame, r.tile, r.attempt, rect, r.channels, r.pixels,
+                          &tally, now, &done);
     if (rc != SCHED_R_DROPPED && !m->had_result) {
         m->had_result = 1;
         log_info("first tile result %.3f s after the start", now - m->t_up);

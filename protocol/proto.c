@@ -14,7 +14,7 @@
 static const char s_magic[4] = {'S', 'T', 'F', '1'};
 
 /* Byte-exact sizes of the fixed parts of list records; counts are checked against them. */
-#define S_JOB_MIN 100
+#define S_JOB_MIN 108
 #define S_WORKER_MIN 88
 #define S_EVENT_MIN 24
 
@@ -1002,16 +1002,19 @@ static int s_check_result(const proto_result_t *m, char *err, size_t errlen)
         return s_errf(err, errlen, PROTO_ELONG, "RESULT: a %dx%d tile of %u channels is more than "
                       "PROTO_MAX_TILE_FLOATS (%zu)", (int)m->rect.w, (int)m->rect.h, m->channels,
                       PROTO_MAX_TILE_FLOATS);
+    if (m->capped > (uint64_t)m->rect.w * (uint64_t)m->rect.h || m->rounds > PROTO_MAX_ROUNDS)
+        return s_errf(err, errlen, PROTO_EINVAL, "RESULT: %" PRIu64 " pixels at max_spp or %" PRIu32
+                      " rounds for a %dx%d tile", m->capped, m->rounds, (int)m->rect.w, (int)m->rect.h);
     return 0;
 }
 
 size_t proto_max_to_master(uint32_t tile_pixels)
 {
-    /* RESULT: job 8, frame/tile/attempt 12, rect 16, seconds 8, samples 8, channels 4,
-     * count 4, the floats: as many channels as a tile of this size may carry. */
+    /* RESULT: job 8, frame/tile/attempt 12, rect 16, seconds 8, samples 8, channels 4, error
+     * 16, capped 8, rounds 4, count 4, the floats: as many channels as a tile of this size may carry. */
     size_t floats = (size_t)tile_pixels * PASSES_MAX_CHANNELS;
     if (floats > PROTO_MAX_TILE_FLOATS) floats = PROTO_MAX_TILE_FLOATS;
-    size_t result = PROTO_HEADER_SIZE + 60 + floats * sizeof(float);
+    size_t result = PROTO_HEADER_SIZE + 88 + floats * sizeof(float);
     /* SUBMIT, the longest of the rest: two strings (u32 length each), four 4-byte fields and
      * the frame list and the --after list (a u32 count, u64 ids). */
     size_t submit = PROTO_HEADER_SIZE + 2 * (4 + (size_t)PROTO_MAX_STR) + 16 +
@@ -1034,6 +1037,10 @@ int proto_encode_result(proto_buf_t *b, const proto_result_t *m)
     s_put_f64(b, m->seconds);
     s_put_u64(b, m->samples);
     s_put_u32(b, m->channels);
+    s_put_u64(b, m->err2.lo);
+    s_put_u64(b, m->err2.hi);
+    s_put_u64(b, m->capped);
+    s_put_u32(b, m->rounds);
     s_put_u32(b, (uint32_t)nf);
     s_put_f32s(b, m->pixels, nf);
     return s_end(b);
@@ -1052,6 +1059,10 @@ int proto_decode_result(const void *data, size_t len, proto_result_t *m, char *e
     m->seconds = s_rd_f64(&r, "seconds");
     m->samples = s_rd_u64(&r, "samples");
     m->channels = s_rd_u32(&r, "channels");
+    m->err2.lo = s_rd_u64(&r, "error sum");
+    m->err2.hi = s_rd_u64(&r, "error sum");
+    m->capped = s_rd_u64(&r, "pixels at max_spp");
+    m->rounds = s_rd_u32(&r, "rounds");
     uint32_t nf = s_rd_u32(&r, "pixel count");
     if (!r.rc) r.rc = s_check_result(m, err, errlen);
     /* The rect and channels are checked: w * h * channels <= 2^26. */
@@ -1389,7 +1400,7 @@ static int s_check_job_info(const proto_job_info_t *j, uint32_t i, char *err, si
                       (int)j->state, j->eta);
     if (j->first > j->last || !isfinite(j->submitted) || !isfinite(j->started) ||
         !isfinite(j->ended) || j->submitted < 0 || j->started < 0 || j->ended < 0 ||
-        j->paused > 1)
+        j->paused > 1 || !isfinite(j->error))
         return s_errf(err, errlen, PROTO_EINVAL,
                       "STATUS_REPLY: job %u: bad frame range %d-%d or times", i, (int)j->first,
                       (int)j->last);
@@ -1426,6 +1437,7 @@ int proto_encode_status_reply(proto_buf_t *b, const proto_status_reply_t *m)
         s_put_f64(b, j->started);
         s_put_f64(b, j->ended);
         s_put_u32(b, j->paused);
+        s_put_f64(b, j->error);
     }
     return s_end(b);
 }
@@ -1464,6 +1476,7 @@ int proto_decode_status_reply(const void *data, size_t len, proto_status_reply_t
         j->started = s_rd_f64(&r, "started");
         j->ended = s_rd_f64(&r, "ended");
         j->paused = s_rd_u32(&r, "paused");
+        j->error = s_rd_f64(&r, "error");
         if (!r.rc) check = s_check_job_info(j, i, err, errlen);
     }
     m->store = r.store;

@@ -7,6 +7,7 @@
 #include <stdint.h>
 #include "common/mesh.h"
 #include "common/passes.h"
+#include "common/errsum.h"
 #include "common/pset.h"
 #include "common/scene.h"
 
@@ -18,8 +19,9 @@
  * 7: RESULT carries its channels per pixel (R G B A, then the scene's extra layers). 8: JOB
  * carries the scene's meshes. 9: SUBMIT has --after job ids; CONTROL (pause, resume, priority,
  * requeue); STATUS_REPLY says paused; LOAD (a worker's host, load average and memory) and
- * WORKERS_REPLY carries it; TILE_FAILED says when the worker lacked the frame or the job */
-#define PROTO_VERSION 9
+ * WORKERS_REPLY carries it; TILE_FAILED says when the worker lacked the frame or the job. 10: RESULT carries
+ * the tile's error estimate and adaptive counts, STATUS_REPLY each job's latest frame error */
+#define PROTO_VERSION 10
 #define PROTO_HEADER_SIZE 12
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
 #define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */
@@ -30,6 +32,7 @@
 /* The floats of one RESULT: a full-size tile of RGBA, or a smaller one with more channels. */
 #define PROTO_MAX_TILE_FLOATS ((size_t)PROTO_MAX_TILE_PIXELS * 4)
 #define PROTO_MAX_CREDIT 4096
+#define PROTO_MAX_ROUNDS 64         /* a RESULT's rounds: doubling from 1 sample past 2^64 */
 /* Tiles a master lets one worker hold at most, whatever its credit and cores: well below
  * ZeroMQ's send queue of 1000 messages per peer, which a burst of TILEs must never fill (a
  * full queue fails the send, and the worker is dropped). */
@@ -214,6 +217,13 @@ typedef struct {
     uint32_t channels;   /* floats per pixel, 4 .. PASSES_MAX_CHANNELS: R G B A, then the
                           * extra layers of the job's scene (common/passes.h) in its order;
                           * w * h * channels <= PROTO_MAX_TILE_FLOATS */
+    /* The tile's error estimate, added up by the master over the frame's tiles: the sum over
+     * its pixels of each one's estimated squared error (summed over RGB); the pixels that took
+     * render.max_spp above the threshold (<= rect.w * rect.h); the most rounds after the first
+     * any pixel took (<= PROTO_MAX_ROUNDS). */
+    errsum_t err2;
+    uint64_t capped;
+    uint32_t rounds;
     const float *pixels; /* rect.w * rect.h * channels floats, row-major; any values */
     float *store;
 } proto_result_t;
@@ -303,6 +313,7 @@ typedef struct {
     const char *scene;   /* the scene's name (scene.name), may be "" */
     double submitted, started, ended;   /* UNIX seconds, finite; 0 = not yet */
     uint32_t paused;     /* 0 or 1: stf pause holds it */
+    double error;        /* stf:error of the latest frame written, finite; negative = none yet */
 } proto_job_info_t;
 
 typedef struct {

@@ -120,6 +120,9 @@ spawn batch dense "dense_a $F $DENSE --set render.spp=$((DENSE_SPP / 2)) --set r
     "dense_b $F $DENSE --set render.spp=$((DENSE_SPP / 2)) --set render.seed=1002"
 spawn batch ref_same "ref_same_a $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1001" \
     "ref_same_b $F --set render.spp=$((REF_SPP / 2)) --set render.seed=1002"
+# The cylinder sweep's own settings at high spp, for stf:error against the measured error.
+spawn batch ref_cyl_same "ref_cyl_same_a $F --set render.spp=$((CYL_REF_SPP / 2)) --set render.seed=1001 $CYL" \
+    "ref_cyl_same_b $F --set render.spp=$((CYL_REF_SPP / 2)) --set render.seed=1002 $CYL"
 # Paired with ref_cyl_a (same seed, so common random numbers): cylinder mode at the sweeps' step.
 spawn render cyl_same_a $F --set render.spp=$((CYL_REF_SPP / 2)) --set render.seed=1001 $CYL $EXACT
 # The shortcuts, each alone, all of them, and the default (ref_same_a), against the exact path
@@ -173,6 +176,7 @@ alias_of seq_h5 seq_h5_1
 "$STUDY" mean "$(img ref_cyl)" "$(img ref_cyl_a)" "$(img ref_cyl_b)"
 "$STUDY" mean "$(img dense)" "$(img dense_a)" "$(img dense_b)"
 "$STUDY" mean "$(img ref_same)" "$(img ref_same_a)" "$(img ref_same_b)"
+"$STUDY" mean "$(img ref_cyl_same)" "$(img ref_cyl_same_a)" "$(img ref_cyl_same_b)"
 
 # ---- Metrics ----
 CSV=$OUT/error_vs_time.csv
@@ -253,6 +257,51 @@ C_SPP_LO=$(fit spp "$CSV" 3 "$NZ_REF" 1 16); C_SPP_HI=$(fit spp "$CSV" 3 "$NZ_RE
 C_SAME_LO=$(fit spp_samestep "$CSV" 3 "$NZ_SAME" 1 16); C_SAME_HI=$(fit spp_samestep "$CSV" 3 "$NZ_SAME" 16 $BIG)
 C_SAME_N_LO=$(fit spp_samestep "$CSV" 2 "$NZ_SAME" 1 16); C_SAME_N_HI=$(fit spp_samestep "$CSV" 2 "$NZ_SAME" 16 $BIG)
 C_PLUME=$(fit spp "$PCSV" 3 "$NZP_REF" 0 $BIG); C_PLUME_SAME=$(fit spp_samestep "$PCSV" 3 "$NZP_SAME" 0 $BIG)
+# ---- The error estimate (stf:error) against the measured error, and adaptive sampling ----
+# est NAME: the frame's stf:error, as its log line has it.
+est() { lines "$1" | awk '$2 == "'"$FRAME"':" {for (i = 1; i < NF; i++) if ($i == "error") {sub(",", "", $(i + 1)); print $(i + 1)}}'; }
+read -r NZ_CYLS _ <<<"$(noise ref_cyl_same_a ref_cyl_same_b)"
+ECSV=$OUT/error_estimate.csv
+echo "mode,spp,seconds,estimate,measured,measured_less_reference,ratio" >"$ECSV"
+# est_rows MODE REF NOISE PREFIX SPPS...: each spp's stf:error against its RMSE from REF (less
+# the reference's own noise), one compare for the sweep.
+est_rows() {
+    local mode=$1 ref=$2 nz=$3 pre=$4 i=0 line names=()
+    shift 4
+    for n in "$@"; do names+=("$(img "${pre}$n")"); done
+    local spps=("$@")
+    while IFS= read -r line; do
+        local n=${spps[$i]} m; m=$(echo "$line" | kv rmse)
+        awk -v mode="$mode" -v n="$n" -v s="$(secs "${pre}$n")" -v e="$(est "${pre}$n")" -v m="$m" -v z="$nz" 'BEGIN {
+            c = m * m - z * z; c = c > 0 ? sqrt(c) : 0
+            printf "%s,%s,%s,%s,%s,%.4g,%.3f\n", mode, n, s, e, m, c, (c > 0 ? e / c : 0)}' >>"$ECSV"
+        i=$((i + 1))
+    done < <("$STUDY" compare "$(img "$ref")" "${names[@]}")
+}
+est_rows analytic ref_same "$NZ_SAME" spp_ $SPPS
+est_rows cylinder ref_cyl_same "$NZ_CYLS" spp_cylinder_ $CYL_SPPS
+EST_RANGE=$(awk -F, 'NR > 1 && $7 > 0 {r = $7; if (lo == "" || r < lo) lo = r; if (hi == "" || r > hi) hi = r} END {printf "%.3f-%.3f", lo, hi}' "$ECSV")
+# Adaptive sampling aimed at the measured error of uniform spp 4, 8, 16 and 32 (against
+# ref_same, less its noise): each point's target, stf:error, measured error and CPU time, and
+# the CPU time uniform sampling takes for that measured error (log-log between the spp rows).
+ATARGETS=$(awk -F, '$1 == "analytic" && ($2 == 4 || $2 == 8 || $2 == 16 || $2 == 32) {printf "%s ", $6}' "$ECSV")
+specs=(); for t in $ATARGETS; do specs+=("adaptive_$t $F --set render.target_error=$t"); done
+batch adaptive "${specs[@]}"
+ACSV=$OUT/adaptive.csv
+echo "target,seconds,estimate,measured,measured_less_reference,samples_per_pixel,uniform_seconds_at_that_error,time_ratio" >"$ACSV"
+for t in $ATARGETS; do
+    m=$("$STUDY" compare "$(img ref_same)" "$(img adaptive_$t)" | kv rmse)
+    spp=$(lines adaptive_$t | awk '{for (i = 1; i < NF; i++) if ($i == "samples") print $(i - 1)}')
+    awk -F, -v t="$t" -v s="$(secs adaptive_$t)" -v e="$(est adaptive_$t)" -v m="$m" -v z="$NZ_SAME" \
+        -v spp="$spp" -v px=$((W * H)) '
+        $1 == "analytic" {n++; x[n] = $6; y[n] = $3}
+        END {c = m * m - z * z; c = c > 0 ? sqrt(c) : 0
+             u = ""; for (i = 1; i < n; i++) if (x[i] >= c && x[i + 1] <= c && x[i] > x[i + 1]) {
+                 f = log(c / x[i]) / log(x[i + 1] / x[i]); u = exp(log(y[i]) + f * (log(y[i + 1]) - log(y[i]))) }
+             printf "%s,%s,%s,%s,%.4g,%.2f,%s,%s\n", t, s, e, m, c, spp / px, (u == "" ? "" : sprintf("%.4f", u)), (u == "" ? "" : sprintf("%.3f", s / u))}' "$ECSV" >>"$ACSV"
+    echo "adaptive,$t,$(secs adaptive_$t),$m,," >>"$CSV"
+done
+
 # corr_table SWEEP NOISE: value, raw rmse and noise-corrected rmse of a sweep's whole-frame rows.
 corr_table() {
     awk -F, -v sw="$1" -v nz="$2" 'BEGIN {print "spp,seconds,rmse,rmse_corrected,used_in_fit"}
@@ -380,7 +429,9 @@ plot "$CSV" using (sel("spp") ? \$3 : NaN):4 with linespoints lw 2 pt 7 lc rgb "
      "" using (sel("spp_samestep") ? \$3 : NaN):4 with linespoints lw 2 dt 2 pt 5 lc rgb "#ff7f0e" title "vs the default at step $DEF_STEP (Monte Carlo part)", \
      "" using (sel("spp_samestep") ? \$3 : NaN):4:2 with labels offset 0,-1.1 tc rgb "#ff7f0e" notitle, \
      "" using (sel("spp_cylinder") ? \$3 : NaN):4 with linespoints lw 2 pt 9 lc rgb "#2ca02c" title "cylinder mode (eq. 3), vs its exact reference", \
-     "" using (sel("spp_cylinder") ? \$3 : NaN):4:2 with labels offset -1.8,0 tc rgb "#2ca02c" notitle
+     "" using (sel("spp_cylinder") ? \$3 : NaN):4:2 with labels offset -1.8,0 tc rgb "#2ca02c" notitle, \
+     "" using (sel("adaptive") ? \$3 : NaN):4 with linespoints lw 2 pt 3 lc rgb "#e377c2" title "adaptive (render.target_error), vs the default at high spp", \
+     "" using (sel("adaptive") ? \$3 : NaN):4:(sprintf("E %.2g", \$2)) with labels offset 1.5,-0.8 tc rgb "#e377c2" notitle
 set title "time sweep: render.step at spp $SWEEP_SPP (labels: step)"
 set key top right
 set offsets graph 0.05, graph 0.15, 0, 0
@@ -485,6 +536,22 @@ echo '```'
 echo
 echo "- Step bias, analytic mode, exact path (sc_exact_a against ref_a: step $DEF_STEP against $REF_STEP, seed 1001, so common random numbers, $((REF_SPP / 2)) spp each): $STEP_BIAS"
 echo "- Step bias, cylinder mode (cyl_same_a against ref_cyl_a: step $DEF_STEP against $REF_STEP, seed 1001, $((CYL_REF_SPP / 2)) spp each): $CYL_STEP_BIAS"
+echo
+echo "## The error estimate (stf:error) against the measured error: out/study/error_estimate.csv"
+echo
+echo "Each frame's stf:error (the estimate from its own samples: two independent scrambled Sobol replicates a pixel, or pixel pairs at spp 1) against its RMSE from a reference with the same settings (analytic: ref_same; cylinder: ref_cyl_same, $CYL_REF_SPP spp, seeds 1001+1002), less the reference's own noise. Ratio = estimate / that; the goal is within 1.5x. Range over every row: $EST_RANGE."
+echo
+echo '```'
+column -t -s, "$ECSV"
+echo '```'
+echo
+echo "## Adaptive sampling: out/study/adaptive.csv"
+echo
+echo "render.target_error set to the measured error of uniform spp 4, 8, 16 and 32 (the estimate table's analytic rows): each frame's target, its CPU seconds, stf:error, measured error against ref_same (raw, and less its noise), samples per pixel on average, and the CPU seconds uniform sampling needs for the same measured error (log-log between the spp rows) with the ratio. The adaptive points are the pink line of the top-left panel of the plot, labelled with their target."
+echo
+echo '```'
+column -t -s, "$ACSV"
+echo '```'
 echo
 echo "## Shortcuts: bias against the exact path, and CPU time"
 echo

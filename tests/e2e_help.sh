@@ -58,11 +58,12 @@ main=master/stf_main.c
 cli=master/cli.c
 client=master/client.c
 help_case "stf" "bin/stf" "$main:main"
-help_case "stf render" "bin/stf render" "$main:s_cmd_render" "$cli:cli_scene_arg"
+help_case "stf render" "bin/stf render" "$main:s_cmd_render" "$cli:cli_scene_arg" "$cli:cli_target_error_arg"
 help_case "stf particles" "bin/stf particles" "$main:s_cmd_particles" "$cli:cli_scene_arg"
 help_case "stf scene" "bin/stf scene" "$main:s_cmd_scene" "$cli:cli_scene_arg"
 help_case "stf keygen" "bin/stf keygen" "$main:s_cmd_keygen"
-help_case "stf submit" "bin/stf submit" "$client:s_cmd_submit" "$client:s_common_arg" "$cli:cli_scene_arg"
+help_case "stf submit" "bin/stf submit" "$client:s_cmd_submit" "$client:s_common_arg" "$cli:cli_scene_arg" \
+  "$cli:cli_target_error_arg"
 help_case "stf status" "bin/stf status" "$client:s_cmd_status" "$client:s_common_arg" \
   "$client:s_status_arg"
 for c in wait cancel workers logs pause resume priority; do

@@ -118,12 +118,13 @@ job=$(stf submit --frames 1-4 --out "$tmp/e_%04d.png" "${SLOW[@]}" | sed 's/^job
 stf logs "$job" --follow >"$tmp/follow.out" 2>&1
 check "stf logs --follow exits 0 once the job ends" 0 $?
 T='[0-9]{4}-[0-9]{2}-[0-9]{2}T[0-9]{2}:[0-9]{2}:[0-9]{2}\.[0-9]{3}Z'
+E='[0-9.]+(e-[0-9]+)?'   # the frame's stf:error
 pattern="^$T submitted frames 1-4 -> $tmp/e_%04d.png
 $T started
-$T frame 1 written in [0-9.]+ s -> $tmp/e_0001.png
-$T frame 2 written in [0-9.]+ s -> $tmp/e_0002.png
-$T frame 3 written in [0-9.]+ s -> $tmp/e_0003.png
-$T frame 4 written in [0-9.]+ s -> $tmp/e_0004.png
+$T frame 1 written in [0-9.]+ s, error $E -> $tmp/e_0001.png
+$T frame 2 written in [0-9.]+ s, error $E -> $tmp/e_0002.png
+$T frame 3 written in [0-9.]+ s, error $E -> $tmp/e_0003.png
+$T frame 4 written in [0-9.]+ s, error $E -> $tmp/e_0004.png
 $T done$"
 python3 -c 'import re,sys; sys.exit(0 if re.fullmatch(sys.argv[1], open(sys.argv[2]).read().rstrip("\n")) else 1)' \
   "$pattern" "$tmp/follow.out"
@@ -138,11 +139,20 @@ kinds = [e["event"] for e in ev]
 assert kinds == ["submitted", "started", "frame", "frame", "frame", "frame", "done"], kinds
 assert all(ev[i]["seq"] < ev[i + 1]["seq"] for i in range(6))
 assert all(ev[i]["unix_time"] <= ev[i + 1]["unix_time"] for i in range(6))
-frames = [re.match(r"(\d+) written in ([0-9.]+) s -> ", e["text"]) for e in ev if e["event"] == "frame"]
+frames = [re.match(r"(\d+) written in ([0-9.]+) s, error ([0-9.e-]+) -> ", e["text"]) for e in ev if e["event"] == "frame"]
 assert [int(m.group(1)) for m in frames] == [1, 2, 3, 4], frames
 assert all(float(m.group(2)) > 0 for m in frames)
+assert all(float(m.group(3)) > 0 for m in frames)
 '
-check "stf logs --json: the same events, in order, with frames and seconds" 0 $?
+check "stf logs --json: the same events, in order, with frames, seconds and errors" 0 $?
+# stf status gives the latest frame's error, as the log's last frame line has it.
+last=$(stf logs "$job" --json | python3 -c '
+import json, re, sys
+print([re.search(r", error ([0-9.e-]+) -> ", e["text"]).group(1) for e in json.load(sys.stdin) if e["event"] == "frame"][-1])')
+check "stf status --json: error is the last frame's" "$last" \
+  "$(stf status "$job" --json | python3 -c 'import json, sys; print("%.4g" % json.load(sys.stdin)["error"])')"
+check "stf status: error= the same" "$last" \
+  "$(stf status "$job" | sed -n 's/^error=//p' | python3 -c 'import sys; print("%.4g" % float(sys.stdin.read()))')"
 # A cancelled job's log ends with cancelled.
 job=$(stf submit --frames 1-40 --out "$tmp/f_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
 wait_for 10 sh -c "$BIN/stf logs $job --master $ep | grep -q ' started'"

@@ -290,8 +290,9 @@ static double s_cpu_now(void)
 static void s_print_frame(void *ctx, const local_frame_t *f)
 {
     (void)ctx;
-    printf("frame %d: %.4f s cpu, %.4f s wall, %zu particles -> %s\n", f->frame, f->seconds, f->wall,
-           f->particles, f->path);
+    printf("frame %d: %.4f s cpu, %.4f s wall, %zu particles, error %.6g, %llu samples -> %s\n",
+           f->frame, f->seconds, f->wall, f->particles, f->error,
+           (unsigned long long)f->stats.samples, f->path);
 }
 
 /* One job of s_cmd_render: bin/stf render's loop (master/local.c: dynamics, particle map, tiles

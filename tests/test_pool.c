@@ -79,9 +79,13 @@ typedef struct {
     render_stats_t ref_st;
 } s_frame;
 
-static void s_frame_new_cache(s_frame *f, int w, int h, int spp, int frame, int cache)
+/* target > 0: adaptive sampling to that error, from 2 to 32 samples. */
+static void s_frame_new_full(s_frame *f, int w, int h, int spp, int frame, int cache, double target)
 {
     scene_defaults(&f->s);
+    f->s.target_error = target;
+    f->s.min_spp = 2;
+    f->s.max_spp = 32;
     f->s.light_cache = cache;
     f->s.width = w;
     f->s.height = h;
@@ -97,6 +101,11 @@ static void s_frame_new_cache(s_frame *f, int w, int h, int spp, int frame, int 
     assert_true(f->ref_st.gas_rays > 0 && f->ref_st.knn_queries > 0);
 }
 
+static void s_frame_new_cache(s_frame *f, int w, int h, int spp, int frame, int cache)
+{
+    s_frame_new_full(f, w, h, spp, frame, cache, 0);
+}
+
 static void s_frame_new(s_frame *f, int w, int h, int spp, int frame)
 {
     s_frame_new_cache(f, w, h, spp, frame, SCENE_CACHE_AUTO);
@@ -110,6 +119,13 @@ static void s_frame_free(s_frame *f)
     anim_free(f->an);
 }
 
+/* The error estimate's sum is exact, so any tiling and thread count give its bits. */
+static void s_assert_error_equal(const render_stats_t *a, const render_stats_t *b)
+{
+    assert_true(a->err2.lo == b->err2.lo && a->err2.hi == b->err2.hi);
+    assert_true(a->pixels == b->pixels && a->capped == b->capped && a->rounds == b->rounds);
+}
+
 static void s_assert_stats_equal(const render_stats_t *a, const render_stats_t *b)
 {
     assert_true(a->samples == b->samples);
@@ -117,6 +133,7 @@ static void s_assert_stats_equal(const render_stats_t *a, const render_stats_t *
     assert_true(a->knn_queries == b->knn_queries);
     assert_true(a->capsule_queries == b->capsule_queries);
     assert_true(a->march_steps == b->march_steps);
+    s_assert_error_equal(a, b);
 }
 
 static void test_render_bitwise(void **state)
@@ -166,6 +183,52 @@ static void test_render_bitwise(void **state)
         assert_int_equal(pool_render(p, f.rf, all, buf, (size_t)W - 1, NULL), -1);
         pool_free(p);
     }
+    free(buf);
+    free(img);
+    s_frame_free(&f);
+}
+
+/* Adaptive sampling decides per fixed pixel block of a row, whatever the tiles, spans and
+ * threads: the bits, the error sum, the samples and the pixels at max_spp are those of one
+ * render_tile call for odd tiles that cut blocks (a tile renders all of a block it holds part
+ * of) and for every thread count. The other counters count that duplicated work, so they are
+ * not compared. */
+static void test_render_bitwise_adaptive(void **state)
+{
+    (void)state;
+    s_frame f;
+    s_frame_new_full(&f, 61, 45, 3, 40, SCENE_CACHE_AUTO, 0.006);
+    assert_true(f.ref_st.rounds >= 2);                  /* some blocks took rounds... */
+    assert_true(f.ref_st.samples > 2ull * 61 * 45);     /* ... and some did not */
+    assert_true(f.ref_st.samples < 32ull * 61 * 45);
+    const int W = f.s.width, H = f.s.height;
+    const int tiles[] = {1, 7, 13, 16, 61};
+    const size_t bytes = (size_t)W * H * 4 * sizeof(float);
+    float *img = xmalloc(bytes), *buf = xmalloc(bytes);
+    char err[128];
+    for (size_t t = 0; t < S_NTHREADS; t++) {
+        pool_t *p = pool_new(s_threads[t], err, sizeof err);
+        assert_non_null(p);
+        for (size_t k = 0; k < sizeof tiles / sizeof tiles[0]; k++) {
+            memset(img, 0xff, bytes);
+            render_stats_t st = {0};
+            int n = tiles_count(W, H, tiles[k]);
+            for (int i = n - 1; i >= 0; i--) {
+                tile_rect_t r = tiles_rect(W, H, tiles[k], i);
+                assert_int_equal(pool_render(p, f.rf, r, buf, (size_t)r.w, &st), 0);
+                tiles_blit(img, W, buf, r);
+            }
+            assert_memory_equal(img, f.ref, bytes);
+            s_assert_error_equal(&st, &f.ref_st);
+            assert_true(st.samples == f.ref_st.samples);
+        }
+        pool_free(p);
+    }
+    /* The negative control: another target changes the bits. */
+    s_frame g;
+    s_frame_new_full(&g, 61, 45, 3, 40, SCENE_CACHE_AUTO, 0.004);
+    assert_true(memcmp(g.ref, f.ref, bytes) != 0 && g.ref_st.samples > f.ref_st.samples);
+    s_frame_free(&g);
     free(buf);
     free(img);
     s_frame_free(&f);
@@ -238,7 +301,7 @@ static void test_local_run(void **state)
         assert_true(lo.threads >= 1);
         lo.tile = 9;
         lo.threads = threads[t];
-        s_done_ctx d = {{0}, 0};
+        s_done_ctx d = {.frames = 0};
         lo.frame_done = s_done;
         lo.ctx = &d;
         assert_int_equal(local_run(&f.s, 45, 45, pattern, CLI_OUT_IMAGE, &lo, err, sizeof err), 0);
@@ -261,6 +324,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_run_every_unit_once),
         cmocka_unit_test(test_render_bitwise), cmocka_unit_test(test_render_bitwise_cache),
+        cmocka_unit_test(test_render_bitwise_adaptive),
         cmocka_unit_test(test_local_run),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

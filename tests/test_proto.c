@@ -212,12 +212,13 @@ static proto_job_info_t s_jobs[2] = {
     {.id = 1, .state = PROTO_JOB_RUNNING, .frame = 7, .frames_done = 6, .frames_total = 48,
      .tiles_done = 10, .tiles_total = 64, .tiles_inflight = 12, .workers = 3, .eta = 93.5,
      .priority = 5, .message = "", .output = "/tmp/out/f%04d.exr", .first = 1, .last = 48,
-     .scene = "teepee", .submitted = 1765791000.25, .started = 1765791002.5, .ended = 0},
+     .scene = "teepee", .submitted = 1765791000.25, .started = 1765791002.5, .ended = 0,
+     .error = 0.00123},
     {.id = 2, .state = PROTO_JOB_FAILED, .frame = 1, .frames_done = 0, .frames_total = 10,
      .tiles_done = 0, .tiles_total = 16, .tiles_inflight = 0, .workers = 0, .eta = -1,
      .priority = -2, .message = "tile 3 failed on 3 workers", .output = "/x/%d.png",
      .first = 3, .last = 12, .scene = "", .submitted = 1765791000, .started = 1765791001,
-     .ended = 1765791060.125},
+     .ended = 1765791060.125, .error = -1},
 };
 static proto_worker_info_t s_workers[2] = {
     {.name = "alpha:101", .pid = 101, .cores = 8, .threads = 12, .state = PROTO_WORKER_BUSY,
@@ -271,7 +272,8 @@ static int s_sample(int k, proto_buf_t *b)
     case 9: {
         proto_result_t m = {.job = 9, .frame = 2, .tile = 33, .attempt = 2, .channels = 4,
                           .rect = {.x0 = 64, .y0 = 128, .w = 3, .h = 2}, .seconds = 1.5,
-                          .samples = 6 * 64, .pixels = s_pix};
+                          .samples = 6 * 64, .err2 = {0x8000000000000001ull, 3}, .capped = 6,
+                          .rounds = 5, .pixels = s_pix};
         assert_int_equal(proto_encode_result(b, &m), 0);
         return PROTO_RESULT;
     }
@@ -559,8 +561,8 @@ static void test_header_bytes(void **state)
     static const unsigned char px[8] = {0, 0, 0x80, 0x3f, 0, 0, 0, 0xc0}; /* 1.0f, -2.0f */
     static const unsigned char ch[4] = {4, 0, 0, 0};        /* channels, after samples */
     assert_memory_equal(b.data + 64, ch, 4);
-    assert_memory_equal(b.data + 72, px, 8);
-    assert_int_equal(b.len, 72 + 16);
+    assert_memory_equal(b.data + 100, px, 8);            /* after the error sum, capped, rounds */
+    assert_int_equal(b.len, 100 + 16);
     proto_buf_free(&b);
 }
 
@@ -608,6 +610,7 @@ static void test_roundtrip_fields(void **state)
     assert_int_equal(proto_decode_result(b.data, b.len, &r, s_err, sizeof s_err), 0);
     assert_true(r.job == 9 && r.frame == 2 && r.tile == 33 && r.attempt == 2);
     assert_true(r.rect.w == 3 && r.rect.h == 2 && r.seconds == 1.5 && r.samples == 384);
+    assert_true(r.err2.lo == 0x8000000000000001ull && r.err2.hi == 3 && r.capped == 6 && r.rounds == 5);
     assert_memory_equal(r.pixels, s_pix, sizeof s_pix); /* bit-exact, NaN included */
     proto_result_free(&r);
 
@@ -661,7 +664,7 @@ static void test_roundtrip_fields(void **state)
         assert_true(a->first == e->first && a->last == e->last);
         assert_string_equal(a->scene, e->scene);
         assert_true(a->submitted == e->submitted && a->started == e->started &&
-                    a->ended == e->ended);
+                    a->ended == e->ended && a->error == e->error);
     }
     proto_status_reply_free(&sr);
     /* A frame range backwards or a time that is not a time is refused by both ends. */
@@ -674,6 +677,9 @@ static void test_roundtrip_fields(void **state)
     badj.ended = -1;
     assert_int_equal(proto_encode_status_reply(&b, &one), PROTO_EINVAL);
     badj.ended = NAN;
+    assert_int_equal(proto_encode_status_reply(&b, &one), PROTO_EINVAL);
+    badj = s_jobs[0];
+    badj.error = NAN;
     assert_int_equal(proto_encode_status_reply(&b, &one), PROTO_EINVAL);
 
     s_sample(18, &b);
@@ -875,19 +881,19 @@ static void test_reject_result(void **state)
     unsigned char *d = xmalloc(n);
     /* One RGBA pixel short, with the header kept consistent. */
     memcpy(d, b.data, n);
-    s_put32(d + 68, 20);
+    s_put32(d + 96, 20);
     s_put32(d + 8, (uint32_t)(n - 16 - PROTO_HEADER_SIZE));
     assert_int_equal(proto_decode_result(d, n - 16, &r, s_err, sizeof s_err), PROTO_EINVAL);
     assert_null(r.pixels);
     /* A count that would overflow 4 * count in 32 bits. */
     memcpy(d, b.data, n);
-    s_put32(d + 68, 0x40000001u);
+    s_put32(d + 96, 0x40000001u);
     assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_EINVAL);
     /* A legal 4096x4096 rect whose 256 MiB of pixels are not there: no allocation. */
     memcpy(d, b.data, n);
     s_put32(d + 40, 4096);
     s_put32(d + 44, 4096);
-    s_put32(d + 68, 4096u * 4096u * 4u);
+    s_put32(d + 96, 4096u * 4096u * 4u);
     assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_ETRUNC);
     /* The same tile with 5 channels is more than a RESULT may carry; 3 are too few. */
     s_put32(d + 64, 5);
@@ -930,7 +936,7 @@ static void test_max_to_master(void **state)
     }
     /* A full-size tile: the RESULT's floats are capped, whatever the channels. */
     assert_int_equal(proto_max_to_master(PROTO_MAX_TILE_PIXELS),
-                     PROTO_HEADER_SIZE + 60 + PROTO_MAX_TILE_FLOATS * sizeof(float));
+                     PROTO_HEADER_SIZE + 88 + PROTO_MAX_TILE_FLOATS * sizeof(float));
     char *big = xmalloc(PROTO_MAX_STR + 1);
     memset(big, 'a', PROTO_MAX_STR);
     big[PROTO_MAX_STR] = 0;

@@ -492,6 +492,83 @@ static void test_extremes(void **state)
     pset_free(&ps);
 }
 
+/* Adaptive sampling's extremes stay finite and end: a target no spp reaches stops every block
+ * that has any error at render.max_spp (and says so), 1e-12 likewise, and a frame without gas
+ * whose first round meets the target takes that one round. */
+static void test_adaptive_extremes(void **state)
+{
+    (void)state;
+    scene_t s;
+    render_stats_t st;
+    const uint64_t npix = 24 * 18;
+    double targets[] = {1e-9, 1e-12};
+    for (int t = 0; t < 2; t++) {
+        s_small_scene(&s, 24, 18, 2);
+        s.target_error = targets[t];
+        s.max_spp = t == 0 ? 8 : 64;
+        memset(&st, 0, sizeof st);
+        free(s_render(&s, 40, 7, &st));
+        assert_true(st.capped > npix / 2 && st.capped <= npix);
+        assert_true(st.samples <= npix * (uint64_t)s.max_spp && st.samples > npix * (uint64_t)s.min_spp);
+        assert_true(isfinite(render_stats_error(&st)) && render_stats_error(&st) > targets[t]);
+    }
+    /* No gas: the static scene's first round already meets 0.05. */
+    s_small_scene(&s, 24, 18, 2);
+    s.target_error = 0.05;
+    pset_t none;
+    s_one_step_pset(&none, 1.0);
+    memset(&st, 0, sizeof st);
+    free(s_render_pset(&s, &none, &st));
+    assert_true(st.rounds == 0 && st.capped == 0 && st.samples == npix * (uint64_t)s.min_spp);
+    assert_true(render_stats_error(&st) <= 0.05);
+    /* ... and with a target it does not meet, its edges take rounds, which end. */
+    s.target_error = 1e-4;
+    memset(&st, 0, sizeof st);
+    free(s_render_pset(&s, &none, &st));
+    assert_true(st.rounds > 0 && st.samples > npix * (uint64_t)s.min_spp);
+    pset_free(&none);
+}
+
+/* The error estimate is honest: on the default frame (frame 48 at 80x60), in both
+ * transmittance modes at 1, 4 and 16 spp, stf:error is within 1.5x of the RMSE against a
+ * 256-spp render of another seed (whose own error, about 1/8 of spp 16's, is in the measure:
+ * it makes the measure larger, so the bound is checked against the measure less it). */
+static void test_error_honest(void **state)
+{
+    (void)state;
+    const int spps[] = {1, 4, 16};
+    for (int mode = 0; mode < 2; mode++) {
+        scene_t s;
+        s_small_scene(&s, 80, 60, 256);
+        s.transmittance = mode ? SCENE_TRANS_CYLINDER : SCENE_TRANS_ANALYTIC;
+        s.seed = 1001;
+        render_stats_t rst = {0};
+        float *ref = s_render(&s, 48, 16, &rst);
+        double ref_err = render_stats_error(&rst);
+        for (int k = 0; k < 3; k++) {
+            s.seed = 1;
+            s.spp = spps[k];
+            render_stats_t st = {0};
+            float *img = s_render(&s, 48, 16, &st);
+            double sum = 0;
+            for (size_t i = 0; i < (size_t)s.width * s.height; i++)
+                for (int c = 0; c < 3; c++) {
+                    double d = (double)img[4 * i + c] - ref[4 * i + c];
+                    sum += d * d;
+                }
+            double measured = sqrt(sum / (3.0 * s.width * s.height));
+            double own = sqrt(fmax(measured * measured - ref_err * ref_err, 0));
+            double est = render_stats_error(&st);
+            print_message("mode %d spp %d: stf:error %.5g, measured %.5g (less the reference's "
+                          "%.5g: %.5g), ratio %.3f\n", mode, spps[k], est, measured, ref_err, own,
+                          est / own);
+            assert_true(est <= 1.5 * own && est >= own / 1.5);
+            free(img);
+        }
+        free(ref);
+    }
+}
+
 /* Particles exactly on a segment, at its start and at its end: the kd-tree's capsule and
  * cylinder searches include them at distance 0, eq. 4 at a particle's position has the closed
  * form, and eye rays that pass exactly through particles (one at the camera) have the closed
@@ -872,6 +949,7 @@ int main(void)
         cmocka_unit_test(test_tile_invariance), cmocka_unit_test(test_search_invariance),
         cmocka_unit_test(test_smoke_visible),
         cmocka_unit_test(test_left_out),        cmocka_unit_test(test_extremes),
+        cmocka_unit_test(test_adaptive_extremes), cmocka_unit_test(test_error_honest),
         cmocka_unit_test(test_time_extremes),   cmocka_unit_test(test_step_invariance),
         cmocka_unit_test(test_closed_form_transmittance), cmocka_unit_test(test_on_ray),
         cmocka_unit_test(test_lights_add),

@@ -107,6 +107,7 @@ static void test_defaults(void **state)
     assert_true(s.sphere_radius == 0.5); s_assert_vec(s.sphere_color, 0.3, 0.4, 0.6);
     assert_true(s.rate == 30); assert_int_equal(s.history, 5); assert_true(s.lifetime == 4);
     assert_int_equal(s.k, 8);
+    assert_true(s.target_error == 0); assert_int_equal(s.min_spp, 4); assert_int_equal(s.max_spp, 256);
     assert_true(s.k2 == 12 && s.R == 0.25 && s.rp == 0.1 && s.tau == 4 && s.g == 0.3);
     s_assert_vec(s.gas_color, 0.75, 0.75, 0.75); assert_true(s.ambient == 0.25);
     s_assert_vec(s.emit_pos, 0, 1.6, 0); assert_true(s.emit_radius == 0.05);
@@ -161,7 +162,7 @@ static void test_print_defaults_round_trip(void **state)
     assert_non_null(strstr(text, "\ndt = 0.010416666666666666\n"));
     assert_non_null(strstr(text, "\nposition = 0, 2.2, 10\n"));
     assert_non_null(strstr(text, "\ntransmittance = analytic\n"));
-    /* 124 keys, each right below its "; help (range)" line; one title comment on top */
+    /* 127 keys, each right below its "; help (range)" line; one title comment on top */
     int comments = 0, keys = 0;
     for (char *line = strtok(text, "\n"); line; line = strtok(NULL, "\n")) {
         if (line[0] == ';') comments++;
@@ -171,7 +172,7 @@ static void test_print_defaults_round_trip(void **state)
             assert_int_equal(comments, keys + 1);
         }
     }
-    assert_int_equal(keys, 124);
+    assert_int_equal(keys, 127);
 }
 
 /* A small deterministic generator so the random scenes are the same on every run. */
@@ -579,6 +580,21 @@ static void test_user_mistakes(void **state)
                         ":2: unknown key 'zzzzzz' in section [gas] (see stf scene --defaults)");
     s_expect_load_error("[camra]\n", ":1: unknown section [camra] (did you mean [camera]?)");
     s_expect_load_error("[xyzzyplugh]\n", ":1: unknown section [xyzzyplugh] (see stf scene --defaults)");
+    /* adaptive sampling's target: a NaN or a negative one is a scene error, and so is a
+     * max_spp below min_spp while it is on */
+    s_expect_load_error("[render]\ntarget_error = nan\n", ":2: render.target_error: non-finite number 'nan'");
+    s_expect_load_error("[render]\ntarget_error = -0.01\n",
+                        ":2: render.target_error: value -0.01 out of range (0 .. 1e+06)");
+    {
+        scene_t a;
+        char verr[256];
+        scene_defaults(&a);
+        a.max_spp = 2;
+        assert_int_equal(scene_validate(&a, verr, sizeof verr), 0);    /* off: not looked at */
+        a.target_error = 1e-3;
+        assert_int_equal(scene_validate(&a, verr, sizeof verr), -1);
+        assert_non_null(strstr(verr, "render.max_spp (2) is below render.min_spp (4)"));
+    }
     /* '#' comments where ';' works; a '#' inside a token is still part of it */
     s_expect_load_error("[camera]\nfov = 30#narrow\n", ":2: camera.fov: malformed number '30#narrow'");
 

@@ -55,7 +55,8 @@ static float s_px[32 * 32 * 4];
 
 static int s_complete(sched_t *s, const sched_assign_t *a, sched_frame_t **done)
 {
-    return sched_result(s, a->worker, a->job, a->frame, a->tile, a->attempt, a->rect, 4, s_px, 1.0, done);
+    return sched_result(s, a->worker, a->job, a->frame, a->tile, a->attempt, a->rect, 4, s_px, NULL,
+                        1.0, done);
 }
 
 static void test_fifo_within_priority(void **st)

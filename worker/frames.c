@@ -280,7 +280,8 @@ static int s_tile(frames_t *w, const proto_tile_t *t, proto_buf_t *reply, char *
         free(px);
         return s_failed(reply, t, "render_tile rejected the rectangle", 0, err, errlen);
     }
-    proto_result_t res = {t->job, t->frame, t->tile, t->attempt, *r, secs, st.samples, nch, px, NULL};
+    proto_result_t res = {t->job, t->frame, t->tile, t->attempt, *r, secs, st.samples, nch, st.err2,
+                          st.capped, (uint32_t)st.rounds, px, NULL};
     rc = proto_encode_result(reply, &res);
     free(px);
     if (rc) {

@@ -230,6 +230,9 @@ int pool_render(pool_t *p, const render_frame_t *rf, tile_rect_t r, float *rgba,
     int most = (r.w + RENDER_PIXEL_BLOCK - 1) / RENDER_PIXEL_BLOCK;
     if (spr > most) spr = most;
     int span = (r.w + spr - 1) / spr;
+    /* Spans of whole pixel blocks, so that those of a tile whose x0 is a block's start cut no
+     * block: adaptive sampling renders all of a block that a span holds part of. */
+    span = (span + RENDER_PIXEL_BLOCK - 1) / RENDER_PIXEL_BLOCK * RENDER_PIXEL_BLOCK;
     s_job j = {.rf = rf, .r = r, .rgba = rgba, .stride = stride, .span = span,
                .spans_per_row = (r.w + span - 1) / span, .slots = p->slots, .scratch = p->scratch};
     atomic_init(&j.failed, 0);

@@ -11,6 +11,7 @@
 #include "worker/meshes.h"
 #include "common/passes.h"
 #include "common/rng.h"
+#include "common/sobol.h"
 #include "common/tiles.h"
 #include "common/vec.h"
 #include "common/xalloc.h"
@@ -84,6 +85,9 @@ struct render_frame {
     vec3_t gas_ambient;         /* gas.ambient x the mean sky colour */
     double min_depth;           /* optical depth past which the march stops */
     int gx0, gy0, gx1, gy1;     /* screen rectangle that can see the gas, [gx0,gx1) x [gy0,gy1) */
+    int adaptive;               /* render.target_error > 0: s_adaptive_block samples in rounds */
+    double tau2;                /* adaptive: a block's statistic at which it stops (s_plan) */
+    double plan_spp;            /* adaptive: the samples per pixel s_plan predicts */
     /* The particles by time step: px/py/pz[pos], their index in ps (porig), and each step's
      * range; pos_of maps an index of ps to its position (UINT32_MAX if in no step). */
     int nsteps;
@@ -944,29 +948,6 @@ static vec3_t s_shade_static(const render_frame_t *rf, s_scratch *sc, vec3_t o, 
 
 /* ---- Sampling ----------------------------------------------------------------------------- */
 
-/* A keyed pseudo-random permutation of [0, n) (cycle walking over a bijective hash of the next
- * power of two), so that the strata of x, y and time are shuffled independently per pixel. */
-static uint32_t s_permute(uint32_t i, uint32_t n, uint32_t key)
-{
-    if (n <= 1) return 0;
-    uint32_t w = n - 1;
-    w |= w >> 1; w |= w >> 2; w |= w >> 4; w |= w >> 8; w |= w >> 16;
-    do {
-        i ^= key & w;
-        i = (i * 0x9e3779b1u) & w;
-        i ^= i >> 3;
-        i ^= (key >> 8) & w;
-        i = (i * 0x85ebca6bu) & w;
-        i ^= i >> 5;
-        i ^= (key >> 16) & w;
-        i = (i * 0xc2b2ae35u) & w;
-        i ^= i >> 7;
-    } while (i >= n);
-    return i;
-}
-
-/* One camera sample: area jitter, time stratum and march jitter all come from the stream keyed
- * on (seed, frame, pixel, sample), so the value is independent of tiling and process. */
 /* What one camera sample gives its pixel: the beauty's colour (premultiplied) and coverage,
  * the gas alone (its radiance and transmittance up to the first surface) and the distance to
  * the first surface (INFINITY when there is none). */
@@ -980,19 +961,18 @@ typedef struct {
     double cover;
 } s_out;
 
-static void s_sample(const render_frame_t *rf, s_scratch *sc, int px, int py, int si,
-                     uint64_t perm_key, s_out *out, s_deep *dp, render_stats_t *st)
+/* One camera sample: point k of the pixel replicate's scrambled Sobol sequence (keyed on seed,
+ * frame, pixel and replicate: s_pixel_round) gives the area position, the time and the march's
+ * jitter, so that the value is independent of tiling and process. Departure from the single
+ * Latin hypercube of render.spp strata the renderer took before: a sequence stays stratified
+ * as rounds add samples, and two independent ones give the error estimate (s_pix_err2). */
+static void s_sample(const render_frame_t *rf, s_scratch *sc, int px, int py, uint32_t k,
+                     const uint32_t key[1 + SOBOL_DIMS], s_out *out, s_deep *dp, render_stats_t *st)
 {
     const scene_t *s = &rf->s;
-    rng_t r;
-    uint64_t pixel = (uint64_t)py * (uint64_t)s->width + (uint64_t)px;
-    rng_init(&r, s->seed, (uint64_t)rf->frame, pixel, (uint64_t)si);
-    uint32_t n = (uint32_t)s->spp;
-    double jx = rng_uniform(&r), jy = rng_uniform(&r), jt = rng_uniform(&r), jm = rng_uniform(&r);
-    /* Latin-hypercube strata: x uses stratum si, y and time shuffled ones. */
-    double sx = (si + jx) / n;
-    double sy = (s_permute((uint32_t)si, n, (uint32_t)perm_key) + jy) / n;
-    double u = (s_permute((uint32_t)si, n, (uint32_t)(perm_key >> 32)) + jt) / n;
+    double q[SOBOL_DIMS];
+    sobol_owen(k, key, q);
+    double sx = q[0], sy = q[1], u = q[2], jm = q[3];
 
     vec3_t d = geom_camera_dir(&rf->cam, px + sx, py + sy);
     vec3_t o = rf->cam.eye;
@@ -1048,6 +1028,190 @@ static void s_sample(const render_frame_t *rf, s_scratch *sc, int px, int py, in
     out->cover = T * cover;
     out->gas = Lg;
     out->gas_T = T;
+}
+
+/* ---- A pixel's samples and its error estimate ------------------------------------------------ */
+
+/* A pixel's samples so far, as two replicates, each the start of a scrambled Sobol sequence of its
+ * own: their sums and sizes. The two are independent, so the difference of their means tells
+ * the error of the pixel (s_pix_err2). Departure: the renderer took one Latin hypercube of all
+ * render.spp samples before, whose interleaved halves are not stratified on their own (their
+ * difference overstated the error 1.3x to 5x); two independent sequences cost some of the
+ * stratification's gain at equal spp (README, "Error estimate"). */
+typedef struct {
+    vec3_t sum[2];
+    uint32_t n[2];
+    vec3_t lo, hi;              /* the least and the largest sample value, per channel */
+    /* The other layers' sums (s_out): coverage, the gas alone, what lies behind it, and the
+     * nearest surface. */
+    double asum, tsum, csum, zmin;
+    vec3_t gsum, bsum;
+} s_pix;
+#define S_PIX_EMPTY ((s_pix){{{0, 0, 0}, {0, 0, 0}}, {0, 0}, {DBL_MAX, DBL_MAX, DBL_MAX}, \
+                             {-DBL_MAX, -DBL_MAX, -DBL_MAX}, 0, 0, 0, INFINITY, {0, 0, 0}, \
+                             {0, 0, 0}})
+
+static void s_pix_write(const render_frame_t *rf, const s_pix *p, s_deep *dp, float *px);
+
+/* Adds count samples to p, alternately to replicate 0 and 1 (replicate 0 takes the odd one),
+ * each continuing its sequence, keyed on (seed, frame, pixel, replicate). */
+static void s_pixel_round(const render_frame_t *rf, s_scratch *sc, int x, int y, uint32_t count,
+                          s_pix *p, s_deep *dp, render_stats_t *st)
+{
+    const scene_t *s = &rf->s;
+    uint64_t pixel = (uint64_t)y * (uint64_t)s->width + (uint64_t)x;
+    uint32_t m[2] = {(count + 1) / 2, count / 2};
+    for (int h = 0; h < 2; h++) {
+        rng_t r;
+        rng_init(&r, s->seed, (uint64_t)rf->frame, pixel, UINT64_MAX - (uint64_t)h);
+        uint32_t key[1 + SOBOL_DIMS];
+        for (int i = 0; i < 1 + SOBOL_DIMS; i++) key[i] = (uint32_t)(rng_u64(&r) >> 32);
+        for (uint32_t i = 0; i < m[h]; i++) {
+            s_out o;
+            s_sample(rf, sc, x, y, p->n[h] + i, key, &o, dp, st);
+            vec3_t v = o.c;
+            p->sum[h] = v3_add(p->sum[h], v);
+            p->asum += o.a;
+            if (dp) {
+                p->bsum = v3_add(p->bsum, o.behind);
+                p->csum += o.cover;
+            }
+            if (rf->want_gas) {
+                p->gsum = v3_add(p->gsum, o.gas);
+                p->tsum += o.gas_T;
+            }
+            if (o.z < p->zmin) p->zmin = o.z;
+            p->lo = v3(fmin(p->lo.x, v.x), fmin(p->lo.y, v.y), fmin(p->lo.z, v.z));
+            p->hi = v3(fmax(p->hi.x, v.x), fmax(p->hi.y, v.y), fmax(p->hi.z, v.z));
+        }
+        p->n[h] += m[h];
+    }
+}
+
+/* The estimated squared error of the pixel's mean against its converged value, summed over
+ * RGB: the replicates' means differ by d with E|d|^2 = V (1/n0 + 1/n1) for a per-sample variance
+ * V, and the mean of all n samples has variance V / n, so |d|^2 n0 n1 / n^2. 0 with one replicate. */
+static double s_pix_err2(const s_pix *p)
+{
+    if (p->n[1] == 0) return 0;
+    vec3_t d = v3_sub(v3_scale(p->sum[0], 1.0 / p->n[0]), v3_scale(p->sum[1], 1.0 / p->n[1]));
+    double n = (double)p->n[0] + p->n[1];
+    return v3_dot(d, d) * ((double)p->n[0] * p->n[1] / (n * n));
+}
+
+static vec3_t s_pix_mean(const s_pix *p)
+{
+    return v3_scale(v3_add(p->sum[0], p->sum[1]), 1.0 / ((double)p->n[0] + p->n[1]));
+}
+
+/* Adaptive sampling: the first round's size and the per-pixel threshold, from the frame's pilot
+ * (render_frame_new). */
+static uint32_t s_first_round(const scene_t *s)
+{
+    return (uint32_t)s->min_spp;
+}
+
+static void s_block_cone(const render_frame_t *rf, s_scratch *sc, int x0, int x1, int y);
+static void s_deep_write(const s_deep *dp, int spp, vec3_t bsum, double csum, double zmin, float *out);
+
+/* Renders one pixel with render.spp samples in one round (no adaptive sampling); dp (may be
+ * NULL) takes its deep bins. */
+static s_pix s_pixel(const render_frame_t *rf, s_scratch *sc, int x, int y, s_deep *dp,
+                     render_stats_t *st)
+{
+    s_pix p = S_PIX_EMPTY;
+    s_pixel_round(rf, sc, x, y, (uint32_t)rf->s.spp, &p, dp, st);
+    return p;
+}
+
+/* The statistic a block's rounds stop on: the mean over its pixels of the larger of each one's
+ * estimate and its samples' range squared over n^2 (summed over RGB). With few samples in each
+ * replicate, both often agree exactly at an edge that their strata split alike (an estimate of
+ * 0 where the error is not), and a block that stopped on that would keep its error unseen; an
+ * edge of contrast R, which the strata place to within about 1/n of the pixel, errs by about
+ * R / n, so the range bounds what the replicates may miss. Where samples are noise, the range
+ * over n falls faster than their error and the estimate decides. */
+static void s_block_stats(const s_pix *p, int nb, double *err, double *edge)
+{
+    *err = *edge = 0;
+    for (int i = 0; i < nb; i++) {
+        vec3_t r = v3_sub(p[i].hi, p[i].lo);
+        double n = (double)p[i].n[0] + p[i].n[1];
+        *err += s_pix_err2(&p[i]) / nb;
+        *edge = fmax(*edge, v3_dot(r, r) / (n * n));
+    }
+}
+
+static double s_block_err2(const s_pix *p, int nb)
+{
+    double err, edge;
+    s_block_stats(p, nb, &err, &edge);
+    return fmax(err, edge);
+}
+
+/* Adaptive sampling of the pixel block [bx, bx + RENDER_PIXEL_BLOCK) of row y (bx a multiple of
+ * it, clipped to the image): the first round, then rounds that double every pixel's samples
+ * while the mean of the block's estimates is above the frame's threshold and the pixels have
+ * fewer than render.max_spp. The decision sees this block's samples only, so a tile that holds
+ * part of a block renders all of it, and tiling cannot change a bit. A block, not a pixel,
+ * because one pixel's estimate is too noisy to stop on: pixels that stop when their estimate
+ * happens to be low keep their real error and understate it. Writes the pixels in
+ * [x0, x0 + w) to out (out[0] is pixel x0) and their squared errors to st. */
+static void s_adaptive_block(const render_frame_t *rf, s_scratch *sc, int bx, int y, int x0, int w,
+                             float *out, int nch, render_stats_t *st)
+{
+    const scene_t *s = &rf->s;
+    int be = bx + RENDER_PIXEL_BLOCK < s->width ? bx + RENDER_PIXEL_BLOCK : s->width, nb = be - bx;
+    s_pix p[RENDER_PIXEL_BLOCK];
+    render_stats_t own = {0}, *cnt = bx >= x0 && be <= x0 + w ? st : &own;
+    if (sc->cap) s_block_cone(rf, sc, bx, be, y);
+    uint32_t n = s_first_round(s), cap = (uint32_t)s->max_spp;
+    for (int i = 0; i < nb; i++) {
+        p[i] = S_PIX_EMPTY;
+        s_pixel_round(rf, sc, bx + i, y, n, &p[i], NULL, cnt);
+    }
+    double mean = s_block_err2(p, nb);
+    for (int round = 1; n < cap && mean > rf->tau2; round++) {
+        uint32_t add = n < cap - n ? n : cap - n;
+        for (int i = 0; i < nb; i++) s_pixel_round(rf, sc, bx + i, y, add, &p[i], NULL, cnt);
+        mean = s_block_err2(p, nb);
+        n += add;
+        if ((uint64_t)round > cnt->rounds) cnt->rounds = (uint64_t)round;
+    }
+    /* Counted where the block is whole in the span; a block cut by the span's ends counts its
+     * pixels in the span. */
+    for (int i = 0; i < nb; i++) {
+        int x = bx + i;
+        if (x < x0 || x >= x0 + w) continue;
+        s_pix_write(rf, &p[i], NULL, out + (size_t)nch * (size_t)(x - x0));
+        errsum_add_value(&st->err2, s_pix_err2(&p[i]));
+        if (mean > rf->tau2) st->capped++;
+        if (cnt == &own) st->samples += (uint64_t)n;
+    }
+    if (cnt == &own && own.rounds > st->rounds) st->rounds = own.rounds;
+}
+
+/* Writes pixel p's layers (rf->pl) into px: the beauty, and the gas, Z and deep channels the
+ * scene asks for. */
+static void s_pix_write(const render_frame_t *rf, const s_pix *p, s_deep *dp, float *px)
+{
+    double n = (double)p->n[0] + p->n[1];
+    vec3_t v = s_pix_mean(p);
+    px[0] = (float)v.x;
+    px[1] = (float)v.y;
+    px[2] = (float)v.z;
+    px[3] = (float)(p->asum / n);
+    if (rf->want_gas) {
+        float *g = px + rf->pl.gas;
+        g[0] = (float)(p->gsum.x / n);
+        g[1] = (float)(p->gsum.y / n);
+        g[2] = (float)(p->gsum.z / n);
+        g[3] = (float)(1 - p->tsum / n);
+    }
+    /* Departure from a filtered Z: the nearest surface any sample of the pixel saw, so that Z
+     * never blends a near edge with what lies behind it. */
+    if (rf->pl.z >= 0) px[rf->pl.z] = (float)p->zmin;
+    if (dp) s_deep_write(dp, (int)n, p->bsum, p->csum, p->zmin, px + rf->pl.deep);
 }
 
 /* ---- Frame set-up and tiles --------------------------------------------------------------- */
@@ -1246,7 +1410,8 @@ static void s_alloc_light_cache(render_frame_t *rf)
             for (int a = 0; a < 3; a++) c *= ext[a] / h0 + 2;
             nodes += c * rf->nlights;
         }
-        double samples = (double)(rf->gx1 - rf->gx0) * (rf->gy1 - rf->gy0) * rf->s.spp;
+        double spp = rf->adaptive ? rf->plan_spp : rf->s.spp;
+        double samples = (double)(rf->gx1 - rf->gx0) * (rf->gy1 - rf->gy0) * spp;
         if (samples < S_AUTO_SAMPLES * nodes) {
             rf->light_cache = 0;
             return;
@@ -1274,6 +1439,8 @@ static void s_alloc_light_cache(render_frame_t *rf)
         }
     }
 }
+
+static void s_plan(render_frame_t *rf);
 
 render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, char *err,
                                  size_t errlen)
@@ -1331,9 +1498,16 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
         /* s_window_knn's last pass: rs = cap = search_r - 2 eps, acc = rs - eps. */
         double acc = rf->search_r - 3 * rf->win_eps;
         rf->knn_cut2 = acc > 0 ? (float)(acc * acc) : 0.0f;
-        if (rf->light_cache) s_alloc_light_cache(rf);
-    } else {
-        rf->light_cache = 0;
+    }
+    /* The plan renders its pilot without the light cache, whose auto choice then counts the
+     * samples the plan predicts. */
+    int cache = rf->has_gas && rf->light_cache;
+    rf->light_cache = 0;
+    rf->adaptive = s->target_error > 0;
+    if (rf->adaptive) s_plan(rf);
+    if (cache) {
+        rf->light_cache = 1;
+        s_alloc_light_cache(rf);
     }
     return rf;
 }
@@ -1544,6 +1718,128 @@ static void s_deep_write(const s_deep *dp, int spp, vec3_t bsum, double csum, do
     sf[4] = (float)zmin;
 }
 
+/* The error estimate at one sample per pixel, which has a single replicate: the pixels are paired
+ * in fixed pairs of a row (2k, 2k + 1), whose difference has twice a pixel's variance where the
+ * image is smooth, so that each pair adds |difference|^2 (on its even pixel). Departure from the
+ * replicates' estimate, and an overestimate at edges (about 1.1x on the default frame). row holds
+ * the w pixels from x0 of row y; an even pixel whose partner lies past the span renders the
+ * partner's one sample again (the same bits, found through a cone of its own; not counted). */
+static void s_pair_errors(const render_frame_t *rf, s_scratch *sc, const float *row, int x0, int w,
+                          int y, int nch, render_stats_t *st)
+{
+    for (int x = x0 + (x0 & 1); x < x0 + w && x + 1 < rf->s.width; x += 2) {
+        const float *a = row + (size_t)nch * (size_t)(x - x0);
+        float b[3];
+        if (x + 1 < x0 + w) {
+            memcpy(b, a + nch, sizeof b);
+        } else {
+            if (sc->cap) s_block_cone(rf, sc, x + 1, x + 2, y);
+            render_stats_t scrap = {0};
+            s_pix q = s_pixel(rf, sc, x + 1, y, NULL, &scrap);
+            vec3_t v = s_pix_mean(&q);
+            b[0] = (float)v.x;
+            b[1] = (float)v.y;
+            b[2] = (float)v.z;
+        }
+        double d0 = (double)a[0] - b[0], d1 = (double)a[1] - b[1], d2 = (double)a[2] - b[2];
+        errsum_add_value(&st->err2, d0 * d0 + d1 * d1 + d2 * d2);
+    }
+}
+
+/* A block's first round as the plan sees it: the mean of its pixels' estimates and its largest
+ * range term (s_block_err2). */
+typedef struct {
+    double err, edge;
+} s_plan_block;
+
+/* The samples per pixel a block ends with under threshold t2, modelling its rounds: its error
+ * falls as 1 / n and its range term as 1 / n^2 from the first round's n0, and it doubles its
+ * samples while either is above t2, up to max_spp. */
+static double s_plan_spp(const s_plan_block *b, double t2, double n0, double max_spp)
+{
+    double n = n0;
+    while (n < max_spp && fmax(b->err * n0 / n, b->edge * (n0 / n) * (n0 / n)) > t2)
+        n = fmin(2 * n, max_spp);
+    return n;
+}
+
+/* The sum of the blocks' predicted squared errors under t2; it does not decrease as t2 grows. */
+static double s_plan_err2(const s_plan_block *b, size_t n, double t2, double n0, double max_spp)
+{
+    double sum = 0;
+    for (size_t i = 0; i < n; i++) sum += b[i].err * n0 / s_plan_spp(&b[i], t2, n0, max_spp);
+    return sum;
+}
+
+/* Adaptive sampling's plan, the same on every worker: the first round of one pixel block of every
+ * cell of `rows` rows and one block's width (the cells of a band take its rows in turn from an
+ * offset keyed on the seed, frame and band, so that every row, a horizon's too, is met about
+ * width / (8 rows) times) gives the blocks' estimates, and the threshold tau2 is the
+ * one under which s_plan_err2 predicts the frame's mean squared error per channel to be
+ * render.target_error^2: infinite when the first round meets it, 0 when even max_spp
+ * everywhere does not (every block then takes max_spp samples unless its statistic is 0). The
+ * blocks' rounds then depend on tau2 and their own samples only, whatever the tiling. */
+/* rows is PLAN_ROWS (a pilot of 1/16 of the first round), fewer when a band has fewer blocks
+ * than rows (so that each row is met) or the frame fewer than PLAN_ROWS x PLAN_MIN blocks (so
+ * that the pilot holds at least PLAN_MIN of them, all of a small frame's). */
+#define PLAN_ROWS 16
+#define PLAN_MIN 128
+static void s_plan(render_frame_t *rf)
+{
+    const scene_t *s = &rf->s;
+    int nx = (s->width + RENDER_PIXEL_BLOCK - 1) / RENDER_PIXEL_BLOCK;
+    long cap = (long)nx * s->height / PLAN_MIN;
+    int rows = nx < PLAN_ROWS ? nx : PLAN_ROWS;
+    if (cap < rows) rows = cap > 1 ? (int)cap : 1;
+    int ny = (s->height + rows - 1) / rows;
+    size_t n = (size_t)nx * (size_t)ny, k = 0;
+    s_plan_block *bl = xmalloc(n * sizeof *bl);
+    render_scratch_t r = {0};
+    s_scratch *sc = s_scratch_fit(&r, rf);
+    render_stats_t scrap = {0};
+    double n0 = s_first_round(s), max_spp = s->max_spp, hi = 0;
+    for (int j = 0; j < ny; j++) {
+        rng_t pr;
+        rng_init(&pr, s->seed, (uint64_t)rf->frame, (uint64_t)j, UINT64_MAX - 2);
+        uint64_t off = rng_u64(&pr) % (uint64_t)rows;
+        for (int i = 0; i < nx; i++) {
+            int ch = s->height - j * rows < rows ? s->height - j * rows : rows;
+            int y = j * rows + (int)(((uint64_t)i + off) % (uint64_t)ch);
+            int x0 = i * RENDER_PIXEL_BLOCK;
+            int x1 = x0 + RENDER_PIXEL_BLOCK < s->width ? x0 + RENDER_PIXEL_BLOCK : s->width;
+            if (sc->cap) s_block_cone(rf, sc, x0, x1, y);
+            s_pix p[RENDER_PIXEL_BLOCK];
+            for (int x = x0; x < x1; x++) {
+                p[x - x0] = S_PIX_EMPTY;
+                s_pixel_round(rf, sc, x, y, s_first_round(s), &p[x - x0], NULL, &scrap);
+            }
+            s_block_stats(p, x1 - x0, &bl[k].err, &bl[k].edge);
+            hi = fmax(hi, fmax(bl[k].err, bl[k].edge));
+            k++;
+        }
+    }
+    s_scratch_release(&r);
+    double goal = 3.0 * (double)n * s->target_error * s->target_error;
+    if (s_plan_err2(bl, n, INFINITY, n0, max_spp) <= goal) {
+        rf->tau2 = INFINITY;
+    } else if (s_plan_err2(bl, n, 0, n0, max_spp) > goal) {
+        rf->tau2 = 0;
+    } else {
+        /* Bisection in log t2. */
+        double lo = hi * 1e-30;
+        for (int it = 0; it < 200 && lo < hi * 0.999; it++) {
+            double mid = sqrt(lo * hi);
+            if (s_plan_err2(bl, n, mid, n0, max_spp) <= goal) lo = mid;
+            else hi = mid;
+        }
+        rf->tau2 = lo;
+    }
+    double spp = 0;
+    for (size_t i = 0; i < n; i++) spp += s_plan_spp(&bl[i], rf->tau2, n0, max_spp);
+    rf->plan_spp = spp / (double)n;
+    free(bl);
+}
+
 int render_tile_scratch(const render_frame_t *rf, render_scratch_t *r, int x0, int y0, int w, int h,
                         float *rgba, render_stats_t *stats)
 {
@@ -1552,52 +1848,27 @@ int render_tile_scratch(const render_frame_t *rf, render_scratch_t *r, int x0, i
     render_stats_t st = {0};
     const int nch = rf->pl.channels;
     s_scratch *sc = s_scratch_fit(r, rf);
+    int pairs = !rf->adaptive && s->spp == 1;
     for (int y = y0; y < y0 + h; y++) {
+        float *row = rgba + (size_t)nch * (size_t)(y - y0) * (size_t)w;
+        if (rf->adaptive) {
+            for (int bx = x0 - x0 % RENDER_PIXEL_BLOCK; bx < x0 + w; bx += RENDER_PIXEL_BLOCK)
+                s_adaptive_block(rf, sc, bx, y, x0, w, row, nch, &st);
+            continue;
+        }
         for (int x = x0; x < x0 + w; x++) {
             if ((x - x0) % RENDER_PIXEL_BLOCK == 0 && sc->cap) {
                 int xe = x + RENDER_PIXEL_BLOCK < x0 + w ? x + RENDER_PIXEL_BLOCK : x0 + w;
                 s_block_cone(rf, sc, x, xe, y);
             }
-            rng_t pr;
-            rng_init(&pr, s->seed, (uint64_t)rf->frame,
-                     (uint64_t)y * (uint64_t)s->width + (uint64_t)x, UINT64_MAX);
-            uint64_t perm_key = rng_u64(&pr);
-            vec3_t sum = v3(0, 0, 0), gsum = v3(0, 0, 0), bsum = v3(0, 0, 0);
-            double asum = 0, tsum = 0, csum = 0, zmin = INFINITY;
             s_deep *dp = rf->pl.deep >= 0 ? s_deep_begin(rf, sc, x, y) : NULL;
-            for (int i = 0; i < s->spp; i++) {
-                s_out o;
-                s_sample(rf, sc, x, y, i, perm_key, &o, dp, &st);
-                if (dp) {
-                    bsum = v3_add(bsum, o.behind);
-                    csum += o.cover;
-                }
-                sum = v3_add(sum, o.c);
-                asum += o.a;
-                if (rf->want_gas) {
-                    gsum = v3_add(gsum, o.gas);
-                    tsum += o.gas_T;
-                }
-                if (o.z < zmin) zmin = o.z;
-            }
-            float *px = rgba + (size_t)nch * ((size_t)(y - y0) * (size_t)w + (size_t)(x - x0));
-            px[0] = (float)(sum.x / s->spp);
-            px[1] = (float)(sum.y / s->spp);
-            px[2] = (float)(sum.z / s->spp);
-            px[3] = (float)(asum / s->spp);
-            if (rf->want_gas) {
-                float *g = px + rf->pl.gas;
-                g[0] = (float)(gsum.x / s->spp);
-                g[1] = (float)(gsum.y / s->spp);
-                g[2] = (float)(gsum.z / s->spp);
-                g[3] = (float)(1 - tsum / s->spp);
-            }
-            /* Departure from a filtered Z: the nearest surface any sample of the pixel saw,
-             * so that Z never blends a near edge with what lies behind it. */
-            if (rf->pl.z >= 0) px[rf->pl.z] = (float)zmin;
-            if (dp) s_deep_write(dp, s->spp, bsum, csum, zmin, px + rf->pl.deep);
+            s_pix p = s_pixel(rf, sc, x, y, dp, &st);
+            s_pix_write(rf, &p, dp, row + (size_t)nch * (size_t)(x - x0));
+            if (!pairs) errsum_add_value(&st.err2, s_pix_err2(&p));
         }
+        if (pairs) s_pair_errors(rf, sc, row, x0, w, y, nch, &st);
     }
+    st.pixels += (uint64_t)w * (uint64_t)h;
     if (stats) render_stats_add(stats, &st);
     return 0;
 }
@@ -1634,9 +1905,24 @@ int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_s
 
 void render_stats_add(render_stats_t *into, const render_stats_t *s)
 {
+    errsum_add(&into->err2, s->err2);
+    into->pixels += s->pixels;
+    into->capped += s->capped;
+    if (s->rounds > into->rounds) into->rounds = s->rounds;
     into->samples += s->samples;
     into->gas_rays += s->gas_rays;
     into->knn_queries += s->knn_queries;
     into->capsule_queries += s->capsule_queries;
     into->march_steps += s->march_steps;
+}
+
+double render_stats_error(const render_stats_t *st)
+{
+    if (st->pixels == 0) return 0;
+    return sqrt(errsum_value(st->err2) / (3.0 * (double)st->pixels));
+}
+
+double render_frame_threshold(const render_frame_t *rf)
+{
+    return rf->adaptive ? sqrt(rf->tau2 / 3.0) : 0;
 }

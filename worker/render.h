@@ -5,14 +5,21 @@
 #define STF_RENDER_H
 #include <stddef.h>
 #include <stdint.h>
+#include "common/errsum.h"
 #include "common/pset.h"
 #include "common/scene.h"
 
 typedef struct render_frame render_frame_t;
 typedef struct meshes meshes_t;
 
-/* Counters for one or more tiles; summed by the caller. */
+/* Counters for one or more tiles; summed by the caller (render_stats_add). */
 typedef struct {
+    /* The error estimate: the sum over pixels of each pixel's estimated squared error against
+     * its converged value, summed over RGB (render_stats_error). */
+    errsum_t err2;
+    uint64_t pixels;         /* pixels rendered */
+    uint64_t capped;         /* adaptive: pixels that took render.max_spp still above the threshold */
+    uint64_t rounds;         /* adaptive: the most rounds after the first any pixel took (not a sum) */
     uint64_t samples;        /* camera samples traced */
     uint64_t gas_rays;       /* samples whose ray entered the gas bounds */
     uint64_t knn_queries;    /* eq. 4 density estimates */
@@ -63,6 +70,17 @@ int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_s
                        void (*progress)(void *ctx, double fraction), void *ctx);
 
 void render_stats_add(render_stats_t *into, const render_stats_t *s);
+
+/* The estimated RMSE, per channel over all pixels, of the frame (or tiles) st counts against the
+ * converged image: sqrt(err2 / (3 pixels)); 0 for no pixels. Each pixel's estimate comes from
+ * the difference of its two replicates (independent Latin hypercubes; at render.spp 1 from fixed
+ * pairs of pixels), so it tracks the stratified samples' real error. */
+double render_stats_error(const render_stats_t *st);
+
+/* Adaptive sampling (render.target_error > 0): the RMSE per channel at which a pixel stops
+ * taking rounds, chosen by render_frame_new from a lattice of pilot pixels; 0 when off. Infinite
+ * when the first round meets the target. */
+double render_frame_threshold(const render_frame_t *rf);
 
 /* Test-only: how the searches of steps small enough to scan find their points. Every way finds
  * the same points and orders them alike, so the pixels are the same bits; the tests check it.

@@ -73,10 +73,12 @@ function drawJobs(jobs) {
     el("td", {}, j.id), stateCell(j.paused ? "paused" : j.state), el("td", {}, j.priority),
     el("td", {class: "wrap"}, j.scene), progress(j.frames_done, j.frames_total),
     el("td", {class: "wrap"}, j.state === "running" ? j.frame + " (" + j.tiles_done + "/" + j.tiles_total + " tiles)" : ""),
-    el("td", {}, eta(j)), el("td", {}, when(j.submitted)),
+    el("td", {}, eta(j)),
+    el("td", {}, j.error === null || j.error === undefined ? "" : j.error.toPrecision(3)),
+    el("td", {}, when(j.submitted)),
     el("td", {}, j.elapsed === null ? "" : duration(j.elapsed)),
     el("td", {class: "wrap"}, j.output), el("td", {class: "wrap"}, j.message), actions(j)));
-  fill(document.getElementById("jobs"), rows, "no jobs yet", 12);
+  fill(document.getElementById("jobs"), rows, "no jobs yet", 13);
 }
 
 function drawWorkers(workers) {
