@@ -1,4 +1,4 @@
-/* sobol.c: Owen-scrambled, shuffled Sobol points (sobol.h). Direction numbers: dimension 0 is
+/* sobol.c: Owen-scrambled Sobol points (sobol.h). Direction numbers: dimension 0 is
  * van der Corput, 1-3 are Joe and Kuo's (new-joe-kuo-6.21201, d = 2..4). */
 #include "common/sobol.h"
 #include <pthread.h>
@@ -19,12 +19,11 @@ static uint32_t s_reverse(uint32_t x)
     return ((x & 0x55555555u) << 1) | ((x & 0xaaaaaaaau) >> 1);
 }
 
-/* Burley's nested uniform scramble: a hash whose bit b depends only on bits <= b of its input,
- * applied to the reversed bits, so that each digit is permuted depending on the digits above
- * it (Owen scrambling in base 2). It maps every aligned block of 2^k indices to another. */
-static uint32_t s_scramble(uint32_t x, uint32_t seed)
+/* Burley's nested uniform scramble of a value given with its bits reversed: a hash whose bit b
+ * depends only on bits <= b of its input, so that each digit of the value is permuted
+ * depending on the digits above it (Owen scrambling in base 2); the result is reversed back. */
+static uint32_t s_scramble_reversed(uint32_t x, uint32_t seed)
 {
-    x = s_reverse(x);
     x += seed;
     x ^= x * 0x6c50b47cu;
     x ^= x * 0xb82f1e52u;
@@ -34,8 +33,8 @@ static uint32_t s_scramble(uint32_t x, uint32_t seed)
 }
 
 /* s_tab[d][b][x]: the XOR of dimension d's direction numbers 8b .. 8b + 7 selected by the bits of
- * x, so that a point takes four lookups a dimension instead of a loop over 32 bits (the
- * scrambled index has random high bits). Filled once, before any thread reads it. */
+ * x, bit-reversed (the scramble works on reversed values), so that a point takes four lookups
+ * a dimension instead of a loop over 32 bits. Filled once, before any thread reads it. */
 static uint32_t s_tab[SOBOL_DIMS][4][256];
 static pthread_once_t s_once = PTHREAD_ONCE_INIT;
 
@@ -47,17 +46,20 @@ static void s_fill(void)
                 uint32_t v = 0;
                 for (int k = 0; k < 8; k++)
                     if (x >> k & 1) v ^= s_dirs[d][8 * b + k];
-                s_tab[d][b][x] = v;
+                s_tab[d][b][x] = s_reverse(v);
             }
 }
 
-void sobol_owen(uint32_t index, const uint32_t key[1 + SOBOL_DIMS], double out[SOBOL_DIMS])
+void sobol_owen(uint32_t index, const uint32_t key[SOBOL_DIMS], double out[SOBOL_DIMS])
 {
     pthread_once(&s_once, s_fill);
-    uint32_t i = s_scramble(index, key[0]);
+    /* The points in order: every prefix of 2^k is a net already, and each dimension's own
+     * scramble decorrelates them (Burley's index shuffle is left out: it buys nothing for one
+     * pixel's sequence, and it cost a scramble a sample, 4 % of a frame at 16 spp). */
+    uint32_t i = index;
     for (int d = 0; d < SOBOL_DIMS; d++) {
         uint32_t v = s_tab[d][0][i & 255] ^ s_tab[d][1][i >> 8 & 255] ^ s_tab[d][2][i >> 16 & 255] ^
                      s_tab[d][3][i >> 24];
-        out[d] = (double)s_scramble(v, key[1 + d]) * 0x1p-32;
+        out[d] = (double)s_scramble_reversed(v, key[d]) * 0x1p-32;
     }
 }

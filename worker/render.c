@@ -967,7 +967,7 @@ typedef struct {
  * Latin hypercube of render.spp strata the renderer took before: a sequence stays stratified
  * as rounds add samples, and two independent ones give the error estimate (s_pix_err2). */
 static void s_sample(const render_frame_t *rf, s_scratch *sc, int px, int py, uint32_t k,
-                     const uint32_t key[1 + SOBOL_DIMS], s_out *out, s_deep *dp, render_stats_t *st)
+                     const uint32_t key[SOBOL_DIMS], s_out *out, s_deep *dp, render_stats_t *st)
 {
     const scene_t *s = &rf->s;
     double q[SOBOL_DIMS];
@@ -1061,11 +1061,11 @@ static void s_pixel_round(const render_frame_t *rf, s_scratch *sc, int x, int y,
     const scene_t *s = &rf->s;
     uint64_t pixel = (uint64_t)y * (uint64_t)s->width + (uint64_t)x;
     uint32_t m[2] = {(count + 1) / 2, count / 2};
-    for (int h = 0; h < 2; h++) {
+    for (int h = 0; h < 2 && m[h] > 0; h++) {
         rng_t r;
         rng_init(&r, s->seed, (uint64_t)rf->frame, pixel, UINT64_MAX - (uint64_t)h);
-        uint32_t key[1 + SOBOL_DIMS];
-        for (int i = 0; i < 1 + SOBOL_DIMS; i++) key[i] = (uint32_t)(rng_u64(&r) >> 32);
+        uint32_t key[SOBOL_DIMS];
+        for (int i = 0; i < SOBOL_DIMS; i++) key[i] = (uint32_t)(rng_u64(&r) >> 32);
         for (uint32_t i = 0; i < m[h]; i++) {
             s_out o;
             s_sample(rf, sc, x, y, p->n[h] + i, key, &o, dp, st);
@@ -1081,6 +1081,7 @@ static void s_pixel_round(const render_frame_t *rf, s_scratch *sc, int x, int y,
                 p->tsum += o.gas_T;
             }
             if (o.z < p->zmin) p->zmin = o.z;
+            if (!rf->adaptive) continue;   /* only adaptive sampling's blocks read the range */
             p->lo = v3(fmin(p->lo.x, v.x), fmin(p->lo.y, v.y), fmin(p->lo.z, v.z));
             p->hi = v3(fmax(p->hi.x, v.x), fmax(p->hi.y, v.y), fmax(p->hi.z, v.z));
         }
