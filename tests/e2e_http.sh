@@ -105,16 +105,17 @@ assert j1 and j1[1] == "done" and "2 / 2" in j1[4], j1
 assert j2 and j2[1] == "running" and j2[2] == "5" and re.search(r"\d+ / 1000", j2[4]), j2
 assert re.fullmatch(r"(\d+h )?(\d+m )?\d+s", j2[6]), j2      # the ETA
 assert j1[2] == "0" and j1[3] == "teepee", j1                  # priority, scene
+assert float(j1[7]) > 0, j1                                     # its last frame's stf:error
 for j in (j1, j2):                                             # submitted, elapsed
-    assert re.fullmatch(r"(\d{4}-\d\d-\d\d )?\d\d:\d\d:\d\d", j[7]), j
-    assert re.fullmatch(r"(\d+h )?(\d+m )?\d+s", j[8]), j
+    assert re.fullmatch(r"(\d{4}-\d\d-\d\d )?\d\d:\d\d:\d\d", j[8]), j
+    assert re.fullmatch(r"(\d+h )?(\d+m )?\d+s", j[9]), j
 assert w and w[1] in ("busy", "idle") and w[2:4] == [sys.argv[2], "3"] and int(w[4]) > 0, w
 assert re.fullmatch(r"\d+s ago", w[7]), w                     # last seen
 assert re.search(r'<figure data-job="2"><img [^>]*src="/api/jobs/2/latest.png\?done=\d+"', d), "no preview of job 2"
 assert re.search(r'<figure data-job="1"><img [^>]*src="/api/jobs/1/latest.png\?done=2"', d), "no preview of job 1"
 assert "updated" in d, "the page's script did not run"
 EOF
-check "the rendered DOM shows both jobs (state, priority, frames, ETA), the worker (state, cores, threads, tiles, last seen) and the previews" 0 $?
+check "the rendered DOM shows both jobs (state, priority, frames, ETA, error), the worker (state, cores, threads, tiles, last seen) and the previews" 0 $?
 rm -f out/dashboard.png
 chrome --window-size=1100,760 --screenshot="$top/out/dashboard.png" "$url/" >/dev/null
 check "chromium wrote the screenshot out/dashboard.png" 0 "$([ -s out/dashboard.png ]; echo $?)"
