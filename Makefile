@@ -71,6 +71,8 @@ PROGS   := $(PROG_NAMES:%=$(BIN)/%)
 # OpenImageIO's shim is a module of its own, loaded by common/image.c on first use (next to the
 # programs, or from this tree's bin/ for the tests), so that only image work pays its start-up.
 IMAGE_MOD := $(BIN)/stf-oiio.so
+VDB_MOD := $(BIN)/stf-vdb.so
+VDB_LIBS := -lopenvdb -ltbb -lImath
 TESTS_C := $(wildcard tests/test_*.c)
 TESTS   := $(TESTS_C:tests/%.c=$(BUILD)/tests/%)
 BENCHES := $(patsubst tests/%.c,$(BUILD)/tests/%,$(wildcard tests/bench_*.c)) \
@@ -81,9 +83,9 @@ BENCHES := $(patsubst tests/%.c,$(BUILD)/tests/%,$(wildcard tests/bench_*.c)) \
 # benchmarks, the study and the fuzzers need (`make test-deps`, which `make test` runs).
 DEB_PKGS := build-essential pkg-config libopenimageio-dev openimageio-tools libinih-dev \
             libzmq3-dev libsqlite3-dev libmicrohttpd-dev xxd help2man libembree-dev \
-            libtinyobjloader-dev
+            libtinyobjloader-dev libopenvdb-dev libboost-dev
 TEST_PKGS := libcmocka-dev python3 bsdextrautils sqlite3 gnuplot-nox libnanoflann-dev \
-            chromium curl slurm-wlm munge clang-14 libclang-rt-14-dev strace man-db
+            chromium curl slurm-wlm munge clang-14 libclang-rt-14-dev strace man-db blender
 
 .PHONY: all deps test-deps test demo bench study clean check-layers tests-build fuzz soak \
         man install uninstall
@@ -91,7 +93,7 @@ TEST_PKGS := libcmocka-dev python3 bsdextrautils sqlite3 gnuplot-nox libnanoflan
 .DEFAULT_GOAL := all
 # Objects are kept even when only a chain of rules made them (fuzz and replay objects)
 .SECONDARY:
-all: $(PROGS) $(IMAGE_MOD) man
+all: $(PROGS) $(IMAGE_MOD) $(VDB_MOD) man
 
 # The flags file makes every object rebuild when the compiler flags change.
 FLAGS_FILE := $(BUILD)/.flags
@@ -112,20 +114,30 @@ $(BUILD)/%.o: %.cpp $(FLAGS_FILE)
 	@[ "$(V)" = 0 ] && echo "  CXX   $<" || true
 	$(Q)$(CXX) $(CXXFLAGS) -c $< -o $@
 
-# The module's objects: position-independent, exporting only image_module_v3.
+# The modules' objects: position-independent, exporting only their table (image_module_v3).
+# Not so OpenVDB's shim: OpenVDB's headers define statics that its library shares by symbol
+# (the grid registry), and hidden copies of them crashed openvdb::initialize().
+PIC_VIS := -fvisibility=hidden
+$(BUILD)/pic/common/vdb_openvdb.o: PIC_VIS :=
 $(BUILD)/pic/%.o: %.cpp $(FLAGS_FILE)
 	@mkdir -p $(dir $@)
 	@[ "$(V)" = 0 ] && echo "  CXX   $< (module)" || true
-	$(Q)$(CXX) $(CXXFLAGS) -fPIC -fvisibility=hidden -c $< -o $@
+	$(Q)$(CXX) $(CXXFLAGS) -fPIC $(PIC_VIS) -c $< -o $@
 $(BUILD)/pic/%.o: %.c $(FLAGS_FILE)
 	@mkdir -p $(dir $@)
 	@[ "$(V)" = 0 ] && echo "  CC    $< (module)" || true
-	$(Q)$(CC) $(CFLAGS) -fPIC -fvisibility=hidden -c $< -o $@
+	$(Q)$(CC) $(CFLAGS) -fPIC $(PIC_VIS) -c $< -o $@
 $(IMAGE_MOD): $(BUILD)/pic/common/image_oiio.o $(BUILD)/pic/common/xalloc.o $(BIN_STAMP)
 	@mkdir -p $(BIN)
 	@[ "$(V)" = 0 ] && echo "  LINK  $@" || true
 	$(Q)$(CXX) -shared $(LDFLAGS) $(filter %.o,$^) $(OIIO_LIBS) -o $@
-$(BUILD)/common/image.o: CFLAGS += -DSTF_BUILD_BIN='"$(CURDIR)/$(BIN)"'
+# OpenVDB's shim, likewise (common/vdb.c): only a process that reads a .vdb cache loads
+# OpenVDB, TBB and Blosc.
+$(VDB_MOD): $(BUILD)/pic/common/vdb_openvdb.o $(BUILD)/pic/common/pset.o $(BUILD)/pic/common/xalloc.o $(BIN_STAMP)
+	@mkdir -p $(BIN)
+	@[ "$(V)" = 0 ] && echo "  LINK  $@" || true
+	$(Q)$(CXX) -shared $(LDFLAGS) $(filter %.o,$^) $(VDB_LIBS) -o $@
+$(BUILD)/common/module.o: CFLAGS += -DSTF_BUILD_BIN='"$(CURDIR)/$(BIN)"'
 
 $(BUILD)/lib%.a:
 	$(Q)rm -f $@ && ar rcs $@ $^
@@ -158,6 +170,12 @@ $(BUILD)/tests/%: $(BUILD)/tests/%.o $(ALL_LIBS)
 
 $(BUILD)/tests/bench_%: $(BUILD)/tests/bench_%.o $(ALL_LIBS)
 	$(Q)$(CXX) $(LDFLAGS) $^ $(OBJ_LIBS) $(EMBREE_LIBS) $(LDLIBS) -o $@
+
+# The tests' VDB points writer and reader, on OpenVDB's own API (tests/e2e_caches.sh, make bench).
+VDB_TOOL := $(BUILD)/tests/vdb_write
+$(VDB_TOOL): $(BUILD)/tests/vdb_write.o
+	@[ "$(V)" = 0 ] && echo "  LINK  $@" || true
+	$(Q)$(CXX) $(LDFLAGS) $^ $(VDB_LIBS) -o $@
 
 # The fault soak's pixel check (tests/soak.py runs it).
 SOAK_TOOLS := $(BUILD)/tests/soak_compare
@@ -215,7 +233,7 @@ $(BUILD)/tests/failsync.so: tests/failsync.c
 	@mkdir -p $(dir $@)
 	$(Q)$(CC) -std=c17 -D_GNU_SOURCE -O1 -Wall -Wextra -fPIC -shared $< -o $@
 
-tests-build: $(TESTS) $(PROGS) $(IMAGE_MOD) $(REPLAYS) $(SOAK_TOOLS) $(PRELOADS)
+tests-build: $(TESTS) $(PROGS) $(IMAGE_MOD) $(VDB_MOD) $(VDB_TOOL) $(REPLAYS) $(SOAK_TOOLS) $(PRELOADS)
 
 $(FUZZ_DIR)/%.o: %.c
 	@mkdir -p $(dir $@)
@@ -263,7 +281,7 @@ soak: test-deps
 	$(Q)python3 tests/soak.py --faults $(SOAK_FAULTS) --seed $(SOAK_SEED) --build $(BUILD)
 
 bench: test-deps
-	$(Q)$(MAKE) --no-print-directory all $(BENCHES)
+	$(Q)$(MAKE) --no-print-directory all $(BENCHES) $(VDB_TOOL)
 	$(Q)BUILD=$(BUILD) scripts/bench.sh
 
 demo: deps
@@ -287,13 +305,13 @@ $(MAN_DIR)/%.1: $(BIN)/% $(IMAGE_MOD) scripts/man.sh
 	$(Q)scripts/man.sh $(BIN)/$* $@ $(STF_VERSION)
 
 # make install PREFIX=/usr/local DESTDIR=: the programs in PREFIX/bin, the modules they load
-# on first use in PREFIX/lib/spacetime-farm/ (common/image.c looks there, beside ../lib of the
+# on first use in PREFIX/lib/spacetime-farm/ (common/module.c looks there, beside ../lib of the
 # program), the farm scripts in PREFIX/share/spacetime-farm/ and the man pages. make uninstall
 # removes exactly these files, then the project's own folders if they are empty.
 PREFIX  ?= /usr/local
 DESTDIR ?=
 INSTALL_PROGS   := stf stf-master stf-worker
-INSTALL_MODULES := $(IMAGE_MOD)
+INSTALL_MODULES := $(IMAGE_MOD) $(VDB_MOD)
 INSTALL_SCRIPTS := $(wildcard scripts/local-farm.sh scripts/workers-ssh.sh scripts/workers.sbatch \
                    scripts/blender/stf_export.py)
 I_BIN   := $(DESTDIR)$(PREFIX)/bin

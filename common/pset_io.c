@@ -2,6 +2,7 @@
  * gas.source = files; both readers feed one point check (finite values, time grouped newest first, a bounded number of steps), so that a bad
  * row gets the same FILE:LINE: message whatever the format. */
 #include "common/pset_io.h"
+#include "common/vdb.h"
 
 #include <errno.h>
 #include <math.h>
@@ -417,12 +418,14 @@ int pset_io_read(const char *path, int max_steps, pset_t *ps, char *err, size_t 
     s_in in = {ps, max_steps < PSET_MAX_STEPS ? max_steps : PSET_MAX_STEPS, path, err, errlen, 0, 0, 0};
     pset_clear(ps);
     ps->nsteps = 0;
+    if (s_has_ext(path, ".vdb")) return vdb_read_points(path, ps, err, errlen);
     if (!ply && !s_has_ext(path, ".csv"))
-        return s_fail(&in, "particle files must end in .csv or .ply");
+        return s_fail(&in, "particle files must end in .csv, .ply or .vdb");
     FILE *f = fopen(path, ply ? "rb" : "r");
     if (!f) return s_fail(&in, "cannot open: %s", strerror(errno));
     int rc = ply ? s_read_ply(&in, f) : s_read_csv(&in, f);
     fclose(f);
+    ps->has_id = in.have_id;
     if (rc) {
         pset_clear(ps);
         ps->nsteps = 0;

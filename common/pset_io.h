@@ -6,7 +6,9 @@
 #include <stddef.h>
 #include "common/pset.h"
 
-/* Reads path (.csv or .ply, by its extension) into ps, replacing its points.
+/* Reads path (.csv, .ply or .vdb, by its extension) into ps, replacing its points. A .vdb is
+ * OpenVDB points, one step at t = 0 (vdb_read_points); ps->has_id says whether the file gave
+ * ids.
  *
  * Each point has x, y, z, t and an optional id. CSV: an optional header naming the columns
  * "x,y,z,t" or "id,x,y,z,t", else 4 columns are x,y,z,t and 5 are id,x,y,z,t. PLY: ascii or

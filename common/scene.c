@@ -151,7 +151,7 @@ static const s_key s_keys[] = {
     { "gas", "source", T_ENUM, F(source), "dynamics", 0, 0, s_source_names,
       "dynamics: our particle system; files: each frame's particles from gas.particles" },
     { "gas", "particles", T_PATH, F(particles), "", 0, 0, NULL,
-      "with source = files: CSV or PLY path with a printf frame number (as stf particles writes)" },
+      "with source = files: CSV, PLY or VDB points path with a printf frame number" },
     NUM("gas", "rate", T_DOUBLE, rate, "30", 0, BIG, "particles emitted per second; 0 = no gas"),
     NUM("gas", "history", T_INT, history, "5", 1, PSET_MAX_STEPS,
         "time steps stored in the 4D map; 1 = no spacetime"),
@@ -738,13 +738,14 @@ int scene_validate(const scene_t *s, char *err, size_t errlen)
         char msg[MSG_MAX];
         if (!s->particles[0])
             return s_invalid(s, err, errlen, KEYS("gas.source", "gas.particles"),
-                             "gas.source = files needs gas.particles (a CSV or PLY path pattern)");
+                             "gas.source = files needs gas.particles (a CSV, PLY or VDB path pattern)");
         if (args_check_pattern(s->particles, msg, sizeof msg))
             return s_invalid(s, err, errlen, KEYS("gas.particles", "gas.source"), "gas.particles: %s", msg);
         size_t n = strlen(s->particles);
-        if (n < 4 || (strcasecmp(s->particles + n - 4, ".csv") && strcasecmp(s->particles + n - 4, ".ply")))
+        if (n < 4 || (strcasecmp(s->particles + n - 4, ".csv") && strcasecmp(s->particles + n - 4, ".ply") &&
+                      strcasecmp(s->particles + n - 4, ".vdb")))
             return s_invalid(s, err, errlen, KEYS("gas.particles", "gas.source"),
-                             "gas.particles %s: the extension must be .csv or .ply", s->particles);
+                             "gas.particles %s: the extension must be .csv, .ply or .vdb", s->particles);
     }
     if (s->target_error > 0 && s->max_spp < s->min_spp)
         return s_invalid(s, err, errlen, KEYS("render.max_spp", "render.min_spp", "render.target_error"),

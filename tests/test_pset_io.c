@@ -205,7 +205,7 @@ static void test_empty_and_missing(void **state)
     snprintf(want, sizeof want, "%s: cannot open: No such file or directory", s_path("none_0007.csv"));
     assert_string_equal(err, want);
     assert_int_equal(pset_io_read(s_text("p.txt", "1,2,3,4\n"), 4, &ps, err, sizeof err), -1);
-    snprintf(want, sizeof want, "%s: particle files must end in .csv or .ply", s_path("p.txt"));
+    snprintf(want, sizeof want, "%s: particle files must end in .csv, .ply or .vdb", s_path("p.txt"));
     assert_string_equal(err, want);
     pset_free(&ps);
 }

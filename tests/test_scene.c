@@ -426,13 +426,13 @@ static void test_validate(void **state)
     scene_defaults(&s);
     s.source = SCENE_SOURCE_FILES;
     assert_int_equal(scene_validate(&s, err, sizeof err), -1);
-    assert_string_equal(err, "gas.source = files needs gas.particles (a CSV or PLY path pattern)");
+    assert_string_equal(err, "gas.source = files needs gas.particles (a CSV, PLY or VDB path pattern)");
     strcpy(s.particles, "p_%04d_%d.csv");
     assert_int_equal(scene_validate(&s, err, sizeof err), -1);
     assert_string_equal(err, "gas.particles: pattern 'p_%04d_%d.csv' has more than one frame number");
     strcpy(s.particles, "p_%04d.txt");
     assert_int_equal(scene_validate(&s, err, sizeof err), -1);
-    assert_string_equal(err, "gas.particles p_%04d.txt: the extension must be .csv or .ply");
+    assert_string_equal(err, "gas.particles p_%04d.txt: the extension must be .csv, .ply or .vdb");
     strcpy(s.particles, "p_%04d.PLY");
     assert_int_equal(scene_validate(&s, err, sizeof err), 0);
     /* A cache named without gas.source = files would be ignored: refused, with the fix. */
