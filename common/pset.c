@@ -41,6 +41,17 @@ void pset_free(pset_t *ps)
     pset_init(ps);
 }
 
+void pset_keep_steps(pset_t *ps, int n)
+{
+    if (n < 0) n = 0;
+    if (n >= ps->nsteps) return;
+    /* Step times decrease with j, so the kept points are those not older than step n - 1. */
+    size_t i = 0;
+    while (n > 0 && i < ps->n && ps->t[i] >= ps->step_t[n - 1]) i++;
+    ps->n = i;
+    ps->nsteps = n;
+}
+
 int pset_bounds(const pset_t *ps, float lo[3], float hi[3])
 {
     if (ps->n == 0) return 0;

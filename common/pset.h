@@ -11,6 +11,8 @@ typedef struct {
     size_t n, cap;
     float *x, *y, *z, *t;   /* positions and the time at which the particle was there */
     uint32_t *id;           /* particle id: stable across frames, for debugging and export */
+    int has_id;             /* the ids are the source's own (0: a file without ids, numbered
+                             * in file order) */
     int nsteps;             /* stored time steps in this set (<= gas.history) */
     float step_t[PSET_MAX_STEPS];  /* exact float time of step j; j = 0 is the current time tc */
     double tc;              /* current (frame) time in seconds */
@@ -22,6 +24,9 @@ void pset_clear(pset_t *ps);               /* n = 0, keeps the arrays */
 void pset_reserve(pset_t *ps, size_t cap);
 void pset_push(pset_t *ps, uint32_t id, float x, float y, float z, float t);
 void pset_free(pset_t *ps);                /* NULL-safe on a zeroed pset */
+
+/* Keeps only the newest n stored steps (the points are grouped by step, newest first). */
+void pset_keep_steps(pset_t *ps, int n);
 
 /* Axis-aligned bounds of all points of all steps; returns 0 if empty. */
 int pset_bounds(const pset_t *ps, float lo[3], float hi[3]);

@@ -2,6 +2,7 @@
 #include "master/anim.h"
 #include "common/args.h"
 #include "common/pset_io.h"
+#include "common/log.h"
 #include "common/xalloc.h"
 #include <errno.h>
 #include <fcntl.h>
@@ -12,6 +13,14 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+/* gas.source = files: one frame's file as read, kept while it can still be a step of a later
+ * frame's history, so that a job in frame order reads each file once. */
+typedef struct {
+    int frame;
+    int valid;
+    pset_t ps;
+} s_cached;
+
 struct anim {
     scene_t s;
     dyn_t *d;
@@ -19,6 +28,8 @@ struct anim {
     par_t *par;         /* borrowed */
     int (*stop)(void *);
     void *stop_ctx;
+    s_cached cache[PSET_MAX_STEPS];     /* gas.history slots */
+    int warned;         /* the warning about a history without ids was given */
 };
 
 double anim_frame_time(const scene_t *s, int frame)
@@ -46,6 +57,7 @@ anim_t *anim_new(const scene_t *s)
 void anim_free(anim_t *a)
 {
     if (!a) return;
+    for (int i = 0; i < PSET_MAX_STEPS; i++) pset_free(&a->cache[i].ps);
     dyn_free(a->d);
     free(a);
 }
@@ -62,8 +74,6 @@ void anim_set_stop(anim_t *a, int (*stop)(void *ctx), void *ctx)
     a->stop_ctx = ctx;
 }
 
-/* gas.source = files: tc and step_dt as dyn_export gives them for the same frame, so that a
- * set written by stf particles and read back renders bit for bit as the original. */
 /* Frame's file: gas.particles formatted with it. Returns 0, or -1 with a message. */
 static int s_frame_path(const scene_t *s, int frame, char *path, size_t pathlen, char *err,
                         size_t errlen)
@@ -93,13 +103,109 @@ int anim_frame_file_check(const scene_t *s, int frame, char *err, size_t errlen)
     return rc || !S_ISREG(st.st_mode) ? -1 : 0;
 }
 
-static int s_frame_from_file(const anim_t *a, int frame, pset_t *ps, char *err, size_t errlen)
+int anim_read_file(const scene_t *s, int frame, pset_t *ps, char *err, size_t errlen)
 {
     char path[SCENE_MAX_PATH + 32];
-    if (s_frame_path(&a->s, frame, path, sizeof path, err, errlen)) return -1;
-    if (pset_io_read(path, a->s.history, ps, err, errlen)) return -1;
+    if (s_frame_path(s, frame, path, sizeof path, err, errlen)) return -1;
+    if (pset_io_read(path, s->history, ps, err, errlen)) return -1;
+    /* A file of one step is a cache frame: its step is at the frame's time, whatever t (if
+     * any: VDB points have none) the file gives. */
+    if (ps->nsteps <= 1) {
+        float t = (float)anim_frame_time(s, frame);
+        for (size_t i = 0; i < ps->n; i++) ps->t[i] = t;
+        ps->step_t[0] = t;
+        ps->nsteps = 1;
+    }
+    ps->tc = anim_frame_time(s, frame);
+    ps->step_dt = 1.0 / s->fps;
+    return 0;
+}
+
+/* Frame's file through the cache: read once while it stays within the history window of the
+ * frames asked for. Returns the set (owned by the cache), or NULL with a message; with
+ * if_exists, NULL with *missing = 1 and no message when the file does not exist. */
+static const pset_t *s_cached_file(anim_t *a, int frame, int if_exists, int *missing, char *err,
+                                   size_t errlen)
+{
+    int H = a->s.history, slot = ((frame % H) + H) % H;
+    s_cached *c = &a->cache[slot];
+    *missing = 0;
+    if (c->valid && c->frame == frame) return &c->ps;
+    char path[SCENE_MAX_PATH + 32];
+    if (if_exists && (args_format_frame(a->s.particles, frame, path, sizeof path) || access(path, F_OK))) {
+        *missing = 1;
+        return NULL;
+    }
+    c->valid = 0;
+    if (anim_read_file(&a->s, frame, &c->ps, err, errlen)) return NULL;
+    c->valid = 1;
+    c->frame = frame;
+    return &c->ps;
+}
+
+/* gas.source = files. A frame whose file holds several steps is its own history. A file of
+ * one step (a Blender, Houdini or VDB cache) gets the previous frames' files as its older steps,
+ * up to gas.history of them, back to the first frame whose time is negative or whose file does
+ * not exist: each step holds the particles that existed at its frame, as our dynamics keep
+ * them, so a particle keeps exactly the steps its id appears in. tc and step_dt are as
+ * dyn_export gives them for the same frame, so that a set written by stf particles (whole or
+ * one step a file) and read back renders bit for bit as the original. */
+static int s_frame_from_file(anim_t *a, int frame, pset_t *ps, char *err, size_t errlen)
+{
+    const pset_t *step[PSET_MAX_STEPS];
+    int n = 0, counts_match = 1, ids = 1, missing;
+    if (!(step[n++] = s_cached_file(a, frame, 0, &missing, err, errlen))) return -1;
+    ids = step[0]->has_id;
+    if (step[0]->nsteps == 1) {
+        for (int g = frame - 1; n < a->s.history && anim_frame_time(&a->s, g) >= 0; g--) {
+            const pset_t *p = s_cached_file(a, g, 1, &missing, err, errlen);
+            if (missing) break;
+            if (!p) return -1;
+            if (p->nsteps != 1) {
+                char path[SCENE_MAX_PATH + 32];
+                args_format_frame(a->s.particles, g, path, sizeof path);
+                snprintf(err, errlen, "%s: %d time steps, but frame %d's file has one: a cache "
+                         "holds one step in every file or whole histories in every file",
+                         path, p->nsteps, frame);
+                return -1;
+            }
+            ids = ids && p->has_id;
+            counts_match = counts_match && p->n == step[0]->n;
+            step[n++] = p;
+        }
+    }
+    if (n > 1 && !ids) {
+        /* Without ids nothing says which row of one frame is which row of the next. */
+        if (!a->warned)
+            log_warn("%s: no particle ids: %s", a->s.particles,
+                     counts_match ? "the history is assembled by row order, as every frame "
+                                    "has the same count"
+                                  : "the frames' counts differ, so each frame renders alone "
+                                    "(gas.history = 1); give every row an id");
+        a->warned = 1;
+        if (!counts_match) n = 1;
+    }
+    pset_clear(ps);
+    size_t total = 0;
+    for (int j = 0; j < n; j++) total += step[j]->n;
+    pset_reserve(ps, total);
+    if (step[0]->nsteps > 1) {
+        for (size_t i = 0; i < step[0]->n; i++)
+            pset_push(ps, step[0]->id[i], step[0]->x[i], step[0]->y[i], step[0]->z[i], step[0]->t[i]);
+        memcpy(ps->step_t, step[0]->step_t, sizeof ps->step_t);
+        n = step[0]->nsteps;
+    } else {
+        for (int j = 0; j < n; j++) {
+            float t = (float)anim_frame_time(&a->s, frame - j);
+            ps->step_t[j] = t;
+            for (size_t i = 0; i < step[j]->n; i++)
+                pset_push(ps, step[j]->id[i], step[j]->x[i], step[j]->y[i], step[j]->z[i], t);
+        }
+    }
+    ps->nsteps = n;
+    ps->has_id = step[0]->has_id;
     ps->tc = anim_frame_time(&a->s, frame);
-    ps->step_dt = ps->nsteps >= 2 ? ps->tc - anim_frame_time(&a->s, frame - 1) : 1.0 / a->s.fps;
+    ps->step_dt = n >= 2 ? ps->tc - anim_frame_time(&a->s, frame - 1) : 1.0 / a->s.fps;
     return 0;
 }
 

@@ -30,7 +30,9 @@ void anim_set_par(anim_t *a, par_t *par);
  * a history sample at every frame time from t = 0, so the set does not depend on which frames
  * were asked before; asking for an earlier frame than the last one restarts the simulation.
  * With gas.source = files the set is read from gas.particles formatted with the frame
- * (pset_io_read), its steps taken one frame interval apart as the dynamics' are. Returns 0,
+ * (anim_read_file), its steps taken one frame interval apart as the dynamics' are; a file of
+ * one step gets the previous frames' files as its older steps (up to gas.history), each read
+ * once while a in frame order. Returns 0,
  * -1 with a message in err (the frame time is negative; the file is missing or bad, named in
  * the message), or ANIM_STOPPED if the stop callback ended it (the simulation is then kept
  * where it stopped, and a later call resumes it). err may be NULL when errlen
@@ -41,5 +43,11 @@ int anim_frame(anim_t *a, int frame, pset_t *ps, char *err, size_t errlen);
  * as anim_frame formats it) is a regular file that opens for reading. Returns 0, or -1 with
  * "PATH: cannot open: why" (pset_io_read's wording) or "PATH: not a regular file". */
 int anim_frame_file_check(const scene_t *s, int frame, char *err, size_t errlen);
+
+/* gas.source = files: reads and checks frame's own file (gas.particles formatted with the
+ * frame; .csv, .ply or .vdb) into ps, without the history of earlier frames. A file of one
+ * step (or none) becomes one step at the frame's time. Returns 0, or -1 with "FILE: message"
+ * (FILE:LINE for a text row) in err. */
+int anim_read_file(const scene_t *s, int frame, pset_t *ps, char *err, size_t errlen);
 
 #endif

@@ -701,6 +701,7 @@ void dyn_export(const dyn_t *d, pset_t *ps)
         ps->n += sn->n;
     }
     ps->nsteps = d->nrec;
+    ps->has_id = 1;
     ps->tc = d->nrec ? s_snap_at(d, 0)->t : d->t;
     ps->step_dt = d->nrec >= 2 ? s_snap_at(d, 0)->t - s_snap_at(d, 1)->t : 1.0 / d->s.fps;
 }

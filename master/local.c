@@ -377,6 +377,8 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
         info.particles = ps.n;
         if (images && (rc = s_report_written(&writer, 0, o, err, errlen))) break;
         if (!images) {
+            if (o->steps > 0) pset_keep_steps(&ps, o->steps);
+            info.particles = ps.n;
             info.seconds = clk() - c0;
             info.wall = clock_now() - w0;
             rc = cli_frame_path(pattern, frame, path, sizeof path, err, errlen) ||

@@ -29,6 +29,7 @@ typedef struct {
     int tile;               /* images: tile edge in pixels (>= 1); any edge gives the same bits */
     int threads;            /* images: render threads, 1..POOL_MAX_THREADS; any number gives
                              * the same bits */
+    int steps;              /* particles: the newest steps of each set written; 0 = all */
     int skip_existing;      /* images: leave out frames output_frame_current finds on disk */
     const char *frames;     /* the frames of first..last to make: a canonical frame list
                              * (args_parse_frame_list); NULL or "" = all of them */

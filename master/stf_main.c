@@ -30,7 +30,7 @@ static const char s_usage[] =
     "  render [SCENE.ini] [--frames LIST] [--out PATTERN] [--set k=v]... [--tile N] [--threads N]\n"
     "         [--target-error E] [--progress] [--skip-existing]\n"
     "        render frames in this process (see stf render --help)\n"
-    "  particles [SCENE.ini] [--frames LIST] --out PATTERN [--set k=v]...\n"
+    "  particles [SCENE.ini] [--frames LIST] --out PATTERN [--set k=v]... [--steps N]\n"
     "        write each frame's 4D particle set (id,x,y,z,t) as .csv or .ply\n"
     "  scene --defaults             print every scene key, its default and meaning (valid INI)\n"
     "  scene [SCENE.ini] [--set k=v]...  print the resolved scene as INI\n"
@@ -255,6 +255,8 @@ static const char s_particles_usage[] =
     "  --frames LIST    frames: A-B, N, A-BxS (every S-th: 1-48x4) or a comma-separated list\n"
     "                   of those (1,5,9); default anim.first-anim.last of the scene\n"
     "  --set KEY=VALUE  override a scene key (section.key), repeatable; wins over the file\n"
+    "  --steps N        write only the newest N time steps of each set, 1..gas.history (1: one\n"
+    "                   step a file, as Blender and Houdini caches hold; default all)\n"
     "  --help           this text\n"
     "\n"
     "exit codes: 0 written, 1 I/O error while writing, 2 bad command line or scene, or an output\n"
@@ -267,18 +269,22 @@ static int s_cmd_particles(int argc, char **argv)
     cli_scene_opts_t so;
     cli_scene_opts_init(&so, argc);
     const char *pattern = NULL;
+    long steps = 0;
     for (int i = 1; i < argc; i++) {
         int r = cli_scene_arg(&so, argc, argv, &i, err, sizeof err);
         if (r < 0) goto usage_err;
         if (r > 0) continue;
         if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
             pattern = argv[++i];
+        } else if (strcmp(argv[i], "--steps") == 0 && i + 1 < argc) {
+            if (args_option_int("--steps", argv[++i], 1, PSET_MAX_STEPS, &steps, err, sizeof err))
+                goto usage_err;
         } else if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             fputs(s_particles_usage, stdout);
             cli_scene_opts_free(&so);
             return STF_EXIT_OK;
-        } else if (!strcmp(argv[i], "--out")) {
-            snprintf(err, sizeof err, "--out needs a value");
+        } else if (!strcmp(argv[i], "--out") || !strcmp(argv[i], "--steps")) {
+            snprintf(err, sizeof err, "%s needs a value", argv[i]);
             goto usage_err;
         } else {
             static const char *const known[] = {"--frames", "--set", "--out", "--help", NULL};
@@ -292,6 +298,7 @@ static int s_cmd_particles(int argc, char **argv)
     }
     local_opts_t lo;
     local_opts_init(&lo);
+    lo.steps = (int)steps;
     rc = s_run_job(&so, pattern, CLI_OUT_PARTICLES, &lo, NULL);
     cli_scene_opts_free(&so);
     return rc;
