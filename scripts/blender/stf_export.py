@@ -1,0 +1,181 @@
+# scripts/blender/stf_export.py: a Blender scene as a spacetime-farm job. Writes one particle
+# cache file a frame (DIR/particles_%04d.csv or .ply: id,x,y,z,t, one time step each, alive
+# particles only) for an object's particle system, and DIR/scene.ini with the active camera,
+# the render resolution and the frame clock, so that `stf render DIR/scene.ini` renders what
+# Blender's camera sees (gas.history then assembles each frame's spacetime from the files).
+#
+# usage: blender -b FILE.blend --python scripts/blender/stf_export.py -- --out DIR
+#            [--object NAME] [--frames A-B] [--format csv|ply]
+#   --object  the object whose first particle system is written (default: the first object, by
+#             name, that has one)
+#   --frames  the frame range (default: the scene's frame_start-frame_end)
+#   --format  csv (default) or ply (binary little-endian)
+# Blender is Z up and our scenes Y up: every point (x, y, z) is written as (x, z, -y), a
+# rotation, so the camera's handedness is kept. Frame f is at t = start_time + (f - 1) / fps
+# seconds, fps = render.fps / render.fps_base, start_time = 0 (or what makes the first frame's
+# time 0 when it is below 1). The camera must be a perspective one with square pixels and no
+# lens shift (stf's pinhole has neither). Our own props (ground, teepee, sphere) are switched
+# off; the light and the sky stay stf's defaults.
+# exit codes: 0 written; 1 a scene that cannot be exported (message on stderr); 2 a bad
+# command line.
+import argparse
+import math
+import os
+import struct
+import sys
+
+import bpy
+
+
+def fail(msg, code=1):
+    sys.stderr.write("stf_export: error: %s\n" % msg)
+    sys.stderr.flush()
+    sys.exit(code)
+
+
+def parse_args():
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    p = argparse.ArgumentParser(prog="stf_export.py", description="Writes a Blender particle "
+                                "system as stf cache files and a scene.ini.")
+    p.add_argument("--out", required=True, help="output folder (made if missing)")
+    p.add_argument("--object", help="object with the particle system")
+    p.add_argument("--frames", help="frame range A-B or one frame N")
+    p.add_argument("--format", choices=("csv", "ply"), default="csv")
+    try:
+        return p.parse_args(argv)
+    except SystemExit as e:
+        sys.exit(2 if e.code else 0)
+
+
+def frame_range(text, scene):
+    if not text:
+        return scene.frame_start, scene.frame_end
+    try:
+        a, _, b = text.partition("-")
+        a, b = int(a), int(b) if b else int(a)
+    except ValueError:
+        fail("--frames %s: expected A-B or N" % text, 2)
+    if a < 0 or b < a:
+        fail("--frames %s: expected 0 <= A <= B" % text, 2)
+    return a, b
+
+
+def find_object(name):
+    if name:
+        obj = bpy.data.objects.get(name)
+        if obj is None:
+            fail("--object %s: no such object" % name)
+        if not obj.particle_systems:
+            fail("--object %s: it has no particle system" % name)
+        return obj
+    for obj in sorted(bpy.context.scene.objects, key=lambda o: o.name):
+        if obj.particle_systems:
+            return obj
+    fail("no object in the scene has a particle system (give --object NAME)")
+
+
+def y_up(v):
+    """Blender's Z-up point or direction in our Y-up frame: a rotation about x."""
+    return (v[0], v[2], -v[1])
+
+
+def vec(v):
+    return "%.9g, %.9g, %.9g" % tuple(v)
+
+
+def camera_keys(scene, width, height):
+    cam = scene.camera
+    if cam is None:
+        fail("the scene has no active camera")
+    c = cam.data
+    if c.type != 'PERSP':
+        fail("camera %s is %s: only perspective cameras are supported" % (cam.name, c.type))
+    if c.shift_x != 0 or c.shift_y != 0:
+        fail("camera %s has a lens shift (%g, %g): stf's pinhole has none" % (cam.name, c.shift_x, c.shift_y))
+    if scene.render.pixel_aspect_x != scene.render.pixel_aspect_y:
+        fail("the render's pixels are not square (pixel aspect %g:%g)" %
+             (scene.render.pixel_aspect_x, scene.render.pixel_aspect_y))
+    # The sensor dimension that spans the fitted image side: AUTO fits sensor_width to the
+    # larger side, HORIZONTAL sensor_width to the width, VERTICAL sensor_height to the height.
+    fit = c.sensor_fit
+    if fit == 'AUTO':
+        fit, size = ('HORIZONTAL' if width >= height else 'VERTICAL'), c.sensor_width
+    else:
+        size = c.sensor_width if fit == 'HORIZONTAL' else c.sensor_height
+    tan_half = size / 2.0 / c.lens
+    if fit == 'HORIZONTAL':
+        tan_half *= height / width          # stf's fov is the vertical one
+    fov = math.degrees(2.0 * math.atan(tan_half))
+    if not 1 <= fov <= 179:
+        fail("camera %s: vertical field of view %g degrees, outside stf's 1..179" % (cam.name, fov))
+    m = cam.matrix_world
+    rot = m.to_3x3().normalized()
+    pos = m.translation
+    view = -rot.col[2]                  # a camera looks down its local -Z, its up is local +Y
+    up = rot.col[1]
+    return cam.name, y_up(pos), y_up(pos + view), y_up(up), fov
+
+
+def write_csv(path, rows):
+    with open(path, "w") as f:
+        f.write("id,x,y,z,t\n")
+        for r in rows:
+            f.write("%d,%.9g,%.9g,%.9g,%.9g\n" % r)
+
+
+def write_ply(path, rows):
+    with open(path, "wb") as f:
+        f.write(("ply\nformat binary_little_endian 1.0\ncomment stf_export.py, Y up, t in seconds\n"
+                 "element vertex %d\nproperty uint id\nproperty float x\nproperty float y\n"
+                 "property float z\nproperty float t\nend_header\n" % len(rows)).encode())
+        for r in rows:
+            f.write(struct.pack("<Iffff", *r))
+
+
+def main():
+    args = parse_args()
+    scene = bpy.context.scene
+    first, last = frame_range(args.frames, scene)
+    obj = find_object(args.object)
+    pct = scene.render.resolution_percentage / 100.0
+    width = max(1, int(scene.render.resolution_x * pct))
+    height = max(1, int(scene.render.resolution_y * pct))
+    cam_name, pos, look, up, fov = camera_keys(scene, width, height)
+    fps = scene.render.fps / scene.render.fps_base
+    start_time = (1 - first) / fps if first < 1 else 0.0
+    out = os.path.abspath(args.out)
+    os.makedirs(out, exist_ok=True)
+    pattern = os.path.join(out, "particles_%04d." + args.format)
+    # Particles are simulated frame after frame: step from the scene's start to the first
+    # frame written, so that a range starting late still has the simulation's state.
+    for f in range(min(scene.frame_start, first), first):
+        scene.frame_set(f)
+    times = []
+    for f in range(first, last + 1):
+        scene.frame_set(f)
+        psys = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).particle_systems[0]
+        t = start_time + (f - 1) / fps
+        rows = [(i,) + y_up(p.location) + (t,) for i, p in enumerate(psys.particles)
+                if p.alive_state == 'ALIVE']
+        (write_ply if args.format == "ply" else write_csv)(pattern % f, rows)
+        times.append((f, t, len(rows)))
+    blend = bpy.data.filepath or "(unsaved)"
+    with open(os.path.join(out, "scene.ini"), "w") as ini:
+        ini.write("; written by scripts/blender/stf_export.py from %s (Blender %s): camera %s,\n"
+                  "; particles of %s's system %s; Blender's Z up is our Y up: (x, y, z) -> (x, z, -y)\n"
+                  % (blend, bpy.app.version_string, cam_name, obj.name, obj.particle_systems[0].name))
+        ini.write("[image]\nwidth = %d\nheight = %d\n" % (width, height))
+        ini.write("[anim]\nfirst = %d\nlast = %d\nfps = %.17g\nstart_time = %.17g\n"
+                  % (first, last, fps, start_time))
+        ini.write("; frame f is at start_time + (f - 1) / fps seconds:\n")
+        for f, t, n in times:
+            ini.write(";   frame %d: t = %.9g s, %d particles\n" % (f, t, n))
+        ini.write("[camera]\nposition = %s\nlook_at = %s\nup = %s\nfov = %.17g\n"
+                  % (vec(pos), vec(look), vec(up), fov))
+        ini.write("[gas]\nsource = files\nparticles = %s\n" % pattern)
+        ini.write("[ground]\nenabled = 0\n[teepee]\nenabled = 0\n[sphere]\nenabled = 0\n")
+    print("stf_export: %d frames (%d-%d) of %s -> %s, camera %s (fov %.4g, %dx%d)"
+          % (last - first + 1, first, last, obj.name, out, cam_name, fov, width, height))
+
+
+main()
