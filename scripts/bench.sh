@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# scripts/bench.sh: what `make bench` runs: prints a table of figures (no pass/fail): the kd-tree
+# scripts/bench.sh: what `make bench` runs: prints a table of figures (no pass/fail): a 1M-point
+# VDB cache frame read against binary PLY, the kd-tree
 # against brute force and nanoflann, the renderer's frame-time table, the farm's scaling from
 # bin/stf render to 1 and 2 one-thread workers and to one worker on all cores, the bytes the
 # master sends per frame, the master's intake rate of tiny tile results, and the scale table
@@ -15,8 +16,10 @@
 #   BENCH_BEFORE=DIR (another build's bin/: its frame-time table too, interleaved with the
 #   first BENCH_BEFORE_REPS (default 1) of this build's repetitions; at commit 48bd17f a frame
 #   takes 15-60 s, which adds about 2.5 minutes a repetition),
-#   BENCH_ONLY=frame, scale or mesh (that table alone), SCALE_RATES="R..." (the scale table's
-#   gas.rate rows, default 30 300 3000 30000 150000: 600 to 3M points in frame 48).
+#   BENCH_ONLY=frame, scale, mesh or vdb (that table alone; vdb: the particle-file read, a
+#   1M-point VDB frame against the same points as binary PLY, BENCH_VDB_POINTS=N for another N),
+#   SCALE_RATES="R..." (the scale table's gas.rate rows, default 30 300 3000 30000 150000: 600
+#   to 3M points in frame 48).
 # Timings are wall clock on a shared machine: compare them as ratios within one run.
 set -euo pipefail
 
@@ -30,7 +33,8 @@ build=${BUILD:-build/release}
 reps=${BENCH_REPS:-1}
 freps=${BENCH_FRAME_REPS:-3}
 scale_frames=${SCALE_FRAMES:-1-48}
-for p in bin/stf bin/stf-master bin/stf-worker "$build/tests/bench_kdtree"; do
+for p in bin/stf bin/stf-master bin/stf-worker "$build/tests/bench_kdtree" "$build/tests/bench_vdb" \
+         "$build/tests/vdb_write"; do
   [ -x "$p" ] || { echo "bench: $p is not built (make bench builds it)" >&2; exit 1; }
 done
 
@@ -71,9 +75,22 @@ farm_time() {  # farm_time WORKERS MASTER_ARGS WORKER_ARGS SUBMIT_ARGS...
 
 only=${BENCH_ONLY:-}
 case $only in
-  ''|frame|scale|mesh) ;;
-  *) echo "bench: BENCH_ONLY=$only: expected frame, scale or mesh" >&2; exit 2 ;;
+  ''|frame|scale|mesh|vdb) ;;
+  *) echo "bench: BENCH_ONLY=$only: expected frame, scale, mesh or vdb" >&2; exit 2 ;;
 esac
+# Particle caches: a 1M-point frame of OpenVDB points (Blosc, P vec3s, int32 id, as Houdini
+# writes them; tests/vdb_write.cpp) read by gas.source = files, against the same points as
+# binary PLY.
+if [ -z "$only" ] || [ "$only" = vdb ]; then
+  n=${BENCH_VDB_POINTS:-1000000}
+  echo "== particle files: $n points as VDB points and as binary PLY: $build/tests/bench_vdb"
+  run "$build/tests/vdb_write" gen "$n" 1 "$tmp/points.vdb" >/dev/null
+  run "$build/tests/bench_vdb" "$tmp/points.vdb"
+  rm -f "$tmp/points.vdb" "$tmp/points.vdb.ply"
+  echo
+fi
+[ "$only" != vdb ] || exit 0
+
 if [ -z "$only" ]; then
   echo "== kd-tree (worker/kdtree.c) against brute force and nanoflann: $build/tests/bench_kdtree" \
     "$([ "${BENCH_QUICK:-0}" = 1 ] && echo --quick)"
