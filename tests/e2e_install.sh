@@ -31,6 +31,7 @@ share/man/man1/stf.1 share/man/man1/stf-master.1 share/man/man1/stf-worker.1
 share/spacetime-farm/local-farm.sh share/spacetime-farm/workers-ssh.sh
 share/spacetime-farm/workers.sbatch"
 [ -f scripts/blender/stf_export.py ] && expect="$expect share/spacetime-farm/blender/stf_export.py"
+[ -f common/vdb_openvdb.cpp ] && expect="$expect lib/spacetime-farm/stf-vdb.so"
 check "the installed files are exactly the expected ones" \
   "$(echo "$expect" | tr ' ' '\n' | sed '/^$/d' | sort | xargs)" \
   "$(cd "$p" && find . -type f | sed 's|^\./||' | sort | xargs)"
