@@ -19,7 +19,7 @@ SUBS = "render|particles|scene|keygen|submit|status|wait|cancel|workers|logs|pau
 STUDY = "render|compare|flicker|mean|grid|eq3|dyn"
 EXTERNAL = ("sbatch", "srun", "curl", "idiff", "oiiotool", "iinfo", "chromium", "make", "git",
             "hyperfine", "perf", "taskset", "ssh", "timeout", "python3", "workers.sbatch",
-            "apt-get", "valgrind", "docker")
+            "apt-get", "valgrind", "docker", "blender")
 # A program name: ours (bin/ or scripts/ optional) or another tool's.
 PROG = re.compile(
     r"(?<![\w./-])(?:\./)?(?:bin/|scripts/)?"
