@@ -760,6 +760,11 @@ int scene_validate(const scene_t *s, char *err, size_t errlen)
     if (s->deep && (s->passes & ~SCENE_PASS_BEAUTY))
         return s_invalid(s, err, errlen, KEYS("image.passes", "image.deep"),
                          "image.deep = 1 writes only R G B A Z ZBack: image.passes must be beauty");
+    /* The adaptive rounds accumulate only the flat pixel, so a deep file would be left empty. */
+    if (s->deep && s->target_error > 0)
+        return s_invalid(s, err, errlen, KEYS("render.target_error", "image.deep"),
+                         "image.deep = 1 needs uniform sampling: render.target_error must be 0 "
+                         "(set render.spp instead)");
     /* eq. 3 is the chance that a ray in the cylinder hits a particle; rp > R breaks it. The
      * analytic mode does not count particles in a cylinder of radius R (R only widens its
      * search), so there rp > R is allowed. */

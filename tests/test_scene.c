@@ -445,6 +445,17 @@ static void test_validate(void **state)
     s.particles[0] = '\0';
     assert_int_equal(scene_validate(&s, err, sizeof err), 0);
 
+    /* Adaptive rounds fill only the flat pixel: with a deep output they are refused. */
+    scene_defaults(&s);
+    s.deep = 1;
+    assert_int_equal(scene_validate(&s, err, sizeof err), 0);
+    s.target_error = 0.002;
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    assert_string_equal(err, "image.deep = 1 needs uniform sampling: render.target_error must be 0 "
+                             "(set render.spp instead)");
+    s.deep = 0;
+    assert_int_equal(scene_validate(&s, err, sizeof err), 0);
+
     scene_defaults(&s);
     s.start_time = 1e6;             /* 2.4e7 frame intervals: float time stamps would merge */
     assert_int_equal(scene_validate(&s, err, sizeof err), -1);
