@@ -41,7 +41,10 @@ check "the installed programs and scripts are executable" "" \
 # An installed stf render, from a directory that is not the checkout, loads the installed module.
 mkdir -p "$tmp/elsewhere"
 small=(--frames 48 --set image.width=40 --set image.height=30 --set render.spp=2)
-( cd "$tmp/elsewhere" && strace -f -qq -e trace=openat -o "$tmp/strace.log" \
+# LeakSanitizer cannot run under ptrace (it exits 1 under strace), so a sanitizer build's leak
+# check is off for this one traced run; every other run of the programs keeps it.
+( cd "$tmp/elsewhere" && ASAN_OPTIONS=${ASAN_OPTIONS:+$ASAN_OPTIONS:}detect_leaks=0 \
+    strace -f -qq -e trace=openat -o "$tmp/strace.log" \
     "$p/bin/stf" render "${small[@]}" --threads 1 --out inst_%04d.exr ) >"$tmp/render.log" 2>&1
 check "the installed stf render exits 0 from another directory" 0 $?
 mod=$(grep 'stf-oiio.so' "$tmp/strace.log" | grep -v ENOENT | head -1 | sed 's/.*openat([^"]*"\([^"]*\)".*/\1/')
