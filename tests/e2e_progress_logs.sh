@@ -164,32 +164,38 @@ stf logs >/dev/null 2>&1
 check "stf logs without JOB exits 2" 2 $?
 
 # --- the log survives a restart of the master; --follow goes on through it ------------------------
-job=$(stf submit --frames 1-8 --out "$tmp/g_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
+# The worker is stopped (SIGSTOP) once the follower has seen a frame, and continued only after
+# the restart, so the job is certainly mid-way when the master goes, however fast frames render.
+w1=$(cat "$tmp/w1.pid")
+job=$(stf submit --frames 1-20 --out "$tmp/g_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
 stf logs "$job" --follow >"$tmp/restart.out" 2>"$tmp/restart.err" &
 follow_pid=$!
 pids+=("$follow_pid")
 wait_for 20 grep -q " frame 2 written" "$tmp/restart.out"
+kill -STOP "$w1"
 stf logs "$done_job" >"$tmp/done.before"
 kill -TERM "$master_pid"
 wait_for 10 exited "$master_pid"
 check "the master stops on SIGTERM mid-job" 0 $?
 start_master
+kill -CONT "$w1"
 wait_for 60 exited "$follow_pid"
 check "stf logs --follow ended once the job did, after the restart" 0 $?
 wait "$follow_pid"
 check "and exited 0" 0 $?
 check "a finished job's log is the same after the restart" "" "$(stf logs "$done_job" | diff "$tmp/done.before" -)"
 check "the followed log: submitted, started, frames, resumed, frames, done; every frame once" \
-  "submitted started frame resumed frame done 1 2 3 4 5 6 7 8" \
+  "submitted started frame resumed frame done $(seq -s ' ' 1 20)" \
   "$(cut -d' ' -f2 "$tmp/restart.out" | uniq | tr '\n' ' ')$(sed -n 's/.* frame \([0-9]*\) written.*/\1/p' "$tmp/restart.out" | sort -n | tr '\n' ' ' | sed 's/ $//')"
 check "and it is what stf logs prints now" "" "$(stf logs "$job" | diff "$tmp/restart.out" -)"
 
 # --- and through a SIGKILL, with the master away longer than a reply may take -------------------
-job=$(stf submit --frames 1-3 --out "$tmp/k_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
+job=$(stf submit --frames 1-20 --out "$tmp/k_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
 "$BIN/stf" logs "$job" --follow --timeout 1 --master "$ep" >"$tmp/kill.out" 2>"$tmp/kill.err" &
 follow_pid=$!
 pids+=("$follow_pid")
 wait_for 20 grep -q " frame 1 written" "$tmp/kill.out"
+kill -STOP "$w1"
 kill -9 "$master_pid"
 wait "$master_pid" 2>/dev/null
 # Restarted only once the follower found the master silent: a follower that gives up is gone.
@@ -198,10 +204,11 @@ check "logs --follow finds the killed master silent and asks again" 0 $?
 exited "$follow_pid"
 check "and is still running" 1 $?
 start_master
+kill -CONT "$w1"
 wait_for 60 exited "$follow_pid"
 wait "$follow_pid"
 check "logs --follow exits 0 once the job ends after the restart" 0 $?
-check "every frame once, every event once" "submitted started frame resumed frame done 1 2 3 0" \
+check "every frame once, every event once" "submitted started frame resumed frame done $(seq -s ' ' 1 20) 0" \
   "$(cut -d' ' -f2 "$tmp/kill.out" | uniq | tr '\n' ' ')$(sed -n 's/.* frame \([0-9]*\) written.*/\1/p' "$tmp/kill.out" | sort -n | tr '\n' ' ')$(sort "$tmp/kill.out" | uniq -d | wc -l)"
 check "and it is what stf logs prints now" "" "$(stf logs "$job" | diff "$tmp/kill.out" -)"
 
