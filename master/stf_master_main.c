@@ -775,10 +775,12 @@ static int s_settle_one(void *ctx, uint64_t job, int frame, const char *path, ui
 }
 
 /* Records, in one transaction, a frame's row and its event (text: NULL when the frame failed,
- * and has no row) with the job's new state: right after a frame's rename, or when
- * --skip-existing leaves it out (skipped = 1), so that a restart neither renders it nor looks
- * at its file again. */
-static void s_record_frame(s_master *m, uint64_t job, int frame, int skipped, const char *text)
+ * and has no row) with the job's new state and the frame's stf:error (negative: none, as for a
+ * skipped frame): right after a frame's rename, or when --skip-existing leaves it out
+ * (skipped = 1), so that a restart neither renders it nor looks at its file again, and shows
+ * the job's latest error. */
+static void s_record_frame(s_master *m, uint64_t job, int frame, int skipped, double error,
+                           const char *text)
 {
     char err[512];
     double wall = store_wall_now();
@@ -790,7 +792,8 @@ static void s_record_frame(s_master *m, uint64_t job, int frame, int skipped, co
      * before its file): the next start finds it written. */
     int bad = text && (store_frame_written(m->store, job, frame, skipped, wall, err, sizeof err) ||
                        store_event_add(m->store, job, wall, skipped ? "skipped" : "frame", text,
-                                       err, sizeof err));
+                                       err, sizeof err) ||
+                       (error >= 0 && store_job_error(m->store, job, error, err, sizeof err)));
     s_persist_end(m, bad || s_record_changes(m, err, sizeof err), err, sizeof err);
 }
 
@@ -852,10 +855,11 @@ static void s_write_frame(s_master *m, sched_frame_t *f, double now, int tries)
     char text[4200];
     uint64_t job = f->job;
     int frame = f->frame;
+    double error = sched_frame_error(f);
     snprintf(text, sizeof text, "%d written in %.3f s, %s -> %.3800s", frame, now - f->t_start, etext,
              path);
     sched_frame_finish(m->sched, f, bad ? err : NULL);
-    s_record_frame(m, job, frame, 0, bad ? NULL : text);
+    s_record_frame(m, job, frame, 0, error, bad ? NULL : text);
 }
 
 /* A worker whose message we cannot decode is broken, and we cannot tell which tile it meant:
@@ -1143,7 +1147,7 @@ static void s_feed_one(s_master *m, s_feed_t *fd, double now)
                 log_info("job %llu frame %d: %s is this scene's already: skipped",
                          (unsigned long long)pjob, pframe, path);
                 snprintf(text, sizeof text, "%d: %.4000s is this scene's already", pframe, path);
-                s_record_frame(m, pjob, pframe, 1, text);
+                s_record_frame(m, pjob, pframe, 1, -1, text);
             }
             continue;
         }
@@ -1412,6 +1416,7 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
     if (j && state != PROTO_JOB_FAILED) sched_job_take_meshes(j, &meshes);
     mesh_set_free(&meshes);
     if (j) j->flags = sj->flags & PROTO_SUBMIT_ALL;
+    if (j) j->last_error = sj->last_error;
     /* Its frame list before anything runs (checked above). */
     if (j && list_ok) sched_job_set_frames(c->m->sched, sj->id, list);
     if (j && !ended) {

@@ -5,6 +5,7 @@
 
 #include <errno.h>
 #include <fcntl.h>
+#include <math.h>
 #include <sqlite3.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -75,6 +76,9 @@ static const char *const s_migrations[STORE_SCHEMA_VERSION] = {
     "ALTER TABLE jobs ADD COLUMN after TEXT NOT NULL DEFAULT '';"
     "ALTER TABLE jobs ADD COLUMN hook_ran INTEGER NOT NULL DEFAULT 0 CHECK (hook_ran IN (0, 1));"
     "UPDATE jobs SET hook_ran = 1 WHERE state IN ('done', 'failed', 'cancelled');",
+    /* 5 -> 6: the stf:error of the job's latest frame written, which stf status and the
+     * dashboard show; NULL = none yet (and for the jobs before). */
+    "ALTER TABLE jobs ADD COLUMN last_error REAL CHECK (last_error >= 0);",
 };
 
 static const char *s_text(sqlite3_stmt *q, int col);
@@ -458,6 +462,20 @@ int store_job_hook_ran(store_t *st, uint64_t id, char *err, size_t errlen)
     return s_step_done(st, q, "hook ran", err, errlen);
 }
 
+int store_job_error(store_t *st, uint64_t id, double error, char *err, size_t errlen)
+{
+    if (!(error >= 0) || !isfinite(error)) {
+        snprintf(err, errlen, "%s: job %llu: bad frame error %g", st->path,
+                 (unsigned long long)id, error);
+        return -1;
+    }
+    sqlite3_stmt *q = s_prepare(st, "UPDATE jobs SET last_error = ?2 WHERE id = ?1", err, errlen);
+    if (!q) return -1;
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)id) || sqlite3_bind_double(q, 2, error))
+        return s_bind_fail(st, q, err, errlen);
+    return s_step_done(st, q, "frame error", err, errlen);
+}
+
 int store_frames_forget(store_t *st, uint64_t job, int first, int last, char *err, size_t errlen)
 {
     sqlite3_stmt *q = s_prepare(st, "DELETE FROM frames WHERE job = ?1 AND frame BETWEEN ?2 AND ?3",
@@ -602,7 +620,7 @@ int store_load(store_t *st, store_job_fn_t fn, void *ctx, char *err, size_t errl
     sqlite3_stmt *q = s_prepare(st,
         "SELECT id, priority, scene, first_frame, last_frame, output, state, message,"
         " submitted, coalesce(started, 0), coalesce(ended, 0), flags, frames, paused, after,"
-        " hook_ran FROM jobs ORDER BY id", err, errlen);
+        " hook_ran, coalesce(last_error, -1) FROM jobs ORDER BY id", err, errlen);
     if (!q) return -1;
     sqlite3_stmt *fq = s_prepare(st, "SELECT frame FROM frames WHERE job = ?1 ORDER BY frame",
                                  err, errlen);
@@ -632,6 +650,7 @@ int store_load(store_t *st, store_job_fn_t fn, void *ctx, char *err, size_t errl
         j.paused = sqlite3_column_int(q, 13);
         j.after = s_text(q, 14);
         j.hook_ran = sqlite3_column_int(q, 15);
+        j.last_error = sqlite3_column_double(q, 16);
         if (j.state < 0 || flags < 0 || flags > UINT32_MAX) {  /* CHECK constraints: corrupt */
             snprintf(err, errlen, "%s: job %llu has an unknown state or flags", st->path,
                      (unsigned long long)j.id);

@@ -6,7 +6,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define STORE_SCHEMA_VERSION 5    /* PRAGMA user_version of a file this master writes */
+#define STORE_SCHEMA_VERSION 6    /* PRAGMA user_version of a file this master writes */
 #define STORE_MEMORY ":memory:"   /* the path that keeps nothing */
 
 typedef struct store store_t;
@@ -27,6 +27,8 @@ typedef struct {
     int paused;               /* stf pause (v5) */
     const char *after;        /* submit --after: job ids, comma-separated, "" for none (v5) */
     int hook_ran;             /* --on-job-end ran for its latest end (v5; store_job_add: 0) */
+    double last_error;        /* stf:error of its latest frame written (store_job_error, v6);
+                               * negative = none (store_job_add keeps none) */
 } store_job_t;
 
 /* One event of a job's log. */
@@ -83,6 +85,10 @@ int store_job_control(store_t *st, uint64_t id, int32_t priority, int paused, ch
 /* Records that the --on-job-end hook ran for the job's latest end (store_job_update clears it
  * when the job is queued or running again). Returns 0 or -1 with a message. */
 int store_job_hook_ran(store_t *st, uint64_t id, char *err, size_t errlen);
+
+/* Records error (finite, >= 0) as the stf:error of the job's latest frame written, which a
+ * restarted master shows again. Returns 0 or -1 with a message (also for a bad error). */
+int store_job_error(store_t *st, uint64_t id, double error, char *err, size_t errlen);
 
 /* Forgets that frames first..last of a job were written (stf requeue). Returns 0 or -1. */
 int store_frames_forget(store_t *st, uint64_t job, int first, int last, char *err, size_t errlen);

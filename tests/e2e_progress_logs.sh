@@ -174,6 +174,7 @@ pids+=("$follow_pid")
 wait_for 20 grep -q " frame 2 written" "$tmp/restart.out"
 kill -STOP "$w1"
 stf logs "$done_job" >"$tmp/done.before"
+done_error=$(stf status "$done_job" --json | python3 -c 'import json, sys; print(repr(json.load(sys.stdin)["error"]))')
 kill -TERM "$master_pid"
 wait_for 10 exited "$master_pid"
 check "the master stops on SIGTERM mid-job" 0 $?
@@ -184,6 +185,9 @@ check "stf logs --follow ended once the job did, after the restart" 0 $?
 wait "$follow_pid"
 check "and exited 0" 0 $?
 check "a finished job's log is the same after the restart" "" "$(stf logs "$done_job" | diff "$tmp/done.before" -)"
+# Its latest frame's error is kept in the store (schema 6): the same number, not none.
+check "a finished job's stf status error is the same after the restart" "$done_error" \
+  "$(stf status "$done_job" --json | python3 -c 'import json, sys; print(repr(json.load(sys.stdin)["error"]))')"
 check "the followed log: submitted, started, frames, resumed, frames, done; every frame once" \
   "submitted started frame resumed frame done $(seq -s ' ' 1 20)" \
   "$(cut -d' ' -f2 "$tmp/restart.out" | uniq | tr '\n' ' ')$(sed -n 's/.* frame \([0-9]*\) written.*/\1/p' "$tmp/restart.out" | sort -n | tr '\n' ' ' | sed 's/ $//')"

@@ -9,6 +9,7 @@
 #include <stdint.h>
 #include <setjmp.h>
 #include <cmocka.h>
+#include <math.h>
 
 #include <sqlite3.h>
 #include <stdio.h>
@@ -89,9 +90,9 @@ static void test_round_trip(void **st)
     assert_int_equal(store_next_id(s, &next, err, sizeof err), 0);
     assert_int_equal(next, 1);
     store_job_t a = {1, 7, "[image]\nwidth = 8\n", 3, 9, "/r/a_%04d.exr", PROTO_JOB_QUEUED, "",
-                     100.0, 0, 0, PROTO_SUBMIT_SKIP_EXISTING, "3-9x3", 0, "", 0};
+                     100.0, 0, 0, PROTO_SUBMIT_SKIP_EXISTING, "3-9x3", 0, "", 0, -1};
     store_job_t b = {2, -1, "[image]\nwidth = 9\n", 1, 1, "/r/b.exr", PROTO_JOB_QUEUED, "", 101.0,
-                     0, 0, 0, "", 0, "", 0};
+                     0, 0, 0, "", 0, "", 0, -1};
     assert_int_equal(store_begin(s, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &b, err, sizeof err), 0);
@@ -104,6 +105,12 @@ static void test_round_trip(void **st)
     assert_int_equal(store_frame_written(s, 1, 3, 0, 113.0, err, sizeof err), 0);
     assert_int_equal(store_frame_written(s, 1, 3, 0, 114.0, err, sizeof err), 0);  /* once */
     assert_int_equal(store_frame_written(s, 42, 3, 0, 114.0, err, sizeof err), -1); /* foreign key */
+    /* The latest frame's stf:error: kept, the last one recorded wins; none is not a number. */
+    assert_int_equal(store_job_error(s, 1, 0.25, err, sizeof err), 0);
+    assert_int_equal(store_job_error(s, 1, 0.0031, err, sizeof err), 0);
+    assert_int_equal(store_job_error(s, 1, -1, err, sizeof err), -1);
+    assert_int_equal(store_job_error(s, 1, NAN, err, sizeof err), -1);
+    assert_int_equal(store_job_error(s, 1, INFINITY, err, sizeof err), -1);
     assert_int_equal(store_job_update(s, 2, PROTO_JOB_FAILED, "it broke", 120.0, err, sizeof err), 1);
     assert_int_equal(store_event_add(s, 1, 110.0, "started", "", err, sizeof err), 0);
     assert_int_equal(store_event_add(s, 2, 120.0, "failed", "it broke", err, sizeof err), 0);
@@ -136,6 +143,8 @@ static void test_round_trip(void **st)
     assert_int_equal(l.jobs[1].state, PROTO_JOB_FAILED);
     assert_string_equal(l.message[1], "it broke");
     assert_true(l.jobs[1].ended == 120.0);
+    assert_true(l.jobs[0].last_error == 0.0031);
+    assert_true(l.jobs[1].last_error < 0);         /* no frame's error recorded */
     int64_t after = s_events_are(s, 1, 2, "started", "/r/a_0005.exr");
     store_event_t *ev;
     size_t n;
@@ -168,7 +177,7 @@ static void test_rollback(void **st)
     unlink(s_path);
     store_t *s = store_open(s_path, err, sizeof err);
     assert_non_null(s);
-    store_job_t a = {4, 0, "", 1, 1, "/r/a.exr", PROTO_JOB_QUEUED, "", 1.0, 0, 0, 0, "", 0, "", 0};
+    store_job_t a = {4, 0, "", 1, 1, "/r/a.exr", PROTO_JOB_QUEUED, "", 1.0, 0, 0, 0, "", 0, "", 0, -1};
     assert_int_equal(store_begin(s, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     store_rollback(s);
@@ -274,7 +283,7 @@ static void test_pending_frames(void **st)
     unlink(s_path);
     store_t *s = store_open(s_path, err, sizeof err);
     assert_non_null(s);
-    store_job_t a = {1, 0, "", 1, 3, "/r/a_%04d.exr", PROTO_JOB_RUNNING, "", 1.0, 0, 0, 0, "", 0, "", 0};
+    store_job_t a = {1, 0, "", 1, 3, "/r/a_%04d.exr", PROTO_JOB_RUNNING, "", 1.0, 0, 0, 0, "", 0, "", 0, -1};
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     assert_int_equal(store_frame_pending(s, 1, 1, "/r/a_0001.exr", 11, 22, err, sizeof err), 0);
     assert_int_equal(store_frame_pending(s, 1, 2, "/r/a_0002.exr", 0, 0, err, sizeof err), 0);
@@ -457,6 +466,7 @@ static void s_migrate_from(int version)
         assert_int_equal(l.jobs[i].flags, 0);     /* no old job had --skip-existing kept */
         assert_string_equal(l.frames[i], "");     /* nor a frame list */
         assert_int_equal(l.nwritten[i], want[i].nwritten);
+        assert_true(l.jobs[i].last_error < 0);    /* no error was kept before v6 */
     }
     assert_int_equal(l.written[1][0], 10);
     assert_int_equal(l.written[1][1], 12);
@@ -471,14 +481,16 @@ static void s_migrate_from(int version)
     assert_int_equal(seen.calls, version >= 2);
     /* The new columns work on the old rows. */
     store_job_t j = {9, 0, "", 1, 2, "/r/n_%d.exr", PROTO_JOB_QUEUED, "", 3000, 0, 0,
-                     PROTO_SUBMIT_SKIP_EXISTING, "", 0, "", 0};
+                     PROTO_SUBMIT_SKIP_EXISTING, "", 0, "", 0, -1};
     assert_int_equal(store_job_add(s, &j, err, sizeof err), 0);
     assert_int_equal(store_frame_written(s, 9, 1, 1, 3001, err, sizeof err), 0);
+    assert_int_equal(store_job_error(s, 3, 0.5, err, sizeof err), 0);
     store_close(&s);
     assert_int_equal(s_query(path, "PRAGMA user_version", NULL, 0), STORE_SCHEMA_VERSION);
     assert_int_equal(s_query(path, "SELECT count(*) FROM jobs", NULL, 0), 6);
     assert_int_equal(s_query(path, "SELECT flags FROM jobs WHERE id = 9", NULL, 0),
                      PROTO_SUBMIT_SKIP_EXISTING);
+    assert_int_equal(s_query(path, "SELECT last_error * 2 FROM jobs WHERE id = 3", NULL, 0), 1);
     char mode[16], skipped[16];
     s_query(path, "SELECT group_concat(skipped, '') FROM (SELECT skipped FROM frames ORDER BY"
             " job, frame)", skipped, sizeof skipped);
@@ -580,7 +592,7 @@ static void test_corrupt_refused(void **st)
     memset(scene, 'x', sizeof scene - 1);
     scene[sizeof scene - 1] = 0;
     for (uint64_t id = 1; id <= 40; id++) {
-        store_job_t j = {id, 0, scene, 1, 9, "/r/a_%04d.exr", PROTO_JOB_QUEUED, "", 100.0, 0, 0, 0, "", 0, "", 0};
+        store_job_t j = {id, 0, scene, 1, 9, "/r/a_%04d.exr", PROTO_JOB_QUEUED, "", 100.0, 0, 0, 0, "", 0, "", 0, -1};
         assert_int_equal(store_job_add(s, &j, err, sizeof err), 0);
     }
     store_close(&s);
