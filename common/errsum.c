@@ -15,15 +15,6 @@ void errsum_add(errsum_t *a, errsum_t b)
     a->hi = over ? UINT64_MAX : hi;
 }
 
-void errsum_add_value(errsum_t *a, double v)
-{
-    if (!(v <= ERRSUM_VALUE_MAX)) v = ERRSUM_VALUE_MAX;
-    if (!(v > 0)) return;
-    double whole = floor(v);
-    errsum_t b = {(uint64_t)ldexp(v - whole, 64), (uint64_t)whole};
-    errsum_add(a, b);
-}
-
 double errsum_value(errsum_t a)
 {
     return (double)a.hi + ldexp((double)a.lo, -64);

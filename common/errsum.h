@@ -16,8 +16,16 @@ typedef struct {
 void errsum_add(errsum_t *a, errsum_t b);
 
 /* a += v for v >= 0 (clamped to [0, ERRSUM_VALUE_MAX], NaN counting as the most), rounded down
- * to a multiple of 2^-64. */
-void errsum_add_value(errsum_t *a, double v);
+ * to a multiple of 2^-64. Inline, once a pixel: a cast and a product by 2^64, both exact here,
+ * rather than floor and ldexp calls. */
+static inline void errsum_add_value(errsum_t *a, double v)
+{
+    if (!(v <= ERRSUM_VALUE_MAX)) v = ERRSUM_VALUE_MAX;
+    if (!(v > 0)) return;
+    uint64_t whole = (uint64_t)v;
+    errsum_t b = {(uint64_t)((v - (double)whole) * 0x1p64), whole};
+    errsum_add(a, b);
+}
 
 /* The sum as a double. */
 double errsum_value(errsum_t a);

@@ -14,6 +14,7 @@
 #include "worker/kdtree.h"
 #include "common/pset.h"
 #include "worker/render.h"
+#include "common/errsum.h"
 #include "common/rng.h"
 #include "common/scene.h"
 #include "common/tiles.h"
@@ -529,6 +530,33 @@ static void test_adaptive_extremes(void **state)
     pset_free(&none);
 }
 
+/* A frame's summed error is exact: each value adds floor(v 2^64) units of 2^-64 (checked against
+ * floor and ldexp), whatever the order; NaN and values past the cap add the cap, <= 0 nothing. */
+static void test_errsum_exact(void **state)
+{
+    (void)state;
+    rng_t r;
+    rng_init(&r, 7, 0, 0, 0);
+    double v[500];
+    errsum_t fwd = {0, 0}, back = {0, 0}, want = {0, 0};
+    for (int i = 0; i < 500; i++) {
+        v[i] = ldexp(rng_u64(&r) >> 11, -53) * ldexp(1, (int)(rng_u64(&r) % 80) - 40);
+        double whole = floor(v[i]);
+        errsum_t b = {(uint64_t)ldexp(v[i] - whole, 64), (uint64_t)whole};
+        errsum_add(&want, b);
+        errsum_add_value(&fwd, v[i]);
+    }
+    for (int i = 499; i >= 0; i--) errsum_add_value(&back, v[i]);
+    assert_true(fwd.lo == want.lo && fwd.hi == want.hi && back.lo == fwd.lo && back.hi == fwd.hi);
+    errsum_t e = {0, 0};
+    errsum_add_value(&e, -1);
+    errsum_add_value(&e, 0);
+    assert_true(e.lo == 0 && e.hi == 0);
+    errsum_add_value(&e, NAN);
+    errsum_add_value(&e, 1e300);
+    assert_true(e.lo == 0 && e.hi == 2 * (uint64_t)ERRSUM_VALUE_MAX);
+}
+
 /* The error estimate is honest: on the default frame (frame 48 at 80x60), in both
  * transmittance modes at 1, 4 and 16 spp, stf:error is within 1.5x of the RMSE against a
  * 256-spp render of another seed (whose own error, about 1/8 of spp 16's, is in the measure:
@@ -950,6 +978,7 @@ int main(void)
         cmocka_unit_test(test_smoke_visible),
         cmocka_unit_test(test_left_out),        cmocka_unit_test(test_extremes),
         cmocka_unit_test(test_adaptive_extremes), cmocka_unit_test(test_error_honest),
+        cmocka_unit_test(test_errsum_exact),
         cmocka_unit_test(test_time_extremes),   cmocka_unit_test(test_step_invariance),
         cmocka_unit_test(test_closed_form_transmittance), cmocka_unit_test(test_on_ray),
         cmocka_unit_test(test_lights_add),
