@@ -1235,51 +1235,67 @@ static int s_cmd_wait(int argc, char **argv, s_run *run)
     return rc;
 }
 
-static int s_cmd_cancel(int argc, char **argv, s_run *run)
+/* A job command's round trip (cancel, pause, resume, priority, requeue): connects, sends req
+ * (the encoded request), and decodes the reply of type want. Returns 0 with *r holding the
+ * master's OK reply (the caller prints it and frees r), or -1 with the failure in run: an
+ * unknown job, or "cannot VERB job N: message" for any other refusal. */
+static int s_job_request(s_run *run, const s_opts *o, const char *verb, const proto_buf_t *req,
+                         int want, proto_reply_t *r)
 {
     char err[512];
+    client_outcome_t *why = &run->res->outcome;
+    proto_buf_t rep;
+    proto_buf_init(&rep);
+    s_conn c = {0};
+    int rc = -1;
+    if (s_conn_open(&c, o, why, run->err, run->errlen) ||
+        s_call(&c, req, o->timeout, want, &rep, why, run->err, run->errlen))
+        goto out;
+    if (proto_decode_reply(rep.data, rep.len, want, r, err, sizeof err)) {
+        s_fail(run, CLIENT_FAILED, "bad %s from %s: %s", proto_type_name(want), o->master, err);
+        goto out;
+    }
+    if (r->status == PROTO_ST_OK) {
+        rc = 0;
+        goto out;
+    }
+    if (r->status == PROTO_ST_NOTFOUND) {
+        s_fail(run, s_refusal(r->status), "unknown job %llu", (unsigned long long)o->job);
+    } else {
+        char what[64];
+        snprintf(what, sizeof what, "cannot %s job %llu", verb, (unsigned long long)o->job);
+        s_master_msg(run->err, run->errlen, what, r->message[0] ? r->message : "refused");
+        *why = s_refusal(r->status);
+    }
+    proto_reply_free(r);
+out:
+    s_conn_close(&c);
+    proto_buf_free(&rep);
+    return rc;
+}
+
+static int s_cmd_cancel(int argc, char **argv, s_run *run)
+{
     s_opts o;
     int rc = s_simple_args("cancel", s_cancel_help, 1, 1, argc, argv, &o, run);
     if (rc) return rc < 0 ? -1 : 0;
-    client_outcome_t *why = &run->res->outcome;
-    proto_buf_t req, rep;
+    proto_buf_t req;
     proto_buf_init(&req);
-    proto_buf_init(&rep);
     proto_job_req_t m = {o.job};
-    s_conn c = {0};
+    proto_reply_t r;
     rc = -1;
     if (proto_encode_job_req(&req, PROTO_CANCEL, &m)) {
         s_fail(run, CLIENT_FAILED, "cannot encode CANCEL");
-        goto out;
-    }
-    if (s_conn_open(&c, &o, why, run->err, run->errlen) ||
-        s_call(&c, &req, o.timeout, PROTO_CANCEL_REPLY, &rep, why, run->err, run->errlen))
-        goto out;
-    proto_reply_t r;
-    if (proto_decode_reply(rep.data, rep.len, PROTO_CANCEL_REPLY, &r, err, sizeof err)) {
-        s_fail(run, CLIENT_FAILED, "bad CANCEL_REPLY from %s: %s", o.master, err);
-        goto out;
-    }
-    if (r.status == PROTO_ST_OK) {
+    } else if (!s_job_request(run, &o, "cancel", &req, PROTO_CANCEL_REPLY, &r)) {
         if (o.json)
             printf("{\"job\":%llu,\"state\":\"cancelled\"}\n", (unsigned long long)o.job);
         else
             fputs("state=cancelled\n", stdout);
         run->res->json_printed = o.json;
+        proto_reply_free(&r);
         rc = 0;
-    } else if (r.status == PROTO_ST_NOTFOUND) {
-        s_fail(run, s_refusal(r.status), "unknown job %llu", (unsigned long long)o.job);
-    } else {
-        char what[64];
-        snprintf(what, sizeof what, "cannot cancel job %llu", (unsigned long long)o.job);
-        s_master_msg(run->err, run->errlen, what, r.message[0] ? r.message : "refused");
-        *why = s_refusal(r.status);
     }
-    proto_reply_free(&r);
-out:
-    s_conn_close(&c);
     proto_buf_free(&req);
-    proto_buf_free(&rep);
     return rc;
 }
 
@@ -1541,25 +1557,13 @@ static int s_control(const char *cmd, const char *help, int argc, char **argv, s
     if (rc) return rc < 0 ? -1 : 0;
     if (m.op == PROTO_CTL_PRIORITY && !have_n) return s_usage_error(run, cmd, "N is required");
     m.job = o.job;
-    client_outcome_t *why = &run->res->outcome;
-    proto_buf_t req, rep;
+    proto_buf_t req;
     proto_buf_init(&req);
-    proto_buf_init(&rep);
-    s_conn c = {0};
+    proto_reply_t r;
     rc = -1;
     if (proto_encode_control(&req, &m)) {
         s_fail(run, CLIENT_FAILED, "cannot encode CONTROL");
-        goto out;
-    }
-    if (s_conn_open(&c, &o, why, run->err, run->errlen) ||
-        s_call(&c, &req, o.timeout, PROTO_CONTROL_REPLY, &rep, why, run->err, run->errlen))
-        goto out;
-    proto_reply_t r;
-    if (proto_decode_reply(rep.data, rep.len, PROTO_CONTROL_REPLY, &r, err, sizeof err)) {
-        s_fail(run, CLIENT_FAILED, "bad CONTROL_REPLY from %s: %s", o.master, err);
-        goto out;
-    }
-    if (r.status == PROTO_ST_OK) {
+    } else if (!s_job_request(run, &o, cmd, &req, PROTO_CONTROL_REPLY, &r)) {
         /* The message is "key=value key=value": lines, or one JSON object. */
         if (o.json) {
             json_control(stdout, o.job, r.message);
@@ -1571,20 +1575,10 @@ static int s_control(const char *cmd, const char *help, int argc, char **argv, s
             free(kv);
         }
         run->res->json_printed = o.json;
+        proto_reply_free(&r);
         rc = 0;
-    } else if (r.status == PROTO_ST_NOTFOUND) {
-        s_fail(run, s_refusal(r.status), "unknown job %llu", (unsigned long long)o.job);
-    } else {
-        char what[64];
-        snprintf(what, sizeof what, "cannot %s job %llu", cmd, (unsigned long long)o.job);
-        s_master_msg(run->err, run->errlen, what, r.message[0] ? r.message : "refused");
-        *why = s_refusal(r.status);
     }
-    proto_reply_free(&r);
-out:
-    s_conn_close(&c);
     proto_buf_free(&req);
-    proto_buf_free(&rep);
     return rc;
 }
 
