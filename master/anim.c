@@ -14,10 +14,10 @@
 #include <unistd.h>
 
 /* gas.source = files: one frame's file as read, kept while it can still be a step of a later
- * frame's history, so that a job in frame order reads each file once. */
+ * frame's history (or, with anim_keep_files, while the budget allows), so that a job in frame
+ * order reads each file once. */
 typedef struct {
     int frame;
-    int valid;
     pset_t ps;
 } s_cached;
 
@@ -28,7 +28,10 @@ struct anim {
     par_t *par;         /* borrowed */
     int (*stop)(void *);
     void *stop_ctx;
-    s_cached cache[PSET_MAX_STEPS];     /* gas.history slots */
+    s_cached **cache;   /* the files held, in the order read (each its own allocation, so
+                         * that a set stays where it is while others come and go) */
+    size_t ncache, capcache;
+    size_t keep_budget; /* anim_keep_files: bytes of sets that may stay beyond the history */
     int warned;         /* the warning about a history without ids was given */
 };
 
@@ -57,7 +60,11 @@ anim_t *anim_new(const scene_t *s)
 void anim_free(anim_t *a)
 {
     if (!a) return;
-    for (int i = 0; i < PSET_MAX_STEPS; i++) pset_free(&a->cache[i].ps);
+    for (size_t i = 0; i < a->ncache; i++) {
+        pset_free(&a->cache[i]->ps);
+        free(a->cache[i]);
+    }
+    free(a->cache);
     dyn_free(a->d);
     free(a);
 }
@@ -66,6 +73,11 @@ void anim_set_par(anim_t *a, par_t *par)
 {
     a->par = par;
     if (a->d) dyn_set_par(a->d, par);
+}
+
+void anim_keep_files(anim_t *a, size_t budget)
+{
+    a->keep_budget = budget;
 }
 
 void anim_set_stop(anim_t *a, int (*stop)(void *ctx), void *ctx)
@@ -121,25 +133,63 @@ int anim_read_file(const scene_t *s, int frame, pset_t *ps, char *err, size_t er
     return 0;
 }
 
-/* Frame's file through the cache: read once while it stays within the history window of the
- * frames asked for. Returns the set (owned by the cache), or NULL with a message; with
- * if_exists, NULL with *missing = 1 and no message when the file does not exist. */
-static const pset_t *s_cached_file(anim_t *a, int frame, int if_exists, int *missing, char *err,
-                                   size_t errlen)
+static size_t s_set_bytes(const pset_t *ps)
 {
-    int H = a->s.history, slot = ((frame % H) + H) % H;
-    s_cached *c = &a->cache[slot];
+    return ps->n * (4 * sizeof(float) + sizeof(uint32_t));
+}
+
+/* Makes room for one more file while frame is made: drops the files that neither frame nor a
+ * later one can use (older than frame's history window, or after frame: a restarted order),
+ * unless all of them, with one more set the size of the newest, fit the keep budget. */
+static void s_cache_trim(anim_t *a, int frame)
+{
+    size_t bytes = 0, newest = 0;
+    for (size_t i = 0; i < a->ncache; i++) bytes += s_set_bytes(&a->cache[i]->ps);
+    if (a->ncache) newest = s_set_bytes(&a->cache[a->ncache - 1]->ps);
+    if (a->keep_budget && bytes + newest <= a->keep_budget) return;
+    size_t k = 0;
+    for (size_t i = 0; i < a->ncache; i++) {
+        s_cached *c = a->cache[i];
+        if (c->frame > frame - a->s.history && c->frame <= frame) {
+            a->cache[k++] = c;
+        } else {
+            pset_free(&c->ps);
+            free(c);
+        }
+    }
+    a->ncache = k;
+}
+
+/* File g's set through the cache while frame is made (g is frame or one of its history's
+ * frames): read once while it stays within the history window of the frames asked for, or
+ * within anim_keep_files' budget. Returns the set (owned by the cache, and where it is until
+ * a later frame), or NULL with a message; with if_exists, NULL with *missing = 1 and no message
+ * when the file does not exist. */
+static const pset_t *s_cached_file(anim_t *a, int frame, int g, int if_exists, int *missing,
+                                   char *err, size_t errlen)
+{
     *missing = 0;
-    if (c->valid && c->frame == frame) return &c->ps;
+    for (size_t i = 0; i < a->ncache; i++)
+        if (a->cache[i]->frame == g) return &a->cache[i]->ps;
     char path[SCENE_MAX_PATH + 32];
-    if (if_exists && (args_format_frame(a->s.particles, frame, path, sizeof path) || access(path, F_OK))) {
+    if (if_exists && (args_format_frame(a->s.particles, g, path, sizeof path) || access(path, F_OK))) {
         *missing = 1;
         return NULL;
     }
-    c->valid = 0;
-    if (anim_read_file(&a->s, frame, &c->ps, err, errlen)) return NULL;
-    c->valid = 1;
-    c->frame = frame;
+    s_cache_trim(a, frame);
+    s_cached *c = xcalloc(1, sizeof *c);
+    c->frame = g;
+    pset_init(&c->ps);
+    if (anim_read_file(&a->s, g, &c->ps, err, errlen)) {
+        pset_free(&c->ps);
+        free(c);
+        return NULL;
+    }
+    if (a->ncache == a->capcache) {
+        a->capcache = a->capcache ? 2 * a->capcache : PSET_MAX_STEPS;
+        a->cache = xrealloc(a->cache, a->capcache * sizeof *a->cache);
+    }
+    a->cache[a->ncache++] = c;
     return &c->ps;
 }
 
@@ -154,11 +204,11 @@ static int s_frame_from_file(anim_t *a, int frame, pset_t *ps, char *err, size_t
 {
     const pset_t *step[PSET_MAX_STEPS];
     int n = 0, counts_match = 1, ids = 1, missing;
-    if (!(step[n++] = s_cached_file(a, frame, 0, &missing, err, errlen))) return -1;
+    if (!(step[n++] = s_cached_file(a, frame, frame, 0, &missing, err, errlen))) return -1;
     ids = step[0]->has_id;
     if (step[0]->nsteps == 1) {
         for (int g = frame - 1; n < a->s.history && anim_frame_time(&a->s, g) >= 0; g--) {
-            const pset_t *p = s_cached_file(a, g, 1, &missing, err, errlen);
+            const pset_t *p = s_cached_file(a, frame, g, 1, &missing, err, errlen);
             if (missing) break;
             if (!p) return -1;
             if (p->nsteps != 1) {

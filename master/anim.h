@@ -17,6 +17,12 @@ double anim_frame_time(const scene_t *s, int frame);
 anim_t *anim_new(const scene_t *s);
 void anim_free(anim_t *a);
 
+/* gas.source = files: keeps every file anim_frame reads while the sets held stay within budget
+ * bytes (0, the default: only the gas.history frames a later frame can still use), so that a
+ * check that reads a job's files before it renders serves the render too, and a file is read
+ * once. Beyond the budget the older files go, and a later anim_frame reads them again. */
+void anim_keep_files(anim_t *a, size_t budget);
+
 /* Makes anim_frame ask stop(ctx) before each frame interval it simulates and give up when it
  * returns non-zero, so that a master can cancel or quit a job whose first frame lies hours of
  * simulation away. stop may be NULL (never stop); it is called from anim_frame's thread. */

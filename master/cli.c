@@ -241,32 +241,52 @@ refused:
     return -1;
 }
 
-/* gas.source = files: every frame's file is read once before anything renders, so that a
- * missing file or a bad row is a bad scene (nothing written), not a failure at frame 40. */
-static int s_check_particles(const scene_t *s, int first, int last, const char *frames,
-                             char *err, size_t errlen)
+/* The sets a check keeps for the render (anim_keep_files): an eighth of the machine's memory,
+ * at most 4 GiB; beyond that the render reads the older files again. */
+static size_t s_keep_budget(void)
+{
+    long pages = sysconf(_SC_PHYS_PAGES), size = sysconf(_SC_PAGESIZE);
+    size_t mem = pages > 0 && size > 0 ? (size_t)pages * (size_t)size : (size_t)1 << 30;
+    size_t b = mem / 8, cap = (size_t)4 << 30;
+    return b < cap ? b : cap;
+}
+
+/* gas.source = files: every frame's file is read before anything renders, so that a missing
+ * file or a bad row is a bad scene (nothing written), not a failure at frame 40. Returns the
+ * animation that read them (its sets kept for the render), or NULL with a message. */
+static anim_t *s_check_particles(const scene_t *s, int first, int last, const char *frames,
+                                 char *err, size_t errlen)
 {
     anim_t *a = anim_new(s);
+    anim_keep_files(a, s_keep_budget());
     pset_t ps;
     pset_init(&ps);
     int rc = 0;
     for (int f = first; f <= last && rc == 0; f++)
         if (args_frame_in_list(frames, f)) rc = anim_frame(a, f, &ps, err, errlen);
     pset_free(&ps);
-    anim_free(a);
-    return rc;
+    if (rc) {
+        anim_free(a);
+        return NULL;
+    }
+    return a;
 }
 
 int cli_job_build(const cli_scene_opts_t *o, const char *pattern, cli_output_t kind, scene_t *s,
-                  int *first, int *last, mesh_set_t *meshes, char *err, size_t errlen)
+                  int *first, int *last, mesh_set_t *meshes, anim_t **files, char *err,
+                  size_t errlen)
 {
     mesh_set_init(meshes);
+    *files = NULL;
     if (cli_scene_build(o, s, first, last, err, errlen) ||
         cli_check_job(s, *first, *last, pattern, kind, err, errlen) ||
         cli_check_writable(pattern, *first, err, errlen) ||
         (s->source == SCENE_SOURCE_FILES &&
-         s_check_particles(s, *first, *last, o->frames, err, errlen)) ||
-        (kind == CLI_OUT_IMAGE && meshload_scene(s, meshes, err, errlen)))
+         !(*files = s_check_particles(s, *first, *last, o->frames, err, errlen))) ||
+        (kind == CLI_OUT_IMAGE && meshload_scene(s, meshes, err, errlen))) {
+        anim_free(*files);
+        *files = NULL;
         return -1;
+    }
     return 0;
 }

@@ -7,6 +7,7 @@
 #include "common/args.h"
 #include "common/mesh.h"
 #include "common/scene.h"
+#include "master/anim.h"
 
 /* Scene-related options collected from argv; the scene is loaded once all are seen, so that
  * --set always wins over the file whatever the order. */
@@ -70,9 +71,13 @@ int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen)
 /* A one-process job from its options: cli_scene_build, cli_check_job, cli_check_writable for
  * the first frame, with gas.source = files a read of every frame's particle file, and for
  * images the scene's meshes read into *meshes (meshload_scene; mesh_set_free it, also after a
- * failure). Returns 0, or -1 with a one-line message when the scene, the job or its output is
- * bad: nothing has been rendered or written then. */
+ * failure). With gas.source = files, *files is the animation that read them, holding the sets
+ * it read up to a memory budget (anim_keep_files), for the job to render from so that a file is
+ * read once (anim_free it; NULL otherwise, and after a failure). Returns 0, or -1 with a
+ * one-line message when the scene, the job or its output is bad: nothing has been rendered or
+ * written then. */
 int cli_job_build(const cli_scene_opts_t *o, const char *pattern, cli_output_t kind, scene_t *s,
-                  int *first, int *last, mesh_set_t *meshes, char *err, size_t errlen);
+                  int *first, int *last, mesh_set_t *meshes, anim_t **files, char *err,
+                  size_t errlen);
 
 #endif

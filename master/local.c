@@ -355,7 +355,7 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
      * tiles do, and after every thread is started, since the load holds the dynamic loader's
      * lock for a quarter of a second and starting a thread needs that lock (for its TLS). */
     int preloading = 0;
-    anim_t *an = anim_new(s);
+    anim_t *an = o->anim ? o->anim : anim_new(s);
     anim_set_par(an, par);
     pset_t ps;
     pset_init(&ps);
@@ -421,7 +421,7 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
         s_writer_stop(&writer);
     }
     pset_free(&ps);
-    anim_free(an);
+    if (an != o->anim) anim_free(an);
     par_free(par);
     if (images) s_farm_free(&farm);
     if (images) image_preload_wait();

@@ -40,6 +40,8 @@ typedef struct {
      * written on a thread of its own while the next one renders, so a process CPU clock counts
      * that write in the next frame's seconds) */
     void (*frame_done)(void *ctx, const local_frame_t *f);
+    anim_t *anim;           /* the frames' source (borrowed; cli_job_build's, which holds the
+                             * files its check read); NULL = local_run makes its own */
     const mesh_set_t *meshes;   /* images: the scene's meshes (meshload_scene), borrowed; NULL
                                  * when it has none */
     void *ctx;

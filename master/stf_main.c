@@ -158,7 +158,8 @@ static int s_run_job(const cli_scene_opts_t *so, const char *pattern, cli_output
     scene_t s;
     int first, last;
     mesh_set_t meshes;
-    if (cli_job_build(so, pattern, kind, &s, &first, &last, &meshes, err, sizeof err)) {
+    anim_t *files;
+    if (cli_job_build(so, pattern, kind, &s, &first, &last, &meshes, &files, err, sizeof err)) {
         log_error("%s", err);
         return STF_EXIT_USAGE;
     }
@@ -169,6 +170,7 @@ static int s_run_job(const cli_scene_opts_t *so, const char *pattern, cli_output
         pc->t_start = clock_now();
     }
     lo->meshes = &meshes;
+    lo->anim = files;
     int rc = STF_EXIT_OK;
     if (local_run(&s, first, last, pattern, kind, lo, err, sizeof err)) {
         if (pc) s_end_line(pc);
@@ -176,6 +178,8 @@ static int s_run_job(const cli_scene_opts_t *so, const char *pattern, cli_output
         rc = STF_EXIT_FAIL;
     }
     lo->meshes = NULL;
+    lo->anim = NULL;
+    anim_free(files);
     mesh_set_free(&meshes);
     return rc;
 }

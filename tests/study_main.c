@@ -328,7 +328,9 @@ static int s_render_job(int argc, char **argv)
     scene_t s;
     int first, last;
     mesh_set_t meshes;
-    if (cli_job_build(&so, pattern, CLI_OUT_IMAGE, &s, &first, &last, &meshes, err, sizeof err)) {
+    anim_t *files;
+    if (cli_job_build(&so, pattern, CLI_OUT_IMAGE, &s, &first, &last, &meshes, &files, err,
+                      sizeof err)) {
         mesh_set_free(&meshes);
         goto usage_err;
     }
@@ -338,6 +340,8 @@ static int s_render_job(int argc, char **argv)
      * background (local_run's image_preload) would be counted in the first frames. */
     if (image_load(err, sizeof err)) {
         log_error("%s", err);
+        anim_free(files);
+        mesh_set_free(&meshes);
         cli_scene_opts_free(&so);
         return 1;
     }
@@ -347,10 +351,12 @@ static int s_render_job(int argc, char **argv)
     lo.threads = (int)threads;
     lo.frame_done = s_print_frame;
     lo.meshes = &meshes;
+    lo.anim = files;
     if (local_run(&s, first, last, pattern, CLI_OUT_IMAGE, &lo, err, sizeof err)) {
         log_error("%s", err);
         rc = 1;
     }
+    anim_free(files);
     mesh_set_free(&meshes);
     cli_scene_opts_free(&so);
     return rc;

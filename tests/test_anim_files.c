@@ -1,7 +1,8 @@
 /* test_anim_files.c: gas.source = files with one step a file (Blender, Houdini and VDB caches):
  * the history anim_frame assembles from the previous frames' files equals the dynamics' own
  * 4D set bit for bit; it stops at a missing file; a job in frame order reads each file once;
- * without ids it is assembled only when the counts match; a file of several steps among
+ * anim_keep_files lets a check's reading serve the render; without ids it is assembled only
+ * when the counts match; a file of several steps among
  * one-step files is refused by name. Also pset_keep_steps, which stf particles --steps uses. */
 #include <stdarg.h>
 #include <stddef.h>
@@ -153,6 +154,50 @@ static void test_history_equals_dynamics(void **state)
     pset_free(&b);
 }
 
+/* anim_keep_files: a check's pass over a job keeps the sets for the render's pass, so the render
+ * needs none of the files again (they are deleted in between) and gives the dynamics' sets bit
+ * for bit; a budget below the job's sets keeps only the history window, so the render's pass
+ * needs the files again (and, without them, names the first one missing). */
+static void test_keep_files(void **state)
+{
+    (void)state;
+    scene_t dyn, files;
+    s_scenes(&dyn, &files, "k", 4);
+    s_write_steps(&dyn, &files, 20, 30);
+    pset_t a, b;
+    pset_init(&a);
+    pset_init(&b);
+    char err[512];
+    /* The check, kept (a set here is a few kB), then every file gone. */
+    anim_t *af = anim_new(&files);
+    anim_keep_files(af, (size_t)64 << 20);
+    for (int f = 24; f <= 30; f++) assert_int_equal(anim_frame(af, f, &b, err, sizeof err), 0);
+    anim_t *small = anim_new(&files);
+    anim_keep_files(small, 1);
+    for (int f = 24; f <= 30; f++) assert_int_equal(anim_frame(small, f, &b, err, sizeof err), 0);
+    for (int f = 20; f <= 30; f++) assert_int_equal(unlink(s_frame_path(&files, f)), 0);
+    /* The render's pass, in frame order from the start again. */
+    anim_t *ad = anim_new(&dyn);
+    for (int f = 24; f <= 30; f++) {
+        assert_int_equal(anim_frame(ad, f, &a, err, sizeof err), 0);
+        assert_int_equal(anim_frame(af, f, &b, err, sizeof err), 0);
+        assert_int_equal(b.nsteps, 4);
+        s_assert_same(&a, &b);
+    }
+    /* The tiny budget kept frames 27..30 only: frame 24 reads its file again, which is gone. */
+    assert_int_equal(anim_frame(small, 24, &b, err, sizeof err), -1);
+    char want[600];
+    snprintf(want, sizeof want, "%s: cannot open: No such file or directory", s_frame_path(&files, 24));
+    assert_string_equal(err, want);
+    /* And the try at 24 made room by dropping 27..30, whose files are gone too. */
+    assert_int_equal(anim_frame(small, 30, &b, err, sizeof err), -1);
+    anim_free(small);
+    anim_free(ad);
+    anim_free(af);
+    pset_free(&a);
+    pset_free(&b);
+}
+
 /* Rows without ids: counts that differ leave the frame alone (one step); equal counts are
  * assembled by row order. */
 static void test_history_without_ids(void **state)
@@ -218,6 +263,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_keep_steps),
         cmocka_unit_test(test_history_equals_dynamics),
+        cmocka_unit_test(test_keep_files),
         cmocka_unit_test(test_history_without_ids),
         cmocka_unit_test(test_mixed_steps),
     };
