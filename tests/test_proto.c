@@ -1,5 +1,6 @@
 /* test_proto.c: round trips of every wire message, hand-computed byte layouts, and rejection of
  * truncated, oversized, inconsistent and randomly corrupted messages. */
+#include <dirent.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -110,7 +111,20 @@ static int s_decode_any(int type, const unsigned char *d, size_t n)
         proto_submit_free(&m);
         break;
     }
-    case PROTO_SUBMIT_REPLY: case PROTO_CANCEL_REPLY: case PROTO_ERROR: {
+    case PROTO_CONTROL: {
+        proto_control_t m;
+        rc = proto_decode_control(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_control(&b, &m), 0);
+        break;
+    }
+    case PROTO_LOAD: {
+        proto_load_t m;
+        rc = proto_decode_load(d, n, &m, s_err, sizeof s_err);
+        if (!rc) assert_int_equal(proto_encode_load(&b, &m), 0);
+        proto_load_free(&m);
+        break;
+    }
+    case PROTO_SUBMIT_REPLY: case PROTO_CANCEL_REPLY: case PROTO_CONTROL_REPLY: case PROTO_ERROR: {
         proto_reply_t m;
         rc = proto_decode_reply(d, n, type, &m, s_err, sizeof s_err);
         if (!rc) assert_int_equal(proto_encode_reply(&b, type, &m), 0);
@@ -345,6 +359,22 @@ static int s_sample(int k, proto_buf_t *b)
         assert_int_equal(proto_encode_frame_delta(b, &m, s_delta_base()), 0);
         pset_free(&next);
         return PROTO_FRAME_DELTA;
+    }
+    case 25: {
+        proto_control_t m = {.job = 12, .op = PROTO_CTL_REQUEUE, .first = 3, .last = 9};
+        assert_int_equal(proto_encode_control(b, &m), 0);
+        return PROTO_CONTROL;
+    }
+    case 26: {
+        proto_reply_t m = {.status = PROTO_ST_OK, .message = "state=paused"};
+        assert_int_equal(proto_encode_reply(b, PROTO_CONTROL_REPLY, &m), 0);
+        return PROTO_CONTROL_REPLY;
+    }
+    case 27: {
+        proto_load_t m = {.host = "render-07", .load = {0.5, 1.25, 2}, .mem_free = 1u << 30,
+                          .mem_total = (uint64_t)8 << 30};
+        assert_int_equal(proto_encode_load(b, &m), 0);
+        return PROTO_LOAD;
     }
     default:
         pset_free(&ps1);
@@ -1327,8 +1357,78 @@ static void test_random_corruption(void **state)
     proto_buf_free(&b);
 }
 
-int main(void)
+/* The fuzzer's named seeds (tests/corpus/proto/NAME, not libFuzzer's SHA-1 names) are each a
+ * valid message of this version, so that a run starts past every decoder's checks: a new
+ * version or layout that leaves one behind fails here, not silently in the fuzzer. The two
+ * kept for the version check and the old layout must fail; FRAME_DELTA seeds need the
+ * fuzzer's own held set, so only their header and base are read here. */
+static void test_corpus_seeds(void **state)
 {
+    (void)state;
+    const char *dir = "tests/corpus/proto";
+    DIR *dh = opendir(dir);
+    assert_non_null(dh);
+    int named = 0, stale = 0;
+    for (struct dirent *e; (e = readdir(dh));) {
+        const char *nm = e->d_name;
+        if (nm[0] == '.' || strspn(nm, "0123456789abcdef") == 40) continue;
+        char path[512];
+        snprintf(path, sizeof path, "%s/%s", dir, nm);
+        FILE *f = fopen(path, "rb");
+        assert_non_null(f);
+        static unsigned char buf[1 << 20];
+        size_t n = fread(buf, 1, sizeof buf, f);
+        assert_int_equal(ferror(f), 0);
+        fclose(f);
+        int bad = !strcmp(nm, "hello_truncated") || !strcmp(nm, "hello_v4");
+        int type, rc = proto_peek_type(buf, n, &type, s_err, sizeof s_err);
+        if (!strncmp(nm, "frame_delta", 11)) {
+            uint64_t job;
+            int32_t frame, base;
+            rc = rc ? rc : proto_peek_frame_delta(buf, n, &job, &frame, &base, s_err, sizeof s_err);
+        } else if (!rc) {
+            rc = s_decode_any(type, buf, n);
+        }
+        if (bad != (rc != 0)) {
+            print_error("seed %s: %s\n", path, rc ? s_err : "decodes, but should not");
+            stale++;
+        }
+        named++;
+    }
+    closedir(dh);
+    assert_int_equal(stale, 0);
+    assert_true(named >= 20);
+}
+
+/* test_proto --write-seeds DIR: the sample messages (s_sample), the first of each type, as the
+ * fuzzer's named seeds DIR/TYPE (lower case), to refresh tests/corpus/proto after a version or
+ * layout change (docs/testing.md). FRAME_DELTA is left out: the fuzzer decodes it on its own
+ * held set (fuzz_proto.c), and its seeds are made for that. */
+static int s_write_seeds(const char *dir)
+{
+    int done[PROTO_TYPE_END] = {0};
+    proto_buf_t b = {0};
+    for (int k = 0, type; (type = s_sample(k, &b)); k++) {
+        if (type == PROTO_FRAME_DELTA || done[type]) continue;
+        done[type] = 1;
+        char path[512], name[64];
+        snprintf(name, sizeof name, "%s", proto_type_name(type));
+        for (char *c = name; *c; c++) *c = (char)(*c >= 'A' && *c <= 'Z' ? *c - 'A' + 'a' : *c);
+        snprintf(path, sizeof path, "%s/%s", dir, name);
+        FILE *f = fopen(path, "wb");
+        if (!f || fwrite(b.data, 1, b.len, f) != b.len || fclose(f)) {
+            fprintf(stderr, "test_proto: cannot write %s\n", path);
+            return 1;
+        }
+        printf("%s: %zu bytes\n", path, b.len);
+    }
+    proto_buf_free(&b);
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc == 3 && !strcmp(argv[1], "--write-seeds")) return s_write_seeds(argv[2]);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_header_bytes),
         cmocka_unit_test(test_hello),
@@ -1344,6 +1444,7 @@ int main(void)
         cmocka_unit_test(test_max_to_master),
         cmocka_unit_test(test_reject_strings_and_lists),
         cmocka_unit_test(test_random_corruption),
+        cmocka_unit_test(test_corpus_seeds),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
