@@ -1400,7 +1400,7 @@ static void test_corpus_seeds(void **state)
     assert_true(named >= 20);
 }
 
-/* test_proto --write-seeds DIR: the sample messages (s_sample), the first of each type, as the
+/* test_proto write-seeds DIR: the sample messages (s_sample), the first of each type, as the
  * fuzzer's named seeds DIR/TYPE (lower case), to refresh tests/corpus/proto after a version or
  * layout change (docs/testing.md). FRAME_DELTA is left out: the fuzzer decodes it on its own
  * held set (fuzz_proto.c), and its seeds are made for that. */
@@ -1428,7 +1428,7 @@ static int s_write_seeds(const char *dir)
 
 int main(int argc, char **argv)
 {
-    if (argc == 3 && !strcmp(argv[1], "--write-seeds")) return s_write_seeds(argv[2]);
+    if (argc == 3 && !strcmp(argv[1], "write-seeds")) return s_write_seeds(argv[2]);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_header_bytes),
         cmocka_unit_test(test_hello),
