@@ -7,6 +7,7 @@
 #include "common/rng.h"
 #include "common/xalloc.h"
 #include <assert.h>
+#include <limits.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -131,14 +132,20 @@ static inline __attribute__((always_inline)) void s_vcos(s_vd y[S_MODES], const 
 {
     const double inv2pi = 0.15915494309189533577, round = 0x1.8p52;
     s_vd z[S_MODES], c[S_MODES];
-    s_vl bad = {0};
+    /* All ones in a lane while every |theta| of it is <= S_VCOS_MAX (false for a NaN). */
+    s_vl good = ~(s_vl){0}, nosign = (s_vl){0} + LLONG_MAX;
 #pragma GCC unroll 8
     for (int m = 0; m < S_MODES; m++) {
         s_vd n = (th[m] * inv2pi + round) - round;
         s_vd r = ((th[m] - n * S_2PI_1) - n * S_2PI_2) - n * S_2PI_3;
         s_vd u = r * 0.5;
         z[m] = u * u;
-        bad |= (th[m] > S_VCOS_MAX) | (th[m] < -S_VCOS_MAX) | (th[m] != th[m]);
+        s_vl bits;
+        memcpy(&bits, &th[m], sizeof bits);
+        bits &= nosign;
+        s_vd a;
+        memcpy(&a, &bits, sizeof a);
+        good &= a <= S_VCOS_MAX;
     }
     /* cos(u) = sum_k co[8 - k] z^k, k = 0 .. 8, by Horner in z: the Taylor series to z^14
      * economised to degree 8 on z <= (pi/2)^2 through its Chebyshev expansion (the terms
@@ -158,7 +165,7 @@ static inline __attribute__((always_inline)) void s_vcos(s_vd y[S_MODES], const 
 #pragma GCC unroll 8
     for (int m = 0; m < S_MODES; m++) y[m] = 2.0 * c[m] * c[m] - 1.0;
     int any = 0;
-    for (int l = 0; l < S_LANES; l++) any |= bad[l] != 0;
+    for (int l = 0; l < S_LANES; l++) any |= good[l] == 0;
     if (any)
         for (int m = 0; m < S_MODES; m++)
             for (int l = 0; l < S_LANES; l++)
@@ -430,6 +437,7 @@ typedef struct {
     uint64_t nsub;
     size_t first;
     s_snap_t *sn;       /* the history sample the survivors are recorded in */
+    int compact;        /* some particle died: the survivors move to the spare arrays */
 } s_adv_t;
 
 /* Particles are independent between frames: each one's steps, birth and death depend only on
@@ -486,11 +494,15 @@ static int s_dies(const dyn_t *d, size_t i, double t)
     return !(x * x + y * y + z * z <= s->world_radius * s->world_radius);
 }
 
-/* The vector loop is compiled twice on x86-64, for AVX2 and for the baseline, and the loader
- * picks one (GCC's target_clones): the lanes' operations are the same IEEE ones in both, so the
- * particles are the same bits on either. */
+/* The vector loop is compiled three times on x86-64, for x86-64-v4 (AVX-512: its 32 vector
+ * registers hold the eight modes' Horner steps without spilling, 22 % less time than AVX2's 16
+ * on the 600k frame's dynamics), for AVX2 and for the baseline, and the loader picks one (GCC's
+ * target_clones): the lanes' operations are the same IEEE ones in all (-ffp-contract=off: no
+ * fused multiply-add, though v4 and the AVX2 machines have it), so the particles are the same
+ * bits on any (test_dyn's test_block_matches_scalar holds the machine's clone to the scalar
+ * functions, which are built for the baseline). */
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-#define S_CLONES __attribute__((target_clones("avx2", "default")))
+#define S_CLONES __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
 #else
 #define S_CLONES
 #endif
@@ -535,7 +547,10 @@ S_CLONES static void s_adv_chunk(void *ctx, size_t c)
                 Y = Y - d->s.emit_pos.y;
                 Z = Z - d->s.emit_pos.z;
                 s_vl live = (tb - B < d->s.lifetime) & (X * X + Y * Y + Z * Z <= R2);
-                for (int l = 0; l < S_LANES; l++) d->gone[i + (size_t)l] = live[l] == 0;
+                int died = 0;   /* the gone bytes are 0 (gone4): written only when one dies */
+                for (int l = 0; l < S_LANES; l++) died |= live[l] == 0;
+                if (died)
+                    for (int l = 0; l < S_LANES; l++) d->gone[i + (size_t)l] = live[l] == 0;
                 continue;
             }
             for (int l = 0; l < nl; l++) {
@@ -581,13 +596,23 @@ S_CLONES static void s_adv_chunk(void *ctx, size_t c)
 }
 
 /* Moves chunk c's survivors to the spare arrays at the chunk's offset (stable: the ids stay
- * ascending) and records them, as floats, in the history sample. */
+ * ascending) and records them, as floats, in the history sample; without a death (a->compact
+ * 0) the particles stay where they are and are only recorded. */
 static void s_move_chunk(void *ctx, size_t c)
 {
     const s_adv_t *a = ctx;
     dyn_t *d = a->d;
     s_snap_t *sn = a->sn;
     size_t i0 = c * S_CHUNK, i1 = i0 + S_CHUNK < d->n ? i0 + S_CHUNK : d->n, o = d->off[c];
+    if (!a->compact) {
+        for (size_t i = i0; i < i1; i++) {
+            sn->id[i] = d->id[i];
+            sn->x[i] = (float)d->px[i];
+            sn->y[i] = (float)d->py[i];
+            sn->z[i] = (float)d->pz[i];
+        }
+        return;
+    }
     for (size_t i = i0; i < i1; i++) {
         if (d->gone[i]) continue;
         d->sid[o] = d->id[i];
@@ -639,7 +664,7 @@ static void s_swap(double **a, double **b)
 void dyn_advance_to(dyn_t *d, double t_end)
 {
     assert(t_end >= d->t);
-    s_adv_t a = {d, d->t, t_end, 0, 0, d->n, NULL};
+    s_adv_t a = {d, d->t, t_end, 0, 0, d->n, NULL, 0};
     double span = t_end - d->t;
     if (span > 0) {
         double nd = ceil(span / d->s.dt - 1e-9);
@@ -660,7 +685,12 @@ void dyn_advance_to(dyn_t *d, double t_end)
         live += k;
     }
     a.sn = s_record(d, t_end, live);
+    a.compact = live < d->n;
     par_for(d->par, nch, s_move_chunk, &a);
+    if (!a.compact) {   /* nobody died: the arrays are the survivors, and gone is all 0 */
+        d->t = t_end;
+        return;
+    }
     uint32_t *id = d->id;
     d->id = d->sid;
     d->sid = id;

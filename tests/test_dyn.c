@@ -648,6 +648,67 @@ static void test_block_matches_scalar(void **state)
     dyn_free(d);
 }
 
+/* Blocks of four particles that all lived before a frame take the vector loop's whole-block
+ * path (the machine's widest clone): the first 64 particles, born in the first sub-step,
+ * stepped by hand with the scalar dyn_curl_noise and dyn_drag_step from frame 1 on, give the
+ * simulation's bits in every frame, through the frames where nobody dies (the arrays stay in
+ * place: no particle is older than the lifetime before frame 20) and those with deaths (the
+ * survivors move), and they die in the simulation's frame. */
+static void test_blocks_match_scalar(void **state)
+{
+    (void)state;
+    enum { N = 64 };
+    scene_t s;
+    s_single(&s);
+    s.rate = 1e4;                       /* births 1e-4 s apart: the first 64 in the first sub-step */
+    s.emit_radius = 0.3;
+    s.emit_jitter = 0.4;
+    s.lifetime = 0.8;                   /* they die in frame 20, (0.79, 0.83] */
+    dyn_t *d = dyn_new(&s, NULL, 0);
+    assert_non_null(d);
+    double t = 1 / s.fps;
+    dyn_advance_to(d, 0);
+    dyn_advance_to(d, t);
+    uint32_t id[N];
+    vec3_t x[N], v[N], a = v3(0, s.buoyancy, 0);
+    assert_int_equal(dyn_positions(d, id, x, v, N), N);
+    int dead[N] = {0}, ndead = 0;
+    for (int f = 2; f <= 24; f++) {
+        double t_end = f / s.fps, span = t_end - t, nd = ceil(span / s.dt - 1e-9), h = span / nd;
+        for (int i = 0; i < N; i++) {
+            double ta = t;
+            for (int j = 1; j <= (int)nd && !dead[i]; j++) {
+                double tb = j == (int)nd ? t_end : t + j * h;
+                vec3_t u = v3_madd(s.wind, dyn_curl_noise(x[i], ta, s.turb_scale, s.turb_speed, s.dyn_seed),
+                                   s.turbulence);
+                dyn_drag_step(&x[i], &v[i], u, a, s.drag, tb - ta);
+                ta = tb;
+                if (!(tb - id[i] / s.rate < s.lifetime)) {
+                    dead[i] = f;
+                    ndead++;
+                }
+            }
+        }
+        dyn_advance_to(d, t_end);
+        t = t_end;
+        uint32_t gid[N];
+        vec3_t gx[N], gv[N];
+        size_t m = dyn_positions(d, gid, gx, gv, N), k = 0;
+        for (int i = 0; i < N; i++) {
+            if (dead[i]) continue;
+            assert_true(k < m);
+            assert_int_equal(gid[k], id[i]);
+            assert_memory_equal(&gx[k], &x[i], sizeof x[i]);
+            assert_memory_equal(&gv[k], &v[i], sizeof v[i]);
+            k++;
+        }
+        if (ndead == N) assert_true(m == 0 || gid[0] >= N);   /* the dead are gone from the simulation */
+    }
+    assert_int_equal(ndead, N);
+    for (int i = 0; i < N; i++) assert_int_equal(dead[i], 20);
+    dyn_free(d);
+}
+
 /* dyn_cos against libm: within 2e-15 (7.2e-16 measured) where it computes (|theta| <= 6.5e6), libm's own bits
  * beyond, NaN for NaN. */
 static void test_cos_accuracy(void **state)
@@ -761,6 +822,7 @@ int main(void)
         cmocka_unit_test(test_convergence),
         cmocka_unit_test(test_extremes),
         cmocka_unit_test(test_block_matches_scalar),
+        cmocka_unit_test(test_blocks_match_scalar),
         cmocka_unit_test(test_cos_accuracy),
         cmocka_unit_test(test_threads_bitwise),
     };
