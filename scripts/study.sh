@@ -539,7 +539,7 @@ echo "- Step bias, cylinder mode (cyl_same_a against ref_cyl_a: step $DEF_STEP a
 echo
 echo "## The error estimate (stf:error) against the measured error: out/study/error_estimate.csv"
 echo
-echo "Each frame's stf:error (the estimate from its own samples: two independent scrambled Sobol replicates a pixel, or pixel pairs at spp 1) against its RMSE from a reference with the same settings (analytic: ref_same; cylinder: ref_cyl_same, $CYL_REF_SPP spp, seeds 1001+1002), less the reference's own noise. Ratio = estimate / that; the goal is within 1.5x. Range over every row: $EST_RANGE."
+echo "Each frame's stf:error (the estimate from its own samples: for each group of 4 pixels of a row, the less of its pixels' halves and their scatter about a line; the scatter alone at spp 1) against its RMSE from a reference with the same settings (analytic: ref_same; cylinder: ref_cyl_same, $CYL_REF_SPP spp, seeds 1001+1002), less the reference's own noise. Ratio = estimate / that; the goal is within 1.5x. Range over every row: $EST_RANGE."
 echo
 echo '```'
 column -t -s, "$ECSV"

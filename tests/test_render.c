@@ -558,13 +558,13 @@ static void test_errsum_exact(void **state)
 }
 
 /* The error estimate is honest: on the default frame (frame 48 at 80x60), in both
- * transmittance modes at 1, 4 and 16 spp, stf:error is within 1.5x of the RMSE against a
+ * transmittance modes at 1, 2, 4, 8 and 16 spp, stf:error is within 1.5x of the RMSE against a
  * 256-spp render of another seed (whose own error, about 1/8 of spp 16's, is in the measure:
  * it makes the measure larger, so the bound is checked against the measure less it). */
 static void test_error_honest(void **state)
 {
     (void)state;
-    const int spps[] = {1, 4, 16};
+    const int spps[] = {1, 2, 4, 8, 16};
     for (int mode = 0; mode < 2; mode++) {
         scene_t s;
         s_small_scene(&s, 80, 60, 256);
@@ -573,7 +573,7 @@ static void test_error_honest(void **state)
         render_stats_t rst = {0};
         float *ref = s_render(&s, 48, 16, &rst);
         double ref_err = render_stats_error(&rst);
-        for (int k = 0; k < 3; k++) {
+        for (int k = 0; k < (int)(sizeof spps / sizeof spps[0]); k++) {
             s.seed = 1;
             s.spp = spps[k];
             render_stats_t st = {0};

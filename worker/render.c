@@ -961,11 +961,11 @@ typedef struct {
     double cover;
 } s_out;
 
-/* One camera sample: point k of the pixel replicate's scrambled Sobol sequence (keyed on seed,
- * frame, pixel and replicate: s_pixel_round) gives the area position, the time and the march's
- * jitter, so that the value is independent of tiling and process. Departure from the single
- * Latin hypercube of render.spp strata the renderer took before: a sequence stays stratified
- * as rounds add samples, and two independent ones give the error estimate (s_pix_err2). */
+/* One camera sample: point k of the pixel's scrambled Sobol sequence (keyed on seed, frame and
+ * pixel: s_pixel_round) gives the area position, the time and the march's jitter, so that the
+ * value is independent of tiling and process. Departure from the Latin hypercube of
+ * render.spp strata the renderer took before: the sequence's first 2^m points are stratified
+ * in x-y, x-time and y-time besides each axis, and stay so as rounds add samples. */
 static void s_sample(const render_frame_t *rf, s_scratch *sc, int px, int py, uint32_t k,
                      const uint32_t key[SOBOL_DIMS], s_out *out, s_deep *dp, render_stats_t *st)
 {
@@ -1032,12 +1032,11 @@ static void s_sample(const render_frame_t *rf, s_scratch *sc, int px, int py, ui
 
 /* ---- A pixel's samples and its error estimate ------------------------------------------------ */
 
-/* A pixel's samples so far, as two replicates, each the start of a scrambled Sobol sequence of its
- * own: their sums and sizes. The two are independent, so the difference of their means tells
- * the error of the pixel (s_pix_err2). Departure: the renderer took one Latin hypercube of all
- * render.spp samples before, whose interleaved halves are not stratified on their own (their
- * difference overstated the error 1.3x to 5x); two independent sequences cost some of the
- * stratification's gain at equal spp (README, "Error estimate"). */
+/* A pixel's samples so far, the start of one scrambled Sobol sequence, as its two halves: the
+ * first n[0] points and the n[1] after them, their sums. Each half of a 2^m prefix is a net of
+ * its own, so their difference tells the error (s_pix_err2), but the halves are not independent:
+ * together they are stratified better than either, and the difference overstates the error of
+ * the whole (s_group_err2 bounds it with the pixel's neighbours). */
 typedef struct {
     vec3_t sum[2];
     uint32_t n[2];
@@ -1053,22 +1052,35 @@ typedef struct {
 
 static void s_pix_write(const render_frame_t *rf, const s_pix *p, s_deep *dp, float *px);
 
-/* Adds count samples to p, alternately to replicate 0 and 1 (replicate 0 takes the odd one),
- * each continuing its sequence, keyed on (seed, frame, pixel, replicate). */
+/* Adds count samples to p, the next points of the pixel's sequence, keyed on (seed, frame,
+ * pixel). The halves: a first round puts its first ceil(count / 2) points in half 0 and the rest
+ * in half 1; a round that doubles the samples makes the old ones half 0 and its own half 1 (so
+ * that a 2^m prefix is always split in its two nets, however many rounds took it); a smaller
+ * (last, capped) round joins half 1. */
 static void s_pixel_round(const render_frame_t *rf, s_scratch *sc, int x, int y, uint32_t count,
                           s_pix *p, s_deep *dp, render_stats_t *st)
 {
     const scene_t *s = &rf->s;
     uint64_t pixel = (uint64_t)y * (uint64_t)s->width + (uint64_t)x;
-    uint32_t m[2] = {(count + 1) / 2, count / 2};
-    for (int h = 0; h < 2 && m[h] > 0; h++) {
-        rng_t r;
-        rng_init(&r, s->seed, (uint64_t)rf->frame, pixel, UINT64_MAX - (uint64_t)h);
-        uint32_t key[SOBOL_DIMS];
-        for (int i = 0; i < SOBOL_DIMS; i++) key[i] = (uint32_t)(rng_u64(&r) >> 32);
+    uint32_t have = p->n[0] + p->n[1];
+    uint32_t m[2] = {0, count};
+    if (have == 0) {
+        m[0] = (count + 1) / 2;
+        m[1] = count / 2;
+    } else if (count >= have) {
+        p->sum[0] = v3_add(p->sum[0], p->sum[1]);
+        p->n[0] = have;
+        p->sum[1] = v3(0, 0, 0);
+        p->n[1] = 0;
+    }
+    rng_t r;
+    rng_init(&r, s->seed, (uint64_t)rf->frame, pixel, UINT64_MAX);
+    uint32_t key[SOBOL_DIMS];
+    for (int i = 0; i < SOBOL_DIMS; i++) key[i] = (uint32_t)(rng_u64(&r) >> 32);
+    for (int h = 0; h < 2; h++) {
         for (uint32_t i = 0; i < m[h]; i++) {
             s_out o;
-            s_sample(rf, sc, x, y, p->n[h] + i, key, &o, dp, st);
+            s_sample(rf, sc, x, y, p->n[0] + p->n[1] + i, key, &o, dp, st);
             vec3_t v = o.c;
             p->sum[h] = v3_add(p->sum[h], v);
             p->asum += o.a;
@@ -1089,9 +1101,11 @@ static void s_pixel_round(const render_frame_t *rf, s_scratch *sc, int x, int y,
     }
 }
 
-/* The estimated squared error of the pixel's mean against its converged value, summed over
- * RGB: the replicates' means differ by d with E|d|^2 = V (1/n0 + 1/n1) for a per-sample variance
- * V, and the mean of all n samples has variance V / n, so |d|^2 n0 n1 / n^2. 0 with one replicate. */
+/* The halves' estimate of the pixel's squared error, summed over RGB: |d|^2 n0 n1 / n^2 for the
+ * difference d of the halves' means, what it would be for independent halves. Of halves of one
+ * net it has the expectation V(n / 2) - V(n) (V(k): the variance of a k-point mean), which is
+ * V(n) where stratification gains nothing (V(n / 2) = 2 V(n)) and more where it gains: 3 V(n) at
+ * a rate of 1 / n^2. 0 with one sample. */
 static double s_pix_err2(const s_pix *p)
 {
     if (p->n[1] == 0) return 0;
@@ -1103,6 +1117,40 @@ static double s_pix_err2(const s_pix *p)
 static vec3_t s_pix_mean(const s_pix *p)
 {
     return v3_scale(v3_add(p->sum[0], p->sum[1]), 1.0 / ((double)p->n[0] + p->n[1]));
+}
+
+/* The estimated squared error (summed over RGB) of the g <= S_GROUP consecutive pixels p of a
+ * row, which have as many samples each: the less of two estimates that overstate it in
+ * different places. One is the halves' (s_pix_err2), high where stratification gains most;
+ * the other the pixels' scatter about a straight line through their means, g RSS / (g - 2)
+ * (for g = 2 the squared difference), whose expectation is the pixels' error where the image
+ * is linear across them (their scrambles are independent) and more where it bends: at an edge
+ * seen alike by every pixel of the group (a horizon) it sees that the strata resolve it where
+ * the halves cannot. With one sample a pixel the scatter alone; with g = 1 the halves alone. */
+#define S_GROUP 4
+_Static_assert(RENDER_PIXEL_BLOCK % S_GROUP == 0, "an adaptive block holds whole groups");
+static double s_group_err2(const s_pix *p, int g)
+{
+    double halves = 0, fit = INFINITY;
+    for (int i = 0; i < g; i++) halves += s_pix_err2(&p[i]);
+    if (g >= 2) {
+        double tm = (g - 1) / 2.0, stt = 0, rss = 0;
+        for (int i = 0; i < g; i++) stt += (i - tm) * (i - tm);
+        vec3_t mean = v3(0, 0, 0), slope = v3(0, 0, 0);
+        for (int i = 0; i < g; i++) {
+            vec3_t v = s_pix_mean(&p[i]);
+            mean = v3_add(mean, v3_scale(v, 1.0 / g));
+            slope = v3_add(slope, v3_scale(v, (i - tm) / stt));
+        }
+        for (int i = 0; i < g; i++) {
+            vec3_t r = v3_sub(s_pix_mean(&p[i]), v3_madd(mean, slope, i - tm));
+            rss += v3_dot(r, r);
+        }
+        vec3_t d = v3_sub(s_pix_mean(&p[0]), s_pix_mean(&p[1]));
+        fit = g == 2 ? v3_dot(d, d) : rss * g / (g - 2);
+    }
+    if (p[0].n[1] == 0) return isfinite(fit) ? fit : 0;
+    return fmin(fit, halves);
 }
 
 /* Adaptive sampling: the first round's size and the per-pixel threshold, from the frame's pilot
@@ -1125,20 +1173,22 @@ static s_pix s_pixel(const render_frame_t *rf, s_scratch *sc, int x, int y, s_de
     return p;
 }
 
-/* The statistic a block's rounds stop on: the mean over its pixels of the larger of each one's
- * estimate and its samples' range squared over n^2 (summed over RGB). With few samples in each
- * replicate, both often agree exactly at an edge that their strata split alike (an estimate of
- * 0 where the error is not), and a block that stopped on that would keep its error unseen; an
- * edge of contrast R, which the strata place to within about 1/n of the pixel, errs by about
- * R / n, so the range bounds what the replicates may miss. Where samples are noise, the range
- * over n falls faster than their error and the estimate decides. */
+/* The statistic a block's rounds stop on: the larger of the mean of its pixels' estimates
+ * (s_group_err2 over its groups) and the largest of its pixels' samples' range squared over
+ * n^2 (summed over RGB). With few samples, an edge that the strata split alike in every pixel
+ * can give estimates of 0 where the error is not, and a block that stopped on that would keep
+ * its error unseen; an edge of contrast R, which the strata place to within about 1/n of the
+ * pixel, errs by about R / n, so the range bounds what the estimates may miss. Where samples
+ * are noise, the range over n falls faster than their error and the estimate decides. p holds
+ * the block's nb pixels from a multiple of S_GROUP. */
 static void s_block_stats(const s_pix *p, int nb, double *err, double *edge)
 {
     *err = *edge = 0;
+    for (int i = 0; i < nb; i += S_GROUP)
+        *err += s_group_err2(&p[i], nb - i < S_GROUP ? nb - i : S_GROUP) / nb;
     for (int i = 0; i < nb; i++) {
         vec3_t r = v3_sub(p[i].hi, p[i].lo);
         double n = (double)p[i].n[0] + p[i].n[1];
-        *err += s_pix_err2(&p[i]) / nb;
         *edge = fmax(*edge, v3_dot(r, r) / (n * n));
     }
 }
@@ -1180,12 +1230,13 @@ static void s_adaptive_block(const render_frame_t *rf, s_scratch *sc, int bx, in
         if ((uint64_t)round > cnt->rounds) cnt->rounds = (uint64_t)round;
     }
     /* Counted where the block is whole in the span; a block cut by the span's ends counts its
-     * pixels in the span. */
+     * pixels in the span, and the estimates of the groups that start in the span. */
     for (int i = 0; i < nb; i++) {
         int x = bx + i;
         if (x < x0 || x >= x0 + w) continue;
         s_pix_write(rf, &p[i], NULL, out + (size_t)nch * (size_t)(x - x0));
-        errsum_add_value(&st->err2, s_pix_err2(&p[i]));
+        if (i % S_GROUP == 0)
+            errsum_add_value(&st->err2, s_group_err2(&p[i], nb - i < S_GROUP ? nb - i : S_GROUP));
         if (mean > rf->tau2) st->capped++;
         if (cnt == &own) st->samples += (uint64_t)n;
     }
@@ -1719,32 +1770,19 @@ static void s_deep_write(const s_deep *dp, int spp, vec3_t bsum, double csum, do
     sf[4] = (float)zmin;
 }
 
-/* The error estimate at one sample per pixel, which has a single replicate: the pixels are paired
- * in fixed pairs of a row (2k, 2k + 1), whose difference has twice a pixel's variance where the
- * image is smooth, so that each pair adds |difference|^2 (on its even pixel). Departure from the
- * replicates' estimate, and an overestimate at edges (about 1.1x on the default frame). row holds
- * the w pixels from x0 of row y; an even pixel whose partner lies past the span renders the
- * partner's one sample again (the same bits, found through a cone of its own; not counted). */
-static void s_pair_errors(const render_frame_t *rf, s_scratch *sc, const float *row, int x0, int w,
-                          int y, int nch, render_stats_t *st)
+/* The estimate of the group of pixels [gx, gx + S_GROUP) of row y (clipped to the image) whose
+ * pixels from gx to x the span rendered into g: the rest, past the span's end, are rendered again
+ * (the same bits, found through a cone of their own; not counted), so that the group's estimate,
+ * which the span holding gx adds, does not depend on the tiling. */
+static double s_group_tail(const render_frame_t *rf, s_scratch *sc, s_pix *g, int gx, int x, int y)
 {
-    for (int x = x0 + (x0 & 1); x < x0 + w && x + 1 < rf->s.width; x += 2) {
-        const float *a = row + (size_t)nch * (size_t)(x - x0);
-        float b[3];
-        if (x + 1 < x0 + w) {
-            memcpy(b, a + nch, sizeof b);
-        } else {
-            if (sc->cap) s_block_cone(rf, sc, x + 1, x + 2, y);
-            render_stats_t scrap = {0};
-            s_pix q = s_pixel(rf, sc, x + 1, y, NULL, &scrap);
-            vec3_t v = s_pix_mean(&q);
-            b[0] = (float)v.x;
-            b[1] = (float)v.y;
-            b[2] = (float)v.z;
-        }
-        double d0 = (double)a[0] - b[0], d1 = (double)a[1] - b[1], d2 = (double)a[2] - b[2];
-        errsum_add_value(&st->err2, d0 * d0 + d1 * d1 + d2 * d2);
+    int ge = gx + S_GROUP < rf->s.width ? gx + S_GROUP : rf->s.width;
+    if (x + 1 < ge) {
+        if (sc->cap) s_block_cone(rf, sc, x + 1, ge, y);
+        render_stats_t scrap = {0};
+        for (int i = x + 1; i < ge; i++) g[i - gx] = s_pixel(rf, sc, i, y, NULL, &scrap);
     }
+    return s_group_err2(g, ge - gx);
 }
 
 /* A block's first round as the plan sees it: the mean of its pixels' estimates and its largest
@@ -1754,33 +1792,35 @@ typedef struct {
 } s_plan_block;
 
 /* The samples per pixel a block ends with under threshold t2, modelling its rounds: its error
- * falls as 1 / n and its range term as 1 / n^2 from the first round's n0, and it doubles its
- * samples while either is above t2, up to max_spp. */
-static double s_plan_spp(const s_plan_block *b, double t2, double n0, double max_spp)
+ * falls as n^-rate (the pilot's) and its range term as 1 / n^2 from the first round's n0, and
+ * it doubles its samples while either is above t2, up to max_spp. */
+static double s_plan_spp(const s_plan_block *b, double t2, double n0, double max_spp, double rate)
 {
     double n = n0;
-    while (n < max_spp && fmax(b->err * n0 / n, b->edge * (n0 / n) * (n0 / n)) > t2)
+    while (n < max_spp && fmax(b->err * pow(n0 / n, rate), b->edge * (n0 / n) * (n0 / n)) > t2)
         n = fmin(2 * n, max_spp);
     return n;
 }
 
 /* The sum of the blocks' predicted squared errors under t2; it does not decrease as t2 grows. */
-static double s_plan_err2(const s_plan_block *b, size_t n, double t2, double n0, double max_spp)
+static double s_plan_err2(const s_plan_block *b, size_t n, double t2, double n0, double max_spp,
+                          double rate)
 {
     double sum = 0;
-    for (size_t i = 0; i < n; i++) sum += b[i].err * n0 / s_plan_spp(&b[i], t2, n0, max_spp);
+    for (size_t i = 0; i < n; i++)
+        sum += b[i].err * pow(n0 / s_plan_spp(&b[i], t2, n0, max_spp, rate), rate);
     return sum;
 }
 
-/* Adaptive sampling's plan, the same on every worker: the first round of one pixel block of every
- * cell of `rows` rows and one block's width (the cells of a band take its rows in turn from an
- * offset keyed on the seed, frame and band, so that every row, a horizon's too, is met about
- * width / (8 rows) times) gives the blocks' estimates, and the threshold tau2 is the
+/* Adaptive sampling's plan, the same on every worker: the first two rounds of one pixel block of
+ * every cell of `rows` rows and one block's width (the cells of a band take its rows in turn from
+ * an offset keyed on the seed, frame and band, so that every row, a horizon's too, is met about
+ * width / (8 rows) times) give the blocks' estimates and their rate, and the threshold tau2 is the
  * one under which s_plan_err2 predicts the frame's mean squared error per channel to be
  * render.target_error^2: infinite when the first round meets it, 0 when even max_spp
  * everywhere does not (every block then takes max_spp samples unless its statistic is 0). The
  * blocks' rounds then depend on tau2 and their own samples only, whatever the tiling. */
-/* rows is PLAN_ROWS (a pilot of 1/16 of the first round), fewer when a band has fewer blocks
+/* rows is PLAN_ROWS (a pilot of 1/16 of the first two rounds), fewer when a band has fewer blocks
  * than rows (so that each row is met) or the frame fewer than PLAN_ROWS x PLAN_MIN blocks (so
  * that the pilot holds at least PLAN_MIN of them, all of a small frame's). */
 #define PLAN_ROWS 16
@@ -1798,7 +1838,7 @@ static void s_plan(render_frame_t *rf)
     render_scratch_t r = {0};
     s_scratch *sc = s_scratch_fit(&r, rf);
     render_stats_t scrap = {0};
-    double n0 = s_first_round(s), max_spp = s->max_spp, hi = 0;
+    double n0 = s_first_round(s), max_spp = s->max_spp, hi = 0, sum_n0 = 0, sum_2n0 = 0;
     for (int j = 0; j < ny; j++) {
         rng_t pr;
         rng_init(&pr, s->seed, (uint64_t)rf->frame, (uint64_t)j, UINT64_MAX - 2);
@@ -1816,27 +1856,43 @@ static void s_plan(render_frame_t *rf)
             }
             s_block_stats(p, x1 - x0, &bl[k].err, &bl[k].edge);
             hi = fmax(hi, fmax(bl[k].err, bl[k].edge));
+            /* A second round of the pilot's blocks gives the rate at which the estimates fall. */
+            for (int x = x0; x < x1; x++)
+                s_pixel_round(rf, sc, x, y, s_first_round(s), &p[x - x0], NULL, &scrap);
+            double err2n, edge2n;
+            s_block_stats(p, x1 - x0, &err2n, &edge2n);
+            sum_n0 += bl[k].err;
+            sum_2n0 += err2n;
             k++;
         }
     }
     s_scratch_release(&r);
+    /* The rate at which the blocks' estimates fall, n^-rate, from the pilot's two rounds, taken
+     * for every later round, clamped to [1, 1.5]: 1 where stratification gains nothing (Monte
+     * Carlo), 1.5 the rate of a scrambled net's variance at an edge in two dimensions. Not more:
+     * one round's fall is no power law (the default frame's horizon, resolved by 16 strata of
+     * y, makes its pilot fall at 1.86 from 4 to 8 samples, and its later rounds at about 1.2),
+     * and a rate of 1.86 put that frame at 1.4x its target. With 1 for every frame (before),
+     * a target that uniform spp 16 meets was out of the model's reach at max_spp. */
+    double rate = sum_2n0 > 0 && sum_n0 > 0 ? log2(sum_n0 / sum_2n0) : 2;
+    rate = fmin(fmax(rate, 1), 1.5);
     double goal = 3.0 * (double)n * s->target_error * s->target_error;
-    if (s_plan_err2(bl, n, INFINITY, n0, max_spp) <= goal) {
+    if (s_plan_err2(bl, n, INFINITY, n0, max_spp, rate) <= goal) {
         rf->tau2 = INFINITY;
-    } else if (s_plan_err2(bl, n, 0, n0, max_spp) > goal) {
+    } else if (s_plan_err2(bl, n, 0, n0, max_spp, rate) > goal) {
         rf->tau2 = 0;
     } else {
         /* Bisection in log t2. */
         double lo = hi * 1e-30;
         for (int it = 0; it < 200 && lo < hi * 0.999; it++) {
             double mid = sqrt(lo * hi);
-            if (s_plan_err2(bl, n, mid, n0, max_spp) <= goal) lo = mid;
+            if (s_plan_err2(bl, n, mid, n0, max_spp, rate) <= goal) lo = mid;
             else hi = mid;
         }
         rf->tau2 = lo;
     }
     double spp = 0;
-    for (size_t i = 0; i < n; i++) spp += s_plan_spp(&bl[i], rf->tau2, n0, max_spp);
+    for (size_t i = 0; i < n; i++) spp += s_plan_spp(&bl[i], rf->tau2, n0, max_spp, rate);
     rf->plan_spp = spp / (double)n;
     free(bl);
 }
@@ -1849,7 +1905,6 @@ int render_tile_scratch(const render_frame_t *rf, render_scratch_t *r, int x0, i
     render_stats_t st = {0};
     const int nch = rf->pl.channels;
     s_scratch *sc = s_scratch_fit(r, rf);
-    int pairs = !rf->adaptive && s->spp == 1;
     for (int y = y0; y < y0 + h; y++) {
         float *row = rgba + (size_t)nch * (size_t)(y - y0) * (size_t)w;
         if (rf->adaptive) {
@@ -1857,17 +1912,22 @@ int render_tile_scratch(const render_frame_t *rf, render_scratch_t *r, int x0, i
                 s_adaptive_block(rf, sc, bx, y, x0, w, row, nch, &st);
             continue;
         }
+        s_pix g[S_GROUP];
         for (int x = x0; x < x0 + w; x++) {
             if ((x - x0) % RENDER_PIXEL_BLOCK == 0 && sc->cap) {
                 int xe = x + RENDER_PIXEL_BLOCK < x0 + w ? x + RENDER_PIXEL_BLOCK : x0 + w;
                 s_block_cone(rf, sc, x, xe, y);
             }
             s_deep *dp = rf->pl.deep >= 0 ? s_deep_begin(rf, sc, x, y) : NULL;
-            s_pix p = s_pixel(rf, sc, x, y, dp, &st);
-            s_pix_write(rf, &p, dp, row + (size_t)nch * (size_t)(x - x0));
-            if (!pairs) errsum_add_value(&st.err2, s_pix_err2(&p));
+            s_pix *p = &g[x % S_GROUP];
+            *p = s_pixel(rf, sc, x, y, dp, &st);
+            s_pix_write(rf, p, dp, row + (size_t)nch * (size_t)(x - x0));
+            /* A group's estimate once its last pixel or the span's is in; a group that began
+             * before the span is the previous span's. */
+            int gx = x - x % S_GROUP;
+            if (gx >= x0 && (x % S_GROUP == S_GROUP - 1 || x + 1 == s->width || x + 1 == x0 + w))
+                errsum_add_value(&st.err2, s_group_tail(rf, sc, g, gx, x, y));
         }
-        if (pairs) s_pair_errors(rf, sc, row, x0, w, y, nch, &st);
     }
     st.pixels += (uint64_t)w * (uint64_t)h;
     if (stats) render_stats_add(stats, &st);

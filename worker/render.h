@@ -72,9 +72,10 @@ int render_frame_tiled(const render_frame_t *rf, int tile, float *rgba, render_s
 void render_stats_add(render_stats_t *into, const render_stats_t *s);
 
 /* The estimated RMSE, per channel over all pixels, of the frame (or tiles) st counts against the
- * converged image: sqrt(err2 / (3 pixels)); 0 for no pixels. Each pixel's estimate comes from
- * the difference of its two replicates (independent Latin hypercubes; at render.spp 1 from fixed
- * pairs of pixels), so it tracks the stratified samples' real error. */
+ * converged image: sqrt(err2 / (3 pixels)); 0 for no pixels. Each fixed group of 4 pixels of a
+ * row gives the less of two estimates: its pixels' halves (the two nets of each one's samples)
+ * and their scatter about a line through their means (independent scrambles), so that it
+ * tracks the stratified samples' real error (docs/method.md, departure 19). */
 double render_stats_error(const render_stats_t *st);
 
 /* Adaptive sampling (render.target_error > 0): the RMSE per channel at which a pixel stops
