@@ -273,13 +273,49 @@ static void test_erf_sum(void **state)
     assert_true(isnan(gas_erf_sum(amp, a, e0, N, 0.5)));
 }
 
+/* gas_kernel_segment_sum, four hits at a time in the machine's widest clone, is the sum in
+ * order of gas_kernel_line_integral over the segment, bit for bit: for every count (the lanes
+ * left over), through a position list, and with hits that take the scalar paths (erfc when
+ * both ends lie far on one side, libm's exp beyond the table, a NaN). */
+static void test_segment_sum(void **state)
+{
+    (void)state;
+    enum { N = 43 };
+    float s[N], d2[N];
+    uint32_t pos[N];
+    const double len = 1.7, k2 = 12;
+    rng_t r;
+    rng_init(&r, 9, 0, 0, 0);
+    for (int i = 0; i < N; i++) {
+        s[i] = (float)(rng_uniform(&r) * 3.6 - 0.95);     /* up to 0.95 past either end */
+        d2[i] = (float)(rng_uniform(&r) * 0.75);
+        pos[i] = (uint32_t)((i * 17) % N);
+    }
+    s[5] = -2.5f;                       /* both ends far right of it: erfc */
+    s[22] = 4.5f;                       /* both far left */
+    d2[9] = 2.0f;                       /* k2 h2 = 24: beyond the exp table */
+    for (int use_pos = 0; use_pos < 2; use_pos++)
+        for (int m = 0; m <= N; m++) {
+            double want = 0;
+            for (int k = 0; k < m; k++) {
+                int i = use_pos ? (int)pos[k] : k;
+                double b = s[i], c = b < 0 ? 0 : (b > len ? len : b), h2 = d2[i] - (b - c) * (b - c);
+                want += gas_kernel_line_integral(h2 > 0 ? h2 : 0, b, 0.0, len, k2);
+            }
+            double got = gas_kernel_segment_sum(s, d2, use_pos ? pos : NULL, (size_t)m, len, k2);
+            assert_memory_equal(&got, &want, sizeof got);
+        }
+    s[2] = NAN;
+    assert_true(isnan(gas_kernel_segment_sum(s, d2, NULL, N, len, k2)));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_erf_table), cmocka_unit_test(test_exp_table), cmocka_unit_test(test_erf_sum), cmocka_unit_test(test_eq3_by_hand),   cmocka_unit_test(test_eq3_extremes),
         cmocka_unit_test(test_eq4_by_hand),   cmocka_unit_test(test_eq4_any_order), cmocka_unit_test(test_eq4_extremes),
         cmocka_unit_test(test_time_weights),  cmocka_unit_test(test_phase),
-        cmocka_unit_test(test_line_integral),
+        cmocka_unit_test(test_line_integral), cmocka_unit_test(test_segment_sum),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -1,8 +1,10 @@
 /* gas.c: eq. 3, eq. 4, the section-5 time weights, the phase function and the analytic kernel
  * line integral. Everything is in double and written so that extreme inputs give finite values. */
 #include "worker/gas.h"
+#include <limits.h>
 #include <math.h>
 #include <stdint.h>
+#include <string.h>
 #include <pthread.h>
 #include <stdatomic.h>
 
@@ -209,17 +211,134 @@ double gas_kernel_line_integral(double h2, double b, double s0, double s1, doubl
     return s_line_integral(h2, b, s0, s1, k2, sqrt(k2));
 }
 
-double gas_kernel_segment_sum(const float *s, const float *d2, const uint32_t *pos, size_t n, double len,
-                              double k2)
+/* ---- Four terms at once ---------------------------------------------------------------------
+ * GCC's and Clang's vector extensions give elementwise IEEE operations, so a lane computes
+ * the bits of the scalar functions above (-ffp-contract=off: no fused multiply-add); the table
+ * rows are read whole and transposed. Lanes the scalar code sends elsewhere (libm's exp, erfc)
+ * are flagged and recomputed by it. The helpers take vectors through pointers (passing them by
+ * value would depend on the clone's ABI); they are always inlined. */
+typedef double s_v4d __attribute__((vector_size(4 * sizeof(double))));
+typedef long long s_v4l __attribute__((vector_size(4 * sizeof(long long))));
+typedef int s_v4i __attribute__((vector_size(4 * sizeof(int))));
+#define S_INLINE static inline __attribute__((always_inline))
+
+/* *r = m ? a : b, lane by lane (m all ones or all zeros). */
+S_INLINE void s_sel4(s_v4d *r, const s_v4l *m, const s_v4d *a, const s_v4d *b)
+{
+    s_v4l x, y;
+    memcpy(&x, a, sizeof x);
+    memcpy(&y, b, sizeof y);
+    x = (x & *m) | (y & ~*m);
+    memcpy(r, &x, sizeof *r);
+}
+
+/* *r = s_erf(*x), lane by lane. */
+S_INLINE void s_erf4(s_v4d *r, const s_v4d *x)
+{
+    const s_v4l sign = (s_v4l){0} + LLONG_MIN;
+    const s_v4d zero = {0}, one = zero + 1.0;
+    s_v4l xb;
+    memcpy(&xb, x, sizeof xb);
+    s_v4l ab = xb & ~sign;
+    s_v4d ax, f;
+    memcpy(&ax, &ab, sizeof ax);
+    s_v4l in = ax < S_ERF_MAX, num = *x == *x;
+    s_sel4(&f, &in, &ax, &zero);
+    f = f * S_ERF_N;
+    s_v4i i = __builtin_convertvector(f, s_v4i);
+    s_v4d u = f - __builtin_convertvector(i, s_v4d);
+    s_v4d w[4];
+    memcpy(&w[0], s_erf_c[i[0]], sizeof w[0]);
+    memcpy(&w[1], s_erf_c[i[1]], sizeof w[1]);
+    memcpy(&w[2], s_erf_c[i[2]], sizeof w[2]);
+    memcpy(&w[3], s_erf_c[i[3]], sizeof w[3]);
+    s_v4d t0 = __builtin_shufflevector(w[0], w[1], 0, 4, 2, 6);
+    s_v4d t1 = __builtin_shufflevector(w[0], w[1], 1, 5, 3, 7);
+    s_v4d t2 = __builtin_shufflevector(w[2], w[3], 0, 4, 2, 6);
+    s_v4d t3 = __builtin_shufflevector(w[2], w[3], 1, 5, 3, 7);
+    s_v4d c0 = __builtin_shufflevector(t0, t2, 0, 1, 4, 5), c2 = __builtin_shufflevector(t0, t2, 2, 3, 6, 7);
+    s_v4d c1 = __builtin_shufflevector(t1, t3, 0, 1, 4, 5), c3 = __builtin_shufflevector(t1, t3, 2, 3, 6, 7);
+    s_v4d e = ((c3 * u + c2) * u + c1) * u + c0, beyond, out;
+    /* Beyond the table: 1, or the NaN itself; then copysign(out, x) (copysign(x, x) is x). */
+    s_sel4(&beyond, &num, &one, x);
+    s_sel4(&out, &in, &e, &beyond);
+    s_v4l ob;
+    memcpy(&ob, &out, sizeof ob);
+    ob = (ob & ~sign) | (xb & sign);
+    memcpy(r, &ob, sizeof *r);
+}
+
+/* *r = s_exp_neg(*x), lane by lane, for lanes in [0, S_EXP_MAX). */
+S_INLINE void s_exp_neg4(s_v4d *r, const s_v4d *x)
+{
+    s_v4d f = *x * S_EXP_N;
+    s_v4i i = __builtin_convertvector(f, s_v4i);
+    s_v4d u = (f - __builtin_convertvector(i, s_v4d)) * (1.0 / S_EXP_N);
+    s_v4d p = 1.0 - u * (1.0 - u * (1.0 / 2 - u * (1.0 / 6 - u * (1.0 / 24 - u * (1.0 / 120)))));
+    s_v4d t = {s_exp_t[i[0]], s_exp_t[i[1]], s_exp_t[i[2]], s_exp_t[i[3]]};
+    *r = t * p;
+}
+
+/* One hit's term of gas_kernel_segment_sum. */
+static inline double s_segment_term(float s, float d2, double len, double k2, double sk)
+{
+    return s_line_integral(s_line_h2(d2, s, len), s, 0.0, len, k2, sk);
+}
+
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define S_CLONES __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
+#else
+#define S_CLONES
+#endif
+
+S_CLONES double gas_kernel_segment_sum(const float *s, const float *d2, const uint32_t *pos, size_t n,
+                                       double len, double k2)
 {
     s_tables();
     const double sk = sqrt(k2);
     double sum = 0;
-    for (size_t k = 0; k < n; k++) {
+    size_t k = 0;
+    /* Four terms at once, summed in order: the same bits as one at a time. */
+    for (; k + 4 <= n; k += 4) {
+        size_t i0 = pos ? pos[k] : k, i1 = pos ? pos[k + 1] : k + 1, i2 = pos ? pos[k + 2] : k + 2,
+               i3 = pos ? pos[k + 3] : k + 3;
+        s_v4d b = {s[i0], s[i1], s[i2], s[i3]}, dd = {d2[i0], d2[i1], d2[i2], d2[i3]};
+        /* s_line_h2 */
+        const s_v4d zero = {0}, vlen = zero + len;
+        s_v4l neg = b < 0, past = b > len;
+        s_v4d c, h2, xe, e, e1, e0;
+        s_sel4(&c, &past, &vlen, &b);
+        s_sel4(&c, &neg, &zero, &c);
+        s_v4d ds = b - c, h2r = dd - ds * ds;
+        s_v4l pos2 = h2r > 0;
+        s_sel4(&h2, &pos2, &h2r, &zero);
+        /* s_line_integral over [0, len] */
+        s_v4d a0 = sk * (0.0 - b), a1 = sk * (len - b), x = k2 * h2;
+        s_v4l odd = ((a0 > 3.0) & (a1 > 3.0)) | ((a0 < -3.0) & (a1 < -3.0)) | ~((x >= 0.0) & (x < S_EXP_MAX));
+        s_sel4(&xe, &odd, &zero, &x);
+        s_exp_neg4(&e, &xe);
+        s_erf4(&e1, &a1);
+        s_erf4(&e0, &a0);
+        s_v4d term = 0.5 * e * (e1 - e0);
+        if (odd[0] | odd[1] | odd[2] | odd[3]) {
+            size_t ii[4] = {i0, i1, i2, i3};
+            double t[4] = {term[0], term[1], term[2], term[3]};
+            for (int l = 0; l < 4; l++) {
+                if (odd[l]) t[l] = s_segment_term(s[ii[l]], d2[ii[l]], len, k2, sk);
+                sum += t[l];
+            }
+            continue;
+        }
+        sum += term[0];
+        sum += term[1];
+        sum += term[2];
+        sum += term[3];
+    }
+    for (; k < n; k++) {
         size_t i = pos ? pos[k] : k;
         /* The search gives the distance to the clamped segment; the integral needs the
          * distance to the line. */
-        sum += s_line_integral(s_line_h2(d2[i], s[i], len), s[i], 0.0, len, k2, sk);
+        sum += s_segment_term(s[i], d2[i], len, k2, sk);
     }
     return sum;
 }

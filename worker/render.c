@@ -96,6 +96,10 @@ struct render_frame {
     size_t max_step_n;
     float *px, *py, *pz;
     uint32_t *porig, *pos_of;
+    /* For the block candidates of scanned steps (s_block_candidates), per position: w = the
+     * point minus the eye, |w|^2, |w| + r and CAND_SLACK (1 + |w|), r the eye search's radius
+     * as a float; the same every block, so computed once a frame. NULL when no step is scanned. */
+    double *ewx, *ewy, *ewz, *eww, *ewr, *esl;
     /* The light cache (render.light_cache): per light and time step, a grid over the step's
      * bounds of the gas's optical depth towards the light; v is NULL when off. */
     s_lgrid lgrid[SCENE_MAX_LIGHTS][PSET_MAX_STEPS];
@@ -197,9 +201,18 @@ static int s_gas_interval(const render_frame_t *rf, int j, vec3_t o, vec3_t d, d
 
 /* ---- Searches within one time step ------------------------------------------------------- */
 
+/* The scans are compiled for x86-64-v4 (AVX-512), AVX2 and the baseline, and the loader picks
+ * one (GCC's target_clones): wider lanes, the same IEEE single-precision operations, so the same
+ * bits on any. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define S_CLONES __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
+#else
+#define S_CLONES
+#endif
+
 /* Squared distances from q to points [0, n) of x, y, z into d2, as kdtree_dist2 computes them
  * (so bit for bit the tree's). Reads and writes up to BLOCK - 1 entries past n. */
-static void s_dist2_scan(const float *restrict x, const float *restrict y, const float *restrict z,
+S_CLONES static void s_dist2_scan(const float *restrict x, const float *restrict y, const float *restrict z,
                          size_t n, const float q[3], float *restrict d2)
 {
     const float q0 = q[0], q1 = q[1], q2 = q[2];
@@ -213,7 +226,7 @@ static void s_dist2_scan(const float *restrict x, const float *restrict y, const
 
 /* Projections s and squared distances to the segment a + [0, len] dir of points [0, n), as
  * kdtree_seg_dist2 computes them. Reads and writes up to BLOCK - 1 entries past n. */
-static void s_seg_scan(const float *restrict x, const float *restrict y, const float *restrict z,
+S_CLONES static void s_seg_scan(const float *restrict x, const float *restrict y, const float *restrict z,
                        size_t n, const float a[3], const float dir[3], float len,
                        float *restrict so, float *restrict d2)
 {
@@ -303,14 +316,16 @@ static size_t s_cylinder_count(const render_frame_t *rf, int j, const float a[3]
 static void s_block_candidates(const render_frame_t *rf, s_scratch *sc, int j, double r)
 {
     const s_step *st = &rf->step[j];
-    const vec3_t e = rf->cam.eye, c = sc->bdir;
+    const vec3_t c = sc->bdir;
     size_t base = (size_t)j * sc->ccap, m = 0;
     for (size_t i = 0; i < st->n; i++) {
         size_t p = st->off + i;
-        vec3_t w = v3(rf->px[p] - e.x, rf->py[p] - e.y, rf->pz[p] - e.z);
-        double ww = v3_dot(w, w), along = v3_dot(w, c), wl = sqrt(ww);
+        /* w, ww, wl + r and the slack from s_eye_geometry: what
+         *   w = p - eye, ww = w.w, wl = sqrt(ww), lim = r + (wl + r) bsin + CAND_SLACK (1 + wl) + cslack
+         * computes, in the same order. */
+        double ww = rf->eww[p], along = rf->ewx[p] * c.x + rf->ewy[p] * c.y + rf->ewz[p] * c.z;
         double perp2 = along > 0 ? ww - along * along : ww;
-        double lim = r + (wl + r) * sc->bsin + CAND_SLACK * (1.0 + wl) + sc->cslack;
+        double lim = r + rf->ewr[p] * sc->bsin + rf->esl[p] + sc->cslack;
         if (perp2 <= lim * lim) {
             sc->cx[base + m] = rf->px[p];
             sc->cy[base + m] = rf->py[p];
@@ -1350,6 +1365,33 @@ static void s_eye_sort(s_eye_key *k, s_eye_key *tmp, size_t m, int nsteps)
 
 /* Gathers the particles by time step (a point belongs to step j when its t is step_t[j], the
  * only times any search asks for). */
+/* The block candidates' per-point terms (render_frame_t.ewx ...) for the steps a scan serves. */
+static void s_eye_geometry(render_frame_t *rf)
+{
+    size_t n = 0;
+    for (int j = 0; j < rf->nsteps; j++) n += rf->step[j].n <= SCAN_MAX ? rf->step[j].n : 0;
+    if (n == 0) return;
+    size_t all = rf->step[rf->nsteps - 1].off + rf->step[rf->nsteps - 1].n;
+    double **arr[6] = {&rf->ewx, &rf->ewy, &rf->ewz, &rf->eww, &rf->ewr, &rf->esl};
+    for (int a = 0; a < 6; a++) *arr[a] = xmalloc(all * sizeof **arr[a]);
+    const vec3_t e = rf->cam.eye;
+    const double r = (float)rf->search_r;   /* as s_eye_list passes it */
+    for (int j = 0; j < rf->nsteps; j++) {
+        const s_step *st = &rf->step[j];
+        if (st->n > SCAN_MAX) continue;
+        for (size_t p = st->off; p < st->off + st->n; p++) {
+            vec3_t w = v3(rf->px[p] - e.x, rf->py[p] - e.y, rf->pz[p] - e.z);
+            double ww = v3_dot(w, w), wl = sqrt(ww);
+            rf->ewx[p] = w.x;
+            rf->ewy[p] = w.y;
+            rf->ewz[p] = w.z;
+            rf->eww[p] = ww;
+            rf->ewr[p] = wl + r;
+            rf->esl[p] = CAND_SLACK * (1.0 + wl);
+        }
+    }
+}
+
 static void s_gather_steps(render_frame_t *rf)
 {
     const pset_t *ps = rf->ps;
@@ -1408,6 +1450,7 @@ static void s_gather_steps(render_frame_t *rf)
         rf->pos_of[i] = (uint32_t)p;
     }
     free(order);
+    s_eye_geometry(rf);
 }
 
 /* The light cache's grids: nodes every half kernel width over each step's bounds, all unset.
@@ -1607,6 +1650,12 @@ void render_frame_free(render_frame_t *rf)
     free(rf->pz);
     free(rf->porig);
     free(rf->pos_of);
+    free(rf->ewx);
+    free(rf->ewy);
+    free(rf->ewz);
+    free(rf->eww);
+    free(rf->ewr);
+    free(rf->esl);
     for (int i = 0; i < SCENE_MAX_LIGHTS; i++)
         for (int j = 0; j < PSET_MAX_STEPS; j++) free((void *)rf->lgrid[i][j].v);   /* drops _Atomic */
     free(rf);
