@@ -78,7 +78,7 @@ static const s_key s_keys[] = {
     NUM("render", "target_error", T_DOUBLE, target_error, "0", 0, BIG,
         "adaptive sampling to this frame RMSE (per channel, against the converged image): "
         "render.min_spp .. render.max_spp samples instead of render.spp (0: off)"),
-    NUM("render", "min_spp", T_INT, min_spp, "4", 2, 65536,
+    NUM("render", "min_spp", T_INT, min_spp, "8", 2, 65536,
         "adaptive sampling: the first round's samples per pixel, which every pixel takes"),
     NUM("render", "max_spp", T_INT, max_spp, "256", 2, 65536,
         "adaptive sampling: the most samples a pixel takes, >= render.min_spp"),

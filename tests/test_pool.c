@@ -224,6 +224,14 @@ static void test_render_bitwise_adaptive(void **state)
         }
         pool_free(p);
     }
+    /* The blocks the tiles took from the plan's pilot are the ones they render. */
+    assert_true(render_frame_drop_pilot(f.rf) > 0);
+    assert_int_equal(render_frame_drop_pilot(f.rf), 0);
+    render_stats_t again = {0};
+    assert_int_equal(render_tile(f.rf, 0, 0, W, H, img, &again), 0);
+    assert_memory_equal(img, f.ref, bytes);
+    s_assert_error_equal(&again, &f.ref_st);
+    assert_true(again.samples == f.ref_st.samples && again.gas_rays > f.ref_st.gas_rays);
     /* The negative control: another target changes the bits. */
     s_frame g;
     s_frame_new_full(&g, 61, 45, 3, 40, SCENE_CACHE_AUTO, 0.004);

@@ -506,7 +506,7 @@ static void test_adaptive_extremes(void **state)
     for (int t = 0; t < 2; t++) {
         s_small_scene(&s, 24, 18, 2);
         s.target_error = targets[t];
-        s.max_spp = t == 0 ? 8 : 64;
+        s.max_spp = t == 0 ? 16 : 64;
         memset(&st, 0, sizeof st);
         free(s_render(&s, 40, 7, &st));
         assert_true(st.capped > npix / 2 && st.capped <= npix);

@@ -107,7 +107,7 @@ static void test_defaults(void **state)
     assert_true(s.sphere_radius == 0.5); s_assert_vec(s.sphere_color, 0.3, 0.4, 0.6);
     assert_true(s.rate == 30); assert_int_equal(s.history, 5); assert_true(s.lifetime == 4);
     assert_int_equal(s.k, 8);
-    assert_true(s.target_error == 0); assert_int_equal(s.min_spp, 4); assert_int_equal(s.max_spp, 256);
+    assert_true(s.target_error == 0); assert_int_equal(s.min_spp, 8); assert_int_equal(s.max_spp, 256);
     assert_true(s.k2 == 12 && s.R == 0.25 && s.rp == 0.1 && s.tau == 4 && s.g == 0.3);
     s_assert_vec(s.gas_color, 0.75, 0.75, 0.75); assert_true(s.ambient == 0.25);
     s_assert_vec(s.emit_pos, 0, 1.6, 0); assert_true(s.emit_radius == 0.05);
@@ -604,7 +604,7 @@ static void test_user_mistakes(void **state)
         assert_int_equal(scene_validate(&a, verr, sizeof verr), 0);    /* off: not looked at */
         a.target_error = 1e-3;
         assert_int_equal(scene_validate(&a, verr, sizeof verr), -1);
-        assert_non_null(strstr(verr, "render.max_spp (2) is below render.min_spp (4)"));
+        assert_non_null(strstr(verr, "render.max_spp (2) is below render.min_spp (8)"));
     }
     /* '#' comments where ';' works; a '#' inside a token is still part of it */
     s_expect_load_error("[camera]\nfov = 30#narrow\n", ":2: camera.fov: malformed number '30#narrow'");

@@ -88,6 +88,12 @@ struct render_frame {
     int adaptive;               /* render.target_error > 0: s_adaptive_block samples in rounds */
     double tau2;                /* adaptive: a block's statistic at which it stops (s_plan) */
     double plan_spp;            /* adaptive: the samples per pixel s_plan predicts */
+    /* adaptive: the plan's pilot blocks (s_plan), nx a band of `rows` rows, the row offset of
+     * each band; a tile takes a block that `keep`s its final state from here rather than
+     * render it again. NULL when the plan kept none. */
+    struct s_pilot *pilot;
+    int pilot_rows, pilot_nx;
+    uint32_t *pilot_off;
     /* The particles by time step: px/py/pz[pos], their index in ps (porig), and each step's
      * range; pos_of maps an index of ps to its position (UINT32_MAX if in no step). */
     int nsteps;
@@ -1215,14 +1221,33 @@ static double s_block_err2(const s_pix *p, int nb)
     return fmax(err, edge);
 }
 
+/* One round of adaptive sampling for the nb pixels of a block from bx on row y, which have n
+ * samples each (0: none yet): the first round of s_first_round, or as many again as they
+ * have, up to cap. Returns their samples after it. */
+static uint32_t s_block_round(const render_frame_t *rf, s_scratch *sc, int bx, int y, s_pix *p,
+                              int nb, uint32_t n, uint32_t cap, render_stats_t *st)
+{
+    uint32_t add = n == 0 ? s_first_round(&rf->s) : n < cap - n ? n : cap - n;
+    for (int i = 0; i < nb; i++) {
+        if (n == 0) p[i] = S_PIX_EMPTY;
+        s_pixel_round(rf, sc, bx + i, y, add, &p[i], NULL, st);
+    }
+    return n + add;
+}
+
 /* Adaptive sampling of the pixel block [bx, bx + RENDER_PIXEL_BLOCK) of row y (bx a multiple of
  * it, clipped to the image): the first round, then rounds that double every pixel's samples
- * while the mean of the block's estimates is above the frame's threshold and the pixels have
- * fewer than render.max_spp. The decision sees this block's samples only, so a tile that holds
- * part of a block renders all of it, and tiling cannot change a bit. A block, not a pixel,
- * because one pixel's estimate is too noisy to stop on: pixels that stop when their estimate
- * happens to be low keep their real error and understate it. Writes the pixels in
- * [x0, x0 + w) to out (out[0] is pixel x0) and their squared errors to st. */
+ * while the block's statistic (s_block_err2) is above the frame's threshold and the pixels
+ * have fewer than render.max_spp. The decision sees this block's samples only, so a tile that
+ * holds part of a block renders all of it, and tiling cannot change a bit. A block, not a
+ * pixel, because one pixel's estimate is too noisy to stop on: pixels that stop when their
+ * estimate happens to be low keep their real error and understate it. A block of the plan's
+ * pilot that the plan rendered to its end is taken from there (the same bits). Writes the pixels in [x0, x0 + w) to out (out[0] is pixel x0) and their squared
+ * errors to st. */
+static const struct s_pilot *s_pilot_kept(const render_frame_t *rf, int bx, int y);
+static int s_pilot_take(const struct s_pilot *b, s_pix *p, int nb, uint32_t *n, double *stat,
+                        render_stats_t *st);
+
 static void s_adaptive_block(const render_frame_t *rf, s_scratch *sc, int bx, int y, int x0, int w,
                              float *out, int nch, render_stats_t *st)
 {
@@ -1231,17 +1256,19 @@ static void s_adaptive_block(const render_frame_t *rf, s_scratch *sc, int bx, in
     s_pix p[RENDER_PIXEL_BLOCK];
     render_stats_t own = {0}, *cnt = bx >= x0 && be <= x0 + w ? st : &own;
     if (sc->cap) s_block_cone(rf, sc, bx, be, y);
-    uint32_t n = s_first_round(s), cap = (uint32_t)s->max_spp;
-    for (int i = 0; i < nb; i++) {
-        p[i] = S_PIX_EMPTY;
-        s_pixel_round(rf, sc, bx + i, y, n, &p[i], NULL, cnt);
-    }
-    double mean = s_block_err2(p, nb);
-    for (int round = 1; n < cap && mean > rf->tau2; round++) {
-        uint32_t add = n < cap - n ? n : cap - n;
-        for (int i = 0; i < nb; i++) s_pixel_round(rf, sc, bx + i, y, add, &p[i], NULL, cnt);
+    uint32_t cap = (uint32_t)s->max_spp, n;
+    double mean;
+    int round = 1;
+    const struct s_pilot *kept = s_pilot_kept(rf, bx, y);
+    if (kept) {
+        round = s_pilot_take(kept, p, nb, &n, &mean, cnt);
+    } else {
+        n = s_block_round(rf, sc, bx, y, p, nb, 0, cap, cnt);
         mean = s_block_err2(p, nb);
-        n += add;
+    }
+    for (; n < cap && mean > rf->tau2; round++) {
+        n = s_block_round(rf, sc, bx, y, p, nb, n, cap, cnt);
+        mean = s_block_err2(p, nb);
         if ((uint64_t)round > cnt->rounds) cnt->rounds = (uint64_t)round;
     }
     /* Counted where the block is whole in the span; a block cut by the span's ends counts its
@@ -1594,15 +1621,27 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
         double acc = rf->search_r - 3 * rf->win_eps;
         rf->knn_cut2 = acc > 0 ? (float)(acc * acc) : 0.0f;
     }
-    /* The plan renders its pilot without the light cache, whose auto choice then counts the
-     * samples the plan predicts. */
+    /* The light cache's auto choice counts the samples: with adaptive sampling, first the
+     * render.min_spp every pixel takes, and the pilot renders with the cache that makes (its
+     * nodes are filled as any tile's would be, the same bits); when that is too few, the pilot
+     * renders without it and the choice counts the samples the plan predicts. */
     int cache = rf->has_gas && rf->light_cache;
-    rf->light_cache = 0;
     rf->adaptive = s->target_error > 0;
-    if (rf->adaptive) s_plan(rf);
+    rf->plan_spp = s->min_spp;
+    rf->light_cache = 0;
     if (cache) {
         rf->light_cache = 1;
         s_alloc_light_cache(rf);
+    }
+    if (rf->adaptive) s_plan(rf);
+    if (cache && !rf->light_cache && rf->adaptive) {
+        rf->light_cache = 1;
+        s_alloc_light_cache(rf);
+        /* The pilot's samples were exact, the tiles' are now not: they render it again. */
+        if (rf->light_cache) {
+            free(rf->pilot);
+            rf->pilot = NULL;
+        }
     }
     return rf;
 }
@@ -1644,6 +1683,8 @@ size_t render_frame_light_nodes(const render_frame_t *rf)
 void render_frame_free(render_frame_t *rf)
 {
     if (!rf) return;
+    free(rf->pilot);
+    free(rf->pilot_off);
     kdtree_free(rf->kd);
     free(rf->px);
     free(rf->py);
@@ -1834,116 +1875,187 @@ static double s_group_tail(const render_frame_t *rf, s_scratch *sc, s_pix *g, in
     return s_group_err2(g, ge - gx);
 }
 
-/* A block's first round as the plan sees it: the mean of its pixels' estimates and its largest
- * range term (s_block_err2). */
-typedef struct {
-    double err, edge;
-} s_plan_block;
+/* Adaptive sampling's plan, the same on every worker. Its pilot is one pixel block of every
+ * cell of `rows` rows and one block's width (the cells of a band take its rows in turn from an
+ * offset keyed on the seed, frame and band, so that every row, a horizon's too, is met about
+ * width / (8 rows) times), each rendered by the very rounds s_adaptive_block would give it, as
+ * far as the threshold being tried asks. So the plan predicts the frame's error under a
+ * threshold from the blocks' own estimates at the rounds where they would stop, with no model
+ * of how errors fall: the 1 / n model of the first round's estimates it had before is far too
+ * conservative for these scrambled sequences, whose error falls faster (at 640x480 it made
+ * the frame take max_spp everywhere for uniform spp 16's error). The threshold tau2 is the one
+ * under which the predicted mean squared error per channel is render.target_error^2: infinite
+ * when the first round meets it, 0 when even max_spp does not. The blocks' rounds then depend
+ * on tau2 and their own samples only, whatever the tiling. */
+/* rows is PLAN_ROWS (a pilot of 1/8 of the blocks), more when the frame has more than
+ * PLAN_MAX x PLAN_ROWS blocks (the pilot's memory), fewer when a band has fewer blocks than
+ * rows (so that each row is met) or the frame fewer than PLAN_ROWS x PLAN_MIN blocks (so that
+ * the pilot holds at least PLAN_MIN of them, all of a small frame's). */
+#define PLAN_ROWS 8
+#define PLAN_MIN 128
+#define PLAN_MAX 4096
+#define PLAN_ROUNDS 17          /* min_spp >= 2 doubled up to max_spp <= 65536 */
 
-/* The samples per pixel a block ends with under threshold t2, modelling its rounds: its error
- * falls as n^-rate (the pilot's) and its range term as 1 / n^2 from the first round's n0, and
- * it doubles its samples while either is above t2, up to max_spp. */
-static double s_plan_spp(const s_plan_block *b, double t2, double n0, double max_spp, double rate)
+/* A pilot block and its rounds so far: after round r, its samples per pixel n[r], statistic
+ * stat[r] (s_block_err2) and its estimate over its pixels err[r] (s_block_stats); keep once its last
+ * round is the one it stops at under the frame's threshold (its pixels p are then the block's
+ * final ones). */
+typedef struct s_pilot {
+    int x0, x1, y, nr, keep;
+    uint32_t n[PLAN_ROUNDS];
+    double stat[PLAN_ROUNDS], err[PLAN_ROUNDS];
+    s_pix p[RENDER_PIXEL_BLOCK];
+} s_pilot;
+
+static const s_pilot *s_pilot_kept(const render_frame_t *rf, int bx, int y)
 {
-    double n = n0;
-    while (n < max_spp && fmax(b->err * pow(n0 / n, rate), b->edge * (n0 / n) * (n0 / n)) > t2)
-        n = fmin(2 * n, max_spp);
-    return n;
+    if (!rf->pilot) return NULL;
+    const scene_t *s = &rf->s;
+    int rows = rf->pilot_rows, i = bx / RENDER_PIXEL_BLOCK, j = y / rows;
+    int ch = s->height - j * rows < rows ? s->height - j * rows : rows;
+    if (y != j * rows + (int)(((uint32_t)i + rf->pilot_off[j]) % (uint32_t)ch)) return NULL;
+    const s_pilot *b = &rf->pilot[(size_t)j * (size_t)rf->pilot_nx + (size_t)i];
+    return b->keep ? b : NULL;
 }
 
-/* The sum of the blocks' predicted squared errors under t2; it does not decrease as t2 grows. */
-static double s_plan_err2(const s_plan_block *b, size_t n, double t2, double n0, double max_spp,
-                          double rate)
+/* A kept pilot block's pixels, samples and statistic into a tile's block, its samples counted
+ * in st; returns the rounds it took after the first, plus one. */
+static int s_pilot_take(const s_pilot *b, s_pix *p, int nb, uint32_t *n, double *stat,
+                        render_stats_t *st)
+{
+    int r = b->nr - 1;
+    memcpy(p, b->p, (size_t)nb * sizeof *p);
+    *n = b->n[r];
+    *stat = b->stat[r];
+    st->samples += (uint64_t)b->n[r] * (uint64_t)nb;
+    if ((uint64_t)r > st->rounds) st->rounds = (uint64_t)r;
+    return r + 1;
+}
+
+typedef struct {
+    const render_frame_t *rf;
+    s_scratch *sc;
+    s_pilot *b;
+    size_t nb;
+    uint32_t cap;
+    render_stats_t scrap;
+} s_plan_ctx;
+
+static void s_pilot_round(s_plan_ctx *c, s_pilot *b)
+{
+    int nb = b->x1 - b->x0, r = b->nr;
+    if (c->sc->cap) s_block_cone(c->rf, c->sc, b->x0, b->x1, b->y);
+    b->n[r] = s_block_round(c->rf, c->sc, b->x0, b->y, b->p, nb, r ? b->n[r - 1] : 0, c->cap,
+                            &c->scrap);
+    double edge;
+    s_block_stats(b->p, nb, &b->err[r], &edge);
+    b->stat[r] = fmax(b->err[r], edge);
+    b->nr = r + 1;
+}
+
+/* The round at which block b stops under threshold t, of those rendered. */
+static int s_pilot_stop(const s_pilot *b, double t)
+{
+    int r = 0;
+    while (r + 1 < b->nr && b->stat[r] > t) r++;
+    return r;
+}
+
+/* Renders the rounds that threshold t asks of every pilot block. */
+static void s_pilot_ensure(s_plan_ctx *c, double t)
+{
+    for (size_t i = 0; i < c->nb; i++) {
+        s_pilot *b = &c->b[i];
+        while (b->n[b->nr - 1] < c->cap && b->stat[b->nr - 1] > t) s_pilot_round(c, b);
+    }
+}
+
+/* The pilot's predicted sum of its blocks' mean squared errors under t (every round it asks
+ * rendered): their estimates where they stop. */
+static double s_pilot_err2(const s_plan_ctx *c, double t)
 {
     double sum = 0;
-    for (size_t i = 0; i < n; i++)
-        sum += b[i].err * pow(n0 / s_plan_spp(&b[i], t2, n0, max_spp, rate), rate);
+    for (size_t i = 0; i < c->nb; i++) sum += c->b[i].err[s_pilot_stop(&c->b[i], t)];
     return sum;
 }
 
-/* Adaptive sampling's plan, the same on every worker: the first two rounds of one pixel block of
- * every cell of `rows` rows and one block's width (the cells of a band take its rows in turn from
- * an offset keyed on the seed, frame and band, so that every row, a horizon's too, is met about
- * width / (8 rows) times) give the blocks' estimates and their rate, and the threshold tau2 is the
- * one under which s_plan_err2 predicts the frame's mean squared error per channel to be
- * render.target_error^2: infinite when the first round meets it, 0 when even max_spp
- * everywhere does not (every block then takes max_spp samples unless its statistic is 0). The
- * blocks' rounds then depend on tau2 and their own samples only, whatever the tiling. */
-/* rows is PLAN_ROWS (a pilot of 1/16 of the first two rounds), fewer when a band has fewer blocks
- * than rows (so that each row is met) or the frame fewer than PLAN_ROWS x PLAN_MIN blocks (so
- * that the pilot holds at least PLAN_MIN of them, all of a small frame's). */
-#define PLAN_ROWS 16
-#define PLAN_MIN 128
+/* The threshold under which the pilot's prediction is goal: INFINITY when the first round meets
+ * it, 0 when max_spp does not; at or above hi every block stops at its first round. */
+static double s_plan_tau2(s_plan_ctx *c, double goal, double hi)
+{
+    if (s_pilot_err2(c, INFINITY) <= goal) return INFINITY;
+    if (!(hi > 0)) return 0;
+    /* Down from hi by sqrt(2) until the prediction meets goal: each step renders only the
+     * rounds its threshold asks. */
+    const double top = hi;
+    double lo = hi;
+    do {
+        hi = lo;
+        lo = hi * 0.70710678118654752;
+        if (lo < 1e-30 * top) return 0;
+        s_pilot_ensure(c, lo);
+    } while (s_pilot_err2(c, lo) > goal);
+    /* Then bisection in log t between lo (meets goal) and hi (does not): no new rounds. */
+    for (int it = 0; it < 40 && lo < hi * 0.999; it++) {
+        double mid = sqrt(lo * hi);
+        if (s_pilot_err2(c, mid) <= goal) lo = mid;
+        else hi = mid;
+    }
+    return lo;
+}
+
 static void s_plan(render_frame_t *rf)
 {
     const scene_t *s = &rf->s;
     int nx = (s->width + RENDER_PIXEL_BLOCK - 1) / RENDER_PIXEL_BLOCK;
-    long cap = (long)nx * s->height / PLAN_MIN;
-    int rows = nx < PLAN_ROWS ? nx : PLAN_ROWS;
+    long blocks = (long)nx * s->height, cap = blocks / PLAN_MIN;
+    int rows = PLAN_ROWS;
+    if (blocks / rows > PLAN_MAX) rows = (int)((blocks + PLAN_MAX - 1) / PLAN_MAX);
+    if (nx < rows) rows = nx;
     if (cap < rows) rows = cap > 1 ? (int)cap : 1;
     int ny = (s->height + rows - 1) / rows;
-    size_t n = (size_t)nx * (size_t)ny, k = 0;
-    s_plan_block *bl = xmalloc(n * sizeof *bl);
+    s_plan_ctx c = {.rf = rf, .nb = (size_t)nx * (size_t)ny, .cap = (uint32_t)s->max_spp};
+    c.b = xmalloc(c.nb * sizeof *c.b);
+    rf->pilot_off = xmalloc((size_t)ny * sizeof *rf->pilot_off);
     render_scratch_t r = {0};
-    s_scratch *sc = s_scratch_fit(&r, rf);
-    render_stats_t scrap = {0};
-    double n0 = s_first_round(s), max_spp = s->max_spp, hi = 0, sum_n0 = 0, sum_2n0 = 0;
+    c.sc = s_scratch_fit(&r, rf);
+    size_t k = 0;
+    double hi = 0;
     for (int j = 0; j < ny; j++) {
         rng_t pr;
         rng_init(&pr, s->seed, (uint64_t)rf->frame, (uint64_t)j, UINT64_MAX - 2);
         uint64_t off = rng_u64(&pr) % (uint64_t)rows;
+        rf->pilot_off[j] = (uint32_t)off;
         for (int i = 0; i < nx; i++) {
             int ch = s->height - j * rows < rows ? s->height - j * rows : rows;
-            int y = j * rows + (int)(((uint64_t)i + off) % (uint64_t)ch);
-            int x0 = i * RENDER_PIXEL_BLOCK;
-            int x1 = x0 + RENDER_PIXEL_BLOCK < s->width ? x0 + RENDER_PIXEL_BLOCK : s->width;
-            if (sc->cap) s_block_cone(rf, sc, x0, x1, y);
-            s_pix p[RENDER_PIXEL_BLOCK];
-            for (int x = x0; x < x1; x++) {
-                p[x - x0] = S_PIX_EMPTY;
-                s_pixel_round(rf, sc, x, y, s_first_round(s), &p[x - x0], NULL, &scrap);
-            }
-            s_block_stats(p, x1 - x0, &bl[k].err, &bl[k].edge);
-            hi = fmax(hi, fmax(bl[k].err, bl[k].edge));
-            /* A second round of the pilot's blocks gives the rate at which the estimates fall. */
-            for (int x = x0; x < x1; x++)
-                s_pixel_round(rf, sc, x, y, s_first_round(s), &p[x - x0], NULL, &scrap);
-            double err2n, edge2n;
-            s_block_stats(p, x1 - x0, &err2n, &edge2n);
-            sum_n0 += bl[k].err;
-            sum_2n0 += err2n;
-            k++;
+            s_pilot *b = &c.b[k++];
+            b->y = j * rows + (int)(((uint64_t)i + off) % (uint64_t)ch);
+            b->x0 = i * RENDER_PIXEL_BLOCK;
+            b->x1 = b->x0 + RENDER_PIXEL_BLOCK < s->width ? b->x0 + RENDER_PIXEL_BLOCK : s->width;
+            b->nr = 0;
+            s_pilot_round(&c, b);
+            hi = fmax(hi, b->stat[0]);
         }
     }
+    rf->tau2 = s_plan_tau2(&c, 3.0 * (double)c.nb * s->target_error * s->target_error, hi);
     s_scratch_release(&r);
-    /* The rate at which the blocks' estimates fall, n^-rate, from the pilot's two rounds, taken
-     * for every later round, clamped to [1, 1.5]: 1 where stratification gains nothing (Monte
-     * Carlo), 1.5 the rate of a scrambled net's variance at an edge in two dimensions. Not more:
-     * one round's fall is no power law (the default frame's horizon, resolved by 16 strata of
-     * y, makes its pilot fall at 1.86 from 4 to 8 samples, and its later rounds at about 1.2),
-     * and a rate of 1.86 put that frame at 1.4x its target. With 1 for every frame (before),
-     * a target that uniform spp 16 meets was out of the model's reach at max_spp. */
-    double rate = sum_2n0 > 0 && sum_n0 > 0 ? log2(sum_n0 / sum_2n0) : 2;
-    rate = fmin(fmax(rate, 1), 1.5);
-    double goal = 3.0 * (double)n * s->target_error * s->target_error;
-    if (s_plan_err2(bl, n, INFINITY, n0, max_spp, rate) <= goal) {
-        rf->tau2 = INFINITY;
-    } else if (s_plan_err2(bl, n, 0, n0, max_spp, rate) > goal) {
-        rf->tau2 = 0;
-    } else {
-        /* Bisection in log t2. */
-        double lo = hi * 1e-30;
-        for (int it = 0; it < 200 && lo < hi * 0.999; it++) {
-            double mid = sqrt(lo * hi);
-            if (s_plan_err2(bl, n, mid, n0, max_spp, rate) <= goal) lo = mid;
-            else hi = mid;
-        }
-        rf->tau2 = lo;
-    }
     double spp = 0;
-    for (size_t i = 0; i < n; i++) spp += s_plan_spp(&bl[i], rf->tau2, n0, max_spp, rate);
-    rf->plan_spp = spp / (double)n;
-    free(bl);
+    size_t kept = 0;
+    for (size_t i = 0; i < c.nb; i++) {
+        s_pilot *b = &c.b[i];
+        int stop = s_pilot_stop(b, rf->tau2);
+        spp += b->n[stop];
+        b->keep = stop == b->nr - 1;
+        kept += (size_t)b->keep;
+    }
+    rf->plan_spp = spp / (double)c.nb;
+    if (kept) {
+        rf->pilot = c.b;
+        rf->pilot_rows = rows;
+        rf->pilot_nx = nx;
+    } else {
+        free(c.b);
+    }
 }
 
 int render_tile_scratch(const render_frame_t *rf, render_scratch_t *r, int x0, int y0, int w, int h,
@@ -2030,6 +2142,18 @@ double render_stats_error(const render_stats_t *st)
 {
     if (st->pixels == 0) return 0;
     return sqrt(errsum_value(st->err2) / (3.0 * (double)st->pixels));
+}
+
+size_t render_frame_drop_pilot(render_frame_t *rf)
+{
+    size_t n = 0;
+    if (rf->pilot) {
+        int nx = rf->pilot_nx, ny = (rf->s.height + rf->pilot_rows - 1) / rf->pilot_rows;
+        for (size_t i = 0; i < (size_t)nx * (size_t)ny; i++) n += (size_t)rf->pilot[i].keep;
+    }
+    free(rf->pilot);
+    rf->pilot = NULL;
+    return n;
 }
 
 double render_frame_threshold(const render_frame_t *rf)

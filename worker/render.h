@@ -83,6 +83,11 @@ double render_stats_error(const render_stats_t *st);
  * when the first round meets the target. */
 double render_frame_threshold(const render_frame_t *rf);
 
+/* Adaptive sampling: the tiles render every block of the plan's pilot again rather than take
+ * the plan's own (which holds the same bits); for the tests. Returns how many blocks they
+ * would have taken. */
+size_t render_frame_drop_pilot(render_frame_t *rf);
+
 /* Test-only: how the searches of steps small enough to scan find their points. Every way finds
  * the same points and orders them alike, so the pixels are the same bits; the tests check it.
  * BLOCKS (the default) scans each pixel block's candidates, SCAN the whole step per ray, TREE
