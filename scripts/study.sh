@@ -431,7 +431,7 @@ plot "$CSV" using (sel("spp") ? \$3 : NaN):4 with linespoints lw 2 pt 7 lc rgb "
      "" using (sel("spp_cylinder") ? \$3 : NaN):4 with linespoints lw 2 pt 9 lc rgb "#2ca02c" title "cylinder mode (eq. 3), vs its exact reference", \
      "" using (sel("spp_cylinder") ? \$3 : NaN):4:2 with labels offset -1.8,0 tc rgb "#2ca02c" notitle, \
      "" using (sel("adaptive") ? \$3 : NaN):4 with linespoints lw 2 pt 3 lc rgb "#e377c2" title "adaptive (render.target_error), vs the default at high spp", \
-     "" using (sel("adaptive") ? \$3 : NaN):4:(sprintf("E %.2g", \$2)) with labels offset 1.5,-0.8 tc rgb "#e377c2" notitle
+     "$ACSV" every ::1 using 2:4:(sprintf("target %.2g, stf:error %.2g, measured %.2g", \$1, \$3, \$4)) with labels left offset 1.2,-0.8 tc rgb "#e377c2" notitle
 set title "time sweep: render.step at spp $SWEEP_SPP (labels: step)"
 set key top right
 set offsets graph 0.05, graph 0.15, 0, 0
@@ -547,7 +547,7 @@ echo '```'
 echo
 echo "## Adaptive sampling: out/study/adaptive.csv"
 echo
-echo "render.target_error set to the measured error of uniform spp 4, 8, 16 and 32 (the estimate table's analytic rows): each frame's target, its CPU seconds, stf:error, measured error against ref_same (raw, and less its noise), samples per pixel on average, and the CPU seconds uniform sampling needs for the same measured error (log-log between the spp rows) with the ratio. The adaptive points are the pink line of the top-left panel of the plot, labelled with their target."
+echo "render.target_error set to the measured error of uniform spp 4, 8, 16 and 32 (the estimate table's analytic rows): each frame's target, its CPU seconds, stf:error, measured error against ref_same (raw, and less its noise), samples per pixel on average, and the CPU seconds uniform sampling needs for the same measured error (log-log between the spp rows) with the ratio. The adaptive points are the pink line of the top-left panel of the plot, each labelled with its target, stf:error and measured error."
 echo
 echo '```'
 column -t -s, "$ACSV"
