@@ -166,6 +166,8 @@ check "stf logs without JOB exits 2" 2 $?
 # --- the log survives a restart of the master; --follow goes on through it ------------------------
 # The worker is stopped (SIGSTOP) once the follower has seen a frame, and continued only after
 # the restart, so the job is certainly mid-way when the master goes, however fast frames render.
+# A master that outlives the stopped worker's heartbeats (slow runs: sanitizers, a loaded machine)
+# logs worker_lost, which is true and is left out of the sequences compared below.
 w1=$(cat "$tmp/w1.pid")
 job=$(stf submit --frames 1-20 --out "$tmp/g_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
 stf logs "$job" --follow >"$tmp/restart.out" 2>"$tmp/restart.err" &
@@ -190,7 +192,7 @@ check "a finished job's stf status error is the same after the restart" "$done_e
   "$(stf status "$done_job" --json | python3 -c 'import json, sys; print(repr(json.load(sys.stdin)["error"]))')"
 check "the followed log: submitted, started, frames, resumed, frames, done; every frame once" \
   "submitted started frame resumed frame done $(seq -s ' ' 1 20)" \
-  "$(cut -d' ' -f2 "$tmp/restart.out" | uniq | tr '\n' ' ')$(sed -n 's/.* frame \([0-9]*\) written.*/\1/p' "$tmp/restart.out" | sort -n | tr '\n' ' ' | sed 's/ $//')"
+  "$(cut -d' ' -f2 "$tmp/restart.out" | grep -vx worker_lost | uniq | tr '\n' ' ')$(sed -n 's/.* frame \([0-9]*\) written.*/\1/p' "$tmp/restart.out" | sort -n | tr '\n' ' ' | sed 's/ $//')"
 check "and it is what stf logs prints now" "" "$(stf logs "$job" | diff "$tmp/restart.out" -)"
 
 # --- and through a SIGKILL, with the master away longer than a reply may take -------------------
@@ -213,7 +215,7 @@ wait_for 60 exited "$follow_pid"
 wait "$follow_pid"
 check "logs --follow exits 0 once the job ends after the restart" 0 $?
 check "every frame once, every event once" "submitted started frame resumed frame done $(seq -s ' ' 1 20) 0" \
-  "$(cut -d' ' -f2 "$tmp/kill.out" | uniq | tr '\n' ' ')$(sed -n 's/.* frame \([0-9]*\) written.*/\1/p' "$tmp/kill.out" | sort -n | tr '\n' ' ')$(sort "$tmp/kill.out" | uniq -d | wc -l)"
+  "$(cut -d' ' -f2 "$tmp/kill.out" | grep -vx worker_lost | uniq | tr '\n' ' ')$(sed -n 's/.* frame \([0-9]*\) written.*/\1/p' "$tmp/kill.out" | sort -n | tr '\n' ' ')$(sort "$tmp/kill.out" | uniq -d | wc -l)"
 check "and it is what stf logs prints now" "" "$(stf logs "$job" | diff "$tmp/kill.out" -)"
 
 # --- no worker: no ETA, and the status says why --------------------------------------------------
