@@ -309,6 +309,46 @@ static void test_segment_sum(void **state)
     assert_true(isnan(gas_kernel_segment_sum(s, d2, NULL, N, len, k2)));
 }
 
+/* The four-lane loops against the scalar code. gas_kernel_pieces: each output is
+ * gas_kernel_amp's and gas_erf's bits, for every count (the lanes left over), with amplitudes
+ * beyond the exp table (libm's exp). gas_eq4_density: its integer sum does not depend on the
+ * order, so a term that a lane and the scalar tail computed differently would show in some
+ * rotation of 5, 6 or 7 neighbours (a tail of 1 to 3). */
+static void test_lanes_match_scalar(void **state)
+{
+    (void)state;
+    enum { N = 13 };
+    const double len = 1.3, k2 = 12, sk = sqrt(k2);
+    rng_t r;
+    rng_init(&r, 4, 0, 0, 0);
+    for (int n = 0; n <= N; n++) {
+        double amp[N], a[N], e0[N], d[N], b[N];
+        for (int i = 0; i < n; i++) {
+            b[i] = a[i] = rng_uniform(&r) * 2.5 - 0.6;
+            d[i] = amp[i] = rng_uniform(&r) * (i % 3 ? 0.7 : 3.0);  /* k2 h2 past 16 for some */
+        }
+        gas_kernel_pieces(amp, a, e0, (size_t)n, len, k2);
+        for (int i = 0; i < n; i++) {
+            double c = b[i] < 0 ? 0 : (b[i] > len ? len : b[i]), h2 = d[i] - (b[i] - c) * (b[i] - c);
+            double wa = gas_kernel_amp(h2 > 0 ? h2 : 0, k2), ws = sk * b[i], we = gas_erf(-ws);
+            assert_memory_equal(&amp[i], &wa, sizeof wa);
+            assert_memory_equal(&a[i], &ws, sizeof ws);
+            assert_memory_equal(&e0[i], &we, sizeof we);
+        }
+    }
+    const float base[7] = {0.3f, 0.01f, 2.5f, 0.0f, 0.25f, 1.9f, 1e-7f};   /* 2.5, 1.9: past the table */
+    for (int n = 5; n <= 7; n++) {
+        float d2[7];
+        double ref = 0;
+        for (int rot = 0; rot < n; rot++) {
+            for (int i = 0; i < n; i++) d2[i] = base[(i + rot) % n];
+            double v = gas_eq4_density(d2, n, n, k2);
+            if (rot == 0) ref = v;
+            assert_memory_equal(&v, &ref, sizeof v);
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -316,6 +356,7 @@ int main(void)
         cmocka_unit_test(test_eq4_by_hand),   cmocka_unit_test(test_eq4_any_order), cmocka_unit_test(test_eq4_extremes),
         cmocka_unit_test(test_time_weights),  cmocka_unit_test(test_phase),
         cmocka_unit_test(test_line_integral), cmocka_unit_test(test_segment_sum),
+        cmocka_unit_test(test_lanes_match_scalar),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -74,143 +74,6 @@ static inline void s_tables(void)
     if (!atomic_load_explicit(&s_tables_ready, memory_order_acquire)) pthread_once(&s_tables_once, s_tables_init);
 }
 
-double gas_eq3_depth(double N, double rp, double R)
-{
-    if (N <= 0.0 || rp <= 0.0) return 0.0;
-    double q = rp / R;                  /* R -> 0 gives +inf: an opaque cylinder */
-    return N * q * q;
-}
-
-double gas_transmittance(double depth)
-{
-    return exp(-depth);
-}
-
-double gas_eq3_transmittance(double N, double rp, double R)
-{
-    /* exp(-inf) = 0 and exp of a huge negative is 0, never NaN. */
-    return exp(-gas_eq3_depth(N, rp, R));
-}
-
-double gas_eq4_density(const float *d2, int n, int nk, double k2)
-{
-    if (n <= 0 || nk <= 0) return 0.0;
-    /* Each term in [0, 1] becomes an integer multiple of 2^-56 (rounded down; at most 64 terms
-     * cannot overflow), so that the sum does not depend on the order of the neighbours, which
-     * each search finds in its own order. */
-    _Static_assert(GAS_MAX_K <= 64, "2^56 x 64 terms must fit in 64 bits");
-    if (n > GAS_MAX_K) return NAN;
-    s_tables();
-    uint64_t sum = 0;
-    for (int i = 0; i < n; i++) {
-        double e = s_exp_neg(k2 * (double)d2[i]);
-        if (!(e >= 0.0 && e <= 1.0)) return NAN;    /* a NaN or negative squared distance */
-        sum += (uint64_t)(e * 0x1p56);
-    }
-    return sqrt(k2 / M_PI) * ((double)sum * 0x1p-56) / nk;
-}
-
-double gas_time_weight(double age, double dt, int H)
-{
-    if (age < 0.0 || age >= H * dt) return 0.0;
-    return 1.0 / ((age + dt) * log1p((double)H));
-}
-
-int gas_time_sample(double u, double dt, int H, double *age_out)
-{
-    if (H <= 1) {
-        if (age_out) *age_out = u * dt;
-        return 0;
-    }
-    /* expm1 keeps the small-u end exact: age = dt ((H+1)^u - 1); the step does not need dt,
-     * so a zero dt cannot divide 0 by 0. */
-    double steps = expm1(u * log1p((double)H));
-    if (age_out) *age_out = dt * steps;
-    /* The step is found against gas_time_bounds' values (the same expression, so the same
-     * bits), so that it is the renderer's gas_time_step exactly: mathematically floor(steps),
-     * as (H + 1)^u >= j + 1 when u >= ln(j + 1) / ln(H + 1); within an ulp or so of a bound the
-     * rounded steps may still read as the step below. */
-    double L = log1p((double)H);
-    int j = 0;
-    while (j + 1 < H && u >= log1p((double)(j + 1)) / L) j++;
-    return j;
-}
-
-void gas_time_bounds(int H, double *c)
-{
-    double L = log1p((double)H);
-    c[0] = 0.0;
-    for (int j = 1; j < H; j++) c[j] = log1p((double)j) / L;
-    c[H] = 1.0;
-}
-
-double gas_step_probability(int j, int H)
-{
-    if (j < 0 || j >= H) return 0.0;
-    return log((j + 2.0) / (j + 1.0)) / log1p((double)H);
-}
-
-double gas_phase_hg(double cos_theta, double g)
-{
-    double d = 1.0 + g * g - 2.0 * g * cos_theta;
-    return (1.0 - g * g) / (4.0 * M_PI * d * sqrt(d));
-}
-
-double gas_erf(double x)
-{
-    s_tables();
-    return s_erf(x);
-}
-
-double gas_erf_sum(const double *amp, const double *a, const double *e0, size_t n, double x)
-{
-    s_tables();
-    /* Two running sums, even and odd terms, so that the additions do not wait on each other. */
-    double s0 = 0, s1 = 0;
-    size_t i = 0;
-    for (; i + 1 < n; i += 2) {
-        s0 += amp[i] * (s_erf(x - a[i]) - e0[i]);
-        s1 += amp[i + 1] * (s_erf(x - a[i + 1]) - e0[i + 1]);
-    }
-    if (i < n) s0 += amp[i] * (s_erf(x - a[i]) - e0[i]);
-    return s0 + s1;
-}
-
-/* The squared distance from the line of a segment [0, len] of a point whose projection on it is
- * s and whose squared distance from the segment (clamped to its ends) is d2, as the capsule
- * searches report them; never negative. */
-static inline double s_line_h2(double d2, double s, double len)
-{
-    double c = s < 0 ? 0 : (s > len ? len : s), ds = s - c;
-    double h2 = d2 - ds * ds;
-    return h2 > 0 ? h2 : 0;
-}
-
-static inline double s_kernel_amp(double h2, double k2)
-{
-    return 0.5 * s_exp_neg(k2 * h2);
-}
-
-/* gas_kernel_line_integral with sqrt(k2) given and the erf table filled. */
-static inline double s_line_integral(double h2, double b, double s0, double s1, double k2, double sk)
-{
-    double a0 = sk * (s0 - b), a1 = sk * (s1 - b);
-    double diff;
-    if (a0 > 3.0 && a1 > 3.0)           /* both far right: erf ~ 1, cancellation */
-        diff = erfc(a0) - erfc(a1);
-    else if (a0 < -3.0 && a1 < -3.0)    /* both far left: erf ~ -1 */
-        diff = erfc(-a1) - erfc(-a0);
-    else
-        diff = s_erf(a1) - s_erf(a0);
-    return s_kernel_amp(h2, k2) * diff;
-}
-
-double gas_kernel_line_integral(double h2, double b, double s0, double s1, double k2)
-{
-    s_tables();
-    return s_line_integral(h2, b, s0, s1, k2, sqrt(k2));
-}
-
 /* ---- Four terms at once ---------------------------------------------------------------------
  * GCC's and Clang's vector extensions give elementwise IEEE operations, so a lane computes
  * the bits of the scalar functions above (-ffp-contract=off: no fused multiply-add); the table
@@ -279,17 +142,187 @@ S_INLINE void s_exp_neg4(s_v4d *r, const s_v4d *x)
     *r = t * p;
 }
 
+/* The functions with four-lane loops are compiled for x86-64-v4 (AVX-512), AVX2 and the
+ * baseline, and the loader picks one (GCC's target_clones); each lane's operations are the
+ * same IEEE ones on every one. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define S_CLONES __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
+#else
+#define S_CLONES
+#endif
+
+double gas_eq3_depth(double N, double rp, double R)
+{
+    if (N <= 0.0 || rp <= 0.0) return 0.0;
+    double q = rp / R;                  /* R -> 0 gives +inf: an opaque cylinder */
+    return N * q * q;
+}
+
+double gas_transmittance(double depth)
+{
+    return exp(-depth);
+}
+
+double gas_eq3_transmittance(double N, double rp, double R)
+{
+    /* exp(-inf) = 0 and exp of a huge negative is 0, never NaN. */
+    return exp(-gas_eq3_depth(N, rp, R));
+}
+
+S_CLONES double gas_eq4_density(const float *d2, int n, int nk, double k2)
+{
+    if (n <= 0 || nk <= 0) return 0.0;
+    /* Each term in [0, 1] becomes an integer multiple of 2^-56 (rounded down; at most 64 terms
+     * cannot overflow), so that the sum does not depend on the order of the neighbours, which
+     * each search finds in its own order. */
+    _Static_assert(GAS_MAX_K <= 64, "2^56 x 64 terms must fit in 64 bits");
+    if (n > GAS_MAX_K) return NAN;
+    s_tables();
+    uint64_t sum = 0;
+    int i = 0;
+    /* Four terms at once; a lane beyond the exp table takes s_exp_neg (libm's exp). */
+    for (; i + 4 <= n; i += 4) {
+        s_v4d x = {k2 * (double)d2[i], k2 * (double)d2[i + 1], k2 * (double)d2[i + 2],
+                   k2 * (double)d2[i + 3]}, xe, e;
+        s_v4l in = (x >= 0.0) & (x < S_EXP_MAX);
+        const s_v4d zero = {0};
+        s_sel4(&xe, &in, &x, &zero);
+        s_exp_neg4(&e, &xe);
+        for (int l = 0; l < 4; l++) {
+            double t = in[l] ? e[l] : s_exp_neg(x[l]);
+            if (!(t >= 0.0 && t <= 1.0)) return NAN;    /* a NaN or negative squared distance */
+            sum += (uint64_t)(t * 0x1p56);
+        }
+    }
+    for (; i < n; i++) {
+        double e = s_exp_neg(k2 * (double)d2[i]);
+        if (!(e >= 0.0 && e <= 1.0)) return NAN;
+        sum += (uint64_t)(e * 0x1p56);
+    }
+    return sqrt(k2 / M_PI) * ((double)sum * 0x1p-56) / nk;
+}
+
+double gas_time_weight(double age, double dt, int H)
+{
+    if (age < 0.0 || age >= H * dt) return 0.0;
+    return 1.0 / ((age + dt) * log1p((double)H));
+}
+
+int gas_time_sample(double u, double dt, int H, double *age_out)
+{
+    if (H <= 1) {
+        if (age_out) *age_out = u * dt;
+        return 0;
+    }
+    /* expm1 keeps the small-u end exact: age = dt ((H+1)^u - 1); the step does not need dt,
+     * so a zero dt cannot divide 0 by 0. */
+    double steps = expm1(u * log1p((double)H));
+    if (age_out) *age_out = dt * steps;
+    /* The step is found against gas_time_bounds' values (the same expression, so the same
+     * bits), so that it is the renderer's gas_time_step exactly: mathematically floor(steps),
+     * as (H + 1)^u >= j + 1 when u >= ln(j + 1) / ln(H + 1); within an ulp or so of a bound the
+     * rounded steps may still read as the step below. */
+    double L = log1p((double)H);
+    int j = 0;
+    while (j + 1 < H && u >= log1p((double)(j + 1)) / L) j++;
+    return j;
+}
+
+void gas_time_bounds(int H, double *c)
+{
+    double L = log1p((double)H);
+    c[0] = 0.0;
+    for (int j = 1; j < H; j++) c[j] = log1p((double)j) / L;
+    c[H] = 1.0;
+}
+
+double gas_step_probability(int j, int H)
+{
+    if (j < 0 || j >= H) return 0.0;
+    return log((j + 2.0) / (j + 1.0)) / log1p((double)H);
+}
+
+double gas_phase_hg(double cos_theta, double g)
+{
+    double d = 1.0 + g * g - 2.0 * g * cos_theta;
+    return (1.0 - g * g) / (4.0 * M_PI * d * sqrt(d));
+}
+
+double gas_erf(double x)
+{
+    s_tables();
+    return s_erf(x);
+}
+
+S_CLONES double gas_erf_sum(const double *amp, const double *a, const double *e0, size_t n, double x)
+{
+    s_tables();
+    /* Two running sums, even and odd terms, so that the additions do not wait on each other;
+     * the terms come four at a time from vector lanes, added in the same order. */
+    double s0 = 0, s1 = 0;
+    size_t i = 0;
+    for (; i + 4 <= n; i += 4) {
+        s_v4d A, B, E, v, er;
+        memcpy(&A, amp + i, sizeof A);
+        memcpy(&B, a + i, sizeof B);
+        memcpy(&E, e0 + i, sizeof E);
+        v = x - B;
+        s_erf4(&er, &v);
+        s_v4d t = A * (er - E);
+        s0 += t[0];
+        s1 += t[1];
+        s0 += t[2];
+        s1 += t[3];
+    }
+    for (; i + 1 < n; i += 2) {
+        s0 += amp[i] * (s_erf(x - a[i]) - e0[i]);
+        s1 += amp[i + 1] * (s_erf(x - a[i + 1]) - e0[i + 1]);
+    }
+    if (i < n) s0 += amp[i] * (s_erf(x - a[i]) - e0[i]);
+    return s0 + s1;
+}
+
+/* The squared distance from the line of a segment [0, len] of a point whose projection on it is
+ * s and whose squared distance from the segment (clamped to its ends) is d2, as the capsule
+ * searches report them; never negative. */
+static inline double s_line_h2(double d2, double s, double len)
+{
+    double c = s < 0 ? 0 : (s > len ? len : s), ds = s - c;
+    double h2 = d2 - ds * ds;
+    return h2 > 0 ? h2 : 0;
+}
+
+static inline double s_kernel_amp(double h2, double k2)
+{
+    return 0.5 * s_exp_neg(k2 * h2);
+}
+
+/* gas_kernel_line_integral with sqrt(k2) given and the erf table filled. */
+static inline double s_line_integral(double h2, double b, double s0, double s1, double k2, double sk)
+{
+    double a0 = sk * (s0 - b), a1 = sk * (s1 - b);
+    double diff;
+    if (a0 > 3.0 && a1 > 3.0)           /* both far right: erf ~ 1, cancellation */
+        diff = erfc(a0) - erfc(a1);
+    else if (a0 < -3.0 && a1 < -3.0)    /* both far left: erf ~ -1 */
+        diff = erfc(-a1) - erfc(-a0);
+    else
+        diff = s_erf(a1) - s_erf(a0);
+    return s_kernel_amp(h2, k2) * diff;
+}
+
+double gas_kernel_line_integral(double h2, double b, double s0, double s1, double k2)
+{
+    s_tables();
+    return s_line_integral(h2, b, s0, s1, k2, sqrt(k2));
+}
+
 /* One hit's term of gas_kernel_segment_sum. */
 static inline double s_segment_term(float s, float d2, double len, double k2, double sk)
 {
     return s_line_integral(s_line_h2(d2, s, len), s, 0.0, len, k2, sk);
 }
 
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-#define S_CLONES __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
-#else
-#define S_CLONES
-#endif
 
 S_CLONES double gas_kernel_segment_sum(const float *s, const float *d2, const uint32_t *pos, size_t n,
                                        double len, double k2)
@@ -358,11 +391,37 @@ double gas_kernel_amp(double h2, double k2)
     return s_kernel_amp(h2, k2);
 }
 
-void gas_kernel_pieces(double *amp, double *a, double *e0, size_t n, double len, double k2)
+S_CLONES void gas_kernel_pieces(double *amp, double *a, double *e0, size_t n, double len, double k2)
 {
     s_tables();
     const double sk = sqrt(k2);
-    for (size_t i = 0; i < n; i++) {
+    size_t i = 0;
+    /* Four hits at once; a lane beyond the exp table takes s_kernel_amp (libm's exp). */
+    for (; i + 4 <= n; i += 4) {
+        s_v4d dd, b, c, h2, xe, e, na, er;
+        memcpy(&dd, amp + i, sizeof dd);
+        memcpy(&b, a + i, sizeof b);
+        /* s_line_h2 */
+        const s_v4d zero = {0}, vlen = zero + len;
+        s_v4l neg = b < 0, past = b > len;
+        s_sel4(&c, &past, &vlen, &b);
+        s_sel4(&c, &neg, &zero, &c);
+        s_v4d ds = b - c, h2r = dd - ds * ds;
+        s_v4l pos2 = h2r > 0;
+        s_sel4(&h2, &pos2, &h2r, &zero);
+        s_v4d x = k2 * h2;
+        s_v4l in = (x >= 0.0) & (x < S_EXP_MAX);
+        s_sel4(&xe, &in, &x, &zero);
+        s_exp_neg4(&e, &xe);
+        s_v4d A = 0.5 * e, sa = sk * b;
+        na = -sa;
+        s_erf4(&er, &na);
+        for (int l = 0; l < 4; l++) if (!in[l]) A[l] = s_kernel_amp(h2[l], k2);
+        memcpy(amp + i, &A, sizeof A);
+        memcpy(a + i, &sa, sizeof sa);
+        memcpy(e0 + i, &er, sizeof er);
+    }
+    for (; i < n; i++) {
         amp[i] = s_kernel_amp(s_line_h2(amp[i], a[i], len), k2);
         a[i] = sk * a[i];
         e0[i] = s_erf(-a[i]);
