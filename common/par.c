@@ -1,14 +1,16 @@
-/* par.c: the fork-join pool behind par_for: helpers sleep on a condition variable between runs
- * and take chunks from an atomic counter, as the render pool (worker/pool.c) takes row spans. */
+/* par.c: the one thread pool of a process's loops: helpers sleep on a condition variable
+ * while no run has a unit left and otherwise take the next unit of the oldest such run, one
+ * at a time under the pool's mutex (a unit is a row span or a chunk of particles, tens of
+ * microseconds at least, so the lock costs nothing that shows). A run's slot is reused only
+ * once par_wait has seen every unit of it done. */
 #define _GNU_SOURCE /* sched_getaffinity, CPU_ALLOC */
 #include "common/par.h"
 #include "common/thread.h"
 #include "common/xalloc.h"
+#include <assert.h>
 #include <errno.h>
 #include <pthread.h>
 #include <sched.h>
-#include <stdatomic.h>
-#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -34,49 +36,72 @@ int par_cpus(void)
     return 1;
 }
 
+/* One run: units [0, n), handed out from next, counted back in done. */
+typedef struct {
+    void (*fn)(void *ctx, size_t unit, int thread);
+    void (*fn_for)(void *ctx, size_t chunk);    /* par_for's, when fn is NULL */
+    void *ctx;
+    size_t n, next, done;
+} s_run;
+
+typedef struct {
+    par_t *pool;
+    int index;              /* 1 .. n - 1; the caller of par_wait is 0 */
+} s_helper;
+
 struct par {
     int n;
     int started;            /* helpers running */
     pthread_t *th;
+    s_helper *helpers;
     pthread_mutex_t mu;
     pthread_cond_t go;      /* a new run (or quit) for the helpers */
-    pthread_cond_t done;    /* the last helper left the run */
-    uint64_t run;           /* number of the current run */
+    pthread_cond_t done;    /* a run's last unit is done */
     int quit;
-    int busy;               /* helpers still in the current run */
-    /* The current run, written under mu before `run` changes. */
-    void (*fn)(void *ctx, size_t chunk);
-    void *ctx;
-    size_t nchunks;
-    atomic_size_t next;     /* the next chunk to hand out */
+    s_run runs[PAR_MAX_RUNS];   /* a ring, oldest at head */
+    int head, nruns;
 };
 
-static void s_work(par_t *p, void (*fn)(void *, size_t), void *ctx, size_t nchunks)
+static void s_call(const s_run *r, size_t unit, int thread)
 {
-    for (;;) {
-        size_t c = atomic_fetch_add_explicit(&p->next, 1, memory_order_relaxed);
-        if (c >= nchunks) return;
-        fn(ctx, c);
+    if (r->fn) r->fn(r->ctx, unit, thread);
+    else r->fn_for(r->ctx, unit);
+}
+
+/* Under mu: the oldest run with a unit left and that unit, or NULL. */
+static s_run *s_take(par_t *p, size_t *unit)
+{
+    for (int k = 0; k < p->nruns; k++) {
+        s_run *r = &p->runs[(p->head + k) % PAR_MAX_RUNS];
+        if (r->next < r->n) {
+            *unit = r->next++;
+            return r;
+        }
     }
+    return NULL;
+}
+
+/* Under mu, which it drops while the unit runs. */
+static void s_run_unit(par_t *p, s_run *r, size_t unit, int thread)
+{
+    pthread_mutex_unlock(&p->mu);
+    s_call(r, unit, thread);
+    pthread_mutex_lock(&p->mu);
+    /* The mutex orders this unit's writes before the waiter's return from par_wait. */
+    if (++r->done == r->n) pthread_cond_broadcast(&p->done);
 }
 
 static void *s_helper_main(void *arg)
 {
-    par_t *p = arg;
-    uint64_t seen = 0;
+    const s_helper *h = arg;
+    par_t *p = h->pool;
     pthread_mutex_lock(&p->mu);
     for (;;) {
-        while (!p->quit && p->run == seen) pthread_cond_wait(&p->go, &p->mu);
+        size_t unit;
+        s_run *r;
+        while (!p->quit && !(r = s_take(p, &unit))) pthread_cond_wait(&p->go, &p->mu);
         if (p->quit) break;
-        seen = p->run;
-        void (*fn)(void *, size_t) = p->fn;
-        void *ctx = p->ctx;
-        size_t nchunks = p->nchunks;
-        pthread_mutex_unlock(&p->mu);
-        s_work(p, fn, ctx, nchunks);
-        pthread_mutex_lock(&p->mu);
-        /* The mutex orders this thread's writes before the caller's return from par_for. */
-        if (--p->busy == 0) pthread_cond_signal(&p->done);
+        s_run_unit(p, r, unit, h->index);
     }
     pthread_mutex_unlock(&p->mu);
     return NULL;
@@ -91,7 +116,7 @@ par_t *par_new(int nthreads, const char *what, char *err, size_t errlen)
     par_t *p = xcalloc(1, sizeof *p);
     p->n = nthreads;
     p->th = xcalloc((size_t)nthreads, sizeof *p->th);
-    atomic_init(&p->next, 0);
+    p->helpers = xcalloc((size_t)nthreads, sizeof *p->helpers);
     if (pthread_mutex_init(&p->mu, NULL)) goto no_sync;
     if (pthread_cond_init(&p->go, NULL)) {
         pthread_mutex_destroy(&p->mu);
@@ -103,7 +128,8 @@ par_t *par_new(int nthreads, const char *what, char *err, size_t errlen)
         goto no_sync;
     }
     for (int i = 1; i < nthreads; i++) {
-        int rc = thread_start(&p->th[i], s_helper_main, p);
+        p->helpers[i] = (s_helper){p, i};
+        int rc = thread_start(&p->th[i], s_helper_main, &p->helpers[i]);
         if (rc) {
             snprintf(err, errlen, "%s: cannot start thread %d of %d: %s", what, i + 1, nthreads,
                      strerror(rc));
@@ -116,6 +142,7 @@ par_t *par_new(int nthreads, const char *what, char *err, size_t errlen)
 
 no_sync:
     snprintf(err, errlen, "%s: cannot create the threads' mutex or condition variables", what);
+    free(p->helpers);
     free(p->th);
     free(p);
     return NULL;
@@ -124,6 +151,7 @@ no_sync:
 void par_free(par_t *p)
 {
     if (!p) return;
+    while (par_wait(p) == 0) continue;
     pthread_mutex_lock(&p->mu);
     p->quit = 1;
     pthread_cond_broadcast(&p->go);
@@ -132,6 +160,7 @@ void par_free(par_t *p)
     pthread_cond_destroy(&p->done);
     pthread_cond_destroy(&p->go);
     pthread_mutex_destroy(&p->mu);
+    free(p->helpers);
     free(p->th);
     free(p);
 }
@@ -141,23 +170,65 @@ int par_threads(const par_t *p)
     return p ? p->n : 1;
 }
 
+/* Queues a run (fn or fn_for); with no helper, runs it here and now. */
+static void s_start(par_t *p, size_t n, void (*fn)(void *, size_t, int), void (*fn_for)(void *, size_t),
+                    void *ctx)
+{
+    s_run r = {fn, fn_for, ctx, n, 0, 0};
+    if (!p || p->started == 0) {
+        for (size_t u = 0; u < n; u++) s_call(&r, u, 0);
+        return;
+    }
+    pthread_mutex_lock(&p->mu);
+    assert(p->nruns < PAR_MAX_RUNS);
+    p->runs[(p->head + p->nruns) % PAR_MAX_RUNS] = r;
+    p->nruns++;
+    if (n) pthread_cond_broadcast(&p->go);
+    pthread_mutex_unlock(&p->mu);
+}
+
+void par_start(par_t *p, size_t nunits, void (*fn)(void *ctx, size_t unit, int thread), void *ctx)
+{
+    s_start(p, nunits, fn, NULL, ctx);
+}
+
+int par_wait(par_t *p)
+{
+    if (!p || p->started == 0) return -1;
+    pthread_mutex_lock(&p->mu);
+    if (p->nruns == 0) {
+        pthread_mutex_unlock(&p->mu);
+        return -1;
+    }
+    s_run *oldest = &p->runs[p->head];
+    while (oldest->done < oldest->n) {
+        size_t unit;
+        s_run *r = s_take(p, &unit);
+        if (r) s_run_unit(p, r, unit, 0);
+        else pthread_cond_wait(&p->done, &p->mu);
+    }
+    p->head = (p->head + 1) % PAR_MAX_RUNS;
+    p->nruns--;
+    pthread_mutex_unlock(&p->mu);
+    return 0;
+}
+
+int par_started(par_t *p)
+{
+    if (!p || p->started == 0) return 0;
+    pthread_mutex_lock(&p->mu);
+    int n = p->nruns;
+    pthread_mutex_unlock(&p->mu);
+    return n;
+}
+
 void par_for(par_t *p, size_t nchunks, void (*fn)(void *ctx, size_t chunk), void *ctx)
 {
     if (!p || p->started == 0 || nchunks <= 1) {
         for (size_t c = 0; c < nchunks; c++) fn(ctx, c);
         return;
     }
-    pthread_mutex_lock(&p->mu);
-    p->fn = fn;
-    p->ctx = ctx;
-    p->nchunks = nchunks;
-    atomic_store_explicit(&p->next, 0, memory_order_relaxed);
-    p->busy = p->started;
-    p->run++;
-    pthread_cond_broadcast(&p->go);
-    pthread_mutex_unlock(&p->mu);
-    s_work(p, fn, ctx, nchunks);
-    pthread_mutex_lock(&p->mu);
-    while (p->busy > 0) pthread_cond_wait(&p->done, &p->mu);
-    pthread_mutex_unlock(&p->mu);
+    assert(par_started(p) == 0);
+    s_start(p, nchunks, NULL, fn, ctx);
+    par_wait(p);
 }

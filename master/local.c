@@ -23,6 +23,7 @@
 #include "master/output.h"
 #include "master/sched.h"
 #include "master/staletmp.h"
+#include "master/writer.h"
 #include "protocol/proto.h"
 #include "worker/frames.h"
 #include "worker/pool.h"
@@ -39,137 +40,24 @@ typedef struct {
     proto_buf_t buf, reply;
 } s_farm;
 
-/* The frame writer: frame f is written on this thread while frame f + 1 renders, so that the
- * render threads do not wait for OpenImageIO (a 320x240 EXR is about 10 ms; a dozen of them
- * were 4 % of a two-thread run's wall time). One frame at a time is handed over; its pixels are
- * taken from the scheduler, which has finished the frame. */
-typedef struct {
-    pthread_t th;
-    pthread_mutex_t mu;
-    pthread_cond_t cv;
-    int started, quit;
-    int busy;               /* a frame is handed over and not yet written */
-    int ready;              /* a written (or failed) frame waits for s_writer_collect */
-    const sched_job_t *job;
-    sched_frame_t f;        /* the frame's values; its rgba and extra owned, no other pointer */
-    local_frame_t info;
-    char path[4096];
-    int rc;
-    char err[1024];
-} s_writer;
-
-static void *s_writer_main(void *arg)
+/* Reports the frame in writing (its values in *info), once written, through o->frame_done: with
+ * wait, after its write ends; without, only if it has ended. *writing is cleared once it is
+ * reported. Returns 0, or -1 with the write's message. */
+static int s_report_written(writer_t *w, int wait, int *writing, local_frame_t *info,
+                            const local_opts_t *o, char *err, size_t errlen)
 {
-    s_writer *w = arg;
-    pthread_mutex_lock(&w->mu);
-    for (;;) {
-        while (!w->quit && !w->busy) pthread_cond_wait(&w->cv, &w->mu);
-        if (!w->busy) break;
-        pthread_mutex_unlock(&w->mu);
-        w->rc = output_write_frame(w->job, &w->f, w->info.seconds, w->path, sizeof w->path,
-                                   w->err, sizeof w->err);
-        free(w->f.rgba);
-        free(w->f.extra);
-        w->f.rgba = NULL;
-        w->f.extra = NULL;
-        pthread_mutex_lock(&w->mu);
-        w->busy = 0;
-        w->ready = 1;
-        pthread_cond_broadcast(&w->cv);
-    }
-    pthread_mutex_unlock(&w->mu);
-    return NULL;
-}
-
-/* Returns 0, or -1 with a message. */
-static int s_writer_start(s_writer *w, char *err, size_t errlen)
-{
-    memset(w, 0, sizeof *w);
-    if (pthread_mutex_init(&w->mu, NULL)) {
-        snprintf(err, errlen, "cannot create the frame writer's mutex");
-        return -1;
-    }
-    if (pthread_cond_init(&w->cv, NULL)) {
-        pthread_mutex_destroy(&w->mu);
-        snprintf(err, errlen, "cannot create the frame writer's condition variable");
-        return -1;
-    }
-    int rc = thread_start(&w->th, s_writer_main, w);
+    if (!*writing) return 0;
+    writer_item_t *it = writer_take(w, wait);
+    if (!it) return 0;
+    *writing = 0;
+    int rc = it->rc;
     if (rc) {
-        pthread_cond_destroy(&w->cv);
-        pthread_mutex_destroy(&w->mu);
-        snprintf(err, errlen, "cannot start the frame writer: %s", strerror(rc));
-        return -1;
+        snprintf(err, errlen, "%s", it->err);
+    } else if (o->frame_done) {
+        info->path = it->path;
+        o->frame_done(o->ctx, info);
     }
-    w->started = 1;
-    return 0;
-}
-
-/* The last frame handed over, once written: 1 with its report in *info (its rc and message
- * returned through *rc and err), 0 if none is waiting. With wait, waits for a frame in writing. */
-static int s_writer_collect(s_writer *w, int wait, local_frame_t *info, int *rc, char *err,
-                            size_t errlen)
-{
-    pthread_mutex_lock(&w->mu);
-    while (wait && w->busy) pthread_cond_wait(&w->cv, &w->mu);
-    int got = w->ready;
-    if (got) {
-        w->ready = 0;
-        *info = w->info;
-        info->path = w->path;   /* stays valid until the next s_writer_put */
-        *rc = w->rc;
-        if (w->rc) snprintf(err, errlen, "%s", w->err);
-    }
-    pthread_mutex_unlock(&w->mu);
-    return got;
-}
-
-/* Hands frame done over (taking its pixels and extra channels), after s_writer_collect has taken the last one. */
-static void s_writer_put(s_writer *w, const sched_job_t *job, sched_frame_t *done,
-                         const local_frame_t *info)
-{
-    pthread_mutex_lock(&w->mu);
-    assert(!w->busy && !w->ready);
-    w->job = job;
-    /* A copy of the frame's values (what output_write_frame reads); its pointers go with the
-     * frame at sched_frame_finish, but the pixels and the extra channels, which are taken. */
-    w->f = *done;
-    w->f.tiles = NULL;
-    w->f.msg = NULL;
-    w->f.msg_len = 0;
-    memset(&w->f.sent, 0, sizeof w->f.sent);
-    done->rgba = NULL;
-    done->extra = NULL;
-    w->info = *info;
-    w->busy = 1;
-    pthread_cond_broadcast(&w->cv);
-    pthread_mutex_unlock(&w->mu);
-}
-
-/* Writes what is left and stops the thread. */
-static void s_writer_stop(s_writer *w)
-{
-    if (!w->started) return;
-    pthread_mutex_lock(&w->mu);
-    w->quit = 1;
-    pthread_cond_broadcast(&w->cv);
-    pthread_mutex_unlock(&w->mu);
-    pthread_join(w->th, NULL);
-    free(w->f.rgba);
-    free(w->f.extra);
-    pthread_cond_destroy(&w->cv);
-    pthread_mutex_destroy(&w->mu);
-    w->started = 0;
-}
-
-/* Reports the written frame (if any; with wait, after its write ends) through o->frame_done.
- * Returns 0, or -1 with the write's message. */
-static int s_report_written(s_writer *w, int wait, const local_opts_t *o, char *err, size_t errlen)
-{
-    local_frame_t info;
-    int rc = 0;
-    if (s_writer_collect(w, wait, &info, &rc, err, errlen) && rc == 0 && o->frame_done)
-        o->frame_done(o->ctx, &info);
+    writer_item_free(it);
     return rc;
 }
 
@@ -217,10 +105,11 @@ static int s_farm_init(s_farm *f, const scene_t *s, int first, int last, const c
         s_farm_free(f);
         return -1;
     }
-    /* One tile at a time, each on the whole pool: credit 1 of a one-thread worker. */
+    /* Each tile on the whole pool, the next one queued behind it: credit POOL_MAX_STARTED of
+     * a one-thread worker. */
     f->worker = sched_worker_hello(f->sched, ident, sizeof ident - 1, ident, (uint32_t)getpid(),
                                    1, 1, now);
-    sched_worker_ready(f->sched, f->worker, 1);
+    sched_worker_ready(f->sched, f->worker, POOL_MAX_STARTED);
     if (!(f->pool = pool_new(threads, err, errlen))) {
         s_farm_free(f);
         return -1;
@@ -229,22 +118,24 @@ static int s_farm_init(s_farm *f, const scene_t *s, int first, int last, const c
     return 0;
 }
 
-/* Hands one message to the worker's frame handler; reply holds its answer when it returns 1. */
+/* Hands one message to the worker's frame handler (its replies wait there for s_from_worker). */
 static int s_to_worker(s_farm *f, const void *data, size_t len, char *err, size_t errlen)
 {
     char werr[256];
-    int rc = frames_handle(f->frames, data, len, &f->reply, werr, sizeof werr);
+    int rc = frames_handle(f->frames, data, len, 0, werr, sizeof werr);
     if (rc < 0) snprintf(err, errlen, "worker: %s", werr);
     return rc;
 }
 
-/* The worker's answer to one TILE, given to the scheduler. Returns the frame when it is
- * complete, NULL with *failed 0 when more tiles are due, or NULL with *failed 1 and a message. */
-static sched_frame_t *s_from_worker(s_farm *f, int *failed, char *err, size_t errlen)
+/* The worker's next answer to a TILE, given to the scheduler. Returns 1 with *done (the frame
+ * when it is complete, else NULL), 0 when the worker has no answer waiting, or -1 with a
+ * message. */
+static int s_from_worker(s_farm *f, sched_frame_t **done, char *err, size_t errlen)
 {
     char derr[256];
     int type = 0;
-    *failed = 1;
+    *done = NULL;
+    if (!frames_reply(f->frames, &f->reply, NULL)) return 0;
     if (proto_peek_type(f->reply.data, f->reply.len, &type, derr, sizeof derr) == 0 &&
         type == PROTO_TILE_FAILED) {
         proto_tile_failed_t tf;
@@ -254,30 +145,28 @@ static sched_frame_t *s_from_worker(s_farm *f, int *failed, char *err, size_t er
         } else {
             snprintf(err, errlen, "bad TILE_FAILED from the worker: %s", derr);
         }
-        return NULL;
+        return -1;
     }
     proto_result_t r;
     if (proto_decode_result(f->reply.data, f->reply.len, &r, derr, sizeof derr)) {
         snprintf(err, errlen, "bad answer from the worker: %s", derr);
-        return NULL;
+        return -1;
     }
-    sched_frame_t *done = NULL;
     tile_rect_t rect = {r.rect.x0, r.rect.y0, r.rect.w, r.rect.h};
     sched_tally_t tally = sched_tally_of(&r);
     int rc = sched_result(f->sched, f->worker, r.job, r.frame, r.tile, r.attempt, rect, r.channels,
-                          r.pixels, &tally, clock_now(), &done);
+                          r.pixels, &tally, clock_now(), done);
     int frame = (int)r.frame;
     proto_result_free(&r);
-    if (rc == SCHED_R_ACCEPTED || rc == SCHED_R_FRAME_DONE) {
-        *failed = 0;
-        return done;
-    }
+    if (rc == SCHED_R_ACCEPTED || rc == SCHED_R_FRAME_DONE) return 1;
     snprintf(err, errlen, "frame %d: the scheduler refused a tile", frame);
-    return NULL;
+    return -1;
 }
 
-/* Renders frame (its particle set ps) through the scheduler and the worker's handler. Returns
- * the stitched frame, or NULL with a message. */
+/* Renders frame (its particle set ps) through the scheduler and the worker's handler, with
+ * POOL_MAX_STARTED tiles in flight as a worker has, so that the threads go from one tile to
+ * the next without waiting for this thread. Returns the stitched frame, or NULL with a
+ * message. */
 static sched_frame_t *s_farm_frame(s_farm *f, int frame, const pset_t *ps, const local_opts_t *o,
                                    char *err, size_t errlen)
 {
@@ -300,24 +189,31 @@ static sched_frame_t *s_farm_frame(s_farm *f, int frame, const pset_t *ps, const
     }
     proto_buf_init(&f->buf);
     int ntiles = tiles_count(f->width, f->height, f->tile), ndone = 0;
-    sched_assign_t a;
-    while (sched_assign_next(f->sched, clock_now(), &a)) {
-        if (a.job_msg && s_to_worker(f, a.job_msg, a.job_len, err, errlen) < 0) return NULL;
-        if (a.frame_msg && s_to_worker(f, a.frame_msg, a.frame_len, err, errlen) < 0) return NULL;
-        proto_tile_t t = {a.job, a.frame, a.tile, a.attempt,
-                          {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}};
-        if ((rc = proto_encode_tile(&f->buf, &t))) {
-            snprintf(err, errlen, "frame %d: cannot encode TILE: %s", frame, proto_strerror(rc));
-            return NULL;
+    for (;;) {
+        sched_assign_t a;
+        while (sched_assign_next(f->sched, clock_now(), &a)) {
+            if (a.job_msg && s_to_worker(f, a.job_msg, a.job_len, err, errlen) < 0) return NULL;
+            if (a.frame_msg && s_to_worker(f, a.frame_msg, a.frame_len, err, errlen) < 0)
+                return NULL;
+            proto_tile_t t = {a.job, a.frame, a.tile, a.attempt,
+                              {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}};
+            if ((rc = proto_encode_tile(&f->buf, &t))) {
+                snprintf(err, errlen, "frame %d: cannot encode TILE: %s", frame, proto_strerror(rc));
+                return NULL;
+            }
+            if (s_to_worker(f, f->buf.data, f->buf.len, err, errlen) < 0) return NULL;
         }
-        if ((rc = s_to_worker(f, f->buf.data, f->buf.len, err, errlen)) != 1) {
-            if (rc == 0) snprintf(err, errlen, "frame %d: the worker did not answer a TILE", frame);
-            return NULL;
+        /* One answer at a time, each freeing the credit for the next tile; with none waiting,
+         * the oldest tile in flight ends first. */
+        sched_frame_t *done;
+        rc = s_from_worker(f, &done, err, errlen);
+        if (rc < 0) return NULL;
+        if (rc == 0) {
+            if (!frames_finish(f->frames)) break;
+            continue;
         }
-        int failed;
-        sched_frame_t *done = s_from_worker(f, &failed, err, errlen);
-        if (!failed && o->progress) o->progress(o->ctx, (double)++ndone / ntiles);
-        if (done || failed) return done;
+        if (o->progress) o->progress(o->ctx, (double)++ndone / ntiles);
+        if (done) return done;
     }
     snprintf(err, errlen, "frame %d: the scheduler stopped handing out tiles", frame);
     return NULL;
@@ -344,8 +240,13 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
         if (images) s_farm_free(&farm);
         return -1;
     }
-    s_writer writer = {0};
-    if (images && s_writer_start(&writer, err, errlen)) {
+    /* Frame f is written on the writer's thread while frame f + 1 renders, so that the render
+     * threads do not wait for OpenImageIO (a 320x240 EXR is about 10 ms; a dozen of them were
+     * 4 % of a two-thread run's wall time); one frame at a time is in writing. */
+    writer_t *writer = NULL;
+    local_frame_t writing_info = {0};
+    int writing = 0;
+    if (images && !(writer = writer_new(err, errlen))) {
         par_free(par);
         s_farm_free(&farm);
         return -1;
@@ -375,7 +276,8 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
             preloading = 1;
         }
         info.particles = ps.n;
-        if (images && (rc = s_report_written(&writer, 0, o, err, errlen))) break;
+        if (images && (rc = s_report_written(writer, 0, &writing, &writing_info, o, err, errlen)))
+            break;
         if (!images) {
             if (o->steps > 0) pset_keep_steps(&ps, o->steps);
             info.particles = ps.n;
@@ -388,7 +290,7 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
         } else if (o->skip_existing && output_frame_current(s, pattern, frame, path, sizeof path)) {
             /* The dynamics above still ran: the next frame starts from this one's state. The
              * frame before is reported first. */
-            if ((rc = s_report_written(&writer, 1, o, err, errlen))) break;
+            if ((rc = s_report_written(writer, 1, &writing, &writing_info, o, err, errlen))) break;
             info.skipped = 1;
             if (sched_frame_skip(farm.sched, farm.job, frame, clock_now())) {
                 snprintf(err, errlen, "frame %d: the scheduler did not expect it", frame);
@@ -408,17 +310,24 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
             output_error_text(sched_job_get(farm.sched, farm.job), done, info.error_text,
                               sizeof info.error_text);
             /* The frame before is written by now, or this waits for it. */
-            if ((rc = s_report_written(&writer, 1, o, err, errlen))) break;
-            s_writer_put(&writer, sched_job_get(farm.sched, farm.job), done, &info);
+            if ((rc = s_report_written(writer, 1, &writing, &writing_info, o, err, errlen))) break;
+            if (cli_frame_path(pattern, frame, path, sizeof path, err, errlen)) {
+                rc = -1;
+                break;
+            }
+            writer_put(writer, s, done, info.seconds, -1, NULL, path, 0, 0);
+            writing_info = info;
+            writing = 1;
             sched_frame_finish(farm.sched, done, NULL);
             continue;           /* reported once written */
         }
         if (rc == 0 && o->frame_done) o->frame_done(o->ctx, &info);
     }
     if (images) {
-        int wrc = s_report_written(&writer, 1, o, rc ? terr : err, rc ? sizeof terr : errlen);
+        int wrc = s_report_written(writer, 1, &writing, &writing_info, o, rc ? terr : err,
+                                   rc ? sizeof terr : errlen);
         if (rc == 0) rc = wrc;
-        s_writer_stop(&writer);
+        writer_free(writer);
     }
     pset_free(&ps);
     if (an != o->anim) anim_free(an);

@@ -3,17 +3,15 @@
 #include "master/output.h"
 #include "common/args.h"
 #include "common/image.h"
-#include "master/cli.h"
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
 
 /* The metadata a frame's file carries; hash is the caller's buffer. */
-static image_meta_t s_meta(const sched_job_t *j, const sched_frame_t *f, double seconds,
+static image_meta_t s_meta(const scene_t *s, const sched_frame_t *f, double seconds,
                            char hash[SCENE_HASH_LEN + 1])
 {
-    const scene_t *s = &j->scene;
     scene_hash(s, hash);
     return (image_meta_t){f->frame, s->spp, s->history, seconds, s->name, s->exr_half, hash,
                           sched_frame_error(f)};
@@ -21,11 +19,11 @@ static image_meta_t s_meta(const sched_job_t *j, const sched_frame_t *f, double 
 
 /* The frame's file: its beauty, with the layers its scene asks for, or its deep samples; by
  * handle (dirfd, name) when dirfd >= 0, else by path. */
-static int s_write(const sched_job_t *j, const sched_frame_t *f, double seconds, int dirfd,
-                   const char *name, const char *path, char *err, size_t errlen)
+int output_write_frame(const scene_t *s, const sched_frame_t *f, double seconds, int dirfd,
+                       const char *name, const char *path, char *err, size_t errlen)
 {
     char hash[SCENE_HASH_LEN + 1];
-    image_meta_t meta = s_meta(j, f, seconds, hash);
+    image_meta_t meta = s_meta(s, f, seconds, hash);
     const passes_t *pl = &f->layout;
     size_t npix = (size_t)f->width * (size_t)f->height, nx = (size_t)(pl->channels - 4);
     const char *names[PASSES_MAX_CHANNELS];
@@ -63,19 +61,6 @@ out:
     free(count);
     free(smp);
     return rc;
-}
-
-int output_write_frame(const sched_job_t *j, const sched_frame_t *f, double seconds, char *path,
-                       size_t pathlen, char *err, size_t errlen)
-{
-    if (cli_frame_path(j->output, f->frame, path, pathlen, err, errlen)) return -1;
-    return s_write(j, f, seconds, -1, NULL, path, err, errlen);
-}
-
-int output_write_frame_at(const sched_job_t *j, const sched_frame_t *f, double seconds, int dirfd,
-                          const char *name, const char *path, char *err, size_t errlen)
-{
-    return s_write(j, f, seconds, dirfd, name, path, err, errlen);
 }
 
 void output_error_text(const sched_job_t *j, const sched_frame_t *f, char *buf, size_t len)

@@ -5,17 +5,14 @@
 #include <stddef.h>
 #include "master/sched.h"
 
-/* Writes frame f of job j (its stitched RGBA) to the file the job's output pattern names for
- * it, with seconds as the render time in the image's metadata; the path goes to path. Returns
- * 0, or -1 with a one-line message. */
-int output_write_frame(const sched_job_t *j, const sched_frame_t *f, double seconds, char *path,
-                       size_t pathlen, char *err, size_t errlen);
-
-/* output_write_frame by handle, for the master: the file name in the directory dirfd (which
- * outroot_open_parent opened beneath the output root), path its name for messages. Returns 0 or
- * -1 with a one-line message. */
-int output_write_frame_at(const sched_job_t *j, const sched_frame_t *f, double seconds, int dirfd,
-                          const char *name, const char *path, char *err, size_t errlen);
+/* Writes frame f (its stitched RGBA and the layers or deep samples its scene s asks for), with
+ * seconds as the render time in the image's metadata: by handle when dirfd >= 0, the file name
+ * in the directory dirfd (which outroot_open_parent opened beneath the output root), else to
+ * path; path names the file in messages either way. The frame's pixels are only read, so a
+ * copy of its values whose pointers are the pixels' alone will do (master/writer.c). Returns 0,
+ * or -1 with a one-line message. */
+int output_write_frame(const scene_t *s, const sched_frame_t *f, double seconds, int dirfd,
+                       const char *name, const char *path, char *err, size_t errlen);
 
 /* The frame's error for its log line and event: "error E", and with adaptive sampling its
  * target, the mean samples per pixel, the rounds and, when pixels reached render.max_spp above

@@ -31,6 +31,7 @@
 #include "master/sched.h"
 #include "master/staletmp.h"
 #include "master/store.h"
+#include "master/writer.h"
 #include "common/transport.h"
 #include "common/xalloc.h"
 
@@ -142,6 +143,7 @@ typedef struct {
     double persist_logged;     /* when a failing persist was last logged (clock_now) */
     struct s_retry { uint64_t job; int frame, tries; double at; } *retry; /* writes to retry */
     size_t nretry, cap_retry;
+    writer_t *writer;          /* writes stitched frames while the loop goes on serving */
     proto_buf_t out;
     char err[1024];
 } s_master;
@@ -797,55 +799,22 @@ static void s_record_frame(s_master *m, uint64_t job, int frame, int skipped, do
     s_persist_end(m, bad || s_record_changes(m, err, sizeof err), err, sizeof err);
 }
 
-/* Stitching is done; writes the frame (tries: the attempts made before this one) and tells the
- * scheduler how it went, or, when the write itself failed and tries are left, queues the next
- * attempt and leaves the frame in flight. */
-static void s_write_frame(s_master *m, sched_frame_t *f, double now, int tries)
+/* Ends frame f's write: logs it, gives its pixels to the dashboard and tells the scheduler how
+ * it went (err: NULL when written), then records it. */
+static void s_frame_end(s_master *m, sched_frame_t *f, double seconds, const char *path,
+                        const char *err)
 {
-    char path[4096], err[1024];
-    /* By handle, not by name: the frame's directory is opened (and made) beneath the root's
-     * descriptor following no symlink, and the frame written into it, so that a link swapped
-     * in after any check cannot send the file elsewhere. A refusal there (outside the root, a
-     * symlink) is not retried; a write into the folder that fails is. */
     sched_job_t *j = sched_job_get(m->sched, f->job);
-    const char *name = NULL;
-    int dirfd = -1;
-    int refused = cli_format_path(j->output, f->frame, path, sizeof path, err, sizeof err) ||
-                  (dirfd = outroot_open_parent(m->out_root_fd, m->out_root, path, &name, err,
-                                               sizeof err)) < 0 ||
-                  s_frame_pending(m, f->job, f->frame, dirfd, name, path);
-    int bad = refused ||
-              output_write_frame_at(j, f, now - f->t_start, dirfd, name, path, err, sizeof err);
-    if (dirfd >= 0) close(dirfd);
-    if (bad && !refused && tries + 1 < S_WRITE_TRIES) {
-        double wait = S_WRITE_RETRY_S * (double)(1 << tries);
-        char text[1300];
-        snprintf(text, sizeof text, "frame %d: %.1100s; attempt %d of %d in %.0f s", f->frame, err,
-                 tries + 2, S_WRITE_TRIES, wait);
-        log_warn("job %llu: write failed: %s", (unsigned long long)f->job, text);
-        s_on_event(m, f->job, "write_failed", text);
-        if (m->nretry == m->cap_retry) {
-            m->cap_retry = m->cap_retry ? 2 * m->cap_retry : 4;
-            m->retry = xrealloc(m->retry, m->cap_retry * sizeof *m->retry);
-        }
-        m->retry[m->nretry++] = (struct s_retry){f->job, f->frame, tries + 1, now + wait};
-        return;
-    }
-    if (bad && !refused && tries) {
-        char last[1024];
-        snprintf(last, sizeof last, "%s", err);
-        snprintf(err, sizeof err, "%.900s (%d attempts)", last, tries + 1);
-    }
     char etext[200];
     output_error_text(j, f, etext, sizeof etext);
-    if (bad) log_error("job %llu: %s", (unsigned long long)f->job, err);
+    if (err) log_error("job %llu: %s", (unsigned long long)f->job, err);
     else
         log_info("job %llu frame %d: %.3f s, %s, %llu bytes to workers and %llu from them, sets "
                  "sent: %u FRAME, %u FRAME_DELTA -> %s",
-                 (unsigned long long)f->job, f->frame, now - f->t_start, etext,
+                 (unsigned long long)f->job, f->frame, seconds, etext,
                  (unsigned long long)m->to_workers, (unsigned long long)m->from_workers,
                  m->sets_full, m->sets_delta, path);
-    if (!bad && m->http) {
+    if (!err && m->http && f->rgba) {
         /* The stitched pixels move to the dashboard rather than being freed with the frame. */
         http_set_preview(m->http, f->job, f->frame, f->width, f->height, f->rgba);
         f->rgba = NULL;
@@ -856,10 +825,80 @@ static void s_write_frame(s_master *m, sched_frame_t *f, double now, int tries)
     uint64_t job = f->job;
     int frame = f->frame;
     double error = sched_frame_error(f);
-    snprintf(text, sizeof text, "%d written in %.3f s, %s -> %.3800s", frame, now - f->t_start, etext,
-             path);
-    sched_frame_finish(m->sched, f, bad ? err : NULL);
-    s_record_frame(m, job, frame, 0, error, bad ? NULL : text);
+    snprintf(text, sizeof text, "%d written in %.3f s, %s -> %.3800s", frame, seconds, etext, path);
+    sched_frame_finish(m->sched, f, err);
+    s_record_frame(m, job, frame, 0, error, err ? NULL : text);
+}
+
+/* Stitching is done: hands the frame (tries: the attempts made before this one) to the
+ * writer, whose thread writes it while this loop goes on handing out the next frame's tiles
+ * (an EXR's encode and its two fsyncs took a one-worker farm's cores for 10 to 15 % of its
+ * time when they were done here). A refusal (outside the root, a symlink) ends the frame at
+ * once. */
+static void s_write_frame(s_master *m, sched_frame_t *f, double now, int tries)
+{
+    char path[4096], err[1024];
+    /* By handle, not by name: the frame's directory is opened (and made) beneath the root's
+     * descriptor following no symlink, and the frame written into it, so that a link swapped
+     * in after any check cannot send the file elsewhere. A refusal there is not retried; a
+     * write into the folder that fails is (s_frame_written). */
+    sched_job_t *j = sched_job_get(m->sched, f->job);
+    const char *name = NULL;
+    int dirfd = -1;
+    if (cli_format_path(j->output, f->frame, path, sizeof path, err, sizeof err) ||
+        (dirfd = outroot_open_parent(m->out_root_fd, m->out_root, path, &name, err,
+                                     sizeof err)) < 0) {
+        s_frame_end(m, f, now - f->t_start, path, err);
+        return;
+    }
+    s_frame_pending(m, f->job, f->frame, dirfd, name, path);
+    writer_put(m->writer, &j->scene, f, now - f->t_start, dirfd, name, path, j->starts, tries);
+}
+
+/* A frame the writer is done with. One whose job ended or went back to queued meanwhile is
+ * dropped (its frame in flight is gone, or is another run's); a failed write is tried again
+ * after a pause while tries are left, the frame staying in flight with its pixels back. */
+static void s_frame_written(s_master *m, writer_item_t *it, double now)
+{
+    sched_job_t *j = sched_job_get(m->sched, it->f.job);
+    sched_frame_t *f = sched_frame_get(m->sched, it->f.job, it->f.frame);
+    if (!j || !f || j->starts != it->tag || f->seq != it->f.seq || f->rgba) {
+        log_debug("job %llu frame %d: written after its job stopped",
+                  (unsigned long long)it->f.job, it->f.frame);
+        writer_item_free(it);
+        return;
+    }
+    f->rgba = it->f.rgba;
+    f->extra = it->f.extra;
+    it->f.rgba = it->f.extra = NULL;
+    int tries = it->tries;
+    if (it->rc && tries + 1 < S_WRITE_TRIES) {
+        double wait = S_WRITE_RETRY_S * (double)(1 << tries);
+        char text[1300];
+        snprintf(text, sizeof text, "frame %d: %.1100s; attempt %d of %d in %.0f s", f->frame,
+                 it->err, tries + 2, S_WRITE_TRIES, wait);
+        log_warn("job %llu: write failed: %s", (unsigned long long)f->job, text);
+        s_on_event(m, f->job, "write_failed", text);
+        if (m->nretry == m->cap_retry) {
+            m->cap_retry = m->cap_retry ? 2 * m->cap_retry : 4;
+            m->retry = xrealloc(m->retry, m->cap_retry * sizeof *m->retry);
+        }
+        m->retry[m->nretry++] = (struct s_retry){f->job, f->frame, tries + 1, now + wait};
+        writer_item_free(it);
+        return;
+    }
+    char err[1100];
+    if (it->rc && tries) snprintf(err, sizeof err, "%.900s (%d attempts)", it->err, tries + 1);
+    else if (it->rc) snprintf(err, sizeof err, "%s", it->err);
+    s_frame_end(m, f, it->seconds, it->path, it->rc ? err : NULL);
+    writer_item_free(it);
+}
+
+/* Ends the frames the writer has written (with wait, every frame handed over). */
+static void s_take_written(s_master *m, int wait)
+{
+    writer_item_t *it;
+    while ((it = writer_take(m->writer, wait))) s_frame_written(m, it, clock_now());
 }
 
 /* A worker whose message we cannot decode is broken, and we cannot tell which tile it meant:
@@ -1284,6 +1323,7 @@ static int s_run(s_master *m, long max_batch)
             return STF_EXIT_FAIL;
         }
         s_monitor_drain(m);
+        s_take_written(m, 0);
         double now = clock_now();
         s_retry_writes(m, now);
         s_feed_frames(m, now);
@@ -1296,9 +1336,11 @@ static int s_run(s_master *m, long max_batch)
 
         int wf;
         if (m->http) http_serve(m->http, s_answer, m);
-        /* The socket, the dashboard's queries, and a ready frame of each job that wants one. */
-        zmq_pollitem_t items[2 + SCHED_MAX_RUNNING] = {{m->sock, 0, ZMQ_POLLIN, 0}};
-        int nitems = 1;
+        /* The socket, the frame writer, the dashboard's queries, and a ready frame of each job
+         * that wants one. */
+        zmq_pollitem_t items[3 + SCHED_MAX_RUNNING] = {{m->sock, 0, ZMQ_POLLIN, 0},
+                                                       {NULL, writer_fd(m->writer), ZMQ_POLLIN, 0}};
+        int nitems = 2;
         if (m->http) items[nitems++] = (zmq_pollitem_t){NULL, http_fd(m->http), ZMQ_POLLIN, 0};
         for (int i = 0; i < SCHED_MAX_RUNNING; i++)
             if (m->feeds[i].job &&
@@ -1336,9 +1378,13 @@ static int s_run(s_master *m, long max_batch)
                 return STF_EXIT_FAIL;
             }
             transport_msg_close(&msg);
-            /* Results free credit: hand out the next tiles right away. */
+            /* Results free credit: hand out the next tiles right away. Heartbeats go out
+             * between the messages of a batch too, so that no worker takes a long one (results
+             * that each end a frame, messages that each end a job) for a dead master. */
+            s_take_written(m, 0);
             s_feed_frames(m, clock_now());
             s_assign(m, clock_now());
+            s_heartbeats(m, clock_now());
             s_persist(m);
             /* A batch of results that each finish a small frame can last seconds of frame
              * writes: the dashboard's queries are answered between messages, not after it. */
@@ -1688,11 +1734,17 @@ int main(int argc, char **argv)
     sched_set_listener(m.sched, &listener);
     log_info("listening on %s (tile %ld, heartbeat %ld ms); frames are written only under %s",
              bind_ep, tile, hb_ms, m.out_root);
+    if (!(m.writer = writer_new(m.err, sizeof m.err))) {
+        log_error("%s", m.err);
+        goto out;
+    }
     image_preload();                    /* OpenImageIO loads while the first frame renders */
     rc = s_run(&m, 4096);
+    s_take_written(&m, 1);              /* the frames in writing are written and recorded */
     image_preload_wait();
     if (rc == STF_EXIT_OK) log_info("stopping on signal; the state is in %s", state_path);
 out:
+    writer_free(m.writer);
     http_stop(m.http);
     hook_free(m.hook);
     pathmap_free(&m.pmap);

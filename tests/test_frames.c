@@ -30,15 +30,14 @@ static void s_scene(scene_t *s)
 /* Hands the worker the JOB of job with scene s, or with scene_text when it is set. */
 static void s_job(frames_t *w, uint64_t job, const scene_t *s, const char *scene_text)
 {
-    proto_buf_t b = {0}, reply = {0};
+    proto_buf_t b = {0};
     char err[256];
     char *ini = scene_text ? NULL : scene_to_ini(s);
     proto_job_t m = {.job = job, .scene = scene_text ? scene_text : ini};
     assert_int_equal(proto_encode_job(&b, &m), 0);
-    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
     free(ini);
     proto_buf_free(&b);
-    proto_buf_free(&reply);
 }
 
 /* Encodes the FRAME of (job, frame) for scene s; also returns the particle set. */
@@ -67,9 +66,11 @@ static int s_tile(frames_t *w, uint64_t job, int frame, uint32_t tile, tile_rect
     proto_buf_t b = {0};
     proto_tile_t t = {job, frame, tile, 1, {r.x0, r.y0, r.w, r.h}};
     assert_int_equal(proto_encode_tile(&b, &t), 0);
-    int rc = frames_handle(w, b.data, b.len, reply, err, errlen);
+    int rc = frames_handle(w, b.data, b.len, 0, err, errlen);
     proto_buf_free(&b);
-    return rc;
+    if (rc) return rc;
+    frames_finish(w);     /* no tile stays in flight: its answer, or a TILE_FAILED, is due */
+    return frames_reply(w, reply, NULL);
 }
 
 static void test_frame_then_tiles(void **state)
@@ -87,7 +88,7 @@ static void test_frame_then_tiles(void **state)
     pset_init(&ps);
     s_job(w, 7, &s, NULL);
     s_frame_msg(&s, 7, 30, &b, &ps);
-    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
     assert_true(frames_cached(w, 7, 30));
 
     render_frame_t *rf = render_frame_new(&s, &ps, 30, NULL, 0);
@@ -124,9 +125,9 @@ static void test_frame_then_tiles(void **state)
     /* Garbage is refused and leaves the cache alone. */
     unsigned char junk[40];
     for (size_t i = 0; i < sizeof junk; i++) junk[i] = (unsigned char)(i * 37 + 11);
-    assert_int_equal(frames_handle(w, junk, sizeof junk, &reply, err, sizeof err), -1);
+    assert_int_equal(frames_handle(w, junk, sizeof junk, 0, err, sizeof err), -1);
     assert_true(strlen(err) > 0);
-    assert_int_equal(frames_handle(w, junk, 0, &reply, err, sizeof err), -1);
+    assert_int_equal(frames_handle(w, junk, 0, 0, err, sizeof err), -1);
     assert_true(frames_cached(w, 7, 30));
 
     pset_free(&ps);
@@ -152,7 +153,7 @@ static void test_bad_scene_and_eviction(void **state)
     tile_rect_t r0 = {0, 0, 4, 4};
     /* A FRAME of a job whose JOB never came: its tiles say so. */
     s_frame_msg(&s, 5, 10, &b, &ps);
-    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
     assert_false(frames_cached(w, 5, 10));
     assert_int_equal(s_tile(w, 5, 10, 0, r0, &reply, err, sizeof err), 1);
     s_expect_failed(&reply, "no scene for job 5");
@@ -160,7 +161,7 @@ static void test_bad_scene_and_eviction(void **state)
     /* A JOB whose scene does not parse: its frames' tiles fail with the scene's error. */
     s_job(w, 1, &s, "[gas]\nk2 = -1\n");
     s_frame_msg(&s, 1, 10, &b, &ps);
-    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
     assert_false(frames_cached(w, 1, 10));
     assert_int_equal(s_tile(w, 1, 10, 0, r0, &reply, err, sizeof err), 1);
     s_expect_failed(&reply, "k2");
@@ -170,7 +171,7 @@ static void test_bad_scene_and_eviction(void **state)
     s_job(w, 1, &s, NULL);
     assert_int_equal(s_tile(w, 1, 10, 0, r0, &reply, err, sizeof err), 1);
     s_expect_failed(&reply, "frame data missing");
-    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
     assert_true(frames_cached(w, 1, 10));
     s_job(w, 1, &s, NULL);
     assert_false(frames_cached(w, 1, 10));
@@ -179,7 +180,7 @@ static void test_bad_scene_and_eviction(void **state)
     s_job(w, 2, &s, NULL);
     for (int f = 1; f <= FRAMES_CACHE + 1; f++) {
         s_frame_msg(&s, 2, f, &b, &ps);
-        assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+        assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
     }
     assert_false(frames_cached(w, 2, 1));
     for (int f = 2; f <= FRAMES_CACHE + 1; f++) assert_true(frames_cached(w, 2, f));
@@ -188,7 +189,7 @@ static void test_bad_scene_and_eviction(void **state)
      * fails for want of its scene; the frames it had stay renderable. */
     for (uint64_t j = 10; j < 10 + FRAMES_JOBS; j++) s_job(w, j, &s, NULL);
     s_frame_msg(&s, 2, 20, &b, &ps);
-    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
     assert_false(frames_cached(w, 2, 20));
     assert_true(frames_cached(w, 2, FRAMES_CACHE + 1));
     assert_int_equal(s_tile(w, 2, 20, 0, r0, &reply, err, sizeof err), 1);
@@ -203,7 +204,7 @@ static void test_bad_scene_and_eviction(void **state)
     assert_int_equal(proto_encode_job(&b, &bad), 0);
     b.data[12] = b.data[13] = b.data[14] = b.data[15] = b.data[16] = b.data[17] = b.data[18] =
         b.data[19] = 0;   /* job 0 */
-    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), -1);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), -1);
     assert_non_null(strstr(err, "JOB"));
     pset_free(&ps);
     proto_buf_free(&b);
@@ -237,11 +238,11 @@ static void test_frame_delta(void **state)
     proto_frame_t f30 = {7, 30, &ps[0]}, f31 = {7, 31, &ps[1]}, f32 = {7, 32, &ps[2]};
     assert_int_equal(proto_encode_frame(&b, &f30), 0);
     size_t full = b.len;
-    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
     assert_int_equal(proto_encode_frame_delta(&b, &f31, &f30), 0);
     /* history 5: the newest step of five, and no point leaves an old step */
     assert_true(b.len < full / 3);
-    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
     assert_true(frames_cached(w, 7, 31));
     render_frame_t *rf = render_frame_new(&s, &ps[1], 31, NULL, 0);
     int n = tiles_count(s.width, s.height, 16);
@@ -261,7 +262,7 @@ static void test_frame_delta(void **state)
     /* Frame 33 on 32, which never came: refused, nothing cached. */
     proto_frame_t f33 = {7, 33, &ps[3]};
     assert_int_equal(proto_encode_frame_delta(&b, &f33, &f32), 0);
-    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), -1);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), -1);
     assert_non_null(strstr(err, "on frame 32, which is not cached"));
     assert_false(frames_cached(w, 7, 33));
 
@@ -270,13 +271,13 @@ static void test_frame_delta(void **state)
     for (int f = 1; f <= FRAMES_CACHE; f++) {
         proto_frame_t o = {8, f, &ps[0]};
         assert_int_equal(proto_encode_frame(&b, &o), 0);
-        assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+        assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
     }
     assert_true(frames_cached(w, 7, 31));
     assert_false(frames_cached(w, 7, 30));
     assert_true(frames_cached(w, 8, FRAMES_CACHE));
     assert_int_equal(proto_encode_frame_delta(&b, &f32, &f31), 0);
-    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
     assert_true(frames_cached(w, 7, 32));
     /* A third job's FRAMEs: only the newest frames of the last PROTO_HELD_JOBS jobs to get one
      * (job 9 and job 7) are kept for deltas; job 8's goes like any other. */
@@ -284,7 +285,7 @@ static void test_frame_delta(void **state)
     for (int f = 1; f <= FRAMES_CACHE; f++) {
         proto_frame_t o = {9, f, &ps[0]};
         assert_int_equal(proto_encode_frame(&b, &o), 0);
-        assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+        assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
     }
     assert_true(frames_cached(w, 7, 32));
     assert_false(frames_cached(w, 8, FRAMES_CACHE));
@@ -292,7 +293,7 @@ static void test_frame_delta(void **state)
     /* A delta that its base cannot decode (more new steps than steps) is refused. */
     assert_int_equal(proto_encode_frame_delta(&b, &f33, &f32), 0);
     b.data[12 + 34] = 9;
-    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), -1);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), -1);
     assert_non_null(strstr(err, "malformed FRAME_DELTA"));
     assert_false(frames_cached(w, 7, 33));
 
@@ -303,10 +304,99 @@ static void test_frame_delta(void **state)
     pool_free(pool);
 }
 
+/* The RESULT in reply is tile i of frame 30 of rf, render_tile's bits. */
+static void s_expect_tile(const proto_buf_t *reply, const render_frame_t *rf, const scene_t *s,
+                          uint32_t i)
+{
+    char err[256];
+    proto_result_t res;
+    assert_int_equal(proto_decode_result(reply->data, reply->len, &res, err, sizeof err), 0);
+    assert_int_equal(res.tile, i);
+    tile_rect_t r = tiles_rect(s->width, s->height, 16, (int)i);
+    float *local = xmalloc((size_t)r.w * r.h * 4 * sizeof(float));
+    assert_int_equal(render_tile(rf, r.x0, r.y0, r.w, r.h, local, NULL), 0);
+    assert_memory_equal(local, res.pixels, (size_t)r.w * r.h * 4 * sizeof(float));
+    free(local);
+    proto_result_free(&res);
+}
+
+/* Tiles in flight: POOL_MAX_STARTED of them render while the handler takes more messages; their
+ * RESULTs come out in order, one when a further tile needs its place, the others at
+ * frames_finish or when a JOB must wait for them; a frame with tiles in flight is not evicted
+ * by FRAMEs that fill the cache meanwhile (the sanitizer build would see its freed memory
+ * read), and every RESULT is render_tile's bits. */
+static void test_tiles_in_flight(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_scene(&s);
+    char err[256];
+    pool_t *pool = pool_new(2, err, sizeof err);
+    assert_non_null(pool);
+    frames_t *w = frames_new(pool);
+    proto_buf_t b = {0}, t = {0}, reply = {0};
+    pset_t ps;
+    pset_init(&ps);
+    s_job(w, 7, &s, NULL);
+    s_frame_msg(&s, 7, 30, &b, &ps);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
+    render_frame_t *rf = render_frame_new(&s, &ps, 30, NULL, 0);
+    for (uint32_t i = 0; i < 3; i++) {
+        tile_rect_t r = tiles_rect(s.width, s.height, 16, (int)i);
+        proto_tile_t tm = {7, 30, i, 1, {r.x0, r.y0, r.w, r.h}};
+        assert_int_equal(proto_encode_tile(&t, &tm), 0);
+        assert_int_equal(frames_handle(w, t.data, t.len, 100 + i, err, sizeof err), 0);
+        assert_int_equal(frames_in_flight(w), i < POOL_MAX_STARTED ? (int)i + 1 : POOL_MAX_STARTED);
+        if (i < POOL_MAX_STARTED) {
+            assert_int_equal(frames_reply(w, &reply, NULL), 0);
+        } else {
+            uint64_t tag = 0;
+            assert_int_equal(frames_reply(w, &reply, &tag), 1);
+            assert_int_equal(tag, 100);
+            s_expect_tile(&reply, rf, &s, 0);
+            assert_int_equal(frames_reply(w, &reply, NULL), 0);
+        }
+    }
+    /* More frames than the cache holds, frame 30's tiles still in flight. */
+    pset_t other;
+    pset_init(&other);
+    for (int f = 31; f <= 31 + FRAMES_CACHE; f++) {
+        s_frame_msg(&s, 7, f, &b, &other);
+        assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
+        assert_int_equal(frames_reply(w, &reply, NULL), 0);
+    }
+    assert_true(frames_cached(w, 7, 30));
+    assert_int_equal(frames_finish(w), 1);
+    uint64_t tag = 0;
+    assert_int_equal(frames_reply(w, &reply, &tag), 1);
+    assert_int_equal(tag, 101);
+    s_expect_tile(&reply, rf, &s, 1);
+    /* Tile 2 still renders on frame 30: one more FRAME leaves it cached too. */
+    s_frame_msg(&s, 7, 32 + FRAMES_CACHE, &b, &other);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
+    assert_true(frames_cached(w, 7, 30));
+    /* A JOB waits for the tiles in flight: tile 2's RESULT comes out with it. */
+    s_job(w, 8, &s, NULL);
+    assert_int_equal(frames_in_flight(w), 0);
+    assert_int_equal(frames_reply(w, &reply, &tag), 1);
+    assert_int_equal(tag, 102);
+    s_expect_tile(&reply, rf, &s, 2);
+    assert_int_equal(frames_finish(w), 0);
+    render_frame_free(rf);
+    pset_free(&other);
+    pset_free(&ps);
+    proto_buf_free(&b);
+    proto_buf_free(&t);
+    proto_buf_free(&reply);
+    frames_free(w);
+    pool_free(pool);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_frame_then_tiles),
+        cmocka_unit_test(test_tiles_in_flight),
         cmocka_unit_test(test_bad_scene_and_eviction),
         cmocka_unit_test(test_frame_delta),
     };

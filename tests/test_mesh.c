@@ -356,13 +356,13 @@ static void test_embree_only_when_needed(void **state)
     char err[256];
     pool_t *pool = pool_new(1, err, sizeof err);
     frames_t *w = frames_new(pool);
-    proto_buf_t b = {0}, reply = {0};
+    proto_buf_t b = {0};
     scene_t s;
     s_scene(&s, 16, 16, 1);
     char *ini = scene_to_ini(&s);
     proto_job_t j = {.job = 1, .scene = ini};
     assert_int_equal(proto_encode_job(&b, &j), 0);
-    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
     assert_int_equal(frames_embree_started(w), 0);
     free(ini);
     snprintf(s.mesh[0].file, sizeof s.mesh[0].file, "%s", s_quad());
@@ -378,12 +378,11 @@ static void test_embree_only_when_needed(void **state)
     assert_int_equal(d.meshes->m[0].nt, 2);
     assert_memory_equal(d.meshes->m[0].v, ms.m[0].v, 12 * sizeof(float));
     proto_job_free(&d);
-    assert_int_equal(frames_handle(w, b.data, b.len, &reply, err, sizeof err), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
     assert_int_equal(frames_embree_started(w), 1);
     free(ini);
     mesh_set_free(&ms);
     proto_buf_free(&b);
-    proto_buf_free(&reply);
     frames_free(w);
     pool_free(pool);
 }

@@ -1,6 +1,8 @@
-/* test_pool.c: the render threads: pool_run hands every unit out exactly once on any number
- * of threads, and pool_render gives render_tile's pixels and counters bit for bit for 1, 2, 3
- * and 7 threads, odd tile sizes and strides, and through local_run (bin/stf render). */
+/* test_pool.c: the thread pool and the render threads: par_for and par_start (up to
+ * PAR_MAX_RUNS runs queued at once) hand every unit out exactly once on any number of threads,
+ * with a thread number in range, and pool_render, and POOL_MAX_STARTED tiles in flight, give
+ * render_tile's pixels and counters bit for bit for 1, 2, 3 and 7 threads, odd tile sizes and
+ * strides, and through local_run (bin/stf render). */
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -12,6 +14,7 @@
 #include <stdio.h>
 #include <unistd.h>
 #include "common/image.h"
+#include "common/par.h"
 #include "common/pset.h"
 #include "common/scene.h"
 #include "common/tiles.h"
@@ -37,30 +40,51 @@ static void s_count(void *ctx, size_t unit, int thread)
     if (thread < 0 || thread >= c->nthreads) atomic_store(&c->bad_thread, 1);
 }
 
+static void s_count_for(void *ctx, size_t unit)
+{
+    s_count(ctx, unit, 0);
+}
+
 static void test_run_every_unit_once(void **state)
 {
     (void)state;
     char err[128];
     const size_t sizes[] = {0, 1, 5, 1000};
+    enum { K = sizeof sizes / sizeof sizes[0] };
     for (size_t t = 0; t < S_NTHREADS; t++) {
-        pool_t *p = pool_new(s_threads[t], err, sizeof err);
+        par_t *p = par_new(s_threads[t], "test", err, sizeof err);
         assert_non_null(p);
-        assert_int_equal(pool_threads(p), s_threads[t]);
-        /* Several runs on one pool: the helpers go back to waiting between them. */
+        assert_int_equal(par_threads(p), s_threads[t]);
+        /* Several rounds on one pool: the helpers go back to waiting between them. */
         for (int rep = 0; rep < 3; rep++) {
-            for (size_t k = 0; k < sizeof sizes / sizeof sizes[0]; k++) {
+            s_count_ctx c[K];
+            for (size_t k = 0; k < K; k++) {
                 size_t n = sizes[k];
-                s_count_ctx c = {xcalloc(n ? n : 1, sizeof(atomic_int)), 0, s_threads[t]};
-                for (size_t u = 0; u < n; u++) atomic_init(&c.count[u], 0);
-                atomic_init(&c.bad_thread, 0);
-                pool_run(p, n, s_count, &c);
-                for (size_t u = 0; u < n; u++) assert_int_equal(atomic_load(&c.count[u]), 1);
-                assert_int_equal(atomic_load(&c.bad_thread), 0);
-                free(c.count);
+                c[k] = (s_count_ctx){xcalloc(n ? n : 1, sizeof(atomic_int)), 0, s_threads[t]};
+                for (size_t u = 0; u < n; u++) atomic_init(&c[k].count[u], 0);
+                atomic_init(&c[k].bad_thread, 0);
+            }
+            if (rep == 1) {
+                for (size_t k = 0; k < K; k++) par_for(p, sizes[k], s_count_for, &c[k]);
+            } else {
+                /* All four runs queued at once, then waited for oldest first. */
+                for (size_t k = 0; k < K; k++) par_start(p, sizes[k], s_count, &c[k]);
+                assert_true(par_started(p) == (s_threads[t] > 1 ? PAR_MAX_RUNS : 0));
+                while (par_wait(p) == 0) continue;
+                assert_int_equal(par_started(p), 0);
+            }
+            for (size_t k = 0; k < K; k++) {
+                for (size_t u = 0; u < sizes[k]; u++) assert_int_equal(atomic_load(&c[k].count[u]), 1);
+                assert_int_equal(atomic_load(&c[k].bad_thread), 0);
+                free(c[k].count);
             }
         }
-        pool_free(p);
+        par_free(p);
     }
+    par_free(NULL);
+    assert_null(par_new(0, "test", err, sizeof err));
+    assert_true(strlen(err) > 0);
+    assert_null(par_new(PAR_MAX_THREADS + 1, "test", err, sizeof err));
     pool_free(NULL);
     assert_null(pool_new(0, err, sizeof err));
     assert_true(strlen(err) > 0);
@@ -160,6 +184,30 @@ static void test_render_bitwise(void **state)
                 assert_int_equal(pool_render(p, f.rf, r, buf, (size_t)r.w, &st), 0);
                 tiles_blit(img, W, buf, r);
             }
+            assert_memory_equal(img, f.ref, bytes);
+            s_assert_stats_equal(&st, &f.ref_st);
+            /* POOL_MAX_STARTED tiles in flight, each in its own buffer, as the worker has. */
+            memset(img, 0xff, bytes);
+            memset(&st, 0, sizeof st);
+            float *bufs[POOL_MAX_STARTED];
+            tile_rect_t rs[POOL_MAX_STARTED];
+            for (int b = 0; b < POOL_MAX_STARTED; b++) bufs[b] = xmalloc(bytes);
+            for (int i = 0; i < n + POOL_MAX_STARTED; i++) {
+                if (i >= POOL_MAX_STARTED) {
+                    int b = i % POOL_MAX_STARTED;
+                    assert_int_equal(pool_finish(p, &st), 0);
+                    tiles_blit(img, W, bufs[b], rs[b]);
+                }
+                if (i < n) {
+                    int b = i % POOL_MAX_STARTED;
+                    rs[b] = tiles_rect(W, H, tiles[k], i);
+                    assert_int_equal(pool_start(p, f.rf, rs[b], bufs[b], (size_t)rs[b].w), 0);
+                    assert_int_equal(pool_started(p), i + 1 < POOL_MAX_STARTED ? i + 1 : POOL_MAX_STARTED);
+                }
+            }
+            assert_int_equal(pool_started(p), 0);
+            assert_int_equal(pool_finish(p, NULL), -1);
+            for (int b = 0; b < POOL_MAX_STARTED; b++) free(bufs[b]);
             assert_memory_equal(img, f.ref, bytes);
             s_assert_stats_equal(&st, &f.ref_st);
             /* Straight into the frame, rows W apart (bin/stf render). */

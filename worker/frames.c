@@ -1,6 +1,8 @@
 /* frames.c: the worker's job and frame caches and its tile handler. Frame entries never move
  * while cached, because each render_frame points at the particle set stored beside it. The
- * newest frame of each cached job stays cached, as the base of the job's next FRAME_DELTA. */
+ * newest frame of each cached job stays cached, as the base of the job's next FRAME_DELTA. An
+ * entry with tiles in flight on the pool is never replaced or evicted: a message that would
+ * (a JOB, a FRAME of that very frame) first waits for the tiles in flight. */
 #include "worker/frames.h"
 #include "common/clock.h"
 #include "common/log.h"
@@ -33,7 +35,24 @@ typedef struct {
     render_frame_t *rf;     /* NULL for an error entry */
     char err[256];          /* why rf is NULL */
     int no_job;             /* rf is NULL for want of the job's scene */
+    int busy;               /* tiles of it in flight */
 } s_entry;
+
+/* A tile on the pool. */
+typedef struct {
+    proto_tile_t t;
+    int entry;              /* its frame's index in e[] */
+    uint32_t nch;
+    float *px;              /* its pixels, written by the pool until pool_finish */
+    double t0;              /* when it was started */
+    uint64_t tag;
+} s_flight;
+
+/* Replies wait here until the caller takes them: at most one per tile in flight, and one for
+ * the message being handled. */
+#define S_OUTBOX (POOL_MAX_STARTED + 1)
+
+_Static_assert(FRAMES_CACHE > POOL_MAX_STARTED, "a free frame slot is always left");
 
 struct frames {
     s_job jobs[FRAMES_JOBS];
@@ -42,6 +61,12 @@ struct frames {
     s_entry e[FRAMES_CACHE];
     uint64_t clock;
     render_stats_t stats;   /* since the last frames_take_stats */
+    s_flight flight[POOL_MAX_STARTED];  /* a ring, oldest at fhead */
+    int fhead, nflight;
+    double last_end;        /* when the latest tile in flight ended */
+    proto_buf_t out[S_OUTBOX];          /* a ring, oldest at ohead */
+    uint64_t out_tag[S_OUTBOX];
+    int ohead, nout;
 };
 
 frames_t *frames_new(pool_t *pool)
@@ -58,9 +83,13 @@ static void s_entry_clear(s_entry *e)
     memset(e, 0, sizeof *e);
 }
 
+static void s_drain(frames_t *w);
+
 void frames_free(frames_t *w)
 {
     if (!w) return;
+    s_drain(w);             /* the pool writes into the tiles' pixels until then */
+    for (int i = 0; i < S_OUTBOX; i++) proto_buf_free(&w->out[i]);
     for (int i = 0; i < FRAMES_CACHE; i++)
         if (w->e[i].used) s_entry_clear(&w->e[i]);
     for (int i = 0; i < FRAMES_JOBS; i++) meshes_free(w->jobs[i].meshes);
@@ -178,18 +207,20 @@ static int s_pinned(const frames_t *w, const s_entry *e, uint64_t job, int32_t f
     return later < PROTO_HELD_JOBS;
 }
 
-/* The slot for a new frame: its old entry (a FRAME always replaces), else a free slot, else
- * the least recently used that is not pinned (else the least recently used: the master learns
- * from the tiles that fail that a FRAME_DELTA's base is gone). */
+/* The slot for a new frame: its old entry (a FRAME always replaces, once that entry's tiles in
+ * flight are done), else a free slot, else the least recently used that is not pinned (else
+ * the least recently used: the master learns from the tiles that fail that a FRAME_DELTA's
+ * base is gone), of those with no tile in flight. */
 static s_entry *s_slot(frames_t *w, uint64_t job, int32_t frame)
 {
     int k = s_find(w, job, frame);
+    if (k >= 0 && w->e[k].busy) s_drain(w);
     s_entry *e = k >= 0 ? &w->e[k] : NULL;
     for (int i = 0; !e && i < FRAMES_CACHE; i++)
         if (!w->e[i].used) e = &w->e[i];
     for (int pass = 0; !e && pass < 2; pass++)
         for (int i = 0; i < FRAMES_CACHE; i++) {
-            if (pass == 0 && s_pinned(w, &w->e[i], job, frame)) continue;
+            if (w->e[i].busy || (pass == 0 && s_pinned(w, &w->e[i], job, frame))) continue;
             if (!e || w->e[i].stamp < e->stamp) e = &w->e[i];
         }
     if (e->used) {
@@ -231,34 +262,116 @@ static void s_frame(frames_t *w, const proto_frame_t *m, pset_t *ps)
         log_warn("job %" PRIu64 " frame %" PRId32 ": %s", e->job, e->frame, e->err);
 }
 
-static int s_failed(proto_buf_t *reply, const proto_tile_t *t, const char *message,
-                    uint32_t missing, char *err, size_t errlen)
+/* The next reply's buffer in the outbox, with the tag it goes back with. */
+static proto_buf_t *s_out(frames_t *w, uint64_t tag)
+{
+    /* Every call of frames_handle or frames_finish adds at most S_OUTBOX replies, and the
+     * caller takes them all after each (frames.h). */
+    if (w->nout == S_OUTBOX) {
+        log_error("worker outbox full: a reply is dropped (the caller must take every reply)");
+        w->nout--;
+    }
+    int k = (w->ohead + w->nout++) % S_OUTBOX;
+    w->out_tag[k] = tag;
+    return &w->out[k];
+}
+
+/* A TILE_FAILED into the outbox. Returns 0, or -1 (nothing queued) when it cannot be
+ * encoded. */
+static int s_failed(frames_t *w, const proto_tile_t *t, uint64_t tag, const char *message,
+                    uint32_t missing)
 {
     proto_tile_failed_t f = {.job = t->job, .frame = t->frame, .tile = t->tile,
                              .attempt = t->attempt, .message = message, .missing = missing};
     log_debug("job %" PRIu64 " frame %" PRId32 " tile %" PRIu32 ": failed: %s", t->job, t->frame,
               t->tile, message);
-    int rc = proto_encode_tile_failed(reply, &f);
+    proto_buf_t *b = s_out(w, tag);
+    int rc = proto_encode_tile_failed(b, &f);
     if (rc) {
-        snprintf(err, errlen, "cannot encode TILE_FAILED: %s", proto_strerror(rc));
+        w->nout--;
+        log_warn("cannot encode TILE_FAILED: %s", proto_strerror(rc));
         return -1;
     }
+    return 0;
+}
+
+int frames_in_flight(const frames_t *w)
+{
+    return w->nflight;
+}
+
+int frames_finish(frames_t *w)
+{
+    if (w->nflight == 0) return 0;
+    s_flight *fl = &w->flight[w->fhead];
+    w->fhead = (w->fhead + 1) % POOL_MAX_STARTED;
+    w->nflight--;
+    render_stats_t st = {0};
+    int rc = pool_finish(w->pool, &st);
+    /* The tile's seconds: from when the pool could take its spans, not from when it was
+     * queued behind the tile before it. */
+    double end = clock_now(), from = fl->t0 > w->last_end ? fl->t0 : w->last_end;
+    w->last_end = end;
+    w->e[fl->entry].busy--;
+    render_stats_add(&w->stats, &st);
+    if (rc) {
+        s_failed(w, &fl->t, fl->tag, "render_tile rejected the rectangle", 0);
+    } else {
+        const proto_rect_t *r = &fl->t.rect;
+        proto_result_t res = {fl->t.job, fl->t.frame, fl->t.tile, fl->t.attempt, *r, end - from,
+                              st.samples, fl->nch, st.err2, st.capped, (uint32_t)st.rounds,
+                              fl->px, NULL};
+        proto_buf_t *b = s_out(w, fl->tag);
+        int erc = proto_encode_result(b, &res);
+        if (erc) {
+            w->nout--;
+            log_warn("cannot encode RESULT: %s", proto_strerror(erc));
+        }
+    }
+    free(fl->px);
+    fl->px = NULL;
     return 1;
 }
 
-static int s_tile(frames_t *w, const proto_tile_t *t, proto_buf_t *reply, char *err, size_t errlen)
+/* Finishes every tile in flight (their replies go to the outbox). */
+static void s_drain(frames_t *w)
+{
+    while (frames_finish(w)) continue;
+}
+
+int frames_reply(frames_t *w, proto_buf_t *reply, uint64_t *tag)
+{
+    if (w->nout == 0) return 0;
+    proto_buf_t t = *reply;
+    *reply = w->out[w->ohead];
+    w->out[w->ohead] = t;
+    if (tag) *tag = w->out_tag[w->ohead];
+    w->ohead = (w->ohead + 1) % S_OUTBOX;
+    w->nout--;
+    return 1;
+}
+
+/* Starts tile t on the pool, or queues its TILE_FAILED. */
+static void s_tile(frames_t *w, const proto_tile_t *t, uint64_t tag)
 {
     int k = s_find(w, t->job, t->frame);
-    if (k < 0) return s_failed(reply, t, "frame data missing", PROTO_MISSING_FRAME, err, errlen);
+    if (k < 0) {
+        s_failed(w, t, tag, "frame data missing", PROTO_MISSING_FRAME);
+        return;
+    }
     s_entry *e = &w->e[k];
     e->stamp = ++w->clock;
-    if (!e->rf) return s_failed(reply, t, e->err, e->no_job ? PROTO_MISSING_JOB : 0, err, errlen);
+    if (!e->rf) {
+        s_failed(w, t, tag, e->err, e->no_job ? PROTO_MISSING_JOB : 0);
+        return;
+    }
     const proto_rect_t *r = &t->rect;
     if (r->x0 + r->w > e->width || r->y0 + r->h > e->height) {
         char msg[160];
         snprintf(msg, sizeof msg, "tile %dx%d at (%d, %d) is outside the %dx%d image", r->w, r->h,
                  r->x0, r->y0, e->width, e->height);
-        return s_failed(reply, t, msg, 0, err, errlen);
+        s_failed(w, t, tag, msg, 0);
+        return;
     }
     /* The protocol bounds w * h, and the scene's layout the channels: no overflow. */
     uint32_t nch = (uint32_t)render_frame_channels(e->rf);
@@ -267,28 +380,20 @@ static int s_tile(frames_t *w, const proto_tile_t *t, proto_buf_t *reply, char *
         snprintf(msg, sizeof msg, "a %dx%d tile of %u channels is more than a RESULT carries "
                  "(PROTO_MAX_TILE_FLOATS, %zu floats): use a smaller --tile", r->w, r->h, nch,
                  PROTO_MAX_TILE_FLOATS);
-        return s_failed(reply, t, msg, 0, err, errlen);
+        s_failed(w, t, tag, msg, 0);
+        return;
     }
+    if (w->nflight == POOL_MAX_STARTED) frames_finish(w);
     float *px = xmalloc((size_t)r->w * (size_t)r->h * nch * sizeof(float));
-    render_stats_t st = {0};
-    double t0 = clock_now();
     tile_rect_t tr = {r->x0, r->y0, r->w, r->h};
-    int rc = pool_render(w->pool, e->rf, tr, px, (size_t)r->w, &st);
-    double secs = clock_now() - t0;
-    render_stats_add(&w->stats, &st);
-    if (rc) {
+    if (pool_start(w->pool, e->rf, tr, px, (size_t)r->w)) {
         free(px);
-        return s_failed(reply, t, "render_tile rejected the rectangle", 0, err, errlen);
+        s_failed(w, t, tag, "render_tile rejected the rectangle", 0);
+        return;
     }
-    proto_result_t res = {t->job, t->frame, t->tile, t->attempt, *r, secs, st.samples, nch, st.err2,
-                          st.capped, (uint32_t)st.rounds, px, NULL};
-    rc = proto_encode_result(reply, &res);
-    free(px);
-    if (rc) {
-        snprintf(err, errlen, "cannot encode RESULT: %s", proto_strerror(rc));
-        return -1;
-    }
-    return 1;
+    s_flight *fl = &w->flight[(w->fhead + w->nflight++) % POOL_MAX_STARTED];
+    *fl = (s_flight){*t, k, nch, px, clock_now(), tag};
+    e->busy++;
 }
 
 void frames_take_stats(frames_t *w, render_stats_t *st)
@@ -297,7 +402,7 @@ void frames_take_stats(frames_t *w, render_stats_t *st)
     memset(&w->stats, 0, sizeof w->stats);
 }
 
-int frames_handle(frames_t *w, const void *data, size_t len, proto_buf_t *reply, char *err,
+int frames_handle(frames_t *w, const void *data, size_t len, uint64_t tag, char *err,
                   size_t errlen)
 {
     char derr[200];
@@ -312,6 +417,7 @@ int frames_handle(frames_t *w, const void *data, size_t len, proto_buf_t *reply,
             snprintf(err, errlen, "malformed JOB: %s", derr);
             return -1;
         }
+        s_drain(w);         /* a JOB drops cached frames, maybe some in flight */
         s_job_msg(w, &m);
         proto_job_free(&m);
         return 0;
@@ -354,7 +460,8 @@ int frames_handle(frames_t *w, const void *data, size_t len, proto_buf_t *reply,
             snprintf(err, errlen, "malformed TILE: %s", derr);
             return -1;
         }
-        return s_tile(w, &t, reply, err, errlen);
+        s_tile(w, &t, tag);
+        return 0;
     }
     snprintf(err, errlen, "unexpected %s for the render loop", proto_type_name(type));
     return -1;

@@ -1,7 +1,7 @@
 /* stf_worker_main.c: bin/stf-worker, a render node. The main thread owns the DEALER to the
  * master (HELLO/READY, Paranoid Pirate heartbeats, reconnect with backoff, BYE on a signal);
  * a render thread owns the frame cache and renders each tile on every thread of the process's
- * pool (worker/pool.c), so heartbeats never wait on a tile. */
+ * pool (worker/pool.c), the next tile queued behind it, so heartbeats never wait on a tile. */
 #include "common/args.h"
 #include "common/auth.h"
 #include "common/clock.h"
@@ -143,6 +143,21 @@ static int s_pipe_send(void *pipe, unsigned epoch, zmq_msg_t *msg, const void *d
     return -1;
 }
 
+/* Sends every reply the frame handler has, each on the epoch of the message it answers.
+ * Returns 0, or -1 on a pipe failure. */
+static int s_replies(s_render *r, frames_t *w, proto_buf_t *reply)
+{
+    uint64_t tag;
+    while (frames_reply(w, reply, &tag))
+        if (s_pipe_send(r->pipe, (unsigned)tag, NULL, reply->data, reply->len, 0, "render thread"))
+            return -1;
+    return 0;
+}
+
+/* Takes messages as they come while tiles render: with a tile in flight it does not wait for
+ * the next message but for that tile, so the pool always has the next tile's spans when the
+ * master has sent it, and a frame's FRAME is decoded and its particle map built while the
+ * last tiles of the frame before render. */
 static int s_render_main(void *arg)
 {
     s_render *r = arg;
@@ -154,7 +169,17 @@ static int s_render_main(void *arg)
     for (;;) {
         transport_msg_init(&msg);
         unsigned epoch = 0;
-        int rc = s_pipe_take(r->pipe, 0, &epoch, &msg, "render thread");
+        int rc = s_pipe_take(r->pipe, frames_in_flight(w) ? ZMQ_DONTWAIT : 0, &epoch, &msg,
+                             "render thread");
+        if (rc == TRANSPORT_EAGAIN) {
+            transport_msg_close(&msg);
+            frames_finish(w);
+            if (s_replies(r, w, &reply)) {
+                atomic_store(&r->failed, 1);
+                break;
+            }
+            continue;
+        }
         if (rc == 1 || rc < 0) {
             transport_msg_close(&msg);
             if (rc < 0) atomic_store(&r->failed, 1);
@@ -174,12 +199,10 @@ static int s_render_main(void *arg)
             transport_msg_close(&msg);
             continue;
         }
-        rc = frames_handle(w, data, len, &reply, err, sizeof err);
+        rc = frames_handle(w, data, len, epoch, err, sizeof err);
         transport_msg_close(&msg);
-        if (rc < 0) {
-            log_warn("dropped a message from the master: %s", err);
-        } else if (rc == 1 &&
-                   s_pipe_send(r->pipe, epoch, NULL, reply.data, reply.len, 0, "render thread")) {
+        if (rc < 0) log_warn("dropped a message from the master: %s", err);
+        if (s_replies(r, w, &reply)) {
             atomic_store(&r->failed, 1);
             break;
         }
