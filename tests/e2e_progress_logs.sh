@@ -174,9 +174,11 @@ stf logs "$job" --follow >"$tmp/restart.out" 2>"$tmp/restart.err" &
 follow_pid=$!
 pids+=("$follow_pid")
 wait_for 20 grep -q " frame 2 written" "$tmp/restart.out"
-kill -STOP "$w1"
 stf logs "$done_job" >"$tmp/done.before"
 done_error=$(stf status "$done_job" --json | python3 -c 'import json, sys; print(repr(json.load(sys.stdin)["error"]))')
+# The master goes right after the worker stops: 3 heartbeats (600 ms) of a stopped worker would
+# log a worker_lost in the job's events (it did on a loaded machine).
+kill -STOP "$w1"
 kill -TERM "$master_pid"
 wait_for 10 exited "$master_pid"
 check "the master stops on SIGTERM mid-job" 0 $?
