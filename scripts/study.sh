@@ -520,7 +520,7 @@ echo
 verdict() {
     awk -v v="${1%% *}" 'BEGIN {if (v != v + 0) print "not measurable"; else if (v < -0.6) print "steeper than -0.5"; else if (v > -0.4) print "flatter than -0.5"; else print "near -0.5"}'
 }
-echo "- **Does -0.5 appear once the reference noise is taken out?** Against log spp (pure Monte Carlo error, spp_samestep): $C_SAME_N_LO at low spp and $C_SAME_N_HI at high spp, i.e. $(verdict "$C_SAME_N_HI") at the top of the range. A slope steeper than -0.5 is what stratified sampling gives (render.c takes Latin-hypercube strata of pixel area and time per pixel), so it is not a defect; removing the reference noise makes the slopes steeper, not closer to -0.5. Against log CPU seconds the slopes are steeper still, because a frame has a fixed cost (dynamics and particle map: spp 1 takes $(secs spp_1) s, spp 2 $(secs spp_2) s)."
+echo "- **Does -0.5 appear once the reference noise is taken out?** Against log spp (pure Monte Carlo error, spp_samestep): $C_SAME_N_LO at low spp and $C_SAME_N_HI at high spp, i.e. $(verdict "$C_SAME_N_HI") at the top of the range. A slope steeper than -0.5 is what stratified sampling gives (render.c takes one scrambled Sobol sequence a pixel, stratified over pixel area and time), so it is not a defect; removing the reference noise makes the slopes steeper, not closer to -0.5. Against log CPU seconds the slopes are steeper still, because a frame has a fixed cost (dynamics and particle map: spp 1 takes $(secs spp_1) s, spp 2 $(secs spp_2) s)."
 echo
 echo "Noise-corrected whole-frame RMSE, spp_samestep (pure Monte Carlo error: same step as its reference):"
 echo
