@@ -394,6 +394,9 @@ static void s_tile(frames_t *w, const proto_tile_t *t, uint64_t tag)
     s_flight *fl = &w->flight[(w->fhead + w->nflight++) % POOL_MAX_STARTED];
     *fl = (s_flight){*t, k, nch, px, clock_now(), tag};
     e->busy++;
+    /* A pool of one thread has rendered it already: its RESULT goes now, not behind the next
+     * tile's render (which would hold back the master's credit a whole tile). */
+    if (pool_threads(w->pool) == 1) frames_finish(w);
 }
 
 void frames_take_stats(frames_t *w, render_stats_t *st)

@@ -44,7 +44,8 @@ void frames_free(frames_t *w);    /* NULL-safe */
  *   is not cached is an error (-1, as undecodable): the tiles then fail as "frame data
  *   missing", and the master sends the JOB and the whole FRAME again.
  * - TILE: starts it on the pool (its RESULT comes once it is finished: by frames_finish, or
- *   when a later TILE needs its place, POOL_MAX_STARTED being in flight), or replies
+ *   when a later TILE needs its place, POOL_MAX_STARTED being in flight; on a pool of one
+ *   thread, which renders it in pool_start, at once), or replies
  *   TILE_FAILED at once (frame not cached, bad scene, rectangle outside the image).
  * Returns 0, or -1 for anything else or undecodable, with a one-line reason in err (the caller
  * logs and drops it); the caches are then unchanged. */
