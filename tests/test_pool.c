@@ -280,6 +280,19 @@ static void test_render_bitwise_adaptive(void **state)
     assert_memory_equal(img, f.ref, bytes);
     s_assert_error_equal(&again, &f.ref_st);
     assert_true(again.samples == f.ref_st.samples && again.gas_rays > f.ref_st.gas_rays);
+    /* The plan's pilot on threads (render_frame_new_threads, as a worker's frames make it):
+     * the same threshold, blocks kept and bits for any number. */
+    for (size_t t = 0; t < S_NTHREADS; t++) {
+        render_frame_t *rt = render_frame_new_threads(&f.s, &f.ps, 40, s_threads[t], NULL, 0);
+        assert_non_null(rt);
+        assert_true(render_frame_threshold(rt) == render_frame_threshold(f.rf));
+        render_stats_t st = {0};
+        assert_int_equal(render_tile(rt, 0, 0, W, H, img, &st), 0);
+        assert_memory_equal(img, f.ref, bytes);
+        s_assert_error_equal(&st, &f.ref_st);
+        assert_true(st.samples == f.ref_st.samples);
+        render_frame_free(rt);
+    }
     /* The negative control: another target changes the bits. */
     s_frame g;
     s_frame_new_full(&g, 61, 45, 3, 40, SCENE_CACHE_AUTO, 0.004);

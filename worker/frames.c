@@ -252,7 +252,8 @@ static void s_frame(frames_t *w, const proto_frame_t *m, pset_t *ps)
         j->frame_stamp = e->stamp;
         e->width = j->scene.width;
         e->height = j->scene.height;
-        e->rf = render_frame_new(&j->scene, &e->ps, e->frame, e->err, sizeof e->err);
+        e->rf = render_frame_new_threads(&j->scene, &e->ps, e->frame, pool_threads(w->pool),
+                                         e->err, sizeof e->err);
         if (e->rf) render_frame_use_meshes(e->rf, j->meshes);
     }
     if (e->rf)

@@ -28,7 +28,7 @@ pool_t *pool_new(int nthreads, char *err, size_t errlen);
 /* Stops and joins the helpers. NULL-safe. */
 void pool_free(pool_t *p);
 
-int pool_threads(const pool_t *p);     /* the number of threads */
+int pool_threads(const pool_t *p);     /* the number of threads (frames.c gives them to the plan) */
 
 /* Tiles started and not yet finished, at most: the next tile's spans are taken as soon as the
  * current one's run out, so the threads do not wait for the slowest span of every tile, nor

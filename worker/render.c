@@ -9,6 +9,7 @@
 #include "worker/geom.h"
 #include "worker/kdtree.h"
 #include "worker/meshes.h"
+#include "common/par.h"
 #include "common/passes.h"
 #include "common/rng.h"
 #include "common/sobol.h"
@@ -1562,10 +1563,16 @@ static void s_alloc_light_cache(render_frame_t *rf)
     }
 }
 
-static void s_plan(render_frame_t *rf);
+static void s_plan(render_frame_t *rf, int threads);
 
 render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, char *err,
                                  size_t errlen)
+{
+    return render_frame_new_threads(s, ps, frame, 1, err, errlen);
+}
+
+render_frame_t *render_frame_new_threads(const scene_t *s, const pset_t *ps, int frame,
+                                         int threads, char *err, size_t errlen)
 {
     render_frame_t *rf = xcalloc(1, sizeof *rf);
     rf->s = *s;
@@ -1633,7 +1640,7 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
         rf->light_cache = 1;
         s_alloc_light_cache(rf);
     }
-    if (rf->adaptive) s_plan(rf);
+    if (rf->adaptive) s_plan(rf, threads);
     if (cache && !rf->light_cache && rf->adaptive) {
         rf->light_cache = 1;
         s_alloc_light_cache(rf);
@@ -1932,21 +1939,32 @@ static int s_pilot_take(const s_pilot *b, s_pix *p, int nb, uint32_t *n, double 
     return r + 1;
 }
 
+#define PLAN_THREADS 64     /* the pilot's threads at most */
+#define PLAN_CHUNK 16       /* pilot blocks a unit of its runs */
+
+/* The pilot's blocks render on par's threads (each its own scratch), a run of units of
+ * PLAN_CHUNK blocks at a time: a block's rounds depend on its own samples only, and the light
+ * cache's nodes are the same bits whichever thread fills them, so the plan is the same for
+ * any number of threads. */
 typedef struct {
     const render_frame_t *rf;
-    s_scratch *sc;
+    par_t *par;
+    render_scratch_t r[PLAN_THREADS];
+    s_scratch *sc[PLAN_THREADS];
+    render_stats_t scrap[PLAN_THREADS];
     s_pilot *b;
     size_t nb;
     uint32_t cap;
-    render_stats_t scrap;
+    double t;                   /* the threshold the run's blocks render to */
 } s_plan_ctx;
 
-static void s_pilot_round(s_plan_ctx *c, s_pilot *b)
+static void s_pilot_round(s_plan_ctx *c, int th, s_pilot *b)
 {
     int nb = b->x1 - b->x0, r = b->nr;
-    if (c->sc->cap) s_block_cone(c->rf, c->sc, b->x0, b->x1, b->y);
-    b->n[r] = s_block_round(c->rf, c->sc, b->x0, b->y, b->p, nb, r ? b->n[r - 1] : 0, c->cap,
-                            &c->scrap);
+    s_scratch *sc = c->sc[th];
+    if (sc->cap) s_block_cone(c->rf, sc, b->x0, b->x1, b->y);
+    b->n[r] = s_block_round(c->rf, sc, b->x0, b->y, b->p, nb, r ? b->n[r - 1] : 0, c->cap,
+                            &c->scrap[th]);
     double edge;
     s_block_stats(b->p, nb, &b->err[r], &edge);
     b->stat[r] = fmax(b->err[r], edge);
@@ -1961,13 +1979,31 @@ static int s_pilot_stop(const s_pilot *b, double t)
     return r;
 }
 
-/* Renders the rounds that threshold t asks of every pilot block. */
+/* A unit of the pilot's run: its blocks' first round, or the rounds threshold c->t asks. */
+static void s_pilot_unit(void *ctx, size_t unit, int thread)
+{
+    s_plan_ctx *c = ctx;
+    size_t i1 = (unit + 1) * PLAN_CHUNK < c->nb ? (unit + 1) * PLAN_CHUNK : c->nb;
+    for (size_t i = unit * PLAN_CHUNK; i < i1; i++) {
+        s_pilot *b = &c->b[i];
+        if (b->nr == 0) s_pilot_round(c, thread, b);
+        else
+            while (b->n[b->nr - 1] < c->cap && b->stat[b->nr - 1] > c->t) s_pilot_round(c, thread, b);
+    }
+}
+
+/* Renders the rounds that threshold t asks of every pilot block (the first round of those that
+ * have none). */
 static void s_pilot_ensure(s_plan_ctx *c, double t)
 {
-    for (size_t i = 0; i < c->nb; i++) {
-        s_pilot *b = &c->b[i];
-        while (b->n[b->nr - 1] < c->cap && b->stat[b->nr - 1] > t) s_pilot_round(c, b);
+    c->t = t;
+    size_t units = (c->nb + PLAN_CHUNK - 1) / PLAN_CHUNK;
+    if (!c->par) {
+        for (size_t u = 0; u < units; u++) s_pilot_unit(c, u, 0);
+        return;
     }
+    par_start(c->par, units, s_pilot_unit, c);
+    par_wait(c->par);
 }
 
 /* The pilot's predicted sum of its blocks' mean squared errors under t (every round it asks
@@ -2004,7 +2040,7 @@ static double s_plan_tau2(s_plan_ctx *c, double goal, double hi)
     return lo;
 }
 
-static void s_plan(render_frame_t *rf)
+static void s_plan(render_frame_t *rf, int threads)
 {
     const scene_t *s = &rf->s;
     int nx = (s->width + RENDER_PIXEL_BLOCK - 1) / RENDER_PIXEL_BLOCK;
@@ -2014,11 +2050,18 @@ static void s_plan(render_frame_t *rf)
     if (nx < rows) rows = nx;
     if (cap < rows) rows = cap > 1 ? (int)cap : 1;
     int ny = (s->height + rows - 1) / rows;
-    s_plan_ctx c = {.rf = rf, .nb = (size_t)nx * (size_t)ny, .cap = (uint32_t)s->max_spp};
-    c.b = xmalloc(c.nb * sizeof *c.b);
+    s_plan_ctx *c = xcalloc(1, sizeof *c);    /* its scratch per thread is too large for a stack */
+    c->rf = rf;
+    c->nb = (size_t)nx * (size_t)ny;
+    c->cap = (uint32_t)s->max_spp;
+    c->b = xmalloc(c->nb * sizeof *c->b);
     rf->pilot_off = xmalloc((size_t)ny * sizeof *rf->pilot_off);
-    render_scratch_t r = {0};
-    c.sc = s_scratch_fit(&r, rf);
+    /* Threads for the pilot only when it has blocks enough to share; a pool that cannot start
+     * leaves it on this one (the same plan). */
+    int nth = threads < PLAN_THREADS ? threads : PLAN_THREADS;
+    if (nth > 1 && c->nb >= 4 * PLAN_CHUNK) c->par = par_new(nth, "plan", NULL, 0);
+    nth = par_threads(c->par);
+    for (int t = 0; t < nth; t++) c->sc[t] = s_scratch_fit(&c->r[t], rf);
     size_t k = 0;
     double hi = 0;
     for (int j = 0; j < ny; j++) {
@@ -2028,34 +2071,36 @@ static void s_plan(render_frame_t *rf)
         rf->pilot_off[j] = (uint32_t)off;
         for (int i = 0; i < nx; i++) {
             int ch = s->height - j * rows < rows ? s->height - j * rows : rows;
-            s_pilot *b = &c.b[k++];
+            s_pilot *b = &c->b[k++];
             b->y = j * rows + (int)(((uint64_t)i + off) % (uint64_t)ch);
             b->x0 = i * RENDER_PIXEL_BLOCK;
             b->x1 = b->x0 + RENDER_PIXEL_BLOCK < s->width ? b->x0 + RENDER_PIXEL_BLOCK : s->width;
             b->nr = 0;
-            s_pilot_round(&c, b);
-            hi = fmax(hi, b->stat[0]);
         }
     }
-    rf->tau2 = s_plan_tau2(&c, 3.0 * (double)c.nb * s->target_error * s->target_error, hi);
-    s_scratch_release(&r);
+    s_pilot_ensure(c, INFINITY);       /* every block's first round */
+    for (size_t i = 0; i < c->nb; i++) hi = fmax(hi, c->b[i].stat[0]);
+    rf->tau2 = s_plan_tau2(c, 3.0 * (double)c->nb * s->target_error * s->target_error, hi);
+    par_free(c->par);
+    for (int t = 0; t < nth; t++) s_scratch_release(&c->r[t]);
     double spp = 0;
     size_t kept = 0;
-    for (size_t i = 0; i < c.nb; i++) {
-        s_pilot *b = &c.b[i];
+    for (size_t i = 0; i < c->nb; i++) {
+        s_pilot *b = &c->b[i];
         int stop = s_pilot_stop(b, rf->tau2);
         spp += b->n[stop];
         b->keep = stop == b->nr - 1;
         kept += (size_t)b->keep;
     }
-    rf->plan_spp = spp / (double)c.nb;
+    rf->plan_spp = spp / (double)c->nb;
     if (kept) {
-        rf->pilot = c.b;
+        rf->pilot = c->b;
         rf->pilot_rows = rows;
         rf->pilot_nx = nx;
     } else {
-        free(c.b);
+        free(c->b);
     }
+    free(c);
 }
 
 int render_tile_scratch(const render_frame_t *rf, render_scratch_t *r, int x0, int y0, int w, int h,

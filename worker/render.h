@@ -32,6 +32,11 @@ typedef struct {
  * one-line message when the particle map cannot hold ps (err may be NULL when errlen is 0). */
 render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, char *err,
                                  size_t errlen);
+/* The same, with adaptive sampling's plan (its pilot blocks) rendered on threads threads, as
+ * many as the tiles will take (a pool made for the plan and gone when it is made): the same
+ * frame, the same bits, for any number. */
+render_frame_t *render_frame_new_threads(const scene_t *s, const pset_t *ps, int frame,
+                                         int threads, char *err, size_t errlen);
 void render_frame_free(render_frame_t *rf);
 
 /* The job's meshes (worker/meshes.h, borrowed: they must outlive the frame), traced as static
