@@ -115,7 +115,7 @@ check "master: logs a peer holding another server key" 0 $?
 stf status --master "$ep" --curve-key "$tmp/stranger.key" --timeout 5 >/dev/null 2>"$tmp/err"
 check "an unlisted client is refused (exit 1)" 1 $?
 check "and says so in one line, with its key" "stf: error: authentication failed: the master's --curve-allow does not list this key ($(pubkey "$tmp/stranger.key.pub")); check --curve-key, or add its .pub to the master's allow list" "$(cat "$tmp/err")"
-grep -F "refused a client from " "$tmp/m.log" | grep -qF "$(pubkey "$tmp/stranger.key.pub")"
+grep -F "refused a client from " "$tmp/m.log" | grep -qF -e "$(pubkey "$tmp/stranger.key.pub")"
 check "master: logs the refused client as a client" 0 $?
 STF_CURVE_KEY='' STF_CURVE_SERVER='' stf status --master "$ep" --timeout 5 >/dev/null 2>"$tmp/err"
 check "a plain client is refused (exit 1)" 1 $?
