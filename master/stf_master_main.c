@@ -809,10 +809,12 @@ static void s_frame_end(s_master *m, sched_frame_t *f, double seconds, const cha
     output_error_text(j, f, etext, sizeof etext);
     if (err) log_error("job %llu: %s", (unsigned long long)f->job, err);
     else
-        log_info("job %llu frame %d: %.3f s, %s, %llu bytes to workers and %llu from them, sets "
+        /* The bytes come right after the time, where scripts read them (bench.sh, the
+         * fan-out bench); the error and what else the frame says follow. */
+        log_info("job %llu frame %d: %.3f s, %llu bytes to workers and %llu from them, %s, sets "
                  "sent: %u FRAME, %u FRAME_DELTA -> %s",
-                 (unsigned long long)f->job, f->frame, seconds, etext,
-                 (unsigned long long)m->to_workers, (unsigned long long)m->from_workers,
+                 (unsigned long long)f->job, f->frame, seconds,
+                 (unsigned long long)m->to_workers, (unsigned long long)m->from_workers, etext,
                  m->sets_full, m->sets_delta, path);
     if (!err && m->http && f->rgba) {
         /* The stitched pixels move to the dashboard rather than being freed with the frame. */
