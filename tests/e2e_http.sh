@@ -117,8 +117,14 @@ assert "updated" in d, "the page's script did not run"
 EOF
 check "the rendered DOM shows both jobs (state, priority, frames, ETA, error), the worker (state, cores, threads, tiles, last seen) and the previews" 0 $?
 rm -f out/dashboard.png
-chrome --window-size=1100,760 --screenshot="$top/out/dashboard.png" "$url/" >/dev/null
+# A loaded machine has had headless Chromium end without the file (CI beside a sanitizer run):
+# up to three tries, each bounded, and its errors shown if none writes it.
+for _ in 1 2 3; do
+  chrome --window-size=1100,760 --screenshot="$top/out/dashboard.png" "$url/" >/dev/null
+  [ -s out/dashboard.png ] && break
+done
 check "chromium wrote the screenshot out/dashboard.png" 0 "$([ -s out/dashboard.png ]; echo $?)"
+[ -s out/dashboard.png ] || tail -n 5 "$tmp/chrome.err"
 
 # --- cancel, and nothing else writes ----------------------------------------------------------------
 check "GET cancel is 405" 405 "$(code "$url/api/jobs/2/cancel")"
