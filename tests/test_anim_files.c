@@ -53,6 +53,14 @@ static const char *s_frame_path(const scene_t *files, int frame)
     return path;
 }
 
+/* err is anim_frame's message for frame's file missing, naming it. */
+static void s_assert_missing(const char *err, const scene_t *files, int frame)
+{
+    char want[600];
+    snprintf(want, sizeof want, "%s: cannot open: No such file or directory", s_frame_path(files, frame));
+    assert_string_equal(err, want);
+}
+
 /* Writes frames first..last of the dynamics as one step a file (stf particles --steps 1). */
 static void s_write_steps(const scene_t *dyn, const scene_t *files, int first, int last)
 {
@@ -146,9 +154,7 @@ static void test_history_equals_dynamics(void **state)
     /* The frame's own file missing is an error naming it. */
     af = anim_new(&files);
     assert_int_equal(anim_frame(af, 47, &b, err, sizeof err), -1);
-    char want[600];
-    snprintf(want, sizeof want, "%s: cannot open: No such file or directory", s_frame_path(&files, 47));
-    assert_string_equal(err, want);
+    s_assert_missing(err, &files, 47);
     anim_free(af);
     pset_free(&a);
     pset_free(&b);
@@ -186,9 +192,7 @@ static void test_keep_files(void **state)
     }
     /* The tiny budget kept frames 27..30 only: frame 24 reads its file again, which is gone. */
     assert_int_equal(anim_frame(small, 24, &b, err, sizeof err), -1);
-    char want[600];
-    snprintf(want, sizeof want, "%s: cannot open: No such file or directory", s_frame_path(&files, 24));
-    assert_string_equal(err, want);
+    s_assert_missing(err, &files, 24);
     /* And the try at 24 made room by dropping 27..30, whose files are gone too. */
     assert_int_equal(anim_frame(small, 30, &b, err, sizeof err), -1);
     anim_free(small);

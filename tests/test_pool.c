@@ -103,6 +103,20 @@ typedef struct {
     render_stats_t ref_st;
 } s_frame;
 
+/* The whole frame through pool p, tile edge `tile`, each tile into buf (its own buffer, as
+ * the worker's) and stitched into img, last tile first; img is filled with NaN bytes first so
+ * that a pixel no tile wrote shows. Counts into st. */
+static void s_pool_tiles(pool_t *p, const render_frame_t *rf, int W, int H, int tile, float *img,
+                         float *buf, render_stats_t *st)
+{
+    memset(img, 0xff, (size_t)W * H * 4 * sizeof(float));
+    for (int i = tiles_count(W, H, tile) - 1; i >= 0; i--) {
+        tile_rect_t r = tiles_rect(W, H, tile, i);
+        assert_int_equal(pool_render(p, rf, r, buf, (size_t)r.w, st), 0);
+        tiles_blit(img, W, buf, r);
+    }
+}
+
 /* target > 0: adaptive sampling to that error, from 2 to 32 samples. */
 static void s_frame_new_full(s_frame *f, int w, int h, int spp, int frame, int cache, double target)
 {
@@ -176,19 +190,14 @@ static void test_render_bitwise(void **state)
         assert_non_null(p);
         for (size_t k = 0; k < sizeof tiles / sizeof tiles[0]; k++) {
             /* Into each tile's own buffer (the worker), stitched, in reverse order. */
-            memset(img, 0xff, bytes);
             render_stats_t st = {0};
-            int n = tiles_count(W, H, tiles[k]);
-            for (int i = n - 1; i >= 0; i--) {
-                tile_rect_t r = tiles_rect(W, H, tiles[k], i);
-                assert_int_equal(pool_render(p, f.rf, r, buf, (size_t)r.w, &st), 0);
-                tiles_blit(img, W, buf, r);
-            }
+            s_pool_tiles(p, f.rf, W, H, tiles[k], img, buf, &st);
             assert_memory_equal(img, f.ref, bytes);
             s_assert_stats_equal(&st, &f.ref_st);
             /* POOL_MAX_STARTED tiles in flight, each in its own buffer, as the worker has. */
             memset(img, 0xff, bytes);
             memset(&st, 0, sizeof st);
+            const int n = tiles_count(W, H, tiles[k]);
             float *bufs[POOL_MAX_STARTED];
             tile_rect_t rs[POOL_MAX_STARTED];
             for (int b = 0; b < POOL_MAX_STARTED; b++) bufs[b] = xmalloc(bytes);
@@ -258,14 +267,8 @@ static void test_render_bitwise_adaptive(void **state)
         pool_t *p = pool_new(s_threads[t], err, sizeof err);
         assert_non_null(p);
         for (size_t k = 0; k < sizeof tiles / sizeof tiles[0]; k++) {
-            memset(img, 0xff, bytes);
             render_stats_t st = {0};
-            int n = tiles_count(W, H, tiles[k]);
-            for (int i = n - 1; i >= 0; i--) {
-                tile_rect_t r = tiles_rect(W, H, tiles[k], i);
-                assert_int_equal(pool_render(p, f.rf, r, buf, (size_t)r.w, &st), 0);
-                tiles_blit(img, W, buf, r);
-            }
+            s_pool_tiles(p, f.rf, W, H, tiles[k], img, buf, &st);
             assert_memory_equal(img, f.ref, bytes);
             s_assert_error_equal(&st, &f.ref_st);
             assert_true(st.samples == f.ref_st.samples);
