@@ -278,7 +278,12 @@ int anim_frame(anim_t *a, int frame, pset_t *ps, char *err, size_t errlen)
     }
     while (a->next <= frame) {
         if (a->stop && a->stop(a->stop_ctx)) return ANIM_STOPPED;
-        dyn_advance_to(a->d, anim_frame_time(&a->s, a->next));
+        /* Only the frame's last gas.history samples are exported, so the steps before them
+         * (the pre-roll from the simulation's start) record none. */
+        if (a->next > frame - a->s.history)
+            dyn_advance_to(a->d, anim_frame_time(&a->s, a->next));
+        else
+            dyn_skip_to(a->d, anim_frame_time(&a->s, a->next));
         a->next++;
     }
     dyn_export(a->d, ps);

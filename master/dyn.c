@@ -34,16 +34,18 @@
  * that the field does not look like a single wave. */
 #define S_MODES 8
 
-/* psi_m(x, t) = (amp / |k_m|) b_m sin(theta_m), theta_m = k_m . x + omega_m t + phase_m, with
- * b_m a unit vector perpendicular to k_m. Its curl is amp cos(theta_m) (khat_m x b_m) = c_m
- * cos(theta_m), whose divergence -sin(theta_m) k_m . c_m is zero exactly because c_m is
- * perpendicular to k_m. Stored as structure of arrays for the vector loop. */
+/* psi_m(x, t) = (amp / |k_m|) b_m sin(theta_m), theta_m = 2 pi (k_m . x + omega_m t + phase_m),
+ * with b_m a unit vector perpendicular to k_m. Its curl is amp cos(theta_m) (khat_m x b_m) =
+ * c_m cos(theta_m), whose divergence -sin(theta_m) 2 pi k_m . c_m is zero exactly because c_m is
+ * perpendicular to k_m. The phases are kept in turns (k in cycles per unit length, omega in
+ * cycles per second, phase in cycles), so that the cosine's reduction is a rounding to the
+ * nearest whole turn (s_vcos). Stored as structure of arrays for the vector loop. */
 typedef struct {
     int n;                  /* S_MODES, or 0 when there is no turbulence */
-    double kx[S_MODES], ky[S_MODES], kz[S_MODES];   /* |k| = 2 pi f / scale, f in [0.5, 2) */
+    double kx[S_MODES], ky[S_MODES], kz[S_MODES];   /* |k| = f / scale, f in [0.5, 2) */
     double cx[S_MODES], cy[S_MODES], cz[S_MODES];   /* amp * (khat x b) */
-    double omega[S_MODES];  /* 2 pi * speed * g, g in [0.5, 1.5) */
-    double phase[S_MODES];
+    double omega[S_MODES];  /* speed * g, g in [0.5, 1.5) */
+    double phase[S_MODES];  /* in [0, 1) */
 } s_modes_t;
 
 /* The positions of one history sample, stored as floats because that is what is exported. */
@@ -95,154 +97,179 @@ static void s_modes_init(s_modes_t *m, double scale, double speed, unsigned seed
         double al = 2.0 * M_PI * rng_uniform(&r);
         vec3_t b = v3_add(v3_scale(e1, cos(al)), v3_scale(e2, sin(al)));
         double f = exp2(2.0 * rng_uniform(&r) - 1.0);
-        vec3_t k = v3_scale(kh, 2.0 * M_PI * f / scale), c = v3_scale(v3_cross(kh, b), amp);
+        vec3_t k = v3_scale(kh, f / scale), c = v3_scale(v3_cross(kh, b), amp);
         m->kx[i] = k.x;
         m->ky[i] = k.y;
         m->kz[i] = k.z;
         m->cx[i] = c.x;
         m->cy[i] = c.y;
         m->cz[i] = c.z;
-        m->omega[i] = 2.0 * M_PI * speed * (0.5 + rng_uniform(&r));
-        m->phase[i] = 2.0 * M_PI * rng_uniform(&r);
+        m->omega[i] = speed * (0.5 + rng_uniform(&r));
+        m->phase[i] = rng_uniform(&r);
     }
 }
 
-/* The turbulence's cosine, S_LANES at a time (departure from libm, for speed: 8 cosines a
- * particle a step were 34 % of a 600k-particle frame). GCC's and Clang's vector extensions
- * give elementwise IEEE operations, so a lane's result never depends on the other lanes, on
- * the vector width the compiler picks, or on the thread; -ffp-contract=off (Makefile) keeps
- * every product rounded. theta = n 2 pi + r with n = round(theta / 2 pi) (the 1.5 * 2^52 trick)
- * and 2 pi in three parts whose first takes n up to 2^20 exactly (fdlibm's split of pi/2,
- * times 4), so |r| <= pi; then cos r = 2 cos^2(r/2) - 1 with cos(r/2), |r/2| <= pi/2, from a
- * polynomial of degree 8 in (r/2)^2 (below). Against libm, tests/test_dyn.c
- * holds the error below 2e-15 (absolute; 7.2e-16 at most in its 10^6 draws). Lanes with
- * |theta| > S_VCOS_MAX (n past 2^20, where the split stops being exact) and NaNs take libm's
- * cos. */
+/* The turbulence's cosine, cos(2 pi f) of a phase f in turns, S_LANES at a time (a departure
+ * from libm, for speed: 8 cosines a particle a sub-step are most of the dynamics' time). GCC's
+ * and Clang's vector extensions give elementwise IEEE operations, so a lane's result never
+ * depends on the other lanes, on the vector width the compiler picks, or on the thread;
+ * -ffp-contract=off (Makefile) keeps every product rounded. f = n + s with n the nearest whole
+ * turn (the 1.5 * 2^52 trick, exact for |f| <= 2^50) and s = f - n exact, |s| <= 1/2; then
+ * cos 2 pi s = 2 cos^2(pi s) - 1 with cos(pi s) from a polynomial of degree 5 in s^2 whose
+ * coefficients minimise the largest error of the result (Lawson's iteration on a fine grid):
+ * within 2.2e-10 of cos (absolute), tests/test_dyn.c measures it. That is three orders below
+ * the float rounding of the positions the master exports (1.2e-7 of a unit), and it costs 13
+ * operations a vector against libm's call per lane. A block with any |f| past 2^50, an
+ * infinity or a NaN takes libm's cos(2 pi remainder(f, 1)) in its lanes (remainder is exact). */
 #define S_LANES 4
 typedef double s_vd __attribute__((vector_size(S_LANES * sizeof(double))));
 typedef long long s_vl __attribute__((vector_size(S_LANES * sizeof(long long))));
-#define S_VCOS_MAX 6.5e6
-#define S_2PI_1 (4 * 1.57079632673412561417e+00)
-#define S_2PI_2 (4 * 6.07710050630396597660e-11)
-#define S_2PI_3 (4 * 2.02226624879595063154e-21)
+#define S_VCOS_MAX 0x1p50
 
 /* cos of S_MODES vectors at once: the Horner steps of independent vectors interleave, where
  * one vector's would wait on each other's latency. */
-static inline __attribute__((always_inline)) void s_vcos(s_vd y[S_MODES], const s_vd th[S_MODES])
+static inline __attribute__((always_inline)) void s_vcos(s_vd y[S_MODES], const s_vd f[S_MODES])
 {
-    const double inv2pi = 0.15915494309189533577, round = 0x1.8p52;
-    s_vd z[S_MODES], c[S_MODES];
-    /* All ones in a lane while every |theta| of it is <= S_VCOS_MAX (false for a NaN). */
-    s_vl good = ~(s_vl){0}, nosign = (s_vl){0} + LLONG_MAX;
+    const double round = 0x1.8p52;
+    s_vd z[S_MODES], c[S_MODES], mag = {0};
+    const s_vl nosign = (s_vl){0} + LLONG_MAX;
 #pragma GCC unroll 8
     for (int m = 0; m < S_MODES; m++) {
-        s_vd n = (th[m] * inv2pi + round) - round;
-        s_vd r = ((th[m] - n * S_2PI_1) - n * S_2PI_2) - n * S_2PI_3;
-        s_vd u = r * 0.5;
-        z[m] = u * u;
+        s_vd s = f[m] - ((f[m] + round) - round);
+        z[m] = s * s;
         s_vl bits;
-        memcpy(&bits, &th[m], sizeof bits);
+        memcpy(&bits, &f[m], sizeof bits);
         bits &= nosign;
         s_vd a;
         memcpy(&a, &bits, sizeof a);
-        good &= a <= S_VCOS_MAX;
+        mag = mag + a;  /* >= every |f| of the lane; NaN or infinity stays so */
     }
-    /* cos(u) = sum_k co[8 - k] z^k, k = 0 .. 8, by Horner in z: the Taylor series to z^14
-     * economised to degree 8 on z <= (pi/2)^2 through its Chebyshev expansion (the terms
-     * dropped sum to 4e-18); within 2.5e-16 of cos(u) in double. */
-    static const double co[9] = {
-        4.6089921899142496e-14, -1.1462903400770854e-11, 2.087656190004232e-09,
-        -2.755731639228085e-07, 2.4801587277429444e-05, -0.0013888888888773081,
-        0.04166666666666388, -0.4999999999999997, 1.0
+    static const double co[6] = {
+        -0.024620038266828032, 0.23505767741923922, -1.3352343374629272,
+        4.058710820396526, -4.934802179294503, 0.9999999999461175
     };
 #pragma GCC unroll 8
     for (int m = 0; m < S_MODES; m++) c[m] = z[m] * co[0] + co[1];
-#pragma GCC unroll 7
-    for (int k = 2; k < 9; k++) {
+#pragma GCC unroll 4
+    for (int k = 2; k < 6; k++) {
 #pragma GCC unroll 8
         for (int m = 0; m < S_MODES; m++) c[m] = c[m] * z[m] + co[k];
     }
 #pragma GCC unroll 8
     for (int m = 0; m < S_MODES; m++) y[m] = 2.0 * c[m] * c[m] - 1.0;
-    int any = 0;
-    for (int l = 0; l < S_LANES; l++) any |= good[l] == 0;
-    if (any)
-        for (int m = 0; m < S_MODES; m++)
-            for (int l = 0; l < S_LANES; l++)
-                if (!(fabs(th[m][l]) <= S_VCOS_MAX)) y[m][l] = cos(th[m][l]);
+    /* The lanes' sum, once: past the limit (or NaN) when any lane is. */
+    double all = 0;
+    for (int l = 0; l < S_LANES; l++) all += mag[l];
+    if (!(all <= S_VCOS_MAX)) {
+        s_vl good = mag <= S_VCOS_MAX;   /* false for a NaN */
+        for (int l = 0; l < S_LANES; l++)
+            if (!good[l])
+                for (int m = 0; m < S_MODES; m++) y[m][l] = cos(2.0 * M_PI * remainder(f[m][l], 1.0));
+    }
 }
 
-double dyn_cos(double theta)
+double dyn_cos_turns(double f)
 {
     s_vd th[S_MODES], c[S_MODES];
-    for (int m = 0; m < S_MODES; m++) th[m] = (s_vd){theta, theta, theta, theta};
+    for (int m = 0; m < S_MODES; m++) th[m] = (s_vd){f, f, f, f};
     s_vcos(c, th);
     return c[0][0];
 }
 
+/* Whether any lane of m is nonzero: the halves OR'ed, then the quarters (cheaper than a test a
+ * lane, which the compiler turns into a shuffle each). */
+static inline __attribute__((always_inline)) int s_any(s_vl m)
+{
+    typedef long long s_half __attribute__((vector_size(S_LANES / 2 * sizeof(long long))));
+    s_half lo, hi;
+    memcpy(&lo, &m, sizeof lo);
+    memcpy(&hi, (const char *)&m + sizeof lo, sizeof hi);
+    lo |= hi;
+    return (lo[0] | lo[1]) != 0;
+}
+
 /* A block of S_LANES particles: x, y, z, vx, vy, vz, each S_LANES contiguous doubles (in the
- * particle arrays themselves, or in a gathered copy), and for each lane the time the wind is
- * taken at, the step h and the drag step's coefficients (s_drag_coef). */
+ * particle arrays themselves, or in a gathered copy), and for each lane the step h, the drag
+ * step's coefficients (s_drag_coef) and each mode's omega t + phase at the time t the wind is
+ * taken at (s_wave_phase: once a sub-step for a block of lanes that share t). */
 typedef struct {
     double *p[6];
-    const double *t, *h, *E, *phi1, *phi2;
+    const double *h, *E, *phi1, *phi2;
+    const s_vd *w;
 } s_block_t;
 
-/* u = wind + turbulence * sum_m c_m cos(k_m . x + omega_m t + phase_m), then dyn_drag_step's
- * update, for every lane of b: the operations, in order, of dyn_curl_noise and dyn_drag_step. */
+/* w_m = omega_m t + phase_m for each lane's t. */
+static inline __attribute__((always_inline)) void s_wave_phase(const s_modes_t *m, s_vd T,
+                                                                s_vd w[S_MODES])
+{
+#pragma GCC unroll 8
+    for (int i = 0; i < S_MODES; i++) w[i] = T * m->omega[i] + m->phase[i];
+}
+
+/* The turbulence of S_LANES particles at positions X, Y, Z, each mode's time term in w, added
+ * to u: sum_m c_m cos 2 pi ((k_m . x) + w_m), the modes in order. */
+static inline __attribute__((always_inline)) void s_turbulence(const s_modes_t *m, s_vd X, s_vd Y,
+                                                                s_vd Z, const s_vd w[S_MODES],
+                                                                s_vd u[3])
+{
+    s_vd f[S_MODES], c[S_MODES];
+#pragma GCC unroll 8
+    for (int i = 0; i < S_MODES; i++) f[i] = ((X * m->kx[i] + Y * m->ky[i]) + Z * m->kz[i]) + w[i];
+    s_vcos(c, f);
+#pragma GCC unroll 8
+    for (int i = 0; i < S_MODES; i++) {
+        u[0] = u[0] + c[i] * m->cx[i];
+        u[1] = u[1] + c[i] * m->cy[i];
+        u[2] = u[2] + c[i] * m->cz[i];
+    }
+}
+
+/* u = wind + turbulence * sum_m c_m cos(...), then dyn_drag_step's update, for every lane of
+ * b: the operations, in order, of dyn_curl_noise and dyn_drag_step. */
 static inline __attribute__((always_inline)) void s_block_step(const dyn_t *d, const s_block_t *b)
 {
-    s_vd P[6], T, ux = {0}, uy = {0}, uz = {0};
+    s_vd P[6], U[3] = {{0}, {0}, {0}};
+#pragma GCC unroll 6
     for (int a = 0; a < 6; a++) memcpy(&P[a], b->p[a], sizeof P[a]);
-    memcpy(&T, b->t, sizeof T);
     const s_modes_t *m = &d->modes;
     if (m->n) {
-        s_vd th[S_MODES], c[S_MODES];
-        for (int i = 0; i < S_MODES; i++)
-            th[i] = ((P[0] * m->kx[i] + P[1] * m->ky[i]) + P[2] * m->kz[i]) +
-                    (T * m->omega[i] + m->phase[i]);
-        s_vcos(c, th);
-        for (int i = 0; i < S_MODES; i++) {
-            ux = ux + c[i] * m->cx[i];
-            uy = uy + c[i] * m->cy[i];
-            uz = uz + c[i] * m->cz[i];
-        }
+        s_turbulence(m, P[0], P[1], P[2], b->w, U);
         const double tu = d->s.turbulence;
-        ux = d->s.wind.x + ux * tu;
-        uy = d->s.wind.y + uy * tu;
-        uz = d->s.wind.z + uz * tu;
+        U[0] = d->s.wind.x + U[0] * tu;
+        U[1] = d->s.wind.y + U[1] * tu;
+        U[2] = d->s.wind.z + U[2] * tu;
     } else {
-        ux = ux + d->s.wind.x;
-        uy = uy + d->s.wind.y;
-        uz = uz + d->s.wind.z;
+        U[0] = U[0] + d->s.wind.x;
+        U[1] = U[1] + d->s.wind.y;
+        U[2] = U[2] + d->s.wind.z;
     }
-    s_vd H, E, P1, P2, zero = {0}, U[3] = {ux, uy, uz}, A[3] = {zero, zero + d->s.buoyancy, zero};
+    s_vd H, E, P1, P2, zero = {0}, A[3] = {zero, zero + d->s.buoyancy, zero};
     memcpy(&H, b->h, sizeof H);
     memcpy(&E, b->E, sizeof E);
     memcpy(&P1, b->phi1, sizeof P1);
     memcpy(&P2, b->phi2, sizeof P2);
+#pragma GCC unroll 3
     for (int a = 0; a < 3; a++) {
         s_vd dv = P[3 + a] - U[a];
         P[a] = P[a] + ((U[a] * H + dv * P1) + A[a] * P2);
         P[3 + a] = U[a] + (dv * E + A[a] * P1);
     }
+#pragma GCC unroll 6
     for (int a = 0; a < 6; a++) memcpy(b->p[a], &P[a], sizeof P[a]);
 }
 
 /* Unit-amplitude field (RMS speed 1 over space); wavelengths scale/2 .. 2*scale, each mode's
- * phase turning at speed * [0.5, 1.5) cycles per second. scale > 0. */
+ * phase turning at speed * [0.5, 1.5) cycles per second. scale > 0. One particle in every lane
+ * of the vector loop's functions. */
 vec3_t dyn_curl_noise(vec3_t p, double t, double scale, double speed, unsigned seed)
 {
     assert(scale > 0);
     s_modes_t m;
     s_modes_init(&m, scale, speed, seed);
-    vec3_t u = v3(0, 0, 0);
-    for (int i = 0; i < S_MODES; i++) {
-        double c = dyn_cos(((p.x * m.kx[i] + p.y * m.ky[i]) + p.z * m.kz[i]) +
-                           (t * m.omega[i] + m.phase[i]));
-        u = v3(u.x + c * m.cx[i], u.y + c * m.cy[i], u.z + c * m.cz[i]);
-    }
-    return u;
+    s_vd w[S_MODES], u[3] = {{0}, {0}, {0}}, zero = {0};
+    s_wave_phase(&m, zero + t, w);
+    s_turbulence(&m, zero + p.x, zero + p.y, zero + p.z, w, u);
+    return v3(u[0][0], u[1][0], u[2][0]);
 }
 
 /* Solution of x' = v, v' = -k (v - u) + a with u, a constant, written with
@@ -476,8 +503,11 @@ static inline __attribute__((always_inline)) void s_step_lanes(dyn_t *d, size_t 
             g->phi2[l] = g->phi2[src];
         }
     }
+    s_vd T, w[S_MODES];
+    memcpy(&T, g->t, sizeof T);
+    s_wave_phase(&d->modes, T, w);
     s_block_t b = {{g->p[0], g->p[1], g->p[2], g->p[3], g->p[4], g->p[5]},
-                   g->t, g->h, g->E, g->phi1, g->phi2};
+                   g->h, g->E, g->phi1, g->phi2, w};
     s_block_step(d, &b);
     for (int l = 0; l < S_LANES; l++)
         if (mask >> l & 1)
@@ -513,15 +543,16 @@ S_CLONES static void s_adv_chunk(void *ctx, size_t c)
     dyn_t *d = a->d;
     size_t i0 = c * S_CHUNK, i1 = i0 + S_CHUNK < d->n ? i0 + S_CHUNK : d->n;
     uint64_t nsub = a->nsub ? a->nsub : 1;
-    double ta = a->t0, T[S_LANES], H[S_LANES], E[S_LANES], P1[S_LANES], P2[S_LANES];
+    double ta = a->t0, H[S_LANES], E[S_LANES], P1[S_LANES], P2[S_LANES];
+    s_vd W[S_MODES];    /* the modes' time terms at ta, for the lanes that step from ta */
     const unsigned all = (1u << S_LANES) - 1;
     const double R2 = d->s.world_radius * d->s.world_radius;
     s_lanes_t g;
     for (uint64_t j = 1; j <= nsub; j++) {
         double tb = j == a->nsub || !a->nsub ? a->t_end : a->t0 + (double)j * a->h, h = tb - ta;
         s_drag_coef(d->s.drag, h, &E[0], &P1[0], &P2[0]);
+        s_wave_phase(&d->modes, (s_vd){0} + ta, W);
         for (int l = 0; l < S_LANES; l++) {
-            T[l] = ta;
             H[l] = h;
             E[l] = E[0];
             P1[l] = P1[0];
@@ -536,7 +567,7 @@ S_CLONES static void s_adv_chunk(void *ctx, size_t c)
             if (gone4 == 0) {
                 /* The common block: four particles that lived before this call, none dead. */
                 s_block_t b = {{d->px + i, d->py + i, d->pz + i, d->vx + i, d->vy + i, d->vz + i},
-                               T, H, E, P1, P2};
+                               H, E, P1, P2, W};
                 s_block_step(d, &b);
                 s_vd B, X = {0}, Y = {0}, Z = {0};
                 memcpy(&B, d->birth + i, sizeof B);
@@ -547,9 +578,8 @@ S_CLONES static void s_adv_chunk(void *ctx, size_t c)
                 Y = Y - d->s.emit_pos.y;
                 Z = Z - d->s.emit_pos.z;
                 s_vl live = (tb - B < d->s.lifetime) & (X * X + Y * Y + Z * Z <= R2);
-                int died = 0;   /* the gone bytes are 0 (gone4): written only when one dies */
-                for (int l = 0; l < S_LANES; l++) died |= live[l] == 0;
-                if (died)
+                /* The gone bytes are 0 (gone4): written only when one dies. */
+                if (s_any(~live))
                     for (int l = 0; l < S_LANES; l++) d->gone[i + (size_t)l] = live[l] == 0;
                 continue;
             }
@@ -564,7 +594,7 @@ S_CLONES static void s_adv_chunk(void *ctx, size_t c)
             }
             if (old == all) {
                 s_block_t b = {{d->px + i, d->py + i, d->pz + i, d->vx + i, d->vy + i, d->vz + i},
-                               T, H, E, P1, P2};
+                               H, E, P1, P2, W};
                 s_block_step(d, &b);
             } else if (old) {
                 for (int l = 0; l < S_LANES; l++) {
@@ -596,15 +626,15 @@ S_CLONES static void s_adv_chunk(void *ctx, size_t c)
 }
 
 /* Moves chunk c's survivors to the spare arrays at the chunk's offset (stable: the ids stay
- * ascending) and records them, as floats, in the history sample; without a death (a->compact
- * 0) the particles stay where they are and are only recorded. */
+ * ascending) and records them, as floats, in the history sample (none: a->sn NULL); without a
+ * death (a->compact 0) the particles stay where they are and are only recorded. */
 static void s_move_chunk(void *ctx, size_t c)
 {
     const s_adv_t *a = ctx;
     dyn_t *d = a->d;
     s_snap_t *sn = a->sn;
     size_t i0 = c * S_CHUNK, i1 = i0 + S_CHUNK < d->n ? i0 + S_CHUNK : d->n, o = d->off[c];
-    if (!a->compact) {
+    if (!a->compact) {   /* then sn is set */
         for (size_t i = i0; i < i1; i++) {
             sn->id[i] = d->id[i];
             sn->x[i] = (float)d->px[i];
@@ -623,10 +653,12 @@ static void s_move_chunk(void *ctx, size_t c)
         d->svx[o] = d->vx[i];
         d->svy[o] = d->vy[i];
         d->svz[o] = d->vz[i];
-        sn->id[o] = d->id[i];
-        sn->x[o] = (float)d->px[i];
-        sn->y[o] = (float)d->py[i];
-        sn->z[o] = (float)d->pz[i];
+        if (sn) {
+            sn->id[o] = d->id[i];
+            sn->x[o] = (float)d->px[i];
+            sn->y[o] = (float)d->py[i];
+            sn->z[o] = (float)d->pz[i];
+        }
         o++;
     }
 }
@@ -661,7 +693,7 @@ static void s_swap(double **a, double **b)
  * span that is a whole number of dt (up to rounding) is not split into one extra sliver. With
  * span 0 (only at t = 0, where particle 0 is born: later times were emitted up to) nothing is
  * stepped but the newborn. */
-void dyn_advance_to(dyn_t *d, double t_end)
+static void s_advance(dyn_t *d, double t_end, int record)
 {
     assert(t_end >= d->t);
     s_adv_t a = {d, d->t, t_end, 0, 0, d->n, NULL, 0};
@@ -684,9 +716,9 @@ void dyn_advance_to(dyn_t *d, double t_end)
         d->off[c] = live;
         live += k;
     }
-    a.sn = s_record(d, t_end, live);
+    a.sn = record ? s_record(d, t_end, live) : NULL;
     a.compact = live < d->n;
-    par_for(d->par, nch, s_move_chunk, &a);
+    if (a.sn || a.compact) par_for(d->par, nch, s_move_chunk, &a);
     if (!a.compact) {   /* nobody died: the arrays are the survivors, and gone is all 0 */
         d->t = t_end;
         return;
@@ -705,6 +737,9 @@ void dyn_advance_to(dyn_t *d, double t_end)
     if (live) memset(d->gone, 0, live * sizeof *d->gone);
     d->t = t_end;
 }
+
+void dyn_advance_to(dyn_t *d, double t_end) { s_advance(d, t_end, 1); }
+void dyn_skip_to(dyn_t *d, double t_end) { s_advance(d, t_end, 0); }
 
 /* Sample j of the ring, j = 0 the newest; j < nrec. */
 static const s_snap_t *s_snap_at(const dyn_t *d, int j)

@@ -25,6 +25,10 @@ void dyn_set_par(dyn_t *d, par_t *par);
  * dynamics.dt, and records a history sample of every living particle at t_end. */
 void dyn_advance_to(dyn_t *d, double t_end);
 
+/* dyn_advance_to without the history sample: for the steps before a frame's history, whose
+ * samples would leave the ring before anyone exports it. The particles are the same bits. */
+void dyn_skip_to(dyn_t *d, double t_end);
+
 /* Test-only: the current simulation time and number of living particles. */
 double dyn_time(const dyn_t *d);
 size_t dyn_alive(const dyn_t *d);
@@ -43,9 +47,10 @@ size_t dyn_positions(const dyn_t *d, uint32_t *id, vec3_t *pos, vec3_t *vel, siz
  * Exposed for the stiffness tests. */
 void dyn_drag_step(vec3_t *x, vec3_t *v, vec3_t u, vec3_t a, double k, double h);
 
-/* Test-only: the cosine the turbulence uses in place of libm's (vectorised; within 2e-15 of
- * cos, measured by tests/test_dyn.c). */
-double dyn_cos(double theta);
+/* Test-only: cos(2 pi f) of a phase f in turns, as the turbulence computes it in place of
+ * libm's cos (vectorised; within 2.2e-10 of cos, measured by tests/test_dyn.c), with f in all
+ * eight modes of a lane (so libm's takes over past |f| = 2^47). */
+double dyn_cos_turns(double f);
 
 /* Test-only (the divergence test): the divergence-free turbulence velocity at p and time t
  * (the curl of a noise potential), as dyn_advance_to evaluates it. */

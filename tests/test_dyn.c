@@ -709,33 +709,103 @@ static void test_blocks_match_scalar(void **state)
     dyn_free(d);
 }
 
-/* dyn_cos against libm: within 2e-15 (7.2e-16 measured) where it computes (|theta| <= 6.5e6), libm's own bits
- * beyond, NaN for NaN. */
+/* cos(2 pi x) in long double, the reference: x reduced to [-1/2, 1/2] exactly first. */
+static long double s_cos_turns_ref(double f)
+{
+    return cosl(2.0L * 3.14159265358979323846264338327950288L * remainderl(f, 1.0L));
+}
+
+/* dyn_cos_turns against cos(2 pi f) in long double: within 2.5e-10 (the polynomial's 2.2e-10)
+ * where the vector code computes (8 |f| <= 2^50, all eight modes at f), at the turns' halves
+ * and quarters, and libm's cos(2 pi remainder(f, 1)) beyond; NaN for NaN and infinities. A
+ * coefficient off in its 10th digit fails it. */
 static void test_cos_accuracy(void **state)
 {
     (void)state;
     rng_t r;
     rng_init(&r, 3, 0, 0, 0);
     double worst = 0;
-    const double range[] = {4, 100, 1e4, 6.4e6};
-    for (int k = 0; k < 4; k++)
-        for (int i = 0; i < 250000; i++) {
-            double th = (2 * rng_uniform(&r) - 1) * range[k], e = fabs(dyn_cos(th) - cos(th));
+    const double range[] = {0.5, 16, 1e4, 1e9, 0x1p46};
+    for (int k = 0; k < 5; k++)
+        for (int i = 0; i < 200000; i++) {
+            double f = (2 * rng_uniform(&r) - 1) * range[k];
+            double e = (double)fabsl((long double)dyn_cos_turns(f) - s_cos_turns_ref(f));
             if (e > worst) worst = e;
         }
-    for (int i = -8; i <= 8; i++) {     /* multiples of pi / 4, where the reduction is tested */
-        double e = fabs(dyn_cos(i * M_PI / 4) - cos(i * M_PI / 4));
+    for (int i = -8; i <= 8; i++) {     /* multiples of a quarter turn, where the reduction ties */
+        double e = (double)fabsl((long double)dyn_cos_turns(i / 4.0) - s_cos_turns_ref(i / 4.0));
         if (e > worst) worst = e;
     }
-    printf("dyn_cos: largest error against cos %.3g\n", worst);
-    assert_true(worst < 2e-15);
-    for (double th = 7e6; th < 1e300; th *= 1000) {
-        double c = cos(th), m = cos(-th);
-        assert_memory_equal(&(double){dyn_cos(th)}, &c, sizeof c);
-        assert_memory_equal(&(double){dyn_cos(-th)}, &m, sizeof m);
+    printf("dyn_cos_turns: largest error against cos(2 pi f) %.3g\n", worst);
+    assert_true(worst < 2.5e-10);
+    assert_true(worst > 1e-10);   /* the polynomial's error, not a cosine that stopped computing */
+    for (double f = 0x1p48 + 0.25; f < 1e300; f *= 1000) {
+        double c = cos(2.0 * M_PI * remainder(f, 1.0)), m = cos(2.0 * M_PI * remainder(-f, 1.0));
+        assert_memory_equal(&(double){dyn_cos_turns(f)}, &c, sizeof c);
+        assert_memory_equal(&(double){dyn_cos_turns(-f)}, &m, sizeof m);
     }
-    assert_true(isnan(dyn_cos(NAN)));
-    assert_true(isnan(dyn_cos(INFINITY)));
+    assert_true(isnan(dyn_cos_turns(NAN)));
+    assert_true(isnan(dyn_cos_turns(INFINITY)));
+}
+
+/* s for frames 1..nf with the first `skip` frames through dyn_skip_to, on two threads, into
+ * ps; returns the number alive. */
+static size_t s_run_skipping(const scene_t *s, int nf, int skip, pset_t *ps)
+{
+    char err[128];
+    par_t *par = par_new(2, "test", err, sizeof err);
+    assert_non_null(par);
+    dyn_t *d = dyn_new(s, NULL, 0);
+    assert_non_null(d);
+    dyn_set_par(d, par);
+    dyn_advance_to(d, 0);
+    for (int f = 1; f <= nf; f++) (f <= skip ? dyn_skip_to : dyn_advance_to)(d, f / s->fps);
+    size_t n = dyn_alive(d);
+    dyn_export(d, ps);
+    dyn_free(d);
+    par_free(par);
+    return n;
+}
+
+/* The steps before a frame's history may skip their samples (anim_frame's pre-roll): with
+ * births, deaths by age and by distance on the way (so the survivors move without a sample
+ * too), the frame's set is the same bits; a frame of the history skipped shows. */
+static void test_skip_to_same_set(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_scene(&s);
+    s.rate = 12000;
+    s.lifetime = 0.4;
+    s.world_radius = 0.6;
+    s.emit_jitter = 2;
+    s.history = 4;
+    enum { NF = 16 };
+    pset_t all, skip, short_;
+    pset_init(&all);
+    pset_init(&skip);
+    pset_init(&short_);
+    size_t n0 = s_run_skipping(&s, NF, 0, &all);
+    assert_true(n0 > 2500);
+    assert_int_equal(s_run_skipping(&s, NF, NF - s.history, &skip), n0);
+    assert_int_equal(skip.n, all.n);
+    assert_int_equal(skip.nsteps, s.history);
+    assert_int_equal(skip.nsteps, all.nsteps);
+    assert_memory_equal(skip.step_t, all.step_t, (size_t)all.nsteps * sizeof *all.step_t);
+    assert_true(skip.tc == all.tc && skip.step_dt == all.step_dt);
+    assert_memory_equal(skip.id, all.id, all.n * sizeof *all.id);
+    assert_memory_equal(skip.x, all.x, all.n * sizeof *all.x);
+    assert_memory_equal(skip.y, all.y, all.n * sizeof *all.y);
+    assert_memory_equal(skip.z, all.z, all.n * sizeof *all.z);
+    assert_memory_equal(skip.t, all.t, all.n * sizeof *all.t);
+    assert_int_equal(s_run_skipping(&s, NF, NF - s.history + 1, &short_), n0);
+    /* Its oldest sample is the start's (t = 0), not frame NF - history + 1's. */
+    assert_int_equal(short_.nsteps, s.history);
+    assert_true(short_.step_t[s.history - 1] == 0 && all.step_t[s.history - 1] > 0);
+    assert_true(short_.n != all.n);
+    pset_free(&all);
+    pset_free(&skip);
+    pset_free(&short_);
 }
 
 /* Runs s for frames 1..nf on par (NULL: the caller's thread) and returns every living
@@ -825,6 +895,7 @@ int main(void)
         cmocka_unit_test(test_blocks_match_scalar),
         cmocka_unit_test(test_cos_accuracy),
         cmocka_unit_test(test_threads_bitwise),
+        cmocka_unit_test(test_skip_to_same_set),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
