@@ -127,10 +127,16 @@ $(BUILD)/pic/%.o: %.c $(FLAGS_FILE)
 	@mkdir -p $(dir $@)
 	@[ "$(V)" = 0 ] && echo "  CC    $< (module)" || true
 	$(Q)$(CC) $(CFLAGS) -fPIC $(PIC_VIS) -c $< -o $@
-$(IMAGE_MOD): $(BUILD)/pic/common/image_oiio.o $(BUILD)/pic/common/xalloc.o $(BIN_STAMP)
+# It is linked twice: the second link names first the libraries of its dependencies that carry
+# the most symbol relocations (scripts/link-first.sh), so that they head the search list that
+# dlopen walks for every symbol, which makes loading it about 0.1 CPU s cheaper (measurements.md).
+$(IMAGE_MOD): $(BUILD)/pic/common/image_oiio.o $(BUILD)/pic/common/xalloc.o scripts/link-first.sh $(BIN_STAMP)
 	@mkdir -p $(BIN)
 	@[ "$(V)" = 0 ] && echo "  LINK  $@" || true
-	$(Q)$(CXX) -shared $(LDFLAGS) $(filter %.o,$^) $(OIIO_LIBS) -o $@
+	$(Q)$(CXX) -shared $(LDFLAGS) $(filter %.o,$^) $(OIIO_LIBS) -o $@.plain
+	$(Q)first=$$(scripts/link-first.sh $@.plain) && rm -f $@.plain && \
+	  $(CXX) -shared $(LDFLAGS) $(filter %.o,$^) \
+	    $${first:+-Wl,--push-state,--no-as-needed $$first -Wl,--pop-state} $(OIIO_LIBS) -o $@
 # OpenVDB's shim, likewise (common/vdb.c): only a process that reads a .vdb cache loads
 # OpenVDB, TBB and Blosc.
 $(VDB_MOD): $(BUILD)/pic/common/vdb_openvdb.o $(BUILD)/pic/common/pset.o $(BUILD)/pic/common/xalloc.o $(BIN_STAMP)
