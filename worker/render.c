@@ -850,7 +850,9 @@ static vec3_t s_march(const render_frame_t *rf, s_scratch *sc, vec3_t o, vec3_t 
     double knn_r = -1, knn_t = 0;       /* the last point's k-th distance (-1: none) and its t */
     const double min_depth = rf->min_depth;
     int stopped = 0;
-    s_knn kn = {.k = s->k};
+    s_knn kn;                           /* its keys are written before they are read */
+    kn.k = s->k;
+    kn.n = kn.worst = 0;
     while (t < len) {
         while (ahead < n && h[ahead].s < t - reach) {
             if (rf->analytic) passed += gas_kernel_passed(sc->hc[ahead], sc->he0[ahead]);
