@@ -29,6 +29,7 @@
 #define S_DEFAULT_MASTER TRANSPORT_DEFAULT_ENDPOINT
 #define S_DEFAULT_TIMEOUT 10.0
 #define S_POLL_SECONDS 0.25
+#define S_POLL_MIN_SECONDS 0.02   /* a wait's poll as the job's ETA nears zero */
 #define S_OUTAGE_SECONDS 60.0   /* wait without a total timeout: the master may be silent this long */
 #define S_MAX_TIMEOUT (365.0 * 86400.0)
 #define S_CHECK_PROBE_SECONDS 2.0   /* submit --check: how long a master may take to answer */
@@ -74,7 +75,8 @@ static const char s_submit_help[] =
     "  --priority N     higher runs first, FIFO within a priority (default 0)\n"
     "  --after JOB[,JOB...]  start only once every one of those jobs ended done; if one fails\n"
     "                   or is cancelled, this job fails, its message naming that job\n"
-    "  --wait           then poll the job every 0.25 s until it ends and print state=STATE\n"
+    "  --wait           then poll the job (every 0.25 s, down to 20 ms as its ETA nears 0)\n"
+    "                   until it ends and print state=STATE\n"
     "                   (and message=... if it failed), through a restart of the master, as\n"
     "                   stf wait does; with --json one document at the end,\n"
     "                   {\"job\":ID,\"state\":STATE,\"message\":...,\"exit\":N}; when stderr is a\n"
@@ -123,8 +125,9 @@ static const char s_status_help[] =
 static const char s_wait_help[] =
     "usage: stf wait JOB [options]\n"
     "\n"
-    "Polls JOB every 0.25 s until it ends, then prints state=STATE (and message=... if it\n"
-    "failed); --json prints {\"job\":ID,\"state\":STATE,\"message\":...,\"exit\":N}. Meanwhile,\n"
+    "Polls JOB every 0.25 s (down to 20 ms as its ETA nears 0) until it ends, then prints\n"
+    "state=STATE (and message=... if it failed); --json prints\n"
+    "{\"job\":ID,\"state\":STATE,\"message\":...,\"exit\":N}. Meanwhile,\n"
     "when stderr is a terminal, one progress line there is redrawn in place: frames done/total,\n"
     "the current frame's tiles, tiles per second and ETA (the current frame left out on a\n"
     "terminal too narrow for it; no carriage returns when stderr is not a terminal).\n"
@@ -797,6 +800,16 @@ static void s_progress_show(s_progress *p, const proto_job_info_t *j)
     p->width = n + pad;
 }
 
+/* The pause before a wait's next poll: S_POLL_SECONDS, or half the job's ETA when that is
+ * shorter, down to S_POLL_MIN_SECONDS, so that a wait ends within about 20 ms of its job's end
+ * (on average 0.125 s later with a fixed 0.25 s) for a dozen more polls a job. */
+static double s_poll_pause(double eta)
+{
+    if (!(eta >= 0)) return S_POLL_SECONDS;   /* unknown, or no worker */
+    double p = eta / 2;
+    return p < S_POLL_MIN_SECONDS ? S_POLL_MIN_SECONDS : p > S_POLL_SECONDS ? S_POLL_SECONDS : p;
+}
+
 /* Polls job until it ends. per_req bounds each reply; total > 0 bounds the whole wait.
  * Returns as s_print_end does once the job has ended (*how CLIENT_OK, CLIENT_JOB_CANCELLED,
  * or -1 with CLIENT_JOB_FAILED), else -1 with r->err and *how CLIENT_WAIT_TIMEOUT (the job
@@ -849,10 +862,11 @@ static int s_wait_job(s_conn *c, uint64_t job, double per_req, double total, int
         } else {
             s_progress_show(&pr, &st.jobs[0]);
         }
+        double pause = s_poll_pause(st.jobs[0].eta);
         proto_status_reply_free(&st);
         if (ended) return rc;
-        if (deadline && clock_now() + S_POLL_SECONDS >= deadline) break;
-        s_sleep(S_POLL_SECONDS);
+        if (deadline && clock_now() + pause >= deadline) break;
+        s_sleep(pause);
     }
     s_progress_clear(&pr);
     /* The job is still running as far as anyone knows, unless the master went silent. */
