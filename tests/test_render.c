@@ -162,7 +162,10 @@ static void test_light_cache_budget(void **state)
  * whole step, the kd-tree), and eq. 4's neighbours found by brute force instead of the eye
  * list's window, give the same bits in every mode, also for a wide lens and for a
  * camera inside the smoke, where a block's rays diverge most; a block cone that is too narrow
- * (the bug this guards against) would lose points at the block's edges. */
+ * (the bug this guards against) would lose points at the block's edges. The default camera
+ * also takes k = 3, 8 and 12: the window's k nearest are chosen in vector lanes for k <= 8
+ * (k = 8 and k < 8 by different merges) and one by one above, and the brute force always one
+ * by one. */
 static void test_search_invariance(void **state)
 {
     (void)state;
@@ -175,10 +178,12 @@ static void test_search_invariance(void **state)
         {40, {0, 2.2, 10}, 0}, {150, {0, 2.2, 10}, 0}, {100, {0.1, 2.6, 0.2}, 0},
         {100, {0.1, 2.6, 0.2}, 1e6},
     };
+    static const int ks[] = {0, 3, 12};       /* 0: the scene's default */
     for (size_t c = 0; c < sizeof cams / sizeof cams[0]; c++) {
-        for (int mode = 0; mode < 4; mode++) {
+        for (int mode = 0; mode < 4 * (c == 0 ? 3 : 1); mode++) {
             scene_t s;
             s_small_scene(&s, 53, 41, 2);
+            if (ks[mode / 4]) s.k = ks[mode / 4];
             s.fov = cams[c].fov;
             vec3_t off = v3(cams[c].off, 0, cams[c].off);
             s.cam_pos = v3_add(v3(cams[c].pos[0], cams[c].pos[1], cams[c].pos[2]), off);

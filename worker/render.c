@@ -213,8 +213,10 @@ static int s_gas_interval(const render_frame_t *rf, int j, vec3_t o, vec3_t d, d
  * bits on any. */
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #define S_CLONES __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
+#define S_FLATTEN __attribute__((flatten))
 #else
 #define S_CLONES
+#define S_FLATTEN
 #endif
 
 /* Squared distances from q to points [0, n) of x, y, z into d2, as kdtree_dist2 computes them
@@ -487,6 +489,78 @@ static inline void s_knn_offer(s_knn *kn, uint64_t key)
     }
 }
 
+/* Sets kn to the k nearest of the m packed keys ck (distinct, none of them LLONG_MAX), the set
+ * that offering them one by one (s_knn_offer) keeps, for k <= S_KNN_LANES; eq. 4 sums the set
+ * in fixed point, so the order of its keys does not matter. Offering branches on each key's
+ * comparison with the worst so far, which a predictor guesses badly; here the keys go, without
+ * a branch, into two sorted vectors of the 8 least so far, the even keys into one and the odd
+ * into the other (two chains that do not wait on each other): each lane takes the least of its
+ * own key and the larger of its left neighbour's and the new one. The 8 least of all are then
+ * the lane-wise least of one vector and the other reversed (the first step of a bitonic merge);
+ * for k < 8 the odd keys' vector is inserted into the even keys' one, and its first k kept.
+ * Inlined into s_pixel_round's clones (flatten), so it runs on their vector registers. */
+#define S_KNN_LANES 8
+#define S_INLINE_KNN static inline __attribute__((always_inline))
+typedef long long s_v4q __attribute__((vector_size(4 * sizeof(long long))));
+S_INLINE_KNN void s_v4q_min(s_v4q *r, const s_v4q *a, const s_v4q *b)
+{
+    s_v4q m = *a < *b;
+    *r = (*a & m) | (*b & ~m);
+}
+
+/* Inserts x into the sorted 8 least (lo: lanes 0-3, hi: 4-7), dropping the largest. */
+S_INLINE_KNN void s_knn_insert(s_v4q *lo, s_v4q *hi, long long key)
+{
+    const s_v4q none = (s_v4q){0} + LLONG_MIN, x = (s_v4q){0} + key;
+    s_v4q llo = __builtin_shufflevector(none, *lo, 0, 4, 5, 6);
+    s_v4q lhi = __builtin_shufflevector(*lo, *hi, 3, 4, 5, 6);
+    s_v4q mlo = llo > x, mhi = lhi > x;
+    llo = (llo & mlo) | (x & ~mlo);             /* max(left, x) */
+    lhi = (lhi & mhi) | (x & ~mhi);
+    s_v4q_min(lo, lo, &llo);                    /* min(lane, max(left, x)) */
+    s_v4q_min(hi, hi, &lhi);
+}
+
+static void s_knn_least(s_knn *kn, const uint64_t *ck, size_t m)
+{
+    /* keys have the float bits of a d2 >= 0 on top: below 2^63, so signed order is theirs */
+    s_v4q alo = (s_v4q){0} + LLONG_MAX, ahi = alo, blo = alo, bhi = alo;
+    size_t i = 0;
+    for (; i + 2 <= m; i += 2) {
+        s_knn_insert(&alo, &ahi, (long long)ck[i]);
+        s_knn_insert(&blo, &bhi, (long long)ck[i + 1]);
+    }
+    if (i < m) s_knn_insert(&alo, &ahi, (long long)ck[i]);
+    int n = m < (size_t)kn->k ? (int)m : kn->k;
+    if (kn->k == S_KNN_LANES) {
+        /* the 8 least of both: lane j of a against lane 7 - j of b */
+        s_v4q rhi = __builtin_shufflevector(blo, blo, 3, 2, 1, 0), rlo = __builtin_shufflevector(bhi, bhi, 3, 2, 1, 0);
+        s_v4q_min(&alo, &alo, &rlo);
+        s_v4q_min(&ahi, &ahi, &rhi);
+        /* fewer than 8 keys leave lanes at LLONG_MAX, which are not kept (worst is then
+         * not used: the set is not full) */
+        int w = 0, worst = 0;
+        long long wk = LLONG_MIN;
+        for (int l = 0; l < S_KNN_LANES; l++) {
+            long long v = l < 4 ? alo[l] : ahi[l - 4];
+            kn->key[w] = (uint64_t)v;
+            worst = v > wk ? w : worst;
+            wk = v > wk ? v : wk;
+            w += v != LLONG_MAX;
+        }
+        kn->n = w;
+        kn->worst = worst;
+        return;
+    }
+    for (int l = 0; l < S_KNN_LANES; l++) {
+        long long v = l < 4 ? blo[l] : bhi[l - 4];
+        if (v != LLONG_MAX) s_knn_insert(&alo, &ahi, v);
+    }
+    for (int l = 0; l < n; l++) kn->key[l] = (uint64_t)(l < 4 ? alo[l] : ahi[l - 4]);
+    kn->n = n;
+    kn->worst = n > 0 ? n - 1 : 0;
+}
+
 /* The exact k nearest of q in step j, by a scan of the step or the kd-tree. fd is scan scratch
  * of the largest step + BLOCK. */
 /* The k nearest of step j to q by a scan of all its points (fd: scratch of the step + BLOCK). */
@@ -592,7 +666,11 @@ static int s_window_knn(const render_frame_t *rf, s_scratch *sc, size_t lo, size
                 m = w;
             }
         }
-        for (size_t i = 0; i < m; i++) s_knn_offer(kn, ck[i]);
+        if (kn->k <= S_KNN_LANES) {
+            s_knn_least(kn, ck, m);
+        } else {
+            for (size_t i = 0; i < m; i++) s_knn_offer(kn, ck[i]);
+        }
         if (kn->n == kn->k) return 1;
     }
     return rf->knn_cutoff;
@@ -1080,9 +1158,17 @@ static void s_pix_write(const render_frame_t *rf, const s_pix *p, s_deep *dp, fl
  * pixel). The halves: a first round puts its first ceil(count / 2) points in half 0 and the rest
  * in half 1; a round that doubles the samples makes the old ones half 0 and its own half 1 (so
  * that a 2^m prefix is always split in its two nets, however many rounds took it); a smaller
- * (last, capped) round joins half 1. */
-static void s_pixel_round(const render_frame_t *rf, s_scratch *sc, int x, int y, uint32_t count,
-                          s_pix *p, s_deep *dp, render_stats_t *st)
+ * (last, capped) round joins half 1.
+ *
+ * Every sample's work is in this file's functions, which are all inlined here (flatten), and
+ * this function is compiled for x86-64-v4, AVX2 and the baseline like the scans (S_CLONES):
+ * the whole march then uses the wider ISA's registers and three-operand instructions. The
+ * arithmetic is the same IEEE double and single operations in the same order on each (no
+ * fused multiply-add: -ffp-contract=off; no reassociation), so the same bits: the default
+ * frame at 640x480 and 16 spp is bit-identical to the baseline-only build's, and so is the
+ * AVX2 clone's (valgrind, which hides AVX-512), measurements.md. */
+S_FLATTEN S_CLONES static void s_pixel_round(const render_frame_t *rf, s_scratch *sc, int x, int y,
+                                             uint32_t count, s_pix *p, s_deep *dp, render_stats_t *st)
 {
     const scene_t *s = &rf->s;
     uint64_t pixel = (uint64_t)y * (uint64_t)s->width + (uint64_t)x;
