@@ -115,6 +115,8 @@ static int s_farm_init(s_farm *f, const scene_t *s, int first, int last, const c
         return -1;
     }
     f->frames = frames_new(f->pool);
+    /* Before OpenImageIO loads beside the first frame (run_local's preload). */
+    if (s->target_error > 0) frames_plan_start(f->frames);
     return 0;
 }
 

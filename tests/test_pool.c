@@ -296,6 +296,21 @@ static void test_render_bitwise_adaptive(void **state)
         assert_true(st.samples == f.ref_st.samples);
         render_frame_free(rt);
     }
+    /* One plan pool kept for a process's frames (render_frame_new_par, as frames.c keeps
+     * it), serving frame after frame: the same bits each time. */
+    par_t *plan = par_new(3, "plan", NULL, 0);
+    assert_non_null(plan);
+    for (int k = 0; k < 2; k++) {
+        render_frame_t *rt = render_frame_new_par(&f.s, &f.ps, 40, plan, NULL, 0);
+        assert_non_null(rt);
+        assert_true(render_frame_threshold(rt) == render_frame_threshold(f.rf));
+        render_stats_t st = {0};
+        assert_int_equal(render_tile(rt, 0, 0, W, H, img, &st), 0);
+        assert_memory_equal(img, f.ref, bytes);
+        assert_true(st.samples == f.ref_st.samples);
+        render_frame_free(rt);
+    }
+    par_free(plan);
     /* The negative control: another target changes the bits. */
     s_frame g;
     s_frame_new_full(&g, 61, 45, 3, 40, SCENE_CACHE_AUTO, 0.004);

@@ -6,6 +6,7 @@
 #include "worker/frames.h"
 #include "common/clock.h"
 #include "common/log.h"
+#include "common/par.h"
 #include "common/scene.h"
 #include "common/xalloc.h"
 #include "worker/meshes.h"
@@ -58,6 +59,8 @@ struct frames {
     s_job jobs[FRAMES_JOBS];
     meshes_device_t *embree;    /* made for the first job with meshes, kept for the process */
     pool_t *pool;           /* borrowed */
+    par_t *plan;            /* adaptive sampling's plan, on as many threads as the pool */
+    int plan_tried;         /* plan made, or could not start (then the plans run on one) */
     s_entry e[FRAMES_CACHE];
     uint64_t clock;
     render_stats_t stats;   /* since the last frames_take_stats */
@@ -74,6 +77,15 @@ frames_t *frames_new(pool_t *pool)
     frames_t *w = xcalloc(1, sizeof(frames_t));
     w->pool = pool;
     return w;
+}
+
+void frames_plan_start(frames_t *w)
+{
+    if (w->plan_tried) return;
+    w->plan_tried = 1;
+    int n = pool_threads(w->pool);
+    if (n > RENDER_PLAN_THREADS) n = RENDER_PLAN_THREADS;
+    if (n > 1) w->plan = par_new(n, "plan", NULL, 0);
 }
 
 static void s_entry_clear(s_entry *e)
@@ -94,6 +106,7 @@ void frames_free(frames_t *w)
         if (w->e[i].used) s_entry_clear(&w->e[i]);
     for (int i = 0; i < FRAMES_JOBS; i++) meshes_free(w->jobs[i].meshes);
     meshes_device_free(w->embree);
+    par_free(w->plan);
     free(w);
 }
 
@@ -252,8 +265,8 @@ static void s_frame(frames_t *w, const proto_frame_t *m, pset_t *ps)
         j->frame_stamp = e->stamp;
         e->width = j->scene.width;
         e->height = j->scene.height;
-        e->rf = render_frame_new_threads(&j->scene, &e->ps, e->frame, pool_threads(w->pool),
-                                         e->err, sizeof e->err);
+        if (j->scene.target_error > 0) frames_plan_start(w);
+        e->rf = render_frame_new_par(&j->scene, &e->ps, e->frame, w->plan, e->err, sizeof e->err);
         if (e->rf) render_frame_use_meshes(e->rf, j->meshes);
     }
     if (e->rf)

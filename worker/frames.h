@@ -22,6 +22,11 @@ typedef struct frames frames_t;
 frames_t *frames_new(pool_t *pool);
 void frames_free(frames_t *w);    /* NULL-safe */
 
+/* Starts the threads of adaptive sampling's plan now (else at the first adaptive frame), for
+ * a process that is about to load a library meanwhile: starting a thread waits for the
+ * dynamic loader's lock (render_frame_new_par). Once; a failure leaves the plans on one. */
+void frames_plan_start(frames_t *w);
+
 /* Handles one message from the master (the whole proto message: header and payload); its
  * replies, and those of tiles that end meanwhile, wait in an outbox for frames_reply, each with
  * the tag of the message it answers. Take every reply after each call of frames_handle or

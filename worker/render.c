@@ -16,6 +16,7 @@
 #include "common/tiles.h"
 #include "common/vec.h"
 #include "common/xalloc.h"
+#include <assert.h>
 #include <float.h>
 #include <limits.h>
 #include <math.h>
@@ -1651,16 +1652,28 @@ static void s_alloc_light_cache(render_frame_t *rf)
     }
 }
 
-static void s_plan(render_frame_t *rf, int threads);
+static void s_plan(render_frame_t *rf, par_t *par);
 
 render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, char *err,
                                  size_t errlen)
 {
-    return render_frame_new_threads(s, ps, frame, 1, err, errlen);
+    return render_frame_new_par(s, ps, frame, NULL, err, errlen);
 }
 
 render_frame_t *render_frame_new_threads(const scene_t *s, const pset_t *ps, int frame,
                                          int threads, char *err, size_t errlen)
+{
+    /* A pool for the plan only; one that cannot start leaves it on this thread (the same
+     * plan). */
+    int nth = threads < RENDER_PLAN_THREADS ? threads : RENDER_PLAN_THREADS;
+    par_t *par = nth > 1 && s->target_error > 0 ? par_new(nth, "plan", NULL, 0) : NULL;
+    render_frame_t *rf = render_frame_new_par(s, ps, frame, par, err, errlen);
+    par_free(par);
+    return rf;
+}
+
+render_frame_t *render_frame_new_par(const scene_t *s, const pset_t *ps, int frame, par_t *plan,
+                                     char *err, size_t errlen)
 {
     render_frame_t *rf = xcalloc(1, sizeof *rf);
     rf->s = *s;
@@ -1728,7 +1741,7 @@ render_frame_t *render_frame_new_threads(const scene_t *s, const pset_t *ps, int
         rf->light_cache = 1;
         s_alloc_light_cache(rf);
     }
-    if (rf->adaptive) s_plan(rf, threads);
+    if (rf->adaptive) s_plan(rf, plan);
     if (cache && !rf->light_cache && rf->adaptive) {
         rf->light_cache = 1;
         s_alloc_light_cache(rf);
@@ -2027,7 +2040,7 @@ static int s_pilot_take(const s_pilot *b, s_pix *p, int nb, uint32_t *n, double 
     return r + 1;
 }
 
-#define PLAN_THREADS 64     /* the pilot's threads at most */
+#define PLAN_THREADS RENDER_PLAN_THREADS     /* the pilot's threads at most */
 #define PLAN_CHUNK 16       /* pilot blocks a unit of its runs */
 
 /* The pilot's blocks render on par's threads (each its own scratch), a run of units of
@@ -2128,7 +2141,7 @@ static double s_plan_tau2(s_plan_ctx *c, double goal, double hi)
     return lo;
 }
 
-static void s_plan(render_frame_t *rf, int threads)
+static void s_plan(render_frame_t *rf, par_t *par)
 {
     const scene_t *s = &rf->s;
     int nx = (s->width + RENDER_PIXEL_BLOCK - 1) / RENDER_PIXEL_BLOCK;
@@ -2144,11 +2157,10 @@ static void s_plan(render_frame_t *rf, int threads)
     c->cap = (uint32_t)s->max_spp;
     c->b = xmalloc(c->nb * sizeof *c->b);
     rf->pilot_off = xmalloc((size_t)ny * sizeof *rf->pilot_off);
-    /* Threads for the pilot only when it has blocks enough to share; a pool that cannot start
-     * leaves it on this one (the same plan). */
-    int nth = threads < PLAN_THREADS ? threads : PLAN_THREADS;
-    if (nth > 1 && c->nb >= 4 * PLAN_CHUNK) c->par = par_new(nth, "plan", NULL, 0);
-    nth = par_threads(c->par);
+    /* Threads for the pilot only when it has blocks enough to share. */
+    assert(par_threads(par) <= PLAN_THREADS);
+    if (par_threads(par) > 1 && c->nb >= 4 * PLAN_CHUNK) c->par = par;
+    int nth = par_threads(c->par);
     for (int t = 0; t < nth; t++) c->sc[t] = s_scratch_fit(&c->r[t], rf);
     size_t k = 0;
     double hi = 0;
@@ -2169,7 +2181,6 @@ static void s_plan(render_frame_t *rf, int threads)
     s_pilot_ensure(c, INFINITY);       /* every block's first round */
     for (size_t i = 0; i < c->nb; i++) hi = fmax(hi, c->b[i].stat[0]);
     rf->tau2 = s_plan_tau2(c, 3.0 * (double)c->nb * s->target_error * s->target_error, hi);
-    par_free(c->par);
     for (int t = 0; t < nth; t++) s_scratch_release(&c->r[t]);
     double spp = 0;
     size_t kept = 0;

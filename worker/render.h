@@ -6,6 +6,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include "common/errsum.h"
+#include "common/par.h"
 #include "common/pset.h"
 #include "common/scene.h"
 
@@ -37,6 +38,13 @@ render_frame_t *render_frame_new(const scene_t *s, const pset_t *ps, int frame, 
  * frame, the same bits, for any number. */
 render_frame_t *render_frame_new_threads(const scene_t *s, const pset_t *ps, int frame,
                                          int threads, char *err, size_t errlen);
+/* The same, with the plan on plan's threads (borrowed, at most RENDER_PLAN_THREADS of them;
+ * NULL: this thread): a pool that lives as long as its caller's frames, so that a frame starts
+ * no thread. Starting one waits for the dynamic loader's lock, which a process that loads
+ * OpenImageIO meanwhile holds for a fifth of a second. */
+#define RENDER_PLAN_THREADS 64
+render_frame_t *render_frame_new_par(const scene_t *s, const pset_t *ps, int frame, par_t *plan,
+                                     char *err, size_t errlen);
 void render_frame_free(render_frame_t *rf);
 
 /* The job's meshes (worker/meshes.h, borrowed: they must outlive the frame), traced as static
