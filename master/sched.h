@@ -95,6 +95,10 @@ typedef struct {
     int next_frame;              /* next frame to activate */
     int32_t priority;
     uint32_t flags;              /* PROTO_SUBMIT_*, set by the caller after sched_submit */
+    int resume_probe;            /* restored unended from the state file: its frames on disk
+                                  * (output_frame_current) count as written, up to the first
+                                  * that is not, since a frame written just before a crash may
+                                  * not have reached the store; set by the caller */
     char *output;
     mesh_set_t meshes;           /* the scene's meshes, sent in its JOB (sched_job_take_meshes) */
     char message[512];

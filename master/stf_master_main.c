@@ -1177,21 +1177,28 @@ static void s_feed_one(s_master *m, s_feed_t *fd, double now)
             return;
         }
         /* --skip-existing: the dynamics ran (the next frame needs them), the render is left
-         * out when this scene's frame is on disk already. */
+         * out when this scene's frame is on disk already. So it is for a job restored from the
+         * state file up to its first frame not on disk: a frame written just before a crash
+         * whose record did not reach the store is not rendered again. */
         char path[4096];
-        if ((j->flags & PROTO_SUBMIT_SKIP_EXISTING) &&
+        int probe = j->resume_probe;
+        if (((j->flags & PROTO_SUBMIT_SKIP_EXISTING) || probe) &&
             output_frame_current(&j->scene, j->output, pframe, path, sizeof path)) {
             free(msg);
             free(delta);
             if (sched_frame_skip(m->sched, pjob, pframe, now) == 0) {
                 char text[4200];
-                log_info("job %llu frame %d: %s is this scene's already: skipped",
-                         (unsigned long long)pjob, pframe, path);
-                snprintf(text, sizeof text, "%d: %.4000s is this scene's already", pframe, path);
+                const char *why = probe && !(j->flags & PROTO_SUBMIT_SKIP_EXISTING)
+                                      ? "was written before the master's restart"
+                                      : "is this scene's already";
+                log_info("job %llu frame %d: %s %s: skipped", (unsigned long long)pjob, pframe,
+                         path, why);
+                snprintf(text, sizeof text, "%d: %.4000s %s", pframe, path, why);
                 s_record_frame(m, pjob, pframe, 1, -1, text);
             }
             continue;
         }
+        j->resume_probe = 0;
         if (sched_frame_ready(m->sched, pjob, pframe, msg, len, now)) {
             log_debug("producer frame %d of job %llu not wanted", pframe, (unsigned long long)pjob);
             free(msg);
@@ -1464,6 +1471,7 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
     if (j && state != PROTO_JOB_FAILED) sched_job_take_meshes(j, &meshes);
     mesh_set_free(&meshes);
     if (j) j->flags = sj->flags & PROTO_SUBMIT_ALL;
+    if (j) j->resume_probe = !ended;
     if (j) j->last_error = sj->last_error;
     /* Its frame list before anything runs (checked above). */
     if (j && list_ok) sched_job_set_frames(c->m->sched, sj->id, list);
