@@ -748,23 +748,36 @@ static void test_cos_accuracy(void **state)
     assert_true(isnan(dyn_cos_turns(INFINITY)));
 }
 
-/* s for frames 1..nf with the first `skip` frames through dyn_skip_to, on two threads, into
- * ps; returns the number alive. */
-static size_t s_run_skipping(const scene_t *s, int nf, int skip, pset_t *ps)
+/* Runs s for frames 1..nf on par (NULL: the caller's thread), the first skip of them through
+ * dyn_skip_to, exports the last frame's set into ps and returns the number alive; with id
+ * non-NULL, every living particle's id, position and velocity (fewer than cap) too. */
+static size_t s_run_on(const scene_t *s, par_t *par, int nf, int skip, uint32_t *id, vec3_t *x,
+                       vec3_t *v, size_t cap, pset_t *ps)
 {
-    char err[128];
-    par_t *par = par_new(2, "test", err, sizeof err);
-    assert_non_null(par);
     dyn_t *d = dyn_new(s, NULL, 0);
     assert_non_null(d);
     dyn_set_par(d, par);
     dyn_advance_to(d, 0);
     for (int f = 1; f <= nf; f++) (f <= skip ? dyn_skip_to : dyn_advance_to)(d, f / s->fps);
     size_t n = dyn_alive(d);
+    if (id) {
+        assert_true(n < cap);
+        assert_int_equal(dyn_positions(d, id, x, v, cap), n);
+    }
     dyn_export(d, ps);
     dyn_free(d);
-    par_free(par);
     return n;
+}
+
+/* Thousands of particles a frame, born inside the frames, dying by age and by distance (far
+ * fewer live than rate * lifetime). */
+static void s_churn(scene_t *s)
+{
+    s_scene(s);
+    s->rate = 12000;
+    s->lifetime = 0.4;
+    s->world_radius = 0.6;
+    s->emit_jitter = 2;
 }
 
 /* The steps before a frame's history may skip their samples (anim_frame's pre-roll): with
@@ -774,20 +787,19 @@ static void test_skip_to_same_set(void **state)
 {
     (void)state;
     scene_t s;
-    s_scene(&s);
-    s.rate = 12000;
-    s.lifetime = 0.4;
-    s.world_radius = 0.6;
-    s.emit_jitter = 2;
+    s_churn(&s);
     s.history = 4;
     enum { NF = 16 };
+    char err[128];
+    par_t *par = par_new(2, "test", err, sizeof err);
+    assert_non_null(par);
     pset_t all, skip, short_;
     pset_init(&all);
     pset_init(&skip);
     pset_init(&short_);
-    size_t n0 = s_run_skipping(&s, NF, 0, &all);
+    size_t n0 = s_run_on(&s, par, NF, 0, NULL, NULL, NULL, 0, &all);
     assert_true(n0 > 2500);
-    assert_int_equal(s_run_skipping(&s, NF, NF - s.history, &skip), n0);
+    assert_int_equal(s_run_on(&s, par, NF, NF - s.history, NULL, NULL, NULL, 0, &skip), n0);
     assert_int_equal(skip.n, all.n);
     assert_int_equal(skip.nsteps, s.history);
     assert_int_equal(skip.nsteps, all.nsteps);
@@ -798,7 +810,7 @@ static void test_skip_to_same_set(void **state)
     assert_memory_equal(skip.y, all.y, all.n * sizeof *all.y);
     assert_memory_equal(skip.z, all.z, all.n * sizeof *all.z);
     assert_memory_equal(skip.t, all.t, all.n * sizeof *all.t);
-    assert_int_equal(s_run_skipping(&s, NF, NF - s.history + 1, &short_), n0);
+    assert_int_equal(s_run_on(&s, par, NF, NF - s.history + 1, NULL, NULL, NULL, 0, &short_), n0);
     /* Its oldest sample is the start's (t = 0), not frame NF - history + 1's. */
     assert_int_equal(short_.nsteps, s.history);
     assert_true(short_.step_t[s.history - 1] == 0 && all.step_t[s.history - 1] > 0);
@@ -806,23 +818,7 @@ static void test_skip_to_same_set(void **state)
     pset_free(&all);
     pset_free(&skip);
     pset_free(&short_);
-}
-
-/* Runs s for frames 1..nf on par (NULL: the caller's thread) and returns every living
- * particle's id, position and velocity at the end. */
-static size_t s_run_on(const scene_t *s, par_t *par, int nf, uint32_t *id, vec3_t *x, vec3_t *v,
-                       size_t cap, pset_t *ps)
-{
-    dyn_t *d = dyn_new(s, NULL, 0);
-    assert_non_null(d);
-    dyn_set_par(d, par);
-    dyn_advance_to(d, 0);
-    for (int f = 1; f <= nf; f++) dyn_advance_to(d, f / s->fps);
-    size_t n = dyn_positions(d, id, x, v, cap);
-    assert_true(n < cap);
-    dyn_export(d, ps);
-    dyn_free(d);
-    return n;
+    par_free(par);
 }
 
 /* Thousands of particles (several chunks), deaths by age and by distance, births inside the
@@ -831,11 +827,7 @@ static void test_threads_bitwise(void **state)
 {
     (void)state;
     scene_t s;
-    s_scene(&s);
-    s.rate = 12000;
-    s.lifetime = 0.4;
-    s.world_radius = 0.6;
-    s.emit_jitter = 2;
+    s_churn(&s);
     enum { CAP = 12000 };
     uint32_t *id0 = malloc(CAP * sizeof *id0), *id = malloc(CAP * sizeof *id);
     vec3_t *x0 = malloc(CAP * sizeof *x0), *v0 = malloc(CAP * sizeof *v0);
@@ -844,7 +836,7 @@ static void test_threads_bitwise(void **state)
     pset_t p0, p;
     pset_init(&p0);
     pset_init(&p);
-    size_t n0 = s_run_on(&s, NULL, 20, id0, x0, v0, CAP, &p0);
+    size_t n0 = s_run_on(&s, NULL, 20, 0, id0, x0, v0, CAP, &p0);
     printf("%zu particles alive\n", n0);
     assert_true(n0 > 2500);
     /* deaths by distance too: far fewer live than rate * lifetime */
@@ -855,7 +847,7 @@ static void test_threads_bitwise(void **state)
         par_t *par = par_new(counts[k], "test", err, sizeof err);
         assert_non_null(par);
         assert_int_equal(par_threads(par), counts[k]);
-        size_t n = s_run_on(&s, par, 20, id, x, v, CAP, &p);
+        size_t n = s_run_on(&s, par, 20, 0, id, x, v, CAP, &p);
         par_free(par);
         assert_int_equal(n, n0);
         assert_memory_equal(id, id0, n * sizeof *id);
