@@ -16,6 +16,11 @@ static void s_vlog(const char *level, const char *fmt, va_list ap)
 {
     char line[1024], stamp[40] = "";
     vsnprintf(line, sizeof line, fmt, ap);
+    /* One line, whatever a message quotes: a worker's name, a peer's error text or a file's
+     * contents may hold a newline (which would forge a line of its own) or a terminal's
+     * escape; control characters print as '?'. */
+    for (char *c = line; *c; c++)
+        if ((unsigned char)*c < 0x20 || *c == 0x7f) *c = '?';
     if (s_timestamps) {
         struct timespec ts;
         struct tm tm;

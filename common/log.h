@@ -20,6 +20,7 @@ void log_set_verbose(int verbose);
 /* Daemons prefix every line with a UTC ISO-8601 time in milliseconds. */
 void log_set_timestamps(int on);
 
+/* Each message is one line: control characters in it (a newline, an escape) print as '?'. */
 void log_error(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 void log_warn(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 void log_info(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
