@@ -1,5 +1,6 @@
 /* args.c: strict parsing of command-line values shared by every program. */
 #include "common/args.h"
+#include "common/xalloc.h"
 
 #include <errno.h>
 #include <stdio.h>
@@ -156,7 +157,13 @@ int args_parse_frame_list(const char *text, int *first, int *last, char *list, s
     *last = (int)hi;
     /* A list whose frames are every one of lo..hi is a plain range: "" keeps it one. */
     if (count > 1 || !plain) {
-        for (long f = lo; f <= hi && plain; f++) plain = args_frame_in_list(list, (int)f);
+        args_frame_set_t fs;
+        if (args_frame_set_init(&fs, list, (int)lo, (int)hi)) {     /* cannot fail: parsed */
+            snprintf(err, errlen, "%s", expected);
+            return -1;
+        }
+        plain = fs.n == hi - lo + 1;
+        args_frame_set_free(&fs);
     }
     if (plain) list[0] = '\0';
     return 0;
@@ -176,7 +183,51 @@ int args_frame_in_list(const char *list, int frame)
     }
 }
 
-int args_check_pattern(const char *p, char *err, size_t errlen)
+int args_frame_set_init(args_frame_set_t *fs, const char *list, int first, int last)
+{
+    fs->first = first;
+    fs->last = last;
+    fs->in = NULL;
+    fs->n = last >= first ? (long)last - first + 1 : 0;
+    if (!list || !*list || last < first) return 0;
+    fs->in = xcalloc((size_t)(last - first) + 1, 1);
+    for (const char *p = list;;) {
+        size_t n = strcspn(p, ",");
+        long a, b, step;
+        if (s_frame_item(p, n, &a, &b, &step)) {
+            args_frame_set_free(fs);
+            fs->n = 0;
+            return -1;
+        }
+        if (a < first) a += (first - a + step - 1) / step * step;   /* the item's first in range */
+        if (b > last) b = last;
+        if (a <= b && step == 1) {
+            memset(fs->in + (a - first), 1, (size_t)(b - a) + 1);
+        } else {
+            for (long f = a; f <= b; f += step) fs->in[f - first] = 1;
+        }
+        if (!p[n]) break;
+        p += n + 1;
+    }
+    fs->n = 0;
+    for (long i = 0; i <= (long)last - first; i++) fs->n += fs->in[i];
+    return 0;
+}
+
+int args_frame_set_has(const args_frame_set_t *fs, int frame)
+{
+    if (frame < fs->first || frame > fs->last) return 0;
+    return !fs->in || fs->in[frame - fs->first];
+}
+
+void args_frame_set_free(args_frame_set_t *fs)
+{
+    free(fs->in);
+    fs->in = NULL;
+}
+
+/* The pattern's frame numbers, or -1 at a conversion that is not %d-style. */
+static int s_conversions(const char *p)
 {
     int conv = 0;
     for (const char *c = p; *c; c++) {
@@ -188,12 +239,25 @@ int args_check_pattern(const char *p, char *err, size_t errlen)
         const char *q = c + 1;
         if (*q == '0') q++;
         while (*q >= '0' && *q <= '9') q++;
-        if (*q != 'd' || q - c > 4) {
-            snprintf(err, errlen, "pattern '%s': only %%d-style frame numbers (e.g. %%04d) are allowed", p);
-            return -1;
-        }
+        if (*q != 'd' || q - c > 4) return -1;
         conv++;
         c = q;
+    }
+    return conv;
+}
+
+int args_pattern_frames(const char *p)
+{
+    int conv = s_conversions(p);
+    return conv < 0 ? 0 : conv;
+}
+
+int args_check_pattern(const char *p, char *err, size_t errlen)
+{
+    int conv = s_conversions(p);
+    if (conv < 0) {
+        snprintf(err, errlen, "pattern '%s': only %%d-style frame numbers (e.g. %%04d) are allowed", p);
+        return -1;
     }
     if (conv > 1) {
         snprintf(err, errlen, "pattern '%s' has more than one frame number", p);

@@ -41,8 +41,28 @@ int args_parse_frame_list(const char *text, int *first, int *last, char *list, s
                           char *err, size_t errlen);
 
 /* 1 if frame is in the canonical list from args_parse_frame_list ("" or NULL: every frame),
- * else 0. */
+ * else 0. It reads the whole list: a loop over a job's frames takes an args_frame_set_t. */
 int args_frame_in_list(const char *list, int frame);
+
+/* The frames of first..last that a canonical list holds, for a test per frame that does not
+ * read the list again: built in time linear in the frames its items name, so that a list of
+ * many items over a long range costs no more than its frames (testing every frame against the
+ * list's text cost frames x items, seconds for a 4 kB list). */
+typedef struct {
+    int first, last;
+    long n;                     /* the frames of first..last in the list */
+    unsigned char *in;          /* in[f - first] = 1 when frame f is in it; NULL: every frame */
+} args_frame_set_t;
+
+/* Fills fs from list ("" or NULL: every frame of first..last). Returns 0, or -1 when the list
+ * has an item args_parse_frame_list would refuse (fs is then empty). */
+int args_frame_set_init(args_frame_set_t *fs, const char *list, int first, int last);
+/* 1 if frame is in the set (0 outside first..last). */
+int args_frame_set_has(const args_frame_set_t *fs, int frame);
+void args_frame_set_free(args_frame_set_t *fs);
+
+/* The frame numbers (%d conversions; "%%" is none) in a pattern that args_check_pattern took. */
+int args_pattern_frames(const char *p);
 
 /* Checks a path pattern (frame outputs, gas.particles): at most one printf integer conversion
  * (%d, %04d, ...) and otherwise only "%%", not empty, and no '#' unless there is a frame

@@ -141,7 +141,8 @@ int cli_check_job(const scene_t *s, int first, int last, const char *pattern, cl
                  ARGS_MAX_FRAME);
         return -1;
     }
-    if (first != last && !strchr(pattern, '%')) {
+    /* "%%" is a literal '%', not a frame number: every frame would overwrite one file. */
+    if (first != last && args_pattern_frames(pattern) == 0) {
         snprintf(err, errlen, "output %s has no frame number but %d frames were asked", pattern,
                  last - first + 1);
         return -1;
@@ -262,8 +263,14 @@ static anim_t *s_check_particles(const scene_t *s, int first, int last, const ch
     pset_t ps;
     pset_init(&ps);
     int rc = 0;
+    args_frame_set_t in;
+    if (args_frame_set_init(&in, frames, first, last)) {
+        snprintf(err, errlen, "bad frame list '%.200s'", frames);
+        rc = -1;
+    }
     for (int f = first; f <= last && rc == 0; f++)
-        if (args_frame_in_list(frames, f)) rc = anim_frame(a, f, &ps, err, errlen);
+        if (args_frame_set_has(&in, f)) rc = anim_frame(a, f, &ps, err, errlen);
+    args_frame_set_free(&in);
     pset_free(&ps);
     if (rc) {
         anim_free(a);

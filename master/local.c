@@ -262,9 +262,14 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     anim_set_par(an, par);
     pset_t ps;
     pset_init(&ps);
+    args_frame_set_t in;
+    if (args_frame_set_init(&in, o->frames, first, last)) {
+        snprintf(err, errlen, "bad frame list '%.200s'", o->frames);
+        rc = -1;
+    }
     for (int frame = first; frame <= last && rc == 0; frame++) {
         /* A frame the list leaves out is not made; the dynamics reach the next one anyway. */
-        if (!args_frame_in_list(o->frames, frame)) continue;
+        if (!args_frame_set_has(&in, frame)) continue;
         char path[4096];
         local_frame_t info = {.frame = frame, .path = path};
         double c0 = clk(), w0 = clock_now();
@@ -331,6 +336,7 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
         if (rc == 0) rc = wrc;
         writer_free(writer);
     }
+    args_frame_set_free(&in);
     pset_free(&ps);
     if (an != o->anim) anim_free(an);
     par_free(par);

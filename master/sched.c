@@ -396,14 +396,18 @@ int sched_job_set_frames(sched_t *s, uint64_t id, const char *frames)
     sched_job_t *j = sched_job_get(s, id);
     if (!j) return -1;
     if (!frames || !*frames) return 0;
-    uint32_t n = 0;
-    for (int f = j->first; f <= j->last; f++) n += args_frame_in_list(frames, f);
-    if (n == 0) return -1;
+    args_frame_set_t in;
+    if (args_frame_set_init(&in, frames, j->first, j->last)) return -1;
+    if (in.n == 0) {
+        args_frame_set_free(&in);
+        return -1;
+    }
     free(j->frames);
     j->frames = xstrdup(frames);
-    j->nframes = n;
+    j->nframes = (uint32_t)in.n;
     for (int f = j->first; f <= j->last; f++)
-        if (!args_frame_in_list(frames, f)) j->written[f - j->first] = SCHED_NOT_IN_JOB;
+        if (!args_frame_set_has(&in, f)) j->written[f - j->first] = SCHED_NOT_IN_JOB;
+    args_frame_set_free(&in);
     if (j->state >= SCHED_JOB_DONE) return 0;   /* ended: its counts are the restored ones */
     j->frames_done = 0;
     for (int f = j->first; f <= j->last; f++) j->frames_done += j->written[f - j->first] == 1;

@@ -402,9 +402,16 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
     }
     /* --check also looks at every frame's particle file, as stf render does before it renders.
      * A real submit does not: the files may still be on their way (a simulation job first). */
-    for (int f = sub.first; !bad && (sub.flags & PROTO_SUBMIT_CHECK) &&
-                            sc.source == SCENE_SOURCE_FILES && f <= sub.last; f++)
-        bad = args_frame_in_list(sub.frames, f) && anim_frame_file_check(&sc, f, err, sizeof err);
+    if (!bad && (sub.flags & PROTO_SUBMIT_CHECK) && sc.source == SCENE_SOURCE_FILES) {
+        args_frame_set_t in;
+        if (args_frame_set_init(&in, sub.frames, sub.first, sub.last)) {
+            snprintf(err, sizeof err, "bad frame list");      /* cannot happen: decoded */
+            bad = 1;
+        }
+        for (int f = sub.first; !bad && f <= sub.last; f++)
+            bad = args_frame_set_has(&in, f) && anim_frame_file_check(&sc, f, err, sizeof err);
+        args_frame_set_free(&in);
+    }
     for (int i = 0; !bad && i < SCENE_MAX_MESHES; i++)
         if (sc.mesh[i].file[0] && sc.mesh[i].file[0] != '/') {
             char sec[16];

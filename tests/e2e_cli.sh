@@ -204,6 +204,14 @@ check "its log names the list" 1 "$(stf logs "$job" | grep -c 'submitted frames 
 timeout 10 "$BIN/stf" render --frames 1-9x0 --out "$tmp/bad_%d.exr" 2>"$tmp/fl.err"
 check "render --frames 1-9x0: exit 2, saying what a list is" "2 1" \
   "$? $(grep -c -- '--frames 1-9x0: expected N, A-B, A-BxS' "$tmp/fl.err")"
+# "%%" is a literal '%', not a frame number: several frames into one file are refused, by
+# stf render and by a submit, before anything is rendered.
+timeout 10 "$BIN/stf" render --frames 1-2 "${small[@]}" --out "$tmp/pc%%d.png" 2>"$tmp/pc.err"
+check "render --frames 1-2 --out pc%%d.png: exit 2, no frame number" "2 1 0" \
+  "$? $(grep -c 'has no frame number but 2 frames were asked' "$tmp/pc.err") $(ls "$tmp" | grep -c '^pc%')"
+timeout 10 "$BIN/stf" submit --frames 1-3 "${small[@]}" --out "$tmp/ps%%d.png" --wait >"$tmp/ps.out" 2>&1
+check "submit --frames 1-3 --out ps%%d.png: exit 2, no frame number" "2 1" \
+  "$? $(grep -c 'has no frame number but 3 frames were asked' "$tmp/ps.out")"
 
 [ $fail = 0 ] && echo "e2e_cli: all passed"
 exit $fail

@@ -79,6 +79,13 @@ static void test_check_pattern(void **state)
                              "out/f_%04d.exr");
     assert_int_equal(args_check_pattern("#.png", err, sizeof err), -1);
     assert_string_equal(err, "pattern '#.png': # is not a frame number here: write %01d.png");
+    /* "%%" is a literal '%': a pattern of only that has no frame number, so a job of several
+     * frames must not take it (each frame would overwrite the one file). */
+    assert_int_equal(args_check_pattern("a%%d.png", err, sizeof err), 0);
+    assert_int_equal(args_pattern_frames("a%%d.png"), 0);
+    assert_int_equal(args_pattern_frames("one.exr"), 0);
+    assert_int_equal(args_pattern_frames("f_%04d.exr"), 1);
+    assert_int_equal(args_pattern_frames("100%%_%d.exr"), 1);
 }
 
 /* Frame lists and steps, as farms write them: the range they span, their canonical text ("" for
@@ -120,6 +127,59 @@ static void test_frame_list(void **state)
     assert_false(args_frame_in_list("1-48x4", 2));
 }
 
+/* The frame set gives what testing every frame against the list's text gives, over the list's
+ * range and over windows that clip its items (a job's first..last, a step starting before it). */
+static void test_frame_set(void **state)
+{
+    (void)state;
+    static const char *lists[] = {"1-48x4", "1,5,9", "0-10x5,1", "3-20x7,2-4,40", "", "7"};
+    static const int win[][2] = {{0, 60}, {6, 30}, {2, 2}, {13, 47}, {50, 60}};
+    for (size_t i = 0; i < sizeof lists / sizeof lists[0]; i++) {
+        for (size_t w = 0; w < sizeof win / sizeof win[0]; w++) {
+            args_frame_set_t fs;
+            assert_int_equal(args_frame_set_init(&fs, lists[i], win[w][0], win[w][1]), 0);
+            long n = 0;
+            for (int f = -2; f <= 64; f++) {
+                int want = f >= win[w][0] && f <= win[w][1] && args_frame_in_list(lists[i], f);
+                assert_int_equal(args_frame_set_has(&fs, f), want);
+                n += want;
+            }
+            assert_int_equal(fs.n, n);
+            args_frame_set_free(&fs);
+        }
+    }
+    args_frame_set_t fs;
+    assert_int_equal(args_frame_set_init(&fs, "1-4y2", 0, 9), -1);
+    assert_int_equal(fs.n, 0);
+    args_frame_set_free(&fs);
+    /* The longest list: 280 items that tile 0..ARGS_MAX_FRAME are the plain range (once
+     * testing every frame against them took seconds inside the master's SUBMIT decoder). */
+    char text[ARGS_MAX_FRAME_LIST + 1], list[ARGS_MAX_FRAME_LIST + 1], err[256];
+    size_t o = 0;
+    int items = 0;
+    for (long f = 0; f <= ARGS_MAX_FRAME; items++) {
+        long e = f + ARGS_MAX_FRAME / 280;
+        if (e > ARGS_MAX_FRAME) e = ARGS_MAX_FRAME;
+        o += (size_t)snprintf(text + o, sizeof text - o, "%s%ld-%ld", o ? "," : "", f, e);
+        f = e + 1;
+    }
+    assert_true(o <= ARGS_MAX_FRAME_LIST && items >= 280);
+    int a = -1, b = -1;
+    assert_int_equal(args_parse_frame_list(text, &a, &b, list, sizeof list, err, sizeof err), 0);
+    assert_true(a == 0 && b == ARGS_MAX_FRAME);
+    assert_string_equal(list, "");
+    /* ... and with one frame left out they are not. */
+    char *end = strrchr(text, '-');
+    assert_non_null(end);
+    snprintf(end + 1, sizeof text - (size_t)(end + 1 - text), "%d,%d", ARGS_MAX_FRAME - 2, ARGS_MAX_FRAME);
+    assert_int_equal(args_parse_frame_list(text, &a, &b, list, sizeof list, err, sizeof err), 0);
+    assert_true(a == 0 && b == ARGS_MAX_FRAME);
+    assert_string_not_equal(list, "");
+    assert_true(args_frame_set_init(&fs, list, a, b) == 0 && fs.n == ARGS_MAX_FRAME);
+    assert_false(args_frame_set_has(&fs, ARGS_MAX_FRAME - 1));
+    args_frame_set_free(&fs);
+}
+
 static void test_parse_frames(void **state)
 {
     (void)state;
@@ -141,6 +201,7 @@ int main(void)
         cmocka_unit_test(test_unknown_option),
         cmocka_unit_test(test_check_pattern),
         cmocka_unit_test(test_frame_list),
+        cmocka_unit_test(test_frame_set),
         cmocka_unit_test(test_parse_frames),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
