@@ -278,12 +278,25 @@ int anim_frame(anim_t *a, int frame, pset_t *ps, char *err, size_t errlen)
     }
     while (a->next <= frame) {
         if (a->stop && a->stop(a->stop_ctx)) return ANIM_STOPPED;
+        double t1 = anim_frame_time(&a->s, a->next);
+        /* A long interval (a very low anim.fps, a long pre-roll) goes in pieces of
+         * ANIM_PIECE_STEPS integrator steps, each a stop point: one dyn call would emit every
+         * particle the interval bears before any dies, and could not be cancelled. The
+         * pieces' ends are a function of the scene alone (the interval's start plus whole
+         * pieces), so every process that makes the frame takes the same steps; an interval
+         * within one piece, every interval of an ordinary scene, is one call as before. */
+        const double piece = ANIM_PIECE_STEPS * a->s.dt;
+        for (double t = dyn_time(a->d); t1 - t > piece;) {
+            t += piece;
+            dyn_skip_to(a->d, t);
+            if (a->stop && a->stop(a->stop_ctx)) return ANIM_STOPPED;
+        }
         /* Only the frame's last gas.history samples are exported, so the steps before them
          * (the pre-roll from the simulation's start) record none. */
         if (a->next > frame - a->s.history)
-            dyn_advance_to(a->d, anim_frame_time(&a->s, a->next));
+            dyn_advance_to(a->d, t1);
         else
-            dyn_skip_to(a->d, anim_frame_time(&a->s, a->next));
+            dyn_skip_to(a->d, t1);
         a->next++;
     }
     dyn_export(a->d, ps);

@@ -23,9 +23,14 @@ void anim_free(anim_t *a);
  * once. Beyond the budget the older files go, and a later anim_frame reads them again. */
 void anim_keep_files(anim_t *a, size_t budget);
 
-/* Makes anim_frame ask stop(ctx) before each frame interval it simulates and give up when it
- * returns non-zero, so that a master can cancel or quit a job whose first frame lies hours of
- * simulation away. stop may be NULL (never stop); it is called from anim_frame's thread. */
+/* Frame intervals longer than this many dynamics.dt steps are simulated in pieces of it, each
+ * a stop point (anim_set_stop) whose particles that died are freed. */
+#define ANIM_PIECE_STEPS 4096
+
+/* Makes anim_frame ask stop(ctx) before each frame interval it simulates, and after each piece
+ * of a long one (ANIM_PIECE_STEPS), and give up when it returns non-zero, so that a master can
+ * cancel or quit a job whose first frame lies hours of simulation away. stop may be NULL (never
+ * stop); it is called from anim_frame's thread. */
 void anim_set_stop(anim_t *a, int (*stop)(void *ctx), void *ctx);
 
 /* Runs the dynamics on par's threads (borrowed, may be NULL: the caller's thread); the sets are

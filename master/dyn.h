@@ -29,7 +29,8 @@ void dyn_advance_to(dyn_t *d, double t_end);
  * samples would leave the ring before anyone exports it. The particles are the same bits. */
 void dyn_skip_to(dyn_t *d, double t_end);
 
-/* Test-only: the current simulation time and number of living particles. */
+/* The current simulation time (anim_frame's pieces start from it); test-only, the number of
+ * living particles. */
 double dyn_time(const dyn_t *d);
 size_t dyn_alive(const dyn_t *d);
 

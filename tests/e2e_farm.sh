@@ -131,11 +131,20 @@ sleep 0.3
 check "d: cancel during the dynamics prints state=cancelled" "state=cancelled" "$(stf cancel "$far")"
 stf submit --frames 1 --out "$tmp/n_%04d.exr" "${SMALL[@]}" --wait --timeout 10 >/dev/null
 check "d: the next job completes without waiting for the cancelled dynamics" 0 $?
-stf submit --frames 900000 --out "$tmp/far_%04d.exr" "${SMALL[@]}" >/dev/null
+# One frame interval of a million seconds (anim.fps = 1e-6, in range): the dynamics take it in
+# pieces, each a stop point, so neither a cancel nor SIGTERM waits for the interval's end.
+lowfps=(--set anim.fps=0.000001 --frames 2)
+slow=$(stf submit "${lowfps[@]}" --out "$tmp/lf_%04d.exr" "${SMALL[@]}" | sed 's/^job=//')
+wait_for 10 grep -q "job $slow started" "$tmp/ma.log"
+sleep 0.3
+check "d: cancel inside a long frame interval prints state=cancelled" "state=cancelled" "$(stf cancel "$slow")"
+stf submit --frames 1 --out "$tmp/n2_%04d.exr" "${SMALL[@]}" --wait --timeout 10 >/dev/null
+check "d: the next job completes without waiting for the rest of the interval" 0 $?
+stf submit "${lowfps[@]}" --out "$tmp/lf_%04d.exr" "${SMALL[@]}" >/dev/null
 sleep 0.3
 kill -TERM "$master_pid"
 wait_for 5 exited "$master_pid"
-check "d: SIGTERM mid-dynamics stops the master within 5 s" 0 $?
+check "d: SIGTERM inside a long frame interval stops the master within 5 s" 0 $?
 wait_for 1 exited "$master_pid" && wait "$master_pid"
 check "d: and it exits 0" 0 $?
 
