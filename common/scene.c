@@ -612,11 +612,15 @@ int scene_load(scene_t *s, const char *path, char *err, size_t errlen)
         snprintf(err, errlen, "%s: is a directory, not a scene file", path);
         return -1;
     }
+    /* Read up to SCENE_MAX_FILE bytes, stopping at the first NUL: a device or a pipe that
+     * never ends (/dev/zero, /dev/urandom) is refused, not read until memory runs out. */
     size_t len = 0, cap = 4096;
     char *text = xmalloc(cap);
     size_t got;
+    int nul = 0;
     errno = 0;
-    while ((got = fread(text + len, 1, cap - len - 1, f)) > 0) {
+    while (!nul && len <= SCENE_MAX_FILE && (got = fread(text + len, 1, cap - len - 1, f)) > 0) {
+        nul = memchr(text + len, '\0', got) != NULL;
         len += got;
         if (cap - len - 1 == 0) text = xrealloc(text, cap *= 2);
     }
@@ -625,7 +629,9 @@ int scene_load(scene_t *s, const char *path, char *err, size_t errlen)
     text[len] = '\0';
     int rc = -1;
     if (bad) snprintf(err, errlen, "%s: read error: %s", path, strerror(bad));
-    else if (strlen(text) != len) snprintf(err, errlen, "%s: contains a NUL byte", path);
+    else if (nul) snprintf(err, errlen, "%s: contains a NUL byte", path);
+    else if (len > SCENE_MAX_FILE)
+        snprintf(err, errlen, "%s: longer than %u bytes: not a scene file", path, SCENE_MAX_FILE);
     else rc = scene_load_string(s, text, path, err, errlen);
     free(text);
     return rc;

@@ -14,6 +14,7 @@ enum { SCENE_PASS_BEAUTY = 1, SCENE_PASS_GAS = 2, SCENE_PASS_Z = 4 };
 
 #define SCENE_MAX_PATH 1024     /* gas.particles, with its NUL */
 #define SCENE_MAX_DIM 16384     /* image.width and image.height; the wire's limit (PROTO_MAX_DIM) */
+#define SCENE_MAX_FILE (1u << 20)   /* bytes of a scene file (scene_load), the wire's string limit */
 
 #define SCENE_MAX_KEYS 192      /* room in scene_t.origin; scene.c asserts its table fits */
 #define SCENE_MAX_LIGHTS 4

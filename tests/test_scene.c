@@ -569,6 +569,21 @@ static void test_file_errors(void **state)
     assert_int_equal(scene_load(&s, s_dir, err, sizeof err), -1);
     snprintf(want, sizeof want, "%s: is a directory, not a scene file", s_dir);
     assert_string_equal(err, want);
+    /* A device that never ends is refused, not read until memory runs out: with NUL bytes at
+     * the first, and without any (comments past SCENE_MAX_FILE) at the limit. */
+    assert_int_equal(scene_load(&s, "/dev/zero", err, sizeof err), -1);
+    assert_string_equal(err, "/dev/zero: contains a NUL byte");
+    snprintf(path, sizeof path, "%s/long.ini", s_dir);
+    assert_non_null(f = fopen(path, "wb"));
+    assert_true(fputs("[gas]\nk = 3\n", f) >= 0);
+    while (ftell(f) <= (long)SCENE_MAX_FILE) assert_true(fputs("# a comment line\n", f) >= 0);
+    assert_int_equal(fclose(f), 0);
+    assert_int_equal(scene_load(&s, path, err, sizeof err), -1);
+    snprintf(want, sizeof want, "%s: longer than %u bytes: not a scene file", path, SCENE_MAX_FILE);
+    assert_string_equal(err, want);
+    assert_int_equal(truncate(path, SCENE_MAX_FILE), 0);    /* the limit itself is a scene */
+    assert_int_equal(scene_load(&s, path, err, sizeof err), 0);
+    assert_int_equal(s.k, 3);
 }
 
 /* What a new user writes: repeated keys, '#' comments, capitals, typos. */
