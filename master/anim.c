@@ -205,7 +205,8 @@ static int s_frame_from_file(anim_t *a, int frame, pset_t *ps, char *err, size_t
     const pset_t *step[PSET_MAX_STEPS];
     int n = 0, counts_match = 1, ids = 1, missing;
     if (!(step[n++] = s_cached_file(a, frame, frame, 0, &missing, err, errlen))) return -1;
-    ids = step[0]->has_id;
+    /* A step without rows (an empty file, or a header alone) says nothing about ids. */
+    ids = step[0]->has_id || step[0]->n == 0;
     if (step[0]->nsteps == 1) {
         for (int g = frame - 1; n < a->s.history && anim_frame_time(&a->s, g) >= 0; g--) {
             const pset_t *p = s_cached_file(a, frame, g, 1, &missing, err, errlen);
@@ -219,7 +220,7 @@ static int s_frame_from_file(anim_t *a, int frame, pset_t *ps, char *err, size_t
                          path, p->nsteps, frame);
                 return -1;
             }
-            ids = ids && p->has_id;
+            ids = ids && (p->has_id || p->n == 0);
             counts_match = counts_match && p->n == step[0]->n;
             step[n++] = p;
         }
@@ -253,7 +254,7 @@ static int s_frame_from_file(anim_t *a, int frame, pset_t *ps, char *err, size_t
         }
     }
     ps->nsteps = n;
-    ps->has_id = step[0]->has_id;
+    ps->has_id = step[0]->nsteps > 1 ? step[0]->has_id : ids;
     ps->tc = anim_frame_time(&a->s, frame);
     ps->step_dt = n >= 2 ? ps->tc - anim_frame_time(&a->s, frame - 1) : 1.0 / a->s.fps;
     return 0;

@@ -232,6 +232,35 @@ static void test_history_without_ids(void **state)
     pset_free(&b);
 }
 
+/* A frame's file may be empty (no particle alive then): an empty file, 0 bytes with no header,
+ * says nothing about ids, so the history of files with ids is kept across it. */
+static void test_empty_file_keeps_history(void **state)
+{
+    (void)state;
+    scene_t dyn, files;
+    s_scenes(&dyn, &files, "e", 3);
+    char err[512];
+    FILE *f;
+    for (int fr = 20; fr <= 22; fr++) {
+        assert_non_null(f = fopen(s_frame_path(&files, fr), "w"));
+        if (fr != 21) {
+            fprintf(f, "id,x,y,z,t\n");
+            for (int i = 0; i < (fr == 22 ? 3 : 2); i++) fprintf(f, "%d,%d,%d,0,0\n", 7 + i, i, fr);
+        }
+        fclose(f);
+    }
+    anim_t *af = anim_new(&files);
+    pset_t b;
+    pset_init(&b);
+    assert_int_equal(anim_frame(af, 22, &b, err, sizeof err), 0);
+    assert_int_equal(b.nsteps, 3);
+    assert_int_equal(b.n, 5);           /* frame 22's 3, frame 21's none, frame 20's 2 */
+    assert_true(b.has_id);
+    assert_true(b.y[3] == 20.0f && b.t[3] == b.step_t[2] && b.id[3] == 7);
+    anim_free(af);
+    pset_free(&b);
+}
+
 /* A whole history among one-step files: refused by name. */
 static void test_mixed_steps(void **state)
 {
@@ -269,6 +298,7 @@ int main(void)
         cmocka_unit_test(test_history_equals_dynamics),
         cmocka_unit_test(test_keep_files),
         cmocka_unit_test(test_history_without_ids),
+        cmocka_unit_test(test_empty_file_keeps_history),
         cmocka_unit_test(test_mixed_steps),
     };
     return cmocka_run_group_tests(tests, s_setup, s_teardown);
