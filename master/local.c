@@ -169,8 +169,8 @@ static int s_from_worker(s_farm *f, sched_frame_t **done, char *err, size_t errl
  * POOL_MAX_STARTED tiles in flight as a worker has, so that the threads go from one tile to
  * the next without waiting for this thread. Returns the stitched frame, or NULL with a
  * message. */
-static sched_frame_t *s_farm_frame(s_farm *f, int frame, const pset_t *ps, const local_opts_t *o,
-                                   char *err, size_t errlen)
+static sched_frame_t *s_farm_frame(s_farm *f, int frame, int index, const pset_t *ps,
+                                   const local_opts_t *o, char *err, size_t errlen)
 {
     uint64_t job;
     int want;
@@ -214,7 +214,7 @@ static sched_frame_t *s_farm_frame(s_farm *f, int frame, const pset_t *ps, const
             if (!frames_finish(f->frames)) break;
             continue;
         }
-        if (o->progress) o->progress(o->ctx, (double)++ndone / ntiles);
+        if (o->progress) o->progress(o->ctx, index, (double)++ndone / ntiles);
         if (done) return done;
     }
     snprintf(err, errlen, "frame %d: the scheduler stopped handing out tiles", frame);
@@ -267,9 +267,10 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
         snprintf(err, errlen, "bad frame list '%.200s'", o->frames);
         rc = -1;
     }
-    for (int frame = first; frame <= last && rc == 0; frame++) {
+    for (int frame = first, index = -1; frame <= last && rc == 0; frame++) {
         /* A frame the list leaves out is not made; the dynamics reach the next one anyway. */
         if (!args_frame_set_has(&in, frame)) continue;
+        index++;
         char path[4096];
         local_frame_t info = {.frame = frame, .path = path};
         double c0 = clk(), w0 = clock_now();
@@ -305,7 +306,7 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
             }
         } else {
             frames_take_stats(farm.frames, &info.stats);   /* starts the frame's count */
-            sched_frame_t *done = s_farm_frame(&farm, frame, &ps, o, err, errlen);
+            sched_frame_t *done = s_farm_frame(&farm, frame, index, &ps, o, err, errlen);
             if (!done) {
                 rc = -1;
                 break;

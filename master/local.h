@@ -34,8 +34,10 @@ typedef struct {
     const char *frames;     /* the frames of first..last to make: a canonical frame list
                              * (args_parse_frame_list); NULL or "" = all of them */
     double (*clock)(void);  /* times each frame for its report and metadata; NULL = clock_now */
-    /* images (may be NULL): after each tile, with the fraction of the frame's tiles done */
-    void (*progress)(void *ctx, double fraction);
+    /* images (may be NULL): after each tile, with the frame's index among those the run makes
+     * (0 for the first; skipped ones count) and the fraction of its tiles done. The frame
+     * being rendered, not the last written: writing runs a frame behind. */
+    void (*progress)(void *ctx, int index, double fraction);
     /* may be NULL; called on local_run's thread, for an image once it is written (a frame is
      * written on a thread of its own while the next one renders, so a process CPU clock counts
      * that write in the next frame's seconds) */

@@ -102,20 +102,20 @@ static const char s_render_usage[] =
     "nothing is written.\n";
 
 typedef struct {
-    int frame_i, frame_n;
+    int frame_n;
     double t_start;
     int show, quiet;
     int line_open;          /* a progress line waits for its newline */
 } s_progress_ctx;
 
-static void s_progress(void *ctx, double fraction)
+static void s_progress(void *ctx, int index, double fraction)
 {
     s_progress_ctx *p = ctx;
     if (!p->show) return;
     double now = clock_now(), el = now - p->t_start;
-    double done = (p->frame_i + fraction) / p->frame_n;
+    double done = (index + fraction) / p->frame_n;
     double eta = done > 0 ? el / done - el : 0;
-    fprintf(stderr, "\rframe %d of %d  %5.1f%% of tiles  elapsed %.1fs  ETA %.1fs   ", p->frame_i + 1,
+    fprintf(stderr, "\rframe %d of %d  %5.1f%% of tiles  elapsed %.1fs  ETA %.1fs   ", index + 1,
             p->frame_n, 100.0 * fraction, el, eta);
     fflush(stderr);
     p->line_open = 1;
@@ -131,7 +131,6 @@ static void s_frame_done(void *ctx, const local_frame_t *f)
 {
     s_progress_ctx *p = ctx;
     s_end_line(p);
-    p->frame_i++;
     if (p->quiet) return;
     if (f->skipped) {
         fprintf(stderr, "frame %d: skipped, %s is this scene's already\n", f->frame, f->path);
@@ -229,7 +228,7 @@ static int s_cmd_render(int argc, char **argv)
             goto usage_err;
         }
     }
-    s_progress_ctx pc = {0, 0, 0, show, quiet, 0};
+    s_progress_ctx pc = {0, 0, show, quiet, 0};
     local_opts_t lo;
     local_opts_init(&lo);
     lo.tile = (int)tile;

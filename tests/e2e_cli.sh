@@ -204,6 +204,14 @@ check "its log names the list" 1 "$(stf logs "$job" | grep -c 'submitted frames 
 timeout 10 "$BIN/stf" render --frames 1-9x0 --out "$tmp/bad_%d.exr" 2>"$tmp/fl.err"
 check "render --frames 1-9x0: exit 2, saying what a list is" "2 1" \
   "$? $(grep -c -- '--frames 1-9x0: expected N, A-B, A-BxS' "$tmp/fl.err")"
+# stf render --progress names the frame being rendered (writing runs a frame behind), and ends
+# on the last one's 100 %.
+timeout 30 "$BIN/stf" render --frames 1-3 "${small[@]}" --out "$tmp/pg_%d.exr" --progress --quiet \
+  2>"$tmp/pg.err"
+check "render --progress shows frames 1, 2 and 3 of 3, and ends at frame 3's 100 %" "0 1 2 3 3 100.0%" \
+  "$? $(tr '\r' '\n' <"$tmp/pg.err" | grep -o 'frame [0-9] of 3' | uniq | cut -d' ' -f2 | xargs) \
+$(tr '\r' '\n' <"$tmp/pg.err" | grep 'of tiles' | tail -1 | awk '{print $2, $5}')"
+
 # "%%" is a literal '%', not a frame number: several frames into one file are refused, by
 # stf render and by a submit, before anything is rendered.
 timeout 10 "$BIN/stf" render --frames 1-2 "${small[@]}" --out "$tmp/pc%%d.png" 2>"$tmp/pc.err"
