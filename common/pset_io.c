@@ -2,6 +2,7 @@
  * gas.source = files; both readers feed one point check (finite values, time grouped newest first, a bounded number of steps), so that a bad
  * row gets the same FILE:LINE: message whatever the format. */
 #include "common/pset_io.h"
+#include "common/log.h"
 #include "common/vdb.h"
 
 #include <errno.h>
@@ -114,8 +115,11 @@ static int s_read_csv(s_in *in, FILE *f)
     char *line = NULL, *fields[S_MAX_COLS + 1];
     size_t cap = 0;
     int cols = 0, rc = 0;           /* cols: 4 or 5 once known */
-    while (rc == 0 && getline(&line, &cap, f) >= 0) {
+    long unended = 0;               /* a row that is the file's last and has no newline */
+    ssize_t got;
+    while (rc == 0 && (got = getline(&line, &cap, f)) >= 0) {
         in->line++;
+        unended = got > 0 && line[got - 1] != '\n' ? in->line : 0;
         char *s = s_trim(line);
         if (!*s) continue;
         int n = s_split(s, fields);
@@ -162,6 +166,14 @@ static int s_read_csv(s_in *in, FILE *f)
         in->line = 0;
         rc = s_fail(in, "read error: %s", strerror(errno));
     }
+    /* A file cut short mid-row can still parse (a number cut to fewer digits), or fail for a
+     * reason that hides the cut (a time step too many): its only sign is the missing newline,
+     * which some writers also leave out, so it is said, not refused. */
+    const char *hint = "the last row has no newline: is the file cut short?";
+    if (rc == 0 && unended) log_warn("%s:%ld: %s", in->path, unended, hint);
+    size_t used = strlen(in->err);
+    if (rc != 0 && unended && unended == in->line && used + 4 < in->errlen)
+        snprintf(in->err + used, in->errlen - used, " (%s)", hint);
     free(line);
     return rc;
 }

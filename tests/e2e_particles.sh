@@ -58,6 +58,22 @@ render --frames 30 --out "$tmp/order_%04d.exr" "${FILES[@]}" --set "gas.particle
 check "t out of order: exit 2" 2 $?
 grep -q "^stf: error: $tmp/order_0030.csv:$line: t = .* after t = .*: points must be grouped by time, newest first" "$tmp/order.err"
 check "and its message names line $line" 0 $?
+# A file cut short mid-row: its missing last newline is said, as a hint on the error it leads
+# to (here a time step too many), and as a warning when the cut row still parses (some writers
+# leave the newline out, so that is not refused); a whole file says nothing.
+cp "$tmp/p_0030.csv" "$tmp/cut_0030.csv"
+truncate -s -3 "$tmp/cut_0030.csv"
+rows=$(wc -l <"$tmp/p_0030.csv")
+render --frames 30 --out "$tmp/cut_%04d.exr" "${FILES[@]}" --set "gas.particles=$tmp/cut_%04d.csv" 2>"$tmp/cut.err"
+check "a file cut mid-row: exit 2, the error on its last row says so" "2 1" \
+  "$? $(grep -c "^stf: error: $tmp/cut_0030.csv:$rows: .* (the last row has no newline: is the file cut short?)$" "$tmp/cut.err")"
+head -c -1 "$tmp/p_0030.csv" >"$tmp/nonl_0030.csv"
+render --frames 30 --out "$tmp/nonl_%04d.exr" "${FILES[@]}" --set "gas.particles=$tmp/nonl_%04d.csv" 2>"$tmp/nonl.err"
+check "a file without its last newline renders, with a warning on that row" "0 1" \
+  "$? $(grep -c "^stf: warning: $tmp/nonl_0030.csv:$rows: the last row has no newline: is the file cut short?" "$tmp/nonl.err")"
+same_frames "$tmp/nonl" "$tmp/ref" 30 30
+check "and its frame is the whole file's" 0 $?
+check "a whole file has no such warning" 0 "$(cat "$tmp/bad.err" "$tmp/order.err" | grep -c 'no newline')"
 render --frames 30-33 --out "$tmp/miss_%04d.exr" "${FILES[@]}" --set "gas.particles=$tmp/p_%04d.csv" 2>"$tmp/miss.err"
 check "a missing frame file: stf render exits 2" 2 $?
 check "and names it" "stf: error: $tmp/p_0033.csv: cannot open: No such file or directory" "$(cat "$tmp/miss.err")"
