@@ -199,6 +199,18 @@ typedef struct {
     int role;                   /* 0..3 = x, y, z, t; 4 = id; -1 = ignored */
 } s_prop;
 
+/* 1 when v (read from an ASCII file) is a value the property's type holds: an integer type
+ * takes whole numbers in its range only, as a binary file's bytes could hold. */
+static int s_ply_holds(s_ptype t, double v)
+{
+    static const double lo[] = {[P_I8] = -128, [P_U8] = 0, [P_I16] = -32768, [P_U16] = 0,
+                                [P_I32] = -2147483648.0, [P_U32] = 0};
+    static const double hi[] = {[P_I8] = 127, [P_U8] = 255, [P_I16] = 32767, [P_U16] = 65535,
+                                [P_I32] = 2147483647.0, [P_U32] = 4294967295.0};
+    if (t == P_F32 || t == P_F64) return 1;
+    return v >= lo[t] && v <= hi[t] && v == floor(v);
+}
+
 /* Reads a binary little-endian value as a double (exact for every type but none is lost for
  * float: a float widened to double and narrowed back is the same float). */
 static double s_ply_value(const unsigned char *p, s_ptype t)
@@ -280,6 +292,10 @@ static int s_read_ply(s_in *in, FILE *f)
         if (!strcmp(kw, "end_header")) break;
         if (!strcmp(kw, "format")) {
             char *fmt = strtok_r(NULL, " \t", &save);
+            if (format >= 0) {
+                s_fail(in, "a second format line");
+                goto out;
+            }
             if (fmt && !strcmp(fmt, "ascii")) format = 0;
             else if (fmt && !strcmp(fmt, "binary_little_endian")) format = 1;
             else {
@@ -402,6 +418,10 @@ static int s_read_ply(s_in *in, FILE *f)
                 vals[k] = strtod(tok, &end);
                 if (end == tok || *end) {
                     s_fail(in, "malformed number '%.40s'", tok);
+                    goto out;
+                }
+                if (!s_ply_holds(props[k].type, vals[k])) {
+                    s_fail(in, "'%.40s' does not fit the property's integer type", tok);
                     goto out;
                 }
             }

@@ -214,7 +214,8 @@ static int s_frame_from_file(anim_t *a, int frame, pset_t *ps, char *err, size_t
             if (!p) return -1;
             if (p->nsteps != 1) {
                 char path[SCENE_MAX_PATH + 32];
-                args_format_frame(a->s.particles, g, path, sizeof path);
+                if (args_format_frame(a->s.particles, g, path, sizeof path))
+                    snprintf(path, sizeof path, "%s (frame %d)", a->s.particles, g);
                 snprintf(err, errlen, "%s: %d time steps, but frame %d's file has one: a cache "
                          "holds one step in every file or whole histories in every file",
                          path, p->nsteps, frame);

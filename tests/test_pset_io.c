@@ -180,6 +180,16 @@ static void test_bad_rows(void **state)
     BAD("nan.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
         "property float z\nproperty float t\nend_header\n1 nan 3 1\n", 4, ":9: y is not a finite number");
     BAD("h.ply", "ply\nformat ascii 1.0\nelement vertex 1\n", 4, ": no end_header: not a complete PLY header");
+    /* An ASCII value its declared type cannot hold (a binary file's bytes could not), and a
+     * header with two format lines. */
+    BAD("u8.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty uchar x\nproperty float y\n"
+        "property float z\nproperty float t\nend_header\n1e30 2 3 1\n", 4,
+        ":9: '1e30' does not fit the property's integer type");
+    BAD("i32.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+        "property float z\nproperty float t\nproperty int id\nend_header\n1 2 3 1 4.5\n", 4,
+        ":10: '4.5' does not fit the property's integer type");
+    BAD("ff.ply", "ply\nformat ascii 1.0\nformat binary_little_endian 1.0\nelement vertex 1\n", 4,
+        ":3: a second format line");
     BAD("face.ply", "ply\nformat ascii 1.0\nelement face 1\n", 4,
         ":3: element 'face' before 'vertex': the vertex element must come first");
     /* Binary: a count the bytes cannot hold is refused before anything is allocated. */
