@@ -722,6 +722,11 @@ int sched_requeue(sched_t *s, uint64_t job, int first, int last)
     sched_job_t *j = sched_job_get(s, job);
     if (!j) return PROTO_ST_NOTFOUND;
     if (first < j->first || last > j->last || first > last) return PROTO_ST_BADREQ;
+    /* Frames of the range that its frame list leaves out are no work: a requeue of only those
+     * would queue a job with nothing to render, which never ends. */
+    int listed = 0;
+    for (int f = first; f <= last && !listed; f++) listed = j->written[f - j->first] != SCHED_NOT_IN_JOB;
+    if (!listed) return PROTO_ST_BADREQ;
     /* An ended job's meshes are gone (s_end_job): it would render without them. */
     if (j->state >= SCHED_JOB_DONE && scene_meshes(&j->scene)) return PROTO_ST_STATE;
     for (int f = first; f <= last; f++) {

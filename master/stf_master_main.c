@@ -553,6 +553,11 @@ static int s_control(s_master *m, const proto_control_t *c, const char *via, cha
                  proto_job_state_name((int32_t)j->state));
         return st;
     }
+    if (st == PROTO_ST_BADREQ && first >= j->first && last <= j->last && first <= last) {
+        snprintf(msg, msglen, "frames %d-%d hold none of job %llu's frames (%.200s)", first, last,
+                 (unsigned long long)c->job, j->frames && *j->frames ? j->frames : "");
+        return st;
+    }
     if (st == PROTO_ST_BADREQ) {
         snprintf(msg, msglen, "frames %d-%d are not within job %llu's %d-%d", first, last,
                  (unsigned long long)c->job, j->first, j->last);

@@ -110,6 +110,16 @@ check "it ends done again" 0 $?
 check "its frame is written again" 0 $?
 check "requeue outside the job's frames: exit 2" 2 "$(stf requeue "$p" --frames 5-6 >/dev/null 2>&1; echo $?)"
 check "the log says requeued" 1 "$(stf logs "$p" | grep -c ' requeued frames 1-1$')"
+# A job of a frame list: a requeue of only frames its list leaves out is no work, refused (it
+# once queued a job with nothing to render, which stayed running for ever); one that holds a
+# listed frame renders that frame.
+l=$(stf submit --frames 1-7x3 "${small[@]}" --out "$root/l_%d.exr" --wait | sed -n 's/^job=//p')
+stf requeue "$l" --frames 2-3 >"$root/lr.out" 2>&1
+check "requeue of frames the job's list leaves out: exit 2, saying so" "2 1" \
+  "$? $(grep -c "frames 2-3 hold none of job $l's frames (1-7x3)" "$root/lr.out")"
+check "and the job stays done" done "$(field "$l" state)"
+check "requeue of 2-4 renders frame 4 again and ends" "0 0" \
+  "$(stf requeue "$l" --frames 2-4 >/dev/null; echo $?) $(stf wait "$l" --timeout 60 >/dev/null 2>&1; echo $?)"
 
 # --on-job-end: each end once, with the state and stf wait's code.
 wait_for 10 ended_twice "$p"
