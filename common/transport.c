@@ -6,6 +6,9 @@
 
 #include <errno.h>
 #include <stdint.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -65,10 +68,32 @@ static int s_need_curve(char *err, size_t errlen)
     return -1;
 }
 
+/* 1 if a process listens on the ipc:// endpoint's socket file. libzmq's bind removes whatever
+ * file is at the path first, so a second master on a path in use would take it over, and the
+ * first would be left unreachable with no message; tcp's bind says EADDRINUSE instead. A file
+ * nobody listens on (a crashed master's) refuses a connection and may be replaced. Abstract
+ * names (ipc://@name) cannot be replaced: their bind fails by itself. */
+static int s_ipc_in_use(const char *endpoint)
+{
+    const char *path = endpoint + 6;
+    struct sockaddr_un a = {.sun_family = AF_UNIX};
+    if (strncmp(endpoint, "ipc://", 6) || path[0] == '@' || strlen(path) >= sizeof a.sun_path) return 0;
+    memcpy(a.sun_path, path, strlen(path) + 1);
+    int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    if (fd < 0) return 0;       /* cannot tell: bind decides */
+    int used = connect(fd, (const struct sockaddr *)&a, sizeof a) == 0;
+    close(fd);
+    return used;
+}
+
 void *transport_router_bind(void *ctx, const char *endpoint, const transport_opts_t *o, char *err,
                             size_t errlen)
 {
     if (endpoint_check(endpoint, 1, err, errlen)) return NULL;
+    if (s_ipc_in_use(endpoint)) {
+        snprintf(err, errlen, "bind %s: %s (another process listens on it)", endpoint, strerror(EADDRINUSE));
+        return NULL;
+    }
     void *sock = zmq_socket(ctx, ZMQ_ROUTER);
     if (!sock) {
         snprintf(err, errlen, "zmq_socket(ROUTER): %s", zmq_strerror(zmq_errno()));

@@ -52,6 +52,12 @@ for _ in $(seq 100); do
   sleep 0.1
 done
 check "farm: the worker joined" 1 $up
+# A second master on the ipc:// path in use is refused (libzmq's bind would remove the first's
+# socket file and take the path over), and the first still answers.
+timeout 10 "$BIN/stf-master" --bind "$ep" --state :memory: --out-root / 2>"$tmp/m2.err"
+check "a second master on the same ipc path: exit 1, address in use" "1 1" \
+  "$? $(grep -c "bind $ep: Address already in use (another process listens on it)" "$tmp/m2.err")"
+check "and the first master still answers" 0 "$(stf workers --timeout 2 >/dev/null 2>&1; echo $?)"
 
 # an empty list says so
 stf status >"$tmp/s.out" 2>"$tmp/s.err"
