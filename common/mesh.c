@@ -85,3 +85,50 @@ int mesh_set_check(const mesh_set_t *ms, char *err, size_t errlen)
     }
     return 0;
 }
+
+void mesh_placement(const scene_mesh_t *sm, double M[3][3])
+{
+    double a = sm->rotate.x * M_PI / 180, b = sm->rotate.y * M_PI / 180, c = sm->rotate.z * M_PI / 180;
+    double ca = cos(a), sa = sin(a), cb = cos(b), sb = sin(b), cc = cos(c), sc = sin(c);
+    double Rx[3][3] = {{1, 0, 0}, {0, ca, -sa}, {0, sa, ca}};
+    double Ry[3][3] = {{cb, 0, sb}, {0, 1, 0}, {-sb, 0, cb}};
+    double Rz[3][3] = {{cc, -sc, 0}, {sc, cc, 0}, {0, 0, 1}};
+    double T[3][3], R[3][3];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            T[i][j] = 0;
+            for (int k = 0; k < 3; k++) T[i][j] += Ry[i][k] * Rx[k][j];
+        }
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            R[i][j] = 0;
+            for (int k = 0; k < 3; k++) R[i][j] += Rz[i][k] * T[k][j];
+        }
+    double sv[3] = {sm->scale.x, sm->scale.y, sm->scale.z};
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) M[i][j] = R[i][j] * sv[j];
+}
+
+void mesh_placed_vertex(const scene_mesh_t *sm, const double M[3][3], const mesh_t *m, size_t k,
+                        float out[3])
+{
+    const double p[3] = {sm->pos.x, sm->pos.y, sm->pos.z};
+    const float *q = m->v + 3 * k;
+    for (int r = 0; r < 3; r++) out[r] = (float)(p[r] + M[r][0] * q[0] + M[r][1] * q[1] + M[r][2] * q[2]);
+}
+
+int mesh_placed_check(const scene_mesh_t *sm, const mesh_t *m, char *err, size_t errlen)
+{
+    double M[3][3];
+    mesh_placement(sm, M);
+    for (size_t k = 0; k < m->nv; k++) {
+        float v[3];
+        mesh_placed_vertex(sm, M, m, k, v);
+        if (fabsf(v[0]) <= MESH_MAX_COORD && fabsf(v[1]) <= MESH_MAX_COORD && fabsf(v[2]) <= MESH_MAX_COORD)
+            continue;
+        snprintf(err, errlen, "vertex %zu lies at (%g, %g, %g) once placed, beyond the %g that "
+                 "Embree takes (MESH_MAX_COORD)", k + 1, v[0], v[1], v[2], MESH_MAX_COORD);
+        return -1;
+    }
+    return 0;
+}

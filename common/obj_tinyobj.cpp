@@ -39,9 +39,11 @@ std::string s_token(const std::string &line, size_t *pos)
     return line.substr(a, b - a);
 }
 
+/* A number as tinyobjloader's own parser reads it: sign, digits, point, exponent. strtod also
+ * takes hex (0x1), inf and nan, which tinyobjloader reads as 0: those are refused here. */
 bool s_number(const std::string &t, double *v)
 {
-    if (t.empty()) return false;
+    if (t.empty() || t.find_first_not_of("0123456789+-.eE") != std::string::npos) return false;
     errno = 0;
     char *end;
     *v = std::strtod(t.c_str(), &end);
@@ -140,6 +142,17 @@ int s_read(const char *path, mesh_t *m, char *err, size_t errlen)
     struct stat st;
     if (stat(path, &st) == 0 && S_ISDIR(st.st_mode)) {
         s_error(err, errlen, path, 0, "is a directory, not an OBJ file");
+        return -1;
+    }
+    /* The whole file is read into memory: a device (/dev/zero) or a file larger than any
+     * within the vertex and triangle limits could need is refused before a byte is read. */
+    if (stat(path, &st) == 0 && !S_ISREG(st.st_mode)) {
+        s_error(err, errlen, path, 0, "not a regular file");
+        return -1;
+    }
+    if (stat(path, &st) == 0 && (uint64_t)st.st_size > OBJ_MAX_FILE) {
+        s_error(err, errlen, path, 0, std::to_string((uint64_t)st.st_size) + " bytes, more than the " +
+                std::to_string(OBJ_MAX_FILE) + " an OBJ within the mesh limits needs (OBJ_MAX_FILE)");
         return -1;
     }
     errno = 0;

@@ -100,12 +100,26 @@ static void test_obj_reader(void **state)
     s_bad("b8.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3a\n", 4, "malformed vertex reference '3a'");
     s_bad("b9.obj", "v 0 0 0\n", 0, "no faces");
     s_bad("b10.obj", "v 0 0 0 \\\n 1\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", 1, "line continuations");
+    /* What tinyobjloader reads as 0 is refused, not drawn elsewhere: hex, inf, nan. */
+    s_bad("b11.obj", "v -0x1 0 0\nv 0x1 0 0\nv 0 1 0\nf 1 2 3\n", 1, "malformed or non-finite number '-0x1'");
+    s_bad("b12.obj", "v 0 0 0\nv infinity 0 0\nv 0 1 0\nf 1 2 3\n", 2, "number 'infinity'");
     snprintf(err, sizeof err, "%s/missing.obj", s_dir);
     char e2[1024];
     assert_int_equal(obj_read(err, &m, e2, sizeof e2), -1);
     assert_non_null(strstr(e2, "missing.obj: cannot open: No such file or directory"));
     assert_int_equal(obj_read(s_dir, &m, e2, sizeof e2), -1);
     assert_non_null(strstr(e2, "is a directory"));
+    /* The file is read whole: a device, or a file past OBJ_MAX_FILE (a sparse one here), is
+     * refused before a byte is read. */
+    assert_int_equal(obj_read("/dev/zero", &m, e2, sizeof e2), -1);
+    assert_string_equal(e2, "/dev/zero: not a regular file");
+    snprintf(err, sizeof err, "%s/huge.obj", s_dir);
+    FILE *hf = fopen(err, "w");
+    assert_non_null(hf);
+    assert_int_equal(fclose(hf), 0);
+    assert_int_equal(truncate(err, (off_t)OBJ_MAX_FILE + 1), 0);
+    assert_int_equal(obj_read(err, &m, e2, sizeof e2), -1);
+    assert_non_null(strstr(e2, "huge.obj: 1073741825 bytes, more than the 1073741824"));
 
     /* meshload names the key after the file's own FILE:LINE:. */
     scene_t s;
@@ -116,6 +130,23 @@ static void test_obj_reader(void **state)
     assert_non_null(strstr(e2, "b2.obj:5: face refers to vertex 7"));
     assert_non_null(strstr(e2, "(mesh3.file)"));
     assert_int_equal(mesh_set_triangles(&ms), 0);
+    /* A vertex that the placement takes beyond what Embree takes (it would drop the triangle
+     * without a word): refused by meshload, and by the worker's meshes_new. */
+    s_file("far.obj", "v 0 0 0\nv 1e17 0 0\nv 0 1 0\nf 1 2 3\n");
+    snprintf(s.mesh[2].file, sizeof s.mesh[2].file, "%s/far.obj", s_dir);
+    assert_int_equal(meshload_scene(&s, &ms, e2, sizeof e2), 0);
+    s.mesh[2].scale = v3(100, 1, 1);
+    assert_int_equal(mesh_placed_check(&s.mesh[2], &ms.m[2], e2, sizeof e2), -1);
+    assert_non_null(strstr(e2, "vertex 2 lies at (1e+19, 0, 0) once placed"));
+    meshes_device_t *dev = meshes_device_new(e2, sizeof e2);
+    assert_non_null(dev);
+    assert_null(meshes_new(dev, &s, &ms, e2, sizeof e2));
+    assert_non_null(strstr(e2, "vertex 2 lies at (1e+19, 0, 0) once placed"));
+    meshes_device_free(dev);
+    mesh_set_free(&ms);
+    mesh_set_t ms2;
+    assert_int_equal(meshload_scene(&s, &ms2, e2, sizeof e2), -1);
+    assert_non_null(strstr(e2, "far.obj: vertex 2 lies at (1e+19, 0, 0) once placed"));
 }
 
 /* Renders the default scene's frame FRAME at w x h with the meshes of s (read by meshload),

@@ -57,30 +57,6 @@ void meshes_device_free(meshes_device_t *d)
     free(d);
 }
 
-/* The placement of mesh sm: p -> pos + Rz Ry Rx (scale * p), as a 3x3 matrix and offset. */
-static void s_transform(const scene_mesh_t *sm, double M[3][3])
-{
-    double a = sm->rotate.x * M_PI / 180, b = sm->rotate.y * M_PI / 180, c = sm->rotate.z * M_PI / 180;
-    double ca = cos(a), sa = sin(a), cb = cos(b), sb = sin(b), cc = cos(c), sc = sin(c);
-    double Rx[3][3] = {{1, 0, 0}, {0, ca, -sa}, {0, sa, ca}};
-    double Ry[3][3] = {{cb, 0, sb}, {0, 1, 0}, {-sb, 0, cb}};
-    double Rz[3][3] = {{cc, -sc, 0}, {sc, cc, 0}, {0, 0, 1}};
-    double T[3][3], R[3][3];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++) {
-            T[i][j] = 0;
-            for (int k = 0; k < 3; k++) T[i][j] += Ry[i][k] * Rx[k][j];
-        }
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++) {
-            R[i][j] = 0;
-            for (int k = 0; k < 3; k++) R[i][j] += Rz[i][k] * T[k][j];
-        }
-    double sv[3] = {sm->scale.x, sm->scale.y, sm->scale.z};
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++) M[i][j] = R[i][j] * sv[j];
-}
-
 meshes_t *meshes_new(meshes_device_t *d, const scene_t *s, const mesh_set_t *ms, char *err,
                      size_t errlen)
 {
@@ -116,14 +92,13 @@ meshes_t *meshes_new(meshes_device_t *d, const scene_t *s, const mesh_set_t *ms,
             if (!err[0]) snprintf(err, errlen, "cannot allocate the Embree buffers");
             goto fail;
         }
-        double M[3][3];
-        s_transform(sm, M);
-        double p[3] = {sm->pos.x, sm->pos.y, sm->pos.z};
-        for (size_t k = 0; k < me->nv; k++) {
-            const float *q = me->v + 3 * k;
-            for (int r = 0; r < 3; r++)
-                v[3 * k + r] = (float)(p[r] + M[r][0] * q[0] + M[r][1] * q[1] + M[r][2] * q[2]);
+        if (mesh_placed_check(sm, me, err, errlen)) {    /* a JOB's meshes, not the master's */
+            rtcReleaseGeometry(g);
+            goto fail;
         }
+        double M[3][3];
+        mesh_placement(sm, M);
+        for (size_t k = 0; k < me->nv; k++) mesh_placed_vertex(sm, M, me, k, v + 3 * k);
         memcpy(ix, me->tri, 3 * sizeof(unsigned) * me->nt);
         rtcCommitGeometry(g);
         rtcAttachGeometryByID(m->scene, g, i);
