@@ -300,7 +300,7 @@ void sched_job_fail(sched_t *s, uint64_t job, const char *message);
 int sched_set_after(sched_t *s, uint64_t job, const uint64_t *after, size_t n);
 
 /* Job control; each returns PROTO_ST_OK, PROTO_ST_NOTFOUND, PROTO_ST_STATE (the job ended) or
- * PROTO_ST_BADREQ (frames outside the job's range).
+ * PROTO_ST_BADREQ (frames outside the job's range, or none that its frame list holds).
  * - sched_pause: paused = 1 keeps a queued job from starting and sends a running one back to
  *   queued (its tiles in flight finish and are dropped, its frames in flight are rendered
  *   again after sched_pause with paused = 0).

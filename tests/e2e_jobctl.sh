@@ -120,6 +120,14 @@ check "requeue of frames the job's list leaves out: exit 2, saying so" "2 1" \
 check "and the job stays done" done "$(field "$l" state)"
 check "requeue of 2-4 renders frame 4 again and ends" "0 0" \
   "$(stf requeue "$l" --frames 2-4 >/dev/null; echo $?) $(stf wait "$l" --timeout 60 >/dev/null 2>&1; echo $?)"
+url3="http://127.0.0.1:$(grep -o 'dashboard on http://[^ ]*' "$tmp/m3.log" | sed 's|.*:\([0-9]*\)/$|\1|')"
+check "POST /api/jobs/L/requeue?frames=2-3: 400, saying why" \
+  '{"error":"frames outside the job'"'"'s range, or none of its frames"} 400' \
+  "$(curl -s -m 10 -w ' %{http_code}' -X POST -H 'X-STF-Request: 1' "$url3/api/jobs/$l/requeue?frames=2-3" | tr -d '\n')"
+check "POST /api/jobs/L/requeue?frames=7" '{"job":'"$l"',"state":"queued","frames":"7-7"}' \
+  "$(curl -s -m 10 -X POST -H 'X-STF-Request: 1' "$url3/api/jobs/$l/requeue?frames=7")"
+stf wait "$l" --timeout 60 >/dev/null 2>&1
+check "and it ends done" 0 $?
 
 # --on-job-end: each end once, with the state and stf wait's code.
 wait_for 10 ended_twice "$p"
