@@ -32,7 +32,10 @@ struct anim {
                          * that a set stays where it is while others come and go) */
     size_t ncache, capcache;
     size_t keep_budget; /* anim_keep_files: bytes of sets that may stay beyond the history */
-    int warned;         /* the warning about a history without ids was given */
+    int noid;           /* without ids: 0 not yet met, 1 assembled by row order, 2 alone (the
+                         * last frame's way, said again whenever a frame goes the other) */
+    int noid_frame;     /* the last frame that decided it: a second pass (stf render's check,
+                         * then its render) says nothing again */
 };
 
 double anim_frame_time(const scene_t *s, int frame)
@@ -227,14 +230,20 @@ static int s_frame_from_file(anim_t *a, int frame, pset_t *ps, char *err, size_t
         }
     }
     if (n > 1 && !ids) {
-        /* Without ids nothing says which row of one frame is which row of the next. */
-        if (!a->warned)
-            log_warn("%s: no particle ids: %s", a->s.particles,
-                     counts_match ? "the history is assembled by row order, as every frame "
-                                    "has the same count"
-                                  : "the frames' counts differ, so each frame renders alone "
-                                    "(gas.history = 1); give every row an id");
-        a->warned = 1;
+        /* Without ids nothing says which row of one frame is which row of the next. The way
+         * is decided per frame, so it is said at the first such frame and again at each frame
+         * that goes the other way, not once for a job whose frames differ. */
+        int way = counts_match ? 1 : 2;
+        if (!a->noid || frame > a->noid_frame) {
+            if (way != a->noid)
+                log_warn("%s: frame %d: no particle ids: %s", a->s.particles, frame,
+                         counts_match ? "the history is assembled by row order, as its frames "
+                                        "have the same count"
+                                      : "its frames' counts differ, so it renders alone "
+                                        "(gas.history = 1); give every row an id");
+            a->noid = way;
+            a->noid_frame = frame;
+        }
         if (!counts_match) n = 1;
     }
     pset_clear(ps);

@@ -56,10 +56,21 @@ tail -n +3 "$tmp/p_0029.csv" | cut -d, -f2-5 >"$tmp/noid_0029.csv"
 tail -n +2 "$tmp/p_0030.csv" | cut -d, -f2-5 >"$tmp/noid_0030.csv"
 render --frames 30 --out "$tmp/noid_%04d.exr" "${FILES[@]}" --set "gas.particles=$tmp/noid_%04d.csv" 2>"$tmp/noid.err"
 check "files without ids render" 0 $?
-grep -q "no particle ids: the frames' counts differ, so each frame renders alone" "$tmp/noid.err"
+grep -q "frame 30: no particle ids: its frames' counts differ, so it renders alone" "$tmp/noid.err"
 check "with a warning that the history was not assembled" 0 $?
 same_frames "$tmp/noid" "$tmp/h1" 30 30
 check "as the frame alone (history 1)" 0 $?
+# The way is decided per frame: a job whose frames go both ways says so at each change (frame
+# 30 alone, 29 being a row short; 31 and 32 assembled), not once for the whole job.
+for f in 29 30 31 32; do
+  tail -n +2 "$tmp/p_00$f.csv" | head -n $([ $f = 29 ] && echo 99 || echo 100) | cut -d, -f2-5 >"$tmp/noidb_00$f.csv"
+done
+render --frames 30-32 --out "$tmp/noidb_%04d.exr" "${FILES[@]}" --set gas.history=2 \
+  --set "gas.particles=$tmp/noidb_%04d.csv" 2>"$tmp/noidb.err"
+check "a job without ids whose frames go both ways: a warning at each change" \
+  "0 frame 30 alone, frame 31 assembled" \
+  "$? $(sed -n 's/.*: frame \([0-9]*\): no particle ids: \(its frames. counts differ\|the history is assembled\).*/frame \1 \2/p' "$tmp/noidb.err" \
+       | sed "s/its frames. counts differ/alone/; s/the history is assembled/assembled/" | paste -sd, | sed 's/,/, /g')"
 
 # --- VDB points -------------------------------------------------------------------------------------
 for f in 26 27 28 29 30 31 32; do
