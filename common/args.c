@@ -158,10 +158,7 @@ int args_parse_frame_list(const char *text, int *first, int *last, char *list, s
     /* A list whose frames are every one of lo..hi is a plain range: "" keeps it one. */
     if (count > 1 || !plain) {
         args_frame_set_t fs;
-        if (args_frame_set_init(&fs, list, (int)lo, (int)hi)) {     /* cannot fail: parsed */
-            snprintf(err, errlen, "%s", expected);
-            return -1;
-        }
+        args_frame_set_init(&fs, list, (int)lo, (int)hi);
         plain = fs.n == hi - lo + 1;
         args_frame_set_free(&fs);
     }
@@ -183,35 +180,35 @@ int args_frame_in_list(const char *list, int frame)
     }
 }
 
-int args_frame_set_init(args_frame_set_t *fs, const char *list, int first, int last)
+/* Marks the frames a, a + step, ... up to b that lie in fs's range. */
+static void s_mark(args_frame_set_t *fs, long a, long b, long step)
+{
+    if (a < fs->first) a += (fs->first - a + step - 1) / step * step;
+    if (b > fs->last) b = fs->last;
+    if (a <= b && step == 1) {
+        memset(fs->in + (a - fs->first), 1, (size_t)(b - a) + 1);
+    } else {
+        for (long f = a; f <= b; f += step) fs->in[f - fs->first] = 1;
+    }
+}
+
+void args_frame_set_init(args_frame_set_t *fs, const char *list, int first, int last)
 {
     fs->first = first;
     fs->last = last;
     fs->in = NULL;
     fs->n = last >= first ? (long)last - first + 1 : 0;
-    if (!list || !*list || last < first) return 0;
+    if (!list || !*list || last < first) return;
     fs->in = xcalloc((size_t)(last - first) + 1, 1);
     for (const char *p = list;;) {
         size_t n = strcspn(p, ",");
         long a, b, step;
-        if (s_frame_item(p, n, &a, &b, &step)) {
-            args_frame_set_free(fs);
-            fs->n = 0;
-            return -1;
-        }
-        if (a < first) a += (first - a + step - 1) / step * step;   /* the item's first in range */
-        if (b > last) b = last;
-        if (a <= b && step == 1) {
-            memset(fs->in + (a - first), 1, (size_t)(b - a) + 1);
-        } else {
-            for (long f = a; f <= b; f += step) fs->in[f - first] = 1;
-        }
+        if (s_frame_item(p, n, &a, &b, &step) == 0) s_mark(fs, a, b, step);
         if (!p[n]) break;
         p += n + 1;
     }
     fs->n = 0;
     for (long i = 0; i <= (long)last - first; i++) fs->n += fs->in[i];
-    return 0;
 }
 
 int args_frame_set_has(const args_frame_set_t *fs, int frame)

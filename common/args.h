@@ -54,9 +54,9 @@ typedef struct {
     unsigned char *in;          /* in[f - first] = 1 when frame f is in it; NULL: every frame */
 } args_frame_set_t;
 
-/* Fills fs from list ("" or NULL: every frame of first..last). Returns 0, or -1 when the list
- * has an item args_parse_frame_list would refuse (fs is then empty). */
-int args_frame_set_init(args_frame_set_t *fs, const char *list, int first, int last);
+/* Fills fs from a canonical list ("" or NULL: every frame of first..last); an item that
+ * args_parse_frame_list would refuse holds no frame, as for args_frame_in_list. */
+void args_frame_set_init(args_frame_set_t *fs, const char *list, int first, int last);
 /* 1 if frame is in the set (0 outside first..last). */
 int args_frame_set_has(const args_frame_set_t *fs, int frame);
 void args_frame_set_free(args_frame_set_t *fs);

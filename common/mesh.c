@@ -86,7 +86,8 @@ int mesh_set_check(const mesh_set_t *ms, char *err, size_t errlen)
     return 0;
 }
 
-void mesh_placement(const scene_mesh_t *sm, double M[3][3])
+/* Section sm's placement as the matrix M (its position apart). */
+static void s_placement(const scene_mesh_t *sm, double M[3][3])
 {
     double a = sm->rotate.x * M_PI / 180, b = sm->rotate.y * M_PI / 180, c = sm->rotate.z * M_PI / 180;
     double ca = cos(a), sa = sin(a), cb = cos(b), sb = sin(b), cc = cos(c), sc = sin(c);
@@ -109,26 +110,23 @@ void mesh_placement(const scene_mesh_t *sm, double M[3][3])
         for (int j = 0; j < 3; j++) M[i][j] = R[i][j] * sv[j];
 }
 
-void mesh_placed_vertex(const scene_mesh_t *sm, const double M[3][3], const mesh_t *m, size_t k,
-                        float out[3])
-{
-    const double p[3] = {sm->pos.x, sm->pos.y, sm->pos.z};
-    const float *q = m->v + 3 * k;
-    for (int r = 0; r < 3; r++) out[r] = (float)(p[r] + M[r][0] * q[0] + M[r][1] * q[1] + M[r][2] * q[2]);
-}
-
-int mesh_placed_check(const scene_mesh_t *sm, const mesh_t *m, char *err, size_t errlen)
+int mesh_place(const scene_mesh_t *sm, const mesh_t *m, float *out, char *err, size_t errlen)
 {
     double M[3][3];
-    mesh_placement(sm, M);
+    s_placement(sm, M);
+    const double p[3] = {sm->pos.x, sm->pos.y, sm->pos.z};
     for (size_t k = 0; k < m->nv; k++) {
+        const float *q = m->v + 3 * k;
         float v[3];
-        mesh_placed_vertex(sm, M, m, k, v);
-        if (fabsf(v[0]) <= MESH_MAX_COORD && fabsf(v[1]) <= MESH_MAX_COORD && fabsf(v[2]) <= MESH_MAX_COORD)
-            continue;
-        snprintf(err, errlen, "vertex %zu lies at (%g, %g, %g) once placed, beyond the %g that "
-                 "Embree takes (MESH_MAX_COORD)", k + 1, v[0], v[1], v[2], MESH_MAX_COORD);
-        return -1;
+        for (int r = 0; r < 3; r++)
+            v[r] = (float)(p[r] + M[r][0] * q[0] + M[r][1] * q[1] + M[r][2] * q[2]);
+        if (!(fabsf(v[0]) <= MESH_MAX_COORD && fabsf(v[1]) <= MESH_MAX_COORD &&
+              fabsf(v[2]) <= MESH_MAX_COORD)) {
+            snprintf(err, errlen, "vertex %zu lies at (%g, %g, %g) once placed, beyond the %g that "
+                     "Embree takes (MESH_MAX_COORD)", k + 1, v[0], v[1], v[2], MESH_MAX_COORD);
+            return -1;
+        }
+        if (out) memcpy(out + 3 * k, v, sizeof v);
     }
     return 0;
 }

@@ -43,15 +43,10 @@ int mesh_set_check(const mesh_set_t *ms, char *err, size_t errlen);
  * invalid and drops its triangles without a word, so such a mesh is refused instead. */
 #define MESH_MAX_COORD 1.8e18
 
-/* Section sm's placement p -> pos + Rz Ry Rx (scale * p), as the matrix M (pos apart). */
-void mesh_placement(const scene_mesh_t *sm, double M[3][3]);
-
-/* Vertex k of m placed by sm (and M = mesh_placement(sm)), in float as Embree gets it. */
-void mesh_placed_vertex(const scene_mesh_t *sm, const double M[3][3], const mesh_t *m, size_t k,
-                        float out[3]);
-
-/* 0 if every vertex of m, placed by sm, is within MESH_MAX_COORD, else -1 with "vertex K
- * lies at (x, y, z) once placed, beyond ..." in err. */
-int mesh_placed_check(const scene_mesh_t *sm, const mesh_t *m, char *err, size_t errlen);
+/* Places m's vertices by section sm (p -> pos + Rz Ry Rx (scale * p)), in float as Embree
+ * takes them, into out (3 nv floats; NULL only checks). Returns 0 when every placed vertex is
+ * within MESH_MAX_COORD, else -1 with "vertex K lies at (x, y, z) once placed, beyond ..." in
+ * err. */
+int mesh_place(const scene_mesh_t *sm, const mesh_t *m, float *out, char *err, size_t errlen);
 
 #endif

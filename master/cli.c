@@ -264,10 +264,7 @@ static anim_t *s_check_particles(const scene_t *s, int first, int last, const ch
     pset_init(&ps);
     int rc = 0;
     args_frame_set_t in;
-    if (args_frame_set_init(&in, frames, first, last)) {
-        snprintf(err, errlen, "bad frame list '%.200s'", frames);
-        rc = -1;
-    }
+    args_frame_set_init(&in, frames, first, last);
     for (int f = first; f <= last && rc == 0; f++)
         if (args_frame_set_has(&in, f)) rc = anim_frame(a, f, &ps, err, errlen);
     args_frame_set_free(&in);

@@ -263,10 +263,7 @@ int local_run(const scene_t *s, int first, int last, const char *pattern, cli_ou
     pset_t ps;
     pset_init(&ps);
     args_frame_set_t in;
-    if (args_frame_set_init(&in, o->frames, first, last)) {
-        snprintf(err, errlen, "bad frame list '%.200s'", o->frames);
-        rc = -1;
-    }
+    args_frame_set_init(&in, o->frames, first, last);
     for (int frame = first, index = -1; frame <= last && rc == 0; frame++) {
         /* A frame the list leaves out is not made; the dynamics reach the next one anyway. */
         if (!args_frame_set_has(&in, frame)) continue;

@@ -17,7 +17,7 @@ int meshload_scene(const scene_t *s, mesh_set_t *ms, char *err, size_t errlen)
             return -1;
         }
         if (mesh_set_check(ms, why, sizeof why) ||
-            mesh_placed_check(&s->mesh[i], &ms->m[i], why, sizeof why)) {
+            mesh_place(&s->mesh[i], &ms->m[i], NULL, why, sizeof why)) {
             snprintf(err, errlen, "%s: %s", s->mesh[i].file, why);
             mesh_set_free(ms);
             return -1;

@@ -397,7 +397,7 @@ int sched_job_set_frames(sched_t *s, uint64_t id, const char *frames)
     if (!j) return -1;
     if (!frames || !*frames) return 0;
     args_frame_set_t in;
-    if (args_frame_set_init(&in, frames, j->first, j->last)) return -1;
+    args_frame_set_init(&in, frames, j->first, j->last);
     if (in.n == 0) {
         args_frame_set_free(&in);
         return -1;

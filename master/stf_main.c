@@ -165,7 +165,8 @@ static int s_run_job(const cli_scene_opts_t *so, const char *pattern, cli_output
     lo->frames = so->frames;
     if (pc) {
         args_frame_set_t in;
-        pc->frame_n = args_frame_set_init(&in, so->frames, first, last) ? last - first + 1 : (int)in.n;
+        args_frame_set_init(&in, so->frames, first, last);
+        pc->frame_n = (int)in.n;
         args_frame_set_free(&in);
         pc->t_start = clock_now();
     }

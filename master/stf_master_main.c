@@ -405,10 +405,7 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
      * A real submit does not: the files may still be on their way (a simulation job first). */
     if (!bad && (sub.flags & PROTO_SUBMIT_CHECK) && sc.source == SCENE_SOURCE_FILES) {
         args_frame_set_t in;
-        if (args_frame_set_init(&in, sub.frames, sub.first, sub.last)) {
-            snprintf(err, sizeof err, "bad frame list");      /* cannot happen: decoded */
-            bad = 1;
-        }
+        args_frame_set_init(&in, sub.frames, sub.first, sub.last);
         for (int f = sub.first; !bad && f <= sub.last; f++)
             bad = args_frame_set_has(&in, f) && anim_frame_file_check(&sc, f, err, sizeof err);
         args_frame_set_free(&in);

@@ -202,6 +202,20 @@ static void test_keep_files(void **state)
     pset_free(&b);
 }
 
+/* Writes frame fr's file of n rows (x = i, y = fr): "x,y,z,t" rows, or with ids (7 + i) an
+ * "id,x,y,z,t" header and rows; n = 0 with ids is an empty file, no header either. */
+static void s_write_rows(const scene_t *files, int fr, int ids, int n)
+{
+    FILE *f = fopen(s_frame_path(files, fr), "w");
+    assert_non_null(f);
+    if (ids && n) fprintf(f, "id,x,y,z,t\n");
+    for (int i = 0; i < n; i++) {
+        if (ids) fprintf(f, "%d,%d,%d,0,0\n", 7 + i, i, fr);
+        else fprintf(f, "%d,%d,0,0\n", i, fr);
+    }
+    assert_int_equal(fclose(f), 0);
+}
+
 /* Rows without ids: counts that differ leave the frame alone (one step); equal counts are
  * assembled by row order. */
 static void test_history_without_ids(void **state)
@@ -210,12 +224,7 @@ static void test_history_without_ids(void **state)
     scene_t dyn, files;
     s_scenes(&dyn, &files, "n", 4);
     char err[512];
-    FILE *f;
-    for (int fr = 10; fr <= 12; fr++) {
-        assert_non_null(f = fopen(s_frame_path(&files, fr), "w"));
-        for (int i = 0; i < (fr == 12 ? 3 : 2); i++) fprintf(f, "%d,%d,0,0\n", i, fr);
-        fclose(f);
-    }
+    for (int fr = 10; fr <= 12; fr++) s_write_rows(&files, fr, 0, fr == 12 ? 3 : 2);
     anim_t *af = anim_new(&files);
     pset_t b;
     pset_init(&b);
@@ -240,15 +249,7 @@ static void test_empty_file_keeps_history(void **state)
     scene_t dyn, files;
     s_scenes(&dyn, &files, "e", 3);
     char err[512];
-    FILE *f;
-    for (int fr = 20; fr <= 22; fr++) {
-        assert_non_null(f = fopen(s_frame_path(&files, fr), "w"));
-        if (fr != 21) {
-            fprintf(f, "id,x,y,z,t\n");
-            for (int i = 0; i < (fr == 22 ? 3 : 2); i++) fprintf(f, "%d,%d,%d,0,0\n", 7 + i, i, fr);
-        }
-        fclose(f);
-    }
+    for (int fr = 20; fr <= 22; fr++) s_write_rows(&files, fr, 1, fr == 21 ? 0 : fr == 22 ? 3 : 2);
     anim_t *af = anim_new(&files);
     pset_t b;
     pset_init(&b);

@@ -137,7 +137,7 @@ static void test_frame_set(void **state)
     for (size_t i = 0; i < sizeof lists / sizeof lists[0]; i++) {
         for (size_t w = 0; w < sizeof win / sizeof win[0]; w++) {
             args_frame_set_t fs;
-            assert_int_equal(args_frame_set_init(&fs, lists[i], win[w][0], win[w][1]), 0);
+            args_frame_set_init(&fs, lists[i], win[w][0], win[w][1]);
             long n = 0;
             for (int f = -2; f <= 64; f++) {
                 int want = f >= win[w][0] && f <= win[w][1] && args_frame_in_list(lists[i], f);
@@ -149,8 +149,9 @@ static void test_frame_set(void **state)
         }
     }
     args_frame_set_t fs;
-    assert_int_equal(args_frame_set_init(&fs, "1-4y2", 0, 9), -1);
-    assert_int_equal(fs.n, 0);
+    args_frame_set_init(&fs, "1-4y2,7", 0, 9);     /* a bad item holds no frame, as for in_list */
+    assert_int_equal(fs.n, 1);
+    assert_true(args_frame_set_has(&fs, 7) && !args_frame_set_has(&fs, 1));
     args_frame_set_free(&fs);
     /* The longest list: 280 items that tile 0..ARGS_MAX_FRAME are the plain range (once
      * testing every frame against them took seconds inside the master's SUBMIT decoder). */
@@ -175,7 +176,8 @@ static void test_frame_set(void **state)
     assert_int_equal(args_parse_frame_list(text, &a, &b, list, sizeof list, err, sizeof err), 0);
     assert_true(a == 0 && b == ARGS_MAX_FRAME);
     assert_string_not_equal(list, "");
-    assert_true(args_frame_set_init(&fs, list, a, b) == 0 && fs.n == ARGS_MAX_FRAME);
+    args_frame_set_init(&fs, list, a, b);
+    assert_true(fs.n == ARGS_MAX_FRAME);
     assert_false(args_frame_set_has(&fs, ARGS_MAX_FRAME - 1));
     args_frame_set_free(&fs);
 }

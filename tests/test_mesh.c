@@ -136,7 +136,7 @@ static void test_obj_reader(void **state)
     snprintf(s.mesh[2].file, sizeof s.mesh[2].file, "%s/far.obj", s_dir);
     assert_int_equal(meshload_scene(&s, &ms, e2, sizeof e2), 0);
     s.mesh[2].scale = v3(100, 1, 1);
-    assert_int_equal(mesh_placed_check(&s.mesh[2], &ms.m[2], e2, sizeof e2), -1);
+    assert_int_equal(mesh_place(&s.mesh[2], &ms.m[2], NULL, e2, sizeof e2), -1);
     assert_non_null(strstr(e2, "vertex 2 lies at (1e+19, 0, 0) once placed"));
     meshes_device_t *dev = meshes_device_new(e2, sizeof e2);
     assert_non_null(dev);

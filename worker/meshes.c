@@ -92,13 +92,10 @@ meshes_t *meshes_new(meshes_device_t *d, const scene_t *s, const mesh_set_t *ms,
             if (!err[0]) snprintf(err, errlen, "cannot allocate the Embree buffers");
             goto fail;
         }
-        if (mesh_placed_check(sm, me, err, errlen)) {    /* a JOB's meshes, not the master's */
+        if (mesh_place(sm, me, v, err, errlen)) {    /* a JOB's meshes, not the master's */
             rtcReleaseGeometry(g);
             goto fail;
         }
-        double M[3][3];
-        mesh_placement(sm, M);
-        for (size_t k = 0; k < me->nv; k++) mesh_placed_vertex(sm, M, me, k, v + 3 * k);
         memcpy(ix, me->tri, 3 * sizeof(unsigned) * me->nt);
         rtcCommitGeometry(g);
         rtcAttachGeometryByID(m->scene, g, i);

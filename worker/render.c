@@ -21,8 +21,6 @@
 #include <limits.h>
 #include <math.h>
 #include <stdatomic.h>
-#include <limits.h>
-#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
