@@ -183,6 +183,9 @@ $(VDB_TOOL): $(BUILD)/tests/vdb_write.o
 	@[ "$(V)" = 0 ] && echo "  LINK  $@" || true
 	$(Q)$(CXX) $(LDFLAGS) $^ $(VDB_LIBS) -o $@
 
+# Our camera's projection of given points, for the Blender exporter's test (tests/e2e_blender.sh).
+CAM_TOOL := $(BUILD)/tests/cam_project
+
 # The fault soak's pixel check (tests/soak.py runs it).
 SOAK_TOOLS := $(BUILD)/tests/soak_compare
 $(BUILD)/tests/soak_%: $(BUILD)/tests/soak_%.o $(ALL_LIBS)
@@ -239,7 +242,7 @@ $(BUILD)/tests/failsync.so: tests/failsync.c
 	@mkdir -p $(dir $@)
 	$(Q)$(CC) -std=c17 -D_GNU_SOURCE -O1 -Wall -Wextra -fPIC -shared $< -o $@
 
-tests-build: $(TESTS) $(PROGS) $(IMAGE_MOD) $(VDB_MOD) $(VDB_TOOL) $(REPLAYS) $(SOAK_TOOLS) $(PRELOADS)
+tests-build: $(TESTS) $(PROGS) $(IMAGE_MOD) $(VDB_MOD) $(VDB_TOOL) $(CAM_TOOL) $(REPLAYS) $(SOAK_TOOLS) $(PRELOADS)
 
 $(FUZZ_DIR)/%.o: %.c
 	@mkdir -p $(dir $@)

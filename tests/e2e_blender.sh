@@ -5,10 +5,17 @@
 # exports the .blend; stf renders the export's scene.ini with a small kernel, and each
 # particle's blob must be centred within 1 pixel of Blender's projection (the largest error is
 # printed). A camera 3% wider must miss (the negative control). The PLY export renders as the
-# CSV one; a missing object is exit 1. SKIP (77) without blender.
+# CSV one; a missing object is exit 1. Then the cameras of tests/blender_cameras.py (sensor fits
+# AUTO, HORIZONTAL and VERTICAL on wide and tall images, a resolution percentage, a rotated
+# parent, a camera that moved before the frames exported): each export's camera, through our
+# projection, puts 27 points within 0.5 px of Blender's world_to_camera_view (a 1% wider fov
+# must miss); a moving, mirrored, sheared, shifted or orthographic camera, an empty as the
+# active camera, and an --out that cannot be made are exit 1 with their message. SKIP (77)
+# without blender.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
+BUILD=${BUILD:-build/release}
 command -v blender >/dev/null || { echo "SKIP: e2e_blender: no blender on PATH (make deps installs Debian's)"; exit 77; }
 [ -x "$BIN/stf" ] || { echo "e2e_blender: $BIN/stf not built"; exit 1; }
 . tests/lib_e2e.sh
@@ -16,7 +23,7 @@ watchdog e2e_blender 280
 
 F=6
 blend() { timeout 120 blender -b "$@"; }
-blend --factory-startup --python tests/blender_scene.py -- "$tmp/s.blend" "$tmp/proj.csv" $F >"$tmp/gen.log" 2>&1
+blend --factory-startup --python-exit-code 1 --python tests/blender_scene.py -- "$tmp/s.blend" "$tmp/proj.csv" $F >"$tmp/gen.log" 2>&1
 check "blender built the test scene and projected its particles" 0 $?
 check "Blender's projection lists 8 particles" 9 "$(wc -l <"$tmp/proj.csv" 2>/dev/null || echo 0)"
 blend "$tmp/s.blend" --python scripts/blender/stf_export.py -- --out "$tmp/x" --frames $F-$F >"$tmp/exp.log" 2>&1
@@ -64,6 +71,55 @@ check "every particle lands within 1 pixel of Blender's projection" 0 $?
 e=$(err "$tmp/wide_000$F.exr")
 awk -v e="$e" 'BEGIN{exit !(e >= 1)}'
 check "negative control: a 3% wider fov misses by $e px" 0 $?
+
+# Cameras (tests/blender_cameras.py): each export's [camera], through our projection
+# (geom_camera_project, by $BUILD/tests/cam_project), against Blender's world_to_camera_view of
+# the same 27 points; and the cameras a pinhole cannot be, refused.
+CP=$(pwd)/$BUILD/tests/cam_project
+[ -x "$CP" ] || { echo "e2e_blender: $CP not built (make tests-build)"; exit 1; }
+blend --factory-startup --python-exit-code 1 --python tests/blender_cameras.py -- "$tmp/cams" >"$tmp/cams.log" 2>&1
+check "blender built the camera scenes" 0 $?
+# worst NAME [SCENE.ini]: the largest distance in pixels between our projection of NAME's points
+# and Blender's ("inf" if ours puts one behind the camera or fewer than 20 are in front)
+worst() {
+  awk '{print $1, $2, $3}' "$tmp/cams/$1.proj" | "$CP" "${2:-$tmp/c_$1/scene.ini}" | paste -d' ' "$tmp/cams/$1.proj" - |
+    awk '$6 == "behind" {bad = 1} {dx = $4 - $6; dy = $5 - $7; e = sqrt(dx * dx + dy * dy); if (e > m) m = e}
+         END {if (bad || NR < 20) print "inf"; else printf "%.4f\n", m}'
+}
+for c in auto_wide:1-2 auto_tall:1-2 horizontal_tall:1-2 vertical_wide:1-2 percent:1-2 rig:1-2 held:5-6; do
+  name=${c%%:*}
+  blend "$tmp/cams/$name.blend" --python scripts/blender/stf_export.py -- --out "$tmp/c_$name" --frames "${c#*:}" \
+    >"$tmp/c_$name.log" 2>&1
+  check "camera $name: stf_export exits 0" 0 $?
+  e=$(worst "$name")
+  echo "     measured: camera $name: largest distance from Blender's projection: $e px"
+  awk -v e="$e" 'BEGIN{exit !(e < 0.5)}'
+  check "camera $name: every point within 0.5 px of Blender's" 0 $?
+done
+fov=$(sed -n 's/^fov = //p' "$tmp/c_auto_wide/scene.ini")
+sed "s/^fov = .*/fov = $(awk -v f="$fov" 'BEGIN{print f * 1.01}')/" "$tmp/c_auto_wide/scene.ini" >"$tmp/wide1.ini"
+e=$(worst auto_wide "$tmp/wide1.ini")
+awk -v e="$e" 'BEGIN{exit !(e >= 0.5)}'
+check "negative control: auto_wide with a 1% wider fov misses by $e px" 0 $?
+refuse() {  # refuse NAME FRAMES MESSAGE: exit 1, the message, no scene.ini
+  blend "$tmp/cams/$1.blend" --python scripts/blender/stf_export.py -- --out "$tmp/c_$1" --frames "$2" \
+    >"$tmp/c_$1.log" 2>&1
+  check "camera $1: exit 1" 1 $?
+  grep -qF "stf_export: error: $3" "$tmp/c_$1.log"
+  check "camera $1: $3..." 0 $?
+  [ ! -e "$tmp/c_$1/scene.ini" ]
+  check "camera $1: no scene.ini" 0 $?
+}
+refuse moving 1-4 "camera Cam moves or changes between frames 1 and 2 "
+refuse mirrored 1 "camera Cam has a zero or negative scale"
+refuse sheared 1 "camera Cam's transform is sheared"
+refuse shifted 1 "camera Cam has a lens shift (0.1, 0)"
+refuse ortho 1 "camera Cam is ORTHO: only perspective cameras are supported"
+refuse empty 1 "the active camera Rig is not a camera but an object of type EMPTY"
+: >"$tmp/afile"
+blend "$tmp/cams/held.blend" --python scripts/blender/stf_export.py -- --out "$tmp/afile/x" --frames 5 >"$tmp/nodir.log" 2>&1
+check "an --out under a file: exit 1, not Blender's 0 after a traceback" 1 $?
+check "with its message" "stf_export: error: $tmp/afile/x: Not a directory" "$(grep '^stf_export:' "$tmp/nodir.log")"
 
 [ $fail = 0 ] && echo "e2e_blender: all passed" || { echo "e2e_blender: FAILED; logs:"; tail -n 5 "$tmp"/*.log; }
 exit $fail

@@ -13,11 +13,14 @@
 # Blender is Z up and our scenes Y up: every point (x, y, z) is written as (x, z, -y), a
 # rotation, so the camera's handedness is kept. Frame f is at t = start_time + (f - 1) / fps
 # seconds, fps = render.fps / render.fps_base, start_time = 0 (or what makes the first frame's
-# time 0 when it is below 1). The camera must be a perspective one with square pixels and no
-# lens shift (stf's pinhole has neither). Our own props (ground, teepee, sphere) are switched
-# off; the light and the sky stay stf's defaults.
-# exit codes: 0 written; 1 a scene that cannot be exported (message on stderr); 2 a bad
-# command line.
+# time 0 when it is below 1). The camera must be a perspective one with square pixels, no
+# lens shift, no mirroring or shear in its transform (stf's pinhole has none of those), and it
+# must hold still over the frames written (stf's camera is one for the whole job): it is read
+# at each of them. Our own props (ground, teepee, sphere) are switched off; the light and the
+# sky stay stf's defaults.
+# exit codes: 0 written; 1 a scene that cannot be exported or an output that cannot be written
+# (message on stderr, also for any other failure: Blender itself would exit 0 after a Python
+# error); 2 a bad command line.
 import argparse
 import math
 import os
@@ -84,9 +87,13 @@ def vec(v):
 
 
 def camera_keys(scene, width, height):
+    """The active camera as stf's (name, position, look_at, up, fov), Y up, at the current frame."""
     cam = scene.camera
     if cam is None:
         fail("the scene has no active camera")
+    if cam.type != 'CAMERA':
+        fail("the active camera %s is not a camera but an object of type %s" % (cam.name, cam.type))
+    cam = cam.evaluated_get(bpy.context.evaluated_depsgraph_get())
     c = cam.data
     if c.type != 'PERSP':
         fail("camera %s is %s: only perspective cameras are supported" % (cam.name, c.type))
@@ -110,10 +117,26 @@ def camera_keys(scene, width, height):
         fail("camera %s: vertical field of view %g degrees, outside stf's 1..179" % (cam.name, fov))
     m = cam.matrix_world
     rot = m.to_3x3().normalized()
+    # Blender renders through the normalized matrix as it is: a negative scale mirrors the
+    # image, and a parent's non-uniform scale under a rotation shears it; a pinhole does neither.
+    if rot.determinant() <= 0:
+        fail("camera %s has a zero or negative scale (a mirrored image): stf's camera cannot "
+             "mirror" % cam.name)
+    shear = max(abs(rot.col[i].dot(rot.col[j])) for i, j in ((0, 1), (0, 2), (1, 2)))
+    if shear > 1e-5:
+        fail("camera %s's transform is sheared (axes %.3g degrees off square, from a parent's "
+             "non-uniform scale): stf's camera cannot shear" % (cam.name, math.degrees(math.asin(min(1.0, shear)))))
     pos = m.translation
     view = -rot.col[2]                  # a camera looks down its local -Z, its up is local +Y
     up = rot.col[1]
     return cam.name, y_up(pos), y_up(pos + view), y_up(up), fov
+
+
+def same_camera(a, b):
+    """Whether two camera_keys results are one camera (up to float noise)."""
+    scale = 1.0 + max(abs(x) for v in a[1:4] for x in v)
+    return all(abs(x - y) <= 1e-6 * scale for u, v in zip(a[1:4], b[1:4]) for x, y in zip(u, v)) \
+        and abs(a[4] - b[4]) <= 1e-6 * a[4]
 
 
 def write_csv(path, rows):
@@ -137,10 +160,11 @@ def main():
     scene = bpy.context.scene
     first, last = frame_range(args.frames, scene)
     obj = find_object(args.object)
-    pct = scene.render.resolution_percentage / 100.0
-    width = max(1, int(scene.render.resolution_x * pct))
-    height = max(1, int(scene.render.resolution_y * pct))
-    cam_name, pos, look, up, fov = camera_keys(scene, width, height)
+    # Blender's own integer arithmetic for the rendered size (a float percentage would make
+    # 1500 px at 29 % 434 px, one short of Blender's 435).
+    pct = scene.render.resolution_percentage
+    width = max(1, scene.render.resolution_x * pct // 100)
+    height = max(1, scene.render.resolution_y * pct // 100)
     fps = scene.render.fps / scene.render.fps_base
     start_time = (1 - first) / fps if first < 1 else 0.0
     out = os.path.abspath(args.out)
@@ -151,14 +175,25 @@ def main():
     for f in range(min(scene.frame_start, first), first):
         scene.frame_set(f)
     times = []
+    keys = None
     for f in range(first, last + 1):
         scene.frame_set(f)
+        # The camera at every frame written, not at the frame the .blend was saved at.
+        k = camera_keys(scene, width, height)
+        if keys is None:
+            keys = k
+        elif not same_camera(keys, k):
+            fail("camera %s moves or changes between frames %d and %d (position %s, then %s; fov "
+                 "%.4g, then %.4g): stf's camera is one for the whole job, so export a range over "
+                 "which it holds still (no scene.ini written)" % (k[0], first, f, vec(keys[1]),
+                                                                   vec(k[1]), keys[4], k[4]))
         psys = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).particle_systems[0]
         t = start_time + (f - 1) / fps
         rows = [(i,) + y_up(p.location) + (t,) for i, p in enumerate(psys.particles)
                 if p.alive_state == 'ALIVE']
         (write_ply if args.format == "ply" else write_csv)(pattern % f, rows)
         times.append((f, t, len(rows)))
+    cam_name, pos, look, up, fov = keys
     blend = bpy.data.filepath or "(unsaved)"
     with open(os.path.join(out, "scene.ini"), "w") as ini:
         ini.write("; written by scripts/blender/stf_export.py from %s (Blender %s): camera %s,\n"
@@ -178,4 +213,9 @@ def main():
           % (last - first + 1, first, last, obj.name, out, cam_name, fov, width, height))
 
 
-main()
+try:
+    main()
+except OSError as e:
+    fail("%s: %s" % (e.filename or "I/O", e.strerror or e))
+except Exception as e:      # Blender would print the traceback and exit 0
+    fail("%s: %s" % (type(e).__name__, e))
