@@ -4,7 +4,9 @@
 # 5, in one process and on a farm (master + worker on ipc://); the same files as OpenVDB points
 # (written by OpenVDB's own API in tests/vdb_write.cpp: Blosc or not, int32, int64 or no id)
 # render exactly as the positions OpenVDB reads back, written as CSV, and within a measured
-# tolerance of the original CSV; bad VDB files (truncated, no point grid, a NaN position, not a
+# tolerance of the original CSV; other layouts (P vec3d or through Houdini's codecs, several
+# grids and an empty one, a non-uniform transform) read back within their closed-form bounds;
+# bad VDB files (truncated, no point grid, a NaN position, not a
 # VDB at all) are FILE: message and exit 2, and fail a farm job with that message.
 set -u
 cd "$(dirname "$0")/.." || exit 1
@@ -97,6 +99,49 @@ check "negative control: VDB's positions are not the CSV's bits (relative to vox
 "$VW" write "$tmp/p_0030.csv" "$tmp/n_0030.vdb" --id none >/dev/null
 render --frames 30 --out "$tmp/nid_%04d.exr" "${FILES[@]}" --set gas.history=1 --set "gas.particles=$tmp/n_%04d.vdb"
 check "VDB points without id render" 0 $?
+
+# Other layouts (P as vec3d or through Houdini's codecs, int64 ids, several point grids and an
+# empty one, a non-uniform rotated transform), as stf particles reads them back (what the
+# renderer gets): the same ids, and each position within the layout's bound of the CSV's: float
+# rounding (1e-6 of its size), plus the codec's step in the voxel (half floats 2^-12, fixed point
+# 1/65535 or 1/255) times the grid's reach (vdb_write's: the voxel size, more when transformed).
+layout() {  # layout NAME STEP [vdb_write options]
+  local n=$1 q=$2 w
+  shift 2
+  w=$("$VW" write "$tmp/p_0030.csv" "$tmp/L${n}_0030.vdb" "$@")
+  check "layout $n: vdb_write $*" 0 $?
+  timeout 60 "$BIN/stf" particles --frames 30 --set gas.source=files --set gas.history=1 \
+    --set "gas.particles=$tmp/L${n}_%04d.vdb" --out "$tmp/Lo${n}_%04d.csv" 2>"$tmp/L$n.err"
+  check "layout $n: stf particles reads it" 0 $?
+  r=$(/usr/bin/python3 -c '
+import csv, sys
+rd = lambda p: {int(r["id"]): [float(r[k]) for k in "xyz"] for r in csv.DictReader(open(p))}
+a, b = rd(sys.argv[1]), rd(sys.argv[2])
+if set(a) != set(b) or not a:
+    print("ids differ: %d written, %d read" % (len(a), len(b))); sys.exit()
+bound = lambda x: float(sys.argv[3]) * float(sys.argv[4]) + 1e-6 * (1 + abs(x))
+worst = max(abs(p - q) / bound(p) for i in a for p, q in zip(a[i], b[i]))
+print("%d points, worst %.3g of the bound" % (len(a), worst))' "$tmp/p_0030.csv" "$tmp/Lo${n}_0030.csv" "$q" "${w##* }")
+  echo "     measured: layout $n ($w): $r"
+  case $r in *" of the bound") awk -v e="${r#*worst }" 'BEGIN{exit !(e + 0 <= 1)}' ;; *) false ;; esac
+  check "layout $n: every id, every position within its bound" 0 $?
+}
+layout vec3d 0 --p vec3d
+layout trnc 0.000244140625 --p trnc
+layout fxpt16 0.0000152590219 --p fxpt16 --id int64
+layout fxpt8 0.00392156863 --p fxpt8
+layout grids 0 --grids 3 --empty --compress none
+layout affine 0 --xform affine --grids 2 --p vec3d --id int64
+layout affine16 0.0000152590219 --xform affine --p fxpt16
+# Negative control: fixed point at 8 bits is not within float rounding.
+(fail=0; layout f8tight 0 --p fxpt8; exit $fail) >"$tmp/f8tight.out"
+rc=$?
+check "negative control: 8-bit positions miss the float bound ($(sed -n 's/.*: \([0-9]* points, worst .*\)/\1/p' "$tmp/f8tight.out"))" \
+  "1 FAIL layout f8tight: every id, every position within its bound: expected 0, got 1" "$rc $(grep '^FAIL' "$tmp/f8tight.out")"
+"$VW" write "$tmp/p_0030.csv" "$tmp/e_0030.vdb" --grids 0 --empty >/dev/null
+timeout 60 "$BIN/stf" particles --frames 30 --set gas.source=files --set gas.history=1 \
+  --set "gas.particles=$tmp/e_%04d.vdb" --out "$tmp/eo_%04d.csv"
+check "a file whose one point grid is empty: no points, exit 0" "0 1" "$? $(wc -l <"$tmp/eo_0030.csv")"
 
 # Bad files: exit 2, FILE: message, nothing written.
 bad() {  # bad NAME EXPECTED_MESSAGE_REGEX: frame 30 from $tmp/NAME_0030.vdb
