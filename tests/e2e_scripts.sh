@@ -2,8 +2,10 @@
 # tests/e2e_scripts.sh: the farm scripts end to end: scripts/local-farm.sh renders a small job,
 # splits the cores among its workers and passes on a scene error's exit code;
 # scripts/workers-ssh.sh start/stop against a fake `ssh` that runs the command here, with the
-# host's cores split among its workers; scripts/workers.sbatch parses and, under a fake `srun`,
-# gives each node's worker all the node's CPUs (--threads $SLURM_CPUS_ON_NODE) or --cpus-per-task's.
+# host's cores split among its workers, counts with leading zeros refused, and a stale pid file
+# (another program's pid) neither taken for a worker nor signalled; scripts/workers.sbatch
+# parses and, under a fake `srun`, gives each node's worker all the node's CPUs (--threads
+# $SLURM_CPUS_ON_NODE) or --cpus-per-task's.
 # Every wait is bounded; all processes die.
 set -u
 cd "$(dirname "$0")/.." || exit 1
@@ -149,6 +151,28 @@ wait_workers 0
 check "workers-ssh stop hostc: no workers left" 0 $?
 HOSTS=hosta THREADS=x MASTER=$ep timeout 10 scripts/workers-ssh.sh start >/dev/null 2>&1
 check "workers-ssh THREADS=x: exit 2" 2 $?
+# Leading zeros: the remote sh's arithmetic would read 08 as a bad octal number, 00 as zero.
+PATH="$tmp/shim:$PATH" HOSTS=hosta N=08 MASTER=$ep timeout 10 scripts/workers-ssh.sh start >"$tmp/n08.out" 2>&1
+check "workers-ssh N=08: exit 2, saying what N takes" "2 workers-ssh: N must be an integer in 1..1024" \
+  "$? $(cat "$tmp/n08.out")"
+# A stale pid file (a reboot or a crash left it, and its pid is now another program's): start
+# starts a worker all the same, and stop leaves that program alone.
+sleep 60 &
+other=$!
+pids+=("$other")
+echo "$other" >"$tmp/run/worker-hostd-1.pid"
+PATH="$tmp/shim:$PATH" HOSTS="hostd" THREADS=1 MASTER=$ep STF_RUN=$tmp/run WORKER_ARGS="--heartbeat-ms 200" \
+  timeout 30 scripts/workers-ssh.sh start >"$tmp/stale.out" 2>&1
+check "workers-ssh start over a stale pid file: a worker starts" "0 1" "$? $(grep -c '^hostd: worker 1 started' "$tmp/stale.out")"
+wait_workers 1
+check "workers-ssh start over a stale pid file: the master lists it" 0 $?
+echo "$other" >"$tmp/run/worker-hostd-2.pid"
+PATH="$tmp/shim:$PATH" HOSTS="hostd" STF_RUN=$tmp/run timeout 30 scripts/workers-ssh.sh stop >"$tmp/stale2.out" 2>&1
+wait_workers 0
+check "workers-ssh stop: its worker is stopped" 0 $?
+check "workers-ssh stop: the program of the stale pid file is left running, and said so" "0 1" \
+  "$(kill -0 "$other" 2>/dev/null; echo $?) $(grep -c "pid $other is not an stf-worker any more, left alone" "$tmp/stale2.out")"
+check "workers-ssh stop: both pid files removed" 0 "$(find "$tmp/run" -name 'worker-hostd-*.pid' | wc -l)"
 
 bash -n scripts/workers.sbatch
 check "workers.sbatch: parses" 0 $?
