@@ -19,6 +19,11 @@
 # the allocation's time limit (Slurm sends SIGTERM, and a worker tells the master BYE, so its
 # tiles are requeued at once) or `scancel JOBID`. The master requeues the tiles of a worker that
 # vanishes without BYE after 3 missed heartbeats, so preemption or a node failure costs only time.
+# A worker that has heard no master STF_GIVE_UP seconds (default 300) after it starts exits 1
+# (stf-worker --give-up), so that a job whose master is unreachable (a wrong STF_MASTER, a
+# firewall, a master not started yet) frees its nodes and ends FAILED, its log saying why,
+# instead of idling to the time limit; once joined, a worker waits for a master that goes away
+# as long as the job runs. STF_GIVE_UP=0 waits for ever.
 # `stf workers` shows each worker's threads and its cores (the CPUs it may run on).
 # Assumptions: the checkout is built at the submission directory on a file system the compute
 # nodes share; STF_MASTER (exported by sbatch with the default --export=ALL) names the master as
@@ -39,6 +44,10 @@ worker=bin/stf-worker
 [ -x "$worker" ] || worker=$(command -v stf-worker) ||
   { echo "workers.sbatch: $(pwd)/bin/stf-worker is not built and no stf-worker is on the PATH" >&2; exit 1; }
 export STF_WORKER_BIN=$worker
+export STF_GIVE_UP=${STF_GIVE_UP:-300}
+case $STF_GIVE_UP in
+  ''|*[!0-9]*) echo "workers.sbatch: STF_GIVE_UP must be a number of seconds (0: wait for ever)" >&2; exit 2 ;;
+esac
 case $STF_MASTER in
   *://127.*|*://localhost*|ipc://*) echo "workers.sbatch: warning: $STF_MASTER is local to each node" >&2 ;;
 esac
@@ -59,5 +68,7 @@ fi
 # the worker's default, the CPUs it may run on).
 # shellcheck disable=SC2016  # expanded by the task's shell on its node
 srun --kill-on-bad-exit=0 --ntasks-per-node=1 "${step[@]}" bash -c \
-  'n=${SLURM_CPUS_PER_TASK:-${SLURM_CPUS_ON_NODE:-}}
-   exec "$STF_WORKER_BIN" --connect "$STF_MASTER" --name "$(hostname -s)-$SLURM_JOB_ID-$SLURM_PROCID" ${n:+--threads "$n"} ${STF_WORKER_ARGS:-}'
+  'set -f   # STF_WORKER_ARGS is split into words, never globbed
+   n=${SLURM_CPUS_PER_TASK:-${SLURM_CPUS_ON_NODE:-}}
+   exec "$STF_WORKER_BIN" --connect "$STF_MASTER" --name "$(hostname -s)-$SLURM_JOB_ID-$SLURM_PROCID" \
+     --give-up "$STF_GIVE_UP" ${n:+--threads "$n"} ${STF_WORKER_ARGS:-}'

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # tests/e2e_reconnect.sh: a worker started before its master joins when the master comes up, and
 # rejoins after the master is killed and restarted on the same endpoint; the farm then finishes a
-# job; after a long outage (12 s) it rejoins within 2 s of the master coming back; a --connect
+# job; after a long outage (12 s, longer than its --give-up) it rejoins within 2 s of the master
+# coming back; with no master at all, --give-up ends a worker (exit 1); a --connect
 # or --master host that does not resolve is named (exit 2); a worker given another heartbeat
 # interval than its master adopts the master's. Every wait is bounded and every process started
 # here is killed on exit.
@@ -55,7 +56,9 @@ ep5="tcp://127.0.0.1:$(python3 -c 'import socket; s = socket.socket(); s.bind(("
 "$BIN/stf-master" --bind "$ep5" --state :memory: --out-root "$tmp" --heartbeat-ms 200 >"$tmp/m5.log" 2>&1 &
 m5=$!
 pids+=("$m5")
-"$BIN/stf-worker" --connect "$ep5" --heartbeat-ms 200 --name w5 >"$tmp/w5.log" 2>&1 &
+# --give-up 5 only bounds the wait for a first master: the 12 s outage below, after w5 joined,
+# must not end it.
+"$BIN/stf-worker" --connect "$ep5" --heartbeat-ms 200 --name w5 --give-up 5 >"$tmp/w5.log" 2>&1 &
 pids+=("$!")
 wait_for 10 grep -q 'worker w5 joined' "$tmp/m5.log"
 check "a worker joins over tcp" 0 $?
@@ -66,7 +69,7 @@ sleep 12                                    # the outage itself: a duration by d
 "$BIN/stf-master" --bind "$ep5" --state :memory: --out-root "$tmp" --heartbeat-ms 200 >"$tmp/m6.log" 2>&1 &
 pids+=("$!")
 wait_for 20 grep -q 'worker w5 joined' "$tmp/m6.log"
-check "the worker rejoins after a long outage" 0 $?
+check "the worker (--give-up 5) rejoins after a long outage" 0 $?
 python3 - "$tmp/m6.log" <<'PY'
 import datetime, sys
 t = lambda l: datetime.datetime.fromisoformat(l.split()[0].rstrip("Z")).timestamp()
@@ -87,6 +90,15 @@ check "naming the host" 0 $?
 timeout 20 "$BIN/stf" status --master tcp://nosuch.invalid:31555 2>"$tmp/nosuch.err"
 check "stf status --master an unresolvable host: exit 2, naming it" "2 1" \
   "$? $(grep -c 'host nosuch.invalid does not resolve' "$tmp/nosuch.err")"
+
+# A master that never answers: --give-up 1 ends the worker (exit 1), saying so; without it the
+# worker would wait for ever (a batch job's nodes idle to its time limit).
+timeout 20 "$BIN/stf-worker" --connect "ipc://$tmp/nobody.sock" --heartbeat-ms 100 --give-up 1 \
+  >"$tmp/giveup.log" 2>&1
+check "stf-worker --give-up 1 with no master: exit 1" 1 $?
+check "saying why" 1 "$(grep -c "error: no master answered at ipc://$tmp/nobody.sock in 1 s (--give-up); giving up" "$tmp/giveup.log")"
+timeout 10 "$BIN/stf-worker" --give-up -1 >"$tmp/giveup2.log" 2>&1
+check "stf-worker --give-up -1: exit 2" 2 $?
 
 # Mismatched intervals: a master at the default 1000 ms and a worker told 200 ms. The worker
 # adopts the master's interval from its WELCOME, so it does not take the master's 1 s heartbeats

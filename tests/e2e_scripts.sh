@@ -5,7 +5,7 @@
 # host's cores split among its workers, counts with leading zeros refused, and a stale pid file
 # (another program's pid) neither taken for a worker nor signalled; scripts/workers.sbatch
 # parses and, under a fake `srun`, gives each node's worker all the node's CPUs (--threads
-# $SLURM_CPUS_ON_NODE) or --cpus-per-task's.
+# $SLURM_CPUS_ON_NODE) or --cpus-per-task's, and --give-up $STF_GIVE_UP (default 300).
 # Every wait is bounded; all processes die.
 set -u
 cd "$(dirname "$0")/.." || exit 1
@@ -206,6 +206,14 @@ grep -q -- '--ntasks-per-node=1 bash ' "$tmp/srun.args"
 check "workers.sbatch: srun gets one task per node and no --cpus-per-task (all the job's CPUs)" 0 $?
 grep -q -- '--connect tcp://farm-master:5555 .*--threads 12' "$tmp/worker.args"
 check "workers.sbatch: by default the worker gets --threads \$SLURM_CPUS_ON_NODE, all 12" 0 $?
+grep -q -- ' --give-up 300 ' "$tmp/worker.args"
+check "workers.sbatch: by default a worker gives up after 300 s without a master" 0 $?
+fake_sbatch STF_GIVE_UP=0 STF_WORKER_ARGS='--verbose /*'
+grep -q -- ' --give-up 0 .* --verbose /\*$' "$tmp/worker.args"
+check "workers.sbatch STF_GIVE_UP=0: --give-up 0; STF_WORKER_ARGS split, not globbed" 0 $?
+fake_sbatch STF_GIVE_UP=5m
+check "workers.sbatch STF_GIVE_UP=5m: exit 2, before srun" "2 workers.sbatch: STF_GIVE_UP must be a number of seconds (0: wait for ever)" \
+  "$? $(cat "$tmp/sbatch.out")"
 fake_sbatch SLURM_CPUS_PER_TASK=6
 check "workers.sbatch --cpus-per-task=6: runs under a fake srun" 0 $?
 grep -q -- '--ntasks-per-node=1 --cpus-per-task=6 ' "$tmp/srun.args"

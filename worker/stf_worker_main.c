@@ -30,10 +30,11 @@
 #define S_MAX_NAME 255
 #define S_DRAIN_MAX 64      /* messages taken from one socket per wake-up, so neither starves */
 #define S_BYE_LINGER_MS 1000
+#define S_MAX_GIVE_UP 2592000   /* --give-up's largest value, 30 days in seconds */
 
 static const char s_usage[] =
     "usage: stf-worker [--connect EP] [--threads N] [--credit N] [--heartbeat-ms MS] [--name NAME]\n"
-    "                  [--curve-key FILE --curve-server FILE.pub] [--verbose]\n"
+    "                  [--give-up S] [--curve-key FILE --curve-server FILE.pub] [--verbose]\n"
     "\n"
     "Connects to an stf-master, caches the scenes and frames it sends (the last "
     ARGS_STR(FRAMES_JOBS) " jobs and the\n"
@@ -59,14 +60,20 @@ static const char s_usage[] =
     ARGS_STR(PROTO_MAX_HEARTBEAT_MS) " (default " ARGS_STR(PROTO_HEARTBEAT_MS) "); the master is taken for\n"
     "                      gone after " ARGS_STR(PROTO_HEARTBEAT_LIVENESS) " intervals of silence\n"
     "  --name NAME         worker name shown by `stf workers` (default HOST:PID)\n"
+    "  --give-up S         exit 1 if no master has answered S seconds after the start, 0.."
+    ARGS_STR(S_MAX_GIVE_UP) "\n"
+    "                      (default 0: wait for ever); once one has, a silent master is\n"
+    "                      waited for as ever (a batch job's workers free their nodes when\n"
+    "                      the master is unreachable instead of idling to the time limit)\n"
     "  --curve-key FILE    CURVE: this worker's key pair (stf keygen FILE), whose FILE.pub\n"
     "                      the master's --curve-allow must list\n"
     "  --curve-server FILE the master's public key file (its --curve-key's .pub)\n"
     "  --verbose           debug messages on stderr\n"
     "  --help              this text\n"
     "\n"
-    "exit codes: 0 stopped by SIGINT/SIGTERM, 1 transport or internal failure, or refused\n"
-    "            by a CURVE master (the message says what to check), 2 bad command line,\n"
+    "exit codes: 0 stopped by SIGINT/SIGTERM, 1 transport or internal failure, refused\n"
+    "            by a CURVE master (the message says what to check), or --give-up's time\n"
+    "            passed without a master, 2 bad command line,\n"
     "            also a --connect host that does not resolve at start (\"host H does not\n"
     "            resolve\"; a resolver that cannot answer, or a host that stops resolving\n"
     "            after the worker joined, is retried every " ARGS_STR(PROTO_RECONNECT_MAX_MS) " ms, saying so)\n";
@@ -215,6 +222,7 @@ static int s_render_main(void *arg)
 typedef struct {
     const char *endpoint;
     long credit, hb_ms, threads;
+    long give_up_s;         /* --give-up: 0 waits for a first master for ever */
     char name[S_MAX_NAME + 1];
     auth_keys_t keys, server;     /* CURVE, when server.public_key is set */
 } s_opts;
@@ -231,6 +239,10 @@ typedef struct {
     double last_load;       /* when the latest LOAD went */
     long hb_ms;             /* heartbeat interval: ours until the master's WELCOME gives its own */
     int got_any;            /* the master said something on this connection */
+    int ever;               /* a master said something since the start */
+    const char *endpoint;   /* --connect's */
+    long give_up_s;         /* --give-up: how long to wait for a first master; 0 for ever */
+    double started;         /* when the worker started connecting */
     int waiting_logged;     /* "waiting for the master" was said on this connection */
     int queue_full_logged;  /* the send queue was full at the last send */
 } s_conn;
@@ -410,6 +422,11 @@ static int s_session(s_conn *c)
              * that the master may not be up yet: libzmq keeps connecting and delivers the queued
              * HELLO, and a new socket would only leave the master a stale registration. */
             if (c->got_any) return S_OUT_LOST;
+            if (!c->ever && c->give_up_s > 0 && now - c->started >= (double)c->give_up_s) {
+                log_error("no master answered at %s in %ld s (--give-up); giving up",
+                          c->endpoint, c->give_up_s);
+                return S_OUT_FAIL;
+            }
             if (!c->waiting_logged) log_info("no answer from the master yet; waiting for it");
             c->waiting_logged = 1;
             c->last_recv = now;
@@ -453,6 +470,7 @@ static int s_session(s_conn *c)
                 c->last_recv = clock_now();
                 if (!c->got_any && c->waiting_logged) log_info("the master answered; joined");
                 c->got_any = 1;
+                c->ever = 1;
             }
             if (rc == 0) rc = s_from_master(c, &msg);
             else if (rc == TRANSPORT_EFRAMING) log_warn("dropped a multipart message: %s", err);
@@ -512,6 +530,9 @@ static int s_run(void *ctx, s_conn *c, const s_opts *o)
     }
     to.monitor = &c->mon;
     c->watch.curve = o->server.public_key[0] != 0;
+    c->give_up_s = o->give_up_s;
+    c->started = clock_now();
+    c->endpoint = o->endpoint;
     long backoff = PROTO_RECONNECT_MIN_MS;
     char err[256];
     for (int first = 1;; first = 0) {
@@ -576,6 +597,7 @@ static int s_parse(int argc, char **argv, s_opts *o)
     o->credit = S_DEFAULT_CREDIT;
     o->threads = pool_default_threads();
     o->hb_ms = PROTO_HEARTBEAT_MS;
+    o->give_up_s = 0;
     o->name[0] = '\0';
     memset(&o->keys, 0, sizeof o->keys);
     memset(&o->server, 0, sizeof o->server);
@@ -611,6 +633,12 @@ static int s_parse(int argc, char **argv, s_opts *o)
                 return STF_EXIT_USAGE;
             }
             i++;
+        } else if (strcmp(a, "--give-up") == 0 && v) {
+            if (args_option_int(a, v, 0, S_MAX_GIVE_UP, &o->give_up_s, err, sizeof err)) {
+                log_error("%s", err);
+                return STF_EXIT_USAGE;
+            }
+            i++;
         } else if (strcmp(a, "--name") == 0 && v) {
             if (!*v || strlen(v) > S_MAX_NAME) {
                 log_error("--name: expected 1..%d characters", S_MAX_NAME);
@@ -625,7 +653,7 @@ static int s_parse(int argc, char **argv, s_opts *o)
         } else {
             static const char *const with_value[] = {"--connect", "--credit", "--threads",
                                                      "--heartbeat-ms", "--name", "--curve-key",
-                                                     "--curve-server"};
+                                                     "--curve-server", "--give-up"};
             for (size_t k = 0; k < sizeof with_value / sizeof with_value[0]; k++)
                 if (!strcmp(a, with_value[k])) {
                     log_error("%s needs a value (see stf-worker --help)", a);
@@ -633,7 +661,7 @@ static int s_parse(int argc, char **argv, s_opts *o)
                 }
             static const char *const known[] = {"--connect", "--credit", "--threads",
                 "--heartbeat-ms", "--name", "--curve-key", "--curve-server", "--verbose",
-                "--help", NULL};
+                "--give-up", "--help", NULL};
             args_unknown_option(a, known, err, sizeof err);
             log_error("%s (see stf-worker --help)", err);
             return STF_EXIT_USAGE;
