@@ -37,6 +37,19 @@ CXXFLAGS+= -fsanitize=$(SANITIZE) -fno-omit-frame-pointer
 LDFLAGS += -fsanitize=$(SANITIZE)
 endif
 
+# The renderer's per-sample path crosses modules: render.c calls the static scene (geom.c), the
+# sampler (sobol.c), the kernels (gas.c) and the particle map (kdtree.c) for every sample. Their
+# objects also carry GCC's intermediate code (-flto, fat: the tests link their plain code), and
+# the programs link with -flto, so that those calls are inlined into the renderer's per-ISA
+# clones as if the modules were one file. The same IEEE operations in the same order
+# (-ffp-contract=off is kept per function), so the same bits; about 10 % less CPU a frame
+# (docs/measurements.md). Not under SANITIZE, whose builds are for finding faults.
+ifeq ($(SANITIZE),)
+LTO_OBJS := $(patsubst %,$(BUILD)/%.o,worker/render worker/geom worker/gas worker/kdtree common/sobol)
+LTO_CFLAGS := -flto -ffat-lto-objects
+PROG_LDFLAGS := -flto=2 $(OPT)
+endif
+
 ifeq ($(V),0)
 Q := @
 else
@@ -97,7 +110,8 @@ all: $(PROGS) $(IMAGE_MOD) $(VDB_MOD) man
 
 # The flags file makes every object rebuild when the compiler flags change.
 FLAGS_FILE := $(BUILD)/.flags
-$(shell mkdir -p $(BUILD) && echo '$(CC) $(CFLAGS) $(CXXFLAGS) $(LDFLAGS)' | cmp -s - $(FLAGS_FILE) || echo '$(CC) $(CFLAGS) $(CXXFLAGS) $(LDFLAGS)' > $(FLAGS_FILE))
+FLAGS_LINE := $(CC) $(CFLAGS) $(CXXFLAGS) $(LDFLAGS) $(LTO_CFLAGS) $(LTO_OBJS) $(PROG_LDFLAGS)
+$(shell mkdir -p $(BUILD) && echo '$(FLAGS_LINE)' | cmp -s - $(FLAGS_FILE) || echo '$(FLAGS_LINE)' > $(FLAGS_FILE))
 
 # bin/ is shared by every build; the stamp names the build it was linked from, so switching
 # between SANITIZE and plain builds relinks the programs.
@@ -143,6 +157,7 @@ $(VDB_MOD): $(BUILD)/pic/common/vdb_openvdb.o $(BUILD)/pic/common/pset.o $(BUILD
 	@mkdir -p $(BIN)
 	@[ "$(V)" = 0 ] && echo "  LINK  $@" || true
 	$(Q)$(CXX) -shared $(LDFLAGS) $(filter %.o,$^) $(VDB_LIBS) -o $@
+$(LTO_OBJS): CFLAGS += $(LTO_CFLAGS)
 $(BUILD)/common/module.o: CFLAGS += -DSTF_BUILD_BIN='"$(CURDIR)/$(BIN)"'
 
 $(BUILD)/lib%.a:
@@ -165,7 +180,7 @@ define prog_rule
 $(BIN)/$(1): $(BUILD)/$(PROG_$(1):.c=.o) $(foreach l,$(LAYERS_$(1)),$(LIB_$(l))) $(BIN_STAMP)
 	@mkdir -p $(BIN)
 	@[ "$(V)" = 0 ] && echo "  LINK  $$@" || true
-	$(Q)$(CC) $(LDFLAGS) $(BUILD)/$(PROG_$(1):.c=.o) $(foreach l,$(LAYERS_$(1)),$(LIB_$(l))) $(LIBS_$(1)) $(LDLIBS) -o $$@
+	$(Q)$(CC) $(LDFLAGS) $(PROG_LDFLAGS) $(BUILD)/$(PROG_$(1):.c=.o) $(foreach l,$(LAYERS_$(1)),$(LIB_$(l))) $(LIBS_$(1)) $(LDLIBS) -o $$@
 endef
 $(foreach p,$(PROG_NAMES),$(eval $(call prog_rule,$(p))))
 

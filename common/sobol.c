@@ -2,6 +2,7 @@
  * van der Corput, 1-3 are Joe and Kuo's (new-joe-kuo-6.21201, d = 2..4). */
 #include "common/sobol.h"
 #include <pthread.h>
+#include <string.h>
 
 static const uint32_t s_dirs[SOBOL_DIMS][32] = {
     {0x80000000u, 0x40000000u, 0x20000000u, 0x10000000u, 0x08000000u, 0x04000000u, 0x02000000u, 0x01000000u, 0x00800000u, 0x00400000u, 0x00200000u, 0x00100000u, 0x00080000u, 0x00040000u, 0x00020000u, 0x00010000u, 0x00008000u, 0x00004000u, 0x00002000u, 0x00001000u, 0x00000800u, 0x00000400u, 0x00000200u, 0x00000100u, 0x00000080u, 0x00000040u, 0x00000020u, 0x00000010u, 0x00000008u, 0x00000004u, 0x00000002u, 0x00000001u},
@@ -10,7 +11,13 @@ static const uint32_t s_dirs[SOBOL_DIMS][32] = {
     {0x80000000u, 0xc0000000u, 0x20000000u, 0x50000000u, 0xf8000000u, 0x74000000u, 0xa2000000u, 0x93000000u, 0xd8800000u, 0x25400000u, 0x59e00000u, 0xe6d00000u, 0x78080000u, 0xb40c0000u, 0x82020000u, 0xc3050000u, 0x208f8000u, 0x51474000u, 0xfbea2000u, 0x75d93000u, 0xa0858800u, 0x914e5400u, 0xdbe79e00u, 0x25db6d00u, 0x58800080u, 0xe54000c0u, 0x79e00020u, 0xb6d00050u, 0x800800f8u, 0xc00c0074u, 0x200200a2u, 0x50050093u},
 };
 
-static uint32_t s_reverse(uint32_t x)
+/* The four dimensions of a point go through the same integer operations side by side, in the
+ * lanes of one vector (GCC's vector extension; SSE2 in the baseline, wider where the renderer's
+ * clones inline this). Lane d computes what a scalar loop over d would: the same bits. */
+_Static_assert(SOBOL_DIMS == 4, "one lane a dimension");
+typedef uint32_t s_v4u __attribute__((vector_size(SOBOL_DIMS * sizeof(uint32_t))));
+
+static inline s_v4u s_reverse(s_v4u x)
 {
     x = (x << 16) | (x >> 16);
     x = ((x & 0x00ff00ffu) << 8) | ((x & 0xff00ff00u) >> 8);
@@ -22,7 +29,7 @@ static uint32_t s_reverse(uint32_t x)
 /* Burley's nested uniform scramble of a value given with its bits reversed: a hash whose bit b
  * depends only on bits <= b of its input, so that each digit of the value is permuted
  * depending on the digits above it (Owen scrambling in base 2); the result is reversed back. */
-static uint32_t s_scramble_reversed(uint32_t x, uint32_t seed)
+static inline s_v4u s_scramble_reversed(s_v4u x, s_v4u seed)
 {
     x += seed;
     x ^= x * 0x6c50b47cu;
@@ -32,22 +39,23 @@ static uint32_t s_scramble_reversed(uint32_t x, uint32_t seed)
     return s_reverse(x);
 }
 
-/* s_tab[d][b][x]: the XOR of dimension d's direction numbers 8b .. 8b + 7 selected by the bits of
- * x, bit-reversed (the scramble works on reversed values), so that a point takes four lookups
- * a dimension instead of a loop over 32 bits. Filled once, before any thread reads it. */
-static uint32_t s_tab[SOBOL_DIMS][4][256];
+/* s_tab[b][x]: for each dimension (a lane), the XOR of its direction numbers 8b .. 8b + 7
+ * selected by the bits of x, bit-reversed (the scramble works on reversed values), so that a
+ * point takes four lookups instead of a loop over 32 bits. Filled once, before any thread reads
+ * it. */
+static s_v4u s_tab[4][256];
 static pthread_once_t s_once = PTHREAD_ONCE_INIT;
 
 static void s_fill(void)
 {
-    for (int d = 0; d < SOBOL_DIMS; d++)
-        for (int b = 0; b < 4; b++)
-            for (int x = 0; x < 256; x++) {
-                uint32_t v = 0;
+    for (int b = 0; b < 4; b++)
+        for (int x = 0; x < 256; x++) {
+            s_v4u v = {0, 0, 0, 0};
+            for (int d = 0; d < SOBOL_DIMS; d++)
                 for (int k = 0; k < 8; k++)
-                    if (x >> k & 1) v ^= s_dirs[d][8 * b + k];
-                s_tab[d][b][x] = s_reverse(v);
-            }
+                    if (x >> k & 1) v[d] ^= s_dirs[d][8 * b + k];
+            s_tab[b][x] = s_reverse(v);
+        }
 }
 
 void sobol_owen(uint32_t index, const uint32_t key[SOBOL_DIMS], double out[SOBOL_DIMS])
@@ -57,9 +65,9 @@ void sobol_owen(uint32_t index, const uint32_t key[SOBOL_DIMS], double out[SOBOL
      * scramble decorrelates them (Burley's index shuffle is left out: it buys nothing for one
      * pixel's sequence, and it cost a scramble a sample, 4 % of a frame at 16 spp). */
     uint32_t i = index;
-    for (int d = 0; d < SOBOL_DIMS; d++) {
-        uint32_t v = s_tab[d][0][i & 255] ^ s_tab[d][1][i >> 8 & 255] ^ s_tab[d][2][i >> 16 & 255] ^
-                     s_tab[d][3][i >> 24];
-        out[d] = (double)s_scramble_reversed(v, key[d]) * 0x1p-32;
-    }
+    s_v4u v = s_tab[0][i & 255] ^ s_tab[1][i >> 8 & 255] ^ s_tab[2][i >> 16 & 255] ^ s_tab[3][i >> 24];
+    s_v4u k;
+    memcpy(&k, key, sizeof k);
+    v = s_scramble_reversed(v, k);
+    for (int d = 0; d < SOBOL_DIMS; d++) out[d] = (double)v[d] * 0x1p-32;
 }
