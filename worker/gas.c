@@ -160,7 +160,11 @@ double gas_eq3_depth(double N, double rp, double R)
 
 double gas_transmittance(double depth)
 {
-    return exp(-depth);
+    /* The exp table's (relative error < 1.3e-12) where the depth is in it, libm's elsewhere:
+     * every march point and every shadowed surface sample takes one, and libm's exp was 3 % of
+     * a frame. */
+    s_tables();
+    return s_exp_neg(depth);
 }
 
 double gas_eq3_transmittance(double N, double rp, double R)

@@ -68,7 +68,8 @@ double gas_kernel_line_integral(double h2, double b, double s0, double s1, doubl
 double gas_kernel_segment_sum(const float *s, const float *d2, const uint32_t *pos, size_t n, double len,
                               double k2);
 
-/* The transmittance exp(-depth) of an optical depth (eq. 2's and eq. 3's exponential). */
+/* The transmittance exp(-depth) of an optical depth (eq. 2's and eq. 3's exponential), to a
+ * relative 1.3e-12 (the exp table of the kernels) for depths in [0, 16). */
 double gas_transmittance(double depth);
 
 /* A hit's kernel integral from the ray's start to beyond its reach: amp (erf(inf) - e0), with
