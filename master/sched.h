@@ -18,7 +18,7 @@
 #define SCHED_MAX_RUNNING 4
 #define SCHED_MAX_AFTER 16          /* jobs one job may wait for (submit --after) */
 #define SCHED_NOT_IN_JOB 2          /* sched_job_t.written: a frame the job's list leaves out */
-#define SCHED_DEFAULT_TILE 32       /* tile edge in pixels of stf-master and stf render */
+#define SCHED_DEFAULT_TILE 64       /* tile edge in pixels of stf-master and stf render */
 #define SCHED_DEFAULT_TASK_TIMEOUT 300  /* seconds before an unanswered tile counts as failed */
 #define SCHED_FAIL_WORKERS 3        /* distinct workers a tile may fail on before its job fails */
 #define SCHED_MAX_TILE_FAILURES 9   /* failures in all, on however few workers, before it fails */
