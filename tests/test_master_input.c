@@ -16,6 +16,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 #include <zmq.h>
+#include "master/sched.h"
 #include "protocol/proto.h"
 
 #define S_MASTER "bin/stf-master"
@@ -299,12 +300,13 @@ static void test_stranger_messages(void **state)
     s_assert_alive();
 }
 
-/* A message longer than anything a master takes (ZMQ_MAXMSGSIZE from proto_max_to_master)
- * is dropped by libzmq with its connection, unbuffered: no reply, and the master serves on. */
+/* A message longer than anything a master takes (ZMQ_MAXMSGSIZE from proto_max_to_master of
+ * its default tile) is dropped by libzmq with its connection, unbuffered: no reply, and the
+ * master serves on. */
 static void test_oversized(void **state)
 {
     (void)state;
-    size_t n = proto_max_to_master(32 * 32) + 1;
+    size_t n = proto_max_to_master(SCHED_DEFAULT_TILE * SCHED_DEFAULT_TILE) + 1;
     unsigned char *big = calloc(1, n);
     assert_non_null(big);
     proto_buf_t b = {0};
