@@ -42,7 +42,7 @@ endif
 # objects also carry GCC's intermediate code (-flto, fat: the tests link their plain code), and
 # the programs link with -flto, so that those calls are inlined into the renderer's per-ISA
 # clones as if the modules were one file. The same IEEE operations in the same order
-# (-ffp-contract=off is kept per function), so the same bits; about 10 % less CPU a frame
+# (-ffp-contract=off is kept per function), so the same bits; about 7 % less CPU a frame
 # (docs/measurements.md). Not under SANITIZE, whose builds are for finding faults.
 ifeq ($(SANITIZE),)
 LTO_OBJS := $(patsubst %,$(BUILD)/%.o,worker/render worker/geom worker/gas worker/kdtree common/sobol)

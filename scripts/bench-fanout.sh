@@ -8,7 +8,8 @@
 # usage: scripts/bench-fanout.sh
 # environment: FANOUT_WORKERS=N (default 16), FANOUT_REPS=N (runs per build, interleaved; the
 #   table gives the median job and CPU times and the mean bytes; default 3), FANOUT_SIZE=WxH (default
-#   160x120: 20 tiles of 32 pixels), FANOUT_FRAMES=A-B (default 37-48),
+#   160x120), FANOUT_TILE=N (the master's --tile, default 32: 160x120 is then 20 tiles, more than
+#   the workers, as a big frame is on a big farm), FANOUT_FRAMES=A-B (default 37-48),
 #   BENCH_BEFORE=DIR (another build's bin/, e.g. an older commit's: its row too).
 # The scene: 12,000 living particles (gas.rate 3000, the kernels scaled down to match), history 5,
 # about 60,000 points (720 KB) a frame.
@@ -22,6 +23,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 nw=${FANOUT_WORKERS:-16}
 reps=${FANOUT_REPS:-3}
 size=${FANOUT_SIZE:-160x120}
+tile=${FANOUT_TILE:-32}
 frames=${FANOUT_FRAMES:-37-48}
 bins=("$(pwd)/bin")
 [ -z "${BENCH_BEFORE:-}" ] || bins+=("$(cd "$BENCH_BEFORE" && pwd)")
@@ -38,7 +40,7 @@ trap 'rm -rf "$tmp"' EXIT
 # $tmp/N (cpu: user + sys of the master, the workers and the client, which share the cores).
 one() {
   local out TIMEFORMAT='%U %S' rc=0
-  { time WORKERS=$nw THREADS=1 KEEP_LOGS=1 TMPDIR=$tmp STF_BIN=$1 timeout 900 \
+  { time WORKERS=$nw THREADS=1 KEEP_LOGS=1 TMPDIR=$tmp STF_BIN=$1 MASTER_ARGS="--tile $tile" timeout 900 \
     scripts/local-farm.sh --frames "$frames" "${S[@]}" --out "$tmp/o$2_%04d.exr" \
     >/dev/null 2>"$tmp/farm.err" || rc=$?; } 2>"$tmp/cpu"
   out=$(cat "$tmp/farm.err")
@@ -57,7 +59,7 @@ one() {
   rm -rf "$dir" "$tmp"/o"$2"_*.exr
 }
 
-echo "== fan-out: $nw one-thread workers, frames $frames at $size, 1 spp, 12k particles," \
+echo "== fan-out: $nw one-thread workers, frames $frames at $size in tiles of $tile, 1 spp, 12k particles," \
   "history 5; $reps interleaved run(s) per build (median time, mean bytes)"
 for r in $(seq "$reps"); do
   for i in "${!bins[@]}"; do one "${bins[$i]}" "$i"; done
