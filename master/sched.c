@@ -20,7 +20,8 @@ _Static_assert(SCHED_MAX_RUNNING <= FRAMES_JOBS &&
                "a worker caches the scenes and frames of every running job");
 
 struct sched {
-    int tile;
+    int tile;                    /* the tile edge, or with auto_tile the largest */
+    int auto_tile;
     double task_timeout;
     sched_job_t **jobs;            /* jobs[id - 1]; ended jobs stay for STATUS until retired */
     size_t njobs, capjobs;
@@ -71,6 +72,21 @@ void sched_set_listener(sched_t *s, const sched_listener_t *l)
 {
     if (l) s->listener = *l;
     else memset(&s->listener, 0, sizeof s->listener);
+}
+
+void sched_set_auto_tile(sched_t *s, int on)
+{
+    s->auto_tile = on;
+}
+
+/* The tile edge of a width x height frame activated now (sched_set_auto_tile). */
+static int s_frame_tile(const sched_t *s, int width, int height)
+{
+    int edge = s->tile;
+    if (!s->auto_tile) return edge;
+    long want = 2 * (long)s->nworkers;
+    while (edge / 2 >= SCHED_AUTO_MIN_TILE && tiles_count(width, height, edge) < want) edge /= 2;
+    return edge;
 }
 
 sched_t *sched_new(int tile, double task_timeout)
@@ -601,7 +617,8 @@ int sched_frame_ready(sched_t *s, uint64_t job, int frame, unsigned char *msg, s
     f->frame = frame;
     f->width = j->scene.width;
     f->height = j->scene.height;
-    f->ntiles = tiles_count(f->width, f->height, s->tile);
+    f->tile = s_frame_tile(s, f->width, f->height);
+    f->ntiles = tiles_count(f->width, f->height, f->tile);
     f->tiles = xcalloc((size_t)f->ntiles, sizeof *f->tiles);
     f->rgba = rgba;
     f->t_start = now;
@@ -1121,7 +1138,7 @@ int sched_assign_next(sched_t *s, double now, sched_assign_t *a)
     a->frame = f->frame;
     a->tile = (uint32_t)t;
     a->attempt = tl->attempt;
-    a->rect = tiles_rect(f->width, f->height, s->tile, t);
+    a->rect = tiles_rect(f->width, f->height, f->tile, t);
     if (s_mark_sent(&j->job_sent, best->serial)) {
         /* A worker drops the frames it had of a job when the job's JOB comes again, so every
          * frame of it in flight must reach it again too, not only this one. */
@@ -1180,7 +1197,7 @@ int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_
                   (unsigned long long)job, frame, tile, attempt, w->name);
         return SCHED_R_DROPPED;
     }
-    tile_rect_t want = tiles_rect(f->width, f->height, s->tile, (int)tile);
+    tile_rect_t want = tiles_rect(f->width, f->height, f->tile, (int)tile);
     if (r.x0 != want.x0 || r.y0 != want.y0 || r.w != want.w || r.h != want.h ||
         channels != (uint32_t)f->layout.channels) {
         char why[160];

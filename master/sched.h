@@ -19,6 +19,7 @@
 #define SCHED_MAX_AFTER 16          /* jobs one job may wait for (submit --after) */
 #define SCHED_NOT_IN_JOB 2          /* sched_job_t.written: a frame the job's list leaves out */
 #define SCHED_DEFAULT_TILE 64       /* tile edge in pixels of stf-master and stf render */
+#define SCHED_AUTO_MIN_TILE 16      /* the least edge sched_set_auto_tile halves the tile to */
 #define SCHED_DEFAULT_TASK_TIMEOUT 300  /* seconds before an unanswered tile counts as failed */
 #define SCHED_FAIL_WORKERS 3        /* distinct workers a tile may fail on before its job fails */
 #define SCHED_MAX_TILE_FAILURES 9   /* failures in all, on however few workers, before it fails */
@@ -68,7 +69,7 @@ typedef struct {
 typedef struct {
     uint64_t job;
     int frame;
-    int width, height, ntiles;
+    int width, height, tile, ntiles;      /* tile: its tile edge (sched_set_auto_tile) */
     sched_tile_t *tiles;
     int tiles_done, tiles_assigned;
     int next_pending;            /* no PENDING tile has a lower index */
@@ -193,6 +194,14 @@ typedef struct {
 /* tile: tile edge in pixels (>= 1); task_timeout: seconds before an assigned tile counts as
  * failed on its worker. */
 sched_t *sched_new(int tile, double task_timeout);
+
+/* With on, each frame's tile edge is chosen when the frame is activated: sched_new's edge,
+ * halved (down to SCHED_AUTO_MIN_TILE) while the frame would have fewer than two tiles for
+ * each connected worker, so that a farm of many workers still has a tile for each (at most
+ * SCHED_MAX_FRAMES_IN_FLIGHT frames of a job are out). Large tiles cost fewer round trips;
+ * the pixels do not depend on the tiling. Off (sched_new's default): every frame has
+ * sched_new's edge. */
+void sched_set_auto_tile(sched_t *s, int on);
 void sched_free(sched_t *s);
 
 /* Sets (or, with NULL, clears) the listener; l is copied. */

@@ -50,8 +50,9 @@ static const char s_usage[] =
     "preemption) whose frames are cut into tiles for bin/stf-worker processes; frames are\n"
     "stitched and written through OpenImageIO. Jobs come from bin/stf submit.\n"
     "  --bind EP           ZeroMQ endpoint to bind (default " TRANSPORT_DEFAULT_ENDPOINT ")\n"
-    "  --tile N            tile edge in pixels, 1.." ARGS_STR(PROTO_MAX_TILE_EDGE) " (default "
-    ARGS_STR(SCHED_DEFAULT_TILE) ")\n"
+    "  --tile N            tile edge in pixels, 1.." ARGS_STR(PROTO_MAX_TILE_EDGE) " (default: "
+    ARGS_STR(SCHED_DEFAULT_TILE) ", halved down to " ARGS_STR(SCHED_AUTO_MIN_TILE) " while a frame\n"
+    "                      has fewer than 2 tiles for each connected worker)\n"
     "  --heartbeat-ms MS   heartbeat interval, " ARGS_STR(PROTO_MIN_HEARTBEAT_MS) ".."
     ARGS_STR(PROTO_MAX_HEARTBEAT_MS) " (default " ARGS_STR(PROTO_HEARTBEAT_MS) "); a worker silent for "
     ARGS_STR(PROTO_HEARTBEAT_LIVENESS) " intervals\n"
@@ -1577,6 +1578,7 @@ int main(int argc, char **argv)
     log_set_timestamps(1);
     const char *bind_ep = TRANSPORT_DEFAULT_ENDPOINT;
     long tile = SCHED_DEFAULT_TILE, hb_ms = PROTO_HEARTBEAT_MS;
+    int tile_given = 0;
     long task_timeout = SCHED_DEFAULT_TASK_TIMEOUT;
     long keep_jobs = SCHED_KEEP_FINISHED;
     const char *curve_key = NULL, *curve_allow = NULL, *http_bind = NULL, *http_token = NULL;
@@ -1600,6 +1602,7 @@ int main(int argc, char **argv)
             bind_ep = argv[++i];
         } else if (!strcmp(a, "--tile") && has) {
             num = &tile, lo = 1, hi = PROTO_MAX_TILE_EDGE;
+            tile_given = 1;
         } else if (!strcmp(a, "--heartbeat-ms") && has) {
             num = &hb_ms, lo = PROTO_MIN_HEARTBEAT_MS, hi = PROTO_MAX_HEARTBEAT_MS;
         } else if (!strcmp(a, "--task-timeout") && has) {
@@ -1721,6 +1724,8 @@ int main(int argc, char **argv)
     m.pmap = pmap;
     if (on_job_end) m.hook = hook_new(on_job_end);
     m.sched = sched_new((int)tile, (double)task_timeout);
+    /* Without --tile, a frame's tiles shrink on a farm of many workers (sched_set_auto_tile). */
+    sched_set_auto_tile(m.sched, !tile_given);
     sched_set_keep_finished(m.sched, (size_t)keep_jobs);
     /* A master that could not write a frame takes no job. */
     if (image_check(m.err, sizeof m.err)) {

@@ -81,6 +81,51 @@ static void test_fifo_within_priority(void **st)
     sched_free(s);
 }
 
+/* The tile edge of frames on a farm of nw workers, auto or fixed (sched_set_auto_tile): the
+ * first tile's rectangle, and that the frame's tiles cover it exactly once. */
+static int s_edge_with(int nw, int autotile, int width, int height)
+{
+    sched_t *s = sched_new(64, 10.0);
+    sched_set_auto_tile(s, autotile);
+    scene_t sc = s_scene();
+    sc.width = width;
+    sc.height = height;
+    sched_submit(s, &sc, 1, 1, "/tmp/e.exr", 0);
+    for (int i = 0; i < nw; i++) {
+        char name[16];
+        snprintf(name, sizeof name, "w%d", i);
+        s_worker(s, name, 1000);
+    }
+    s_feed(s);
+    sched_assign_t a;
+    long area = 0;
+    int edge = -1, n = 0;
+    while (sched_assign_next(s, 0.0, &a) == 1) {
+        if (edge < 0) edge = a.rect.w;
+        assert_true(a.rect.w <= edge && a.rect.h <= edge);
+        area += (long)a.rect.w * a.rect.h;
+        n++;
+    }
+    assert_int_equal(area, (long)width * height);
+    assert_int_equal(n, tiles_count(width, height, edge));
+    sched_free(s);
+    return edge;
+}
+
+static void test_auto_tile(void **st)
+{
+    (void)st;
+    /* 160x120: 6 tiles of 64, 20 of 32, 80 of 16; two a worker are wanted */
+    assert_int_equal(s_edge_with(1, 1, 160, 120), 64);
+    assert_int_equal(s_edge_with(3, 1, 160, 120), 64);
+    assert_int_equal(s_edge_with(4, 1, 160, 120), 32);
+    assert_int_equal(s_edge_with(10, 1, 160, 120), 32);
+    assert_int_equal(s_edge_with(11, 1, 160, 120), 16);
+    assert_int_equal(s_edge_with(500, 1, 160, 120), 16);   /* never below SCHED_AUTO_MIN_TILE */
+    assert_int_equal(s_edge_with(16, 0, 160, 120), 64);    /* off: the edge given */
+    assert_int_equal(s_edge_with(16, 1, 1920, 1080), 64);  /* 510 tiles of 64 */
+}
+
 static void test_credit_and_frame_once(void **st)
 {
     (void)st;
@@ -1223,6 +1268,7 @@ int main(void)
         cmocka_unit_test(test_pause_priority_requeue),
         cmocka_unit_test(test_after),
         cmocka_unit_test(test_missing_frame_is_no_failure),
+        cmocka_unit_test(test_auto_tile),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
