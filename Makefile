@@ -43,8 +43,10 @@ endif
 # the programs link with -flto, so that those calls are inlined into the renderer's per-ISA
 # clones as if the modules were one file. The same IEEE operations in the same order
 # (-ffp-contract=off is kept per function), so the same bits; about 7 % less CPU a frame
-# (docs/measurements.md). Not under SANITIZE, whose builds are for finding faults.
-ifeq ($(SANITIZE),)
+# (docs/measurements.md). Only with GCC (the clones are GCC's), and not under SANITIZE, whose
+# builds are for finding faults.
+CC_IS_GCC := $(shell $(CC) -v 2>&1 | grep -c '^gcc version')
+ifeq ($(SANITIZE)$(CC_IS_GCC),1)
 LTO_OBJS := $(patsubst %,$(BUILD)/%.o,worker/render worker/geom worker/gas worker/kdtree common/sobol)
 LTO_CFLAGS := -flto -ffat-lto-objects
 PROG_LDFLAGS := -flto=2 $(OPT)

@@ -67,7 +67,10 @@ after=$(mtimes)
 changed=$(join <(echo "$before") <(echo "$after") | awk '$2 != $3' | wc -l)
 check "frames written before the kill are not rendered again (mtimes kept)" 0 "$changed"
 check "none of them is missing" "$(echo "$before" | wc -l)" "$(join <(echo "$before") <(echo "$after") | wc -l)"
-first_new=$(grep -o 'job 1 frame [0-9]*' "$tmp/m2.log" | head -1 | awk '{print $4}')
+# The frames' own lines ("job 1 frame N: T s, ..."), not the line that settles a frame renamed
+# into place just before the kill ("job 1 frame N: PATH was renamed ..."), which names a frame
+# that is not rendered again.
+first_new=$(sed -n 's/.*job 1 frame \([0-9]*\): [0-9.]* s, .*/\1/p' "$tmp/m2.log" | head -1)
 check "the first frame rendered after the restart is the first unwritten one" "$gap" "${first_new:-none}"
 wait "$submitter"
 check "submit --wait of the queued job 2 rides through the restart too" 0 $?
