@@ -377,6 +377,42 @@ static int s_check_after(s_master *m, const proto_submit_t *sub, char *err, size
     return 0;
 }
 
+/* Two unended jobs writing one file would overwrite each other's frames in whatever order the
+ * tiles land, and each would report its own stf:error for a file the other wrote: a submit whose
+ * output pattern (as the master sees it) and frames meet those of a queued or running job is
+ * refused. One that ended is no obstacle (a re-render, --skip-existing), nor one the submit runs
+ * --after. Returns 0 or -1. */
+static int s_check_output_clash(s_master *m, const proto_submit_t *sub, const char *out,
+                                char *err, size_t errlen)
+{
+    sched_job_t **jobs;
+    size_t n = sched_jobs(m->sched, &jobs);
+    args_frame_set_t in;
+    args_frame_set_init(&in, sub->frames, sub->first, sub->last);
+    int clash = 0;
+    for (size_t i = 0; !clash && i < n; i++) {
+        const sched_job_t *j = jobs[i];
+        if (!j || (j->state != SCHED_JOB_QUEUED && j->state != SCHED_JOB_RUNNING) ||
+            !j->output || strcmp(j->output, out))
+            continue;
+        int after = 0;   /* --after it: starts only once it ended done, so they never overlap */
+        for (uint32_t a = 0; a < sub->nafter; a++) after |= sub->after[a] == j->id;
+        if (after) continue;
+        int lo = j->first > sub->first ? j->first : sub->first;
+        int hi = j->last < sub->last ? j->last : sub->last;
+        for (int f = lo; f <= hi; f++)
+            if (args_frame_set_has(&in, f) && j->written[f - j->first] != SCHED_NOT_IN_JOB) {
+                snprintf(err, errlen, "output %.900s: frame %d is also written by job %llu (%s)",
+                         out, f, (unsigned long long)j->id,
+                         j->state == SCHED_JOB_QUEUED ? "queued" : "running");
+                clash = 1;
+                break;
+            }
+    }
+    args_frame_set_free(&in);
+    return clash ? -1 : 0;
+}
+
 static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
 {
     proto_submit_t sub;
@@ -397,7 +433,8 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
           cli_check_job(&sc, sub.first, sub.last, out, CLI_OUT_IMAGE, err, sizeof err) ||
           outroot_check_pattern(m->out_root, out, sub.first, sub.last, err, sizeof err) ||
           cli_format_path(out, sub.first, path, sizeof path, err, sizeof err) ||
-          outroot_check_writable(m->out_root_fd, m->out_root, path, err, sizeof err);
+          outroot_check_writable(m->out_root_fd, m->out_root, path, err, sizeof err) ||
+          s_check_output_clash(m, &sub, out, err, sizeof err);
     if (!bad && sc.source == SCENE_SOURCE_FILES && sc.particles[0] != '/') {
         snprintf(err, sizeof err, "gas.particles %.900s: the master needs an absolute path", sc.particles);
         bad = 1;
