@@ -100,7 +100,8 @@ DEB_PKGS := build-essential pkg-config libopenimageio-dev openimageio-tools libi
             libzmq3-dev libsqlite3-dev libmicrohttpd-dev xxd help2man libembree-dev \
             libtinyobjloader-dev libopenvdb-dev libboost-dev
 TEST_PKGS := libcmocka-dev python3 bsdextrautils sqlite3 gnuplot-nox libnanoflann-dev \
-            chromium curl slurm-wlm munge clang-14 libclang-rt-14-dev strace man-db blender
+            chromium curl slurm-wlm munge clang-14 libclang-rt-14-dev strace man-db blender \
+            python3-numpy python3-openimageio
 
 .PHONY: all deps test-deps test demo bench study clean check-layers tests-build fuzz soak \
         man install uninstall
