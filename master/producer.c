@@ -122,6 +122,9 @@ static void *s_run(void *arg)
             stop.gen = gen;
             anim_set_stop(an, s_stop, &stop);
             have_prev = 0;
+            /* What tests wait for (tests/e2e_farm.sh) before they cancel mid-dynamics. */
+            log_debug("job %llu: dynamics running, toward frame %d", (unsigned long long)job,
+                      frame);
         }
         s_item it = {frame, NULL, 0, NULL, 0, ""};
         int arc = anim_frame(an, frame, ps, it.err, sizeof it.err);

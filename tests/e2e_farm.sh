@@ -125,9 +125,8 @@ same_frames "$tmp/d" "$tmp/ref" 2 2
 check "d: and its frame is pixel-identical" 0 $?
 # A job whose first frame lies minutes of dynamics away: cancel and shutdown must not wait for them.
 far=$(stf submit --frames 900000 --out "$tmp/far_%04d.exr" "${SMALL[@]}" | sed 's/^job=//')
-wait_for 10 grep -q "job $far started" "$tmp/ma.log"
+wait_for 10 grep -q "job $far: dynamics running" "$tmp/ma.log"
 check "d: the far-frame job started its dynamics" 0 $?
-sleep 0.3
 check "d: cancel during the dynamics prints state=cancelled" "state=cancelled" "$(stf cancel "$far")"
 stf submit --frames 1 --out "$tmp/n_%04d.exr" "${SMALL[@]}" --wait --timeout 10 >/dev/null
 check "d: the next job completes without waiting for the cancelled dynamics" 0 $?
@@ -135,13 +134,14 @@ check "d: the next job completes without waiting for the cancelled dynamics" 0 $
 # pieces, each a stop point, so neither a cancel nor SIGTERM waits for the interval's end.
 lowfps=(--set anim.fps=0.000001 --frames 2)
 slow=$(stf submit "${lowfps[@]}" --out "$tmp/lf_%04d.exr" "${SMALL[@]}" | sed 's/^job=//')
-wait_for 10 grep -q "job $slow started" "$tmp/ma.log"
-sleep 0.3
+wait_for 10 grep -q "job $slow: dynamics running" "$tmp/ma.log"
+check "d: the low-fps job started its dynamics" 0 $?
 check "d: cancel inside a long frame interval prints state=cancelled" "state=cancelled" "$(stf cancel "$slow")"
 stf submit --frames 1 --out "$tmp/n2_%04d.exr" "${SMALL[@]}" --wait --timeout 10 >/dev/null
 check "d: the next job completes without waiting for the rest of the interval" 0 $?
-stf submit "${lowfps[@]}" --out "$tmp/lf_%04d.exr" "${SMALL[@]}" >/dev/null
-sleep 0.3
+last=$(stf submit "${lowfps[@]}" --out "$tmp/lf_%04d.exr" "${SMALL[@]}" | sed 's/^job=//')
+wait_for 10 grep -q "job $last: dynamics running" "$tmp/ma.log"
+check "d: the second low-fps job started its dynamics" 0 $?
 kill -TERM "$master_pid"
 wait_for 5 exited "$master_pid"
 check "d: SIGTERM inside a long frame interval stops the master within 5 s" 0 $?

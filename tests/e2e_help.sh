@@ -79,6 +79,57 @@ for c in render compare flicker mean grid eq3 dyn; do
 done
 help_case "local-farm.sh" "scripts/local-farm.sh" "scripts/local-farm.sh:script"
 
+# The usage synopsis (the first line and the indented lines that continue it: the man page's
+# SYNOPSIS, scripts/man.sh) names every option of the option list (its lines "  --x"), unless
+# it says "[options]" for them; stf's own lists every command it runs (from the source), each
+# with its own usage, and each is in `man stf`.
+synopsis_case() {  # synopsis_case NAME
+  local f="$tmp/help_${1// /_}.txt" usage o missing=""
+  usage=$(awk 'NR == 1 {print; next} !/^ / {exit} {print}' "$f")
+  case $usage in *"[options]"*) return ;; esac
+  for o in $(grep -oE -- '^  --[a-z][a-z0-9-]*' "$f" | sed 's/^ *//' | sort -u); do
+    [ "$o" = --help ] && continue
+    grep -qE -- "(^|[^a-z-])$o([^a-z0-9-]|\$)" <<<"$usage" || missing="$missing $o"
+  done
+  check "$1 --help: its usage synopsis names every option it lists" "" "$missing"
+}
+synopsis_case stf-master
+synopsis_case stf-worker
+cmds=$( (sed -n 's/.*strcmp(cmd, "\([a-z]*\)") == 0) return.*/\1/p' "$main"
+         awk '/^} s_commands\[\] = {/ {on = 1; next} on && /^};/ {exit} on' "$client" |
+           grep -oE '\{"[a-z]+"' | tr -d '{"') | sort -u | xargs)
+[ "$(wc -w <<<"$cmds")" -ge 14 ] || { echo "FAIL stf: only these commands found in the source: $cmds"; fail=1; }
+listed=$(awk '/^commands:/ {on = 1; next} on && /^$/ {exit} on && /^  [a-z]/ {print $1}' \
+  "$tmp/help_stf.txt" | sort -u | xargs)
+check "stf --help: its commands are the ones it runs" "$cmds" "$listed"
+for c in $cmds; do synopsis_case "stf $c"; done
+# ... and each command's summary there (its lines, with the paragraph of options every farm
+# command takes) names every option of the command's own --help.
+common=$(awk '/^commands:/ {on = 1} on && /^$/ {p = 1; next} p && /^exit codes:/ {exit} p' "$tmp/help_stf.txt")
+missing=""
+for c in $cmds; do
+  summary=$(awk -v c="$c" '/^commands:/ {on = 1; next} on && /^$/ {exit}
+    on && /^  [a-z]/ {cur = $1} on && cur == c' "$tmp/help_stf.txt")
+  for o in $(grep -oE -- '^  --[a-z][a-z0-9-]*' "$tmp/help_stf_$c.txt" | sed 's/^ *//' | sort -u); do
+    [ "$o" = --help ] && continue
+    grep -qE -- "(^|[^a-z-])$o([^a-z0-9-]|\$)" <<<"$summary"$'\n'"$common" || missing="$missing $c:$o"
+  done
+done
+check "stf --help: each command's summary names every option of its own --help" "" "$missing"
+if command -v help2man >/dev/null; then
+  for p in stf stf-master stf-worker; do
+    scripts/man.sh "bin/$p" "$tmp/$p.1" test >/dev/null 2>&1
+    check "man.sh $p: exit 0" 0 $?
+    check "man $p: the DESCRIPTION does not repeat the usage lines" 0 \
+      "$(awk '/^\.SH DESCRIPTION/ {on = 1; next} /^\.SH/ {on = 0} on' "$tmp/$p.1" | grep -ci 'usage:')"
+  done
+  missing=""
+  for c in $cmds; do grep -q "^\.SS \"stf $c\"$" "$tmp/stf.1" || missing="$missing $c"; done
+  check "man stf: a SUBCOMMANDS section for every command" "" "$missing"
+else
+  echo "FAIL help2man not installed (make deps)"; fail=1
+fi
+
 # Every function that compares an argument with an option literal is one of those scanned
 # above, so an option parsed in a new function cannot escape the check. client_run only looks
 # for --json to choose the error format; s_common_arg parses it.
