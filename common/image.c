@@ -7,6 +7,7 @@
 #include "common/module.h"
 #include "common/thread.h"
 
+#include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <limits.h>
@@ -135,6 +136,46 @@ int image_write_frame_at(int dirfd, const char *name, const char *path, const im
         return -1;
     }
     return 0;
+}
+
+int image_remove_temporaries_at(int dirfd, const char *name, char *err, size_t errlen)
+{
+    char prefix[NAME_MAX + 64];
+    int n = snprintf(prefix, sizeof prefix, "%s" IMAGE_TMP_TAG ".%ld.", name, (long)getpid());
+    if (n < 0 || (size_t)n >= sizeof prefix) {
+        snprintf(err, errlen, "%.200s...: name too long", name);
+        return -1;
+    }
+    /* A descriptor of its own for the listing: closedir closes it, not dirfd. */
+    int fd = openat(dirfd, ".", O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    DIR *d = fd >= 0 ? fdopendir(fd) : NULL;
+    if (!d) {
+        snprintf(err, errlen, "%s: cannot list its folder: %s", name, strerror(errno));
+        if (fd >= 0) close(fd);
+        return -1;
+    }
+    int removed = 0, bad = 0;
+    struct dirent *e;
+    errno = 0;
+    while ((e = readdir(d))) {
+        const char *num = e->d_name + n;
+        if (strncmp(e->d_name, prefix, (size_t)n) != 0 || !*num ||
+            strspn(num, "0123456789") != strlen(num))
+            continue;
+        if (unlinkat(dirfd, e->d_name, 0) == 0) {
+            removed++;
+        } else if (errno != ENOENT && !bad) {
+            snprintf(err, errlen, "%s: cannot remove: %s", e->d_name, strerror(errno));
+            bad = 1;
+        }
+        errno = 0;
+    }
+    if (errno && !bad) {
+        snprintf(err, errlen, "%s: cannot list its folder: %s", name, strerror(errno));
+        bad = 1;
+    }
+    closedir(d);
+    return bad ? -1 : removed;
 }
 
 int image_write_at(int dirfd, const char *name, const char *path, int w, int h, const float *rgba,

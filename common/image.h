@@ -95,6 +95,14 @@ int image_write_frame(const char *path, const image_frame_t *f, const image_meta
 int image_write_frame_at(int dirfd, const char *name, const char *path, const image_frame_t *f,
                          const image_meta_t *meta, char *err, size_t errlen);
 
+/* Removes this process's temporaries of the frame file name in the directory dirfd (entries
+ * name IMAGE_TMP_TAG "." PID "." N with PID getpid()), through the handle: what a failed write
+ * could not remove itself (a folder made immutable after its temporary was created refuses the
+ * rename and the unlink alike). Call it only where no write of name by this process is under
+ * way. Returns the number removed, or -1 with "NAME: why" in err about the first that could not
+ * be removed (or the listing that failed); the others are still tried. */
+int image_remove_temporaries_at(int dirfd, const char *name, char *err, size_t errlen);
+
 /* Test-only (the tests and the study): reads an image as float RGBA, top row first; 3-channel files get
  * alpha 1, 1-channel files are replicated to RGB. Values are as stored: a PNG gives its
  * sRGB-encoded, straight-alpha values / 255, not linearized. *rgba is malloc'd; the caller frees

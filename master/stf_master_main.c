@@ -232,12 +232,14 @@ static void s_take_changes(s_master *m)
     }
 }
 
-/* A job ended: the --on-job-end hook starts for it, and the store notes that it ran (also when
+/* A job ended: the writer tries again to remove what its failed writes left, the --on-job-end
+ * hook starts for it, and the store notes that it ran (also when
  * there is no hook, so that a hook given later does not run for jobs that ended before). A job
  * whose end was recorded but whose hook did not start (the master died in between) gets it at
  * the next start (s_restore_job). Inside the caller's transaction. Returns 0 or -1. */
 static int s_job_ended(s_master *m, const sched_job_t *j, char *err, size_t errlen)
 {
+    writer_sweep(m->writer);    /* the temporaries its failed writes had to leave */
     if (m->hook && hook_run(m->hook, j->id, (int)j->state, j->message)) return 0;
     return store_job_hook_ran(m->store, j->id, err, errlen);
 }

@@ -24,6 +24,8 @@ struct store {
     char *path;
     int lock_fd;              /* holds the flock; -1 for STORE_MEMORY */
     int found_version;        /* user_version when opened */
+    int in_tx;                /* between store_begin and store_commit or store_rollback */
+    int tx_failed;            /* a statement failed in it: it is rolled back, the rest refused */
 };
 
 /* Migration i takes a file from user_version i to i + 1. Never edit one that has shipped:
@@ -87,9 +89,13 @@ static const char *s_text(sqlite3_stmt *q, int col);
 static const char *const s_states[PROTO_JOB_END] = {"queued", "running", "done", "failed",
                                                     "cancelled"};
 
-static int s_fail(const store_t *st, const char *what, char *err, size_t errlen)
+/* A failed statement. Inside a transaction it condemns the whole of it (s_prepare refuses
+ * what follows, store_commit rolls back): after SQLITE_FULL or an I/O error SQLite may have
+ * ended the transaction already, and whatever ran after would commit statement by statement. */
+static int s_fail(store_t *st, const char *what, char *err, size_t errlen)
 {
     snprintf(err, errlen, "%s: %s: %s", st->path, what, sqlite3_errmsg(st->db));
+    if (st->in_tx) st->tx_failed = 1;
     return -1;
 }
 
@@ -105,6 +111,13 @@ static int s_exec(store_t *st, const char *sql, const char *what, char *err, siz
 static sqlite3_stmt *s_prepare(store_t *st, const char *sql, char *err, size_t errlen)
 {
     sqlite3_stmt *q = NULL;
+    if (st->tx_failed) {
+        /* Rolled back at once, so that no statement runs in autocommit meanwhile. */
+        if (!sqlite3_get_autocommit(st->db)) sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
+        snprintf(err, errlen, "%s: not run: an earlier statement of its transaction failed, and "
+                 "the transaction is rolled back", st->path);
+        return NULL;
+    }
     if (sqlite3_prepare_v2(st->db, sql, -1, &q, NULL) != SQLITE_OK) {
         s_fail(st, "prepare", err, errlen);
         return NULL;
@@ -338,11 +351,21 @@ void store_close(store_t **stp)
 
 int store_begin(store_t *st, char *err, size_t errlen)
 {
-    return s_exec(st, "BEGIN IMMEDIATE", "begin", err, errlen);
+    st->tx_failed = 0;
+    st->in_tx = s_exec(st, "BEGIN IMMEDIATE", "begin", err, errlen) == 0;
+    return st->in_tx ? 0 : -1;
 }
 
 int store_commit(store_t *st, char *err, size_t errlen)
 {
+    int failed = st->tx_failed;
+    st->in_tx = st->tx_failed = 0;
+    if (failed) {
+        if (!sqlite3_get_autocommit(st->db)) sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
+        snprintf(err, errlen, "%s: commit refused: a statement of the transaction failed, and "
+                 "it is rolled back", st->path);
+        return -1;
+    }
     if (s_exec(st, "COMMIT", "commit", err, errlen) == 0) return 0;
     sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
     return -1;
@@ -350,7 +373,8 @@ int store_commit(store_t *st, char *err, size_t errlen)
 
 void store_rollback(store_t *st)
 {
-    sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
+    st->in_tx = st->tx_failed = 0;
+    if (!sqlite3_get_autocommit(st->db)) sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
 }
 
 int store_next_id(store_t *st, uint64_t *next, char *err, size_t errlen)

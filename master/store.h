@@ -61,7 +61,10 @@ int store_found_version(const store_t *st);
 void store_close(store_t **st);
 
 /* Groups the writes that follow into one transaction until store_commit, so that a crash keeps
- * all of them or none. Each returns 0 or -1 with a message. */
+ * all of them or none. Each returns 0 or -1 with a message. The first statement that fails in
+ * it rolls the whole transaction back: every store call after it fails without running
+ * anything ("not run: ..."), and store_commit then fails too, so that nothing of it is kept and
+ * nothing after it runs in autocommit; the caller records it all again in a new one. */
 int store_begin(store_t *st, char *err, size_t errlen);
 int store_commit(store_t *st, char *err, size_t errlen);
 void store_rollback(store_t *st);    /* drops the writes since store_begin */

@@ -48,6 +48,11 @@ void writer_put(writer_t *w, const scene_t *s, sched_frame_t *done, double secon
  * writer_item_free. */
 writer_item_t *writer_take(writer_t *w, int wait);
 
+/* Tries again, on the writer's thread (before its next write, or at once when it has none), to
+ * remove the temporaries that failed writes had to leave (a folder that refused their removal); each
+ * write does so first too, and writer_free last. Call it when a job ends. NULL-safe. */
+void writer_sweep(writer_t *w);
+
 /* Frames handed over and not taken yet. */
 size_t writer_pending(writer_t *w);
 

@@ -4,7 +4,9 @@
 # (tests/failsync.c, LD_PRELOAD), a submit is refused with no id handed out, and a cancel says
 # it is not recorded yet; once the disk recovers the cancel is recorded by the next persist
 # (the transaction that failed was rolled back, not half committed), survives SIGKILL, and ids
-# go on without reuse. Every wait is bounded and every process started here is killed on exit.
+# go on without reuse. A statement made to fail inside a transaction (a trigger) leaves nothing
+# of it in the file, and the next persist records it once the statement can run. Every wait is
+# bounded and every process started here is killed on exit.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 top=$(pwd)
@@ -89,6 +91,28 @@ master m2.log
 stf submit "${small[@]}" --out "$root/d_%04d.exr" >"$tmp/s4.out"
 check "a restarted master goes on with job 3" "job=3" "$(cat "$tmp/s4.out")"
 check "and job 1 is still cancelled" cancelled "$(stf status 1 | sed -n 's/^state=//p')"
+
+# --- a statement that fails inside a transaction ----------------------------------------------------
+# A trigger fails the insert of job 3's "cancelled" event with RAISE(ROLLBACK), which ends the
+# transaction as SQLITE_FULL or an I/O error may: the job's update before it must not stay, nor
+# may the statements after it (the hook_ran update) run in autocommit; once the trigger is gone
+# the next persist records all of it.
+sqlw() { sqlite3 -cmd '.timeout 5000' "$root/state.db" "$1"; }
+sqlw "CREATE TRIGGER inject BEFORE INSERT ON events WHEN NEW.kind = 'cancelled' AND NEW.job = 3
+      BEGIN SELECT RAISE(ROLLBACK, 'injected failure'); END"
+check "the failing trigger is in the file" 1 "$(sql "SELECT count(*) FROM sqlite_master WHERE name = 'inject'")"
+stf cancel 3 >"$tmp/c3.out" 2>&1
+check "a cancel whose transaction fails midway fails (exit 1)" 1 $?
+check "and says it is not recorded yet" 1 "$(grep -c 'cannot record it yet' "$tmp/c3.out")"
+wait_for 5 grep -q 'injected failure' "$tmp/m2.log"
+check "the master logged the failed statement" 0 $?
+check "nothing of the transaction is in the file, and nothing after the failure ran" "running 0 0" \
+  "$(sql "SELECT state, hook_ran, (SELECT count(*) FROM events WHERE job = 3 AND kind = 'cancelled') FROM jobs WHERE id = 3" | tr '|' ' ')"
+sqlw "DROP TRIGGER inject"
+wait_for 10 sh -c "[ \"\$(sqlite3 '$root/state.db' 'SELECT state FROM jobs WHERE id = 3')\" = cancelled ]"
+check "once the statement can run, the next persist records the cancel" 0 $?
+check "with its event and the hook's mark, once" "cancelled 1 1" \
+  "$(sql "SELECT state, hook_ran, (SELECT count(*) FROM events WHERE job = 3 AND kind = 'cancelled') FROM jobs WHERE id = 3" | tr '|' ' ')"
 
 [ $fail = 0 ] && echo "e2e_durable: all passed" || { echo "e2e_durable: FAILED; logs:"; tail -n 20 "$tmp"/*.log; }
 exit $fail

@@ -4,7 +4,8 @@
 # For each unwritable path, all four exit 2 with the same "PATH: cannot write: WHY" (the master's
 # refusal after "master refused the job: ") and leave nothing behind; a writable path that needs
 # new directories passes all four, and only a real write makes the directories. A frame write
-# that fails mid-job is retried a bounded number of times before the job fails.
+# that fails mid-job is retried a bounded number of times before the job fails, and leaves no
+# temporary behind once it succeeds.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
@@ -120,5 +121,53 @@ check "a write that keeps failing fails the job (exit 3)" 3 $?
 grep -q "^message=.*rw2/2/x.png.* (4 attempts)$" "$tmp/rw2.out"
 check "after 4 attempts, named in its message" 0 $?
 check "3 retries in the log" 3 "$(grep -c "job $job: write failed: frame 2" "$tmp/master.log")"
+
+# A write that fails after its temporary was made (the folder made immutable between the
+# temporary's creation and its rename: the rename and the unlink are refused alike) is retried,
+# and once the folder can be changed again the temporary is gone, the job done. The folder is
+# made immutable as soon as a temporary shows up; it is caught when the temporary is still
+# there once the folder is immutable (it can no longer be renamed), else the folder is freed
+# and the next frame's write is tried.
+if [ "$(id -u)" = 0 ] && command -v chattr >/dev/null; then
+  imm=$tmp/imm
+  mkdir "$imm"
+  trap 'chattr -i "$imm" 2>/dev/null; e2e_cleanup' EXIT
+  cat >"$tmp/catch.py" <<'PY'
+import fcntl, os, struct, sys, time
+d, end = sys.argv[1], time.time() + float(sys.argv[2])
+GET, SET, IMMUTABLE = 0x80086601, 0x40086602, 0x10   # FS_IOC_GETFLAGS, FS_IOC_SETFLAGS
+fd = os.open(d, os.O_RDONLY | os.O_DIRECTORY)
+def immutable(on):
+    f = struct.unpack("i", fcntl.ioctl(fd, GET, bytes(4)))[0]
+    fcntl.ioctl(fd, SET, struct.pack("i", f | IMMUTABLE if on else f & ~IMMUTABLE))
+tmps = lambda: [n for n in os.listdir(d) if ".tmp." in n]
+while time.time() < end:
+    if tmps():
+        immutable(True)
+        if tmps():
+            print(tmps()[0])
+            sys.exit(0)
+        immutable(False)
+    time.sleep(0.001)
+sys.exit(1)
+PY
+  # Frames whose PNG takes some milliseconds to encode and sync: the window to catch.
+  job=$(stf submit --frames 1-10 --set image.width=480 --set image.height=360 --set render.spp=1 \
+        --out "$imm/f_%04d.png" --master "$ep" | sed 's/^job=//')
+  caught=$(python3 "$tmp/catch.py" "$imm" 60)
+  check "a temporary was caught in the immutable folder" 1 "$([ -n "$caught" ] && echo 1)"
+  frame=$(sed -n 's/^f_0*\([0-9][0-9]*\)\.png\.tmp\..*/\1/p' <<<"$caught")
+  wait_for 30 grep -q "job $job: write failed: frame $frame: .*attempt 2 of 4" "$tmp/master.log"
+  check "its write failed, and is retried" 0 $?
+  chattr -i "$imm"
+  timeout 60 "$BIN/stf" wait "$job" --master "$ep" >/dev/null 2>&1
+  check "once the folder can be changed again the job ends done" 0 $?
+  check "with every frame written" 10 "$(find "$imm" -maxdepth 1 -name 'f_*.png' | wc -l)"
+  check "and no temporary left" "" "$(find "$imm" -maxdepth 1 -name '*.tmp.*' -printf '%f\n' | xargs)"
+  grep -q "$imm/f_$(printf %04d "$frame").png: removed [1-9][0-9]* temporary file(s) a failed write had to leave" "$tmp/master.log"
+  check "the master says it removed the failed write's temporary" 0 $?
+else
+  echo "skip the immutable folder: it needs root and chattr"
+fi
 
 exit $fail

@@ -3,7 +3,8 @@
  * the states; files of the old schema versions (tests/store/vN.sql, run from the checkout's
  * top) are migrated in place with every job and field kept, into the schema a new file gets,
  * in one transaction; a second open of a held file, a file that is not SQLite, a corrupt one
- * (cut short, or a damaged page) and a newer schema are refused and leave the file as it was. */
+ * (cut short, or a damaged page) and a newer schema are refused and leave the file as it was; a
+ * statement that fails inside a transaction rolls all of it back, and nothing after it runs. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -185,6 +186,79 @@ static void test_rollback(void **st)
     assert_int_equal(store_next_id(s, &next, err, sizeof err), 0);
     assert_int_equal(next, 1);
     store_close(&s);
+}
+
+/* One integer that sql reads from the file, through a connection of its own: what is on disk,
+ * not what the store's connection sees. */
+static long long s_file_int(const char *sql)
+{
+    sqlite3 *db = NULL;
+    sqlite3_stmt *q = NULL;
+    assert_int_equal(sqlite3_open_v2(s_path, &db, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+    assert_int_equal(sqlite3_prepare_v2(db, sql, -1, &q, NULL), SQLITE_OK);
+    assert_int_equal(sqlite3_step(q), SQLITE_ROW);
+    long long v = sqlite3_column_int64(q, 0);
+    sqlite3_finalize(q);
+    sqlite3_close(db);
+    return v;
+}
+
+/* Issue 21, item 6: a statement that fails in the middle of a transaction, injected by a
+ * trigger on the file. RAISE(ROLLBACK) ends the transaction as SQLITE_FULL or an I/O error may
+ * (what follows would run in autocommit); RAISE(ABORT) fails the statement only (a COMMIT would
+ * keep what came before). Either way nothing of the transaction is in the file, the statements
+ * after the failure run not at all (job 2 would be there), the commit fails, and the same
+ * writes in the next transaction are kept. */
+static void test_failed_statement(void **st)
+{
+    (void)st;
+    static const char *const how[] = {"ROLLBACK", "ABORT"};
+    for (size_t k = 0; k < sizeof how / sizeof how[0]; k++) {
+        char err[512], sql[300];
+        unlink(s_path);
+        store_t *s = store_open(s_path, err, sizeof err);
+        assert_non_null(s);
+        store_close(&s);
+        sqlite3 *db = NULL;
+        assert_int_equal(sqlite3_open(s_path, &db), SQLITE_OK);
+        snprintf(sql, sizeof sql, "CREATE TRIGGER inject BEFORE INSERT ON events WHEN "
+                 "NEW.kind = 'boom' BEGIN SELECT RAISE(%s, 'injected failure'); END", how[k]);
+        assert_int_equal(sqlite3_exec(db, sql, NULL, NULL, NULL), SQLITE_OK);
+        sqlite3_close(db);
+
+        s = store_open(s_path, err, sizeof err);
+        assert_non_null(s);
+        store_job_t a = {1, 0, "", 1, 1, "/r/a.exr", PROTO_JOB_QUEUED, "", 1.0, 0, 0, 0, "", 0, "",
+                         0, -1};
+        store_job_t b = a;
+        b.id = 2;
+        assert_int_equal(store_begin(s, err, sizeof err), 0);
+        assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
+        assert_int_equal(store_event_add(s, 1, 2.0, "boom", "", err, sizeof err), -1);
+        assert_non_null(strstr(err, "injected failure"));
+        assert_int_equal(store_job_add(s, &b, err, sizeof err), -1);
+        assert_non_null(strstr(err, "not run"));
+        assert_int_equal(store_job_update(s, 1, PROTO_JOB_RUNNING, "", 3.0, err, sizeof err), -1);
+        assert_int_equal(store_commit(s, err, sizeof err), -1);
+        assert_int_equal(s_file_int("SELECT count(*) FROM jobs"), 0);
+        assert_int_equal(s_file_int("SELECT count(*) FROM events"), 0);
+        assert_int_equal(s_file_int("SELECT value FROM meta WHERE key = 'next_job_id'"), 1);
+
+        /* The caller records it all again, and this time it is kept. */
+        assert_int_equal(store_begin(s, err, sizeof err), 0);
+        assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
+        assert_int_equal(store_event_add(s, 1, 2.0, "submitted", "", err, sizeof err), 0);
+        assert_int_equal(store_job_update(s, 1, PROTO_JOB_RUNNING, "", 3.0, err, sizeof err), 1);
+        assert_int_equal(store_commit(s, err, sizeof err), 0);
+        assert_int_equal(s_file_int("SELECT count(*) FROM jobs WHERE state = 'running'"), 1);
+        assert_int_equal(s_file_int("SELECT count(*) FROM events"), 1);
+        assert_int_equal(s_file_int("SELECT value FROM meta WHERE key = 'next_job_id'"), 2);
+        /* A failure outside a transaction condemns nothing after it. */
+        assert_int_equal(store_event_add(s, 1, 4.0, "boom", "", err, sizeof err), -1);
+        assert_int_equal(store_event_add(s, 1, 4.0, "frame", "", err, sizeof err), 0);
+        assert_int_equal(s_file_int("SELECT count(*) FROM events"), 2);
+        store_close(&s);
+    }
 }
 
 static void test_held_file_refused(void **st)
@@ -648,6 +722,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_round_trip),
         cmocka_unit_test(test_rollback),
+        cmocka_unit_test(test_failed_statement),
         cmocka_unit_test(test_pending_frames),
         cmocka_unit_test(test_held_file_refused),
         cmocka_unit_test(test_bad_files_refused),
