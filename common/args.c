@@ -32,6 +32,31 @@ int args_option_int(const char *opt, const char *text, long lo, long hi, long *o
     return -1;
 }
 
+int args_option_frames(const char *opt, const char *text, int *first, int *last, char *err,
+                       size_t errlen)
+{
+    if (args_parse_frames(text, first, last) == 0) return 0;
+    char buf[64], label[160];
+    const char *t = text ? text : "";
+    snprintf(buf, sizeof buf, "%s", t);
+    char *dash = strlen(t) < sizeof buf ? strchr(buf + 1, '-') : NULL;
+    if (dash) *dash = '\0';
+    long a = 0, b = 0;
+    snprintf(label, sizeof label, "%s %.64s: frame", opt, t);
+    int bad = strlen(t) >= sizeof buf ||
+              args_option_int(label, buf, 0, ARGS_MAX_FRAME, &a, err, errlen) ||
+              (dash && args_option_int(label, dash + 1, 0, ARGS_MAX_FRAME, &b, err, errlen));
+    if (bad) {
+        /* A well-formed number out of range keeps args_option_int's words; the rest is no range. */
+        if (strlen(t) >= sizeof buf || !strstr(err, "out of range"))
+            snprintf(err, errlen, "%s %.64s: expected A-B or N, whole numbers in 0..%d", opt, t,
+                     ARGS_MAX_FRAME);
+        return -1;
+    }
+    snprintf(err, errlen, "%s %.64s: %ld is after %ld (expected A-B with A <= B)", opt, t, a, b);
+    return -1;
+}
+
 /* Levenshtein distance of a and b, capped: strings longer than 63 characters count as far. */
 static int s_edits(const char *a, const char *b)
 {

@@ -28,6 +28,12 @@ void args_unknown_option(const char *opt, const char *const *known, char *err, s
 /* Parses "A-B" or "N" into a frame range, 0 <= A <= B <= ARGS_MAX_FRAME. Returns 0 or -1. */
 int args_parse_frames(const char *text, int *first, int *last);
 
+/* args_parse_frames for option opt, with what is wrong in err: "OPT TEXT: frame N: out of
+ * range, expected an integer in 0..ARGS_MAX_FRAME" (args_option_int's words), "...: A is after
+ * B", or "...: expected A-B or N". Returns 0 or -1. */
+int args_option_frames(const char *opt, const char *text, int *first, int *last, char *err,
+                       size_t errlen);
+
 /* The longest frame list (its text) a job may carry. */
 #define ARGS_MAX_FRAME_LIST 4096
 

@@ -51,7 +51,8 @@ static const char s_exit_help[] =
     "     CURVE master (\"authentication failed: ...\" says what to check)\n"
     "  2  bad command line, bad scene or an output that cannot be written, found here\n"
     "     (submit --check; nothing was sent) or by the master (no job was made)\n"
-    "  3  the job failed (wait, submit --wait)\n"
+    "  3  the job failed (wait, submit --wait; submit, submit --check: --after a job that\n"
+    "     already failed or was cancelled)\n"
     "  4  the job was cancelled (wait, submit --wait)\n"
     "  5  no reply from the master within the timeout\n"
     "  6  unknown job id (\"unknown job ID\")\n"
@@ -98,22 +99,25 @@ static const char s_submit_help[] =
 static const char s_status_help[] =
     "usage: stf status [JOB] [options]\n"
     "\n"
-    "Without JOB, prints one line a job under a header: ID STATE PRI FRAMES DONE (frames\n"
-    "done/total) ETA ELAPSED (H:MM:SS, or - ; ETA \"no workers\" while none is connected)\n"
-    "SCENE SUBMITTED (UTC) MESSAGE. With JOB or --long, each job as key=value lines, a blank\n"
+    "Without JOB, prints one line a job under a header: ID STATE (paused for a job stf pause\n"
+    "holds; --state queued lists it) PRI FRAMES DONE (frames done/total) ETA ELAPSED\n"
+    "(H:MM:SS, or - ; ETA \"no workers\" while none is connected, - while paused) SCENE\n"
+    "SUBMITTED (UTC) MESSAGE. With JOB or --long, each job as key=value lines, a blank\n"
     "line between jobs:\n"
     "  id state(queued|running|done|failed|cancelled) scene (its name) frames (A-B)\n"
     "  frames_done frames_total frame tiles_done tiles_total (of the current frame)\n"
     "  tiles_inflight (of the frames in flight) workers eta (seconds, unknown, or\n"
     "  \"no workers\" for a running job while no worker is connected)\n"
-    "  submitted started ended (UTC, ISO 8601; empty until then) elapsed (seconds from start\n"
-    "  to end, or to now while running; empty if not started) error (stf:error, the\n"
-    "  estimated RMSE, of the latest frame written; empty until then) priority paused (yes|no:\n"
-    "  stf pause) output message (also \"waiting for job N\" for one submitted --after N)\n"
+    "  submitted started ended (UTC, ISO 8601; empty until then) elapsed (wall seconds from\n"
+    "  start to end, or to now; empty if not started) error (stf:error, the estimated RMSE,\n"
+    "  of the latest frame written; empty until then) priority paused (yes|no: stf pause)\n"
+    "  paused_seconds (the part of elapsed it was paused; the ETA is from the rest) after\n"
+    "  (the jobs its submit --after named, comma-separated) output message (also \"waiting\n"
+    "  for job N\" for one submitted --after N)\n"
     "Control characters in values are printed as spaces, so each key is one line. With no\n"
     "job to list it says so on stderr (exit 0). --json prints an object for JOB, else an\n"
     "array (eta, started, ended, elapsed and error null when unknown; no_workers true when the ETA\n"
-    "is missing for want of a worker).\n"
+    "is missing for want of a worker; paused_seconds a number, after an array of ids).\n"
     "\n"
     "options:\n"
     "  --state STATE    list only jobs in STATE: queued, running, done, failed, cancelled,\n"
@@ -578,15 +582,18 @@ static void s_print_table(const proto_job_info_t *const *jobs, size_t n)
             for (int k = 0; k < S_NCOLS; k++) snprintf(c[k], sizeof c[k], "%s", head[k]);
         } else {
             const proto_job_info_t *j = jobs[r - 1];
-            int running = j->state == PROTO_JOB_RUNNING || j->state == PROTO_JOB_QUEUED;
+            int unended = j->state == PROTO_JOB_RUNNING || j->state == PROTO_JOB_QUEUED;
+            int held = unended && j->paused;
             double elapsed = json_job_elapsed(j);
             snprintf(c[0], sizeof c[0], "%llu", (unsigned long long)j->id);
-            snprintf(c[1], sizeof c[1], "%s", proto_job_state_name(j->state));
+            /* A paused job is queued to the scheduler, but what a wrangler wants to see is
+             * that it is held: it starts no tile until stf resume. */
+            snprintf(c[1], sizeof c[1], "%s", held ? "paused" : proto_job_state_name(j->state));
             snprintf(c[2], sizeof c[2], "%d", j->priority);
             if (j->first == j->last) snprintf(c[3], sizeof c[3], "%d", j->first);
             else snprintf(c[3], sizeof c[3], "%d-%d", j->first, j->last);
             snprintf(c[4], sizeof c[4], "%u/%u", j->frames_done, j->frames_total);
-            if (running) s_eta_text(j, c[5], sizeof c[5]);
+            if (unended && !held) s_eta_text(j, c[5], sizeof c[5]);
             else snprintf(c[5], sizeof c[5], "-");
             if (elapsed >= 0) s_hms(elapsed, c[6], sizeof c[6]);
             else snprintf(c[6], sizeof c[6], "-");
@@ -647,7 +654,11 @@ static void s_print_job(const proto_job_info_t *j, int json)
     else fputs("eta=unknown\n", stdout);
     if (j->error >= 0) printf("error=%.6g\n", j->error);
     else fputs("error=\n", stdout);
-    printf("priority=%d\npaused=%s\n", j->priority, j->paused ? "yes" : "no");
+    printf("priority=%d\npaused=%s\npaused_seconds=%.1f\nafter=", j->priority,
+           j->paused ? "yes" : "no", j->paused_s);
+    for (uint32_t k = 0; k < j->nafter; k++)
+        printf("%s%llu", k ? "," : "", (unsigned long long)j->after[k]);
+    fputc('\n', stdout);
     s_kv_str(stdout, "output", j->output);
     s_kv_str(stdout, "message", j->message);
 }
@@ -1051,6 +1062,14 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
                 s_fail(run, CLIENT_FAILED, "bad SUBMIT_REPLY from %s: %s", o.master, err);
                 goto done;
             }
+            if (r.status == PROTO_ST_STATE) {
+                /* --after a job that failed or was cancelled: the job would fail at once,
+                 * so the check says so with the code stf wait gives a failed job. */
+                s_master_msg(run->err, run->errlen, "the job would fail at once", r.message);
+                *why = CLIENT_JOB_FAILED;
+                proto_reply_free(&r);
+                goto done;
+            }
             if (r.status != PROTO_ST_OK) {
                 s_master_msg(run->err, run->errlen, "master refused the job",
                              r.message[0] ? r.message : "no reason given");
@@ -1095,7 +1114,11 @@ static int s_cmd_submit(int argc, char **argv, s_run *run)
         goto done;
     }
     uint64_t job = r.job;
-    if (r.status != PROTO_ST_OK) {
+    /* Made, and failed at once (--after a job that failed or was cancelled): reported as
+     * submit --wait reports a job that fails, whether or not --wait was given. */
+    int failed_now = r.status == PROTO_ST_STATE && job;
+    if (failed_now) wait = 1;
+    if (r.status != PROTO_ST_OK && !failed_now) {
         s_master_msg(run->err, run->errlen, "master refused the job",
                      r.message[0] ? r.message : "no reason given");
         *why = s_refusal(r.status);
@@ -1177,7 +1200,10 @@ static int s_simple_args(const char *cmd, const char *help, int want_job, int ne
     for (int i = 1; i < argc; i++) {
         int r = s_common_arg(o, want_job, argc, argv, &i, err, sizeof err);
         if (r == 0 && status) r = s_status_arg(o, argc, argv, &i, err, sizeof err);
-        if (r == 0) args_unknown_option(argv[i], known, err, sizeof err);
+        if (r == 0 && argv[i][0] != '-')
+            snprintf(err, sizeof err, "unexpected argument '%s' (%s takes %s)", argv[i], cmd,
+                     want_job ? "one JOB" : "no JOB");
+        else if (r == 0) args_unknown_option(argv[i], known, err, sizeof err);
         if (r <= 0) return s_usage_error(run, cmd, err);
     }
     if (o->help) {
@@ -1535,8 +1561,7 @@ static int s_control(const char *cmd, const char *help, int argc, char **argv, s
                 return s_usage_error(run, cmd, "--frames needs a value");
             }
             int first, last;
-            if (args_parse_frames(argv[++i], &first, &last)) {
-                snprintf(err, sizeof err, "--frames %s: expected A-B or N with 0 <= A <= B", argv[i]);
+            if (args_option_frames("--frames", argv[++i], &first, &last, err, sizeof err)) {
                 free(rest);
                 return s_usage_error(run, cmd, err);
             }
@@ -1553,9 +1578,8 @@ static int s_control(const char *cmd, const char *help, int argc, char **argv, s
         int word = i > 0 && (a[0] != '-' || (a[1] >= '0' && a[1] <= '9'));
         if (word && ++words == 2 && m.op == PROTO_CTL_PRIORITY) {
             long n;
-            if (args_parse_int(a, INT32_MIN, INT32_MAX, &n)) {
-                snprintf(err, sizeof err, "N %s: expected a whole number from %d to %d", a,
-                         INT32_MIN, INT32_MAX);
+            /* submit --priority's words: one parser says what is wrong with a number. */
+            if (args_option_int("N", a, INT32_MIN, INT32_MAX, &n, err, sizeof err)) {
                 free(rest);
                 return s_usage_error(run, cmd, err);
             }

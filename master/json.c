@@ -95,8 +95,12 @@ void json_job(FILE *f, const proto_job_info_t *j)
         }
     }
     double elapsed = json_job_elapsed(j);
-    if (elapsed >= 0) fprintf(f, ",\"elapsed\":%.3f}", elapsed);
-    else fputs(",\"elapsed\":null}", f);
+    if (elapsed >= 0) fprintf(f, ",\"elapsed\":%.3f", elapsed);
+    else fputs(",\"elapsed\":null", f);
+    fprintf(f, ",\"paused_seconds\":%.3f,\"after\":[", j->paused_s);
+    for (uint32_t k = 0; k < j->nafter; k++)
+        fprintf(f, "%s%llu", k ? "," : "", (unsigned long long)j->after[k]);
+    fputs("]}", f);
 }
 
 double json_job_elapsed(const proto_job_info_t *j)

@@ -12,10 +12,13 @@ void json_str(FILE *f, const char *s);
 /* {"id":..,"state":"running","frames_done":..,"frames_total":..,"frame":..,"tiles_done":..,
  * "tiles_total":..,"tiles_inflight":..,"workers":..,"eta":SECONDS|null,"priority":..,
  * "output":"..","message":"..","scene":"..","first":..,"last":..,"submitted":ISO|null,
- * "started":ISO|null,"ended":ISO|null,"elapsed":SECONDS|null} */
+ * "started":ISO|null,"ended":ISO|null,"elapsed":SECONDS|null,"paused_seconds":SECONDS,
+ * "after":[ID,...]}: elapsed is wall time since the start, paused_seconds the part of it the
+ * job was paused, after the jobs its submit --after named */
 void json_job(FILE *f, const proto_job_info_t *j);
 
-/* Seconds from the job's start to its end, or to now while it runs; negative before it starts. */
+/* Seconds from the job's start to its end, or to now while it runs (wall time: its pauses
+ * included, paused_s says how much); negative before it starts. */
 double json_job_elapsed(const proto_job_info_t *j);
 
 /* {"name":"..","pid":..,"cores":..,"threads":..,"state":"idle|busy|lost","tiles_done":..,

@@ -369,10 +369,30 @@ static void s_release_dependents(sched_t *s, uint64_t id, sched_job_state_t stat
     }
 }
 
+/* The seconds job j has been paused since it first started, up to now: its ended pauses and
+ * the one it is in (counted from its first start when it was paused before that). */
+static double s_paused_seconds(const sched_job_t *j, double now)
+{
+    double p = j->paused_s;
+    if (j->t_paused > 0 && j->t_start > 0) {
+        double from = j->t_paused > j->t_start ? j->t_paused : j->t_start;
+        if (now > from) p += now - from;
+    }
+    return p;
+}
+
+/* Job j's pause ends now (resumed, or it ended): its seconds join the ended pauses. */
+static void s_pause_end(sched_job_t *j, double now)
+{
+    j->paused_s = s_paused_seconds(j, now);
+    j->t_paused = 0;
+}
+
 static void s_end_job(sched_t *s, sched_job_t *j, sched_job_state_t state, const char *message)
 {
     j->state = state;
     j->t_end = s->clock;
+    s_pause_end(j, j->t_end);
     if (message) snprintf(j->message, sizeof j->message, "%s", message);
     s_changed(s, j->id, j);
     /* Its meshes go (a job may hold many MB of them); its written frames stay, for requeue. */
@@ -668,22 +688,35 @@ int sched_cancel(sched_t *s, uint64_t id)
     return PROTO_ST_OK;
 }
 
+uint64_t sched_after_failed(sched_t *s, const uint64_t *after, size_t n, char *why,
+                            size_t whylen)
+{
+    for (size_t i = 0; i < n; i++) {
+        const sched_job_t *d = sched_job_get(s, after[i]);
+        if (!d || (d->state != SCHED_JOB_FAILED && d->state != SCHED_JOB_CANCELLED)) continue;
+        snprintf(why, whylen, "job %llu, which it runs after, %s", (unsigned long long)d->id,
+                 d->state == SCHED_JOB_CANCELLED ? "was cancelled" : "failed");
+        return d->id;
+    }
+    return 0;
+}
+
 int sched_set_after(sched_t *s, uint64_t job, const uint64_t *after, size_t n)
 {
     sched_job_t *j = sched_job_get(s, job);
-    if (!j || j->state != SCHED_JOB_QUEUED || n > SCHED_MAX_AFTER) return -1;
+    if (!j || n > SCHED_MAX_AFTER) return -1;
+    if (n) memcpy(j->parents, after, n * sizeof *after);
+    j->nparents = n;
+    if (j->state != SCHED_JOB_QUEUED) return 0;
     j->nafter = 0;
+    char why[128];
+    if (sched_after_failed(s, after, n, why, sizeof why)) {
+        s_end_job(s, j, SCHED_JOB_FAILED, why);
+        return 0;
+    }
     for (size_t i = 0; i < n; i++) {
         const sched_job_t *d = sched_job_get(s, after[i]);
         if (!d || d == j || d->state == SCHED_JOB_DONE) continue;
-        if (d->state == SCHED_JOB_FAILED || d->state == SCHED_JOB_CANCELLED) {
-            char why[128];
-            snprintf(why, sizeof why, "job %llu, which it runs after, %s",
-                     (unsigned long long)d->id,
-                     d->state == SCHED_JOB_CANCELLED ? "was cancelled" : "failed");
-            s_end_job(s, j, SCHED_JOB_FAILED, why);
-            return 0;
-        }
         size_t k = 0;
         while (k < j->nafter && j->after[k] != d->id) k++;
         if (k == j->nafter) j->after[j->nafter++] = d->id;
@@ -705,6 +738,8 @@ int sched_pause(sched_t *s, uint64_t job, int paused)
     if (j->state != SCHED_JOB_QUEUED && j->state != SCHED_JOB_RUNNING) return PROTO_ST_STATE;
     if (j->paused == !!paused) return PROTO_ST_OK;
     j->paused = !!paused;
+    if (paused) j->t_paused = s->clock > 0 ? s->clock : 1e-9;
+    else s_pause_end(j, s->clock);
     if (paused && j->state == SCHED_JOB_RUNNING) s_suspend(s, j);
     s_changed(s, j->id, j);
     return PROTO_ST_OK;
@@ -734,9 +769,43 @@ static void s_unretire(sched_t *s, uint64_t id)
     }
 }
 
-int sched_requeue(sched_t *s, uint64_t job, int first, int last)
+/* The frame list of job j as its frames would be if those of first..last were requeued (and
+ * those never written outside it left out): the canonical text of args_parse_frame_list ("" =
+ * every frame of the range) in list (listlen > ARGS_MAX_FRAME_LIST). Returns 0, or -1 when it
+ * is longer than a stored list may be. */
+static int s_narrowed_list(const sched_job_t *j, int first, int last, char *list, size_t listlen)
+{
+    size_t o = 0;
+    int all = 1;
+    list[0] = '\0';
+    for (int f = j->first; f <= j->last;) {
+        unsigned char w = j->written[f - j->first];
+        int in = w == 1 || (w != SCHED_NOT_IN_JOB && f >= first && f <= last);
+        if (!in) {
+            all = 0;
+            f++;
+            continue;
+        }
+        int a = f;
+        while (f + 1 <= j->last) {
+            unsigned char n = j->written[f + 1 - j->first];
+            if (!(n == 1 || (n != SCHED_NOT_IN_JOB && f + 1 >= first && f + 1 <= last))) break;
+            f++;
+        }
+        int r = a == f ? snprintf(list + o, listlen - o, "%s%d", o ? "," : "", a)
+                       : snprintf(list + o, listlen - o, "%s%d-%d", o ? "," : "", a, f);
+        if (r < 0 || (size_t)r >= listlen - o || o + (size_t)r > ARGS_MAX_FRAME_LIST) return -1;
+        o += (size_t)r;
+        f++;
+    }
+    if (all) list[0] = '\0';
+    return 0;
+}
+
+int sched_requeue(sched_t *s, uint64_t job, int first, int last, char *why, size_t whylen)
 {
     sched_job_t *j = sched_job_get(s, job);
+    why[0] = '\0';
     if (!j) return PROTO_ST_NOTFOUND;
     if (first < j->first || last > j->last || first > last) return PROTO_ST_BADREQ;
     /* Frames of the range that its frame list leaves out are no work: a requeue of only those
@@ -746,6 +815,28 @@ int sched_requeue(sched_t *s, uint64_t job, int first, int last)
     if (!listed) return PROTO_ST_BADREQ;
     /* An ended job's meshes are gone (s_end_job): it would render without them. */
     if (j->state >= SCHED_JOB_DONE && scene_meshes(&j->scene)) return PROTO_ST_STATE;
+    /* An ended job renders what it is asked and no more: its frames outside first..last that
+     * were never written (it failed or was cancelled before them) leave it, as a frame list
+     * leaves frames out, so that a job cancelled at frame 5 of 60 and requeued for 1-3 renders
+     * 1-3 and is done. A job still queued or running keeps every frame: they are its work. */
+    if (j->state >= SCHED_JOB_DONE) {
+        char list[ARGS_MAX_FRAME_LIST + 1];
+        if (s_narrowed_list(j, first, last, list, sizeof list)) {
+            snprintf(why, whylen, "the frames left of job %llu with %d-%d would be a list longer "
+                     "than %d characters; submit them as a new job", (unsigned long long)j->id,
+                     first, last, ARGS_MAX_FRAME_LIST);
+            return PROTO_ST_BADREQ;
+        }
+        for (int f = j->first; f <= j->last; f++) {
+            unsigned char *w = &j->written[f - j->first];
+            if (*w == 0 && (f < first || f > last)) {
+                *w = SCHED_NOT_IN_JOB;
+                j->nframes--;
+            }
+        }
+        free(j->frames);
+        j->frames = list[0] ? xstrdup(list) : NULL;
+    }
     for (int f = first; f <= last; f++) {
         if (j->written[f - j->first] != 1) continue;     /* not written, or not in its list */
         j->written[f - j->first] = 0;
@@ -1320,8 +1411,12 @@ void sched_job_info(const sched_t *s, const sched_job_t *j, double now, proto_jo
     info->last = j->last;
     info->scene = j->scene.name;
     info->submitted = j->t_submit;
-    info->started = j->state != SCHED_JOB_QUEUED ? j->t_start : 0;
+    /* A job paused or requeued after it started still shows when it did. */
+    info->started = j->t_start;
     info->ended = j->state >= SCHED_JOB_DONE ? j->t_end : 0;
+    info->paused_s = s_paused_seconds(j, j->state >= SCHED_JOB_DONE ? j->t_end : now);
+    info->nafter = (uint32_t)j->nparents;
+    memcpy(info->after, j->parents, j->nparents * sizeof *j->parents);
     info->id = j->id;
     info->state = (int32_t)j->state;
     info->frame = j->last_frame;
@@ -1338,7 +1433,8 @@ void sched_job_info(const sched_t *s, const sched_job_t *j, double now, proto_jo
         return;
     }
     const sched_frame_t *oldest = NULL;
-    double elapsed = now - j->t_start, done = j->frames_done;
+    /* The rate is that of the time it ran: the seconds it was paused are no part of it. */
+    double elapsed = now - j->t_start - info->paused_s, done = j->frames_done;
     for (int i = 0; i < s->nframes; i++) {
         const sched_frame_t *f = s->frames[i];
         if (f->job != j->id) continue;

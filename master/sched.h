@@ -16,7 +16,7 @@
  * the scenes of FRAMES_JOBS jobs and FRAMES_CACHE frames (worker/frames.h): every frame of
  * every running job fits (SCHED_MAX_RUNNING * SCHED_MAX_FRAMES_IN_FLIGHT <= FRAMES_CACHE). */
 #define SCHED_MAX_RUNNING 4
-#define SCHED_MAX_AFTER 16          /* jobs one job may wait for (submit --after) */
+#define SCHED_MAX_AFTER PROTO_MAX_AFTER /* jobs one job may wait for (submit --after) */
 #define SCHED_NOT_IN_JOB 2          /* sched_job_t.written: a frame the job's list leaves out */
 #define SCHED_DEFAULT_TILE 64       /* tile edge in pixels of stf-master and stf render */
 #define SCHED_AUTO_MIN_TILE 16      /* the least edge sched_set_auto_tile halves the tile to */
@@ -113,8 +113,13 @@ typedef struct {
     double t_submit, t_start;    /* the scheduler's clock (sched_clock); 0 = not known */
     double t_end;                /* when it ended, once it has */
     int paused;                  /* sched_pause: not started (a running one went back to queued) */
+    double t_paused;             /* when its current pause began (0: not paused, or paused
+                                  * before it first started: that wait is no part of its run) */
+    double paused_s;             /* seconds paused after it first started, ended pauses only */
     uint64_t after[SCHED_MAX_AFTER]; /* the jobs it still waits for to end done */
     size_t nafter;
+    uint64_t parents[SCHED_MAX_AFTER]; /* every job its --after named, for STATUS */
+    size_t nparents;
     uint32_t starts;             /* times it went running: the main loop restarts its dynamics */
     uint64_t activated;          /* frames activated in this run (sched_frame_t.seq) */
     unsigned char *job_msg;      /* its JOB message while it runs */
@@ -301,12 +306,18 @@ int sched_frames_in_flight(const sched_t *s, uint64_t job);
 /* Fails job `job` (e.g. the dynamics failed), if it is queued or running. */
 void sched_job_fail(sched_t *s, uint64_t job, const char *message);
 
-/* The jobs that must end done before job starts (submit --after): known ones still queued or
- * running are waited for (the job's message says so); forgotten ones and ones done count as
- * done; one that failed or was cancelled fails the job at once, with a message naming it, as
- * it does when one of them fails or is cancelled later. At most SCHED_MAX_AFTER. Returns 0, or
- * -1 for a job that is not queued or too many ids. */
+/* The jobs that must end done before job starts (submit --after), kept as its parents for
+ * STATUS whatever its state: for a queued job, known ones still queued or running are waited
+ * for (the job's message says so); forgotten ones and ones done count as done; one that failed
+ * or was cancelled fails the job at once, with a message naming it, as it does when one of
+ * them fails or is cancelled later. At most SCHED_MAX_AFTER. Returns 0, or -1 for an unknown
+ * job or too many ids. */
 int sched_set_after(sched_t *s, uint64_t job, const uint64_t *after, size_t n);
+
+/* The first of after[0..n) that the scheduler knows as failed or cancelled: its id, with
+ * "job N, which it runs after, failed" (or "was cancelled") in why; 0 when none is. */
+uint64_t sched_after_failed(sched_t *s, const uint64_t *after, size_t n, char *why,
+                            size_t whylen);
 
 /* Job control; each returns PROTO_ST_OK, PROTO_ST_NOTFOUND, PROTO_ST_STATE (the job ended) or
  * PROTO_ST_BADREQ (frames outside the job's range, or none that its frame list holds).
@@ -315,11 +326,13 @@ int sched_set_after(sched_t *s, uint64_t job, const uint64_t *after, size_t n);
  *   again after sched_pause with paused = 0).
  * - sched_set_priority: the job's place in the queue and among the running jobs.
  * - sched_requeue: frames first..last are rendered again (no longer written); an ended job is
- *   queued again (its message cleared), a running one starts over at its first unwritten
- *   frame. Works on any job the scheduler still knows. */
+ *   queued again (its message cleared) for those frames only: its frames outside them that
+ *   were never written leave its frame list (j->frames, for the caller to record); a running
+ *   one starts over at its first unwritten frame. Works on any job the scheduler still knows.
+ *   why (whylen > 0) says what is wrong when PROTO_ST_BADREQ has a reason of its own, else "". */
 int sched_pause(sched_t *s, uint64_t job, int paused);
 int sched_set_priority(sched_t *s, uint64_t job, int32_t priority);
-int sched_requeue(sched_t *s, uint64_t job, int first, int last);
+int sched_requeue(sched_t *s, uint64_t job, int first, int last, char *why, size_t whylen);
 
 /* Cancels a job. Returns PROTO_ST_OK, PROTO_ST_NOTFOUND or PROTO_ST_STATE (done, failed or
  * already cancelled). Tiles in flight are forgotten: their results will be dropped. */

@@ -265,7 +265,10 @@ static int s_record_changes(s_master *m, char *err, size_t errlen)
                                                          "cancelled"};
         if (rc > 0 && store_event_add(m->store, id, now, kinds[j->state], j->message, err, errlen))
             return -1;
-        if (store_job_control(m->store, id, j->priority, j->paused, err, errlen)) return -1;
+        double since = j->t_paused > 0 && j->t_start > 0 ? j->t_paused + m->to_unix : 0;
+        if (store_job_control(m->store, id, j->priority, j->paused, j->paused_s, since, err,
+                              errlen))
+            return -1;
         if (rc > 0 && j->state >= SCHED_JOB_DONE && s_job_ended(m, j, err, errlen)) return -1;
     }
     return 0;
@@ -438,6 +441,9 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
     /* --path-map first: every check below, the out-root's included, sees the master's paths. */
     int bad = s_map_submit(m, &sub, &sc, out, sizeof out, &mapped_ini, err, sizeof err) ||
               s_check_after(m, &sub, err, sizeof err);
+    /* --after a job that already failed or was cancelled: the job would fail at once. */
+    char parent_failed[128] = "";
+    if (!bad) sched_after_failed(m->sched, sub.after, sub.nafter, parent_failed, sizeof parent_failed);
     /* An output outside the root is refused for that, before its writability is probed. */
     bad = bad || scene_validate(&sc, err, sizeof err) ||
           cli_check_job(&sc, sub.first, sub.last, out, CLI_OUT_IMAGE, err, sizeof err) ||
@@ -471,7 +477,10 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
     mesh_set_init(&meshes);
     if (!bad && meshload_scene(&sc, &meshes, err, sizeof err)) bad = 1;
     uint64_t id = sched_next_id(m->sched);
-    if (!bad && (sub.flags & PROTO_SUBMIT_CHECK)) {
+    if (!bad && (sub.flags & PROTO_SUBMIT_CHECK) && parent_failed[0]) {
+        log_debug("submit --check: would fail at once: %s", parent_failed);
+        s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_STATE, 0, parent_failed);
+    } else if (!bad && (sub.flags & PROTO_SUBMIT_CHECK)) {
         log_debug("submit --check: ok (would be job %llu)", (unsigned long long)id);
         s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_OK, id, "checked; no job made");
     } else if (bad) {
@@ -488,9 +497,15 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
         log_info("job %llu: frames %d-%d%s%.200s%s -> %s (priority %d)", (unsigned long long)id,
                  sub.first, sub.last, sub.frames[0] ? " (" : "", sub.frames,
                  sub.frames[0] ? ")" : "", out, sub.priority);
-        sched_job_take_meshes(sched_job_get(m->sched, id), &meshes);
-        s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_OK, id, "");
+        sched_job_t *j = sched_job_get(m->sched, id);
+        if (j) sched_job_take_meshes(j, &meshes);
         s_persist(m);           /* a job --after one that already failed fails at once */
+        /* That job is made, and failed: the reply says so (PROTO_ST_STATE with its id), so
+         * that the submit fails as stf wait would on it, not with exit 0. */
+        if (j && j->state == SCHED_JOB_FAILED)
+            s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_STATE, id, j->message);
+        else
+            s_reply(m, peer, PROTO_SUBMIT_REPLY, PROTO_ST_OK, id, "");
     }
     mesh_set_free(&meshes);
     free(mapped_ini);
@@ -580,7 +595,8 @@ static int s_control(s_master *m, const proto_control_t *c, const char *via, cha
         return PROTO_ST_NOTFOUND;
     }
     int first = c->all ? j->first : c->first, last = c->all ? j->last : c->last, st;
-    char text[128] = "";
+    char text[128] = "", why[256] = "";
+    sched_clock(m->sched, clock_now());   /* pause times count from now (a dashboard POST too) */
     if (c->op == PROTO_CTL_PAUSE || c->op == PROTO_CTL_RESUME) {
         st = sched_pause(m->sched, c->job, c->op == PROTO_CTL_PAUSE);
         snprintf(msg, msglen, "paused=%s", c->op == PROTO_CTL_PAUSE ? "yes" : "no");
@@ -589,7 +605,7 @@ static int s_control(s_master *m, const proto_control_t *c, const char *via, cha
         snprintf(msg, msglen, "priority=%d", (int)c->priority);
         snprintf(text, sizeof text, "%d", (int)c->priority);
     } else {
-        st = sched_requeue(m->sched, c->job, first, last);
+        st = sched_requeue(m->sched, c->job, first, last, why, sizeof why);
         snprintf(msg, msglen, "state=%s frames=%d-%d", proto_job_state_name((int32_t)j->state),
                  first, last);
         snprintf(text, sizeof text, "frames %d-%d", first, last);
@@ -597,6 +613,10 @@ static int s_control(s_master *m, const proto_control_t *c, const char *via, cha
     if (st == PROTO_ST_STATE) {
         snprintf(msg, msglen, "job %llu already %s", (unsigned long long)c->job,
                  proto_job_state_name((int32_t)j->state));
+        return st;
+    }
+    if (st == PROTO_ST_BADREQ && why[0]) {
+        snprintf(msg, msglen, "%s", why);
         return st;
     }
     if (st == PROTO_ST_BADREQ && first >= j->first && last <= j->last && first <= last) {
@@ -615,8 +635,10 @@ static int s_control(s_master *m, const proto_control_t *c, const char *via, cha
     s_take_changes(m);
     int bad = store_begin(m->store, err, sizeof err);
     if (!bad) {
+        /* A requeue of an ended job may narrow its frame list (sched_requeue). */
         bad = (c->op == PROTO_CTL_REQUEUE &&
-               store_frames_forget(m->store, c->job, first, last, err, sizeof err)) ||
+               (store_frames_forget(m->store, c->job, first, last, err, sizeof err) ||
+                store_job_frames(m->store, c->job, j->frames ? j->frames : "", err, sizeof err))) ||
               store_event_add(m->store, c->job, now, ops[c->op], text, err, sizeof err) ||
               s_record_changes(m, err, sizeof err);
     }
@@ -1509,7 +1531,7 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
     int lf, ll;
     int list_ok = sj->frames[0] &&
                   !args_parse_frame_list(sj->frames, &lf, &ll, list, sizeof list, why, sizeof why) &&
-                  lf == sj->first && ll == sj->last;
+                  lf >= sj->first && ll <= sj->last;
     if (!ended && sj->frames[0] && !list_ok) {
         snprintf(err, sizeof err, "stored frame list '%.200s' is not one of frames %d-%d",
                  sj->frames, sj->first, sj->last);
@@ -1531,11 +1553,14 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
     if (j) j->flags = sj->flags & PROTO_SUBMIT_ALL;
     if (j) j->resume_probe = !ended;
     if (j) j->last_error = sj->last_error;
-    /* Its frame list before anything runs (checked above). */
-    if (j && list_ok) sched_job_set_frames(c->m->sched, sj->id, list);
-    if (j && !ended) {
-        if (sj->paused) sched_pause(c->m->sched, sj->id, 1);
-        /* Its --after jobs are above in the file, so known by now (or forgotten: ended). */
+    /* Its frame list before anything runs (checked above). One narrower than the range (a
+     * requeue of an ended job narrowed it) may be a plain range, whose canonical text is "":
+     * its stored text says which frames. */
+    if (j && list_ok) sched_job_set_frames(c->m->sched, sj->id, list[0] ? list : sj->frames);
+    if (j && !ended && sj->paused) sched_pause(c->m->sched, sj->id, 1);
+    if (j) {
+        /* Its --after jobs are above in the file, so known by now (or forgotten: ended); an
+         * ended job keeps them too, for status. */
         uint64_t after[SCHED_MAX_AFTER];
         size_t nafter = 0;
         for (const char *p = sj->after; *p && nafter < SCHED_MAX_AFTER;) {
@@ -1545,7 +1570,7 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
             after[nafter++] = v;
             p = *end == ',' ? end + 1 : end;
         }
-        if (nafter && j->state == SCHED_JOB_QUEUED) sched_set_after(c->m->sched, sj->id, after, nafter);
+        if (nafter) sched_set_after(c->m->sched, sj->id, after, nafter);
     }
     if (ended && !sj->hook_ran) {
         if (c->nhooks == c->caphooks) {
@@ -1558,6 +1583,16 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
     double *to[3] = {j ? &j->t_submit : NULL, j ? &j->t_start : NULL, j ? &j->t_end : NULL};
     for (int i = 0; i < 3 && j; i++)
         if (*from[i] > 0 && *from[i] - c->m->to_unix > 0) *to[i] = *from[i] - c->m->to_unix;
+    if (j) {
+        /* Its pauses: the ended ones, and the one it is in, which went on while no master ran
+         * (from this clock's zero for a pause from before a reboot). */
+        j->paused_s = sj->paused_total;
+        if (j->paused && sj->paused_since > 0)
+            j->t_paused = sj->paused_since - c->m->to_unix > 0 ? sj->paused_since - c->m->to_unix
+                                                                : 1e-9;
+        else if (j->paused)
+            j->t_paused = c->now;   /* a file from before v7 does not say since when */
+    }
     /* What a crash of the writer left beside this job's frames goes before any is written. */
     if (!ended && staletmp_clean(sj->output, sj->first, sj->last, c->m->out_root, err, sizeof err) < 0)
         log_warn("job %llu: %s", (unsigned long long)sj->id, err);

@@ -81,6 +81,11 @@ static const char *const s_migrations[STORE_SCHEMA_VERSION] = {
     /* 5 -> 6: the stf:error of the job's latest frame written, which stf status and the
      * dashboard show; NULL = none yet (and for the jobs before). */
     "ALTER TABLE jobs ADD COLUMN last_error REAL CHECK (last_error >= 0);",
+    /* 6 -> 7: the time a job was paused, which its ETA leaves out and status shows: the
+     * seconds of its ended pauses, and when the current one began (NULL = none). The jobs
+     * before were never paused as far as anyone can tell now. */
+    "ALTER TABLE jobs ADD COLUMN paused_total REAL NOT NULL DEFAULT 0 CHECK (paused_total >= 0);"
+    "ALTER TABLE jobs ADD COLUMN paused_since REAL CHECK (paused_since > 0);",
 };
 
 static const char *s_text(sqlite3_stmt *q, int col);
@@ -466,16 +471,33 @@ int store_job_update(store_t *st, uint64_t id, int state, const char *message, d
     return 0;
 }
 
-int store_job_control(store_t *st, uint64_t id, int32_t priority, int paused, char *err,
-                      size_t errlen)
+int store_job_control(store_t *st, uint64_t id, int32_t priority, int paused,
+                      double paused_total, double paused_since, char *err, size_t errlen)
 {
-    sqlite3_stmt *q = s_prepare(st, "UPDATE jobs SET priority = ?2, paused = ?3 WHERE id = ?1", err,
-                                errlen);
+    if (!isfinite(paused_total) || paused_total < 0 || !isfinite(paused_since) ||
+        paused_since < 0) {
+        snprintf(err, errlen, "%s: job %llu: bad pause times %g, %g", st->path,
+                 (unsigned long long)id, paused_total, paused_since);
+        return -1;
+    }
+    sqlite3_stmt *q = s_prepare(st, "UPDATE jobs SET priority = ?2, paused = ?3, paused_total = ?4,"
+                                " paused_since = ?5 WHERE id = ?1", err, errlen);
     if (!q) return -1;
     if (sqlite3_bind_int64(q, 1, (sqlite3_int64)id) || sqlite3_bind_int(q, 2, priority) ||
-        sqlite3_bind_int(q, 3, paused != 0))
+        sqlite3_bind_int(q, 3, paused != 0) || sqlite3_bind_double(q, 4, paused_total) ||
+        (paused_since > 0 ? sqlite3_bind_double(q, 5, paused_since) : sqlite3_bind_null(q, 5)))
         return s_bind_fail(st, q, err, errlen);
     return s_step_done(st, q, "job control", err, errlen);
+}
+
+int store_job_frames(store_t *st, uint64_t id, const char *frames, char *err, size_t errlen)
+{
+    sqlite3_stmt *q = s_prepare(st, "UPDATE jobs SET frames = ?2 WHERE id = ?1", err, errlen);
+    if (!q) return -1;
+    if (sqlite3_bind_int64(q, 1, (sqlite3_int64)id) ||
+        sqlite3_bind_text(q, 2, frames ? frames : "", -1, SQLITE_TRANSIENT))
+        return s_bind_fail(st, q, err, errlen);
+    return s_step_done(st, q, "frame list", err, errlen);
 }
 
 int store_job_hook_ran(store_t *st, uint64_t id, char *err, size_t errlen)
@@ -644,7 +666,8 @@ int store_load(store_t *st, store_job_fn_t fn, void *ctx, char *err, size_t errl
     sqlite3_stmt *q = s_prepare(st,
         "SELECT id, priority, scene, first_frame, last_frame, output, state, message,"
         " submitted, coalesce(started, 0), coalesce(ended, 0), flags, frames, paused, after,"
-        " hook_ran, coalesce(last_error, -1) FROM jobs ORDER BY id", err, errlen);
+        " hook_ran, coalesce(last_error, -1), paused_total, coalesce(paused_since, 0) FROM jobs"
+        " ORDER BY id", err, errlen);
     if (!q) return -1;
     sqlite3_stmt *fq = s_prepare(st, "SELECT frame FROM frames WHERE job = ?1 ORDER BY frame",
                                  err, errlen);
@@ -675,6 +698,8 @@ int store_load(store_t *st, store_job_fn_t fn, void *ctx, char *err, size_t errl
         j.after = s_text(q, 14);
         j.hook_ran = sqlite3_column_int(q, 15);
         j.last_error = sqlite3_column_double(q, 16);
+        j.paused_total = sqlite3_column_double(q, 17);
+        j.paused_since = sqlite3_column_double(q, 18);
         if (j.state < 0 || flags < 0 || flags > UINT32_MAX) {  /* CHECK constraints: corrupt */
             snprintf(err, errlen, "%s: job %llu has an unknown state or flags", st->path,
                      (unsigned long long)j.id);

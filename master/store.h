@@ -6,7 +6,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define STORE_SCHEMA_VERSION 6    /* PRAGMA user_version of a file this master writes */
+#define STORE_SCHEMA_VERSION 7    /* PRAGMA user_version of a file this master writes */
 #define STORE_MEMORY ":memory:"   /* the path that keeps nothing */
 
 typedef struct store store_t;
@@ -29,6 +29,8 @@ typedef struct {
     int hook_ran;             /* --on-job-end ran for its latest end (v5; store_job_add: 0) */
     double last_error;        /* stf:error of its latest frame written (store_job_error, v6);
                                * negative = none (store_job_add keeps none) */
+    double paused_total;      /* seconds paused after it started, ended pauses (v7; else 0) */
+    double paused_since;      /* Unix seconds its current pause began; 0 = none (v7) */
 } store_job_t;
 
 /* One event of a job's log. */
@@ -81,9 +83,14 @@ int store_job_add(store_t *st, const store_job_t *j, char *err, size_t errlen);
 int store_job_update(store_t *st, uint64_t id, int state, const char *message, double now,
                      char *err, size_t errlen);
 
-/* Records a job's priority and pause flag. Returns 0 or -1 with a message. */
-int store_job_control(store_t *st, uint64_t id, int32_t priority, int paused, char *err,
-                      size_t errlen);
+/* Records a job's priority, its pause flag, the seconds of its ended pauses (finite, >= 0) and
+ * when its current pause began (Unix seconds; 0 = none). Returns 0 or -1 with a message. */
+int store_job_control(store_t *st, uint64_t id, int32_t priority, int paused,
+                      double paused_total, double paused_since, char *err, size_t errlen);
+
+/* Records a job's frame list ("" = every frame of its range), as a requeue of an ended job
+ * narrows it. Returns 0 or -1 with a message. */
+int store_job_frames(store_t *st, uint64_t id, const char *frames, char *err, size_t errlen);
 
 /* Records that the --on-job-end hook ran for the job's latest end (store_job_update clears it
  * when the job is queued or running again). Returns 0 or -1 with a message. */

@@ -14,7 +14,7 @@
 static const char s_magic[4] = {'S', 'T', 'F', '1'};
 
 /* Byte-exact sizes of the fixed parts of list records; counts are checked against them. */
-#define S_JOB_MIN 108
+#define S_JOB_MIN 120
 #define S_WORKER_MIN 88
 #define S_EVENT_MIN 24
 
@@ -1400,9 +1400,10 @@ static int s_check_job_info(const proto_job_info_t *j, uint32_t i, char *err, si
                       (int)j->state, j->eta);
     if (j->first > j->last || !isfinite(j->submitted) || !isfinite(j->started) ||
         !isfinite(j->ended) || j->submitted < 0 || j->started < 0 || j->ended < 0 ||
-        j->paused > 1 || !isfinite(j->error))
+        j->paused > 1 || !isfinite(j->error) || !isfinite(j->paused_s) || j->paused_s < 0 ||
+        j->nafter > PROTO_MAX_AFTER)
         return s_errf(err, errlen, PROTO_EINVAL,
-                      "STATUS_REPLY: job %u: bad frame range %d-%d or times", i, (int)j->first,
+                      "STATUS_REPLY: job %u: bad frame range %d-%d, times or --after count", i, (int)j->first,
                       (int)j->last);
     return 0;
 }
@@ -1438,6 +1439,9 @@ int proto_encode_status_reply(proto_buf_t *b, const proto_status_reply_t *m)
         s_put_f64(b, j->ended);
         s_put_u32(b, j->paused);
         s_put_f64(b, j->error);
+        s_put_f64(b, j->paused_s);
+        s_put_u32(b, j->nafter);
+        for (uint32_t k = 0; k < j->nafter; k++) s_put_u64(b, j->after[k]);
     }
     return s_end(b);
 }
@@ -1477,7 +1481,12 @@ int proto_decode_status_reply(const void *data, size_t len, proto_status_reply_t
         j->ended = s_rd_f64(&r, "ended");
         j->paused = s_rd_u32(&r, "paused");
         j->error = s_rd_f64(&r, "error");
-        if (!r.rc) check = s_check_job_info(j, i, err, errlen);
+        j->paused_s = s_rd_f64(&r, "paused seconds");
+        j->nafter = s_rd_u32(&r, "after count");
+        if (!r.rc && j->nafter > PROTO_MAX_AFTER) check = s_check_job_info(j, i, err, errlen);
+        for (uint32_t k = 0; k < j->nafter && !r.rc && !check; k++)
+            j->after[k] = s_rd_u64(&r, "after");
+        if (!r.rc && !check) check = s_check_job_info(j, i, err, errlen);
     }
     m->store = r.store;
     int rc = check ? check : s_close(&r, 0);

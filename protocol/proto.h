@@ -20,8 +20,9 @@
  * carries the scene's meshes. 9: SUBMIT has --after job ids; CONTROL (pause, resume, priority,
  * requeue); STATUS_REPLY says paused; LOAD (a worker's host, load average and memory) and
  * WORKERS_REPLY carries it; TILE_FAILED says when the worker lacked the frame or the job. 10: RESULT carries
- * the tile's error estimate and adaptive counts, STATUS_REPLY each job's latest frame error */
-#define PROTO_VERSION 10
+ * the tile's error estimate and adaptive counts, STATUS_REPLY each job's latest frame error.
+ * 11: STATUS_REPLY carries each job's seconds paused and its --after jobs */
+#define PROTO_VERSION 11
 #define PROTO_HEADER_SIZE 12
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
 #define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */
@@ -314,6 +315,10 @@ typedef struct {
     double submitted, started, ended;   /* UNIX seconds, finite; 0 = not yet */
     uint32_t paused;     /* 0 or 1: stf pause holds it */
     double error;        /* stf:error of the latest frame written, finite; negative = none yet */
+    double paused_s;     /* seconds paused since it started (the pause it is in included),
+                          * finite, >= 0: elapsed less this is the time it could render */
+    uint32_t nafter;     /* 0 .. PROTO_MAX_AFTER: the jobs its submit --after named */
+    uint64_t after[PROTO_MAX_AFTER];
 } proto_job_info_t;
 
 typedef struct {

@@ -227,7 +227,7 @@ static proto_job_info_t s_jobs[2] = {
      .tiles_done = 10, .tiles_total = 64, .tiles_inflight = 12, .workers = 3, .eta = 93.5,
      .priority = 5, .message = "", .output = "/tmp/out/f%04d.exr", .first = 1, .last = 48,
      .scene = "teepee", .submitted = 1765791000.25, .started = 1765791002.5, .ended = 0,
-     .error = 0.00123},
+     .error = 0.00123, .paused_s = 360.25, .nafter = 2, .after = {3, 1ull << 40}},
     {.id = 2, .state = PROTO_JOB_FAILED, .frame = 1, .frames_done = 0, .frames_total = 10,
      .tiles_done = 0, .tiles_total = 16, .tiles_inflight = 0, .workers = 0, .eta = -1,
      .priority = -2, .message = "tile 3 failed on 3 workers", .output = "/x/%d.png",
@@ -695,6 +695,8 @@ static void test_roundtrip_fields(void **state)
         assert_string_equal(a->scene, e->scene);
         assert_true(a->submitted == e->submitted && a->started == e->started &&
                     a->ended == e->ended && a->error == e->error);
+        assert_true(a->paused_s == e->paused_s && a->nafter == e->nafter);
+        for (uint32_t k = 0; k < e->nafter; k++) assert_true(a->after[k] == e->after[k]);
     }
     proto_status_reply_free(&sr);
     /* A frame range backwards or a time that is not a time is refused by both ends. */
@@ -710,6 +712,12 @@ static void test_roundtrip_fields(void **state)
     assert_int_equal(proto_encode_status_reply(&b, &one), PROTO_EINVAL);
     badj = s_jobs[0];
     badj.error = NAN;
+    assert_int_equal(proto_encode_status_reply(&b, &one), PROTO_EINVAL);
+    badj = s_jobs[0];
+    badj.paused_s = -1;
+    assert_int_equal(proto_encode_status_reply(&b, &one), PROTO_EINVAL);
+    badj = s_jobs[0];
+    badj.nafter = PROTO_MAX_AFTER + 1;
     assert_int_equal(proto_encode_status_reply(&b, &one), PROTO_EINVAL);
 
     s_sample(18, &b);

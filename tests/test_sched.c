@@ -8,6 +8,7 @@
 #include <setjmp.h>
 #include <cmocka.h>
 
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -1163,14 +1164,90 @@ static void test_pause_priority_requeue(void **st)
     assert_int_equal(sched_job_get(s, b)->state, SCHED_JOB_DONE);
     assert_int_equal(sched_pause(s, b, 1), PROTO_ST_STATE);
     assert_int_equal(sched_set_priority(s, b, 1), PROTO_ST_STATE);
-    assert_int_equal(sched_requeue(s, b, 2, 2), PROTO_ST_BADREQ);
-    assert_int_equal(sched_requeue(s, b, 1, 1), PROTO_ST_OK);
+    char why[256];
+    assert_int_equal(sched_requeue(s, b, 2, 2, why, sizeof why), PROTO_ST_BADREQ);
+    assert_int_equal(sched_requeue(s, b, 1, 1, why, sizeof why), PROTO_ST_OK);
     assert_int_equal(sched_job_get(s, b)->state, SCHED_JOB_QUEUED);
     assert_int_equal(sched_job_get(s, b)->frames_done, 0);
     assert_int_equal(sched_running(s, 0.0, &run), 2);
     s_feed_job(s, b);
     assert_int_equal(s_finish_all(s, w), 1);
     assert_int_equal(sched_job_get(s, b)->state, SCHED_JOB_DONE);
+    sched_free(s);
+}
+
+/* A cancelled job requeued for some frames renders those and is done: the frames it never
+ * wrote outside them leave its list (which the master records), the written ones stay. */
+static void test_requeue_cancelled_renders_only_those(void **st)
+{
+    (void)st;
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    uint64_t a = sched_submit(s, &sc, 1, 10, "/tmp/rc_%d.exr", 0);
+    sched_job_t *j = sched_job_get(s, a);
+    j->written[0] = j->written[1] = j->written[2] = 1;   /* frames 1-3 written */
+    j->frames_done = 3;
+    assert_int_equal(sched_cancel(s, a), PROTO_ST_OK);
+    char why[256];
+    assert_int_equal(sched_requeue(s, a, 2, 5, why, sizeof why), PROTO_ST_OK);
+    assert_int_equal(j->state, SCHED_JOB_QUEUED);
+    assert_int_equal(j->nframes, 5);          /* 1 written, 2-5 asked; 6-10 left out */
+    assert_int_equal(j->frames_done, 1);
+    assert_string_equal(j->frames, "1-5");
+    assert_int_equal(j->written[5], SCHED_NOT_IN_JOB);
+    /* The same of a job still running keeps every frame: they are its work. */
+    uint64_t b = sched_submit(s, &sc, 1, 10, "/tmp/rr_%d.exr", 0);
+    assert_int_equal(sched_requeue(s, b, 2, 3, why, sizeof why), PROTO_ST_OK);
+    assert_int_equal(sched_job_get(s, b)->nframes, 10);
+    assert_null(sched_job_get(s, b)->frames);
+    /* A gap: frames 1 and 9 asked of a job that wrote none. */
+    uint64_t c = sched_submit(s, &sc, 1, 10, "/tmp/rg_%d.exr", 0);
+    assert_int_equal(sched_cancel(s, c), PROTO_ST_OK);
+    assert_int_equal(sched_requeue(s, c, 9, 9, why, sizeof why), PROTO_ST_OK);
+    assert_string_equal(sched_job_get(s, c)->frames, "9");
+    assert_int_equal(sched_job_get(s, c)->nframes, 1);
+    sched_free(s);
+}
+
+/* Paused time: counted from the start (not before), through ended pauses and the current one,
+ * left out of the ETA; a job that ends paused keeps the total. */
+static void test_paused_time(void **st)
+{
+    (void)st;
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    uint64_t a = sched_submit(s, &sc, 1, 4, "/tmp/pt_%d.exr", 0);
+    sched_clock(s, 1.0);
+    assert_int_equal(sched_pause(s, a, 1), PROTO_ST_OK);   /* before it started: no part */
+    sched_clock(s, 5.0);
+    assert_int_equal(sched_pause(s, a, 0), PROTO_ST_OK);
+    sched_worker_t *w = s_worker(s, "w", 8);
+    sched_job_t *const *run;
+    assert_int_equal(sched_running(s, 10.0, &run), 1);
+    proto_job_info_t info;
+    sched_job_info(s, sched_job_get(s, a), 12.0, &info);
+    assert_true(info.paused_s == 0);
+    sched_job_t *j = sched_job_get(s, a);
+    j->written[0] = 1;                          /* one frame of four in 2 s of running */
+    j->frames_done = 1;
+    sched_clock(s, 12.0);
+    assert_int_equal(sched_pause(s, a, 1), PROTO_ST_OK);
+    sched_job_info(s, j, 112.0, &info);
+    assert_true(info.paused_s == 100.0);
+    sched_clock(s, 112.0);
+    assert_int_equal(sched_pause(s, a, 0), PROTO_ST_OK);
+    assert_int_equal(sched_running(s, 112.0, &run), 1);
+    sched_job_info(s, j, 112.0, &info);
+    assert_true(info.paused_s == 100.0);
+    /* 2 s of running for 1 frame: 3 frames left, 6 s; not (102 / 1) * 3. */
+    assert_true(fabs(info.eta - 6.0) < 1e-9);
+    sched_clock(s, 120.0);
+    assert_int_equal(sched_pause(s, a, 1), PROTO_ST_OK);
+    sched_clock(s, 130.0);
+    assert_int_equal(sched_cancel(s, a), PROTO_ST_OK);
+    sched_job_info(s, j, 500.0, &info);
+    assert_true(info.paused_s == 110.0);
+    (void)w;
     sched_free(s);
 }
 
@@ -1184,6 +1261,9 @@ static void test_after(void **st)
     uint64_t a = sched_submit(s, &sc, 1, 1, "/tmp/a.exr", 0);
     uint64_t b = sched_submit(s, &sc, 1, 1, "/tmp/b.exr", 9);
     assert_int_equal(sched_set_after(s, b, &a, 1), 0);
+    proto_job_info_t info;
+    sched_job_info(s, sched_job_get(s, b), 0.0, &info);
+    assert_true(info.nafter == 1 && info.after[0] == a);
     uint64_t c = sched_submit(s, &sc, 1, 1, "/tmp/c.exr", 9);
     assert_int_equal(sched_set_after(s, c, &b, 1), 0);
     assert_string_equal(sched_job_get(s, c)->message, "waiting for job 2");
@@ -1203,6 +1283,12 @@ static void test_after(void **st)
     assert_int_equal(sched_set_after(s, d, &c, 1), 0);
     assert_int_equal(sched_job_get(s, d)->state, SCHED_JOB_FAILED);
     assert_string_equal(sched_job_get(s, d)->message, "job 3, which it runs after, failed");
+    char why[128];
+    assert_int_equal(sched_after_failed(s, &c, 1, why, sizeof why), c);
+    assert_string_equal(why, "job 3, which it runs after, failed");
+    assert_int_equal(sched_after_failed(s, &a, 1, why, sizeof why), 0);
+    sched_job_info(s, sched_job_get(s, d), 0.0, &info);
+    assert_true(info.nafter == 1 && info.after[0] == c);   /* ended, its parents still shown */
     uint64_t e = sched_submit(s, &sc, 1, 1, "/tmp/e.exr", 0);
     uint64_t gone = 1000;
     assert_int_equal(sched_set_after(s, e, &gone, 1), 0);
@@ -1267,6 +1353,8 @@ int main(void)
         cmocka_unit_test(test_preempt_beyond_max_running),
         cmocka_unit_test(test_pause_priority_requeue),
         cmocka_unit_test(test_after),
+        cmocka_unit_test(test_requeue_cancelled_renders_only_those),
+        cmocka_unit_test(test_paused_time),
         cmocka_unit_test(test_missing_frame_is_no_failure),
         cmocka_unit_test(test_auto_tile),
     };

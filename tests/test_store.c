@@ -91,9 +91,9 @@ static void test_round_trip(void **st)
     assert_int_equal(store_next_id(s, &next, err, sizeof err), 0);
     assert_int_equal(next, 1);
     store_job_t a = {1, 7, "[image]\nwidth = 8\n", 3, 9, "/r/a_%04d.exr", PROTO_JOB_QUEUED, "",
-                     100.0, 0, 0, PROTO_SUBMIT_SKIP_EXISTING, "3-9x3", 0, "", 0, -1};
+                     100.0, 0, 0, PROTO_SUBMIT_SKIP_EXISTING, "3-9x3", 0, "", 0, -1, 0, 0};
     store_job_t b = {2, -1, "[image]\nwidth = 9\n", 1, 1, "/r/b.exr", PROTO_JOB_QUEUED, "", 101.0,
-                     0, 0, 0, "", 0, "", 0, -1};
+                     0, 0, 0, "", 0, "", 0, -1, 0, 0};
     assert_int_equal(store_begin(s, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &b, err, sizeof err), 0);
@@ -112,6 +112,14 @@ static void test_round_trip(void **st)
     assert_int_equal(store_job_error(s, 1, -1, err, sizeof err), -1);
     assert_int_equal(store_job_error(s, 1, NAN, err, sizeof err), -1);
     assert_int_equal(store_job_error(s, 1, INFINITY, err, sizeof err), -1);
+    /* Pause times (v7): the ended pauses' seconds and the start of the current one, kept;
+     * none is NULL, read back as 0; a time that is not one is refused. A narrowed list too. */
+    assert_int_equal(store_job_control(s, 1, 7, 1, 12.5, 105.25, err, sizeof err), 0);
+    assert_int_equal(store_job_control(s, 2, -1, 0, 3.0, 0, err, sizeof err), 0);
+    assert_int_equal(store_job_control(s, 2, -1, 0, -1, 0, err, sizeof err), -1);
+    assert_int_equal(store_job_control(s, 2, -1, 0, 0, NAN, err, sizeof err), -1);
+    assert_int_equal(store_job_frames(s, 1, "3-6", err, sizeof err), 0);
+    assert_int_equal(store_job_frames(s, 1, "3-9x3", err, sizeof err), 0);
     assert_int_equal(store_job_update(s, 2, PROTO_JOB_FAILED, "it broke", 120.0, err, sizeof err), 1);
     assert_int_equal(store_event_add(s, 1, 110.0, "started", "", err, sizeof err), 0);
     assert_int_equal(store_event_add(s, 2, 120.0, "failed", "it broke", err, sizeof err), 0);
@@ -146,6 +154,10 @@ static void test_round_trip(void **st)
     assert_true(l.jobs[1].ended == 120.0);
     assert_true(l.jobs[0].last_error == 0.0031);
     assert_true(l.jobs[1].last_error < 0);         /* no frame's error recorded */
+    assert_true(l.jobs[0].paused == 1 && l.jobs[0].paused_total == 12.5 &&
+                l.jobs[0].paused_since == 105.25);
+    assert_true(l.jobs[1].paused == 0 && l.jobs[1].paused_total == 3.0 &&
+                l.jobs[1].paused_since == 0);
     int64_t after = s_events_are(s, 1, 2, "started", "/r/a_0005.exr");
     store_event_t *ev;
     size_t n;
@@ -178,7 +190,7 @@ static void test_rollback(void **st)
     unlink(s_path);
     store_t *s = store_open(s_path, err, sizeof err);
     assert_non_null(s);
-    store_job_t a = {4, 0, "", 1, 1, "/r/a.exr", PROTO_JOB_QUEUED, "", 1.0, 0, 0, 0, "", 0, "", 0, -1};
+    store_job_t a = {4, 0, "", 1, 1, "/r/a.exr", PROTO_JOB_QUEUED, "", 1.0, 0, 0, 0, "", 0, "", 0, -1, 0, 0};
     assert_int_equal(store_begin(s, err, sizeof err), 0);
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     store_rollback(s);
@@ -325,10 +337,10 @@ static void test_bad_files_refused(void **st)
     snprintf(path, sizeof path, "%s/newer.db", s_dir);
     sqlite3 *db;
     assert_int_equal(sqlite3_open(path, &db), SQLITE_OK);
-    assert_int_equal(sqlite3_exec(db, "CREATE TABLE x (y); PRAGMA user_version = 7", NULL, NULL,
+    assert_int_equal(sqlite3_exec(db, "CREATE TABLE x (y); PRAGMA user_version = 99", NULL, NULL,
                                   NULL), SQLITE_OK);
     sqlite3_close(db);
-    s_refused_untouched(path, "schema version 7 is newer");
+    s_refused_untouched(path, "schema version 99 is newer");
 
     snprintf(path, sizeof path, "%s/other.db", s_dir);
     assert_int_equal(sqlite3_open(path, &db), SQLITE_OK);
@@ -357,7 +369,7 @@ static void test_pending_frames(void **st)
     unlink(s_path);
     store_t *s = store_open(s_path, err, sizeof err);
     assert_non_null(s);
-    store_job_t a = {1, 0, "", 1, 3, "/r/a_%04d.exr", PROTO_JOB_RUNNING, "", 1.0, 0, 0, 0, "", 0, "", 0, -1};
+    store_job_t a = {1, 0, "", 1, 3, "/r/a_%04d.exr", PROTO_JOB_RUNNING, "", 1.0, 0, 0, 0, "", 0, "", 0, -1, 0, 0};
     assert_int_equal(store_job_add(s, &a, err, sizeof err), 0);
     assert_int_equal(store_frame_pending(s, 1, 1, "/r/a_0001.exr", 11, 22, err, sizeof err), 0);
     assert_int_equal(store_frame_pending(s, 1, 2, "/r/a_0002.exr", 0, 0, err, sizeof err), 0);
@@ -541,6 +553,7 @@ static void s_migrate_from(int version)
         assert_string_equal(l.frames[i], "");     /* nor a frame list */
         assert_int_equal(l.nwritten[i], want[i].nwritten);
         assert_true(l.jobs[i].last_error < 0);    /* no error was kept before v6 */
+        assert_true(l.jobs[i].paused_total == 0 && l.jobs[i].paused_since == 0);  /* v7 */
     }
     assert_int_equal(l.written[1][0], 10);
     assert_int_equal(l.written[1][1], 12);
@@ -555,11 +568,17 @@ static void s_migrate_from(int version)
     assert_int_equal(seen.calls, version >= 2);
     /* The new columns work on the old rows. */
     store_job_t j = {9, 0, "", 1, 2, "/r/n_%d.exr", PROTO_JOB_QUEUED, "", 3000, 0, 0,
-                     PROTO_SUBMIT_SKIP_EXISTING, "", 0, "", 0, -1};
+                     PROTO_SUBMIT_SKIP_EXISTING, "", 0, "", 0, -1, 0, 0};
     assert_int_equal(store_job_add(s, &j, err, sizeof err), 0);
     assert_int_equal(store_frame_written(s, 9, 1, 1, 3001, err, sizeof err), 0);
     assert_int_equal(store_job_error(s, 3, 0.5, err, sizeof err), 0);
+    assert_int_equal(store_job_control(s, 3, 0, 1, 4.0, 1003.5, err, sizeof err), 0);
+    assert_int_equal(store_job_frames(s, 6, "1-4", err, sizeof err), 0);
     store_close(&s);
+    assert_int_equal(s_query(path, "SELECT paused_total + paused_since FROM jobs WHERE id = 3",
+                             NULL, 0), 1007);
+    assert_int_equal(s_query(path, "SELECT count(*) FROM jobs WHERE frames = '1-4' AND id = 6",
+                             NULL, 0), 1);
     assert_int_equal(s_query(path, "PRAGMA user_version", NULL, 0), STORE_SCHEMA_VERSION);
     assert_int_equal(s_query(path, "SELECT count(*) FROM jobs", NULL, 0), 6);
     assert_int_equal(s_query(path, "SELECT flags FROM jobs WHERE id = 9", NULL, 0),
@@ -666,7 +685,7 @@ static void test_corrupt_refused(void **st)
     memset(scene, 'x', sizeof scene - 1);
     scene[sizeof scene - 1] = 0;
     for (uint64_t id = 1; id <= 40; id++) {
-        store_job_t j = {id, 0, scene, 1, 9, "/r/a_%04d.exr", PROTO_JOB_QUEUED, "", 100.0, 0, 0, 0, "", 0, "", 0, -1};
+        store_job_t j = {id, 0, scene, 1, 9, "/r/a_%04d.exr", PROTO_JOB_QUEUED, "", 100.0, 0, 0, 0, "", 0, "", 0, -1, 0, 0};
         assert_int_equal(store_job_add(s, &j, err, sizeof err), 0);
     }
     store_close(&s);
