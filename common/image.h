@@ -41,11 +41,14 @@ typedef struct {
     int exr_half;           /* .exr only: 1 = half, 0 = float */
     const char *scene_hash; /* scene_hash of the scene, or NULL */
     double error;           /* the frame's estimated RMSE (stf:error); negative = none */
+    double target_error;    /* adaptive frames: render.target_error (stf:target_error); 0 = none */
+    double spp_mean;        /* adaptive frames: the samples a pixel on average (stf:spp_mean) */
 } image_meta_t;
 
 /* Writes a w x h linear float RGBA image (row-major, top row first, alpha associated as in
  * EXR). meta may be NULL, else it is stored as "stf:frame", "stf:spp", "stf:history",
- * "stf:seconds", "stf:scene", "stf:scene_hash", "stf:error" (typed in .exr, decimal text chunks in .png). .exr keeps linear
+ * "stf:seconds", "stf:scene", "stf:scene_hash", "stf:error", and for an adaptive frame (target_error
+ * > 0) "stf:target_error" and "stf:spp_mean" (typed in .exr, decimal text chunks in .png). .exr keeps linear
  * values; .png un-premultiplies, encodes sRGB and quantizes to 8 bits (clamping to [0,1]). The file
  * is written under a temporary name in the same directory, fsync'd and renamed into place (the
  * directory fsync'd too), so the final name never holds a partial frame, even after a crash. Returns 0 if OK, -1 with a one-line message "PATH: why" in

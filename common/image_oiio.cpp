@@ -137,6 +137,17 @@ void s_put_meta(ImageSpec &spec, const image_meta_t *meta, bool text)
         else
             spec.attribute("stf:error", (float)meta->error);
     }
+    if (meta->target_error > 0) {
+        /* stf:spp stays the scene's render.spp, which --skip-existing compares; an adaptive
+         * frame's own samples are its mean. */
+        if (text) {
+            spec.attribute("stf:target_error", Strutil::fmt::format("{:.9g}", meta->target_error));
+            spec.attribute("stf:spp_mean", Strutil::fmt::format("{:.9g}", meta->spp_mean));
+        } else {
+            spec.attribute("stf:target_error", (float)meta->target_error);
+            spec.attribute("stf:spp_mean", (float)meta->spp_mean);
+        }
+    }
     if (meta->scene_name) spec.attribute("stf:scene", meta->scene_name);
     if (meta->scene_hash) spec.attribute("stf:scene_hash", meta->scene_hash);
 }

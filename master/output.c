@@ -8,13 +8,21 @@
 #include <string.h>
 #include <unistd.h>
 
+/* An adaptive frame's samples a pixel on average. */
+static double s_spp_mean(const sched_frame_t *f)
+{
+    return (double)f->tally.samples / ((double)f->width * (double)f->height);
+}
+
 /* The metadata a frame's file carries; hash is the caller's buffer. */
 static image_meta_t s_meta(const scene_t *s, const sched_frame_t *f, double seconds,
                            char hash[SCENE_HASH_LEN + 1])
 {
     scene_hash(s, hash);
+    int adaptive = s->target_error > 0;
     return (image_meta_t){f->frame, s->spp, s->history, seconds, s->name, s->exr_half, hash,
-                          sched_frame_error(f)};
+                          sched_frame_error(f), adaptive ? s->target_error : 0,
+                          adaptive ? s_spp_mean(f) : 0};
 }
 
 /* The frame's file: its beauty, with the layers its scene asks for, or its deep samples; by
@@ -71,12 +79,15 @@ void output_error_text(const sched_job_t *j, const sched_frame_t *f, char *buf, 
         snprintf(buf, len, "error %.4g", e);
         return;
     }
-    double spp = (double)f->tally.samples / ((double)f->width * (double)f->height);
     int n = snprintf(buf, len, "error %.4g (target %.4g, %.1f spp on average, %u rounds)", e,
-                     s->target_error, spp, (unsigned)f->tally.rounds + 1);
+                     s->target_error, s_spp_mean(f), (unsigned)f->tally.rounds + 1);
     if (f->tally.capped > 0 && n > 0 && (size_t)n < len)
-        snprintf(buf + n, len - (size_t)n, ", stopped at max_spp %d for %llu pixels", s->max_spp,
-                 (unsigned long long)f->tally.capped);
+        n += snprintf(buf + n, len - (size_t)n, ", stopped at max_spp %d for %llu pixels",
+                      s->max_spp, (unsigned long long)f->tally.capped);
+    /* The plan sets the blocks' threshold from a pilot of 1/8 of them, which can miss where a
+     * frame's error is: the frame then ends above its target, and says so. */
+    if (e > s->target_error && n > 0 && (size_t)n < len)
+        snprintf(buf + n, len - (size_t)n, ", above its target");
 }
 
 int output_frame_current(const scene_t *s, const char *pattern, int frame, char *path,

@@ -16,7 +16,8 @@ int output_write_frame(const scene_t *s, const sched_frame_t *f, double seconds,
 
 /* The frame's error for its log line and event: "error E", and with adaptive sampling its
  * target, the mean samples per pixel, the rounds and, when pixels reached render.max_spp above
- * the threshold, how many ("stopped at max_spp N for P pixels"). */
+ * the threshold, how many ("stopped at max_spp N for P pixels"), and ", above its target" when
+ * the frame's estimate ends above it. */
 void output_error_text(const sched_job_t *j, const sched_frame_t *f, char *buf, size_t len);
 
 /* --skip-existing: 1 if frame's file (pattern formatted into path) exists and was written for
