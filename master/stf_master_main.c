@@ -391,39 +391,62 @@ static int s_check_after(s_master *m, const proto_submit_t *sub, char *err, size
 }
 
 /* Two unended jobs writing one file would overwrite each other's frames in whatever order the
- * tiles land, and each would report its own stf:error for a file the other wrote: a submit whose
- * output pattern (as the master sees it) and frames meet those of a queued or running job is
- * refused. One that ended is no obstacle (a re-render, --skip-existing), nor one the submit runs
- * --after. Returns 0 or -1. */
-static int s_check_output_clash(s_master *m, const proto_submit_t *sub, const char *out,
+ * tiles land, and each would report its own stf:error for a file the other wrote. A job about to
+ * become live, job self (0 for a submit) writing the frames of in to out as the master sees it,
+ * must meet no frame of a queued or running job's on the same pattern. One that ended is no
+ * obstacle (a re-render, --skip-existing), nor one it runs after (after[0..nafter)) or that runs
+ * after it: they never overlap. Submit and requeue both ask this. Returns 0, or -1 with
+ * "output PATTERN: frame N is also written by job J (STATE)" in err. */
+static int s_check_output_clash(s_master *m, uint64_t self, const char *out,
+                                const args_frame_set_t *in, const uint64_t *after, size_t nafter,
                                 char *err, size_t errlen)
 {
     sched_job_t **jobs;
     size_t n = sched_jobs(m->sched, &jobs);
-    args_frame_set_t in;
-    args_frame_set_init(&in, sub->frames, sub->first, sub->last);
-    int clash = 0;
-    for (size_t i = 0; !clash && i < n; i++) {
+    for (size_t i = 0; i < n; i++) {
         const sched_job_t *j = jobs[i];
-        if (!j || (j->state != SCHED_JOB_QUEUED && j->state != SCHED_JOB_RUNNING) ||
-            !j->output || strcmp(j->output, out))
+        if (!j || j->id == self ||
+            (j->state != SCHED_JOB_QUEUED && j->state != SCHED_JOB_RUNNING) || !j->output ||
+            strcmp(j->output, out))
             continue;
-        int after = 0;   /* --after it: starts only once it ended done, so they never overlap */
-        for (uint32_t a = 0; a < sub->nafter; a++) after |= sub->after[a] == j->id;
-        if (after) continue;
-        int lo = j->first > sub->first ? j->first : sub->first;
-        int hi = j->last < sub->last ? j->last : sub->last;
+        int ordered = 0;
+        for (size_t a = 0; a < nafter; a++) ordered |= after[a] == j->id;
+        for (size_t a = 0; self && a < j->nafter; a++) ordered |= j->after[a] == self;
+        if (ordered) continue;
+        int lo = j->first > in->first ? j->first : in->first;
+        int hi = j->last < in->last ? j->last : in->last;
         for (int f = lo; f <= hi; f++)
-            if (args_frame_set_has(&in, f) && j->written[f - j->first] != SCHED_NOT_IN_JOB) {
+            if (args_frame_set_has(in, f) && j->written[f - j->first] != SCHED_NOT_IN_JOB) {
                 snprintf(err, errlen, "output %.900s: frame %d is also written by job %llu (%s)",
                          out, f, (unsigned long long)j->id,
                          j->state == SCHED_JOB_QUEUED ? "queued" : "running");
-                clash = 1;
-                break;
+                return -1;
             }
     }
+    return 0;
+}
+
+/* The frames an ended job j renders once sched_requeue(first..last) has queued it again: those
+ * of the range in its list (the frames it never wrote outside the range leave it). Free fs. */
+static void s_requeue_frames(const sched_job_t *j, int first, int last, args_frame_set_t *fs)
+{
+    *fs = (args_frame_set_t){j->first, j->last, 0, xcalloc((size_t)(j->last - j->first) + 1, 1)};
+    for (int f = j->first; f <= j->last; f++) {
+        unsigned char w = j->written[f - j->first];
+        fs->in[f - j->first] = w != SCHED_NOT_IN_JOB && f >= first && f <= last;
+        fs->n += fs->in[f - j->first];
+    }
+}
+
+/* s_check_output_clash for a submit of sub writing to out. Returns 0 or -1. */
+static int s_check_submit_clash(s_master *m, const proto_submit_t *sub, const char *out,
+                                char *err, size_t errlen)
+{
+    args_frame_set_t in;
+    args_frame_set_init(&in, sub->frames, sub->first, sub->last);
+    int rc = s_check_output_clash(m, 0, out, &in, sub->after, sub->nafter, err, errlen);
     args_frame_set_free(&in);
-    return clash ? -1 : 0;
+    return rc;
 }
 
 static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
@@ -450,7 +473,7 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
           outroot_check_pattern(m->out_root, out, sub.first, sub.last, err, sizeof err) ||
           cli_format_path(out, sub.first, path, sizeof path, err, sizeof err) ||
           outroot_check_writable(m->out_root_fd, m->out_root, path, err, sizeof err) ||
-          s_check_output_clash(m, &sub, out, err, sizeof err);
+          s_check_submit_clash(m, &sub, out, err, sizeof err);
     if (!bad && sc.source == SCENE_SOURCE_FILES && sc.particles[0] != '/') {
         snprintf(err, sizeof err, "gas.particles %.900s: the master needs an absolute path", sc.particles);
         bad = 1;
@@ -605,6 +628,18 @@ static int s_control(s_master *m, const proto_control_t *c, const char *via, cha
         snprintf(msg, msglen, "priority=%d", (int)c->priority);
         snprintf(text, sizeof text, "%d", (int)c->priority);
     } else {
+        /* An ended job comes back to life on its old output: the submit's clash check, or it
+         * and a job submitted on its pattern since would overwrite each other's frames. A live
+         * one was checked when it became live. */
+        if (j->state >= SCHED_JOB_DONE && j->output && first >= j->first && last <= j->last &&
+            first <= last) {
+            args_frame_set_t in;
+            s_requeue_frames(j, first, last, &in);
+            int clash = s_check_output_clash(m, j->id, j->output, &in, j->after, j->nafter, msg,
+                                             msglen);
+            args_frame_set_free(&in);
+            if (clash) return PROTO_ST_BADREQ;
+        }
         st = sched_requeue(m->sched, c->job, first, last, why, sizeof why);
         snprintf(msg, msglen, "state=%s frames=%d-%d", proto_job_state_name((int32_t)j->state),
                  first, last);
@@ -653,7 +688,7 @@ static int s_control(s_master *m, const proto_control_t *c, const char *via, cha
 static void s_on_control(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
 {
     proto_control_t c;
-    char err[256], msg[256];
+    char err[256], msg[1024];
     if (proto_decode_control(data, len, &c, err, sizeof err)) {
         s_reply(m, peer, PROTO_ERROR, PROTO_ST_BADREQ, 0, err);
         return;
