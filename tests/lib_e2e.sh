@@ -16,7 +16,20 @@ fail=0
 check() {  # check NAME EXPECTED ACTUAL
   if [ "$2" = "$3" ]; then echo "ok   $1"; else echo "FAIL $1: expected $2, got $3"; fail=1; fi
 }
-exited() { [ -z "$(ps -o stat= -p "$1" | grep -v Z)" ]; }  # exited PID: gone or a zombie
+# exited PID: gone, or a zombie none of whose threads is left. A multi-threaded process whose
+# leader has exited (SIGKILL reaches the threads one by one) shows Z while its other threads
+# still tear down and hold its files, its state file's flock too: only once the last of them is
+# released (Threads: 1, the zombie leader) are its descriptors closed. Read from /proc, once:
+# ps's Z alone said "gone" in that window (tests/e2e_lib.sh).
+exited() {
+  local stat threads
+  [ -n "$1" ] || return 0              # no pid: nothing runs (/proc//stat is the system's)
+  stat=$(cat "/proc/$1/stat" 2>/dev/null) || return 0
+  stat=${stat##*) }                    # the state follows the name, which may hold ") "
+  [ "${stat%% *}" = Z ] || return 1
+  threads=$(awk '$1 == "Threads:" {print $2}' "/proc/$1/status" 2>/dev/null) || return 0
+  [ "${threads:-1}" = 1 ]
+}
 # wait_for SECONDS COMMAND...: polls COMMAND every 20 ms; 0 once it succeeds, 1 on the deadline.
 wait_for() {
   local end=$(( $(date +%s%N) + ${1%.*} * 1000000000 )); shift
