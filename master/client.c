@@ -1278,8 +1278,9 @@ static int s_cmd_wait(int argc, char **argv, s_run *run)
 /* A job command's round trip (cancel, pause, resume, priority, requeue): connects, sends req
  * (the encoded request), and decodes the reply of type want. Returns 0 with *r holding the
  * master's OK reply (the caller prints it and frees r), or -1 with the failure in run: an
- * unknown job, or "cannot VERB job N: message" for any other refusal. */
-static int s_job_request(s_run *run, const s_opts *o, const char *verb, const proto_buf_t *req,
+ * unknown job, or "cannot ACTION job N: message" for any other refusal, where action reads as
+ * English there ("cancel", proto_ctl_action's "change the priority of"). */
+static int s_job_request(s_run *run, const s_opts *o, const char *action, const proto_buf_t *req,
                          int want, proto_reply_t *r)
 {
     char err[512];
@@ -1303,7 +1304,7 @@ static int s_job_request(s_run *run, const s_opts *o, const char *verb, const pr
         s_fail(run, s_refusal(r->status), "unknown job %llu", (unsigned long long)o->job);
     } else {
         char what[64];
-        snprintf(what, sizeof what, "cannot %s job %llu", verb, (unsigned long long)o->job);
+        snprintf(what, sizeof what, "cannot %s job %llu", action, (unsigned long long)o->job);
         s_master_msg(run->err, run->errlen, what, r->message[0] ? r->message : "refused");
         *why = s_refusal(r->status);
     }
@@ -1602,7 +1603,7 @@ static int s_control(const char *cmd, const char *help, int argc, char **argv, s
     rc = -1;
     if (proto_encode_control(&req, &m)) {
         s_fail(run, CLIENT_FAILED, "cannot encode CONTROL");
-    } else if (!s_job_request(run, &o, cmd, &req, PROTO_CONTROL_REPLY, &r)) {
+    } else if (!s_job_request(run, &o, proto_ctl_action(m.op), &req, PROTO_CONTROL_REPLY, &r)) {
         /* The message is "key=value key=value": lines, or one JSON object. */
         if (o.json) {
             json_control(stdout, o.job, r.message);

@@ -374,9 +374,7 @@ static enum MHD_Result s_api(http_t *h, struct MHD_Connection *c, const char *ur
         snprintf(unknown, sizeof unknown, "unknown job %llu", (unsigned long long)q.job);
         const char *why = q.status == MHD_HTTP_NOT_FOUND ? unknown
                           : q.status == MHD_HTTP_CONFLICT ? "the job already ended"
-                          : q.status == MHD_HTTP_BAD_REQUEST
-                              ? "frames outside the job's range, or none of its frames"
-                              : "cannot answer";
+                                                          : "cannot answer";
         return s_error(c, (unsigned)(q.status ? q.status : MHD_HTTP_INTERNAL_SERVER_ERROR), why);
     }
     return s_respond(c, (unsigned)q.status, "application/json", q.body, q.len, MHD_RESPMEM_MUST_FREE);

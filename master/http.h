@@ -21,7 +21,8 @@ typedef enum {
 } http_kind_t;
 
 /* One request for the main loop to answer: it sets status (an HTTP code) and body (malloc'd
- * JSON, or NULL for a small error object made from status). */
+ * JSON: the answer, or an {"error":...} object that says why for another status; NULL for a
+ * small error object made from status). */
 typedef struct {
     http_kind_t kind;
     uint64_t job;

@@ -579,6 +579,15 @@ static void s_on_status(s_master *m, const transport_peer_t *peer, const void *d
     else s_reply(m, peer, PROTO_ERROR, PROTO_ST_INTERNAL, 0, proto_strerror(rc));
 }
 
+/* Why a job that ended refuses a job command, the reason in "cannot pause job N: REASON":
+ * "it is already done", "it has already failed" or "it is already cancelled". */
+static const char *s_ended_why(sched_job_state_t state)
+{
+    return state == SCHED_JOB_DONE     ? "it is already done"
+           : state == SCHED_JOB_FAILED ? "it has already failed"
+                                       : "it is already cancelled";
+}
+
 static void s_on_cancel(s_master *m, const transport_peer_t *peer, const void *data, size_t len)
 {
     proto_job_req_t req;
@@ -593,7 +602,7 @@ static void s_on_cancel(s_master *m, const transport_peer_t *peer, const void *d
     /* An ended job: what it ended as, so that "already cancelled" reads as such. */
     if (st == PROTO_ST_OK) snprintf(msg, sizeof msg, "cancelled");
     else if (st == PROTO_ST_NOTFOUND || !j) snprintf(msg, sizeof msg, "unknown job");
-    else snprintf(msg, sizeof msg, "job already %s", proto_job_state_name((int)j->state));
+    else snprintf(msg, sizeof msg, "%s", s_ended_why(j->state));
     if (st == PROTO_ST_OK) log_info("job %llu cancelled", (unsigned long long)req.job);
     /* On disk before the reply; a cancel that is not says so (the job is cancelled here all
      * the same, and recorded by a later persist). */
@@ -645,9 +654,13 @@ static int s_control(s_master *m, const proto_control_t *c, const char *via, cha
                  first, last);
         snprintf(text, sizeof text, "frames %d-%d", first, last);
     }
+    if (st == PROTO_ST_STATE && c->op == PROTO_CTL_REQUEUE) {
+        /* sched_requeue refuses an ended job only for its meshes, freed when it ended. */
+        snprintf(msg, msglen, "its meshes were let go when it ended; submit it again");
+        return st;
+    }
     if (st == PROTO_ST_STATE) {
-        snprintf(msg, msglen, "job %llu already %s", (unsigned long long)c->job,
-                 proto_job_state_name((int32_t)j->state));
+        snprintf(msg, msglen, "%s", s_ended_why(j->state));
         return st;
     }
     if (st == PROTO_ST_BADREQ && why[0]) {
@@ -778,6 +791,7 @@ static void s_answer(void *ctx, http_query_t *q)
         return;
     }
     q->status = 200;
+    int error_body = 0;   /* the body is an {"error":...} for the status */
     proto_job_info_t info;
     sched_job_t *j = q->job ? sched_job_get(m->sched, q->job) : NULL;
     if (q->kind != HTTP_Q_JOBS && q->kind != HTTP_Q_WORKERS && !j) {
@@ -828,12 +842,19 @@ static void s_answer(void *ctx, http_query_t *q)
                                    : q->kind == HTTP_Q_RESUME   ? PROTO_CTL_RESUME
                                    : q->kind == HTTP_Q_PRIORITY ? PROTO_CTL_PRIORITY
                                                                 : PROTO_CTL_REQUEUE};
-        char msg[256];
+        char msg[1024], why[1100];
         int st = s_control(m, &c, " (HTTP)", msg, sizeof msg);
         if (st == PROTO_ST_OK) {
             json_control(f, q->job, msg);
         } else {
+            /* {"error":...}, worded as stf words it */
             q->status = st == PROTO_ST_STATE ? 409 : st == PROTO_ST_BADREQ ? 400 : 500;
+            snprintf(why, sizeof why, "cannot %s job %llu: %s", proto_ctl_action(c.op),
+                     (unsigned long long)q->job, msg);
+            fputs("{\"error\":", f);
+            json_str(f, why);
+            fputc('}', f);
+            error_body = 1;
         }
     } else {
         int st = sched_cancel(m->sched, q->job);
@@ -847,7 +868,7 @@ static void s_answer(void *ctx, http_query_t *q)
         }
     }
     fputc('\n', f);
-    if (fclose(f) || q->status != 200) {
+    if (fclose(f) || (q->status != 200 && !error_body)) {
         free(body);
         if (q->status == 200) q->status = 500;
         return;

@@ -1692,6 +1692,13 @@ const char *proto_job_state_name(int32_t state)
     return state >= 0 && state < PROTO_JOB_END ? names[state] : "unknown";
 }
 
+const char *proto_ctl_action(int32_t op)
+{
+    static const char *const names[PROTO_CTL_END] = {"control", "pause", "resume",
+                                                     "change the priority of", "requeue"};
+    return op > 0 && op < PROTO_CTL_END ? names[op] : "control";
+}
+
 const char *proto_worker_state_name(int32_t state)
 {
     static const char *const names[PROTO_WORKER_END] = {"idle", "busy", "lost"};

@@ -487,6 +487,9 @@ void proto_logs_reply_free(proto_logs_reply_t *m);
 /* Short names of job states ("running") and worker states ("busy"), as clients print them;
  * "unknown" when out of range. */
 const char *proto_job_state_name(int32_t state);
+/* What a CONTROL op does, worded as the object of "cannot ... job N": "pause", "resume",
+ * "change the priority of", "requeue"; "control" for any other op. */
+const char *proto_ctl_action(int32_t op);
 const char *proto_worker_state_name(int32_t state);
 
 #endif

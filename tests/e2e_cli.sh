@@ -102,10 +102,10 @@ check "status --state running: job 2 only" "2" "$(grep '^id=' "$tmp/r.out" | cut
 stf cancel 2 >/dev/null
 stf cancel 2 --json >"$tmp/c.json" 2>"$tmp/c.err"
 check "cancel of an ended job: exit 1" 1 $?
-check "cancel of a cancelled job says so" "stf: error: cannot cancel job 2: job already cancelled" \
+check "cancel of a cancelled job says so" "stf: error: cannot cancel job 2: it is already cancelled" \
   "$(cat "$tmp/c.err")"
 stf cancel 1 2>"$tmp/c1.err"
-check "cancel of a done job says so" "stf: error: cannot cancel job 1: job already done" \
+check "cancel of a done job says so" "stf: error: cannot cancel job 1: it is already done" \
   "$(cat "$tmp/c1.err")"
 json_ok "$tmp/c.json" && grep -q '"exit": 1' <(python3 -m json.tool "$tmp/c.json")
 check "cancel of an ended job --json: error document" 0 $?

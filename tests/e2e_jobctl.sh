@@ -121,13 +121,43 @@ check "and the job stays done" done "$(field "$l" state)"
 check "requeue of 2-4 renders frame 4 again and ends" "0 0" \
   "$(stf requeue "$l" --frames 2-4 >/dev/null; echo $?) $(stf wait "$l" --timeout 60 >/dev/null 2>&1; echo $?)"
 url3="http://127.0.0.1:$(grep -o 'dashboard on http://[^ ]*' "$tmp/m3.log" | sed 's|.*:\([0-9]*\)/$|\1|')"
-check "POST /api/jobs/L/requeue?frames=2-3: 400, saying why" \
-  '{"error":"frames outside the job'"'"'s range, or none of its frames"} 400' \
+check "POST /api/jobs/L/requeue?frames=2-3: 400, saying why as stf does" \
+  '{"error":"cannot requeue job '"$l"': frames 2-3 hold none of job '"$l"''"'"'s frames (1-7x3)"} 400' \
   "$(curl -s -m 10 -w ' %{http_code}' -X POST -H 'X-STF-Request: 1' "$url3/api/jobs/$l/requeue?frames=2-3" | tr -d '\n')"
 check "POST /api/jobs/L/requeue?frames=7" '{"job":'"$l"',"state":"queued","frames":"7-7"}' \
   "$(curl -s -m 10 -X POST -H 'X-STF-Request: 1' "$url3/api/jobs/$l/requeue?frames=7")"
 stf wait "$l" --timeout 60 >/dev/null 2>&1
 check "and it ends done" 0 $?
+
+# A job that ended refuses the commands that need a live one: exit 1, in English, over HTTP too.
+refused() {  # refused CMD ARGS...: the exit code and the message of a refused command
+  stf "$@" >/dev/null 2>"$tmp/refused.err"
+  echo "$? $(cat "$tmp/refused.err")"
+}
+check "pause of a done job" "1 stf: error: cannot pause job $p: it is already done" \
+  "$(refused pause "$p")"
+check "resume of a cancelled job" "1 stf: error: cannot resume job $a: it is already cancelled" \
+  "$(refused resume "$a")"
+check "priority of a failed job" \
+  "1 stf: error: cannot change the priority of job $d: it has already failed" \
+  "$(refused priority "$d" 3)"
+check "cancel of a done job" "1 stf: error: cannot cancel job $p: it is already done" \
+  "$(refused cancel "$p")"
+check "requeue outside the job's frames" \
+  "2 stf: error: cannot requeue job $p: frames 5-6 are not within job $p's 1-1" \
+  "$(refused requeue "$p" --frames 5-6)"
+printf 'v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nf 1 2 3 4\n' >"$tmp/quad.obj"
+q=$(stf submit --frames 1 "${small[@]}" --set "mesh.file=$tmp/quad.obj" --out "$root/m.exr" \
+  --wait | sed -n 's/^job=//p')
+check "requeue of an ended job with a mesh says why" \
+  "1 stf: error: cannot requeue job $q: its meshes were let go when it ended; submit it again" \
+  "$(refused requeue "$q")"
+check "POST /api/jobs/P/priority of a done job: 409, worded as stf" \
+  '{"error":"cannot change the priority of job '"$p"': it is already done"} 409' \
+  "$(curl -s -m 10 -w ' %{http_code}' -X POST -H 'X-STF-Request: 1' "$url3/api/jobs/$p/priority?value=2" | tr -d '\n')"
+check "POST /api/jobs/A/pause of a cancelled job: 409" \
+  '{"error":"cannot pause job '"$a"': it is already cancelled"} 409' \
+  "$(curl -s -m 10 -w ' %{http_code}' -X POST -H 'X-STF-Request: 1' "$url3/api/jobs/$a/pause" | tr -d '\n')"
 
 # --on-job-end: each end once, with the state and stf wait's code.
 wait_for 10 ended_twice "$p"
