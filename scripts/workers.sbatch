@@ -7,7 +7,8 @@
 #        or, naming it for sbatch: sbatch --export=ALL,STF_MASTER=tcp://MASTERHOST:5555 scripts/workers.sbatch
 #        (--export=STF_MASTER=... alone would drop the rest of the environment: PATH and all)
 #        more nodes, time:        sbatch --nodes=16 --time=04:00:00 scripts/workers.sbatch
-#        share nodes instead:     sbatch --oversubscribe --cpus-per-task=8 scripts/workers.sbatch
+#        share nodes instead:     sbatch --oversubscribe --cpus-per-task=8 --mem=16G scripts/workers.sbatch
+#        less memory per node:    sbatch --mem=64G ... (or SBATCH_MEM_PER_NODE=64G sbatch ...)
 #        submit jobs as usual:    bin/stf submit scene.ini --master tcp://MASTERHOST:5555
 # One worker per node on all of the node's CPUs: --exclusive gives the job every CPU of each node,
 # and srun, not given --cpus-per-task, gives its one task per node all the job's CPUs there. The
@@ -24,6 +25,14 @@
 # firewall, a master not started yet) frees its nodes and ends FAILED, its log saying why,
 # instead of idling to the time limit; once joined, a worker waits for a master that goes away
 # as long as the job runs. STF_GIVE_UP=0 waits for ever.
+# Memory: --mem=0 asks for all of each node's memory, which --exclusive alone does not (a Slurm
+# that counts memory, CR_*_Memory, would give the job DefMemPerCPU x CPUs or DefMemPerNode, and
+# its cgroup would kill a worker that holds a large particle map and the frames of several jobs
+# past that). srun's step takes the job's memory on its node (SLURM_MEM_PER_NODE, which srun
+# reads as --mem). To ask for less, give sbatch --mem=SIZE, or set SBATCH_MEM_PER_NODE=SIZE,
+# Slurm's own variable for --mem, which overrides this script's #SBATCH line as a command-line
+# option does. Sharing nodes (--oversubscribe) needs --mem=SIZE too, or one job takes a node's
+# memory whole; it must be --mem, not --mem-per-cpu: sbatch refuses two kinds in one job.
 # `stf workers` shows each worker's threads and its cores (the CPUs it may run on).
 # Assumptions: the checkout is built at the submission directory on a file system the compute
 # nodes share; STF_MASTER (exported by sbatch with the default --export=ALL) names the master as
@@ -32,6 +41,7 @@
 #SBATCH --nodes=4
 #SBATCH --ntasks-per-node=1
 #SBATCH --exclusive
+#SBATCH --mem=0
 #SBATCH --time=01:00:00
 #SBATCH --output=stf-workers-%j.out
 #SBATCH --signal=TERM@30
@@ -64,6 +74,12 @@ else
   step=()
   echo "workers.sbatch: ${SLURM_NTASKS:-?} worker(s), each on all of its node's CPUs (${SLURM_JOB_CPUS_PER_NODE:-?}), on ${SLURM_JOB_NODELIST:-?} -> $STF_MASTER"
 fi
+# The job's --mem, as Slurm sets it in SLURM_MEM_PER_NODE (MB), in the job's log.
+case ${SLURM_MEM_PER_NODE:-} in
+  '') echo "workers.sbatch: memory per node: not set by Slurm" ;;
+  0) echo "workers.sbatch: memory per node: all of it" ;;
+  *) echo "workers.sbatch: memory per node: $SLURM_MEM_PER_NODE MB" ;;
+esac
 # In the task: --cpus-per-task's N, else SLURM_CPUS_ON_NODE, its step's CPUs on its node (neither:
 # the worker's default, the CPUs it may run on).
 # shellcheck disable=SC2016  # expanded by the task's shell on its node

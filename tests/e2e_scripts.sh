@@ -220,9 +220,14 @@ grep -q -- '--ntasks-per-node=1 --cpus-per-task=6 ' "$tmp/srun.args"
 check "workers.sbatch --cpus-per-task=6: srun gets it too" 0 $?
 grep -q -- '--connect tcp://farm-master:5555 .*--threads 6' "$tmp/worker.args"
 check "workers.sbatch --cpus-per-task=6: the worker gets --threads 6" 0 $?
-check "workers.sbatch: asks for one task per node and whole nodes, and no --cpus-per-task" \
-  "#SBATCH --ntasks-per-node=1 #SBATCH --exclusive" \
-  "$(echo $(grep -E '^#SBATCH --(ntasks-per-node|exclusive|cpus-per-task)' scripts/workers.sbatch))"
+check "workers.sbatch: asks for one task per node, whole nodes with all their memory, and no --cpus-per-task" \
+  "#SBATCH --ntasks-per-node=1 #SBATCH --exclusive #SBATCH --mem=0" \
+  "$(echo $(grep -E '^#SBATCH --(ntasks-per-node|exclusive|cpus-per-task|mem)' scripts/workers.sbatch))"
+fake_sbatch SLURM_MEM_PER_NODE=64000
+check "workers.sbatch --mem=64000: its log says the memory per node" 1 \
+  "$(grep -c '^workers.sbatch: memory per node: 64000 MB$' "$tmp/sbatch.out")"
+grep -q -- '--mem' "$tmp/srun.args"
+check "workers.sbatch: srun is given no --mem (its step takes the job's, from SLURM_MEM_PER_NODE)" 1 $?
 
 [ $fail = 0 ] || { echo "---- master.log"; tail -n 30 "$tmp/master.log"; echo "---- ssh.out"; cat "$tmp/ssh.out"; }
 exit $fail
