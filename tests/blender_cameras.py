@@ -39,6 +39,18 @@ CASES = {
     "ortho": dict(type="ORTHO"),
     # the scene's active camera is an empty
     "empty": dict(empty=True),
+    # parented to an empty that moves over frames 1-4 and holds still after; exported over 5-6
+    "parent_moving": dict(parent=dict(loc=(1, 2, 0.5), rot=(0.2, 0.1, 0.7), scale=(1, 1, 1), move=(0, 2, 1)),
+                          proj=5),
+    # turns over frames 1-4, its position held (exported there: refused, naming the view)
+    "turning": dict(turn=20),
+    # depth of field at f/1.4 focused at 3 m, the particles at about 10 m: exported, with a
+    # warning, every point where Blender puts it
+    "dof": dict(dof=(1.4, 3.0)),
+    # a clip range that ends before the particles: exported, with a warning
+    "clipped": dict(clip=(0.1, 5.0)),
+    # a cropped render border: Blender's image is a part of the frame (refused)
+    "border": dict(border=True),
 }
 
 
@@ -53,13 +65,21 @@ def build(name, c, out):
     emitter = bpy.data.objects.new("Emitter", mesh)
     scene.collection.objects.link(emitter)
     emitter.modifiers.new("smoke", 'PARTICLE_SYSTEM')
-    emitter.particle_systems[0].settings.count = 4
+    ps = emitter.particle_systems[0].settings
+    ps.count, ps.frame_start, ps.frame_end, ps.lifetime = 4, 1, 1, 500
     data = bpy.data.cameras.new("Cam")
     data.type = c.get("type", "PERSP")
     data.lens = c.get("lens", 50.0)
     data.sensor_fit = c.get("fit", "AUTO")
     data.sensor_width, data.sensor_height = c.get("sw", 36.0), c.get("sh", 24.0)
     data.shift_x, data.shift_y = c.get("shift", (0.0, 0.0))
+    if "dof" in c:
+        data.dof.use_dof = True
+        data.dof.aperture_fstop, data.dof.focus_distance = c["dof"]
+    data.clip_start, data.clip_end = c.get("clip", (0.1, 100.0))
+    scene.render.use_border = scene.render.use_crop_to_border = c.get("border", False)
+    if c.get("border"):
+        scene.render.border_min_x, scene.render.border_max_y = 0.25, 0.8
     cam = bpy.data.objects.new("Cam", data)
     scene.collection.objects.link(cam)
     cam.location = (7.5, -6.0, 4.5)
@@ -72,10 +92,18 @@ def build(name, c, out):
         scene.collection.objects.link(rig)
         rig.location, rig.rotation_euler, rig.scale = c["parent"]["loc"], c["parent"]["rot"], c["parent"]["scale"]
         cam.parent = rig
+        if "move" in c["parent"]:
+            rig.keyframe_insert("location", frame=1)
+            rig.location = rig.location + Vector(c["parent"]["move"])
+            rig.keyframe_insert("location", frame=4)
     if "move" in c:
         cam.keyframe_insert("location", frame=1)
         cam.location = cam.location + Vector(c["move"])
         cam.keyframe_insert("location", frame=4)
+    if "turn" in c:
+        cam.keyframe_insert("rotation_euler", frame=1)
+        cam.rotation_euler.z += math.radians(c["turn"])
+        cam.keyframe_insert("rotation_euler", frame=4)
     scene.camera = cam
     if c.get("empty"):
         rig = bpy.data.objects.new("Rig", None)

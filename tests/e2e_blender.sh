@@ -7,11 +7,13 @@
 # printed). A camera 3% wider must miss (the negative control). The PLY export renders as the
 # CSV one; a missing object is exit 1. Then the cameras of tests/blender_cameras.py (sensor fits
 # AUTO, HORIZONTAL and VERTICAL on wide and tall images, a resolution percentage, a rotated
-# parent, a camera that moved before the frames exported): each export's camera, through our
-# projection, puts 27 points within 0.5 px of Blender's world_to_camera_view (a 1% wider fov
-# must miss); a moving, mirrored, sheared, shifted or orthographic camera, an empty as the
-# active camera, and an --out that cannot be made are exit 1 with their message. SKIP (77)
-# without blender.
+# parent, a camera that moved before the frames exported, one whose parent did, depth of field,
+# a clip range short of the particles): each export's camera, through our projection, puts 27
+# points within 0.5 px of Blender's world_to_camera_view (a 1% wider fov must miss), and the
+# depth of field and the clip range are a warning each (none for the others); a moving,
+# turning, mirrored, sheared, shifted or orthographic camera, an empty as the active camera, a
+# cropped render border and an --out that cannot be made are exit 1 with their message. SKIP
+# (77) without blender.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
@@ -86,7 +88,8 @@ worst() {
     awk '$6 == "behind" {bad = 1} {dx = $4 - $6; dy = $5 - $7; e = sqrt(dx * dx + dy * dy); if (e > m) m = e}
          END {if (bad || NR < 20) print "inf"; else printf "%.4f\n", m}'
 }
-for c in auto_wide:1-2 auto_tall:1-2 horizontal_tall:1-2 vertical_wide:1-2 percent:1-2 rig:1-2 held:5-6; do
+for c in auto_wide:1-2 auto_tall:1-2 horizontal_tall:1-2 vertical_wide:1-2 percent:1-2 rig:1-2 held:5-6 \
+         parent_moving:5-6 dof:1 clipped:1; do
   name=${c%%:*}
   blend "$tmp/cams/$name.blend" --python scripts/blender/stf_export.py -- --out "$tmp/c_$name" --frames "${c#*:}" \
     >"$tmp/c_$name.log" 2>&1
@@ -96,6 +99,13 @@ for c in auto_wide:1-2 auto_tall:1-2 horizontal_tall:1-2 vertical_wide:1-2 perce
   awk -v e="$e" 'BEGIN{exit !(e < 0.5)}'
   check "camera $name: every point within 0.5 px of Blender's" 0 $?
 done
+# What a pinhole renders otherwise but at the same pixels: a warning each, exit 0 (above).
+check "camera dof: a warning with Blender's blur" 1 "$(grep -c "^stf_export: warning: camera Cam has depth of field \
+(f/1.4, focused at 3): Blender blurs the particles by up to [0-9.]* px, stf's pinhole renders them sharp at the same pixels$" \
+  "$tmp/c_dof.log")"
+check "camera clipped: a warning with the particles it hides" 1 "$(grep -c "^stf_export: warning: camera Cam clips its \
+view to depths 0.1..5: 4 of the 4 particle positions in its view lie outside (0 nearer, 4 farther) and are hidden" "$tmp/c_clipped.log")"
+check "no warning for the other cameras" "" "$(grep -l warning "$tmp"/c_{auto,horizontal,vertical,percent,rig,held,parent}*.log)"
 fov=$(sed -n 's/^fov = //p' "$tmp/c_auto_wide/scene.ini")
 sed "s/^fov = .*/fov = $(awk -v f="$fov" 'BEGIN{print f * 1.01}')/" "$tmp/c_auto_wide/scene.ini" >"$tmp/wide1.ini"
 e=$(worst auto_wide "$tmp/wide1.ini")
@@ -116,6 +126,8 @@ refuse sheared 1 "camera Cam's transform is sheared"
 refuse shifted 1 "camera Cam has a lens shift (0.1, 0)"
 refuse ortho 1 "camera Cam is ORTHO: only perspective cameras are supported"
 refuse empty 1 "the active camera Rig is not a camera but an object of type EMPTY"
+refuse turning 1-4 "camera Cam moves or changes between frames 1 and 2 (view direction -0.7"
+refuse border 1 "the render border is cropped (Crop to Render Region): Blender's image is a part of the 200x120 frame"
 : >"$tmp/afile"
 blend "$tmp/cams/held.blend" --python scripts/blender/stf_export.py -- --out "$tmp/afile/x" --frames 5 >"$tmp/nodir.log" 2>&1
 check "an --out under a file: exit 1, not Blender's 0 after a traceback" 1 $?

@@ -13,14 +13,17 @@
 # Blender is Z up and our scenes Y up: every point (x, y, z) is written as (x, z, -y), a
 # rotation, so the camera's handedness is kept. Frame f is at t = start_time + (f - 1) / fps
 # seconds, fps = render.fps / render.fps_base, start_time = 0 (or what makes the first frame's
-# time 0 when it is below 1). The camera must be a perspective one with square pixels, no
-# lens shift, no mirroring or shear in its transform (stf's pinhole has none of those), and it
+# time 0 when it is below 1). What would put the smoke at other pixels than Blender's is
+# refused: the camera must be a perspective one with square pixels, no lens shift, no mirroring
+# or shear in its transform (stf's pinhole has none of those), no cropped render border, and it
 # must hold still over the frames written (stf's camera is one for the whole job): it is read
-# at each of them. Our own props (ground, teepee, sphere) are switched off; the light and the
-# sky stay stf's defaults.
-# exit codes: 0 written; 1 a scene that cannot be exported or an output that cannot be written
-# (message on stderr, also for any other failure: Blender itself would exit 0 after a Python
-# error); 2 a bad command line.
+# at each of them. What Blender renders otherwise at the same pixels is a warning on stderr:
+# depth of field (stf renders sharp) and a clip range that hides exported particles (stf's
+# camera does not clip). Our own props (ground, teepee, sphere) are switched off; the light and
+# the sky stay stf's defaults.
+# exit codes: 0 written (with any warnings); 1 a scene that cannot be exported or an output that
+# cannot be written (message on stderr, also for any other failure: Blender itself would exit 0
+# after a Python error); 2 a bad command line.
 import argparse
 import math
 import os
@@ -99,6 +102,10 @@ def camera_keys(scene, width, height):
         fail("camera %s is %s: only perspective cameras are supported" % (cam.name, c.type))
     if c.shift_x != 0 or c.shift_y != 0:
         fail("camera %s has a lens shift (%g, %g): stf's pinhole has none" % (cam.name, c.shift_x, c.shift_y))
+    if scene.render.use_border and scene.render.use_crop_to_border:
+        fail("the render border is cropped (Crop to Render Region): Blender's image is a part of "
+             "the %dx%d frame that stf renders whole; turn Crop off (then Blender's frame is full "
+             "size) or the border off" % (width, height))
     if scene.render.pixel_aspect_x != scene.render.pixel_aspect_y:
         fail("the render's pixels are not square (pixel aspect %g:%g)" %
              (scene.render.pixel_aspect_x, scene.render.pixel_aspect_y))
@@ -129,14 +136,91 @@ def camera_keys(scene, width, height):
     pos = m.translation
     view = -rot.col[2]                  # a camera looks down its local -Z, its up is local +Y
     up = rot.col[1]
-    return cam.name, y_up(pos), y_up(pos + view), y_up(up), fov
+    # What stf's camera cannot be but which moves no point off its pixel, for LookChecks'
+    # warnings: the view frame in Blender's axes, the vertical half-angle's tangent and the
+    # aspect, the clip range, and the depth of field (aperture radius, f-stop and focal
+    # distance, as Cycles takes them).
+    look = dict(pos=pos.copy(), right=rot.col[0].copy(), up=up.copy(), view=view.copy(),
+                tan_v=math.tan(math.radians(fov) / 2.0), aspect=width / height,
+                clip=(c.clip_start, c.clip_end), dof=None)
+    if c.dof.use_dof:
+        focus = c.dof.focus_distance
+        if c.dof.focus_object is not None:
+            focus = abs(view.dot(c.dof.focus_object.matrix_world.translation - pos))
+        look["dof"] = (c.lens * 1e-3 / (2.0 * max(c.dof.aperture_fstop, 1e-5)),
+                       c.dof.aperture_fstop, focus)
+    return cam.name, y_up(pos), y_up(pos + view), y_up(up), fov, look
 
 
-def same_camera(a, b):
-    """Whether two camera_keys results are one camera (up to float noise)."""
+def camera_change(a, b):
+    """How camera_keys result b differs from a ("position A, then B", the view direction, the up
+    or the fov), or None if they are one camera up to float noise."""
     scale = 1.0 + max(abs(x) for v in a[1:4] for x in v)
-    return all(abs(x - y) <= 1e-6 * scale for u, v in zip(a[1:4], b[1:4]) for x, y in zip(u, v)) \
-        and abs(a[4] - b[4]) <= 1e-6 * a[4]
+    view = [[q - p for p, q in zip(k[1], k[2])] for k in (a, b)]
+    for what, u, v in (("position", a[1], b[1]), ("view direction", view[0], view[1]),
+                       ("up", a[3], b[3])):
+        if any(abs(x - y) > 1e-6 * scale for x, y in zip(u, v)):
+            return "%s %s, then %s" % (what, vec(u), vec(v))
+    if abs(a[4] - b[4]) > 1e-6 * a[4]:
+        return "fov %.6g, then %.6g degrees" % (a[4], b[4])
+    return None
+
+
+class LookChecks:
+    """What Blender renders of the exported particles that stf's pinhole does not: particles in
+    the view that the camera's clip range hides, and the depth of field's blur. Both are
+    warnings, not refusals: every particle stays at Blender's pixel, unlike the refused cameras.
+    Depths are along the view axis (Blender clips and focuses on planes); particles are their
+    centres."""
+
+    def __init__(self):
+        self.seen = 0           # particle positions in the view (in front, inside the image)
+        self.near = 0           # ... of them nearer than clip_start
+        self.far = 0            # ... farther than clip_end
+        self.clip = None        # the clip range of a frame that hid some
+        self.dof = None         # (largest blur diameter in pixels, fstop, focal distance)
+
+    def frame(self, look, points, height):
+        """Adds one frame's Blender-axes particle positions seen through look."""
+        near, far = look["clip"]
+        tv, th = look["tan_v"], look["tan_v"] * look["aspect"]
+        if look["dof"] and self.dof is None:
+            self.dof = (0.0,) + look["dof"][1:]
+        for p in points:
+            d = p - look["pos"]
+            z = d.dot(look["view"])
+            if z <= 0 or abs(d.dot(look["right"])) > th * z or abs(d.dot(look["up"])) > tv * z:
+                continue
+            self.seen += 1
+            if z < near or z > far:
+                self.near += z < near
+                self.far += z > far
+                self.clip = look["clip"]
+            if look["dof"]:
+                # Through a lens point r off the axis, a point at depth z lands r |z - s| / z
+                # off its pinhole place on the focal plane at s (Cycles' thin lens), a blur
+                # twice that across; that plane spans 2 s tan_v over the image's height.
+                r, fstop, s = look["dof"]
+                b = r * abs(z - s) / z * height / (s * tv) if s > 0 else math.inf
+                if b >= self.dof[0]:
+                    self.dof = (b, fstop, s)
+
+    def warn(self, cam_name):
+        if self.clip:
+            warn("camera %s clips its view to depths %g..%g: %d of the %d particle positions in "
+                 "its view lie outside (%d nearer, %d farther) and are hidden in Blender's render, "
+                 "but stf's camera does not clip and renders them"
+                 % (cam_name, self.clip[0], self.clip[1], self.near + self.far, self.seen,
+                    self.near, self.far))
+        if self.dof:
+            warn("camera %s has depth of field (f/%g, focused at %g): Blender blurs the particles "
+                 "by up to %.3g px, stf's pinhole renders them sharp at the same pixels"
+                 % ((cam_name,) + self.dof[1:] + self.dof[:1]))
+
+
+def warn(msg):
+    sys.stderr.write("stf_export: warning: %s\n" % msg)
+    sys.stderr.flush()
 
 
 def write_csv(path, rows):
@@ -176,24 +260,25 @@ def main():
         scene.frame_set(f)
     times = []
     keys = None
+    checks = LookChecks()
     for f in range(first, last + 1):
         scene.frame_set(f)
         # The camera at every frame written, not at the frame the .blend was saved at.
         k = camera_keys(scene, width, height)
         if keys is None:
             keys = k
-        elif not same_camera(keys, k):
-            fail("camera %s moves or changes between frames %d and %d (position %s, then %s; fov "
-                 "%.4g, then %.4g): stf's camera is one for the whole job, so export a range over "
-                 "which it holds still (no scene.ini written)" % (k[0], first, f, vec(keys[1]),
-                                                                   vec(k[1]), keys[4], k[4]))
+        elif camera_change(keys, k):
+            fail("camera %s moves or changes between frames %d and %d (%s): stf's camera is one "
+                 "for the whole job, so export a range over which it holds still (no scene.ini "
+                 "written)" % (k[0], first, f, camera_change(keys, k)))
         psys = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).particle_systems[0]
         t = start_time + (f - 1) / fps
-        rows = [(i,) + y_up(p.location) + (t,) for i, p in enumerate(psys.particles)
-                if p.alive_state == 'ALIVE']
+        alive = [(i, p.location.copy()) for i, p in enumerate(psys.particles) if p.alive_state == 'ALIVE']
+        checks.frame(k[5], [p for _, p in alive], height)
+        rows = [(i,) + y_up(p) + (t,) for i, p in alive]
         (write_ply if args.format == "ply" else write_csv)(pattern % f, rows)
         times.append((f, t, len(rows)))
-    cam_name, pos, look, up, fov = keys
+    cam_name, pos, look, up, fov = keys[:5]
     blend = bpy.data.filepath or "(unsaved)"
     with open(os.path.join(out, "scene.ini"), "w") as ini:
         ini.write("; written by scripts/blender/stf_export.py from %s (Blender %s): camera %s,\n"
@@ -209,6 +294,7 @@ def main():
                   % (vec(pos), vec(look), vec(up), fov))
         ini.write("[gas]\nsource = files\nparticles = %s\n" % pattern)
         ini.write("[ground]\nenabled = 0\n[teepee]\nenabled = 0\n[sphere]\nenabled = 0\n")
+    checks.warn(cam_name)
     print("stf_export: %d frames (%d-%d) of %s -> %s, camera %s (fov %.4g, %dx%d)"
           % (last - first + 1, first, last, obj.name, out, cam_name, fov, width, height))
 
