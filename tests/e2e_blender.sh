@@ -10,7 +10,8 @@
 # parent, a camera that moved before the frames exported, one whose parent did, depth of field,
 # a clip range short of the particles): each export's camera, through our projection, puts 27
 # points within 0.5 px of Blender's world_to_camera_view (a 1% wider fov must miss), and the
-# depth of field and the clip range are a warning each (none for the others); a moving,
+# depth of field and the clip range are a warning each (none for the others), the blur the
+# first gives within 5% of Cycles' render of an out-of-focus sphere; a moving,
 # turning, mirrored, sheared, shifted or orthographic camera, an empty as the active camera, a
 # cropped render border and an --out that cannot be made are exit 1 with their message. SKIP
 # (77) without blender.
@@ -106,6 +107,28 @@ check "camera dof: a warning with Blender's blur" 1 "$(grep -c "^stf_export: war
 check "camera clipped: a warning with the particles it hides" 1 "$(grep -c "^stf_export: warning: camera Cam clips its \
 view to depths 0.1..5: 4 of the 4 particle positions in its view lie outside (0 nearer, 4 farther) and are hidden" "$tmp/c_clipped.log")"
 check "no warning for the other cameras" "" "$(grep -l warning "$tmp"/c_{auto,horizontal,vertical,percent,rig,held,parent}*.log)"
+# The warning's blur against Blender's own: Cycles renders a small emitting sphere out of focus
+# around the one particle (tests/blender_dof.py); the blob's second moment about its centroid is
+# a²/2 for a uniform disk of radius a, plus b²/2 for the sphere's own disk of radius b and 1/6
+# for the pixels' box, so its diameter 2a is taken out of it and must be within 5% of the
+# warning's figure.
+blend --factory-startup --python-exit-code 1 --python tests/blender_dof.py -- "$tmp/dof" >"$tmp/dofgen.log" 2>&1
+check "blender rendered the out-of-focus sphere with Cycles" 0 $?
+blend "$tmp/dof.blend" --python scripts/blender/stf_export.py -- --out "$tmp/c_dofr" >"$tmp/c_dofr.log" 2>&1
+check "its export exits 0" 0 $?
+est=$(sed -n 's/^stf_export: warning: .* Blender blurs the particles by up to \([0-9.]*\) px.*/\1/p' "$tmp/c_dofr.log")
+got=$(/usr/bin/python3 -c '
+import sys, numpy as np, OpenImageIO as oiio
+i = oiio.ImageInput.open(sys.argv[1]); a = np.asarray(i.read_image(format="float")); i.close()
+w = a[:, :, :3].sum(axis=2)
+ys, xs = np.mgrid[0:w.shape[0], 0:w.shape[1]] + 0.5
+s = w.sum(); cx, cy = (w * xs).sum() / s, (w * ys).sum() / s
+m2 = (w * ((xs - cx) ** 2 + (ys - cy) ** 2)).sum() / s
+b = float(open(sys.argv[2]).read())
+print("%.3f" % (2 * np.sqrt(2 * (m2 - b * b / 2 - 1 / 6))))' "$tmp/dof.exr" "$tmp/dof.txt")
+echo "     measured: depth of field: the warning's blur ${est:-none} px, Cycles' render ${got:-none} px"
+awk -v e="${est:-0}" -v g="${got:-0}" 'BEGIN{exit !(g > 0 && e > 0.95 * g && e < 1.05 * g)}'
+check "the warning's blur is within 5% of Cycles' render" 0 $?
 fov=$(sed -n 's/^fov = //p' "$tmp/c_auto_wide/scene.ini")
 sed "s/^fov = .*/fov = $(awk -v f="$fov" 'BEGIN{print f * 1.01}')/" "$tmp/c_auto_wide/scene.ini" >"$tmp/wide1.ini"
 e=$(worst auto_wide "$tmp/wide1.ini")
