@@ -716,6 +716,24 @@ static int s_invalid(const scene_t *s, char *err, size_t errlen, const char *con
 
 #define KEYS(...) (const char *const[]){__VA_ARGS__, NULL}
 
+static int s_v3_same(vec3_t a, vec3_t b) { return a.x == b.x && a.y == b.y && a.z == b.z; }
+
+/* The first of a mesh section's keys whose value is not its default, or NULL. */
+static const char *s_mesh_key_set(const scene_mesh_t *m)
+{
+    scene_t *d = xmalloc(sizeof *d);
+    scene_defaults(d);
+    const scene_mesh_t *z = &d->mesh[0];
+    const char *key = m->holdout != z->holdout             ? "holdout"
+                      : !s_v3_same(m->pos, z->pos)          ? "position"
+                      : !s_v3_same(m->scale, z->scale)      ? "scale"
+                      : !s_v3_same(m->rotate, z->rotate)    ? "rotate"
+                      : !s_v3_same(m->color, z->color)      ? "color"
+                                                            : NULL;
+    free(d);
+    return key;
+}
+
 int scene_validate(const scene_t *s, char *err, size_t errlen)
 {
     vec3_t view = v3_sub(s->cam_look, s->cam_pos);
@@ -763,6 +781,20 @@ int scene_validate(const scene_t *s, char *err, size_t errlen)
                          "gas.particles is set but gas.source is dynamics, so the files would "
                          "not be read: add gas.source = files (--set gas.source=files), or "
                          "leave gas.particles out");
+    /* A mesh section given placement, colour or holdout but no file has no mesh, and a
+     * holdout the user asked for would be left out without a word. Values against the
+     * defaults, not whether a key was written, so that `stf scene --defaults` (every key, no
+     * file) reads back. */
+    for (int i = 0; i < SCENE_MAX_MESHES; i++) {
+        if (s->mesh[i].file[0]) continue;
+        const char *key = s_mesh_key_set(&s->mesh[i]);
+        if (!key) continue;
+        char sec[16], name[32];
+        scene_mesh_section(i, sec, sizeof sec);
+        snprintf(name, sizeof name, "%s.%s", sec, key);
+        return s_invalid(s, err, errlen, KEYS(name), "%s is set but %s.file is empty, so there is "
+                         "no mesh: add %s.file = PATH.obj, or leave [%s] out", name, sec, sec, sec);
+    }
     if (s->deep && (s->passes & ~SCENE_PASS_BEAUTY))
         return s_invalid(s, err, errlen, KEYS("image.passes", "image.deep"),
                          "image.deep = 1 writes only R G B A Z ZBack: image.passes must be beauty");

@@ -543,6 +543,24 @@ static void test_validate_blames(void **state)
     assert_int_equal(scene_load_string(&s, "[sphere]\nradius = 0\n", "scene", err, sizeof err), 0);
     assert_int_equal(scene_validate(&s, err, sizeof err), -1);
     assert_string_equal(err, "scene:2: sphere.radius must be > 0 when sphere.enabled = 1");
+
+    /* A mesh section set up but with no file has no mesh: said, not left out. */
+    scene_defaults(&s);
+    assert_int_equal(scene_load_string(&s, "[mesh2]\nholdout = 1\n", "scene", err, sizeof err), 0);
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    assert_string_equal(err, "scene:2: mesh2.holdout is set but mesh2.file is empty, so there is no "
+                             "mesh: add mesh2.file = PATH.obj, or leave [mesh2] out");
+    scene_defaults(&s);
+    assert_int_equal(scene_set(&s, "mesh.position=0, -0, 1", err, sizeof err), 0);
+    assert_int_equal(scene_validate(&s, err, sizeof err), -1);
+    assert_string_equal(err, "--set mesh.position: mesh.position is set but mesh.file is empty, so "
+                             "there is no mesh: add mesh.file = PATH.obj, or leave [mesh] out");
+    /* Every mesh key at its default (as `stf scene --defaults` writes them), and -0: no mesh, no error. */
+    scene_defaults(&s);
+    assert_int_equal(scene_load_string(&s, "[mesh8]\nposition = -0, 0, 0\nscale = 1, 1, 1\n"
+                                           "color = 0.6, 0.6, 0.6\nholdout = 0\n",
+                                       "scene", err, sizeof err), 0);
+    assert_int_equal(scene_validate(&s, err, sizeof err), 0);
 }
 
 /* The file-level errors: an over-long name, a NUL byte, and a read error (a directory). */
