@@ -1,6 +1,7 @@
 /* cli.c: scene options, frame ranges and output patterns for the command line. */
 #include "master/cli.h"
 #include "master/meshload.h"
+#include "master/output.h"
 #include "common/args.h"
 #include "master/anim.h"
 #include "common/log.h"
@@ -284,6 +285,7 @@ int cli_job_build(const cli_scene_opts_t *o, const char *pattern, cli_output_t k
     *files = NULL;
     if (cli_scene_build(o, s, first, last, err, errlen) ||
         cli_check_job(s, *first, *last, pattern, kind, err, errlen) ||
+        (kind == CLI_OUT_IMAGE && output_check_frame_bytes(s, err, errlen)) ||
         cli_check_writable(pattern, *first, err, errlen) ||
         (s->source == SCENE_SOURCE_FILES &&
          !(*files = s_check_particles(s, *first, *last, o->frames, err, errlen))) ||

@@ -68,7 +68,8 @@ int cli_frame_path(const char *pattern, int frame, char *out, size_t outlen, cha
  * -1 with "PATH: cannot write: why". */
 int cli_check_writable(const char *pattern, int frame, char *err, size_t errlen);
 
-/* A one-process job from its options: cli_scene_build, cli_check_job, cli_check_writable for
+/* A one-process job from its options: cli_scene_build, cli_check_job, for images
+ * output_check_frame_bytes (the frame must fit this machine), cli_check_writable for
  * the first frame, with gas.source = files a read of every frame's particle file, and for
  * images the scene's meshes read into *meshes (meshload_scene; mesh_set_free it, also after a
  * failure). With gas.source = files, *files is the animation that read them, holding the sets

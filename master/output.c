@@ -14,6 +14,62 @@ static double s_spp_mean(const sched_frame_t *f)
     return (double)f->tally.samples / ((double)f->width * (double)f->height);
 }
 
+/* *acc = a x b, or 0 with *acc = UINT64_MAX on overflow. */
+static int s_mul(uint64_t a, uint64_t b, uint64_t *acc)
+{
+    if (b && a > UINT64_MAX / b) {
+        *acc = UINT64_MAX;
+        return 0;
+    }
+    *acc = a * b;
+    return 1;
+}
+
+int output_frame_bytes(const scene_t *s, uint64_t *bytes)
+{
+    passes_t pl;
+    passes_layout(s, &pl);
+    uint64_t npix, px, stitched, write = 0, smp;
+    int ok = s_mul((uint64_t)(s->width > 0 ? s->width : 0),
+                   (uint64_t)(s->height > 0 ? s->height : 0), &npix) &&
+             s_mul((uint64_t)pl.channels, sizeof(float), &px) && s_mul(npix, px, &stitched);
+    if (ok && pl.deep >= 0)
+        ok = s_mul((uint64_t)pl.deep_bins + 1, IMAGE_DEEP_CHANNELS * sizeof(float), &smp) &&
+             smp <= UINT64_MAX - sizeof(unsigned) &&
+             s_mul(npix, smp + sizeof(unsigned), &write);
+    else if (ok && pl.nflat > 4)
+        ok = s_mul(npix, (uint64_t)pl.nflat * sizeof(float), &write);
+    if (!ok || stitched > UINT64_MAX - write) {
+        *bytes = UINT64_MAX;
+        return -1;
+    }
+    *bytes = stitched + write;
+    return 0;
+}
+
+uint64_t output_frame_bytes_max(void)
+{
+    long pages = sysconf(_SC_PHYS_PAGES), size = sysconf(_SC_PAGESIZE);
+    if (pages <= 0 || size <= 0) return OUTPUT_FRAME_BYTES_FALLBACK;
+    return (uint64_t)pages / 2 * (uint64_t)size;
+}
+
+int output_check_frame_bytes(const scene_t *s, char *err, size_t errlen)
+{
+    uint64_t need, max = output_frame_bytes_max();
+    int over = output_frame_bytes(s, &need);
+    if (!over && need <= max) return 0;
+    char needs[48];
+    if (over) snprintf(needs, sizeof needs, "more than 2^64");
+    else snprintf(needs, sizeof needs, "%llu", (unsigned long long)need);
+    snprintf(err, errlen, "image.width %d x image.height %d with image.passes %s%s%s and "
+             "image.deep %d (image.deep_samples %d) needs %s bytes a frame, more than the %llu "
+             "allowed (half this machine's memory)", s->width, s->height, "beauty",
+             s->passes & SCENE_PASS_GAS ? ",gas" : "", s->passes & SCENE_PASS_Z ? ",z" : "",
+             s->deep, s->deep_samples, needs, (unsigned long long)max);
+    return -1;
+}
+
 /* The metadata a frame's file carries; hash is the caller's buffer. */
 static image_meta_t s_meta(const scene_t *s, const sched_frame_t *f, double seconds,
                            char hash[SCENE_HASH_LEN + 1])

@@ -3,6 +3,7 @@
 #ifndef STF_OUTPUT_H
 #define STF_OUTPUT_H
 #include <stddef.h>
+#include <stdint.h>
 #include "master/sched.h"
 
 /* Writes frame f (its stitched RGBA and the layers or deep samples its scene s asks for), with
@@ -13,6 +14,25 @@
  * or -1 with a one-line message. */
 int output_write_frame(const scene_t *s, const sched_frame_t *f, double seconds, int dirfd,
                        const char *name, const char *path, char *err, size_t errlen);
+
+/* The bytes one frame of scene s takes in the process that stitches and writes it: the
+ * stitched buffers (width x height x the channels of passes_layout: beauty, image.passes,
+ * image.deep's bins, 4 bytes each), plus what output_write_frame allocates to write them (with
+ * image.deep the samples, (image.deep_samples + 1) x IMAGE_DEEP_CHANNELS floats and a count
+ * a pixel; with flat layers their interleaved copy). Computed in 64 bits with every product
+ * checked: returns 0, or -1 (and *bytes = UINT64_MAX) if it would overflow. */
+int output_frame_bytes(const scene_t *s, uint64_t *bytes);
+
+/* The ceiling on output_frame_bytes: half this machine's physical memory (sysconf), so that a
+ * frame that passes can be held beside the process's other work; OUTPUT_FRAME_BYTES_FALLBACK
+ * when sysconf does not say. */
+#define OUTPUT_FRAME_BYTES_FALLBACK (16ull << 30)
+uint64_t output_frame_bytes_max(void);
+
+/* Refuses a scene whose frame needs more than output_frame_bytes_max: returns 0, or -1 with
+ * a one-line message naming the keys and both byte counts. The master's SUBMIT and stf render
+ * make this check, each on its own machine; stf submit does not (the master's memory counts). */
+int output_check_frame_bytes(const scene_t *s, char *err, size_t errlen);
 
 /* The frame's error for its log line and event: "error E", and with adaptive sampling its
  * target, the mean samples per pixel, the rounds and, when pixels reached render.max_spp above

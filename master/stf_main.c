@@ -99,9 +99,10 @@ static const char s_render_usage[] =
     "\n"
     "Scene keys: stf scene --defaults.\n"
     "\n"
-    "exit codes: 0 success, 1 runtime failure (e.g. a write that fails midway), 2 bad command\n"
-    "line or scene, or an output that cannot be written (checked before anything renders):\n"
-    "nothing is written.\n";
+    "exit codes: 0 success, 1 runtime failure (e.g. a write that fails midway, or a frame\n"
+    "buffer that cannot be allocated), 2 bad command line or scene (also a frame that needs\n"
+    "more than half this machine's memory), or an output that cannot be written (checked\n"
+    "before anything renders): nothing is written.\n";
 
 typedef struct {
     int frame_n;

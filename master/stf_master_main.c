@@ -470,6 +470,7 @@ static void s_on_submit(s_master *m, const transport_peer_t *peer, const void *d
     /* An output outside the root is refused for that, before its writability is probed. */
     bad = bad || scene_validate(&sc, err, sizeof err) ||
           cli_check_job(&sc, sub.first, sub.last, out, CLI_OUT_IMAGE, err, sizeof err) ||
+          output_check_frame_bytes(&sc, err, sizeof err) ||
           outroot_check_pattern(m->out_root, out, sub.first, sub.last, err, sizeof err) ||
           cli_format_path(out, sub.first, path, sizeof path, err, sizeof err) ||
           outroot_check_writable(m->out_root_fd, m->out_root, path, err, sizeof err) ||
