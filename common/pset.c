@@ -3,6 +3,7 @@
 #include "common/xalloc.h"
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 void pset_init(pset_t *ps) { memset(ps, 0, sizeof *ps); }
 
@@ -17,6 +18,31 @@ void pset_reserve(pset_t *ps, size_t cap)
     ps->t = xrealloc(ps->t, cap * sizeof(float));
     ps->id = xrealloc(ps->id, cap * sizeof(uint32_t));
     ps->cap = cap;
+}
+
+int pset_try_reserve(pset_t *ps, size_t cap)
+{
+    if (cap <= ps->cap) return 0;
+    if (cap > SIZE_MAX / sizeof(float)) return -1;
+    float **f[4] = {&ps->x, &ps->y, &ps->z, &ps->t};
+    for (int k = 0; k < 4; k++) {
+        float *p = realloc(*f[k], cap * sizeof(float));
+        if (!p) return -1;
+        *f[k] = p;
+    }
+    uint32_t *id = realloc(ps->id, cap * sizeof(uint32_t));
+    if (!id) return -1;
+    ps->id = id;
+    ps->cap = cap;
+    return 0;
+}
+
+size_t pset_points_max(void)
+{
+    long pages = sysconf(_SC_PHYS_PAGES), size = sysconf(_SC_PAGESIZE);
+    uint64_t mem = pages > 0 && size > 0 ? (uint64_t)pages * (uint64_t)size : (uint64_t)32 << 30;
+    uint64_t n = mem / 2 / PSET_POINT_BYTES;
+    return n < UINT32_MAX ? (size_t)n : (size_t)UINT32_MAX;
 }
 
 void pset_push(pset_t *ps, uint32_t id, float x, float y, float z, float t)

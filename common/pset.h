@@ -22,6 +22,14 @@ typedef struct {
 void pset_init(pset_t *ps);
 void pset_clear(pset_t *ps);               /* n = 0, keeps the arrays */
 void pset_reserve(pset_t *ps, size_t cap);
+/* As pset_reserve, without aborting: returns 0, or -1 when the memory cannot be had (ps keeps
+ * its points and its capacity). */
+int pset_try_reserve(pset_t *ps, size_t cap);
+/* The bytes a point takes in a set (x, y, z, t and id). */
+#define PSET_POINT_BYTES (4 * sizeof(float) + sizeof(uint32_t))
+/* The most points a reader allocates for one file before it reads them: as many as half this
+ * machine's physical memory holds (sysconf; 16 GiB when it does not say), at most UINT32_MAX. */
+size_t pset_points_max(void);
 void pset_push(pset_t *ps, uint32_t id, float x, float y, float z, float t);
 void pset_free(pset_t *ps);                /* NULL-safe on a zeroed pset */
 

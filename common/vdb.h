@@ -18,7 +18,9 @@ extern "C" {
  *
  * Returns 0, or -1 with "FILE: why" in err (ps then empty): the module cannot be loaded, the
  * file cannot be read or is not a complete VDB file, it has no point grid, a grid has no P or
- * an id of another type, an id is outside 0..4294967295, or a position is not finite. */
+ * an id of another type, an id is outside 0..4294967295, a position is not finite, a leaf's
+ * point offsets do not match its attribute arrays, or the points would take more than
+ * pset_points_max. */
 int vdb_read_points(const char *path, pset_t *ps, char *err, size_t errlen);
 
 #ifdef __cplusplus

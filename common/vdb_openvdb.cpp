@@ -113,8 +113,20 @@ int s_read(const char *path, pset_t *ps, char *err, size_t errlen)
     for (const auto &g : pts) {
         auto leaf = g->tree().cbeginLeaf();
         if (!leaf) continue;
-        /* Every point a leaf stores, in active voxels or not (as the read below takes them). */
-        for (auto l = g->tree().cbeginLeaf(); l; ++l) total += l->pointCount();
+        /* Every point a leaf stores, in active voxels or not (as the read below takes them).
+         * Its count is its last voxel offset, which a crafted file can set to billions over
+         * attribute arrays of a few points: the offsets must rise and end at the length of
+         * the arrays OpenVDB read (validateOffsets), or the count is not a real one. */
+        for (auto l = g->tree().cbeginLeaf(); l; ++l) {
+            try {
+                l->validateOffsets();
+            } catch (const openvdb::Exception &e) {
+                return s_fail(err, errlen, path, "grid '" + g->getName() + "': a leaf's point "
+                              "offsets (" + std::to_string(l->pointCount()) + " points) do not "
+                              "match its attribute arrays: " + e.what());
+            }
+            total += l->pointCount();
+        }
         size_t ipos;
         std::string type;
         int kind = s_id_kind(leaf->attributeSet().descriptor(), &ipos, &type);
@@ -123,9 +135,16 @@ int s_read(const char *path, pset_t *ps, char *err, size_t errlen)
                           ", expected int32 or int64");
         if (kind == 0) all_ids = false;
     }
-    if (total > UINT32_MAX)
-        return s_fail(err, errlen, path, std::to_string(total) + " points, more than 4294967295");
-    pset_reserve(ps, (size_t)total);
+    /* The arrays can still be uniform (one stored value for any length), so the count is
+     * held to what this machine can take before anything is allocated, and then allocated
+     * without aborting. */
+    const size_t max = pset_points_max();
+    if (total > max)
+        return s_fail(err, errlen, path, std::to_string(total) + " points, more than the " +
+                      std::to_string(max) + " a file may hold here (4294967295, or half this "
+                      "machine's memory at " + std::to_string(PSET_POINT_BYTES) + " bytes a point)");
+    if (pset_try_reserve(ps, (size_t)total))
+        return s_fail(err, errlen, path, "cannot allocate " + std::to_string(total) + " points");
     size_t at = 0, at_id = 0;
     for (const auto &g : pts) {
         const openvdb::math::Transform &xf = g->transform();

@@ -6,8 +6,8 @@
 # render exactly as the positions OpenVDB reads back, written as CSV, and within a measured
 # tolerance of the original CSV; other layouts (P vec3d or through Houdini's codecs, several
 # grids and an empty one, a non-uniform transform) read back within their closed-form bounds;
-# bad VDB files (truncated, no point grid, a NaN position, not a
-# VDB at all) are FILE: message and exit 2, and fail a farm job with that message.
+# bad VDB files (truncated, no point grid, a NaN position, not a VDB at all, a leaf whose
+# offsets claim 4e9 points) are FILE: message and exit 2, and fail a farm job with that message.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
@@ -162,6 +162,12 @@ bad float "no point grid \(PointDataGrid\) in the file: it holds density \(float
 bad nan "point [0-9]+ \(id [0-9]+\): the position \(nan, .*\) is not finite"
 echo "id,x,y,z,t" >"$tmp/text_0030.vdb"
 bad text "not a readable VDB file: "
+# Crafted: the first leaf's offsets claim 4e9 points over arrays of a few (the old reader
+# allocated for the claim first: an abort in xmalloc, or OpenVDB's assertion past the array).
+"$VW" write "$tmp/p_0030.csv" "$tmp/claim_0030.vdb" --claim 4000000000 >/dev/null
+bad claim "grid 'points': a leaf's point offsets \(4000000000 points\) do not match its attribute arrays: "
+"$VW" write "$tmp/p_0030.csv" "$tmp/claimb_0030.vdb" --claim 3000 >/dev/null
+bad claimb "grid 'points': a leaf's point offsets \(3000 points\) do not match its attribute arrays: "
 
 # --- the farm ---------------------------------------------------------------------------------------
 ep="ipc://$tmp/m.sock"
@@ -187,6 +193,5 @@ out=$(stf submit --frames 30 --out "$tmp/ftrunc_%04d.exr" "${SMALL[@]}" "${FILES
 check "farm: a truncated VDB fails the job (exit 3)" 3 $?
 echo "$out" | grep -q "^message=$tmp/trunc_0030.vdb: not a readable VDB file: "
 check "farm: with the file named in its message: $(echo "$out" | grep '^message=' | head -c 160)" 0 $?
-
 [ $fail = 0 ] && echo "e2e_caches: all passed" || { echo "e2e_caches: FAILED; logs:"; tail -n 20 "$tmp"/*.log; }
 exit $fail

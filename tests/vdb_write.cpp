@@ -16,6 +16,8 @@
  *       1, 2.5 and 0.4 times the voxel size, as a grid transformed in Houdini has). It prints
  *       the points and grids written and "reach R": the most a world coordinate moves for an
  *       error of 1 in each index coordinate (its voxel size, for a plain transform).
+ *       --claim N sets the last offset of the first leaf of the first grid with points to N: its voxels then
+ *       claim N points while its attribute arrays hold what they held (a crafted file).
  *   vdb_write read IN.vdb OUT.csv T
  *       every point grid's points as OpenVDB reads them back (index + P through the transform),
  *       as id,x,y,z,t rows with t = T (ids as stored, else the read order)
@@ -46,7 +48,7 @@ static int usage()
 {
     std::fprintf(stderr, "usage: vdb_write write IN.csv OUT.vdb [--compress blosc|none] "
                          "[--id int32|int64|none] [--nan I] [--p vec3s|vec3d|trnc|fxpt16|fxpt8] "
-                         "[--grids K] [--empty] [--xform affine] | read IN.vdb OUT.csv T | "
+                         "[--grids K] [--empty] [--xform affine] [--claim N] | read IN.vdb OUT.csv T | "
                          "gen N SEED OUT.vdb | float OUT.vdb\n");
     return 1;
 }
@@ -59,6 +61,7 @@ struct s_opts {
     long grids = 1;
     bool empty = false;
     bool affine = false;
+    long long claim = -1;
 };
 
 template <typename IdT>
@@ -164,6 +167,12 @@ static int s_write(const std::vector<Vec3R> &pos, const std::vector<int64_t> &id
         for (int j = 0; j < 3; j++)
             reach = std::max(reach, std::fabs(m(0, j)) + std::fabs(m(1, j)) + std::fabs(m(2, j)));
     }
+    for (const GridBase::Ptr &b : grids) {
+        auto leaf = gridPtrCast<points::PointDataGrid>(b)->tree().beginLeaf();
+        if (o.claim < 0 || !leaf) continue;
+        leaf->setOffsetOnly(points::PointDataTree::LeafNodeType::SIZE - 1, (PointDataIndex32)o.claim);
+        break;
+    }
     io::File file(out);
     file.setCompression(o.blosc ? (io::COMPRESS_BLOSC | io::COMPRESS_ACTIVE_MASK) : io::COMPRESS_ACTIVE_MASK);
     file.write(grids);
@@ -185,6 +194,7 @@ static int s_cmd_write(int argc, char **argv)
         else if (!std::strcmp(argv[i], "--p") && i + 1 < argc) o.ptype = argv[++i];
         else if (!std::strcmp(argv[i], "--grids") && i + 1 < argc) o.grids = std::atol(argv[++i]);
         else if (!std::strcmp(argv[i], "--empty")) o.empty = true;
+        else if (!std::strcmp(argv[i], "--claim") && i + 1 < argc) o.claim = std::atoll(argv[++i]);
         else if (!std::strcmp(argv[i], "--xform") && i + 1 < argc && !std::strcmp(argv[i + 1], "affine")) {
             o.affine = true;
             i++;
@@ -194,7 +204,7 @@ static int s_cmd_write(int argc, char **argv)
     if (o.ptype != "vec3s" && o.ptype != "vec3d" && o.ptype != "trnc" && o.ptype != "fxpt16" &&
         o.ptype != "fxpt8")
         return usage();
-    if (o.grids < (o.empty ? 0 : 1) || o.grids > 64) return usage();
+    if (o.grids < (o.empty ? 0 : 1) || o.grids > 64 || o.claim > UINT32_MAX) return usage();
     std::ifstream in(argv[2]);
     if (!in) {
         std::fprintf(stderr, "vdb_write: cannot open %s\n", argv[2]);
