@@ -444,20 +444,72 @@ static int s_has_ext(const char *path, const char *ext)
     return n >= m && strcasecmp(path + n - m, ext) == 0;
 }
 
+/* A row in the duplicate id check: its id and its place in the file (from 0). */
+typedef struct {
+    uint32_t id, row;
+} s_idrow;
+
+static int s_idrow_cmp(const void *a, const void *b)
+{
+    const s_idrow *p = a, *q = b;
+    if (p->id != q->id) return p->id < q->id ? -1 : 1;
+    return p->row < q->row ? -1 : p->row > q->row;
+}
+
+/* No id twice within one time step: gas.history matches a particle's steps by id, and two rows
+ * of one id would make that ambiguous. Rows [a, b) are one step (points are grouped by step).
+ * Ids in increasing order, as our writer and the exporters give them, need one pass and no
+ * memory; others are sorted by (id, row) in scratch, O(n log n). Returns 0, or -1 with
+ * "FILE: duplicate particle id N (rows A and B)", rows counted from 1 in file order (a header
+ * not counted), the smallest such id of the first step that has one. */
+static int s_check_ids(const pset_t *ps, const char *path, char *err, size_t errlen)
+{
+    s_idrow *scratch = NULL;
+    int rc = 0;
+    for (size_t a = 0, b; a < ps->n && !rc; a = b) {
+        int sorted = 1;
+        for (b = a + 1; b < ps->n && ps->t[b] == ps->t[a]; b++)
+            sorted = sorted && ps->id[b] > ps->id[b - 1];
+        if (sorted) continue;
+        if (!scratch && !(scratch = malloc(ps->n * sizeof *scratch))) {
+            snprintf(err, errlen, "%s: cannot allocate the duplicate id check of %zu rows", path,
+                     ps->n);
+            return -1;
+        }
+        for (size_t i = a; i < b; i++) scratch[i - a] = (s_idrow){ps->id[i], (uint32_t)i};
+        qsort(scratch, b - a, sizeof *scratch, s_idrow_cmp);
+        for (size_t i = 1; i < b - a; i++)
+            if (scratch[i].id == scratch[i - 1].id) {
+                snprintf(err, errlen, "%s: duplicate particle id %u (rows %llu and %llu)", path,
+                         (unsigned)scratch[i].id, (unsigned long long)scratch[i - 1].row + 1,
+                         (unsigned long long)scratch[i].row + 1);
+                rc = -1;
+                break;
+            }
+    }
+    free(scratch);
+    return rc;
+}
+
 int pset_io_read(const char *path, int max_steps, pset_t *ps, char *err, size_t errlen)
 {
     int ply = s_has_ext(path, ".ply");
     s_in in = {ps, max_steps < PSET_MAX_STEPS ? max_steps : PSET_MAX_STEPS, path, err, errlen, 0, 0, 0};
     pset_clear(ps);
     ps->nsteps = 0;
-    if (s_has_ext(path, ".vdb")) return vdb_read_points(path, ps, err, errlen);
-    if (!ply && !s_has_ext(path, ".csv"))
-        return s_fail(&in, "particle files must end in .csv, .ply or .vdb");
-    FILE *f = fopen(path, ply ? "rb" : "r");
-    if (!f) return s_fail(&in, "cannot open: %s", strerror(errno));
-    int rc = ply ? s_read_ply(&in, f) : s_read_csv(&in, f);
-    fclose(f);
-    ps->has_id = in.have_id;
+    int rc;
+    if (s_has_ext(path, ".vdb")) {
+        rc = vdb_read_points(path, ps, err, errlen);
+    } else {
+        if (!ply && !s_has_ext(path, ".csv"))
+            return s_fail(&in, "particle files must end in .csv, .ply or .vdb");
+        FILE *f = fopen(path, ply ? "rb" : "r");
+        if (!f) return s_fail(&in, "cannot open: %s", strerror(errno));
+        rc = ply ? s_read_ply(&in, f) : s_read_csv(&in, f);
+        fclose(f);
+        ps->has_id = in.have_id;
+    }
+    if (!rc && ps->has_id) rc = s_check_ids(ps, path, err, errlen);
     if (rc) {
         pset_clear(ps);
         ps->nsteps = 0;

@@ -22,7 +22,9 @@
  *
  * Returns 0, or -1 with "FILE:LINE: message" (binary PLY: "FILE: vertex N: message") in err for
  * a bad row (NaN or infinity, a wrong column count, t out of order, too many steps), or
- * "FILE: why" when the file cannot be opened or read. ps is then emptied. */
+ * "FILE: why" when the file cannot be opened or read, or "FILE: duplicate particle id N (rows A
+ * and B)" when a file with ids (any format) holds an id twice within one time step (rows from 1
+ * in file order). ps is then emptied. */
 int pset_io_read(const char *path, int max_steps, pset_t *ps, char *err, size_t errlen);
 
 /* Writes the set as CSV (id,x,y,z,t) or binary little-endian PLY, chosen by the path's

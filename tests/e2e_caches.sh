@@ -7,7 +7,8 @@
 # tolerance of the original CSV; other layouts (P vec3d or through Houdini's codecs, several
 # grids and an empty one, a non-uniform transform) read back within their closed-form bounds;
 # bad VDB files (truncated, no point grid, a NaN position, not a VDB at all, a leaf whose
-# offsets claim 4e9 points) are FILE: message and exit 2, and fail a farm job with that message.
+# offsets claim 4e9 points) are FILE: message and exit 2, and fail a farm job with that message;
+# so is one id twice in one file (CSV, VDB) of a frame's history.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 BIN=$(pwd)/bin
@@ -169,6 +170,24 @@ bad claim "grid 'points': a leaf's point offsets \(4000000000 points\) do not ma
 "$VW" write "$tmp/p_0030.csv" "$tmp/claimb_0030.vdb" --claim 3000 >/dev/null
 bad claimb "grid 'points': a leaf's point offsets \(3000 points\) do not match its attribute arrays: "
 
+# --- duplicate ids ----------------------------------------------------------------------------------
+# Row 3 of frame 29's file given row 1's id: frame 30's history at 5 reads it, and refuses it.
+mkdir "$tmp/dup"
+for f in 26 27 28 30; do cp "$tmp/p_00$f.csv" "$tmp/dup/"; done
+awk -F, -v OFS=, 'NR == 2 { id = $1 } NR == 4 { $1 = id } { print }' "$tmp/p_0029.csv" >"$tmp/dup/p_0029.csv"
+dupid=$(sed -n 2p "$tmp/p_0029.csv" | cut -d, -f1)
+render --frames 30 --out "$tmp/dup_%04d.exr" "${FILES[@]}" --set "gas.particles=$tmp/dup/p_%04d.csv" 2>"$tmp/dup.err"
+check "a CSV with one id twice in the history: exit 2" 2 $?
+check "named by its file, id and rows" "stf: error: $tmp/dup/p_0029.csv: duplicate particle id $dupid (rows 1 and 3)" \
+  "$(cat "$tmp/dup.err")"
+check "and no frame written" 0 "$(ls "$tmp"/dup_*.exr 2>/dev/null | wc -l)"
+"$VW" write "$tmp/dup/p_0029.csv" "$tmp/vdup_0030.vdb" >/dev/null
+bad vdup "duplicate particle id $dupid \(rows [0-9]+ and [0-9]+\)$"
+# Without ids there is nothing to match, so nothing to check: the same rows, ids cut off, render.
+cut -d, -f2-5 "$tmp/dup/p_0029.csv" >"$tmp/dupn_0030.csv"
+render --frames 30 --out "$tmp/dupn_%04d.exr" "${FILES[@]}" --set gas.history=1 --set "gas.particles=$tmp/dupn_%04d.csv"
+check "the same rows without ids render" 0 $?
+
 # --- the farm ---------------------------------------------------------------------------------------
 ep="ipc://$tmp/m.sock"
 "$BIN/stf-master" --bind "$ep" --state "$tmp/state.db" --out-root "$tmp" --heartbeat-ms 200 >"$tmp/m.log" 2>&1 &
@@ -193,5 +212,11 @@ out=$(stf submit --frames 30 --out "$tmp/ftrunc_%04d.exr" "${SMALL[@]}" "${FILES
 check "farm: a truncated VDB fails the job (exit 3)" 3 $?
 echo "$out" | grep -q "^message=$tmp/trunc_0030.vdb: not a readable VDB file: "
 check "farm: with the file named in its message: $(echo "$out" | grep '^message=' | head -c 160)" 0 $?
+out=$(stf submit --frames 30 --out "$tmp/fdup_%04d.exr" "${SMALL[@]}" "${FILES[@]}" \
+      --set "gas.particles=$tmp/dup/p_%04d.csv" --wait --timeout 60 2>/dev/null)
+check "farm: a duplicate id in the history fails the job (exit 3)" 3 $?
+check "farm: with the same message" "message=$tmp/dup/p_0029.csv: duplicate particle id $dupid (rows 1 and 3)" \
+  "$(echo "$out" | grep '^message=')"
+
 [ $fail = 0 ] && echo "e2e_caches: all passed" || { echo "e2e_caches: FAILED; logs:"; tail -n 20 "$tmp"/*.log; }
 exit $fail

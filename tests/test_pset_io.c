@@ -1,6 +1,6 @@
 /* test_pset_io.c: the particle file readers: what pset_io_write writes reads back bit for bit
  * (CSV and PLY), other tools' shapes (no ids, headers, ascii PLY with doubles, extra
- * properties), and every bad row named by FILE:LINE. */
+ * properties), every bad row named by FILE:LINE, and duplicate ids within a time step. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -203,6 +203,58 @@ static void test_bad_rows(void **state)
         "\0\0\xc0\x7f\0\0\x80\x3f\0\0\x80\x3f\0\0\x80\x3f", 4, ": vertex 1: x is not a finite number");
 }
 
+/* Two rows of one id in one time step are refused (gas.history matches steps by id), named by
+ * the smallest such id and its first two rows (from 1, file order, the header not counted);
+ * one id in different steps is a particle's history, and files without ids have none to check. */
+static void test_duplicate_ids(void **state)
+{
+    (void)state;
+    BAD("dup.csv", "id,x,y,z,t\n5,1,2,3,1\n3,1,2,3,1\n5,4,5,6,1\n", 4,
+        ": duplicate particle id 5 (rows 1 and 3)");
+    BAD("dup2.csv", "9,1,2,3,1\n7,1,2,3,1\n9,1,2,3,1\n7,1,2,3,1\n", 4,
+        ": duplicate particle id 7 (rows 2 and 4)");
+    BAD("adj.csv", "1,1,2,3,1\n2,1,2,3,1\n2,1,2,3,1\n", 4, ": duplicate particle id 2 (rows 2 and 3)");
+    /* In the second step of a file holding two: rows count over the whole file. */
+    BAD("dupstep.csv", "1,0,0,0,1\n2,0,0,0,1\n2,0,0,0,0.5\n1,0,0,0,0.5\n2,0,0,0,0.5\n", 4,
+        ": duplicate particle id 2 (rows 3 and 5)");
+    BAD("dup.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+        "property float z\nproperty float t\nproperty uint id\nend_header\n"
+        "1 2 3 1 4000000000\n1 2 3 1 0\n1 2 3 1 4000000000\n", 4,
+        ": duplicate particle id 4000000000 (rows 1 and 3)");
+    char err[512];
+    pset_t ps;
+    pset_init(&ps);
+    assert_int_equal(pset_io_read(s_text("steps.csv", "1,0,0,0,1\n2,0,0,0,1\n2,0,0,0,0.5\n1,0,0,0,0.5\n"),
+                                  4, &ps, err, sizeof err), 0);
+    assert_int_equal(ps.n, 4);
+    assert_int_equal(ps.nsteps, 2);
+    assert_int_equal(pset_io_read(s_text("noid.csv", "1,2,3,1\n1,2,3,1\n"), 4, &ps, err, sizeof err), 0);
+    assert_int_equal(ps.n, 2);
+    assert_int_equal(ps.has_id, 0);
+    /* 300,000 rows with ids descending (so sorted, not the one-pass path): unique reads, and
+     * one repeated id far apart is found. */
+    enum { N = 300000 };
+    pset_t big;
+    pset_init(&big);
+    for (uint32_t i = 0; i < N; i++) pset_push(&big, 3u * (N - i), (float)i, 0, 0, 1);
+    big.nsteps = 1;
+    big.step_t[0] = 1;
+    big.has_id = 1;
+    assert_int_equal(pset_io_write(&big, s_path("big.csv"), err, sizeof err), 0);
+    assert_int_equal(pset_io_read(s_path("big.csv"), 4, &ps, err, sizeof err), 0);
+    assert_int_equal(ps.n, N);
+    big.id[N - 1] = big.id[10];
+    assert_int_equal(pset_io_write(&big, s_path("big.ply"), err, sizeof err), 0);
+    assert_int_equal(pset_io_read(s_path("big.ply"), 4, &ps, err, sizeof err), -1);
+    char want[512];
+    snprintf(want, sizeof want, "%s: duplicate particle id %u (rows 11 and %d)", s_path("big.ply"),
+             3u * (N - 10), N);
+    assert_string_equal(err, want);
+    assert_int_equal(ps.n, 0);
+    pset_free(&big);
+    pset_free(&ps);
+}
+
 static void test_empty_and_missing(void **state)
 {
     (void)state;
@@ -226,6 +278,7 @@ int main(void)
         cmocka_unit_test(test_round_trip),
         cmocka_unit_test(test_other_shapes),
         cmocka_unit_test(test_bad_rows),
+        cmocka_unit_test(test_duplicate_ids),
         cmocka_unit_test(test_empty_and_missing),
     };
     return cmocka_run_group_tests(tests, s_setup, s_teardown);
