@@ -28,7 +28,7 @@ PROG = re.compile(
     r"(?![\w-])(?:\s+(?P<sub>[a-z0-9]+))?")
 # sbatch's options, which the README names in prose about scripts/workers.sbatch.
 EXTERNAL_OPTS = {"--cpus-per-task", "--exclusive", "--export", "--ntasks-per-node", "--nodes",
-                 "--oversubscribe", "--time"}
+                 "--mem", "--mem-per-cpu", "--oversubscribe", "--time"}
 OPT = re.compile(r"(?<![\w-])--[a-z][a-z0-9-]*")
 BARE_SUB = re.compile(r"^\s*(" + SUBS + r")\b")
 
