@@ -819,7 +819,12 @@ int sched_requeue(sched_t *s, uint64_t job, int first, int last, char *why, size
      * were never written (it failed or was cancelled before them) leave it, as a frame list
      * leaves frames out, so that a job cancelled at frame 5 of 60 and requeued for 1-3 renders
      * 1-3 and is done. A job still queued or running keeps every frame: they are its work. */
-    if (j->state >= SCHED_JOB_DONE) {
+    int leave = 0;      /* an ended job's unwritten frames outside first..last */
+    for (int f = j->first; f <= j->last && j->state >= SCHED_JOB_DONE && !leave; f++)
+        leave = j->written[f - j->first] == 0 && (f < first || f > last);
+    /* Only a list that loses frames is written again: a done job (every frame written) keeps
+     * its own text, 1-10000x2 included, which as ranges would be longer than a list may be. */
+    if (leave) {
         char list[ARGS_MAX_FRAME_LIST + 1];
         if (s_narrowed_list(j, first, last, list, sizeof list)) {
             snprintf(why, whylen, "the frames left of job %llu with %d-%d would be a list longer "

@@ -94,10 +94,13 @@ g=$(submit --frames 1-4 --out "$root/w_%04d.exr" | sed 's/^job=//')
 stf cancel "$g" >/dev/null
 h=$(submit --frames 3-4 --out "$root/w_%04d.exr" | sed 's/^job=//')
 check "a job on the cancelled one's frames 3-4 is accepted" 8 "$h"
-stf requeue "$g" --frames 1 >/dev/null 2>"$tmp/e"
-check "requeue --frames 1 of the cancelled one is refused: its frames 2-4 render too" 2 $?
+stf requeue "$g" --frames 1-3 >/dev/null 2>"$tmp/e"
+check "requeue --frames 1-3 of the cancelled one is refused: frame 3 is the live job's" 2 $?
 grep -q "frame 3 is also written by job $h" "$tmp/e"
 check "naming frame 3 and the job" 0 $?
+# An ended job renders only the frames asked, its unwritten rest leaving it: no clash.
+check "requeue --frames 1 of it is accepted: its unwritten frames 2-4 leave it" "state=queued frames=1-1" \
+  "$(stf requeue "$g" --frames 1 | tr '\n' ' ' | sed 's/ $//')"
 k=$(submit --frames 1-2 --out "$root/v_%04d.exr" | sed 's/^job=//')
 stf cancel "$k" >/dev/null
 submit --frames 5 --out "$root/v_%04d.exr" >/dev/null

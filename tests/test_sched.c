@@ -1206,6 +1206,19 @@ static void test_requeue_cancelled_renders_only_those(void **st)
     assert_int_equal(sched_requeue(s, c, 9, 9, why, sizeof why), PROTO_ST_OK);
     assert_string_equal(sched_job_get(s, c)->frames, "9");
     assert_int_equal(sched_job_get(s, c)->nframes, 1);
+    /* A job whose listed frames were all written loses none: its list keeps its own text (as
+     * ranges, 1-10000x2 would be longer than a list may be, and the requeue refused). */
+    uint64_t d = sched_submit(s, &sc, 1, 9, "/tmp/rd_%d.exr", 0);
+    sched_job_t *jd = sched_job_get(s, d);
+    jd->frames = strdup("1-9x2");
+    for (int f = 1; f <= 9; f++) jd->written[f - 1] = f % 2 ? 1 : SCHED_NOT_IN_JOB;
+    jd->nframes = jd->frames_done = 5;
+    assert_int_equal(sched_cancel(s, d), PROTO_ST_OK);
+    assert_true(jd->state >= SCHED_JOB_DONE);
+    assert_int_equal(sched_requeue(s, d, 3, 5, why, sizeof why), PROTO_ST_OK);
+    assert_string_equal(jd->frames, "1-9x2");
+    assert_int_equal(jd->nframes, 5);
+    assert_int_equal(jd->frames_done, 3);
     sched_free(s);
 }
 
