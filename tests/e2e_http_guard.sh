@@ -61,8 +61,18 @@ check "after all that the job still runs" running "$(state 1)"
 check "a GET with a body is 413" 413 "$(code -X GET --data hello "$url/api/jobs")"
 check "a chunked POST is 413" 413 "$(code -X POST -H 'X-STF-Request: 1' -H 'Transfer-Encoding: chunked' --data x "$cancel")"
 head -c 20000000 /dev/zero >"$tmp/big"
+# A client that asks first (Expect: 100-continue, curl's default for a large body) gets the 413
+# before it sends a byte of the body.
+r=$(curl -s -m 20 -o /dev/null --expect100-timeout 15 -w '%{http_code} %{size_upload}' -X POST \
+  --data-binary @"$tmp/big" "$url/nope")
+check "a 20 MB POST that asks first is 413 with no byte of its body sent" "413 0" "$r"
+# One that sends at once is cut off: the master answers 413 and closes before the body is in,
+# so the client either reads the 413 or, under load, has its upload reset by the close; either
+# way well short of 20 MB.
 r=$(curl -s -m 20 -o /dev/null -H 'Expect:' -w '%{http_code} %{size_upload}' -X POST --data-binary @"$tmp/big" "$url/nope")
-check "a 20 MB POST is 413 before its body is read (sent: ${r#* } bytes)" "413 1" "${r% *} $([ "${r#* }" -lt 20000000 ] && echo 1)"
+case ${r% *} in 413|000) c=ok ;; *) c=${r% *} ;; esac
+check "a 20 MB POST sent at once is refused before its body is read (${r% *}, sent: ${r#* } bytes)" "ok 1" \
+  "$c $([ "${r#* }" -lt 20000000 ] && echo 1)"
 check "still running" running "$(state 1)"
 
 # --- a same-origin POST, as the page's apiPost sends it --------------------------------------------------
