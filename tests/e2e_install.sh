@@ -44,10 +44,13 @@ small=(--frames 48 --set image.width=40 --set image.height=30 --set render.spp=2
 # LeakSanitizer cannot run under ptrace (it exits 1 under strace), so a sanitizer build's leak
 # check is off for this one traced run; every other run of the programs keeps it.
 ( cd "$tmp/elsewhere" && ASAN_OPTIONS=${ASAN_OPTIONS:+$ASAN_OPTIONS:}detect_leaks=0 \
-    strace -f -qq -e trace=openat -o "$tmp/strace.log" \
+    strace -f -qq -z -e trace=openat -o "$tmp/strace.log" \
     "$p/bin/stf" render "${small[@]}" --threads 1 --out inst_%04d.exr ) >"$tmp/render.log" 2>&1
 check "the installed stf render exits 0 from another directory" 0 $?
-mod=$(grep 'stf-oiio.so' "$tmp/strace.log" | grep -v ENOENT | head -1 | sed 's/.*openat([^"]*"\([^"]*\)".*/\1/')
+# -z: only the opens that succeeded. Without it, an open by the loader's thread is split into
+# "<unfinished ...>" and "resumed> ... ENOENT" lines when other threads run, and the first line
+# of a failed try read as the module loaded.
+mod=$(grep 'stf-oiio.so' "$tmp/strace.log" | head -1 | sed 's/.*openat([^"]*"\([^"]*\)".*/\1/')
 check "it loaded the installed module" "$(realpath "$p/lib/spacetime-farm/stf-oiio.so")" \
   "$(realpath -m "$mod")"
 bin/stf render "${small[@]}" --threads 1 --out "$tmp/ref_%04d.exr" >/dev/null 2>&1
