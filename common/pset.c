@@ -3,7 +3,6 @@
 #include "common/xalloc.h"
 #include <stdlib.h>
 #include <string.h>
-#include <unistd.h>
 
 void pset_init(pset_t *ps) { memset(ps, 0, sizeof *ps); }
 
@@ -39,8 +38,8 @@ int pset_try_reserve(pset_t *ps, size_t cap)
 
 size_t pset_points_max(void)
 {
-    long pages = sysconf(_SC_PHYS_PAGES), size = sysconf(_SC_PAGESIZE);
-    uint64_t mem = pages > 0 && size > 0 ? (uint64_t)pages * (uint64_t)size : (uint64_t)32 << 30;
+    unsigned long long m = xalloc_machine_bytes();
+    uint64_t mem = m > 0 ? (uint64_t)m : (uint64_t)32 << 30;
     uint64_t n = mem / 2 / PSET_POINT_BYTES;
     return n < UINT32_MAX ? (size_t)n : (size_t)UINT32_MAX;
 }

@@ -247,8 +247,8 @@ refused:
  * at most 4 GiB; beyond that the render reads the older files again. */
 static size_t s_keep_budget(void)
 {
-    long pages = sysconf(_SC_PHYS_PAGES), size = sysconf(_SC_PAGESIZE);
-    size_t mem = pages > 0 && size > 0 ? (size_t)pages * (size_t)size : (size_t)1 << 30;
+    unsigned long long m = xalloc_machine_bytes();
+    size_t mem = m > 0 ? (size_t)m : (size_t)1 << 30;
     size_t b = mem / 8, cap = (size_t)4 << 30;
     return b < cap ? b : cap;
 }

@@ -3,6 +3,7 @@
 #include "master/output.h"
 #include "common/args.h"
 #include "common/image.h"
+#include "common/xalloc.h"
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -49,9 +50,8 @@ int output_frame_bytes(const scene_t *s, uint64_t *bytes)
 
 uint64_t output_frame_bytes_max(void)
 {
-    long pages = sysconf(_SC_PHYS_PAGES), size = sysconf(_SC_PAGESIZE);
-    if (pages <= 0 || size <= 0) return OUTPUT_FRAME_BYTES_FALLBACK;
-    return (uint64_t)pages / 2 * (uint64_t)size;
+    unsigned long long mem = xalloc_machine_bytes();
+    return mem > 0 ? (uint64_t)mem / 2 : OUTPUT_FRAME_BYTES_FALLBACK;
 }
 
 int output_check_frame_bytes(const scene_t *s, char *err, size_t errlen)
