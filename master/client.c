@@ -164,6 +164,7 @@ static const char s_logs_help[] =
     "  TIME tile_failed frame N tile T on WORKER: ERROR\n"
     "  TIME write_failed frame N: ERROR; attempt K of 4 in S s\n"
     "  TIME worker_lost WORKER: WHY; K tile(s) requeued\n"
+    "  TIME frame_pass frame N: error E above its target T: pass P plans for T2\n"
     "  TIME cancelled | done | failed MESSAGE\n"
     "--json prints an array of {\"seq\",\"time\",\"unix_time\",\"event\",\"text\"} objects (with\n"
     "--follow: one object a line). The events go with the job: kept while status knows it.\n"

@@ -198,7 +198,7 @@ static sched_frame_t *s_farm_frame(s_farm *f, int frame, int index, const pset_t
             if (a.frame_msg && s_to_worker(f, a.frame_msg, a.frame_len, err, errlen) < 0)
                 return NULL;
             proto_tile_t t = {a.job, a.frame, a.tile, a.attempt,
-                              {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}};
+                              {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}, a.target};
             if ((rc = proto_encode_tile(&f->buf, &t))) {
                 snprintf(err, errlen, "frame %d: cannot encode TILE: %s", frame, proto_strerror(rc));
                 return NULL;

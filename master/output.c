@@ -135,13 +135,16 @@ void output_error_text(const sched_job_t *j, const sched_frame_t *f, char *buf, 
         snprintf(buf, len, "error %.4g", e);
         return;
     }
-    int n = snprintf(buf, len, "error %.4g (target %.4g, %.1f spp on average, %u rounds)", e,
+    int n = snprintf(buf, len, "error %.4g (target %.4g, %.1f spp on average, %u rounds", e,
                      s->target_error, s_spp_mean(f), (unsigned)f->tally.rounds + 1);
+    if (f->pass > 0 && n > 0 && (size_t)n < len)
+        n += snprintf(buf + n, len - (size_t)n, ", %d passes", f->pass + 1);
+    if (n > 0 && (size_t)n < len) n += snprintf(buf + n, len - (size_t)n, ")");
     if (f->tally.capped > 0 && n > 0 && (size_t)n < len)
         n += snprintf(buf + n, len - (size_t)n, ", stopped at max_spp %d for %llu pixels",
                       s->max_spp, (unsigned long long)f->tally.capped);
-    /* The plan sets the blocks' threshold from a pilot of 1/8 of them, which can miss where a
-     * frame's error is: the frame then ends above its target, and says so. */
+    /* A frame takes passes until it meets its target (master/sched.c), or its plan is at the
+     * floor, or SCHED_MAX_PASSES: then it ends above its target, and says so. */
     if (e > s->target_error && n > 0 && (size_t)n < len)
         snprintf(buf + n, len - (size_t)n, ", above its target");
 }

@@ -1235,6 +1235,7 @@ int sched_assign_next(sched_t *s, double now, sched_assign_t *a)
     a->tile = (uint32_t)t;
     a->attempt = tl->attempt;
     a->rect = tiles_rect(f->width, f->height, f->tile, t);
+    a->target = f->pass_target;
     if (s_mark_sent(&j->job_sent, best->serial)) {
         /* A worker drops the frames it had of a job when the job's JOB comes again, so every
          * frame of it in flight must reach it again too, not only this one. */
@@ -1259,6 +1260,38 @@ int sched_assign_next(sched_t *s, double now, sched_assign_t *a)
     }
     tl->carried_job = a->job_msg != NULL;
     tl->carried_frame = a->frame_msg != NULL;
+    return 1;
+}
+
+/* The next pass's target is the last one scaled by how far the frame missed, and by this
+ * margin, so that a plan that missed by a factor misses by less the next time. */
+#define PASS_MARGIN 0.9
+
+/* Adaptive sampling: the plan sets a frame's threshold from a pilot of some of its blocks,
+ * which can miss where the frame's error is. A frame that ends above render.target_error
+ * takes another pass (sched.h, sched_result): its tiles go out again, their results replace
+ * the last pass's. Returns 1 when it does. */
+static int s_next_pass(sched_t *s, sched_frame_t *f)
+{
+    const sched_job_t *j = sched_job_get(s, f->job);
+    double goal = j ? j->scene.target_error : 0, e = sched_frame_error(f);
+    uint64_t npix = (uint64_t)f->width * (uint64_t)f->height;
+    if (!(goal > 0) || !(e > goal) || f->tally.floor || f->tally.capped >= npix ||
+        f->pass + 1 >= SCHED_MAX_PASSES)
+        return 0;
+    double last = f->pass_target > 0 ? f->pass_target : goal;
+    double next = last * (goal / e) * PASS_MARGIN;
+    if (!(next > 0)) return 0;   /* no target below the last one left to plan for */
+    s_event(s, f->job, "frame_pass", "frame %d: error %.4g above its target %.4g: pass %d plans "
+            "for %.4g", f->frame, e, goal, f->pass + 2, next);
+    log_debug("job %llu frame %d: error %.4g above its target %.4g: pass %d plans for %.4g",
+             (unsigned long long)f->job, f->frame, e, goal, f->pass + 2, next);
+    f->pass++;
+    f->pass_target = next;
+    memset(&f->tally, 0, sizeof f->tally);
+    for (int t = 0; t < f->ntiles; t++) f->tiles[t].state = SCHED_TILE_PENDING;
+    f->tiles_done = 0;
+    f->next_pending = 0;
     return 1;
 }
 
@@ -1315,13 +1348,14 @@ int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_
         f->tally.samples += tally->samples;
         f->tally.capped += tally->capped;
         if (tally->rounds > f->tally.rounds) f->tally.rounds = tally->rounds;
+        f->tally.floor |= tally->floor;
     }
     f->tiles[tile].state = SCHED_TILE_DONE;
     f->tiles_assigned--;
     f->tiles_done++;
     w->inflight--;
     w->tiles_done++;
-    if (f->tiles_done < f->ntiles) return SCHED_R_ACCEPTED;
+    if (f->tiles_done < f->ntiles || s_next_pass(s, f)) return SCHED_R_ACCEPTED;
     *done = f;
     return SCHED_R_FRAME_DONE;
 }
@@ -1508,6 +1542,7 @@ double sched_frame_error(const sched_frame_t *f)
 
 sched_tally_t sched_tally_of(const proto_result_t *r)
 {
-    sched_tally_t t = {r->err2, r->samples, r->capped, r->rounds};
+    sched_tally_t t = {r->err2, r->samples, r->capped, r->rounds,
+                       (r->flags & PROTO_RESULT_FLOOR) != 0};
     return t;
 }

@@ -23,6 +23,7 @@
 #define SCHED_DEFAULT_TASK_TIMEOUT 300  /* seconds before an unanswered tile counts as failed */
 #define SCHED_FAIL_WORKERS 3        /* distinct workers a tile may fail on before its job fails */
 #define SCHED_MAX_TILE_FAILURES 9   /* failures in all, on however few workers, before it fails */
+#define SCHED_MAX_PASSES 8          /* adaptive sampling's passes of a frame at most */
 #define SCHED_KEEP_LOST 32          /* lost workers WORKERS still lists */
 #define SCHED_KEEP_FINISHED 1000    /* default number of ended jobs STATUS still knows */
 #define SCHED_MAX_KEEP_FINISHED 1000000   /* the most a master may be told to keep */
@@ -63,6 +64,7 @@ typedef struct {
     uint64_t samples;
     uint64_t capped;             /* pixels that took render.max_spp above the threshold */
     uint32_t rounds;             /* the most rounds after the first of any pixel (a maximum) */
+    uint32_t floor;              /* a tile's plan was at its floor (PROTO_RESULT_FLOOR) */
 } sched_tally_t;
 
 /* A frame in flight: its tiles, the stitched pixels and the encoded FRAME message. */
@@ -79,7 +81,9 @@ typedef struct {
     float *extra;                /* stitched channels 4 .. layout.channels of every pixel, or
                                   * NULL when the scene asks for none */
     double t_start;
-    sched_tally_t tally;         /* of the tiles done */
+    sched_tally_t tally;         /* of the tiles done in this pass */
+    int pass;                    /* adaptive sampling's pass of the frame, from 0 */
+    double pass_target;          /* the error target its pass plans for; 0 = the scene's */
     uint64_t seq;                /* activation order within its job's run (sched_job_t.activated) */
     unsigned char *msg;          /* FRAME bytes, owned */
     size_t msg_len;
@@ -161,8 +165,9 @@ typedef struct sched sched_t;
 
 /* The scheduler's listener, for the job logs: told what only the scheduler sees happen to a
  * running job, as it happens: "tile_failed" ("frame F tile T on WORKER: ERROR", for a failure
- * the worker reported, a task timeout or a wrong rectangle) and "worker_lost" ("WORKER: WHY; N
- * tile(s) requeued"). Job states and written frames reach the log through the change feed. */
+ * the worker reported, a task timeout or a wrong rectangle), "worker_lost" ("WORKER: WHY; N
+ * tile(s) requeued") and "frame_pass" ("frame F: error E above its target T: pass P plans for
+ * T'", adaptive sampling's next pass of a frame). Job states and written frames reach the log through the change feed. */
 typedef struct {
     void (*on_event)(void *ctx, uint64_t job, const char *kind, const char *text);
     void *ctx;
@@ -187,6 +192,7 @@ typedef struct {
     int frame;
     uint32_t tile, attempt;
     tile_rect_t rect;
+    double target;               /* the TILE's error target (sched_frame_t.pass_target) */
     const unsigned char *job_msg;
     size_t job_len;
     const unsigned char *gap_msg;
@@ -410,7 +416,11 @@ int sched_prefer(const sched_t *s, const sched_worker_t *a, int failed_a, const 
 
 /* A RESULT from w. pixels holds r.w * r.h pixels of channels floats, which must be the job's
  * layout.channels (else the tile is rejected as a failure of w); tally (may be NULL: nothing) is
- * added to the frame's when the result is accepted. Returns SCHED_R_DROPPED, SCHED_R_ACCEPTED,
+ * added to the frame's when the result is accepted. With adaptive sampling, a frame whose last
+ * tile leaves it above render.target_error takes another pass instead of being done: every
+ * tile again, planned for a lower target, until its error meets the target, its plan is at
+ * the floor (max_spp wherever there is error), or SCHED_MAX_PASSES. That target depends on
+ * the frame's exact error sum only, so the passes are the same for any tiling and workers. Returns SCHED_R_DROPPED, SCHED_R_ACCEPTED,
  * SCHED_R_FRAME_DONE (with *done set), SCHED_R_REJECTED or SCHED_R_JOB_FAILED. */
 int sched_result(sched_t *s, sched_worker_t *w, uint64_t job, int frame, uint32_t tile,
                  uint32_t attempt, tile_rect_t r, uint32_t channels, const float *pixels,

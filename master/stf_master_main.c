@@ -1413,7 +1413,8 @@ static void s_assign(s_master *m, double now)
         if (a.frame_msg && s_send_part(m, &peer, a.frame_msg, a.frame_len, &a)) continue;
         m->sets_delta += (a.gap_msg != NULL) + (a.frame_msg && a.frame_delta);
         m->sets_full += a.frame_msg && !a.frame_delta;
-        proto_tile_t t = {a.job, a.frame, a.tile, a.attempt, {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h}};
+        proto_tile_t t = {a.job, a.frame, a.tile, a.attempt, {a.rect.x0, a.rect.y0, a.rect.w, a.rect.h},
+                          a.target};
         log_debug("tile out: job %llu frame %d tile %u attempt %u to %s", (unsigned long long)a.job,
                   a.frame, a.tile, a.attempt, a.worker->name);
         if (proto_encode_tile(&m->out, &t) == 0) s_send_part(m, &peer, m->out.data, m->out.len, &a);

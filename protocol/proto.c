@@ -960,9 +960,19 @@ static void s_rd_rect(s_rd *r, proto_rect_t *rc)
     rc->h = s_rd_i32(r, "rect");
 }
 
+static int s_check_tile(const proto_tile_t *m, char *err, size_t errlen)
+{
+    int rc = s_check_rect(&m->rect, "TILE", err, errlen);
+    if (rc) return rc;
+    if (!isfinite(m->target) || m->target < 0)
+        return s_errf(err, errlen, PROTO_EINVAL, "TILE: error target %g (0, or finite and > 0)",
+                      m->target);
+    return 0;
+}
+
 int proto_encode_tile(proto_buf_t *b, const proto_tile_t *m)
 {
-    int rc = s_check_rect(&m->rect, "TILE", NULL, 0);
+    int rc = s_check_tile(m, NULL, 0);
     if (rc) return s_enc_fail(b, rc);
     s_begin(b, PROTO_TILE);
     s_put_u64(b, m->job);
@@ -970,6 +980,7 @@ int proto_encode_tile(proto_buf_t *b, const proto_tile_t *m)
     s_put_u32(b, m->tile);
     s_put_u32(b, m->attempt);
     s_put_rect(b, &m->rect);
+    s_put_f64(b, m->target);
     return s_end(b);
 }
 
@@ -983,7 +994,8 @@ int proto_decode_tile(const void *data, size_t len, proto_tile_t *m, char *err, 
     m->tile = s_rd_u32(&r, "tile");
     m->attempt = s_rd_u32(&r, "attempt");
     s_rd_rect(&r, &m->rect);
-    int rc = s_close(&r, r.rc ? 0 : s_check_rect(&m->rect, "TILE", err, errlen));
+    m->target = s_rd_f64(&r, "target");
+    int rc = s_close(&r, r.rc ? 0 : s_check_tile(m, err, errlen));
     if (rc) memset(m, 0, sizeof *m);
     return rc;
 }
@@ -1005,16 +1017,18 @@ static int s_check_result(const proto_result_t *m, char *err, size_t errlen)
     if (m->capped > (uint64_t)m->rect.w * (uint64_t)m->rect.h || m->rounds > PROTO_MAX_ROUNDS)
         return s_errf(err, errlen, PROTO_EINVAL, "RESULT: %" PRIu64 " pixels at max_spp or %" PRIu32
                       " rounds for a %dx%d tile", m->capped, m->rounds, (int)m->rect.w, (int)m->rect.h);
+    if (m->flags & ~PROTO_RESULT_FLAGS)
+        return s_errf(err, errlen, PROTO_EINVAL, "RESULT: unknown flags 0x%" PRIx32, m->flags);
     return 0;
 }
 
 size_t proto_max_to_master(uint32_t tile_pixels)
 {
     /* RESULT: job 8, frame/tile/attempt 12, rect 16, seconds 8, samples 8, channels 4, error
-     * 16, capped 8, rounds 4, count 4, the floats: as many channels as a tile of this size may carry. */
+     * 16, capped 8, rounds 4, flags 4, count 4, the floats: as many channels as a tile of this size may carry. */
     size_t floats = (size_t)tile_pixels * PASSES_MAX_CHANNELS;
     if (floats > PROTO_MAX_TILE_FLOATS) floats = PROTO_MAX_TILE_FLOATS;
-    size_t result = PROTO_HEADER_SIZE + 88 + floats * sizeof(float);
+    size_t result = PROTO_HEADER_SIZE + 92 + floats * sizeof(float);
     /* SUBMIT, the longest of the rest: two strings (u32 length each), four 4-byte fields and
      * the frame list and the --after list (a u32 count, u64 ids). */
     size_t submit = PROTO_HEADER_SIZE + 2 * (4 + (size_t)PROTO_MAX_STR) + 16 +
@@ -1041,6 +1055,7 @@ int proto_encode_result(proto_buf_t *b, const proto_result_t *m)
     s_put_u64(b, m->err2.hi);
     s_put_u64(b, m->capped);
     s_put_u32(b, m->rounds);
+    s_put_u32(b, m->flags);
     s_put_u32(b, (uint32_t)nf);
     s_put_f32s(b, m->pixels, nf);
     return s_end(b);
@@ -1063,6 +1078,7 @@ int proto_decode_result(const void *data, size_t len, proto_result_t *m, char *e
     m->err2.hi = s_rd_u64(&r, "error sum");
     m->capped = s_rd_u64(&r, "pixels at max_spp");
     m->rounds = s_rd_u32(&r, "rounds");
+    m->flags = s_rd_u32(&r, "flags");
     uint32_t nf = s_rd_u32(&r, "pixel count");
     if (!r.rc) r.rc = s_check_result(m, err, errlen);
     /* The rect and channels are checked: w * h * channels <= 2^26. */

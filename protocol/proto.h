@@ -22,7 +22,7 @@
  * WORKERS_REPLY carries it; TILE_FAILED says when the worker lacked the frame or the job. 10: RESULT carries
  * the tile's error estimate and adaptive counts, STATUS_REPLY each job's latest frame error.
  * 11: STATUS_REPLY carries each job's seconds paused and its --after jobs */
-#define PROTO_VERSION 11
+#define PROTO_VERSION 12
 #define PROTO_HEADER_SIZE 12
 #define PROTO_MAX_MSG (512u << 20)  /* whole message; the transport sets ZMQ_MAXMSGSIZE to it */
 #define PROTO_MAX_STR (1u << 20)    /* any string: scenes, paths, names, messages */
@@ -206,6 +206,10 @@ typedef struct {
     uint32_t tile;
     uint32_t attempt;    /* the master drops results whose attempt is not the current one */
     proto_rect_t rect;
+    /* Adaptive sampling: the error target this pass of the frame plans for, in place of the
+     * scene's render.target_error; 0 = the scene's own (the first pass), else finite and > 0
+     * (a later pass, after the frame ended above its target: master/sched.c). */
+    double target;
 } proto_tile_t;
 
 typedef struct {
@@ -225,9 +229,15 @@ typedef struct {
     errsum_t err2;
     uint64_t capped;
     uint32_t rounds;
+    uint32_t flags;      /* PROTO_RESULT_*; no other bit set */
     const float *pixels; /* rect.w * rect.h * channels floats, row-major; any values */
     float *store;
 } proto_result_t;
+
+/* RESULT's flags. FLOOR: adaptive sampling's plan found that even render.max_spp misses the
+ * target, so every pixel whose estimate is above 0 took max_spp: no later pass can do better. */
+#define PROTO_RESULT_FLOOR 1u
+#define PROTO_RESULT_FLAGS PROTO_RESULT_FLOOR
 
 typedef struct {
     uint64_t job;

@@ -2,7 +2,7 @@
  * RESULTs whose pixels equal an in-process render bit for bit; uncached frames, frames of an
  * unknown job, bad scenes, bad rects and garbage fail cleanly; a JOB again replaces the job's
  * scene and frames; the caches evict the least recently used job and frame; a FRAME_DELTA
- * renders as its FRAME does. */
+ * renders as its FRAME does; a TILE of a later adaptive pass plans the frame for its target. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -392,6 +392,101 @@ static void test_tiles_in_flight(void **state)
     pool_free(pool);
 }
 
+/* Sends TILE i (16-pixel tiles) of job 9's frame 30 with error target `target`. */
+static void s_send_tile(frames_t *w, const scene_t *s, uint32_t i, double target)
+{
+    char err[256];
+    proto_buf_t t = {0};
+    tile_rect_t r = tiles_rect(s->width, s->height, 16, (int)i);
+    proto_tile_t tm = {9, 30, i, 1, {r.x0, r.y0, r.w, r.h}, target};
+    assert_int_equal(proto_encode_tile(&t, &tm), 0);
+    assert_int_equal(frames_handle(w, t.data, t.len, 0, err, sizeof err), 0);
+    proto_buf_free(&t);
+}
+
+/* The next RESULT's flags, after checking its pixels are rf's tile i. */
+static uint32_t s_expect_flags(frames_t *w, const render_frame_t *rf, const scene_t *s, uint32_t i)
+{
+    char err[256];
+    proto_buf_t reply = {0};
+    if (!frames_reply(w, &reply, NULL)) {
+        assert_int_equal(frames_finish(w), 1);
+        assert_int_equal(frames_reply(w, &reply, NULL), 1);
+    }
+    s_expect_tile(&reply, rf, s, i);
+    proto_result_t res;
+    assert_int_equal(proto_decode_result(reply.data, reply.len, &res, err, sizeof err), 0);
+    uint32_t flags = res.flags;
+    proto_result_free(&res);
+    proto_buf_free(&reply);
+    return flags;
+}
+
+/* Adaptive sampling's passes: a TILE with an error target of its own is rendered by the frame
+ * planned for that target (a scene with that render.target_error, bit for bit), even while
+ * the last pass's tiles are in flight; a TILE with none goes back to the scene's; a plan at
+ * its floor says so in its RESULT's flags; and a scene without adaptive sampling refuses a
+ * target. */
+static void test_pass_targets(void **state)
+{
+    (void)state;
+    scene_t s;
+    s_scene(&s);
+    s.spp = 4;
+    s.target_error = 0.02;
+    s.max_spp = 64;
+    char err[256];
+    pool_t *pool = pool_new(2, err, sizeof err);
+    assert_non_null(pool);
+    frames_t *w = frames_new(pool);
+    proto_buf_t b = {0}, reply = {0};
+    pset_t ps;
+    pset_init(&ps);
+    s_job(w, 9, &s, NULL);
+    s_frame_msg(&s, 9, 30, &b, &ps);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
+    scene_t s2 = s, s3 = s;
+    s2.target_error = 0.004;
+    s3.target_error = 1e-12;
+    render_frame_t *rf = render_frame_new(&s, &ps, 30, err, sizeof err);
+    render_frame_t *rf2 = render_frame_new(&s2, &ps, 30, err, sizeof err);
+    render_frame_t *rf3 = render_frame_new(&s3, &ps, 30, err, sizeof err);
+    assert_true(rf && rf2 && rf3);
+    assert_true(render_frame_threshold(rf2) < render_frame_threshold(rf));
+    assert_true(render_frame_floor(rf3) && !render_frame_floor(rf) && !render_frame_floor(rf2));
+
+    s_send_tile(w, &s, 0, 0);       /* in flight while the next pass's tile comes */
+    s_send_tile(w, &s, 1, 0.004);
+    assert_int_equal(s_expect_flags(w, rf, &s, 0), 0);
+    assert_int_equal(s_expect_flags(w, rf2, &s, 1), 0);
+    s_send_tile(w, &s, 2, 0);
+    assert_int_equal(s_expect_flags(w, rf, &s, 2), 0);
+    s_send_tile(w, &s, 3, 1e-12);
+    assert_int_equal(s_expect_flags(w, rf3, &s, 3), PROTO_RESULT_FLOOR);
+
+    /* No target for a scene that has none. */
+    scene_t plain;
+    s_scene(&plain);
+    s_job(w, 10, &plain, NULL);
+    s_frame_msg(&plain, 10, 30, &b, &ps);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
+    proto_tile_t tm = {10, 30, 0, 1, {0, 0, 4, 4}, 0.01};
+    assert_int_equal(proto_encode_tile(&b, &tm), 0);
+    assert_int_equal(frames_handle(w, b.data, b.len, 0, err, sizeof err), 0);
+    frames_finish(w);
+    assert_int_equal(frames_reply(w, &reply, NULL), 1);
+    s_expect_failed(&reply, "without render.target_error");
+
+    render_frame_free(rf);
+    render_frame_free(rf2);
+    render_frame_free(rf3);
+    pset_free(&ps);
+    proto_buf_free(&b);
+    proto_buf_free(&reply);
+    frames_free(w);
+    pool_free(pool);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -399,6 +494,7 @@ int main(void)
         cmocka_unit_test(test_tiles_in_flight),
         cmocka_unit_test(test_bad_scene_and_eviction),
         cmocka_unit_test(test_frame_delta),
+        cmocka_unit_test(test_pass_targets),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -279,7 +279,7 @@ static int s_sample(int k, proto_buf_t *b)
     }
     case 8: {
         proto_tile_t m = {.job = 9, .frame = 2, .tile = 33, .attempt = 2,
-                        .rect = {.x0 = 64, .y0 = 128, .w = 3, .h = 2}};
+                        .rect = {.x0 = 64, .y0 = 128, .w = 3, .h = 2}, .target = 0.0045};
         assert_int_equal(proto_encode_tile(b, &m), 0);
         return PROTO_TILE;
     }
@@ -287,7 +287,7 @@ static int s_sample(int k, proto_buf_t *b)
         proto_result_t m = {.job = 9, .frame = 2, .tile = 33, .attempt = 2, .channels = 4,
                           .rect = {.x0 = 64, .y0 = 128, .w = 3, .h = 2}, .seconds = 1.5,
                           .samples = 6 * 64, .err2 = {0x8000000000000001ull, 3}, .capped = 6,
-                          .rounds = 5, .pixels = s_pix};
+                          .rounds = 5, .flags = PROTO_RESULT_FLOOR, .pixels = s_pix};
         assert_int_equal(proto_encode_result(b, &m), 0);
         return PROTO_RESULT;
     }
@@ -576,12 +576,13 @@ static void test_header_bytes(void **state)
     proto_tile_t t = {.job = 0x1122334455667788ull, .frame = -2, .tile = 0x01020304u, .attempt = 5,
                     .rect = {.x0 = 256, .y0 = 1, .w = 64, .h = 0x102}};
     assert_int_equal(proto_encode_tile(&b, &t), 0);
-    static const unsigned char tb[48] = {
-        'S', 'T', 'F', '1', PROTO_VERSION, 0, PROTO_TILE, 0, 36, 0, 0, 0,
+    static const unsigned char tb[56] = {
+        'S', 'T', 'F', '1', PROTO_VERSION, 0, PROTO_TILE, 0, 44, 0, 0, 0,
         0x88, 0x77, 0x66, 0x55, 0x44, 0x33, 0x22, 0x11, 0xfe, 0xff, 0xff, 0xff,
-        4, 3, 2, 1, 5, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0, 64, 0, 0, 0, 2, 1, 0, 0};
-    assert_int_equal(b.len, 48);
-    assert_memory_equal(b.data, tb, 48);
+        4, 3, 2, 1, 5, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0, 64, 0, 0, 0, 2, 1, 0, 0,
+        0, 0, 0, 0, 0, 0, 0, 0};     /* the error target: 0, the scene's */
+    assert_int_equal(b.len, 56);
+    assert_memory_equal(b.data, tb, 56);
 
     /* 1.5 = 0x3FF8000000000000: seconds sit after job, frame, tile, attempt and rect. */
     proto_result_t r = {.rect = {0, 0, 1, 1}, .seconds = 1.5, .channels = 4, .pixels = (float[4]){1.0f, -2.0f, 0, 0}};
@@ -591,8 +592,8 @@ static void test_header_bytes(void **state)
     static const unsigned char px[8] = {0, 0, 0x80, 0x3f, 0, 0, 0, 0xc0}; /* 1.0f, -2.0f */
     static const unsigned char ch[4] = {4, 0, 0, 0};        /* channels, after samples */
     assert_memory_equal(b.data + 64, ch, 4);
-    assert_memory_equal(b.data + 100, px, 8);            /* after the error sum, capped, rounds */
-    assert_int_equal(b.len, 100 + 16);
+    assert_memory_equal(b.data + 104, px, 8);   /* after the error sum, capped, rounds, flags */
+    assert_int_equal(b.len, 104 + 16);
     proto_buf_free(&b);
 }
 
@@ -634,6 +635,7 @@ static void test_roundtrip_fields(void **state)
     assert_int_equal(proto_decode_tile(b.data, b.len, &t, s_err, sizeof s_err), 0);
     assert_true(t.job == 9 && t.frame == 2 && t.tile == 33 && t.attempt == 2);
     assert_true(t.rect.x0 == 64 && t.rect.y0 == 128 && t.rect.w == 3 && t.rect.h == 2);
+    assert_true(t.target == 0.0045);
 
     s_sample(9, &b);
     proto_result_t r;
@@ -641,6 +643,7 @@ static void test_roundtrip_fields(void **state)
     assert_true(r.job == 9 && r.frame == 2 && r.tile == 33 && r.attempt == 2);
     assert_true(r.rect.w == 3 && r.rect.h == 2 && r.seconds == 1.5 && r.samples == 384);
     assert_true(r.err2.lo == 0x8000000000000001ull && r.err2.hi == 3 && r.capped == 6 && r.rounds == 5);
+    assert_int_equal(r.flags, PROTO_RESULT_FLOOR);
     assert_memory_equal(r.pixels, s_pix, sizeof s_pix); /* bit-exact, NaN included */
     proto_result_free(&r);
 
@@ -887,16 +890,27 @@ static void test_reject_rects(void **state)
         {0, 0, PROTO_MAX_DIM, PROTO_MAX_DIM}, {0, 0, 8192, 4096},
     };
     s_sample(8, &b);
-    unsigned char d[48];
-    assert_int_equal(b.len, 48);
+    unsigned char d[56];
+    assert_int_equal(b.len, 56);
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
-        memcpy(d, b.data, 48);
+        memcpy(d, b.data, 56);
         s_put32(d + 32, (uint32_t)bad[i].x0);
         s_put32(d + 36, (uint32_t)bad[i].y0);
         s_put32(d + 40, (uint32_t)bad[i].w);
         s_put32(d + 44, (uint32_t)bad[i].h);
-        assert_int_equal(proto_decode_tile(d, 48, &t, s_err, sizeof s_err), PROTO_EINVAL);
+        assert_int_equal(proto_decode_tile(d, 56, &t, s_err, sizeof s_err), PROTO_EINVAL);
         proto_tile_t in = {.rect = bad[i]};
+        assert_int_equal(proto_encode_tile(&b, &in), PROTO_EINVAL);
+        s_sample(8, &b);
+    }
+    /* A negative, NaN or infinite error target: refused both ways. */
+    static const double bad_target[] = {-0.001, NAN, INFINITY};
+    for (size_t i = 0; i < sizeof bad_target / sizeof bad_target[0]; i++) {
+        memcpy(d, b.data, 56);
+        memcpy(d + 48, &bad_target[i], 8);      /* little-endian, as the wire */
+        assert_int_equal(proto_decode_tile(d, 56, &t, s_err, sizeof s_err), PROTO_EINVAL);
+        assert_non_null(strstr(s_err, "error target"));
+        proto_tile_t in = {.rect = {0, 0, 8, 8}, .target = bad_target[i]};
         assert_int_equal(proto_encode_tile(&b, &in), PROTO_EINVAL);
         s_sample(8, &b);
     }
@@ -919,19 +933,19 @@ static void test_reject_result(void **state)
     unsigned char *d = xmalloc(n);
     /* One RGBA pixel short, with the header kept consistent. */
     memcpy(d, b.data, n);
-    s_put32(d + 96, 20);
+    s_put32(d + 100, 20);
     s_put32(d + 8, (uint32_t)(n - 16 - PROTO_HEADER_SIZE));
     assert_int_equal(proto_decode_result(d, n - 16, &r, s_err, sizeof s_err), PROTO_EINVAL);
     assert_null(r.pixels);
     /* A count that would overflow 4 * count in 32 bits. */
     memcpy(d, b.data, n);
-    s_put32(d + 96, 0x40000001u);
+    s_put32(d + 100, 0x40000001u);
     assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_EINVAL);
     /* A legal 4096x4096 rect whose 256 MiB of pixels are not there: no allocation. */
     memcpy(d, b.data, n);
     s_put32(d + 40, 4096);
     s_put32(d + 44, 4096);
-    s_put32(d + 96, 4096u * 4096u * 4u);
+    s_put32(d + 100, 4096u * 4096u * 4u);
     assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_ETRUNC);
     /* The same tile with 5 channels is more than a RESULT may carry; 3 are too few. */
     s_put32(d + 64, 5);
@@ -946,6 +960,11 @@ static void test_reject_result(void **state)
     d[55] = 0x7f;
     d[54] = 0xf8;
     assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_EINVAL);
+    /* Flags it does not know. */
+    memcpy(d, b.data, n);
+    s_put32(d + 96, 2);
+    assert_int_equal(proto_decode_result(d, n, &r, s_err, sizeof s_err), PROTO_EINVAL);
+    assert_non_null(strstr(s_err, "flags"));
     proto_result_t in = {.rect = {0, 0, 2, 2}, .channels = 4, .pixels = NULL};
     assert_int_equal(proto_encode_result(&b, &in), PROTO_EINVAL);
     free(d);
@@ -974,7 +993,7 @@ static void test_max_to_master(void **state)
     }
     /* A full-size tile: the RESULT's floats are capped, whatever the channels. */
     assert_int_equal(proto_max_to_master(PROTO_MAX_TILE_PIXELS),
-                     PROTO_HEADER_SIZE + 88 + PROTO_MAX_TILE_FLOATS * sizeof(float));
+                     PROTO_HEADER_SIZE + 92 + PROTO_MAX_TILE_FLOATS * sizeof(float));
     char *big = xmalloc(PROTO_MAX_STR + 1);
     memset(big, 'a', PROTO_MAX_STR);
     big[PROTO_MAX_STR] = 0;

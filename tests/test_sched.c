@@ -1,7 +1,7 @@
 /* test_sched.c: the scheduler without sockets: queue order, credit, JOB and FRAME once per worker,
  * attempts and late results, requeue on loss, the 3-distinct-workers rule, cancel, frames,
  * FRAME_DELTA to the workers that hold the frame before, the order workers are chosen in, jobs
- * side by side with pre-emption, pause, priority, requeue and --after. */
+ * side by side with pre-emption, pause, priority, requeue and --after, adaptive passes. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -1339,6 +1339,105 @@ static void test_missing_frame_is_no_failure(void **st)
     sched_free(s);
 }
 
+/* A RESULT of a with a tally whose pixels' squared errors add up to the tile's share of a frame
+ * error e (the 64 x 32 frame's two tiles alike), and flags. */
+static int s_complete_err(sched_t *s, const sched_assign_t *a, double e, uint64_t capped,
+                          uint32_t floor, sched_frame_t **done)
+{
+    sched_tally_t t = {{0, 0}, 100, capped, 1, floor};
+    errsum_add_value(&t.err2, e * e * 3.0 * 64 * 32 / 2);
+    return sched_result(s, a->worker, a->job, a->frame, a->tile, a->attempt, a->rect, 4, s_px, &t,
+                        1.0, done);
+}
+
+/* Adaptive sampling's passes: a frame that ends above render.target_error sends every tile
+ * out again with a lower target (the last one scaled by the miss and 0.9), drops the last
+ * pass's late results, and is done once it meets the target; a plan at its floor, every pixel
+ * at max_spp, or SCHED_MAX_PASSES end it above; a frame without a target takes one pass. */
+static void test_adaptive_passes(void **st)
+{
+    (void)st;
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    sc.target_error = 0.01;
+    uint64_t job = sched_submit(s, &sc, 1, 5, "/tmp/x_%d.exr", 0);
+    sched_worker_t *w = s_worker(s, "w", 8);
+    sched_assign_t a[2], b[2];
+    sched_frame_t *done;
+
+    /* Frame 1: 0.02, then 0.009 under the pass's target 0.01 * (0.01 / 0.02) * 0.9. */
+    s_feed(s);
+    for (int i = 0; i < 2; i++) {
+        assert_int_equal(sched_assign_next(s, 0.0, &a[i]), 1);
+        assert_true(a[i].target == 0);
+    }
+    assert_int_equal(s_complete_err(s, &a[0], 0.02, 0, 0, &done), SCHED_R_ACCEPTED);
+    assert_int_equal(s_complete_err(s, &a[1], 0.02, 0, 0, &done), SCHED_R_ACCEPTED);
+    assert_null(done);
+    sched_frame_t *f = sched_frame_get(s, job, 1);
+    assert_non_null(f);
+    assert_int_equal(f->pass, 1);
+    assert_int_equal(f->tiles_done, 0);
+    for (int i = 0; i < 2; i++) {
+        assert_int_equal(sched_assign_next(s, 0.0, &b[i]), 1);
+        assert_int_equal(b[i].frame, 1);
+        assert_int_equal(b[i].tile, a[i].tile);
+        assert_true(b[i].attempt > a[i].attempt);
+        assert_true(fabs(b[i].target - 0.0045) < 1e-12);
+        assert_null(b[i].frame_msg);    /* the worker holds the frame */
+    }
+    assert_int_equal(s_complete_err(s, &a[0], 0.009, 0, 0, &done), SCHED_R_DROPPED);
+    assert_int_equal(s_complete_err(s, &b[0], 0.009, 0, 0, &done), SCHED_R_ACCEPTED);
+    assert_int_equal(s_complete_err(s, &b[1], 0.009, 0, 0, &done), SCHED_R_FRAME_DONE);
+    assert_ptr_equal(done, f);
+    assert_true(fabs(sched_frame_error(done) - 0.009) < 1e-12);
+    assert_int_equal(done->tally.samples, 200);     /* this pass's samples, not both */
+    sched_frame_finish(s, done, NULL);
+
+    /* Frame 2: at the floor, done above the target after one pass; frame 3: every pixel at
+     * max_spp, the same. */
+    for (int fr = 2; fr <= 3; fr++) {
+        s_feed(s);
+        for (int i = 0; i < 2; i++) assert_int_equal(sched_assign_next(s, 0.0, &a[i]), 1);
+        uint64_t capped = fr == 3 ? 32 * 32 : 0;
+        s_complete_err(s, &a[0], 0.05, capped, fr == 2, &done);
+        assert_int_equal(s_complete_err(s, &a[1], 0.05, capped, 0, &done), SCHED_R_FRAME_DONE);
+        assert_int_equal(done->pass, 0);
+        sched_frame_finish(s, done, NULL);
+    }
+
+    /* Frame 4: never meets it: SCHED_MAX_PASSES passes, each target lower than the last. */
+    s_feed(s);
+    double last = 1;
+    int passes = 0;
+    for (;;) {
+        for (int i = 0; i < 2; i++) assert_int_equal(sched_assign_next(s, 0.0, &a[i]), 1);
+        double t = a[0].target > 0 ? a[0].target : sc.target_error;
+        assert_true(t < last);
+        last = t;
+        passes++;
+        s_complete_err(s, &a[0], 0.05, 0, 0, &done);
+        int rc = s_complete_err(s, &a[1], 0.05, 0, 0, &done);
+        if (rc == SCHED_R_FRAME_DONE) break;
+        assert_int_equal(rc, SCHED_R_ACCEPTED);
+    }
+    assert_int_equal(passes, SCHED_MAX_PASSES);
+    assert_int_equal(done->pass, SCHED_MAX_PASSES - 1);
+    sched_frame_finish(s, done, NULL);
+    (void)w;
+    sched_free(s);
+
+    /* Without a target, an error is only reported. */
+    s = s_new(1, 1, &job);
+    s_worker(s, "w", 8);
+    s_feed(s);
+    for (int i = 0; i < 2; i++) assert_int_equal(sched_assign_next(s, 0.0, &a[i]), 1);
+    s_complete_err(s, &a[0], 0.05, 0, 0, &done);
+    assert_int_equal(s_complete_err(s, &a[1], 0.05, 0, 0, &done), SCHED_R_FRAME_DONE);
+    sched_frame_finish(s, done, NULL);
+    sched_free(s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1370,6 +1469,7 @@ int main(void)
         cmocka_unit_test(test_paused_time),
         cmocka_unit_test(test_missing_frame_is_no_failure),
         cmocka_unit_test(test_auto_tile),
+        cmocka_unit_test(test_adaptive_passes),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -36,6 +36,7 @@ typedef struct {
     render_frame_t *rf;     /* NULL for an error entry */
     char err[256];          /* why rf is NULL */
     int no_job;             /* rf is NULL for want of the job's scene */
+    double scene_target;    /* its job's render.target_error (a first pass's TILE plans for it) */
     int busy;               /* tiles of it in flight */
 } s_entry;
 
@@ -265,6 +266,7 @@ static void s_frame(frames_t *w, const proto_frame_t *m, pset_t *ps)
         j->frame_stamp = e->stamp;
         e->width = j->scene.width;
         e->height = j->scene.height;
+        e->scene_target = j->scene.target_error;
         if (j->scene.target_error > 0) frames_plan_start(w);
         e->rf = render_frame_new_par(&j->scene, &e->ps, e->frame, w->plan, e->err, sizeof e->err);
         if (e->rf) render_frame_use_meshes(e->rf, j->meshes);
@@ -332,9 +334,10 @@ int frames_finish(frames_t *w)
         s_failed(w, &fl->t, fl->tag, "render_tile rejected the rectangle", 0);
     } else {
         const proto_rect_t *r = &fl->t.rect;
+        uint32_t flags = render_frame_floor(w->e[fl->entry].rf) ? PROTO_RESULT_FLOOR : 0;
         proto_result_t res = {fl->t.job, fl->t.frame, fl->t.tile, fl->t.attempt, *r, end - from,
                               st.samples, fl->nch, st.err2, st.capped, (uint32_t)st.rounds,
-                              fl->px, NULL};
+                              flags, fl->px, NULL};
         proto_buf_t *b = s_out(w, fl->tag);
         int erc = proto_encode_result(b, &res);
         if (erc) {
@@ -365,6 +368,29 @@ int frames_reply(frames_t *w, proto_buf_t *reply, uint64_t *tag)
     return 1;
 }
 
+/* Adaptive sampling: e's render frame planned for the error target that tile t's pass asks
+ * (a later pass's own, or its scene's), once e's tiles in flight are finished. Returns 0, or
+ * -1 with a message. */
+static int s_retarget(frames_t *w, s_entry *e, const proto_tile_t *t, char *err, size_t errlen)
+{
+    double want = t->target > 0 ? t->target : e->scene_target;
+    if (want == render_frame_target(e->rf)) return 0;
+    if (!(e->scene_target > 0)) {
+        snprintf(err, errlen, "an error target of %g for a scene without render.target_error",
+                 t->target);
+        return -1;
+    }
+    if (e->busy) s_drain(w);    /* the pool reads the render frame until then */
+    frames_plan_start(w);
+    render_frame_t *n = render_frame_retarget(e->rf, want, w->plan, err, errlen);
+    if (!n) return -1;
+    log_debug("job %" PRIu64 " frame %" PRId32 ": planned again for the error target %g", e->job,
+              e->frame, want);
+    render_frame_free(e->rf);
+    e->rf = n;
+    return 0;
+}
+
 /* Starts tile t on the pool, or queues its TILE_FAILED. */
 static void s_tile(frames_t *w, const proto_tile_t *t, uint64_t tag)
 {
@@ -377,6 +403,11 @@ static void s_tile(frames_t *w, const proto_tile_t *t, uint64_t tag)
     e->stamp = ++w->clock;
     if (!e->rf) {
         s_failed(w, t, tag, e->err, e->no_job ? PROTO_MISSING_JOB : 0);
+        return;
+    }
+    char perr[256];
+    if (s_retarget(w, e, t, perr, sizeof perr)) {
+        s_failed(w, t, tag, perr, 0);
         return;
     }
     const proto_rect_t *r = &t->rect;

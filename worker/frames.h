@@ -51,7 +51,10 @@ void frames_plan_start(frames_t *w);
  * - TILE: starts it on the pool (its RESULT comes once it is finished: by frames_finish, or
  *   when a later TILE needs its place, POOL_MAX_STARTED being in flight; on a pool of one
  *   thread, which renders it in pool_start, at once), or replies
- *   TILE_FAILED at once (frame not cached, bad scene, rectangle outside the image).
+ *   TILE_FAILED at once (frame not cached, bad scene, rectangle outside the image). A TILE
+ *   whose error target is not the one its frame is planned for (a later pass of adaptive
+ *   sampling, or a first one after it) plans the frame again for it (render_frame_retarget),
+ *   once the frame's tiles in flight are finished.
  * Returns 0, or -1 for anything else or undecodable, with a one-line reason in err (the caller
  * logs and drops it); the caches are then unchanged. */
 int frames_handle(frames_t *w, const void *data, size_t len, uint64_t tag, char *err,

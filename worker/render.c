@@ -2302,3 +2302,25 @@ double render_frame_threshold(const render_frame_t *rf)
 {
     return rf->adaptive ? sqrt(rf->tau2 / 3.0) : 0;
 }
+
+int render_frame_floor(const render_frame_t *rf)
+{
+    return rf->adaptive && rf->tau2 == 0;
+}
+
+double render_frame_target(const render_frame_t *rf)
+{
+    return rf->s.target_error;
+}
+
+render_frame_t *render_frame_retarget(const render_frame_t *rf, double target, par_t *plan,
+                                      char *err, size_t errlen)
+{
+    scene_t s = rf->s;
+    s.target_error = target;
+    /* Built as a first pass is, so that it is the same bits on every worker: nothing of rf's
+     * plan or light cache carries over. */
+    render_frame_t *n = render_frame_new_par(&s, rf->ps, rf->frame, plan, err, errlen);
+    if (n) n->ms = rf->ms;
+    return n;
+}

@@ -96,6 +96,22 @@ double render_stats_error(const render_stats_t *st);
  * when the first round meets the target. */
 double render_frame_threshold(const render_frame_t *rf);
 
+/* Adaptive sampling: 1 when the plan found that even render.max_spp misses the target (the
+ * threshold is 0: every pixel whose estimate is above 0 takes max_spp), else 0. */
+int render_frame_floor(const render_frame_t *rf);
+
+/* The error target rf's plan is for: render.target_error, or the one render_frame_retarget
+ * gave it. */
+double render_frame_target(const render_frame_t *rf);
+
+/* Adaptive sampling's later pass of a frame that ended above its target: a new render frame
+ * of rf's scene, particle set, frame and meshes, planned for `target` (> 0) in place of
+ * render.target_error, the same as render_frame_new_par would make of a scene with that
+ * target. rf is left as it was (its particle set must outlive both). Returns NULL with a
+ * message. */
+render_frame_t *render_frame_retarget(const render_frame_t *rf, double target, par_t *plan,
+                                      char *err, size_t errlen);
+
 /* Adaptive sampling: the tiles render every block of the plan's pilot again rather than take
  * the plan's own (which holds the same bits); for the tests. Returns how many blocks they
  * would have taken. */
