@@ -190,7 +190,6 @@ static sched_frame_t *s_farm_frame(s_farm *f, int frame, int index, const pset_t
         return NULL;
     }
     proto_buf_init(&f->buf);
-    int ntiles = tiles_count(f->width, f->height, f->tile), ndone = 0;
     for (;;) {
         sched_assign_t a;
         while (sched_assign_next(f->sched, clock_now(), &a)) {
@@ -214,7 +213,11 @@ static sched_frame_t *s_farm_frame(s_farm *f, int frame, int index, const pset_t
             if (!frames_finish(f->frames)) break;
             continue;
         }
-        if (o->progress) o->progress(o->ctx, index, (double)++ndone / ntiles);
+        if (o->progress) {
+            /* The tiles of the frame's current pass (adaptive sampling may take more). */
+            const sched_frame_t *cur = done ? done : sched_frame_get(f->sched, job, frame);
+            o->progress(o->ctx, index, cur ? (double)cur->tiles_done / cur->ntiles : 1.0);
+        }
         if (done) return done;
     }
     snprintf(err, errlen, "frame %d: the scheduler stopped handing out tiles", frame);
