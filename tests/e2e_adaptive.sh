@@ -34,17 +34,18 @@ for f in $(seq $first $last); do
   check "frame $f: 'above its target' said exactly when stf:error $e is" $want \
     "$(echo "$line" | grep -c ', above its target')"
 done
-# Frame 40 of the default 320x240, to 0.002: its pilot (1/8 of the blocks) predicts that the
-# first round meets it, the first pass ends near 0.003, and a second pass, planned for a lower
-# target, meets it. The frame's line counts the passes and its job log has the pass.
-"$BIN/stf" render --frames 40 --target-error 0.002 --set image.exr_half=0 --threads 1 --tile 40 \
+# Frame 12 of the default 320x240, to 0.001: its pilot (1/8 of the blocks) under-predicts the
+# frame's error, and the first pass ends near 0.0016 although the plan aims at 0.85 of the
+# target; a second pass, planned for a lower target, meets it. The frame's line counts the
+# passes, and its job log on the farm has the pass.
+"$BIN/stf" render --frames 12 --target-error 0.001 --set image.exr_half=0 --threads 1 --tile 40 \
   --out "$tmp/p_%04d.exr" >"$tmp/p.log" 2>&1
-check "the default frame 40 renders to 0.002" 0 $?
-e=$(meta "$tmp/p_0040.exr" stf:error)
-awk -v e="$e" 'BEGIN {exit !(e > 0 && e <= 0.002)}'
+check "the default frame 12 renders to 0.001" 0 $?
+e=$(meta "$tmp/p_0012.exr" stf:error)
+awk -v e="$e" 'BEGIN {exit !(e > 0 && e <= 0.001)}'
 check "it meets its target (stf:error $e)" 0 $?
 check "its line says it took 2 passes, and not that it is above its target" "1 0" \
-  "$(grep -c '^frame 40: .*, 2 passes)' "$tmp/p.log") $(grep -c 'above its target' "$tmp/p.log")"
+  "$(grep -c '^frame 12: .*, 2 passes)' "$tmp/p.log") $(grep -c 'above its target' "$tmp/p.log")"
 echo "($met frames met the target, $above ended above it)"
 
 # An unreachable target, with max_spp at the first round's 8: stopped there, and above it,
@@ -73,16 +74,16 @@ timeout 200 "$BIN/stf" submit --master "$ep" --frames "$first-$last" "${S[@]}" -
 check "the farm renders the adaptive job" 0 $?
 same_frames "$tmp/r" "$tmp/f" $first $last
 check "its frames are stf render's bit for bit" 0 $?
-# Frame 40's two passes on the farm, in 64-pixel tiles (stf render's were 40): the same bits.
-timeout 200 "$BIN/stf" submit --master "$ep" --frames 40 --target-error 0.002 --set image.exr_half=0 \
+# Frame 12's two passes on the farm, in 64-pixel tiles (stf render's were 40): the same bits.
+timeout 200 "$BIN/stf" submit --master "$ep" --frames 12 --target-error 0.001 --set image.exr_half=0 \
   --out "$tmp/q_%04d.exr" --wait --timeout 5 >"$tmp/submit2.out" 2>&1
-check "the farm renders frame 40 to 0.002" 0 $?
-same_frames "$tmp/p" "$tmp/q" 40 40
+check "the farm renders frame 12 to 0.001" 0 $?
+same_frames "$tmp/p" "$tmp/q" 12 12
 check "its two passes give stf render's frame bit for bit" 0 $?
-check "the same stf:error" "$(meta "$tmp/p_0040.exr" stf:error)" "$(meta "$tmp/q_0040.exr" stf:error)"
+check "the same stf:error" "$(meta "$tmp/p_0012.exr" stf:error)" "$(meta "$tmp/q_0012.exr" stf:error)"
 job=$(sed -n 's/^job=\([0-9]*\).*/\1/p' "$tmp/submit2.out" | head -1)
 timeout 20 "$BIN/stf" logs "$job" --master "$ep" >"$tmp/logs2.out" 2>&1
-check "its job log has the second pass" 1 "$(grep -c 'frame_pass frame 40: error .* above its target 0.002: pass 2 plans for' "$tmp/logs2.out")"
+check "its job log has the second pass" 1 "$(grep -c 'frame_pass frame 12: error .* above its target 0.001: pass 2 plans for' "$tmp/logs2.out")"
 for f in $(seq $first $last); do
   a=$(printf "%s/r_%04d.exr" "$tmp" "$f") b=$(printf "%s/f_%04d.exr" "$tmp" "$f")
   check "frame $f: the same stf:error and stf:spp_mean" "$(meta "$a" stf:error) $(meta "$a" stf:spp_mean)" \

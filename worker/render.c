@@ -2001,6 +2001,13 @@ static double s_group_tail(const render_frame_t *rf, s_scratch *sc, s_pix *g, in
 #define PLAN_MIN 128
 #define PLAN_MAX 4096
 #define PLAN_ROUNDS 17          /* min_spp >= 2 doubled up to max_spp <= 65536 */
+/* The plan aims below the target, at PLAN_MARGIN of it: the pilot's prediction of a frame's
+ * error is noisy (on the default frames, the frame's error came to up to 1.6 times it), and a
+ * frame that ends above its target takes another pass, which renders every pixel again
+ * (master/sched.c). Aimed at the target itself, 24 of the default frames 8-48 to 0.001 took a
+ * second pass; at 0.85 of it, 5 did, for 0.3-0.4 more samples a pixel on average
+ * (docs/measurements.md). */
+#define PLAN_MARGIN 0.85
 
 /* A pilot block and its rounds so far: after round r, its samples per pixel n[r], statistic
  * stat[r] (s_block_err2) and its estimate over its pixels err[r] (s_block_stats); keep once its last
@@ -2178,7 +2185,8 @@ static void s_plan(render_frame_t *rf, par_t *par)
     }
     s_pilot_ensure(c, INFINITY);       /* every block's first round */
     for (size_t i = 0; i < c->nb; i++) hi = fmax(hi, c->b[i].stat[0]);
-    rf->tau2 = s_plan_tau2(c, 3.0 * (double)c->nb * s->target_error * s->target_error, hi);
+    double aim = PLAN_MARGIN * s->target_error;
+    rf->tau2 = s_plan_tau2(c, 3.0 * (double)c->nb * aim * aim, hi);
     for (int t = 0; t < nth; t++) s_scratch_release(&c->r[t]);
     double spp = 0;
     size_t kept = 0;
