@@ -78,8 +78,17 @@ check "submit --wait on a pty redraws a progress line (frames, tiles/s, ETA) wit
 check "and the line is blanked before the job's state" "blank state=done" \
   "$(python3 -c 'import sys; d = open(sys.argv[1], "rb").read().decode().replace("\r\n", "\n")
 s = d.rstrip("\n").split("\n")[-1].split("\r"); print(("blank" if s[-2].strip() == "" else "dirty"), s[-1])' "$tmp/submit.tty")"
+# The job is held until the waiter runs, so that it cannot end before the waiter's first polls
+# (under load it once did, and the pty saw one progress line).
 job=$(stf submit --frames 1-6 --out "$tmp/b_%04d.png" "${SLOW[@]}" | sed 's/^job=//')
-ontty "$tmp/wait.tty" "$BIN/stf" wait "$job" --master "$ep"
+stf pause "$job" >/dev/null
+ontty "$tmp/wait.tty" "$BIN/stf" wait "$job" --master "$ep" &
+wait_pid=$!
+pids+=("$wait_pid")
+wait_for 10 pgrep -f "^$BIN/stf wait $job --master"
+check "stf wait runs while its job is paused" 0 $?
+stf resume "$job" >/dev/null
+wait "$wait_pid"
 check "stf wait on a pty exits 0" 0 $?
 progress_ok "$tmp/wait.tty"
 check "stf wait on a pty redraws a progress line" 0 $?
