@@ -210,7 +210,10 @@ $(BUILD)/tests/soak_%: $(BUILD)/tests/soak_%.o $(ALL_LIBS)
 	$(Q)$(CXX) $(LDFLAGS) $^ $(OBJ_LIBS) $(EMBREE_LIBS) $(LDLIBS) -o $@
 
 # Fails on an include that points up a layer, or a program that links a layer it must not.
-check-layers: $(PROGS)
+# Like test, it installs any missing package first, so that it also works on a bare machine:
+# the programs it reads must build.
+check-layers: deps
+	$(Q)$(MAKE) --no-print-directory $(PROGS)
 	$(Q)LIBS="$(foreach l,$(LAYERS),$(l)=$(LIB_$(l)))" \
 	  PROGS="$(foreach p,$(PROG_NAMES),$(p)=$(subst $(space),+,$(LAYERS_$(p))))" \
 	  BIN=$(BIN) scripts/check-layers.sh
