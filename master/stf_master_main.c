@@ -149,6 +149,11 @@ typedef struct {
     struct { int event; unsigned value; double logged; } failed[8];  /* handshakes, by kind */
     uint64_t *unsaved;         /* jobs changed but not yet recorded (see s_take_changes) */
     size_t nunsaved, capunsaved;
+    /* The jobs whose --on-job-end started since the state file last committed, with the end
+     * it was for (t_end): a failed persist is retried, recording their ends again, and must not
+     * start their hooks again. */
+    struct s_hooked { uint64_t job; double t_end; } *hooked;
+    size_t nhooked, cap_hooked;
     int persist_failing;       /* the last persist failed */
     double persist_logged;     /* when a failing persist was last logged (clock_now) */
     struct s_retry { uint64_t job; int frame, tries; double at; } *retry; /* writes to retry */
@@ -236,11 +241,24 @@ static void s_take_changes(s_master *m)
  * hook starts for it, and the store notes that it ran (also when
  * there is no hook, so that a hook given later does not run for jobs that ended before). A job
  * whose end was recorded but whose hook did not start (the master died in between) gets it at
- * the next start (s_restore_job). Inside the caller's transaction. Returns 0 or -1. */
+ * the next start (s_restore_job). A transaction that fails is retried with the same jobs: a
+ * hook already started for this end (m->hooked) is only noted again. Inside the caller's
+ * transaction. Returns 0 or -1. */
 static int s_job_ended(s_master *m, const sched_job_t *j, char *err, size_t errlen)
 {
     writer_sweep(m->writer);    /* the temporaries its failed writes had to leave */
-    if (m->hook && hook_run(m->hook, j->id, (int)j->state, j->message)) return 0;
+    if (m->hook) {
+        size_t i = 0;
+        while (i < m->nhooked && !(m->hooked[i].job == j->id && m->hooked[i].t_end == j->t_end)) i++;
+        if (i == m->nhooked) {  /* not started yet for this end */
+            if (hook_run(m->hook, j->id, (int)j->state, j->message)) return 0;
+            if (m->nhooked == m->cap_hooked) {
+                m->cap_hooked = m->cap_hooked ? 2 * m->cap_hooked : 8;
+                m->hooked = xrealloc(m->hooked, m->cap_hooked * sizeof *m->hooked);
+            }
+            m->hooked[m->nhooked++] = (struct s_hooked){j->id, j->t_end};
+        }
+    }
     return store_job_hook_ran(m->store, j->id, err, errlen);
 }
 
@@ -282,6 +300,7 @@ static int s_persist_end(s_master *m, int bad, char *err, size_t errlen)
 {
     if (!bad && store_commit(m->store, err, errlen) == 0) {
         m->nunsaved = 0;
+        m->nhooked = 0;         /* their hooks' marks are in the file now */
         if (m->persist_failing) log_info("the state file records again");
         m->persist_failing = 0;
         return 0;
@@ -1921,6 +1940,7 @@ out:
     free(m.retry);
     proto_buf_free(&m.out);
     free(m.unsaved);
+    free(m.hooked);
     transport_monitor_close(m.sock, &m.mon);
     transport_close(&m.sock);
     auth_zap_stop(m.zap);

@@ -5,8 +5,9 @@
 # it is not recorded yet; once the disk recovers the cancel is recorded by the next persist
 # (the transaction that failed was rolled back, not half committed), survives SIGKILL, and ids
 # go on without reuse. A statement made to fail inside a transaction (a trigger) leaves nothing
-# of it in the file, and the next persist records it once the statement can run. Every wait is
-# bounded and every process started here is killed on exit.
+# of it in the file, and the next persist records it once the statement can run. The
+# --on-job-end hook of a job whose end is recorded only at a later persist runs once, not at
+# every retry. Every wait is bounded and every process started here is killed on exit.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 top=$(pwd)
@@ -31,7 +32,8 @@ sql() { sqlite3 "$root/state.db" "$1"; }
 master() {
   (cd "$root" && exec env LD_PRELOAD="$preload" STF_FAILSYNC="$flag" \
      ASAN_OPTIONS="${ASAN_OPTIONS:-}${ASAN_OPTIONS:+:}verify_asan_link_order=0" \
-     "$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 --state state.db) >"$tmp/$1" 2>&1 &
+     "$BIN/stf-master" --bind "$ep" --heartbeat-ms 200 --state state.db \
+       --on-job-end 'echo "$STF_JOB" >>hooks.txt') >"$tmp/$1" 2>&1 &
   master=$!
   pids+=("$master")
   wait_for 10 stf status
@@ -80,6 +82,11 @@ wait_for 10 grep -q 'the state file records again' "$tmp/m1.log"
 check "once the disk recovers, the next persist records the cancel" 0 $?
 check "the store says cancelled" cancelled "$(sql 'SELECT state FROM jobs WHERE id = 1')"
 check "with one cancelled event" 1 "$(sql "SELECT count(*) FROM events WHERE job = 1 AND kind = 'cancelled'")"
+# hook_started LOG JOB: how many times the master logged starting job JOB's hook.
+hook_started() { grep -c -- "--on-job-end for job $2 (.*): started" "$tmp/$1"; }
+check "its --on-job-end started once, though the persist failed and was retried" 1 "$(hook_started m1.log 1)"
+wait_for 10 grep -qx 1 "$root/hooks.txt"
+check "and ran once" 1 "$(grep -cx 1 "$root/hooks.txt")"
 stf submit "${small[@]}" --out "$root/c_%04d.exr" >"$tmp/s3.out"
 check "the next submit is job 2: the refused one took no id" "job=2" "$(cat "$tmp/s3.out")"
 
@@ -113,6 +120,7 @@ wait_for 10 sh -c "[ \"\$(sqlite3 '$root/state.db' 'SELECT state FROM jobs WHERE
 check "once the statement can run, the next persist records the cancel" 0 $?
 check "with its event and the hook's mark, once" "cancelled 1 1" \
   "$(sql "SELECT state, hook_ran, (SELECT count(*) FROM events WHERE job = 3 AND kind = 'cancelled') FROM jobs WHERE id = 3" | tr '|' ' ')"
+check "and its hook started once" 1 "$(hook_started m2.log 3)"
 
 [ $fail = 0 ] && echo "e2e_durable: all passed" || { echo "e2e_durable: FAILED; logs:"; tail -n 20 "$tmp"/*.log; }
 exit $fail
