@@ -256,6 +256,26 @@ static const char *s_suggest(const char *section, const char *key, char *buf, si
     return best <= limit ? buf : NULL;
 }
 
+/* For a numbered section past the last of its kind ([mesh9], [light5]): the last one's name in
+ * buf, which is a better hint than the nearest name (the first of the kind is as near). NULL
+ * for any other section. */
+static const char *s_past_last(const char *section, char *buf, size_t buflen)
+{
+    size_t n = strlen(section), d = n;
+    while (d > 0 && isdigit((unsigned char)section[d - 1])) d--;
+    if (d == 0 || d == n || n - d > 9) return NULL;
+    char name[MSG_MAX];
+    int last = 1;
+    for (;;) {
+        snprintf(name, sizeof name, "%.*s%d", (int)d, section, last + 1);
+        if (!s_known_section(name)) break;
+        last++;
+    }
+    if (last == 1 || atoi(section + d) <= last) return NULL;
+    snprintf(buf, buflen, "%.*s%d", (int)d, section, last);
+    return buf;
+}
+
 /* ---- value parsing: each fills msg and returns -1 on error ---- */
 
 static int s_parse_double(const char *tok, double *out, char *msg)
@@ -540,7 +560,9 @@ static char *s_reader(char *str, int num, void *user)
         snprintf(section, sizeof section, "%.*s", (int)(close - h - 1), h + 1);
         if (!s_known_section(section)) {
             char near[MSG_MAX];
-            if (s_suggest(section, NULL, near, sizeof near))
+            if (s_past_last(section, near, sizeof near))
+                s_fail(p, "unknown section [%s] (the last of its kind is [%s])", section, near);
+            else if (s_suggest(section, NULL, near, sizeof near))
                 s_fail(p, "unknown section [%s] (did you mean [%s]?)", section, near);
             else
                 s_fail(p, "unknown section [%s] (see stf scene --defaults)", section);
@@ -660,6 +682,14 @@ int scene_set(scene_t *s, const char *assignment, char *err, size_t errlen)
         char near[2 * MSG_MAX];
         if (dot) {
             *dot = '\0';
+            if (s_past_last(key, near, sizeof near)) {
+                char sec[MSG_MAX];
+                snprintf(sec, sizeof sec, "%s", key);
+                *dot = '.';
+                snprintf(err, errlen, "--set %s: unknown section %s (the last of its kind is %s)",
+                         key, sec, near);
+                return -1;
+            }
             const char *hit = s_suggest(key, dot + 1, near, sizeof near);
             *dot = '.';
             if (hit) {

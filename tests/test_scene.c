@@ -400,6 +400,8 @@ static void test_set(void **state)
                        "--set gas.foo: unknown key (keys are section.key: stf scene --defaults)");
     s_expect_set_error("gas=1", "--set gas: unknown key (keys are section.key: stf scene --defaults)");
     s_expect_set_error("camera.fow=30", "--set camera.fow: unknown key (did you mean `camera.fov`?)");
+    s_expect_set_error("mesh9.file=a.obj",
+                       "--set mesh9.file: unknown section mesh9 (the last of its kind is mesh8)");
     s_expect_set_error("gas.kk2=1", "--set gas.kk2: unknown key (did you mean `gas.k2`?)");
     /* names match without regard to case, in --set as in files */
     assert_int_equal(scene_set(&s, "Camera.FOV=33", err, sizeof err), 0);
@@ -623,6 +625,10 @@ static void test_user_mistakes(void **state)
     s_expect_load_error("[gas]\nzzzzzz = 1\n",
                         ":2: unknown key 'zzzzzz' in section [gas] (see stf scene --defaults)");
     s_expect_load_error("[camra]\n", ":1: unknown section [camra] (did you mean [camera]?)");
+    /* a numbered section past the last of its kind names the last, not the nearest */
+    s_expect_load_error("[mesh9]\n", ":1: unknown section [mesh9] (the last of its kind is [mesh8])");
+    s_expect_load_error("[light5]\n", ":1: unknown section [light5] (the last of its kind is [light4])");
+    s_expect_load_error("[light1]\n", ":1: unknown section [light1] (did you mean [light]?)");
     s_expect_load_error("[xyzzyplugh]\n", ":1: unknown section [xyzzyplugh] (see stf scene --defaults)");
     /* adaptive sampling's target: a NaN or a negative one is a scene error, and so is a
      * max_spp below min_spp while it is on */
