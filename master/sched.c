@@ -388,11 +388,19 @@ static void s_pause_end(sched_job_t *j, double now)
     j->t_paused = 0;
 }
 
+/* Job j's wait in the queue after it started ends now (it runs again, is paused or ended). */
+static void s_wait_end(sched_job_t *j, double now)
+{
+    if (j->t_waiting > 0 && now > j->t_waiting) j->waited_s += now - j->t_waiting;
+    j->t_waiting = 0;
+}
+
 static void s_end_job(sched_t *s, sched_job_t *j, sched_job_state_t state, const char *message)
 {
     j->state = state;
     j->t_end = s->clock;
     s_pause_end(j, j->t_end);
+    s_wait_end(j, j->t_end);
     if (message) snprintf(j->message, sizeof j->message, "%s", message);
     s_changed(s, j->id, j);
     /* Its meshes go (a job may hold many MB of them); its written frames stay, for requeue. */
@@ -460,6 +468,7 @@ static int s_start(sched_t *s, sched_job_t *j, double now)
     assert(s->nrunning < SCHED_MAX_RUNNING);
     j->state = SCHED_JOB_RUNNING;
     if (j->t_start <= 0) j->t_start = now;
+    s_wait_end(j, now);
     j->starts++;
     j->activated = 0;
     j->next_frame = j->first;
@@ -474,6 +483,7 @@ static int s_start(sched_t *s, sched_job_t *j, double now)
 static void s_suspend(sched_t *s, sched_job_t *j)
 {
     s_stop_running(s, j);
+    if (!j->paused) j->t_waiting = s->clock > 0 ? s->clock : 1e-9;
     j->state = SCHED_JOB_QUEUED;
     j->next_frame = j->first;
     s_skip_written(j);
@@ -738,8 +748,12 @@ int sched_pause(sched_t *s, uint64_t job, int paused)
     if (j->state != SCHED_JOB_QUEUED && j->state != SCHED_JOB_RUNNING) return PROTO_ST_STATE;
     if (j->paused == !!paused) return PROTO_ST_OK;
     j->paused = !!paused;
-    if (paused) j->t_paused = s->clock > 0 ? s->clock : 1e-9;
-    else s_pause_end(j, s->clock);
+    if (paused) {
+        j->t_paused = s->clock > 0 ? s->clock : 1e-9;
+        s_wait_end(j, s->clock);     /* from now on the pause counts */
+    } else {
+        s_pause_end(j, s->clock);
+    }
     if (paused && j->state == SCHED_JOB_RUNNING) s_suspend(s, j);
     s_changed(s, j->id, j);
     return PROTO_ST_OK;
@@ -853,6 +867,8 @@ int sched_requeue(sched_t *s, uint64_t job, int first, int last, char *why, size
         s_unretire(s, j->id);
         j->state = SCHED_JOB_QUEUED;
         j->message[0] = '\0';
+        /* From its end until it runs again it waits: no part of its ETA's rate. */
+        if (j->t_start > 0 && !j->paused) j->t_waiting = j->t_end > 0 ? j->t_end : s->clock;
         j->t_end = 0;
         j->next_frame = j->first;
         s_skip_written(j);
@@ -1472,8 +1488,9 @@ void sched_job_info(const sched_t *s, const sched_job_t *j, double now, proto_jo
         return;
     }
     const sched_frame_t *oldest = NULL;
-    /* The rate is that of the time it ran: the seconds it was paused are no part of it. */
-    double elapsed = now - j->t_start - info->paused_s, done = j->frames_done;
+    /* The rate is that of the time it ran: the seconds it was paused, or waited in the queue
+     * after it had started, are no part of it. */
+    double elapsed = now - j->t_start - info->paused_s - j->waited_s, done = j->frames_done;
     for (int i = 0; i < s->nframes; i++) {
         const sched_frame_t *f = s->frames[i];
         if (f->job != j->id) continue;

@@ -120,6 +120,11 @@ typedef struct {
     double t_paused;             /* when its current pause began (0: not paused, or paused
                                   * before it first started: that wait is no part of its run) */
     double paused_s;             /* seconds paused after it first started, ended pauses only */
+    double t_waiting;            /* when it last went back to queued unpaused after it started
+                                  * (pre-empted, or frames requeued before it): 0 when it is not
+                                  * so waiting */
+    double waited_s;             /* seconds it so waited, ended waits only: like the pauses, no
+                                  * part of the rate its ETA comes from (not kept in the state file) */
     uint64_t after[SCHED_MAX_AFTER]; /* the jobs it still waits for to end done */
     size_t nafter;
     uint64_t parents[SCHED_MAX_AFTER]; /* every job its --after named, for STATUS */

@@ -1129,6 +1129,49 @@ static void test_preempt_beyond_max_running(void **st)
     sched_free(s);
 }
 
+/* The time a started job waits in the queue (pre-empted by a better one, or ended and requeued)
+ * is no part of its ETA's rate, as paused time is not. */
+static void test_eta_leaves_out_waits(void **st)
+{
+    (void)st;
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    uint64_t id[SCHED_MAX_RUNNING];
+    for (int i = 0; i < SCHED_MAX_RUNNING; i++) id[i] = sched_submit(s, &sc, 1, 4, "/tmp/w_%d.exr", 0);
+    s_worker(s, "w", 8);
+    sched_job_t *const *run;
+    assert_int_equal(sched_running(s, 1.0, &run), SCHED_MAX_RUNNING);
+    sched_job_t *j = sched_job_get(s, id[SCHED_MAX_RUNNING - 1]);
+    j->written[0] = 1;                          /* one frame of four in its first 10 s */
+    j->frames_done = 1;
+    uint64_t hi = sched_submit(s, &sc, 1, 1, "/tmp/w_hi.exr", 5);
+    assert_int_equal(sched_running(s, 11.0, &run), SCHED_MAX_RUNNING);
+    assert_int_equal(j->state, SCHED_JOB_QUEUED);       /* pre-empted at 11 s */
+    sched_clock(s, 111.0);
+    assert_int_equal(sched_cancel(s, hi), PROTO_ST_OK);
+    assert_int_equal(sched_running(s, 111.0, &run), SCHED_MAX_RUNNING);
+    assert_int_equal(j->state, SCHED_JOB_RUNNING);      /* back at 111 s */
+    proto_job_info_t info;
+    sched_job_info(s, j, 113.0, &info);
+    /* 12 s of running for 1 frame: 3 frames left, 36 s; not (112 / 1) * 3. */
+    assert_true(fabs(info.eta - 36.0) < 1e-9);
+    /* It ends at 121 s and is requeued for one frame at 301 s, starting again at once: the
+     * 180 s it sat ended are left out too. */
+    for (int f = 0; f < 4; f++) j->written[f] = 1;
+    j->frames_done = 4;                      /* the requeue takes frame 4 back */
+    sched_clock(s, 121.0);
+    assert_int_equal(sched_cancel(s, j->id), PROTO_ST_OK);
+    sched_clock(s, 301.0);
+    char why[128];
+    assert_int_equal(sched_requeue(s, j->id, 4, 4, why, sizeof why), PROTO_ST_OK);
+    assert_int_equal(sched_running(s, 301.0, &run), SCHED_MAX_RUNNING);
+    assert_int_equal(j->state, SCHED_JOB_RUNNING);
+    sched_job_info(s, j, 303.0, &info);
+    /* 22 s of running (10 + 10 before its end, 2 now) for its 3 frames: 1 left, 22 / 3 s. */
+    assert_true(fabs(info.eta - 22.0 / 3.0) < 1e-9);
+    sched_free(s);
+}
+
 /* Pause sends a running job back to queued and keeps it there; resume lets it run again;
  * a priority change reorders the running jobs; requeue renders written frames again, also of
  * a job that ended. */
@@ -1462,7 +1505,7 @@ int main(void)
         cmocka_unit_test(test_delta_after_a_gap),
         cmocka_unit_test(test_prefer_order),
         cmocka_unit_test(test_priority_job_beside_long_one),
-        cmocka_unit_test(test_preempt_beyond_max_running),
+        cmocka_unit_test(test_preempt_beyond_max_running), cmocka_unit_test(test_eta_leaves_out_waits),
         cmocka_unit_test(test_pause_priority_requeue),
         cmocka_unit_test(test_after),
         cmocka_unit_test(test_requeue_cancelled_renders_only_those),
