@@ -753,6 +753,8 @@ int sched_pause(sched_t *s, uint64_t job, int paused)
         s_wait_end(j, s->clock);     /* from now on the pause counts */
     } else {
         s_pause_end(j, s->clock);
+        /* a started job resumed into the queue waits there until it runs again */
+        if (j->t_start > 0 && j->state == SCHED_JOB_QUEUED) j->t_waiting = s->clock > 0 ? s->clock : 1e-9;
     }
     if (paused && j->state == SCHED_JOB_RUNNING) s_suspend(s, j);
     s_changed(s, j->id, j);

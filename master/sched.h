@@ -121,7 +121,7 @@ typedef struct {
                                   * before it first started: that wait is no part of its run) */
     double paused_s;             /* seconds paused after it first started, ended pauses only */
     double t_waiting;            /* when it last went back to queued unpaused after it started
-                                  * (pre-empted, or frames requeued before it): 0 when it is not
+                                  * (pre-empted, requeued, or resumed into a full queue): 0 when not
                                   * so waiting */
     double waited_s;             /* seconds it so waited, ended waits only: like the pauses, no
                                   * part of the rate its ETA comes from (not kept in the state file) */

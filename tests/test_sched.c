@@ -1129,8 +1129,9 @@ static void test_preempt_beyond_max_running(void **st)
     sched_free(s);
 }
 
-/* The time a started job waits in the queue (pre-empted by a better one, or ended and requeued)
- * is no part of its ETA's rate, as paused time is not. */
+/* The time a started job waits in the queue (pre-empted by a better one, ended and requeued,
+ * or resumed while better ones hold every place) is no part of its ETA's rate, as paused time
+ * is not. */
 static void test_eta_leaves_out_waits(void **st)
 {
     (void)st;
@@ -1169,6 +1170,24 @@ static void test_eta_leaves_out_waits(void **st)
     sched_job_info(s, j, 303.0, &info);
     /* 22 s of running (10 + 10 before its end, 2 now) for its 3 frames: 1 left, 22 / 3 s. */
     assert_true(fabs(info.eta - 22.0 / 3.0) < 1e-9);
+    /* Paused at 303 s, resumed at 403 s while four better jobs hold every place, and running
+     * again at 503 s: the pause and the wait after it are both left out. */
+    sched_clock(s, 303.0);
+    assert_int_equal(sched_pause(s, j->id, 1), PROTO_ST_OK);
+    uint64_t better[SCHED_MAX_RUNNING];
+    for (int i = 0; i < SCHED_MAX_RUNNING; i++) better[i] = sched_submit(s, &sc, 1, 1, "/tmp/w_b.exr", 9);
+    assert_int_equal(sched_running(s, 303.0, &run), SCHED_MAX_RUNNING);
+    sched_clock(s, 403.0);
+    assert_int_equal(sched_pause(s, j->id, 0), PROTO_ST_OK);
+    assert_int_equal(sched_running(s, 403.0, &run), SCHED_MAX_RUNNING);
+    assert_int_equal(j->state, SCHED_JOB_QUEUED);
+    sched_clock(s, 503.0);
+    for (int i = 0; i < SCHED_MAX_RUNNING; i++) assert_int_equal(sched_cancel(s, better[i]), PROTO_ST_OK);
+    assert_int_equal(sched_running(s, 503.0, &run), SCHED_MAX_RUNNING);
+    assert_int_equal(j->state, SCHED_JOB_RUNNING);
+    sched_job_info(s, j, 504.0, &info);
+    /* 23 s of running (22 + 1 now) for its 3 frames: 1 left, 23 / 3 s. */
+    assert_true(fabs(info.eta - 23.0 / 3.0) < 1e-9);
     sched_free(s);
 }
 
