@@ -754,7 +754,8 @@ int sched_pause(sched_t *s, uint64_t job, int paused)
     } else {
         s_pause_end(j, s->clock);
         /* a started job resumed into the queue waits there until it runs again */
-        if (j->t_start > 0 && j->state == SCHED_JOB_QUEUED) j->t_waiting = s->clock > 0 ? s->clock : 1e-9;
+        if (j->t_start > 0 && j->state == SCHED_JOB_QUEUED)
+            j->t_waiting = s->clock > 0 ? s->clock : 1e-9;
     }
     if (paused && j->state == SCHED_JOB_RUNNING) s_suspend(s, j);
     s_changed(s, j->id, j);
@@ -869,8 +870,17 @@ int sched_requeue(sched_t *s, uint64_t job, int first, int last, char *why, size
         s_unretire(s, j->id);
         j->state = SCHED_JOB_QUEUED;
         j->message[0] = '\0';
-        /* From its end until it runs again it waits: no part of its ETA's rate. */
-        if (j->t_start > 0 && !j->paused) j->t_waiting = j->t_end > 0 ? j->t_end : s->clock;
+        /* From its end until it runs again it waits: no part of its ETA's rate. One that ended
+         * paused is paused again from now, its time since the end a wait. */
+        if (j->t_start > 0) {
+            double from = j->t_end > 0 ? j->t_end : s->clock;
+            if (!j->paused) {
+                j->t_waiting = from;
+            } else {
+                if (s->clock > from) j->waited_s += s->clock - from;
+                j->t_paused = s->clock > 0 ? s->clock : 1e-9;
+            }
+        }
         j->t_end = 0;
         j->next_frame = j->first;
         s_skip_written(j);

@@ -153,7 +153,7 @@ typedef struct {
      * it was for (t_end): a failed persist is retried, recording their ends again, and must not
      * start their hooks again. */
     struct s_hooked { uint64_t job; double t_end; } *hooked;
-    size_t nhooked, cap_hooked;
+    size_t nhooked, caphooked;
     int persist_failing;       /* the last persist failed */
     double persist_logged;     /* when a failing persist was last logged (clock_now) */
     struct s_retry { uint64_t job; int frame, tries; double at; } *retry; /* writes to retry */
@@ -252,9 +252,9 @@ static int s_job_ended(s_master *m, const sched_job_t *j, char *err, size_t errl
         while (i < m->nhooked && !(m->hooked[i].job == j->id && m->hooked[i].t_end == j->t_end)) i++;
         if (i == m->nhooked) {  /* not started yet for this end */
             if (hook_run(m->hook, j->id, (int)j->state, j->message)) return 0;
-            if (m->nhooked == m->cap_hooked) {
-                m->cap_hooked = m->cap_hooked ? 2 * m->cap_hooked : 8;
-                m->hooked = xrealloc(m->hooked, m->cap_hooked * sizeof *m->hooked);
+            if (m->nhooked == m->caphooked) {
+                m->caphooked = m->caphooked ? 2 * m->caphooked : 8;
+                m->hooked = xrealloc(m->hooked, m->caphooked * sizeof *m->hooked);
             }
             m->hooked[m->nhooked++] = (struct s_hooked){j->id, j->t_end};
         }
@@ -1669,6 +1669,9 @@ static int s_restore_job(void *arg, const store_job_t *sj, const int *written, s
                                                                 : 1e-9;
         else if (j->paused)
             j->t_paused = c->now;   /* a file from before v7 does not say since when */
+        /* A started job queued again waits from now until it runs (the ETA leaves that out;
+         * how long it waited before, the state file does not say). */
+        if (!j->paused && j->t_start > 0 && j->state == SCHED_JOB_QUEUED) j->t_waiting = c->now;
     }
     /* What a crash of the writer left beside this job's frames goes before any is written. */
     if (!ended && staletmp_clean(sj->output, sj->first, sj->last, c->m->out_root, err, sizeof err) < 0)

@@ -1191,6 +1191,60 @@ static void test_eta_leaves_out_waits(void **st)
     sched_free(s);
 }
 
+/* Waits and pauses together: a pre-empted job paused while it waits, resumed while the better
+ * job still runs; then paused, cancelled, requeued while paused and resumed. Each second is
+ * counted once, as running, paused or waiting. */
+static void test_eta_waits_and_pauses(void **st)
+{
+    (void)st;
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    uint64_t id[SCHED_MAX_RUNNING];
+    for (int i = 0; i < SCHED_MAX_RUNNING; i++) id[i] = sched_submit(s, &sc, 1, 4, "/tmp/v_%d.exr", 0);
+    s_worker(s, "w", 8);
+    sched_job_t *const *run;
+    assert_int_equal(sched_running(s, 1.0, &run), SCHED_MAX_RUNNING);
+    sched_job_t *j = sched_job_get(s, id[SCHED_MAX_RUNNING - 1]);
+    j->written[0] = 1;                          /* one frame in 10 s of running */
+    j->frames_done = 1;
+    uint64_t hi = sched_submit(s, &sc, 1, 1, "/tmp/v_hi.exr", 5);
+    assert_int_equal(sched_running(s, 11.0, &run), SCHED_MAX_RUNNING);   /* pre-empted */
+    sched_clock(s, 21.0);
+    assert_int_equal(sched_pause(s, j->id, 1), PROTO_ST_OK);            /* waited 10 s */
+    sched_clock(s, 41.0);
+    assert_int_equal(sched_pause(s, j->id, 0), PROTO_ST_OK);            /* paused 20 s */
+    assert_int_equal(sched_running(s, 41.0, &run), SCHED_MAX_RUNNING);
+    assert_int_equal(j->state, SCHED_JOB_QUEUED);
+    sched_clock(s, 51.0);
+    assert_int_equal(sched_cancel(s, hi), PROTO_ST_OK);
+    assert_int_equal(sched_running(s, 51.0, &run), SCHED_MAX_RUNNING);  /* waited 10 s more */
+    assert_int_equal(j->state, SCHED_JOB_RUNNING);
+    proto_job_info_t info;
+    sched_job_info(s, j, 53.0, &info);
+    assert_true(info.paused_s == 20.0);
+    /* 12 s of running for 1 frame: 3 left, 36 s. */
+    assert_true(fabs(info.eta - 36.0) < 1e-9);
+    sched_clock(s, 53.0);
+    assert_int_equal(sched_pause(s, j->id, 1), PROTO_ST_OK);
+    for (int f = 0; f < 4; f++) j->written[f] = 1;
+    j->frames_done = 4;
+    sched_clock(s, 63.0);
+    assert_int_equal(sched_cancel(s, j->id), PROTO_ST_OK);              /* paused 10 s more */
+    sched_clock(s, 163.0);
+    char why[128];
+    assert_int_equal(sched_requeue(s, j->id, 4, 4, why, sizeof why), PROTO_ST_OK);  /* 100 s ended */
+    assert_int_equal(j->paused, 1);
+    sched_clock(s, 173.0);
+    assert_int_equal(sched_pause(s, j->id, 0), PROTO_ST_OK);            /* paused 10 s more */
+    assert_int_equal(sched_running(s, 173.0, &run), SCHED_MAX_RUNNING);
+    assert_int_equal(j->state, SCHED_JOB_RUNNING);
+    sched_job_info(s, j, 175.0, &info);
+    assert_true(info.paused_s == 40.0);
+    /* 14 s of running (10, 2 and 2) for 3 frames: 1 left, 14 / 3 s. */
+    assert_true(fabs(info.eta - 14.0 / 3.0) < 1e-9);
+    sched_free(s);
+}
+
 /* Pause sends a running job back to queued and keeps it there; resume lets it run again;
  * a priority change reorders the running jobs; requeue renders written frames again, also of
  * a job that ended. */
@@ -1524,7 +1578,9 @@ int main(void)
         cmocka_unit_test(test_delta_after_a_gap),
         cmocka_unit_test(test_prefer_order),
         cmocka_unit_test(test_priority_job_beside_long_one),
-        cmocka_unit_test(test_preempt_beyond_max_running), cmocka_unit_test(test_eta_leaves_out_waits),
+        cmocka_unit_test(test_preempt_beyond_max_running),
+        cmocka_unit_test(test_eta_leaves_out_waits),
+        cmocka_unit_test(test_eta_waits_and_pauses),
         cmocka_unit_test(test_pause_priority_requeue),
         cmocka_unit_test(test_after),
         cmocka_unit_test(test_requeue_cancelled_renders_only_those),
