@@ -683,11 +683,10 @@ int scene_set(scene_t *s, const char *assignment, char *err, size_t errlen)
         if (dot) {
             *dot = '\0';
             if (s_past_last(key, near, sizeof near)) {
-                char sec[MSG_MAX];
-                snprintf(sec, sizeof sec, "%s", key);
                 *dot = '.';
-                snprintf(err, errlen, "--set %s: unknown section %s (the last of its kind is %s)",
-                         key, sec, near);
+                snprintf(err, errlen,
+                         "--set %s: unknown section `%.*s` (the last of its kind is `%s`)", key,
+                         (int)(dot - key), key, near);
                 return -1;
             }
             const char *hit = s_suggest(key, dot + 1, near, sizeof near);

@@ -120,6 +120,8 @@ wait_for 10 sh -c "[ \"\$(sqlite3 '$root/state.db' 'SELECT state FROM jobs WHERE
 check "once the statement can run, the next persist records the cancel" 0 $?
 check "with its event and the hook's mark, once" "cancelled 1 1" \
   "$(sql "SELECT state, hook_ran, (SELECT count(*) FROM events WHERE job = 3 AND kind = 'cancelled') FROM jobs WHERE id = 3" | tr '|' ' ')"
+# (Here the failing statement comes before the hook would start, so this guards the order: the
+# retried fsync above is the case that started it at every retry.)
 check "and its hook started once" 1 "$(hook_started m2.log 3)"
 
 [ $fail = 0 ] && echo "e2e_durable: all passed" || { echo "e2e_durable: FAILED; logs:"; tail -n 20 "$tmp"/*.log; }

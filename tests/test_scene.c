@@ -401,7 +401,7 @@ static void test_set(void **state)
     s_expect_set_error("gas=1", "--set gas: unknown key (keys are section.key: stf scene --defaults)");
     s_expect_set_error("camera.fow=30", "--set camera.fow: unknown key (did you mean `camera.fov`?)");
     s_expect_set_error("mesh9.file=a.obj",
-                       "--set mesh9.file: unknown section mesh9 (the last of its kind is mesh8)");
+                       "--set mesh9.file: unknown section `mesh9` (the last of its kind is `mesh8`)");
     s_expect_set_error("gas.kk2=1", "--set gas.kk2: unknown key (did you mean `gas.k2`?)");
     /* names match without regard to case, in --set as in files */
     assert_int_equal(scene_set(&s, "Camera.FOV=33", err, sizeof err), 0);
