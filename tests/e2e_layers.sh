@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # tests/e2e_layers.sh: scripts/check-layers.sh passes on this tree and fails, naming the file or
 # the binary, on what it must refuse: an include that points up a layer, one that does not name
-# its folder (both planted in a copy of the sources), a program whose LAYERS_x list a layer it
+# its folder (both planted in a copy of the sources), a layer's library that calls a function of
+# a higher layer (planted in a copy of libcommon.a), a program whose LAYERS_x list a layer it
 # must never link, and a program that links a layer its list leaves out (the real binaries,
 # described wrongly).
 set -u
@@ -37,6 +38,18 @@ layers "$tmp/tree" "$PROGS_OK"
 check "an include without its folder fails" 1 $?
 grep -q 'worker/frames.c:[0-9]*: include "kdtree.h" does not name its folder' "$tmp/out"
 check "and says so" 0 $?
+
+# A call up that no include shows: a copy of libcommon.a with an object that declares a worker
+# function in place and calls it.
+cp "$top/$BUILD/libcommon.a" "$tmp/libcommon.a"
+printf 'double gas_erf(double);\ndouble probe_up(double x);\ndouble probe_up(double x) { return gas_erf(x); }\n' |
+  cc -c -x c - -o "$tmp/probe_up.o" && ar rc "$tmp/libcommon.a" "$tmp/probe_up.o"
+check "the planted object is in the copy" 0 $?
+LIBS="${LIBS/common=$top\/$BUILD\/libcommon.a/common=$tmp/libcommon.a}" PROGS="$PROGS_OK" BIN="$top/bin" \
+  bash "$top/scripts/check-layers.sh" >"$tmp/out" 2>&1
+check "a library that calls up a layer fails" 1 $?
+grep -q "libcommon.a (common) uses the worker layer above it: gas_erf (probe_up.o)" "$tmp/out"
+check "and names the library, the layer, the symbol and the object" 0 $?
 
 # Links: the real binaries against wrong descriptions.
 layers "$top" "stf-master=master+worker+protocol+common"
