@@ -1129,13 +1129,10 @@ static void test_preempt_beyond_max_running(void **st)
     sched_free(s);
 }
 
-/* The time a started job waits in the queue (pre-empted by a better one, ended and requeued,
- * or resumed while better ones hold every place) is no part of its ETA's rate, as paused time
- * is not. */
-static void test_eta_leaves_out_waits(void **st)
+/* The ETA tests' start: SCHED_MAX_RUNNING four-frame jobs run from 1 s; the last of them
+ * (returned) has one frame written at 11 s, when a better job (*hi) takes its place. */
+static sched_job_t *s_preempted_after_a_frame(sched_t *s, uint64_t *hi)
 {
-    (void)st;
-    sched_t *s = sched_new(32, 10.0);
     scene_t sc = s_scene();
     uint64_t id[SCHED_MAX_RUNNING];
     for (int i = 0; i < SCHED_MAX_RUNNING; i++) id[i] = sched_submit(s, &sc, 1, 4, "/tmp/w_%d.exr", 0);
@@ -1145,9 +1142,23 @@ static void test_eta_leaves_out_waits(void **st)
     sched_job_t *j = sched_job_get(s, id[SCHED_MAX_RUNNING - 1]);
     j->written[0] = 1;                          /* one frame of four in its first 10 s */
     j->frames_done = 1;
-    uint64_t hi = sched_submit(s, &sc, 1, 1, "/tmp/w_hi.exr", 5);
+    *hi = sched_submit(s, &sc, 1, 1, "/tmp/w_hi.exr", 5);
     assert_int_equal(sched_running(s, 11.0, &run), SCHED_MAX_RUNNING);
     assert_int_equal(j->state, SCHED_JOB_QUEUED);       /* pre-empted at 11 s */
+    return j;
+}
+
+/* The time a started job waits in the queue (pre-empted by a better one, ended and requeued,
+ * or resumed while better ones hold every place) is no part of its ETA's rate, as paused time
+ * is not. */
+static void test_eta_leaves_out_waits(void **st)
+{
+    (void)st;
+    sched_t *s = sched_new(32, 10.0);
+    scene_t sc = s_scene();
+    uint64_t hi;
+    sched_job_t *j = s_preempted_after_a_frame(s, &hi);
+    sched_job_t *const *run;
     sched_clock(s, 111.0);
     assert_int_equal(sched_cancel(s, hi), PROTO_ST_OK);
     assert_int_equal(sched_running(s, 111.0, &run), SCHED_MAX_RUNNING);
@@ -1198,17 +1209,9 @@ static void test_eta_waits_and_pauses(void **st)
 {
     (void)st;
     sched_t *s = sched_new(32, 10.0);
-    scene_t sc = s_scene();
-    uint64_t id[SCHED_MAX_RUNNING];
-    for (int i = 0; i < SCHED_MAX_RUNNING; i++) id[i] = sched_submit(s, &sc, 1, 4, "/tmp/v_%d.exr", 0);
-    s_worker(s, "w", 8);
+    uint64_t hi;
+    sched_job_t *j = s_preempted_after_a_frame(s, &hi);
     sched_job_t *const *run;
-    assert_int_equal(sched_running(s, 1.0, &run), SCHED_MAX_RUNNING);
-    sched_job_t *j = sched_job_get(s, id[SCHED_MAX_RUNNING - 1]);
-    j->written[0] = 1;                          /* one frame in 10 s of running */
-    j->frames_done = 1;
-    uint64_t hi = sched_submit(s, &sc, 1, 1, "/tmp/v_hi.exr", 5);
-    assert_int_equal(sched_running(s, 11.0, &run), SCHED_MAX_RUNNING);   /* pre-empted */
     sched_clock(s, 21.0);
     assert_int_equal(sched_pause(s, j->id, 1), PROTO_ST_OK);            /* waited 10 s */
     sched_clock(s, 41.0);
